@@ -1,0 +1,110 @@
+"""Training configuration: one frozen dataclass, validated once, with a run id derived from it."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import asdict, dataclass, field, replace
+
+ALGOS = ("q", "sarsa", "expected_sarsa", "soft")
+"""Algorithm names as the CLI and CSV spell them."""
+SOFT_ALGOS = ("soft",)
+"""Algorithms with a reward scale β (inverse temperature)."""
+DEFAULT_MAX_STEPS = 10_000
+"""Step cap for envs that register none (CliffWalking): a soft agent at β = 1 wanders for ever."""
+
+
+class ConfigError(ValueError):
+    """A configuration a user typed that cannot be trained; the message is one line."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything that determines a run; the study's Fig. 3.4 experiment by default."""
+
+    env: str = "CliffWalking-v1"
+    """gymnasium id of a tabular env with a ``P`` table."""
+    algo: str = "q"
+    """One of ALGOS: q, sarsa, expected_sarsa, soft."""
+    episodes: int = 1000
+    """Episodes per seed."""
+    seeds: int = 1
+    """Number of seeds; seeds are seed, seed+1, ..., seed+seeds-1."""
+    seed: int = 0
+    """First seed."""
+    alpha: float = 0.8
+    """Step size α in (0, 1]."""
+    gamma: float = 0.95
+    """Discount γ in [0, 1]."""
+    eps_start: float = 0.9
+    """ε at episode 0."""
+    eps_end: float = 0.1
+    """Floor of ε."""
+    eps_decay: float = 0.001
+    """ε falls by this much per episode: ε_e = max(ε_start − e·decay, ε_end)."""
+    beta: float = 1.0
+    """Reward scale β of soft Q-learning (inverse temperature); unused by the hard algorithms."""
+    max_steps: int | None = None
+    """Step cap per episode; None means the env's registered limit, else 10,000."""
+    edits: tuple = field(default=())
+    """World edits (rlinf.envs.CellEdit) applied before training; empty for the env as registered."""
+
+    def validate(self) -> "TrainConfig":
+        """Raise ConfigError naming the first bad field; return self so calls chain."""
+        if self.algo not in ALGOS:
+            raise ConfigError(f"unknown algo {self.algo!r}: choose one of {', '.join(ALGOS)}")
+        _check(self.episodes >= 1, f"episodes must be >= 1, got {self.episodes}")
+        _check(self.seeds >= 1, f"seeds must be >= 1, got {self.seeds}")
+        _check(self.seed >= 0, f"seed must be >= 0, got {self.seed}")
+        _check(0 < self.alpha <= 1, f"alpha must be in (0, 1], got {self.alpha}")
+        _check(0 <= self.gamma <= 1, f"gamma must be in [0, 1], got {self.gamma}")
+        for name in ("eps_start", "eps_end"):
+            value = getattr(self, name)
+            _check(0 <= value <= 1, f"{name.replace('_', '-')} must be in [0, 1], got {value}")
+        _check(self.eps_decay >= 0, f"eps-decay must be >= 0, got {self.eps_decay}")
+        _check(self.beta > 0 and math.isfinite(self.beta), f"beta must be > 0, got {self.beta}")
+        if self.max_steps is not None:
+            _check(self.max_steps >= 1, f"max-steps must be >= 1, got {self.max_steps}")
+        return self
+
+    @property
+    def uses_beta(self) -> bool:
+        return self.algo in SOFT_ALGOS
+
+    @property
+    def seed_list(self) -> list[int]:
+        return list(range(self.seed, self.seed + self.seeds))
+
+    def resolved_max_steps(self, env_limit: int | None) -> int:
+        """The step cap in force: the user's, else the env's TimeLimit, else 10,000."""
+        return self.max_steps or env_limit or DEFAULT_MAX_STEPS
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (edits as plain dicts)."""
+        data = asdict(self)
+        data["edits"] = [asdict(e) for e in self.edits]
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "TrainConfig":
+        from rlinf.envs import CellEdit
+
+        known = {k: v for k, v in data.items() if k in cls.__dataclass_fields__}
+        known["edits"] = tuple(CellEdit(**e) for e in known.get("edits", ()))
+        return cls(**known)
+
+    def with_(self, **changes) -> "TrainConfig":
+        return replace(self, **changes)
+
+    def default_run_id(self) -> str:
+        """A readable id with a hash of the config: same command and seed, same id (and bytes)."""
+        digest = hashlib.sha1(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()
+        env = self.env.replace("/", "-")
+        beta = f"-b{self.beta:g}" if self.uses_beta else ""
+        return f"{self.algo}{beta}-{env}-s{self.seed}x{self.seeds}-{digest[:8]}"
+
+
+def _check(ok: bool, message: str) -> None:
+    if not ok:
+        raise ConfigError(message)

@@ -1,0 +1,146 @@
+"""Exact solutions from the compiled model: the references the learners are checked against.
+
+Three backups, all with V(terminal) = 0 and discount γ (the study's §3):
+
+    hard       Q(s,a) = Σ_s' p·(r + γ·V(s')),            V = max_a Q        (value iteration)
+    soft       Q(s,a) = Σ_s' p·(β·r + γ·V(s')),          V = log Σ_a exp Q  (variational inference)
+    posterior  Q(s,a) = log Σ_s' p·exp(β·r + γ·V(s')),   V = log Σ_a exp Q  (exact posterior)
+
+On deterministic dynamics soft and posterior coincide; on stochastic dynamics the posterior
+is optimistic: it also "chooses" the dice. ``evaluate`` gives any policy's expected
+undiscounted return and episode length as an absorbing Markov chain.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rlinf.mdp import TabularMDP
+from rlinf.policy import entropy, greedy_policy, logsumexp, softmax_policy
+
+METHODS = ("hard", "soft", "posterior")
+_MAX_RESIDUAL = 1e-6
+"""A chain that ends so rarely that float64 cannot solve it is reported as never ending (None)."""
+
+
+class SolverError(ValueError):
+    """The backup did not converge (e.g. γ = 1 with a policy that never ends)."""
+
+
+@dataclass(frozen=True)
+class Solution:
+    """Fixed point of one backup; soft/posterior values are in β-scaled units."""
+
+    method: str
+    beta: float
+    gamma: float
+    q: np.ndarray
+    v: np.ndarray
+    pi: np.ndarray
+    iterations: int
+
+    def v_start(self, mdp: TabularMDP) -> float:
+        return float(mdp.start @ self.v)
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Expected undiscounted return and length from the start; None if the policy may never end."""
+
+    expected_return: float | None
+    expected_length: float | None
+    mean_entropy: float
+    """Mean entropy (nats) of the policy over states, weighted by expected visits (or uniform)."""
+
+
+def solve(
+    mdp: TabularMDP,
+    method: str = "hard",
+    *,
+    beta: float = 1.0,
+    gamma: float = 0.95,
+    tol: float = 1e-10,
+    max_iter: int = 200_000,
+) -> Solution:
+    """Iterate the chosen backup to its fixed point (sup-norm change below tol·max(1, |V|))."""
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}: choose one of {', '.join(METHODS)}")
+    if not (beta > 0 and np.isfinite(beta)):
+        raise ValueError(f"beta must be > 0, got {beta}")
+    if not 0 <= gamma <= 1:
+        raise ValueError(f"gamma must be in [0, 1], got {gamma}")
+    scale = 1.0 if method == "hard" else beta
+    live = (mdp.prob > 0) & ~mdp.terminated
+    reward = scale * mdp.reward
+    with np.errstate(divide="ignore"):
+        log_p = np.log(mdp.prob)
+    v = np.zeros(mdp.n_states)
+    for it in range(1, max_iter + 1):
+        future = np.where(live, gamma * v[mdp.next_state], 0.0)
+        if method == "posterior":
+            q = logsumexp(log_p + reward + future, axis=2)
+        else:
+            q = np.sum(mdp.prob * (reward + future), axis=2)
+        v_new = q.max(axis=1) if method == "hard" else logsumexp(q, axis=1)
+        v_new[mdp.terminal] = 0.0
+        delta = np.max(np.abs(v_new - v))
+        v = v_new
+        if not np.isfinite(delta):
+            break
+        if delta <= tol * max(1.0, np.max(np.abs(v))):
+            q[mdp.terminal] = 0.0
+            pi = greedy_policy(q) if method == "hard" else softmax_policy(q)
+            return Solution(method, beta, gamma, q, v, pi, it)
+    raise SolverError(
+        f"{method} backup did not converge in {max_iter} iterations at beta={beta:g}, "
+        f"gamma={gamma:g}: values grow without bound; use gamma < 1"
+    )
+
+
+def evaluate(mdp: TabularMDP, pi: np.ndarray) -> Evaluation:
+    """Expected return and length of policy ``pi`` from the start distribution, exactly."""
+    pi = np.asarray(pi, dtype=np.float64)
+    flow = pi[:, :, None] * mdp.prob  # P(a, k | s)
+    moving = np.where(mdp.terminated, 0.0, flow)
+    n = mdp.n_states
+    transition = np.zeros((n, n))
+    np.add.at(transition, (np.arange(n)[:, None, None].repeat(mdp.n_actions, 1).repeat(
+        mdp.prob.shape[2], 2), mdp.next_state), moving)  # fmt: skip
+    step_reward = np.sum(flow * mdp.reward, axis=(1, 2))
+    reach = _reachable(transition, mdp.start > 0)
+    ends = _can_end(transition, np.sum(np.where(mdp.terminated, flow, 0.0), axis=(1, 2)) > 0)
+    ent = entropy(pi)
+    if np.any(reach & ~ends):
+        weights = reach / reach.sum()
+        return Evaluation(None, None, float(weights @ ent))
+    idx = np.flatnonzero(reach)
+    system = np.eye(len(idx)) - transition[np.ix_(idx, idx)]
+    visits = np.linalg.solve(system.T, mdp.start[idx])  # expected visits per transient state
+    residual = np.abs(system.T @ visits - mdp.start[idx]).max()
+    if not (np.all(np.isfinite(visits)) and visits.min() >= 0 and residual < _MAX_RESIDUAL * max(1.0, visits.max())):
+        weights = reach / reach.sum()
+        return Evaluation(None, None, float(weights @ ent))
+    return Evaluation(
+        expected_return=float(visits @ step_reward[idx]),
+        expected_length=float(visits.sum()),
+        mean_entropy=float(visits @ ent[idx] / visits.sum()),
+    )
+
+
+def _reachable(transition: np.ndarray, sources: np.ndarray) -> np.ndarray:
+    """States reachable with positive probability from ``sources``."""
+    seen = sources.copy()
+    frontier = sources.copy()
+    adjacency = transition > 0
+    while frontier.any():
+        new = adjacency[frontier].any(axis=0) & ~seen
+        seen |= new
+        frontier = new
+    return seen
+
+
+def _can_end(transition: np.ndarray, ends_here: np.ndarray) -> np.ndarray:
+    """States from which termination has positive probability (then it has probability 1)."""
+    return _reachable(transition.T, ends_here)

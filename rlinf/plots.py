@@ -1,0 +1,401 @@
+"""Plotly figure builders: pure functions from arrays to ``go.Figure``, nothing else.
+
+Grid pictures put column ``c`` at x = c and row ``r`` at y = r on a reversed y axis, so row 0
+is on top and every cell centre is an integer point. Each logical layer (values, labels,
+arrows, path) is one trace whatever the grid size; line layers separate their segments with
+NaN, which plotly draws as gaps and which keeps the arrays numeric.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import plotly.graph_objects as go
+from plotly.colors import qualitative
+
+from rlinf.mdp import GridGeometry
+
+PALETTE = qualitative.Plotly
+"""Colours given, in order, to series that do not choose their own."""
+MASK_COLOR = "#c8c8c8"
+"""Grey behind masked (unreachable) cells: heatmaps leave NaN cells transparent."""
+BOARD_COLOR = "#34495e"
+"""Flat colour of reachable cells when arrows or a path are drawn without a base figure."""
+TRIANGLE_RESOLUTION = 10
+"""Pixels per cell side in :func:`grid_q_triangles`."""
+MIN_ARROW_PROB = 0.01
+"""Actions less likely than this get no arrow: a head on a zero-length shaft is noise."""
+
+_MARGIN = dict(l=50, r=20, t=50, b=40)
+_LAYOUT = dict(template="plotly_white", margin=_MARGIN)
+_DIRECTION_NAMES = {(-1, 0): "up", (0, 1): "right", (1, 0): "down", (0, -1): "left"}
+
+
+@dataclass(frozen=True)
+class CurveSeries:
+    """One learning curve: a mean line and the band around it, on a shared x."""
+
+    name: str
+    """Legend entry."""
+    x: np.ndarray
+    """Episode (or step) of each point."""
+    mean: np.ndarray
+    """The line."""
+    lo: np.ndarray
+    """Lower edge of the band."""
+    hi: np.ndarray
+    """Upper edge of the band."""
+    color: str | None = None
+    """Any CSS colour; None takes the next palette colour."""
+
+
+def learning_curve(
+    series: list[CurveSeries], *, y_title: str, x_title: str, band_label: str, title: str = ""
+) -> go.Figure:
+    """Mean curves with translucent bands, the band's kind named in the legend title."""
+    fig = go.Figure()
+    for i, s in enumerate(series):
+        color = s.color or PALETTE[i % len(PALETTE)]
+        _add_band(fig, s.name, s.x, s.lo, s.hi, color)
+        fig.add_trace(
+            go.Scatter(
+                x=np.asarray(s.x), y=np.asarray(s.mean, dtype=np.float64), name=s.name,
+                mode="lines", line=dict(color=color, width=2), legendgroup=s.name,
+            )
+        )
+    fig.update_layout(
+        **_LAYOUT, height=380, title=title, hovermode="x unified", showlegend=True,
+        legend=dict(title=dict(text=f"shaded: {band_label}")),
+        xaxis_title=x_title, yaxis_title=y_title,
+    )
+    return fig
+
+
+def lines(
+    x: np.ndarray,
+    ys: Mapping[str, np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray]],
+    *,
+    x_title: str,
+    y_title: str,
+    title: str,
+    log_x: bool = False,
+    hlines: Mapping[str, float] | None = None,
+) -> go.Figure:
+    """A quantity against a swept parameter (e.g. beta), with dashed reference levels.
+
+    Each ``ys`` value is a line, or ``(mean, lo, hi)`` for a line with a band.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    fig = go.Figure()
+    for i, (name, y) in enumerate(ys.items()):
+        color = PALETTE[i % len(PALETTE)]
+        if isinstance(y, tuple):
+            mean, lo, hi = y
+            _add_band(fig, name, x, lo, hi, color)
+        else:
+            mean = y
+        fig.add_trace(
+            go.Scatter(
+                x=x, y=np.asarray(mean, dtype=np.float64), name=name, mode="lines+markers",
+                line=dict(color=color, width=2), marker=dict(size=6), legendgroup=name,
+            )
+        )
+    span = np.array([np.nanmin(x), np.nanmax(x)]) if x.size else np.zeros(2)
+    for j, (name, level) in enumerate((hlines or {}).items()):
+        fig.add_trace(
+            go.Scatter(
+                x=span, y=np.full(2, float(level)), name=name, mode="lines",
+                line=dict(color=PALETTE[(len(ys) + j) % len(PALETTE)], dash="dash", width=1.5),
+            )
+        )
+    fig.update_layout(
+        **_LAYOUT, height=360, title=title, showlegend=True,
+        xaxis=dict(title=x_title, type="log" if log_x else "linear"), yaxis_title=y_title,
+    )
+    return fig
+
+
+def bar_histogram(
+    labels: Sequence[str], counts_by_group: Mapping[str, np.ndarray], *, title: str, y_title: str
+) -> go.Figure:
+    """Grouped bars, one group per agent: e.g. which goal each rollout reached."""
+    fig = go.Figure()
+    for i, (group, counts) in enumerate(counts_by_group.items()):
+        fig.add_trace(
+            go.Bar(
+                x=list(labels), y=np.asarray(counts), name=group,
+                marker_color=PALETTE[i % len(PALETTE)],
+            )
+        )
+    fig.update_layout(
+        **_LAYOUT, height=340, title=title, barmode="group", showlegend=True, yaxis_title=y_title
+    )
+    return fig
+
+
+def shared_range(*arrays: np.ndarray) -> tuple[float, float]:
+    """``(zmin, zmax)`` over the finite entries of all arrays, so two maps share one scale.
+
+    With no finite entry the range is (0, 1); a single value v widens to (v - 0.5, v + 0.5).
+    """
+    finite = [a[np.isfinite(a)] for a in (np.asarray(a, dtype=np.float64) for a in arrays)]
+    finite = [a for a in finite if a.size]
+    if not finite:
+        return 0.0, 1.0
+    lo = float(min(a.min() for a in finite))
+    hi = float(max(a.max() for a in finite))
+    return (lo - 0.5, hi + 0.5) if lo == hi else (lo, hi)
+
+
+def q_table_heatmap(
+    q: np.ndarray, *, title: str, action_names: Sequence[str] | None = None
+) -> go.Figure:
+    """A whole Q table (states along x, actions along y) for worlds with no grid, e.g. Taxi."""
+    q = np.asarray(q, dtype=np.float64)
+    n_s, n_a = q.shape
+    names = list(action_names) if action_names is not None else [str(a) for a in range(n_a)]
+    fig = go.Figure(
+        go.Heatmap(
+            z=q.T, x=np.arange(n_s), y=names, colorscale="Viridis",
+            colorbar=dict(title=dict(text="Q")),
+            hovertemplate="state %{x}<br>action %{y}<br>Q = %{z:.3f}<extra></extra>",
+        )
+    )
+    fig.update_layout(
+        **_LAYOUT, height=140 + 30 * n_a, title=title,
+        xaxis=dict(title="state", showgrid=False), yaxis=dict(title="action", showgrid=False),
+    )
+    return fig
+
+
+def grid_values(
+    geom: GridGeometry,
+    values: np.ndarray,
+    *,
+    title: str,
+    zmin: float | None = None,
+    zmax: float | None = None,
+    colorscale: str = "Viridis",
+    text_fmt: str | None = ".1f",
+    colorbar_title: str = "",
+) -> go.Figure:
+    """A per-state quantity (e.g. V) as a heatmap with its value written in each cell.
+
+    ``text_fmt`` is a d3 format for the numbers; None writes none (e.g. under policy arrows).
+    """
+    rows, cols = geom.shape
+    z = np.asarray(values, dtype=np.float64).copy()
+    z[geom.unreachable] = np.nan
+    fig = go.Figure(
+        go.Heatmap(
+            z=z.reshape(rows, cols), x=np.arange(cols), y=np.arange(rows),
+            zmin=zmin, zmax=zmax, colorscale=colorscale,
+            colorbar=dict(title=dict(text=colorbar_title)),
+            texttemplate=None if text_fmt is None else f"%{{z:{text_fmt}}}",
+            texttemplatefallback="",
+            customdata=np.arange(rows * cols).reshape(rows, cols),
+            hovertemplate="state %{customdata}<br>value %{z:.3f}<extra></extra>",
+        )
+    )
+    fig.add_trace(_cell_labels(geom))
+    _grid_layout(fig, geom, title)
+    return fig
+
+
+def grid_q_triangles(
+    geom: GridGeometry,
+    q: np.ndarray,
+    *,
+    title: str,
+    zmin: float | None = None,
+    zmax: float | None = None,
+) -> go.Figure:
+    """Each cell cut by its diagonals, each triangle coloured by the Q of the action facing it.
+
+    One heatmap at ``TRIANGLE_RESOLUTION`` pixels per cell side: a pixel belongs to the action
+    whose ``geom.action_vectors`` entry points most nearly from the cell centre to it.
+    """
+    rows, cols = geom.shape
+    n = TRIANGLE_RESOLUTION
+    q = np.asarray(q, dtype=np.float64).copy()
+    n_a = q.shape[1]
+    q[geom.unreachable] = np.nan
+    offset = (np.arange(n) + 0.5) / n - 0.5
+    d_row, d_col = np.meshgrid(offset, offset, indexing="ij")
+    facing = np.argmax(
+        np.einsum("ak,ijk->ija", geom.action_vectors, np.stack([d_row, d_col], axis=-1)), axis=-1
+    )
+    # z[r*n + i, c*n + j] = q[r*cols + c, facing[i, j]]
+    z = q.reshape(rows, cols, n_a)[:, :, facing].transpose(0, 2, 1, 3).reshape(rows * n, cols * n)
+    state = np.arange(rows * cols).reshape(rows, cols)
+    state_px = np.repeat(np.repeat(state, n, axis=0), n, axis=1)
+    action_px = np.tile(facing, (rows, cols))
+    names = _action_names(geom)
+    hover = np.array(
+        [f"state {s} · {names[a]} ({a})" for s in range(rows * cols) for a in range(n_a)]
+    )
+    fig = go.Figure(
+        go.Heatmap(
+            z=z, x=np.arange(cols * n) / n + offset[0], y=np.arange(rows * n) / n + offset[0],
+            zmin=zmin, zmax=zmax, colorscale="Viridis", colorbar=dict(title=dict(text="Q")),
+            text=hover[state_px * n_a + action_px],
+            hovertemplate="%{text}<br>Q = %{z:.3f}<extra></extra>",
+        )
+    )
+    fig.add_trace(_cell_diagonals(geom))
+    fig.add_trace(_cell_labels(geom))
+    _grid_layout(fig, geom, title)
+    return fig
+
+
+def grid_policy_arrows(
+    geom: GridGeometry,
+    pi: np.ndarray,
+    *,
+    base: go.Figure | None = None,
+    color: str = "white",
+    name: str = "π(a|s)",
+) -> go.Figure:
+    """One arrow per likely action from each cell a policy acts in, 0.45·π(a|s) cells long.
+
+    Two traces: the shafts as one line, the heads as ``arrow`` markers whose ``marker.angle``
+    is degrees clockwise from up. Added to ``base`` (e.g. a V heatmap) when given.
+    """
+    rows, cols = geom.shape
+    pi = np.asarray(pi, dtype=np.float64)
+    acts = np.ones(rows * cols, dtype=bool)
+    acts[geom.unreachable] = False
+    acts[list(geom.goals) + list(geom.hazards)] = False
+    s, a = np.nonzero(acts[:, None] & (pi >= MIN_ARROW_PROB))
+    p = pi[s, a]
+    r0, c0 = np.divmod(s, cols)
+    d_row, d_col = geom.action_vectors[a].T
+    r1, c1 = r0 + 0.45 * p * d_row, c0 + 0.45 * p * d_col
+    gap = np.full(len(s), np.nan)
+    fig = base if base is not None else _board(geom, name)
+    fig.add_trace(
+        go.Scatter(
+            x=np.column_stack([c0, c1, gap]).ravel(), y=np.column_stack([r0, r1, gap]).ravel(),
+            mode="lines", line=dict(color=color, width=2), name=name, legendgroup=name,
+            showlegend=False, hoverinfo="skip",
+        )
+    )
+    names = _action_names(geom)
+    fig.add_trace(
+        go.Scatter(
+            x=c1, y=r1, mode="markers", name=name, legendgroup=name, showlegend=False,
+            marker=dict(
+                symbol="arrow", angle=np.degrees(np.arctan2(d_col, -d_row)),
+                size=6 + 8 * p, color=color, line=dict(width=0),
+            ),
+            customdata=np.column_stack([s, p]),
+            text=np.array(names)[a],
+            hovertemplate="state %{customdata[0]}<br>π(%{text}) = %{customdata[1]:.3f}"
+            "<extra></extra>",
+        )
+    )
+    return fig
+
+
+def grid_path(
+    geom: GridGeometry,
+    states: Sequence[int],
+    *,
+    base: go.Figure | None = None,
+    name: str = "greedy path",
+    color: str = "crimson",
+) -> go.Figure:
+    """A state sequence drawn as a line through cell centres (added to ``base`` if given)."""
+    r, c = np.divmod(np.asarray(states, dtype=np.int64), geom.shape[1])
+    fig = base if base is not None else _board(geom, name)
+    fig.add_trace(
+        go.Scatter(
+            x=c, y=r, mode="lines+markers", name=name, showlegend=False,
+            line=dict(color=color, width=3), marker=dict(color=color, size=7),
+            customdata=np.arange(len(r)),
+            hovertemplate="step %{customdata}<extra>" + name + "</extra>",
+        )
+    )
+    return fig
+
+
+def _add_band(fig: go.Figure, name: str, x, lo, hi, color: str) -> None:
+    """One closed polygon (x then reversed x) over the finite part of a band."""
+    x, lo, hi = (np.asarray(v, dtype=np.float64) for v in (x, lo, hi))
+    keep = np.isfinite(x) & np.isfinite(lo) & np.isfinite(hi)
+    x, lo, hi = x[keep], lo[keep], hi[keep]
+    fig.add_trace(
+        go.Scatter(
+            x=np.concatenate([x, x[::-1]]), y=np.concatenate([hi, lo[::-1]]),
+            fill="toself", fillcolor=color, opacity=0.2, line=dict(width=0), mode="lines",
+            name=name, legendgroup=name, showlegend=False, hoverinfo="skip",
+        )
+    )
+
+
+def _action_names(geom: GridGeometry) -> list[str]:
+    """'up'/'right'/'down'/'left' from each action's vector, else 'a<i>'."""
+    return [
+        _DIRECTION_NAMES.get((int(round(dr)), int(round(dc))), f"a{i}")
+        for i, (dr, dc) in enumerate(geom.action_vectors)
+    ]
+
+
+def _cell_labels(geom: GridGeometry) -> go.Scatter:
+    """One text trace: S, G and ✕ (hazard), centred on masked cells, in the corner otherwise."""
+    cols = geom.shape[1]
+    marks = [(s, "S") for s in geom.start] + [(s, "G") for s in geom.goals]
+    marks += [(s, "✕") for s in geom.hazards]
+    states = np.array([s for s, _ in marks], dtype=np.int64)
+    r, c = np.divmod(states, cols)
+    corner = np.where(geom.unreachable[states], 0.0, -0.3)
+    return go.Scatter(
+        x=c + corner, y=r + corner, mode="text", text=[t for _, t in marks],
+        textfont=dict(color="white", size=14, weight="bold", shadow="0px 0px 3px black"),
+        showlegend=False, hoverinfo="skip",
+    )
+
+
+def _cell_diagonals(geom: GridGeometry) -> go.Scatter:
+    """Both diagonals of every reachable cell, as one thin line trace."""
+    r, c = np.divmod(np.flatnonzero(~geom.unreachable), geom.shape[1])
+    gap = np.full(len(r), np.nan)
+    xs = np.column_stack([c - 0.5, c + 0.5, gap, c - 0.5, c + 0.5, gap]).ravel()
+    ys = np.column_stack([r - 0.5, r + 0.5, gap, r + 0.5, r - 0.5, gap]).ravel()
+    return go.Scatter(
+        x=xs, y=ys, mode="lines", line=dict(color="rgba(255,255,255,0.6)", width=1),
+        showlegend=False, hoverinfo="skip",
+    )
+
+
+def _board(geom: GridGeometry, title: str) -> go.Figure:
+    """A plain grid (reachable cells flat, masked cells grey) to draw arrows or a path on."""
+    rows, cols = geom.shape
+    z = np.where(geom.unreachable, np.nan, 0.0).reshape(rows, cols)
+    fig = go.Figure(
+        go.Heatmap(
+            z=z, x=np.arange(cols), y=np.arange(rows), showscale=False,
+            colorscale=[[0, BOARD_COLOR], [1, BOARD_COLOR]], hoverinfo="skip",
+        )
+    )
+    fig.add_trace(_cell_labels(geom))
+    _grid_layout(fig, geom, title)
+    return fig
+
+
+def _grid_layout(fig: go.Figure, geom: GridGeometry, title: str) -> None:
+    """Row 0 on top, square cells, no grid lines, grey behind masked cells, sized to the grid."""
+    rows, cols = geom.shape
+    cell = min(60, 720 // max(cols, 1))
+    axis = dict(showgrid=False, zeroline=False, ticks="", constrain="domain")
+    fig.update_layout(
+        **_LAYOUT, title=title, height=rows * cell + _MARGIN["t"] + _MARGIN["b"],
+        plot_bgcolor=MASK_COLOR,
+        xaxis=dict(axis, range=[-0.5, cols - 0.5], tickvals=np.arange(cols), title="col"),
+        yaxis=dict(
+            axis, range=[rows - 0.5, -0.5], tickvals=np.arange(rows), title="row",
+            scaleanchor="x", scaleratio=1,
+        ),
+    )

@@ -1,0 +1,802 @@
+"""The run store: every run's config, per-episode rows, parameter events and latest state in SQLite.
+
+Runs must survive page reloads, app restarts and killed processes, so each training chunk is
+written in one transaction and a run can be continued from its stored state. Arrays are kept as
+raw bytes with their dtype and shape; nothing read from the store is ever unpickled or executed.
+
+Concurrency: one SQLite connection per thread (``threading.local``), the database in WAL mode so
+readers never wait for writers, every write inside ``BEGIN IMMEDIATE`` with a 5 s busy timeout
+and a bounded retry, so trainer threads, a dashboard and a CLI process can share one file.
+
+Interrupted runs: each run records its owner as ``host:pid:start-token``; a ``running`` run whose
+owner process is gone (no such pid, a zombie, or the pid now belongs to a process with another
+start time) is marked ``interrupted`` by :meth:`RunStore.mark_interrupted`. Runs owned by a live
+process, or by another host (which we cannot check), are left alone.
+
+Removed file: Linux keeps an unlinked open file alive, so a store whose file was deleted while
+open keeps serving reads from the old copy, but refuses writes with a :class:`StoreError` (they
+would be lost when the process ends). Opening the path again creates a fresh store once no
+process still holds the removed file's ``-wal``/``-shm``; until then the open is refused, because
+SQLite would mix the old and new files (https://sqlite.org/howtocorrupt.html#unlink).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import pathlib
+import socket
+import sqlite3
+import threading
+import time
+import weakref
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from itertools import repeat
+from typing import Any, TypeVar
+
+import numpy as np
+import platformdirs
+
+try:
+    import fcntl
+except ImportError:  # Windows: no advisory locks, the sidecar checks are skipped.
+    fcntl = None  # type: ignore[assignment]
+
+SCHEMA_VERSION = 1
+"""Stored in ``PRAGMA user_version``; a newer file is refused rather than misread."""
+
+ROW_COLUMNS = (
+    "seed", "episode", "return", "length", "truncated",
+    "epsilon", "beta", "alpha", "gamma", "entropy", "world_rev",
+)
+"""Per-(seed, episode) columns in CSV-contract order; ``run_id, env, algo`` come from the run."""
+
+STATUSES = ("running", "paused", "done", "stopped", "interrupted", "error", "imported")
+REQUIRED_CONFIG = ("env", "algo", "seeds", "seed", "episodes")
+
+_INT_COLUMNS = frozenset({"seed", "episode", "length", "truncated", "world_rev"})
+_RUN_COLUMNS = frozenset({"run_id", "env", "algo"})
+_STATE_ARRAYS = ("q", "rng", "visits")
+_BUSY_TIMEOUT_S = 5.0
+_SHM_DMS_BYTE = 128  # SQLite holds a shared lock on this byte of -shm while the file is in use.
+
+_SCHEMA = (
+    """CREATE TABLE IF NOT EXISTS runs (
+        run_id TEXT PRIMARY KEY NOT NULL,
+        label TEXT NOT NULL DEFAULT '',
+        config_json TEXT NOT NULL,
+        status TEXT NOT NULL,
+        error TEXT,
+        episodes_done INTEGER NOT NULL DEFAULT 0,
+        owner TEXT,
+        created REAL NOT NULL,
+        updated REAL NOT NULL)""",
+    "CREATE INDEX IF NOT EXISTS runs_by_status ON runs(status)",
+    """CREATE TABLE IF NOT EXISTS episodes (
+        run_id TEXT NOT NULL REFERENCES runs(run_id) ON DELETE CASCADE,
+        seed INTEGER NOT NULL,
+        episode INTEGER NOT NULL,
+        "return" REAL,
+        length INTEGER NOT NULL,
+        truncated INTEGER NOT NULL,
+        epsilon REAL,
+        beta REAL,
+        alpha REAL,
+        gamma REAL,
+        entropy REAL,
+        world_rev INTEGER NOT NULL,
+        PRIMARY KEY (run_id, seed, episode)) WITHOUT ROWID""",
+    """CREATE TABLE IF NOT EXISTS events (
+        run_id TEXT NOT NULL REFERENCES runs(run_id) ON DELETE CASCADE,
+        episode INTEGER NOT NULL,
+        param TEXT NOT NULL,
+        value)""",
+    "CREATE INDEX IF NOT EXISTS events_by_run ON events(run_id, episode)",
+    """CREATE TABLE IF NOT EXISTS state (
+        run_id TEXT PRIMARY KEY NOT NULL REFERENCES runs(run_id) ON DELETE CASCADE,
+        episodes_done INTEGER NOT NULL,
+        q BLOB NOT NULL, q_dtype TEXT NOT NULL, q_shape TEXT NOT NULL,
+        rng BLOB NOT NULL, rng_dtype TEXT NOT NULL, rng_shape TEXT NOT NULL,
+        visits BLOB NOT NULL, visits_dtype TEXT NOT NULL, visits_shape TEXT NOT NULL)""",
+)
+
+_SELECT_ROWS = (
+    'SELECT seed, episode, "return", length, truncated, epsilon, beta, alpha, gamma, entropy, '
+    "world_rev FROM episodes WHERE run_id = ? ORDER BY seed, episode"
+)
+_INSERT_ROW = "INSERT INTO episodes VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
+
+T = TypeVar("T")
+
+
+class StoreError(RuntimeError):
+    """The store file cannot be used (read-only, removed, full, not a database, ...); one line."""
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """One run as listed by the store."""
+
+    run_id: str
+    label: str
+    config: dict[str, Any]
+    """The JSON config given at creation: at least env, algo, seeds, seed, episodes."""
+    status: str
+    """One of :data:`STATUSES`."""
+    error: str | None
+    """Why the run failed, for status ``error``."""
+    episodes_done: int
+    """Episodes finished by every seed."""
+    created: datetime
+    updated: datetime
+    owner: str | None = None
+    """``host:pid:start-token`` of the process training it; None for imported runs."""
+
+    @property
+    def env(self) -> str:
+        return self.config["env"]
+
+    @property
+    def algo(self) -> str:
+        return self.config["algo"]
+
+
+@dataclass(frozen=True)
+class RunState:
+    """What continuing a run needs: the latest tables and generators of every seed."""
+
+    q: np.ndarray
+    """float64[n_seeds, S, A]."""
+    rng: np.ndarray
+    """uint64[n_seeds, 4]."""
+    visits: np.ndarray
+    """int64[n_seeds, S]."""
+    episodes_done: int
+
+
+class _Conn:
+    """Holds one thread's connection; weak-referenceable, unlike ``sqlite3.Connection``."""
+
+    def __init__(self, conn: sqlite3.Connection) -> None:
+        self.conn = conn
+
+
+_OPEN_STORES: weakref.WeakSet[RunStore] = weakref.WeakSet()
+
+
+class RunStore:
+    """A SQLite file of runs, safe to share between threads and processes on one host."""
+
+    def __init__(self, path: str | os.PathLike, *, timeout: float = 60.0) -> None:
+        """Open (creating directory, file and schema as needed); ``timeout`` bounds lock waits."""
+        self.path = pathlib.Path(path).expanduser().absolute()
+        self._timeout = float(timeout)
+        self._local = threading.local()
+        self._conns: weakref.WeakSet[_Conn] = weakref.WeakSet()
+        self._conns_lock = threading.Lock()
+        self._pid = os.getpid()
+        self._inherited: list[tuple[threading.local, weakref.WeakSet[_Conn]]] = []
+        self._closed = False
+        self._identity: tuple[int, int] | None = None
+        self._make_parent()
+        with self._creation_lock():
+            if not self.path.exists():
+                self._clear_stale_sidecars()
+            self._run(self._create_schema, write=True, wal=True)
+        self._identity = self._file_identity()
+        _OPEN_STORES.add(self)
+
+    @staticmethod
+    def default_path() -> pathlib.Path:
+        """``$RLINF_DB`` if set, else the per-user data directory, so every tool finds one store."""
+        env = os.environ.get("RLINF_DB")
+        if env:
+            return pathlib.Path(env).expanduser()
+        return pathlib.Path(platformdirs.user_data_dir("rlinf", appauthor=False)) / "runs.sqlite"
+
+    # ----------------------------------------------------------------- writing
+    def create_run(
+        self, run_id: str, config: dict, *, label: str = "", owner: str | None = None
+    ) -> None:
+        """Record a new run as ``running``, owned by this process unless ``owner`` is given."""
+        config_json = _config_json(config)
+        owner = owner if owner is not None else process_owner()
+
+        def txn(conn: sqlite3.Connection) -> None:
+            self._insert_run(conn, run_id, config_json, label, "running", owner)
+
+        self._run(txn, write=True)
+
+    def append_chunk(
+        self,
+        run_id: str,
+        rows: dict[str, np.ndarray],
+        *,
+        q: np.ndarray,
+        rng: np.ndarray,
+        visits: np.ndarray,
+        episodes_done: int,
+        events: Sequence[dict] = (),
+    ) -> None:
+        """Write one chunk's rows, events and the latest state in one transaction: all or nothing."""
+        columns = _row_columns(rows)
+        event_rows = [_event_row(run_id, e) for e in events]
+        arrays = {"q": np.asarray(q), "rng": np.asarray(rng), "visits": np.asarray(visits)}
+        leading = {a.shape[0] if a.ndim else None for a in arrays.values()}
+        if len(leading) != 1 or None in leading:
+            shapes = {name: a.shape for name, a in arrays.items()}
+            raise ValueError(f"q, rng and visits must share the leading n_seeds axis, got {shapes}")
+        state = [run_id, int(episodes_done)]
+        for name, array in arrays.items():
+            state.extend(_pack(name, array))
+
+        def txn(conn: sqlite3.Connection) -> None:
+            cur = conn.execute(
+                "UPDATE runs SET episodes_done = ?, updated = ? WHERE run_id = ?",
+                (int(episodes_done), time.time(), run_id),
+            )
+            if cur.rowcount == 0:
+                raise KeyError(f"no run {run_id!r} in {self.path}; create_run it first")
+            self._insert_rows(conn, run_id, columns)
+            conn.executemany("INSERT INTO events VALUES (?, ?, ?, ?)", event_rows)
+            conn.execute(
+                "INSERT OR REPLACE INTO state VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", state
+            )
+
+        self._run(txn, write=True)
+
+    def import_rows(
+        self, run_id: str, config: dict, rows: dict[str, np.ndarray], *, label: str = ""
+    ) -> None:
+        """Create an ``imported`` run with its rows in one transaction; duplicates write nothing."""
+        columns = _row_columns(rows)
+        config = dict(config)
+        seeds, counts = np.unique(columns["seed"], return_counts=True)
+        config.setdefault("seeds", int(seeds.size))
+        config.setdefault("seed", int(seeds.min()) if seeds.size else 0)
+        config.setdefault("episodes", int(counts.max()) if seeds.size else 0)
+        config_json = _config_json(config)
+        episodes_done = int(counts.min()) if seeds.size else 0
+
+        def txn(conn: sqlite3.Connection) -> None:
+            self._insert_run(conn, run_id, config_json, label, "imported", None, episodes_done)
+            self._insert_rows(conn, run_id, columns)
+
+        self._run(txn, write=True)
+
+    def set_status(self, run_id: str, status: str, error: str | None = None) -> None:
+        """Change a run's status; ``running`` also makes this process its owner (continuing it)."""
+        if status not in STATUSES:
+            raise ValueError(f"unknown run status {status!r}; expected one of {', '.join(STATUSES)}")
+
+        def txn(conn: sqlite3.Connection) -> None:
+            if status == "running":
+                sql = "UPDATE runs SET status = ?, error = ?, updated = ?, owner = ? WHERE run_id = ?"
+                args: tuple = (status, error, time.time(), process_owner(), run_id)
+            else:
+                sql = "UPDATE runs SET status = ?, error = ?, updated = ? WHERE run_id = ?"
+                args = (status, error, time.time(), run_id)
+            self._require(conn.execute(sql, args).rowcount, run_id)
+
+        self._run(txn, write=True)
+
+    def mark_interrupted(self) -> list[str]:
+        """Mark ``running`` runs whose owner process is gone as ``interrupted``; return their ids."""
+
+        def txn(conn: sqlite3.Connection) -> list[str]:
+            rows = conn.execute("SELECT run_id, owner FROM runs WHERE status = 'running'")
+            gone = [run_id for run_id, owner in rows.fetchall() if not owner_alive(owner)]
+            now = time.time()
+            conn.executemany(
+                "UPDATE runs SET status = 'interrupted', updated = ? WHERE run_id = ?",
+                [(now, run_id) for run_id in gone],
+            )
+            return gone
+
+        return self._run(txn, write=True)
+
+    def rename(self, run_id: str, label: str) -> None:
+        """Set the label shown in the dashboard."""
+
+        def txn(conn: sqlite3.Connection) -> None:
+            sql = "UPDATE runs SET label = ?, updated = ? WHERE run_id = ?"
+            self._require(conn.execute(sql, (str(label), time.time(), run_id)).rowcount, run_id)
+
+        self._run(txn, write=True)
+
+    def delete(self, run_ids: Sequence[str]) -> int:
+        """Delete runs with all their rows, events and state; unknown ids are skipped."""
+
+        def txn(conn: sqlite3.Connection) -> int:
+            return sum(
+                conn.execute("DELETE FROM runs WHERE run_id = ?", (run_id,)).rowcount
+                for run_id in dict.fromkeys(run_ids)
+            )
+
+        return self._run(txn, write=True)
+
+    # ----------------------------------------------------------------- reading
+    def list_runs(self) -> list[RunRecord]:
+        """All runs, oldest first."""
+
+        def txn(conn: sqlite3.Connection) -> list[RunRecord]:
+            rows = conn.execute("SELECT * FROM runs ORDER BY created, run_id").fetchall()
+            return [_record(row) for row in rows]
+
+        return self._run(txn)
+
+    def get_run(self, run_id: str) -> RunRecord:
+        """One run; KeyError if the store has no such run."""
+
+        def txn(conn: sqlite3.Connection) -> RunRecord:
+            row = conn.execute("SELECT * FROM runs WHERE run_id = ?", (run_id,)).fetchone()
+            self._require(row is not None, run_id)
+            return _record(row)
+
+        return self._run(txn)
+
+    def episodes(self, run_ids: Sequence[str]) -> dict[str, np.ndarray]:
+        """All rows of these runs as columns, ordered by the given run order, seed, episode."""
+        run_ids = list(dict.fromkeys(run_ids))
+
+        def txn(conn: sqlite3.Connection) -> list[tuple[str, dict, list[tuple]]]:
+            out = []
+            for run_id in run_ids:
+                row = conn.execute(
+                    "SELECT config_json FROM runs WHERE run_id = ?", (run_id,)
+                ).fetchone()
+                self._require(row is not None, run_id)
+                cursor = conn.cursor()
+                cursor.row_factory = None  # plain tuples: several times faster than sqlite3.Row
+                out.append((run_id, json.loads(row[0]), cursor.execute(_SELECT_ROWS, (run_id,)).fetchall()))
+            return out
+
+        return _columns(self._run(txn))
+
+    def events(self, run_id: str) -> list[dict]:
+        """The run's parameter changes in episode order, as ``{"episode", "param", "value"}``."""
+
+        def txn(conn: sqlite3.Connection) -> list[dict]:
+            self._require(_exists(conn, run_id), run_id)
+            rows = conn.execute(
+                "SELECT episode, param, value FROM events WHERE run_id = ? ORDER BY episode, rowid",
+                (run_id,),
+            ).fetchall()
+            return [{"episode": e, "param": p, "value": v} for e, p, v in rows]
+
+        return self._run(txn)
+
+    def load_state(self, run_id: str) -> RunState | None:
+        """The latest stored state, to continue the run; None if no chunk was written yet."""
+
+        def txn(conn: sqlite3.Connection) -> sqlite3.Row | None:
+            self._require(_exists(conn, run_id), run_id)
+            return conn.execute("SELECT * FROM state WHERE run_id = ?", (run_id,)).fetchone()
+
+        row = self._run(txn)
+        if row is None:
+            return None
+        arrays = {name: self._unpack(run_id, name, row) for name in _STATE_ARRAYS}
+        return RunState(episodes_done=int(row["episodes_done"]), **arrays)
+
+    def close(self) -> None:
+        """Close every thread's connection; call when no other thread is using the store."""
+        self._closed = True
+        _OPEN_STORES.discard(self)
+        with self._conns_lock:
+            holders, self._conns = list(self._conns), weakref.WeakSet()
+        for holder in holders:
+            with contextlib.suppress(sqlite3.Error):
+                holder.conn.close()
+
+    def __enter__(self) -> RunStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"RunStore({str(self.path)!r})"
+
+    # ----------------------------------------------------------------- helpers
+    def _run(self, fn: Callable[[sqlite3.Connection], T], *, write: bool = False,
+             wal: bool = False) -> T:
+        """Run ``fn`` in one transaction, retrying while another writer holds the lock."""
+        deadline = time.monotonic() + self._timeout
+        delay = 0.02
+        while True:
+            if write:
+                self._check_file()
+            conn = self._connection()
+            try:
+                if wal:
+                    conn.execute("PRAGMA journal_mode = WAL")
+                conn.execute("BEGIN IMMEDIATE" if write else "BEGIN")
+                try:
+                    result = fn(conn)
+                    conn.execute("COMMIT")
+                except BaseException:
+                    if conn.in_transaction:
+                        with contextlib.suppress(sqlite3.Error):
+                            conn.execute("ROLLBACK")
+                    raise
+                return result
+            except sqlite3.IntegrityError as exc:
+                raise ValueError(f"run store {self.path}: {exc}") from exc
+            except sqlite3.OperationalError as exc:
+                if _code(exc) in (sqlite3.SQLITE_BUSY, sqlite3.SQLITE_LOCKED) and (
+                    time.monotonic() < deadline
+                ):
+                    time.sleep(delay)
+                    delay = min(2 * delay, 0.5)
+                    continue
+                raise self._error(exc) from exc
+            except sqlite3.ProgrammingError as exc:
+                if self._closed:
+                    raise StoreError(f"run store {self.path} is closed") from exc
+                raise
+            except sqlite3.Error as exc:
+                raise self._error(exc) from exc
+
+    def _connection(self) -> sqlite3.Connection:
+        """This thread's connection, opened on first use."""
+        if self._closed:
+            raise StoreError(f"run store {self.path} is closed")
+        if os.getpid() != self._pid:  # forked: keep the parent's connections, never close them
+            self._inherited.append((self._local, self._conns))
+            self._pid, self._local, self._conns = os.getpid(), threading.local(), weakref.WeakSet()
+        holder = getattr(self._local, "holder", None)
+        if holder is None:
+            try:
+                conn = sqlite3.connect(
+                    self.path,
+                    timeout=min(_BUSY_TIMEOUT_S, self._timeout),
+                    isolation_level=None,
+                    check_same_thread=False,
+                )
+                conn.row_factory = sqlite3.Row
+                conn.execute("PRAGMA foreign_keys = ON")
+                conn.execute("PRAGMA synchronous = NORMAL")
+            except sqlite3.Error as exc:
+                raise self._error(exc) from exc
+            holder = self._local.holder = _Conn(conn)
+            with self._conns_lock:
+                self._conns.add(holder)
+        return holder.conn
+
+    def _create_schema(self, conn: sqlite3.Connection) -> None:
+        version = conn.execute("PRAGMA user_version").fetchone()[0]
+        if version > SCHEMA_VERSION:
+            raise StoreError(
+                f"run store {self.path} has schema {version}, newer than this rlinf's "
+                f"{SCHEMA_VERSION}; upgrade rlinf or set RLINF_DB to another file"
+            )
+        for sql in _SCHEMA:
+            conn.execute(sql)
+        conn.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+
+    def _insert_run(self, conn: sqlite3.Connection, run_id: str, config_json: str, label: str,
+                    status: str, owner: str | None, episodes_done: int = 0) -> None:
+        if not isinstance(run_id, str) or not run_id:
+            raise ValueError(f"run id must be a non-empty string, got {run_id!r}")
+        if _exists(conn, run_id):
+            raise ValueError(f"run {run_id!r} already exists in {self.path}; choose another id")
+        now = time.time()
+        conn.execute(
+            "INSERT INTO runs VALUES (?, ?, ?, ?, NULL, ?, ?, ?, ?)",
+            (run_id, str(label), config_json, status, episodes_done, owner, now, now),
+        )
+
+    def _insert_rows(self, conn: sqlite3.Connection, run_id: str,
+                     columns: dict[str, np.ndarray]) -> None:
+        values = [columns[name].tolist() for name in ROW_COLUMNS]
+        conn.execute("SAVEPOINT chunk_rows")
+        try:
+            conn.executemany(_INSERT_ROW, zip(repeat(run_id), *values))
+        except sqlite3.IntegrityError as exc:
+            conn.execute("ROLLBACK TO chunk_rows")
+            seed, episode = _first_duplicate(conn, run_id, columns)
+            raise ValueError(
+                f"run {run_id!r} would have seed {seed} episode {episode} twice "
+                f"(each (seed, episode) row must be unique); nothing of this write was saved"
+            ) from exc
+        conn.execute("RELEASE chunk_rows")
+
+    def _unpack(self, run_id: str, name: str, row: sqlite3.Row) -> np.ndarray:
+        try:
+            dtype = np.dtype(row[f"{name}_dtype"])
+            shape = tuple(int(n) for n in json.loads(row[f"{name}_shape"]))
+            if dtype.kind not in "biuf" or dtype.itemsize * int(np.prod(shape)) != len(row[name]):
+                raise ValueError("size or dtype mismatch")
+            return np.frombuffer(row[name], dtype=dtype).reshape(shape).copy()
+        except (TypeError, ValueError) as exc:
+            raise StoreError(
+                f"run store {self.path}: stored {name} of run {run_id!r} is damaged ({exc}); "
+                "start the run afresh"
+            ) from exc
+
+    def _require(self, found: object, run_id: str) -> None:
+        if not found:
+            raise KeyError(f"no run {run_id!r} in {self.path}")
+
+    def _make_parent(self) -> None:
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise StoreError(
+                f"cannot create the run store directory {self.path.parent} "
+                f"({exc.strerror or exc}); set RLINF_DB to a writable path"
+            ) from exc
+
+    @contextlib.contextmanager
+    def _creation_lock(self) -> Iterator[None]:
+        """Serialise opening among rlinf processes, so a fresh file's sidecars are not raced."""
+        fd = None
+        if fcntl is not None:
+            with contextlib.suppress(OSError):
+                fd = os.open(self.path.parent, os.O_RDONLY)
+                fcntl.flock(fd, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            if fd is not None:
+                os.close(fd)
+
+    def _clear_stale_sidecars(self) -> None:
+        """Remove ``-wal``/``-shm`` left by a deleted file, or refuse if a process still uses them."""
+        sidecars = [pathlib.Path(f"{self.path}{s}") for s in ("-wal", "-shm")]
+        if not any(p.exists() for p in sidecars):
+            return
+        held_here = any(s.path == self.path and not s._closed for s in list(_OPEN_STORES))
+        if held_here or _shm_in_use(sidecars[1]):
+            raise StoreError(
+                f"run store {self.path} was deleted but a process still has it open; stop that "
+                f"process (or close its RunStore) and retry, or set RLINF_DB to another path"
+            )
+        for p in sidecars:
+            with contextlib.suppress(FileNotFoundError):
+                p.unlink()
+
+    def _file_identity(self) -> tuple[int, int] | None:
+        try:
+            st = os.stat(self.path)
+        except OSError:
+            return None
+        return st.st_dev, st.st_ino
+
+    def _check_file(self) -> None:
+        """Refuse to write into a file that was deleted or replaced since it was opened."""
+        if self._identity is not None and self._file_identity() != self._identity:
+            raise StoreError(
+                f"run store {self.path} was removed or replaced while in use; new results "
+                "cannot be saved there - restart rlinf to start a fresh store"
+            )
+
+    def _error(self, exc: sqlite3.Error) -> StoreError:
+        """One actionable line for an SQLite failure a user can meet."""
+        code, where = _code(exc), f"run store {self.path}"
+        hint = "set RLINF_DB to a writable path"
+        if code == sqlite3.SQLITE_READONLY:
+            return StoreError(f"{where} is read-only ({exc}); make it writable or {hint}")
+        if code in (sqlite3.SQLITE_CANTOPEN, sqlite3.SQLITE_PERM, sqlite3.SQLITE_AUTH):
+            return StoreError(
+                f"cannot open {where} ({exc}); check that it and its directory are writable, "
+                f"or {hint}"
+            )
+        if code == sqlite3.SQLITE_FULL:
+            return StoreError(f"{where}: the disk is full; earlier chunks are safe - free space or {hint}")
+        if code == sqlite3.SQLITE_IOERR:
+            return StoreError(
+                f"{where}: the disk refused a write or read ({exc}); earlier chunks are safe - "
+                f"check the disk or {hint}"
+            )
+        if code in (sqlite3.SQLITE_NOTADB, sqlite3.SQLITE_CORRUPT):
+            return StoreError(f"{where} is not a usable run store ({exc}); move it away or {hint}")
+        if code in (sqlite3.SQLITE_BUSY, sqlite3.SQLITE_LOCKED):
+            return StoreError(
+                f"{where} stayed locked by another program for over {self._timeout:g} s; "
+                "close it (e.g. an open sqlite3 shell) and retry"
+            )
+        return StoreError(f"{where}: {exc}")
+
+
+# --------------------------------------------------------------------- owners
+_OWNER: tuple[int, str] | None = None
+
+
+def process_owner() -> str:
+    """This process as ``host:pid:start-token``; the token tells a reused pid from the original."""
+    global _OWNER
+    pid = os.getpid()
+    if _OWNER is None or _OWNER[0] != pid:
+        info = _proc_info(pid)
+        _OWNER = pid, f"{socket.gethostname()}:{pid}:{info[1] if info else ''}"
+    return _OWNER[1]
+
+
+def owner_alive(owner: str | None) -> bool:
+    """Whether the process recorded as ``owner`` may still be training (True when unsure)."""
+    try:
+        host, pid_text, token = (owner or "").split(":", 2)
+        pid = int(pid_text)
+    except ValueError:
+        return False
+    if host != socket.gethostname():
+        return True  # another machine: nothing here can tell
+    if pid == os.getpid():
+        return owner == process_owner()
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        pass  # exists, owned by another user
+    info = _proc_info(pid)
+    if info is None:
+        return True  # no /proc: the pid is all we know
+    state, current = info
+    return state not in ("Z", "X") and (not token or current == token)
+
+
+def _proc_info(pid: int) -> tuple[str, str] | None:
+    """(state letter, start token) of a process from Linux ``/proc``; None elsewhere."""
+    try:
+        stat = pathlib.Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = stat[stat.rindex(")") + 2 :].split()
+    return fields[0], f"{fields[19]}@{_boot_id()}"
+
+
+def _boot_id() -> str:
+    try:
+        return pathlib.Path("/proc/sys/kernel/random/boot_id").read_text().strip()[:8]
+    except OSError:
+        return ""
+
+
+def _shm_in_use(shm: pathlib.Path) -> bool:
+    """Whether another process holds SQLite's shared lock on a ``-shm`` file."""
+    if fcntl is None:
+        return True
+    try:
+        fd = os.open(shm, os.O_RDWR)
+    except FileNotFoundError:
+        return False
+    except OSError:
+        return True
+    try:
+        fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB, 1, _SHM_DMS_BYTE)
+        return False
+    except OSError:
+        return True
+    finally:
+        os.close(fd)
+
+
+# ---------------------------------------------------------------- conversions
+def _code(exc: sqlite3.Error) -> int:
+    return getattr(exc, "sqlite_errorcode", 0) & 0xFF
+
+
+def _exists(conn: sqlite3.Connection, run_id: str) -> bool:
+    return conn.execute("SELECT 1 FROM runs WHERE run_id = ?", (run_id,)).fetchone() is not None
+
+
+def _config_json(config: dict) -> str:
+    if not isinstance(config, dict):
+        raise ValueError(f"run config must be a dict, got {type(config).__name__}")
+    missing = [key for key in REQUIRED_CONFIG if key not in config]
+    if missing:
+        raise ValueError(f"run config lacks {', '.join(missing)}")
+    try:
+        return json.dumps(config, sort_keys=True)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"run config must be JSON-serializable: {exc}") from exc
+
+
+def _row_columns(rows: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Validate a chunk's columns as int64/float64 arrays.
+
+    ``beta`` may be absent or None for algorithms without one (stored NULL, read back as NaN);
+    ``run_id``, ``env`` and ``algo`` columns, if present, are ignored: they come from the run.
+    """
+    unknown = set(rows) - set(ROW_COLUMNS) - _RUN_COLUMNS
+    missing = [c for c in ROW_COLUMNS if c not in rows and c != "beta"]
+    if unknown or missing:
+        raise ValueError(
+            f"episode rows: missing {missing or 'nothing'}, unknown {sorted(unknown) or 'nothing'}"
+        )
+    out: dict[str, np.ndarray] = {}
+    for name in ROW_COLUMNS:
+        raw = rows.get(name)
+        if raw is None:
+            raw = np.full(len(np.asarray(rows["seed"])), np.nan)
+        column = np.asarray(raw)
+        if column.ndim != 1:
+            raise ValueError(f"episode rows: column {name!r} must be 1-D, got shape {column.shape}")
+        if name in _INT_COLUMNS:
+            if column.size and column.dtype.kind not in "biu":
+                raise ValueError(f"episode rows: column {name!r} must hold integers, got {column.dtype}")
+            column = column.astype(np.int64)
+        else:
+            column = column.astype(np.float64)
+        out[name] = column
+    if len({c.size for c in out.values()}) != 1:
+        sizes = {name: c.size for name, c in out.items()}
+        raise ValueError(f"episode rows: columns differ in length: {sizes}")
+    return out
+
+
+def _event_row(run_id: str, event: dict) -> tuple:
+    value = event.get("value")
+    if isinstance(value, np.generic):
+        value = value.item()
+    if not isinstance(value, (int, float, str)) or "episode" not in event or "param" not in event:
+        raise ValueError(f"event must be {{'episode': int, 'param': str, 'value': float | str}}, got {event!r}")
+    return run_id, int(event["episode"]), str(event["param"]), value
+
+
+def _pack(name: str, array: np.ndarray) -> tuple[bytes, str, str]:
+    """Raw bytes, dtype string and JSON shape: round-trips bit-exactly without pickle."""
+    array = np.ascontiguousarray(array)
+    if array.dtype.kind not in "biuf":
+        raise ValueError(f"state array {name!r} must be numeric, got {array.dtype}")
+    return array.tobytes(), array.dtype.str, json.dumps(list(array.shape))
+
+
+def _record(row: sqlite3.Row) -> RunRecord:
+    def stamp(t: float) -> datetime:
+        return datetime.fromtimestamp(t, timezone.utc)
+
+    return RunRecord(
+        run_id=row["run_id"],
+        label=row["label"],
+        config=json.loads(row["config_json"]),
+        status=row["status"],
+        error=row["error"],
+        episodes_done=int(row["episodes_done"]),
+        created=stamp(row["created"]),
+        updated=stamp(row["updated"]),
+        owner=row["owner"],
+    )
+
+
+def _columns(runs: list[tuple[str, dict, list[tuple]]]) -> dict[str, np.ndarray]:
+    """Stack fetched rows into contract-ordered numpy columns (NULL floats become NaN)."""
+    n = sum(len(rows) for _, _, rows in runs)
+    out: dict[str, np.ndarray] = {}
+    for name, key in (("run_id", None), ("env", "env"), ("algo", "algo")):
+        column = np.empty(n, dtype=object)
+        start = 0
+        for run_id, config, rows in runs:
+            column[start : start + len(rows)] = run_id if key is None else config[key]
+            start += len(rows)
+        out[name] = column
+    table = np.array([row for _, _, rows in runs for row in rows], dtype=np.float64)
+    table = table.reshape(n, len(ROW_COLUMNS))  # integers below 2**53 survive float64 exactly
+    for i, name in enumerate(ROW_COLUMNS):
+        out[name] = table[:, i].astype(np.int64 if name in _INT_COLUMNS else np.float64)
+    return out
+
+
+def _first_duplicate(conn: sqlite3.Connection, run_id: str,
+                     columns: dict[str, np.ndarray]) -> tuple[int, int]:
+    """An example (seed, episode) that collides, within the chunk or with stored rows."""
+    pairs = np.stack([columns["seed"], columns["episode"]], axis=1)
+    unique, counts = np.unique(pairs, axis=0, return_counts=True)
+    if (counts > 1).any():
+        seed, episode = unique[counts > 1][0]
+        return int(seed), int(episode)
+    for seed, episode in pairs.tolist():
+        if conn.execute(
+            "SELECT 1 FROM episodes WHERE run_id = ? AND seed = ? AND episode = ?",
+            (run_id, seed, episode),
+        ).fetchone():
+            return seed, episode
+    return -1, -1

@@ -1,0 +1,131 @@
+"""Headless training: a config in, a finished run out, chunk by chunk with a callback.
+
+The callback is Stable-Baselines3-style: ``on_chunk(run) -> bool``; returning False stops.
+The dashboard's RunManager drives the same ``Run`` object from a background thread.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rlinf.algorithms import AgentState, ChunkResult, Hyper, train_chunk
+from rlinf.config import TrainConfig
+from rlinf.envs import make_world
+from rlinf.export import EPISODE_COLUMNS, Q_COLUMNS
+from rlinf.history import History
+from rlinf.mdp import TabularMDP, compile_env
+from rlinf.policy import greedy_policy, softmax_policy
+
+
+def build_world(config: TrainConfig) -> TabularMDP:
+    """The compiled model a config trains on (its edits applied)."""
+    return compile_env(make_world(config.env, config.edits))
+
+
+def hyper_of(config: TrainConfig, mdp: TabularMDP) -> Hyper:
+    return Hyper(
+        algo=config.algo,
+        alpha=config.alpha,
+        gamma=config.gamma,
+        beta=config.beta,
+        eps_start=config.eps_start,
+        eps_end=config.eps_end,
+        eps_decay=config.eps_decay,
+        max_steps=config.resolved_max_steps(mdp.max_episode_steps),
+    )
+
+
+@dataclass
+class Run:
+    """One configuration trained over its seeds: model, learner state and record."""
+
+    config: TrainConfig
+    run_id: str
+    mdp: TabularMDP
+    hyper: Hyper
+    state: AgentState
+    history: History
+    world_rev: int = 0
+    events: list[dict] = field(default_factory=list)
+    """Parameter changes and world edits: {"episode", "param", "value"}."""
+
+    @classmethod
+    def start(cls, config: TrainConfig, run_id: str | None = None) -> "Run":
+        config.validate()
+        mdp = build_world(config)
+        return cls(
+            config=config,
+            run_id=run_id or config.default_run_id(),
+            mdp=mdp,
+            hyper=hyper_of(config, mdp),
+            state=AgentState.fresh(mdp, config.seed_list),
+            history=History(config.seeds, config.episodes),
+        )
+
+    @property
+    def episodes_done(self) -> int:
+        return self.state.episode
+
+    def step(self, n_episodes: int) -> ChunkResult:
+        """Train the next ``n_episodes`` episodes of every seed and record them."""
+        chunk = train_chunk(self.mdp, self.state, self.hyper, n_episodes)
+        self.history.append(chunk, self.hyper, self.world_rev)
+        return chunk
+
+    def policy(self) -> np.ndarray:
+        """float[n_seeds, S, A]: the policy without exploration (greedy or softmax)."""
+        q = self.state.q
+        return softmax_policy(q) if self.config.uses_beta else greedy_policy(q)
+
+    def episode_table(self, start: int = 0) -> dict[str, np.ndarray]:
+        """The episodes-CSV columns for episodes ``start``.. of every seed."""
+        rows = self.history.rows(self.config.seed_list, start)
+        n = len(rows["seed"])
+        rows["run_id"] = np.full(n, self.run_id, dtype=object)
+        rows["env"] = np.full(n, self.config.env, dtype=object)
+        rows["algo"] = np.full(n, self.config.algo, dtype=object)
+        rows["gamma"] = np.full(n, self.hyper.gamma)
+        if not self.config.uses_beta:
+            rows["beta"] = np.full(n, np.nan)
+        return {c: rows[c] for c in EPISODE_COLUMNS}
+
+    def q_table(self) -> dict[str, np.ndarray]:
+        """The Q-table-CSV columns for every seed's latest Q."""
+        return q_table(self.run_id, self.config.seed_list, self.state.q, self.policy(), self.mdp)
+
+
+def q_table(run_id: str, seeds: list[int], q: np.ndarray, pi: np.ndarray, mdp: TabularMDP) -> dict:
+    """Flatten per-seed Q and π into Q_COLUMNS rows (row/col from the grid, else -1)."""
+    n_seeds, n_s, n_a = q.shape
+    state = np.tile(np.repeat(np.arange(n_s), n_a), n_seeds)
+    cols = mdp.grid.shape[1] if mdp.grid is not None else 0
+    table = {
+        "run_id": np.full(state.size, run_id, dtype=object),
+        "seed": np.repeat(np.asarray(seeds), n_s * n_a),
+        "state": state,
+        "row": state // cols if cols else np.full(state.size, -1),
+        "col": state % cols if cols else np.full(state.size, -1),
+        "action": np.tile(np.arange(n_a), n_seeds * n_s),
+        "q": q.ravel(),
+        "pi": pi.ravel(),
+    }
+    return {c: table[c] for c in Q_COLUMNS}
+
+
+def train(
+    config: TrainConfig,
+    *,
+    run_id: str | None = None,
+    chunk_episodes: int = 50,
+    on_chunk: Callable[[Run], bool] | None = None,
+) -> Run:
+    """Train ``config`` to the end (or until ``on_chunk`` returns False)."""
+    run = Run.start(config, run_id)
+    while run.episodes_done < config.episodes:
+        run.step(min(chunk_episodes, config.episodes - run.episodes_done))
+        if on_chunk is not None and on_chunk(run) is False:
+            break
+    return run

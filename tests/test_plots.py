@@ -1,0 +1,197 @@
+"""Figure builders: read the built figures' data back and check what a viewer would see."""
+
+import gymnasium as gym
+import numpy as np
+import plotly.graph_objects as go
+import pytest
+
+from rlinf.mdp import GridGeometry, compile_env
+from rlinf.plots import (
+    CurveSeries,
+    bar_histogram,
+    grid_path,
+    grid_policy_arrows,
+    grid_q_triangles,
+    grid_values,
+    learning_curve,
+    lines,
+    q_table_heatmap,
+    shared_range,
+)
+
+UP, RIGHT, DOWN, LEFT = 0, 1, 2, 3  # CliffWalking's numbering
+
+
+@pytest.fixture(scope="module")
+def cliff() -> GridGeometry:
+    return compile_env(gym.make("CliffWalking-v1")).grid
+
+
+def _open_grid(rows: int, cols: int) -> GridGeometry:
+    vectors = np.array([[-1, 0], [0, 1], [1, 0], [0, -1]], dtype=np.float64)
+    return GridGeometry(
+        shape=(rows, cols), start=(0,), goals=(rows * cols - 1,), hazards=(1,),
+        unreachable=np.zeros(rows * cols, dtype=bool), action_vectors=vectors,
+    )
+
+
+def _one_hot(n_states: int, action: int, n_actions: int = 4) -> np.ndarray:
+    pi = np.zeros((n_states, n_actions))
+    pi[:, action] = 1.0
+    return pi
+
+
+def _pixel(fig: go.Figure, x: float, y: float) -> float:
+    heat = fig.data[0]
+    return heat.z[np.argmin(np.abs(heat.y - y)), np.argmin(np.abs(heat.x - x))]
+
+
+def test_learning_curve_draws_a_line_and_a_closed_band_per_series():
+    x = np.arange(5.0)
+    mean = np.array([np.nan, 1.0, 2.0, 3.0, 4.0])
+    series = [
+        CurveSeries("hard", x, mean, mean - 1, mean + 1),
+        CurveSeries("soft", x, x, x, x, color="red"),
+    ]
+    fig = learning_curve(series, y_title="return", x_title="episode", band_label="95% CI")
+    assert len(fig.data) == 4
+    band, line = fig.data[0], fig.data[1]
+    assert band.fill == "toself" and band.hoverinfo == "skip"
+    np.testing.assert_array_equal(band.x, [1, 2, 3, 4, 4, 3, 2, 1])
+    np.testing.assert_array_equal(band.y, [2, 3, 4, 5, 3, 2, 1, 0])
+    np.testing.assert_array_equal(line.y, mean)
+    assert fig.data[3].line.color == "red" and fig.data[2].fillcolor == "red"
+    assert "95% CI" in fig.layout.legend.title.text
+    assert fig.layout.xaxis.title.text == "episode"
+    fig.to_json()
+
+
+def test_grid_values_masks_unreachable_writes_values_and_marks_cells(cliff):
+    values = np.arange(48, dtype=float)
+    fig = grid_values(cliff, values, title="V", text_fmt=".2f", colorbar_title="V(s)")
+    heat, labels = fig.data
+    assert heat.z.shape == (4, 12)
+    assert np.isnan(heat.z[3, 1:11]).all()
+    assert heat.z[3, 0] == 36 and heat.z[3, 11] == 47 and heat.z[0, 5] == 5
+    assert heat.texttemplate == "%{z:.2f}"
+    assert sorted(labels.text) == sorted(["S", "G"] + ["✕"] * 10)
+    s = list(labels.text).index("S")
+    assert round(labels.x[s]) == 0 and round(labels.y[s]) == 3
+    assert fig.layout.yaxis.range[0] > fig.layout.yaxis.range[1]  # row 0 on top
+    assert fig.layout.yaxis.scaleanchor == "x"
+    assert grid_values(cliff, values, title="V", text_fmt=None).data[0].texttemplate is None
+    fig.to_json()
+
+
+@pytest.mark.parametrize(
+    ("action", "d_col", "d_row", "angle"),
+    [(RIGHT, 1, 0, 90), (LEFT, -1, 0, -90), (UP, 0, -1, 0), (DOWN, 0, 1, 180)],
+)
+def test_arrow_points_the_way_of_the_action(cliff, action, d_col, d_row, angle):
+    fig = grid_policy_arrows(cliff, _one_hot(48, action))
+    shafts, heads = fig.data[-2:]
+    start = 24  # row 2, col 0
+    i = list(heads.customdata[:, 0]).index(start)
+    x0, x1 = shafts.x[3 * i : 3 * i + 2]
+    y0, y1 = shafts.y[3 * i : 3 * i + 2]
+    assert (x0, y0) == (0, 2)
+    assert (x1 - x0, y1 - y0) == pytest.approx((0.45 * d_col, 0.45 * d_row))
+    assert (heads.x[i], heads.y[i]) == (x1, y1)
+    assert heads.marker.symbol == "arrow"
+    assert (heads.marker.angle[i] - angle) % 360 == pytest.approx(0)
+
+
+def test_arrow_length_follows_probability_and_skips_cells_with_no_choice(cliff):
+    pi = np.zeros((48, 4))
+    pi[:, RIGHT], pi[:, UP] = 0.8, 0.2
+    _, heads = grid_policy_arrows(cliff, pi).data[-2:]
+    states = heads.customdata[:, 0].astype(int)
+    assert set(states) == set(range(37))  # rows 0-2 and the start; not the cliff or the goal
+    right = heads.customdata[:, 1] == 0.8
+    np.testing.assert_allclose(heads.x[right] - states[right] % 12, 0.45 * 0.8)
+    np.testing.assert_allclose(heads.y[~right] - states[~right] // 12, -0.45 * 0.2)
+
+
+def test_frozen_lake_arrows_use_its_own_action_numbering():
+    geom = compile_env(gym.make("FrozenLake-v1")).grid
+    _, heads = grid_policy_arrows(geom, _one_hot(16, 2)).data[-2:]  # FrozenLake: 2 = right
+    np.testing.assert_allclose(heads.marker.angle, 90)
+
+
+def test_arrows_and_path_add_to_a_base_figure(cliff):
+    base = grid_values(cliff, np.zeros(48), title="V")
+    fig = grid_policy_arrows(cliff, np.full((48, 4), 0.25), base=base)
+    assert fig is base and len(fig.data) == 4
+    path = [36, 24, 25, 26, 35, 47]
+    fig = grid_path(cliff, path, base=fig)
+    assert fig is base and len(fig.data) == 5
+    np.testing.assert_array_equal(fig.data[-1].x, [0, 0, 1, 2, 11, 11])
+    np.testing.assert_array_equal(fig.data[-1].y, [3, 2, 2, 2, 2, 3])
+    fig.to_json()
+
+
+def test_trace_count_does_not_grow_with_the_grid():
+    counts = []
+    for rows, cols in [(4, 12), (30, 30)]:
+        geom = _open_grid(rows, cols)
+        n = rows * cols
+        fig = grid_values(geom, np.zeros(n), title="V")
+        grid_policy_arrows(geom, np.full((n, 4), 0.25), base=fig)
+        grid_path(geom, [0, 1, 2], base=fig)
+        triangles = grid_q_triangles(geom, np.zeros((n, 4)), title="Q")
+        counts.append((len(fig.data), len(triangles.data)))
+    assert counts[0] == counts[1] == (5, 3)
+
+
+def test_triangle_pixels_carry_the_q_of_the_action_they_face(cliff):
+    q = np.random.default_rng(0).normal(size=(48, 4))
+    fig = grid_q_triangles(cliff, q, title="Q")
+    s, row, col = 13, 1, 1
+    assert _pixel(fig, col + 0.35, row + 0.05) == q[s, RIGHT]
+    assert _pixel(fig, col - 0.35, row - 0.05) == q[s, LEFT]
+    assert _pixel(fig, col + 0.05, row - 0.35) == q[s, UP]
+    assert _pixel(fig, col - 0.05, row + 0.35) == q[s, DOWN]
+    assert np.isnan(_pixel(fig, 5, 3))  # a cliff cell
+    heat = fig.data[0]
+    assert heat.z.shape == (40, 120)
+    right_pixel = np.argmin(np.abs(heat.y - 1.05)), np.argmin(np.abs(heat.x - 1.35))
+    assert heat.text[right_pixel] == "state 13 · right (1)"
+    fig.to_json()
+
+
+def test_q_table_heatmap_puts_states_along_x():
+    q = np.random.default_rng(1).normal(size=(500, 6))
+    fig = q_table_heatmap(q, title="Taxi", action_names=["S", "N", "E", "W", "pick", "drop"])
+    assert len(fig.data) == 1
+    np.testing.assert_array_equal(fig.data[0].z, q.T)
+    assert list(fig.data[0].y) == ["S", "N", "E", "W", "pick", "drop"]
+
+
+def test_shared_range_ignores_nan():
+    assert shared_range(np.array([np.nan, -3.0, 1.0]), np.array([[2.0, np.nan]])) == (-3.0, 2.0)
+    assert shared_range(np.full(3, np.nan)) == (0.0, 1.0)
+    assert shared_range(np.array([2.0, 2.0])) == (1.5, 2.5)
+
+
+def test_bar_histogram_groups_one_trace_per_agent():
+    fig = bar_histogram(
+        ["near goal", "far goal", "none"],
+        {"hard": np.array([9, 1, 0]), "soft": np.array([4, 5, 1])},
+        title="goal reached",
+        y_title="rollouts",
+    )
+    assert [t.name for t in fig.data] == ["hard", "soft"] and fig.layout.barmode == "group"
+    np.testing.assert_array_equal(fig.data[1].y, [4, 5, 1])
+
+
+def test_lines_draw_bands_and_reference_levels_on_a_log_axis():
+    beta = np.logspace(-2, 1, 6)
+    fig = lines(
+        beta, {"soft": (np.ones(6), np.zeros(6), np.full(6, 2.0)), "entropy": np.arange(6.0)},
+        x_title="β", y_title="return", title="sweep", log_x=True, hlines={"hard Q": -13.0},
+    )
+    assert [t.fill for t in fig.data].count("toself") == 1
+    assert len(fig.data) == 4 and fig.layout.xaxis.type == "log"
+    ref = fig.data[-1]
+    assert ref.name == "hard Q" and list(ref.y) == [-13.0, -13.0]
+    assert list(ref.x) == pytest.approx([beta[0], beta[-1]])
