@@ -184,7 +184,7 @@ class RunStore:
         self._make_parent()
         with self._creation_lock():
             if not self.path.exists():
-                self._clear_stale_sidecars()
+                self._prepare_fresh_file()
             self._run(self._create_schema, write=True, wal=True)
         self._identity = self._file_identity()
         _OPEN_STORES.add(self)
@@ -545,11 +545,10 @@ class RunStore:
             if fd is not None:
                 os.close(fd)
 
-    def _clear_stale_sidecars(self) -> None:
-        """Remove ``-wal``/``-shm`` left by a deleted file, or refuse if a process still uses them."""
-        sidecars = [pathlib.Path(f"{self.path}{s}") for s in ("-wal", "-shm")]
-        if not any(p.exists() for p in sidecars):
-            return
+    def _prepare_fresh_file(self) -> None:
+        """Before creating the file: refuse while a removed predecessor is still open, else drop
+        its leftover ``-wal``/``-shm`` (SQLite would otherwise replay them into the new file)."""
+        sidecars = [pathlib.Path(f"{self.path}{suffix}") for suffix in ("-wal", "-shm")]
         held_here = any(s.path == self.path and not s._closed for s in list(_OPEN_STORES))
         if held_here or _shm_in_use(sidecars[1]):
             raise StoreError(
@@ -661,9 +660,7 @@ def _boot_id() -> str:
 
 
 def _shm_in_use(shm: pathlib.Path) -> bool:
-    """Whether another process holds SQLite's shared lock on a ``-shm`` file."""
-    if fcntl is None:
-        return True
+    """Whether another process holds SQLite's shared lock on a ``-shm`` file (True when unsure)."""
     try:
         fd = os.open(shm, os.O_RDWR)
     except FileNotFoundError:
@@ -671,6 +668,8 @@ def _shm_in_use(shm: pathlib.Path) -> bool:
     except OSError:
         return True
     try:
+        if fcntl is None:
+            return True
         fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB, 1, _SHM_DMS_BYTE)
         return False
     except OSError:
