@@ -29,8 +29,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the house rule for errors: one line on stderr, exit status 2."""
+
+    def error(self, message: str) -> None:
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="python -m rlinf",
         description="Tabular RL as inference: train Q / SARSA / Expected SARSA / soft Q, "
         "solve exactly, benchmark.",

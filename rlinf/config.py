@@ -62,7 +62,10 @@ class TrainConfig:
         for name in ("eps_start", "eps_end"):
             value = getattr(self, name)
             _check(0 <= value <= 1, f"{name.replace('_', '-')} must be in [0, 1], got {value}")
-        _check(self.eps_decay >= 0, f"eps-decay must be >= 0, got {self.eps_decay}")
+        _check(
+            self.eps_decay >= 0 and math.isfinite(self.eps_decay),
+            f"eps-decay must be a finite number >= 0, got {self.eps_decay}",
+        )
         _check(self.beta > 0 and math.isfinite(self.beta), f"beta must be > 0, got {self.beta}")
         if self.max_steps is not None:
             _check(self.max_steps >= 1, f"max-steps must be >= 1, got {self.max_steps}")

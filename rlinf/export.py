@@ -32,6 +32,9 @@ _FLOAT_COLUMNS = ("return", "epsilon", "alpha", "gamma", "entropy")
 _STR_COLUMNS = ("run_id", "env", "algo")
 MAX_IMPORT_BYTES = 256 * 1024 * 1024
 """Refuse imports larger than this (about 2.5 million rows)."""
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+"""The process umask, read once at import: written files get the usual mode, not mkstemp's 0600."""
 
 
 class CsvError(ValueError):
@@ -75,12 +78,17 @@ def write_csv(path: str | os.PathLike, text: str) -> None:
     target = writable_target(path)
     fd, tmp = tempfile.mkstemp(dir=target.parent if str(target.parent) else ".", prefix=".rlinf-")
     try:
-        with os.fdopen(fd, "w", newline="") as handle:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
             handle.write(text)
+        os.chmod(tmp, 0o666 & ~_UMASK)
         os.replace(tmp, target)
-    except OSError as exc:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
-        raise CsvError(f"cannot write {target}: {exc.strerror or exc}") from None
+        if isinstance(exc, UnicodeEncodeError):
+            raise CsvError(f"cannot write {target}: the text is not valid Unicode ({exc.reason})") from None
+        if isinstance(exc, OSError):
+            raise CsvError(f"cannot write {target}: {exc.strerror or exc}") from None
+        raise
 
 
 def concat(tables: Iterable[Mapping[str, np.ndarray]], columns: Sequence[str]) -> dict:
@@ -97,14 +105,17 @@ def read_episodes_csv(data: bytes | str | os.PathLike, *, max_bytes: int = MAX_I
     Nothing is evaluated: every cell is parsed as int, float or plain text.
     """
     raw = _read_bytes(data, max_bytes)
-    if b"\x00" in raw[:65536]:
+    if b"\x00" in raw:
         raise CsvError("not a CSV file: it contains binary data")
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError:
         raise CsvError("not a CSV file: it is not UTF-8 text") from None
-    reader = csv.reader(io.StringIO(text))
-    header = next(reader, None)
+    try:
+        rows = list(csv.reader(io.StringIO(text)))
+    except csv.Error as exc:
+        raise CsvError(f"not a readable CSV file: {exc}") from None
+    header = rows.pop(0) if rows else None
     if header is None:
         raise CsvError("the CSV is empty: expected a header row")
     expected = list(EPISODE_COLUMNS)
@@ -113,7 +124,6 @@ def read_episodes_csv(data: bytes | str | os.PathLike, *, max_bytes: int = MAX_I
         raise CsvError(f"missing column(s) {', '.join(missing)}: expected header {','.join(expected)}")
     if header[: len(expected)] != expected:
         raise CsvError(f"wrong header: expected it to start with {','.join(expected)}")
-    rows = list(reader)
     if not rows:
         raise CsvError("the CSV has a header but no rows")
     table = {}
@@ -138,11 +148,23 @@ def _read_bytes(data, max_bytes: int) -> bytes:
         except OSError as exc:
             raise CsvError(f"cannot read {path}: {exc.strerror or exc}") from None
         if size > max_bytes:
-            raise CsvError(f"{path} is {size / 2**20:.0f} MiB: imports are limited to {max_bytes / 2**20:.0f} MiB")
-        raw = path.read_bytes()
+            raise CsvError(f"{path} is {_size(size)}: imports are limited to {_size(max_bytes)}")
+        try:
+            raw = path.read_bytes()
+        except OSError as exc:
+            raise CsvError(f"cannot read {path}: {exc.strerror or exc}") from None
     if len(raw) > max_bytes:
-        raise CsvError(f"the file is {len(raw) / 2**20:.0f} MiB: imports are limited to {max_bytes / 2**20:.0f} MiB")
+        raise CsvError(f"the file is {_size(len(raw))}: imports are limited to {_size(max_bytes)}")
     return raw
+
+
+def _size(n_bytes: int) -> str:
+    """A byte count for a message: 512 bytes, 3.0 KiB, 256.0 MiB."""
+    if n_bytes < 1024:
+        return f"{n_bytes} bytes"
+    if n_bytes < 2**20:
+        return f"{n_bytes / 1024:.1f} KiB"
+    return f"{n_bytes / 2**20:.1f} MiB"
 
 
 def _parse_column(name: str, cells: list[str]) -> np.ndarray:

@@ -97,8 +97,9 @@ def make_env(env_id: str, **kwargs) -> gym.Env:
 
     try:
         return gym.make(env_id, **kwargs)
-    except gym.error.Error as exc:
-        raise EnvError(f"unknown env {env_id!r}: {exc}") from None
+    except (gym.error.Error, ImportError) as exc:  # ImportError: "module:Env-v0" ids
+        reason = " ".join(str(exc).split())  # gymnasium echoes the id, newlines and all
+        raise EnvError(f"unknown env {env_id!r}: {reason}") from None
 
 
 def compile_env(env: gym.Env | str) -> TabularMDP:

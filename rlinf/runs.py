@@ -25,7 +25,7 @@ from rlinf.config import TrainConfig
 from rlinf.envs import CellEdit
 from rlinf.history import History
 from rlinf.mdp import TabularMDP
-from rlinf.training import Run, build_world
+from rlinf.training import Run, build_world, episode_table, q_table
 
 ACTIVE = ("running", "paused")
 """Statuses that hold a worker thread."""
@@ -61,9 +61,13 @@ class Snapshot:
     def episodes_done(self) -> int:
         return self.history.n
 
-    @property
-    def seeds(self) -> list[int]:
-        return self.config.seed_list
+    def episode_table(self) -> dict[str, np.ndarray]:
+        """The run so far in the episodes-CSV contract."""
+        return episode_table(self.run_id, self.config, self.hyper.gamma, self.history)
+
+    def q_table(self) -> dict[str, np.ndarray]:
+        """The latest Q-tables in the Q-table-CSV contract."""
+        return q_table(self.run_id, self.config, self.q, self.mdp)
 
 
 class LiveRun:

@@ -4,9 +4,12 @@ Runs must survive page reloads, app restarts and killed processes, so each train
 written in one transaction and a run can be continued from its stored state. Arrays are kept as
 raw bytes with their dtype and shape; nothing read from the store is ever unpickled or executed.
 
-Concurrency: one SQLite connection per thread (``threading.local``), the database in WAL mode so
-readers never wait for writers, every write inside ``BEGIN IMMEDIATE`` with a 5 s busy timeout
-and a bounded retry, so trainer threads, a dashboard and a CLI process can share one file.
+Concurrency: one SQLite connection per thread (``threading.local``; ``check_same_thread=False``
+only so :meth:`RunStore.close` can close them all), the database in WAL mode so readers never
+wait for writers, every write inside ``BEGIN IMMEDIATE`` with a 5 s busy timeout and a bounded
+retry, so trainer threads, a dashboard and a CLI process can share one file on one host.
+``synchronous=NORMAL``: a killed process loses nothing committed; a power cut may lose the last
+chunks, never half of one.
 
 Interrupted runs: each run records its owner as ``host:pid:start-token``; a ``running`` run whose
 owner process is gone (no such pid, a zombie, or the pid now belongs to a process with another
@@ -17,7 +20,9 @@ Removed file: Linux keeps an unlinked open file alive, so a store whose file was
 open keeps serving reads from the old copy, but refuses writes with a :class:`StoreError` (they
 would be lost when the process ends). Opening the path again creates a fresh store once no
 process still holds the removed file's ``-wal``/``-shm``; until then the open is refused, because
-SQLite would mix the old and new files (https://sqlite.org/howtocorrupt.html#unlink).
+SQLite would mix the old and new files (https://sqlite.org/howtocorrupt.html#unlink). (If the
+``-wal``/``-shm`` were deleted too while another process has the store open, nothing can tell:
+do not delete a store that is in use.)
 """
 
 from __future__ import annotations
@@ -158,10 +163,17 @@ class RunState:
 
 
 class _Conn:
-    """Holds one thread's connection; weak-referenceable, unlike ``sqlite3.Connection``."""
+    """One thread's connection, closed when its thread ends (a dropped, unclosed connection
+    leaks file descriptors); weak-referenceable, unlike ``sqlite3.Connection``."""
 
     def __init__(self, conn: sqlite3.Connection) -> None:
         self.conn = conn
+        self.pid = os.getpid()
+
+    def __del__(self) -> None:
+        if os.getpid() == self.pid:  # a forked child must never close its parent's connection
+            with contextlib.suppress(Exception):
+                self.conn.close()
 
 
 _OPEN_STORES: weakref.WeakSet[RunStore] = weakref.WeakSet()
@@ -221,7 +233,7 @@ class RunStore:
         episodes_done: int,
         events: Sequence[dict] = (),
     ) -> None:
-        """Write one chunk's rows, events and the latest state in one transaction: all or nothing."""
+        """Write a chunk's rows, events and latest state in one transaction: all or nothing."""
         columns = _row_columns(rows)
         event_rows = [_event_row(run_id, e) for e in events]
         arrays = {"q": np.asarray(q), "rng": np.asarray(rng), "visits": np.asarray(visits)}
@@ -270,21 +282,22 @@ class RunStore:
     def set_status(self, run_id: str, status: str, error: str | None = None) -> None:
         """Change a run's status; ``running`` also makes this process its owner (continuing it)."""
         if status not in STATUSES:
-            raise ValueError(f"unknown run status {status!r}; expected one of {', '.join(STATUSES)}")
+            expected = ", ".join(STATUSES)
+            raise ValueError(f"unknown run status {status!r}; expected one of {expected}")
 
         def txn(conn: sqlite3.Connection) -> None:
             if status == "running":
-                sql = "UPDATE runs SET status = ?, error = ?, updated = ?, owner = ? WHERE run_id = ?"
+                sql = "UPDATE runs SET status = ?, error = ?, updated = ?, owner = ? "
                 args: tuple = (status, error, time.time(), process_owner(), run_id)
             else:
-                sql = "UPDATE runs SET status = ?, error = ?, updated = ? WHERE run_id = ?"
+                sql = "UPDATE runs SET status = ?, error = ?, updated = ? "
                 args = (status, error, time.time(), run_id)
-            self._require(conn.execute(sql, args).rowcount, run_id)
+            self._require(conn.execute(sql + "WHERE run_id = ?", args).rowcount, run_id)
 
         self._run(txn, write=True)
 
     def mark_interrupted(self) -> list[str]:
-        """Mark ``running`` runs whose owner process is gone as ``interrupted``; return their ids."""
+        """Mark ``running`` runs whose owner process is gone as ``interrupted``; return them."""
 
         def txn(conn: sqlite3.Connection) -> list[str]:
             rows = conn.execute("SELECT run_id, owner FROM runs WHERE status = 'running'")
@@ -351,7 +364,8 @@ class RunStore:
                 self._require(row is not None, run_id)
                 cursor = conn.cursor()
                 cursor.row_factory = None  # plain tuples: several times faster than sqlite3.Row
-                out.append((run_id, json.loads(row[0]), cursor.execute(_SELECT_ROWS, (run_id,)).fetchall()))
+                rows = cursor.execute(_SELECT_ROWS, (run_id,)).fetchall()
+                out.append((run_id, json.loads(row[0]), rows))
             return out
 
         return _columns(self._run(txn))
@@ -579,14 +593,18 @@ class RunStore:
         code, where = _code(exc), f"run store {self.path}"
         hint = "set RLINF_DB to a writable path"
         if code == sqlite3.SQLITE_READONLY:
-            return StoreError(f"{where} is read-only ({exc}); make it writable or {hint}")
+            return StoreError(
+                f"{where} is read-only ({exc}); make it and its directory writable, or {hint}"
+            )
         if code in (sqlite3.SQLITE_CANTOPEN, sqlite3.SQLITE_PERM, sqlite3.SQLITE_AUTH):
             return StoreError(
                 f"cannot open {where} ({exc}); check that it and its directory are writable, "
                 f"or {hint}"
             )
         if code == sqlite3.SQLITE_FULL:
-            return StoreError(f"{where}: the disk is full; earlier chunks are safe - free space or {hint}")
+            return StoreError(
+                f"{where}: the disk is full; earlier chunks are safe - free space or {hint}"
+            )
         if code == sqlite3.SQLITE_IOERR:
             return StoreError(
                 f"{where}: the disk refused a write or read ({exc}); earlier chunks are safe - "
@@ -700,35 +718,37 @@ def _config_json(config: dict) -> str:
 
 
 def _row_columns(rows: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Validate a chunk's columns as int64/float64 arrays.
+    """Validate a chunk's columns as equal-length int64/float64 arrays.
 
     ``beta`` may be absent or None for algorithms without one (stored NULL, read back as NaN);
-    ``run_id``, ``env`` and ``algo`` columns, if present, are ignored: they come from the run.
+    a chunk without episodes (a state-only save) may omit any column; ``run_id``, ``env`` and
+    ``algo`` columns, if present, are ignored: they come from the run.
     """
-    unknown = set(rows) - set(ROW_COLUMNS) - _RUN_COLUMNS
-    missing = [c for c in ROW_COLUMNS if c not in rows and c != "beta"]
+    unknown = sorted(set(rows) - set(ROW_COLUMNS) - _RUN_COLUMNS)
+    given = {k: np.asarray(v) for k, v in rows.items() if k in ROW_COLUMNS and v is not None}
+    for name, column in given.items():
+        if column.ndim != 1:
+            raise ValueError(f"episode rows: column {name!r} must be 1-D, got shape {column.shape}")
+    sizes = {name: column.size for name, column in given.items()}
+    if len(set(sizes.values())) > 1:
+        raise ValueError(f"episode rows: columns differ in length: {sizes}")
+    n = next(iter(sizes.values()), 0)
+    missing = [name for name in ROW_COLUMNS if name not in given and name != "beta"] if n else []
     if unknown or missing:
         raise ValueError(
-            f"episode rows: missing {missing or 'nothing'}, unknown {sorted(unknown) or 'nothing'}"
+            f"episode rows: missing {missing or 'nothing'}, unknown {unknown or 'nothing'}"
         )
     out: dict[str, np.ndarray] = {}
     for name in ROW_COLUMNS:
-        raw = rows.get(name)
-        if raw is None:
-            raw = np.full(len(np.asarray(rows["seed"])), np.nan)
-        column = np.asarray(raw)
-        if column.ndim != 1:
-            raise ValueError(f"episode rows: column {name!r} must be 1-D, got shape {column.shape}")
+        column = given.get(name, np.full(n, np.nan))
         if name in _INT_COLUMNS:
             if column.size and column.dtype.kind not in "biu":
-                raise ValueError(f"episode rows: column {name!r} must hold integers, got {column.dtype}")
-            column = column.astype(np.int64)
+                raise ValueError(
+                    f"episode rows: column {name!r} must hold integers, got {column.dtype}"
+                )
+            out[name] = column.astype(np.int64)
         else:
-            column = column.astype(np.float64)
-        out[name] = column
-    if len({c.size for c in out.values()}) != 1:
-        sizes = {name: c.size for name, c in out.items()}
-        raise ValueError(f"episode rows: columns differ in length: {sizes}")
+            out[name] = column.astype(np.float64)
     return out
 
 
@@ -737,7 +757,9 @@ def _event_row(run_id: str, event: dict) -> tuple:
     if isinstance(value, np.generic):
         value = value.item()
     if not isinstance(value, (int, float, str)) or "episode" not in event or "param" not in event:
-        raise ValueError(f"event must be {{'episode': int, 'param': str, 'value': float | str}}, got {event!r}")
+        raise ValueError(
+            f"event must be {{'episode': int, 'param': str, 'value': float | str}}, got {event!r}"
+        )
     return run_id, int(event["episode"]), str(event["param"]), value
 
 

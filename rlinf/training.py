@@ -75,30 +75,32 @@ class Run:
         self.history.append(chunk, self.hyper, self.world_rev)
         return chunk
 
-    def policy(self) -> np.ndarray:
-        """float[n_seeds, S, A]: the policy without exploration (greedy or softmax)."""
-        q = self.state.q
-        return softmax_policy(q) if self.config.uses_beta else greedy_policy(q)
-
     def episode_table(self, start: int = 0) -> dict[str, np.ndarray]:
         """The episodes-CSV columns for episodes ``start``.. of every seed."""
-        rows = self.history.rows(self.config.seed_list, start)
-        n = len(rows["seed"])
-        rows["run_id"] = np.full(n, self.run_id, dtype=object)
-        rows["env"] = np.full(n, self.config.env, dtype=object)
-        rows["algo"] = np.full(n, self.config.algo, dtype=object)
-        rows["gamma"] = np.full(n, self.hyper.gamma)
-        if not self.config.uses_beta:
-            rows["beta"] = np.full(n, np.nan)
-        return {c: rows[c] for c in EPISODE_COLUMNS}
+        return episode_table(self.run_id, self.config, self.hyper.gamma, self.history, start)
 
     def q_table(self) -> dict[str, np.ndarray]:
         """The Q-table-CSV columns for every seed's latest Q."""
-        return q_table(self.run_id, self.config.seed_list, self.state.q, self.policy(), self.mdp)
+        return q_table(self.run_id, self.config, self.state.q, self.mdp)
 
 
-def q_table(run_id: str, seeds: list[int], q: np.ndarray, pi: np.ndarray, mdp: TabularMDP) -> dict:
-    """Flatten per-seed Q and π into Q_COLUMNS rows (row/col from the grid, else -1)."""
+def episode_table(run_id: str, config: TrainConfig, gamma: float, history: History, start: int = 0) -> dict:
+    """EPISODE_COLUMNS rows of a history (beta empty for algorithms without one)."""
+    rows = history.rows(config.seed_list, start)
+    n = len(rows["seed"])
+    rows["run_id"] = np.full(n, run_id, dtype=object)
+    rows["env"] = np.full(n, config.env, dtype=object)
+    rows["algo"] = np.full(n, config.algo, dtype=object)
+    rows["gamma"] = np.full(n, gamma)
+    if not config.uses_beta:
+        rows["beta"] = np.full(n, np.nan)
+    return {c: rows[c] for c in EPISODE_COLUMNS}
+
+
+def q_table(run_id: str, config: TrainConfig, q: np.ndarray, mdp: TabularMDP) -> dict:
+    """Per-seed Q and its policy without exploration as Q_COLUMNS rows (row/col -1 off-grid)."""
+    seeds = config.seed_list
+    pi = softmax_policy(q) if config.uses_beta else greedy_policy(q)
     n_seeds, n_s, n_a = q.shape
     state = np.tile(np.repeat(np.arange(n_s), n_a), n_seeds)
     cols = mdp.grid.shape[1] if mdp.grid is not None else 0

@@ -1,0 +1,161 @@
+"""Dashboard figures from run records: learning curves over seeds and pictures of an agent.
+
+Pure functions (data in, plotly figure out) on top of ``stats`` and ``plots``, so pages only
+lay figures out and tests can read every number that is drawn.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import plotly.graph_objects as go
+
+from rlinf import plots, stats
+from rlinf.history import History
+from rlinf.mdp import TabularMDP
+from rlinf.policy import greedy_policy, logsumexp, softmax_policy
+from rlinf.rollout import greedy_path
+
+METRICS = {
+    "return": ("returns", "return per episode"),
+    "length": ("lengths", "episode length (steps)"),
+    "entropy": ("entropy", "policy entropy (nats)"),
+}
+SMOOTHINGS = ("ema", "window", "none")
+
+
+@dataclass(frozen=True)
+class CurveOptions:
+    """How learning curves are summarised and drawn."""
+
+    metric: str = "return"
+    x_axis: str = "episodes"
+    """"episodes" or "steps" (mean cumulative environment steps over seeds)."""
+    smoothing: str = "ema"
+    """"ema" (TensorBoard's debiased EMA), "window" (the study's moving window) or "none"."""
+    ema_weight: float = 0.9
+    window: int = 20
+    band: str = "ci95"
+    """"std", "sem" or "ci95" across seeds."""
+    max_points: int = 600
+    """Curves are thinned to this many points so a refresh stays cheap."""
+
+
+def curve_series(name: str, history: History, opts: CurveOptions) -> plots.CurveSeries:
+    """Smooth each seed, then summarise across seeds as mean and band, then thin."""
+    values = getattr(history, METRICS[opts.metric][0])[:, : history.n].astype(np.float64)
+    if opts.smoothing == "ema":
+        values = stats.smooth_ema(values, opts.ema_weight)
+    elif opts.smoothing == "window":
+        values = stats.moving_average(values, max(1, opts.window))
+    mean, lo, hi = stats.band(values, opts.band)
+    if opts.x_axis == "steps":
+        x = history.steps().mean(axis=0)
+    else:
+        x = np.arange(history.n, dtype=np.float64)
+    x, mean, lo, hi = stats.downsample(x, mean, lo, hi, max_points=opts.max_points)
+    return plots.CurveSeries(name, x, mean, lo, hi)
+
+
+def curves_figure(sources: Sequence[tuple[str, History]], opts: CurveOptions, *, title: str = "") -> go.Figure:
+    """One chart of ``opts.metric`` for several runs, each a mean over its seeds with a band."""
+    series = [curve_series(name, h, opts) for name, h in sources if h.n > 0]
+    smooth = {"ema": f"EMA {opts.ema_weight:g}", "window": f"window {opts.window}", "none": "raw"}[opts.smoothing]
+    n_seeds = sorted({h.n_seeds for _, h in sources}) or [0]
+    seeds = f"{n_seeds[0]}" if len(n_seeds) == 1 else f"{n_seeds[0]}–{n_seeds[-1]}"
+    return plots.learning_curve(
+        series,
+        y_title=f"{METRICS[opts.metric][1]} ({smooth})",
+        x_title="environment steps" if opts.x_axis == "steps" else "episode",
+        band_label=f"{stats.BAND_LABELS[opts.band]} over {seeds} seeds",
+        title=title,
+    )
+
+
+@dataclass(frozen=True)
+class AgentPicture:
+    """What the grid pictures of one agent need, in reward units (soft Q divided by β)."""
+
+    q: np.ndarray
+    v: np.ndarray
+    pi: np.ndarray
+    path: list[int]
+    visits: np.ndarray
+
+
+def agent_picture(mdp: TabularMDP, q: np.ndarray, visits: np.ndarray, *, soft: bool, beta: float) -> AgentPicture:
+    """V, π and the greedy path of a Q-table (one seed, or the mean over seeds)."""
+    if soft:
+        pi = softmax_policy(q)
+        v = logsumexp(q) / beta
+        q = q / beta
+    else:
+        pi = greedy_policy(q)
+        v = q.max(axis=1)
+    v = np.where(mdp.terminal, 0.0, v)
+    if mdp.grid is not None:  # cells the agent never stands in stay out of colour scales
+        v = np.where(mdp.grid.unreachable, np.nan, v)
+        q = np.where(mdp.grid.unreachable[:, None], np.nan, q)
+    return AgentPicture(q=q, v=v, pi=pi, path=greedy_path(mdp, q), visits=visits)
+
+
+def value_figure(mdp: TabularMDP, pic: AgentPicture, *, title: str, zrange=(None, None)) -> go.Figure:
+    """V(s) with its value in each cell, π as arrows and the greedy path on top."""
+    if mdp.grid is None:
+        return plots.q_table_heatmap(pic.q, title=title)
+    fig = plots.grid_values(mdp.grid, pic.v, title=title, zmin=zrange[0], zmax=zrange[1], colorbar_title="V")
+    plots.grid_policy_arrows(mdp.grid, pic.pi, base=fig)
+    return plots.grid_path(mdp.grid, pic.path, base=fig)
+
+
+def q_figure(mdp: TabularMDP, pic: AgentPicture, *, title: str, zrange=(None, None)) -> go.Figure:
+    """The four Q-values of each cell as triangles (a states × actions table off-grid)."""
+    if mdp.grid is None:
+        return plots.q_table_heatmap(pic.q, title=title)
+    return plots.grid_q_triangles(mdp.grid, pic.q, title=title, zmin=zrange[0], zmax=zrange[1])
+
+
+def visits_figure(mdp: TabularMDP, pic: AgentPicture, *, title: str) -> go.Figure:
+    """Where the agent has been: log10(1 + visits), the count itself on hover and in the cell."""
+    counts = pic.visits.astype(np.float64)
+    if mdp.grid is None:
+        return plots.q_table_heatmap(counts[:, None], title=title, action_names=["visits"])
+    return plots.grid_values(
+        mdp.grid, np.log10(1 + counts), title=title, colorscale="Magma", text_fmt=None,
+        colorbar_title="log10(1+n)",
+    )  # fmt: skip
+
+
+def shared_range(pictures: Sequence[AgentPicture], field: str) -> tuple[float, float]:
+    """One colour scale for several agents (hard and soft side by side)."""
+    return plots.shared_range(*[getattr(p, field) for p in pictures])
+
+
+def episode_animation(mdp: TabularMDP, base: go.Figure, states: Sequence[int], *, title: str) -> go.Figure:
+    """The agent's position step by step over a picture, played in the browser (plotly frames)."""
+    if mdp.grid is None:
+        raise ValueError("watching an agent needs a grid world")
+    cols = mdp.grid.shape[1]
+    rows, cols_ = np.divmod(np.asarray(states), cols)
+    fig = go.Figure(base)
+    fig.add_trace(go.Scatter(x=[cols_[0]], y=[rows[0]], mode="markers", name="agent",
+                             marker=dict(size=22, color="orange", line=dict(color="black", width=2))))  # fmt: skip
+    agent = len(fig.data) - 1
+    fig.frames = [
+        go.Frame(data=[go.Scatter(x=[c], y=[r])], traces=[agent], name=str(t))
+        for t, (r, c) in enumerate(zip(rows, cols_))
+    ]
+    steps = [dict(method="animate", label=str(t), args=[[str(t)], dict(mode="immediate", frame=dict(duration=0, redraw=False))])
+             for t in range(len(states))]  # fmt: skip
+    fig.update_layout(
+        title=title,
+        updatemenus=[dict(type="buttons", showactive=False, x=0, y=-0.12, xanchor="left", buttons=[
+            dict(label="▶ play", method="animate",
+                 args=[None, dict(frame=dict(duration=250, redraw=False), fromcurrent=True)]),
+            dict(label="⏸", method="animate", args=[[None], dict(mode="immediate", frame=dict(duration=0))]),
+        ])],
+        sliders=[dict(steps=steps, x=0.12, len=0.88, y=-0.05, currentvalue=dict(prefix="step "))],
+    )  # fmt: skip
+    return fig

@@ -1,0 +1,73 @@
+"""Episodes played by a fixed policy on the compiled model: to watch an agent, count where
+rollouts end, and draw the greedy path."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rlinf.mdp import TabularMDP
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One played episode: states[t] --actions[t]--> states[t+1], rewards[t]."""
+
+    states: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    terminated: bool
+
+    @property
+    def total_return(self) -> float:
+        return float(self.rewards.sum())
+
+    @property
+    def final_state(self) -> int:
+        return int(self.states[-1])
+
+
+def play(mdp: TabularMDP, pi: np.ndarray, *, seed: int = 0, max_steps: int = 500) -> Episode:
+    """Sample one episode of policy ``pi`` (float[S, A]) from the start distribution."""
+    rng = np.random.default_rng(seed)
+    s = int(rng.choice(mdp.n_states, p=mdp.start))
+    states, actions, rewards = [s], [], []
+    done = False
+    for _ in range(max_steps):
+        a = int(rng.choice(mdp.n_actions, p=pi[s] / pi[s].sum()))
+        k = int(rng.choice(mdp.prob.shape[2], p=mdp.prob[s, a]))
+        s, r, done = int(mdp.next_state[s, a, k]), float(mdp.reward[s, a, k]), bool(mdp.terminated[s, a, k])
+        states.append(s)
+        actions.append(a)
+        rewards.append(r)
+        if done:
+            break
+    return Episode(np.array(states), np.array(actions, dtype=np.int64), np.array(rewards), done)
+
+
+def final_states(mdp: TabularMDP, pi: np.ndarray, n: int, *, seed: int = 0, max_steps: int = 500) -> np.ndarray:
+    """int[n]: where each of ``n`` rollouts ended (its last state; -1 if it hit the cap)."""
+    out = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        episode = play(mdp, pi, seed=seed + i, max_steps=max_steps)
+        out[i] = episode.final_state if episode.terminated else -1
+    return out
+
+
+def greedy_path(mdp: TabularMDP, q: np.ndarray, *, max_steps: int = 200) -> list[int]:
+    """States visited by argmax Q from the most likely start, taking the most likely outcome,
+    until termination, a repeated state, or ``max_steps``."""
+    s = int(np.argmax(mdp.start))
+    path = [s]
+    seen = {s}
+    for _ in range(max_steps):
+        a = int(np.argmax(q[s]))
+        k = int(np.argmax(mdp.prob[s, a]))
+        done = bool(mdp.terminated[s, a, k])
+        s = int(mdp.next_state[s, a, k])
+        path.append(s)
+        if done or s in seen:
+            break
+        seen.add(s)
+    return path

@@ -1,0 +1,51 @@
+"""Process-wide resources (run manager, run store) and the session's list of runs."""
+
+from __future__ import annotations
+
+import os
+
+import streamlit as st
+
+from rlinf.runs import RunManager, warm_up
+from rlinf.store import RunStore, StoreError
+
+MAX_ACTIVE = int(os.environ.get("RLINF_MAX_RUNS", "8"))
+"""Server-wide cap on runs training at once (RLINF_MAX_RUNS)."""
+IDLE_TIMEOUT_S = float(os.environ.get("RLINF_IDLE_TIMEOUT", "600"))
+"""A run nobody has looked at for this long stops itself (RLINF_IDLE_TIMEOUT, seconds)."""
+
+
+@st.cache_resource
+def manager() -> RunManager:
+    """The one RunManager of this server process, with the run store if it can be opened."""
+    store, _ = _store()
+    warm_up()
+    return RunManager(max_active=MAX_ACTIVE, idle_timeout=IDLE_TIMEOUT_S, store=store)
+
+
+@st.cache_resource
+def _store() -> tuple[RunStore | None, str | None]:
+    try:
+        store = RunStore(os.environ.get("RLINF_DB") or RunStore.default_path())
+        store.mark_interrupted()
+        return store, None
+    except (StoreError, OSError) as exc:
+        return None, str(exc)
+
+
+def store() -> RunStore | None:
+    return _store()[0]
+
+
+def store_problem() -> str | None:
+    """Why the run store could not be opened (runs then live only in memory)."""
+    return _store()[1]
+
+
+def session_run_ids() -> list[str]:
+    """This browser's runs: kept in the URL (?run=...) so a reload (F5) finds them again."""
+    return list(dict.fromkeys(st.query_params.get_all("run")))
+
+
+def set_session_run_ids(run_ids: list[str]) -> None:
+    st.query_params["run"] = list(dict.fromkeys(run_ids))
