@@ -19,18 +19,25 @@ from rlinf.training import build_world, hyper_of
 ENV = "CliffWalking-v1"
 
 
-def kernel_rate(algo: str, n_seeds: int, episodes: int, repeats: int = 3) -> float:
-    """Best agent-steps/s over ``repeats`` runs of ``n_seeds`` seeds (compiled beforehand)."""
-    config = TrainConfig(env=ENV, algo=algo, episodes=episodes, seeds=n_seeds)
+def kernel_rate(algo: str, n_seeds: int, episodes: int, *, parallel: bool, repeats: int = 3) -> float:
+    """Best agent-steps/s over ``repeats`` trainings of ``n_seeds`` seeds.
+
+    ``parallel`` trains the seeds in one call (spread over the cores); otherwise one seed after
+    another on the calling thread, i.e. one core.
+    """
+    config = TrainConfig(env=ENV, algo=algo, episodes=episodes)
     mdp = build_world(config)
     hyper = hyper_of(config, mdp)
     train_chunk(mdp, AgentState.fresh(mdp, [0]), hyper, 2)  # compile / load the cache
     best = 0.0
     for r in range(repeats):
-        state = AgentState.fresh(mdp, [1000 * r + s for s in range(n_seeds)])
+        seeds = [1000 * r + s for s in range(n_seeds)]
         t0 = time.perf_counter()
-        chunk = train_chunk(mdp, state, hyper, episodes)
-        best = max(best, chunk.steps / (time.perf_counter() - t0))
+        if parallel:
+            steps = train_chunk(mdp, AgentState.fresh(mdp, seeds), hyper, episodes).steps
+        else:
+            steps = sum(train_chunk(mdp, AgentState.fresh(mdp, [s]), hyper, episodes).steps for s in seeds)
+        best = max(best, steps / (time.perf_counter() - t0))
     return best
 
 
@@ -68,17 +75,19 @@ def study_rate(soft: bool, budget_s: float = 3.0, beta: float = 1.0) -> float:
 
 
 def main(episodes: int = 1000, seeds: int = 8, budget_s: float = 3.0) -> None:
-    """Print the table: per algorithm, 1-core and all-core rates, and ratios to the study."""
+    """Print the table: per algorithm, 1-core and all-core rates over ``seeds`` seeds, and the
+    1-core rate's ratio to the study's loop (q and the hard baselines against the study's
+    q_learning, soft against its soft_q_learning)."""
     cores = os.cpu_count() or 1
     print(f"rlinf bench on {ENV}: {episodes} episodes per seed, study defaults "
           f"(alpha 0.8, gamma 0.95, eps 0.9->0.1 by 0.001, beta 1), {cores} cores")  # fmt: skip
     study = {"q": study_rate(False, budget_s), "soft": study_rate(True, budget_s)}
     print(f"study as printed (python loop over env.step): q {study['q']:,.0f} steps/s, "
           f"soft {study['soft']:,.0f} steps/s")  # fmt: skip
-    print(f"{'algo':<16}{'1 core steps/s':>16}{f'{seeds} seeds steps/s':>20}{'multi/1':>9}{'vs study':>10}")
+    print(f"{'algo':<16}{'1 core steps/s':>16}{f'{cores} cores steps/s':>18}{'multi/1':>9}{'vs study':>10}")
     for algo in ALGOS:
-        one = kernel_rate(algo, 1, episodes)
-        many = kernel_rate(algo, seeds, episodes)
+        one = kernel_rate(algo, seeds, episodes, parallel=False)
+        many = kernel_rate(algo, seeds, episodes, parallel=True)
         ref = study["soft" if algo == "soft" else "q"]
-        print(f"{algo:<16}{one:>16,.0f}{many:>20,.0f}{many / one:>8.2f}x{one / ref:>9.0f}x")
+        print(f"{algo:<16}{one:>16,.0f}{many:>18,.0f}{many / one:>8.2f}x{one / ref:>9.0f}x")
     print("targets: q >= 10,000,000 and soft >= 5,000,000 steps/s on one core; >= 100x the study")

@@ -14,8 +14,9 @@ from rlinf.config import ALGOS, ConfigError, TrainConfig
 from rlinf.exact import METHODS, SolverError, evaluate, solve
 from rlinf.export import EPISODE_COLUMNS, Q_COLUMNS, CsvError, to_csv_text, write_csv, writable_target
 from rlinf.mdp import EnvError, compile_env
+from rlinf.store import StoreError
 
-USAGE_ERRORS = (ConfigError, EnvError, CsvError, SolverError, ValueError)
+USAGE_ERRORS = (ConfigError, EnvError, CsvError, SolverError, StoreError, ValueError)
 """Errors a user's input can cause: reported in one line, exit status 2."""
 
 
@@ -45,6 +46,9 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_train(sub)
     _add_solve(sub)
+    _add_sweep(sub)
+    _add_runs(sub)
+    _add_multigoal(sub)
     bench = sub.add_parser("bench", help="agent-steps/s of every kernel beside the study's own loop")
     bench.add_argument("--episodes", type=int, default=1000, help="episodes per seed (default 1000)")
     bench.add_argument("--seeds", type=int, default=8, help="seeds for the multi-core rate (default 8)")
@@ -70,9 +74,11 @@ def _add_train(sub) -> None:
     p.add_argument("--beta", type=float, default=d.beta, help="reward scale / inverse temperature of soft Q (default 1)")
     p.add_argument("--max-steps", type=int, default=None,
                    help="step cap per episode (default: the env's registered limit, else 10000)")  # fmt: skip
-    p.add_argument("--out", required=True, help="episodes CSV to write")
+    p.add_argument("--out", help="episodes CSV to write (needed unless --save)")
     p.add_argument("--q-out", help="also write the final Q-table CSV here")
     p.add_argument("--run-id", help="run id in the CSV (default: derived from the config)")
+    p.add_argument("--save", action="store_true",
+                   help="also keep the run in the run store ($RLINF_DB), chunk by chunk")  # fmt: skip
     p.set_defaults(handler=_train)
 
 
@@ -97,7 +103,10 @@ def _train(args: argparse.Namespace) -> int:
         alpha=args.alpha, gamma=args.gamma, eps_start=args.eps_start, eps_end=args.eps_end,
         eps_decay=args.eps_decay, beta=args.beta, max_steps=args.max_steps,
     ).validate()  # fmt: skip
-    writable_target(args.out)
+    if args.out:
+        writable_target(args.out)
+    elif not args.save:
+        raise ValueError("give --out FILE, --save, or both")
     if args.q_out:
         writable_target(args.q_out)
     bar = tqdm(total=config.episodes, unit="ep", file=sys.stderr, disable=not sys.stderr.isatty())
@@ -106,15 +115,23 @@ def _train(args: argparse.Namespace) -> int:
         bar.update(run.episodes_done - bar.n)
         return True
 
-    run = train(config, run_id=args.run_id, on_chunk=progress)
+    if args.save:
+        from rlinf import library
+
+        store = library.open_store()
+        run = library.train_and_save(config, store, args.run_id or config.default_run_id(), on_chunk=progress)
+    else:
+        run = train(config, run_id=args.run_id, on_chunk=progress)
     bar.close()
-    write_csv(args.out, to_csv_text(EPISODE_COLUMNS, run.episode_table()))
+    if args.out:
+        write_csv(args.out, to_csv_text(EPISODE_COLUMNS, run.episode_table()))
     if args.q_out:
         write_csv(args.q_out, to_csv_text(Q_COLUMNS, run.q_table()))
     returns = run.history.returns[:, : run.history.n]
     tail = returns[:, -min(100, returns.shape[1]) :].mean()
+    done = ([f"wrote {args.out}"] if args.out else []) + (["saved to the run store"] if args.save else [])
     print(f"{run.run_id}: {config.seeds} seed(s) x {run.episodes_done} episodes; "
-          f"mean return of the last 100 episodes {tail:.2f}; wrote {args.out}")  # fmt: skip
+          f"mean return of the last 100 episodes {tail:.2f}; {'; '.join(done)}")  # fmt: skip
     return 0
 
 
@@ -149,4 +166,174 @@ def _bench(args: argparse.Namespace) -> int:
     from rlinf.bench import main as bench_main
 
     bench_main(episodes=args.episodes, seeds=args.seeds, budget_s=args.budget)
+    return 0
+
+
+def _add_sweep(sub) -> None:
+    d = TrainConfig()
+    p = sub.add_parser("sweep", help="soft Q over a beta grid beside hard Q and the exact policies; writes the sweep CSV",
+                       description="Train soft Q at every beta and hard Q-learning on the same seeds, solve each "
+                                   "exactly, and write one CSV row per beta plus one for the hard reference.")  # fmt: skip
+    p.add_argument("--env", default=d.env, help=f"gymnasium id with a P table (default {d.env})")
+    p.add_argument("--betas", default="0.1,0.3,1,3,10,30,100", help="comma-separated betas > 0 (default 0.1,0.3,1,3,10,30,100)")
+    p.add_argument("--seeds", type=int, default=5, help="number of seeds K (default 5)")
+    p.add_argument("--seed", type=int, default=d.seed, help="first seed S (default 0)")
+    p.add_argument("--episodes", type=int, default=d.episodes, help=f"episodes per seed (default {d.episodes})")
+    p.add_argument("--alpha", type=float, default=d.alpha, help=f"step size in (0, 1] (default {d.alpha})")
+    p.add_argument("--gamma", type=float, default=d.gamma, help=f"discount in [0, 1] (default {d.gamma})")
+    p.add_argument("--eps-start", type=float, default=d.eps_start, help=f"epsilon at episode 0 (default {d.eps_start})")
+    p.add_argument("--eps-end", type=float, default=d.eps_end, help=f"epsilon floor (default {d.eps_end})")
+    p.add_argument("--eps-decay", type=float, default=d.eps_decay, help=f"epsilon decrease per episode (default {d.eps_decay})")
+    p.add_argument("--max-steps", type=int, default=None,
+                   help="step cap per episode (default: the env's registered limit, else 10000)")  # fmt: skip
+    p.add_argument("--tail", type=int, default=100, help="final value = mean of the last N episodes (default 100)")
+    p.add_argument("--band", choices=("ci95", "sem", "std"), default="ci95", help="band over seeds (default ci95)")
+    p.add_argument("--out", required=True, help="sweep CSV to write")
+    p.set_defaults(handler=_sweep)
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from rlinf.sweep import SWEEP_COLUMNS, beta_sweep, parse_betas
+
+    betas = parse_betas(args.betas)
+    writable_target(args.out)
+    result = beta_sweep(
+        args.env, betas, seeds=args.seeds, seed=args.seed, episodes=args.episodes, alpha=args.alpha,
+        gamma=args.gamma, eps_start=args.eps_start, eps_end=args.eps_end, eps_decay=args.eps_decay,
+        max_steps=args.max_steps, tail=args.tail, band=args.band,
+    )  # fmt: skip
+    write_csv(args.out, to_csv_text(SWEEP_COLUMNS, result.to_table()))
+    reach = result.first_beta_reaching_hard()
+    where = f"from beta {reach:g} on" if reach is not None else "at no beta of the grid"
+    print(f"{args.env}: soft Q at {len(betas)} betas x {args.seeds} seed(s) x {args.episodes} episodes; "
+          f"its final return reaches Q-learning's {result.hard_summary('return')[0]:.2f} (within 10%) {where}; "
+          f"wrote {args.out}")  # fmt: skip
+    return 0
+
+
+def _add_runs(sub) -> None:
+    p = sub.add_parser("runs", help="the run store: list, show, export, delete or import stored runs",
+                       description="Runs kept in the run store: $RLINF_DB, else runs.sqlite in the "
+                                   "per-user data directory.")  # fmt: skip
+    actions = p.add_subparsers(dest="action", required=True, metavar="ACTION")
+    actions.add_parser("list", help="every stored run, oldest first").set_defaults(handler=_runs_list)
+    show = actions.add_parser("show", help="a run's config, status, events and recent mean return")
+    show.add_argument("run_id", metavar="ID")
+    show.set_defaults(handler=_runs_show)
+    export = actions.add_parser("export", help="write runs as one episodes CSV (and one Q-table CSV)")
+    export.add_argument("run_ids", nargs="+", metavar="ID")
+    export.add_argument("--out", required=True, help="episodes CSV to write")
+    export.add_argument("--q-out", help="also write the runs' latest Q-tables here")
+    export.set_defaults(handler=_runs_export)
+    delete = actions.add_parser("delete", help="delete runs with all their rows")
+    delete.add_argument("run_ids", nargs="+", metavar="ID")
+    delete.set_defaults(handler=_runs_delete)
+    imp = actions.add_parser("import", help="import the runs of an episodes CSV exported earlier")
+    imp.add_argument("file", metavar="FILE")
+    imp.set_defaults(handler=_runs_import)
+
+
+def _runs_list(args: argparse.Namespace) -> int:
+    from rlinf import library
+
+    print(library.list_text(library.open_store()))
+    return 0
+
+
+def _runs_show(args: argparse.Namespace) -> int:
+    from rlinf import library
+
+    print(library.show_text(library.open_store(), args.run_id))
+    return 0
+
+
+def _runs_export(args: argparse.Namespace) -> int:
+    from rlinf import library
+
+    library.export_runs(library.open_store(), args.run_ids, args.out, args.q_out)
+    also = f" and {args.q_out}" if args.q_out else ""
+    print(f"wrote {len(set(args.run_ids))} run(s) to {args.out}{also}")
+    return 0
+
+
+def _runs_delete(args: argparse.Namespace) -> int:
+    from rlinf import library
+
+    print(f"deleted {library.delete_runs(library.open_store(), args.run_ids)} run(s)")
+    return 0
+
+
+def _runs_import(args: argparse.Namespace) -> int:
+    from rlinf import library
+
+    run_ids = library.import_csv(library.open_store(), args.file)
+    print(f"imported {len(run_ids)} run(s): {', '.join(run_ids)}")
+    return 0
+
+
+def _add_multigoal(sub) -> None:
+    from rlinf.envs import GOAL_NAMES
+    from rlinf.multigoal import FINETUNE_COLUMNS, GOALS_COLUMNS, MultiGoalConfig
+
+    d = MultiGoalConfig()
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--seeds", type=int, default=d.seeds, help=f"seeds per agent K (default {d.seeds})")
+    common.add_argument("--seed", type=int, default=d.seed, help="first seed S (default 0)")
+    common.add_argument("--beta", type=float, default=d.beta, help=f"beta of the soft agents (default {d.beta:g})")
+    common.add_argument("--out", required=True, help="CSV to write")
+    p = sub.add_parser(
+        "goals", parents=[common], help="which MultiGoal goal each rollout of hard and soft agents reaches",
+        description="Train Q-learning and soft Q on rlinf/MultiGoal-v0 (all four goals pay), then roll "
+        "out each seed's policy without exploration. CSV columns: " + ",".join(GOALS_COLUMNS) + ".",
+    )  # fmt: skip
+    p.add_argument("--episodes", type=int, default=d.pretrain_episodes, help=f"training episodes (default {d.pretrain_episodes})")
+    p.add_argument("--rollouts", type=int, default=d.n_rollouts, help=f"rollouts per seed (default {d.n_rollouts})")
+    p.set_defaults(handler=_goals)
+    p = sub.add_parser(
+        "finetune", parents=[common], help="pretrain on MultiGoal, fine-tune where one goal pays, vs scratch",
+        description="Pretrain hard and soft agents on rlinf/MultiGoal-v0, fine-tune them on a variant where "
+        "only --goal pays, beside both learners from scratch. CSV columns: " + ",".join(FINETUNE_COLUMNS)
+        + " (return/length: the training episode; eval_return: exact expected return of the policy "
+        "without exploration after it; p_goal: its probability of ending at the paying goal).",
+    )  # fmt: skip
+    p.add_argument("--goal", choices=GOAL_NAMES, default=d.goal, help=f"the only goal that pays (default {d.goal})")
+    p.add_argument("--pretrain", type=int, default=d.pretrain_episodes, help=f"pretraining episodes (default {d.pretrain_episodes})")
+    p.add_argument("--episodes", type=int, default=d.finetune_episodes, help=f"fine-tuning episodes (default {d.finetune_episodes})")
+    p.add_argument("--finetune-eps", type=float, default=d.finetune_eps, help=f"constant epsilon while fine-tuning (default {d.finetune_eps:g})")
+    p.add_argument("--threshold", type=float, default=d.threshold, help=f"fraction of the optimal return to reach (default {d.threshold:g})")
+    p.set_defaults(handler=_finetune)
+
+
+def _goals(args: argparse.Namespace) -> int:
+    from rlinf.multigoal import GOALS_COLUMNS, OUTCOMES, MultiGoalConfig, goals_experiment
+
+    config = MultiGoalConfig(seeds=args.seeds, seed=args.seed, beta=args.beta, pretrain_episodes=args.episodes,
+                             n_rollouts=args.rollouts).validate()  # fmt: skip
+    writable_target(args.out)
+    result = goals_experiment(config)
+    write_csv(args.out, to_csv_text(GOALS_COLUMNS, result.table()))
+    for agent, row in result.summary().items():
+        counts = result.counts(agent).sum(axis=0)
+        spread = ", ".join(f"{name} {c}" for name, c in zip(OUTCOMES, counts))
+        print(f"{agent}: {row['distinct_goals']:.2f} distinct goals per seed on average; "
+              f"{row['seeds_multi_goal']}/{config.seeds} seeds used >= 2 goals; rollouts: {spread}")  # fmt: skip
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _finetune(args: argparse.Namespace) -> int:
+    from rlinf.multigoal import FINETUNE_COLUMNS, MultiGoalConfig, pretrain_finetune
+
+    config = MultiGoalConfig(seeds=args.seeds, seed=args.seed, beta=args.beta, goal=args.goal,
+                             pretrain_episodes=args.pretrain, finetune_episodes=args.episodes,
+                             finetune_eps=args.finetune_eps, threshold=args.threshold).validate()  # fmt: skip
+    writable_target(args.out)
+    result = pretrain_finetune(config)
+    write_csv(args.out, to_csv_text(FINETUNE_COLUMNS, result.table()))
+    print(f"only {config.goal} pays; threshold return {result.threshold_return:.2f} "
+          f"({config.threshold:g} x the optimum {result.optimum:.2f})")  # fmt: skip
+    for cond, row in result.summary().items():
+        print(f"{cond}: reached by {row['reached']}/{row['seeds']} seeds, mean {row['mean_episodes']:.1f} "
+              f"episodes (median {row['median_episodes']:.1f}); final expected return {row['final_return']:.2f}")  # fmt: skip
+    print(f"wrote {args.out}")
     return 0

@@ -159,3 +159,43 @@ def episode_animation(mdp: TabularMDP, base: go.Figure, states: Sequence[int], *
         sliders=[dict(steps=steps, x=0.12, len=0.88, y=-0.05, currentvalue=dict(prefix="step "))],
     )  # fmt: skip
     return fig
+
+
+def beta_figure(
+    betas: np.ndarray,
+    ys: dict[str, np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray]],
+    *,
+    y_title: str,
+    title: str,
+    hlines: dict[str, float] | None = None,
+    log_y: bool = False,
+    vline: tuple[float, str] | None = None,
+) -> go.Figure:
+    """A quantity against β on a log x axis (``plots.lines``), reference levels dashed.
+
+    With ``log_y`` the y axis is logarithmic when every finite value has one sign; negative
+    quantities (returns) are then drawn as their magnitude and the axis title says so. Mixed
+    signs fall back to a linear axis. ``vline`` = (β, label) marks one β with a dotted line.
+    """
+    values = [np.asarray(y if not isinstance(y, tuple) else np.concatenate(y), dtype=np.float64) for y in ys.values()]
+    values.append(np.asarray(list((hlines or {}).values()), dtype=np.float64))
+    finite = np.concatenate([v[np.isfinite(v)] for v in values])
+    negate = log_y and finite.size > 0 and bool(np.all(finite < 0))
+    log_y = log_y and finite.size > 0 and (negate or bool(np.all(finite > 0)))
+    if negate:
+        ys = {k: (-y[0], -y[2], -y[1]) if isinstance(y, tuple) else -np.asarray(y) for k, y in ys.items()}
+        hlines = {k: -v for k, v in (hlines or {}).items()}
+        y_title = f"−({y_title})"
+    fig = plots.lines(betas, ys, x_title="β (reward scale, log)", y_title=y_title + (" (log)" if log_y else ""),
+                      title=title, log_x=True, hlines=hlines)  # fmt: skip
+    if log_y:
+        fig.update_yaxes(type="log")
+    if vline is not None and finite.size:
+        lo, hi = (np.abs(finite).min(), np.abs(finite).max()) if negate else (finite.min(), finite.max())
+        fig.add_trace(
+            go.Scatter(
+                x=[vline[0], vline[0]], y=[lo, hi], mode="lines", name=vline[1],
+                line=dict(color="grey", dash="dot", width=1.5),
+            )
+        )
+    return fig

@@ -24,6 +24,7 @@ from rlinf.algorithms import AgentState, Hyper, train_chunk
 from rlinf.config import TrainConfig
 from rlinf.envs import CellEdit
 from rlinf.history import History
+from rlinf.library import restore_run
 from rlinf.mdp import TabularMDP
 from rlinf.training import Run, build_world, episode_table, q_table
 
@@ -263,6 +264,30 @@ class RunManager:
             self._store_call(live, self.store.create_run, run.run_id, config.to_dict(), label=live.label)
         with self._lock:
             self._runs[live.run_id] = live
+        live.start()
+        return live
+
+    def continue_run(self, run_id: str) -> LiveRun:
+        """Train a stored interrupted or stopped run to its end, appending to the same stored run.
+
+        It resumes from its last saved chunk (Q, RNG, visits, tweaks, world edits), so a run
+        continued without tweaks makes exactly the rows it would have made uninterrupted.
+        """
+        if self.store is None:
+            raise ValueError("runs can only be continued from a run store, and none is open")
+        with self._lock:
+            running = self._runs.get(run_id)
+            if running is not None and running.alive:
+                raise ValueError(f"run {run_id!r} is already training here")
+            active = sum(r.status in ACTIVE for r in self._runs.values())
+            if active >= self.max_active:
+                raise CapacityError(f"{active} runs are already training (this server's cap is "
+                                    f"{self.max_active}): stop or wait for one, then continue")  # fmt: skip
+            run = restore_run(self.store, run_id)
+            label = self.store.get_run(run_id).label or _default_label(run.config)
+            live = LiveRun(run, label, self)
+            self.store.set_status(run_id, "running")
+            self._runs[run_id] = live
         live.start()
         return live
 

@@ -15,18 +15,27 @@ IDLE_TIMEOUT_S = float(os.environ.get("RLINF_IDLE_TIMEOUT", "600"))
 """A run nobody has looked at for this long stops itself (RLINF_IDLE_TIMEOUT, seconds)."""
 
 
-@st.cache_resource
 def manager() -> RunManager:
     """The one RunManager of this server process, with the run store if it can be opened."""
-    store, _ = _store()
+    return _manager(_db_path())
+
+
+@st.cache_resource
+def _manager(db_path: str) -> RunManager:
+    store, _ = _store(db_path)
     warm_up()
     return RunManager(max_active=MAX_ACTIVE, idle_timeout=IDLE_TIMEOUT_S, store=store)
 
 
+def _db_path() -> str:
+    """The cache key of the resources: one store (and manager) per database path."""
+    return str(os.environ.get("RLINF_DB") or RunStore.default_path())
+
+
 @st.cache_resource
-def _store() -> tuple[RunStore | None, str | None]:
+def _store(db_path: str) -> tuple[RunStore | None, str | None]:
     try:
-        store = RunStore(os.environ.get("RLINF_DB") or RunStore.default_path())
+        store = RunStore(db_path)
         store.mark_interrupted()
         return store, None
     except (StoreError, OSError) as exc:
@@ -34,12 +43,12 @@ def _store() -> tuple[RunStore | None, str | None]:
 
 
 def store() -> RunStore | None:
-    return _store()[0]
+    return _store(_db_path())[0]
 
 
 def store_problem() -> str | None:
     """Why the run store could not be opened (runs then live only in memory)."""
-    return _store()[1]
+    return _store(_db_path())[1]
 
 
 def session_run_ids() -> list[str]:

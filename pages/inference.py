@@ -1,0 +1,98 @@
+"""Exact vs variational inference: hard, soft and posterior policies on the plain and slippery cliff."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import streamlit as st
+
+from rlinf import figures
+from rlinf.inference import MethodResult, compare
+from rlinf.mdp import TabularMDP, compile_env
+
+WORLDS = {"CliffWalking-v1": "Deterministic cliff", "CliffWalkingSlippery-v1": "Slippery cliff (1/3 intended, 1/3 each side)"}
+TITLES = {"hard": "hard (value iteration)", "soft": "soft (variational)", "posterior": "posterior (exact inference)"}
+
+
+@st.cache_resource
+def model(env: str) -> TabularMDP:
+    return compile_env(env)
+
+
+@st.cache_data(max_entries=32)
+def results(env: str, beta: float, gamma: float, n: int, max_steps: int, seed: int) -> list[MethodResult]:
+    return compare(model(env), beta=beta, gamma=gamma, n_rollouts=n, max_steps=max_steps, seed=seed)
+
+
+def fmt(x: float | None) -> str:
+    if x is None or not math.isfinite(x):
+        return "never ends"
+    return f"{x:,.1f}" if abs(x) < 1e6 else f"{x:.2e}"
+
+
+def controls() -> tuple[float, float, int, int]:
+    c1, c2, c3, c4 = st.columns(4)
+    beta = c1.select_slider("β", options=[1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 30.0, 100.0], value=10.0, key="inf-beta")
+    gamma = c2.select_slider("γ", options=[0.9, 0.95, 0.97, 0.99], value=0.95, key="inf-gamma")
+    n = c3.number_input("Rollouts per policy", 10, 5000, 300, step=50, key="inf-n")
+    max_steps = c4.number_input("Rollout step cap", 10, 10_000, 500, step=100, key="inf-cap")
+    return float(beta), float(gamma), int(n), int(max_steps)
+
+
+def world(env: str, beta: float, gamma: float, n: int, max_steps: int) -> list[MethodResult]:
+    """The three policies of one world side by side, on one colour scale, with their numbers."""
+    st.subheader(WORLDS[env])
+    mdp = model(env)
+    res = results(env, beta, gamma, n, max_steps, 0)
+    pics = [figures.agent_picture(mdp, r.solution.q, np.zeros(mdp.n_states), soft=r.method != "hard", beta=beta)
+            for r in res]  # fmt: skip
+    zr = figures.shared_range(pics, "v")
+    for col, r, pic in zip(st.columns(len(res)), res, pics):
+        col.plotly_chart(figures.value_figure(mdp, pic, title=TITLES[r.method], zrange=zr), key=f"inf-{env}-{r.method}")
+        ev, ro = r.evaluation, r.rollouts
+        col.markdown(
+            f"V(start) **{r.v_start:.2f}** · expected return **{fmt(ev.expected_return)}** "
+            f"in **{fmt(ev.expected_length)}** steps  \n"
+            f"{ro.n} rollouts: **{ro.success_rate:.0%}** reach the goal within {ro.max_steps} steps, "
+            f"mean return **{ro.mean_return:,.1f}** in {ro.mean_length:,.1f} steps"
+        )  # fmt: skip
+    return res
+
+
+def achieved(r: MethodResult) -> float:
+    """Expected return, a policy that never ends counting as -inf."""
+    ret = r.evaluation.expected_return
+    return -math.inf if ret is None else ret
+
+
+def optimism_caption(plain: list[MethodResult], slippery: list[MethodResult], beta: float, gamma: float) -> None:
+    """The posterior's promise against what its policy delivers, in numbers measured above."""
+    by = {r.method: r for r in slippery}
+    soft, post, hard = by["soft"], by["posterior"], by["hard"]
+    plain_by = {r.method: r for r in plain}
+    same = abs(plain_by["soft"].v_start - plain_by["posterior"].v_start)
+    promise = "higher" if post.v_start > soft.v_start else "not higher"
+    delivers = "worse" if achieved(post) < achieved(soft) else "not worse"
+    st.caption(
+        f"At β = {beta:g}, γ = {gamma:g}. On the deterministic cliff soft and posterior coincide "
+        f"(|ΔV(start)| = {same:.2g}). On the slippery cliff the posterior promises V(start) = {post.v_start:.2f}, "
+        f"{promise} than soft's {soft.v_start:.2f} (V is in reward units: discounted, entropy bonus included; the "
+        f"deterministic cliff's posterior value is {plain_by['posterior'].v_start:.2f}) — it plans as if it could "
+        f"choose where the ice sends it. Yet its policy's expected return is {fmt(post.evaluation.expected_return)} "
+        f"in {fmt(post.evaluation.expected_length)} steps, {delivers} than soft's "
+        f"{fmt(soft.evaluation.expected_return)} in {fmt(soft.evaluation.expected_length)} steps (hard: "
+        f"{fmt(hard.evaluation.expected_return)}). Sampled: {post.rollouts.success_rate:.0%} of the posterior's "
+        f"{post.rollouts.n} rollouts reach the goal within {post.rollouts.max_steps} steps, against "
+        f"{soft.rollouts.success_rate:.0%} of soft's and {hard.rollouts.success_rate:.0%} of hard's."
+    )  # fmt: skip
+
+
+st.title("Exact vs variational inference on the cliff")
+st.caption("Three exact solutions of the same world. The posterior p(a | s, O = 1) conditions the dice on "
+           "success too; soft (variational) inference fits the best policy under the real dynamics. "
+           "Soft and posterior values are drawn in reward units (V/β), on one colour scale per world.")  # fmt: skip
+beta, gamma, n, max_steps = controls()
+plain = world("CliffWalking-v1", beta, gamma, n, max_steps)
+slippery = world("CliffWalkingSlippery-v1", beta, gamma, n, max_steps)
+optimism_caption(plain, slippery, beta, gamma)

@@ -1,0 +1,225 @@
+"""Run library: every stored run; filter, sort, compare curves, rename, delete, export, import, continue."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pandas as pd
+import streamlit as st
+
+from rlinf import figures, library
+from rlinf.history import History
+from rlinf.runs import CapacityError
+from rlinf.store import STATUSES, RunRecord, RunStore, StoreError
+from ui import state, widgets
+
+SORT_LABELS = {"created": "created", "label": "label", "env": "environment", "algo": "algorithm",
+               "beta": "β", "episodes_done": "episodes done", "status": "status"}  # fmt: skip
+USER_ERRORS = (ValueError, KeyError, StoreError, CapacityError)
+"""What a library action can raise on bad input or a busy store: shown, never a traceback."""
+
+
+def name_of(record: RunRecord) -> str:
+    return f"{record.label} · {record.run_id}" if record.label else record.run_id
+
+
+def flash(message: str) -> None:
+    """Show ``message`` as a success on the next rerun (actions rerun the page)."""
+    st.session_state["lib-flash"] = message
+
+
+def import_section(store: RunStore) -> None:
+    """Upload an episodes CSV exported earlier: all its runs join the library, or none does."""
+    n = st.session_state.setdefault("lib-upload-n", 0)
+    uploaded = st.file_uploader("Episodes CSV exported earlier (python -m rlinf runs export, or a page's "
+                                "Download)", type="csv", key=f"lib-upload-{n}")  # fmt: skip
+    if st.button("Import", key="lib-import", disabled=uploaded is None) and uploaded is not None:
+        try:
+            run_ids = library.import_csv(store, uploaded.getvalue())
+        except USER_ERRORS as exc:
+            st.error(f"Nothing was imported from {uploaded.name}: {exc}")
+            return
+        flash(f"Imported {len(run_ids)} run(s) from {uploaded.name}: {', '.join(run_ids)}")
+        st.session_state["lib-upload-n"] = n + 1  # a fresh, empty uploader
+        st.rerun()
+
+
+def filters(rows: list[dict]) -> list[dict]:
+    """Text / status / env filter and a sort; returns the rows to show, in order."""
+    c = st.columns([3, 2, 2, 2, 1], vertical_alignment="bottom")
+    text = c[0].text_input("Filter", key="lib-filter", placeholder="id, label, env or algorithm")
+    statuses = c[1].multiselect("Status", STATUSES, key="lib-status")
+    envs = c[2].multiselect("Environment", sorted({r["env"] for r in rows}), key="lib-env")
+    key = c[3].selectbox("Sort by", list(SORT_LABELS), format_func=SORT_LABELS.get, key="lib-sort")
+    descending = c[4].toggle("Descending", value=True, key="lib-desc")
+    return library.sort_rows(library.filter_rows(rows, text, statuses, envs), key, descending)
+
+
+def run_table(rows: list[dict]) -> None:
+    frame = pd.DataFrame({
+        "Label": [r["label"] for r in rows],
+        "Run id": [r["run_id"] for r in rows],
+        "Environment": [r["env"] for r in rows],
+        "Algorithm": [widgets.ALGO_NAMES.get(r["algo"], r["algo"]) for r in rows],
+        "β": [r["beta"] for r in rows],
+        "ε schedule": [r["epsilon"] for r in rows],
+        "Seeds": [r["seeds"] for r in rows],
+        "Episodes": [r["episodes_done"] for r in rows],
+        "of": [r["episodes"] for r in rows],
+        "Status": [r["status"] for r in rows],
+        "Created": [r["created"].astimezone().replace(tzinfo=None) for r in rows],
+    })  # fmt: skip
+    st.dataframe(
+        frame, hide_index=True, width="stretch", key="lib-table",
+        column_config={
+            "β": st.column_config.NumberColumn(format="%g"),
+            "Episodes": st.column_config.NumberColumn(help="episodes every seed has finished"),
+            "of": st.column_config.NumberColumn(help="episodes per seed the run was set to train"),
+            "Created": st.column_config.DatetimeColumn(format="YYYY-MM-DD HH:mm"),
+        },
+    )  # fmt: skip
+
+
+def selection(shown: list[dict], records: dict[str, RunRecord]) -> list[str]:
+    """Runs to act on; a run hidden by the filter stays selected."""
+    kept = [i for i in st.session_state.get("lib-select", []) if i in records]
+    st.session_state["lib-select"] = kept
+    options = list(dict.fromkeys([r["run_id"] for r in shown] + kept))
+    return st.multiselect("Selected runs", options, key="lib-select", format_func=lambda i: name_of(records[i]),
+                          placeholder="pick runs to compare, export, rename, delete or continue")  # fmt: skip
+
+
+@st.cache_resource(max_entries=64, show_spinner=False)
+def stored_history(_store: RunStore, db_path: str, run_id: str, version: float) -> History:
+    """A run's rows as a History, read again only when the run changed (``version``)."""
+    return library.load_histories(_store, [run_id])[run_id]
+
+
+def overlay(store: RunStore, chosen: list[RunRecord]) -> None:
+    """The selected runs' learning curves on one chart, each a mean over its seeds with a band."""
+    metric = st.radio("Curve", list(figures.METRICS), horizontal=True, key="lib-metric",
+                      format_func=lambda m: figures.METRICS[m][1])  # fmt: skip
+    with st.expander("Curve options"):
+        opts = replace(widgets.curve_options("lib"), metric=metric)
+    sources = [(name_of(r), stored_history(store, str(store.path), r.run_id, r.updated.timestamp()))
+               for r in chosen]  # fmt: skip
+    if all(h.n == 0 for _, h in sources):
+        st.info("The selected runs have no saved episodes yet.")
+        return
+    st.plotly_chart(figures.curves_figure(sources, opts, title=f"{figures.METRICS[metric][1]}: selected runs"),
+                    key="lib-curves")  # fmt: skip
+
+
+def export_buttons(store: RunStore, chosen: list[RunRecord]) -> None:
+    ids = [r.run_id for r in chosen]
+    c1, c2 = st.columns(2)
+    c1.download_button(f"Download episodes CSV ({len(ids)} run(s))", data=lambda: library.episodes_csv(store, ids),
+                       file_name="runs.csv", mime="text/csv", key="lib-dl-episodes", on_click="ignore")  # fmt: skip
+    no_q = [r.run_id for r in chosen if r.status == "imported" or r.episodes_done == 0]
+    c2.download_button("Download Q-table CSV", data=lambda: library.q_csv(store, ids), file_name="qtables.csv",
+                       mime="text/csv", key="lib-dl-q", on_click="ignore", disabled=bool(no_q),
+                       help="imported runs and runs without a saved chunk have no Q-table" if no_q else None)  # fmt: skip
+
+
+def rename(store: RunStore, chosen: list[RunRecord]) -> None:
+    c1, c2, c3 = st.columns([2, 3, 1], vertical_alignment="bottom")
+    by_id = {r.run_id: r for r in chosen}
+    run_id = c1.selectbox("Run", list(by_id), format_func=lambda i: name_of(by_id[i]), key="lib-rename-run")
+    label = c2.text_input("Label", by_id[run_id].label, key=f"lib-label-{run_id}", max_chars=200)
+    if c3.button("Rename", key="lib-rename"):
+        try:
+            library.rename_run(store, run_id, label)
+        except USER_ERRORS as exc:
+            st.error(str(exc))
+            return
+        flash(f"Renamed {run_id} to {label.strip()!r}." if label.strip() else f"Cleared the label of {run_id}.")
+        st.rerun()
+
+
+def delete(store: RunStore, chosen: list[RunRecord]) -> None:
+    """Delete asks first; the confirmation names exactly the runs that will go."""
+    pending = st.session_state.get("lib-delete")
+    if pending is None:
+        if st.button(f"Delete {len(chosen)} run(s)…", key="lib-delete-ask"):
+            st.session_state["lib-delete"] = [r.run_id for r in chosen]
+            st.rerun()
+        return
+    st.warning(f"Delete {len(pending)} run(s) with all their episodes? This cannot be undone: "
+               + ", ".join(pending))  # fmt: skip
+    c1, c2, _ = st.columns([1, 1, 4])
+    if c1.button("Yes, delete", type="primary", key="lib-delete-yes"):
+        del st.session_state["lib-delete"]
+        try:
+            n = library.delete_runs(store, pending)
+        except USER_ERRORS as exc:
+            st.error(f"Nothing was deleted: {exc}")
+            return
+        flash(f"Deleted {n} run(s).")
+        st.rerun()
+    if c2.button("Cancel", key="lib-delete-no"):
+        del st.session_state["lib-delete"]
+        st.rerun()
+
+
+def continue_runs(chosen: list[RunRecord]) -> None:
+    """Continue interrupted or stopped runs from their last saved chunk, then watch them train."""
+    todo = [r.run_id for r in chosen if r.status in library.CONTINUABLE]
+    if not st.button(f"Continue {len(todo)} interrupted/stopped run(s)", key="lib-continue", disabled=not todo,
+                     help="trains each from its last saved chunk to its planned episodes"):  # fmt: skip
+        return
+    started, errors = [], []
+    for run_id in todo:
+        try:
+            started.append(state.manager().continue_run(run_id).run_id)
+        except USER_ERRORS as exc:
+            errors.append(str(exc))
+    ids = state.session_run_ids() + started
+    state.set_session_run_ids(ids)
+    if not errors:
+        st.switch_page("pages/train.py", query_params={"run": ids})
+    for error in errors:
+        st.error(error)
+    if started:
+        st.page_link("pages/train.py", label=f"Watch {len(started)} continued run(s) train", icon="🏃",
+                     query_params={"run": ids})  # fmt: skip
+
+
+def page() -> None:
+    st.title("Run library")
+    st.caption("Every run trained with the run store on (the dashboard, or `python -m rlinf train --save`) "
+               "and every imported CSV. Runs a killed server or process left unfinished are marked "
+               "interrupted and can be continued.")  # fmt: skip
+    if problem := state.store_problem():
+        st.error(f"The run store could not be opened, so no runs can be listed: {problem}")
+        return
+    store = state.store()
+    if message := st.session_state.pop("lib-flash", None):
+        st.success(message)
+    with st.expander("Import a CSV"):
+        import_section(store)
+    records = {r.run_id: r for r in store.list_runs()}
+    if not records:
+        st.info("No stored runs yet: train on the Train page, run `python -m rlinf train ... --save`, "
+                "or import a CSV above.")  # fmt: skip
+        return
+    rows = filters([library.run_row(r) for r in records.values()])
+    st.caption(f"{len(rows)} of {len(records)} run(s) shown · store {store.path}")
+    run_table(rows)
+    chosen = [records[i] for i in selection(rows, records)]
+    if not chosen:
+        return
+    overlay(store, chosen)
+    export_buttons(store, chosen)
+    with st.expander("Rename"):
+        rename(store, chosen)
+    c1, c2 = st.columns(2)
+    with c1:
+        continue_runs(chosen)
+    with c2:
+        delete(store, chosen)
+
+
+try:
+    page()
+except StoreError as exc:  # e.g. the file was removed or stays locked: say so, lose nothing
+    st.error(str(exc))

@@ -1,0 +1,145 @@
+"""Theory: Table 3.1 side by side, the graphical model, and why β = 1 wanders on the cliff."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import streamlit as st
+
+from rlinf import figures
+from rlinf.exact import evaluate, solve
+from rlinf.mdp import TabularMDP, compile_env
+from rlinf.sweep import hard_level, step_balance, theory_curve
+
+ENV = "CliffWalking-v1"
+CURVE_BETAS = tuple(np.geomspace(0.1, 100, 31))  # the log grid of exact solutions (about 1 s in all)
+
+
+@st.cache_resource
+def model() -> TabularMDP:
+    return compile_env(ENV)
+
+
+@st.cache_data(max_entries=8)
+def curve(gamma: float) -> dict[str, np.ndarray]:
+    return theory_curve(model(), CURVE_BETAS, gamma)
+
+
+def fmt(x: float | None, digits: str = ".1f") -> str:
+    """A number for a caption; NaN and None (a policy that never ends) spelt out."""
+    if x is None or not math.isfinite(x):
+        return "never ends"
+    return f"{x:,{digits}}" if abs(x) < 1e6 else f"{x:.2e}"
+
+
+def table_3_1() -> None:
+    """The study's Table 3.1, with β written in (the study has β = 1) and max, not arg max, for V."""
+    st.subheader("Table 3.1: standard and soft Q-learning")
+    left, right = st.columns(2)
+    left.markdown("**Standard Q-learning** (hard optimality)")
+    left.latex(r"Q(s,a) = r(s,a) + \gamma\,\mathbb{E}_{s' \sim p(s'|s,a)}\left[V(s')\right]")
+    left.latex(r"V(s) = \max_a Q(s,a)")
+    left.latex(r"\pi(a|s) = \delta\!\left(a = \arg\max_a Q(s,a)\right)")
+    right.markdown("**Soft Q-learning** (soft optimality, β = reward scale)")
+    right.latex(r"Q(s,a) = \beta\, r(s,a) + \gamma\,\mathbb{E}_{s' \sim p(s'|s,a)}\left[V(s')\right]")
+    right.latex(r"V(s) = \log \sum_a \exp Q(s,a)")
+    right.latex(r"\pi(a|s) = \exp\left(Q(s,a) - V(s)\right)")
+    st.caption("The study's table writes V(s) = arg max Q; the value is the max (the arg max is the action). "
+               "As β grows, log Σ exp approaches max and the softmax approaches the arg max.")  # fmt: skip
+
+
+def graphical_model() -> None:
+    st.subheader("The graphical model")
+    st.markdown("Add a binary *optimality* variable $O_t$ to every step, with")
+    st.latex(r"p(O_t = 1 \mid s_t, a_t) \propto \exp\left(\beta\, r(s_t, a_t)\right)")
+    st.markdown("Conditioning on $O_{1:T} = 1$ gives a posterior over whole trajectories:")
+    st.latex(r"p(\tau \mid O_{1:T}=1) \propto \Big[p(s_1)\prod_t p(s_{t+1}\mid s_t,a_t)\Big]"
+             r"\exp\Big(\beta \sum_t r(s_t,a_t)\Big)")  # fmt: skip
+    st.markdown("Fitting a policy $q(a|s)$ under the real dynamics to that posterior maximises the ELBO")
+    st.latex(r"\mathbb{E}_{\tau\sim q}\Big[\sum_t \beta\, r(s_t,a_t) - \log q(a_t|s_t)\Big]"
+             r" = \mathbb{E}_{\tau\sim q}\Big[\sum_t \beta\, r(s_t,a_t) + \mathcal{H}\big(q(\cdot|s_t)\big)\Big]")  # fmt: skip
+    st.markdown("whose solution is the soft column of Table 3.1: reward *plus entropy*, every step. "
+                "On deterministic dynamics this is the exact posterior; on stochastic dynamics it is the "
+                "variational answer (see the *Exact vs variational* page).")  # fmt: skip
+
+
+def wander_controls() -> tuple[float, float]:
+    c1, c2 = st.columns(2)
+    beta = c1.select_slider("β", options=[0.1, 0.3, 0.5, 1.0, 1.2, 1.5, 2.0, 3.0, 5.0, 10.0, 30.0, 100.0],
+                            value=1.0, key="theory-beta")  # fmt: skip
+    gamma = c2.select_slider("γ", options=[0.9, 0.95, 0.97, 0.99], value=0.95, key="theory-gamma")
+    return float(beta), float(gamma)
+
+
+def step_trade(beta: float) -> None:
+    """The per-step bargain: at most log|A| nats of entropy against β·|step reward| of cost."""
+    bal = step_balance(model())
+    c1, c2, c3 = st.columns(3)
+    c1.metric(f"entropy bonus per step, log |A| = log {bal.n_actions}", f"{bal.entropy_bonus:.3f}")
+    c2.metric(f"step cost, β·{-bal.step_reward:g}", f"{-beta * bal.step_reward:.3f}")
+    net = bal.net(beta)
+    c3.metric("soft reward of a uniform step", f"{net:+.3f}", delta="pays to wander" if net > 0 else "pays to finish",
+              delta_color="inverse" if net > 0 else "normal")  # fmt: skip
+    verdict = ("greater than" if net > 0 else "less than") if net != 0 else "equal to"
+    st.caption(f"On {ENV} a step costs {bal.step_reward:g} and there are {bal.n_actions} actions. At β = {beta:g} "
+               f"a uniformly random step earns log {bal.n_actions} = {bal.entropy_bonus:.3f} nats of entropy, "
+               f"{verdict} its cost β·{-bal.step_reward:g} = {-beta * bal.step_reward:.3f}: the soft objective "
+               f"gains {net:+.3f} per step by walking around. Below β = log {bal.n_actions} / {-bal.step_reward:g} "
+               f"= {bal.threshold_beta:.3f} every step pays, and reaching the goal (which ends the stream of "
+               f"bonuses) is something to avoid.")  # fmt: skip
+
+
+def exact_curves(beta: float, gamma: float) -> None:
+    """The exact soft-optimal policy's expected length, return and entropy against β."""
+    c = curve(gamma)
+    hard = hard_level(model(), gamma)
+    bal = step_balance(model())
+    mark = (bal.threshold_beta, f"β = log |A| = {bal.threshold_beta:.3f}")
+    left, right = st.columns(2)
+    left.plotly_chart(
+        figures.beta_figure(c["beta"], {"soft-optimal (exact)": c["expected_length"]},
+                            y_title="expected episode length (steps)", title="Expected episode length",
+                            hlines={"hard-optimal (exact)": hard.expected_length}, log_y=True, vline=mark),
+        key="theory-length",
+    )  # fmt: skip
+    left.plotly_chart(
+        figures.beta_figure(c["beta"], {"soft-optimal (exact)": c["expected_return"]},
+                            y_title="expected return", title="Expected return",
+                            hlines={"hard-optimal (exact)": hard.expected_return}, log_y=True, vline=mark),
+        key="theory-return",
+    )  # fmt: skip
+    right.plotly_chart(
+        figures.beta_figure(c["beta"], {"soft-optimal (exact)": c["mean_entropy"]},
+                            y_title="mean policy entropy (nats)", title="Policy entropy along the way",
+                            hlines={f"log |A| = {bal.entropy_bonus:.3f}": bal.entropy_bonus}, vline=mark),
+        key="theory-entropy",
+    )  # fmt: skip
+    sol = solve(model(), "soft", beta=beta, gamma=gamma)
+    pic = figures.agent_picture(model(), sol.q, np.zeros(model().n_states), soft=True, beta=beta)
+    right.plotly_chart(figures.value_figure(model(), pic, title=f"Exact soft-optimal policy at β = {beta:g}"),
+                       key="theory-policy")  # fmt: skip
+    ev = evaluate(model(), sol.pi)
+    length, ret = c["expected_length"], c["expected_return"]
+    close = np.flatnonzero(np.isfinite(length) & (length <= 2 * hard.expected_length))
+    settles = f"β ≈ {c['beta'][close[0]]:.2f}" if close.size else "no β of the grid"
+    st.caption(f"Computed now by soft value iteration at γ = {gamma:g} on {len(c['beta'])} values of β from "
+               f"{c['beta'][0]:g} to {c['beta'][-1]:g}. At β = {beta:g} the soft-optimal policy's episode lasts "
+               f"{fmt(ev.expected_length)} steps on average, for a return of {fmt(ev.expected_return)}; the "
+               f"hard-optimal policy takes {fmt(hard.expected_length)} steps for {fmt(hard.expected_return)}. "
+               f"At β = {c['beta'][0]:g} the expected length is {fmt(length[0])}; it first drops to within twice "
+               f"the shortest path at {settles}, and at β = {c['beta'][-1]:g} it is {fmt(length[-1])} steps "
+               f"(return {fmt(ret[-1])}).")  # fmt: skip
+
+
+st.title("Why soft Q-learning wanders: the theory, computed")
+st.caption("Soft Q-learning is inference in a graphical model where p(O = 1 | s, a) ∝ exp(β·r); "
+           "this page derives it and computes, exactly, what the soft-optimal policy does as β varies.")  # fmt: skip
+table_3_1()
+st.divider()
+graphical_model()
+st.divider()
+st.subheader("Why β = 1 wanders on the cliff")
+beta, gamma = wander_controls()
+step_trade(beta)
+exact_curves(beta, gamma)

@@ -1,0 +1,289 @@
+"""β sweeps: soft Q-learning trained over seeds at each β, beside the exact soft-optimal policy.
+
+The study's "reducing to hard optimality (by increasing the magnitude of the rewards)" seen
+as a curve: final return, episode length and policy entropy of soft Q against β, with the
+hard Q-learning level (trained on the same seeds) and the exact hard level drawn in.
+``theory_curve`` is the training-free half: the exact soft policy's expected length and
+return against β, and ``step_balance`` says why small β wanders (log|A| of entropy per step
+against a step cost of β).
+
+Sweep CSV, columns ``SWEEP_COLUMNS`` (a public contract: keep it stable). One row per β with
+``algo`` = soft, then one row for the hard reference with ``algo`` = q and ``beta`` empty:
+
+    env, algo, beta      gymnasium id; soft or q; the reward scale β (empty on the q row)
+    gamma, alpha         discount (training and exact solution) and step size
+    seeds, episodes      seeds trained (seed, seed+1, ...) and episodes per seed
+    tail                 a seed's final value is its mean over its last ``tail`` episodes
+    band                 what the _lo/_hi columns are across seeds: ci95, sem or std
+    max_steps            the step cap per training episode
+    return_mean/lo/hi    final undiscounted return per episode: mean over seeds and band
+    length_mean/lo/hi    final episode length in steps
+    entropy_mean/lo/hi   final mean entropy (nats) of the policy without exploration per step
+    truncated            fraction of the tail episodes cut at the step cap (mean over seeds)
+    exact_return         expected undiscounted return of the exact policy (soft value iteration
+                         at β; value iteration on the q row); empty if it never ends
+    exact_length         its expected episode length; empty if it never ends
+    exact_entropy        its mean policy entropy (nats), weighted by expected visits
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from rlinf import stats
+from rlinf.config import ConfigError, TrainConfig
+from rlinf.exact import Evaluation, SolverError, evaluate, solve
+from rlinf.mdp import TabularMDP, compile_env
+from rlinf.training import train
+
+METRICS = ("return", "length", "entropy")
+"""What is measured at the end of training, per seed."""
+SWEEP_COLUMNS = (
+    "env", "algo", "beta", "gamma", "alpha", "seeds", "episodes", "tail", "band", "max_steps",
+    "return_mean", "return_lo", "return_hi", "length_mean", "length_lo", "length_hi",
+    "entropy_mean", "entropy_lo", "entropy_hi", "truncated",
+    "exact_return", "exact_length", "exact_entropy",
+)  # fmt: skip
+THEORY_COLUMNS = ("beta", "expected_return", "expected_length", "mean_entropy", "v_start")
+"""``theory_curve`` columns; ``v_start`` is V(start)/β (reward units); NaN where it never ends."""
+DEFAULT_BETAS = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
+_HISTORY_FIELD = {"return": "returns", "length": "lengths", "entropy": "entropy"}
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Per-seed final values of soft Q at each β, the hard Q-learning reference, exact levels."""
+
+    env: str
+    betas: np.ndarray
+    """float[B], in the order given."""
+    base: TrainConfig
+    """The shared training settings (algo and β are set per row)."""
+    tail: int
+    band: str
+    max_steps: int
+    final: dict[str, np.ndarray]
+    """metric -> float[seeds, B]: each seed's mean over its last ``tail`` episodes."""
+    truncated: np.ndarray
+    """float[seeds, B]: fraction of those episodes cut at the step cap."""
+    hard_final: dict[str, np.ndarray]
+    """metric -> float[seeds]: the same for hard Q-learning."""
+    hard_truncated: np.ndarray
+    exact: dict[str, np.ndarray]
+    """metric -> float[B]: the exact soft policy's expectation (NaN if it never ends)."""
+    exact_hard: dict[str, float]
+    """metric -> the exact hard (value-iteration) policy's expectation."""
+
+    def summary(self, metric: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(mean, lo, hi)`` over seeds at each β."""
+        return stats.band(self.final[metric], self.band)
+
+    def hard_summary(self, metric: str) -> tuple[float, float, float]:
+        """``(mean, lo, hi)`` over seeds of hard Q-learning."""
+        mean, lo, hi = stats.band(self.hard_final[metric][:, None], self.band)
+        return float(mean[0]), float(lo[0]), float(hi[0])
+
+    def first_beta_reaching_hard(self, rel_tol: float = 0.1) -> float | None:
+        """The smallest β from which on soft Q's final return is at least hard Q-learning's
+        minus ``rel_tol``·|hard| ("from which on": at every larger β of the grid too); None if none."""
+        mean = self.summary("return")[0]
+        hard = self.hard_summary("return")[0]
+        return _first_from_which_on(self.betas, mean >= hard - rel_tol * abs(hard))
+
+    def first_beta_exact_reaching_hard(self, rel_tol: float = 0.01) -> float | None:
+        """The same for the exact soft policy's expected return against the exact hard one's."""
+        hard = self.exact_hard["return"]
+        return _first_from_which_on(self.betas, self.exact["return"] >= hard - rel_tol * abs(hard))
+
+    def to_table(self) -> dict[str, np.ndarray]:
+        """SWEEP_COLUMNS as flat columns: one row per β (soft), then the q row."""
+        n = len(self.betas) + 1
+        cfg = self.base
+        table: dict[str, np.ndarray] = {
+            "env": np.full(n, self.env, dtype=object),
+            "algo": np.array(["soft"] * (n - 1) + ["q"], dtype=object),
+            "beta": np.append(self.betas, np.nan),
+            "gamma": np.full(n, cfg.gamma),
+            "alpha": np.full(n, cfg.alpha),
+            "seeds": np.full(n, cfg.seeds),
+            "episodes": np.full(n, cfg.episodes),
+            "tail": np.full(n, self.tail),
+            "band": np.full(n, self.band, dtype=object),
+            "max_steps": np.full(n, self.max_steps),
+        }
+        for metric in METRICS:
+            soft, hard = self.summary(metric), self.hard_summary(metric)
+            for part, soft_part, hard_part in zip(("mean", "lo", "hi"), soft, hard):
+                table[f"{metric}_{part}"] = np.append(soft_part, hard_part)
+            table[f"exact_{metric}"] = np.append(self.exact[metric], self.exact_hard[metric])
+        table["truncated"] = np.append(self.truncated.mean(axis=0), self.hard_truncated.mean())
+        return {c: table[c] for c in SWEEP_COLUMNS}
+
+
+def parse_betas(text: str) -> tuple[float, ...]:
+    """``"0.1,0.3,1"`` -> (0.1, 0.3, 1.0); ConfigError (one line) unless every β is a number > 0."""
+    parts = [p.strip() for p in text.replace(";", ",").split(",") if p.strip()]
+    if not parts:
+        raise ConfigError(f"give at least one beta, e.g. 0.1,1,10 (got {text!r})")
+    betas = []
+    for part in parts:
+        try:
+            value = float(part)
+        except ValueError:
+            raise ConfigError(f"beta {part!r} is not a number: give betas like 0.1,1,10") from None
+        if not (value > 0 and math.isfinite(value)):
+            raise ConfigError(f"every beta must be a finite number > 0, got {part}")
+        betas.append(value)
+    return tuple(betas)
+
+
+def beta_sweep(
+    env: str,
+    betas: Sequence[float],
+    *,
+    seeds: int = 5,
+    episodes: int = 1000,
+    seed: int = 0,
+    gamma: float = 0.95,
+    alpha: float = 0.8,
+    eps_start: float = 0.9,
+    eps_end: float = 0.1,
+    eps_decay: float = 0.001,
+    max_steps: int | None = None,
+    tail: int = 100,
+    band: str = "ci95",
+    on_progress: Callable[[int, int], None] | None = None,
+) -> SweepResult:
+    """Train hard Q and soft Q at every β (all seeds of one config in one call), solve each exactly.
+
+    ``on_progress(done, total)`` is called after each of the len(betas) + 1 trainings.
+    Raises ConfigError (before any training) for bad settings.
+    """
+    betas_arr = np.asarray([float(b) for b in betas], dtype=np.float64)
+    if betas_arr.size == 0:
+        raise ConfigError("give at least one beta")
+    if int(tail) != tail or tail < 1:
+        raise ConfigError(f"tail must be a whole number >= 1, got {tail}")
+    if band not in stats.BAND_LABELS:
+        raise ConfigError(f"unknown band {band!r}: choose one of {', '.join(stats.BAND_LABELS)}")
+    base = TrainConfig(
+        env=env, algo="q", episodes=episodes, seeds=seeds, seed=seed, alpha=alpha, gamma=gamma,
+        eps_start=eps_start, eps_end=eps_end, eps_decay=eps_decay, max_steps=max_steps,
+    ).validate()  # fmt: skip
+    soft_configs = [base.with_(algo="soft", beta=float(b)).validate() for b in betas_arr]
+    total = len(soft_configs) + 1
+
+    hard_run = train(base)
+    if on_progress is not None:
+        on_progress(1, total)
+    mdp = hard_run.mdp
+    hard_final, hard_trunc = _final(hard_run.history, tail)
+    finals, truncs = [], []
+    for i, config in enumerate(soft_configs):
+        final, trunc = _final(train(config).history, tail)
+        finals.append(final)
+        truncs.append(trunc)
+        if on_progress is not None:
+            on_progress(i + 2, total)
+    exact_soft = [_exact(mdp, "soft", b, gamma) for b in betas_arr]
+    exact_hard = _exact(mdp, "hard", 1.0, gamma)
+    return SweepResult(
+        env=env,
+        betas=betas_arr,
+        base=base,
+        tail=int(min(tail, episodes)),
+        band=band,
+        max_steps=hard_run.hyper.max_steps,
+        final={m: np.column_stack([f[m] for f in finals]) for m in METRICS},
+        truncated=np.column_stack(truncs),
+        hard_final=hard_final,
+        hard_truncated=hard_trunc,
+        exact={m: np.array([e[m] for e in exact_soft]) for m in METRICS},
+        exact_hard=exact_hard,
+    )
+
+
+def theory_curve(env: str | TabularMDP, betas: Sequence[float], gamma: float = 0.95) -> dict[str, np.ndarray]:
+    """THEORY_COLUMNS of the exact soft-optimal policy at each β (no training; fast)."""
+    mdp = compile_env(env) if isinstance(env, str) else env
+    rows = {c: np.full(len(betas), np.nan) for c in THEORY_COLUMNS}
+    rows["beta"] = np.asarray(betas, dtype=np.float64)
+    for i, beta in enumerate(rows["beta"]):
+        try:
+            sol = solve(mdp, "soft", beta=float(beta), gamma=gamma)
+        except SolverError:
+            continue
+        ev = evaluate(mdp, sol.pi)
+        rows["expected_return"][i] = _nan(ev.expected_return)
+        rows["expected_length"][i] = _nan(ev.expected_length)
+        rows["mean_entropy"][i] = ev.mean_entropy
+        rows["v_start"][i] = sol.v_start(mdp) / beta
+    return rows
+
+
+def hard_level(env: str | TabularMDP, gamma: float = 0.95) -> Evaluation:
+    """The exact hard (value-iteration) policy's expected return, length and entropy."""
+    mdp = compile_env(env) if isinstance(env, str) else env
+    return evaluate(mdp, solve(mdp, "hard", gamma=gamma).pi)
+
+
+@dataclass(frozen=True)
+class StepBalance:
+    """One step of the soft objective β·r + H(π): the entropy bonus against the step cost."""
+
+    n_actions: int
+    entropy_bonus: float
+    """log|A| (nats): the most entropy a policy can collect per step (uniform over actions)."""
+    step_reward: float
+    """The env's commonest reward of a step that does not end the episode (CliffWalking: -1)."""
+    threshold_beta: float
+    """β below which a uniform step pays: log|A| / |step_reward| (inf without a step cost)."""
+
+    def net(self, beta: float) -> float:
+        """Soft reward of one uniformly random step at β: β·step_reward + log|A|."""
+        return beta * self.step_reward + self.entropy_bonus
+
+
+def step_balance(mdp: TabularMDP) -> StepBalance:
+    """Why small β wanders: while β·|step cost| < log|A|, every step of a uniform walk pays."""
+    live = (mdp.prob > 0) & ~mdp.terminated & ~mdp.terminal[:, None, None]
+    values, counts = np.unique(mdp.reward[live], return_counts=True)
+    step_reward = float(values[np.argmax(counts)]) if values.size else 0.0
+    bonus = math.log(mdp.n_actions)
+    threshold = bonus / -step_reward if step_reward < 0 else math.inf
+    return StepBalance(mdp.n_actions, bonus, step_reward, threshold)
+
+
+def _final(history, tail: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Each seed's mean of every metric over its last ``tail`` episodes, and its truncated share."""
+    cols = slice(max(0, history.n - int(tail)), history.n)
+    final = {m: getattr(history, _HISTORY_FIELD[m])[:, cols].astype(np.float64).mean(axis=1) for m in METRICS}
+    return final, history.truncated[:, cols].mean(axis=1)
+
+
+def _exact(mdp: TabularMDP, method: str, beta: float, gamma: float) -> dict[str, float]:
+    """Expected return, length and entropy of an exact policy; NaN where it never ends."""
+    try:
+        ev = evaluate(mdp, solve(mdp, method, beta=beta, gamma=gamma).pi)
+    except SolverError:
+        return {m: math.nan for m in METRICS}
+    return {"return": _nan(ev.expected_return), "length": _nan(ev.expected_length), "entropy": ev.mean_entropy}
+
+
+def _nan(value: float | None) -> float:
+    return math.nan if value is None else float(value)
+
+
+def _first_from_which_on(betas: np.ndarray, ok: np.ndarray) -> float | None:
+    """The smallest β such that ``ok`` holds at it and at every larger β of the grid."""
+    order = np.argsort(betas)
+    best = None
+    for i in order[::-1]:
+        if not ok[i]:
+            break
+        best = float(betas[i])
+    return best

@@ -1,0 +1,179 @@
+"""``python -m rlinf`` as a user runs it: a real subprocess in a scratch directory."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import subprocess
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+
+from rlinf.exact import solve
+from rlinf.export import read_episodes_csv
+from rlinf.mdp import compile_env
+
+CONTRACT = "run_id,env,algo,seed,episode,return,length,truncated,epsilon,beta,alpha,gamma"
+Q_HEADER = "run_id,seed,state,row,col,action,q,pi"
+SMALL = ["--episodes", "25", "--max-steps", "150"]
+
+
+def rlinf(cwd: Path, *args: str | bytes) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "rlinf", *args], cwd=cwd, capture_output=True, text=True, timeout=120
+    )
+
+
+def ok(cwd: Path, *args: str | bytes) -> subprocess.CompletedProcess:
+    proc = rlinf(cwd, *args)
+    assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+def rows(path: Path) -> list[dict[str, str]]:
+    return list(csv.DictReader(io.StringIO(path.read_text(encoding="utf-8"))))
+
+
+@pytest.mark.parametrize("algo", ["q", "sarsa", "expected_sarsa", "soft"])
+def test_train_writes_the_episodes_contract(tmp_path, algo):
+    run_id = ["--run-id", "my run"] if algo == "sarsa" else []
+    ok(tmp_path, "train", "--algo", algo, "--seeds", "2", "--seed", "3", *SMALL, *run_id,
+       "--out", "e.csv", "--q-out", "q.csv")  # fmt: skip
+    text = (tmp_path / "e.csv").read_text(encoding="utf-8")
+    assert text.startswith(CONTRACT + ",") or text.startswith(CONTRACT + "\n")
+    table = rows(tmp_path / "e.csv")
+    assert len(table) == 2 * 25
+    assert [(r["seed"], r["episode"]) for r in table] == [(str(s), str(e)) for s in (3, 4) for e in range(25)]
+    assert {r["algo"] for r in table} == {algo} and {r["env"] for r in table} == {"CliffWalking-v1"}
+    assert {r["truncated"] for r in table} <= {"0", "1"}
+    assert all(int(r["length"]) <= 150 for r in table)
+    if algo == "soft":
+        assert {r["beta"] for r in table} == {"1.0"}
+    else:
+        assert {r["beta"] for r in table} == {""}
+    assert float(table[0]["epsilon"]) == 0.9 and float(table[1]["epsilon"]) == pytest.approx(0.899)
+    assert {r["alpha"] for r in table} == {"0.8"} and {r["gamma"] for r in table} == {"0.95"}
+    if run_id:
+        assert {r["run_id"] for r in table} == {"my run"}
+    back = read_episodes_csv(tmp_path / "e.csv")  # our own strict reader accepts our own files
+    assert back["seed"].size == 50
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["e.csv", "q.csv"]
+    assert_q_table(tmp_path / "q.csv", run_id[1] if run_id else table[0]["run_id"])
+
+
+def assert_q_table(path: Path, run_id: str) -> None:
+    assert path.read_text(encoding="utf-8").splitlines()[0] == Q_HEADER
+    table = rows(path)
+    assert len(table) == 2 * 48 * 4 and {r["run_id"] for r in table} == {run_id}
+    mass: dict[tuple[str, str], float] = defaultdict(float)
+    for r in table:
+        mass[(r["seed"], r["state"])] += float(r["pi"])
+        assert divmod(int(r["state"]), 12) == (int(r["row"]), int(r["col"]))
+    assert len(mass) == 2 * 48
+    assert all(abs(m - 1.0) < 1e-9 for m in mass.values())
+
+
+def test_same_command_gives_byte_identical_files(tmp_path):
+    args = ["train", "--env", "CliffWalkingSlippery-v1", "--algo", "soft", "--seeds", "2", *SMALL]
+    ok(tmp_path, *args, "--out", "a.csv", "--q-out", "qa.csv")
+    ok(tmp_path, *args, "--out", "b.csv", "--q-out", "qb.csv")
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+    assert (tmp_path / "qa.csv").read_bytes() == (tmp_path / "qb.csv").read_bytes()
+
+
+def test_seed_block_equals_the_single_seed_run(tmp_path):
+    common = ["train", "--env", "CliffWalkingSlippery-v1", "--algo", "expected_sarsa", *SMALL]
+    ok(tmp_path, *common, "--seeds", "3", "--seed", "5", "--out", "many.csv")
+    many = rows(tmp_path / "many.csv")
+    for j in range(3):
+        ok(tmp_path, *common, "--seeds", "1", "--seed", str(5 + j), "--out", f"one{j}.csv")
+        block = [{k: v for k, v in r.items() if k != "run_id"} for r in many[25 * j : 25 * (j + 1)]]
+        single = [{k: v for k, v in r.items() if k != "run_id"} for r in rows(tmp_path / f"one{j}.csv")]
+        assert block == single
+
+
+def test_solve_json(tmp_path):
+    out = json.loads(ok(tmp_path, "solve", "--env", "CliffWalking-v1", "--method", "hard", "--json").stdout)
+    assert {"v_start", "expected_return", "expected_length"} <= out.keys()
+    assert out["v_start"] == pytest.approx(-(1 - 0.95**13) / 0.05)
+    assert out["expected_return"] == pytest.approx(-13) and out["expected_length"] == pytest.approx(13)
+    posterior = json.loads(ok(tmp_path, "solve", "--env", "CliffWalkingSlippery-v1", "--method",
+                              "posterior", "--beta", "10", "--gamma", "0.9", "--json").stdout)  # fmt: skip
+    mdp = compile_env("CliffWalkingSlippery-v1")
+    assert posterior["v_start"] == solve(mdp, "posterior", beta=10, gamma=0.9).v_start(mdp)
+    text = ok(tmp_path, "solve", "--method", "soft", "--beta", "10").stdout
+    assert "V(start)" in text and "expected return" in text
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("command", [[], ["train"], ["solve"], ["bench"]])
+def test_help(tmp_path, command):
+    proc = ok(tmp_path, *command, "--help")
+    assert "usage:" in proc.stdout and proc.stderr == ""
+
+
+BAD_TRAIN = {
+    "unknown env": ["--env", "NoSuchEnv-v0"],
+    "env without P": ["--env", "CartPole-v1"],
+    "module env id": ["--env", "nosuchmodule:Env-v0"],
+    "alpha 0": ["--alpha", "0"],
+    "alpha 1.5": ["--alpha", "1.5"],
+    "alpha text": ["--alpha", "fast"],
+    "gamma -0.1": ["--gamma", "-0.1"],
+    "gamma 1.1": ["--gamma", "1.1"],
+    "beta 0": ["--beta", "0"],
+    "beta -1": ["--beta", "-1"],
+    "eps-start 1.5": ["--eps-start", "1.5"],
+    "eps-end -0.1": ["--eps-end", "-0.1"],
+    "eps-decay inf": ["--eps-decay", "inf"],
+    "episodes 0": ["--episodes", "0"],
+    "max-steps 0": ["--max-steps", "0"],
+    "unknown algo": ["--algo", "ppo"],
+    "missing dir": ["--out", "nowhere/e.csv"],
+    "out is a dir": ["--out", "adir"],
+    "q-out is a dir": ["--q-out", "adir"],
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_TRAIN))
+def test_bad_train_input_exits_2_with_one_line_and_no_file(tmp_path, case):
+    (tmp_path / "adir").mkdir()
+    args = ["train", "--episodes", "3", "--max-steps", "20", "--out", "e.csv", *BAD_TRAIN[case]]
+    proc = rlinf(tmp_path, *args)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "error" in lines[0], proc.stderr
+    assert proc.stdout == ""
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["adir"]
+    assert list((tmp_path / "adir").iterdir()) == []
+
+
+def test_missing_out_is_one_line(tmp_path):
+    proc = rlinf(tmp_path, "train", "--episodes", "3")
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and "--out" in proc.stderr
+
+
+def test_unencodable_run_id_is_a_clean_failure(tmp_path):
+    """A run id holding bytes that are not UTF-8 (surrogate-escaped by Python) cannot be written:
+    one line, exit 2, and no half-written or temporary file."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "rlinf", "train", *SMALL, "--out", "e.csv", "--run-id", b"bad\xff"],
+        cwd=tmp_path, capture_output=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 2
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "args",
+    [["--env", "CartPole-v1"], ["--env", "NoSuchEnv-v0"], ["--gamma", "1.1"], ["--beta", "0"],
+     ["--method", "greedy"]],
+)  # fmt: skip
+def test_bad_solve_input_exits_2_with_one_line(tmp_path, args):
+    proc = rlinf(tmp_path, "solve", *args)
+    assert proc.returncode == 2
+    assert len(proc.stderr.strip().splitlines()) == 1 and proc.stdout == ""

@@ -1,0 +1,350 @@
+"""The run library against real SQLite files: saved CLI runs, kills, continuing, export/import."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rlinf import library
+from rlinf.cli import main
+from rlinf.config import TrainConfig
+from rlinf.envs import CellEdit
+from rlinf.export import EPISODE_COLUMNS, CsvError, to_csv_text
+from rlinf.runs import RunManager
+from rlinf.store import RunStore
+from rlinf.training import Run, build_world, train
+
+ROOT = Path(__file__).resolve().parents[1]
+CHUNK = 50  # episodes per stored chunk of `train --save` (training.train's default)
+# Soft Q at β = 1 wanders until the step cap: slow enough per chunk to be killed mid-run.
+LONG = TrainConfig(algo="soft", beta=1.0, episodes=4000, seeds=2, max_steps=500)
+LONG_ARGS = ["--algo", "soft", "--beta", "1", "--episodes", "4000", "--seeds", "2", "--max-steps", "500"]
+
+
+@pytest.fixture
+def db(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    path = tmp_path / "runs.sqlite"
+    monkeypatch.setenv("RLINF_DB", str(path))
+    return path
+
+
+@pytest.fixture
+def store(db: Path):
+    with RunStore(db) as s:
+        yield s
+
+
+@pytest.fixture(scope="module")
+def long_reference() -> str:
+    """The LONG run trained uninterrupted, as episodes-CSV text without its run_id column."""
+    return _without_run_id(train(LONG, run_id="ref").episode_table())
+
+
+def _without_run_id(table: dict) -> str:
+    return to_csv_text(EPISODE_COLUMNS[1:], table)
+
+
+def _cli(db: Path, *args: str) -> subprocess.Popen:
+    env = {**os.environ, "RLINF_DB": str(db), "PYTHONPATH": str(ROOT)}
+    return subprocess.Popen([sys.executable, "-m", "rlinf", *args], env=env, cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+
+
+def _assert_whole_chunks(columns: dict, run_id: str, n_seeds: int) -> int:
+    """Each seed holds episodes 0..n-1 with n a whole number of chunks; return n."""
+    mine = columns["run_id"] == run_id
+    seeds, episodes = columns["seed"][mine], columns["episode"][mine]
+    n = episodes.size // n_seeds
+    assert n % CHUNK == 0, f"{episodes.size} rows is not whole chunks of {CHUNK} x {n_seeds} seeds"
+    for seed in range(n_seeds):
+        assert np.array_equal(episodes[seeds == seed], np.arange(n)), f"seed {seed} has a gap"
+    return n
+
+
+def _snapshot(path: Path) -> tuple:
+    """Everything in the store file, to check that a failed action changed nothing."""
+    with contextlib.closing(sqlite3.connect(path)) as conn:
+        return tuple(
+            tuple(conn.execute(f"SELECT * FROM {table} ORDER BY 1, 2").fetchall())
+            for table in ("runs", "episodes", "events")
+        )
+
+
+# ------------------------------------------------- the CLI writes, a reader reads, a kill
+def test_cli_saves_while_a_reader_reads(db: Path, tmp_path: Path, long_reference: str) -> None:
+    """The CLI writing chunks while another process's store lists and reads them: no lock
+    errors, never half a chunk, no row lost; the stored run exports the CLI's own CSV."""
+    store = RunStore(db)
+    proc = _cli(db, "train", *LONG_ARGS, "--run-id", "saved", "--save", "--out", str(tmp_path / "cli.csv"))
+    errors: list[BaseException] = []
+    seen: list[int] = []
+
+    def read() -> None:
+        try:
+            while proc.poll() is None:
+                runs = store.list_runs()
+                if runs:
+                    columns = store.episodes([r.run_id for r in runs])
+                    seen.append(_assert_whole_chunks(columns, "saved", LONG.seeds))
+                time.sleep(0.005)
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            errors.append(exc)
+
+    reader = threading.Thread(target=read)
+    reader.start()
+    out, err = proc.communicate(timeout=120)
+    reader.join(30)
+    assert proc.returncode == 0, err
+    assert not errors, errors
+    assert len(seen) > 3 and seen == sorted(seen)
+    record = store.get_run("saved")
+    assert (record.status, record.episodes_done) == ("done", LONG.episodes)
+    assert _assert_whole_chunks(store.episodes(["saved"]), "saved", LONG.seeds) == LONG.episodes
+    assert library.episodes_csv(store, ["saved"]) == (tmp_path / "cli.csv").read_text()
+    assert _without_run_id(store.episodes(["saved"])) == long_reference
+    store.close()
+
+
+def test_killed_cli_run_keeps_its_chunks_and_continues_bit_for_bit(db: Path, long_reference: str) -> None:
+    proc = _cli(db, "train", *LONG_ARGS, "--run-id", "victim", "--save")
+    watcher = RunStore(db)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        with contextlib.suppress(KeyError):
+            if watcher.get_run("victim").episodes_done >= 2 * CHUNK:
+                break
+        assert proc.poll() is None, proc.stderr.read()
+        time.sleep(0.002)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(30)
+    watcher.close()
+
+    store = RunStore(db)  # reopened, as a restarted app would
+    record = store.get_run("victim")
+    assert record.status == "running"
+    n = _assert_whole_chunks(store.episodes(["victim"]), "victim", LONG.seeds)
+    assert 2 * CHUNK <= n == record.episodes_done < LONG.episodes
+    assert store.load_state("victim").episodes_done == n
+    assert store.mark_interrupted() == ["victim"]
+    assert store.get_run("victim").status == "interrupted"
+
+    manager = RunManager(store=store)
+    live = manager.continue_run("victim")
+    live.join(120)
+    assert live.snapshot().status == "done", live.snapshot().error
+    record = store.get_run("victim")
+    assert (record.status, record.episodes_done) == ("done", LONG.episodes)
+    assert _without_run_id(store.episodes(["victim"])) == long_reference
+    with pytest.raises(library.LibraryError, match="is done: only interrupted or stopped"):
+        manager.continue_run("victim")
+    store.close()
+
+
+def test_continue_restores_tweaks_and_world_edits(store: RunStore) -> None:
+    """A run stopped after a β change and a world edit continues with both in force, and its
+    rows equal a run given the same changes at the same episodes without a stop."""
+    config = TrainConfig(algo="soft", beta=2.0, episodes=400, seeds=2, max_steps=200)
+    edit = CellEdit(state=30, kind="cliff")
+    manager = RunManager(store=store)
+    live = manager.start(config, run_id="tweaked", throttle=200)  # 20 episodes a chunk, 10 chunks/s
+    while live.snapshot().episodes_done < 40:
+        time.sleep(0.01)
+    live.set_params(beta=5.0)
+    live.edit_cell(edit)
+    while not live.snapshot().events:
+        time.sleep(0.01)
+    changed_at = live.snapshot().events[0]["episode"]
+    while live.snapshot().episodes_done < changed_at + 40:
+        time.sleep(0.01)
+    live.stop()
+    live.join(30)
+    assert store.get_run("tweaked").status == "stopped"
+    stopped_at = store.get_run("tweaked").episodes_done
+
+    restored = library.restore_run(store, "tweaked")
+    assert (restored.hyper.beta, restored.world_rev, restored.config.edits) == (5.0, 1, (edit,))
+    assert restored.episodes_done == restored.history.n == stopped_at
+
+    live = manager.continue_run("tweaked")
+    live.join(60)
+    assert store.get_run("tweaked").status == "done"
+
+    reference = Run.start(config, "tweaked")  # the same changes at the same episodes, no stop
+    for event in store.events("tweaked"):
+        reference.step(event["episode"] - reference.episodes_done)
+        if event["param"] == "beta":
+            reference.hyper = replace(reference.hyper, beta=event["value"])
+        else:
+            reference.config = reference.config.with_(edits=(edit,))
+            reference.mdp = build_world(reference.config)
+            reference.world_rev += 1
+    reference.step(config.episodes - reference.episodes_done)
+    assert library.episodes_csv(store, ["tweaked"]) == to_csv_text(EPISODE_COLUMNS, reference.episode_table())
+    assert [e["param"] for e in store.events("tweaked")] == ["beta", "edit"]
+
+
+def test_only_interrupted_or_stopped_runs_continue(store: RunStore, tmp_path: Path) -> None:
+    library.train_and_save(TrainConfig(episodes=60), store, "done")
+    path = tmp_path / "done.csv"
+    path.write_text(library.episodes_csv(store, ["done"]).replace("done,", "copy,"))
+    library.import_csv(store, path)
+    for run_id, why in (("done", "is done"), ("copy", "is imported"), ("nope", "no run 'nope'")):
+        with pytest.raises(library.LibraryError, match=why):
+            RunManager(store=store).continue_run(run_id)
+
+
+# ------------------------------------------------------------- export and import
+def _two_runs(store: RunStore) -> list[str]:
+    library.train_and_save(TrainConfig(algo="q", episodes=120, seeds=2), store, "hard", label="Q")
+    library.train_and_save(TrainConfig(algo="soft", beta=3.0, episodes=100, seeds=3, seed=4), store, "soft")
+    return ["soft", "hard"]
+
+
+def test_export_import_export_is_byte_identical(store: RunStore, tmp_path: Path) -> None:
+    run_ids = _two_runs(store)
+    first = tmp_path / "first.csv"
+    library.export_runs(store, run_ids, first, tmp_path / "q.csv")
+    assert (tmp_path / "q.csv").read_text().startswith("run_id,seed,state,row,col,action,q,pi\nsoft,4,0,")
+
+    with RunStore(tmp_path / "other.sqlite") as other:
+        assert library.import_csv(other, first) == ["soft", "hard"]
+        second = tmp_path / "second.csv"
+        library.export_runs(other, run_ids, second)
+        assert second.read_bytes() == first.read_bytes()
+        soft = other.get_run("soft")
+        assert soft.status == "imported" and soft.episodes_done == 100
+        assert soft.config == {"env": "CliffWalking-v1", "algo": "soft", "seeds": 3, "seed": 4,
+                               "episodes": 100, "alpha": 0.8, "gamma": 0.95, "beta": 3.0,
+                               "eps_start": 0.9, "eps_end": 0.9 - 99 * 0.001}  # fmt: skip
+        assert "beta" not in other.get_run("hard").config
+        hist = library.load_histories(other, ["hard"])["hard"]
+        assert (hist.n_seeds, hist.n) == (2, 120)
+        assert np.array_equal(hist.returns, library.load_histories(store, ["hard"])["hard"].returns)
+
+
+def _good_csv(store: RunStore) -> str:
+    library.train_and_save(TrainConfig(episodes=20, seeds=2), store, "orig")
+    return library.episodes_csv(store, ["orig"]).replace("orig,", "new,")
+
+
+def _rows(text: str) -> list[str]:
+    return text.splitlines()
+
+
+BAD_IMPORTS = {
+    "wrong header": (lambda t: t.replace("run_id,env,algo", "run_id,algo,env", 1), "wrong header"),
+    "wrong types": (lambda t: t.replace(",CliffWalking-v1,q,0,3,", ",CliffWalking-v1,q,0,three,", 1),
+                    "column episode, row 5: 'three' is not an integer"),
+    "missing column": (lambda t: "\n".join(",".join(r.split(",")[:-1]) for r in _rows(t)),
+                       "missing column(s) world_rev"),
+    "duplicate rows": (lambda t: t + _rows(t)[3] + "\n", "duplicate row 42: run new, seed 0, episode 2"),
+    "binary file": (lambda t: b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR" + bytes(range(256)), "not a CSV file: it contains binary"),
+    "not UTF-8": (lambda t: t.encode("utf-16"), "not a CSV file"),
+    "empty file": (lambda t: "", "the CSV is empty"),
+    "no rows": (lambda t: _rows(t)[0] + "\n", "a header but no rows"),
+    "ragged row": (lambda t: t.replace(",0\n", ",0,7\n", 1), "row 2 has 15 fields"),
+    "gap in episodes": (lambda t: "\n".join(r for r in _rows(t) if ",q,1,7," not in r) + "\n",
+                        "seed 1 has episodes 0..19 \\(19 rows\\)"),
+    "unknown algo": (lambda t: t.replace(",q,", ",dqn,"), "unknown algo 'dqn'"),
+    "two envs in one run": (lambda t: t.replace("CliffWalking-v1,q,1,", "FrozenLake-v1,q,1,"), "column env has several values"),
+    "control characters": (lambda t: t.replace("new,", "new\x1b[31m,"), "is not a plain name"),
+    "infinite return": (lambda t: t.replace(",0.9,,0.8,", ",0.9,inf,0.8,", 1), "not a number|not a finite"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", list(BAD_IMPORTS))
+def test_malformed_import_names_the_problem_and_changes_nothing(store: RunStore, db: Path, case: str) -> None:
+    corrupt, message = BAD_IMPORTS[case]
+    data = corrupt(_good_csv(store))
+    before = _snapshot(db)
+    with pytest.raises(CsvError, match=message) as err:
+        library.import_csv(store, data.encode() if isinstance(data, str) else data)
+    assert "\n" not in str(err.value)
+    assert _snapshot(db) == before
+
+
+def test_huge_and_existing_imports_change_nothing(store: RunStore, db: Path, tmp_path: Path) -> None:
+    text = _good_csv(store)
+    before = _snapshot(db)
+    path = tmp_path / "big.csv"
+    path.write_text(text)
+    with pytest.raises(CsvError, match=r"KiB: imports are limited to 1\.0 KiB"):
+        library.import_csv(store, path, max_bytes=1024)
+    # Two runs, the second already stored: the first must not be half-imported either.
+    both = text + "\n".join(r for r in _rows(library.episodes_csv(store, ["orig"]))[1:]) + "\n"
+    with pytest.raises(library.LibraryError, match=r"run\(s\) 'orig' already in the run store.*nothing was imported"):
+        library.import_csv(store, both.encode())
+    assert _snapshot(db) == before
+    assert library.import_csv(store, text.encode()) == ["new"]
+
+
+def test_delete_and_rename(store: RunStore) -> None:
+    run_ids = _two_runs(store)
+    library.rename_run(store, "soft", "  soft β=3  ")
+    assert store.get_run("soft").label == "soft β=3"
+    with pytest.raises(library.LibraryError, match="one line"):
+        library.rename_run(store, "soft", "a\nb")
+    store.create_run("busy", TrainConfig().to_dict())
+    with pytest.raises(library.LibraryError, match="'busy' are still training"):
+        library.delete_runs(store, [*run_ids, "busy"])
+    with pytest.raises(library.LibraryError, match="no run 'nope'"):
+        library.delete_runs(store, ["hard", "nope"])
+    assert [r.run_id for r in store.list_runs()] == ["hard", "soft", "busy"]
+    assert library.delete_runs(store, run_ids) == 2
+    assert [r.run_id for r in store.list_runs()] == ["busy"]
+
+
+def test_filter_and_sort_rows(store: RunStore) -> None:
+    _two_runs(store)
+    rows = [library.run_row(r) for r in store.list_runs()]
+    assert [r["run_id"] for r in library.filter_rows(rows, "SOFT")] == ["soft"]
+    assert [r["run_id"] for r in library.filter_rows(rows, statuses=["done"], envs=["Taxi-v4"])] == []
+    assert [r["run_id"] for r in library.sort_rows(rows, "beta")] == ["soft", "hard"]  # no β last
+    assert [r["run_id"] for r in library.sort_rows(rows, "created", descending=True)] == ["soft", "hard"]
+    assert rows[0]["epsilon"] == "0.9→0.1 (−0.001/ep)" and rows[1]["beta"] == 3.0
+
+
+# ------------------------------------------------------------------- the runs CLI
+def test_runs_cli_exit_codes(db: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    def run(*argv: str) -> tuple[int, str, str]:
+        try:
+            code = main(list(argv))
+        except SystemExit as exc:  # argparse's own errors
+            code = exc.code
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    assert run("runs", "list") == (0, f"no runs in {db}\n", "")
+    assert run("train", "--episodes", "60", "--seeds", "2", "--save", "--run-id", "a")[0] == 0
+    code, out, _ = run("runs", "list")
+    assert code == 0 and out.splitlines()[1].split() == ["a", "CliffWalking-v1", "q", "2", "60/60", "done",
+                                                        *out.splitlines()[1].split()[-2:]]  # fmt: skip
+    code, out, _ = run("runs", "show", "a")
+    assert code == 0 and "status   done" in out and "mean return of the last 60 episodes" in out
+    out_csv = tmp_path / "a.csv"
+    assert run("runs", "export", "a", "--out", str(out_csv), "--q-out", str(tmp_path / "q.csv"))[0] == 0
+    assert run("runs", "import", str(out_csv)) == (
+        2, "", "rlinf runs: error: run(s) 'a' already in the run store: delete them first, or change "
+               "their run_id in the file; nothing was imported\n")  # fmt: skip
+    assert run("train", "--episodes", "60", "--seeds", "2", "--save", "--run-id", "a")[0] == 2
+    assert run("train", "--episodes", "60")[2] == "rlinf train: error: give --out FILE, --save, or both\n"
+    for argv in (("runs", "show", "nope"), ("runs", "export", "nope", "--out", str(tmp_path / "x.csv")),
+                 ("runs", "delete", "a", "nope"), ("runs", "import", str(tmp_path / "missing.csv")),
+                 ("runs", "export", "a", "--out", str(tmp_path / "no" / "dir.csv")), ("runs",),
+                 ("runs", "export", "a")):  # fmt: skip
+        code, out, err = run(*argv)
+        assert code == 2 and out == "" and err.count("\n") == 1, (argv, err)
+    assert not (tmp_path / "x.csv").exists()
+    assert run("runs", "delete", "a") == (0, "deleted 1 run(s)\n", "")
+    assert run("runs", "import", str(out_csv)) == (0, "imported 1 run(s): a\n", "")

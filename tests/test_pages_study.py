@@ -1,0 +1,88 @@
+"""The study's pages run headless (AppTest), draw their figures, and caption numbers they measured."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+from streamlit.testing.v1 import AppTest
+
+from rlinf.exact import evaluate, solve
+from rlinf.inference import compare
+from rlinf.mdp import compile_env
+
+APP = str(Path(__file__).parent.parent / "app.py")
+
+
+@pytest.fixture(autouse=True)
+def private_store(tmp_path, monkeypatch):
+    monkeypatch.setenv("RLINF_DB", str(tmp_path / "runs.sqlite"))
+
+
+def open_page(page: str) -> AppTest:
+    at = AppTest.from_file(APP, default_timeout=60)
+    at.run()
+    at.switch_page(page)
+    at.run()
+    assert not at.exception, [e.message for e in at.exception]
+    return at
+
+
+def captions(at: AppTest) -> str:
+    return "\n".join(c.value for c in at.caption)
+
+
+def test_theory_page_plots_the_exact_curves_and_explains_beta_1():
+    at = open_page("pages/theory.py")
+    assert len(at.get("plotly_chart")) == 4
+    assert len(at.get("latex")) >= 6  # Table 3.1, both columns
+    text = captions(at)
+    assert f"log 4 = {math.log(4):.3f}" in text and f"{math.log(4) - 1:+.3f}" in text
+    mdp = compile_env("CliffWalking-v1")
+    length = evaluate(mdp, solve(mdp, "soft", beta=1.0, gamma=0.95).pi).expected_length
+    assert f"{length:,.1f} steps" in text  # measured on the page, not typed in
+    at.select_slider(key="theory-beta").set_value(10.0)
+    at.run()
+    assert not at.exception
+    length = evaluate(mdp, solve(mdp, "soft", beta=10.0, gamma=0.95).pi).expected_length
+    assert f"At β = 10 the soft-optimal policy's episode lasts {length:,.1f} steps" in captions(at)
+
+
+def test_inference_page_shows_three_policies_per_world_and_the_posteriors_optimism():
+    at = open_page("pages/inference.py")
+    assert len(at.get("plotly_chart")) == 6
+    slippery = {r.method: r for r in compare(compile_env("CliffWalkingSlippery-v1"), beta=10.0, gamma=0.95,
+                                             n_rollouts=300, max_steps=500)}  # fmt: skip
+    text = captions(at)
+    assert f"posterior promises V(start) = {slippery['posterior'].v_start:.2f}, higher than soft's" in text
+    assert f"{slippery['posterior'].evaluation.expected_return:,.1f}" in text and "worse than soft's" in text
+    assert f"{slippery['posterior'].rollouts.success_rate:.0%} of the posterior's" in text
+
+
+def test_sweep_page_trains_on_click_and_keeps_the_result():
+    at = open_page("pages/beta_sweep.py")
+    assert not at.get("plotly_chart")
+    at.text_input(key="sweep-betas").set_value("1,10")
+    at.number_input(key="sweep-seeds").set_value(2)
+    at.number_input(key="sweep-episodes").set_value(20)
+    at.number_input(key="sweep-max-steps").set_value(300)
+    at.button(key="sweep-run").click()
+    at.run()
+    assert not at.exception and not at.error
+    assert len(at.get("plotly_chart")) == 3
+    _, result = at.session_state["beta-sweep-result"]
+    hard = result.hard_summary("return")[0]
+    assert f"Q-learning's final return: {hard:,.1f}" in captions(at)
+    assert at.get("download_button")
+    at.run()  # a rerun shows the kept result without training again
+    assert len(at.get("plotly_chart")) == 3 and at.session_state["beta-sweep-result"][1] is result
+
+
+def test_sweep_page_reports_bad_betas_in_one_line():
+    at = open_page("pages/beta_sweep.py")
+    at.text_input(key="sweep-betas").set_value("1,zero")
+    at.button(key="sweep-run").click()
+    at.run()
+    assert not at.exception
+    assert [e.value for e in at.error] == ["beta 'zero' is not a number: give betas like 0.1,1,10"]

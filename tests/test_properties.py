@@ -1,0 +1,138 @@
+"""Properties over random configurations (hypothesis): finite numbers, proper policies,
+chunking and seed blocks that change nothing, and validation that only ever says ConfigError."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import HealthCheck, example, given, settings
+from hypothesis import strategies as st
+
+from rlinf.algorithms import AgentState, train_chunk
+from rlinf.config import ALGOS, ConfigError, TrainConfig
+from rlinf.mdp import TabularMDP, compile_env
+from rlinf.policy import entropy, greedy_policy, softmax_policy
+from rlinf.training import hyper_of
+
+ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "rlinf/MultiGoal-v0")
+_MODELS: dict[str, TabularMDP] = {}
+SETTINGS = settings(max_examples=30, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+def model(env: str) -> TabularMDP:
+    if env not in _MODELS:
+        _MODELS[env] = compile_env(env)
+    return _MODELS[env]
+
+
+unit = st.floats(0.0, 1.0)
+configs = st.builds(
+    TrainConfig,
+    env=st.sampled_from(ENVS),
+    algo=st.sampled_from(ALGOS),
+    episodes=st.integers(1, 30),
+    seeds=st.integers(1, 3),
+    seed=st.integers(0, 2**40),
+    alpha=st.floats(0.0, 1.0, exclude_min=True),
+    gamma=unit,
+    eps_start=unit,
+    eps_end=unit,
+    eps_decay=st.floats(0.0, 0.2),
+    beta=st.floats(-3.0, 4.0).map(lambda x: 10.0**x),
+    max_steps=st.integers(1, 200),
+)
+
+
+def run(config: TrainConfig, sizes: list[int]) -> tuple[AgentState, list]:
+    mdp = model(config.env)
+    state = AgentState.fresh(mdp, config.seed_list)
+    hyper = hyper_of(config, mdp)
+    return state, [train_chunk(mdp, state, hyper, n) for n in sizes]
+
+
+@SETTINGS
+@given(configs)
+def test_everything_stays_finite_and_policies_are_distributions(config):
+    config.validate()
+    state, (result,) = run(config, [config.episodes])
+    assert np.isfinite(state.q).all()
+    assert np.isfinite(result.returns).all() and np.isfinite(result.entropy).all()
+    n_a = state.q.shape[2]
+    assert (result.entropy >= -1e-12).all() and (result.entropy <= math.log(n_a) + 1e-9).all()
+    assert (result.lengths >= 1).all() and (result.lengths <= config.max_steps).all()
+    assert state.visits.sum() == result.lengths.sum()
+    for pi in (greedy_policy(state.q), softmax_policy(state.q)):
+        assert np.isfinite(pi).all() and (pi >= 0).all()
+        np.testing.assert_allclose(pi.sum(axis=-1), 1.0, atol=1e-12)
+        assert np.isfinite(entropy(pi)).all()
+
+
+@SETTINGS
+@given(configs, st.data())
+def test_chunked_equals_unchunked(config, data):
+    cut1 = data.draw(st.integers(0, config.episodes))
+    cut2 = data.draw(st.integers(cut1, config.episodes))
+    whole, (one,) = run(config, [config.episodes])
+    parts, chunks = run(config, [cut1, cut2 - cut1, config.episodes - cut2])
+    np.testing.assert_array_equal(whole.q, parts.q)
+    np.testing.assert_array_equal(whole.rng, parts.rng)
+    np.testing.assert_array_equal(whole.visits, parts.visits)
+    for field in ("returns", "lengths", "truncated", "entropy"):
+        np.testing.assert_array_equal(getattr(one, field), np.concatenate([getattr(c, field) for c in chunks], axis=1))
+    np.testing.assert_array_equal(one.epsilon, np.concatenate([c.epsilon for c in chunks]))
+
+
+@SETTINGS
+@given(configs.filter(lambda c: c.seeds > 1), st.data())
+def test_seed_block_equals_single_seed(config, data):
+    j = data.draw(st.integers(0, config.seeds - 1))
+    many, (r_many,) = run(config, [config.episodes])
+    one, (r_one,) = run(config.with_(seeds=1, seed=config.seed + j), [config.episodes])
+    np.testing.assert_array_equal(many.q[j], one.q[0])
+    np.testing.assert_array_equal(many.rng[j], one.rng[0])
+    np.testing.assert_array_equal(r_many.returns[j], r_one.returns[0])
+    np.testing.assert_array_equal(r_many.lengths[j], r_one.lengths[0])
+
+
+# -- validation --------------------------------------------------------------------------------
+
+nonfinite = st.sampled_from([math.nan, math.inf, -math.inf])
+below_zero = st.floats(max_value=-5e-324)  # not -0.0, which is a valid 0
+above_one = st.floats(min_value=1.0, exclude_min=True)
+bad_field = st.one_of(
+    st.tuples(st.just("algo"), st.text(max_size=12).filter(lambda s: s not in ALGOS)),
+    st.tuples(st.just("episodes"), st.integers(max_value=0)),
+    st.tuples(st.just("seeds"), st.integers(max_value=0)),
+    st.tuples(st.just("seed"), st.integers(max_value=-1)),
+    st.tuples(st.just("alpha"), st.one_of(st.floats(max_value=0.0), above_one, nonfinite)),
+    st.tuples(st.just("gamma"), st.one_of(below_zero, above_one, nonfinite)),
+    st.tuples(st.just("eps_start"), st.one_of(below_zero, above_one, nonfinite)),
+    st.tuples(st.just("eps_end"), st.one_of(below_zero, above_one, nonfinite)),
+    st.tuples(st.just("eps_decay"), st.one_of(below_zero, nonfinite)),
+    st.tuples(st.just("beta"), st.one_of(st.floats(max_value=0.0), nonfinite)),
+    st.tuples(st.just("max_steps"), st.integers(max_value=0)),
+)  # fmt: skip
+
+
+@settings(max_examples=300, deadline=None, database=None)
+@given(configs, st.lists(bad_field, min_size=1, max_size=3))
+@example(TrainConfig(), [("eps_decay", math.inf)])  # ε would be 0·inf = NaN at episode 0
+@example(TrainConfig(), [("alpha", math.nan)])
+@example(TrainConfig(), [("beta", math.inf)])
+@example(TrainConfig(), [("algo", "q\nsoft")])
+def test_invalid_configs_raise_one_line_config_error(config, bad):
+    broken = config.with_(**dict(bad))
+    try:
+        broken.validate()
+    except ConfigError as exc:
+        message = str(exc)
+        assert message and len(message.splitlines()) == 1 and "\n" not in message
+    else:
+        raise AssertionError(f"accepted {bad}")
+
+
+@SETTINGS
+@given(configs)
+def test_valid_configs_validate(config):
+    assert config.validate() is config
