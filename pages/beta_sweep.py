@@ -29,14 +29,14 @@ class Settings:
 
 def controls() -> tuple[Settings, bool]:
     """The sweep's settings and whether Run was pressed."""
-    c1, c2, c3, c4, c5 = st.columns([2, 3, 1, 1, 1])
+    c1, c2, c3, c4, c5, c6 = st.columns([2, 3, 1, 1, 1, 2])
     env = c1.selectbox("Environment", widgets.ENV_CHOICES, key="sweep-env")
     betas = c2.text_input("β grid (comma-separated)", ",".join(f"{b:g}" for b in DEFAULT_BETAS), key="sweep-betas")
     seeds = c3.number_input("Seeds", 1, 20, 3, key="sweep-seeds")
     episodes = c4.number_input("Episodes", 10, 10_000, 1000, step=100, key="sweep-episodes")
     gamma = c5.number_input("γ", 0.0, 0.99, 0.95, 0.01, key="sweep-gamma")
-    max_steps = st.number_input("Step cap per episode (0 = the env's limit, else 10,000)", 0, 100_000, 0,
-                                step=1000, key="sweep-max-steps")  # fmt: skip
+    max_steps = c6.number_input("Step cap (0 = env's, else 10,000)", 0, 100_000, 0, step=1000,
+                                key="sweep-max-steps")  # fmt: skip
     run = st.button("Run the sweep", type="primary", key="sweep-run")
     return Settings(env, betas, int(seeds), int(episodes), float(gamma), int(max_steps) or None), run
 
@@ -81,7 +81,6 @@ def charts(r: SweepResult) -> None:
             y_title=label, title=label.capitalize(), log_y=log_y,
             hlines={"Q-learning (trained)": r.hard_summary(metric)[0], "hard-optimal (exact)": r.exact_hard[metric]},
         )  # fmt: skip
-        fig.update_layout(legend=dict(orientation="h", y=-0.3))
         col.plotly_chart(fig, key=f"sweep-{metric}")
 
 

@@ -29,8 +29,7 @@ from ui import widgets
 
 PRETRAINED_KEY = "finetune-pretrained"
 RESULT_KEY = "finetune-result"
-COMMIT_SHARE = 0.9
-"""A seed "committed" to a goal when at least this share of its rollouts end there."""
+COMMIT_SHARE = 0.9  # a seed "committed" to a goal when at least this share of its rollouts end there
 
 
 def controls() -> MultiGoalConfig:
@@ -135,19 +134,24 @@ def threshold_tables(r: FinetuneResult) -> None:
     ett = r.episodes_to_threshold()
     per_seed = {"seed": r.config.seed_list, **{c: [None if math.isnan(x) else int(x) for x in ett[c]] for c in CONDITIONS}}
     summary = r.summary()
+    def col(field: str, digits: int) -> list[float | None]:
+        return [None if math.isnan(summary[c][field]) else round(summary[c][field], digits) for c in CONDITIONS]
+
     rows = {
         "condition": list(CONDITIONS),
-        "seeds reaching the threshold": [f"{summary[c]['reached']}/{summary[c]['seeds']}" for c in CONDITIONS],
-        "mean episodes (those reaching)": [summary[c]["mean_episodes"] for c in CONDITIONS],
-        "median episodes": [summary[c]["median_episodes"] for c in CONDITIONS],
-        "expected return before": [summary[c]["initial_return"] for c in CONDITIONS],
-        "expected return at the end": [summary[c]["final_return"] for c in CONDITIONS],
-        "P(paying goal) at the end": [summary[c]["final_p_goal"] for c in CONDITIONS],
+        "reached": [f"{summary[c]['reached']}/{summary[c]['seeds']}" for c in CONDITIONS],
+        "mean episodes": col("mean_episodes", 1),
+        "median": col("median_episodes", 1),
+        "E[return] before": col("initial_return", 2),
+        "E[return] at end": col("final_return", 2),
+        "P(goal) at end": col("final_p_goal", 3),
     }
-    c1, c2 = st.columns([3, 2])
-    c1.dataframe(rows, hide_index=True, key="ft-summary")
-    c2.dataframe(per_seed, hide_index=True, key="ft-per-seed")
-    c2.caption("Episodes to threshold per seed (empty: never; 0: already there before fine-tuning).")
+    st.dataframe(rows, hide_index=True, key="ft-summary")
+    st.caption("Mean and median over the seeds that reached the threshold; E[return] is the policy without "
+               "exploration's exact expected return, P(goal) its probability of ending at the paying goal.")  # fmt: skip
+    st.dataframe(per_seed, hide_index=True, key="ft-per-seed")
+    st.caption("Episodes to threshold per seed (None: never within the fine-tuning episodes; 0: already there "
+               "before fine-tuning).")  # fmt: skip
 
 
 def result_caption(r: FinetuneResult) -> None:
@@ -192,6 +196,8 @@ config = replace(config, goal=goal)
 if st.button("2 · Fine-tune on the variant", type="primary", key="ft-run"):
     try:
         finetune(config, pretrained_for(config, train=True))
+        if pre is None:
+            st.rerun()  # redraw with the pretrained seeds' commitments above
     except (ConfigError, ValueError) as exc:
         st.error(str(exc))
 result: FinetuneResult | None = st.session_state.get(RESULT_KEY)

@@ -11,7 +11,7 @@ from rlinf import figures
 from rlinf.inference import MethodResult, compare
 from rlinf.mdp import TabularMDP, compile_env
 
-WORLDS = {"CliffWalking-v1": "Deterministic cliff", "CliffWalkingSlippery-v1": "Slippery cliff (1/3 intended, 1/3 each side)"}
+WORLDS = {"CliffWalking-v1": "Deterministic cliff", "CliffWalkingSlippery-v1": "Slippery cliff"}
 TITLES = {"hard": "hard (value iteration)", "soft": "soft (variational)", "posterior": "posterior (exact inference)"}
 
 
@@ -40,24 +40,34 @@ def controls() -> tuple[float, float, int, int]:
     return float(beta), float(gamma), int(n), int(max_steps)
 
 
-def world(env: str, beta: float, gamma: float, n: int, max_steps: int) -> list[MethodResult]:
-    """The three policies of one world side by side, on one colour scale, with their numbers."""
-    st.subheader(WORLDS[env])
-    mdp = model(env)
-    res = results(env, beta, gamma, n, max_steps, 0)
-    pics = [figures.agent_picture(mdp, r.solution.q, np.zeros(mdp.n_states), soft=r.method != "hard", beta=beta)
-            for r in res]  # fmt: skip
-    zr = figures.shared_range(pics, "v")
-    for col, r, pic in zip(st.columns(len(res)), res, pics):
-        col.plotly_chart(figures.value_figure(mdp, pic, title=TITLES[r.method], zrange=zr), key=f"inf-{env}-{r.method}")
-        ev, ro = r.evaluation, r.rollouts
-        col.markdown(
-            f"V(start) **{r.v_start:.2f}** · expected return **{fmt(ev.expected_return)}** "
+def policies(beta: float, gamma: float, n: int, max_steps: int) -> dict[str, list[MethodResult]]:
+    """One row per method, one column per world: V (reward units) with π arrows, and the numbers.
+
+    Each world keeps one colour scale for its three pictures.
+    """
+    res = {env: results(env, beta, gamma, n, max_steps, 0) for env in WORLDS}
+    pics = {env: [figures.agent_picture(model(env), r.solution.q, np.zeros(model(env).n_states),
+                                        soft=r.method != "hard", beta=beta) for r in rs]
+            for env, rs in res.items()}  # fmt: skip
+    ranges = {env: figures.shared_range(p, "v") for env, p in pics.items()}
+    for col, env in zip(st.columns(len(WORLDS)), WORLDS):
+        col.subheader(WORLDS[env])
+    for i in range(len(next(iter(res.values())))):
+        for col, env in zip(st.columns(len(WORLDS)), WORLDS):
+            r, pic = res[env][i], pics[env][i]
+            fig = figures.value_figure(model(env), pic, title=TITLES[r.method], zrange=ranges[env])
+            col.plotly_chart(fig, key=f"inf-{env}-{r.method}")
+            col.markdown(numbers(r))
+    return res
+
+
+def numbers(r: MethodResult) -> str:
+    """The promise (V(start)) and the outcome (exact expectation, sampled rollouts) of one policy."""
+    ev, ro = r.evaluation, r.rollouts
+    return (f"V(start) **{r.v_start:.2f}** · expected return **{fmt(ev.expected_return)}** "
             f"in **{fmt(ev.expected_length)}** steps  \n"
             f"{ro.n} rollouts: **{ro.success_rate:.0%}** reach the goal within {ro.max_steps} steps, "
-            f"mean return **{ro.mean_return:,.1f}** in {ro.mean_length:,.1f} steps"
-        )  # fmt: skip
-    return res
+            f"mean return **{ro.mean_return:,.1f}** in {ro.mean_length:,.1f} steps")  # fmt: skip
 
 
 def achieved(r: MethodResult) -> float:
@@ -89,10 +99,10 @@ def optimism_caption(plain: list[MethodResult], slippery: list[MethodResult], be
 
 
 st.title("Exact vs variational inference on the cliff")
-st.caption("Three exact solutions of the same world. The posterior p(a | s, O = 1) conditions the dice on "
+st.caption("Three exact solutions of each world; on the slippery cliff a move goes where it was meant with "
+           "probability 1/3 and to either side with 1/3 each. The posterior p(a | s, O = 1) conditions the dice on "
            "success too; soft (variational) inference fits the best policy under the real dynamics. "
            "Soft and posterior values are drawn in reward units (V/β), on one colour scale per world.")  # fmt: skip
 beta, gamma, n, max_steps = controls()
-plain = world("CliffWalking-v1", beta, gamma, n, max_steps)
-slippery = world("CliffWalkingSlippery-v1", beta, gamma, n, max_steps)
-optimism_caption(plain, slippery, beta, gamma)
+res = policies(beta, gamma, n, max_steps)
+optimism_caption(res["CliffWalking-v1"], res["CliffWalkingSlippery-v1"], beta, gamma)

@@ -15,8 +15,7 @@ from ui import state, widgets
 
 SORT_LABELS = {"created": "created", "label": "label", "env": "environment", "algo": "algorithm",
                "beta": "β", "episodes_done": "episodes done", "status": "status"}  # fmt: skip
-USER_ERRORS = (ValueError, KeyError, StoreError, CapacityError)
-"""What a library action can raise on bad input or a busy store: shown, never a traceback."""
+USER_ERRORS = (ValueError, KeyError, StoreError, CapacityError)  # shown as st.error, never a traceback
 
 
 def name_of(record: RunRecord) -> str:
@@ -46,7 +45,7 @@ def import_section(store: RunStore) -> None:
 
 def filters(rows: list[dict]) -> list[dict]:
     """Text / status / env filter and a sort; returns the rows to show, in order."""
-    c = st.columns([3, 2, 2, 2, 1], vertical_alignment="bottom")
+    c = st.columns([3, 2, 2, 2, 2], vertical_alignment="bottom")
     text = c[0].text_input("Filter", key="lib-filter", placeholder="id, label, env or algorithm")
     statuses = c[1].multiselect("Status", STATUSES, key="lib-status")
     envs = c[2].multiselect("Environment", sorted({r["env"] for r in rows}), key="lib-env")
@@ -61,7 +60,7 @@ def run_table(rows: list[dict]) -> None:
         "Run id": [r["run_id"] for r in rows],
         "Environment": [r["env"] for r in rows],
         "Algorithm": [widgets.ALGO_NAMES.get(r["algo"], r["algo"]) for r in rows],
-        "β": [r["beta"] for r in rows],
+        "β": ["—" if r["beta"] is None else f"{r['beta']:g}" for r in rows],
         "ε schedule": [r["epsilon"] for r in rows],
         "Seeds": [r["seeds"] for r in rows],
         "Episodes": [r["episodes_done"] for r in rows],
@@ -72,7 +71,7 @@ def run_table(rows: list[dict]) -> None:
     st.dataframe(
         frame, hide_index=True, width="stretch", key="lib-table",
         column_config={
-            "β": st.column_config.NumberColumn(format="%g"),
+            "β": st.column_config.TextColumn(help="reward scale of soft Q; — for the hard algorithms"),
             "Episodes": st.column_config.NumberColumn(help="episodes every seed has finished"),
             "of": st.column_config.NumberColumn(help="episodes per seed the run was set to train"),
             "Created": st.column_config.DatetimeColumn(format="YYYY-MM-DD HH:mm"),
@@ -146,8 +145,8 @@ def delete(store: RunStore, chosen: list[RunRecord]) -> None:
         return
     st.warning(f"Delete {len(pending)} run(s) with all their episodes? This cannot be undone: "
                + ", ".join(pending))  # fmt: skip
-    c1, c2, _ = st.columns([1, 1, 4])
-    if c1.button("Yes, delete", type="primary", key="lib-delete-yes"):
+    row = st.container(horizontal=True)
+    if row.button("Yes, delete", type="primary", key="lib-delete-yes"):
         del st.session_state["lib-delete"]
         try:
             n = library.delete_runs(store, pending)
@@ -156,7 +155,7 @@ def delete(store: RunStore, chosen: list[RunRecord]) -> None:
             return
         flash(f"Deleted {n} run(s).")
         st.rerun()
-    if c2.button("Cancel", key="lib-delete-no"):
+    if row.button("Cancel", key="lib-delete-no"):
         del st.session_state["lib-delete"]
         st.rerun()
 

@@ -53,7 +53,9 @@ def summary_caption(r: GoalsResult) -> None:
         f"{hard['distinct_goals']:.2f}; seeds that used ≥ 2 goals: soft {soft['seeds_multi_goal']}/{n}, hard "
         f"{hard['seeds_multi_goal']}/{n}; goal entropy (ln 4 = {np.log(4):.2f} is an even split) soft "
         f"{soft['goal_entropy']:.2f}, hard {hard['goal_entropy']:.2f}; mean rollout length soft "
-        f"{soft['mean_length']:.1f}, hard {hard['mean_length']:.1f} steps (4 is the shortest). {verdict}"
+        f"{soft['mean_length']:.1f}, hard {hard['mean_length']:.1f} steps (4 is the shortest). Hard seeds whose "
+        f"learned Q ties exactly between several first moves (so greedy, breaking ties at random, splits its "
+        f"rollouts): {hard['seeds_tied_at_start']}/{n}. {verdict}"
     )  # fmt: skip
 
 

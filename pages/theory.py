@@ -96,20 +96,20 @@ def exact_curves(beta: float, gamma: float) -> None:
     hard = hard_level(model(), gamma)
     bal = step_balance(model())
     mark = (bal.threshold_beta, f"β = log |A| = {bal.threshold_beta:.3f}")
-    left, right = st.columns(2)
-    left.plotly_chart(
+    cols = st.columns(3)
+    cols[0].plotly_chart(
         figures.beta_figure(c["beta"], {"soft-optimal (exact)": c["expected_length"]},
                             y_title="expected episode length (steps)", title="Expected episode length",
                             hlines={"hard-optimal (exact)": hard.expected_length}, log_y=True, vline=mark),
         key="theory-length",
     )  # fmt: skip
-    left.plotly_chart(
+    cols[1].plotly_chart(
         figures.beta_figure(c["beta"], {"soft-optimal (exact)": c["expected_return"]},
                             y_title="expected return", title="Expected return",
                             hlines={"hard-optimal (exact)": hard.expected_return}, log_y=True, vline=mark),
         key="theory-return",
     )  # fmt: skip
-    right.plotly_chart(
+    cols[2].plotly_chart(
         figures.beta_figure(c["beta"], {"soft-optimal (exact)": c["mean_entropy"]},
                             y_title="mean policy entropy (nats)", title="Policy entropy along the way",
                             hlines={f"log |A| = {bal.entropy_bonus:.3f}": bal.entropy_bonus}, vline=mark),
@@ -117,8 +117,6 @@ def exact_curves(beta: float, gamma: float) -> None:
     )  # fmt: skip
     sol = solve(model(), "soft", beta=beta, gamma=gamma)
     pic = figures.agent_picture(model(), sol.q, np.zeros(model().n_states), soft=True, beta=beta)
-    right.plotly_chart(figures.value_figure(model(), pic, title=f"Exact soft-optimal policy at β = {beta:g}"),
-                       key="theory-policy")  # fmt: skip
     ev = evaluate(model(), sol.pi)
     length, ret = c["expected_length"], c["expected_return"]
     close = np.flatnonzero(np.isfinite(length) & (length <= 2 * hard.expected_length))
@@ -130,6 +128,9 @@ def exact_curves(beta: float, gamma: float) -> None:
                f"At β = {c['beta'][0]:g} the expected length is {fmt(length[0])}; it first drops to within twice "
                f"the shortest path at {settles}, and at β = {c['beta'][-1]:g} it is {fmt(length[-1])} steps "
                f"(return {fmt(ret[-1])}).")  # fmt: skip
+    st.plotly_chart(figures.value_figure(model(), pic, title=f"Exact soft-optimal policy at β = {beta:g}: "
+                                                             "V/β (reward units), π as arrows, greedy path"),
+                    key="theory-policy")  # fmt: skip
 
 
 st.title("Why soft Q-learning wanders: the theory, computed")

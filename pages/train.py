@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import streamlit as st
 
@@ -49,14 +51,14 @@ def new_runs_form() -> None:
         base = dict(env=env, seeds=int(seeds), episodes=int(episodes), alpha=alpha, gamma=gamma,
                     eps_start=eps_start, eps_end=eps_end, eps_decay=eps_decay,
                     max_steps=int(max_steps) or None)  # fmt: skip
-        start(configs_for(algos, betas, base), throttle)
+        start(lambda: configs_for(algos, betas, base), throttle)
     sb.divider()
     sb.subheader("The study in one click")
     for name, preset in PRESETS.items():
         if sb.button(f"Run {name} ({', '.join(widgets.ALGO_NAMES[a] for a in preset['algos'])}, β = {preset['betas']})",
                      key=f"preset-{name}"):  # fmt: skip
             st.session_state["preset"] = name
-            start(configs_for(preset["algos"], preset["betas"], dict(env="CliffWalking-v1", seeds=int(seeds))), None)
+            start(lambda: configs_for(preset["algos"], preset["betas"], dict(env="CliffWalking-v1", seeds=int(seeds))), None)
 
 
 def configs_for(algos: list[str], betas: str, base: dict) -> list[TrainConfig]:
@@ -76,10 +78,12 @@ def configs_for(algos: list[str], betas: str, base: dict) -> list[TrainConfig]:
     return configs
 
 
-def start(configs: list[TrainConfig] | None, throttle: float | None) -> None:
+def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None) -> None:
+    """Start the runs ``make_configs`` describes; any bad input becomes one st.error line."""
     mgr = state.manager()
     ids = state.session_run_ids()
     try:
+        configs = make_configs()
         free = mgr.max_active - len(mgr.active())
         if configs and len(configs) > free:
             raise CapacityError(f"{len(configs)} runs asked for but only {free} of this server's "
@@ -142,17 +146,22 @@ def pictures(snaps: list[Snapshot]) -> None:
     v_range, q_range = figures.shared_range(pics, "v"), figures.shared_range(pics, "q")
     if any(s.config.uses_beta for s in shown):
         st.caption("Soft agents are drawn in reward units (Q/β, V = log Σ exp Q / β) on the same colour scale as hard ones.")
-    tabs = st.tabs(["V(s) · π(a|s) · greedy path", "Q(s, a)", "visits"])
-    for tab, draw in zip(tabs, ("v", "q", "visits")):
-        cols = tab.columns(len(shown))
-        for col, s, pic in zip(cols, shown, pics):
-            if draw == "v":
-                fig = figures.value_figure(s.mdp, pic, title=s.label, zrange=v_range)
-            elif draw == "q":
-                fig = figures.q_figure(s.mdp, pic, title=s.label, zrange=q_range)
-            else:
-                fig = figures.visits_figure(s.mdp, pic, title=s.label)
-            col.plotly_chart(fig, key=f"pic-{draw}-{s.run_id}")
+    draw = st.radio("Picture", PICTURES, horizontal=True, key="pic-kind", format_func=PICTURES.get)
+    cols = st.columns(len(shown))
+    for col, s, pic in zip(cols, shown, pics):
+        col.plotly_chart(picture_figure(draw, s, pic, v_range, q_range), key=f"pic-{draw}-{s.run_id}")
+
+
+# One picture kind at a time: drawing only what is shown keeps a refresh cheap.
+PICTURES = {"v": "V(s) · π(a|s) · greedy path", "q": "Q(s, a) triangles", "visits": "state visits"}
+
+
+def picture_figure(draw: str, s: Snapshot, pic: figures.AgentPicture, v_range, q_range):
+    if draw == "v":
+        return figures.value_figure(s.mdp, pic, title=s.label, zrange=v_range)
+    if draw == "q":
+        return figures.q_figure(s.mdp, pic, title=s.label, zrange=q_range)
+    return figures.visits_figure(s.mdp, pic, title=s.label)
 
 
 def live_view() -> None:

@@ -119,7 +119,7 @@ def evaluate(mdp: TabularMDP, pi: np.ndarray) -> Evaluation:
     system = np.eye(len(idx)) - transition[np.ix_(idx, idx)]
     visits = np.linalg.solve(system.T, mdp.start[idx])  # expected visits per transient state
     residual = np.abs(system.T @ visits - mdp.start[idx]).max()
-    if not (np.all(np.isfinite(visits)) and visits.min() >= 0 and residual < _MAX_RESIDUAL * max(1.0, visits.max())):
+    if not (np.all(np.isfinite(visits)) and visits.min() >= -1e-9 * max(1.0, visits.max()) and residual < _MAX_RESIDUAL * max(1.0, visits.max())):
         weights = reach / reach.sum()
         return Evaluation(None, None, float(weights @ ent))
     return Evaluation(

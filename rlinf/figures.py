@@ -188,6 +188,7 @@ def beta_figure(
         y_title = f"−({y_title})"
     fig = plots.lines(betas, ys, x_title="β (reward scale, log)", y_title=y_title + (" (log)" if log_y else ""),
                       title=title, log_x=True, hlines=hlines)  # fmt: skip
+    fig.update_layout(height=420, legend=dict(orientation="h", yanchor="top", y=-0.25, x=0))
     if log_y:
         fig.update_yaxes(type="log")
     if vline is not None and finite.size:

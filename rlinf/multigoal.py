@@ -131,6 +131,13 @@ def goal_entropy(counts: np.ndarray) -> np.ndarray:
     return entropy(share)
 
 
+def start_ties(mdp: TabularMDP, q_per_seed: np.ndarray) -> np.ndarray:
+    """int[n_seeds]: how many actions share the maximal Q at the most likely start state. A
+    greedy policy that breaks ties at random splits its rollouts over the tied moves."""
+    q = np.asarray(q_per_seed)[:, int(np.argmax(mdp.start))]
+    return (q == q.max(axis=1, keepdims=True)).sum(axis=1)
+
+
 def policy_outcomes(mdp: TabularMDP, pi: np.ndarray, horizon: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Exactly, for each policy ``pi[n, S, A]`` run from the start for at most ``horizon`` steps:
     expected undiscounted return float[n], expected length float[n], and the probability of
@@ -340,6 +347,7 @@ class GoalsResult:
                 "goal_entropy": float(goal_entropy(c).mean()),
                 "share_none": float(c[:, NONE].sum() / c.sum()),
                 "mean_length": float(self.rollouts[agent].lengths.mean()),
+                "seeds_tied_at_start": int((start_ties(self.pretrained.mdp, self.pretrained.states[agent].q) > 1).sum()),
             }
         return out
 

@@ -29,7 +29,12 @@ MIN_ARROW_PROB = 0.01
 """Actions less likely than this get no arrow: a head on a zero-length shaft is noise."""
 
 _MARGIN = dict(l=50, r=20, t=50, b=40)
-_LAYOUT = dict(template="plotly_white", margin=_MARGIN)
+_LAYOUT = dict(
+    template="none", margin=_MARGIN, paper_bgcolor="white",
+    font=dict(family="sans-serif", size=12, color="#2a3f5f"),
+)
+"""A light look without plotly's named "plotly_white" template, whose validation cost ~15 ms a
+figure (most of a dashboard refresh)."""
 _DIRECTION_NAMES = {(-1, 0): "up", (0, 1): "right", (1, 0): "down", (0, -1): "left"}
 
 

@@ -23,7 +23,8 @@ Sweep CSV, columns ``SWEEP_COLUMNS`` (a public contract: keep it stable). One ro
     exact_return         expected undiscounted return of the exact policy (soft value iteration
                          at β; value iteration on the q row); empty if it never ends
     exact_length         its expected episode length; empty if it never ends
-    exact_entropy        its mean policy entropy (nats), weighted by expected visits
+    exact_entropy        its mean policy entropy (nats), weighted by expected visits; empty if
+                         it never ends
 """
 
 from __future__ import annotations
@@ -49,7 +50,8 @@ SWEEP_COLUMNS = (
     "exact_return", "exact_length", "exact_entropy",
 )  # fmt: skip
 THEORY_COLUMNS = ("beta", "expected_return", "expected_length", "mean_entropy", "v_start")
-"""``theory_curve`` columns; ``v_start`` is V(start)/β (reward units); NaN where it never ends."""
+"""``theory_curve`` columns; ``v_start`` is V(start)/β (reward units). The expectations (entropy
+weighted by expected visits) are NaN where the policy is not certified to end."""
 DEFAULT_BETAS = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
 _HISTORY_FIELD = {"return": "returns", "length": "lengths", "entropy": "entropy"}
 
@@ -217,11 +219,12 @@ def theory_curve(env: str | TabularMDP, betas: Sequence[float], gamma: float = 0
             sol = solve(mdp, "soft", beta=float(beta), gamma=gamma)
         except SolverError:
             continue
-        ev = evaluate(mdp, sol.pi)
-        rows["expected_return"][i] = _nan(ev.expected_return)
-        rows["expected_length"][i] = _nan(ev.expected_length)
-        rows["mean_entropy"][i] = ev.mean_entropy
         rows["v_start"][i] = sol.v_start(mdp) / beta
+        ev = evaluate(mdp, sol.pi)
+        if ev.expected_length is not None:
+            rows["expected_return"][i] = ev.expected_return
+            rows["expected_length"][i] = ev.expected_length
+            rows["mean_entropy"][i] = ev.mean_entropy
     return rows
 
 
@@ -266,16 +269,14 @@ def _final(history, tail: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
 
 
 def _exact(mdp: TabularMDP, method: str, beta: float, gamma: float) -> dict[str, float]:
-    """Expected return, length and entropy of an exact policy; NaN where it never ends."""
+    """Expected return, length and visit-weighted entropy of an exact policy; NaN where it never ends."""
     try:
         ev = evaluate(mdp, solve(mdp, method, beta=beta, gamma=gamma).pi)
     except SolverError:
+        ev = None
+    if ev is None or ev.expected_length is None:
         return {m: math.nan for m in METRICS}
-    return {"return": _nan(ev.expected_return), "length": _nan(ev.expected_length), "entropy": ev.mean_entropy}
-
-
-def _nan(value: float | None) -> float:
-    return math.nan if value is None else float(value)
+    return {"return": ev.expected_return, "length": ev.expected_length, "entropy": ev.mean_entropy}
 
 
 def _first_from_which_on(betas: np.ndarray, ok: np.ndarray) -> float | None:

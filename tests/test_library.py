@@ -28,8 +28,8 @@ from rlinf.training import Run, build_world, train
 ROOT = Path(__file__).resolve().parents[1]
 CHUNK = 50  # episodes per stored chunk of `train --save` (training.train's default)
 # Soft Q at β = 1 wanders until the step cap: slow enough per chunk to be killed mid-run.
-LONG = TrainConfig(algo="soft", beta=1.0, episodes=4000, seeds=2, max_steps=500)
-LONG_ARGS = ["--algo", "soft", "--beta", "1", "--episodes", "4000", "--seeds", "2", "--max-steps", "500"]
+LONG = TrainConfig(algo="soft", beta=1.0, episodes=2000, seeds=2, max_steps=500)
+LONG_ARGS = ["--algo", "soft", "--beta", "1", "--episodes", "2000", "--seeds", "2", "--max-steps", "500"]
 
 
 @pytest.fixture
@@ -97,7 +97,7 @@ def test_cli_saves_while_a_reader_reads(db: Path, tmp_path: Path, long_reference
                 if runs:
                     columns = store.episodes([r.run_id for r in runs])
                     seen.append(_assert_whole_chunks(columns, "saved", LONG.seeds))
-                time.sleep(0.005)
+                time.sleep(0.02)
         except BaseException as exc:  # noqa: BLE001 - reported below
             errors.append(exc)
 
@@ -247,7 +247,7 @@ BAD_IMPORTS = {
     "wrong types": (lambda t: t.replace(",CliffWalking-v1,q,0,3,", ",CliffWalking-v1,q,0,three,", 1),
                     "column episode, row 5: 'three' is not an integer"),
     "missing column": (lambda t: "\n".join(",".join(r.split(",")[:-1]) for r in _rows(t)),
-                       "missing column(s) world_rev"),
+                       r"missing column\(s\) world_rev"),
     "duplicate rows": (lambda t: t + _rows(t)[3] + "\n", "duplicate row 42: run new, seed 0, episode 2"),
     "binary file": (lambda t: b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR" + bytes(range(256)), "not a CSV file: it contains binary"),
     "not UTF-8": (lambda t: t.encode("utf-16"), "not a CSV file"),

@@ -31,6 +31,7 @@ from rlinf.multigoal import (
     pretrain,
     pretrain_finetune,
     rollouts,
+    start_ties,
     variant_mdp,
 )
 
@@ -195,3 +196,10 @@ def test_cli_bad_input_exits_2_with_one_line(tmp_path, args, message):
     assert proc.returncode == 2
     assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "x.csv").exists()
+
+
+def test_start_ties_counts_the_tied_first_moves(mdp):
+    q = np.zeros((2, mdp.n_states, mdp.n_actions))
+    start = int(np.argmax(mdp.start))
+    q[1, start] = [1.0, 1.0, 0.0, 1.0]
+    np.testing.assert_array_equal(start_ties(mdp, q), [4, 3])

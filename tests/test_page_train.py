@@ -3,10 +3,12 @@
 
 from __future__ import annotations
 
+import base64
+import json
 import time
 from pathlib import Path
 
-import plotly.io
+import numpy as np
 import pytest
 from streamlit.testing.v1 import AppTest
 
@@ -26,10 +28,17 @@ def progress_texts(at: AppTest) -> list[str]:
     return [p.proto.text for p in at.get("progress")]
 
 
-def curve_points(at: AppTest) -> int:
-    """Most points in any trace of the return chart, decoded from the chart's spec."""
-    fig = plotly.io.from_json(at.get("plotly_chart")[0].proto.spec)
-    return max(len(t.x) for t in fig.data if t.x is not None)
+def decoded(values) -> np.ndarray:
+    """A plotly array from a chart spec: a plain list, or plotly's base64 typed-array form."""
+    if isinstance(values, dict):
+        return np.frombuffer(base64.b64decode(values["bdata"]), dtype=values["dtype"])
+    return np.asarray(values, dtype=np.float64)
+
+
+def curve_end(at: AppTest) -> float:
+    """The last episode drawn on the return chart, read from the chart's spec."""
+    spec = json.loads(at.get("plotly_chart")[0].proto.spec)
+    return max(float(np.nanmax(decoded(t["x"]))) for t in spec["data"] if "x" in t)
 
 
 def wait_until(at: AppTest, predicate, timeout: float = 30.0) -> None:
@@ -45,14 +54,14 @@ def wait_until(at: AppTest, predicate, timeout: float = 30.0) -> None:
 
 def test_start_tick_tweak_stop_download(app: AppTest):
     app.sidebar.number_input(key="episodes").set_value(3000)
-    app.sidebar.radio(key="speed").set_value("throttled")
+    app.sidebar.radio(key="speed").set_value("throttled").run()
     app.sidebar.slider(key="throttle").set_value(50)
     app.sidebar.button(key="start").click().run()
     assert not app.exception
     assert not app.error
     wait_until(app, lambda: len(progress_texts(app)) == 2 and all("running" in t for t in progress_texts(app)))
-    first = curve_points(app)
-    wait_until(app, lambda: curve_points(app) > first)
+    first = curve_end(app)
+    wait_until(app, lambda: curve_end(app) > first)
 
     # β on the running soft run, applied from its next chunk and recorded as an event.
     soft_id = next(i for i in app.query_params["run"] if i.startswith("soft"))
@@ -77,10 +86,8 @@ def test_start_tick_tweak_stop_download(app: AppTest):
     assert snap.history.beta[changed[0]["episode"]] == 7.0
     assert snap.history.beta[0] == 1.0
 
-    for button in app.button:
-        if button.key and button.key.startswith("stop-") and not button.disabled:
-            button.click()
-            app.run()
+    for key in [b.key for b in app.button if (b.key or "").startswith("stop-") and not b.disabled]:
+        app.button(key=key).click().run()
     wait_until(app, lambda: all(t.startswith(("stopped", "done")) for t in progress_texts(app)))
     labels = [b.label for b in app.get("download_button")]
     assert labels == ["Download episodes CSV", "Download Q-table CSV"]

@@ -78,3 +78,13 @@ def test_finetune_page_pretrains_shows_commitments_and_fine_tunes():
     row = result.summary()["hard-scratch"]
     assert f"({row['reached']}/2 seeds)" in text
     assert at.get("download_button")
+
+
+def test_finetune_page_goes_straight_to_fine_tuning_and_then_shows_commitments():
+    at = open_page("pages/finetune.py")
+    at.number_input(key="ft-seeds").set_value(2)
+    at.number_input(key="ft-pretrain").set_value(40)
+    at.number_input(key="ft-episodes").set_value(10)
+    click(at, "ft-run")
+    assert len(at.get("plotly_chart")) == 2
+    assert "Hard seeds committed to" in captions(at)  # pretrained within step 2, drawn after its rerun

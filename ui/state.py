@@ -52,9 +52,15 @@ def store_problem() -> str | None:
 
 
 def session_run_ids() -> list[str]:
-    """This browser's runs: kept in the URL (?run=...) so a reload (F5) finds them again."""
-    return list(dict.fromkeys(st.query_params.get_all("run")))
+    """This browser's runs, kept in two places: the URL (?run=...), so a reload (F5) finds
+    them, and the session, because Streamlit drops query parameters on a page change."""
+    ids = list(dict.fromkeys(st.query_params.get_all("run") + st.session_state.get("run_ids", [])))
+    if ids != st.query_params.get_all("run"):
+        st.query_params["run"] = ids
+    return ids
 
 
 def set_session_run_ids(run_ids: list[str]) -> None:
-    st.query_params["run"] = list(dict.fromkeys(run_ids))
+    ids = list(dict.fromkeys(run_ids))
+    st.session_state["run_ids"] = ids
+    st.query_params["run"] = ids

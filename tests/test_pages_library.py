@@ -1,0 +1,177 @@
+"""The run library page, headless (AppTest) against a real SQLite store in a temporary file."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from streamlit.testing.v1 import AppTest
+
+from rlinf import library
+from rlinf.config import TrainConfig
+from rlinf.store import RunStore
+from ui import state
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGE = ROOT / "pages" / "library.py"
+
+
+@pytest.fixture
+def db(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    path = tmp_path / "runs.sqlite"
+    monkeypatch.setenv("RLINF_DB", str(path))
+    return path
+
+
+@pytest.fixture
+def store(db: Path):
+    """A store holding two finished runs: Q-learning (labelled) and soft Q."""
+    with RunStore(db) as s:
+        library.train_and_save(TrainConfig(algo="q", episodes=80, seeds=2), s, "hard", label="plain Q")
+        library.train_and_save(TrainConfig(algo="soft", beta=3.0, episodes=60, seeds=2), s, "soft")
+        yield s
+
+
+def page() -> AppTest:
+    at = AppTest.from_file(str(PAGE), default_timeout=60)
+    at.run()
+    assert not at.exception, at.exception
+    return at
+
+
+def table_ids(at: AppTest) -> list[str]:
+    return at.dataframe[0].value["Run id"].tolist()
+
+
+def select(at: AppTest, *run_ids: str) -> None:
+    at.multiselect(key="lib-select").set_value(list(run_ids))
+    at.run()
+    assert not at.exception, at.exception
+
+
+def test_lists_filters_selects_and_overlays(store: RunStore) -> None:
+    at = page()
+    assert table_ids(at) == ["soft", "hard"]  # newest first
+    frame = at.dataframe[0].value
+    assert frame.set_index("Run id").loc["soft", ["Algorithm", "β", "Seeds", "Episodes", "of", "Status"]].tolist() == [
+        "Soft Q-learning", "3", 2, 60, 60, "done"]  # fmt: skip
+    at.text_input(key="lib-filter").set_value("plain").run()
+    assert table_ids(at) == ["hard"]
+    at.text_input(key="lib-filter").set_value("").run()
+    at.selectbox(key="lib-sort").set_value("label").run()
+    at.toggle(key="lib-desc").set_value(False).run()
+    assert table_ids(at) == ["soft", "hard"]  # "" sorts before "plain Q"
+
+    assert not at.get("plotly_chart")
+    select(at, "hard", "soft")
+    spec = json.loads(at.get("plotly_chart")[0].proto.spec)
+    names = {t.get("name") for t in spec["data"]}
+    assert {"plain Q · hard", "soft"} <= names
+    assert [b.label for b in at.get("download_button")] == ["Download episodes CSV (2 run(s))", "Download Q-table CSV"]
+
+
+def test_rename(store: RunStore) -> None:
+    at = page()
+    select(at, "soft")
+    at.text_input(key="lib-label-soft").set_value("soft β=3")
+    at.button(key="lib-rename").click().run()
+    assert store.get_run("soft").label == "soft β=3"
+    assert at.success[0].value == "Renamed soft to 'soft β=3'."
+    assert at.dataframe[0].value.set_index("Run id").loc["soft", "Label"] == "soft β=3"
+
+
+def test_delete_asks_first(store: RunStore) -> None:
+    at = page()
+    select(at, "hard")
+    at.button(key="lib-delete-ask").click().run()
+    assert "Delete 1 run(s) with all their episodes? This cannot be undone: hard" in at.warning[0].value
+    assert [r.run_id for r in store.list_runs()] == ["hard", "soft"]
+    at.button(key="lib-delete-no").click().run()
+    assert not at.warning and len(store.list_runs()) == 2
+
+    at.button(key="lib-delete-ask").click().run()
+    at.button(key="lib-delete-yes").click().run()
+    assert [r.run_id for r in store.list_runs()] == ["soft"]
+    assert at.success[0].value == "Deleted 1 run(s)."
+    assert table_ids(at) == ["soft"]
+    assert at.multiselect(key="lib-select").value == []
+
+
+def test_import_and_a_bad_import(store: RunStore, db: Path) -> None:
+    good = re.sub("^soft,", "copy,", library.episodes_csv(store, ["soft"]), flags=re.M).encode()
+    at = page()
+    at.file_uploader[0].set_value(("copy.csv", good, "text/csv")).run()
+    at.button(key="lib-import").click().run()
+    assert not at.error, at.error
+    assert at.success[0].value == "Imported 1 run(s) from copy.csv: copy"
+    assert store.get_run("copy").status == "imported"
+    assert "copy" in table_ids(at)
+    assert at.file_uploader[0].value is None  # a fresh uploader: the file is not imported twice
+
+    before = [(r.run_id, r.label, r.status) for r in store.list_runs()]
+    bad = good.replace(b"run_id,env,algo", b"run_id,algo,env", 1)
+    at.file_uploader[0].set_value(("bad.csv", bad, "text/csv")).run()
+    at.button(key="lib-import").click().run()
+    assert at.error[0].value.startswith("Nothing was imported from bad.csv: wrong header")
+    at.file_uploader[0].set_value(("again.csv", good, "text/csv")).run()
+    at.button(key="lib-import").click().run()
+    assert "already in the run store" in at.error[0].value
+    assert [(r.run_id, r.label, r.status) for r in store.list_runs()] == before
+
+
+def test_the_restarted_app_shows_earlier_runs(db: Path, tmp_path: Path) -> None:
+    """Runs made by an earlier app and by the CLI are listed by a fresh app; a run whose
+    process died is shown as interrupted."""
+    first = page()
+    assert first.info[0].value.startswith("No stored runs yet")
+    csv = tmp_path / "runs.csv"
+    with RunStore(db) as s:
+        library.train_and_save(TrainConfig(episodes=40), s, "tmp")
+        csv.write_text(library.episodes_csv(s, ["tmp"]))
+        s.delete(["tmp"])
+        s.create_run("orphan", TrainConfig().to_dict(), owner=f"{socket.gethostname()}:0:gone")
+    first.file_uploader[0].set_value(("runs.csv", csv.read_bytes(), "text/csv")).run()
+    first.button(key="lib-import").click().run()
+    cli = subprocess.run([sys.executable, "-m", "rlinf", "train", "--episodes", "50", "--save", "--run-id", "cli"],
+                         env={**os.environ, "RLINF_DB": str(db)}, cwd=ROOT, capture_output=True, text=True)  # fmt: skip
+    assert cli.returncode == 0, cli.stderr
+
+    state._store.clear()  # the server restarts: its process-wide resources are made afresh
+    at = page()
+    frame = at.dataframe[0].value.set_index("Run id")
+    assert frame["Status"].to_dict() == {"cli": "done", "tmp": "imported", "orphan": "interrupted"}
+
+
+def test_continue_an_interrupted_run(db: Path, tmp_path: Path) -> None:
+    """Continue trains the run on from its saved chunk and opens the Train page streaming it."""
+    with RunStore(db) as s:
+        library.train_and_save(TrainConfig(episodes=300, seeds=2), s, "cut", on_chunk=lambda run: run.episodes_done < 100)
+        assert s.get_run("cut").status == "stopped"
+    (tmp_path / "pages").symlink_to(ROOT / "pages")  # a two-page app like app.py's navigation
+    main = tmp_path / "main.py"
+    main.write_text('import streamlit as st\n'
+                    'st.navigation([st.Page("pages/library.py"), st.Page("pages/train.py")]).run()\n')  # fmt: skip
+    at = AppTest.from_file(str(main), default_timeout=60)
+    at.run()
+    select(at, "cut")
+    at.button(key="lib-continue").click().run()
+    assert at.query_params["run"] == "cut"  # single values come back as str
+    assert at.title[0].value == "Standard vs soft Q-learning, trained live"
+    live = state.manager().get("cut")
+    live.join(60)
+    with RunStore(db) as s:
+        assert (s.get_run("cut").status, s.get_run("cut").episodes_done) == ("done", 300)
+
+
+def test_a_store_that_cannot_open_is_reported(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    (tmp_path / "file").write_text("")
+    monkeypatch.setenv("RLINF_DB", str(tmp_path / "file" / "runs.sqlite"))
+    at = page()
+    assert at.error[0].value.startswith("The run store could not be opened, so no runs can be listed: "
+                                        "cannot create the run store directory")  # fmt: skip
