@@ -2,21 +2,21 @@
 
 import streamlit as st
 
-st.set_page_config(page_title="rlinf — RL as inference", page_icon="🧭", layout="wide")
+st.set_page_config(page_title="rlinf — RL as inference", page_icon=":material/explore:", layout="wide")
 
 pages = {
     "Train": [
-        st.Page("pages/train.py", title="Train and watch", icon="🏃", default=True),
+        st.Page("pages/train.py", title="Train and watch", icon=":material/directions_run:", default=True),
     ],
     "The study": [
-        st.Page("pages/theory.py", title="Why β = 1 wanders", icon="📐"),
-        st.Page("pages/beta_sweep.py", title="β sweep", icon="📈"),
-        st.Page("pages/inference.py", title="Exact vs variational", icon="🎲"),
-        st.Page("pages/multigoal.py", title="Multi-goal exploration", icon="🎯"),
-        st.Page("pages/finetune.py", title="Fine-tuning", icon="🔧"),
+        st.Page("pages/theory.py", title="Why β = 1 wanders", icon=":material/functions:"),
+        st.Page("pages/beta_sweep.py", title="β sweep", icon=":material/show_chart:"),
+        st.Page("pages/inference.py", title="Exact vs variational", icon=":material/casino:"),
+        st.Page("pages/multigoal.py", title="Multi-goal exploration", icon=":material/flag:"),
+        st.Page("pages/finetune.py", title="Fine-tuning", icon=":material/tune:"),
     ],
     "Runs": [
-        st.Page("pages/library.py", title="Run library", icon="🗂️"),
+        st.Page("pages/library.py", title="Run library", icon=":material/folder_open:"),
     ],
 }
 st.navigation(pages).run()

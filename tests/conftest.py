@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
+from streamlit.testing.v1 import AppTest
 
 from rlinf.mdp import TabularMDP, compile_env
 
@@ -19,3 +22,36 @@ def cliff_mdp() -> TabularMDP:
 def slippery_mdp() -> TabularMDP:
     """gymnasium's CliffWalkingSlippery-v1, compiled."""
     return compile_env("CliffWalkingSlippery-v1")
+
+
+# -- shared fixtures: a private run store and the dashboard headless --
+
+APP = str(Path(__file__).resolve().parents[1] / "app.py")
+
+
+@pytest.fixture
+def db(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """A private run store (RLINF_DB) so no test touches the user's runs."""
+    path = tmp_path / "runs.sqlite"
+    monkeypatch.setenv("RLINF_DB", str(path))
+    return path
+
+
+@pytest.fixture
+def open_page(db: Path):
+    """Open one page of app.py in AppTest (through st.navigation), with a private store."""
+
+    def open_(page: str, timeout: float = 120) -> AppTest:
+        at = AppTest.from_file(APP, default_timeout=timeout)
+        at.run()
+        at.switch_page(page)
+        at.run()
+        assert not at.exception, [e.message for e in at.exception]
+        return at
+
+    return open_
+
+
+def captions(at: AppTest) -> str:
+    """All st.caption text of a page, for checking the numbers it states."""
+    return "\n".join(c.value for c in at.caption)

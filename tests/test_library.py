@@ -33,13 +33,6 @@ LONG_ARGS = ["--algo", "soft", "--beta", "1", "--episodes", "2000", "--seeds", "
 
 
 @pytest.fixture
-def db(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
-    path = tmp_path / "runs.sqlite"
-    monkeypatch.setenv("RLINF_DB", str(path))
-    return path
-
-
-@pytest.fixture
 def store(db: Path):
     with RunStore(db) as s:
         yield s

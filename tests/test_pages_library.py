@@ -23,13 +23,6 @@ PAGE = ROOT / "pages" / "library.py"
 
 
 @pytest.fixture
-def db(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
-    path = tmp_path / "runs.sqlite"
-    monkeypatch.setenv("RLINF_DB", str(path))
-    return path
-
-
-@pytest.fixture
 def store(db: Path):
     """A store holding two finished runs: Q-learning (labelled) and soft Q."""
     with RunStore(db) as s:

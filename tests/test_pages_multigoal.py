@@ -9,25 +9,10 @@ from pathlib import Path
 import pytest
 from streamlit.testing.v1 import AppTest
 
-APP = str(Path(__file__).parent.parent / "app.py")
+from conftest import captions
 
 
-@pytest.fixture(autouse=True)
-def private_store(tmp_path, monkeypatch):
-    monkeypatch.setenv("RLINF_DB", str(tmp_path / "runs.sqlite"))
 
-
-def open_page(page: str) -> AppTest:
-    at = AppTest.from_file(APP, default_timeout=120)
-    at.run()
-    at.switch_page(page)
-    at.run()
-    assert not at.exception, [e.message for e in at.exception]
-    return at
-
-
-def captions(at: AppTest) -> str:
-    return "\n".join(c.value for c in at.caption)
 
 
 def click(at: AppTest, key: str) -> None:
@@ -36,7 +21,7 @@ def click(at: AppTest, key: str) -> None:
     assert not at.exception, [e.message for e in at.exception]
 
 
-def test_multigoal_page_trains_and_shows_goals_visits_and_values():
+def test_multigoal_page_trains_and_shows_goals_visits_and_values(open_page):
     at = open_page("pages/multigoal.py")
     assert not at.get("plotly_chart")
     at.number_input(key="mg-seeds").set_value(2)
@@ -56,7 +41,7 @@ def test_multigoal_page_trains_and_shows_goals_visits_and_values():
     assert not at.exception and at.session_state["multigoal-result"] is result
 
 
-def test_finetune_page_pretrains_shows_commitments_and_fine_tunes():
+def test_finetune_page_pretrains_shows_commitments_and_fine_tunes(open_page):
     at = open_page("pages/finetune.py")
     at.number_input(key="ft-seeds").set_value(2)
     at.number_input(key="ft-pretrain").set_value(60)
@@ -80,7 +65,7 @@ def test_finetune_page_pretrains_shows_commitments_and_fine_tunes():
     assert at.get("download_button")
 
 
-def test_finetune_page_goes_straight_to_fine_tuning_and_then_shows_commitments():
+def test_finetune_page_goes_straight_to_fine_tuning_and_then_shows_commitments(open_page):
     at = open_page("pages/finetune.py")
     at.number_input(key="ft-seeds").set_value(2)
     at.number_input(key="ft-pretrain").set_value(40)

@@ -8,32 +8,17 @@ from pathlib import Path
 import pytest
 from streamlit.testing.v1 import AppTest
 
+from conftest import captions
+
 from rlinf.exact import evaluate, solve
 from rlinf.inference import compare
 from rlinf.mdp import compile_env
 
-APP = str(Path(__file__).parent.parent / "app.py")
 
 
-@pytest.fixture(autouse=True)
-def private_store(tmp_path, monkeypatch):
-    monkeypatch.setenv("RLINF_DB", str(tmp_path / "runs.sqlite"))
 
 
-def open_page(page: str) -> AppTest:
-    at = AppTest.from_file(APP, default_timeout=60)
-    at.run()
-    at.switch_page(page)
-    at.run()
-    assert not at.exception, [e.message for e in at.exception]
-    return at
-
-
-def captions(at: AppTest) -> str:
-    return "\n".join(c.value for c in at.caption)
-
-
-def test_theory_page_plots_the_exact_curves_and_explains_beta_1():
+def test_theory_page_plots_the_exact_curves_and_explains_beta_1(open_page):
     at = open_page("pages/theory.py")
     assert len(at.get("plotly_chart")) == 4
     assert len(at.get("latex")) >= 6  # Table 3.1, both columns
@@ -49,7 +34,7 @@ def test_theory_page_plots_the_exact_curves_and_explains_beta_1():
     assert f"At β = 10 the soft-optimal policy's episode lasts {length:,.1f} steps" in captions(at)
 
 
-def test_inference_page_shows_three_policies_per_world_and_the_posteriors_optimism():
+def test_inference_page_shows_three_policies_per_world_and_the_posteriors_optimism(open_page):
     at = open_page("pages/inference.py")
     assert len(at.get("plotly_chart")) == 6
     slippery = {r.method: r for r in compare(compile_env("CliffWalkingSlippery-v1"), beta=10.0, gamma=0.95,
@@ -60,7 +45,7 @@ def test_inference_page_shows_three_policies_per_world_and_the_posteriors_optimi
     assert f"{slippery['posterior'].rollouts.success_rate:.0%} of the posterior's" in text
 
 
-def test_sweep_page_trains_on_click_and_keeps_the_result():
+def test_sweep_page_trains_on_click_and_keeps_the_result(open_page):
     at = open_page("pages/beta_sweep.py")
     assert not at.get("plotly_chart")
     at.text_input(key="sweep-betas").set_value("1,10")
@@ -79,7 +64,7 @@ def test_sweep_page_trains_on_click_and_keeps_the_result():
     assert len(at.get("plotly_chart")) == 3 and at.session_state["beta-sweep-result"][1] is result
 
 
-def test_sweep_page_reports_bad_betas_in_one_line():
+def test_sweep_page_reports_bad_betas_in_one_line(open_page):
     at = open_page("pages/beta_sweep.py")
     at.text_input(key="sweep-betas").set_value("1,zero")
     at.button(key="sweep-run").click()
