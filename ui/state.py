@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import threading
 
 import streamlit as st
 
@@ -23,7 +24,9 @@ def manager() -> RunManager:
 @st.cache_resource
 def _manager(db_path: str) -> RunManager:
     store, _ = _store(db_path)
-    warm_up()
+    # Compiling the kernel takes seconds on a fresh checkout: do it beside the first page, not
+    # before it, so the page is interactive at once (a Start meanwhile waits for the compile).
+    threading.Thread(target=warm_up, name="rlinf-warm-up", daemon=True).start()
     return RunManager(max_active=MAX_ACTIVE, idle_timeout=IDLE_TIMEOUT_S, store=store)
 
 

@@ -77,6 +77,14 @@ def server(tmp_path) -> Iterator[Server]:
     srv.stop()
 
 
+@pytest.fixture(scope="module")
+def shared_server(tmp_path_factory) -> Iterator[Server]:
+    """One server for a whole test module (pages that only need to be looked at)."""
+    srv = Server(tmp_path_factory.mktemp("server") / "runs.sqlite").start()
+    yield srv
+    srv.stop()
+
+
 @pytest.fixture(scope="session")
 def browser() -> Iterator[Browser]:
     assert Path(CHROMIUM).exists(), "Debian's chromium is required: apt-get install -y chromium"

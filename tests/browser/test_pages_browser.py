@@ -1,0 +1,65 @@
+"""Every page in a real browser, and a run that outlives its server (train, restart, find it
+in the library, export it)."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+from playwright.sync_api import Page, expect
+
+from rlinf.export import EPISODE_COLUMNS
+
+PAGES = [  # sidebar title, a heading the page shows
+    ("Train and watch", "Standard vs soft Q-learning, trained live"),
+    ("Why β = 1 wanders", "Why soft Q-learning wanders"),
+    ("β sweep", "β sweep"),
+    ("Exact vs variational", "Exact vs variational inference"),
+    ("Multi-goal exploration", "Multi-goal exploration"),
+    ("Fine-tuning", "Fine-tuning"),
+    ("Run library", "Run library"),
+]
+
+
+def no_exception(page: Page) -> None:
+    assert page.locator("[data-testid='stException']").count() == 0, page.locator(
+        "[data-testid='stException']"
+    ).all_inner_texts()
+
+
+@pytest.mark.parametrize("title,heading", PAGES, ids=[p[0] for p in PAGES])
+def test_every_page_renders(shared_server, page: Page, title: str, heading: str):
+    page.goto(shared_server.url)
+    expect(page.get_by_text("New runs")).to_be_visible()
+    page.get_by_test_id("stSidebarNav").get_by_text(title, exact=True).click()
+    expect(page.get_by_role("heading", name=re.compile(re.escape(heading))).first).to_be_visible()
+    page.wait_for_timeout(1500)
+    no_exception(page)
+
+
+def test_run_outlives_its_server_and_exports_from_the_library(server, page: Page, tmp_path):
+    page.goto(server.url)
+    page.get_by_label("Episodes").fill("200")
+    page.get_by_label("Episodes").press("Enter")
+    page.get_by_role("button", name="Start").click()
+    expect(page.get_by_text("done · episode 200/200")).to_have_count(2, timeout=60_000)
+
+    server.stop()
+    server.start()
+
+    page.goto(server.url)
+    page.get_by_test_id("stSidebarNav").get_by_text("Run library", exact=True).click()
+    expect(page.get_by_role("heading", name="Run library")).to_be_visible()
+    expect(page.get_by_text("2 of 2 run(s) shown")).to_be_visible()  # both runs, from the old server
+    page.get_by_role("combobox", name="Selected runs").click()
+    page.get_by_role("option").filter(has_text="Q-learning").click()
+    page.keyboard.press("Escape")
+    with page.expect_download() as info:
+        page.get_by_role("button", name=re.compile(r"Download episodes CSV")).click()
+    path = tmp_path / "runs.csv"
+    info.value.save_as(path)
+    lines = path.read_text().splitlines()
+    assert lines[0].split(",")[: len(EPISODE_COLUMNS)] == list(EPISODE_COLUMNS)
+    assert {line.split(",")[2] for line in lines[1:]} == {"q"}, {line.split(",")[0] for line in lines[1:]}
+    assert len(lines) - 1 == 5 * 200  # the Q-learning run: the page's default 5 seeds
+    no_exception(page)
