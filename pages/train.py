@@ -84,7 +84,7 @@ def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None)
     ids = state.session_run_ids()
     try:
         configs = make_configs()
-        free = mgr.max_active - len(mgr.active())
+        free = mgr.free_slots()
         if configs and len(configs) > free:
             raise CapacityError(f"{len(configs)} runs asked for but only {free} of this server's "
                                 f"{mgr.max_active} training slots are free: stop a run or start fewer")  # fmt: skip

@@ -14,6 +14,9 @@ share both cores. The update rules, with V(s') = 0 when the step terminated:
 
 Behaviour is ε-uniform; otherwise greedy with ties broken at random (hard algorithms) or
 softmax(Q) (soft). An episode cut by the step cap is truncated: it still bootstraps.
+
+A chunk is all or nothing: cancelled from another thread (Stop in the dashboard) or diverged to
+inf/NaN, it leaves the state as it was, so results never depend on where chunks were cut.
 """
 
 from __future__ import annotations
@@ -77,6 +80,10 @@ class AgentState:
         return AgentState(self.q.copy(), self.rng.copy(), self.visits.copy(), self.episode)
 
 
+class DivergenceError(ValueError):
+    """Training overflowed float64 (rewards or β too large); the message says what to lower."""
+
+
 @dataclass(frozen=True)
 class ChunkResult:
     """Per-episode outcomes of one chunk; arrays are [n_seeds, n_episodes]."""
@@ -103,8 +110,14 @@ _POOL = ThreadPoolExecutor(max_workers=os.cpu_count() or 2, thread_name_prefix="
 """One process-wide pool: all runs' seeds share the cores instead of oversubscribing them."""
 
 
-def train_chunk(mdp: TabularMDP, state: AgentState, hyper: Hyper, n_episodes: int) -> ChunkResult:
-    """Train every seed for ``n_episodes`` more episodes, updating ``state`` in place."""
+def train_chunk(mdp: TabularMDP, state: AgentState, hyper: Hyper, n_episodes: int,
+                cancel: np.ndarray | None = None) -> ChunkResult | None:  # fmt: skip
+    """Train every seed for ``n_episodes`` more episodes, updating ``state`` in place.
+
+    ``cancel`` (uint8[1]) lets another thread interrupt: once ``cancel[0]`` is set, every seed
+    stops within about a thousand steps, ``state`` is left unchanged and None is returned.
+    DivergenceError (``state`` unchanged) if Q or a return overflowed to inf/NaN.
+    """
     n_seeds = state.q.shape[0]
     e0 = state.episode
     epsilon = np.array([hyper.epsilon(e0 + i) for i in range(n_episodes)])
@@ -112,21 +125,45 @@ def train_chunk(mdp: TabularMDP, state: AgentState, hyper: Hyper, n_episodes: in
     lengths = np.zeros((n_seeds, n_episodes), dtype=np.int64)
     truncated = np.zeros((n_seeds, n_episodes), dtype=np.bool_)
     entropy = np.zeros((n_seeds, n_episodes))
+    completed = np.zeros(n_seeds, dtype=np.int64)
+    flag = np.zeros(1, dtype=np.uint8) if cancel is None else cancel
     model = _kernel_model(mdp)
+    before = state.copy()
 
     def run_seed(i: int) -> None:
-        _train_seed(
+        completed[i] = _train_seed(
             ALGO_CODES[hyper.algo], *model, state.q[i], state.rng[i], state.visits[i],
             epsilon, hyper.alpha, hyper.gamma, hyper.beta, hyper.max_steps,
-            returns[i], lengths[i], truncated[i], entropy[i],
+            returns[i], lengths[i], truncated[i], entropy[i], flag,
         )  # fmt: skip
 
     if n_seeds == 1:
         run_seed(0)
     else:
         list(_POOL.map(run_seed, range(n_seeds)))
+    if (completed < n_episodes).any():
+        _restore(state, before)
+        return None
+    if not (np.isfinite(state.q).all() and np.isfinite(returns).all()):
+        _restore(state, before)
+        raise DivergenceError(_divergence_message(mdp, hyper, e0, n_episodes))
     state.episode += n_episodes
     return ChunkResult(e0, returns, lengths, truncated, entropy, epsilon)
+
+
+def _restore(state: AgentState, before: AgentState) -> None:
+    state.q[...], state.rng[...], state.visits[...] = before.q, before.rng, before.visits
+
+
+def _divergence_message(mdp: TabularMDP, hyper: Hyper, e0: int, n_episodes: int) -> str:
+    largest = float(np.abs(mdp.reward).max())
+    soft = hyper.algo == "soft"
+    scale = f" times β = {hyper.beta:g}" if soft else ""
+    fix = "smaller rewards or a smaller β" if soft else "smaller rewards"
+    return (
+        f"{hyper.algo} training overflowed to inf/NaN in episodes {e0}..{e0 + n_episodes - 1} "
+        f"(largest |reward| {largest:g}{scale}); use {fix}"
+    )
 
 
 def _kernel_model(mdp: TabularMDP) -> tuple[np.ndarray, ...]:
@@ -151,9 +188,10 @@ _LOG = np.log(np.arange(1, 65, dtype=np.float64))
 @nb.njit(cache=True, nogil=True)
 def _train_seed(
     algo, cum_prob, next_state, reward, terminated, start_cum, q, rng, visits,
-    epsilon, alpha, gamma, beta, max_steps, out_return, out_length, out_truncated, out_entropy,
+    epsilon, alpha, gamma, beta, max_steps, out_return, out_length, out_truncated, out_entropy, cancel,
 ):  # fmt: skip
-    """Train one seed for len(epsilon) episodes; see the module docstring for the rules.
+    """Train one seed for len(epsilon) episodes; return how many it finished before ``cancel[0]``
+    was set (every step's 1024th checks it). See the module docstring for the rules.
 
     One flat function on purpose: numba does not inline small helper calls well, and the
     flat loop runs several times faster. SARSA keeps its update pending until a' is chosen
@@ -164,6 +202,8 @@ def _train_seed(
     sarsa = algo == _SARSA
     scale = beta if soft else 1.0
     for e in range(epsilon.shape[0]):
+        if cancel[0]:
+            return e
         eps = epsilon[e]
         s = 0
         if start_cum[0] < 1.0:
@@ -179,6 +219,8 @@ def _train_seed(
         p_a = 0
         p_r = 0.0
         while True:
+            if (t & 1023) == 1023 and cancel[0]:
+                return e
             # -- behaviour action at s, and the entropy of the policy without exploration --
             explore = uniform(rng) < eps
             top = q[s, 0]
@@ -267,3 +309,4 @@ def _train_seed(
         out_return[e] = total
         out_length[e] = t
         out_entropy[e] = ent_sum / t
+    return epsilon.shape[0]

@@ -14,6 +14,14 @@ SOFT_ALGOS = ("soft",)
 DEFAULT_MAX_STEPS = 10_000
 """Step cap for envs that register none (CliffWalking): a soft agent at β = 1 wanders for ever."""
 
+MAX_EPISODES = 1_000_000
+MAX_SEEDS = 1_000
+MAX_SEED_EPISODES = 20_000_000
+"""Bounds that keep a run's in-memory record (about 30 bytes per seed-episode) reasonable."""
+MAX_SEED = 2**62
+MAX_STEP_CAP = 10**9
+"""Integers the kernels take as int64."""
+
 
 class ConfigError(ValueError):
     """A configuration a user typed that cannot be trained; the message is one line."""
@@ -54,9 +62,12 @@ class TrainConfig:
         """Raise ConfigError naming the first bad field; return self so calls chain."""
         if self.algo not in ALGOS:
             raise ConfigError(f"unknown algo {self.algo!r}: choose one of {', '.join(ALGOS)}")
-        _check(self.episodes >= 1, f"episodes must be >= 1, got {self.episodes}")
-        _check(self.seeds >= 1, f"seeds must be >= 1, got {self.seeds}")
-        _check(self.seed >= 0, f"seed must be >= 0, got {self.seed}")
+        _check(1 <= self.episodes <= MAX_EPISODES, f"episodes must be in 1..{MAX_EPISODES:,}, got {self.episodes}")
+        _check(1 <= self.seeds <= MAX_SEEDS, f"seeds must be in 1..{MAX_SEEDS:,}, got {self.seeds}")
+        _check(self.seeds * self.episodes <= MAX_SEED_EPISODES,
+               f"seeds x episodes must be at most {MAX_SEED_EPISODES:,} (the record is kept in memory), "
+               f"got {self.seeds * self.episodes:,}")  # fmt: skip
+        _check(0 <= self.seed <= MAX_SEED, f"seed must be in 0..{MAX_SEED}, got {self.seed}")
         _check(0 < self.alpha <= 1, f"alpha must be in (0, 1], got {self.alpha}")
         _check(0 <= self.gamma <= 1, f"gamma must be in [0, 1], got {self.gamma}")
         for name in ("eps_start", "eps_end"):
@@ -68,7 +79,7 @@ class TrainConfig:
         )
         _check(self.beta > 0 and math.isfinite(self.beta), f"beta must be > 0, got {self.beta}")
         if self.max_steps is not None:
-            _check(self.max_steps >= 1, f"max-steps must be >= 1, got {self.max_steps}")
+            _check(1 <= self.max_steps <= MAX_STEP_CAP, f"max-steps must be in 1..{MAX_STEP_CAP:,}, got {self.max_steps}")
         return self
 
     @property

@@ -1,13 +1,19 @@
 """Runs trained in background threads, for the dashboard: start, pause, stop, tweak, edit.
 
 A :class:`RunManager` (one per process; the app keeps it in ``st.cache_resource``) owns the
-runs. Each :class:`LiveRun` trains in its own thread, chunk by chunk; parameter changes and
-world edits queue up and apply from the next chunk. Readers never wait for the kernel: after
-each chunk the worker publishes under a lock, and :meth:`LiveRun.snapshot` returns views of
-the filled part of the history (columns below ``n`` are never written again) plus copies of Q.
+runs. Each :class:`LiveRun` trains in its own thread, chunk by chunk. Stop, pause, parameter
+changes and world edits cancel the chunk in flight (the kernel notices within about a thousand
+steps; a cancelled chunk leaves no trace, so results never depend on it) and apply at once.
+Readers never wait for the kernel: after each chunk the worker publishes under a lock, and
+:meth:`LiveRun.snapshot` returns views of the filled part of the history (columns below ``n``
+are never written again) plus copies of Q.
 
-Nothing runs for ever unseen: the manager caps concurrent runs, and a run nobody has
-snapshotted for ``idle_timeout`` seconds stops itself, keeping what it learned.
+Nothing runs for ever unseen: the manager caps concurrent runs (running and paused runs hold a
+thread, so both count; a run asked to stop frees its slot at once), and a run nobody has
+snapshotted for ``idle_timeout`` seconds, paused or not, stops itself, keeping what it learned.
+
+A failing run store never stops training: the run says it is unsaved, and the next chunk that
+can be saved writes everything missed, so the store never has holes.
 """
 
 from __future__ import annotations
@@ -31,8 +37,13 @@ from rlinf.training import Run, build_world, episode_table, q_table
 ACTIVE = ("running", "paused")
 """Statuses that hold a worker thread."""
 CHUNK_SECONDS = 0.04
-"""Target kernel time per chunk: Stop and tweaks take effect within about this long."""
+"""Target kernel time per chunk: progress is published about this often."""
+STORE_RETRY_SECONDS = 5.0
+"""After a failed store write, wait this long before trying again (catching up is not free)."""
 TWEAKABLE = ("alpha", "beta", "epsilon")
+IDLE_WARNING = "stopped: nobody looked at this run for a while (what it learned is kept)"
+UNSAVED = "not saved to the run store: "
+"""How the warning of a run whose store writes fail begins (cleared once a write catches up)."""
 
 
 class CapacityError(RuntimeError):
@@ -77,12 +88,16 @@ class LiveRun:
     def __init__(self, run: Run, label: str, manager: "RunManager", throttle: float | None = None):
         self.run_id = run.run_id
         self.label = label
+        self.config0 = run.config
+        """The config the run started from (later world edits are events, not config)."""
         self._run = run
         self._manager = manager
         self._lock = threading.Lock()
         self._wake = threading.Condition(self._lock)
         self._pending: dict[str, float] = {}
         self._edits: list[CellEdit] = []
+        self._edit_lock = threading.Lock()  # serialises edit_cell: each edit is checked after the last
+        self._cancel = np.zeros(1, dtype=np.uint8)  # set: the kernel drops the chunk in flight
         self._stop = False
         self._paused = False
         self.status = "running"
@@ -91,6 +106,14 @@ class LiveRun:
         self.throttle = throttle
         self.last_seen = time.monotonic()
         self._rate = 0.0
+        self.in_store = False
+        """The run store has this run (created, or continued from it)."""
+        self.saved_episodes = 0
+        """Episodes (and, below, events) already in the run store."""
+        self.saved_events = len(run.events)
+        self.unsaved = False
+        """The last store write failed: ``warning`` says why, until a write catches up."""
+        self.store_retry_at = 0.0
         self._publish()
         self._thread = threading.Thread(target=self._work, name=f"rlinf-run-{self.run_id}", daemon=True)
 
@@ -102,6 +125,7 @@ class LiveRun:
         with self._lock:
             if self.status == "running":
                 self._paused, self.status = True, "paused"
+                self._interrupt()
 
     def resume(self) -> None:
         with self._lock:
@@ -110,9 +134,20 @@ class LiveRun:
                 self._wake.notify_all()
 
     def stop(self) -> None:
+        """Ask the run to stop; it ends within about a thousand steps (returns at once)."""
         with self._lock:
             self._stop = True
-            self._wake.notify_all()
+            self._interrupt()
+
+    @property
+    def stopping(self) -> bool:
+        """Stop was asked for (the thread may still be finishing its last milliseconds)."""
+        return self._stop
+
+    def _interrupt(self) -> None:
+        """Cancel the chunk in flight and end a throttle wait (lock held)."""
+        self._cancel[0] = 1
+        self._wake.notify_all()
 
     def join(self, timeout: float | None = None) -> None:
         self._thread.join(timeout)
@@ -122,10 +157,13 @@ class LiveRun:
         return self._thread.is_alive()
 
     def set_params(self, **values: float) -> None:
-        """Queue α, β or ε (constant from then on) for the next chunk; validated now."""
+        """Change α, β or ε (constant from then on) from the episode in progress; validated now."""
         for name, value in values.items():
             if name not in TWEAKABLE:
                 raise ValueError(f"cannot change {name!r} on a running run: only {', '.join(TWEAKABLE)}")
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+                raise ValueError(f"{name} must be a number, got {value!r}")
+        self._require_active()
         probe = self._run.config
         if "alpha" in values:
             probe = probe.with_(alpha=values["alpha"])
@@ -136,12 +174,24 @@ class LiveRun:
         probe.validate()
         with self._lock:
             self._pending.update({k: float(v) for k, v in values.items()})
+            self._interrupt()
 
     def edit_cell(self, edit: CellEdit) -> None:
-        """Queue a world edit; checked now by building the edited world once."""
-        build_world(self._run.config.with_(edits=self._run.config.edits + tuple(self._edits) + (edit,)))
-        with self._lock:
-            self._edits.append(edit)
+        """Change a cell of the world from the episode in progress; checked now by building the
+        edited world once (after every edit accepted before it)."""
+        self._require_active()
+        with self._edit_lock:
+            with self._lock:  # the worker moves queued edits into the config: read both at once
+                edits = self._run.config.edits + tuple(self._edits) + (edit,)
+            build_world(self._run.config.with_(edits=edits))
+            with self._lock:
+                self._edits.append(edit)
+                self._interrupt()
+
+    def _require_active(self) -> None:
+        if self.status not in ACTIVE or self._stop:
+            state = "stopping" if self.status in ACTIVE else self.status
+            raise ValueError(f"run {self.run_id!r} is {state}: only a running or paused run takes changes")
 
     def set_throttle(self, episodes_per_s: float | None) -> None:
         self.throttle = episodes_per_s if episodes_per_s and episodes_per_s > 0 else None
@@ -169,10 +219,12 @@ class LiveRun:
             events=tuple(run.events), world_rev=run.world_rev, steps_per_s=self._rate,
         )  # fmt: skip
 
-    def _apply_pending(self) -> None:
-        """Fold queued tweaks and edits into the run (lock held)."""
+    def _apply_pending(self) -> bool:
+        """Fold queued tweaks and edits into the run and publish it (lock held); True if any."""
         run = self._run
         episode = run.episodes_done
+        if not (self._pending or self._edits):
+            return False
         if self._pending:
             changes = {}
             for name, value in self._pending.items():
@@ -191,23 +243,26 @@ class LiveRun:
                 run.world_rev += 1
                 run.events.append({"episode": episode, "param": "edit", "value": json.dumps(asdict(edit))})
             self._edits.clear()
+        self._publish()
+        return True
 
     def _work(self) -> None:
         run = self._run
         target = run.config.episodes
         seconds_per_episode = 1e-3  # first chunk small: the first call may load the kernel
-        saved_events = len(run.events)
         try:
             while True:
                 with self._lock:
-                    while self._paused and not self._stop:
+                    while self._paused and not self._stop and not self._manager.is_idle(self):
                         self._wake.wait(0.5)
                     if self._stop or run.episodes_done >= target:
                         break
                     if self._manager.is_idle(self):
-                        self.warning = "stopped: nobody looked at this run for a while"
+                        self.warning = IDLE_WARNING
                         break
-                    self._apply_pending()
+                    if self._apply_pending():  # episode lengths may change: size the next chunk afresh
+                        seconds_per_episode = max(seconds_per_episode, 1e-3)
+                    self._cancel[0] = 0
                     hyper, mdp, state = run.hyper, run.mdp, run.state
                 if self.throttle:
                     n = max(1, round(self.throttle * 0.1))
@@ -215,18 +270,19 @@ class LiveRun:
                     n = int(np.clip(CHUNK_SECONDS / seconds_per_episode, 1, 1000))
                 n = min(n, target - run.episodes_done)
                 t0 = time.perf_counter()
-                chunk = train_chunk(mdp, state, hyper, n)
+                chunk = train_chunk(mdp, state, hyper, n, self._cancel)
                 elapsed = time.perf_counter() - t0
+                if chunk is None:  # cancelled: nothing changed; see why at the top of the loop
+                    continue
                 seconds_per_episode = max(elapsed / n, 1e-6)
                 with self._lock:
                     run.history.append(chunk, hyper, run.world_rev)
                     self._rate = chunk.steps / max(elapsed, 1e-9)
                     self._publish()
-                new_events = run.events[saved_events:]
-                saved_events = len(run.events)
-                self._manager.save_chunk(self, run, chunk.episode0, new_events)
+                self._manager.save_chunk(self)
                 if self.throttle:
-                    time.sleep(max(0.0, n / self.throttle - elapsed))
+                    with self._lock:
+                        self._wake.wait_for(lambda: self._cancel[0], max(0.0, n / self.throttle - elapsed))
             with self._lock:
                 self.status = "done" if run.episodes_done >= target else "stopped"
                 self._publish()
@@ -234,6 +290,7 @@ class LiveRun:
             with self._lock:
                 self.status, self.error = "error", f"{type(exc).__name__}: {exc}"
                 self._publish()
+        self._manager.save_chunk(self, final=True)
         self._manager.save_status(self)
 
 
@@ -249,23 +306,53 @@ class RunManager:
 
     def start(self, config: TrainConfig, *, label: str = "", run_id: str | None = None,
               throttle: float | None = None) -> LiveRun:  # fmt: skip
-        """Validate, build and start a run; CapacityError when the cap is reached."""
+        """Validate, build and start a run; CapacityError when the cap is reached, ValueError
+        for a run id already in use (nothing is started then)."""
         config.validate()
-        with self._lock:
-            active = sum(r.status in ACTIVE for r in self._runs.values())
-            if active >= self.max_active:
-                raise CapacityError(
-                    f"{active} runs are already training (this server's cap is {self.max_active}): "
-                    "stop or wait for one, then start again"
-                )
+        with self._lock:  # fail fast, before building the world
+            self._forget_idle()
+            self._check_capacity("start again")
         run = Run.start(config, run_id or f"{config.default_run_id()}-{secrets.token_hex(3)}")
         live = LiveRun(run, label or _default_label(config), self, throttle)
-        if self.store is not None:
-            self._store_call(live, self.store.create_run, run.run_id, config.to_dict(), label=live.label)
-        with self._lock:
+        with self._lock:  # checked again and taken at once: concurrent starts cannot pass the cap
+            self._check_capacity("start again")
+            if run.run_id in self._runs:
+                raise ValueError(f"run id {run.run_id!r} is already in use here; choose another")
             self._runs[live.run_id] = live
+        if self.store is not None:
+            try:
+                self._store_call(live, self._create, live, reraise=ValueError)
+            except ValueError:  # the id names a stored run: training would write into it
+                with self._lock:
+                    del self._runs[live.run_id]
+                raise
         live.start()
         return live
+
+    def _forget_idle(self) -> None:
+        """Drop finished runs nobody has looked at for idle_timeout (lock held), so a server up
+        for days does not keep every run in memory; with a store they stay in the run library."""
+        if self.store is None:
+            return
+        for run_id, live in list(self._runs.items()):
+            if not live.alive and self.is_idle(live):
+                del self._runs[run_id]
+
+    def free_slots(self) -> int:
+        """How many more runs may start now."""
+        with self._lock:
+            return self.max_active - self._holding()
+
+    def _holding(self) -> int:
+        """Runs holding a training slot (lock held): running or paused, and not asked to stop."""
+        return sum(r.status in ACTIVE and not r.stopping for r in self._runs.values())
+
+    def _check_capacity(self, then: str) -> None:
+        """CapacityError if no slot is free (lock held)."""
+        active = self._holding()
+        if active >= self.max_active:
+            raise CapacityError(f"{active} runs are already training (this server's cap is "
+                                f"{self.max_active}): stop or wait for one, then {then}")  # fmt: skip
 
     def continue_run(self, run_id: str) -> LiveRun:
         """Train a stored interrupted or stopped run to its end, appending to the same stored run.
@@ -279,13 +366,11 @@ class RunManager:
             running = self._runs.get(run_id)
             if running is not None and running.alive:
                 raise ValueError(f"run {run_id!r} is already training here")
-            active = sum(r.status in ACTIVE for r in self._runs.values())
-            if active >= self.max_active:
-                raise CapacityError(f"{active} runs are already training (this server's cap is "
-                                    f"{self.max_active}): stop or wait for one, then continue")  # fmt: skip
+            self._check_capacity("continue")
             run = restore_run(self.store, run_id)
             label = self.store.get_run(run_id).label or _default_label(run.config)
             live = LiveRun(run, label, self)
+            live.in_store, live.saved_episodes = True, run.episodes_done
             self.store.set_status(run_id, "running")
             self._runs[run_id] = live
         live.start()
@@ -300,6 +385,7 @@ class RunManager:
             return list(self._runs.values())
 
     def active(self) -> list[LiveRun]:
+        """Runs running or paused (including any asked to stop that have not ended yet)."""
         return [r for r in self.runs() if r.status in ACTIVE]
 
     def remove(self, run_id: str) -> None:
@@ -319,28 +405,56 @@ class RunManager:
         return time.monotonic() - live.last_seen > self.idle_timeout
 
     # -- persistence (called from worker threads) --
-    def save_chunk(self, live: LiveRun, run: Run, episode0: int, events: list[dict]) -> None:
-        if self.store is None:
+    def save_chunk(self, live: LiveRun, *, final: bool = False) -> None:
+        """Write the episodes and events not yet stored (several chunks after a failed write) with
+        the latest state; after a failure, retry every STORE_RETRY_SECONDS, and at the end."""
+        run = live._run
+        if self.store is None or (live.in_store and live.saved_episodes >= run.episodes_done):
             return
-        rows = run.history.rows(run.config.seed_list, episode0)
+        if live.unsaved and not final and time.monotonic() < live.store_retry_at:
+            return
+        created = live.in_store or self._store_call(live, self._create, live)
+        if not (created and self._store_call(live, self._append, live)):
+            live.store_retry_at = time.monotonic() + STORE_RETRY_SECONDS
+
+    def save_status(self, live: LiveRun) -> None:
+        if self.store is not None and live.in_store:
+            self._store_call(live, self.store.set_status, live.run_id, live.status, live.error)
+
+    def _create(self, live: LiveRun) -> None:
+        self.store.create_run(live.run_id, live.config0.to_dict(), label=live.label)
+        live.in_store = True
+
+    def _append(self, live: LiveRun) -> None:
+        """One transaction: the rows and events since the last successful write, the latest state."""
+        run = live._run
+        rows = run.history.rows(run.config.seed_list, live.saved_episodes)
         rows["gamma"] = np.full(len(rows["seed"]), run.hyper.gamma)
         if not run.config.uses_beta:
             rows["beta"] = np.full(len(rows["seed"]), np.nan)
-        self._store_call(
-            live, self.store.append_chunk, run.run_id, rows, q=run.state.q, rng=run.state.rng,
-            visits=run.state.visits, episodes_done=run.episodes_done, events=events,
+        done, n_events = run.episodes_done, len(run.events)
+        self.store.append_chunk(
+            run.run_id, rows, q=run.state.q, rng=run.state.rng, visits=run.state.visits,
+            episodes_done=done, events=run.events[live.saved_events :],
         )  # fmt: skip
+        live.saved_episodes, live.saved_events = done, n_events
 
-    def save_status(self, live: LiveRun) -> None:
-        if self.store is not None:
-            self._store_call(live, self.store.set_status, live.run_id, live.status, live.error)
-
-    def _store_call(self, live: LiveRun, fn, *args, **kwargs) -> None:
-        """A failing store must not stop training: the run keeps going and says it is unsaved."""
+    def _store_call(self, live: LiveRun, fn, *args, reraise: type[Exception] | None = None,
+                    **kwargs) -> bool:  # fmt: skip
+        """A failing store must not stop training: the run keeps going and says it is unsaved
+        (until a later write succeeds). ``reraise``: errors of this type are the caller's."""
         try:
             fn(*args, **kwargs)
         except Exception as exc:  # StoreError, or anything sqlite raised
-            live.warning = f"not saved to the run store: {exc}"
+            if reraise is not None and isinstance(exc, reraise):
+                raise
+            live.unsaved, live.warning = True, f"{UNSAVED}{exc}"
+            return False
+        if live.unsaved:
+            live.unsaved = False
+            if (live.warning or "").startswith(UNSAVED):
+                live.warning = None
+        return True
 
 
 def _default_label(config: TrainConfig) -> str:

@@ -1,18 +1,31 @@
 """Properties over random configurations (hypothesis): finite numbers, proper policies,
-chunking and seed blocks that change nothing, and validation that only ever says ConfigError."""
+chunking and seed blocks that change nothing, and validation that only ever says ConfigError,
+also through the CLI (exit 2, one line, nothing written) and RunManager.start (nothing started)."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
+import os
+import tempfile
+import threading
+import time
+from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from rlinf.algorithms import AgentState, train_chunk
+from rlinf.algorithms import AgentState, DivergenceError, train_chunk
+from rlinf.cli import main
 from rlinf.config import ALGOS, ConfigError, TrainConfig
+from rlinf.envs import CellEdit
 from rlinf.mdp import TabularMDP, compile_env
 from rlinf.policy import entropy, greedy_policy, softmax_policy
+from rlinf.runs import RunManager
+from rlinf.store import RunStore
 from rlinf.training import hyper_of
 
 ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "rlinf/MultiGoal-v0")
@@ -136,3 +149,89 @@ def test_invalid_configs_raise_one_line_config_error(config, bad):
 @given(configs)
 def test_valid_configs_validate(config):
     assert config.validate() is config
+
+
+# -- invalid input through the CLI and the dashboard's RunManager --------------------------------
+
+FLAGS = {"algo": "--algo", "episodes": "--episodes", "seeds": "--seeds", "seed": "--seed",
+         "alpha": "--alpha", "gamma": "--gamma", "eps_start": "--eps-start", "eps_end": "--eps-end",
+         "eps_decay": "--eps-decay", "beta": "--beta", "max_steps": "--max-steps"}  # fmt: skip
+bad_world = st.one_of(
+    st.tuples(st.just("env"), st.sampled_from(["NoSuchEnv-v0", "CartPole-v1", "nosuchmodule:Env-v0", ""])),
+    st.tuples(st.just("edits"), st.sampled_from([(CellEdit(10**6, "cliff"),),  # no such cell
+                                                 (CellEdit(5, "wall"), CellEdit(5, "reward", -3.0))])),
+)  # fmt: skip
+
+
+def cli(argv: list[str]) -> tuple[int, str, str]:
+    """``python -m rlinf`` in this process (a subprocess per example would take minutes)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(argv)
+        except SystemExit as exc:  # argparse's own errors
+            code = exc.code
+    return code, out.getvalue(), err.getvalue()
+
+
+def train_argv(config: TrainConfig, out: Path, **override) -> list[str]:
+    values = {name: getattr(config, name) for name in FLAGS} | override
+    return ["train", f"--env={config.env}", f"--out={out}"] + [
+        f"{FLAGS[name]}={value!r}" if isinstance(value, float) else f"{FLAGS[name]}={value}"
+        for name, value in values.items()
+    ]
+
+
+@settings(max_examples=100, deadline=None, database=None)
+@given(configs, st.lists(bad_field, min_size=1, max_size=3))
+def test_invalid_configs_through_the_cli_exit_2_with_one_line_and_write_nothing(config, bad):
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.monotonic()
+        code, out, err = cli(train_argv(config, Path(tmp) / "e.csv", **dict(bad)))
+        assert time.monotonic() - t0 < 10  # refused up front, never trained
+        assert code == 2 and out == ""
+        assert len(err.strip().splitlines()) == 1 and "error" in err, err
+        assert os.listdir(tmp) == []
+
+
+@pytest.mark.parametrize("name", ["seed", "max_steps"])
+def test_integers_beyond_int64_through_the_cli_exit_2(name):
+    with tempfile.TemporaryDirectory() as tmp:
+        config = TrainConfig(episodes=3, max_steps=20)
+        code, out, err = cli(train_argv(config, Path(tmp) / "e.csv", **{name: 2**63}))
+        assert code == 2 and len(err.strip().splitlines()) == 1 and os.listdir(tmp) == []
+
+
+@settings(max_examples=100, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
+@given(configs, st.lists(st.one_of(bad_field, bad_world), min_size=1, max_size=3))
+def test_invalid_configs_through_run_manager_start_nothing(tmp_path, config, bad):
+    with RunStore(tmp_path / "runs.sqlite") as store:
+        manager = RunManager(store=store)
+        threads = threading.active_count()
+        try:
+            manager.start(config.with_(**dict(bad)))
+        except ValueError as exc:  # ConfigError, EnvError or a refused world edit
+            message = str(exc)
+            assert message and "\n" not in message
+        else:
+            manager.stop_all()
+            raise AssertionError(f"started {bad}")
+        assert manager.runs() == [] and store.list_runs() == []
+        assert threading.active_count() == threads
+
+
+@SETTINGS
+@given(configs.map(lambda c: c.with_(algo="soft")), st.floats(1e-300, 1.7e308))
+def test_any_finite_beta_gives_finite_numbers_or_a_clear_divergence_error(config, beta):
+    mdp = model(config.env)
+    state = AgentState.fresh(mdp, config.seed_list)
+    before = state.copy()
+    try:
+        result = train_chunk(mdp, state, hyper_of(config.with_(beta=beta), mdp), config.episodes)
+    except DivergenceError as exc:
+        assert "overflowed" in str(exc) and "\n" not in str(exc)
+        np.testing.assert_array_equal(state.q, before.q)  # the failed chunk left no trace
+        assert state.episode == 0
+    else:
+        assert np.isfinite(state.q).all() and np.isfinite(result.returns).all()
