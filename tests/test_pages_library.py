@@ -19,7 +19,7 @@ from rlinf.store import RunStore
 from ui import state
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGE = ROOT / "pages" / "library.py"
+PAGE = ROOT / "app_pages" / "library.py"
 
 
 @pytest.fixture
@@ -146,10 +146,10 @@ def test_continue_an_interrupted_run(db: Path, tmp_path: Path) -> None:
     with RunStore(db) as s:
         library.train_and_save(TrainConfig(episodes=300, seeds=2), s, "cut", on_chunk=lambda run: run.episodes_done < 100)
         assert s.get_run("cut").status == "stopped"
-    (tmp_path / "pages").symlink_to(ROOT / "pages")  # a two-page app like app.py's navigation
+    (tmp_path / "app_pages").symlink_to(ROOT / "app_pages")  # a two-page app like app.py's navigation
     main = tmp_path / "main.py"
     main.write_text('import streamlit as st\n'
-                    'st.navigation([st.Page("pages/library.py"), st.Page("pages/train.py")]).run()\n')  # fmt: skip
+                    'st.navigation([st.Page("app_pages/library.py"), st.Page("app_pages/train.py")]).run()\n')  # fmt: skip
     at = AppTest.from_file(str(main), default_timeout=60)
     at.run()
     select(at, "cut")

@@ -175,11 +175,11 @@ def continue_runs(chosen: list[RunRecord]) -> None:
     ids = state.session_run_ids() + started
     state.set_session_run_ids(ids)
     if not errors:
-        st.switch_page("pages/train.py", query_params={"run": ids})
+        st.switch_page("app_pages/train.py", query_params={"run": ids})
     for error in errors:
         st.error(error)
     if started:
-        st.page_link("pages/train.py", label=f"Watch {len(started)} continued run(s) train", icon="🏃",
+        st.page_link("app_pages/train.py", label=f"Watch {len(started)} continued run(s) train", icon="🏃",
                      query_params={"run": ids})  # fmt: skip
 
 
