@@ -12,6 +12,8 @@ from rlinf.store import RunStore, StoreError
 
 MAX_ACTIVE = int(os.environ.get("RLINF_MAX_RUNS", "8"))
 """Server-wide cap on runs training at once (RLINF_MAX_RUNS)."""
+WARM_UP_DELAY_S = 2.0
+"""The kernel loads (holding the GIL for seconds on a fresh checkout) once the first page is drawn."""
 IDLE_TIMEOUT_S = float(os.environ.get("RLINF_IDLE_TIMEOUT", "600"))
 """A run nobody has looked at for this long stops itself (RLINF_IDLE_TIMEOUT, seconds)."""
 
@@ -26,7 +28,9 @@ def _manager(db_path: str) -> RunManager:
     store, _ = _store(db_path)
     # Compiling the kernel takes seconds on a fresh checkout: do it beside the first page, not
     # before it, so the page is interactive at once (a Start meanwhile waits for the compile).
-    threading.Thread(target=warm_up, name="rlinf-warm-up", daemon=True).start()
+    warm = threading.Timer(WARM_UP_DELAY_S, warm_up)
+    warm.daemon = True
+    warm.start()
     return RunManager(max_active=MAX_ACTIVE, idle_timeout=IDLE_TIMEOUT_S, store=store)
 
 
