@@ -52,6 +52,7 @@ def open_page(db: Path):
     return open_
 
 
-def captions(at: AppTest) -> str:
+@pytest.fixture
+def captions():
     """All st.caption text of a page, for checking the numbers it states."""
-    return "\n".join(c.value for c in at.caption)
+    return lambda at: "\n".join(c.value for c in at.caption)

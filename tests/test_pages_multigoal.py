@@ -9,7 +9,6 @@ from pathlib import Path
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from conftest import captions
 
 
 
@@ -21,7 +20,7 @@ def click(at: AppTest, key: str) -> None:
     assert not at.exception, [e.message for e in at.exception]
 
 
-def test_multigoal_page_trains_and_shows_goals_visits_and_values(open_page):
+def test_multigoal_page_trains_and_shows_goals_visits_and_values(open_page, captions):
     at = open_page("app_pages/multigoal.py")
     assert not at.get("plotly_chart")
     at.number_input(key="mg-seeds").set_value(2)
@@ -41,7 +40,7 @@ def test_multigoal_page_trains_and_shows_goals_visits_and_values(open_page):
     assert not at.exception and at.session_state["multigoal-result"] is result
 
 
-def test_finetune_page_pretrains_shows_commitments_and_fine_tunes(open_page):
+def test_finetune_page_pretrains_shows_commitments_and_fine_tunes(open_page, captions):
     at = open_page("app_pages/finetune.py")
     at.number_input(key="ft-seeds").set_value(2)
     at.number_input(key="ft-pretrain").set_value(60)
@@ -65,7 +64,7 @@ def test_finetune_page_pretrains_shows_commitments_and_fine_tunes(open_page):
     assert at.get("download_button")
 
 
-def test_finetune_page_goes_straight_to_fine_tuning_and_then_shows_commitments(open_page):
+def test_finetune_page_goes_straight_to_fine_tuning_and_then_shows_commitments(open_page, captions):
     at = open_page("app_pages/finetune.py")
     at.number_input(key="ft-seeds").set_value(2)
     at.number_input(key="ft-pretrain").set_value(40)

@@ -8,7 +8,6 @@ from pathlib import Path
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from conftest import captions
 
 from rlinf.exact import evaluate, solve
 from rlinf.inference import compare
@@ -18,7 +17,7 @@ from rlinf.mdp import compile_env
 
 
 
-def test_theory_page_plots_the_exact_curves_and_explains_beta_1(open_page):
+def test_theory_page_plots_the_exact_curves_and_explains_beta_1(open_page, captions):
     at = open_page("app_pages/theory.py")
     assert len(at.get("plotly_chart")) == 4
     assert len(at.get("latex")) >= 6  # Table 3.1, both columns
@@ -34,7 +33,7 @@ def test_theory_page_plots_the_exact_curves_and_explains_beta_1(open_page):
     assert f"At β = 10 the soft-optimal policy's episode lasts {length:,.1f} steps" in captions(at)
 
 
-def test_inference_page_shows_three_policies_per_world_and_the_posteriors_optimism(open_page):
+def test_inference_page_shows_three_policies_per_world_and_the_posteriors_optimism(open_page, captions):
     at = open_page("app_pages/inference.py")
     assert len(at.get("plotly_chart")) == 6
     slippery = {r.method: r for r in compare(compile_env("CliffWalkingSlippery-v1"), beta=10.0, gamma=0.95,
@@ -45,7 +44,7 @@ def test_inference_page_shows_three_policies_per_world_and_the_posteriors_optimi
     assert f"{slippery['posterior'].rollouts.success_rate:.0%} of the posterior's" in text
 
 
-def test_sweep_page_trains_on_click_and_keeps_the_result(open_page):
+def test_sweep_page_trains_on_click_and_keeps_the_result(open_page, captions):
     at = open_page("app_pages/beta_sweep.py")
     assert not at.get("plotly_chart")
     at.text_input(key="sweep-betas").set_value("1,10")
