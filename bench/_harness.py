@@ -62,11 +62,17 @@ RECORDER_JS = r"""
   function scan() {
     let s = '';
     for (const p of document.querySelectorAll('[data-testid="stProgress"]')) s += p.textContent + '|';
-    if (s !== R.counter) { R.counter = s; R.counters.push([now(), s]); }
+    // one refresh may reach the DOM in a few commits (one per run line): changes closer than
+    // 150 ms are the same refresh, timestamped when its last part landed
+    const merge = (list, value) => {
+      const t = now(), last = list[list.length - 1];
+      if (last && t - last[0] < 150) { last[0] = t; last[1] = value; } else list.push([t, value]);
+    };
+    if (s !== R.counter) { R.counter = s; merge(R.counters, s); }
     // the return chart's last plotted episode, per trace: changes when the chart shows new data
     const el = document.querySelector('.st-key-curve-return .js-plotly-plot');
     const pts = el && el._fullData ? el._fullData.map(t => (t.x && t.x.length) ? t.x[t.x.length - 1] : '').join(',') : '';
-    if (pts && pts !== R.points) { R.points = pts; R.chart.push([now(), pts]); }
+    if (pts && pts !== R.points) { R.points = pts; merge(R.chart, pts); }
     const bad = document.querySelectorAll(
       '[data-testid="stException"], [data-testid="stAlertContentError"], [data-testid="stConnectionStatus"]');
     for (const e of bad) {

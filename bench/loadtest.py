@@ -192,7 +192,8 @@ def report_window(records: list[dict], t_from: float, t_to: float, health: Healt
     thr = [s[2] for s in procs.samples]
     print(f"  {'measure':<34} {'count':>6}  {'p50':>8}  {'p95':>8}  {'max':>8}")
     row("refresh: episode counter changes", counter_gaps)
-    row("refresh: return chart changes", chart_gaps)
+    if any(r["chart"] for r in records):  # protocol clients draw no chart
+        row("refresh: return chart changes", chart_gaps)
     row("/_stcore/health latency", health.latencies, "ms", 1e3)
     print(f"  {'server RSS (MB): start/end/max':<34} {rss[0]:.0f} / {rss[-1]:.0f} / {max(rss):.0f}")
     print(f"  {'server threads: cold/end/max':<34} {cold_threads} / {thr[-1]} / {max(thr)}")
