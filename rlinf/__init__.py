@@ -2,7 +2,7 @@
 
 Standard and soft (maximum-entropy) Q-learning, SARSA and Expected SARSA on gymnasium's
 tabular worlds, compiled to fast kernels, with exact solvers to check them against.
-The library never imports streamlit; the dashboard (app.py, app_pages/) sits on top of it.
+The library never imports streamlit; the dashboard (app.py, pages/) sits on top of it.
 """
 
 from rlinf import envs as _envs  # noqa: F401  (registers rlinf/... gymnasium ids)

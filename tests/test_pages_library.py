@@ -19,7 +19,6 @@ from rlinf.store import RunStore
 from ui import state
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGE = ROOT / "app_pages" / "library.py"
 
 
 @pytest.fixture
@@ -32,7 +31,9 @@ def store(db: Path):
 
 
 def page() -> AppTest:
-    at = AppTest.from_file(str(PAGE), default_timeout=60)
+    at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=60)
+    at.run()
+    at.switch_page("pages/library.py")
     at.run()
     assert not at.exception, at.exception
     return at
@@ -146,11 +147,9 @@ def test_continue_an_interrupted_run(db: Path, tmp_path: Path) -> None:
     with RunStore(db) as s:
         library.train_and_save(TrainConfig(episodes=300, seeds=2), s, "cut", on_chunk=lambda run: run.episodes_done < 100)
         assert s.get_run("cut").status == "stopped"
-    (tmp_path / "app_pages").symlink_to(ROOT / "app_pages")  # a two-page app like app.py's navigation
-    main = tmp_path / "main.py"
-    main.write_text('import streamlit as st\n'
-                    'st.navigation([st.Page("app_pages/library.py"), st.Page("app_pages/train.py")]).run()\n')  # fmt: skip
-    at = AppTest.from_file(str(main), default_timeout=60)
+    at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=60)
+    at.run()
+    at.switch_page("pages/library.py")
     at.run()
     select(at, "cut")
     at.button(key="lib-continue").click().run()

@@ -21,7 +21,7 @@ def click(at: AppTest, key: str) -> None:
 
 
 def test_multigoal_page_trains_and_shows_goals_visits_and_values(open_page, captions):
-    at = open_page("app_pages/multigoal.py")
+    at = open_page("pages/multigoal.py")
     assert not at.get("plotly_chart")
     at.number_input(key="mg-seeds").set_value(2)
     at.number_input(key="mg-episodes").set_value(60)
@@ -41,7 +41,7 @@ def test_multigoal_page_trains_and_shows_goals_visits_and_values(open_page, capt
 
 
 def test_finetune_page_pretrains_shows_commitments_and_fine_tunes(open_page, captions):
-    at = open_page("app_pages/finetune.py")
+    at = open_page("pages/finetune.py")
     at.number_input(key="ft-seeds").set_value(2)
     at.number_input(key="ft-pretrain").set_value(60)
     at.number_input(key="ft-episodes").set_value(20)
@@ -65,7 +65,7 @@ def test_finetune_page_pretrains_shows_commitments_and_fine_tunes(open_page, cap
 
 
 def test_finetune_page_goes_straight_to_fine_tuning_and_then_shows_commitments(open_page, captions):
-    at = open_page("app_pages/finetune.py")
+    at = open_page("pages/finetune.py")
     at.number_input(key="ft-seeds").set_value(2)
     at.number_input(key="ft-pretrain").set_value(40)
     at.number_input(key="ft-episodes").set_value(10)

@@ -18,7 +18,7 @@ from rlinf.mdp import compile_env
 
 
 def test_theory_page_plots_the_exact_curves_and_explains_beta_1(open_page, captions):
-    at = open_page("app_pages/theory.py")
+    at = open_page("pages/theory.py")
     assert len(at.get("plotly_chart")) == 4
     assert len(at.get("latex")) >= 6  # Table 3.1, both columns
     text = captions(at)
@@ -34,7 +34,7 @@ def test_theory_page_plots_the_exact_curves_and_explains_beta_1(open_page, capti
 
 
 def test_inference_page_shows_three_policies_per_world_and_the_posteriors_optimism(open_page, captions):
-    at = open_page("app_pages/inference.py")
+    at = open_page("pages/inference.py")
     assert len(at.get("plotly_chart")) == 6
     slippery = {r.method: r for r in compare(compile_env("CliffWalkingSlippery-v1"), beta=10.0, gamma=0.95,
                                              n_rollouts=300, max_steps=500)}  # fmt: skip
@@ -45,7 +45,7 @@ def test_inference_page_shows_three_policies_per_world_and_the_posteriors_optimi
 
 
 def test_sweep_page_trains_on_click_and_keeps_the_result(open_page, captions):
-    at = open_page("app_pages/beta_sweep.py")
+    at = open_page("pages/beta_sweep.py")
     assert not at.get("plotly_chart")
     at.text_input(key="sweep-betas").set_value("1,10")
     at.number_input(key="sweep-seeds").set_value(2)
@@ -64,7 +64,7 @@ def test_sweep_page_trains_on_click_and_keeps_the_result(open_page, captions):
 
 
 def test_sweep_page_reports_bad_betas_in_one_line(open_page):
-    at = open_page("app_pages/beta_sweep.py")
+    at = open_page("pages/beta_sweep.py")
     at.text_input(key="sweep-betas").set_value("1,zero")
     at.button(key="sweep-run").click()
     at.run()

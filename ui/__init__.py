@@ -1,4 +1,4 @@
 """The dashboard's glue to Streamlit: shared resources, session state and small widgets.
 
-Only app.py and app_pages/ import this package; the rlinf library never imports streamlit.
+Only app.py and pages/ import this package; the rlinf library never imports streamlit.
 """

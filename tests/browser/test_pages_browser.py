@@ -10,15 +10,21 @@ from playwright.sync_api import Page, expect
 
 from rlinf.export import EPISODE_COLUMNS
 
-PAGES = [  # sidebar title, a heading the page shows
-    ("Train and watch", "Standard vs soft Q-learning, trained live"),
-    ("Why β = 1 wanders", "Why soft Q-learning wanders"),
-    ("β sweep", "β sweep"),
-    ("Exact vs variational", "Exact vs variational inference"),
-    ("Multi-goal exploration", "Multi-goal exploration"),
-    ("Fine-tuning", "Fine-tuning"),
-    ("Run library", "Run library"),
+PAGES = [  # menu title, URL path, a heading the page shows
+    ("Train and watch", "", "Standard vs soft Q-learning, trained live"),
+    ("Why β = 1 wanders", "theory", "Why soft Q-learning wanders"),
+    ("β sweep", "beta_sweep", "β sweep"),
+    ("Exact vs variational", "inference", "Exact vs variational inference"),
+    ("Multi-goal exploration", "multigoal", "Multi-goal exploration"),
+    ("Fine-tuning", "finetune", "Fine-tuning"),
+    ("Run library", "library", "Run library"),
 ]
+MENU_TITLES = [title for title, _, _ in PAGES]
+
+
+def menu(page: Page):
+    """The one shared sidebar menu (ui/menu.py)."""
+    return page.locator(".st-key-menu")
 
 
 def no_exception(page: Page) -> None:
@@ -27,11 +33,24 @@ def no_exception(page: Page) -> None:
     ).all_inner_texts()
 
 
-@pytest.mark.parametrize("title,heading", PAGES, ids=[p[0] for p in PAGES])
-def test_every_page_renders(shared_server, page: Page, title: str, heading: str):
+@pytest.mark.parametrize("title,path,heading", PAGES, ids=[p[0] for p in PAGES])
+def test_a_deep_link_first_on_a_fresh_server(server, page: Page, title: str, path: str, heading: str):
+    """The first request a new server sees is a deep link: the right page, the full menu, and no
+    automatic pages/ list beside it."""
+    page.goto(f"{server.url}/{path}")
+    expect(page.get_by_role("heading", name=re.compile(re.escape(heading))).first).to_be_visible()
+    expect(menu(page).locator("[data-testid='stPageLink']")).to_have_count(len(PAGES))
+    links = menu(page).locator("[data-testid='stPageLink']").all_inner_texts()
+    assert [text.split("\n")[-1] for text in links] == MENU_TITLES  # after the icon's ligature
+    assert page.get_by_test_id("stSidebarNav").count() == 0
+    no_exception(page)
+
+
+@pytest.mark.parametrize("title,path,heading", PAGES, ids=[p[0] for p in PAGES])
+def test_every_page_renders(shared_server, page: Page, title: str, path: str, heading: str):
     page.goto(shared_server.url)
     expect(page.get_by_text("New runs")).to_be_visible()
-    page.get_by_test_id("stSidebarNav").get_by_text(title, exact=True).click()
+    menu(page).get_by_text(title, exact=True).click()
     expect(page.get_by_role("heading", name=re.compile(re.escape(heading))).first).to_be_visible()
     page.wait_for_timeout(1500)
     no_exception(page)
@@ -48,7 +67,7 @@ def test_run_outlives_its_server_and_exports_from_the_library(server, page: Page
     server.start()
 
     page.goto(server.url)
-    page.get_by_test_id("stSidebarNav").get_by_text("Run library", exact=True).click()
+    menu(page).get_by_text("Run library", exact=True).click()
     expect(page.get_by_role("heading", name="Run library")).to_be_visible()
     expect(page.get_by_text("2 of 2 run(s) shown")).to_be_visible()  # both runs, from the old server
     page.get_by_role("combobox", name="Selected runs").click()

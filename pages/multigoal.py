@@ -9,6 +9,7 @@ from rlinf import figures, plots
 from rlinf.config import ConfigError
 from rlinf.export import to_csv_text
 from rlinf.multigoal import AGENTS, GOALS_COLUMNS, NONE, OUTCOMES, GoalsResult, MultiGoalConfig, distinct_goals, goals_experiment
+from ui import menu
 
 RESULT_KEY = "multigoal-result"
 AGENT_NAMES = {"hard": "Q-learning (hard)", "soft": "soft Q-learning"}
@@ -100,6 +101,7 @@ def pictures(r: GoalsResult) -> None:
         col.plotly_chart(fig, key=f"mg-visits-{agent}")
 
 
+menu.page("pages/multigoal.py")
 st.title("Multi-goal exploration")
 st.caption("The study's §4: inference-version RL explores multi-goal, multi-mode worlds. On rlinf/MultiGoal-v0 "
            "(9×9, start in the centre, four goals at the edge midpoints, +10 each, −1 a step) Q-learning and soft "

@@ -10,6 +10,7 @@ import streamlit as st
 from rlinf import figures
 from rlinf.inference import MethodResult, compare
 from rlinf.mdp import TabularMDP, compile_env
+from ui import menu
 
 WORLDS = {"CliffWalking-v1": "Deterministic cliff", "CliffWalkingSlippery-v1": "Slippery cliff"}
 TITLES = {"hard": "hard (value iteration)", "soft": "soft (variational)", "posterior": "posterior (exact inference)"}
@@ -98,6 +99,7 @@ def optimism_caption(plain: list[MethodResult], slippery: list[MethodResult], be
     )  # fmt: skip
 
 
+menu.page("pages/inference.py")
 st.title("Exact vs variational inference on the cliff")
 st.caption("Three exact solutions of each world; on the slippery cliff a move goes where it was meant with "
            "probability 1/3 and to either side with 1/3 each. The posterior p(a | s, O = 1) conditions the dice on "

@@ -11,7 +11,7 @@ from rlinf import figures, library
 from rlinf.history import History
 from rlinf.runs import CapacityError
 from rlinf.store import STATUSES, RunRecord, RunStore, StoreError
-from ui import state, widgets
+from ui import menu, state, widgets
 
 SORT_LABELS = {"created": "created", "label": "label", "env": "environment", "algo": "algorithm",
                "beta": "β", "episodes_done": "episodes done", "status": "status"}  # fmt: skip
@@ -175,11 +175,11 @@ def continue_runs(chosen: list[RunRecord]) -> None:
     ids = state.session_run_ids() + started
     state.set_session_run_ids(ids)
     if not errors:
-        st.switch_page("app_pages/train.py", query_params={"run": ids})
+        st.switch_page("app.py", query_params={"run": ids})
     for error in errors:
         st.error(error)
     if started:
-        st.page_link("app_pages/train.py", label=f"Watch {len(started)} continued run(s) train", icon="🏃",
+        st.page_link("app.py", label=f"Watch {len(started)} continued run(s) train", icon="🏃",
                      query_params={"run": ids})  # fmt: skip
 
 
@@ -218,6 +218,7 @@ def page() -> None:
         delete(store, chosen)
 
 
+menu.page("pages/library.py")
 try:
     page()
 except StoreError as exc:  # e.g. the file was removed or stays locked: say so, lose nothing

@@ -12,7 +12,7 @@ from rlinf.config import ConfigError
 from rlinf.export import to_csv_text
 from rlinf.mdp import EnvError
 from rlinf.sweep import DEFAULT_BETAS, SWEEP_COLUMNS, SweepResult, beta_sweep, parse_betas
-from ui import widgets
+from ui import menu, widgets
 
 RESULT_KEY = "beta-sweep-result"
 
@@ -116,6 +116,7 @@ def download(r: SweepResult) -> None:
                "(algo = q, beta empty); the same file `python -m rlinf sweep --out sweep.csv` writes.")  # fmt: skip
 
 
+menu.page("pages/beta_sweep.py")
 st.title("β sweep: reducing to hard optimality")
 st.caption("The study: soft optimality reduces to hard optimality as the magnitude of the rewards grows. "
            "Train soft Q at every β on the same seeds as Q-learning, and compare with the exact policies.")  # fmt: skip

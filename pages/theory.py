@@ -11,6 +11,7 @@ from rlinf import figures
 from rlinf.exact import evaluate, solve
 from rlinf.mdp import TabularMDP, compile_env
 from rlinf.sweep import hard_level, step_balance, theory_curve
+from ui import menu
 
 ENV = "CliffWalking-v1"
 CURVE_BETAS = tuple(np.geomspace(0.1, 100, 31))  # the log grid of exact solutions (about 1 s in all)
@@ -133,6 +134,7 @@ def exact_curves(beta: float, gamma: float) -> None:
                     key="theory-policy")  # fmt: skip
 
 
+menu.page("pages/theory.py")
 st.title("Why soft Q-learning wanders: the theory, computed")
 st.caption("Soft Q-learning is inference in a graphical model where p(O = 1 | s, a) ∝ exp(β·r); "
            "this page derives it and computes, exactly, what the soft-optimal policy does as β varies.")  # fmt: skip

@@ -25,7 +25,7 @@ from rlinf.multigoal import (
     pretrain,
     pretrain_finetune,
 )
-from ui import widgets
+from ui import menu, widgets
 
 PRETRAINED_KEY = "finetune-pretrained"
 RESULT_KEY = "finetune-result"
@@ -178,6 +178,7 @@ def result_caption(r: FinetuneResult) -> None:
     )  # fmt: skip
 
 
+menu.page("pages/finetune.py")
 st.title("Fine-tuning pretrained policies")
 st.caption("The study's §4: soft policies are \"easier to fine-tune for more specific tasks\". Hard and soft agents "
            "are pretrained on MultiGoal with every goal paying, then trained on a variant where only one goal pays, "

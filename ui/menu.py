@@ -1,0 +1,34 @@
+"""The page set-up every page shares: its config and the one sidebar menu (st.page_link).
+
+A classic multipage app (app.py + pages/) with Streamlit's automatic menu turned off
+(`client.showSidebarNavigation = false`): each page calls :func:`page` first, so a deep link
+that arrives first on a fresh server renders the same menu as every other page.
+"""
+
+from __future__ import annotations
+
+import streamlit as st
+
+MENU = {
+    "Train": [("app.py", "Train and watch", ":material/directions_run:")],
+    "The study": [
+        ("pages/theory.py", "Why β = 1 wanders", ":material/functions:"),
+        ("pages/beta_sweep.py", "β sweep", ":material/show_chart:"),
+        ("pages/inference.py", "Exact vs variational", ":material/casino:"),
+        ("pages/multigoal.py", "Multi-goal exploration", ":material/flag:"),
+        ("pages/finetune.py", "Fine-tuning", ":material/tune:"),
+    ],
+    "Runs": [("pages/library.py", "Run library", ":material/folder_open:")],
+}
+"""Sections of the menu: (script path relative to app.py, title, icon)."""
+TITLES = {path: title for entries in MENU.values() for path, title, _ in entries}
+
+
+def page(path: str) -> None:
+    """Configure the page at ``path`` (as listed in MENU) and draw the menu in the sidebar."""
+    st.set_page_config(page_title=f"{TITLES[path]} · rlinf", page_icon=":material/explore:", layout="wide")
+    with st.sidebar.container(key="menu"):
+        for section, entries in MENU.items():
+            st.caption(section)
+            for target, title, icon in entries:
+                st.page_link(target, label=title, icon=icon)
