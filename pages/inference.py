@@ -8,7 +8,7 @@ import numpy as np
 import streamlit as st
 
 from rlinf import figures
-from rlinf.inference import MethodResult, compare
+from rlinf.inference import MethodResult, compare, promise_gap, promise_kept
 from rlinf.mdp import TabularMDP, compile_env
 from ui import menu
 
@@ -65,7 +65,8 @@ def policies(beta: float, gamma: float, n: int, max_steps: int) -> dict[str, lis
 def numbers(r: MethodResult) -> str:
     """The promise (V(start)) and the outcome (exact expectation, sampled rollouts) of one policy."""
     ev, ro = r.evaluation, r.rollouts
-    return (f"V(start) **{r.v_start:.2f}** · expected return **{fmt(ev.expected_return)}** "
+    return (f"V(start) **{r.v_start:.2f}** · soft value its policy achieves **{fmt(r.policy_soft_value)}** · "
+            f"expected return **{fmt(ev.expected_return)}** "
             f"in **{fmt(ev.expected_length)}** steps  \n"
             f"{ro.n} rollouts: **{ro.success_rate:.0%}** reach the goal within {ro.max_steps} steps, "
             f"mean return **{ro.mean_return:,.1f}** in {ro.mean_length:,.1f} steps")  # fmt: skip
@@ -75,6 +76,11 @@ def achieved(r: MethodResult) -> float:
     """Expected return, a policy that never ends counting as -inf."""
     ret = r.evaluation.expected_return
     return -math.inf if ret is None else ret
+
+
+def kept(r: MethodResult) -> str:
+    """Whether a policy achieves the soft value its V(start) promised, in words with the gap."""
+    return "it delivers what it promised" if promise_kept(r) else f"it falls {promise_gap(r):,.2f} short"
 
 
 def optimism_caption(plain: list[MethodResult], slippery: list[MethodResult], beta: float, gamma: float) -> None:
@@ -90,7 +96,10 @@ def optimism_caption(plain: list[MethodResult], slippery: list[MethodResult], be
         f"(|ΔV(start)| = {same:.2g}). On the slippery cliff the posterior promises V(start) = {post.v_start:.2f}, "
         f"{promise} than soft's {soft.v_start:.2f} (V is in reward units: discounted, entropy bonus included; the "
         f"deterministic cliff's posterior value is {plain_by['posterior'].v_start:.2f}) — it plans as if it could "
-        f"choose where the ice sends it. Yet its policy's expected return is {fmt(post.evaluation.expected_return)} "
+        f"choose where the ice sends it. Evaluated under the real dynamics with the same β, γ and units, its policy "
+        f"achieves a soft value of {fmt(post.policy_soft_value)}, against soft's {fmt(soft.policy_soft_value)} "
+        f"(soft promised {soft.v_start:.2f}: {kept(soft)}; the posterior {kept(post)}). "
+        f"Its policy's undiscounted expected return is {fmt(post.evaluation.expected_return)} "
         f"in {fmt(post.evaluation.expected_length)} steps, {delivers} than soft's "
         f"{fmt(soft.evaluation.expected_return)} in {fmt(soft.evaluation.expected_length)} steps (hard: "
         f"{fmt(hard.evaluation.expected_return)}). Sampled: {post.rollouts.success_rate:.0%} of the posterior's "
@@ -104,7 +113,12 @@ st.title("Exact vs variational inference on the cliff")
 st.caption("Three exact solutions of each world; on the slippery cliff a move goes where it was meant with "
            "probability 1/3 and to either side with 1/3 each. The posterior p(a | s, O = 1) conditions the dice on "
            "success too; soft (variational) inference fits the best policy under the real dynamics. "
-           "Soft and posterior values are drawn in reward units (V/β), on one colour scale per world.")  # fmt: skip
+           "Soft and posterior values are drawn in reward units (V/β), on one colour scale per world. "
+           "Convention: γ sits inside the exponent of the posterior backup, Q(s,a) = log Σ p(s'|s,a)·"
+           "exp(β·r + γ·V(s')) summed over s', with V(s) = log Σ exp Q(s,a) over a; the soft backup is "
+           "Q(s,a) = Σ p(s'|s,a)·(β·r + γ·V(s')). The soft value a policy achieves is its soft objective "
+           "E[Σ γᵗ·(r + H(π(·|sₜ))/β)] from the start under the real dynamics: the quantity V(start) promises, "
+           "in the same units.")  # fmt: skip
 beta, gamma, n, max_steps = controls()
 res = policies(beta, gamma, n, max_steps)
 optimism_caption(res["CliffWalking-v1"], res["CliffWalkingSlippery-v1"], beta, gamma)

@@ -11,7 +11,7 @@ import sys
 from collections.abc import Sequence
 
 from rlinf.config import ALGOS, ConfigError, TrainConfig
-from rlinf.exact import METHODS, SolverError, evaluate, solve
+from rlinf.exact import METHODS, SolverError, evaluate, soft_policy_value, solve
 from rlinf.export import EPISODE_COLUMNS, Q_COLUMNS, CsvError, to_csv_text, write_csv, writable_target
 from rlinf.mdp import EnvError, compile_env
 from rlinf.store import StoreError
@@ -139,12 +139,15 @@ def _solve(args: argparse.Namespace) -> int:
     mdp = compile_env(args.env)
     sol = solve(mdp, args.method, beta=args.beta, gamma=args.gamma)
     ev = evaluate(mdp, sol.pi)
+    scale = 1.0 if args.method == "hard" else args.beta
+    achieved = mdp.start @ soft_policy_value(mdp, sol.pi, beta=args.beta, gamma=args.gamma) / args.beta * scale
     result = {
         "env": args.env,
         "method": args.method,
         "beta": args.beta,
         "gamma": args.gamma,
         "v_start": sol.v_start(mdp),
+        "policy_soft_value": float(achieved),
         "expected_return": ev.expected_return,
         "expected_length": ev.expected_length,
         "mean_entropy": ev.mean_entropy,
@@ -157,6 +160,7 @@ def _solve(args: argparse.Namespace) -> int:
     fmt = lambda x: "never ends (null)" if x is None else f"{x:.4f}"  # noqa: E731
     print(f"{args.env} {args.method} beta={args.beta:g} gamma={args.gamma:g}")
     print(f"V(start)         {result['v_start']:.4f}{units}")
+    print(f"policy achieves  {result['policy_soft_value']:.4f}{units} (its soft value at beta under the true dynamics)")
     print(f"expected return  {fmt(ev.expected_return)}")
     print(f"expected length  {fmt(ev.expected_length)}")
     return 0

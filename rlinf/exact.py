@@ -144,3 +144,44 @@ def _reachable(transition: np.ndarray, sources: np.ndarray) -> np.ndarray:
 def _can_end(transition: np.ndarray, ends_here: np.ndarray) -> np.ndarray:
     """States from which termination has positive probability (then it has probability 1)."""
     return _reachable(transition.T, ends_here)
+
+
+def soft_policy_value(
+    mdp: TabularMDP,
+    pi: np.ndarray,
+    *,
+    beta: float,
+    gamma: float,
+    entropy_bonus: bool = True,
+    terminal_value: float = 0.0,
+) -> np.ndarray:
+    """float[S]: what policy ``pi`` actually achieves of the soft objective under the true dynamics,
+
+        V(s) = Σ_a π(a|s) [−log π(a|s) + Σ_s' p·(β·r + γ·V(s'))],   V(terminal) = terminal_value,
+
+    in β-scaled units like ``solve``'s soft values (so the soft solution's own policy gives back
+    its V exactly, and the posterior's shows how much of its promise it keeps). With
+    ``entropy_bonus=False`` it is the plain discounted value β·E[Σ γ^t r]. A linear solve; a
+    policy that never ends at γ = 1 has no finite value: SolverError.
+    """
+    pi = np.asarray(pi, dtype=np.float64)
+    n = mdp.n_states
+    flow = pi[:, :, None] * mdp.prob  # P(a, k | s)
+    live = np.where(mdp.terminated, 0.0, flow)
+    transition = np.zeros((n, n))
+    rows = np.broadcast_to(np.arange(n)[:, None, None], mdp.next_state.shape)
+    np.add.at(transition, (rows, mdp.next_state), live)
+    gain = np.sum(flow * (beta * mdp.reward), axis=(1, 2))
+    gain += gamma * terminal_value * np.sum(np.where(mdp.terminated, flow, 0.0), axis=(1, 2))
+    if entropy_bonus:
+        gain += entropy(pi)
+    transition[mdp.terminal] = 0.0
+    gain[mdp.terminal] = terminal_value
+    system = np.eye(n) - gamma * transition
+    try:
+        v = np.linalg.solve(system, gain)
+    except np.linalg.LinAlgError:
+        v = np.full(n, np.nan)
+    if not (np.all(np.isfinite(v)) and np.abs(system @ v - gain).max() < _MAX_RESIDUAL * max(1.0, np.abs(v).max())):
+        raise SolverError(f"the policy's soft value is not finite at gamma={gamma:g}: it may never end; use gamma < 1")
+    return v

@@ -4,7 +4,12 @@
 policy under the real dynamics); ``posterior`` is the exact posterior p(a|s, O=1), whose
 backup also "chooses" the outcome of the dice. Under stochastic dynamics the posterior is
 optimistic: its V(start) promises more than its policy delivers. ``compare`` puts the promise
-(V(start), in reward units) beside what happens (expected return, and sampled rollouts).
+(V(start), in reward units) beside what the policy achieves of that same objective under the
+true dynamics (``policy_soft_value``: soft policy evaluation, same β, γ and units), and beside
+what happens (expected return, and sampled rollouts).
+
+The posterior backup keeps γ inside the exponent: Q(s,a) = log Σ_s' p·exp(β·r + γ·V(s')), so
+on deterministic dynamics it is exactly the soft backup.
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rlinf.exact import METHODS, Evaluation, Solution, evaluate, solve
+from rlinf.exact import METHODS, Evaluation, Solution, evaluate, soft_policy_value, solve
 from rlinf.mdp import TabularMDP
 
 
@@ -38,6 +43,9 @@ class MethodResult:
     solution: Solution
     v_start: float
     """V(start) in reward units (soft and posterior values divided by β)."""
+    policy_soft_value: float
+    """What the policy achieves of the soft objective at β under the true dynamics, from the
+    start, in reward units: E[Σ γ^t (r + H(π(·|s_t))/β)]. Soft: equal to ``v_start``."""
     evaluation: Evaluation
     rollouts: Rollouts
 
@@ -62,11 +70,23 @@ def compare(
                 method=method,
                 solution=sol,
                 v_start=sol.v_start(mdp) / scale,
+                policy_soft_value=float(mdp.start @ soft_policy_value(mdp, sol.pi, beta=beta, gamma=gamma)) / beta,
                 evaluation=evaluate(mdp, sol.pi),
                 rollouts=sample_rollouts(mdp, sol.pi, n_rollouts, seed=seed, max_steps=max_steps),
             )
         )
     return results
+
+
+def promise_gap(result: MethodResult) -> float:
+    """V(start) minus the soft value the policy achieves (reward units): 0 when a method's policy
+    delivers what its value promises (soft, and the posterior on deterministic dynamics)."""
+    return result.v_start - result.policy_soft_value
+
+
+def promise_kept(result: MethodResult, rel: float = 1e-6) -> bool:
+    """Whether the policy achieves its V(start) up to the solver's tolerance."""
+    return abs(promise_gap(result)) <= rel * max(1.0, abs(result.v_start))
 
 
 def sample_rollouts(mdp: TabularMDP, pi: np.ndarray, n: int, *, seed: int = 0, max_steps: int = 500) -> Rollouts:

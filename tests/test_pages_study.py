@@ -42,6 +42,11 @@ def test_inference_page_shows_three_policies_per_world_and_the_posteriors_optimi
     assert f"posterior promises V(start) = {slippery['posterior'].v_start:.2f}, higher than soft's" in text
     assert f"{slippery['posterior'].evaluation.expected_return:,.1f}" in text and "worse than soft's" in text
     assert f"{slippery['posterior'].rollouts.success_rate:.0%} of the posterior's" in text
+    post, soft = slippery["posterior"], slippery["soft"]
+    assert f"achieves a soft value of {post.policy_soft_value:,.1f}, against soft's {soft.policy_soft_value:,.1f}" in text
+    assert "soft promised" in text and "it delivers what it promised" in text
+    assert f"the posterior it falls {post.v_start - post.policy_soft_value:,.2f} short" in text
+    assert "γ sits inside the exponent" in text
 
 
 def test_sweep_page_trains_on_click_and_keeps_the_result(open_page, captions):
