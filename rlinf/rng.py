@@ -9,21 +9,22 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-_M1 = np.uint64(0x9E3779B97F4A7C15)
-_M2 = np.uint64(0xBF58476D1CE4E5B9)
-_M3 = np.uint64(0x94D049BB133111EB)
+_GOLDEN = 0x9E3779B97F4A7C15
+"""splitmix64's increment (2^64 / φ); also scatters the seed."""
+_MIX1, _MIX2 = 0xBF58476D1CE4E5B9, 0x94D049BB133111EB
+"""splitmix64's two multipliers."""
+_MASK = (1 << 64) - 1
 
 
 def seed_state(seed: int) -> np.ndarray:
     """Expand an integer seed into xoshiro's state with splitmix64 (never all zero)."""
-    mask = (1 << 64) - 1
-    x = (int(seed) * 0x9E3779B97F4A7C15 + 0x632BE59BD9B4E019) & mask
+    x = (int(seed) * _GOLDEN + 0x632BE59BD9B4E019) & _MASK
     words = []
     for _ in range(4):
-        x = (x + 0x9E3779B97F4A7C15) & mask
+        x = (x + _GOLDEN) & _MASK
         z = x
-        z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & mask
-        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & mask
+        z = ((z ^ (z >> 30)) * _MIX1) & _MASK
+        z = ((z ^ (z >> 27)) * _MIX2) & _MASK
         words.append(z ^ (z >> 31))
     return np.array(words, dtype=np.uint64)
 
