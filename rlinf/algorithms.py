@@ -15,6 +15,11 @@ share both cores. The update rules, with V(s') = 0 when the step terminated:
 Behaviour is ε-uniform; otherwise greedy with ties broken at random (hard algorithms) or
 softmax(Q) (soft). An episode cut by the step cap is truncated: it still bootstraps.
 
+``as_printed`` (q and soft only) follows the study's appendix code instead: greedy is
+``np.argmax`` (the first maximising index, no random draw), and no step is masked, so a step
+into the terminal state bootstraps from its never-updated row (hard: max 0 = 0; soft:
+log Σ exp 0 = log|A|). Its step cap is a safety cap far above any episode (config.py).
+
 A chunk is all or nothing: cancelled from another thread (Stop in the dashboard) or diverged to
 inf/NaN, it leaves the state as it was, so results never depend on where chunks were cut.
 """
@@ -49,6 +54,8 @@ class Hyper:
     eps_end: float
     eps_decay: float
     max_steps: int
+    as_printed: bool = False
+    """The appendix code's semantics (see the module docstring)."""
 
     def epsilon(self, episode: int) -> float:
         """The study's schedule: ε_e = max(ε_start − e·decay, ε_end)."""
@@ -133,7 +140,7 @@ def train_chunk(mdp: TabularMDP, state: AgentState, hyper: Hyper, n_episodes: in
     def run_seed(i: int) -> None:
         completed[i] = _train_seed(
             ALGO_CODES[hyper.algo], *model, state.q[i], state.rng[i], state.visits[i],
-            epsilon, hyper.alpha, hyper.gamma, hyper.beta, hyper.max_steps,
+            epsilon, hyper.alpha, hyper.gamma, hyper.beta, hyper.max_steps, hyper.as_printed,
             returns[i], lengths[i], truncated[i], entropy[i], flag,
         )  # fmt: skip
 
@@ -188,7 +195,7 @@ _LOG = np.log(np.arange(1, 65, dtype=np.float64))
 @nb.njit(cache=True, nogil=True)
 def _train_seed(
     algo, cum_prob, next_state, reward, terminated, start_cum, q, rng, visits,
-    epsilon, alpha, gamma, beta, max_steps, out_return, out_length, out_truncated, out_entropy, cancel,
+    epsilon, alpha, gamma, beta, max_steps, printed, out_return, out_length, out_truncated, out_entropy, cancel,
 ):  # fmt: skip
     """Train one seed for len(epsilon) episodes; return how many it finished before ``cancel[0]``
     was set (every step's 1024th checks it). See the module docstring for the rules.
@@ -244,6 +251,10 @@ def _train_seed(
                         if u < acc:
                             a = b
                             break
+            elif printed:
+                ent = 0.0
+                while a < n_a - 1 and q[s, a] != top:
+                    a += 1
             else:
                 ties = 0
                 for b in range(n_a):
@@ -283,7 +294,7 @@ def _train_seed(
             if sarsa and not done:
                 pending, p_s, p_a, p_r = True, s, a, target
             else:
-                if not done:
+                if printed or not done:
                     best = q[s2, 0]
                     for b in range(1, n_a):
                         best = max(best, q[s2, b])

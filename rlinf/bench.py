@@ -1,7 +1,7 @@
 """``python -m rlinf bench``: agent-steps per second of each kernel beside the study's own loop.
 
 The study's appendix code, as printed, steps gymnasium's env from Python once per step; it is
-reproduced here (on gymnasium's current API, with a step cap) and timed in the same process.
+reproduced here (on gymnasium's current API, uncapped like the study) and timed in the same process.
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ def study_rate(soft: bool, budget_s: float = 3.0, beta: float = 1.0) -> float:
     while time.perf_counter() - t0 < budget_s:
         epsilon = max(max_eps - e * ratio, min_eps)
         state, _ = env.reset()
-        for _ in range(10_000):  # the study has no cap; a soft agent would never stop
+        while True:  # no cap, as printed: soft at β = 1 does end (longest of 30 seeds x 1000: 45,479 steps)
             if np.random.uniform() < epsilon:
                 action = np.random.choice(env.action_space.n)
             elif soft:

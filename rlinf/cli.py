@@ -10,7 +10,7 @@ import json
 import sys
 from collections.abc import Sequence
 
-from rlinf.config import ALGOS, ConfigError, TrainConfig
+from rlinf.config import ALGOS, AS_PRINTED_MAX_STEPS, ConfigError, TrainConfig
 from rlinf.exact import METHODS, SolverError, evaluate, soft_policy_value, solve
 from rlinf.export import EPISODE_COLUMNS, Q_COLUMNS, CsvError, to_csv_text, write_csv, writable_target
 from rlinf.mdp import EnvError, compile_env
@@ -18,6 +18,8 @@ from rlinf.store import StoreError
 
 USAGE_ERRORS = (ConfigError, EnvError, CsvError, SolverError, StoreError, ValueError)
 """Errors a user's input can cause: reported in one line, exit status 2."""
+AS_PRINTED_HELP = ("the study's appendix code exactly (q and soft): first-index argmax, no terminal masking, "
+                   f"no step cap (a safety cap of {AS_PRINTED_MAX_STEPS}, warned about if hit)")  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -49,6 +51,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_sweep(sub)
     _add_runs(sub)
     _add_multigoal(sub)
+    _add_presets(sub)
     bench = sub.add_parser("bench", help="agent-steps/s of every kernel beside the study's own loop")
     bench.add_argument("--episodes", type=int, default=1000, help="episodes per seed (default 1000)")
     bench.add_argument("--seeds", type=int, default=8, help="seeds for the multi-core rate (default 8)")
@@ -73,7 +76,8 @@ def _add_train(sub) -> None:
     p.add_argument("--eps-decay", type=float, default=d.eps_decay, help=f"epsilon decrease per episode (default {d.eps_decay})")
     p.add_argument("--beta", type=float, default=d.beta, help="reward scale / inverse temperature of soft Q (default 1)")
     p.add_argument("--max-steps", type=int, default=None,
-                   help="step cap per episode (default: the env's registered limit, else 10000)")  # fmt: skip
+                   help=f"step cap per episode (default: the env's registered limit, else 10000; as printed {AS_PRINTED_MAX_STEPS})")  # fmt: skip
+    p.add_argument("--as-printed", action="store_true", help=AS_PRINTED_HELP)
     p.add_argument("--out", help="episodes CSV to write (needed unless --save)")
     p.add_argument("--q-out", help="also write the final Q-table CSV here")
     p.add_argument("--run-id", help="run id in the CSV (default: derived from the config)")
@@ -89,6 +93,9 @@ def _add_solve(sub) -> None:
                    help="hard: value iteration; soft: soft VI (variational); posterior: exact posterior")  # fmt: skip
     p.add_argument("--beta", type=float, default=1.0, help="reward scale for soft/posterior (default 1)")
     p.add_argument("--gamma", type=float, default=0.95, help="discount (default 0.95)")
+    p.add_argument("--as-printed", action="store_true",
+                   help="the fixed point of the study's appendix updates: the terminal row of Q stays 0, so "
+                        "V(terminal) = log|A| (soft, posterior) or 0 (hard); hard policy = first-index argmax")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=_solve)
 
@@ -101,7 +108,7 @@ def _train(args: argparse.Namespace) -> int:
     config = TrainConfig(
         env=args.env, algo=args.algo, episodes=args.episodes, seeds=args.seeds, seed=args.seed,
         alpha=args.alpha, gamma=args.gamma, eps_start=args.eps_start, eps_end=args.eps_end,
-        eps_decay=args.eps_decay, beta=args.beta, max_steps=args.max_steps,
+        eps_decay=args.eps_decay, beta=args.beta, max_steps=args.max_steps, as_printed=args.as_printed,
     ).validate()  # fmt: skip
     if args.out:
         writable_target(args.out)
@@ -132,12 +139,21 @@ def _train(args: argparse.Namespace) -> int:
     done = ([f"wrote {args.out}"] if args.out else []) + (["saved to the run store"] if args.save else [])
     print(f"{run.run_id}: {config.seeds} seed(s) x {run.episodes_done} episodes; "
           f"mean return of the last 100 episodes {tail:.2f}; {'; '.join(done)}")  # fmt: skip
+    if config.as_printed:
+        _warn_capped(args.command, int(run.history.truncated[:, : run.history.n].sum()), run.hyper.max_steps)
     return 0
+
+
+def _warn_capped(command: str, capped: int, cap: int) -> None:
+    """As printed there is no step cap: say so on stderr if the safety cap ever cut an episode."""
+    if capped:
+        print(f"rlinf {command}: warning: {capped} episode(s) hit the step cap of {cap:,} steps and were "
+              "cut (truncated = 1); the study's code has no cap", file=sys.stderr)  # fmt: skip
 
 
 def _solve(args: argparse.Namespace) -> int:
     mdp = compile_env(args.env)
-    sol = solve(mdp, args.method, beta=args.beta, gamma=args.gamma)
+    sol = solve(mdp, args.method, beta=args.beta, gamma=args.gamma, as_printed=args.as_printed)
     ev = evaluate(mdp, sol.pi)
     scale = 1.0 if args.method == "hard" else args.beta
     achieved = mdp.start @ soft_policy_value(mdp, sol.pi, beta=args.beta, gamma=args.gamma) / args.beta * scale
@@ -146,6 +162,7 @@ def _solve(args: argparse.Namespace) -> int:
         "method": args.method,
         "beta": args.beta,
         "gamma": args.gamma,
+        "as_printed": args.as_printed,
         "v_start": sol.v_start(mdp),
         "policy_soft_value": float(achieved),
         "expected_return": ev.expected_return,
@@ -158,7 +175,7 @@ def _solve(args: argparse.Namespace) -> int:
         return 0
     units = "" if args.method == "hard" else " (beta-scaled units)"
     fmt = lambda x: "never ends (null)" if x is None else f"{x:.4f}"  # noqa: E731
-    print(f"{args.env} {args.method} beta={args.beta:g} gamma={args.gamma:g}")
+    print(f"{args.env} {args.method} beta={args.beta:g} gamma={args.gamma:g}{' as printed' if args.as_printed else ''}")
     print(f"V(start)         {result['v_start']:.4f}{units}")
     print(f"policy achieves  {result['policy_soft_value']:.4f}{units} (its soft value at beta under the true dynamics)")
     print(f"expected return  {fmt(ev.expected_return)}")
@@ -170,6 +187,33 @@ def _bench(args: argparse.Namespace) -> int:
     from rlinf.bench import main as bench_main
 
     bench_main(episodes=args.episodes, seeds=args.seeds, budget_s=args.budget)
+    return 0
+
+
+def _add_presets(sub) -> None:
+    p = sub.add_parser("presets", help="the study's Fig. 3.4 / 3.5 presets: last-100 returns, corrected and as printed",
+                       description="Train each preset's agents (the study's settings, 1000 episodes) in both modes "
+                                   "and print, per agent, the mean +- std over seeds of each seed's mean return over "
+                                   "its last 100 episodes.")  # fmt: skip
+    p.add_argument("--figure", choices=("3.4", "3.5"), action="append",
+                   help="a preset to measure (repeatable; default both)")  # fmt: skip
+    p.add_argument("--seeds", type=int, default=30, help="number of seeds K (default 30)")
+    p.add_argument("--seed", type=int, default=0, help="first seed S (default 0)")
+    p.set_defaults(handler=_presets)
+
+
+def _presets(args: argparse.Namespace) -> int:
+    from rlinf.presets import preset_tail_stats
+
+    TrainConfig(seeds=args.seeds, seed=args.seed).validate()
+    for figure in args.figure or ("3.4", "3.5"):
+        stats = preset_tail_stats(f"Fig. {figure}", seeds=args.seeds, seed=args.seed)
+        print(f"Fig. {figure}: mean return of the last 100 episodes, mean +- std over {args.seeds} seeds")
+        for s in stats:
+            capped = f" ({s.capped} episode(s) cut at the step cap)" if s.capped else ""
+            print(f"  {s.label:<32}{s.mean:>10.2f} +- {s.std:.2f}{capped}")
+            if s.as_printed:
+                _warn_capped(args.command, s.capped, AS_PRINTED_MAX_STEPS)
     return 0
 
 
@@ -189,7 +233,8 @@ def _add_sweep(sub) -> None:
     p.add_argument("--eps-end", type=float, default=d.eps_end, help=f"epsilon floor (default {d.eps_end})")
     p.add_argument("--eps-decay", type=float, default=d.eps_decay, help=f"epsilon decrease per episode (default {d.eps_decay})")
     p.add_argument("--max-steps", type=int, default=None,
-                   help="step cap per episode (default: the env's registered limit, else 10000)")  # fmt: skip
+                   help=f"step cap per episode (default: the env's registered limit, else 10000; as printed {AS_PRINTED_MAX_STEPS})")  # fmt: skip
+    p.add_argument("--as-printed", action="store_true", help=AS_PRINTED_HELP + "; exact columns solve the same updates")
     p.add_argument("--tail", type=int, default=100, help="final value = mean of the last N episodes (default 100)")
     p.add_argument("--band", choices=("ci95", "sem", "std"), default="ci95", help="band over seeds (default ci95)")
     p.add_argument("--out", required=True, help="sweep CSV to write")
@@ -204,7 +249,7 @@ def _sweep(args: argparse.Namespace) -> int:
     result = beta_sweep(
         args.env, betas, seeds=args.seeds, seed=args.seed, episodes=args.episodes, alpha=args.alpha,
         gamma=args.gamma, eps_start=args.eps_start, eps_end=args.eps_end, eps_decay=args.eps_decay,
-        max_steps=args.max_steps, tail=args.tail, band=args.band,
+        max_steps=args.max_steps, tail=args.tail, band=args.band, as_printed=args.as_printed,
     )  # fmt: skip
     write_csv(args.out, to_csv_text(SWEEP_COLUMNS, result.to_table()))
     reach = result.first_beta_reaching_hard()
@@ -212,6 +257,8 @@ def _sweep(args: argparse.Namespace) -> int:
     print(f"{args.env}: soft Q at {len(betas)} betas x {args.seeds} seed(s) x {args.episodes} episodes; "
           f"its final return reaches Q-learning's {result.hard_summary('return')[0]:.2f} (within 10%) {where}; "
           f"wrote {args.out}")  # fmt: skip
+    if args.as_printed:
+        _warn_capped(args.command, result.capped, result.max_steps)
     return 0
 
 

@@ -13,6 +13,10 @@ SOFT_ALGOS = ("soft",)
 """Algorithms with a reward scale β (inverse temperature)."""
 DEFAULT_MAX_STEPS = 10_000
 """Step cap for envs that register none (CliffWalking): a soft agent at β = 1 wanders for ever."""
+AS_PRINTED_MAX_STEPS = 10_000_000
+"""Safety cap of the as-printed mode (the study has none): far above any episode it reaches."""
+AS_PRINTED_ALGOS = ("q", "soft")
+"""The algorithms the study's appendix prints code for."""
 
 MAX_EPISODES = 1_000_000
 MAX_SEEDS = 1_000
@@ -57,6 +61,8 @@ class TrainConfig:
     """Step cap per episode; None means the env's registered limit, else 10,000."""
     edits: tuple = field(default=())
     """World edits (rlinf.envs.CellEdit) applied before training; empty for the env as registered."""
+    as_printed: bool = False
+    """The appendix code's semantics: first-index argmax, no terminal masking, no step cap."""
 
     def validate(self) -> "TrainConfig":
         """Raise ConfigError naming the first bad field; return self so calls chain."""
@@ -80,6 +86,8 @@ class TrainConfig:
         _check(self.beta > 0 and math.isfinite(self.beta), f"beta must be > 0, got {self.beta}")
         if self.max_steps is not None:
             _check(1 <= self.max_steps <= MAX_STEP_CAP, f"max-steps must be in 1..{MAX_STEP_CAP:,}, got {self.max_steps}")
+        _check(not self.as_printed or self.algo in AS_PRINTED_ALGOS,
+               f"as-printed exists for the study's algorithms {' and '.join(AS_PRINTED_ALGOS)} only, got {self.algo}")  # fmt: skip
         return self
 
     @property
@@ -91,8 +99,9 @@ class TrainConfig:
         return list(range(self.seed, self.seed + self.seeds))
 
     def resolved_max_steps(self, env_limit: int | None) -> int:
-        """The step cap in force: the user's, else the env's TimeLimit, else 10,000."""
-        return self.max_steps or env_limit or DEFAULT_MAX_STEPS
+        """The step cap in force: the user's, else the env's TimeLimit, else 10,000 (as printed:
+        the safety cap, since the study's loop has none)."""
+        return self.max_steps or env_limit or (AS_PRINTED_MAX_STEPS if self.as_printed else DEFAULT_MAX_STEPS)
 
     def to_dict(self) -> dict:
         """JSON-ready dict (edits as plain dicts)."""
@@ -112,11 +121,16 @@ class TrainConfig:
         return replace(self, **changes)
 
     def default_run_id(self) -> str:
-        """A readable id with a hash of the config: same command and seed, same id (and bytes)."""
-        digest = hashlib.sha1(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()
+        """A readable id with a hash of the config: same command and seed, same id (and bytes).
+        ``as_printed`` enters the hash only when set, so default ids predate it unchanged."""
+        data = self.to_dict()
+        if not self.as_printed:
+            del data["as_printed"]
+        digest = hashlib.sha1(json.dumps(data, sort_keys=True).encode()).hexdigest()
         env = self.env.replace("/", "-")
         beta = f"-b{self.beta:g}" if self.uses_beta else ""
-        return f"{self.algo}{beta}-{env}-s{self.seed}x{self.seeds}-{digest[:8]}"
+        printed = "-printed" if self.as_printed else ""
+        return f"{self.algo}{beta}{printed}-{env}-s{self.seed}x{self.seeds}-{digest[:8]}"
 
 
 def _check(ok: bool, message: str) -> None:

@@ -7,7 +7,9 @@ Three backups, all with V(terminal) = 0 and discount γ (the study's §3):
     posterior  Q(s,a) = log Σ_s' p·exp(β·r + γ·V(s')),   V = log Σ_a exp Q  (exact posterior)
 
 On deterministic dynamics soft and posterior coincide; on stochastic dynamics the posterior
-is optimistic: it also "chooses" the dice. ``evaluate`` gives any policy's expected
+is optimistic: it also "chooses" the dice. ``as_printed`` solves the study's appendix updates
+instead: no step is masked and the terminal row of Q stays 0, so V(terminal) = max 0 = 0
+(hard) or log Σ exp 0 = log|A| (soft, posterior), and the hard policy is the first-index argmax. ``evaluate`` gives any policy's expected
 undiscounted return and episode length as an absorbing Markov chain.
 """
 
@@ -18,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rlinf.mdp import TabularMDP
-from rlinf.policy import entropy, greedy_policy, logsumexp, softmax_policy
+from rlinf.policy import argmax_policy, entropy, greedy_policy, logsumexp, softmax_policy
 
 METHODS = ("hard", "soft", "posterior")
 _MAX_RESIDUAL = 1e-6
@@ -63,6 +65,7 @@ def solve(
     gamma: float = 0.95,
     tol: float = 1e-10,
     max_iter: int = 200_000,
+    as_printed: bool = False,
 ) -> Solution:
     """Iterate the chosen backup to its fixed point (sup-norm change below tol·max(1, |V|))."""
     if method not in METHODS:
@@ -72,7 +75,8 @@ def solve(
     if not 0 <= gamma <= 1:
         raise ValueError(f"gamma must be in [0, 1], got {gamma}")
     scale = 1.0 if method == "hard" else beta
-    live = (mdp.prob > 0) & ~mdp.terminated
+    live = (mdp.prob > 0) if as_printed else (mdp.prob > 0) & ~mdp.terminated
+    v_terminal = np.log(mdp.n_actions) if as_printed and method != "hard" else 0.0
     reward = scale * mdp.reward
     with np.errstate(divide="ignore"):
         log_p = np.log(mdp.prob)
@@ -84,14 +88,15 @@ def solve(
         else:
             q = np.sum(mdp.prob * (reward + future), axis=2)
         v_new = q.max(axis=1) if method == "hard" else logsumexp(q, axis=1)
-        v_new[mdp.terminal] = 0.0
+        v_new[mdp.terminal] = v_terminal
         delta = np.max(np.abs(v_new - v))
         v = v_new
         if not np.isfinite(delta):
             break
         if delta <= tol * max(1.0, np.max(np.abs(v))):
             q[mdp.terminal] = 0.0
-            pi = greedy_policy(q) if method == "hard" else softmax_policy(q)
+            greedy = argmax_policy if as_printed else greedy_policy
+            pi = greedy(q) if method == "hard" else softmax_policy(q)
             return Solution(method, beta, gamma, q, v, pi, it)
     raise SolverError(
         f"{method} backup did not converge in {max_iter} iterations at beta={beta:g}, "

@@ -7,7 +7,8 @@ lay figures out and tests can read every number that is drawn.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+import html
+from dataclasses import dataclass, replace
 
 import numpy as np
 import plotly.graph_objects as go
@@ -41,6 +42,25 @@ class CurveOptions:
     """"std", "sem" or "ci95" across seeds."""
     max_points: int = 600
     """Curves are thinned to this many points so a refresh stays cheap."""
+    y_scale: str = "auto"
+    """"linear", "symlog" (sign·log10(1+|y|), for returns spanning decades) or "auto" (symlog
+    when one run's values reach 30× another's recent level)."""
+    recent: int | None = None
+    """Draw only the last this many episodes (smoothing still uses all of them); None for all."""
+
+
+Y_SCALES = ("auto", "linear", "symlog")
+EVENT_SYMBOLS = {"beta": "β", "epsilon": "ε", "alpha": "α", "edit": "world edit"}
+
+
+@dataclass(frozen=True)
+class CurveSource:
+    """One run on a learning-curve chart: its name, record, colour and change events."""
+
+    name: str
+    history: History
+    color: str | None = None
+    events: tuple[dict, ...] = ()
 
 
 def curve_series(name: str, history: History, opts: CurveOptions) -> plots.CurveSeries:
@@ -51,27 +71,72 @@ def curve_series(name: str, history: History, opts: CurveOptions) -> plots.Curve
     elif opts.smoothing == "window":
         values = stats.moving_average(values, max(1, opts.window))
     mean, lo, hi = stats.band(values, opts.band)
-    if opts.x_axis == "steps":
-        x = history.steps().mean(axis=0)
-    else:
-        x = np.arange(history.n, dtype=np.float64)
-    x, mean, lo, hi = stats.downsample(x, mean, lo, hi, max_points=opts.max_points)
+    x = episode_x(history, opts)
+    first = max(0, history.n - opts.recent) if opts.recent else 0
+    x, mean, lo, hi = stats.downsample(x[first:], mean[first:], lo[first:], hi[first:], max_points=opts.max_points)
     return plots.CurveSeries(name, x, mean, lo, hi)
 
 
-def curves_figure(sources: Sequence[tuple[str, History]], opts: CurveOptions, *, title: str = "") -> go.Figure:
-    """One chart of ``opts.metric`` for several runs, each a mean over its seeds with a band."""
-    series = [curve_series(name, h, opts) for name, h in sources if h.n > 0]
+def episode_x(history: History, opts: CurveOptions) -> np.ndarray:
+    """Where each episode sits on the x axis: its index, or the mean cumulative steps."""
+    if opts.x_axis == "steps":
+        return history.steps().mean(axis=0)
+    return np.arange(history.n, dtype=np.float64)
+
+
+def curves_figure(
+    sources: Sequence[CurveSource | tuple[str, History]], opts: CurveOptions, *, title: str = ""
+) -> go.Figure:
+    """One chart of ``opts.metric`` for several runs, each a mean over its seeds with a band,
+    with a thin vertical line where a run's β, ε or α changed or its world was edited."""
+    sources = [s if isinstance(s, CurveSource) else CurveSource(*s) for s in sources]
+    drawn = [s for s in sources if s.history.n > 0]
+    series = [replace(curve_series(s.name, s.history, opts), color=s.color) for s in drawn]
     smooth = {"ema": f"EMA {opts.ema_weight:g}", "window": f"window {opts.window}", "none": "raw"}[opts.smoothing]
-    n_seeds = sorted({h.n_seeds for _, h in sources}) or [0]
+    n_seeds = sorted({s.history.n_seeds for s in sources}) or [0]
     seeds = f"{n_seeds[0]}" if len(n_seeds) == 1 else f"{n_seeds[0]}–{n_seeds[-1]}"
-    return plots.learning_curve(
+    symlog = opts.y_scale == "symlog" or (opts.y_scale == "auto" and wide_span(series))
+    recent = f", last {opts.recent} episodes" if opts.recent else ""
+    fig = plots.learning_curve(
         series,
-        y_title=f"{METRICS[opts.metric][1]} ({smooth})",
-        x_title="environment steps" if opts.x_axis == "steps" else "episode",
+        y_title=f"{METRICS[opts.metric][1]} ({smooth}{', symlog' if symlog else ''})",
+        x_title=("environment steps" if opts.x_axis == "steps" else "episode") + recent,
         band_label=f"{stats.BAND_LABELS[opts.band]} over {seeds} seeds",
         title=title,
+        symlog=symlog,
     )
+    for s, line in zip(drawn, series):
+        marks = _event_marks(s, opts, line)
+        if marks is not None:
+            plots.add_vertical_marks(fig, *marks, color=line.color, symlog=symlog)
+    return fig
+
+
+def wide_span(series: Sequence[plots.CurveSeries], ratio: float = 30.0) -> bool:
+    """True when one curve reaches ``ratio``× the recent level of another (e.g. a wandering soft
+    agent at −80,000 beside Q-learning at −13): a linear axis would flatten the smaller one."""
+    if len(series) < 2:
+        return False
+    peaks = [np.nanmax(np.abs(s.mean)) for s in series if np.isfinite(s.mean).any()]
+    levels = [np.nanmean(np.abs(s.mean[-max(1, len(s.mean) // 10) :])) for s in series if np.isfinite(s.mean).any()]
+    return bool(peaks) and max(peaks) > 100 and max(peaks) > ratio * max(min(levels), 1.0)
+
+
+def _event_marks(source: CurveSource, opts: CurveOptions, line: plots.CurveSeries):
+    """(x, hover texts) of the run's changes that fall on the drawn part of the chart."""
+    events = [e for e in source.events if e["param"] in EVENT_SYMBOLS and e["episode"] < source.history.n]
+    if not events or line.x.size == 0:
+        return None
+    x_all = episode_x(source.history, opts)
+    xs, texts = [], []
+    for e in events:
+        x = float(x_all[int(e["episode"])])
+        if x < line.x[0]:
+            continue
+        what = "world edited" if e["param"] == "edit" else f"{EVENT_SYMBOLS[e['param']]} → {float(e['value']):g}"
+        xs.append(x)
+        texts.append(f"{html.escape(source.name)}: {what} at episode {int(e['episode'])}")
+    return (np.array(xs), texts) if xs else None
 
 
 @dataclass(frozen=True)
@@ -101,20 +166,30 @@ def agent_picture(mdp: TabularMDP, q: np.ndarray, visits: np.ndarray, *, soft: b
     return AgentPicture(q=q, v=v, pi=pi, path=greedy_path(mdp, q), visits=visits)
 
 
-def value_figure(mdp: TabularMDP, pic: AgentPicture, *, title: str, zrange=(None, None)) -> go.Figure:
-    """V(s) with its value in each cell, π as arrows and the greedy path on top."""
+def value_figure(
+    mdp: TabularMDP, pic: AgentPicture, *, title: str, zrange=(None, None), numbers: bool = True,
+    path: bool = False, title_color: str | None = None,
+) -> go.Figure:  # fmt: skip
+    """V(s) as colour with its value small in each cell's corner, π(a|s) as arrows from the
+    centre (white on dark cells, black on light), optionally the greedy path on top."""
     if mdp.grid is None:
         return plots.q_table_heatmap(pic.q, title=title)
-    fig = plots.grid_values(mdp.grid, pic.v, title=title, zmin=zrange[0], zmax=zrange[1], colorbar_title="V")
-    plots.grid_policy_arrows(mdp.grid, pic.pi, base=fig)
-    return plots.grid_path(mdp.grid, pic.path, base=fig)
+    lo, hi = plots.shared_range(pic.v) if None in zrange else zrange
+    fig = plots.grid_values(mdp.grid, pic.v, title=title, zmin=lo, zmax=hi, colorbar_title="V",
+                            text_fmt=".1f" if numbers else None, title_color=title_color)  # fmt: skip
+    dark = (np.nan_to_num(pic.v, nan=lo) - lo) / max(hi - lo, 1e-12) <= 0.6
+    plots.grid_policy_arrows(mdp.grid, pic.pi, base=fig, dark=dark)
+    return plots.grid_path(mdp.grid, pic.path, base=fig) if path else fig
 
 
-def q_figure(mdp: TabularMDP, pic: AgentPicture, *, title: str, zrange=(None, None)) -> go.Figure:
+def q_figure(
+    mdp: TabularMDP, pic: AgentPicture, *, title: str, zrange=(None, None), title_color: str | None = None
+) -> go.Figure:
     """The four Q-values of each cell as triangles (a states × actions table off-grid)."""
     if mdp.grid is None:
         return plots.q_table_heatmap(pic.q, title=title)
-    return plots.grid_q_triangles(mdp.grid, pic.q, title=title, zmin=zrange[0], zmax=zrange[1])
+    return plots.grid_q_triangles(mdp.grid, pic.q, title=title, zmin=zrange[0], zmax=zrange[1],
+                                  title_color=title_color)  # fmt: skip
 
 
 def visits_figure(mdp: TabularMDP, pic: AgentPicture, *, title: str) -> go.Figure:

@@ -9,6 +9,7 @@ NaN, which plotly draws as gaps and which keeps the arrays numeric.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+import html
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +28,12 @@ TRIANGLE_RESOLUTION = 10
 """Pixels per cell side in :func:`grid_q_triangles`."""
 MIN_ARROW_PROB = 0.01
 """Actions less likely than this get no arrow: a head on a zero-length shaft is noise."""
+ARROW_LENGTH = 0.36
+"""Length, in cells, of the arrow of an action taken with probability 1."""
+CELL_PX = (45, 60)
+"""Smallest and largest cell side in pixels: a 12-column cliff gets 60 px cells."""
+GRID_WIDTH_PX = 720
+"""Target width of a grid's cells (a wider grid gets smaller cells, never below the minimum)."""
 
 _MARGIN = dict(l=50, r=20, t=50, b=40)
 _LAYOUT = dict(
@@ -35,6 +42,8 @@ _LAYOUT = dict(
 )
 """A light look without plotly's named "plotly_white" template, whose validation cost ~15 ms a
 figure (most of a dashboard refresh)."""
+_GRID_MARGIN = dict(l=28, r=80, t=34, b=22)
+"""Grid pictures: room for row ticks on the left, the colour bar on the right."""
 _DIRECTION_NAMES = {(-1, 0): "up", (0, 1): "right", (1, 0): "down", (0, -1): "left"}
 
 
@@ -57,25 +66,79 @@ class CurveSeries:
 
 
 def learning_curve(
-    series: list[CurveSeries], *, y_title: str, x_title: str, band_label: str, title: str = ""
-) -> go.Figure:
-    """Mean curves with translucent bands, the band's kind named in the legend title."""
+    series: list[CurveSeries], *, y_title: str, x_title: str, band_label: str, title: str = "",
+    symlog: bool = False,
+) -> go.Figure:  # fmt: skip
+    """Mean curves with translucent bands, the band's kind named above the legend, the legend
+    in one row under the chart (it never takes the chart's width). Names are shown as plain
+    text (HTML escaped). ``symlog`` draws y as sign·log10(1+|y|) with ticks in the data's units."""
     fig = go.Figure()
     for i, s in enumerate(series):
         color = s.color or PALETTE[i % len(PALETTE)]
-        _add_band(fig, s.name, s.x, s.lo, s.hi, color)
+        name = html.escape(s.name)
+        mean = np.asarray(s.mean, dtype=np.float64)
+        _add_band(fig, name, s.x, _y(s.lo, symlog), _y(s.hi, symlog), color)
         fig.add_trace(
             go.Scatter(
-                x=np.asarray(s.x), y=np.asarray(s.mean, dtype=np.float64), name=s.name,
-                mode="lines", line=dict(color=color, width=2), legendgroup=s.name,
+                x=np.asarray(s.x), y=_y(mean, symlog), name=name, customdata=mean,
+                hovertemplate="%{customdata:.4g}", mode="lines", line=dict(color=color, width=2),
+                legendgroup=name,
             )
         )
     fig.update_layout(
-        **_LAYOUT, height=380, title=title, hovermode="x unified", showlegend=True,
-        legend=dict(title=dict(text=f"shaded: {band_label}")),
+        **_LAYOUT, height=360, title=title, hovermode="x unified", showlegend=True,
+        legend=dict(title=dict(text=f"shaded: {band_label}", side="top"), orientation="h",
+                    x=0, xanchor="left", y=-0.18, yanchor="top"),
         xaxis_title=x_title, yaxis_title=y_title,
-    )
+    )  # fmt: skip
+    fig.update_layout(margin=dict(_MARGIN, b=10))
+    if symlog:
+        fig.update_yaxes(**_symlog_ticks(series))
     return fig
+
+
+def add_vertical_marks(fig: go.Figure, x: np.ndarray, texts: Sequence[str], *, color: str | None,
+                       symlog: bool = False) -> None:  # fmt: skip
+    """Thin dotted vertical lines at ``x`` across the chart, the hover text on a marker at the top.
+
+    The lines span the y range of the traces already drawn (one trace, NaN-separated)."""
+    ys = [np.asarray(t.y, dtype=np.float64) for t in fig.data if t.y is not None and len(t.y)]
+    finite = np.concatenate([y[np.isfinite(y)] for y in ys]) if ys else np.zeros(0)
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    x = np.asarray(x, dtype=np.float64)
+    gap = np.full(len(x), np.nan)
+    fig.add_trace(
+        go.Scatter(
+            x=np.column_stack([x, x, gap]).ravel(), y=np.tile([lo, hi, np.nan], len(x)),
+            mode="lines+markers", line=dict(color=color or "grey", width=1, dash="dot"),
+            marker=dict(size=np.tile([0, 9, 0], len(x)), symbol="triangle-down", color=color or "grey"),
+            text=np.repeat(np.asarray(texts, dtype=object), 3), hovertemplate="%{text}<extra></extra>",
+            showlegend=False, name="changes",
+        )
+    )
+
+
+def symlog(y: np.ndarray) -> np.ndarray:
+    """sign(y)·log10(1 + |y|): a log axis for values of either sign, linear near 0."""
+    y = np.asarray(y, dtype=np.float64)
+    return np.sign(y) * np.log10(1.0 + np.abs(y))
+
+
+def _y(y: np.ndarray, use_symlog: bool) -> np.ndarray:
+    y = np.asarray(y, dtype=np.float64)
+    return symlog(y) if use_symlog else y
+
+
+def _symlog_ticks(series: Sequence[CurveSeries]) -> dict:
+    """Ticks at 0, ±1, ±10, ±100, … in the data's units over the span of the curves."""
+    values = np.concatenate([np.asarray(v, dtype=np.float64) for s in series for v in (s.lo, s.hi)] or [np.zeros(1)])
+    values = values[np.isfinite(values)]
+    top = int(np.ceil(np.log10(1 + np.abs(values).max()))) if values.size else 1
+    mags = [0.0] + [10.0**k for k in range(0, top + 1)]
+    ticks = sorted({m * sign + 0.0 for m in mags for sign in (-1, 1)})  # + 0.0: no "-0"
+    lo, hi = (symlog(values.min()), symlog(values.max())) if values.size else (0.0, 1.0)
+    ticks = [t for t in ticks if lo - 0.5 <= symlog(t) <= hi + 0.5]  # the data's span, half a decade more
+    return dict(tickvals=symlog(np.array(ticks)), ticktext=[f"{t:,.0f}" if abs(t) < 1e5 else f"{t:.0e}" for t in ticks])
 
 
 def lines(
@@ -185,28 +248,64 @@ def grid_values(
     colorscale: str = "Viridis",
     text_fmt: str | None = ".1f",
     colorbar_title: str = "",
+    title_color: str | None = None,
 ) -> go.Figure:
-    """A per-state quantity (e.g. V) as a heatmap with its value written in each cell.
+    """A per-state quantity (e.g. V) as a heatmap, its value written small in each cell's corner.
 
-    ``text_fmt`` is a d3 format for the numbers; None writes none (e.g. under policy arrows).
+    ``text_fmt`` None writes no numbers. Cells are :func:`cell_pixels` square at a fixed figure
+    size, so a row of the colour bar is a row of the grid and nothing is squeezed.
     """
     rows, cols = geom.shape
     z = np.asarray(values, dtype=np.float64).copy()
     z[geom.unreachable] = np.nan
+    lo, hi = shared_range(z) if zmin is None or zmax is None else (zmin, zmax)
     fig = go.Figure(
         go.Heatmap(
             z=z.reshape(rows, cols), x=np.arange(cols), y=np.arange(rows),
-            zmin=zmin, zmax=zmax, colorscale=colorscale,
-            colorbar=dict(title=dict(text=colorbar_title)),
-            texttemplate=None if text_fmt is None else f"%{{z:{text_fmt}}}",
-            texttemplatefallback="",
+            zmin=lo, zmax=hi, colorscale=colorscale, xgap=1, ygap=1,
+            colorbar=dict(title=dict(text=colorbar_title), thickness=12, len=1, outlinewidth=0),
             customdata=np.arange(rows * cols).reshape(rows, cols),
             hovertemplate="state %{customdata}<br>value %{z:.3f}<extra></extra>",
         )
     )
+    if text_fmt is not None:
+        fig.add_trace(_corner_numbers(geom, z, lo, hi, colorscale))
     fig.add_trace(_cell_labels(geom))
-    _grid_layout(fig, geom, title)
+    _grid_layout(fig, geom, title, title_color)
     return fig
+
+
+def compact_number(value: float) -> str:
+    """At most five characters, so a number fits a cell's corner: -13.2, -100, -1.2k, 4e-4."""
+    if not np.isfinite(value):
+        return ""
+    a = abs(value)
+    if a >= 9999.5:
+        return f"{value / 1000:.0f}k" if a < 99_999.5 else f"{value:.0e}".replace("e+0", "e")
+    if a >= 99.95:
+        return f"{value:.0f}"
+    if a >= 0.095 or a == 0:
+        return f"{value:.1f}"
+    return f"{value:.0e}".replace("e-0", "e-")
+
+
+def _corner_numbers(geom: GridGeometry, z: np.ndarray, lo: float, hi: float, colorscale: str) -> go.Scatter:
+    """One text trace: each reachable cell's value in its top-left corner, clear of arrows."""
+    cols = geom.shape[1]
+    states = np.flatnonzero(np.isfinite(z))
+    r, c = np.divmod(states, cols)
+    return go.Scatter(
+        x=c - 0.46, y=r - 0.46, mode="text", textposition="bottom right",
+        text=[compact_number(v) for v in z[states]],
+        textfont=dict(size=9, color=_contrast(z[states], lo, hi, colorscale)),
+        showlegend=False, hoverinfo="skip",
+    )
+
+
+def _contrast(values: np.ndarray, lo: float, hi: float, colorscale: str) -> list[str]:
+    """Black on the light end of the scale, white on the dark end (Viridis and Magma rise)."""
+    t = (np.asarray(values, dtype=np.float64) - lo) / max(hi - lo, 1e-12)
+    return np.where(t > 0.6, "black", "white").tolist()
 
 
 def grid_q_triangles(
@@ -216,6 +315,7 @@ def grid_q_triangles(
     title: str,
     zmin: float | None = None,
     zmax: float | None = None,
+    title_color: str | None = None,
 ) -> go.Figure:
     """Each cell cut by its diagonals, each triangle coloured by the Q of the action facing it.
 
@@ -244,14 +344,15 @@ def grid_q_triangles(
     fig = go.Figure(
         go.Heatmap(
             z=z, x=np.arange(cols * n) / n + offset[0], y=np.arange(rows * n) / n + offset[0],
-            zmin=zmin, zmax=zmax, colorscale="Viridis", colorbar=dict(title=dict(text="Q")),
+            zmin=zmin, zmax=zmax, colorscale="Viridis",
+            colorbar=dict(title=dict(text="Q"), thickness=12, len=1, outlinewidth=0),
             text=hover[state_px * n_a + action_px],
             hovertemplate="%{text}<br>Q = %{z:.3f}<extra></extra>",
         )
     )
     fig.add_trace(_cell_diagonals(geom))
     fig.add_trace(_cell_labels(geom))
-    _grid_layout(fig, geom, title)
+    _grid_layout(fig, geom, title, title_color)
     return fig
 
 
@@ -260,47 +361,51 @@ def grid_policy_arrows(
     pi: np.ndarray,
     *,
     base: go.Figure | None = None,
-    color: str = "white",
+    dark: np.ndarray | None = None,
     name: str = "π(a|s)",
 ) -> go.Figure:
-    """One arrow per likely action from each cell a policy acts in, 0.45·π(a|s) cells long.
+    """One arrow per likely action from each cell's centre, ``ARROW_LENGTH``·π(a|s) cells long.
 
-    Two traces: the shafts as one line, the heads as ``arrow`` markers whose ``marker.angle``
-    is degrees clockwise from up. Added to ``base`` (e.g. a V heatmap) when given.
+    Shafts are line traces and heads ``arrow`` markers (``marker.angle`` in degrees clockwise
+    from up), white on dark cells and black on light ones (``dark``: bool[S], all dark if None).
+    Arrows stay inside the centre cross of a cell, clear of the corner numbers and marks.
     """
     rows, cols = geom.shape
     pi = np.asarray(pi, dtype=np.float64)
     acts = np.ones(rows * cols, dtype=bool)
     acts[geom.unreachable] = False
     acts[list(geom.goals) + list(geom.hazards)] = False
-    s, a = np.nonzero(acts[:, None] & (pi >= MIN_ARROW_PROB))
-    p = pi[s, a]
-    r0, c0 = np.divmod(s, cols)
-    d_row, d_col = geom.action_vectors[a].T
-    r1, c1 = r0 + 0.45 * p * d_row, c0 + 0.45 * p * d_col
-    gap = np.full(len(s), np.nan)
+    dark = np.ones(rows * cols, dtype=bool) if dark is None else np.asarray(dark, dtype=bool)
     fig = base if base is not None else _board(geom, name)
-    fig.add_trace(
-        go.Scatter(
-            x=np.column_stack([c0, c1, gap]).ravel(), y=np.column_stack([r0, r1, gap]).ravel(),
-            mode="lines", line=dict(color=color, width=2), name=name, legendgroup=name,
-            showlegend=False, hoverinfo="skip",
+    names = np.array(_action_names(geom))
+    for shade, color in ((True, "white"), (False, "black")):
+        s, a = np.nonzero((acts & (dark == shade))[:, None] & (pi >= MIN_ARROW_PROB))
+        if s.size == 0:
+            continue
+        p = pi[s, a]
+        r0, c0 = np.divmod(s, cols)
+        d_row, d_col = geom.action_vectors[a].T
+        r1, c1 = r0 + ARROW_LENGTH * p * d_row, c0 + ARROW_LENGTH * p * d_col
+        gap = np.full(len(s), np.nan)
+        fig.add_trace(
+            go.Scatter(
+                x=np.column_stack([c0, c1, gap]).ravel(), y=np.column_stack([r0, r1, gap]).ravel(),
+                mode="lines", line=dict(color=color, width=2), name=name, legendgroup=name,
+                showlegend=False, hoverinfo="skip",
+            )
         )
-    )
-    names = _action_names(geom)
-    fig.add_trace(
-        go.Scatter(
-            x=c1, y=r1, mode="markers", name=name, legendgroup=name, showlegend=False,
-            marker=dict(
-                symbol="arrow", angle=np.degrees(np.arctan2(d_col, -d_row)),
-                size=6 + 8 * p, color=color, line=dict(width=0),
-            ),
-            customdata=np.column_stack([s, p]),
-            text=np.array(names)[a],
-            hovertemplate="state %{customdata[0]}<br>π(%{text}) = %{customdata[1]:.3f}"
-            "<extra></extra>",
+        fig.add_trace(
+            go.Scatter(
+                x=c1, y=r1, mode="markers", name=name, legendgroup=name, showlegend=False,
+                marker=dict(
+                    symbol="arrow", angle=np.degrees(np.arctan2(d_col, -d_row)),
+                    size=5 + 7 * p, color=color, line=dict(width=0),
+                ),
+                customdata=np.column_stack([s, p]), text=names[a],
+                hovertemplate="state %{customdata[0]}<br>π(%{text}) = %{customdata[1]:.3f}"
+                "<extra></extra>",
+            )
         )
-    )
     return fig
 
 
@@ -349,13 +454,14 @@ def _action_names(geom: GridGeometry) -> list[str]:
 
 
 def _cell_labels(geom: GridGeometry) -> go.Scatter:
-    """One text trace: S, G and ✕ (hazard), centred on masked cells, in the corner otherwise."""
+    """One text trace: S, G and ✕ (hazard), centred on masked cells, else in the bottom-right
+    corner (the value owns the top-left one)."""
     cols = geom.shape[1]
     marks = [(s, "S") for s in geom.start] + [(s, "G") for s in geom.goals]
     marks += [(s, "✕") for s in geom.hazards]
     states = np.array([s for s, _ in marks], dtype=np.int64)
     r, c = np.divmod(states, cols)
-    corner = np.where(geom.unreachable[states], 0.0, -0.3)
+    corner = np.where(geom.unreachable[states], 0.0, 0.3)
     return go.Scatter(
         x=c + corner, y=r + corner, mode="text", text=[t for _, t in marks],
         textfont=dict(color="white", size=14, weight="bold", shadow="0px 0px 3px black"),
@@ -390,17 +496,26 @@ def _board(geom: GridGeometry, title: str) -> go.Figure:
     return fig
 
 
-def _grid_layout(fig: go.Figure, geom: GridGeometry, title: str) -> None:
-    """Row 0 on top, square cells, no grid lines, grey behind masked cells, sized to the grid."""
+def cell_pixels(geom: GridGeometry) -> int:
+    """The side of a cell in pixels for this grid (see CELL_PX)."""
+    return int(np.clip(GRID_WIDTH_PX // max(geom.shape[1], 1), *CELL_PX))
+
+
+def grid_figure_width(geom: GridGeometry) -> int:
+    """The pixel width of a grid picture (cells, margins and colour bar)."""
+    return geom.shape[1] * cell_pixels(geom) + _GRID_MARGIN["l"] + _GRID_MARGIN["r"]
+
+
+def _grid_layout(fig: go.Figure, geom: GridGeometry, title: str, title_color: str | None = None) -> None:
+    """Row 0 on top, square cells of a fixed size, grey behind masked cells, small ticks."""
     rows, cols = geom.shape
-    cell = min(60, 720 // max(cols, 1))
-    axis = dict(showgrid=False, zeroline=False, ticks="", constrain="domain")
+    cell = cell_pixels(geom)
+    axis = dict(showgrid=False, zeroline=False, ticks="", fixedrange=True, tickfont=dict(size=9))
     fig.update_layout(
-        **_LAYOUT, title=title, height=rows * cell + _MARGIN["t"] + _MARGIN["b"],
-        plot_bgcolor=MASK_COLOR,
-        xaxis=dict(axis, range=[-0.5, cols - 0.5], tickvals=np.arange(cols), title="col"),
-        yaxis=dict(
-            axis, range=[rows - 0.5, -0.5], tickvals=np.arange(rows), title="row",
-            scaleanchor="x", scaleratio=1,
-        ),
+        **{**_LAYOUT, "margin": _GRID_MARGIN},
+        title=dict(text=title, font=dict(size=13, color=title_color), x=0, xref="paper"),
+        width=grid_figure_width(geom), height=rows * cell + _GRID_MARGIN["t"] + _GRID_MARGIN["b"],
+        plot_bgcolor=MASK_COLOR, showlegend=False,
+        xaxis=dict(axis, range=[-0.5, cols - 0.5], tickvals=np.arange(cols)),
+        yaxis=dict(axis, range=[rows - 0.5, -0.5], tickvals=np.arange(rows)),
     )

@@ -1,4 +1,5 @@
-"""Policies read off a Q-table: greedy (ties split evenly) and softmax, with a stable log-sum-exp."""
+"""Policies read off a Q-table: greedy (ties split evenly or first index) and softmax, with a
+stable log-sum-exp."""
 
 from __future__ import annotations
 
@@ -21,6 +22,11 @@ def greedy_policy(q: np.ndarray) -> np.ndarray:
     """π(a|s) = 1/|argmax| on the maximising actions: the hard policy, ties split evenly."""
     best = q == np.max(q, axis=-1, keepdims=True)
     return best / best.sum(axis=-1, keepdims=True)
+
+
+def argmax_policy(q: np.ndarray) -> np.ndarray:
+    """π(a|s) = 1 on the first maximising action (``np.argmax``): the study's greedy policy."""
+    return np.eye(q.shape[-1])[np.argmax(q, axis=-1)]
 
 
 def entropy(pi: np.ndarray) -> np.ndarray:

@@ -79,6 +79,8 @@ class SweepResult:
     """metric -> float[B]: the exact soft policy's expectation (NaN if it never ends)."""
     exact_hard: dict[str, float]
     """metric -> the exact hard (value-iteration) policy's expectation."""
+    capped: int = 0
+    """Episodes (all trainings, all episodes) cut by the step cap."""
 
     def summary(self, metric: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(mean, lo, hi)`` over seeds at each β."""
@@ -159,8 +161,10 @@ def beta_sweep(
     tail: int = 100,
     band: str = "ci95",
     on_progress: Callable[[int, int], None] | None = None,
+    as_printed: bool = False,
 ) -> SweepResult:
     """Train hard Q and soft Q at every β (all seeds of one config in one call), solve each exactly.
+    ``as_printed`` trains and solves the study's appendix updates (rlinf.algorithms) instead.
 
     ``on_progress(done, total)`` is called after each of the len(betas) + 1 trainings.
     Raises ConfigError (before any training) for bad settings.
@@ -174,7 +178,7 @@ def beta_sweep(
         raise ConfigError(f"unknown band {band!r}: choose one of {', '.join(stats.BAND_LABELS)}")
     base = TrainConfig(
         env=env, algo="q", episodes=episodes, seeds=seeds, seed=seed, alpha=alpha, gamma=gamma,
-        eps_start=eps_start, eps_end=eps_end, eps_decay=eps_decay, max_steps=max_steps,
+        eps_start=eps_start, eps_end=eps_end, eps_decay=eps_decay, max_steps=max_steps, as_printed=as_printed,
     ).validate()  # fmt: skip
     soft_configs = [base.with_(algo="soft", beta=float(b)).validate() for b in betas_arr]
     total = len(soft_configs) + 1
@@ -184,15 +188,18 @@ def beta_sweep(
         on_progress(1, total)
     mdp = hard_run.mdp
     hard_final, hard_trunc = _final(hard_run.history, tail)
+    capped = int(hard_run.history.truncated.sum())
     finals, truncs = [], []
     for i, config in enumerate(soft_configs):
-        final, trunc = _final(train(config).history, tail)
+        history = train(config).history
+        final, trunc = _final(history, tail)
+        capped += int(history.truncated.sum())
         finals.append(final)
         truncs.append(trunc)
         if on_progress is not None:
             on_progress(i + 2, total)
-    exact_soft = [_exact(mdp, "soft", b, gamma) for b in betas_arr]
-    exact_hard = _exact(mdp, "hard", 1.0, gamma)
+    exact_soft = [_exact(mdp, "soft", b, gamma, as_printed) for b in betas_arr]
+    exact_hard = _exact(mdp, "hard", 1.0, gamma, as_printed)
     return SweepResult(
         env=env,
         betas=betas_arr,
@@ -206,6 +213,7 @@ def beta_sweep(
         hard_truncated=hard_trunc,
         exact={m: np.array([e[m] for e in exact_soft]) for m in METRICS},
         exact_hard=exact_hard,
+        capped=capped,
     )
 
 
@@ -268,10 +276,10 @@ def _final(history, tail: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
     return final, history.truncated[:, cols].mean(axis=1)
 
 
-def _exact(mdp: TabularMDP, method: str, beta: float, gamma: float) -> dict[str, float]:
+def _exact(mdp: TabularMDP, method: str, beta: float, gamma: float, as_printed: bool = False) -> dict[str, float]:
     """Expected return, length and visit-weighted entropy of an exact policy; NaN where it never ends."""
     try:
-        ev = evaluate(mdp, solve(mdp, method, beta=beta, gamma=gamma).pi)
+        ev = evaluate(mdp, solve(mdp, method, beta=beta, gamma=gamma, as_printed=as_printed).pi)
     except SolverError:
         ev = None
     if ev is None or ev.expected_length is None:

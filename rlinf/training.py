@@ -17,7 +17,7 @@ from rlinf.envs import make_world
 from rlinf.export import EPISODE_COLUMNS, Q_COLUMNS
 from rlinf.history import History
 from rlinf.mdp import TabularMDP, compile_env
-from rlinf.policy import greedy_policy, softmax_policy
+from rlinf.policy import argmax_policy, greedy_policy, softmax_policy
 
 
 def build_world(config: TrainConfig) -> TabularMDP:
@@ -35,6 +35,7 @@ def hyper_of(config: TrainConfig, mdp: TabularMDP) -> Hyper:
         eps_end=config.eps_end,
         eps_decay=config.eps_decay,
         max_steps=config.resolved_max_steps(mdp.max_episode_steps),
+        as_printed=config.as_printed,
     )
 
 
@@ -98,9 +99,10 @@ def episode_table(run_id: str, config: TrainConfig, gamma: float, history: Histo
 
 
 def q_table(run_id: str, config: TrainConfig, q: np.ndarray, mdp: TabularMDP) -> dict:
-    """Per-seed Q and its policy without exploration as Q_COLUMNS rows (row/col -1 off-grid)."""
+    """Per-seed Q and its policy without exploration as Q_COLUMNS rows (row/col -1 off-grid;
+    as printed, the hard policy is the first-index argmax)."""
     seeds = config.seed_list
-    pi = softmax_policy(q) if config.uses_beta else greedy_policy(q)
+    pi = softmax_policy(q) if config.uses_beta else argmax_policy(q) if config.as_printed else greedy_policy(q)
     n_seeds, n_s, n_a = q.shape
     state = np.tile(np.repeat(np.arange(n_s), n_a), n_seeds)
     cols = mdp.grid.shape[1] if mdp.grid is not None else 0

@@ -7,7 +7,13 @@ import pytest
 
 from rlinf.mdp import GridGeometry, compile_env
 from rlinf.plots import (
+    ARROW_LENGTH,
+    CELL_PX,
     CurveSeries,
+    add_vertical_marks,
+    cell_pixels,
+    compact_number,
+    symlog,
     bar_histogram,
     grid_path,
     grid_policy_arrows,
@@ -62,25 +68,93 @@ def test_learning_curve_draws_a_line_and_a_closed_band_per_series():
     np.testing.assert_array_equal(line.y, mean)
     assert fig.data[3].line.color == "red" and fig.data[2].fillcolor == "red"
     assert "95% CI" in fig.layout.legend.title.text
+    assert fig.layout.legend.orientation == "h"  # under the chart, not beside it
     assert fig.layout.xaxis.title.text == "episode"
     fig.to_json()
+
+
+def test_legend_names_are_plain_text():
+    x = np.arange(3.0)
+    fig = learning_curve([CurveSeries('<a href="http://x">run</a>', x, x, x, x)], y_title="", x_title="", band_label="")
+    assert {t.name for t in fig.data} == {"&lt;a href=&quot;http://x&quot;&gt;run&lt;/a&gt;"}
+
+
+def test_symlog_keeps_sign_and_order_and_labels_ticks_in_data_units():
+    y = np.array([-80000.0, -13.0, 0.0, 5.0])
+    t = symlog(y)
+    assert np.all(np.diff(t) > 0) and t[2] == 0 and np.sign(t[0]) == -1
+    assert t[1] == pytest.approx(-np.log10(14.0))
+    fig = learning_curve([CurveSeries("a", np.arange(4.0), y, y, y)], y_title="", x_title="", band_label="",
+                         symlog=True)  # fmt: skip
+    np.testing.assert_allclose(fig.data[1].y, t)
+    np.testing.assert_array_equal(fig.data[1].customdata, y)  # hover shows the real value
+    ticks = dict(zip(fig.layout.yaxis.ticktext, fig.layout.yaxis.tickvals))
+    assert ticks["-10"] == pytest.approx(symlog(np.array([-10.0]))[0]) and "0" in ticks
+
+
+def test_vertical_marks_span_the_chart_with_one_hover_text_each():
+    x = np.arange(10.0)
+    fig = learning_curve([CurveSeries("a", x, -x, -x - 1, -x + 1)], y_title="", x_title="", band_label="")
+    add_vertical_marks(fig, np.array([3.0, 7.0]), ["β → 10", "world edited"], color="red")
+    marks = fig.data[-1]
+    np.testing.assert_array_equal(marks.x[[0, 1, 3, 4]], [3, 3, 7, 7])
+    assert (marks.y[0], marks.y[1]) == (-10.0, 1.0)  # the band's full span
+    assert list(marks.text[[1, 4]]) == ["β → 10", "world edited"] and marks.showlegend is False
 
 
 def test_grid_values_masks_unreachable_writes_values_and_marks_cells(cliff):
     values = np.arange(48, dtype=float)
     fig = grid_values(cliff, values, title="V", text_fmt=".2f", colorbar_title="V(s)")
-    heat, labels = fig.data
+    heat, numbers, labels = fig.data
     assert heat.z.shape == (4, 12)
     assert np.isnan(heat.z[3, 1:11]).all()
     assert heat.z[3, 0] == 36 and heat.z[3, 11] == 47 and heat.z[0, 5] == 5
-    assert heat.texttemplate == "%{z:.2f}"
+    reachable = [s for s in range(48) if not cliff.unreachable[s]]
+    assert list(numbers.text) == [compact_number(float(s)) for s in reachable]
     assert sorted(labels.text) == sorted(["S", "G"] + ["✕"] * 10)
     s = list(labels.text).index("S")
     assert round(labels.x[s]) == 0 and round(labels.y[s]) == 3
     assert fig.layout.yaxis.range[0] > fig.layout.yaxis.range[1]  # row 0 on top
-    assert fig.layout.yaxis.scaleanchor == "x"
-    assert grid_values(cliff, values, title="V", text_fmt=None).data[0].texttemplate is None
+    assert len(grid_values(cliff, values, title="V", text_fmt=None).data) == 2  # no numbers
     fig.to_json()
+
+
+def test_cells_are_square_big_enough_and_the_colour_bar_is_as_tall_as_the_grid(cliff):
+    fig = grid_values(cliff, np.zeros(48), title="V")
+    cell = cell_pixels(cliff)
+    assert cell >= 45 and CELL_PX[0] == 45
+    m = fig.layout.margin
+    assert fig.layout.width - m.l - m.r == 12 * cell  # the plot area is exactly the cells
+    assert fig.layout.height - m.t - m.b == 4 * cell
+    assert fig.data[0].colorbar.len == 1  # a fraction of the plot area: the grid's height
+    wide = _open_grid(40, 40)
+    assert cell_pixels(wide) == CELL_PX[0]  # never below the minimum, however wide
+
+
+def test_corner_numbers_never_touch_the_arrows_or_the_marks(cliff):
+    """Numbers sit in the top-left corner, arrows on the centre cross, S in the bottom-right:
+    in pixels, a number's box (9 px font, at most five characters) misses every arrow."""
+    values = -np.linspace(1, 99.9, 48)
+    fig = grid_values(cliff, values, title="V")
+    grid_policy_arrows(cliff, np.full((48, 4), 1.0), base=fig)  # the longest possible arrows
+    cell = cell_pixels(cliff)
+    numbers = fig.data[1]
+    assert numbers.textposition == "bottom right" and numbers.textfont.size == 9
+    em = {".": 0.32, "-": 0.36, "k": 0.56, "e": 0.62}  # DejaVu Sans advance widths; digits 0.64
+    width = max(sum(em.get(ch, 0.64) for ch in t) for t in numbers.text) * 9 / cell
+    height = 1.3 * 9 / cell
+    for x, y in zip(numbers.x, numbers.y):
+        c, r = round(x + 0.5), round(y + 0.5)
+        assert x + width < c - 2 / cell  # left of the vertical arrows' 2 px shafts
+        assert y + height < r - 7 / cell  # above the horizontal arrows' heads
+    assert ARROW_LENGTH + 6 / cell < 0.5  # heads stay inside their cell
+
+
+def test_compact_numbers_fit_five_characters():
+    for v in (-13.24, -100.0, -0.05, 0.0, -1234.5, -80000.0, 3e-4, 1e6, -2e7):
+        assert len(compact_number(v)) <= 5, (v, compact_number(v))
+    assert compact_number(-13.24) == "-13.2" and compact_number(-1234.5) == "-1234"
+    assert compact_number(-80000.0) == "-80k" and compact_number(float("nan")) == ""
 
 
 @pytest.mark.parametrize(
@@ -95,7 +169,7 @@ def test_arrow_points_the_way_of_the_action(cliff, action, d_col, d_row, angle):
     x0, x1 = shafts.x[3 * i : 3 * i + 2]
     y0, y1 = shafts.y[3 * i : 3 * i + 2]
     assert (x0, y0) == (0, 2)
-    assert (x1 - x0, y1 - y0) == pytest.approx((0.45 * d_col, 0.45 * d_row))
+    assert (x1 - x0, y1 - y0) == pytest.approx((ARROW_LENGTH * d_col, ARROW_LENGTH * d_row))
     assert (heads.x[i], heads.y[i]) == (x1, y1)
     assert heads.marker.symbol == "arrow"
     assert (heads.marker.angle[i] - angle) % 360 == pytest.approx(0)
@@ -108,8 +182,16 @@ def test_arrow_length_follows_probability_and_skips_cells_with_no_choice(cliff):
     states = heads.customdata[:, 0].astype(int)
     assert set(states) == set(range(37))  # rows 0-2 and the start; not the cliff or the goal
     right = heads.customdata[:, 1] == 0.8
-    np.testing.assert_allclose(heads.x[right] - states[right] % 12, 0.45 * 0.8)
-    np.testing.assert_allclose(heads.y[~right] - states[~right] // 12, -0.45 * 0.2)
+    np.testing.assert_allclose(heads.x[right] - states[right] % 12, ARROW_LENGTH * 0.8)
+    np.testing.assert_allclose(heads.y[~right] - states[~right] // 12, -ARROW_LENGTH * 0.2)
+
+
+def test_arrows_are_black_on_light_cells_and_white_on_dark_ones(cliff):
+    dark = np.arange(48) < 24
+    fig = grid_policy_arrows(cliff, np.full((48, 4), 0.25), dark=dark)
+    heads = [t for t in fig.data if getattr(t, "mode", None) == "markers"]
+    assert [h.marker.color for h in heads] == ["white", "black"]
+    assert set(heads[0].customdata[:, 0].astype(int)) == set(range(24))
 
 
 def test_frozen_lake_arrows_use_its_own_action_numbering():
@@ -121,10 +203,10 @@ def test_frozen_lake_arrows_use_its_own_action_numbering():
 def test_arrows_and_path_add_to_a_base_figure(cliff):
     base = grid_values(cliff, np.zeros(48), title="V")
     fig = grid_policy_arrows(cliff, np.full((48, 4), 0.25), base=base)
-    assert fig is base and len(fig.data) == 4
+    assert fig is base and len(fig.data) == 5
     path = [36, 24, 25, 26, 35, 47]
     fig = grid_path(cliff, path, base=fig)
-    assert fig is base and len(fig.data) == 5
+    assert fig is base and len(fig.data) == 6
     np.testing.assert_array_equal(fig.data[-1].x, [0, 0, 1, 2, 11, 11])
     np.testing.assert_array_equal(fig.data[-1].y, [3, 2, 2, 2, 2, 3])
     fig.to_json()
@@ -140,7 +222,7 @@ def test_trace_count_does_not_grow_with_the_grid():
         grid_path(geom, [0, 1, 2], base=fig)
         triangles = grid_q_triangles(geom, np.zeros((n, 4)), title="Q")
         counts.append((len(fig.data), len(triangles.data)))
-    assert counts[0] == counts[1] == (5, 3)
+    assert counts[0] == counts[1] == (6, 3)
 
 
 def test_triangle_pixels_carry_the_q_of_the_action_they_face(cliff):

@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import streamlit as st
 
+from ui import keep
+
 MENU = {
     "Train": [("app.py", "Train and watch", ":material/directions_run:")],
     "The study": [
         ("pages/theory.py", "Why β = 1 wanders", ":material/functions:"),
         ("pages/beta_sweep.py", "β sweep", ":material/show_chart:"),
         ("pages/inference.py", "Exact vs variational", ":material/casino:"),
+        ("pages/dp_steps.py", "Watch the solvers", ":material/footprint:"),
         ("pages/multigoal.py", "Multi-goal exploration", ":material/flag:"),
         ("pages/finetune.py", "Fine-tuning", ":material/tune:"),
     ],
@@ -27,6 +30,7 @@ TITLES = {path: title for entries in MENU.values() for path, title, _ in entries
 def page(path: str) -> None:
     """Configure the page at ``path`` (as listed in MENU) and draw the menu in the sidebar."""
     st.set_page_config(page_title=f"{TITLES[path]} · rlinf", page_icon=":material/explore:", layout="wide")
+    keep.restore()
     with st.sidebar.container(key="menu"):
         for section, entries in MENU.items():
             st.caption(section)

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import streamlit as st
 
+from rlinf import labels
 from rlinf.figures import SMOOTHINGS, CurveOptions
 from rlinf.stats import BAND_LABELS
+from ui.keep import keep
 
 ENV_CHOICES = (
     "CliffWalking-v1",
@@ -15,22 +17,25 @@ ENV_CHOICES = (
     "rlinf/MultiGoal-v0",
     "Taxi-v4",
 )
-ALGO_NAMES = {"q": "Q-learning", "sarsa": "SARSA", "expected_sarsa": "Expected SARSA", "soft": "Soft Q-learning"}
+ALGO_NAMES = labels.ALGO_NAMES
 
 
 def curve_options(key: str) -> CurveOptions:
-    """Controls for how learning curves are smoothed and summarised over seeds."""
+    """Controls for how learning curves are smoothed and summarised over seeds (kept across pages)."""
     c1, c2, c3, c4 = st.columns(4)
     smoothing = c1.selectbox(
-        "Smoothing", SMOOTHINGS, key=f"{key}-smooth",
+        "Smoothing", SMOOTHINGS, key=keep(f"{key}-smooth", "ema"),
         format_func={"ema": "EMA (TensorBoard)", "window": "moving window (study)", "none": "none"}.get,
     )  # fmt: skip
     if smoothing == "ema":
-        weight = c2.slider("EMA weight", 0.0, 0.99, 0.9, 0.01, key=f"{key}-ema")
+        weight = c2.slider("EMA weight", 0.0, 0.99, step=0.01, key=keep(f"{key}-ema", 0.9))
         window = 20
     else:
         weight = 0.9
-        window = c2.number_input("Window", 1, 500, 20, key=f"{key}-window", disabled=smoothing == "none")
-    band = c3.selectbox("Band over seeds", tuple(BAND_LABELS), index=2, key=f"{key}-band", format_func=BAND_LABELS.get)
-    x_axis = c4.selectbox("x axis", ("episodes", "steps"), key=f"{key}-x")
+        window = c2.number_input("Window", step=1, key=keep(f"{key}-window", 20), disabled=smoothing == "none")
+        if window != int(window) or not 1 <= window <= 10_000:
+            st.error(f"the window must be a whole number of episodes in 1..10,000, got {window:g}; using 20")
+            window = 20
+    band = c3.selectbox("Band over seeds", tuple(BAND_LABELS), key=keep(f"{key}-band", "ci95"), format_func=BAND_LABELS.get)
+    x_axis = c4.selectbox("x axis", ("episodes", "steps"), key=keep(f"{key}-x", "episodes"))
     return CurveOptions(smoothing=smoothing, ema_weight=weight, window=int(window), band=band, x_axis=x_axis)

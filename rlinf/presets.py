@@ -1,0 +1,70 @@
+"""The study's Fig. 3.4 and Fig. 3.5 as presets, and their last-100 returns in both modes.
+
+Each preset is Q-learning beside soft Q-learning at one β on CliffWalking-v1 with the study's
+settings (TrainConfig's defaults: α 0.8, γ 0.95, ε 0.9 → 0.1 by 0.001, 1000 episodes). A
+preset's figure is, per agent, the mean ± std over seeds of each seed's mean return over its
+last 100 episodes, measured once textbook-corrected (the default) and once as printed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rlinf.config import TrainConfig
+from rlinf.training import train
+
+STUDY_PRESETS: dict[str, tuple[tuple[str, float], ...]] = {
+    "Fig. 3.4": (("q", 1.0), ("soft", 1.0)),
+    "Fig. 3.5": (("q", 1.0), ("soft", 10.0)),
+}
+"""Preset name -> its (algo, β) agents; β is unused by q."""
+MODES = (False, True)
+"""as_printed off (textbook-corrected, the default) and on (the appendix code)."""
+
+
+@dataclass(frozen=True)
+class TailStat:
+    """One agent of one preset in one mode: its last-``tail`` returns over seeds."""
+
+    preset: str
+    algo: str
+    beta: float | None
+    """None for q."""
+    as_printed: bool
+    mean: float
+    """Mean over seeds of each seed's mean return over its last ``tail`` episodes."""
+    std: float
+    """Their standard deviation over seeds (ddof = 0, as the Train page's caption)."""
+    seeds: int
+    tail: int
+    capped: int
+    """Episodes cut by the step cap (any episode, not only the tail)."""
+
+    @property
+    def label(self) -> str:
+        name = "Q-learning" if self.algo == "q" else f"soft Q β={self.beta:g}"
+        return f"{name}, {'as printed' if self.as_printed else 'corrected'}"
+
+
+def preset_configs(name: str, *, as_printed: bool, seeds: int = 30, seed: int = 0) -> list[TrainConfig]:
+    """The configs a preset trains (KeyError for an unknown preset name)."""
+    return [TrainConfig(algo=algo, beta=beta, seeds=seeds, seed=seed, as_printed=as_printed)
+            for algo, beta in STUDY_PRESETS[name]]  # fmt: skip
+
+
+def preset_tail_stats(name: str, *, seeds: int = 30, seed: int = 0, tail: int = 100) -> list[TailStat]:
+    """Both modes of one preset, agents in preset order, corrected first (trains 4 configs)."""
+    stats = []
+    for as_printed in MODES:
+        for config in preset_configs(name, as_printed=as_printed, seeds=seeds, seed=seed):
+            history = train(config, chunk_episodes=config.episodes).history
+            returns = history.returns[:, : history.n]
+            per_seed = returns[:, -min(tail, history.n) :].mean(axis=1)
+            stats.append(TailStat(
+                preset=name, algo=config.algo, beta=config.beta if config.uses_beta else None,
+                as_printed=as_printed, mean=float(per_seed.mean()), std=float(per_seed.std()),
+                seeds=seeds, tail=tail, capped=int(history.truncated[:, : history.n].sum()),
+            ))  # fmt: skip
+    return stats

@@ -1,0 +1,20 @@
+"""One colour per run for the whole session: the same in every chart, picture and table."""
+
+from __future__ import annotations
+
+import streamlit as st
+
+from rlinf.plots import PALETTE
+
+
+def run_colors(run_ids: list[str]) -> dict[str, str]:
+    """Each run's colour; a run keeps its colour while it is on screen, new runs take free ones."""
+    given: dict[str, int] = st.session_state.setdefault("_run_colors", {})
+    for run_id in list(given):
+        if run_id not in run_ids:
+            del given[run_id]
+    for run_id in run_ids:
+        if run_id not in given:
+            taken = set(given.values())
+            given[run_id] = next(i for i in range(len(taken) + 1) if i not in taken)
+    return {run_id: PALETTE[given[run_id] % len(PALETTE)] for run_id in run_ids}
