@@ -2,20 +2,26 @@
 
 Episodes CSV: one row per (seed, episode), columns EPISODE_COLUMNS. Q-table CSV: one row per
 (seed, state, action), columns Q_COLUMNS. Files are written to a temporary sibling and renamed,
-so a failure never leaves a half-written file. Reading is strict: the file is untrusted input.
+so a failure never leaves a half-written file; large tables are written batch by batch. Text
+cells a spreadsheet would run as a formula are written with a leading ``'`` (numbers never).
+Reading is strict and streaming: the file is untrusted input, parsed in bounded memory.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import math
 import os
 import tempfile
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
+
+from rlinf.csvtext import csv_rows
 
 EPISODE_COLUMNS = (
     "run_id", "env", "algo", "seed", "episode", "return", "length", "truncated",
@@ -28,10 +34,17 @@ Q_COLUMNS = ("run_id", "seed", "state", "row", "col", "action", "q", "pi")
 """``q`` as learned (soft: the study's β-scaled units); ``pi`` the policy without exploration."""
 
 _INT_COLUMNS = ("seed", "episode", "length", "truncated", "world_rev")
-_FLOAT_COLUMNS = ("return", "epsilon", "alpha", "gamma", "entropy")
 _STR_COLUMNS = ("run_id", "env", "algo")
 MAX_IMPORT_BYTES = 256 * 1024 * 1024
 """Refuse imports larger than this (about 2.5 million rows)."""
+MAX_LINE_BYTES = 4096
+"""Longest line an import accepts (an exported row is about 120 bytes): bounds every field and
+every row, so a crafted file cannot make one row take gigabytes."""
+BATCH_ROWS = 50_000
+"""Rows parsed (and written) at a time: memory stays bounded whatever the file's size."""
+_BLOCK_BYTES = 1 << 16
+_FORMULA_START = ("=", "+", "@", "\t", "\r", "-")
+"""A spreadsheet runs a cell starting with one of these as a formula (``-`` unless a number)."""
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
 """The process umask, read once at import: written files get the usual mode, not mkstemp's 0600."""
@@ -57,29 +70,48 @@ def writable_target(path: str | os.PathLike) -> Path:
     return target
 
 
-def _cell(value) -> str:
-    if isinstance(value, float):
-        return "" if math.isnan(value) else repr(value)
-    return str(value)
+def neutral_text(text: str) -> str:
+    """``text`` as a spreadsheet shows it, never runs it: a leading ``'`` before ``= + @``, a tab,
+    a carriage return, or a ``-`` that does not start a number (``-13.0`` stays as it is)."""
+    if text.startswith(_FORMULA_START) and not (text[0] == "-" and _is_number(text)):
+        return "'" + text
+    return text
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def csv_chunks(columns: Sequence[str], tables: Iterable[Mapping[str, np.ndarray]]) -> Iterator[str]:
+    """The header, then the tables' rows as CSV text, formatted column by column (floats in
+    shortest round-trip form, NaN empty, text through :func:`neutral_text`): one chunk per
+    BATCH_ROWS rows, so a caller that writes chunks as they come holds one batch's text."""
+    yield ",".join(columns) + "\n"
+    for table in tables:
+        n = len(table[columns[0]]) if columns else 0
+        for start in range(0, n, BATCH_ROWS):
+            batch = {c: np.asarray(table[c])[start : start + BATCH_ROWS] for c in columns}
+            yield csv_rows(columns, batch, neutral_text)
 
 
 def to_csv_text(columns: Sequence[str], table: Mapping[str, np.ndarray]) -> str:
     """Render a column table as CSV text (floats in shortest round-trip form, NaN empty)."""
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(columns)
-    lists = [np.asarray(table[c]).tolist() for c in columns]
-    writer.writerows([_cell(v) for v in row] for row in zip(*lists))
-    return buffer.getvalue()
+    return "".join(csv_chunks(columns, [table]))
 
 
-def write_csv(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` atomically: to a temporary sibling, then rename over ``path``."""
+def write_csv(path: str | os.PathLike, text: str | Iterable[str]) -> None:
+    """Write ``text`` (or its chunks, as they come) atomically: to a temporary sibling, then
+    rename over ``path``."""
     target = writable_target(path)
     fd, tmp = tempfile.mkstemp(dir=target.parent if str(target.parent) else ".", prefix=".rlinf-")
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
-            handle.write(text)
+            for chunk in [text] if isinstance(text, str) else text:
+                handle.write(chunk)
         os.chmod(tmp, 0o666 & ~_UMASK)
         os.replace(tmp, target)
     except BaseException as exc:
@@ -99,63 +131,138 @@ def concat(tables: Iterable[Mapping[str, np.ndarray]], columns: Sequence[str]) -
     return {c: np.concatenate([np.asarray(t[c]) for t in tables]) for c in columns}
 
 
-def read_episodes_csv(data: bytes | str | os.PathLike, *, max_bytes: int = MAX_IMPORT_BYTES) -> dict:
-    """Parse and validate an episodes CSV exported earlier; raise CsvError naming the problem.
+def read_episodes_csv(data: bytes | str | os.PathLike | BinaryIO, *, max_bytes: int = MAX_IMPORT_BYTES) -> dict:
+    """Parse and validate a whole episodes CSV exported earlier; raise CsvError naming the problem.
 
-    Nothing is evaluated: every cell is parsed as int, float or plain text.
+    For files of any size use :func:`episode_batches`, which this stacks.
     """
-    raw = _read_bytes(data, max_bytes)
-    if b"\x00" in raw:
-        raise CsvError("not a CSV file: it contains binary data")
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise CsvError("not a CSV file: it is not UTF-8 text") from None
-    try:
-        rows = list(csv.reader(io.StringIO(text)))
-    except csv.Error as exc:
-        raise CsvError(f"not a readable CSV file: {exc}") from None
-    header = rows.pop(0) if rows else None
-    if header is None:
-        raise CsvError("the CSV is empty: expected a header row")
-    expected = list(EPISODE_COLUMNS)
-    missing = [c for c in expected if c not in header]
-    if missing:
-        raise CsvError(f"missing column(s) {', '.join(missing)}: expected header {','.join(expected)}")
-    if header[: len(expected)] != expected:
-        raise CsvError(f"wrong header: expected it to start with {','.join(expected)}")
-    if not rows:
-        raise CsvError("the CSV has a header but no rows")
-    table = {}
-    for j, name in enumerate(expected):
-        cells = []
-        for i, row in enumerate(rows):
-            if len(row) != len(header):
-                raise CsvError(f"row {i + 2} has {len(row)} fields, the header has {len(header)}")
-            cells.append(row[j])
-        table[name] = _parse_column(name, cells)
+    batches = [table for _, table in episode_batches(data, max_bytes=max_bytes)]
+    table = concat(batches, EPISODE_COLUMNS)
     _check_unique(table)
     return table
 
 
-def _read_bytes(data, max_bytes: int) -> bytes:
-    if isinstance(data, bytes):
-        raw = data
-    else:
-        path = Path(data)
-        try:
-            size = path.stat().st_size
-        except OSError as exc:
-            raise CsvError(f"cannot read {path}: {exc.strerror or exc}") from None
-        if size > max_bytes:
-            raise CsvError(f"{path} is {_size(size)}: imports are limited to {_size(max_bytes)}")
-        try:
-            raw = path.read_bytes()
-        except OSError as exc:
-            raise CsvError(f"cannot read {path}: {exc.strerror or exc}") from None
-    if len(raw) > max_bytes:
-        raise CsvError(f"the file is {_size(len(raw))}: imports are limited to {_size(max_bytes)}")
-    return raw
+def episode_batches(data: bytes | str | os.PathLike | BinaryIO, *, max_bytes: int = MAX_IMPORT_BYTES,
+                    batch_rows: int = BATCH_ROWS) -> Iterator[tuple[int, dict[str, np.ndarray]]]:  # fmt: skip
+    """Parse an episodes CSV in batches: (line number of the batch's first row, its columns).
+
+    Nothing is evaluated: every cell is parsed as int, float or plain text. Memory is bounded by
+    ``batch_rows`` and MAX_LINE_BYTES whatever the file holds; a bad cell raises CsvError naming
+    its line. Uniqueness and per-run shape are the caller's to check (they span batches).
+    A Parquet file (rlinf.parquet, imported here: it builds on this module) gives the same batches.
+    """
+    from rlinf.parquet import looks_like_parquet, parquet_batches
+
+    if looks_like_parquet(data):
+        yield from parquet_batches(data, max_bytes=max_bytes, batch_rows=batch_rows)
+        return
+    lines = _lines(data, max_bytes)
+    pending = [False]
+
+    def one_line_rows() -> Iterator[str]:
+        for number, line in lines:
+            if pending[0]:
+                raise CsvError(f"not an episodes CSV: row {number - 1} has a quoted field that spans lines")
+            pending[0] = True
+            yield line
+
+    reader = csv.reader(one_line_rows())
+    try:
+        header = next(reader, None)
+        if header is None:
+            raise CsvError("the CSV is empty: expected a header row")
+        pending[0] = False
+        expected = list(EPISODE_COLUMNS)
+        missing = [c for c in expected if c not in header]
+        if missing:
+            raise CsvError(f"missing column(s) {', '.join(missing)}: expected header {','.join(expected)}")
+        if header[: len(expected)] != expected:
+            raise CsvError(f"wrong header: expected it to start with {','.join(expected)}")
+        cells: list[list[str]] = [[] for _ in expected]
+        first, number = 2, 1
+        for row in reader:
+            pending[0] = False
+            number += 1
+            if len(row) != len(header):
+                raise CsvError(f"row {number} has {len(row)} fields, the header has {len(header)}")
+            for column, cell in zip(cells, row):
+                column.append(cell)
+            if len(cells[0]) >= batch_rows:
+                yield first, _parse_batch(cells, first)
+                cells, first = [[] for _ in expected], number + 1
+    except csv.Error as exc:
+        raise CsvError(f"not a readable CSV file: {exc}") from None
+    if number == 1:
+        raise CsvError("the CSV has a header but no rows")
+    if cells[0]:
+        yield first, _parse_batch(cells, first)
+
+
+def _parse_batch(cells: list[list[str]], first: int) -> dict[str, np.ndarray]:
+    return {name: _parse_column(name, column, first) for name, column in zip(EPISODE_COLUMNS, cells)}
+
+
+def _lines(data, max_bytes: int) -> Iterator[tuple[int, str]]:
+    """(line number, text) of each line, read in blocks; refuses binary, non-UTF-8 and over-long
+    input and anything beyond ``max_bytes`` (checked up front when the size is known)."""
+    handle, size, name = _open(data)
+    if size is not None and size > max_bytes:
+        raise CsvError(f"{name} is {_size(size)}: imports are limited to {_size(max_bytes)}")
+    total, number, buffer, too_long = 0, 0, b"", False
+    with handle if isinstance(data, (str, os.PathLike)) else contextlib.nullcontext():
+        while True:
+            try:
+                block = handle.read(_BLOCK_BYTES)
+            except OSError as exc:
+                raise CsvError(f"cannot read {name}: {exc.strerror or exc}") from None
+            total += len(block)
+            if total > max_bytes:
+                raise CsvError(f"{name} is over {_size(max_bytes)}: imports are limited to {_size(max_bytes)}")
+            if b"\x00" in block:
+                raise CsvError("not a CSV file: it contains binary data")
+            if too_long:  # drain the over-long line (still looking for binary data), then refuse
+                if b"\n" in block or not block:
+                    raise CsvError(f"not an episodes CSV: line {number + 1} is longer than {MAX_LINE_BYTES} bytes")
+                continue
+            buffer += block
+            *complete, buffer = buffer.split(b"\n")
+            for raw in complete:
+                number += 1
+                yield number, _decode(raw, number) + "\n"
+            if len(buffer) > MAX_LINE_BYTES:
+                too_long, buffer = True, b""
+                continue
+            if not block:
+                if buffer:
+                    number += 1
+                    yield number, _decode(buffer, number)
+                return
+
+
+def _decode(raw: bytes, number: int) -> str:
+    if len(raw) > MAX_LINE_BYTES:
+        raise CsvError(f"not an episodes CSV: line {number} is longer than {MAX_LINE_BYTES} bytes")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise CsvError("not a CSV file: it is not UTF-8 text") from None
+    return text.removeprefix("\ufeff") if number == 1 else text
+
+
+def _open(data) -> tuple[BinaryIO, int | None, str]:
+    """A binary stream of ``data`` (bytes, a path, or an open binary file), its size if known."""
+    if isinstance(data, (bytes, bytearray, memoryview)):
+        return io.BytesIO(data), len(data), "the file"
+    if hasattr(data, "read"):
+        size = getattr(data, "size", None)
+        return data, size if isinstance(size, int) else None, "the file"
+    path = Path(data)
+    try:
+        size = path.stat().st_size
+        handle = path.open("rb")
+    except OSError as exc:
+        raise CsvError(f"cannot read {path}: {exc.strerror or exc}") from None
+    return handle, size, str(path)
 
 
 def _size(n_bytes: int) -> str:
@@ -167,36 +274,43 @@ def _size(n_bytes: int) -> str:
     return f"{n_bytes / 2**20:.1f} MiB"
 
 
-def _parse_column(name: str, cells: list[str]) -> np.ndarray:
+def _parse_column(name: str, cells: list[str], first: int) -> np.ndarray:
     if name in _STR_COLUMNS:
-        if any(not c for c in cells):
-            raise CsvError(f"column {name} has an empty value (row {cells.index('') + 2})")
+        if not all(cells):
+            raise CsvError(f"column {name} has an empty value (row {cells.index('') + first})")
         return np.array(cells, dtype=object)
     if name == "beta":
-        return np.array([_to_float(name, c, i) if c else math.nan for i, c in enumerate(cells)])
+        return np.array([_to_float(name, c, i + first) if c else math.nan for i, c in enumerate(cells)])
     if name in _INT_COLUMNS:
-        out = np.array([_to_int(name, c, i) for i, c in enumerate(cells)], dtype=np.int64)
+        out = np.array([_to_int(name, c, i + first) for i, c in enumerate(cells)], dtype=np.int64)
         if name == "truncated" and not np.isin(out, (0, 1)).all():
             raise CsvError("column truncated must be 0 or 1")
         return out
-    return np.array([_to_float(name, c, i) for i, c in enumerate(cells)])
+    return np.array([_to_float(name, c, i + first) for i, c in enumerate(cells)])
 
 
-def _to_int(name: str, cell: str, i: int) -> int:
+def _to_int(name: str, cell: str, row: int) -> int:
     try:
-        return int(cell)
+        value = int(cell)
     except ValueError:
-        raise CsvError(f"column {name}, row {i + 2}: {cell!r} is not an integer") from None
+        raise CsvError(f"column {name}, row {row}: {_shown(cell)} is not an integer") from None
+    if not -(2**63) <= value < 2**63:
+        raise CsvError(f"column {name}, row {row}: {_shown(cell)} is beyond the 64-bit integer range")
+    return value
 
 
-def _to_float(name: str, cell: str, i: int) -> float:
+def _to_float(name: str, cell: str, row: int) -> float:
     try:
         value = float(cell)
     except ValueError:
-        raise CsvError(f"column {name}, row {i + 2}: {cell!r} is not a number") from None
+        raise CsvError(f"column {name}, row {row}: {_shown(cell)} is not a number") from None
     if not math.isfinite(value):
-        raise CsvError(f"column {name}, row {i + 2}: {cell!r} is not a finite number")
+        raise CsvError(f"column {name}, row {row}: {_shown(cell)} is not a finite number")
     return value
+
+
+def _shown(cell: str) -> str:
+    return repr(cell) if len(cell) <= 40 else repr(cell[:40]) + "…"
 
 
 def _check_unique(table: dict) -> None:

@@ -1,8 +1,10 @@
 """The run library: stored runs listed, summarised, exported, imported, deleted and restored.
 
 Everything the ``runs`` CLI and the dashboard's run library page do with the run store, so both
-behave alike. Imports are untrusted input: a file is parsed strictly (:mod:`rlinf.export`),
-checked as a whole, and written all or nothing.
+behave alike. Imports are untrusted input: a file is parsed strictly and in streaming fashion
+(:mod:`rlinf.export`), its values held to the bounds training has, and written in one
+transaction: all or nothing, even if the process is killed. Exports and overlays read the store
+in batches or as bin means, so memory stays bounded whatever a run's size.
 """
 
 from __future__ import annotations
@@ -10,15 +12,15 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import replace
 from datetime import datetime
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
 from rlinf.algorithms import AgentState
-from rlinf.config import ALGOS, TrainConfig
+from rlinf.config import ALGOS, MAX_SEED, ConfigError, TrainConfig
 from rlinf.envs import CellEdit
 from rlinf.export import (
     EPISODE_COLUMNS,
@@ -26,17 +28,23 @@ from rlinf.export import (
     Q_COLUMNS,
     CsvError,
     concat,
-    read_episodes_csv,
+    csv_chunks,
+    episode_batches,
     to_csv_text,
     writable_target,
     write_csv,
 )
 from rlinf.history import History
-from rlinf.store import RunRecord, RunStore
+from rlinf.ids import IdError, check_label, check_run_id
+from rlinf.mdp import EnvError
+from rlinf.store import DuplicateRow, Importer, RunRecord, RunStore
 from rlinf.training import Run, build_world, hyper_of, q_table, train
 
-CONTINUABLE = ("interrupted", "stopped")
-"""Statuses a stored run can be continued from."""
+CONTINUABLE = ("interrupted", "stopped", "error")
+"""Statuses a stored run can be continued from (an ``error`` run, e.g. a locked store or a full
+disk, still has a consistent last chunk; :func:`restore_run` checks that it does)."""
+OVERLAY_POINTS = 2000
+"""Most episodes per seed an overlay reads; longer runs are read as means over bins."""
 TWEAK_FIELDS = {"alpha": ("alpha",), "beta": ("beta",), "epsilon": ("eps_start", "eps_end")}
 """Stored parameter events and the Hyper fields they set (ε: constant from then on)."""
 SORT_KEYS = ("created", "label", "env", "algo", "beta", "episodes_done", "status")
@@ -49,7 +57,8 @@ class LibraryError(ValueError):
 
 
 def open_store(path: str | os.PathLike | None = None) -> RunStore:
-    """The run store at ``path`` ($RLINF_DB or the per-user default), cut-off runs marked."""
+    """The run store at ``path`` ($RLINF_DB or the per-user default), cut-off runs marked (a
+    read-only store is opened for reading)."""
     store = RunStore(path or RunStore.default_path())
     store.mark_interrupted()
     return store
@@ -184,11 +193,46 @@ def load_histories(store: RunStore, run_ids: Sequence[str]) -> dict[str, History
     return {run_id: found.get(run_id) or History(int(r.config["seeds"]), 1) for run_id, r in records.items()}
 
 
+def overlay_history(store: RunStore, run_id: str, max_points: int = OVERLAY_POINTS) -> tuple[History, int]:
+    """A stored run's curve for an overlay and its stride: the full History when the run has at
+    most ``max_points`` episodes, else means over bins of ``stride`` episodes (one History column
+    per bin, computed in SQLite), so a run of any size costs seeds x max_points values."""
+    record = _record(store, run_id)
+    done = record.episodes_done
+    stride = max(1, math.ceil(done / max_points))
+    if stride == 1:
+        return load_histories(store, [run_id])[run_id], 1
+    bins = store.episode_bins(run_id, stride)
+    seeds = np.unique(bins["seed"])
+    n = int(done // stride)  # whole bins only: every seed has all of them
+    keep = bins["bin"] < n
+    h = History(len(seeds), n)
+    shape = (len(seeds), n)
+    if keep.sum() != len(seeds) * n:
+        raise LibraryError(f"run {run_id!r}: its stored rows do not cover {done} episodes of every seed")
+    h.returns[:, :n] = bins["return"][keep].reshape(shape)
+    h.lengths[:, :n] = np.rint(bins["length"][keep]).astype(np.int64).reshape(shape)
+    h.truncated[:, :n] = bins["truncated"][keep].reshape(shape) >= 0.5
+    h.entropy[:, :n] = bins["entropy"][keep].reshape(shape)
+    for name in ("epsilon", "alpha", "beta", "world_rev"):
+        getattr(h, name)[:n] = bins[name][keep][:n]
+    h.n = n
+    return h, stride
+
+
 # ---------------------------------------------------------------- export
-def episodes_csv(store: RunStore, run_ids: Sequence[str]) -> str:
-    """The runs' rows in the episodes-CSV contract, runs in the given order."""
+def episodes_csv_chunks(store: RunStore, run_ids: Sequence[str]) -> Iterator[str]:
+    """The runs' rows in the episodes-CSV contract, runs in the given order, as text chunks of
+    at most a batch of rows each (bounded memory)."""
     run_ids = _existing(store, run_ids)
-    return to_csv_text(EPISODE_COLUMNS, store.episodes(run_ids))
+    tables = ({c: batch[c] for c in EPISODE_COLUMNS} for batch in store.iter_episodes(run_ids))
+    return csv_chunks(EPISODE_COLUMNS, tables)
+
+
+def episodes_csv(store: RunStore, run_ids: Sequence[str]) -> str:
+    """The runs' rows in the episodes-CSV contract as one text (small selections; files and
+    downloads use :func:`episodes_csv_chunks`)."""
+    return "".join(episodes_csv_chunks(store, run_ids))
 
 
 def q_csv(store: RunStore, run_ids: Sequence[str]) -> str:
@@ -207,103 +251,143 @@ def q_csv(store: RunStore, run_ids: Sequence[str]) -> str:
 
 def export_runs(store: RunStore, run_ids: Sequence[str], out: str | os.PathLike,
                 q_out: str | os.PathLike | None = None) -> None:  # fmt: skip
-    """Write the runs' episodes CSV (and Q-table CSV); both are built before either is written."""
+    """Write the runs' episodes CSV as it is read (and the Q-table CSV, checked before the
+    episodes are written); each file appears whole or not at all."""
     for target in (out, q_out):
         if target is not None:
             writable_target(target)
-    episodes = episodes_csv(store, run_ids)
     q = q_csv(store, run_ids) if q_out is not None else None
-    write_csv(out, episodes)
+    write_csv(out, episodes_csv_chunks(store, run_ids))
     if q_out is not None:
         write_csv(q_out, q)
 
 
 # ---------------------------------------------------------------- import
-def import_csv(store: RunStore, data: bytes | str | os.PathLike, *,
+def import_csv(store: RunStore, data: bytes | str | os.PathLike | BinaryIO, *,
                max_bytes: int = MAX_IMPORT_BYTES) -> list[str]:  # fmt: skip
     """Import every run of an episodes CSV exported earlier, all or nothing; return their ids.
 
-    Each run's config is rebuilt from its rows (env, algo, seeds, episodes, and α, γ, β, ε of
-    its first episode); its status is ``imported``.
+    The file is read in batches straight into one store transaction. Each run's config is
+    rebuilt from its rows (env, algo, seeds, episodes, and α, γ, β, ε of its first episode) and
+    validated like a training config; its status is ``imported``.
     """
-    table = read_episodes_csv(data, max_bytes=max_bytes)
-    runs = [(run_id, rows, _imported_config(run_id, rows)) for run_id, rows in _split_runs(table)]
-    taken = [run_id for run_id, _, _ in runs if _exists(store, run_id)]
-    if taken:
-        raise LibraryError(
-            f"run(s) {', '.join(map(repr, taken))} already in the run store: delete them "
-            "first, or change their run_id in the file; nothing was imported"
-        )
-    done: list[str] = []
+
+    def feed(imp: Importer) -> list[str]:
+        runs: dict[str, tuple[str, str]] = {}
+        for first, batch in episode_batches(data, max_bytes=max_bytes):
+            _check_values(batch, first)
+            ids = batch["run_id"]
+            for run_id in dict.fromkeys(ids.tolist()):
+                where = np.flatnonzero(ids == run_id)
+                rows = {k: v[where] for k, v in batch.items()}
+                if run_id not in runs:
+                    runs[run_id] = _new_import(imp, run_id, rows)
+                for j, name in enumerate(("env", "algo")):
+                    others = set(rows[name].tolist()) - {runs[run_id][j]}
+                    if others:
+                        values = ", ".join(sorted(others | {runs[run_id][j]}))
+                        raise CsvError(f"run {run_id}: column {name} has several values ({values})")
+                try:
+                    imp.add_rows(run_id, rows)
+                except DuplicateRow as dup:
+                    raise CsvError(f"duplicate row {first + int(where[dup.index])}: run {run_id}, "
+                                   f"seed {dup.seed}, episode {dup.episode}") from None  # fmt: skip
+        worlds: dict[str, None] = {}
+        for run_id, (env, algo) in runs.items():
+            config, done = _imported_config(imp, run_id, env, algo, worlds)
+            imp.finish(run_id, config, done)
+        return list(runs)
+
+    return store.import_runs(feed)
+
+
+def _new_import(imp: Importer, run_id: str, rows: dict[str, np.ndarray]) -> tuple[str, str]:
+    """Check a run id met for the first time and record the run; its (env, algo)."""
     try:
-        for run_id, rows, config in runs:
-            store.import_rows(run_id, config, rows)
-            done.append(run_id)
-    except BaseException:
-        store.delete(done)
-        raise
-    return done
+        check_run_id(run_id)
+    except IdError as exc:
+        raise CsvError(f"column run_id: {exc}") from None
+    if imp.exists(run_id):
+        raise LibraryError(
+            f"run(s) {run_id!r} already in the run store: delete them first, or change their run_id "
+            "in the file; nothing was imported"
+        )
+    env, algo = rows["env"][0], rows["algo"][0]
+    _check_name("env", env)
+    if algo not in ALGOS:
+        raise CsvError(f"run {run_id}: unknown algo {_shown(algo)}; expected one of {', '.join(ALGOS)}")
+    imp.create(run_id, {"env": env, "algo": algo, "seeds": 0, "seed": 0, "episodes": 0})
+    return env, algo
 
 
-def _split_runs(table: dict[str, np.ndarray]) -> list[tuple[str, dict[str, np.ndarray]]]:
-    ids = table["run_id"]
-    out = []
-    for run_id in dict.fromkeys(ids.tolist()):
-        rows = {k: v[ids == run_id] for k, v in table.items()}
-        order = np.lexsort((rows["episode"], rows["seed"]))
-        out.append((run_id, {k: v[order] for k, v in rows.items()}))
-    return out
+def _check_values(batch: dict[str, np.ndarray], first: int) -> None:
+    """Every row's values within the bounds training has; CsvError naming the first bad row."""
+    beta = batch["beta"]
+    checks = (
+        ("seed", (batch["seed"] >= 0) & (batch["seed"] <= MAX_SEED), f"in 0..{MAX_SEED}"),
+        ("episode", batch["episode"] >= 0, ">= 0"),
+        ("length", batch["length"] >= 0, ">= 0"),
+        ("world_rev", batch["world_rev"] >= 0, ">= 0"),
+        ("alpha", (batch["alpha"] > 0) & (batch["alpha"] <= 1), "in (0, 1]"),
+        ("gamma", (batch["gamma"] >= 0) & (batch["gamma"] <= 1), "in [0, 1]"),
+        ("epsilon", (batch["epsilon"] >= 0) & (batch["epsilon"] <= 1), "in [0, 1]"),
+        ("beta", np.isnan(beta) | (beta > 0), "> 0 (or empty)"),
+    )
+    for name, ok, bound in checks:
+        if not ok.all():
+            i = int(np.flatnonzero(~ok)[0])
+            raise CsvError(f"column {name}, row {first + i}: {batch[name][i]} is not {bound}")
+    for value in np.unique(beta[~np.isnan(beta)]):  # the same β bounds as training
+        try:
+            TrainConfig(algo="soft", beta=float(value)).validate()
+        except ConfigError as exc:
+            i = int(np.flatnonzero(beta == value)[0])
+            raise CsvError(f"column beta, row {first + i}: {exc}") from None
 
 
-def _imported_config(run_id: str, rows: dict[str, np.ndarray]) -> dict[str, Any]:
-    """A run's config rebuilt from its rows; CsvError if the rows do not form one run."""
-    _check_name("run_id", run_id)
-    config: dict[str, Any] = {}
-    for name in ("env", "algo"):
-        values = set(rows[name].tolist())
-        if len(values) > 1:
-            raise CsvError(f"run {run_id}: column {name} has several values ({', '.join(sorted(values))})")
-        config[name] = values.pop()
-        _check_name(name, config[name])
-    if config["algo"] not in ALGOS:
-        raise CsvError(f"run {run_id}: unknown algo {config['algo']!r}; expected one of {', '.join(ALGOS)}")
-    seeds, counts = np.unique(rows["seed"], return_counts=True)
-    if seeds.min() < 0:
-        raise CsvError(f"run {run_id}: seed {seeds.min()} is negative")
-    for seed, count in zip(seeds.tolist(), counts.tolist()):
-        episodes = rows["episode"][rows["seed"] == seed]
-        if count != counts[0] or not np.array_equal(episodes, np.arange(count)):
+def _imported_config(imp: Importer, run_id: str, env: str, algo: str, worlds: dict[str, None]) -> tuple[dict[str, Any], int]:
+    """A run's config rebuilt from its stored rows, validated like training's, and its episodes
+    per seed; CsvError if the rows do not form one run."""
+    spans = imp.seed_spans(run_id)
+    seed0, count0 = spans[0][0], spans[0][1]
+    for seed, count, lo, hi in spans:
+        if count != count0 or lo != 0 or hi != count - 1:
             raise CsvError(
-                f"run {run_id}: seed {seed} has episodes {_span(episodes)} but seed {seeds[0]} has "
-                f"0..{counts[0] - 1}; every seed needs the same episodes 0..n-1"
+                f"run {run_id}: seed {seed} has episodes {lo}..{hi} ({count} rows) but seed {seed0} has "
+                f"0..{count0 - 1}; every seed needs the same episodes 0..n-1"
             )
-    if (rows["length"] < 0).any():
-        raise CsvError(f"run {run_id}: column length has a negative value")
-    first = {k: v[0].item() for k, v in rows.items() if k in ("alpha", "gamma", "beta", "epsilon")}
-    config.update(seeds=int(seeds.size), seed=int(seeds[0]), episodes=int(counts[0]),
-                  alpha=first["alpha"], gamma=first["gamma"], eps_start=first["epsilon"],
-                  eps_end=rows["epsilon"][int(counts[0]) - 1].item())  # fmt: skip
-    if not math.isnan(first["beta"]):
+    first, last = imp.row(run_id, seed0, 0), imp.row(run_id, seed0, count0 - 1)
+    config: dict[str, Any] = {"env": env, "algo": algo, "seeds": len(spans), "seed": seed0, "episodes": count0,
+                              "alpha": first["alpha"], "gamma": first["gamma"], "eps_start": first["epsilon"],
+                              "eps_end": last["epsilon"]}  # fmt: skip
+    if first["beta"] is not None:
         config["beta"] = first["beta"]
-    return config
+    try:
+        TrainConfig.from_dict(config).validate()
+        if env not in worlds:
+            build_world(TrainConfig(env=env))
+            worlds[env] = None
+    except (ConfigError, EnvError) as exc:
+        raise CsvError(f"run {run_id}: {exc}") from None
+    return config, count0
 
 
 def _check_name(column: str, value: str) -> None:
     if len(value) > _MAX_NAME or not value.isprintable():
-        shown = value[:40].encode("unicode_escape").decode()
-        raise CsvError(f"column {column}: {shown!r} is not a plain name of at most {_MAX_NAME} characters")
+        raise CsvError(f"column {column}: {_shown(value)} is not a plain name of at most {_MAX_NAME} characters")
 
 
-def _span(episodes: np.ndarray) -> str:
-    return f"{episodes.min()}..{episodes.max()} ({episodes.size} rows)"
+def _shown(value: str) -> str:
+    return repr(value[:40].encode("unicode_escape").decode())
 
 
 # ---------------------------------------------------------------- changes
 def rename_run(store: RunStore, run_id: str, label: str) -> None:
-    """Set a run's label (one line, at most 200 characters)."""
-    label = label.strip()
-    if len(label) > _MAX_NAME or not label.isprintable():
-        raise LibraryError(f"a label must be one line of at most {_MAX_NAME} characters")
+    """Set a run's label (one printable line, at most 200 characters)."""
+    try:
+        label = check_label(label)
+    except IdError as exc:
+        raise LibraryError(str(exc)) from None
     _record(store, run_id)
     store.rename(run_id, label)
 
@@ -353,7 +437,8 @@ def restore_run(store: RunStore, run_id: str) -> Run:
     record = _record(store, run_id)
     if record.status not in CONTINUABLE:
         raise LibraryError(
-            f"run {run_id!r} is {record.status}: only {' or '.join(CONTINUABLE)} runs can be continued"
+            f"run {run_id!r} is {record.status}: only {', '.join(CONTINUABLE[:-1])} or {CONTINUABLE[-1]} "
+            "runs can be continued"
         )
     if record.episodes_done >= int(record.config["episodes"]):
         raise LibraryError(f"run {run_id!r} has already trained all its episodes")
@@ -380,6 +465,11 @@ def restore_run(store: RunStore, run_id: str) -> Run:
     agent = AgentState(q=state.q, rng=state.rng, visits=state.visits, episode=state.episodes_done)
     return Run(config=config, run_id=run_id, mdp=mdp, hyper=hyper, state=agent, history=history,
                world_rev=len(edits), events=events)  # fmt: skip
+
+
+def world_config(store: RunStore, run_id: str) -> TrainConfig:
+    """The config of a stored run with every world edit it has seen, i.e. the world it trains on now."""
+    return _world_config(store, _record(store, run_id))[0]
 
 
 def _world_config(store: RunStore, record: RunRecord) -> tuple[TrainConfig, list[CellEdit]]:

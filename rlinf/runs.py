@@ -14,14 +14,27 @@ snapshotted for ``idle_timeout`` seconds, paused or not, stops itself, keeping w
 
 A failing run store never stops training: the run says it is unsaved, and the next chunk that
 can be saved writes everything missed, so the store never has holes.
+
+Ownership: every run has an unguessable capability, :attr:`LiveRun.token`, that only the caller
+of :meth:`RunManager.start` / :meth:`RunManager.continue_run` receives; control through the
+manager (:meth:`RunManager.control`, :meth:`RunManager.remove`) needs it, and a session's share
+of the cap (``max_per_session``) is counted by the tokens it presents. Long jobs that train
+in-line (β sweeps, fine-tuning) hold a :class:`Slot` so they count against both caps too.
+
+Shutdown: when the process ends (Ctrl-C or SIGTERM of the server), every run stops at a chunk
+boundary, is saved and is marked ``interrupted``, so it can be continued after a restart.
 """
 
 from __future__ import annotations
 
+import atexit
+import hmac
 import json
 import secrets
 import threading
 import time
+import weakref
+from collections.abc import Collection
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
@@ -30,6 +43,8 @@ from rlinf.algorithms import AgentState, Hyper, train_chunk
 from rlinf.config import TrainConfig
 from rlinf.envs import CellEdit
 from rlinf.history import History
+from rlinf.ids import check_run_id
+from rlinf.labels import default_label, run_label
 from rlinf.library import restore_run
 from rlinf.mdp import TabularMDP
 from rlinf.training import Run, build_world, episode_table, q_table
@@ -46,8 +61,40 @@ UNSAVED = "not saved to the run store: "
 """How the warning of a run whose store writes fail begins (cleared once a write catches up)."""
 
 
+SHUTDOWN_TIMEOUT_S = 10.0
+"""How long the process waits at exit for runs to save their last chunk."""
+
+
 class CapacityError(RuntimeError):
-    """The server-wide cap on concurrent runs is reached."""
+    """The server-wide cap on concurrent runs, or this session's share of it, is reached."""
+
+
+class NotOwnerError(PermissionError):
+    """A control request for a run without its capability: the run is read-only to the caller."""
+
+
+def _new_token() -> str:
+    return secrets.token_urlsafe(18)
+
+
+class Slot:
+    """A training slot held by work that is not a LiveRun (a β sweep, a fine-tuning): counted
+    against the server cap and its session's share until released."""
+
+    def __init__(self, manager: RunManager, what: str) -> None:
+        self.token = _new_token()
+        """The slot's capability: counts towards the share of the session that holds it."""
+        self.what = what
+        self._manager = manager
+        self.revoked = False
+        """The server is shutting down: the work should stop at its next check."""
+
+    def keep_going(self) -> bool:
+        """False once the slot was revoked: an ``on_chunk``-style callback (False stops)."""
+        return not self.revoked
+
+    def release(self) -> None:
+        self._manager._release(self)
 
 
 @dataclass(frozen=True)
@@ -67,7 +114,9 @@ class Snapshot:
     mdp: TabularMDP
     events: tuple[dict, ...]
     world_rev: int
-    steps_per_s: float
+    steps_per_s: float | None
+    """Agent-steps per second of kernel time, None until a chunk after the first (which may
+    include loading the compiled kernel) has been timed."""
 
     @property
     def episodes_done(self) -> int:
@@ -87,7 +136,8 @@ class LiveRun:
 
     def __init__(self, run: Run, label: str, manager: "RunManager", throttle: float | None = None):
         self.run_id = run.run_id
-        self.label = label
+        self.custom_label = label
+        """The name the user gave the run ('' for none): labels add what changed since."""
         self.config0 = run.config
         """The config the run started from (later world edits are events, not config)."""
         self._run = run
@@ -99,13 +149,17 @@ class LiveRun:
         self._edit_lock = threading.Lock()  # serialises edit_cell: each edit is checked after the last
         self._cancel = np.zeros(1, dtype=np.uint8)  # set: the kernel drops the chunk in flight
         self._stop = False
+        self._interrupted = False  # stopped by the process ending: the run ends "interrupted"
         self._paused = False
+        self.token = _new_token()
+        """The run's capability (see the module docstring); never derive it from the run id."""
         self.status = "running"
         self.error: str | None = None
         self.warning: str | None = None
         self.throttle = throttle
         self.last_seen = time.monotonic()
-        self._rate = 0.0
+        self._rate: float | None = None
+        self._timed_chunks = 0
         self.in_store = False
         """The run store has this run (created, or continued from it)."""
         self.saved_episodes = 0
@@ -137,6 +191,12 @@ class LiveRun:
         """Ask the run to stop; it ends within about a thousand steps (returns at once)."""
         with self._lock:
             self._stop = True
+            self._interrupt()
+
+    def interrupt(self) -> None:
+        """Stop at once as if the process were killed: the run ends ``interrupted`` (continuable)."""
+        with self._lock:
+            self._stop = self._interrupted = True
             self._interrupt()
 
     @property
@@ -213,7 +273,8 @@ class LiveRun:
         for name in ("epsilon", "alpha", "beta", "world_rev"):
             setattr(history, name, getattr(run.history, name)[: history.n])
         self._published = Snapshot(
-            run_id=run.run_id, label=self.label, config=run.config, status=self.status,
+            run_id=run.run_id, label=run_label(self.config0, run.events, self.custom_label),
+            config=run.config, status=self.status,
             error=self.error, warning=self.warning, hyper=run.hyper, history=history,
             q=run.state.q.copy(), visits=run.state.visits.copy(), mdp=run.mdp,
             events=tuple(run.events), world_rev=run.world_rev, steps_per_s=self._rate,
@@ -255,6 +316,8 @@ class LiveRun:
                 with self._lock:
                     while self._paused and not self._stop and not self._manager.is_idle(self):
                         self._wake.wait(0.5)
+                    if not threading.main_thread().is_alive():  # the process is ending
+                        self._stop = self._interrupted = True
                     if self._stop or run.episodes_done >= target:
                         break
                     if self._manager.is_idle(self):
@@ -277,18 +340,24 @@ class LiveRun:
                 seconds_per_episode = max(elapsed / n, 1e-6)
                 with self._lock:
                     run.history.append(chunk, hyper, run.world_rev)
-                    self._rate = chunk.steps / max(elapsed, 1e-9)
+                    self._timed_chunks += 1
+                    if self._timed_chunks > 1:  # the first may have loaded the compiled kernel
+                        self._rate = chunk.steps / max(elapsed, 1e-9)
                     self._publish()
                 self._manager.save_chunk(self)
                 if self.throttle:
                     with self._lock:
                         self._wake.wait_for(lambda: self._cancel[0], max(0.0, n / self.throttle - elapsed))
             with self._lock:
-                self.status = "done" if run.episodes_done >= target else "stopped"
+                ended = "interrupted" if self._interrupted else "stopped"
+                self.status = "done" if run.episodes_done >= target else ended
                 self._publish()
         except Exception as exc:  # a failing run shows its error and takes nothing else down
             with self._lock:
-                self.status, self.error = "error", f"{type(exc).__name__}: {exc}"
+                if self._interrupted or not threading.main_thread().is_alive():  # the kernel's pool is gone
+                    self.status = "interrupted"
+                else:
+                    self.status, self.error = "error", f"{type(exc).__name__}: {exc}"
                 self._publish()
         self._manager.save_chunk(self, final=True)
         self._manager.save_status(self)
@@ -297,25 +366,35 @@ class LiveRun:
 class RunManager:
     """Process-wide owner of live runs, with a cap and an idle timeout; optionally persisted."""
 
-    def __init__(self, *, max_active: int = 8, idle_timeout: float = 600.0, store=None):
+    def __init__(self, *, max_active: int = 8, idle_timeout: float = 600.0, store=None,
+                 max_per_session: int | None = None):  # fmt: skip
         self.max_active = max_active
+        self.max_per_session = max_per_session
+        """A session's share of ``max_active`` (None: no share, only the server cap)."""
         self.idle_timeout = idle_timeout
         self.store = store
         self._runs: dict[str, LiveRun] = {}
+        self._slots: dict[str, Slot] = {}
         self._lock = threading.Lock()
+        self.closing = False
+        """The process is ending: nothing new starts."""
+        _MANAGERS.add(self)
 
     def start(self, config: TrainConfig, *, label: str = "", run_id: str | None = None,
-              throttle: float | None = None) -> LiveRun:  # fmt: skip
-        """Validate, build and start a run; CapacityError when the cap is reached, ValueError
-        for a run id already in use (nothing is started then)."""
+              throttle: float | None = None, session: Collection[str] = ()) -> LiveRun:  # fmt: skip
+        """Validate, build and start a run; CapacityError when the cap (or the share of the
+        session holding the tokens ``session``) is reached, ValueError for a bad run id or one
+        already in use (nothing is started then). The caller keeps the returned run's ``token``."""
         config.validate()
+        if run_id is not None:
+            check_run_id(run_id)
         with self._lock:  # fail fast, before building the world
             self._forget_idle()
-            self._check_capacity("start again")
+            self._check_capacity("start again", session)
         run = Run.start(config, run_id or f"{config.default_run_id()}-{secrets.token_hex(3)}")
-        live = LiveRun(run, label or _default_label(config), self, throttle)
+        live = LiveRun(run, label, self, throttle)
         with self._lock:  # checked again and taken at once: concurrent starts cannot pass the cap
-            self._check_capacity("start again")
+            self._check_capacity("start again", session)
             if run.run_id in self._runs:
                 raise ValueError(f"run id {run.run_id!r} is already in use here; choose another")
             self._runs[live.run_id] = live
@@ -338,23 +417,63 @@ class RunManager:
             if not live.alive and self.is_idle(live):
                 del self._runs[run_id]
 
-    def free_slots(self) -> int:
-        """How many more runs may start now."""
+    def free_slots(self, session: Collection[str] | None = None) -> int:
+        """How many more runs may start now (for the session holding these tokens, if given)."""
         with self._lock:
-            return self.max_active - self._holding()
+            free = self.max_active - self._holding()
+            if session is not None and self.max_per_session is not None:
+                free = min(free, self.max_per_session - self._holding(set(session)))
+            return max(0, free)
 
-    def _holding(self) -> int:
-        """Runs holding a training slot (lock held): running or paused, and not asked to stop."""
-        return sum(r.status in ACTIVE and not r.stopping for r in self._runs.values())
+    def _holding(self, tokens: Collection[str] | None = None) -> int:
+        """Training slots taken (lock held): runs running or paused and not asked to stop, and
+        slots; only those whose token is in ``tokens`` if given."""
+        runs = [r for r in self._runs.values() if r.status in ACTIVE and not r.stopping]
+        taken = [r.token for r in runs] + list(self._slots)
+        return len(taken) if tokens is None else sum(t in tokens for t in taken)
 
-    def _check_capacity(self, then: str) -> None:
-        """CapacityError if no slot is free (lock held)."""
+    def _check_capacity(self, then: str, session: Collection[str] = ()) -> None:
+        """CapacityError if no slot is free, or the session's share is used up (lock held)."""
+        if self.closing:
+            raise CapacityError("the server is shutting down: nothing new can start")
         active = self._holding()
         if active >= self.max_active:
             raise CapacityError(f"{active} runs are already training (this server's cap is "
                                 f"{self.max_active}): stop or wait for one, then {then}")  # fmt: skip
+        share = self.max_per_session
+        if share is not None and self._holding(set(session)) >= share:
+            raise CapacityError(f"this session already trains {share} runs or jobs, its share of this "
+                                f"server's {self.max_active} slots: stop or wait for one, then {then}")  # fmt: skip
 
-    def continue_run(self, run_id: str) -> LiveRun:
+    def take_slot(self, what: str, session: Collection[str] = ()) -> Slot:
+        """A slot for in-line training work (``what`` says which, e.g. "β sweep"); CapacityError
+        when none is free. Release it (``slot.release()``) when the work ends, however it ends."""
+        with self._lock:
+            self._check_capacity(f"run the {what}", session)
+            slot = Slot(self, what)
+            self._slots[slot.token] = slot
+            return slot
+
+    def _release(self, slot: Slot) -> None:
+        with self._lock:
+            self._slots.pop(slot.token, None)
+
+    def owns(self, run_id: str, tokens: Collection[str]) -> bool:
+        """Whether one of ``tokens`` is the capability of the live run ``run_id``."""
+        live = self.get(run_id)
+        return live is not None and any(hmac.compare_digest(live.token, t) for t in tokens if isinstance(t, str))
+
+    def control(self, run_id: str, token: str) -> LiveRun:
+        """The live run ``run_id`` for pause/resume/stop/set_params/edit_cell, given its token;
+        NotOwnerError for a wrong token (the run is read-only then), KeyError if it is not live."""
+        live = self.get(run_id)
+        if live is None:
+            raise KeyError(f"run {run_id!r} is not training in this server")
+        if not self.owns(run_id, [token]):
+            raise NotOwnerError(f"run {run_id!r} was started by another session: it is read-only here")
+        return live
+
+    def continue_run(self, run_id: str, *, session: Collection[str] = ()) -> LiveRun:
         """Train a stored interrupted or stopped run to its end, appending to the same stored run.
 
         It resumes from its last saved chunk (Q, RNG, visits, tweaks, world edits), so a run
@@ -366,10 +485,10 @@ class RunManager:
             running = self._runs.get(run_id)
             if running is not None and running.alive:
                 raise ValueError(f"run {run_id!r} is already training here")
-            self._check_capacity("continue")
+            self._check_capacity("continue", session)
             run = restore_run(self.store, run_id)
-            label = self.store.get_run(run_id).label or _default_label(run.config)
-            live = LiveRun(run, label, self)
+            stored = self.store.get_run(run_id).label
+            live = LiveRun(run, "" if stored == default_label(run.config) else stored, self)
             live.in_store, live.saved_episodes = True, run.episodes_done
             self.store.set_status(run_id, "running")
             self._runs[run_id] = live
@@ -388,8 +507,11 @@ class RunManager:
         """Runs running or paused (including any asked to stop that have not ended yet)."""
         return [r for r in self.runs() if r.status in ACTIVE]
 
-    def remove(self, run_id: str) -> None:
-        """Stop a run and forget it (its stored record stays)."""
+    def remove(self, run_id: str, token: str) -> None:
+        """Stop a run and forget it (its stored record stays); NotOwnerError without its token."""
+        if self.get(run_id) is None:
+            return
+        self.control(run_id, token)
         with self._lock:
             live = self._runs.pop(run_id, None)
         if live is not None:
@@ -400,6 +522,19 @@ class RunManager:
             live.stop()
         for live in self.runs():
             live.join(timeout)
+
+    def shutdown(self, timeout: float = SHUTDOWN_TIMEOUT_S) -> None:
+        """The process is ending: refuse new work, revoke slots, stop every run at a chunk
+        boundary as ``interrupted`` (saved, continuable) and wait up to ``timeout`` for them."""
+        with self._lock:
+            self.closing = True
+            for slot in self._slots.values():
+                slot.revoked = True
+        for live in self.runs():
+            live.interrupt()
+        deadline = time.monotonic() + timeout
+        for live in self.runs():
+            live.join(max(0.0, deadline - time.monotonic()))
 
     def is_idle(self, live: LiveRun) -> bool:
         return time.monotonic() - live.last_seen > self.idle_timeout
@@ -422,7 +557,7 @@ class RunManager:
             self._store_call(live, self.store.set_status, live.run_id, live.status, live.error)
 
     def _create(self, live: LiveRun) -> None:
-        self.store.create_run(live.run_id, live.config0.to_dict(), label=live.label)
+        self.store.create_run(live.run_id, live.config0.to_dict(), label=live.custom_label or default_label(live.config0))
         live.in_store = True
 
     def _append(self, live: LiveRun) -> None:
@@ -457,10 +592,14 @@ class RunManager:
         return True
 
 
-def _default_label(config: TrainConfig) -> str:
-    names = {"q": "Q-learning", "sarsa": "SARSA", "expected_sarsa": "Expected SARSA", "soft": "Soft Q"}
-    beta = f" β={config.beta:g}" if config.uses_beta else ""
-    return f"{names[config.algo]}{beta}"
+_MANAGERS: weakref.WeakSet[RunManager] = weakref.WeakSet()
+
+
+@atexit.register
+def _shutdown_managers() -> None:
+    """At exit (after Ctrl-C or SIGTERM of the server too), leave every live run interrupted."""
+    for manager in list(_MANAGERS):
+        manager.shutdown()
 
 
 def warm_up() -> None:

@@ -23,6 +23,13 @@ process still holds the removed file's ``-wal``/``-shm``; until then the open is
 SQLite would mix the old and new files (https://sqlite.org/howtocorrupt.html#unlink). (If the
 ``-wal``/``-shm`` were deleted too while another process has the store open, nothing can tell:
 do not delete a store that is in use.)
+
+Read-only: a store whose file cannot be written is opened read-only, so listing, showing and
+exporting work; every write then fails with a :class:`StoreError` saying so.
+
+Sizes: rows go in and out in batches of :data:`BATCH_ROWS` (:meth:`RunStore.iter_episodes`,
+:meth:`RunStore.episode_bins`, :meth:`RunStore.import_runs`), so memory stays bounded whatever a
+run's size; an import is one transaction, so a killed import leaves nothing behind.
 """
 
 from __future__ import annotations
@@ -41,9 +48,12 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from itertools import repeat
 from typing import Any, TypeVar
+from urllib.parse import quote
 
 import numpy as np
 import platformdirs
+
+from rlinf.ids import check_run_id
 
 try:
     import fcntl
@@ -66,6 +76,8 @@ _INT_COLUMNS = frozenset({"seed", "episode", "length", "truncated", "world_rev"}
 _RUN_COLUMNS = frozenset({"run_id", "env", "algo"})
 _STATE_ARRAYS = ("q", "rng", "visits")
 _BUSY_TIMEOUT_S = 5.0
+BATCH_ROWS = 50_000
+"""Rows moved between SQLite and numpy at a time."""
 _SHM_DMS_BYTE = 128  # SQLite holds a shared lock on this byte of -shm while the file is in use.
 
 _SCHEMA = (
@@ -113,12 +125,28 @@ _SELECT_ROWS = (
     "world_rev FROM episodes WHERE run_id = ? ORDER BY seed, episode"
 )
 _INSERT_ROW = "INSERT INTO episodes VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
+_BIN_COLUMNS = ("seed", "bin", "return", "length", "truncated", "entropy", "epsilon", "alpha", "beta", "world_rev")
+_SELECT_BINS = (
+    'SELECT seed, episode / ?1 AS bin, AVG("return"), AVG(length), AVG(truncated), AVG(entropy), '
+    "AVG(epsilon), AVG(alpha), AVG(beta), AVG(world_rev) FROM episodes WHERE run_id = ?2 "
+    "GROUP BY seed, bin ORDER BY seed, bin"
+)
 
 T = TypeVar("T")
 
 
 class StoreError(RuntimeError):
     """The store file cannot be used (read-only, removed, full, not a database, ...); one line."""
+
+
+class DuplicateRow(ValueError):
+    """A write would store a (seed, episode) of a run twice; nothing of that write was saved."""
+
+    def __init__(self, run_id: str, index: int, seed: int, episode: int) -> None:
+        super().__init__(f"run {run_id!r} would have seed {seed} episode {episode} twice (each (seed, "
+                         "episode) row must be unique); nothing of this write was saved")  # fmt: skip
+        self.index, self.seed, self.episode = index, seed, episode
+        """Position of the offending row among the rows written, and its key."""
 
 
 @dataclass(frozen=True)
@@ -193,11 +221,19 @@ class RunStore:
         self._inherited: list[tuple[threading.local, weakref.WeakSet[_Conn]]] = []
         self._closed = False
         self._identity: tuple[int, int] | None = None
+        self.read_only = False
+        """The file cannot be written: reads work, writes raise StoreError."""
         self._make_parent()
         with self._creation_lock():
             if not self.path.exists():
                 self._prepare_fresh_file()
-            self._run(self._create_schema, write=True, wal=True)
+            try:
+                self._run(self._create_schema, write=True, wal=True)
+            except StoreError:
+                if not self.path.is_file() or os.access(self.path, os.W_OK):
+                    raise
+                self.read_only = True
+                self._run(self._check_schema)
         self._identity = self._file_identity()
         _OPEN_STORES.add(self)
 
@@ -260,24 +296,19 @@ class RunStore:
 
         self._run(txn, write=True)
 
-    def import_rows(
-        self, run_id: str, config: dict, rows: dict[str, np.ndarray], *, label: str = ""
-    ) -> None:
-        """Create an ``imported`` run with its rows in one transaction; duplicates write nothing."""
-        columns = _row_columns(rows)
-        config = dict(config)
-        seeds, counts = np.unique(columns["seed"], return_counts=True)
-        config.setdefault("seeds", int(seeds.size))
-        config.setdefault("seed", int(seeds.min()) if seeds.size else 0)
-        config.setdefault("episodes", int(counts.max()) if seeds.size else 0)
-        config_json = _config_json(config)
-        episodes_done = int(counts.min()) if seeds.size else 0
+    def import_runs(self, feed: Callable[[Importer], T]) -> T:
+        """Run ``feed(importer)`` in one write transaction: the runs it creates are committed
+        together, or (on any error, or a killed process) not at all. Holds the write lock while
+        it runs, so other writers wait (up to the store's timeout)."""
+        calls = []
 
-        def txn(conn: sqlite3.Connection) -> None:
-            self._insert_run(conn, run_id, config_json, label, "imported", None, episodes_done)
-            self._insert_rows(conn, run_id, columns)
+        def txn(conn: sqlite3.Connection) -> T:
+            if calls:  # a retry would replay a stream that was already read
+                raise StoreError(f"run store {self.path} was locked in the middle of an import; nothing was imported")
+            calls.append(1)
+            return feed(Importer(self, conn))
 
-        self._run(txn, write=True)
+        return self._run(txn, write=True)
 
     def set_status(self, run_id: str, status: str, error: str | None = None) -> None:
         """Change a run's status; ``running`` also makes this process its owner (continuing it)."""
@@ -297,7 +328,10 @@ class RunStore:
         self._run(txn, write=True)
 
     def mark_interrupted(self) -> list[str]:
-        """Mark ``running`` runs whose owner process is gone as ``interrupted``; return them."""
+        """Mark ``running`` runs whose owner process is gone as ``interrupted``; return them
+        (none in a read-only store, which cannot be changed)."""
+        if self.read_only:
+            return []
 
         def txn(conn: sqlite3.Connection) -> list[str]:
             rows = conn.execute("SELECT run_id, owner FROM runs WHERE status = 'running'")
@@ -370,6 +404,46 @@ class RunStore:
 
         return _columns(self._run(txn))
 
+    def iter_episodes(self, run_ids: Sequence[str], *, batch_rows: int = BATCH_ROWS) -> Iterator[dict[str, np.ndarray]]:
+        """The runs' rows as :meth:`episodes` gives them, in batches of at most ``batch_rows`` rows
+        (each from one run), read from one snapshot on a connection of its own."""
+        run_ids = list(dict.fromkeys(run_ids))
+        conn = self._open()
+        try:
+            conn.execute("BEGIN")
+            configs = []
+            for run_id in run_ids:
+                row = conn.execute("SELECT config_json FROM runs WHERE run_id = ?", (run_id,)).fetchone()
+                self._require(row is not None, run_id)
+                configs.append((run_id, json.loads(row[0])))
+            for run_id, config in configs:
+                cursor = conn.cursor()
+                cursor.row_factory = None
+                cursor.execute(_SELECT_ROWS, (run_id,))
+                while rows := cursor.fetchmany(batch_rows):
+                    yield _columns([(run_id, config, rows)])
+            conn.execute("COMMIT")
+        except sqlite3.Error as exc:
+            raise self._error(exc) from exc
+        finally:
+            conn.close()
+
+    def episode_bins(self, run_id: str, width: int) -> dict[str, np.ndarray]:
+        """The run's rows averaged over bins of ``width`` episodes per seed, computed inside
+        SQLite so only seeds x bins rows reach Python: columns ``seed``, ``bin`` and the means of
+        return, length, truncated, entropy, epsilon, alpha, beta and world_rev."""
+        if width < 1:
+            raise ValueError(f"bin width must be >= 1, got {width}")
+
+        def txn(conn: sqlite3.Connection) -> list[tuple]:
+            self._require(_exists(conn, run_id), run_id)
+            cursor = conn.cursor()
+            cursor.row_factory = None
+            return cursor.execute(_SELECT_BINS, (width, run_id)).fetchall()
+
+        table = np.array(self._run(txn), dtype=np.float64).reshape(-1, len(_BIN_COLUMNS))
+        return {name: table[:, i] for i, name in enumerate(_BIN_COLUMNS)}
+
     def events(self, run_id: str) -> list[dict]:
         """The run's parameter changes in episode order, as ``{"episode", "param", "value"}``."""
 
@@ -423,6 +497,9 @@ class RunStore:
         delay = 0.02
         while True:
             if write:
+                if self.read_only:
+                    raise StoreError(f"run store {self.path} is read-only; make it and its directory "
+                                     "writable, or set RLINF_DB to a writable path")  # fmt: skip
                 self._check_file()
             conn = self._connection()
             try:
@@ -464,38 +541,51 @@ class RunStore:
             self._pid, self._local, self._conns = os.getpid(), threading.local(), weakref.WeakSet()
         holder = getattr(self._local, "holder", None)
         if holder is None:
-            try:
-                conn = sqlite3.connect(
-                    self.path,
-                    timeout=min(_BUSY_TIMEOUT_S, self._timeout),
-                    isolation_level=None,
-                    check_same_thread=False,
-                )
-                conn.row_factory = sqlite3.Row
-                conn.execute("PRAGMA foreign_keys = ON")
-                conn.execute("PRAGMA synchronous = NORMAL")
-            except sqlite3.Error as exc:
-                raise self._error(exc) from exc
-            holder = self._local.holder = _Conn(conn)
+            holder = self._local.holder = _Conn(self._open())
             with self._conns_lock:
                 self._conns.add(holder)
         return holder.conn
 
-    def _create_schema(self, conn: sqlite3.Connection) -> None:
+    def _open(self) -> sqlite3.Connection:
+        """A new connection (read-only for a read-only store)."""
+        target = f"file:{quote(str(self.path))}?mode=ro" if self.read_only else self.path
+        try:
+            conn = sqlite3.connect(
+                target,
+                timeout=min(_BUSY_TIMEOUT_S, self._timeout),
+                isolation_level=None,
+                check_same_thread=False,
+                uri=self.read_only,
+            )
+            conn.row_factory = sqlite3.Row
+            conn.execute("PRAGMA foreign_keys = ON")
+            conn.execute("PRAGMA synchronous = NORMAL")
+        except sqlite3.Error as exc:
+            raise self._error(exc) from exc
+        return conn
+
+    def _check_schema(self, conn: sqlite3.Connection) -> int:
+        """The file's schema version; StoreError if this rlinf cannot read it."""
         version = conn.execute("PRAGMA user_version").fetchone()[0]
         if version > SCHEMA_VERSION:
             raise StoreError(
                 f"run store {self.path} has schema {version}, newer than this rlinf's "
                 f"{SCHEMA_VERSION}; upgrade rlinf or set RLINF_DB to another file"
             )
+        if self.read_only and version < SCHEMA_VERSION:
+            raise StoreError(f"run store {self.path} is read-only and not a run store yet; set RLINF_DB "
+                             "to a writable path")  # fmt: skip
+        return version
+
+    def _create_schema(self, conn: sqlite3.Connection) -> None:
+        self._check_schema(conn)
         for sql in _SCHEMA:
             conn.execute(sql)
         conn.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
 
     def _insert_run(self, conn: sqlite3.Connection, run_id: str, config_json: str, label: str,
                     status: str, owner: str | None, episodes_done: int = 0) -> None:
-        if not isinstance(run_id, str) or not run_id:
-            raise ValueError(f"run id must be a non-empty string, got {run_id!r}")
+        check_run_id(run_id)
         if _exists(conn, run_id):
             raise ValueError(f"run {run_id!r} already exists in {self.path}; choose another id")
         now = time.time()
@@ -506,17 +596,18 @@ class RunStore:
 
     def _insert_rows(self, conn: sqlite3.Connection, run_id: str,
                      columns: dict[str, np.ndarray]) -> None:
-        values = [columns[name].tolist() for name in ROW_COLUMNS]
+        """Insert rows in batches (bounded memory); a duplicate (seed, episode) inserts none of
+        them and raises DuplicateRow naming the first one."""
         conn.execute("SAVEPOINT chunk_rows")
         try:
-            conn.executemany(_INSERT_ROW, zip(repeat(run_id), *values))
+            n = len(columns["seed"])
+            for start in range(0, n, BATCH_ROWS):
+                values = [columns[name][start : start + BATCH_ROWS].tolist() for name in ROW_COLUMNS]
+                conn.executemany(_INSERT_ROW, zip(repeat(run_id), *values))
         except sqlite3.IntegrityError as exc:
             conn.execute("ROLLBACK TO chunk_rows")
-            seed, episode = _first_duplicate(conn, run_id, columns)
-            raise ValueError(
-                f"run {run_id!r} would have seed {seed} episode {episode} twice "
-                f"(each (seed, episode) row must be unique); nothing of this write was saved"
-            ) from exc
+            conn.execute("RELEASE chunk_rows")
+            raise _first_duplicate(conn, run_id, columns) from exc
         conn.execute("RELEASE chunk_rows")
 
     def _unpack(self, run_id: str, name: str, row: sqlite3.Row) -> np.ndarray:
@@ -618,6 +709,40 @@ class RunStore:
                 "close it (e.g. an open sqlite3 shell) and retry"
             )
         return StoreError(f"{where}: {exc}")
+
+
+class Importer:
+    """What an import does inside :meth:`RunStore.import_runs`' one transaction."""
+
+    def __init__(self, store: RunStore, conn: sqlite3.Connection) -> None:
+        self._store, self._conn = store, conn
+
+    def exists(self, run_id: str) -> bool:
+        return _exists(self._conn, run_id)
+
+    def create(self, run_id: str, config: dict, *, label: str = "") -> None:
+        """Record an ``imported`` run (its final config and size come with :meth:`finish`)."""
+        self._store._insert_run(self._conn, run_id, _config_json(config), label, "imported", None)
+
+    def add_rows(self, run_id: str, rows: dict[str, np.ndarray]) -> None:
+        """Insert rows of a created run; DuplicateRow if a (seed, episode) repeats."""
+        self._store._insert_rows(self._conn, run_id, _row_columns(rows))
+
+    def seed_spans(self, run_id: str) -> list[tuple[int, int, int, int]]:
+        """(seed, rows, first episode, last episode) of each seed of the run, by seed."""
+        sql = "SELECT seed, COUNT(*), MIN(episode), MAX(episode) FROM episodes WHERE run_id = ? GROUP BY seed ORDER BY seed"
+        return [tuple(r) for r in self._conn.execute(sql, (run_id,)).fetchall()]
+
+    def row(self, run_id: str, seed: int, episode: int) -> dict[str, float]:
+        """One stored row's columns."""
+        found = self._conn.execute(_SELECT_ROWS.replace("ORDER BY", "AND seed = ? AND episode = ? ORDER BY"),
+                                   (run_id, seed, episode)).fetchone()  # fmt: skip
+        return dict(zip(ROW_COLUMNS, found))
+
+    def finish(self, run_id: str, config: dict, episodes_done: int) -> None:
+        """Set an imported run's final config and size."""
+        self._conn.execute("UPDATE runs SET config_json = ?, episodes_done = ? WHERE run_id = ?",
+                           (_config_json(config), int(episodes_done), run_id))  # fmt: skip
 
 
 # --------------------------------------------------------------------- owners
@@ -806,18 +931,18 @@ def _columns(runs: list[tuple[str, dict, list[tuple]]]) -> dict[str, np.ndarray]
     return out
 
 
-def _first_duplicate(conn: sqlite3.Connection, run_id: str,
-                     columns: dict[str, np.ndarray]) -> tuple[int, int]:
-    """An example (seed, episode) that collides, within the chunk or with stored rows."""
+def _first_duplicate(conn: sqlite3.Connection, run_id: str, columns: dict[str, np.ndarray]) -> DuplicateRow:
+    """The first row that collides, within the rows or with stored rows."""
     pairs = np.stack([columns["seed"], columns["episode"]], axis=1)
-    unique, counts = np.unique(pairs, axis=0, return_counts=True)
-    if (counts > 1).any():
-        seed, episode = unique[counts > 1][0]
-        return int(seed), int(episode)
-    for seed, episode in pairs.tolist():
+    _, first = np.unique(pairs, axis=0, return_index=True)
+    repeated = np.setdiff1d(np.arange(len(pairs)), first)
+    if repeated.size:
+        index = int(repeated.min())
+        return DuplicateRow(run_id, index, *map(int, pairs[index]))
+    for index, (seed, episode) in enumerate(pairs.tolist()):
         if conn.execute(
             "SELECT 1 FROM episodes WHERE run_id = ? AND seed = ? AND episode = ?",
             (run_id, seed, episode),
         ).fetchone():
-            return seed, episode
-    return -1, -1
+            return DuplicateRow(run_id, index, seed, episode)
+    return DuplicateRow(run_id, -1, -1, -1)

@@ -139,7 +139,7 @@ def test_killed_cli_run_keeps_its_chunks_and_continues_bit_for_bit(db: Path, lon
     record = store.get_run("victim")
     assert (record.status, record.episodes_done) == ("done", LONG.episodes)
     assert _without_run_id(store.episodes(["victim"])) == long_reference
-    with pytest.raises(library.LibraryError, match="is done: only interrupted or stopped"):
+    with pytest.raises(library.LibraryError, match="is done: only interrupted, stopped or error"):
         manager.continue_run("victim")
     store.close()
 

@@ -21,6 +21,7 @@ import pytest
 
 from rlinf.store import (
     ROW_COLUMNS,
+    DuplicateRow,
     RunRecord,
     RunStore,
     StoreError,
@@ -286,25 +287,68 @@ def test_a_chunk_without_episodes_saves_only_state(store: RunStore, path: Path) 
     assert store.events("r") == [{"episode": EPS, "param": "beta", "value": 3.0}]
 
 
-def test_import_rows(store: RunStore, path: Path) -> None:
+def _import(store: RunStore, runs: list[tuple[str, dict]], fail_after: int | None = None) -> list[str]:
+    """Import (run_id, rows) pairs the way the run library does; raise after ``fail_after`` runs."""
+
+    def feed(imp) -> list[str]:
+        for i, (run_id, rows) in enumerate(runs):
+            if i == fail_after:
+                raise RuntimeError("the file broke off here")
+            imp.create(run_id, config(), label="csv")
+            imp.add_rows(run_id, rows)
+            spans = imp.seed_spans(run_id)
+            imp.finish(run_id, config(seeds=len(spans), episodes=spans[0][1]), spans[0][1])
+        return [run_id for run_id, _ in runs]
+
+    return store.import_runs(feed)
+
+
+def test_import_runs_is_one_transaction(store: RunStore, path: Path) -> None:
     rows = chunk(0)["rows"]
-    store.import_rows("imp", {"env": "CliffWalking-v1", "algo": "sarsa"}, rows, label="csv")
+    assert _import(store, [("imp", rows), ("imp2", chunk(1)["rows"])]) == ["imp", "imp2"]
     run = store.get_run("imp")
     assert (run.status, run.label, run.episodes_done, run.owner) == ("imported", "csv", EPS, None)
-    assert (run.config["seeds"], run.config["seed"], run.config["episodes"]) == (K, 0, EPS)
-    np.testing.assert_array_equal(store.episodes(["imp"])["entropy"],
-                                  rows["entropy"])  # already in (seed, episode) order
+    assert (run.config["seeds"], run.config["episodes"]) == (K, EPS)
+    np.testing.assert_array_equal(store.episodes(["imp"])["entropy"], rows["entropy"])
     assert store.load_state("imp") is None
 
+    with pytest.raises(RuntimeError, match="broke off"):  # the first run of three was written
+        _import(store, [("a", rows), ("b", rows), ("c", rows)], fail_after=1)
+    assert [r.run_id for r in store.list_runs()] == ["imp", "imp2"] and count_rows(path) == 2 * K * EPS
+
     dup = chunk(0)["rows"]
-    dup["episode"][5] = dup["episode"][4]  # seed 0 has episode 4 twice, at the end of nothing
-    with pytest.raises(ValueError, match="seed 0 episode 4 twice"):
-        store.import_rows("dup", config(), dup)
-    with pytest.raises(KeyError):
-        store.get_run("dup")
-    assert count_rows(path, "dup") == 0
+    dup["episode"][5] = dup["episode"][4]  # seed 0 has episode 4 twice
+    with pytest.raises(DuplicateRow, match="seed 0 episode 4 twice") as err:
+        _import(store, [("ok", rows), ("dup", dup)])
+    assert err.value.index == 5
+    assert [r.run_id for r in store.list_runs()] == ["imp", "imp2"] and count_rows(path) == 2 * K * EPS
     with pytest.raises(ValueError, match="already exists"):
-        store.import_rows("imp", config(), rows)
+        _import(store, [("imp", rows)])
+
+
+CHILD_KILLED_IMPORT = """
+    import os, signal, sys
+    from rlinf.store import RunStore
+    from test_store import chunk, config
+    store = RunStore(sys.argv[1])
+
+    def feed(imp):
+        for i in range(10):
+            imp.create(f"run{i}", config())
+            imp.add_rows(f"run{i}", chunk(0)["rows"])
+            if i == 3:
+                os.kill(os.getpid(), signal.SIGKILL)
+
+    store.import_runs(feed)
+"""
+
+
+def test_an_import_killed_midway_leaves_nothing(path: Path) -> None:
+    RunStore(path).close()
+    proc = child(CHILD_KILLED_IMPORT, str(path))
+    assert proc.wait(60) == -signal.SIGKILL
+    with RunStore(path) as store:
+        assert store.list_runs() == [] and count_rows(path) == 0
 
 
 def test_default_path(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
@@ -335,6 +379,7 @@ def test_threads_and_a_process_write_while_a_thread_reads(path: Path) -> None:
     assert read_line(proc) == "ready"
     errors: list[BaseException] = []
     writers_done = threading.Event()
+    read_while_writing = threading.Event()  # the reader has read 4 times while writers were mid-way
     reads = []
 
     def write(run_id: str) -> None:
@@ -342,6 +387,8 @@ def test_threads_and_a_process_write_while_a_thread_reads(path: Path) -> None:
             store.create_run(run_id, config())
             for k in range(50):
                 append(store, run_id, k)
+                if k == 25:  # wait (on an event, not a clock) until reads overlap the writes
+                    assert read_while_writing.wait(60), "the reader never read"
         except BaseException as exc:  # noqa: BLE001 - reported below
             errors.append(exc)
 
@@ -355,7 +402,8 @@ def test_threads_and_a_process_write_while_a_thread_reads(path: Path) -> None:
                 for r in runs:
                     store.load_state(r.run_id)
                 reads.append(len(ids))
-                time.sleep(0.01)
+                if len(reads) >= 4:
+                    read_while_writing.set()
         except BaseException as exc:  # noqa: BLE001 - reported below
             errors.append(exc)
 
@@ -520,9 +568,12 @@ CHILD_OPEN = """
     except PermissionError:
         pass
     try:
-        RunStore(sys.argv[1])
+        store = RunStore(sys.argv[1])
+        runs = store.list_runs()
+        rows = sum(len(b["seed"]) for b in store.iter_episodes([r.run_id for r in runs]))
+        store.rename(runs[0].run_id, "renamed")
     except StoreError as exc:
-        print(exc)
+        print(("listed " + ",".join(r.run_id for r in runs) + f" with {rows} rows; " if "rows" in dir() else "") + str(exc))
     else:
         print("opened")
 """
@@ -543,11 +594,13 @@ def _open_without_write_permission(db: Path, probe: Path) -> str:
     return proc.stdout.strip()
 
 
-def test_read_only_file_gives_a_clear_error(path: Path) -> None:
+def test_read_only_file_reads_and_refuses_writes_clearly(path: Path) -> None:
     with RunStore(path) as store:
         store.create_run("r", config())
+        append(store, "r", 0)
     path.chmod(0o444)
     message = _open_without_write_permission(path, path)
+    assert message.startswith("listed r with 30 rows; ")
     assert "read-only" in message and str(path) in message and "RLINF_DB" in message
     assert "\n" not in message
 
