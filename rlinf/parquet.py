@@ -1,0 +1,175 @@
+"""Parquet in and out: the CSV contract's columns, for pandas, polars and DuckDB to read directly.
+
+A file named ``*.parquet`` gets the same columns, in the same order, as the CSV of the same
+table: text as strings, integers as int64, floats as float64 with NaN (an empty CSV cell) as
+null. It is written batch by batch to a temporary sibling and renamed, like the CSV files.
+Reading is as strict as the CSV reader (the file is untrusted input): the episodes columns
+with their types, no missing value but β, finite numbers, in batches of bounded size.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import secrets
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import BinaryIO
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from rlinf.export import (
+    BATCH_ROWS,
+    EPISODE_COLUMNS,
+    MAX_IMPORT_BYTES,
+    CsvError,
+    writable_target,
+)
+
+MAGIC = b"PAR1"
+"""The first four bytes of every Parquet file."""
+_TEXT = ("run_id", "env", "algo")
+_INTEGER = ("seed", "episode", "length", "truncated", "world_rev")
+_NULLABLE = ("beta",)
+
+
+def write_parquet(path: str | os.PathLike, columns: Sequence[str],
+                  tables: Iterable[Mapping[str, np.ndarray]]) -> None:  # fmt: skip
+    """Write the tables' ``columns``, stacked, as one Parquet file, atomically (CsvError on failure)."""
+    target = writable_target(path)
+    tmp = target.with_name(f".rlinf-{secrets.token_hex(8)}-{target.name}")  # pyarrow creates it
+    try:
+        _write(str(tmp), columns, tables)
+        os.replace(tmp, target)
+    except BaseException as exc:
+        Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise CsvError(f"cannot write {target}: {exc.strerror or exc}") from None
+        if isinstance(exc, pa.ArrowException):
+            raise CsvError(f"cannot write {target}: {exc}") from None
+        raise
+
+
+def parquet_bytes(columns: Sequence[str], tables: Iterable[Mapping[str, np.ndarray]]) -> bytes:
+    """The same file as bytes (a download button's data)."""
+    sink = io.BytesIO()
+    _write(sink, columns, tables)
+    return sink.getvalue()
+
+
+def _write(sink: str | BinaryIO, columns: Sequence[str], tables: Iterable[Mapping[str, np.ndarray]]) -> None:
+    """Batch by batch (BATCH_ROWS rows), one schema: the first batch's."""
+    writer = None
+    for table in tables:
+        n = len(table[columns[0]])
+        for start in range(0, max(n, 1), BATCH_ROWS):
+            batch = _arrow(columns, table, slice(start, start + BATCH_ROWS))
+            if writer is None:
+                writer = pq.ParquetWriter(sink, batch.schema)
+            writer.write_table(batch.cast(writer.schema))
+    if writer is None:
+        raise CsvError("no table to write")
+    writer.close()
+
+
+def _arrow(columns: Sequence[str], table: Mapping[str, np.ndarray], rows: slice) -> pa.Table:
+    arrays = []
+    for name in columns:
+        values = np.asarray(table[name])[rows]
+        if values.dtype.kind in "OU":
+            arrays.append(pa.array(values.astype(object), type=pa.string()))
+        elif values.dtype.kind == "f":
+            arrays.append(pa.array(values, mask=np.isnan(values), type=pa.float64()))
+        else:
+            arrays.append(pa.array(values.astype(np.int64) if values.dtype.kind != "b" else values))
+    return pa.Table.from_arrays(arrays, names=list(columns))
+
+
+def parquet_batches(data: bytes | str | os.PathLike | BinaryIO, *, max_bytes: int = MAX_IMPORT_BYTES,
+                    batch_rows: int = BATCH_ROWS) -> Iterator[tuple[int, dict[str, np.ndarray]]]:  # fmt: skip
+    """An episodes Parquet file in batches: (row number of the batch's first row, from 1; its
+    EPISODE_COLUMNS as the CSV reader gives them). CsvError names the first problem."""
+    source = _source(data, max_bytes)
+    try:
+        handle = pq.ParquetFile(source)
+    except (pa.ArrowException, OSError) as exc:
+        raise CsvError(f"not a readable Parquet file: {exc}") from None
+    names = handle.schema_arrow.names
+    missing = [c for c in EPISODE_COLUMNS if c not in names]
+    if missing:
+        expected = ",".join(EPISODE_COLUMNS)
+        raise CsvError(f"missing column(s) {', '.join(missing)}: expected columns {expected}")
+    if handle.metadata.num_rows == 0:
+        raise CsvError("the Parquet file has no rows")
+    first = 1
+    try:
+        for batch in handle.iter_batches(batch_size=batch_rows, columns=list(EPISODE_COLUMNS)):
+            yield first, {name: _column(name, batch.column(name), first) for name in EPISODE_COLUMNS}
+            first += batch.num_rows
+    except pa.ArrowException as exc:
+        raise CsvError(f"not a readable Parquet file: {exc}") from None
+
+
+def _source(data, max_bytes: int) -> pa.NativeFile | str:
+    if isinstance(data, (str, os.PathLike)):
+        try:
+            size = Path(data).stat().st_size
+        except OSError as exc:
+            raise CsvError(f"cannot read {data}: {exc.strerror or exc}") from None
+        if size > max_bytes:
+            raise CsvError(f"{data} is larger than the {max_bytes:,}-byte import limit")
+        return str(data)
+    raw = bytes(data) if isinstance(data, (bytes, bytearray, memoryview)) else data.read(max_bytes + 1)
+    if len(raw) > max_bytes:
+        raise CsvError(f"the file is larger than the {max_bytes:,}-byte import limit")
+    return pa.BufferReader(raw)
+
+
+def _column(name: str, column: pa.Array, first: int) -> np.ndarray:
+    kind = column.type
+    if column.null_count and name not in _NULLABLE:
+        row = first + column.is_null().to_numpy(zero_copy_only=False).argmax()
+        raise CsvError(f"column {name} has an empty value (row {row})")
+    if name in _TEXT:
+        if not (pa.types.is_string(kind) or pa.types.is_large_string(kind)):
+            raise CsvError(f"column {name} must be text, not {kind}")
+        values = np.array(column.to_pylist(), dtype=object)
+        if not all(values):
+            raise CsvError(f"column {name} has an empty value (row {first + list(values).index('')})")
+        return values
+    if name in _INTEGER:
+        if not pa.types.is_integer(kind):
+            raise CsvError(f"column {name} must be integers, not {kind}")
+        values = column.to_numpy().astype(np.int64)
+        if name == "truncated" and not np.isin(values, (0, 1)).all():
+            raise CsvError("column truncated must be 0 or 1")
+        return values
+    if not (pa.types.is_floating(kind) or pa.types.is_integer(kind)):
+        raise CsvError(f"column {name} must be numbers, not {kind}")
+    values = column.to_numpy(zero_copy_only=False).astype(np.float64)
+    present = ~column.is_null().to_numpy(zero_copy_only=False)
+    if not np.isfinite(values[present]).all():
+        row = first + int(np.flatnonzero(present & ~np.isfinite(values))[0])
+        raise CsvError(f"column {name}, row {row}: not a finite number")
+    values[~present] = np.nan
+    return values
+
+
+def looks_like_parquet(data: bytes | str | os.PathLike | BinaryIO) -> bool:
+    """Whether ``data`` starts with Parquet's magic bytes (a seekable stream is rewound)."""
+    if isinstance(data, (bytes, bytearray, memoryview)):
+        return bytes(data[:4]) == MAGIC
+    if isinstance(data, (str, os.PathLike)):
+        try:
+            with open(data, "rb") as handle:
+                return handle.read(4) == MAGIC
+        except OSError:
+            return False
+    if isinstance(data, io.IOBase) or hasattr(data, "seek"):
+        start = data.tell()
+        head = data.read(4)
+        data.seek(start)
+        return head == MAGIC
+    return False
