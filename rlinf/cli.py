@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from rlinf.config import ALGOS, AS_PRINTED_MAX_STEPS, ConfigError, TrainConfig
 from rlinf.exact import METHODS, SolverError, evaluate, soft_policy_value, solve
 from rlinf.export import EPISODE_COLUMNS, Q_COLUMNS, CsvError, to_csv_text, write_csv, writable_target
-from rlinf.mdp import EnvError, compile_env
+from rlinf.mdp import EnvError, TabularMDP, compile_env
 from rlinf.store import StoreError
 
 USAGE_ERRORS = (ConfigError, EnvError, CsvError, SolverError, StoreError, ValueError)
@@ -97,6 +97,8 @@ def _add_solve(sub) -> None:
                    help="the fixed point of the study's appendix updates: the terminal row of Q stays 0, so "
                         "V(terminal) = log|A| (soft, posterior) or 0 (hard); hard policy = first-index argmax")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--trace", metavar="FILE",
+                   help="also write every sweep to this CSV: method,sweep,state,row,col,v,delta")  # fmt: skip
     p.set_defaults(handler=_solve)
 
 
@@ -153,7 +155,11 @@ def _warn_capped(command: str, capped: int, cap: int) -> None:
 
 def _solve(args: argparse.Namespace) -> int:
     mdp = compile_env(args.env)
+    if args.trace:
+        writable_target(args.trace)
     sol = solve(mdp, args.method, beta=args.beta, gamma=args.gamma, as_printed=args.as_printed)
+    if args.trace:
+        _write_trace(args, mdp)
     ev = evaluate(mdp, sol.pi)
     scale = 1.0 if args.method == "hard" else args.beta
     achieved = mdp.start @ soft_policy_value(mdp, sol.pi, beta=args.beta, gamma=args.gamma) / args.beta * scale
@@ -181,6 +187,14 @@ def _solve(args: argparse.Namespace) -> int:
     print(f"expected return  {fmt(ev.expected_return)}")
     print(f"expected length  {fmt(ev.expected_length)}")
     return 0
+
+
+def _write_trace(args: argparse.Namespace, mdp: TabularMDP) -> None:
+    """The sweeps ``solve`` just made, one CSV row per (sweep, state)."""
+    from rlinf.dp_steps import TRACE_COLUMNS, sweeps, trace_table
+
+    items = sweeps(mdp, args.method, beta=args.beta, gamma=args.gamma, as_printed=args.as_printed)
+    write_csv(args.trace, to_csv_text(TRACE_COLUMNS, trace_table(mdp, items)))
 
 
 def _bench(args: argparse.Namespace) -> int:

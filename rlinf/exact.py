@@ -19,10 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rlinf.dp_steps import METHODS as METHODS  # re-exported: callers name the methods from here
+from rlinf.dp_steps import sweeps
 from rlinf.mdp import TabularMDP
-from rlinf.policy import argmax_policy, entropy, greedy_policy, logsumexp, softmax_policy
+from rlinf.policy import entropy
 
-METHODS = ("hard", "soft", "posterior")
 _MAX_RESIDUAL = 1e-6
 """A chain that ends so rarely that float64 cannot solve it is reported as never ending (None)."""
 
@@ -67,37 +68,13 @@ def solve(
     max_iter: int = 200_000,
     as_printed: bool = False,
 ) -> Solution:
-    """Iterate the chosen backup to its fixed point (sup-norm change below tol·max(1, |V|))."""
-    if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}: choose one of {', '.join(METHODS)}")
-    if not (beta > 0 and np.isfinite(beta)):
-        raise ValueError(f"beta must be > 0, got {beta}")
-    if not 0 <= gamma <= 1:
-        raise ValueError(f"gamma must be in [0, 1], got {gamma}")
-    scale = 1.0 if method == "hard" else beta
-    live = (mdp.prob > 0) if as_printed else (mdp.prob > 0) & ~mdp.terminated
-    v_terminal = np.log(mdp.n_actions) if as_printed and method != "hard" else 0.0
-    reward = scale * mdp.reward
-    with np.errstate(divide="ignore"):
-        log_p = np.log(mdp.prob)
-    v = np.zeros(mdp.n_states)
-    for it in range(1, max_iter + 1):
-        future = np.where(live, gamma * v[mdp.next_state], 0.0)
-        if method == "posterior":
-            q = logsumexp(log_p + reward + future, axis=2)
-        else:
-            q = np.sum(mdp.prob * (reward + future), axis=2)
-        v_new = q.max(axis=1) if method == "hard" else logsumexp(q, axis=1)
-        v_new[mdp.terminal] = v_terminal
-        delta = np.max(np.abs(v_new - v))
-        v = v_new
-        if not np.isfinite(delta):
-            break
-        if delta <= tol * max(1.0, np.max(np.abs(v))):
-            q[mdp.terminal] = 0.0
-            greedy = argmax_policy if as_printed else greedy_policy
-            pi = greedy(q) if method == "hard" else softmax_policy(q)
-            return Solution(method, beta, gamma, q, v, pi, it)
+    """Iterate the chosen backup to its fixed point (sup-norm change below tol·max(1, |V|)):
+    the last of :func:`rlinf.dp_steps.sweeps`."""
+    last = None
+    for last in sweeps(mdp, method, beta=beta, gamma=gamma, tol=tol, max_iter=max_iter, as_printed=as_printed):
+        pass
+    if last is not None and last.converged:
+        return Solution(method, beta, gamma, last.q, last.v, last.pi, last.index)
     raise SolverError(
         f"{method} backup did not converge in {max_iter} iterations at beta={beta:g}, "
         f"gamma={gamma:g}: values grow without bound; use gamma < 1"

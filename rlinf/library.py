@@ -472,6 +472,11 @@ def world_config(store: RunStore, run_id: str) -> TrainConfig:
     return _world_config(store, _record(store, run_id))[0]
 
 
+def world_config(store: RunStore, run_id: str) -> TrainConfig:
+    """The config of a stored run with every world edit it has seen, i.e. the world it trains on now."""
+    return _world_config(store, _record(store, run_id))[0]
+
+
 def _world_config(store: RunStore, record: RunRecord) -> tuple[TrainConfig, list[CellEdit]]:
     """The run's config with the world edits of its events applied, and those edits."""
     try:

@@ -15,6 +15,7 @@ PAGES = [  # menu title, URL path, a heading the page shows
     ("Why β = 1 wanders", "theory", "Why soft Q-learning wanders"),
     ("β sweep", "beta_sweep", "β sweep"),
     ("Exact vs variational", "inference", "Exact vs variational inference"),
+    ("Watch the solvers", "dp_steps", "Watch the solvers, sweep by sweep"),
     ("Multi-goal exploration", "multigoal", "Multi-goal exploration"),
     ("Fine-tuning", "finetune", "Fine-tuning"),
     ("Run library", "library", "Run library"),

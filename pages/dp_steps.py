@@ -1,0 +1,183 @@
+"""Watch the solvers: value iteration, soft VI and the exact posterior, sweep by sweep, beside a learner."""
+
+from __future__ import annotations
+
+import re
+
+import streamlit as st
+
+from rlinf import dp_figures
+from rlinf.dp_learner import StoredLearner, gaps, load_learner
+from rlinf.dp_steps import METHODS, Record, record
+from rlinf.mdp import TabularMDP, compile_env
+from rlinf.store import RunStore, StoreError
+from ui import menu, state, widgets
+
+GRID_ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "FrozenLake8x8-v1", "rlinf/MultiGoal-v0")
+MAX_SWEEPS = 5000  # sweeps kept per method; a backup still moving after this many is "not converged"
+THRESHOLD = 1e-6  # the convergence curve counts sweeps until the largest change is this small (reward units)
+RATES = (1, 2, 4, 8)
+NO_RUN = ""
+
+
+@st.cache_resource(max_entries=16)
+def model(env: str) -> TabularMDP:
+    return compile_env(env)
+
+
+@st.cache_resource(max_entries=48)
+def records(world: str, beta: float, gamma: float, _mdp: TabularMDP) -> dict[str, Record]:
+    """Every sweep of the three backups, shared by all sessions; ``world`` names ``_mdp`` (id and edits)."""
+    return {m: record(_mdp, m, beta=beta, gamma=gamma, max_sweeps=MAX_SWEEPS) for m in METHODS}
+
+
+def plain(text: str) -> str:
+    """``text`` (which may hold a run id someone typed) with markdown's special characters escaped."""
+    return re.sub(r"([\\`*_{}\[\]()#+\-.!<>|~$:])", r"\\\1", text)
+
+
+def learner(run_id: str) -> StoredLearner | None:
+    store = state.store()
+    return None if store is None else load_learner(store, run_id)
+
+
+def backups_latex() -> None:
+    """The two soft backups side by side (and the hard one), so the one difference is visible."""
+    left, right = st.columns(2)
+    left.markdown("**Soft VI (variational)**: the expectation of the next value")
+    left.latex(r"Q_{k+1}(s,a) = \mathbb{E}_{s' \sim p(\cdot|s,a)}\big[\beta r + \gamma V_k(s')\big]")
+    right.markdown("**Exact posterior**: the log of the expected exponentiated next value")
+    right.latex(r"Q_{k+1}(s,a) = \log \mathbb{E}_{s' \sim p(\cdot|s,a)}\big[e^{\beta r + \gamma V_k(s')}\big]")
+    st.latex(r"V_{k+1}(s) = \log \sum_a e^{Q_{k+1}(s,a)}, \quad \pi_{k+1}(a|s) = e^{Q_{k+1}(s,a) - V_{k+1}(s)}"
+             r"\qquad\text{hard: } V_{k+1}(s) = \max_a \mathbb{E}\big[r + \gamma V_k(s')\big]")  # fmt: skip
+    st.caption("In log space the backward message β_t(s) = p(O_t:T = 1 | s_t) of the graphical model is "
+               "V = log Σ_a exp Q: each sweep passes it one step further back. Where the dice matter — the slippery "
+               "cliff's edge — log E[exp(·)] is carried by the lucky outcome, so the posterior walks next to the "
+               "edge; E[·] weighs the fall too, so the variational policy keeps away. On deterministic dynamics "
+               "the two coincide. Values are drawn in reward units (V/β for the soft ones).")  # fmt: skip
+
+
+def controls(store: RunStore | None) -> tuple[str, float, float, bool, int, str]:
+    """World, β, γ, colour scale, play rate and the stored run to set beside the solvers."""
+    runs = [] if store is None else [r for r in store.list_runs() if r.env in GRID_ENVS]
+    names = {r.run_id: f"{widgets.ALGO_NAMES.get(r.algo, r.algo)} on {r.env} · {r.run_id}" for r in runs}
+    c = st.columns([3, 2, 2, 2, 2])
+    run_id = c[0].selectbox("Learner from the run store", [NO_RUN, *names], key="dp-run",
+                            format_func=lambda i: names.get(i, "none"))  # fmt: skip
+    env = c[1].selectbox("World", GRID_ENVS, index=1, key="dp-env", disabled=bool(run_id),
+                         help="With a learner chosen, its own world (edits included) is solved.")  # fmt: skip
+    beta = c[2].number_input("β (reward scale)", 0.01, 1000.0, 10.0, step=1.0, key="dp-beta")
+    gamma = c[3].number_input("γ (discount)", 0.0, 1.0, 0.95, step=0.01, format="%.3f", key="dp-gamma")
+    rate = c[4].select_slider("Sweeps per second", RATES, value=4, key="dp-rate")
+    shared = st.radio("Colour scale", ["shared by the three methods", "one per method"], horizontal=True,
+                      key="dp-scale") == "shared by the three methods"  # fmt: skip
+    return env, float(beta), float(gamma), shared, int(rate), run_id
+
+
+def step() -> None:
+    st.session_state["dp-n"] = st.session_state.get("dp-n", 0) + 1
+    st.session_state["dp-k"] = st.session_state["dp-n"]
+
+
+def jump(total: int) -> None:
+    st.session_state.update({"dp-n": total, "dp-k": total, "dp-play": False})
+
+
+def reset() -> None:
+    st.session_state.update({"dp-n": 0, "dp-k": 0, "dp-play": False})
+
+
+def set_playing(playing: bool) -> None:
+    st.session_state["dp-play"] = playing
+
+
+def buttons(total: int) -> None:
+    n, playing = st.session_state["dp-n"], st.session_state.get("dp-play", False)
+    c = st.columns(4)
+    c[0].button("Step one sweep", key="dp-step", on_click=step, disabled=n >= total, icon=":material/skip_next:")
+    c[1].button("Pause" if playing else "Play", key="dp-play-btn", on_click=set_playing, args=(not playing,),
+                disabled=n >= total,
+                icon=":material/pause:" if playing else ":material/play_arrow:")  # fmt: skip
+    c[2].button("Jump to convergence", key="dp-jump", on_click=jump, args=(total,), icon=":material/fast_forward:")
+    c[3].button("Reset", key="dp-reset", on_click=reset, icon=":material/replay:")
+
+
+def view(mdp: TabularMDP, recs: dict[str, Record], shared: bool, found: StoredLearner | None, total: int) -> None:
+    """The sweep shown: one grid per method, the learner, its gaps and the convergence curves."""
+    if st.session_state.get("dp-play", False):
+        step()
+        if st.session_state["dp-n"] >= total:
+            st.session_state["dp-play"] = False
+            st.rerun(scope="app")  # the next full run builds the view without a timer
+    n = st.session_state["dp-n"]
+    if n > 0:
+        st.slider("Sweep shown (of those computed)", 0, n, key="dp-k", disabled=st.session_state.get("dp-play", False))
+    k = st.session_state["dp-k"]
+    st.caption(f"Sweep {k} of {n} computed" + (" — V_0 = 0, no policy yet: press Step or Play." if k == 0 else ""))
+    geom = mdp.grid
+    ranges = {m: dp_figures.value_range(geom, r.v) for m, r in recs.items()}
+    if shared:
+        ranges = dict.fromkeys(recs, dp_figures.value_range(geom, *[r.v for r in recs.values()]))
+    for col, (m, rec) in zip(st.columns(len(recs)), recs.items()):
+        j = min(k, rec.n_sweeps)
+        title = f"{dp_figures.METHOD_NAMES[m]} · sweep {j}"
+        col.plotly_chart(dp_figures.sweep_figure(geom, rec.v[j], rec.pi[j], rec.changed_most(j), title=title,
+                                                 zrange=ranges[m]), key=f"dp-grid-{m}")  # fmt: skip
+        col.caption(sweep_caption(rec, j))
+    st.caption("Red outlines: the cells whose V changed most in this sweep (at least half the largest change).")
+    left, right = st.columns(2)
+    with left:
+        learner_panel(mdp, recs, found, k, ranges)
+    right.plotly_chart(dp_figures.convergence_figure({m: r.residuals[:n] for m, r in recs.items()}, shown=k,
+                                                     threshold=THRESHOLD), key="dp-convergence")  # fmt: skip
+
+
+def sweep_caption(rec: Record, j: int) -> str:
+    change = f"largest change {rec.residuals[j - 1]:.3g}" if j > 0 else "before the first sweep"
+    reached = rec.sweeps_to(THRESHOLD)
+    to = f"{reached} sweeps to {THRESHOLD:g}" if reached is not None else f"not at {THRESHOLD:g} in {rec.n_sweeps}"
+    end = f"converged at sweep {rec.n_sweeps}" if rec.converged else f"not converged in {rec.n_sweeps} sweeps"
+    return f"{change} · {to} · {end}"
+
+
+def learner_panel(mdp: TabularMDP, recs: dict[str, Record], found: StoredLearner | None, k: int,
+                  ranges: dict[str, tuple[float, float]]) -> None:  # fmt: skip
+    if found is None:
+        st.info("Choose a learner from the run store above to set its Q beside the solvers "
+                "(train one on the Train page, or with `python -m rlinf train --save`).")  # fmt: skip
+        return
+    seeds: list[int | None] = [None, *found.seeds]
+    seed = st.selectbox("Seed", seeds, key="dp-seed", format_func=lambda s: "mean Q over seeds" if s is None else str(s))
+    v, pi = found.picture(seed)
+    algo = widgets.ALGO_NAMES.get(found.algo, found.algo)
+    st.plotly_chart(dp_figures.sweep_figure(mdp.grid, v, pi, [], title=f"{algo} after episode {found.episodes_done}",
+                                            zrange=ranges[found.matching_method]), key="dp-learner")  # fmt: skip
+    st.caption(f"The run store keeps only each seed's latest Q-table (after episode {found.episodes_done}), not "
+               f"one per episode, so this latest Q is set against every sweep. It learned at β = {found.beta:g}, "
+               f"γ = {found.gamma:g}; the solvers here use the β and γ chosen above.")  # fmt: skip
+    st.plotly_chart(dp_figures.gap_figure({m: gaps(r, v, mdp) for m, r in recs.items()}, shown=k), key="dp-gap")
+
+
+menu.page("pages/dp_steps.py")
+st.title("Watch the solvers, sweep by sweep")
+st.caption("Value iteration, soft value iteration (variational inference) and the exact posterior, one Bellman "
+           "backup of every state at a time, from V_0 = 0.")  # fmt: skip
+backups_latex()
+store = state.store()
+env, beta, gamma, shared, rate, run_id = controls(store)
+try:
+    found = learner(run_id) if run_id else None
+    mdp = found.mdp if found is not None else model(env)
+    recs = records(found.world if found is not None else env, beta, gamma, mdp)
+except (KeyError, ValueError, StoreError) as exc:
+    st.error(f"Cannot solve this world: {plain(str(exc))}")
+    st.stop()
+if run_id and found is None:
+    st.warning("That run has no saved Q-table yet (no chunk finished, or it was imported): its world is not shown.")
+total = max(r.n_sweeps for r in recs.values())
+st.session_state.setdefault("dp-n", 0)
+st.session_state["dp-n"] = min(st.session_state["dp-n"], total)
+st.session_state["dp-k"] = min(st.session_state.get("dp-k", 0), st.session_state["dp-n"])
+buttons(total)
+playing = st.session_state.get("dp-play", False)
+st.fragment(run_every=1.0 / rate if playing else None)(view)(mdp, recs, shared, found, total)

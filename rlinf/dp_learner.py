@@ -1,0 +1,84 @@
+"""A stored learner beside the exact sweeps: its V in reward units and its gap to every sweep.
+
+The run store keeps each seed's latest Q-table (the state a run continues from), not one per
+episode, so the learner is the run as last saved and is set against every sweep of a solver.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rlinf.config import SOFT_ALGOS
+from rlinf.dp_steps import Record
+from rlinf.library import world_config
+from rlinf.mdp import TabularMDP
+from rlinf.policy import greedy_policy, logsumexp, softmax_policy
+from rlinf.store import RunStore
+from rlinf.training import build_world
+
+
+@dataclass(frozen=True)
+class StoredLearner:
+    """A run's latest saved Q-tables and the world it learned them in."""
+
+    run_id: str
+    algo: str
+    beta: float
+    """The β in force at the last save (a tweak during the run overrides the config's)."""
+    gamma: float
+    episodes_done: int
+    """Episodes every seed had finished when the Q-tables were saved."""
+    mdp: TabularMDP
+    world: str
+    """The env id and the world edits in force, a cache key for ``mdp``."""
+    q: np.ndarray
+    """float[n_seeds, S, A], as learned (soft Q in β-scaled units)."""
+    seeds: tuple[int, ...]
+
+    @property
+    def soft(self) -> bool:
+        return self.algo in SOFT_ALGOS
+
+    @property
+    def matching_method(self) -> str:
+        """The solver this learner estimates: soft VI for soft Q, value iteration otherwise."""
+        return "soft" if self.soft else "hard"
+
+    def picture(self, seed: int | None) -> tuple[np.ndarray, np.ndarray]:
+        """(V in reward units, π) of one seed's Q, or of the mean Q over seeds when ``seed`` is None."""
+        q = self.q.mean(axis=0) if seed is None else self.q[self.seeds.index(seed)]
+        if self.soft:
+            v, pi = logsumexp(q) / self.beta, softmax_policy(q)
+        else:
+            v, pi = q.max(axis=1), greedy_policy(q)
+        return np.where(self.mdp.terminal, 0.0, v), pi
+
+
+def load_learner(store: RunStore, run_id: str) -> StoredLearner | None:
+    """The run's latest saved Q-tables, or None before its first chunk was saved (or if imported)."""
+    state = store.load_state(run_id)
+    if state is None:
+        return None
+    config = world_config(store, run_id)
+    betas = [float(e["value"]) for e in store.events(run_id) if e["param"] == "beta"]
+    return StoredLearner(
+        run_id=run_id, algo=config.algo, beta=betas[-1] if betas else config.beta, gamma=config.gamma,
+        episodes_done=state.episodes_done, mdp=build_world(config), world=f"{config.env} {config.edits!r}",
+        q=state.q, seeds=tuple(config.seed_list),
+    )  # fmt: skip
+
+
+def compared_states(mdp: TabularMDP) -> np.ndarray:
+    """bool[S]: the states a gap is measured over, those an agent stands in and acts from."""
+    keep = ~mdp.terminal
+    if mdp.grid is not None:
+        keep &= ~mdp.grid.unreachable
+    return keep
+
+
+def gaps(rec: Record, v_learner: np.ndarray, mdp: TabularMDP) -> np.ndarray:
+    """float[K+1]: ‖V_learner − V_k‖∞ over :func:`compared_states`, for each sweep k (reward units)."""
+    keep = compared_states(mdp)
+    return np.max(np.abs(rec.v[:, keep] - np.asarray(v_learner)[keep]), axis=1)

@@ -1,0 +1,116 @@
+"""The "Watch the solvers" page headless (AppTest): step, play, jump and reset, each method's
+grid read back from its chart and checked against solve, and a stored learner beside them."""
+
+from __future__ import annotations
+
+import base64
+import json
+
+import numpy as np
+import pytest
+from streamlit.testing.v1 import AppTest
+
+from rlinf.config import TrainConfig
+from rlinf.exact import solve
+from rlinf.library import open_store, train_and_save
+from rlinf.policy import logsumexp
+
+PAGE = "pages/dp_steps.py"
+METHODS = ("hard", "soft", "posterior")
+
+
+def array(values) -> np.ndarray:
+    """A plotly array from a chart spec: a (nested) list, or plotly's base64 typed-array form."""
+    if isinstance(values, dict):
+        flat = np.frombuffer(base64.b64decode(values["bdata"]), dtype=values["dtype"]).astype(np.float64)
+        return flat.reshape([int(n) for n in str(values.get("shape", len(flat))).split(",")])
+    return np.array(values, dtype=np.float64)
+
+
+def charts(at: AppTest) -> list[dict]:
+    return [json.loads(c.proto.spec) for c in at.get("plotly_chart")]
+
+
+def grid_values(spec: dict) -> np.ndarray:
+    """V per state as drawn: the heatmap's z, row by row (NaN on masked cells)."""
+    return array(next(t for t in spec["data"] if t["type"] == "heatmap")["z"]).ravel()
+
+
+def shown(at: AppTest) -> tuple[int, int]:
+    return at.session_state["dp-n"], at.session_state["dp-k"]
+
+
+def test_step_jump_reset_on_the_slippery_cliff(open_page, slippery_mdp):
+    at = open_page(PAGE)
+    assert at.selectbox(key="dp-env").value == "CliffWalkingSlippery-v1" and at.number_input(key="dp-beta").value == 10
+    assert len(at.get("latex")) == 3 and shown(at) == (0, 0)
+    assert len(charts(at)) == 4  # three grids and the convergence curve; no learner chosen
+    assert all(np.nansum(np.abs(grid_values(c))) == 0 for c in charts(at)[:3])  # V_0 = 0
+
+    at.button(key="dp-step").click().run()
+    at.button(key="dp-step").click().run()
+    assert not at.exception and shown(at) == (2, 2)
+    hard = grid_values(charts(at)[0])
+    live = ~slippery_mdp.grid.unreachable & ~slippery_mdp.terminal
+    assert np.all(hard[live] < -1) and np.all(hard[live] >= -2)  # two sweeps: two steps of cost at most
+    assert "Sweep 2 of 2 computed" in [c.value for c in at.caption]
+
+    at.button(key="dp-jump").click().run()
+    assert not at.exception
+    n, k = shown(at)
+    sols = {m: solve(slippery_mdp, m, beta=10.0, gamma=0.95) for m in METHODS}
+    assert n == k == max(s.iterations for s in sols.values())
+    for spec, m in zip(charts(at)[:3], METHODS):
+        unit = 1.0 if m == "hard" else 10.0
+        expected = np.where(slippery_mdp.grid.unreachable, np.nan, sols[m].v / unit)
+        np.testing.assert_allclose(grid_values(spec), expected, rtol=1e-12, atol=1e-12)
+        assert f"sweep {sols[m].iterations}" in spec["layout"]["title"]["text"]
+    curve = charts(at)[3]
+    assert curve["layout"]["yaxis"]["type"] == "log"
+    assert [len(array(t["y"])) for t in curve["data"]] == [s.iterations for s in sols.values()]
+    captions = [c.value for c in at.caption]
+    assert any(f"converged at sweep {sols['posterior'].iterations}" in c for c in captions)
+
+    at.slider(key="dp-k").set_value(5).run()
+    assert not at.exception and shown(at) == (n, 5)
+    at.button(key="dp-reset").click().run()
+    assert not at.exception and shown(at) == (0, 0) and not at.slider
+
+
+def test_play_advances_one_sweep_per_tick_and_pause_stops(open_page):
+    at = open_page(PAGE)
+    at.button(key="dp-play-btn").click().run()
+    assert shown(at) == (1, 1) and at.session_state["dp-play"]
+    at.run()  # one run_every tick
+    at.run()
+    assert shown(at) == (3, 3) and at.slider(key="dp-k").disabled
+    at.button(key="dp-play-btn").click().run()
+    assert not at.session_state["dp-play"] and shown(at) == (3, 3)
+    at.run()
+    assert shown(at) == (3, 3) and not at.exception
+
+
+def test_a_stored_learner_beside_the_sweeps(db, open_page, slippery_mdp):
+    config = TrainConfig(env="CliffWalkingSlippery-v1", algo="soft", beta=10.0, episodes=40, seeds=2, max_steps=300)
+    store = open_store(db)
+    train_and_save(config, store, "soft-run")
+    q = store.load_state("soft-run").q
+    at = open_page(PAGE)
+    at.selectbox(key="dp-run").set_value("soft-run").run()
+    assert not at.exception and not at.error
+    at.selectbox(key="dp-seed").set_value(1).run()
+    at.button(key="dp-jump").click().run()
+    assert not at.exception
+    specs = charts(at)
+    assert len(specs) == 6  # three grids, the learner, its gap, the convergence curve
+    v_learner = np.where(slippery_mdp.terminal, 0.0, logsumexp(q[1]) / 10.0)  # seed 1 is the second
+    drawn = grid_values(specs[3])
+    live = ~slippery_mdp.grid.unreachable & ~slippery_mdp.terminal
+    np.testing.assert_allclose(drawn[live], v_learner[live], rtol=1e-12)
+    gap = {t["name"]: array(t["y"]) for t in specs[4]["data"]}
+    soft = solve(slippery_mdp, "soft", beta=10.0, gamma=0.95)
+    final = gap["soft VI (variational)"][soft.iterations]
+    assert final == pytest.approx(np.max(np.abs(v_learner[live] - soft.v[live] / 10.0)), rel=1e-9)
+    assert gap["soft VI (variational)"][0] == pytest.approx(np.max(np.abs(v_learner[live])), rel=1e-9)
+    text = " ".join(c.value for c in at.caption)
+    assert "keeps only each seed's latest Q-table (after episode 40)" in text
