@@ -1,4 +1,8 @@
-"""Train and watch: start runs, stream their curves, draw what they learned, tweak, export."""
+"""Train and watch (the home page of `streamlit run app.py`): start runs, stream their curves,
+draw what they learned, tweak them while they train, export them.
+
+Layout only: training lives in rlinf.runs, figures in rlinf.figures, labels in rlinf.labels.
+"""
 
 from __future__ import annotations
 
@@ -8,267 +12,471 @@ import numpy as np
 import streamlit as st
 
 from rlinf import figures
-from rlinf.config import ALGOS, ConfigError, TrainConfig
+from rlinf.config import ALGOS, RANGES, ConfigError, TrainConfig, parse_betas
 from rlinf.envs import EDIT_KINDS, CellEdit
 from rlinf.exact import evaluate, solve
 from rlinf.export import EPISODE_COLUMNS, Q_COLUMNS, concat, to_csv_text
+from rlinf.labels import ALGO_NAMES, distinct
 from rlinf.mdp import EnvError
 from rlinf.policy import greedy_policy, softmax_policy
 from rlinf.rollout import play
 from rlinf.runs import CapacityError, LiveRun, Snapshot
-from ui import menu, state, widgets
+from rlinf.store import StoreError
+from ui import colors, guard, menu, state, widgets
+from ui.keep import keep
 
+SPEEDS = (1, 2, 5, 10, 20, 50, 100, 200, 500, "max")
+# Episodes per second a run may train at ("max": as fast as the machine goes).
+DEFAULT_SPEED = 100
+# Fast enough to finish the study's 1000 episodes in 10 s, slow enough to watch them.
+PICTURE_LIMIT = 4
+# Runs that get grid pictures by default (the user can pick others).
 PRESETS = {
     "Fig. 3.4": dict(algos=["q", "soft"], betas="1",
-                     caption="The study reports soft Q-learning doing worse than Q-learning at β = 1 on "
-                             "the deterministic cliff (its Fig. 3.4)."),
+                     claim="The study reports soft Q-learning doing worse than Q-learning at β = 1 on "
+                           "the deterministic cliff (its Fig. 3.4)."),
     "Fig. 3.5": dict(algos=["q", "soft"], betas="10",
-                     caption="The study reports that with rewards ×10 (β = 10) soft Q-learning behaves "
-                             "much like Q-learning (its Fig. 3.5)."),
+                     claim="The study reports that with rewards ×10 (β = 10) soft Q-learning behaves "
+                           "much like Q-learning (its Fig. 3.5)."),
 }  # fmt: skip
+NUMBER_FIELDS = {  # key: (label, default, range key, step, format)
+    "seeds": ("Seeds", 5.0, "seeds", 1.0, "%g"),
+    "episodes": ("Episodes", 1000.0, "episodes", 100.0, "%g"),
+    "alpha": ("α (step size)", 0.8, "alpha", 0.05, "%g"),
+    "gamma": ("γ (discount)", 0.95, "gamma", 0.01, "%g"),
+    "eps_start": ("ε start", 0.9, "eps_start", 0.05, "%g"),
+    "eps_end": ("ε end", 0.1, "eps_end", 0.05, "%g"),
+    "eps_decay": ("ε decay / episode", 0.001, "eps_decay", 0.001, "%g"),
+    "max_steps": ("Step cap (0 = env default)", 0.0, "max_steps", 100.0, "%g"),
+    "seed": ("First seed", 0.0, "seed", 1.0, "%g"),
+}
+# Number fields of the form: no widget bounds and no integer widgets (either would silently
+# replace what the user typed); configs_for and TrainConfig.validate check every value and the
+# page says what is allowed.
+
+
+# ----------------------------------------------------------------------------------- new runs
+def number(where, key: str):
+    label, default, range_key, step, fmt = NUMBER_FIELDS[key]
+    return where.number_input(label, step=step, format=fmt, key=keep(key, default),
+                              help=f"Allowed: {RANGES[range_key]}")  # fmt: skip
 
 
 def new_runs_form() -> None:
-    """Sidebar: env, algorithms, hyperparameters, seeds; Start."""
-    sb = st.sidebar
-    sb.header("New runs")
-    env = sb.selectbox("Environment", widgets.ENV_CHOICES, key="env")
-    algos = sb.multiselect("Algorithms", ALGOS, default=["q", "soft"], key="algos",
-                           format_func=widgets.ALGO_NAMES.get)  # fmt: skip
-    betas = sb.text_input("β for soft Q (comma-separated: one run each)", "1", key="betas")
-    c1, c2 = sb.columns(2)
-    seeds = c1.number_input("Seeds", 1, 100, 5, key="seeds")
-    episodes = c2.number_input("Episodes", 1, 100_000, 1000, step=100, key="episodes")
-    alpha = c1.number_input("α", 0.0, 1.0, 0.8, 0.05, key="alpha")
-    gamma = c2.number_input("γ", 0.0, 1.0, 0.95, 0.01, key="gamma")
-    eps_start = c1.number_input("ε start", 0.0, 1.0, 0.9, 0.05, key="eps_start")
-    eps_end = c2.number_input("ε end", 0.0, 1.0, 0.1, 0.05, key="eps_end")
-    eps_decay = c1.number_input("ε decay / episode", 0.0, 1.0, 0.001, 0.001, format="%.4f", key="eps_decay")
-    max_steps = c2.number_input("Step cap (0 = env default)", 0, 1_000_000, 0, key="max_steps")
-    speed = sb.radio("Speed", ("as fast as it goes", "throttled"), horizontal=True, key="speed")
-    throttle = sb.slider("episodes / s", 1, 200, 20, key="throttle") if speed == "throttled" else None
-    if sb.button("Start", type="primary", key="start"):
-        base = dict(env=env, seeds=int(seeds), episodes=int(episodes), alpha=alpha, gamma=gamma,
-                    eps_start=eps_start, eps_end=eps_end, eps_decay=eps_decay,
-                    max_steps=int(max_steps) or None)  # fmt: skip
-        start(lambda: configs_for(algos, betas, base), throttle)
-    sb.divider()
-    sb.subheader("The study in one click")
-    for name, preset in PRESETS.items():
-        if sb.button(f"Run {name} ({', '.join(widgets.ALGO_NAMES[a] for a in preset['algos'])}, β = {preset['betas']})",
-                     key=f"preset-{name}"):  # fmt: skip
-            st.session_state["preset"] = name
-            start(lambda: configs_for(preset["algos"], preset["betas"], dict(env="CliffWalking-v1", seeds=int(seeds))), None)
+    """The form at the top of the page: what to train, Start, and the study's presets."""
+    with st.container(border=True, key="new-runs"):
+        st.markdown("**New runs**")
+        c = st.columns([2, 2.4, 1.2, 0.9, 1.1, 1.6])
+        env = c[0].selectbox("Environment", widgets.ENV_CHOICES, key=keep("env", widgets.ENV_CHOICES[0]))
+        algos = c[1].multiselect("Algorithms", ALGOS, key=keep("algos", ["q", "soft"]), format_func=ALGO_NAMES.get)
+        betas = c[2].text_input("β for soft Q", key=keep("betas", "1"),
+                                help=f"Comma-separated, one run each; allowed: {RANGES['beta']}")  # fmt: skip
+        number(c[3], "seeds")
+        number(c[4], "episodes")
+        speed = c[5].select_slider("Speed (episodes/s)", SPEEDS, key=keep("speed", DEFAULT_SPEED),
+                                   help="Runs stream at this rate so you can watch them learn; "
+                                        "'max' trains as fast as the machine goes.")  # fmt: skip
+        with st.expander("More settings: α, γ, ε schedule, step cap, first seed"):
+            m = st.columns(5)
+            for i, key in enumerate(("alpha", "gamma", "eps_start", "eps_end", "eps_decay")):
+                number(m[i], key)
+            m = st.columns(5)
+            number(m[0], "max_steps")
+            number(m[1], "seed")
+        b = st.columns([1, 1.6, 1.6, 2.4], vertical_alignment="center")
+        as_printed = b[3].toggle("As printed (the study's code)", key=keep("as_printed", False),
+                                 help="First-index argmax, no terminal masking, no step cap: the "
+                                      "appendix code exactly. Off: the textbook-correct learners.")  # fmt: skip
+        throttle = None if speed == "max" else float(speed)
+        if b[0].button("Start", type="primary", key="start", icon=":material/play_arrow:"):
+            start(lambda: configs_for(algos, betas, form_base(env, as_printed)), throttle)
+        for col, (name, preset) in zip(b[1:3], PRESETS.items()):
+            if col.button(f"Run {name} (β = {preset['betas']})", key=f"preset-{name}",
+                          help=f"{' and '.join(ALGO_NAMES[a] for a in preset['algos'])} with the study's "
+                               "settings, on CliffWalking-v1, with the seeds and speed above"):  # fmt: skip
+                base = dict(env="CliffWalking-v1", seeds=st.session_state["seeds"], as_printed=as_printed)
+                start(lambda: configs_for(preset["algos"], preset["betas"], base), throttle, preset=name)
+        st.caption(f"Speed {speed} episodes/s: move the slider to the left to follow single episodes, "
+                   "to 'max' to train at full speed; a running run's speed changes under 'Tweak'.")  # fmt: skip
+
+
+def form_base(env: str, as_printed: bool) -> dict:
+    """The form's shared settings as TrainConfig fields (checked by TrainConfig.validate)."""
+    ss = st.session_state
+    return dict(env=env, seeds=ss["seeds"], episodes=ss["episodes"], alpha=ss["alpha"], gamma=ss["gamma"],
+                eps_start=ss["eps_start"], eps_end=ss["eps_end"], eps_decay=ss["eps_decay"],
+                max_steps=ss["max_steps"] or None, seed=ss["seed"], as_printed=as_printed)  # fmt: skip
 
 
 def configs_for(algos: list[str], betas: str, base: dict) -> list[TrainConfig]:
-    """One config per hard algorithm and one per β for soft Q; ConfigError on bad text."""
-    try:
-        beta_values = [float(b) for b in betas.replace(";", ",").split(",") if b.strip()]
-    except ValueError:
-        raise ConfigError(f"β values must be numbers separated by commas, got {betas!r}") from None
-    if "soft" in algos and not beta_values:
-        raise ConfigError("give at least one β for soft Q-learning")
-    configs = []
-    for algo in algos:
-        for beta in beta_values if algo == "soft" else [1.0]:
-            configs.append(TrainConfig(algo=algo, beta=beta, **base).validate())
-    if not configs:
+    """One config per hard algorithm and one per β for soft Q; ConfigError on bad input."""
+    if not algos:
         raise ConfigError("pick at least one algorithm")
-    return configs
+    beta_values = parse_betas(betas) if "soft" in algos else (1.0,)
+    for name in ("seeds", "episodes", "max_steps", "seed"):
+        value = base.get(name)
+        if value is None:
+            continue
+        if not np.isfinite(value) or value != int(value):
+            raise ConfigError(f"{name.replace('_', ' ')} must be a whole number in {RANGES[name]}, got {value:g}")
+        base[name] = int(value)
+    return [TrainConfig(algo=algo, beta=beta, **base).validate()
+            for algo in algos for beta in (beta_values if algo == "soft" else (1.0,))]  # fmt: skip
 
 
-def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None) -> None:
+def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None, preset: str | None = None) -> None:
     """Start the runs ``make_configs`` describes; any bad input becomes one st.error line."""
     mgr = state.manager()
     ids = state.session_run_ids()
     try:
         configs = make_configs()
         free = mgr.free_slots()
-        if configs and len(configs) > free:
+        if len(configs) > free:
             raise CapacityError(f"{len(configs)} runs asked for but only {free} of this server's "
                                 f"{mgr.max_active} training slots are free: stop a run or start fewer")  # fmt: skip
-        for config in configs or []:
-            ids.append(mgr.start(config, throttle=throttle).run_id)
-    except (ConfigError, EnvError, CapacityError, ValueError) as exc:
+        started = [mgr.start(config, throttle=throttle).run_id for config in configs]
+    except (ConfigError, EnvError, CapacityError, StoreError, ValueError) as exc:
         st.session_state["error"] = str(exc)
-    state.set_session_run_ids(ids)
+        return
+    if preset is not None:
+        st.session_state.setdefault("preset_runs", {}).update({run_id: preset for run_id in started})
+    state.set_session_run_ids(ids + started)
 
 
+# ----------------------------------------------------------------------------------- run table
 def my_runs() -> list[LiveRun]:
     mgr = state.manager()
     return [r for r in (mgr.get(i) for i in state.session_run_ids()) if r is not None]
 
 
-def run_table(lives: list[LiveRun], snaps: list[Snapshot]) -> None:
-    """One line per run: status, progress, speed, and its buttons."""
+def labelled(snaps: list[Snapshot]) -> dict[str, str]:
+    """Each run's label as it is now, made distinct where two runs would share one."""
+    return dict(zip([s.run_id for s in snaps], distinct([s.label for s in snaps], [s.run_id for s in snaps])))
+
+
+def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]) -> None:
+    """One line per run: what it is, progress, speed and live values, and its buttons (icons)."""
     for live, snap in zip(lives, snaps):
-        c = st.columns([3, 2, 2, 1, 1, 1])
-        c[0].markdown(f"**{snap.label}** · {snap.config.env} · {snap.config.seeds} seeds  \n`{snap.run_id}`")
-        c[1].progress(snap.episodes_done / snap.config.episodes,
+        c = st.columns([3.2, 2.2, 2.2, 1.8], vertical_alignment="center")
+        c[0].text(f"{names[snap.run_id]} · {snap.config.env} · {snap.config.seeds} seeds\n{snap.run_id}")
+        c[1].progress(min(1.0, snap.episodes_done / snap.config.episodes),
                       text=f"{snap.status} · episode {snap.episodes_done}/{snap.config.episodes}")  # fmt: skip
-        c[2].caption(f"{snap.steps_per_s / 1e6:.1f} M steps/s · ε {snap.hyper.epsilon(snap.episodes_done):.3f}"
-                     + (f" · β {snap.hyper.beta:g}" if snap.config.uses_beta else ""))  # fmt: skip
-        if snap.status == "paused":
-            c[3].button("Resume", key=f"resume-{live.run_id}", on_click=live.resume)
-        else:
-            c[3].button("Pause", key=f"pause-{live.run_id}", on_click=live.pause, disabled=snap.status != "running")
-        c[4].button("Stop", key=f"stop-{live.run_id}", on_click=live.stop, disabled=snap.status not in ("running", "paused"))
-        c[5].button("Remove", key=f"remove-{live.run_id}", on_click=remove, args=(live.run_id,))
+        rate = "measuring speed…" if snap.steps_per_s is None else f"{snap.steps_per_s / 1e6:.2f} M steps/s"
+        live_values = f"ε {snap.hyper.epsilon(snap.episodes_done):.3f} · α {snap.hyper.alpha:g}"
+        if snap.config.uses_beta:
+            live_values += f" · β {snap.hyper.beta:g}"
+        c[2].caption(f"{rate} · {live_values}")
+        with c[3].container(horizontal=True, gap="small"):
+            if snap.status == "paused":
+                st.button(":material/play_arrow:", key=f"resume-{live.run_id}", on_click=live.resume, help="Resume")
+            else:
+                st.button(":material/pause:", key=f"pause-{live.run_id}", on_click=live.pause, help="Pause",
+                          disabled=snap.status != "running")  # fmt: skip
+            st.button(":material/stop:", key=f"stop-{live.run_id}", on_click=live.stop, help="Stop",
+                      disabled=snap.status not in ("running", "paused"))  # fmt: skip
+            st.button(":material/delete:", key=f"remove-{live.run_id}", on_click=remove, args=([live.run_id],),
+                      help="Remove from this page (it stays in the Run library)")  # fmt: skip
         if snap.error:
-            st.error(f"{snap.label} failed: {snap.error}")
+            st.error(f"{names[snap.run_id]} failed: {snap.error}")
         if snap.warning:
-            st.warning(f"{snap.label}: {snap.warning}")
+            st.warning(f"{names[snap.run_id]}: {snap.warning}")
 
 
-def remove(run_id: str) -> None:
-    state.manager().remove(run_id)
-    state.set_session_run_ids([i for i in state.session_run_ids() if i != run_id])
+def remove(run_ids: list[str]) -> None:
+    mgr = state.manager()
+    for run_id in run_ids:
+        live = mgr.get(run_id)
+        if live is not None:
+            mgr.remove(run_id, live.token)
+    state.set_session_run_ids([i for i in state.session_run_ids() if i not in run_ids])
 
 
-def curves(snaps: list[Snapshot], opts: figures.CurveOptions) -> None:
-    sources = [(s.label, s.history) for s in snaps]
+def not_live(live_ids: set[str]) -> None:
+    """Runs in this page's URL that no longer train here (e.g. the server restarted): say what
+    became of them and offer Continue right here."""
+    store = state.store()
+    for run_id in [i for i in state.session_run_ids() if i not in live_ids]:
+        try:
+            record = store.get_run(run_id)
+        except (AttributeError, KeyError, StoreError):  # no store, or not in it
+            continue
+        c = st.columns([5.4, 2.2, 1.4], vertical_alignment="center")
+        c[0].text(f"{record.label or run_id} · {record.env} · {run_id}")
+        c[1].caption(f"{record.status} at episode {record.episodes_done} (not training on this server)")
+        if record.status in ("interrupted", "stopped"):
+            c[2].button("Continue", key=f"continue-{run_id}", on_click=continue_run, args=(run_id,),
+                        icon=":material/play_arrow:")  # fmt: skip
+        else:
+            c[2].page_link("pages/library.py", label="Run library", icon=":material/folder_open:")
+
+
+def continue_run(run_id: str) -> None:
+    try:
+        state.manager().continue_run(run_id)
+    except (CapacityError, StoreError, ValueError) as exc:
+        st.session_state["error"] = str(exc)
+
+
+# ----------------------------------------------------------------------------------- live view
+def curve_options() -> figures.CurveOptions:
+    """How curves are smoothed, summarised, scaled and zoomed (kept across pages)."""
+    opts = widgets.curve_options("train")
+    c1, c2 = st.columns(2)
+    y_scale = c1.segmented_control("Return axis", figures.Y_SCALES, key=keep("train-yscale", "auto"),
+                                   help="auto: symlog when one run's returns reach 30× another's, "
+                                        "so a wandering soft agent and Q-learning stay readable")  # fmt: skip
+    recent = c2.number_input("Show the last N episodes (0 = all)", step=100.0, format="%g", key=keep("train-recent", 0.0))
+    if recent != int(recent) or recent < 0:
+        st.error(f"the number of recent episodes must be a whole number >= 0, got {recent:g}; showing all")
+        recent = 0
+    return figures.CurveOptions(**{**opts.__dict__, "y_scale": y_scale or "auto", "recent": int(recent) or None})
+
+
+def curves(snaps: list[Snapshot], names: dict[str, str], palette: dict[str, str], opts: figures.CurveOptions) -> None:
+    sources = [figures.CurveSource(names[s.run_id], s.history, palette[s.run_id], s.events) for s in snaps]
     st.plotly_chart(figures.curves_figure(sources, opts, title="Return per episode"), key="curve-return")
     left, right = st.columns(2)
     for col, metric in ((left, "length"), (right, "entropy")):
-        fig = figures.curves_figure(sources, figures.CurveOptions(**{**opts.__dict__, "metric": metric}))
+        fig = figures.curves_figure(sources, figures.CurveOptions(**{**opts.__dict__, "metric": metric, "y_scale": "linear"}))
         col.plotly_chart(fig, key=f"curve-{metric}")
-
-
-def pictures(snaps: list[Snapshot]) -> None:
-    """V + π arrows + greedy path, Q triangles and visits for up to three runs, one colour scale."""
-    shown = snaps[:3]
-    seed_choice = st.radio("Q-table of", ("mean over seeds", "first seed"), horizontal=True, key="pic-seed")
-    pics = []
-    for s in shown:
-        q = s.q.mean(axis=0) if seed_choice == "mean over seeds" else s.q[0]
-        pics.append(figures.agent_picture(s.mdp, q, s.visits.sum(axis=0), soft=s.config.uses_beta, beta=s.hyper.beta))
-    v_range, q_range = figures.shared_range(pics, "v"), figures.shared_range(pics, "q")
-    if any(s.config.uses_beta for s in shown):
-        st.caption("Soft agents are drawn in reward units (Q/β, V = log Σ exp Q / β) on the same colour scale as hard ones.")
-    draw = st.radio("Picture", PICTURES, horizontal=True, key="pic-kind", format_func=PICTURES.get)
-    cols = st.columns(len(shown))
-    for col, s, pic in zip(cols, shown, pics):
-        col.plotly_chart(picture_figure(draw, s, pic, v_range, q_range), key=f"pic-{draw}-{s.run_id}")
-
-
-# One picture kind at a time: drawing only what is shown keeps a refresh cheap.
-PICTURES = {"v": "V(s) · π(a|s) · greedy path", "q": "Q(s, a) triangles", "visits": "state visits"}
-
-
-def picture_figure(draw: str, s: Snapshot, pic: figures.AgentPicture, v_range, q_range):
-    if draw == "v":
-        return figures.value_figure(s.mdp, pic, title=s.label, zrange=v_range)
-    if draw == "q":
-        return figures.q_figure(s.mdp, pic, title=s.label, zrange=q_range)
-    return figures.visits_figure(s.mdp, pic, title=s.label)
+    st.caption("Dotted lines mark where a run's β, ε or α changed or its world was edited (hover for what).")
 
 
 def live_view() -> None:
     """Everything that changes while runs train; polled about once a second."""
     lives = my_runs()
     snaps = [r.snapshot() for r in lives]
+    not_live({r.run_id for r in lives})
     if not snaps:
-        st.info("No runs yet: pick algorithms in the sidebar and press Start, or run one of the study's figures.")
+        st.info("No runs yet: choose what to train above and press Start, or run one of the study's figures.")
         return
-    run_table(lives, snaps)
-    curves(snaps, st.session_state.get("curve-opts", figures.CurveOptions()))
-    preset_caption(snaps)
-    pictures(snaps)
+    names, palette = labelled(snaps), colors.run_colors([s.run_id for s in snaps])
+    with guard.section("The run table"):
+        run_table(lives, snaps, names)
+    with guard.section("The curves"):
+        curves(snaps, names, palette, st.session_state.get("curve-opts", figures.CurveOptions()))
+    with guard.section("The study's caption"):
+        preset_captions(snaps, names)
     if st.session_state.get("polling") and not any(s.status in ("running", "paused") for s in snaps):
         st.session_state["polling"] = False
         st.rerun(scope="app")  # stop polling: the next full run builds the fragment without a timer
 
 
-def preset_caption(snaps: list[Snapshot]) -> None:
-    """What the study reports beside what these runs measured (last 100 episodes, over seeds)."""
-    name = st.session_state.get("preset")
-    if name is None:
-        return
-    parts = []
-    for s in snaps:
-        h = s.history
-        if h.n == 0:
+def preset_captions(snaps: list[Snapshot], names: dict[str, str]) -> None:
+    """What the study reports beside what *its* runs measured (last 100 episodes, over seeds)."""
+    of = st.session_state.get("preset_runs", {})
+    for name, preset in PRESETS.items():
+        mine = [s for s in snaps if of.get(s.run_id) == name and s.history.n > 0]
+        if not mine:
             continue
-        tail = h.returns[:, max(0, h.n - 100) : h.n].mean(axis=1)
-        parts.append(f"{s.label}: {tail.mean():.1f} ± {tail.std(ddof=0):.1f}")
-    st.caption(f"{PRESETS[name]['caption']} These runs measured, as mean return of the last 100 episodes "
-               f"(mean ± std over seeds): " + "; ".join(parts) + ".")  # fmt: skip
+        parts = []
+        for s in mine:
+            tail = s.history.returns[:, max(0, s.history.n - 100) : s.history.n].mean(axis=1)
+            parts.append(f"{names[s.run_id]}: {tail.mean():.1f} ± {tail.std(ddof=0):.1f}")
+        st.caption(f"{name}: {preset['claim']} Its runs here measured, as mean return of the last 100 "
+                   f"episodes (mean ± std over seeds): " + "; ".join(parts) + ".")  # fmt: skip
 
 
-def pick(items: list, key: str, where=st):
+# ----------------------------------------------------------------------------------- pictures
+PICTURES = {"v": "V(s) and π(a|s) arrows", "q": "Q(s, a) triangles", "visits": "state visits"}
+TABLE_PICTURES = {"v": "Q(s, a) table (states × actions)", "visits": "state visits"}
+# Worlds without a grid (Taxi) get a states × actions table instead of grid pictures.
+
+
+def picture_options(snaps: list[Snapshot], names: dict[str, str]) -> dict:
+    """Which runs get pictures and how they are drawn; drawn outside the polling fragment."""
+    ids = [s.run_id for s in snaps]
+    chosen = st.multiselect("Pictures of", ids, default=ids[:PICTURE_LIMIT], format_func=names.get,
+                            key=f"pic-runs-{'|'.join(ids)}")  # fmt: skip
+    if len(ids) > len(chosen):
+        st.caption(f"Pictures of {len(chosen)} of {len(ids)} runs: add others in 'Pictures of'.")
+    grid = all(s.mdp.grid is not None for s in snaps if s.run_id in chosen)
+    kinds = PICTURES if grid else TABLE_PICTURES
+    c = st.columns(4)
+    kind = c[0].radio("Picture", tuple(kinds), format_func=kinds.get, key=keep("pic-kind", "v"))
+    kind = kind if kind in kinds else "v"
+    seed = c[1].selectbox("Q-table of", ("mean over seeds", "first seed"), key=keep("pic-seed", "mean over seeds"))
+    scale = c[2].radio("Colour scale", ("shared", "one per picture"), key=keep("pic-scale", "shared"),
+                       help="Shared: compare runs on one scale. One per picture: a run with a "
+                            "very different range does not wash the others out.")  # fmt: skip
+    numbers = c[3].toggle("Numbers in cells", key=keep("pic-numbers", True))
+    path = c[3].toggle("Greedy path", key=keep("pic-path", False))
+    return dict(ids=chosen, kind=kind, seed=seed, scale=scale, numbers=numbers, path=path)
+
+
+def pictures() -> None:
+    """The chosen runs' grid pictures, refreshed less often than the curves."""
+    opts = st.session_state.get("pic-opts")
+    if not opts or not opts["ids"]:
+        return
+    mgr = state.manager()
+    snaps = [r.snapshot() for r in (mgr.get(i) for i in opts["ids"]) if r is not None]
+    if not snaps:
+        return
+    everyone = [r.snapshot() for r in my_runs()]
+    names, palette = labelled(everyone), colors.run_colors([s.run_id for s in everyone])
+    pics = [agent_picture(s, opts["seed"]) for s in snaps]
+    field = "q" if opts["kind"] == "q" else "v"
+    shared = figures.shared_range(pics, field) if opts["scale"] == "shared" else None
+    if any(s.config.uses_beta for s in snaps):
+        st.caption("Soft agents are drawn in reward units (Q/β, V = log Σ exp Q / β), so hard and soft "
+                   "agents share one colour scale; arrows are π(a|s) (greedy with ties split, or softmax).")  # fmt: skip
+    per_row = max(1, min(len(snaps), 1000 // max(picture_width(snaps[0]), 1)))
+    for i in range(0, len(snaps), per_row):
+        cols = st.columns(per_row)
+        for col, s, pic in zip(cols, snaps[i : i + per_row], pics[i : i + per_row]):
+            zr = shared or figures.shared_range([pic], field)
+            fig = picture_figure(opts, s, pic, zr, names.get(s.run_id, s.label), palette.get(s.run_id))
+            col.plotly_chart(fig, key=f"pic-{opts['kind']}-{s.run_id}", width="content")
+
+
+def picture_width(snap: Snapshot) -> int:
+    from rlinf.plots import grid_figure_width
+
+    return grid_figure_width(snap.mdp.grid) if snap.mdp.grid is not None else 1000
+
+
+def agent_picture(s: Snapshot, seed: str) -> figures.AgentPicture:
+    q = s.q.mean(axis=0) if seed == "mean over seeds" else s.q[0]
+    return figures.agent_picture(s.mdp, q, s.visits.sum(axis=0), soft=s.config.uses_beta, beta=s.hyper.beta)
+
+
+def picture_figure(opts: dict, s: Snapshot, pic: figures.AgentPicture, zrange, name: str, color: str | None):
+    if opts["kind"] == "v":
+        return figures.value_figure(s.mdp, pic, title=name, zrange=zrange, numbers=opts["numbers"],
+                                    path=opts["path"], title_color=color)  # fmt: skip
+    if opts["kind"] == "q":
+        return figures.q_figure(s.mdp, pic, title=name, zrange=zrange, title_color=color)
+    return figures.visits_figure(s.mdp, pic, title=name)
+
+
+# ----------------------------------------------------------------------------------- tweaks
+TWEAK_FIELDS = ("beta", "epsilon", "alpha", "speed")
+
+
+def tweak_key(run_id: str, name: str) -> str:
+    return f"tweak-{name}-{run_id}"
+
+
+def current_values(live: LiveRun) -> dict:
+    snap = live.snapshot()
+    return {"beta": snap.hyper.beta, "epsilon": round(snap.hyper.epsilon(snap.episodes_done), 6),
+            "alpha": snap.hyper.alpha, "speed": "max" if live.throttle is None else live.throttle}  # fmt: skip
+
+
+def touched(run_id: str) -> set[str]:
+    return st.session_state.setdefault("tweak-touched", {}).setdefault(run_id, set())
+
+
+def tweak(lives: list[LiveRun], names: dict[str, str]) -> None:
+    """Change β, ε, α or the speed of a running run. Each field shows the run's value now until
+    the user edits it, and Apply sends only the fields the user edited."""
+    live = pick(lives, "tweak-run", names)
+    snap = live.snapshot()
+    now, edited = current_values(live), touched(live.run_id)
+    for name in TWEAK_FIELDS:
+        if name not in edited:
+            st.session_state[tweak_key(live.run_id, name)] = now[name]
+    speeds = SPEEDS if now["speed"] in SPEEDS else tuple(sorted({*SPEEDS[:-1], now["speed"]})) + ("max",)
+    mark = lambda name: lambda: edited.add(name)  # noqa: E731
+    c1, c2, c3, c4 = st.columns(4)
+    c1.number_input("β", key=tweak_key(live.run_id, "beta"), format="%g", step=1.0, on_change=mark("beta"),
+                    disabled=not snap.config.uses_beta, help=f"Allowed: {RANGES['beta']}")  # fmt: skip
+    c2.number_input("ε (constant from now)", key=tweak_key(live.run_id, "epsilon"), format="%g", step=0.01,
+                    on_change=mark("epsilon"), help=f"Allowed: {RANGES['epsilon']}; ends the schedule")  # fmt: skip
+    c3.number_input("α", key=tweak_key(live.run_id, "alpha"), format="%g", step=0.05, on_change=mark("alpha"),
+                    help=f"Allowed: {RANGES['alpha']}")  # fmt: skip
+    c4.select_slider("Speed (episodes/s)", speeds, key=tweak_key(live.run_id, "speed"), on_change=mark("speed"))
+    st.button("Apply to the running run", key="tweak-apply", on_click=apply_tweak, args=(live.run_id,),
+              disabled=not edited)  # fmt: skip
+    if message := st.session_state.pop("tweak-result", None):
+        (st.success if message[0] == "ok" else st.error)(message[1])
+
+
+def apply_tweak(run_id: str) -> None:
+    """Send the edited fields that differ from the run's values now; nothing else."""
+    live = state.manager().get(run_id)
+    if live is None:
+        st.session_state["tweak-result"] = ("error", "that run is no longer on this server")
+        return
+    now, edited = current_values(live), touched(run_id)
+    values = {n: st.session_state[tweak_key(run_id, n)] for n in edited}
+    changes = {n: float(v) for n, v in values.items() if n != "speed" and v != now[n]}
+    try:
+        if changes:
+            live.set_params(**changes)
+        if "speed" in values and values["speed"] != now["speed"]:
+            live.set_throttle(None if values["speed"] == "max" else float(values["speed"]))
+    except (ConfigError, ValueError) as exc:
+        st.session_state["tweak-result"] = ("error", str(exc))
+        return
+    edited.clear()
+    said = ", ".join(f"{n} → {v:g}" if isinstance(v, float) else f"{n} → {v}" for n, v in values.items() if v != now[n])
+    st.session_state["tweak-result"] = ("ok", f"Applied {said or 'nothing (no value changed)'} from the next "
+                                              "chunk; the CSV records each change in its episode's row.")  # fmt: skip
+
+
+def pick(items: list, key: str, names: dict[str, str], where=st):
     """A selectbox over runs (or snapshots) by id: widget values must be plain, copyable data."""
     by_id = {item.run_id: item for item in items}
-    chosen = where.selectbox("Run", list(by_id), format_func=lambda i: by_id[i].label, key=key)
+    chosen = where.selectbox("Run", list(by_id), format_func=lambda i: names.get(i, i), key=key)
     return by_id[chosen]
 
 
-def tweak(lives: list[LiveRun]) -> None:
-    """Change β, ε, α or the speed of a running run; applies from its next chunk."""
-    live = pick(lives, "tweak-run")
-    snap = live.snapshot()
-    c1, c2, c3 = st.columns(3)
-    beta = c1.number_input("β", 1e-3, 1e4, float(snap.hyper.beta), format="%.3f", key="tweak-beta",
-                           disabled=not snap.config.uses_beta)  # fmt: skip
-    eps = c2.slider("ε (constant from now)", 0.0, 1.0, float(snap.hyper.epsilon(snap.episodes_done)), 0.01, key="tweak-eps")
-    alpha = c3.slider("α", 0.01, 1.0, float(snap.hyper.alpha), 0.01, key="tweak-alpha")
-    throttle = st.select_slider("Speed (episodes/s)", ("max", 1, 2, 5, 10, 20, 50, 100, 200), key="tweak-speed",
-                                value="max" if live.throttle is None else min((1, 2, 5, 10, 20, 50, 100, 200), key=lambda v: abs(v - live.throttle)))  # fmt: skip
-    if st.button("Apply to the running run", key="tweak-apply"):
-        changes = {"epsilon": eps, "alpha": alpha}
-        if snap.config.uses_beta:
-            changes["beta"] = beta
-        try:
-            live.set_params(**changes)
-            live.set_throttle(None if throttle == "max" else float(throttle))
-            st.success("Applied from the next chunk; the CSV's epsilon/beta/alpha columns record it per episode.")
-        except (ConfigError, ValueError) as exc:
-            st.error(str(exc))
-
-
-def edit_world(lives: list[LiveRun]) -> None:
+# ----------------------------------------------------------------------------------- world, watch, exact
+def edit_world(lives: list[LiveRun], names: dict[str, str]) -> None:
     """Change a cell of a running run's world: the agent re-routes, the exact solvers see it too."""
-    live = pick(lives, "edit-run")
+    live = pick(lives, "edit-run", names)
     snap = live.snapshot()
     if snap.mdp.grid is None:
         st.info("This env is not a grid world.")
         return
     rows, cols = snap.mdp.grid.shape
     c1, c2, c3, c4 = st.columns(4)
-    row = c1.number_input("Row", 0, rows - 1, 2, key="edit-row")
-    col = c2.number_input("Column", 0, cols - 1, min(6, cols - 1), key="edit-col")
-    kind = c3.selectbox("Make it", EDIT_KINDS, index=EDIT_KINDS.index("cliff"), key="edit-kind")
-    reward = c4.number_input("Reward (kind = reward)", -1000.0, 1000.0, -10.0, key="edit-reward")
+    row = c1.number_input("Row", step=1.0, format="%g", key=keep("edit-row", 2.0), help=f"0..{rows - 1}")
+    col = c2.number_input("Column", step=1.0, format="%g", key=keep("edit-col", 6.0), help=f"0..{cols - 1}")
+    kind = c3.selectbox("Make it", EDIT_KINDS, key=keep("edit-kind", "cliff"))
+    reward = c4.number_input("Reward (kind = reward)", step=1.0, key=keep("edit-reward", -10.0))
     if st.button("Apply edit", key="edit-apply"):
+        if not (0 <= row < rows and 0 <= col < cols and row == int(row) and col == int(col)):
+            st.error(f"row must be a whole number in 0..{rows - 1} and column in 0..{cols - 1}, got ({row:g}, {col:g})")
+            return
         try:
-            live.edit_cell(CellEdit(int(row * cols + col), kind, reward if kind == "reward" else None))
-            st.success(f"Cell ({row}, {col}) becomes {kind} from the next chunk (world revision {snap.world_rev + 1}).")
+            live.edit_cell(CellEdit(int(row * cols + col), kind, float(reward) if kind == "reward" else None))
+            st.success(f"Cell ({row:g}, {col:g}) becomes {kind} from the next chunk (world revision {snap.world_rev + 1}).")
         except (ValueError, EnvError) as exc:
             st.error(str(exc))
 
 
-def watch(snaps: list[Snapshot]) -> None:
-    """Play one episode of a learned policy, step by step, in the browser."""
-    c1, c2, c3 = st.columns(3)
-    snap = pick(snaps, "watch-run", c1)
-    kind = c2.radio("Policy", ("greedy", "softmax"), horizontal=True, key="watch-kind")
-    seed = c3.number_input("Episode seed", 0, 10_000, 0, key="watch-seed")
+def watch(snaps: list[Snapshot], names: dict[str, str]) -> None:
+    """Play one episode of a learned policy over its V heatmap, step by step, in the browser."""
+    c1, c2, c3, c4 = st.columns(4)
+    snap = pick(snaps, "watch-run", names, c1)
     if snap.mdp.grid is None:
         st.info("Watching needs a grid world.")
         return
-    pic = figures.agent_picture(snap.mdp, snap.q[0], snap.visits[0], soft=snap.config.uses_beta, beta=snap.hyper.beta)
-    pi = softmax_policy(snap.q[0]) if kind == "softmax" else greedy_policy(snap.q[0])
-    episode = play(snap.mdp, pi, seed=int(seed), max_steps=300)
-    base = figures.value_figure(snap.mdp, pic, title="")
+    seeds = snap.config.seed_list
+    train_seed = c2.selectbox("Q-table of training seed", seeds, key="watch-train-seed")
+    kind = c3.radio("Policy", ("greedy", "softmax"), horizontal=True, key=keep("watch-kind", "greedy"))
+    episode_seed = c4.number_input("Episode seed", step=1.0, format="%g", key=keep("watch-seed", 0.0), help="0..10,000")
+    if not (0 <= episode_seed <= 10_000 and episode_seed == int(episode_seed)):
+        st.error(f"the episode seed must be a whole number in 0..10,000, got {episode_seed:g}")
+        return
+    q = snap.q[seeds.index(train_seed)]
+    pic = figures.agent_picture(snap.mdp, q, snap.visits.sum(axis=0), soft=snap.config.uses_beta, beta=snap.hyper.beta)
+    pi = softmax_policy(q) if kind == "softmax" else greedy_policy(q)
+    episode = play(snap.mdp, pi, seed=int(episode_seed), max_steps=300)
+    base = figures.value_figure(snap.mdp, pic, title="", numbers=False)
     end = "reached the goal" if episode.terminated else "was cut at 300 steps"
-    fig = figures.episode_animation(snap.mdp, base, episode.states,
-                                    title=f"{snap.label}, seed 0: return {episode.total_return:g} in {len(episode.actions)} steps, {end}")  # fmt: skip
-    st.plotly_chart(fig, key="watch-fig")
+    title = (f"{names[snap.run_id]}, Q of training seed {train_seed}, {kind} policy, episode seed "
+             f"{episode_seed:g}: return {episode.total_return:g} in {len(episode.actions)} steps, {end}")  # fmt: skip
+    st.plotly_chart(figures.episode_animation(snap.mdp, base, episode.states, title=title), key="watch-fig",
+                    width="content")  # fmt: skip
 
 
-def exact_check(snaps: list[Snapshot]) -> None:
+def exact_check(snaps: list[Snapshot], names: dict[str, str]) -> None:
     """The learner beside the exact solution of its (possibly edited) world."""
-    snap = pick(snaps, "exact-run")
+    snap = pick(snaps, "exact-run", names)
     method = "soft" if snap.config.uses_beta else "hard"
     try:
         sol = solve(snap.mdp, method, beta=snap.hyper.beta, gamma=snap.hyper.gamma)
@@ -280,20 +488,23 @@ def exact_check(snaps: list[Snapshot]) -> None:
     gap = np.nanmax(np.abs(learned.v - exact.v))
     ev_learned, ev_exact = evaluate(snap.mdp, learned.pi), evaluate(snap.mdp, exact.pi)
     fmt = lambda x: "never ends" if x is None else f"{x:.1f}"  # noqa: E731
-    st.caption(f"Exact {method} solution (β = {snap.hyper.beta:g}, γ = {snap.hyper.gamma:g}): expected return "
+    setting = f"β = {snap.hyper.beta:g}, γ = {snap.hyper.gamma:g}" if method == "soft" else f"γ = {snap.hyper.gamma:g}"
+    st.caption(f"Exact {method} solution ({setting}): expected return "
                f"{fmt(ev_exact.expected_return)} in {fmt(ev_exact.expected_length)} steps; the learned policy "
                f"(mean Q over seeds): {fmt(ev_learned.expected_return)} in {fmt(ev_learned.expected_length)} steps. "
                f"Largest |V_learned − V_exact| = {gap:.2f} (reward units).")  # fmt: skip
     zr = figures.shared_range([learned, exact], "v")
     c1, c2 = st.columns(2)
-    c1.plotly_chart(figures.value_figure(snap.mdp, learned, title="learned", zrange=zr), key="exact-learned")
-    c2.plotly_chart(figures.value_figure(snap.mdp, exact, title=f"exact ({method})", zrange=zr), key="exact-exact")
+    c1.plotly_chart(figures.value_figure(snap.mdp, learned, title="learned", zrange=zr), key="exact-learned", width="content")
+    c2.plotly_chart(figures.value_figure(snap.mdp, exact, title=f"exact ({method})", zrange=zr), key="exact-exact", width="content")
 
 
-def export(lives: list[LiveRun]) -> None:
-    """Episodes and Q-table CSVs of the chosen runs, in the CLI's contract format."""
+# ----------------------------------------------------------------------------------- export
+def export(lives: list[LiveRun], names: dict[str, str]) -> None:
+    """Episodes and Q-table CSVs of the chosen runs (all on screen by default, new ones join)."""
     by_id = {r.run_id: r for r in lives}
-    ids = st.multiselect("Runs", list(by_id), default=list(by_id), format_func=lambda i: by_id[i].label, key="export-runs")
+    ids = st.multiselect("Runs", list(by_id), default=list(by_id), format_func=names.get,
+                         key=f"export-runs-{'|'.join(by_id)}")  # fmt: skip
     chosen = [by_id[i] for i in ids]
     c1, c2 = st.columns(2)
     c1.download_button("Download episodes CSV", data=lambda: episodes_csv(chosen), file_name="episodes.csv",
@@ -311,11 +522,13 @@ def q_csv(lives: list[LiveRun]) -> str:
     return to_csv_text(Q_COLUMNS, concat([r.snapshot().q_table() for r in lives], Q_COLUMNS))
 
 
+# ----------------------------------------------------------------------------------- the page
 menu.page("app.py")
 st.title("Standard vs soft Q-learning, trained live")
 st.caption("Soft (maximum-entropy) Q-learning is inference in a graphical model where "
            "p(optimal | s, a) ∝ exp(β·r): β, the reward scale, is an inverse temperature.")  # fmt: skip
-new_runs_form()
+with guard.section("The form"):
+    new_runs_form()
 if "error" in st.session_state:
     st.error(st.session_state.pop("error"))
 if problem := state.store_problem():
@@ -323,18 +536,24 @@ if problem := state.store_problem():
 lives = my_runs()
 active = any(r.status in ("running", "paused") for r in lives)
 st.session_state["polling"] = active
-with st.expander("Curve options", expanded=False):
-    st.session_state["curve-opts"] = widgets.curve_options("train")
+with st.expander("Curve options", expanded=False), guard.section("Curve options"):
+    st.session_state["curve-opts"] = curve_options()
 st.fragment(run_every=1.0 if active else None)(live_view)()
 if lives:
-    with st.expander("Tweak a running run (β, ε, α, speed)"):
-        tweak(lives)
-    with st.expander("Edit the world while it learns"):
-        edit_world(lives)
     snaps = [r.snapshot() for r in lives]
-    with st.expander("Watch the agent"):
-        watch(snaps)
-    with st.expander("Check against the exact solution"):
-        exact_check(snaps)
-    with st.expander("Export CSV", expanded=True):
-        export(lives)
+    names = labelled(snaps)
+    with st.container(border=True), guard.section("The pictures"):
+        st.session_state["pic-opts"] = picture_options(snaps, names)
+        st.fragment(run_every=3.0 if active else None)(pictures)()
+    c1, c2 = st.columns([5, 1])
+    c2.button("Remove all", key="remove-all", on_click=remove, args=([r.run_id for r in lives],),
+              icon=":material/delete_sweep:", help="Stop and remove every run of this page")  # fmt: skip
+    sections = [("Tweak a running run (β, ε, α, speed)", lambda: tweak(lives, names)),
+                ("Edit the world while it learns", lambda: edit_world(lives, names)),
+                ("Watch the agent", lambda: watch(snaps, names)),
+                ("Check against the exact solution", lambda: exact_check(snaps, names))]  # fmt: skip
+    for title, draw in sections:
+        with st.expander(title), guard.section(title):
+            draw()
+    with st.expander("Export CSV", expanded=True), guard.section("Export"):
+        export(lives, names)

@@ -25,6 +25,24 @@ MAX_SEED_EPISODES = 20_000_000
 MAX_SEED = 2**62
 MAX_STEP_CAP = 10**9
 """Integers the kernels take as int64."""
+BETA_MIN, BETA_MAX = 1e-3, 1e4
+"""The reward scales every part of rlinf handles (training, tweaks, exact solvers, pictures)."""
+
+RANGES = {
+    "episodes": f"1..{MAX_EPISODES:,}",
+    "seeds": f"1..{MAX_SEEDS:,}",
+    "seed": f"0..{MAX_SEED}",
+    "alpha": "(0, 1]",
+    "gamma": "[0, 1]",
+    "eps_start": "[0, 1]",
+    "eps_end": "[0, 1]",
+    "epsilon": "[0, 1]",
+    "eps_decay": "a finite number >= 0",
+    "beta": f"[{BETA_MIN:g}, {BETA_MAX:g}]",
+    "max_steps": f"1..{MAX_STEP_CAP:,}",
+}
+"""Each parameter's allowed values, defined once: the CLI, every page and the tweak panel show
+these words and :meth:`TrainConfig.validate` enforces them."""
 
 
 class ConfigError(ValueError):
@@ -83,7 +101,7 @@ class TrainConfig:
             self.eps_decay >= 0 and math.isfinite(self.eps_decay),
             f"eps-decay must be a finite number >= 0, got {self.eps_decay}",
         )
-        _check(self.beta > 0 and math.isfinite(self.beta), f"beta must be > 0, got {self.beta}")
+        check_beta(self.beta)
         if self.max_steps is not None:
             _check(1 <= self.max_steps <= MAX_STEP_CAP, f"max-steps must be in 1..{MAX_STEP_CAP:,}, got {self.max_steps}")
         _check(not self.as_printed or self.algo in AS_PRINTED_ALGOS,
@@ -131,6 +149,29 @@ class TrainConfig:
         beta = f"-b{self.beta:g}" if self.uses_beta else ""
         printed = "-printed" if self.as_printed else ""
         return f"{self.algo}{beta}{printed}-{env}-s{self.seed}x{self.seeds}-{digest[:8]}"
+
+
+def check_beta(beta: float, name: str = "beta") -> float:
+    """``beta`` if it is a finite number in [BETA_MIN, BETA_MAX], else ConfigError (one line)."""
+    if isinstance(beta, bool) or not isinstance(beta, (int, float)) or not math.isfinite(beta):
+        raise ConfigError(f"{name} must be a finite number in {RANGES['beta']}, got {beta}")
+    _check(BETA_MIN <= beta <= BETA_MAX, f"{name} must be in {RANGES['beta']}, got {beta:g}")
+    return float(beta)
+
+
+def parse_betas(text: str) -> tuple[float, ...]:
+    """``"0.1,0.3,1"`` -> (0.1, 0.3, 1.0); ConfigError (one line) unless every β is allowed."""
+    parts = [p.strip() for p in text.replace(";", ",").split(",") if p.strip()]
+    if not parts:
+        raise ConfigError(f"give at least one beta, e.g. 0.1,1,10 (got {text!r})")
+    betas = []
+    for part in parts:
+        try:
+            value = float(part)
+        except ValueError:
+            raise ConfigError(f"beta {part!r} is not a number: give betas like 0.1,1,10") from None
+        betas.append(check_beta(value))
+    return tuple(betas)
 
 
 def _check(ok: bool, message: str) -> None:

@@ -447,7 +447,7 @@ def test_idle_runs_stop_themselves_paused_or_not_keeping_what_they_learned(store
 # --------------------------------------------------------------------------------------- bad input
 BAD_STARTS = {
     "alpha 0": (TrainConfig(alpha=0.0), ConfigError, "alpha must be in (0, 1]"),
-    "beta nan": (TrainConfig(algo="soft", beta=float("nan")), ConfigError, "beta must be > 0"),
+    "beta nan": (TrainConfig(algo="soft", beta=float("nan")), ConfigError, "beta must be a finite number in [0.001, 10000]"),
     "unknown algo": (TrainConfig(algo="ppo"), ConfigError, "unknown algo 'ppo'"),
     "unknown env": (TrainConfig(env="NoSuchEnv-v0"), EnvError, "NoSuchEnv-v0"),
     "env without P": (TrainConfig(env="CartPole-v1"), EnvError, "CartPole-v1"),
@@ -482,7 +482,8 @@ def test_bad_changes_are_refused_and_change_nothing(manager):
         (dict(beta=None), "beta must be a number"),
         (dict(epsilon=True), "epsilon must be a number"),
         (dict(alpha=0.0), "alpha must be in (0, 1]"),
-        (dict(beta=float("inf")), "beta must be > 0"),
+        (dict(beta=float("inf")), "beta must be a finite number in [0.001, 10000], got inf"),
+        (dict(beta=1e6), "beta must be in [0.001, 10000], got 1e+06"),
         (dict(epsilon=1.5), "must be in [0, 1]"),
         (dict(beta=2.0, alpha=-1.0), "alpha must be in (0, 1]"),  # all or nothing
     ]

@@ -1,5 +1,9 @@
-"""The main page headless (AppTest): start runs, tick, see progress and figures change, tweak
-β on a running run, stop it, and find the download buttons."""
+"""The Train page headless (AppTest): what it shows must be exactly what happened.
+
+Start runs, tick, see progress and figures change; a tweak changes only what was touched (and
+the record says so); every typed value is either used or refused in one line; selections,
+captions and settings follow the runs on screen; interrupted runs can be continued in place.
+"""
 
 from __future__ import annotations
 
@@ -12,12 +16,15 @@ import numpy as np
 import pytest
 from streamlit.testing.v1 import AppTest
 
+from rlinf import library
+from rlinf.config import TrainConfig
+from rlinf.store import RunStore
+
 APP = str(Path(__file__).resolve().parents[1] / "app.py")
 
 
 @pytest.fixture()
-def app(tmp_path, monkeypatch) -> AppTest:
-    monkeypatch.setenv("RLINF_DB", str(tmp_path / "runs.sqlite"))
+def app(db: Path) -> AppTest:
     at = AppTest.from_file(APP, default_timeout=60)
     at.run()
     assert not at.exception
@@ -35,13 +42,16 @@ def decoded(values) -> np.ndarray:
     return np.asarray(values, dtype=np.float64)
 
 
+def chart(at: AppTest, index: int = 0) -> dict:
+    return json.loads(at.get("plotly_chart")[index].proto.spec)
+
+
 def curve_end(at: AppTest) -> float:
     """The last episode drawn on the return chart, read from the chart's spec."""
-    spec = json.loads(at.get("plotly_chart")[0].proto.spec)
-    return max(float(np.nanmax(decoded(t["x"]))) for t in spec["data"] if "x" in t)
+    return max(float(np.nanmax(decoded(t["x"]))) for t in chart(at)["data"] if "x" in t)
 
 
-def wait_until(at: AppTest, predicate, timeout: float = 30.0) -> None:
+def wait_until(at: AppTest, predicate, timeout: float = 40.0) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         at.run()  # one run_every tick
@@ -52,40 +62,46 @@ def wait_until(at: AppTest, predicate, timeout: float = 30.0) -> None:
     raise AssertionError(f"condition not met; progress {progress_texts(at)}")
 
 
-def test_start_tick_tweak_stop_download(app: AppTest):
-    app.sidebar.number_input(key="episodes").set_value(3000)
-    app.sidebar.radio(key="speed").set_value("throttled").run()
-    app.sidebar.slider(key="throttle").set_value(50)
-    app.sidebar.button(key="start").click().run()
-    assert not app.exception
+KINDS = ("number_input", "text_input", "selectbox", "multiselect", "select_slider", "slider", "toggle", "radio")
+
+
+def widget(at: AppTest, key: str):
+    """The widget with this key, whatever its kind."""
+    for kind in KINDS:
+        try:
+            return getattr(at, kind)(key=key)
+        except KeyError:
+            continue
+    raise KeyError(key)
+
+
+def start(at: AppTest, **fields) -> None:
+    """Fill the form's fields (widget key -> value) and press Start."""
+    for key, value in fields.items():
+        widget(at, key).set_value(value)
+    at.button(key="start").click().run()
+    assert not at.exception, at.exception
+
+
+def run_ids(at: AppTest) -> list[str]:
+    """The URL's run ids (AppTest gives one value back as a plain str)."""
+    ids = at.query_params.get("run", [])
+    return [ids] if isinstance(ids, str) else list(ids)
+
+
+def live(at: AppTest, prefix: str):
+    from ui import state
+
+    run_id = next(i for i in run_ids(at) if i.startswith(prefix))
+    return state.manager().get(run_id)
+
+
+def test_start_tick_stream_stop_download(app: AppTest):
+    start(app, episodes=3000, speed=50)
     assert not app.error
     wait_until(app, lambda: len(progress_texts(app)) == 2 and all("running" in t for t in progress_texts(app)))
     first = curve_end(app)
     wait_until(app, lambda: curve_end(app) > first)
-
-    # β on the running soft run, applied from its next chunk and recorded as an event.
-    soft_id = next(i for i in app.query_params["run"] if i.startswith("soft"))
-    app.selectbox(key="tweak-run").set_value(soft_id)
-    app.run()
-    app.number_input(key="tweak-beta").set_value(7.0)
-    app.button(key="tweak-apply").click().run()
-    assert not app.exception
-    assert any("Applied" in s.value for s in app.success)
-
-    from ui import state
-
-    live = state.manager().get(soft_id)
-    deadline = time.monotonic() + 20
-    while time.monotonic() < deadline and not any(e["param"] == "beta" for e in live.snapshot().events):
-        time.sleep(0.2)
-    snap = live.snapshot()
-    changed = [e for e in snap.events if e["param"] == "beta"]
-    assert changed and changed[0]["value"] == 7.0
-    wait_until(app, lambda: live.snapshot().episodes_done > changed[0]["episode"])
-    snap = live.snapshot()
-    assert snap.history.beta[changed[0]["episode"]] == 7.0
-    assert snap.history.beta[0] == 1.0
-
     for key in [b.key for b in app.button if (b.key or "").startswith("stop-") and not b.disabled]:
         app.button(key=key).click().run()
     wait_until(app, lambda: all(t.startswith(("stopped", "done")) for t in progress_texts(app)))
@@ -93,13 +109,155 @@ def test_start_tick_tweak_stop_download(app: AppTest):
     assert labels == ["Download episodes CSV", "Download Q-table CSV"]
 
 
-def test_bad_input_shows_error_and_keeps_runs(app: AppTest):
-    app.sidebar.multiselect(key="algos").set_value(["soft"])
-    app.sidebar.text_input(key="betas").set_value("1, x")
-    app.sidebar.button(key="start").click().run()
+def tweak(at: AppTest, run_id: str, **values) -> None:
+    """Edit only the given fields of the tweak panel and press Apply."""
+    at.selectbox(key="tweak-run").set_value(run_id).run()
+    for name, value in values.items():
+        widget(at, f"tweak-{name}-{run_id}").set_value(value)
+    at.run()
+    at.button(key="tweak-apply").click().run()
+    assert not at.exception, at.exception
+    assert not at.error, [e.value for e in at.error]
+
+
+def test_a_tweak_changes_only_what_was_touched_and_labels_follow(app: AppTest):
+    start(app, algos=["soft"], seeds=1, episodes=100_000, speed=200)
+    run = live(app, "soft")
+    wait_until(app, lambda: run.snapshot().episodes_done > 40)
+
+    tweak(app, run.run_id, beta=10.0)
+    wait_until(app, lambda: any(e["param"] == "beta" for e in run.snapshot().events))
+    assert widget(app, f"tweak-beta-{run.run_id}").value == 10.0  # the panel shows the run's β now
+    tweak(app, run.run_id, epsilon=0.05)
+    wait_until(app, lambda: any(e["param"] == "epsilon" for e in run.snapshot().events))
+    tweak(app, run.run_id, alpha=0.3)
+    wait_until(app, lambda: any(e["param"] == "alpha" for e in run.snapshot().events))
+    snap = run.snapshot()
+    wait_until(app, lambda: run.snapshot().episodes_done > snap.events[-1]["episode"] + 5)
+    run.stop()
+
+    snap = run.snapshot()
+    assert [e["param"] for e in snap.events] == ["beta", "epsilon", "alpha"]  # nothing else was sent
+    at = {e["param"]: e["episode"] for e in snap.events}
+    h, n = snap.history, snap.history.n
+    episodes = np.arange(n)
+    schedule = np.maximum(0.9 - 0.001 * episodes, 0.1)
+    np.testing.assert_array_equal(h.beta[:n], np.where(episodes < at["beta"], 1.0, 10.0))
+    np.testing.assert_allclose(h.epsilon[: at["epsilon"]], schedule[: at["epsilon"]])  # untouched by β
+    np.testing.assert_array_equal(h.epsilon[at["epsilon"] : n], 0.05)
+    np.testing.assert_array_equal(h.alpha[:n], np.where(episodes < at["alpha"], 0.8, 0.3))
+    table = snap.episode_table()  # the CSV's columns say the same
+    np.testing.assert_array_equal(table["beta"], h.beta[:n])
+    np.testing.assert_array_equal(table["epsilon"], h.epsilon[:n])
+
+    app.run()
+    assert snap.label == "Soft Q-learning β 1→10 · ε→0.05 · α 0.8→0.3"
+    assert any(t.value.startswith(snap.label) for t in app.text)  # the run table
+    legend = [t.get("name") for t in chart(app)["data"] if t.get("showlegend", True) and t.get("mode") == "lines"]
+    assert snap.label in legend
+    marks = [t for t in chart(app)["data"] if t.get("name") == "changes"]
+    assert len(marks) == 1 and len([x for x in decoded(marks[0]["x"]) if np.isfinite(x)]) == 6  # 3 lines
+
+
+@pytest.mark.parametrize(
+    ("fields", "words"),
+    [
+        (dict(seeds=1001), "seeds must be in 1..1,000, got 1001"),
+        (dict(episodes=-5), "episodes must be in 1..1,000,000, got -5"),
+        (dict(episodes=999_999_999), "episodes must be in 1..1,000,000, got 999999999"),
+        (dict(alpha=2.0), "alpha must be in (0, 1], got 2.0"),
+        (dict(seeds=2.5), "seeds must be a whole number in 1..1,000, got 2.5"),
+        (dict(betas="1e6"), "beta must be in [0.001, 10000], got 1e+06"),
+        (dict(betas="inf"), "beta must be a finite number in [0.001, 10000], got inf"),
+        (dict(betas="1, x"), "beta 'x' is not a number"),
+        (dict(algos=[]), "pick at least one algorithm"),
+    ],
+)
+def test_a_typed_value_is_used_or_refused_in_one_line(app: AppTest, fields: dict, words: str):
+    start(app, **fields)
+    assert len(app.error) == 1 and words in app.error[0].value, [e.value for e in app.error]
+    assert run_ids(app) == []  # nothing started
+    for key, value in fields.items():  # the field still shows what was typed
+        assert widget(app, key).value == value
+
+
+def test_selections_and_captions_follow_the_runs_on_screen(app: AppTest):
+    start(app, algos=["q"], episodes=60, speed="max")
+    wait_until(app, lambda: progress_texts(app) and progress_texts(app)[0].startswith("done"))
+    assert not any("Fig. 3.4" in c.value for c in app.caption)
+    app.button(key="preset-Fig. 3.4").click().run()
+    wait_until(app, lambda: len(progress_texts(app)) == 3)
+    ids = run_ids(app)
+    export = next(w for w in app.multiselect if (w.key or "").startswith("export-runs"))
+    assert export.value == ids  # the new runs joined the export by default
+    pictures = next(w for w in app.multiselect if (w.key or "").startswith("pic-runs"))
+    assert pictures.value == ids
+    wait_until(app, lambda: any(c.value.startswith("Fig. 3.4") for c in app.caption))
+    caption = next(c.value for c in app.caption if c.value.startswith("Fig. 3.4"))
+    names = [t.value.split(" · CliffWalking")[0] for t in app.text if "CliffWalking" in t.value]
+    first, *preset = names
+    assert all(f"{name}:" in caption for name in preset) and f"{first}:" not in caption
+    assert len(set(names)) == 3  # two Q-learning runs never share one name
+    app.button(key="remove-all").click().run()
+    assert run_ids(app) == [] and not app.get("download_button")
+
+
+def test_settings_survive_a_visit_to_another_page(app: AppTest):
+    widget(app, "algos").set_value(["sarsa"])
+    widget(app, "seeds").set_value(7)
+    widget(app, "train-smooth").set_value("window")
+    app.run()
+    app.switch_page("pages/theory.py").run()
     assert not app.exception
-    assert any("β values must be numbers" in e.value for e in app.error)
-    app.sidebar.text_input(key="betas").set_value("-1")
-    app.sidebar.button(key="start").click().run()
-    assert any("beta must be > 0" in e.value for e in app.error)
-    assert app.query_params.get("run", []) == []
+    app.switch_page("app.py").run()
+    assert widget(app, "algos").value == ["sarsa"]
+    assert widget(app, "seeds").value == 7
+    assert widget(app, "train-smooth").value == "window"
+
+
+def test_an_interrupted_run_in_the_url_is_offered_to_continue(db: Path):
+    with RunStore(db) as s:
+        library.train_and_save(TrainConfig(episodes=200, seeds=2), s, "cut", on_chunk=lambda run: run.episodes_done < 50)
+        s.set_status("cut", "interrupted")
+    at = AppTest.from_file(APP, default_timeout=60)
+    at.query_params["run"] = ["cut"]
+    at.run()
+    assert not at.exception
+    assert any("interrupted at episode" in c.value for c in at.caption)
+    at.button(key="continue-cut").click().run()
+    from ui import state
+
+    run = state.manager().get("cut")
+    run.join(60)
+    at.run()
+    assert progress_texts(at) == ["done · episode 200/200"]
+
+
+def test_the_hard_exact_check_names_no_beta(app: AppTest):
+    start(app, algos=["q"], episodes=50, speed="max")
+    wait_until(app, lambda: progress_texts(app) and progress_texts(app)[0].startswith("done"))
+    exact = next(c.value for c in app.caption if c.value.startswith("Exact hard solution"))
+    assert "β" not in exact.split(":")[0] and "γ = 0.95" in exact
+
+
+def test_a_world_without_a_grid_offers_a_table_not_grid_pictures(app: AppTest):
+    start(app, env="Taxi-v4", algos=["q"], seeds=1, episodes=20, speed="max")
+    wait_until(app, lambda: progress_texts(app) and progress_texts(app)[0].startswith("done"))
+    options = widget(app, "pic-kind").options
+    assert options == ["Q(s, a) table (states × actions)", "state visits"]
+
+
+def test_a_failing_section_shows_one_line_and_the_page_goes_on():
+    def script():
+        import streamlit as st
+
+        from ui import guard
+
+        with guard.section("The pictures"):
+            raise ZeroDivisionError("float division by zero\nsecond line")
+        st.text("after")
+
+    at = AppTest.from_function(script).run()
+    assert not at.exception
+    assert [e.value for e in at.error] == ["The pictures could not be shown: ZeroDivisionError: float division by zero"]
+    assert at.text[0].value == "after"

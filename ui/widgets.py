@@ -32,7 +32,8 @@ def curve_options(key: str) -> CurveOptions:
         window = 20
     else:
         weight = 0.9
-        window = c2.number_input("Window", step=1, key=keep(f"{key}-window", 20), disabled=smoothing == "none")
+        window = c2.number_input("Window", step=1.0, format="%g", key=keep(f"{key}-window", 20.0),
+                                 disabled=smoothing == "none")  # fmt: skip
         if window != int(window) or not 1 <= window <= 10_000:
             st.error(f"the window must be a whole number of episodes in 1..10,000, got {window:g}; using 20")
             window = 20
