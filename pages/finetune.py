@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-import numpy as np
 import plotly.graph_objects as go
 import streamlit as st
 
@@ -13,44 +12,43 @@ from rlinf import figures
 from rlinf.config import ConfigError
 from rlinf.envs import GOAL_NAMES
 from rlinf.export import to_csv_text
-from rlinf.multigoal import (
-    CONDITIONS,
-    FINETUNE_COLUMNS,
-    NONE,
-    OUTCOMES,
-    FinetuneResult,
-    MultiGoalConfig,
-    Pretrained,
-    committed_goals,
-    pretrain,
-    pretrain_finetune,
-)
+from rlinf.finetune import CONDITIONS, FINETUNE_COLUMNS, LEARNERS, FinetuneResult, pretrain_finetune
+from rlinf.goals import goals_experiment
+from rlinf.multigoal import HARD_POLICIES, MultiGoalConfig, Pretrained, pretrain
 from ui import menu, widgets
 
 PRETRAINED_KEY = "finetune-pretrained"
 RESULT_KEY = "finetune-result"
-COMMIT_SHARE = 0.9  # a seed "committed" to a goal when at least this share of its rollouts end there
+ALL = "all four"
+SIZES = (9, 15, 21)
+LEARNER_NAMES = {"q": "Q-learning", "soft": "soft Q"}
 
 
 def controls() -> MultiGoalConfig:
     """The experiment's settings (the paying goal is picked further down, once pretrained)."""
     d = MultiGoalConfig()
-    c1, c2, c3, c4, c5, c6 = st.columns(6)
+    c1, c2, c3, c4, c5 = st.columns(5)
     seeds = c1.number_input("Seeds", 1, 30, d.seeds, key="ft-seeds")
     pre_eps = c2.number_input("Pretraining episodes", 10, 5000, d.pretrain_episodes, step=50, key="ft-pretrain")
     episodes = c3.number_input("Fine-tuning episodes", 10, 3000, d.finetune_episodes, step=50, key="ft-episodes")
     beta = c4.number_input("β of the soft agents", 0.1, 100.0, d.beta, 0.5, key="ft-beta")
-    eps = c5.number_input("ε while fine-tuning", 0.0, 1.0, d.finetune_eps, 0.05, key="ft-eps")
-    threshold = c6.number_input("Threshold (× optimum)", 0.05, 1.0, d.threshold, 0.05, key="ft-threshold")
+    size = c5.selectbox("World (side)", SIZES, key="ft-size", help="Larger worlds make exploring from scratch harder")
+    c1, c2, c3, c4 = st.columns(4)
+    eps = c1.number_input("ε while fine-tuning", 0.0, 1.0, d.finetune_eps, 0.05, key="ft-eps")
+    threshold = c2.number_input("Threshold (fraction of own optimum)", 0.05, 1.0, d.threshold, 0.05, key="ft-threshold")
+    hold = c3.number_input("Held for (evaluations)", 1, 100, d.hold, key="ft-hold")
+    hard_policy = c4.selectbox("Hard learner acts by", HARD_POLICIES, key="ft-hard-policy",
+                               format_func={"argmax": "arg max (Table 3.1)", "split": "greedy, ties split"}.get)  # fmt: skip
     return MultiGoalConfig(seeds=int(seeds), pretrain_episodes=int(pre_eps), finetune_episodes=int(episodes),
-                           beta=float(beta), finetune_eps=float(eps), threshold=float(threshold))  # fmt: skip
+                           beta=float(beta), size=int(size), finetune_eps=float(eps), threshold=float(threshold),
+                           hold=int(hold), hard_policy=str(hard_policy))  # fmt: skip
 
 
 def pretrain_key(config: MultiGoalConfig) -> MultiGoalConfig:
     """What pretraining depends on: the config with the fine-tuning fields at their defaults."""
     d = MultiGoalConfig()
     return replace(config, goal=d.goal, finetune_episodes=d.finetune_episodes, finetune_eps=d.finetune_eps,
-                   threshold=d.threshold)  # fmt: skip
+                   threshold=d.threshold, hold=d.hold)  # fmt: skip
 
 
 def pretrained_for(config: MultiGoalConfig, *, train: bool) -> Pretrained | None:
@@ -66,50 +64,32 @@ def pretrained_for(config: MultiGoalConfig, *, train: bool) -> Pretrained | None
     return st.session_state[PRETRAINED_KEY]
 
 
-def commitments(pre: Pretrained) -> dict[str, list[str]]:
-    """Show which goal each pretrained seed's policy without exploration went to; return, per
-    agent, the goals some seed committed to."""
+def commitments(pre: Pretrained) -> None:
+    """Which goal each pretrained seed's policy without exploration goes to, exactly."""
+    rows = goals_experiment(pre.config, pre).seed_table()
     table = {"seed": pre.config.seed_list}
-    committed = {}
     for agent in ("hard", "soft"):
-        counts = committed_goals(pre, agent, seed=pre.config.seed)
-        share = counts / counts.sum(axis=1, keepdims=True)
-        labels, goals = [], []
-        for row in share:
-            best = int(np.argmax(row))
-            if row[best] >= COMMIT_SHARE and best < NONE:
-                labels.append(f"{OUTCOMES[best]} ({row[best]:.0%})")
-                goals.append(OUTCOMES[best])
-            else:
-                labels.append("split: " + ", ".join(f"{OUTCOMES[g]} {p:.0%}" for g, p in enumerate(row) if p > 0))
-        table[f"{agent}: goal committed to"] = labels
-        committed[agent] = sorted(set(goals), key=OUTCOMES.index)
+        mine = rows["agent"] == agent
+        table[f"{agent}: likeliest goal (share)"] = [f"{g} ({p:.0%})" for g, p in zip(rows["top_goal"][mine], rows["largest_share"][mine])]
+        table[f"{agent}: goal entropy (nats)"] = [round(float(x), 3) for x in rows["goal_entropy"][mine]]
     st.dataframe(table, hide_index=True, key="ft-commit")
-    hard = committed["hard"]
-    st.caption(f"A seed committed to a goal when ≥ {COMMIT_SHARE:.0%} of its 100 rollouts end there. Hard seeds "
-               f"committed to: {', '.join(hard) if hard else 'none (every hard seed split its rollouts)'}.")  # fmt: skip
-    return committed
+    st.caption("Exact goal distribution of each pretrained seed's policy without exploration. A hard agent that "
+               "already goes to the paying goal needs no fine-tuning, so one paying goal alone can favour whichever "
+               "agent went there; that is why the default runs all four in turn.")  # fmt: skip
 
 
-def goal_picker(committed: dict[str, list[str]]) -> str:
-    """The paying goal, each option saying how many hard seeds it is the committed goal of."""
-    hard = committed["hard"]
-
-    def label(goal: str) -> str:
-        return f"{goal} (a goal some hard seed committed to)" if goal in hard else f"{goal} (no hard seed committed to it)"
-
-    uncommitted = [g for g in GOAL_NAMES if g not in hard]
-    default = GOAL_NAMES.index(uncommitted[0]) if uncommitted else 0
-    return st.radio("The only goal that pays on the variant", GOAL_NAMES, index=default, format_func=label,
-                    horizontal=True, key="ft-goal")  # fmt: skip
+def goal_picker() -> tuple[str, ...]:
+    """The paying goal(s): one, or all four in turn (the comparison then averages over them)."""
+    choice = st.radio("The goal that pays on the variant", (ALL, *GOAL_NAMES), horizontal=True, key="ft-goal")
+    return GOAL_NAMES if choice == ALL else (choice,)
 
 
-def finetune(config: MultiGoalConfig, pre: Pretrained) -> None:
+def finetune(config: MultiGoalConfig, pre: Pretrained, goals: tuple[str, ...]) -> None:
     """Fine-tune now, in this script run, with a progress bar; keep the result for reruns."""
     bar = st.progress(0.0, text="fine-tuning ...")
     try:
-        result = pretrain_finetune(config.validate(), pre,
-                                   on_progress=lambda f: bar.progress(f, text=f"fine-tuning ... {f:.0%}"))  # fmt: skip
+        result = pretrain_finetune(config.validate(), pre, goals=goals,
+                                   on_progress=lambda f: bar.progress(min(f, 1.0), text=f"fine-tuning ... {f:.0%}"))  # fmt: skip
         st.session_state[RESULT_KEY] = result
     except (ConfigError, ValueError) as exc:
         st.error(str(exc))
@@ -117,98 +97,96 @@ def finetune(config: MultiGoalConfig, pre: Pretrained) -> None:
 
 
 def curves(r: FinetuneResult, opts: figures.CurveOptions) -> None:
-    """The policy's exact expected return and the training return, over seeds with bands."""
+    """The policy's exact expected return and the training return, over (goal, seed) runs with bands."""
     exact = figures.CurveOptions(**{**opts.__dict__, "smoothing": "none", "x_axis": "episodes"})
-    fig = figures.curves_figure([(c, r.evaluation[c]) for c in CONDITIONS], exact,
+    fig = figures.curves_figure([(c, r.history(c, evaluated=True)) for c in CONDITIONS], exact,
                                 title="Expected return of the policy without exploration (exact), after each episode")  # fmt: skip
-    fig.add_trace(go.Scatter(x=[0, r.config.finetune_episodes - 1], y=[r.threshold_return] * 2, mode="lines",
-                             name=f"threshold {r.threshold_return:.2f}", line=dict(color="grey", dash="dash")))  # fmt: skip
+    run = next(iter(r.runs.values()))
+    for learner in LEARNERS:
+        level = run.threshold_return(f"scratch/{learner}")
+        fig.add_trace(go.Scatter(x=[0, r.episodes - 1], y=[level] * 2, mode="lines",
+                                 name=f"threshold for {LEARNER_NAMES[learner]} {level:.2f}",
+                                 line={"color": "grey", "dash": "dash" if learner == "q" else "dot"}))  # fmt: skip
     st.plotly_chart(fig, key="ft-eval-curve")
-    fig = figures.curves_figure([(c, r.training[c]) for c in CONDITIONS], opts,
+    fig = figures.curves_figure([(c, r.history(c)) for c in CONDITIONS], opts,
                                 title=f"Return of the training episodes (ε = {r.config.finetune_eps:g})")  # fmt: skip
     st.plotly_chart(fig, key="ft-train-curve")
 
 
-def threshold_tables(r: FinetuneResult) -> None:
-    """Episodes-to-threshold per seed, and the summary with means."""
-    ett = r.episodes_to_threshold()
-    per_seed = {"seed": r.config.seed_list, **{c: [None if math.isnan(x) else int(x) for x in ett[c]] for c in CONDITIONS}}
-    summary = r.summary()
-    def col(field: str, digits: int) -> list[float | None]:
-        return [None if math.isnan(summary[c][field]) else round(summary[c][field], digits) for c in CONDITIONS]
+def episodes(x: float) -> str:
+    return "never (censored)" if math.isinf(x) else f"{x:g}"
 
+
+def summary_tables(r: FinetuneResult) -> None:
+    """Reached-and-held counts and censored medians per condition, and medians per paying goal."""
+    summary = r.summary()
     rows = {
         "condition": list(CONDITIONS),
-        "reached": [f"{summary[c]['reached']}/{summary[c]['seeds']}" for c in CONDITIONS],
-        "mean episodes": col("mean_episodes", 1),
-        "median": col("median_episodes", 1),
-        "E[return] before": col("initial_return", 2),
-        "E[return] at end": col("final_return", 2),
-        "P(goal) at end": col("final_p_goal", 3),
+        "reached and held": [f"{summary[c]['held']}/{summary[c]['runs']}" for c in CONDITIONS],
+        "censored": [summary[c]["censored"] for c in CONDITIONS],
+        "median episodes": [episodes(summary[c]["median_episodes"]) for c in CONDITIONS],
+        "E[return] before": [round(summary[c]["initial_return"], 2) for c in CONDITIONS],
+        "mean E[return] while fine-tuning": [round(summary[c]["mean_return"], 2) for c in CONDITIONS],
+        "E[return] at end": [round(summary[c]["final_return"], 2) for c in CONDITIONS],
+        "P(goal) at end": [round(summary[c]["final_p_goal"], 3) for c in CONDITIONS],
     }
     st.dataframe(rows, hide_index=True, key="ft-summary")
-    st.caption("Mean and median over the seeds that reached the threshold; E[return] is the policy without "
-               "exploration's exact expected return, P(goal) its probability of ending at the paying goal.")  # fmt: skip
-    st.dataframe(per_seed, hide_index=True, key="ft-per-seed")
-    st.caption("Episodes to threshold per seed (None: never within the fine-tuning episodes; 0: already there "
-               "before fine-tuning).")  # fmt: skip
+    st.caption("Over every (paying goal, seed) run. Median episodes count censored runs (never reached and held) as "
+               "never: it reads \"never\" when more than half are. E[return] is the policy without exploration's exact "
+               "expected return, P(goal) its probability of ending at the paying goal.")  # fmt: skip
+    by_goal = r.median_by_goal()
+    st.dataframe({"condition": list(CONDITIONS), **{g: [episodes(by_goal[c][g]) for c in CONDITIONS] for g in r.runs}},
+                 hide_index=True, key="ft-by-goal")  # fmt: skip
+    st.caption("Median episodes to reach and hold the threshold, per paying goal.")
 
 
 def result_caption(r: FinetuneResult) -> None:
-    s = r.summary()
-
-    def part(c: str) -> str:
-        row = s[c]
-        mean = "—" if math.isnan(row["mean_episodes"]) else f"{row['mean_episodes']:.1f}"
-        return f"{c} {mean} ({row['reached']}/{row['seeds']} seeds)"
-
-    hard, soft = s["hard-pretrained"]["mean_episodes"], s["soft-pretrained"]["mean_episodes"]
-    if math.isnan(hard) or math.isnan(soft):
-        verdict = ""
-    elif soft < hard:
-        verdict = " On this run the soft pretrained agents reached the threshold sooner than the hard ones."
-    else:
-        verdict = (" On this run the soft pretrained agents were not faster than the hard ones: the claim that soft "
-                   "policies are easier to fine-tune is not borne out here.")  # fmt: skip
-    st.caption(
-        f"Only {r.config.goal} pays (+10; the other goals end the episode with 0). Threshold: expected return ≥ "
-        f"{r.threshold_return:.2f} ({r.config.threshold:g} × the exact optimum {r.optimum:.2f}; the exact soft-optimal "
-        f"policy at β = {r.config.beta:g} gets {r.soft_optimum:.2f}). Mean episodes to threshold: "
-        + "; ".join(part(c) for c in CONDITIONS) + "." + verdict
-    )  # fmt: skip
+    """The thresholds and the verdict, both computed in rlinf.finetune."""
+    run = next(iter(r.runs.values()))
+    levels = "; ".join(f"{LEARNER_NAMES[lr]} {run.threshold_return(f'scratch/{lr}'):.2f} (optimum {run.optimum[lr]:.2f})"
+                       for lr in LEARNERS)  # fmt: skip
+    st.caption(f"Paying goal(s): {', '.join(r.runs)} (+10; the other goals end the episode with 0), on the "
+               f"{r.config.size}×{r.config.size} world. Each run must reach within {1 - r.config.threshold:g} × |optimum| "
+               f"of its own learner's optimum and hold it for {r.config.hold} evaluations: {levels}. "
+               f"Measured: {r.verdict()}")  # fmt: skip
 
 
 menu.page("pages/finetune.py")
 st.title("Fine-tuning pretrained policies")
 st.caption("The study's §4: soft policies are \"easier to fine-tune for more specific tasks\". Hard and soft agents "
-           "are pretrained on MultiGoal with every goal paying, then trained on a variant where only one goal pays, "
-           "starting from their pretrained Q (with a fresh random stream), beside the same learners from scratch. "
-           "All four conditions fine-tune with the same constant ε; progress is the exact expected return of the "
-           "policy without exploration after each episode.")  # fmt: skip
+           "are pretrained on MultiGoal with every goal paying, then trained on a variant where only one goal pays. "
+           "To compare pretrainings, not learners, each pretraining is fine-tuned by both Q-learning (on Q, or Q/β for "
+           "soft) and soft Q (on β·Q, or Q), beside both learners from scratch; every condition uses the same constant "
+           "ε and, per seed, the same fresh random stream. Progress is the exact expected return of the policy "
+           "without exploration after each episode. Correction: an earlier version of this page measured first hits "
+           "of 0.9 × the hard optimum, averaged only over seeds that got there and fine-tuned each agent with its own "
+           "learner; that threshold sat close to soft's own ceiling and soft agents never got a hard learner, so "
+           "those numbers are withdrawn.")  # fmt: skip
 config = controls()
 if st.button("1 · Pretrain", key="ft-pretrain-run"):
     pretrained_for(config, train=True)
 pre = pretrained_for(config, train=False)
-committed = commitments(pre) if pre is not None else {"hard": []}
 if pre is None:
-    st.info("Press **1 · Pretrain** to see which goal each pretrained seed committed to, or go straight to step 2.")
-goal = goal_picker(committed)
-config = replace(config, goal=goal)
+    st.info("Press **1 · Pretrain** to see which goal each pretrained seed goes to, or go straight to step 2.")
+else:
+    commitments(pre)
+goals = goal_picker()
+config = replace(config, goal=goals[0])
 if st.button("2 · Fine-tune on the variant", type="primary", key="ft-run"):
     try:
-        finetune(config, pretrained_for(config, train=True))
+        finetune(config, pretrained_for(config, train=True), goals)
         if pre is None:
-            st.rerun()  # redraw with the pretrained seeds' commitments above
+            st.rerun()  # redraw with the pretrained seeds' goals above
     except (ConfigError, ValueError) as exc:
         st.error(str(exc))
 result: FinetuneResult | None = st.session_state.get(RESULT_KEY)
 if result is not None:
-    if result.config != config:
+    if result.config != config or tuple(result.runs) != goals:
         st.caption("Showing the last run; the settings above have changed since — press 2 to rerun.")
     result_caption(result)
     with st.expander("Curve options", expanded=False):
         opts = widgets.curve_options("ft")
     curves(result, opts)
-    threshold_tables(result)
+    summary_tables(result)
     st.download_button("Download fine-tuning CSV", data=to_csv_text(FINETUNE_COLUMNS, result.table()),
                        file_name="finetune.csv", mime="text/csv", key="ft-dl", on_click="ignore")  # fmt: skip

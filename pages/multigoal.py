@@ -2,17 +2,18 @@
 
 from __future__ import annotations
 
-import numpy as np
 import streamlit as st
 
 from rlinf import figures, plots
 from rlinf.config import ConfigError
 from rlinf.export import to_csv_text
-from rlinf.multigoal import AGENTS, GOALS_COLUMNS, NONE, OUTCOMES, GoalsResult, MultiGoalConfig, distinct_goals, goals_experiment
+from rlinf.goals import GOALS_COLUMNS, SEED_COLUMNS, GoalsResult, distinct_goals, goals_experiment
+from rlinf.multigoal import AGENTS, HARD_POLICIES, NONE, OUTCOMES, MultiGoalConfig
 from ui import menu
 
 RESULT_KEY = "multigoal-result"
 AGENT_NAMES = {"hard": "Q-learning (hard)", "soft": "soft Q-learning"}
+HARD_POLICY_NAMES = {"argmax": "arg max, first index on ties (Table 3.1)", "split": "greedy, ties split evenly"}
 
 
 def controls() -> tuple[MultiGoalConfig, bool]:
@@ -23,8 +24,14 @@ def controls() -> tuple[MultiGoalConfig, bool]:
     episodes = c2.number_input("Training episodes", 10, 5000, d.pretrain_episodes, step=50, key="mg-episodes")
     beta = c3.number_input("β of the soft agent", 0.1, 100.0, d.beta, 0.5, key="mg-beta")
     n_rollouts = c4.number_input("Rollouts per seed", 10, 1000, d.n_rollouts, step=10, key="mg-rollouts")
+    c1, c2 = st.columns(2)
+    hard_policy = c1.radio("Hard agent acts by", HARD_POLICIES, format_func=HARD_POLICY_NAMES.get, horizontal=True,
+                           key="mg-hard-policy")  # fmt: skip
+    perturb = c2.number_input("Perturb each goal's reward by ± (0: exact ties)", 0.0, 1.0, d.perturb, 1e-6,
+                              format="%.0e", key="mg-perturb")  # fmt: skip
     run = st.button("Train hard and soft agents", type="primary", key="mg-run")
-    config = MultiGoalConfig(seeds=int(seeds), pretrain_episodes=int(episodes), beta=float(beta), n_rollouts=int(n_rollouts))
+    config = MultiGoalConfig(seeds=int(seeds), pretrain_episodes=int(episodes), beta=float(beta), n_rollouts=int(n_rollouts),
+                             hard_policy=str(hard_policy), perturb=float(perturb))  # fmt: skip
     return config, run
 
 
@@ -38,26 +45,20 @@ def train(config: MultiGoalConfig) -> None:
 
 
 def summary_caption(r: GoalsResult) -> None:
-    """The measured numbers behind "soft covers every mode, hard commits to one"."""
-    s, n = r.summary(), r.pretrained.config.seeds
-    hard, soft = s["hard"], s["soft"]
-    if soft["distinct_goals"] > hard["distinct_goals"] + 0.5:
-        verdict = "Soft covered more goals than hard on this run."
-    elif abs(soft["distinct_goals"] - hard["distinct_goals"]) <= 0.5:
-        verdict = ("On this run hard and soft covered about as many goals: the claim that hard commits to one goal "
-                   "is not borne out here.")  # fmt: skip
-    else:
-        verdict = "On this run hard covered more goals than soft."
-    st.caption(
-        f"Measured over {n} seeds × {r.pretrained.config.n_rollouts} rollouts of the policy without exploration: "
-        f"soft reached {soft['distinct_goals']:.2f} distinct goals on average per seed vs hard "
-        f"{hard['distinct_goals']:.2f}; seeds that used ≥ 2 goals: soft {soft['seeds_multi_goal']}/{n}, hard "
-        f"{hard['seeds_multi_goal']}/{n}; goal entropy (ln 4 = {np.log(4):.2f} is an even split) soft "
-        f"{soft['goal_entropy']:.2f}, hard {hard['goal_entropy']:.2f}; mean rollout length soft "
-        f"{soft['mean_length']:.1f}, hard {hard['mean_length']:.1f} steps (4 is the shortest). Hard seeds whose "
-        f"learned Q ties exactly between several first moves (so greedy, breaking ties at random, splits its "
-        f"rollouts): {hard['seeds_tied_at_start']}/{n}. {verdict}"
-    )  # fmt: skip
+    """The verdict, computed in rlinf from the per-seed goal entropy and largest share."""
+    cfg = r.pretrained.config
+    rewards = ", ".join(f"{name} {x:.7g}" for name, x in zip(OUTCOMES, cfg.goal_rewards()))
+    st.caption(f"Measured over {cfg.seeds} seeds; hard agents act by {HARD_POLICY_NAMES[cfg.hard_policy]}; goals pay "
+               f"{rewards}. Goal entropy and largest share are exact (the policy's probability of ending at each "
+               f"goal), not sampled. {r.verdict()}")  # fmt: skip
+
+
+def seed_table(r: GoalsResult) -> None:
+    """Each seed's exact goal distribution, goal entropy and largest goal share."""
+    st.dataframe(r.seed_table(), hide_index=True, column_order=SEED_COLUMNS, key="mg-seed-table")
+    st.caption("One row per agent and seed, exact: p_north to p_west the probability of ending at each goal (p_none: cut at the "
+               "step cap); goal_entropy in nats (ln 4 ≈ 1.39 is an even split) and largest_share among the episodes "
+               "that reach a goal; tied_at_start how many first moves share the maximal Q.")  # fmt: skip
 
 
 def histograms(r: GoalsResult) -> None:
@@ -74,7 +75,7 @@ def histograms(r: GoalsResult) -> None:
         col.plotly_chart(fig, key=f"mg-seeds-{agent}")
     table = {"seed": r.pretrained.config.seed_list}
     for agent in AGENTS:
-        table[f"{agent}: distinct goals"] = distinct_goals(r.counts(agent))
+        table[f"{agent}: distinct goals sampled"] = distinct_goals(r.counts(agent))
     st.dataframe(table, hide_index=True, key="mg-table")
 
 
@@ -106,7 +107,10 @@ st.title("Multi-goal exploration")
 st.caption("The study's §4: inference-version RL explores multi-goal, multi-mode worlds. On rlinf/MultiGoal-v0 "
            "(9×9, start in the centre, four goals at the edge midpoints, +10 each, −1 a step) Q-learning and soft "
            "Q-learning train with the study's α, γ and ε schedule; then each seed's policy without exploration "
-           "(greedy with ties broken at random, or softmax) is rolled out to see which goals it reaches.")  # fmt: skip
+           "(hard: as chosen below; soft: softmax) is rolled out to see which goals it reaches. Correction: an "
+           "earlier version of this page split exact ties evenly when evaluating the hard agent and called \"hard "
+           "commits to one goal\" refuted; that reading measured the tie rule (after training, the four first moves "
+           "hold bit-for-bit equal Q in this symmetric world) and is withdrawn.")  # fmt: skip
 config, run = controls()
 if run:
     train(config)
@@ -117,7 +121,10 @@ else:
     if result.pretrained.config != config:
         st.caption("Showing the last run; the settings above have changed since — press Train to rerun.")
     summary_caption(result)
+    seed_table(result)
     histograms(result)
     pictures(result)
     st.download_button("Download rollouts CSV", data=to_csv_text(GOALS_COLUMNS, result.table()), file_name="goals.csv",
                        mime="text/csv", key="mg-dl", on_click="ignore")  # fmt: skip
+    st.download_button("Download per-seed CSV", data=to_csv_text(SEED_COLUMNS, result.seed_table()),
+                       file_name="goals-seeds.csv", mime="text/csv", key="mg-dl-seeds", on_click="ignore")  # fmt: skip

@@ -10,7 +10,7 @@ import streamlit as st
 from rlinf import figures
 from rlinf.exact import evaluate, solve
 from rlinf.mdp import TabularMDP, compile_env
-from rlinf.sweep import hard_level, step_balance, theory_curve
+from rlinf.sweep import hard_level, steepest_fall, step_balance, theory_curve
 from ui import menu
 
 ENV = "CliffWalking-v1"
@@ -23,8 +23,8 @@ def model() -> TabularMDP:
 
 
 @st.cache_data(max_entries=8)
-def curve(gamma: float) -> dict[str, np.ndarray]:
-    return theory_curve(model(), CURVE_BETAS, gamma)
+def curve(gamma: float, as_printed: bool = False) -> dict[str, np.ndarray]:
+    return theory_curve(model(), CURVE_BETAS, gamma, as_printed=as_printed)
 
 
 def fmt(x: float | None, digits: str = ".1f") -> str:
@@ -83,24 +83,27 @@ def step_trade(beta: float) -> None:
     c3.metric("soft reward of a uniform step", f"{net:+.3f}", delta="pays to wander" if net > 0 else "pays to finish",
               delta_color="inverse" if net > 0 else "normal")  # fmt: skip
     verdict = ("greater than" if net > 0 else "less than") if net != 0 else "equal to"
-    st.caption(f"On {ENV} a step costs {bal.step_reward:g} and there are {bal.n_actions} actions. At β = {beta:g} "
-               f"a uniformly random step earns log {bal.n_actions} = {bal.entropy_bonus:.3f} nats of entropy, "
-               f"{verdict} its cost β·{-bal.step_reward:g} = {-beta * bal.step_reward:.3f}: the soft objective "
-               f"gains {net:+.3f} per step by walking around. Below β = log {bal.n_actions} / {-bal.step_reward:g} "
-               f"= {bal.threshold_beta:.3f} every step pays, and reaching the goal (which ends the stream of "
-               f"bonuses) is something to avoid.")  # fmt: skip
+    st.caption(f"A heuristic. On {ENV} a step costs {bal.step_reward:g} and there are {bal.n_actions} actions. At "
+               f"β = {beta:g} a uniformly random step earns log {bal.n_actions} = {bal.entropy_bonus:.3f} nats of "
+               f"entropy, {verdict} its cost β·{-bal.step_reward:g} = {-beta * bal.step_reward:.3f}: such a step adds "
+               f"{net:+.3f} to the soft objective. This suggests that below β = log {bal.n_actions} / "
+               f"{-bal.step_reward:g} = {bal.threshold_beta:.3f} walking around pays and the goal (which ends the "
+               f"stream of bonuses) is worth avoiding. It is only a heuristic: the soft-optimal policy is not uniform, "
+               f"and the exact curves below show what it really does at every β.")  # fmt: skip
 
 
 def exact_curves(beta: float, gamma: float) -> None:
     """The exact soft-optimal policy's expected length, return and entropy against β."""
-    c = curve(gamma)
+    c, printed = curve(gamma), curve(gamma, as_printed=True)
     hard = hard_level(model(), gamma)
     bal = step_balance(model())
-    mark = (bal.threshold_beta, f"β = log |A| = {bal.threshold_beta:.3f}")
+    mark = (bal.threshold_beta, f"heuristic β = log |A| = {bal.threshold_beta:.3f}")
     cols = st.columns(3)
+    lengths = {"soft-optimal, V(goal) = 0": c["expected_length"],
+               f"soft-optimal, V(goal) = log {bal.n_actions} (study's code)": printed["expected_length"]}  # fmt: skip
     cols[0].plotly_chart(
-        figures.beta_figure(c["beta"], {"soft-optimal (exact)": c["expected_length"]},
-                            y_title="expected episode length (steps)", title="Expected episode length",
+        figures.beta_figure(c["beta"], lengths, y_title="expected episode length (steps)",
+                            title="Expected episode length (exact)",
                             hlines={"hard-optimal (exact)": hard.expected_length}, log_y=True, vline=mark),
         key="theory-length",
     )  # fmt: skip
@@ -129,9 +132,26 @@ def exact_curves(beta: float, gamma: float) -> None:
                f"At β = {c['beta'][0]:g} the expected length is {fmt(length[0])}; it first drops to within twice "
                f"the shortest path at {settles}, and at β = {c['beta'][-1]:g} it is {fmt(length[-1])} steps "
                f"(return {fmt(ret[-1])}).")  # fmt: skip
+    length_caption(c, printed, bal.threshold_beta, gamma)
     st.plotly_chart(figures.value_figure(model(), pic, title=f"Exact soft-optimal policy at β = {beta:g}: "
                                                              "V/β (reward units), π as arrows, greedy path"),
                     key="theory-policy")  # fmt: skip
+
+
+def length_caption(c: dict[str, np.ndarray], printed: dict[str, np.ndarray], heuristic_beta: float, gamma: float) -> None:
+    """Where the exact expected length really falls, for both terminal conventions, against the heuristic's β."""
+    parts = []
+    for name, rows in (("V(goal) = 0", c), (f"V(goal) = log {model().n_actions}", printed)):
+        length = rows["expected_length"]
+        lo, hi, factor = steepest_fall(rows["beta"], length)
+        finite = int(np.isfinite(length).sum())
+        below = rows["beta"] < heuristic_beta
+        ends = "ends with probability 1" if finite == len(length) else f"ends at {finite} of {len(length)} β"
+        parts.append(f"with {name} the soft-optimal policy {ends}; its expected length falls from {fmt(length[0])} "
+                     f"steps at β = {rows['beta'][0]:g} to {fmt(length[-1])} at β = {rows['beta'][-1]:g}, steepest between "
+                     f"β = {lo:.2f} and {hi:.2f} (÷{factor:,.1f}); at the largest grid β below {heuristic_beta:.3f} "
+                     f"it is {fmt(length[below][-1]) if below.any() else 'not on the grid'} steps")  # fmt: skip
+    st.caption(f"Exact, at γ = {gamma:g}, on {len(c['beta'])} values of β: " + "; ".join(parts) + ".")
 
 
 menu.page("pages/theory.py")

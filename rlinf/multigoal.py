@@ -1,59 +1,46 @@
-"""Multi-goal exploration and fine-tuning, the study's §4 claims put to the test on MultiGoal.
+"""The multi-goal world the study's §4 claims are tested on: its settings, its worlds, pretraining,
+and exact measurements of a policy. The experiments live in :mod:`rlinf.goals` (which goal do
+hard and soft agents reach?) and :mod:`rlinf.finetune` (are soft policies easier to fine-tune?).
 
-Two experiments on ``rlinf/MultiGoal-v0`` (start in the centre, four equally paying goals):
-
-* **goals**: train hard (Q-learning) and soft agents over seeds, then count which goal each
-  rollout of the policy without exploration reaches — "soft covers every mode, hard commits
-  to one" seen or refuted.
-* **fine-tuning**: pretrain hard and soft agents with every goal paying, then train on a
-  variant where only one goal pays (the others still end the episode, with no reward),
-  starting from the pretrained Q, against training from scratch on the variant.
-
-The policy without exploration is greedy with ties split at random (hard) or softmax(Q)
-(soft, Q in the study's β-scaled units). Fine-tuning progress is measured on that policy's
-*exact* expected return after each episode (:func:`policy_outcomes`), so the curves say what
-the agent has learned, not how much its ε-exploration costs.
+On ``rlinf/MultiGoal-v0`` (start in the centre, four equally paying goals) hard Q-learning from
+Q = 0 learns bit-for-bit equal values for the four first moves: the world is symmetric. How the
+hard agent's policy without exploration reads those ties decides what "commitment" means, so it
+is a labelled choice (:data:`HARD_POLICIES`): ``argmax`` is Table 3.1's deterministic greedy
+policy (``np.argmax``, the first maximising action), ``split`` spreads a tie evenly. ``perturb``
+removes the measure-zero ties instead: each goal then pays 10 + u, u ~ U(−EPS, EPS), drawn once
+per run from the first seed. Soft agents act by softmax(Q), Q in the study's β-scaled units.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
 
-from rlinf.algorithms import AgentState, ChunkResult, Hyper, train_chunk
+from rlinf.algorithms import AgentState, Hyper, train_chunk
 from rlinf.config import ConfigError
-from rlinf.envs import GOAL_NAMES, MULTIGOAL_GOAL_REWARD, goal_index
-from rlinf.exact import evaluate, solve
+from rlinf.envs import GOAL_NAMES, MULTIGOAL_GOAL_REWARD, MULTIGOAL_SIZE, goal_index
 from rlinf.history import History
 from rlinf.mdp import TabularMDP, compile_env, make_env
-from rlinf.policy import entropy, greedy_policy, softmax_policy
-from rlinf.rng import seed_state
+from rlinf.policy import argmax_policy, greedy_policy, softmax_policy
 
 ENV_ID = "rlinf/MultiGoal-v0"
 OUTCOMES = (*GOAL_NAMES, "none")
-"""Where a rollout can end: one of the four goals, or "none" when the step cap cut it."""
+"""Where an episode can end: one of the four goals, or "none" when the step cap cut it."""
 NONE = len(GOAL_NAMES)
 """Index of "none" in :data:`OUTCOMES`."""
 AGENTS = ("hard", "soft")
 """Q-learning and soft Q-learning."""
-CONDITIONS = ("hard-pretrained", "soft-pretrained", "hard-scratch", "soft-scratch")
-"""The four fine-tuning conditions, in the order curves and tables show them."""
-_ALGO = {"hard": "q", "soft": "soft"}
-FINETUNE_STREAM = 1_000_003
-"""Fine-tuning seed ``s`` draws from stream ``seed_state(s + FINETUNE_STREAM)``: a stream
-fresh from pretraining's, shared by the pretrained and scratch runs of that seed."""
-
-FINETUNE_COLUMNS = ("condition", "seed", "episode", "return", "length", "eval_return", "p_goal")
-"""Fine-tuning CSV, one row per (condition, seed, episode): ``return``/``length`` of the
-training episode (with ε-exploration); ``eval_return`` the exact expected return of the policy
-without exploration after that episode; ``p_goal`` its probability of ending at the paying goal."""
-GOALS_COLUMNS = ("agent", "seed", "rollout", "goal", "return", "length")
-"""Goals CSV, one row per (agent, seed, rollout) of the policy without exploration: ``goal`` is
-one of :data:`OUTCOMES` ("none": cut at the step cap)."""
+HARD_POLICIES = ("argmax", "split")
+"""How a hard agent acts without exploration: first-index arg max (Table 3.1, the default) or
+greedy with ties split evenly."""
+ALGO = {"hard": "q", "soft": "soft"}
+"""The training algorithm of each agent."""
+PERTURB_STREAM = 2_000_029
+"""The goal-reward perturbation of a run with first seed ``s`` is drawn from
+``np.random.default_rng(s + PERTURB_STREAM)``."""
 
 
 # -- measuring a policy ---------------------------------------------------------------------
@@ -73,9 +60,14 @@ class Rollouts:
         return np.stack([np.bincount(g, minlength=len(OUTCOMES)) for g in self.goal])
 
 
-def policy_of(q: np.ndarray, soft: bool) -> np.ndarray:
-    """The policy without exploration: softmax(Q) for soft agents, greedy (ties split) for hard."""
-    return softmax_policy(q) if soft else greedy_policy(q)
+def policy_of(q: np.ndarray, soft: bool, hard_policy: str = "argmax") -> np.ndarray:
+    """The policy without exploration: softmax(Q) for soft agents; for hard agents the first-index
+    arg max (``hard_policy="argmax"``) or greedy with ties split evenly (``"split"``)."""
+    if soft:
+        return softmax_policy(q)
+    if hard_policy not in HARD_POLICIES:
+        raise ConfigError(f"unknown hard policy {hard_policy!r}: choose one of {', '.join(HARD_POLICIES)}")
+    return argmax_policy(q) if hard_policy == "argmax" else greedy_policy(q)
 
 
 def rollouts(mdp: TabularMDP, pi: np.ndarray, n_rollouts: int, *, seed: int = 0, max_steps: int | None = None) -> Rollouts:
@@ -109,33 +101,6 @@ def rollouts(mdp: TabularMDP, pi: np.ndarray, n_rollouts: int, *, seed: int = 0,
         alive[idx[done]] = False
     shape = (n_seeds, n_rollouts)
     return Rollouts(goal.reshape(shape), returns.reshape(shape), lengths.reshape(shape))
-
-
-def goal_counts(mdp: TabularMDP, q_per_seed: np.ndarray, soft: bool, beta: float, n_rollouts: int, seed: int = 0) -> np.ndarray:
-    """int[n_seeds, 5]: how many of ``n_rollouts`` rollouts of each seed's policy without
-    exploration end at each of :data:`OUTCOMES`. ``beta`` is unused: soft Q is already β-scaled,
-    softmax(Q) is the policy; it is taken so callers pass an agent's parameters unchanged."""
-    del beta
-    return rollouts(mdp, policy_of(q_per_seed, soft), n_rollouts, seed=seed).counts()
-
-
-def distinct_goals(counts: np.ndarray) -> np.ndarray:
-    """int[n_seeds]: how many of the four goals at least one rollout reached."""
-    return (np.asarray(counts)[:, :NONE] > 0).sum(axis=1)
-
-
-def goal_entropy(counts: np.ndarray) -> np.ndarray:
-    """float[n_seeds]: entropy (nats) of the share of rollouts ending at each goal (ln 4 = even)."""
-    c = np.asarray(counts, dtype=np.float64)[:, :NONE]
-    share = c / np.maximum(c.sum(axis=1, keepdims=True), 1)
-    return entropy(share)
-
-
-def start_ties(mdp: TabularMDP, q_per_seed: np.ndarray) -> np.ndarray:
-    """int[n_seeds]: how many actions share the maximal Q at the most likely start state. A
-    greedy policy that breaks ties at random splits its rollouts over the tied moves."""
-    q = np.asarray(q_per_seed)[:, int(np.argmax(mdp.start))]
-    return (q == q.max(axis=1, keepdims=True)).sum(axis=1)
 
 
 def policy_outcomes(mdp: TabularMDP, pi: np.ndarray, horizon: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -218,14 +183,15 @@ def _sample_rows(cum: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 class MultiGoalConfig:
     """Both experiments' parameters. Defaults: the study's learner (α 0.8, γ 0.95, ε 0.9 falling
     by 0.001 an episode to 0.1) pretrained for 500 episodes, by when Q-learning has converged on
-    the 9×9 world; soft agents at β = 2, the smallest of β = 1, 2, 5 whose exact soft-optimal
-    policy clears the 90% threshold on every variant (β = 1 wanders: its soft-optimal episode is
-    13 steps long against 4)."""
+    the 9×9 world; soft agents at β = 2 (at β = 1 the soft-optimal episode on the one-goal
+    variant is 13 steps long against 4)."""
 
     seeds: int = 8
     """Seeds per agent; seeds are seed, seed+1, ..., seed+seeds-1."""
     seed: int = 0
     """First seed."""
+    size: int = MULTIGOAL_SIZE
+    """Side of the square world (odd): 9 by default; 15 or 21 make exploring from scratch harder."""
     pretrain_episodes: int = 500
     """Episodes on MultiGoal with every goal paying."""
     beta: float = 2.0
@@ -240,6 +206,10 @@ class MultiGoalConfig:
     """Pretraining ε floor (the study's)."""
     eps_decay: float = 0.001
     """Pretraining ε decrease per episode (the study's)."""
+    hard_policy: str = "argmax"
+    """How hard agents act without exploration (:data:`HARD_POLICIES`)."""
+    perturb: float = 0.0
+    """Pretraining world: each goal pays 10 + U(−perturb, perturb), drawn once per run (0: exact ties)."""
     n_rollouts: int = 100
     """Rollouts per seed when counting goals."""
     goal: str = "north"
@@ -247,16 +217,20 @@ class MultiGoalConfig:
     finetune_episodes: int = 300
     """Fine-tuning (and from-scratch) episodes on the variant."""
     finetune_eps: float = 0.1
-    """Fine-tuning ε, constant and the same for all four conditions: the study's floor. A
-    schedule restarting at 0.9 would replace the pretrained behaviour by a random walk."""
+    """Fine-tuning ε, constant and the same for every condition: the study's floor. A schedule
+    restarting at 0.9 would replace the pretrained behaviour by a random walk."""
     threshold: float = 0.9
-    """Episodes-to-threshold: the first episode after which the policy without exploration's
-    expected return is at least this fraction of the exact optimum on the variant."""
+    """A fine-tuned policy has reached its task when its exact expected return is within
+    (1 − threshold)·|optimum| of the optimum of its own learner (hard or soft) on the variant."""
+    hold: int = 10
+    """... and stays there for this many consecutive evaluations ("reached and held")."""
 
-    def validate(self) -> "MultiGoalConfig":
+    def validate(self) -> MultiGoalConfig:
         """Raise ConfigError naming the first bad field; return self."""
         _check(self.seeds >= 1, f"seeds must be >= 1, got {self.seeds}")
         _check(self.seed >= 0, f"seed must be >= 0, got {self.seed}")
+        _check(isinstance(self.size, int) and self.size >= 5 and self.size % 2 == 1,
+               f"size must be an odd whole number >= 5, got {self.size}")  # fmt: skip
         _check(self.pretrain_episodes >= 1, f"pretrain episodes must be >= 1, got {self.pretrain_episodes}")
         _check(self.finetune_episodes >= 1, f"episodes must be >= 1, got {self.finetune_episodes}")
         _check(self.n_rollouts >= 1, f"rollouts must be >= 1, got {self.n_rollouts}")
@@ -267,7 +241,12 @@ class MultiGoalConfig:
             value = getattr(self, name)
             _check(0 <= value <= 1, f"{name.replace('_', '-')} must be in [0, 1], got {value}")
         _check(self.eps_decay >= 0 and math.isfinite(self.eps_decay), f"eps-decay must be >= 0, got {self.eps_decay}")
+        _check(self.hard_policy in HARD_POLICIES,
+               f"unknown hard policy {self.hard_policy!r}: choose one of {', '.join(HARD_POLICIES)}")  # fmt: skip
+        _check(0 <= self.perturb < MULTIGOAL_GOAL_REWARD and math.isfinite(self.perturb),
+               f"perturb must be in [0, {MULTIGOAL_GOAL_REWARD:g}), got {self.perturb}")  # fmt: skip
         _check(0 < self.threshold <= 1, f"threshold must be in (0, 1], got {self.threshold}")
+        _check(self.hold >= 1, f"hold must be >= 1, got {self.hold}")
         _check(self.goal in GOAL_NAMES, f"unknown goal {self.goal!r}: choose one of {', '.join(GOAL_NAMES)}")
         return self
 
@@ -275,13 +254,18 @@ class MultiGoalConfig:
     def seed_list(self) -> list[int]:
         return list(range(self.seed, self.seed + self.seeds))
 
-    def pretrain_hyper(self, agent: str, mdp: TabularMDP) -> Hyper:
-        return Hyper(_ALGO[agent], self.alpha, self.gamma, self.beta, self.eps_start, self.eps_end,
-                     self.eps_decay, mdp.max_episode_steps or 200)  # fmt: skip
+    def goal_rewards(self) -> tuple[float, ...]:
+        """What each goal pays in the pretraining world: 10, plus this run's perturbation."""
+        u = np.random.default_rng(self.seed + PERTURB_STREAM).uniform(-1.0, 1.0, len(GOAL_NAMES))
+        return tuple(float(MULTIGOAL_GOAL_REWARD + self.perturb * x) for x in u)
 
-    def finetune_hyper(self, agent: str, mdp: TabularMDP) -> Hyper:
-        eps = self.finetune_eps
-        return Hyper(_ALGO[agent], self.alpha, self.gamma, self.beta, eps, eps, 0.0, mdp.max_episode_steps or 200)
+    def world(self) -> TabularMDP:
+        """The pretraining world: every goal pays (perturbed by ``perturb``)."""
+        return compile_env(make_env(ENV_ID, size=self.size, goal_rewards=self.goal_rewards()))
+
+    def pretrain_hyper(self, agent: str, mdp: TabularMDP) -> Hyper:
+        return Hyper(ALGO[agent], self.alpha, self.gamma, self.beta, self.eps_start, self.eps_end,
+                     self.eps_decay, mdp.max_episode_steps or 200)  # fmt: skip
 
 
 def _check(ok: bool, message: str) -> None:
@@ -289,15 +273,15 @@ def _check(ok: bool, message: str) -> None:
         raise ConfigError(message)
 
 
-def variant_mdp(goal: str) -> TabularMDP:
+def variant_mdp(goal: str, size: int = MULTIGOAL_SIZE) -> TabularMDP:
     """MultiGoal where only ``goal`` pays +10; the other goals still end the episode, paying 0."""
     if goal not in GOAL_NAMES:
         raise ConfigError(f"unknown goal {goal!r}: choose one of {', '.join(GOAL_NAMES)}")
     rewards = tuple(MULTIGOAL_GOAL_REWARD if name == goal else 0.0 for name in GOAL_NAMES)
-    return compile_env(make_env(ENV_ID, goal_rewards=rewards))
+    return compile_env(make_env(ENV_ID, size=size, goal_rewards=rewards))
 
 
-# -- experiment 1: which goals do hard and soft agents reach? --------------------------------
+# -- pretraining ------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -310,11 +294,15 @@ class Pretrained:
     """"hard" / "soft" -> learner state after pretraining (q is [n_seeds, S, A])."""
     histories: dict[str, History]
 
+    def policy(self, agent: str) -> np.ndarray:
+        """float[n_seeds, S, A]: each seed's policy without exploration (hard: ``config.hard_policy``)."""
+        return policy_of(self.states[agent].q, agent == "soft", self.config.hard_policy)
 
-def pretrain(config: MultiGoalConfig, mdp: TabularMDP | None = None, chunk: int = 100) -> Pretrained:
-    """Train hard and soft agents for ``config.pretrain_episodes`` on ``mdp`` (MultiGoal by default)."""
+
+def pretrain(config: MultiGoalConfig, chunk: int = 100) -> Pretrained:
+    """Train hard and soft agents for ``config.pretrain_episodes`` on ``config.world()``."""
     config.validate()
-    mdp = mdp or compile_env(ENV_ID)
+    mdp = config.world()
     states, histories = {}, {}
     for agent in AGENTS:
         hyper = config.pretrain_hyper(agent, mdp)
@@ -324,199 +312,3 @@ def pretrain(config: MultiGoalConfig, mdp: TabularMDP | None = None, chunk: int 
             history.append(train_chunk(mdp, state, hyper, min(chunk, config.pretrain_episodes - state.episode)), hyper, 0)
         states[agent], histories[agent] = state, history
     return Pretrained(config, mdp, states, histories)
-
-
-@dataclass(frozen=True)
-class GoalsResult:
-    """Which goal each rollout of each pretrained agent reached."""
-
-    pretrained: Pretrained
-    rollouts: dict[str, Rollouts]
-
-    def counts(self, agent: str) -> np.ndarray:
-        return self.rollouts[agent].counts()
-
-    def summary(self) -> dict[str, dict[str, float]]:
-        """Per agent: mean distinct goals per seed, seeds using >= 2 goals, goal entropy, share cut."""
-        out = {}
-        for agent in AGENTS:
-            c = self.counts(agent)
-            out[agent] = {
-                "distinct_goals": float(distinct_goals(c).mean()),
-                "seeds_multi_goal": int((distinct_goals(c) >= 2).sum()),
-                "goal_entropy": float(goal_entropy(c).mean()),
-                "share_none": float(c[:, NONE].sum() / c.sum()),
-                "mean_length": float(self.rollouts[agent].lengths.mean()),
-                "seeds_tied_at_start": int((start_ties(self.pretrained.mdp, self.pretrained.states[agent].q) > 1).sum()),
-            }
-        return out
-
-    def table(self) -> dict[str, np.ndarray]:
-        """GOALS_COLUMNS rows."""
-        parts = []
-        seeds = np.asarray(self.pretrained.config.seed_list)
-        for agent in AGENTS:
-            r = self.rollouts[agent]
-            n_seeds, n = r.goal.shape
-            parts.append({
-                "agent": np.full(n_seeds * n, agent, dtype=object),
-                "seed": np.repeat(seeds, n),
-                "rollout": np.tile(np.arange(n), n_seeds),
-                "goal": np.asarray(OUTCOMES, dtype=object)[r.goal.ravel()],
-                "return": r.returns.ravel(),
-                "length": r.lengths.ravel(),
-            })  # fmt: skip
-        return {c: np.concatenate([p[c] for p in parts]) for c in GOALS_COLUMNS}
-
-
-def goals_experiment(config: MultiGoalConfig, pretrained: Pretrained | None = None) -> GoalsResult:
-    """Pretrain (unless given) and roll out each agent's policy without exploration."""
-    pre = pretrained or pretrain(config)
-    result = {}
-    for i, agent in enumerate(AGENTS):
-        pi = policy_of(pre.states[agent].q, agent == "soft")
-        result[agent] = rollouts(pre.mdp, pi, config.n_rollouts, seed=config.seed * 7919 + i)
-    return GoalsResult(pre, result)
-
-
-# -- experiment 2: fine-tuning on a variant where only one goal pays -------------------------
-
-
-@dataclass(frozen=True)
-class FinetuneResult:
-    """Learning curves and episodes-to-threshold of the four conditions on the variant."""
-
-    config: MultiGoalConfig
-    pretrained: Pretrained
-    variant: TabularMDP
-    optimum: float
-    """Expected return of the exact hard-optimal policy on the variant."""
-    soft_optimum: float
-    """Expected return of the exact soft-optimal policy at the config's β on the variant."""
-    training: dict[str, History]
-    """Condition -> the training episodes (with ε-exploration)."""
-    evaluation: dict[str, History]
-    """Condition -> a History whose ``returns`` are the exact expected returns of the policy
-    without exploration after each episode (its other fields are zero)."""
-    p_goal: dict[str, np.ndarray]
-    """Condition -> float[n_seeds, episodes]: P(ending at the paying goal) after each episode."""
-    initial: dict[str, np.ndarray]
-    """Condition -> float[n_seeds]: the expected return before any fine-tuning episode."""
-
-    @property
-    def threshold_return(self) -> float:
-        return self.config.threshold * self.optimum
-
-    def episodes_to_threshold(self) -> dict[str, np.ndarray]:
-        """Condition -> float[n_seeds]: episodes trained until the policy without exploration first
-        reaches the threshold return (0: already before fine-tuning; NaN: never)."""
-        out = {}
-        for cond in CONDITIONS:
-            curve = self.evaluation[cond].returns[:, : self.evaluation[cond].n]
-            hit = curve >= self.threshold_return - 1e-9
-            first = np.where(hit.any(axis=1), hit.argmax(axis=1) + 1.0, np.nan)
-            out[cond] = np.where(self.initial[cond] >= self.threshold_return - 1e-9, 0.0, first)
-        return out
-
-    def summary(self) -> dict[str, dict[str, float]]:
-        """Per condition: seeds that reached the threshold, mean and median episodes among them,
-        mean expected return before and after fine-tuning, final P(paying goal)."""
-        ett = self.episodes_to_threshold()
-        out = {}
-        for cond in CONDITIONS:
-            e = ett[cond]
-            reached = np.isfinite(e)
-            ev = self.evaluation[cond]
-            out[cond] = {
-                "reached": int(reached.sum()),
-                "seeds": int(e.size),
-                "mean_episodes": float(e[reached].mean()) if reached.any() else math.nan,
-                "median_episodes": float(np.median(e[reached])) if reached.any() else math.nan,
-                "initial_return": float(self.initial[cond].mean()),
-                "final_return": float(ev.returns[:, ev.n - 1].mean()),
-                "final_p_goal": float(self.p_goal[cond][:, -1].mean()),
-            }
-        return out
-
-    def table(self) -> dict[str, np.ndarray]:
-        """FINETUNE_COLUMNS rows, condition-major, then seed, then episode."""
-        seeds = np.asarray(self.config.seed_list)
-        parts = []
-        for cond in CONDITIONS:
-            h, ev = self.training[cond], self.evaluation[cond]
-            n_seeds, n = h.n_seeds, h.n
-            parts.append({
-                "condition": np.full(n_seeds * n, cond, dtype=object),
-                "seed": np.repeat(seeds, n),
-                "episode": np.tile(np.arange(n), n_seeds),
-                "return": h.returns[:, :n].ravel(),
-                "length": h.lengths[:, :n].ravel(),
-                "eval_return": ev.returns[:, :n].ravel(),
-                "p_goal": self.p_goal[cond].ravel(),
-            })  # fmt: skip
-        return {c: np.concatenate([p[c] for p in parts]) for c in FINETUNE_COLUMNS}
-
-
-def pretrain_finetune(
-    config: MultiGoalConfig,
-    pretrained: Pretrained | None = None,
-    on_progress: Callable[[float], None] | None = None,
-) -> FinetuneResult:
-    """Pretrain hard and soft agents (unless given), then fine-tune each on the variant where
-    only ``config.goal`` pays, beside the same learners from scratch; every condition's policy
-    without exploration is evaluated exactly after each episode."""
-    config.validate()
-    pre = pretrained or pretrain(config)
-    variant = variant_mdp(config.goal)
-    cap = variant.max_episode_steps or 200
-    optimum = _expected_return(variant, solve(variant, "hard", gamma=config.gamma).pi)
-    soft_optimum = _expected_return(variant, solve(variant, "soft", beta=config.beta, gamma=config.gamma).pi)
-    fresh_rng = np.stack([seed_state(s + FINETUNE_STREAM) for s in config.seed_list])
-    states, hypers = {}, {}
-    for cond in CONDITIONS:
-        agent, start = cond.split("-")
-        state = AgentState.fresh(variant, config.seed_list)
-        if start == "pretrained":
-            state.q = pre.states[agent].q.copy()
-        state.rng = fresh_rng.copy()
-        states[cond], hypers[cond] = state, config.finetune_hyper(agent, variant)
-    goal = GOAL_NAMES.index(config.goal)
-    n, n_seeds, n_cond = config.finetune_episodes, config.seeds, len(CONDITIONS)
-    training = {c: History(n_seeds, n) for c in CONDITIONS}
-    evaluation = {c: History(n_seeds, n) for c in CONDITIONS}
-    p_goal = {c: np.zeros((n_seeds, n)) for c in CONDITIONS}
-
-    def measure() -> tuple[np.ndarray, np.ndarray]:
-        pi = np.concatenate([policy_of(states[c].q, c.startswith("soft")) for c in CONDITIONS])
-        ret, _, ends = policy_outcomes(variant, pi, cap)
-        return ret.reshape(n_cond, n_seeds), ends[:, goal].reshape(n_cond, n_seeds)
-
-    initial_ret, _ = measure()
-    for e in range(n):
-        chunks = {c: train_chunk(variant, states[c], hypers[c], 1) for c in CONDITIONS}
-        ret, p = measure()
-        for i, c in enumerate(CONDITIONS):
-            training[c].append(chunks[c], hypers[c], 0)
-            zeros = np.zeros((n_seeds, 1))
-            evaluation[c].append(ChunkResult(e, ret[i][:, None], zeros.astype(np.int64), zeros.astype(bool),
-                                             zeros, chunks[c].epsilon), hypers[c], 0)  # fmt: skip
-            p_goal[c][:, e] = p[i]
-        if on_progress is not None and (e + 1) % 10 == 0:
-            on_progress((e + 1) / n)
-    initial = {c: initial_ret[i] for i, c in enumerate(CONDITIONS)}
-    return FinetuneResult(config, pre, variant, optimum, soft_optimum, training, evaluation, p_goal, initial)
-
-
-def committed_goals(pre: Pretrained, agent: str = "hard", n_rollouts: int = 100, seed: int = 0) -> np.ndarray:
-    """int[n_seeds, 5]: goal counts of each pretrained seed's policy without exploration, to show
-    which goal it committed to (or that it did not)."""
-    return goal_counts(pre.mdp, pre.states[agent].q, agent == "soft", pre.config.beta, n_rollouts, seed)
-
-
-def _expected_return(mdp: TabularMDP, pi: np.ndarray) -> float:
-    ev = evaluate(mdp, pi)
-    if ev.expected_return is None:
-        ret, _, _ = policy_outcomes(mdp, pi[None], mdp.max_episode_steps or 200)
-        return float(ret[0])
-    return float(ev.expected_return)
-

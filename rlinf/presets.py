@@ -10,8 +10,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from rlinf.config import TrainConfig
 from rlinf.training import train
 

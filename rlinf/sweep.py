@@ -4,8 +4,10 @@ The study's "reducing to hard optimality (by increasing the magnitude of the rew
 as a curve: final return, episode length and policy entropy of soft Q against β, with the
 hard Q-learning level (trained on the same seeds) and the exact hard level drawn in.
 ``theory_curve`` is the training-free half: the exact soft policy's expected length and
-return against β, and ``step_balance`` says why small β wanders (log|A| of entropy per step
-against a step cost of β).
+return against β (for either terminal convention), and ``step_balance`` is the heuristic for
+why small β wanders (log|A| of entropy per uniform step against a step cost of β) — a
+heuristic only: the soft-optimal policy is not uniform, and ``steepest_fall`` shows where the
+exact length really drops.
 
 Sweep CSV, columns ``SWEEP_COLUMNS`` (a public contract: keep it stable). One row per β with
 ``algo`` = soft, then one row for the hard reference with ``algo`` = q and ``beta`` empty:
@@ -217,14 +219,19 @@ def beta_sweep(
     )
 
 
-def theory_curve(env: str | TabularMDP, betas: Sequence[float], gamma: float = 0.95) -> dict[str, np.ndarray]:
-    """THEORY_COLUMNS of the exact soft-optimal policy at each β (no training; fast)."""
+def theory_curve(
+    env: str | TabularMDP, betas: Sequence[float], gamma: float = 0.95, *, as_printed: bool = False
+) -> dict[str, np.ndarray]:
+    """THEORY_COLUMNS of the exact soft-optimal policy at each β (no training; fast).
+
+    ``as_printed``: the fixed point of the study's code, which bootstraps V(terminal) = log|A|
+    instead of 0; the policy is then played in the real env (episodes end at the goal)."""
     mdp = compile_env(env) if isinstance(env, str) else env
     rows = {c: np.full(len(betas), np.nan) for c in THEORY_COLUMNS}
     rows["beta"] = np.asarray(betas, dtype=np.float64)
     for i, beta in enumerate(rows["beta"]):
         try:
-            sol = solve(mdp, "soft", beta=float(beta), gamma=gamma)
+            sol = solve(mdp, "soft", beta=float(beta), gamma=gamma, as_printed=as_printed)
         except SolverError:
             continue
         rows["v_start"][i] = sol.v_start(mdp) / beta
@@ -234,6 +241,20 @@ def theory_curve(env: str | TabularMDP, betas: Sequence[float], gamma: float = 0
             rows["expected_length"][i] = ev.expected_length
             rows["mean_entropy"][i] = ev.mean_entropy
     return rows
+
+
+def steepest_fall(betas: Sequence[float], lengths: Sequence[float]) -> tuple[float, float, float]:
+    """``(β_lo, β_hi, factor)``: the neighbouring grid points (β ascending) between which the
+    expected length falls by the largest factor — where a "threshold" would show if there were one."""
+    b, n = np.asarray(betas, dtype=np.float64), np.asarray(lengths, dtype=np.float64)
+    order = np.argsort(b)
+    b, n = b[order], n[order]
+    ok = np.isfinite(n[:-1]) & np.isfinite(n[1:]) & (n[1:] > 0)
+    if not ok.any():
+        return math.nan, math.nan, math.nan
+    ratio = np.where(ok, n[:-1] / np.where(ok, n[1:], 1.0), -np.inf)
+    i = int(np.argmax(ratio))
+    return float(b[i]), float(b[i + 1]), float(ratio[i])
 
 
 def hard_level(env: str | TabularMDP, gamma: float = 0.95) -> Evaluation:
@@ -252,7 +273,8 @@ class StepBalance:
     step_reward: float
     """The env's commonest reward of a step that does not end the episode (CliffWalking: -1)."""
     threshold_beta: float
-    """β below which a uniform step pays: log|A| / |step_reward| (inf without a step cost)."""
+    """β below which a uniform step pays: log|A| / |step_reward| (inf without a step cost). The
+    heuristic's threshold, not the exact policy's: its expected length has no jump there."""
 
     def net(self, beta: float) -> float:
         """Soft reward of one uniformly random step at β: β·step_reward + log|A|."""
@@ -260,7 +282,8 @@ class StepBalance:
 
 
 def step_balance(mdp: TabularMDP) -> StepBalance:
-    """Why small β wanders: while β·|step cost| < log|A|, every step of a uniform walk pays."""
+    """The heuristic for why small β wanders: while β·|step cost| < log|A|, every step of a
+    uniform walk pays."""
     live = (mdp.prob > 0) & ~mdp.terminated & ~mdp.terminal[:, None, None]
     values, counts = np.unique(mdp.reward[live], return_counts=True)
     step_reward = float(values[np.argmax(counts)]) if values.size else 0.0

@@ -1,41 +1,44 @@
-"""rlinf.multigoal: goal counting, the exact policy evaluation, fine-tuning, and its CLI."""
+"""rlinf.multigoal and rlinf.goals: the hard agent's policy choices, the perturbed world, exact goal
+distributions, the per-seed summaries and verdict, and the ``goals`` CLI. References are written
+here over gymnasium's own ``P`` table."""
 
 from __future__ import annotations
 
 import csv
 import io
+import math
 import subprocess
 import sys
 from dataclasses import replace
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
 from rlinf.config import ConfigError
 from rlinf.envs import GOAL_NAMES
 from rlinf.exact import evaluate, solve
-from rlinf.mdp import compile_env
-from rlinf.policy import greedy_policy
-from rlinf.multigoal import (
-    CONDITIONS,
-    FINETUNE_COLUMNS,
+from rlinf.goals import (
     GOALS_COLUMNS,
-    NONE,
-    MultiGoalConfig,
-    distinct_goals,
-    goal_counts,
+    SEED_COLUMNS,
     goal_entropy,
     goals_experiment,
+    largest_share,
+    start_ties,
+)
+from rlinf.mdp import compile_env
+from rlinf.multigoal import (
+    NONE,
+    MultiGoalConfig,
+    policy_of,
     policy_outcomes,
     pretrain,
-    pretrain_finetune,
     rollouts,
-    start_ties,
     variant_mdp,
 )
 
-SMALL = MultiGoalConfig(seeds=2, pretrain_episodes=60, finetune_episodes=25, n_rollouts=20)
+SMALL = MultiGoalConfig(seeds=3, pretrain_episodes=500, n_rollouts=20)
 
 
 @pytest.fixture(scope="module")
@@ -48,39 +51,106 @@ def small_pretrained():
     return pretrain(SMALL)
 
 
-def _towards(mdp, goal: int) -> np.ndarray:
-    """The exact hard-optimal Q of the variant where only ``goal`` pays: one optimal path."""
-    return solve(variant_mdp(GOAL_NAMES[goal]), "hard", gamma=0.95).q
+def reference_goal_distribution(env, pi: np.ndarray, horizon: int = 200) -> np.ndarray:
+    """P(end at north, east, south, west, cut) of policy pi[S, A], pushing the state distribution
+    through env.P step by step."""
+    n_s = env.observation_space.n
+    d = np.zeros(n_s)
+    d[int(np.argmax(env.initial_state_distrib))] = 1.0
+    ends = np.zeros(5)
+    for _ in range(horizon):
+        nd = np.zeros(n_s)
+        for s in np.flatnonzero(d):
+            for a in range(4):
+                for p, s2, _, done in env.P[s][a]:
+                    w = d[s] * pi[s, a] * p
+                    if done:
+                        ends[env.goals.index(s2)] += w
+                    else:
+                        nd[s2] += w
+        d = nd
+    ends[4] = d.sum()
+    return ends
 
 
-def test_goal_counts_sum_to_the_rollouts_of_each_seed(mdp):
-    rng = np.random.default_rng(0)
-    q = rng.normal(size=(3, mdp.n_states, mdp.n_actions))
-    for soft in (False, True):
-        counts = goal_counts(mdp, q, soft, 1.0, 37, seed=1)
-        assert counts.shape == (3, 5)
-        np.testing.assert_array_equal(counts.sum(axis=1), [37, 37, 37])
+def reference_argmax_goal(env, q: np.ndarray) -> str:
+    """Walk np.argmax(q[s]) from the start through env.P (deterministic) to the goal it reaches."""
+    s = int(np.argmax(env.initial_state_distrib))
+    for _ in range(200):
+        ((_, s, _, done),) = env.P[s][int(np.argmax(q[s]))]
+        if done:
+            return GOAL_NAMES[env.goals.index(s)]
+    return "none"
 
 
-def test_an_exact_hard_policy_towards_one_goal_reaches_only_that_goal(mdp):
-    q = np.stack([_towards(mdp, g) for g in range(4)])
-    counts = goal_counts(mdp, q, False, 1.0, 50, seed=3)
-    np.testing.assert_array_equal(counts, 50 * np.eye(4, 5, dtype=int))
-    again = goal_counts(mdp, q, False, 1.0, 50, seed=99)
-    np.testing.assert_array_equal(again, counts)  # deterministic: no ties on its path
-    np.testing.assert_array_equal(distinct_goals(counts), [1, 1, 1, 1])
-    np.testing.assert_allclose(goal_entropy(counts), 0.0)
+def test_hard_q_ties_exactly_and_argmax_reaches_one_goal_per_seed(small_pretrained):
+    """The artefact the old page measured: bit-for-bit equal Q(start, ·); the first-index arg max
+    (Table 3.1) then commits every seed to the first move's goal, tie-splitting spreads it evenly."""
+    env = gym.make("rlinf/MultiGoal-v0").unwrapped
+    pre = small_pretrained
+    q = pre.states["hard"].q
+    start = int(np.argmax(env.initial_state_distrib))
+    assert np.all(q[:, start] == q[:, start, :1])  # exact ties on the four first moves
+    np.testing.assert_array_equal(start_ties(pre.mdp, q), [4, 4, 4])
+    r = goals_experiment(SMALL, pre)
+    for i in range(SMALL.seeds):
+        goal = reference_argmax_goal(env, q[i])
+        assert goal == "north"  # action 0 (up) is the first of the tied moves
+        np.testing.assert_allclose(r.outcomes["hard"][i], np.eye(5)[GOAL_NAMES.index(goal)], atol=1e-12)
+        assert (r.rollouts["hard"].goal[i] == GOAL_NAMES.index(goal)).all()
+    split = policy_of(q, soft=False, hard_policy="split")
+    for i in range(SMALL.seeds):
+        np.testing.assert_allclose(reference_goal_distribution(env, split[i]), [0.25, 0.25, 0.25, 0.25, 0], atol=1e-12)
 
 
-def test_the_exact_hard_policy_of_multigoal_ties_all_four_goals(mdp):
-    """All goals pay: greedy with ties at random reaches each of them; the ties are exact."""
-    q = solve(mdp, "hard", gamma=0.95).q[None]
-    counts = goal_counts(mdp, q, False, 1.0, 400, seed=0)
-    assert counts[0, NONE] == 0 and distinct_goals(counts)[0] == 4
-    assert goal_entropy(counts)[0] > 1.3
+def test_exact_goal_distribution_matches_the_reference_for_soft_agents(small_pretrained):
+    env = gym.make("rlinf/MultiGoal-v0").unwrapped
+    r = goals_experiment(SMALL, small_pretrained)
+    pi = policy_of(small_pretrained.states["soft"].q, soft=True)
+    for i in range(SMALL.seeds):
+        np.testing.assert_allclose(r.outcomes["soft"][i], reference_goal_distribution(env, pi[i]), atol=1e-10)
 
 
-def test_policy_outcomes_matches_exact_evaluation_and_sampling(mdp):
+def test_perturbed_world_breaks_the_ties_so_even_tie_splitting_hard_commits():
+    config = MultiGoalConfig(seeds=3, pretrain_episodes=300, n_rollouts=20, perturb=1e-6, hard_policy="split")
+    rewards = np.array(config.goal_rewards())
+    assert np.all(np.abs(rewards - 10) <= 1e-6) and len(set(rewards)) == 4
+    assert config.goal_rewards() == MultiGoalConfig(perturb=1e-6).goal_rewards()  # seeded: reproducible
+    assert config.goal_rewards() != MultiGoalConfig(perturb=1e-6, seed=1).goal_rewards()
+    world = config.world()
+    env = gym.make("rlinf/MultiGoal-v0", goal_rewards=tuple(rewards)).unwrapped
+    paid = {int(s2): r for s in range(env.observation_space.n) for a in range(4) for _, s2, r, done in env.P[s][a] if done}
+    entering = {int(s): float(r) for s, r in zip(world.next_state[world.terminated], world.reward[world.terminated])}
+    assert entering == paid
+    r = goals_experiment(config)
+    share = largest_share(r.outcomes["hard"])
+    np.testing.assert_allclose(share, 1.0)  # one goal per seed even when ties would be split
+    best = GOAL_NAMES[int(np.argmax(rewards))]
+    assert set(r.seed_table()["top_goal"][:3]) == {best}
+    assert np.all(goal_entropy(r.outcomes["soft"]) > 1.0)  # soft still spreads over the goals
+    assert r.summary()["hard"]["seeds_tied_at_start"] == 0
+
+
+def test_goal_entropy_and_largest_share_against_numpy():
+    p = np.array([[0.5, 0.25, 0.25, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 1.0], [0.1, 0.1, 0.1, 0.1, 0.6], [0, 0, 1.0, 0, 0]])
+    expected_h = [-(0.5 * math.log(0.5) + 2 * 0.25 * math.log(0.25)), math.nan, math.log(4), 0.0]
+    np.testing.assert_allclose(goal_entropy(p), expected_h)
+    np.testing.assert_allclose(largest_share(p), [0.5, math.nan, 0.25, 1.0])
+    assert math.copysign(1.0, goal_entropy(p)[3]) == 1.0  # a one-goal seed prints 0, not -0
+
+
+def test_seed_table_and_verdicts(small_pretrained):
+    r = goals_experiment(SMALL, small_pretrained)
+    table = r.seed_table()
+    assert list(table) == list(SEED_COLUMNS) and len(table["agent"]) == 2 * SMALL.seeds
+    np.testing.assert_allclose(table["p_north"] + table["p_east"] + table["p_south"] + table["p_west"] + table["p_none"], 1.0)
+    assert "every hard seed commits to one goal" in r.verdict() and "order of the actions" in r.verdict()
+    split = replace(SMALL, hard_policy="split")
+    text = goals_experiment(split, pretrain(split)).verdict()
+    assert "measures the tie rule" in text and "refuted" not in text
+
+
+def test_rollouts_sample_the_exact_distribution(mdp):
     rng = np.random.default_rng(2)
     pi = rng.random((2, mdp.n_states, mdp.n_actions)) + 0.2
     pi /= pi.sum(axis=2, keepdims=True)
@@ -89,14 +159,13 @@ def test_policy_outcomes_matches_exact_evaluation_and_sampling(mdp):
         ev = evaluate(mdp, pi[i])
         assert ret[i] == pytest.approx(ev.expected_return, rel=1e-6)
         assert length[i] == pytest.approx(ev.expected_length, rel=1e-6)
-    np.testing.assert_allclose(ends.sum(axis=1), 1.0)
     sampled = rollouts(mdp, pi, 3000, seed=5, max_steps=10_000)
     np.testing.assert_allclose(sampled.counts() / 3000, ends, atol=0.04)
 
 
 def test_policy_outcomes_of_a_policy_that_never_ends_is_all_none(mdp):
     pi = np.zeros((1, mdp.n_states, mdp.n_actions))
-    pi[..., 0] = 1.0  # always up: the centre column walks into north; elsewhere it sticks at the top
+    pi[..., 0] = 1.0
     start = int(np.argmax(mdp.start))
     pi[0, start] = [0.0, 0.0, 0.0, 1.0]  # from the centre go west ...
     pi[0, start - 1] = [0.0, 1.0, 0.0, 0.0]  # ... and straight back: a loop
@@ -105,101 +174,62 @@ def test_policy_outcomes_of_a_policy_that_never_ends_is_all_none(mdp):
     assert ends[0, NONE] == pytest.approx(1.0)
 
 
-def test_variant_pays_only_its_goal_but_every_goal_ends():
+def test_variant_pays_only_its_goal_and_a_larger_world_is_further():
     v = variant_mdp("east")
-    entering = {int(s): float(r) for s, r in zip(v.next_state[v.terminated], v.reward[v.terminated])}
-    assert sorted(entering.values()) == [0.0, 0.0, 0.0, 10.0]
-    assert evaluate(v, solve(v, "hard", gamma=0.95).pi).expected_return == pytest.approx(7.0)
+    entering = sorted(float(r) for r in v.reward[v.terminated])
+    assert set(entering) == {0.0, 10.0}
+    assert evaluate(v, solve(v, "hard", gamma=0.95).pi).expected_return == pytest.approx(10 - 3)
+    big = variant_mdp("east", size=15)
+    assert evaluate(big, solve(big, "hard", gamma=0.95).pi).expected_return == pytest.approx(10 - 6)
     with pytest.raises(ConfigError, match="unknown goal"):
         variant_mdp("up")
 
 
-def test_goals_experiment_counts_every_rollout(small_pretrained):
-    r = goals_experiment(SMALL, small_pretrained)
-    for agent in ("hard", "soft"):
-        assert r.counts(agent).sum(axis=1).tolist() == [20, 20]
-    table = r.table()
-    assert set(table) == set(GOALS_COLUMNS) and len(table["seed"]) == 2 * 2 * 20
-    assert set(r.summary()) == {"hard", "soft"}
-
-
-def test_finetune_returns_four_conditions_of_the_right_shapes(small_pretrained):
-    r = pretrain_finetune(replace(SMALL, goal="west"), small_pretrained)
-    assert set(r.training) == set(r.evaluation) == set(CONDITIONS)
-    for c in CONDITIONS:
-        assert r.training[c].n == r.evaluation[c].n == 25 and r.training[c].n_seeds == 2
-        assert np.all(np.isfinite(r.evaluation[c].returns[:, :25]))
-        assert np.all((r.p_goal[c] >= 0) & (r.p_goal[c] <= 1 + 1e-9))
-    assert r.optimum == pytest.approx(7.0) and r.threshold_return == pytest.approx(6.3)
-    ett = r.episodes_to_threshold()
-    for c in CONDITIONS:
-        assert ett[c].shape == (2,)
-        finite = ett[c][np.isfinite(ett[c])]
-        assert np.all((finite >= 0) & (finite <= 25))
-    table = r.table()
-    assert len(table["condition"]) == 4 * 2 * 25 and list(table) == list(FINETUNE_COLUMNS)
-
-
-def test_finetune_starts_from_the_pretrained_q(small_pretrained):
-    r = pretrain_finetune(replace(SMALL, finetune_episodes=1), small_pretrained)
-    scratch = r.initial["hard-scratch"]
-    np.testing.assert_allclose(scratch, r.initial["soft-scratch"])  # both from Q = 0
-    hard = policy_outcomes(variant_mdp("north"), greedy_policy(small_pretrained.states["hard"].q), 200)[0]
-    np.testing.assert_allclose(r.initial["hard-pretrained"], hard)
-
-
-def test_config_rejects_bad_input():
-    with pytest.raises(ConfigError, match="seeds must be >= 1"):
-        MultiGoalConfig(seeds=0).validate()
-    with pytest.raises(ConfigError, match="unknown goal"):
-        MultiGoalConfig(goal="up").validate()
+@pytest.mark.parametrize(
+    "field, value, message",
+    [("seeds", 0, "seeds must be >= 1"), ("hard_policy", "max", "unknown hard policy"),
+     ("perturb", -1e-3, "perturb must be in"), ("size", 8, "size must be an odd"), ("hold", 0, "hold must be >= 1")],
+)  # fmt: skip
+def test_config_rejects_bad_input(field, value, message):
+    with pytest.raises(ConfigError, match=message):
+        MultiGoalConfig(**{field: value}).validate()
 
 
 # -- CLI -----------------------------------------------------------------------------------
 
 
 def rlinf(cwd: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "rlinf", *args], cwd=cwd, capture_output=True, text=True, timeout=120)
+    return subprocess.run([sys.executable, "-m", "rlinf", *args], cwd=cwd, capture_output=True, text=True, timeout=120, check=False)
 
 
-def test_cli_finetune_writes_the_documented_columns(tmp_path):
-    proc = rlinf(tmp_path, "finetune", "--goal", "south", "--seeds", "2", "--pretrain", "40", "--episodes", "10",
-                 "--out", "finetune.csv")  # fmt: skip
-    assert proc.returncode == 0, proc.stderr
-    text = (tmp_path / "finetune.csv").read_text()
-    assert text.splitlines()[0] == "condition,seed,episode,return,length,eval_return,p_goal"
-    rows = list(csv.DictReader(io.StringIO(text)))
-    assert len(rows) == 4 * 2 * 10 and {r["condition"] for r in rows} == set(CONDITIONS)
-    assert "hard-pretrained" in proc.stdout and "wrote finetune.csv" in proc.stdout
-
-
-def test_cli_goals_writes_one_row_per_rollout(tmp_path):
-    proc = rlinf(tmp_path, "goals", "--seeds", "2", "--episodes", "40", "--rollouts", "5", "--out", "goals.csv")
+def test_cli_goals_keeps_its_columns_and_writes_per_seed_summaries(tmp_path):
+    proc = rlinf(tmp_path, "goals", "--seeds", "2", "--episodes", "300", "--rollouts", "5", "--out", "goals.csv",
+                 "--seeds-out", "seeds.csv", "--hard-policy", "split", "--perturb", "1e-6")  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     text = (tmp_path / "goals.csv").read_text()
     assert text.splitlines()[0] == "agent,seed,rollout,goal,return,length"
     rows = list(csv.DictReader(io.StringIO(text)))
     assert len(rows) == 2 * 2 * 5 and {r["goal"] for r in rows} <= {*GOAL_NAMES, "none"}
+    seeds = list(csv.DictReader(io.StringIO((tmp_path / "seeds.csv").read_text())))
+    assert list(seeds[0]) == list(SEED_COLUMNS) and len(seeds) == 4
+    hard = [r for r in seeds if r["agent"] == "hard"]
+    assert all(float(r["largest_share"]) == pytest.approx(1.0) for r in hard)
+    assert {r["goal"] for r in rows if r["agent"] == "hard"} == {hard[0]["top_goal"]}
+    assert "every hard seed commits to one goal" in proc.stdout and "wrote goals.csv and seeds.csv" in proc.stdout
+    assert list(GOALS_COLUMNS) == text.splitlines()[0].split(",")
 
 
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["finetune", "--goal", "up", "--out", "x.csv"], "invalid choice: 'up'"),
-        (["finetune", "--seeds", "0", "--out", "x.csv"], "seeds must be >= 1"),
         (["goals", "--seeds", "0", "--out", "x.csv"], "seeds must be >= 1"),
+        (["goals", "--perturb", "-1", "--out", "x.csv"], "perturb must be in"),
+        (["goals", "--hard-policy", "max", "--out", "x.csv"], "invalid choice: 'max'"),
         (["goals", "--out", "no/such/dir/x.csv"], "does not exist"),
     ],
 )
-def test_cli_bad_input_exits_2_with_one_line(tmp_path, args, message):
+def test_cli_goals_bad_input_exits_2_with_one_line(tmp_path, args, message):
     proc = rlinf(tmp_path, *args)
     assert proc.returncode == 2
     assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "x.csv").exists()
-
-
-def test_start_ties_counts_the_tied_first_moves(mdp):
-    q = np.zeros((2, mdp.n_states, mdp.n_actions))
-    start = int(np.argmax(mdp.start))
-    q[1, start] = [1.0, 1.0, 0.0, 1.0]
-    np.testing.assert_array_equal(start_ties(mdp, q), [4, 3])

@@ -3,15 +3,10 @@ numbers they measured."""
 
 from __future__ import annotations
 
-import re
-from pathlib import Path
-
-import pytest
 from streamlit.testing.v1 import AppTest
 
-
-
-
+from rlinf.envs import GOAL_NAMES
+from rlinf.finetune import CONDITIONS
 
 
 def click(at: AppTest, key: str) -> None:
@@ -24,51 +19,78 @@ def test_multigoal_page_trains_and_shows_goals_visits_and_values(open_page, capt
     at = open_page("pages/multigoal.py")
     assert not at.get("plotly_chart")
     at.number_input(key="mg-seeds").set_value(2)
-    at.number_input(key="mg-episodes").set_value(60)
+    at.number_input(key="mg-episodes").set_value(500)
     at.number_input(key="mg-rollouts").set_value(20)
     click(at, "mg-run")
     charts = at.get("plotly_chart")
     assert len(charts) == 7  # totals, 2 per-seed, 2 values, 2 visits
     assert '"type":"bar"' in charts[0].proto.spec.replace(" ", "")
     result = at.session_state["multigoal-result"]
-    s = result.summary()
+    assert result.pretrained.config.hard_policy == "argmax"
     text = captions(at)
-    assert (f"soft reached {s['soft']['distinct_goals']:.2f} distinct goals on average per seed vs hard "
-            f"{s['hard']['distinct_goals']:.2f}") in text  # fmt: skip
+    assert result.verdict() in text and "refuted" in text and "is withdrawn" in text  # the correction, stated once
+    assert "every hard seed commits to one goal" in text
+    seeds = at.dataframe[0].value
+    assert list(seeds.columns[:3]) == ["agent", "seed", "p_north"] and len(seeds) == 4
+    assert seeds[seeds["agent"] == "hard"]["largest_share"].tolist() == [1.0, 1.0]
     at.selectbox(key="mg-pic-seed").set_value("seed 1")
     at.run()  # a widget rerun draws from the kept result: no retraining
     assert not at.exception and at.session_state["multigoal-result"] is result
 
 
-def test_finetune_page_pretrains_shows_commitments_and_fine_tunes(open_page, captions):
+def test_multigoal_page_with_split_ties_says_it_measures_the_tie_rule(open_page, captions):
+    at = open_page("pages/multigoal.py")
+    at.number_input(key="mg-seeds").set_value(2)
+    at.number_input(key="mg-episodes").set_value(500)
+    at.number_input(key="mg-rollouts").set_value(10)
+    at.radio(key="mg-hard-policy").set_value("split")
+    click(at, "mg-run")
+    text = captions(at)
+    assert "2/2 hard seeds hold exactly equal Q" in text and "measures the tie rule" in text
+    at.number_input(key="mg-perturb").set_value(1e-6)
+    click(at, "mg-run")
+    result = at.session_state["multigoal-result"]
+    assert result.pretrained.config.perturb == 1e-6
+    assert "every hard seed commits to one goal" in captions(at)
+
+
+def test_finetune_page_pretrains_shows_goals_and_fine_tunes(open_page, captions):
     at = open_page("pages/finetune.py")
     at.number_input(key="ft-seeds").set_value(2)
     at.number_input(key="ft-pretrain").set_value(60)
     at.number_input(key="ft-episodes").set_value(20)
+    at.number_input(key="ft-hold").set_value(3)
     click(at, "ft-pretrain-run")
     commit = at.dataframe[0].value  # AppTest does not expose a dataframe's key
-    assert list(commit.columns) == ["seed", "hard: goal committed to", "soft: goal committed to"]
-    assert "Hard seeds committed to" in captions(at)
+    assert list(commit.columns) == ["seed", "hard: likeliest goal (share)", "hard: goal entropy (nats)",
+                                    "soft: likeliest goal (share)", "soft: goal entropy (nats)"]  # fmt: skip
     at.radio(key="ft-goal").set_value("south")
     click(at, "ft-run")
     assert len(at.get("plotly_chart")) == 2
     result = at.session_state["finetune-result"]
-    assert result.config.goal == "south" and result.evaluation["hard-scratch"].n == 20
+    assert list(result.runs) == ["south"] and result.config.hold == 3
     summary = at.dataframe[1].value
-    assert summary["condition"].tolist() == ["hard-pretrained", "soft-pretrained", "hard-scratch", "soft-scratch"]
+    assert summary["condition"].tolist() == list(CONDITIONS)
     text = captions(at)
-    assert "Only south pays" in text
-    assert re.search(rf"threshold.*{result.threshold_return:.2f}", text, re.IGNORECASE)
-    row = result.summary()["hard-scratch"]
-    assert f"({row['reached']}/2 seeds)" in text
+    assert "Paying goal(s): south" in text and result.verdict() in text
+    run = result.runs["south"]
+    assert f"Q-learning {run.threshold_return('scratch/q'):.2f} (optimum {run.optimum['q']:.2f})" in text
+    assert f"soft Q {run.threshold_return('scratch/soft'):.2f} (optimum {run.optimum['soft']:.2f})" in text
+    row = result.summary()["hard-pretrained/q"]
+    assert summary["reached and held"].tolist()[0] == f"{row['held']}/{row['runs']}"
     assert at.get("download_button")
 
 
-def test_finetune_page_goes_straight_to_fine_tuning_and_then_shows_commitments(open_page, captions):
+def test_finetune_page_goes_straight_to_all_four_goals(open_page, captions):
     at = open_page("pages/finetune.py")
     at.number_input(key="ft-seeds").set_value(2)
     at.number_input(key="ft-pretrain").set_value(40)
     at.number_input(key="ft-episodes").set_value(10)
+    at.number_input(key="ft-hold").set_value(2)
     click(at, "ft-run")
     assert len(at.get("plotly_chart")) == 2
-    assert "Hard seeds committed to" in captions(at)  # pretrained within step 2, drawn after its rerun
+    result = at.session_state["finetune-result"]
+    assert list(result.runs) == list(GOAL_NAMES)
+    assert "Paying goal(s): north, east, south, west" in captions(at)
+    by_goal = at.dataframe[-1].value
+    assert list(by_goal.columns) == ["condition", *GOAL_NAMES]

@@ -3,18 +3,10 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
-
-import pytest
-from streamlit.testing.v1 import AppTest
-
 
 from rlinf.exact import evaluate, solve
 from rlinf.inference import compare
 from rlinf.mdp import compile_env
-
-
-
 
 
 def test_theory_page_plots_the_exact_curves_and_explains_beta_1(open_page, captions):
@@ -26,6 +18,12 @@ def test_theory_page_plots_the_exact_curves_and_explains_beta_1(open_page, capti
     mdp = compile_env("CliffWalking-v1")
     length = evaluate(mdp, solve(mdp, "soft", beta=1.0, gamma=0.95).pi).expected_length
     assert f"{length:,.1f} steps" in text  # measured on the page, not typed in
+    assert "A heuristic." in text and "It is only a heuristic" in text
+    length_fig = at.get("plotly_chart")[0].proto.spec
+    assert "V(goal) = 0" in length_fig and "V(goal) = log 4 (study's code)" in length_fig
+    assert '"type":"log"' in length_fig.replace(" ", "")
+    assert "with V(goal) = 0 the soft-optimal policy ends with probability 1" in text
+    assert "with V(goal) = log 4 the soft-optimal policy ends with probability 1" in text
     at.select_slider(key="theory-beta").set_value(10.0)
     at.run()
     assert not at.exception

@@ -82,7 +82,7 @@ def test_a_policy_that_never_ends_has_no_undiscounted_soft_value(cliff_mdp):
 
 def solve_json(tmp_path, *args: str) -> dict:
     proc = subprocess.run([sys.executable, "-m", "rlinf", "solve", *args, "--json"], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=120)  # fmt: skip
+                          capture_output=True, text=True, timeout=120, check=False)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout)
 

@@ -1,0 +1,327 @@
+"""Are soft policies easier to fine-tune (the study's §4)? A fair test on ``rlinf/MultiGoal-v0``.
+
+Hard and soft agents pretrained with every goal paying (:mod:`rlinf.multigoal`) are trained on
+a variant where only one goal pays (the others still end the episode, paying 0). To compare
+pretrainings and not learners, each pretraining is fine-tuned by *both* learners, as labelled
+conditions ``<start>/<learner>``: Q-learning starts from Q_hard or Q_soft/β, soft Q from β·Q_hard
+or Q_soft (both in the same units), beside each learner from scratch (Q = 0). Every condition
+uses the same constant ε and, for a seed, the same fresh random stream.
+
+After every episode the policy without exploration (hard learner: ``config.hard_policy``; soft:
+softmax) is evaluated *exactly* (:func:`~rlinf.multigoal.policy_outcomes`). A run has *reached
+and held* its task at the first episode from which its expected return stays within
+(1 − threshold)·|optimum| of its own learner's optimum (the exact hard-optimal policy for Q,
+the exact soft-optimal policy at β for soft Q) for ``hold`` consecutive evaluations. Runs that
+never do are counted as censored, never dropped. With ``goals`` = all four, every number is
+over (paying goal, seed) pairs, and hard- vs soft-pretrained is a paired sign test.
+
+Fine-tuning CSV, ``FINETUNE_COLUMNS``, one row per (condition, seed, episode): ``return``/``length``
+of the training episode (with ε-exploration); ``eval_return`` the exact expected return of the
+policy without exploration after that episode; ``p_goal`` its probability of ending at the paying
+goal. ``condition`` is ``<start>/<learner>``, followed by ``@<goal>`` when several goals ran.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from rlinf.algorithms import AgentState, ChunkResult, Hyper, train_chunk
+from rlinf.config import ConfigError
+from rlinf.envs import GOAL_NAMES
+from rlinf.exact import evaluate, solve
+from rlinf.history import History
+from rlinf.mdp import TabularMDP
+from rlinf.multigoal import (
+    ALGO,
+    MultiGoalConfig,
+    Pretrained,
+    policy_of,
+    policy_outcomes,
+    pretrain,
+    variant_mdp,
+)
+from rlinf.rng import seed_state
+
+LEARNERS = ("q", "soft")
+"""The fine-tuning learners: Q-learning and soft Q-learning."""
+STARTS = ("hard-pretrained", "soft-pretrained", "scratch")
+"""Where a fine-tuning run starts: a pretrained agent's Q (converted to the learner's units), or Q = 0."""
+CONDITIONS = tuple(f"{start}/{learner}" for learner in LEARNERS for start in STARTS)
+"""The six conditions, in the order curves and tables show them."""
+FINETUNE_COLUMNS = ("condition", "seed", "episode", "return", "length", "eval_return", "p_goal")
+"""Fine-tuning CSV (a public contract), described in the module docstring."""
+FINETUNE_STREAM = 1_000_003
+"""Fine-tuning seed ``s`` draws from stream ``seed_state(s + FINETUNE_STREAM)``: a stream fresh
+from pretraining's, shared by every condition of that seed."""
+SIGNIFICANCE = 0.05
+"""Two-sided sign-test level below which hard- vs soft-pretrained is called a robust difference."""
+MIN_PAIRS = 6
+"""Fewest untied pairs with which a two-sided sign test can reach :data:`SIGNIFICANCE` (2/2⁶ < 0.05)."""
+
+
+def condition_parts(condition: str) -> tuple[str, str]:
+    """``"soft-pretrained/q"`` -> ("soft-pretrained", "q")."""
+    start, learner = condition.split("/")
+    return start, learner
+
+
+def initial_q(pre: Pretrained, condition: str) -> np.ndarray:
+    """float[n_seeds, S, A]: a condition's starting Q in its learner's units (soft: β-scaled)."""
+    start, learner = condition_parts(condition)
+    if start == "scratch":
+        return np.zeros_like(pre.states["hard"].q)
+    agent = start.split("-")[0]
+    q = pre.states[agent].q.copy()
+    if ALGO[agent] == learner:
+        return q
+    return q / pre.config.beta if learner == "q" else q * pre.config.beta
+
+
+@dataclass(frozen=True)
+class FinetuneRun:
+    """Every condition fine-tuned on the variant where only ``goal`` pays."""
+
+    goal: str
+    variant: TabularMDP
+    optimum: dict[str, float]
+    """learner -> expected return of its exact optimal policy on the variant (soft: at β)."""
+    threshold: float
+    hold: int
+    training: dict[str, ChunkResult]
+    """condition -> the training episodes (with ε-exploration), one chunk of them all."""
+    evaluation: dict[str, np.ndarray]
+    """condition -> float[n_seeds, episodes + 1]: exact expected return of the policy without
+    exploration before fine-tuning (column 0) and after each episode."""
+    p_goal: dict[str, np.ndarray]
+    """condition -> float[n_seeds, episodes + 1]: its probability of ending at the paying goal."""
+
+    def threshold_return(self, condition: str) -> float:
+        """The return a condition must reach: within (1 − threshold)·|optimum| of its learner's optimum."""
+        best = self.optimum[condition_parts(condition)[1]]
+        return best - (1.0 - self.threshold) * abs(best)
+
+    def episodes_to_hold(self, condition: str) -> np.ndarray:
+        """float[n_seeds]: the fewest fine-tuning episodes after which the expected return is at the
+        threshold and stays there for ``hold`` evaluations (0: from the start); NaN: censored, never."""
+        ok = self.evaluation[condition] >= self.threshold_return(condition) - 1e-9
+        n_eval = ok.shape[1]
+        out = np.full(ok.shape[0], np.nan)
+        if n_eval < self.hold:
+            return out
+        windows = np.lib.stride_tricks.sliding_window_view(ok, self.hold, axis=1).all(axis=2)
+        held = windows.any(axis=1)
+        out[held] = windows[held].argmax(axis=1)
+        return out
+
+
+@dataclass(frozen=True)
+class FinetuneResult:
+    """Fine-tuning runs on one or several paying goals, from the same pretrained agents."""
+
+    config: MultiGoalConfig
+    pretrained: Pretrained
+    runs: dict[str, FinetuneRun]
+    """paying goal -> its run, in :data:`GOAL_NAMES` order."""
+
+    @property
+    def episodes(self) -> int:
+        return self.config.finetune_episodes
+
+    def episodes_to_hold(self, condition: str) -> np.ndarray:
+        """float[n_goals · n_seeds]: goal-major; NaN where censored."""
+        return np.concatenate([run.episodes_to_hold(condition) for run in self.runs.values()])
+
+    def evaluation(self, condition: str) -> np.ndarray:
+        """float[n_goals · n_seeds, episodes + 1]: expected return before and after each episode."""
+        return np.concatenate([run.evaluation[condition] for run in self.runs.values()])
+
+    def history(self, condition: str, evaluated: bool = False) -> History:
+        """The condition's episodes over every (goal, seed) as one History, for curves: the training
+        episodes, or (``evaluated``) the exact expected return after each episode."""
+        chunks = [run.training[condition] for run in self.runs.values()]
+        returns = self.evaluation(condition)[:, 1:] if evaluated else np.concatenate([c.returns for c in chunks])
+        chunk = ChunkResult(0, returns, np.concatenate([c.lengths for c in chunks]),
+                            np.concatenate([c.truncated for c in chunks]), np.concatenate([c.entropy for c in chunks]),
+                            chunks[0].epsilon)  # fmt: skip
+        history = History(chunk.returns.shape[0], self.episodes)
+        history.append(chunk, self.hyper(condition), 0)
+        return history
+
+    def hyper(self, condition: str) -> Hyper:
+        """The fine-tuning parameters of a condition."""
+        return finetune_hyper(self.config, condition_parts(condition)[1], next(iter(self.runs.values())).variant)
+
+    def summary(self) -> dict[str, dict[str, float]]:
+        """Per condition, over (goal, seed) runs: how many reached and held / were censored, the
+        median episodes with censored runs counted as never (inf when more than half are), and the
+        mean expected return before, over and at the end of fine-tuning, and final P(paying goal)."""
+        out = {}
+        for cond in CONDITIONS:
+            e = self.episodes_to_hold(cond)
+            ev = self.evaluation(cond)
+            p = np.concatenate([run.p_goal[cond] for run in self.runs.values()])
+            out[cond] = {
+                "runs": int(e.size),
+                "held": int(np.isfinite(e).sum()),
+                "censored": int(np.isnan(e).sum()),
+                "median_episodes": censored_median(e),
+                "initial_return": float(ev[:, 0].mean()),
+                "mean_return": float(ev[:, 1:].mean()),
+                "final_return": float(ev[:, -1].mean()),
+                "final_p_goal": float(p[:, -1].mean()),
+            }
+        return out
+
+    def median_by_goal(self) -> dict[str, dict[str, float]]:
+        """condition -> paying goal -> censored median of episodes to reach and hold (inf: most never did)."""
+        return {c: {g: censored_median(run.episodes_to_hold(c)) for g, run in self.runs.items()} for c in CONDITIONS}
+
+    def paired(self, learner: str) -> tuple[int, int, int, float]:
+        """Hard- vs soft-pretrained under one learner, paired by (goal, seed): ``(soft faster,
+        hard faster, ties, two-sided sign-test p)``; a censored run counts as slower than any held one."""
+        never = self.episodes + 1.0
+        hard = np.nan_to_num(self.episodes_to_hold(f"hard-pretrained/{learner}"), nan=never)
+        soft = np.nan_to_num(self.episodes_to_hold(f"soft-pretrained/{learner}"), nan=never)
+        wins, losses = int((soft < hard).sum()), int((soft > hard).sum())
+        return wins, losses, int((soft == hard).sum()), sign_test(wins, losses)
+
+    def verdict(self) -> str:
+        """What this run measured: per learner, whether soft pretraining fine-tunes faster."""
+        parts = []
+        for learner in LEARNERS:
+            wins, losses, ties, p = self.paired(learner)
+            name = "Q-learning" if learner == "q" else "soft Q"
+            if wins + losses < MIN_PAIRS:
+                word = f"too few untied pairs to tell (a sign test needs at least {MIN_PAIRS})"
+            elif p < SIGNIFICANCE:
+                faster = "soft" if wins > losses else "hard"
+                word = f"a robust difference: {faster}-pretrained agents reach and hold the threshold sooner"
+            else:
+                word = "no robust difference"
+            parts.append(f"fine-tuned by {name}, soft-pretrained was faster in {wins}, hard-pretrained in {losses}, "
+                         f"tied in {ties} of {wins + losses + ties} (goal, seed) pairs (sign test p = {p:.2g}): {word}")  # fmt: skip
+        return "; ".join(parts) + "."
+
+    def table(self) -> dict[str, np.ndarray]:
+        """FINETUNE_COLUMNS rows, goal-major, then condition, seed, episode."""
+        seeds = np.asarray(self.config.seed_list)
+        parts = []
+        for goal, run in self.runs.items():
+            for cond in CONDITIONS:
+                h, ev = run.training[cond], run.evaluation[cond]
+                n_seeds, n = h.returns.shape
+                label = cond if len(self.runs) == 1 else f"{cond}@{goal}"
+                parts.append({
+                    "condition": np.full(n_seeds * n, label, dtype=object),
+                    "seed": np.repeat(seeds, n),
+                    "episode": np.tile(np.arange(n), n_seeds),
+                    "return": h.returns.ravel(),
+                    "length": h.lengths.ravel(),
+                    "eval_return": ev[:, 1:].ravel(),
+                    "p_goal": run.p_goal[cond][:, 1:].ravel(),
+                })  # fmt: skip
+        return {c: np.concatenate([p[c] for p in parts]) for c in FINETUNE_COLUMNS}
+
+
+def censored_median(e: np.ndarray) -> float:
+    """Median of episodes-to-threshold where NaN means "never" (right-censored): inf if more than
+    half never got there."""
+    values = np.sort(np.nan_to_num(np.asarray(e, dtype=np.float64), nan=math.inf))
+    if values.size == 0:
+        return math.nan
+    mid = values.size // 2
+    return float(values[mid]) if values.size % 2 else float(0.5 * (values[mid - 1] + values[mid]))
+
+
+def sign_test(wins: int, losses: int) -> float:
+    """Two-sided exact sign test of ``wins`` against ``losses`` (ties left out); 1 with no pairs."""
+    n = wins + losses
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, k) for k in range(min(wins, losses) + 1)) / 2.0**n
+    return min(1.0, 2.0 * tail)
+
+
+def finetune_hyper(config: MultiGoalConfig, learner: str, mdp: TabularMDP) -> Hyper:
+    eps = config.finetune_eps
+    return Hyper(learner, config.alpha, config.gamma, config.beta, eps, eps, 0.0, mdp.max_episode_steps or 200)
+
+
+def pretrain_finetune(
+    config: MultiGoalConfig,
+    pretrained: Pretrained | None = None,
+    on_progress: Callable[[float], None] | None = None,
+    goals: Sequence[str] | None = None,
+) -> FinetuneResult:
+    """Pretrain hard and soft agents (unless given), then fine-tune every condition on the variant
+    of each paying goal in ``goals`` (default: ``config.goal`` alone; :data:`GOAL_NAMES` for all)."""
+    config.validate()
+    goals = tuple(goals or (config.goal,))
+    for goal in goals:
+        if goal not in GOAL_NAMES:
+            raise ConfigError(f"unknown goal {goal!r}: choose one of {', '.join(GOAL_NAMES)}")
+    pre = pretrained or pretrain(config)
+    runs = {}
+    for i, goal in enumerate(g for g in GOAL_NAMES if g in goals):
+        done = (lambda f, i=i: on_progress((i + f) / len(goals))) if on_progress else None
+        runs[goal] = _finetune_one(config, pre, goal, done)
+    return FinetuneResult(config, pre, runs)
+
+
+def _finetune_one(config: MultiGoalConfig, pre: Pretrained, goal: str,
+                  on_progress: Callable[[float], None] | None) -> FinetuneRun:  # fmt: skip
+    """Fine-tune every condition on the variant where only ``goal`` pays, evaluating after each episode."""
+    variant = variant_mdp(goal, config.size)
+    cap = variant.max_episode_steps or 200
+    optimum = {
+        "q": _expected_return(variant, solve(variant, "hard", gamma=config.gamma).pi),
+        "soft": _expected_return(variant, solve(variant, "soft", beta=config.beta, gamma=config.gamma).pi),
+    }
+    fresh_rng = np.stack([seed_state(s + FINETUNE_STREAM) for s in config.seed_list])
+    states, hypers = {}, {}
+    for cond in CONDITIONS:
+        state = AgentState.fresh(variant, config.seed_list)
+        state.q = initial_q(pre, cond)
+        state.rng = fresh_rng.copy()
+        states[cond], hypers[cond] = state, finetune_hyper(config, condition_parts(cond)[1], variant)
+    g = GOAL_NAMES.index(goal)
+    n, n_seeds = config.finetune_episodes, config.seeds
+    evaluation = {c: np.zeros((n_seeds, n + 1)) for c in CONDITIONS}
+    p_goal = {c: np.zeros((n_seeds, n + 1)) for c in CONDITIONS}
+    chunks: dict[str, list[ChunkResult]] = {c: [] for c in CONDITIONS}
+
+    def measure(e: int) -> None:
+        pi = np.concatenate([policy_of(states[c].q, condition_parts(c)[1] == "soft", config.hard_policy) for c in CONDITIONS])
+        ret, _, ends = policy_outcomes(variant, pi, cap)
+        for i, c in enumerate(CONDITIONS):
+            evaluation[c][:, e] = ret[i * n_seeds : (i + 1) * n_seeds]
+            p_goal[c][:, e] = ends[i * n_seeds : (i + 1) * n_seeds, g]
+
+    measure(0)
+    for e in range(n):
+        for c in CONDITIONS:
+            chunks[c].append(train_chunk(variant, states[c], hypers[c], 1))
+        measure(e + 1)
+        if on_progress is not None and (e + 1) % 10 == 0:
+            on_progress((e + 1) / n)
+    training = {c: _joined(chunks[c]) for c in CONDITIONS}
+    return FinetuneRun(goal, variant, optimum, config.threshold, config.hold, training, evaluation, p_goal)
+
+
+def _joined(chunks: list[ChunkResult]) -> ChunkResult:
+    """Consecutive one-episode chunks as one chunk."""
+    cat = lambda name: np.concatenate([getattr(c, name) for c in chunks], axis=1)
+    return ChunkResult(chunks[0].episode0, cat("returns"), cat("lengths"), cat("truncated"), cat("entropy"),
+                       np.concatenate([c.epsilon for c in chunks]))  # fmt: skip
+
+
+def _expected_return(mdp: TabularMDP, pi: np.ndarray) -> float:
+    ev = evaluate(mdp, pi)
+    if ev.expected_return is None:
+        ret, _, _ = policy_outcomes(mdp, pi[None], mdp.max_episode_steps or 200)
+        return float(ret[0])
+    return float(ev.expected_return)

@@ -1,0 +1,188 @@
+"""Which goal do hard and soft agents reach? The study's §4 "soft explores multi-goal worlds"
+measured per seed on ``rlinf/MultiGoal-v0``.
+
+Hard (Q-learning) and soft agents are pretrained with every goal paying (:mod:`rlinf.multigoal`),
+then each seed's policy without exploration is measured two ways: sampled rollouts (the goals
+CSV and the histograms) and, exactly, its probability of ending at each goal, from which come
+the per-seed goal entropy and largest goal share (the per-seed CSV) and the verdict.
+
+Goals CSV, ``GOALS_COLUMNS``, one row per (agent, seed, rollout): ``goal`` is one of
+:data:`~rlinf.multigoal.OUTCOMES` ("none": cut at the step cap), ``return`` undiscounted.
+
+Per-seed CSV, ``SEED_COLUMNS``, one row per (agent, seed), exact (no sampling):
+
+    p_north ... p_west, p_none   probability of ending at each goal, or of being cut at the cap
+    goal_entropy                 entropy (nats) of the goal reached, given that one is (ln 4: even)
+    largest_share                probability of the likeliest goal, given that one is reached
+    top_goal                     that goal
+    tied_at_start                how many first moves share the maximal Q at the start (exact ties)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rlinf.envs import GOAL_NAMES
+from rlinf.mdp import TabularMDP
+from rlinf.multigoal import (
+    AGENTS,
+    NONE,
+    OUTCOMES,
+    MultiGoalConfig,
+    Pretrained,
+    Rollouts,
+    policy_outcomes,
+    pretrain,
+    rollouts,
+)
+from rlinf.policy import entropy
+
+GOALS_COLUMNS = ("agent", "seed", "rollout", "goal", "return", "length")
+"""Goals CSV (a public contract): one row per (agent, seed, rollout) of the policy without exploration."""
+SEED_COLUMNS = ("agent", "seed", *(f"p_{o}" for o in OUTCOMES), "goal_entropy", "largest_share", "top_goal",
+                "tied_at_start")  # fmt: skip
+"""Per-seed CSV: each seed's exact goal distribution, its entropy and largest share (module docstring)."""
+COMMIT_SHARE = 0.9
+"""A seed commits to a goal when at least this share of its episodes that reach a goal reach that one."""
+
+
+def distinct_goals(counts: np.ndarray) -> np.ndarray:
+    """int[n_seeds]: how many of the four goals at least one rollout reached."""
+    return (np.asarray(counts)[:, :NONE] > 0).sum(axis=1)
+
+
+def goal_shares(p: np.ndarray) -> np.ndarray:
+    """float[n_seeds, 4]: counts or probabilities over :data:`OUTCOMES` as shares of the episodes
+    that reached a goal (NaN rows where none did)."""
+    g = np.asarray(p, dtype=np.float64)[:, :NONE]
+    total = g.sum(axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, g / np.where(total > 0, total, 1.0), np.nan)
+
+
+def goal_entropy(p: np.ndarray) -> np.ndarray:
+    """float[n_seeds]: entropy (nats) of the goal reached, given that one is (0: one goal; ln 4: even)."""
+    share = goal_shares(p)
+    return np.where(np.isnan(share).any(axis=1), np.nan, entropy(np.nan_to_num(share)) + 0.0)  # + 0.0: no −0
+
+
+def largest_share(p: np.ndarray) -> np.ndarray:
+    """float[n_seeds]: share of the likeliest goal among the episodes that reach a goal."""
+    share = goal_shares(p)
+    return np.where(np.isnan(share).any(axis=1), np.nan, np.nan_to_num(share).max(axis=1))
+
+
+def start_ties(mdp: TabularMDP, q_per_seed: np.ndarray) -> np.ndarray:
+    """int[n_seeds]: how many actions share the maximal Q at the most likely start state. A
+    greedy policy that splits ties spreads its episodes over the tied moves."""
+    q = np.asarray(q_per_seed)[:, int(np.argmax(mdp.start))]
+    return (q == q.max(axis=1, keepdims=True)).sum(axis=1)
+
+
+@dataclass(frozen=True)
+class GoalsResult:
+    """Which goal each pretrained agent's policy without exploration reaches, sampled and exact."""
+
+    pretrained: Pretrained
+    rollouts: dict[str, Rollouts]
+    outcomes: dict[str, np.ndarray]
+    """agent -> float[n_seeds, 5]: exact probability of ending at each of :data:`OUTCOMES`."""
+
+    def counts(self, agent: str) -> np.ndarray:
+        return self.rollouts[agent].counts()
+
+    def committed(self, agent: str) -> np.ndarray:
+        """bool[n_seeds]: seeds whose largest goal share is at least :data:`COMMIT_SHARE`."""
+        return np.nan_to_num(largest_share(self.outcomes[agent])) >= COMMIT_SHARE
+
+    def summary(self) -> dict[str, dict[str, float]]:
+        """Per agent, over seeds: exact mean goal entropy and largest share, seeds committed to one
+        goal, seeds tied at the start; sampled distinct goals, seeds using >= 2, share cut, length."""
+        out = {}
+        for agent in AGENTS:
+            c, p = self.counts(agent), self.outcomes[agent]
+            out[agent] = {
+                "goal_entropy": float(np.nanmean(goal_entropy(p))) if np.isfinite(goal_entropy(p)).any() else math.nan,
+                "largest_share": float(np.nanmean(largest_share(p))) if np.isfinite(largest_share(p)).any() else math.nan,
+                "seeds_committed": int(self.committed(agent).sum()),
+                "seeds_tied_at_start": int((start_ties(self.pretrained.mdp, self.pretrained.states[agent].q) > 1).sum()),
+                "distinct_goals": float(distinct_goals(c).mean()),
+                "seeds_multi_goal": int((distinct_goals(c) >= 2).sum()),
+                "share_none": float(c[:, NONE].sum() / c.sum()),
+                "mean_length": float(self.rollouts[agent].lengths.mean()),
+            }  # fmt: skip
+        return out
+
+    def table(self) -> dict[str, np.ndarray]:
+        """GOALS_COLUMNS rows."""
+        parts = []
+        seeds = np.asarray(self.pretrained.config.seed_list)
+        for agent in AGENTS:
+            r = self.rollouts[agent]
+            n_seeds, n = r.goal.shape
+            parts.append({
+                "agent": np.full(n_seeds * n, agent, dtype=object),
+                "seed": np.repeat(seeds, n),
+                "rollout": np.tile(np.arange(n), n_seeds),
+                "goal": np.asarray(OUTCOMES, dtype=object)[r.goal.ravel()],
+                "return": r.returns.ravel(),
+                "length": r.lengths.ravel(),
+            })  # fmt: skip
+        return {c: np.concatenate([p[c] for p in parts]) for c in GOALS_COLUMNS}
+
+    def seed_table(self) -> dict[str, np.ndarray]:
+        """SEED_COLUMNS rows, agent-major then seed."""
+        seeds = np.asarray(self.pretrained.config.seed_list)
+        parts = []
+        for agent in AGENTS:
+            p = self.outcomes[agent]
+            share = np.nan_to_num(goal_shares(p))
+            row = {"agent": np.full(len(seeds), agent, dtype=object), "seed": seeds}
+            row.update({f"p_{o}": p[:, i] for i, o in enumerate(OUTCOMES)})
+            row["goal_entropy"] = goal_entropy(p)
+            row["largest_share"] = largest_share(p)
+            row["top_goal"] = np.where(p[:, :NONE].sum(axis=1) > 0, np.asarray(GOAL_NAMES, dtype=object)[share.argmax(axis=1)], "none")
+            row["tied_at_start"] = start_ties(self.pretrained.mdp, self.pretrained.states[agent].q)
+            parts.append(row)
+        return {c: np.concatenate([p[c] for p in parts]) for c in SEED_COLUMNS}
+
+    def verdict(self) -> str:
+        """What this run measured about "hard commits to one goal, soft covers every mode"."""
+        config, s = self.pretrained.config, self.summary()
+        hard, soft, n = s["hard"], s["soft"], config.seeds
+        text = (f"Hard: {hard['seeds_committed']}/{n} seeds commit to one goal (≥ {COMMIT_SHARE:.0%} of the episodes "
+                f"that reach a goal), mean goal entropy {hard['goal_entropy']:.2f} nats; soft: "
+                f"{soft['seeds_committed']}/{n} seeds, {soft['goal_entropy']:.2f} nats (ln 4 = {math.log(4):.2f} is an "
+                f"even split).")  # fmt: skip
+        tied = hard["seeds_tied_at_start"]
+        if tied and config.hard_policy == "split":
+            return text + (f" {tied}/{n} hard seeds hold exactly equal Q for several first moves, and the "
+                           "tie-splitting policy spreads them evenly: their spread measures the tie rule, not a "
+                           "preference the agent learned. Evaluate with arg max (Table 3.1) or perturb the goal "
+                           "rewards to measure commitment.")  # fmt: skip
+        if tied:
+            text += (f" {tied}/{n} hard seeds hold exactly equal Q for several first moves; the arg max takes the "
+                     "first of them, so which goal they commit to comes from the order of the actions (perturb the "
+                     "goal rewards for a world without exact ties).")  # fmt: skip
+        if hard["seeds_committed"] == n and soft["seeds_committed"] == 0:
+            text += " On this run every hard seed commits to one goal and no soft seed does, as the study's §4 says."
+        else:
+            text += (f" On this run the pattern is mixed: {n - hard['seeds_committed']}/{n} hard seeds spread and "
+                     f"{soft['seeds_committed']}/{n} soft seeds commit.")  # fmt: skip
+        return text
+
+
+def goals_experiment(config: MultiGoalConfig, pretrained: Pretrained | None = None) -> GoalsResult:
+    """Pretrain (unless given); roll out each agent's policy without exploration and compute, exactly,
+    where it ends."""
+    pre = pretrained or pretrain(config)
+    sampled, exact = {}, {}
+    horizon = pre.mdp.max_episode_steps or 200
+    for i, agent in enumerate(AGENTS):
+        pi = pre.policy(agent)
+        sampled[agent] = rollouts(pre.mdp, pi, config.n_rollouts, seed=config.seed * 7919 + i)
+        exact[agent] = policy_outcomes(pre.mdp, pi, horizon)[2]
+    return GoalsResult(pre, sampled, exact)
