@@ -8,7 +8,7 @@ import streamlit as st
 
 from rlinf import dp_figures
 from rlinf.dp_learner import StoredLearner, gaps, load_learner
-from rlinf.dp_steps import METHODS, Record, record
+from rlinf.dp_steps import METHODS, Record, live_states, record
 from rlinf.mdp import TabularMDP, compile_env
 from rlinf.store import RunStore, StoreError
 from ui import menu, state, widgets
@@ -115,13 +115,14 @@ def view(mdp: TabularMDP, recs: dict[str, Record], shared: bool, found: StoredLe
     k = st.session_state["dp-k"]
     st.caption(f"Sweep {k} of {n} computed" + (" — V_0 = 0, no policy yet: press Step or Play." if k == 0 else ""))
     geom = mdp.grid
+    stands = live_states(mdp)
     ranges = {m: dp_figures.value_range(geom, r.v) for m, r in recs.items()}
     if shared:
         ranges = dict.fromkeys(recs, dp_figures.value_range(geom, *[r.v for r in recs.values()]))
     for col, (m, rec) in zip(st.columns(len(recs)), recs.items()):
         j = min(k, rec.n_sweeps)
         title = f"{dp_figures.METHOD_NAMES[m]} · sweep {j}"
-        col.plotly_chart(dp_figures.sweep_figure(geom, rec.v[j], rec.pi[j], rec.changed_most(j), title=title,
+        col.plotly_chart(dp_figures.sweep_figure(geom, rec.v[j], rec.pi[j], rec.changed_most(j, stands), title=title,
                                                  zrange=ranges[m]), key=f"dp-grid-{m}")  # fmt: skip
         col.caption(sweep_caption(rec, j))
     st.caption("Red outlines: the cells whose V changed most in this sweep (at least half the largest change).")

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rlinf.config import SOFT_ALGOS
-from rlinf.dp_steps import Record
+from rlinf.dp_steps import Record, live_states
 from rlinf.library import world_config
 from rlinf.mdp import TabularMDP
 from rlinf.policy import greedy_policy, logsumexp, softmax_policy
@@ -70,15 +70,7 @@ def load_learner(store: RunStore, run_id: str) -> StoredLearner | None:
     )  # fmt: skip
 
 
-def compared_states(mdp: TabularMDP) -> np.ndarray:
-    """bool[S]: the states a gap is measured over, those an agent stands in and acts from."""
-    keep = ~mdp.terminal
-    if mdp.grid is not None:
-        keep &= ~mdp.grid.unreachable
-    return keep
-
-
 def gaps(rec: Record, v_learner: np.ndarray, mdp: TabularMDP) -> np.ndarray:
-    """float[K+1]: ‖V_learner − V_k‖∞ over :func:`compared_states`, for each sweep k (reward units)."""
-    keep = compared_states(mdp)
+    """float[K+1]: ‖V_learner − V_k‖∞ over the :func:`live_states`, for each sweep k (reward units)."""
+    keep = live_states(mdp)
     return np.max(np.abs(rec.v[:, keep] - np.asarray(v_learner)[keep]), axis=1)

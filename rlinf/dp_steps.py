@@ -66,6 +66,14 @@ class Sweep:
         return 1.0 if self.method == "hard" else self.beta
 
 
+def live_states(mdp: TabularMDP) -> np.ndarray:
+    """bool[S]: the states an agent stands in and acts from (not terminal, not masked in pictures)."""
+    keep = ~mdp.terminal
+    if mdp.grid is not None:
+        keep &= ~mdp.grid.unreachable
+    return keep
+
+
 def check(method: str, beta: float, gamma: float) -> None:
     """ValueError naming the first argument a backup cannot take."""
     if method not in METHODS:
@@ -154,9 +162,10 @@ class Record:
         hit = np.flatnonzero(self.residuals <= threshold)
         return int(hit[0]) + 1 if hit.size else None
 
-    def changed_most(self, k: int) -> np.ndarray:
-        """States whose change in sweep k is within CHANGED_FRACTION of the sweep's largest."""
-        change = self.delta[k]
+    def changed_most(self, k: int, among: np.ndarray | None = None) -> np.ndarray:
+        """States (of the bool[S] mask ``among``, e.g. the cells an agent stands in; default all)
+        whose change in sweep k is at least CHANGED_FRACTION of the largest change among them."""
+        change = np.where(among, self.delta[k], 0.0) if among is not None else self.delta[k]
         top = change.max(initial=0.0)
         return np.flatnonzero(change >= CHANGED_FRACTION * top) if top > 0 else np.array([], dtype=np.int64)
 

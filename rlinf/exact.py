@@ -19,11 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rlinf.dp_steps import METHODS as METHODS  # re-exported: callers name the methods from here
-from rlinf.dp_steps import sweeps
+from rlinf import dp_steps
 from rlinf.mdp import TabularMDP
 from rlinf.policy import entropy
 
+METHODS = dp_steps.METHODS
 _MAX_RESIDUAL = 1e-6
 """A chain that ends so rarely that float64 cannot solve it is reported as never ending (None)."""
 
@@ -71,7 +71,8 @@ def solve(
     """Iterate the chosen backup to its fixed point (sup-norm change below tol·max(1, |V|)):
     the last of :func:`rlinf.dp_steps.sweeps`."""
     last = None
-    for last in sweeps(mdp, method, beta=beta, gamma=gamma, tol=tol, max_iter=max_iter, as_printed=as_printed):
+    for last in dp_steps.sweeps(mdp, method, beta=beta, gamma=gamma, tol=tol, max_iter=max_iter,
+                                as_printed=as_printed):  # fmt: skip
         pass
     if last is not None and last.converged:
         return Solution(method, beta, gamma, last.q, last.v, last.pi, last.index)

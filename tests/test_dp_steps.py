@@ -130,6 +130,10 @@ def test_record_keeps_every_sweep_in_reward_units(slippery_mdp):
     assert rec.residuals[0] == pytest.approx(1.0) and len(first) > 30
     late = rec.changed_most(rec.n_sweeps)
     assert np.all(rec.delta[-1][late] >= 0.5 * rec.residuals[-1])
+    live = ~slippery_mdp.terminal & ~slippery_mdp.grid.unreachable
+    standing = rec.changed_most(rec.n_sweeps, live)
+    assert standing.size and live[standing].all()
+    assert np.all(rec.delta[-1][standing] >= 0.5 * rec.delta[-1][live].max())
 
 
 def test_record_stops_at_the_cap(cliff_mdp):
@@ -152,7 +156,8 @@ TRACE_HEADER = "method,sweep,state,row,col,v,delta"
 
 
 def run_cli(cwd: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "rlinf", *args], cwd=cwd, capture_output=True, text=True, timeout=120)
+    return subprocess.run([sys.executable, "-m", "rlinf", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=120, check=False)  # fmt: skip
 
 
 @pytest.mark.parametrize("method", METHODS)
