@@ -162,7 +162,9 @@ def _solve(args: argparse.Namespace) -> int:
         _write_trace(args, mdp)
     ev = evaluate(mdp, sol.pi)
     scale = 1.0 if args.method == "hard" else args.beta
-    achieved = mdp.start @ soft_policy_value(mdp, sol.pi, beta=args.beta, gamma=args.gamma) / args.beta * scale
+    v_end = float(sol.v[mdp.terminal][0]) if mdp.terminal.any() else 0.0  # log|A| for soft as printed, else 0
+    achieved = mdp.start @ soft_policy_value(mdp, sol.pi, beta=args.beta, gamma=args.gamma,
+                                             terminal_value=v_end) / args.beta * scale  # fmt: skip
     result = {
         "env": args.env,
         "method": args.method,

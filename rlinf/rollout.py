@@ -1,5 +1,5 @@
-"""Episodes played by a fixed policy on the compiled model: to watch an agent, count where
-rollouts end, and draw the greedy path."""
+"""Episodes played by a fixed policy on the compiled model: to watch an agent and to draw the
+greedy path."""
 
 from __future__ import annotations
 
@@ -23,10 +23,6 @@ class Episode:
     def total_return(self) -> float:
         return float(self.rewards.sum())
 
-    @property
-    def final_state(self) -> int:
-        return int(self.states[-1])
-
 
 def play(mdp: TabularMDP, pi: np.ndarray, *, seed: int = 0, max_steps: int = 500) -> Episode:
     """Sample one episode of policy ``pi`` (float[S, A]) from the start distribution."""
@@ -44,15 +40,6 @@ def play(mdp: TabularMDP, pi: np.ndarray, *, seed: int = 0, max_steps: int = 500
         if done:
             break
     return Episode(np.array(states), np.array(actions, dtype=np.int64), np.array(rewards), done)
-
-
-def final_states(mdp: TabularMDP, pi: np.ndarray, n: int, *, seed: int = 0, max_steps: int = 500) -> np.ndarray:
-    """int[n]: where each of ``n`` rollouts ended (its last state; -1 if it hit the cap)."""
-    out = np.empty(n, dtype=np.int64)
-    for i in range(n):
-        episode = play(mdp, pi, seed=seed + i, max_steps=max_steps)
-        out[i] = episode.final_state if episode.terminated else -1
-    return out
 
 
 def greedy_path(mdp: TabularMDP, q: np.ndarray, *, max_steps: int = 200) -> list[int]:

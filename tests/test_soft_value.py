@@ -17,8 +17,10 @@ from rlinf.exact import SolverError, soft_policy_value, solve
 from rlinf.inference import compare
 
 
-def reference_soft_value(env_id: str, pi: np.ndarray, beta: float, gamma: float, entropy: bool = True) -> float:
-    """V(start) by iterating V(s) = Σ_a π[−log π + Σ p (β r + γ V(s') [not done])] over env.P."""
+def reference_soft_value(env_id: str, pi: np.ndarray, beta: float, gamma: float, entropy: bool = True,
+                         v_goal: float = 0.0) -> float:  # fmt: skip
+    """V(start) by iterating V(s) = Σ_a π[−log π + Σ p (β r + γ V(s'))] over env.P, with V(s') =
+    v_goal after a terminating step (0: the textbook; log 4: the study's code)."""
     env = gym.make(env_id).unwrapped
     n_s, n_a = env.observation_space.n, env.action_space.n
     v = np.zeros(n_s)
@@ -31,7 +33,7 @@ def reference_soft_value(env_id: str, pi: np.ndarray, beta: float, gamma: float,
                     continue
                 q = 0.0
                 for p, s2, r, done in env.P[s][a]:
-                    q += p * (beta * r + (0.0 if done else gamma * v[s2]))
+                    q += p * (beta * r + gamma * (v_goal if done else v[s2]))
                 new[s] += p_a * (q - (math.log(p_a) if entropy else 0.0))
         if np.max(np.abs(new - v)) < 1e-11:
             v = new
@@ -96,3 +98,11 @@ def test_solve_json_reports_policy_soft_value_in_the_units_of_v_start(tmp_path, 
     assert soft["policy_soft_value"] == pytest.approx(soft["v_start"], rel=1e-6)  # both β-scaled
     hard = solve_json(tmp_path, "--env", "CliffWalking-v1", "--method", "hard", "--beta", "3")
     assert hard["policy_soft_value"] == pytest.approx(hard["v_start"], rel=1e-9)  # reward units, no ties
+
+
+def test_solve_as_printed_reports_what_its_policy_achieves_with_the_studys_terminal_value(tmp_path, cliff_mdp):
+    soft = solve_json(tmp_path, "--method", "soft", "--beta", "2", "--as-printed")
+    pi = solve(cliff_mdp, "soft", beta=2.0, gamma=0.95, as_printed=True).pi
+    want = reference_soft_value("CliffWalking-v1", pi, 2.0, 0.95, v_goal=math.log(4))
+    assert soft["policy_soft_value"] == pytest.approx(want, rel=1e-7)
+    assert soft["policy_soft_value"] == pytest.approx(soft["v_start"], rel=1e-6)
