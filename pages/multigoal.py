@@ -109,8 +109,9 @@ st.caption("The study's §4: inference-version RL explores multi-goal, multi-mod
            "Q-learning train with the study's α, γ and ε schedule; then each seed's policy without exploration "
            "(hard: as chosen below; soft: softmax) is rolled out to see which goals it reaches. Correction: an "
            "earlier version of this page split exact ties evenly when evaluating the hard agent and called \"hard "
-           "commits to one goal\" refuted; that reading measured the tie rule (after training, the four first moves "
-           "hold bit-for-bit equal Q in this symmetric world) and is withdrawn.")  # fmt: skip
+           "commits to one goal\" refuted; that reading measured the tie rule (in this symmetric world trained hard "
+           "Q can hold bit-for-bit equal values for the four first moves: the tied_at_start column shows when) "
+           "and is withdrawn.")  # fmt: skip
 config, run = controls()
 if run:
     train(config)

@@ -10,7 +10,7 @@ import streamlit as st
 from rlinf import figures
 from rlinf.exact import evaluate, solve
 from rlinf.mdp import TabularMDP, compile_env
-from rlinf.sweep import hard_level, steepest_fall, step_balance, theory_curve
+from rlinf.sweep import first_beta_within, hard_level, steepest_fall, step_balance, theory_curve
 from ui import menu
 
 ENV = "CliffWalking-v1"
@@ -123,8 +123,8 @@ def exact_curves(beta: float, gamma: float) -> None:
     pic = figures.agent_picture(model(), sol.q, np.zeros(model().n_states), soft=True, beta=beta)
     ev = evaluate(model(), sol.pi)
     length, ret = c["expected_length"], c["expected_return"]
-    close = np.flatnonzero(np.isfinite(length) & (length <= 2 * hard.expected_length))
-    settles = f"β ≈ {c['beta'][close[0]]:.2f}" if close.size else "no β of the grid"
+    within = first_beta_within(c["beta"], length, hard.expected_length)
+    settles = f"β ≈ {within:.2f}" if within is not None else "no β of the grid"
     st.caption(f"Computed now by soft value iteration at γ = {gamma:g} on {len(c['beta'])} values of β from "
                f"{c['beta'][0]:g} to {c['beta'][-1]:g}. At β = {beta:g} the soft-optimal policy's episode lasts "
                f"{fmt(ev.expected_length)} steps on average, for a return of {fmt(ev.expected_return)}; the "

@@ -257,6 +257,14 @@ def steepest_fall(betas: Sequence[float], lengths: Sequence[float]) -> tuple[flo
     return float(b[i]), float(b[i + 1]), float(ratio[i])
 
 
+def first_beta_within(betas: Sequence[float], lengths: Sequence[float], level: float, factor: float = 2.0) -> float | None:
+    """The smallest grid β whose expected length is at most ``factor`` × ``level`` (e.g. twice the
+    shortest path); None if none is."""
+    b, n = np.asarray(betas, dtype=np.float64), np.asarray(lengths, dtype=np.float64)
+    close = np.isfinite(n) & (n <= factor * level)
+    return float(b[close].min()) if close.any() else None
+
+
 def hard_level(env: str | TabularMDP, gamma: float = 0.95) -> Evaluation:
     """The exact hard (value-iteration) policy's expected return, length and entropy."""
     mdp = compile_env(env) if isinstance(env, str) else env

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from rlinf.sweep import steepest_fall, step_balance, theory_curve
+from rlinf.sweep import first_beta_within, steepest_fall, step_balance, theory_curve
 
 
 def reference_length(beta: float, gamma: float, v_goal: float) -> float:
@@ -76,3 +76,8 @@ def test_steepest_fall_finds_the_largest_ratio_between_neighbours():
     assert steepest_fall([3.0, 1.0, 2.0, 4.0], [10.0, 1000.0, 50.0, 9.0]) == (1.0, 2.0, 20.0)
     lo, hi, factor = steepest_fall([1.0, 2.0], [np.nan, 3.0])
     assert math.isnan(lo) and math.isnan(hi) and math.isnan(factor)
+
+
+def test_first_beta_within_twice_the_shortest_path():
+    assert first_beta_within([3.0, 1.0, 10.0], [20.0, 5000.0, 13.5], 13.0) == 3.0
+    assert first_beta_within([1.0, 2.0], [np.nan, 100.0], 13.0) is None
