@@ -11,8 +11,10 @@ from rlinf import figures, stats
 from rlinf.config import ConfigError
 from rlinf.export import to_csv_text
 from rlinf.mdp import EnvError
+from rlinf.runs import CapacityError
 from rlinf.sweep import DEFAULT_BETAS, SWEEP_COLUMNS, SweepResult, beta_sweep, parse_betas
-from ui import menu, widgets
+from ui import menu, state, widgets
+from ui.text import plain
 
 RESULT_KEY = "beta-sweep-result"
 
@@ -42,21 +44,26 @@ def controls() -> tuple[Settings, bool]:
 
 
 def run_sweep(s: Settings) -> None:
-    """Train now, in this script run, with a progress bar; keep the result for later reruns."""
+    """Train now, in this script run, with a progress bar; keep the result for later reruns.
+    The sweep holds one of this session's training slots; it ends at the next progress update
+    once the tab is gone (Streamlit stops the script) or the server shuts down."""
     try:
         betas = parse_betas(s.betas)
-        bar = st.progress(0.0, text="training hard Q-learning ...")
+        with state.slot("β sweep") as held:
+            bar = st.progress(0.0, text="training hard Q-learning ...")
 
-        def progress(done: int, total: int) -> None:
-            following = f" · next: soft Q at β = {betas[done - 1]:g}" if done <= len(betas) else ""
-            bar.progress(done / total, text=f"trained {done} of {total} configurations{following}")
+            def progress(done: int, total: int) -> None:
+                if not held.keep_going():
+                    raise CapacityError("the server is shutting down: the sweep was stopped")
+                following = f" · next: soft Q at β = {betas[done - 1]:g}" if done <= len(betas) else ""
+                bar.progress(done / total, text=f"trained {done} of {total} configurations{following}")
 
-        result = beta_sweep(s.env, betas, seeds=s.seeds, episodes=s.episodes, gamma=s.gamma,
-                            max_steps=s.max_steps, on_progress=progress)  # fmt: skip
+            result = beta_sweep(s.env, betas, seeds=s.seeds, episodes=s.episodes, gamma=s.gamma,
+                                max_steps=s.max_steps, on_progress=progress)  # fmt: skip
         bar.empty()
         st.session_state[RESULT_KEY] = (s, result)
-    except (ConfigError, EnvError, ValueError) as exc:
-        st.error(str(exc))
+    except (ConfigError, EnvError, ValueError, CapacityError) as exc:
+        st.error(plain(exc))
 
 
 def fmt(x: float) -> str:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import numpy as np
 import pandas as pd
 import streamlit as st
 
@@ -12,6 +13,7 @@ from rlinf.history import History
 from rlinf.runs import CapacityError
 from rlinf.store import STATUSES, RunRecord, RunStore, StoreError
 from ui import menu, state, widgets
+from ui.text import plain
 
 SORT_LABELS = {"created": "created", "label": "label", "env": "environment", "algo": "algorithm",
                "beta": "β", "episodes_done": "episodes done", "status": "status"}  # fmt: skip
@@ -28,15 +30,16 @@ def flash(message: str) -> None:
 
 
 def import_section(store: RunStore) -> None:
-    """Upload an episodes CSV exported earlier: all its runs join the library, or none does."""
+    """Upload an episodes CSV exported earlier: all its runs join the library, or none does
+    (read straight from the upload in batches, so memory stays bounded)."""
     n = st.session_state.setdefault("lib-upload-n", 0)
     uploaded = st.file_uploader("Episodes CSV exported earlier (python -m rlinf runs export, or a page's "
                                 "Download)", type="csv", key=f"lib-upload-{n}")  # fmt: skip
     if st.button("Import", key="lib-import", disabled=uploaded is None) and uploaded is not None:
         try:
-            run_ids = library.import_csv(store, uploaded.getvalue())
+            run_ids = library.import_csv(store, uploaded)
         except USER_ERRORS as exc:
-            st.error(f"Nothing was imported from {uploaded.name}: {exc}")
+            st.error(plain(f"Nothing was imported from {uploaded.name}: {exc}"))
             return
         flash(f"Imported {len(run_ids)} run(s) from {uploaded.name}: {', '.join(run_ids)}")
         st.session_state["lib-upload-n"] = n + 1  # a fresh, empty uploader
@@ -89,9 +92,10 @@ def selection(shown: list[dict], records: dict[str, RunRecord]) -> list[str]:
 
 
 @st.cache_resource(max_entries=64, show_spinner=False)
-def stored_history(_store: RunStore, db_path: str, run_id: str, version: float) -> History:
-    """A run's rows as a History, read again only when the run changed (``version``)."""
-    return library.load_histories(_store, [run_id])[run_id]
+def stored_history(_store: RunStore, db_path: str, run_id: str, version: float, stride: int) -> History:
+    """A run's curve (bin means of ``stride`` episodes), read again only when the run changed
+    (``version``); shared by every session."""
+    return library.overlay_history(_store, run_id, stride)
 
 
 def overlay(store: RunStore, chosen: list[RunRecord]) -> None:
@@ -100,20 +104,33 @@ def overlay(store: RunStore, chosen: list[RunRecord]) -> None:
                       format_func=lambda m: figures.METRICS[m][1])  # fmt: skip
     with st.expander("Curve options"):
         opts = replace(widgets.curve_options("lib"), metric=metric)
-    sources = [(name_of(r), stored_history(store, str(store.path), r.run_id, r.updated.timestamp()))
+    stride = library.overlay_stride([r.episodes_done for r in chosen])
+    sources = [(name_of(r), stored_history(store, str(store.path), r.run_id, r.updated.timestamp(), stride))
                for r in chosen]  # fmt: skip
     if all(h.n == 0 for _, h in sources):
         st.info("The selected runs have no saved episodes yet.")
         return
-    st.plotly_chart(figures.curves_figure(sources, opts, title=f"{figures.METRICS[metric][1]}: selected runs"),
-                    key="lib-curves")  # fmt: skip
+    fig = figures.curves_figure(sources, opts, title=f"{figures.METRICS[metric][1]}: selected runs")
+    if stride > 1:  # a point per bin of `stride` episodes: put it where its episodes are
+        for trace in fig.data:
+            trace.x = np.asarray(trace.x, dtype=np.float64) * stride
+        st.caption(f"Long runs are drawn from means over bins of {stride:,} episodes (smoothing counts bins).")
+    st.plotly_chart(fig, key="lib-curves")
 
 
 def export_buttons(store: RunStore, chosen: list[RunRecord]) -> None:
+    """Downloads built on click, chunk by chunk; selections over DOWNLOAD_MAX_ROWS rows are
+    exported on the server with the CLI instead (a download is held in the server's memory)."""
     ids = [r.run_id for r in chosen]
+    rows = sum(r.episodes_done * int(r.config["seeds"]) for r in chosen)
+    too_big = rows > state.DOWNLOAD_MAX_ROWS
     c1, c2 = st.columns(2)
-    c1.download_button(f"Download episodes CSV ({len(ids)} run(s))", data=lambda: library.episodes_csv(store, ids),
-                       file_name="runs.csv", mime="text/csv", key="lib-dl-episodes", on_click="ignore")  # fmt: skip
+    c1.download_button(f"Download episodes CSV ({len(ids)} run(s))", data=lambda: library.episodes_csv_file(store, ids),
+                       file_name="runs.csv", mime="text/csv", key="lib-dl-episodes", on_click="ignore",
+                       disabled=too_big,
+                       help=f"{rows:,} rows: downloads are limited to {state.DOWNLOAD_MAX_ROWS:,} rows "
+                            "(RLINF_MAX_DOWNLOAD_ROWS); on the server, `python -m rlinf runs export ID ... "
+                            "--out FILE` writes any size" if too_big else None)  # fmt: skip
     no_q = [r.run_id for r in chosen if r.status == "imported" or r.episodes_done == 0]
     c2.download_button("Download Q-table CSV", data=lambda: library.q_csv(store, ids), file_name="qtables.csv",
                        mime="text/csv", key="lib-dl-q", on_click="ignore", disabled=bool(no_q),
@@ -129,7 +146,7 @@ def rename(store: RunStore, chosen: list[RunRecord]) -> None:
         try:
             library.rename_run(store, run_id, label)
         except USER_ERRORS as exc:
-            st.error(str(exc))
+            st.error(plain(exc))
             return
         flash(f"Renamed {run_id} to {label.strip()!r}." if label.strip() else f"Cleared the label of {run_id}.")
         st.rerun()
@@ -143,15 +160,15 @@ def delete(store: RunStore, chosen: list[RunRecord]) -> None:
             st.session_state["lib-delete"] = [r.run_id for r in chosen]
             st.rerun()
         return
-    st.warning(f"Delete {len(pending)} run(s) with all their episodes? This cannot be undone: "
-               + ", ".join(pending))  # fmt: skip
+    st.warning(plain(f"Delete {len(pending)} run(s) with all their episodes? This cannot be undone: "
+                     + ", ".join(pending)))  # fmt: skip
     row = st.container(horizontal=True)
     if row.button("Yes, delete", type="primary", key="lib-delete-yes"):
         del st.session_state["lib-delete"]
         try:
             n = library.delete_runs(store, pending)
         except USER_ERRORS as exc:
-            st.error(f"Nothing was deleted: {exc}")
+            st.error(plain(f"Nothing was deleted: {exc}"))
             return
         flash(f"Deleted {n} run(s).")
         st.rerun()
@@ -161,23 +178,23 @@ def delete(store: RunStore, chosen: list[RunRecord]) -> None:
 
 
 def continue_runs(chosen: list[RunRecord]) -> None:
-    """Continue interrupted or stopped runs from their last saved chunk, then watch them train."""
+    """Continue interrupted, stopped or failed runs from their last saved chunk (they become this
+    session's own), then watch them train."""
     todo = [r.run_id for r in chosen if r.status in library.CONTINUABLE]
-    if not st.button(f"Continue {len(todo)} interrupted/stopped run(s)", key="lib-continue", disabled=not todo,
-                     help="trains each from its last saved chunk to its planned episodes"):  # fmt: skip
+    if not st.button(f"Continue {len(todo)} interrupted/stopped/failed run(s)", key="lib-continue",
+                     disabled=not todo, help="trains each from its last saved chunk to its planned episodes"):  # fmt: skip
         return
     started, errors = [], []
     for run_id in todo:
         try:
-            started.append(state.manager().continue_run(run_id).run_id)
+            started.append(state.continue_run(run_id).run_id)
         except USER_ERRORS as exc:
             errors.append(str(exc))
-    ids = state.session_run_ids() + started
-    state.set_session_run_ids(ids)
+    ids = state.session_run_ids()
     if not errors:
-        st.switch_page("app.py", query_params={"run": ids})
+        st.switch_page("app.py")
     for error in errors:
-        st.error(error)
+        st.error(plain(error))
     if started:
         st.page_link("app.py", label=f"Watch {len(started)} continued run(s) train", icon="🏃",
                      query_params={"run": ids})  # fmt: skip
@@ -189,11 +206,11 @@ def page() -> None:
                "and every imported CSV. Runs a killed server or process left unfinished are marked "
                "interrupted and can be continued.")  # fmt: skip
     if problem := state.store_problem():
-        st.error(f"The run store could not be opened, so no runs can be listed: {problem}")
+        st.error(plain(f"The run store could not be opened, so no runs can be listed: {problem}"))
         return
     store = state.store()
     if message := st.session_state.pop("lib-flash", None):
-        st.success(message)
+        st.success(plain(message))
     with st.expander("Import a CSV"):
         import_section(store)
     records = {r.run_id: r for r in store.list_runs()}
@@ -202,7 +219,8 @@ def page() -> None:
                 "or import a CSV above.")  # fmt: skip
         return
     rows = filters([library.run_row(r) for r in records.values()])
-    st.caption(f"{len(rows)} of {len(records)} run(s) shown · store {store.path}")
+    read_only = " (read-only: listing, overlays and downloads only)" if store.read_only else ""
+    st.caption(plain(f"{len(rows)} of {len(records)} run(s) shown · store {store.path}{read_only}"))
     run_table(rows)
     chosen = [records[i] for i in selection(rows, records)]
     if not chosen:
@@ -222,4 +240,4 @@ menu.page("pages/library.py")
 try:
     page()
 except StoreError as exc:  # e.g. the file was removed or stays locked: say so, lose nothing
-    st.error(str(exc))
+    st.error(plain(exc))

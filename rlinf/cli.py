@@ -402,7 +402,7 @@ def _goals(args: argparse.Namespace) -> int:
     if args.seeds_out:
         writable_target(args.seeds_out)
     result = goals_experiment(config)
-    _write_table(args.out, GOALS_COLUMNS, result.table())
+    write_csv(args.out, to_csv_text(GOALS_COLUMNS, result.table()))
     if args.seeds_out:
         write_csv(args.seeds_out, to_csv_text(SEED_COLUMNS, result.seed_table()))
     for agent, row in result.summary().items():
@@ -423,7 +423,7 @@ def _finetune(args: argparse.Namespace) -> int:
                                finetune_eps=args.finetune_eps, threshold=args.threshold, hold=args.hold)  # fmt: skip
     writable_target(args.out)
     result = pretrain_finetune(config, goals=goals)
-    _write_table(args.out, FINETUNE_COLUMNS, result.table())
+    write_csv(args.out, to_csv_text(FINETUNE_COLUMNS, result.table()))
     run = next(iter(result.runs.values()))
     print(f"paying goal(s): {', '.join(goals)}; reached = within {1 - config.threshold:g} x |optimum| of the own "
           f"learner's optimum (q {run.optimum['q']:.2f}, soft {run.optimum['soft']:.2f}) for {config.hold} "

@@ -9,6 +9,7 @@ in batches or as bin means, so memory stays bounded whatever a run's size.
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
@@ -193,23 +194,27 @@ def load_histories(store: RunStore, run_ids: Sequence[str]) -> dict[str, History
     return {run_id: found.get(run_id) or History(int(r.config["seeds"]), 1) for run_id, r in records.items()}
 
 
-def overlay_history(store: RunStore, run_id: str, max_points: int = OVERLAY_POINTS) -> tuple[History, int]:
-    """A stored run's curve for an overlay and its stride: the full History when the run has at
-    most ``max_points`` episodes, else means over bins of ``stride`` episodes (one History column
-    per bin, computed in SQLite), so a run of any size costs seeds x max_points values."""
-    record = _record(store, run_id)
-    done = record.episodes_done
-    stride = max(1, math.ceil(done / max_points))
+def overlay_stride(episodes_done: Sequence[int], max_points: int = OVERLAY_POINTS) -> int:
+    """Episodes per point so that the longest of these runs has at most ``max_points`` points
+    (one stride for all of them, so they share an x axis)."""
+    return max(1, math.ceil(max(episodes_done, default=0) / max_points))
+
+
+def overlay_history(store: RunStore, run_id: str, stride: int = 1) -> History:
+    """A stored run's curve for an overlay: its full History for ``stride`` 1, else the means
+    over bins of ``stride`` episodes (one History column per whole bin, computed in SQLite), so
+    a run of any size costs seeds x episodes / stride values. Draw column i at episode i x stride."""
     if stride == 1:
-        return load_histories(store, [run_id])[run_id], 1
+        return load_histories(store, [run_id])[run_id]
+    record = _record(store, run_id)
     bins = store.episode_bins(run_id, stride)
     seeds = np.unique(bins["seed"])
-    n = int(done // stride)  # whole bins only: every seed has all of them
+    n = record.episodes_done // stride  # whole bins only: every seed has all of them
     keep = bins["bin"] < n
-    h = History(len(seeds), n)
-    shape = (len(seeds), n)
     if keep.sum() != len(seeds) * n:
-        raise LibraryError(f"run {run_id!r}: its stored rows do not cover {done} episodes of every seed")
+        raise LibraryError(f"run {run_id!r}: its stored rows do not cover {record.episodes_done} episodes of every seed")
+    h = History(max(1, len(seeds)), n)
+    shape = (len(seeds), n)
     h.returns[:, :n] = bins["return"][keep].reshape(shape)
     h.lengths[:, :n] = np.rint(bins["length"][keep]).astype(np.int64).reshape(shape)
     h.truncated[:, :n] = bins["truncated"][keep].reshape(shape) >= 0.5
@@ -217,7 +222,17 @@ def overlay_history(store: RunStore, run_id: str, max_points: int = OVERLAY_POIN
     for name in ("epsilon", "alpha", "beta", "world_rev"):
         getattr(h, name)[:n] = bins[name][keep][:n]
     h.n = n
-    return h, stride
+    return h
+
+
+def episodes_csv_file(store: RunStore, run_ids: Sequence[str]) -> io.BytesIO:
+    """The episodes CSV as an in-memory file for a download, written chunk by chunk, so the
+    peak is about the file's size (no second copy as text)."""
+    out = io.BytesIO()
+    for chunk in episodes_csv_chunks(store, run_ids):
+        out.write(chunk.encode())
+    out.seek(0)
+    return out
 
 
 # ---------------------------------------------------------------- export
@@ -465,11 +480,6 @@ def restore_run(store: RunStore, run_id: str) -> Run:
     agent = AgentState(q=state.q, rng=state.rng, visits=state.visits, episode=state.episodes_done)
     return Run(config=config, run_id=run_id, mdp=mdp, hyper=hyper, state=agent, history=history,
                world_rev=len(edits), events=events)  # fmt: skip
-
-
-def world_config(store: RunStore, run_id: str) -> TrainConfig:
-    """The config of a stored run with every world edit it has seen, i.e. the world it trains on now."""
-    return _world_config(store, _record(store, run_id))[0]
 
 
 def world_config(store: RunStore, run_id: str) -> TrainConfig:

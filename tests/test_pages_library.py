@@ -39,6 +39,11 @@ def page() -> AppTest:
     return at
 
 
+def shown(element) -> str:
+    """What a st.success / st.warning / st.error shows: its markdown with the escapes undone."""
+    return re.sub(r"\\(.)", r"\1", element.value)
+
+
 def table_ids(at: AppTest) -> list[str]:
     return at.dataframe[0].value["Run id"].tolist()
 
@@ -76,15 +81,31 @@ def test_rename(store: RunStore) -> None:
     at.text_input(key="lib-label-soft").set_value("soft β=3")
     at.button(key="lib-rename").click().run()
     assert store.get_run("soft").label == "soft β=3"
-    assert at.success[0].value == "Renamed soft to 'soft β=3'."
+    assert shown(at.success[0]) == "Renamed soft to 'soft β=3'."
     assert at.dataframe[0].value.set_index("Run id").loc["soft", "Label"] == "soft β=3"
+
+
+MARKDOWN_ATTACKS = ["![i](http://127.0.0.1:9/x.png)", "`x` **bold** :red[red] $x^2$", "<img src=x>", "[link](http://e)"]
+
+
+@pytest.mark.parametrize("label", MARKDOWN_ATTACKS)
+def test_a_label_is_shown_as_typed_never_as_markdown(store: RunStore, label: str) -> None:
+    at = page()
+    select(at, "soft")
+    at.text_input(key="lib-label-soft").set_value(label)
+    at.button(key="lib-rename").click().run()
+    body = at.success[0].value
+    assert shown(at.success[0]) == f"Renamed soft to {label!r}."
+    unescaped = re.sub(r"\\.", "", body)  # what is left once every escaped character is removed
+    for active in ("![", "](", "`", "**", ":red[", "$", "<"):
+        assert active not in unescaped, body
 
 
 def test_delete_asks_first(store: RunStore) -> None:
     at = page()
     select(at, "hard")
     at.button(key="lib-delete-ask").click().run()
-    assert "Delete 1 run(s) with all their episodes? This cannot be undone: hard" in at.warning[0].value
+    assert "Delete 1 run(s) with all their episodes? This cannot be undone: hard" in shown(at.warning[0])
     assert [r.run_id for r in store.list_runs()] == ["hard", "soft"]
     at.button(key="lib-delete-no").click().run()
     assert not at.warning and len(store.list_runs()) == 2
@@ -92,7 +113,7 @@ def test_delete_asks_first(store: RunStore) -> None:
     at.button(key="lib-delete-ask").click().run()
     at.button(key="lib-delete-yes").click().run()
     assert [r.run_id for r in store.list_runs()] == ["soft"]
-    assert at.success[0].value == "Deleted 1 run(s)."
+    assert shown(at.success[0]) == "Deleted 1 run(s)."
     assert table_ids(at) == ["soft"]
     assert at.multiselect(key="lib-select").value == []
 
@@ -103,7 +124,7 @@ def test_import_and_a_bad_import(store: RunStore, db: Path) -> None:
     at.file_uploader[0].set_value(("copy.csv", good, "text/csv")).run()
     at.button(key="lib-import").click().run()
     assert not at.error, at.error
-    assert at.success[0].value == "Imported 1 run(s) from copy.csv: copy"
+    assert shown(at.success[0]) == "Imported 1 run(s) from copy.csv: copy"
     assert store.get_run("copy").status == "imported"
     assert "copy" in table_ids(at)
     assert at.file_uploader[0].value is None  # a fresh uploader: the file is not imported twice
@@ -112,10 +133,10 @@ def test_import_and_a_bad_import(store: RunStore, db: Path) -> None:
     bad = good.replace(b"run_id,env,algo", b"run_id,algo,env", 1)
     at.file_uploader[0].set_value(("bad.csv", bad, "text/csv")).run()
     at.button(key="lib-import").click().run()
-    assert at.error[0].value.startswith("Nothing was imported from bad.csv: wrong header")
+    assert shown(at.error[0]).startswith("Nothing was imported from bad.csv: wrong header")
     at.file_uploader[0].set_value(("again.csv", good, "text/csv")).run()
     at.button(key="lib-import").click().run()
-    assert "already in the run store" in at.error[0].value
+    assert "already in the run store" in shown(at.error[0])
     assert [(r.run_id, r.label, r.status) for r in store.list_runs()] == before
 
 
@@ -165,5 +186,5 @@ def test_a_store_that_cannot_open_is_reported(tmp_path: Path, monkeypatch: pytes
     (tmp_path / "file").write_text("")
     monkeypatch.setenv("RLINF_DB", str(tmp_path / "file" / "runs.sqlite"))
     at = page()
-    assert at.error[0].value.startswith("The run store could not be opened, so no runs can be listed: "
+    assert shown(at.error[0]).startswith("The run store could not be opened, so no runs can be listed: "
                                         "cannot create the run store directory")  # fmt: skip

@@ -168,13 +168,20 @@ def test_overlay_reads_bin_means_not_rows(store: RunStore) -> None:
     config = TrainConfig(episodes=95, seeds=3)
     library.train_and_save(config, store, "long")
     full = library.load_histories(store, ["long"])["long"]
-    history, stride = library.overlay_history(store, "long", max_points=10)
+    stride = library.overlay_stride([95, 40], max_points=10)
+    history = library.overlay_history(store, "long", stride)
     assert stride == 10 and history.n == 9  # whole bins of 10 episodes only
     reference = full.returns[:, :90].reshape(3, 9, 10).mean(axis=2)  # numpy, bin by bin
     np.testing.assert_allclose(history.returns[:, : history.n], reference)
     np.testing.assert_allclose(history.epsilon[:9], full.epsilon[:90].reshape(9, 10).mean(axis=1))
-    same, one = library.overlay_history(store, "long", max_points=1000)
-    assert one == 1 and np.array_equal(same.returns[:, : same.n], full.returns[:, : full.n])
+    assert library.overlay_stride([95], max_points=1000) == 1
+    same = library.overlay_history(store, "long", 1)
+    assert np.array_equal(same.returns[:, : same.n], full.returns[:, : full.n])
+
+
+def test_a_download_is_built_chunk_by_chunk(store: RunStore) -> None:
+    text = _exported(store)
+    assert library.episodes_csv_file(store, ["good"]).read() == text.encode()
 
 
 # ------------------------------------------------------------------------ sessions own their runs

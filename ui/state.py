@@ -1,17 +1,36 @@
-"""Process-wide resources (run manager, run store) and the session's list of runs."""
+"""Process-wide resources (run manager, run store) and the session's runs and capabilities.
+
+A session owns the runs it started or continued: it holds each one's capability (the run's
+``token``) in ``st.session_state`` and in the URL (``?run=<id>&key=<token>``), so a reload (F5)
+still controls them, and a link with only ``?run=<id>`` shows a run read-only. Anyone given the
+full URL, keys included, can control those runs: share ``?run=`` links, not the address bar.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
+from collections.abc import Iterator
 
 import streamlit as st
 
-from rlinf.runs import RunManager, warm_up
+from rlinf.config import TrainConfig
+from rlinf.ids import is_run_id
+from rlinf.runs import LiveRun, NotOwnerError, RunManager, Slot, warm_up
 from rlinf.store import RunStore, StoreError
 
 MAX_ACTIVE = int(os.environ.get("RLINF_MAX_RUNS", "8"))
 """Server-wide cap on runs training at once (RLINF_MAX_RUNS)."""
+MAX_PER_SESSION = int(os.environ.get("RLINF_MAX_RUNS_PER_SESSION", str(max(1, MAX_ACTIVE // 2))))
+"""One session's share of MAX_ACTIVE, runs and in-line jobs (β sweeps, fine-tuning) together
+(RLINF_MAX_RUNS_PER_SESSION; default half the server cap)."""
+DOWNLOAD_MAX_ROWS = int(os.environ.get("RLINF_MAX_DOWNLOAD_ROWS", "2000000"))
+"""Largest selection (episode rows) the run library offers as a download (RLINF_MAX_DOWNLOAD_ROWS):
+a download is held in the server's memory (about 110 bytes a row); the CLI exports any size."""
+MAX_SESSION_RUNS = 50
+"""Most runs a session lists (and its URL carries): Streamlit drops a query string with more
+than about a thousand parameters, and with it every run."""
 WARM_UP_DELAY_S = 2.0
 """The kernel loads (holding the GIL for seconds on a fresh checkout) once the first page is drawn."""
 IDLE_TIMEOUT_S = float(os.environ.get("RLINF_IDLE_TIMEOUT", "600"))
@@ -31,7 +50,8 @@ def _manager(db_path: str) -> RunManager:
     warm = threading.Timer(WARM_UP_DELAY_S, warm_up)
     warm.daemon = True
     warm.start()
-    return RunManager(max_active=MAX_ACTIVE, idle_timeout=IDLE_TIMEOUT_S, store=store)
+    return RunManager(max_active=MAX_ACTIVE, idle_timeout=IDLE_TIMEOUT_S, store=store,
+                      max_per_session=MAX_PER_SESSION)  # fmt: skip
 
 
 def _db_path() -> str:
@@ -59,15 +79,134 @@ def store_problem() -> str | None:
 
 
 def session_run_ids() -> list[str]:
-    """This browser's runs, kept in two places: the URL (?run=...), so a reload (F5) finds
-    them, and the session, because Streamlit drops query parameters on a page change."""
-    ids = list(dict.fromkeys(st.query_params.get_all("run") + st.session_state.get("run_ids", [])))
-    if ids != st.query_params.get_all("run"):
-        st.query_params["run"] = ids
+    """This browser's runs, its own and those it views, kept in two places: the URL (?run=...),
+    so a reload (F5) finds them, and the session, because Streamlit drops query parameters on
+    a page change. Only valid ids of runs this server knows (live or stored) are kept, at most
+    MAX_SESSION_RUNS; the URL is rewritten to match."""
+    kept = st.session_state.get("run_ids", [])
+    new = [i for i in dict.fromkeys(st.query_params.get_all("run")) if i not in kept and _known(i)]
+    ids = list(dict.fromkeys(kept + new))[-MAX_SESSION_RUNS:]
+    st.session_state["run_ids"] = ids
+    _sync_keys(ids)
     return ids
 
 
 def set_session_run_ids(run_ids: list[str]) -> None:
-    ids = list(dict.fromkeys(run_ids))
+    """Make ``run_ids`` this session's list (capabilities of runs no longer listed are dropped)."""
+    ids = [i for i in dict.fromkeys(run_ids) if is_run_id(i)][-MAX_SESSION_RUNS:]
     st.session_state["run_ids"] = ids
-    st.query_params["run"] = ids
+    _sync_keys(ids)
+
+
+def controls(run_id: str) -> bool:
+    """Whether this session may pause, resume, stop, tweak, edit or remove the live run ``run_id``
+    (it started or continued it); others' runs are read-only: view, overlay, export."""
+    return control(run_id) is not None
+
+
+def control(run_id: str) -> LiveRun | None:
+    """The live run ``run_id`` to control, if this session holds its capability; else None."""
+    token = _keys().get(run_id)
+    if token is None:
+        return None
+    try:
+        return manager().control(run_id, token)
+    except (KeyError, NotOwnerError):
+        return None
+
+
+def start(config: TrainConfig, *, label: str = "", throttle: float | None = None) -> LiveRun:
+    """Start a run owned by this session and list it; CapacityError when the server or this
+    session's share (MAX_PER_SESSION) is full, ConfigError/ValueError for bad input."""
+    live = manager().start(config, label=label, throttle=throttle, session=_session_tokens())
+    _own(live)
+    return live
+
+
+def continue_run(run_id: str) -> LiveRun:
+    """Continue a stored run (interrupted, stopped or error) as this session's own."""
+    live = manager().continue_run(run_id, session=_session_tokens())
+    _own(live)
+    return live
+
+
+def remove(run_id: str) -> None:
+    """Drop ``run_id`` from this session's list; a run it controls is also stopped and
+    forgotten by the server (its stored record stays)."""
+    if (token := _keys().get(run_id)) is not None:
+        with contextlib.suppress(NotOwnerError):
+            manager().remove(run_id, token)
+    set_session_run_ids([i for i in session_run_ids() if i != run_id])
+
+
+def free_slots() -> int:
+    """How many more runs or jobs this session may start now (its share and the server's cap)."""
+    return manager().free_slots(_session_tokens())
+
+
+@contextlib.contextmanager
+def slot(what: str) -> Iterator[Slot]:
+    """Hold one of this session's training slots while a page trains in its own script run (a β
+    sweep, a fine-tuning): CapacityError (show it with st.error) if none is free. The slot is
+    released when the block ends, however it ends, including when Streamlit stops the script
+    because its tab went away (at the next st.* call, e.g. a progress update). Training
+    callbacks should also stop when ``slot.keep_going()`` is False (the server shuts down)."""
+    held = manager().take_slot(what, session=_session_tokens())
+    slots = st.session_state.setdefault("slot_keys", [])
+    slots.append(held.token)
+    try:
+        yield held
+    finally:
+        held.release()
+        with contextlib.suppress(ValueError):
+            slots.remove(held.token)
+
+
+def _own(live: LiveRun) -> None:
+    ids = session_run_ids() + [live.run_id]
+    st.session_state.setdefault("run_keys", {})[live.run_id] = live.token
+    set_session_run_ids(ids)
+
+
+def _keys() -> dict[str, str]:
+    """run id -> capability of the live runs this session holds (from the session and URL)."""
+    keys = dict(st.session_state.get("run_keys", {}))
+    offered = [k for k in st.query_params.get_all("key") if k not in keys.values()]
+    if offered:
+        mgr = manager()
+        for live in mgr.runs():
+            if live.run_id not in keys and mgr.owns(live.run_id, offered):
+                keys[live.run_id] = live.token
+        st.session_state["run_keys"] = keys
+    return keys
+
+
+def _session_tokens() -> list[str]:
+    """Every capability this session holds: its runs' and its in-line jobs' slots."""
+    return list(_keys().values()) + list(st.session_state.get("slot_keys", []))
+
+
+def _sync_keys(ids: list[str]) -> None:
+    """Keep the capabilities of listed runs only, and put ids and keys in the URL."""
+    keys = {i: k for i, k in _keys().items() if i in ids}
+    st.session_state["run_keys"] = keys
+    if st.query_params.get_all("run") != ids:
+        st.query_params["run"] = ids
+    if st.query_params.get_all("key") != list(keys.values()):
+        st.query_params["key"] = list(keys.values())
+
+
+def _known(run_id: str) -> bool:
+    """A valid id of a run live in this server or kept in its store."""
+    if not is_run_id(run_id):
+        return False
+    if manager().get(run_id) is not None:
+        return True
+    stored = store()
+    if stored is None:
+        return False
+    try:
+        stored.get_run(run_id)
+    except (KeyError, StoreError):
+        return False
+    return True
