@@ -202,8 +202,10 @@ class FinetuneResult:
                 word = f"a robust difference: {faster}-pretrained agents reach and hold the threshold sooner"
             else:
                 word = "no robust difference"
+            median = {s: _episodes(censored_median(self.episodes_to_hold(f"{s}-pretrained/{learner}"))) for s in ("hard", "soft")}
             parts.append(f"fine-tuned by {name}, soft-pretrained was faster in {wins}, hard-pretrained in {losses}, "
-                         f"tied in {ties} of {wins + losses + ties} (goal, seed) pairs (sign test p = {p:.2g}): {word}")  # fmt: skip
+                         f"tied in {ties} of {wins + losses + ties} (goal, seed) pairs (sign test p = {p:.2g}; median "
+                         f"episodes soft {median['soft']}, hard {median['hard']}): {word}")  # fmt: skip
         return "; ".join(parts) + "."
 
     def table(self) -> dict[str, np.ndarray]:
@@ -225,6 +227,10 @@ class FinetuneResult:
                     "p_goal": run.p_goal[cond][:, 1:].ravel(),
                 })  # fmt: skip
         return {c: np.concatenate([p[c] for p in parts]) for c in FINETUNE_COLUMNS}
+
+
+def _episodes(x: float) -> str:
+    return "never" if math.isinf(x) else f"{x:g}"
 
 
 def censored_median(e: np.ndarray) -> float:
