@@ -1,4 +1,5 @@
-"""``python -m rlinf bench``: agent-steps per second of each kernel beside the study's own loop.
+"""``python -m rlinf bench``: agent-steps per second of each kernel beside the study's own loop,
+on one core and on every core, and how fast a run's table is written (CSV, Parquet, end to end).
 
 The study's appendix code, as printed, steps gymnasium's env from Python once per step; it is
 reproduced here (on gymnasium's current API, uncapped like the study) and timed in the same process.
@@ -6,39 +7,43 @@ reproduced here (on gymnasium's current API, uncapped like the study) and timed 
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
+import tempfile
 import time
 
 import gymnasium as gym
 import numpy as np
 
 from rlinf.algorithms import AgentState, train_chunk
+from rlinf.blocks import CORES, train_blocks
 from rlinf.config import ALGOS, TrainConfig
-from rlinf.training import build_world, hyper_of
+from rlinf.export import EPISODE_COLUMNS, csv_chunks, write_csv
+from rlinf.training import build_world, hyper_of, train
 
 ENV = "CliffWalking-v1"
 
 
-def kernel_rate(algo: str, n_seeds: int, episodes: int, *, parallel: bool, repeats: int = 3) -> float:
-    """Best agent-steps/s over ``repeats`` trainings of ``n_seeds`` seeds.
-
-    ``parallel`` trains the seeds in one call (spread over the cores); otherwise one seed after
-    another on the calling thread, i.e. one core.
-    """
+def kernel_rates(algo: str, n_seeds: int, episodes: int, *, repeats: int = 3, budget_s: float = 60.0) -> tuple[float, float]:
+    """Best agent-steps/s on one core and on every core, over up to ``repeats`` trainings of
+    ``n_seeds`` seeds each (fewer once ``budget_s`` is spent; at least one), alternating the two
+    so that a burst of load elsewhere on the machine hits both columns alike."""
     config = TrainConfig(env=ENV, algo=algo, episodes=episodes)
     mdp = build_world(config)
     hyper = hyper_of(config, mdp)
     train_chunk(mdp, AgentState.fresh(mdp, [0]), hyper, 2)  # compile / load the cache
-    best = 0.0
+    best = {1: 0.0, CORES: 0.0}
+    t_start = time.perf_counter()
     for r in range(repeats):
         seeds = [1000 * r + s for s in range(n_seeds)]
-        t0 = time.perf_counter()
-        if parallel:
-            steps = train_chunk(mdp, AgentState.fresh(mdp, seeds), hyper, episodes).steps
-        else:
-            steps = sum(train_chunk(mdp, AgentState.fresh(mdp, [s]), hyper, episodes).steps for s in seeds)
-        best = max(best, steps / (time.perf_counter() - t0))
-    return best
+        for workers in sorted(best):
+            t0 = time.perf_counter()
+            steps = train_blocks(mdp, AgentState.fresh(mdp, seeds), hyper, episodes, workers=workers).steps
+            best[workers] = max(best[workers], steps / (time.perf_counter() - t0))
+        if time.perf_counter() - t_start > budget_s:
+            break
+    return best[1], best[CORES]
 
 
 def study_rate(soft: bool, budget_s: float = 3.0, beta: float = 1.0) -> float:
@@ -74,20 +79,68 @@ def study_rate(soft: bool, budget_s: float = 3.0, beta: float = 1.0) -> float:
     return steps / (time.perf_counter() - t0)
 
 
-def main(episodes: int = 1000, seeds: int = 8, budget_s: float = 3.0) -> None:
-    """Print the table: per algorithm, 1-core and all-core rates over ``seeds`` seeds, and the
-    1-core rate's ratio to the study's loop (q and the hard baselines against the study's
-    q_learning, soft against its soft_q_learning)."""
-    cores = os.cpu_count() or 1
-    print(f"rlinf bench on {ENV}: {episodes} episodes per seed, study defaults "
-          f"(alpha 0.8, gamma 0.95, eps 0.9->0.1 by 0.001, beta 1), {cores} cores")  # fmt: skip
+def export_rates(n_seeds: int, episodes: int, workdir: str) -> dict[str, float]:
+    """Q-learning on ``n_seeds`` x ``episodes``: the kernel alone (every core, one call) in
+    steps/s and episodes/s, the episodes table written as CSV and as Parquet in rows/s, and
+    ``train --out`` end to end (training in chunks, the table, the file) in steps/s."""
+    from rlinf.cli import main as cli_main
+    from rlinf.parquet import write_parquet
+
+    config = TrainConfig(env=ENV, algo="q", episodes=episodes, seeds=n_seeds)
+    mdp = build_world(config)
+    hyper = hyper_of(config, mdp)
+    t0 = time.perf_counter()
+    kernel_steps = train_blocks(mdp, AgentState.fresh(mdp, config.seed_list), hyper, episodes).steps
+    kernel_s = time.perf_counter() - t0
+    table = train(config).episode_table()
+    rows = len(table["seed"])
+    t0 = time.perf_counter()
+    write_csv(os.path.join(workdir, "bench.csv"), csv_chunks(EPISODE_COLUMNS, [table]))
+    csv_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    write_parquet(os.path.join(workdir, "bench.parquet"), EPISODE_COLUMNS, [table])
+    parquet_s = time.perf_counter() - t0
+    argv = ["train", "--algo", "q", "--seeds", str(n_seeds), "--episodes", str(episodes),
+            "--out", os.path.join(workdir, "train.csv")]  # fmt: skip
+    t0 = time.perf_counter()
+    with contextlib.redirect_stdout(io.StringIO()):
+        cli_main(argv)
+    end_to_end_s = time.perf_counter() - t0
+    return {
+        "kernel_steps": kernel_steps / kernel_s,
+        "kernel_episodes": rows / kernel_s,
+        "csv_rows": rows / csv_s,
+        "parquet_rows": rows / parquet_s,
+        "end_to_end_steps": kernel_steps / end_to_end_s,
+    }
+
+
+def main(episodes: int = 1000, seeds: int = 128, budget_s: float = 3.0) -> None:
+    """Print the tables: per algorithm, the 1-core and all-core rates over ``seeds`` seeds, their
+    ratio, and the 1-core rate's ratio to the study's loop (q and the hard baselines against the
+    study's q_learning, soft against its soft_q_learning); then the export rates."""
+    print(f"rlinf bench on {ENV}: {seeds} seeds x {episodes} episodes, study defaults "
+          f"(alpha 0.8, gamma 0.95, eps 0.9->0.1 by 0.001, beta 1), {CORES} cores; {_load()}")  # fmt: skip
     study = {"q": study_rate(False, budget_s), "soft": study_rate(True, budget_s)}
     print(f"study as printed (python loop over env.step): q {study['q']:,.0f} steps/s, "
           f"soft {study['soft']:,.0f} steps/s")  # fmt: skip
-    print(f"{'algo':<16}{'1 core steps/s':>16}{f'{cores} cores steps/s':>18}{'multi/1':>9}{'vs study':>10}")
+    print(f"{'algo':<16}{'1 core steps/s':>16}{f'{CORES} cores steps/s':>18}{f'{CORES}/1':>9}{'vs study':>10}")
     for algo in ALGOS:
-        one = kernel_rate(algo, seeds, episodes, parallel=False)
-        many = kernel_rate(algo, seeds, episodes, parallel=True)
+        one, many = kernel_rates(algo, seeds, episodes)
         ref = study["soft" if algo == "soft" else "q"]
         print(f"{algo:<16}{one:>16,.0f}{many:>18,.0f}{many / one:>8.2f}x{one / ref:>9.0f}x")
-    print("targets: q >= 10,000,000 and soft >= 5,000,000 steps/s on one core; >= 100x the study")
+    print(f"targets: q >= 10,000,000 and soft >= 5,000,000 steps/s on one core; >= 100x the study; "
+          f"{CORES} cores >= 1.7x one core")  # fmt: skip
+    with tempfile.TemporaryDirectory(prefix="rlinf-bench-") as workdir:
+        r = export_rates(seeds, episodes, workdir)
+    print(f"export, q {seeds} seeds x {episodes} episodes: kernel alone {r['kernel_steps']:,.0f} steps/s "
+          f"= {r['kernel_episodes']:,.0f} episodes/s; episodes CSV {r['csv_rows']:,.0f} rows/s, "
+          f"Parquet {r['parquet_rows']:,.0f} rows/s")  # fmt: skip
+    print(f"train --out end to end: {r['end_to_end_steps']:,.0f} steps/s = "
+          f"{r['end_to_end_steps'] / r['kernel_steps']:.2f}x the kernel alone (target >= 0.5x); {_load()}")  # fmt: skip
+
+
+def _load() -> str:
+    """The machine's load, printed beside the figures: other work skews them."""
+    one, five, _ = os.getloadavg()
+    return f"load average {one:.2f} (1 min), {five:.2f} (5 min)"

@@ -7,12 +7,21 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 
 from rlinf.config import ALGOS, AS_PRINTED_MAX_STEPS, ConfigError, TrainConfig
 from rlinf.exact import METHODS, SolverError, evaluate, soft_policy_value, solve
-from rlinf.export import EPISODE_COLUMNS, Q_COLUMNS, CsvError, to_csv_text, write_csv, writable_target
+from rlinf.export import (
+    EPISODE_COLUMNS,
+    Q_COLUMNS,
+    CsvError,
+    csv_chunks,
+    to_csv_text,
+    writable_target,
+    write_csv,
+)
 from rlinf.mdp import EnvError, TabularMDP, compile_env
 from rlinf.store import StoreError
 
@@ -41,7 +50,7 @@ class _Parser(argparse.ArgumentParser):
 
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(
-        prog="python -m rlinf",
+        prog="rlinf" if os.path.basename(sys.argv[0]) == "rlinf" else "python -m rlinf",
         description="Tabular RL as inference: train Q / SARSA / Expected SARSA / soft Q, "
         "solve exactly, benchmark.",
     )
@@ -78,8 +87,8 @@ def _add_train(sub) -> None:
     p.add_argument("--max-steps", type=int, default=None,
                    help=f"step cap per episode (default: the env's registered limit, else 10000; as printed {AS_PRINTED_MAX_STEPS})")  # fmt: skip
     p.add_argument("--as-printed", action="store_true", help=AS_PRINTED_HELP)
-    p.add_argument("--out", help="episodes CSV to write (needed unless --save)")
-    p.add_argument("--q-out", help="also write the final Q-table CSV here")
+    p.add_argument("--out", help="episodes CSV to write, Parquet if it ends in .parquet (needed unless --save)")
+    p.add_argument("--q-out", help="also write the final Q-table CSV (or .parquet) here")
     p.add_argument("--run-id", help="run id in the CSV (default: derived from the config)")
     p.add_argument("--save", action="store_true",
                    help="also keep the run in the run store ($RLINF_DB), chunk by chunk")  # fmt: skip
@@ -133,9 +142,9 @@ def _train(args: argparse.Namespace) -> int:
         run = train(config, run_id=args.run_id, on_chunk=progress)
     bar.close()
     if args.out:
-        write_csv(args.out, to_csv_text(EPISODE_COLUMNS, run.episode_table()))
+        _write_table(args.out, EPISODE_COLUMNS, run.episode_table())
     if args.q_out:
-        write_csv(args.q_out, to_csv_text(Q_COLUMNS, run.q_table()))
+        _write_table(args.q_out, Q_COLUMNS, run.q_table())
     returns = run.history.returns[:, : run.history.n]
     tail = returns[:, -min(100, returns.shape[1]) :].mean()
     done = ([f"wrote {args.out}"] if args.out else []) + (["saved to the run store"] if args.save else [])
@@ -153,6 +162,16 @@ def _warn_capped(command: str, capped: int, cap: int) -> None:
               "cut (truncated = 1); the study's code has no cap", file=sys.stderr)  # fmt: skip
 
 
+def _write_table(path: str, columns: Sequence[str], table: dict) -> None:
+    """The table as Parquet when ``path`` ends in .parquet (pyarrow loads only then), else CSV."""
+    if path.lower().endswith(".parquet"):
+        from rlinf.parquet import write_parquet
+
+        write_parquet(path, columns, [table])
+    else:
+        write_csv(path, csv_chunks(columns, [table]))
+
+
 def _solve(args: argparse.Namespace) -> int:
     mdp = compile_env(args.env)
     if args.trace:
@@ -162,9 +181,7 @@ def _solve(args: argparse.Namespace) -> int:
         _write_trace(args, mdp)
     ev = evaluate(mdp, sol.pi)
     scale = 1.0 if args.method == "hard" else args.beta
-    v_end = float(sol.v[mdp.terminal][0]) if mdp.terminal.any() else 0.0  # log|A| for soft as printed, else 0
-    achieved = mdp.start @ soft_policy_value(mdp, sol.pi, beta=args.beta, gamma=args.gamma,
-                                             terminal_value=v_end) / args.beta * scale  # fmt: skip
+    achieved = mdp.start @ soft_policy_value(mdp, sol.pi, beta=args.beta, gamma=args.gamma) / args.beta * scale
     result = {
         "env": args.env,
         "method": args.method,
@@ -253,7 +270,7 @@ def _add_sweep(sub) -> None:
     p.add_argument("--as-printed", action="store_true", help=AS_PRINTED_HELP + "; exact columns solve the same updates")
     p.add_argument("--tail", type=int, default=100, help="final value = mean of the last N episodes (default 100)")
     p.add_argument("--band", choices=("ci95", "sem", "std"), default="ci95", help="band over seeds (default ci95)")
-    p.add_argument("--out", required=True, help="sweep CSV to write")
+    p.add_argument("--out", required=True, help="sweep CSV to write (Parquet if it ends in .parquet)")
     p.set_defaults(handler=_sweep)
 
 
@@ -267,7 +284,7 @@ def _sweep(args: argparse.Namespace) -> int:
         gamma=args.gamma, eps_start=args.eps_start, eps_end=args.eps_end, eps_decay=args.eps_decay,
         max_steps=args.max_steps, tail=args.tail, band=args.band, as_printed=args.as_printed,
     )  # fmt: skip
-    write_csv(args.out, to_csv_text(SWEEP_COLUMNS, result.to_table()))
+    _write_table(args.out, SWEEP_COLUMNS, result.to_table())
     reach = result.first_beta_reaching_hard()
     where = f"from beta {reach:g} on" if reach is not None else "at no beta of the grid"
     print(f"{args.env}: soft Q at {len(betas)} betas x {args.seeds} seed(s) x {args.episodes} episodes; "
@@ -340,99 +357,67 @@ def _runs_import(args: argparse.Namespace) -> int:
 
 def _add_multigoal(sub) -> None:
     from rlinf.envs import GOAL_NAMES
-    from rlinf.finetune import FINETUNE_COLUMNS
-    from rlinf.goals import GOALS_COLUMNS, SEED_COLUMNS
-    from rlinf.multigoal import HARD_POLICIES, MultiGoalConfig
+    from rlinf.multigoal import FINETUNE_COLUMNS, GOALS_COLUMNS, MultiGoalConfig
 
     d = MultiGoalConfig()
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--seeds", type=int, default=d.seeds, help=f"seeds per agent K (default {d.seeds})")
     common.add_argument("--seed", type=int, default=d.seed, help="first seed S (default 0)")
     common.add_argument("--beta", type=float, default=d.beta, help=f"beta of the soft agents (default {d.beta:g})")
-    common.add_argument("--size", type=int, default=d.size, help=f"side of the square world, odd >= 5 (default {d.size})")
-    common.add_argument("--hard-policy", choices=HARD_POLICIES, default=d.hard_policy,
-                        help="how hard agents act without exploration: argmax = Table 3.1's deterministic greedy "
-                             "policy, first index on ties (default); split = ties split evenly")  # fmt: skip
-    common.add_argument("--perturb", type=float, default=d.perturb, metavar="EPS",
-                        help="pretrain where each goal pays 10 + U(-EPS, EPS), drawn once from the first seed, "
-                             "so no two goals tie exactly (default 0)")  # fmt: skip
     common.add_argument("--out", required=True, help="CSV to write (Parquet if it ends in .parquet)")
     p = sub.add_parser(
         "goals", parents=[common], help="which MultiGoal goal each rollout of hard and soft agents reaches",
         description="Train Q-learning and soft Q on rlinf/MultiGoal-v0 (all four goals pay), then roll "
-        "out each seed's policy without exploration. CSV columns: " + ",".join(GOALS_COLUMNS) + ". "
-        "--seeds-out: one row per (agent, seed), exact: " + ",".join(SEED_COLUMNS) + ".",
+        "out each seed's policy without exploration. CSV columns: " + ",".join(GOALS_COLUMNS) + ".",
     )  # fmt: skip
     p.add_argument("--episodes", type=int, default=d.pretrain_episodes, help=f"training episodes (default {d.pretrain_episodes})")
     p.add_argument("--rollouts", type=int, default=d.n_rollouts, help=f"rollouts per seed (default {d.n_rollouts})")
-    p.add_argument("--seeds-out", help="also write each seed's exact goal distribution, goal entropy and largest share here")
     p.set_defaults(handler=_goals)
     p = sub.add_parser(
         "finetune", parents=[common], help="pretrain on MultiGoal, fine-tune where one goal pays, vs scratch",
-        description="Pretrain hard and soft agents on rlinf/MultiGoal-v0, fine-tune each pretraining with both "
-        "learners (conditions <start>/<learner>) on a variant where only --goal pays, beside both learners "
-        "from scratch. CSV columns: " + ",".join(FINETUNE_COLUMNS)
+        description="Pretrain hard and soft agents on rlinf/MultiGoal-v0, fine-tune them on a variant where "
+        "only --goal pays, beside both learners from scratch. CSV columns: " + ",".join(FINETUNE_COLUMNS)
         + " (return/length: the training episode; eval_return: exact expected return of the policy "
-        "without exploration after it; p_goal: its probability of ending at the paying goal; with --goal all "
-        "the condition reads <start>/<learner>@<goal>).",
+        "without exploration after it; p_goal: its probability of ending at the paying goal).",
     )  # fmt: skip
-    p.add_argument("--goal", choices=(*GOAL_NAMES, "all"), default=d.goal,
-                   help=f"the only goal that pays, or all: each of the four in turn (default {d.goal})")  # fmt: skip
+    p.add_argument("--goal", choices=GOAL_NAMES, default=d.goal, help=f"the only goal that pays (default {d.goal})")
     p.add_argument("--pretrain", type=int, default=d.pretrain_episodes, help=f"pretraining episodes (default {d.pretrain_episodes})")
     p.add_argument("--episodes", type=int, default=d.finetune_episodes, help=f"fine-tuning episodes (default {d.finetune_episodes})")
     p.add_argument("--finetune-eps", type=float, default=d.finetune_eps, help=f"constant epsilon while fine-tuning (default {d.finetune_eps:g})")
-    p.add_argument("--threshold", type=float, default=d.threshold,
-                   help=f"reach within (1 - T) x |optimum| of the own learner's optimum (default {d.threshold:g})")  # fmt: skip
-    p.add_argument("--hold", type=int, default=d.hold, help=f"... for this many consecutive evaluations (default {d.hold})")
+    p.add_argument("--threshold", type=float, default=d.threshold, help=f"fraction of the optimal return to reach (default {d.threshold:g})")
     p.set_defaults(handler=_finetune)
 
 
-def _multigoal_config(args: argparse.Namespace, **fields):
-    from rlinf.multigoal import MultiGoalConfig
-
-    return MultiGoalConfig(seeds=args.seeds, seed=args.seed, beta=args.beta, size=args.size,
-                           hard_policy=args.hard_policy, perturb=args.perturb, **fields).validate()  # fmt: skip
-
-
 def _goals(args: argparse.Namespace) -> int:
-    from rlinf.goals import GOALS_COLUMNS, SEED_COLUMNS, goals_experiment
+    from rlinf.multigoal import GOALS_COLUMNS, OUTCOMES, MultiGoalConfig, goals_experiment
 
-    config = _multigoal_config(args, pretrain_episodes=args.episodes, n_rollouts=args.rollouts)
+    config = MultiGoalConfig(seeds=args.seeds, seed=args.seed, beta=args.beta, pretrain_episodes=args.episodes,
+                             n_rollouts=args.rollouts).validate()  # fmt: skip
     writable_target(args.out)
-    if args.seeds_out:
-        writable_target(args.seeds_out)
     result = goals_experiment(config)
-    write_csv(args.out, to_csv_text(GOALS_COLUMNS, result.table()))
-    if args.seeds_out:
-        write_csv(args.seeds_out, to_csv_text(SEED_COLUMNS, result.seed_table()))
+    _write_table(args.out, GOALS_COLUMNS, result.table())
     for agent, row in result.summary().items():
-        print(f"{agent}: goal entropy {row['goal_entropy']:.3f} nats, largest goal share {row['largest_share']:.3f} "
-              f"(means over seeds, exact); {row['seeds_committed']}/{config.seeds} seeds committed to one goal; "
-              f"{row['seeds_tied_at_start']}/{config.seeds} tied at the start")  # fmt: skip
-    print(result.verdict())
-    print(f"wrote {args.out}" + (f" and {args.seeds_out}" if args.seeds_out else ""))
+        counts = result.counts(agent).sum(axis=0)
+        spread = ", ".join(f"{name} {c}" for name, c in zip(OUTCOMES, counts))
+        print(f"{agent}: {row['distinct_goals']:.2f} distinct goals per seed on average; "
+              f"{row['seeds_multi_goal']}/{config.seeds} seeds used >= 2 goals; rollouts: {spread}")  # fmt: skip
+    print(f"wrote {args.out}")
     return 0
 
 
 def _finetune(args: argparse.Namespace) -> int:
-    from rlinf.envs import GOAL_NAMES
-    from rlinf.finetune import FINETUNE_COLUMNS, pretrain_finetune
+    from rlinf.multigoal import FINETUNE_COLUMNS, MultiGoalConfig, pretrain_finetune
 
-    goals = GOAL_NAMES if args.goal == "all" else (args.goal,)
-    config = _multigoal_config(args, goal=goals[0], pretrain_episodes=args.pretrain, finetune_episodes=args.episodes,
-                               finetune_eps=args.finetune_eps, threshold=args.threshold, hold=args.hold)  # fmt: skip
+    config = MultiGoalConfig(seeds=args.seeds, seed=args.seed, beta=args.beta, goal=args.goal,
+                             pretrain_episodes=args.pretrain, finetune_episodes=args.episodes,
+                             finetune_eps=args.finetune_eps, threshold=args.threshold).validate()  # fmt: skip
     writable_target(args.out)
-    result = pretrain_finetune(config, goals=goals)
-    write_csv(args.out, to_csv_text(FINETUNE_COLUMNS, result.table()))
-    run = next(iter(result.runs.values()))
-    print(f"paying goal(s): {', '.join(goals)}; reached = within {1 - config.threshold:g} x |optimum| of the own "
-          f"learner's optimum (q {run.optimum['q']:.2f}, soft {run.optimum['soft']:.2f}) for {config.hold} "
-          f"evaluations")  # fmt: skip
+    result = pretrain_finetune(config)
+    _write_table(args.out, FINETUNE_COLUMNS, result.table())
+    print(f"only {config.goal} pays; threshold return {result.threshold_return:.2f} "
+          f"({config.threshold:g} x the optimum {result.optimum:.2f})")  # fmt: skip
     for cond, row in result.summary().items():
-        median = "never (censored)" if row["median_episodes"] == float("inf") else f"{row['median_episodes']:.1f}"
-        print(f"{cond}: reached and held by {row['held']}/{row['runs']} runs ({row['censored']} censored), median "
-              f"{median} episodes; mean expected return over fine-tuning {row['mean_return']:.2f}, at the end "
-              f"{row['final_return']:.2f}")  # fmt: skip
-    print(result.verdict())
+        print(f"{cond}: reached by {row['reached']}/{row['seeds']} seeds, mean {row['mean_episodes']:.1f} "
+              f"episodes (median {row['median_episodes']:.1f}); final expected return {row['final_return']:.2f}")  # fmt: skip
     print(f"wrote {args.out}")
     return 0

@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rlinf.algorithms import AgentState, ChunkResult, Hyper, train_chunk
+from rlinf.algorithms import AgentState, ChunkResult, Hyper
+from rlinf.blocks import train_blocks
 from rlinf.config import TrainConfig
 from rlinf.envs import make_world
 from rlinf.export import EPISODE_COLUMNS, Q_COLUMNS
@@ -71,8 +72,8 @@ class Run:
         return self.state.episode
 
     def step(self, n_episodes: int) -> ChunkResult:
-        """Train the next ``n_episodes`` episodes of every seed and record them."""
-        chunk = train_chunk(self.mdp, self.state, self.hyper, n_episodes)
+        """Train the next ``n_episodes`` episodes of every seed (on every core) and record them."""
+        chunk = train_blocks(self.mdp, self.state, self.hyper, n_episodes)
         self.history.append(chunk, self.hyper, self.world_rev)
         return chunk
 

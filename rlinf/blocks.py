@@ -1,0 +1,97 @@
+"""Every core: the seeds of a chunk trained by one worker per core, each seed on private memory.
+
+``train_chunk`` on many seeds hands consecutive seeds to consecutive threads, and their xoshiro
+states (32 bytes a seed) share a 64-byte cache line that both cores write on every step: the
+line bounces between the cores and two cores train slower than one. Here each worker copies the
+next seed into its own padded scratch arrays (a cache line of slack on each side), trains it
+there with a one-seed ``train_chunk`` (which runs on the calling thread, the kernel releasing
+the GIL) and copies it back when the whole chunk succeeded. Seeds are independent streams, so
+the result is bit for bit the one-thread result, whatever the number of workers.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from rlinf.algorithms import AgentState, ChunkResult, Hyper, train_chunk
+from rlinf.mdp import TabularMDP
+
+CORES = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+"""Cores this process may run on: the default number of workers."""
+_POOL = ThreadPoolExecutor(max_workers=CORES, thread_name_prefix="rlinf-core")
+"""One process-wide pool: concurrent runs queue for the cores instead of oversubscribing them."""
+_CACHE_LINE = 64
+
+
+def train_blocks(mdp: TabularMDP, state: AgentState, hyper: Hyper, n_episodes: int,
+                 cancel: np.ndarray | None = None, *, workers: int | None = None) -> ChunkResult | None:  # fmt: skip
+    """``train_chunk`` with every core busy: same arguments, same result, same all-or-nothing
+    rule (``state`` unchanged when cancelled, None returned; DivergenceError re-raised).
+
+    ``workers`` (default: every core) workers each take the next untrained seed.
+    """
+    n_seeds = state.q.shape[0]
+    flag = np.zeros(1, dtype=np.uint8) if cancel is None else cancel
+    staged = state.copy()
+    chunks: list[ChunkResult | None] = [None] * n_seeds
+    failures: list[BaseException] = []
+    order = itertools.count()
+
+    def work() -> None:
+        scratch = AgentState(_padded(state.q.shape[1:], np.float64), _padded((4,), np.uint64),
+                             _padded(state.visits.shape[1:], np.int64), state.episode)  # fmt: skip
+        while not failures and (i := next(order)) < n_seeds:
+            scratch.q[...], scratch.rng[...], scratch.visits[...] = state.q[i], state.rng[i], state.visits[i]  # fmt: skip
+            scratch.episode = state.episode
+            try:
+                chunk = train_chunk(mdp, _one_seed(scratch), hyper, n_episodes, flag)
+            except BaseException as exc:  # noqa: BLE001 - re-raised by the caller below
+                failures.append(exc)
+                return
+            if chunk is None:
+                return
+            chunks[i] = chunk
+            staged.q[i], staged.rng[i], staged.visits[i] = scratch.q, scratch.rng, scratch.visits
+
+    n_workers = max(1, min(workers or CORES, n_seeds))
+    if n_workers == 1:
+        work()
+    else:
+        for future in [_POOL.submit(work) for _ in range(n_workers)]:
+            future.result()
+    if failures:
+        raise failures[0]
+    if any(chunk is None for chunk in chunks):
+        return None
+    state.q[...], state.rng[...], state.visits[...] = staged.q, staged.rng, staged.visits
+    state.episode += n_episodes
+    return stack_chunks(chunks)
+
+
+def stack_chunks(chunks: list[ChunkResult]) -> ChunkResult:
+    """One ChunkResult of several seed groups trained over the same episodes (seed order kept)."""
+    first = chunks[0]
+    return ChunkResult(
+        episode0=first.episode0,
+        returns=np.concatenate([c.returns for c in chunks]),
+        lengths=np.concatenate([c.lengths for c in chunks]),
+        truncated=np.concatenate([c.truncated for c in chunks]),
+        entropy=np.concatenate([c.entropy for c in chunks]),
+        epsilon=first.epsilon,
+    )
+
+
+def _one_seed(scratch: AgentState) -> AgentState:
+    """A one-seed view of the scratch arrays (train_chunk updates it in place)."""
+    return AgentState(scratch.q[None], scratch.rng[None], scratch.visits[None], scratch.episode)
+
+
+def _padded(shape: tuple[int, ...], dtype: type) -> np.ndarray:
+    """Zeros with a cache line of slack on each side, so no other thread's data shares its lines."""
+    pad = _CACHE_LINE // np.dtype(dtype).itemsize
+    size = int(np.prod(shape))
+    return np.zeros(size + 2 * pad, dtype=dtype)[pad : pad + size].reshape(shape)
