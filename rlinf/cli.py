@@ -63,7 +63,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_presets(sub)
     bench = sub.add_parser("bench", help="agent-steps/s of every kernel beside the study's own loop")
     bench.add_argument("--episodes", type=int, default=1000, help="episodes per seed (default 1000)")
-    bench.add_argument("--seeds", type=int, default=8, help="seeds for the multi-core rate (default 8)")
+    bench.add_argument("--seeds", type=int, default=128, help="seeds trained per measurement (default 128)")
     bench.add_argument("--budget", type=float, default=3.0, help="seconds for each study loop (default 3)")
     bench.set_defaults(handler=_bench)
     return parser
@@ -181,7 +181,9 @@ def _solve(args: argparse.Namespace) -> int:
         _write_trace(args, mdp)
     ev = evaluate(mdp, sol.pi)
     scale = 1.0 if args.method == "hard" else args.beta
-    achieved = mdp.start @ soft_policy_value(mdp, sol.pi, beta=args.beta, gamma=args.gamma) / args.beta * scale
+    v_end = float(sol.v[mdp.terminal][0]) if mdp.terminal.any() else 0.0  # log|A| for soft as printed, else 0
+    achieved = mdp.start @ soft_policy_value(mdp, sol.pi, beta=args.beta, gamma=args.gamma,
+                                             terminal_value=v_end) / args.beta * scale  # fmt: skip
     result = {
         "env": args.env,
         "method": args.method,
@@ -357,67 +359,99 @@ def _runs_import(args: argparse.Namespace) -> int:
 
 def _add_multigoal(sub) -> None:
     from rlinf.envs import GOAL_NAMES
-    from rlinf.multigoal import FINETUNE_COLUMNS, GOALS_COLUMNS, MultiGoalConfig
+    from rlinf.finetune import FINETUNE_COLUMNS
+    from rlinf.goals import GOALS_COLUMNS, SEED_COLUMNS
+    from rlinf.multigoal import HARD_POLICIES, MultiGoalConfig
 
     d = MultiGoalConfig()
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--seeds", type=int, default=d.seeds, help=f"seeds per agent K (default {d.seeds})")
     common.add_argument("--seed", type=int, default=d.seed, help="first seed S (default 0)")
     common.add_argument("--beta", type=float, default=d.beta, help=f"beta of the soft agents (default {d.beta:g})")
+    common.add_argument("--size", type=int, default=d.size, help=f"side of the square world, odd >= 5 (default {d.size})")
+    common.add_argument("--hard-policy", choices=HARD_POLICIES, default=d.hard_policy,
+                        help="how hard agents act without exploration: argmax = Table 3.1's deterministic greedy "
+                             "policy, first index on ties (default); split = ties split evenly")  # fmt: skip
+    common.add_argument("--perturb", type=float, default=d.perturb, metavar="EPS",
+                        help="pretrain where each goal pays 10 + U(-EPS, EPS), drawn once from the first seed, "
+                             "so no two goals tie exactly (default 0)")  # fmt: skip
     common.add_argument("--out", required=True, help="CSV to write (Parquet if it ends in .parquet)")
     p = sub.add_parser(
         "goals", parents=[common], help="which MultiGoal goal each rollout of hard and soft agents reaches",
         description="Train Q-learning and soft Q on rlinf/MultiGoal-v0 (all four goals pay), then roll "
-        "out each seed's policy without exploration. CSV columns: " + ",".join(GOALS_COLUMNS) + ".",
+        "out each seed's policy without exploration. CSV columns: " + ",".join(GOALS_COLUMNS) + ". "
+        "--seeds-out: one row per (agent, seed), exact: " + ",".join(SEED_COLUMNS) + ".",
     )  # fmt: skip
     p.add_argument("--episodes", type=int, default=d.pretrain_episodes, help=f"training episodes (default {d.pretrain_episodes})")
     p.add_argument("--rollouts", type=int, default=d.n_rollouts, help=f"rollouts per seed (default {d.n_rollouts})")
+    p.add_argument("--seeds-out", help="also write each seed's exact goal distribution, goal entropy and largest share here")
     p.set_defaults(handler=_goals)
     p = sub.add_parser(
         "finetune", parents=[common], help="pretrain on MultiGoal, fine-tune where one goal pays, vs scratch",
-        description="Pretrain hard and soft agents on rlinf/MultiGoal-v0, fine-tune them on a variant where "
-        "only --goal pays, beside both learners from scratch. CSV columns: " + ",".join(FINETUNE_COLUMNS)
+        description="Pretrain hard and soft agents on rlinf/MultiGoal-v0, fine-tune each pretraining with both "
+        "learners (conditions <start>/<learner>) on a variant where only --goal pays, beside both learners "
+        "from scratch. CSV columns: " + ",".join(FINETUNE_COLUMNS)
         + " (return/length: the training episode; eval_return: exact expected return of the policy "
-        "without exploration after it; p_goal: its probability of ending at the paying goal).",
+        "without exploration after it; p_goal: its probability of ending at the paying goal; with --goal all "
+        "the condition reads <start>/<learner>@<goal>).",
     )  # fmt: skip
-    p.add_argument("--goal", choices=GOAL_NAMES, default=d.goal, help=f"the only goal that pays (default {d.goal})")
+    p.add_argument("--goal", choices=(*GOAL_NAMES, "all"), default=d.goal,
+                   help=f"the only goal that pays, or all: each of the four in turn (default {d.goal})")  # fmt: skip
     p.add_argument("--pretrain", type=int, default=d.pretrain_episodes, help=f"pretraining episodes (default {d.pretrain_episodes})")
     p.add_argument("--episodes", type=int, default=d.finetune_episodes, help=f"fine-tuning episodes (default {d.finetune_episodes})")
     p.add_argument("--finetune-eps", type=float, default=d.finetune_eps, help=f"constant epsilon while fine-tuning (default {d.finetune_eps:g})")
-    p.add_argument("--threshold", type=float, default=d.threshold, help=f"fraction of the optimal return to reach (default {d.threshold:g})")
+    p.add_argument("--threshold", type=float, default=d.threshold,
+                   help=f"reach within (1 - T) x |optimum| of the own learner's optimum (default {d.threshold:g})")  # fmt: skip
+    p.add_argument("--hold", type=int, default=d.hold, help=f"... for this many consecutive evaluations (default {d.hold})")
     p.set_defaults(handler=_finetune)
 
 
-def _goals(args: argparse.Namespace) -> int:
-    from rlinf.multigoal import GOALS_COLUMNS, OUTCOMES, MultiGoalConfig, goals_experiment
+def _multigoal_config(args: argparse.Namespace, **fields):
+    from rlinf.multigoal import MultiGoalConfig
 
-    config = MultiGoalConfig(seeds=args.seeds, seed=args.seed, beta=args.beta, pretrain_episodes=args.episodes,
-                             n_rollouts=args.rollouts).validate()  # fmt: skip
+    return MultiGoalConfig(seeds=args.seeds, seed=args.seed, beta=args.beta, size=args.size,
+                           hard_policy=args.hard_policy, perturb=args.perturb, **fields).validate()  # fmt: skip
+
+
+def _goals(args: argparse.Namespace) -> int:
+    from rlinf.goals import GOALS_COLUMNS, SEED_COLUMNS, goals_experiment
+
+    config = _multigoal_config(args, pretrain_episodes=args.episodes, n_rollouts=args.rollouts)
     writable_target(args.out)
+    if args.seeds_out:
+        writable_target(args.seeds_out)
     result = goals_experiment(config)
     _write_table(args.out, GOALS_COLUMNS, result.table())
+    if args.seeds_out:
+        write_csv(args.seeds_out, to_csv_text(SEED_COLUMNS, result.seed_table()))
     for agent, row in result.summary().items():
-        counts = result.counts(agent).sum(axis=0)
-        spread = ", ".join(f"{name} {c}" for name, c in zip(OUTCOMES, counts))
-        print(f"{agent}: {row['distinct_goals']:.2f} distinct goals per seed on average; "
-              f"{row['seeds_multi_goal']}/{config.seeds} seeds used >= 2 goals; rollouts: {spread}")  # fmt: skip
-    print(f"wrote {args.out}")
+        print(f"{agent}: goal entropy {row['goal_entropy']:.3f} nats, largest goal share {row['largest_share']:.3f} "
+              f"(means over seeds, exact); {row['seeds_committed']}/{config.seeds} seeds committed to one goal; "
+              f"{row['seeds_tied_at_start']}/{config.seeds} tied at the start")  # fmt: skip
+    print(result.verdict())
+    print(f"wrote {args.out}" + (f" and {args.seeds_out}" if args.seeds_out else ""))
     return 0
 
 
 def _finetune(args: argparse.Namespace) -> int:
-    from rlinf.multigoal import FINETUNE_COLUMNS, MultiGoalConfig, pretrain_finetune
+    from rlinf.envs import GOAL_NAMES
+    from rlinf.finetune import FINETUNE_COLUMNS, pretrain_finetune
 
-    config = MultiGoalConfig(seeds=args.seeds, seed=args.seed, beta=args.beta, goal=args.goal,
-                             pretrain_episodes=args.pretrain, finetune_episodes=args.episodes,
-                             finetune_eps=args.finetune_eps, threshold=args.threshold).validate()  # fmt: skip
+    goals = GOAL_NAMES if args.goal == "all" else (args.goal,)
+    config = _multigoal_config(args, goal=goals[0], pretrain_episodes=args.pretrain, finetune_episodes=args.episodes,
+                               finetune_eps=args.finetune_eps, threshold=args.threshold, hold=args.hold)  # fmt: skip
     writable_target(args.out)
-    result = pretrain_finetune(config)
+    result = pretrain_finetune(config, goals=goals)
     _write_table(args.out, FINETUNE_COLUMNS, result.table())
-    print(f"only {config.goal} pays; threshold return {result.threshold_return:.2f} "
-          f"({config.threshold:g} x the optimum {result.optimum:.2f})")  # fmt: skip
+    run = next(iter(result.runs.values()))
+    print(f"paying goal(s): {', '.join(goals)}; reached = within {1 - config.threshold:g} x |optimum| of the own "
+          f"learner's optimum (q {run.optimum['q']:.2f}, soft {run.optimum['soft']:.2f}) for {config.hold} "
+          f"evaluations")  # fmt: skip
     for cond, row in result.summary().items():
-        print(f"{cond}: reached by {row['reached']}/{row['seeds']} seeds, mean {row['mean_episodes']:.1f} "
-              f"episodes (median {row['median_episodes']:.1f}); final expected return {row['final_return']:.2f}")  # fmt: skip
+        median = "never (censored)" if row["median_episodes"] == float("inf") else f"{row['median_episodes']:.1f}"
+        print(f"{cond}: reached and held by {row['held']}/{row['runs']} runs ({row['censored']} censored), median "
+              f"{median} episodes; mean expected return over fine-tuning {row['mean_return']:.2f}, at the end "
+              f"{row['final_return']:.2f}")  # fmt: skip
+    print(result.verdict())
     print(f"wrote {args.out}")
     return 0
