@@ -22,6 +22,7 @@ from rlinf.export import (
     writable_target,
     write_csv,
 )
+from rlinf.ids import RUN_ID_RULE, check_run_id
 from rlinf.mdp import EnvError, TabularMDP, compile_env
 from rlinf.store import StoreError
 
@@ -89,7 +90,7 @@ def _add_train(sub) -> None:
     p.add_argument("--as-printed", action="store_true", help=AS_PRINTED_HELP)
     p.add_argument("--out", help="episodes CSV to write, Parquet if it ends in .parquet (needed unless --save)")
     p.add_argument("--q-out", help="also write the final Q-table CSV (or .parquet) here")
-    p.add_argument("--run-id", help="run id in the CSV (default: derived from the config)")
+    p.add_argument("--run-id", help=f"run id in the CSV (default: derived from the config); {RUN_ID_RULE}")
     p.add_argument("--save", action="store_true",
                    help="also keep the run in the run store ($RLINF_DB), chunk by chunk")  # fmt: skip
     p.set_defaults(handler=_train)
@@ -121,6 +122,8 @@ def _train(args: argparse.Namespace) -> int:
         alpha=args.alpha, gamma=args.gamma, eps_start=args.eps_start, eps_end=args.eps_end,
         eps_decay=args.eps_decay, beta=args.beta, max_steps=args.max_steps, as_printed=args.as_printed,
     ).validate()  # fmt: skip
+    if args.run_id is not None:
+        check_run_id(args.run_id)
     if args.out:
         writable_target(args.out)
     elif not args.save:
@@ -317,6 +320,38 @@ def _add_runs(sub) -> None:
     imp = actions.add_parser("import", help="import the runs of an episodes CSV exported earlier")
     imp.add_argument("file", metavar="FILE")
     imp.set_defaults(handler=_runs_import)
+    cont = actions.add_parser("continue", help="train an interrupted, stopped or failed run to its end",
+                              description="Continue a stored run from its last saved chunk, saving chunk by "
+                                          "chunk, exactly as if it had never stopped; Ctrl-C stops it (saved, "
+                                          "continuable again).")  # fmt: skip
+    cont.add_argument("run_id", metavar="ID")
+    cont.set_defaults(handler=_runs_continue)
+
+
+def _runs_continue(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from rlinf import library
+    from rlinf.runs import RunManager
+
+    live = RunManager(store=library.open_store()).continue_run(args.run_id)
+    total = live.config0.episodes
+    bar = tqdm(total=total, initial=live.snapshot().episodes_done, unit="ep", file=sys.stderr,
+               disable=not sys.stderr.isatty())  # fmt: skip
+    try:
+        while live.alive:
+            live.join(0.2)
+            bar.update(live.snapshot().episodes_done - bar.n)  # a snapshot also keeps it from idling
+    except KeyboardInterrupt:
+        live.stop()
+        live.join()
+    bar.close()
+    snap = live.snapshot()
+    if snap.status == "error":
+        print(f"rlinf runs continue: run {snap.run_id} failed: {snap.error}", file=sys.stderr)
+        return 1
+    print(f"{snap.run_id}: {snap.status} at {snap.episodes_done}/{total} episodes per seed; saved to the run store")
+    return 0 if snap.status == "done" else 130
 
 
 def _runs_list(args: argparse.Namespace) -> int:

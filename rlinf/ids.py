@@ -28,8 +28,8 @@ class IdError(ValueError):
 
 def shown(text: str, limit: int = 40) -> str:
     """``text`` cut to ``limit`` characters with control characters escaped: safe in one line."""
-    escaped = repr(text[:limit].encode("unicode_escape").decode("ascii"))
-    return escaped + ("…" if len(text) > limit else "")
+    escaped = text[:limit].encode("unicode_escape").decode("ascii").replace("'", "\\'")
+    return f"'{escaped}'" + ("…" if len(text) > limit else "")
 
 
 def is_run_id(text: object) -> bool:

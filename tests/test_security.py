@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from rlinf import library
+from rlinf.cli import main
 from rlinf.config import TrainConfig
 from rlinf.export import EPISODE_COLUMNS, MAX_LINE_BYTES, CsvError, episode_batches, to_csv_text
 from rlinf.ids import MAX_RUN_ID, IdError, check_run_id, is_run_id
@@ -267,3 +268,45 @@ def test_a_run_that_ended_in_error_with_a_saved_state_continues(store: RunStore)
     assert store.get_run("failed").status == "done"
     reference = train(config, run_id="failed")
     assert library.episodes_csv(store, ["failed"]) == to_csv_text(EPISODE_COLUMNS, reference.episode_table())
+
+
+# ------------------------------------------------------------------------------------ the CLI
+def _cli(*argv: str, capsys: pytest.CaptureFixture) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.mark.parametrize("bad", ["a\nb", "x" * 100_000, "a\x1b[31mred", '=HYPERLINK("x")'])
+def test_train_refuses_an_unsafe_run_id_in_one_line(tmp_path: Path, bad: str, capsys: pytest.CaptureFixture) -> None:
+    code, out, err = _cli("train", "--episodes", "3", "--out", str(tmp_path / "e.csv"), "--run-id", bad, capsys=capsys)
+    assert code == 2 and out == "" and err.count("\n") == 1 and len(err) < 300 and "\x1b" not in err
+    assert err.startswith("rlinf train: error: run id ") and "is not a plain name" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_goals_refuses_a_huge_seed_count_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    code, out, err = _cli("goals", "--seeds", "100000000", "--out", str(tmp_path / "g.csv"), capsys=capsys)
+    assert (code, out) == (2, "") and err == "rlinf goals: error: seeds must be in 1..1,000, got 100000000\n"
+
+
+def test_an_import_with_an_int_beyond_int64_is_one_line(store: RunStore, tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture) -> None:  # fmt: skip
+    path = tmp_path / "big.csv"
+    path.write_text(_set(_exported(store).replace("good,", "other,"), "seed", "18446744073709551616"))
+    code, out, err = _cli("runs", "import", str(path), capsys=capsys)
+    assert (code, out) == (2, "")
+    assert err == "rlinf runs: error: column seed, row 2: '18446744073709551616' is beyond the 64-bit integer range\n"
+
+
+def test_runs_continue_trains_a_stopped_run_to_its_end(store: RunStore, capsys: pytest.CaptureFixture) -> None:
+    config = TrainConfig(episodes=200, seeds=2)
+    library.train_and_save(config, store, "half", on_chunk=lambda run: run.episodes_done < 100)
+    assert store.get_run("half").status == "stopped"
+    code, out, err = _cli("runs", "continue", "half", capsys=capsys)
+    assert (code, out) == (0, "half: done at 200/200 episodes per seed; saved to the run store\n")
+    reference = train(config, run_id="half")
+    assert library.episodes_csv(store, ["half"]) == to_csv_text(EPISODE_COLUMNS, reference.episode_table())
+    code, out, err = _cli("runs", "continue", "half", capsys=capsys)
+    assert code == 2 and err == ("rlinf runs: error: run 'half' is done: only interrupted, stopped or error runs "
+                                 "can be continued\n")  # fmt: skip
