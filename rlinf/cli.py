@@ -442,7 +442,14 @@ def _add_multigoal(sub) -> None:
 
 
 def _multigoal_config(args: argparse.Namespace, **fields):
+    from rlinf.config import MAX_SEED_EPISODES, MAX_SEEDS
     from rlinf.multigoal import MultiGoalConfig
+
+    if not 1 <= args.seeds <= MAX_SEEDS:  # the record is kept in memory: bound it before allocating
+        raise ConfigError(f"seeds must be in 1..{MAX_SEEDS:,}, got {args.seeds}")
+    rollouts = fields.get("n_rollouts", 1)
+    if not 1 <= args.seeds * rollouts <= MAX_SEED_EPISODES:
+        raise ConfigError(f"seeds x rollouts must be at most {MAX_SEED_EPISODES:,}, got {args.seeds * rollouts:,}")
 
     return MultiGoalConfig(seeds=args.seeds, seed=args.seed, beta=args.beta, size=args.size,
                            hard_policy=args.hard_policy, perturb=args.perturb, **fields).validate()  # fmt: skip
