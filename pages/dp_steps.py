@@ -128,7 +128,7 @@ def view(mdp: TabularMDP, recs: dict[str, Record], shared: bool, found: StoredLe
     st.caption("Red outlines: the cells whose V changed most in this sweep (at least half the largest change).")
     left, right = st.columns(2)
     with left:
-        learner_panel(mdp, recs, found, k, ranges)
+        learner_panel(mdp, recs, found, (n, k), ranges)
     right.plotly_chart(dp_figures.convergence_figure({m: r.residuals[:n] for m, r in recs.items()}, shown=k,
                                                      threshold=THRESHOLD), key="dp-convergence")  # fmt: skip
 
@@ -141,7 +141,7 @@ def sweep_caption(rec: Record, j: int) -> str:
     return f"{change} · {to} · {end}"
 
 
-def learner_panel(mdp: TabularMDP, recs: dict[str, Record], found: StoredLearner | None, k: int,
+def learner_panel(mdp: TabularMDP, recs: dict[str, Record], found: StoredLearner | None, at: tuple[int, int],
                   ranges: dict[str, tuple[float, float]]) -> None:  # fmt: skip
     if found is None:
         st.info("Choose a learner from the run store above to set its Q beside the solvers "
@@ -156,7 +156,12 @@ def learner_panel(mdp: TabularMDP, recs: dict[str, Record], found: StoredLearner
     st.caption(f"The run store keeps only each seed's latest Q-table (after episode {found.episodes_done}), not "
                f"one per episode, so this latest Q is set against every sweep. It learned at β = {found.beta:g}, "
                f"γ = {found.gamma:g}; the solvers here use the β and γ chosen above.")  # fmt: skip
-    st.plotly_chart(dp_figures.gap_figure({m: gaps(r, v, mdp) for m, r in recs.items()}, shown=k), key="dp-gap")
+    n, k = at  # sweeps computed, sweep shown
+    gap = {m: gaps(r, v, mdp)[: n + 1] for m, r in recs.items()}
+    st.plotly_chart(dp_figures.gap_figure(gap, shown=k), key="dp-gap")
+    st.caption(f"At sweep {k} (a method that converged sooner: its last), max_s |V_learner − V_k| over the cells "
+               "it stands in: " + ", ".join(f"{dp_figures.METHOD_NAMES[m]} {g[min(k, len(g) - 1)]:.3g}"
+                                            for m, g in gap.items()) + ".")  # fmt: skip
 
 
 menu.page("pages/dp_steps.py")

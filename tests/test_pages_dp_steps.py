@@ -114,3 +114,6 @@ def test_a_stored_learner_beside_the_sweeps(db, open_page, slippery_mdp):
     assert gap["soft VI (variational)"][0] == pytest.approx(np.max(np.abs(v_learner[live])), rel=1e-9)
     text = " ".join(c.value for c in at.caption)
     assert "keeps only each seed's latest Q-table (after episode 40)" in text
+    n = at.session_state["dp-n"]
+    assert f"At sweep {n} (a method that converged sooner: its last), max_s |V_learner − V_k|" in text
+    assert f"soft VI (variational) {final:.3g}" in text and f"hard (value iteration) {gap['hard (value iteration)'][-1]:.3g}" in text
