@@ -165,6 +165,21 @@ def _warn_capped(command: str, capped: int, cap: int) -> None:
               "cut (truncated = 1); the study's code has no cap", file=sys.stderr)  # fmt: skip
 
 
+def _bar(unit: str):
+    """A progress bar on stderr (shown on a terminal only) as ``on_progress(done, total)``."""
+    from tqdm import tqdm
+
+    bar = tqdm(unit=unit, file=sys.stderr, disable=not sys.stderr.isatty())
+
+    def update(done: int, total: int) -> None:
+        bar.total = total
+        bar.update(done - bar.n)
+        if done == total:
+            bar.close()
+
+    return update
+
+
 def _write_table(path: str, columns: Sequence[str], table: dict) -> None:
     """The table as Parquet when ``path`` ends in .parquet (pyarrow loads only then), else CSV."""
     if path.lower().endswith(".parquet"):
@@ -276,6 +291,9 @@ def _add_sweep(sub) -> None:
     p.add_argument("--tail", type=int, default=100, help="final value = mean of the last N episodes (default 100)")
     p.add_argument("--band", choices=("ci95", "sem", "std"), default="ci95", help="band over seeds (default ci95)")
     p.add_argument("--out", required=True, help="sweep CSV to write (Parquet if it ends in .parquet)")
+    p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+                   help="train seed blocks as Ray tasks: on the cluster at ADDRESS (auto: the running one), "
+                        "or on a Ray started for the call when no ADDRESS is given; same CSV. Needs rlinf[ray]")  # fmt: skip
     p.set_defaults(handler=_sweep)
 
 
@@ -284,10 +302,12 @@ def _sweep(args: argparse.Namespace) -> int:
 
     betas = parse_betas(args.betas)
     writable_target(args.out)
+    bar = _bar("cell" if args.ray else "training")
     result = beta_sweep(
         args.env, betas, seeds=args.seeds, seed=args.seed, episodes=args.episodes, alpha=args.alpha,
         gamma=args.gamma, eps_start=args.eps_start, eps_end=args.eps_end, eps_decay=args.eps_decay,
         max_steps=args.max_steps, tail=args.tail, band=args.band, as_printed=args.as_printed,
+        ray_address=args.ray, on_progress=bar,
     )  # fmt: skip
     _write_table(args.out, SWEEP_COLUMNS, result.to_table())
     reach = result.first_beta_reaching_hard()

@@ -39,9 +39,10 @@ import numpy as np
 
 from rlinf import stats
 from rlinf.config import ConfigError, TrainConfig
+from rlinf.distributed import train_histories
 from rlinf.exact import Evaluation, SolverError, evaluate, solve
 from rlinf.mdp import TabularMDP, compile_env
-from rlinf.training import train
+from rlinf.training import build_world, hyper_of
 
 METRICS = ("return", "length", "entropy")
 """What is measured at the end of training, per seed."""
@@ -164,12 +165,14 @@ def beta_sweep(
     band: str = "ci95",
     on_progress: Callable[[int, int], None] | None = None,
     as_printed: bool = False,
+    ray_address: str | None = None,
 ) -> SweepResult:
     """Train hard Q and soft Q at every β (all seeds of one config in one call), solve each exactly.
     ``as_printed`` trains and solves the study's appendix updates (rlinf.algorithms) instead.
+    ``ray_address`` trains seed blocks as Ray tasks instead (rlinf.distributed): same result.
 
-    ``on_progress(done, total)`` is called after each of the len(betas) + 1 trainings.
-    Raises ConfigError (before any training) for bad settings.
+    ``on_progress(done, total)`` is called after each of the len(betas) + 1 trainings (on Ray:
+    after each cell). Raises ConfigError (before any training) for bad settings.
     """
     betas_arr = np.asarray([float(b) for b in betas], dtype=np.float64)
     if betas_arr.size == 0:
@@ -183,23 +186,18 @@ def beta_sweep(
         eps_start=eps_start, eps_end=eps_end, eps_decay=eps_decay, max_steps=max_steps, as_printed=as_printed,
     ).validate()  # fmt: skip
     soft_configs = [base.with_(algo="soft", beta=float(b)).validate() for b in betas_arr]
-    total = len(soft_configs) + 1
 
-    hard_run = train(base)
-    if on_progress is not None:
-        on_progress(1, total)
-    mdp = hard_run.mdp
-    hard_final, hard_trunc = _final(hard_run.history, tail)
-    capped = int(hard_run.history.truncated.sum())
+    hard_history, *soft_histories = train_histories([base, *soft_configs], ray_address=ray_address,
+                                                    on_progress=on_progress)  # fmt: skip
+    mdp = build_world(base)
+    hard_final, hard_trunc = _final(hard_history, tail)
+    capped = int(hard_history.truncated.sum())
     finals, truncs = [], []
-    for i, config in enumerate(soft_configs):
-        history = train(config).history
+    for history in soft_histories:
         final, trunc = _final(history, tail)
         capped += int(history.truncated.sum())
         finals.append(final)
         truncs.append(trunc)
-        if on_progress is not None:
-            on_progress(i + 2, total)
     exact_soft = [_exact(mdp, "soft", b, gamma, as_printed) for b in betas_arr]
     exact_hard = _exact(mdp, "hard", 1.0, gamma, as_printed)
     return SweepResult(
@@ -208,7 +206,7 @@ def beta_sweep(
         base=base,
         tail=int(min(tail, episodes)),
         band=band,
-        max_steps=hard_run.hyper.max_steps,
+        max_steps=hyper_of(base, mdp).max_steps,
         final={m: np.column_stack([f[m] for f in finals]) for m in METRICS},
         truncated=np.column_stack(truncs),
         hard_final=hard_final,

@@ -1,0 +1,78 @@
+"""Sweeps on Ray: on a local Ray with 2 worker processes (loopback only) the sweep CSV is the
+local one byte for byte; a cell whose worker dies is retried and arrives once; without Ray
+installed, --ray exits 2 with one line naming the extra."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from rlinf.cli import main
+from rlinf.config import TrainConfig
+from rlinf.distributed import seed_blocks
+
+ROOT = Path(__file__).resolve().parents[1]
+SWEEP = ["sweep", "--betas", "0.5,4", "--seeds", "11", "--seed", "3", "--episodes", "150", "--max-steps", "500"]
+
+
+@pytest.fixture(scope="module")
+def ray_session():
+    os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"  # this node's address: 127.0.0.1
+    import ray
+
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+def test_a_sweep_on_ray_writes_the_local_csv_byte_for_byte(ray_session, tmp_path: Path):
+    local, on_ray = tmp_path / "local.csv", tmp_path / "ray.csv"
+    assert main([*SWEEP, "--out", str(local)]) == 0
+    assert main([*SWEEP, "--ray", "--out", str(on_ray)]) == 0  # the session above: 2 CPUs
+    assert on_ray.read_bytes() == local.read_bytes()
+    assert local.read_text().count("\n") == 4  # header, two betas, the q row
+    assert {n["NodeManagerAddress"] for n in ray_session.nodes()} == {"127.0.0.1"}
+
+
+def die_once(item: tuple[str, int]) -> int:
+    """Kill this worker process the first time an item is seen (a marker file remembers)."""
+    marker, value = item
+    if not os.path.exists(marker):
+        Path(marker).touch()
+        os._exit(1)
+    return value * value
+
+
+def test_a_cell_whose_worker_dies_is_retried_and_arrives_once(ray_session, tmp_path: Path):
+    from rlinf.distributed import ray_map
+
+    ray_session.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    items = [(str(tmp_path / f"seen-{i}"), i) for i in range(4)]
+    progress = []
+    assert ray_map(die_once, items, on_progress=lambda done, total: progress.append((done, total))) == [0, 1, 4, 9]
+    assert progress == [(1, 4), (2, 4), (3, 4), (4, 4)]
+    assert all(Path(marker).exists() for marker, _ in items)
+
+
+def test_without_ray_the_flag_exits_2_naming_the_extra(tmp_path: Path):
+    out = tmp_path / "s.csv"
+    code = (
+        "import sys; sys.modules['ray'] = None  # import ray raises ImportError, as when not installed\n"
+        "from rlinf.cli import main\n"
+        f"sys.exit(main({[*SWEEP, '--ray', 'auto', '--out', str(out)]!r}))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    assert done.stderr == "rlinf sweep: error: --ray needs Ray, which is not installed: pip install 'rlinf[ray]'\n"
+    assert not out.exists()
+
+
+def test_seed_blocks_cover_the_seeds_in_order():
+    blocks = seed_blocks(TrainConfig(seed=5, seeds=19), block_seeds=8)
+    assert [(b.seed, b.seeds) for b in blocks] == [(5, 8), (13, 8), (21, 3)]
+    assert [s for b in blocks for s in b.seed_list] == list(range(5, 24))
+    assert seed_blocks(TrainConfig(seeds=3))[0].seed_list == [0, 1, 2]
