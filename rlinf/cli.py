@@ -9,7 +9,7 @@ import argparse
 import json
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 
 from rlinf.config import ALGOS, AS_PRINTED_MAX_STEPS, ConfigError, TrainConfig
 from rlinf.exact import METHODS, SolverError, evaluate, soft_policy_value, solve
@@ -145,7 +145,7 @@ def _train(args: argparse.Namespace) -> int:
         run = train(config, run_id=args.run_id, on_chunk=progress)
     bar.close()
     if args.out:
-        _write_table(args.out, EPISODE_COLUMNS, run.episode_table())
+        _write_tables(args.out, EPISODE_COLUMNS, _seed_blocks(run))
     if args.q_out:
         _write_table(args.q_out, Q_COLUMNS, run.q_table())
     returns = run.history.returns[:, : run.history.n]
@@ -182,12 +182,36 @@ def _bar(unit: str):
 
 def _write_table(path: str, columns: Sequence[str], table: dict) -> None:
     """The table as Parquet when ``path`` ends in .parquet (pyarrow loads only then), else CSV."""
+    _write_tables(path, columns, [table])
+
+
+def _write_tables(path: str, columns: Sequence[str], tables: Iterable[dict]) -> None:
+    """The tables, stacked, written as they come (one in memory at a time)."""
     if path.lower().endswith(".parquet"):
         from rlinf.parquet import write_parquet
 
-        write_parquet(path, columns, [table])
+        write_parquet(path, columns, tables)
     else:
-        write_csv(path, csv_chunks(columns, [table]))
+        write_csv(path, csv_chunks(columns, tables))
+
+
+def _seed_blocks(run, rows: int = 50_000) -> Iterator[dict]:
+    """The run's episodes-CSV rows a block of seeds at a time (about ``rows`` rows each), in the
+    usual seed-major order, so writing 10 M rows never builds them all as text or lists at once."""
+    from rlinf.history import History
+    from rlinf.training import episode_table
+
+    history, config = run.history, run.config
+    step = max(1, rows // max(1, history.n))
+    for first in range(0, history.n_seeds, step):
+        part = History.__new__(History)  # a view of some seeds' rows (as LiveRun publishes them)
+        part.n = history.n
+        for name in ("returns", "lengths", "truncated", "entropy"):
+            setattr(part, name, getattr(history, name)[first : first + step])
+        for name in ("epsilon", "alpha", "beta", "world_rev"):
+            setattr(part, name, getattr(history, name))
+        seeds = config.with_(seed=config.seed + first, seeds=part.returns.shape[0])
+        yield episode_table(run.run_id, seeds, run.hyper.gamma, part)
 
 
 def _solve(args: argparse.Namespace) -> int:

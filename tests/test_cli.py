@@ -39,7 +39,7 @@ def rows(path: Path) -> list[dict[str, str]]:
 
 @pytest.mark.parametrize("algo", ["q", "sarsa", "expected_sarsa", "soft"])
 def test_train_writes_the_episodes_contract(tmp_path, algo):
-    run_id = ["--run-id", "my run"] if algo == "sarsa" else []
+    run_id = ["--run-id", "my-run"] if algo == "sarsa" else []
     ok(tmp_path, "train", "--algo", algo, "--seeds", "2", "--seed", "3", *SMALL, *run_id,
        "--out", "e.csv", "--q-out", "q.csv")  # fmt: skip
     text = (tmp_path / "e.csv").read_text(encoding="utf-8")
@@ -57,7 +57,7 @@ def test_train_writes_the_episodes_contract(tmp_path, algo):
     assert float(table[0]["epsilon"]) == 0.9 and float(table[1]["epsilon"]) == pytest.approx(0.899)
     assert {r["alpha"] for r in table} == {"0.8"} and {r["gamma"] for r in table} == {"0.95"}
     if run_id:
-        assert {r["run_id"] for r in table} == {"my run"}
+        assert {r["run_id"] for r in table} == {"my-run"}
     back = read_episodes_csv(tmp_path / "e.csv")  # our own strict reader accepts our own files
     assert back["seed"].size == 50
     assert sorted(p.name for p in tmp_path.iterdir()) == ["e.csv", "q.csv"]

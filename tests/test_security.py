@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rlinf import library
+from rlinf import cli, library
 from rlinf.cli import main
 from rlinf.config import TrainConfig
-from rlinf.export import EPISODE_COLUMNS, MAX_LINE_BYTES, CsvError, episode_batches, to_csv_text
+from rlinf.export import EPISODE_COLUMNS, MAX_LINE_BYTES, CsvError, csv_chunks, episode_batches, to_csv_text
 from rlinf.ids import MAX_RUN_ID, IdError, check_run_id, is_run_id
 from rlinf.runs import CapacityError, NotOwnerError, RunManager
 from rlinf.store import RunStore, StoreError
@@ -310,3 +310,10 @@ def test_runs_continue_trains_a_stopped_run_to_its_end(store: RunStore, capsys: 
     code, out, err = _cli("runs", "continue", "half", capsys=capsys)
     assert code == 2 and err == ("rlinf runs: error: run 'half' is done: only interrupted, stopped or error runs "
                                  "can be continued\n")  # fmt: skip
+
+
+def test_train_out_is_written_a_block_of_seeds_at_a_time() -> None:
+    run = train(TrainConfig(seeds=5, episodes=40))
+    blocks = list(cli._seed_blocks(run, rows=80))  # two seeds a block
+    assert [len(b["seed"]) for b in blocks] == [80, 80, 40]
+    assert "".join(csv_chunks(EPISODE_COLUMNS, blocks)) == to_csv_text(EPISODE_COLUMNS, run.episode_table())
