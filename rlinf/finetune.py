@@ -190,7 +190,8 @@ class FinetuneResult:
         return wins, losses, int((soft == hard).sum()), sign_test(wins, losses)
 
     def verdict(self) -> str:
-        """What this run measured: per learner, whether soft pretraining fine-tunes faster."""
+        """What this run measured: per learner, whether soft pretraining fine-tunes faster (the sign
+        test on episodes to reach and hold), with the medians and the mean expected return beside it."""
         parts = []
         for learner in LEARNERS:
             wins, losses, ties, p = self.paired(learner)
@@ -203,9 +204,11 @@ class FinetuneResult:
             else:
                 word = "no robust difference"
             median = {s: _episodes(censored_median(self.episodes_to_hold(f"{s}-pretrained/{learner}"))) for s in ("hard", "soft")}
+            mean = {s: self.evaluation(f"{s}-pretrained/{learner}")[:, 1:].mean() for s in ("hard", "soft")}
             parts.append(f"fine-tuned by {name}, soft-pretrained was faster in {wins}, hard-pretrained in {losses}, "
                          f"tied in {ties} of {wins + losses + ties} (goal, seed) pairs (sign test p = {p:.2g}; median "
-                         f"episodes soft {median['soft']}, hard {median['hard']}): {word}")  # fmt: skip
+                         f"episodes soft {median['soft']}, hard {median['hard']}; mean expected return while "
+                         f"fine-tuning soft {mean['soft']:.2f}, hard {mean['hard']:.2f}): {word}")  # fmt: skip
         return "; ".join(parts) + "."
 
     def table(self) -> dict[str, np.ndarray]:

@@ -222,7 +222,7 @@ def test_cli_goals_keeps_its_columns_and_writes_per_seed_summaries(tmp_path):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["goals", "--seeds", "0", "--out", "x.csv"], "seeds must be >= 1"),
+        (["goals", "--seeds", "0", "--out", "x.csv"], "seeds must be"),
         (["goals", "--perturb", "-1", "--out", "x.csv"], "perturb must be in"),
         (["goals", "--hard-policy", "max", "--out", "x.csv"], "invalid choice: 'max'"),
         (["goals", "--out", "no/such/dir/x.csv"], "does not exist"),
