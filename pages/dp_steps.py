@@ -181,6 +181,11 @@ except (KeyError, ValueError, StoreError) as exc:
 if run_id and found is None:
     st.warning("That run has no saved Q-table yet (no chunk finished, or it was imported): its world is not shown.")
 total = max(r.n_sweeps for r in recs.values())
+moving = [dp_figures.METHOD_NAMES[m] for m, r in recs.items() if not r.converged]
+if moving:
+    st.warning(f"{', '.join(moving)}: still moving after {MAX_SWEEPS:,} sweeps at γ = {gamma:g}, shown up to there. "
+               "At γ = 1 a soft value can grow without bound (the entropy bonus outweighs the step cost): "
+               "use γ < 1 for a fixed point.")  # fmt: skip
 st.session_state.setdefault("dp-n", 0)
 st.session_state["dp-n"] = min(st.session_state["dp-n"], total)
 st.session_state["dp-k"] = min(st.session_state.get("dp-k", 0), st.session_state["dp-n"])

@@ -11,9 +11,11 @@ import pytest
 from streamlit.testing.v1 import AppTest
 
 from rlinf.config import TrainConfig
+from rlinf.envs import CellEdit
 from rlinf.exact import solve
 from rlinf.library import open_store, train_and_save
 from rlinf.policy import logsumexp
+from rlinf.training import build_world
 
 PAGE = "pages/dp_steps.py"
 METHODS = ("hard", "soft", "posterior")
@@ -117,3 +119,31 @@ def test_a_stored_learner_beside_the_sweeps(db, open_page, slippery_mdp):
     n = at.session_state["dp-n"]
     assert f"At sweep {n} (a method that converged sooner: its last), max_s |V_learner − V_k|" in text
     assert f"soft VI (variational) {final:.3g}" in text and f"hard (value iteration) {gap['hard (value iteration)'][-1]:.3g}" in text
+
+
+def test_a_learner_in_an_edited_world_is_solved_in_that_world(db, open_page):
+    """A goal dropped in the middle of the cliff's top row: the solvers solve the run's world."""
+    edits = (CellEdit(state=5, kind="goal"),)
+    config = TrainConfig(env="CliffWalking-v1", algo="q", episodes=20, max_steps=200, edits=edits)
+    train_and_save(config, open_store(db), "edited")
+    world = build_world(config)
+    at = open_page(PAGE)
+    at.selectbox(key="dp-run").set_value("edited").run()
+    at.button(key="dp-jump").click().run()
+    assert not at.exception and at.selectbox(key="dp-env").disabled
+    hard = grid_values(charts(at)[0])
+    sol = solve(world, "hard", beta=10.0, gamma=0.95)
+    np.testing.assert_allclose(hard, np.where(world.grid.unreachable, np.nan, sol.v), rtol=1e-12, atol=1e-12)
+    assert hard[4] == pytest.approx(-1.0)  # one step from the new goal
+
+
+def test_a_backup_that_never_settles_is_shown_as_such(open_page):
+    at = open_page(PAGE)
+    at.selectbox(key="dp-env").set_value("CliffWalking-v1")
+    at.number_input(key="dp-beta").set_value(1.0)
+    at.number_input(key="dp-gamma").set_value(1.0).run()
+    assert not at.exception and not at.error
+    assert "soft VI (variational), exact posterior: still moving after 5,000 sweeps at γ = 1" in at.warning[0].value
+    at.button(key="dp-jump").click().run()
+    assert shown(at) == (5000, 5000) and not at.exception
+    assert sum("not converged in 5000 sweeps" in c.value for c in at.caption) == 2
