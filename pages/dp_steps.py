@@ -25,7 +25,7 @@ def model(env: str) -> TabularMDP:
     return compile_env(env)
 
 
-@st.cache_resource(max_entries=48)
+@st.cache_resource(max_entries=12)  # a world at the sweep cap holds ~30 MB of sweeps
 def records(world: str, beta: float, gamma: float, _mdp: TabularMDP) -> dict[str, Record]:
     """Every sweep of the three backups, shared by all sessions; ``world`` names ``_mdp`` (id and edits)."""
     return {m: record(_mdp, m, beta=beta, gamma=gamma, max_sweeps=MAX_SWEEPS) for m in METHODS}

@@ -142,7 +142,7 @@ class Record:
     v: np.ndarray
     """float[K+1, S]: V_k / unit; row 0 is V_0 = 0."""
     pi: np.ndarray
-    """float[K+1, S, A]: the policy of sweep k; row 0 is all zeros (no policy before a sweep)."""
+    """float32[K+1, S, A]: the policy of sweep k, for arrows; row 0 zeros (no policy before a sweep)."""
     delta: np.ndarray
     """float[K+1, S]: |V_k − V_{k−1}| / unit; row 0 zeros."""
     converged: bool
@@ -188,7 +188,7 @@ def record(
         pi.append(sweep.pi)
         delta.append(sweep.delta / unit)
         converged = sweep.converged
-    arrays = [np.stack(a) for a in (v, pi, delta)]
+    arrays = [np.stack(v), np.stack(pi).astype(np.float32), np.stack(delta)]
     for a in arrays:
         a.flags.writeable = False
     return Record(method, beta, gamma, *arrays, converged=converged)
