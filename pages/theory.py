@@ -80,7 +80,8 @@ def step_trade(beta: float) -> None:
     c1.metric(f"entropy bonus per step, log |A| = log {bal.n_actions}", f"{bal.entropy_bonus:.3f}")
     c2.metric(f"step cost, β·{-bal.step_reward:g}", f"{-beta * bal.step_reward:.3f}")
     net = bal.net(beta)
-    c3.metric("soft reward of a uniform step", f"{net:+.3f}", delta="pays to wander" if net > 0 else "pays to finish",
+    c3.metric("soft reward of one uniform step (heuristic)", f"{net:+.3f}",
+              delta="a uniform step gains" if net > 0 else "a uniform step loses",
               delta_color="inverse" if net > 0 else "normal")  # fmt: skip
     verdict = ("greater than" if net > 0 else "less than") if net != 0 else "equal to"
     st.caption(f"A heuristic. On {ENV} a step costs {bal.step_reward:g} and there are {bal.n_actions} actions. At "
