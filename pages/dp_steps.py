@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 
+import plotly.graph_objects as go
 import streamlit as st
 
 from rlinf import dp_figures
@@ -29,6 +30,15 @@ def model(env: str) -> TabularMDP:
 def records(world: str, beta: float, gamma: float, _mdp: TabularMDP) -> dict[str, Record]:
     """Every sweep of the three backups, shared by all sessions; ``world`` names ``_mdp`` (id and edits)."""
     return {m: record(_mdp, m, beta=beta, gamma=gamma, max_sweeps=MAX_SWEEPS) for m in METHODS}
+
+
+@st.cache_resource(max_entries=512)
+def grid_figure(world: str, beta: float, gamma: float, method: str, j: int, zrange: tuple[float, float],
+                _mdp: TabularMDP, _rec: Record) -> go.Figure:  # fmt: skip
+    """Sweep j of one method on the grid, built once for every session: drawing is the cost, not solving."""
+    changed = _rec.changed_most(j, live_states(_mdp))
+    title = f"{dp_figures.METHOD_NAMES[method]} · sweep {j}"
+    return dp_figures.sweep_figure(_mdp.grid, _rec.v[j], _rec.pi[j], changed, title=title, zrange=zrange)
 
 
 def plain(text: str) -> str:
@@ -102,7 +112,8 @@ def buttons(total: int) -> None:
     c[3].button("Reset", key="dp-reset", on_click=reset, icon=":material/replay:")
 
 
-def view(mdp: TabularMDP, recs: dict[str, Record], shared: bool, found: StoredLearner | None, total: int) -> None:
+def view(world: str, mdp: TabularMDP, recs: dict[str, Record], shared: bool, found: StoredLearner | None,
+         total: int) -> None:  # fmt: skip
     """The sweep shown: one grid per method, the learner, its gaps and the convergence curves."""
     if st.session_state.get("dp-play", False):
         step()
@@ -115,15 +126,13 @@ def view(mdp: TabularMDP, recs: dict[str, Record], shared: bool, found: StoredLe
     k = st.session_state["dp-k"]
     st.caption(f"Sweep {k} of {n} computed" + (" — V_0 = 0, no policy yet: press Step or Play." if k == 0 else ""))
     geom = mdp.grid
-    stands = live_states(mdp)
     ranges = {m: dp_figures.value_range(geom, r.v) for m, r in recs.items()}
     if shared:
         ranges = dict.fromkeys(recs, dp_figures.value_range(geom, *[r.v for r in recs.values()]))
     for col, (m, rec) in zip(st.columns(len(recs)), recs.items()):
         j = min(k, rec.n_sweeps)
-        title = f"{dp_figures.METHOD_NAMES[m]} · sweep {j}"
-        col.plotly_chart(dp_figures.sweep_figure(geom, rec.v[j], rec.pi[j], rec.changed_most(j, stands), title=title,
-                                                 zrange=ranges[m]), key=f"dp-grid-{m}")  # fmt: skip
+        fig = grid_figure(world, rec.beta, rec.gamma, m, j, ranges[m], mdp, rec)
+        col.plotly_chart(fig, key=f"dp-grid-{m}")
         col.caption(sweep_caption(rec, j))
     st.caption("Red outlines: the cells whose V changed most in this sweep (at least half the largest change).")
     left, right = st.columns(2)
@@ -174,7 +183,8 @@ env, beta, gamma, shared, rate, run_id = controls(store)
 try:
     found = learner(run_id) if run_id else None
     mdp = found.mdp if found is not None else model(env)
-    recs = records(found.world if found is not None else env, beta, gamma, mdp)
+    world = found.world if found is not None else env
+    recs = records(world, beta, gamma, mdp)
 except (KeyError, ValueError, StoreError) as exc:
     st.error(f"Cannot solve this world: {plain(str(exc))}")
     st.stop()
@@ -191,4 +201,4 @@ st.session_state["dp-n"] = min(st.session_state["dp-n"], total)
 st.session_state["dp-k"] = min(st.session_state.get("dp-k", 0), st.session_state["dp-n"])
 buttons(total)
 playing = st.session_state.get("dp-play", False)
-st.fragment(run_every=1.0 / rate if playing else None)(view)(mdp, recs, shared, found, total)
+st.fragment(run_every=1.0 / rate if playing else None)(view)(world, mdp, recs, shared, found, total)
