@@ -19,6 +19,7 @@ import numpy as np
 from rlinf.algorithms import AgentState, train_chunk
 from rlinf.blocks import CORES, train_blocks
 from rlinf.config import ALGOS, TrainConfig
+from rlinf.csvtext import csv_rows
 from rlinf.export import EPISODE_COLUMNS, csv_chunks, write_csv
 from rlinf.training import build_world, hyper_of, train
 
@@ -115,10 +116,28 @@ def export_rates(n_seeds: int, episodes: int, workdir: str) -> dict[str, float]:
     }
 
 
-def main(episodes: int = 1000, seeds: int = 128, budget_s: float = 3.0) -> None:
+def sweep_rates(ray_address: str, seeds: int = 16, episodes: int = 1000) -> dict[str, float]:
+    """The default β sweep (7 βs and the q row) over ``seeds`` seeds, locally and as Ray cells:
+    wall time of each (Ray's start-up included when it is started for the call), cells/s, and
+    whether the two tables are identical."""
+    from rlinf.distributed import seed_blocks
+    from rlinf.sweep import DEFAULT_BETAS, beta_sweep
+
+    cells = (len(DEFAULT_BETAS) + 1) * len(seed_blocks(TrainConfig(seeds=seeds)))
+    walls, tables = {}, {}
+    for where, address in (("local", None), ("ray", ray_address)):
+        t0 = time.perf_counter()
+        result = beta_sweep(ENV, DEFAULT_BETAS, seeds=seeds, episodes=episodes, ray_address=address)
+        walls[where] = time.perf_counter() - t0
+        tables[where] = csv_rows(list(result.to_table()), result.to_table())
+    return {"cells": cells, "local_s": walls["local"], "ray_s": walls["ray"], "same": tables["local"] == tables["ray"]}
+
+
+def main(episodes: int = 1000, seeds: int = 128, budget_s: float = 3.0, ray_address: str | None = None) -> None:
     """Print the tables: per algorithm, the 1-core and all-core rates over ``seeds`` seeds, their
     ratio, and the 1-core rate's ratio to the study's loop (q and the hard baselines against the
-    study's q_learning, soft against its soft_q_learning); then the export rates."""
+    study's q_learning, soft against its soft_q_learning); then the export rates; with
+    ``ray_address``, the default sweep locally and on Ray."""
     print(f"rlinf bench on {ENV}: {seeds} seeds x {episodes} episodes, study defaults "
           f"(alpha 0.8, gamma 0.95, eps 0.9->0.1 by 0.001, beta 1), {CORES} cores; {_load()}")  # fmt: skip
     study = {"q": study_rate(False, budget_s), "soft": study_rate(True, budget_s)}
@@ -138,6 +157,12 @@ def main(episodes: int = 1000, seeds: int = 128, budget_s: float = 3.0) -> None:
           f"Parquet {r['parquet_rows']:,.0f} rows/s")  # fmt: skip
     print(f"train --out end to end: {r['end_to_end_steps']:,.0f} steps/s = "
           f"{r['end_to_end_steps'] / r['kernel_steps']:.2f}x the kernel alone (target >= 0.5x); {_load()}")  # fmt: skip
+    if ray_address is not None:
+        w = sweep_rates(ray_address)
+        print(f"sweep of the default betas, 16 seeds x {episodes} episodes = {w['cells']:.0f} cells: "
+              f"locally {w['local_s']:.1f} s ({w['cells'] / w['local_s']:.2f} cells/s), on Ray ({ray_address}) "
+              f"{w['ray_s']:.1f} s ({w['cells'] / w['ray_s']:.2f} cells/s); same table: "
+              f"{'yes' if w['same'] else 'NO'}; {_load()}")  # fmt: skip
 
 
 def _load() -> str:

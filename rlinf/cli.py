@@ -66,6 +66,8 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--episodes", type=int, default=1000, help="episodes per seed (default 1000)")
     bench.add_argument("--seeds", type=int, default=128, help="seeds trained per measurement (default 128)")
     bench.add_argument("--budget", type=float, default=3.0, help="seconds for each study loop (default 3)")
+    bench.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+                       help="also time the default sweep locally and on Ray (a local Ray without ADDRESS)")  # fmt: skip
     bench.set_defaults(handler=_bench)
     return parser
 
@@ -263,7 +265,7 @@ def _write_trace(args: argparse.Namespace, mdp: TabularMDP) -> None:
 def _bench(args: argparse.Namespace) -> int:
     from rlinf.bench import main as bench_main
 
-    bench_main(episodes=args.episodes, seeds=args.seeds, budget_s=args.budget)
+    bench_main(episodes=args.episodes, seeds=args.seeds, budget_s=args.budget, ray_address=args.ray)
     return 0
 
 
