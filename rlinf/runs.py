@@ -316,8 +316,6 @@ class LiveRun:
                 with self._lock:
                     while self._paused and not self._stop and not self._manager.is_idle(self):
                         self._wake.wait(0.5)
-                    if not threading.main_thread().is_alive():  # the process is ending
-                        self._stop = self._interrupted = True
                     if self._stop or run.episodes_done >= target:
                         break
                     if self._manager.is_idle(self):
@@ -354,7 +352,7 @@ class LiveRun:
                 self._publish()
         except Exception as exc:  # a failing run shows its error and takes nothing else down
             with self._lock:
-                if self._interrupted or not threading.main_thread().is_alive():  # the kernel's pool is gone
+                if self._interrupted or _process_ending(exc):  # the chunk left no trace: keep the run
                     self.status = "interrupted"
                 else:
                     self.status, self.error = "error", f"{type(exc).__name__}: {exc}"
@@ -593,6 +591,13 @@ class RunManager:
 
 
 _MANAGERS: weakref.WeakSet[RunManager] = weakref.WeakSet()
+
+
+def _process_ending(exc: Exception) -> bool:
+    """Whether ``exc`` is the kernel's thread pool refusing work: rlinf never shuts it down, the
+    interpreter does as the process ends (before any atexit handler runs). The chunk refused
+    then left no trace in the run's record, so the run is interrupted, not failed."""
+    return isinstance(exc, RuntimeError) and str(exc).startswith("cannot schedule new futures")
 
 
 @atexit.register
