@@ -29,7 +29,8 @@ TITLES = {path: title for entries in MENU.values() for path, title, _ in entries
 
 def page(path: str) -> None:
     """Configure the page at ``path`` (as listed in MENU) and draw the menu in the sidebar."""
-    st.set_page_config(page_title=f"{TITLES[path]} · rlinf", page_icon=":material/explore:", layout="wide")
+    # An emoji favicon is drawn in the browser; a :material/...: one is fetched from fonts.gstatic.com.
+    st.set_page_config(page_title=f"{TITLES[path]} · rlinf", page_icon="🧭", layout="wide")
     keep.restore()
     with st.sidebar.container(key="menu"):
         for section, entries in MENU.items():

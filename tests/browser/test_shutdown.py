@@ -4,16 +4,13 @@ after the restart exactly as if it had never stopped."""
 
 from __future__ import annotations
 
-import os
 import signal
-import subprocess
-import sys
 import time
-import urllib.request
 from pathlib import Path
 
 import numpy as np
 from playwright.sync_api import Page, expect
+from project_server import start_server
 
 from rlinf import library
 from rlinf.config import TrainConfig
@@ -22,29 +19,9 @@ from rlinf.runs import RunManager
 from rlinf.store import RunStore
 from rlinf.training import train
 
-ROOT = Path(__file__).resolve().parents[2]
 # Soft Q at β = 1 wanders up to the step cap: minutes of training, so it is surely mid-run.
 CONFIG = TrainConfig(algo="soft", beta=1.0, episodes=100_000, seeds=2, max_steps=2000)
 RUNS = ("alpha-run", "beta-run")
-
-
-def start_server(db: Path, port: int) -> subprocess.Popen:
-    """`streamlit run app.py` with the project's own config (nothing overridden but the port)."""
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "streamlit", "run", str(ROOT / "app.py"), "--server.headless", "true",
-         "--server.port", str(port)],
-        cwd=ROOT, env={**os.environ, "RLINF_DB": str(db)}, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )  # fmt: skip
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        try:
-            with urllib.request.urlopen(f"http://127.0.0.1:{port}/_stcore/health", timeout=2) as r:
-                if r.status == 200:
-                    return proc
-        except OSError:
-            time.sleep(0.2)
-    proc.kill()
-    raise TimeoutError("streamlit did not become healthy")
 
 
 def wait_until(condition, timeout: float = 60.0) -> None:
