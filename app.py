@@ -19,6 +19,7 @@ from rlinf.export import EPISODE_COLUMNS, Q_COLUMNS, concat, to_csv_text
 from rlinf.labels import ALGO_NAMES, distinct
 from rlinf.mdp import EnvError
 from rlinf.policy import greedy_policy, softmax_policy
+from rlinf.presets import TailStat, preset_tail_stats
 from rlinf.rollout import play
 from rlinf.runs import CapacityError, LiveRun, Snapshot
 from rlinf.store import StoreError
@@ -27,8 +28,8 @@ from ui.keep import keep
 
 SPEEDS = (1, 2, 5, 10, 20, 50, 100, 200, 500, "max")
 # Episodes per second a run may train at ("max": as fast as the machine goes).
-DEFAULT_SPEED = 100
-# Fast enough to finish the study's 1000 episodes in 10 s, slow enough to watch them.
+DEFAULT_SPEED = 50
+# The study's 1000 episodes in 20 s: slow enough to watch them learn, fast enough not to wait.
 PICTURE_LIMIT = 4
 # Runs that get grid pictures by default (the user can pick others).
 PRESETS = {
@@ -275,6 +276,20 @@ def preset_captions(snaps: list[Snapshot], names: dict[str, str]) -> None:
             parts.append(f"{names[s.run_id]}: {tail.mean():.1f} ± {tail.std(ddof=0):.1f}")
         st.caption(f"{name}: {preset['claim']} Its runs here measured, as mean return of the last 100 "
                    f"episodes (mean ± std over seeds): " + "; ".join(parts) + ".")  # fmt: skip
+        if st.button(f"Measure {name} in both modes (30 seeds, about 20 s)", key=f"both-{name}"):
+            st.session_state.setdefault("both-modes", {})[name] = both_modes(name)
+        if stats := st.session_state.get("both-modes", {}).get(name):
+            st.caption(f"{name} over seeds 0–29, mean ± std over seeds of the last-100 mean return, textbook-"
+                       "corrected (random tie-breaking, V(goal) = 0, 10,000-step cap) and as printed (the "
+                       "appendix code: first-index argmax, no terminal masking, no cap): "
+                       + "; ".join(f"{t.label}: {t.mean:.1f} ± {t.std:.1f}" + (f" ({t.capped} episodes capped)" if t.capped else "")
+                                   for t in stats) + ".")  # fmt: skip
+
+
+@st.cache_data(max_entries=len(PRESETS), show_spinner="Training 30 seeds of each agent in both modes…")
+def both_modes(name: str) -> list[TailStat]:
+    """The preset in both modes over 30 seeds: the same for every session, computed once."""
+    return preset_tail_stats(name, seeds=30)
 
 
 # ----------------------------------------------------------------------------------- pictures
@@ -286,8 +301,7 @@ TABLE_PICTURES = {"v": "Q(s, a) table (states × actions)", "visits": "state vis
 def picture_options(snaps: list[Snapshot], names: dict[str, str]) -> dict:
     """Which runs get pictures and how they are drawn; drawn outside the polling fragment."""
     ids = [s.run_id for s in snaps]
-    chosen = st.multiselect("Pictures of", ids, default=ids[:PICTURE_LIMIT], format_func=names.get,
-                            key=f"pic-runs-{'|'.join(ids)}")  # fmt: skip
+    chosen = widgets.pick_runs(st, "Pictures of", ids, names, "pic-runs", limit=PICTURE_LIMIT)
     if len(ids) > len(chosen):
         st.caption(f"Pictures of {len(chosen)} of {len(ids)} runs: add others in 'Pictures of'.")
     grid = all(s.mdp.grid is not None for s in snaps if s.run_id in chosen)
@@ -361,7 +375,14 @@ def tweak_key(run_id: str, name: str) -> str:
 def current_values(live: LiveRun) -> dict:
     snap = live.snapshot()
     return {"beta": snap.hyper.beta, "epsilon": round(snap.hyper.epsilon(snap.episodes_done), 6),
-            "alpha": snap.hyper.alpha, "speed": "max" if live.throttle is None else live.throttle}  # fmt: skip
+            "alpha": snap.hyper.alpha, "speed": speed_value(live.throttle)}  # fmt: skip
+
+
+def speed_value(throttle: float | None) -> int | float | str:
+    """A run's throttle as the speed pickers spell it (50.0 is 50: pickers match by text)."""
+    if throttle is None:
+        return "max"
+    return int(throttle) if float(throttle).is_integer() else throttle
 
 
 def touched(run_id: str) -> set[str]:
@@ -378,7 +399,13 @@ def tweak(lives: list[LiveRun], names: dict[str, str]) -> None:
         if name not in edited:
             st.session_state[tweak_key(live.run_id, name)] = now[name]
     speeds = SPEEDS if now["speed"] in SPEEDS else tuple(sorted({*SPEEDS[:-1], now["speed"]})) + ("max",)
-    mark = lambda name: lambda: edited.add(name)  # noqa: E731
+    def mark(name: str):
+        def touch() -> None:
+            edited.add(name)
+            st.session_state.pop("tweak-result", None)  # an older result no longer describes the form
+
+        return touch
+
     c1, c2, c3, c4 = st.columns(4)
     c1.number_input("β", key=tweak_key(live.run_id, "beta"), format="%g", step=1.0, on_change=mark("beta"),
                     disabled=not snap.config.uses_beta, help=f"Allowed: {RANGES['beta']}")  # fmt: skip
@@ -389,7 +416,7 @@ def tweak(lives: list[LiveRun], names: dict[str, str]) -> None:
     c4.select_slider("Speed (episodes/s)", speeds, key=tweak_key(live.run_id, "speed"), on_change=mark("speed"))
     st.button("Apply to the running run", key="tweak-apply", on_click=apply_tweak, args=(live.run_id,),
               disabled=not edited)  # fmt: skip
-    if message := st.session_state.pop("tweak-result", None):
+    if message := st.session_state.get("tweak-result"):
         (st.success if message[0] == "ok" else st.error)(message[1])
 
 
@@ -417,10 +444,9 @@ def apply_tweak(run_id: str) -> None:
 
 
 def pick(items: list, key: str, names: dict[str, str], where=st):
-    """A selectbox over runs (or snapshots) by id: widget values must be plain, copyable data."""
+    """A run (or snapshot) chosen by id and shown by its current label."""
     by_id = {item.run_id: item for item in items}
-    chosen = where.selectbox("Run", list(by_id), format_func=lambda i: names.get(i, i), key=key)
-    return by_id[chosen]
+    return by_id[widgets.pick_run(where, "Run", list(by_id), names, key)]
 
 
 # ----------------------------------------------------------------------------------- world, watch, exact
@@ -494,17 +520,15 @@ def exact_check(snaps: list[Snapshot], names: dict[str, str]) -> None:
                f"(mean Q over seeds): {fmt(ev_learned.expected_return)} in {fmt(ev_learned.expected_length)} steps. "
                f"Largest |V_learned − V_exact| = {gap:.2f} (reward units).")  # fmt: skip
     zr = figures.shared_range([learned, exact], "v")
-    c1, c2 = st.columns(2)
-    c1.plotly_chart(figures.value_figure(snap.mdp, learned, title="learned", zrange=zr), key="exact-learned", width="content")
-    c2.plotly_chart(figures.value_figure(snap.mdp, exact, title=f"exact ({method})", zrange=zr), key="exact-exact", width="content")
+    for pic, title, key in ((learned, "learned (mean Q over seeds)", "exact-learned"), (exact, f"exact ({method})", "exact-exact")):
+        st.plotly_chart(figures.value_figure(snap.mdp, pic, title=title, zrange=zr), key=key, width="content")
 
 
 # ----------------------------------------------------------------------------------- export
 def export(lives: list[LiveRun], names: dict[str, str]) -> None:
     """Episodes and Q-table CSVs of the chosen runs (all on screen by default, new ones join)."""
     by_id = {r.run_id: r for r in lives}
-    ids = st.multiselect("Runs", list(by_id), default=list(by_id), format_func=names.get,
-                         key=f"export-runs-{'|'.join(by_id)}")  # fmt: skip
+    ids = widgets.pick_runs(st, "Runs", list(by_id), names, "export-runs")
     chosen = [by_id[i] for i in ids]
     c1, c2 = st.columns(2)
     c1.download_button("Download episodes CSV", data=lambda: episodes_csv(chosen), file_name="episodes.csv",

@@ -111,7 +111,7 @@ def test_start_tick_stream_stop_download(app: AppTest):
 
 def tweak(at: AppTest, run_id: str, **values) -> None:
     """Edit only the given fields of the tweak panel and press Apply."""
-    at.selectbox(key="tweak-run").set_value(run_id).run()
+    next(w for w in at.selectbox if (w.key or "").startswith("tweak-run-")).set_value(run_id).run()
     for name, value in values.items():
         widget(at, f"tweak-{name}-{run_id}").set_value(value)
     at.run()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+
 import streamlit as st
 
 from rlinf import labels
@@ -40,3 +42,35 @@ def curve_options(key: str) -> CurveOptions:
     band = c3.selectbox("Band over seeds", tuple(BAND_LABELS), key=keep(f"{key}-band", "ci95"), format_func=BAND_LABELS.get)
     x_axis = c4.selectbox("x axis", ("episodes", "steps"), key=keep(f"{key}-x", "episodes"))
     return CurveOptions(smoothing=smoothing, ema_weight=weight, window=int(window), band=band, x_axis=x_axis)
+
+
+def _signature(ids: list[str], names: dict[str, str]) -> str:
+    """Streamlit identifies a picker's options by their displayed text: a picker is keyed by
+    the texts it shows, so a run whose label changes (a tweak) never leaves a stale choice."""
+    return hashlib.sha1("\x1f".join(names.get(i, i) for i in ids).encode()).hexdigest()[:10]
+
+
+def pick_run(where, label: str, ids: list[str], names: dict[str, str], key: str) -> str:
+    """One run by id, shown by its current label; the choice survives label changes."""
+    chosen = st.session_state.get(f"{key}-chosen")
+    index = ids.index(chosen) if chosen in ids else 0
+    value = where.selectbox(label, ids, index=index, format_func=lambda i: names.get(i, i),
+                            key=f"{key}-{_signature(ids, names)}")  # fmt: skip
+    st.session_state[f"{key}-chosen"] = value
+    return value
+
+
+def pick_runs(where, label: str, ids: list[str], names: dict[str, str], key: str, limit: int | None = None) -> list[str]:
+    """Several runs by id: what the user chose stays chosen, runs new on screen join (up to
+    ``limit`` chosen by default), runs gone from screen leave."""
+    before = st.session_state.get(f"{key}-chosen")
+    seen = st.session_state.get(f"{key}-seen", [])
+    if before is None:
+        default = ids[:limit]
+    else:
+        default = [i for i in ids if i in before or i not in seen]
+        default = default[: max(limit or len(default), len([i for i in default if i in before]))]
+    value = where.multiselect(label, ids, default=default, format_func=lambda i: names.get(i, i),
+                              key=f"{key}-{_signature(ids, names)}-{_signature(default, names)}")  # fmt: skip
+    st.session_state[f"{key}-chosen"], st.session_state[f"{key}-seen"] = value, list(ids)
+    return value

@@ -1,12 +1,19 @@
-"""The main page in a real browser: start a throttled training, watch the reward chart grow,
-stop, download the episodes CSV and check it against what the page says."""
+"""The Train page in a real browser: what it shows must be what happened.
+
+Default settings stream visibly; a tweak of β alone changes β alone in the exported CSV; a typed
+value out of range is refused in one line; pictures have readable cells; run controls fit one
+row on a phone.
+"""
 
 from __future__ import annotations
 
+import csv
 import re
 import time
 
 from playwright.sync_api import Page, expect
+
+expect.set_options(timeout=20_000)  # a loaded 2-core machine redraws slowly
 
 from rlinf.export import EPISODE_COLUMNS
 
@@ -20,11 +27,56 @@ def curve_points(page: Page) -> int:
     )
 
 
-def test_train_stream_stop_download(server, page: Page, tmp_path):
+def button(page: Page, key_prefix: str):
+    """Streamlit buttons by key (the run controls are icons, named by their tooltips)."""
+    return page.locator(f"[class*='st-key-{key_prefix}'] button").filter(visible=True)
+
+
+def stop_all(page: Page) -> None:
+    """Press every enabled Stop, re-reading the page after each click (it redraws)."""
+    for _ in range(10):
+        enabled = [b for b in button(page, "stop-").all() if b.is_visible() and b.is_enabled()]
+        if not enabled:
+            return
+        enabled[0].click()
+        page.wait_for_timeout(700)
+
+
+def field(page: Page, label: str, value: str) -> None:
+    box = page.get_by_label(label, exact=True)
+    box.fill(value)
+    box.press("Enter")
+    page.wait_for_timeout(400)
+
+
+def no_exception(page: Page) -> None:
+    assert page.locator("[data-testid='stException']").count() == 0
+
+
+def download(page: Page, tmp_path, name: str = "Download episodes CSV") -> list[dict]:
+    try:
+        page.get_by_role("button", name=name).wait_for(timeout=15_000)
+    except Exception:
+        page.screenshot(path="/tmp/shots/fail.png", full_page=True)
+        raise
+    with page.expect_download() as info:
+        page.get_by_role("button", name=name).click()
+    path = tmp_path / "episodes.csv"
+    info.value.save_as(path)
+    with path.open() as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0])[: len(EPISODE_COLUMNS)] == list(EPISODE_COLUMNS)
+    return rows
+
+
+def test_default_runs_stream_visibly_then_stop_and_download(server, page: Page, tmp_path):
+    page.set_viewport_size({"width": 1400, "height": 1000})
     page.goto(server.url)
-    expect(page.get_by_text("New runs")).to_be_visible()
-    page.get_by_text("throttled").click()
-    page.get_by_role("button", name="Start").click()
+    start = page.get_by_role("button", name=re.compile("Start"))
+    expect(start).to_be_visible()
+    box = start.bounding_box()
+    assert box["y"] + box["height"] <= 1000, box  # Start is in view without scrolling
+    start.click()
     expect(page.get_by_text(re.compile(r"running · episode \d+/1000")).first).to_be_visible()
 
     seen = []
@@ -34,20 +86,94 @@ def test_train_stream_stop_download(server, page: Page, tmp_path):
         time.sleep(0.7)
     growth = sorted({p for p in seen if p > 0})
     assert len(growth) >= 3, f"the reward chart did not update twice after first drawing: {seen}"
+    assert page.get_by_text(re.compile(r"running · episode \d+/1000")).count() >= 1  # still streaming
 
-    for button in page.get_by_role("button", name="Stop").all():
-        if button.is_enabled():
-            button.click()
-    expect(page.get_by_text(re.compile(r"stopped · episode \d+/1000")).first).to_be_visible()
+    stop_all(page)
+    expect(page.get_by_text(re.compile(r"(stopped|done) · episode \d+/1000"))).to_have_count(2)
     time.sleep(1.5)
     shown = re.findall(r"(?:stopped|done) · episode (\d+)/1000", page.content())
-    assert len(shown) == 2, shown  # Q-learning and soft Q, the page's default pair
-    done = sum(int(n) for n in shown)
+    rows = download(page, tmp_path)
+    assert len(rows) == 5 * sum(int(n) for n in shown)  # 5 seeds per run (the page's default)
+    no_exception(page)
 
-    with page.expect_download() as info:
-        page.get_by_role("button", name="Download episodes CSV").click()
-    path = tmp_path / "episodes.csv"
-    info.value.save_as(path)
-    lines = path.read_text().splitlines()
-    assert lines[0].split(",")[: len(EPISODE_COLUMNS)] == list(EPISODE_COLUMNS)
-    assert len(lines) - 1 == 5 * done  # 5 seeds per run (the page's default)
+
+def test_a_beta_tweak_changes_beta_alone_in_the_exported_csv(server, page: Page, tmp_path):
+    page.goto(server.url)
+    page.get_by_role("button", name="Remove Q-learning").click()  # soft Q alone
+    field(page, "Seeds", "1")
+    field(page, "Episodes", "100000")
+    page.get_by_role("button", name=re.compile("Start")).click()
+    expect(page.get_by_text(re.compile(r"running · episode \d+/100000"))).to_have_count(1)
+    page.get_by_text("Tweak a running run").click()
+    time.sleep(2.0)  # ε has decayed from 0.9 by now
+    field(page, "β", "10")
+    page.get_by_role("button", name="Apply to the running run").click()
+    expect(page.get_by_text(re.compile(r"Applied beta → 10"))).to_be_visible()
+    expect(page.get_by_text(re.compile(r"Soft Q-learning β 1→10")).first).to_be_visible()
+    time.sleep(1.0)
+    stop_all(page)
+    expect(page.get_by_text(re.compile(r"stopped · episode \d+/100000"))).to_be_visible()
+    time.sleep(1.0)
+
+    rows = download(page, tmp_path)
+    episode = [int(r["episode"]) for r in rows]
+    beta = [float(r["beta"]) for r in rows]
+    changed = [e for e, b, b_next in zip(episode, beta, beta[1:]) if b != b_next]
+    assert len(changed) == 1 and beta[0] == 1.0 and beta[-1] == 10.0, changed
+    for r in rows:  # ε followed its schedule throughout and α never moved
+        assert float(r["epsilon"]) == max(0.9 - int(r["episode"]) * 0.001, 0.1)
+        assert float(r["alpha"]) == 0.8
+    no_exception(page)
+
+
+def test_values_out_of_range_are_refused_in_one_line(server, page: Page):
+    page.goto(server.url)
+    field(page, "β for soft Q", "1e6")
+    page.get_by_role("button", name=re.compile("Start")).click()
+    expect(page.get_by_text("beta must be in [0.001, 10000], got 1e+06")).to_be_visible()
+    field(page, "β for soft Q", "1")
+    field(page, "Seeds", "1001")
+    expect(page.get_by_label("Seeds", exact=True)).to_have_value("1001")  # what was typed stays
+    page.get_by_role("button", name=re.compile("Start")).click()
+    expect(page.get_by_text("seeds must be in 1..1,000, got 1001")).to_be_visible()
+    expect(page.get_by_text("No runs yet")).to_be_visible()
+    no_exception(page)
+
+
+def test_pictures_have_readable_cells_in_every_mode(server, page: Page, tmp_path):
+    page.set_viewport_size({"width": 1400, "height": 1000})
+    page.goto(server.url)
+    page.get_by_role("slider").press("End")  # speed: max
+    page.get_by_role("button", name=re.compile("Run Fig. 3.4")).click()
+    expect(page.get_by_text(re.compile(r"done · episode 1000/1000"))).to_have_count(2, timeout=60_000)
+    for mode in ("V(s) and π(a|s) arrows", "Q(s, a) triangles", "state visits"):
+        page.get_by_text(mode, exact=True).click()
+        page.wait_for_timeout(2500)
+        cells = page.evaluate(
+            """() => [...document.querySelectorAll('.js-plotly-plot')]
+                 .filter(el => el._fullLayout && el._fullLayout.yaxis.autorange === false
+                               && el._fullLayout.yaxis.range[0] > el._fullLayout.yaxis.range[1])
+                 .map(el => el._fullLayout.xaxis._length / (el._fullLayout.xaxis.range[1] - el._fullLayout.xaxis.range[0]))"""
+        )
+        assert len(cells) >= 2 and min(cells) >= 45, (mode, cells)  # both runs, cells ≥ 45 px
+        page.screenshot(path=tmp_path / f"{mode[:5]}.png")
+    no_exception(page)
+
+
+def test_on_a_phone_run_controls_fit_one_row_and_charts_the_width(server, page: Page):
+    page.set_viewport_size({"width": 390, "height": 844})
+    page.goto(server.url)
+    page.get_by_role("button", name=re.compile("Start")).click()
+    expect(page.get_by_text(re.compile(r"running · episode \d+/1000")).first).to_be_visible()
+    controls = [button(page, f"{kind}-").first for kind in ("pause", "stop", "remove")]
+    controls[0].scroll_into_view_if_needed()
+    tops = [round(c.bounding_box()["y"]) for c in controls]
+    assert len(set(tops)) == 1, tops  # pause, stop and remove side by side
+    width = page.evaluate("() => document.querySelector('.js-plotly-plot')._fullLayout.width")
+    assert width >= 0.8 * 390 - 40, width
+    legend_share = page.evaluate(
+        """() => { const l = document.querySelector('.js-plotly-plot')._fullLayout;
+                   return l.legend.orientation === 'h' ? 0 : 1; }"""
+    )
+    assert legend_share == 0  # the legend sits under the chart, not beside it
+    no_exception(page)
