@@ -6,6 +6,7 @@ Layout only: training lives in rlinf.runs, figures in rlinf.figures, labels in r
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 import numpy as np
@@ -30,6 +31,10 @@ SPEEDS = (1, 2, 5, 10, 20, 50, 100, 200, 500, "max")
 # Episodes per second a run may train at ("max": as fast as the machine goes).
 DEFAULT_SPEED = 50
 # The study's 1000 episodes in 20 s: slow enough to watch them learn, fast enough not to wait.
+FIRST_CHUNK_WAIT_S = 0.6
+# After Start, how long the page waits for the runs' first episodes before drawing.
+BRISK_S = 5.0
+# For this long after a Start the curves refresh twice a second, then once a second.
 PICTURE_LIMIT = 4
 # Runs that get grid pictures by default (the user can pick others).
 PRESETS = {
@@ -142,6 +147,26 @@ def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None,
     if preset is not None:
         st.session_state.setdefault("preset_runs", {}).update({run_id: preset for run_id in started})
     state.set_session_run_ids(ids + started)
+    st.session_state["started_at"] = time.monotonic()
+    first_chunks(started)
+
+
+def first_chunks(run_ids: list[str], wait_s: float = FIRST_CHUNK_WAIT_S) -> None:
+    """Wait a moment for the new runs' first episodes, so this very page run draws a curve."""
+    mgr, deadline = state.manager(), time.monotonic() + wait_s
+    while time.monotonic() < deadline:
+        snaps = [r.snapshot() for r in (mgr.get(i) for i in run_ids) if r is not None]
+        if all(s.episodes_done > 0 or s.status not in ("running", "paused") for s in snaps):
+            return
+        time.sleep(0.02)
+
+
+def refresh_every(active: bool) -> float | None:
+    """The live view's polling interval: none when nothing trains, brisk just after a Start."""
+    if not active:
+        return None
+    young = time.monotonic() - st.session_state.get("started_at", 0.0) < BRISK_S
+    return 0.5 if young else 1.0
 
 
 # ----------------------------------------------------------------------------------- run table
@@ -562,7 +587,7 @@ active = any(r.status in ("running", "paused") for r in lives)
 st.session_state["polling"] = active
 with st.expander("Curve options", expanded=False), guard.section("Curve options"):
     st.session_state["curve-opts"] = curve_options()
-st.fragment(run_every=1.0 if active else None)(live_view)()
+st.fragment(run_every=refresh_every(active))(live_view)()
 if lives:
     snaps = [r.snapshot() for r in lives]
     names = labelled(snaps)
@@ -572,12 +597,14 @@ if lives:
     c1, c2 = st.columns([5, 1])
     c2.button("Remove all", key="remove-all", on_click=remove, args=([r.run_id for r in lives],),
               icon=":material/delete_sweep:", help="Stop and remove every run of this page")  # fmt: skip
-    sections = [("Tweak a running run (β, ε, α, speed)", lambda: tweak(lives, names)),
-                ("Edit the world while it learns", lambda: edit_world(lives, names)),
-                ("Watch the agent", lambda: watch(snaps, names)),
-                ("Check against the exact solution", lambda: exact_check(snaps, names))]  # fmt: skip
-    for title, draw in sections:
-        with st.expander(title), guard.section(title):
-            draw()
+    sections = [("tweak", "Tweak a running run (β, ε, α, speed)", lambda: tweak(lives, names)),
+                ("edit", "Edit the world while it learns", lambda: edit_world(lives, names)),
+                ("watch", "Watch the agent", lambda: watch(snaps, names)),
+                ("exact", "Check against the exact solution", lambda: exact_check(snaps, names))]  # fmt: skip
+    for key, title, draw in sections:  # lazy: a closed section costs the page nothing
+        section = st.expander(title, key=f"open-{key}", on_change="rerun")
+        with section, guard.section(title):
+            if section.open:
+                draw()
     with st.expander("Export CSV", expanded=True), guard.section("Export"):
         export(lives, names)

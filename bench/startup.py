@@ -1,14 +1,17 @@
-"""How soon the dashboard is usable: server start -> /_stcore/health, and health -> the Train
-page interactive (its Start button visible and enabled) in Debian's chromium.
+"""How soon the dashboard is usable: server start -> /_stcore/health, health -> the Train page
+interactive (its Start button visible and enabled), and Start -> a moving reward curve (drawn,
+then redrawn with more episodes) with the page's default settings, in Debian's chromium.
 
     .venv/bin/python bench/startup.py
 
 Runs with an empty numba cache (NUMBA_CACHE_DIR in a temp dir), as on a fresh checkout, and
-again with the cache warm. Target: interactive within 3 s of the server being up.
+again with the cache warm. Targets: interactive within 3 s of the server being up; a moving
+curve within 3 s of the first Start.
 """
 
 from __future__ import annotations
 
+import re
 import sys
 import tempfile
 import time
@@ -22,8 +25,14 @@ from playwright.sync_api import sync_playwright  # noqa: E402
 from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, Server  # noqa: E402
 
 
-def measure(browser, cache_dir: str) -> tuple[float, float, float]:
-    """(seconds to healthy, seconds from healthy to interactive, seconds to first trained chunk)."""
+POINTS_JS = """() => { const el = document.querySelector('.js-plotly-plot');
+    if (!el || !el._fullData) return 0;
+    return Math.max(0, ...el._fullData.map(t => (t.x || []).length)); }"""
+
+
+def measure(browser, cache_dir: str) -> tuple[float, float, float, float]:
+    """Seconds to healthy, from healthy to interactive, from Start to the first curve, and from
+    Start to that curve having moved (redrawn with more points)."""
     tmp = Path(tempfile.mkdtemp())
     server = Server(tmp / "runs.sqlite", env={"NUMBA_CACHE_DIR": cache_dir})
     t0 = time.perf_counter()
@@ -32,21 +41,21 @@ def measure(browser, cache_dir: str) -> tuple[float, float, float]:
     try:
         page = browser.new_page()
         page.goto(server.url)
-        start = page.get_by_role("button", name="Start")
+        start = page.get_by_role("button", name=re.compile("Start"))
         start.wait_for(state="visible", timeout=60_000)
         while not start.is_enabled():
             time.sleep(0.02)
         interactive = time.perf_counter()
         start.click()
-        page.get_by_text("episode").first.wait_for(timeout=120_000)
-        page.wait_for_function(
-            "() => /episode [1-9]\\d*\\//.test(document.body.innerText)", timeout=120_000
-        )
-        trained = time.perf_counter()
+        page.wait_for_function(f"() => ({POINTS_JS})() > 0", timeout=120_000, polling=50)
+        drawn = time.perf_counter()
+        first = page.evaluate(POINTS_JS)
+        page.wait_for_function(f"() => ({POINTS_JS})() > {first}", timeout=120_000, polling=50)
+        moving = time.perf_counter()
         page.close()
     finally:
         server.stop()
-    return healthy - t0, interactive - healthy, trained - interactive
+    return healthy - t0, interactive - healthy, drawn - interactive, moving - interactive
 
 
 def main() -> None:
@@ -54,9 +63,10 @@ def main() -> None:
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         for label in ("cold numba cache", "warm numba cache"):
-            up, ready, first = measure(browser, cache)
+            up, ready, drawn, moving = measure(browser, cache)
             print(f"{label}: server healthy after {up:.2f} s; page interactive {ready:.2f} s later "
-                  f"(target < 3 s); first episodes shown {first:.2f} s after Start")  # fmt: skip
+                  f"(target < 3 s); after Start the curve is drawn in {drawn:.2f} s and moving in "
+                  f"{moving:.2f} s (target < 3 s)")  # fmt: skip
         browser.close()
 
 

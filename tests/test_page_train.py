@@ -111,6 +111,8 @@ def test_start_tick_stream_stop_download(app: AppTest):
 
 def tweak(at: AppTest, run_id: str, **values) -> None:
     """Edit only the given fields of the tweak panel and press Apply."""
+    at.session_state["open-tweak"] = True  # the section is lazy: open it
+    at.run()
     next(w for w in at.selectbox if (w.key or "").startswith("tweak-run-")).set_value(run_id).run()
     for name, value in values.items():
         widget(at, f"tweak-{name}-{run_id}").set_value(value)
@@ -236,6 +238,9 @@ def test_an_interrupted_run_in_the_url_is_offered_to_continue(db: Path):
 def test_the_hard_exact_check_names_no_beta(app: AppTest):
     start(app, algos=["q"], episodes=50, speed="max")
     wait_until(app, lambda: progress_texts(app) and progress_texts(app)[0].startswith("done"))
+    assert not any(c.value.startswith("Exact") for c in app.caption)  # closed sections do no work
+    app.session_state["open-exact"] = True
+    app.run()
     exact = next(c.value for c in app.caption if c.value.startswith("Exact hard solution"))
     assert "β" not in exact.split(":")[0] and "γ = 0.95" in exact
 
