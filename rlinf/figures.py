@@ -218,18 +218,21 @@ def episode_animation(mdp: TabularMDP, base: go.Figure, states: Sequence[int], *
     fig.add_trace(go.Scatter(x=[cols_[0]], y=[rows[0]], mode="markers", name="agent",
                              marker=dict(size=22, color="orange", line=dict(color="black", width=2))))  # fmt: skip
     agent = len(fig.data) - 1
+    # plotly.js blanks a heatmap during an animated transition: frames redraw with no transition
+    # and carry the V heatmap (trace 0) beside the agent, so the agent walks over its V picture.
+    heat = fig.data[0]
     fig.frames = [
-        go.Frame(data=[go.Scatter(x=[c], y=[r])], traces=[agent], name=str(t))
+        go.Frame(data=[heat, go.Scatter(x=[c], y=[r])], traces=[0, agent], name=str(t))
         for t, (r, c) in enumerate(zip(rows, cols_))
     ]
-    steps = [dict(method="animate", label=str(t), args=[[str(t)], dict(mode="immediate", frame=dict(duration=0, redraw=False))])
+    steps = [dict(method="animate", label=str(t), args=[[str(t)], dict(mode="immediate", frame=dict(duration=0, redraw=True), transition=dict(duration=0))])
              for t in range(len(states))]  # fmt: skip
     fig.update_layout(
         title=title,
         updatemenus=[dict(type="buttons", showactive=False, x=0, y=-0.12, xanchor="left", buttons=[
             dict(label="▶ play", method="animate",
-                 args=[None, dict(frame=dict(duration=250, redraw=False), fromcurrent=True)]),
-            dict(label="⏸", method="animate", args=[[None], dict(mode="immediate", frame=dict(duration=0))]),
+                 args=[None, dict(frame=dict(duration=250, redraw=True), transition=dict(duration=0), fromcurrent=True)]),
+            dict(label="pause", method="animate", args=[[None], dict(mode="immediate", frame=dict(duration=0))]),
         ])],
         sliders=[dict(steps=steps, x=0.12, len=0.88, y=-0.05, currentvalue=dict(prefix="step "))],
     )  # fmt: skip

@@ -277,3 +277,18 @@ def test_lines_draw_bands_and_reference_levels_on_a_log_axis():
     ref = fig.data[-1]
     assert ref.name == "hard Q" and list(ref.y) == [-13.0, -13.0]
     assert list(ref.x) == pytest.approx([beta[0], beta[-1]])
+
+
+def test_the_watched_agent_walks_over_its_value_picture():
+    """Seen in chromium: an animated transition blanked the V heatmap while the agent moved."""
+    from rlinf.figures import agent_picture, episode_animation, value_figure
+
+    mdp = compile_env(gym.make("CliffWalking-v1"))
+    q = np.zeros((48, 4))
+    pic = agent_picture(mdp, q, np.zeros(48), soft=False, beta=1.0)
+    fig = episode_animation(mdp, value_figure(mdp, pic, title=""), [36, 24, 25], title="t")
+    assert [f.traces for f in fig.frames] == [(0, len(fig.data) - 1)] * 3
+    assert all(f.data[0].type == "heatmap" for f in fig.frames)
+    play = fig.layout.updatemenus[0].buttons[0].args[1]
+    assert play["transition"]["duration"] == 0 and play["frame"]["redraw"] is True
+    assert all(step.args[1]["transition"]["duration"] == 0 for step in fig.layout.sliders[0].steps)
