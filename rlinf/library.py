@@ -44,6 +44,8 @@ from rlinf.training import Run, build_world, hyper_of, q_table, train
 CONTINUABLE = ("interrupted", "stopped", "error")
 """Statuses a stored run can be continued from (an ``error`` run, e.g. a locked store or a full
 disk, still has a consistent last chunk; :func:`restore_run` checks that it does)."""
+MAX_IMPORT_RUNS = 1000
+"""Most runs one import may hold (each costs a few queries and a little memory)."""
 OVERLAY_POINTS = 2000
 """Most episodes per seed an overlay reads; longer runs are read as means over bins."""
 TWEAK_FIELDS = {"alpha": ("alpha",), "beta": ("beta",), "epsilon": ("eps_start", "eps_end")}
@@ -291,11 +293,15 @@ def import_csv(store: RunStore, data: bytes | str | os.PathLike | BinaryIO, *,
         runs: dict[str, tuple[str, str]] = {}
         for first, batch in episode_batches(data, max_bytes=max_bytes):
             _check_values(batch, first)
-            ids = batch["run_id"]
-            for run_id in dict.fromkeys(ids.tolist()):
-                where = np.flatnonzero(ids == run_id)
-                rows = {k: v[where] for k, v in batch.items()}
+            names, first_at, inverse = np.unique(batch["run_id"], return_index=True, return_inverse=True)
+            order = np.argsort(inverse, kind="stable")
+            groups = np.split(order, np.cumsum(np.bincount(inverse, minlength=len(names)))[:-1])
+            for k in np.argsort(first_at):  # runs in the order the file first names them
+                where, run_id = groups[k], names[k]
+                rows = {name: v[where] for name, v in batch.items()}
                 if run_id not in runs:
+                    if len(runs) == MAX_IMPORT_RUNS:
+                        raise CsvError(f"the file holds more than {MAX_IMPORT_RUNS:,} runs: import it in parts")
                     runs[run_id] = _new_import(imp, run_id, rows)
                 for j, name in enumerate(("env", "algo")):
                     others = set(rows[name].tolist()) - {runs[run_id][j]}

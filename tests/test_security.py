@@ -317,3 +317,12 @@ def test_train_out_is_written_a_block_of_seeds_at_a_time() -> None:
     blocks = list(cli._seed_blocks(run, rows=80))  # two seeds a block
     assert [len(b["seed"]) for b in blocks] == [80, 80, 40]
     assert "".join(csv_chunks(EPISODE_COLUMNS, blocks)) == to_csv_text(EPISODE_COLUMNS, run.episode_table())
+
+
+def test_an_import_of_too_many_runs_is_refused_quickly(store: RunStore) -> None:
+    text = _exported(store)
+    header, first = text.splitlines()[:2]
+    rows = [first.replace("good,", f"r{i},", 1) for i in range(library.MAX_IMPORT_RUNS + 1)]
+    with pytest.raises(CsvError, match="more than 1,000 runs"):
+        library.import_csv(store, ("\n".join([header, *rows]) + "\n").encode())
+    assert [r.run_id for r in store.list_runs()] == ["good"]
