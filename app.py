@@ -591,7 +591,7 @@ st.fragment(run_every=refresh_every(active))(live_view)()
 if lives:
     snaps = [r.snapshot() for r in lives]
     names = labelled(snaps)
-    with st.container(border=True), guard.section("The pictures"):
+    with st.container(border=True, key="pictures"), guard.section("The pictures"):
         st.session_state["pic-opts"] = picture_options(snaps, names)
         st.fragment(run_every=3.0 if active else None)(pictures)()
     c1, c2 = st.columns([5, 1])
