@@ -16,7 +16,14 @@ import pytest
 from rlinf import cli, library
 from rlinf.cli import main
 from rlinf.config import TrainConfig
-from rlinf.export import EPISODE_COLUMNS, MAX_LINE_BYTES, CsvError, csv_chunks, episode_batches, to_csv_text
+from rlinf.export import (
+    EPISODE_COLUMNS,
+    MAX_LINE_BYTES,
+    CsvError,
+    csv_chunks,
+    episode_batches,
+    to_csv_text,
+)
 from rlinf.ids import MAX_RUN_ID, IdError, check_run_id, is_run_id
 from rlinf.runs import CapacityError, NotOwnerError, RunManager
 from rlinf.store import RunStore, StoreError
