@@ -62,7 +62,7 @@ def child(what: str, db: str, work: str, seeds: int, episodes: int) -> None:
         library.export_runs(store, [BIG_RUN], work_dir / "export.csv")
         note = f"{(work_dir / 'export.csv').stat().st_size / 2**20:.0f} MiB written"
     elif what == "overlay":
-        stride = library.overlay_stride([big.episodes_done])
+        stride = library.overlay_stride([(big.episodes_done, int(big.config["seeds"]))])
         history = library.overlay_history(store, BIG_RUN, stride)
         note = f"{history.n_seeds} seeds x {history.n} points (bins of {stride} episodes)"
     elif what == "download":

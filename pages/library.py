@@ -104,7 +104,7 @@ def overlay(store: RunStore, chosen: list[RunRecord]) -> None:
                       format_func=lambda m: figures.METRICS[m][1])  # fmt: skip
     with st.expander("Curve options"):
         opts = replace(widgets.curve_options("lib"), metric=metric)
-    stride = library.overlay_stride([r.episodes_done for r in chosen])
+    stride = library.overlay_stride([(r.episodes_done, int(r.config["seeds"])) for r in chosen])
     sources = [(name_of(r), stored_history(store, str(store.path), r.run_id, r.updated.timestamp(), stride))
                for r in chosen]  # fmt: skip
     if all(h.n == 0 for _, h in sources):

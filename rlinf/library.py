@@ -48,6 +48,8 @@ MAX_IMPORT_RUNS = 1000
 """Most runs one import may hold (each costs a few queries and a little memory)."""
 OVERLAY_POINTS = 2000
 """Most episodes per seed an overlay reads; longer runs are read as means over bins."""
+OVERLAY_ROWS = 200_000
+"""Most values (seeds x points) an overlay reads per run: many seeds mean fewer points."""
 TWEAK_FIELDS = {"alpha": ("alpha",), "beta": ("beta",), "epsilon": ("eps_start", "eps_end")}
 """Stored parameter events and the Hyper fields they set (ε: constant from then on)."""
 SORT_KEYS = ("created", "label", "env", "algo", "beta", "episodes_done", "status")
@@ -196,10 +198,13 @@ def load_histories(store: RunStore, run_ids: Sequence[str]) -> dict[str, History
     return {run_id: found.get(run_id) or History(int(r.config["seeds"]), 1) for run_id, r in records.items()}
 
 
-def overlay_stride(episodes_done: Sequence[int], max_points: int = OVERLAY_POINTS) -> int:
-    """Episodes per point so that the longest of these runs has at most ``max_points`` points
-    (one stride for all of them, so they share an x axis)."""
-    return max(1, math.ceil(max(episodes_done, default=0) / max_points))
+def overlay_stride(sizes: Sequence[tuple[int, int]], max_points: int = OVERLAY_POINTS,
+                   max_rows: int = OVERLAY_ROWS) -> int:  # fmt: skip
+    """Episodes per point for runs of these (episodes done, seeds): each gets at most
+    ``max_points`` points per seed and ``max_rows`` values in all (one stride for all of them,
+    so they share an x axis)."""
+    strides = [math.ceil(done / max(1, min(max_points, max_rows // max(1, seeds)))) for done, seeds in sizes]
+    return max([1, *strides])
 
 
 def overlay_history(store: RunStore, run_id: str, stride: int = 1) -> History:

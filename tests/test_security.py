@@ -176,13 +176,15 @@ def test_overlay_reads_bin_means_not_rows(store: RunStore) -> None:
     config = TrainConfig(episodes=95, seeds=3)
     library.train_and_save(config, store, "long")
     full = library.load_histories(store, ["long"])["long"]
-    stride = library.overlay_stride([95, 40], max_points=10)
+    stride = library.overlay_stride([(95, 3), (40, 1)], max_points=10)
     history = library.overlay_history(store, "long", stride)
     assert stride == 10 and history.n == 9  # whole bins of 10 episodes only
     reference = full.returns[:, :90].reshape(3, 9, 10).mean(axis=2)  # numpy, bin by bin
     np.testing.assert_allclose(history.returns[:, : history.n], reference)
     np.testing.assert_allclose(history.epsilon[:9], full.epsilon[:90].reshape(9, 10).mean(axis=1))
-    assert library.overlay_stride([95], max_points=1000) == 1
+    assert library.overlay_stride([(95, 3)], max_points=1000) == 1
+    assert library.overlay_stride([(2000, 1000)]) == 10  # 1,000 seeds: 200 points each, 200,000 values
+    assert library.overlay_stride([]) == 1
     same = library.overlay_history(store, "long", 1)
     assert np.array_equal(same.returns[:, : same.n], full.returns[:, : full.n])
 
