@@ -91,7 +91,7 @@ def selection(shown: list[dict], records: dict[str, RunRecord]) -> list[str]:
                           placeholder="pick runs to compare, export, rename, delete or continue")  # fmt: skip
 
 
-@st.cache_resource(max_entries=64, show_spinner=False)
+@st.cache_resource(max_entries=16, show_spinner=False)  # each at most OVERLAY_ROWS values
 def stored_history(_store: RunStore, db_path: str, run_id: str, version: float, stride: int) -> History:
     """A run's curve (bin means of ``stride`` episodes), read again only when the run changed
     (``version``); shared by every session."""
