@@ -132,21 +132,19 @@ def configs_for(algos: list[str], betas: str, base: dict) -> list[TrainConfig]:
 
 def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None, preset: str | None = None) -> None:
     """Start the runs ``make_configs`` describes; any bad input becomes one st.error line."""
-    mgr = state.manager()
-    ids = state.session_run_ids()
     try:
         configs = make_configs()
-        free = mgr.free_slots()
+        free = state.free_slots()
         if len(configs) > free:
-            raise CapacityError(f"{len(configs)} runs asked for but only {free} of this server's "
-                                f"{mgr.max_active} training slots are free: stop a run or start fewer")  # fmt: skip
-        started = [mgr.start(config, throttle=throttle).run_id for config in configs]
+            raise CapacityError(f"{len(configs)} runs asked for but this session may start only {free} now "
+                                f"(this server trains at most {state.manager().max_active} at once): "
+                                "stop a run or start fewer")  # fmt: skip
+        started = [state.start(config, throttle=throttle).run_id for config in configs]
     except (ConfigError, EnvError, CapacityError, StoreError, ValueError) as exc:
         st.session_state["error"] = str(exc)
         return
     if preset is not None:
         st.session_state.setdefault("preset_runs", {}).update({run_id: preset for run_id in started})
-    state.set_session_run_ids(ids + started)
     st.session_state["started_at"] = time.monotonic()
     first_chunks(started)
 
@@ -192,29 +190,35 @@ def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]
         if snap.config.uses_beta:
             live_values += f" · β {snap.hyper.beta:g}"
         c[2].caption(f"{rate} · {live_values}")
+        mine = state.controls(live.run_id)
+        read_only = "" if mine else " (read-only here: another session started this run)"
         with c[3].container(horizontal=True, gap="small"):
             if snap.status == "paused":
-                st.button(":material/play_arrow:", key=f"resume-{live.run_id}", on_click=live.resume, help="Resume")
+                st.button(":material/play_arrow:", key=f"resume-{live.run_id}", on_click=act,
+                          args=(live.run_id, "resume"), help="Resume" + read_only, disabled=not mine)  # fmt: skip
             else:
-                st.button(":material/pause:", key=f"pause-{live.run_id}", on_click=live.pause, help="Pause",
-                          disabled=snap.status != "running")  # fmt: skip
-            st.button(":material/stop:", key=f"stop-{live.run_id}", on_click=live.stop, help="Stop",
-                      disabled=snap.status not in ("running", "paused"))  # fmt: skip
+                st.button(":material/pause:", key=f"pause-{live.run_id}", on_click=act, args=(live.run_id, "pause"),
+                          help="Pause" + read_only, disabled=not mine or snap.status != "running")  # fmt: skip
+            st.button(":material/stop:", key=f"stop-{live.run_id}", on_click=act, args=(live.run_id, "stop"),
+                      help="Stop" + read_only, disabled=not mine or snap.status not in ("running", "paused"))  # fmt: skip
             st.button(":material/delete:", key=f"remove-{live.run_id}", on_click=remove, args=([live.run_id],),
-                      help="Remove from this page (it stays in the Run library)")  # fmt: skip
+                      help="Remove from this page" + (" and stop it (it stays in the Run library)" if mine else ""))  # fmt: skip
         if snap.error:
             st.error(f"{names[snap.run_id]} failed: {snap.error}")
         if snap.warning:
             st.warning(f"{names[snap.run_id]}: {snap.warning}")
 
 
+def act(run_id: str, action: str) -> None:
+    """Pause, resume or stop a run this session controls (a read-only run ignores the click)."""
+    live = state.control(run_id)
+    if live is not None:
+        getattr(live, action)()
+
+
 def remove(run_ids: list[str]) -> None:
-    mgr = state.manager()
     for run_id in run_ids:
-        live = mgr.get(run_id)
-        if live is not None:
-            mgr.remove(run_id, live.token)
-    state.set_session_run_ids([i for i in state.session_run_ids() if i not in run_ids])
+        state.remove(run_id)
 
 
 def not_live(live_ids: set[str]) -> None:
@@ -238,7 +242,7 @@ def not_live(live_ids: set[str]) -> None:
 
 def continue_run(run_id: str) -> None:
     try:
-        state.manager().continue_run(run_id)
+        state.continue_run(run_id)
     except (CapacityError, StoreError, ValueError) as exc:
         st.session_state["error"] = str(exc)
 
@@ -417,6 +421,9 @@ def touched(run_id: str) -> set[str]:
 def tweak(lives: list[LiveRun], names: dict[str, str]) -> None:
     """Change β, ε, α or the speed of a running run. Each field shows the run's value now until
     the user edits it, and Apply sends only the fields the user edited."""
+    if not lives:
+        st.info("Only runs this session started can be tweaked; the others here are read-only.")
+        return
     live = pick(lives, "tweak-run", names)
     snap = live.snapshot()
     now, edited = current_values(live), touched(live.run_id)
@@ -447,9 +454,9 @@ def tweak(lives: list[LiveRun], names: dict[str, str]) -> None:
 
 def apply_tweak(run_id: str) -> None:
     """Send the edited fields that differ from the run's values now; nothing else."""
-    live = state.manager().get(run_id)
+    live = state.control(run_id)
     if live is None:
-        st.session_state["tweak-result"] = ("error", "that run is no longer on this server")
+        st.session_state["tweak-result"] = ("error", "that run is not training in this session any more")
         return
     now, edited = current_values(live), touched(run_id)
     values = {n: st.session_state[tweak_key(run_id, n)] for n in edited}
@@ -477,6 +484,9 @@ def pick(items: list, key: str, names: dict[str, str], where=st):
 # ----------------------------------------------------------------------------------- world, watch, exact
 def edit_world(lives: list[LiveRun], names: dict[str, str]) -> None:
     """Change a cell of a running run's world: the agent re-routes, the exact solvers see it too."""
+    if not lives:
+        st.info("Only runs this session started can be edited; the others here are read-only.")
+        return
     live = pick(lives, "edit-run", names)
     snap = live.snapshot()
     if snap.mdp.grid is None:
@@ -596,9 +606,10 @@ if lives:
         st.fragment(run_every=3.0 if active else None)(pictures)()
     c1, c2 = st.columns([5, 1])
     c2.button("Remove all", key="remove-all", on_click=remove, args=([r.run_id for r in lives],),
-              icon=":material/delete_sweep:", help="Stop and remove every run of this page")  # fmt: skip
-    sections = [("tweak", "Tweak a running run (β, ε, α, speed)", lambda: tweak(lives, names)),
-                ("edit", "Edit the world while it learns", lambda: edit_world(lives, names)),
+              icon=":material/delete_sweep:", help="Remove every run from this page (and stop the ones it started)")  # fmt: skip
+    mine = [r for r in lives if state.controls(r.run_id)]
+    sections = [("tweak", "Tweak a running run (β, ε, α, speed)", lambda: tweak(mine, names)),
+                ("edit", "Edit the world while it learns", lambda: edit_world(mine, names)),
                 ("watch", "Watch the agent", lambda: watch(snaps, names)),
                 ("exact", "Check against the exact solution", lambda: exact_check(snaps, names))]  # fmt: skip
     for key, title, draw in sections:  # lazy: a closed section costs the page nothing

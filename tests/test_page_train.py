@@ -266,3 +266,22 @@ def test_a_failing_section_shows_one_line_and_the_page_goes_on():
     assert not at.exception
     assert [e.value for e in at.error] == ["The pictures could not be shown: ZeroDivisionError: float division by zero"]
     assert at.text[0].value == "after"
+
+
+def test_another_session_sees_a_run_read_only_and_cannot_stop_it(app: AppTest):
+    start(app, algos=["q"], seeds=1, episodes=100_000, speed=20)
+    run = live(app, "q")
+    wait_until(app, lambda: run.snapshot().episodes_done > 0)
+    other = AppTest.from_file(APP, default_timeout=60)
+    other.query_params["run"] = [run.run_id]  # the bare id, as seen in the Run library
+    other.run()
+    assert not other.exception and len(progress_texts(other)) == 1  # B sees A's run
+    assert other.button(key=f"stop-{run.run_id}").disabled and other.button(key=f"pause-{run.run_id}").disabled
+    other.session_state["open-tweak"] = True
+    other.run()
+    assert any("read-only" in i.value for i in other.info)  # nothing to tweak for this session
+    other.button(key=f"remove-{run.run_id}").click().run()
+    assert run_ids(other) == [] and run.snapshot().status == "running"  # gone from B's view only
+    assert run_ids(app) == [run.run_id]
+    app.button(key=f"stop-{run.run_id}").click().run()
+    wait_until(app, lambda: run.snapshot().status == "stopped")
