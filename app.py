@@ -26,6 +26,7 @@ from rlinf.runs import CapacityError, LiveRun, Snapshot
 from rlinf.store import StoreError
 from ui import colors, guard, menu, state, widgets
 from ui.keep import keep
+from ui.text import plain
 
 SPEEDS = (1, 2, 5, 10, 20, 50, 100, 200, 500, "max")
 # Episodes per second a run may train at ("max": as fast as the machine goes).
@@ -204,9 +205,9 @@ def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]
             st.button(":material/delete:", key=f"remove-{live.run_id}", on_click=remove, args=([live.run_id],),
                       help="Remove from this page" + (" and stop it (it stays in the Run library)" if mine else ""))  # fmt: skip
         if snap.error:
-            st.error(f"{names[snap.run_id]} failed: {snap.error}")
+            st.error(plain(f"{names[snap.run_id]} failed: {snap.error}"))
         if snap.warning:
-            st.warning(f"{names[snap.run_id]}: {snap.warning}")
+            st.warning(plain(f"{names[snap.run_id]}: {snap.warning}"))
 
 
 def act(run_id: str, action: str) -> None:
@@ -302,7 +303,7 @@ def preset_captions(snaps: list[Snapshot], names: dict[str, str]) -> None:
         parts = []
         for s in mine:
             tail = s.history.returns[:, max(0, s.history.n - 100) : s.history.n].mean(axis=1)
-            parts.append(f"{names[s.run_id]}: {tail.mean():.1f} ± {tail.std(ddof=0):.1f}")
+            parts.append(f"{plain(names[s.run_id])}: {tail.mean():.1f} ± {tail.std(ddof=0):.1f}")
         st.caption(f"{name}: {preset['claim']} Its runs here measured, as mean return of the last 100 "
                    f"episodes (mean ± std over seeds): " + "; ".join(parts) + ".")  # fmt: skip
         if st.button(f"Measure {name} in both modes (30 seeds, about 20 s)", key=f"both-{name}"):
@@ -449,7 +450,7 @@ def tweak(lives: list[LiveRun], names: dict[str, str]) -> None:
     st.button("Apply to the running run", key="tweak-apply", on_click=apply_tweak, args=(live.run_id,),
               disabled=not edited)  # fmt: skip
     if message := st.session_state.get("tweak-result"):
-        (st.success if message[0] == "ok" else st.error)(message[1])
+        (st.success if message[0] == "ok" else st.error)(plain(message[1]))
 
 
 def apply_tweak(run_id: str) -> None:
@@ -506,7 +507,7 @@ def edit_world(lives: list[LiveRun], names: dict[str, str]) -> None:
             live.edit_cell(CellEdit(int(row * cols + col), kind, float(reward) if kind == "reward" else None))
             st.success(f"Cell ({row:g}, {col:g}) becomes {kind} from the next chunk (world revision {snap.world_rev + 1}).")
         except (ValueError, EnvError) as exc:
-            st.error(str(exc))
+            st.error(plain(exc))
 
 
 def watch(snaps: list[Snapshot], names: dict[str, str]) -> None:
@@ -542,7 +543,7 @@ def exact_check(snaps: list[Snapshot], names: dict[str, str]) -> None:
     try:
         sol = solve(snap.mdp, method, beta=snap.hyper.beta, gamma=snap.hyper.gamma)
     except ValueError as exc:
-        st.error(str(exc))
+        st.error(plain(exc))
         return
     learned = figures.agent_picture(snap.mdp, snap.q.mean(axis=0), snap.visits.sum(0), soft=snap.config.uses_beta, beta=snap.hyper.beta)
     exact = figures.agent_picture(snap.mdp, sol.q, snap.visits.sum(0), soft=method == "soft", beta=snap.hyper.beta)
@@ -589,9 +590,9 @@ st.caption("Soft (maximum-entropy) Q-learning is inference in a graphical model 
 with guard.section("The form"):
     new_runs_form()
 if "error" in st.session_state:
-    st.error(st.session_state.pop("error"))
+    st.error(plain(st.session_state.pop("error")))
 if problem := state.store_problem():
-    st.warning(f"Runs are not being saved: {problem}")
+    st.warning(plain(f"Runs are not being saved: {problem}"))
 lives = my_runs()
 active = any(r.status in ("running", "paused") for r in lives)
 st.session_state["polling"] = active

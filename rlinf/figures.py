@@ -228,7 +228,7 @@ def episode_animation(mdp: TabularMDP, base: go.Figure, states: Sequence[int], *
     steps = [dict(method="animate", label=str(t), args=[[str(t)], dict(mode="immediate", frame=dict(duration=0, redraw=True), transition=dict(duration=0))])
              for t in range(len(states))]  # fmt: skip
     fig.update_layout(
-        title=title,
+        title=html.escape(title),
         updatemenus=[dict(type="buttons", showactive=False, x=0, y=-0.12, xanchor="left", buttons=[
             dict(label="▶ play", method="animate",
                  args=[None, dict(frame=dict(duration=250, redraw=True), transition=dict(duration=0), fromcurrent=True)]),

@@ -513,7 +513,7 @@ def _grid_layout(fig: go.Figure, geom: GridGeometry, title: str, title_color: st
     axis = dict(showgrid=False, zeroline=False, ticks="", fixedrange=True, tickfont=dict(size=9))
     fig.update_layout(
         **{**_LAYOUT, "margin": _GRID_MARGIN},
-        title=dict(text=title, font=dict(size=13, color=title_color), x=0, xref="paper"),
+        title=dict(text=html.escape(title), font=dict(size=13, color=title_color), x=0, xref="paper"),
         width=grid_figure_width(geom), height=rows * cell + _GRID_MARGIN["t"] + _GRID_MARGIN["b"],
         plot_bgcolor=MASK_COLOR, showlegend=False,
         xaxis=dict(axis, range=[-0.5, cols - 0.5], tickvals=np.arange(cols)),

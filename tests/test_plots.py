@@ -292,3 +292,8 @@ def test_the_watched_agent_walks_over_its_value_picture():
     play = fig.layout.updatemenus[0].buttons[0].args[1]
     assert play["transition"]["duration"] == 0 and play["frame"]["redraw"] is True
     assert all(step.args[1]["transition"]["duration"] == 0 for step in fig.layout.sliders[0].steps)
+
+
+def test_grid_titles_are_plain_text(cliff):
+    fig = grid_values(cliff, np.zeros(48), title="<a href='http://x'>run</a>")
+    assert fig.layout.title.text == "&lt;a href=&#x27;http://x&#x27;&gt;run&lt;/a&gt;"
