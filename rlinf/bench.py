@@ -26,7 +26,7 @@ from rlinf.training import build_world, hyper_of, train
 ENV = "CliffWalking-v1"
 
 
-def kernel_rates(algo: str, n_seeds: int, episodes: int, *, repeats: int = 3, budget_s: float = 60.0) -> tuple[float, float]:
+def kernel_rates(algo: str, n_seeds: int, episodes: int, *, repeats: int = 10, budget_s: float = 20.0) -> tuple[float, float]:
     """Best agent-steps/s on one core and on every core, over up to ``repeats`` trainings of
     ``n_seeds`` seeds each (fewer once ``budget_s`` is spent; at least one), alternating the two
     so that a burst of load elsewhere on the machine hits both columns alike."""
@@ -158,7 +158,7 @@ def main(episodes: int = 1000, seeds: int = 128, budget_s: float = 3.0, ray_addr
     print(f"train --out end to end: {r['end_to_end_steps']:,.0f} steps/s = "
           f"{r['end_to_end_steps'] / r['kernel_steps']:.2f}x the kernel alone (target >= 0.5x); {_load()}")  # fmt: skip
     if ray_address is not None:
-        w = sweep_rates(ray_address)
+        w = sweep_rates(ray_address, episodes=episodes)
         print(f"sweep of the default betas, 16 seeds x {episodes} episodes = {w['cells']:.0f} cells: "
               f"locally {w['local_s']:.1f} s ({w['cells'] / w['local_s']:.2f} cells/s), on Ray ({ray_address}) "
               f"{w['ray_s']:.1f} s ({w['cells'] / w['ray_s']:.2f} cells/s); same table: "
