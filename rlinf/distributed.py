@@ -38,7 +38,13 @@ def seed_blocks(config: TrainConfig, block_seeds: int = BLOCK_SEEDS) -> list[Tra
 def train_cell(config: TrainConfig) -> ChunkResult:
     """One cell: every episode of ``config``'s seeds on one core (Ray gives each task a core)."""
     mdp = build_world(config)
-    return train_blocks(mdp, AgentState.fresh(mdp, config.seed_list), hyper_of(config, mdp), config.episodes, workers=1)
+    return train_blocks(
+        mdp,
+        AgentState.fresh(mdp, config.seed_list),
+        hyper_of(config, mdp),
+        config.episodes,
+        workers=1,
+    )
 
 
 def train_histories(configs: Sequence[TrainConfig], *, ray_address: str | None = None,
@@ -56,7 +62,9 @@ def train_histories(configs: Sequence[TrainConfig], *, ray_address: str | None =
                 on_progress(i + 1, len(configs))
         return histories
     cells = [(i, block) for i, config in enumerate(configs) for block in seed_blocks(config)]
-    results = ray_map(train_cell, [block for _, block in cells], address=ray_address, on_progress=on_progress)
+    results = ray_map(
+        train_cell, [block for _, block in cells], address=ray_address, on_progress=on_progress
+    )
     histories = []
     for i, config in enumerate(configs):
         chunk = stack_chunks([r for (j, _), r in zip(cells, results) if j == i])
@@ -105,6 +113,7 @@ def import_ray(local: bool = False):
     try:
         import ray
     except ImportError:
-        raise ConfigError(f"--ray needs Ray, which is not installed: pip install '{RAY_EXTRA}'") from None
+        raise ConfigError(
+            f"--ray needs Ray, which is not installed: pip install '{RAY_EXTRA}'"
+        ) from None
     return ray
-

@@ -59,7 +59,9 @@ def parquet_bytes(columns: Sequence[str], tables: Iterable[Mapping[str, np.ndarr
     return sink.getvalue()
 
 
-def _write(sink: str | BinaryIO, columns: Sequence[str], tables: Iterable[Mapping[str, np.ndarray]]) -> None:
+def _write(
+    sink: str | BinaryIO, columns: Sequence[str], tables: Iterable[Mapping[str, np.ndarray]]
+) -> None:
     """Batch by batch (BATCH_ROWS rows), one schema: the first batch's."""
     writer = None
     for table in tables:
@@ -106,7 +108,10 @@ def parquet_batches(data: bytes | str | os.PathLike | BinaryIO, *, max_bytes: in
     first = 1
     try:
         for batch in handle.iter_batches(batch_size=batch_rows, columns=list(EPISODE_COLUMNS)):
-            yield first, {name: _column(name, batch.column(name), first) for name in EPISODE_COLUMNS}
+            yield (
+                first,
+                {name: _column(name, batch.column(name), first) for name in EPISODE_COLUMNS},
+            )
             first += batch.num_rows
     except pa.ArrowException as exc:
         raise CsvError(f"not a readable Parquet file: {exc}") from None
@@ -121,7 +126,11 @@ def _source(data, max_bytes: int) -> pa.NativeFile | str:
         if size > max_bytes:
             raise CsvError(f"{data} is larger than the {max_bytes:,}-byte import limit")
         return str(data)
-    raw = bytes(data) if isinstance(data, (bytes, bytearray, memoryview)) else data.read(max_bytes + 1)
+    raw = (
+        bytes(data)
+        if isinstance(data, (bytes, bytearray, memoryview))
+        else data.read(max_bytes + 1)
+    )
     if len(raw) > max_bytes:
         raise CsvError(f"the file is larger than the {max_bytes:,}-byte import limit")
     return pa.BufferReader(raw)
@@ -137,7 +146,9 @@ def _column(name: str, column: pa.Array, first: int) -> np.ndarray:
             raise CsvError(f"column {name} must be text, not {kind}")
         values = np.array(column.to_pylist(), dtype=object)
         if not all(values):
-            raise CsvError(f"column {name} has an empty value (row {first + list(values).index('')})")
+            raise CsvError(
+                f"column {name} has an empty value (row {first + list(values).index('')})"
+            )
         return values
     if name in _INTEGER:
         if not pa.types.is_integer(kind):

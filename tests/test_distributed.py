@@ -16,7 +16,19 @@ from rlinf.config import TrainConfig
 from rlinf.distributed import seed_blocks
 
 ROOT = Path(__file__).resolve().parents[1]
-SWEEP = ["sweep", "--betas", "0.5,4", "--seeds", "11", "--seed", "3", "--episodes", "150", "--max-steps", "500"]
+SWEEP = [
+    "sweep",
+    "--betas",
+    "0.5,4",
+    "--seeds",
+    "11",
+    "--seed",
+    "3",
+    "--episodes",
+    "150",
+    "--max-steps",
+    "500",
+]
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +65,9 @@ def test_a_cell_whose_worker_dies_is_retried_and_arrives_once(ray_session, tmp_p
     ray_session.cloudpickle.register_pickle_by_value(sys.modules[__name__])
     items = [(str(tmp_path / f"seen-{i}"), i) for i in range(4)]
     progress = []
-    assert ray_map(die_once, items, on_progress=lambda done, total: progress.append((done, total))) == [0, 1, 4, 9]
+    assert ray_map(
+        die_once, items, on_progress=lambda done, total: progress.append((done, total))
+    ) == [0, 1, 4, 9]
     assert progress == [(1, 4), (2, 4), (3, 4), (4, 4)]
     assert all(Path(marker).exists() for marker, _ in items)
 
@@ -65,9 +79,19 @@ def test_without_ray_the_flag_exits_2_naming_the_extra(tmp_path: Path):
         "from rlinf.cli import main\n"
         f"sys.exit(main({[*SWEEP, '--ray', 'auto', '--out', str(out)]!r}))"
     )
-    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert done.returncode == 2
-    assert done.stderr == "rlinf sweep: error: --ray needs Ray, which is not installed: pip install 'rlinf[ray]'\n"
+    assert (
+        done.stderr
+        == "rlinf sweep: error: --ray needs Ray, which is not installed: pip install 'rlinf[ray]'\n"
+    )
     assert not out.exists()
 
 

@@ -20,7 +20,7 @@ from rlinf import library
 from rlinf.cli import main
 from rlinf.config import TrainConfig
 from rlinf.csvtext import csv_rows
-from rlinf.export import BATCH_ROWS, EPISODE_COLUMNS, Q_COLUMNS, read_episodes_csv, to_csv_text
+from rlinf.export import BATCH_ROWS, EPISODE_COLUMNS, Q_COLUMNS, to_csv_text
 from rlinf.store import RunStore
 from rlinf.training import train
 
@@ -45,9 +45,13 @@ def test_tricky_cells_match_csv_writer():
     alphabet = ["a", ",", '"', "\n", "\r", " ", "\t", "=", "é", "-", "1"]
     n = 3000  # above the size where repeated values are formatted once
     table = {
-        "text": np.array(["".join(rng.choice(alphabet, rng.integers(0, 5))) for _ in range(n)], dtype=object),
+        "text": np.array(
+            ["".join(rng.choice(alphabet, rng.integers(0, 5))) for _ in range(n)], dtype=object
+        ),
         "few": np.array(rng.choice(["q", "soft", "x,y", 'say "hi"'], n), dtype=object),
-        "float": rng.choice([0.1, -0.0, 0.0, 1e300, math.nan, math.inf, -math.inf, 1 / 3, 5e-324], n),
+        "float": rng.choice(
+            [0.1, -0.0, 0.0, 1e300, math.nan, math.inf, -math.inf, 1 / 3, 5e-324], n
+        ),
         "dense": rng.normal(size=n),
         "repeats": np.tile([0.9, 0.899, math.nan, -0.0], n // 4),
         "int": rng.integers(-(2**62), 2**62, n),
@@ -81,8 +85,10 @@ def test_episode_and_q_tables_match_csv_writer(algo):
     for columns, table in ((EPISODE_COLUMNS, run.episode_table()), (Q_COLUMNS, run.q_table())):
         expected = ",".join(columns) + "\n" + reference_csv(columns, table, neutral_reference)
         assert to_csv_text(columns, table) == expected
-    assert to_csv_text(EPISODE_COLUMNS, run.episode_table()).count("\n'=run,1,") == 0  # quoted field
-    assert "\n\"'=run,1\",CliffWalking-v1," in to_csv_text(EPISODE_COLUMNS, run.episode_table())
+    text = to_csv_text(EPISODE_COLUMNS, run.episode_table())
+    assert (
+        '\n"\'=run,1",CliffWalking-v1,' in text and "\n'=run,1," not in text
+    )  # neutral, then quoted
 
 
 @pytest.fixture
@@ -92,7 +98,19 @@ def db(tmp_path: Path, monkeypatch) -> Path:
     return path
 
 
-TRAIN = ["train", "--algo", "soft", "--beta", "3", "--seeds", "3", "--episodes", "60", "--max-steps", "300"]
+TRAIN = [
+    "train",
+    "--algo",
+    "soft",
+    "--beta",
+    "3",
+    "--seeds",
+    "3",
+    "--episodes",
+    "60",
+    "--max-steps",
+    "300",
+]
 
 
 def test_parquet_has_the_csv_columns_and_values(tmp_path: Path):
@@ -105,8 +123,14 @@ def test_parquet_has_the_csv_columns_and_values(tmp_path: Path):
     assert table.column_names == list(EPISODE_COLUMNS)
     assert pq.read_table(q_pq).column_names == list(Q_COLUMNS)
     assert table.schema.field("run_id").type == pa.string()
-    assert table.schema.field("seed").type == pa.int64() and table.schema.field("entropy").type == pa.float64()
-    frame, from_csv = pd.read_parquet(pq_path), pd.read_csv(csv_path, keep_default_na=False, na_values=[""])
+    assert (
+        table.schema.field("seed").type == pa.int64()
+        and table.schema.field("entropy").type == pa.float64()
+    )
+    frame, from_csv = (
+        pd.read_parquet(pq_path),
+        pd.read_csv(csv_path, keep_default_na=False, na_values=[""]),
+    )
     assert list(frame.columns) == list(from_csv.columns)
     for column in EPISODE_COLUMNS:
         assert frame[column].tolist() == from_csv[column].tolist(), column
@@ -130,7 +154,10 @@ def test_runs_import_reads_parquet_back_to_the_same_csv(tmp_path: Path, db: Path
     assert again.read_bytes() == csv_path.read_bytes()
     with RunStore(db) as store:
         assert store.get_run("soft3").status == "imported"
-        assert library.import_csv(RunStore(tmp_path / "other.sqlite"), pq_path.read_bytes()) == ["soft3"]
+    with RunStore(
+        tmp_path / "other.sqlite"
+    ) as other:  # the bytes of an upload, as the dashboard has them
+        assert library.import_csv(other, pq_path.read_bytes()) == ["soft3"]
 
 
 def _episodes(tmp_path: Path) -> pa.Table:
@@ -155,7 +182,9 @@ def _replace(table: pa.Table, name: str, values) -> pa.Table:
         (lambda t: t.slice(0, 0), "the Parquet file has no rows"),
     ],
 )  # fmt: skip
-def test_bad_parquet_imports_exit_2_with_one_line(tmp_path: Path, db: Path, capsys, change, message):
+def test_bad_parquet_imports_exit_2_with_one_line(
+    tmp_path: Path, db: Path, capsys, change, message
+):
     path = tmp_path / "bad.parquet"
     pq.write_table(change(_episodes(tmp_path)), path)
     capsys.readouterr()
