@@ -36,6 +36,10 @@ FIRST_CHUNK_WAIT_S = 0.6
 # After Start, how long the page waits for the runs' first episodes before drawing.
 BRISK_S = 5.0
 # For this long after a Start the curves refresh twice a second, then once a second.
+RUNS_PER_SECOND_OF_REFRESH = 20
+MAX_STRETCH = 2.5
+# With more than 20 runs training on the server, every viewer's refresh interval stretches in
+# proportion, up to 2.5 s for curves (7.5 s for pictures): a class of 30 stays live on 2 cores.
 PICTURE_LIMIT = 4
 # Runs that get grid pictures by default (the user can pick others).
 PRESETS = {
@@ -160,12 +164,15 @@ def first_chunks(run_ids: list[str], wait_s: float = FIRST_CHUNK_WAIT_S) -> None
         time.sleep(0.02)
 
 
-def refresh_every(active: bool) -> float | None:
-    """The live view's polling interval: none when nothing trains, brisk just after a Start."""
+def refresh_every(active: bool, base: float = 1.0) -> float | None:
+    """The live view's polling interval: none when nothing trains, brisk just after a Start,
+    and longer when the server trains many runs for many viewers (slower, never silent)."""
     if not active:
         return None
-    young = time.monotonic() - st.session_state.get("started_at", 0.0) < BRISK_S
-    return 0.5 if young else 1.0
+    if time.monotonic() - st.session_state.get("started_at", 0.0) < BRISK_S:
+        return base / 2
+    busy = len(state.manager().active())
+    return base * min(MAX_STRETCH, max(1.0, busy / RUNS_PER_SECOND_OF_REFRESH))
 
 
 # ----------------------------------------------------------------------------------- run table
@@ -604,7 +611,7 @@ if lives:
     names = labelled(snaps)
     with st.container(border=True, key="pictures"), guard.section("The pictures"):
         st.session_state["pic-opts"] = picture_options(snaps, names)
-        st.fragment(run_every=3.0 if active else None)(pictures)()
+        st.fragment(run_every=refresh_every(active, base=3.0))(pictures)()
     c1, c2 = st.columns([5, 1])
     c2.button("Remove all", key="remove-all", on_click=remove, args=([r.run_id for r in lives],),
               icon=":material/delete_sweep:", help="Remove every run from this page (and stop the ones it started)")  # fmt: skip

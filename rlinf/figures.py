@@ -97,19 +97,16 @@ def curves_figure(
     seeds = f"{n_seeds[0]}" if len(n_seeds) == 1 else f"{n_seeds[0]}–{n_seeds[-1]}"
     symlog = opts.y_scale == "symlog" or (opts.y_scale == "auto" and wide_span(series))
     recent = f", last {opts.recent} episodes" if opts.recent else ""
-    fig = plots.learning_curve(
+    marks = [(*m, line.color) for s, line in zip(drawn, series) if (m := _event_marks(s, opts, line)) is not None]
+    return plots.learning_curve(
         series,
         y_title=f"{METRICS[opts.metric][1]} ({smooth}{', symlog' if symlog else ''})",
         x_title=("environment steps" if opts.x_axis == "steps" else "episode") + recent,
         band_label=f"{stats.BAND_LABELS[opts.band]} over {seeds} seeds",
         title=title,
         symlog=symlog,
+        marks=marks,
     )
-    for s, line in zip(drawn, series):
-        marks = _event_marks(s, opts, line)
-        if marks is not None:
-            plots.add_vertical_marks(fig, *marks, color=line.color, symlog=symlog)
-    return fig
 
 
 def wide_span(series: Sequence[plots.CurveSeries], ratio: float = 30.0) -> bool:

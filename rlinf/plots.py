@@ -67,54 +67,52 @@ class CurveSeries:
 
 def learning_curve(
     series: list[CurveSeries], *, y_title: str, x_title: str, band_label: str, title: str = "",
-    symlog: bool = False,
+    symlog: bool = False, marks: Sequence[tuple[np.ndarray, Sequence[str], str | None]] = (),
 ) -> go.Figure:  # fmt: skip
     """Mean curves with translucent bands, the band's kind named above the legend, the legend
     in one row under the chart (it never takes the chart's width). Names are shown as plain
-    text (HTML escaped). ``symlog`` draws y as sign·log10(1+|y|) with ticks in the data's units."""
-    fig = go.Figure()
+    text (HTML escaped). ``symlog`` draws y as sign·log10(1+|y|) with ticks in the data's units.
+    ``marks``: (x, hover texts, colour) of thin vertical lines (e.g. where a run was tweaked).
+
+    Built from plain dicts and wrapped without plotly's validation (a live chart is rebuilt
+    every second for every viewer; validation was most of that cost); tests read it back."""
+    data: list[dict] = []
     for i, s in enumerate(series):
         color = s.color or PALETTE[i % len(PALETTE)]
         name = html.escape(s.name)
         mean = np.asarray(s.mean, dtype=np.float64)
-        _add_band(fig, name, s.x, _y(s.lo, symlog), _y(s.hi, symlog), color)
-        fig.add_trace(
-            go.Scatter(
-                x=np.asarray(s.x), y=_y(mean, symlog), name=name, customdata=mean,
-                hovertemplate="%{customdata:.4g}", mode="lines", line=dict(color=color, width=2),
-                legendgroup=name,
-            )
-        )
-    fig.update_layout(
-        **_LAYOUT, height=360, title=title, hovermode="x unified", showlegend=True,
+        data.append(_band(name, s.x, _y(s.lo, symlog), _y(s.hi, symlog), color))
+        data.append(dict(
+            type="scatter", x=np.asarray(s.x), y=_y(mean, symlog), name=name, customdata=mean,
+            hovertemplate="%{customdata:.4g}", mode="lines", line=dict(color=color, width=2),
+            legendgroup=name,
+        ))  # fmt: skip
+    data += [_vertical_marks(data, x, texts, color) for x, texts, color in marks]
+    layout = dict(
+        _LAYOUT, height=360, title=dict(text=title), hovermode="x unified", showlegend=True,
+        margin=dict(_MARGIN, b=10),
         legend=dict(title=dict(text=f"shaded: {band_label}", side="top"), orientation="h",
                     x=0, xanchor="left", y=-0.18, yanchor="top"),
-        xaxis_title=x_title, yaxis_title=y_title,
+        xaxis=dict(title=dict(text=x_title)),
+        yaxis=dict(title=dict(text=y_title), **(_symlog_ticks(series) if symlog else {})),
     )  # fmt: skip
-    fig.update_layout(margin=dict(_MARGIN, b=10))
-    if symlog:
-        fig.update_yaxes(**_symlog_ticks(series))
-    return fig
+    return go.Figure(dict(data=data, layout=layout), _validate=False)
 
 
-def add_vertical_marks(fig: go.Figure, x: np.ndarray, texts: Sequence[str], *, color: str | None,
-                       symlog: bool = False) -> None:  # fmt: skip
-    """Thin dotted vertical lines at ``x`` across the chart, the hover text on a marker at the top.
-
-    The lines span the y range of the traces already drawn (one trace, NaN-separated)."""
-    ys = [np.asarray(t.y, dtype=np.float64) for t in fig.data if t.y is not None and len(t.y)]
+def _vertical_marks(data: list[dict], x: np.ndarray, texts: Sequence[str], color: str | None) -> dict:
+    """Thin dotted vertical lines at ``x`` across the y span of ``data``'s traces, the hover
+    text on a marker at the top (one trace, NaN-separated)."""
+    ys = [np.asarray(t["y"], dtype=np.float64) for t in data if t.get("y") is not None and len(t["y"])]
     finite = np.concatenate([y[np.isfinite(y)] for y in ys]) if ys else np.zeros(0)
     lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
     x = np.asarray(x, dtype=np.float64)
     gap = np.full(len(x), np.nan)
-    fig.add_trace(
-        go.Scatter(
-            x=np.column_stack([x, x, gap]).ravel(), y=np.tile([lo, hi, np.nan], len(x)),
-            mode="lines+markers", line=dict(color=color or "grey", width=1, dash="dot"),
-            marker=dict(size=np.tile([0, 9, 0], len(x)), symbol="triangle-down", color=color or "grey"),
-            text=np.repeat(np.asarray(texts, dtype=object), 3), hovertemplate="%{text}<extra></extra>",
-            showlegend=False, name="changes",
-        )
+    return dict(
+        type="scatter", x=np.column_stack([x, x, gap]).ravel(), y=np.tile([lo, hi, np.nan], len(x)),
+        mode="lines+markers", line=dict(color=color or "grey", width=1, dash="dot"),
+        marker=dict(size=np.tile([0, 9, 0], len(x)), symbol="triangle-down", color=color or "grey"),
+        text=np.repeat(np.asarray(texts, dtype=object), 3), hovertemplate="%{text}<extra></extra>",
+        showlegend=False, name="changes",
     )
 
 
@@ -171,6 +169,8 @@ def lines(
             )
         )
     span = np.array([np.nanmin(x), np.nanmax(x)]) if x.size else np.zeros(2)
+    if span[0] == span[1]:  # one point: a zero-width level would not be drawn, so widen it
+        span = span * [0.5, 2.0] if log_x and span[0] > 0 else span + [-1.0, 1.0]
     for j, (name, level) in enumerate((hlines or {}).items()):
         fig.add_trace(
             go.Scatter(
@@ -431,18 +431,20 @@ def grid_path(
     return fig
 
 
-def _add_band(fig: go.Figure, name: str, x, lo, hi, color: str) -> None:
-    """One closed polygon (x then reversed x) over the finite part of a band."""
+def _band(name: str, x, lo, hi, color: str) -> dict:
+    """One closed polygon (x then reversed x) over the finite part of a band, as a trace dict."""
     x, lo, hi = (np.asarray(v, dtype=np.float64) for v in (x, lo, hi))
     keep = np.isfinite(x) & np.isfinite(lo) & np.isfinite(hi)
     x, lo, hi = x[keep], lo[keep], hi[keep]
-    fig.add_trace(
-        go.Scatter(
-            x=np.concatenate([x, x[::-1]]), y=np.concatenate([hi, lo[::-1]]),
-            fill="toself", fillcolor=color, opacity=0.2, line=dict(width=0), mode="lines",
-            name=name, legendgroup=name, showlegend=False, hoverinfo="skip",
-        )
+    return dict(
+        type="scatter", x=np.concatenate([x, x[::-1]]), y=np.concatenate([hi, lo[::-1]]),
+        fill="toself", fillcolor=color, opacity=0.2, line=dict(width=0), mode="lines",
+        name=name, legendgroup=name, showlegend=False, hoverinfo="skip",
     )
+
+
+def _add_band(fig: go.Figure, name: str, x, lo, hi, color: str) -> None:
+    fig.add_trace(go.Scatter(**{k: v for k, v in _band(name, x, lo, hi, color).items() if k != "type"}))
 
 
 def _action_names(geom: GridGeometry) -> list[str]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import base64
 import json
+import re
 import time
 from pathlib import Path
 
@@ -29,6 +30,11 @@ def app(db: Path) -> AppTest:
     at.run()
     assert not at.exception
     return at
+
+
+def shown(markdown: str) -> str:
+    """What a markdown element displays: user text reaches it backslash-escaped (ui.text.plain)."""
+    return re.sub(r"\\(.)", r"\1", markdown)
 
 
 def progress_texts(at: AppTest) -> list[str]:
@@ -177,7 +183,8 @@ def test_a_tweak_changes_only_what_was_touched_and_labels_follow(app: AppTest):
 )
 def test_a_typed_value_is_used_or_refused_in_one_line(app: AppTest, fields: dict, words: str):
     start(app, **fields)
-    assert len(app.error) == 1 and words in app.error[0].value, [e.value for e in app.error]
+    errors = [shown(e.value) for e in app.error]
+    assert len(errors) == 1 and words in errors[0], errors
     assert run_ids(app) == []  # nothing started
     for key, value in fields.items():  # the field still shows what was typed
         assert widget(app, key).value == value

@@ -10,7 +10,6 @@ from rlinf.plots import (
     ARROW_LENGTH,
     CELL_PX,
     CurveSeries,
-    add_vertical_marks,
     cell_pixels,
     compact_number,
     symlog,
@@ -94,8 +93,8 @@ def test_symlog_keeps_sign_and_order_and_labels_ticks_in_data_units():
 
 def test_vertical_marks_span_the_chart_with_one_hover_text_each():
     x = np.arange(10.0)
-    fig = learning_curve([CurveSeries("a", x, -x, -x - 1, -x + 1)], y_title="", x_title="", band_label="")
-    add_vertical_marks(fig, np.array([3.0, 7.0]), ["β → 10", "world edited"], color="red")
+    marks = [(np.array([3.0, 7.0]), ["β → 10", "world edited"], "red")]
+    fig = learning_curve([CurveSeries("a", x, -x, -x - 1, -x + 1)], y_title="", x_title="", band_label="", marks=marks)
     marks = fig.data[-1]
     np.testing.assert_array_equal(marks.x[[0, 1, 3, 4]], [3, 3, 7, 7])
     assert (marks.y[0], marks.y[1]) == (-10.0, 1.0)  # the band's full span
