@@ -60,6 +60,8 @@ def _cells(values: np.ndarray, text_cell: Callable[[str], str]) -> list[str]:
     if values.dtype.kind in "iub":
         return _by_value(values, lambda v: list(map(str, v)), exact=True)
     cells = values.tolist()
+    if cells and type(cells[0]) is str and cells.count(cells[0]) == len(cells):  # one run's id, env
+        return [_quoted(text_cell(cells[0]))] * len(cells)
     if set(map(type, cells)) == {str}:  # text repeats (run ids, env names): format each once
         memo = {v: _quoted(text_cell(v)) for v in set(cells)}
         return list(map(memo.__getitem__, cells))
