@@ -58,6 +58,7 @@ def test_tricky_cells_match_csv_writer():
         "small": rng.integers(0, 3, n),
         "bool": rng.integers(0, 2, n).astype(bool),
         "nan": np.full(n, math.nan),
+        "mixed": np.array([["x,1", 2.5, math.nan, 7, True][i % 5] for i in range(n)], dtype=object),
     }
     columns = list(table)
     assert csv_rows(columns, table) == reference_csv(columns, table)
