@@ -3,52 +3,68 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import astuple, dataclass
 
 import streamlit as st
 
 from rlinf import figures, stats
-from rlinf.config import ConfigError
+from rlinf.config import MAX_EPISODES, MAX_SEEDS, MAX_STEP_CAP, RANGES, ConfigError, TrainConfig
 from rlinf.export import to_csv_text
 from rlinf.mdp import EnvError
 from rlinf.runs import CapacityError
 from rlinf.sweep import DEFAULT_BETAS, SWEEP_COLUMNS, SweepResult, beta_sweep, parse_betas
-from ui import menu, state, widgets
+from ui import guard, menu, numbers, state, widgets
+from ui.keep import keep
 from ui.text import plain
 
 RESULT_KEY = "beta-sweep-result"
+RUNNING_KEY = "beta-sweep-running"
+"""Set while a sweep trains: still set on a later script run, the sweep was cancelled."""
 
 
 @dataclass(frozen=True)
 class Settings:
+    """What the fields hold, as typed (numbers unchecked: see :func:`checked`)."""
+
     env: str
     betas: str
-    seeds: int
-    episodes: int
+    seeds: float
+    episodes: float
     gamma: float
-    max_steps: int | None
+    max_steps: float
 
 
-def controls() -> tuple[Settings, bool]:
-    """The sweep's settings and whether Run was pressed."""
+def controls() -> Settings:
+    """The sweep's settings, kept across page changes."""
     c1, c2, c3, c4, c5, c6 = st.columns([2, 3, 1, 1, 1, 2])
-    env = c1.selectbox("Environment", widgets.ENV_CHOICES, key="sweep-env")
-    betas = c2.text_input("β grid (comma-separated)", ",".join(f"{b:g}" for b in DEFAULT_BETAS), key="sweep-betas")
-    seeds = c3.number_input("Seeds", 1, 20, 3, key="sweep-seeds")
-    episodes = c4.number_input("Episodes", 10, 10_000, 1000, step=100, key="sweep-episodes")
-    gamma = c5.number_input("γ", 0.0, 0.99, 0.95, 0.01, key="sweep-gamma")
-    max_steps = c6.number_input("Step cap (0 = env's, else 10,000)", 0, 100_000, 0, step=1000,
-                                key="sweep-max-steps")  # fmt: skip
-    run = st.button("Run the sweep", type="primary", key="sweep-run")
-    return Settings(env, betas, int(seeds), int(episodes), float(gamma), int(max_steps) or None), run
+    env = c1.selectbox("Environment", widgets.ENV_CHOICES, key=keep("sweep-env", widgets.ENV_CHOICES[0]))
+    betas = c2.text_input("β grid (comma-separated)", key=keep("sweep-betas", ",".join(f"{b:g}" for b in DEFAULT_BETAS)),
+                          help=f"Allowed: each β in {RANGES['beta']}")  # fmt: skip
+    seeds = numbers.field(c3, "Seeds", "sweep-seeds", 3, RANGES["seeds"])
+    episodes = numbers.field(c4, "Episodes", "sweep-episodes", 1000, RANGES["episodes"], step=100.0)
+    gamma = numbers.field(c5, "γ", "sweep-gamma", 0.95, RANGES["gamma"], step=0.01)
+    max_steps = numbers.field(c6, "Step cap (0 = env's, else 10,000)", "sweep-max-steps", 0, f"0 or {RANGES['max_steps']}",
+                              step=1000.0)  # fmt: skip
+    return Settings(env, betas, seeds, episodes, gamma, max_steps)
 
 
-def run_sweep(s: Settings) -> None:
+def checked(s: Settings) -> dict:
+    """The sweep's arguments, checked with the config's bounds; ConfigError (one line) if not allowed."""
+    args = {"env": s.env, "betas": parse_betas(s.betas), "seeds": numbers.whole("seeds", s.seeds, 1, MAX_SEEDS),
+            "episodes": numbers.whole("episodes", s.episodes, 1, MAX_EPISODES), "gamma": s.gamma,
+            "max_steps": numbers.whole("step cap", s.max_steps, 0, MAX_STEP_CAP) or None}  # fmt: skip
+    TrainConfig(env=s.env, algo="soft", seeds=args["seeds"], episodes=args["episodes"], gamma=s.gamma,
+                max_steps=args["max_steps"]).validate()  # fmt: skip
+    return args
+
+
+def run_sweep(s: Settings, args: dict) -> None:
     """Train now, in this script run, with a progress bar; keep the result for later reruns.
     The sweep holds one of this session's training slots; it ends at the next progress update
-    once the tab is gone (Streamlit stops the script) or the server shuts down."""
+    once the tab is gone, the user leaves the page or edits a field (Streamlit stops the script:
+    RUNNING_KEY, left set, says so on the next visit) or the server shuts down."""
+    betas = args["betas"]
     try:
-        betas = parse_betas(s.betas)
         with state.slot("β sweep") as held:
             bar = st.progress(0.0, text="training hard Q-learning ...")
 
@@ -58,12 +74,23 @@ def run_sweep(s: Settings) -> None:
                 following = f" · next: soft Q at β = {betas[done - 1]:g}" if done <= len(betas) else ""
                 bar.progress(done / total, text=f"trained {done} of {total} configurations{following}")
 
-            result = beta_sweep(s.env, betas, seeds=s.seeds, episodes=s.episodes, gamma=s.gamma,
-                                max_steps=s.max_steps, on_progress=progress)  # fmt: skip
+            st.session_state[RUNNING_KEY] = s
+            try:
+                result = beta_sweep(**args, on_progress=progress)
+            except Exception:
+                del st.session_state[RUNNING_KEY]  # it failed: not cancelled
+                raise
+            del st.session_state[RUNNING_KEY]
         bar.empty()
         st.session_state[RESULT_KEY] = (s, result)
     except (ConfigError, EnvError, ValueError, CapacityError) as exc:
         st.error(plain(exc))
+
+
+def cancelled(s: Settings) -> None:
+    """Say that a sweep this session started was stopped before it finished."""
+    st.warning(plain(f"The sweep over β = {s.betas} on {s.env} was cancelled before it finished: leaving this "
+                     "page or changing a setting while it trains stops it. Press Run the sweep to train it again."))  # fmt: skip
 
 
 def fmt(x: float) -> str:
@@ -127,15 +154,26 @@ menu.page("pages/beta_sweep.py")
 st.title("β sweep: reducing to hard optimality")
 st.caption("The study: soft optimality reduces to hard optimality as the magnitude of the rewards grows. "
            "Train soft Q at every β on the same seeds as Q-learning, and compare with the exact policies.")  # fmt: skip
-settings, pressed = controls()
-if pressed:
-    run_sweep(settings)
+with guard.section("The sweep"):
+    settings = controls()
+    try:
+        args, problem = checked(settings), None
+    except ConfigError as exc:
+        args, problem = None, str(exc)
+        st.error(plain(problem))
+    if st.button("Run the sweep", type="primary", key="sweep-run", disabled=problem is not None) and args is not None:
+        run_sweep(settings, args)
+    elif RUNNING_KEY in st.session_state:
+        cancelled(st.session_state.pop(RUNNING_KEY))
 if RESULT_KEY in st.session_state:
     shown, result = st.session_state[RESULT_KEY]
-    if shown != settings:
+    if astuple(shown) != astuple(settings):  # by value: each script run defines Settings anew
         st.info("Showing the last sweep run; the settings above have changed since — press Run to train them.")
-    charts(result)
-    caption(result)
-    download(result)
+    with guard.section("The charts"):
+        charts(result)
+    with guard.section("The caption"):
+        caption(result)
+    with guard.section("The download"):
+        download(result)
 else:
     st.info("Press **Run the sweep**: the defaults train in a few seconds.")

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import base64
+import json
 import math
+from types import SimpleNamespace
+
+import numpy as np
 
 from rlinf.exact import evaluate, solve
 from rlinf.inference import compare
@@ -73,3 +78,85 @@ def test_sweep_page_reports_bad_betas_in_one_line(open_page):
     at.run()
     assert not at.exception
     assert [e.value for e in at.error] == ["beta 'zero' is not a number: give betas like 0.1,1,10"]
+
+
+def fast_sweep(at) -> None:
+    """Settings that train in about a second."""
+    at.text_input(key="sweep-betas").set_value("1,10")
+    at.number_input(key="sweep-seeds").set_value(4)
+    at.number_input(key="sweep-episodes").set_value(20)
+    at.number_input(key="sweep-max-steps").set_value(300)
+
+
+def test_sweep_page_refuses_out_of_range_numbers_in_one_line(open_page):
+    at = open_page("pages/beta_sweep.py")
+    for key, value, message in (
+        ("sweep-seeds", 5000, "seeds must be a whole number in 1..1,000, got 5000"),
+        ("sweep-seeds", 2.5, "seeds must be a whole number in 1..1,000, got 2.5"),
+        ("sweep-episodes", -5, "episodes must be a whole number in 1..1,000,000, got -5"),
+        ("sweep-gamma", 2, "gamma must be in [0, 1], got 2.0"),
+    ):
+        at.number_input(key=key).set_value(value)
+        at.run()
+        assert not at.exception
+        assert [e.value for e in at.error] == [message.replace("[", "\\[").replace("]", "\\]")]
+        assert at.number_input(key=key).value == value  # the typed value stays, it is not replaced
+        assert at.button(key="sweep-run").disabled
+        at.number_input(key=key).set_value({"sweep-seeds": 3, "sweep-episodes": 1000, "sweep-gamma": 0.95}[key])
+    at.run()
+    assert not at.error and not at.button(key="sweep-run").disabled
+
+
+def test_sweep_settings_and_result_survive_a_page_change(open_page):
+    at = open_page("pages/beta_sweep.py")
+    fast_sweep(at)
+    at.button(key="sweep-run").click()
+    at.run()
+    assert not at.exception and not at.error
+    result = at.session_state["beta-sweep-result"][1]
+    assert result.base.seeds == 4
+    at.switch_page("app.py").run()
+    at.switch_page("pages/beta_sweep.py").run()
+    assert not at.exception
+    assert at.number_input(key="sweep-seeds").value == 4 and at.text_input(key="sweep-betas").value == "1,10"
+    assert not at.info and not at.warning  # no false "settings have changed", nothing cancelled
+    assert len(at.get("plotly_chart")) == 3 and at.session_state["beta-sweep-result"][1] is result
+    at.number_input(key="sweep-seeds").set_value(3).run()
+    assert [i.value for i in at.info] == ["Showing the last sweep run; the settings above have changed since — press Run to train them."]
+
+
+def test_a_sweep_stopped_before_it_finished_is_reported_as_cancelled(open_page):
+    at = open_page("pages/beta_sweep.py")
+    # What a sweep leaves when Streamlit stops its script mid-training (the user left or edited a field):
+    at.session_state["beta-sweep-running"] = SimpleNamespace(betas="0.1,1,10", env="CliffWalking-v1")
+    at.run()
+    assert [w.value for w in at.warning] == [
+        ("The sweep over β = 0.1,1,10 on CliffWalking-v1 was cancelled before it finished: leaving this page or "
+         "changing a setting while it trains stops it. Press Run the sweep to train it again.")]  # fmt: skip
+    at.run()
+    assert not at.warning  # said once
+
+
+def test_a_one_beta_sweep_draws_its_reference_levels(open_page):
+    at = open_page("pages/beta_sweep.py")
+    fast_sweep(at)
+    at.text_input(key="sweep-betas").set_value("3")
+    at.button(key="sweep-run").click()
+    at.run()
+    assert not at.exception and not at.error
+    _, result = at.session_state["beta-sweep-result"]
+    spec = json.loads(at.get("plotly_chart")[0].proto.spec)
+    levels = {t["name"]: t for t in spec["data"] if t["name"] in ("Q-learning (trained)", "hard-optimal (exact)")}
+    assert set(levels) == {"Q-learning (trained)", "hard-optimal (exact)"}
+    for trace in levels.values():
+        lo, hi = decoded(trace["x"])
+        assert lo < 3 < hi and math.isclose(math.log(3 / lo), math.log(hi / 3))  # centred on the log axis
+    hard = result.hard_summary("return")[0]  # negative: the log axis draws −return
+    assert decoded(levels["Q-learning (trained)"]["y"]).tolist() == [-hard, -hard]
+
+
+def decoded(values) -> np.ndarray:
+    """A plotly JSON array: a list, or typed binary data."""
+    if isinstance(values, dict):
+        return np.frombuffer(base64.b64decode(values["bdata"]), dtype=values["dtype"])
+    return np.asarray(values, dtype=np.float64)
