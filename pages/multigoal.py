@@ -5,43 +5,51 @@ from __future__ import annotations
 import streamlit as st
 
 from rlinf import figures, plots
-from rlinf.config import ConfigError
+from rlinf.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
+from rlinf.envs import MULTIGOAL_GOAL_REWARD
 from rlinf.export import to_csv_text
 from rlinf.goals import GOALS_COLUMNS, SEED_COLUMNS, GoalsResult, distinct_goals, goals_experiment
 from rlinf.multigoal import AGENTS, HARD_POLICIES, NONE, OUTCOMES, MultiGoalConfig
-from ui import menu
+from rlinf.runs import CapacityError
+from ui import guard, menu, numbers, state
+from ui.keep import keep
+from ui.text import plain
 
 RESULT_KEY = "multigoal-result"
 AGENT_NAMES = {"hard": "Q-learning (hard)", "soft": "soft Q-learning"}
 HARD_POLICY_NAMES = {"argmax": "arg max, first index on ties (Table 3.1)", "split": "greedy, ties split evenly"}
 
 
-def controls() -> tuple[MultiGoalConfig, bool]:
-    """The experiment's settings and whether Train was pressed."""
+def controls() -> MultiGoalConfig:
+    """The experiment's settings, kept across page changes; ConfigError (one line) if a value
+    is not allowed (the fields have no bounds: :mod:`ui.numbers`)."""
     d = MultiGoalConfig()
     c1, c2, c3, c4 = st.columns(4)
-    seeds = c1.number_input("Seeds", 1, 30, d.seeds, key="mg-seeds")
-    episodes = c2.number_input("Training episodes", 10, 5000, d.pretrain_episodes, step=50, key="mg-episodes")
-    beta = c3.number_input("β of the soft agent", 0.1, 100.0, d.beta, 0.5, key="mg-beta")
-    n_rollouts = c4.number_input("Rollouts per seed", 10, 1000, d.n_rollouts, step=10, key="mg-rollouts")
+    seeds = numbers.field(c1, "Seeds", "mg-seeds", d.seeds, RANGES["seeds"])
+    episodes = numbers.field(c2, "Training episodes", "mg-episodes", d.pretrain_episodes, RANGES["episodes"], step=50.0)
+    beta = numbers.field(c3, "β of the soft agent", "mg-beta", d.beta, RANGES["beta"], step=0.5)
+    n_rollouts = numbers.field(c4, "Rollouts per seed", "mg-rollouts", d.n_rollouts, RANGES["episodes"], step=10.0)
     c1, c2 = st.columns(2)
     hard_policy = c1.radio("Hard agent acts by", HARD_POLICIES, format_func=HARD_POLICY_NAMES.get, horizontal=True,
-                           key="mg-hard-policy")  # fmt: skip
-    perturb = c2.number_input("Perturb each goal's reward by ± (0: exact ties)", 0.0, 1.0, d.perturb, 1e-6,
-                              format="%.0e", key="mg-perturb")  # fmt: skip
-    run = st.button("Train hard and soft agents", type="primary", key="mg-run")
-    config = MultiGoalConfig(seeds=int(seeds), pretrain_episodes=int(episodes), beta=float(beta), n_rollouts=int(n_rollouts),
-                             hard_policy=str(hard_policy), perturb=float(perturb))  # fmt: skip
-    return config, run
+                           key=keep("mg-hard-policy", d.hard_policy))  # fmt: skip
+    perturb = numbers.field(c2, "Perturb each goal's reward by ± (0: exact ties)", "mg-perturb", d.perturb,
+                            f"[0, {MULTIGOAL_GOAL_REWARD:g})", step=1e-6, fmt="%.0e")  # fmt: skip
+    return MultiGoalConfig(seeds=numbers.whole("seeds", seeds, 1, MAX_SEEDS),
+                           pretrain_episodes=numbers.whole("training episodes", episodes, 1, MAX_EPISODES),
+                           beta=float(beta), n_rollouts=numbers.whole("rollouts", n_rollouts, 1, MAX_EPISODES),
+                           hard_policy=str(hard_policy), perturb=float(perturb)).validate()  # fmt: skip
 
 
 def train(config: MultiGoalConfig) -> None:
-    """Train now, in this script run; keep the result so reruns (widget changes) don't retrain."""
+    """Train now, in this script run, holding one of the session's training slots; keep the
+    result so reruns (widget changes) don't retrain."""
     try:
-        with st.spinner(f"Training Q-learning and soft Q on MultiGoal, {config.seeds} seeds × {config.pretrain_episodes} episodes ..."):
-            st.session_state[RESULT_KEY] = goals_experiment(config.validate())
-    except (ConfigError, ValueError) as exc:
-        st.error(str(exc))
+        with state.slot("multi-goal training"), st.spinner(
+            f"Training Q-learning and soft Q on MultiGoal, {config.seeds} seeds × {config.pretrain_episodes} episodes ..."
+        ):  # fmt: skip
+            st.session_state[RESULT_KEY] = goals_experiment(config)
+    except (ConfigError, ValueError, CapacityError) as exc:
+        st.error(plain(exc))
 
 
 def summary_caption(r: GoalsResult) -> None:
@@ -79,6 +87,13 @@ def histograms(r: GoalsResult) -> None:
     st.dataframe(table, hide_index=True, key="mg-table")
 
 
+def downloads(r: GoalsResult) -> None:
+    st.download_button("Download rollouts CSV", data=to_csv_text(GOALS_COLUMNS, r.table()), file_name="goals.csv",
+                       mime="text/csv", key="mg-dl", on_click="ignore")  # fmt: skip
+    st.download_button("Download per-seed CSV", data=to_csv_text(SEED_COLUMNS, r.seed_table()),
+                       file_name="goals-seeds.csv", mime="text/csv", key="mg-dl-seeds", on_click="ignore")  # fmt: skip
+
+
 def pictures(r: GoalsResult) -> None:
     """Visits during training, and V with the policy's arrows, for both agents side by side."""
     pre = r.pretrained
@@ -112,20 +127,21 @@ st.caption("The study's §4: inference-version RL explores multi-goal, multi-mod
            "commits to one goal\" refuted; that reading measured the tie rule (in this symmetric world trained hard "
            "Q can hold bit-for-bit equal values for the four first moves: the tied_at_start column shows when) "
            "and is withdrawn.")  # fmt: skip
-config, run = controls()
-if run:
-    train(config)
+config: MultiGoalConfig | None = None
+with guard.section("The settings"):
+    try:
+        config = controls()
+    except ConfigError as exc:
+        st.error(plain(exc))
+    if st.button("Train hard and soft agents", type="primary", key="mg-run", disabled=config is None) and config:
+        train(config)
 result: GoalsResult | None = st.session_state.get(RESULT_KEY)
 if result is None:
     st.info("Press **Train hard and soft agents** (a few seconds).")
 else:
     if result.pretrained.config != config:
         st.caption("Showing the last run; the settings above have changed since — press Train to rerun.")
-    summary_caption(result)
-    seed_table(result)
-    histograms(result)
-    pictures(result)
-    st.download_button("Download rollouts CSV", data=to_csv_text(GOALS_COLUMNS, result.table()), file_name="goals.csv",
-                       mime="text/csv", key="mg-dl", on_click="ignore")  # fmt: skip
-    st.download_button("Download per-seed CSV", data=to_csv_text(SEED_COLUMNS, result.seed_table()),
-                       file_name="goals-seeds.csv", mime="text/csv", key="mg-dl-seeds", on_click="ignore")  # fmt: skip
+    for name, draw in (("The verdict", summary_caption), ("The seed table", seed_table), ("The histograms", histograms),
+                       ("The pictures", pictures), ("The downloads", downloads)):  # fmt: skip
+        with guard.section(name):
+            draw(result)

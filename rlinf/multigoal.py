@@ -20,7 +20,7 @@ import numba as nb
 import numpy as np
 
 from rlinf.algorithms import AgentState, Hyper, train_chunk
-from rlinf.config import ConfigError
+from rlinf.config import MAX_EPISODES, MAX_SEED_EPISODES, MAX_SEEDS, RANGES, ConfigError, check_beta
 from rlinf.envs import GOAL_NAMES, MULTIGOAL_GOAL_REWARD, MULTIGOAL_SIZE, goal_index
 from rlinf.history import History
 from rlinf.mdp import TabularMDP, compile_env, make_env
@@ -227,14 +227,16 @@ class MultiGoalConfig:
 
     def validate(self) -> MultiGoalConfig:
         """Raise ConfigError naming the first bad field; return self."""
-        _check(self.seeds >= 1, f"seeds must be >= 1, got {self.seeds}")
+        _check(1 <= self.seeds <= MAX_SEEDS, f"seeds must be in {RANGES['seeds']}, got {self.seeds}")
         _check(self.seed >= 0, f"seed must be >= 0, got {self.seed}")
         _check(isinstance(self.size, int) and self.size >= 5 and self.size % 2 == 1,
                f"size must be an odd whole number >= 5, got {self.size}")  # fmt: skip
-        _check(self.pretrain_episodes >= 1, f"pretrain episodes must be >= 1, got {self.pretrain_episodes}")
-        _check(self.finetune_episodes >= 1, f"episodes must be >= 1, got {self.finetune_episodes}")
-        _check(self.n_rollouts >= 1, f"rollouts must be >= 1, got {self.n_rollouts}")
-        _check(self.beta > 0 and math.isfinite(self.beta), f"beta must be > 0, got {self.beta}")
+        for name, value in (("pretrain episodes", self.pretrain_episodes), ("episodes", self.finetune_episodes),
+                            ("rollouts", self.n_rollouts)):  # fmt: skip
+            _check(1 <= value <= MAX_EPISODES, f"{name} must be in {RANGES['episodes']}, got {value}")
+            _check(self.seeds * value <= MAX_SEED_EPISODES,  # the records are kept in memory
+                   f"seeds x {name} must be at most {MAX_SEED_EPISODES:,}, got {self.seeds * value:,}")  # fmt: skip
+        check_beta(self.beta)
         _check(0 < self.alpha <= 1, f"alpha must be in (0, 1], got {self.alpha}")
         _check(0 <= self.gamma <= 1, f"gamma must be in [0, 1], got {self.gamma}")
         for name in ("eps_start", "eps_end", "finetune_eps"):

@@ -187,7 +187,9 @@ def test_variant_pays_only_its_goal_and_a_larger_world_is_further():
 
 @pytest.mark.parametrize(
     "field, value, message",
-    [("seeds", 0, "seeds must be >= 1"), ("hard_policy", "max", "unknown hard policy"),
+    [("seeds", 0, r"seeds must be in 1\.\.1,000, got 0"), ("seeds", 1001, "seeds must be in"),
+     ("n_rollouts", 0, "rollouts must be in"), ("pretrain_episodes", 10**7, r"pretrain episodes must be in 1\.\.1,000,000"),
+     ("beta", 1e6, r"beta must be in \[0\.001, 10000\]"), ("hard_policy", "max", "unknown hard policy"),
      ("perturb", -1e-3, "perturb must be in"), ("size", 8, "size must be an odd"), ("hold", 0, "hold must be >= 1")],
 )  # fmt: skip
 def test_config_rejects_bad_input(field, value, message):

@@ -3,6 +3,8 @@ numbers they measured."""
 
 from __future__ import annotations
 
+import re
+
 from streamlit.testing.v1 import AppTest
 
 from rlinf.envs import GOAL_NAMES
@@ -94,3 +96,42 @@ def test_finetune_page_goes_straight_to_all_four_goals(open_page, captions):
     assert "Paying goal(s): north, east, south, west" in captions(at)
     by_goal = at.dataframe[-1].value
     assert list(by_goal.columns) == ["condition", *GOAL_NAMES]
+
+
+def errors(at: AppTest) -> list[str]:
+    """The st.error lines, with the markdown escapes undone."""
+    return [re.sub(r"\\(.)", r"\1", e.value) for e in at.error]
+
+
+def test_multigoal_page_refuses_out_of_range_numbers_in_one_line(open_page):
+    at = open_page("pages/multigoal.py")
+    for key, value, message in (
+        ("mg-seeds", 5000, "seeds must be a whole number in 1..1,000, got 5000"),
+        ("mg-episodes", 2.5, "training episodes must be a whole number in 1..1,000,000, got 2.5"),
+        ("mg-beta", 1e6, "beta must be in [0.001, 10000], got 1e+06"),
+        ("mg-rollouts", -5, "rollouts must be a whole number in 1..1,000,000, got -5"),
+        ("mg-perturb", 20, "perturb must be in [0, 10), got 20.0"),
+    ):
+        default = at.number_input(key=key).value
+        at.number_input(key=key).set_value(value).run()
+        assert not at.exception
+        assert errors(at) == [message] and at.number_input(key=key).value == value
+        assert at.button(key="mg-run").disabled
+        at.number_input(key=key).set_value(default).run()
+        assert not at.error
+
+
+def test_multigoal_settings_and_result_survive_a_page_change(open_page):
+    at = open_page("pages/multigoal.py")
+    at.number_input(key="mg-seeds").set_value(2)
+    at.number_input(key="mg-episodes").set_value(100)
+    at.number_input(key="mg-rollouts").set_value(10)
+    at.radio(key="mg-hard-policy").set_value("split")
+    click(at, "mg-run")
+    result = at.session_state["multigoal-result"]
+    at.switch_page("pages/beta_sweep.py").run()
+    at.switch_page("pages/multigoal.py").run()
+    assert not at.exception
+    assert at.number_input(key="mg-seeds").value == 2 and at.radio(key="mg-hard-policy").value == "split"
+    assert at.session_state["multigoal-result"] is result
+    assert "the settings above have changed" not in "\n".join(c.value for c in at.caption)
