@@ -9,13 +9,16 @@ import plotly.graph_objects as go
 import streamlit as st
 
 from rlinf import figures
-from rlinf.config import ConfigError
+from rlinf.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
 from rlinf.envs import GOAL_NAMES
 from rlinf.export import to_csv_text
 from rlinf.finetune import CONDITIONS, FINETUNE_COLUMNS, LEARNERS, FinetuneResult, pretrain_finetune
 from rlinf.goals import goals_experiment
 from rlinf.multigoal import HARD_POLICIES, MultiGoalConfig, Pretrained, pretrain
-from ui import menu, widgets
+from rlinf.runs import CapacityError
+from ui import guard, menu, numbers, state, widgets
+from ui.keep import keep
+from ui.text import plain
 
 PRETRAINED_KEY = "finetune-pretrained"
 RESULT_KEY = "finetune-result"
@@ -25,23 +28,26 @@ LEARNER_NAMES = {"q": "Q-learning", "soft": "soft Q"}
 
 
 def controls() -> MultiGoalConfig:
-    """The experiment's settings (the paying goal is picked further down, once pretrained)."""
+    """The experiment's settings (the paying goal is picked further down, once pretrained), kept
+    across page changes; ConfigError (one line) if a value is not allowed (:mod:`ui.numbers`)."""
     d = MultiGoalConfig()
     c1, c2, c3, c4, c5 = st.columns(5)
-    seeds = c1.number_input("Seeds", 1, 30, d.seeds, key="ft-seeds")
-    pre_eps = c2.number_input("Pretraining episodes", 10, 5000, d.pretrain_episodes, step=50, key="ft-pretrain")
-    episodes = c3.number_input("Fine-tuning episodes", 10, 3000, d.finetune_episodes, step=50, key="ft-episodes")
-    beta = c4.number_input("β of the soft agents", 0.1, 100.0, d.beta, 0.5, key="ft-beta")
-    size = c5.selectbox("World (side)", SIZES, key="ft-size", help="Larger worlds make exploring from scratch harder")
+    seeds = numbers.field(c1, "Seeds", "ft-seeds", d.seeds, RANGES["seeds"])
+    pre_eps = numbers.field(c2, "Pretraining episodes", "ft-pretrain", d.pretrain_episodes, RANGES["episodes"], step=50.0)
+    episodes = numbers.field(c3, "Fine-tuning episodes", "ft-episodes", d.finetune_episodes, RANGES["episodes"], step=50.0)
+    beta = numbers.field(c4, "β of the soft agents", "ft-beta", d.beta, RANGES["beta"], step=0.5)
+    size = c5.selectbox("World (side)", SIZES, key=keep("ft-size", SIZES[0]), help="Larger worlds make exploring from scratch harder")
     c1, c2, c3, c4 = st.columns(4)
-    eps = c1.number_input("ε while fine-tuning", 0.0, 1.0, d.finetune_eps, 0.05, key="ft-eps")
-    threshold = c2.number_input("Threshold (fraction of own optimum)", 0.05, 1.0, d.threshold, 0.05, key="ft-threshold")
-    hold = c3.number_input("Held for (evaluations)", 1, 100, d.hold, key="ft-hold")
-    hard_policy = c4.selectbox("Hard learner acts by", HARD_POLICIES, key="ft-hard-policy",
+    eps = numbers.field(c1, "ε while fine-tuning", "ft-eps", d.finetune_eps, RANGES["epsilon"], step=0.05)
+    threshold = numbers.field(c2, "Threshold (fraction of own optimum)", "ft-threshold", d.threshold, "(0, 1]", step=0.05)
+    hold = numbers.field(c3, "Held for (evaluations)", "ft-hold", d.hold, "a whole number >= 1")
+    hard_policy = c4.selectbox("Hard learner acts by", HARD_POLICIES, key=keep("ft-hard-policy", d.hard_policy),
                                format_func={"argmax": "arg max (Table 3.1)", "split": "greedy, ties split"}.get)  # fmt: skip
-    return MultiGoalConfig(seeds=int(seeds), pretrain_episodes=int(pre_eps), finetune_episodes=int(episodes),
+    return MultiGoalConfig(seeds=numbers.whole("seeds", seeds, 1, MAX_SEEDS),
+                           pretrain_episodes=numbers.whole("pretraining episodes", pre_eps, 1, MAX_EPISODES),
+                           finetune_episodes=numbers.whole("fine-tuning episodes", episodes, 1, MAX_EPISODES),
                            beta=float(beta), size=int(size), finetune_eps=float(eps), threshold=float(threshold),
-                           hold=int(hold), hard_policy=str(hard_policy))  # fmt: skip
+                           hold=numbers.whole("held for", hold, 1, MAX_EPISODES), hard_policy=str(hard_policy)).validate()  # fmt: skip
 
 
 def pretrain_key(config: MultiGoalConfig) -> MultiGoalConfig:
@@ -59,7 +65,9 @@ def pretrained_for(config: MultiGoalConfig, *, train: bool) -> Pretrained | None
         return cached
     if not train:
         return None
-    with st.spinner(f"Pretraining on MultiGoal (every goal pays), {key.seeds} seeds × {key.pretrain_episodes} episodes ..."):
+    with state.slot("pretraining"), st.spinner(
+        f"Pretraining on MultiGoal (every goal pays), {key.seeds} seeds × {key.pretrain_episodes} episodes ..."
+    ):  # fmt: skip
         st.session_state[PRETRAINED_KEY] = pretrain(key.validate())
     return st.session_state[PRETRAINED_KEY]
 
@@ -80,19 +88,18 @@ def commitments(pre: Pretrained) -> None:
 
 def goal_picker() -> tuple[str, ...]:
     """The paying goal(s): one, or all four in turn (the comparison then averages over them)."""
-    choice = st.radio("The goal that pays on the variant", (ALL, *GOAL_NAMES), horizontal=True, key="ft-goal")
+    choice = st.radio("The goal that pays on the variant", (ALL, *GOAL_NAMES), horizontal=True, key=keep("ft-goal", ALL))
     return GOAL_NAMES if choice == ALL else (choice,)
 
 
 def finetune(config: MultiGoalConfig, pre: Pretrained, goals: tuple[str, ...]) -> None:
-    """Fine-tune now, in this script run, with a progress bar; keep the result for reruns."""
+    """Fine-tune now, in this script run, holding one of the session's training slots, with a
+    progress bar; keep the result for reruns."""
     bar = st.progress(0.0, text="fine-tuning ...")
-    try:
+    with state.slot("fine-tuning"):
         result = pretrain_finetune(config.validate(), pre, goals=goals,
                                    on_progress=lambda f: bar.progress(min(f, 1.0), text=f"fine-tuning ... {f:.0%}"))  # fmt: skip
-        st.session_state[RESULT_KEY] = result
-    except (ConfigError, ValueError) as exc:
-        st.error(str(exc))
+    st.session_state[RESULT_KEY] = result
     bar.empty()
 
 
@@ -162,31 +169,47 @@ st.caption("The study's §4: soft policies are \"easier to fine-tune for more sp
            "of 0.9 × the hard optimum, averaged only over seeds that got there and fine-tuned each agent with its own "
            "learner; that threshold sat close to soft's own ceiling and soft agents never got a hard learner, so "
            "those numbers are withdrawn.")  # fmt: skip
-config = controls()
-if st.button("1 · Pretrain", key="ft-pretrain-run"):
-    pretrained_for(config, train=True)
-pre = pretrained_for(config, train=False)
-if pre is None:
-    st.info("Press **1 · Pretrain** to see which goal each pretrained seed goes to, or go straight to step 2.")
-else:
-    commitments(pre)
-goals = goal_picker()
-config = replace(config, goal=goals[0])
-if st.button("2 · Fine-tune on the variant", type="primary", key="ft-run"):
+config: MultiGoalConfig | None = None
+goals: tuple[str, ...] = ()
+with guard.section("The settings"):
     try:
-        finetune(config, pretrained_for(config, train=True), goals)
+        config = controls()
+    except ConfigError as exc:
+        st.error(plain(exc))
+if config is not None:
+    with guard.section("Pretraining"):
+        try:
+            if st.button("1 · Pretrain", key="ft-pretrain-run"):
+                pretrained_for(config, train=True)
+        except (ConfigError, ValueError, CapacityError) as exc:
+            st.error(plain(exc))
+        pre = pretrained_for(config, train=False)
         if pre is None:
-            st.rerun()  # redraw with the pretrained seeds' goals above
-    except (ConfigError, ValueError) as exc:
-        st.error(str(exc))
+            st.info("Press **1 · Pretrain** to see which goal each pretrained seed goes to, or go straight to step 2.")
+        else:
+            commitments(pre)
+    with guard.section("Fine-tuning"):
+        goals = goal_picker()
+        config = replace(config, goal=goals[0])
+        if st.button("2 · Fine-tune on the variant", type="primary", key="ft-run"):
+            try:
+                finetune(config, pretrained_for(config, train=True), goals)
+                if pre is None:
+                    st.rerun()  # redraw with the pretrained seeds' goals above
+            except (ConfigError, ValueError, CapacityError) as exc:
+                st.error(plain(exc))
 result: FinetuneResult | None = st.session_state.get(RESULT_KEY)
 if result is not None:
-    if result.config != config or tuple(result.runs) != goals:
+    if config is None or result.config != config or tuple(result.runs) != goals:
         st.caption("Showing the last run; the settings above have changed since — press 2 to rerun.")
-    result_caption(result)
-    with st.expander("Curve options", expanded=False):
+    with guard.section("The result"):
+        result_caption(result)
+    with st.expander("Curve options", expanded=False), guard.section("Curve options"):
         opts = widgets.curve_options("ft")
-    curves(result, opts)
-    summary_tables(result)
-    st.download_button("Download fine-tuning CSV", data=to_csv_text(FINETUNE_COLUMNS, result.table()),
-                       file_name="finetune.csv", mime="text/csv", key="ft-dl", on_click="ignore")  # fmt: skip
+    with guard.section("The curves"):
+        curves(result, opts)
+    with guard.section("The tables"):
+        summary_tables(result)
+    with guard.section("The download"):
+        st.download_button("Download fine-tuning CSV", data=to_csv_text(FINETUNE_COLUMNS, result.table()),
+                           file_name="finetune.csv", mime="text/csv", key="ft-dl", on_click="ignore")  # fmt: skip

@@ -135,3 +135,37 @@ def test_multigoal_settings_and_result_survive_a_page_change(open_page):
     assert at.number_input(key="mg-seeds").value == 2 and at.radio(key="mg-hard-policy").value == "split"
     assert at.session_state["multigoal-result"] is result
     assert "the settings above have changed" not in "\n".join(c.value for c in at.caption)
+
+
+def test_finetune_page_refuses_out_of_range_numbers_in_one_line(open_page):
+    at = open_page("pages/finetune.py")
+    for key, value, message in (
+        ("ft-seeds", 0, "seeds must be a whole number in 1..1,000, got 0"),
+        ("ft-episodes", 999999999, "fine-tuning episodes must be a whole number in 1..1,000,000, got 1e+09"),
+        ("ft-hold", 2.5, "held for must be a whole number in 1..1,000,000, got 2.5"),
+        ("ft-eps", 7, "finetune-eps must be in [0, 1], got 7.0"),
+        ("ft-threshold", 0, "threshold must be in (0, 1], got 0.0"),
+    ):
+        default = at.number_input(key=key).value
+        at.number_input(key=key).set_value(value).run()
+        assert not at.exception
+        assert errors(at) == [message] and at.number_input(key=key).value == value
+        assert not at.button  # nothing to press until the settings are allowed
+        at.number_input(key=key).set_value(default).run()
+        assert not at.error and at.button(key="ft-run")
+
+
+def test_finetune_settings_survive_a_page_change(open_page):
+    at = open_page("pages/finetune.py")
+    at.number_input(key="ft-seeds").set_value(2)
+    at.number_input(key="ft-pretrain").set_value(60)
+    at.number_input(key="ft-episodes").set_value(20)
+    at.radio(key="ft-goal").set_value("east")
+    click(at, "ft-run")
+    result = at.session_state["finetune-result"]
+    at.switch_page("pages/library.py").run()
+    at.switch_page("pages/finetune.py").run()
+    assert not at.exception
+    assert at.number_input(key="ft-seeds").value == 2 and at.radio(key="ft-goal").value == "east"
+    assert at.session_state["finetune-result"] is result and len(at.get("plotly_chart")) == 2
+    assert "the settings above have changed" not in "\n".join(c.value for c in at.caption)
