@@ -40,6 +40,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from rlinf.algorithms import AgentState, Hyper, train_chunk
+from rlinf.blocks import train_blocks
 from rlinf.config import TrainConfig
 from rlinf.envs import CellEdit
 from rlinf.history import History
@@ -331,7 +332,7 @@ class LiveRun:
                     n = int(np.clip(CHUNK_SECONDS / seconds_per_episode, 1, 1000))
                 n = min(n, target - run.episodes_done)
                 t0 = time.perf_counter()
-                chunk = train_chunk(mdp, state, hyper, n, self._cancel)
+                chunk = train_blocks(mdp, state, hyper, n, self._cancel)  # every core, bit for bit
                 elapsed = time.perf_counter() - t0
                 if chunk is None:  # cancelled: nothing changed; see why at the top of the loop
                     continue

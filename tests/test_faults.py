@@ -22,6 +22,7 @@ from streamlit.testing.v1 import AppTest
 
 from rlinf import runs
 from rlinf.algorithms import AgentState, train_chunk
+from rlinf.blocks import train_blocks
 from rlinf.config import ConfigError, TrainConfig
 from rlinf.envs import CellEdit
 from rlinf.mdp import EnvError
@@ -38,10 +39,11 @@ ABOVE_START = 24  # the CliffWalking cell right above the start, entered in the 
 
 @pytest.fixture(scope="module", autouse=True)
 def warm() -> None:
-    """Load the kernel and start the shared kernel pool's threads, so they are in every baseline."""
+    """Load the kernel and start the shared kernel pools' threads, so they are in every baseline."""
     warm_up()
     run = runs.Run.start(TrainConfig(seeds=4, episodes=1, max_steps=5))
     train_chunk(run.mdp, run.state, run.hyper, 1)
+    train_blocks(run.mdp, run.state, run.hyper, 1)  # the per-core pool live runs train on
 
 
 @pytest.fixture()
