@@ -8,11 +8,13 @@ import numpy as np
 import pandas as pd
 import streamlit as st
 
-from rlinf import figures, library
+from rlinf import figures, labels, library
+from rlinf.config import TrainConfig
 from rlinf.history import History
 from rlinf.runs import CapacityError
 from rlinf.store import STATUSES, RunRecord, RunStore, StoreError
-from ui import menu, state, widgets
+from ui import guard, menu, state, widgets
+from ui.keep import keep
 from ui.text import plain
 
 SORT_LABELS = {"created": "created", "label": "label", "env": "environment", "algo": "algorithm",
@@ -20,8 +22,19 @@ SORT_LABELS = {"created": "created", "label": "label", "env": "environment", "al
 USER_ERRORS = (ValueError, KeyError, StoreError, CapacityError)  # shown as st.error, never a traceback
 
 
-def name_of(record: RunRecord) -> str:
-    return f"{record.label} · {record.run_id}" if record.label else record.run_id
+def name_of(run_id: str, labels_now: dict[str, str]) -> str:
+    """A run in pickers and legends: its label as it is now (tweaks included) and its id."""
+    return f"{labels_now[run_id]} · {run_id}"
+
+
+def shown_row(store: RunStore, record: RunRecord) -> dict:
+    """The table row of a run: its label follows its tweaks, ``changes`` says what was done to it."""
+    events, config = store.events(record.run_id), TrainConfig.from_dict(record.config)
+    custom = "" if record.label == labels.default_label(config) else record.label  # the dashboard stores the default
+    row = library.run_row(record)
+    row["label"] = labels.run_label(config, events, custom)
+    row["changes"] = labels.changes_summary(events)
+    return row
 
 
 def flash(message: str) -> None:
@@ -49,11 +62,13 @@ def import_section(store: RunStore) -> None:
 def filters(rows: list[dict]) -> list[dict]:
     """Text / status / env filter and a sort; returns the rows to show, in order."""
     c = st.columns([3, 2, 2, 2, 2], vertical_alignment="bottom")
-    text = c[0].text_input("Filter", key="lib-filter", placeholder="id, label, env or algorithm")
-    statuses = c[1].multiselect("Status", STATUSES, key="lib-status")
-    envs = c[2].multiselect("Environment", sorted({r["env"] for r in rows}), key="lib-env")
-    key = c[3].selectbox("Sort by", list(SORT_LABELS), format_func=SORT_LABELS.get, key="lib-sort")
-    descending = c[4].toggle("Descending", value=True, key="lib-desc")
+    text = c[0].text_input("Filter", key=keep("lib-filter", ""), placeholder="id, label, env, algorithm or changes",
+                           help="Matches what the table shows, in any case")  # fmt: skip
+    statuses = c[1].multiselect("Status", STATUSES, key=keep("lib-status", []))
+    envs = c[2].multiselect("Environment", sorted({r["env"] for r in rows} | set(st.session_state.get("lib-env", []))),
+                            key=keep("lib-env", []))  # fmt: skip
+    key = c[3].selectbox("Sort by", list(SORT_LABELS), format_func=SORT_LABELS.get, key=keep("lib-sort", "created"))
+    descending = c[4].toggle("Descending", key=keep("lib-desc", True))
     return library.sort_rows(library.filter_rows(rows, text, statuses, envs), key, descending)
 
 
@@ -69,6 +84,7 @@ def run_table(rows: list[dict]) -> None:
         "Episodes": [r["episodes_done"] for r in rows],
         "of": [r["episodes"] for r in rows],
         "Status": [r["status"] for r in rows],
+        "Changes": [r["changes"] for r in rows],
         "Created": [r["created"].astimezone().replace(tzinfo=None) for r in rows],
     })  # fmt: skip
     st.dataframe(
@@ -76,18 +92,19 @@ def run_table(rows: list[dict]) -> None:
         column_config={
             "β": st.column_config.TextColumn(help="reward scale of soft Q; — for the hard algorithms"),
             "Episodes": st.column_config.NumberColumn(help="episodes every seed has finished"),
+            "Changes": st.column_config.TextColumn(help="parameters tweaked while it trained, world edits"),
             "of": st.column_config.NumberColumn(help="episodes per seed the run was set to train"),
             "Created": st.column_config.DatetimeColumn(format="YYYY-MM-DD HH:mm"),
         },
     )  # fmt: skip
 
 
-def selection(shown: list[dict], records: dict[str, RunRecord]) -> list[str]:
-    """Runs to act on; a run hidden by the filter stays selected."""
-    kept = [i for i in st.session_state.get("lib-select", []) if i in records]
+def selection(shown: list[dict], records: dict[str, RunRecord], labels_now: dict[str, str]) -> list[str]:
+    """Runs to act on; a run hidden by the filter stays selected, and so does a page change."""
+    kept = [i for i in st.session_state[keep("lib-select", [])] if i in records]
     st.session_state["lib-select"] = kept
     options = list(dict.fromkeys([r["run_id"] for r in shown] + kept))
-    return st.multiselect("Selected runs", options, key="lib-select", format_func=lambda i: name_of(records[i]),
+    return st.multiselect("Selected runs", options, key="lib-select", format_func=lambda i: name_of(i, labels_now),
                           placeholder="pick runs to compare, export, rename, delete or continue")  # fmt: skip
 
 
@@ -98,14 +115,14 @@ def stored_history(_store: RunStore, db_path: str, run_id: str, version: float, 
     return library.overlay_history(_store, run_id, stride)
 
 
-def overlay(store: RunStore, chosen: list[RunRecord]) -> None:
+def overlay(store: RunStore, chosen: list[RunRecord], labels_now: dict[str, str]) -> None:
     """The selected runs' learning curves on one chart, each a mean over its seeds with a band."""
     metric = st.radio("Curve", list(figures.METRICS), horizontal=True, key="lib-metric",
                       format_func=lambda m: figures.METRICS[m][1])  # fmt: skip
     with st.expander("Curve options"):
         opts = replace(widgets.curve_options("lib"), metric=metric)
     stride = library.overlay_stride([(r.episodes_done, int(r.config["seeds"])) for r in chosen])
-    sources = [(name_of(r), stored_history(store, str(store.path), r.run_id, r.updated.timestamp(), stride))
+    sources = [(name_of(r.run_id, labels_now), stored_history(store, str(store.path), r.run_id, r.updated.timestamp(), stride))
                for r in chosen]  # fmt: skip
     if all(h.n == 0 for _, h in sources):
         st.info("The selected runs have no saved episodes yet.")
@@ -137,10 +154,10 @@ def export_buttons(store: RunStore, chosen: list[RunRecord]) -> None:
                        help="imported runs and runs without a saved chunk have no Q-table" if no_q else None)  # fmt: skip
 
 
-def rename(store: RunStore, chosen: list[RunRecord]) -> None:
+def rename(store: RunStore, chosen: list[RunRecord], labels_now: dict[str, str]) -> None:
     c1, c2, c3 = st.columns([2, 3, 1], vertical_alignment="bottom")
     by_id = {r.run_id: r for r in chosen}
-    run_id = c1.selectbox("Run", list(by_id), format_func=lambda i: name_of(by_id[i]), key="lib-rename-run")
+    run_id = c1.selectbox("Run", list(by_id), format_func=lambda i: name_of(i, labels_now), key="lib-rename-run")
     label = c2.text_input("Label", by_id[run_id].label, key=f"lib-label-{run_id}", max_chars=200)
     if c3.button("Rename", key="lib-rename"):
         try:
@@ -211,28 +228,34 @@ def page() -> None:
     store = state.store()
     if message := st.session_state.pop("lib-flash", None):
         st.success(plain(message))
-    with st.expander("Import a CSV"):
+    with st.expander("Import a CSV"), guard.section("Import"):
         import_section(store)
     records = {r.run_id: r for r in store.list_runs()}
     if not records:
         st.info("No stored runs yet: train on the Train page, run `python -m rlinf train ... --save`, "
                 "or import a CSV above.")  # fmt: skip
         return
-    rows = filters([library.run_row(r) for r in records.values()])
-    read_only = " (read-only: listing, overlays and downloads only)" if store.read_only else ""
-    st.caption(plain(f"{len(rows)} of {len(records)} run(s) shown · store {store.path}{read_only}"))
-    run_table(rows)
-    chosen = [records[i] for i in selection(rows, records)]
+    every = [shown_row(store, r) for r in records.values()]
+    labels_now = {r["run_id"]: r["label"] for r in every}
+    rows = every
+    with guard.section("The run table"):
+        rows = filters(every)
+        read_only = " (read-only: listing, overlays and downloads only)" if store.read_only else ""
+        st.caption(plain(f"{len(rows)} of {len(records)} run(s) shown · store {store.path}{read_only}"))
+        run_table(rows)
+    chosen = [records[i] for i in selection(rows, records, labels_now)]
     if not chosen:
         return
-    overlay(store, chosen)
-    export_buttons(store, chosen)
-    with st.expander("Rename"):
-        rename(store, chosen)
+    with guard.section("The curves"):
+        overlay(store, chosen, labels_now)
+    with guard.section("The downloads"):
+        export_buttons(store, chosen)
+    with st.expander("Rename"), guard.section("Rename"):
+        rename(store, chosen, labels_now)
     c1, c2 = st.columns(2)
-    with c1:
+    with c1, guard.section("Continue"):
         continue_runs(chosen)
-    with c2:
+    with c2, guard.section("Delete"):
         delete(store, chosen)
 
 

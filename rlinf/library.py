@@ -37,6 +37,7 @@ from rlinf.export import (
 )
 from rlinf.history import History
 from rlinf.ids import IdError, check_label, check_run_id
+from rlinf.labels import ALGO_NAMES
 from rlinf.mdp import EnvError
 from rlinf.store import DuplicateRow, Importer, RunRecord, RunStore
 from rlinf.training import Run, build_world, hyper_of, q_table, train
@@ -101,14 +102,20 @@ def epsilon_schedule(config: dict) -> str:
 
 def filter_rows(rows: Sequence[dict], text: str = "", statuses: Sequence[str] = (),
                 envs: Sequence[str] = ()) -> list[dict]:  # fmt: skip
-    """Rows whose id, label, env or algo contains ``text`` (any case), in these statuses/envs."""
+    """Rows whose id, label, env, algorithm (as the CLI spells it or by the name the table shows)
+    or changes (``row["changes"]``, if present) contain ``text`` (any case), in these statuses/envs."""
     needle = text.strip().lower()
     return [
         r for r in rows
         if (not statuses or r["status"] in statuses)
         and (not envs or r["env"] in envs)
-        and (not needle or any(needle in str(r[k]).lower() for k in ("run_id", "label", "env", "algo")))
+        and (not needle or any(needle in str(t).lower() for t in _searched(r)))
     ]  # fmt: skip
+
+
+def _searched(row: dict) -> tuple:
+    return (row["run_id"], row["label"], row["env"], row["algo"], ALGO_NAMES.get(row["algo"], row["algo"]),
+            row.get("changes", ""))  # fmt: skip
 
 
 def sort_rows(rows: Sequence[dict], key: str = "created", descending: bool = False) -> list[dict]:
@@ -376,12 +383,15 @@ def _imported_config(imp: Importer, run_id: str, env: str, algo: str, worlds: di
     per seed; CsvError if the rows do not form one run."""
     spans = imp.seed_spans(run_id)
     seed0, count0 = spans[0][0], spans[0][1]
-    for seed, count, lo, hi in spans:
-        if count != count0 or lo != 0 or hi != count - 1:
-            raise CsvError(
-                f"run {run_id}: seed {seed} has episodes {lo}..{hi} ({count} rows) but seed {seed0} has "
-                f"0..{count0 - 1}; every seed needs the same episodes 0..n-1"
-            )
+    for seed, count, lo, hi in spans:  # rows are distinct (duplicates were refused): count them
+        if lo != 0:
+            raise CsvError(f"run {run_id}, seed {seed}: its episodes start at {lo}; every seed needs episodes 0, 1, 2, ...")
+        if hi != count - 1:
+            raise CsvError(f"run {run_id}, seed {seed}: {hi + 1 - count} of its episodes 0..{hi} are missing "
+                           f"(it has {count} rows); every seed needs each episode 0..n-1")  # fmt: skip
+        if count != count0:
+            raise CsvError(f"run {run_id}: seed {seed} has {count} episodes but seed {seed0} has {count0}; "
+                           "every seed needs the same number of episodes")  # fmt: skip
     first, last = imp.row(run_id, seed0, 0), imp.row(run_id, seed0, count0 - 1)
     config: dict[str, Any] = {"env": env, "algo": algo, "seeds": len(spans), "seed": seed0, "episodes": count0,
                               "alpha": first["alpha"], "gamma": first["gamma"], "eps_start": first["epsilon"],

@@ -15,6 +15,8 @@ from streamlit.testing.v1 import AppTest
 
 from rlinf import library
 from rlinf.config import TrainConfig
+from rlinf.envs import CellEdit
+from rlinf.runs import RunManager
 from rlinf.store import RunStore
 from ui import state
 
@@ -65,13 +67,13 @@ def test_lists_filters_selects_and_overlays(store: RunStore) -> None:
     at.text_input(key="lib-filter").set_value("").run()
     at.selectbox(key="lib-sort").set_value("label").run()
     at.toggle(key="lib-desc").set_value(False).run()
-    assert table_ids(at) == ["soft", "hard"]  # "" sorts before "plain Q"
+    assert table_ids(at) == ["soft", "hard"]  # "Soft Q-learning β=3" sorts before "plain Q"
 
     assert not at.get("plotly_chart")
     select(at, "hard", "soft")
     spec = json.loads(at.get("plotly_chart")[0].proto.spec)
     names = {t.get("name") for t in spec["data"]}
-    assert {"plain Q · hard", "soft"} <= names
+    assert {"plain Q · hard", "Soft Q-learning β=3 · soft"} <= names  # labels as the table shows them
     assert [b.label for b in at.get("download_button")] == ["Download episodes CSV (2 run(s))", "Download Q-table CSV"]
 
 
@@ -188,3 +190,56 @@ def test_a_store_that_cannot_open_is_reported(tmp_path: Path, monkeypatch: pytes
     at = page()
     assert shown(at.error[0]).startswith("The run store could not be opened, so no runs can be listed: "
                                         "cannot create the run store directory")  # fmt: skip
+
+
+def test_the_filter_matches_what_the_table_shows(store: RunStore) -> None:
+    at = page()
+    for text, ids in (("Soft Q-learning", ["soft"]), ("soft q-learning β=3", ["soft"]), ("Q-learning", ["soft", "hard"]),
+                      ("expected", []), ("plain q", ["hard"])):  # fmt: skip
+        at.text_input(key="lib-filter").set_value(text).run()
+        assert table_ids(at) == ids, text
+        assert all(text.lower() in " ".join(map(str, row)).lower() for row in at.dataframe[0].value.itertuples())
+
+
+def test_a_tweaked_run_is_labelled_by_its_tweaks_and_its_world_edit(db: Path) -> None:
+    with RunStore(db) as s:
+        manager = RunManager(store=s)
+        live = manager.start(TrainConfig(algo="soft", beta=1.0, episodes=200, seeds=1), run_id="tweaked", throttle=400)
+        live.set_params(beta=10.0)
+        live.edit_cell(CellEdit(24, "reward", -5.0))
+        live.join(60)
+        assert [e["param"] for e in s.events("tweaked")] == ["beta", "edit"]
+        library.train_and_save(TrainConfig(algo="q", episodes=30), s, "plain")
+        at = page()
+        table = at.dataframe[0].value.set_index("Run id")
+        assert table.loc["tweaked", ["Label", "Changes"]].tolist() == [
+            "Soft Q-learning β 1→10 · world edited ×1", "β tweaked · world edited ×1"]  # fmt: skip
+        assert table.loc["plain", ["Label", "Changes"]].tolist() == ["Q-learning", ""]
+        at.text_input(key="lib-filter").set_value("tweaked").run()
+        assert table_ids(at) == ["tweaked"]
+        at.text_input(key="lib-filter").set_value("1→10").run()
+        assert table_ids(at) == ["tweaked"]
+        manager.stop_all()
+
+
+def test_an_import_with_a_missing_episode_says_which_run_and_what_is_expected(store: RunStore) -> None:
+    text = re.sub("^soft,", "copy,", library.episodes_csv(store, ["soft"]), flags=re.M)
+    gap = "\n".join(r for r in text.splitlines() if not r.startswith("copy,CliffWalking-v1,soft,0,49,")) + "\n"
+    at = page()
+    at.file_uploader[0].set_value(("gap.csv", gap.encode(), "text/csv")).run()
+    at.button(key="lib-import").click().run()
+    assert [shown(e) for e in at.error] == [
+        "Nothing was imported from gap.csv: run copy, seed 0: 1 of its episodes 0..59 are missing (it has 59 rows); "
+        "every seed needs each episode 0..n-1"]  # fmt: skip
+
+
+def test_filter_sort_and_selection_survive_a_page_change(store: RunStore) -> None:
+    at = page()
+    at.text_input(key="lib-filter").set_value("soft").run()
+    at.selectbox(key="lib-sort").set_value("label").run()
+    select(at, "soft")
+    at.switch_page("pages/theory.py").run()
+    at.switch_page("pages/library.py").run()
+    assert not at.exception
+    assert at.text_input(key="lib-filter").value == "soft" and at.selectbox(key="lib-sort").value == "label"
+    assert at.multiselect(key="lib-select").value == ["soft"] and table_ids(at) == ["soft"]
