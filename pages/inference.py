@@ -8,12 +8,18 @@ import numpy as np
 import streamlit as st
 
 from rlinf import figures
+from rlinf.config import ConfigError
 from rlinf.inference import MethodResult, compare, promise_gap, promise_kept
 from rlinf.mdp import TabularMDP, compile_env
-from ui import menu
+from ui import guard, menu
+from ui.keep import keep
+from ui.numbers import field, whole
+from ui.text import plain
 
 WORLDS = {"CliffWalking-v1": "Deterministic cliff", "CliffWalkingSlippery-v1": "Slippery cliff"}
 TITLES = {"hard": "hard (value iteration)", "soft": "soft (variational)", "posterior": "posterior (exact inference)"}
+ROLLOUTS, STEP_CAP = (10, 5000), (10, 10_000)
+"""What the page computes in a few seconds (the exact solutions are cached per setting)."""
 
 
 @st.cache_resource
@@ -33,12 +39,14 @@ def fmt(x: float | None) -> str:
 
 
 def controls() -> tuple[float, float, int, int]:
+    """β, γ, rollouts and step cap, kept across page changes; ConfigError (one line) if not allowed."""
     c1, c2, c3, c4 = st.columns(4)
-    beta = c1.select_slider("β", options=[1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 30.0, 100.0], value=10.0, key="inf-beta")
-    gamma = c2.select_slider("γ", options=[0.9, 0.95, 0.97, 0.99], value=0.95, key="inf-gamma")
-    n = c3.number_input("Rollouts per policy", 10, 5000, 300, step=50, key="inf-n")
-    max_steps = c4.number_input("Rollout step cap", 10, 10_000, 500, step=100, key="inf-cap")
-    return float(beta), float(gamma), int(n), int(max_steps)
+    beta = c1.select_slider("β", options=[1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 30.0, 100.0], key=keep("inf-beta", 10.0))
+    gamma = c2.select_slider("γ", options=[0.9, 0.95, 0.97, 0.99], key=keep("inf-gamma", 0.95))
+    n = field(c3, "Rollouts per policy", "inf-n", 300, f"{ROLLOUTS[0]:,}..{ROLLOUTS[1]:,}", step=50.0)
+    max_steps = field(c4, "Rollout step cap", "inf-cap", 500, f"{STEP_CAP[0]:,}..{STEP_CAP[1]:,}", step=100.0)
+    return (float(beta), float(gamma), whole("rollouts per policy", n, *ROLLOUTS),
+            whole("rollout step cap", max_steps, *STEP_CAP))
 
 
 def policies(beta: float, gamma: float, n: int, max_steps: int) -> dict[str, list[MethodResult]]:
@@ -119,6 +127,11 @@ st.caption("Three exact solutions of each world; on the slippery cliff a move go
            "Q(s,a) = Σ p(s'|s,a)·(β·r + γ·V(s')). The soft value a policy achieves is its soft objective "
            "E[Σ γᵗ·(r + H(π(·|sₜ))/β)] from the start under the real dynamics: the quantity V(start) promises, "
            "in the same units.")  # fmt: skip
-beta, gamma, n, max_steps = controls()
-res = policies(beta, gamma, n, max_steps)
-optimism_caption(res["CliffWalking-v1"], res["CliffWalkingSlippery-v1"], beta, gamma)
+with guard.section("The comparison"):
+    try:
+        settings = controls()
+    except ConfigError as exc:
+        st.error(plain(exc))
+    else:
+        res = policies(*settings)
+        optimism_caption(res["CliffWalking-v1"], res["CliffWalkingSlippery-v1"], settings[0], settings[1])

@@ -11,7 +11,8 @@ from rlinf import figures
 from rlinf.exact import evaluate, solve
 from rlinf.mdp import TabularMDP, compile_env
 from rlinf.sweep import first_beta_within, hard_level, steepest_fall, step_balance, theory_curve
-from ui import menu
+from ui import guard, menu
+from ui.keep import keep
 
 ENV = "CliffWalking-v1"
 CURVE_BETAS = tuple(np.geomspace(0.1, 100, 31))  # the log grid of exact solutions (about 1 s in all)
@@ -68,8 +69,8 @@ def graphical_model() -> None:
 def wander_controls() -> tuple[float, float]:
     c1, c2 = st.columns(2)
     beta = c1.select_slider("β", options=[0.1, 0.3, 0.5, 1.0, 1.2, 1.5, 2.0, 3.0, 5.0, 10.0, 30.0, 100.0],
-                            value=1.0, key="theory-beta")  # fmt: skip
-    gamma = c2.select_slider("γ", options=[0.9, 0.95, 0.97, 0.99], value=0.95, key="theory-gamma")
+                            key=keep("theory-beta", 1.0))  # fmt: skip
+    gamma = c2.select_slider("γ", options=[0.9, 0.95, 0.97, 0.99], key=keep("theory-gamma", 0.95))
     return float(beta), float(gamma)
 
 
@@ -159,11 +160,14 @@ menu.page("pages/theory.py")
 st.title("Why soft Q-learning wanders: the theory, computed")
 st.caption("Soft Q-learning is inference in a graphical model where p(O = 1 | s, a) ∝ exp(β·r); "
            "this page derives it and computes, exactly, what the soft-optimal policy does as β varies.")  # fmt: skip
-table_3_1()
+with guard.section("Table 3.1"):
+    table_3_1()
 st.divider()
-graphical_model()
+with guard.section("The graphical model"):
+    graphical_model()
 st.divider()
 st.subheader("Why β = 1 wanders on the cliff")
-beta, gamma = wander_controls()
-step_trade(beta)
-exact_curves(beta, gamma)
+with guard.section("The exact curves"):
+    beta, gamma = wander_controls()
+    step_trade(beta)
+    exact_curves(beta, gamma)

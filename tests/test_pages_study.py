@@ -160,3 +160,20 @@ def decoded(values) -> np.ndarray:
     if isinstance(values, dict):
         return np.frombuffer(base64.b64decode(values["bdata"]), dtype=values["dtype"])
     return np.asarray(values, dtype=np.float64)
+
+
+def test_inference_page_refuses_out_of_range_numbers_and_keeps_its_settings(open_page):
+    at = open_page("pages/inference.py")
+    at.number_input(key="inf-n").set_value(100000).run()
+    assert not at.exception
+    assert [e.value for e in at.error] == ["rollouts per policy must be a whole number in 10..5,000, got 100000"]
+    assert not at.get("plotly_chart")
+    at.number_input(key="inf-n").set_value(50)
+    at.select_slider(key="inf-beta").set_value(3.0).run()
+    assert not at.error and len(at.get("plotly_chart")) == 6
+    at.switch_page("pages/theory.py").run()
+    at.select_slider(key="theory-gamma").set_value(0.99).run()
+    at.switch_page("pages/inference.py").run()
+    assert at.number_input(key="inf-n").value == 50 and at.select_slider(key="inf-beta").value == 3.0
+    at.switch_page("pages/theory.py").run()
+    assert not at.exception and at.select_slider(key="theory-gamma").value == 0.99
