@@ -11,7 +11,8 @@ import os
 import sys
 from collections.abc import Iterable, Iterator, Sequence
 
-from rlinf.config import ALGOS, AS_PRINTED_MAX_STEPS, ConfigError, TrainConfig
+from rlinf.cli_flags import add_config_flags, config_from_args
+from rlinf.config import AS_PRINTED_MAX_STEPS, RANGES, ConfigError, TrainConfig
 from rlinf.exact import METHODS, SolverError, evaluate, soft_policy_value, solve
 from rlinf.export import (
     EPISODE_COLUMNS,
@@ -28,8 +29,17 @@ from rlinf.store import StoreError
 
 USAGE_ERRORS = (ConfigError, EnvError, CsvError, SolverError, StoreError, ValueError)
 """Errors a user's input can cause: reported in one line, exit status 2."""
+TRAIN_FLAGS = ("env", "algo", "episodes", "seeds", "seed", "alpha", "gamma", "eps_start", "eps_end",
+               "eps_decay", "beta", "max_steps", "as_printed")  # fmt: skip
+"""TrainConfig fields that ``train`` takes as flags (``sweep`` takes all but algo and beta)."""
+SWEEP_FLAGS = tuple(f for f in TRAIN_FLAGS if f not in ("algo", "beta"))
 AS_PRINTED_HELP = ("the study's appendix code exactly (q and soft): first-index argmax, no terminal masking, "
                    f"no step cap (a safety cap of {AS_PRINTED_MAX_STEPS}, warned about if hit)")  # fmt: skip
+FLAG_NOTES = {
+    "max_steps": f"as printed the cap is {AS_PRINTED_MAX_STEPS:,}, warned about if hit",
+    "as_printed": AS_PRINTED_HELP,
+}
+"""What a flag's help adds to its config field's docstring, command-line specifics only."""
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -73,23 +83,10 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _add_train(sub) -> None:
-    d = TrainConfig()
+    TrainConfig()
     p = sub.add_parser("train", help="train an agent over seeds and write the episodes CSV",
                        description="Train one algorithm over K seeds; seeds are S, S+1, ..., S+K-1.")  # fmt: skip
-    p.add_argument("--env", default=d.env, help=f"gymnasium id with a P table (default {d.env})")
-    p.add_argument("--algo", choices=ALGOS, default=d.algo, help="algorithm (default q)")
-    p.add_argument("--episodes", type=int, default=d.episodes, help=f"episodes per seed (default {d.episodes})")
-    p.add_argument("--seeds", type=int, default=d.seeds, help="number of seeds K (default 1)")
-    p.add_argument("--seed", type=int, default=d.seed, help="first seed S (default 0)")
-    p.add_argument("--alpha", type=float, default=d.alpha, help=f"step size in (0, 1] (default {d.alpha})")
-    p.add_argument("--gamma", type=float, default=d.gamma, help=f"discount in [0, 1] (default {d.gamma})")
-    p.add_argument("--eps-start", type=float, default=d.eps_start, help=f"epsilon at episode 0 (default {d.eps_start})")
-    p.add_argument("--eps-end", type=float, default=d.eps_end, help=f"epsilon floor (default {d.eps_end})")
-    p.add_argument("--eps-decay", type=float, default=d.eps_decay, help=f"epsilon decrease per episode (default {d.eps_decay})")
-    p.add_argument("--beta", type=float, default=d.beta, help="reward scale / inverse temperature of soft Q (default 1)")
-    p.add_argument("--max-steps", type=int, default=None,
-                   help=f"step cap per episode (default: the env's registered limit, else 10000; as printed {AS_PRINTED_MAX_STEPS})")  # fmt: skip
-    p.add_argument("--as-printed", action="store_true", help=AS_PRINTED_HELP)
+    add_config_flags(p, TRAIN_FLAGS, notes=FLAG_NOTES)
     p.add_argument("--out", help="episodes CSV to write, Parquet if it ends in .parquet (needed unless --save)")
     p.add_argument("--q-out", help="also write the final Q-table CSV (or .parquet) here")
     p.add_argument("--run-id", help=f"run id in the CSV (default: derived from the config); {RUN_ID_RULE}")
@@ -119,11 +116,7 @@ def _train(args: argparse.Namespace) -> int:
 
     from rlinf.training import train
 
-    config = TrainConfig(
-        env=args.env, algo=args.algo, episodes=args.episodes, seeds=args.seeds, seed=args.seed,
-        alpha=args.alpha, gamma=args.gamma, eps_start=args.eps_start, eps_end=args.eps_end,
-        eps_decay=args.eps_decay, beta=args.beta, max_steps=args.max_steps, as_printed=args.as_printed,
-    ).validate()  # fmt: skip
+    config = config_from_args(args, TRAIN_FLAGS).validate()
     if args.run_id is not None:
         check_run_id(args.run_id)
     if args.out:
@@ -245,7 +238,7 @@ def _solve(args: argparse.Namespace) -> int:
         print(json.dumps(result))
         return 0
     units = "" if args.method == "hard" else " (beta-scaled units)"
-    fmt = lambda x: "never ends (null)" if x is None else f"{x:.4f}"  # noqa: E731
+    fmt = lambda x: "never ends (null)" if x is None else f"{x:.4f}"
     print(f"{args.env} {args.method} beta={args.beta:g} gamma={args.gamma:g}{' as printed' if args.as_printed else ''}")
     print(f"V(start)         {result['v_start']:.4f}{units}")
     print(f"policy achieves  {result['policy_soft_value']:.4f}{units} (its soft value at beta under the true dynamics)")
@@ -297,23 +290,14 @@ def _presets(args: argparse.Namespace) -> int:
 
 
 def _add_sweep(sub) -> None:
-    d = TrainConfig()
+    TrainConfig()
     p = sub.add_parser("sweep", help="soft Q over a beta grid beside hard Q and the exact policies; writes the sweep CSV",
                        description="Train soft Q at every beta and hard Q-learning on the same seeds, solve each "
                                    "exactly, and write one CSV row per beta plus one for the hard reference.")  # fmt: skip
-    p.add_argument("--env", default=d.env, help=f"gymnasium id with a P table (default {d.env})")
-    p.add_argument("--betas", default="0.1,0.3,1,3,10,30,100", help="comma-separated betas > 0 (default 0.1,0.3,1,3,10,30,100)")
-    p.add_argument("--seeds", type=int, default=5, help="number of seeds K (default 5)")
-    p.add_argument("--seed", type=int, default=d.seed, help="first seed S (default 0)")
-    p.add_argument("--episodes", type=int, default=d.episodes, help=f"episodes per seed (default {d.episodes})")
-    p.add_argument("--alpha", type=float, default=d.alpha, help=f"step size in (0, 1] (default {d.alpha})")
-    p.add_argument("--gamma", type=float, default=d.gamma, help=f"discount in [0, 1] (default {d.gamma})")
-    p.add_argument("--eps-start", type=float, default=d.eps_start, help=f"epsilon at episode 0 (default {d.eps_start})")
-    p.add_argument("--eps-end", type=float, default=d.eps_end, help=f"epsilon floor (default {d.eps_end})")
-    p.add_argument("--eps-decay", type=float, default=d.eps_decay, help=f"epsilon decrease per episode (default {d.eps_decay})")
-    p.add_argument("--max-steps", type=int, default=None,
-                   help=f"step cap per episode (default: the env's registered limit, else 10000; as printed {AS_PRINTED_MAX_STEPS})")  # fmt: skip
-    p.add_argument("--as-printed", action="store_true", help=AS_PRINTED_HELP + "; exact columns solve the same updates")
+    p.add_argument("--betas", default="0.1,0.3,1,3,10,30,100",
+                   help=f"comma-separated betas, each in {RANGES['beta']} (default 0.1,0.3,1,3,10,30,100)")  # fmt: skip
+    add_config_flags(p, SWEEP_FLAGS, defaults={"seeds": 5},
+                     notes={**FLAG_NOTES, "as_printed": FLAG_NOTES["as_printed"] + "; exact columns solve the same updates"})  # fmt: skip
     p.add_argument("--tail", type=int, default=100, help="final value = mean of the last N episodes (default 100)")
     p.add_argument("--band", choices=("ci95", "sem", "std"), default="ci95", help="band over seeds (default ci95)")
     p.add_argument("--out", required=True, help="sweep CSV to write (Parquet if it ends in .parquet)")
@@ -329,12 +313,8 @@ def _sweep(args: argparse.Namespace) -> int:
     betas = parse_betas(args.betas)
     writable_target(args.out)
     bar = _bar("cell" if args.ray else "training")
-    result = beta_sweep(
-        args.env, betas, seeds=args.seeds, seed=args.seed, episodes=args.episodes, alpha=args.alpha,
-        gamma=args.gamma, eps_start=args.eps_start, eps_end=args.eps_end, eps_decay=args.eps_decay,
-        max_steps=args.max_steps, tail=args.tail, band=args.band, as_printed=args.as_printed,
-        ray_address=args.ray, on_progress=bar,
-    )  # fmt: skip
+    settings = {name: getattr(args, name) for name in SWEEP_FLAGS if name != "env"}
+    result = beta_sweep(args.env, betas, **settings, tail=args.tail, band=args.band, ray_address=args.ray, on_progress=bar)
     _write_table(args.out, SWEEP_COLUMNS, result.to_table())
     reach = result.first_beta_reaching_hard()
     where = f"from beta {reach:g} on" if reach is not None else "at no beta of the grid"

@@ -177,3 +177,20 @@ def test_bad_solve_input_exits_2_with_one_line(tmp_path, args):
     proc = rlinf(tmp_path, "solve", *args)
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1 and proc.stdout == ""
+
+
+def test_train_and_sweep_flags_come_from_the_config_fields_once():
+    """Each flag's type, default and help come from TrainConfig (declared once, not per command)."""
+    from rlinf.cli import SWEEP_FLAGS, TRAIN_FLAGS, _parser
+    from rlinf.cli_flags import field_docs
+
+    parser = _parser()
+    sub = next(a for a in parser._actions if a.dest == "command").choices
+    base = TrainConfig()
+    for command, names, overrides in (("train", TRAIN_FLAGS, {}), ("sweep", SWEEP_FLAGS, {"seeds": 5})):
+        actions = {a.dest: a for a in sub[command]._actions}
+        for name in names:
+            action = actions[name]
+            assert action.default == overrides.get(name, getattr(base, name)), (command, name)
+            assert field_docs()[name].split(";")[0].rstrip(".")[:30] in action.help, (command, name)
+    assert field_docs()["alpha"] == "Step size α in (0, 1]."
