@@ -9,6 +9,7 @@ from streamlit.testing.v1 import AppTest
 
 from rlinf.envs import GOAL_NAMES
 from rlinf.finetune import CONDITIONS
+from ui import state
 
 
 def click(at: AppTest, key: str) -> None:
@@ -169,3 +170,27 @@ def test_finetune_settings_survive_a_page_change(open_page):
     assert at.number_input(key="ft-seeds").value == 2 and at.radio(key="ft-goal").value == "east"
     assert at.session_state["finetune-result"] is result and len(at.get("plotly_chart")) == 2
     assert "the settings above have changed" not in "\n".join(c.value for c in at.caption)
+
+
+def test_training_needs_a_free_slot_and_says_so_in_one_line(open_page):
+    at = open_page("pages/multigoal.py")
+    at.number_input(key="mg-seeds").set_value(2)
+    at.number_input(key="mg-episodes").set_value(50)
+    held = [state.manager().take_slot("other work") for _ in range(state.MAX_ACTIVE)]  # the server is full
+    try:
+        click(at, "mg-run")
+        assert len(at.error) == 1 and "run the multi-goal training" in at.error[0].value
+        assert "multigoal-result" not in at.session_state
+        at.switch_page("pages/finetune.py").run()
+        at.number_input(key="ft-seeds").set_value(2)
+        at.number_input(key="ft-pretrain").set_value(50)
+        click(at, "ft-pretrain-run")
+        assert len(at.error) == 1 and "run the pretraining" in at.error[0].value
+        click(at, "ft-run")
+        assert len(at.error) == 1 and "run the pretraining" in at.error[0].value
+        assert "finetune-result" not in at.session_state
+    finally:
+        for slot in held:
+            slot.release()
+    click(at, "ft-run")
+    assert not at.error and "finetune-result" in at.session_state
