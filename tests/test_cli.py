@@ -182,6 +182,7 @@ def test_bad_solve_input_exits_2_with_one_line(tmp_path, args):
 def test_train_and_sweep_flags_come_from_the_config_fields_once():
     """Each flag's type, default and help come from TrainConfig (declared once, not per command)."""
     from rlinf.cli import SWEEP_FLAGS, TRAIN_FLAGS, _parser
+    from rlinf.config import TrainConfig
     from rlinf.cli_flags import field_docs
 
     parser = _parser()
