@@ -193,18 +193,12 @@ def _write_tables(path: str, columns: Sequence[str], tables: Iterable[dict]) -> 
 def _seed_blocks(run, rows: int = 50_000) -> Iterator[dict]:
     """The run's episodes-CSV rows a block of seeds at a time (about ``rows`` rows each), in the
     usual seed-major order, so writing 10 M rows never builds them all as text or lists at once."""
-    from rlinf.history import History
     from rlinf.training import episode_table
 
     history, config = run.history, run.config
     step = max(1, rows // max(1, history.n))
     for first in range(0, history.n_seeds, step):
-        part = History.__new__(History)  # a view of some seeds' rows (as LiveRun publishes them)
-        part.n = history.n
-        for name in ("returns", "lengths", "truncated", "entropy"):
-            setattr(part, name, getattr(history, name)[first : first + step])
-        for name in ("epsilon", "alpha", "beta", "world_rev"):
-            setattr(part, name, getattr(history, name))
+        part = history.view(slice(first, first + step))  # some seeds' rows, no copy
         seeds = config.with_(seed=config.seed + first, seeds=part.returns.shape[0])
         yield episode_table(run.run_id, seeds, run.hyper.gamma, part)
 

@@ -7,6 +7,12 @@ import numpy as np
 from rlinf.algorithms import ChunkResult, Hyper
 
 
+SEED_FIELDS = ("returns", "lengths", "truncated", "entropy")
+"""Arrays with one row per seed and one column per episode."""
+EPISODE_FIELDS = ("epsilon", "alpha", "beta", "world_rev")
+"""Arrays with one value per episode (the same for every seed)."""
+
+
 class History:
     """Per (seed, episode) outcomes plus the per-episode parameters that were in force.
 
@@ -51,26 +57,45 @@ class History:
         if size <= capacity:
             return
         new = max(size, 2 * capacity)
-        for name in ("returns", "lengths", "truncated", "entropy"):
+        for name in SEED_FIELDS:
             old = getattr(self, name)
             grown = np.zeros((old.shape[0], new), dtype=old.dtype)
             grown[:, :capacity] = old
             setattr(self, name, grown)
-        for name in ("epsilon", "alpha", "beta", "world_rev"):
+        for name in EPISODE_FIELDS:
             old = getattr(self, name)
             grown = np.zeros(new, dtype=old.dtype)
             grown[:capacity] = old
             setattr(self, name, grown)
 
+    @classmethod
+    def from_arrays(cls, *, returns, lengths, truncated, entropy, epsilon, alpha, beta, world_rev) -> "History":
+        """A History of given per-(seed, episode) and per-episode arrays (e.g. read from a store)."""
+        history = cls.__new__(cls)
+        history.n = int(np.shape(returns)[1])
+        history.returns = np.asarray(returns, dtype=np.float64)
+        history.lengths = np.asarray(lengths, dtype=np.int64)
+        history.truncated = np.asarray(truncated, dtype=np.bool_)
+        history.entropy = np.asarray(entropy, dtype=np.float64)
+        history.epsilon = np.asarray(epsilon, dtype=np.float64)
+        history.alpha = np.asarray(alpha, dtype=np.float64)
+        history.beta = np.asarray(beta, dtype=np.float64)
+        history.world_rev = np.asarray(world_rev, dtype=np.int64)
+        return history
+
+    def view(self, seeds: slice = slice(None)) -> "History":
+        """The filled part (of some seeds' rows), as views: columns below ``n`` are never written
+        again, so readers on other threads may hold it while training goes on."""
+        n = self.n
+        return History.from_arrays(
+            **{name: getattr(self, name)[seeds, :n] for name in SEED_FIELDS},
+            **{name: getattr(self, name)[:n] for name in EPISODE_FIELDS},
+        )
+
     def copy(self) -> "History":
-        """A snapshot holding only the filled part (for readers on other threads)."""
-        other = History.__new__(History)
-        other.n = self.n
-        for name in ("returns", "lengths", "truncated", "entropy"):
-            setattr(other, name, getattr(self, name)[:, : self.n].copy())
-        for name in ("epsilon", "alpha", "beta", "world_rev"):
-            setattr(other, name, getattr(self, name)[: self.n].copy())
-        return other
+        """A snapshot holding only the filled part, copied."""
+        view = self.view()
+        return History.from_arrays(**{name: getattr(view, name).copy() for name in SEED_FIELDS + EPISODE_FIELDS})
 
     def steps(self) -> np.ndarray:
         """int64[n_seeds, n]: cumulative environment steps at the end of each episode."""

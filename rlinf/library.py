@@ -35,7 +35,7 @@ from rlinf.export import (
     writable_target,
     write_csv,
 )
-from rlinf.history import History
+from rlinf.history import EPISODE_FIELDS, History
 from rlinf.ids import IdError, check_label, check_run_id
 from rlinf.labels import ALGO_NAMES
 from rlinf.mdp import EnvError
@@ -185,16 +185,12 @@ def histories(columns: dict[str, np.ndarray]) -> dict[str, History]:
         n = int(counts.min())
         keep = np.concatenate([np.flatnonzero(rows["seed"] == s)[:n] for s in seeds])
         rows = {k: v[keep] for k, v in rows.items()}
-        h = History(len(seeds), n)
         shape = (len(seeds), n)
-        h.returns[:, :n] = rows["return"].reshape(shape)
-        h.lengths[:, :n] = rows["length"].reshape(shape)
-        h.truncated[:, :n] = rows["truncated"].reshape(shape).astype(bool)
-        h.entropy[:, :n] = rows["entropy"].reshape(shape)
-        for name in ("epsilon", "alpha", "beta", "world_rev"):
-            getattr(h, name)[:n] = rows[name][:n]
-        h.n = n
-        out[run_id] = h
+        out[run_id] = History.from_arrays(
+            returns=rows["return"].reshape(shape), lengths=rows["length"].reshape(shape),
+            truncated=rows["truncated"].reshape(shape), entropy=rows["entropy"].reshape(shape),
+            **{name: rows[name][:n] for name in EPISODE_FIELDS},
+        )  # fmt: skip
     return out
 
 
@@ -227,16 +223,13 @@ def overlay_history(store: RunStore, run_id: str, stride: int = 1) -> History:
     keep = bins["bin"] < n
     if keep.sum() != len(seeds) * n:
         raise LibraryError(f"run {run_id!r}: its stored rows do not cover {record.episodes_done} episodes of every seed")
-    h = History(max(1, len(seeds)), n)
     shape = (len(seeds), n)
-    h.returns[:, :n] = bins["return"][keep].reshape(shape)
-    h.lengths[:, :n] = np.rint(bins["length"][keep]).astype(np.int64).reshape(shape)
-    h.truncated[:, :n] = bins["truncated"][keep].reshape(shape) >= 0.5
-    h.entropy[:, :n] = bins["entropy"][keep].reshape(shape)
-    for name in ("epsilon", "alpha", "beta", "world_rev"):
-        getattr(h, name)[:n] = bins[name][keep][:n]
-    h.n = n
-    return h
+    return History.from_arrays(
+        returns=bins["return"][keep].reshape(shape),
+        lengths=np.rint(bins["length"][keep]).astype(np.int64).reshape(shape),
+        truncated=bins["truncated"][keep].reshape(shape) >= 0.5, entropy=bins["entropy"][keep].reshape(shape),
+        **{name: bins[name][keep][:n] for name in EPISODE_FIELDS},
+    )  # fmt: skip
 
 
 def episodes_csv_file(store: RunStore, run_ids: Sequence[str]) -> io.BytesIO:

@@ -267,12 +267,7 @@ class LiveRun:
     def _publish(self) -> None:
         """Called with the lock held (or before the thread starts)."""
         run = self._run
-        history = History.__new__(History)
-        history.n = run.history.n
-        for name in ("returns", "lengths", "truncated", "entropy"):
-            setattr(history, name, getattr(run.history, name)[:, : history.n])
-        for name in ("epsilon", "alpha", "beta", "world_rev"):
-            setattr(history, name, getattr(run.history, name)[: history.n])
+        history = run.history.view()
         self._published = Snapshot(
             run_id=run.run_id, label=run_label(self.config0, run.events, self.custom_label),
             config=run.config, status=self.status,
