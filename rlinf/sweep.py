@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rlinf import stats
-from rlinf.config import ConfigError, TrainConfig
+from rlinf.config import ConfigError, TrainConfig, parse_betas
 from rlinf.distributed import train_histories
 from rlinf.exact import Evaluation, SolverError, evaluate, solve
 from rlinf.mdp import TabularMDP, compile_env
@@ -129,23 +129,6 @@ class SweepResult:
             table[f"exact_{metric}"] = np.append(self.exact[metric], self.exact_hard[metric])
         table["truncated"] = np.append(self.truncated.mean(axis=0), self.hard_truncated.mean())
         return {c: table[c] for c in SWEEP_COLUMNS}
-
-
-def parse_betas(text: str) -> tuple[float, ...]:
-    """``"0.1,0.3,1"`` -> (0.1, 0.3, 1.0); ConfigError (one line) unless every β is a number > 0."""
-    parts = [p.strip() for p in text.replace(";", ",").split(",") if p.strip()]
-    if not parts:
-        raise ConfigError(f"give at least one beta, e.g. 0.1,1,10 (got {text!r})")
-    betas = []
-    for part in parts:
-        try:
-            value = float(part)
-        except ValueError:
-            raise ConfigError(f"beta {part!r} is not a number: give betas like 0.1,1,10") from None
-        if not (value > 0 and math.isfinite(value)):
-            raise ConfigError(f"every beta must be a finite number > 0, got {part}")
-        betas.append(value)
-    return tuple(betas)
 
 
 def beta_sweep(
