@@ -298,6 +298,14 @@ def live_view() -> None:
     if st.session_state.get("polling") and not any(s.status in ("running", "paused") for s in snaps):
         st.session_state["polling"] = False
         st.rerun(scope="app")  # stop polling: the next full run builds the fragment without a timer
+    if st.session_state.get("polling") and stale(st.session_state.get("live-every")):
+        st.rerun(scope="app")  # a fragment's timer is set by full runs only: re-arm it
+
+
+def stale(every: float | None) -> bool:
+    """Whether the live view's timer is off by a quarter or more from what it should be now (the
+    brisk seconds after a Start are over, or the server's load changed)."""
+    return every is not None and abs(refresh_every(True) - every) >= every / 4
 
 
 def preset_captions(snaps: list[Snapshot], names: dict[str, str]) -> None:
@@ -605,7 +613,8 @@ active = any(r.status in ("running", "paused") for r in lives)
 st.session_state["polling"] = active
 with st.expander("Curve options", expanded=False), guard.section("Curve options"):
     st.session_state["curve-opts"] = curve_options()
-st.fragment(run_every=refresh_every(active))(live_view)()
+st.session_state["live-every"] = refresh_every(active)
+st.fragment(run_every=st.session_state["live-every"])(live_view)()
 if lives:
     snaps = [r.snapshot() for r in lives]
     names = labelled(snaps)

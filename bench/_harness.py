@@ -244,22 +244,28 @@ class Session:
     context: BrowserContext
     page: Page
     run_ids: list[str] = field(default_factory=list)
+    keys: list[str] = field(default_factory=list)
+    """Capabilities (?key=) of the runs this session started."""
     shown: dict[str, int] = field(default_factory=dict)
     """Episodes each run's line showed once it was stopped."""
 
     @classmethod
-    def open(cls, browser: Browser, url: str, run_ids: list[str] = (), timeout_ms: int = 60_000) -> "Session":
-        """A new tab on the Train page; with ``run_ids``, the URL a reload or a bookmark would use."""
+    def open(cls, browser: Browser, url: str, run_ids: list[str] = (), keys: list[str] = (),
+             timeout_ms: int = 60_000) -> "Session":
+        """A new tab on the Train page; with ``run_ids`` (and their capability ``keys``), the URL a
+        reload or a bookmark would use."""
         context = browser.new_context(viewport={"width": 1400, "height": 1800})
         context.add_init_script(RECORDER_JS)
         page = context.new_page()
         page.set_default_timeout(timeout_ms)
-        page.goto(url + ("/?" + urlencode([("run", r) for r in run_ids]) if run_ids else ""))
+        query = [("run", r) for r in run_ids] + [("key", k) for k in keys]
+        page.goto(url + ("/?" + urlencode(query) if query else ""))
         page.get_by_text("New runs").wait_for()
         return cls(context, page, list(run_ids))
 
     def prepare(self, *, seeds: int, episodes: int, throttled: bool = True) -> None:
-        """Fill the sidebar; Q-learning and soft Q (β = 1) are the page's default pair."""
+        """Fill the form at the top; Q-learning and soft Q (β = 1) are the page's default pair.
+        Throttled: 20 episodes/s (one step left of the default 50 on the speed slider); else max."""
         pg = self.page
         for label, value in (("Seeds", seeds), ("Episodes", episodes)):
             box = pg.get_by_label(label, exact=True)
@@ -270,9 +276,12 @@ class Session:
                     "([l, v]) => [...document.querySelectorAll('input')].some(i => i.getAttribute('aria-label') === l && i.value === v)",
                     arg=[label, str(value)],
                 )  # fmt: skip
-        pg.get_by_text("throttled" if throttled else "as fast as it goes", exact=True).click()
-        if throttled:
-            pg.get_by_text("episodes / s").wait_for()
+        slider = pg.locator(".st-key-speed [role='slider']")
+        slider.press("ArrowLeft" if throttled else "End")
+        want = "20" if throttled else "max"
+        pg.wait_for_function("v => document.querySelector(\".st-key-speed [role='slider']\").getAttribute('aria-valuetext') === v",
+                             arg=want)  # fmt: skip
+        pg.get_by_text(f"Speed {want} episodes/s").wait_for()
 
     def press_start(self) -> None:
         self._before = self.url_run_ids()
@@ -287,6 +296,7 @@ class Session:
             self.page.wait_for_timeout(200)
         new = [i for i in self.url_run_ids() if i not in self._before]
         self.run_ids += [i for i in new if i not in self.run_ids]
+        self.keys = self.url_keys()
         return new
 
     def start(self, *, seeds: int, episodes: int, throttled: bool = True) -> list[str]:
@@ -298,35 +308,39 @@ class Session:
     def url_run_ids(self) -> list[str]:
         return parse_qs(urlparse(self.page.url).query).get("run", [])
 
+    def url_keys(self) -> list[str]:
+        """The capabilities (?key=) of the runs this session started: a reload keeps control."""
+        return parse_qs(urlparse(self.page.url).query).get("key", [])
+
     def counters(self) -> list[tuple[str, int, int]]:
         """(status, episodes done, episodes planned) of every run line shown."""
         texts = self.page.eval_on_selector_all('[data-testid="stProgress"]', "els => els.map(e => e.textContent)")
         return [(m[1], int(m[2]), int(m[3])) for t in texts if (m := EPISODE_RE.search(t))]
 
-    def click_first(self, name: str) -> bool:
-        """Click the first enabled button labelled ``name`` from inside the page (no actionability
-        waits: a page busy drawing answers slowly, and each click reruns the page anyway)."""
+    def click_first(self, key_prefix: str) -> bool:
+        """Click the first enabled button whose key starts with ``key_prefix`` (the run controls
+        are icons: ``stop-<id>``, ``remove-<id>``) from inside the page (no actionability waits:
+        a page busy drawing answers slowly, and each click reruns the page anyway)."""
         return self.page.evaluate(
-            """name => { const b = [...document.querySelectorAll('button')]
-                          .find(b => b.textContent.trim() === name && !b.disabled);
-                         if (b) b.click(); return !!b; }""",
-            name,
+            """p => { const b = [...document.querySelectorAll(`[class*="st-key-${p}"] button`)].find(b => !b.disabled);
+                      if (b) b.click(); return !!b; }""",
+            key_prefix,
         )
 
     def stop_runs(self, timeout: float = 60) -> bool:
         """Press Stop on every running run; True when none is running or paused any more."""
-        return self._click_until("Stop", lambda: not any(st in ("running", "paused") for st, _, _ in self.counters()), timeout)
+        return self._click_until("stop-", lambda: not any(st in ("running", "paused") for st, _, _ in self.counters()), timeout)
 
     def remove_runs(self, timeout: float = 60) -> bool:
         """Press Remove on every run line; True when none is left."""
-        return self._click_until("Remove", lambda: not self.counters(), timeout)
+        return self._click_until("remove-", lambda: not self.counters(), timeout)
 
-    def _click_until(self, name: str, until, timeout: float) -> bool:
+    def _click_until(self, key_prefix: str, until, timeout: float) -> bool:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             if until():
                 return True
-            self.click_first(name)
+            self.click_first(key_prefix)
             self.page.wait_for_timeout(700)
         return until()
 

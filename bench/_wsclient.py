@@ -1,8 +1,8 @@
 """A browserless Streamlit session: speaks the app's websocket protocol (protobuf BackMsg and
 ForwardMsg on /_stcore/stream) the way the frontend does, and draws nothing.
 
-It runs the Train page, sets widgets by label, presses buttons, keeps the URL's query string
-(?run=...) the server sets, and, like the frontend's setInterval, asks for a rerun of every
+It runs the Train page, sets widgets by their key, presses buttons, keeps the URL's query
+string (?run=...&key=...) the server sets, and, like the frontend's setInterval, asks for a rerun of every
 ``run_every`` fragment at its interval. Each displayed episode counter change is timestamped on
 arrival (the deltas of one refresh count once), so the refresh latency measured here is the
 server's alone (no rendering).
@@ -29,15 +29,18 @@ class ProtoSession:
         self.ws_url = url.replace("http://", "ws://") + "/_stcore/stream"
         self.query = query
         self.page_hash = ""
-        self.widgets: dict[str, str] = {}  # label -> widget id (first seen)
+        self.widgets: dict[str, str] = {}  # user key -> widget id (the id ends in "-<key>")
         self.values: dict[str, WidgetState] = {}  # widget id -> state sent with every rerun
-        self.fragments: dict[str, asyncio.Task] = {}
+        self.fragments: dict[str, asyncio.Task] = {}  # the frontend's setInterval timers
+        self.intervals: dict[str, float] = {}
         self.progress: dict[tuple, str] = {}  # delta path -> progress text
         self.changes: list[float] = []  # epoch ms of each change of the displayed counters
         self.errors: list[str] = []
         self._last_path: tuple = ()
         self._pass, self._changed_pass = 0, -1
         self.finished = asyncio.Event()
+        self.updated = asyncio.Event()  # set on every message received
+        self.titles: set[str] = set()  # "title" texts seen (st.title: the page that ran)
         self._ws = None
         self._reader: asyncio.Task | None = None
 
@@ -56,19 +59,37 @@ class ProtoSession:
             self._reader.cancel()
 
     # -- what a user does --
-    def set_int(self, label: str, value: int) -> None:
-        wid = self.widgets[label]
-        self.values[wid] = WidgetState(id=wid, int_value=value)
+    def set_float(self, key: str, value: float) -> None:
+        """A float number_input (the form's Seeds and Episodes)."""
+        wid = self.widgets[key]
+        self.values[wid] = WidgetState(id=wid, double_value=float(value))
 
-    def set_str(self, label: str, value: str) -> None:
-        """A radio or selectbox, by its option's text (Streamlit 1.68 sends options as strings)."""
-        wid = self.widgets[label]
-        self.values[wid] = WidgetState(id=wid, string_value=value)
+    def set_options(self, key: str, values: list[str]) -> None:
+        """A select_slider or multiselect, by its options' text (sent as strings in 1.68)."""
+        wid = self.widgets[key]
+        state = WidgetState(id=wid)
+        state.string_array_value.data.extend(values)
+        self.values[wid] = state
 
-    async def press(self, label: str) -> None:
+    async def press(self, key: str) -> None:
         """Click a button (its trigger rides on one rerun); does not wait for the run to end."""
-        wid = self.widgets[label]
+        wid = self.widgets[key]
         await self.rerun(extra=[WidgetState(id=wid, trigger_value=True)])
+
+    async def press_timed(self, key: str, done) -> float:
+        """Click the button ``key`` and return the seconds until ``done(self)`` holds for what
+        the server sent since (checked on each message); inf after 30 s."""
+        t0, deadline = time.perf_counter(), time.monotonic() + 30
+        await self.press(key)
+        while not done(self):
+            if time.monotonic() > deadline:
+                return float("inf")
+            self.updated.clear()
+            try:
+                await asyncio.wait_for(self.updated.wait(), 1.0)
+            except TimeoutError:
+                pass
+        return time.perf_counter() - t0
 
     async def wait_runs(self, count: int, timeout: float = 120) -> list[str]:
         """Wait until the URL lists ``count`` run ids (the page sets ?run= as it starts them)."""
@@ -78,7 +99,11 @@ class ProtoSession:
         return self.run_ids()
 
     def run_ids(self) -> list[str]:
-        return re.findall(r"run=([^&]+)", self.query)
+        return re.findall(r"(?:^|&)run=([^&]+)", self.query)
+
+    def keys(self) -> list[str]:
+        """The capabilities (?key=) of the runs this session started."""
+        return re.findall(r"(?:^|&)key=([^&]+)", self.query)
 
     def counters(self) -> list[tuple[str, int, int]]:
         return [(m[1], int(m[2]), int(m[3])) for t in self.progress.values() if (m := EPISODE_RE.search(t))]
@@ -122,14 +147,22 @@ class ProtoSession:
     def _handle(self, raw: bytes) -> None:
         msg = ForwardMsg()
         msg.ParseFromString(raw)
+        self.updated.set()
         kind = msg.WhichOneof("type")
         if kind == "new_session":
             self.page_hash = msg.new_session.page_script_hash or self.page_hash
+            if not msg.metadata.run.fragment_ids:  # a full run: the frontend drops every timer
+                for task in self.fragments.values():
+                    task.cancel()
+                self.fragments.clear()
         elif kind == "page_info_changed":
             self.query = msg.page_info_changed.query_string
         elif kind == "auto_rerun":
             fid, interval = msg.auto_rerun.fragment_id, msg.auto_rerun.interval
-            if fid not in self.fragments:
+            if self.intervals.get(fid) != interval or fid not in self.fragments:  # as the frontend
+                if task := self.fragments.pop(fid, None):
+                    task.cancel()
+                self.intervals[fid] = interval
                 self.fragments[fid] = asyncio.create_task(self._tick(fid, interval))
         elif kind == "stop_auto_rerun":
             for fid in msg.stop_auto_rerun.fragment_ids:
@@ -156,6 +189,10 @@ class ProtoSession:
             self.errors.append(f"exception: {el.exception.type}: {el.exception.message}"[:300])
         elif kind == "alert" and el.alert.format == el.alert.ERROR:
             self.errors.append(f"error: {el.alert.body}"[:300])
-        elif kind in ("button", "number_input", "radio", "slider", "text_input", "multiselect", "selectbox"):
+        elif kind == "heading":
+            self.titles.add(el.heading.body)
+        elif kind in ("button", "number_input", "radio", "slider", "text_input", "multiselect", "selectbox",
+                      "checkbox", "button_group"):  # fmt: skip
             widget = getattr(el, kind)
-            self.widgets.setdefault(widget.label, widget.id)
+            if "-" in widget.id and widget.id.startswith("$$ID-"):
+                self.widgets[widget.id.split("-", 2)[2]] = widget.id

@@ -110,6 +110,7 @@ class BrowserClients:
 @dataclass
 class Seat:
     run_ids: list[str]
+    keys: list[str]
     shown: dict[str, int] = field(default_factory=dict)
 
 
@@ -135,13 +136,11 @@ class ProtoClients:
         self.clients = [ProtoSession(self.url) for _ in range(n)]
         for c in self.clients:
             self._call(c.open())
-            c.set_int("Seeds", seeds)
-            c.set_int("Episodes", episodes)
-            c.set_str("Speed", "throttled")
-            self._call(c.rerun())  # the throttle slider appears, as after clicking the radio
-            self._call(c.wait_finished())
-        self._call(_all(c.press("Start") for c in self.clients))
-        self.seats = [Seat(ids) for ids in self._call(_all(c.wait_runs(2) for c in self.clients), 180)]
+            c.set_float("seeds", seeds)
+            c.set_float("episodes", episodes)
+            c.set_options("speed", ["20"])
+        self._call(_all(c.press("start") for c in self.clients))
+        self.seats = [Seat(ids, c.keys()) for c, ids in zip(self.clients, self._call(_all(c.wait_runs(2) for c in self.clients), 180))]
         return [f"session {i}: Start made {len(s.run_ids)} runs, not 2" for i, s in enumerate(self.seats) if len(s.run_ids) != 2]
 
     def finish(self) -> tuple[list[dict], int]:
@@ -157,7 +156,7 @@ def verify(browser, url: str, s: Session) -> list[str]:
     """Open the session's URL again (what a reload or a bookmark does: a new session with the
     ?run= ids), check it finds both runs, press Stop on them, note the episodes shown."""
     try:
-        again = Session.open(browser, url, s.run_ids)
+        again = Session.open(browser, url, s.run_ids, s.keys)
     except PlaywrightError as exc:
         return [f"reopening the page failed: {str(exc).splitlines()[0]}"]
     try:
@@ -208,7 +207,7 @@ def main() -> int:
     n = args.sessions
     tmp = Path(tempfile.mkdtemp(prefix="rlinf-load-"))
     db = tmp / "runs.sqlite"
-    env = {"RLINF_MAX_RUNS": str(2 * n + 2), "RLINF_IDLE_TIMEOUT": "600"}
+    env = {"RLINF_MAX_RUNS": str(2 * n + 2), "RLINF_MAX_RUNS_PER_SESSION": "2", "RLINF_IDLE_TIMEOUT": "600"}
     print(f"load test {datetime.now():%Y-%m-%d %H:%M}: {n} sessions x 2 runs x {args.seeds} seeds, "
           f"throttled 20 episodes/s, {args.duration:g} s window, {os.cpu_count()} cores, "
           f"load average {os.getloadavg()[0]:.2f} at start", flush=True)  # fmt: skip
