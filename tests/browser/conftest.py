@@ -32,20 +32,23 @@ def free_port() -> int:
 class Server:
     """One `streamlit run app.py` process; restartable on the same port and run store."""
 
-    def __init__(self, db: Path, env: dict | None = None) -> None:
+    def __init__(self, db: Path, env: dict | None = None, *, as_user: bool = False) -> None:
         self.db = db
+        self.as_user = as_user
+        """Start it exactly as a user does: the project's .streamlit/config.toml in force,
+        nothing overridden but the port (and headless)."""
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.extra_env = env or {}
         self.proc: subprocess.Popen | None = None
         self.log = db.with_suffix(".log")
 
-    def start(self, timeout: float = 60.0) -> "Server":
+    def start(self, timeout: float = 60.0) -> Server:
         env = {**os.environ, "RLINF_DB": str(self.db), **self.extra_env}
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "streamlit", "run", str(ROOT / "app.py"),
-             "--server.headless", "true", "--server.address", "127.0.0.1",
-             "--server.port", str(self.port), "--browser.gatherUsageStats", "false"],
+             "--server.headless", "true", "--server.port", str(self.port),
+             *([] if self.as_user else ["--server.address", "127.0.0.1", "--browser.gatherUsageStats", "false"])],
             cwd=ROOT, env=env, stdout=self.log.open("ab"), stderr=subprocess.STDOUT,
         )  # fmt: skip
         deadline = time.monotonic() + timeout

@@ -6,11 +6,12 @@ itself never reaches outside) and fails the test."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from urllib.parse import urlsplit
 
+from conftest import Server
 from playwright.sync_api import Browser, Route, expect
-from project_server import start_server
 
 from rlinf import library
 from rlinf.config import TrainConfig
@@ -38,13 +39,11 @@ def listening_addresses(port: int) -> set[str]:
 
 
 def test_loopback_only_and_no_page_contacts_another_host(browser: Browser, tmp_path: Path) -> None:
-    from conftest import free_port
-
     db = tmp_path / "runs.sqlite"
     with RunStore(db) as store:  # a stored run, so the library draws a chart
         library.train_and_save(TrainConfig(episodes=60, seeds=2), store, "stored")
-    port = free_port()
-    server = start_server(db, port)
+    srv = Server(db, as_user=True).start()
+    port, server = srv.port, srv.proc
     try:
         assert listening_addresses(port) == {"0100007F"}  # 127.0.0.1, not 0.0.0.0 or ::
         context = browser.new_context(viewport={"width": 1400, "height": 1800})
@@ -70,7 +69,7 @@ def test_loopback_only_and_no_page_contacts_another_host(browser: Browser, tmp_p
             page.wait_for_load_state("networkidle")
             if script == "pages/library.py":
                 page.get_by_role("combobox", name="Selected runs").fill("stored")
-                page.get_by_role("option", name="stored", exact=True).click()
+                page.get_by_role("option", name=re.compile(r"· stored$")).click()  # label · id
                 expect(page.locator(".js-plotly-plot").first).to_be_visible(timeout=30_000)
                 page.wait_for_load_state("networkidle")
         context.close()

@@ -4,13 +4,14 @@ after the restart exactly as if it had never stopped."""
 
 from __future__ import annotations
 
+import re
 import signal
 import time
 from pathlib import Path
 
 import numpy as np
+from conftest import Server
 from playwright.sync_api import Page, expect
-from project_server import start_server
 
 from rlinf import library
 from rlinf.config import TrainConfig
@@ -32,20 +33,18 @@ def wait_until(condition, timeout: float = 60.0) -> None:
 
 
 def test_sigterm_leaves_training_runs_interrupted_and_continuable(page: Page, tmp_path: Path) -> None:
-    from conftest import free_port
-
     db = tmp_path / "runs.sqlite"
     with RunStore(db) as store:
         for run_id in RUNS:  # stored, stopped after one chunk: the library page can continue them
             library.train_and_save(CONFIG, store, run_id, on_chunk=lambda run: False)
-    port = free_port()
-    server = start_server(db, port)
+    srv = Server(db, as_user=True).start()
+    port, server = srv.port, srv.proc
     try:
         page.goto(f"http://127.0.0.1:{port}/library")
         picker = page.get_by_role("combobox", name="Selected runs")
         for run_id in RUNS:
             picker.fill(run_id)
-            page.get_by_role("option", name=run_id, exact=True).click()
+            page.get_by_role("option", name=re.compile(rf"· {re.escape(run_id)}$")).click()  # label · id
         page.keyboard.press("Escape")
         button = page.locator(".st-key-lib-continue [data-testid='stTooltipIcon'] button")
         expect(button).to_have_text("Continue 2 interrupted/stopped/failed run(s)")
