@@ -92,9 +92,9 @@ class TabularMDP:
 
 
 def make_env(env_id: str, **kwargs) -> gym.Env:
-    """``gym.make`` with rlinf's own envs registered and a one-line error for unknown ids."""
-    import rlinf.envs  # noqa: F401  (registers rlinf/... ids)
-
+    """``gym.make`` with a one-line error for unknown ids. rlinf's own ids (rlinf/...) are
+    registered by importing the package (``rlinf/__init__.py`` imports ``rlinf.envs``), so this
+    module never imports the envs that import it."""
     try:
         return gym.make(env_id, **kwargs)
     except (gym.error.Error, ImportError) as exc:  # ImportError: "module:Env-v0" ids
