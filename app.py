@@ -1,7 +1,7 @@
 """Train and watch (the home page of `streamlit run app.py`): start runs, stream their curves,
 draw what they learned, tweak them while they train, export them.
 
-Layout only: training lives in rlinf.runs, figures in rlinf.figures, labels in rlinf.labels.
+Layout only: training lives in rlinf.live, figures in rlinf.viz.figures, labels in rlinf.core.labels.
 """
 
 from __future__ import annotations
@@ -12,18 +12,18 @@ from collections.abc import Callable
 import numpy as np
 import streamlit as st
 
-from rlinf import figures
-from rlinf.config import ALGOS, RANGES, ConfigError, TrainConfig, parse_betas
-from rlinf.envs import EDIT_KINDS, CellEdit
-from rlinf.exact import evaluate, solve
-from rlinf.export import EPISODE_COLUMNS, Q_COLUMNS, concat, to_csv_text
-from rlinf.labels import ALGO_NAMES, distinct
-from rlinf.mdp import EnvError
-from rlinf.policy import greedy_policy, softmax_policy
-from rlinf.presets import TailStat, preset_tail_stats
-from rlinf.rollout import play
-from rlinf.runs import CapacityError, LiveRun, Snapshot
-from rlinf.store import StoreError
+from rlinf.viz import figures
+from rlinf.core.config import ALGOS, RANGES, ConfigError, TrainConfig, parse_betas
+from rlinf.core.envs import EDIT_KINDS, CellEdit
+from rlinf.core.exact import evaluate, solve
+from rlinf.store.export import EPISODE_COLUMNS, Q_COLUMNS, concat, to_csv_text
+from rlinf.core.labels import ALGO_NAMES, distinct
+from rlinf.core.mdp import EnvError
+from rlinf.core.policy import greedy_policy, softmax_policy
+from rlinf.study.presets import TailStat, preset_tail_stats
+from rlinf.core.rollout import play
+from rlinf.live import CapacityError, LiveRun, Snapshot
+from rlinf.store.runstore import StoreError
 from ui import colors, guard, menu, state, widgets
 from ui.keep import keep
 from ui.text import plain
@@ -390,7 +390,7 @@ def pictures() -> None:
 
 
 def picture_width(snap: Snapshot) -> int:
-    from rlinf.plots import grid_figure_width
+    from rlinf.viz.plots import grid_figure_width
 
     return grid_figure_width(snap.mdp.grid) if snap.mdp.grid is not None else 1000
 

@@ -360,7 +360,7 @@ def change_gaps(events: list[list], t_from: float, t_to: float) -> list[float]:
 def check_store(db: Path, run_ids: list[str], shown: dict[str, int] | None = None) -> tuple[dict[str, int], list[str]]:
     """Every run started must be in the store with its rows: counts by final status, and problems
     (missing run, status error/running, rows != seeds x episodes_done, episodes shown != stored)."""
-    from rlinf.store import RunStore
+    from rlinf.store.runstore import RunStore
 
     statuses: dict[str, int] = {}
     problems = []

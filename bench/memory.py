@@ -46,9 +46,10 @@ def _status_mb(field: str) -> float:
 
 def child(what: str, db: str, work: str, seeds: int, episodes: int) -> None:
     """Run one operation with the peak RSS reset first; print JSON {added_mb, seconds, note}."""
-    from rlinf import cli, library
-    from rlinf.export import CsvError
-    from rlinf.store import RunStore
+    from rlinf import cli
+    from rlinf.store import library
+    from rlinf.store.export import CsvError
+    from rlinf.store.runstore import RunStore
 
     store = RunStore(db)
     store.list_runs()
@@ -89,10 +90,10 @@ def child(what: str, db: str, work: str, seeds: int, episodes: int) -> None:
 
 def prepare(db: Path, work: Path, seeds: int, episodes: int) -> None:
     """The big run, the capped run, its CSV and the crafted one-line file."""
-    from rlinf import library
-    from rlinf.config import TrainConfig
-    from rlinf.export import EPISODE_COLUMNS
-    from rlinf.store import RunStore
+    from rlinf.store import library
+    from rlinf.core.config import TrainConfig
+    from rlinf.store.export import EPISODE_COLUMNS
+    from rlinf.store.runstore import RunStore
     from ui.state import DOWNLOAD_MAX_ROWS
 
     with RunStore(db) as store:

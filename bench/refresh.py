@@ -21,9 +21,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault("RLINF_DB", str(Path(tempfile.mkdtemp()) / "bench.sqlite"))
 
-from rlinf import figures  # noqa: E402
-from rlinf.config import TrainConfig  # noqa: E402
-from rlinf.runs import RunManager  # noqa: E402
+from rlinf.viz import figures  # noqa: E402
+from rlinf.core.config import TrainConfig  # noqa: E402
+from rlinf.live import RunManager  # noqa: E402
 
 CONFIGS = [
     TrainConfig(algo="q", seeds=10),

@@ -136,7 +136,7 @@ def census(names: list[str] | None) -> str:
 
 
 def _status(db: Path, run_id: str) -> str | None:
-    from rlinf.store import RunStore
+    from rlinf.store.runstore import RunStore
 
     with RunStore(db) as store:
         try:

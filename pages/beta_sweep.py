@@ -7,12 +7,14 @@ from dataclasses import astuple, dataclass
 
 import streamlit as st
 
-from rlinf import figures, stats
-from rlinf.config import MAX_EPISODES, MAX_SEEDS, MAX_STEP_CAP, RANGES, ConfigError, TrainConfig
-from rlinf.export import to_csv_text
-from rlinf.mdp import EnvError
-from rlinf.runs import CapacityError
-from rlinf.sweep import DEFAULT_BETAS, SWEEP_COLUMNS, SweepResult, beta_sweep, parse_betas
+from rlinf.viz import figures
+
+from rlinf.core import stats
+from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, MAX_STEP_CAP, RANGES, ConfigError, TrainConfig
+from rlinf.store.export import to_csv_text
+from rlinf.core.mdp import EnvError
+from rlinf.live import CapacityError
+from rlinf.study.sweep import DEFAULT_BETAS, SWEEP_COLUMNS, SweepResult, beta_sweep, parse_betas
 from ui import guard, menu, numbers, state, widgets
 from ui.keep import keep
 from ui.text import plain

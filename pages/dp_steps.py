@@ -7,11 +7,11 @@ import re
 import plotly.graph_objects as go
 import streamlit as st
 
-from rlinf import dp_figures
+from rlinf.viz import dp_figures
 from rlinf.dp_learner import StoredLearner, gaps, load_learner
-from rlinf.dp_steps import METHODS, Record, live_states, record
-from rlinf.mdp import TabularMDP, compile_env
-from rlinf.store import RunStore, StoreError
+from rlinf.core.dp_steps import METHODS, Record, live_states, record
+from rlinf.core.mdp import TabularMDP, compile_env
+from rlinf.store.runstore import RunStore, StoreError
 from ui import menu, state, widgets
 
 GRID_ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "FrozenLake8x8-v1", "rlinf/MultiGoal-v0")

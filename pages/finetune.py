@@ -8,14 +8,14 @@ from dataclasses import replace
 import plotly.graph_objects as go
 import streamlit as st
 
-from rlinf import figures
-from rlinf.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
-from rlinf.envs import GOAL_NAMES
-from rlinf.export import to_csv_text
-from rlinf.finetune import CONDITIONS, FINETUNE_COLUMNS, LEARNERS, FinetuneResult, pretrain_finetune
-from rlinf.goals import goals_experiment
-from rlinf.multigoal import HARD_POLICIES, MultiGoalConfig, Pretrained, pretrain
-from rlinf.runs import CapacityError
+from rlinf.viz import figures
+from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
+from rlinf.core.envs import GOAL_NAMES
+from rlinf.store.export import to_csv_text
+from rlinf.study.finetune import CONDITIONS, FINETUNE_COLUMNS, LEARNERS, FinetuneResult, pretrain_finetune
+from rlinf.study.goals import goals_experiment
+from rlinf.study.multigoal import HARD_POLICIES, MultiGoalConfig, Pretrained, pretrain
+from rlinf.live import CapacityError
 from ui import guard, menu, numbers, state, widgets
 from ui.keep import keep
 from ui.text import plain
@@ -148,7 +148,7 @@ def summary_tables(r: FinetuneResult) -> None:
 
 
 def result_caption(r: FinetuneResult) -> None:
-    """The thresholds and the verdict, both computed in rlinf.finetune."""
+    """The thresholds and the verdict, both computed in rlinf.study.finetune."""
     run = next(iter(r.runs.values()))
     levels = "; ".join(f"{LEARNER_NAMES[lr]} {run.threshold_return(f'scratch/{lr}'):.2f} (optimum {run.optimum[lr]:.2f})"
                        for lr in LEARNERS)  # fmt: skip

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import streamlit as st
 
-from rlinf import figures
-from rlinf.config import ConfigError
-from rlinf.inference import MethodResult, compare, promise_gap, promise_kept
-from rlinf.mdp import TabularMDP, compile_env
+from rlinf.viz import figures
+from rlinf.core.config import ConfigError
+from rlinf.study.inference import MethodResult, compare, promise_gap, promise_kept
+from rlinf.core.mdp import TabularMDP, compile_env
 from ui import guard, menu
 from ui.keep import keep
 from ui.numbers import field, whole

@@ -8,11 +8,15 @@ import numpy as np
 import pandas as pd
 import streamlit as st
 
-from rlinf import figures, labels, library
-from rlinf.config import TrainConfig
-from rlinf.history import History
-from rlinf.runs import CapacityError
-from rlinf.store import STATUSES, RunRecord, RunStore, StoreError
+from rlinf.viz import figures
+
+from rlinf.core import labels
+
+from rlinf.store import library
+from rlinf.core.config import TrainConfig
+from rlinf.core.history import History
+from rlinf.live import CapacityError
+from rlinf.store.runstore import STATUSES, RunRecord, RunStore, StoreError
 from ui import guard, menu, state, widgets
 from ui.keep import keep
 from ui.text import plain

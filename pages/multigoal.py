@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import streamlit as st
 
-from rlinf import figures, plots
-from rlinf.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
-from rlinf.envs import MULTIGOAL_GOAL_REWARD
-from rlinf.export import to_csv_text
-from rlinf.goals import GOALS_COLUMNS, SEED_COLUMNS, GoalsResult, distinct_goals, goals_experiment
-from rlinf.multigoal import AGENTS, HARD_POLICIES, NONE, OUTCOMES, MultiGoalConfig
-from rlinf.runs import CapacityError
+from rlinf.viz import figures
+
+from rlinf.viz import plots
+from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
+from rlinf.core.envs import MULTIGOAL_GOAL_REWARD
+from rlinf.store.export import to_csv_text
+from rlinf.study.goals import GOALS_COLUMNS, SEED_COLUMNS, GoalsResult, distinct_goals, goals_experiment
+from rlinf.study.multigoal import AGENTS, HARD_POLICIES, NONE, OUTCOMES, MultiGoalConfig
+from rlinf.live import CapacityError
 from ui import guard, menu, numbers, state
 from ui.keep import keep
 from ui.text import plain

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import streamlit as st
 
-from rlinf import figures
-from rlinf.exact import evaluate, solve
-from rlinf.mdp import TabularMDP, compile_env
-from rlinf.sweep import first_beta_within, hard_level, steepest_fall, step_balance, theory_curve
+from rlinf.viz import figures
+from rlinf.core.exact import evaluate, solve
+from rlinf.core.mdp import TabularMDP, compile_env
+from rlinf.study.sweep import first_beta_within, hard_level, steepest_fall, step_balance, theory_curve
 from ui import guard, menu
 from ui.keep import keep
 

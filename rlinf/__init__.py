@@ -5,9 +5,9 @@ tabular worlds, compiled to fast kernels, with exact solvers to check them again
 The library never imports streamlit; the dashboard (app.py, pages/) sits on top of it.
 """
 
-from rlinf import envs as _envs  # noqa: F401  (registers rlinf/... gymnasium ids)
-from rlinf.config import ALGOS, ConfigError, TrainConfig
-from rlinf.mdp import EnvError, GridGeometry, TabularMDP, compile_env, make_env
+from rlinf.core import envs as _envs  # noqa: F401  (registers rlinf/... gymnasium ids)
+from rlinf.core.config import ALGOS, ConfigError, TrainConfig
+from rlinf.core.mdp import EnvError, GridGeometry, TabularMDP, compile_env, make_env
 
 __all__ = [
     "ALGOS",

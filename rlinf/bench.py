@@ -16,12 +16,12 @@ import time
 import gymnasium as gym
 import numpy as np
 
-from rlinf.algorithms import AgentState, train_chunk
-from rlinf.blocks import CORES, train_blocks
-from rlinf.config import ALGOS, TrainConfig
-from rlinf.csvtext import csv_rows
-from rlinf.export import EPISODE_COLUMNS, csv_chunks, write_csv
-from rlinf.training import build_world, hyper_of, train
+from rlinf.core.algorithms import AgentState, train_chunk
+from rlinf.core.blocks import CORES, train_blocks
+from rlinf.core.config import ALGOS, TrainConfig
+from rlinf.store.csvtext import csv_rows
+from rlinf.store.export import EPISODE_COLUMNS, csv_chunks, write_csv
+from rlinf.core.training import build_world, hyper_of, train
 
 ENV = "CliffWalking-v1"
 
@@ -85,7 +85,7 @@ def export_rates(n_seeds: int, episodes: int, workdir: str) -> dict[str, float]:
     steps/s and episodes/s, the episodes table written as CSV and as Parquet in rows/s, and
     ``train --out`` end to end (training in chunks, the table, the file) in steps/s."""
     from rlinf.cli import main as cli_main
-    from rlinf.parquet import write_parquet
+    from rlinf.store.parquet import write_parquet
 
     config = TrainConfig(env=ENV, algo="q", episodes=episodes, seeds=n_seeds)
     mdp = build_world(config)
@@ -120,8 +120,8 @@ def sweep_rates(ray_address: str, seeds: int = 16, episodes: int = 1000) -> dict
     """The default β sweep (7 βs and the q row) over ``seeds`` seeds, locally and as Ray cells:
     wall time of each (Ray's start-up included when it is started for the call), cells/s, and
     whether the two tables are identical."""
-    from rlinf.distributed import seed_blocks
-    from rlinf.sweep import DEFAULT_BETAS, beta_sweep
+    from rlinf.study.distributed import seed_blocks
+    from rlinf.study.sweep import DEFAULT_BETAS, beta_sweep
 
     cells = (len(DEFAULT_BETAS) + 1) * len(seed_blocks(TrainConfig(seeds=seeds)))
     walls, tables = {}, {}

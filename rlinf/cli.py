@@ -12,9 +12,9 @@ import sys
 from collections.abc import Iterable, Iterator, Sequence
 
 from rlinf.cli_flags import add_config_flags, config_from_args
-from rlinf.config import AS_PRINTED_MAX_STEPS, RANGES, ConfigError, TrainConfig
-from rlinf.exact import METHODS, SolverError, evaluate, soft_policy_value, solve
-from rlinf.export import (
+from rlinf.core.config import AS_PRINTED_MAX_STEPS, RANGES, ConfigError, TrainConfig
+from rlinf.core.exact import METHODS, SolverError, evaluate, soft_policy_value, solve
+from rlinf.store.export import (
     EPISODE_COLUMNS,
     Q_COLUMNS,
     CsvError,
@@ -23,9 +23,9 @@ from rlinf.export import (
     writable_target,
     write_csv,
 )
-from rlinf.ids import RUN_ID_RULE, check_run_id
-from rlinf.mdp import EnvError, TabularMDP, compile_env
-from rlinf.store import StoreError
+from rlinf.core.ids import RUN_ID_RULE, check_run_id
+from rlinf.core.mdp import EnvError, TabularMDP, compile_env
+from rlinf.store.runstore import StoreError
 
 USAGE_ERRORS = (ConfigError, EnvError, CsvError, SolverError, StoreError, ValueError)
 """Errors a user's input can cause: reported in one line, exit status 2."""
@@ -114,7 +114,7 @@ def _add_solve(sub) -> None:
 def _train(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from rlinf.training import train
+    from rlinf.core.training import train
 
     config = config_from_args(args, TRAIN_FLAGS).validate()
     if args.run_id is not None:
@@ -132,7 +132,7 @@ def _train(args: argparse.Namespace) -> int:
         return True
 
     if args.save:
-        from rlinf import library
+        from rlinf.store import library
 
         store = library.open_store()
         run = library.train_and_save(config, store, args.run_id or config.default_run_id(), on_chunk=progress)
@@ -183,7 +183,7 @@ def _write_table(path: str, columns: Sequence[str], table: dict) -> None:
 def _write_tables(path: str, columns: Sequence[str], tables: Iterable[dict]) -> None:
     """The tables, stacked, written as they come (one in memory at a time)."""
     if path.lower().endswith(".parquet"):
-        from rlinf.parquet import write_parquet
+        from rlinf.store.parquet import write_parquet
 
         write_parquet(path, columns, tables)
     else:
@@ -193,7 +193,7 @@ def _write_tables(path: str, columns: Sequence[str], tables: Iterable[dict]) -> 
 def _seed_blocks(run, rows: int = 50_000) -> Iterator[dict]:
     """The run's episodes-CSV rows a block of seeds at a time (about ``rows`` rows each), in the
     usual seed-major order, so writing 10 M rows never builds them all as text or lists at once."""
-    from rlinf.training import episode_table
+    from rlinf.core.training import episode_table
 
     history, config = run.history, run.config
     step = max(1, rows // max(1, history.n))
@@ -243,7 +243,7 @@ def _solve(args: argparse.Namespace) -> int:
 
 def _write_trace(args: argparse.Namespace, mdp: TabularMDP) -> None:
     """The sweeps ``solve`` just made, one CSV row per (sweep, state)."""
-    from rlinf.dp_steps import TRACE_COLUMNS, sweeps, trace_table
+    from rlinf.core.dp_steps import TRACE_COLUMNS, sweeps, trace_table
 
     items = sweeps(mdp, args.method, beta=args.beta, gamma=args.gamma, as_printed=args.as_printed)
     write_csv(args.trace, to_csv_text(TRACE_COLUMNS, trace_table(mdp, items)))
@@ -269,7 +269,7 @@ def _add_presets(sub) -> None:
 
 
 def _presets(args: argparse.Namespace) -> int:
-    from rlinf.presets import preset_tail_stats
+    from rlinf.study.presets import preset_tail_stats
 
     TrainConfig(seeds=args.seeds, seed=args.seed).validate()
     for figure in args.figure or ("3.4", "3.5"):
@@ -302,7 +302,7 @@ def _add_sweep(sub) -> None:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from rlinf.sweep import SWEEP_COLUMNS, beta_sweep, parse_betas
+    from rlinf.study.sweep import SWEEP_COLUMNS, beta_sweep, parse_betas
 
     betas = parse_betas(args.betas)
     writable_target(args.out)
@@ -351,8 +351,8 @@ def _add_runs(sub) -> None:
 def _runs_continue(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from rlinf import library
-    from rlinf.runs import RunManager
+    from rlinf.store import library
+    from rlinf.live import RunManager
 
     live = RunManager(store=library.open_store()).continue_run(args.run_id)
     total = live.config0.episodes
@@ -375,21 +375,21 @@ def _runs_continue(args: argparse.Namespace) -> int:
 
 
 def _runs_list(args: argparse.Namespace) -> int:
-    from rlinf import library
+    from rlinf.store import library
 
     print(library.list_text(library.open_store()))
     return 0
 
 
 def _runs_show(args: argparse.Namespace) -> int:
-    from rlinf import library
+    from rlinf.store import library
 
     print(library.show_text(library.open_store(), args.run_id))
     return 0
 
 
 def _runs_export(args: argparse.Namespace) -> int:
-    from rlinf import library
+    from rlinf.store import library
 
     library.export_runs(library.open_store(), args.run_ids, args.out, args.q_out)
     also = f" and {args.q_out}" if args.q_out else ""
@@ -398,14 +398,14 @@ def _runs_export(args: argparse.Namespace) -> int:
 
 
 def _runs_delete(args: argparse.Namespace) -> int:
-    from rlinf import library
+    from rlinf.store import library
 
     print(f"deleted {library.delete_runs(library.open_store(), args.run_ids)} run(s)")
     return 0
 
 
 def _runs_import(args: argparse.Namespace) -> int:
-    from rlinf import library
+    from rlinf.store import library
 
     run_ids = library.import_csv(library.open_store(), args.file)
     print(f"imported {len(run_ids)} run(s): {', '.join(run_ids)}")
@@ -413,10 +413,10 @@ def _runs_import(args: argparse.Namespace) -> int:
 
 
 def _add_multigoal(sub) -> None:
-    from rlinf.envs import GOAL_NAMES
-    from rlinf.finetune import FINETUNE_COLUMNS
-    from rlinf.goals import GOALS_COLUMNS, SEED_COLUMNS
-    from rlinf.multigoal import HARD_POLICIES, MultiGoalConfig
+    from rlinf.core.envs import GOAL_NAMES
+    from rlinf.study.finetune import FINETUNE_COLUMNS
+    from rlinf.study.goals import GOALS_COLUMNS, SEED_COLUMNS
+    from rlinf.study.multigoal import HARD_POLICIES, MultiGoalConfig
 
     d = MultiGoalConfig()
     common = argparse.ArgumentParser(add_help=False)
@@ -462,8 +462,8 @@ def _add_multigoal(sub) -> None:
 
 
 def _multigoal_config(args: argparse.Namespace, **fields):
-    from rlinf.config import MAX_SEED_EPISODES, MAX_SEEDS
-    from rlinf.multigoal import MultiGoalConfig
+    from rlinf.core.config import MAX_SEED_EPISODES, MAX_SEEDS
+    from rlinf.study.multigoal import MultiGoalConfig
 
     if not 1 <= args.seeds <= MAX_SEEDS:  # the record is kept in memory: bound it before allocating
         raise ConfigError(f"seeds must be in 1..{MAX_SEEDS:,}, got {args.seeds}")
@@ -476,7 +476,7 @@ def _multigoal_config(args: argparse.Namespace, **fields):
 
 
 def _goals(args: argparse.Namespace) -> int:
-    from rlinf.goals import GOALS_COLUMNS, SEED_COLUMNS, goals_experiment
+    from rlinf.study.goals import GOALS_COLUMNS, SEED_COLUMNS, goals_experiment
 
     config = _multigoal_config(args, pretrain_episodes=args.episodes, n_rollouts=args.rollouts)
     writable_target(args.out)
@@ -496,8 +496,8 @@ def _goals(args: argparse.Namespace) -> int:
 
 
 def _finetune(args: argparse.Namespace) -> int:
-    from rlinf.envs import GOAL_NAMES
-    from rlinf.finetune import FINETUNE_COLUMNS, pretrain_finetune
+    from rlinf.core.envs import GOAL_NAMES
+    from rlinf.study.finetune import FINETUNE_COLUMNS, pretrain_finetune
 
     goals = GOAL_NAMES if args.goal == "all" else (args.goal,)
     config = _multigoal_config(args, goal=goals[0], pretrain_episodes=args.pretrain, finetune_episodes=args.episodes,

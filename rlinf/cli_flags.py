@@ -14,7 +14,7 @@ import itertools
 import textwrap
 import typing
 
-from rlinf.config import ALGOS, RANGES, TrainConfig
+from rlinf.core.config import ALGOS, RANGES, TrainConfig
 
 
 @functools.cache

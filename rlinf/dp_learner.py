@@ -10,13 +10,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rlinf.config import SOFT_ALGOS
-from rlinf.dp_steps import Record, live_states
-from rlinf.library import world_config
-from rlinf.mdp import TabularMDP
-from rlinf.policy import greedy_policy, logsumexp, softmax_policy
-from rlinf.store import RunStore
-from rlinf.training import build_world
+from rlinf.core.config import SOFT_ALGOS
+from rlinf.core.dp_steps import Record, live_states
+from rlinf.store.library import world_config
+from rlinf.core.mdp import TabularMDP
+from rlinf.core.policy import greedy_policy, logsumexp, softmax_policy
+from rlinf.store.runstore import RunStore
+from rlinf.core.training import build_world
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from rlinf.mdp import TabularMDP, compile_env
+from rlinf.core.mdp import TabularMDP, compile_env
 
 # -- shared fixtures: compiled models (read-only; compile_env is cheap but needn't repeat) --
 

@@ -8,13 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from rlinf.algorithms import AgentState, ChunkResult, Hyper, train_chunk
-from rlinf.config import ALGOS, TrainConfig
-from rlinf.envs import GridWorldEnv
-from rlinf.exact import solve
-from rlinf.mdp import TabularMDP, compile_env
-from rlinf.policy import greedy_policy, softmax_policy
-from rlinf.training import train
+from rlinf.core.algorithms import AgentState, ChunkResult, Hyper, train_chunk
+from rlinf.core.config import ALGOS, TrainConfig
+from rlinf.core.envs import GridWorldEnv
+from rlinf.core.exact import solve
+from rlinf.core.mdp import TabularMDP, compile_env
+from rlinf.core.policy import greedy_policy, softmax_policy
+from rlinf.core.training import train
 
 START, GOAL = 36, 47
 ROW_ABOVE_CLIFF = set(range(25, 35))

@@ -19,13 +19,13 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from rlinf import library
+from rlinf.store import library
 from rlinf.cli import main
-from rlinf.config import ConfigError, TrainConfig
-from rlinf.export import EPISODE_COLUMNS, to_csv_text
-from rlinf.runs import RunManager
-from rlinf.store import RunStore
-from rlinf.training import hyper_of, train
+from rlinf.core.config import ConfigError, TrainConfig
+from rlinf.store.export import EPISODE_COLUMNS, to_csv_text
+from rlinf.live import RunManager
+from rlinf.store.runstore import RunStore
+from rlinf.core.training import hyper_of, train
 
 ENV = "CliffWalking-v1"
 EPISODES_HEADER = "run_id,env,algo,seed,episode,return,length,truncated,epsilon,beta,alpha,gamma,entropy,world_rev"

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rlinf.algorithms import AgentState, DivergenceError, train_chunk
-from rlinf.blocks import stack_chunks, train_blocks
-from rlinf.config import ALGOS, TrainConfig
-from rlinf.envs import CellEdit
-from rlinf.training import build_world, hyper_of, train
+from rlinf.core.algorithms import AgentState, DivergenceError, train_chunk
+from rlinf.core.blocks import stack_chunks, train_blocks
+from rlinf.core.config import ALGOS, TrainConfig
+from rlinf.core.envs import CellEdit
+from rlinf.core.training import build_world, hyper_of, train
 
 SEEDS = [3, 4, 5, 6, 7, 11, 12]
 

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from rlinf.exact import solve
-from rlinf.export import read_episodes_csv
-from rlinf.mdp import compile_env
+from rlinf.core.exact import solve
+from rlinf.store.export import read_episodes_csv
+from rlinf.core.mdp import compile_env
 
 CONTRACT = "run_id,env,algo,seed,episode,return,length,truncated,epsilon,beta,alpha,gamma"
 Q_HEADER = "run_id,seed,state,row,col,action,q,pi"
@@ -182,7 +182,7 @@ def test_bad_solve_input_exits_2_with_one_line(tmp_path, args):
 def test_train_and_sweep_flags_come_from_the_config_fields_once():
     """Each flag's type, default and help come from TrainConfig (declared once, not per command)."""
     from rlinf.cli import SWEEP_FLAGS, TRAIN_FLAGS, _parser
-    from rlinf.config import TrainConfig
+    from rlinf.core.config import TrainConfig
     from rlinf.cli_flags import field_docs
 
     parser = _parser()

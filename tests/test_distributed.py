@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from rlinf.cli import main
-from rlinf.config import TrainConfig
-from rlinf.distributed import seed_blocks
+from rlinf.core.config import TrainConfig
+from rlinf.study.distributed import seed_blocks
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = [
@@ -61,7 +61,7 @@ def die_once(item: tuple[str, int]) -> int:
 
 
 def test_a_cell_whose_worker_dies_is_retried_and_arrives_once(ray_session, tmp_path: Path):
-    from rlinf.distributed import ray_map
+    from rlinf.study.distributed import ray_map
 
     ray_session.cloudpickle.register_pickle_by_value(sys.modules[__name__])
     items = [(str(tmp_path / f"seen-{i}"), i) for i in range(4)]

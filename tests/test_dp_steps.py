@@ -15,9 +15,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from rlinf.dp_steps import METHODS, record, sweeps, trace_table
-from rlinf.exact import solve
-from rlinf.mdp import compile_env
+from rlinf.core.dp_steps import METHODS, record, sweeps, trace_table
+from rlinf.core.exact import solve
+from rlinf.core.mdp import compile_env
 
 
 def reference_sweeps(env_id: str, method: str, beta: float, gamma: float, n: int) -> list[np.ndarray]:

@@ -1,4 +1,4 @@
-"""rlinf.envs against gymnasium's own envs: same models, same API, edits that do what they say."""
+"""rlinf.core.envs against gymnasium's own envs: same models, same API, edits that do what they say."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from rlinf.envs import (
+from rlinf.core.envs import (
     CLIFF_LAYOUT,
     FROZENLAKE4_LAYOUT,
     GOAL_NAMES,
@@ -21,7 +21,7 @@ from rlinf.envs import (
     make_world,
     multigoal_goals,
 )
-from rlinf.mdp import compile_env, make_env
+from rlinf.core.mdp import compile_env, make_env
 
 FIELDS = ("prob", "next_state", "reward", "terminated", "start")
 CLIFF_START = 36

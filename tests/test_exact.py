@@ -9,8 +9,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from rlinf.exact import METHODS, SolverError, evaluate, solve
-from rlinf.mdp import TabularMDP, compile_env
+from rlinf.core.exact import METHODS, SolverError, evaluate, solve
+from rlinf.core.mdp import TabularMDP, compile_env
 
 UP, RIGHT, DOWN, LEFT = range(4)
 START = 36

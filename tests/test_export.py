@@ -9,8 +9,8 @@ import os
 import numpy as np
 import pytest
 
-from rlinf.config import TrainConfig
-from rlinf.export import (
+from rlinf.core.config import TrainConfig
+from rlinf.store.export import (
     EPISODE_COLUMNS,
     Q_COLUMNS,
     CsvError,
@@ -18,7 +18,7 @@ from rlinf.export import (
     to_csv_text,
     write_csv,
 )
-from rlinf.training import train
+from rlinf.core.training import train
 
 CONTRACT = "run_id,env,algo,seed,episode,return,length,truncated,epsilon,beta,alpha,gamma"
 

@@ -16,13 +16,13 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from rlinf import library
+from rlinf.store import library
 from rlinf.cli import main
-from rlinf.config import TrainConfig
-from rlinf.csvtext import csv_rows
-from rlinf.export import BATCH_ROWS, EPISODE_COLUMNS, Q_COLUMNS, to_csv_text
-from rlinf.store import RunStore
-from rlinf.training import train
+from rlinf.core.config import TrainConfig
+from rlinf.store.csvtext import csv_rows
+from rlinf.store.export import BATCH_ROWS, EPISODE_COLUMNS, Q_COLUMNS, to_csv_text
+from rlinf.store.runstore import RunStore
+from rlinf.core.training import train
 
 
 def reference_csv(columns, table, text=lambda s: s) -> str:

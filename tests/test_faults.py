@@ -20,14 +20,14 @@ import numpy as np
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from rlinf import runs
-from rlinf.algorithms import AgentState, train_chunk
-from rlinf.blocks import train_blocks
-from rlinf.config import ConfigError, TrainConfig
-from rlinf.envs import CellEdit
-from rlinf.mdp import EnvError
-from rlinf.runs import CapacityError, LiveRun, RunManager, warm_up
-from rlinf.store import RunStore
+from rlinf import live as runs
+from rlinf.core.algorithms import AgentState, train_chunk
+from rlinf.core.blocks import train_blocks
+from rlinf.core.config import ConfigError, TrainConfig
+from rlinf.core.envs import CellEdit
+from rlinf.core.mdp import EnvError
+from rlinf.live import CapacityError, LiveRun, RunManager, warm_up
+from rlinf.store.runstore import RunStore
 
 ROOT = Path(__file__).resolve().parents[1]
 APP = str(ROOT / "app.py")
@@ -41,7 +41,7 @@ ABOVE_START = 24  # the CliffWalking cell right above the start, entered in the 
 def warm() -> None:
     """Load the kernel and start the shared kernel pools' threads, so they are in every baseline."""
     warm_up()
-    run = runs.Run.start(TrainConfig(seeds=4, episodes=1, max_steps=5))
+    run = runs.TrainingRun.start(TrainConfig(seeds=4, episodes=1, max_steps=5))
     train_chunk(run.mdp, run.state, run.hyper, 1)
     train_blocks(run.mdp, run.state, run.hyper, 1)  # the per-core pool live runs train on
 
@@ -147,9 +147,9 @@ def test_stop_ends_a_throttled_wait(manager):
 
 def test_a_cancelled_chunk_leaves_no_trace_so_results_do_not_depend_on_it():
     config = TrainConfig(algo="soft", env="CliffWalkingSlippery-v1", seeds=3, episodes=40)
-    whole = runs.Run.start(config)
+    whole = runs.TrainingRun.start(config)
     whole.step(config.episodes)
-    run = runs.Run.start(config)
+    run = runs.TrainingRun.start(config)
     cancel = np.zeros(1, np.uint8)
     timer = threading.Timer(0.01, cancel.fill, (1,))
     timer.start()
@@ -354,9 +354,9 @@ def test_store_file_removed_while_running(manager, store):
 
 CHILD_READ_ONLY = """
     import json, os, sys, time
-    from rlinf.config import TrainConfig
-    from rlinf.runs import RunManager
-    from rlinf.store import RunStore
+    from rlinf.core.config import TrainConfig
+    from rlinf.live import RunManager
+    from rlinf.store.runstore import RunStore
     db = sys.argv[1]
     store = RunStore(db)
     manager = RunManager(store=store)

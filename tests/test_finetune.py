@@ -1,4 +1,4 @@
-"""rlinf.finetune: the fair fine-tuning comparison — thresholds relative to each learner's own
+"""rlinf.study.finetune: the fair fine-tuning comparison — thresholds relative to each learner's own
 optimum, "reached and held", censored runs counted, all four paying goals, the same learner for
 both pretrainings — and the ``finetune`` CLI. References are written here."""
 
@@ -16,8 +16,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from rlinf.envs import GOAL_NAMES
-from rlinf.finetune import (
+from rlinf.core.envs import GOAL_NAMES
+from rlinf.study.finetune import (
     CONDITIONS,
     FINETUNE_COLUMNS,
     FinetuneRun,
@@ -26,7 +26,7 @@ from rlinf.finetune import (
     pretrain_finetune,
     sign_test,
 )
-from rlinf.multigoal import MultiGoalConfig, policy_of, policy_outcomes, pretrain, variant_mdp
+from rlinf.study.multigoal import MultiGoalConfig, policy_of, policy_outcomes, pretrain, variant_mdp
 
 SMALL = MultiGoalConfig(seeds=2, pretrain_episodes=200, finetune_episodes=20, hold=3)
 

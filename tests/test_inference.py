@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from rlinf.exact import evaluate, solve
-from rlinf.inference import compare, sample_rollouts
+from rlinf.core.exact import evaluate, solve
+from rlinf.study.inference import compare, sample_rollouts
 
 
 def test_rollouts_of_the_hard_policy_on_the_plain_cliff_take_the_shortest_path(cliff_mdp):

@@ -1,7 +1,7 @@
 """Run labels follow the live values and never collide."""
 
-from rlinf.config import TrainConfig
-from rlinf.labels import changes_summary, default_label, distinct, run_label
+from rlinf.core.config import TrainConfig
+from rlinf.core.labels import changes_summary, default_label, distinct, run_label
 
 SOFT = TrainConfig(algo="soft", beta=1.0)
 

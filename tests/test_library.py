@@ -16,14 +16,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rlinf import library
+from rlinf.store import library
 from rlinf.cli import main
-from rlinf.config import TrainConfig
-from rlinf.envs import CellEdit
-from rlinf.export import EPISODE_COLUMNS, CsvError, to_csv_text
-from rlinf.runs import RunManager
-from rlinf.store import RunStore
-from rlinf.training import Run, build_world, train
+from rlinf.core.config import TrainConfig
+from rlinf.core.envs import CellEdit
+from rlinf.store.export import EPISODE_COLUMNS, CsvError, to_csv_text
+from rlinf.live import RunManager
+from rlinf.store.runstore import RunStore
+from rlinf.core.training import TrainingRun, build_world, train
 
 ROOT = Path(__file__).resolve().parents[1]
 CHUNK = 50  # episodes per stored chunk of `train --save` (training.train's default)
@@ -173,7 +173,7 @@ def test_continue_restores_tweaks_and_world_edits(store: RunStore) -> None:
     live.join(60)
     assert store.get_run("tweaked").status == "done"
 
-    reference = Run.start(config, "tweaked")  # the same changes at the same episodes, no stop
+    reference = TrainingRun.start(config, "tweaked")  # the same changes at the same episodes, no stop
     for event in store.events("tweaked"):
         reference.step(event["episode"] - reference.episodes_done)
         if event["param"] == "beta":

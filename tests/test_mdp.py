@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 
-from rlinf.mdp import EnvError, TabularMDP, compile_env, make_env
+from rlinf.core.mdp import EnvError, TabularMDP, compile_env, make_env
 
 TOY_TEXT = ["CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "Taxi-v4"]
 N_STOCHASTIC = 1000

@@ -1,4 +1,4 @@
-"""rlinf.multigoal and rlinf.goals: the hard agent's policy choices, the perturbed world, exact goal
+"""rlinf.study.multigoal and rlinf.study.goals: the hard agent's policy choices, the perturbed world, exact goal
 distributions, the per-seed summaries and verdict, and the ``goals`` CLI. References are written
 here over gymnasium's own ``P`` table."""
 
@@ -16,10 +16,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from rlinf.config import ConfigError
-from rlinf.envs import GOAL_NAMES
-from rlinf.exact import evaluate, solve
-from rlinf.goals import (
+from rlinf.core.config import ConfigError
+from rlinf.core.envs import GOAL_NAMES
+from rlinf.core.exact import evaluate, solve
+from rlinf.study.goals import (
     GOALS_COLUMNS,
     SEED_COLUMNS,
     goal_entropy,
@@ -27,8 +27,8 @@ from rlinf.goals import (
     largest_share,
     start_ties,
 )
-from rlinf.mdp import compile_env
-from rlinf.multigoal import (
+from rlinf.core.mdp import compile_env
+from rlinf.study.multigoal import (
     NONE,
     MultiGoalConfig,
     policy_of,

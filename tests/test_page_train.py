@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from rlinf import library
-from rlinf.config import TrainConfig
-from rlinf.store import RunStore
+from rlinf.store import library
+from rlinf.core.config import TrainConfig
+from rlinf.store.runstore import RunStore
 
 APP = str(Path(__file__).resolve().parents[1] / "app.py")
 

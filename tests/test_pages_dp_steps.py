@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from rlinf.config import TrainConfig
-from rlinf.envs import CellEdit
-from rlinf.exact import solve
-from rlinf.library import open_store, train_and_save
-from rlinf.policy import logsumexp
-from rlinf.training import build_world
+from rlinf.core.config import TrainConfig
+from rlinf.core.envs import CellEdit
+from rlinf.core.exact import solve
+from rlinf.store.library import open_store, train_and_save
+from rlinf.core.policy import logsumexp
+from rlinf.core.training import build_world
 
 PAGE = "pages/dp_steps.py"
 METHODS = ("hard", "soft", "posterior")

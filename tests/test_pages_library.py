@@ -13,11 +13,11 @@ from pathlib import Path
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from rlinf import library
-from rlinf.config import TrainConfig
-from rlinf.envs import CellEdit
-from rlinf.runs import RunManager
-from rlinf.store import RunStore
+from rlinf.store import library
+from rlinf.core.config import TrainConfig
+from rlinf.core.envs import CellEdit
+from rlinf.live import RunManager
+from rlinf.store.runstore import RunStore
 from ui import state
 
 ROOT = Path(__file__).resolve().parents[1]

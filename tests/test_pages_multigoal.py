@@ -7,8 +7,8 @@ import re
 
 from streamlit.testing.v1 import AppTest
 
-from rlinf.envs import GOAL_NAMES
-from rlinf.finetune import CONDITIONS
+from rlinf.core.envs import GOAL_NAMES
+from rlinf.study.finetune import CONDITIONS
 from ui import state
 
 

@@ -9,9 +9,9 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from rlinf.exact import evaluate, solve
-from rlinf.inference import compare
-from rlinf.mdp import compile_env
+from rlinf.core.exact import evaluate, solve
+from rlinf.study.inference import compare
+from rlinf.core.mdp import compile_env
 
 
 def test_theory_page_plots_the_exact_curves_and_explains_beta_1(open_page, captions):

@@ -5,8 +5,8 @@ import numpy as np
 import plotly.graph_objects as go
 import pytest
 
-from rlinf.mdp import GridGeometry, compile_env
-from rlinf.plots import (
+from rlinf.core.mdp import GridGeometry, compile_env
+from rlinf.viz.plots import (
     ARROW_LENGTH,
     CELL_PX,
     CurveSeries,
@@ -280,7 +280,7 @@ def test_lines_draw_bands_and_reference_levels_on_a_log_axis():
 
 def test_the_watched_agent_walks_over_its_value_picture():
     """Seen in chromium: an animated transition blanked the V heatmap while the agent moved."""
-    from rlinf.figures import agent_picture, episode_animation, value_figure
+    from rlinf.viz.figures import agent_picture, episode_animation, value_figure
 
     mdp = compile_env(gym.make("CliffWalking-v1"))
     q = np.zeros((48, 4))

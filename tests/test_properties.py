@@ -18,15 +18,15 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from rlinf.algorithms import AgentState, DivergenceError, train_chunk
+from rlinf.core.algorithms import AgentState, DivergenceError, train_chunk
 from rlinf.cli import main
-from rlinf.config import ALGOS, ConfigError, TrainConfig
-from rlinf.envs import CellEdit
-from rlinf.mdp import TabularMDP, compile_env
-from rlinf.policy import entropy, greedy_policy, softmax_policy
-from rlinf.runs import RunManager
-from rlinf.store import RunStore
-from rlinf.training import hyper_of
+from rlinf.core.config import ALGOS, ConfigError, TrainConfig
+from rlinf.core.envs import CellEdit
+from rlinf.core.mdp import TabularMDP, compile_env
+from rlinf.core.policy import entropy, greedy_policy, softmax_policy
+from rlinf.live import RunManager
+from rlinf.store.runstore import RunStore
+from rlinf.core.training import hyper_of
 
 ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "rlinf/MultiGoal-v0")
 _MODELS: dict[str, TabularMDP] = {}

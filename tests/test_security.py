@@ -13,10 +13,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rlinf import cli, library
+from rlinf import cli
+
+from rlinf.store import library
 from rlinf.cli import main
-from rlinf.config import TrainConfig
-from rlinf.export import (
+from rlinf.core.config import TrainConfig
+from rlinf.store.export import (
     EPISODE_COLUMNS,
     MAX_LINE_BYTES,
     CsvError,
@@ -24,10 +26,10 @@ from rlinf.export import (
     episode_batches,
     to_csv_text,
 )
-from rlinf.ids import MAX_RUN_ID, IdError, check_run_id, is_run_id
-from rlinf.runs import CapacityError, NotOwnerError, RunManager
-from rlinf.store import RunStore, StoreError
-from rlinf.training import train
+from rlinf.core.ids import MAX_RUN_ID, IdError, check_run_id, is_run_id
+from rlinf.live import CapacityError, NotOwnerError, RunManager
+from rlinf.store.runstore import RunStore, StoreError
+from rlinf.core.training import train
 
 SMALL = TrainConfig(episodes=30, seeds=2)
 ATTACK_IDS = ['=HYPERLINK("http://evil/x","y")', "+1+cmd", "@SUM(A1)", "-x", "a\nb", "a\x1b[31mred",

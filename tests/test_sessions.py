@@ -17,8 +17,8 @@ def session_script() -> None:
 
     import streamlit as st
 
-    from rlinf.config import TrainConfig
-    from rlinf.runs import CapacityError
+    from rlinf.core.config import TrainConfig
+    from rlinf.live import CapacityError
     from ui import state
 
     if st.button("start", key="start"):

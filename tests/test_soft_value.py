@@ -13,8 +13,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from rlinf.exact import SolverError, soft_policy_value, solve
-from rlinf.inference import compare
+from rlinf.core.exact import SolverError, soft_policy_value, solve
+from rlinf.study.inference import compare
 
 
 def reference_soft_value(env_id: str, pi: np.ndarray, beta: float, gamma: float, entropy: bool = True,

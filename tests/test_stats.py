@@ -6,7 +6,7 @@ import warnings
 import numpy as np
 import pytest
 
-from rlinf.stats import BAND_LABELS, band, downsample, moving_average, smooth_ema
+from rlinf.core.stats import BAND_LABELS, band, downsample, moving_average, smooth_ema
 
 
 def _tensorboard_ema(y, weight):

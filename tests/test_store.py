@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rlinf.store import (
+from rlinf.store.runstore import (
     ROW_COLUMNS,
     DuplicateRow,
     RunRecord,
@@ -328,7 +328,7 @@ def test_import_runs_is_one_transaction(store: RunStore, path: Path) -> None:
 
 CHILD_KILLED_IMPORT = """
     import os, signal, sys
-    from rlinf.store import RunStore
+    from rlinf.store.runstore import RunStore
     from test_store import chunk, config
     store = RunStore(sys.argv[1])
 
@@ -362,7 +362,7 @@ def test_default_path(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
 # ------------------------------------------------------------------ concurrency
 CHILD_WRITER = """
     import sys
-    from rlinf.store import RunStore
+    from rlinf.store.runstore import RunStore
     from test_store import append, config
     store = RunStore(sys.argv[1])
     store.create_run("proc", config())
@@ -469,7 +469,7 @@ def test_write_waits_for_a_held_lock_then_gives_a_clear_error(path: Path) -> Non
 # --------------------------------------------------------- kills and owners
 CHILD_VICTIM = """
     import sys, time
-    from rlinf.store import RunStore
+    from rlinf.store.runstore import RunStore
     from test_store import append, config
     store = RunStore(sys.argv[1])
     store.create_run("victim", config())
@@ -507,7 +507,7 @@ def test_sigkill_mid_run_keeps_committed_chunks_and_is_marked_interrupted(path: 
 
 CHILD_TRAINER = """
     import sys, time
-    from rlinf.store import RunStore
+    from rlinf.store.runstore import RunStore
     from test_store import append, config
     store = RunStore(sys.argv[1])
     store.create_run("live", config())
@@ -560,7 +560,7 @@ def _drop_root_override() -> None:
 
 CHILD_OPEN = """
     import os, sys
-    from rlinf.store import RunStore, StoreError
+    from rlinf.store.runstore import RunStore, StoreError
     probe = sys.argv[2]
     try:
         open(probe, "a").close()
@@ -571,7 +571,7 @@ CHILD_OPEN = """
         store = RunStore(sys.argv[1])
         runs = store.list_runs()
         rows = sum(len(b["seed"]) for b in store.iter_episodes([r.run_id for r in runs]))
-        from rlinf import library  # what `runs list` prints
+        from rlinf.store import library  # what `runs list` prints
         assert library.list_text(library.open_store(sys.argv[1])).splitlines()[1].startswith("r ")
         store.rename(runs[0].run_id, "renamed")
     except StoreError as exc:
@@ -649,7 +649,7 @@ def test_newer_schema_is_refused(path: Path) -> None:
 
 CHILD_DISK_FULL = """
     import os, resource, signal, sys
-    from rlinf.store import RunStore, StoreError
+    from rlinf.store.runstore import RunStore, StoreError
     from test_store import append, chunk, config
     store = RunStore(sys.argv[1])
     store.create_run("r", config())
@@ -709,7 +709,7 @@ def test_file_removed_while_open(path: Path, sidecars: bool) -> None:
 
 CHILD_HOLDER = """
     import sys, time
-    from rlinf.store import RunStore
+    from rlinf.store.runstore import RunStore
     from test_store import append, config
     store = RunStore(sys.argv[1])
     store.create_run("held", config())

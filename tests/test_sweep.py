@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from rlinf.cli import main
-from rlinf.config import ConfigError
-from rlinf.export import to_csv_text
-from rlinf.figures import beta_figure
-from rlinf.sweep import SWEEP_COLUMNS, beta_sweep, hard_level, parse_betas, step_balance, theory_curve
+from rlinf.core.config import ConfigError
+from rlinf.store.export import to_csv_text
+from rlinf.viz.figures import beta_figure
+from rlinf.study.sweep import SWEEP_COLUMNS, beta_sweep, hard_level, parse_betas, step_balance, theory_curve
 
 CONTRACT = (
     "env,algo,beta,gamma,alpha,seeds,episodes,tail,band,max_steps,"

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from rlinf.sweep import first_beta_within, steepest_fall, step_balance, theory_curve
+from rlinf.study.sweep import first_beta_within, steepest_fall, step_balance, theory_curve
 
 
 def reference_length(beta: float, gamma: float, v_goal: float) -> float:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import streamlit as st
 
-from rlinf.plots import PALETTE
+from rlinf.viz.plots import PALETTE
 
 
 def run_colors(run_ids: list[str]) -> dict[str, str]:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from rlinf.config import ConfigError
+from rlinf.core.config import ConfigError
 from ui.keep import keep
 
 

@@ -15,10 +15,10 @@ from collections.abc import Iterator
 
 import streamlit as st
 
-from rlinf.config import TrainConfig
-from rlinf.ids import is_run_id
-from rlinf.runs import LiveRun, NotOwnerError, RunManager, Slot, warm_up
-from rlinf.store import RunStore, StoreError
+from rlinf.core.config import TrainConfig
+from rlinf.core.ids import is_run_id
+from rlinf.live import LiveRun, NotOwnerError, RunManager, Slot, warm_up
+from rlinf.store.runstore import RunStore, StoreError
 
 MAX_ACTIVE = int(os.environ.get("RLINF_MAX_RUNS", "8"))
 """Server-wide cap on runs training at once (RLINF_MAX_RUNS)."""

@@ -6,9 +6,9 @@ import hashlib
 
 import streamlit as st
 
-from rlinf import labels
-from rlinf.figures import SMOOTHINGS, CurveOptions
-from rlinf.stats import BAND_LABELS
+from rlinf.core import labels
+from rlinf.viz.figures import SMOOTHINGS, CurveOptions
+from rlinf.core.stats import BAND_LABELS
 from ui.keep import keep
 
 ENV_CHOICES = (

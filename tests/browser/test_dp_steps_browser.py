@@ -7,8 +7,8 @@ import re
 
 from playwright.sync_api import Page, expect
 
-from rlinf.exact import solve
-from rlinf.mdp import compile_env
+from rlinf.core.exact import solve
+from rlinf.core.mdp import compile_env
 
 
 def sweep_text(page: Page):

@@ -13,9 +13,9 @@ from urllib.parse import urlsplit
 from conftest import Server
 from playwright.sync_api import Browser, Route, expect
 
-from rlinf import library
-from rlinf.config import TrainConfig
-from rlinf.store import RunStore
+from rlinf.store import library
+from rlinf.core.config import TrainConfig
+from rlinf.store.runstore import RunStore
 from ui.menu import MENU
 
 PAGES = [path for entries in MENU.values() for path, _, _ in entries]

@@ -8,7 +8,7 @@ import re
 import pytest
 from playwright.sync_api import Page, expect
 
-from rlinf.export import EPISODE_COLUMNS
+from rlinf.store.export import EPISODE_COLUMNS
 
 PAGES = [  # menu title, URL path, a heading the page shows
     ("Train and watch", "", "Standard vs soft Q-learning, trained live"),

@@ -15,7 +15,7 @@ from playwright.sync_api import Page, expect
 
 expect.set_options(timeout=20_000)  # a loaded 2-core machine redraws slowly
 
-from rlinf.export import EPISODE_COLUMNS
+from rlinf.store.export import EPISODE_COLUMNS
 
 
 def curve_points(page: Page) -> int:

@@ -21,17 +21,10 @@ from typing import BinaryIO
 
 import numpy as np
 
-from rlinf.csvtext import csv_rows
+from rlinf.store.csvtext import csv_rows
 
-EPISODE_COLUMNS = (
-    "run_id", "env", "algo", "seed", "episode", "return", "length", "truncated",
-    "epsilon", "beta", "alpha", "gamma", "entropy", "world_rev",
-)  # fmt: skip
-"""``return`` is the undiscounted sum of the env's rewards; ``beta`` is empty without one;
-``entropy`` is the mean entropy (nats) of the policy without exploration along the episode;
-``world_rev`` counts the world edits in force (0 = the env as registered)."""
-Q_COLUMNS = ("run_id", "seed", "state", "row", "col", "action", "q", "pi")
-"""``q`` as learned (soft: the study's β-scaled units); ``pi`` the policy without exploration."""
+from rlinf.core.columns import EPISODE_COLUMNS, Q_COLUMNS  # noqa: E402,F401  (the contract, re-exported)
+
 
 _INT_COLUMNS = ("seed", "episode", "length", "truncated", "world_rev")
 _STR_COLUMNS = ("run_id", "env", "algo")
@@ -149,9 +142,9 @@ def episode_batches(data: bytes | str | os.PathLike | BinaryIO, *, max_bytes: in
     Nothing is evaluated: every cell is parsed as int, float or plain text. Memory is bounded by
     ``batch_rows`` and MAX_LINE_BYTES whatever the file holds; a bad cell raises CsvError naming
     its line. Uniqueness and per-run shape are the caller's to check (they span batches).
-    A Parquet file (rlinf.parquet, imported here: it builds on this module) gives the same batches.
+    A Parquet file (rlinf.store.parquet, imported here: it builds on this module) gives the same batches.
     """
-    from rlinf.parquet import looks_like_parquet, parquet_batches
+    from rlinf.store.parquet import looks_like_parquet, parquet_batches
 
     if looks_like_parquet(data):
         yield from parquet_batches(data, max_bytes=max_bytes, batch_rows=batch_rows)

@@ -19,7 +19,7 @@ from gymnasium import spaces
 from gymnasium.envs.toy_text.frozen_lake import MAPS
 from gymnasium.envs.toy_text.utils import categorical_sample
 
-from rlinf.mdp import GridGeometry, make_env
+from rlinf.core.mdp import GridGeometry, make_env
 
 # Layout characters.
 START = "S"
@@ -492,8 +492,8 @@ def make_world(env_id: str, edits: Sequence[CellEdit] = ()) -> gym.Env:
 def _register() -> None:
     """Register rlinf's ids once (a re-import must not warn about overriding them)."""
     ids = {
-        "rlinf/GridWorld-v0": ("rlinf.envs:GridWorldEnv", None),
-        "rlinf/MultiGoal-v0": ("rlinf.envs:MultiGoalEnv", MULTIGOAL_MAX_STEPS),
+        "rlinf/GridWorld-v0": ("rlinf.core.envs:GridWorldEnv", None),
+        "rlinf/MultiGoal-v0": ("rlinf.core.envs:MultiGoalEnv", MULTIGOAL_MAX_STEPS),
     }
     for env_id, (entry_point, max_steps) in ids.items():
         if env_id not in gym.registry:

@@ -1,6 +1,6 @@
 """Are soft policies easier to fine-tune (the study's §4)? A fair test on ``rlinf/MultiGoal-v0``.
 
-Hard and soft agents pretrained with every goal paying (:mod:`rlinf.multigoal`) are trained on
+Hard and soft agents pretrained with every goal paying (:mod:`rlinf.study.multigoal`) are trained on
 a variant where only one goal pays (the others still end the episode, paying 0). To compare
 pretrainings and not learners, each pretraining is fine-tuned by *both* learners, as labelled
 conditions ``<start>/<learner>``: Q-learning starts from Q_hard or Q_soft/β, soft Q from β·Q_hard
@@ -8,7 +8,7 @@ or Q_soft (both in the same units), beside each learner from scratch (Q = 0). Ev
 uses the same constant ε and, for a seed, the same fresh random stream.
 
 After every episode the policy without exploration (hard learner: ``config.hard_policy``; soft:
-softmax) is evaluated *exactly* (:func:`~rlinf.multigoal.policy_outcomes`). A run has *reached
+softmax) is evaluated *exactly* (:func:`~rlinf.study.multigoal.policy_outcomes`). A run has *reached
 and held* its task at the first episode from which its expected return stays within
 (1 − threshold)·|optimum| of its own learner's optimum (the exact hard-optimal policy for Q,
 the exact soft-optimal policy at β for soft Q) for ``hold`` consecutive evaluations. Runs that
@@ -29,13 +29,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rlinf.algorithms import AgentState, ChunkResult, Hyper, train_chunk
-from rlinf.config import ConfigError
-from rlinf.envs import GOAL_NAMES
-from rlinf.exact import evaluate, solve
-from rlinf.history import History
-from rlinf.mdp import TabularMDP
-from rlinf.multigoal import (
+from rlinf.core.algorithms import AgentState, ChunkResult, Hyper, train_chunk
+from rlinf.core.config import ConfigError
+from rlinf.core.envs import GOAL_NAMES
+from rlinf.core.exact import evaluate, solve
+from rlinf.core.history import History
+from rlinf.core.mdp import TabularMDP
+from rlinf.study.multigoal import (
     ALGO,
     MultiGoalConfig,
     Pretrained,
@@ -44,7 +44,7 @@ from rlinf.multigoal import (
     pretrain,
     variant_mdp,
 )
-from rlinf.rng import seed_state
+from rlinf.core.rng import seed_state
 
 LEARNERS = ("q", "soft")
 """The fine-tuning learners: Q-learning and soft Q-learning."""

@@ -1,7 +1,7 @@
 """The compiled training kernels: Q-learning, SARSA, Expected SARSA and soft Q-learning.
 
 One numba kernel trains one seed for a chunk of episodes against the compiled model
-(``rlinf.mdp.TabularMDP``), carrying Q, the RNG state and visit counts in and out so that
+(``rlinf.core.mdp.TabularMDP``), carrying Q, the RNG state and visit counts in and out so that
 chunked training is bit-for-bit one long call. ``nogil=True`` lets seeds (and the web server)
 share both cores. The update rules, with V(s') = 0 when the step terminated:
 
@@ -34,9 +34,9 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from rlinf.config import ALGOS
-from rlinf.mdp import TabularMDP
-from rlinf.rng import seed_state, uniform
+from rlinf.core.config import ALGOS
+from rlinf.core.mdp import TabularMDP
+from rlinf.core.rng import seed_state, uniform
 
 ALGO_CODES = {name: code for code, name in enumerate(ALGOS)}
 _Q, _SARSA, _EXPECTED_SARSA, _SOFT = (ALGO_CODES[a] for a in ALGOS)

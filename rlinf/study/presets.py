@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from rlinf.config import TrainConfig
-from rlinf.training import train
+from rlinf.core.config import TrainConfig
+from rlinf.core.training import train
 
 STUDY_PRESETS: dict[str, tuple[tuple[str, float], ...]] = {
     "Fig. 3.4": (("q", 1.0), ("soft", 1.0)),

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rlinf.mdp import TabularMDP
+from rlinf.core.mdp import TabularMDP
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """Figures of the solvers sweep by sweep: V and π of one sweep on the grid, the cells that
 changed most, the convergence curves and a learner's gap to every sweep.
 
-Pure functions (arrays in, plotly figure out) on top of :mod:`rlinf.plots`.
+Pure functions (arrays in, plotly figure out) on top of :mod:`rlinf.viz.plots`.
 """
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ from collections.abc import Mapping
 import numpy as np
 import plotly.graph_objects as go
 
-from rlinf import plots
-from rlinf.dp_steps import METHODS
-from rlinf.mdp import GridGeometry
+from rlinf.viz import plots
+from rlinf.core.dp_steps import METHODS
+from rlinf.core.mdp import GridGeometry
 
 METHOD_COLORS = dict(zip(METHODS, plots.PALETTE))
 """One colour per solver in every line chart."""

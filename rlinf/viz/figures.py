@@ -13,11 +13,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 import plotly.graph_objects as go
 
-from rlinf import plots, stats
-from rlinf.history import History
-from rlinf.mdp import TabularMDP
-from rlinf.policy import greedy_policy, logsumexp, softmax_policy
-from rlinf.rollout import greedy_path
+from rlinf.viz import plots
+
+from rlinf.core import stats
+from rlinf.core.history import History
+from rlinf.core.mdp import TabularMDP
+from rlinf.core.policy import greedy_policy, logsumexp, softmax_policy
+from rlinf.core.rollout import greedy_path
 
 METRICS = {
     "return": ("returns", "return per episode"),

@@ -6,7 +6,7 @@ Each sweep applies one backup to every state at once, from V_0 = 0 (the study's 
     soft       Q(s,a) = Σ_s' p·(β·r + γ·V(s')),          V = log Σ_a exp Q   (variational: E[V(s')])
     posterior  Q(s,a) = log Σ_s' p·exp(β·r + γ·V(s')),   V = log Σ_a exp Q   (exact: log E[exp V(s')])
 
-:func:`sweeps` is the loop :func:`rlinf.exact.solve` runs, so its last sweep is solve's fixed
+:func:`sweeps` is the loop :func:`rlinf.core.exact.solve` runs, so its last sweep is solve's fixed
 point; :func:`record` keeps every sweep for a page's slider, in reward units; :func:`trace_table`
 is the ``solve --trace`` CSV.
 """
@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rlinf.mdp import TabularMDP
-from rlinf.policy import argmax_policy, greedy_policy, logsumexp, softmax_policy
+from rlinf.core.mdp import TabularMDP
+from rlinf.core.policy import argmax_policy, greedy_policy, logsumexp, softmax_policy
 
 METHODS = ("hard", "soft", "posterior")
 TRACE_COLUMNS = ("method", "sweep", "state", "row", "col", "v", "delta")
@@ -97,7 +97,7 @@ def sweeps(
     """Sweeps 1, 2, ... until one converges (sup-norm change ≤ tol·max(1, |V|)), ``max_iter``
     sweeps were made, or the values overflowed (that last sweep is yielded, not converged).
 
-    ``as_printed`` runs the study's appendix updates (see :func:`rlinf.exact.solve`). Arguments
+    ``as_printed`` runs the study's appendix updates (see :func:`rlinf.core.exact.solve`). Arguments
     are checked at once, not at the first sweep.
     """
     check(method, beta, gamma)

@@ -1,6 +1,6 @@
 """The multi-goal world the study's §4 claims are tested on: its settings, its worlds, pretraining,
-and exact measurements of a policy. The experiments live in :mod:`rlinf.goals` (which goal do
-hard and soft agents reach?) and :mod:`rlinf.finetune` (are soft policies easier to fine-tune?).
+and exact measurements of a policy. The experiments live in :mod:`rlinf.study.goals` (which goal do
+hard and soft agents reach?) and :mod:`rlinf.study.finetune` (are soft policies easier to fine-tune?).
 
 On ``rlinf/MultiGoal-v0`` (start in the centre, four equally paying goals) hard Q-learning from
 Q = 0 learns bit-for-bit equal values for the four first moves: the world is symmetric. How the
@@ -19,12 +19,12 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from rlinf.algorithms import AgentState, Hyper, train_chunk
-from rlinf.config import MAX_EPISODES, MAX_SEED_EPISODES, MAX_SEEDS, RANGES, ConfigError, check_beta
-from rlinf.envs import GOAL_NAMES, MULTIGOAL_GOAL_REWARD, MULTIGOAL_SIZE, goal_index
-from rlinf.history import History
-from rlinf.mdp import TabularMDP, compile_env, make_env
-from rlinf.policy import argmax_policy, greedy_policy, softmax_policy
+from rlinf.core.algorithms import AgentState, Hyper, train_chunk
+from rlinf.core.config import MAX_EPISODES, MAX_SEED_EPISODES, MAX_SEEDS, RANGES, ConfigError, check_beta
+from rlinf.core.envs import GOAL_NAMES, MULTIGOAL_GOAL_REWARD, MULTIGOAL_SIZE, goal_index
+from rlinf.core.history import History
+from rlinf.core.mdp import TabularMDP, compile_env, make_env
+from rlinf.core.policy import argmax_policy, greedy_policy, softmax_policy
 
 ENV_ID = "rlinf/MultiGoal-v0"
 OUTCOMES = (*GOAL_NAMES, "none")
@@ -109,7 +109,7 @@ def policy_outcomes(mdp: TabularMDP, pi: np.ndarray, horizon: int) -> tuple[np.n
     ending at each of :data:`OUTCOMES` float[n, 5] ("none": still going at the cap).
 
     A forward pass of the state distribution (stopped once less than 1e-12 of it is left), so
-    policies that may never end (a greedy loop) are fine, unlike :func:`rlinf.exact.evaluate`.
+    policies that may never end (a greedy loop) are fine, unlike :func:`rlinf.core.exact.evaluate`.
     """
     pi = np.ascontiguousarray(pi, dtype=np.float64)
     goal_of = _goal_of_state(mdp)

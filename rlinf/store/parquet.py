@@ -20,7 +20,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from rlinf.export import (
+from rlinf.store.export import (
     BATCH_ROWS,
     EPISODE_COLUMNS,
     MAX_IMPORT_BYTES,

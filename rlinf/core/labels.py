@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Iterable, Sequence
 
-from rlinf.config import TrainConfig
+from rlinf.core.config import TrainConfig
 
 ALGO_NAMES = {
     "q": "Q-learning",

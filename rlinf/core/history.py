@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rlinf.algorithms import ChunkResult, Hyper
+from rlinf.core.algorithms import ChunkResult, Hyper
 
 
 SEED_FIELDS = ("returns", "lengths", "truncated", "entropy")

@@ -78,7 +78,7 @@ class TrainConfig:
     max_steps: int | None = None
     """Step cap per episode; None means the env's registered limit, else 10,000."""
     edits: tuple = field(default=())
-    """World edits (rlinf.envs.CellEdit) applied before training; empty for the env as registered."""
+    """World edits (rlinf.core.envs.CellEdit) applied before training; empty for the env as registered."""
     as_printed: bool = False
     """The appendix code's semantics: first-index argmax, no terminal masking, no step cap."""
 
@@ -129,7 +129,7 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> "TrainConfig":
-        from rlinf.envs import CellEdit
+        from rlinf.core.envs import CellEdit
 
         known = {k: v for k, v in data.items() if k in cls.__dataclass_fields__}
         known["edits"] = tuple(CellEdit(**e) for e in known.get("edits", ()))

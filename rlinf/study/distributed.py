@@ -14,11 +14,11 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Sequence
 
-from rlinf.algorithms import AgentState, ChunkResult
-from rlinf.blocks import stack_chunks, train_blocks
-from rlinf.config import ConfigError, TrainConfig
-from rlinf.history import History
-from rlinf.training import build_world, hyper_of, train
+from rlinf.core.algorithms import AgentState, ChunkResult
+from rlinf.core.blocks import stack_chunks, train_blocks
+from rlinf.core.config import ConfigError, TrainConfig
+from rlinf.core.history import History
+from rlinf.core.training import build_world, hyper_of, train
 
 RAY_EXTRA = "rlinf[ray]"
 LOCAL = "local"

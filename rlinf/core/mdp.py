@@ -93,7 +93,7 @@ class TabularMDP:
 
 def make_env(env_id: str, **kwargs) -> gym.Env:
     """``gym.make`` with a one-line error for unknown ids. rlinf's own ids (rlinf/...) are
-    registered by importing the package (``rlinf/__init__.py`` imports ``rlinf.envs``), so this
+    registered by importing the package (``rlinf/__init__.py`` imports ``rlinf.core.envs``), so this
     module never imports the envs that import it."""
     try:
         return gym.make(env_id, **kwargs)

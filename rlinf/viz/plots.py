@@ -16,7 +16,7 @@ import numpy as np
 import plotly.graph_objects as go
 from plotly.colors import qualitative
 
-from rlinf.mdp import GridGeometry
+from rlinf.core.mdp import GridGeometry
 
 PALETTE = qualitative.Plotly
 """Colours given, in order, to series that do not choose their own."""

@@ -17,8 +17,8 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from rlinf.algorithms import AgentState, ChunkResult, Hyper, train_chunk
-from rlinf.mdp import TabularMDP
+from rlinf.core.algorithms import AgentState, ChunkResult, Hyper, train_chunk
+from rlinf.core.mdp import TabularMDP
 
 CORES = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 """Cores this process may run on: the default number of workers."""

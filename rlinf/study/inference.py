@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rlinf.exact import METHODS, Evaluation, Solution, evaluate, soft_policy_value, solve
-from rlinf.mdp import TabularMDP
+from rlinf.core.exact import METHODS, Evaluation, Solution, evaluate, soft_policy_value, solve
+from rlinf.core.mdp import TabularMDP
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 Everything the ``runs`` CLI and the dashboard's run library page do with the run store, so both
 behave alike. Imports are untrusted input: a file is parsed strictly and in streaming fashion
-(:mod:`rlinf.export`), its values held to the bounds training has, and written in one
+(:mod:`rlinf.store.export`), its values held to the bounds training has, and written in one
 transaction: all or nothing, even if the process is killed. Exports and overlays read the store
 in batches or as bin means, so memory stays bounded whatever a run's size.
 """
@@ -20,10 +20,10 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
-from rlinf.algorithms import AgentState
-from rlinf.config import ALGOS, MAX_SEED, ConfigError, TrainConfig
-from rlinf.envs import CellEdit
-from rlinf.export import (
+from rlinf.core.algorithms import AgentState
+from rlinf.core.config import ALGOS, MAX_SEED, ConfigError, TrainConfig
+from rlinf.core.envs import CellEdit
+from rlinf.store.export import (
     EPISODE_COLUMNS,
     MAX_IMPORT_BYTES,
     Q_COLUMNS,
@@ -35,12 +35,12 @@ from rlinf.export import (
     writable_target,
     write_csv,
 )
-from rlinf.history import EPISODE_FIELDS, History
-from rlinf.ids import IdError, check_label, check_run_id
-from rlinf.labels import ALGO_NAMES
-from rlinf.mdp import EnvError
-from rlinf.store import DuplicateRow, Importer, RunRecord, RunStore
-from rlinf.training import Run, build_world, hyper_of, q_table, train
+from rlinf.core.history import EPISODE_FIELDS, History
+from rlinf.core.ids import IdError, check_label, check_run_id
+from rlinf.core.labels import ALGO_NAMES
+from rlinf.core.mdp import EnvError
+from rlinf.store.runstore import DuplicateRow, Importer, RunRecord, RunStore
+from rlinf.core.training import TrainingRun, build_world, hyper_of, q_table, train
 
 CONTINUABLE = ("interrupted", "stopped", "error")
 """Statuses a stored run can be continued from (an ``error`` run, e.g. a locked store or a full
@@ -432,12 +432,12 @@ def delete_runs(store: RunStore, run_ids: Sequence[str]) -> int:
 
 # ---------------------------------------------------------------- training
 def train_and_save(config: TrainConfig, store: RunStore, run_id: str, *, label: str = "",
-                   on_chunk: Callable[[Run], bool] | None = None) -> Run:  # fmt: skip
+                   on_chunk: Callable[[TrainingRun], bool] | None = None) -> TrainingRun:  # fmt: skip
     """``training.train`` with each chunk written to the store (one transaction per chunk)."""
     store.create_run(run_id, config.to_dict(), label=label)
     saved = 0
 
-    def save(run: Run) -> bool:
+    def save(run: TrainingRun) -> bool:
         nonlocal saved
         store.append_chunk(run.run_id, run.episode_table(saved), q=run.state.q,
                            rng=run.state.rng, visits=run.state.visits,
@@ -457,11 +457,11 @@ def train_and_save(config: TrainConfig, store: RunStore, run_id: str, *, label: 
     return run
 
 
-def restore_run(store: RunStore, run_id: str) -> Run:
+def restore_run(store: RunStore, run_id: str) -> TrainingRun:
     """Rebuild a stored run as it was after its last saved chunk, to train it further.
 
     Config, rows, Q/RNG/visit state and the parameter and world changes recorded as events give
-    back exactly the Run that was training, so continuing yields the rows it would have made.
+    back exactly the TrainingRun that was training, so continuing yields the rows it would have made.
     """
     record = _record(store, run_id)
     if record.status not in CONTINUABLE:
@@ -475,7 +475,7 @@ def restore_run(store: RunStore, run_id: str) -> Run:
     config.validate()
     state = store.load_state(run_id)
     if state is None:
-        return Run.start(config, run_id)
+        return TrainingRun.start(config, run_id)
     mdp = build_world(config)
     hyper = hyper_of(config, mdp)
     events = store.events(run_id)
@@ -492,7 +492,7 @@ def restore_run(store: RunStore, run_id: str) -> Run:
     if state.q.shape[1:] != (mdp.n_states, mdp.n_actions):
         raise LibraryError(f"run {run_id!r}: its stored Q-table does not fit {config.env}; it cannot be continued")
     agent = AgentState(q=state.q, rng=state.rng, visits=state.visits, episode=state.episodes_done)
-    return Run(config=config, run_id=run_id, mdp=mdp, hyper=hyper, state=agent, history=history,
+    return TrainingRun(config=config, run_id=run_id, mdp=mdp, hyper=hyper, state=agent, history=history,
                world_rev=len(edits), events=events)  # fmt: skip
 
 

@@ -39,16 +39,16 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from rlinf.algorithms import AgentState, Hyper, train_chunk
-from rlinf.blocks import train_blocks
-from rlinf.config import TrainConfig
-from rlinf.envs import CellEdit
-from rlinf.history import History
-from rlinf.ids import check_run_id
-from rlinf.labels import default_label, run_label
-from rlinf.library import restore_run
-from rlinf.mdp import TabularMDP
-from rlinf.training import Run, build_world, episode_table, q_table
+from rlinf.core.algorithms import AgentState, Hyper, train_chunk
+from rlinf.core.blocks import train_blocks
+from rlinf.core.config import TrainConfig
+from rlinf.core.envs import CellEdit
+from rlinf.core.history import History
+from rlinf.core.ids import check_run_id
+from rlinf.core.labels import default_label, run_label
+from rlinf.store.library import restore_run
+from rlinf.core.mdp import TabularMDP
+from rlinf.core.training import TrainingRun, build_world, episode_table, q_table
 
 ACTIVE = ("running", "paused")
 """Statuses that hold a worker thread."""
@@ -135,7 +135,7 @@ class Snapshot:
 class LiveRun:
     """One run and the thread that trains it."""
 
-    def __init__(self, run: Run, label: str, manager: "RunManager", throttle: float | None = None):
+    def __init__(self, run: TrainingRun, label: str, manager: "RunManager", throttle: float | None = None):
         self.run_id = run.run_id
         self.custom_label = label
         """The name the user gave the run ('' for none): labels add what changed since."""
@@ -385,7 +385,7 @@ class RunManager:
         with self._lock:  # fail fast, before building the world
             self._forget_idle()
             self._check_capacity("start again", session)
-        run = Run.start(config, run_id or f"{config.default_run_id()}-{secrets.token_hex(3)}")
+        run = TrainingRun.start(config, run_id or f"{config.default_run_id()}-{secrets.token_hex(3)}")
         live = LiveRun(run, label, self, throttle)
         with self._lock:  # checked again and taken at once: concurrent starts cannot pass the cap
             self._check_capacity("start again", session)
@@ -606,5 +606,5 @@ def _shutdown_managers() -> None:
 def warm_up() -> None:
     """Load the compiled kernel once, so the first run a user starts streams at once."""
     config = TrainConfig(episodes=1)
-    run = Run.start(config)
+    run = TrainingRun.start(config)
     train_chunk(run.mdp, AgentState.fresh(run.mdp, [0]), run.hyper, 1)

@@ -53,7 +53,7 @@ from urllib.parse import quote
 import numpy as np
 import platformdirs
 
-from rlinf.ids import check_run_id
+from rlinf.core.ids import check_run_id
 
 try:
     import fcntl

@@ -37,12 +37,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rlinf import stats
-from rlinf.config import ConfigError, TrainConfig, parse_betas
-from rlinf.distributed import train_histories
-from rlinf.exact import Evaluation, SolverError, evaluate, solve
-from rlinf.mdp import TabularMDP, compile_env
-from rlinf.training import build_world, hyper_of
+from rlinf.core import stats
+from rlinf.core.config import ConfigError, TrainConfig, parse_betas
+from rlinf.study.distributed import train_histories
+from rlinf.core.exact import Evaluation, SolverError, evaluate, solve
+from rlinf.core.mdp import TabularMDP, compile_env
+from rlinf.core.training import build_world, hyper_of
 
 METRICS = ("return", "length", "entropy")
 """What is measured at the end of training, per seed."""
@@ -151,8 +151,8 @@ def beta_sweep(
     ray_address: str | None = None,
 ) -> SweepResult:
     """Train hard Q and soft Q at every β (all seeds of one config in one call), solve each exactly.
-    ``as_printed`` trains and solves the study's appendix updates (rlinf.algorithms) instead.
-    ``ray_address`` trains seed blocks as Ray tasks instead (rlinf.distributed): same result.
+    ``as_printed`` trains and solves the study's appendix updates (rlinf.core.algorithms) instead.
+    ``ray_address`` trains seed blocks as Ray tasks instead (rlinf.study.distributed): same result.
 
     ``on_progress(done, total)`` is called after each of the len(betas) + 1 trainings (on Ray:
     after each cell). Raises ConfigError (before any training) for bad settings.

@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rlinf import dp_steps
-from rlinf.mdp import TabularMDP
-from rlinf.policy import entropy
+from rlinf.core import dp_steps
+from rlinf.core.mdp import TabularMDP
+from rlinf.core.policy import entropy
 
 METHODS = dp_steps.METHODS
 _MAX_RESIDUAL = 1e-6
@@ -69,7 +69,7 @@ def solve(
     as_printed: bool = False,
 ) -> Solution:
     """Iterate the chosen backup to its fixed point (sup-norm change below tol·max(1, |V|)):
-    the last of :func:`rlinf.dp_steps.sweeps`."""
+    the last of :func:`rlinf.core.dp_steps.sweeps`."""
     last = None
     for last in dp_steps.sweeps(mdp, method, beta=beta, gamma=gamma, tol=tol, max_iter=max_iter,
                                 as_printed=as_printed):  # fmt: skip

@@ -1,13 +1,13 @@
 """Which goal do hard and soft agents reach? The study's §4 "soft explores multi-goal worlds"
 measured per seed on ``rlinf/MultiGoal-v0``.
 
-Hard (Q-learning) and soft agents are pretrained with every goal paying (:mod:`rlinf.multigoal`),
+Hard (Q-learning) and soft agents are pretrained with every goal paying (:mod:`rlinf.study.multigoal`),
 then each seed's policy without exploration is measured two ways: sampled rollouts (the goals
 CSV and the histograms) and, exactly, its probability of ending at each goal, from which come
 the per-seed goal entropy and largest goal share (the per-seed CSV) and the verdict.
 
 Goals CSV, ``GOALS_COLUMNS``, one row per (agent, seed, rollout): ``goal`` is one of
-:data:`~rlinf.multigoal.OUTCOMES` ("none": cut at the step cap), ``return`` undiscounted.
+:data:`~rlinf.study.multigoal.OUTCOMES` ("none": cut at the step cap), ``return`` undiscounted.
 
 Per-seed CSV, ``SEED_COLUMNS``, one row per (agent, seed), exact (no sampling):
 
@@ -25,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rlinf.envs import GOAL_NAMES
-from rlinf.mdp import TabularMDP
-from rlinf.multigoal import (
+from rlinf.core.envs import GOAL_NAMES
+from rlinf.core.mdp import TabularMDP
+from rlinf.study.multigoal import (
     AGENTS,
     NONE,
     OUTCOMES,
@@ -38,7 +38,7 @@ from rlinf.multigoal import (
     pretrain,
     rollouts,
 )
-from rlinf.policy import entropy
+from rlinf.core.policy import entropy
 
 GOALS_COLUMNS = ("agent", "seed", "rollout", "goal", "return", "length")
 """Goals CSV (a public contract): one row per (agent, seed, rollout) of the policy without exploration."""

@@ -11,14 +11,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rlinf.algorithms import AgentState, ChunkResult, Hyper
-from rlinf.blocks import train_blocks
-from rlinf.config import TrainConfig
-from rlinf.envs import make_world
-from rlinf.export import EPISODE_COLUMNS, Q_COLUMNS
-from rlinf.history import History
-from rlinf.mdp import TabularMDP, compile_env
-from rlinf.policy import argmax_policy, greedy_policy, softmax_policy
+from rlinf.core.algorithms import AgentState, ChunkResult, Hyper
+from rlinf.core.blocks import train_blocks
+from rlinf.core.config import TrainConfig
+from rlinf.core.envs import make_world
+from rlinf.core.columns import EPISODE_COLUMNS, Q_COLUMNS
+from rlinf.core.history import History
+from rlinf.core.mdp import TabularMDP, compile_env
+from rlinf.core.policy import argmax_policy, greedy_policy, softmax_policy
 
 
 def build_world(config: TrainConfig) -> TabularMDP:
@@ -41,7 +41,7 @@ def hyper_of(config: TrainConfig, mdp: TabularMDP) -> Hyper:
 
 
 @dataclass
-class Run:
+class TrainingRun:
     """One configuration trained over its seeds: model, learner state and record."""
 
     config: TrainConfig
@@ -55,7 +55,7 @@ class Run:
     """Parameter changes and world edits: {"episode", "param", "value"}."""
 
     @classmethod
-    def start(cls, config: TrainConfig, run_id: str | None = None) -> "Run":
+    def start(cls, config: TrainConfig, run_id: str | None = None) -> "TrainingRun":
         config.validate()
         mdp = build_world(config)
         return cls(
@@ -125,10 +125,10 @@ def train(
     *,
     run_id: str | None = None,
     chunk_episodes: int = 50,
-    on_chunk: Callable[[Run], bool] | None = None,
-) -> Run:
+    on_chunk: Callable[[TrainingRun], bool] | None = None,
+) -> TrainingRun:
     """Train ``config`` to the end (or until ``on_chunk`` returns False)."""
-    run = Run.start(config, run_id)
+    run = TrainingRun.start(config, run_id)
     while run.episodes_done < config.episodes:
         run.step(min(chunk_episodes, config.episodes - run.episodes_done))
         if on_chunk is not None and on_chunk(run) is False:

@@ -1,0 +1,1 @@
+"""rlinf.core: see rlinf/__init__.py for the layers."""

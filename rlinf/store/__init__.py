@@ -1,0 +1,1 @@
+"""rlinf.store: see rlinf/__init__.py for the layers."""

@@ -1,0 +1,1 @@
+"""rlinf.study: see rlinf/__init__.py for the layers."""

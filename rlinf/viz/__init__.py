@@ -1,0 +1,1 @@
+"""rlinf.viz: see rlinf/__init__.py for the layers."""
