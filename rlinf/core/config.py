@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import os
 import json
 import math
 from dataclasses import asdict, dataclass, field, replace
@@ -20,8 +21,9 @@ AS_PRINTED_ALGOS = ("q", "soft")
 
 MAX_EPISODES = 1_000_000
 MAX_SEEDS = 1_000
-MAX_SEED_EPISODES = 20_000_000
-"""Bounds that keep a run's in-memory record (about 30 bytes per seed-episode) reasonable."""
+MAX_SEED_EPISODES = int(os.environ.get("RLINF_MAX_SEED_EPISODES", "20000000"))
+"""Bounds that keep a run's in-memory record (about 30 bytes per seed-episode) reasonable; the
+run-size cap is set by RLINF_MAX_SEED_EPISODES (a server for many users may lower it)."""
 MAX_SEED = 2**62
 MAX_STEP_CAP = 10**9
 """Integers the kernels take as int64."""
@@ -30,6 +32,7 @@ BETA_MIN, BETA_MAX = 1e-3, 1e4
 
 RANGES = {
     "episodes": f"1..{MAX_EPISODES:,}",
+    "seed_episodes": f"seeds × episodes at most {MAX_SEED_EPISODES:,} (RLINF_MAX_SEED_EPISODES)",
     "seeds": f"1..{MAX_SEEDS:,}",
     "seed": f"0..{MAX_SEED}",
     "alpha": "(0, 1]",
