@@ -299,3 +299,15 @@ def test_hard_learners_stay_finite_at_alpha_one(slippery_mdp, algo):
     state, result = learn(slippery_mdp, hyper(algo, alpha=1.0, gamma=1.0, max_steps=500), [0], 50)
     assert np.isfinite(state.q).all() and np.isfinite(result.returns).all()
     np.testing.assert_allclose(greedy_policy(state.q).sum(axis=-1), 1.0)
+
+
+def test_the_policy_without_exploration_is_read_one_way():
+    from rlinf.core.policy import policy_without_exploration
+
+    q = np.array([[1.0, 3.0, 3.0, 0.0]])
+    np.testing.assert_allclose(policy_without_exploration(q, soft=False), [[0, 0.5, 0.5, 0]])
+    np.testing.assert_allclose(policy_without_exploration(q, soft=False, ties="first"), [[0, 1, 0, 0]])
+    e = np.exp(q - q.max())
+    np.testing.assert_allclose(policy_without_exploration(q, soft=True), e / e.sum())
+    with pytest.raises(ValueError, match="unknown tie rule"):
+        policy_without_exploration(q, soft=False, ties="random")

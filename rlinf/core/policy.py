@@ -34,3 +34,17 @@ def entropy(pi: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         terms = np.where(pi > 0, pi * np.log(pi), 0.0)
     return -terms.sum(axis=-1)
+
+
+TIE_RULES = ("split", "first")
+"""How a hard agent acting without exploration breaks exact ties: evenly, or ``np.argmax``'s first."""
+
+
+def policy_without_exploration(q: np.ndarray, *, soft: bool, ties: str = "split") -> np.ndarray:
+    """The one reading of a Q-table as the agent's policy once ε is gone: softmax(Q) for soft
+    agents; for hard ones the greedy policy, ties split evenly or to the first index."""
+    if soft:
+        return softmax_policy(q)
+    if ties not in TIE_RULES:
+        raise ValueError(f"unknown tie rule {ties!r}: choose one of {', '.join(TIE_RULES)}")
+    return greedy_policy(q) if ties == "split" else argmax_policy(q)

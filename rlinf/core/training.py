@@ -18,7 +18,7 @@ from rlinf.core.envs import make_world
 from rlinf.core.columns import EPISODE_COLUMNS, Q_COLUMNS
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP, compile_env
-from rlinf.core.policy import argmax_policy, greedy_policy, softmax_policy
+from rlinf.core.policy import policy_without_exploration
 
 
 def build_world(config: TrainConfig) -> TabularMDP:
@@ -103,7 +103,7 @@ def q_table(run_id: str, config: TrainConfig, q: np.ndarray, mdp: TabularMDP) ->
     """Per-seed Q and its policy without exploration as Q_COLUMNS rows (row/col -1 off-grid;
     as printed, the hard policy is the first-index argmax)."""
     seeds = config.seed_list
-    pi = softmax_policy(q) if config.uses_beta else argmax_policy(q) if config.as_printed else greedy_policy(q)
+    pi = policy_without_exploration(q, soft=config.uses_beta, ties="first" if config.as_printed else "split")
     n_seeds, n_s, n_a = q.shape
     state = np.tile(np.repeat(np.arange(n_s), n_a), n_seeds)
     cols = mdp.grid.shape[1] if mdp.grid is not None else 0

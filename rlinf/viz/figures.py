@@ -18,7 +18,7 @@ from rlinf.viz import plots
 from rlinf.core import stats
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP
-from rlinf.core.policy import greedy_policy, logsumexp, softmax_policy
+from rlinf.core.policy import logsumexp, policy_without_exploration
 from rlinf.core.rollout import greedy_path
 
 METRICS = {
@@ -151,12 +151,11 @@ class AgentPicture:
 
 def agent_picture(mdp: TabularMDP, q: np.ndarray, visits: np.ndarray, *, soft: bool, beta: float) -> AgentPicture:
     """V, π and the greedy path of a Q-table (one seed, or the mean over seeds)."""
+    pi = policy_without_exploration(q, soft=soft)
     if soft:
-        pi = softmax_policy(q)
         v = logsumexp(q) / beta
         q = q / beta
     else:
-        pi = greedy_policy(q)
         v = q.max(axis=1)
     v = np.where(mdp.terminal, 0.0, v)
     if mdp.grid is not None:  # cells the agent never stands in stay out of colour scales
