@@ -24,7 +24,7 @@ from rlinf.study.presets import TailStat, preset_tail_stats
 from rlinf.core.rollout import play
 from rlinf.live import CapacityError, LiveRun, Snapshot
 from rlinf.store.runstore import StoreError
-from ui import colors, guard, menu, state, widgets
+from ui import colors, guard, menu, shared_figures, state, widgets
 from ui.keep import keep
 from ui.text import plain
 
@@ -385,7 +385,10 @@ def pictures() -> None:
         cols = st.columns(per_row)
         for col, s, pic in zip(cols, snaps[i : i + per_row], pics[i : i + per_row]):
             zr = shared or figures.shared_range([pic], field)
-            fig = picture_figure(opts, s, pic, zr, names.get(s.run_id, s.label), palette.get(s.run_id))
+            name, color = names.get(s.run_id, s.label), palette.get(s.run_id)
+            key = (s.run_id, s.episodes_done, s.world_rev, s.hyper.beta, opts["kind"], opts["seed"],
+                   opts["numbers"], opts["path"], tuple(zr), name, color)  # fmt: skip
+            fig = shared_figures.figure(key, lambda: picture_figure(opts, s, pic, zr, name, color))
             col.plotly_chart(fig, key=f"pic-{opts['kind']}-{s.run_id}", width="content")
 
 

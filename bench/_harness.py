@@ -276,12 +276,8 @@ class Session:
                     "([l, v]) => [...document.querySelectorAll('input')].some(i => i.getAttribute('aria-label') === l && i.value === v)",
                     arg=[label, str(value)],
                 )  # fmt: skip
-        slider = pg.locator(".st-key-speed [role='slider']")
-        slider.press("ArrowLeft" if throttled else "End")
-        want = "20" if throttled else "max"
-        pg.wait_for_function("v => document.querySelector(\".st-key-speed [role='slider']\").getAttribute('aria-valuetext') === v",
-                             arg=want)  # fmt: skip
-        pg.get_by_text(f"Speed {want} episodes/s").wait_for()
+        pg.get_by_role("slider").first.press("ArrowLeft" if throttled else "End")  # the form's speed
+        pg.get_by_text(f"Speed {'20' if throttled else 'max'} episodes/s").wait_for()
 
     def press_start(self) -> None:
         self._before = self.url_run_ids()
