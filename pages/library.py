@@ -145,7 +145,7 @@ def export_buttons(store: RunStore, chosen: list[RunRecord]) -> None:
     ids = [r.run_id for r in chosen]
     rows = sum(r.episodes_done * int(r.config["seeds"]) for r in chosen)
     too_big = rows > state.DOWNLOAD_MAX_ROWS
-    c1, c2 = st.columns(2)
+    c1, c2, c3 = st.columns(3)
     c1.download_button(f"Download episodes CSV ({len(ids)} run(s))", data=lambda: library.episodes_csv_file(store, ids),
                        file_name="runs.csv", mime="text/csv", key="lib-dl-episodes", on_click="ignore",
                        disabled=too_big,
@@ -156,6 +156,10 @@ def export_buttons(store: RunStore, chosen: list[RunRecord]) -> None:
     c2.download_button("Download Q-table CSV", data=lambda: library.q_csv(store, ids), file_name="qtables.csv",
                        mime="text/csv", key="lib-dl-q", on_click="ignore", disabled=bool(no_q),
                        help="imported runs and runs without a saved chunk have no Q-table" if no_q else None)  # fmt: skip
+    c3.download_button("Download episodes Parquet", data=lambda: library.episodes_parquet(store, ids),
+                       file_name="runs.parquet", mime="application/vnd.apache.parquet", key="lib-dl-parquet",
+                       on_click="ignore", disabled=too_big,
+                       help="the same rows and columns as the episodes CSV, for pandas, polars or DuckDB")  # fmt: skip
 
 
 def rename(store: RunStore, chosen: list[RunRecord], labels_now: dict[str, str]) -> None:

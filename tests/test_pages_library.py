@@ -74,7 +74,28 @@ def test_lists_filters_selects_and_overlays(store: RunStore) -> None:
     spec = json.loads(at.get("plotly_chart")[0].proto.spec)
     names = {t.get("name") for t in spec["data"]}
     assert {"plain Q · hard", "Soft Q-learning β=3 · soft"} <= names  # labels as the table shows them
-    assert [b.label for b in at.get("download_button")] == ["Download episodes CSV (2 run(s))", "Download Q-table CSV"]
+    assert [b.label for b in at.get("download_button")] == [
+        "Download episodes CSV (2 run(s))", "Download Q-table CSV", "Download episodes Parquet"]  # fmt: skip
+
+
+def test_the_parquet_download_holds_the_csv_rows(store: RunStore) -> None:
+    import io
+
+    import pandas as pd
+    import pyarrow.parquet as pq
+
+    at = page()
+    select(at, "hard", "soft")
+    button = at.get("download_button")[2]
+    assert button.label == "Download episodes Parquet" and not button.proto.disabled
+    # AppTest runs without a server runtime, so a deferred download's data is not reachable
+    # through it: build both files as the buttons' callables do.
+    csv = pd.read_csv(io.BytesIO(library.episodes_csv_file(store, ["hard", "soft"]).read()))
+    table = pq.read_table(io.BytesIO(library.episodes_parquet(store, ["hard", "soft"])))
+    assert table.column_names == list(csv.columns) and len(csv) == 80 * 2 + 60 * 2
+    frame = table.to_pandas()
+    assert frame["beta"].isna().tolist() == [True] * 160 + [False] * 120  # the q run's beta is empty
+    pd.testing.assert_frame_equal(frame, csv, check_dtype=False, check_exact=True)
 
 
 def test_rename(store: RunStore) -> None:

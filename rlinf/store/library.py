@@ -246,9 +246,21 @@ def episodes_csv_file(store: RunStore, run_ids: Sequence[str]) -> io.BytesIO:
 def episodes_csv_chunks(store: RunStore, run_ids: Sequence[str]) -> Iterator[str]:
     """The runs' rows in the episodes-CSV contract, runs in the given order, as text chunks of
     at most a batch of rows each (bounded memory)."""
+    return csv_chunks(EPISODE_COLUMNS, episode_tables(store, run_ids))
+
+
+def episode_tables(store: RunStore, run_ids: Sequence[str]) -> Iterator[dict[str, np.ndarray]]:
+    """The runs' rows in the episodes-CSV columns, runs in the given order, a batch at a time
+    (the CSV and the Parquet exports alike)."""
     run_ids = _existing(store, run_ids)
-    tables = ({c: batch[c] for c in EPISODE_COLUMNS} for batch in store.iter_episodes(run_ids))
-    return csv_chunks(EPISODE_COLUMNS, tables)
+    return ({c: batch[c] for c in EPISODE_COLUMNS} for batch in store.iter_episodes(run_ids))
+
+
+def episodes_parquet(store: RunStore, run_ids: Sequence[str]) -> bytes:
+    """The episodes-CSV rows and columns as Parquet bytes (a download); pyarrow loads only here."""
+    from rlinf.store.parquet import parquet_bytes
+
+    return parquet_bytes(EPISODE_COLUMNS, episode_tables(store, run_ids))
 
 
 def episodes_csv(store: RunStore, run_ids: Sequence[str]) -> str:
