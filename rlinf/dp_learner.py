@@ -1,7 +1,9 @@
 """A stored learner beside the exact sweeps: its V in reward units and its gap to every sweep.
 
-The run store keeps each seed's latest Q-table (the state a run continues from), not one per
-episode, so the learner is the run as last saved and is set against every sweep of a solver.
+The run store keeps each seed's latest Q-table (the state a run continues from) and a bounded
+history of the mean Q over seeds after some episodes (``RunStore.q_history``), so the learner can
+be set against every sweep of a solver after episode k, and its approach to a solver's fixed point
+read over the episodes.
 """
 
 from __future__ import annotations
@@ -36,6 +38,10 @@ class StoredLearner:
     q: np.ndarray
     """float[n_seeds, S, A], as learned (soft Q in β-scaled units)."""
     seeds: tuple[int, ...]
+    episodes: np.ndarray
+    """int64[K]: the episodes after which the mean Q was kept, increasing; the last is ``episodes_done``."""
+    q_history: np.ndarray
+    """float[K, S, A]: the mean Q over seeds after each of ``episodes``; the last is ``q.mean(axis=0)``."""
 
     @property
     def soft(self) -> bool:
@@ -48,7 +54,14 @@ class StoredLearner:
 
     def picture(self, seed: int | None) -> tuple[np.ndarray, np.ndarray]:
         """(V in reward units, π) of one seed's Q, or of the mean Q over seeds when ``seed`` is None."""
-        q = self.q.mean(axis=0) if seed is None else self.q[self.seeds.index(seed)]
+        return self.value(self.q.mean(axis=0) if seed is None else self.q[self.seeds.index(seed)])
+
+    def snapshot(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """(V in reward units, π) of the mean Q over seeds after episode ``episodes[i]``."""
+        return self.value(self.q_history[i])
+
+    def value(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(V in reward units, π) of one Q-table[S, A]: log Σ exp Q / β and softmax for soft Q, max and greedy else."""
         if self.soft:
             v, pi = logsumexp(q) / self.beta, softmax_policy(q)
         else:
@@ -61,12 +74,18 @@ def load_learner(store: RunStore, run_id: str) -> StoredLearner | None:
     state = store.load_state(run_id)
     if state is None:
         return None
+    episodes, q_history = store.q_history(run_id)
+    latest = state.q.mean(axis=0)
+    keep = episodes < state.episodes_done if q_history.shape[1:] == latest.shape else np.zeros(len(episodes), bool)
+    # the last snapshot is taken from the state itself, so a run saved without the history has one
+    episodes = np.append(episodes[keep], state.episodes_done)
+    q_history = np.concatenate([q_history[keep].reshape(-1, *latest.shape), latest[None]])
     config = world_config(store, run_id)
     betas = [float(e["value"]) for e in store.events(run_id) if e["param"] == "beta"]
     return StoredLearner(
         run_id=run_id, algo=config.algo, beta=betas[-1] if betas else config.beta, gamma=config.gamma,
         episodes_done=state.episodes_done, mdp=build_world(config), world=f"{config.env} {config.edits!r}",
-        q=state.q, seeds=tuple(config.seed_list),
+        q=state.q, seeds=tuple(config.seed_list), episodes=episodes, q_history=q_history,
     )  # fmt: skip
 
 
@@ -74,3 +93,11 @@ def gaps(rec: Record, v_learner: np.ndarray, mdp: TabularMDP) -> np.ndarray:
     """float[K+1]: ‖V_learner − V_k‖∞ over the :func:`live_states`, for each sweep k (reward units)."""
     keep = live_states(mdp)
     return np.max(np.abs(rec.v[:, keep] - np.asarray(v_learner)[keep]), axis=1)
+
+
+def episode_gaps(learner: StoredLearner, rec: Record) -> np.ndarray:
+    """float[K]: ‖V_learner − V*‖∞ over the :func:`live_states` for each kept snapshot, V* the
+    solver's last sweep (its fixed point once converged), in reward units: the learner's approach."""
+    keep = live_states(learner.mdp)
+    v = np.array([learner.snapshot(i)[0] for i in range(len(learner.episodes))]).reshape(len(learner.episodes), -1)
+    return np.max(np.abs(v[:, keep] - rec.v[-1][keep]), axis=1, initial=0.0)

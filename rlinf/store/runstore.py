@@ -27,6 +27,15 @@ do not delete a store that is in use.)
 Read-only: a store whose file cannot be written is opened read-only, so listing, showing and
 exporting work; every write then fails with a :class:`StoreError` saying so.
 
+Q history: besides the latest state, :meth:`RunStore.append_chunk` keeps the mean Q over seeds
+after the chunk (float64, raw bytes) in ``q_history``, at most :data:`MAX_Q_SNAPSHOTS` per run, so a
+page can show the learner after episode k. When a run would exceed the bound, the interior snapshot
+whose neighbours are closest on a log(1 + episode) axis is dropped: the first and the latest are
+always kept, and early learning (where Q moves fastest) stays densely sampled while later chunks
+are thinned. The table is additive (created IF NOT EXISTS on open; an older rlinf reads and writes
+the file unchanged, it only records no history), so it does not bump :data:`SCHEMA_VERSION`; a
+read-only file from before it reads as having no history.
+
 Sizes: rows go in and out in batches of :data:`BATCH_ROWS` (:meth:`RunStore.iter_episodes`,
 :meth:`RunStore.episode_bins`, :meth:`RunStore.import_runs`), so memory stays bounded whatever a
 run's size; an import is one transaction, so a killed import leaves nothing behind.
@@ -78,6 +87,8 @@ _STATE_ARRAYS = ("q", "rng", "visits")
 _BUSY_TIMEOUT_S = 5.0
 BATCH_ROWS = 50_000
 """Rows moved between SQLite and numpy at a time."""
+MAX_Q_SNAPSHOTS = 64
+"""Q snapshots kept per run in ``q_history`` (see the module docstring for which)."""
 _SHM_DMS_BYTE = 128  # SQLite holds a shared lock on this byte of -shm while the file is in use.
 
 _SCHEMA = (
@@ -118,6 +129,11 @@ _SCHEMA = (
         q BLOB NOT NULL, q_dtype TEXT NOT NULL, q_shape TEXT NOT NULL,
         rng BLOB NOT NULL, rng_dtype TEXT NOT NULL, rng_shape TEXT NOT NULL,
         visits BLOB NOT NULL, visits_dtype TEXT NOT NULL, visits_shape TEXT NOT NULL)""",
+    """CREATE TABLE IF NOT EXISTS q_history (
+        run_id TEXT NOT NULL REFERENCES runs(run_id) ON DELETE CASCADE,
+        episode INTEGER NOT NULL,
+        q BLOB NOT NULL, q_dtype TEXT NOT NULL, q_shape TEXT NOT NULL,
+        PRIMARY KEY (run_id, episode)) WITHOUT ROWID""",
 )
 
 _SELECT_ROWS = (
@@ -269,7 +285,7 @@ class RunStore:
         episodes_done: int,
         events: Sequence[dict] = (),
     ) -> None:
-        """Write a chunk's rows, events and latest state in one transaction: all or nothing."""
+        """Write a chunk's rows, events, latest state and Q snapshot in one transaction: all or nothing."""
         columns = _row_columns(rows)
         event_rows = [_event_row(run_id, e) for e in events]
         arrays = {"q": np.asarray(q), "rng": np.asarray(rng), "visits": np.asarray(visits)}
@@ -280,6 +296,7 @@ class RunStore:
         state = [run_id, int(episodes_done)]
         for name, array in arrays.items():
             state.extend(_pack(name, array))
+        snapshot = (run_id, int(episodes_done), *_pack("q", arrays["q"].mean(axis=0, dtype=np.float64)))
 
         def txn(conn: sqlite3.Connection) -> None:
             cur = conn.execute(
@@ -293,6 +310,7 @@ class RunStore:
             conn.execute(
                 "INSERT OR REPLACE INTO state VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", state
             )
+            _keep_snapshot(conn, snapshot)
 
         self._run(txn, write=True)
 
@@ -469,6 +487,24 @@ class RunStore:
             return None
         arrays = {name: self._unpack(run_id, name, row) for name in _STATE_ARRAYS}
         return RunState(episodes_done=int(row["episodes_done"]), **arrays)
+
+    def q_history(self, run_id: str) -> tuple[np.ndarray, np.ndarray]:
+        """(int64[K] episodes, increasing; float64[K, S, A] mean Q over seeds after each) of the
+        snapshots kept (K = 0 for a run saved before the history existed, or imported)."""
+
+        def txn(conn: sqlite3.Connection) -> list[sqlite3.Row]:
+            self._require(_exists(conn, run_id), run_id)
+            if conn.execute("SELECT 1 FROM sqlite_master WHERE name = 'q_history'").fetchone() is None:
+                return []  # a read-only store from before the table
+            sql = "SELECT * FROM q_history WHERE run_id = ? ORDER BY episode"
+            return conn.execute(sql, (run_id,)).fetchall()
+
+        rows = self._run(txn)
+        qs = [self._unpack(run_id, "q", row) for row in rows]
+        last = qs[-1].shape if qs else (0, 0)
+        keep = [i for i, q in enumerate(qs) if q.shape == last]  # a Q of another shape is of another world
+        episodes = np.array([int(rows[i]["episode"]) for i in keep], dtype=np.int64)
+        return episodes, np.array([qs[i] for i in keep], dtype=np.float64).reshape(len(keep), *last)
 
     def close(self) -> None:
         """Close every thread's connection; call when no other thread is using the store."""
@@ -894,6 +930,21 @@ def _pack(name: str, array: np.ndarray) -> tuple[bytes, str, str]:
     if array.dtype.kind not in "biuf":
         raise ValueError(f"state array {name!r} must be numeric, got {array.dtype}")
     return array.tobytes(), array.dtype.str, json.dumps(list(array.shape))
+
+
+def _keep_snapshot(conn: sqlite3.Connection, snapshot: tuple) -> None:
+    """Store one Q snapshot, drop any after its episode (the state went back), then thin the run's
+    snapshots to :data:`MAX_Q_SNAPSHOTS` by dropping the interior one whose neighbours are closest
+    on a log(1 + episode) axis."""
+    run_id, episode = snapshot[:2]
+    conn.execute("DELETE FROM q_history WHERE run_id = ? AND episode > ?", (run_id, episode))
+    conn.execute("INSERT OR REPLACE INTO q_history VALUES (?, ?, ?, ?, ?)", snapshot)
+    sql = "SELECT episode FROM q_history WHERE run_id = ? ORDER BY episode"
+    episodes = [row[0] for row in conn.execute(sql, (run_id,)).fetchall()]
+    while len(episodes) > MAX_Q_SNAPSHOTS:
+        at = np.log1p(np.asarray(episodes, dtype=np.float64))
+        drop = 1 + int(np.argmin(at[2:] - at[:-2]))
+        conn.execute("DELETE FROM q_history WHERE run_id = ? AND episode = ?", (run_id, episodes.pop(drop)))
 
 
 def _record(row: sqlite3.Row) -> RunRecord:

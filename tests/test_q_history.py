@@ -1,0 +1,89 @@
+"""The run store's bounded Q history (``q_history``): written with every chunk of real training,
+thinned to MAX_Q_SNAPSHOTS, gone with its run, absent from an older store without harm."""
+
+from __future__ import annotations
+
+import math
+import sqlite3
+from pathlib import Path
+
+import numpy as np
+
+from rlinf.core.config import TrainConfig
+from rlinf.dp_learner import load_learner
+from rlinf.store.library import open_store, train_and_save
+from rlinf.store.runstore import MAX_Q_SNAPSHOTS, RunStore
+
+CHUNK = 50  # training.train's chunk of episodes: one snapshot per chunk before thinning
+
+
+def kept_by_reference(n_chunks: int) -> list[int]:
+    """The episodes the thinning should keep, in plain Python: after each chunk add its episode,
+    then while too many, drop the interior one whose neighbours are closest in log(1 + episode)."""
+    kept: list[int] = []
+    for c in range(1, n_chunks + 1):
+        kept.append(c * CHUNK)
+        while len(kept) > MAX_Q_SNAPSHOTS:
+            spans = [math.log1p(kept[j + 1]) - math.log1p(kept[j - 1]) for j in range(1, len(kept) - 1)]
+            kept.pop(1 + spans.index(min(spans)))
+    return kept
+
+
+def test_training_keeps_a_bounded_increasing_history_ending_at_the_latest_q(tmp_path: Path) -> None:
+    store = open_store(tmp_path / "runs.sqlite")
+    config = TrainConfig(env="CliffWalking-v1", algo="q", episodes=80 * CHUNK, seeds=2, max_steps=200)
+    train_and_save(config, store, "long")
+    episodes, q = store.q_history("long")
+    state = store.load_state("long")
+    assert len(episodes) == MAX_Q_SNAPSHOTS and q.shape == (MAX_Q_SNAPSHOTS, 48, 4)
+    assert np.all(np.diff(episodes) > 0) and episodes[0] == CHUNK and episodes[-1] == config.episodes
+    assert episodes.tolist() == kept_by_reference(80)
+    assert episodes[1] - episodes[0] < episodes[-1] - episodes[-2]  # early learning densest
+    np.testing.assert_array_equal(q[-1], (state.q[0] + state.q[1]) / 2)
+    assert not np.array_equal(q[0], q[-1])  # the first snapshot is of an earlier, different Q
+
+
+def test_a_short_run_keeps_every_chunk(tmp_path: Path) -> None:
+    store = open_store(tmp_path / "runs.sqlite")
+    config = TrainConfig(env="CliffWalkingSlippery-v1", algo="soft", beta=10.0, episodes=5 * CHUNK, seeds=3, max_steps=300)
+    train_and_save(config, store, "short")
+    episodes, q = store.q_history("short")
+    assert episodes.tolist() == [50, 100, 150, 200, 250]
+    np.testing.assert_allclose(q[-1], store.load_state("short").q.sum(axis=0) / 3, rtol=1e-15)
+    learner = load_learner(store, "short")
+    assert learner.episodes.tolist() == episodes.tolist()
+    np.testing.assert_array_equal(learner.q_history, q)
+
+
+def test_deleting_a_run_deletes_its_history(tmp_path: Path) -> None:
+    path = tmp_path / "runs.sqlite"
+    store = open_store(path)
+    for run_id in ("gone", "kept"):
+        train_and_save(TrainConfig(env="CliffWalking-v1", algo="q", episodes=2 * CHUNK, max_steps=200), store, run_id)
+    assert store.delete(["gone"]) == 1
+    with sqlite3.connect(path) as conn:
+        rows = conn.execute("SELECT run_id, COUNT(*) FROM q_history GROUP BY run_id").fetchall()
+    assert rows == [("kept", 2)]
+
+
+def test_an_older_store_without_the_table_opens_lists_and_has_no_history(tmp_path: Path) -> None:
+    path = tmp_path / "runs.sqlite"
+    store = RunStore(path)
+    config = TrainConfig(env="CliffWalking-v1", algo="q", episodes=3 * CHUNK, seeds=2, max_steps=200)
+    train_and_save(config, store, "old")
+    with sqlite3.connect(path) as conn:  # the file as an rlinf before the history wrote it
+        conn.execute("DROP TABLE q_history")
+    assert store.q_history("old")[0].size == 0  # read while the table is missing (a read-only old file)
+    learner = load_learner(store, "old")
+    assert learner.episodes.tolist() == [3 * CHUNK]  # the latest state stands in as the one snapshot
+    np.testing.assert_array_equal(learner.q_history[0], store.load_state("old").q.mean(axis=0))
+    store.close()
+
+    reopened = RunStore(path)  # a writable old file gains the table on open
+    assert [r.run_id for r in reopened.list_runs()] == ["old"]
+    with sqlite3.connect(path) as conn:
+        assert conn.execute("PRAGMA user_version").fetchone()[0] == 1
+        assert conn.execute("SELECT COUNT(*) FROM q_history").fetchone()[0] == 0
+    train_and_save(config, reopened, "new")
+    assert reopened.q_history("new")[0].tolist() == [50, 100, 150]
+    reopened.close()
