@@ -3,7 +3,7 @@
     .venv/bin/python bench/loadtest.py --sessions 10 --duration 60
 
 Starts its own `streamlit run app.py` on a free 127.0.0.1 port (run store in a temp dir,
-RLINF_MAX_RUNS = 2N+2), opens N Playwright pages in ONE headless Debian chromium (each page its
+RLINF_MAX_RUNS = 2N+2, RLINF_MAX_RUNS_PER_SESSION = 2), opens N Playwright pages in ONE headless Debian chromium (each page its
 own browser context, so its own Streamlit session), and in each presses Start with Q-learning
 and soft Q (the page's default pair), 3 seeds, the throttled speed (20 episodes/s) and enough
 episodes to train for the whole measurement. Then, for ``--duration`` seconds, it measures:
@@ -22,7 +22,8 @@ episodes to train for the whole measurement. Then, for ``--duration`` seconds, i
   final status stopped/done, seeds x episodes rows, and the episodes the page showed.
 
 Bounded: a watchdog ends everything after duration + 180 s + 30 s per session. Loopback only.
-PASS needs p95 refresh < 1.5 s, no error and no lost run. ``--app`` serves another copy of the
+PASS needs, up to 10 sessions, p95 refresh <= 1.5 s and health p95 <= 0.5 s (above 10:
+3 s and 1 s), no error and no lost run (issue 11). ``--app`` serves another copy of the
 app (for experiments on the page's layout); the default is this repository's app.py.
 """
 
@@ -51,6 +52,8 @@ from playwright.sync_api import Error as PlaywrightError  # noqa: E402
 from playwright.sync_api import sync_playwright  # noqa: E402
 
 P95_TARGET_S = 1.5
+HEALTH_TARGET_S = 0.5
+# Issue 11: up to 10 sessions p95 refresh <= 1.5 s and health p95 <= 0.5 s; above, 3 s and 1 s.
 
 
 def parse() -> argparse.Namespace:
@@ -270,12 +273,14 @@ def main() -> int:
     for line in (errors + health.failures[:5] + store_problems + log_errors)[:20]:
         print(f"    ! {line}")
     print(f"  {'load average at the end (1 min)':<34} {os.getloadavg()[0]:.2f}")
-    ok = p95 < P95_TARGET_S and n_errors == 0 and not lost
+    target, health_target = (P95_TARGET_S, HEALTH_TARGET_S) if n <= 10 else (2 * P95_TARGET_S, 2 * HEALTH_TARGET_S)
+    health95 = pct(health.latencies, 95)
+    ok = p95 <= target and health95 <= health_target and n_errors == 0 and not lost
     if ok:
         shutil.rmtree(tmp, ignore_errors=True)
     else:
         print(f"  server log and run store kept in {tmp}")
-    print(f"{'PASS' if ok else 'FAIL'}: N={n} ({args.clients} clients), p95 refresh {p95:.2f} s (target < {P95_TARGET_S} s), "
+    print(f"{'PASS' if ok else 'FAIL'}: N={n} ({args.clients} clients), p95 refresh {p95:.2f} s (target <= {target:g} s), health p95 {health95:.2f} s (target <= {health_target:g} s), "
           f"{n_errors} errors, {len(lost)} lost runs (targets 0)")  # fmt: skip
     return 0 if ok else 1
 
