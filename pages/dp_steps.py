@@ -8,10 +8,10 @@ import plotly.graph_objects as go
 import streamlit as st
 
 from rlinf.viz import dp_figures
-from rlinf.dp_learner import StoredLearner, gaps, load_learner
+from rlinf.dp_learner import StoredLearner, episode_gaps, gaps, load_learner
 from rlinf.core.dp_steps import METHODS, Record, live_states, record
 from rlinf.core.mdp import TabularMDP, compile_env
-from rlinf.store.runstore import RunStore, StoreError
+from rlinf.store.runstore import MAX_Q_SNAPSHOTS, RunStore, StoreError
 from ui import menu, state, widgets
 
 GRID_ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "FrozenLake8x8-v1", "rlinf/MultiGoal-v0")
@@ -156,14 +156,25 @@ def learner_panel(mdp: TabularMDP, recs: dict[str, Record], found: StoredLearner
         st.info("Choose a learner from the run store above to set its Q beside the solvers "
                 "(train one on the Train page, or with `python -m rlinf train --save`).")  # fmt: skip
         return
+    episodes, last = [int(e) for e in found.episodes], len(found.episodes) - 1
+    i = last
+    if last > 0:
+        chosen = st.select_slider("Q after episode k (the snapshots the run store kept)", episodes,
+                                  value=episodes[-1], key="dp-episode")  # fmt: skip
+        i = episodes.index(chosen)
     seeds: list[int | None] = [None, *found.seeds]
-    seed = st.selectbox("Seed", seeds, key="dp-seed", format_func=lambda s: "mean Q over seeds" if s is None else str(s))
-    v, pi = found.picture(seed)
+    seed = st.selectbox("Seed", seeds, key="dp-seed", disabled=i != last,
+                        format_func=lambda s: "mean Q over seeds" if s is None else str(s),
+                        help="Earlier episodes keep only the mean Q over seeds.")  # fmt: skip
+    v, pi = found.picture(seed) if i == last else found.snapshot(i)
     algo = widgets.ALGO_NAMES.get(found.algo, found.algo)
-    st.plotly_chart(dp_figures.sweep_figure(mdp.grid, v, pi, [], title=f"{algo} after episode {found.episodes_done}",
+    who = "mean Q over seeds" if seed is None or i != last else f"seed {seed}"
+    st.plotly_chart(dp_figures.sweep_figure(mdp.grid, v, pi, [], title=f"{algo} after episode {episodes[i]} · {who}",
                                             zrange=ranges[found.matching_method]), key="dp-learner")  # fmt: skip
-    st.caption(f"The run store keeps only each seed's latest Q-table (after episode {found.episodes_done}), not "
-               f"one per episode, so this latest Q is set against every sweep. It learned at β = {found.beta:g}, "
+    st.caption(f"The run store keeps each seed's latest Q-table (after episode {found.episodes_done}) and the mean "
+               f"Q over seeds after {len(episodes)} of the episodes (at most {MAX_Q_SNAPSHOTS}, early ones densest); "
+               f"the Q after episode {episodes[i]} is set against every sweep, on the colour scale of "
+               f"{dp_figures.METHOD_NAMES[found.matching_method]}. It learned at β = {found.beta:g} (as last saved), "
                f"γ = {found.gamma:g}; the solvers here use the β and γ chosen above.")  # fmt: skip
     n, k = at  # sweeps computed, sweep shown
     gap = {m: gaps(r, v, mdp)[: n + 1] for m, r in recs.items()}
@@ -171,6 +182,11 @@ def learner_panel(mdp: TabularMDP, recs: dict[str, Record], found: StoredLearner
     st.caption(f"At sweep {k} (a method that converged sooner: its last), max_s |V_learner − V_k| over the cells "
                "it stands in: " + ", ".join(f"{dp_figures.METHOD_NAMES[m]} {g[min(k, len(g) - 1)]:.3g}"
                                             for m, g in gap.items()) + ".")  # fmt: skip
+    approach = {m: episode_gaps(found, r) for m, r in recs.items()}
+    st.plotly_chart(dp_figures.episode_gap_figure(approach, found.episodes, shown=episodes[i]), key="dp-approach")
+    st.caption(f"Mean Q over seeds after each kept episode against each solver's last sweep (its fixed point once "
+               f"converged): Q-learning should approach value iteration, soft Q soft VI. After episode {episodes[i]}: "
+               + ", ".join(f"{dp_figures.METHOD_NAMES[m]} {g[i]:.3g}" for m, g in approach.items()) + ".")  # fmt: skip
 
 
 menu.page("pages/dp_steps.py")

@@ -104,7 +104,7 @@ def test_a_stored_learner_beside_the_sweeps(db, open_page, slippery_mdp):
     at.button(key="dp-jump").click().run()
     assert not at.exception
     specs = charts(at)
-    assert len(specs) == 6  # three grids, the learner, its gap, the convergence curve
+    assert len(specs) == 7  # three grids, the learner, its gap per sweep and per episode, the convergence curve
     v_learner = np.where(slippery_mdp.terminal, 0.0, logsumexp(q[1]) / 10.0)  # seed 1 is the second
     drawn = grid_values(specs[3])
     live = ~slippery_mdp.grid.unreachable & ~slippery_mdp.terminal
@@ -115,7 +115,7 @@ def test_a_stored_learner_beside_the_sweeps(db, open_page, slippery_mdp):
     assert final == pytest.approx(np.max(np.abs(v_learner[live] - soft.v[live] / 10.0)), rel=1e-9)
     assert gap["soft VI (variational)"][0] == pytest.approx(np.max(np.abs(v_learner[live])), rel=1e-9)
     text = " ".join(c.value for c in at.caption)
-    assert "keeps only each seed's latest Q-table (after episode 40)" in text
+    assert "keeps each seed's latest Q-table (after episode 40)" in text
     n = at.session_state["dp-n"]
     assert f"At sweep {n} (a method that converged sooner: its last), max_s |V_learner − V_k|" in text
     assert f"soft VI (variational) {final:.3g}" in text and f"hard (value iteration) {gap['hard (value iteration)'][-1]:.3g}" in text
@@ -147,3 +147,51 @@ def test_a_backup_that_never_settles_is_shown_as_such(open_page):
     at.button(key="dp-jump").click().run()
     assert shown(at) == (5000, 5000) and not at.exception
     assert sum("not converged in 5000 sweeps" in c.value for c in at.caption) == 2
+
+
+def reference_v(q: np.ndarray, beta: float, terminal: np.ndarray) -> np.ndarray:
+    """Soft V in reward units, log Σ_a exp Q / β, written out with numpy (max-shifted)."""
+    top = q.max(axis=1)
+    return np.where(terminal, 0.0, (top + np.log(np.exp(q - top[:, None]).sum(axis=1))) / beta)
+
+
+def test_the_learner_after_episode_k_of_its_history(db, open_page, slippery_mdp):
+    config = TrainConfig(env="CliffWalkingSlippery-v1", algo="soft", beta=10.0, episodes=300, seeds=2, max_steps=300)
+    store = open_store(db)
+    train_and_save(config, store, "history")
+    episodes, q_hist = store.q_history("history")
+    assert episodes.tolist() == [50, 100, 150, 200, 250, 300]
+    at = open_page(PAGE)
+    at.selectbox(key="dp-run").set_value("history").run()
+    slider = at.select_slider(key="dp-episode")
+    assert not at.exception and slider.options == [str(e) for e in episodes] and slider.value == 300
+    assert not at.selectbox(key="dp-seed").disabled
+
+    at.select_slider(key="dp-episode").set_value(50).run()
+    assert not at.exception and not at.error and at.selectbox(key="dp-seed").disabled
+    specs = charts(at)
+    assert len(specs) == 7
+    live = ~slippery_mdp.grid.unreachable & ~slippery_mdp.terminal
+    v_50 = reference_v(q_hist[0], 10.0, slippery_mdp.terminal)
+    learner = specs[3]
+    np.testing.assert_allclose(grid_values(learner)[live], v_50[live], rtol=1e-12)
+    assert "after episode 50 · mean Q over seeds" in learner["layout"]["title"]["text"]
+    assert learner["data"][0]["zmin"] == specs[1]["data"][0]["zmin"]  # soft VI's colour scale
+    assert learner["data"][0]["zmax"] == specs[1]["data"][0]["zmax"]
+    sweep_gap = {t["name"]: array(t["y"]) for t in specs[4]["data"]}
+    assert sweep_gap["soft VI (variational)"][0] == pytest.approx(np.max(np.abs(v_50[live])), rel=1e-9)
+
+    approach = {t["name"]: (array(t["x"]), array(t["y"])) for t in specs[5]["data"]}
+    soft = solve(slippery_mdp, "soft", beta=10.0, gamma=0.95)
+    x, y = approach["soft VI (variational)"]
+    assert x.tolist() == episodes.tolist()
+    expected = [np.max(np.abs(reference_v(q, 10.0, slippery_mdp.terminal)[live] - soft.v[live] / 10.0)) for q in q_hist]
+    np.testing.assert_allclose(y, expected, rtol=1e-9, atol=1e-9)
+    assert y[-1] < y[0]  # the soft learner approaches soft VI's fixed point
+    assert specs[5]["layout"]["shapes"][0]["x0"] == 50
+
+    at.button(key="dp-jump").click().run()
+    at.select_slider(key="dp-episode").set_value(200).run()
+    assert not at.exception and at.select_slider(key="dp-episode").value == 200
+    v_200 = reference_v(q_hist[3], 10.0, slippery_mdp.terminal)
+    np.testing.assert_allclose(grid_values(charts(at)[3])[live], v_200[live], rtol=1e-12)

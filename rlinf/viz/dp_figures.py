@@ -1,5 +1,6 @@
 """Figures of the solvers sweep by sweep: V and π of one sweep on the grid, the cells that
-changed most, the convergence curves and a learner's gap to every sweep.
+changed most, the convergence curves, a learner's gap to every sweep and to each fixed point over
+its episodes.
 
 Pure functions (arrays in, plotly figure out) on top of :mod:`rlinf.viz.plots`.
 """
@@ -89,6 +90,23 @@ def gap_figure(gap: Mapping[str, np.ndarray], *, shown: int) -> go.Figure:
     fig.update_layout(
         **_LINES_LAYOUT, title="Gap of the learner to each sweep",
         xaxis_title="sweep k", yaxis_title="max_s |V_learner − V_k| (reward units)",
+    )  # fmt: skip
+    return fig
+
+
+def episode_gap_figure(gap: Mapping[str, np.ndarray], episodes: np.ndarray, *, shown: int) -> go.Figure:
+    """‖V_learner − V*‖∞ against the episode after which the learner's Q was kept, one line per
+    solver (V* its last sweep): the learner approaching each fixed point."""
+    fig = go.Figure()
+    for method, g in gap.items():
+        fig.add_trace(go.Scatter(
+            x=np.asarray(episodes), y=g, mode="lines+markers", name=METHOD_NAMES.get(method, method),
+            line=dict(color=METHOD_COLORS.get(method), width=2), marker=dict(size=4),
+        ))  # fmt: skip
+    _mark_sweep(fig, shown)
+    fig.update_layout(
+        **_LINES_LAYOUT, title="Gap of the learner to each fixed point, over its episodes",
+        xaxis_title="episode k", yaxis_title="max_s |V_learner,k − V*| (reward units)",
     )  # fmt: skip
     return fig
 
