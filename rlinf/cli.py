@@ -431,6 +431,10 @@ def _add_multigoal(sub) -> None:
                         help="pretrain where each goal pays 10 + U(-EPS, EPS), drawn once from the first seed, "
                              "so no two goals tie exactly (default 0)")  # fmt: skip
     common.add_argument("--out", required=True, help="CSV to write (Parquet if it ends in .parquet)")
+    common.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+                        help="train (agent or condition, seed block) cells as Ray tasks: on the cluster at ADDRESS "
+                             "(auto: the running one), or on a Ray started for the call when no ADDRESS is "
+                             "given; same CSV. Needs rlinf[ray]")  # fmt: skip
     p = sub.add_parser(
         "goals", parents=[common], help="which MultiGoal goal each rollout of hard and soft agents reaches",
         description="Train Q-learning and soft Q on rlinf/MultiGoal-v0 (all four goals pay), then roll "
@@ -482,7 +486,7 @@ def _goals(args: argparse.Namespace) -> int:
     writable_target(args.out)
     if args.seeds_out:
         writable_target(args.seeds_out)
-    result = goals_experiment(config)
+    result = goals_experiment(config, ray_address=args.ray)
     _write_table(args.out, GOALS_COLUMNS, result.table())
     if args.seeds_out:
         write_csv(args.seeds_out, to_csv_text(SEED_COLUMNS, result.seed_table()))
@@ -503,7 +507,7 @@ def _finetune(args: argparse.Namespace) -> int:
     config = _multigoal_config(args, goal=goals[0], pretrain_episodes=args.pretrain, finetune_episodes=args.episodes,
                                finetune_eps=args.finetune_eps, threshold=args.threshold, hold=args.hold)  # fmt: skip
     writable_target(args.out)
-    result = pretrain_finetune(config, goals=goals)
+    result = pretrain_finetune(config, goals=goals, ray_address=args.ray)
     _write_table(args.out, FINETUNE_COLUMNS, result.table())
     run = next(iter(result.runs.values()))
     print(f"paying goal(s): {', '.join(goals)}; reached = within {1 - config.threshold:g} x |optimum| of the own "

@@ -51,6 +51,20 @@ def test_a_sweep_on_ray_writes_the_local_csv_byte_for_byte(ray_session, tmp_path
     assert {n["NodeManagerAddress"] for n in ray_session.nodes()} == {"127.0.0.1"}
 
 
+GOALS = ["goals", "--seeds", "11", "--seed", "2", "--episodes", "60", "--rollouts", "4", "--size", "5"]
+FINETUNE = ["finetune", "--seeds", "9", "--pretrain", "40", "--episodes", "12", "--size", "5", "--hold", "2"]
+
+
+@pytest.mark.parametrize("command", [GOALS, FINETUNE], ids=["goals", "finetune"])
+def test_goals_and_finetune_on_ray_write_the_local_csv_byte_for_byte(ray_session, tmp_path: Path, command):
+    local, on_ray = tmp_path / "local.csv", tmp_path / "ray.csv"
+    assert main([*command, "--out", str(local)]) == 0
+    assert main([*command, "--ray", "--out", str(on_ray)]) == 0  # 11 / 9 seeds: blocks of 8 and the rest
+    assert on_ray.read_bytes() == local.read_bytes()
+    rows = local.read_text().count("\n") - 1
+    assert rows == (2 * 11 * 4 if command is GOALS else 6 * 9 * 12)
+
+
 def die_once(item: tuple[str, int]) -> int:
     """Kill this worker process the first time an item is seen (a marker file remembers)."""
     marker, value = item

@@ -35,6 +35,14 @@ def seed_blocks(config: TrainConfig, block_seeds: int = BLOCK_SEEDS) -> list[Tra
             for first in range(config.seed, config.seed + config.seeds, block_seeds)]  # fmt: skip
 
 
+def cell_seeds(seeds: list[int], ray_address: str | None, block_seeds: int = BLOCK_SEEDS) -> list[list[int]]:
+    """The seeds a study's cells train: all in one cell locally (every core), blocks of
+    ``block_seeds`` on Ray."""
+    if ray_address is None:
+        return [list(seeds)]
+    return [list(seeds[i : i + block_seeds]) for i in range(0, len(seeds), block_seeds)]
+
+
 def train_cell(config: TrainConfig) -> ChunkResult:
     """One cell: every episode of ``config``'s seeds on one core (Ray gives each task a core)."""
     mdp = build_world(config)

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rlinf.core.algorithms import AgentState, ChunkResult, Hyper, train_chunk
+from rlinf.core.blocks import stack_chunks
 from rlinf.core.config import ConfigError
 from rlinf.core.envs import GOAL_NAMES
 from rlinf.core.exact import evaluate, solve
@@ -45,6 +46,7 @@ from rlinf.study.multigoal import (
     variant_mdp,
 )
 from rlinf.core.rng import seed_state
+from rlinf.study.distributed import cell_seeds, ray_map
 
 LEARNERS = ("q", "soft")
 """The fine-tuning learners: Q-learning and soft Q-learning."""
@@ -265,60 +267,78 @@ def pretrain_finetune(
     pretrained: Pretrained | None = None,
     on_progress: Callable[[float], None] | None = None,
     goals: Sequence[str] | None = None,
+    ray_address: str | None = None,
 ) -> FinetuneResult:
     """Pretrain hard and soft agents (unless given), then fine-tune every condition on the variant
-    of each paying goal in ``goals`` (default: ``config.goal`` alone; :data:`GOAL_NAMES` for all)."""
+    of each paying goal in ``goals`` (default: ``config.goal`` alone; :data:`GOAL_NAMES` for all).
+
+    ``ray_address``: pretraining and fine-tuning run as Ray tasks, one per (goal, condition, seed
+    block) (:mod:`rlinf.study.distributed`); the result is the local one bit for bit."""
     config.validate()
     goals = tuple(goals or (config.goal,))
     for goal in goals:
         if goal not in GOAL_NAMES:
             raise ConfigError(f"unknown goal {goal!r}: choose one of {', '.join(GOAL_NAMES)}")
-    pre = pretrained or pretrain(config)
+    order = [g for g in GOAL_NAMES if g in goals]
+    pre = pretrained or pretrain(config, ray_address=ray_address)
+    seeds = config.seed_list
+    cells = [(config, goal, cond, block, initial_q(pre, cond)[block[0] - seeds[0] : block[-1] - seeds[0] + 1])
+             for goal in order for cond in CONDITIONS for block in cell_seeds(seeds, ray_address)]  # fmt: skip
+    if ray_address is None:
+        results = []
+        for i, cell in enumerate(cells):
+            step = (lambda f, i=i: on_progress((i + f) / len(cells))) if on_progress else None
+            results.append(finetune_cell(cell, step))
+    else:
+        done = (lambda k, total: on_progress(k / total)) if on_progress else None
+        results = ray_map(finetune_cell, cells, address=ray_address, on_progress=done)
     runs = {}
-    for i, goal in enumerate(g for g in GOAL_NAMES if g in goals):
-        done = (lambda f, i=i: on_progress((i + f) / len(goals))) if on_progress else None
-        runs[goal] = _finetune_one(config, pre, goal, done)
+    for goal in order:
+        variant = variant_mdp(goal, config.size)
+        optimum = {
+            "q": _expected_return(variant, solve(variant, "hard", gamma=config.gamma).pi),
+            "soft": _expected_return(variant, solve(variant, "soft", beta=config.beta, gamma=config.gamma).pi),
+        }
+        mine = {c: [r for cell, r in zip(cells, results) if cell[1:3] == (goal, c)] for c in CONDITIONS}
+        training = {c: stack_chunks([r[0] for r in mine[c]]) for c in CONDITIONS}
+        evaluation = {c: np.concatenate([r[1] for r in mine[c]]) for c in CONDITIONS}
+        p_goal = {c: np.concatenate([r[2] for r in mine[c]]) for c in CONDITIONS}
+        runs[goal] = FinetuneRun(goal, variant, optimum, config.threshold, config.hold, training, evaluation, p_goal)
     return FinetuneResult(config, pre, runs)
 
 
-def _finetune_one(config: MultiGoalConfig, pre: Pretrained, goal: str,
-                  on_progress: Callable[[float], None] | None) -> FinetuneRun:  # fmt: skip
-    """Fine-tune every condition on the variant where only ``goal`` pays, evaluating after each episode."""
+def finetune_cell(
+    cell: tuple[MultiGoalConfig, str, str, list[int], np.ndarray],
+    on_progress: Callable[[float], None] | None = None,
+) -> tuple[ChunkResult, np.ndarray, np.ndarray]:
+    """One condition fine-tuned on some seeds, ``(config, paying goal, condition, seeds, starting
+    Q of those seeds)``, evaluated exactly before and after each episode: the training episodes,
+    the expected returns and the probabilities of the paying goal (float[n_seeds, episodes + 1]).
+    Seeds train and are evaluated independently, so any split of the seeds gives the same rows."""
+    config, goal, cond, seeds, q0 = cell
     variant = variant_mdp(goal, config.size)
     cap = variant.max_episode_steps or 200
-    optimum = {
-        "q": _expected_return(variant, solve(variant, "hard", gamma=config.gamma).pi),
-        "soft": _expected_return(variant, solve(variant, "soft", beta=config.beta, gamma=config.gamma).pi),
-    }
-    fresh_rng = np.stack([seed_state(s + FINETUNE_STREAM) for s in config.seed_list])
-    states, hypers = {}, {}
-    for cond in CONDITIONS:
-        state = AgentState.fresh(variant, config.seed_list)
-        state.q = initial_q(pre, cond)
-        state.rng = fresh_rng.copy()
-        states[cond], hypers[cond] = state, finetune_hyper(config, condition_parts(cond)[1], variant)
+    state = AgentState.fresh(variant, seeds)
+    state.q = np.array(q0, dtype=np.float64)
+    state.rng = np.stack([seed_state(s + FINETUNE_STREAM) for s in seeds])
+    learner = condition_parts(cond)[1]
+    hyper = finetune_hyper(config, learner, variant)
     g = GOAL_NAMES.index(goal)
-    n, n_seeds = config.finetune_episodes, config.seeds
-    evaluation = {c: np.zeros((n_seeds, n + 1)) for c in CONDITIONS}
-    p_goal = {c: np.zeros((n_seeds, n + 1)) for c in CONDITIONS}
-    chunks: dict[str, list[ChunkResult]] = {c: [] for c in CONDITIONS}
+    n = config.finetune_episodes
+    evaluation, p_goal = np.zeros((len(seeds), n + 1)), np.zeros((len(seeds), n + 1))
 
     def measure(e: int) -> None:
-        pi = np.concatenate([policy_of(states[c].q, condition_parts(c)[1] == "soft", config.hard_policy) for c in CONDITIONS])
-        ret, _, ends = policy_outcomes(variant, pi, cap)
-        for i, c in enumerate(CONDITIONS):
-            evaluation[c][:, e] = ret[i * n_seeds : (i + 1) * n_seeds]
-            p_goal[c][:, e] = ends[i * n_seeds : (i + 1) * n_seeds, g]
+        ret, _, ends = policy_outcomes(variant, policy_of(state.q, learner == "soft", config.hard_policy), cap)
+        evaluation[:, e], p_goal[:, e] = ret, ends[:, g]
 
     measure(0)
+    chunks = []
     for e in range(n):
-        for c in CONDITIONS:
-            chunks[c].append(train_chunk(variant, states[c], hypers[c], 1))
+        chunks.append(train_chunk(variant, state, hyper, 1))
         measure(e + 1)
         if on_progress is not None and (e + 1) % 10 == 0:
             on_progress((e + 1) / n)
-    training = {c: _joined(chunks[c]) for c in CONDITIONS}
-    return FinetuneRun(goal, variant, optimum, config.threshold, config.hold, training, evaluation, p_goal)
+    return _joined(chunks), evaluation, p_goal
 
 
 def _joined(chunks: list[ChunkResult]) -> ChunkResult:

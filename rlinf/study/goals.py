@@ -175,10 +175,11 @@ class GoalsResult:
         return text
 
 
-def goals_experiment(config: MultiGoalConfig, pretrained: Pretrained | None = None) -> GoalsResult:
-    """Pretrain (unless given); roll out each agent's policy without exploration and compute, exactly,
-    where it ends."""
-    pre = pretrained or pretrain(config)
+def goals_experiment(config: MultiGoalConfig, pretrained: Pretrained | None = None, *,
+                     ray_address: str | None = None) -> GoalsResult:  # fmt: skip
+    """Pretrain (unless given; on Ray with ``ray_address``, same result); roll out each agent's
+    policy without exploration and compute, exactly, where it ends."""
+    pre = pretrained or pretrain(config, ray_address=ray_address)
     sampled, exact = {}, {}
     horizon = pre.mdp.max_episode_steps or 200
     for i, agent in enumerate(AGENTS):

@@ -14,17 +14,20 @@ per run from the first seed. Soft agents act by softmax(Q), Q in the study's β-
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
 
-from rlinf.core.algorithms import AgentState, Hyper, train_chunk
+from rlinf.core.algorithms import AgentState, ChunkResult, Hyper, train_chunk
+from rlinf.core.blocks import stack_chunks
 from rlinf.core.config import MAX_EPISODES, MAX_SEED_EPISODES, MAX_SEEDS, RANGES, ConfigError, check_beta
 from rlinf.core.envs import GOAL_NAMES, MULTIGOAL_GOAL_REWARD, MULTIGOAL_SIZE, goal_index
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP, compile_env, make_env
 from rlinf.core.policy import argmax_policy, greedy_policy, softmax_policy
+from rlinf.study.distributed import cell_seeds, ray_map
 
 ENV_ID = "rlinf/MultiGoal-v0"
 OUTCOMES = (*GOAL_NAMES, "none")
@@ -301,16 +304,41 @@ class Pretrained:
         return policy_of(self.states[agent].q, agent == "soft", self.config.hard_policy)
 
 
-def pretrain(config: MultiGoalConfig, chunk: int = 100) -> Pretrained:
-    """Train hard and soft agents for ``config.pretrain_episodes`` on ``config.world()``."""
+def pretrain(config: MultiGoalConfig, chunk: int = 100, *, ray_address: str | None = None,
+             on_progress: Callable[[int, int], None] | None = None) -> Pretrained:  # fmt: skip
+    """Train hard and soft agents for ``config.pretrain_episodes`` on ``config.world()``.
+
+    ``ray_address``: each (agent, seed block) is a Ray task (:mod:`rlinf.study.distributed`),
+    ``on_progress(done, total)`` counting them; the result is the local one bit for bit."""
     config.validate()
     mdp = config.world()
+    cells = [(config, agent, seeds, chunk) for agent in AGENTS for seeds in cell_seeds(config.seed_list, ray_address)]
+    if ray_address is None:
+        trained = [pretrain_cell(cell) for cell in cells]
+    else:
+        trained = ray_map(pretrain_cell, cells, address=ray_address, on_progress=on_progress)
     states, histories = {}, {}
     for agent in AGENTS:
-        hyper = config.pretrain_hyper(agent, mdp)
-        state = AgentState.fresh(mdp, config.seed_list)
+        parts = [t for cell, t in zip(cells, trained) if cell[1] == agent]
+        states[agent] = AgentState(*(np.concatenate([getattr(s, f) for s, _ in parts]) for f in ("q", "rng", "visits")),
+                                   episode=parts[0][0].episode)  # fmt: skip
         history = History(config.seeds, config.pretrain_episodes)
-        while state.episode < config.pretrain_episodes:
-            history.append(train_chunk(mdp, state, hyper, min(chunk, config.pretrain_episodes - state.episode)), hyper, 0)
-        states[agent], histories[agent] = state, history
+        for k in range(len(parts[0][1])):
+            history.append(stack_chunks([c[k] for _, c in parts]), config.pretrain_hyper(agent, mdp), 0)
+        histories[agent] = history
     return Pretrained(config, mdp, states, histories)
+
+
+def pretrain_cell(cell: tuple[MultiGoalConfig, str, list[int], int]) -> tuple[AgentState, list[ChunkResult]]:
+    """One agent's pretraining of some seeds (``(config, agent, seeds, chunk)``), in chunks of
+    ``chunk`` episodes: its final state and the chunks. Seeds train independently, so any
+    split of the seeds gives the same rows."""
+    config, agent, seeds, chunk = cell
+    mdp = config.world()
+    hyper = config.pretrain_hyper(agent, mdp)
+    state = AgentState.fresh(mdp, seeds)
+    chunks = []
+    while state.episode < config.pretrain_episodes:
+        chunks.append(train_chunk(mdp, state, hyper, min(chunk, config.pretrain_episodes - state.episode)))
+    return state, chunks
+
