@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 
 from playwright.sync_api import Browser, BrowserContext, Page  # noqa: E402
 
-from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, Server  # noqa: E402
+from tests.browser.conftest import Server  # noqa: E402
 
 
 class AppServer(Server):
@@ -35,7 +35,7 @@ class AppServer(Server):
         super().__init__(db, env)
         self.app = Path(app).resolve()
 
-    def start(self, timeout: float = 60.0) -> "AppServer":
+    def start(self, timeout: float = 60.0) -> AppServer:
         if self.app == (ROOT / "app.py").resolve():
             super().start(timeout)
             return self
@@ -251,7 +251,7 @@ class Session:
 
     @classmethod
     def open(cls, browser: Browser, url: str, run_ids: list[str] = (), keys: list[str] = (),
-             timeout_ms: int = 60_000) -> "Session":
+             timeout_ms: int = 60_000) -> Session:
         """A new tab on the Train page; with ``run_ids`` (and their capability ``keys``), the URL a
         reload or a bookmark would use."""
         context = browser.new_context(viewport={"width": 1400, "height": 1800})
@@ -325,7 +325,10 @@ class Session:
 
     def stop_runs(self, timeout: float = 60) -> bool:
         """Press Stop on every running run; True when none is running or paused any more."""
-        return self._click_until("stop-", lambda: not any(st in ("running", "paused") for st, _, _ in self.counters()), timeout)
+        def settled() -> bool:
+            return not any(st in ("running", "paused") for st, _, _ in self.counters())
+
+        return self._click_until("stop-", settled, timeout)
 
     def remove_runs(self, timeout: float = 60) -> bool:
         """Press Remove on every run line; True when none is left."""

@@ -24,8 +24,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _harness import CHROMIUM, CHROMIUM_ARGS, AppServer, Session, pct  # noqa: E402
-from playwright.sync_api import sync_playwright  # noqa: E402
+from _harness import CHROMIUM, CHROMIUM_ARGS, AppServer, Session, pct
+from playwright.sync_api import sync_playwright
 
 TARGET_S = 1.0
 EXISTS = "k => !!document.querySelector(`.st-key-${k} button`)"
@@ -103,7 +103,8 @@ def main() -> int:
             times["page change: back to Train"] = [link(pg, "Train and watch", "New runs")]
             pg.locator(f".st-key-pause-{ids[3]} button").first.wait_for(timeout=60_000)
             time.sleep(1.0)
-            times["Remove all"] = [click(pg, "remove-all", "() => !document.querySelector('[data-testid=stProgress]')", "")]
+            no_runs = "() => !document.querySelector('[data-testid=stProgress]')"
+            times["Remove all"] = [click(pg, "remove-all", no_runs, "")]
             browser.close()
     finally:
         server.stop()

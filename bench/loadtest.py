@@ -3,10 +3,10 @@
     .venv/bin/python bench/loadtest.py --sessions 10 --duration 60
 
 Starts its own `streamlit run app.py` on a free 127.0.0.1 port (run store in a temp dir,
-RLINF_MAX_RUNS = 2N+2, RLINF_MAX_RUNS_PER_SESSION = 2), opens N Playwright pages in ONE headless Debian chromium (each page its
-own browser context, so its own Streamlit session), and in each presses Start with Q-learning
-and soft Q (the page's default pair), 3 seeds, the throttled speed (20 episodes/s) and enough
-episodes to train for the whole measurement. Then, for ``--duration`` seconds, it measures:
+RLINF_MAX_RUNS = 2N+2, RLINF_MAX_RUNS_PER_SESSION = 2), opens N Playwright pages in ONE headless
+Debian chromium (each page its own browser context, so its own Streamlit session), and in each
+presses Start with Q-learning and soft Q (the page's default pair), 3 seeds, the throttled speed
+(20 episodes/s) and enough episodes to train for the whole measurement. Then, for ``--duration`` seconds, it measures:
 
 - refresh latency seen by clients: inside every page a MutationObserver timestamps each change
   of the displayed episode counters (the run lines' "running · episode n/N"); the latency is the
@@ -43,13 +43,25 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _harness import (  # noqa: E402
-    CHROMIUM, CHROMIUM_ARGS, ROOT, AppServer, HealthPoller, ProcSampler, Session, change_gaps, check_store,
-    cpu_seconds, machine_busy, pct, server_log_errors, tree_cpu_seconds,
+from _harness import (
+    CHROMIUM,
+    CHROMIUM_ARGS,
+    ROOT,
+    AppServer,
+    HealthPoller,
+    ProcSampler,
+    Session,
+    change_gaps,
+    check_store,
+    cpu_seconds,
+    machine_busy,
+    pct,
+    server_log_errors,
+    tree_cpu_seconds,
 )  # fmt: skip
-from _wsclient import ProtoSession  # noqa: E402
-from playwright.sync_api import Error as PlaywrightError  # noqa: E402
-from playwright.sync_api import sync_playwright  # noqa: E402
+from _wsclient import ProtoSession
+from playwright.sync_api import Error as PlaywrightError
+from playwright.sync_api import sync_playwright
 
 P95_TARGET_S = 1.5
 HEALTH_TARGET_S = 0.5
@@ -143,8 +155,10 @@ class ProtoClients:
             c.set_float("episodes", episodes)
             c.set_options("speed", ["20"])
         self._call(_all(c.press("start") for c in self.clients))
-        self.seats = [Seat(ids, c.keys()) for c, ids in zip(self.clients, self._call(_all(c.wait_runs(2) for c in self.clients), 180))]
-        return [f"session {i}: Start made {len(s.run_ids)} runs, not 2" for i, s in enumerate(self.seats) if len(s.run_ids) != 2]
+        started = self._call(_all(c.wait_runs(2) for c in self.clients), 180)
+        self.seats = [Seat(ids, c.keys()) for c, ids in zip(self.clients, started)]
+        return [f"session {i}: Start made {len(s.run_ids)} runs, not 2"
+                for i, s in enumerate(self.seats) if len(s.run_ids) != 2]  # fmt: skip
 
     def finish(self) -> tuple[list[dict], int]:
         records = [{"counters": [[t, ""] for t in c.changes], "chart": [], "errors": [[0, e] for e in c.errors]}
@@ -280,7 +294,9 @@ def main() -> int:
         shutil.rmtree(tmp, ignore_errors=True)
     else:
         print(f"  server log and run store kept in {tmp}")
-    print(f"{'PASS' if ok else 'FAIL'}: N={n} ({args.clients} clients), p95 refresh {p95:.2f} s (target <= {target:g} s), health p95 {health95:.2f} s (target <= {health_target:g} s), "
+    print(f"{'PASS' if ok else 'FAIL'}: N={n} ({args.clients} clients), "
+          f"p95 refresh {p95:.2f} s (target <= {target:g} s), "
+          f"health p95 {health95:.2f} s (target <= {health_target:g} s), "
           f"{n_errors} errors, {len(lost)} lost runs (targets 0)")  # fmt: skip
     return 0 if ok else 1
 
