@@ -11,6 +11,7 @@ import numpy as np
 
 from rlinf.core.config import TrainConfig
 from rlinf.dp_learner import load_learner
+from rlinf.live import RunManager
 from rlinf.store.library import open_store, train_and_save
 from rlinf.store.runstore import MAX_Q_SNAPSHOTS, RunStore
 
@@ -45,7 +46,8 @@ def test_training_keeps_a_bounded_increasing_history_ending_at_the_latest_q(tmp_
 
 def test_a_short_run_keeps_every_chunk(tmp_path: Path) -> None:
     store = open_store(tmp_path / "runs.sqlite")
-    config = TrainConfig(env="CliffWalkingSlippery-v1", algo="soft", beta=10.0, episodes=5 * CHUNK, seeds=3, max_steps=300)
+    config = TrainConfig(env="CliffWalkingSlippery-v1", algo="soft", beta=10.0, episodes=5 * CHUNK, seeds=3,
+                         max_steps=300)
     train_and_save(config, store, "short")
     episodes, q = store.q_history("short")
     assert episodes.tolist() == [50, 100, 150, 200, 250]
@@ -87,3 +89,20 @@ def test_an_older_store_without_the_table_opens_lists_and_has_no_history(tmp_pat
     train_and_save(config, reopened, "new")
     assert reopened.q_history("new")[0].tolist() == [50, 100, 150]
     reopened.close()
+
+
+def test_a_live_run_records_its_history_as_it_saves(tmp_path: Path) -> None:
+    store = RunStore(tmp_path / "runs.sqlite")
+    manager = RunManager(store=store)
+    try:
+        live = manager.start(TrainConfig(env="CliffWalking-v1", algo="q", episodes=3000, seeds=2, max_steps=200))
+        live.join(60)
+        assert not live.alive
+        snap = live.snapshot()
+        episodes, q = store.q_history(live.run_id)
+        assert 1 <= len(episodes) <= MAX_Q_SNAPSHOTS and np.all(np.diff(episodes) > 0)
+        assert episodes[-1] == snap.episodes_done == 3000
+        np.testing.assert_array_equal(q[-1], (snap.q[0] + snap.q[1]) / 2)
+    finally:
+        manager.stop_all()
+        store.close()
