@@ -59,9 +59,10 @@ def test_every_page_renders(shared_server, page: Page, title: str, path: str, he
 
 def test_run_outlives_its_server_and_exports_from_the_library(server, page: Page, tmp_path):
     page.goto(server.url)
-    page.get_by_label("Episodes").fill("200")
-    page.get_by_label("Episodes").press("Enter")
-    page.get_by_role("button", name="Start").click()
+    page.get_by_label("Episodes", exact=True).fill("200")
+    page.get_by_label("Episodes", exact=True).press("Enter")
+    page.get_by_role("slider").press("End")  # speed: max
+    page.get_by_role("button", name=re.compile("Start")).click()
     expect(page.get_by_text("done · episode 200/200")).to_have_count(2, timeout=60_000)
 
     server.stop()
@@ -72,7 +73,7 @@ def test_run_outlives_its_server_and_exports_from_the_library(server, page: Page
     expect(page.get_by_role("heading", name="Run library")).to_be_visible()
     expect(page.get_by_text("2 of 2 run(s) shown")).to_be_visible()  # both runs, from the old server
     page.get_by_role("combobox", name="Selected runs").click()
-    page.get_by_role("option").filter(has_text="Q-learning").click()
+    page.get_by_role("option", name=re.compile(r"^Q-learning · ")).click()
     page.keyboard.press("Escape")
     with page.expect_download() as info:
         page.get_by_role("button", name=re.compile(r"Download episodes CSV")).click()
