@@ -298,6 +298,9 @@ def _add_sweep(sub) -> None:
     p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
                    help="train seed blocks as Ray tasks: on the cluster at ADDRESS (auto: the running one), "
                         "or on a Ray started for the call when no ADDRESS is given; same CSV. Needs rlinf[ray]")  # fmt: skip
+    p.add_argument("--save", action="store_true",
+                   help="also keep each (algo, beta) training in the run store ($RLINF_DB) as one run, "
+                        "saved once as soon as it is whole (on Ray: when its last seed block arrives)")  # fmt: skip
     p.set_defaults(handler=_sweep)
 
 
@@ -308,13 +311,24 @@ def _sweep(args: argparse.Namespace) -> int:
     writable_target(args.out)
     bar = _bar("cell" if args.ray else "training")
     settings = {name: getattr(args, name) for name in SWEEP_FLAGS if name != "env"}
-    result = beta_sweep(args.env, betas, **settings, tail=args.tail, band=args.band, ray_address=args.ray, on_progress=bar)
+    saved = []
+    if args.save:
+        from rlinf.store import library
+
+        store = library.open_store()
+
+        def keep(run) -> None:
+            library.save_trained(store, run)
+            saved.append(run.run_id)
+
+    result = beta_sweep(args.env, betas, **settings, tail=args.tail, band=args.band, ray_address=args.ray,
+                        on_progress=bar, on_trained=keep if args.save else None)  # fmt: skip
     _write_table(args.out, SWEEP_COLUMNS, result.to_table())
     reach = result.first_beta_reaching_hard()
     where = f"from beta {reach:g} on" if reach is not None else "at no beta of the grid"
     print(f"{args.env}: soft Q at {len(betas)} betas x {args.seeds} seed(s) x {args.episodes} episodes; "
           f"its final return reaches Q-learning's {result.hard_summary('return')[0]:.2f} (within 10%) {where}; "
-          f"wrote {args.out}")  # fmt: skip
+          f"wrote {args.out}" + (f"; saved {len(saved)} run(s) to the run store" if args.save else ""))  # fmt: skip
     if args.as_printed:
         _warn_capped(args.command, result.capped, result.max_steps)
     return 0

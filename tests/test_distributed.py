@@ -13,7 +13,10 @@ import pytest
 
 from rlinf.cli import main
 from rlinf.core.config import TrainConfig
-from rlinf.study.distributed import seed_blocks
+from rlinf.core.training import train
+from rlinf.store import library
+from rlinf.store.runstore import RunStore
+from rlinf.study.distributed import CellGather, ray_map, seed_blocks, train_cell
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = [
@@ -85,6 +88,68 @@ def test_a_cell_whose_worker_dies_is_retried_and_arrives_once(ray_session, tmp_p
     ) == [0, 1, 4, 9]
     assert progress == [(1, 4), (2, 4), (3, 4), (4, 4)]
     assert all(Path(marker).exists() for marker, _ in items)
+
+
+def stored(db: Path) -> dict[str, tuple]:
+    """Every run in a store: its status, rows and final Q, by id."""
+    with RunStore(db) as store:
+        out = {}
+        for record in store.list_runs():
+            rows = store.episodes([record.run_id])
+            as_lists = {c: [None if v != v else v for v in rows[c].tolist()] for c in rows}  # NaN beta: None
+            out[record.run_id] = (record.status, as_lists, store.load_state(record.run_id).q.tolist())
+        return out
+
+
+def test_a_sweep_saved_on_ray_stores_each_training_once_as_locally(ray_session, tmp_path: Path, monkeypatch):
+    runs = {}
+    for where, extra in (("local", []), ("ray", ["--ray"])):
+        monkeypatch.setenv("RLINF_DB", str(tmp_path / f"{where}.sqlite"))
+        assert main([*SWEEP, *extra, "--save", "--out", str(tmp_path / f"{where}.csv")]) == 0
+        runs[where] = stored(tmp_path / f"{where}.sqlite")
+    assert runs["ray"] == runs["local"]
+    assert sorted(runs["local"]) == sorted(
+        c.default_run_id() for c in (TrainConfig(algo=a, beta=b, seeds=11, seed=3, episodes=150, max_steps=500)
+                                     for a, b in (("q", 1.0), ("soft", 0.5), ("soft", 4.0))))  # fmt: skip
+    status, rows, _ = runs["ray"][TrainConfig(algo="soft", beta=4.0, seeds=11, seed=3, episodes=150,
+                                                max_steps=500).default_run_id()]  # fmt: skip
+    assert status == "done" and len(rows["seed"]) == 11 * 150
+    assert sorted(set(zip(rows["seed"], rows["episode"]))) == [(s, e) for s in range(3, 14) for e in range(150)]
+
+
+def die_once_training(item: tuple[str, TrainConfig]):
+    """train_cell, but the worker dies the first time it is given each cell."""
+    marker, block = item
+    if not os.path.exists(marker):
+        Path(marker).touch()
+        os._exit(1)
+    return train_cell(block)
+
+
+def test_a_killed_cell_is_retried_and_its_run_stored_exactly_once(ray_session, tmp_path: Path):
+    ray_session.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    configs = [TrainConfig(algo="q", seeds=10, episodes=40), TrainConfig(algo="soft", beta=2.0, seeds=3, episodes=40)]
+    gather = CellGather(configs)
+    items = [(str(tmp_path / f"seen-{k}"), block) for k, block in enumerate(gather.blocks)]
+    assert len(items) == 3  # 8 + 2 seeds, then 3
+    with RunStore(tmp_path / "runs.sqlite") as store:
+        def arrived(k, result):
+            run = gather.add(k, result)
+            if run is not None:
+                library.save_trained(store, run)  # a second save of a run would raise (its id exists)
+
+        ray_map(die_once_training, items, on_result=arrived)
+    assert all(Path(marker).exists() for marker, _ in items)  # every cell's first worker died
+    runs = stored(tmp_path / "runs.sqlite")
+    assert sorted(runs) == sorted(c.default_run_id() for c in configs)
+    for config in configs:
+        local = train(config)  # the same config trained here, in one piece
+        status, rows, q = runs[config.default_run_id()]
+        assert status == "done" and q == local.state.q.tolist()
+        want = local.episode_table()
+        assert rows["seed"] == want["seed"].tolist() and rows["return"] == want["return"].tolist()
+    with pytest.raises(ValueError, match="arrived twice"):
+        gather.add(0, train_cell(gather.blocks[0]))
 
 
 def test_without_ray_the_flag_exits_2_naming_the_extra(tmp_path: Path):

@@ -469,6 +469,14 @@ def train_and_save(config: TrainConfig, store: RunStore, run_id: str, *, label: 
     return run
 
 
+def save_trained(store: RunStore, run: TrainingRun, *, label: str = "") -> None:
+    """A run trained elsewhere (a sweep's config, whole) kept in the store in one chunk, done."""
+    store.create_run(run.run_id, run.config.to_dict(), label=label)
+    store.append_chunk(run.run_id, run.episode_table(), q=run.state.q, rng=run.state.rng,
+                       visits=run.state.visits, episodes_done=run.episodes_done)  # fmt: skip
+    store.set_status(run.run_id, "done" if run.episodes_done >= run.config.episodes else "stopped")
+
+
 def restore_run(store: RunStore, run_id: str) -> TrainingRun:
     """Rebuild a stored run as it was after its last saved chunk, to train it further.
 

@@ -14,11 +14,13 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Sequence
 
+import numpy as np
+
 from rlinf.core.algorithms import AgentState, ChunkResult
 from rlinf.core.blocks import stack_chunks, train_blocks
 from rlinf.core.config import ConfigError, TrainConfig
 from rlinf.core.history import History
-from rlinf.core.training import build_world, hyper_of, train
+from rlinf.core.training import TrainingRun, build_world, hyper_of, train
 
 RAY_EXTRA = "rlinf[ray]"
 LOCAL = "local"
@@ -43,50 +45,84 @@ def cell_seeds(seeds: list[int], ray_address: str | None, block_seeds: int = BLO
     return [list(seeds[i : i + block_seeds]) for i in range(0, len(seeds), block_seeds)]
 
 
-def train_cell(config: TrainConfig) -> ChunkResult:
-    """One cell: every episode of ``config``'s seeds on one core (Ray gives each task a core)."""
+def train_cell(config: TrainConfig) -> tuple[ChunkResult, AgentState]:
+    """One cell: every episode of ``config``'s seeds on one core (Ray gives each task a core),
+    and the learner state it ends in."""
     mdp = build_world(config)
-    return train_blocks(
-        mdp,
-        AgentState.fresh(mdp, config.seed_list),
-        hyper_of(config, mdp),
-        config.episodes,
-        workers=1,
-    )
+    state = AgentState.fresh(mdp, config.seed_list)
+    chunk = train_blocks(mdp, state, hyper_of(config, mdp), config.episodes, workers=1)
+    return chunk, state
+
+
+class CellGather:
+    """The seed-block cells of several configs, arriving in any order: a config's run is whole,
+    and handed out once, when its last cell has arrived."""
+
+    def __init__(self, configs: Sequence[TrainConfig]) -> None:
+        self.configs = list(configs)
+        self.cells = [(i, block) for i, config in enumerate(self.configs) for block in seed_blocks(config)]
+        self._parts: dict[int, dict[int, tuple[ChunkResult, AgentState]]] = {i: {} for i in range(len(self.configs))}
+        self.runs: dict[int, TrainingRun] = {}
+
+    @property
+    def blocks(self) -> list[TrainConfig]:
+        return [block for _, block in self.cells]
+
+    def add(self, k: int, result: tuple[ChunkResult, AgentState]) -> TrainingRun | None:
+        """Cell ``k``'s result; the config's whole run if that was its last cell, else None."""
+        i = self.cells[k][0]
+        parts = self._parts[i]
+        if k in parts:
+            raise ValueError(f"cell {k} arrived twice")
+        parts[k] = result
+        if len(parts) < sum(1 for j, _ in self.cells if j == i):
+            return None
+        ordered = [parts[key] for key in sorted(parts)]
+        run = TrainingRun.start(self.configs[i])
+        run.state = AgentState(*(np.concatenate([getattr(s, f) for _, s in ordered]) for f in ("q", "rng", "visits")),
+                               episode=ordered[0][1].episode)  # fmt: skip
+        run.history.append(stack_chunks([c for c, _ in ordered]), run.hyper, 0)
+        self.runs[i] = run
+        return run
 
 
 def train_histories(configs: Sequence[TrainConfig], *, ray_address: str | None = None,
-                    on_progress: Callable[[int, int], None] | None = None) -> list[History]:  # fmt: skip
+                    on_progress: Callable[[int, int], None] | None = None,
+                    on_trained: Callable[[TrainingRun], None] | None = None) -> list[History]:  # fmt: skip
     """Each config trained to the end: locally (every core, one config after another) or, with
     ``ray_address``, as seed-block cells on Ray. Same histories either way.
 
-    ``on_progress(done, total)`` counts configs locally and cells on Ray, as they finish.
+    ``on_progress(done, total)`` counts configs locally and cells on Ray, as they finish;
+    ``on_trained(run)`` gets each config's finished run once (on Ray when its last cell arrives).
     """
     if ray_address is None:
         histories = []
         for i, config in enumerate(configs):
-            histories.append(train(config).history)
+            run = train(config)
+            histories.append(run.history)
+            if on_trained is not None:
+                on_trained(run)
             if on_progress is not None:
                 on_progress(i + 1, len(configs))
         return histories
-    cells = [(i, block) for i, config in enumerate(configs) for block in seed_blocks(config)]
-    results = ray_map(
-        train_cell, [block for _, block in cells], address=ray_address, on_progress=on_progress
-    )
-    histories = []
-    for i, config in enumerate(configs):
-        chunk = stack_chunks([r for (j, _), r in zip(cells, results) if j == i])
-        history = History(config.seeds, config.episodes)
-        history.append(chunk, hyper_of(config, build_world(config)), 0)
-        histories.append(history)
-    return histories
+    gather = CellGather(configs)
+
+    def arrived(k: int, result: tuple[ChunkResult, AgentState]) -> None:
+        run = gather.add(k, result)
+        if run is not None and on_trained is not None:
+            on_trained(run)
+
+    ray_map(train_cell, gather.blocks, address=ray_address, on_progress=on_progress, on_result=arrived)
+    return [gather.runs[i].history for i in range(len(gather.configs))]
 
 
 def ray_map(fn: Callable, items: Sequence, *, address: str = LOCAL,
-            on_progress: Callable[[int, int], None] | None = None) -> list:  # fmt: skip
-    """``[fn(item) for item in items]`` as Ray tasks, results in order, ``on_progress(done,
-    total)`` as each one arrives. Uses the Ray session already open in this process if any,
-    else connects to ``address`` (``auto``, ``host:port``, or LOCAL) for the call."""
+            on_progress: Callable[[int, int], None] | None = None,
+            on_result: Callable[[int, object], None] | None = None) -> list:  # fmt: skip
+    """``[fn(item) for item in items]`` as Ray tasks, results in order, ``on_result(index,
+    result)`` and then ``on_progress(done, total)`` once as each one arrives (a retried task
+    arrives once). Uses the Ray session already open in this process if any, else connects to
+    ``address`` (``auto``, ``host:port``, or LOCAL) for the call."""
     ray = import_ray(local=address == LOCAL)
     opened = not ray.is_initialized()
     if opened:
@@ -101,7 +137,10 @@ def ray_map(fn: Callable, items: Sequence, *, address: str = LOCAL,
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
             for ref in done:
-                results[pending.pop(ref)] = ray.get(ref)
+                i = pending.pop(ref)
+                results[i] = ray.get(ref)
+                if on_result is not None:
+                    on_result(i, results[i])
             if on_progress is not None:
                 on_progress(len(items) - len(pending), len(items))
         return results

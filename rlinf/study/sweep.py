@@ -42,7 +42,7 @@ from rlinf.core.config import ConfigError, TrainConfig, parse_betas
 from rlinf.study.distributed import train_histories
 from rlinf.core.exact import Evaluation, SolverError, evaluate, solve
 from rlinf.core.mdp import TabularMDP, compile_env
-from rlinf.core.training import build_world, hyper_of
+from rlinf.core.training import TrainingRun, build_world, hyper_of
 
 METRICS = ("return", "length", "entropy")
 """What is measured at the end of training, per seed."""
@@ -149,13 +149,15 @@ def beta_sweep(
     on_progress: Callable[[int, int], None] | None = None,
     as_printed: bool = False,
     ray_address: str | None = None,
+    on_trained: Callable[[TrainingRun], None] | None = None,
 ) -> SweepResult:
     """Train hard Q and soft Q at every β (all seeds of one config in one call), solve each exactly.
     ``as_printed`` trains and solves the study's appendix updates (rlinf.core.algorithms) instead.
     ``ray_address`` trains seed blocks as Ray tasks instead (rlinf.study.distributed): same result.
 
     ``on_progress(done, total)`` is called after each of the len(betas) + 1 trainings (on Ray:
-    after each cell). Raises ConfigError (before any training) for bad settings.
+    after each cell); ``on_trained(run)`` once with each (algo, β) config's finished run (a
+    ``--save`` stores it). Raises ConfigError (before any training) for bad settings.
     """
     betas_arr = np.asarray([float(b) for b in betas], dtype=np.float64)
     if betas_arr.size == 0:
@@ -171,7 +173,7 @@ def beta_sweep(
     soft_configs = [base.with_(algo="soft", beta=float(b)).validate() for b in betas_arr]
 
     hard_history, *soft_histories = train_histories([base, *soft_configs], ray_address=ray_address,
-                                                    on_progress=on_progress)  # fmt: skip
+                                                    on_progress=on_progress, on_trained=on_trained)  # fmt: skip
     mdp = build_world(base)
     hard_final, hard_trunc = _final(hard_history, tail)
     capped = int(hard_history.truncated.sum())
