@@ -69,8 +69,8 @@ NUMBER_FIELDS = {  # key: (label, default, range key, step, format)
 # ----------------------------------------------------------------------------------- new runs
 def number(where, key: str):
     label, default, range_key, step, fmt = NUMBER_FIELDS[key]
-    return where.number_input(label, step=step, format=fmt, key=keep(key, default),
-                              help=f"Allowed: {RANGES[range_key]}")  # fmt: skip
+    allowed = RANGES[range_key] + (f"; {RANGES['seed_episodes']}" if key in ("seeds", "episodes") else "")
+    return where.number_input(label, step=step, format=fmt, key=keep(key, default), help=f"Allowed: {allowed}")
 
 
 def new_runs_form() -> None:
@@ -229,23 +229,25 @@ def remove(run_ids: list[str]) -> None:
         state.remove(run_id)
 
 
-def not_live(live_ids: set[str]) -> None:
+def not_live(live_ids: set[str]) -> int:
     """Runs in this page's URL that no longer train here (e.g. the server restarted): say what
-    became of them and offer Continue right here."""
-    store = state.store()
+    became of them and offer Continue right here. Returns how many were shown."""
+    store, shown = state.store(), 0
     for run_id in [i for i in state.session_run_ids() if i not in live_ids]:
         try:
             record = store.get_run(run_id)
         except (AttributeError, KeyError, StoreError):  # no store, or not in it
             continue
+        shown += 1
         c = st.columns([5.4, 2.2, 1.4], vertical_alignment="center")
         c[0].text(f"{record.label or run_id} · {record.env} · {run_id}")
         c[1].caption(f"{record.status} at episode {record.episodes_done} (not training on this server)")
-        if record.status in ("interrupted", "stopped"):
+        if record.status in ("interrupted", "stopped", "error"):  # error: from its last saved chunk
             c[2].button("Continue", key=f"continue-{run_id}", on_click=continue_run, args=(run_id,),
                         icon=":material/play_arrow:")  # fmt: skip
         else:
             c[2].page_link("pages/library.py", label="Run library", icon=":material/folder_open:")
+    return shown
 
 
 def continue_run(run_id: str) -> None:
@@ -284,9 +286,10 @@ def live_view() -> None:
     """Everything that changes while runs train; polled about once a second."""
     lives = my_runs()
     snaps = [r.snapshot() for r in lives]
-    not_live({r.run_id for r in lives})
+    earlier = not_live({r.run_id for r in lives})
     if not snaps:
-        st.info("No runs yet: choose what to train above and press Start, or run one of the study's figures.")
+        if not earlier:
+            st.info("No runs yet: choose what to train above and press Start, or run one of the study's figures.")
         return
     names, palette = labelled(snaps), colors.run_colors([s.run_id for s in snaps])
     with guard.section("The run table"):

@@ -233,6 +233,7 @@ def test_an_interrupted_run_in_the_url_is_offered_to_continue(db: Path):
     at.run()
     assert not at.exception
     assert any("interrupted at episode" in c.value for c in at.caption)
+    assert not any("No runs yet" in i.value for i in at.info)
     at.button(key="continue-cut").click().run()
     from ui import state
 
@@ -292,3 +293,16 @@ def test_another_session_sees_a_run_read_only_and_cannot_stop_it(app: AppTest):
     assert run_ids(app) == [run.run_id]
     app.button(key=f"stop-{run.run_id}").click().run()
     wait_until(app, lambda: run.snapshot().status == "stopped")
+
+
+@pytest.mark.parametrize("beta", [0.001, 10_000.0])
+def test_any_beta_the_config_accepts_works_in_every_section(app: AppTest, beta: float):
+    """β at either end of its range: training, pictures, tweak, edit, watch, exact check, export."""
+    start(app, algos=["soft"], betas=f"{beta:g}", seeds=2, episodes=30, speed="max")
+    wait_until(app, lambda: progress_texts(app) and progress_texts(app)[0].startswith("done"))
+    for section in ("tweak", "edit", "watch", "exact"):
+        app.session_state[f"open-{section}"] = True
+    app.run()
+    assert not app.exception and not app.error, [e.value for e in app.error]
+    assert any(c.value.startswith(f"Exact soft solution (β = {beta:g}") for c in app.caption)
+    assert len(app.get("plotly_chart")) >= 6  # curves, the picture, the episode, learned and exact
