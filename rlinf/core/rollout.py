@@ -58,3 +58,10 @@ def greedy_path(mdp: TabularMDP, q: np.ndarray, *, max_steps: int = 200) -> list
             break
         seen.add(s)
     return path
+
+
+def sample_rows(cumulative: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """One index per row of cumulative probabilities ``cumulative[m, K]`` (last column 1): the
+    vectorised draw every batch of simulated episodes uses (actions, then outcomes)."""
+    u = rng.random(cumulative.shape[0])[:, None]
+    return np.minimum((u >= cumulative).sum(axis=1), cumulative.shape[1] - 1)

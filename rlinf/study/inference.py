@@ -20,10 +20,11 @@ import numpy as np
 
 from rlinf.core.exact import METHODS, Evaluation, Solution, evaluate, soft_policy_value, solve
 from rlinf.core.mdp import TabularMDP
+from rlinf.core.rollout import sample_rows
 
 
 @dataclass(frozen=True)
-class Rollouts:
+class RolloutSummary:
     """Episodes sampled from a policy, cut at ``max_steps``."""
 
     n: int
@@ -47,7 +48,7 @@ class MethodResult:
     """What the policy achieves of the soft objective at β under the true dynamics, from the
     start, in reward units: E[Σ γ^t (r + H(π(·|s_t))/β)]. Soft: equal to ``v_start``."""
     evaluation: Evaluation
-    rollouts: Rollouts
+    rollouts: RolloutSummary
 
 
 def compare(
@@ -89,7 +90,7 @@ def promise_kept(result: MethodResult, rel: float = 1e-6) -> bool:
     return abs(promise_gap(result)) <= rel * max(1.0, abs(result.v_start))
 
 
-def sample_rollouts(mdp: TabularMDP, pi: np.ndarray, n: int, *, seed: int = 0, max_steps: int = 500) -> Rollouts:
+def sample_rollouts(mdp: TabularMDP, pi: np.ndarray, n: int, *, seed: int = 0, max_steps: int = 500) -> RolloutSummary:
     """``n`` episodes of ``pi`` played side by side: one vectorised step for all of them at a time."""
     if n < 1 or max_steps < 1:
         raise ValueError(f"need n >= 1 rollouts and max_steps >= 1, got n={n}, max_steps={max_steps}")
@@ -106,16 +107,11 @@ def sample_rollouts(mdp: TabularMDP, pi: np.ndarray, n: int, *, seed: int = 0, m
         if live.size == 0:
             break
         s = state[live]
-        a = _sample(pi_cum[s], rng)
-        k = _sample(prob_cum[s, a], rng)
+        a = sample_rows(pi_cum[s], rng)
+        k = sample_rows(prob_cum[s, a], rng)
         total[live] += mdp.reward[s, a, k]
         length[live] += 1
         done[live] = mdp.terminated[s, a, k]
         state[live] = mdp.next_state[s, a, k]
-    return Rollouts(n, max_steps, float(done.mean()), float(total.mean()), float(length.mean()))
+    return RolloutSummary(n, max_steps, float(done.mean()), float(total.mean()), float(length.mean()))
 
-
-def _sample(cumulative: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """One index per row of a cumulative distribution ``[m, K]`` (last column 1)."""
-    u = rng.random(cumulative.shape[0])[:, None]
-    return np.minimum((u >= cumulative).sum(axis=1), cumulative.shape[1] - 1)

@@ -26,7 +26,8 @@ from rlinf.core.config import MAX_EPISODES, MAX_SEED_EPISODES, MAX_SEEDS, RANGES
 from rlinf.core.envs import GOAL_NAMES, MULTIGOAL_GOAL_REWARD, MULTIGOAL_SIZE, goal_index
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP, compile_env, make_env
-from rlinf.core.policy import argmax_policy, greedy_policy, softmax_policy
+from rlinf.core.policy import policy_without_exploration
+from rlinf.core.rollout import sample_rows
 from rlinf.study.distributed import cell_seeds, ray_map
 
 ENV_ID = "rlinf/MultiGoal-v0"
@@ -66,11 +67,9 @@ class Rollouts:
 def policy_of(q: np.ndarray, soft: bool, hard_policy: str = "argmax") -> np.ndarray:
     """The policy without exploration: softmax(Q) for soft agents; for hard agents the first-index
     arg max (``hard_policy="argmax"``) or greedy with ties split evenly (``"split"``)."""
-    if soft:
-        return softmax_policy(q)
     if hard_policy not in HARD_POLICIES:
         raise ConfigError(f"unknown hard policy {hard_policy!r}: choose one of {', '.join(HARD_POLICIES)}")
-    return argmax_policy(q) if hard_policy == "argmax" else greedy_policy(q)
+    return policy_without_exploration(q, soft=soft, ties="first" if hard_policy == "argmax" else "split")
 
 
 def rollouts(mdp: TabularMDP, pi: np.ndarray, n_rollouts: int, *, seed: int = 0, max_steps: int | None = None) -> Rollouts:
@@ -93,8 +92,8 @@ def rollouts(mdp: TabularMDP, pi: np.ndarray, n_rollouts: int, *, seed: int = 0,
         idx = np.flatnonzero(alive)
         if idx.size == 0:
             break
-        a = _sample_rows(pi_cum[seeds[idx], s[idx]], rng)
-        k = _sample_rows(prob_cum[s[idx], a], rng)
+        a = sample_rows(pi_cum[seeds[idx], s[idx]], rng)
+        k = sample_rows(prob_cum[s[idx], a], rng)
         s2 = mdp.next_state[s[idx], a, k]
         returns[idx] += mdp.reward[s[idx], a, k]
         lengths[idx] += 1
@@ -172,11 +171,6 @@ def _goal_of_state(mdp: TabularMDP) -> np.ndarray:
         out[s] = g
     return out
 
-
-def _sample_rows(cum: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """One index per row of cumulative probabilities ``cum[m, n]``."""
-    u = rng.random(cum.shape[0])
-    return np.minimum((u[:, None] >= cum).sum(axis=1), cum.shape[1] - 1)
 
 
 # -- the experiments' configuration -----------------------------------------------------------
