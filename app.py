@@ -12,18 +12,19 @@ from collections.abc import Callable
 import numpy as np
 import streamlit as st
 
-from rlinf.viz import figures
 from rlinf.core.config import ALGOS, RANGES, ConfigError, TrainConfig, parse_betas
 from rlinf.core.envs import EDIT_KINDS, CellEdit
 from rlinf.core.exact import evaluate, solve
-from rlinf.store.export import EPISODE_COLUMNS, Q_COLUMNS, concat, to_csv_text
 from rlinf.core.labels import ALGO_NAMES, distinct
 from rlinf.core.mdp import EnvError
+from rlinf.core.numbers import fmt
 from rlinf.core.policy import greedy_policy, softmax_policy
-from rlinf.study.presets import TailStat, preset_tail_stats
 from rlinf.core.rollout import play
 from rlinf.live import CapacityError, LiveRun, Snapshot
+from rlinf.store.export import EPISODE_COLUMNS, Q_COLUMNS, concat, to_csv_text
 from rlinf.store.runstore import StoreError
+from rlinf.study.presets import TailStat, preset_tail_stats
+from rlinf.viz import figures
 from ui import colors, guard, menu, shared_figures, state, widgets
 from ui.keep import keep
 from ui.text import plain
@@ -570,7 +571,6 @@ def exact_check(snaps: list[Snapshot], names: dict[str, str]) -> None:
     exact = figures.agent_picture(snap.mdp, sol.q, snap.visits.sum(0), soft=method == "soft", beta=snap.hyper.beta)
     gap = np.nanmax(np.abs(learned.v - exact.v))
     ev_learned, ev_exact = evaluate(snap.mdp, learned.pi), evaluate(snap.mdp, exact.pi)
-    fmt = lambda x: "never ends" if x is None else f"{x:.1f}"  # noqa: E731
     setting = f"β = {snap.hyper.beta:g}, γ = {snap.hyper.gamma:g}" if method == "soft" else f"γ = {snap.hyper.gamma:g}"
     st.caption(f"Exact {method} solution ({setting}): expected return "
                f"{fmt(ev_exact.expected_return)} in {fmt(ev_exact.expected_length)} steps; the learned policy "

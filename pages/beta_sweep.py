@@ -2,19 +2,18 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import astuple, dataclass
 
 import streamlit as st
 
-from rlinf.viz import figures
-
 from rlinf.core import stats
 from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, MAX_STEP_CAP, RANGES, ConfigError, TrainConfig
-from rlinf.store.export import to_csv_text
 from rlinf.core.mdp import EnvError
+from rlinf.core.numbers import fmt
 from rlinf.live import CapacityError
+from rlinf.store.export import to_csv_text
 from rlinf.study.sweep import DEFAULT_BETAS, SWEEP_COLUMNS, SweepResult, beta_sweep, parse_betas
+from rlinf.viz import figures
 from ui import guard, menu, numbers, state, widgets
 from ui.keep import keep
 from ui.text import plain
@@ -95,10 +94,6 @@ def cancelled(s: Settings) -> None:
                      "page or changing a setting while it trains stops it. Press Run the sweep to train it again."))  # fmt: skip
 
 
-def fmt(x: float) -> str:
-    if not math.isfinite(x):
-        return "never ends"
-    return f"{x:,.1f}" if abs(x) < 1e6 else f"{x:.2e}"
 
 
 def charts(r: SweepResult) -> None:

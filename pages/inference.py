@@ -7,10 +7,11 @@ import math
 import numpy as np
 import streamlit as st
 
-from rlinf.viz import figures
 from rlinf.core.config import ConfigError
-from rlinf.study.inference import MethodResult, compare, promise_gap, promise_kept
 from rlinf.core.mdp import TabularMDP, compile_env
+from rlinf.core.numbers import fmt
+from rlinf.study.inference import MethodResult, compare, promise_gap, promise_kept
+from rlinf.viz import figures
 from ui import guard, menu
 from ui.keep import keep
 from ui.numbers import field, whole
@@ -32,10 +33,6 @@ def results(env: str, beta: float, gamma: float, n: int, max_steps: int, seed: i
     return compare(model(env), beta=beta, gamma=gamma, n_rollouts=n, max_steps=max_steps, seed=seed)
 
 
-def fmt(x: float | None) -> str:
-    if x is None or not math.isfinite(x):
-        return "never ends"
-    return f"{x:,.1f}" if abs(x) < 1e6 else f"{x:.2e}"
 
 
 def controls() -> tuple[float, float, int, int]:

@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import streamlit as st
 
-from rlinf.viz import figures
 from rlinf.core.exact import evaluate, solve
 from rlinf.core.mdp import TabularMDP, compile_env
+from rlinf.core.numbers import fmt
 from rlinf.study.sweep import first_beta_within, hard_level, steepest_fall, step_balance, theory_curve
+from rlinf.viz import figures
 from ui import guard, menu
 from ui.keep import keep
 
@@ -28,11 +27,6 @@ def curve(gamma: float, as_printed: bool = False) -> dict[str, np.ndarray]:
     return theory_curve(model(), CURVE_BETAS, gamma, as_printed=as_printed)
 
 
-def fmt(x: float | None, digits: str = ".1f") -> str:
-    """A number for a caption; NaN and None (a policy that never ends) spelt out."""
-    if x is None or not math.isfinite(x):
-        return "never ends"
-    return f"{x:,{digits}}" if abs(x) < 1e6 else f"{x:.2e}"
 
 
 def table_3_1() -> None:
