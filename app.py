@@ -20,8 +20,9 @@ from rlinf.core.mdp import EnvError
 from rlinf.core.numbers import fmt
 from rlinf.core.policy import greedy_policy, softmax_policy
 from rlinf.core.rollout import play
-from rlinf.live import CapacityError, LiveRun, Snapshot
+from rlinf.live import ACTIVE, CapacityError, LiveRun, Snapshot
 from rlinf.store.export import EPISODE_COLUMNS, Q_COLUMNS, concat, to_csv_text
+from rlinf.store.library import CONTINUABLE
 from rlinf.store.runstore import StoreError
 from rlinf.study.presets import TailStat, preset_tail_stats
 from rlinf.viz import figures
@@ -160,7 +161,7 @@ def first_chunks(run_ids: list[str], wait_s: float = FIRST_CHUNK_WAIT_S) -> None
     mgr, deadline = state.manager(), time.monotonic() + wait_s
     while time.monotonic() < deadline:
         snaps = [r.snapshot() for r in (mgr.get(i) for i in run_ids) if r is not None]
-        if all(s.episodes_done > 0 or s.status not in ("running", "paused") for s in snaps):
+        if all(s.episodes_done > 0 or s.status not in ACTIVE for s in snaps):
             return
         time.sleep(0.02)
 
@@ -209,7 +210,7 @@ def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]
                 st.button(":material/pause:", key=f"pause-{live.run_id}", on_click=act, args=(live.run_id, "pause"),
                           help="Pause" + read_only, disabled=not mine or snap.status != "running")  # fmt: skip
             st.button(":material/stop:", key=f"stop-{live.run_id}", on_click=act, args=(live.run_id, "stop"),
-                      help="Stop" + read_only, disabled=not mine or snap.status not in ("running", "paused"))  # fmt: skip
+                      help="Stop" + read_only, disabled=not mine or snap.status not in ACTIVE)  # fmt: skip
             st.button(":material/delete:", key=f"remove-{live.run_id}", on_click=remove, args=([live.run_id],),
                       help="Remove from this page" + (" and stop it (it stays in the Run library)" if mine else ""))  # fmt: skip
         if snap.error:
@@ -243,7 +244,7 @@ def not_live(live_ids: set[str]) -> int:
         c = st.columns([5.4, 2.2, 1.4], vertical_alignment="center")
         c[0].text(f"{record.label or run_id} · {record.env} · {run_id}")
         c[1].caption(f"{record.status} at episode {record.episodes_done} (not training on this server)")
-        if record.status in ("interrupted", "stopped", "error"):  # error: from its last saved chunk
+        if record.status in CONTINUABLE:  # error too: from its last saved chunk
             c[2].button("Continue", key=f"continue-{run_id}", on_click=continue_run, args=(run_id,),
                         icon=":material/play_arrow:")  # fmt: skip
         else:
@@ -299,7 +300,7 @@ def live_view() -> None:
         curves(snaps, names, palette, st.session_state.get("curve-opts", figures.CurveOptions()))
     with guard.section("The study's caption"):
         preset_captions(snaps, names)
-    if st.session_state.get("polling") and not any(s.status in ("running", "paused") for s in snaps):
+    if st.session_state.get("polling") and not any(s.status in ACTIVE for s in snaps):
         st.session_state["polling"] = False
         st.rerun(scope="app")  # stop polling: the next full run builds the fragment without a timer
     if st.session_state.get("polling") and stale(st.session_state.get("live-every")):
@@ -615,7 +616,7 @@ if "error" in st.session_state:
 if problem := state.store_problem():
     st.warning(plain(f"Runs are not being saved: {problem}"))
 lives = my_runs()
-active = any(r.status in ("running", "paused") for r in lives)
+active = any(r.status in ACTIVE for r in lives)
 st.session_state["polling"] = active
 with st.expander("Curve options", expanded=False), guard.section("Curve options"):
     st.session_state["curve-opts"] = curve_options()
