@@ -12,7 +12,8 @@ Ray is optional (``pip install 'rlinf[ray]'``) and imported only here, only when
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -123,14 +124,7 @@ def ray_map(fn: Callable, items: Sequence, *, address: str = LOCAL,
     result)`` and then ``on_progress(done, total)`` once as each one arrives (a retried task
     arrives once). Uses the Ray session already open in this process if any, else connects to
     ``address`` (``auto``, ``host:port``, or LOCAL) for the call."""
-    ray = import_ray(local=address == LOCAL)
-    opened = not ray.is_initialized()
-    if opened:
-        if address == LOCAL:
-            ray.init(address="local", include_dashboard=False, log_to_driver=False)
-        else:
-            ray.init(address=address, log_to_driver=False)
-    try:
+    with ray_session(address) as ray:
         task = ray.remote(max_retries=MAX_RETRIES)(fn)
         pending = {task.remote(item): i for i, item in enumerate(items)}
         results: list = [None] * len(items)
@@ -144,9 +138,25 @@ def ray_map(fn: Callable, items: Sequence, *, address: str = LOCAL,
             if on_progress is not None:
                 on_progress(len(items) - len(pending), len(items))
         return results
+
+
+@contextmanager
+def ray_session(address: str = LOCAL) -> Iterator:
+    """The ray module with a session open: the one already open in this process if any (left
+    open), else one connected to ``address`` for the block and shut down after it. A study that
+    maps twice (pretraining, then fine-tuning) opens it around both, so Ray starts once."""
+    ray = import_ray(local=address == LOCAL)
+    if ray.is_initialized():
+        yield ray
+        return
+    if address == LOCAL:
+        ray.init(address="local", include_dashboard=False, log_to_driver=False)
+    else:
+        ray.init(address=address, log_to_driver=False)
+    try:
+        yield ray
     finally:
-        if opened:
-            ray.shutdown()
+        ray.shutdown()
 
 
 def import_ray(local: bool = False):

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,7 +47,7 @@ from rlinf.study.multigoal import (
     variant_mdp,
 )
 from rlinf.core.rng import seed_state
-from rlinf.study.distributed import cell_seeds, ray_map
+from rlinf.study.distributed import cell_seeds, ray_map, ray_session
 
 LEARNERS = ("q", "soft")
 """The fine-tuning learners: Q-learning and soft Q-learning."""
@@ -279,7 +280,14 @@ def pretrain_finetune(
     for goal in goals:
         if goal not in GOAL_NAMES:
             raise ConfigError(f"unknown goal {goal!r}: choose one of {', '.join(GOAL_NAMES)}")
-    order = [g for g in GOAL_NAMES if g in goals]
+    with ray_session(ray_address) if ray_address is not None else nullcontext():  # Ray starts once
+        return _pretrain_finetune(config, pretrained, on_progress, [g for g in GOAL_NAMES if g in goals], ray_address)
+
+
+def _pretrain_finetune(config: MultiGoalConfig, pretrained: Pretrained | None,
+                       on_progress: Callable[[float], None] | None, order: list[str],
+                       ray_address: str | None) -> FinetuneResult:  # fmt: skip
+    """pretrain_finetune's work: (goal, condition, seed block) cells, here or on Ray, then each goal's run."""
     pre = pretrained or pretrain(config, ray_address=ray_address)
     seeds = config.seed_list
     cells = [(config, goal, cond, block, initial_q(pre, cond)[block[0] - seeds[0] : block[-1] - seeds[0] + 1])
