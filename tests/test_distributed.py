@@ -152,12 +152,13 @@ def test_a_killed_cell_is_retried_and_its_run_stored_exactly_once(ray_session, t
         gather.add(0, train_cell(gather.blocks[0]))
 
 
-def test_without_ray_the_flag_exits_2_naming_the_extra(tmp_path: Path):
+@pytest.mark.parametrize("command", [SWEEP, GOALS], ids=["sweep", "goals"])
+def test_without_ray_the_flag_exits_2_naming_the_extra(tmp_path: Path, command):
     out = tmp_path / "s.csv"
     code = (
         "import sys; sys.modules['ray'] = None  # import ray raises ImportError, as when not installed\n"
         "from rlinf.cli import main\n"
-        f"sys.exit(main({[*SWEEP, '--ray', 'auto', '--out', str(out)]!r}))"
+        f"sys.exit(main({[*command, '--ray', 'auto', '--out', str(out)]!r}))"
     )
     done = subprocess.run(
         [sys.executable, "-c", code],
@@ -170,7 +171,7 @@ def test_without_ray_the_flag_exits_2_naming_the_extra(tmp_path: Path):
     assert done.returncode == 2
     assert (
         done.stderr
-        == "rlinf sweep: error: --ray needs Ray, which is not installed: pip install 'rlinf[ray]'\n"
+        == f"rlinf {command[0]}: error: --ray needs Ray, which is not installed: pip install 'rlinf[ray]'\n"
     )
     assert not out.exists()
 
