@@ -6,6 +6,7 @@ Bad input exits 2 with one line on stderr naming what was wrong; nothing half-wr
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import sys
@@ -14,6 +15,9 @@ from collections.abc import Iterable, Iterator, Sequence
 from rlinf.cli_flags import add_config_flags, config_from_args
 from rlinf.core.config import AS_PRINTED_MAX_STEPS, RANGES, ConfigError, TrainConfig
 from rlinf.core.exact import METHODS, SolverError, evaluate, soft_policy_value, solve
+from rlinf.core.ids import RUN_ID_RULE, check_run_id
+from rlinf.core.mdp import EnvError, TabularMDP, compile_env
+from rlinf.core.numbers import fmt as format_number
 from rlinf.store.export import (
     EPISODE_COLUMNS,
     Q_COLUMNS,
@@ -23,8 +27,6 @@ from rlinf.store.export import (
     writable_target,
     write_csv,
 )
-from rlinf.core.ids import RUN_ID_RULE, check_run_id
-from rlinf.core.mdp import EnvError, TabularMDP, compile_env
 from rlinf.store.runstore import StoreError
 
 USAGE_ERRORS = (ConfigError, EnvError, CsvError, SolverError, StoreError, ValueError)
@@ -232,7 +234,7 @@ def _solve(args: argparse.Namespace) -> int:
         print(json.dumps(result))
         return 0
     units = "" if args.method == "hard" else " (beta-scaled units)"
-    fmt = lambda x: "never ends (null)" if x is None else f"{x:.4f}"
+    fmt = functools.partial(format_number, digits=".4f", never="never ends (null)")
     print(f"{args.env} {args.method} beta={args.beta:g} gamma={args.gamma:g}{' as printed' if args.as_printed else ''}")
     print(f"V(start)         {result['v_start']:.4f}{units}")
     print(f"policy achieves  {result['policy_soft_value']:.4f}{units} (its soft value at beta under the true dynamics)")
@@ -365,8 +367,8 @@ def _add_runs(sub) -> None:
 def _runs_continue(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from rlinf.store import library
     from rlinf.live import RunManager
+    from rlinf.store import library
 
     live = RunManager(store=library.open_store()).continue_run(args.run_id)
     total = live.config0.episodes
@@ -500,7 +502,7 @@ def _goals(args: argparse.Namespace) -> int:
     writable_target(args.out)
     if args.seeds_out:
         writable_target(args.seeds_out)
-    result = goals_experiment(config, ray_address=args.ray)
+    result = goals_experiment(config, ray_address=args.ray, on_progress=_bar("cell"))
     _write_table(args.out, GOALS_COLUMNS, result.table())
     if args.seeds_out:
         write_csv(args.seeds_out, to_csv_text(SEED_COLUMNS, result.seed_table()))
@@ -521,7 +523,8 @@ def _finetune(args: argparse.Namespace) -> int:
     config = _multigoal_config(args, goal=goals[0], pretrain_episodes=args.pretrain, finetune_episodes=args.episodes,
                                finetune_eps=args.finetune_eps, threshold=args.threshold, hold=args.hold)  # fmt: skip
     writable_target(args.out)
-    result = pretrain_finetune(config, goals=goals, ray_address=args.ray)
+    bar = _bar("%")
+    result = pretrain_finetune(config, goals=goals, ray_address=args.ray, on_progress=lambda f: bar(round(100 * f), 100))
     _write_table(args.out, FINETUNE_COLUMNS, result.table())
     run = next(iter(result.runs.values()))
     print(f"paying goal(s): {', '.join(goals)}; reached = within {1 - config.threshold:g} x |optimum| of the own "

@@ -297,6 +297,8 @@ def _pretrain_finetune(config: MultiGoalConfig, pretrained: Pretrained | None,
         for i, cell in enumerate(cells):
             step = (lambda f, i=i: on_progress((i + f) / len(cells))) if on_progress else None
             results.append(finetune_cell(cell, step))
+            if on_progress is not None:
+                on_progress((i + 1) / len(cells))
     else:
         done = (lambda k, total: on_progress(k / total)) if on_progress else None
         results = ray_map(finetune_cell, cells, address=ray_address, on_progress=done)

@@ -21,6 +21,7 @@ Per-seed CSV, ``SEED_COLUMNS``, one row per (agent, seed), exact (no sampling):
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -175,11 +176,12 @@ class GoalsResult:
         return text
 
 
-def goals_experiment(config: MultiGoalConfig, pretrained: Pretrained | None = None, *,
-                     ray_address: str | None = None) -> GoalsResult:  # fmt: skip
-    """Pretrain (unless given; on Ray with ``ray_address``, same result); roll out each agent's
-    policy without exploration and compute, exactly, where it ends."""
-    pre = pretrained or pretrain(config, ray_address=ray_address)
+def goals_experiment(config: MultiGoalConfig, pretrained: Pretrained | None = None, *, ray_address: str | None = None,
+                     on_progress: Callable[[int, int], None] | None = None) -> GoalsResult:  # fmt: skip
+    """Pretrain (unless given; on Ray with ``ray_address``, same result; ``on_progress(done,
+    total)`` per cell); roll out each agent's policy without exploration and compute, exactly,
+    where it ends."""
+    pre = pretrained or pretrain(config, ray_address=ray_address, on_progress=on_progress)
     sampled, exact = {}, {}
     horizon = pre.mdp.max_episode_steps or 200
     for i, agent in enumerate(AGENTS):

@@ -302,13 +302,17 @@ def pretrain(config: MultiGoalConfig, chunk: int = 100, *, ray_address: str | No
              on_progress: Callable[[int, int], None] | None = None) -> Pretrained:  # fmt: skip
     """Train hard and soft agents for ``config.pretrain_episodes`` on ``config.world()``.
 
-    ``ray_address``: each (agent, seed block) is a Ray task (:mod:`rlinf.study.distributed`),
-    ``on_progress(done, total)`` counting them; the result is the local one bit for bit."""
+    ``ray_address``: each (agent, seed block) is a Ray task (:mod:`rlinf.study.distributed`);
+    the result is the local one bit for bit. ``on_progress(done, total)`` counts cells as they finish."""
     config.validate()
     mdp = config.world()
     cells = [(config, agent, seeds, chunk) for agent in AGENTS for seeds in cell_seeds(config.seed_list, ray_address)]
     if ray_address is None:
-        trained = [pretrain_cell(cell) for cell in cells]
+        trained = []
+        for cell in cells:
+            trained.append(pretrain_cell(cell))
+            if on_progress is not None:
+                on_progress(len(trained), len(cells))
     else:
         trained = ray_map(pretrain_cell, cells, address=ray_address, on_progress=on_progress)
     states, histories = {}, {}
