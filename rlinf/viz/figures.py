@@ -173,11 +173,12 @@ def value_figure(
     if mdp.grid is None:
         return plots.q_table_heatmap(pic.q, title=title)
     lo, hi = plots.shared_range(pic.v) if None in zrange else zrange
-    fig = plots.grid_values(mdp.grid, pic.v, title=title, zmin=lo, zmax=hi, colorbar_title="V",
-                            text_fmt=".1f" if numbers else None, title_color=title_color)  # fmt: skip
+    traces = plots.value_traces(mdp.grid, pic.v, zmin=lo, zmax=hi, colorbar_title="V", numbers=numbers)
     dark = (np.nan_to_num(pic.v, nan=lo) - lo) / max(hi - lo, 1e-12) <= 0.6
-    plots.grid_policy_arrows(mdp.grid, pic.pi, base=fig, dark=dark)
-    return plots.grid_path(mdp.grid, pic.path, base=fig) if path else fig
+    traces += plots.arrow_traces(mdp.grid, pic.pi, dark=dark)
+    if path:
+        traces.append(plots.path_trace(mdp.grid, pic.path))
+    return plots.grid_figure(mdp.grid, traces, title=title, title_color=title_color)
 
 
 def q_figure(

@@ -255,24 +255,32 @@ def grid_values(
     ``text_fmt`` None writes no numbers. Cells are :func:`cell_pixels` square at a fixed figure
     size, so a row of the colour bar is a row of the grid and nothing is squeezed.
     """
+    traces = value_traces(geom, values, zmin=zmin, zmax=zmax, colorscale=colorscale, numbers=text_fmt is not None,
+                          colorbar_title=colorbar_title)  # fmt: skip
+    return grid_figure(geom, traces, title=title, title_color=title_color)
+
+
+def value_traces(geom: GridGeometry, values: np.ndarray, *, zmin: float | None = None, zmax: float | None = None,
+                 colorscale: str = "Viridis", numbers: bool = True, colorbar_title: str = "") -> list[dict]:  # fmt: skip
+    """The heatmap of a per-state quantity, its corner numbers and the cell marks, as trace dicts."""
     rows, cols = geom.shape
     z = np.asarray(values, dtype=np.float64).copy()
     z[geom.unreachable] = np.nan
     lo, hi = shared_range(z) if zmin is None or zmax is None else (zmin, zmax)
-    fig = go.Figure(
-        go.Heatmap(
-            z=z.reshape(rows, cols), x=np.arange(cols), y=np.arange(rows),
-            zmin=lo, zmax=hi, colorscale=colorscale, xgap=1, ygap=1,
-            colorbar=dict(title=dict(text=colorbar_title), thickness=12, len=1, outlinewidth=0),
-            customdata=np.arange(rows * cols).reshape(rows, cols),
-            hovertemplate="state %{customdata}<br>value %{z:.3f}<extra></extra>",
-        )
+    heat = dict(
+        type="heatmap", z=z.reshape(rows, cols), x=np.arange(cols), y=np.arange(rows),
+        zmin=lo, zmax=hi, colorscale=colorscale, xgap=1, ygap=1,
+        colorbar=dict(title=dict(text=colorbar_title), thickness=12, len=1, outlinewidth=0),
+        customdata=np.arange(rows * cols).reshape(rows, cols),
+        hovertemplate="state %{customdata}<br>value %{z:.3f}<extra></extra>",
     )
-    if text_fmt is not None:
-        fig.add_trace(_corner_numbers(geom, z, lo, hi, colorscale))
-    fig.add_trace(_cell_labels(geom))
-    _grid_layout(fig, geom, title, title_color)
-    return fig
+    return [heat, *([_corner_numbers(geom, z, lo, hi, colorscale)] if numbers else []), _cell_labels(geom)]
+
+
+def grid_figure(geom: GridGeometry, traces: Sequence[dict], *, title: str, title_color: str | None = None) -> go.Figure:
+    """Trace dicts on a grid's layout, wrapped without plotly's validation: pictures are redrawn
+    for every viewer, and validation was most of their cost."""
+    return go.Figure(dict(data=list(traces), layout=_grid_layout(geom, title, title_color)), _validate=False)
 
 
 def compact_number(value: float) -> str:
@@ -289,13 +297,13 @@ def compact_number(value: float) -> str:
     return f"{value:.0e}".replace("e-0", "e-")
 
 
-def _corner_numbers(geom: GridGeometry, z: np.ndarray, lo: float, hi: float, colorscale: str) -> go.Scatter:
+def _corner_numbers(geom: GridGeometry, z: np.ndarray, lo: float, hi: float, colorscale: str) -> dict:
     """One text trace: each reachable cell's value in its top-left corner, clear of arrows."""
     cols = geom.shape[1]
     states = np.flatnonzero(np.isfinite(z))
     r, c = np.divmod(states, cols)
-    return go.Scatter(
-        x=c - 0.46, y=r - 0.46, mode="text", textposition="bottom right",
+    return dict(
+        type="scatter", x=c - 0.46, y=r - 0.46, mode="text", textposition="bottom right",
         text=[compact_number(v) for v in z[states]],
         textfont=dict(size=9, color=_contrast(z[states], lo, hi, colorscale)),
         showlegend=False, hoverinfo="skip",
@@ -341,19 +349,14 @@ def grid_q_triangles(
     hover = np.array(
         [f"state {s} · {names[a]} ({a})" for s in range(rows * cols) for a in range(n_a)]
     )
-    fig = go.Figure(
-        go.Heatmap(
-            z=z, x=np.arange(cols * n) / n + offset[0], y=np.arange(rows * n) / n + offset[0],
-            zmin=zmin, zmax=zmax, colorscale="Viridis",
-            colorbar=dict(title=dict(text="Q"), thickness=12, len=1, outlinewidth=0),
-            text=hover[state_px * n_a + action_px],
-            hovertemplate="%{text}<br>Q = %{z:.3f}<extra></extra>",
-        )
+    heat = dict(
+        type="heatmap", z=z, x=np.arange(cols * n) / n + offset[0], y=np.arange(rows * n) / n + offset[0],
+        zmin=zmin, zmax=zmax, colorscale="Viridis",
+        colorbar=dict(title=dict(text="Q"), thickness=12, len=1, outlinewidth=0),
+        text=hover[state_px * n_a + action_px],
+        hovertemplate="%{text}<br>Q = %{z:.3f}<extra></extra>",
     )
-    fig.add_trace(_cell_diagonals(geom))
-    fig.add_trace(_cell_labels(geom))
-    _grid_layout(fig, geom, title, title_color)
-    return fig
+    return grid_figure(geom, [heat, _cell_diagonals(geom), _cell_labels(geom)], title=title, title_color=title_color)
 
 
 def grid_policy_arrows(
@@ -364,6 +367,13 @@ def grid_policy_arrows(
     dark: np.ndarray | None = None,
     name: str = "π(a|s)",
 ) -> go.Figure:
+    """:func:`arrow_traces` added to ``base`` (e.g. a V heatmap), or to a plain board."""
+    fig = base if base is not None else _board(geom, name)
+    fig.add_traces(arrow_traces(geom, pi, dark=dark, name=name))
+    return fig
+
+
+def arrow_traces(geom: GridGeometry, pi: np.ndarray, *, dark: np.ndarray | None = None, name: str = "π(a|s)") -> list[dict]:
     """One arrow per likely action from each cell's centre, ``ARROW_LENGTH``·π(a|s) cells long.
 
     Shafts are line traces and heads ``arrow`` markers (``marker.angle`` in degrees clockwise
@@ -376,8 +386,8 @@ def grid_policy_arrows(
     acts[geom.unreachable] = False
     acts[list(geom.goals) + list(geom.hazards)] = False
     dark = np.ones(rows * cols, dtype=bool) if dark is None else np.asarray(dark, dtype=bool)
-    fig = base if base is not None else _board(geom, name)
     names = np.array(_action_names(geom))
+    traces = []
     for shade, color in ((True, "white"), (False, "black")):
         s, a = np.nonzero((acts & (dark == shade))[:, None] & (pi >= MIN_ARROW_PROB))
         if s.size == 0:
@@ -387,26 +397,19 @@ def grid_policy_arrows(
         d_row, d_col = geom.action_vectors[a].T
         r1, c1 = r0 + ARROW_LENGTH * p * d_row, c0 + ARROW_LENGTH * p * d_col
         gap = np.full(len(s), np.nan)
-        fig.add_trace(
-            go.Scatter(
-                x=np.column_stack([c0, c1, gap]).ravel(), y=np.column_stack([r0, r1, gap]).ravel(),
-                mode="lines", line=dict(color=color, width=2), name=name, legendgroup=name,
-                showlegend=False, hoverinfo="skip",
-            )
-        )
-        fig.add_trace(
-            go.Scatter(
-                x=c1, y=r1, mode="markers", name=name, legendgroup=name, showlegend=False,
-                marker=dict(
-                    symbol="arrow", angle=np.degrees(np.arctan2(d_col, -d_row)),
-                    size=5 + 7 * p, color=color, line=dict(width=0),
-                ),
-                customdata=np.column_stack([s, p]), text=names[a],
-                hovertemplate="state %{customdata[0]}<br>π(%{text}) = %{customdata[1]:.3f}"
-                "<extra></extra>",
-            )
-        )
-    return fig
+        traces.append(dict(
+            type="scatter", x=np.column_stack([c0, c1, gap]).ravel(), y=np.column_stack([r0, r1, gap]).ravel(),
+            mode="lines", line=dict(color=color, width=2), name=name, legendgroup=name,
+            showlegend=False, hoverinfo="skip",
+        ))  # fmt: skip
+        traces.append(dict(
+            type="scatter", x=c1, y=r1, mode="markers", name=name, legendgroup=name, showlegend=False,
+            marker=dict(symbol="arrow", angle=np.degrees(np.arctan2(d_col, -d_row)), size=5 + 7 * p,
+                        color=color, line=dict(width=0)),
+            customdata=np.column_stack([s, p]), text=names[a],
+            hovertemplate="state %{customdata[0]}<br>π(%{text}) = %{customdata[1]:.3f}<extra></extra>",
+        ))  # fmt: skip
+    return traces
 
 
 def grid_path(
@@ -418,17 +421,19 @@ def grid_path(
     color: str = "crimson",
 ) -> go.Figure:
     """A state sequence drawn as a line through cell centres (added to ``base`` if given)."""
-    r, c = np.divmod(np.asarray(states, dtype=np.int64), geom.shape[1])
     fig = base if base is not None else _board(geom, name)
-    fig.add_trace(
-        go.Scatter(
-            x=c, y=r, mode="lines+markers", name=name, showlegend=False,
-            line=dict(color=color, width=3), marker=dict(color=color, size=7),
-            customdata=np.arange(len(r)),
-            hovertemplate="step %{customdata}<extra>" + name + "</extra>",
-        )
-    )
+    fig.add_trace(path_trace(geom, states, name=name, color=color))
     return fig
+
+
+def path_trace(geom: GridGeometry, states: Sequence[int], *, name: str = "greedy path", color: str = "crimson") -> dict:
+    """A state sequence as a line through cell centres, as a trace dict."""
+    r, c = np.divmod(np.asarray(states, dtype=np.int64), geom.shape[1])
+    return dict(
+        type="scatter", x=c, y=r, mode="lines+markers", name=name, showlegend=False,
+        line=dict(color=color, width=3), marker=dict(color=color, size=7), customdata=np.arange(len(r)),
+        hovertemplate="step %{customdata}<extra>" + html.escape(name) + "</extra>",
+    )
 
 
 def _band(name: str, x, lo, hi, color: str) -> dict:
@@ -455,7 +460,7 @@ def _action_names(geom: GridGeometry) -> list[str]:
     ]
 
 
-def _cell_labels(geom: GridGeometry) -> go.Scatter:
+def _cell_labels(geom: GridGeometry) -> dict:
     """One text trace: S, G and ✕ (hazard), centred on masked cells, else in the bottom-right
     corner (the value owns the top-left one)."""
     cols = geom.shape[1]
@@ -464,21 +469,21 @@ def _cell_labels(geom: GridGeometry) -> go.Scatter:
     states = np.array([s for s, _ in marks], dtype=np.int64)
     r, c = np.divmod(states, cols)
     corner = np.where(geom.unreachable[states], 0.0, 0.3)
-    return go.Scatter(
-        x=c + corner, y=r + corner, mode="text", text=[t for _, t in marks],
+    return dict(
+        type="scatter", x=c + corner, y=r + corner, mode="text", text=[t for _, t in marks],
         textfont=dict(color="white", size=14, weight="bold", shadow="0px 0px 3px black"),
         showlegend=False, hoverinfo="skip",
     )
 
 
-def _cell_diagonals(geom: GridGeometry) -> go.Scatter:
+def _cell_diagonals(geom: GridGeometry) -> dict:
     """Both diagonals of every reachable cell, as one thin line trace."""
     r, c = np.divmod(np.flatnonzero(~geom.unreachable), geom.shape[1])
     gap = np.full(len(r), np.nan)
     xs = np.column_stack([c - 0.5, c + 0.5, gap, c - 0.5, c + 0.5, gap]).ravel()
     ys = np.column_stack([r - 0.5, r + 0.5, gap, r + 0.5, r - 0.5, gap]).ravel()
-    return go.Scatter(
-        x=xs, y=ys, mode="lines", line=dict(color="rgba(255,255,255,0.6)", width=1),
+    return dict(
+        type="scatter", x=xs, y=ys, mode="lines", line=dict(color="rgba(255,255,255,0.6)", width=1),
         showlegend=False, hoverinfo="skip",
     )
 
@@ -487,15 +492,9 @@ def _board(geom: GridGeometry, title: str) -> go.Figure:
     """A plain grid (reachable cells flat, masked cells grey) to draw arrows or a path on."""
     rows, cols = geom.shape
     z = np.where(geom.unreachable, np.nan, 0.0).reshape(rows, cols)
-    fig = go.Figure(
-        go.Heatmap(
-            z=z, x=np.arange(cols), y=np.arange(rows), showscale=False,
-            colorscale=[[0, BOARD_COLOR], [1, BOARD_COLOR]], hoverinfo="skip",
-        )
-    )
-    fig.add_trace(_cell_labels(geom))
-    _grid_layout(fig, geom, title)
-    return fig
+    heat = dict(type="heatmap", z=z, x=np.arange(cols), y=np.arange(rows), showscale=False,
+                colorscale=[[0, BOARD_COLOR], [1, BOARD_COLOR]], hoverinfo="skip")  # fmt: skip
+    return grid_figure(geom, [heat, _cell_labels(geom)], title=title)
 
 
 def cell_pixels(geom: GridGeometry) -> int:
@@ -508,13 +507,13 @@ def grid_figure_width(geom: GridGeometry) -> int:
     return geom.shape[1] * cell_pixels(geom) + _GRID_MARGIN["l"] + _GRID_MARGIN["r"]
 
 
-def _grid_layout(fig: go.Figure, geom: GridGeometry, title: str, title_color: str | None = None) -> None:
+def _grid_layout(geom: GridGeometry, title: str, title_color: str | None = None) -> dict:
     """Row 0 on top, square cells of a fixed size, grey behind masked cells, small ticks."""
     rows, cols = geom.shape
     cell = cell_pixels(geom)
     axis = dict(showgrid=False, zeroline=False, ticks="", fixedrange=True, tickfont=dict(size=9))
-    fig.update_layout(
-        **{**_LAYOUT, "margin": _GRID_MARGIN},
+    return dict(
+        _LAYOUT, margin=_GRID_MARGIN,
         title=dict(text=html.escape(title), font=dict(size=13, color=title_color), x=0, xref="paper"),
         width=grid_figure_width(geom), height=rows * cell + _GRID_MARGIN["t"] + _GRID_MARGIN["b"],
         plot_bgcolor=MASK_COLOR, showlegend=False,
