@@ -23,6 +23,7 @@ from rlinf.core.rollout import play
 from rlinf.live import ACTIVE, CapacityError, LiveRun, Snapshot
 from rlinf.store.export import EPISODE_COLUMNS, Q_COLUMNS, concat, to_csv_text
 from rlinf.store.library import CONTINUABLE
+from rlinf.store.parquet import parquet_bytes
 from rlinf.store.runstore import StoreError
 from rlinf.study.presets import TailStat, preset_tail_stats
 from rlinf.viz import figures
@@ -171,9 +172,9 @@ def refresh_every(active: bool, base: float = 1.0) -> float | None:
     and longer when the server trains many runs for many viewers (slower, never silent)."""
     if not active:
         return None
-    if time.monotonic() - st.session_state.get("started_at", 0.0) < BRISK_S:
-        return base / 2
     busy = len(state.manager().active())
+    if busy <= RUNS_PER_SECOND_OF_REFRESH and time.monotonic() - st.session_state.get("started_at", 0.0) < BRISK_S:
+        return base / 2  # brisk only while the server is not busy
     return base * min(MAX_STRETCH, max(1.0, busy / RUNS_PER_SECOND_OF_REFRESH))
 
 
@@ -588,11 +589,14 @@ def export(lives: list[LiveRun], names: dict[str, str]) -> None:
     by_id = {r.run_id: r for r in lives}
     ids = widgets.pick_runs(st, "Runs", list(by_id), names, "export-runs")
     chosen = [by_id[i] for i in ids]
-    c1, c2 = st.columns(2)
+    c1, c2, c3 = st.columns(3)
     c1.download_button("Download episodes CSV", data=lambda: episodes_csv(chosen), file_name="episodes.csv",
                        mime="text/csv", key="dl-episodes", disabled=not chosen, on_click="ignore")  # fmt: skip
     c2.download_button("Download Q-table CSV", data=lambda: q_csv(chosen), file_name="qtable.csv",
                        mime="text/csv", key="dl-q", disabled=not chosen, on_click="ignore")  # fmt: skip
+    c3.download_button("Download episodes Parquet", file_name="episodes.parquet", mime="application/vnd.apache.parquet",
+                       data=lambda: parquet_bytes(EPISODE_COLUMNS, (r.snapshot().episode_table() for r in chosen)),
+                       key="dl-episodes-parquet", disabled=not chosen, on_click="ignore")  # fmt: skip
 
 
 def episodes_csv(lives: list[LiveRun]) -> str:

@@ -52,6 +52,10 @@ from rlinf.core.training import TrainingRun, build_world, episode_table, q_table
 
 ACTIVE = ("running", "paused")
 """Statuses that hold a worker thread."""
+THROTTLE_CHUNK_SECONDS = 0.25
+"""A throttled run trains this many seconds' worth of episodes per chunk: fine enough for a
+curve redrawn every second, coarse enough that 60 throttled runs do not spend the GIL on
+hundreds of tiny chunks a second."""
 CHUNK_SECONDS = 0.04
 """Target kernel time per chunk: progress is published about this often."""
 STORE_RETRY_SECONDS = 5.0
@@ -322,7 +326,7 @@ class LiveRun:
                     self._cancel[0] = 0
                     hyper, mdp, state = run.hyper, run.mdp, run.state
                 if self.throttle:
-                    n = max(1, round(self.throttle * 0.1))
+                    n = max(1, round(self.throttle * THROTTLE_CHUNK_SECONDS))
                 else:
                     n = int(np.clip(CHUNK_SECONDS / seconds_per_episode, 1, 1000))
                 n = min(n, target - run.episodes_done)

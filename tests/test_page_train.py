@@ -112,7 +112,7 @@ def test_start_tick_stream_stop_download(app: AppTest):
         app.button(key=key).click().run()
     wait_until(app, lambda: all(t.startswith(("stopped", "done")) for t in progress_texts(app)))
     labels = [b.label for b in app.get("download_button")]
-    assert labels == ["Download episodes CSV", "Download Q-table CSV"]
+    assert labels == ["Download episodes CSV", "Download Q-table CSV", "Download episodes Parquet"]
 
 
 def tweak(at: AppTest, run_id: str, **values) -> None:

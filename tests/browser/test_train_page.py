@@ -11,6 +11,7 @@ import csv
 import re
 import time
 
+import pyarrow.parquet as pq
 from playwright.sync_api import Page, expect
 
 expect.set_options(timeout=20_000)  # a loaded 2-core machine redraws slowly
@@ -94,6 +95,12 @@ def test_default_runs_stream_visibly_then_stop_and_download(server, page: Page, 
     shown = re.findall(r"(?:stopped|done) · episode (\d+)/1000", page.content())
     rows = download(page, tmp_path)
     assert len(rows) == 5 * sum(int(n) for n in shown)  # 5 seeds per run (the page's default)
+    with page.expect_download() as info:  # the same rows as Parquet
+        page.get_by_role("button", name="Download episodes Parquet").click()
+    info.value.save_as(tmp_path / "episodes.parquet")
+    table = pq.read_table(tmp_path / "episodes.parquet")
+    assert table.column_names == list(EPISODE_COLUMNS) and table.num_rows == len(rows)
+    assert table.column("return").to_pylist() == [float(r["return"]) for r in rows]
     no_exception(page)
 
 
