@@ -21,6 +21,7 @@ import pytest
 from streamlit.testing.v1 import AppTest
 
 from rlinf import live as runs
+from rlinf.core import algorithms, blocks
 from rlinf.core.algorithms import AgentState, train_chunk
 from rlinf.core.blocks import train_blocks
 from rlinf.core.config import ConfigError, TrainConfig
@@ -44,6 +45,11 @@ def warm() -> None:
     run = runs.TrainingRun.start(TrainConfig(seeds=4, episodes=1, max_steps=5))
     train_chunk(run.mdp, run.state, run.hyper, 1)
     train_blocks(run.mdp, run.state, run.hyper, 1)  # the per-core pool live runs train on
+    for pool in (algorithms._POOL, blocks._POOL):  # every worker thread of both pools, now
+        workers = pool._max_workers
+        barrier = threading.Barrier(workers)
+        for future in [pool.submit(barrier.wait, 10) for _ in range(workers)]:
+            future.result()
 
 
 @pytest.fixture()
@@ -72,7 +78,7 @@ def run_threads() -> list[threading.Thread]:
 
 
 def threads_back_to(baseline: int, timeout: float = 10.0) -> None:
-    now = lambda: f"{threading.active_count()}: {run_threads()}"  # noqa: E731
+    now = lambda: f"{threading.active_count()}: {[t.name for t in threading.enumerate()]}"  # noqa: E731
     wait_until(lambda: not run_threads() and threading.active_count() <= baseline, timeout,
                f"thread count back to {baseline} (now {now()})")  # fmt: skip
 
