@@ -46,13 +46,19 @@ MAX_STRETCH = 2.5
 PICTURE_LIMIT = 4
 # Runs that get grid pictures by default (the user can pick others).
 PRESETS = {
-    "Fig. 3.4": dict(algos=["q", "soft"], betas="1",
-                     claim="The study reports soft Q-learning doing worse than Q-learning at β = 1 on "
-                           "the deterministic cliff (its Fig. 3.4)."),
-    "Fig. 3.5": dict(algos=["q", "soft"], betas="10",
-                     claim="The study reports that with rewards ×10 (β = 10) soft Q-learning behaves "
-                           "much like Q-learning (its Fig. 3.5)."),
-}  # fmt: skip
+    "Fig. 3.4": dict(
+        algos=["q", "soft"],
+        betas="1",
+        claim="The study reports soft Q-learning doing worse than Q-learning at β = 1 on "
+        "the deterministic cliff (its Fig. 3.4).",
+    ),
+    "Fig. 3.5": dict(
+        algos=["q", "soft"],
+        betas="10",
+        claim="The study reports that with rewards ×10 (β = 10) soft Q-learning behaves "
+        "much like Q-learning (its Fig. 3.5).",
+    ),
+}
 NUMBER_FIELDS = {  # key: (label, default, range key, step, format)
     "seeds": ("Seeds", 5.0, "seeds", 1.0, "%g"),
     "episodes": ("Episodes", 1000.0, "episodes", 100.0, "%g"),
@@ -83,13 +89,17 @@ def new_runs_form() -> None:
         c = st.columns([2, 2.4, 1.2, 0.9, 1.1, 1.6])
         env = c[0].selectbox("Environment", widgets.ENV_CHOICES, key=keep("env", widgets.ENV_CHOICES[0]))
         algos = c[1].multiselect("Algorithms", ALGOS, key=keep("algos", ["q", "soft"]), format_func=ALGO_NAMES.get)
-        betas = c[2].text_input("β for soft Q", key=keep("betas", "1"),
-                                help=f"Comma-separated, one run each; allowed: {RANGES['beta']}")  # fmt: skip
+        betas = c[2].text_input(
+            "β for soft Q", key=keep("betas", "1"), help=f"Comma-separated, one run each; allowed: {RANGES['beta']}"
+        )
         number(c[3], "seeds")
         number(c[4], "episodes")
-        speed = c[5].select_slider("Speed (episodes/s)", SPEEDS, key=keep("speed", DEFAULT_SPEED),
-                                   help="Runs stream at this rate so you can watch them learn; "
-                                        "'max' trains as fast as the machine goes.")  # fmt: skip
+        speed = c[5].select_slider(
+            "Speed (episodes/s)",
+            SPEEDS,
+            key=keep("speed", DEFAULT_SPEED),
+            help="Runs stream at this rate so you can watch them learn; 'max' trains as fast as the machine goes.",
+        )
         with st.expander("More settings: α, γ, ε schedule, step cap, first seed"):
             m = st.columns(5)
             for i, key in enumerate(("alpha", "gamma", "eps_start", "eps_end", "eps_decay")):
@@ -98,28 +108,46 @@ def new_runs_form() -> None:
             number(m[0], "max_steps")
             number(m[1], "seed")
         b = st.columns([1, 1.6, 1.6, 2.4], vertical_alignment="center")
-        as_printed = b[3].toggle("As printed (the study's code)", key=keep("as_printed", False),
-                                 help="First-index argmax, no terminal masking, no step cap: the "
-                                      "appendix code exactly. Off: the textbook-correct learners.")  # fmt: skip
+        as_printed = b[3].toggle(
+            "As printed (the study's code)",
+            key=keep("as_printed", False),
+            help="First-index argmax, no terminal masking, no step cap: the "
+            "appendix code exactly. Off: the textbook-correct learners.",
+        )
         throttle = None if speed == "max" else float(speed)
         if b[0].button("Start", type="primary", key="start", icon=":material/play_arrow:"):
             start(lambda: configs_for(algos, betas, form_base(env, as_printed)), throttle)
         for col, (name, preset) in zip(b[1:3], PRESETS.items()):
-            if col.button(f"Run {name} (β = {preset['betas']})", key=f"preset-{name}",
-                          help=f"{' and '.join(ALGO_NAMES[a] for a in preset['algos'])} with the study's "
-                               "settings, on CliffWalking-v1, with the seeds and speed above"):  # fmt: skip
+            if col.button(
+                f"Run {name} (β = {preset['betas']})",
+                key=f"preset-{name}",
+                help=f"{' and '.join(ALGO_NAMES[a] for a in preset['algos'])} with the study's "
+                "settings, on CliffWalking-v1, with the seeds and speed above",
+            ):
                 base = dict(env="CliffWalking-v1", seeds=st.session_state["seeds"], as_printed=as_printed)
-                start(lambda: configs_for(preset["algos"], preset["betas"], base), throttle, preset=name)
-        st.caption(f"Speed {speed} episodes/s: move the slider to the left to follow single episodes, "
-                   "to 'max' to train at full speed; a running run's speed changes under 'Tweak'.")  # fmt: skip
+                start(lambda p=preset, b=base: configs_for(p["algos"], p["betas"], b), throttle, preset=name)
+        st.caption(
+            f"Speed {speed} episodes/s: move the slider to the left to follow single episodes, "
+            "to 'max' to train at full speed; a running run's speed changes under 'Tweak'."
+        )
 
 
 def form_base(env: str, as_printed: bool) -> dict:
     """The form's shared settings as TrainConfig fields (checked by TrainConfig.validate)."""
     ss = st.session_state
-    return dict(env=env, seeds=ss["seeds"], episodes=ss["episodes"], alpha=ss["alpha"], gamma=ss["gamma"],
-                eps_start=ss["eps_start"], eps_end=ss["eps_end"], eps_decay=ss["eps_decay"],
-                max_steps=ss["max_steps"] or None, seed=ss["seed"], as_printed=as_printed)  # fmt: skip
+    return dict(
+        env=env,
+        seeds=ss["seeds"],
+        episodes=ss["episodes"],
+        alpha=ss["alpha"],
+        gamma=ss["gamma"],
+        eps_start=ss["eps_start"],
+        eps_end=ss["eps_end"],
+        eps_decay=ss["eps_decay"],
+        max_steps=ss["max_steps"] or None,
+        seed=ss["seed"],
+        as_printed=as_printed,
+    )
 
 
 def configs_for(algos: list[str], betas: str, base: dict) -> list[TrainConfig]:
@@ -134,8 +162,11 @@ def configs_for(algos: list[str], betas: str, base: dict) -> list[TrainConfig]:
         if not np.isfinite(value) or value != int(value):
             raise ConfigError(f"{name.replace('_', ' ')} must be a whole number in {RANGES[name]}, got {value:g}")
         base[name] = int(value)
-    return [TrainConfig(algo=algo, beta=beta, **base).validate()
-            for algo in algos for beta in (beta_values if algo == "soft" else (1.0,))]  # fmt: skip
+    return [
+        TrainConfig(algo=algo, beta=beta, **base).validate()
+        for algo in algos
+        for beta in (beta_values if algo == "soft" else (1.0,))
+    ]
 
 
 def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None, preset: str | None = None) -> None:
@@ -144,9 +175,11 @@ def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None,
         configs = make_configs()
         free = state.free_slots()
         if len(configs) > free:
-            raise CapacityError(f"{len(configs)} runs asked for but this session may start only {free} now "
-                                f"(this server trains at most {state.manager().max_active} at once): "
-                                "stop a run or start fewer")  # fmt: skip
+            raise CapacityError(
+                f"{len(configs)} runs asked for but this session may start only {free} now "
+                f"(this server trains at most {state.manager().max_active} at once): "
+                "stop a run or start fewer"
+            )
         started = [state.start(config, throttle=throttle).run_id for config in configs]
     except (ConfigError, EnvError, CapacityError, StoreError, ValueError) as exc:
         st.session_state["error"] = str(exc)
@@ -194,8 +227,10 @@ def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]
     for live, snap in zip(lives, snaps):
         c = st.columns([3.2, 2.2, 2.2, 1.8], vertical_alignment="center")
         c[0].text(f"{names[snap.run_id]} · {snap.config.env} · {snap.config.seeds} seeds\n{snap.run_id}")
-        c[1].progress(min(1.0, snap.episodes_done / snap.config.episodes),
-                      text=f"{snap.status} · episode {snap.episodes_done}/{snap.config.episodes}")  # fmt: skip
+        c[1].progress(
+            min(1.0, snap.episodes_done / snap.config.episodes),
+            text=f"{snap.status} · episode {snap.episodes_done}/{snap.config.episodes}",
+        )
         rate = "measuring speed…" if snap.steps_per_s is None else f"{snap.steps_per_s / 1e6:.2f} M steps/s"
         live_values = f"ε {snap.hyper.epsilon(snap.episodes_done):.3f} · α {snap.hyper.alpha:g}"
         if snap.config.uses_beta:
@@ -205,15 +240,38 @@ def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]
         read_only = "" if mine else " (read-only here: another session started this run)"
         with c[3].container(horizontal=True, gap="small"):
             if snap.status == "paused":
-                st.button(":material/play_arrow:", key=f"resume-{live.run_id}", on_click=act,
-                          args=(live.run_id, "resume"), help="Resume" + read_only, disabled=not mine)  # fmt: skip
+                st.button(
+                    ":material/play_arrow:",
+                    key=f"resume-{live.run_id}",
+                    on_click=act,
+                    args=(live.run_id, "resume"),
+                    help="Resume" + read_only,
+                    disabled=not mine,
+                )
             else:
-                st.button(":material/pause:", key=f"pause-{live.run_id}", on_click=act, args=(live.run_id, "pause"),
-                          help="Pause" + read_only, disabled=not mine or snap.status != "running")  # fmt: skip
-            st.button(":material/stop:", key=f"stop-{live.run_id}", on_click=act, args=(live.run_id, "stop"),
-                      help="Stop" + read_only, disabled=not mine or snap.status not in ACTIVE)  # fmt: skip
-            st.button(":material/delete:", key=f"remove-{live.run_id}", on_click=remove, args=([live.run_id],),
-                      help="Remove from this page" + (" and stop it (it stays in the Run library)" if mine else ""))  # fmt: skip
+                st.button(
+                    ":material/pause:",
+                    key=f"pause-{live.run_id}",
+                    on_click=act,
+                    args=(live.run_id, "pause"),
+                    help="Pause" + read_only,
+                    disabled=not mine or snap.status != "running",
+                )
+            st.button(
+                ":material/stop:",
+                key=f"stop-{live.run_id}",
+                on_click=act,
+                args=(live.run_id, "stop"),
+                help="Stop" + read_only,
+                disabled=not mine or snap.status not in ACTIVE,
+            )
+            st.button(
+                ":material/delete:",
+                key=f"remove-{live.run_id}",
+                on_click=remove,
+                args=([live.run_id],),
+                help="Remove from this page" + (" and stop it (it stays in the Run library)" if mine else ""),
+            )
         if snap.error:
             st.error(plain(f"{names[snap.run_id]} failed: {snap.error}"))
         if snap.warning:
@@ -246,8 +304,13 @@ def not_live(live_ids: set[str]) -> int:
         c[0].text(f"{record.label or run_id} · {record.env} · {run_id}")
         c[1].caption(f"{record.status} at episode {record.episodes_done} (not training on this server)")
         if record.status in CONTINUABLE:  # error too: from its last saved chunk
-            c[2].button("Continue", key=f"continue-{run_id}", on_click=continue_run, args=(run_id,),
-                        icon=":material/play_arrow:")  # fmt: skip
+            c[2].button(
+                "Continue",
+                key=f"continue-{run_id}",
+                on_click=continue_run,
+                args=(run_id,),
+                icon=":material/play_arrow:",
+            )
         else:
             c[2].page_link("pages/library.py", label="Run library", icon=":material/folder_open:")
     return shown
@@ -265,10 +328,16 @@ def curve_options() -> figures.CurveOptions:
     """How curves are smoothed, summarised, scaled and zoomed (kept across pages)."""
     opts = widgets.curve_options("train")
     c1, c2 = st.columns(2)
-    y_scale = c1.segmented_control("Return axis", figures.Y_SCALES, key=keep("train-yscale", "auto"),
-                                   help="auto: symlog when one run's returns reach 30× another's, "
-                                        "so a wandering soft agent and Q-learning stay readable")  # fmt: skip
-    recent = c2.number_input("Show the last N episodes (0 = all)", step=100.0, format="%g", key=keep("train-recent", 0.0))
+    y_scale = c1.segmented_control(
+        "Return axis",
+        figures.Y_SCALES,
+        key=keep("train-yscale", "auto"),
+        help="auto: symlog when one run's returns reach 30× another's, "
+        "so a wandering soft agent and Q-learning stay readable",
+    )
+    recent = c2.number_input(
+        "Show the last N episodes (0 = all)", step=100.0, format="%g", key=keep("train-recent", 0.0)
+    )
     if recent != int(recent) or recent < 0:
         st.error(f"the number of recent episodes must be a whole number >= 0, got {recent:g}; showing all")
         recent = 0
@@ -280,7 +349,9 @@ def curves(snaps: list[Snapshot], names: dict[str, str], palette: dict[str, str]
     st.plotly_chart(figures.curves_figure(sources, opts, title="Return per episode"), key="curve-return")
     left, right = st.columns(2)
     for col, metric in ((left, "length"), (right, "entropy")):
-        fig = figures.curves_figure(sources, figures.CurveOptions(**{**opts.__dict__, "metric": metric, "y_scale": "linear"}))
+        fig = figures.curves_figure(
+            sources, figures.CurveOptions(**{**opts.__dict__, "metric": metric, "y_scale": "linear"})
+        )
         col.plotly_chart(fig, key=f"curve-{metric}")
     st.caption("Dotted lines mark where a run's β, ε or α changed or its world was edited (hover for what).")
 
@@ -325,16 +396,23 @@ def preset_captions(snaps: list[Snapshot], names: dict[str, str]) -> None:
         for s in mine:
             tail = s.history.returns[:, max(0, s.history.n - 100) : s.history.n].mean(axis=1)
             parts.append(f"{plain(names[s.run_id])}: {tail.mean():.1f} ± {tail.std(ddof=0):.1f}")
-        st.caption(f"{name}: {preset['claim']} Its runs here measured, as mean return of the last 100 "
-                   f"episodes (mean ± std over seeds): " + "; ".join(parts) + ".")  # fmt: skip
+        st.caption(
+            f"{name}: {preset['claim']} Its runs here measured, as mean return of the last 100 "
+            f"episodes (mean ± std over seeds): " + "; ".join(parts) + "."
+        )
         if st.button(f"Measure {name} in both modes (30 seeds, about 20 s)", key=f"both-{name}"):
             st.session_state.setdefault("both-modes", {})[name] = both_modes(name)
         if stats := st.session_state.get("both-modes", {}).get(name):
-            st.caption(f"{name} over seeds 0–29, mean ± std over seeds of the last-100 mean return, textbook-"
-                       "corrected (random tie-breaking, V(goal) = 0, 10,000-step cap) and as printed (the "
-                       "appendix code: first-index argmax, no terminal masking, no cap): "
-                       + "; ".join(f"{t.label}: {t.mean:.1f} ± {t.std:.1f}" + (f" ({t.capped} episodes capped)" if t.capped else "")
-                                   for t in stats) + ".")  # fmt: skip
+            st.caption(
+                f"{name} over seeds 0–29, mean ± std over seeds of the last-100 mean return, textbook-"
+                "corrected (random tie-breaking, V(goal) = 0, 10,000-step cap) and as printed (the "
+                "appendix code: first-index argmax, no terminal masking, no cap): "
+                + "; ".join(
+                    f"{t.label}: {t.mean:.1f} ± {t.std:.1f}" + (f" ({t.capped} episodes capped)" if t.capped else "")
+                    for t in stats
+                )
+                + "."
+            )
 
 
 @st.cache_data(max_entries=len(PRESETS), show_spinner="Training 30 seeds of each agent in both modes…")
@@ -361,9 +439,13 @@ def picture_options(snaps: list[Snapshot], names: dict[str, str]) -> dict:
     kind = c[0].radio("Picture", tuple(kinds), format_func=kinds.get, key=keep("pic-kind", "v"))
     kind = kind if kind in kinds else "v"
     seed = c[1].selectbox("Q-table of", ("mean over seeds", "first seed"), key=keep("pic-seed", "mean over seeds"))
-    scale = c[2].radio("Colour scale", ("shared", "one per picture"), key=keep("pic-scale", "shared"),
-                       help="Shared: compare runs on one scale. One per picture: a run with a "
-                            "very different range does not wash the others out.")  # fmt: skip
+    scale = c[2].radio(
+        "Colour scale",
+        ("shared", "one per picture"),
+        key=keep("pic-scale", "shared"),
+        help="Shared: compare runs on one scale. One per picture: a run with a "
+        "very different range does not wash the others out.",
+    )
     numbers = c[3].toggle("Numbers in cells", key=keep("pic-numbers", True))
     path = c[3].toggle("Greedy path", key=keep("pic-path", False))
     return dict(ids=chosen, kind=kind, seed=seed, scale=scale, numbers=numbers, path=path)
@@ -384,17 +466,32 @@ def pictures() -> None:
     field = "q" if opts["kind"] == "q" else "v"
     shared = figures.shared_range(pics, field) if opts["scale"] == "shared" else None
     if any(s.config.uses_beta for s in snaps):
-        st.caption("Soft agents are drawn in reward units (Q/β, V = log Σ exp Q / β), so hard and soft "
-                   "agents share one colour scale; arrows are π(a|s) (greedy with ties split, or softmax).")  # fmt: skip
+        st.caption(
+            "Soft agents are drawn in reward units (Q/β, V = log Σ exp Q / β), so hard and soft "
+            "agents share one colour scale; arrows are π(a|s) (greedy with ties split, or softmax)."
+        )
     per_row = max(1, min(len(snaps), 1000 // max(picture_width(snaps[0]), 1)))
     for i in range(0, len(snaps), per_row):
         cols = st.columns(per_row)
         for col, s, pic in zip(cols, snaps[i : i + per_row], pics[i : i + per_row]):
             zr = shared or figures.shared_range([pic], field)
             name, color = names.get(s.run_id, s.label), palette.get(s.run_id)
-            key = (s.run_id, s.episodes_done, s.world_rev, s.hyper.beta, opts["kind"], opts["seed"],
-                   opts["numbers"], opts["path"], tuple(zr), name, color)  # fmt: skip
-            fig = shared_figures.figure(key, lambda: picture_figure(opts, s, pic, zr, name, color))
+            key = (
+                s.run_id,
+                s.episodes_done,
+                s.world_rev,
+                s.hyper.beta,
+                opts["kind"],
+                opts["seed"],
+                opts["numbers"],
+                opts["path"],
+                tuple(zr),
+                name,
+                color,
+            )
+            fig = shared_figures.figure(
+                key, lambda s=s, p=pic, z=zr, n=name, c=color: picture_figure(opts, s, p, z, n, c)
+            )
             col.plotly_chart(fig, key=f"pic-{opts['kind']}-{s.run_id}", width="content")
 
 
@@ -411,8 +508,9 @@ def agent_picture(s: Snapshot, seed: str) -> figures.AgentPicture:
 
 def picture_figure(opts: dict, s: Snapshot, pic: figures.AgentPicture, zrange, name: str, color: str | None):
     if opts["kind"] == "v":
-        return figures.value_figure(s.mdp, pic, title=name, zrange=zrange, numbers=opts["numbers"],
-                                    path=opts["path"], title_color=color)  # fmt: skip
+        return figures.value_figure(
+            s.mdp, pic, title=name, zrange=zrange, numbers=opts["numbers"], path=opts["path"], title_color=color
+        )
     if opts["kind"] == "q":
         return figures.q_figure(s.mdp, pic, title=name, zrange=zrange, title_color=color)
     return figures.visits_figure(s.mdp, pic, title=name)
@@ -428,8 +526,12 @@ def tweak_key(run_id: str, name: str) -> str:
 
 def current_values(live: LiveRun) -> dict:
     snap = live.snapshot()
-    return {"beta": snap.hyper.beta, "epsilon": round(snap.hyper.epsilon(snap.episodes_done), 6),
-            "alpha": snap.hyper.alpha, "speed": speed_value(live.throttle)}  # fmt: skip
+    return {
+        "beta": snap.hyper.beta,
+        "epsilon": round(snap.hyper.epsilon(snap.episodes_done), 6),
+        "alpha": snap.hyper.alpha,
+        "speed": speed_value(live.throttle),
+    }
 
 
 def speed_value(throttle: float | None) -> int | float | str:
@@ -456,6 +558,7 @@ def tweak(lives: list[LiveRun], names: dict[str, str]) -> None:
         if name not in edited:
             st.session_state[tweak_key(live.run_id, name)] = now[name]
     speeds = SPEEDS if now["speed"] in SPEEDS else tuple(sorted({*SPEEDS[:-1], now["speed"]})) + ("max",)
+
     def mark(name: str):
         def touch() -> None:
             edited.add(name)
@@ -464,15 +567,35 @@ def tweak(lives: list[LiveRun], names: dict[str, str]) -> None:
         return touch
 
     c1, c2, c3, c4 = st.columns(4)
-    c1.number_input("β", key=tweak_key(live.run_id, "beta"), format="%g", step=1.0, on_change=mark("beta"),
-                    disabled=not snap.config.uses_beta, help=f"Allowed: {RANGES['beta']}")  # fmt: skip
-    c2.number_input("ε (constant from now)", key=tweak_key(live.run_id, "epsilon"), format="%g", step=0.01,
-                    on_change=mark("epsilon"), help=f"Allowed: {RANGES['epsilon']}; ends the schedule")  # fmt: skip
-    c3.number_input("α", key=tweak_key(live.run_id, "alpha"), format="%g", step=0.05, on_change=mark("alpha"),
-                    help=f"Allowed: {RANGES['alpha']}")  # fmt: skip
+    c1.number_input(
+        "β",
+        key=tweak_key(live.run_id, "beta"),
+        format="%g",
+        step=1.0,
+        on_change=mark("beta"),
+        disabled=not snap.config.uses_beta,
+        help=f"Allowed: {RANGES['beta']}",
+    )
+    c2.number_input(
+        "ε (constant from now)",
+        key=tweak_key(live.run_id, "epsilon"),
+        format="%g",
+        step=0.01,
+        on_change=mark("epsilon"),
+        help=f"Allowed: {RANGES['epsilon']}; ends the schedule",
+    )
+    c3.number_input(
+        "α",
+        key=tweak_key(live.run_id, "alpha"),
+        format="%g",
+        step=0.05,
+        on_change=mark("alpha"),
+        help=f"Allowed: {RANGES['alpha']}",
+    )
     c4.select_slider("Speed (episodes/s)", speeds, key=tweak_key(live.run_id, "speed"), on_change=mark("speed"))
-    st.button("Apply to the running run", key="tweak-apply", on_click=apply_tweak, args=(live.run_id,),
-              disabled=not edited)  # fmt: skip
+    st.button(
+        "Apply to the running run", key="tweak-apply", on_click=apply_tweak, args=(live.run_id,), disabled=not edited
+    )
     if message := st.session_state.get("tweak-result"):
         (st.success if message[0] == "ok" else st.error)(plain(message[1]))
 
@@ -496,8 +619,11 @@ def apply_tweak(run_id: str) -> None:
         return
     edited.clear()
     said = ", ".join(f"{n} → {v:g}" if isinstance(v, float) else f"{n} → {v}" for n, v in values.items() if v != now[n])
-    st.session_state["tweak-result"] = ("ok", f"Applied {said or 'nothing (no value changed)'} from the next "
-                                              "chunk; the CSV records each change in its episode's row.")  # fmt: skip
+    st.session_state["tweak-result"] = (
+        "ok",
+        f"Applied {said or 'nothing (no value changed)'} from the next "
+        "chunk; the CSV records each change in its episode's row.",
+    )
 
 
 def pick(items: list, key: str, names: dict[str, str], where=st):
@@ -529,7 +655,9 @@ def edit_world(lives: list[LiveRun], names: dict[str, str]) -> None:
             return
         try:
             live.edit_cell(CellEdit(int(row * cols + col), kind, float(reward) if kind == "reward" else None))
-            st.success(f"Cell ({row:g}, {col:g}) becomes {kind} from the next chunk (world revision {snap.world_rev + 1}).")
+            st.success(
+                f"Cell ({row:g}, {col:g}) becomes {kind} from the next chunk (world revision {snap.world_rev + 1})."
+            )
         except (ValueError, EnvError) as exc:
             st.error(plain(exc))
 
@@ -554,10 +682,13 @@ def watch(snaps: list[Snapshot], names: dict[str, str]) -> None:
     episode = play(snap.mdp, pi, seed=int(episode_seed), max_steps=300)
     base = figures.value_figure(snap.mdp, pic, title="", numbers=False)
     end = "reached the goal" if episode.terminated else "was cut at 300 steps"
-    title = (f"{names[snap.run_id]}, Q of training seed {train_seed}, {kind} policy, episode seed "
-             f"{episode_seed:g}: return {episode.total_return:g} in {len(episode.actions)} steps, {end}")  # fmt: skip
-    st.plotly_chart(figures.episode_animation(snap.mdp, base, episode.states, title=title), key="watch-fig",
-                    width="content")  # fmt: skip
+    title = (
+        f"{names[snap.run_id]}, Q of training seed {train_seed}, {kind} policy, episode seed "
+        f"{episode_seed:g}: return {episode.total_return:g} in {len(episode.actions)} steps, {end}"
+    )
+    st.plotly_chart(
+        figures.episode_animation(snap.mdp, base, episode.states, title=title), key="watch-fig", width="content"
+    )
 
 
 def exact_check(snaps: list[Snapshot], names: dict[str, str]) -> None:
@@ -569,17 +700,24 @@ def exact_check(snaps: list[Snapshot], names: dict[str, str]) -> None:
     except ValueError as exc:
         st.error(plain(exc))
         return
-    learned = figures.agent_picture(snap.mdp, snap.q.mean(axis=0), snap.visits.sum(0), soft=snap.config.uses_beta, beta=snap.hyper.beta)
+    learned = figures.agent_picture(
+        snap.mdp, snap.q.mean(axis=0), snap.visits.sum(0), soft=snap.config.uses_beta, beta=snap.hyper.beta
+    )
     exact = figures.agent_picture(snap.mdp, sol.q, snap.visits.sum(0), soft=method == "soft", beta=snap.hyper.beta)
     gap = np.nanmax(np.abs(learned.v - exact.v))
     ev_learned, ev_exact = evaluate(snap.mdp, learned.pi), evaluate(snap.mdp, exact.pi)
     setting = f"β = {snap.hyper.beta:g}, γ = {snap.hyper.gamma:g}" if method == "soft" else f"γ = {snap.hyper.gamma:g}"
-    st.caption(f"Exact {method} solution ({setting}): expected return "
-               f"{fmt(ev_exact.expected_return)} in {fmt(ev_exact.expected_length)} steps; the learned policy "
-               f"(mean Q over seeds): {fmt(ev_learned.expected_return)} in {fmt(ev_learned.expected_length)} steps. "
-               f"Largest |V_learned − V_exact| = {gap:.2f} (reward units).")  # fmt: skip
+    st.caption(
+        f"Exact {method} solution ({setting}): expected return "
+        f"{fmt(ev_exact.expected_return)} in {fmt(ev_exact.expected_length)} steps; the learned policy "
+        f"(mean Q over seeds): {fmt(ev_learned.expected_return)} in {fmt(ev_learned.expected_length)} steps. "
+        f"Largest |V_learned − V_exact| = {gap:.2f} (reward units)."
+    )
     zr = figures.shared_range([learned, exact], "v")
-    for pic, title, key in ((learned, "learned (mean Q over seeds)", "exact-learned"), (exact, f"exact ({method})", "exact-exact")):
+    for pic, title, key in (
+        (learned, "learned (mean Q over seeds)", "exact-learned"),
+        (exact, f"exact ({method})", "exact-exact"),
+    ):
         st.plotly_chart(figures.value_figure(snap.mdp, pic, title=title, zrange=zr), key=key, width="content")
 
 
@@ -590,13 +728,33 @@ def export(lives: list[LiveRun], names: dict[str, str]) -> None:
     ids = widgets.pick_runs(st, "Runs", list(by_id), names, "export-runs")
     chosen = [by_id[i] for i in ids]
     c1, c2, c3 = st.columns(3)
-    c1.download_button("Download episodes CSV", data=lambda: episodes_csv(chosen), file_name="episodes.csv",
-                       mime="text/csv", key="dl-episodes", disabled=not chosen, on_click="ignore")  # fmt: skip
-    c2.download_button("Download Q-table CSV", data=lambda: q_csv(chosen), file_name="qtable.csv",
-                       mime="text/csv", key="dl-q", disabled=not chosen, on_click="ignore")  # fmt: skip
-    c3.download_button("Download episodes Parquet", file_name="episodes.parquet", mime="application/vnd.apache.parquet",
-                       data=lambda: parquet_bytes(EPISODE_COLUMNS, (r.snapshot().episode_table() for r in chosen)),
-                       key="dl-episodes-parquet", disabled=not chosen, on_click="ignore")  # fmt: skip
+    c1.download_button(
+        "Download episodes CSV",
+        data=lambda: episodes_csv(chosen),
+        file_name="episodes.csv",
+        mime="text/csv",
+        key="dl-episodes",
+        disabled=not chosen,
+        on_click="ignore",
+    )
+    c2.download_button(
+        "Download Q-table CSV",
+        data=lambda: q_csv(chosen),
+        file_name="qtable.csv",
+        mime="text/csv",
+        key="dl-q",
+        disabled=not chosen,
+        on_click="ignore",
+    )
+    c3.download_button(
+        "Download episodes Parquet",
+        file_name="episodes.parquet",
+        mime="application/vnd.apache.parquet",
+        data=lambda: parquet_bytes(EPISODE_COLUMNS, (r.snapshot().episode_table() for r in chosen)),
+        key="dl-episodes-parquet",
+        disabled=not chosen,
+        on_click="ignore",
+    )
 
 
 def episodes_csv(lives: list[LiveRun]) -> str:
@@ -611,8 +769,10 @@ def q_csv(lives: list[LiveRun]) -> str:
 # ----------------------------------------------------------------------------------- the page
 menu.page("app.py")
 st.title("Standard vs soft Q-learning, trained live")
-st.caption("Soft (maximum-entropy) Q-learning is inference in a graphical model where "
-           "p(optimal | s, a) ∝ exp(β·r): β, the reward scale, is an inverse temperature.")  # fmt: skip
+st.caption(
+    "Soft (maximum-entropy) Q-learning is inference in a graphical model where "
+    "p(optimal | s, a) ∝ exp(β·r): β, the reward scale, is an inverse temperature."
+)
 with guard.section("The form"):
     new_runs_form()
 if "error" in st.session_state:
@@ -633,13 +793,21 @@ if lives:
         st.session_state["pic-opts"] = picture_options(snaps, names)
         st.fragment(run_every=refresh_every(active, base=3.0))(pictures)()
     c1, c2 = st.columns([5, 1])
-    c2.button("Remove all", key="remove-all", on_click=remove, args=([r.run_id for r in lives],),
-              icon=":material/delete_sweep:", help="Remove every run from this page (and stop the ones it started)")  # fmt: skip
+    c2.button(
+        "Remove all",
+        key="remove-all",
+        on_click=remove,
+        args=([r.run_id for r in lives],),
+        icon=":material/delete_sweep:",
+        help="Remove every run from this page (and stop the ones it started)",
+    )
     mine = [r for r in lives if state.controls(r.run_id)]
-    sections = [("tweak", "Tweak a running run (β, ε, α, speed)", lambda: tweak(mine, names)),
-                ("edit", "Edit the world while it learns", lambda: edit_world(mine, names)),
-                ("watch", "Watch the agent", lambda: watch(snaps, names)),
-                ("exact", "Check against the exact solution", lambda: exact_check(snaps, names))]  # fmt: skip
+    sections = [
+        ("tweak", "Tweak a running run (β, ε, α, speed)", lambda: tweak(mine, names)),
+        ("edit", "Edit the world while it learns", lambda: edit_world(mine, names)),
+        ("watch", "Watch the agent", lambda: watch(snaps, names)),
+        ("exact", "Check against the exact solution", lambda: exact_check(snaps, names)),
+    ]
     for key, title, draw in sections:  # lazy: a closed section costs the page nothing
         section = st.expander(title, key=f"open-{key}", on_change="rerun")
         with section, guard.section(title):

@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 
 from playwright.sync_api import Browser, BrowserContext, Page  # noqa: E402
 
-from tests.browser.conftest import Server  # noqa: E402
+from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, Server  # noqa: E402, F401  (re-exported to the load test and soak)
 
 
 class AppServer(Server):
@@ -41,10 +41,26 @@ class AppServer(Server):
             return self
         env = {**os.environ, "RLINF_DB": str(self.db), **self.extra_env}
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "streamlit", "run", str(self.app), "--server.headless", "true",
-             "--server.address", "127.0.0.1", "--server.port", str(self.port), "--browser.gatherUsageStats", "false"],
-            cwd=self.app.parent, env=env, stdout=self.log.open("ab"), stderr=subprocess.STDOUT,
-        )  # fmt: skip
+            [
+                sys.executable,
+                "-m",
+                "streamlit",
+                "run",
+                str(self.app),
+                "--server.headless",
+                "true",
+                "--server.address",
+                "127.0.0.1",
+                "--server.port",
+                str(self.port),
+                "--browser.gatherUsageStats",
+                "false",
+            ],
+            cwd=self.app.parent,
+            env=env,
+            stdout=self.log.open("ab"),
+            stderr=subprocess.STDOUT,
+        )
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             try:
@@ -54,6 +70,7 @@ class AppServer(Server):
             except OSError:
                 time.sleep(0.2)
         raise TimeoutError(f"streamlit did not become healthy: {self.log.read_text()[-2000:]}")
+
 
 RECORDER_JS = r"""
 (() => {
@@ -71,7 +88,8 @@ RECORDER_JS = r"""
     if (s !== R.counter) { R.counter = s; merge(R.counters, s); }
     // the return chart's last plotted episode, per trace: changes when the chart shows new data
     const el = document.querySelector('.st-key-curve-return .js-plotly-plot');
-    const pts = el && el._fullData ? el._fullData.map(t => (t.x && t.x.length) ? t.x[t.x.length - 1] : '').join(',') : '';
+    const pts = el && el._fullData
+      ? el._fullData.map(t => (t.x && t.x.length) ? t.x[t.x.length - 1] : '').join(',') : '';
     if (pts && pts !== R.points) { R.points = pts; merge(R.chart, pts); }
     const bad = document.querySelectorAll(
       '[data-testid="stException"], [data-testid="stAlertContentError"], [data-testid="stConnectionStatus"]');
@@ -81,7 +99,9 @@ RECORDER_JS = r"""
     }
     for (const e of document.querySelectorAll('[data-testid="stAlertContentWarning"]')) {
       const text = e.textContent;
-      if (/not saved|not being saved/.test(text) && !R.seen[text]) { R.seen[text] = 1; R.errors.push([now(), 'warning: ' + text.slice(0, 300)]); }
+      if (/not saved|not being saved/.test(text) && !R.seen[text]) {
+        R.seen[text] = 1; R.errors.push([now(), 'warning: ' + text.slice(0, 300)]);
+      }
     }
   }
   const start = () => new MutationObserver(scan).observe(document.documentElement,
@@ -250,8 +270,9 @@ class Session:
     """Episodes each run's line showed once it was stopped."""
 
     @classmethod
-    def open(cls, browser: Browser, url: str, run_ids: list[str] = (), keys: list[str] = (),
-             timeout_ms: int = 60_000) -> Session:
+    def open(
+        cls, browser: Browser, url: str, run_ids: list[str] = (), keys: list[str] = (), timeout_ms: int = 60_000
+    ) -> Session:
         """A new tab on the Train page; with ``run_ids`` (and their capability ``keys``), the URL a
         reload or a bookmark would use."""
         context = browser.new_context(viewport={"width": 1400, "height": 1800})
@@ -273,9 +294,10 @@ class Session:
                 box.fill(str(value))
                 box.press("Enter")
                 pg.wait_for_function(
-                    "([l, v]) => [...document.querySelectorAll('input')].some(i => i.getAttribute('aria-label') === l && i.value === v)",
+                    "([l, v]) => [...document.querySelectorAll('input')]"
+                    ".some(i => i.getAttribute('aria-label') === l && i.value === v)",
                     arg=[label, str(value)],
-                )  # fmt: skip
+                )
         pg.get_by_role("slider").first.press("ArrowLeft" if throttled else "End")  # the form's speed
         pg.get_by_text(f"Speed {'20' if throttled else 'max'} episodes/s").wait_for()
 
@@ -325,6 +347,7 @@ class Session:
 
     def stop_runs(self, timeout: float = 60) -> bool:
         """Press Stop on every running run; True when none is running or paused any more."""
+
         def settled() -> bool:
             return not any(st in ("running", "paused") for st, _, _ in self.counters())
 
@@ -344,7 +367,9 @@ class Session:
         return until()
 
     def record(self) -> dict:
-        return self.page.evaluate("() => window.__rl ? {counters: __rl.counters, chart: __rl.chart, errors: __rl.errors} : null")
+        return self.page.evaluate(
+            "() => window.__rl ? {counters: __rl.counters, chart: __rl.chart, errors: __rl.errors} : null"
+        )
 
     def close(self) -> None:
         self.context.close()
@@ -375,7 +400,9 @@ def check_store(db: Path, run_ids: list[str], shown: dict[str, int] | None = Non
                 problems.append(f"{run_id}: final status {rec.status} {rec.error or ''}".strip())
             rows = len(store.episodes([run_id])["seed"])
             if rows != rec.config["seeds"] * rec.episodes_done:
-                problems.append(f"{run_id}: {rows} rows stored for {rec.config['seeds']} seeds x {rec.episodes_done} episodes")
+                problems.append(
+                    f"{run_id}: {rows} rows stored for {rec.config['seeds']} seeds x {rec.episodes_done} episodes"
+                )
             if shown and run_id in shown and shown[run_id] != rec.episodes_done:
                 problems.append(f"{run_id}: page shows {shown[run_id]} episodes, store has {rec.episodes_done}")
     return statuses, problems

@@ -191,8 +191,17 @@ class ProtoSession:
             self.errors.append(f"error: {el.alert.body}"[:300])
         elif kind == "heading":
             self.titles.add(el.heading.body)
-        elif kind in ("button", "number_input", "radio", "slider", "text_input", "multiselect", "selectbox",
-                      "checkbox", "button_group"):  # fmt: skip
+        elif kind in (
+            "button",
+            "number_input",
+            "radio",
+            "slider",
+            "text_input",
+            "multiselect",
+            "selectbox",
+            "checkbox",
+            "button_group",
+        ):
             widget = getattr(el, kind)
             if "-" in widget.id and widget.id.startswith("$$ID-"):
                 self.widgets[widget.id.split("-", 2)[2]] = widget.id

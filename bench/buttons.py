@@ -70,8 +70,11 @@ def main() -> int:
     args = parse()
     tmp = Path(tempfile.mkdtemp(prefix="rlinf-buttons-"))
     env = {"RLINF_MAX_RUNS": "8", "RLINF_MAX_RUNS_PER_SESSION": "4"}
-    print(f"buttons {datetime.now():%Y-%m-%d %H:%M}: 4 runs x {args.seeds} seeds x {args.episodes} episodes at "
-          f"speed max, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start", flush=True)  # fmt: skip
+    print(
+        f"buttons {datetime.now():%Y-%m-%d %H:%M}: 4 runs x {args.seeds} seeds x {args.episodes} episodes at "
+        f"speed max, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start",
+        flush=True,
+    )
     server = AppServer(tmp / "runs.sqlite", env=env).start()
     times: dict[str, list[float]] = {}
     try:

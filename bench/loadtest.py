@@ -58,7 +58,7 @@ from _harness import (
     pct,
     server_log_errors,
     tree_cpu_seconds,
-)  # fmt: skip
+)
 from _wsclient import ProtoSession
 from playwright.sync_api import Error as PlaywrightError
 from playwright.sync_api import sync_playwright
@@ -75,8 +75,12 @@ def parse() -> argparse.Namespace:
     ap.add_argument("--seeds", type=int, default=3, help="seeds per run")
     ap.add_argument("--episodes", type=int, default=100_000, help="episodes per run (throttled at 20/s)")
     ap.add_argument("--settle", type=float, default=5, help="seconds after the last Start before measuring")
-    ap.add_argument("--clients", choices=("browser", "ws"), default="browser",
-                    help="browser: Playwright pages (the default); ws: protocol clients that draw nothing")
+    ap.add_argument(
+        "--clients",
+        choices=("browser", "ws"),
+        default="browser",
+        help="browser: Playwright pages (the default); ws: protocol clients that draw nothing",
+    )
     ap.add_argument("--app", type=Path, default=ROOT / "app.py", help="the app to serve (default: this repo's)")
     args = ap.parse_args()
     if not 1 <= args.sessions <= 50 or not 5 <= args.duration <= 1800:
@@ -110,8 +114,11 @@ class BrowserClients:
             self.seats.append(s)
         for s in self.seats:  # ... then a classroom presses Start at about the same time
             s.press_start()
-        return [f"session {i}: Start made {len(new)} runs, not 2"
-                for i, s in enumerate(self.seats) if len(new := s.wait_started()) != 2]  # fmt: skip
+        return [
+            f"session {i}: Start made {len(new)} runs, not 2"
+            for i, s in enumerate(self.seats)
+            if len(new := s.wait_started()) != 2
+        ]
 
     def finish(self) -> tuple[list[dict], int]:
         """The pages' records and how many runs they show training; then every tab closes."""
@@ -157,12 +164,17 @@ class ProtoClients:
         self._call(_all(c.press("start") for c in self.clients))
         started = self._call(_all(c.wait_runs(2) for c in self.clients), 180)
         self.seats = [Seat(ids, c.keys()) for c, ids in zip(self.clients, started)]
-        return [f"session {i}: Start made {len(s.run_ids)} runs, not 2"
-                for i, s in enumerate(self.seats) if len(s.run_ids) != 2]  # fmt: skip
+        return [
+            f"session {i}: Start made {len(s.run_ids)} runs, not 2"
+            for i, s in enumerate(self.seats)
+            if len(s.run_ids) != 2
+        ]
 
     def finish(self) -> tuple[list[dict], int]:
-        records = [{"counters": [[t, ""] for t in c.changes], "chart": [], "errors": [[0, e] for e in c.errors]}
-                   for c in self.clients]  # fmt: skip
+        records = [
+            {"counters": [[t, ""] for t in c.changes], "chart": [], "errors": [[0, e] for e in c.errors]}
+            for c in self.clients
+        ]
         training = sum(st == "running" for c in self.clients for st, _, _ in c.counters())
         self._call(_all(c.close() for c in self.clients))
         self.loop.call_soon_threadsafe(self.loop.stop)
@@ -195,12 +207,22 @@ def verify(browser, url: str, s: Session) -> list[str]:
 
 
 def row(name: str, values: list[float], unit: str = "s", scale: float = 1.0) -> None:
-    print(f"  {name:<34} {len(values):>6}  {pct(values, 50) * scale:>8.3f}  {pct(values, 95) * scale:>8.3f}  "
-          f"{max(values, default=float('nan')) * scale:>8.3f}  {unit}", flush=True)  # fmt: skip
+    print(
+        f"  {name:<34} {len(values):>6}  {pct(values, 50) * scale:>8.3f}  {pct(values, 95) * scale:>8.3f}  "
+        f"{max(values, default=float('nan')) * scale:>8.3f}  {unit}",
+        flush=True,
+    )
 
 
-def report_window(records: list[dict], t_from: float, t_to: float, health: HealthPoller, procs: ProcSampler,
-                  cold_threads: int, cpu: tuple[float, float, float]) -> float:  # fmt: skip
+def report_window(
+    records: list[dict],
+    t_from: float,
+    t_to: float,
+    health: HealthPoller,
+    procs: ProcSampler,
+    cold_threads: int,
+    cpu: tuple[float, float, float],
+) -> float:
     """Print what the clients saw in the window; returns the p95 refresh latency."""
     counter_gaps = [g for r in records for g in change_gaps(r["counters"], t_from, t_to)]
     chart_gaps = [g for r in records for g in change_gaps(r["chart"], t_from, t_to)]
@@ -214,8 +236,11 @@ def report_window(records: list[dict], t_from: float, t_to: float, health: Healt
     print(f"  {'server RSS (MB): start/end/max':<34} {rss[0]:.0f} / {rss[-1]:.0f} / {max(rss):.0f}")
     print(f"  {'server threads: cold/end/max':<34} {cold_threads} / {thr[-1]} / {max(thr)}")
     server, clients, machine = cpu
-    print(f"  {'CPU in the window (100% = 1 core)':<34} server {server * 100:.0f}%, clients {clients * 100:.0f}%, "
-          f"whole machine {machine * os.cpu_count() * 100:.0f}% of {os.cpu_count() * 100}%", flush=True)  # fmt: skip
+    print(
+        f"  {'CPU in the window (100% = 1 core)':<34} server {server * 100:.0f}%, clients {clients * 100:.0f}%, "
+        f"whole machine {machine * os.cpu_count() * 100:.0f}% of {os.cpu_count() * 100}%",
+        flush=True,
+    )
     return pct(counter_gaps, 95) if counter_gaps else float("inf")
 
 
@@ -225,9 +250,12 @@ def main() -> int:
     tmp = Path(tempfile.mkdtemp(prefix="rlinf-load-"))
     db = tmp / "runs.sqlite"
     env = {"RLINF_MAX_RUNS": str(2 * n + 2), "RLINF_MAX_RUNS_PER_SESSION": "2", "RLINF_IDLE_TIMEOUT": "600"}
-    print(f"load test {datetime.now():%Y-%m-%d %H:%M}: {n} sessions x 2 runs x {args.seeds} seeds, "
-          f"throttled 20 episodes/s, {args.duration:g} s window, {os.cpu_count()} cores, "
-          f"load average {os.getloadavg()[0]:.2f} at start", flush=True)  # fmt: skip
+    print(
+        f"load test {datetime.now():%Y-%m-%d %H:%M}: {n} sessions x 2 runs x {args.seeds} seeds, "
+        f"throttled 20 episodes/s, {args.duration:g} s window, {os.cpu_count()} cores, "
+        f"load average {os.getloadavg()[0]:.2f} at start",
+        flush=True,
+    )
     server = AppServer(db, env=env, app=args.app).start()
     watchdog(args.duration + 180 + 30 * n, server)
     pid = server.proc.pid
@@ -244,16 +272,20 @@ def main() -> int:
             t_setup = time.monotonic()
             clients = BrowserClients(browser, server.url) if args.clients == "browser" else ProtoClients(server.url)
             errors += clients.start(n, args.seeds, args.episodes)
-            print(f"  {n} sessions ({clients.label}) started their runs in {time.monotonic() - t_setup:.1f} s",
-                  flush=True)  # fmt: skip
+            print(
+                f"  {n} sessions ({clients.label}) started their runs in {time.monotonic() - t_setup:.1f} s", flush=True
+            )
             time.sleep(args.settle)
             t_from, w0, cpu0, busy0 = time.time() * 1000, time.monotonic(), cpu_seconds(pid), machine_busy()
             clients0 = tree_cpu_seconds(os.getpid(), exclude=pid)
             while (left := w0 + args.duration - time.monotonic()) > 0:
                 time.sleep(min(10.0, left))
                 _, rss, thr = procs.samples[-1]
-                print(f"  t={time.monotonic() - w0:5.1f}s  RSS {rss:6.1f} MB  threads {thr}  "
-                      f"health p95 {pct(health.latencies, 95) * 1e3:.0f} ms", flush=True)  # fmt: skip
+                print(
+                    f"  t={time.monotonic() - w0:5.1f}s  RSS {rss:6.1f} MB  threads {thr}  "
+                    f"health p95 {pct(health.latencies, 95) * 1e3:.0f} ms",
+                    flush=True,
+                )
             t_to, window = time.time() * 1000, time.monotonic() - w0
             cpu_server = (cpu_seconds(pid) - cpu0) / window
             cpu_clients = (tree_cpu_seconds(os.getpid(), exclude=pid) - clients0) / window
@@ -261,8 +293,10 @@ def main() -> int:
             machine = (busy1[0] - busy0[0]) / max(1, busy1[1] - busy0[1])
             records, training = clients.finish()  # the window is over: every tab closes, the runs keep training
             sessions = clients.seats
-            print(f"\n== load test: {n} sessions, {2 * n} runs ({training} training at the end of the "
-                  f"{window:.0f} s window); {clients.label} and the server on {os.cpu_count()} cores ==")  # fmt: skip
+            print(
+                f"\n== load test: {n} sessions, {2 * n} runs ({training} training at the end of the "
+                f"{window:.0f} s window); {clients.label} and the server on {os.cpu_count()} cores =="
+            )
             p95 = report_window(records, t_from, t_to, health, procs, cold_threads, (cpu_server, cpu_clients, machine))
             # then, one tab at a time, reopen each session's URL, stop its runs, and check the store
             for i, s in enumerate(sessions):
@@ -294,10 +328,12 @@ def main() -> int:
         shutil.rmtree(tmp, ignore_errors=True)
     else:
         print(f"  server log and run store kept in {tmp}")
-    print(f"{'PASS' if ok else 'FAIL'}: N={n} ({args.clients} clients), "
-          f"p95 refresh {p95:.2f} s (target <= {target:g} s), "
-          f"health p95 {health95:.2f} s (target <= {health_target:g} s), "
-          f"{n_errors} errors, {len(lost)} lost runs (targets 0)")  # fmt: skip
+    print(
+        f"{'PASS' if ok else 'FAIL'}: N={n} ({args.clients} clients), "
+        f"p95 refresh {p95:.2f} s (target <= {target:g} s), "
+        f"health p95 {health95:.2f} s (target <= {health_target:g} s), "
+        f"{n_errors} errors, {len(lost)} lost runs (targets 0)"
+    )
     return 0 if ok else 1
 
 

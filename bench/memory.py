@@ -90,8 +90,8 @@ def child(what: str, db: str, work: str, seeds: int, episodes: int) -> None:
 
 def prepare(db: Path, work: Path, seeds: int, episodes: int) -> None:
     """The big run, the capped run, its CSV and the crafted one-line file."""
-    from rlinf.store import library
     from rlinf.core.config import TrainConfig
+    from rlinf.store import library
     from rlinf.store.export import EPISODE_COLUMNS
     from rlinf.store.runstore import RunStore
     from ui.state import DOWNLOAD_MAX_ROWS
@@ -121,13 +121,29 @@ def main() -> None:
         db = work / "runs.sqlite"
         t0 = time.perf_counter()
         prepare(db, work, args.seeds, args.episodes)
-        print(f"store with a {args.seeds * args.episodes:,}-row run built in {time.perf_counter() - t0:.0f} s "
-              f"({db.stat().st_size / 2**20:.0f} MiB)")  # fmt: skip
+        print(
+            f"store with a {args.seeds * args.episodes:,}-row run built in {time.perf_counter() - t0:.0f} s "
+            f"({db.stat().st_size / 2**20:.0f} MiB)"
+        )
         print(f"{'operation':<10} {'added peak RSS':>15} {'seconds':>8}  note")
         for what in ("export", "overlay", "download", "import", "crafted", "train"):
-            proc = subprocess.run([sys.executable, __file__, "--seeds", str(args.seeds), "--episodes",
-                                   str(args.episodes), "--child", what, str(db), str(work)],
-                                  capture_output=True, text=True, check=False)  # fmt: skip
+            proc = subprocess.run(
+                [
+                    sys.executable,
+                    __file__,
+                    "--seeds",
+                    str(args.seeds),
+                    "--episodes",
+                    str(args.episodes),
+                    "--child",
+                    what,
+                    str(db),
+                    str(work),
+                ],
+                capture_output=True,
+                text=True,
+                check=False,
+            )
             if proc.returncode != 0:
                 print(f"{what:<10} failed: {proc.stderr.strip().splitlines()[-1:]}")
                 continue

@@ -3,7 +3,8 @@
     .venv/bin/python bench/refresh.py
 
 (a) the fragment's own work, timed directly: snapshot every run, build the three learning
-    curves and the grid pictures of three runs (V + arrows + greedy path, the default kind), and serialise every figure to JSON as st.plotly_chart
+    curves and the grid pictures of three runs (V + arrows + greedy path, the default kind), and
+    serialise every figure to JSON as st.plotly_chart
     does; (b) a whole-page AppTest run of the Train page for context (it also builds the
     expanders below the live fragment, which a polling tick does not re-run).
 """
@@ -21,9 +22,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault("RLINF_DB", str(Path(tempfile.mkdtemp()) / "bench.sqlite"))
 
-from rlinf.viz import figures  # noqa: E402
 from rlinf.core.config import TrainConfig  # noqa: E402
 from rlinf.live import RunManager  # noqa: E402
+from rlinf.viz import figures  # noqa: E402
 
 CONFIGS = [
     TrainConfig(algo="q", seeds=10),
@@ -38,8 +39,10 @@ def fragment_work(lives) -> float:
     snaps = [r.snapshot() for r in lives]
     sources = [(s.label, s.history) for s in snaps]
     figs = [figures.curves_figure(sources, figures.CurveOptions(metric=m)) for m in ("return", "length", "entropy")]
-    pics = [figures.agent_picture(s.mdp, s.q.mean(0), s.visits.sum(0), soft=s.config.uses_beta, beta=s.hyper.beta)
-            for s in snaps[:3]]  # fmt: skip
+    pics = [
+        figures.agent_picture(s.mdp, s.q.mean(0), s.visits.sum(0), soft=s.config.uses_beta, beta=s.hyper.beta)
+        for s in snaps[:3]
+    ]
     vr, qr = figures.shared_range(pics, "v"), figures.shared_range(pics, "q")
     figs += [figures.value_figure(s.mdp, p, title=s.label, zrange=vr) for s, p in zip(snaps[:3], pics)]
     del qr  # the page draws one picture kind at a time; V + arrows + path is the costliest
@@ -56,8 +59,10 @@ def main() -> None:
     assert all(r.snapshot().episodes_done == 1000 for r in lives)
     fragment_work(lives)
     times = [fragment_work(lives) for _ in range(10)]
-    print(f"refresh (fragment work), 4 runs x 10 seeds x 1000 episodes: median {statistics.median(times) * 1e3:.0f} ms, "
-          f"max {max(times) * 1e3:.0f} ms  (target < 200 ms)")  # fmt: skip
+    print(
+        f"refresh (fragment work), 4 runs x 10 seeds x 1000 episodes: median {statistics.median(times) * 1e3:.0f} ms, "
+        f"max {max(times) * 1e3:.0f} ms  (target < 200 ms)"
+    )
 
     from streamlit.testing.v1 import AppTest
 

@@ -38,12 +38,21 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _harness import (  # noqa: E402
-    CHROMIUM, CHROMIUM_ARGS, HealthPoller, ProcSampler, Server, Session, check_store, pct,
-    server_log_errors, thread_names, threads,
-)  # fmt: skip
-from playwright.sync_api import Error as PlaywrightError  # noqa: E402
-from playwright.sync_api import sync_playwright  # noqa: E402
+from _harness import (
+    CHROMIUM,
+    CHROMIUM_ARGS,
+    HealthPoller,
+    ProcSampler,
+    Server,
+    Session,
+    check_store,
+    pct,
+    server_log_errors,
+    thread_names,
+    threads,
+)
+from playwright.sync_api import Error as PlaywrightError
+from playwright.sync_api import sync_playwright
 
 GROWTH_TARGET_MB = 100.0
 GRACE_S = 15.0
@@ -151,9 +160,12 @@ def main() -> int:
     db = tmp / "runs.sqlite"
     # closed tabs leave runs training until the idle timeout: room for them beside the open tabs' runs
     env = {"RLINF_MAX_RUNS": str(4 * args.sessions + 2), "RLINF_IDLE_TIMEOUT": f"{args.idle_timeout:g}"}
-    print(f"soak {datetime.now():%Y-%m-%d %H:%M}: {args.minutes:g} min, {args.sessions} sessions x 2 runs x "
-          f"{args.seeds} seeds x {args.episodes} episodes (throttled 20/s), idle timeout {args.idle_timeout:g} s, "
-          f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start", flush=True)  # fmt: skip
+    print(
+        f"soak {datetime.now():%Y-%m-%d %H:%M}: {args.minutes:g} min, {args.sessions} sessions x 2 runs x "
+        f"{args.seeds} seeds x {args.episodes} episodes (throttled 20/s), idle timeout {args.idle_timeout:g} s, "
+        f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start",
+        flush=True,
+    )
     server = Server(db, env=env).start()
     watchdog(args.minutes * 60 + args.idle_timeout + 420, server)
     pid = server.proc.pid
@@ -198,8 +210,11 @@ def main() -> int:
                         slot.start()
                 if time.monotonic() >= next_print:
                     _, rss, thr = procs.samples[-1]
-                    print(f"  t={(time.monotonic() - t0) / 60:4.1f} min  RSS {rss:6.1f} MB  threads {thr:3d}  "
-                          f"runs started {sum(len(s.run_ids) for s in slots)}", flush=True)  # fmt: skip
+                    print(
+                        f"  t={(time.monotonic() - t0) / 60:4.1f} min  RSS {rss:6.1f} MB  threads {thr:3d}  "
+                        f"runs started {sum(len(s.run_ids) for s in slots)}",
+                        flush=True,
+                    )
                     next_print += 60
                 time.sleep(2)
             t_soak_end = time.monotonic()
@@ -248,9 +263,11 @@ def main() -> int:
     left = [r for s in slots for r in s.abandoned]
     idle_stopped = sum(_status(db, r) == "stopped" for r in left)
     print()
-    print(f"== soak: {args.minutes:g} min, {args.sessions} sessions, {len(run_ids)} runs started; closed tabs "
-          f"left {len(left)} runs training: {idle_stopped} stopped by the idle timeout, "
-          f"{len(left) - idle_stopped} finished first ==")  # fmt: skip
+    print(
+        f"== soak: {args.minutes:g} min, {args.sessions} sessions, {len(run_ids)} runs started; closed tabs "
+        f"left {len(left)} runs training: {idle_stopped} stopped by the idle timeout, "
+        f"{len(left) - idle_stopped} finished first =="
+    )
     step = max(1, round(30 / args.sample_every))
     print("  RSS over time (MB): " + "  ".join(f"{t / 60:.1f}m {rss:.0f}" for t, rss, _ in samples[::step]))
     print(f"  {'RSS at warm-up end (' + f'{args.warmup:g} min)':<36} {at_warm:.1f} MB")
@@ -262,9 +279,11 @@ def main() -> int:
     if final_names is not None:
         print(f"  {'py-spy census warm -> final':<36}{census(warm_names)}  ->{census(final_names)}")
     workers_left = None if final_names is None else sum(n.startswith("rlinf-run-") for n in final_names)
-    print(f"  {'/_stcore/health latency p50/p95/max':<36} {pct(health.latencies, 50) * 1e3:.0f} / "
-          f"{pct(health.latencies, 95) * 1e3:.0f} / {max(health.latencies, default=0) * 1e3:.0f} ms, "
-          f"{len(health.failures)} failures")  # fmt: skip
+    print(
+        f"  {'/_stcore/health latency p50/p95/max':<36} {pct(health.latencies, 50) * 1e3:.0f} / "
+        f"{pct(health.latencies, 95) * 1e3:.0f} / {max(health.latencies, default=0) * 1e3:.0f} ms, "
+        f"{len(health.failures)} failures"
+    )
     print(f"  {'page errors / server log errors':<36} {len(errors)} / {len(log_errors)}")
     print(f"  {'runs: final status in the store':<36} {statuses}")
     print(f"  {'store problems / lost runs':<36} {len(store_problems) - len(lost)} / {len(lost)}")
@@ -279,10 +298,12 @@ def main() -> int:
         shutil.rmtree(tmp, ignore_errors=True)
     else:
         print(f"  server log and run store kept in {tmp}")
-    print(f"{'PASS' if ok else 'FAIL'}: RSS growth {growth:+.1f} MB after warm-up (target < {GROWTH_TARGET_MB:g} MB), "
-          f"threads {final} after idle stop vs warm baseline {warm} (cold {cold})"
-          f"{'' if workers_left is None else f', {workers_left} rlinf-run-* threads left'}, {n_errors} errors, "
-          f"{len(lost)} lost runs")  # fmt: skip
+    print(
+        f"{'PASS' if ok else 'FAIL'}: RSS growth {growth:+.1f} MB after warm-up (target < {GROWTH_TARGET_MB:g} MB), "
+        f"threads {final} after idle stop vs warm baseline {warm} (cold {cold})"
+        f"{'' if workers_left is None else f', {workers_left} rlinf-run-* threads left'}, {n_errors} errors, "
+        f"{len(lost)} lost runs"
+    )
     return 0 if ok else 1
 
 

@@ -24,7 +24,6 @@ from playwright.sync_api import sync_playwright  # noqa: E402
 
 from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, Server  # noqa: E402
 
-
 POINTS_JS = """() => { const el = document.querySelector('.js-plotly-plot');
     if (!el || !el._fullData) return 0;
     return Math.max(0, ...el._fullData.map(t => (t.x || []).length)); }"""
@@ -64,9 +63,11 @@ def main() -> None:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         for label in ("cold numba cache", "warm numba cache"):
             up, ready, drawn, moving = measure(browser, cache)
-            print(f"{label}: server healthy after {up:.2f} s; page interactive {ready:.2f} s later "
-                  f"(target < 3 s); after Start the curve is drawn in {drawn:.2f} s and moving in "
-                  f"{moving:.2f} s (target < 3 s)")  # fmt: skip
+            print(
+                f"{label}: server healthy after {up:.2f} s; page interactive {ready:.2f} s later "
+                f"(target < 3 s); after Start the curve is drawn in {drawn:.2f} s and moving in "
+                f"{moving:.2f} s (target < 3 s)"
+            )
         browser.close()
 
 

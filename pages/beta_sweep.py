@@ -7,12 +7,12 @@ from dataclasses import astuple, dataclass
 import streamlit as st
 
 from rlinf.core import stats
-from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, MAX_STEP_CAP, RANGES, ConfigError, TrainConfig
+from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, MAX_STEP_CAP, RANGES, ConfigError, TrainConfig, parse_betas
 from rlinf.core.mdp import EnvError
 from rlinf.core.numbers import fmt
 from rlinf.live import CapacityError
 from rlinf.store.export import to_csv_text
-from rlinf.study.sweep import DEFAULT_BETAS, SWEEP_COLUMNS, SweepResult, beta_sweep, parse_betas
+from rlinf.study.sweep import DEFAULT_BETAS, SWEEP_COLUMNS, SweepResult, beta_sweep
 from rlinf.viz import figures
 from ui import guard, menu, numbers, state, widgets
 from ui.keep import keep
@@ -39,23 +39,38 @@ def controls() -> Settings:
     """The sweep's settings, kept across page changes."""
     c1, c2, c3, c4, c5, c6 = st.columns([2, 3, 1, 1, 1, 2])
     env = c1.selectbox("Environment", widgets.ENV_CHOICES, key=keep("sweep-env", widgets.ENV_CHOICES[0]))
-    betas = c2.text_input("β grid (comma-separated)", key=keep("sweep-betas", ",".join(f"{b:g}" for b in DEFAULT_BETAS)),
-                          help=f"Allowed: each β in {RANGES['beta']}")  # fmt: skip
+    betas = c2.text_input(
+        "β grid (comma-separated)",
+        key=keep("sweep-betas", ",".join(f"{b:g}" for b in DEFAULT_BETAS)),
+        help=f"Allowed: each β in {RANGES['beta']}",
+    )
     seeds = numbers.field(c3, "Seeds", "sweep-seeds", 3, RANGES["seeds"])
     episodes = numbers.field(c4, "Episodes", "sweep-episodes", 1000, RANGES["episodes"], step=100.0)
     gamma = numbers.field(c5, "γ", "sweep-gamma", 0.95, RANGES["gamma"], step=0.01)
-    max_steps = numbers.field(c6, "Step cap (0 = env's, else 10,000)", "sweep-max-steps", 0, f"0 or {RANGES['max_steps']}",
-                              step=1000.0)  # fmt: skip
+    max_steps = numbers.field(
+        c6, "Step cap (0 = env's, else 10,000)", "sweep-max-steps", 0, f"0 or {RANGES['max_steps']}", step=1000.0
+    )
     return Settings(env, betas, seeds, episodes, gamma, max_steps)
 
 
 def checked(s: Settings) -> dict:
     """The sweep's arguments, checked with the config's bounds; ConfigError (one line) if not allowed."""
-    args = {"env": s.env, "betas": parse_betas(s.betas), "seeds": numbers.whole("seeds", s.seeds, 1, MAX_SEEDS),
-            "episodes": numbers.whole("episodes", s.episodes, 1, MAX_EPISODES), "gamma": s.gamma,
-            "max_steps": numbers.whole("step cap", s.max_steps, 0, MAX_STEP_CAP) or None}  # fmt: skip
-    TrainConfig(env=s.env, algo="soft", seeds=args["seeds"], episodes=args["episodes"], gamma=s.gamma,
-                max_steps=args["max_steps"]).validate()  # fmt: skip
+    args = {
+        "env": s.env,
+        "betas": parse_betas(s.betas),
+        "seeds": numbers.whole("seeds", s.seeds, 1, MAX_SEEDS),
+        "episodes": numbers.whole("episodes", s.episodes, 1, MAX_EPISODES),
+        "gamma": s.gamma,
+        "max_steps": numbers.whole("step cap", s.max_steps, 0, MAX_STEP_CAP) or None,
+    }
+    TrainConfig(
+        env=s.env,
+        algo="soft",
+        seeds=args["seeds"],
+        episodes=args["episodes"],
+        gamma=s.gamma,
+        max_steps=args["max_steps"],
+    ).validate()
     return args
 
 
@@ -90,10 +105,12 @@ def run_sweep(s: Settings, args: dict) -> None:
 
 def cancelled(s: Settings) -> None:
     """Say that a sweep this session started was stopped before it finished."""
-    st.warning(plain(f"The sweep over β = {s.betas} on {s.env} was cancelled before it finished: leaving this "
-                     "page or changing a setting while it trains stops it. Press Run the sweep to train it again."))  # fmt: skip
-
-
+    st.warning(
+        plain(
+            f"The sweep over β = {s.betas} on {s.env} was cancelled before it finished: leaving this "
+            "page or changing a setting while it trains stops it. Press Run the sweep to train it again."
+        )
+    )
 
 
 def charts(r: SweepResult) -> None:
@@ -109,9 +126,11 @@ def charts(r: SweepResult) -> None:
         fig = figures.beta_figure(
             r.betas,
             {f"soft Q (trained, {band})": r.summary(metric), "soft-optimal (exact)": r.exact[metric]},
-            y_title=label, title=label.capitalize(), log_y=log_y,
+            y_title=label,
+            title=label.capitalize(),
+            log_y=log_y,
             hlines={"Q-learning (trained)": r.hard_summary(metric)[0], "hard-optimal (exact)": r.exact_hard[metric]},
-        )  # fmt: skip
+        )
         col.plotly_chart(fig, key=f"sweep-{metric}")
 
 
@@ -123,11 +142,17 @@ def caption(r: SweepResult) -> None:
     exact_reach = r.first_beta_exact_reaching_hard()
     i_small, i_big = int(r.betas.argmin()), int(r.betas.argmax())
     cut = r.truncated.mean(axis=0)
-    reach_txt = (f"from β = {reach:g} on, soft Q's final return is at least Q-learning's less 10%"
-                 if reach is not None else "at no β of this grid does soft Q's final return come within 10% of Q-learning's")  # fmt: skip
-    exact_txt = (f"the exact soft policy's expected return is within 1% of the hard optimum "
-                 f"({fmt(r.exact_hard['return'])}) from β = {exact_reach:g} on"
-                 if exact_reach is not None else "the exact soft policy's expected return is never within 1% of the hard optimum")  # fmt: skip
+    reach_txt = (
+        f"from β = {reach:g} on, soft Q's final return is at least Q-learning's less 10%"
+        if reach is not None
+        else "at no β of this grid does soft Q's final return come within 10% of Q-learning's"
+    )
+    exact_txt = (
+        f"the exact soft policy's expected return is within 1% of the hard optimum "
+        f"({fmt(r.exact_hard['return'])}) from β = {exact_reach:g} on"
+        if exact_reach is not None
+        else "the exact soft policy's expected return is never within 1% of the hard optimum"
+    )
     st.caption(
         f"Measured on {r.env}, {r.base.seeds} seeds × {r.base.episodes} episodes per configuration, "
         f"final value = mean of the last {r.tail} episodes, bands = {stats.BAND_LABELS[r.band]}. "
@@ -136,21 +161,30 @@ def caption(r: SweepResult) -> None:
         f"{cut[i_small]:.0%} of its final episodes cut at the {r.max_steps:,}-step cap; at β = {r.betas[i_big]:g}: "
         f"{fmt(mean[i_big])} [{fmt(lo[i_big])}, {fmt(hi[i_big])}]. {reach_txt[0].upper() + reach_txt[1:]}; "
         f"{exact_txt}. Reducing to hard optimality by scaling the rewards, as a curve."
-    )  # fmt: skip
+    )
 
 
 def download(r: SweepResult) -> None:
-    st.download_button("Download the sweep CSV", data=to_csv_text(SWEEP_COLUMNS, r.to_table()),
-                       file_name=f"sweep-{r.env.replace('/', '-')}.csv", mime="text/csv",
-                       key="sweep-download", on_click="ignore")  # fmt: skip
-    st.caption("Columns: " + ", ".join(SWEEP_COLUMNS) + ". One row per β (algo = soft) and one for Q-learning "
-               "(algo = q, beta empty); the same file `python -m rlinf sweep --out sweep.csv` writes.")  # fmt: skip
+    st.download_button(
+        "Download the sweep CSV",
+        data=to_csv_text(SWEEP_COLUMNS, r.to_table()),
+        file_name=f"sweep-{r.env.replace('/', '-')}.csv",
+        mime="text/csv",
+        key="sweep-download",
+        on_click="ignore",
+    )
+    st.caption(
+        "Columns: " + ", ".join(SWEEP_COLUMNS) + ". One row per β (algo = soft) and one for Q-learning "
+        "(algo = q, beta empty); the same file `python -m rlinf sweep --out sweep.csv` writes."
+    )
 
 
 menu.page("pages/beta_sweep.py")
 st.title("β sweep: reducing to hard optimality")
-st.caption("The study: soft optimality reduces to hard optimality as the magnitude of the rewards grows. "
-           "Train soft Q at every β on the same seeds as Q-learning, and compare with the exact policies.")  # fmt: skip
+st.caption(
+    "The study: soft optimality reduces to hard optimality as the magnitude of the rewards grows. "
+    "Train soft Q at every β on the same seeds as Q-learning, and compare with the exact policies."
+)
 with guard.section("The sweep"):
     settings = controls()
     try:

@@ -7,11 +7,11 @@ import re
 import plotly.graph_objects as go
 import streamlit as st
 
-from rlinf.viz import dp_figures
-from rlinf.dp_learner import StoredLearner, episode_gaps, gaps, load_learner
 from rlinf.core.dp_steps import METHODS, Record, live_states, record
 from rlinf.core.mdp import TabularMDP, compile_env
+from rlinf.dp_learner import StoredLearner, episode_gaps, gaps, load_learner
 from rlinf.store.runstore import MAX_Q_SNAPSHOTS, RunStore, StoreError
+from rlinf.viz import dp_figures
 from ui import menu, state, widgets
 
 GRID_ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "FrozenLake8x8-v1", "rlinf/MultiGoal-v0")
@@ -33,8 +33,16 @@ def records(world: str, beta: float, gamma: float, _mdp: TabularMDP) -> dict[str
 
 
 @st.cache_resource(max_entries=512)
-def grid_figure(world: str, beta: float, gamma: float, method: str, j: int, zrange: tuple[float, float],
-                _mdp: TabularMDP, _rec: Record) -> go.Figure:  # fmt: skip
+def grid_figure(
+    world: str,
+    beta: float,
+    gamma: float,
+    method: str,
+    j: int,
+    zrange: tuple[float, float],
+    _mdp: TabularMDP,
+    _rec: Record,
+) -> go.Figure:
     """Sweep j of one method on the grid, built once for every session: drawing is the cost, not solving."""
     changed = _rec.changed_most(j, live_states(_mdp))
     title = f"{dp_figures.METHOD_NAMES[method]} · sweep {j}"
@@ -58,13 +66,17 @@ def backups_latex() -> None:
     left.latex(r"Q_{k+1}(s,a) = \mathbb{E}_{s' \sim p(\cdot|s,a)}\big[\beta r + \gamma V_k(s')\big]")
     right.markdown("**Exact posterior**: the log of the expected exponentiated next value")
     right.latex(r"Q_{k+1}(s,a) = \log \mathbb{E}_{s' \sim p(\cdot|s,a)}\big[e^{\beta r + \gamma V_k(s')}\big]")
-    st.latex(r"V_{k+1}(s) = \log \sum_a e^{Q_{k+1}(s,a)}, \quad \pi_{k+1}(a|s) = e^{Q_{k+1}(s,a) - V_{k+1}(s)}"
-             r"\qquad\text{hard: } V_{k+1}(s) = \max_a \mathbb{E}\big[r + \gamma V_k(s')\big]")  # fmt: skip
-    st.caption("In log space the backward message β_t(s) = p(O_t:T = 1 | s_t) of the graphical model is "
-               "V = log Σ_a exp Q: each sweep passes it one step further back. Where the dice matter — the slippery "
-               "cliff's edge — log E[exp(·)] is carried by the lucky outcome, so the posterior walks next to the "
-               "edge; E[·] weighs the fall too, so the variational policy keeps away. On deterministic dynamics "
-               "the two coincide. Values are drawn in reward units (V/β for the soft ones).")  # fmt: skip
+    st.latex(
+        r"V_{k+1}(s) = \log \sum_a e^{Q_{k+1}(s,a)}, \quad \pi_{k+1}(a|s) = e^{Q_{k+1}(s,a) - V_{k+1}(s)}"
+        r"\qquad\text{hard: } V_{k+1}(s) = \max_a \mathbb{E}\big[r + \gamma V_k(s')\big]"
+    )
+    st.caption(
+        "In log space the backward message β_t(s) = p(O_t:T = 1 | s_t) of the graphical model is "
+        "V = log Σ_a exp Q: each sweep passes it one step further back. Where the dice matter — the slippery "
+        "cliff's edge — log E[exp(·)] is carried by the lucky outcome, so the posterior walks next to the "
+        "edge; E[·] weighs the fall too, so the variational policy keeps away. On deterministic dynamics "
+        "the two coincide. Values are drawn in reward units (V/β for the soft ones)."
+    )
 
 
 def controls(store: RunStore | None) -> tuple[str, float, float, bool, int, str]:
@@ -72,15 +84,24 @@ def controls(store: RunStore | None) -> tuple[str, float, float, bool, int, str]
     runs = [] if store is None else [r for r in store.list_runs() if r.env in GRID_ENVS]
     names = {r.run_id: f"{widgets.ALGO_NAMES.get(r.algo, r.algo)} on {r.env} · {r.run_id}" for r in runs}
     c = st.columns([3, 2, 2, 2, 2])
-    run_id = c[0].selectbox("Learner from the run store", [NO_RUN, *names], key="dp-run",
-                            format_func=lambda i: names.get(i, "none"))  # fmt: skip
-    env = c[1].selectbox("World", GRID_ENVS, index=1, key="dp-env", disabled=bool(run_id),
-                         help="With a learner chosen, its own world (edits included) is solved.")  # fmt: skip
+    run_id = c[0].selectbox(
+        "Learner from the run store", [NO_RUN, *names], key="dp-run", format_func=lambda i: names.get(i, "none")
+    )
+    env = c[1].selectbox(
+        "World",
+        GRID_ENVS,
+        index=1,
+        key="dp-env",
+        disabled=bool(run_id),
+        help="With a learner chosen, its own world (edits included) is solved.",
+    )
     beta = c[2].number_input("β (reward scale)", 0.01, 1000.0, 10.0, step=1.0, key="dp-beta")
     gamma = c[3].number_input("γ (discount)", 0.0, 1.0, 0.95, step=0.01, format="%.3f", key="dp-gamma")
     rate = c[4].select_slider("Sweeps per second", RATES, value=4, key="dp-rate")
-    shared = st.radio("Colour scale", ["shared by the three methods", "one per method"], horizontal=True,
-                      key="dp-scale") == "shared by the three methods"  # fmt: skip
+    shared = (
+        st.radio("Colour scale", ["shared by the three methods", "one per method"], horizontal=True, key="dp-scale")
+        == "shared by the three methods"
+    )
     return env, float(beta), float(gamma), shared, int(rate), run_id
 
 
@@ -105,15 +126,21 @@ def buttons(total: int) -> None:
     n, playing = st.session_state["dp-n"], st.session_state.get("dp-play", False)
     c = st.columns(4)
     c[0].button("Step one sweep", key="dp-step", on_click=step, disabled=n >= total, icon=":material/skip_next:")
-    c[1].button("Pause" if playing else "Play", key="dp-play-btn", on_click=set_playing, args=(not playing,),
-                disabled=n >= total,
-                icon=":material/pause:" if playing else ":material/play_arrow:")  # fmt: skip
+    c[1].button(
+        "Pause" if playing else "Play",
+        key="dp-play-btn",
+        on_click=set_playing,
+        args=(not playing,),
+        disabled=n >= total,
+        icon=":material/pause:" if playing else ":material/play_arrow:",
+    )
     c[2].button("Jump to convergence", key="dp-jump", on_click=jump, args=(total,), icon=":material/fast_forward:")
     c[3].button("Reset", key="dp-reset", on_click=reset, icon=":material/replay:")
 
 
-def view(world: str, mdp: TabularMDP, recs: dict[str, Record], shared: bool, found: StoredLearner | None,
-         total: int) -> None:  # fmt: skip
+def view(
+    world: str, mdp: TabularMDP, recs: dict[str, Record], shared: bool, found: StoredLearner | None, total: int
+) -> None:
     """The sweep shown: one grid per method, the learner, its gaps and the convergence curves."""
     if st.session_state.get("dp-play", False):
         step()
@@ -138,8 +165,10 @@ def view(world: str, mdp: TabularMDP, recs: dict[str, Record], shared: bool, fou
     left, right = st.columns(2)
     with left:
         learner_panel(mdp, recs, found, (n, k), ranges)
-    right.plotly_chart(dp_figures.convergence_figure({m: r.residuals[:n] for m, r in recs.items()}, shown=k,
-                                                     threshold=THRESHOLD), key="dp-convergence")  # fmt: skip
+    right.plotly_chart(
+        dp_figures.convergence_figure({m: r.residuals[:n] for m, r in recs.items()}, shown=k, threshold=THRESHOLD),
+        key="dp-convergence",
+    )
 
 
 def sweep_caption(rec: Record, j: int) -> str:
@@ -150,49 +179,81 @@ def sweep_caption(rec: Record, j: int) -> str:
     return f"{change} · {to} · {end}"
 
 
-def learner_panel(mdp: TabularMDP, recs: dict[str, Record], found: StoredLearner | None, at: tuple[int, int],
-                  ranges: dict[str, tuple[float, float]]) -> None:  # fmt: skip
+def learner_panel(
+    mdp: TabularMDP,
+    recs: dict[str, Record],
+    found: StoredLearner | None,
+    at: tuple[int, int],
+    ranges: dict[str, tuple[float, float]],
+) -> None:
     if found is None:
-        st.info("Choose a learner from the run store above to set its Q beside the solvers "
-                "(train one on the Train page, or with `python -m rlinf train --save`).")  # fmt: skip
+        st.info(
+            "Choose a learner from the run store above to set its Q beside the solvers "
+            "(train one on the Train page, or with `python -m rlinf train --save`)."
+        )
         return
     episodes, last = [int(e) for e in found.episodes], len(found.episodes) - 1
     i = last
     if last > 0:
-        chosen = st.select_slider("Q after episode k (the snapshots the run store kept)", episodes,
-                                  value=episodes[-1], key="dp-episode")  # fmt: skip
+        chosen = st.select_slider(
+            "Q after episode k (the snapshots the run store kept)", episodes, value=episodes[-1], key="dp-episode"
+        )
         i = episodes.index(chosen)
     seeds: list[int | None] = [None, *found.seeds]
-    seed = st.selectbox("Seed", seeds, key="dp-seed", disabled=i != last,
-                        format_func=lambda s: "mean Q over seeds" if s is None else str(s),
-                        help="Earlier episodes keep only the mean Q over seeds.")  # fmt: skip
+    seed = st.selectbox(
+        "Seed",
+        seeds,
+        key="dp-seed",
+        disabled=i != last,
+        format_func=lambda s: "mean Q over seeds" if s is None else str(s),
+        help="Earlier episodes keep only the mean Q over seeds.",
+    )
     v, pi = found.picture(seed) if i == last else found.snapshot(i)
     algo = widgets.ALGO_NAMES.get(found.algo, found.algo)
     who = "mean Q over seeds" if seed is None or i != last else f"seed {seed}"
-    st.plotly_chart(dp_figures.sweep_figure(mdp.grid, v, pi, [], title=f"{algo} after episode {episodes[i]} · {who}",
-                                            zrange=ranges[found.matching_method]), key="dp-learner")  # fmt: skip
-    st.caption(f"The run store keeps each seed's latest Q-table (after episode {found.episodes_done}) and the mean "
-               f"Q over seeds after {len(episodes)} of the episodes (at most {MAX_Q_SNAPSHOTS}, early ones densest); "
-               f"the Q after episode {episodes[i]} is set against every sweep, on the colour scale of "
-               f"{dp_figures.METHOD_NAMES[found.matching_method]}. It learned at β = {found.beta:g} (as last saved), "
-               f"γ = {found.gamma:g}; the solvers here use the β and γ chosen above.")  # fmt: skip
+    st.plotly_chart(
+        dp_figures.sweep_figure(
+            mdp.grid,
+            v,
+            pi,
+            [],
+            title=f"{algo} after episode {episodes[i]} · {who}",
+            zrange=ranges[found.matching_method],
+        ),
+        key="dp-learner",
+    )
+    st.caption(
+        f"The run store keeps each seed's latest Q-table (after episode {found.episodes_done}) and the mean "
+        f"Q over seeds after {len(episodes)} of the episodes (at most {MAX_Q_SNAPSHOTS}, early ones densest); "
+        f"the Q after episode {episodes[i]} is set against every sweep, on the colour scale of "
+        f"{dp_figures.METHOD_NAMES[found.matching_method]}. It learned at β = {found.beta:g} (as last saved), "
+        f"γ = {found.gamma:g}; the solvers here use the β and γ chosen above."
+    )
     n, k = at  # sweeps computed, sweep shown
     gap = {m: gaps(r, v, mdp)[: n + 1] for m, r in recs.items()}
     st.plotly_chart(dp_figures.gap_figure(gap, shown=k), key="dp-gap")
-    st.caption(f"At sweep {k} (a method that converged sooner: its last), max_s |V_learner − V_k| over the cells "
-               "it stands in: " + ", ".join(f"{dp_figures.METHOD_NAMES[m]} {g[min(k, len(g) - 1)]:.3g}"
-                                            for m, g in gap.items()) + ".")  # fmt: skip
+    st.caption(
+        f"At sweep {k} (a method that converged sooner: its last), max_s |V_learner − V_k| over the cells "
+        "it stands in: "
+        + ", ".join(f"{dp_figures.METHOD_NAMES[m]} {g[min(k, len(g) - 1)]:.3g}" for m, g in gap.items())
+        + "."
+    )
     approach = {m: episode_gaps(found, r) for m, r in recs.items()}
     st.plotly_chart(dp_figures.episode_gap_figure(approach, found.episodes, shown=episodes[i]), key="dp-approach")
-    st.caption(f"Mean Q over seeds after each kept episode against each solver's last sweep (its fixed point once "
-               f"converged): Q-learning should approach value iteration, soft Q soft VI. After episode {episodes[i]}: "
-               + ", ".join(f"{dp_figures.METHOD_NAMES[m]} {g[i]:.3g}" for m, g in approach.items()) + ".")  # fmt: skip
+    st.caption(
+        f"Mean Q over seeds after each kept episode against each solver's last sweep (its fixed point once "
+        f"converged): Q-learning should approach value iteration, soft Q soft VI. After episode {episodes[i]}: "
+        + ", ".join(f"{dp_figures.METHOD_NAMES[m]} {g[i]:.3g}" for m, g in approach.items())
+        + "."
+    )
 
 
 menu.page("pages/dp_steps.py")
 st.title("Watch the solvers, sweep by sweep")
-st.caption("Value iteration, soft value iteration (variational inference) and the exact posterior, one Bellman "
-           "backup of every state at a time, from V_0 = 0.")  # fmt: skip
+st.caption(
+    "Value iteration, soft value iteration (variational inference) and the exact posterior, one Bellman "
+    "backup of every state at a time, from V_0 = 0."
+)
 backups_latex()
 store = state.store()
 env, beta, gamma, shared, rate, run_id = controls(store)
@@ -209,9 +270,11 @@ if run_id and found is None:
 total = max(r.n_sweeps for r in recs.values())
 moving = [dp_figures.METHOD_NAMES[m] for m, r in recs.items() if not r.converged]
 if moving:
-    st.warning(f"{', '.join(moving)}: still moving after {MAX_SWEEPS:,} sweeps at γ = {gamma:g}, shown up to there. "
-               "At γ = 1 a soft value can grow without bound (the entropy bonus outweighs the step cost): "
-               "use γ < 1 for a fixed point.")  # fmt: skip
+    st.warning(
+        f"{', '.join(moving)}: still moving after {MAX_SWEEPS:,} sweeps at γ = {gamma:g}, shown up to there. "
+        "At γ = 1 a soft value can grow without bound (the entropy bonus outweighs the step cost): "
+        "use γ < 1 for a fixed point."
+    )
 st.session_state.setdefault("dp-n", 0)
 st.session_state["dp-n"] = min(st.session_state["dp-n"], total)
 st.session_state["dp-k"] = min(st.session_state.get("dp-k", 0), st.session_state["dp-n"])

@@ -8,14 +8,14 @@ from dataclasses import replace
 import plotly.graph_objects as go
 import streamlit as st
 
-from rlinf.viz import figures
 from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
 from rlinf.core.envs import GOAL_NAMES
+from rlinf.live import CapacityError
 from rlinf.store.export import to_csv_text
 from rlinf.study.finetune import CONDITIONS, FINETUNE_COLUMNS, LEARNERS, FinetuneResult, pretrain_finetune
 from rlinf.study.goals import goals_experiment
 from rlinf.study.multigoal import HARD_POLICIES, MultiGoalConfig, Pretrained, pretrain
-from rlinf.live import CapacityError
+from rlinf.viz import figures
 from ui import guard, menu, numbers, state, widgets
 from ui.keep import keep
 from ui.text import plain
@@ -33,28 +33,52 @@ def controls() -> MultiGoalConfig:
     d = MultiGoalConfig()
     c1, c2, c3, c4, c5 = st.columns(5)
     seeds = numbers.field(c1, "Seeds", "ft-seeds", d.seeds, RANGES["seeds"])
-    pre_eps = numbers.field(c2, "Pretraining episodes", "ft-pretrain", d.pretrain_episodes, RANGES["episodes"], step=50.0)
-    episodes = numbers.field(c3, "Fine-tuning episodes", "ft-episodes", d.finetune_episodes, RANGES["episodes"], step=50.0)
+    pre_eps = numbers.field(
+        c2, "Pretraining episodes", "ft-pretrain", d.pretrain_episodes, RANGES["episodes"], step=50.0
+    )
+    episodes = numbers.field(
+        c3, "Fine-tuning episodes", "ft-episodes", d.finetune_episodes, RANGES["episodes"], step=50.0
+    )
     beta = numbers.field(c4, "β of the soft agents", "ft-beta", d.beta, RANGES["beta"], step=0.5)
-    size = c5.selectbox("World (side)", SIZES, key=keep("ft-size", SIZES[0]), help="Larger worlds make exploring from scratch harder")
+    size = c5.selectbox(
+        "World (side)", SIZES, key=keep("ft-size", SIZES[0]), help="Larger worlds make exploring from scratch harder"
+    )
     c1, c2, c3, c4 = st.columns(4)
     eps = numbers.field(c1, "ε while fine-tuning", "ft-eps", d.finetune_eps, RANGES["epsilon"], step=0.05)
-    threshold = numbers.field(c2, "Threshold (fraction of own optimum)", "ft-threshold", d.threshold, "(0, 1]", step=0.05)
+    threshold = numbers.field(
+        c2, "Threshold (fraction of own optimum)", "ft-threshold", d.threshold, "(0, 1]", step=0.05
+    )
     hold = numbers.field(c3, "Held for (evaluations)", "ft-hold", d.hold, "a whole number >= 1")
-    hard_policy = c4.selectbox("Hard learner acts by", HARD_POLICIES, key=keep("ft-hard-policy", d.hard_policy),
-                               format_func={"argmax": "arg max (Table 3.1)", "split": "greedy, ties split"}.get)  # fmt: skip
-    return MultiGoalConfig(seeds=numbers.whole("seeds", seeds, 1, MAX_SEEDS),
-                           pretrain_episodes=numbers.whole("pretraining episodes", pre_eps, 1, MAX_EPISODES),
-                           finetune_episodes=numbers.whole("fine-tuning episodes", episodes, 1, MAX_EPISODES),
-                           beta=float(beta), size=int(size), finetune_eps=float(eps), threshold=float(threshold),
-                           hold=numbers.whole("held for", hold, 1, MAX_EPISODES), hard_policy=str(hard_policy)).validate()  # fmt: skip
+    hard_policy = c4.selectbox(
+        "Hard learner acts by",
+        HARD_POLICIES,
+        key=keep("ft-hard-policy", d.hard_policy),
+        format_func={"argmax": "arg max (Table 3.1)", "split": "greedy, ties split"}.get,
+    )
+    return MultiGoalConfig(
+        seeds=numbers.whole("seeds", seeds, 1, MAX_SEEDS),
+        pretrain_episodes=numbers.whole("pretraining episodes", pre_eps, 1, MAX_EPISODES),
+        finetune_episodes=numbers.whole("fine-tuning episodes", episodes, 1, MAX_EPISODES),
+        beta=float(beta),
+        size=int(size),
+        finetune_eps=float(eps),
+        threshold=float(threshold),
+        hold=numbers.whole("held for", hold, 1, MAX_EPISODES),
+        hard_policy=str(hard_policy),
+    ).validate()
 
 
 def pretrain_key(config: MultiGoalConfig) -> MultiGoalConfig:
     """What pretraining depends on: the config with the fine-tuning fields at their defaults."""
     d = MultiGoalConfig()
-    return replace(config, goal=d.goal, finetune_episodes=d.finetune_episodes, finetune_eps=d.finetune_eps,
-                   threshold=d.threshold, hold=d.hold)  # fmt: skip
+    return replace(
+        config,
+        goal=d.goal,
+        finetune_episodes=d.finetune_episodes,
+        finetune_eps=d.finetune_eps,
+        threshold=d.threshold,
+        hold=d.hold,
+    )
 
 
 def pretrained_for(config: MultiGoalConfig, *, train: bool) -> Pretrained | None:
@@ -65,9 +89,12 @@ def pretrained_for(config: MultiGoalConfig, *, train: bool) -> Pretrained | None
         return cached
     if not train:
         return None
-    with state.slot("pretraining"), st.spinner(
-        f"Pretraining on MultiGoal (every goal pays), {key.seeds} seeds × {key.pretrain_episodes} episodes ..."
-    ):  # fmt: skip
+    with (
+        state.slot("pretraining"),
+        st.spinner(
+            f"Pretraining on MultiGoal (every goal pays), {key.seeds} seeds × {key.pretrain_episodes} episodes ..."
+        ),
+    ):
         st.session_state[PRETRAINED_KEY] = pretrain(key.validate())
     return st.session_state[PRETRAINED_KEY]
 
@@ -78,17 +105,23 @@ def commitments(pre: Pretrained) -> None:
     table = {"seed": pre.config.seed_list}
     for agent in ("hard", "soft"):
         mine = rows["agent"] == agent
-        table[f"{agent}: likeliest goal (share)"] = [f"{g} ({p:.0%})" for g, p in zip(rows["top_goal"][mine], rows["largest_share"][mine])]
+        table[f"{agent}: likeliest goal (share)"] = [
+            f"{g} ({p:.0%})" for g, p in zip(rows["top_goal"][mine], rows["largest_share"][mine])
+        ]
         table[f"{agent}: goal entropy (nats)"] = [round(float(x), 3) for x in rows["goal_entropy"][mine]]
     st.dataframe(table, hide_index=True, key="ft-commit")
-    st.caption("Exact goal distribution of each pretrained seed's policy without exploration. A hard agent that "
-               "already goes to the paying goal needs no fine-tuning, so one paying goal alone can favour whichever "
-               "agent went there; that is why the default runs all four in turn.")  # fmt: skip
+    st.caption(
+        "Exact goal distribution of each pretrained seed's policy without exploration. A hard agent that "
+        "already goes to the paying goal needs no fine-tuning, so one paying goal alone can favour whichever "
+        "agent went there; that is why the default runs all four in turn."
+    )
 
 
 def goal_picker() -> tuple[str, ...]:
     """The paying goal(s): one, or all four in turn (the comparison then averages over them)."""
-    choice = st.radio("The goal that pays on the variant", (ALL, *GOAL_NAMES), horizontal=True, key=keep("ft-goal", ALL))
+    choice = st.radio(
+        "The goal that pays on the variant", (ALL, *GOAL_NAMES), horizontal=True, key=keep("ft-goal", ALL)
+    )
     return GOAL_NAMES if choice == ALL else (choice,)
 
 
@@ -97,8 +130,12 @@ def finetune(config: MultiGoalConfig, pre: Pretrained, goals: tuple[str, ...]) -
     progress bar; keep the result for reruns."""
     bar = st.progress(0.0, text="fine-tuning ...")
     with state.slot("fine-tuning"):
-        result = pretrain_finetune(config.validate(), pre, goals=goals,
-                                   on_progress=lambda f: bar.progress(min(f, 1.0), text=f"fine-tuning ... {f:.0%}"))  # fmt: skip
+        result = pretrain_finetune(
+            config.validate(),
+            pre,
+            goals=goals,
+            on_progress=lambda f: bar.progress(min(f, 1.0), text=f"fine-tuning ... {f:.0%}"),
+        )
     st.session_state[RESULT_KEY] = result
     bar.empty()
 
@@ -106,17 +143,29 @@ def finetune(config: MultiGoalConfig, pre: Pretrained, goals: tuple[str, ...]) -
 def curves(r: FinetuneResult, opts: figures.CurveOptions) -> None:
     """The policy's exact expected return and the training return, over (goal, seed) runs with bands."""
     exact = figures.CurveOptions(**{**opts.__dict__, "smoothing": "none", "x_axis": "episodes"})
-    fig = figures.curves_figure([(c, r.history(c, evaluated=True)) for c in CONDITIONS], exact,
-                                title="Expected return of the policy without exploration (exact), after each episode")  # fmt: skip
+    fig = figures.curves_figure(
+        [(c, r.history(c, evaluated=True)) for c in CONDITIONS],
+        exact,
+        title="Expected return of the policy without exploration (exact), after each episode",
+    )
     run = next(iter(r.runs.values()))
     for learner in LEARNERS:
         level = run.threshold_return(f"scratch/{learner}")
-        fig.add_trace(go.Scatter(x=[0, r.episodes - 1], y=[level] * 2, mode="lines",
-                                 name=f"threshold for {LEARNER_NAMES[learner]} {level:.2f}",
-                                 line={"color": "grey", "dash": "dash" if learner == "q" else "dot"}))  # fmt: skip
+        fig.add_trace(
+            go.Scatter(
+                x=[0, r.episodes - 1],
+                y=[level] * 2,
+                mode="lines",
+                name=f"threshold for {LEARNER_NAMES[learner]} {level:.2f}",
+                line={"color": "grey", "dash": "dash" if learner == "q" else "dot"},
+            )
+        )
     st.plotly_chart(fig, key="ft-eval-curve")
-    fig = figures.curves_figure([(c, r.history(c)) for c in CONDITIONS], opts,
-                                title=f"Return of the training episodes (ε = {r.config.finetune_eps:g})")  # fmt: skip
+    fig = figures.curves_figure(
+        [(c, r.history(c)) for c in CONDITIONS],
+        opts,
+        title=f"Return of the training episodes (ε = {r.config.finetune_eps:g})",
+    )
     st.plotly_chart(fig, key="ft-train-curve")
 
 
@@ -138,37 +187,48 @@ def summary_tables(r: FinetuneResult) -> None:
         "P(goal) at end": [round(summary[c]["final_p_goal"], 3) for c in CONDITIONS],
     }
     st.dataframe(rows, hide_index=True, key="ft-summary")
-    st.caption("Over every (paying goal, seed) run. Median episodes count censored runs (never reached and held) as "
-               "never: it reads \"never\" when more than half are. E[return] is the policy without exploration's exact "
-               "expected return, P(goal) its probability of ending at the paying goal.")  # fmt: skip
+    st.caption(
+        "Over every (paying goal, seed) run. Median episodes count censored runs (never reached and held) as "
+        'never: it reads "never" when more than half are. E[return] is the policy without exploration\'s exact '
+        "expected return, P(goal) its probability of ending at the paying goal."
+    )
     by_goal = r.median_by_goal()
-    st.dataframe({"condition": list(CONDITIONS), **{g: [episodes(by_goal[c][g]) for c in CONDITIONS] for g in r.runs}},
-                 hide_index=True, key="ft-by-goal")  # fmt: skip
+    st.dataframe(
+        {"condition": list(CONDITIONS), **{g: [episodes(by_goal[c][g]) for c in CONDITIONS] for g in r.runs}},
+        hide_index=True,
+        key="ft-by-goal",
+    )
     st.caption("Median episodes to reach and hold the threshold, per paying goal.")
 
 
 def result_caption(r: FinetuneResult) -> None:
     """The thresholds and the verdict, both computed in rlinf.study.finetune."""
     run = next(iter(r.runs.values()))
-    levels = "; ".join(f"{LEARNER_NAMES[lr]} {run.threshold_return(f'scratch/{lr}'):.2f} (optimum {run.optimum[lr]:.2f})"
-                       for lr in LEARNERS)  # fmt: skip
-    st.caption(f"Paying goal(s): {', '.join(r.runs)} (+10; the other goals end the episode with 0), on the "
-               f"{r.config.size}×{r.config.size} world. Each run must reach within {1 - r.config.threshold:g} × |optimum| "
-               f"of its own learner's optimum and hold it for {r.config.hold} evaluations: {levels}. "
-               f"Measured: {r.verdict()}")  # fmt: skip
+    levels = "; ".join(
+        f"{LEARNER_NAMES[lr]} {run.threshold_return(f'scratch/{lr}'):.2f} (optimum {run.optimum[lr]:.2f})"
+        for lr in LEARNERS
+    )
+    st.caption(
+        f"Paying goal(s): {', '.join(r.runs)} (+10; the other goals end the episode with 0), on the "
+        f"{r.config.size}×{r.config.size} world. Each run must reach within {1 - r.config.threshold:g} × |optimum| "
+        f"of its own learner's optimum and hold it for {r.config.hold} evaluations: {levels}. "
+        f"Measured: {r.verdict()}"
+    )
 
 
 menu.page("pages/finetune.py")
 st.title("Fine-tuning pretrained policies")
-st.caption("The study's §4: soft policies are \"easier to fine-tune for more specific tasks\". Hard and soft agents "
-           "are pretrained on MultiGoal with every goal paying, then trained on a variant where only one goal pays. "
-           "To compare pretrainings, not learners, each pretraining is fine-tuned by both Q-learning (on Q, or Q/β for "
-           "soft) and soft Q (on β·Q, or Q), beside both learners from scratch; every condition uses the same constant "
-           "ε and, per seed, the same fresh random stream. Progress is the exact expected return of the policy "
-           "without exploration after each episode. Correction: an earlier version of this page measured first hits "
-           "of 0.9 × the hard optimum, averaged only over seeds that got there and fine-tuned each agent with its own "
-           "learner; that threshold sat close to soft's own ceiling and soft agents never got a hard learner, so "
-           "those numbers are withdrawn.")  # fmt: skip
+st.caption(
+    'The study\'s §4: soft policies are "easier to fine-tune for more specific tasks". Hard and soft agents '
+    "are pretrained on MultiGoal with every goal paying, then trained on a variant where only one goal pays. "
+    "To compare pretrainings, not learners, each pretraining is fine-tuned by both Q-learning (on Q, or Q/β for "
+    "soft) and soft Q (on β·Q, or Q), beside both learners from scratch; every condition uses the same constant "
+    "ε and, per seed, the same fresh random stream. Progress is the exact expected return of the policy "
+    "without exploration after each episode. Correction: an earlier version of this page measured first hits "
+    "of 0.9 × the hard optimum, averaged only over seeds that got there and fine-tuned each agent with its own "
+    "learner; that threshold sat close to soft's own ceiling and soft agents never got a hard learner, so "
+    "those numbers are withdrawn."
+)
 config: MultiGoalConfig | None = None
 goals: tuple[str, ...] = ()
 with guard.section("The settings"):
@@ -211,5 +271,11 @@ if result is not None:
     with guard.section("The tables"):
         summary_tables(result)
     with guard.section("The download"):
-        st.download_button("Download fine-tuning CSV", data=to_csv_text(FINETUNE_COLUMNS, result.table()),
-                           file_name="finetune.csv", mime="text/csv", key="ft-dl", on_click="ignore")  # fmt: skip
+        st.download_button(
+            "Download fine-tuning CSV",
+            data=to_csv_text(FINETUNE_COLUMNS, result.table()),
+            file_name="finetune.csv",
+            mime="text/csv",
+            key="ft-dl",
+            on_click="ignore",
+        )

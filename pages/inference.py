@@ -33,8 +33,6 @@ def results(env: str, beta: float, gamma: float, n: int, max_steps: int, seed: i
     return compare(model(env), beta=beta, gamma=gamma, n_rollouts=n, max_steps=max_steps, seed=seed)
 
 
-
-
 def controls() -> tuple[float, float, int, int]:
     """β, γ, rollouts and step cap, kept across page changes; ConfigError (one line) if not allowed."""
     c1, c2, c3, c4 = st.columns(4)
@@ -42,8 +40,12 @@ def controls() -> tuple[float, float, int, int]:
     gamma = c2.select_slider("γ", options=[0.9, 0.95, 0.97, 0.99], key=keep("inf-gamma", 0.95))
     n = field(c3, "Rollouts per policy", "inf-n", 300, f"{ROLLOUTS[0]:,}..{ROLLOUTS[1]:,}", step=50.0)
     max_steps = field(c4, "Rollout step cap", "inf-cap", 500, f"{STEP_CAP[0]:,}..{STEP_CAP[1]:,}", step=100.0)
-    return (float(beta), float(gamma), whole("rollouts per policy", n, *ROLLOUTS),
-            whole("rollout step cap", max_steps, *STEP_CAP))
+    return (
+        float(beta),
+        float(gamma),
+        whole("rollouts per policy", n, *ROLLOUTS),
+        whole("rollout step cap", max_steps, *STEP_CAP),
+    )
 
 
 def policies(beta: float, gamma: float, n: int, max_steps: int) -> dict[str, list[MethodResult]]:
@@ -52,9 +54,15 @@ def policies(beta: float, gamma: float, n: int, max_steps: int) -> dict[str, lis
     Each world keeps one colour scale for its three pictures.
     """
     res = {env: results(env, beta, gamma, n, max_steps, 0) for env in WORLDS}
-    pics = {env: [figures.agent_picture(model(env), r.solution.q, np.zeros(model(env).n_states),
-                                        soft=r.method != "hard", beta=beta) for r in rs]
-            for env, rs in res.items()}  # fmt: skip
+    pics = {
+        env: [
+            figures.agent_picture(
+                model(env), r.solution.q, np.zeros(model(env).n_states), soft=r.method != "hard", beta=beta
+            )
+            for r in rs
+        ]
+        for env, rs in res.items()
+    }
     ranges = {env: figures.shared_range(p, "v") for env, p in pics.items()}
     for col, env in zip(st.columns(len(WORLDS)), WORLDS):
         col.subheader(WORLDS[env])
@@ -70,11 +78,13 @@ def policies(beta: float, gamma: float, n: int, max_steps: int) -> dict[str, lis
 def numbers(r: MethodResult) -> str:
     """The promise (V(start)) and the outcome (exact expectation, sampled rollouts) of one policy."""
     ev, ro = r.evaluation, r.rollouts
-    return (f"V(start) **{r.v_start:.2f}** · soft value its policy achieves **{fmt(r.policy_soft_value)}** · "
-            f"expected return **{fmt(ev.expected_return)}** "
-            f"in **{fmt(ev.expected_length)}** steps  \n"
-            f"{ro.n} rollouts: **{ro.success_rate:.0%}** reach the goal within {ro.max_steps} steps, "
-            f"mean return **{ro.mean_return:,.1f}** in {ro.mean_length:,.1f} steps")  # fmt: skip
+    return (
+        f"V(start) **{r.v_start:.2f}** · soft value its policy achieves **{fmt(r.policy_soft_value)}** · "
+        f"expected return **{fmt(ev.expected_return)}** "
+        f"in **{fmt(ev.expected_length)}** steps  \n"
+        f"{ro.n} rollouts: **{ro.success_rate:.0%}** reach the goal within {ro.max_steps} steps, "
+        f"mean return **{ro.mean_return:,.1f}** in {ro.mean_length:,.1f} steps"
+    )
 
 
 def achieved(r: MethodResult) -> float:
@@ -110,20 +120,22 @@ def optimism_caption(plain: list[MethodResult], slippery: list[MethodResult], be
         f"{fmt(hard.evaluation.expected_return)}). Sampled: {post.rollouts.success_rate:.0%} of the posterior's "
         f"{post.rollouts.n} rollouts reach the goal within {post.rollouts.max_steps} steps, against "
         f"{soft.rollouts.success_rate:.0%} of soft's and {hard.rollouts.success_rate:.0%} of hard's."
-    )  # fmt: skip
+    )
 
 
 menu.page("pages/inference.py")
 st.title("Exact vs variational inference on the cliff")
-st.caption("Three exact solutions of each world; on the slippery cliff a move goes where it was meant with "
-           "probability 1/3 and to either side with 1/3 each. The posterior p(a | s, O = 1) conditions the dice on "
-           "success too; soft (variational) inference fits the best policy under the real dynamics. "
-           "Soft and posterior values are drawn in reward units (V/β), on one colour scale per world. "
-           "Convention: γ sits inside the exponent of the posterior backup, Q(s,a) = log Σ p(s'|s,a)·"
-           "exp(β·r + γ·V(s')) summed over s', with V(s) = log Σ exp Q(s,a) over a; the soft backup is "
-           "Q(s,a) = Σ p(s'|s,a)·(β·r + γ·V(s')). The soft value a policy achieves is its soft objective "
-           "E[Σ γᵗ·(r + H(π(·|sₜ))/β)] from the start under the real dynamics: the quantity V(start) promises, "
-           "in the same units.")  # fmt: skip
+st.caption(
+    "Three exact solutions of each world; on the slippery cliff a move goes where it was meant with "
+    "probability 1/3 and to either side with 1/3 each. The posterior p(a | s, O = 1) conditions the dice on "
+    "success too; soft (variational) inference fits the best policy under the real dynamics. "
+    "Soft and posterior values are drawn in reward units (V/β), on one colour scale per world. "
+    "Convention: γ sits inside the exponent of the posterior backup, Q(s,a) = log Σ p(s'|s,a)·"
+    "exp(β·r + γ·V(s')) summed over s', with V(s) = log Σ exp Q(s,a) over a; the soft backup is "
+    "Q(s,a) = Σ p(s'|s,a)·(β·r + γ·V(s')). The soft value a policy achieves is its soft objective "
+    "E[Σ γᵗ·(r + H(π(·|sₜ))/β)] from the start under the real dynamics: the quantity V(start) promises, "
+    "in the same units."
+)
 with guard.section("The comparison"):
     try:
         settings = controls()

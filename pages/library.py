@@ -8,21 +8,26 @@ import numpy as np
 import pandas as pd
 import streamlit as st
 
-from rlinf.viz import figures
-
 from rlinf.core import labels
-
-from rlinf.store import library
 from rlinf.core.config import TrainConfig
 from rlinf.core.history import History
 from rlinf.live import CapacityError
+from rlinf.store import library
 from rlinf.store.runstore import STATUSES, RunRecord, RunStore, StoreError
+from rlinf.viz import figures
 from ui import guard, menu, state, widgets
 from ui.keep import keep
 from ui.text import plain
 
-SORT_LABELS = {"created": "created", "label": "label", "env": "environment", "algo": "algorithm",
-               "beta": "β", "episodes_done": "episodes done", "status": "status"}  # fmt: skip
+SORT_LABELS = {
+    "created": "created",
+    "label": "label",
+    "env": "environment",
+    "algo": "algorithm",
+    "beta": "β",
+    "episodes_done": "episodes done",
+    "status": "status",
+}
 USER_ERRORS = (ValueError, KeyError, StoreError, CapacityError)  # shown as st.error, never a traceback
 
 
@@ -50,8 +55,11 @@ def import_section(store: RunStore) -> None:
     """Upload an episodes CSV exported earlier: all its runs join the library, or none does
     (read straight from the upload in batches, so memory stays bounded)."""
     n = st.session_state.setdefault("lib-upload-n", 0)
-    uploaded = st.file_uploader("Episodes CSV exported earlier (python -m rlinf runs export, or a page's "
-                                "Download)", type="csv", key=f"lib-upload-{n}")  # fmt: skip
+    uploaded = st.file_uploader(
+        "Episodes CSV exported earlier (python -m rlinf runs export, or a page's Download)",
+        type="csv",
+        key=f"lib-upload-{n}",
+    )
     if st.button("Import", key="lib-import", disabled=uploaded is None) and uploaded is not None:
         try:
             run_ids = library.import_csv(store, uploaded)
@@ -66,33 +74,45 @@ def import_section(store: RunStore) -> None:
 def filters(rows: list[dict]) -> list[dict]:
     """Text / status / env filter and a sort; returns the rows to show, in order."""
     c = st.columns([3, 2, 2, 2, 2], vertical_alignment="bottom")
-    text = c[0].text_input("Filter", key=keep("lib-filter", ""), placeholder="id, label, env, algorithm or changes",
-                           help="Matches what the table shows, in any case")  # fmt: skip
+    text = c[0].text_input(
+        "Filter",
+        key=keep("lib-filter", ""),
+        placeholder="id, label, env, algorithm or changes",
+        help="Matches what the table shows, in any case",
+    )
     statuses = c[1].multiselect("Status", STATUSES, key=keep("lib-status", []))
-    envs = c[2].multiselect("Environment", sorted({r["env"] for r in rows} | set(st.session_state.get("lib-env", []))),
-                            key=keep("lib-env", []))  # fmt: skip
+    envs = c[2].multiselect(
+        "Environment",
+        sorted({r["env"] for r in rows} | set(st.session_state.get("lib-env", []))),
+        key=keep("lib-env", []),
+    )
     key = c[3].selectbox("Sort by", list(SORT_LABELS), format_func=SORT_LABELS.get, key=keep("lib-sort", "created"))
     descending = c[4].toggle("Descending", key=keep("lib-desc", True))
     return library.sort_rows(library.filter_rows(rows, text, statuses, envs), key, descending)
 
 
 def run_table(rows: list[dict]) -> None:
-    frame = pd.DataFrame({
-        "Label": [r["label"] for r in rows],
-        "Run id": [r["run_id"] for r in rows],
-        "Environment": [r["env"] for r in rows],
-        "Algorithm": [widgets.ALGO_NAMES.get(r["algo"], r["algo"]) for r in rows],
-        "β": ["—" if r["beta"] is None else f"{r['beta']:g}" for r in rows],
-        "ε schedule": [r["epsilon"] for r in rows],
-        "Seeds": [r["seeds"] for r in rows],
-        "Episodes": [r["episodes_done"] for r in rows],
-        "of": [r["episodes"] for r in rows],
-        "Status": [r["status"] for r in rows],
-        "Changes": [r["changes"] for r in rows],
-        "Created": [r["created"].astimezone().replace(tzinfo=None) for r in rows],
-    })  # fmt: skip
+    frame = pd.DataFrame(
+        {
+            "Label": [r["label"] for r in rows],
+            "Run id": [r["run_id"] for r in rows],
+            "Environment": [r["env"] for r in rows],
+            "Algorithm": [widgets.ALGO_NAMES.get(r["algo"], r["algo"]) for r in rows],
+            "β": ["—" if r["beta"] is None else f"{r['beta']:g}" for r in rows],
+            "ε schedule": [r["epsilon"] for r in rows],
+            "Seeds": [r["seeds"] for r in rows],
+            "Episodes": [r["episodes_done"] for r in rows],
+            "of": [r["episodes"] for r in rows],
+            "Status": [r["status"] for r in rows],
+            "Changes": [r["changes"] for r in rows],
+            "Created": [r["created"].astimezone().replace(tzinfo=None) for r in rows],
+        }
+    )
     st.dataframe(
-        frame, hide_index=True, width="stretch", key="lib-table",
+        frame,
+        hide_index=True,
+        width="stretch",
+        key="lib-table",
         column_config={
             "β": st.column_config.TextColumn(help="reward scale of soft Q; — for the hard algorithms"),
             "Episodes": st.column_config.NumberColumn(help="episodes every seed has finished"),
@@ -100,7 +120,7 @@ def run_table(rows: list[dict]) -> None:
             "of": st.column_config.NumberColumn(help="episodes per seed the run was set to train"),
             "Created": st.column_config.DatetimeColumn(format="YYYY-MM-DD HH:mm"),
         },
-    )  # fmt: skip
+    )
 
 
 def selection(shown: list[dict], records: dict[str, RunRecord], labels_now: dict[str, str]) -> list[str]:
@@ -108,8 +128,13 @@ def selection(shown: list[dict], records: dict[str, RunRecord], labels_now: dict
     kept = [i for i in st.session_state[keep("lib-select", [])] if i in records]
     st.session_state["lib-select"] = kept
     options = list(dict.fromkeys([r["run_id"] for r in shown] + kept))
-    return st.multiselect("Selected runs", options, key="lib-select", format_func=lambda i: name_of(i, labels_now),
-                          placeholder="pick runs to compare, export, rename, delete or continue")  # fmt: skip
+    return st.multiselect(
+        "Selected runs",
+        options,
+        key="lib-select",
+        format_func=lambda i: name_of(i, labels_now),
+        placeholder="pick runs to compare, export, rename, delete or continue",
+    )
 
 
 @st.cache_resource(max_entries=16, show_spinner=False)  # each at most OVERLAY_ROWS values
@@ -121,13 +146,16 @@ def stored_history(_store: RunStore, db_path: str, run_id: str, version: float, 
 
 def overlay(store: RunStore, chosen: list[RunRecord], labels_now: dict[str, str]) -> None:
     """The selected runs' learning curves on one chart, each a mean over its seeds with a band."""
-    metric = st.radio("Curve", list(figures.METRICS), horizontal=True, key="lib-metric",
-                      format_func=lambda m: figures.METRICS[m][1])  # fmt: skip
+    metric = st.radio(
+        "Curve", list(figures.METRICS), horizontal=True, key="lib-metric", format_func=lambda m: figures.METRICS[m][1]
+    )
     with st.expander("Curve options"):
         opts = replace(widgets.curve_options("lib"), metric=metric)
     stride = library.overlay_stride([(r.episodes_done, int(r.config["seeds"])) for r in chosen])
-    sources = [(name_of(r.run_id, labels_now), stored_history(store, str(store.path), r.run_id, r.updated.timestamp(), stride))
-               for r in chosen]  # fmt: skip
+    sources = [
+        (name_of(r.run_id, labels_now), stored_history(store, str(store.path), r.run_id, r.updated.timestamp(), stride))
+        for r in chosen
+    ]
     if all(h.n == 0 for _, h in sources):
         st.info("The selected runs have no saved episodes yet.")
         return
@@ -146,20 +174,41 @@ def export_buttons(store: RunStore, chosen: list[RunRecord]) -> None:
     rows = sum(r.episodes_done * int(r.config["seeds"]) for r in chosen)
     too_big = rows > state.DOWNLOAD_MAX_ROWS
     c1, c2, c3 = st.columns(3)
-    c1.download_button(f"Download episodes CSV ({len(ids)} run(s))", data=lambda: library.episodes_csv_file(store, ids),
-                       file_name="runs.csv", mime="text/csv", key="lib-dl-episodes", on_click="ignore",
-                       disabled=too_big,
-                       help=f"{rows:,} rows: downloads are limited to {state.DOWNLOAD_MAX_ROWS:,} rows "
-                            "(RLINF_MAX_DOWNLOAD_ROWS); on the server, `python -m rlinf runs export ID ... "
-                            "--out FILE` writes any size" if too_big else None)  # fmt: skip
+    c1.download_button(
+        f"Download episodes CSV ({len(ids)} run(s))",
+        data=lambda: library.episodes_csv_file(store, ids),
+        file_name="runs.csv",
+        mime="text/csv",
+        key="lib-dl-episodes",
+        on_click="ignore",
+        disabled=too_big,
+        help=f"{rows:,} rows: downloads are limited to {state.DOWNLOAD_MAX_ROWS:,} rows "
+        "(RLINF_MAX_DOWNLOAD_ROWS); on the server, `python -m rlinf runs export ID ... "
+        "--out FILE` writes any size"
+        if too_big
+        else None,
+    )
     no_q = [r.run_id for r in chosen if r.status == "imported" or r.episodes_done == 0]
-    c2.download_button("Download Q-table CSV", data=lambda: library.q_csv(store, ids), file_name="qtables.csv",
-                       mime="text/csv", key="lib-dl-q", on_click="ignore", disabled=bool(no_q),
-                       help="imported runs and runs without a saved chunk have no Q-table" if no_q else None)  # fmt: skip
-    c3.download_button("Download episodes Parquet", data=lambda: library.episodes_parquet(store, ids),
-                       file_name="runs.parquet", mime="application/vnd.apache.parquet", key="lib-dl-parquet",
-                       on_click="ignore", disabled=too_big,
-                       help="the same rows and columns as the episodes CSV, for pandas, polars or DuckDB")  # fmt: skip
+    c2.download_button(
+        "Download Q-table CSV",
+        data=lambda: library.q_csv(store, ids),
+        file_name="qtables.csv",
+        mime="text/csv",
+        key="lib-dl-q",
+        on_click="ignore",
+        disabled=bool(no_q),
+        help="imported runs and runs without a saved chunk have no Q-table" if no_q else None,
+    )
+    c3.download_button(
+        "Download episodes Parquet",
+        data=lambda: library.episodes_parquet(store, ids),
+        file_name="runs.parquet",
+        mime="application/vnd.apache.parquet",
+        key="lib-dl-parquet",
+        on_click="ignore",
+        disabled=too_big,
+        help="the same rows and columns as the episodes CSV, for pandas, polars or DuckDB",
+    )
 
 
 def rename(store: RunStore, chosen: list[RunRecord], labels_now: dict[str, str]) -> None:
@@ -185,8 +234,9 @@ def delete(store: RunStore, chosen: list[RunRecord]) -> None:
             st.session_state["lib-delete"] = [r.run_id for r in chosen]
             st.rerun()
         return
-    st.warning(plain(f"Delete {len(pending)} run(s) with all their episodes? This cannot be undone: "
-                     + ", ".join(pending)))  # fmt: skip
+    st.warning(
+        plain(f"Delete {len(pending)} run(s) with all their episodes? This cannot be undone: " + ", ".join(pending))
+    )
     row = st.container(horizontal=True)
     if row.button("Yes, delete", type="primary", key="lib-delete-yes"):
         del st.session_state["lib-delete"]
@@ -206,8 +256,12 @@ def continue_runs(chosen: list[RunRecord]) -> None:
     """Continue interrupted, stopped or failed runs from their last saved chunk (they become this
     session's own), then watch them train."""
     todo = [r.run_id for r in chosen if r.status in library.CONTINUABLE]
-    if not st.button(f"Continue {len(todo)} interrupted/stopped/failed run(s)", key="lib-continue",
-                     disabled=not todo, help="trains each from its last saved chunk to its planned episodes"):  # fmt: skip
+    if not st.button(
+        f"Continue {len(todo)} interrupted/stopped/failed run(s)",
+        key="lib-continue",
+        disabled=not todo,
+        help="trains each from its last saved chunk to its planned episodes",
+    ):
         return
     started, errors = [], []
     for run_id in todo:
@@ -221,15 +275,18 @@ def continue_runs(chosen: list[RunRecord]) -> None:
     for error in errors:
         st.error(plain(error))
     if started:
-        st.page_link("app.py", label=f"Watch {len(started)} continued run(s) train", icon="🏃",
-                     query_params={"run": ids})  # fmt: skip
+        st.page_link(
+            "app.py", label=f"Watch {len(started)} continued run(s) train", icon="🏃", query_params={"run": ids}
+        )
 
 
 def page() -> None:
     st.title("Run library")
-    st.caption("Every run trained with the run store on (the dashboard, or `python -m rlinf train --save`) "
-               "and every imported CSV. Runs a killed server or process left unfinished are marked "
-               "interrupted and can be continued.")  # fmt: skip
+    st.caption(
+        "Every run trained with the run store on (the dashboard, or `python -m rlinf train --save`) "
+        "and every imported CSV. Runs a killed server or process left unfinished are marked "
+        "interrupted and can be continued."
+    )
     if problem := state.store_problem():
         st.error(plain(f"The run store could not be opened, so no runs can be listed: {problem}"))
         return
@@ -240,8 +297,10 @@ def page() -> None:
         import_section(store)
     records = {r.run_id: r for r in store.list_runs()}
     if not records:
-        st.info("No stored runs yet: train on the Train page, run `python -m rlinf train ... --save`, "
-                "or import a CSV above.")  # fmt: skip
+        st.info(
+            "No stored runs yet: train on the Train page, run `python -m rlinf train ... --save`, "
+            "or import a CSV above."
+        )
         return
     every = [shown_row(store, r) for r in records.values()]
     labels_now = {r["run_id"]: r["label"] for r in every}

@@ -4,15 +4,13 @@ from __future__ import annotations
 
 import streamlit as st
 
-from rlinf.viz import figures
-
-from rlinf.viz import plots
 from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
 from rlinf.core.envs import MULTIGOAL_GOAL_REWARD
+from rlinf.live import CapacityError
 from rlinf.store.export import to_csv_text
 from rlinf.study.goals import GOALS_COLUMNS, SEED_COLUMNS, GoalsResult, distinct_goals, goals_experiment
 from rlinf.study.multigoal import AGENTS, HARD_POLICIES, NONE, OUTCOMES, MultiGoalConfig
-from rlinf.live import CapacityError
+from rlinf.viz import figures, plots
 from ui import guard, menu, numbers, state
 from ui.keep import keep
 from ui.text import plain
@@ -32,23 +30,43 @@ def controls() -> MultiGoalConfig:
     beta = numbers.field(c3, "β of the soft agent", "mg-beta", d.beta, RANGES["beta"], step=0.5)
     n_rollouts = numbers.field(c4, "Rollouts per seed", "mg-rollouts", d.n_rollouts, RANGES["episodes"], step=10.0)
     c1, c2 = st.columns(2)
-    hard_policy = c1.radio("Hard agent acts by", HARD_POLICIES, format_func=HARD_POLICY_NAMES.get, horizontal=True,
-                           key=keep("mg-hard-policy", d.hard_policy))  # fmt: skip
-    perturb = numbers.field(c2, "Perturb each goal's reward by ± (0: exact ties)", "mg-perturb", d.perturb,
-                            f"[0, {MULTIGOAL_GOAL_REWARD:g})", step=1e-6, fmt="%.0e")  # fmt: skip
-    return MultiGoalConfig(seeds=numbers.whole("seeds", seeds, 1, MAX_SEEDS),
-                           pretrain_episodes=numbers.whole("training episodes", episodes, 1, MAX_EPISODES),
-                           beta=float(beta), n_rollouts=numbers.whole("rollouts", n_rollouts, 1, MAX_EPISODES),
-                           hard_policy=str(hard_policy), perturb=float(perturb)).validate()  # fmt: skip
+    hard_policy = c1.radio(
+        "Hard agent acts by",
+        HARD_POLICIES,
+        format_func=HARD_POLICY_NAMES.get,
+        horizontal=True,
+        key=keep("mg-hard-policy", d.hard_policy),
+    )
+    perturb = numbers.field(
+        c2,
+        "Perturb each goal's reward by ± (0: exact ties)",
+        "mg-perturb",
+        d.perturb,
+        f"[0, {MULTIGOAL_GOAL_REWARD:g})",
+        step=1e-6,
+        fmt="%.0e",
+    )
+    return MultiGoalConfig(
+        seeds=numbers.whole("seeds", seeds, 1, MAX_SEEDS),
+        pretrain_episodes=numbers.whole("training episodes", episodes, 1, MAX_EPISODES),
+        beta=float(beta),
+        n_rollouts=numbers.whole("rollouts", n_rollouts, 1, MAX_EPISODES),
+        hard_policy=str(hard_policy),
+        perturb=float(perturb),
+    ).validate()
 
 
 def train(config: MultiGoalConfig) -> None:
     """Train now, in this script run, holding one of the session's training slots; keep the
     result so reruns (widget changes) don't retrain."""
     try:
-        with state.slot("multi-goal training"), st.spinner(
-            f"Training Q-learning and soft Q on MultiGoal, {config.seeds} seeds × {config.pretrain_episodes} episodes ..."
-        ):  # fmt: skip
+        with (
+            state.slot("multi-goal training"),
+            st.spinner(
+                f"Training Q-learning and soft Q on MultiGoal, {config.seeds} seeds × "
+                f"{config.pretrain_episodes} episodes ..."
+            ),
+        ):
             st.session_state[RESULT_KEY] = goals_experiment(config)
     except (ConfigError, ValueError, CapacityError) as exc:
         st.error(plain(exc))
@@ -58,24 +76,31 @@ def summary_caption(r: GoalsResult) -> None:
     """The verdict, computed in rlinf from the per-seed goal entropy and largest share."""
     cfg = r.pretrained.config
     rewards = ", ".join(f"{name} {x:.7g}" for name, x in zip(OUTCOMES, cfg.goal_rewards()))
-    st.caption(f"Measured over {cfg.seeds} seeds; hard agents act by {HARD_POLICY_NAMES[cfg.hard_policy]}; goals pay "
-               f"{rewards}. Goal entropy and largest share are exact (the policy's probability of ending at each "
-               f"goal), not sampled. {r.verdict()}")  # fmt: skip
+    st.caption(
+        f"Measured over {cfg.seeds} seeds; hard agents act by {HARD_POLICY_NAMES[cfg.hard_policy]}; goals pay "
+        f"{rewards}. Goal entropy and largest share are exact (the policy's probability of ending at each "
+        f"goal), not sampled. {r.verdict()}"
+    )
 
 
 def seed_table(r: GoalsResult) -> None:
     """Each seed's exact goal distribution, goal entropy and largest goal share."""
     st.dataframe(r.seed_table(), hide_index=True, column_order=SEED_COLUMNS, key="mg-seed-table")
-    st.caption("One row per agent and seed, exact: p_north to p_west the probability of ending at each goal (p_none: cut at the "
-               "step cap); goal_entropy in nats (ln 4 ≈ 1.39 is an even split) and largest_share among the episodes "
-               "that reach a goal; tied_at_start how many first moves share the maximal Q.")  # fmt: skip
+    st.caption(
+        "One row per agent and seed, exact: p_north to p_west the probability of ending at each goal "
+        "(p_none: cut at the "
+        "step cap); goal_entropy in nats (ln 4 ≈ 1.39 is an even split) and largest_share among the episodes "
+        "that reach a goal; tied_at_start how many first moves share the maximal Q."
+    )
 
 
 def histograms(r: GoalsResult) -> None:
     """Which goal the rollouts reached: summed over seeds, then seed by seed."""
     totals = {AGENT_NAMES[a]: r.counts(a).sum(axis=0) for a in AGENTS}
-    st.plotly_chart(plots.bar_histogram(OUTCOMES, totals, title="Where rollouts ended (all seeds)", y_title="rollouts"),
-                    key="mg-hist")  # fmt: skip
+    st.plotly_chart(
+        plots.bar_histogram(OUTCOMES, totals, title="Where rollouts ended (all seeds)", y_title="rollouts"),
+        key="mg-hist",
+    )
     seeds = [f"seed {s}" for s in r.pretrained.config.seed_list]
     cols = st.columns(2)
     for col, agent in zip(cols, AGENTS):
@@ -90,10 +115,22 @@ def histograms(r: GoalsResult) -> None:
 
 
 def downloads(r: GoalsResult) -> None:
-    st.download_button("Download rollouts CSV", data=to_csv_text(GOALS_COLUMNS, r.table()), file_name="goals.csv",
-                       mime="text/csv", key="mg-dl", on_click="ignore")  # fmt: skip
-    st.download_button("Download per-seed CSV", data=to_csv_text(SEED_COLUMNS, r.seed_table()),
-                       file_name="goals-seeds.csv", mime="text/csv", key="mg-dl-seeds", on_click="ignore")  # fmt: skip
+    st.download_button(
+        "Download rollouts CSV",
+        data=to_csv_text(GOALS_COLUMNS, r.table()),
+        file_name="goals.csv",
+        mime="text/csv",
+        key="mg-dl",
+        on_click="ignore",
+    )
+    st.download_button(
+        "Download per-seed CSV",
+        data=to_csv_text(SEED_COLUMNS, r.seed_table()),
+        file_name="goals-seeds.csv",
+        mime="text/csv",
+        key="mg-dl-seeds",
+        on_click="ignore",
+    )
 
 
 def pictures(r: GoalsResult) -> None:
@@ -105,30 +142,38 @@ def pictures(r: GoalsResult) -> None:
     for agent in AGENTS:
         state = pre.states[agent]
         q = state.q.mean(axis=0) if choice == labels[0] else state.q[labels.index(choice) - 1]
-        pics[agent] = figures.agent_picture(pre.mdp, q, state.visits.sum(axis=0), soft=agent == "soft", beta=pre.config.beta)
+        pics[agent] = figures.agent_picture(
+            pre.mdp, q, state.visits.sum(axis=0), soft=agent == "soft", beta=pre.config.beta
+        )
     v_range = figures.shared_range(list(pics.values()), "v")
-    st.caption("Soft agents are drawn in reward units (V = log Σ exp Q / β). Averaging Q over seeds hides a "
-               "seed's commitment: pick one seed to see it.")  # fmt: skip
+    st.caption(
+        "Soft agents are drawn in reward units (V = log Σ exp Q / β). Averaging Q over seeds hides a "
+        "seed's commitment: pick one seed to see it."
+    )
     cols = st.columns(2)
     for col, agent in zip(cols, AGENTS):
         fig = figures.value_figure(pre.mdp, pics[agent], title=f"{AGENT_NAMES[agent]}: V(s), π(a|s)", zrange=v_range)
         col.plotly_chart(fig, key=f"mg-v-{agent}")
     cols = st.columns(2)
     for col, agent in zip(cols, AGENTS):
-        fig = figures.visits_figure(pre.mdp, pics[agent], title=f"{AGENT_NAMES[agent]}: visits while training (all seeds)")
+        fig = figures.visits_figure(
+            pre.mdp, pics[agent], title=f"{AGENT_NAMES[agent]}: visits while training (all seeds)"
+        )
         col.plotly_chart(fig, key=f"mg-visits-{agent}")
 
 
 menu.page("pages/multigoal.py")
 st.title("Multi-goal exploration")
-st.caption("The study's §4: inference-version RL explores multi-goal, multi-mode worlds. On rlinf/MultiGoal-v0 "
-           "(9×9, start in the centre, four goals at the edge midpoints, +10 each, −1 a step) Q-learning and soft "
-           "Q-learning train with the study's α, γ and ε schedule; then each seed's policy without exploration "
-           "(hard: as chosen below; soft: softmax) is rolled out to see which goals it reaches. Correction: an "
-           "earlier version of this page split exact ties evenly when evaluating the hard agent and called \"hard "
-           "commits to one goal\" refuted; that reading measured the tie rule (in this symmetric world trained hard "
-           "Q can hold bit-for-bit equal values for the four first moves: the tied_at_start column shows when) "
-           "and is withdrawn.")  # fmt: skip
+st.caption(
+    "The study's §4: inference-version RL explores multi-goal, multi-mode worlds. On rlinf/MultiGoal-v0 "
+    "(9×9, start in the centre, four goals at the edge midpoints, +10 each, −1 a step) Q-learning and soft "
+    "Q-learning train with the study's α, γ and ε schedule; then each seed's policy without exploration "
+    "(hard: as chosen below; soft: softmax) is rolled out to see which goals it reaches. Correction: an "
+    'earlier version of this page split exact ties evenly when evaluating the hard agent and called "hard '
+    'commits to one goal" refuted; that reading measured the tie rule (in this symmetric world trained hard '
+    "Q can hold bit-for-bit equal values for the four first moves: the tied_at_start column shows when) "
+    "and is withdrawn."
+)
 config: MultiGoalConfig | None = None
 with guard.section("The settings"):
     try:
@@ -143,7 +188,12 @@ if result is None:
 else:
     if result.pretrained.config != config:
         st.caption("Showing the last run; the settings above have changed since — press Train to rerun.")
-    for name, draw in (("The verdict", summary_caption), ("The seed table", seed_table), ("The histograms", histograms),
-                       ("The pictures", pictures), ("The downloads", downloads)):  # fmt: skip
+    for name, draw in (
+        ("The verdict", summary_caption),
+        ("The seed table", seed_table),
+        ("The histograms", histograms),
+        ("The pictures", pictures),
+        ("The downloads", downloads),
+    ):
         with guard.section(name):
             draw(result)

@@ -27,8 +27,6 @@ def curve(gamma: float, as_printed: bool = False) -> dict[str, np.ndarray]:
     return theory_curve(model(), CURVE_BETAS, gamma, as_printed=as_printed)
 
 
-
-
 def table_3_1() -> None:
     """The study's Table 3.1, with β written in (the study has β = 1) and max, not arg max, for V."""
     st.subheader("Table 3.1: standard and soft Q-learning")
@@ -41,8 +39,10 @@ def table_3_1() -> None:
     right.latex(r"Q(s,a) = \beta\, r(s,a) + \gamma\,\mathbb{E}_{s' \sim p(s'|s,a)}\left[V(s')\right]")
     right.latex(r"V(s) = \log \sum_a \exp Q(s,a)")
     right.latex(r"\pi(a|s) = \exp\left(Q(s,a) - V(s)\right)")
-    st.caption("The study's table writes V(s) = arg max Q; the value is the max (the arg max is the action). "
-               "As β grows, log Σ exp approaches max and the softmax approaches the arg max.")  # fmt: skip
+    st.caption(
+        "The study's table writes V(s) = arg max Q; the value is the max (the arg max is the action). "
+        "As β grows, log Σ exp approaches max and the softmax approaches the arg max."
+    )
 
 
 def graphical_model() -> None:
@@ -50,20 +50,27 @@ def graphical_model() -> None:
     st.markdown("Add a binary *optimality* variable $O_t$ to every step, with")
     st.latex(r"p(O_t = 1 \mid s_t, a_t) \propto \exp\left(\beta\, r(s_t, a_t)\right)")
     st.markdown("Conditioning on $O_{1:T} = 1$ gives a posterior over whole trajectories:")
-    st.latex(r"p(\tau \mid O_{1:T}=1) \propto \Big[p(s_1)\prod_t p(s_{t+1}\mid s_t,a_t)\Big]"
-             r"\exp\Big(\beta \sum_t r(s_t,a_t)\Big)")  # fmt: skip
+    st.latex(
+        r"p(\tau \mid O_{1:T}=1) \propto \Big[p(s_1)\prod_t p(s_{t+1}\mid s_t,a_t)\Big]"
+        r"\exp\Big(\beta \sum_t r(s_t,a_t)\Big)"
+    )
     st.markdown("Fitting a policy $q(a|s)$ under the real dynamics to that posterior maximises the ELBO")
-    st.latex(r"\mathbb{E}_{\tau\sim q}\Big[\sum_t \beta\, r(s_t,a_t) - \log q(a_t|s_t)\Big]"
-             r" = \mathbb{E}_{\tau\sim q}\Big[\sum_t \beta\, r(s_t,a_t) + \mathcal{H}\big(q(\cdot|s_t)\big)\Big]")  # fmt: skip
-    st.markdown("whose solution is the soft column of Table 3.1: reward *plus entropy*, every step. "
-                "On deterministic dynamics this is the exact posterior; on stochastic dynamics it is the "
-                "variational answer (see the *Exact vs variational* page).")  # fmt: skip
+    st.latex(
+        r"\mathbb{E}_{\tau\sim q}\Big[\sum_t \beta\, r(s_t,a_t) - \log q(a_t|s_t)\Big]"
+        r" = \mathbb{E}_{\tau\sim q}\Big[\sum_t \beta\, r(s_t,a_t) + \mathcal{H}\big(q(\cdot|s_t)\big)\Big]"
+    )
+    st.markdown(
+        "whose solution is the soft column of Table 3.1: reward *plus entropy*, every step. "
+        "On deterministic dynamics this is the exact posterior; on stochastic dynamics it is the "
+        "variational answer (see the *Exact vs variational* page)."
+    )
 
 
 def wander_controls() -> tuple[float, float]:
     c1, c2 = st.columns(2)
-    beta = c1.select_slider("β", options=[0.1, 0.3, 0.5, 1.0, 1.2, 1.5, 2.0, 3.0, 5.0, 10.0, 30.0, 100.0],
-                            key=keep("theory-beta", 1.0))  # fmt: skip
+    beta = c1.select_slider(
+        "β", options=[0.1, 0.3, 0.5, 1.0, 1.2, 1.5, 2.0, 3.0, 5.0, 10.0, 30.0, 100.0], key=keep("theory-beta", 1.0)
+    )
     gamma = c2.select_slider("γ", options=[0.9, 0.95, 0.97, 0.99], key=keep("theory-gamma", 0.95))
     return float(beta), float(gamma)
 
@@ -75,17 +82,22 @@ def step_trade(beta: float) -> None:
     c1.metric(f"entropy bonus per step, log |A| = log {bal.n_actions}", f"{bal.entropy_bonus:.3f}")
     c2.metric(f"step cost, β·{-bal.step_reward:g}", f"{-beta * bal.step_reward:.3f}")
     net = bal.net(beta)
-    c3.metric("soft reward of one uniform step (heuristic)", f"{net:+.3f}",
-              delta="a uniform step gains" if net > 0 else "a uniform step loses",
-              delta_color="inverse" if net > 0 else "normal")  # fmt: skip
+    c3.metric(
+        "soft reward of one uniform step (heuristic)",
+        f"{net:+.3f}",
+        delta="a uniform step gains" if net > 0 else "a uniform step loses",
+        delta_color="inverse" if net > 0 else "normal",
+    )
     verdict = ("greater than" if net > 0 else "less than") if net != 0 else "equal to"
-    st.caption(f"A heuristic. On {ENV} a step costs {bal.step_reward:g} and there are {bal.n_actions} actions. At "
-               f"β = {beta:g} a uniformly random step earns log {bal.n_actions} = {bal.entropy_bonus:.3f} nats of "
-               f"entropy, {verdict} its cost β·{-bal.step_reward:g} = {-beta * bal.step_reward:.3f}: such a step adds "
-               f"{net:+.3f} to the soft objective. This suggests that below β = log {bal.n_actions} / "
-               f"{-bal.step_reward:g} = {bal.threshold_beta:.3f} walking around pays and the goal (which ends the "
-               f"stream of bonuses) is worth avoiding. It is only a heuristic: the soft-optimal policy is not uniform, "
-               f"and the exact curves below show what it really does at every β.")  # fmt: skip
+    st.caption(
+        f"A heuristic. On {ENV} a step costs {bal.step_reward:g} and there are {bal.n_actions} actions. At "
+        f"β = {beta:g} a uniformly random step earns log {bal.n_actions} = {bal.entropy_bonus:.3f} nats of "
+        f"entropy, {verdict} its cost β·{-bal.step_reward:g} = {-beta * bal.step_reward:.3f}: such a step adds "
+        f"{net:+.3f} to the soft objective. This suggests that below β = log {bal.n_actions} / "
+        f"{-bal.step_reward:g} = {bal.threshold_beta:.3f} walking around pays and the goal (which ends the "
+        f"stream of bonuses) is worth avoiding. It is only a heuristic: the soft-optimal policy is not uniform, "
+        f"and the exact curves below show what it really does at every β."
+    )
 
 
 def exact_curves(beta: float, gamma: float) -> None:
@@ -95,46 +107,74 @@ def exact_curves(beta: float, gamma: float) -> None:
     bal = step_balance(model())
     mark = (bal.threshold_beta, f"heuristic β = log |A| = {bal.threshold_beta:.3f}")
     cols = st.columns(3)
-    lengths = {"soft-optimal, V(goal) = 0": c["expected_length"],
-               f"soft-optimal, V(goal) = log {bal.n_actions} (study's code)": printed["expected_length"]}  # fmt: skip
+    lengths = {
+        "soft-optimal, V(goal) = 0": c["expected_length"],
+        f"soft-optimal, V(goal) = log {bal.n_actions} (study's code)": printed["expected_length"],
+    }
     cols[0].plotly_chart(
-        figures.beta_figure(c["beta"], lengths, y_title="expected episode length (steps)",
-                            title="Expected episode length (exact)",
-                            hlines={"hard-optimal (exact)": hard.expected_length}, log_y=True, vline=mark),
+        figures.beta_figure(
+            c["beta"],
+            lengths,
+            y_title="expected episode length (steps)",
+            title="Expected episode length (exact)",
+            hlines={"hard-optimal (exact)": hard.expected_length},
+            log_y=True,
+            vline=mark,
+        ),
         key="theory-length",
-    )  # fmt: skip
+    )
     cols[1].plotly_chart(
-        figures.beta_figure(c["beta"], {"soft-optimal (exact)": c["expected_return"]},
-                            y_title="expected return", title="Expected return",
-                            hlines={"hard-optimal (exact)": hard.expected_return}, log_y=True, vline=mark),
+        figures.beta_figure(
+            c["beta"],
+            {"soft-optimal (exact)": c["expected_return"]},
+            y_title="expected return",
+            title="Expected return",
+            hlines={"hard-optimal (exact)": hard.expected_return},
+            log_y=True,
+            vline=mark,
+        ),
         key="theory-return",
-    )  # fmt: skip
+    )
     cols[2].plotly_chart(
-        figures.beta_figure(c["beta"], {"soft-optimal (exact)": c["mean_entropy"]},
-                            y_title="mean policy entropy (nats)", title="Policy entropy along the way",
-                            hlines={f"log |A| = {bal.entropy_bonus:.3f}": bal.entropy_bonus}, vline=mark),
+        figures.beta_figure(
+            c["beta"],
+            {"soft-optimal (exact)": c["mean_entropy"]},
+            y_title="mean policy entropy (nats)",
+            title="Policy entropy along the way",
+            hlines={f"log |A| = {bal.entropy_bonus:.3f}": bal.entropy_bonus},
+            vline=mark,
+        ),
         key="theory-entropy",
-    )  # fmt: skip
+    )
     sol = solve(model(), "soft", beta=beta, gamma=gamma)
     pic = figures.agent_picture(model(), sol.q, np.zeros(model().n_states), soft=True, beta=beta)
     ev = evaluate(model(), sol.pi)
     length, ret = c["expected_length"], c["expected_return"]
     within = first_beta_within(c["beta"], length, hard.expected_length)
     settles = f"β ≈ {within:.2f}" if within is not None else "no β of the grid"
-    st.caption(f"Computed now by soft value iteration at γ = {gamma:g} on {len(c['beta'])} values of β from "
-               f"{c['beta'][0]:g} to {c['beta'][-1]:g}. At β = {beta:g} the soft-optimal policy's episode lasts "
-               f"{fmt(ev.expected_length)} steps on average, for a return of {fmt(ev.expected_return)}; the "
-               f"hard-optimal policy takes {fmt(hard.expected_length)} steps for {fmt(hard.expected_return)}. "
-               f"At β = {c['beta'][0]:g} the expected length is {fmt(length[0])}; it first drops to within twice "
-               f"the shortest path at {settles}, and at β = {c['beta'][-1]:g} it is {fmt(length[-1])} steps "
-               f"(return {fmt(ret[-1])}).")  # fmt: skip
+    st.caption(
+        f"Computed now by soft value iteration at γ = {gamma:g} on {len(c['beta'])} values of β from "
+        f"{c['beta'][0]:g} to {c['beta'][-1]:g}. At β = {beta:g} the soft-optimal policy's episode lasts "
+        f"{fmt(ev.expected_length)} steps on average, for a return of {fmt(ev.expected_return)}; the "
+        f"hard-optimal policy takes {fmt(hard.expected_length)} steps for {fmt(hard.expected_return)}. "
+        f"At β = {c['beta'][0]:g} the expected length is {fmt(length[0])}; it first drops to within twice "
+        f"the shortest path at {settles}, and at β = {c['beta'][-1]:g} it is {fmt(length[-1])} steps "
+        f"(return {fmt(ret[-1])})."
+    )
     length_caption(c, printed, bal.threshold_beta, gamma)
-    st.plotly_chart(figures.value_figure(model(), pic, title=f"Exact soft-optimal policy at β = {beta:g}: "
-                                                             "V/β (reward units), π as arrows, greedy path"),
-                    key="theory-policy")  # fmt: skip
+    st.plotly_chart(
+        figures.value_figure(
+            model(),
+            pic,
+            title=f"Exact soft-optimal policy at β = {beta:g}: V/β (reward units), π as arrows, greedy path",
+        ),
+        key="theory-policy",
+    )
 
 
-def length_caption(c: dict[str, np.ndarray], printed: dict[str, np.ndarray], heuristic_beta: float, gamma: float) -> None:
+def length_caption(
+    c: dict[str, np.ndarray], printed: dict[str, np.ndarray], heuristic_beta: float, gamma: float
+) -> None:
     """Where the exact expected length really falls, for both terminal conventions, against the heuristic's β."""
     parts = []
     for name, rows in (("V(goal) = 0", c), (f"V(goal) = log {model().n_actions}", printed)):
@@ -143,17 +183,21 @@ def length_caption(c: dict[str, np.ndarray], printed: dict[str, np.ndarray], heu
         finite = int(np.isfinite(length).sum())
         below = rows["beta"] < heuristic_beta
         ends = "ends with probability 1" if finite == len(length) else f"ends at {finite} of {len(length)} β"
-        parts.append(f"with {name} the soft-optimal policy {ends}; its expected length falls from {fmt(length[0])} "
-                     f"steps at β = {rows['beta'][0]:g} to {fmt(length[-1])} at β = {rows['beta'][-1]:g}, steepest between "
-                     f"β = {lo:.2f} and {hi:.2f} (÷{factor:,.1f}); at the largest grid β below {heuristic_beta:.3f} "
-                     f"it is {fmt(length[below][-1]) if below.any() else 'not on the grid'} steps")  # fmt: skip
+        parts.append(
+            f"with {name} the soft-optimal policy {ends}; its expected length falls from {fmt(length[0])} "
+            f"steps at β = {rows['beta'][0]:g} to {fmt(length[-1])} at β = {rows['beta'][-1]:g}, steepest between "
+            f"β = {lo:.2f} and {hi:.2f} (÷{factor:,.1f}); at the largest grid β below {heuristic_beta:.3f} "
+            f"it is {fmt(length[below][-1]) if below.any() else 'not on the grid'} steps"
+        )
     st.caption(f"Exact, at γ = {gamma:g}, on {len(c['beta'])} values of β: " + "; ".join(parts) + ".")
 
 
 menu.page("pages/theory.py")
 st.title("Why soft Q-learning wanders: the theory, computed")
-st.caption("Soft Q-learning is inference in a graphical model where p(O = 1 | s, a) ∝ exp(β·r); "
-           "this page derives it and computes, exactly, what the soft-optimal policy does as β varies.")  # fmt: skip
+st.caption(
+    "Soft Q-learning is inference in a graphical model where p(O = 1 | s, a) ∝ exp(β·r); "
+    "this page derives it and computes, exactly, what the soft-optimal policy does as β varies."
+)
 with guard.section("Table 3.1"):
     table_3_1()
 st.divider()

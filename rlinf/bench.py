@@ -19,14 +19,16 @@ import numpy as np
 from rlinf.core.algorithms import AgentState, train_chunk
 from rlinf.core.blocks import CORES, train_blocks
 from rlinf.core.config import ALGOS, TrainConfig
+from rlinf.core.training import build_world, hyper_of, train
 from rlinf.store.csvtext import csv_rows
 from rlinf.store.export import EPISODE_COLUMNS, csv_chunks, write_csv
-from rlinf.core.training import build_world, hyper_of, train
 
 ENV = "CliffWalking-v1"
 
 
-def kernel_rates(algo: str, n_seeds: int, episodes: int, *, repeats: int = 10, budget_s: float = 20.0) -> tuple[float, float]:
+def kernel_rates(
+    algo: str, n_seeds: int, episodes: int, *, repeats: int = 10, budget_s: float = 20.0
+) -> tuple[float, float]:
     """Best agent-steps/s on one core and on every core, over up to ``repeats`` trainings of
     ``n_seeds`` seeds each (fewer once ``budget_s`` is spent; at least one), alternating the two
     so that a burst of load elsewhere on the machine hits both columns alike."""
@@ -101,8 +103,17 @@ def export_rates(n_seeds: int, episodes: int, workdir: str) -> dict[str, float]:
     t0 = time.perf_counter()
     write_parquet(os.path.join(workdir, "bench.parquet"), EPISODE_COLUMNS, [table])
     parquet_s = time.perf_counter() - t0
-    argv = ["train", "--algo", "q", "--seeds", str(n_seeds), "--episodes", str(episodes),
-            "--out", os.path.join(workdir, "train.csv")]  # fmt: skip
+    argv = [
+        "train",
+        "--algo",
+        "q",
+        "--seeds",
+        str(n_seeds),
+        "--episodes",
+        str(episodes),
+        "--out",
+        os.path.join(workdir, "train.csv"),
+    ]
     t0 = time.perf_counter()
     with contextlib.redirect_stdout(io.StringIO()):
         cli_main(argv)
@@ -138,31 +149,42 @@ def main(episodes: int = 1000, seeds: int = 128, budget_s: float = 3.0, ray_addr
     ratio, and the 1-core rate's ratio to the study's loop (q and the hard baselines against the
     study's q_learning, soft against its soft_q_learning); then the export rates; with
     ``ray_address``, the default sweep locally and on Ray."""
-    print(f"rlinf bench on {ENV}: {seeds} seeds x {episodes} episodes, study defaults "
-          f"(alpha 0.8, gamma 0.95, eps 0.9->0.1 by 0.001, beta 1), {CORES} cores; {_load()}")  # fmt: skip
+    print(
+        f"rlinf bench on {ENV}: {seeds} seeds x {episodes} episodes, study defaults "
+        f"(alpha 0.8, gamma 0.95, eps 0.9->0.1 by 0.001, beta 1), {CORES} cores; {_load()}"
+    )
     study = {"q": study_rate(False, budget_s), "soft": study_rate(True, budget_s)}
-    print(f"study as printed (python loop over env.step): q {study['q']:,.0f} steps/s, "
-          f"soft {study['soft']:,.0f} steps/s")  # fmt: skip
+    print(
+        f"study as printed (python loop over env.step): q {study['q']:,.0f} steps/s, soft {study['soft']:,.0f} steps/s"
+    )
     print(f"{'algo':<16}{'1 core steps/s':>16}{f'{CORES} cores steps/s':>18}{f'{CORES}/1':>9}{'vs study':>10}")
     for algo in ALGOS:
         one, many = kernel_rates(algo, seeds, episodes)
         ref = study["soft" if algo == "soft" else "q"]
         print(f"{algo:<16}{one:>16,.0f}{many:>18,.0f}{many / one:>8.2f}x{one / ref:>9.0f}x")
-    print(f"targets: q >= 10,000,000 and soft >= 5,000,000 steps/s on one core; >= 100x the study; "
-          f"{CORES} cores >= 1.7x one core")  # fmt: skip
+    print(
+        f"targets: q >= 10,000,000 and soft >= 5,000,000 steps/s on one core; >= 100x the study; "
+        f"{CORES} cores >= 1.7x one core"
+    )
     with tempfile.TemporaryDirectory(prefix="rlinf-bench-") as workdir:
         r = export_rates(seeds, episodes, workdir)
-    print(f"export, q {seeds} seeds x {episodes} episodes: kernel alone {r['kernel_steps']:,.0f} steps/s "
-          f"= {r['kernel_episodes']:,.0f} episodes/s; episodes CSV {r['csv_rows']:,.0f} rows/s, "
-          f"Parquet {r['parquet_rows']:,.0f} rows/s")  # fmt: skip
-    print(f"train --out end to end: {r['end_to_end_steps']:,.0f} steps/s = "
-          f"{r['end_to_end_steps'] / r['kernel_steps']:.2f}x the kernel alone (target >= 0.5x); {_load()}")  # fmt: skip
+    print(
+        f"export, q {seeds} seeds x {episodes} episodes: kernel alone {r['kernel_steps']:,.0f} steps/s "
+        f"= {r['kernel_episodes']:,.0f} episodes/s; episodes CSV {r['csv_rows']:,.0f} rows/s, "
+        f"Parquet {r['parquet_rows']:,.0f} rows/s"
+    )
+    print(
+        f"train --out end to end: {r['end_to_end_steps']:,.0f} steps/s = "
+        f"{r['end_to_end_steps'] / r['kernel_steps']:.2f}x the kernel alone (target >= 0.5x); {_load()}"
+    )
     if ray_address is not None:
         w = sweep_rates(ray_address, episodes=episodes)
-        print(f"sweep of the default betas, 16 seeds x {episodes} episodes = {w['cells']:.0f} cells: "
-              f"locally {w['local_s']:.1f} s ({w['cells'] / w['local_s']:.2f} cells/s), on Ray ({ray_address}) "
-              f"{w['ray_s']:.1f} s ({w['cells'] / w['ray_s']:.2f} cells/s); same table: "
-              f"{'yes' if w['same'] else 'NO'}; {_load()}")  # fmt: skip
+        print(
+            f"sweep of the default betas, 16 seeds x {episodes} episodes = {w['cells']:.0f} cells: "
+            f"locally {w['local_s']:.1f} s ({w['cells'] / w['local_s']:.2f} cells/s), on Ray ({ray_address}) "
+            f"{w['ray_s']:.1f} s ({w['cells'] / w['ray_s']:.2f} cells/s); same table: "
+            f"{'yes' if w['same'] else 'NO'}; {_load()}"
+        )
 
 
 def _load() -> str:

@@ -31,12 +31,27 @@ from rlinf.store.runstore import StoreError
 
 USAGE_ERRORS = (ConfigError, EnvError, CsvError, SolverError, StoreError, ValueError)
 """Errors a user's input can cause: reported in one line, exit status 2."""
-TRAIN_FLAGS = ("env", "algo", "episodes", "seeds", "seed", "alpha", "gamma", "eps_start", "eps_end",
-               "eps_decay", "beta", "max_steps", "as_printed")  # fmt: skip
+TRAIN_FLAGS = (
+    "env",
+    "algo",
+    "episodes",
+    "seeds",
+    "seed",
+    "alpha",
+    "gamma",
+    "eps_start",
+    "eps_end",
+    "eps_decay",
+    "beta",
+    "max_steps",
+    "as_printed",
+)
 """TrainConfig fields that ``train`` takes as flags (``sweep`` takes all but algo and beta)."""
 SWEEP_FLAGS = tuple(f for f in TRAIN_FLAGS if f not in ("algo", "beta"))
-AS_PRINTED_HELP = ("the study's appendix code exactly (q and soft): first-index argmax, no terminal masking, "
-                   f"no step cap (a safety cap of {AS_PRINTED_MAX_STEPS}, warned about if hit)")  # fmt: skip
+AS_PRINTED_HELP = (
+    "the study's appendix code exactly (q and soft): first-index argmax, no terminal masking, "
+    f"no step cap (a safety cap of {AS_PRINTED_MAX_STEPS}, warned about if hit)"
+)
 FLAG_NOTES = {
     "max_steps": f"as printed the cap is {AS_PRINTED_MAX_STEPS:,}, warned about if hit",
     "as_printed": AS_PRINTED_HELP,
@@ -64,8 +79,7 @@ class _Parser(argparse.ArgumentParser):
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="rlinf" if os.path.basename(sys.argv[0]) == "rlinf" else "python -m rlinf",
-        description="Tabular RL as inference: train Q / SARSA / Expected SARSA / soft Q, "
-        "solve exactly, benchmark.",
+        description="Tabular RL as inference: train Q / SARSA / Expected SARSA / soft Q, solve exactly, benchmark.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_train(sub)
@@ -78,38 +92,54 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--episodes", type=int, default=1000, help="episodes per seed (default 1000)")
     bench.add_argument("--seeds", type=int, default=128, help="seeds trained per measurement (default 128)")
     bench.add_argument("--budget", type=float, default=3.0, help="seconds for each study loop (default 3)")
-    bench.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
-                       help="also time the default sweep locally and on Ray (a local Ray without ADDRESS)")  # fmt: skip
+    bench.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        default=None,
+        metavar="ADDRESS",
+        help="also time the default sweep locally and on Ray (a local Ray without ADDRESS)",
+    )
     bench.set_defaults(handler=_bench)
     return parser
 
 
 def _add_train(sub) -> None:
     TrainConfig()
-    p = sub.add_parser("train", help="train an agent over seeds and write the episodes CSV",
-                       description="Train one algorithm over K seeds; seeds are S, S+1, ..., S+K-1.")  # fmt: skip
+    p = sub.add_parser(
+        "train",
+        help="train an agent over seeds and write the episodes CSV",
+        description="Train one algorithm over K seeds; seeds are S, S+1, ..., S+K-1.",
+    )
     add_config_flags(p, TRAIN_FLAGS, notes=FLAG_NOTES)
     p.add_argument("--out", help="episodes CSV to write, Parquet if it ends in .parquet (needed unless --save)")
     p.add_argument("--q-out", help="also write the final Q-table CSV (or .parquet) here")
     p.add_argument("--run-id", help=f"run id in the CSV (default: derived from the config); {RUN_ID_RULE}")
-    p.add_argument("--save", action="store_true",
-                   help="also keep the run in the run store ($RLINF_DB), chunk by chunk")  # fmt: skip
+    p.add_argument("--save", action="store_true", help="also keep the run in the run store ($RLINF_DB), chunk by chunk")
     p.set_defaults(handler=_train)
 
 
 def _add_solve(sub) -> None:
     p = sub.add_parser("solve", help="exact solution: value iteration, soft VI or the exact posterior")
     p.add_argument("--env", default="CliffWalking-v1", help="gymnasium id with a P table")
-    p.add_argument("--method", choices=METHODS, default="hard",
-                   help="hard: value iteration; soft: soft VI (variational); posterior: exact posterior")  # fmt: skip
+    p.add_argument(
+        "--method",
+        choices=METHODS,
+        default="hard",
+        help="hard: value iteration; soft: soft VI (variational); posterior: exact posterior",
+    )
     p.add_argument("--beta", type=float, default=1.0, help="reward scale for soft/posterior (default 1)")
     p.add_argument("--gamma", type=float, default=0.95, help="discount (default 0.95)")
-    p.add_argument("--as-printed", action="store_true",
-                   help="the fixed point of the study's appendix updates: the terminal row of Q stays 0, so "
-                        "V(terminal) = log|A| (soft, posterior) or 0 (hard); hard policy = first-index argmax")  # fmt: skip
+    p.add_argument(
+        "--as-printed",
+        action="store_true",
+        help="the fixed point of the study's appendix updates: the terminal row of Q stays 0, so "
+        "V(terminal) = log|A| (soft, posterior) or 0 (hard); hard policy = first-index argmax",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--trace", metavar="FILE",
-                   help="also write every sweep to this CSV: method,sweep,state,row,col,v,delta")  # fmt: skip
+    p.add_argument(
+        "--trace", metavar="FILE", help="also write every sweep to this CSV: method,sweep,state,row,col,v,delta"
+    )
     p.set_defaults(handler=_solve)
 
 
@@ -148,8 +178,10 @@ def _train(args: argparse.Namespace) -> int:
     returns = run.history.returns[:, : run.history.n]
     tail = returns[:, -min(100, returns.shape[1]) :].mean()
     done = ([f"wrote {args.out}"] if args.out else []) + (["saved to the run store"] if args.save else [])
-    print(f"{run.run_id}: {config.seeds} seed(s) x {run.episodes_done} episodes; "
-          f"mean return of the last 100 episodes {tail:.2f}; {'; '.join(done)}")  # fmt: skip
+    print(
+        f"{run.run_id}: {config.seeds} seed(s) x {run.episodes_done} episodes; "
+        f"mean return of the last 100 episodes {tail:.2f}; {'; '.join(done)}"
+    )
     if config.as_printed:
         _warn_capped(args.command, int(run.history.truncated[:, : run.history.n].sum()), run.hyper.max_steps)
     return 0
@@ -158,8 +190,11 @@ def _train(args: argparse.Namespace) -> int:
 def _warn_capped(command: str, capped: int, cap: int) -> None:
     """As printed there is no step cap: say so on stderr if the safety cap ever cut an episode."""
     if capped:
-        print(f"rlinf {command}: warning: {capped} episode(s) hit the step cap of {cap:,} steps and were "
-              "cut (truncated = 1); the study's code has no cap", file=sys.stderr)  # fmt: skip
+        print(
+            f"rlinf {command}: warning: {capped} episode(s) hit the step cap of {cap:,} steps and were "
+            "cut (truncated = 1); the study's code has no cap",
+            file=sys.stderr,
+        )
 
 
 def _bar(unit: str):
@@ -215,8 +250,12 @@ def _solve(args: argparse.Namespace) -> int:
     ev = evaluate(mdp, sol.pi)
     scale = 1.0 if args.method == "hard" else args.beta
     v_end = float(sol.v[mdp.terminal][0]) if mdp.terminal.any() else 0.0  # log|A| for soft as printed, else 0
-    achieved = mdp.start @ soft_policy_value(mdp, sol.pi, beta=args.beta, gamma=args.gamma,
-                                             terminal_value=v_end) / args.beta * scale  # fmt: skip
+    achieved = (
+        mdp.start
+        @ soft_policy_value(mdp, sol.pi, beta=args.beta, gamma=args.gamma, terminal_value=v_end)
+        / args.beta
+        * scale
+    )
     result = {
         "env": args.env,
         "method": args.method,
@@ -259,12 +298,16 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _add_presets(sub) -> None:
-    p = sub.add_parser("presets", help="the study's Fig. 3.4 / 3.5 presets: last-100 returns, corrected and as printed",
-                       description="Train each preset's agents (the study's settings, 1000 episodes) in both modes "
-                                   "and print, per agent, the mean +- std over seeds of each seed's mean return over "
-                                   "its last 100 episodes.")  # fmt: skip
-    p.add_argument("--figure", choices=("3.4", "3.5"), action="append",
-                   help="a preset to measure (repeatable; default both)")  # fmt: skip
+    p = sub.add_parser(
+        "presets",
+        help="the study's Fig. 3.4 / 3.5 presets: last-100 returns, corrected and as printed",
+        description="Train each preset's agents (the study's settings, 1000 episodes) in both modes "
+        "and print, per agent, the mean +- std over seeds of each seed's mean return over "
+        "its last 100 episodes.",
+    )
+    p.add_argument(
+        "--figure", choices=("3.4", "3.5"), action="append", help="a preset to measure (repeatable; default both)"
+    )
     p.add_argument("--seeds", type=int, default=30, help="number of seeds K (default 30)")
     p.add_argument("--seed", type=int, default=0, help="first seed S (default 0)")
     p.set_defaults(handler=_presets)
@@ -287,27 +330,47 @@ def _presets(args: argparse.Namespace) -> int:
 
 def _add_sweep(sub) -> None:
     TrainConfig()
-    p = sub.add_parser("sweep", help="soft Q over a beta grid beside hard Q and the exact policies; writes the sweep CSV",
-                       description="Train soft Q at every beta and hard Q-learning on the same seeds, solve each "
-                                   "exactly, and write one CSV row per beta plus one for the hard reference.")  # fmt: skip
-    p.add_argument("--betas", default="0.1,0.3,1,3,10,30,100",
-                   help=f"comma-separated betas, each in {RANGES['beta']} (default 0.1,0.3,1,3,10,30,100)")  # fmt: skip
-    add_config_flags(p, SWEEP_FLAGS, defaults={"seeds": 5},
-                     notes={**FLAG_NOTES, "as_printed": FLAG_NOTES["as_printed"] + "; exact columns solve the same updates"})  # fmt: skip
+    p = sub.add_parser(
+        "sweep",
+        help="soft Q over a beta grid beside hard Q and the exact policies; writes the sweep CSV",
+        description="Train soft Q at every beta and hard Q-learning on the same seeds, solve each "
+        "exactly, and write one CSV row per beta plus one for the hard reference.",
+    )
+    p.add_argument(
+        "--betas",
+        default="0.1,0.3,1,3,10,30,100",
+        help=f"comma-separated betas, each in {RANGES['beta']} (default 0.1,0.3,1,3,10,30,100)",
+    )
+    add_config_flags(
+        p,
+        SWEEP_FLAGS,
+        defaults={"seeds": 5},
+        notes={**FLAG_NOTES, "as_printed": FLAG_NOTES["as_printed"] + "; exact columns solve the same updates"},
+    )
     p.add_argument("--tail", type=int, default=100, help="final value = mean of the last N episodes (default 100)")
     p.add_argument("--band", choices=("ci95", "sem", "std"), default="ci95", help="band over seeds (default ci95)")
     p.add_argument("--out", required=True, help="sweep CSV to write (Parquet if it ends in .parquet)")
-    p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
-                   help="train seed blocks as Ray tasks: on the cluster at ADDRESS (auto: the running one), "
-                        "or on a Ray started for the call when no ADDRESS is given; same CSV. Needs rlinf[ray]")  # fmt: skip
-    p.add_argument("--save", action="store_true",
-                   help="also keep each (algo, beta) training in the run store ($RLINF_DB) as one run, "
-                        "saved once as soon as it is whole (on Ray: when its last seed block arrives)")  # fmt: skip
+    p.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        default=None,
+        metavar="ADDRESS",
+        help="train seed blocks as Ray tasks: on the cluster at ADDRESS (auto: the running one), "
+        "or on a Ray started for the call when no ADDRESS is given; same CSV. Needs rlinf[ray]",
+    )
+    p.add_argument(
+        "--save",
+        action="store_true",
+        help="also keep each (algo, beta) training in the run store ($RLINF_DB) as one run, "
+        "saved once as soon as it is whole (on Ray: when its last seed block arrives)",
+    )
     p.set_defaults(handler=_sweep)
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from rlinf.study.sweep import SWEEP_COLUMNS, beta_sweep, parse_betas
+    from rlinf.core.config import parse_betas
+    from rlinf.study.sweep import SWEEP_COLUMNS, beta_sweep
 
     betas = parse_betas(args.betas)
     writable_target(args.out)
@@ -323,23 +386,35 @@ def _sweep(args: argparse.Namespace) -> int:
             library.save_trained(store, run)
             saved.append(run.run_id)
 
-    result = beta_sweep(args.env, betas, **settings, tail=args.tail, band=args.band, ray_address=args.ray,
-                        on_progress=bar, on_trained=keep if args.save else None)  # fmt: skip
+    result = beta_sweep(
+        args.env,
+        betas,
+        **settings,
+        tail=args.tail,
+        band=args.band,
+        ray_address=args.ray,
+        on_progress=bar,
+        on_trained=keep if args.save else None,
+    )
     _write_table(args.out, SWEEP_COLUMNS, result.to_table())
     reach = result.first_beta_reaching_hard()
     where = f"from beta {reach:g} on" if reach is not None else "at no beta of the grid"
-    print(f"{args.env}: soft Q at {len(betas)} betas x {args.seeds} seed(s) x {args.episodes} episodes; "
-          f"its final return reaches Q-learning's {result.hard_summary('return')[0]:.2f} (within 10%) {where}; "
-          f"wrote {args.out}" + (f"; saved {len(saved)} run(s) to the run store" if args.save else ""))  # fmt: skip
+    print(
+        f"{args.env}: soft Q at {len(betas)} betas x {args.seeds} seed(s) x {args.episodes} episodes; "
+        f"its final return reaches Q-learning's {result.hard_summary('return')[0]:.2f} (within 10%) {where}; "
+        f"wrote {args.out}" + (f"; saved {len(saved)} run(s) to the run store" if args.save else "")
+    )
     if args.as_printed:
         _warn_capped(args.command, result.capped, result.max_steps)
     return 0
 
 
 def _add_runs(sub) -> None:
-    p = sub.add_parser("runs", help="the run store: list, show, export, delete or import stored runs",
-                       description="Runs kept in the run store: $RLINF_DB, else runs.sqlite in the "
-                                   "per-user data directory.")  # fmt: skip
+    p = sub.add_parser(
+        "runs",
+        help="the run store: list, show, export, delete or import stored runs",
+        description="Runs kept in the run store: $RLINF_DB, else runs.sqlite in the per-user data directory.",
+    )
     actions = p.add_subparsers(dest="action", required=True, metavar="ACTION")
     actions.add_parser("list", help="every stored run, oldest first").set_defaults(handler=_runs_list)
     show = actions.add_parser("show", help="a run's config, status, events and recent mean return")
@@ -356,10 +431,13 @@ def _add_runs(sub) -> None:
     imp = actions.add_parser("import", help="import the runs of an episodes CSV exported earlier")
     imp.add_argument("file", metavar="FILE")
     imp.set_defaults(handler=_runs_import)
-    cont = actions.add_parser("continue", help="train an interrupted, stopped or failed run to its end",
-                              description="Continue a stored run from its last saved chunk, saving chunk by "
-                                          "chunk, exactly as if it had never stopped; Ctrl-C stops it (saved, "
-                                          "continuable again).")  # fmt: skip
+    cont = actions.add_parser(
+        "continue",
+        help="train an interrupted, stopped or failed run to its end",
+        description="Continue a stored run from its last saved chunk, saving chunk by "
+        "chunk, exactly as if it had never stopped; Ctrl-C stops it (saved, "
+        "continuable again).",
+    )
     cont.add_argument("run_id", metavar="ID")
     cont.set_defaults(handler=_runs_continue)
 
@@ -372,8 +450,9 @@ def _runs_continue(args: argparse.Namespace) -> int:
 
     live = RunManager(store=library.open_store()).continue_run(args.run_id)
     total = live.config0.episodes
-    bar = tqdm(total=total, initial=live.snapshot().episodes_done, unit="ep", file=sys.stderr,
-               disable=not sys.stderr.isatty())  # fmt: skip
+    bar = tqdm(
+        total=total, initial=live.snapshot().episodes_done, unit="ep", file=sys.stderr, disable=not sys.stderr.isatty()
+    )
     try:
         while live.alive:
             live.join(0.2)
@@ -439,45 +518,96 @@ def _add_multigoal(sub) -> None:
     common.add_argument("--seeds", type=int, default=d.seeds, help=f"seeds per agent K (default {d.seeds})")
     common.add_argument("--seed", type=int, default=d.seed, help="first seed S (default 0)")
     common.add_argument("--beta", type=float, default=d.beta, help=f"beta of the soft agents (default {d.beta:g})")
-    common.add_argument("--size", type=int, default=d.size, help=f"side of the square world, odd >= 5 (default {d.size})")
-    common.add_argument("--hard-policy", choices=HARD_POLICIES, default=d.hard_policy,
-                        help="how hard agents act without exploration: argmax = Table 3.1's deterministic greedy "
-                             "policy, first index on ties (default); split = ties split evenly")  # fmt: skip
-    common.add_argument("--perturb", type=float, default=d.perturb, metavar="EPS",
-                        help="pretrain where each goal pays 10 + U(-EPS, EPS), drawn once from the first seed, "
-                             "so no two goals tie exactly (default 0)")  # fmt: skip
+    common.add_argument(
+        "--size", type=int, default=d.size, help=f"side of the square world, odd >= 5 (default {d.size})"
+    )
+    common.add_argument(
+        "--hard-policy",
+        choices=HARD_POLICIES,
+        default=d.hard_policy,
+        help="how hard agents act without exploration: argmax = Table 3.1's deterministic greedy "
+        "policy, first index on ties (default); split = ties split evenly",
+    )
+    common.add_argument(
+        "--perturb",
+        type=float,
+        default=d.perturb,
+        metavar="EPS",
+        help="pretrain where each goal pays 10 + U(-EPS, EPS), drawn once from the first seed, "
+        "so no two goals tie exactly (default 0)",
+    )
     common.add_argument("--out", required=True, help="CSV to write (Parquet if it ends in .parquet)")
-    common.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
-                        help="train (agent or condition, seed block) cells as Ray tasks: on the cluster at ADDRESS "
-                             "(auto: the running one), or on a Ray started for the call when no ADDRESS is "
-                             "given; same CSV. Needs rlinf[ray]")  # fmt: skip
+    common.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        default=None,
+        metavar="ADDRESS",
+        help="train (agent or condition, seed block) cells as Ray tasks: on the cluster at ADDRESS "
+        "(auto: the running one), or on a Ray started for the call when no ADDRESS is "
+        "given; same CSV. Needs rlinf[ray]",
+    )
     p = sub.add_parser(
-        "goals", parents=[common], help="which MultiGoal goal each rollout of hard and soft agents reaches",
+        "goals",
+        parents=[common],
+        help="which MultiGoal goal each rollout of hard and soft agents reaches",
         description="Train Q-learning and soft Q on rlinf/MultiGoal-v0 (all four goals pay), then roll "
         "out each seed's policy without exploration. CSV columns: " + ",".join(GOALS_COLUMNS) + ". "
         "--seeds-out: one row per (agent, seed), exact: " + ",".join(SEED_COLUMNS) + ".",
-    )  # fmt: skip
-    p.add_argument("--episodes", type=int, default=d.pretrain_episodes, help=f"training episodes (default {d.pretrain_episodes})")
+    )
+    p.add_argument(
+        "--episodes", type=int, default=d.pretrain_episodes, help=f"training episodes (default {d.pretrain_episodes})"
+    )
     p.add_argument("--rollouts", type=int, default=d.n_rollouts, help=f"rollouts per seed (default {d.n_rollouts})")
-    p.add_argument("--seeds-out", help="also write each seed's exact goal distribution, goal entropy and largest share here")
+    p.add_argument(
+        "--seeds-out", help="also write each seed's exact goal distribution, goal entropy and largest share here"
+    )
     p.set_defaults(handler=_goals)
     p = sub.add_parser(
-        "finetune", parents=[common], help="pretrain on MultiGoal, fine-tune where one goal pays, vs scratch",
+        "finetune",
+        parents=[common],
+        help="pretrain on MultiGoal, fine-tune where one goal pays, vs scratch",
         description="Pretrain hard and soft agents on rlinf/MultiGoal-v0, fine-tune each pretraining with both "
         "learners (conditions <start>/<learner>) on a variant where only --goal pays, beside both learners "
-        "from scratch. CSV columns: " + ",".join(FINETUNE_COLUMNS)
+        "from scratch. CSV columns: "
+        + ",".join(FINETUNE_COLUMNS)
         + " (return/length: the training episode; eval_return: exact expected return of the policy "
         "without exploration after it; p_goal: its probability of ending at the paying goal; with --goal all "
         "the condition reads <start>/<learner>@<goal>).",
-    )  # fmt: skip
-    p.add_argument("--goal", choices=(*GOAL_NAMES, "all"), default=d.goal,
-                   help=f"the only goal that pays, or all: each of the four in turn (default {d.goal})")  # fmt: skip
-    p.add_argument("--pretrain", type=int, default=d.pretrain_episodes, help=f"pretraining episodes (default {d.pretrain_episodes})")
-    p.add_argument("--episodes", type=int, default=d.finetune_episodes, help=f"fine-tuning episodes (default {d.finetune_episodes})")
-    p.add_argument("--finetune-eps", type=float, default=d.finetune_eps, help=f"constant epsilon while fine-tuning (default {d.finetune_eps:g})")
-    p.add_argument("--threshold", type=float, default=d.threshold,
-                   help=f"reach within (1 - T) x |optimum| of the own learner's optimum (default {d.threshold:g})")  # fmt: skip
-    p.add_argument("--hold", type=int, default=d.hold, help=f"... for this many consecutive evaluations (default {d.hold})")
+    )
+    p.add_argument(
+        "--goal",
+        choices=(*GOAL_NAMES, "all"),
+        default=d.goal,
+        help=f"the only goal that pays, or all: each of the four in turn (default {d.goal})",
+    )
+    p.add_argument(
+        "--pretrain",
+        type=int,
+        default=d.pretrain_episodes,
+        help=f"pretraining episodes (default {d.pretrain_episodes})",
+    )
+    p.add_argument(
+        "--episodes",
+        type=int,
+        default=d.finetune_episodes,
+        help=f"fine-tuning episodes (default {d.finetune_episodes})",
+    )
+    p.add_argument(
+        "--finetune-eps",
+        type=float,
+        default=d.finetune_eps,
+        help=f"constant epsilon while fine-tuning (default {d.finetune_eps:g})",
+    )
+    p.add_argument(
+        "--threshold",
+        type=float,
+        default=d.threshold,
+        help=f"reach within (1 - T) x |optimum| of the own learner's optimum (default {d.threshold:g})",
+    )
+    p.add_argument(
+        "--hold", type=int, default=d.hold, help=f"... for this many consecutive evaluations (default {d.hold})"
+    )
     p.set_defaults(handler=_finetune)
 
 
@@ -491,8 +621,15 @@ def _multigoal_config(args: argparse.Namespace, **fields):
     if not 1 <= args.seeds * rollouts <= MAX_SEED_EPISODES:
         raise ConfigError(f"seeds x rollouts must be at most {MAX_SEED_EPISODES:,}, got {args.seeds * rollouts:,}")
 
-    return MultiGoalConfig(seeds=args.seeds, seed=args.seed, beta=args.beta, size=args.size,
-                           hard_policy=args.hard_policy, perturb=args.perturb, **fields).validate()  # fmt: skip
+    return MultiGoalConfig(
+        seeds=args.seeds,
+        seed=args.seed,
+        beta=args.beta,
+        size=args.size,
+        hard_policy=args.hard_policy,
+        perturb=args.perturb,
+        **fields,
+    ).validate()
 
 
 def _goals(args: argparse.Namespace) -> int:
@@ -507,9 +644,11 @@ def _goals(args: argparse.Namespace) -> int:
     if args.seeds_out:
         write_csv(args.seeds_out, to_csv_text(SEED_COLUMNS, result.seed_table()))
     for agent, row in result.summary().items():
-        print(f"{agent}: goal entropy {row['goal_entropy']:.3f} nats, largest goal share {row['largest_share']:.3f} "
-              f"(means over seeds, exact); {row['seeds_committed']}/{config.seeds} seeds committed to one goal; "
-              f"{row['seeds_tied_at_start']}/{config.seeds} tied at the start")  # fmt: skip
+        print(
+            f"{agent}: goal entropy {row['goal_entropy']:.3f} nats, largest goal share {row['largest_share']:.3f} "
+            f"(means over seeds, exact); {row['seeds_committed']}/{config.seeds} seeds committed to one goal; "
+            f"{row['seeds_tied_at_start']}/{config.seeds} tied at the start"
+        )
     print(result.verdict())
     print(f"wrote {args.out}" + (f" and {args.seeds_out}" if args.seeds_out else ""))
     return 0
@@ -520,21 +659,34 @@ def _finetune(args: argparse.Namespace) -> int:
     from rlinf.study.finetune import FINETUNE_COLUMNS, pretrain_finetune
 
     goals = GOAL_NAMES if args.goal == "all" else (args.goal,)
-    config = _multigoal_config(args, goal=goals[0], pretrain_episodes=args.pretrain, finetune_episodes=args.episodes,
-                               finetune_eps=args.finetune_eps, threshold=args.threshold, hold=args.hold)  # fmt: skip
+    config = _multigoal_config(
+        args,
+        goal=goals[0],
+        pretrain_episodes=args.pretrain,
+        finetune_episodes=args.episodes,
+        finetune_eps=args.finetune_eps,
+        threshold=args.threshold,
+        hold=args.hold,
+    )
     writable_target(args.out)
     bar = _bar("%")
-    result = pretrain_finetune(config, goals=goals, ray_address=args.ray, on_progress=lambda f: bar(round(100 * f), 100))
+    result = pretrain_finetune(
+        config, goals=goals, ray_address=args.ray, on_progress=lambda f: bar(round(100 * f), 100)
+    )
     _write_table(args.out, FINETUNE_COLUMNS, result.table())
     run = next(iter(result.runs.values()))
-    print(f"paying goal(s): {', '.join(goals)}; reached = within {1 - config.threshold:g} x |optimum| of the own "
-          f"learner's optimum (q {run.optimum['q']:.2f}, soft {run.optimum['soft']:.2f}) for {config.hold} "
-          f"evaluations")  # fmt: skip
+    print(
+        f"paying goal(s): {', '.join(goals)}; reached = within {1 - config.threshold:g} x |optimum| of the own "
+        f"learner's optimum (q {run.optimum['q']:.2f}, soft {run.optimum['soft']:.2f}) for {config.hold} "
+        f"evaluations"
+    )
     for cond, row in result.summary().items():
         median = "never (censored)" if row["median_episodes"] == float("inf") else f"{row['median_episodes']:.1f}"
-        print(f"{cond}: reached and held by {row['held']}/{row['runs']} runs ({row['censored']} censored), median "
-              f"{median} episodes; mean expected return over fine-tuning {row['mean_return']:.2f}, at the end "
-              f"{row['final_return']:.2f}")  # fmt: skip
+        print(
+            f"{cond}: reached and held by {row['held']}/{row['runs']} runs ({row['censored']} censored), median "
+            f"{median} episodes; mean expected return over fine-tuning {row['mean_return']:.2f}, at the end "
+            f"{row['final_return']:.2f}"
+        )
     print(result.verdict())
     print(f"wrote {args.out}")
     return 0

@@ -23,14 +23,23 @@ def field_docs(cls: type = TrainConfig) -> dict[str, str]:
     body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0].body
     docs = {}
     for node, after in itertools.pairwise(body):
-        if (isinstance(node, ast.AnnAssign) and isinstance(after, ast.Expr)
-                and isinstance(after.value, ast.Constant) and isinstance(after.value.value, str)):  # fmt: skip
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(after, ast.Expr)
+            and isinstance(after.value, ast.Constant)
+            and isinstance(after.value.value, str)
+        ):
             docs[node.target.id] = " ".join(after.value.value.replace("``", "").split())
     return docs
 
 
-def add_config_flags(parser: argparse.ArgumentParser, names: typing.Sequence[str], *,
-                     defaults: dict | None = None, notes: dict | None = None) -> None:  # fmt: skip
+def add_config_flags(
+    parser: argparse.ArgumentParser,
+    names: typing.Sequence[str],
+    *,
+    defaults: dict | None = None,
+    notes: dict | None = None,
+) -> None:
     """``--name`` for each TrainConfig field in ``names`` (underscores become dashes).
 
     ``defaults`` overrides a field's default for this command; ``notes`` adds to its help.
@@ -51,8 +60,13 @@ def add_config_flags(parser: argparse.ArgumentParser, names: typing.Sequence[str
             continue
         kind = next(t for t in (int, float, str) if t is hint or t in typing.get_args(hint))
         shown = "see above" if default is None else default
-        parser.add_argument(flag, type=kind, default=default, choices=ALGOS if name == "algo" else None,
-                            help=f"{words} (default {shown})")  # fmt: skip
+        parser.add_argument(
+            flag,
+            type=kind,
+            default=default,
+            choices=ALGOS if name == "algo" else None,
+            help=f"{words} (default {shown})",
+        )
 
 
 def config_from_args(args: argparse.Namespace, names: typing.Sequence[str], **fixed) -> TrainConfig:

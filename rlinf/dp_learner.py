@@ -14,11 +14,11 @@ import numpy as np
 
 from rlinf.core.config import SOFT_ALGOS
 from rlinf.core.dp_steps import Record, live_states
-from rlinf.store.library import world_config
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.policy import greedy_policy, logsumexp, softmax_policy
-from rlinf.store.runstore import RunStore
 from rlinf.core.training import build_world
+from rlinf.store.library import world_config
+from rlinf.store.runstore import RunStore
 
 
 @dataclass(frozen=True)
@@ -83,10 +83,18 @@ def load_learner(store: RunStore, run_id: str) -> StoredLearner | None:
     config = world_config(store, run_id)
     betas = [float(e["value"]) for e in store.events(run_id) if e["param"] == "beta"]
     return StoredLearner(
-        run_id=run_id, algo=config.algo, beta=betas[-1] if betas else config.beta, gamma=config.gamma,
-        episodes_done=state.episodes_done, mdp=build_world(config), world=f"{config.env} {config.edits!r}",
-        q=state.q, seeds=tuple(config.seed_list), episodes=episodes, q_history=q_history,
-    )  # fmt: skip
+        run_id=run_id,
+        algo=config.algo,
+        beta=betas[-1] if betas else config.beta,
+        gamma=config.gamma,
+        episodes_done=state.episodes_done,
+        mdp=build_world(config),
+        world=f"{config.env} {config.edits!r}",
+        q=state.q,
+        seeds=tuple(config.seed_list),
+        episodes=episodes,
+        q_history=q_history,
+    )
 
 
 def gaps(rec: Record, v_learner: np.ndarray, mdp: TabularMDP) -> np.ndarray:

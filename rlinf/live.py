@@ -46,9 +46,9 @@ from rlinf.core.envs import CellEdit
 from rlinf.core.history import History
 from rlinf.core.ids import check_run_id
 from rlinf.core.labels import default_label, run_label
-from rlinf.store.library import restore_run
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.training import TrainingRun, build_world, episode_table, q_table
+from rlinf.store.library import restore_run
 
 ACTIVE = ("running", "paused")
 """Statuses that hold a worker thread."""
@@ -139,7 +139,7 @@ class Snapshot:
 class LiveRun:
     """One run and the thread that trains it."""
 
-    def __init__(self, run: TrainingRun, label: str, manager: "RunManager", throttle: float | None = None):
+    def __init__(self, run: TrainingRun, label: str, manager: RunManager, throttle: float | None = None):
         self.run_id = run.run_id
         self.custom_label = label
         """The name the user gave the run ('' for none): labels add what changed since."""
@@ -273,12 +273,21 @@ class LiveRun:
         run = self._run
         history = run.history.view()
         self._published = Snapshot(
-            run_id=run.run_id, label=run_label(self.config0, run.events, self.custom_label),
-            config=run.config, status=self.status,
-            error=self.error, warning=self.warning, hyper=run.hyper, history=history,
-            q=run.state.q.copy(), visits=run.state.visits.copy(), mdp=run.mdp,
-            events=tuple(run.events), world_rev=run.world_rev, steps_per_s=self._rate,
-        )  # fmt: skip
+            run_id=run.run_id,
+            label=run_label(self.config0, run.events, self.custom_label),
+            config=run.config,
+            status=self.status,
+            error=self.error,
+            warning=self.warning,
+            hyper=run.hyper,
+            history=history,
+            q=run.state.q.copy(),
+            visits=run.state.visits.copy(),
+            mdp=run.mdp,
+            events=tuple(run.events),
+            world_rev=run.world_rev,
+            steps_per_s=self._rate,
+        )
 
     def _apply_pending(self) -> bool:
         """Fold queued tweaks and edits into the run and publish it (lock held); True if any."""
@@ -364,8 +373,9 @@ class LiveRun:
 class RunManager:
     """Process-wide owner of live runs, with a cap and an idle timeout; optionally persisted."""
 
-    def __init__(self, *, max_active: int = 8, idle_timeout: float = 600.0, store=None,
-                 max_per_session: int | None = None):  # fmt: skip
+    def __init__(
+        self, *, max_active: int = 8, idle_timeout: float = 600.0, store=None, max_per_session: int | None = None
+    ):
         self.max_active = max_active
         self.max_per_session = max_per_session
         """A session's share of ``max_active`` (None: no share, only the server cap)."""
@@ -378,8 +388,15 @@ class RunManager:
         """The process is ending: nothing new starts."""
         _MANAGERS.add(self)
 
-    def start(self, config: TrainConfig, *, label: str = "", run_id: str | None = None,
-              throttle: float | None = None, session: Collection[str] = ()) -> LiveRun:  # fmt: skip
+    def start(
+        self,
+        config: TrainConfig,
+        *,
+        label: str = "",
+        run_id: str | None = None,
+        throttle: float | None = None,
+        session: Collection[str] = (),
+    ) -> LiveRun:
         """Validate, build and start a run; CapacityError when the cap (or the share of the
         session holding the tokens ``session``) is reached, ValueError for a bad run id or one
         already in use (nothing is started then). The caller keeps the returned run's ``token``."""
@@ -436,12 +453,16 @@ class RunManager:
             raise CapacityError("the server is shutting down: nothing new can start")
         active = self._holding()
         if active >= self.max_active:
-            raise CapacityError(f"{active} runs are already training (this server's cap is "
-                                f"{self.max_active}): stop or wait for one, then {then}")  # fmt: skip
+            raise CapacityError(
+                f"{active} runs are already training (this server's cap is "
+                f"{self.max_active}): stop or wait for one, then {then}"
+            )
         share = self.max_per_session
         if share is not None and self._holding(set(session)) >= share:
-            raise CapacityError(f"this session already trains {share} runs or jobs, its share of this "
-                                f"server's {self.max_active} slots: stop or wait for one, then {then}")  # fmt: skip
+            raise CapacityError(
+                f"this session already trains {share} runs or jobs, its share of this "
+                f"server's {self.max_active} slots: stop or wait for one, then {then}"
+            )
 
     def take_slot(self, what: str, session: Collection[str] = ()) -> Slot:
         """A slot for in-line training work (``what`` says which, e.g. "β sweep"); CapacityError
@@ -555,7 +576,9 @@ class RunManager:
             self._store_call(live, self.store.set_status, live.run_id, live.status, live.error)
 
     def _create(self, live: LiveRun) -> None:
-        self.store.create_run(live.run_id, live.config0.to_dict(), label=live.custom_label or default_label(live.config0))
+        self.store.create_run(
+            live.run_id, live.config0.to_dict(), label=live.custom_label or default_label(live.config0)
+        )
         live.in_store = True
 
     def _append(self, live: LiveRun) -> None:
@@ -567,13 +590,17 @@ class RunManager:
             rows["beta"] = np.full(len(rows["seed"]), np.nan)
         done, n_events = run.episodes_done, len(run.events)
         self.store.append_chunk(
-            run.run_id, rows, q=run.state.q, rng=run.state.rng, visits=run.state.visits,
-            episodes_done=done, events=run.events[live.saved_events :],
-        )  # fmt: skip
+            run.run_id,
+            rows,
+            q=run.state.q,
+            rng=run.state.rng,
+            visits=run.state.visits,
+            episodes_done=done,
+            events=run.events[live.saved_events :],
+        )
         live.saved_episodes, live.saved_events = done, n_events
 
-    def _store_call(self, live: LiveRun, fn, *args, reraise: type[Exception] | None = None,
-                    **kwargs) -> bool:  # fmt: skip
+    def _store_call(self, live: LiveRun, fn, *args, reraise: type[Exception] | None = None, **kwargs) -> bool:
         """A failing store must not stop training: the run keeps going and says it is unsaved
         (until a later write succeeds). ``reraise``: errors of this type are the caller's."""
         try:

@@ -21,8 +21,7 @@ ROW_ABOVE_CLIFF = set(range(25, 35))
 
 
 def hyper(algo: str, **kw) -> Hyper:
-    values = dict(alpha=0.5, gamma=0.95, beta=1.0, eps_start=0.9, eps_end=0.1, eps_decay=0.001,
-                  max_steps=200)  # fmt: skip
+    values = dict(alpha=0.5, gamma=0.95, beta=1.0, eps_start=0.9, eps_end=0.1, eps_decay=0.001, max_steps=200)
     values.update(kw)
     return Hyper(algo=algo, **values)
 
@@ -86,8 +85,9 @@ def test_soft_q_reaches_soft_value_iteration_on_a_small_world(beta):
     """Uniform behaviour (ε = 1) is fine off-policy: the soft target does not depend on it."""
     mdp = compile_env(GridWorldEnv(layout=SMALL_CLIFF))
     ref = solve(mdp, "soft", beta=beta, gamma=0.9)
-    state, _ = learn(mdp, hyper("soft", alpha=0.5, gamma=0.9, beta=beta, eps_start=1.0, eps_end=1.0,
-                                max_steps=50), [0], 3000)  # fmt: skip
+    state, _ = learn(
+        mdp, hyper("soft", alpha=0.5, gamma=0.9, beta=beta, eps_start=1.0, eps_end=1.0, max_steps=50), [0], 3000
+    )
     live = live_states(mdp)
     scale = np.abs(ref.q[live]).max()
     np.testing.assert_allclose(state.q[0][live], ref.q[live], atol=1e-5 * scale)
@@ -102,8 +102,7 @@ def test_soft_q_on_slippery_world_learns_the_soft_backup_not_the_posterior():
     posterior = solve(mdp, "posterior", beta=1.0, gamma=0.9)
     state = AgentState.fresh(mdp, [0])
     for alpha in (0.1, 0.03, 0.01):  # α may change between chunks
-        train_chunk(mdp, state, hyper("soft", alpha=alpha, gamma=0.9, eps_start=1.0, eps_end=1.0,
-                                      max_steps=30), 1500)  # fmt: skip
+        train_chunk(mdp, state, hyper("soft", alpha=alpha, gamma=0.9, eps_start=1.0, eps_end=1.0, max_steps=30), 1500)
     live = live_states(mdp)
     gap = np.abs(soft.q - posterior.q)[live].max()
     error = np.abs(state.q[0] - soft.q)[live].max()

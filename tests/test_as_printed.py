@@ -19,13 +19,13 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from rlinf.store import library
 from rlinf.cli import main
 from rlinf.core.config import ConfigError, TrainConfig
-from rlinf.store.export import EPISODE_COLUMNS, to_csv_text
-from rlinf.live import RunManager
-from rlinf.store.runstore import RunStore
 from rlinf.core.training import hyper_of, train
+from rlinf.live import RunManager
+from rlinf.store import library
+from rlinf.store.export import EPISODE_COLUMNS, to_csv_text
+from rlinf.store.runstore import RunStore
 
 ENV = "CliffWalking-v1"
 EPISODES_HEADER = "run_id,env,algo,seed,episode,return,length,truncated,epsilon,beta,alpha,gamma,entropy,world_rev"
@@ -71,8 +71,9 @@ def q_learning(env, alpha=1.0, gamma=0.99, episodes=200, max_epsilon=1.0, min_ep
     return q_table, acc_rewards
 
 
-def soft_q_learning(env, alpha=1.0, gamma=0.99, episodes=200, max_epsilon=1.0, min_epsilon=0.1,
-                    descent_ratio=0.01, beta=1):  # fmt: skip
+def soft_q_learning(
+    env, alpha=1.0, gamma=0.99, episodes=200, max_epsilon=1.0, min_epsilon=0.1, descent_ratio=0.01, beta=1
+):
     q_table = np.zeros((env.observation_space.n, env.action_space.n))
     acc_rewards = []
     for e in range(episodes):
@@ -120,9 +121,19 @@ SHORT = {"alpha": 1.0, "gamma": 0.99, "episodes": 20, "max_epsilon": 0.7, "min_e
 
 
 def kernel(algo: str, as_printed: bool, beta: float = 1.0, seeds: int = KERNEL_SEEDS, **kw) -> tuple:
-    config = TrainConfig(env=ENV, algo=algo, beta=beta, seeds=seeds, episodes=kw["episodes"], alpha=kw["alpha"],
-                         gamma=kw["gamma"], eps_start=kw["max_epsilon"], eps_end=kw["min_epsilon"],
-                         eps_decay=kw["descent_ratio"], as_printed=as_printed)  # fmt: skip
+    config = TrainConfig(
+        env=ENV,
+        algo=algo,
+        beta=beta,
+        seeds=seeds,
+        episodes=kw["episodes"],
+        alpha=kw["alpha"],
+        gamma=kw["gamma"],
+        eps_start=kw["max_epsilon"],
+        eps_end=kw["min_epsilon"],
+        eps_decay=kw["descent_ratio"],
+        as_printed=as_printed,
+    )
     run = train(config)
     return run.history.returns[:, : run.history.n], run.state.q, run.history
 
@@ -219,10 +230,16 @@ def reference_solution(env_id: str, method: str, beta: float, gamma: float) -> t
     return float(start @ v), float(visits.sum())
 
 
-@pytest.mark.parametrize(("env_id", "method", "beta"), [
-    (ENV, "hard", 1.0), (ENV, "soft", 1.0), (ENV, "soft", 10.0),
-    ("CliffWalkingSlippery-v1", "soft", 10.0), ("FrozenLake-v1", "soft", 1.0),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    ("env_id", "method", "beta"),
+    [
+        (ENV, "hard", 1.0),
+        (ENV, "soft", 1.0),
+        (ENV, "soft", 10.0),
+        ("CliffWalkingSlippery-v1", "soft", 10.0),
+        ("FrozenLake-v1", "soft", 1.0),
+    ],
+)
 def test_solve_as_printed_matches_an_independent_value_iteration(env_id, method, beta, capsys) -> None:
     args = ["solve", "--env", env_id, "--method", method, "--beta", str(beta), "--gamma", "0.95", "--json"]
     assert main([*args, "--as-printed"]) == 0
@@ -255,7 +272,10 @@ def _read_csv(path) -> tuple[str, list[dict]]:
 
 def test_train_as_printed_writes_the_same_columns(tmp_path, capsys) -> None:
     out, q_out = tmp_path / "ep.csv", tmp_path / "q.csv"
-    assert main(["train", "--as-printed", "--episodes", "30", "--seeds", "2", "--out", str(out), "--q-out", str(q_out)]) == 0
+    assert (
+        main(["train", "--as-printed", "--episodes", "30", "--seeds", "2", "--out", str(out), "--q-out", str(q_out)])
+        == 0
+    )
     captured = capsys.readouterr()
     assert "-printed-" in captured.out and captured.err == ""
     header, rows = _read_csv(out)
@@ -269,10 +289,16 @@ def test_train_as_printed_writes_the_same_columns(tmp_path, capsys) -> None:
 
 def test_train_as_printed_warns_when_the_cap_cuts(tmp_path, capsys) -> None:
     out = tmp_path / "ep.csv"
-    assert main(["train", "--as-printed", "--algo", "soft", "--episodes", "3", "--max-steps", "5", "--out", str(out)]) == 0
+    assert (
+        main(["train", "--as-printed", "--algo", "soft", "--episodes", "3", "--max-steps", "5", "--out", str(out)]) == 0
+    )
     err = capsys.readouterr().err.splitlines()
-    assert err == [("rlinf train: warning: 3 episode(s) hit the step cap of 5 steps and were cut (truncated = 1); "
-                    "the study's code has no cap")]  # fmt: skip
+    assert err == [
+        (
+            "rlinf train: warning: 3 episode(s) hit the step cap of 5 steps and were cut (truncated = 1); "
+            "the study's code has no cap"
+        )
+    ]
     assert {r["truncated"] for r in _read_csv(out)[1]} == {"1"}
     assert main(["train", "--algo", "soft", "--episodes", "3", "--max-steps", "5", "--out", str(out)]) == 0
     assert capsys.readouterr().err == ""  # the default mode caps by design
@@ -304,13 +330,17 @@ def test_presets_command_prints_both_modes_of_the_csv_runs(tmp_path, capsys) -> 
     assert main(["presets", "--figure", "3.5", "--seeds", "3"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == "Fig. 3.5: mean return of the last 100 episodes, mean +- std over 3 seeds"
-    for line, (algo, extra) in zip(lines[1:], [("q", []), ("soft", ["--beta", "10"]),
-                                               ("q", ["--as-printed"]), ("soft", ["--beta", "10", "--as-printed"])]):  # fmt: skip
+    for line, (algo, extra) in zip(
+        lines[1:],
+        [("q", []), ("soft", ["--beta", "10"]), ("q", ["--as-printed"]), ("soft", ["--beta", "10", "--as-printed"])],
+    ):
         out = tmp_path / f"{algo}{len(extra)}.csv"
         assert main(["train", "--algo", algo, *extra, "--seeds", "3", "--out", str(out)]) == 0
         rows = _read_csv(out)[1]
-        tails = [np.mean([float(r["return"]) for r in rows if r["seed"] == str(s) and int(r["episode"]) >= 900])
-                 for s in range(3)]  # fmt: skip
+        tails = [
+            np.mean([float(r["return"]) for r in rows if r["seed"] == str(s) and int(r["episode"]) >= 900])
+            for s in range(3)
+        ]
         mean, std = line.split()[-3], line.split()[-1]
         assert (float(mean), float(std)) == (round(float(np.mean(tails)), 2), round(float(np.std(tails)), 2))
         assert ("as printed" in line) == ("--as-printed" in extra)
@@ -321,24 +351,36 @@ def test_presets_command_prints_both_modes_of_the_csv_runs(tmp_path, capsys) -> 
 def _digest(config: TrainConfig) -> str:
     h = train(config).history
     n = h.n
-    return hashlib.sha1(h.returns[:, :n].tobytes() + h.lengths[:, :n].tobytes() + h.truncated[:, :n].tobytes()).hexdigest()[:16]
+    return hashlib.sha1(
+        h.returns[:, :n].tobytes() + h.lengths[:, :n].tobytes() + h.truncated[:, :n].tobytes()
+    ).hexdigest()[:16]
 
 
 def test_default_mode_is_bit_for_bit_what_it_was() -> None:
     """Run ids and training rows measured before as_printed existed (commit 5dfbdb0)."""
     assert TrainConfig().default_run_id() == "q-CliffWalking-v1-s0x1-4b52e25f"
     assert TrainConfig(algo="soft", beta=10.0, seeds=30).default_run_id() == "soft-b10-CliffWalking-v1-s0x30-2fb76b37"
-    assert TrainConfig(algo="sarsa", env="FrozenLake-v1", max_steps=50).default_run_id() == "sarsa-FrozenLake-v1-s0x1-f8ae90d8"
-    before = {("q", 1.0): "25e64757635ffd5f", ("sarsa", 1.0): "d59c4f7a0fbeed59",
-              ("expected_sarsa", 1.0): "8fe5bf62d52cd8bd", ("soft", 1.0): "16da4be251d665c6",
-              ("soft", 10.0): "2cfde105a789c24f"}  # fmt: skip
+    assert (
+        TrainConfig(algo="sarsa", env="FrozenLake-v1", max_steps=50).default_run_id()
+        == "sarsa-FrozenLake-v1-s0x1-f8ae90d8"
+    )
+    before = {
+        ("q", 1.0): "25e64757635ffd5f",
+        ("sarsa", 1.0): "d59c4f7a0fbeed59",
+        ("expected_sarsa", 1.0): "8fe5bf62d52cd8bd",
+        ("soft", 1.0): "16da4be251d665c6",
+        ("soft", 10.0): "2cfde105a789c24f",
+    }
     for (algo, beta), digest in before.items():
         assert _digest(TrainConfig(algo=algo, beta=beta, seeds=3, episodes=200, max_steps=2000)) == digest, algo
 
 
 def test_as_printed_config_fields() -> None:
     printed = TrainConfig(algo="soft", as_printed=True)
-    assert "-printed-" in printed.default_run_id() and printed.default_run_id() != TrainConfig(algo="soft").default_run_id()
+    assert (
+        "-printed-" in printed.default_run_id()
+        and printed.default_run_id() != TrainConfig(algo="soft").default_run_id()
+    )
     assert TrainConfig.from_dict(json.loads(json.dumps(printed.to_dict()))) == printed
     assert TrainConfig.from_dict({"env": ENV, "algo": "q"}).as_printed is False  # stored before the field
     mdp = train(TrainConfig(episodes=1)).mdp

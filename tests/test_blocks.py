@@ -28,9 +28,7 @@ def one_seed_at_a_time(mdp, hyper, seeds, episodes):
 @pytest.mark.parametrize("algo", ALGOS)
 @pytest.mark.parametrize("workers", [1, 2, 3])
 def test_any_number_of_workers_gives_the_one_thread_result(algo, workers):
-    config = TrainConfig(
-        algo=algo, env="CliffWalkingSlippery-v1", episodes=60, beta=2.0, max_steps=400
-    )
+    config = TrainConfig(algo=algo, env="CliffWalkingSlippery-v1", episodes=60, beta=2.0, max_steps=400)
     mdp = build_world(config)
     hyper = hyper_of(config, mdp)
     states, chunks = one_seed_at_a_time(mdp, hyper, SEEDS, 60)
@@ -62,10 +60,7 @@ def test_a_cancelled_chunk_changes_nothing():
     state = AgentState.fresh(mdp, SEEDS)
     train_blocks(mdp, state, hyper_of(config, mdp), 5, workers=2)
     before = state.copy()
-    assert (
-        train_blocks(mdp, state, hyper_of(config, mdp), 5, np.ones(1, dtype=np.uint8), workers=2)
-        is None
-    )
+    assert train_blocks(mdp, state, hyper_of(config, mdp), 5, np.ones(1, dtype=np.uint8), workers=2) is None
     assert state.episode == before.episode == 5
     assert np.array_equal(state.q, before.q) and np.array_equal(state.rng, before.rng)
     assert np.array_equal(state.visits, before.visits)

@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 from rlinf.core.exact import solve
-from rlinf.store.export import read_episodes_csv
 from rlinf.core.mdp import compile_env
+from rlinf.store.export import read_episodes_csv
 
 CONTRACT = "run_id,env,algo,seed,episode,return,length,truncated,epsilon,beta,alpha,gamma"
 Q_HEADER = "run_id,seed,state,row,col,action,q,pi"
@@ -22,9 +22,7 @@ SMALL = ["--episodes", "25", "--max-steps", "150"]
 
 
 def rlinf(cwd: Path, *args: str | bytes) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "rlinf", *args], cwd=cwd, capture_output=True, text=True, timeout=120
-    )
+    return subprocess.run([sys.executable, "-m", "rlinf", *args], cwd=cwd, capture_output=True, text=True, timeout=120)
 
 
 def ok(cwd: Path, *args: str | bytes) -> subprocess.CompletedProcess:
@@ -40,8 +38,22 @@ def rows(path: Path) -> list[dict[str, str]]:
 @pytest.mark.parametrize("algo", ["q", "sarsa", "expected_sarsa", "soft"])
 def test_train_writes_the_episodes_contract(tmp_path, algo):
     run_id = ["--run-id", "my-run"] if algo == "sarsa" else []
-    ok(tmp_path, "train", "--algo", algo, "--seeds", "2", "--seed", "3", *SMALL, *run_id,
-       "--out", "e.csv", "--q-out", "q.csv")  # fmt: skip
+    ok(
+        tmp_path,
+        "train",
+        "--algo",
+        algo,
+        "--seeds",
+        "2",
+        "--seed",
+        "3",
+        *SMALL,
+        *run_id,
+        "--out",
+        "e.csv",
+        "--q-out",
+        "q.csv",
+    )
     text = (tmp_path / "e.csv").read_text(encoding="utf-8")
     assert text.startswith(CONTRACT + ",") or text.startswith(CONTRACT + "\n")
     table = rows(tmp_path / "e.csv")
@@ -100,8 +112,21 @@ def test_solve_json(tmp_path):
     assert {"v_start", "expected_return", "expected_length"} <= out.keys()
     assert out["v_start"] == pytest.approx(-(1 - 0.95**13) / 0.05)
     assert out["expected_return"] == pytest.approx(-13) and out["expected_length"] == pytest.approx(13)
-    posterior = json.loads(ok(tmp_path, "solve", "--env", "CliffWalkingSlippery-v1", "--method",
-                              "posterior", "--beta", "10", "--gamma", "0.9", "--json").stdout)  # fmt: skip
+    posterior = json.loads(
+        ok(
+            tmp_path,
+            "solve",
+            "--env",
+            "CliffWalkingSlippery-v1",
+            "--method",
+            "posterior",
+            "--beta",
+            "10",
+            "--gamma",
+            "0.9",
+            "--json",
+        ).stdout
+    )
     mdp = compile_env("CliffWalkingSlippery-v1")
     assert posterior["v_start"] == solve(mdp, "posterior", beta=10, gamma=0.9).v_start(mdp)
     text = ok(tmp_path, "solve", "--method", "soft", "--beta", "10").stdout
@@ -161,8 +186,10 @@ def test_unencodable_run_id_is_a_clean_failure(tmp_path):
     one line, exit 2, and no half-written or temporary file."""
     proc = subprocess.run(
         [sys.executable, "-m", "rlinf", "train", *SMALL, "--out", "e.csv", "--run-id", b"bad\xff"],
-        cwd=tmp_path, capture_output=True, timeout=120,
-    )  # fmt: skip
+        cwd=tmp_path,
+        capture_output=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
@@ -170,9 +197,8 @@ def test_unencodable_run_id_is_a_clean_failure(tmp_path):
 
 @pytest.mark.parametrize(
     "args",
-    [["--env", "CartPole-v1"], ["--env", "NoSuchEnv-v0"], ["--gamma", "1.1"], ["--beta", "0"],
-     ["--method", "greedy"]],
-)  # fmt: skip
+    [["--env", "CartPole-v1"], ["--env", "NoSuchEnv-v0"], ["--gamma", "1.1"], ["--beta", "0"], ["--method", "greedy"]],
+)
 def test_bad_solve_input_exits_2_with_one_line(tmp_path, args):
     proc = rlinf(tmp_path, "solve", *args)
     assert proc.returncode == 2
@@ -182,8 +208,8 @@ def test_bad_solve_input_exits_2_with_one_line(tmp_path, args):
 def test_train_and_sweep_flags_come_from_the_config_fields_once():
     """Each flag's type, default and help come from TrainConfig (declared once, not per command)."""
     from rlinf.cli import SWEEP_FLAGS, TRAIN_FLAGS, _parser
-    from rlinf.core.config import TrainConfig
     from rlinf.cli_flags import field_docs
+    from rlinf.core.config import TrainConfig
 
     parser = _parser()
     sub = next(a for a in parser._actions if a.dest == "command").choices

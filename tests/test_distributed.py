@@ -83,9 +83,7 @@ def test_a_cell_whose_worker_dies_is_retried_and_arrives_once(ray_session, tmp_p
     ray_session.cloudpickle.register_pickle_by_value(sys.modules[__name__])
     items = [(str(tmp_path / f"seen-{i}"), i) for i in range(4)]
     progress = []
-    assert ray_map(
-        die_once, items, on_progress=lambda done, total: progress.append((done, total))
-    ) == [0, 1, 4, 9]
+    assert ray_map(die_once, items, on_progress=lambda done, total: progress.append((done, total))) == [0, 1, 4, 9]
     assert progress == [(1, 4), (2, 4), (3, 4), (4, 4)]
     assert all(Path(marker).exists() for marker, _ in items)
 
@@ -109,10 +107,15 @@ def test_a_sweep_saved_on_ray_stores_each_training_once_as_locally(ray_session, 
         runs[where] = stored(tmp_path / f"{where}.sqlite")
     assert runs["ray"] == runs["local"]
     assert sorted(runs["local"]) == sorted(
-        c.default_run_id() for c in (TrainConfig(algo=a, beta=b, seeds=11, seed=3, episodes=150, max_steps=500)
-                                     for a, b in (("q", 1.0), ("soft", 0.5), ("soft", 4.0))))  # fmt: skip
-    status, rows, _ = runs["ray"][TrainConfig(algo="soft", beta=4.0, seeds=11, seed=3, episodes=150,
-                                                max_steps=500).default_run_id()]  # fmt: skip
+        c.default_run_id()
+        for c in (
+            TrainConfig(algo=a, beta=b, seeds=11, seed=3, episodes=150, max_steps=500)
+            for a, b in (("q", 1.0), ("soft", 0.5), ("soft", 4.0))
+        )
+    )
+    status, rows, _ = runs["ray"][
+        TrainConfig(algo="soft", beta=4.0, seeds=11, seed=3, episodes=150, max_steps=500).default_run_id()
+    ]
     assert status == "done" and len(rows["seed"]) == 11 * 150
     assert sorted(set(zip(rows["seed"], rows["episode"]))) == [(s, e) for s in range(3, 14) for e in range(150)]
 
@@ -133,6 +136,7 @@ def test_a_killed_cell_is_retried_and_its_run_stored_exactly_once(ray_session, t
     items = [(str(tmp_path / f"seen-{k}"), block) for k, block in enumerate(gather.blocks)]
     assert len(items) == 3  # 8 + 2 seeds, then 3
     with RunStore(tmp_path / "runs.sqlite") as store:
+
         def arrived(k, result):
             run = gather.add(k, result)
             if run is not None:
@@ -170,8 +174,7 @@ def test_without_ray_the_flag_exits_2_naming_the_extra(tmp_path: Path, command):
     )
     assert done.returncode == 2
     assert (
-        done.stderr
-        == f"rlinf {command[0]}: error: --ray needs Ray, which is not installed: pip install 'rlinf[ray]'\n"
+        done.stderr == f"rlinf {command[0]}: error: --ray needs Ray, which is not installed: pip install 'rlinf[ray]'\n"
     )
     assert not out.exists()
 

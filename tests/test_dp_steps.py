@@ -38,7 +38,9 @@ def reference_sweeps(env_id: str, method: str, beta: float, gamma: float, n: int
         for s in range(n_s):
             q = []
             for a in range(n_a):
-                outcomes = [(p, scale * r + (0.0 if done else gamma * v[s2])) for p, s2, r, done in table[s][a] if p > 0]
+                outcomes = [
+                    (p, scale * r + (0.0 if done else gamma * v[s2])) for p, s2, r, done in table[s][a] if p > 0
+                ]
                 if method == "posterior":
                     q.append(math.log(sum(p * math.exp(x) for p, x in outcomes)))
                 else:
@@ -156,28 +158,46 @@ TRACE_HEADER = "method,sweep,state,row,col,v,delta"
 
 
 def run_cli(cwd: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "rlinf", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=120, check=False)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "rlinf", *args], cwd=cwd, capture_output=True, text=True, timeout=120, check=False
+    )
 
 
 @pytest.mark.parametrize("method", METHODS)
 def test_solve_trace_writes_every_sweep_of_an_independent_value_iteration(tmp_path, slippery_mdp, method):
-    proc = run_cli(tmp_path, "solve", "--env", "CliffWalkingSlippery-v1", "--method", method, "--beta", "3",
-                   "--gamma", "0.9", "--json", "--trace", "trace.csv")  # fmt: skip
+    proc = run_cli(
+        tmp_path,
+        "solve",
+        "--env",
+        "CliffWalkingSlippery-v1",
+        "--method",
+        method,
+        "--beta",
+        "3",
+        "--gamma",
+        "0.9",
+        "--json",
+        "--trace",
+        "trace.csv",
+    )
     assert proc.returncode == 0, proc.stderr
     iterations = json.loads(proc.stdout)["iterations"]
     text = (tmp_path / "trace.csv").read_text(encoding="utf-8")
     assert text.splitlines()[0] == TRACE_HEADER
     table = list(csv.DictReader(io.StringIO(text)))
     assert len(table) == iterations * 48
-    assert [(int(r["sweep"]), int(r["state"])) for r in table] == [(k, s) for k in range(1, iterations + 1) for s in range(48)]
+    assert [(int(r["sweep"]), int(r["state"])) for r in table] == [
+        (k, s) for k in range(1, iterations + 1) for s in range(48)
+    ]
     assert {r["method"] for r in table} == {method}
     assert all(divmod(int(r["state"]), 12) == (int(r["row"]), int(r["col"])) for r in table)
     expected = reference_sweeps("CliffWalkingSlippery-v1", method, beta=3.0, gamma=0.9, n=iterations)
     v = np.array([float(r["v"]) for r in table]).reshape(iterations, 48)
     delta = np.array([float(r["delta"]) for r in table]).reshape(iterations, 48)
     np.testing.assert_allclose(v, np.stack(expected), rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(delta, np.abs(np.diff(np.stack([np.zeros(48), *expected]), axis=0)), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(
+        delta, np.abs(np.diff(np.stack([np.zeros(48), *expected]), axis=0)), rtol=1e-9, atol=1e-9
+    )
     np.testing.assert_allclose(v[-1], solve(slippery_mdp, method, beta=3.0, gamma=0.9).v, rtol=0, atol=0)
 
 

@@ -56,9 +56,7 @@ def test_frozen_lake_layout_is_frozen_lake():
     assert_same_model(env, "FrozenLake-v1")
 
 
-@pytest.mark.parametrize(
-    "env_id", ["CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "FrozenLake8x8-v1"]
-)
+@pytest.mark.parametrize("env_id", ["CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "FrozenLake8x8-v1"])
 def test_layout_spec_reproduces_gymnasium_env(env_id):
     ours = GridWorldEnv(**layout_spec(env_id))
     assert_same_model(ours, env_id)
@@ -275,9 +273,7 @@ def test_edited_multigoal_goal_becomes_floor():
         (lambda: make_world("CliffWalking-v1", [CellEdit(36, "goal")]), "is the start"),
         (lambda: make_world("CliffWalking-v1", [CellEdit(36, "wall")]), "is the start"),
         (
-            lambda: make_world(
-                "CliffWalking-v1", [CellEdit(5, "wall"), CellEdit(5, "reward", reward=1)]
-            ),
+            lambda: make_world("CliffWalking-v1", [CellEdit(5, "wall"), CellEdit(5, "reward", reward=1)]),
             "is a wall",
         ),
         (lambda: make_world("Taxi-v3", [CellEdit(0, "wall")]), "editing is supported on"),

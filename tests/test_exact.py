@@ -89,8 +89,9 @@ def test_soft_tends_to_hard_as_beta_grows(cliff_mdp, slippery_mdp):
         np.testing.assert_allclose(soft.pi[START], hard.pi[START], atol=1e-6)
 
 
-@pytest.mark.parametrize("env_id", ["CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1",
-                                    "rlinf/MultiGoal-v0", "Taxi-v4"])  # fmt: skip
+@pytest.mark.parametrize(
+    "env_id", ["CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "rlinf/MultiGoal-v0", "Taxi-v4"]
+)
 @pytest.mark.parametrize("method", METHODS)
 def test_policies_are_distributions_and_values_finite(env_id, method):
     mdp = compile_env(env_id)
@@ -167,10 +168,17 @@ def test_soft_backup_with_gamma_one_diverges_with_a_clear_error(cliff_mdp):
 
 @pytest.mark.parametrize(
     ("kwargs", "word"),
-    [({"method": "greedy"}, "method"), ({"beta": 0.0}, "beta"), ({"beta": -1.0}, "beta"),
-     ({"beta": math.inf}, "beta"), ({"beta": math.nan}, "beta"), ({"gamma": 1.5}, "gamma"),
-     ({"gamma": -0.1}, "gamma"), ({"gamma": math.nan}, "gamma")],
-)  # fmt: skip
+    [
+        ({"method": "greedy"}, "method"),
+        ({"beta": 0.0}, "beta"),
+        ({"beta": -1.0}, "beta"),
+        ({"beta": math.inf}, "beta"),
+        ({"beta": math.nan}, "beta"),
+        ({"gamma": 1.5}, "gamma"),
+        ({"gamma": -0.1}, "gamma"),
+        ({"gamma": math.nan}, "gamma"),
+    ],
+)
 def test_solve_rejects_bad_arguments(cliff_mdp, kwargs, word):
     with pytest.raises(ValueError, match=word):
         solve(cliff_mdp, **kwargs)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from rlinf.core.config import TrainConfig
+from rlinf.core.training import train
 from rlinf.store.export import (
     EPISODE_COLUMNS,
     Q_COLUMNS,
@@ -18,7 +19,6 @@ from rlinf.store.export import (
     to_csv_text,
     write_csv,
 )
-from rlinf.core.training import train
 
 CONTRACT = "run_id,env,algo,seed,episode,return,length,truncated,epsilon,beta,alpha,gamma"
 
@@ -132,10 +132,27 @@ def bad_files(run) -> dict[str, tuple[bytes, str]]:
 
 @pytest.mark.parametrize(
     "case",
-    ["swapped header", "renamed column", "missing column", "text in return", "nan in return",
-     "inf in epsilon", "2 in truncated", "float in length", "empty run id", "duplicate row",
-     "ragged row", "header only", "empty", "nul bytes", "nul late", "latin-1", "png", "giant field"],
-)  # fmt: skip
+    [
+        "swapped header",
+        "renamed column",
+        "missing column",
+        "text in return",
+        "nan in return",
+        "inf in epsilon",
+        "2 in truncated",
+        "float in length",
+        "empty run id",
+        "duplicate row",
+        "ragged row",
+        "header only",
+        "empty",
+        "nul bytes",
+        "nul late",
+        "latin-1",
+        "png",
+        "giant field",
+    ],
+)
 def test_strict_reader_rejects_with_one_line(soft_run, case):
     data, word = bad_files(soft_run)[case]
     with pytest.raises(CsvError) as info:

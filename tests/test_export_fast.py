@@ -16,13 +16,13 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from rlinf.store import library
 from rlinf.cli import main
 from rlinf.core.config import TrainConfig
+from rlinf.core.training import train
+from rlinf.store import library
 from rlinf.store.csvtext import csv_rows
 from rlinf.store.export import BATCH_ROWS, EPISODE_COLUMNS, Q_COLUMNS, to_csv_text
 from rlinf.store.runstore import RunStore
-from rlinf.core.training import train
 
 
 def reference_csv(columns, table, text=lambda s: s) -> str:
@@ -45,13 +45,9 @@ def test_tricky_cells_match_csv_writer():
     alphabet = ["a", ",", '"', "\n", "\r", " ", "\t", "=", "é", "-", "1"]
     n = 3000  # above the size where repeated values are formatted once
     table = {
-        "text": np.array(
-            ["".join(rng.choice(alphabet, rng.integers(0, 5))) for _ in range(n)], dtype=object
-        ),
+        "text": np.array(["".join(rng.choice(alphabet, rng.integers(0, 5))) for _ in range(n)], dtype=object),
         "few": np.array(rng.choice(["q", "soft", "x,y", 'say "hi"'], n), dtype=object),
-        "float": rng.choice(
-            [0.1, -0.0, 0.0, 1e300, math.nan, math.inf, -math.inf, 1 / 3, 5e-324], n
-        ),
+        "float": rng.choice([0.1, -0.0, 0.0, 1e300, math.nan, math.inf, -math.inf, 1 / 3, 5e-324], n),
         "dense": rng.normal(size=n),
         "repeats": np.tile([0.9, 0.899, math.nan, -0.0], n // 4),
         "int": rng.integers(-(2**62), 2**62, n),
@@ -87,9 +83,7 @@ def test_episode_and_q_tables_match_csv_writer(algo):
         expected = ",".join(columns) + "\n" + reference_csv(columns, table, neutral_reference)
         assert to_csv_text(columns, table) == expected
     text = to_csv_text(EPISODE_COLUMNS, run.episode_table())
-    assert (
-        '\n"\'=run,1",CliffWalking-v1,' in text and "\n'=run,1," not in text
-    )  # neutral, then quoted
+    assert '\n"\'=run,1",CliffWalking-v1,' in text and "\n'=run,1," not in text  # neutral, then quoted
 
 
 @pytest.fixture
@@ -124,10 +118,7 @@ def test_parquet_has_the_csv_columns_and_values(tmp_path: Path):
     assert table.column_names == list(EPISODE_COLUMNS)
     assert pq.read_table(q_pq).column_names == list(Q_COLUMNS)
     assert table.schema.field("run_id").type == pa.string()
-    assert (
-        table.schema.field("seed").type == pa.int64()
-        and table.schema.field("entropy").type == pa.float64()
-    )
+    assert table.schema.field("seed").type == pa.int64() and table.schema.field("entropy").type == pa.float64()
     frame, from_csv = (
         pd.read_parquet(pq_path),
         pd.read_csv(csv_path, keep_default_na=False, na_values=[""]),
@@ -155,9 +146,7 @@ def test_runs_import_reads_parquet_back_to_the_same_csv(tmp_path: Path, db: Path
     assert again.read_bytes() == csv_path.read_bytes()
     with RunStore(db) as store:
         assert store.get_run("soft3").status == "imported"
-    with RunStore(
-        tmp_path / "other.sqlite"
-    ) as other:  # the bytes of an upload, as the dashboard has them
+    with RunStore(tmp_path / "other.sqlite") as other:  # the bytes of an upload, as the dashboard has them
         assert library.import_csv(other, pq_path.read_bytes()) == ["soft3"]
 
 
@@ -176,16 +165,20 @@ def _replace(table: pa.Table, name: str, values) -> pa.Table:
     [
         (lambda t: t.drop_columns(["entropy"]), "missing column(s) entropy"),
         (lambda t: _replace(t, "truncated", [2] * t.num_rows), "column truncated must be 0 or 1"),
-        (lambda t: _replace(t, "run_id", [None] + ["r"] * (t.num_rows - 1)), "column run_id has an empty value (row 1)"),
+        (
+            lambda t: _replace(t, "run_id", [None] + ["r"] * (t.num_rows - 1)),
+            "column run_id has an empty value (row 1)",
+        ),
         (lambda t: _replace(t, "seed", [0.5] * t.num_rows), "column seed must be integers"),
         (lambda t: _replace(t, "env", [1] * t.num_rows), "column env must be text"),
-        (lambda t: _replace(t, "return", [0.0, math.inf] + [0.0] * (t.num_rows - 2)), "column return, row 2: not a finite"),
+        (
+            lambda t: _replace(t, "return", [0.0, math.inf] + [0.0] * (t.num_rows - 2)),
+            "column return, row 2: not a finite",
+        ),
         (lambda t: t.slice(0, 0), "the Parquet file has no rows"),
     ],
-)  # fmt: skip
-def test_bad_parquet_imports_exit_2_with_one_line(
-    tmp_path: Path, db: Path, capsys, change, message
-):
+)
+def test_bad_parquet_imports_exit_2_with_one_line(tmp_path: Path, db: Path, capsys, change, message):
     path = tmp_path / "bad.parquet"
     pq.write_table(change(_episodes(tmp_path)), path)
     capsys.readouterr()

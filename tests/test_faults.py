@@ -22,7 +22,7 @@ from streamlit.testing.v1 import AppTest
 
 from rlinf import live as runs
 from rlinf.core import algorithms, blocks
-from rlinf.core.algorithms import AgentState, train_chunk
+from rlinf.core.algorithms import train_chunk
 from rlinf.core.blocks import train_blocks
 from rlinf.core.config import ConfigError, TrainConfig
 from rlinf.core.envs import CellEdit
@@ -78,9 +78,12 @@ def run_threads() -> list[threading.Thread]:
 
 
 def threads_back_to(baseline: int, timeout: float = 10.0) -> None:
-    now = lambda: f"{threading.active_count()}: {[t.name for t in threading.enumerate()]}"  # noqa: E731
-    wait_until(lambda: not run_threads() and threading.active_count() <= baseline, timeout,
-               f"thread count back to {baseline} (now {now()})")  # fmt: skip
+    now = lambda: f"{threading.active_count()}: {[t.name for t in threading.enumerate()]}"
+    wait_until(
+        lambda: not run_threads() and threading.active_count() <= baseline,
+        timeout,
+        f"thread count back to {baseline} (now {now()})",
+    )
 
 
 def stored_rows(store: RunStore, run_id: str) -> dict[str, np.ndarray]:
@@ -403,8 +406,7 @@ def test_store_made_read_only_while_running(tmp_path):
     preexec = _drop_root_override if os.geteuid() == 0 else None
     try:
         argv = [sys.executable, "-c", textwrap.dedent(CHILD_READ_ONLY), str(db)]
-        proc = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=120,
-                              preexec_fn=preexec)  # fmt: skip
+        proc = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=120, preexec_fn=preexec)
     except subprocess.SubprocessError as exc:
         pytest.skip(f"cannot drop root's permission override here: {exc}")
     if proc.returncode == 77:
@@ -454,7 +456,11 @@ def test_idle_runs_stop_themselves_paused_or_not_keeping_what_they_learned(store
 # --------------------------------------------------------------------------------------- bad input
 BAD_STARTS = {
     "alpha 0": (TrainConfig(alpha=0.0), ConfigError, "alpha must be in (0, 1]"),
-    "beta nan": (TrainConfig(algo="soft", beta=float("nan")), ConfigError, "beta must be a finite number in [0.001, 10000]"),
+    "beta nan": (
+        TrainConfig(algo="soft", beta=float("nan")),
+        ConfigError,
+        "beta must be a finite number in [0.001, 10000]",
+    ),
     "unknown algo": (TrainConfig(algo="ppo"), ConfigError, "unknown algo 'ppo'"),
     "unknown env": (TrainConfig(env="NoSuchEnv-v0"), EnvError, "NoSuchEnv-v0"),
     "env without P": (TrainConfig(env="CartPole-v1"), EnvError, "CartPole-v1"),
@@ -498,8 +504,11 @@ def test_bad_changes_are_refused_and_change_nothing(manager):
         with pytest.raises(ValueError) as err:
             live.set_params(**values)
         assert words in str(err.value) and "\n" not in str(err.value)
-    for edit, words in [(CellEdit(999, "wall"), "not a cell"), (CellEdit(36, "cliff"), "is the start"),
-                        ("wall at 5", "CellEdit")]:  # fmt: skip
+    for edit, words in [
+        (CellEdit(999, "wall"), "not a cell"),
+        (CellEdit(36, "cliff"), "is the start"),
+        ("wall at 5", "CellEdit"),
+    ]:
         with pytest.raises(ValueError, match=words):
             live.edit_cell(edit)
     with pytest.raises(ValueError, match="edit kind must be one of"):

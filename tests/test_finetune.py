@@ -104,8 +104,12 @@ def reference_soft_optimum(goal: str, beta: float, gamma: float) -> float:
     n = env.observation_space.n
     v = np.zeros(n)
     for _ in range(20_000):
-        q = np.array([[sum(p * (beta * r + (0 if d else gamma * v[s2])) for p, s2, r, d in env.P[s][a])
-                       for a in range(4)] for s in range(n)])  # fmt: skip
+        q = np.array(
+            [
+                [sum(p * (beta * r + (0 if d else gamma * v[s2])) for p, s2, r, d in env.P[s][a]) for a in range(4)]
+                for s in range(n)
+            ]
+        )
         new = np.log(np.exp(q - q.max(1, keepdims=True)).sum(1)) + q.max(1)
         if np.abs(new - v).max() < 1e-12:
             break
@@ -142,7 +146,9 @@ def test_evaluation_is_the_exact_return_of_the_policy_without_exploration(small_
     for c in CONDITIONS:
         pi = policy_of(initial_q(small_pretrained, c), c.endswith("/soft"), SMALL.hard_policy)
         np.testing.assert_allclose(run.evaluation[c][:, 0], policy_outcomes(run.variant, pi, 200)[0])
-    np.testing.assert_allclose(run.evaluation["scratch/q"][:, 0], -3.0)  # argmax of Q = 0: straight up to north, paying 0
+    np.testing.assert_allclose(
+        run.evaluation["scratch/q"][:, 0], -3.0
+    )  # argmax of Q = 0: straight up to north, paying 0
 
 
 def test_table_keeps_the_columns_and_labels_goals(all_goals, small_pretrained):
@@ -158,12 +164,28 @@ def test_table_keeps_the_columns_and_labels_goals(all_goals, small_pretrained):
 
 
 def rlinf(cwd: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "rlinf", *args], cwd=cwd, capture_output=True, text=True, timeout=300, check=False)
+    return subprocess.run(
+        [sys.executable, "-m", "rlinf", *args], cwd=cwd, capture_output=True, text=True, timeout=300, check=False
+    )
 
 
 def test_cli_finetune_all_goals_writes_the_documented_columns(tmp_path):
-    proc = rlinf(tmp_path, "finetune", "--goal", "all", "--seeds", "2", "--pretrain", "40", "--episodes", "10",
-                 "--hold", "2", "--out", "finetune.csv")  # fmt: skip
+    proc = rlinf(
+        tmp_path,
+        "finetune",
+        "--goal",
+        "all",
+        "--seeds",
+        "2",
+        "--pretrain",
+        "40",
+        "--episodes",
+        "10",
+        "--hold",
+        "2",
+        "--out",
+        "finetune.csv",
+    )
     assert proc.returncode == 0, proc.stderr
     text = (tmp_path / "finetune.csv").read_text()
     assert text.splitlines()[0] == "condition,seed,episode,return,length,eval_return,p_goal"

@@ -30,4 +30,7 @@ def test_every_change_is_named_and_a_custom_name_keeps_them():
 
 def test_two_runs_never_share_one_label():
     assert distinct(["Q-learning", "Q-learning", "SARSA"], ["q-aaaaaa", "q-bbbbbb", "s"]) == [
-        "Q-learning · aaaaaa", "Q-learning · bbbbbb", "SARSA"]  # fmt: skip
+        "Q-learning · aaaaaa",
+        "Q-learning · bbbbbb",
+        "SARSA",
+    ]

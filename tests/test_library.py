@@ -16,14 +16,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rlinf.store import library
 from rlinf.cli import main
 from rlinf.core.config import TrainConfig
 from rlinf.core.envs import CellEdit
-from rlinf.store.export import EPISODE_COLUMNS, CsvError, to_csv_text
-from rlinf.live import RunManager
-from rlinf.store.runstore import RunStore
 from rlinf.core.training import TrainingRun, build_world, train
+from rlinf.live import RunManager
+from rlinf.store import library
+from rlinf.store.export import EPISODE_COLUMNS, CsvError, to_csv_text
+from rlinf.store.runstore import RunStore
 
 ROOT = Path(__file__).resolve().parents[1]
 CHUNK = 50  # episodes per stored chunk of `train --save` (training.train's default)
@@ -50,8 +50,14 @@ def _without_run_id(table: dict) -> str:
 
 def _cli(db: Path, *args: str) -> subprocess.Popen:
     env = {**os.environ, "RLINF_DB": str(db), "PYTHONPATH": str(ROOT)}
-    return subprocess.Popen([sys.executable, "-m", "rlinf", *args], env=env, cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    return subprocess.Popen(
+        [sys.executable, "-m", "rlinf", *args],
+        env=env,
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def _assert_whole_chunks(columns: dict, run_id: str, n_seeds: int) -> int:
@@ -91,7 +97,7 @@ def test_cli_saves_while_a_reader_reads(db: Path, tmp_path: Path, long_reference
                     columns = store.episodes([r.run_id for r in runs])
                     seen.append(_assert_whole_chunks(columns, "saved", LONG.seeds))
                 time.sleep(0.02)
-        except BaseException as exc:  # noqa: BLE001 - reported below
+        except BaseException as exc:
             errors.append(exc)
 
     reader = threading.Thread(target=read)
@@ -217,9 +223,18 @@ def test_export_import_export_is_byte_identical(store: RunStore, tmp_path: Path)
         assert second.read_bytes() == first.read_bytes()
         soft = other.get_run("soft")
         assert soft.status == "imported" and soft.episodes_done == 100
-        assert soft.config == {"env": "CliffWalking-v1", "algo": "soft", "seeds": 3, "seed": 4,
-                               "episodes": 100, "alpha": 0.8, "gamma": 0.95, "beta": 3.0,
-                               "eps_start": 0.9, "eps_end": 0.9 - 99 * 0.001}  # fmt: skip
+        assert soft.config == {
+            "env": "CliffWalking-v1",
+            "algo": "soft",
+            "seeds": 3,
+            "seed": 4,
+            "episodes": 100,
+            "alpha": 0.8,
+            "gamma": 0.95,
+            "beta": 3.0,
+            "eps_start": 0.9,
+            "eps_end": 0.9 - 99 * 0.001,
+        }
         assert "beta" not in other.get_run("hard").config
         hist = library.load_histories(other, ["hard"])["hard"]
         assert (hist.n_seeds, hist.n) == (2, 120)
@@ -237,27 +252,43 @@ def _rows(text: str) -> list[str]:
 
 BAD_IMPORTS = {
     "wrong header": (lambda t: t.replace("run_id,env,algo", "run_id,algo,env", 1), "wrong header"),
-    "wrong types": (lambda t: t.replace(",CliffWalking-v1,q,0,3,", ",CliffWalking-v1,q,0,three,", 1),
-                    "column episode, row 5: 'three' is not an integer"),
-    "missing column": (lambda t: "\n".join(",".join(r.split(",")[:-1]) for r in _rows(t)),
-                       r"missing column\(s\) world_rev"),
+    "wrong types": (
+        lambda t: t.replace(",CliffWalking-v1,q,0,3,", ",CliffWalking-v1,q,0,three,", 1),
+        "column episode, row 5: 'three' is not an integer",
+    ),
+    "missing column": (
+        lambda t: "\n".join(",".join(r.split(",")[:-1]) for r in _rows(t)),
+        r"missing column\(s\) world_rev",
+    ),
     "duplicate rows": (lambda t: t + _rows(t)[3] + "\n", "duplicate row 42: run new, seed 0, episode 2"),
-    "binary file": (lambda t: b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR" + bytes(range(256)), "not a CSV file: it contains binary"),
+    "binary file": (
+        lambda t: b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR" + bytes(range(256)),
+        "not a CSV file: it contains binary",
+    ),
     "not UTF-8": (lambda t: t.encode("utf-16"), "not a CSV file"),
     "empty file": (lambda t: "", "the CSV is empty"),
     "no rows": (lambda t: _rows(t)[0] + "\n", "a header but no rows"),
     "ragged row": (lambda t: t.replace(",0\n", ",0,7\n", 1), "row 2 has 15 fields"),
-    "gap in episodes": (lambda t: "\n".join(r for r in _rows(t) if ",q,1,7," not in r) + "\n",
-                        r"run new, seed 1: 1 of its episodes 0\.\.19 are missing \(it has 19 rows\)"),
-    "seed cut short": (lambda t: "\n".join(r for r in _rows(t) if ",q,1,19," not in r) + "\n",
-                       "run new: seed 1 has 19 episodes but seed 0 has 20; every seed needs the same number"),
-    "seed starts late": (lambda t: "\n".join(r for r in _rows(t) if ",q,1,0," not in r) + "\n",
-                         "run new, seed 1: its episodes start at 1"),
+    "gap in episodes": (
+        lambda t: "\n".join(r for r in _rows(t) if ",q,1,7," not in r) + "\n",
+        r"run new, seed 1: 1 of its episodes 0\.\.19 are missing \(it has 19 rows\)",
+    ),
+    "seed cut short": (
+        lambda t: "\n".join(r for r in _rows(t) if ",q,1,19," not in r) + "\n",
+        "run new: seed 1 has 19 episodes but seed 0 has 20; every seed needs the same number",
+    ),
+    "seed starts late": (
+        lambda t: "\n".join(r for r in _rows(t) if ",q,1,0," not in r) + "\n",
+        "run new, seed 1: its episodes start at 1",
+    ),
     "unknown algo": (lambda t: t.replace(",q,", ",dqn,"), "unknown algo 'dqn'"),
-    "two envs in one run": (lambda t: t.replace("CliffWalking-v1,q,1,", "FrozenLake-v1,q,1,"), "column env has several values"),
+    "two envs in one run": (
+        lambda t: t.replace("CliffWalking-v1,q,1,", "FrozenLake-v1,q,1,"),
+        "column env has several values",
+    ),
     "control characters": (lambda t: t.replace("new,", "new\x1b[31m,"), "is not a plain name"),
     "infinite return": (lambda t: t.replace(",0.9,,0.8,", ",0.9,inf,0.8,", 1), "not a number|not a finite"),
-}  # fmt: skip
+}
 
 
 @pytest.mark.parametrize("case", list(BAD_IMPORTS))
@@ -325,21 +356,36 @@ def test_runs_cli_exit_codes(db: Path, tmp_path: Path, capsys: pytest.CaptureFix
     assert run("runs", "list") == (0, f"no runs in {db}\n", "")
     assert run("train", "--episodes", "60", "--seeds", "2", "--save", "--run-id", "a")[0] == 0
     code, out, _ = run("runs", "list")
-    assert code == 0 and out.splitlines()[1].split() == ["a", "CliffWalking-v1", "q", "2", "60/60", "done",
-                                                        *out.splitlines()[1].split()[-2:]]  # fmt: skip
+    assert code == 0 and out.splitlines()[1].split() == [
+        "a",
+        "CliffWalking-v1",
+        "q",
+        "2",
+        "60/60",
+        "done",
+        *out.splitlines()[1].split()[-2:],
+    ]
     code, out, _ = run("runs", "show", "a")
     assert code == 0 and "status   done" in out and "mean return of the last 60 episodes" in out
     out_csv = tmp_path / "a.csv"
     assert run("runs", "export", "a", "--out", str(out_csv), "--q-out", str(tmp_path / "q.csv"))[0] == 0
     assert run("runs", "import", str(out_csv)) == (
-        2, "", "rlinf runs: error: run(s) 'a' already in the run store: delete them first, or change "
-               "their run_id in the file; nothing was imported\n")  # fmt: skip
+        2,
+        "",
+        "rlinf runs: error: run(s) 'a' already in the run store: delete them first, or change "
+        "their run_id in the file; nothing was imported\n",
+    )
     assert run("train", "--episodes", "60", "--seeds", "2", "--save", "--run-id", "a")[0] == 2
     assert run("train", "--episodes", "60")[2] == "rlinf train: error: give --out FILE, --save, or both\n"
-    for argv in (("runs", "show", "nope"), ("runs", "export", "nope", "--out", str(tmp_path / "x.csv")),
-                 ("runs", "delete", "a", "nope"), ("runs", "import", str(tmp_path / "missing.csv")),
-                 ("runs", "export", "a", "--out", str(tmp_path / "no" / "dir.csv")), ("runs",),
-                 ("runs", "export", "a")):  # fmt: skip
+    for argv in (
+        ("runs", "show", "nope"),
+        ("runs", "export", "nope", "--out", str(tmp_path / "x.csv")),
+        ("runs", "delete", "a", "nope"),
+        ("runs", "import", str(tmp_path / "missing.csv")),
+        ("runs", "export", "a", "--out", str(tmp_path / "no" / "dir.csv")),
+        ("runs",),
+        ("runs", "export", "a"),
+    ):
         code, out, err = run(*argv)
         assert code == 2 and out == "" and err.count("\n") == 1, (argv, err)
     assert not (tmp_path / "x.csv").exists()

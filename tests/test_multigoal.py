@@ -19,6 +19,7 @@ import pytest
 from rlinf.core.config import ConfigError
 from rlinf.core.envs import GOAL_NAMES
 from rlinf.core.exact import evaluate, solve
+from rlinf.core.mdp import compile_env
 from rlinf.study.goals import (
     GOALS_COLUMNS,
     SEED_COLUMNS,
@@ -27,7 +28,6 @@ from rlinf.study.goals import (
     largest_share,
     start_ties,
 )
-from rlinf.core.mdp import compile_env
 from rlinf.study.multigoal import (
     NONE,
     MultiGoalConfig,
@@ -119,7 +119,9 @@ def test_perturbed_world_breaks_the_ties_so_even_tie_splitting_hard_commits():
     assert config.goal_rewards() != MultiGoalConfig(perturb=1e-6, seed=1).goal_rewards()
     world = config.world()
     env = gym.make("rlinf/MultiGoal-v0", goal_rewards=tuple(rewards)).unwrapped
-    paid = {int(s2): r for s in range(env.observation_space.n) for a in range(4) for _, s2, r, done in env.P[s][a] if done}
+    paid = {
+        int(s2): r for s in range(env.observation_space.n) for a in range(4) for _, s2, r, done in env.P[s][a] if done
+    }
     entering = {int(s): float(r) for s, r in zip(world.next_state[world.terminated], world.reward[world.terminated])}
     assert entering == paid
     r = goals_experiment(config)
@@ -143,7 +145,9 @@ def test_seed_table_and_verdicts(small_pretrained):
     r = goals_experiment(SMALL, small_pretrained)
     table = r.seed_table()
     assert list(table) == list(SEED_COLUMNS) and len(table["agent"]) == 2 * SMALL.seeds
-    np.testing.assert_allclose(table["p_north"] + table["p_east"] + table["p_south"] + table["p_west"] + table["p_none"], 1.0)
+    np.testing.assert_allclose(
+        table["p_north"] + table["p_east"] + table["p_south"] + table["p_west"] + table["p_none"], 1.0
+    )
     assert "every hard seed commits to one goal" in r.verdict() and "order of the actions" in r.verdict()
     split = replace(SMALL, hard_policy="split")
     text = goals_experiment(split, pretrain(split)).verdict()
@@ -187,11 +191,18 @@ def test_variant_pays_only_its_goal_and_a_larger_world_is_further():
 
 @pytest.mark.parametrize(
     "field, value, message",
-    [("seeds", 0, r"seeds must be in 1\.\.1,000, got 0"), ("seeds", 1001, "seeds must be in"),
-     ("n_rollouts", 0, "rollouts must be in"), ("pretrain_episodes", 10**7, r"pretrain episodes must be in 1\.\.1,000,000"),
-     ("beta", 1e6, r"beta must be in \[0\.001, 10000\]"), ("hard_policy", "max", "unknown hard policy"),
-     ("perturb", -1e-3, "perturb must be in"), ("size", 8, "size must be an odd"), ("hold", 0, "hold must be >= 1")],
-)  # fmt: skip
+    [
+        ("seeds", 0, r"seeds must be in 1\.\.1,000, got 0"),
+        ("seeds", 1001, "seeds must be in"),
+        ("n_rollouts", 0, "rollouts must be in"),
+        ("pretrain_episodes", 10**7, r"pretrain episodes must be in 1\.\.1,000,000"),
+        ("beta", 1e6, r"beta must be in \[0\.001, 10000\]"),
+        ("hard_policy", "max", "unknown hard policy"),
+        ("perturb", -1e-3, "perturb must be in"),
+        ("size", 8, "size must be an odd"),
+        ("hold", 0, "hold must be >= 1"),
+    ],
+)
 def test_config_rejects_bad_input(field, value, message):
     with pytest.raises(ConfigError, match=message):
         MultiGoalConfig(**{field: value}).validate()
@@ -201,12 +212,30 @@ def test_config_rejects_bad_input(field, value, message):
 
 
 def rlinf(cwd: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "rlinf", *args], cwd=cwd, capture_output=True, text=True, timeout=120, check=False)
+    return subprocess.run(
+        [sys.executable, "-m", "rlinf", *args], cwd=cwd, capture_output=True, text=True, timeout=120, check=False
+    )
 
 
 def test_cli_goals_keeps_its_columns_and_writes_per_seed_summaries(tmp_path):
-    proc = rlinf(tmp_path, "goals", "--seeds", "2", "--episodes", "300", "--rollouts", "5", "--out", "goals.csv",
-                 "--seeds-out", "seeds.csv", "--hard-policy", "split", "--perturb", "1e-6")  # fmt: skip
+    proc = rlinf(
+        tmp_path,
+        "goals",
+        "--seeds",
+        "2",
+        "--episodes",
+        "300",
+        "--rollouts",
+        "5",
+        "--out",
+        "goals.csv",
+        "--seeds-out",
+        "seeds.csv",
+        "--hard-policy",
+        "split",
+        "--perturb",
+        "1e-6",
+    )
     assert proc.returncode == 0, proc.stderr
     text = (tmp_path / "goals.csv").read_text()
     assert text.splitlines()[0] == "agent,seed,rollout,goal,return,length"

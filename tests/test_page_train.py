@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from rlinf.store import library
 from rlinf.core.config import TrainConfig
+from rlinf.store import library
 from rlinf.store.runstore import RunStore
 
 APP = str(Path(__file__).resolve().parents[1] / "app.py")
@@ -226,7 +226,9 @@ def test_settings_survive_a_visit_to_another_page(app: AppTest):
 
 def test_an_interrupted_run_in_the_url_is_offered_to_continue(db: Path):
     with RunStore(db) as s:
-        library.train_and_save(TrainConfig(episodes=200, seeds=2), s, "cut", on_chunk=lambda run: run.episodes_done < 50)
+        library.train_and_save(
+            TrainConfig(episodes=200, seeds=2), s, "cut", on_chunk=lambda run: run.episodes_done < 50
+        )
         s.set_status("cut", "interrupted")
     at = AppTest.from_file(APP, default_timeout=60)
     at.query_params["run"] = ["cut"]

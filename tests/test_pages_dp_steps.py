@@ -13,9 +13,9 @@ from streamlit.testing.v1 import AppTest
 from rlinf.core.config import TrainConfig
 from rlinf.core.envs import CellEdit
 from rlinf.core.exact import solve
-from rlinf.store.library import open_store, train_and_save
 from rlinf.core.policy import logsumexp
 from rlinf.core.training import build_world
+from rlinf.store.library import open_store, train_and_save
 
 PAGE = "pages/dp_steps.py"
 METHODS = ("hard", "soft", "posterior")
@@ -118,7 +118,10 @@ def test_a_stored_learner_beside_the_sweeps(db, open_page, slippery_mdp):
     assert "keeps each seed's latest Q-table (after episode 40)" in text
     n = at.session_state["dp-n"]
     assert f"At sweep {n} (a method that converged sooner: its last), max_s |V_learner − V_k|" in text
-    assert f"soft VI (variational) {final:.3g}" in text and f"hard (value iteration) {gap['hard (value iteration)'][-1]:.3g}" in text
+    assert (
+        f"soft VI (variational) {final:.3g}" in text
+        and f"hard (value iteration) {gap['hard (value iteration)'][-1]:.3g}" in text
+    )
 
 
 def test_a_learner_in_an_edited_world_is_solved_in_that_world(db, open_page):

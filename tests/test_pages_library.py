@@ -13,10 +13,10 @@ from pathlib import Path
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from rlinf.store import library
 from rlinf.core.config import TrainConfig
 from rlinf.core.envs import CellEdit
 from rlinf.live import RunManager
+from rlinf.store import library
 from rlinf.store.runstore import RunStore
 from ui import state
 
@@ -61,7 +61,13 @@ def test_lists_filters_selects_and_overlays(store: RunStore) -> None:
     assert table_ids(at) == ["soft", "hard"]  # newest first
     frame = at.dataframe[0].value
     assert frame.set_index("Run id").loc["soft", ["Algorithm", "β", "Seeds", "Episodes", "of", "Status"]].tolist() == [
-        "Soft Q-learning", "3", 2, 60, 60, "done"]  # fmt: skip
+        "Soft Q-learning",
+        "3",
+        2,
+        60,
+        60,
+        "done",
+    ]
     at.text_input(key="lib-filter").set_value("plain").run()
     assert table_ids(at) == ["hard"]
     at.text_input(key="lib-filter").set_value("").run()
@@ -75,7 +81,10 @@ def test_lists_filters_selects_and_overlays(store: RunStore) -> None:
     names = {t.get("name") for t in spec["data"]}
     assert {"plain Q · hard", "Soft Q-learning β=3 · soft"} <= names  # labels as the table shows them
     assert [b.label for b in at.get("download_button")] == [
-        "Download episodes CSV (2 run(s))", "Download Q-table CSV", "Download episodes Parquet"]  # fmt: skip
+        "Download episodes CSV (2 run(s))",
+        "Download Q-table CSV",
+        "Download episodes Parquet",
+    ]
 
 
 def test_the_parquet_download_holds_the_csv_rows(store: RunStore) -> None:
@@ -176,8 +185,13 @@ def test_the_restarted_app_shows_earlier_runs(db: Path, tmp_path: Path) -> None:
         s.create_run("orphan", TrainConfig().to_dict(), owner=f"{socket.gethostname()}:0:gone")
     first.file_uploader[0].set_value(("runs.csv", csv.read_bytes(), "text/csv")).run()
     first.button(key="lib-import").click().run()
-    cli = subprocess.run([sys.executable, "-m", "rlinf", "train", "--episodes", "50", "--save", "--run-id", "cli"],
-                         env={**os.environ, "RLINF_DB": str(db)}, cwd=ROOT, capture_output=True, text=True)  # fmt: skip
+    cli = subprocess.run(
+        [sys.executable, "-m", "rlinf", "train", "--episodes", "50", "--save", "--run-id", "cli"],
+        env={**os.environ, "RLINF_DB": str(db)},
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert cli.returncode == 0, cli.stderr
 
     state._store.clear()  # the server restarts: its process-wide resources are made afresh
@@ -189,7 +203,9 @@ def test_the_restarted_app_shows_earlier_runs(db: Path, tmp_path: Path) -> None:
 def test_continue_an_interrupted_run(db: Path, tmp_path: Path) -> None:
     """Continue trains the run on from its saved chunk and opens the Train page streaming it."""
     with RunStore(db) as s:
-        library.train_and_save(TrainConfig(episodes=300, seeds=2), s, "cut", on_chunk=lambda run: run.episodes_done < 100)
+        library.train_and_save(
+            TrainConfig(episodes=300, seeds=2), s, "cut", on_chunk=lambda run: run.episodes_done < 100
+        )
         assert s.get_run("cut").status == "stopped"
     at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=60)
     at.run()
@@ -209,14 +225,20 @@ def test_a_store_that_cannot_open_is_reported(tmp_path: Path, monkeypatch: pytes
     (tmp_path / "file").write_text("")
     monkeypatch.setenv("RLINF_DB", str(tmp_path / "file" / "runs.sqlite"))
     at = page()
-    assert shown(at.error[0]).startswith("The run store could not be opened, so no runs can be listed: "
-                                        "cannot create the run store directory")  # fmt: skip
+    assert shown(at.error[0]).startswith(
+        "The run store could not be opened, so no runs can be listed: cannot create the run store directory"
+    )
 
 
 def test_the_filter_matches_what_the_table_shows(store: RunStore) -> None:
     at = page()
-    for text, ids in (("Soft Q-learning", ["soft"]), ("soft q-learning β=3", ["soft"]), ("Q-learning", ["soft", "hard"]),
-                      ("expected", []), ("plain q", ["hard"])):  # fmt: skip
+    for text, ids in (
+        ("Soft Q-learning", ["soft"]),
+        ("soft q-learning β=3", ["soft"]),
+        ("Q-learning", ["soft", "hard"]),
+        ("expected", []),
+        ("plain q", ["hard"]),
+    ):
         at.text_input(key="lib-filter").set_value(text).run()
         assert table_ids(at) == ids, text
         assert all(text.lower() in " ".join(map(str, row)).lower() for row in at.dataframe[0].value.itertuples())
@@ -234,7 +256,9 @@ def test_a_tweaked_run_is_labelled_by_its_tweaks_and_its_world_edit(db: Path) ->
         at = page()
         table = at.dataframe[0].value.set_index("Run id")
         assert table.loc["tweaked", ["Label", "Changes"]].tolist() == [
-            "Soft Q-learning β 1→10 · world edited ×1", "β tweaked · world edited ×1"]  # fmt: skip
+            "Soft Q-learning β 1→10 · world edited ×1",
+            "β tweaked · world edited ×1",
+        ]
         assert table.loc["plain", ["Label", "Changes"]].tolist() == ["Q-learning", ""]
         at.text_input(key="lib-filter").set_value("tweaked").run()
         assert table_ids(at) == ["tweaked"]
@@ -251,7 +275,8 @@ def test_an_import_with_a_missing_episode_says_which_run_and_what_is_expected(st
     at.button(key="lib-import").click().run()
     assert [shown(e) for e in at.error] == [
         "Nothing was imported from gap.csv: run copy, seed 0: 1 of its episodes 0..59 are missing (it has 59 rows); "
-        "every seed needs each episode 0..n-1"]  # fmt: skip
+        "every seed needs each episode 0..n-1"
+    ]
 
 
 def test_filter_sort_and_selection_survive_a_page_change(store: RunStore) -> None:

@@ -65,8 +65,13 @@ def test_finetune_page_pretrains_shows_goals_and_fine_tunes(open_page, captions)
     at.number_input(key="ft-hold").set_value(3)
     click(at, "ft-pretrain-run")
     commit = at.dataframe[0].value  # AppTest does not expose a dataframe's key
-    assert list(commit.columns) == ["seed", "hard: likeliest goal (share)", "hard: goal entropy (nats)",
-                                    "soft: likeliest goal (share)", "soft: goal entropy (nats)"]  # fmt: skip
+    assert list(commit.columns) == [
+        "seed",
+        "hard: likeliest goal (share)",
+        "hard: goal entropy (nats)",
+        "soft: likeliest goal (share)",
+        "soft: goal entropy (nats)",
+    ]
     at.radio(key="ft-goal").set_value("south")
     click(at, "ft-run")
     assert len(at.get("plotly_chart")) == 2

@@ -10,8 +10,8 @@ from types import SimpleNamespace
 import numpy as np
 
 from rlinf.core.exact import evaluate, solve
-from rlinf.study.inference import compare
 from rlinf.core.mdp import compile_env
+from rlinf.study.inference import compare
 
 
 def test_theory_page_plots_the_exact_curves_and_explains_beta_1(open_page, captions):
@@ -39,14 +39,18 @@ def test_theory_page_plots_the_exact_curves_and_explains_beta_1(open_page, capti
 def test_inference_page_shows_three_policies_per_world_and_the_posteriors_optimism(open_page, captions):
     at = open_page("pages/inference.py")
     assert len(at.get("plotly_chart")) == 6
-    slippery = {r.method: r for r in compare(compile_env("CliffWalkingSlippery-v1"), beta=10.0, gamma=0.95,
-                                             n_rollouts=300, max_steps=500)}  # fmt: skip
+    slippery = {
+        r.method: r
+        for r in compare(compile_env("CliffWalkingSlippery-v1"), beta=10.0, gamma=0.95, n_rollouts=300, max_steps=500)
+    }
     text = captions(at)
     assert f"posterior promises V(start) = {slippery['posterior'].v_start:.2f}, higher than soft's" in text
     assert f"{slippery['posterior'].evaluation.expected_return:,.1f}" in text and "worse than soft's" in text
     assert f"{slippery['posterior'].rollouts.success_rate:.0%} of the posterior's" in text
     post, soft = slippery["posterior"], slippery["soft"]
-    assert f"achieves a soft value of {post.policy_soft_value:,.1f}, against soft's {soft.policy_soft_value:,.1f}" in text
+    assert (
+        f"achieves a soft value of {post.policy_soft_value:,.1f}, against soft's {soft.policy_soft_value:,.1f}" in text
+    )
     assert "soft promised" in text and "it delivers what it promised" in text
     assert f"the posterior it falls {post.v_start - post.policy_soft_value:,.2f} short" in text
     assert "γ sits inside the exponent" in text
@@ -122,7 +126,9 @@ def test_sweep_settings_and_result_survive_a_page_change(open_page):
     assert not at.info and not at.warning  # no false "settings have changed", nothing cancelled
     assert len(at.get("plotly_chart")) == 3 and at.session_state["beta-sweep-result"][1] is result
     at.number_input(key="sweep-seeds").set_value(3).run()
-    assert [i.value for i in at.info] == ["Showing the last sweep run; the settings above have changed since — press Run to train them."]
+    assert [i.value for i in at.info] == [
+        "Showing the last sweep run; the settings above have changed since — press Run to train them."
+    ]
 
 
 def test_a_sweep_stopped_before_it_finished_is_reported_as_cancelled(open_page):
@@ -131,8 +137,11 @@ def test_a_sweep_stopped_before_it_finished_is_reported_as_cancelled(open_page):
     at.session_state["beta-sweep-running"] = SimpleNamespace(betas="0.1,1,10", env="CliffWalking-v1")
     at.run()
     assert [w.value for w in at.warning] == [
-        ("The sweep over β = 0.1,1,10 on CliffWalking-v1 was cancelled before it finished: leaving this page or "
-         "changing a setting while it trains stops it. Press Run the sweep to train it again.")]  # fmt: skip
+        (
+            "The sweep over β = 0.1,1,10 on CliffWalking-v1 was cancelled before it finished: leaving this page or "
+            "changing a setting while it trains stops it. Press Run the sweep to train it again."
+        )
+    ]
     at.run()
     assert not at.warning  # said once
 

@@ -10,10 +10,9 @@ from rlinf.viz.plots import (
     ARROW_LENGTH,
     CELL_PX,
     CurveSeries,
+    bar_histogram,
     cell_pixels,
     compact_number,
-    symlog,
-    bar_histogram,
     grid_path,
     grid_policy_arrows,
     grid_q_triangles,
@@ -22,6 +21,7 @@ from rlinf.viz.plots import (
     lines,
     q_table_heatmap,
     shared_range,
+    symlog,
 )
 
 UP, RIGHT, DOWN, LEFT = 0, 1, 2, 3  # CliffWalking's numbering
@@ -35,8 +35,12 @@ def cliff() -> GridGeometry:
 def _open_grid(rows: int, cols: int) -> GridGeometry:
     vectors = np.array([[-1, 0], [0, 1], [1, 0], [0, -1]], dtype=np.float64)
     return GridGeometry(
-        shape=(rows, cols), start=(0,), goals=(rows * cols - 1,), hazards=(1,),
-        unreachable=np.zeros(rows * cols, dtype=bool), action_vectors=vectors,
+        shape=(rows, cols),
+        start=(0,),
+        goals=(rows * cols - 1,),
+        hazards=(1,),
+        unreachable=np.zeros(rows * cols, dtype=bool),
+        action_vectors=vectors,
     )
 
 
@@ -83,8 +87,9 @@ def test_symlog_keeps_sign_and_order_and_labels_ticks_in_data_units():
     t = symlog(y)
     assert np.all(np.diff(t) > 0) and t[2] == 0 and np.sign(t[0]) == -1
     assert t[1] == pytest.approx(-np.log10(14.0))
-    fig = learning_curve([CurveSeries("a", np.arange(4.0), y, y, y)], y_title="", x_title="", band_label="",
-                         symlog=True)  # fmt: skip
+    fig = learning_curve(
+        [CurveSeries("a", np.arange(4.0), y, y, y)], y_title="", x_title="", band_label="", symlog=True
+    )
     np.testing.assert_allclose(fig.data[1].y, t)
     np.testing.assert_array_equal(fig.data[1].customdata, y)  # hover shows the real value
     ticks = dict(zip(fig.layout.yaxis.ticktext, fig.layout.yaxis.tickvals))
@@ -268,8 +273,13 @@ def test_bar_histogram_groups_one_trace_per_agent():
 def test_lines_draw_bands_and_reference_levels_on_a_log_axis():
     beta = np.logspace(-2, 1, 6)
     fig = lines(
-        beta, {"soft": (np.ones(6), np.zeros(6), np.full(6, 2.0)), "entropy": np.arange(6.0)},
-        x_title="β", y_title="return", title="sweep", log_x=True, hlines={"hard Q": -13.0},
+        beta,
+        {"soft": (np.ones(6), np.zeros(6), np.full(6, 2.0)), "entropy": np.arange(6.0)},
+        x_title="β",
+        y_title="return",
+        title="sweep",
+        log_x=True,
+        hlines={"hard Q": -13.0},
     )
     assert [t.fill for t in fig.data].count("toself") == 1
     assert len(fig.data) == 4 and fig.layout.xaxis.type == "log"

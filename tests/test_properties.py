@@ -18,15 +18,15 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from rlinf.core.algorithms import AgentState, DivergenceError, train_chunk
 from rlinf.cli import main
+from rlinf.core.algorithms import AgentState, DivergenceError, train_chunk
 from rlinf.core.config import ALGOS, ConfigError, TrainConfig
 from rlinf.core.envs import CellEdit
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.policy import entropy, greedy_policy, softmax_policy
+from rlinf.core.training import hyper_of
 from rlinf.live import RunManager
 from rlinf.store.runstore import RunStore
-from rlinf.core.training import hyper_of
 
 ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "rlinf/MultiGoal-v0")
 _MODELS: dict[str, TabularMDP] = {}
@@ -125,7 +125,7 @@ bad_field = st.one_of(
     st.tuples(st.just("eps_decay"), st.one_of(below_zero, nonfinite)),
     st.tuples(st.just("beta"), st.one_of(st.floats(max_value=0.0), nonfinite)),
     st.tuples(st.just("max_steps"), st.integers(max_value=0)),
-)  # fmt: skip
+)
 
 
 @settings(max_examples=300, deadline=None, database=None)
@@ -153,14 +153,31 @@ def test_valid_configs_validate(config):
 
 # -- invalid input through the CLI and the dashboard's RunManager --------------------------------
 
-FLAGS = {"algo": "--algo", "episodes": "--episodes", "seeds": "--seeds", "seed": "--seed",
-         "alpha": "--alpha", "gamma": "--gamma", "eps_start": "--eps-start", "eps_end": "--eps-end",
-         "eps_decay": "--eps-decay", "beta": "--beta", "max_steps": "--max-steps"}  # fmt: skip
+FLAGS = {
+    "algo": "--algo",
+    "episodes": "--episodes",
+    "seeds": "--seeds",
+    "seed": "--seed",
+    "alpha": "--alpha",
+    "gamma": "--gamma",
+    "eps_start": "--eps-start",
+    "eps_end": "--eps-end",
+    "eps_decay": "--eps-decay",
+    "beta": "--beta",
+    "max_steps": "--max-steps",
+}
 bad_world = st.one_of(
     st.tuples(st.just("env"), st.sampled_from(["NoSuchEnv-v0", "CartPole-v1", "nosuchmodule:Env-v0", ""])),
-    st.tuples(st.just("edits"), st.sampled_from([(CellEdit(10**6, "cliff"),),  # no such cell
-                                                 (CellEdit(5, "wall"), CellEdit(5, "reward", -3.0))])),
-)  # fmt: skip
+    st.tuples(
+        st.just("edits"),
+        st.sampled_from(
+            [
+                (CellEdit(10**6, "cliff"),),  # no such cell
+                (CellEdit(5, "wall"), CellEdit(5, "reward", -3.0)),
+            ]
+        ),
+    ),
+)
 
 
 def cli(argv: list[str]) -> tuple[int, str, str]:
@@ -202,8 +219,7 @@ def test_integers_beyond_int64_through_the_cli_exit_2(name):
         assert code == 2 and len(err.strip().splitlines()) == 1 and os.listdir(tmp) == []
 
 
-@settings(max_examples=100, deadline=None, database=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
+@settings(max_examples=100, deadline=None, database=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(configs, st.lists(st.one_of(bad_field, bad_world), min_size=1, max_size=3))
 def test_invalid_configs_through_run_manager_start_nothing(tmp_path, config, bad):
     with RunStore(tmp_path / "runs.sqlite") as store:

@@ -46,8 +46,9 @@ def test_training_keeps_a_bounded_increasing_history_ending_at_the_latest_q(tmp_
 
 def test_a_short_run_keeps_every_chunk(tmp_path: Path) -> None:
     store = open_store(tmp_path / "runs.sqlite")
-    config = TrainConfig(env="CliffWalkingSlippery-v1", algo="soft", beta=10.0, episodes=5 * CHUNK, seeds=3,
-                         max_steps=300)
+    config = TrainConfig(
+        env="CliffWalkingSlippery-v1", algo="soft", beta=10.0, episodes=5 * CHUNK, seeds=3, max_steps=300
+    )
     train_and_save(config, store, "short")
     episodes, q = store.q_history("short")
     assert episodes.tolist() == [50, 100, 150, 200, 250]

@@ -14,10 +14,12 @@ import numpy as np
 import pytest
 
 from rlinf import cli
-
-from rlinf.store import library
 from rlinf.cli import main
 from rlinf.core.config import TrainConfig
+from rlinf.core.ids import MAX_RUN_ID, IdError, check_run_id, is_run_id
+from rlinf.core.training import train
+from rlinf.live import CapacityError, NotOwnerError, RunManager
+from rlinf.store import library
 from rlinf.store.export import (
     EPISODE_COLUMNS,
     MAX_LINE_BYTES,
@@ -26,14 +28,23 @@ from rlinf.store.export import (
     episode_batches,
     to_csv_text,
 )
-from rlinf.core.ids import MAX_RUN_ID, IdError, check_run_id, is_run_id
-from rlinf.live import CapacityError, NotOwnerError, RunManager
 from rlinf.store.runstore import RunStore, StoreError
-from rlinf.core.training import train
 
 SMALL = TrainConfig(episodes=30, seeds=2)
-ATTACK_IDS = ['=HYPERLINK("http://evil/x","y")', "+1+cmd", "@SUM(A1)", "-x", "a\nb", "a\x1b[31mred",
-              "x" * (MAX_RUN_ID + 1), "![i](http://host/x.png)", "`code`", "<a href=x>y</a>", "a b", ""]  # fmt: skip
+ATTACK_IDS = [
+    '=HYPERLINK("http://evil/x","y")',
+    "+1+cmd",
+    "@SUM(A1)",
+    "-x",
+    "a\nb",
+    "a\x1b[31mred",
+    "x" * (MAX_RUN_ID + 1),
+    "![i](http://host/x.png)",
+    "`code`",
+    "<a href=x>y</a>",
+    "a b",
+    "",
+]
 
 
 @pytest.fixture
@@ -71,8 +82,12 @@ def test_run_ids_outside_the_safe_set_are_refused_everywhere(store: RunStore, ba
 
 
 def test_every_id_rlinf_makes_itself_is_safe() -> None:
-    for config in (TrainConfig(algo="soft", beta=1e4), TrainConfig(env="rlinf/GridWorld-v0"),
-                   TrainConfig(algo="expected_sarsa", seed=2**62), TrainConfig(algo="soft", beta=1e-3)):  # fmt: skip
+    for config in (
+        TrainConfig(algo="soft", beta=1e4),
+        TrainConfig(env="rlinf/GridWorld-v0"),
+        TrainConfig(algo="expected_sarsa", seed=2**62),
+        TrainConfig(algo="soft", beta=1e-3),
+    ):
         assert is_run_id(config.default_run_id() + "-a1b2c3"), config.default_run_id()
 
 
@@ -150,8 +165,10 @@ def test_an_over_long_line_is_refused_in_bounded_memory(store: RunStore) -> None
 
 def test_import_parses_in_batches_and_writes_one_transaction(store: RunStore, db: Path) -> None:
     text = _exported(store)
-    many = "".join(text.replace("good,", f"r{i},") if i == 0 else
-                   text.replace("good,", f"r{i},").split("\n", 1)[1] for i in range(3))  # fmt: skip
+    many = "".join(
+        text.replace("good,", f"r{i},") if i == 0 else text.replace("good,", f"r{i},").split("\n", 1)[1]
+        for i in range(3)
+    )
     batches = list(episode_batches(many.encode(), batch_rows=7))
     assert [len(b["seed"]) for _, b in batches][:2] == [7, 7] and batches[1][0] == 9  # line of row 8
     assert sum(len(b["seed"]) for _, b in batches) == 3 * SMALL.seeds * SMALL.episodes
@@ -301,8 +318,9 @@ def test_goals_refuses_a_huge_seed_count_in_one_line(tmp_path: Path, capsys: pyt
     assert (code, out) == (2, "") and err == "rlinf goals: error: seeds must be in 1..1,000, got 100000000\n"
 
 
-def test_an_import_with_an_int_beyond_int64_is_one_line(store: RunStore, tmp_path: Path,
-                                                        capsys: pytest.CaptureFixture) -> None:  # fmt: skip
+def test_an_import_with_an_int_beyond_int64_is_one_line(
+    store: RunStore, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
     path = tmp_path / "big.csv"
     path.write_text(_set(_exported(store).replace("good,", "other,"), "seed", "18446744073709551616"))
     code, out, err = _cli("runs", "import", str(path), capsys=capsys)
@@ -319,8 +337,9 @@ def test_runs_continue_trains_a_stopped_run_to_its_end(store: RunStore, capsys: 
     reference = train(config, run_id="half")
     assert library.episodes_csv(store, ["half"]) == to_csv_text(EPISODE_COLUMNS, reference.episode_table())
     code, out, err = _cli("runs", "continue", "half", capsys=capsys)
-    assert code == 2 and err == ("rlinf runs: error: run 'half' is done: only interrupted, stopped or error runs "
-                                 "can be continued\n")  # fmt: skip
+    assert code == 2 and err == (
+        "rlinf runs: error: run 'half' is done: only interrupted, stopped or error runs can be continued\n"
+    )
 
 
 def test_train_out_is_written_a_block_of_seeds_at_a_time() -> None:

@@ -17,8 +17,9 @@ from rlinf.core.exact import SolverError, soft_policy_value, solve
 from rlinf.study.inference import compare
 
 
-def reference_soft_value(env_id: str, pi: np.ndarray, beta: float, gamma: float, entropy: bool = True,
-                         v_goal: float = 0.0) -> float:  # fmt: skip
+def reference_soft_value(
+    env_id: str, pi: np.ndarray, beta: float, gamma: float, entropy: bool = True, v_goal: float = 0.0
+) -> float:
     """V(start) by iterating V(s) = Σ_a π[−log π + Σ p (β r + γ V(s'))] over env.P, with V(s') =
     v_goal after a terminating step (0: the textbook; log 4: the study's code)."""
     env = gym.make(env_id).unwrapped
@@ -83,8 +84,14 @@ def test_a_policy_that_never_ends_has_no_undiscounted_soft_value(cliff_mdp):
 
 
 def solve_json(tmp_path, *args: str) -> dict:
-    proc = subprocess.run([sys.executable, "-m", "rlinf", "solve", *args, "--json"], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=120, check=False)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-m", "rlinf", "solve", *args, "--json"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout)
 
@@ -92,7 +99,9 @@ def solve_json(tmp_path, *args: str) -> dict:
 def test_solve_json_reports_policy_soft_value_in_the_units_of_v_start(tmp_path, slippery_mdp):
     post = solve_json(tmp_path, "--env", "CliffWalkingSlippery-v1", "--method", "posterior", "--beta", "10")
     pi = solve(slippery_mdp, "posterior", beta=10.0, gamma=0.95).pi
-    assert post["policy_soft_value"] == pytest.approx(reference_soft_value("CliffWalkingSlippery-v1", pi, 10.0, 0.95), rel=1e-7)
+    assert post["policy_soft_value"] == pytest.approx(
+        reference_soft_value("CliffWalkingSlippery-v1", pi, 10.0, 0.95), rel=1e-7
+    )
     assert post["policy_soft_value"] < post["v_start"]
     soft = solve_json(tmp_path, "--env", "CliffWalkingSlippery-v1", "--method", "soft", "--beta", "10")
     assert soft["policy_soft_value"] == pytest.approx(soft["v_start"], rel=1e-6)  # both β-scaled

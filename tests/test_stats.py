@@ -137,6 +137,6 @@ def test_downsample_bounds_size_and_keeps_ends(n):
 
 
 def test_downsample_keeps_its_points_as_a_live_curve_grows():
-    a, = downsample(np.arange(1500), max_points=100)
-    b, = downsample(np.arange(1520), max_points=100)
+    (a,) = downsample(np.arange(1500), max_points=100)
+    (b,) = downsample(np.arange(1520), max_points=100)
     np.testing.assert_array_equal(a[:-1], b[: len(a) - 1])

@@ -38,8 +38,15 @@ CONTRACT = ("run_id", "env", "algo") + ROW_COLUMNS
 
 
 def config(n_seeds: int = K, **extra) -> dict:
-    return {"env": "CliffWalking-v1", "algo": "soft_q", "seeds": n_seeds, "seed": 0,
-            "episodes": 1000, "beta": 2.0, **extra}
+    return {
+        "env": "CliffWalking-v1",
+        "algo": "soft_q",
+        "seeds": n_seeds,
+        "seed": 0,
+        "episodes": 1000,
+        "beta": 2.0,
+        **extra,
+    }
 
 
 def chunk(k: int, n_seeds: int = K, eps: int = EPS, beta: bool = True) -> dict:
@@ -69,8 +76,7 @@ def chunk(k: int, n_seeds: int = K, eps: int = EPS, beta: bool = True) -> dict:
 
 def append(store: RunStore, run_id: str, k: int, **kw) -> dict:
     c = chunk(k, **kw)
-    store.append_chunk(run_id, c["rows"], q=c["q"], rng=c["rng"], visits=c["visits"],
-                       episodes_done=c["episodes_done"])
+    store.append_chunk(run_id, c["rows"], q=c["q"], rng=c["rng"], visits=c["visits"], episodes_done=c["episodes_done"])
     return c
 
 
@@ -86,7 +92,11 @@ def child(code: str, *args: str, **kw) -> subprocess.Popen:
     """A python process running ``code`` with rlinf and these test helpers importable."""
     return subprocess.Popen(
         [sys.executable, "-c", textwrap.dedent(code), *args],
-        env=CHILD_ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw,
+        env=CHILD_ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kw,
     )
 
 
@@ -127,10 +137,13 @@ def test_chunks_round_trip(store: RunStore) -> None:
     chunks = []
     for k in range(3):
         c = chunk(k)
-        events = [{"episode": k * EPS, "param": "beta", "value": 0.5 + k},
-                  {"episode": k * EPS + 3, "param": "world", "value": f"edit-{k}"}]
-        store.append_chunk("r1", c["rows"], q=c["q"], rng=c["rng"], visits=c["visits"],
-                           episodes_done=c["episodes_done"], events=events)
+        events = [
+            {"episode": k * EPS, "param": "beta", "value": 0.5 + k},
+            {"episode": k * EPS + 3, "param": "world", "value": f"edit-{k}"},
+        ]
+        store.append_chunk(
+            "r1", c["rows"], q=c["q"], rng=c["rng"], visits=c["visits"], episodes_done=c["episodes_done"], events=events
+        )
         chunks.append(c)
 
     got = store.episodes(["r1"])
@@ -161,7 +174,12 @@ def test_chunks_round_trip(store: RunStore) -> None:
     run = store.get_run("r1")
     assert isinstance(run, RunRecord)
     assert (run.label, run.status, run.episodes_done, run.env, run.algo) == (
-        "first", "running", 3 * EPS, "CliffWalking-v1", "soft_q")
+        "first",
+        "running",
+        3 * EPS,
+        "CliffWalking-v1",
+        "soft_q",
+    )
     assert run.config == config() and run.error is None
     assert run.created <= run.updated and run.created.tzinfo is not None
     assert run.owner == process_owner()
@@ -172,8 +190,7 @@ def test_special_floats_are_bit_exact_and_missing_beta_is_nan(store: RunStore) -
     c = chunk(0, beta=False)
     c["q"][0, :4, 0] = [np.inf, -np.inf, -0.0, 5e-324]
     c["q"][1, 0, 0] = np.float64("nan")
-    store.append_chunk("q-learn", c["rows"], q=c["q"], rng=c["rng"], visits=c["visits"],
-                       episodes_done=EPS)
+    store.append_chunk("q-learn", c["rows"], q=c["q"], rng=c["rng"], visits=c["visits"], episodes_done=EPS)
     assert store.load_state("q-learn").q.tobytes() == c["q"].tobytes()
     assert np.isnan(store.episodes(["q-learn"])["beta"]).all()
 
@@ -220,9 +237,15 @@ def test_list_get_rename_status_delete(store: RunStore, path: Path) -> None:
         store.create_run(run_id, config())
         append(store, run_id, 0)
         c = chunk(1)
-        store.append_chunk(run_id, c["rows"], q=c["q"], rng=c["rng"], visits=c["visits"],
-                           episodes_done=2 * EPS,
-                           events=[{"episode": 12, "param": "alpha", "value": 0.1}])
+        store.append_chunk(
+            run_id,
+            c["rows"],
+            q=c["q"],
+            rng=c["rng"],
+            visits=c["visits"],
+            episodes_done=2 * EPS,
+            events=[{"episode": 12, "param": "alpha", "value": 0.1}],
+        )
     assert [r.run_id for r in store.list_runs()] == ["a", "b", "c"]
 
     store.rename("b", "β = 2, slippery")
@@ -231,8 +254,7 @@ def test_list_get_rename_status_delete(store: RunStore, path: Path) -> None:
     assert (store.get_run("c").status, store.get_run("c").error) == ("error", "diverged: Q is NaN")
     with pytest.raises(ValueError, match="unknown run status"):
         store.set_status("a", "sleeping")
-    for call in (lambda: store.get_run("x"), lambda: store.rename("x", "l"),
-                 lambda: store.set_status("x", "done")):
+    for call in (lambda: store.get_run("x"), lambda: store.rename("x", "l"), lambda: store.set_status("x", "done")):
         with pytest.raises(KeyError, match="no run 'x'"):
             call()
 
@@ -251,9 +273,15 @@ def test_failed_chunk_writes_nothing(store: RunStore, path: Path) -> None:
     bad = chunk(1)
     bad["rows"]["episode"][-1] = 0  # collides with a stored row, after valid new rows
     with pytest.raises(ValueError, match="seed 2 episode 0 twice"):
-        store.append_chunk("r", bad["rows"], q=bad["q"], rng=bad["rng"], visits=bad["visits"],
-                           episodes_done=2 * EPS,
-                           events=[{"episode": 10, "param": "beta", "value": 9}])
+        store.append_chunk(
+            "r",
+            bad["rows"],
+            q=bad["q"],
+            rng=bad["rng"],
+            visits=bad["visits"],
+            episodes_done=2 * EPS,
+            events=[{"episode": 10, "param": "beta", "value": 9}],
+        )
     assert count_rows(path, "r") == K * EPS
     assert store.get_run("r").episodes_done == EPS
     assert store.events("r") == []
@@ -262,17 +290,26 @@ def test_failed_chunk_writes_nothing(store: RunStore, path: Path) -> None:
     with pytest.raises(KeyError, match="no run 'ghost'"):
         append(store, "ghost", 0)
     with pytest.raises(ValueError, match="differ in length"):
-        store.append_chunk("r", {**bad["rows"], "gamma": np.ones(2)}, q=bad["q"], rng=bad["rng"],
-                           visits=bad["visits"], episodes_done=1)
+        store.append_chunk(
+            "r", {**bad["rows"], "gamma": np.ones(2)}, q=bad["q"], rng=bad["rng"], visits=bad["visits"], episodes_done=1
+        )
     with pytest.raises(ValueError, match="must hold integers"):
-        store.append_chunk("r", {**bad["rows"], "seed": bad["rows"]["seed"] + 0.5}, q=bad["q"],
-                           rng=bad["rng"], visits=bad["visits"], episodes_done=1)
+        store.append_chunk(
+            "r",
+            {**bad["rows"], "seed": bad["rows"]["seed"] + 0.5},
+            q=bad["q"],
+            rng=bad["rng"],
+            visits=bad["visits"],
+            episodes_done=1,
+        )
     with pytest.raises(ValueError, match="missing"):
-        store.append_chunk("r", {"seed": np.arange(3)}, q=bad["q"], rng=bad["rng"],
-                           visits=bad["visits"], episodes_done=1)
+        store.append_chunk(
+            "r", {"seed": np.arange(3)}, q=bad["q"], rng=bad["rng"], visits=bad["visits"], episodes_done=1
+        )
     with pytest.raises(ValueError, match="numeric"):
-        store.append_chunk("r", bad["rows"], q=bad["q"].astype(object), rng=bad["rng"],
-                           visits=bad["visits"], episodes_done=1)
+        store.append_chunk(
+            "r", bad["rows"], q=bad["q"].astype(object), rng=bad["rng"], visits=bad["visits"], episodes_done=1
+        )
 
 
 def test_a_chunk_without_episodes_saves_only_state(store: RunStore, path: Path) -> None:
@@ -280,8 +317,15 @@ def test_a_chunk_without_episodes_saves_only_state(store: RunStore, path: Path) 
     append(store, "r", 0)
     c = chunk(1)
     empty = {"seed": np.zeros(0), "episode": np.zeros(0), "gamma": np.zeros(0)}
-    store.append_chunk("r", empty, q=c["q"], rng=c["rng"], visits=c["visits"], episodes_done=EPS,
-                       events=[{"episode": EPS, "param": "beta", "value": np.float64(3.0)}])
+    store.append_chunk(
+        "r",
+        empty,
+        q=c["q"],
+        rng=c["rng"],
+        visits=c["visits"],
+        episodes_done=EPS,
+        events=[{"episode": EPS, "param": "beta", "value": np.float64(3.0)}],
+    )
     assert count_rows(path, "r") == K * EPS
     assert store.load_state("r").q.tobytes() == c["q"].tobytes()
     assert store.events("r") == [{"episode": EPS, "param": "beta", "value": 3.0}]
@@ -389,7 +433,7 @@ def test_threads_and_a_process_write_while_a_thread_reads(path: Path) -> None:
                 append(store, run_id, k)
                 if k == 25:  # wait (on an event, not a clock) until reads overlap the writes
                     assert read_while_writing.wait(60), "the reader never read"
-        except BaseException as exc:  # noqa: BLE001 - reported below
+        except BaseException as exc:
             errors.append(exc)
 
     def read() -> None:
@@ -404,7 +448,7 @@ def test_threads_and_a_process_write_while_a_thread_reads(path: Path) -> None:
                 reads.append(len(ids))
                 if len(reads) >= 4:
                     read_while_writing.set()
-        except BaseException as exc:  # noqa: BLE001 - reported below
+        except BaseException as exc:
             errors.append(exc)
 
     threads = [threading.Thread(target=write, args=(f"t{i}",)) for i in range(4)]
@@ -542,8 +586,9 @@ def test_owner_liveness_rule() -> None:
         parent = os.getppid()
         assert owner_alive(f"{host}:{parent}:")  # no token recorded: the pid decides
         assert not owner_alive(f"{host}:{parent}:0@{token.split('@')[-1]}")  # pid reused
-    done = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
-                          capture_output=True, text=True, check=True)
+    done = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True, check=True
+    )
     assert not owner_alive(f"{host}:{done.stdout.strip()}:")
     assert owner_alive(f"not-{socket.gethostname()}:1:123")  # another host: cannot tell
     assert not owner_alive(None) and not owner_alive("garbage") and not owner_alive(f"{host}:0:")
@@ -575,7 +620,8 @@ CHILD_OPEN = """
         assert library.list_text(library.open_store(sys.argv[1])).splitlines()[1].startswith("r ")
         store.rename(runs[0].run_id, "renamed")
     except StoreError as exc:
-        print(("listed " + ",".join(r.run_id for r in runs) + f" with {rows} rows; " if "rows" in dir() else "") + str(exc))
+        listed = "listed " + ",".join(r.run_id for r in runs) + f" with {rows} rows; " if "rows" in dir() else ""
+        print(listed + str(exc))
     else:
         print("opened")
 """
@@ -586,8 +632,7 @@ def _open_without_write_permission(db: Path, probe: Path) -> str:
     preexec = _drop_root_override if os.geteuid() == 0 else None
     try:
         argv = [sys.executable, "-c", textwrap.dedent(CHILD_OPEN), str(db), str(probe)]
-        proc = subprocess.run(argv, env=CHILD_ENV, capture_output=True, text=True, timeout=120,
-                              preexec_fn=preexec)
+        proc = subprocess.run(argv, env=CHILD_ENV, capture_output=True, text=True, timeout=120, preexec_fn=preexec)
     except subprocess.SubprocessError as exc:
         pytest.skip(f"cannot drop root's permission override here: {exc}")
     if proc.returncode == 77:

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from rlinf.cli import main
-from rlinf.core.config import ConfigError
+from rlinf.core.config import ConfigError, parse_betas
 from rlinf.store.export import to_csv_text
+from rlinf.study.sweep import SWEEP_COLUMNS, beta_sweep, hard_level, step_balance, theory_curve
 from rlinf.viz.figures import beta_figure
-from rlinf.study.sweep import SWEEP_COLUMNS, beta_sweep, hard_level, parse_betas, step_balance, theory_curve
 
 CONTRACT = (
     "env,algo,beta,gamma,alpha,seeds,episodes,tail,band,max_steps,"
@@ -80,8 +80,14 @@ def test_parse_betas_reads_a_grid():
 
 def test_beta_figure_draws_negative_returns_as_magnitudes_on_log_axes():
     betas = np.array([1.0, 10.0, 100.0])
-    fig = beta_figure(betas, {"soft": np.array([-1000.0, -20.0, -13.0])}, y_title="return", title="t",
-                      hlines={"hard": -13.0}, log_y=True)  # fmt: skip
+    fig = beta_figure(
+        betas,
+        {"soft": np.array([-1000.0, -20.0, -13.0])},
+        y_title="return",
+        title="t",
+        hlines={"hard": -13.0},
+        log_y=True,
+    )
     assert fig.layout.xaxis.type == "log" and fig.layout.yaxis.type == "log"
     assert fig.data[0].y.tolist() == [1000.0, 20.0, 13.0] and fig.data[1].y.tolist() == [13.0, 13.0]
     mixed = beta_figure(betas, {"x": np.array([-1.0, 0.0, 1.0])}, y_title="y", title="t", log_y=True)

@@ -50,8 +50,7 @@ def _manager(db_path: str) -> RunManager:
     warm = threading.Timer(WARM_UP_DELAY_S, warm_up)
     warm.daemon = True
     warm.start()
-    return RunManager(max_active=MAX_ACTIVE, idle_timeout=IDLE_TIMEOUT_S, store=store,
-                      max_per_session=MAX_PER_SESSION)  # fmt: skip
+    return RunManager(max_active=MAX_ACTIVE, idle_timeout=IDLE_TIMEOUT_S, store=store, max_per_session=MAX_PER_SESSION)
 
 
 def _db_path() -> str:

@@ -7,8 +7,8 @@ import hashlib
 import streamlit as st
 
 from rlinf.core import labels
-from rlinf.viz.figures import SMOOTHINGS, CurveOptions
 from rlinf.core.stats import BAND_LABELS
+from rlinf.viz.figures import SMOOTHINGS, CurveOptions
 from ui.keep import keep
 
 ENV_CHOICES = (
@@ -26,20 +26,25 @@ def curve_options(key: str) -> CurveOptions:
     """Controls for how learning curves are smoothed and summarised over seeds (kept across pages)."""
     c1, c2, c3, c4 = st.columns(4)
     smoothing = c1.selectbox(
-        "Smoothing", SMOOTHINGS, key=keep(f"{key}-smooth", "ema"),
+        "Smoothing",
+        SMOOTHINGS,
+        key=keep(f"{key}-smooth", "ema"),
         format_func={"ema": "EMA (TensorBoard)", "window": "moving window (study)", "none": "none"}.get,
-    )  # fmt: skip
+    )
     if smoothing == "ema":
         weight = c2.slider("EMA weight", 0.0, 0.99, step=0.01, key=keep(f"{key}-ema", 0.9))
         window = 20
     else:
         weight = 0.9
-        window = c2.number_input("Window", step=1.0, format="%g", key=keep(f"{key}-window", 20.0),
-                                 disabled=smoothing == "none")  # fmt: skip
+        window = c2.number_input(
+            "Window", step=1.0, format="%g", key=keep(f"{key}-window", 20.0), disabled=smoothing == "none"
+        )
         if window != int(window) or not 1 <= window <= 10_000:
             st.error(f"the window must be a whole number of episodes in 1..10,000, got {window:g}; using 20")
             window = 20
-    band = c3.selectbox("Band over seeds", tuple(BAND_LABELS), key=keep(f"{key}-band", "ci95"), format_func=BAND_LABELS.get)
+    band = c3.selectbox(
+        "Band over seeds", tuple(BAND_LABELS), key=keep(f"{key}-band", "ci95"), format_func=BAND_LABELS.get
+    )
     x_axis = c4.selectbox("x axis", ("episodes", "steps"), key=keep(f"{key}-x", "episodes"))
     return CurveOptions(smoothing=smoothing, ema_weight=weight, window=int(window), band=band, x_axis=x_axis)
 
@@ -54,13 +59,16 @@ def pick_run(where, label: str, ids: list[str], names: dict[str, str], key: str)
     """One run by id, shown by its current label; the choice survives label changes."""
     chosen = st.session_state.get(f"{key}-chosen")
     index = ids.index(chosen) if chosen in ids else 0
-    value = where.selectbox(label, ids, index=index, format_func=lambda i: names.get(i, i),
-                            key=f"{key}-{_signature(ids, names)}")  # fmt: skip
+    value = where.selectbox(
+        label, ids, index=index, format_func=lambda i: names.get(i, i), key=f"{key}-{_signature(ids, names)}"
+    )
     st.session_state[f"{key}-chosen"] = value
     return value
 
 
-def pick_runs(where, label: str, ids: list[str], names: dict[str, str], key: str, limit: int | None = None) -> list[str]:
+def pick_runs(
+    where, label: str, ids: list[str], names: dict[str, str], key: str, limit: int | None = None
+) -> list[str]:
     """Several runs by id: what the user chose stays chosen, runs new on screen join (up to
     ``limit`` chosen by default), runs gone from screen leave."""
     before = st.session_state.get(f"{key}-chosen")
@@ -70,7 +78,12 @@ def pick_runs(where, label: str, ids: list[str], names: dict[str, str], key: str
     else:
         default = [i for i in ids if i in before or i not in seen]
         default = default[: max(limit or len(default), len([i for i in default if i in before]))]
-    value = where.multiselect(label, ids, default=default, format_func=lambda i: names.get(i, i),
-                              key=f"{key}-{_signature(ids, names)}-{_signature(default, names)}")  # fmt: skip
+    value = where.multiselect(
+        label,
+        ids,
+        default=default,
+        format_func=lambda i: names.get(i, i),
+        key=f"{key}-{_signature(ids, names)}-{_signature(default, names)}",
+    )
     st.session_state[f"{key}-chosen"], st.session_state[f"{key}-seen"] = value, list(ids)
     return value

@@ -76,14 +76,14 @@ class AgentState:
     """Global index of the next episode."""
 
     @classmethod
-    def fresh(cls, mdp: TabularMDP, seeds: list[int]) -> "AgentState":
+    def fresh(cls, mdp: TabularMDP, seeds: list[int]) -> AgentState:
         return cls(
             q=np.zeros((len(seeds), mdp.n_states, mdp.n_actions)),
             rng=np.stack([seed_state(s) for s in seeds]),
             visits=np.zeros((len(seeds), mdp.n_states), dtype=np.int64),
         )
 
-    def copy(self) -> "AgentState":
+    def copy(self) -> AgentState:
         return AgentState(self.q.copy(), self.rng.copy(), self.visits.copy(), self.episode)
 
 
@@ -117,8 +117,9 @@ _POOL = ThreadPoolExecutor(max_workers=os.cpu_count() or 2, thread_name_prefix="
 """One process-wide pool: all runs' seeds share the cores instead of oversubscribing them."""
 
 
-def train_chunk(mdp: TabularMDP, state: AgentState, hyper: Hyper, n_episodes: int,
-                cancel: np.ndarray | None = None) -> ChunkResult | None:  # fmt: skip
+def train_chunk(
+    mdp: TabularMDP, state: AgentState, hyper: Hyper, n_episodes: int, cancel: np.ndarray | None = None
+) -> ChunkResult | None:
     """Train every seed for ``n_episodes`` more episodes, updating ``state`` in place.
 
     ``cancel`` (uint8[1]) lets another thread interrupt: once ``cancel[0]`` is set, every seed
@@ -139,10 +140,23 @@ def train_chunk(mdp: TabularMDP, state: AgentState, hyper: Hyper, n_episodes: in
 
     def run_seed(i: int) -> None:
         completed[i] = _train_seed(
-            ALGO_CODES[hyper.algo], *model, state.q[i], state.rng[i], state.visits[i],
-            epsilon, hyper.alpha, hyper.gamma, hyper.beta, hyper.max_steps, hyper.as_printed,
-            returns[i], lengths[i], truncated[i], entropy[i], flag,
-        )  # fmt: skip
+            ALGO_CODES[hyper.algo],
+            *model,
+            state.q[i],
+            state.rng[i],
+            state.visits[i],
+            epsilon,
+            hyper.alpha,
+            hyper.gamma,
+            hyper.beta,
+            hyper.max_steps,
+            hyper.as_printed,
+            returns[i],
+            lengths[i],
+            truncated[i],
+            entropy[i],
+            flag,
+        )
 
     if n_seeds == 1:
         run_seed(0)
@@ -194,9 +208,27 @@ _LOG = np.log(np.arange(1, 65, dtype=np.float64))
 
 @nb.njit(cache=True, nogil=True)
 def _train_seed(
-    algo, cum_prob, next_state, reward, terminated, start_cum, q, rng, visits,
-    epsilon, alpha, gamma, beta, max_steps, printed, out_return, out_length, out_truncated, out_entropy, cancel,
-):  # fmt: skip
+    algo,
+    cum_prob,
+    next_state,
+    reward,
+    terminated,
+    start_cum,
+    q,
+    rng,
+    visits,
+    epsilon,
+    alpha,
+    gamma,
+    beta,
+    max_steps,
+    printed,
+    out_return,
+    out_length,
+    out_truncated,
+    out_entropy,
+    cancel,
+):
     """Train one seed for len(epsilon) episodes; return how many it finished before ``cancel[0]``
     was set (every step's 1024th checks it). See the module docstring for the rules.
 

@@ -27,8 +27,15 @@ _POOL = ThreadPoolExecutor(max_workers=CORES, thread_name_prefix="rlinf-core")
 _CACHE_LINE = 64
 
 
-def train_blocks(mdp: TabularMDP, state: AgentState, hyper: Hyper, n_episodes: int,
-                 cancel: np.ndarray | None = None, *, workers: int | None = None) -> ChunkResult | None:  # fmt: skip
+def train_blocks(
+    mdp: TabularMDP,
+    state: AgentState,
+    hyper: Hyper,
+    n_episodes: int,
+    cancel: np.ndarray | None = None,
+    *,
+    workers: int | None = None,
+) -> ChunkResult | None:
     """``train_chunk`` with every core busy: same arguments, same result, same all-or-nothing
     rule (``state`` unchanged when cancelled, None returned; DivergenceError re-raised).
 
@@ -42,14 +49,18 @@ def train_blocks(mdp: TabularMDP, state: AgentState, hyper: Hyper, n_episodes: i
     order = itertools.count()
 
     def work() -> None:
-        scratch = AgentState(_padded(state.q.shape[1:], np.float64), _padded((4,), np.uint64),
-                             _padded(state.visits.shape[1:], np.int64), state.episode)  # fmt: skip
+        scratch = AgentState(
+            _padded(state.q.shape[1:], np.float64),
+            _padded((4,), np.uint64),
+            _padded(state.visits.shape[1:], np.int64),
+            state.episode,
+        )
         while not failures and (i := next(order)) < n_seeds:
-            scratch.q[...], scratch.rng[...], scratch.visits[...] = state.q[i], state.rng[i], state.visits[i]  # fmt: skip
+            scratch.q[...], scratch.rng[...], scratch.visits[...] = state.q[i], state.rng[i], state.visits[i]
             scratch.episode = state.episode
             try:
                 chunk = train_chunk(mdp, _one_seed(scratch), hyper, n_episodes, flag)
-            except BaseException as exc:  # noqa: BLE001 - re-raised by the caller below
+            except BaseException as exc:
                 failures.append(exc)
                 return
             if chunk is None:

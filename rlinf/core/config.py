@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import hashlib
-import os
 import json
 import math
+import os
 from dataclasses import asdict, dataclass, field, replace
 
 ALGOS = ("q", "sarsa", "expected_sarsa", "soft")
@@ -85,15 +85,17 @@ class TrainConfig:
     as_printed: bool = False
     """The appendix code's semantics: first-index argmax, no terminal masking, no step cap."""
 
-    def validate(self) -> "TrainConfig":
+    def validate(self) -> TrainConfig:
         """Raise ConfigError naming the first bad field; return self so calls chain."""
         if self.algo not in ALGOS:
             raise ConfigError(f"unknown algo {self.algo!r}: choose one of {', '.join(ALGOS)}")
         _check(1 <= self.episodes <= MAX_EPISODES, f"episodes must be in 1..{MAX_EPISODES:,}, got {self.episodes}")
         _check(1 <= self.seeds <= MAX_SEEDS, f"seeds must be in 1..{MAX_SEEDS:,}, got {self.seeds}")
-        _check(self.seeds * self.episodes <= MAX_SEED_EPISODES,
-               f"seeds x episodes must be at most {MAX_SEED_EPISODES:,} (the record is kept in memory), "
-               f"got {self.seeds * self.episodes:,}")  # fmt: skip
+        _check(
+            self.seeds * self.episodes <= MAX_SEED_EPISODES,
+            f"seeds x episodes must be at most {MAX_SEED_EPISODES:,} (the record is kept in memory), "
+            f"got {self.seeds * self.episodes:,}",
+        )
         _check(0 <= self.seed <= MAX_SEED, f"seed must be in 0..{MAX_SEED}, got {self.seed}")
         _check(0 < self.alpha <= 1, f"alpha must be in (0, 1], got {self.alpha}")
         _check(0 <= self.gamma <= 1, f"gamma must be in [0, 1], got {self.gamma}")
@@ -106,9 +108,13 @@ class TrainConfig:
         )
         check_beta(self.beta)
         if self.max_steps is not None:
-            _check(1 <= self.max_steps <= MAX_STEP_CAP, f"max-steps must be in 1..{MAX_STEP_CAP:,}, got {self.max_steps}")
-        _check(not self.as_printed or self.algo in AS_PRINTED_ALGOS,
-               f"as-printed exists for the study's algorithms {' and '.join(AS_PRINTED_ALGOS)} only, got {self.algo}")  # fmt: skip
+            _check(
+                1 <= self.max_steps <= MAX_STEP_CAP, f"max-steps must be in 1..{MAX_STEP_CAP:,}, got {self.max_steps}"
+            )
+        _check(
+            not self.as_printed or self.algo in AS_PRINTED_ALGOS,
+            f"as-printed exists for the study's algorithms {' and '.join(AS_PRINTED_ALGOS)} only, got {self.algo}",
+        )
         return self
 
     @property
@@ -131,14 +137,14 @@ class TrainConfig:
         return data
 
     @classmethod
-    def from_dict(cls, data: dict) -> "TrainConfig":
+    def from_dict(cls, data: dict) -> TrainConfig:
         from rlinf.core.envs import CellEdit
 
         known = {k: v for k, v in data.items() if k in cls.__dataclass_fields__}
         known["edits"] = tuple(CellEdit(**e) for e in known.get("edits", ()))
         return cls(**known)
 
-    def with_(self, **changes) -> "TrainConfig":
+    def with_(self, **changes) -> TrainConfig:
         return replace(self, **changes)
 
     def default_run_id(self) -> str:

@@ -104,8 +104,9 @@ def sweeps(
     return _sweeps(mdp, method, beta, gamma, tol, max_iter, as_printed)
 
 
-def _sweeps(mdp: TabularMDP, method: str, beta: float, gamma: float, tol: float, max_iter: int,
-            as_printed: bool) -> Iterator[Sweep]:  # fmt: skip
+def _sweeps(
+    mdp: TabularMDP, method: str, beta: float, gamma: float, tol: float, max_iter: int, as_printed: bool
+) -> Iterator[Sweep]:
     scale = 1.0 if method == "hard" else beta
     live = (mdp.prob > 0) if as_printed else (mdp.prob > 0) & ~mdp.terminated
     v_terminal = np.log(mdp.n_actions) if as_printed and method != "hard" else 0.0

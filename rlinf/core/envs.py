@@ -146,9 +146,7 @@ class GridWorldEnv(gym.Env):
         self._cells = np.array([c for row in self.layout for c in row])
         self._starts = tuple(int(s) for s in np.flatnonzero(self._cells == START))
         self._moves = np.array([MOVES[m] for m in action_order], dtype=np.int64)
-        self._entry_reward = self._entry_rewards(
-            step_reward, goal_reward, cliff_reward, hole_reward, rewards or {}
-        )
+        self._entry_reward = self._entry_rewards(step_reward, goal_reward, cliff_reward, hole_reward, rewards or {})
 
         self.P = {s: {a: self._transitions(s, a) for a in range(self.nA)} for s in range(self.nS)}
         self.initial_state_distrib = (self._cells == START).astype(np.float64)
@@ -170,8 +168,7 @@ class GridWorldEnv(gym.Env):
             state = self._check_state(state, "rewards")
             if self._cells[state] == WALL:
                 raise ValueError(
-                    f"rewards[{state}]: cell {state} is a wall, which is never entered; "
-                    "make it floor first"
+                    f"rewards[{state}]: cell {state} is a wall, which is never entered; make it floor first"
                 )
             if not math.isfinite(value):
                 raise ValueError(f"rewards[{state}] must be a finite number, got {value}")
@@ -234,8 +231,7 @@ class GridWorldEnv(gym.Env):
     def render(self) -> str | None:
         if self.render_mode is None:
             gym.logger.warn(
-                "You are calling render method without specifying any render mode: "
-                "make the env with render_mode='ansi'"
+                "You are calling render method without specifying any render mode: make the env with render_mode='ansi'"
             )
             return None
         return self._render_text()
@@ -357,9 +353,7 @@ class MultiGoalEnv(GridWorldEnv):
     ):
         layout = multigoal_layout(size)
         if len(goal_rewards) != len(GOAL_NAMES):
-            raise ValueError(
-                f"goal_rewards needs one reward per goal {GOAL_NAMES}, got {len(goal_rewards)}"
-            )
+            raise ValueError(f"goal_rewards needs one reward per goal {GOAL_NAMES}, got {len(goal_rewards)}")
         self.size = size
         self.goals = multigoal_goals(size)
         """Goal states in :data:`GOAL_NAMES` order."""
@@ -394,21 +388,15 @@ class CellEdit:
             raise ValueError(f"edit kind must be one of {EDIT_KINDS}, got {self.kind!r}")
         if self.kind == "reward":
             if self.reward is None or not _is_number(self.reward) or not math.isfinite(self.reward):
-                raise ValueError(
-                    f"a 'reward' edit needs a finite reward for cell {self.state}, "
-                    f"got {self.reward!r}"
-                )
+                raise ValueError(f"a 'reward' edit needs a finite reward for cell {self.state}, got {self.reward!r}")
         elif self.reward is not None:
             raise ValueError(
-                f"only a 'reward' edit takes a reward; use kind='reward' to set cell "
-                f"{self.state}'s reward"
+                f"only a 'reward' edit takes a reward; use kind='reward' to set cell {self.state}'s reward"
             )
 
 
 def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, (bool, np.bool_)
-    )
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
 
 
 _LAYOUT_SPECS: dict[str, dict[str, Any]] = {
@@ -461,15 +449,11 @@ def apply_edits(spec: Mapping[str, Any], edits: Sequence[CellEdit]) -> dict[str,
         cell = cells[row][col]
         if edit.kind == "reward":
             if cell == WALL:
-                raise ValueError(
-                    f"cell {edit.state} is a wall, which is never entered; make it floor first"
-                )
+                raise ValueError(f"cell {edit.state} is a wall, which is never entered; make it floor first")
             rewards[edit.state] = float(edit.reward)
             continue
         if cell == START and edit.kind != "floor":
-            raise ValueError(
-                f"cell {edit.state} is the start: it cannot become a {edit.kind}; edit another cell"
-            )
+            raise ValueError(f"cell {edit.state} is the start: it cannot become a {edit.kind}; edit another cell")
         cells[row][col] = START if cell == START else _EDIT_CHAR[edit.kind]
         rewards.pop(edit.state, None)
     return {**spec, "layout": tuple("".join(row) for row in cells), "rewards": rewards or None}

@@ -9,12 +9,14 @@ Three backups, all with V(terminal) = 0 and discount γ (the study's §3):
 On deterministic dynamics soft and posterior coincide; on stochastic dynamics the posterior
 is optimistic: it also "chooses" the dice. ``as_printed`` solves the study's appendix updates
 instead: no step is masked and the terminal row of Q stays 0, so V(terminal) = max 0 = 0
-(hard) or log Σ exp 0 = log|A| (soft, posterior), and the hard policy is the first-index argmax. ``evaluate`` gives any policy's expected
+(hard) or log Σ exp 0 = log|A| (soft, posterior), and the hard policy is the first-index argmax.
+``evaluate`` gives any policy's expected
 undiscounted return and episode length as an absorbing Markov chain.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,10 +72,11 @@ def solve(
 ) -> Solution:
     """Iterate the chosen backup to its fixed point (sup-norm change below tol·max(1, |V|)):
     the last of :func:`rlinf.core.dp_steps.sweeps`."""
-    last = None
-    for last in dp_steps.sweeps(mdp, method, beta=beta, gamma=gamma, tol=tol, max_iter=max_iter,
-                                as_printed=as_printed):  # fmt: skip
-        pass
+    tail = deque(
+        dp_steps.sweeps(mdp, method, beta=beta, gamma=gamma, tol=tol, max_iter=max_iter, as_printed=as_printed),
+        maxlen=1,
+    )
+    last = tail[0] if tail else None
     if last is not None and last.converged:
         return Solution(method, beta, gamma, last.q, last.v, last.pi, last.index)
     raise SolverError(
@@ -89,8 +92,11 @@ def evaluate(mdp: TabularMDP, pi: np.ndarray) -> Evaluation:
     moving = np.where(mdp.terminated, 0.0, flow)
     n = mdp.n_states
     transition = np.zeros((n, n))
-    np.add.at(transition, (np.arange(n)[:, None, None].repeat(mdp.n_actions, 1).repeat(
-        mdp.prob.shape[2], 2), mdp.next_state), moving)  # fmt: skip
+    np.add.at(
+        transition,
+        (np.arange(n)[:, None, None].repeat(mdp.n_actions, 1).repeat(mdp.prob.shape[2], 2), mdp.next_state),
+        moving,
+    )
     step_reward = np.sum(flow * mdp.reward, axis=(1, 2))
     reach = _reachable(transition, mdp.start > 0)
     ends = _can_end(transition, np.sum(np.where(mdp.terminated, flow, 0.0), axis=(1, 2)) > 0)
@@ -102,7 +108,11 @@ def evaluate(mdp: TabularMDP, pi: np.ndarray) -> Evaluation:
     system = np.eye(len(idx)) - transition[np.ix_(idx, idx)]
     visits = np.linalg.solve(system.T, mdp.start[idx])  # expected visits per transient state
     residual = np.abs(system.T @ visits - mdp.start[idx]).max()
-    if not (np.all(np.isfinite(visits)) and visits.min() >= -1e-9 * max(1.0, visits.max()) and residual < _MAX_RESIDUAL * max(1.0, visits.max())):
+    if not (
+        np.all(np.isfinite(visits))
+        and visits.min() >= -1e-9 * max(1.0, visits.max())
+        and residual < _MAX_RESIDUAL * max(1.0, visits.max())
+    ):
         weights = reach / reach.sum()
         return Evaluation(None, None, float(weights @ ent))
     return Evaluation(

@@ -6,7 +6,6 @@ import numpy as np
 
 from rlinf.core.algorithms import ChunkResult, Hyper
 
-
 SEED_FIELDS = ("returns", "lengths", "truncated", "entropy")
 """Arrays with one row per seed and one column per episode."""
 EPISODE_FIELDS = ("epsilon", "alpha", "beta", "world_rev")
@@ -69,7 +68,7 @@ class History:
             setattr(self, name, grown)
 
     @classmethod
-    def from_arrays(cls, *, returns, lengths, truncated, entropy, epsilon, alpha, beta, world_rev) -> "History":
+    def from_arrays(cls, *, returns, lengths, truncated, entropy, epsilon, alpha, beta, world_rev) -> History:
         """A History of given per-(seed, episode) and per-episode arrays (e.g. read from a store)."""
         history = cls.__new__(cls)
         history.n = int(np.shape(returns)[1])
@@ -83,7 +82,7 @@ class History:
         history.world_rev = np.asarray(world_rev, dtype=np.int64)
         return history
 
-    def view(self, seeds: slice = slice(None)) -> "History":
+    def view(self, seeds: slice = slice(None)) -> History:
         """The filled part (of some seeds' rows), as views: columns below ``n`` are never written
         again, so readers on other threads may hold it while training goes on."""
         n = self.n
@@ -92,7 +91,7 @@ class History:
             **{name: getattr(self, name)[:n] for name in EPISODE_FIELDS},
         )
 
-    def copy(self) -> "History":
+    def copy(self) -> History:
         """A snapshot holding only the filled part, copied."""
         view = self.view()
         return History.from_arrays(**{name: getattr(view, name).copy() for name in SEED_FIELDS + EPISODE_FIELDS})
@@ -107,7 +106,7 @@ class History:
         if n_ep <= 0:
             return {k: np.zeros(0) for k in ("seed", "episode")}
         cols = slice(start, self.n)
-        tile = lambda a: np.tile(a[cols], self.n_seeds)  # noqa: E731
+        tile = lambda a: np.tile(a[cols], self.n_seeds)
         return {
             "seed": np.repeat(np.asarray(seeds, dtype=np.int64), n_ep),
             "episode": tile(np.arange(self.returns.shape[1])),

@@ -13,9 +13,9 @@ import numpy as np
 
 from rlinf.core.algorithms import AgentState, ChunkResult, Hyper
 from rlinf.core.blocks import train_blocks
+from rlinf.core.columns import EPISODE_COLUMNS, Q_COLUMNS
 from rlinf.core.config import TrainConfig
 from rlinf.core.envs import make_world
-from rlinf.core.columns import EPISODE_COLUMNS, Q_COLUMNS
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.policy import policy_without_exploration
@@ -55,7 +55,7 @@ class TrainingRun:
     """Parameter changes and world edits: {"episode", "param", "value"}."""
 
     @classmethod
-    def start(cls, config: TrainConfig, run_id: str | None = None) -> "TrainingRun":
+    def start(cls, config: TrainConfig, run_id: str | None = None) -> TrainingRun:
         config.validate()
         mdp = build_world(config)
         return cls(

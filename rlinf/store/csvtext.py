@@ -32,8 +32,7 @@ def _quoting_chars() -> tuple[str, ...]:
 _NEEDS_QUOTES = _quoting_chars()
 
 
-def csv_rows(columns: Sequence[str], table: Mapping[str, np.ndarray],
-             text_cell: Callable[[str], str] = str) -> str:  # fmt: skip
+def csv_rows(columns: Sequence[str], table: Mapping[str, np.ndarray], text_cell: Callable[[str], str] = str) -> str:
     """The rows of ``table`` (no header) as CSV lines ending in ``\\n``; ``text_cell`` maps
     each text cell before quoting (export uses it to neutralise spreadsheet formulas)."""
     cells = [_cells(np.asarray(table[c]), text_cell) for c in columns]

@@ -21,10 +21,8 @@ from typing import BinaryIO
 
 import numpy as np
 
+from rlinf.core.columns import EPISODE_COLUMNS, Q_COLUMNS  # noqa: F401  (the contract, re-exported)
 from rlinf.store.csvtext import csv_rows
-
-from rlinf.core.columns import EPISODE_COLUMNS, Q_COLUMNS  # noqa: E402,F401  (the contract, re-exported)
-
 
 _INT_COLUMNS = ("seed", "episode", "length", "truncated", "world_rev")
 _STR_COLUMNS = ("run_id", "env", "algo")
@@ -135,8 +133,9 @@ def read_episodes_csv(data: bytes | str | os.PathLike | BinaryIO, *, max_bytes: 
     return table
 
 
-def episode_batches(data: bytes | str | os.PathLike | BinaryIO, *, max_bytes: int = MAX_IMPORT_BYTES,
-                    batch_rows: int = BATCH_ROWS) -> Iterator[tuple[int, dict[str, np.ndarray]]]:  # fmt: skip
+def episode_batches(
+    data: bytes | str | os.PathLike | BinaryIO, *, max_bytes: int = MAX_IMPORT_BYTES, batch_rows: int = BATCH_ROWS
+) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     """Parse an episodes CSV in batches: (line number of the batch's first row, its columns).
 
     Nothing is evaluated: every cell is parsed as int, float or plain text. Memory is bounded by

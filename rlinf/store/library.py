@@ -23,6 +23,11 @@ import numpy as np
 from rlinf.core.algorithms import AgentState
 from rlinf.core.config import ALGOS, MAX_SEED, ConfigError, TrainConfig
 from rlinf.core.envs import CellEdit
+from rlinf.core.history import EPISODE_FIELDS, History
+from rlinf.core.ids import IdError, check_label, check_run_id
+from rlinf.core.labels import ALGO_NAMES
+from rlinf.core.mdp import EnvError
+from rlinf.core.training import TrainingRun, build_world, hyper_of, q_table, train
 from rlinf.store.export import (
     EPISODE_COLUMNS,
     MAX_IMPORT_BYTES,
@@ -35,12 +40,7 @@ from rlinf.store.export import (
     writable_target,
     write_csv,
 )
-from rlinf.core.history import EPISODE_FIELDS, History
-from rlinf.core.ids import IdError, check_label, check_run_id
-from rlinf.core.labels import ALGO_NAMES
-from rlinf.core.mdp import EnvError
 from rlinf.store.runstore import DuplicateRow, Importer, RunRecord, RunStore
-from rlinf.core.training import TrainingRun, build_world, hyper_of, q_table, train
 
 CONTINUABLE = ("interrupted", "stopped", "error")
 """Statuses a stored run can be continued from (an ``error`` run, e.g. a locked store or a full
@@ -100,22 +100,30 @@ def epsilon_schedule(config: dict) -> str:
     return f"{start:g}→{end:g}" + (f" (−{decay:g}/ep)" if decay else "")
 
 
-def filter_rows(rows: Sequence[dict], text: str = "", statuses: Sequence[str] = (),
-                envs: Sequence[str] = ()) -> list[dict]:  # fmt: skip
+def filter_rows(
+    rows: Sequence[dict], text: str = "", statuses: Sequence[str] = (), envs: Sequence[str] = ()
+) -> list[dict]:
     """Rows whose id, label, env, algorithm (as the CLI spells it or by the name the table shows)
     or changes (``row["changes"]``, if present) contain ``text`` (any case), in these statuses/envs."""
     needle = text.strip().lower()
     return [
-        r for r in rows
+        r
+        for r in rows
         if (not statuses or r["status"] in statuses)
         and (not envs or r["env"] in envs)
         and (not needle or any(needle in str(t).lower() for t in _searched(r)))
-    ]  # fmt: skip
+    ]
 
 
 def _searched(row: dict) -> tuple:
-    return (row["run_id"], row["label"], row["env"], row["algo"], ALGO_NAMES.get(row["algo"], row["algo"]),
-            row.get("changes", ""))  # fmt: skip
+    return (
+        row["run_id"],
+        row["label"],
+        row["env"],
+        row["algo"],
+        ALGO_NAMES.get(row["algo"], row["algo"]),
+        row.get("changes", ""),
+    )
 
 
 def sort_rows(rows: Sequence[dict], key: str = "created", descending: bool = False) -> list[dict]:
@@ -134,11 +142,19 @@ def list_text(store: RunStore) -> str:
         return f"no runs in {store.path}"
     header = ("id", "label", "env", "algo", "beta", "seeds", "episodes", "status", "created")
     lines = [header] + [
-        (r["run_id"], r["label"], r["env"], r["algo"], "" if r["beta"] is None else f"{r['beta']:g}",
-         str(r["seeds"]), f"{r['episodes_done']}/{r['episodes']}", r["status"],
-         r["created"].astimezone().strftime("%Y-%m-%d %H:%M"))
+        (
+            r["run_id"],
+            r["label"],
+            r["env"],
+            r["algo"],
+            "" if r["beta"] is None else f"{r['beta']:g}",
+            str(r["seeds"]),
+            f"{r['episodes_done']}/{r['episodes']}",
+            r["status"],
+            r["created"].astimezone().strftime("%Y-%m-%d %H:%M"),
+        )
         for r in rows
-    ]  # fmt: skip
+    ]
     widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
     return "\n".join("  ".join(v.ljust(w) for v, w in zip(line, widths)).rstrip() for line in lines)
 
@@ -149,8 +165,9 @@ def show_text(store: RunStore, run_id: str) -> str:
     history = load_histories(store, [run_id])[run_id]
     lines = [f"run      {record.run_id}" + (f"  ({record.label})" if record.label else "")]
     lines.append(f"status   {record.status}" + (f": {record.error}" if record.error else ""))
-    lines.append(f"episodes {record.episodes_done}/{record.config['episodes']} per seed, "
-                 f"{record.config['seeds']} seed(s)")  # fmt: skip
+    lines.append(
+        f"episodes {record.episodes_done}/{record.config['episodes']} per seed, {record.config['seeds']} seed(s)"
+    )
     lines.append(f"created  {_stamp(record.created)}   updated {_stamp(record.updated)}")
     lines.append("config   " + json.dumps(record.config, sort_keys=True))
     tail = tail_return(history)
@@ -187,10 +204,12 @@ def histories(columns: dict[str, np.ndarray]) -> dict[str, History]:
         rows = {k: v[keep] for k, v in rows.items()}
         shape = (len(seeds), n)
         out[run_id] = History.from_arrays(
-            returns=rows["return"].reshape(shape), lengths=rows["length"].reshape(shape),
-            truncated=rows["truncated"].reshape(shape), entropy=rows["entropy"].reshape(shape),
+            returns=rows["return"].reshape(shape),
+            lengths=rows["length"].reshape(shape),
+            truncated=rows["truncated"].reshape(shape),
+            entropy=rows["entropy"].reshape(shape),
             **{name: rows[name][:n] for name in EPISODE_FIELDS},
-        )  # fmt: skip
+        )
     return out
 
 
@@ -201,8 +220,9 @@ def load_histories(store: RunStore, run_ids: Sequence[str]) -> dict[str, History
     return {run_id: found.get(run_id) or History(int(r.config["seeds"]), 1) for run_id, r in records.items()}
 
 
-def overlay_stride(sizes: Sequence[tuple[int, int]], max_points: int = OVERLAY_POINTS,
-                   max_rows: int = OVERLAY_ROWS) -> int:  # fmt: skip
+def overlay_stride(
+    sizes: Sequence[tuple[int, int]], max_points: int = OVERLAY_POINTS, max_rows: int = OVERLAY_ROWS
+) -> int:
     """Episodes per point for runs of these (episodes done, seeds): each gets at most
     ``max_points`` points per seed and ``max_rows`` values in all (one stride for all of them,
     so they share an x axis)."""
@@ -222,14 +242,17 @@ def overlay_history(store: RunStore, run_id: str, stride: int = 1) -> History:
     n = record.episodes_done // stride  # whole bins only: every seed has all of them
     keep = bins["bin"] < n
     if keep.sum() != len(seeds) * n:
-        raise LibraryError(f"run {run_id!r}: its stored rows do not cover {record.episodes_done} episodes of every seed")
+        raise LibraryError(
+            f"run {run_id!r}: its stored rows do not cover {record.episodes_done} episodes of every seed"
+        )
     shape = (len(seeds), n)
     return History.from_arrays(
         returns=bins["return"][keep].reshape(shape),
         lengths=np.rint(bins["length"][keep]).astype(np.int64).reshape(shape),
-        truncated=bins["truncated"][keep].reshape(shape) >= 0.5, entropy=bins["entropy"][keep].reshape(shape),
+        truncated=bins["truncated"][keep].reshape(shape) >= 0.5,
+        entropy=bins["entropy"][keep].reshape(shape),
         **{name: bins[name][keep][:n] for name in EPISODE_FIELDS},
-    )  # fmt: skip
+    )
 
 
 def episodes_csv_file(store: RunStore, run_ids: Sequence[str]) -> io.BytesIO:
@@ -283,8 +306,9 @@ def q_csv(store: RunStore, run_ids: Sequence[str]) -> str:
     return to_csv_text(Q_COLUMNS, concat(tables, Q_COLUMNS))
 
 
-def export_runs(store: RunStore, run_ids: Sequence[str], out: str | os.PathLike,
-                q_out: str | os.PathLike | None = None) -> None:  # fmt: skip
+def export_runs(
+    store: RunStore, run_ids: Sequence[str], out: str | os.PathLike, q_out: str | os.PathLike | None = None
+) -> None:
     """Write the runs' episodes CSV as it is read (and the Q-table CSV, checked before the
     episodes are written); each file appears whole or not at all."""
     for target in (out, q_out):
@@ -297,8 +321,9 @@ def export_runs(store: RunStore, run_ids: Sequence[str], out: str | os.PathLike,
 
 
 # ---------------------------------------------------------------- import
-def import_csv(store: RunStore, data: bytes | str | os.PathLike | BinaryIO, *,
-               max_bytes: int = MAX_IMPORT_BYTES) -> list[str]:  # fmt: skip
+def import_csv(
+    store: RunStore, data: bytes | str | os.PathLike | BinaryIO, *, max_bytes: int = MAX_IMPORT_BYTES
+) -> list[str]:
     """Import every run of an episodes CSV exported earlier, all or nothing; return their ids.
 
     The file is read in batches straight into one store transaction. Each run's config is
@@ -328,8 +353,10 @@ def import_csv(store: RunStore, data: bytes | str | os.PathLike | BinaryIO, *,
                 try:
                     imp.add_rows(run_id, rows)
                 except DuplicateRow as dup:
-                    raise CsvError(f"duplicate row {first + int(where[dup.index])}: run {run_id}, "
-                                   f"seed {dup.seed}, episode {dup.episode}") from None  # fmt: skip
+                    raise CsvError(
+                        f"duplicate row {first + int(where[dup.index])}: run {run_id}, "
+                        f"seed {dup.seed}, episode {dup.episode}"
+                    ) from None
         worlds: dict[str, None] = {}
         for run_id, (env, algo) in runs.items():
             config, done = _imported_config(imp, run_id, env, algo, worlds)
@@ -383,24 +410,40 @@ def _check_values(batch: dict[str, np.ndarray], first: int) -> None:
             raise CsvError(f"column beta, row {first + i}: {exc}") from None
 
 
-def _imported_config(imp: Importer, run_id: str, env: str, algo: str, worlds: dict[str, None]) -> tuple[dict[str, Any], int]:
+def _imported_config(
+    imp: Importer, run_id: str, env: str, algo: str, worlds: dict[str, None]
+) -> tuple[dict[str, Any], int]:
     """A run's config rebuilt from its stored rows, validated like training's, and its episodes
     per seed; CsvError if the rows do not form one run."""
     spans = imp.seed_spans(run_id)
     seed0, count0 = spans[0][0], spans[0][1]
     for seed, count, lo, hi in spans:  # rows are distinct (duplicates were refused): count them
         if lo != 0:
-            raise CsvError(f"run {run_id}, seed {seed}: its episodes start at {lo}; every seed needs episodes 0, 1, 2, ...")
+            raise CsvError(
+                f"run {run_id}, seed {seed}: its episodes start at {lo}; every seed needs episodes 0, 1, 2, ..."
+            )
         if hi != count - 1:
-            raise CsvError(f"run {run_id}, seed {seed}: {hi + 1 - count} of its episodes 0..{hi} are missing "
-                           f"(it has {count} rows); every seed needs each episode 0..n-1")  # fmt: skip
+            raise CsvError(
+                f"run {run_id}, seed {seed}: {hi + 1 - count} of its episodes 0..{hi} are missing "
+                f"(it has {count} rows); every seed needs each episode 0..n-1"
+            )
         if count != count0:
-            raise CsvError(f"run {run_id}: seed {seed} has {count} episodes but seed {seed0} has {count0}; "
-                           "every seed needs the same number of episodes")  # fmt: skip
+            raise CsvError(
+                f"run {run_id}: seed {seed} has {count} episodes but seed {seed0} has {count0}; "
+                "every seed needs the same number of episodes"
+            )
     first, last = imp.row(run_id, seed0, 0), imp.row(run_id, seed0, count0 - 1)
-    config: dict[str, Any] = {"env": env, "algo": algo, "seeds": len(spans), "seed": seed0, "episodes": count0,
-                              "alpha": first["alpha"], "gamma": first["gamma"], "eps_start": first["epsilon"],
-                              "eps_end": last["epsilon"]}  # fmt: skip
+    config: dict[str, Any] = {
+        "env": env,
+        "algo": algo,
+        "seeds": len(spans),
+        "seed": seed0,
+        "episodes": count0,
+        "alpha": first["alpha"],
+        "gamma": first["gamma"],
+        "eps_start": first["epsilon"],
+        "eps_end": last["epsilon"],
+    }
     if first["beta"] is not None:
         config["beta"] = first["beta"]
     try:
@@ -443,17 +486,28 @@ def delete_runs(store: RunStore, run_ids: Sequence[str]) -> int:
 
 
 # ---------------------------------------------------------------- training
-def train_and_save(config: TrainConfig, store: RunStore, run_id: str, *, label: str = "",
-                   on_chunk: Callable[[TrainingRun], bool] | None = None) -> TrainingRun:  # fmt: skip
+def train_and_save(
+    config: TrainConfig,
+    store: RunStore,
+    run_id: str,
+    *,
+    label: str = "",
+    on_chunk: Callable[[TrainingRun], bool] | None = None,
+) -> TrainingRun:
     """``training.train`` with each chunk written to the store (one transaction per chunk)."""
     store.create_run(run_id, config.to_dict(), label=label)
     saved = 0
 
     def save(run: TrainingRun) -> bool:
         nonlocal saved
-        store.append_chunk(run.run_id, run.episode_table(saved), q=run.state.q,
-                           rng=run.state.rng, visits=run.state.visits,
-                           episodes_done=run.episodes_done)  # fmt: skip
+        store.append_chunk(
+            run.run_id,
+            run.episode_table(saved),
+            q=run.state.q,
+            rng=run.state.rng,
+            visits=run.state.visits,
+            episodes_done=run.episodes_done,
+        )
         saved = run.episodes_done
         return on_chunk(run) if on_chunk is not None else True
 
@@ -472,8 +526,14 @@ def train_and_save(config: TrainConfig, store: RunStore, run_id: str, *, label: 
 def save_trained(store: RunStore, run: TrainingRun, *, label: str = "") -> None:
     """A run trained elsewhere (a sweep's config, whole) kept in the store in one chunk, done."""
     store.create_run(run.run_id, run.config.to_dict(), label=label)
-    store.append_chunk(run.run_id, run.episode_table(), q=run.state.q, rng=run.state.rng,
-                       visits=run.state.visits, episodes_done=run.episodes_done)  # fmt: skip
+    store.append_chunk(
+        run.run_id,
+        run.episode_table(),
+        q=run.state.q,
+        rng=run.state.rng,
+        visits=run.state.visits,
+        episodes_done=run.episodes_done,
+    )
     store.set_status(run.run_id, "done" if run.episodes_done >= run.config.episodes else "stopped")
 
 
@@ -512,8 +572,16 @@ def restore_run(store: RunStore, run_id: str) -> TrainingRun:
     if state.q.shape[1:] != (mdp.n_states, mdp.n_actions):
         raise LibraryError(f"run {run_id!r}: its stored Q-table does not fit {config.env}; it cannot be continued")
     agent = AgentState(q=state.q, rng=state.rng, visits=state.visits, episode=state.episodes_done)
-    return TrainingRun(config=config, run_id=run_id, mdp=mdp, hyper=hyper, state=agent, history=history,
-               world_rev=len(edits), events=events)  # fmt: skip
+    return TrainingRun(
+        config=config,
+        run_id=run_id,
+        mdp=mdp,
+        hyper=hyper,
+        state=agent,
+        history=history,
+        world_rev=len(edits),
+        events=events,
+    )
 
 
 def world_config(store: RunStore, run_id: str) -> TrainConfig:
@@ -525,8 +593,7 @@ def _world_config(store: RunStore, record: RunRecord) -> tuple[TrainConfig, list
     """The run's config with the world edits of its events applied, and those edits."""
     try:
         config = TrainConfig.from_dict(record.config)
-        edits = [CellEdit(**json.loads(e["value"])) for e in store.events(record.run_id)
-                 if e["param"] == "edit"]  # fmt: skip
+        edits = [CellEdit(**json.loads(e["value"])) for e in store.events(record.run_id) if e["param"] == "edit"]
     except (TypeError, ValueError) as exc:
         raise LibraryError(f"run {record.run_id!r}: its stored config or world edits are damaged ({exc})") from None
     return config.with_(edits=config.edits + tuple(edits)), edits

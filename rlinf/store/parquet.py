@@ -35,8 +35,7 @@ _INTEGER = ("seed", "episode", "length", "truncated", "world_rev")
 _NULLABLE = ("beta",)
 
 
-def write_parquet(path: str | os.PathLike, columns: Sequence[str],
-                  tables: Iterable[Mapping[str, np.ndarray]]) -> None:  # fmt: skip
+def write_parquet(path: str | os.PathLike, columns: Sequence[str], tables: Iterable[Mapping[str, np.ndarray]]) -> None:
     """Write the tables' ``columns``, stacked, as one Parquet file, atomically (CsvError on failure)."""
     target = writable_target(path)
     tmp = target.with_name(f".rlinf-{secrets.token_hex(8)}-{target.name}")  # pyarrow creates it
@@ -59,9 +58,7 @@ def parquet_bytes(columns: Sequence[str], tables: Iterable[Mapping[str, np.ndarr
     return sink.getvalue()
 
 
-def _write(
-    sink: str | BinaryIO, columns: Sequence[str], tables: Iterable[Mapping[str, np.ndarray]]
-) -> None:
+def _write(sink: str | BinaryIO, columns: Sequence[str], tables: Iterable[Mapping[str, np.ndarray]]) -> None:
     """Batch by batch (BATCH_ROWS rows), one schema: the first batch's."""
     writer = None
     for table in tables:
@@ -89,8 +86,9 @@ def _arrow(columns: Sequence[str], table: Mapping[str, np.ndarray], rows: slice)
     return pa.Table.from_arrays(arrays, names=list(columns))
 
 
-def parquet_batches(data: bytes | str | os.PathLike | BinaryIO, *, max_bytes: int = MAX_IMPORT_BYTES,
-                    batch_rows: int = BATCH_ROWS) -> Iterator[tuple[int, dict[str, np.ndarray]]]:  # fmt: skip
+def parquet_batches(
+    data: bytes | str | os.PathLike | BinaryIO, *, max_bytes: int = MAX_IMPORT_BYTES, batch_rows: int = BATCH_ROWS
+) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     """An episodes Parquet file in batches: (row number of the batch's first row, from 1; its
     EPISODE_COLUMNS as the CSV reader gives them). CsvError names the first problem."""
     source = _source(data, max_bytes)
@@ -126,11 +124,7 @@ def _source(data, max_bytes: int) -> pa.NativeFile | str:
         if size > max_bytes:
             raise CsvError(f"{data} is larger than the {max_bytes:,}-byte import limit")
         return str(data)
-    raw = (
-        bytes(data)
-        if isinstance(data, (bytes, bytearray, memoryview))
-        else data.read(max_bytes + 1)
-    )
+    raw = bytes(data) if isinstance(data, (bytes, bytearray, memoryview)) else data.read(max_bytes + 1)
     if len(raw) > max_bytes:
         raise CsvError(f"the file is larger than the {max_bytes:,}-byte import limit")
     return pa.BufferReader(raw)
@@ -146,9 +140,7 @@ def _column(name: str, column: pa.Array, first: int) -> np.ndarray:
             raise CsvError(f"column {name} must be text, not {kind}")
         values = np.array(column.to_pylist(), dtype=object)
         if not all(values):
-            raise CsvError(
-                f"column {name} has an empty value (row {first + list(values).index('')})"
-            )
+            raise CsvError(f"column {name} has an empty value (row {first + list(values).index('')})")
         return values
     if name in _INTEGER:
         if not pa.types.is_integer(kind):

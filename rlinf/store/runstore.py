@@ -54,7 +54,7 @@ import time
 import weakref
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from itertools import repeat
 from typing import Any, TypeVar
 from urllib.parse import quote
@@ -73,8 +73,17 @@ SCHEMA_VERSION = 1
 """Stored in ``PRAGMA user_version``; a newer file is refused rather than misread."""
 
 ROW_COLUMNS = (
-    "seed", "episode", "return", "length", "truncated",
-    "epsilon", "beta", "alpha", "gamma", "entropy", "world_rev",
+    "seed",
+    "episode",
+    "return",
+    "length",
+    "truncated",
+    "epsilon",
+    "beta",
+    "alpha",
+    "gamma",
+    "entropy",
+    "world_rev",
 )
 """Per-(seed, episode) columns in CSV-contract order; ``run_id, env, algo`` come from the run."""
 
@@ -159,8 +168,10 @@ class DuplicateRow(ValueError):
     """A write would store a (seed, episode) of a run twice; nothing of that write was saved."""
 
     def __init__(self, run_id: str, index: int, seed: int, episode: int) -> None:
-        super().__init__(f"run {run_id!r} would have seed {seed} episode {episode} twice (each (seed, "
-                         "episode) row must be unique); nothing of this write was saved")  # fmt: skip
+        super().__init__(
+            f"run {run_id!r} would have seed {seed} episode {episode} twice (each (seed, "
+            "episode) row must be unique); nothing of this write was saved"
+        )
         self.index, self.seed, self.episode = index, seed, episode
         """Position of the offending row among the rows written, and its key."""
 
@@ -262,9 +273,7 @@ class RunStore:
         return pathlib.Path(platformdirs.user_data_dir("rlinf", appauthor=False)) / "runs.sqlite"
 
     # ----------------------------------------------------------------- writing
-    def create_run(
-        self, run_id: str, config: dict, *, label: str = "", owner: str | None = None
-    ) -> None:
+    def create_run(self, run_id: str, config: dict, *, label: str = "", owner: str | None = None) -> None:
         """Record a new run as ``running``, owned by this process unless ``owner`` is given."""
         config_json = _config_json(config)
         owner = owner if owner is not None else process_owner()
@@ -307,9 +316,7 @@ class RunStore:
                 raise KeyError(f"no run {run_id!r} in {self.path}; create_run it first")
             self._insert_rows(conn, run_id, columns)
             conn.executemany("INSERT INTO events VALUES (?, ?, ?, ?)", event_rows)
-            conn.execute(
-                "INSERT OR REPLACE INTO state VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", state
-            )
+            conn.execute("INSERT OR REPLACE INTO state VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", state)
             _keep_snapshot(conn, snapshot)
 
         self._run(txn, write=True)
@@ -410,9 +417,7 @@ class RunStore:
         def txn(conn: sqlite3.Connection) -> list[tuple[str, dict, list[tuple]]]:
             out = []
             for run_id in run_ids:
-                row = conn.execute(
-                    "SELECT config_json FROM runs WHERE run_id = ?", (run_id,)
-                ).fetchone()
+                row = conn.execute("SELECT config_json FROM runs WHERE run_id = ?", (run_id,)).fetchone()
                 self._require(row is not None, run_id)
                 cursor = conn.cursor()
                 cursor.row_factory = None  # plain tuples: several times faster than sqlite3.Row
@@ -526,16 +531,17 @@ class RunStore:
         return f"RunStore({str(self.path)!r})"
 
     # ----------------------------------------------------------------- helpers
-    def _run(self, fn: Callable[[sqlite3.Connection], T], *, write: bool = False,
-             wal: bool = False) -> T:
+    def _run(self, fn: Callable[[sqlite3.Connection], T], *, write: bool = False, wal: bool = False) -> T:
         """Run ``fn`` in one transaction, retrying while another writer holds the lock."""
         deadline = time.monotonic() + self._timeout
         delay = 0.02
         while True:
             if write:
                 if self.read_only:
-                    raise StoreError(f"run store {self.path} is read-only; make it and its directory "
-                                     "writable, or set RLINF_DB to a writable path")  # fmt: skip
+                    raise StoreError(
+                        f"run store {self.path} is read-only; make it and its directory "
+                        "writable, or set RLINF_DB to a writable path"
+                    )
                 self._check_file()
             conn = self._connection()
             try:
@@ -554,9 +560,7 @@ class RunStore:
             except sqlite3.IntegrityError as exc:
                 raise ValueError(f"run store {self.path}: {exc}") from exc
             except sqlite3.OperationalError as exc:
-                if _code(exc) in (sqlite3.SQLITE_BUSY, sqlite3.SQLITE_LOCKED) and (
-                    time.monotonic() < deadline
-                ):
+                if _code(exc) in (sqlite3.SQLITE_BUSY, sqlite3.SQLITE_LOCKED) and (time.monotonic() < deadline):
                     time.sleep(delay)
                     delay = min(2 * delay, 0.5)
                     continue
@@ -609,8 +613,9 @@ class RunStore:
                 f"{SCHEMA_VERSION}; upgrade rlinf or set RLINF_DB to another file"
             )
         if self.read_only and version < SCHEMA_VERSION:
-            raise StoreError(f"run store {self.path} is read-only and not a run store yet; set RLINF_DB "
-                             "to a writable path")  # fmt: skip
+            raise StoreError(
+                f"run store {self.path} is read-only and not a run store yet; set RLINF_DB to a writable path"
+            )
         return version
 
     def _create_schema(self, conn: sqlite3.Connection) -> None:
@@ -619,8 +624,16 @@ class RunStore:
             conn.execute(sql)
         conn.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
 
-    def _insert_run(self, conn: sqlite3.Connection, run_id: str, config_json: str, label: str,
-                    status: str, owner: str | None, episodes_done: int = 0) -> None:
+    def _insert_run(
+        self,
+        conn: sqlite3.Connection,
+        run_id: str,
+        config_json: str,
+        label: str,
+        status: str,
+        owner: str | None,
+        episodes_done: int = 0,
+    ) -> None:
         check_run_id(run_id)
         if _exists(conn, run_id):
             raise ValueError(f"run {run_id!r} already exists in {self.path}; choose another id")
@@ -630,8 +643,7 @@ class RunStore:
             (run_id, str(label), config_json, status, episodes_done, owner, now, now),
         )
 
-    def _insert_rows(self, conn: sqlite3.Connection, run_id: str,
-                     columns: dict[str, np.ndarray]) -> None:
+    def _insert_rows(self, conn: sqlite3.Connection, run_id: str, columns: dict[str, np.ndarray]) -> None:
         """Insert rows in batches (bounded memory); a duplicate (seed, episode) inserts none of
         them and raises DuplicateRow naming the first one."""
         conn.execute("SAVEPOINT chunk_rows")
@@ -655,8 +667,7 @@ class RunStore:
             return np.frombuffer(row[name], dtype=dtype).reshape(shape).copy()
         except (TypeError, ValueError) as exc:
             raise StoreError(
-                f"run store {self.path}: stored {name} of run {run_id!r} is damaged ({exc}); "
-                "start the run afresh"
+                f"run store {self.path}: stored {name} of run {run_id!r} is damaged ({exc}); start the run afresh"
             ) from exc
 
     def _require(self, found: object, run_id: str) -> None:
@@ -720,22 +731,14 @@ class RunStore:
         code, where = _code(exc), f"run store {self.path}"
         hint = "set RLINF_DB to a writable path"
         if code == sqlite3.SQLITE_READONLY:
-            return StoreError(
-                f"{where} is read-only ({exc}); make it and its directory writable, or {hint}"
-            )
+            return StoreError(f"{where} is read-only ({exc}); make it and its directory writable, or {hint}")
         if code in (sqlite3.SQLITE_CANTOPEN, sqlite3.SQLITE_PERM, sqlite3.SQLITE_AUTH):
-            return StoreError(
-                f"cannot open {where} ({exc}); check that it and its directory are writable, "
-                f"or {hint}"
-            )
+            return StoreError(f"cannot open {where} ({exc}); check that it and its directory are writable, or {hint}")
         if code == sqlite3.SQLITE_FULL:
-            return StoreError(
-                f"{where}: the disk is full; earlier chunks are safe - free space or {hint}"
-            )
+            return StoreError(f"{where}: the disk is full; earlier chunks are safe - free space or {hint}")
         if code == sqlite3.SQLITE_IOERR:
             return StoreError(
-                f"{where}: the disk refused a write or read ({exc}); earlier chunks are safe - "
-                f"check the disk or {hint}"
+                f"{where}: the disk refused a write or read ({exc}); earlier chunks are safe - check the disk or {hint}"
             )
         if code in (sqlite3.SQLITE_NOTADB, sqlite3.SQLITE_CORRUPT):
             return StoreError(f"{where} is not a usable run store ({exc}); move it away or {hint}")
@@ -766,19 +769,25 @@ class Importer:
 
     def seed_spans(self, run_id: str) -> list[tuple[int, int, int, int]]:
         """(seed, rows, first episode, last episode) of each seed of the run, by seed."""
-        sql = "SELECT seed, COUNT(*), MIN(episode), MAX(episode) FROM episodes WHERE run_id = ? GROUP BY seed ORDER BY seed"
+        sql = (
+            "SELECT seed, COUNT(*), MIN(episode), MAX(episode) FROM episodes "
+            "WHERE run_id = ? GROUP BY seed ORDER BY seed"
+        )
         return [tuple(r) for r in self._conn.execute(sql, (run_id,)).fetchall()]
 
     def row(self, run_id: str, seed: int, episode: int) -> dict[str, float]:
         """One stored row's columns."""
-        found = self._conn.execute(_SELECT_ROWS.replace("ORDER BY", "AND seed = ? AND episode = ? ORDER BY"),
-                                   (run_id, seed, episode)).fetchone()  # fmt: skip
+        found = self._conn.execute(
+            _SELECT_ROWS.replace("ORDER BY", "AND seed = ? AND episode = ? ORDER BY"), (run_id, seed, episode)
+        ).fetchone()
         return dict(zip(ROW_COLUMNS, found))
 
     def finish(self, run_id: str, config: dict, episodes_done: int) -> None:
         """Set an imported run's final config and size."""
-        self._conn.execute("UPDATE runs SET config_json = ?, episodes_done = ? WHERE run_id = ?",
-                           (_config_json(config), int(episodes_done), run_id))  # fmt: skip
+        self._conn.execute(
+            "UPDATE runs SET config_json = ?, episodes_done = ? WHERE run_id = ?",
+            (_config_json(config), int(episodes_done), run_id),
+        )
 
 
 # --------------------------------------------------------------------- owners
@@ -896,17 +905,13 @@ def _row_columns(rows: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     n = next(iter(sizes.values()), 0)
     missing = [name for name in ROW_COLUMNS if name not in given and name != "beta"] if n else []
     if unknown or missing:
-        raise ValueError(
-            f"episode rows: missing {missing or 'nothing'}, unknown {unknown or 'nothing'}"
-        )
+        raise ValueError(f"episode rows: missing {missing or 'nothing'}, unknown {unknown or 'nothing'}")
     out: dict[str, np.ndarray] = {}
     for name in ROW_COLUMNS:
         column = given.get(name, np.full(n, np.nan))
         if name in _INT_COLUMNS:
             if column.size and column.dtype.kind not in "biu":
-                raise ValueError(
-                    f"episode rows: column {name!r} must hold integers, got {column.dtype}"
-                )
+                raise ValueError(f"episode rows: column {name!r} must hold integers, got {column.dtype}")
             out[name] = column.astype(np.int64)
         else:
             out[name] = column.astype(np.float64)
@@ -918,9 +923,7 @@ def _event_row(run_id: str, event: dict) -> tuple:
     if isinstance(value, np.generic):
         value = value.item()
     if not isinstance(value, (int, float, str)) or "episode" not in event or "param" not in event:
-        raise ValueError(
-            f"event must be {{'episode': int, 'param': str, 'value': float | str}}, got {event!r}"
-        )
+        raise ValueError(f"event must be {{'episode': int, 'param': str, 'value': float | str}}, got {event!r}")
     return run_id, int(event["episode"]), str(event["param"]), value
 
 
@@ -949,7 +952,7 @@ def _keep_snapshot(conn: sqlite3.Connection, snapshot: tuple) -> None:
 
 def _record(row: sqlite3.Row) -> RunRecord:
     def stamp(t: float) -> datetime:
-        return datetime.fromtimestamp(t, timezone.utc)
+        return datetime.fromtimestamp(t, UTC)
 
     return RunRecord(
         run_id=row["run_id"],

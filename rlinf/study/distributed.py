@@ -34,8 +34,10 @@ MAX_RETRIES = 3
 
 def seed_blocks(config: TrainConfig, block_seeds: int = BLOCK_SEEDS) -> list[TrainConfig]:
     """``config`` cut into configs of at most ``block_seeds`` consecutive seeds each."""
-    return [config.with_(seed=first, seeds=min(block_seeds, config.seed + config.seeds - first))
-            for first in range(config.seed, config.seed + config.seeds, block_seeds)]  # fmt: skip
+    return [
+        config.with_(seed=first, seeds=min(block_seeds, config.seed + config.seeds - first))
+        for first in range(config.seed, config.seed + config.seeds, block_seeds)
+    ]
 
 
 def cell_seeds(seeds: list[int], ray_address: str | None, block_seeds: int = BLOCK_SEEDS) -> list[list[int]]:
@@ -80,16 +82,22 @@ class CellGather:
             return None
         ordered = [parts[key] for key in sorted(parts)]
         run = TrainingRun.start(self.configs[i])
-        run.state = AgentState(*(np.concatenate([getattr(s, f) for _, s in ordered]) for f in ("q", "rng", "visits")),
-                               episode=ordered[0][1].episode)  # fmt: skip
+        run.state = AgentState(
+            *(np.concatenate([getattr(s, f) for _, s in ordered]) for f in ("q", "rng", "visits")),
+            episode=ordered[0][1].episode,
+        )
         run.history.append(stack_chunks([c for c, _ in ordered]), run.hyper, 0)
         self.runs[i] = run
         return run
 
 
-def train_histories(configs: Sequence[TrainConfig], *, ray_address: str | None = None,
-                    on_progress: Callable[[int, int], None] | None = None,
-                    on_trained: Callable[[TrainingRun], None] | None = None) -> list[History]:  # fmt: skip
+def train_histories(
+    configs: Sequence[TrainConfig],
+    *,
+    ray_address: str | None = None,
+    on_progress: Callable[[int, int], None] | None = None,
+    on_trained: Callable[[TrainingRun], None] | None = None,
+) -> list[History]:
     """Each config trained to the end: locally (every core, one config after another) or, with
     ``ray_address``, as seed-block cells on Ray. Same histories either way.
 
@@ -117,9 +125,14 @@ def train_histories(configs: Sequence[TrainConfig], *, ray_address: str | None =
     return [gather.runs[i].history for i in range(len(gather.configs))]
 
 
-def ray_map(fn: Callable, items: Sequence, *, address: str = LOCAL,
-            on_progress: Callable[[int, int], None] | None = None,
-            on_result: Callable[[int, object], None] | None = None) -> list:  # fmt: skip
+def ray_map(
+    fn: Callable,
+    items: Sequence,
+    *,
+    address: str = LOCAL,
+    on_progress: Callable[[int, int], None] | None = None,
+    on_result: Callable[[int, object], None] | None = None,
+) -> list:
     """``[fn(item) for item in items]`` as Ray tasks, results in order, ``on_result(index,
     result)`` and then ``on_progress(done, total)`` once as each one arrives (a retried task
     arrives once). Uses the Ray session already open in this process if any, else connects to
@@ -170,7 +183,5 @@ def import_ray(local: bool = False):
     try:
         import ray
     except ImportError:
-        raise ConfigError(
-            f"--ray needs Ray, which is not installed: pip install '{RAY_EXTRA}'"
-        ) from None
+        raise ConfigError(f"--ray needs Ray, which is not installed: pip install '{RAY_EXTRA}'") from None
     return ray

@@ -37,6 +37,8 @@ from rlinf.core.envs import GOAL_NAMES
 from rlinf.core.exact import evaluate, solve
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP
+from rlinf.core.rng import seed_state
+from rlinf.study.distributed import cell_seeds, ray_map, ray_session
 from rlinf.study.multigoal import (
     ALGO,
     MultiGoalConfig,
@@ -46,8 +48,6 @@ from rlinf.study.multigoal import (
     pretrain,
     variant_mdp,
 )
-from rlinf.core.rng import seed_state
-from rlinf.study.distributed import cell_seeds, ray_map, ray_session
 
 LEARNERS = ("q", "soft")
 """The fine-tuning learners: Q-learning and soft Q-learning."""
@@ -147,9 +147,14 @@ class FinetuneResult:
         episodes, or (``evaluated``) the exact expected return after each episode."""
         chunks = [run.training[condition] for run in self.runs.values()]
         returns = self.evaluation(condition)[:, 1:] if evaluated else np.concatenate([c.returns for c in chunks])
-        chunk = ChunkResult(0, returns, np.concatenate([c.lengths for c in chunks]),
-                            np.concatenate([c.truncated for c in chunks]), np.concatenate([c.entropy for c in chunks]),
-                            chunks[0].epsilon)  # fmt: skip
+        chunk = ChunkResult(
+            0,
+            returns,
+            np.concatenate([c.lengths for c in chunks]),
+            np.concatenate([c.truncated for c in chunks]),
+            np.concatenate([c.entropy for c in chunks]),
+            chunks[0].epsilon,
+        )
         history = History(chunk.returns.shape[0], self.episodes)
         history.append(chunk, self.hyper(condition), 0)
         return history
@@ -206,12 +211,17 @@ class FinetuneResult:
                 word = f"a robust difference: {faster}-pretrained agents reach and hold the threshold sooner"
             else:
                 word = "no robust difference"
-            median = {s: _episodes(censored_median(self.episodes_to_hold(f"{s}-pretrained/{learner}"))) for s in ("hard", "soft")}
+            median = {
+                s: _episodes(censored_median(self.episodes_to_hold(f"{s}-pretrained/{learner}")))
+                for s in ("hard", "soft")
+            }
             mean = {s: self.evaluation(f"{s}-pretrained/{learner}")[:, 1:].mean() for s in ("hard", "soft")}
-            parts.append(f"fine-tuned by {name}, soft-pretrained was faster in {wins}, hard-pretrained in {losses}, "
-                         f"tied in {ties} of {wins + losses + ties} (goal, seed) pairs (sign test p = {p:.2g}; median "
-                         f"episodes soft {median['soft']}, hard {median['hard']}; mean expected return while "
-                         f"fine-tuning soft {mean['soft']:.2f}, hard {mean['hard']:.2f}): {word}")  # fmt: skip
+            parts.append(
+                f"fine-tuned by {name}, soft-pretrained was faster in {wins}, hard-pretrained in {losses}, "
+                f"tied in {ties} of {wins + losses + ties} (goal, seed) pairs (sign test p = {p:.2g}; median "
+                f"episodes soft {median['soft']}, hard {median['hard']}; mean expected return while "
+                f"fine-tuning soft {mean['soft']:.2f}, hard {mean['hard']:.2f}): {word}"
+            )
         return "; ".join(parts) + "."
 
     def table(self) -> dict[str, np.ndarray]:
@@ -223,15 +233,17 @@ class FinetuneResult:
                 h, ev = run.training[cond], run.evaluation[cond]
                 n_seeds, n = h.returns.shape
                 label = cond if len(self.runs) == 1 else f"{cond}@{goal}"
-                parts.append({
-                    "condition": np.full(n_seeds * n, label, dtype=object),
-                    "seed": np.repeat(seeds, n),
-                    "episode": np.tile(np.arange(n), n_seeds),
-                    "return": h.returns.ravel(),
-                    "length": h.lengths.ravel(),
-                    "eval_return": ev[:, 1:].ravel(),
-                    "p_goal": run.p_goal[cond][:, 1:].ravel(),
-                })  # fmt: skip
+                parts.append(
+                    {
+                        "condition": np.full(n_seeds * n, label, dtype=object),
+                        "seed": np.repeat(seeds, n),
+                        "episode": np.tile(np.arange(n), n_seeds),
+                        "return": h.returns.ravel(),
+                        "length": h.lengths.ravel(),
+                        "eval_return": ev[:, 1:].ravel(),
+                        "p_goal": run.p_goal[cond][:, 1:].ravel(),
+                    }
+                )
         return {c: np.concatenate([p[c] for p in parts]) for c in FINETUNE_COLUMNS}
 
 
@@ -284,14 +296,22 @@ def pretrain_finetune(
         return _pretrain_finetune(config, pretrained, on_progress, [g for g in GOAL_NAMES if g in goals], ray_address)
 
 
-def _pretrain_finetune(config: MultiGoalConfig, pretrained: Pretrained | None,
-                       on_progress: Callable[[float], None] | None, order: list[str],
-                       ray_address: str | None) -> FinetuneResult:  # fmt: skip
+def _pretrain_finetune(
+    config: MultiGoalConfig,
+    pretrained: Pretrained | None,
+    on_progress: Callable[[float], None] | None,
+    order: list[str],
+    ray_address: str | None,
+) -> FinetuneResult:
     """pretrain_finetune's work: (goal, condition, seed block) cells, here or on Ray, then each goal's run."""
     pre = pretrained or pretrain(config, ray_address=ray_address)
     seeds = config.seed_list
-    cells = [(config, goal, cond, block, initial_q(pre, cond)[block[0] - seeds[0] : block[-1] - seeds[0] + 1])
-             for goal in order for cond in CONDITIONS for block in cell_seeds(seeds, ray_address)]  # fmt: skip
+    cells = [
+        (config, goal, cond, block, initial_q(pre, cond)[block[0] - seeds[0] : block[-1] - seeds[0] + 1])
+        for goal in order
+        for cond in CONDITIONS
+        for block in cell_seeds(seeds, ray_address)
+    ]
     if ray_address is None:
         results = []
         for i, cell in enumerate(cells):
@@ -354,8 +374,14 @@ def finetune_cell(
 def _joined(chunks: list[ChunkResult]) -> ChunkResult:
     """Consecutive one-episode chunks as one chunk."""
     cat = lambda name: np.concatenate([getattr(c, name) for c in chunks], axis=1)
-    return ChunkResult(chunks[0].episode0, cat("returns"), cat("lengths"), cat("truncated"), cat("entropy"),
-                       np.concatenate([c.epsilon for c in chunks]))  # fmt: skip
+    return ChunkResult(
+        chunks[0].episode0,
+        cat("returns"),
+        cat("lengths"),
+        cat("truncated"),
+        cat("entropy"),
+        np.concatenate([c.epsilon for c in chunks]),
+    )
 
 
 def _expected_return(mdp: TabularMDP, pi: np.ndarray) -> float:

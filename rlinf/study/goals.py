@@ -28,6 +28,7 @@ import numpy as np
 
 from rlinf.core.envs import GOAL_NAMES
 from rlinf.core.mdp import TabularMDP
+from rlinf.core.policy import entropy
 from rlinf.study.multigoal import (
     AGENTS,
     NONE,
@@ -39,12 +40,18 @@ from rlinf.study.multigoal import (
     pretrain,
     rollouts,
 )
-from rlinf.core.policy import entropy
 
 GOALS_COLUMNS = ("agent", "seed", "rollout", "goal", "return", "length")
 """Goals CSV (a public contract): one row per (agent, seed, rollout) of the policy without exploration."""
-SEED_COLUMNS = ("agent", "seed", *(f"p_{o}" for o in OUTCOMES), "goal_entropy", "largest_share", "top_goal",
-                "tied_at_start")  # fmt: skip
+SEED_COLUMNS = (
+    "agent",
+    "seed",
+    *(f"p_{o}" for o in OUTCOMES),
+    "goal_entropy",
+    "largest_share",
+    "top_goal",
+    "tied_at_start",
+)
 """Per-seed CSV: each seed's exact goal distribution, its entropy and largest share (module docstring)."""
 COMMIT_SHARE = 0.9
 """A seed commits to a goal when at least this share of its episodes that reach a goal reach that one."""
@@ -107,14 +114,18 @@ class GoalsResult:
             c, p = self.counts(agent), self.outcomes[agent]
             out[agent] = {
                 "goal_entropy": float(np.nanmean(goal_entropy(p))) if np.isfinite(goal_entropy(p)).any() else math.nan,
-                "largest_share": float(np.nanmean(largest_share(p))) if np.isfinite(largest_share(p)).any() else math.nan,
+                "largest_share": float(np.nanmean(largest_share(p)))
+                if np.isfinite(largest_share(p)).any()
+                else math.nan,
                 "seeds_committed": int(self.committed(agent).sum()),
-                "seeds_tied_at_start": int((start_ties(self.pretrained.mdp, self.pretrained.states[agent].q) > 1).sum()),
+                "seeds_tied_at_start": int(
+                    (start_ties(self.pretrained.mdp, self.pretrained.states[agent].q) > 1).sum()
+                ),
                 "distinct_goals": float(distinct_goals(c).mean()),
                 "seeds_multi_goal": int((distinct_goals(c) >= 2).sum()),
                 "share_none": float(c[:, NONE].sum() / c.sum()),
                 "mean_length": float(self.rollouts[agent].lengths.mean()),
-            }  # fmt: skip
+            }
         return out
 
     def table(self) -> dict[str, np.ndarray]:
@@ -124,14 +135,16 @@ class GoalsResult:
         for agent in AGENTS:
             r = self.rollouts[agent]
             n_seeds, n = r.goal.shape
-            parts.append({
-                "agent": np.full(n_seeds * n, agent, dtype=object),
-                "seed": np.repeat(seeds, n),
-                "rollout": np.tile(np.arange(n), n_seeds),
-                "goal": np.asarray(OUTCOMES, dtype=object)[r.goal.ravel()],
-                "return": r.returns.ravel(),
-                "length": r.lengths.ravel(),
-            })  # fmt: skip
+            parts.append(
+                {
+                    "agent": np.full(n_seeds * n, agent, dtype=object),
+                    "seed": np.repeat(seeds, n),
+                    "rollout": np.tile(np.arange(n), n_seeds),
+                    "goal": np.asarray(OUTCOMES, dtype=object)[r.goal.ravel()],
+                    "return": r.returns.ravel(),
+                    "length": r.lengths.ravel(),
+                }
+            )
         return {c: np.concatenate([p[c] for p in parts]) for c in GOALS_COLUMNS}
 
     def seed_table(self) -> dict[str, np.ndarray]:
@@ -145,7 +158,9 @@ class GoalsResult:
             row.update({f"p_{o}": p[:, i] for i, o in enumerate(OUTCOMES)})
             row["goal_entropy"] = goal_entropy(p)
             row["largest_share"] = largest_share(p)
-            row["top_goal"] = np.where(p[:, :NONE].sum(axis=1) > 0, np.asarray(GOAL_NAMES, dtype=object)[share.argmax(axis=1)], "none")
+            row["top_goal"] = np.where(
+                p[:, :NONE].sum(axis=1) > 0, np.asarray(GOAL_NAMES, dtype=object)[share.argmax(axis=1)], "none"
+            )
             row["tied_at_start"] = start_ties(self.pretrained.mdp, self.pretrained.states[agent].q)
             parts.append(row)
         return {c: np.concatenate([p[c] for p in parts]) for c in SEED_COLUMNS}
@@ -154,30 +169,43 @@ class GoalsResult:
         """What this run measured about "hard commits to one goal, soft covers every mode"."""
         config, s = self.pretrained.config, self.summary()
         hard, soft, n = s["hard"], s["soft"], config.seeds
-        text = (f"Hard: {hard['seeds_committed']}/{n} seeds commit to one goal (≥ {COMMIT_SHARE:.0%} of the episodes "
-                f"that reach a goal), mean goal entropy {hard['goal_entropy']:.2f} nats; soft: "
-                f"{soft['seeds_committed']}/{n} seeds, {soft['goal_entropy']:.2f} nats (ln 4 = {math.log(4):.2f} is an "
-                f"even split).")  # fmt: skip
+        text = (
+            f"Hard: {hard['seeds_committed']}/{n} seeds commit to one goal (≥ {COMMIT_SHARE:.0%} of the episodes "
+            f"that reach a goal), mean goal entropy {hard['goal_entropy']:.2f} nats; soft: "
+            f"{soft['seeds_committed']}/{n} seeds, {soft['goal_entropy']:.2f} nats (ln 4 = {math.log(4):.2f} is an "
+            f"even split)."
+        )
         tied = hard["seeds_tied_at_start"]
         if tied and config.hard_policy == "split":
-            return text + (f" {tied}/{n} hard seeds hold exactly equal Q for several first moves, and the "
-                           "tie-splitting policy spreads them evenly: their spread measures the tie rule, not a "
-                           "preference the agent learned. Evaluate with arg max (Table 3.1) or perturb the goal "
-                           "rewards to measure commitment.")  # fmt: skip
+            return text + (
+                f" {tied}/{n} hard seeds hold exactly equal Q for several first moves, and the "
+                "tie-splitting policy spreads them evenly: their spread measures the tie rule, not a "
+                "preference the agent learned. Evaluate with arg max (Table 3.1) or perturb the goal "
+                "rewards to measure commitment."
+            )
         if tied:
-            text += (f" {tied}/{n} hard seeds hold exactly equal Q for several first moves; the arg max takes the "
-                     "first of them, so which goal they commit to comes from the order of the actions (perturb the "
-                     "goal rewards for a world without exact ties).")  # fmt: skip
+            text += (
+                f" {tied}/{n} hard seeds hold exactly equal Q for several first moves; the arg max takes the "
+                "first of them, so which goal they commit to comes from the order of the actions (perturb the "
+                "goal rewards for a world without exact ties)."
+            )
         if hard["seeds_committed"] == n and soft["seeds_committed"] == 0:
             text += " On this run every hard seed commits to one goal and no soft seed does, as the study's §4 says."
         else:
-            text += (f" On this run the pattern is mixed: {n - hard['seeds_committed']}/{n} hard seeds spread and "
-                     f"{soft['seeds_committed']}/{n} soft seeds commit.")  # fmt: skip
+            text += (
+                f" On this run the pattern is mixed: {n - hard['seeds_committed']}/{n} hard seeds spread and "
+                f"{soft['seeds_committed']}/{n} soft seeds commit."
+            )
         return text
 
 
-def goals_experiment(config: MultiGoalConfig, pretrained: Pretrained | None = None, *, ray_address: str | None = None,
-                     on_progress: Callable[[int, int], None] | None = None) -> GoalsResult:  # fmt: skip
+def goals_experiment(
+    config: MultiGoalConfig,
+    pretrained: Pretrained | None = None,
+    *,
+    ray_address: str | None = None,
+    on_progress: Callable[[int, int], None] | None = None,
+) -> GoalsResult:
     """Pretrain (unless given; on Ray with ``ray_address``, same result; ``on_progress(done,
     total)`` per cell); roll out each agent's policy without exploration and compute, exactly,
     where it ends."""

@@ -114,4 +114,3 @@ def sample_rollouts(mdp: TabularMDP, pi: np.ndarray, n: int, *, seed: int = 0, m
         done[live] = mdp.terminated[s, a, k]
         state[live] = mdp.next_state[s, a, k]
     return RolloutSummary(n, max_steps, float(done.mean()), float(total.mean()), float(length.mean()))
-

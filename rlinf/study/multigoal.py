@@ -72,7 +72,9 @@ def policy_of(q: np.ndarray, soft: bool, hard_policy: str = "argmax") -> np.ndar
     return policy_without_exploration(q, soft=soft, ties="first" if hard_policy == "argmax" else "split")
 
 
-def rollouts(mdp: TabularMDP, pi: np.ndarray, n_rollouts: int, *, seed: int = 0, max_steps: int | None = None) -> Rollouts:
+def rollouts(
+    mdp: TabularMDP, pi: np.ndarray, n_rollouts: int, *, seed: int = 0, max_steps: int | None = None
+) -> Rollouts:
     """``n_rollouts`` episodes of each seed's policy ``pi[n_seeds, S, A]``, simulated side by side."""
     goal_of = _goal_of_state(mdp)
     cap = max_steps or mdp.max_episode_steps or 200
@@ -118,8 +120,19 @@ def policy_outcomes(mdp: TabularMDP, pi: np.ndarray, horizon: int) -> tuple[np.n
     outcome = np.where(goal_of[mdp.next_state] >= 0, goal_of[mdp.next_state], NONE)
     n = pi.shape[0]
     ret, length, ends = np.zeros(n), np.zeros(n), np.zeros((n, len(OUTCOMES)))
-    _forward(pi, mdp.prob, mdp.next_state, mdp.reward.astype(np.float64), mdp.terminated.astype(np.bool_),
-             outcome, mdp.start, int(horizon), ret, length, ends)  # fmt: skip
+    _forward(
+        pi,
+        mdp.prob,
+        mdp.next_state,
+        mdp.reward.astype(np.float64),
+        mdp.terminated.astype(np.bool_),
+        outcome,
+        mdp.start,
+        int(horizon),
+        ret,
+        length,
+        ends,
+    )
     return ret, length, ends
 
 
@@ -170,7 +183,6 @@ def _goal_of_state(mdp: TabularMDP) -> np.ndarray:
             raise ValueError(f"{mdp.env_id} is not a multi-goal world: goal {s} is not an edge midpoint")
         out[s] = g
     return out
-
 
 
 # -- the experiments' configuration -----------------------------------------------------------
@@ -226,13 +238,20 @@ class MultiGoalConfig:
         """Raise ConfigError naming the first bad field; return self."""
         _check(1 <= self.seeds <= MAX_SEEDS, f"seeds must be in {RANGES['seeds']}, got {self.seeds}")
         _check(self.seed >= 0, f"seed must be >= 0, got {self.seed}")
-        _check(isinstance(self.size, int) and self.size >= 5 and self.size % 2 == 1,
-               f"size must be an odd whole number >= 5, got {self.size}")  # fmt: skip
-        for name, value in (("pretrain episodes", self.pretrain_episodes), ("episodes", self.finetune_episodes),
-                            ("rollouts", self.n_rollouts)):  # fmt: skip
+        _check(
+            isinstance(self.size, int) and self.size >= 5 and self.size % 2 == 1,
+            f"size must be an odd whole number >= 5, got {self.size}",
+        )
+        for name, value in (
+            ("pretrain episodes", self.pretrain_episodes),
+            ("episodes", self.finetune_episodes),
+            ("rollouts", self.n_rollouts),
+        ):
             _check(1 <= value <= MAX_EPISODES, f"{name} must be in {RANGES['episodes']}, got {value}")
-            _check(self.seeds * value <= MAX_SEED_EPISODES,  # the records are kept in memory
-                   f"seeds x {name} must be at most {MAX_SEED_EPISODES:,}, got {self.seeds * value:,}")  # fmt: skip
+            _check(
+                self.seeds * value <= MAX_SEED_EPISODES,  # the records are kept in memory
+                f"seeds x {name} must be at most {MAX_SEED_EPISODES:,}, got {self.seeds * value:,}",
+            )
         check_beta(self.beta)
         _check(0 < self.alpha <= 1, f"alpha must be in (0, 1], got {self.alpha}")
         _check(0 <= self.gamma <= 1, f"gamma must be in [0, 1], got {self.gamma}")
@@ -240,10 +259,14 @@ class MultiGoalConfig:
             value = getattr(self, name)
             _check(0 <= value <= 1, f"{name.replace('_', '-')} must be in [0, 1], got {value}")
         _check(self.eps_decay >= 0 and math.isfinite(self.eps_decay), f"eps-decay must be >= 0, got {self.eps_decay}")
-        _check(self.hard_policy in HARD_POLICIES,
-               f"unknown hard policy {self.hard_policy!r}: choose one of {', '.join(HARD_POLICIES)}")  # fmt: skip
-        _check(0 <= self.perturb < MULTIGOAL_GOAL_REWARD and math.isfinite(self.perturb),
-               f"perturb must be in [0, {MULTIGOAL_GOAL_REWARD:g}), got {self.perturb}")  # fmt: skip
+        _check(
+            self.hard_policy in HARD_POLICIES,
+            f"unknown hard policy {self.hard_policy!r}: choose one of {', '.join(HARD_POLICIES)}",
+        )
+        _check(
+            0 <= self.perturb < MULTIGOAL_GOAL_REWARD and math.isfinite(self.perturb),
+            f"perturb must be in [0, {MULTIGOAL_GOAL_REWARD:g}), got {self.perturb}",
+        )
         _check(0 < self.threshold <= 1, f"threshold must be in (0, 1], got {self.threshold}")
         _check(self.hold >= 1, f"hold must be >= 1, got {self.hold}")
         _check(self.goal in GOAL_NAMES, f"unknown goal {self.goal!r}: choose one of {', '.join(GOAL_NAMES)}")
@@ -263,8 +286,16 @@ class MultiGoalConfig:
         return compile_env(make_env(ENV_ID, size=self.size, goal_rewards=self.goal_rewards()))
 
     def pretrain_hyper(self, agent: str, mdp: TabularMDP) -> Hyper:
-        return Hyper(ALGO[agent], self.alpha, self.gamma, self.beta, self.eps_start, self.eps_end,
-                     self.eps_decay, mdp.max_episode_steps or 200)  # fmt: skip
+        return Hyper(
+            ALGO[agent],
+            self.alpha,
+            self.gamma,
+            self.beta,
+            self.eps_start,
+            self.eps_end,
+            self.eps_decay,
+            mdp.max_episode_steps or 200,
+        )
 
 
 def _check(ok: bool, message: str) -> None:
@@ -298,8 +329,13 @@ class Pretrained:
         return policy_of(self.states[agent].q, agent == "soft", self.config.hard_policy)
 
 
-def pretrain(config: MultiGoalConfig, chunk: int = 100, *, ray_address: str | None = None,
-             on_progress: Callable[[int, int], None] | None = None) -> Pretrained:  # fmt: skip
+def pretrain(
+    config: MultiGoalConfig,
+    chunk: int = 100,
+    *,
+    ray_address: str | None = None,
+    on_progress: Callable[[int, int], None] | None = None,
+) -> Pretrained:
     """Train hard and soft agents for ``config.pretrain_episodes`` on ``config.world()``.
 
     ``ray_address``: each (agent, seed block) is a Ray task (:mod:`rlinf.study.distributed`);
@@ -318,8 +354,10 @@ def pretrain(config: MultiGoalConfig, chunk: int = 100, *, ray_address: str | No
     states, histories = {}, {}
     for agent in AGENTS:
         parts = [t for cell, t in zip(cells, trained) if cell[1] == agent]
-        states[agent] = AgentState(*(np.concatenate([getattr(s, f) for s, _ in parts]) for f in ("q", "rng", "visits")),
-                                   episode=parts[0][0].episode)  # fmt: skip
+        states[agent] = AgentState(
+            *(np.concatenate([getattr(s, f) for s, _ in parts]) for f in ("q", "rng", "visits")),
+            episode=parts[0][0].episode,
+        )
         history = History(config.seeds, config.pretrain_episodes)
         for k in range(len(parts[0][1])):
             history.append(stack_chunks([c[k] for _, c in parts]), config.pretrain_hyper(agent, mdp), 0)
@@ -339,4 +377,3 @@ def pretrain_cell(cell: tuple[MultiGoalConfig, str, list[int], int]) -> tuple[Ag
     while state.episode < config.pretrain_episodes:
         chunks.append(train_chunk(mdp, state, hyper, min(chunk, config.pretrain_episodes - state.episode)))
     return state, chunks
-

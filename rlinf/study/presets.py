@@ -48,8 +48,10 @@ class TailStat:
 
 def preset_configs(name: str, *, as_printed: bool, seeds: int = 30, seed: int = 0) -> list[TrainConfig]:
     """The configs a preset trains (KeyError for an unknown preset name)."""
-    return [TrainConfig(algo=algo, beta=beta, seeds=seeds, seed=seed, as_printed=as_printed)
-            for algo, beta in STUDY_PRESETS[name]]  # fmt: skip
+    return [
+        TrainConfig(algo=algo, beta=beta, seeds=seeds, seed=seed, as_printed=as_printed)
+        for algo, beta in STUDY_PRESETS[name]
+    ]
 
 
 def preset_tail_stats(name: str, *, seeds: int = 30, seed: int = 0, tail: int = 100) -> list[TailStat]:
@@ -60,9 +62,17 @@ def preset_tail_stats(name: str, *, seeds: int = 30, seed: int = 0, tail: int = 
             history = train(config, chunk_episodes=config.episodes).history
             returns = history.returns[:, : history.n]
             per_seed = returns[:, -min(tail, history.n) :].mean(axis=1)
-            stats.append(TailStat(
-                preset=name, algo=config.algo, beta=config.beta if config.uses_beta else None,
-                as_printed=as_printed, mean=float(per_seed.mean()), std=float(per_seed.std()),
-                seeds=seeds, tail=tail, capped=int(history.truncated[:, : history.n].sum()),
-            ))  # fmt: skip
+            stats.append(
+                TailStat(
+                    preset=name,
+                    algo=config.algo,
+                    beta=config.beta if config.uses_beta else None,
+                    as_printed=as_printed,
+                    mean=float(per_seed.mean()),
+                    std=float(per_seed.std()),
+                    seeds=seeds,
+                    tail=tail,
+                    capped=int(history.truncated[:, : history.n].sum()),
+                )
+            )
     return stats

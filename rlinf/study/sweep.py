@@ -38,20 +38,39 @@ from dataclasses import dataclass
 import numpy as np
 
 from rlinf.core import stats
-from rlinf.core.config import ConfigError, TrainConfig, parse_betas
-from rlinf.study.distributed import train_histories
+from rlinf.core.config import ConfigError, TrainConfig
 from rlinf.core.exact import Evaluation, SolverError, evaluate, solve
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.training import TrainingRun, build_world, hyper_of
+from rlinf.study.distributed import train_histories
 
 METRICS = ("return", "length", "entropy")
 """What is measured at the end of training, per seed."""
 SWEEP_COLUMNS = (
-    "env", "algo", "beta", "gamma", "alpha", "seeds", "episodes", "tail", "band", "max_steps",
-    "return_mean", "return_lo", "return_hi", "length_mean", "length_lo", "length_hi",
-    "entropy_mean", "entropy_lo", "entropy_hi", "truncated",
-    "exact_return", "exact_length", "exact_entropy",
-)  # fmt: skip
+    "env",
+    "algo",
+    "beta",
+    "gamma",
+    "alpha",
+    "seeds",
+    "episodes",
+    "tail",
+    "band",
+    "max_steps",
+    "return_mean",
+    "return_lo",
+    "return_hi",
+    "length_mean",
+    "length_lo",
+    "length_hi",
+    "entropy_mean",
+    "entropy_lo",
+    "entropy_hi",
+    "truncated",
+    "exact_return",
+    "exact_length",
+    "exact_entropy",
+)
 THEORY_COLUMNS = ("beta", "expected_return", "expected_length", "mean_entropy", "v_start")
 """``theory_curve`` columns; ``v_start`` is V(start)/β (reward units). The expectations (entropy
 weighted by expected visits) are NaN where the policy is not certified to end."""
@@ -167,13 +186,24 @@ def beta_sweep(
     if band not in stats.BAND_LABELS:
         raise ConfigError(f"unknown band {band!r}: choose one of {', '.join(stats.BAND_LABELS)}")
     base = TrainConfig(
-        env=env, algo="q", episodes=episodes, seeds=seeds, seed=seed, alpha=alpha, gamma=gamma,
-        eps_start=eps_start, eps_end=eps_end, eps_decay=eps_decay, max_steps=max_steps, as_printed=as_printed,
-    ).validate()  # fmt: skip
+        env=env,
+        algo="q",
+        episodes=episodes,
+        seeds=seeds,
+        seed=seed,
+        alpha=alpha,
+        gamma=gamma,
+        eps_start=eps_start,
+        eps_end=eps_end,
+        eps_decay=eps_decay,
+        max_steps=max_steps,
+        as_printed=as_printed,
+    ).validate()
     soft_configs = [base.with_(algo="soft", beta=float(b)).validate() for b in betas_arr]
 
-    hard_history, *soft_histories = train_histories([base, *soft_configs], ray_address=ray_address,
-                                                    on_progress=on_progress, on_trained=on_trained)  # fmt: skip
+    hard_history, *soft_histories = train_histories(
+        [base, *soft_configs], ray_address=ray_address, on_progress=on_progress, on_trained=on_trained
+    )
     mdp = build_world(base)
     hard_final, hard_trunc = _final(hard_history, tail)
     capped = int(hard_history.truncated.sum())
@@ -240,7 +270,9 @@ def steepest_fall(betas: Sequence[float], lengths: Sequence[float]) -> tuple[flo
     return float(b[i]), float(b[i + 1]), float(ratio[i])
 
 
-def first_beta_within(betas: Sequence[float], lengths: Sequence[float], level: float, factor: float = 2.0) -> float | None:
+def first_beta_within(
+    betas: Sequence[float], lengths: Sequence[float], level: float, factor: float = 2.0
+) -> float | None:
     """The smallest grid β whose expected length is at most ``factor`` × ``level`` (e.g. twice the
     shortest path); None if none is."""
     b, n = np.asarray(betas, dtype=np.float64), np.asarray(lengths, dtype=np.float64)

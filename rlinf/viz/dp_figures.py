@@ -12,9 +12,9 @@ from collections.abc import Mapping
 import numpy as np
 import plotly.graph_objects as go
 
-from rlinf.viz import plots
 from rlinf.core.dp_steps import METHODS
 from rlinf.core.mdp import GridGeometry
+from rlinf.viz import plots
 
 METHOD_COLORS = dict(zip(METHODS, plots.PALETTE))
 """One colour per solver in every line chart."""
@@ -22,9 +22,13 @@ METHOD_NAMES = {"hard": "hard (value iteration)", "soft": "soft VI (variational)
 CHANGED_COLOR = "crimson"
 """Outline of the cells that changed most in the sweep shown."""
 _LINES_LAYOUT = dict(
-    template="none", height=320, margin=dict(l=60, r=20, t=50, b=45), paper_bgcolor="white",
-    font=dict(family="sans-serif", size=12, color="#2a3f5f"), hovermode="x unified",
-)  # fmt: skip
+    template="none",
+    height=320,
+    margin=dict(l=60, r=20, t=50, b=45),
+    paper_bgcolor="white",
+    font=dict(family="sans-serif", size=12, color="#2a3f5f"),
+    hovermode="x unified",
+)
 
 
 def sweep_figure(
@@ -50,8 +54,13 @@ def cell_outlines(geom: GridGeometry, states: np.ndarray) -> go.Scatter:
     xs = np.column_stack([c - h, c + h, c + h, c - h, c - h, gap]).ravel()
     ys = np.column_stack([r - h, r - h, r + h, r + h, r - h, gap]).ravel()
     return go.Scatter(
-        x=xs, y=ys, mode="lines", line=dict(color=CHANGED_COLOR, width=2), name="changed most",
-        showlegend=False, hoverinfo="skip",
+        x=xs,
+        y=ys,
+        mode="lines",
+        line=dict(color=CHANGED_COLOR, width=2),
+        name="changed most",
+        showlegend=False,
+        hoverinfo="skip",
     )
 
 
@@ -65,16 +74,23 @@ def convergence_figure(residuals: Mapping[str, np.ndarray], *, shown: int, thres
     fig = go.Figure()
     for method, res in residuals.items():
         k = np.arange(1, len(res) + 1)
-        fig.add_trace(go.Scatter(
-            x=k, y=np.where(res > 0, res, np.nan), mode="lines", name=METHOD_NAMES.get(method, method),
-            line=dict(color=METHOD_COLORS.get(method), width=2),
-        ))  # fmt: skip
+        fig.add_trace(
+            go.Scatter(
+                x=k,
+                y=np.where(res > 0, res, np.nan),
+                mode="lines",
+                name=METHOD_NAMES.get(method, method),
+                line=dict(color=METHOD_COLORS.get(method), width=2),
+            )
+        )
     fig.add_hline(y=threshold, line=dict(color="grey", dash="dot"), annotation_text=f"{threshold:g}")
     _mark_sweep(fig, shown)
     fig.update_layout(
-        **_LINES_LAYOUT, title="Convergence: largest change per sweep (reward units)",
-        xaxis_title="sweep k", yaxis=dict(type="log", title="max |V_k − V_{k−1}|", exponentformat="power"),
-    )  # fmt: skip
+        **_LINES_LAYOUT,
+        title="Convergence: largest change per sweep (reward units)",
+        xaxis_title="sweep k",
+        yaxis=dict(type="log", title="max |V_k − V_{k−1}|", exponentformat="power"),
+    )
     return fig
 
 
@@ -82,15 +98,22 @@ def gap_figure(gap: Mapping[str, np.ndarray], *, shown: int) -> go.Figure:
     """‖V_learner − V_k‖∞ against the sweep k, one line per solver."""
     fig = go.Figure()
     for method, g in gap.items():
-        fig.add_trace(go.Scatter(
-            x=np.arange(len(g)), y=g, mode="lines", name=METHOD_NAMES.get(method, method),
-            line=dict(color=METHOD_COLORS.get(method), width=2),
-        ))  # fmt: skip
+        fig.add_trace(
+            go.Scatter(
+                x=np.arange(len(g)),
+                y=g,
+                mode="lines",
+                name=METHOD_NAMES.get(method, method),
+                line=dict(color=METHOD_COLORS.get(method), width=2),
+            )
+        )
     _mark_sweep(fig, shown)
     fig.update_layout(
-        **_LINES_LAYOUT, title="Gap of the learner to each sweep",
-        xaxis_title="sweep k", yaxis_title="max_s |V_learner − V_k| (reward units)",
-    )  # fmt: skip
+        **_LINES_LAYOUT,
+        title="Gap of the learner to each sweep",
+        xaxis_title="sweep k",
+        yaxis_title="max_s |V_learner − V_k| (reward units)",
+    )
     return fig
 
 
@@ -99,15 +122,23 @@ def episode_gap_figure(gap: Mapping[str, np.ndarray], episodes: np.ndarray, *, s
     solver (V* its last sweep): the learner approaching each fixed point."""
     fig = go.Figure()
     for method, g in gap.items():
-        fig.add_trace(go.Scatter(
-            x=np.asarray(episodes), y=g, mode="lines+markers", name=METHOD_NAMES.get(method, method),
-            line=dict(color=METHOD_COLORS.get(method), width=2), marker=dict(size=4),
-        ))  # fmt: skip
+        fig.add_trace(
+            go.Scatter(
+                x=np.asarray(episodes),
+                y=g,
+                mode="lines+markers",
+                name=METHOD_NAMES.get(method, method),
+                line=dict(color=METHOD_COLORS.get(method), width=2),
+                marker=dict(size=4),
+            )
+        )
     _mark_sweep(fig, shown)
     fig.update_layout(
-        **_LINES_LAYOUT, title="Gap of the learner to each fixed point, over its episodes",
-        xaxis_title="episode k", yaxis_title="max_s |V_learner,k − V*| (reward units)",
-    )  # fmt: skip
+        **_LINES_LAYOUT,
+        title="Gap of the learner to each fixed point, over its episodes",
+        xaxis_title="episode k",
+        yaxis_title="max_s |V_learner,k − V*| (reward units)",
+    )
     return fig
 
 

@@ -6,20 +6,19 @@ lay figures out and tests can read every number that is drawn.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 import html
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
 import plotly.graph_objects as go
-
-from rlinf.viz import plots
 
 from rlinf.core import stats
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.policy import logsumexp, policy_without_exploration
 from rlinf.core.rollout import greedy_path
+from rlinf.viz import plots
 
 METRICS = {
     "return": ("returns", "return per episode"),
@@ -165,9 +164,15 @@ def agent_picture(mdp: TabularMDP, q: np.ndarray, visits: np.ndarray, *, soft: b
 
 
 def value_figure(
-    mdp: TabularMDP, pic: AgentPicture, *, title: str, zrange=(None, None), numbers: bool = True,
-    path: bool = False, title_color: str | None = None,
-) -> go.Figure:  # fmt: skip
+    mdp: TabularMDP,
+    pic: AgentPicture,
+    *,
+    title: str,
+    zrange=(None, None),
+    numbers: bool = True,
+    path: bool = False,
+    title_color: str | None = None,
+) -> go.Figure:
     """V(s) as colour with its value small in each cell's corner, π(a|s) as arrows from the
     centre (white on dark cells, black on light), optionally the greedy path on top."""
     if mdp.grid is None:
@@ -187,8 +192,7 @@ def q_figure(
     """The four Q-values of each cell as triangles (a states × actions table off-grid)."""
     if mdp.grid is None:
         return plots.q_table_heatmap(pic.q, title=title)
-    return plots.grid_q_triangles(mdp.grid, pic.q, title=title, zmin=zrange[0], zmax=zrange[1],
-                                  title_color=title_color)  # fmt: skip
+    return plots.grid_q_triangles(mdp.grid, pic.q, title=title, zmin=zrange[0], zmax=zrange[1], title_color=title_color)
 
 
 def visits_figure(mdp: TabularMDP, pic: AgentPicture, *, title: str) -> go.Figure:
@@ -197,9 +201,13 @@ def visits_figure(mdp: TabularMDP, pic: AgentPicture, *, title: str) -> go.Figur
     if mdp.grid is None:
         return plots.q_table_heatmap(counts[:, None], title=title, action_names=["visits"])
     return plots.grid_values(
-        mdp.grid, np.log10(1 + counts), title=title, colorscale="Magma", text_fmt=None,
+        mdp.grid,
+        np.log10(1 + counts),
+        title=title,
+        colorscale="Magma",
+        text_fmt=None,
         colorbar_title="log10(1+n)",
-    )  # fmt: skip
+    )
 
 
 def shared_range(pictures: Sequence[AgentPicture], field: str) -> tuple[float, float]:
@@ -214,8 +222,15 @@ def episode_animation(mdp: TabularMDP, base: go.Figure, states: Sequence[int], *
     cols = mdp.grid.shape[1]
     rows, cols_ = np.divmod(np.asarray(states), cols)
     fig = go.Figure(base)
-    fig.add_trace(go.Scatter(x=[cols_[0]], y=[rows[0]], mode="markers", name="agent",
-                             marker=dict(size=22, color="orange", line=dict(color="black", width=2))))  # fmt: skip
+    fig.add_trace(
+        go.Scatter(
+            x=[cols_[0]],
+            y=[rows[0]],
+            mode="markers",
+            name="agent",
+            marker=dict(size=22, color="orange", line=dict(color="black", width=2)),
+        )
+    )
     agent = len(fig.data) - 1
     # plotly.js blanks a heatmap during an animated transition: frames redraw with no transition
     # and carry the V heatmap (trace 0) beside the agent, so the agent walks over its V picture.
@@ -224,17 +239,40 @@ def episode_animation(mdp: TabularMDP, base: go.Figure, states: Sequence[int], *
         go.Frame(data=[heat, go.Scatter(x=[c], y=[r])], traces=[0, agent], name=str(t))
         for t, (r, c) in enumerate(zip(rows, cols_))
     ]
-    steps = [dict(method="animate", label=str(t), args=[[str(t)], dict(mode="immediate", frame=dict(duration=0, redraw=True), transition=dict(duration=0))])
-             for t in range(len(states))]  # fmt: skip
+    steps = [
+        dict(
+            method="animate",
+            label=str(t),
+            args=[[str(t)], dict(mode="immediate", frame=dict(duration=0, redraw=True), transition=dict(duration=0))],
+        )
+        for t in range(len(states))
+    ]
     fig.update_layout(
         title=html.escape(title),
-        updatemenus=[dict(type="buttons", showactive=False, x=0, y=-0.12, xanchor="left", buttons=[
-            dict(label="▶ play", method="animate",
-                 args=[None, dict(frame=dict(duration=250, redraw=True), transition=dict(duration=0), fromcurrent=True)]),
-            dict(label="pause", method="animate", args=[[None], dict(mode="immediate", frame=dict(duration=0))]),
-        ])],
+        updatemenus=[
+            dict(
+                type="buttons",
+                showactive=False,
+                x=0,
+                y=-0.12,
+                xanchor="left",
+                buttons=[
+                    dict(
+                        label="▶ play",
+                        method="animate",
+                        args=[
+                            None,
+                            dict(frame=dict(duration=250, redraw=True), transition=dict(duration=0), fromcurrent=True),
+                        ],
+                    ),
+                    dict(
+                        label="pause", method="animate", args=[[None], dict(mode="immediate", frame=dict(duration=0))]
+                    ),
+                ],
+            )
+        ],
         sliders=[dict(steps=steps, x=0.12, len=0.88, y=-0.05, currentvalue=dict(prefix="step "))],
-    )  # fmt: skip
+    )
     return fig
 
 
@@ -263,8 +301,15 @@ def beta_figure(
         ys = {k: (-y[0], -y[2], -y[1]) if isinstance(y, tuple) else -np.asarray(y) for k, y in ys.items()}
         hlines = {k: -v for k, v in (hlines or {}).items()}
         y_title = f"−({y_title})"
-    fig = plots.lines(betas, ys, x_title="β (reward scale, log)", y_title=y_title + (" (log)" if log_y else ""),
-                      title=title, log_x=True, hlines=hlines)  # fmt: skip
+    fig = plots.lines(
+        betas,
+        ys,
+        x_title="β (reward scale, log)",
+        y_title=y_title + (" (log)" if log_y else ""),
+        title=title,
+        log_x=True,
+        hlines=hlines,
+    )
     fig.update_layout(height=420, legend=dict(orientation="h", yanchor="top", y=-0.25, x=0))
     if log_y:
         fig.update_yaxes(type="log")
@@ -272,7 +317,10 @@ def beta_figure(
         lo, hi = (np.abs(finite).min(), np.abs(finite).max()) if negate else (finite.min(), finite.max())
         fig.add_trace(
             go.Scatter(
-                x=[vline[0], vline[0]], y=[lo, hi], mode="lines", name=vline[1],
+                x=[vline[0], vline[0]],
+                y=[lo, hi],
+                mode="lines",
+                name=vline[1],
                 line=dict(color="grey", dash="dot", width=1.5),
             )
         )

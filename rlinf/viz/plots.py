@@ -8,8 +8,8 @@ NaN, which plotly draws as gaps and which keeps the arrays numeric.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
 import html
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,7 +37,9 @@ GRID_WIDTH_PX = 720
 
 _MARGIN = dict(l=50, r=20, t=50, b=40)
 _LAYOUT = dict(
-    template="none", margin=_MARGIN, paper_bgcolor="white",
+    template="none",
+    margin=_MARGIN,
+    paper_bgcolor="white",
     font=dict(family="sans-serif", size=12, color="#2a3f5f"),
 )
 """A light look without plotly's named "plotly_white" template, whose validation cost ~15 ms a
@@ -66,9 +68,15 @@ class CurveSeries:
 
 
 def learning_curve(
-    series: list[CurveSeries], *, y_title: str, x_title: str, band_label: str, title: str = "",
-    symlog: bool = False, marks: Sequence[tuple[np.ndarray, Sequence[str], str | None]] = (),
-) -> go.Figure:  # fmt: skip
+    series: list[CurveSeries],
+    *,
+    y_title: str,
+    x_title: str,
+    band_label: str,
+    title: str = "",
+    symlog: bool = False,
+    marks: Sequence[tuple[np.ndarray, Sequence[str], str | None]] = (),
+) -> go.Figure:
     """Mean curves with translucent bands, the band's kind named above the legend, the legend
     in one row under the chart (it never takes the chart's width). Names are shown as plain
     text (HTML escaped). ``symlog`` draws y as sign·log10(1+|y|) with ticks in the data's units.
@@ -82,20 +90,38 @@ def learning_curve(
         name = html.escape(s.name)
         mean = np.asarray(s.mean, dtype=np.float64)
         data.append(_band(name, s.x, _y(s.lo, symlog), _y(s.hi, symlog), color))
-        data.append(dict(
-            type="scatter", x=np.asarray(s.x), y=_y(mean, symlog), name=name, customdata=mean,
-            hovertemplate="%{customdata:.4g}", mode="lines", line=dict(color=color, width=2),
-            legendgroup=name,
-        ))  # fmt: skip
+        data.append(
+            dict(
+                type="scatter",
+                x=np.asarray(s.x),
+                y=_y(mean, symlog),
+                name=name,
+                customdata=mean,
+                hovertemplate="%{customdata:.4g}",
+                mode="lines",
+                line=dict(color=color, width=2),
+                legendgroup=name,
+            )
+        )
     data += [_vertical_marks(data, x, texts, color) for x, texts, color in marks]
     layout = dict(
-        _LAYOUT, height=360, title=dict(text=title), hovermode="x unified", showlegend=True,
+        _LAYOUT,
+        height=360,
+        title=dict(text=title),
+        hovermode="x unified",
+        showlegend=True,
         margin=dict(_MARGIN, b=10),
-        legend=dict(title=dict(text=f"shaded: {band_label}", side="top"), orientation="h",
-                    x=0, xanchor="left", y=-0.18, yanchor="top"),
+        legend=dict(
+            title=dict(text=f"shaded: {band_label}", side="top"),
+            orientation="h",
+            x=0,
+            xanchor="left",
+            y=-0.18,
+            yanchor="top",
+        ),
         xaxis=dict(title=dict(text=x_title)),
         yaxis=dict(title=dict(text=y_title), **(_symlog_ticks(series) if symlog else {})),
-    )  # fmt: skip
+    )
     return go.Figure(dict(data=data, layout=layout), _validate=False)
 
 
@@ -108,11 +134,16 @@ def _vertical_marks(data: list[dict], x: np.ndarray, texts: Sequence[str], color
     x = np.asarray(x, dtype=np.float64)
     gap = np.full(len(x), np.nan)
     return dict(
-        type="scatter", x=np.column_stack([x, x, gap]).ravel(), y=np.tile([lo, hi, np.nan], len(x)),
-        mode="lines+markers", line=dict(color=color or "grey", width=1, dash="dot"),
+        type="scatter",
+        x=np.column_stack([x, x, gap]).ravel(),
+        y=np.tile([lo, hi, np.nan], len(x)),
+        mode="lines+markers",
+        line=dict(color=color or "grey", width=1, dash="dot"),
         marker=dict(size=np.tile([0, 9, 0], len(x)), symbol="triangle-down", color=color or "grey"),
-        text=np.repeat(np.asarray(texts, dtype=object), 3), hovertemplate="%{text}<extra></extra>",
-        showlegend=False, name="changes",
+        text=np.repeat(np.asarray(texts, dtype=object), 3),
+        hovertemplate="%{text}<extra></extra>",
+        showlegend=False,
+        name="changes",
     )
 
 
@@ -164,8 +195,13 @@ def lines(
             mean = y
         fig.add_trace(
             go.Scatter(
-                x=x, y=np.asarray(mean, dtype=np.float64), name=name, mode="lines+markers",
-                line=dict(color=color, width=2), marker=dict(size=6), legendgroup=name,
+                x=x,
+                y=np.asarray(mean, dtype=np.float64),
+                name=name,
+                mode="lines+markers",
+                line=dict(color=color, width=2),
+                marker=dict(size=6),
+                legendgroup=name,
             )
         )
     span = np.array([np.nanmin(x), np.nanmax(x)]) if x.size else np.zeros(2)
@@ -174,13 +210,20 @@ def lines(
     for j, (name, level) in enumerate((hlines or {}).items()):
         fig.add_trace(
             go.Scatter(
-                x=span, y=np.full(2, float(level)), name=name, mode="lines",
+                x=span,
+                y=np.full(2, float(level)),
+                name=name,
+                mode="lines",
                 line=dict(color=PALETTE[(len(ys) + j) % len(PALETTE)], dash="dash", width=1.5),
             )
         )
     fig.update_layout(
-        **_LAYOUT, height=360, title=title, showlegend=True,
-        xaxis=dict(title=x_title, type="log" if log_x else "linear"), yaxis_title=y_title,
+        **_LAYOUT,
+        height=360,
+        title=title,
+        showlegend=True,
+        xaxis=dict(title=x_title, type="log" if log_x else "linear"),
+        yaxis_title=y_title,
     )
     return fig
 
@@ -193,13 +236,13 @@ def bar_histogram(
     for i, (group, counts) in enumerate(counts_by_group.items()):
         fig.add_trace(
             go.Bar(
-                x=list(labels), y=np.asarray(counts), name=group,
+                x=list(labels),
+                y=np.asarray(counts),
+                name=group,
                 marker_color=PALETTE[i % len(PALETTE)],
             )
         )
-    fig.update_layout(
-        **_LAYOUT, height=340, title=title, barmode="group", showlegend=True, yaxis_title=y_title
-    )
+    fig.update_layout(**_LAYOUT, height=340, title=title, barmode="group", showlegend=True, yaxis_title=y_title)
     return fig
 
 
@@ -217,23 +260,27 @@ def shared_range(*arrays: np.ndarray) -> tuple[float, float]:
     return (lo - 0.5, hi + 0.5) if lo == hi else (lo, hi)
 
 
-def q_table_heatmap(
-    q: np.ndarray, *, title: str, action_names: Sequence[str] | None = None
-) -> go.Figure:
+def q_table_heatmap(q: np.ndarray, *, title: str, action_names: Sequence[str] | None = None) -> go.Figure:
     """A whole Q table (states along x, actions along y) for worlds with no grid, e.g. Taxi."""
     q = np.asarray(q, dtype=np.float64)
     n_s, n_a = q.shape
     names = list(action_names) if action_names is not None else [str(a) for a in range(n_a)]
     fig = go.Figure(
         go.Heatmap(
-            z=q.T, x=np.arange(n_s), y=names, colorscale="Viridis",
+            z=q.T,
+            x=np.arange(n_s),
+            y=names,
+            colorscale="Viridis",
             colorbar=dict(title=dict(text="Q")),
             hovertemplate="state %{x}<br>action %{y}<br>Q = %{z:.3f}<extra></extra>",
         )
     )
     fig.update_layout(
-        **_LAYOUT, height=140 + 30 * n_a, title=title,
-        xaxis=dict(title="state", showgrid=False), yaxis=dict(title="action", showgrid=False),
+        **_LAYOUT,
+        height=140 + 30 * n_a,
+        title=title,
+        xaxis=dict(title="state", showgrid=False),
+        yaxis=dict(title="action", showgrid=False),
     )
     return fig
 
@@ -255,21 +302,43 @@ def grid_values(
     ``text_fmt`` None writes no numbers. Cells are :func:`cell_pixels` square at a fixed figure
     size, so a row of the colour bar is a row of the grid and nothing is squeezed.
     """
-    traces = value_traces(geom, values, zmin=zmin, zmax=zmax, colorscale=colorscale, numbers=text_fmt is not None,
-                          colorbar_title=colorbar_title)  # fmt: skip
+    traces = value_traces(
+        geom,
+        values,
+        zmin=zmin,
+        zmax=zmax,
+        colorscale=colorscale,
+        numbers=text_fmt is not None,
+        colorbar_title=colorbar_title,
+    )
     return grid_figure(geom, traces, title=title, title_color=title_color)
 
 
-def value_traces(geom: GridGeometry, values: np.ndarray, *, zmin: float | None = None, zmax: float | None = None,
-                 colorscale: str = "Viridis", numbers: bool = True, colorbar_title: str = "") -> list[dict]:  # fmt: skip
+def value_traces(
+    geom: GridGeometry,
+    values: np.ndarray,
+    *,
+    zmin: float | None = None,
+    zmax: float | None = None,
+    colorscale: str = "Viridis",
+    numbers: bool = True,
+    colorbar_title: str = "",
+) -> list[dict]:
     """The heatmap of a per-state quantity, its corner numbers and the cell marks, as trace dicts."""
     rows, cols = geom.shape
     z = np.asarray(values, dtype=np.float64).copy()
     z[geom.unreachable] = np.nan
     lo, hi = shared_range(z) if zmin is None or zmax is None else (zmin, zmax)
     heat = dict(
-        type="heatmap", z=z.reshape(rows, cols), x=np.arange(cols), y=np.arange(rows),
-        zmin=lo, zmax=hi, colorscale=colorscale, xgap=1, ygap=1,
+        type="heatmap",
+        z=z.reshape(rows, cols),
+        x=np.arange(cols),
+        y=np.arange(rows),
+        zmin=lo,
+        zmax=hi,
+        colorscale=colorscale,
+        xgap=1,
+        ygap=1,
         colorbar=dict(title=dict(text=colorbar_title), thickness=12, len=1, outlinewidth=0),
         customdata=np.arange(rows * cols).reshape(rows, cols),
         hovertemplate="state %{customdata}<br>value %{z:.3f}<extra></extra>",
@@ -303,10 +372,15 @@ def _corner_numbers(geom: GridGeometry, z: np.ndarray, lo: float, hi: float, col
     states = np.flatnonzero(np.isfinite(z))
     r, c = np.divmod(states, cols)
     return dict(
-        type="scatter", x=c - 0.46, y=r - 0.46, mode="text", textposition="bottom right",
+        type="scatter",
+        x=c - 0.46,
+        y=r - 0.46,
+        mode="text",
+        textposition="bottom right",
         text=[compact_number(v) for v in z[states]],
         textfont=dict(size=9, color=_contrast(z[states], lo, hi, colorscale)),
-        showlegend=False, hoverinfo="skip",
+        showlegend=False,
+        hoverinfo="skip",
     )
 
 
@@ -337,21 +411,22 @@ def grid_q_triangles(
     q[geom.unreachable] = np.nan
     offset = (np.arange(n) + 0.5) / n - 0.5
     d_row, d_col = np.meshgrid(offset, offset, indexing="ij")
-    facing = np.argmax(
-        np.einsum("ak,ijk->ija", geom.action_vectors, np.stack([d_row, d_col], axis=-1)), axis=-1
-    )
+    facing = np.argmax(np.einsum("ak,ijk->ija", geom.action_vectors, np.stack([d_row, d_col], axis=-1)), axis=-1)
     # z[r*n + i, c*n + j] = q[r*cols + c, facing[i, j]]
     z = q.reshape(rows, cols, n_a)[:, :, facing].transpose(0, 2, 1, 3).reshape(rows * n, cols * n)
     state = np.arange(rows * cols).reshape(rows, cols)
     state_px = np.repeat(np.repeat(state, n, axis=0), n, axis=1)
     action_px = np.tile(facing, (rows, cols))
     names = _action_names(geom)
-    hover = np.array(
-        [f"state {s} · {names[a]} ({a})" for s in range(rows * cols) for a in range(n_a)]
-    )
+    hover = np.array([f"state {s} · {names[a]} ({a})" for s in range(rows * cols) for a in range(n_a)])
     heat = dict(
-        type="heatmap", z=z, x=np.arange(cols * n) / n + offset[0], y=np.arange(rows * n) / n + offset[0],
-        zmin=zmin, zmax=zmax, colorscale="Viridis",
+        type="heatmap",
+        z=z,
+        x=np.arange(cols * n) / n + offset[0],
+        y=np.arange(rows * n) / n + offset[0],
+        zmin=zmin,
+        zmax=zmax,
+        colorscale="Viridis",
         colorbar=dict(title=dict(text="Q"), thickness=12, len=1, outlinewidth=0),
         text=hover[state_px * n_a + action_px],
         hovertemplate="%{text}<br>Q = %{z:.3f}<extra></extra>",
@@ -373,7 +448,9 @@ def grid_policy_arrows(
     return fig
 
 
-def arrow_traces(geom: GridGeometry, pi: np.ndarray, *, dark: np.ndarray | None = None, name: str = "π(a|s)") -> list[dict]:
+def arrow_traces(
+    geom: GridGeometry, pi: np.ndarray, *, dark: np.ndarray | None = None, name: str = "π(a|s)"
+) -> list[dict]:
     """One arrow per likely action from each cell's centre, ``ARROW_LENGTH``·π(a|s) cells long.
 
     Shafts are line traces and heads ``arrow`` markers (``marker.angle`` in degrees clockwise
@@ -397,18 +474,40 @@ def arrow_traces(geom: GridGeometry, pi: np.ndarray, *, dark: np.ndarray | None 
         d_row, d_col = geom.action_vectors[a].T
         r1, c1 = r0 + ARROW_LENGTH * p * d_row, c0 + ARROW_LENGTH * p * d_col
         gap = np.full(len(s), np.nan)
-        traces.append(dict(
-            type="scatter", x=np.column_stack([c0, c1, gap]).ravel(), y=np.column_stack([r0, r1, gap]).ravel(),
-            mode="lines", line=dict(color=color, width=2), name=name, legendgroup=name,
-            showlegend=False, hoverinfo="skip",
-        ))  # fmt: skip
-        traces.append(dict(
-            type="scatter", x=c1, y=r1, mode="markers", name=name, legendgroup=name, showlegend=False,
-            marker=dict(symbol="arrow", angle=np.degrees(np.arctan2(d_col, -d_row)), size=5 + 7 * p,
-                        color=color, line=dict(width=0)),
-            customdata=np.column_stack([s, p]), text=names[a],
-            hovertemplate="state %{customdata[0]}<br>π(%{text}) = %{customdata[1]:.3f}<extra></extra>",
-        ))  # fmt: skip
+        traces.append(
+            dict(
+                type="scatter",
+                x=np.column_stack([c0, c1, gap]).ravel(),
+                y=np.column_stack([r0, r1, gap]).ravel(),
+                mode="lines",
+                line=dict(color=color, width=2),
+                name=name,
+                legendgroup=name,
+                showlegend=False,
+                hoverinfo="skip",
+            )
+        )
+        traces.append(
+            dict(
+                type="scatter",
+                x=c1,
+                y=r1,
+                mode="markers",
+                name=name,
+                legendgroup=name,
+                showlegend=False,
+                marker=dict(
+                    symbol="arrow",
+                    angle=np.degrees(np.arctan2(d_col, -d_row)),
+                    size=5 + 7 * p,
+                    color=color,
+                    line=dict(width=0),
+                ),
+                customdata=np.column_stack([s, p]),
+                text=names[a],
+                hovertemplate="state %{customdata[0]}<br>π(%{text}) = %{customdata[1]:.3f}<extra></extra>",
+            )
+        )
     return traces
 
 
@@ -430,8 +529,15 @@ def path_trace(geom: GridGeometry, states: Sequence[int], *, name: str = "greedy
     """A state sequence as a line through cell centres, as a trace dict."""
     r, c = np.divmod(np.asarray(states, dtype=np.int64), geom.shape[1])
     return dict(
-        type="scatter", x=c, y=r, mode="lines+markers", name=name, showlegend=False,
-        line=dict(color=color, width=3), marker=dict(color=color, size=7), customdata=np.arange(len(r)),
+        type="scatter",
+        x=c,
+        y=r,
+        mode="lines+markers",
+        name=name,
+        showlegend=False,
+        line=dict(color=color, width=3),
+        marker=dict(color=color, size=7),
+        customdata=np.arange(len(r)),
         hovertemplate="step %{customdata}<extra>" + html.escape(name) + "</extra>",
     )
 
@@ -442,9 +548,18 @@ def _band(name: str, x, lo, hi, color: str) -> dict:
     keep = np.isfinite(x) & np.isfinite(lo) & np.isfinite(hi)
     x, lo, hi = x[keep], lo[keep], hi[keep]
     return dict(
-        type="scatter", x=np.concatenate([x, x[::-1]]), y=np.concatenate([hi, lo[::-1]]),
-        fill="toself", fillcolor=color, opacity=0.2, line=dict(width=0), mode="lines",
-        name=name, legendgroup=name, showlegend=False, hoverinfo="skip",
+        type="scatter",
+        x=np.concatenate([x, x[::-1]]),
+        y=np.concatenate([hi, lo[::-1]]),
+        fill="toself",
+        fillcolor=color,
+        opacity=0.2,
+        line=dict(width=0),
+        mode="lines",
+        name=name,
+        legendgroup=name,
+        showlegend=False,
+        hoverinfo="skip",
     )
 
 
@@ -470,9 +585,14 @@ def _cell_labels(geom: GridGeometry) -> dict:
     r, c = np.divmod(states, cols)
     corner = np.where(geom.unreachable[states], 0.0, 0.3)
     return dict(
-        type="scatter", x=c + corner, y=r + corner, mode="text", text=[t for _, t in marks],
+        type="scatter",
+        x=c + corner,
+        y=r + corner,
+        mode="text",
+        text=[t for _, t in marks],
         textfont=dict(color="white", size=14, weight="bold", shadow="0px 0px 3px black"),
-        showlegend=False, hoverinfo="skip",
+        showlegend=False,
+        hoverinfo="skip",
     )
 
 
@@ -483,8 +603,13 @@ def _cell_diagonals(geom: GridGeometry) -> dict:
     xs = np.column_stack([c - 0.5, c + 0.5, gap, c - 0.5, c + 0.5, gap]).ravel()
     ys = np.column_stack([r - 0.5, r + 0.5, gap, r + 0.5, r - 0.5, gap]).ravel()
     return dict(
-        type="scatter", x=xs, y=ys, mode="lines", line=dict(color="rgba(255,255,255,0.6)", width=1),
-        showlegend=False, hoverinfo="skip",
+        type="scatter",
+        x=xs,
+        y=ys,
+        mode="lines",
+        line=dict(color="rgba(255,255,255,0.6)", width=1),
+        showlegend=False,
+        hoverinfo="skip",
     )
 
 
@@ -492,8 +617,15 @@ def _board(geom: GridGeometry, title: str) -> go.Figure:
     """A plain grid (reachable cells flat, masked cells grey) to draw arrows or a path on."""
     rows, cols = geom.shape
     z = np.where(geom.unreachable, np.nan, 0.0).reshape(rows, cols)
-    heat = dict(type="heatmap", z=z, x=np.arange(cols), y=np.arange(rows), showscale=False,
-                colorscale=[[0, BOARD_COLOR], [1, BOARD_COLOR]], hoverinfo="skip")  # fmt: skip
+    heat = dict(
+        type="heatmap",
+        z=z,
+        x=np.arange(cols),
+        y=np.arange(rows),
+        showscale=False,
+        colorscale=[[0, BOARD_COLOR], [1, BOARD_COLOR]],
+        hoverinfo="skip",
+    )
     return grid_figure(geom, [heat, _cell_labels(geom)], title=title)
 
 
@@ -513,10 +645,13 @@ def _grid_layout(geom: GridGeometry, title: str, title_color: str | None = None)
     cell = cell_pixels(geom)
     axis = dict(showgrid=False, zeroline=False, ticks="", fixedrange=True, tickfont=dict(size=9))
     return dict(
-        _LAYOUT, margin=_GRID_MARGIN,
+        _LAYOUT,
+        margin=_GRID_MARGIN,
         title=dict(text=html.escape(title), font=dict(size=13, color=title_color), x=0, xref="paper"),
-        width=grid_figure_width(geom), height=rows * cell + _GRID_MARGIN["t"] + _GRID_MARGIN["b"],
-        plot_bgcolor=MASK_COLOR, showlegend=False,
+        width=grid_figure_width(geom),
+        height=rows * cell + _GRID_MARGIN["t"] + _GRID_MARGIN["b"],
+        plot_bgcolor=MASK_COLOR,
+        showlegend=False,
         xaxis=dict(axis, range=[-0.5, cols - 0.5], tickvals=np.arange(cols)),
         yaxis=dict(axis, range=[rows - 0.5, -0.5], tickvals=np.arange(rows)),
     )

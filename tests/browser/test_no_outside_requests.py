@@ -13,8 +13,8 @@ from urllib.parse import urlsplit
 from conftest import Server
 from playwright.sync_api import Browser, Route, expect
 
-from rlinf.store import library
 from rlinf.core.config import TrainConfig
+from rlinf.store import library
 from rlinf.store.runstore import RunStore
 from ui.menu import MENU
 

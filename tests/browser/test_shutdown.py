@@ -13,12 +13,12 @@ import numpy as np
 from conftest import Server
 from playwright.sync_api import Page, expect
 
-from rlinf.store import library
 from rlinf.core.config import TrainConfig
-from rlinf.store.export import EPISODE_COLUMNS, to_csv_text
-from rlinf.live import RunManager
-from rlinf.store.runstore import RunStore
 from rlinf.core.training import train
+from rlinf.live import RunManager
+from rlinf.store import library
+from rlinf.store.export import EPISODE_COLUMNS, to_csv_text
+from rlinf.store.runstore import RunStore
 
 # Soft Q at β = 1 wanders up to the step cap: minutes of training, so it is surely mid-run.
 CONFIG = TrainConfig(algo="soft", beta=1.0, episodes=100_000, seeds=2, max_steps=2000)

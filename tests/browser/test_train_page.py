@@ -14,9 +14,9 @@ import time
 import pyarrow.parquet as pq
 from playwright.sync_api import Page, expect
 
-expect.set_options(timeout=20_000)  # a loaded 2-core machine redraws slowly
-
 from rlinf.store.export import EPISODE_COLUMNS
+
+expect.set_options(timeout=20_000)  # a loaded 2-core machine redraws slowly
 
 
 def curve_points(page: Page) -> int:
@@ -160,7 +160,8 @@ def test_pictures_have_readable_cells_in_every_mode(server, page: Page, tmp_path
             """() => [...document.querySelectorAll('.js-plotly-plot')]
                  .filter(el => el._fullLayout && el._fullLayout.yaxis.autorange === false
                                && el._fullLayout.yaxis.range[0] > el._fullLayout.yaxis.range[1])
-                 .map(el => el._fullLayout.xaxis._length / (el._fullLayout.xaxis.range[1] - el._fullLayout.xaxis.range[0]))"""
+                 .map(el => el._fullLayout.xaxis._length
+                            / (el._fullLayout.xaxis.range[1] - el._fullLayout.xaxis.range[0]))"""
         )
         assert len(cells) >= 2 and min(cells) >= 45, (mode, cells)  # both runs, cells ≥ 45 px
         page.screenshot(path=tmp_path / f"{mode[:5]}.png")
