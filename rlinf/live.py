@@ -52,7 +52,7 @@ from rlinf.store.library import restore_run
 
 ACTIVE = ("running", "paused")
 """Statuses that hold a worker thread."""
-THROTTLE_CHUNK_SECONDS = 0.25
+THROTTLE_CHUNK_SECONDS = 0.5
 """A throttled run trains this many seconds' worth of episodes per chunk: fine enough for a
 curve redrawn every second, coarse enough that 60 throttled runs do not spend the GIL on
 hundreds of tiny chunks a second."""
