@@ -62,6 +62,7 @@ from urllib.parse import quote
 import numpy as np
 import platformdirs
 
+from rlinf.core.columns import EPISODE_COLUMNS
 from rlinf.core.ids import check_run_id
 
 try:
@@ -72,19 +73,7 @@ except ImportError:  # Windows: no advisory locks, the sidecar checks are skippe
 SCHEMA_VERSION = 1
 """Stored in ``PRAGMA user_version``; a newer file is refused rather than misread."""
 
-ROW_COLUMNS = (
-    "seed",
-    "episode",
-    "return",
-    "length",
-    "truncated",
-    "epsilon",
-    "beta",
-    "alpha",
-    "gamma",
-    "entropy",
-    "world_rev",
-)
+ROW_COLUMNS = EPISODE_COLUMNS[3:]
 """Per-(seed, episode) columns in CSV-contract order; ``run_id, env, algo`` come from the run."""
 
 STATUSES = ("running", "paused", "done", "stopped", "interrupted", "error", "imported")
