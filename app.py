@@ -545,18 +545,30 @@ def touched(run_id: str) -> set[str]:
     return st.session_state.setdefault("tweak-touched", {}).setdefault(run_id, set())
 
 
+def shown(run_id: str) -> dict:
+    """The values the tweak fields were last filled with, per run."""
+    return st.session_state.setdefault("tweak-shown", {}).setdefault(run_id, {})
+
+
 def tweak(lives: list[LiveRun], names: dict[str, str]) -> None:
-    """Change β, ε, α or the speed of a running run. Each field shows the run's value now until
-    the user edits it, and Apply sends only the fields the user edited."""
+    """Change β, ε, α or the speed of a running run. The fields are filled with the run's values
+    when the panel first shows the run and after every change applied to it (not on every page
+    run: a field re-filled while the browser still held its older value would look edited), the
+    live values are written above them, and Apply sends only what the user changed."""
     if not lives:
         st.info("Only runs this session started can be tweaked; the others here are read-only.")
         return
     live = pick(lives, "tweak-run", names)
     snap = live.snapshot()
-    now, edited = current_values(live), touched(live.run_id)
-    for name in TWEAK_FIELDS:
-        if name not in edited:
-            st.session_state[tweak_key(live.run_id, name)] = now[name]
+    now, edited, filled = current_values(live), touched(live.run_id), shown(live.run_id)
+    revision = (len(snap.events), live.throttle)
+    if filled.get("revision") != revision:
+        for name in TWEAK_FIELDS:
+            if name not in edited:
+                st.session_state[tweak_key(live.run_id, name)] = filled[name] = now[name]
+        filled["revision"] = revision
+    beta_now = f"β {now['beta']:g} · " if snap.config.uses_beta else ""
+    st.caption(f"Now: {beta_now}ε {now['epsilon']:g} · α {now['alpha']:g} · speed {now['speed']} episodes/s")
     speeds = SPEEDS if now["speed"] in SPEEDS else tuple(sorted({*SPEEDS[:-1], now["speed"]})) + ("max",)
 
     def mark(name: str):
@@ -606,19 +618,21 @@ def apply_tweak(run_id: str) -> None:
     if live is None:
         st.session_state["tweak-result"] = ("error", "that run is not training in this session any more")
         return
-    now, edited = current_values(live), touched(run_id)
+    edited, filled = touched(run_id), shown(run_id)
     values = {n: st.session_state[tweak_key(run_id, n)] for n in edited}
-    changes = {n: float(v) for n, v in values.items() if n != "speed" and v != now[n]}
+    values = {n: v for n, v in values.items() if v != filled.get(n)}  # what the user changed
+    changes = {n: float(v) for n, v in values.items() if n != "speed"}
     try:
         if changes:
             live.set_params(**changes)
-        if "speed" in values and values["speed"] != now["speed"]:
+        if "speed" in values:
             live.set_throttle(None if values["speed"] == "max" else float(values["speed"]))
     except (ConfigError, ValueError) as exc:
         st.session_state["tweak-result"] = ("error", str(exc))
         return
     edited.clear()
-    said = ", ".join(f"{n} → {v:g}" if isinstance(v, float) else f"{n} → {v}" for n, v in values.items() if v != now[n])
+    filled.pop("revision", None)  # fill the fields from the run again
+    said = ", ".join(f"{n} → {v:g}" if isinstance(v, float) else f"{n} → {v}" for n, v in values.items())
     st.session_state["tweak-result"] = (
         "ok",
         f"Applied {said or 'nothing (no value changed)'} from the next "

@@ -133,6 +133,12 @@ def test_a_tweak_changes_only_what_was_touched_and_labels_follow(app: AppTest):
     run = live(app, "soft")
     wait_until(app, lambda: run.snapshot().episodes_done > 40)
 
+    app.session_state["open-tweak"] = True
+    app.run()
+    eps_field = widget(app, f"tweak-epsilon-{run.run_id}").value
+    first = run.snapshot().episodes_done
+    wait_until(app, lambda: run.snapshot().episodes_done > first + 20)  # ε decays, the page reruns
+    assert widget(app, f"tweak-epsilon-{run.run_id}").value == eps_field  # filled once, not every run
     tweak(app, run.run_id, beta=10.0)
     wait_until(app, lambda: any(e["param"] == "beta" for e in run.snapshot().events))
     assert widget(app, f"tweak-beta-{run.run_id}").value == 10.0  # the panel shows the run's β now
