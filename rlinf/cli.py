@@ -176,11 +176,12 @@ def _train(args: argparse.Namespace) -> int:
     if args.q_out:
         _write_table(args.q_out, Q_COLUMNS, run.q_table())
     returns = run.history.returns[:, : run.history.n]
-    tail = returns[:, -min(100, returns.shape[1]) :].mean()
+    last = min(100, returns.shape[1])
+    tail = returns[:, -last:].mean()
     done = ([f"wrote {args.out}"] if args.out else []) + (["saved to the run store"] if args.save else [])
     print(
         f"{run.run_id}: {config.seeds} seed(s) x {run.episodes_done} episodes; "
-        f"mean return of the last 100 episodes {tail:.2f}; {'; '.join(done)}"
+        f"mean return of the last {last} episodes {tail:.2f}; {'; '.join(done)}"
     )
     if config.as_printed:
         _warn_capped(args.command, int(run.history.truncated[:, : run.history.n].sum()), run.hyper.max_steps)

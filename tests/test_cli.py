@@ -221,3 +221,11 @@ def test_train_and_sweep_flags_come_from_the_config_fields_once():
             assert action.default == overrides.get(name, getattr(base, name)), (command, name)
             assert field_docs()[name].split(";")[0].rstrip(".")[:30] in action.help, (command, name)
     assert field_docs()["alpha"] == "Step size α in (0, 1]."
+
+
+def test_the_summary_line_names_the_episodes_it_averages(tmp_path):
+    """A 20-episode run's summary is the mean of its last 20 episodes, and says so (it said 100)."""
+    out = ok(tmp_path, "train", "--episodes", "20", "--seeds", "2", "--out", "e.csv").stdout
+    table = rows(tmp_path / "e.csv")
+    mean = sum(float(r["return"]) for r in table) / len(table)
+    assert f"mean return of the last 20 episodes {mean:.2f}" in out
