@@ -26,7 +26,7 @@ from rlinf.store.library import CONTINUABLE
 from rlinf.store.parquet import parquet_bytes
 from rlinf.store.runstore import StoreError
 from rlinf.study.presets import TailStat, preset_tail_stats
-from rlinf.viz import figures
+from rlinf.viz import figures, plots
 from ui import colors, guard, menu, shared_figures, state, widgets
 from ui.keep import keep
 from ui.text import plain
@@ -44,6 +44,8 @@ MAX_STRETCH = 2.5
 # With more than 20 runs training on the server, every viewer's refresh interval stretches in
 # proportion, up to 2.5 s for curves (7.5 s for pictures): a class of 30 stays live on 2 cores.
 PICTURE_LIMIT = 4
+PAGE_WIDTH_PX = 1000
+# The main column's width on a 1400 px screen: how many grid pictures fit side by side.
 # Runs that get grid pictures by default (the user can pick others).
 PRESETS = {
     "Fig. 3.4": dict(
@@ -470,7 +472,7 @@ def pictures() -> None:
             "Soft agents are drawn in reward units (Q/β, V = log Σ exp Q / β), so hard and soft "
             "agents share one colour scale; arrows are π(a|s) (greedy with ties split, or softmax)."
         )
-    per_row = max(1, min(len(snaps), 1000 // max(picture_width(snaps[0]), 1)))
+    per_row = max(1, min(len(snaps), PAGE_WIDTH_PX // max(picture_width(snaps[0]), 1)))
     for i in range(0, len(snaps), per_row):
         cols = st.columns(per_row)
         for col, s, pic in zip(cols, snaps[i : i + per_row], pics[i : i + per_row]):
@@ -496,9 +498,8 @@ def pictures() -> None:
 
 
 def picture_width(snap: Snapshot) -> int:
-    from rlinf.viz.plots import grid_figure_width
-
-    return grid_figure_width(snap.mdp.grid) if snap.mdp.grid is not None else 1000
+    """A grid picture's pixel width; a states × actions table takes the whole row."""
+    return plots.grid_figure_width(snap.mdp.grid) if snap.mdp.grid is not None else PAGE_WIDTH_PX
 
 
 def agent_picture(s: Snapshot, seed: str) -> figures.AgentPicture:

@@ -190,7 +190,7 @@ def lines(
         color = PALETTE[i % len(PALETTE)]
         if isinstance(y, tuple):
             mean, lo, hi = y
-            _add_band(fig, name, x, lo, hi, color)
+            fig.add_trace(_band(name, x, lo, hi, color))
         else:
             mean = y
         fig.add_trace(
@@ -561,10 +561,6 @@ def _band(name: str, x, lo, hi, color: str) -> dict:
         showlegend=False,
         hoverinfo="skip",
     )
-
-
-def _add_band(fig: go.Figure, name: str, x, lo, hi, color: str) -> None:
-    fig.add_trace(go.Scatter(**{k: v for k, v in _band(name, x, lo, hi, color).items() if k != "type"}))
 
 
 def _action_names(geom: GridGeometry) -> list[str]:
