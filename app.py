@@ -26,8 +26,8 @@ from rlinf.store.library import CONTINUABLE
 from rlinf.store.parquet import parquet_bytes
 from rlinf.store.runstore import StoreError
 from rlinf.study.presets import TailStat, preset_tail_stats
-from rlinf.viz import figures, plots
-from ui import colors, guard, menu, shared_figures, state, widgets
+from rlinf.viz import figures
+from ui import colors, guard, live_figures, menu, shared_figures, state, widgets
 from ui.keep import keep
 from ui.text import plain
 
@@ -44,8 +44,6 @@ MAX_STRETCH = 2.5
 # With more than 20 runs training on the server, every viewer's refresh interval stretches in
 # proportion, up to 2.5 s for curves (7.5 s for pictures): a class of 30 stays live on 2 cores.
 PICTURE_LIMIT = 4
-PAGE_WIDTH_PX = 1000
-# The main column's width on a 1400 px screen: how many grid pictures fit side by side.
 # Runs that get grid pictures by default (the user can pick others).
 PRESETS = {
     "Fig. 3.4": dict(
@@ -228,10 +226,11 @@ def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]
     """One line per run: what it is, progress, speed and live values, and its buttons (icons)."""
     for live, snap in zip(lives, snaps):
         c = st.columns([3.2, 2.2, 2.2, 1.8], vertical_alignment="center")
+        status = "stopping" if snap.stopping else snap.status  # answered at once, ended within ~1,000 steps
         c[0].text(f"{names[snap.run_id]} · {snap.config.env} · {snap.config.seeds} seeds\n{snap.run_id}")
         c[1].progress(
             min(1.0, snap.episodes_done / snap.config.episodes),
-            text=f"{snap.status} · episode {snap.episodes_done}/{snap.config.episodes}",
+            text=f"{status} · episode {snap.episodes_done}/{snap.config.episodes}",
         )
         rate = "measuring speed…" if snap.steps_per_s is None else f"{snap.steps_per_s / 1e6:.2f} M steps/s"
         live_values = f"ε {snap.hyper.epsilon(snap.episodes_done):.3f} · α {snap.hyper.alpha:g}"
@@ -248,7 +247,7 @@ def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]
                     on_click=act,
                     args=(live.run_id, "resume"),
                     help="Resume" + read_only,
-                    disabled=not mine,
+                    disabled=not mine or snap.stopping,
                 )
             else:
                 st.button(
@@ -257,7 +256,7 @@ def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]
                     on_click=act,
                     args=(live.run_id, "pause"),
                     help="Pause" + read_only,
-                    disabled=not mine or snap.status != "running",
+                    disabled=not mine or snap.status != "running" or snap.stopping,
                 )
             st.button(
                 ":material/stop:",
@@ -265,7 +264,7 @@ def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]
                 on_click=act,
                 args=(live.run_id, "stop"),
                 help="Stop" + read_only,
-                disabled=not mine or snap.status not in ACTIVE,
+                disabled=not mine or snap.status not in ACTIVE or snap.stopping,
             )
             st.button(
                 ":material/delete:",
@@ -348,13 +347,11 @@ def curve_options() -> figures.CurveOptions:
 
 def curves(snaps: list[Snapshot], names: dict[str, str], palette: dict[str, str], opts: figures.CurveOptions) -> None:
     sources = [figures.CurveSource(names[s.run_id], s.history, palette[s.run_id], s.events) for s in snaps]
-    st.plotly_chart(figures.curves_figure(sources, opts, title="Return per episode"), key="curve-return")
-    left, right = st.columns(2)
-    for col, metric in ((left, "length"), (right, "entropy")):
-        fig = figures.curves_figure(
-            sources, figures.CurveOptions(**{**opts.__dict__, "metric": metric, "y_scale": "linear"})
-        )
-        col.plotly_chart(fig, key=f"curve-{metric}")
+    charts = [live_figures.figure_json(figures.curves_figure(sources, opts, title="Return per episode"))]
+    for metric in ("length", "entropy"):
+        side = figures.CurveOptions(**{**opts.__dict__, "metric": metric, "y_scale": "linear"})
+        charts.append(live_figures.figure_json(figures.curves_figure(sources, side), width="50%"))
+    live_figures.show(charts, key="curves")
     st.caption("Dotted lines mark where a run's β, ε or α changed or its world was edited (hover for what).")
 
 
@@ -472,34 +469,27 @@ def pictures() -> None:
             "Soft agents are drawn in reward units (Q/β, V = log Σ exp Q / β), so hard and soft "
             "agents share one colour scale; arrows are π(a|s) (greedy with ties split, or softmax)."
         )
-    per_row = max(1, min(len(snaps), PAGE_WIDTH_PX // max(picture_width(snaps[0]), 1)))
-    for i in range(0, len(snaps), per_row):
-        cols = st.columns(per_row)
-        for col, s, pic in zip(cols, snaps[i : i + per_row], pics[i : i + per_row]):
-            zr = shared or figures.shared_range([pic], field)
-            name, color = names.get(s.run_id, s.label), palette.get(s.run_id)
-            key = (
-                s.run_id,
-                s.episodes_done,
-                s.world_rev,
-                s.hyper.beta,
-                opts["kind"],
-                opts["seed"],
-                opts["numbers"],
-                opts["path"],
-                tuple(zr),
-                name,
-                color,
-            )
-            fig = shared_figures.figure(
-                key, lambda s=s, p=pic, z=zr, n=name, c=color: picture_figure(opts, s, p, z, n, c)
-            )
-            col.plotly_chart(fig, key=f"pic-{opts['kind']}-{s.run_id}", width="content")
-
-
-def picture_width(snap: Snapshot) -> int:
-    """A grid picture's pixel width; a states × actions table takes the whole row."""
-    return plots.grid_figure_width(snap.mdp.grid) if snap.mdp.grid is not None else PAGE_WIDTH_PX
+    charts = []
+    for s, pic in zip(snaps, pics):
+        zr = shared or figures.shared_range([pic], field)
+        name, color = names.get(s.run_id, s.label), palette.get(s.run_id)
+        key = (
+            s.run_id,
+            s.episodes_done,
+            s.world_rev,
+            s.hyper.beta,
+            opts["kind"],
+            opts["seed"],
+            opts["numbers"],
+            opts["path"],
+            tuple(zr),
+            name,
+            color,
+        )
+        charts.append(
+            shared_figures.figure(key, lambda s=s, p=pic, z=zr, n=name, c=color: picture_json(opts, s, p, z, n, c))
+        )
+    live_figures.show(charts, key=f"pictures-{opts['kind']}")
 
 
 def agent_picture(s: Snapshot, seed: str) -> figures.AgentPicture:
@@ -507,14 +497,16 @@ def agent_picture(s: Snapshot, seed: str) -> figures.AgentPicture:
     return figures.agent_picture(s.mdp, q, s.visits.sum(axis=0), soft=s.config.uses_beta, beta=s.hyper.beta)
 
 
-def picture_figure(opts: dict, s: Snapshot, pic: figures.AgentPicture, zrange, name: str, color: str | None):
+def picture_json(opts: dict, s: Snapshot, pic: figures.AgentPicture, zrange, name: str, color: str | None) -> str:
     if opts["kind"] == "v":
-        return figures.value_figure(
+        fig = figures.value_figure(
             s.mdp, pic, title=name, zrange=zrange, numbers=opts["numbers"], path=opts["path"], title_color=color
         )
-    if opts["kind"] == "q":
-        return figures.q_figure(s.mdp, pic, title=name, zrange=zrange, title_color=color)
-    return figures.visits_figure(s.mdp, pic, title=name)
+    elif opts["kind"] == "q":
+        fig = figures.q_figure(s.mdp, pic, title=name, zrange=zrange, title_color=color)
+    else:
+        fig = figures.visits_figure(s.mdp, pic, title=name)
+    return live_figures.figure_json(fig)
 
 
 # ----------------------------------------------------------------------------------- tweaks

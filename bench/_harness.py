@@ -87,7 +87,8 @@ RECORDER_JS = r"""
     };
     if (s !== R.counter) { R.counter = s; merge(R.counters, s); }
     // the return chart's last plotted episode, per trace: changes when the chart shows new data
-    const el = document.querySelector('.st-key-curve-return .js-plotly-plot');
+    const frame = document.querySelector('.st-key-curves iframe');  // ui.live_figures
+    const el = frame && frame.contentDocument && frame.contentDocument.querySelector('.js-plotly-plot');
     const pts = el && el._fullData
       ? el._fullData.map(t => (t.x && t.x.length) ? t.x[t.x.length - 1] : '').join(',') : '';
     if (pts && pts !== R.points) { R.points = pts; merge(R.chart, pts); }

@@ -22,11 +22,13 @@ sys.path.insert(0, str(ROOT))
 
 from playwright.sync_api import sync_playwright  # noqa: E402
 
-from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, Server  # noqa: E402
+from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, Server, plots_js  # noqa: E402
 
-POINTS_JS = """() => { const el = document.querySelector('.js-plotly-plot');
+POINTS_JS = plots_js(
+    """const el = plots[0];
     if (!el || !el._fullData) return 0;
-    return Math.max(0, ...el._fullData.map(t => (t.x || []).length)); }"""
+    return Math.max(0, ...el._fullData.map(t => (t.x || []).length));"""
+)
 
 
 def measure(browser, cache_dir: str) -> tuple[float, float, float, float]:

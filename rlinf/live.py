@@ -122,6 +122,8 @@ class Snapshot:
     steps_per_s: float | None
     """Agent-steps per second of kernel time, None until a chunk after the first (which may
     include loading the compiled kernel) has been timed."""
+    stopping: bool = False
+    """Stop was asked for and the run has not ended yet (it ends within about a thousand steps)."""
 
     @property
     def episodes_done(self) -> int:
@@ -265,7 +267,13 @@ class LiveRun:
         """The latest published state; also marks the run as looked at."""
         self.last_seen = time.monotonic()
         with self._lock:
-            return replace(self._published, status=self.status, error=self.error, warning=self.warning)
+            return replace(
+                self._published,
+                status=self.status,
+                error=self.error,
+                warning=self.warning,
+                stopping=self._stop and self.status in ACTIVE,
+            )
 
     # -- worker thread --
     def _publish(self) -> None:

@@ -48,8 +48,18 @@ def decoded(values) -> np.ndarray:
     return np.asarray(values, dtype=np.float64)
 
 
+def live_figures(at: AppTest, slot: str) -> list[dict]:
+    """The figures a live-figures component (ui.live_figures) was given, e.g. slot "curves"."""
+    for element in at.get("component_instance"):
+        args = json.loads(element.proto.json_args)
+        if args.get("slot") == slot:
+            return json.loads(args["figures"])
+    raise AssertionError(f"no live figures {slot!r} on the page")
+
+
 def chart(at: AppTest, index: int = 0) -> dict:
-    return json.loads(at.get("plotly_chart")[index].proto.spec)
+    """The curves in the order drawn: return, episode length, entropy."""
+    return live_figures(at, "curves")[index]
 
 
 def curve_end(at: AppTest) -> float:
@@ -126,6 +136,19 @@ def tweak(at: AppTest, run_id: str, **values) -> None:
     at.button(key="tweak-apply").click().run()
     assert not at.exception, at.exception
     assert not at.error, [e.value for e in at.error]
+
+
+def test_stop_is_answered_by_the_click_itself(app: AppTest):
+    """The page run that handles the click already shows the run stopping (or stopped) with its
+    Stop and Pause disabled: the user never sees a clicked Stop still offered."""
+    start(app, algos=["q"], seeds=200, episodes=100_000, speed="max")
+    run_id = run_ids(app)[0]
+    wait_until(app, lambda: progress_texts(app)[0].startswith("running"))
+    app.button(key=f"stop-{run_id}").click().run()
+    assert progress_texts(app)[0].split(" · ")[0] in ("stopping", "stopped")
+    assert app.button(key=f"stop-{run_id}").disabled and app.button(key=f"pause-{run_id}").disabled
+    wait_until(app, lambda: progress_texts(app)[0].startswith("stopped"))
+    assert not app.button(key=f"remove-{run_id}").disabled
 
 
 def test_a_tweak_changes_only_what_was_touched_and_labels_follow(app: AppTest):
@@ -313,4 +336,5 @@ def test_any_beta_the_config_accepts_works_in_every_section(app: AppTest, beta: 
     app.run()
     assert not app.exception and not app.error, [e.value for e in app.error]
     assert any(c.value.startswith(f"Exact soft solution (β = {beta:g}") for c in app.caption)
-    assert len(app.get("plotly_chart")) >= 6  # curves, the picture, the episode, learned and exact
+    assert len(live_figures(app, "curves")) == 3 and len(live_figures(app, "pictures-v")) == 1
+    assert len(app.get("plotly_chart")) >= 2  # the episode, learned and exact

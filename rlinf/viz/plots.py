@@ -116,7 +116,7 @@ def learning_curve(
             orientation="h",
             x=0,
             xanchor="left",
-            y=-0.18,
+            y=-0.25,  # below the axis title, not across it
             yanchor="top",
         ),
         xaxis=dict(title=dict(text=x_title)),

@@ -27,6 +27,16 @@ CHROMIUM_ARGS = [
     "--disable-sync",
 ]
 
+PLOTS = """[...document.querySelectorAll('.js-plotly-plot'),
+    ...[...document.querySelectorAll('iframe')].flatMap(f => {
+        try { return [...f.contentDocument.querySelectorAll('.js-plotly-plot')]; } catch (e) { return []; } })]"""
+"""A JS expression: every plotly chart of the page, the live ones in same-origin component frames too."""
+
+
+def plots_js(body: str) -> str:
+    """A page function whose ``body`` sees ``plots`` (:data:`PLOTS`)."""
+    return "() => { const plots = " + PLOTS + "; " + body + " }"
+
 
 def free_port() -> int:
     with socket.socket() as s:

@@ -12,6 +12,7 @@ import re
 import time
 
 import pyarrow.parquet as pq
+from conftest import plots_js
 from playwright.sync_api import Page, expect
 
 from rlinf.store.export import EPISODE_COLUMNS
@@ -22,9 +23,11 @@ expect.set_options(timeout=20_000)  # a loaded 2-core machine redraws slowly
 def curve_points(page: Page) -> int:
     """Most points in any trace of the return chart (plotly's decoded data, not the payload)."""
     return page.evaluate(
-        """() => { const el = document.querySelector('.js-plotly-plot');
-                   if (!el || !el._fullData) return 0;
-                   return Math.max(0, ...el._fullData.map(t => (t.x || []).length)); }"""
+        plots_js(
+            """const el = plots[0];
+               if (!el || !el._fullData) return 0;
+               return Math.max(0, ...el._fullData.map(t => (t.x || []).length));"""
+        )
     )
 
 
@@ -157,11 +160,13 @@ def test_pictures_have_readable_cells_in_every_mode(server, page: Page, tmp_path
         page.get_by_text(mode, exact=True).click()
         page.wait_for_timeout(2500)
         cells = page.evaluate(
-            """() => [...document.querySelectorAll('.js-plotly-plot')]
-                 .filter(el => el._fullLayout && el._fullLayout.yaxis.autorange === false
-                               && el._fullLayout.yaxis.range[0] > el._fullLayout.yaxis.range[1])
-                 .map(el => el._fullLayout.xaxis._length
-                            / (el._fullLayout.xaxis.range[1] - el._fullLayout.xaxis.range[0]))"""
+            plots_js(
+                """return plots
+                     .filter(el => el._fullLayout && el._fullLayout.yaxis.autorange === false
+                                   && el._fullLayout.yaxis.range[0] > el._fullLayout.yaxis.range[1])
+                     .map(el => el._fullLayout.xaxis._length
+                                / (el._fullLayout.xaxis.range[1] - el._fullLayout.xaxis.range[0]));"""
+            )
         )
         assert len(cells) >= 2 and min(cells) >= 45, (mode, cells)  # both runs, cells ≥ 45 px
         page.screenshot(path=tmp_path / f"{mode[:5]}.png")
@@ -177,11 +182,9 @@ def test_on_a_phone_run_controls_fit_one_row_and_charts_the_width(server, page: 
     controls[0].scroll_into_view_if_needed()
     tops = [round(c.bounding_box()["y"]) for c in controls]
     assert len(set(tops)) == 1, tops  # pause, stop and remove side by side
-    width = page.evaluate("() => document.querySelector('.js-plotly-plot')._fullLayout.width")
+    page.wait_for_function(plots_js("return plots.length > 0 && !!plots[0]._fullLayout;"))
+    width = page.evaluate(plots_js("return plots[0]._fullLayout.width;"))
     assert width >= 0.8 * 390 - 40, width
-    legend_share = page.evaluate(
-        """() => { const l = document.querySelector('.js-plotly-plot')._fullLayout;
-                   return l.legend.orientation === 'h' ? 0 : 1; }"""
-    )
+    legend_share = page.evaluate(plots_js("return plots[0]._fullLayout.legend.orientation === 'h' ? 0 : 1;"))
     assert legend_share == 0  # the legend sits under the chart, not beside it
     no_exception(page)
