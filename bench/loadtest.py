@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import json
 import os
 import shutil
 import sys
@@ -82,6 +83,7 @@ def parse() -> argparse.Namespace:
         help="browser: Playwright pages (the default); ws: protocol clients that draw nothing",
     )
     ap.add_argument("--app", type=Path, default=ROOT / "app.py", help="the app to serve (default: this repo's)")
+    ap.add_argument("--json", type=Path, help="also write the verdict's figures to this file (the CI guard reads it)")
     args = ap.parse_args()
     if not 1 <= args.sessions <= 50 or not 5 <= args.duration <= 1800:
         ap.error("--sessions must be 1-50 and --duration 5-1800 s")
@@ -218,12 +220,13 @@ def report_window(
     records: list[dict],
     t_from: float,
     t_to: float,
-    health: HealthPoller,
+    health: list[float],
     procs: ProcSampler,
     cold_threads: int,
     cpu: tuple[float, float, float],
 ) -> float:
-    """Print what the clients saw in the window; returns the p95 refresh latency."""
+    """Print what the clients saw in the window (``health``: the window's health latencies);
+    returns the p95 refresh latency."""
     counter_gaps = [g for r in records for g in change_gaps(r["counters"], t_from, t_to)]
     chart_gaps = [g for r in records for g in change_gaps(r["chart"], t_from, t_to)]
     rss = [s[1] for s in procs.samples]
@@ -232,7 +235,7 @@ def report_window(
     row("refresh: episode counter changes", counter_gaps)
     if any(r["chart"] for r in records):  # protocol clients draw no chart
         row("refresh: return chart changes", chart_gaps)
-    row("/_stcore/health latency", health.latencies, "ms", 1e3)
+    row("/_stcore/health latency", health, "ms", 1e3)
     print(f"  {'server RSS (MB): start/end/max':<34} {rss[0]:.0f} / {rss[-1]:.0f} / {max(rss):.0f}")
     print(f"  {'server threads: cold/end/max':<34} {cold_threads} / {thr[-1]} / {max(thr)}")
     server, clients, machine = cpu
@@ -266,6 +269,8 @@ def main() -> int:
     health.start()
     errors: list[str] = []
     sessions: list = []
+    health_window: list[float] = []
+    refreshes: list[int] = []
     try:
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
@@ -277,6 +282,7 @@ def main() -> int:
             )
             time.sleep(args.settle)
             t_from, w0, cpu0, busy0 = time.time() * 1000, time.monotonic(), cpu_seconds(pid), machine_busy()
+            h0 = len(health.latencies)
             clients0 = tree_cpu_seconds(os.getpid(), exclude=pid)
             while (left := w0 + args.duration - time.monotonic()) > 0:
                 time.sleep(min(10.0, left))
@@ -287,6 +293,7 @@ def main() -> int:
                     flush=True,
                 )
             t_to, window = time.time() * 1000, time.monotonic() - w0
+            health_window = health.latencies[h0:]  # the same sample for the table and the verdict
             cpu_server = (cpu_seconds(pid) - cpu0) / window
             cpu_clients = (tree_cpu_seconds(os.getpid(), exclude=pid) - clients0) / window
             busy1 = machine_busy()
@@ -297,7 +304,10 @@ def main() -> int:
                 f"\n== load test: {n} sessions, {2 * n} runs ({training} training at the end of the "
                 f"{window:.0f} s window); {clients.label} and the server on {os.cpu_count()} cores =="
             )
-            p95 = report_window(records, t_from, t_to, health, procs, cold_threads, (cpu_server, cpu_clients, machine))
+            p95 = report_window(
+                records, t_from, t_to, health_window, procs, cold_threads, (cpu_server, cpu_clients, machine)
+            )
+            refreshes = [len(change_gaps(r["counters"], t_from, t_to)) for r in records]
             # then, one tab at a time, reopen each session's URL, stop its runs, and check the store
             for i, s in enumerate(sessions):
                 errors += [f"session {i}: {text}" for _, text in records[i]["errors"]]
@@ -322,7 +332,7 @@ def main() -> int:
         print(f"    ! {line}")
     print(f"  {'load average at the end (1 min)':<34} {os.getloadavg()[0]:.2f}")
     target, health_target = (P95_TARGET_S, HEALTH_TARGET_S) if n <= 10 else (2 * P95_TARGET_S, 2 * HEALTH_TARGET_S)
-    health95 = pct(health.latencies, 95)
+    health95 = pct(health_window, 95)
     ok = p95 <= target and health95 <= health_target and n_errors == 0 and not lost
     if ok:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -334,6 +344,9 @@ def main() -> int:
         f"health p95 {health95:.2f} s (target <= {health_target:g} s), "
         f"{n_errors} errors, {len(lost)} lost runs (targets 0)"
     )
+    if args.json:
+        verdict = dict(sessions=n, p95_refresh_s=p95, health_p95_s=health95, errors=n_errors, lost=len(lost))
+        args.json.write_text(json.dumps({**verdict, "refreshes_per_session": refreshes, "pass": ok}))
     return 0 if ok else 1
 
 
