@@ -6,7 +6,15 @@ import warnings
 import numpy as np
 import pytest
 
-from rlinf.core.stats import BAND_LABELS, band, downsample, moving_average, smooth_ema
+from rlinf.core.stats import (
+    BAND_LABELS,
+    band,
+    downsample,
+    moving_average,
+    moving_average_from,
+    smooth_ema,
+    smooth_ema_from,
+)
 
 
 def _tensorboard_ema(y, weight):
@@ -83,6 +91,42 @@ def test_moving_average_nan_only_spoils_its_own_windows():
     assert got[9] == 8.0 and got[13] == 12.0
     assert np.isnan(moving_average(np.ones(4), 5)).all()
     np.testing.assert_allclose(moving_average(np.ones((2, 6)), 3)[:, 2:], 1.0)
+
+
+def _gappy_rows() -> np.ndarray:
+    y = np.random.default_rng(4).normal(-13.0, 10.0, size=(4, 5000))
+    y[np.random.default_rng(5).random(y.shape) < 0.02] = np.nan
+    y[1, :300] = np.nan
+    y[2, 10], y[3, 4999] = np.inf, -np.inf
+    return y
+
+
+SPLITS = [0, 1, 7, 8, 500, 3000, 3001]
+"""Where a growing curve is continued: an empty first part, single columns, long parts."""
+
+
+@pytest.mark.parametrize("weight", [0.0, 0.5, 0.9, 0.999])
+def test_ema_continued_part_by_part_equals_the_whole_row(weight):
+    y = _gappy_rows()
+    m, count, parts = np.zeros(4), np.zeros(4, dtype=np.int64), []
+    for part in np.array_split(y, SPLITS, axis=1):
+        out, m, count = smooth_ema_from(part, weight, m, count)
+        parts.append(out)
+    got, whole = np.concatenate(parts, axis=1), smooth_ema(y, weight)
+    np.testing.assert_array_equal(got[~np.isfinite(y)], y[~np.isfinite(y)])  # skipped, left as they are
+    np.testing.assert_allclose(got, whole, rtol=1e-12, atol=1e-12 * np.nanmax(np.abs(whole[np.isfinite(whole)])))
+    np.testing.assert_array_equal(count, np.isfinite(y).sum(axis=1))
+
+
+@pytest.mark.parametrize("window", [1, 3, 50, 6000])
+def test_moving_average_continued_part_by_part_is_the_whole_row_bit_for_bit(window):
+    y = _gappy_rows()
+    sums, bads, parts = np.zeros((4, 1)), np.zeros((4, 1), dtype=np.int64), []
+    for part in np.array_split(y, SPLITS, axis=1):
+        out, sums, bads = moving_average_from(part, window, sums, bads)
+        parts.append(out)
+        assert sums.shape[1] <= window
+    np.testing.assert_array_equal(np.concatenate(parts, axis=1), moving_average(y, window))
 
 
 def test_band_std_and_sem():

@@ -51,6 +51,8 @@ _Z975 = 1.959963984540054
 
 # Keeps weight ** k above ~1e-148 inside an EMA block, so dividing by it cannot overflow.
 _EMA_LOG_FLOOR = -340.0
+# Once weight ** k is below 2**-55, 1 - weight ** k rounds to 1.0: the EMA needs no debiasing.
+_EMA_LOG_SETTLED = -55 * np.log(2.0)
 
 
 def smooth_ema(y: np.ndarray, weight: float) -> np.ndarray:
@@ -60,27 +62,52 @@ def smooth_ema(y: np.ndarray, weight: float) -> np.ndarray:
     ``k_t`` the number of finite values so far, so the first output equals ``y[0]`` and a
     constant input stays constant. Non-finite entries are skipped and left as they are.
     """
+    y = np.asarray(y, dtype=np.float64)
+    start = np.zeros(y.shape[:-1])
+    return smooth_ema_from(y, weight, start, start.astype(np.int64))[0]
+
+
+def smooth_ema_from(
+    y: np.ndarray, weight: float, m: np.ndarray, count: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``smooth_ema`` of columns that follow ones already smoothed, so a growing curve costs
+    only its new columns: ``(smoothed y, m, count)`` where ``m`` (float[...]) and ``count``
+    (int[...], the finite values seen) are each row's state after the previous columns and
+    come back advanced past ``y``. Start from zeros; equals ``smooth_ema`` of the whole row
+    up to rounding (~1e-15 of the values' scale).
+    """
     if not 0.0 <= weight < 1.0:
         raise ValueError(f"smoothing weight must be in [0, 1), got {weight}")
     y = np.asarray(y, dtype=np.float64)
-    if weight == 0.0 or y.shape[-1] == 0:
-        return y.copy()
+    m, count = np.asarray(m, dtype=np.float64), np.asarray(count, dtype=np.int64)
     valid = np.isfinite(y)
+    counts = count[..., None] + np.cumsum(valid, axis=-1)
+    if y.shape[-1] == 0:
+        return y.copy(), m, count
+    if weight == 0.0:
+        last = y.shape[-1] - 1 - np.argmax(valid[..., ::-1], axis=-1)
+        m = np.where(valid.any(axis=-1), np.take_along_axis(y, last[..., None], axis=-1)[..., 0], m)
+        return y.copy(), m, counts[..., -1]
     b = np.where(valid, (1.0 - weight) * y, 0.0)
-    count = np.cumsum(valid, axis=-1)
     out = np.empty_like(y)
     # m_t = w**k_t * (carry + sum_j b_j / w**k_j): a cumulative sum, blocked so w**-k stays finite.
+    # Powers are looked up (a block adds at most its width to k) and debiasing stops once it is
+    # 1.0: the same floats as weight ** k everywhere, without a pow per entry.
     block = max(1, int(_EMA_LOG_FLOOR / np.log(weight)))
-    carry = np.zeros(y.shape[:-1])
-    base = np.zeros(y.shape[:-1], dtype=count.dtype)
+    powers = weight ** np.arange(min(block, y.shape[-1]) + 1)
+    settled = int(np.ceil(_EMA_LOG_SETTLED / np.log(weight)))
+    carry, base = m, count
     for start in range(0, y.shape[-1], block):
         cols = slice(start, start + block)
-        decay = weight ** (count[..., cols] - base[..., None])
+        k = counts[..., cols]
+        decay = powers[k - base[..., None]]
         m = decay * (carry[..., None] + np.cumsum(b[..., cols] / decay, axis=-1))
-        debias = 1.0 - weight ** count[..., cols]
+        debias = np.ones(k.shape)
+        early = k < settled
+        debias[early] = 1.0 - weight ** k[early]
         out[..., cols] = m / np.where(debias > 0, debias, 1.0)
-        carry, base = m[..., -1], count[..., cols][..., -1]
-    return np.where(valid, out, y)
+        carry, base = m[..., -1], k[..., -1]
+    return np.where(valid, out, y), carry, base
 
 
 def moving_average(y: np.ndarray, window: int) -> np.ndarray:
@@ -89,22 +116,37 @@ def moving_average(y: np.ndarray, window: int) -> np.ndarray:
     The aligned part equals ``np.convolve(y, np.ones(window) / window, "valid")``; the first
     ``window - 1`` entries, and every window holding a NaN, are NaN. O(n) via cumulative sums.
     """
+    y = np.asarray(y, dtype=np.float64)
+    start = np.zeros(y.shape[:-1] + (1,))
+    return moving_average_from(y, window, start, start.astype(np.int64))[0]
+
+
+def moving_average_from(
+    y: np.ndarray, window: int, sums: np.ndarray, bads: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``moving_average`` of columns that follow ones already averaged: ``(averaged y, sums,
+    bads)``. ``sums`` and ``bads`` (float and int ``[..., k]``, 1 <= k <= window) are the last k
+    running totals of the finite values and counts of non-finite ones, the first being 0 before
+    any column (so start from zeros of shape ``[..., 1]``); they come back advanced past ``y``.
+    Carrying the totals rather than raw columns keeps the result bit for bit that of the whole row.
+    """
     if int(window) != window or window < 1:
         raise ValueError(f"moving-average window must be a positive integer, got {window}")
     window = int(window)
     y = np.asarray(y, dtype=np.float64)
-    n = y.shape[-1]
-    out = np.full_like(y, np.nan)
-    if window > n:
-        return out
     bad = ~np.isfinite(y)
-    pad = [(0, 0)] * (y.ndim - 1) + [(1, 0)]
-    sums = np.pad(np.cumsum(np.where(bad, 0.0, y), axis=-1), pad)
-    bads = np.pad(np.cumsum(bad, axis=-1), pad)
-    window_sum = sums[..., window:] - sums[..., :-window]
-    window_bad = bads[..., window:] - bads[..., :-window]
-    out[..., window - 1 :] = np.where(window_bad == 0, window_sum / window, np.nan)
-    return out
+    k, n = sums.shape[-1], y.shape[-1]
+    sums = np.concatenate(
+        [sums[..., :-1], np.cumsum(np.concatenate([sums[..., -1:], np.where(bad, 0.0, y)], -1), -1)], -1
+    )
+    bads = np.concatenate([bads[..., :-1], np.cumsum(np.concatenate([bads[..., -1:], bad], -1), -1)], -1)
+    out = np.full_like(y, np.nan)
+    first = max(0, window - k)  # columns before it have no full window yet
+    if first < n:
+        window_sum = sums[..., k + first :] - sums[..., k + first - window : k + n - window]
+        window_bad = bads[..., k + first :] - bads[..., k + first - window : k + n - window]
+        out[..., first:] = np.where(window_bad == 0, window_sum / window, np.nan)
+    return out, sums[..., -window:], bads[..., -window:]
 
 
 def band(values: np.ndarray, kind: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -18,7 +18,7 @@ from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.policy import logsumexp, policy_without_exploration
 from rlinf.core.rollout import greedy_path
-from rlinf.viz import plots
+from rlinf.viz import curve_cache, plots
 
 METRICS = {
     "return": ("returns", "return per episode"),
@@ -62,19 +62,38 @@ class CurveSource:
     history: History
     color: str | None = None
     events: tuple[dict, ...] = ()
+    key: str | None = None
+    """A stable name of the run (its run id): its curves are then extended from
+    ``curve_cache.CACHE`` refresh after refresh instead of recomputed. None recomputes them."""
 
 
-def curve_series(name: str, history: History, opts: CurveOptions) -> plots.CurveSeries:
+def curve_series(name: str, history: History, opts: CurveOptions, key: str | None = None) -> plots.CurveSeries:
     """Smooth each seed, then summarise across seeds as mean and band, then thin."""
+    return _thinned(name, summarise(history, opts, key), opts)
+
+
+def summarise(history: History, opts: CurveOptions, key: str | None = None) -> curve_cache.Curve:
+    """Every episode's x, mean and band; with a ``key``, from the cache (the same numbers)."""
+    if key is not None:
+        return curve_cache.CACHE.curve(key, history, _cache_spec(opts))
     values = getattr(history, METRICS[opts.metric][0])[:, : history.n].astype(np.float64)
     if opts.smoothing == "ema":
         values = stats.smooth_ema(values, opts.ema_weight)
     elif opts.smoothing == "window":
         values = stats.moving_average(values, max(1, opts.window))
-    mean, lo, hi = stats.band(values, opts.band)
-    x = episode_x(history, opts)
-    first = max(0, history.n - opts.recent) if opts.recent else 0
-    x, mean, lo, hi = stats.downsample(x[first:], mean[first:], lo[first:], hi[first:], max_points=opts.max_points)
+    return curve_cache.Curve(episode_x(history, opts), *stats.band(values, opts.band))
+
+
+def _cache_spec(opts: CurveOptions) -> curve_cache.Spec:
+    param = {"ema": opts.ema_weight, "window": max(1, opts.window)}.get(opts.smoothing)
+    smoothing = opts.smoothing if param is not None else "none"
+    return curve_cache.Spec(METRICS[opts.metric][0], opts.x_axis, smoothing, param, opts.band)
+
+
+def _thinned(name: str, curve: curve_cache.Curve, opts: CurveOptions) -> plots.CurveSeries:
+    """The drawn part (the last ``opts.recent`` episodes, or all) thinned to ``opts.max_points``."""
+    first = max(0, len(curve.x) - opts.recent) if opts.recent else 0
+    x, mean, lo, hi = stats.downsample(*(a[first:] for a in curve), max_points=opts.max_points)
     return plots.CurveSeries(name, x, mean, lo, hi)
 
 
@@ -92,13 +111,16 @@ def curves_figure(
     with a thin vertical line where a run's β, ε or α changed or its world was edited."""
     sources = [s if isinstance(s, CurveSource) else CurveSource(*s) for s in sources]
     drawn = [s for s in sources if s.history.n > 0]
-    series = [replace(curve_series(s.name, s.history, opts), color=s.color) for s in drawn]
+    curves = [summarise(s.history, opts, s.key) for s in drawn]
+    series = [replace(_thinned(s.name, c, opts), color=s.color) for s, c in zip(drawn, curves)]
     smooth = {"ema": f"EMA {opts.ema_weight:g}", "window": f"window {opts.window}", "none": "raw"}[opts.smoothing]
     n_seeds = sorted({s.history.n_seeds for s in sources}) or [0]
     seeds = f"{n_seeds[0]}" if len(n_seeds) == 1 else f"{n_seeds[0]}–{n_seeds[-1]}"
     symlog = opts.y_scale == "symlog" or (opts.y_scale == "auto" and wide_span(series))
     recent = f", last {opts.recent} episodes" if opts.recent else ""
-    marks = [(*m, line.color) for s, line in zip(drawn, series) if (m := _event_marks(s, opts, line)) is not None]
+    marks = [
+        (*m, line.color) for s, c, line in zip(drawn, curves, series) if (m := _event_marks(s, c.x, line)) is not None
+    ]
     return plots.learning_curve(
         series,
         y_title=f"{METRICS[opts.metric][1]} ({smooth}{', symlog' if symlog else ''})",
@@ -120,12 +142,12 @@ def wide_span(series: Sequence[plots.CurveSeries], ratio: float = 30.0) -> bool:
     return bool(peaks) and max(peaks) > 100 and max(peaks) > ratio * max(min(levels), 1.0)
 
 
-def _event_marks(source: CurveSource, opts: CurveOptions, line: plots.CurveSeries):
-    """(x, hover texts) of the run's changes that fall on the drawn part of the chart."""
+def _event_marks(source: CurveSource, x_all: np.ndarray, line: plots.CurveSeries):
+    """(x, hover texts) of the run's changes that fall on the drawn part of the chart; ``x_all``
+    is every episode's x."""
     events = [e for e in source.events if e["param"] in EVENT_SYMBOLS and e["episode"] < source.history.n]
     if not events or line.x.size == 0:
         return None
-    x_all = episode_x(source.history, opts)
     xs, texts = [], []
     for e in events:
         x = float(x_all[int(e["episode"])])
