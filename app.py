@@ -346,7 +346,9 @@ def curve_options() -> figures.CurveOptions:
 
 
 def curves(snaps: list[Snapshot], names: dict[str, str], palette: dict[str, str], opts: figures.CurveOptions) -> None:
-    sources = [figures.CurveSource(names[s.run_id], s.history, palette[s.run_id], s.events) for s in snaps]
+    sources = [  # keyed by run: each tick smooths only the episodes new since the last one
+        figures.CurveSource(names[s.run_id], s.history, palette[s.run_id], s.events, key=s.run_id) for s in snaps
+    ]
     charts = [live_figures.figure_json(figures.curves_figure(sources, opts, title="Return per episode"))]
     for metric in ("length", "entropy"):
         side = figures.CurveOptions(**{**opts.__dict__, "metric": metric, "y_scale": "linear"})
