@@ -418,8 +418,9 @@ def report(m: dict, duration: float, checked: list[str]) -> bool:
     print(f"  {'main thread on a CPU':<34} {share * 100:.0f} % of its busy time (ThreadTime / TaskDuration)")
     if share < 0.8:
         print(
-            "  note: the machine was loaded; busy time includes waiting for a CPU (the CPU time per refresh is "
-            f"{per['ThreadTime']:.0f} ms): rerun on a quieter machine to compare with earlier runs"
+            f"  note: the main thread waited for a CPU in {100 - share * 100:.0f} % of its busy time (the cores are "
+            "shared with this server's training and page runs, chromium's other threads and any other work); "
+            f"its CPU time is {per['ThreadTime']:.0f} ms per refresh"
         )
     problems = []
     if n == 0:
