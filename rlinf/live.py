@@ -58,6 +58,10 @@ curve redrawn every second, coarse enough that 60 throttled runs do not spend th
 hundreds of tiny chunks a second."""
 CHUNK_SECONDS = 0.04
 """Target kernel time per chunk: progress is published about this often."""
+ONE_CORE_BELOW_S = 0.02
+"""A chunk expected to take less time than this trains on the run's own thread: handing its
+seeds to the core pool costs more (thread hand-offs under the GIL, with a class's 60 runs
+training) than the second core saves."""
 STORE_RETRY_SECONDS = 5.0
 """After a failed store write, wait this long before trying again (catching up is not free)."""
 TWEAKABLE = ("alpha", "beta", "epsilon")
@@ -348,7 +352,8 @@ class LiveRun:
                     n = int(np.clip(CHUNK_SECONDS / seconds_per_episode, 1, 1000))
                 n = min(n, target - run.episodes_done)
                 t0 = time.perf_counter()
-                chunk = train_blocks(mdp, state, hyper, n, self._cancel)  # every core, bit for bit
+                workers = 1 if n * seconds_per_episode < ONE_CORE_BELOW_S else None
+                chunk = train_blocks(mdp, state, hyper, n, self._cancel, workers=workers)  # bit for bit either way
                 elapsed = time.perf_counter() - t0
                 if chunk is None:  # cancelled: nothing changed; see why at the top of the loop
                     continue
