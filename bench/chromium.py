@@ -313,9 +313,17 @@ def wait_live(session: Session, timeout: float = 90) -> None:
     raise TimeoutError(f"the episode counters did not move in {timeout:g} s: {session.counters()}")
 
 
+DRAWS_JS = """() => Object.fromEntries([...document.querySelectorAll('iframe')].flatMap(f => {
+    const key = [...(f.closest('[class*="st-key-"]') || f).classList].find(c => c.startsWith('st-key-')) || '?';
+    try { return f.contentWindow.rlinfDraws ? [[key.slice(7), f.contentWindow.rlinfDraws]] : []; }
+    catch (e) { return []; } }))"""
+"""Each live-figures frame's own count and time of draws (ui/live_figures_assets/live_figures.js)."""
+
+
 def measure(session: Session, metrics: Metrics, duration: float) -> dict:
     """The window: metrics every second, chart state and page records at both ends."""
     page = session.page
+    draws0 = page.evaluate(DRAWS_JS)
     state0 = page.evaluate("() => __charts.snapshot()")
     self0 = page.evaluate("() => __charts.self")
     t_start = time.time() * 1000
@@ -326,12 +334,20 @@ def measure(session: Session, metrics: Metrics, duration: float) -> dict:
         samples.append((time.time() * 1000, metrics.read()))
     t_end = samples[-1][0]
     state1 = page.evaluate("() => __charts.snapshot()")
+    draws1 = page.evaluate(DRAWS_JS)
     page_side = page.evaluate("() => ({born: __charts.born, longtasks: __charts.longtasks, self: __charts.self})")
     return dict(
         t=(t_start, t_end),
         samples=samples,
         state=(state0, state1),
         rec=session.record(),
+        draws={
+            k: (
+                v["count"] - draws0.get(k, {"count": 0})["count"],
+                v["totalMs"] - draws0.get(k, {"totalMs": 0})["totalMs"],
+            )
+            for k, v in draws1.items()
+        },
         observer_ms=page_side["self"] - self0,
         born=[b for b in page_side["born"] if t_start <= b[0] <= t_end],
         longtasks=None
@@ -400,6 +416,9 @@ def report(m: dict, duration: float, checked: list[str]) -> bool:
         row = f"{born.get(k, 0):>9} {born.get(k, 0) / max(n, 1):>8.2f}  {same:>9}  {'yes' if moved else 'no':>10}"
         print(f"  {k[:34]:<34} {row}  {span}")
     print("  (the curves' data must move; a grid picture's moves only while its values still change)")
+    for k, (count, total) in sorted(m["draws"].items()):
+        mean = total / count if count else float("nan")
+        print(f"  {'draws of ' + k:<34} {count:>9} in the window, {mean:.1f} ms each (Plotly.react, in the frame)")
     new = len(m["born"])
     lt = m["longtasks"]
     if lt is None:

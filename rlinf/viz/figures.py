@@ -41,7 +41,7 @@ class CurveOptions:
     window: int = 20
     band: str = "ci95"
     """"std", "sem" or "ci95" across seeds."""
-    max_points: int = 600
+    max_points: int = 300
     """Curves are thinned to this many points so a refresh stays cheap."""
     y_scale: str = "auto"
     """"linear", "symlog" (sign·log10(1+|y|), for returns spanning decades) or "auto" (symlog

@@ -25,7 +25,12 @@ function fitFrame() {
   send("streamlit:setFrameHeight", { height: Math.ceil(root.getBoundingClientRect().height) });
 }
 
+window.rlinfDraws = { count: 0, totalMs: 0, lastMs: 0 };
+let drawn = null;  // the figures text last drawn: a re-render with the same text draws nothing
+
 async function render(args) {
+  if (args.figures === drawn) return;
+  const t0 = performance.now();
   const figures = JSON.parse(args.figures);
   while (nodes.length < figures.length) {
     const div = document.createElement("div");
@@ -43,7 +48,10 @@ async function render(args) {
     nodes[i].dataset.name = fig.name;
     return Plotly.react(nodes[i], fig.data, { template: TEMPLATE, ...fig.layout }, CONFIG);
   }));
+  drawn = args.figures;
   fitFrame();
+  const ms = performance.now() - t0, d = window.rlinfDraws;  // read by bench/chromium.py
+  window.rlinfDraws = { count: d.count + 1, totalMs: d.totalMs + ms, lastMs: ms };
 }
 
 let pending = null, busy = false;
