@@ -54,26 +54,28 @@ def test_training_runs_use_every_core_and_keep_the_bits():
     assert np.array_equal(run.state.q, np.concatenate([s.q for s in states]))
 
 
-def test_a_cancelled_chunk_changes_nothing():
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_cancelled_chunk_changes_nothing(workers):
     config = TrainConfig(algo="q", episodes=10)
     mdp = build_world(config)
     state = AgentState.fresh(mdp, SEEDS)
-    train_blocks(mdp, state, hyper_of(config, mdp), 5, workers=2)
+    train_blocks(mdp, state, hyper_of(config, mdp), 5, workers=workers)
     before = state.copy()
-    assert train_blocks(mdp, state, hyper_of(config, mdp), 5, np.ones(1, dtype=np.uint8), workers=2) is None
+    assert train_blocks(mdp, state, hyper_of(config, mdp), 5, np.ones(1, dtype=np.uint8), workers=workers) is None
     assert state.episode == before.episode == 5
     assert np.array_equal(state.q, before.q) and np.array_equal(state.rng, before.rng)
     assert np.array_equal(state.visits, before.visits)
 
 
-def test_a_diverging_chunk_raises_and_changes_nothing():
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_diverging_chunk_raises_and_changes_nothing(workers):
     above_start = 24  # row 2, col 0: the cell above the start
     config = TrainConfig(algo="q", episodes=50, edits=(CellEdit(above_start, "reward", -1.7e308),))
     mdp = build_world(config)
     state = AgentState.fresh(mdp, SEEDS)
     before = state.copy()
     with pytest.raises(DivergenceError, match="overflowed to inf/NaN"):
-        train_blocks(mdp, state, hyper_of(config, mdp), 50, workers=2)
+        train_blocks(mdp, state, hyper_of(config, mdp), 50, workers=workers)
     assert state.episode == 0
     assert np.array_equal(state.q, before.q) and np.array_equal(state.rng, before.rng)
 

@@ -11,13 +11,15 @@ rebuilds a validated ``go.Figure`` from it).
 from __future__ import annotations
 
 import atexit
+import base64
+import json
 import shutil
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import plotly
 import plotly.graph_objects as go
-import plotly.io
 import streamlit.components.v1 as components
 
 ASSETS = Path(__file__).with_name("live_figures_assets")
@@ -41,9 +43,10 @@ _component = components.declare_component("live_figures", path=_served_dir())
 
 def figure_json(fig: go.Figure, width: str | None = None) -> str:
     """What the browser needs to draw ``fig``, as JSON: its traces and layout, and its CSS width
-    (the figure's own pixel width if it has one, else the whole row)."""
-    d = fig.to_plotly_json()
-    layout = dict(d["layout"])
+    (the figure's own pixel width if it has one, else the whole row). Numeric arrays travel as
+    plotly.js typed arrays (base64), as plotly's own ``to_json`` writes them, but without its
+    deep copy of the figure (a third of a live tick's server time under a class's load)."""
+    layout = dict(fig._layout)  # the figure's own dicts: rlinf.viz builds figures from plain dicts
     if isinstance(layout.get("template"), str):  # a template name means nothing to plotly.js
         del layout["template"]
     # The user's zoom and legend clicks survive refreshes; an axis's zoom until its quantity or
@@ -54,7 +57,33 @@ def figure_json(fig: go.Figure, width: str | None = None) -> str:
             layout[axis] = {"uirevision": repr(layout[axis].get("title")), **layout[axis]}
     if width is None:
         width = f"{layout['width']}px" if layout.get("width") else "100%"
-    return plotly.io.json.to_json_plotly({"data": d["data"], "layout": layout, "width": width})
+    return json.dumps({"data": _typed(fig._data), "layout": _typed(layout), "width": width}, separators=(",", ":"))
+
+
+_KEPT_AS_LISTS = {"range"}  # plotly.js reads these as plain arrays (plotly's to_json skips them too)
+
+
+def _typed(obj, key: str = ""):
+    """``obj`` with every numeric numpy array as a plotly.js typed array and numpy scalars as numbers."""
+    if isinstance(obj, dict):
+        return {k: _typed(v, k) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_typed(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        if key in _KEPT_AS_LISTS or obj.size == 0 or obj.dtype.kind not in "iuf":
+            return obj.tolist()
+        if obj.dtype.kind in "iu" and np.iinfo(np.int32).min <= obj.min() and obj.max() <= np.iinfo(np.int32).max:
+            obj = obj.astype(np.int32)
+        elif obj.dtype != np.float32:
+            obj = obj.astype(np.float64)
+        spec = {"dtype": {"float64": "f8", "float32": "f4", "int32": "i4"}[obj.dtype.name]}
+        spec["bdata"] = base64.b64encode(np.ascontiguousarray(obj)).decode("ascii")
+        if obj.ndim > 1:
+            spec["shape"] = ", ".join(map(str, obj.shape))
+        return spec
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
 
 
 def show(figures: list[str], key: str) -> None:

@@ -118,9 +118,16 @@ _POOL = ThreadPoolExecutor(max_workers=os.cpu_count() or 2, thread_name_prefix="
 
 
 def train_chunk(
-    mdp: TabularMDP, state: AgentState, hyper: Hyper, n_episodes: int, cancel: np.ndarray | None = None
+    mdp: TabularMDP,
+    state: AgentState,
+    hyper: Hyper,
+    n_episodes: int,
+    cancel: np.ndarray | None = None,
+    *,
+    threads: bool = True,
 ) -> ChunkResult | None:
-    """Train every seed for ``n_episodes`` more episodes, updating ``state`` in place.
+    """Train every seed for ``n_episodes`` more episodes, updating ``state`` in place (seeds on
+    the kernel's thread pool, or one after another on this thread with ``threads=False``).
 
     ``cancel`` (uint8[1]) lets another thread interrupt: once ``cancel[0]`` is set, every seed
     stops within about a thousand steps, ``state`` is left unchanged and None is returned.
@@ -158,8 +165,9 @@ def train_chunk(
             flag,
         )
 
-    if n_seeds == 1:
-        run_seed(0)
+    if n_seeds == 1 or not threads:
+        for i in range(n_seeds):
+            run_seed(i)
     else:
         list(_POOL.map(run_seed, range(n_seeds)))
     if (completed < n_episodes).any():

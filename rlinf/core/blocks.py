@@ -43,6 +43,8 @@ def train_blocks(
     """
     n_seeds = state.q.shape[0]
     flag = np.zeros(1, dtype=np.uint8) if cancel is None else cancel
+    if workers == 1:  # one core: no cache line to share, so no scratch copies (a small chunk's Python is its cost)
+        return train_chunk(mdp, state, hyper, n_episodes, flag, threads=False)
     staged = state.copy()
     chunks: list[ChunkResult | None] = [None] * n_seeds
     failures: list[BaseException] = []
