@@ -349,10 +349,10 @@ def curves(snaps: list[Snapshot], names: dict[str, str], palette: dict[str, str]
     sources = [  # keyed by run: each tick smooths only the episodes new since the last one
         figures.CurveSource(names[s.run_id], s.history, palette[s.run_id], s.events, key=s.run_id) for s in snaps
     ]
-    charts = [live_figures.figure_json(figures.curves_figure(sources, opts, title="Return per episode"))]
+    charts = [live_figures.figure_json(figures.curves_spec(sources, opts, title="Return per episode"))]
     for metric in ("length", "entropy"):
         side = figures.CurveOptions(**{**opts.__dict__, "metric": metric, "y_scale": "linear"})
-        charts.append(live_figures.figure_json(figures.curves_figure(sources, side), width="50%"))
+        charts.append(live_figures.figure_json(figures.curves_spec(sources, side), width="50%"))
     live_figures.show(charts, key="curves")
     st.caption("Dotted lines mark where a run's β, ε or α changed or its world was edited (hover for what).")
 

@@ -352,7 +352,9 @@ class LiveRun:
                     n = int(np.clip(CHUNK_SECONDS / seconds_per_episode, 1, 1000))
                 n = min(n, target - run.episodes_done)
                 t0 = time.perf_counter()
-                workers = 1 if n * seconds_per_episode < ONE_CORE_BELOW_S else None
+                # A throttled run whose chunk takes under a quarter of its time budget keeps up on one core.
+                one_core = max(ONE_CORE_BELOW_S, n / self.throttle / 4 if self.throttle else 0.0)
+                workers = 1 if n * seconds_per_episode < one_core else None
                 chunk = train_blocks(mdp, state, hyper, n, self._cancel, workers=workers)  # bit for bit either way
                 elapsed = time.perf_counter() - t0
                 if chunk is None:  # cancelled: nothing changed; see why at the top of the loop

@@ -41,12 +41,13 @@ def _served_dir() -> str:
 _component = components.declare_component("live_figures", path=_served_dir())
 
 
-def figure_json(fig: go.Figure, width: str | None = None) -> str:
+def figure_json(fig: go.Figure | dict, width: str | None = None) -> str:
     """What the browser needs to draw ``fig``, as JSON: its traces and layout, and its CSS width
     (the figure's own pixel width if it has one, else the whole row). Numeric arrays travel as
     plotly.js typed arrays (base64), as plotly's own ``to_json`` writes them, but without its
     deep copy of the figure (a third of a live tick's server time under a class's load)."""
-    layout = dict(fig._layout)  # the figure's own dicts: rlinf.viz builds figures from plain dicts
+    # A figure's own dicts (rlinf.viz builds figures from plain dicts), or the dicts themselves.
+    data, layout = (fig["data"], dict(fig["layout"])) if isinstance(fig, dict) else (fig._data, dict(fig._layout))
     if isinstance(layout.get("template"), str):  # a template name means nothing to plotly.js
         del layout["template"]
     # The user's zoom and legend clicks survive refreshes; an axis's zoom until its quantity or
@@ -57,7 +58,7 @@ def figure_json(fig: go.Figure, width: str | None = None) -> str:
             layout[axis] = {"uirevision": repr(layout[axis].get("title")), **layout[axis]}
     if width is None:
         width = f"{layout['width']}px" if layout.get("width") else "100%"
-    return json.dumps({"data": _typed(fig._data), "layout": _typed(layout), "width": width}, separators=(",", ":"))
+    return json.dumps({"data": _typed(data), "layout": _typed(layout), "width": width}, separators=(",", ":"))
 
 
 _KEPT_AS_LISTS = {"range"}  # plotly.js reads these as plain arrays (plotly's to_json skips them too)

@@ -109,6 +109,11 @@ def curves_figure(
 ) -> go.Figure:
     """One chart of ``opts.metric`` for several runs, each a mean over its seeds with a band,
     with a thin vertical line where a run's β, ε or α changed or its world was edited."""
+    return go.Figure(curves_spec(sources, opts, title=title), _validate=False)
+
+
+def curves_spec(sources: Sequence[CurveSource | tuple[str, History]], opts: CurveOptions, *, title: str = "") -> dict:
+    """:func:`curves_figure` as a plain ``{"data", "layout"}`` dict (what a live chart sends)."""
     sources = [s if isinstance(s, CurveSource) else CurveSource(*s) for s in sources]
     drawn = [s for s in sources if s.history.n > 0]
     curves = [summarise(s.history, opts, s.key) for s in drawn]
@@ -121,7 +126,7 @@ def curves_figure(
     marks = [
         (*m, line.color) for s, c, line in zip(drawn, curves, series) if (m := _event_marks(s, c.x, line)) is not None
     ]
-    return plots.learning_curve(
+    return plots.learning_curve_spec(
         series,
         y_title=f"{METRICS[opts.metric][1]} ({smooth}{', symlog' if symlog else ''})",
         x_title=("environment steps" if opts.x_axis == "steps" else "episode") + recent,

@@ -67,7 +67,12 @@ class CurveSeries:
     """Any CSS colour; None takes the next palette colour."""
 
 
-def learning_curve(
+def learning_curve(series: list[CurveSeries], **how) -> go.Figure:
+    """:func:`learning_curve_spec` as a figure (wrapped without plotly's validation)."""
+    return go.Figure(learning_curve_spec(series, **how), _validate=False)
+
+
+def learning_curve_spec(
     series: list[CurveSeries],
     *,
     y_title: str,
@@ -76,14 +81,14 @@ def learning_curve(
     title: str = "",
     symlog: bool = False,
     marks: Sequence[tuple[np.ndarray, Sequence[str], str | None]] = (),
-) -> go.Figure:
+) -> dict:
     """Mean curves with translucent bands, the band's kind named above the legend, the legend
     in one row under the chart (it never takes the chart's width). Names are shown as plain
     text (HTML escaped). ``symlog`` draws y as sign·log10(1+|y|) with ticks in the data's units.
     ``marks``: (x, hover texts, colour) of thin vertical lines (e.g. where a run was tweaked).
 
-    Built from plain dicts and wrapped without plotly's validation (a live chart is rebuilt
-    every second for every viewer; validation was most of that cost); tests read it back."""
+    A plain ``{"data", "layout"}`` dict: a live chart is rebuilt every second for every viewer,
+    and even an unvalidated ``go.Figure`` costs more to build than the data."""
     data: list[dict] = []
     for i, s in enumerate(series):
         color = s.color or PALETTE[i % len(PALETTE)]
@@ -122,7 +127,7 @@ def learning_curve(
         xaxis=dict(title=dict(text=x_title)),
         yaxis=dict(title=dict(text=y_title), **(_symlog_ticks(series) if symlog else {})),
     )
-    return go.Figure(dict(data=data, layout=layout), _validate=False)
+    return dict(data=data, layout=layout)
 
 
 def _vertical_marks(data: list[dict], x: np.ndarray, texts: Sequence[str], color: str | None) -> dict:
