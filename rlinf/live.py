@@ -56,6 +56,10 @@ THROTTLE_CHUNK_SECONDS = 0.5
 """A throttled run trains this many seconds' worth of episodes per chunk: fine enough for a
 curve redrawn every second, coarse enough that 60 throttled runs do not spend the GIL on
 hundreds of tiny chunks a second."""
+BUSY_RUNS = 30
+"""With more runs than this training on the server, throttled chunks grow in proportion (up to
+twice as long): the page then refreshes every 1.5-2.5 s anyway, and each chunk is a store
+transaction and some Python under the one GIL that every viewer's refresh needs."""
 CHUNK_SECONDS = 0.04
 """Target kernel time per chunk: progress is published about this often."""
 ONE_CORE_BELOW_S = 0.02
@@ -347,7 +351,8 @@ class LiveRun:
                     self._cancel[0] = 0
                     hyper, mdp, state = run.hyper, run.mdp, run.state
                 if self.throttle:
-                    n = max(1, round(self.throttle * THROTTLE_CHUNK_SECONDS))
+                    stretch = min(2.0, max(1.0, len(self._manager.active()) / BUSY_RUNS))
+                    n = max(1, round(self.throttle * THROTTLE_CHUNK_SECONDS * stretch))
                 else:
                     n = int(np.clip(CHUNK_SECONDS / seconds_per_episode, 1, 1000))
                 n = min(n, target - run.episodes_done)
