@@ -7,12 +7,13 @@ import re
 import plotly.graph_objects as go
 import streamlit as st
 
+from rlinf.core.config import RANGES, check_beta, check_gamma
 from rlinf.core.dp_steps import METHODS, Record, live_states, record
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.dp_learner import StoredLearner, episode_gaps, gaps, load_learner
 from rlinf.store.runstore import MAX_Q_SNAPSHOTS, RunStore, StoreError
 from rlinf.viz import dp_figures
-from ui import menu, state, widgets
+from ui import menu, numbers, state, widgets
 
 GRID_ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "FrozenLake8x8-v1", "rlinf/MultiGoal-v0")
 MAX_SWEEPS = 5000  # sweeps kept per method; a backup still moving after this many is "not converged"
@@ -95,8 +96,9 @@ def controls(store: RunStore | None) -> tuple[str, float, float, bool, int, str]
         disabled=bool(run_id),
         help="With a learner chosen, its own world (edits included) is solved.",
     )
-    beta = c[2].number_input("β (reward scale)", 0.01, 1000.0, 10.0, step=1.0, key="dp-beta")
-    gamma = c[3].number_input("γ (discount)", 0.0, 1.0, 0.95, step=0.01, format="%.3f", key="dp-gamma")
+    # No widget bounds: a value outside them would be silently replaced; the page checks it instead.
+    beta = numbers.field(c[2], "β (reward scale)", "dp-beta", 10.0, RANGES["beta"])
+    gamma = numbers.field(c[3], "γ (discount)", "dp-gamma", 0.95, RANGES["gamma"], step=0.01, fmt="%.3f")
     rate = c[4].select_slider("Sweeps per second", RATES, value=4, key="dp-rate")
     shared = (
         st.radio("Colour scale", ["shared by the three methods", "one per method"], horizontal=True, key="dp-scale")
@@ -258,6 +260,8 @@ backups_latex()
 store = state.store()
 env, beta, gamma, shared, rate, run_id = controls(store)
 try:
+    check_beta(beta)
+    check_gamma(gamma)
     found = learner(run_id) if run_id else None
     mdp = found.mdp if found is not None else model(env)
     world = found.world if found is not None else env

@@ -198,3 +198,12 @@ def test_the_learner_after_episode_k_of_its_history(db, open_page, slippery_mdp)
     assert not at.exception and at.select_slider(key="dp-episode").value == 200
     v_200 = reference_v(q_hist[3], 10.0, slippery_mdp.terminal)
     np.testing.assert_allclose(grid_values(charts(at)[3])[live], v_200[live], rtol=1e-12)
+
+
+@pytest.mark.parametrize(("key", "value", "words"), [("dp-beta", 1e6, "beta must be in"), ("dp-gamma", 1.5, "gamma")])
+def test_a_value_outside_its_range_is_refused_in_one_line_not_replaced(open_page, key: str, value: float, words: str):
+    """The fields have no widget bounds (which would silently hand the page the previous value)."""
+    at = open_page(PAGE)
+    at.number_input(key=key).set_value(value).run()
+    assert not at.exception and len(at.error) == 1 and words in at.error[0].value
+    assert at.number_input(key=key).value == value  # what the user typed is what was refused

@@ -98,7 +98,7 @@ class TrainConfig:
         )
         _check(0 <= self.seed <= MAX_SEED, f"seed must be in 0..{MAX_SEED}, got {self.seed}")
         _check(0 < self.alpha <= 1, f"alpha must be in (0, 1], got {self.alpha}")
-        _check(0 <= self.gamma <= 1, f"gamma must be in [0, 1], got {self.gamma}")
+        check_gamma(self.gamma)
         for name in ("eps_start", "eps_end"):
             value = getattr(self, name)
             _check(0 <= value <= 1, f"{name.replace('_', '-')} must be in [0, 1], got {value}")
@@ -166,6 +166,12 @@ def check_beta(beta: float, name: str = "beta") -> float:
         raise ConfigError(f"{name} must be a finite number in {RANGES['beta']}, got {beta}")
     _check(BETA_MIN <= beta <= BETA_MAX, f"{name} must be in {RANGES['beta']}, got {beta:g}")
     return float(beta)
+
+
+def check_gamma(gamma: float) -> float:
+    """``gamma`` if it is a number in [0, 1], else ConfigError (one line)."""
+    _check(isinstance(gamma, (int, float)) and 0 <= gamma <= 1, f"gamma must be in {RANGES['gamma']}, got {gamma}")
+    return float(gamma)
 
 
 def parse_betas(text: str) -> tuple[float, ...]:
