@@ -42,6 +42,15 @@ class StoredLearner:
     """int64[K]: the episodes after which the mean Q was kept, increasing; the last is ``episodes_done``."""
     q_history: np.ndarray
     """float[K, S, A]: the mean Q over seeds after each of ``episodes``; the last is ``q.mean(axis=0)``."""
+    first_beta: float | None = None
+    """The config's β, before any tweak (None: ``beta`` throughout)."""
+    beta_changes: tuple[tuple[int, float], ...] = ()
+    """(episode, β) of each β tweak, in order: that β was in force from that episode on."""
+
+    def beta_after(self, episodes_done: int) -> float:
+        """The β in force in the last of ``episodes_done`` episodes: a snapshot's Q is in those units."""
+        in_force = [b for e, b in self.beta_changes if e < episodes_done]
+        return in_force[-1] if in_force else (self.beta if self.first_beta is None else self.first_beta)
 
     @property
     def soft(self) -> bool:
@@ -57,13 +66,15 @@ class StoredLearner:
         return self.value(self.q.mean(axis=0) if seed is None else self.q[self.seeds.index(seed)])
 
     def snapshot(self, i: int) -> tuple[np.ndarray, np.ndarray]:
-        """(V in reward units, π) of the mean Q over seeds after episode ``episodes[i]``."""
-        return self.value(self.q_history[i])
+        """(V in reward units, π) of the mean Q over seeds after episode ``episodes[i]``, scaled by
+        the β in force then (a run tweaked in β learned its earlier Q in the earlier units)."""
+        return self.value(self.q_history[i], self.beta_after(int(self.episodes[i])))
 
-    def value(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(V in reward units, π) of one Q-table[S, A]: log Σ exp Q / β and softmax for soft Q, max and greedy else."""
+    def value(self, q: np.ndarray, beta: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(V in reward units, π) of one Q-table[S, A]: log Σ exp Q / β and softmax for soft Q,
+        max and greedy else (``beta``: the last saved one unless given)."""
         if self.soft:
-            v, pi = logsumexp(q) / self.beta, softmax_policy(q)
+            v, pi = logsumexp(q) / (self.beta if beta is None else beta), softmax_policy(q)
         else:
             v, pi = q.max(axis=1), greedy_policy(q)
         return np.where(self.mdp.terminal, 0.0, v), pi
@@ -81,11 +92,11 @@ def load_learner(store: RunStore, run_id: str) -> StoredLearner | None:
     episodes = np.append(episodes[keep], state.episodes_done)
     q_history = np.concatenate([q_history[keep].reshape(-1, *latest.shape), latest[None]])
     config = world_config(store, run_id)
-    betas = [float(e["value"]) for e in store.events(run_id) if e["param"] == "beta"]
+    changes = tuple((int(e["episode"]), float(e["value"])) for e in store.events(run_id) if e["param"] == "beta")
     return StoredLearner(
         run_id=run_id,
         algo=config.algo,
-        beta=betas[-1] if betas else config.beta,
+        beta=changes[-1][1] if changes else config.beta,
         gamma=config.gamma,
         episodes_done=state.episodes_done,
         mdp=build_world(config),
@@ -94,6 +105,8 @@ def load_learner(store: RunStore, run_id: str) -> StoredLearner | None:
         seeds=tuple(config.seed_list),
         episodes=episodes,
         q_history=q_history,
+        first_beta=config.beta,
+        beta_changes=changes,
     )
 
 

@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import math
 import sqlite3
+import time
 from pathlib import Path
 
 import numpy as np
 
 from rlinf.core.config import TrainConfig
+from rlinf.core.policy import logsumexp
 from rlinf.dp_learner import load_learner
 from rlinf.live import RunManager
 from rlinf.store.library import open_store, train_and_save
@@ -104,6 +106,32 @@ def test_a_live_run_records_its_history_as_it_saves(tmp_path: Path) -> None:
         assert 1 <= len(episodes) <= MAX_Q_SNAPSHOTS and np.all(np.diff(episodes) > 0)
         assert episodes[-1] == snap.episodes_done == 3000
         np.testing.assert_array_equal(q[-1], (snap.q[0] + snap.q[1]) / 2)
+    finally:
+        manager.stop_all()
+        store.close()
+
+
+def test_a_soft_run_tweaked_in_beta_shows_each_snapshot_in_the_units_it_was_learned_in(tmp_path: Path) -> None:
+    store = RunStore(tmp_path / "runs.sqlite")
+    manager = RunManager(store=store)
+    try:
+        config = TrainConfig(env="CliffWalking-v1", algo="soft", beta=10.0, episodes=1200, seeds=2, max_steps=200)
+        live = manager.start(config, throttle=600.0)
+        while live.snapshot().episodes_done < 300:
+            time.sleep(0.02)
+        live.set_params(beta=2.0)
+        live.join(60)
+        assert not live.alive
+        learner = load_learner(store, live.run_id)
+        ((tweaked_at, beta),) = learner.beta_changes
+        assert beta == 2.0 and learner.beta == 2.0 and 300 <= tweaked_at < 1200
+        before = [i for i, e in enumerate(learner.episodes) if e <= tweaked_at]
+        after = [i for i, e in enumerate(learner.episodes) if e > tweaked_at]
+        assert before and after
+        for i, scale in [(before[-1], 10.0), (after[0], 2.0), (len(learner.episodes) - 1, 2.0)]:
+            v, _ = learner.snapshot(i)
+            expected = np.where(learner.mdp.terminal, 0.0, logsumexp(learner.q_history[i]) / scale)
+            np.testing.assert_allclose(v, expected)
     finally:
         manager.stop_all()
         store.close()
