@@ -8,8 +8,6 @@ import numpy as np
 import pandas as pd
 import streamlit as st
 
-from rlinf.core import labels
-from rlinf.core.config import TrainConfig
 from rlinf.core.history import History
 from rlinf.live import CapacityError
 from rlinf.store import library
@@ -34,16 +32,6 @@ USER_ERRORS = (ValueError, KeyError, StoreError, CapacityError)  # shown as st.e
 def name_of(run_id: str, labels_now: dict[str, str]) -> str:
     """A run in pickers and legends: its label as it is now (tweaks included) and its id."""
     return f"{labels_now[run_id]} · {run_id}"
-
-
-def shown_row(store: RunStore, record: RunRecord) -> dict:
-    """The table row of a run: its label follows its tweaks, ``changes`` says what was done to it."""
-    events, config = store.events(record.run_id), TrainConfig.from_dict(record.config)
-    custom = "" if record.label == labels.default_label(config) else record.label  # the dashboard stores the default
-    row = library.run_row(record)
-    row["label"] = labels.run_label(config, events, custom)
-    row["changes"] = labels.changes_summary(events)
-    return row
 
 
 def flash(message: str) -> None:
@@ -302,7 +290,7 @@ def page() -> None:
             "or import a CSV above."
         )
         return
-    every = [shown_row(store, r) for r in records.values()]
+    every = [library.current_row(store, r) for r in records.values()]
     labels_now = {r["run_id"]: r["label"] for r in every}
     rows = every
     with guard.section("The run table"):

@@ -356,15 +356,20 @@ def test_runs_cli_exit_codes(db: Path, tmp_path: Path, capsys: pytest.CaptureFix
     assert run("runs", "list") == (0, f"no runs in {db}\n", "")
     assert run("train", "--episodes", "60", "--seeds", "2", "--save", "--run-id", "a")[0] == 0
     code, out, _ = run("runs", "list")
-    assert code == 0 and out.splitlines()[1].split() == [
-        "a",
-        "CliffWalking-v1",
-        "q",
-        "2",
-        "60/60",
-        "done",
-        *out.splitlines()[1].split()[-2:],
-    ]
+    assert (
+        code == 0
+        and out.splitlines()[1].split()
+        == [
+            "a",
+            "Q-learning",  # the label as the dashboard shows it (the CLI stored none)
+            "CliffWalking-v1",
+            "q",
+            "2",
+            "60/60",
+            "done",
+            *out.splitlines()[1].split()[-2:],
+        ]
+    )
     code, out, _ = run("runs", "show", "a")
     assert code == 0 and "status   done" in out and "mean return of the last 60 episodes" in out
     out_csv = tmp_path / "a.csv"
@@ -391,3 +396,26 @@ def test_runs_cli_exit_codes(db: Path, tmp_path: Path, capsys: pytest.CaptureFix
     assert not (tmp_path / "x.csv").exists()
     assert run("runs", "delete", "a") == (0, "deleted 1 run(s)\n", "")
     assert run("runs", "import", str(out_csv)) == (0, "imported 1 run(s): a\n", "")
+
+
+def test_runs_list_shows_a_tweaked_run_by_its_label_as_it_is_now(tmp_path: Path) -> None:
+    """`runs list` and the library page name a run as the Train page does: its tweaks included."""
+    from rlinf.live import RunManager
+
+    store = RunStore(tmp_path / "runs.sqlite")
+    manager = RunManager(store=store)
+    try:
+        live = manager.start(TrainConfig(algo="soft", beta=1.0, episodes=2000, seeds=2), throttle=400.0)
+        while live.snapshot().episodes_done < 100:
+            time.sleep(0.02)
+        live.set_params(beta=10.0)
+        live.join(60)
+        shown = live.snapshot().label
+        assert "1→10" in shown
+        line = next(x for x in library.list_text(store).splitlines() if x.startswith(live.run_id))
+        assert shown in line
+        (row,) = [library.current_row(store, r) for r in store.list_runs()]
+        assert row["label"] == shown and row["changes"] == "β tweaked"
+    finally:
+        manager.stop_all()
+        store.close()

@@ -20,6 +20,7 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
+from rlinf.core import labels
 from rlinf.core.algorithms import AgentState
 from rlinf.core.config import ALGOS, MAX_SEED, ConfigError, TrainConfig
 from rlinf.core.envs import CellEdit
@@ -89,6 +90,18 @@ def run_row(record: RunRecord) -> dict[str, Any]:
     }
 
 
+def current_row(store: RunStore, record: RunRecord) -> dict[str, Any]:
+    """:func:`run_row` with the label as it is now (its tweaks and edits included, as the
+    dashboard shows it) and ``changes``, what was done to the run ('' if nothing)."""
+    events, row = store.events(record.run_id), run_row(record)
+    try:
+        config = TrainConfig.from_dict(record.config)
+    except (TypeError, ValueError):  # a damaged config: the stored label is all there is
+        return {**row, "changes": labels.changes_summary(events)}
+    custom = "" if record.label == labels.default_label(config) else record.label  # the dashboard stores the default
+    return {**row, "label": labels.run_label(config, events, custom), "changes": labels.changes_summary(events)}
+
+
 def epsilon_schedule(config: dict) -> str:
     """ε_start→ε_end (−decay/ep), or one number when ε is constant."""
     start, end = config.get("eps_start"), config.get("eps_end", config.get("eps_start"))
@@ -137,7 +150,7 @@ def sort_rows(rows: Sequence[dict], key: str = "created", descending: bool = Fal
 
 def list_text(store: RunStore) -> str:
     """The ``runs list`` table."""
-    rows = [run_row(r) for r in store.list_runs()]
+    rows = [current_row(store, r) for r in store.list_runs()]
     if not rows:
         return f"no runs in {store.path}"
     header = ("id", "label", "env", "algo", "beta", "seeds", "episodes", "status", "created")
