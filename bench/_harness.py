@@ -258,6 +258,19 @@ class HealthPoller(threading.Thread):
 
 
 # -- the Train page, driven like a user ----------------------------------------------------
+def fill(page, label: str, value: int) -> None:
+    """Type ``value`` into the form's number field ``label`` and wait until the page shows it."""
+    box = page.get_by_label(label, exact=True)
+    if box.input_value() != str(value):
+        box.fill(str(value))
+        box.press("Enter")
+        page.wait_for_function(
+            "([l, v]) => [...document.querySelectorAll('input')]"
+            ".some(i => i.getAttribute('aria-label') === l && i.value === v)",
+            arg=[label, str(value)],
+        )
+
+
 @dataclass
 class Session:
     """One browser context (= one Streamlit session) on the Train page."""
@@ -290,15 +303,7 @@ class Session:
         Throttled: 20 episodes/s (one step left of the default 50 on the speed slider); else max."""
         pg = self.page
         for label, value in (("Seeds", seeds), ("Episodes", episodes)):
-            box = pg.get_by_label(label, exact=True)
-            if box.input_value() != str(value):
-                box.fill(str(value))
-                box.press("Enter")
-                pg.wait_for_function(
-                    "([l, v]) => [...document.querySelectorAll('input')]"
-                    ".some(i => i.getAttribute('aria-label') === l && i.value === v)",
-                    arg=[label, str(value)],
-                )
+            fill(pg, label, value)
         pg.get_by_role("slider").first.press("ArrowLeft" if throttled else "End")  # the form's speed
         pg.get_by_text(f"Speed {'20' if throttled else 'max'} episodes/s").wait_for()
 

@@ -57,7 +57,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _harness import CHROMIUM, CHROMIUM_ARGS, RECORDER_JS, ROOT, AppServer, Session, pct
+from _harness import CHROMIUM, CHROMIUM_ARGS, RECORDER_JS, ROOT, AppServer, Session, fill, pct
 from playwright.sync_api import sync_playwright
 
 TARGET_MS = 50.0
@@ -170,20 +170,6 @@ class Metrics:
 
 def delta(a: dict[str, float], b: dict[str, float]) -> dict[str, float]:
     return {k: b[k] - a[k] for k in a}
-
-
-def fill(page, label: str, value: int) -> None:
-    """Type ``value`` into the form's number field ``label`` (as Session.prepare does, without
-    touching the speed slider) and wait until the page shows it."""
-    box = page.get_by_label(label, exact=True)
-    if box.input_value() != str(value):
-        box.fill(str(value))
-        box.press("Enter")
-        page.wait_for_function(
-            "([l, v]) => [...document.querySelectorAll('input')]"
-            ".some(i => i.getAttribute('aria-label') === l && i.value === v)",
-            arg=[label, str(value)],
-        )
 
 
 def settle(metrics: Metrics, quiet_ms: float = 5, every: float = 0.5, timeout: float = 20) -> float:
