@@ -94,12 +94,17 @@ def current_row(store: RunStore, record: RunRecord) -> dict[str, Any]:
     """:func:`run_row` with the label as it is now (its tweaks and edits included, as the
     dashboard shows it) and ``changes``, what was done to the run ('' if nothing)."""
     events, row = store.events(record.run_id), run_row(record)
+    row["changes"] = labels.changes_summary(events)
     try:
         config = TrainConfig.from_dict(record.config)
-    except (TypeError, ValueError):  # a damaged config: the stored label is all there is
-        return {**row, "changes": labels.changes_summary(events)}
-    custom = "" if record.label == labels.default_label(config) else record.label  # the dashboard stores the default
-    return {**row, "label": labels.run_label(config, events, custom), "changes": labels.changes_summary(events)}
+        config.validate()
+        custom = (
+            "" if record.label == labels.default_label(config) else record.label
+        )  # the dashboard stores the default
+        row["label"] = labels.run_label(config, events, custom)
+    except (TypeError, ValueError, KeyError):  # a config this version cannot read: the stored label is all there is
+        pass
+    return row
 
 
 def epsilon_schedule(config: dict) -> str:
