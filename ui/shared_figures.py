@@ -1,9 +1,9 @@
 """Figures shared by every session on this server, keyed by what they show.
 
 A grid picture is a pure function of its run's progress (episodes done, world revision, β) and
-of how it is drawn, and building one costs tens of milliseconds of the server's one GIL. Every
-viewer of a run, and every tick of a run that is paused or done, gets the same figure object;
-Streamlit only reads it (st.plotly_chart copies it to JSON).
+of how it is drawn, and building and encoding one costs milliseconds of the server's one GIL.
+Every viewer of a run, and every tick of a run that is paused or done, gets the same encoded
+figure (an immutable JSON string from ``ui.live_figures.figure_json``); at most 64 are kept.
 """
 
 from __future__ import annotations
