@@ -45,7 +45,6 @@ async function render(args) {
   }
   await Promise.all(figures.map((fig, i) => {
     nodes[i].style.width = fig.width;
-    nodes[i].dataset.name = fig.name;
     return Plotly.react(nodes[i], fig.data, { template: TEMPLATE, ...fig.layout }, CONFIG);
   }));
   drawn = args.figures;
@@ -67,7 +66,7 @@ async function drain() {  // render the newest args only: a slow draw never queu
 }
 
 window.addEventListener("message", (event) => {
-  if (event.data && event.data.type === "streamlit:render") {
+  if (event.source === window.parent && event.data && event.data.type === "streamlit:render") {
     pending = event.data.args;
     drain();
   }
