@@ -21,8 +21,12 @@ function send(type, extra) {
   window.parent.postMessage({ isStreamlitMessage: true, type, ...extra }, "*");
 }
 
-function fitFrame() {
-  send("streamlit:setFrameHeight", { height: Math.ceil(root.getBoundingClientRect().height) });
+let frameHeight = null;
+function fitFrame() {  // only a new height: each message re-renders the frame's element in the page
+  const height = Math.ceil(root.getBoundingClientRect().height);
+  if (height === frameHeight) return;
+  frameHeight = height;
+  send("streamlit:setFrameHeight", { height });
 }
 
 window.rlinfDraws = { count: 0, totalMs: 0, lastMs: 0 };
