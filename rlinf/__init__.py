@@ -6,7 +6,6 @@ The library never imports streamlit; the dashboard (app.py, pages/) sits on top 
 """
 
 from rlinf.core import envs as _envs  # noqa: F401  (registers rlinf/... gymnasium ids)
-from rlinf.core.config import ALGOS, ConfigError, TrainConfig
 from rlinf.core.mdp import EnvError, GridGeometry, TabularMDP, compile_env, make_env
 
 __all__ = [
@@ -19,3 +18,14 @@ __all__ = [
     "compile_env",
     "make_env",
 ]
+
+
+def __getattr__(name: str):
+    """The configuration's names on first use: rlinf.core.config reads RLINF_* limits as it is
+    imported, and ``python -m rlinf`` reports an unusable one in one line (exit 2), which it can
+    only do if importing the package itself has not read them yet."""
+    if name in ("ALGOS", "ConfigError", "TrainConfig"):
+        from rlinf.core import config
+
+        return getattr(config, name)
+    raise AttributeError(f"module 'rlinf' has no attribute {name!r}")

@@ -15,17 +15,18 @@ from collections.abc import Iterator
 
 import streamlit as st
 
+from rlinf.core import settings
 from rlinf.core.config import TrainConfig
 from rlinf.core.ids import is_run_id
 from rlinf.live import LiveRun, NotOwnerError, RunManager, Slot, warm_up
 from rlinf.store.runstore import RunStore, StoreError
 
-MAX_ACTIVE = int(os.environ.get("RLINF_MAX_RUNS", "8"))
+MAX_ACTIVE = settings.whole("RLINF_MAX_RUNS", 8)
 """Server-wide cap on runs training at once (RLINF_MAX_RUNS)."""
-MAX_PER_SESSION = int(os.environ.get("RLINF_MAX_RUNS_PER_SESSION", str(max(1, MAX_ACTIVE // 2))))
+MAX_PER_SESSION = settings.whole("RLINF_MAX_RUNS_PER_SESSION", max(1, MAX_ACTIVE // 2))
 """One session's share of MAX_ACTIVE, runs and in-line jobs (β sweeps, fine-tuning) together
 (RLINF_MAX_RUNS_PER_SESSION; default half the server cap)."""
-DOWNLOAD_MAX_ROWS = int(os.environ.get("RLINF_MAX_DOWNLOAD_ROWS", "2000000"))
+DOWNLOAD_MAX_ROWS = settings.whole("RLINF_MAX_DOWNLOAD_ROWS", 2_000_000)
 """Largest selection (episode rows) the run library offers as a download (RLINF_MAX_DOWNLOAD_ROWS):
 a download is held in the server's memory (about 110 bytes a row); the CLI exports any size."""
 MAX_SESSION_RUNS = 50
@@ -33,7 +34,7 @@ MAX_SESSION_RUNS = 50
 than about a thousand parameters, and with it every run."""
 WARM_UP_DELAY_S = 2.0
 """The kernel loads (holding the GIL for seconds on a fresh checkout) once the first page is drawn."""
-IDLE_TIMEOUT_S = float(os.environ.get("RLINF_IDLE_TIMEOUT", "600"))
+IDLE_TIMEOUT_S = settings.number("RLINF_IDLE_TIMEOUT", 600.0, above=True)
 """A run nobody has looked at for this long stops itself (RLINF_IDLE_TIMEOUT, seconds)."""
 
 

@@ -5,8 +5,9 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
 from dataclasses import asdict, dataclass, field, replace
+
+from rlinf.core import settings
 
 ALGOS = ("q", "sarsa", "expected_sarsa", "soft")
 """Algorithm names as the CLI and CSV spell them."""
@@ -21,7 +22,7 @@ AS_PRINTED_ALGOS = ("q", "soft")
 
 MAX_EPISODES = 1_000_000
 MAX_SEEDS = 1_000
-MAX_SEED_EPISODES = int(os.environ.get("RLINF_MAX_SEED_EPISODES", "20000000"))
+MAX_SEED_EPISODES = settings.whole("RLINF_MAX_SEED_EPISODES", 20_000_000)
 """Bounds that keep a run's in-memory record (about 30 bytes per seed-episode) reasonable; the
 run-size cap is set by RLINF_MAX_SEED_EPISODES (a server for many users may lower it)."""
 MAX_SEED = 2**62

@@ -14,7 +14,6 @@ holds after their curve was dropped or restarted.
 
 from __future__ import annotations
 
-import os
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -22,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rlinf.core import stats
+from rlinf.core import settings, stats
 from rlinf.core.history import History
 
 BUDGET_MB = 256
@@ -173,5 +172,5 @@ class CurveCache:
             return len(self._entries)
 
 
-CACHE = CurveCache(int(float(os.environ.get("RLINF_CURVE_CACHE_MB", BUDGET_MB)) * 2**20))
+CACHE = CurveCache(int(settings.number("RLINF_CURVE_CACHE_MB", BUDGET_MB) * 2**20))
 """The process-wide cache the dashboard's curves share (every session, every refresh)."""
