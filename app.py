@@ -19,7 +19,7 @@ from rlinf.core.labels import ALGO_NAMES, distinct
 from rlinf.core.mdp import EnvError
 from rlinf.core.numbers import fmt
 from rlinf.core.policy import greedy_policy, softmax_policy
-from rlinf.core.rollout import play
+from rlinf.core.rollout import ending, play
 from rlinf.live import ACTIVE, CapacityError, LiveRun, Snapshot
 from rlinf.store.export import EPISODE_COLUMNS, Q_COLUMNS, concat, to_csv_text
 from rlinf.store.library import CONTINUABLE
@@ -690,7 +690,7 @@ def watch(snaps: list[Snapshot], names: dict[str, str]) -> None:
     pi = softmax_policy(q) if kind == "softmax" else greedy_policy(q)
     episode = play(snap.mdp, pi, seed=int(episode_seed), max_steps=300)
     base = figures.value_figure(snap.mdp, pic, title="", numbers=False)
-    end = "reached the goal" if episode.terminated else "was cut at 300 steps"
+    end = ending(snap.mdp, episode, cap=300)
     title = (
         f"{names[snap.run_id]}, Q of training seed {train_seed}, {kind} policy, episode seed "
         f"{episode_seed:g}: return {episode.total_return:g} in {len(episode.actions)} steps, {end}"

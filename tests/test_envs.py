@@ -22,6 +22,7 @@ from rlinf.core.envs import (
     multigoal_goals,
 )
 from rlinf.core.mdp import compile_env, make_env
+from rlinf.core.rollout import ending, play
 
 FIELDS = ("prob", "next_state", "reward", "terminated", "start")
 CLIFF_START = 36
@@ -296,3 +297,20 @@ def test_bad_input_raises_one_line_value_error(build, message):
 def test_make_env_knows_rlinf_ids():
     assert make_env("rlinf/GridWorld-v0").unwrapped.layout == CLIFF_LAYOUT
     assert make_env("rlinf/GridWorld-v0").spec.max_episode_steps is None
+
+
+def test_an_episode_that_ends_in_a_hole_is_not_said_to_reach_the_goal():
+    """FrozenLake is slippery: a good policy ends most episodes at the goal and some in a hole;
+    the words follow the state the episode ended in (both end with terminated = True)."""
+    mdp = compile_env("FrozenLake-v1")
+    pi = np.zeros((mdp.n_states, mdp.n_actions))
+    pi[np.arange(16), [0, 3, 3, 3, 0, 0, 0, 0, 3, 1, 0, 0, 0, 2, 1, 0]] = 1.0  # the known good one
+    said = {}
+    for seed in range(60):
+        episode = play(mdp, pi, seed=seed, max_steps=300)
+        last = int(episode.states[-1])
+        said.setdefault(ending(mdp, episode, cap=300), set()).add(last)
+    assert said["reached the goal"] == {15}
+    holes = [text for text in said if text.startswith("ended in a hazard")]
+    assert holes and all(said[t] <= {5, 7, 11, 12} for t in holes)
+    assert ending(mdp, play(mdp, pi, seed=0, max_steps=1), cap=1) == "was cut at 1 steps"  # 0's neighbours: 0, 1, 4

@@ -42,6 +42,19 @@ def play(mdp: TabularMDP, pi: np.ndarray, *, seed: int = 0, max_steps: int = 500
     return Episode(np.array(states), np.array(actions, dtype=np.int64), np.array(rewards), done)
 
 
+def ending(mdp: TabularMDP, episode: Episode, cap: int) -> str:
+    """How an episode ended, read from the state it ended in: an episode that terminates may
+    have fallen into a hole, not reached the goal."""
+    if not episode.terminated:
+        return f"was cut at {cap} steps"
+    last = int(episode.states[-1])
+    if mdp.grid is not None and last in mdp.grid.goals:
+        return "reached the goal"
+    if mdp.grid is not None and last in mdp.grid.hazards:
+        return f"ended in a hazard at (row, col) {mdp.grid.row_col(last)}"
+    return f"ended in terminal state {last}"
+
+
 def greedy_path(mdp: TabularMDP, q: np.ndarray, *, max_steps: int = 200) -> list[int]:
     """States visited by argmax Q from the most likely start, taking the most likely outcome,
     until termination, a repeated state, or ``max_steps``."""
