@@ -12,6 +12,7 @@ from rlinf.study.sweep import first_beta_within, hard_level, steepest_fall, step
 from rlinf.viz import figures
 from ui import guard, menu
 from ui.keep import keep
+from ui.text import plain
 
 ENV = "CliffWalking-v1"
 CURVE_BETAS = tuple(np.geomspace(0.1, 100, 31))  # the log grid of exact solutions (about 1 s in all)
@@ -28,7 +29,8 @@ def curve(gamma: float, as_printed: bool = False) -> dict[str, np.ndarray]:
 
 
 def table_3_1() -> None:
-    """The study's Table 3.1, with β written in (the study has β = 1) and max, not arg max, for V."""
+    """The study's Table 3.1, with γ and β written in (the study's has neither: β = 1, no γ) and max, not arg
+    max, for V."""
     st.subheader("Table 3.1: standard and soft Q-learning")
     left, right = st.columns(2)
     left.markdown("**Standard Q-learning** (hard optimality)")
@@ -40,8 +42,12 @@ def table_3_1() -> None:
     right.latex(r"V(s) = \log \sum_a \exp Q(s,a)")
     right.latex(r"\pi(a|s) = \exp\left(Q(s,a) - V(s)\right)")
     st.caption(
-        "The study's table writes V(s) = arg max Q; the value is the max (the arg max is the action). "
-        "As β grows, log Σ exp approaches max and the softmax approaches the arg max."
+        plain(
+            "Written in here: the study's Table 3.1 has Q(s,a) = r(s,a) + E[V(s')] in both columns, with no "
+            "discount γ and no β (it is the β = 1, γ = 1 case); this page writes γ into both and β·r into the soft "
+            "column. The study's table also writes V(s) = arg max Q; the value is the max (the arg max is the "
+            "action). As β grows, log Σ exp approaches max and the softmax approaches the arg max."
+        )
     )
 
 

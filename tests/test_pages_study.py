@@ -24,6 +24,8 @@ def test_theory_page_plots_the_exact_curves_and_explains_beta_1(open_page, capti
     length = evaluate(mdp, solve(mdp, "soft", beta=1.0, gamma=0.95).pi).expected_length
     assert f"{length:,.1f} steps" in text  # measured on the page, not typed in
     assert "A heuristic." in text and "It is only a heuristic" in text
+    # Table 3.1 as printed has Q = r + E[V'] in both columns: the page says it wrote γ and β in
+    assert "no discount γ and no β" in text and "writes γ into both and β·r into the soft column" in text
     length_fig = at.get("plotly_chart")[0].proto.spec
     assert "V(goal) = 0" in length_fig and "V(goal) = log 4 (study's code)" in length_fig
     assert '"type":"log"' in length_fig.replace(" ", "")
