@@ -189,6 +189,15 @@ def test_variant_pays_only_its_goal_and_a_larger_world_is_further():
         variant_mdp("up")
 
 
+def test_config_docstring_states_the_measured_soft_episode_length():
+    """The β = 1 vs β = 2 argument in MultiGoalConfig's docstring, measured exactly on the one-goal variant."""
+    v = variant_mdp("north")
+    doc = " ".join(MultiGoalConfig.__doc__.split())
+    soft = {b: evaluate(v, solve(v, "soft", beta=b, gamma=0.95).pi).expected_length for b in (1.0, 2.0)}
+    hard = evaluate(v, solve(v, "hard", gamma=0.95).pi).expected_length
+    assert f"{soft[1.0]:.1f} steps long at β = 1 and {soft[2.0]:.1f} at β = 2, against {hard:g}" in doc
+
+
 @pytest.mark.parametrize(
     "field, value, message",
     [

@@ -192,8 +192,9 @@ def _goal_of_state(mdp: TabularMDP) -> np.ndarray:
 class MultiGoalConfig:
     """Both experiments' parameters. Defaults: the study's learner (α 0.8, γ 0.95, ε 0.9 falling
     by 0.001 an episode to 0.1) pretrained for 500 episodes, by when Q-learning has converged on
-    the 9×9 world; soft agents at β = 2 (at β = 1 the soft-optimal episode on the one-goal
-    variant is 13 steps long against 4)."""
+    the 9×9 world; soft agents at β = 2: on the one-goal variant (9×9, γ 0.95) the exact soft-optimal
+    policy's expected episode is 22.1 steps long at β = 1 and 4.3 at β = 2, against 4 for the
+    hard-optimal policy (:func:`rlinf.core.exact.evaluate`; tests/test_multigoal.py measures it)."""
 
     seeds: int = 8
     """Seeds per agent; seeds are seed, seed+1, ..., seed+seeds-1."""
