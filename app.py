@@ -569,7 +569,7 @@ def tweak(lives: list[LiveRun], names: dict[str, str]) -> None:
     def mark(name: str):
         def touch() -> None:
             edited.add(name)
-            st.session_state.pop("tweak-result", None)  # an older result no longer describes the form
+            st.session_state.get("tweak-result", {}).pop(live.run_id, None)  # it no longer describes the form
 
         return touch
 
@@ -603,19 +603,25 @@ def tweak(lives: list[LiveRun], names: dict[str, str]) -> None:
     st.button(
         "Apply to the running run", key="tweak-apply", on_click=apply_tweak, args=(live.run_id,), disabled=not edited
     )
-    if message := st.session_state.get("tweak-result"):
+    if message := st.session_state.get("tweak-result", {}).get(live.run_id):  # this run's, not another's
         (st.success if message[0] == "ok" else st.error)(plain(message[1]))
 
 
 def apply_tweak(run_id: str) -> None:
     """Send the edited fields that differ from the run's values now; nothing else."""
+    results = st.session_state.setdefault("tweak-result", {})
     live = state.control(run_id)
     if live is None:
-        st.session_state["tweak-result"] = ("error", "that run is not training in this session any more")
+        results[run_id] = ("error", "that run is not training in this session any more")
         return
-    edited, filled = touched(run_id), shown(run_id)
+    if (status := live.snapshot().status) not in ACTIVE:
+        results[run_id] = ("error", f"that run is {status}: there is no next chunk to apply a change to")
+        return
+    edited, filled, now = touched(run_id), shown(run_id), current_values(live)
     values = {n: st.session_state[tweak_key(run_id, n)] for n in edited}
-    values = {n: v for n, v in values.items() if v != filled.get(n)}  # what the user changed
+    # What differs from the run as it is now (not from what the fields were filled with, which a
+    # decaying ε has left behind); a touched ε is always sent: it also ends the schedule.
+    values = {n: v for n, v in values.items() if n == "epsilon" or v != now[n]}
     changes = {n: float(v) for n, v in values.items() if n != "speed"}
     try:
         if changes:
@@ -623,15 +629,15 @@ def apply_tweak(run_id: str) -> None:
         if "speed" in values:
             live.set_throttle(None if values["speed"] == "max" else float(values["speed"]))
     except (ConfigError, ValueError) as exc:
-        st.session_state["tweak-result"] = ("error", str(exc))
+        results[run_id] = ("error", str(exc))
         return
     edited.clear()
     filled.pop("revision", None)  # fill the fields from the run again
     said = ", ".join(f"{n} → {v:g}" if isinstance(v, float) else f"{n} → {v}" for n, v in values.items())
-    st.session_state["tweak-result"] = (
+    recorded = " the CSV records each β, ε or α change in its episode's row." if changes else ""
+    results[run_id] = (
         "ok",
-        f"Applied {said or 'nothing (no value changed)'} from the next "
-        "chunk; the CSV records each change in its episode's row.",
+        f"Applied {said or 'nothing (no value differs from the run now)'} from the next chunk;{recorded}",
     )
 
 

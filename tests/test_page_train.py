@@ -196,6 +196,46 @@ def test_a_tweak_changes_only_what_was_touched_and_labels_follow(app: AppTest):
     assert len(marks) == 1 and len([x for x in decoded(marks[0]["x"]) if np.isfinite(x)]) == 6  # 3 lines
 
 
+def test_a_typed_value_equal_to_the_stale_fill_is_still_applied(app: AppTest):
+    """The ε field keeps the value it was filled with while the run's ε decays; typing that value
+    back freezes ε there (the run's ε differs), it is not 'nothing changed'."""
+    start(app, algos=["q"], seeds=1, episodes=100_000, speed=200)
+    run = live(app, "q")
+    wait_until(app, lambda: run.snapshot().episodes_done > 10)
+    app.session_state["open-tweak"] = True
+    app.run()
+    filled = widget(app, f"tweak-epsilon-{run.run_id}").value
+    first = run.snapshot().episodes_done
+    wait_until(app, lambda: run.snapshot().episodes_done > first + 60)  # ε has decayed by >= 0.06
+    widget(app, f"tweak-epsilon-{run.run_id}").set_value(0.5).run()  # typed, then typed back
+    widget(app, f"tweak-epsilon-{run.run_id}").set_value(filled).run()
+    assert not app.button(key="tweak-apply").disabled
+    app.button(key="tweak-apply").click().run()
+    wait_until(app, lambda: run.snapshot().events)
+    run.stop()
+    assert [(e["param"], e["value"]) for e in run.snapshot().events] == [("epsilon", filled)]
+    assert any(f"epsilon → {filled:g}" in s.value for s in app.success)
+
+
+def test_a_tweak_result_shows_under_its_own_run_and_a_finished_run_takes_none(app: AppTest):
+    start(app, algos=["q", "soft"], seeds=1, episodes=100_000, speed=200)
+    q, soft = live(app, "q"), live(app, "soft")
+    wait_until(app, lambda: q.snapshot().episodes_done > 5)
+    tweak(app, q.run_id, alpha=0.3)
+    assert [s.value for s in app.success] == [
+        "Applied alpha → 0.3 from the next chunk; the CSV records each β, ε or α change in its episode's row."
+    ]
+    next(w for w in app.selectbox if (w.key or "").startswith("tweak-run-")).set_value(soft.run_id).run()
+    assert not app.success  # the message was about the Q-learning run
+    soft.stop()
+    wait_until(app, lambda: soft.snapshot().status == "stopped")
+    widget(app, f"tweak-speed-{soft.run_id}").set_value(10).run()
+    app.button(key="tweak-apply").click().run()
+    assert [shown(e.value) for e in app.error] == ["that run is stopped: there is no next chunk to apply a change to"]
+    assert soft.throttle == 200.0 and not soft.snapshot().events
+    q.stop()
+
+
 @pytest.mark.parametrize(
     ("fields", "words"),
     [
