@@ -669,10 +669,11 @@ def edit_world(lives: list[LiveRun], names: dict[str, str]) -> None:
             st.error(f"row must be a whole number in 0..{rows - 1} and column in 0..{cols - 1}, got ({row:g}, {col:g})")
             return
         try:
-            live.edit_cell(CellEdit(int(row * cols + col), kind, float(reward) if kind == "reward" else None))
-            st.success(
-                f"Cell ({row:g}, {col:g}) becomes {kind} from the next chunk (world revision {snap.world_rev + 1})."
+            revision = live.edit_cell(
+                CellEdit(int(row * cols + col), kind, float(reward) if kind == "reward" else None)
             )
+            when = "when the run resumes" if live.snapshot().status == "paused" else "from the next chunk"
+            st.success(f"Cell ({row:g}, {col:g}) becomes {kind} {when} (world revision {revision}).")
         except (ValueError, EnvError) as exc:
             st.error(plain(exc))
 

@@ -251,9 +251,10 @@ class LiveRun:
             self._pending.update({k: float(v) for k, v in values.items()})
             self._interrupt()
 
-    def edit_cell(self, edit: CellEdit) -> None:
+    def edit_cell(self, edit: CellEdit) -> int:
         """Change a cell of the world from the episode in progress; checked now by building the
-        edited world once (after every edit accepted before it)."""
+        edited world once (after every edit accepted before it). Returns the world revision the
+        edit will have (edits queued while the run is paused each take the next one)."""
         self._require_active()
         with self._edit_lock:
             with self._lock:  # the worker moves queued edits into the config: read both at once
@@ -262,6 +263,7 @@ class LiveRun:
             with self._lock:
                 self._edits.append(edit)
                 self._interrupt()
+                return self._run.world_rev + len(self._edits)
 
     def _require_active(self) -> None:
         if self.status not in ACTIVE or self._stop:

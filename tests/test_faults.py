@@ -551,3 +551,18 @@ def test_conflicting_edits_at_once_never_break_the_run(manager):
         assert live.snapshot().status == "running", live.snapshot().error
         assert all("is a wall" in r for r in refused) and rev <= 2
         live.stop()
+
+
+def test_edits_queued_while_paused_each_say_the_revision_they_will_have(manager):
+    live = manager.start(TrainConfig(**LONG), throttle=100)
+    wait_until(lambda: live.snapshot().episodes_done > 2)
+    live.pause()
+    wait_until(lambda: live.snapshot().status == "paused")
+    assert [live.edit_cell(CellEdit(cell, "wall")) for cell in (5, 6)] == [1, 2]
+    live.resume()
+    wait_until(lambda: live.snapshot().world_rev == 2)
+    assert live.edit_cell(CellEdit(7, "wall")) == 3
+    wait_until(lambda: live.snapshot().world_rev == 3)
+    live.stop()
+    live.join(5)
+    assert [e["param"] for e in live.snapshot().events] == ["edit", "edit", "edit"]
