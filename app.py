@@ -395,10 +395,13 @@ def preset_captions(snaps: list[Snapshot], names: dict[str, str]) -> None:
             continue
         parts = []
         for s in mine:
-            tail = s.history.returns[:, max(0, s.history.n - 100) : s.history.n].mean(axis=1)
-            parts.append(f"{plain(names[s.run_id])}: {tail.mean():.1f} ± {tail.std(ddof=0):.1f}")
+            n = s.history.n
+            tail = s.history.returns[:, max(0, n - 100) : n].mean(axis=1)
+            so_far = "" if n >= 100 else f" (only the {n} episodes so far of {s.config.episodes})"
+            parts.append(f"{plain(names[s.run_id])}: {tail.mean():.1f} ± {tail.std(ddof=0):.1f}{so_far}")
+        still = " (still training)" if any(s.status in ACTIVE for s in mine) else ""
         st.caption(
-            f"{name}: {preset['claim']} Its runs here measured, as mean return of the last 100 "
+            f"{name}: {preset['claim']} Its runs here measured{still}, as mean return of the last 100 "
             f"episodes (mean ± std over seeds): " + "; ".join(parts) + "."
         )
         if st.button(f"Measure {name} in both modes (30 seeds, about 20 s)", key=f"both-{name}"):

@@ -280,6 +280,19 @@ def test_selections_and_captions_follow_the_runs_on_screen(app: AppTest):
     assert run_ids(app) == [] and not app.get("download_button")
 
 
+def test_a_preset_caption_says_how_few_episodes_it_averages_while_they_are_few(app: AppTest):
+    widget(app, "seeds").set_value(2)
+    widget(app, "speed").set_value(5)
+    app.run()
+    app.button(key="preset-Fig. 3.4").click().run()
+    wait_until(app, lambda: any(c.value.startswith("Fig. 3.4") for c in app.caption))
+    caption = next(c.value for c in app.caption if c.value.startswith("Fig. 3.4"))
+    counts = [int(n) for n in re.findall(r"\(only the (\d+) episodes so far of 1000\)", caption)]
+    assert len(counts) == 2 and all(0 < n < 100 for n in counts), caption
+    assert "Its runs here measured (still training)" in caption
+    app.button(key="remove-all").click().run()
+
+
 def test_settings_survive_a_visit_to_another_page(app: AppTest):
     widget(app, "algos").set_value(["sarsa"])
     widget(app, "seeds").set_value(7)
