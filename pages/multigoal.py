@@ -77,9 +77,11 @@ def summary_caption(r: GoalsResult) -> None:
     cfg = r.pretrained.config
     rewards = ", ".join(f"{name} {x:.7g}" for name, x in zip(OUTCOMES, cfg.goal_rewards()))
     st.caption(
-        f"Measured over {cfg.seeds} seeds; hard agents act by {HARD_POLICY_NAMES[cfg.hard_policy]}; goals pay "
-        f"{rewards}. Goal entropy and largest share are exact (the policy's probability of ending at each "
-        f"goal), not sampled. {r.verdict()}"
+        plain(
+            f"Measured over {cfg.seeds} seeds; hard agents act by {HARD_POLICY_NAMES[cfg.hard_policy]}; goals pay "
+            f"{rewards}. Goal entropy and largest share are exact (the policy's probability of ending at each "
+            f"goal), not sampled. {r.verdict()}"
+        )
     )
 
 

@@ -148,10 +148,28 @@ def test_seed_table_and_verdicts(small_pretrained):
     np.testing.assert_allclose(
         table["p_north"] + table["p_east"] + table["p_south"] + table["p_west"] + table["p_none"], 1.0
     )
-    assert "every hard seed commits to one goal" in r.verdict() and "order of the actions" in r.verdict()
+    # 3/3 hard seeds tied at the start: the arg max commits them all to north, but that is the tie rule's
+    # doing (split, the same Q-tables commit none), so the verdict gives none about commitment
+    assert r.summary()["hard"]["seeds_committed"] == 3 and r.tied_seeds().all()
+    text = r.verdict()
+    assert "3/3 hard seeds hold exactly equal Q" in text and "(3 to north)" in text
+    assert "no verdict on whether hard agents commit" in text and "perturb the goal rewards" in text
+    assert "every hard seed commits to one goal" not in text and "as the study's §4 says" not in text
     split = replace(SMALL, hard_policy="split")
-    text = goals_experiment(split, pretrain(split)).verdict()
-    assert "measures the tie rule" in text and "refuted" not in text
+    r_split = goals_experiment(split, pretrain(split))
+    assert r_split.summary()["hard"]["seeds_committed"] == 0
+    text = r_split.verdict()
+    assert "measures the tie rule" in text and "refuted" not in text and "every hard seed commits" not in text
+
+
+def test_without_ties_the_verdict_quotes_section_4_exactly():
+    config = MultiGoalConfig(seeds=2, pretrain_episodes=500, n_rollouts=5, perturb=1e-6)
+    r = goals_experiment(config)
+    assert not r.tied_seeds().any()
+    text = r.verdict()
+    assert "every hard seed commits to one goal and no soft seed does" in text
+    # §4 reads "... such as to explore multi-goal/multi-mode environments (fig.4.1)", nothing about hard agents
+    assert '"explore multi-goal/multi-mode environments"' in text and "it says nothing of hard agents" in text
 
 
 def test_rollouts_sample_the_exact_distribution(mdp):
@@ -257,6 +275,14 @@ def test_cli_goals_keeps_its_columns_and_writes_per_seed_summaries(tmp_path):
     assert {r["goal"] for r in rows if r["agent"] == "hard"} == {hard[0]["top_goal"]}
     assert "every hard seed commits to one goal" in proc.stdout and "wrote goals.csv and seeds.csv" in proc.stdout
     assert list(GOALS_COLUMNS) == text.splitlines()[0].split(",")
+
+
+def test_cli_goals_with_defaults_gives_no_commitment_verdict_on_tied_seeds(tmp_path):
+    proc = rlinf(tmp_path, "goals", "--seeds", "2", "--rollouts", "5", "--out", "goals.csv")
+    assert proc.returncode == 0, proc.stderr
+    assert "hard: goal entropy 0.000 nats" in proc.stdout and "2/2 tied at the start" in proc.stdout
+    assert "no verdict on whether hard agents commit" in proc.stdout
+    assert "every hard seed commits to one goal" not in proc.stdout
 
 
 @pytest.mark.parametrize(

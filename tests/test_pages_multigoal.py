@@ -12,6 +12,11 @@ from rlinf.study.finetune import CONDITIONS
 from ui import state
 
 
+def unescaped(text: str) -> str:
+    """Caption text with the markdown escapes of ui.text.plain undone."""
+    return re.sub(r"\\(.)", r"\1", text)
+
+
 def click(at: AppTest, key: str) -> None:
     at.button(key=key).click()
     at.run()
@@ -30,9 +35,11 @@ def test_multigoal_page_trains_and_shows_goals_visits_and_values(open_page, capt
     assert '"type":"bar"' in charts[0].proto.spec.replace(" ", "")
     result = at.session_state["multigoal-result"]
     assert result.pretrained.config.hard_policy == "argmax"
-    text = captions(at)
+    text = unescaped(captions(at))
     assert result.verdict() in text and "refuted" in text and "is withdrawn" in text  # the correction, stated once
-    assert "every hard seed commits to one goal" in text
+    # 2/2 hard seeds are tied at the start: arg max sends both north by the tie rule, so no verdict on commitment
+    assert "2/2 hard seeds hold exactly equal Q" in text and "no verdict on whether hard agents commit" in text
+    assert "every hard seed commits to one goal" not in text and "as the study's §4 says" not in text
     seeds = at.dataframe[0].value
     assert list(seeds.columns[:3]) == ["agent", "seed", "p_north"] and len(seeds) == 4
     assert seeds[seeds["agent"] == "hard"]["largest_share"].tolist() == [1.0, 1.0]
@@ -48,7 +55,7 @@ def test_multigoal_page_with_split_ties_says_it_measures_the_tie_rule(open_page,
     at.number_input(key="mg-rollouts").set_value(10)
     at.radio(key="mg-hard-policy").set_value("split")
     click(at, "mg-run")
-    text = captions(at)
+    text = unescaped(captions(at))
     assert "2/2 hard seeds hold exactly equal Q" in text and "measures the tie rule" in text
     at.number_input(key="mg-perturb").set_value(1e-6)
     click(at, "mg-run")

@@ -165,8 +165,14 @@ class GoalsResult:
             parts.append(row)
         return {c: np.concatenate([p[c] for p in parts]) for c in SEED_COLUMNS}
 
+    def tied_seeds(self) -> np.ndarray:
+        """bool[n_seeds]: hard seeds whose first moves share the maximal Q exactly (:func:`start_ties` > 1)."""
+        return start_ties(self.pretrained.mdp, self.pretrained.states["hard"].q) > 1
+
     def verdict(self) -> str:
-        """What this run measured about "hard commits to one goal, soft covers every mode"."""
+        """What this run measured about "hard commits to one goal, soft covers every mode". When hard
+        seeds are tied at the start, their commitment (arg max) or spread (split) is the tie rule's,
+        so no verdict on commitment is given."""
         config, s = self.pretrained.config, self.summary()
         hard, soft, n = s["hard"], s["soft"], config.seeds
         text = (
@@ -175,7 +181,8 @@ class GoalsResult:
             f"{soft['seeds_committed']}/{n} seeds, {soft['goal_entropy']:.2f} nats (ln 4 = {math.log(4):.2f} is an "
             f"even split)."
         )
-        tied = hard["seeds_tied_at_start"]
+        tied_mask = self.tied_seeds()
+        tied = int(tied_mask.sum())
         if tied and config.hard_policy == "split":
             return text + (
                 f" {tied}/{n} hard seeds hold exactly equal Q for several first moves, and the "
@@ -184,13 +191,29 @@ class GoalsResult:
                 "rewards to measure commitment."
             )
         if tied:
-            text += (
-                f" {tied}/{n} hard seeds hold exactly equal Q for several first moves; the arg max takes the "
-                "first of them, so which goal they commit to comes from the order of the actions (perturb the "
-                "goal rewards for a world without exact ties)."
+            top = np.nan_to_num(goal_shares(self.outcomes["hard"][tied_mask])).argmax(axis=1)
+            where = ", ".join(
+                f"{int((top == g).sum())} to {name}" for g, name in enumerate(GOAL_NAMES) if (top == g).any()
+            )
+            untied = n - tied
+            rest = (
+                f" Of the {untied} hard seeds without a tie, {int(self.committed('hard')[~tied_mask].sum())} commit."
+                if untied
+                else ""
+            )
+            return text + (
+                f" {tied}/{n} hard seeds hold exactly equal Q for several first moves; the arg max takes the first "
+                f"of them in the action order ({where}), so their commitment is the tie rule's, not a preference "
+                "the agent learned: with ties split the same Q-tables spread over the tied moves. This run gives "
+                "no verdict on whether hard agents commit to one goal; perturb the goal rewards (a world without "
+                f"exact ties) to measure it, or split ties to see the spread.{rest}"
             )
         if hard["seeds_committed"] == n and soft["seeds_committed"] == 0:
-            text += " On this run every hard seed commits to one goal and no soft seed does, as the study's §4 says."
+            text += (
+                " On this run every hard seed commits to one goal and no soft seed does. The study's §4 says "
+                'inference-version RL can "explore multi-goal/multi-mode environments" (fig. 4.1); it says '
+                "nothing of hard agents committing to one goal."
+            )
         else:
             text += (
                 f" On this run the pattern is mixed: {n - hard['seeds_committed']}/{n} hard seeds spread and "
