@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-import re
-
+import numpy as np
 import plotly.graph_objects as go
 import streamlit as st
 
@@ -14,12 +13,19 @@ from rlinf.dp_learner import StoredLearner, episode_gaps, gaps, load_learner
 from rlinf.store.runstore import MAX_Q_SNAPSHOTS, RunStore, StoreError
 from rlinf.viz import dp_figures
 from ui import menu, numbers, state, widgets
+from ui.text import plain
 
 GRID_ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "FrozenLake8x8-v1", "rlinf/MultiGoal-v0")
 MAX_SWEEPS = 5000  # sweeps kept per method; a backup still moving after this many is "not converged"
 THRESHOLD = 1e-6  # the convergence curve counts sweeps until the largest change is this small (reward units)
 RATES = (1, 2, 4, 8)
 NO_RUN = ""
+CONVENTIONS = {
+    True: "as printed (the study's appendix code: no terminal masking, so V = log|A| at terminal cells such as "
+    "the goal in the soft backups; first-index argmax for the hard arrows; no step cap)",
+    False: "corrected (textbook: V = 0 at terminal cells, greedy ties split evenly)",
+}
+"""How the solvers (and a learner) treat the terminal value and greedy ties, by ``as_printed``."""
 
 
 @st.cache_resource(max_entries=16)
@@ -28,9 +34,9 @@ def model(env: str) -> TabularMDP:
 
 
 @st.cache_resource(max_entries=12)  # a world at the sweep cap holds ~30 MB of sweeps
-def records(world: str, beta: float, gamma: float, _mdp: TabularMDP) -> dict[str, Record]:
+def records(world: str, beta: float, gamma: float, as_printed: bool, _mdp: TabularMDP) -> dict[str, Record]:
     """Every sweep of the three backups, shared by all sessions; ``world`` names ``_mdp`` (id and edits)."""
-    return {m: record(_mdp, m, beta=beta, gamma=gamma, max_sweeps=MAX_SWEEPS) for m in METHODS}
+    return {m: record(_mdp, m, beta=beta, gamma=gamma, max_sweeps=MAX_SWEEPS, as_printed=as_printed) for m in METHODS}
 
 
 @st.cache_resource(max_entries=512)
@@ -38,6 +44,7 @@ def grid_figure(
     world: str,
     beta: float,
     gamma: float,
+    as_printed: bool,
     method: str,
     j: int,
     zrange: tuple[float, float],
@@ -46,13 +53,8 @@ def grid_figure(
 ) -> go.Figure:
     """Sweep j of one method on the grid, built once for every session: drawing is the cost, not solving."""
     changed = _rec.changed_most(j, live_states(_mdp))
-    title = f"{dp_figures.METHOD_NAMES[method]} · sweep {j}"
+    title = f"{dp_figures.METHOD_NAMES[method]} · sweep {j}" + (" · as printed" if as_printed else "")
     return dp_figures.sweep_figure(_mdp.grid, _rec.v[j], _rec.pi[j], changed, title=title, zrange=zrange)
-
-
-def plain(text: str) -> str:
-    """``text`` (which may hold a run id someone typed) with markdown's special characters escaped."""
-    return re.sub(r"([\\`*_{}\[\]()#+\-.!<>|~$:])", r"\\\1", text)
 
 
 def learner(run_id: str) -> StoredLearner | None:
@@ -83,7 +85,11 @@ def backups_latex() -> None:
 def controls(store: RunStore | None) -> tuple[str, float, float, bool, int, str]:
     """World, β, γ, colour scale, play rate and the stored run to set beside the solvers."""
     runs = [] if store is None else [r for r in store.list_runs() if r.env in GRID_ENVS]
-    names = {r.run_id: f"{widgets.ALGO_NAMES.get(r.algo, r.algo)} on {r.env} · {r.run_id}" for r in runs}
+    names = {
+        r.run_id: f"{widgets.ALGO_NAMES.get(r.algo, r.algo)}{' (as printed)' if r.config.get('as_printed') else ''}"
+        f" on {r.env} · {r.run_id}"
+        for r in runs
+    }
     c = st.columns([3, 2, 2, 2, 2])
     run_id = c[0].selectbox(
         "Learner from the run store", [NO_RUN, *names], key="dp-run", format_func=lambda i: names.get(i, "none")
@@ -141,9 +147,19 @@ def buttons(total: int) -> None:
 
 
 def view(
-    world: str, mdp: TabularMDP, recs: dict[str, Record], shared: bool, found: StoredLearner | None, total: int
+    world: str,
+    mdp: TabularMDP,
+    recs: dict[str, Record],
+    other: dict[str, Record] | None,
+    as_printed: bool,
+    shared: bool,
+    found: StoredLearner | None,
+    total: int,
 ) -> None:
-    """The sweep shown: one grid per method, the learner, its gaps and the convergence curves."""
+    """The sweep shown: one grid per method, the learner, its gaps and the convergence curves.
+
+    ``recs`` are solved ``as_printed`` (the learner's convention); ``other`` in the other one, for
+    the learner's gaps on both sides (None without a learner)."""
     if st.session_state.get("dp-play", False):
         step()
         if st.session_state["dp-n"] >= total:
@@ -160,13 +176,13 @@ def view(
         ranges = dict.fromkeys(recs, dp_figures.value_range(geom, *[r.v for r in recs.values()]))
     for col, (m, rec) in zip(st.columns(len(recs)), recs.items()):
         j = min(k, rec.n_sweeps)
-        fig = grid_figure(world, rec.beta, rec.gamma, m, j, ranges[m], mdp, rec)
+        fig = grid_figure(world, rec.beta, rec.gamma, as_printed, m, j, ranges[m], mdp, rec)
         col.plotly_chart(fig, key=f"dp-grid-{m}")
         col.caption(sweep_caption(rec, j))
     st.caption("Red outlines: the cells whose V changed most in this sweep (at least half the largest change).")
     left, right = st.columns(2)
     with left:
-        learner_panel(mdp, recs, found, (n, k), ranges)
+        learner_panel(mdp, recs, other, found, (n, k), ranges)
     right.plotly_chart(
         dp_figures.convergence_figure({m: r.residuals[:n] for m, r in recs.items()}, shown=k, threshold=THRESHOLD),
         key="dp-convergence",
@@ -184,6 +200,7 @@ def sweep_caption(rec: Record, j: int) -> str:
 def learner_panel(
     mdp: TabularMDP,
     recs: dict[str, Record],
+    other: dict[str, Record] | None,
     found: StoredLearner | None,
     at: tuple[int, int],
     ranges: dict[str, tuple[float, float]],
@@ -229,25 +246,53 @@ def learner_panel(
         f"Q over seeds after {len(episodes)} of the episodes (at most {MAX_Q_SNAPSHOTS}, early ones densest); "
         f"the Q after episode {episodes[i]} is set against every sweep, on the colour scale of "
         f"{dp_figures.METHOD_NAMES[found.matching_method]}. It learned at β = {found.beta:g} (as last saved), "
-        f"γ = {found.gamma:g}; the solvers here use the β and γ chosen above."
+        f"γ = {found.gamma:g}; the solvers here use the β and γ chosen above. It was trained "
+        f"{'as printed' if found.as_printed else 'corrected'}, and the solvers are solved the same way"
+        + (
+            ""
+            if found.soft
+            else (
+                ": its greedy arrows, like value iteration's, go to the first maximising action (np.argmax)"
+                if found.as_printed
+                else ": its greedy arrows, like value iteration's, split ties evenly"
+            )
+        )
+        + "."
     )
     n, k = at  # sweeps computed, sweep shown
     gap = {m: gaps(r, v, mdp)[: n + 1] for m, r in recs.items()}
     st.plotly_chart(dp_figures.gap_figure(gap, shown=k), key="dp-gap")
     st.caption(
         f"At sweep {k} (a method that converged sooner: its last), max_s |V_learner − V_k| over the cells "
-        "it stands in: "
+        f"it stands in, the solvers {'as printed' if found.as_printed else 'corrected'} like the learner: "
         + ", ".join(f"{dp_figures.METHOD_NAMES[m]} {g[min(k, len(g) - 1)]:.3g}" for m, g in gap.items())
         + "."
     )
     approach = {m: episode_gaps(found, r) for m, r in recs.items()}
     st.plotly_chart(dp_figures.episode_gap_figure(approach, found.episodes, shown=episodes[i]), key="dp-approach")
-    st.caption(
+    st.caption(approach_caption(found, approach, other, episodes[i], i))
+
+
+def approach_caption(
+    found: StoredLearner, approach: dict[str, np.ndarray], other: dict[str, Record] | None, episode: int, i: int
+) -> str:
+    """The approach after one episode, measured in the learner's convention and, beside it, in the other."""
+
+    def listed(g: dict) -> str:
+        return ", ".join(f"{dp_figures.METHOD_NAMES[m]} {v[i]:.3g}" for m, v in g.items())
+
+    text = (
         f"Mean Q over seeds after each kept episode against each solver's last sweep (its fixed point once "
-        f"converged): Q-learning should approach value iteration, soft Q soft VI. After episode {episodes[i]}: "
-        + ", ".join(f"{dp_figures.METHOD_NAMES[m]} {g[i]:.3g}" for m, g in approach.items())
-        + "."
+        f"converged), solved like the learner, {CONVENTIONS[found.as_printed]}: Q-learning should approach value "
+        f"iteration, soft Q soft VI. After episode {episode}: {listed(approach)}."
     )
+    if other:
+        flipped = {m: episode_gaps(found, r) for m, r in other.items()}
+        text += (
+            f" Against the solvers {CONVENTIONS[not found.as_printed]} instead: {listed(flipped)}; "
+            "the difference is the convention's share of the gap."
+        )
+    return text
 
 
 menu.page("pages/dp_steps.py")
@@ -265,12 +310,16 @@ try:
     found = learner(run_id) if run_id else None
     mdp = found.mdp if found is not None else model(env)
     world = found.world if found is not None else env
-    recs = records(world, beta, gamma, mdp)
+    as_printed = found is not None and found.as_printed
+    recs = records(world, beta, gamma, as_printed, mdp)
+    other = records(world, beta, gamma, not as_printed, mdp) if found is not None else None
 except (KeyError, ValueError, StoreError) as exc:
     st.error(f"Cannot solve this world: {plain(str(exc))}")
     st.stop()
 if run_id and found is None:
     st.warning("That run has no saved Q-table yet (no chunk finished, or it was imported): its world is not shown.")
+if as_printed:
+    st.info(f"This learner was trained as printed: the three solvers below are solved {CONVENTIONS[True]}.")
 total = max(r.n_sweeps for r in recs.values())
 moving = [dp_figures.METHOD_NAMES[m] for m, r in recs.items() if not r.converged]
 if moving:
@@ -284,4 +333,4 @@ st.session_state["dp-n"] = min(st.session_state["dp-n"], total)
 st.session_state["dp-k"] = min(st.session_state.get("dp-k", 0), st.session_state["dp-n"])
 buttons(total)
 playing = st.session_state.get("dp-play", False)
-st.fragment(run_every=1.0 / rate if playing else None)(view)(world, mdp, recs, shared, found, total)
+st.fragment(run_every=1.0 / rate if playing else None)(view)(world, mdp, recs, other, as_printed, shared, found, total)

@@ -15,7 +15,7 @@ import numpy as np
 from rlinf.core.config import SOFT_ALGOS
 from rlinf.core.dp_steps import Record, live_states
 from rlinf.core.mdp import TabularMDP
-from rlinf.core.policy import greedy_policy, logsumexp, softmax_policy
+from rlinf.core.policy import logsumexp, policy_without_exploration
 from rlinf.core.training import build_world
 from rlinf.store.library import world_config
 from rlinf.store.runstore import RunStore
@@ -46,6 +46,9 @@ class StoredLearner:
     """The config's β, before any tweak (None: ``beta`` throughout)."""
     beta_changes: tuple[tuple[int, float], ...] = ()
     """(episode, β) of each β tweak, in order: that β was in force from that episode on."""
+    as_printed: bool = False
+    """Trained as the study's appendix code (first-index argmax, no terminal masking, no step cap):
+    its Q estimates the solvers run ``as_printed``, and its greedy ties go to the first index."""
 
     def beta_after(self, episodes_done: int) -> float:
         """The β in force in the last of ``episodes_done`` episodes: a snapshot's Q is in those units."""
@@ -55,6 +58,11 @@ class StoredLearner:
     @property
     def soft(self) -> bool:
         return self.algo in SOFT_ALGOS
+
+    @property
+    def ties(self) -> str:
+        """The tie rule of its greedy policy: "first" (np.argmax) as printed, "split" otherwise."""
+        return "first" if self.as_printed else "split"
 
     @property
     def matching_method(self) -> str:
@@ -72,12 +80,14 @@ class StoredLearner:
 
     def value(self, q: np.ndarray, beta: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(V in reward units, π) of one Q-table[S, A]: log Σ exp Q / β and softmax for soft Q,
-        max and greedy else (``beta``: the last saved one unless given)."""
-        if self.soft:
-            v, pi = logsumexp(q) / (self.beta if beta is None else beta), softmax_policy(q)
-        else:
-            v, pi = q.max(axis=1), greedy_policy(q)
-        return np.where(self.mdp.terminal, 0.0, v), pi
+        max and greedy (the run's tie rule) else (``beta``: the last saved one unless given).
+
+        V(terminal) is 0, except as printed: there it is what the run bootstraps from, the
+        never-updated row's log Σ exp 0 / β = log|A| / β (soft; max 0 = 0 hard), as the
+        as-printed solvers have it."""
+        v = logsumexp(q) / (self.beta if beta is None else beta) if self.soft else q.max(axis=1)
+        pi = policy_without_exploration(q, soft=self.soft, ties=self.ties)
+        return (v if self.as_printed else np.where(self.mdp.terminal, 0.0, v)), pi
 
 
 def load_learner(store: RunStore, run_id: str) -> StoredLearner | None:
@@ -107,6 +117,7 @@ def load_learner(store: RunStore, run_id: str) -> StoredLearner | None:
         q_history=q_history,
         first_beta=config.beta,
         beta_changes=changes,
+        as_printed=config.as_printed,
     )
 
 

@@ -122,6 +122,9 @@ def test_a_stored_learner_beside_the_sweeps(db, open_page, slippery_mdp):
         f"soft VI (variational) {final:.3g}" in text
         and f"hard (value iteration) {gap['hard (value iteration)'][-1]:.3g}" in text
     )
+    assert "It was trained corrected, and the solvers are solved the same way." in text
+    assert "solved like the learner, corrected (textbook: V = 0 at terminal cells" in text
+    assert "Against the solvers as printed (the study's appendix code" in text  # the other convention beside it
 
 
 def test_a_learner_in_an_edited_world_is_solved_in_that_world(db, open_page):
@@ -207,3 +210,80 @@ def test_a_value_outside_its_range_is_refused_in_one_line_not_replaced(open_page
     at.number_input(key=key).set_value(value).run()
     assert not at.exception and len(at.error) == 1 and words in at.error[0].value
     assert at.number_input(key=key).value == value  # what the user typed is what was refused
+
+
+def arrows(spec: dict, cols: int) -> dict[int, list[int]]:
+    """The actions drawn from each state: one arrow head per (state, action), read back from its
+    marker's state (customdata) and where it points from the cell's centre."""
+    vectors = {(-1, 0): 0, (0, 1): 1, (1, 0): 2, (0, -1): 3}  # CliffWalking: up, right, down, left
+    drawn: dict[int, list[int]] = {}
+    for t in spec["data"]:
+        if t["type"] != "scatter" or t.get("marker", {}).get("symbol") != "arrow":
+            continue
+        for x, y, (s, _) in zip(array(t["x"]), array(t["y"]), array(t["customdata"]).reshape(-1, 2)):
+            r0, c0 = divmod(int(s), cols)
+            drawn.setdefault(int(s), []).append(
+                vectors[(int(np.sign(round(y - r0, 9))), int(np.sign(round(x - c0, 9))))]
+            )
+    return drawn
+
+
+def test_an_as_printed_learner_is_measured_against_the_solvers_as_printed_and_both_gaps_are_shown(
+    db, open_page, cliff_mdp
+):
+    """The study's code bootstraps V(goal) = log|A|: against the corrected soft VI this learner sits
+    0.13 away for that reason alone; against soft VI as printed it has converged."""
+    config = TrainConfig(env="CliffWalking-v1", algo="soft", beta=10.0, episodes=3000, seeds=2, as_printed=True)
+    store = open_store(db)
+    train_and_save(config, store, "printed")
+    q_mean = store.load_state("printed").q.mean(axis=0)
+    at = open_page(PAGE)
+    assert at.selectbox(key="dp-run").options == ["none", "Soft Q-learning (as printed) on CliffWalking-v1 · printed"]
+    at.selectbox(key="dp-run").set_value("printed").run()
+    at.button(key="dp-jump").click().run()
+    assert not at.exception and not at.error
+    assert "trained as printed" in at.info[0].value and "V = log|A| at terminal cells" in at.info[0].value
+    specs = charts(at)
+    live = ~cliff_mdp.grid.unreachable & ~cliff_mdp.terminal
+    goal = int(np.flatnonzero(cliff_mdp.terminal)[0])
+    printed = {m: solve(cliff_mdp, m, beta=10.0, gamma=0.95, as_printed=True) for m in METHODS}
+    corrected = solve(cliff_mdp, "soft", beta=10.0, gamma=0.95)
+    soft_grid = grid_values(specs[1])
+    np.testing.assert_allclose(soft_grid[live], printed["soft"].v[live] / 10.0, rtol=1e-12)
+    assert soft_grid[goal] == pytest.approx(np.log(4) / 10.0)  # the grids are solved as printed
+    assert "as printed" in specs[1]["layout"]["title"]["text"]
+
+    # the learner in its own convention: V(goal) is what it bootstraps from, log Σ exp 0 / β
+    v_learner = (q_mean.max(axis=1) + np.log(np.exp(q_mean - q_mean.max(axis=1)[:, None]).sum(axis=1))) / 10.0
+    assert grid_values(specs[3])[goal] == pytest.approx(np.log(4) / 10.0)
+    own = np.max(np.abs(v_learner[live] - printed["soft"].v[live] / 10.0))
+    other = np.max(np.abs(v_learner[live] - corrected.v[live] / 10.0))
+    assert own < 1e-6 and other > 0.1  # the whole gap to the corrected soft VI is the convention's
+    approach = {t["name"]: array(t["y"]) for t in specs[5]["data"]}
+    assert approach["soft VI (variational)"][-1] == pytest.approx(own, abs=1e-9)
+    text = " ".join(c.value for c in at.caption)
+    assert "It was trained as printed, and the solvers are solved the same way." in text
+    assert "solved like the learner, as printed" in text and f"soft VI (variational) {own:.3g}" in text
+    assert "Against the solvers corrected (textbook: V = 0 at terminal cells, greedy ties split evenly) instead" in text
+    assert f"soft VI (variational) {other:.3g}" in text
+
+
+def test_an_as_printed_q_learner_draws_its_greedy_arrows_to_the_first_maximising_action(db, open_page, cliff_mdp):
+    """A short run leaves states whose Q ties (all 0, never visited): np.argmax's first index is drawn,
+    one arrow, as the run's Q-table CSV has it, not the ties split."""
+    config = TrainConfig(env="CliffWalking-v1", algo="q", episodes=30, seeds=1, as_printed=True)
+    store = open_store(db)
+    train_and_save(config, store, "printed-q")
+    q = store.load_state("printed-q").q[0]
+    at = open_page(PAGE)
+    at.selectbox(key="dp-run").set_value("printed-q").run()
+    assert not at.exception and not at.error
+    drawn = arrows(charts(at)[3], cliff_mdp.grid.shape[1])
+    geom = cliff_mdp.grid
+    acting = [s for s in range(48) if s not in geom.goals + geom.hazards and not geom.unreachable[s]]
+    tied = [s for s in acting if np.sum(q[s] == q[s].max()) > 1]
+    assert len(tied) > 5  # the rule matters here
+    assert drawn == {s: [int(np.argmax(q[s]))] for s in acting}
+    assert "its greedy arrows, like value iteration's, go to the first maximising action" in " ".join(
+        c.value for c in at.caption
+    )

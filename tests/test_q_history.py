@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 
 from rlinf.core.config import TrainConfig
+from rlinf.core.dp_steps import record
 from rlinf.core.policy import logsumexp
-from rlinf.dp_learner import load_learner
+from rlinf.dp_learner import episode_gaps, load_learner
 from rlinf.live import RunManager
 from rlinf.store.library import open_store, train_and_save
 from rlinf.store.runstore import MAX_Q_SNAPSHOTS, RunStore
@@ -135,3 +136,33 @@ def test_a_soft_run_tweaked_in_beta_shows_each_snapshot_in_the_units_it_was_lear
     finally:
         manager.stop_all()
         store.close()
+
+
+def test_an_as_printed_run_is_loaded_in_its_own_convention(tmp_path: Path) -> None:
+    """The learner carries the run's mode: its V(goal) is the log|A| it bootstraps from, its greedy
+    ties go to the first index, and it has reached the solver as printed, not the corrected one."""
+    store = open_store(tmp_path / "runs.sqlite")
+    config = TrainConfig(env="CliffWalking-v1", algo="soft", beta=10.0, episodes=3000, seeds=2, as_printed=True)
+    train_and_save(config, store, "printed")
+    train_and_save(TrainConfig(env="CliffWalking-v1", algo="q", episodes=30, as_printed=True), store, "printed-q")
+    train_and_save(TrainConfig(env="CliffWalking-v1", algo="q", episodes=30), store, "corrected-q")
+    soft, hard, plain = (load_learner(store, r) for r in ("printed", "printed-q", "corrected-q"))
+    assert soft.as_printed and hard.as_printed and not plain.as_printed
+    goal = int(np.flatnonzero(soft.mdp.terminal)[0])
+    assert soft.picture(None)[0][goal] == np.log(4) / 10.0  # log Σ_a exp 0 over a never-updated row, / β
+
+    def gap(as_printed: bool) -> float:
+        rec = record(soft.mdp, "soft", beta=10.0, gamma=0.95, max_sweeps=5000, as_printed=as_printed)
+        return float(episode_gaps(soft, rec)[-1])
+
+    assert gap(True) < 1e-6 and gap(False) > 0.1
+
+    for learner in (hard, plain):
+        q = learner.q[0]
+        tied = np.sum(q == q.max(axis=1, keepdims=True), axis=1) > 1
+        assert tied.sum() > 5
+        pi = learner.picture(None)[1]
+        if learner.as_printed:  # np.argmax: all of π on the first maximising action
+            np.testing.assert_array_equal(pi, np.eye(4)[[int(np.argmax(row)) for row in q]])
+        else:  # ties split evenly
+            np.testing.assert_array_equal(pi[tied].max(axis=1) < 1, True)
