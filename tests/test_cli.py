@@ -155,6 +155,7 @@ BAD_TRAIN = {
     "eps-end -0.1": ["--eps-end", "-0.1"],
     "eps-decay inf": ["--eps-decay", "inf"],
     "episodes 0": ["--episodes", "0"],
+    "last seed above 2**62": ["--seed", str(2**62), "--seeds", "2"],
     "max-steps 0": ["--max-steps", "0"],
     "unknown algo": ["--algo", "ppo"],
     "missing dir": ["--out", "nowhere/e.csv"],

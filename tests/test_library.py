@@ -241,6 +241,26 @@ def test_export_import_export_is_byte_identical(store: RunStore, tmp_path: Path)
         assert np.array_equal(hist.returns, library.load_histories(store, ["hard"])["hard"].returns)
 
 
+def test_seeds_above_2_53_survive_export_show_and_import(store: RunStore, tmp_path: Path) -> None:
+    """A run at seeds 2**62 - 1 and 2**62 exports those seeds (not one float-rounded seed twice),
+    `runs show` averages its own 3 episodes, and the export re-imports and re-exports unchanged."""
+    top = 2**62
+    config = TrainConfig(algo="q", episodes=3, seeds=2, seed=top - 1, max_steps=50)
+    library.train_and_save(config, store, "big")
+    direct = to_csv_text(EPISODE_COLUMNS, train(config, run_id="big").episode_table())
+    first = tmp_path / "first.csv"
+    library.export_runs(store, ["big"], first)
+    assert first.read_text() == direct
+    assert [line.split(",")[3] for line in direct.splitlines()[1:]] == [str(top - 1)] * 3 + [str(top)] * 3
+    assert "mean return of the last 3 episodes" in library.show_text(store, "big")
+    assert library.overlay_history(store, "big", stride=3).n_seeds == 2
+    with RunStore(tmp_path / "other.sqlite") as other:
+        assert library.import_csv(other, first) == ["big"]
+        second = tmp_path / "second.csv"
+        library.export_runs(other, ["big"], second)
+        assert second.read_bytes() == first.read_bytes()
+
+
 def _good_csv(store: RunStore) -> str:
     library.train_and_save(TrainConfig(episodes=20, seeds=2), store, "orig")
     return library.episodes_csv(store, ["orig"]).replace("orig,", "new,")

@@ -195,6 +195,25 @@ def test_special_floats_are_bit_exact_and_missing_beta_is_nan(store: RunStore) -
     assert np.isnan(store.episodes(["q-learn"])["beta"]).all()
 
 
+def test_seeds_above_2_53_read_back_exactly(store: RunStore) -> None:
+    """Seeds go up to 2**62; float64 holds integers exactly only to 2**53, so reading rows back
+    through a float array turned 2**53 + 1 into 2**53 and merged neighbouring seeds."""
+    seeds = [2**53 + 1, 2**62 - 1, 2**62]
+    store.create_run("big", config(n_seeds=3, seed=2**62 - 2))
+    c = chunk(0)
+    c["rows"]["seed"] = np.repeat(np.array(seeds, dtype=np.int64), EPS)
+    store.append_chunk("big", c["rows"], q=c["q"], rng=c["rng"], visits=c["visits"], episodes_done=EPS)
+    want = np.repeat(np.array(seeds, dtype=np.int64), EPS)
+    got = store.episodes(["big"])
+    assert got["seed"].dtype == np.int64 and got["seed"].tolist() == want.tolist()
+    batches = list(store.iter_episodes(["big"], batch_rows=7))
+    assert np.concatenate([b["seed"] for b in batches]).tolist() == want.tolist()
+    bins = store.episode_bins("big", 5)
+    assert bins["seed"].tolist() == [s for s in seeds for _ in range(2)]
+    assert bins["bin"].tolist() == [0, 1] * 3
+    np.testing.assert_allclose(bins["return"][:2], [c["rows"]["return"][:5].mean(), c["rows"]["return"][5:10].mean()])
+
+
 def test_episodes_follow_the_given_run_order(store: RunStore) -> None:
     store.create_run("a", config())
     store.create_run("b", config(algo="q_learning", seeds=2))

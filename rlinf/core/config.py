@@ -98,6 +98,10 @@ class TrainConfig:
             f"got {self.seeds * self.episodes:,}",
         )
         _check(0 <= self.seed <= MAX_SEED, f"seed must be in 0..{MAX_SEED}, got {self.seed}")
+        _check(
+            self.seed + self.seeds - 1 <= MAX_SEED,
+            f"seed + seeds - 1 (the last seed) must be at most {MAX_SEED}, got {self.seed + self.seeds - 1}",
+        )
         _check(0 < self.alpha <= 1, f"alpha must be in (0, 1], got {self.alpha}")
         check_gamma(self.gamma)
         for name in ("eps_start", "eps_end"):

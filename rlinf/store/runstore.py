@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import operator
 import os
 import pathlib
 import socket
@@ -453,8 +454,13 @@ class RunStore:
             cursor.row_factory = None
             return cursor.execute(_SELECT_BINS, (width, run_id)).fetchall()
 
-        table = np.array(self._run(txn), dtype=np.float64).reshape(-1, len(_BIN_COLUMNS))
-        return {name: table[:, i] for i, name in enumerate(_BIN_COLUMNS)}
+        rows = self._run(txn)
+        fields = list(zip(*rows)) or [()] * len(_BIN_COLUMNS)
+        # seed and bin are exact integers (a seed may exceed 2**53); the rest are means
+        return {
+            name: np.array(values, dtype=np.int64 if name in ("seed", "bin") else np.float64)
+            for name, values in zip(_BIN_COLUMNS, fields, strict=True)
+        }
 
     def events(self, run_id: str) -> list[dict]:
         """The run's parameter changes in episode order, as ``{"episode", "param", "value"}``."""
@@ -967,10 +973,13 @@ def _columns(runs: list[tuple[str, dict, list[tuple]]]) -> dict[str, np.ndarray]
             column[start : start + len(rows)] = run_id if key is None else config[key]
             start += len(rows)
         out[name] = column
-    table = np.array([row for _, _, rows in runs for row in rows], dtype=np.float64)
-    table = table.reshape(n, len(ROW_COLUMNS))  # integers below 2**53 survive float64 exactly
+    flat = [row for _, _, rows in runs for row in rows]
+    table = np.array(flat, dtype=np.float64).reshape(n, len(ROW_COLUMNS))  # NULL becomes NaN
     for i, name in enumerate(ROW_COLUMNS):
-        out[name] = table[:, i].astype(np.int64 if name in _INT_COLUMNS else np.float64)
+        if name in _INT_COLUMNS:  # from the tuples: float64 is exact only to 2**53, a seed goes to 2**62
+            out[name] = np.fromiter(map(operator.itemgetter(i), flat), dtype=np.int64, count=n)
+        else:
+            out[name] = table[:, i].copy()
     return out
 
 
