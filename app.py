@@ -14,11 +14,11 @@ import streamlit as st
 
 from rlinf.core.config import ALGOS, RANGES, ConfigError, TrainConfig, parse_betas
 from rlinf.core.envs import EDIT_KINDS, CellEdit
-from rlinf.core.exact import evaluate, solve
+from rlinf.core.exact import MAX_CAPPED_STEPS, evaluate, evaluate_capped, solve
 from rlinf.core.labels import ALGO_NAMES, distinct
 from rlinf.core.mdp import EnvError
 from rlinf.core.numbers import fmt
-from rlinf.core.policy import greedy_policy, softmax_policy
+from rlinf.core.policy import greedy_policy, policy_without_exploration, softmax_policy
 from rlinf.core.rollout import ending, play
 from rlinf.live import ACTIVE, CapacityError, LiveRun, Snapshot
 from rlinf.store.export import EPISODE_COLUMNS, Q_COLUMNS, concat, to_csv_text
@@ -711,33 +711,59 @@ def watch(snaps: list[Snapshot], names: dict[str, str]) -> None:
 
 
 def exact_check(snaps: list[Snapshot], names: dict[str, str]) -> None:
-    """The learner beside the exact solution of its (possibly edited) world."""
+    """The learner beside the exact solution of its (possibly edited) world, solved with the
+    run's own conventions (as printed or corrected); the other convention's gap is said too."""
     snap = pick(snaps, "exact-run", names)
-    method = "soft" if snap.config.uses_beta else "hard"
+    method, printed = ("soft" if snap.config.uses_beta else "hard"), snap.config.as_printed
+    beta, gamma = snap.hyper.beta, snap.hyper.gamma
     try:
-        sol = solve(snap.mdp, method, beta=snap.hyper.beta, gamma=snap.hyper.gamma)
+        sol, other = (solve(snap.mdp, method, beta=beta, gamma=gamma, as_printed=p) for p in (printed, not printed))
     except ValueError as exc:
         st.error(plain(exc))
         return
-    learned = figures.agent_picture(
-        snap.mdp, snap.q.mean(axis=0), snap.visits.sum(0), soft=snap.config.uses_beta, beta=snap.hyper.beta
+    visits, soft = snap.visits.sum(0), snap.config.uses_beta
+    learned = figures.agent_picture(snap.mdp, snap.q.mean(axis=0), visits, soft=soft, beta=beta)
+    exact = figures.agent_picture(snap.mdp, sol.q, visits, soft=method == "soft", beta=beta)
+    away = figures.agent_picture(snap.mdp, other.q, visits, soft=method == "soft", beta=beta)
+    gap, other_gap = np.nanmax(np.abs(learned.v - exact.v)), np.nanmax(np.abs(learned.v - away.v))
+    ties = "first" if printed else "split"  # the run's own reading of its Q-table (the Q CSV's pi)
+    acting = policy_without_exploration(snap.q.mean(axis=0), soft=soft, ties=ties)
+    cap = snap.hyper.max_steps
+    setting = f"β = {beta:g}, γ = {gamma:g}" if method == "soft" else f"γ = {gamma:g}"
+    mode = (
+        "as printed (the appendix code: V(goal) = log|A| in the soft backup, first-index argmax)"
+        if printed
+        else "corrected (V(goal) = 0, greedy ties split evenly)"
     )
-    exact = figures.agent_picture(snap.mdp, sol.q, snap.visits.sum(0), soft=method == "soft", beta=snap.hyper.beta)
-    gap = np.nanmax(np.abs(learned.v - exact.v))
-    ev_learned, ev_exact = evaluate(snap.mdp, learned.pi), evaluate(snap.mdp, exact.pi)
-    setting = f"β = {snap.hyper.beta:g}, γ = {snap.hyper.gamma:g}" if method == "soft" else f"γ = {snap.hyper.gamma:g}"
     st.caption(
-        f"Exact {method} solution ({setting}): expected return "
-        f"{fmt(ev_exact.expected_return)} in {fmt(ev_exact.expected_length)} steps; the learned policy "
-        f"(mean Q over seeds): {fmt(ev_learned.expected_return)} in {fmt(ev_learned.expected_length)} steps. "
-        f"Largest |V_learned − V_exact| = {gap:.2f} (reward units)."
+        f"Exact {method} solution ({setting}), {mode}, like this run; {outcomes(snap.mdp, sol.pi, cap)}. "
+        f"The learned policy (mean Q over seeds, {'softmax' if soft else 'greedy, ties ' + ties}): "
+        f"{outcomes(snap.mdp, acting, cap)}. Largest |V_learned − V_exact| = {gap:.2f} (reward units); "
+        f"against the solution {'corrected' if printed else 'as printed'} instead: {other_gap:.2f}."
     )
     zr = figures.shared_range([learned, exact], "v")
     for pic, title, key in (
         (learned, "learned (mean Q over seeds)", "exact-learned"),
-        (exact, f"exact ({method})", "exact-exact"),
+        (exact, f"exact ({method}{', as printed' if printed else ''})", "exact-exact"),
     ):
         st.plotly_chart(figures.value_figure(snap.mdp, pic, title=title, zrange=zr), key=key, width="content")
+
+
+def outcomes(mdp, pi: np.ndarray, cap: int) -> str:
+    """Expected return and length of ``pi`` with no step cap and within the run's cap (which
+    training applies): a policy that wanders is judged on both sides of that convention."""
+    free = evaluate(mdp, pi)
+    if free.expected_return is None:
+        text = "with no step cap it may never end"
+    else:
+        text = f"expected return {fmt(free.expected_return)} in {fmt(free.expected_length)} steps with no step cap"
+    if cap > MAX_CAPPED_STEPS:
+        return text + f" (the run's cap of {cap:,} steps is not evaluated here)"
+    c = evaluate_capped(mdp, pi, cap)
+    return text + (
+        f", {fmt(c.expected_return)} in {fmt(c.expected_length)} steps within the run's {cap:,}-step cap"
+        f" ({c.p_cut:.1%} of episodes cut)"
+    )
 
 
 # ----------------------------------------------------------------------------------- export

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from rlinf.core.exact import METHODS, SolverError, evaluate, solve
+from rlinf.core.exact import METHODS, SolverError, evaluate, evaluate_capped, solve
 from rlinf.core.mdp import TabularMDP, compile_env
 
 UP, RIGHT, DOWN, LEFT = range(4)
@@ -126,8 +126,11 @@ def test_evaluate_uniform_policy_ends_with_probability_one(cliff_mdp):
     assert ev.mean_entropy == pytest.approx(math.log(4))
 
 
-def rollouts(env_id: str, pi: np.ndarray, episodes: int, seed: int, cap: int = 20_000) -> tuple[np.ndarray, np.ndarray]:
-    """Undiscounted returns and lengths of ``pi`` on gymnasium's real env."""
+def rollouts(
+    env_id: str, pi: np.ndarray, episodes: int, seed: int, cap: int = 20_000, cut_ok: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Undiscounted returns and lengths of ``pi`` on gymnasium's real env (cut after ``cap``
+    steps only with ``cut_ok``)."""
     env = gym.make(env_id)
     rng = np.random.default_rng(seed)
     cum = np.cumsum(pi, axis=1)
@@ -142,7 +145,7 @@ def rollouts(env_id: str, pi: np.ndarray, episodes: int, seed: int, cap: int = 2
             a = int(np.searchsorted(cum[s], rng.random(), side="right"))
             s, r, terminated, truncated, _ = env.step(a)
             total, t, done = total + r, t + 1, terminated or truncated
-        assert done, "rollout hit the cap"
+        assert done or cut_ok, "rollout hit the cap"
         returns[e], lengths[e] = total, t
     return returns, lengths
 
@@ -182,3 +185,34 @@ def test_soft_backup_with_gamma_one_diverges_with_a_clear_error(cliff_mdp):
 def test_solve_rejects_bad_arguments(cliff_mdp, kwargs, word):
     with pytest.raises(ValueError, match=word):
         solve(cliff_mdp, **kwargs)
+
+
+def test_a_capped_evaluation_cuts_the_13_step_path_exactly(cliff_mdp):
+    best = solve(cliff_mdp, "hard", gamma=0.95).pi
+    short, enough = evaluate_capped(cliff_mdp, best, 12), evaluate_capped(cliff_mdp, best, 13)
+    assert (short.expected_return, short.expected_length, short.p_cut) == (-12.0, 12.0, 1.0)
+    assert (enough.expected_return, enough.expected_length, enough.p_cut) == (-13.0, 13.0, 0.0)
+    uniform = np.full((48, 4), 0.25)
+    far, ev = evaluate_capped(cliff_mdp, uniform, 100_000), evaluate(cliff_mdp, uniform)
+    assert far.p_cut < 1e-6  # about 6,450 steps expected: the cap leaves a sliver
+    assert far.expected_return == pytest.approx(ev.expected_return, rel=1e-5)
+    assert far.expected_length == pytest.approx(ev.expected_length, rel=1e-5)
+    with pytest.raises(ValueError, match="cap must be in 1..100,000"):
+        evaluate_capped(cliff_mdp, uniform, 0)
+
+
+def test_a_capped_evaluation_agrees_with_gymnasium_rollouts_cut_at_the_cap():
+    mdp = compile_env("CliffWalking-v1")
+    soft = solve(mdp, "soft", beta=3.0, gamma=0.95).pi  # 18 steps expected, often more than 20
+    exact = evaluate_capped(mdp, soft, 20)
+    assert 0.1 < exact.p_cut < 0.5  # the cap matters for this policy
+    returns, lengths = rollouts("CliffWalking-v1", soft, 800, seed=5, cap=20, cut_ok=True)
+    # an episode of length 20 was cut or ended on its 20th step: still going after 19 steps
+    for value, sample in (
+        (exact.expected_return, returns),
+        (exact.expected_length, lengths),
+        (evaluate_capped(mdp, soft, 19).p_cut, lengths == 20),
+    ):
+        sample = np.asarray(sample, dtype=float)
+        se = sample.std(ddof=1) / math.sqrt(len(sample))
+        assert abs(sample.mean() - value) <= 4 * se, (value, sample.mean(), se)

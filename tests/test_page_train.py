@@ -337,6 +337,39 @@ def test_the_hard_exact_check_names_no_beta(app: AppTest):
     assert "β" not in exact.split(":")[0] and "γ = 0.95" in exact
 
 
+def exact_caption(app: AppTest) -> str:
+    app.session_state["open-exact"] = True
+    app.run()
+    return next(c.value for c in app.caption if c.value.startswith("Exact "))
+
+
+def test_an_as_printed_run_is_checked_against_the_as_printed_solution_and_the_other_is_said(app: AppTest):
+    start(app, algos=["soft"], betas="10", seeds=2, episodes=3000, as_printed=True, speed="max")
+    wait_until(app, lambda: progress_texts(app) and progress_texts(app)[0].startswith("done"), timeout=90)
+    caption = exact_caption(app)
+    assert "as printed (the appendix code: V(goal) = log|A|" in caption
+    own, other = (
+        float(g)
+        for g in re.findall(
+            r"= (\d+\.\d+) \(reward units\); against the solution corrected instead: (\d+\.\d+)", caption
+        )[0]
+    )
+    assert own < 0.02 < 0.1 < other  # the whole gap against the corrected solution is the convention
+
+
+def test_the_exact_check_gives_both_sides_of_the_step_cap(app: AppTest):
+    start(app, algos=["soft"], seeds=2, episodes=100, speed="max")  # β = 1: the soft agent wanders
+    wait_until(app, lambda: progress_texts(app) and progress_texts(app)[0].startswith("done"))
+    caption = exact_caption(app)
+    free = re.search(r"Exact soft solution .*?expected return (-[\d,.]+) in ([\d,.]+) steps with no step cap", caption)
+    capped = re.search(
+        r"with no step cap, (-[\d,.]+) in ([\d,.]+) steps within the run's 10,000-step cap \((\d+\.\d)% of", caption
+    )
+    assert free and capped, caption
+    number = lambda text: float(text.replace(",", ""))
+    assert number(free[2]) > 100_000 and number(capped[2]) < 10_000 and float(capped[3]) > 50
+
+
 def test_a_world_without_a_grid_offers_a_table_not_grid_pictures(app: AppTest):
     start(app, env="Taxi-v4", algos=["q"], seeds=1, episodes=20, speed="max")
     wait_until(app, lambda: progress_texts(app) and progress_texts(app)[0].startswith("done"))

@@ -122,6 +122,44 @@ def evaluate(mdp: TabularMDP, pi: np.ndarray) -> Evaluation:
     )
 
 
+@dataclass(frozen=True)
+class CappedEvaluation:
+    """Expected undiscounted return and length from the start of episodes cut after ``cap``
+    steps, as training cuts them, and the probability that an episode is cut."""
+
+    cap: int
+    expected_return: float
+    expected_length: float
+    p_cut: float
+
+
+MAX_CAPPED_STEPS = 100_000
+"""Longest cap :func:`evaluate_capped` steps through (one pass of the state distribution a step)."""
+
+
+def evaluate_capped(mdp: TabularMDP, pi: np.ndarray, cap: int) -> CappedEvaluation:
+    """:func:`evaluate` for episodes cut after ``cap`` steps: the state distribution of the
+    episodes still going is pushed forward one step at a time (exact, no sampling); it stops
+    early once no probability is left. ``cap`` is at most :data:`MAX_CAPPED_STEPS`."""
+    if not 1 <= cap <= MAX_CAPPED_STEPS:
+        raise ValueError(f"cap must be in 1..{MAX_CAPPED_STEPS:,}, got {cap}")
+    pi = np.asarray(pi, dtype=np.float64)
+    flow = (pi[:, :, None] * mdp.prob).reshape(mdp.n_states, -1)  # P(a, k | s), flat over (a, k)
+    moving = np.where(mdp.terminated.reshape(mdp.n_states, -1), 0.0, flow)
+    step_reward = np.sum(flow * mdp.reward.reshape(mdp.n_states, -1), axis=1)
+    targets = mdp.next_state.reshape(mdp.n_states, -1).ravel()
+    going = np.asarray(mdp.start, dtype=np.float64).copy()
+    total = length = 0.0
+    for _ in range(cap):
+        mass = going.sum()
+        if mass < 1e-15:
+            break
+        total += going @ step_reward
+        length += mass
+        going = np.bincount(targets, weights=(going[:, None] * moving).ravel(), minlength=mdp.n_states)
+    return CappedEvaluation(cap, float(total), float(length), float(going.sum()))
+
+
 def _reachable(transition: np.ndarray, sources: np.ndarray) -> np.ndarray:
     """States reachable with positive probability from ``sources``."""
     seen = sources.copy()
