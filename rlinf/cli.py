@@ -164,10 +164,12 @@ def _train(args: argparse.Namespace) -> int:
         return True
 
     if args.save:
+        from rlinf.core.training import TrainingRun
         from rlinf.store import library
 
+        start = TrainingRun.start(config, args.run_id)  # a bad env stops here, before the store is touched
         store = library.open_store()
-        run = library.train_and_save(config, store, args.run_id or config.default_run_id(), on_chunk=progress)
+        run = library.train_and_save(config, store, start.run_id, on_chunk=progress, start=start)
     else:
         run = train(config, run_id=args.run_id, on_chunk=progress)
     bar.close()

@@ -19,6 +19,7 @@ import pytest
 from rlinf.cli import main
 from rlinf.core.config import TrainConfig
 from rlinf.core.envs import CellEdit
+from rlinf.core.mdp import EnvError
 from rlinf.core.training import TrainingRun, build_world, train
 from rlinf.live import RunManager
 from rlinf.store import library
@@ -416,6 +417,22 @@ def test_runs_cli_exit_codes(db: Path, tmp_path: Path, capsys: pytest.CaptureFix
     assert not (tmp_path / "x.csv").exists()
     assert run("runs", "delete", "a") == (0, "deleted 1 run(s)\n", "")
     assert run("runs", "import", str(out_csv)) == (0, "imported 1 run(s): a\n", "")
+
+
+@pytest.mark.parametrize("env", ["Nope-v0", "CartPole-v1"])
+def test_train_save_with_a_bad_env_stores_nothing(db: Path, capsys: pytest.CaptureFixture, env: str) -> None:
+    """README: a bad env exits 2 with one line "and writes nothing": no `error` run is left behind
+    (a retry with the same id said "already exists"), and the CLI does not even create the store."""
+    argv = ["train", "--env", env, "--episodes", "3", "--save", "--run-id", "bad"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and env in err
+    assert not db.exists()
+    with RunStore(db) as store:
+        with pytest.raises(EnvError):
+            library.train_and_save(TrainConfig(env=env, episodes=3), store, "bad")
+        assert store.list_runs() == []
+    assert main(["train", "--episodes", "3", "--save", "--run-id", "bad"]) == 0
 
 
 def test_runs_list_shows_a_tweaked_run_by_its_label_as_it_is_now(tmp_path: Path) -> None:

@@ -28,7 +28,7 @@ from rlinf.core.history import EPISODE_FIELDS, History
 from rlinf.core.ids import IdError, check_label, check_run_id
 from rlinf.core.labels import ALGO_NAMES
 from rlinf.core.mdp import EnvError
-from rlinf.core.training import TrainingRun, build_world, hyper_of, q_table, train
+from rlinf.core.training import TrainingRun, build_world, hyper_of, q_table
 from rlinf.store.export import (
     EPISODE_COLUMNS,
     MAX_IMPORT_BYTES,
@@ -46,6 +46,8 @@ from rlinf.store.runstore import DuplicateRow, Importer, RunRecord, RunStore
 CONTINUABLE = ("interrupted", "stopped", "error")
 """Statuses a stored run can be continued from (an ``error`` run, e.g. a locked store or a full
 disk, still has a consistent last chunk; :func:`restore_run` checks that it does)."""
+CHUNK_EPISODES = 50
+"""Episodes per stored chunk of :func:`train_and_save` (``training.train``'s default chunk)."""
 MAX_IMPORT_RUNS = 1000
 """Most runs one import may hold (each costs a few queries and a little memory)."""
 OVERLAY_POINTS = 2000
@@ -511,8 +513,13 @@ def train_and_save(
     *,
     label: str = "",
     on_chunk: Callable[[TrainingRun], bool] | None = None,
+    start: TrainingRun | None = None,
 ) -> TrainingRun:
-    """``training.train`` with each chunk written to the store (one transaction per chunk)."""
+    """``training.train`` with each chunk written to the store (one transaction per chunk).
+
+    The world is built (``start``, or ``TrainingRun.start``) before the run is created, so a bad
+    env or config raises with nothing stored. ``start`` is a fresh run of ``config`` built by the caller."""
+    run = start if start is not None else TrainingRun.start(config, run_id)
     store.create_run(run_id, config.to_dict(), label=label)
     saved = 0
 
@@ -530,7 +537,10 @@ def train_and_save(
         return on_chunk(run) if on_chunk is not None else True
 
     try:
-        run = train(config, run_id=run_id, on_chunk=save)
+        while run.episodes_done < config.episodes:  # training.train's loop, on the world built above
+            run.step(min(CHUNK_EPISODES, config.episodes - run.episodes_done))
+            if save(run) is False:
+                break
     except KeyboardInterrupt:
         store.set_status(run_id, "stopped")
         raise
