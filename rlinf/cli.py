@@ -381,9 +381,13 @@ def _sweep(args: argparse.Namespace) -> int:
     settings = {name: getattr(args, name) for name in SWEEP_FLAGS if name != "env"}
     saved = []
     if args.save:
+        from rlinf.core.config import TrainConfig
         from rlinf.store import library
 
+        base = TrainConfig(env=args.env, algo="q", **settings).validate()
+        configs = [base, *(base.with_(algo="soft", beta=b).validate() for b in betas)]  # as beta_sweep trains
         store = library.open_store()
+        library.check_new_runs(store, configs)  # all or nothing: refuse before the first training
 
         def keep(run) -> None:
             library.save_trained(store, run)

@@ -435,6 +435,36 @@ def test_train_save_with_a_bad_env_stores_nothing(db: Path, capsys: pytest.Captu
     assert main(["train", "--episodes", "3", "--save", "--run-id", "bad"]) == 0
 
 
+def test_sweep_save_over_a_stored_id_is_refused_before_training(
+    db: Path, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """README's sequence: `train --algo soft --beta 10 --save`, then a sweep over β 10 with --save.
+    The sweep saved the configs before the clash, then exited 2 without its CSV, and could never
+    succeed again; now it refuses up front, naming the id, and stores and writes nothing."""
+    small = ["--seeds", "2", "--episodes", "10", "--max-steps", "50"]
+    assert main(["train", "--algo", "soft", "--beta", "10", *small, "--save"]) == 0
+    capsys.readouterr()
+    before = _snapshot(db)
+    out = tmp_path / "sweep.csv"
+    sweep = ["sweep", "--betas", "1,10", *small, "--save", "--out", str(out)]
+    assert main(sweep) == 2
+    _, err = capsys.readouterr()
+    with RunStore(db) as store:
+        (taken,) = [r.run_id for r in store.list_runs()]
+    assert err.count("\n") == 1 and repr(taken) in err and "--seed" in err and "nothing was trained" in err
+    assert _snapshot(db) == before and not out.exists()
+    assert main(["sweep", "--betas", "1,1", *small, "--save", "--out", str(out)]) == 2
+    assert "twice" in capsys.readouterr().err and _snapshot(db) == before and not out.exists()
+    # what the message suggests works, and saves exactly the ids that were checked
+    assert main([*sweep, "--seed", "1"]) == 0
+    assert out.exists()
+    with RunStore(db) as store:
+        saved = {r.run_id for r in store.list_runs()} - {taken}
+        configs = [TrainConfig(algo="q", seeds=2, seed=1, episodes=10, max_steps=50)]
+        configs += [configs[0].with_(algo="soft", beta=b) for b in (1.0, 10.0)]
+        assert saved == {c.default_run_id() for c in configs}
+
+
 def test_runs_list_shows_a_tweaked_run_by_its_label_as_it_is_now(tmp_path: Path) -> None:
     """`runs list` and the library page name a run as the Train page does: its tweaks included."""
     from rlinf.live import RunManager

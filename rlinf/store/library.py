@@ -551,6 +551,24 @@ def train_and_save(
     return run
 
 
+def check_new_runs(store: RunStore, configs: Sequence[TrainConfig]) -> list[str]:
+    """The default run ids of ``configs`` (what a sweep's ``--save`` stores), or ConfigError naming
+    those already in the store or given twice, so a save can be refused before anything trains."""
+    run_ids = [config.default_run_id() for config in configs]
+    twice = sorted({r for r in run_ids if run_ids.count(r) > 1})
+    if twice:
+        raise ConfigError(f"the sweep trains run(s) {', '.join(map(repr, twice))} twice: give each beta once")
+    stored = {record.run_id for record in store.list_runs()}
+    taken = [r for r in run_ids if r in stored]
+    if taken:
+        raise ConfigError(
+            f"run(s) {', '.join(map(repr, taken))} already in the run store {store.path}: delete them "
+            "(rlinf runs delete ID ...), sweep with another --seed, or set RLINF_DB to another store; "
+            "nothing was trained"
+        )
+    return run_ids
+
+
 def save_trained(store: RunStore, run: TrainingRun, *, label: str = "") -> None:
     """A run trained elsewhere (a sweep's config, whole) kept in the store in one chunk, done."""
     store.create_run(run.run_id, run.config.to_dict(), label=label)
