@@ -25,6 +25,7 @@ RESULT_KEY = "finetune-result"
 ALL = "all four"
 SIZES = (9, 15, 21)
 LEARNER_NAMES = {"q": "Q-learning", "soft": "soft Q"}
+HARD_POLICY_NAMES = {"argmax": "arg max, first index on ties (Table 3.1)", "split": "greedy, ties split"}
 
 
 def controls() -> MultiGoalConfig:
@@ -53,7 +54,7 @@ def controls() -> MultiGoalConfig:
         "Hard learner acts by",
         HARD_POLICIES,
         key=keep("ft-hard-policy", d.hard_policy),
-        format_func={"argmax": "arg max (Table 3.1)", "split": "greedy, ties split"}.get,
+        format_func=HARD_POLICY_NAMES.get,
     )
     return MultiGoalConfig(
         seeds=numbers.whole("seeds", seeds, 1, MAX_SEEDS),
@@ -109,11 +110,19 @@ def commitments(pre: Pretrained) -> None:
             f"{g} ({p:.0%})" for g, p in zip(rows["top_goal"][mine], rows["largest_share"][mine])
         ]
         table[f"{agent}: goal entropy (nats)"] = [round(float(x), 3) for x in rows["goal_entropy"][mine]]
+        table[f"{agent}: first moves tied"] = [int(x) for x in rows["tied_at_start"][mine]]
     st.dataframe(table, hide_index=True, key="ft-commit")
+    hard = rows["agent"] == "hard"
+    tied = int((rows["tied_at_start"][hard] > 1).sum())
     st.caption(
-        "Exact goal distribution of each pretrained seed's policy without exploration. A hard agent that "
-        "already goes to the paying goal needs no fine-tuning, so one paying goal alone can favour whichever "
-        "agent went there; that is why the default runs all four in turn."
+        plain(
+            f"Exact goal distribution of each pretrained seed's policy without exploration; hard agents act by "
+            f"{HARD_POLICY_NAMES[pre.config.hard_policy]}. {tied}/{pre.config.seeds} hard seeds hold exactly equal "
+            "Q for several first moves (first moves tied > 1): which goal they go to is then the tie rule's "
+            "(arg max: the first tied move; split: spread over the tied moves), not a preference they learned. A "
+            "hard agent that already goes to the paying goal needs no fine-tuning, so one paying goal alone can "
+            "favour whichever agent went there; that is why the default runs all four in turn."
+        )
     )
 
 
@@ -142,18 +151,23 @@ def finetune(config: MultiGoalConfig, pre: Pretrained, goals: tuple[str, ...]) -
 
 def curves(r: FinetuneResult, opts: figures.CurveOptions) -> None:
     """The policy's exact expected return and the training return, over (goal, seed) runs with bands."""
-    exact = figures.CurveOptions(**{**opts.__dict__, "smoothing": "none", "x_axis": "episodes"})
+    exact = figures.CurveOptions(**{**opts.__dict__, "metric": "return", "smoothing": "none", "x_axis": "episodes"})
     fig = figures.curves_figure(
-        [(c, r.history(c, evaluated=True)) for c in CONDITIONS],
+        [(c, r.evaluation_history(c)) for c in CONDITIONS],
         exact,
-        title="Expected return of the policy without exploration (exact), after each episode",
+        title="Expected return of the policy without exploration (exact), before fine-tuning and after each episode",
+    )
+    symlog = ", symlog" if "symlog" in (fig.layout.yaxis.title.text or "") else ""
+    fig.update_layout(
+        xaxis_title_text="episodes of fine-tuning done (0: before fine-tuning)",
+        yaxis_title_text=f"expected return (exact{symlog})",
     )
     run = next(iter(r.runs.values()))
     for learner in LEARNERS:
         level = run.threshold_return(f"scratch/{learner}")
         fig.add_trace(
             go.Scatter(
-                x=[0, r.episodes - 1],
+                x=[0, r.episodes],
                 y=[level] * 2,
                 mode="lines",
                 name=f"threshold for {LEARNER_NAMES[learner]} {level:.2f}",
@@ -209,10 +223,15 @@ def result_caption(r: FinetuneResult) -> None:
         for lr in LEARNERS
     )
     st.caption(
-        f"Paying goal(s): {', '.join(r.runs)} (+10; the other goals end the episode with 0), on the "
-        f"{r.config.size}×{r.config.size} world. Each run must reach within {1 - r.config.threshold:g} × |optimum| "
-        f"of its own learner's optimum and hold it for {r.config.hold} evaluations: {levels}. "
-        f"Measured: {r.verdict()}"
+        plain(
+            f"Paying goal(s): {', '.join(r.runs)} (+10; the other goals end the episode with 0), on the "
+            f"{r.config.size}×{r.config.size} world. Each run must reach within {1 - r.config.threshold:g} × "
+            f"|optimum| of its own learner's optimum and hold it for {r.config.hold} evaluations: {levels}. The "
+            f"Q-learning policy acts by {HARD_POLICY_NAMES[r.config.hard_policy]}; because tied Q can decide the "
+            "comparison, the same Q-learning runs are also evaluated with the other tie rule (one more exact "
+            "evaluation per Q-learning episode, no retraining) and a difference is called robust only when both "
+            f"rules find it. Measured: {r.verdict()}"
+        )
     )
 
 
@@ -224,9 +243,10 @@ st.caption(
     "To compare pretrainings, not learners, each pretraining is fine-tuned by both Q-learning (on Q, or Q/β for "
     "soft) and soft Q (on β·Q, or Q), beside both learners from scratch; every condition uses the same constant "
     "ε and, per seed, the same fresh random stream. Progress is the exact expected return of the policy "
-    "without exploration after each episode. Correction: an earlier version of this page measured first hits "
-    "of 0.9 × the hard optimum, averaged only over seeds that got there and fine-tuned each agent with its own "
-    "learner; that threshold sat close to soft's own ceiling and soft agents never got a hard learner, so "
+    "without exploration before fine-tuning and after each episode. Correction: an earlier version of this "
+    "page measured first hits of 0.9 × the hard optimum, averaged only over seeds that got there and "
+    "fine-tuned each agent with its own learner; that threshold sat close to soft's own ceiling and soft "
+    "agents never got a hard learner, so "
     "those numbers are withdrawn."
 )
 config: MultiGoalConfig | None = None

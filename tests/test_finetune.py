@@ -20,6 +20,7 @@ from rlinf.core.envs import GOAL_NAMES
 from rlinf.study.finetune import (
     CONDITIONS,
     FINETUNE_COLUMNS,
+    FinetuneResult,
     FinetuneRun,
     censored_median,
     initial_q,
@@ -158,6 +159,74 @@ def test_table_keeps_the_columns_and_labels_goals(all_goals, small_pretrained):
     one = pretrain_finetune(SMALL, small_pretrained).table()
     assert set(one["condition"]) == set(CONDITIONS)
     assert "sign test" in all_goals.verdict()
+
+
+def reaching(at: list[int], n: int = 21) -> np.ndarray:
+    """Curves at 0 until episode at[i], then at the optimum 7 for good."""
+    return np.array([[0.0] * e + [7.0] * (n - e) for e in at])
+
+
+def test_the_verdict_withholds_robust_when_the_tie_rules_disagree(small_pretrained):
+    """Hard-pretrained Q-learning holds from episode 0 under the arg max (every tied seed happens to
+    start at the paying goal) but not with ties split: 8/8 pairs one way, 4/4 the other."""
+    runs = {}
+    for goal in GOAL_NAMES:
+        ev = {c: reaching([5, 5]) for c in CONDITIONS}
+        ev["hard-pretrained/q"] = reaching([0, 0])
+        other = {c: ev[c] for c in CONDITIONS if c.endswith("/q")}
+        other["hard-pretrained/q"] = reaching([9, 1])  # one seed slower than soft's 5, one faster
+        optimum = {"q": 7.0, "soft": 7.0}
+        runs[goal] = FinetuneRun(goal, variant_mdp(goal), optimum, 0.9, 3, {}, ev, ev, other)
+    r = FinetuneResult(SMALL, small_pretrained, runs)
+    assert r.paired("q") == (0, 8, 0, pytest.approx(sign_test(0, 8)))
+    assert r.paired("q", other_rule=True) == (4, 4, 0, 1.0)
+    text = r.verdict()
+    assert "its policy acts by the arg max, first index on ties" in text
+    assert "2/2 hard-pretrained and 0/2 soft-pretrained seeds hold exactly equal Q" in text
+    assert "with the policy read by greedy with ties split evenly: soft faster in 4, hard in 4" in text
+    assert "no robust difference: it hangs on the tie rule (arg max: hard-pretrained sooner at p = 0.0078; " in text
+    assert "ties split: no difference at p = 1)" in text
+    assert ": a robust difference: hard-pretrained" not in text  # never the bare claim
+    for goal in GOAL_NAMES:  # both rules find it: robust, and said so
+        runs[goal].other_evaluation["hard-pretrained/q"] = reaching([0, 0])
+    assert "hold the threshold sooner, under both tie rules" in FinetuneResult(SMALL, small_pretrained, runs).verdict()
+
+
+def test_q_runs_are_evaluated_under_both_tie_rules_without_retraining(small_pretrained):
+    """The other-rule curves of an arg-max run are the curves of a split run: training never reads the rule."""
+    argmax = pretrain_finetune(replace(SMALL, goal="east"), small_pretrained).runs["east"]
+    split = pretrain_finetune(replace(SMALL, goal="east", hard_policy="split"), small_pretrained).runs["east"]
+    assert set(argmax.other_evaluation) == {c for c in CONDITIONS if c.endswith("/q")}
+    for c in argmax.other_evaluation:
+        np.testing.assert_array_equal(argmax.other_evaluation[c], split.evaluation[c])
+        np.testing.assert_array_equal(split.other_evaluation[c], argmax.evaluation[c])
+    for c in CONDITIONS:
+        np.testing.assert_array_equal(argmax.training[c].returns, split.training[c].returns)
+
+
+def test_default_run_does_not_call_the_tie_rules_advantage_robust():
+    """The reviewed defaults (8 seeds, all four goals): under the arg max every tied hard seed starts at
+    north, so hard-pretrained/q holds from episode 0 there; with ties split the difference goes away."""
+    config = MultiGoalConfig()
+    r = pretrain_finetune(config, goals=GOAL_NAMES)
+    assert r.tied_at_start("hard") == 8
+    np.testing.assert_array_equal(r.runs["north"].episodes_to_hold("hard-pretrained/q"), np.zeros(8))
+    wins, losses, _, p = r.paired("q")
+    w2, l2, _, p2 = r.paired("q", other_rule=True)
+    assert losses > wins and p < 0.05 and p2 >= 0.05  # the arg max alone finds hard faster
+    text = r.verdict()
+    assert "8/8 hard-pretrained" in text and "it hangs on the tie rule" in text
+    assert ": a robust difference: hard-pretrained" not in text
+
+
+def test_the_exact_curve_starts_before_fine_tuning(all_goals):
+    h = all_goals.evaluation_history("soft-pretrained/q")
+    assert h.n == all_goals.episodes + 1
+    np.testing.assert_array_equal(h.returns[:, : h.n], all_goals.evaluation("soft-pretrained/q"))
+    np.testing.assert_array_equal(
+        h.returns[:, 0],
+        [run.evaluation["soft-pretrained/q"][i, 0] for run in all_goals.runs.values() for i in range(2)],
+    )
 
 
 # -- CLI -----------------------------------------------------------------------------------

@@ -3,8 +3,11 @@ numbers they measured."""
 
 from __future__ import annotations
 
+import base64
+import json
 import re
 
+import numpy as np
 from streamlit.testing.v1 import AppTest
 
 from rlinf.core.envs import GOAL_NAMES
@@ -15,6 +18,13 @@ from ui import state
 def unescaped(text: str) -> str:
     """Caption text with the markdown escapes of ui.text.plain undone."""
     return re.sub(r"\\(.)", r"\1", text)
+
+
+def decoded(a) -> np.ndarray:
+    """A plotly array from a chart's JSON spec: a list, or {"dtype", "bdata"} base64."""
+    if isinstance(a, dict):
+        return np.frombuffer(base64.b64decode(a["bdata"]), dtype=a["dtype"]).astype(np.float64)
+    return np.asarray(a, dtype=np.float64)
 
 
 def click(at: AppTest, key: str) -> None:
@@ -76,18 +86,30 @@ def test_finetune_page_pretrains_shows_goals_and_fine_tunes(open_page, captions)
         "seed",
         "hard: likeliest goal (share)",
         "hard: goal entropy (nats)",
+        "hard: first moves tied",
         "soft: likeliest goal (share)",
         "soft: goal entropy (nats)",
+        "soft: first moves tied",
     ]
+    tied = int((commit["hard: first moves tied"] > 1).sum())
+    assert f"{tied}/2 hard seeds hold exactly equal Q" in unescaped(captions(at))
     at.radio(key="ft-goal").set_value("south")
     click(at, "ft-run")
     assert len(at.get("plotly_chart")) == 2
     result = at.session_state["finetune-result"]
     assert list(result.runs) == ["south"] and result.config.hold == 3
+    exact = json.loads(at.get("plotly_chart")[0].proto.spec)
+    assert exact["layout"]["yaxis"]["title"]["text"] in ("expected return (exact)", "expected return (exact, symlog)")
+    assert exact["layout"]["xaxis"]["title"]["text"].startswith("episodes of fine-tuning done (0: before")
+    first = next(t for t in exact["data"] if t.get("name") == "hard-pretrained/q" and "customdata" in t)
+    x, y = decoded(first["x"]), decoded(first["customdata"])  # customdata: the mean in reward units
+    np.testing.assert_array_equal(x, np.arange(21))  # column 0, before fine-tuning, is drawn at x = 0
+    np.testing.assert_allclose(y, result.evaluation("hard-pretrained/q").mean(axis=0))
     summary = at.dataframe[1].value
     assert summary["condition"].tolist() == list(CONDITIONS)
-    text = captions(at)
+    text = unescaped(captions(at))
     assert "Paying goal(s): south" in text and result.verdict() in text
+    assert "also evaluated with the other tie rule" in text
     run = result.runs["south"]
     assert f"Q-learning {run.threshold_return('scratch/q'):.2f} (optimum {run.optimum['q']:.2f})" in text
     assert f"soft Q {run.threshold_return('scratch/soft'):.2f} (optimum {run.optimum['soft']:.2f})" in text
@@ -106,7 +128,7 @@ def test_finetune_page_goes_straight_to_all_four_goals(open_page, captions):
     assert len(at.get("plotly_chart")) == 2
     result = at.session_state["finetune-result"]
     assert list(result.runs) == list(GOAL_NAMES)
-    assert "Paying goal(s): north, east, south, west" in captions(at)
+    assert "Paying goal(s): north, east, south, west" in unescaped(captions(at))
     by_goal = at.dataframe[-1].value
     assert list(by_goal.columns) == ["condition", *GOAL_NAMES]
 

@@ -8,7 +8,10 @@ or Q_soft (both in the same units), beside each learner from scratch (Q = 0). Ev
 uses the same constant ε and, for a seed, the same fresh random stream.
 
 After every episode the policy without exploration (hard learner: ``config.hard_policy``; soft:
-softmax) is evaluated *exactly* (:func:`~rlinf.study.multigoal.policy_outcomes`). A run has *reached
+softmax) is evaluated *exactly* (:func:`~rlinf.study.multigoal.policy_outcomes`). Q-learning runs are
+also evaluated under the other tie rule (:func:`other_tie_rule`): on the symmetric world pretrained hard Q
+ties exactly at the start, and which rule reads those ties can decide the comparison, so the verdict
+shows both and calls a difference robust only when both rules find it. A run has *reached
 and held* its task at the first episode from which its expected return stays within
 (1 − threshold)·|optimum| of its own learner's optimum (the exact hard-optimal policy for Q,
 the exact soft-optimal policy at β for soft Q) for ``hold`` consecutive evaluations. Runs that
@@ -26,7 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from contextlib import nullcontext
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -39,8 +42,10 @@ from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.rng import seed_state
 from rlinf.study.distributed import cell_seeds, ray_map, ray_session
+from rlinf.study.goals import start_ties
 from rlinf.study.multigoal import (
     ALGO,
+    HARD_POLICIES,
     MultiGoalConfig,
     Pretrained,
     policy_of,
@@ -101,16 +106,21 @@ class FinetuneRun:
     exploration before fine-tuning (column 0) and after each episode."""
     p_goal: dict[str, np.ndarray]
     """condition -> float[n_seeds, episodes + 1]: its probability of ending at the paying goal."""
+    other_evaluation: dict[str, np.ndarray] = field(default_factory=dict)
+    """Q-learning condition -> float[n_seeds, episodes + 1]: :attr:`evaluation` of the same runs with
+    the hard policy read by the other tie rule (:func:`other_tie_rule`)."""
 
     def threshold_return(self, condition: str) -> float:
         """The return a condition must reach: within (1 − threshold)·|optimum| of its learner's optimum."""
         best = self.optimum[condition_parts(condition)[1]]
         return best - (1.0 - self.threshold) * abs(best)
 
-    def episodes_to_hold(self, condition: str) -> np.ndarray:
+    def episodes_to_hold(self, condition: str, other_rule: bool = False) -> np.ndarray:
         """float[n_seeds]: the fewest fine-tuning episodes after which the expected return is at the
-        threshold and stays there for ``hold`` evaluations (0: from the start); NaN: censored, never."""
-        ok = self.evaluation[condition] >= self.threshold_return(condition) - 1e-9
+        threshold and stays there for ``hold`` evaluations (0: from the start); NaN: censored, never.
+        ``other_rule``: of the evaluation under the other tie rule (Q-learning conditions only)."""
+        curves = self.other_evaluation[condition] if other_rule else self.evaluation[condition]
+        ok = curves >= self.threshold_return(condition) - 1e-9
         n_eval = ok.shape[1]
         out = np.full(ok.shape[0], np.nan)
         if n_eval < self.hold:
@@ -134,22 +144,25 @@ class FinetuneResult:
     def episodes(self) -> int:
         return self.config.finetune_episodes
 
-    def episodes_to_hold(self, condition: str) -> np.ndarray:
-        """float[n_goals · n_seeds]: goal-major; NaN where censored."""
-        return np.concatenate([run.episodes_to_hold(condition) for run in self.runs.values()])
+    def episodes_to_hold(self, condition: str, other_rule: bool = False) -> np.ndarray:
+        """float[n_goals · n_seeds]: goal-major; NaN where censored (``other_rule``: as
+        :meth:`FinetuneRun.episodes_to_hold`)."""
+        return np.concatenate([run.episodes_to_hold(condition, other_rule) for run in self.runs.values()])
+
+    def tied_at_start(self, agent: str) -> int:
+        """How many of ``agent``'s pretrained seeds hold exactly equal Q for several first moves."""
+        return int((start_ties(self.pretrained.mdp, self.pretrained.states[agent].q) > 1).sum())
 
     def evaluation(self, condition: str) -> np.ndarray:
         """float[n_goals · n_seeds, episodes + 1]: expected return before and after each episode."""
         return np.concatenate([run.evaluation[condition] for run in self.runs.values()])
 
-    def history(self, condition: str, evaluated: bool = False) -> History:
-        """The condition's episodes over every (goal, seed) as one History, for curves: the training
-        episodes, or (``evaluated``) the exact expected return after each episode."""
+    def history(self, condition: str) -> History:
+        """The condition's training episodes (with ε-exploration) over every (goal, seed) as one History."""
         chunks = [run.training[condition] for run in self.runs.values()]
-        returns = self.evaluation(condition)[:, 1:] if evaluated else np.concatenate([c.returns for c in chunks])
         chunk = ChunkResult(
             0,
-            returns,
+            np.concatenate([c.returns for c in chunks]),
             np.concatenate([c.lengths for c in chunks]),
             np.concatenate([c.truncated for c in chunks]),
             np.concatenate([c.entropy for c in chunks]),
@@ -158,6 +171,24 @@ class FinetuneResult:
         history = History(chunk.returns.shape[0], self.episodes)
         history.append(chunk, self.hyper(condition), 0)
         return history
+
+    def evaluation_history(self, condition: str) -> History:
+        """The exact expected return of the condition's policy without exploration over every (goal,
+        seed) as a History of ``episodes + 1`` columns, for curves: column e is the evaluation after e
+        episodes of fine-tuning (0: before any). Only ``returns`` is meaningful (lengths are 0)."""
+        returns = self.evaluation(condition)
+        hyper = self.hyper(condition)
+        n = returns.shape[1]
+        return History.from_arrays(
+            returns=returns,
+            lengths=np.zeros(returns.shape, dtype=np.int64),
+            truncated=np.zeros(returns.shape, dtype=np.bool_),
+            entropy=np.zeros(returns.shape),
+            epsilon=np.full(n, hyper.eps_start),
+            alpha=np.full(n, hyper.alpha),
+            beta=np.full(n, hyper.beta),
+            world_rev=np.zeros(n, dtype=np.int64),
+        )
 
     def hyper(self, condition: str) -> Hyper:
         """The fine-tuning parameters of a condition."""
@@ -188,40 +219,62 @@ class FinetuneResult:
         """condition -> paying goal -> censored median of episodes to reach and hold (inf: most never did)."""
         return {c: {g: censored_median(run.episodes_to_hold(c)) for g, run in self.runs.items()} for c in CONDITIONS}
 
-    def paired(self, learner: str) -> tuple[int, int, int, float]:
+    def paired(self, learner: str, other_rule: bool = False) -> tuple[int, int, int, float]:
         """Hard- vs soft-pretrained under one learner, paired by (goal, seed): ``(soft faster,
-        hard faster, ties, two-sided sign-test p)``; a censored run counts as slower than any held one."""
+        hard faster, ties, two-sided sign-test p)``; a censored run counts as slower than any held one.
+        ``other_rule``: with the Q-learning policy read by the other tie rule (``learner == "q"``)."""
         never = self.episodes + 1.0
-        hard = np.nan_to_num(self.episodes_to_hold(f"hard-pretrained/{learner}"), nan=never)
-        soft = np.nan_to_num(self.episodes_to_hold(f"soft-pretrained/{learner}"), nan=never)
+        hard = np.nan_to_num(self.episodes_to_hold(f"hard-pretrained/{learner}", other_rule), nan=never)
+        soft = np.nan_to_num(self.episodes_to_hold(f"soft-pretrained/{learner}", other_rule), nan=never)
         wins, losses = int((soft < hard).sum()), int((soft > hard).sum())
         return wins, losses, int((soft == hard).sum()), sign_test(wins, losses)
 
     def verdict(self) -> str:
         """What this run measured: per learner, whether soft pretraining fine-tunes faster (the sign
-        test on episodes to reach and hold), with the medians and the mean expected return beside it."""
+        test on episodes to reach and hold), with the medians and the mean expected return beside it.
+        For Q-learning, the tie rule and the pretrained seeds tied at the start are stated and the
+        same runs are compared under the other tie rule too; "robust" needs both rules to agree."""
+        rule, other = self.config.hard_policy, other_tie_rule(self.config.hard_policy)
+        n = self.config.seeds
         parts = []
         for learner in LEARNERS:
             wins, losses, ties, p = self.paired(learner)
             name = "Q-learning" if learner == "q" else "soft Q"
-            if wins + losses < MIN_PAIRS:
-                word = f"too few untied pairs to tell (a sign test needs at least {MIN_PAIRS})"
-            elif p < SIGNIFICANCE:
-                faster = "soft" if wins > losses else "hard"
-                word = f"a robust difference: {faster}-pretrained agents reach and hold the threshold sooner"
-            else:
-                word = "no robust difference"
+            word = _word(wins, losses, p)
             median = {
                 s: _episodes(censored_median(self.episodes_to_hold(f"{s}-pretrained/{learner}")))
                 for s in ("hard", "soft")
             }
             mean = {s: self.evaluation(f"{s}-pretrained/{learner}")[:, 1:].mean() for s in ("hard", "soft")}
-            parts.append(
-                f"fine-tuned by {name}, soft-pretrained was faster in {wins}, hard-pretrained in {losses}, "
+            if learner == "q":
+                how = (
+                    f" (its policy acts by {RULE_NAMES[rule]}; {self.tied_at_start('hard')}/{n} hard-pretrained and "
+                    f"{self.tied_at_start('soft')}/{n} soft-pretrained seeds hold exactly equal Q for several first "
+                    "moves)"
+                )
+            else:
+                how = " (softmax: no tie rule)"
+            text = (
+                f"fine-tuned by {name}{how}, soft-pretrained was faster in {wins}, hard-pretrained in {losses}, "
                 f"tied in {ties} of {wins + losses + ties} (goal, seed) pairs (sign test p = {p:.2g}; median "
                 f"episodes soft {median['soft']}, hard {median['hard']}; mean expected return while "
-                f"fine-tuning soft {mean['soft']:.2f}, hard {mean['hard']:.2f}): {word}"
+                f"fine-tuning soft {mean['soft']:.2f}, hard {mean['hard']:.2f})"
             )
+            if learner == "q":
+                w2, l2, t2, p2 = self.paired(learner, other_rule=True)
+                word2 = _word(w2, l2, p2)
+                text += (
+                    f"; the same runs with the policy read by {RULE_NAMES[other]}: soft faster in {w2}, hard in {l2}, "
+                    f"tied in {t2} (p = {p2:.2g})"
+                )
+                sides = f"{RULE_SHORT[rule]}: {_side(wins, losses, p)}; {RULE_SHORT[other]}: {_side(w2, l2, p2)}"
+                if word == word2:
+                    word = f"{word}, under both tie rules"
+                elif word.startswith("a robust") or word2.startswith("a robust"):
+                    word = f"no robust difference: it hangs on the tie rule ({sides})"
+                else:
+                    word = f"no robust difference ({sides})"
+            parts.append(f"{text}: {word}")
         return "; ".join(parts) + "."
 
     def table(self) -> dict[str, np.ndarray]:
@@ -245,6 +298,36 @@ class FinetuneResult:
                     }
                 )
         return {c: np.concatenate([p[c] for p in parts]) for c in FINETUNE_COLUMNS}
+
+
+RULE_NAMES = {"argmax": "the arg max, first index on ties (Table 3.1)", "split": "greedy with ties split evenly"}
+"""How the verdict names each of :data:`~rlinf.study.multigoal.HARD_POLICIES` ..."""
+RULE_SHORT = {"argmax": "arg max", "split": "ties split"}
+"""... and, once named, refers to it."""
+
+
+def other_tie_rule(hard_policy: str) -> str:
+    """The tie rule that is not ``hard_policy``."""
+    return next(r for r in HARD_POLICIES if r != hard_policy)
+
+
+def _word(wins: int, losses: int, p: float) -> str:
+    """The sign test's reading: too few pairs, a robust difference (which way), or none."""
+    if wins + losses < MIN_PAIRS:
+        return f"too few untied pairs to tell (a sign test needs at least {MIN_PAIRS})"
+    if p < SIGNIFICANCE:
+        faster = "soft" if wins > losses else "hard"
+        return f"a robust difference: {faster}-pretrained agents reach and hold the threshold sooner"
+    return "no robust difference"
+
+
+def _side(wins: int, losses: int, p: float) -> str:
+    """One tie rule's reading, short, for the verdict's "it hangs on the tie rule (...)"."""
+    if wins + losses < MIN_PAIRS:
+        return "too few untied pairs"
+    if p < SIGNIFICANCE:
+        return f"{'soft' if wins > losses else 'hard'}-pretrained sooner at p = {p:.2g}"
+    return f"no difference at p = {p:.2g}"
 
 
 def _episodes(x: float) -> str:
@@ -333,18 +416,23 @@ def _pretrain_finetune(
         training = {c: stack_chunks([r[0] for r in mine[c]]) for c in CONDITIONS}
         evaluation = {c: np.concatenate([r[1] for r in mine[c]]) for c in CONDITIONS}
         p_goal = {c: np.concatenate([r[2] for r in mine[c]]) for c in CONDITIONS}
-        runs[goal] = FinetuneRun(goal, variant, optimum, config.threshold, config.hold, training, evaluation, p_goal)
+        other = {c: np.concatenate([r[3] for r in mine[c]]) for c in CONDITIONS if condition_parts(c)[1] == "q"}
+        runs[goal] = FinetuneRun(
+            goal, variant, optimum, config.threshold, config.hold, training, evaluation, p_goal, other
+        )
     return FinetuneResult(config, pre, runs)
 
 
 def finetune_cell(
     cell: tuple[MultiGoalConfig, str, str, list[int], np.ndarray],
     on_progress: Callable[[float], None] | None = None,
-) -> tuple[ChunkResult, np.ndarray, np.ndarray]:
+) -> tuple[ChunkResult, np.ndarray, np.ndarray, np.ndarray | None]:
     """One condition fine-tuned on some seeds, ``(config, paying goal, condition, seeds, starting
     Q of those seeds)``, evaluated exactly before and after each episode: the training episodes,
-    the expected returns and the probabilities of the paying goal (float[n_seeds, episodes + 1]).
-    Seeds train and are evaluated independently, so any split of the seeds gives the same rows."""
+    the expected returns and the probabilities of the paying goal (float[n_seeds, episodes + 1]),
+    and for Q-learning the expected returns with the policy read by the other tie rule (None for
+    soft Q, whose softmax has no tie rule). Training does not depend on the tie rule. Seeds train
+    and are evaluated independently, so any split of the seeds gives the same rows."""
     config, goal, cond, seeds, q0 = cell
     variant = variant_mdp(goal, config.size)
     cap = variant.max_episode_steps or 200
@@ -356,10 +444,14 @@ def finetune_cell(
     g = GOAL_NAMES.index(goal)
     n = config.finetune_episodes
     evaluation, p_goal = np.zeros((len(seeds), n + 1)), np.zeros((len(seeds), n + 1))
+    other = np.zeros((len(seeds), n + 1)) if learner == "q" else None
 
     def measure(e: int) -> None:
         ret, _, ends = policy_outcomes(variant, policy_of(state.q, learner == "soft", config.hard_policy), cap)
         evaluation[:, e], p_goal[:, e] = ret, ends[:, g]
+        if other is not None:
+            pi = policy_of(state.q, False, other_tie_rule(config.hard_policy))
+            other[:, e] = policy_outcomes(variant, pi, cap)[0]
 
     measure(0)
     chunks = []
@@ -368,7 +460,7 @@ def finetune_cell(
         measure(e + 1)
         if on_progress is not None and (e + 1) % 10 == 0:
             on_progress((e + 1) / n)
-    return _joined(chunks), evaluation, p_goal
+    return _joined(chunks), evaluation, p_goal, other
 
 
 def _joined(chunks: list[ChunkResult]) -> ChunkResult:
