@@ -638,6 +638,9 @@ def apply_tweak(run_id: str) -> None:
     filled.pop("revision", None)  # fill the fields from the run again
     said = ", ".join(f"{n} → {v:g}" if isinstance(v, float) else f"{n} → {v}" for n, v in values.items())
     recorded = " the CSV records each β, ε or α change in its episode's row." if changes else ""
+    if "beta" in changes and live.snapshot().config.uses_beta and now["beta"] != changes["beta"]:
+        factor = changes["beta"] / now["beta"]
+        recorded += f" The soft Q-table is rescaled by {factor:g}: its values in reward units (Q/β) stay."
     results[run_id] = (
         "ok",
         f"Applied {said or 'nothing (no value differs from the run now)'} from the next chunk;{recorded}",

@@ -320,6 +320,12 @@ class LiveRun:
                     changes.update(eps_start=value, eps_end=value)
                 else:
                     changes[name] = value
+                if name == "beta" and run.config.uses_beta and value != run.hyper.beta:
+                    # A soft Q-table holds β·reward units: rescaled, its values in reward units
+                    # (Q/β, what the pictures and the exact check read) are kept and the policy
+                    # softmax(Q) takes the new temperature at once. Unscaled, old and new cells
+                    # would mix two scales that no reading of the table could undo.
+                    run.state.q *= value / run.hyper.beta
                 run.events.append({"episode": episode, "param": name, "value": value})
             run.hyper = replace(run.hyper, **changes)
             self._pending.clear()

@@ -566,3 +566,26 @@ def test_edits_queued_while_paused_each_say_the_revision_they_will_have(manager)
     live.stop()
     live.join(5)
     assert [e["param"] for e in live.snapshot().events] == ["edit", "edit", "edit"]
+
+
+def test_a_beta_tweak_rescales_the_soft_q_table_so_its_reward_units_are_kept(manager):
+    """Soft Q holds β·reward units: after β 10 → 1 every entry not updated since is exactly a tenth
+    (Q/β unchanged), so pictures and exact checks read one scale, not two."""
+    live = manager.start(TrainConfig(algo="soft", beta=10.0, seeds=2, **LONG))
+    wait_until(lambda: live.snapshot().episodes_done > 300)  # short episodes: some states left alone
+    live.pause()
+    wait_until(lambda: live.snapshot().status == "paused")
+    live.set_throttle(1.0)  # one episode a chunk from now
+    before = live.snapshot()
+    live.set_params(beta=1.0)
+    live.resume()
+    wait_until(lambda: live.snapshot().events and live.snapshot().episodes_done > before.episodes_done)
+    live.pause()
+    wait_until(lambda: live.snapshot().status == "paused")
+    after = live.snapshot()
+    live.stop()
+    assert before.visits.shape == before.q.shape[:2]  # visits per (seed, state): a row is updated from its state
+    still = (after.visits == before.visits) & (before.visits > 0)  # learned before, not updated since
+    assert still.sum() > 3 and np.any(before.q[still] != 0) and np.any(after.visits != before.visits)
+    np.testing.assert_array_equal(after.q[still], before.q[still] * (1.0 / 10.0))
+    assert after.hyper.beta == 1.0 and [e["param"] for e in after.events] == ["beta"]
