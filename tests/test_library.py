@@ -183,7 +183,8 @@ def test_continue_restores_tweaks_and_world_edits(store: RunStore) -> None:
     reference = TrainingRun.start(config, "tweaked")  # the same changes at the same episodes, no stop
     for event in store.events("tweaked"):
         reference.step(event["episode"] - reference.episodes_done)
-        if event["param"] == "beta":
+        if event["param"] == "beta":  # as LiveRun applies it: the soft Q-table rescaled by β_new/β_old
+            reference.state.q *= event["value"] / reference.hyper.beta
             reference.hyper = replace(reference.hyper, beta=event["value"])
         else:
             reference.config = reference.config.with_(edits=(edit,))
@@ -260,6 +261,76 @@ def test_seeds_above_2_53_survive_export_show_and_import(store: RunStore, tmp_pa
         second = tmp_path / "second.csv"
         library.export_runs(other, ["big"], second)
         assert second.read_bytes() == first.read_bytes()
+
+
+def _tweaked_run(store: RunStore) -> str:
+    """A live soft-Q run: β 1→10 near episode 50, then ε 0.05 and α 0.5 near episode 150."""
+    manager = RunManager(store=store)
+    try:
+        live = manager.start(TrainConfig(algo="soft", beta=1.0, episodes=300, seeds=2, max_steps=100), throttle=300)
+        for at, change in ((50, {"beta": 10.0}), (150, {"epsilon": 0.05, "alpha": 0.5})):
+            while live.snapshot().episodes_done < at:
+                time.sleep(0.01)
+            live.set_params(**change)
+        live.join(60)
+        assert store.get_run(live.run_id).status == "done"
+        return live.run_id
+    finally:
+        manager.stop_all()
+
+
+def test_an_imported_run_keeps_its_tweaks(store: RunStore, tmp_path: Path) -> None:
+    """The rows of a tweaked run carry its changes; an import rebuilds them as events (it said
+    nothing changed, and took the last row's ε as the schedule's end), so its label and Changes
+    are the original's, and export -> import -> export is byte-identical."""
+    run_id = _tweaked_run(store)
+    original = library.current_row(store, store.get_run(run_id))
+    assert "β 1→10" in original["label"] and "ε→0.05" in original["label"] and "α 0.8→0.5" in original["label"]
+    first = tmp_path / "first.csv"
+    library.export_runs(store, [run_id], first)
+    with RunStore(tmp_path / "other.sqlite") as other:
+        assert library.import_csv(other, first) == [run_id]
+        imported = library.current_row(other, other.get_run(run_id))
+        assert (imported["label"], imported["changes"]) == (original["label"], original["changes"])
+        assert imported["changes"] == "β, ε, α tweaked"
+
+        def changes(events: list[dict]) -> list[tuple]:
+            return sorted((e["episode"], e["param"], float(e["value"])) for e in events)
+
+        assert changes(other.events(run_id)) == changes(store.events(run_id))
+        config = other.get_run(run_id).config
+        start = store.get_run(run_id).config
+        assert {k: config[k] for k in ("alpha", "beta", "eps_start")} == {
+            k: start[k] for k in ("alpha", "beta", "eps_start")
+        }
+        second = tmp_path / "second.csv"
+        library.export_runs(other, [run_id], second)
+        assert second.read_bytes() == first.read_bytes()
+        with RunStore(tmp_path / "third.sqlite") as third:  # and the rebuilt events rebuild again
+            library.import_csv(third, second)
+            assert changes(third.events(run_id)) == changes(other.events(run_id))
+
+
+def test_an_imported_hand_written_schedule_and_tweaks(store: RunStore, tmp_path: Path) -> None:
+    """A CSV written by hand: ε decays 0.5 by 0.1 an episode to a floor of 0.2, then is set to 0.3
+    at episode 6; α changes at episode 2. The import reads exactly that off the rows."""
+    header = ",".join(EPISODE_COLUMNS)
+    eps = [0.5, 0.4, 0.3, 0.2, 0.2, 0.2, 0.3, 0.3]
+    lines = [header] + [
+        f"hand,CliffWalking-v1,q,{seed},{ep},-13,13,0,{e:g},,{0.8 if ep < 2 else 0.4:g},0.95,0,0"
+        for seed in (7, 8)
+        for ep, e in enumerate(eps)
+    ]
+    path = tmp_path / "hand.csv"
+    path.write_text("\n".join(lines) + "\n")
+    assert library.import_csv(store, path) == ["hand"]
+    config = store.get_run("hand").config
+    assert (config["eps_start"], config["eps_end"], config["eps_decay"], config["alpha"]) == (0.5, 0.2, 0.1, 0.8)
+    assert store.events("hand") == [
+        {"episode": 2, "param": "alpha", "value": 0.4},
+        {"episode": 6, "param": "epsilon", "value": 0.3},
+    ]
+    assert library.current_row(store, store.get_run("hand"))["label"] == "Q-learning · ε→0.3 · α 0.8→0.4"
 
 
 def _good_csv(store: RunStore) -> str:

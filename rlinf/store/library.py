@@ -379,8 +379,8 @@ def import_csv(
                     ) from None
         worlds: dict[str, None] = {}
         for run_id, (env, algo) in runs.items():
-            config, done = _imported_config(imp, run_id, env, algo, worlds)
-            imp.finish(run_id, config, done)
+            config, done, events = _imported_config(imp, run_id, env, algo, worlds)
+            imp.finish(run_id, config, done, events)
         return list(runs)
 
     return store.import_runs(feed)
@@ -432,9 +432,10 @@ def _check_values(batch: dict[str, np.ndarray], first: int) -> None:
 
 def _imported_config(
     imp: Importer, run_id: str, env: str, algo: str, worlds: dict[str, None]
-) -> tuple[dict[str, Any], int]:
-    """A run's config rebuilt from its stored rows, validated like training's, and its episodes
-    per seed; CsvError if the rows do not form one run."""
+) -> tuple[dict[str, Any], int, list[dict]]:
+    """A run's starting config rebuilt from its stored rows, validated like training's, its
+    episodes per seed and its α, β and ε changes as events (read from the first seed's rows, where
+    those values change); CsvError if the rows do not form one run."""
     spans = imp.seed_spans(run_id)
     seed0, count0 = spans[0][0], spans[0][1]
     for seed, count, lo, hi in spans:  # rows are distinct (duplicates were refused): count them
@@ -452,7 +453,9 @@ def _imported_config(
                 f"run {run_id}: seed {seed} has {count} episodes but seed {seed0} has {count0}; "
                 "every seed needs the same number of episodes"
             )
-    first, last = imp.row(run_id, seed0, 0), imp.row(run_id, seed0, count0 - 1)
+    first = imp.row(run_id, seed0, 0)
+    columns = imp.seed_columns(run_id, seed0, ("alpha", "beta", "epsilon"))
+    eps_start, eps_end, eps_decay, events = _epsilon_schedule(columns["epsilon"])
     config: dict[str, Any] = {
         "env": env,
         "algo": algo,
@@ -461,11 +464,20 @@ def _imported_config(
         "episodes": count0,
         "alpha": first["alpha"],
         "gamma": first["gamma"],
-        "eps_start": first["epsilon"],
-        "eps_end": last["epsilon"],
+        "eps_start": eps_start,
+        "eps_end": eps_end,
     }
+    if eps_start > eps_end and eps_decay != TrainConfig.eps_decay:
+        config["eps_decay"] = eps_decay
     if first["beta"] is not None:
         config["beta"] = first["beta"]
+    for param in ("alpha", "beta"):
+        values = columns[param]
+        changed = (values[1:] != values[:-1]) & ~(np.isnan(values[1:]) & np.isnan(values[:-1]))
+        events += [
+            {"episode": int(i) + 1, "param": param, "value": float(values[i + 1])} for i in np.flatnonzero(changed)
+        ]
+    events.sort(key=lambda e: e["episode"])  # stable: at one episode, ε, α, β in that order
     try:
         TrainConfig.from_dict(config).validate()
         if env not in worlds:
@@ -473,7 +485,31 @@ def _imported_config(
             worlds[env] = None
     except (ConfigError, EnvError) as exc:
         raise CsvError(f"run {run_id}: {exc}") from None
-    return config, count0
+    return config, count0, events
+
+
+_EPS_TOL = 1e-9
+"""How far a row's ε may be from the schedule rebuilt from the rows and still follow it."""
+
+
+def _epsilon_schedule(eps: np.ndarray) -> tuple[float, float, float, list[dict]]:
+    """``(eps_start, eps_end, eps_decay, events)`` that give these per-episode ε values: the
+    schedule ``max(eps_start - episode x eps_decay, eps_end)`` read off the rows (start from the
+    first, decay from the first step, the floor where the decline stops), then an ``epsilon``
+    event wherever the rows leave it (a tweak, constant from then on) and at each later change."""
+    n, start = len(eps), float(eps[0])
+    decay = float(f"{start - eps[1]:.12g}") if n > 1 and eps[1] < start else 0.0
+    line = start - np.arange(n) * decay
+    off = np.flatnonzero(np.abs(eps - line) > _EPS_TOL)
+    k = int(off[0]) if off.size else n  # the first episode off the decline
+    end = float(eps[k - 1])
+    if k < n and eps[k] > line[k] + _EPS_TOL and eps[k] <= eps[k - 1] + _EPS_TOL:  # the floor
+        end = float(eps[k])
+        flat = np.flatnonzero(np.abs(eps[k:] - end) > _EPS_TOL)
+        k = k + int(flat[0]) if flat.size else n
+    decay = decay or TrainConfig.eps_decay  # no decline seen: start = end, the decay does nothing
+    tweaks = [k, *(np.flatnonzero(eps[k + 1 :] != eps[k:-1]) + k + 1)] if k < n else []
+    return start, end, decay, [{"episode": int(i), "param": "epsilon", "value": float(eps[i])} for i in tweaks]
 
 
 def _check_name(column: str, value: str) -> None:

@@ -777,12 +777,25 @@ class Importer:
         ).fetchone()
         return dict(zip(ROW_COLUMNS, found))
 
-    def finish(self, run_id: str, config: dict, episodes_done: int) -> None:
-        """Set an imported run's final config and size."""
+    def seed_columns(self, run_id: str, seed: int, names: Sequence[str]) -> dict[str, np.ndarray]:
+        """Float columns (``names`` of ROW_COLUMNS) of one seed's rows in episode order (NULL is NaN)."""
+        unknown = [n for n in names if n not in ROW_COLUMNS or n in _INT_COLUMNS]
+        if unknown:
+            raise ValueError(f"not float episode columns: {unknown}")
+        sql = "SELECT {} FROM episodes WHERE run_id = ? AND seed = ? ORDER BY episode".format(
+            ", ".join(f'"{n}"' for n in names)
+        )
+        rows = self._conn.execute(sql, (run_id, seed)).fetchall()
+        table = np.array(rows, dtype=np.float64).reshape(len(rows), len(names))
+        return {name: table[:, i].copy() for i, name in enumerate(names)}
+
+    def finish(self, run_id: str, config: dict, episodes_done: int, events: Sequence[dict] = ()) -> None:
+        """Set an imported run's final config, size and parameter-change events."""
         self._conn.execute(
             "UPDATE runs SET config_json = ?, episodes_done = ? WHERE run_id = ?",
             (_config_json(config), int(episodes_done), run_id),
         )
+        self._conn.executemany("INSERT INTO events VALUES (?, ?, ?, ?)", [_event_row(run_id, e) for e in events])
 
 
 # --------------------------------------------------------------------- owners
