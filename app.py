@@ -18,7 +18,7 @@ from rlinf.core.exact import MAX_CAPPED_STEPS, evaluate, evaluate_capped, solve
 from rlinf.core.labels import ALGO_NAMES, distinct
 from rlinf.core.mdp import EnvError
 from rlinf.core.numbers import fmt
-from rlinf.core.policy import greedy_policy, policy_without_exploration, softmax_policy
+from rlinf.core.policy import policy_without_exploration, softmax_policy
 from rlinf.core.rollout import ending, play
 from rlinf.live import ACTIVE, CapacityError, LiveRun, Snapshot
 from rlinf.store.export import EPISODE_COLUMNS, Q_COLUMNS, concat, to_csv_text
@@ -429,6 +429,7 @@ def both_modes(name: str) -> list[TailStat]:
 PICTURES = {"v": "V(s) and π(a|s) arrows", "q": "Q(s, a) triangles", "visits": "state visits"}
 TABLE_PICTURES = {"v": "Q(s, a) table (states × actions)", "visits": "state visits"}
 # Worlds without a grid (Taxi) get a states × actions table instead of grid pictures.
+MIXED_PICTURES = {"v": "V(s) and π(a|s) arrows (a Q(s, a) table for a world without a grid)", "visits": "state visits"}
 
 
 def picture_options(snaps: list[Snapshot], names: dict[str, str]) -> dict:
@@ -437,8 +438,8 @@ def picture_options(snaps: list[Snapshot], names: dict[str, str]) -> dict:
     chosen = widgets.pick_runs(st, "Pictures of", ids, names, "pic-runs", limit=PICTURE_LIMIT)
     if len(ids) > len(chosen):
         st.caption(f"Pictures of {len(chosen)} of {len(ids)} runs: add others in 'Pictures of'.")
-    grid = all(s.mdp.grid is not None for s in snaps if s.run_id in chosen)
-    kinds = PICTURES if grid else TABLE_PICTURES
+    grids = {s.mdp.grid is not None for s in snaps if s.run_id in chosen}
+    kinds = PICTURES if grids == {True} else TABLE_PICTURES if grids == {False} else MIXED_PICTURES
     c = st.columns(4)
     kind = c[0].radio("Picture", tuple(kinds), format_func=kinds.get, key=keep("pic-kind", "v"))
     kind = kind if kind in kinds else "v"
@@ -472,7 +473,8 @@ def pictures() -> None:
     if any(s.config.uses_beta for s in snaps):
         st.caption(
             "Soft agents are drawn in reward units (Q/β, V = log Σ exp Q / β), so hard and soft "
-            "agents share one colour scale; arrows are π(a|s) (greedy with ties split, or softmax)."
+            "agents share one colour scale; arrows are π(a|s) (greedy with ties split — to the first "
+            "action for runs as printed, as the study's code breaks them — or softmax)."
         )
     charts = []
     for s, pic in zip(snaps, pics):
@@ -499,7 +501,8 @@ def pictures() -> None:
 
 def agent_picture(s: Snapshot, seed: str) -> figures.AgentPicture:
     q = s.q.mean(axis=0) if seed == "mean over seeds" else s.q[0]
-    return figures.agent_picture(s.mdp, q, s.visits.sum(axis=0), soft=s.config.uses_beta, beta=s.hyper.beta)
+    ties = "first" if s.config.as_printed else "split"  # how the run itself reads its table
+    return figures.agent_picture(s.mdp, q, s.visits.sum(axis=0), soft=s.config.uses_beta, beta=s.hyper.beta, ties=ties)
 
 
 def picture_json(opts: dict, s: Snapshot, pic: figures.AgentPicture, zrange, name: str, color: str | None) -> str:
@@ -700,7 +703,8 @@ def watch(snaps: list[Snapshot], names: dict[str, str]) -> None:
         return
     q = snap.q[seeds.index(train_seed)]
     pic = figures.agent_picture(snap.mdp, q, snap.visits.sum(axis=0), soft=snap.config.uses_beta, beta=snap.hyper.beta)
-    pi = softmax_policy(q) if kind == "softmax" else greedy_policy(q)
+    ties = "first" if snap.config.as_printed else "split"  # greedy as the run itself breaks ties
+    pi = softmax_policy(q) if kind == "softmax" else policy_without_exploration(q, soft=False, ties=ties)
     episode = play(snap.mdp, pi, seed=int(episode_seed), max_steps=300)
     base = figures.value_figure(snap.mdp, pic, title="", numbers=False)
     end = ending(snap.mdp, episode, cap=300)
@@ -725,12 +729,11 @@ def exact_check(snaps: list[Snapshot], names: dict[str, str]) -> None:
         st.error(plain(exc))
         return
     visits, soft = snap.visits.sum(0), snap.config.uses_beta
-    learned = figures.agent_picture(snap.mdp, snap.q.mean(axis=0), visits, soft=soft, beta=beta)
+    ties = "first" if printed else "split"  # the run's own reading of its Q-table (the Q CSV's pi)
+    learned = figures.agent_picture(snap.mdp, snap.q.mean(axis=0), visits, soft=soft, beta=beta, ties=ties)
     exact = figures.agent_picture(snap.mdp, sol.q, visits, soft=method == "soft", beta=beta)
     away = figures.agent_picture(snap.mdp, other.q, visits, soft=method == "soft", beta=beta)
     gap, other_gap = np.nanmax(np.abs(learned.v - exact.v)), np.nanmax(np.abs(learned.v - away.v))
-    ties = "first" if printed else "split"  # the run's own reading of its Q-table (the Q CSV's pi)
-    acting = policy_without_exploration(snap.q.mean(axis=0), soft=soft, ties=ties)
     cap = snap.hyper.max_steps
     setting = f"β = {beta:g}, γ = {gamma:g}" if method == "soft" else f"γ = {gamma:g}"
     mode = (
@@ -741,7 +744,7 @@ def exact_check(snaps: list[Snapshot], names: dict[str, str]) -> None:
     st.caption(
         f"Exact {method} solution ({setting}), {mode}, like this run; {outcomes(snap.mdp, sol.pi, cap)}. "
         f"The learned policy (mean Q over seeds, {'softmax' if soft else 'greedy, ties ' + ties}): "
-        f"{outcomes(snap.mdp, acting, cap)}. Largest |V_learned − V_exact| = {gap:.2f} (reward units); "
+        f"{outcomes(snap.mdp, learned.pi, cap)}. Largest |V_learned − V_exact| = {gap:.2f} (reward units); "
         f"against the solution {'corrected' if printed else 'as printed'} instead: {other_gap:.2f}."
     )
     zr = figures.shared_range([learned, exact], "v")

@@ -375,6 +375,10 @@ def test_a_world_without_a_grid_offers_a_table_not_grid_pictures(app: AppTest):
     wait_until(app, lambda: progress_texts(app) and progress_texts(app)[0].startswith("done"))
     options = widget(app, "pic-kind").options
     assert options == ["Q(s, a) table (states × actions)", "state visits"]
+    start(app, env="CliffWalking-v1", algos=["q"], seeds=1, episodes=20, speed="max")  # a grid world beside it
+    wait_until(app, lambda: len(progress_texts(app)) == 2 and all(t.startswith("done") for t in progress_texts(app)))
+    options = widget(app, "pic-kind").options  # what each run is drawn as, both named
+    assert options == ["V(s) and π(a|s) arrows (a Q(s, a) table for a world without a grid)", "state visits"]
 
 
 def test_a_failing_section_shows_one_line_and_the_page_goes_on():

@@ -6,6 +6,7 @@ import plotly.graph_objects as go
 import pytest
 
 from rlinf.core.mdp import GridGeometry, compile_env
+from rlinf.viz import figures
 from rlinf.viz.plots import (
     ARROW_LENGTH,
     CELL_PX,
@@ -306,3 +307,12 @@ def test_the_watched_agent_walks_over_its_value_picture():
 def test_grid_titles_are_plain_text(cliff):
     fig = grid_values(cliff, np.zeros(48), title="<a href='http://x'>run</a>")
     assert fig.layout.title.text == "&lt;a href=&#x27;http://x&#x27;&gt;run&lt;/a&gt;"
+
+
+def test_an_as_printed_agent_picture_breaks_ties_to_the_first_action(cliff_mdp):
+    q = np.zeros((cliff_mdp.n_states, cliff_mdp.n_actions))
+    q[:, 2] = q[:, 1] = 1.0  # actions 1 and 2 tie everywhere
+    split = figures.agent_picture(cliff_mdp, q, np.zeros(48), soft=False, beta=1.0)
+    first = figures.agent_picture(cliff_mdp, q, np.zeros(48), soft=False, beta=1.0, ties="first")
+    np.testing.assert_array_equal(split.pi[0], [0.0, 0.5, 0.5, 0.0])
+    np.testing.assert_array_equal(first.pi[0], [0.0, 1.0, 0.0, 0.0])

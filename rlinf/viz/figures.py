@@ -175,9 +175,12 @@ class AgentPicture:
     visits: np.ndarray
 
 
-def agent_picture(mdp: TabularMDP, q: np.ndarray, visits: np.ndarray, *, soft: bool, beta: float) -> AgentPicture:
-    """V, π and the greedy path of a Q-table (one seed, or the mean over seeds)."""
-    pi = policy_without_exploration(q, soft=soft)
+def agent_picture(
+    mdp: TabularMDP, q: np.ndarray, visits: np.ndarray, *, soft: bool, beta: float, ties: str = "split"
+) -> AgentPicture:
+    """V, π and the greedy path of a Q-table (one seed, or the mean over seeds); a hard agent's
+    π breaks ties by ``ties`` (the run's own rule: "first" for the study's code as printed)."""
+    pi = policy_without_exploration(q, soft=soft, ties=ties)
     if soft:
         v = logsumexp(q) / beta
         q = q / beta
