@@ -86,7 +86,7 @@ def run_table(rows: list[dict]) -> None:
             "Run id": [r["run_id"] for r in rows],
             "Environment": [r["env"] for r in rows],
             "Algorithm": [widgets.ALGO_NAMES.get(r["algo"], r["algo"]) for r in rows],
-            "β": ["—" if r["beta"] is None else f"{r['beta']:g}" for r in rows],
+            "β": [r["beta_shown"] or "—" for r in rows],
             "ε schedule": [r["epsilon"] for r in rows],
             "Seeds": [r["seeds"] for r in rows],
             "Episodes": [r["episodes_done"] for r in rows],
@@ -102,7 +102,12 @@ def run_table(rows: list[dict]) -> None:
         width="stretch",
         key="lib-table",
         column_config={
-            "β": st.column_config.TextColumn(help="reward scale of soft Q; — for the hard algorithms"),
+            "β": st.column_config.TextColumn(
+                help="reward scale of soft Q, each value it had in turn (1→10: tweaked); — for the hard algorithms"
+            ),
+            "ε schedule": st.column_config.TextColumn(
+                help="exploration: start→end (−decay per episode), then any values ε was fixed at by a tweak"
+            ),
             "Episodes": st.column_config.NumberColumn(help="episodes every seed has finished"),
             "Changes": st.column_config.TextColumn(help="parameters tweaked while it trained, world edits"),
             "of": st.column_config.NumberColumn(help="episodes per seed the run was set to train"),

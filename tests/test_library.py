@@ -311,6 +311,21 @@ def test_an_imported_run_keeps_its_tweaks(store: RunStore, tmp_path: Path) -> No
             assert changes(third.events(run_id)) == changes(other.events(run_id))
 
 
+def test_show_and_the_library_columns_give_a_tweaked_run_as_it_is_now(store: RunStore) -> None:
+    """`runs show` printed the label stored at the start, and the β / ε columns the starting
+    values; now all three say what the run has had (β 1→10; the schedule, then ε 0.05)."""
+    run_id = _tweaked_run(store)
+    library.rename_run(store, run_id, "mine")  # a custom label keeps its tweaks too
+    row = library.current_row(store, store.get_run(run_id))
+    assert row["label"] == "mine · β 1→10 · ε→0.05 · α 0.8→0.5"
+    assert row["beta"] == 1.0 and row["beta_shown"] == "1→10"
+    assert row["epsilon"] == "0.9→0.1 (−0.001/ep), then 0.05"
+    assert library.show_text(store, run_id).splitlines()[0] == f"run      {run_id}  ({row['label']})"
+    header, line = library.list_text(store).splitlines()
+    assert line.split("  ")[0] == run_id and f"  {row['label']}  " in line
+    assert line[header.index("beta") :].split()[0] == "1→10"
+
+
 def test_an_imported_hand_written_schedule_and_tweaks(store: RunStore, tmp_path: Path) -> None:
     """A CSV written by hand: ε decays 0.5 by 0.1 an episode to a floor of 0.2, then is set to 0.3
     at episode 6; α changes at episode 2. The import reads exactly that off the rows."""

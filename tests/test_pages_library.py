@@ -260,6 +260,7 @@ def test_a_tweaked_run_is_labelled_by_its_tweaks_and_its_world_edit(db: Path) ->
             "β tweaked · world edited ×1",
         ]
         assert table.loc["plain", ["Label", "Changes"]].tolist() == ["Q-learning", ""]
+        assert table.loc[["tweaked", "plain"], "β"].tolist() == ["1→10", "—"]  # β as it changed, not the start
         at.text_input(key="lib-filter").set_value("tweaked").run()
         assert table_ids(at) == ["tweaked"]
         at.text_input(key="lib-filter").set_value("1→10").run()

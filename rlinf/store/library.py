@@ -97,6 +97,7 @@ def current_row(store: RunStore, record: RunRecord) -> dict[str, Any]:
     dashboard shows it) and ``changes``, what was done to the run ('' if nothing)."""
     events, row = store.events(record.run_id), run_row(record)
     row["changes"] = labels.changes_summary(events)
+    row["beta_shown"], row["epsilon"] = _as_changed(row, events)
     try:
         config = TrainConfig.from_dict(record.config)
         config.validate()
@@ -107,6 +108,21 @@ def current_row(store: RunStore, record: RunRecord) -> dict[str, Any]:
     except (TypeError, ValueError, KeyError):  # a config this version cannot read: the stored label is all there is
         pass
     return row
+
+
+def _as_changed(row: dict[str, Any], events: Sequence[dict]) -> tuple[str, str]:
+    """β and ε as the run has had them: β's values in turn (``1→10``; '' without β), the ε
+    schedule followed by the values ε was fixed at (``0.9→0.1 (−0.001/ep), then 0.05``)."""
+
+    def trail(param: str, first: list[float]) -> list[float]:
+        for e in events:
+            if e["param"] == param and float(e["value"]) not in first[-1:]:
+                first.append(float(e["value"]))
+        return first
+
+    beta = "" if row["beta"] is None else labels._trail(trail("beta", [row["beta"]]))
+    fixed = trail("epsilon", [])
+    return beta, row["epsilon"] + (f", then {labels._trail(fixed)}" if fixed else "")
 
 
 def epsilon_schedule(config: dict) -> str:
@@ -167,7 +183,7 @@ def list_text(store: RunStore) -> str:
             r["label"],
             r["env"],
             r["algo"],
-            "" if r["beta"] is None else f"{r['beta']:g}",
+            r["beta_shown"],
             str(r["seeds"]),
             f"{r['episodes_done']}/{r['episodes']}",
             r["status"],
@@ -183,7 +199,8 @@ def show_text(store: RunStore, run_id: str) -> str:
     """The ``runs show`` report: config, status, events and the recent mean return."""
     record = _record(store, run_id)
     history = load_histories(store, [run_id])[run_id]
-    lines = [f"run      {record.run_id}" + (f"  ({record.label})" if record.label else "")]
+    label = current_row(store, record)["label"]  # as it is now, as `runs list` shows it
+    lines = [f"run      {record.run_id}" + (f"  ({label})" if label else "")]
     lines.append(f"status   {record.status}" + (f": {record.error}" if record.error else ""))
     lines.append(
         f"episodes {record.episodes_done}/{record.config['episodes']} per seed, {record.config['seeds']} seed(s)"
