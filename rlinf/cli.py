@@ -22,10 +22,10 @@ from rlinf.store.export import (
     EPISODE_COLUMNS,
     Q_COLUMNS,
     CsvError,
-    csv_chunks,
     to_csv_text,
     writable_target,
     write_csv,
+    write_tables,
 )
 from rlinf.store.runstore import StoreError
 
@@ -222,12 +222,7 @@ def _write_table(path: str, columns: Sequence[str], table: dict) -> None:
 
 def _write_tables(path: str, columns: Sequence[str], tables: Iterable[dict]) -> None:
     """The tables, stacked, written as they come (one in memory at a time)."""
-    if path.lower().endswith(".parquet"):
-        from rlinf.store.parquet import write_parquet
-
-        write_parquet(path, columns, tables)
-    else:
-        write_csv(path, csv_chunks(columns, tables))
+    write_tables(path, columns, tables)
 
 
 def _seed_blocks(run, rows: int = 50_000) -> Iterator[dict]:
@@ -290,7 +285,7 @@ def _write_trace(args: argparse.Namespace, mdp: TabularMDP) -> None:
     from rlinf.core.dp_steps import TRACE_COLUMNS, sweeps, trace_table
 
     items = sweeps(mdp, args.method, beta=args.beta, gamma=args.gamma, as_printed=args.as_printed)
-    write_csv(args.trace, to_csv_text(TRACE_COLUMNS, trace_table(mdp, items)))
+    _write_table(args.trace, TRACE_COLUMNS, trace_table(mdp, items))  # Parquet for a .parquet name
 
 
 def _bench(args: argparse.Namespace) -> int:

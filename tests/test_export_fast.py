@@ -150,6 +150,36 @@ def test_runs_import_reads_parquet_back_to_the_same_csv(tmp_path: Path, db: Path
         assert library.import_csv(other, pq_path.read_bytes()) == ["soft3"]
 
 
+def test_every_output_named_parquet_is_parquet(tmp_path: Path, db: Path, capsys):
+    """README: a name ending in .parquet writes Parquet. `runs export --out/--q-out` and
+    `solve --trace` wrote CSV text under such a name; now each is Parquet with the CSV's rows."""
+    assert main([*TRAIN, "--save", "--run-id", "soft3"]) == 0
+    csv_path, q_csv = tmp_path / "e.csv", tmp_path / "q.csv"
+    pq_path, q_pq = tmp_path / "e.parquet", tmp_path / "q.parquet"
+    assert main(["runs", "export", "soft3", "--out", str(csv_path), "--q-out", str(q_csv)]) == 0
+    assert main(["runs", "export", "soft3", "--out", str(pq_path), "--q-out", str(q_pq)]) == 0
+    for parquet, text in ((pq_path, csv_path), (q_pq, q_csv)):
+        assert parquet.read_bytes()[:4] == b"PAR1"
+        frame, from_csv = pd.read_parquet(parquet), pd.read_csv(text, keep_default_na=False, na_values=[""])
+        assert list(frame.columns) == list(from_csv.columns)
+        for column in frame.columns:
+            assert frame[column].tolist() == from_csv[column].tolist(), (parquet.name, column)
+    with RunStore(tmp_path / "other.sqlite") as other:  # and the export imports back
+        assert library.import_csv(other, pq_path) == ["soft3"]
+        assert library.episodes_csv(other, ["soft3"]) == csv_path.read_text()
+
+    trace_csv, trace_pq = tmp_path / "tr.csv", tmp_path / "tr.parquet"
+    for path in (trace_csv, trace_pq):
+        assert main(["solve", "--method", "soft", "--beta", "3", "--trace", str(path)]) == 0
+    capsys.readouterr()
+    assert trace_pq.read_bytes()[:4] == b"PAR1"
+    frame, from_csv = pd.read_parquet(trace_pq), pd.read_csv(trace_csv)
+    assert list(frame.columns) == list(from_csv.columns) and len(frame) == len(from_csv) > 0
+    for column in frame.columns:
+        np.testing.assert_array_equal(frame[column].to_numpy(), from_csv[column].to_numpy(), err_msg=column)
+    assert not [p for p in os.listdir(tmp_path) if p.startswith(".rlinf-")]
+
+
 def _episodes(tmp_path: Path) -> pa.Table:
     path = tmp_path / "good.parquet"
     assert main(["train", "--seeds", "2", "--episodes", "5", "--out", str(path)]) == 0

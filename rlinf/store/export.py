@@ -114,6 +114,17 @@ def write_csv(path: str | os.PathLike, text: str | Iterable[str]) -> None:
         raise
 
 
+def write_tables(path: str | os.PathLike, columns: Sequence[str], tables: Iterable[Mapping[str, np.ndarray]]) -> None:
+    """The tables, stacked, as Parquet when ``path`` ends in .parquet (pyarrow loads only then),
+    else as CSV text; written as they come (one in memory at a time), atomically."""
+    if str(path).lower().endswith(".parquet"):
+        from rlinf.store.parquet import write_parquet
+
+        write_parquet(path, columns, tables)
+    else:
+        write_csv(path, csv_chunks(columns, tables))
+
+
 def concat(tables: Iterable[Mapping[str, np.ndarray]], columns: Sequence[str]) -> dict:
     """Stack several column tables (e.g. several runs) into one."""
     tables = list(tables)

@@ -39,7 +39,7 @@ from rlinf.store.export import (
     episode_batches,
     to_csv_text,
     writable_target,
-    write_csv,
+    write_tables,
 )
 from rlinf.store.runstore import DuplicateRow, Importer, RunRecord, RunStore
 
@@ -331,6 +331,11 @@ def episodes_csv(store: RunStore, run_ids: Sequence[str]) -> str:
 
 def q_csv(store: RunStore, run_ids: Sequence[str]) -> str:
     """The runs' latest stored Q-tables in the Q-table-CSV contract."""
+    return to_csv_text(Q_COLUMNS, q_tables(store, run_ids))
+
+
+def q_tables(store: RunStore, run_ids: Sequence[str]) -> dict[str, np.ndarray]:
+    """The runs' latest stored Q-tables in the Q-table-CSV columns, stacked."""
     tables = []
     for run_id in _existing(store, run_ids):
         record = store.get_run(run_id)
@@ -340,21 +345,22 @@ def q_csv(store: RunStore, run_ids: Sequence[str]) -> str:
             raise LibraryError(f"run {run_id!r} has no stored Q-table ({why})")
         config, _ = _world_config(store, record)
         tables.append(q_table(run_id, config, state.q, build_world(config)))
-    return to_csv_text(Q_COLUMNS, concat(tables, Q_COLUMNS))
+    return concat(tables, Q_COLUMNS)
 
 
 def export_runs(
     store: RunStore, run_ids: Sequence[str], out: str | os.PathLike, q_out: str | os.PathLike | None = None
 ) -> None:
     """Write the runs' episodes CSV as it is read (and the Q-table CSV, checked before the
-    episodes are written); each file appears whole or not at all."""
+    episodes are written); each file appears whole or not at all, as Parquet when its name ends
+    in .parquet."""
     for target in (out, q_out):
         if target is not None:
             writable_target(target)
-    q = q_csv(store, run_ids) if q_out is not None else None
-    write_csv(out, episodes_csv_chunks(store, run_ids))
+    q = q_tables(store, run_ids) if q_out is not None else None
+    write_tables(out, EPISODE_COLUMNS, episode_tables(store, run_ids))
     if q_out is not None:
-        write_csv(q_out, q)
+        write_tables(q_out, Q_COLUMNS, [q])
 
 
 # ---------------------------------------------------------------- import
