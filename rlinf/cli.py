@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import functools
 import json
+import math
 import os
 import sys
 from collections.abc import Iterable, Iterator, Sequence
@@ -291,6 +292,9 @@ def _write_trace(args: argparse.Namespace, mdp: TabularMDP) -> None:
 def _bench(args: argparse.Namespace) -> int:
     from rlinf.bench import main as bench_main
 
+    TrainConfig(episodes=args.episodes, seeds=args.seeds).validate()  # the ranges training has, before any timing
+    if not (math.isfinite(args.budget) and args.budget > 0):
+        raise ConfigError(f"budget must be a number of seconds > 0, got {args.budget:g}")
     bench_main(episodes=args.episodes, seeds=args.seeds, budget_s=args.budget, ray_address=args.ray)
     return 0
 

@@ -206,6 +206,22 @@ def test_bad_solve_input_exits_2_with_one_line(tmp_path, args):
     assert len(proc.stderr.strip().splitlines()) == 1 and proc.stdout == ""
 
 
+@pytest.mark.parametrize(
+    "args, reason",
+    [
+        (["--episodes", "0", "--budget", "0.1"], "episodes must be in 1.."),
+        (["--budget", "0"], "budget must be a number of seconds > 0"),
+        (["--budget", "nan"], "budget must be a number of seconds > 0"),
+        (["--seeds", "0"], "seeds must be in 1.."),
+    ],
+)
+def test_bad_bench_input_exits_2_before_any_timing(tmp_path, args, reason):
+    """These crashed with ZeroDivisionError (exit 1), or printed half the tables first."""
+    proc = rlinf(tmp_path, "bench", *args)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.strip().splitlines() == [proc.stderr.strip()] and reason in proc.stderr
+
+
 def test_train_and_sweep_flags_come_from_the_config_fields_once():
     """Each flag's type, default and help come from TrainConfig (declared once, not per command)."""
     from rlinf.cli import SWEEP_FLAGS, TRAIN_FLAGS, _parser
