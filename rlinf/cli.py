@@ -23,9 +23,7 @@ from rlinf.store.export import (
     EPISODE_COLUMNS,
     Q_COLUMNS,
     CsvError,
-    to_csv_text,
     writable_target,
-    write_csv,
     write_tables,
 )
 from rlinf.store.runstore import StoreError
@@ -648,7 +646,7 @@ def _goals(args: argparse.Namespace) -> int:
     result = goals_experiment(config, ray_address=args.ray, on_progress=_bar("cell"))
     _write_table(args.out, GOALS_COLUMNS, result.table())
     if args.seeds_out:
-        write_csv(args.seeds_out, to_csv_text(SEED_COLUMNS, result.seed_table()))
+        _write_table(args.seeds_out, SEED_COLUMNS, result.seed_table())
     for agent, row in result.summary().items():
         print(
             f"{agent}: goal entropy {row['goal_entropy']:.3f} nats, largest goal share {row['largest_share']:.3f} "

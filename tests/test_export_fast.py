@@ -177,6 +177,16 @@ def test_every_output_named_parquet_is_parquet(tmp_path: Path, db: Path, capsys)
     assert list(frame.columns) == list(from_csv.columns) and len(frame) == len(from_csv) > 0
     for column in frame.columns:
         np.testing.assert_array_equal(frame[column].to_numpy(), from_csv[column].to_numpy(), err_msg=column)
+
+    seeds_csv, seeds_pq = tmp_path / "gs.csv", tmp_path / "gs.parquet"
+    goals = ["goals", "--seeds", "2", "--episodes", "30", "--rollouts", "2", "--size", "5"]
+    for path in (seeds_csv, seeds_pq):
+        assert main([*goals, "--out", str(tmp_path / "g.csv"), "--seeds-out", str(path)]) == 0
+    capsys.readouterr()
+    assert seeds_pq.read_bytes()[:4] == b"PAR1"
+    assert pd.read_parquet(seeds_pq).astype(str).values.tolist() == (
+        pd.read_csv(seeds_csv, dtype=str, keep_default_na=False).values.tolist()
+    )
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".rlinf-")]
 
 
