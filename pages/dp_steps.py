@@ -320,6 +320,9 @@ if run_id and found is None:
     st.warning("That run has no saved Q-table yet (no chunk finished, or it was imported): its world is not shown.")
 if as_printed:
     st.info(f"This learner was trained as printed: the three solvers below are solved {CONVENTIONS[True]}.")
+else:
+    who = "like this learner" if found is not None else "no learner picked"
+    st.caption(f"The three solvers below are solved {CONVENTIONS[False]} ({who}).")
 total = max(r.n_sweeps for r in recs.values())
 moving = [dp_figures.METHOD_NAMES[m] for m, r in recs.items() if not r.converged]
 if moving:

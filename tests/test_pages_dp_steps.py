@@ -48,6 +48,7 @@ def test_step_jump_reset_on_the_slippery_cliff(open_page, slippery_mdp):
     assert len(at.get("latex")) == 3 and shown(at) == (0, 0)
     assert len(charts(at)) == 4  # three grids and the convergence curve; no learner chosen
     assert all(np.nansum(np.abs(grid_values(c))) == 0 for c in charts(at)[:3])  # V_0 = 0
+    assert any(c.value.startswith("The three solvers below are solved corrected") for c in at.caption)
 
     at.button(key="dp-step").click().run()
     at.button(key="dp-step").click().run()
