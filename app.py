@@ -14,7 +14,7 @@ import streamlit as st
 
 from rlinf.core.config import ALGOS, RANGES, ConfigError, TrainConfig, parse_betas
 from rlinf.core.envs import EDIT_KINDS, CellEdit
-from rlinf.core.exact import MAX_CAPPED_STEPS, evaluate, evaluate_capped, solve
+from rlinf.core.exact import evaluate, evaluate_capped, solve
 from rlinf.core.labels import ALGO_NAMES, distinct
 from rlinf.core.mdp import EnvError
 from rlinf.core.numbers import fmt
@@ -755,6 +755,11 @@ def exact_check(snaps: list[Snapshot], names: dict[str, str]) -> None:
         st.plotly_chart(figures.value_figure(snap.mdp, pic, title=title, zrange=zr), key=key, width="content")
 
 
+CAP_EVALUATED = 20_000
+"""Steps the exact check pushes the episode distribution through (about 0.1-0.2 s): a run's cap
+beyond it is judged by the probability of lasting that long."""
+
+
 def outcomes(mdp, pi: np.ndarray, cap: int) -> str:
     """Expected return and length of ``pi`` with no step cap and within the run's cap (which
     training applies): a policy that wanders is judged on both sides of that convention."""
@@ -763,11 +768,13 @@ def outcomes(mdp, pi: np.ndarray, cap: int) -> str:
         text = "with no step cap it may never end"
     else:
         text = f"expected return {fmt(free.expected_return)} in {fmt(free.expected_length)} steps with no step cap"
-    if cap > MAX_CAPPED_STEPS:
-        return text + f" (the run's cap of {cap:,} steps is not evaluated here)"
-    c = evaluate_capped(mdp, pi, cap)
+    c = evaluate_capped(mdp, pi, min(cap, CAP_EVALUATED))
+    if c.p_cut < 1e-12:
+        return text + f"; the run's {cap:,}-step cap cuts no episode"
+    if cap > CAP_EVALUATED:
+        return text + f"; P(an episode outlasts {CAP_EVALUATED:,} steps) = {c.p_cut:.2g}, the run's cap is {cap:,}"
     return text + (
-        f", {fmt(c.expected_return)} in {fmt(c.expected_length)} steps within the run's {cap:,}-step cap"
+        f"; within the run's {cap:,}-step cap, {fmt(c.expected_return)} in {fmt(c.expected_length)} steps"
         f" ({c.p_cut:.1%} of episodes cut)"
     )
 

@@ -355,6 +355,7 @@ def test_an_as_printed_run_is_checked_against_the_as_printed_solution_and_the_ot
         )[0]
     )
     assert own < 0.02 < 0.1 < other  # the whole gap against the corrected solution is the convention
+    assert caption.count("the run's 10,000,000-step cap cuts no episode") == 2  # exact and learned: 13 steps
 
 
 def test_the_exact_check_gives_both_sides_of_the_step_cap(app: AppTest):
@@ -363,7 +364,7 @@ def test_the_exact_check_gives_both_sides_of_the_step_cap(app: AppTest):
     caption = exact_caption(app)
     free = re.search(r"Exact soft solution .*?expected return (-[\d,.]+) in ([\d,.]+) steps with no step cap", caption)
     capped = re.search(
-        r"with no step cap, (-[\d,.]+) in ([\d,.]+) steps within the run's 10,000-step cap \((\d+\.\d)% of", caption
+        r"with no step cap; within the run's 10,000-step cap, (-[\d,.]+) in ([\d,.]+) steps \((\d+\.\d)% of", caption
     )
     assert free and capped, caption
     number = lambda text: float(text.replace(",", ""))

@@ -134,7 +134,8 @@ class CappedEvaluation:
 
 
 MAX_CAPPED_STEPS = 100_000
-"""Longest cap :func:`evaluate_capped` steps through (one pass of the state distribution a step)."""
+"""Longest cap :func:`evaluate_capped` steps through (one pass of the state distribution a step:
+about 0.5 s for the cliff's 48 states, 1 s for Taxi's 500)."""
 
 
 def evaluate_capped(mdp: TabularMDP, pi: np.ndarray, cap: int) -> CappedEvaluation:
