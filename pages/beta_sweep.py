@@ -115,7 +115,7 @@ def cancelled(s: Settings) -> None:
 
 def charts(r: SweepResult) -> None:
     """Final return, length and entropy against β, with the hard levels dashed."""
-    band = f"{stats.BAND_LABELS[r.band]} over {r.base.seeds} seeds"
+    band = "one seed: no band" if r.base.seeds == 1 else f"{stats.BAND_LABELS[r.band]} over {r.base.seeds} seeds"
     specs = (
         ("return", "final return per episode", True),
         ("length", "final episode length (steps)", True),
@@ -153,13 +153,19 @@ def caption(r: SweepResult) -> None:
         if exact_reach is not None
         else "the exact soft policy's expected return is never within 1% of the hard optimum"
     )
+    one = r.base.seeds == 1  # a band over one seed is no interval: say so instead of [x, x]
+
+    def span(lo, hi) -> str:
+        return "" if one else f" [{fmt(lo)}, {fmt(hi)}]"
+
     st.caption(
         f"Measured on {r.env}, {r.base.seeds} seeds × {r.base.episodes} episodes per configuration, "
-        f"final value = mean of the last {r.tail} episodes, bands = {stats.BAND_LABELS[r.band]}. "
-        f"Q-learning's final return: {fmt(hard)} [{fmt(hard_lo)}, {fmt(hard_hi)}]. "
-        f"Soft Q at β = {r.betas[i_small]:g}: {fmt(mean[i_small])} [{fmt(lo[i_small])}, {fmt(hi[i_small])}], "
+        f"final value = mean of the last {r.tail} episodes, "
+        + ("one seed: no interval. " if one else f"bands = {stats.BAND_LABELS[r.band]}. ")
+        + f"Q-learning's final return: {fmt(hard)}{span(hard_lo, hard_hi)}. "
+        f"Soft Q at β = {r.betas[i_small]:g}: {fmt(mean[i_small])}{span(lo[i_small], hi[i_small])}, "
         f"{cut[i_small]:.0%} of its final episodes cut at the {r.max_steps:,}-step cap; at β = {r.betas[i_big]:g}: "
-        f"{fmt(mean[i_big])} [{fmt(lo[i_big])}, {fmt(hi[i_big])}]. {reach_txt[0].upper() + reach_txt[1:]}; "
+        f"{fmt(mean[i_big])}{span(lo[i_big], hi[i_big])}. {reach_txt[0].upper() + reach_txt[1:]}; "
         f"{exact_txt}. Reducing to hard optimality by scaling the rewards, as a curve."
     )
 

@@ -66,7 +66,8 @@ def filters(rows: list[dict]) -> list[dict]:
         "Filter",
         key=keep("lib-filter", ""),
         placeholder="id, label, env, algorithm or changes",
-        help="Matches what the table shows, in any case",
+        help="Matches a run's id, label, environment, algorithm or changes, in any case "
+        "(status and environment have their own filters)",
     )
     statuses = c[1].multiselect("Status", STATUSES, key=keep("lib-status", []))
     envs = c[2].multiselect(
@@ -152,6 +153,13 @@ def overlay(store: RunStore, chosen: list[RunRecord], labels_now: dict[str, str]
     if all(h.n == 0 for _, h in sources):
         st.info("The selected runs have no saved episodes yet.")
         return
+    if missing := [(name, r) for (name, h), r in zip(sources, chosen) if h.n == 0]:  # said, not silently dropped
+        bin_size = f"fewer than one bin of {stride:,}"
+        why = [
+            f"{n} ({f'{r.episodes_done} episodes, {bin_size}' if r.episodes_done else 'nothing saved yet'})"
+            for n, r in missing
+        ]
+        st.info(plain("Not drawn: " + "; ".join(why) + "."))
     fig = figures.curves_figure(sources, opts, title=f"{figures.METRICS[metric][1]}: selected runs")
     if stride > 1:  # a point per bin of `stride` episodes: put it where its episodes are
         for trace in fig.data:

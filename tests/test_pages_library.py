@@ -290,3 +290,14 @@ def test_filter_sort_and_selection_survive_a_page_change(store: RunStore) -> Non
     assert not at.exception
     assert at.text_input(key="lib-filter").value == "soft" and at.selectbox(key="lib-sort").value == "label"
     assert at.multiselect(key="lib-select").value == ["soft"] and table_ids(at) == ["soft"]
+
+
+def test_a_run_too_short_for_the_overlays_bins_is_named_not_dropped(db: Path) -> None:
+    with RunStore(db) as s:
+        library.train_and_save(TrainConfig(algo="q", episodes=4200, seeds=1), s, "long")
+        library.train_and_save(TrainConfig(algo="q", episodes=2, seeds=1, seed=7), s, "short")
+    at = page()
+    select(at, "long", "short")
+    spec = json.loads(at.get("plotly_chart")[0].proto.spec)
+    assert not any("short" in (t.get("name") or "") for t in spec["data"])  # one bin is 3 episodes
+    assert [shown(i) for i in at.info] == ["Not drawn: Q-learning · short (2 episodes, fewer than one bin of 3)."]

@@ -77,6 +77,21 @@ def test_sweep_page_trains_on_click_and_keeps_the_result(open_page, captions):
     assert len(at.get("plotly_chart")) == 3 and at.session_state["beta-sweep-result"][1] is result
 
 
+def test_a_one_seed_sweep_shows_no_interval(open_page, captions):
+    at = open_page("pages/beta_sweep.py")
+    at.text_input(key="sweep-betas").set_value("10,1")
+    at.number_input(key="sweep-seeds").set_value(1)
+    at.number_input(key="sweep-episodes").set_value(20)
+    at.number_input(key="sweep-max-steps").set_value(300)
+    at.button(key="sweep-run").click()
+    at.run()
+    assert not at.exception and not at.error
+    measured = next(c.value for c in at.caption if c.value.startswith("Measured on"))
+    assert "one seed: no interval." in measured and "[" not in measured  # no [x, x] posing as a CI
+    names = {t.get("name") for c in at.get("plotly_chart") for t in json.loads(c.proto.spec)["data"]}
+    assert "soft Q (trained, one seed: no band)" in names
+
+
 def test_sweep_page_reports_bad_betas_in_one_line(open_page):
     at = open_page("pages/beta_sweep.py")
     at.text_input(key="sweep-betas").set_value("1,zero")

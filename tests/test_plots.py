@@ -5,6 +5,7 @@ import numpy as np
 import plotly.graph_objects as go
 import pytest
 
+from rlinf.core.history import History
 from rlinf.core.mdp import GridGeometry, compile_env
 from rlinf.viz import figures
 from rlinf.viz.plots import (
@@ -316,3 +317,41 @@ def test_an_as_printed_agent_picture_breaks_ties_to_the_first_action(cliff_mdp):
     first = figures.agent_picture(cliff_mdp, q, np.zeros(48), soft=False, beta=1.0, ties="first")
     np.testing.assert_array_equal(split.pi[0], [0.0, 0.5, 0.5, 0.0])
     np.testing.assert_array_equal(first.pi[0], [0.0, 1.0, 0.0, 0.0])
+
+
+def _history(seeds: int, n: int) -> History:
+    rng = np.random.default_rng(0)
+    return History.from_arrays(
+        returns=-rng.integers(13, 100, (seeds, n)).astype(float),
+        lengths=rng.integers(13, 100, (seeds, n)),
+        truncated=np.zeros((seeds, n), bool),
+        entropy=rng.random((seeds, n)),
+        epsilon=np.full(n, 0.1),
+        alpha=np.full(n, 0.5),
+        beta=np.ones(n),
+        world_rev=np.zeros(n, np.int64),
+    )
+
+
+def test_curve_axis_titles_say_what_is_drawn():
+    runs = [("a", _history(3, 300))]
+    whole = figures.curves_spec(runs, figures.CurveOptions(recent=1000))
+    assert whole["layout"]["xaxis"]["title"]["text"] == "episode, all 300 episodes (fewer than the last 1000 asked)"
+    tail = figures.curves_spec(runs, figures.CurveOptions(recent=100))
+    assert tail["layout"]["xaxis"]["title"]["text"] == "episode, last 100 episodes"
+    steps = figures.curves_spec(runs, figures.CurveOptions(x_axis="steps"))
+    assert steps["layout"]["xaxis"]["title"]["text"] == "environment steps per seed (mean over seeds)"
+    assert whole["layout"]["legend"]["title"]["text"] == "shaded: 95% CI over 3 seeds"
+    one = figures.curves_spec([("a", _history(1, 300))], figures.CurveOptions())
+    assert one["layout"]["legend"]["title"]["text"] == "shaded: nothing (one seed)"
+
+
+def test_a_beta_chart_joins_its_points_in_beta_order():
+    fig = figures.beta_figure(
+        np.array([10.0, 1.0, 100.0, 0.3]),
+        {"soft": (np.array([4.0, 3.0, 5.0, 1.0]), np.array([3.5, 2.5, 4.5, 0.5]), np.array([4.5, 3.5, 5.5, 1.5]))},
+        y_title="return",
+        title="t",
+    )
+    lines = [t for t in fig.data if t.name == "soft" and t.fill != "toself"]
+    assert lines and list(lines[0].x) == [0.3, 1.0, 10.0, 100.0] and list(lines[0].y) == [1.0, 3.0, 4.0, 5.0]

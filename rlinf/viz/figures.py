@@ -122,15 +122,19 @@ def curves_spec(sources: Sequence[CurveSource | tuple[str, History]], opts: Curv
     n_seeds = sorted({s.history.n_seeds for s in sources}) or [0]
     seeds = f"{n_seeds[0]}" if len(n_seeds) == 1 else f"{n_seeds[0]}–{n_seeds[-1]}"
     symlog = opts.y_scale == "symlog" or (opts.y_scale == "auto" and wide_span(series))
-    recent = f", last {opts.recent} episodes" if opts.recent else ""
+    longest = max((s.history.n for s in drawn), default=0)
+    if opts.recent and opts.recent < longest:
+        recent = f", last {opts.recent} episodes"
+    else:  # a window as long as the runs shows them whole: say so, not the N typed
+        recent = f", all {longest} episodes (fewer than the last {opts.recent} asked)" if opts.recent else ""
     marks = [
         (*m, line.color) for s, c, line in zip(drawn, curves, series) if (m := _event_marks(s, c.x, line)) is not None
     ]
     return plots.learning_curve_spec(
         series,
         y_title=f"{METRICS[opts.metric][1]} ({smooth}{', symlog' if symlog else ''})",
-        x_title=("environment steps" if opts.x_axis == "steps" else "episode") + recent,
-        band_label=f"{stats.BAND_LABELS[opts.band]} over {seeds} seeds",
+        x_title=("environment steps per seed (mean over seeds)" if opts.x_axis == "steps" else "episode") + recent,
+        band_label="nothing (one seed)" if n_seeds == [1] else f"{stats.BAND_LABELS[opts.band]} over {seeds} seeds",
         title=title,
         symlog=symlog,
         marks=marks,
@@ -322,6 +326,14 @@ def beta_figure(
     quantities (returns) are then drawn as their magnitude and the axis title says so. Mixed
     signs fall back to a linear axis. ``vline`` = (β, label) marks one β with a dotted line.
     """
+    # Points joined in β order, whatever order the grid was typed in (a line through 10, 1, 100
+    # would cross itself and pass each β at a height nobody measured).
+    order = np.argsort(np.asarray(betas, dtype=np.float64), kind="stable")
+    betas = np.asarray(betas, dtype=np.float64)[order]
+    ys = {
+        k: tuple(np.asarray(p)[order] for p in y) if isinstance(y, tuple) else np.asarray(y)[order]
+        for k, y in ys.items()
+    }
     values = [np.asarray(y if not isinstance(y, tuple) else np.concatenate(y), dtype=np.float64) for y in ys.values()]
     values.append(np.asarray(list((hlines or {}).values()), dtype=np.float64))
     finite = np.concatenate([v[np.isfinite(v)] for v in values])
