@@ -20,7 +20,8 @@ from rlinf.core.mdp import EnvError
 from rlinf.core.numbers import fmt
 from rlinf.core.policy import policy_without_exploration, softmax_policy
 from rlinf.core.rollout import ending, play
-from rlinf.live import ACTIVE, CapacityError, LiveRun, Snapshot
+from rlinf.live import ACTIVE, CapacityError, LiveRun, NotOwnerError, Snapshot
+from rlinf.store import library
 from rlinf.store.export import EPISODE_COLUMNS, Q_COLUMNS, concat, to_csv_text
 from rlinf.store.library import CONTINUABLE
 from rlinf.store.parquet import parquet_bytes
@@ -232,7 +233,9 @@ def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]
             min(1.0, snap.episodes_done / snap.config.episodes),
             text=f"{status} · episode {snap.episodes_done}/{snap.config.episodes}",
         )
-        rate = "measuring speed…" if snap.steps_per_s is None else f"{snap.steps_per_s / 1e6:.2f} M steps/s"
+        # the kernel's own speed (agent steps over all seeds per second of computing), not the
+        # run's pace: a throttled run waits between chunks
+        rate = "measuring speed…" if snap.steps_per_s is None else f"kernel {snap.steps_per_s / 1e6:.2f} M steps/s"
         live_values = f"ε {snap.hyper.epsilon(snap.episodes_done):.3f} · α {snap.hyper.alpha:g}"
         if snap.config.uses_beta:
             live_values += f" · β {snap.hyper.beta:g}"
@@ -301,8 +304,9 @@ def not_live(live_ids: set[str]) -> int:
         except (AttributeError, KeyError, StoreError):  # no store, or not in it
             continue
         shown += 1
-        c = st.columns([5.4, 2.2, 1.4], vertical_alignment="center")
-        c[0].text(f"{record.label or run_id} · {record.env} · {run_id}")
+        c = st.columns([5.4, 2.2, 1.4, 0.4], vertical_alignment="center")
+        label = library.current_row(store, record)["label"] or run_id  # with its tweaks, as the library names it
+        c[0].text(f"{label} · {record.env} · {run_id}")
         c[1].caption(f"{record.status} at episode {record.episodes_done} (not training on this server)")
         if record.status in CONTINUABLE:  # error too: from its last saved chunk
             c[2].button(
@@ -311,17 +315,39 @@ def not_live(live_ids: set[str]) -> int:
                 on_click=continue_run,
                 args=(run_id,),
                 icon=":material/play_arrow:",
+                help="From its last saved chunk, at the speed set in New runs above (a run's speed is not stored)",
             )
         else:
             c[2].page_link("pages/library.py", label="Run library", icon=":material/folder_open:")
+        c[3].button(
+            ":material/delete:",
+            key=f"remove-{run_id}",
+            on_click=remove,
+            args=([run_id],),
+            help="Remove from this page (it stays in the Run library)",
+        )
     return shown
 
 
 def continue_run(run_id: str) -> None:
+    speed = st.session_state.get("speed", DEFAULT_SPEED)
     try:
-        state.continue_run(run_id)
-    except (CapacityError, StoreError, ValueError) as exc:
+        state.continue_run(run_id, throttle=None if speed == "max" else float(speed))
+    except (CapacityError, StoreError, ValueError, NotOwnerError) as exc:
         st.session_state["error"] = str(exc)
+
+
+def remove_all() -> None:
+    """Every run this page lists, live or stored (not_live's rows), off the page at once."""
+    if listed := state.session_run_ids():
+        st.columns([5, 1])[1].button(
+            "Remove all",
+            key="remove-all",
+            on_click=remove,
+            args=(listed,),
+            icon=":material/delete_sweep:",
+            help="Remove every run from this page (and stop the ones it started); they stay in the Run library",
+        )
 
 
 # ----------------------------------------------------------------------------------- live view
@@ -610,7 +636,14 @@ def tweak(lives: list[LiveRun], names: dict[str, str]) -> None:
         "Apply to the running run", key="tweak-apply", on_click=apply_tweak, args=(live.run_id,), disabled=not edited
     )
     if message := st.session_state.get("tweak-result", {}).get(live.run_id):  # this run's, not another's
-        (st.success if message[0] == "ok" else st.error)(plain(message[1]))
+        kind, text, *pending = message
+        if kind == "ok" and pending and snap.status not in ACTIVE and len(snap.events) <= pending[0]:
+            # a stop before the next chunk drops what was queued: say so, not "applied"
+            st.warning(
+                plain(f"Not applied: the run {snap.status} before its next chunk, so {pending[1]} never took effect.")
+            )
+        else:
+            (st.success if kind == "ok" else st.error)(plain(text))
 
 
 def apply_tweak(run_id: str) -> None:
@@ -620,7 +653,8 @@ def apply_tweak(run_id: str) -> None:
     if live is None:
         results[run_id] = ("error", "that run is not training in this session any more")
         return
-    if (status := live.snapshot().status) not in ACTIVE:
+    before = live.snapshot()
+    if (status := before.status) not in ACTIVE:
         results[run_id] = ("error", f"that run is {status}: there is no next chunk to apply a change to")
         return
     edited, filled, now = touched(run_id), shown(run_id), current_values(live)
@@ -641,13 +675,14 @@ def apply_tweak(run_id: str) -> None:
     filled.pop("revision", None)  # fill the fields from the run again
     said = ", ".join(f"{n} → {v:g}" if isinstance(v, float) else f"{n} → {v}" for n, v in values.items())
     recorded = " the CSV records each β, ε or α change in its episode's row." if changes else ""
-    if "beta" in changes and live.snapshot().config.uses_beta and now["beta"] != changes["beta"]:
+    if "beta" in changes and before.config.uses_beta and now["beta"] != changes["beta"]:
         factor = changes["beta"] / now["beta"]
         recorded += f" The soft Q-table is rescaled by {factor:g}: its values in reward units (Q/β) stay."
-    results[run_id] = (
-        "ok",
-        f"Applied {said or 'nothing (no value differs from the run now)'} from the next chunk;{recorded}",
-    )
+    when = "when the run resumes" if status == "paused" else "from the next chunk"
+    verb = "Queued" if status == "paused" else "Applied"
+    text = f"{verb} {said or 'nothing (no value differs from the run now)'} {when};{recorded}"
+    # with the events already recorded: the panel can tell if the change was dropped by a stop
+    results[run_id] = ("ok", text, len(before.events), said) if changes else ("ok", text)
 
 
 def pick(items: list, key: str, names: dict[str, str], where=st):
@@ -850,15 +885,7 @@ if lives:
     with st.container(border=True, key="pictures"), guard.section("The pictures"):
         st.session_state["pic-opts"] = picture_options(snaps, names)
         st.fragment(run_every=refresh_every(active, base=3.0))(pictures)()
-    c1, c2 = st.columns([5, 1])
-    c2.button(
-        "Remove all",
-        key="remove-all",
-        on_click=remove,
-        args=([r.run_id for r in lives],),
-        icon=":material/delete_sweep:",
-        help="Remove every run from this page (and stop the ones it started)",
-    )
+    remove_all()
     mine = [r for r in lives if state.controls(r.run_id)]
     sections = [
         ("tweak", "Tweak a running run (β, ε, α, speed)", lambda: tweak(mine, names)),
@@ -873,3 +900,5 @@ if lives:
                 draw()
     with st.expander("Export CSV", expanded=True), guard.section("Export"):
         export(lives, names)
+else:
+    remove_all()  # only stored rows (e.g. after a restart): they can be cleared too

@@ -9,7 +9,7 @@ import pandas as pd
 import streamlit as st
 
 from rlinf.core.history import History
-from rlinf.live import CapacityError
+from rlinf.live import CapacityError, NotOwnerError
 from rlinf.store import library
 from rlinf.store.runstore import STATUSES, RunRecord, RunStore, StoreError
 from rlinf.viz import figures
@@ -26,7 +26,7 @@ SORT_LABELS = {
     "episodes_done": "episodes done",
     "status": "status",
 }
-USER_ERRORS = (ValueError, KeyError, StoreError, CapacityError)  # shown as st.error, never a traceback
+USER_ERRORS = (ValueError, KeyError, StoreError, CapacityError, NotOwnerError)  # shown as st.error, never a traceback
 
 
 def name_of(run_id: str, labels_now: dict[str, str]) -> str:

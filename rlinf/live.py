@@ -520,11 +520,14 @@ class RunManager:
             raise NotOwnerError(f"run {run_id!r} was started by another session: it is read-only here")
         return live
 
-    def continue_run(self, run_id: str, *, session: Collection[str] = ()) -> LiveRun:
-        """Train a stored interrupted or stopped run to its end, appending to the same stored run.
+    def continue_run(self, run_id: str, *, session: Collection[str] = (), throttle: float | None = None) -> LiveRun:
+        """Train a stored interrupted or stopped run to its end, appending to the same stored run,
+        at ``throttle`` episodes/s (None: as fast as it goes).
 
         It resumes from its last saved chunk (Q, RNG, visits, tweaks, world edits), so a run
-        continued without tweaks makes exactly the rows it would have made uninterrupted.
+        continued without tweaks makes exactly the rows it would have made uninterrupted. A run
+        this server still holds (stopped, not yet removed or forgotten) is continued only with its
+        token in ``session``: NotOwnerError for any other session, which would take it over.
         """
         if self.store is None:
             raise ValueError("runs can only be continued from a run store, and none is open")
@@ -534,8 +537,16 @@ class RunManager:
                 raise ValueError(f"run {run_id!r} is already training here")
             self._check_capacity("continue", session)
             run = restore_run(self.store, run_id)
+            held = running is not None and not any(
+                hmac.compare_digest(running.token, t) for t in session if isinstance(t, str)
+            )
+            if held:
+                raise NotOwnerError(
+                    f"run {run_id!r} belongs to the session that started it: only it can continue the run "
+                    "(it can be continued by anyone once that session removes it or the server restarts)"
+                )
             stored = self.store.get_run(run_id).label
-            live = LiveRun(run, "" if stored == default_label(run.config) else stored, self)
+            live = LiveRun(run, "" if stored == default_label(run.config) else stored, self, throttle)
             live.in_store, live.saved_episodes = True, run.episodes_done
             self.store.set_status(run_id, "running")
             self._runs[run_id] = live

@@ -407,7 +407,7 @@ def test_live_run_stops_and_continues_as_printed(tmp_path) -> None:
         restored = library.restore_run(store, "printed")
         assert restored.config.as_printed and restored.hyper.as_printed
         assert restored.hyper.max_steps == 10_000_000
-        live = manager.continue_run("printed")
+        live = manager.continue_run("printed", session=[live.token])
         live.join(60)
         assert store.get_run("printed").status == "done"
         reference = train(config, run_id="printed")

@@ -293,7 +293,7 @@ def test_a_failing_store_warns_keeps_training_and_catches_up_without_holes(tmp_p
             live.stop()
             live.join(5)
             assert_store_matches(flaky, live)  # the missed chunks were written: no holes
-        continued = manager.continue_run(hit.run_id)  # so the stored run can be continued
+        continued = manager.continue_run(hit.run_id, session=[hit.token])  # so the stored run can be continued
         continued.stop()
         continued.join(5)
     finally:

@@ -176,7 +176,7 @@ def test_continue_restores_tweaks_and_world_edits(store: RunStore) -> None:
     assert (restored.hyper.beta, restored.world_rev, restored.config.edits) == (5.0, 1, (edit,))
     assert restored.episodes_done == restored.history.n == stopped_at
 
-    live = manager.continue_run("tweaked")
+    live = manager.continue_run("tweaked", session=[live.token])  # its session continues it
     live.join(60)
     assert store.get_run("tweaked").status == "done"
 

@@ -236,6 +236,25 @@ def test_a_tweak_result_shows_under_its_own_run_and_a_finished_run_takes_none(ap
     q.stop()
 
 
+def test_a_tweak_queued_on_a_paused_run_then_stopped_is_said_not_applied(app: AppTest):
+    start(app, algos=["soft"], seeds=1, episodes=100_000, speed=20)
+    run = live(app, "soft")
+    wait_until(app, lambda: run.snapshot().episodes_done > 3)
+    app.button(key=f"pause-{run.run_id}").click().run()
+    wait_until(app, lambda: run.snapshot().status == "paused")
+    tweak(app, run.run_id, beta=10.0)
+    assert [s.value for s in app.success][0].startswith("Queued beta → 10 when the run resumes;")
+    app.button(key=f"stop-{run.run_id}").click().run()
+    run.join(10)
+    app.run()
+    snap = run.snapshot()
+    assert snap.status == "stopped" and snap.events == () and snap.hyper.beta == 1.0
+    assert not app.success
+    assert [shown(w.value) for w in app.warning] == [
+        "Not applied: the run stopped before its next chunk, so beta → 10 never took effect."
+    ]
+
+
 @pytest.mark.parametrize(
     ("fields", "words"),
     [
@@ -322,9 +341,25 @@ def test_an_interrupted_run_in_the_url_is_offered_to_continue(db: Path):
     from ui import state
 
     run = state.manager().get("cut")
+    assert run.throttle == 50.0  # the form's speed, as the button's help says (a run's speed is not stored)
     run.join(60)
     at.run()
     assert progress_texts(at) == ["done · episode 200/200"]
+
+
+def test_remove_all_clears_stored_rows_too(db: Path):
+    with RunStore(db) as s:
+        library.train_and_save(
+            TrainConfig(episodes=100, seeds=1), s, "old", on_chunk=lambda run: run.episodes_done < 30
+        )
+        s.set_status("old", "interrupted")
+    at = AppTest.from_file(APP, default_timeout=60)
+    at.query_params["run"] = ["old"]
+    at.run()
+    assert any(t.value.endswith("· old") for t in at.text) and not at.button(key="remove-old").disabled
+    at.button(key="remove-all").click().run()
+    assert not any(t.value.endswith("· old") for t in at.text)
+    assert any("No runs yet" in i.value for i in at.info)
 
 
 def test_the_hard_exact_check_names_no_beta(app: AppTest):

@@ -356,3 +356,24 @@ def test_an_import_of_too_many_runs_is_refused_quickly(store: RunStore) -> None:
     with pytest.raises(CsvError, match="more than 1,000 runs"):
         library.import_csv(store, ("\n".join([header, *rows]) + "\n").encode())
     assert [r.run_id for r in store.list_runs()] == ["good"]
+
+
+def test_a_stopped_run_still_held_is_continued_only_by_its_own_session(store: RunStore) -> None:
+    """Another session's Continue would take over a run that still sits in its owner's table
+    (the owner's row would turn read-only); once the owner removes it, anyone may continue it."""
+    manager = RunManager(store=store)
+    live = manager.start(TrainConfig(episodes=100_000, seeds=1), run_id="held", throttle=200)
+    live.join(0.3)
+    live.stop()
+    live.join(10)
+    with pytest.raises(NotOwnerError, match="belongs to the session that started it"):
+        manager.continue_run("held", session=["someone else's token"])
+    assert manager.get("held") is live and manager.owns("held", [live.token])  # the owner keeps control
+    again = manager.continue_run("held", session=[live.token])
+    again.stop()
+    again.join(10)
+    manager.remove("held", again.token)
+    other = manager.continue_run("held", session=["a new session"])  # nobody holds it now
+    assert other.status in ("running", "done", "stopped")
+    other.stop()
+    other.join(10)

@@ -123,9 +123,10 @@ def start(config: TrainConfig, *, label: str = "", throttle: float | None = None
     return live
 
 
-def continue_run(run_id: str) -> LiveRun:
-    """Continue a stored run (interrupted, stopped or error) as this session's own."""
-    live = manager().continue_run(run_id, session=_session_tokens())
+def continue_run(run_id: str, throttle: float | None = None) -> LiveRun:
+    """Continue a stored run (interrupted, stopped or error) as this session's own, at
+    ``throttle`` episodes/s (None: full speed; a run's speed is not stored with it)."""
+    live = manager().continue_run(run_id, session=_session_tokens(), throttle=throttle)
     _own(live)
     return live
 
