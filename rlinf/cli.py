@@ -14,7 +14,7 @@ import sys
 from collections.abc import Iterable, Iterator, Sequence
 
 from rlinf.cli_flags import add_config_flags, config_from_args
-from rlinf.core.config import AS_PRINTED_MAX_STEPS, RANGES, ConfigError, TrainConfig
+from rlinf.core.config import AS_PRINTED_MAX_STEPS, RANGES, ConfigError, TrainConfig, check_beta
 from rlinf.core.exact import METHODS, SolverError, evaluate, soft_policy_value, solve
 from rlinf.core.ids import RUN_ID_RULE, check_run_id
 from rlinf.core.mdp import EnvError, TabularMDP, compile_env
@@ -127,7 +127,12 @@ def _add_solve(sub) -> None:
         default="hard",
         help="hard: value iteration; soft: soft VI (variational); posterior: exact posterior",
     )
-    p.add_argument("--beta", type=float, default=1.0, help="reward scale for soft/posterior (default 1)")
+    p.add_argument(
+        "--beta",
+        type=float,
+        default=1.0,
+        help=f"reward scale for soft/posterior (default 1; allowed: {RANGES['beta']})",
+    )
     p.add_argument("--gamma", type=float, default=0.95, help="discount (default 0.95)")
     p.add_argument(
         "--as-printed",
@@ -238,6 +243,7 @@ def _seed_blocks(run, rows: int = 50_000) -> Iterator[dict]:
 
 
 def _solve(args: argparse.Namespace) -> int:
+    check_beta(args.beta)  # the range every other command and page holds (and tests)
     mdp = compile_env(args.env)
     if args.trace:
         writable_target(args.trace)
@@ -622,6 +628,8 @@ def _multigoal_config(args: argparse.Namespace, **fields):
     if not 1 <= args.seeds <= MAX_SEEDS:  # the record is kept in memory: bound it before allocating
         raise ConfigError(f"seeds must be in 1..{MAX_SEEDS:,}, got {args.seeds}")
     rollouts = fields.get("n_rollouts", 1)
+    if rollouts < 1:
+        raise ConfigError(f"rollouts must be at least 1, got {rollouts}")
     if not 1 <= args.seeds * rollouts <= MAX_SEED_EPISODES:
         raise ConfigError(f"seeds x rollouts must be at most {MAX_SEED_EPISODES:,}, got {args.seeds * rollouts:,}")
 

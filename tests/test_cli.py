@@ -198,12 +198,22 @@ def test_unencodable_run_id_is_a_clean_failure(tmp_path):
 
 @pytest.mark.parametrize(
     "args",
-    [["--env", "CartPole-v1"], ["--env", "NoSuchEnv-v0"], ["--gamma", "1.1"], ["--beta", "0"], ["--method", "greedy"]],
+    [
+        ["--env", "CartPole-v1"],
+        ["--env", "NoSuchEnv-v0"],
+        ["--gamma", "1.1"],
+        ["--beta", "0"],
+        ["--method", "soft", "--beta", "20000"],  # outside the range the rest of rlinf holds and tests
+        ["--method", "posterior", "--beta", "1e-4"],
+        ["--method", "greedy"],
+    ],
 )
 def test_bad_solve_input_exits_2_with_one_line(tmp_path, args):
     proc = rlinf(tmp_path, "solve", *args)
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1 and proc.stdout == ""
+    if "--beta" in args and args[args.index("--beta") + 1] != "0":
+        assert "beta must be in [0.001, 10000]" in proc.stderr
 
 
 @pytest.mark.parametrize(
