@@ -256,3 +256,10 @@ def test_the_summary_line_names_the_episodes_it_averages(tmp_path):
     table = rows(tmp_path / "e.csv")
     mean = sum(float(r["return"]) for r in table) / len(table)
     assert f"mean return of the last 20 episodes {mean:.2f}" in out
+
+
+def test_goals_refuses_zero_rollouts_with_its_own_reason(tmp_path):
+    proc = rlinf(tmp_path, "goals", "--rollouts", "0", "--seeds", "2", "--out", "g.csv")
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.strip().splitlines() == ["rlinf goals: error: rollouts must be at least 1, got 0"]
+    assert list(tmp_path.iterdir()) == []
