@@ -48,8 +48,7 @@ TRAIN_FLAGS = (
 """TrainConfig fields that ``train`` takes as flags (``sweep`` takes all but algo and beta)."""
 SWEEP_FLAGS = tuple(f for f in TRAIN_FLAGS if f not in ("algo", "beta"))
 AS_PRINTED_HELP = (
-    "the study's appendix code exactly (q and soft): first-index argmax, no terminal masking, "
-    f"no step cap (a safety cap of {AS_PRINTED_MAX_STEPS}, warned about if hit)"
+    f"q and soft only; the 'no step cap' is a safety cap of {AS_PRINTED_MAX_STEPS:,} steps, warned about if hit"
 )
 FLAG_NOTES = {
     "max_steps": f"as printed the cap is {AS_PRINTED_MAX_STEPS:,}, warned about if hit",
