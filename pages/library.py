@@ -223,6 +223,8 @@ def rename(store: RunStore, chosen: list[RunRecord], labels_now: dict[str, str])
         except USER_ERRORS as exc:
             st.error(plain(exc))
             return
+        if (live := state.manager().get(run_id)) is not None:  # training here: its page shows it too
+            live.rename(store.get_run(run_id).label)
         flash(f"Renamed {run_id} to {label.strip()!r}." if label.strip() else f"Cleared the label of {run_id}.")
         st.rerun()
 

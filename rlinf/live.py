@@ -270,6 +270,13 @@ class LiveRun:
             state = "stopping" if self.status in ACTIVE else self.status
             raise ValueError(f"run {self.run_id!r} is {state}: only a running or paused run takes changes")
 
+    def rename(self, label: str) -> None:
+        """Give the run a new custom label ('' for the default), shown from the next snapshot on
+        (a run library rename of a live run: the Train page must not keep the old name)."""
+        with self._lock:
+            self.custom_label = "" if label == default_label(self.config0) else label
+            self._publish()
+
     def set_throttle(self, episodes_per_s: float | None) -> None:
         self.throttle = episodes_per_s if episodes_per_s and episodes_per_s > 0 else None
 

@@ -301,3 +301,20 @@ def test_a_run_too_short_for_the_overlays_bins_is_named_not_dropped(db: Path) ->
     spec = json.loads(at.get("plotly_chart")[0].proto.spec)
     assert not any("short" in (t.get("name") or "") for t in spec["data"])  # one bin is 3 episodes
     assert [shown(i) for i in at.info] == ["Not drawn: Q-learning · short (2 episodes, fewer than one bin of 3)."]
+
+
+def test_renaming_a_run_that_trains_here_renames_it_on_the_train_page_too(db: Path) -> None:
+    at = page()  # the page's own process-wide manager and store
+    live = state.manager().start(TrainConfig(algo="q", episodes=100_000, seeds=1), run_id="busy", throttle=20)
+    try:
+        at.run()
+        select(at, "busy")
+        at.text_input(key="lib-label-busy").set_value("my name").run()
+        at.button(key="lib-rename").click().run()
+        assert live.snapshot().label == "my name"  # what the Train page's run table reads
+        at.text_input(key="lib-label-busy").set_value("").run()
+        at.button(key="lib-rename").click().run()
+        assert live.snapshot().label == "Q-learning"
+    finally:
+        live.stop()
+        live.join(10)
