@@ -351,11 +351,23 @@ class LiveRun:
         run = self._run
         target = run.config.episodes
         seconds_per_episode = 1e-3  # first chunk small: the first call may load the kernel
+        paused_saved = False  # the store (the Run library) says paused too; written off the lock
         try:
             while True:
                 with self._lock:
-                    while self._paused and not self._stop and not self._manager.is_idle(self):
+                    waiting = self._paused and not self._stop and not self._manager.is_idle(self)
+                    if waiting and paused_saved:
                         self._wake.wait(0.5)
+                if waiting:
+                    if not paused_saved:
+                        self._manager.save_status(self)
+                        paused_saved = True
+                    continue
+                if paused_saved:
+                    paused_saved = False
+                    if self.status == "running":  # resumed (a stop is saved when the run ends)
+                        self._manager.save_status(self)
+                with self._lock:
                     if self._stop or run.episodes_done >= target:
                         break
                     if self._manager.is_idle(self):

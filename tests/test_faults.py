@@ -589,3 +589,23 @@ def test_a_beta_tweak_rescales_the_soft_q_table_so_its_reward_units_are_kept(man
     assert still.sum() > 3 and np.any(before.q[still] != 0) and np.any(after.visits != before.visits)
     np.testing.assert_array_equal(after.q[still], before.q[still] * (1.0 / 10.0))
     assert after.hyper.beta == 1.0 and [e["param"] for e in after.events] == ["beta"]
+
+
+def test_a_paused_run_is_paused_in_the_store_and_interrupted_after_a_restart(tmp_path):
+    """The Run library reads the store: a paused run said 'running' there."""
+    from rlinf.store.runstore import RunStore
+
+    store = RunStore(tmp_path / "runs.sqlite")
+    mgr = runs.RunManager(store=store)
+    live = mgr.start(TrainConfig(**LONG), run_id="nap", throttle=100)
+    wait_until(lambda: store.get_run("nap").episodes_done > 0)
+    live.pause()
+    wait_until(lambda: store.get_run("nap").status == "paused")
+    live.resume()
+    wait_until(lambda: store.get_run("nap").status == "running")
+    live.pause()
+    wait_until(lambda: store.get_run("nap").status == "paused")
+    live.stop()
+    live.join(10)
+    assert store.get_run("nap").status == "stopped"
+    store.close()

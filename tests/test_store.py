@@ -798,3 +798,26 @@ def test_file_removed_while_another_process_has_it_open(path: Path) -> None:
         fresh.create_run("new", config())
         append(fresh, "new", 0)
     assert count_rows(path) == K * EPS
+
+
+CHILD_PAUSED = """
+    import sys
+    from rlinf.store.runstore import RunStore
+    from test_store import config
+    store = RunStore(sys.argv[1])
+    store.create_run("napper", config())
+    store.set_status("napper", "running")
+    store.set_status("napper", "paused")
+    print("paused", flush=True)
+"""
+
+
+def test_a_paused_run_whose_process_is_gone_is_marked_interrupted(path: Path) -> None:
+    proc = child(CHILD_PAUSED, str(path))
+    assert read_line(proc).strip() == "paused"
+    proc.wait(30)
+    store = RunStore(path)
+    assert store.get_run("napper").status == "paused"
+    assert store.mark_interrupted() == ["napper"]
+    assert store.get_run("napper").status == "interrupted"
+    store.close()

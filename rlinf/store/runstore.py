@@ -343,13 +343,13 @@ class RunStore:
         self._run(txn, write=True)
 
     def mark_interrupted(self) -> list[str]:
-        """Mark ``running`` runs whose owner process is gone as ``interrupted``; return them
-        (none in a read-only store, which cannot be changed)."""
+        """Mark ``running`` (or ``paused``) runs whose owner process is gone as ``interrupted``;
+        return them (none in a read-only store, which cannot be changed)."""
         if self.read_only:
             return []
 
         def txn(conn: sqlite3.Connection) -> list[str]:
-            rows = conn.execute("SELECT run_id, owner FROM runs WHERE status = 'running'")
+            rows = conn.execute("SELECT run_id, owner FROM runs WHERE status IN ('running', 'paused')")
             gone = [run_id for run_id, owner in rows.fetchall() if not owner_alive(owner)]
             now = time.time()
             conn.executemany(
