@@ -218,6 +218,9 @@ def rename(store: RunStore, chosen: list[RunRecord], labels_now: dict[str, str])
     run_id = c1.selectbox("Run", list(by_id), format_func=lambda i: name_of(i, labels_now), key="lib-rename-run")
     label = c2.text_input("Label", by_id[run_id].label, key=f"lib-label-{run_id}", max_chars=200)
     if c3.button("Rename", key="lib-rename"):
+        if state.manager().get(run_id) is not None and not state.controls(run_id):
+            st.error(f"{run_id} belongs to the session that started it on this server: only it can rename the run")
+            return
         try:
             library.rename_run(store, run_id, label)
         except USER_ERRORS as exc:

@@ -309,6 +309,15 @@ def test_renaming_a_run_that_trains_here_renames_it_on_the_train_page_too(db: Pa
     try:
         at.run()
         select(at, "busy")
+        at.text_input(key="lib-label-busy").set_value("not yours").run()
+        at.button(key="lib-rename").click().run()  # this session did not start it: no renaming it
+        assert [shown(e) for e in at.error] == [
+            "busy belongs to the session that started it on this server: only it can rename the run"
+        ]
+        assert live.snapshot().label == "Q-learning" and state.manager().get("busy").status == "running"
+        at.session_state["run_keys"] = {"busy": live.token}  # as if this session had started it
+        at.run()
+        select(at, "busy")
         at.text_input(key="lib-label-busy").set_value("my name").run()
         at.button(key="lib-rename").click().run()
         assert live.snapshot().label == "my name"  # what the Train page's run table reads
