@@ -325,16 +325,21 @@ def test_settings_survive_a_visit_to_another_page(app: AppTest):
     assert widget(app, "train-smooth").value == "window"
 
 
-def test_an_interrupted_run_in_the_url_is_offered_to_continue(db: Path):
+def opened_interrupted(db: Path, run_id: str, config: TrainConfig, cut_at: int) -> AppTest:
+    """The page opened on a stored run left ``interrupted`` after ``cut_at`` episodes (a server
+    restart), by its ``?run=`` link."""
     with RunStore(db) as s:
-        library.train_and_save(
-            TrainConfig(episodes=200, seeds=2), s, "cut", on_chunk=lambda run: run.episodes_done < 50
-        )
-        s.set_status("cut", "interrupted")
+        library.train_and_save(config, s, run_id, on_chunk=lambda run: run.episodes_done < cut_at)
+        s.set_status(run_id, "interrupted")
     at = AppTest.from_file(APP, default_timeout=60)
-    at.query_params["run"] = ["cut"]
+    at.query_params["run"] = [run_id]
     at.run()
     assert not at.exception
+    return at
+
+
+def test_an_interrupted_run_in_the_url_is_offered_to_continue(db: Path):
+    at = opened_interrupted(db, "cut", TrainConfig(episodes=200, seeds=2), cut_at=50)
     assert any("interrupted at episode" in c.value for c in at.caption)
     assert not any("No runs yet" in i.value for i in at.info)
     at.button(key="continue-cut").click().run()
@@ -348,14 +353,7 @@ def test_an_interrupted_run_in_the_url_is_offered_to_continue(db: Path):
 
 
 def test_remove_all_clears_stored_rows_too(db: Path):
-    with RunStore(db) as s:
-        library.train_and_save(
-            TrainConfig(episodes=100, seeds=1), s, "old", on_chunk=lambda run: run.episodes_done < 30
-        )
-        s.set_status("old", "interrupted")
-    at = AppTest.from_file(APP, default_timeout=60)
-    at.query_params["run"] = ["old"]
-    at.run()
+    at = opened_interrupted(db, "old", TrainConfig(episodes=100, seeds=1), cut_at=30)
     assert any(t.value.endswith("· old") for t in at.text) and not at.button(key="remove-old").disabled
     at.button(key="remove-all").click().run()
     assert not any(t.value.endswith("· old") for t in at.text)

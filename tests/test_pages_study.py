@@ -58,16 +58,21 @@ def test_inference_page_shows_three_policies_per_world_and_the_posteriors_optimi
     assert "γ sits inside the exponent" in text
 
 
-def test_sweep_page_trains_on_click_and_keeps_the_result(open_page, captions):
-    at = open_page("pages/beta_sweep.py")
-    assert not at.get("plotly_chart")
-    at.text_input(key="sweep-betas").set_value("1,10")
-    at.number_input(key="sweep-seeds").set_value(2)
+def run_sweep(at, betas: str, seeds: int) -> None:
+    """A short sweep (20 episodes, 300-step cap) trained by the page's button."""
+    at.text_input(key="sweep-betas").set_value(betas)
+    at.number_input(key="sweep-seeds").set_value(seeds)
     at.number_input(key="sweep-episodes").set_value(20)
     at.number_input(key="sweep-max-steps").set_value(300)
     at.button(key="sweep-run").click()
     at.run()
     assert not at.exception and not at.error
+
+
+def test_sweep_page_trains_on_click_and_keeps_the_result(open_page, captions):
+    at = open_page("pages/beta_sweep.py")
+    assert not at.get("plotly_chart")
+    run_sweep(at, "1,10", seeds=2)
     assert len(at.get("plotly_chart")) == 3
     _, result = at.session_state["beta-sweep-result"]
     hard = result.hard_summary("return")[0]
@@ -79,13 +84,7 @@ def test_sweep_page_trains_on_click_and_keeps_the_result(open_page, captions):
 
 def test_a_one_seed_sweep_shows_no_interval(open_page, captions):
     at = open_page("pages/beta_sweep.py")
-    at.text_input(key="sweep-betas").set_value("10,1")
-    at.number_input(key="sweep-seeds").set_value(1)
-    at.number_input(key="sweep-episodes").set_value(20)
-    at.number_input(key="sweep-max-steps").set_value(300)
-    at.button(key="sweep-run").click()
-    at.run()
-    assert not at.exception and not at.error
+    run_sweep(at, "10,1", seeds=1)
     measured = next(c.value for c in at.caption if c.value.startswith("Measured on"))
     assert "one seed: no interval." in measured and "[" not in measured  # no [x, x] posing as a CI
     names = {t.get("name") for c in at.get("plotly_chart") for t in json.loads(c.proto.spec)["data"]}
