@@ -63,8 +63,19 @@ def download(page: Page, tmp_path, name: str = "Download episodes CSV") -> list[
     except Exception:
         page.screenshot(path="/tmp/shots/fail.png", full_page=True)
         raise
-    with page.expect_download() as info:
-        page.get_by_role("button", name=name).click()
+    # A download built on click (data=callable) is fetched by the button's file id; a click that
+    # lands while a page rerun replaces the button (e.g. the one that ends polling after the
+    # last run stops) asks for the old id and gets nothing, as a user's click would. So a
+    # second click, once, after the rerun: a download that never comes still fails.
+    for attempt in (1, 2):
+        try:
+            with page.expect_download(timeout=15_000) as info:
+                page.get_by_role("button", name=name).click()
+            break
+        except Exception:
+            if attempt == 2:
+                raise
+            page.wait_for_timeout(1_000)
     path = tmp_path / "episodes.csv"
     info.value.save_as(path)
     with path.open() as f:
