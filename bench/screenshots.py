@@ -44,6 +44,7 @@ def main() -> None:
             page = browser.new_page(viewport={"width": 1400, "height": 1000})
             page.goto(server.url)
             page.get_by_role("button", name=re.compile("Run Fig. 3.4")).click()
+            page.mouse.move(5, 995)  # off the button: its tooltip would cover the form
             page.get_by_text(re.compile(r"running · episode [1-9]\d\d/1000")).first.wait_for(timeout=60_000)
             time.sleep(1.5)
             page.screenshot(path=out / "screenshot-train.png")
