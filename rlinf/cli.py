@@ -298,6 +298,10 @@ def _bench(args: argparse.Namespace) -> int:
     TrainConfig(episodes=args.episodes, seeds=args.seeds).validate()  # the ranges training has, before any timing
     if not (math.isfinite(args.budget) and args.budget > 0):
         raise ConfigError(f"budget must be a number of seconds > 0, got {args.budget:g}")
+    if args.ray:  # before the local part's minutes, not after them
+        from rlinf.study.distributed import require_ray
+
+        require_ray()
     bench_main(episodes=args.episodes, seeds=args.seeds, budget_s=args.budget, ray_address=args.ray)
     return 0
 

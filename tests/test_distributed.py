@@ -179,6 +179,17 @@ def test_without_ray_the_flag_exits_2_naming_the_extra(tmp_path: Path, command):
     assert not out.exists()
 
 
+def test_bench_without_ray_exits_2_before_timing_anything():
+    code = (
+        "import sys; sys.modules['ray'] = None  # import ray raises ImportError, as when not installed\n"
+        "from rlinf.cli import main\n"
+        "sys.exit(main(['bench', '--ray', 'auto']))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert (done.returncode, done.stdout) == (2, "")  # no table of the local part was printed
+    assert done.stderr == "rlinf bench: error: --ray needs Ray, which is not installed: pip install 'rlinf[ray]'\n"
+
+
 def test_seed_blocks_cover_the_seeds_in_order():
     blocks = seed_blocks(TrainConfig(seed=5, seeds=19), block_seeds=8)
     assert [(b.seed, b.seeds) for b in blocks] == [(5, 8), (13, 8), (21, 3)]

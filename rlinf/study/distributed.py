@@ -11,6 +11,7 @@ Ray is optional (``pip install 'rlinf[ray]'``) and imported only here, only when
 
 from __future__ import annotations
 
+import importlib.util
 import os
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -24,6 +25,7 @@ from rlinf.core.history import History
 from rlinf.core.training import TrainingRun, build_world, hyper_of, train
 
 RAY_EXTRA = "rlinf[ray]"
+NO_RAY = f"--ray needs Ray, which is not installed: pip install '{RAY_EXTRA}'"
 LOCAL = "local"
 """``--ray`` without an address: a Ray instance started for the call on this machine (loopback)."""
 BLOCK_SEEDS = 8
@@ -172,6 +174,17 @@ def ray_session(address: str = LOCAL) -> Iterator:
         ray.shutdown()
 
 
+def require_ray() -> None:
+    """ConfigError (the same line as :func:`import_ray`'s) unless Ray is installed; imports
+    nothing, so a caller can check early without Ray reading its environment yet."""
+    try:
+        found = importlib.util.find_spec("ray") is not None
+    except (ImportError, ValueError):  # a module set to None in sys.modules: not importable
+        found = False
+    if not found:
+        raise ConfigError(NO_RAY)
+
+
 def import_ray(local: bool = False):
     """The ray module, or ConfigError (one line naming the extra) when it is not installed.
 
@@ -183,5 +196,5 @@ def import_ray(local: bool = False):
     try:
         import ray
     except ImportError:
-        raise ConfigError(f"--ray needs Ray, which is not installed: pip install '{RAY_EXTRA}'") from None
+        raise ConfigError(NO_RAY) from None
     return ray
