@@ -527,8 +527,9 @@ def pictures() -> None:
 
 def agent_picture(s: Snapshot, seed: str) -> figures.AgentPicture:
     q = s.q.mean(axis=0) if seed == "mean over seeds" else s.q[0]
-    ties = "first" if s.config.as_printed else "split"  # how the run itself reads its table
-    return figures.agent_picture(s.mdp, q, s.visits.sum(axis=0), soft=s.config.uses_beta, beta=s.hyper.beta, ties=ties)
+    return figures.agent_picture(
+        s.mdp, q, s.visits.sum(axis=0), soft=s.config.uses_beta, beta=s.hyper.beta, ties=s.config.ties
+    )
 
 
 def picture_json(opts: dict, s: Snapshot, pic: figures.AgentPicture, zrange, name: str, color: str | None) -> str:
@@ -738,8 +739,8 @@ def watch(snaps: list[Snapshot], names: dict[str, str]) -> None:
         return
     q = snap.q[seeds.index(train_seed)]
     pic = figures.agent_picture(snap.mdp, q, snap.visits.sum(axis=0), soft=snap.config.uses_beta, beta=snap.hyper.beta)
-    ties = "first" if snap.config.as_printed else "split"  # greedy as the run itself breaks ties
-    pi = softmax_policy(q) if kind == "softmax" else policy_without_exploration(q, soft=False, ties=ties)
+    # greedy as the run itself breaks ties
+    pi = softmax_policy(q) if kind == "softmax" else policy_without_exploration(q, soft=False, ties=snap.config.ties)
     episode = play(snap.mdp, pi, seed=int(episode_seed), max_steps=300)
     base = figures.value_figure(snap.mdp, pic, title="", numbers=False)
     end = ending(snap.mdp, episode, cap=300)
@@ -764,7 +765,7 @@ def exact_check(snaps: list[Snapshot], names: dict[str, str]) -> None:
         st.error(plain(exc))
         return
     visits, soft = snap.visits.sum(0), snap.config.uses_beta
-    ties = "first" if printed else "split"  # the run's own reading of its Q-table (the Q CSV's pi)
+    ties = snap.config.ties  # the run's own reading of its Q-table (the Q CSV's pi)
     learned = figures.agent_picture(snap.mdp, snap.q.mean(axis=0), visits, soft=soft, beta=beta, ties=ties)
     exact = figures.agent_picture(snap.mdp, sol.q, visits, soft=method == "soft", beta=beta)
     away = figures.agent_picture(snap.mdp, other.q, visits, soft=method == "soft", beta=beta)

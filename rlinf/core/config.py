@@ -127,6 +127,12 @@ class TrainConfig:
         return self.algo in SOFT_ALGOS
 
     @property
+    def ties(self) -> str:
+        """How the run reads greedy ties in its Q-table: "first" (np.argmax, the study's code) as
+        printed, "split" evenly otherwise (what its Q CSV's pi, pictures and checks use)."""
+        return "first" if self.as_printed else "split"
+
+    @property
     def seed_list(self) -> list[int]:
         return list(range(self.seed, self.seed + self.seeds))
 

@@ -103,7 +103,7 @@ def q_table(run_id: str, config: TrainConfig, q: np.ndarray, mdp: TabularMDP) ->
     """Per-seed Q and its policy without exploration as Q_COLUMNS rows (row/col -1 off-grid;
     as printed, the hard policy is the first-index argmax)."""
     seeds = config.seed_list
-    pi = policy_without_exploration(q, soft=config.uses_beta, ties="first" if config.as_printed else "split")
+    pi = policy_without_exploration(q, soft=config.uses_beta, ties=config.ties)
     n_seeds, n_s, n_a = q.shape
     state = np.tile(np.repeat(np.arange(n_s), n_a), n_seeds)
     cols = mdp.grid.shape[1] if mdp.grid is not None else 0
