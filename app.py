@@ -28,9 +28,13 @@ from rlinf.store.parquet import parquet_bytes
 from rlinf.store.runstore import StoreError
 from rlinf.study.presets import TailStat, preset_tail_stats
 from rlinf.viz import figures
-from ui import colors, guard, live_figures, menu, shared_figures, state, widgets
+from ui import colors, guard, live_feed, live_figures, menu, shared_figures, state, widgets
 from ui.keep import keep
 from ui.text import plain
+
+app = st.App(__file__, routes=live_feed.ROUTES)
+"""The server `streamlit run app.py` starts (Streamlit finds this ASGI app in the file): Streamlit's
+own routes and the live feed's (ui.live_feed). Streamlit then runs this file as the page."""
 
 SPEEDS = (1, 2, 5, 10, 20, 50, 100, 200, 500, "max")
 # Episodes per second a run may train at ("max": as fast as the machine goes).
@@ -44,6 +48,8 @@ RUNS_PER_SECOND_OF_REFRESH = 20
 MAX_STRETCH = 2.5
 # With more than 20 runs training on the server, every viewer's refresh interval stretches in
 # proportion, up to 2.5 s for curves (7.5 s for pictures): a class of 30 stays live on 2 cores.
+STATUS_EVERY_S = 10.0
+# The run table's rerun while runs train, besides the one a status change asks for.
 PICTURE_LIMIT = 4
 # Runs that get grid pictures by default (the user can pick others).
 PRESETS = {
@@ -204,10 +210,16 @@ def first_chunks(run_ids: list[str], wait_s: float = FIRST_CHUNK_WAIT_S) -> None
 def refresh_every(active: bool, base: float = 1.0) -> float | None:
     """The live view's polling interval: none when nothing trains, brisk just after a Start,
     and longer when the server trains many runs for many viewers (slower, never silent)."""
+    return interval(active, state.manager(), st.session_state.get("started_at", 0.0), base)
+
+
+def interval(active: bool, mgr, started_at: float, base: float = 1.0) -> float | None:
+    """:func:`refresh_every` with what it reads from the session passed in (the live feed asks
+    it outside any script run)."""
     if not active:
         return None
-    busy = len(state.manager().active())
-    if busy <= RUNS_PER_SECOND_OF_REFRESH and time.monotonic() - st.session_state.get("started_at", 0.0) < BRISK_S:
+    busy = len(mgr.active())
+    if busy <= RUNS_PER_SECOND_OF_REFRESH and time.monotonic() - started_at < BRISK_S:
         return base / 2  # brisk only while the server is not busy
     return base * min(MAX_STRETCH, max(1.0, busy / RUNS_PER_SECOND_OF_REFRESH))
 
@@ -224,25 +236,15 @@ def labelled(snaps: list[Snapshot]) -> dict[str, str]:
 
 
 def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]) -> None:
-    """One line per run: what it is, progress, speed and live values, and its buttons (icons)."""
+    """One line per run: what it is, its status and its buttons (icons). How far it is and how
+    fast it goes are the live view's run lines (ui.live_feed), refreshed without a rerun."""
     for live, snap in zip(lives, snaps):
-        c = st.columns([3.2, 2.2, 2.2, 1.8], vertical_alignment="center")
-        status = "stopping" if snap.stopping else snap.status  # answered at once, ended within ~1,000 steps
+        c = st.columns([4.4, 1.6, 1.8], vertical_alignment="center")
         c[0].text(f"{names[snap.run_id]} · {snap.config.env} · {snap.config.seeds} seeds\n{snap.run_id}")
-        c[1].progress(
-            min(1.0, snap.episodes_done / snap.config.episodes),
-            text=f"{status} · episode {snap.episodes_done}/{snap.config.episodes}",
-        )
-        # the kernel's own speed (agent steps over all seeds per second of computing), not the
-        # run's pace: a throttled run waits between chunks
-        rate = "measuring speed…" if snap.steps_per_s is None else f"kernel {snap.steps_per_s / 1e6:.2f} M steps/s"
-        live_values = f"ε {snap.hyper.epsilon(snap.episodes_done):.3f} · α {snap.hyper.alpha:g}"
-        if snap.config.uses_beta:
-            live_values += f" · β {snap.hyper.beta:g}"
-        c[2].caption(f"{rate} · {live_values}")
+        c[1].text("stopping" if snap.stopping else snap.status)
         mine = state.controls(live.run_id)
         read_only = "" if mine else " (read-only here: another session started this run)"
-        with c[3].container(horizontal=True, gap="small"):
+        with c[2].container(horizontal=True, gap="small"):
             if snap.status == "paused":
                 st.button(
                     ":material/play_arrow:",
@@ -371,20 +373,24 @@ def curve_options() -> figures.CurveOptions:
     return figures.CurveOptions(**{**opts.__dict__, "y_scale": y_scale or "auto", "recent": int(recent) or None})
 
 
-def curves(snaps: list[Snapshot], names: dict[str, str], palette: dict[str, str], opts: figures.CurveOptions) -> None:
-    sources = [  # keyed by run: each tick smooths only the episodes new since the last one
-        figures.CurveSource(names[s.run_id], s.history, palette[s.run_id], s.events, key=s.run_id) for s in snaps
-    ]
-    charts = [live_figures.figure_json(figures.curves_spec(sources, opts, title="Return per episode"))]
-    for metric in ("length", "entropy"):
-        side = figures.CurveOptions(**{**opts.__dict__, "metric": metric, "y_scale": "linear"})
-        charts.append(live_figures.figure_json(figures.curves_spec(sources, side), width="50%"))
-    live_figures.show(charts, key="curves")
+def live_panel(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str], palette: dict[str, str]) -> None:
+    """The run lines and the curves, drawn now and then kept live by the frame itself: it asks the
+    live feed for them at the interval the feed names, and asks for a rerun of this fragment
+    when a run's status changes (the run table's buttons follow the status)."""
+    opts = st.session_state.get("curve-opts", figures.CurveOptions())
+    mgr, started_at = state.manager(), st.session_state.get("started_at", 0.0)
+    feed = live_feed.Feed(lives, names, palette, opts, lambda active: interval(active, mgr, started_at))
+    token = st.session_state.setdefault("feed-token", live_feed.new_token())
+    live_feed.publish(token, feed)
+    now = live_feed.view(snaps, feed)
+    lines = {"url": live_feed.PATH, "token": token, "every": now["every"], "runs": now["runs"]}
+    live_figures.show(now["figures"], key="curves", feed=lines)
     st.caption("Dotted lines mark where a run's β, ε or α changed or its world was edited (hover for what).")
 
 
 def live_view() -> None:
-    """Everything that changes while runs train; polled about once a second."""
+    """Everything the run table shows; rerun on a status change and on a slow timer (the run
+    lines and curves refresh on their own, ui.live_feed)."""
     lives = my_runs()
     snaps = [r.snapshot() for r in lives]
     earlier = not_live({r.run_id for r in lives})
@@ -396,20 +402,12 @@ def live_view() -> None:
     with guard.section("The run table"):
         run_table(lives, snaps, names)
     with guard.section("The curves"):
-        curves(snaps, names, palette, st.session_state.get("curve-opts", figures.CurveOptions()))
+        live_panel(lives, snaps, names, palette)
     with guard.section("The study's caption"):
         preset_captions(snaps, names)
     if st.session_state.get("polling") and not any(s.status in ACTIVE for s in snaps):
         st.session_state["polling"] = False
         st.rerun(scope="app")  # stop polling: the next full run builds the fragment without a timer
-    if st.session_state.get("polling") and stale(st.session_state.get("live-every")):
-        st.rerun(scope="app")  # a fragment's timer is set by full runs only: re-arm it
-
-
-def stale(every: float | None) -> bool:
-    """Whether the live view's timer is off by a quarter or more from what it should be now (the
-    brisk seconds after a Start are over, or the server's load changed)."""
-    return every is not None and abs(refresh_every(True) - every) >= every / 4
 
 
 def preset_captions(snaps: list[Snapshot], names: dict[str, str]) -> None:
@@ -861,45 +859,50 @@ def q_csv(lives: list[LiveRun]) -> str:
 
 
 # ----------------------------------------------------------------------------------- the page
-menu.page("app.py")
-st.title("Standard vs soft Q-learning, trained live")
-st.caption(
-    "Soft (maximum-entropy) Q-learning is inference in a graphical model where "
-    "p(optimal | s, a) ∝ exp(β·r): β, the reward scale, is an inverse temperature."
-)
-with guard.section("The form"):
-    new_runs_form()
-if "error" in st.session_state:
-    st.error(plain(st.session_state.pop("error")))
-if problem := state.store_problem():
-    st.warning(plain(f"Runs are not being saved: {problem}"))
-lives = my_runs()
-active = any(r.status in ACTIVE for r in lives)
-st.session_state["polling"] = active
-with st.expander("Curve options", expanded=False), guard.section("Curve options"):
-    st.session_state["curve-opts"] = curve_options()
-st.session_state["live-every"] = refresh_every(active)
-st.fragment(run_every=st.session_state["live-every"])(live_view)()
-if lives:
-    snaps = [r.snapshot() for r in lives]
-    names = labelled(snaps)
-    with st.container(border=True, key="pictures"), guard.section("The pictures"):
-        st.session_state["pic-opts"] = picture_options(snaps, names)
-        st.fragment(run_every=refresh_every(active, base=3.0))(pictures)()
-    remove_all()
-    mine = [r for r in lives if state.controls(r.run_id)]
-    sections = [
-        ("tweak", "Tweak a running run (β, ε, α, speed)", lambda: tweak(mine, names)),
-        ("edit", "Edit the world while it learns", lambda: edit_world(mine, names)),
-        ("watch", "Watch the agent", lambda: watch(snaps, names)),
-        ("exact", "Check against the exact solution", lambda: exact_check(snaps, names)),
-    ]
-    for key, title, draw in sections:  # lazy: a closed section costs the page nothing
-        section = st.expander(title, key=f"open-{key}", on_change="rerun")
-        with section, guard.section(title):
-            if section.open:
-                draw()
-    with st.expander("Export CSV", expanded=True), guard.section("Export"):
-        export(lives, names)
-else:
-    remove_all()  # only stored rows (e.g. after a restart): they can be cleared too
+def main() -> None:
+    """The page, run by Streamlit as the script ``__main__`` (importing this file defines ``app`` only)."""
+    menu.page("app.py")
+    st.title("Standard vs soft Q-learning, trained live")
+    st.caption(
+        "Soft (maximum-entropy) Q-learning is inference in a graphical model where "
+        "p(optimal | s, a) ∝ exp(β·r): β, the reward scale, is an inverse temperature."
+    )
+    with guard.section("The form"):
+        new_runs_form()
+    if "error" in st.session_state:
+        st.error(plain(st.session_state.pop("error")))
+    if problem := state.store_problem():
+        st.warning(plain(f"Runs are not being saved: {problem}"))
+    lives = my_runs()
+    active = any(r.status in ACTIVE for r in lives)
+    st.session_state["polling"] = active
+    with st.expander("Curve options", expanded=False), guard.section("Curve options"):
+        st.session_state["curve-opts"] = curve_options()
+    st.fragment(run_every=STATUS_EVERY_S if active else None)(live_view)()
+    if lives:
+        snaps = [r.snapshot() for r in lives]
+        names = labelled(snaps)
+        with st.container(border=True, key="pictures"), guard.section("The pictures"):
+            st.session_state["pic-opts"] = picture_options(snaps, names)
+            st.fragment(run_every=refresh_every(active, base=3.0))(pictures)()
+        remove_all()
+        mine = [r for r in lives if state.controls(r.run_id)]
+        sections = [
+            ("tweak", "Tweak a running run (β, ε, α, speed)", lambda: tweak(mine, names)),
+            ("edit", "Edit the world while it learns", lambda: edit_world(mine, names)),
+            ("watch", "Watch the agent", lambda: watch(snaps, names)),
+            ("exact", "Check against the exact solution", lambda: exact_check(snaps, names)),
+        ]
+        for key, title, draw in sections:  # lazy: a closed section costs the page nothing
+            section = st.expander(title, key=f"open-{key}", on_change="rerun")
+            with section, guard.section(title):
+                if section.open:
+                    draw()
+        with st.expander("Export CSV", expanded=True), guard.section("Export"):
+            export(lives, names)
+    else:
+        remove_all()  # only stored rows (e.g. after a restart): they can be cleared too
+
+
+if __name__ == "__main__":
+    main()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import atexit
 import base64
+import functools
 import json
 import shutil
 import tempfile
@@ -38,7 +39,11 @@ def _served_dir() -> str:
     return str(served)
 
 
-_component = components.declare_component("live_figures", path=_served_dir())
+@functools.cache
+def _component():
+    """Declared at the first draw, inside a script run: the server imports app.py (for its
+    ``app``) before Streamlit's runtime exists, and a component declared then is never served."""
+    return components.declare_component("live_figures", path=_served_dir())
 
 
 def figure_json(fig: go.Figure | dict, width: str | None = None) -> str:
@@ -87,7 +92,10 @@ def _typed(obj, key: str = ""):
     return obj
 
 
-def show(figures: list[str], key: str) -> None:
+def show(figures: list[str], key: str, feed: dict | None = None) -> None:
     """Draw ``figures`` (from :func:`figure_json`) side by side, wrapping, in one frame; the same
-    ``key`` on the next run updates these charts instead of making new ones."""
-    _component(figures="[" + ",".join(figures) + "]", slot=key, key=key, default=None)
+    ``key`` on the next run updates these charts instead of making new ones. With ``feed`` (url,
+    token, every, runs: ui.live_feed), the frame also draws the run lines above the charts and
+    keeps both live from the feed; it returns a new number when it saw a run's status change."""
+    args = {"feed": json.dumps(feed, separators=(",", ":"))} if feed is not None else {}
+    _component()(figures="[" + ",".join(figures) + "]", slot=key, key=key, default=None, **args)

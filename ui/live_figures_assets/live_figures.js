@@ -1,10 +1,13 @@
 // Live figures: each render updates the same chart nodes with Plotly.react (a diff), so a
 // refresh costs the browser a redraw, not a new chart, and keeps the user's zoom and legend
-// clicks (layout.uirevision). Streamlit's component protocol (v1) is three messages: ready,
+// clicks (layout.uirevision). With a feed (ui/live_feed.py) the frame also draws the run lines
+// and keeps lines and charts live itself: it asks the feed for the view at the interval each
+// answer names, with no Streamlit rerun, and asks for a rerun when a run's status changes. Streamlit's component protocol (v1) is three messages: ready,
 // render (args from Python) and the frame height; it is written here by hand because the
 // official helper (streamlit-component-lib) needs a JavaScript build step.
 "use strict";
 const root = document.getElementById("figures");
+const runsRoot = document.getElementById("runs");
 const nodes = [];  // one div per figure slot, kept for the life of the component
 const CONFIG = { displaylogo: false, responsive: true };
 // Streamlit's look for what a figure leaves unset: titles on the left, margins that fit labels.
@@ -23,19 +26,38 @@ function send(type, extra) {
 
 let frameHeight = null;
 function fitFrame() {  // only a new height: each message re-renders the frame's element in the page
-  const height = Math.ceil(root.getBoundingClientRect().height);
+  const height = Math.ceil(document.body.getBoundingClientRect().height);
   if (height === frameHeight) return;
   frameHeight = height;
   send("streamlit:setFrameHeight", { height });
 }
 
 window.rlinfDraws = { count: 0, totalMs: 0, lastMs: 0 };
-let drawn = null;  // the figures text last drawn: a re-render with the same text draws nothing
 
-async function render(args) {
-  if (args.figures === drawn) return;
-  const t0 = performance.now();
-  const figures = JSON.parse(args.figures);
+function line(run) {  // one run line; every text goes in as textContent (labels are user text)
+  const el = document.createElement("div");
+  el.className = "run-line";
+  el.innerHTML = '<span class="dot"></span><span class="name"></span><span class="bar"><span></span></span>' +
+    '<span class="run-progress"></span><span class="detail"></span>';
+  return el;
+}
+
+function drawRuns(runs) {
+  while (runsRoot.children.length < runs.length) runsRoot.appendChild(line());
+  while (runsRoot.children.length > runs.length) runsRoot.lastChild.remove();
+  runs.forEach((run, i) => {
+    const el = runsRoot.children[i], [dot, name, bar, progress, detail] = el.children;
+    el.dataset.run = run.id;
+    dot.style.background = run.color;
+    if (name.textContent !== run.name) name.textContent = run.name;
+    bar.firstChild.style.width = (100 * run.fraction).toFixed(2) + "%";
+    bar.firstChild.style.background = run.color;
+    if (progress.textContent !== run.progress) progress.textContent = run.progress;
+    if (detail.textContent !== run.detail) detail.textContent = run.detail;
+  });
+}
+
+async function drawFigures(figures) {
   while (nodes.length < figures.length) {
     const div = document.createElement("div");
     div.className = "figure";
@@ -51,11 +73,63 @@ async function render(args) {
     nodes[i].style.width = fig.width;
     return Plotly.react(nodes[i], fig.data, { template: TEMPLATE, ...fig.layout }, CONFIG);
   }));
-  drawn = args.figures;
+}
+
+// What the page's last rerun drew (its run table's statuses) and the feed it named.
+let feed = null, shownStatuses = "", askedRerun = false, reruns = 0, timer = null;
+const statuses = (runs) => runs.map((r) => r.id + ":" + r.status).join(",");
+
+async function render(view) {  // view: {figures (a list), runs (or null: no feed)}
+  const t0 = performance.now();
+  if (view.runs) drawRuns(view.runs);
+  await drawFigures(view.figures);
   fitFrame();
   const ms = performance.now() - t0, d = window.rlinfDraws;  // read by bench/chromium.py
   window.rlinfDraws = { count: d.count + 1, totalMs: d.totalMs + ms, lastMs: ms };
 }
+
+function schedule(every) {
+  clearTimeout(timer);
+  timer = every ? setTimeout(poll, every * 1000) : null;
+}
+
+async function poll() {
+  if (!feed) return;
+  const asked = feed;
+  let view = null;
+  try {
+    const resp = await fetch(asked.url + "?token=" + encodeURIComponent(asked.token), { cache: "no-store" });
+    if (resp.ok) view = await resp.json();
+  } catch (err) { console.error("live feed:", err); }
+  if (asked !== feed) return;  // a rerun named a new feed meanwhile: its own timer runs
+  if (view === null) { schedule(5); return; }  // the server restarted or went away: try again slowly
+  if (!askedRerun && statuses(view.runs) !== shownStatuses) {  // the run table's buttons must follow
+    askedRerun = true;
+    send("streamlit:setComponentValue", { value: ++reruns, dataType: "json" });
+  }
+  pending = view;
+  drain();
+  schedule(view.every);
+}
+
+let shownFeed = null;  // the feed text of the last Streamlit render
+function fromArgs(args) {  // a Streamlit render: the figures (JSON text) and, live, the feed
+  if (args.feed && args.feed === shownFeed) return null;  // the same render again: the feed drew newer since
+  shownFeed = args.feed || null;
+  if (args.feed) {
+    feed = JSON.parse(args.feed);
+    shownStatuses = statuses(feed.runs);
+    askedRerun = false;
+    schedule(feed.every);
+  } else {
+    feed = null;
+    schedule(null);
+  }
+  if (args.figures === drawnArgs && !args.feed) return null;
+  drawnArgs = args.figures;
+  return { figures: JSON.parse(args.figures), runs: feed ? feed.runs : null };
+}
+let drawnArgs = null;  // the figures text last drawn: a re-render with the same text draws nothing
 
 let pending = null, busy = false;
 async function drain() {  // render the newest args only: a slow draw never queues stale ones
@@ -71,9 +145,9 @@ async function drain() {  // render the newest args only: a slow draw never queu
 
 window.addEventListener("message", (event) => {
   if (event.source === window.parent && event.data && event.data.type === "streamlit:render") {
-    pending = event.data.args;
-    drain();
+    const view = fromArgs(event.data.args);
+    if (view !== null) { pending = view; drain(); }
   }
 });
-new ResizeObserver(fitFrame).observe(root);
+new ResizeObserver(fitFrame).observe(document.body);
 send("streamlit:componentReady", { apiVersion: 1 });

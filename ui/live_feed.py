@@ -1,0 +1,149 @@
+"""The Train page's live view, served on its own channel: the run lines and curves each second
+without a Streamlit rerun.
+
+A Streamlit rerun, even of a fragment holding one progress bar, costs the browser 25–60 ms of
+main thread on this page (React re-renders the page's element tree; docs/load.md), so a page
+refreshed by reruns cannot stay under 50 ms a tick. Instead the page's script publishes, at each
+of its runs, what the session's live view shows (its runs, their names and colours, the curve
+options) under the session's feed token; the live-figures frame then asks ``GET /rlinf/feed``
+for the view as it is now, at the interval each answer names, and draws it in place. Streamlit
+reruns the live fragment only when something its elements show changes (a run's status: the
+buttons follow it; the frame asks for that rerun) and on a slow timer.
+
+The token is a random capability of one session: the feed shows only the runs that session
+lists, read-only. Ceilings: at most ``MAX_FEEDS`` sessions are published (least recently used
+dropped first), each lists at most ``ui.state.MAX_SESSION_RUNS`` runs, a feed nobody reads or
+publishes for ``FEED_TTL_S`` is dropped, and one answer is built at a time per feed.
+"""
+
+from __future__ import annotations
+
+import json
+import secrets
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from starlette.concurrency import run_in_threadpool
+from starlette.requests import Request
+from starlette.responses import JSONResponse, Response
+from starlette.routing import Route
+
+from rlinf.live import ACTIVE, LiveRun, Snapshot
+from rlinf.viz import figures
+from ui import live_figures
+
+PATH = "/rlinf/feed"
+MAX_FEEDS = 1000
+FEED_TTL_S = 600.0
+
+
+@dataclass
+class Feed:
+    """What one session's live view shows, as its last script run published it."""
+
+    lives: list[LiveRun]
+    names: dict[str, str]
+    palette: dict[str, str]
+    opts: figures.CurveOptions
+    every: Callable[[bool], float | None]
+    """The polling interval, given whether any of its runs trains (None: stop polling)."""
+    seen: float = field(default_factory=time.monotonic)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+
+_lock = threading.Lock()
+_feeds: OrderedDict[str, Feed] = OrderedDict()
+
+
+def new_token() -> str:
+    return secrets.token_urlsafe(16)
+
+
+def publish(token: str, feed: Feed) -> None:
+    """Make ``feed`` what ``token`` serves (a script run of the session that holds the token)."""
+    with _lock:
+        _feeds[token] = feed
+        _feeds.move_to_end(token)
+        _expire()
+
+
+def _expire() -> None:
+    now = time.monotonic()
+    for token in [t for t, f in _feeds.items() if now - f.seen > FEED_TTL_S]:
+        del _feeds[token]
+    while len(_feeds) > MAX_FEEDS:
+        _feeds.popitem(last=False)
+
+
+def view(snaps: list[Snapshot], feed: Feed) -> dict:
+    """The live view of ``snaps``: one line per run and the three curve charts (as JSON text)."""
+    return {
+        "every": feed.every(any(s.status in ACTIVE for s in snaps)),
+        "runs": [run_line(s, feed.names[s.run_id], feed.palette[s.run_id]) for s in snaps],
+        "figures": curve_charts(snaps, feed.names, feed.palette, feed.opts),
+    }
+
+
+def run_line(s: Snapshot, name: str, color: str) -> dict:
+    """How far a run is and how it is going: what the page's live line says, as data (the frame
+    shows every text with textContent: a label is never markup)."""
+    status = "stopping" if s.stopping else s.status  # answered at once, ended within ~1,000 steps
+    # the kernel's own speed (agent steps over all seeds per second of computing), not the
+    # run's pace: a throttled run waits between chunks
+    rate = "measuring speed…" if s.steps_per_s is None else f"kernel {s.steps_per_s / 1e6:.2f} M steps/s"
+    values = f"ε {s.hyper.epsilon(s.episodes_done):.3f} · α {s.hyper.alpha:g}"
+    if s.config.uses_beta:
+        values += f" · β {s.hyper.beta:g}"
+    return {
+        "id": s.run_id,
+        "name": name,
+        "color": color,
+        "status": s.status,
+        "fraction": min(1.0, s.episodes_done / s.config.episodes),
+        "progress": f"{status} · episode {s.episodes_done}/{s.config.episodes}",
+        "detail": f"{rate} · {values}",
+    }
+
+
+def curve_charts(snaps: list[Snapshot], names: dict[str, str], palette: dict[str, str], opts) -> list[str]:
+    """The return chart, and episode length and policy entropy beside each other."""
+    sources = [  # keyed by run: each tick smooths only the episodes new since the last one
+        figures.CurveSource(names[s.run_id], s.history, palette[s.run_id], s.events, key=s.run_id) for s in snaps
+    ]
+    charts = [live_figures.figure_json(figures.curves_spec(sources, opts, title="Return per episode"))]
+    for metric in ("length", "entropy"):
+        side = figures.CurveOptions(**{**opts.__dict__, "metric": metric, "y_scale": "linear"})
+        charts.append(live_figures.figure_json(figures.curves_spec(sources, side), width="50%"))
+    return charts
+
+
+def as_json(view_: dict) -> str:
+    """``view_`` as JSON text; its figures are JSON already and are spliced in, not re-encoded."""
+    head = json.dumps({k: v for k, v in view_.items() if k != "figures"}, separators=(",", ":"))
+    return head[:-1] + ',"figures":[' + ",".join(view_["figures"]) + "]}"
+
+
+def answer(token: str) -> str | None:
+    """The live view ``token`` serves now, as JSON text; None for a token no session holds."""
+    with _lock:
+        feed = _feeds.get(token)
+        if feed is None:
+            return None
+        feed.seen = time.monotonic()
+        _feeds.move_to_end(token)
+    with feed.lock:  # one answer at a time per session: a frame that polls faster waits its turn
+        return as_json(view([live.snapshot() for live in feed.lives], feed))
+
+
+async def endpoint(request: Request) -> Response:
+    token = request.query_params.get("token", "")
+    body = await run_in_threadpool(answer, token) if len(token) < 64 else None
+    if body is None:
+        return JSONResponse({"error": "no live view under this token (reload the page)"}, status_code=404)
+    return Response(body, media_type="application/json", headers={"Cache-Control": "no-store"})
+
+
+ROUTES = [Route(PATH, endpoint, methods=["GET"])]
