@@ -2,45 +2,114 @@
 ForwardMsg on /_stcore/stream) the way the frontend does, and draws nothing.
 
 It runs the Train page, sets widgets by their key, presses buttons, keeps the URL's query
-string (?run=...&key=...) the server sets, and, like the frontend's setInterval, asks for a rerun of every
-``run_every`` fragment at its interval. Each displayed episode counter change is timestamped on
-arrival (the deltas of one refresh count once), so the refresh latency measured here is the
-server's alone (no rendering).
+string (?run=...&key=...) the server sets, and, like the frontend's setInterval, asks for a
+rerun of every ``run_every`` fragment at its interval (the run table's slow status timer, the
+pictures). The run lines and curves are the live-figures frame's (ui/live_figures_assets): each
+script run hands it the live feed's address, token and interval (its ``feed`` arg), and the frame
+then polls ``GET /rlinf/feed?token=`` itself, at the interval each answer names, and sends a
+component value (a rerun of its fragment) when an answer's run statuses differ from the last
+args'. This client does the same over HTTP. Each change of the displayed episode counters (the
+run lines' progress texts, from an answer or from new args) is timestamped on arrival, and so is
+each change of the return chart's last plotted point, so the refresh latency measured here is
+the server's alone (no rendering).
 """
 
 from __future__ import annotations
 
 import asyncio
+import base64
+import json
 import re
 import time
+import urllib.error
+import urllib.request
+from concurrent.futures import ThreadPoolExecutor
 
+import numpy as np
 import websockets
 from streamlit.proto.BackMsg_pb2 import BackMsg
 from streamlit.proto.ForwardMsg_pb2 import ForwardMsg
 from streamlit.proto.WidgetStates_pb2 import WidgetState
 
 EPISODE_RE = re.compile(r"(running|paused|done|stopped|error) · episode (\d+)/(\d+)")
+RETRY_S = 5.0  # the frame's retry after a failed poll
+TRANSIENT_404_S = 10.0  # a 404 this soon after the frame got its token, before any answer, is not counted
+_TYPED = {"f8": "<f8", "f4": "<f4", "i4": "<i4"}  # plotly.js typed arrays as ui.live_figures writes them
+_http = ThreadPoolExecutor(max_workers=64, thread_name_prefix="bench-feed")  # the feed's GETs (urllib blocks)
+
+
+def _get(url: str, timeout: float = 30) -> tuple[int, dict | None, str]:
+    """GET ``url``: (HTTP status, its JSON body or None, the reason if it failed); 0 for no answer."""
+    try:
+        with urllib.request.urlopen(url, timeout=timeout) as resp:
+            return resp.status, json.loads(resp.read()), ""
+    except urllib.error.HTTPError as exc:
+        return exc.code, None, f"HTTP {exc.code}"
+    except (OSError, ValueError) as exc:
+        return 0, None, f"{type(exc).__name__}: {exc}"
+
+
+def _last_x(xs) -> str:
+    """The last value of a trace's x, as plotly.js would read it (a plain list or a typed array)."""
+    if isinstance(xs, dict) and "bdata" in xs:
+        values = np.frombuffer(base64.b64decode(xs["bdata"]), dtype=_TYPED[xs["dtype"]])
+        return str(values[-1].item()) if values.size else ""
+    return str(xs[-1]) if isinstance(xs, list) and xs else ""
+
+
+def chart_points(figures: list[dict]) -> str:
+    """The return chart's (the first figure's) last plotted x per line, as the browser recorder
+    reads it (bench/_harness.py): a Plotly figure's traces, or a canvas chart's runs (``kind``
+    "stream": one shared x, each run's mean with None where it has no point)."""
+    if not figures:
+        return ""
+    fig = figures[0]
+    try:
+        if fig.get("kind") == "stream":
+            x = fig.get("x") or []
+            drawn = [[i for i, y in enumerate(s["mean"]) if y is not None] for s in fig["series"]]
+            return ",".join(str(x[i[-1]]) if i else "" for i in drawn)
+        return ",".join(_last_x(trace.get("x")) for trace in fig.get("data", []))
+    except (KeyError, IndexError, TypeError, ValueError) as exc:  # a chart format this client does not know
+        return f"unreadable chart: {type(exc).__name__}"
 
 
 class ProtoSession:
     """One Streamlit session over one websocket; use from one asyncio loop."""
 
     def __init__(self, url: str, query: str = "") -> None:
-        self.ws_url = url.replace("http://", "ws://") + "/_stcore/stream"
+        self.server = url.rstrip("/")
+        self.ws_url = self.server.replace("http://", "ws://") + "/_stcore/stream"
         self.query = query
         self.page_hash = ""
         self.widgets: dict[str, str] = {}  # user key -> widget id (the id ends in "-<key>")
         self.values: dict[str, WidgetState] = {}  # widget id -> state sent with every rerun
         self.fragments: dict[str, asyncio.Task] = {}  # the frontend's setInterval timers
         self.intervals: dict[str, float] = {}
-        self.progress: dict[tuple, str] = {}  # delta path -> progress text
+        self.runs: list[dict] = []  # the run lines shown: the last args' or the last feed answer's
         self.changes: list[float] = []  # epoch ms of each change of the displayed counters
+        self.chart: list[float] = []  # epoch ms of each change of the return chart's last points
+        self.polls = 0  # feed answers received
+        self.reruns_asked = 0  # status changes the frame asked a rerun for
         self.errors: list[str] = []
-        self._last_path: tuple = ()
-        self._pass, self._changed_pass = 0, -1
         self.finished = asyncio.Event()
-        self.updated = asyncio.Event()  # set on every message received
+        self.updated = asyncio.Event()  # set on every message received and every feed answer
         self.titles: set[str] = set()  # "title" texts seen (st.title: the page that ran)
+        # the live-figures frame (key "curves") and its feed, as the last Streamlit args named it
+        self.feed: dict | None = None
+        self.feed_widget, self.feed_fragment = "", ""
+        self._feed_args = ""  # the feed text of the last render (the same again: ignored, as the frame)
+        self._feed_since = 0.0  # monotonic time the frame got its current token
+        self._feed_answered = False  # a 200 came for the current token
+        self._shown_statuses: list[tuple[str, str]] = []
+        self._asked_rerun = False
+        self._shown_progress: list[str] = []
+        self._shown_points = ""
+        self._timer: asyncio.TimerHandle | None = None
+        self._polling: set[asyncio.Task] = set()
+        self._fragment_run: list[str] | None = None  # the running script's fragment ids ([] a full run)
+        self._feed_drawn = False  # the frame got args in the running script run
+        self._closed = False
         self._ws = None
         self._reader: asyncio.Task | None = None
 
@@ -51,7 +120,9 @@ class ProtoSession:
         await self.wait_finished()
 
     async def close(self) -> None:
-        for task in self.fragments.values():
+        self._closed = True
+        self._schedule(None)
+        for task in [*self.fragments.values(), *self._polling]:
             task.cancel()
         if self._ws is not None:
             await self._ws.close()
@@ -106,10 +177,12 @@ class ProtoSession:
         return re.findall(r"(?:^|&)key=([^&]+)", self.query)
 
     def counters(self) -> list[tuple[str, int, int]]:
-        return [(m[1], int(m[2]), int(m[3])) for t in self.progress.values() if (m := EPISODE_RE.search(t))]
+        """(status, episodes done, episodes planned) of every run line shown."""
+        return [(m[1], int(m[2]), int(m[3])) for r in self.runs if (m := EPISODE_RE.search(r.get("progress", "")))]
 
     # -- protocol --
-    async def rerun(self, *, fragment_id: str = "", extra: list[WidgetState] = ()) -> None:
+    async def rerun(self, *, fragment_id: str = "", auto: bool = True, extra: list[WidgetState] = ()) -> None:
+        """A rerun of the page, or of one fragment (``auto``: its timer's, else a widget's in it)."""
         msg = BackMsg()
         cs = msg.rerun_script
         cs.query_string = self.query
@@ -117,7 +190,7 @@ class ProtoSession:
         cs.widget_states.widgets.extend(list(self.values.values()) + list(extra))
         if fragment_id:
             cs.fragment_id = fragment_id
-            cs.is_auto_rerun = True
+            cs.is_auto_rerun = auto
         else:
             self.finished.clear()
         await self._ws.send(msg.SerializeToString())
@@ -151,6 +224,7 @@ class ProtoSession:
         kind = msg.WhichOneof("type")
         if kind == "new_session":
             self.page_hash = msg.new_session.page_script_hash or self.page_hash
+            self._fragment_run, self._feed_drawn = list(msg.metadata.run.fragment_ids), False
             if not msg.metadata.run.fragment_ids:  # a full run: the frontend drops every timer
                 for task in self.fragments.values():
                     task.cancel()
@@ -169,22 +243,29 @@ class ProtoSession:
                 if task := self.fragments.pop(fid, None):
                     task.cancel()
         elif kind == "delta" and msg.delta.WhichOneof("type") == "new_element":
-            self._element(msg.delta.new_element, tuple(msg.metadata.delta_path))
+            self._element(msg.delta.new_element, msg.delta.fragment_id)
         elif kind == "script_finished":
+            self._script_finished(msg.script_finished)
             self.finished.set()
         elif kind == "ref_hash" or msg.ref_hash:
             self.errors.append("client: got a cached-message reference it cannot resolve")
 
-    def _element(self, el, path: tuple) -> None:
+    def _script_finished(self, status: int) -> None:
+        """A run that finished without drawing the frame removed it (the frontend clears the
+        elements a run did not send again): its polling ends."""
+        full = status == ForwardMsg.FINISHED_SUCCESSFULLY and self._fragment_run == []
+        ours = status == ForwardMsg.FINISHED_FRAGMENT_RUN_SUCCESSFULLY and self.feed_fragment in (
+            self._fragment_run or []
+        )
+        if (full or ours) and not self._feed_drawn and self.feed is not None:
+            self.feed, self._feed_args, self.runs = None, "", []
+            self._schedule(None)
+            self._show([])
+
+    def _element(self, el, fragment_id: str) -> None:
         kind = el.WhichOneof("type")
-        if kind == "progress":
-            if path <= self._last_path:  # a refresh sends every run line in order: a new one began
-                self._pass += 1
-            self._last_path = path
-            if self.progress.get(path) != el.progress.text and self._pass != self._changed_pass:
-                self.changes.append(time.time() * 1000)  # count each refresh once
-                self._changed_pass = self._pass
-            self.progress[path] = el.progress.text
+        if kind == "component_instance":
+            self._component(el.component_instance, fragment_id)
         elif kind == "exception":
             self.errors.append(f"exception: {el.exception.type}: {el.exception.message}"[:300])
         elif kind == "alert" and el.alert.format == el.alert.ERROR:
@@ -205,3 +286,80 @@ class ProtoSession:
             widget = getattr(el, kind)
             if "-" in widget.id and widget.id.startswith("$$ID-"):
                 self.widgets[widget.id.split("-", 2)[2]] = widget.id
+
+    # -- the live-figures frame (ui/live_figures_assets/live_figures.js), without the drawing --
+    def _component(self, ci, fragment_id: str) -> None:
+        args = json.loads(ci.json_args or "{}")
+        if "feed" not in args:  # another live-figures frame (the pictures): nothing live in it
+            return
+        self._feed_drawn = True
+        self.feed_widget, self.feed_fragment = ci.id, fragment_id
+        if args["feed"] == self._feed_args:  # the same render again: the feed drew newer since
+            return
+        self._feed_args = args["feed"]
+        feed = json.loads(args["feed"])
+        if self.feed is None or feed.get("token") != self.feed.get("token"):
+            self._feed_since, self._feed_answered = time.monotonic(), False
+        self.feed = feed
+        self._shown_statuses = [(r["id"], r["status"]) for r in feed["runs"]]
+        self._asked_rerun = False
+        self._schedule(feed.get("every"))
+        self._show(feed["runs"], json.loads(args.get("figures") or "[]"))
+
+    def _show(self, runs: list[dict], figures: list[dict] | None = None) -> None:
+        """What the frame draws: the run lines (a change of their texts is a refresh) and the charts."""
+        now = time.time() * 1000
+        self.runs = runs
+        progress = [r.get("progress", "") for r in runs]
+        if progress != self._shown_progress:
+            self._shown_progress = progress
+            self.changes.append(now)
+        points = chart_points(figures or [])
+        if points and points != self._shown_points:
+            self._shown_points = points
+            self.chart.append(now)
+
+    def _schedule(self, every: float | None) -> None:
+        """The frame's setTimeout(poll, every): one pending poll at a time, replaced by the next."""
+        if self._timer is not None:
+            self._timer.cancel()
+        self._timer = None
+        if every and not self._closed:
+            self._timer = asyncio.get_running_loop().call_later(every, self._start_poll)
+
+    def _start_poll(self) -> None:
+        self._timer = None
+        task = asyncio.create_task(self._poll())
+        self._polling.add(task)
+        task.add_done_callback(self._polling.discard)
+
+    async def _poll(self) -> None:
+        asked = self.feed
+        if asked is None:
+            return
+        url = f"{self.server}{asked['url']}?token={urllib.request.quote(asked['token'])}"
+        status, view, why = await asyncio.get_running_loop().run_in_executor(_http, _get, url)
+        if self._closed or asked is not self.feed:  # a rerun named a new feed meanwhile: its own timer runs
+            return
+        self.updated.set()
+        if status != 200 or view is None:
+            transient = (
+                status == 404 and not self._feed_answered and time.monotonic() - self._feed_since < TRANSIENT_404_S
+            )
+            if not transient:
+                self.errors.append(f"live feed: {why or f'HTTP {status} without a view'}"[:300])
+            self._schedule(RETRY_S)  # the server restarted or went away: try again slowly
+            return
+        self.polls += 1
+        self._feed_answered = True
+        if not self._asked_rerun and [(r["id"], r["status"]) for r in view["runs"]] != self._shown_statuses:
+            self._asked_rerun = True  # the run table's buttons must follow: the frame asks for a rerun
+            self.reruns_asked += 1
+            wid = self.feed_widget
+            self.values[wid] = WidgetState(id=wid, json_value=json.dumps(self.reruns_asked))
+            try:
+                await self.rerun(fragment_id=self.feed_fragment, auto=False)
+            except websockets.ConnectionClosed:
+                return
+        self._show(view["runs"], view.get("figures"))
+        self._schedule(view.get("every"))

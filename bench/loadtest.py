@@ -8,10 +8,14 @@ Debian chromium (each page its own browser context, so its own Streamlit session
 presses Start with Q-learning and soft Q (the page's default pair), 3 seeds, the throttled speed
 (20 episodes/s) and enough episodes to train for the whole measurement. Then, for ``--duration`` seconds, it measures:
 
-- refresh latency seen by clients: inside every page a MutationObserver timestamps each change
-  of the displayed episode counters (the run lines' "running · episode n/N"); the latency is the
-  time between consecutive changes, pooled over pages (the page polls every 1.0 s, so 1.0 s is
-  the ideal). The same for the return chart (its last plotted episode changing) is reported too;
+- refresh latency seen by clients: the run lines ("running · episode n/N") and the curves are
+  drawn by the live view's frame, which polls the live feed (GET /rlinf/feed, ui/live_feed.py)
+  at the interval each answer names (1.0 s after the first brisk seconds, so 1.0 s is the
+  ideal); inside every page a MutationObserver timestamps each change of the displayed episode
+  counters, and the latency is the time between consecutive changes, pooled over pages. The
+  same for the return chart (its last plotted episode changing) is reported too. With
+  ``--clients ws`` the protocol clients poll the feed as the frame does and timestamp each
+  answer (or new args) that changes the counters or the chart's last points;
 - /_stcore/health latency, polled every 0.5 s by a side thread (p50/p95/max, failures);
 - server RSS (VmRSS of the server and its children) and its thread count, from /proc, every 1 s;
 - CPU: the server's, chromium's (with the Playwright driver) and the whole machine's (100% = a core);
@@ -143,8 +147,9 @@ async def _all(coros) -> list:
 
 
 class ProtoClients:
-    """N browserless sessions speaking Streamlit's websocket protocol (bench/_wsclient.py), on
-    an asyncio loop in a side thread: what the server delivers, with no rendering cost."""
+    """N browserless sessions speaking Streamlit's websocket protocol and polling the live feed
+    as the page's frame does (bench/_wsclient.py), on an asyncio loop in a side thread: what the
+    server delivers, with no rendering cost."""
 
     label = "websocket protocol clients (no rendering)"
 
@@ -174,9 +179,18 @@ class ProtoClients:
 
     def finish(self) -> tuple[list[dict], int]:
         records = [
-            {"counters": [[t, ""] for t in c.changes], "chart": [], "errors": [[0, e] for e in c.errors]}
+            {
+                "counters": [[t, ""] for t in c.changes],
+                "chart": [[t, ""] for t in c.chart],
+                "errors": [[0, e] for e in c.errors],
+            }
             for c in self.clients
         ]
+        print(
+            f"  live feed: {sum(c.polls for c in self.clients)} answers over the run, "
+            f"{sum(c.reruns_asked for c in self.clients)} status-change reruns asked",
+            flush=True,
+        )
         training = sum(st == "running" for c in self.clients for st, _, _ in c.counters())
         self._call(_all(c.close() for c in self.clients))
         self.loop.call_soon_threadsafe(self.loop.stop)
@@ -233,7 +247,7 @@ def report_window(
     thr = [s[2] for s in procs.samples]
     print(f"  {'measure':<34} {'count':>6}  {'p50':>8}  {'p95':>8}  {'max':>8}")
     row("refresh: episode counter changes", counter_gaps)
-    if any(r["chart"] for r in records):  # protocol clients draw no chart
+    if any(r["chart"] for r in records):
         row("refresh: return chart changes", chart_gaps)
     row("/_stcore/health latency", health, "ms", 1e3)
     print(f"  {'server RSS (MB): start/end/max':<34} {rss[0]:.0f} / {rss[-1]:.0f} / {max(rss):.0f}")
