@@ -48,8 +48,12 @@ RUNS_PER_SECOND_OF_REFRESH = 20
 MAX_STRETCH = 2.5
 # With more than 20 runs training on the server, every viewer's refresh interval stretches in
 # proportion, up to 2.5 s for curves (7.5 s for pictures): a class of 30 stays live on 2 cores.
-STATUS_EVERY_S = 10.0
-# The run table's rerun while runs train, besides the one a status change asks for.
+STATUS_EVERY_S = 30.0
+# The run table's rerun while runs train, besides the one a status change asks for: each
+# Streamlit rerun costs the browser 25-60 ms of main thread (docs/load.md), the live lines and
+# curves refresh without one (ui.live_feed).
+PICTURES_EVERY_S = 10.0
+# The grid pictures' refresh while runs train (each says the episode it shows), stretched with load.
 PICTURE_LIMIT = 4
 # Runs that get grid pictures by default (the user can pick others).
 PRESETS = {
@@ -421,7 +425,10 @@ def preset_captions(snaps: list[Snapshot], names: dict[str, str]) -> None:
         for s in mine:
             n = s.history.n
             tail = s.history.returns[:, max(0, n - 100) : n].mean(axis=1)
-            so_far = "" if n >= 100 else f" (only the {n} episodes so far of {s.config.episodes})"
+            if n < 100:
+                so_far = f" (only the {n} episodes so far of {s.config.episodes})"
+            else:  # the caption refreshes with the run table, not each second: say when it measured
+                so_far = f" (episodes {n - 99}–{n})" if s.status in ACTIVE else ""
             parts.append(f"{plain(names[s.run_id])}: {tail.mean():.1f} ± {tail.std(ddof=0):.1f}{so_far}")
         still = " (still training)" if any(s.status in ACTIVE for s in mine) else ""
         st.caption(
@@ -504,6 +511,7 @@ def pictures() -> None:
     for s, pic in zip(snaps, pics):
         zr = shared or figures.shared_range([pic], field)
         name, color = names.get(s.run_id, s.label), palette.get(s.run_id)
+        name = f"{name} · episode {s.episodes_done}"  # pictures refresh every few seconds: say when
         key = (
             s.run_id,
             s.episodes_done,
@@ -884,7 +892,7 @@ def main() -> None:
         names = labelled(snaps)
         with st.container(border=True, key="pictures"), guard.section("The pictures"):
             st.session_state["pic-opts"] = picture_options(snaps, names)
-            st.fragment(run_every=refresh_every(active, base=3.0))(pictures)()
+            st.fragment(run_every=refresh_every(active, base=PICTURES_EVERY_S))(pictures)()
         remove_all()
         mine = [r for r in lives if state.controls(r.run_id)]
         sections = [

@@ -74,11 +74,21 @@ class AppServer(Server):
 
 RECORDER_JS = r"""
 (() => {
+  if (window !== window.top) return;  // the top page watches its frames itself
   const R = window.__rl = {counter: null, counters: [], points: null, chart: [], errors: [], seen: {}};
+  const observed = new WeakSet();
   const now = () => performance.timeOrigin + performance.now();
   function scan() {
+    // the run lines are drawn by the live view's frame (ui.live_feed), which updates them itself:
+    // its document gets an observer of its own
+    const frame = document.querySelector('.st-key-curves iframe');  // ui.live_figures
+    const doc = frame && frame.contentDocument;
+    if (doc && doc.documentElement && !observed.has(doc)) {
+      observed.add(doc);
+      new MutationObserver(scan).observe(doc.documentElement, {subtree: true, childList: true, characterData: true});
+    }
     let s = '';
-    for (const p of document.querySelectorAll('[data-testid="stProgress"]')) s += p.textContent + '|';
+    for (const p of (doc ? doc.querySelectorAll('.run-progress') : [])) s += p.textContent + '|';
     // one refresh may reach the DOM in a few commits (one per run line): changes closer than
     // 150 ms are the same refresh, timestamped when its last part landed
     const merge = (list, value) => {
@@ -87,10 +97,9 @@ RECORDER_JS = r"""
     };
     if (s !== R.counter) { R.counter = s; merge(R.counters, s); }
     // the return chart's last plotted episode, per trace: changes when the chart shows new data
-    const frame = document.querySelector('.st-key-curves iframe');  // ui.live_figures
-    const el = frame && frame.contentDocument && frame.contentDocument.querySelector('.js-plotly-plot');
-    const pts = el && el._fullData
-      ? el._fullData.map(t => (t.x && t.x.length) ? t.x[t.x.length - 1] : '').join(',') : '';
+    const el = doc && doc.querySelector('.uplot');  // the return chart (canvas, uPlot)
+    const u = el && el._uplot, x = u && u.data[0];
+    const pts = x && x.length ? String(x[x.length - 1]) : '';
     if (pts && pts !== R.points) { R.points = pts; merge(R.chart, pts); }
     const bad = document.querySelectorAll(
       '[data-testid="stException"], [data-testid="stAlertContentError"], [data-testid="stConnectionStatus"]');
@@ -111,6 +120,11 @@ RECORDER_JS = r"""
 })();
 """
 
+PROGRESS_JS = """() => {  // the live view's run lines (ui.live_feed), drawn in its frame
+  const frame = document.querySelector('.st-key-curves iframe');
+  const doc = frame && frame.contentDocument;
+  return doc ? [...doc.querySelectorAll('.run-progress')].map(e => e.textContent) : [];
+}"""
 EPISODE_RE = re.compile(r"(running|paused|done|stopped|error) · episode (\d+)/(\d+)")
 
 
@@ -338,7 +352,7 @@ class Session:
 
     def counters(self) -> list[tuple[str, int, int]]:
         """(status, episodes done, episodes planned) of every run line shown."""
-        texts = self.page.eval_on_selector_all('[data-testid="stProgress"]', "els => els.map(e => e.textContent)")
+        texts = self.page.evaluate(PROGRESS_JS)
         return [(m[1], int(m[2]), int(m[3])) for t in texts if (m := EPISODE_RE.search(t))]
 
     def click_first(self, key_prefix: str) -> bool:

@@ -90,7 +90,7 @@ CHARTS_JS = r"""
   function charts() {  // [node, label]: in an iframe, labelled by the frame's key and the chart's place in it
     const found = [];
     for (const [d, frame] of docs()) {
-      [...d.querySelectorAll('.js-plotly-plot')].forEach((el, i) => {
+      [...d.querySelectorAll('.js-plotly-plot, .uplot')].forEach((el, i) => {
         const name = el.dataset && el.dataset.name && el.dataset.name !== 'undefined' ? el.dataset.name : '';
         found.push([el, frame ? `${frame}#${i}${name ? ' ' + name : ''}` : stKey(el)]);
       });
@@ -119,7 +119,10 @@ CHARTS_JS = r"""
     return z ? sum.toPrecision(12) : '';
   };
   function describe(el, key) {
-    const traces = el._fullData || el.data || [];  // what plotly.js drew (data as given, as a fallback)
+    // what plotly.js drew (data as given, as a fallback), or a canvas chart's (uPlot) columns:
+    // its shared x, then each series' y
+    const u = el._uplot;
+    const traces = u ? u.data.slice(1).map(y => ({x: u.data[0], y})) : (el._fullData || el.data || []);
     return {id: C.ids.get(el) || 0, key, traces: traces.length, iframe: key.startsWith('iframe'),
             points: traces.reduce((n, t) => n + ((t.x && t.x.length) || 0), 0),
             ends: traces.map(t => last(t.x) + ':' + last(t.y) + ':' + total(t.z)).join(' ')};

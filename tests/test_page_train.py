@@ -7,7 +7,6 @@ captions and settings follow the runs on screen; interrupted runs can be continu
 
 from __future__ import annotations
 
-import base64
 import json
 import re
 import time
@@ -37,15 +36,19 @@ def shown(markdown: str) -> str:
     return re.sub(r"\\(.)", r"\1", markdown)
 
 
+def live_lines(at: AppTest) -> list[dict]:
+    """The live view's run lines as the page drew them (ui.live_feed: the frame then keeps them
+    live from the feed, which serves the same lines)."""
+    for element in at.get("component_instance"):
+        args = json.loads(element.proto.json_args)
+        if args.get("slot") == "curves":
+            return json.loads(args["feed"])["runs"]
+    return []
+
+
 def progress_texts(at: AppTest) -> list[str]:
-    return [p.proto.text for p in at.get("progress")]
-
-
-def decoded(values) -> np.ndarray:
-    """A plotly array from a chart spec: a plain list, or plotly's base64 typed-array form."""
-    if isinstance(values, dict):
-        return np.frombuffer(base64.b64decode(values["bdata"]), dtype=values["dtype"])
-    return np.asarray(values, dtype=np.float64)
+    """Each run line's "status · episode n/N"."""
+    return [line["progress"] for line in live_lines(at)]
 
 
 def live_figures(at: AppTest, slot: str) -> list[dict]:
@@ -64,7 +67,10 @@ def chart(at: AppTest, index: int = 0) -> dict:
 
 def curve_end(at: AppTest) -> float:
     """The last episode drawn on the return chart, read from the chart's spec."""
-    return max(float(np.nanmax(decoded(t["x"]))) for t in chart(at)["data"] if "x" in t)
+    spec = chart(at)
+    x = np.array([np.nan if v is None else v for v in spec["x"]], dtype=np.float64)
+    drawn = [np.array([v is not None for v in s["mean"]]) for s in spec["series"]]
+    return max(float(x[d].max()) for d in drawn if d.any())
 
 
 def wait_until(at: AppTest, predicate, timeout: float = 40.0) -> None:
@@ -190,10 +196,9 @@ def test_a_tweak_changes_only_what_was_touched_and_labels_follow(app: AppTest):
     app.run()
     assert snap.label == "Soft Q-learning β 1→10 · ε→0.05 · α 0.8→0.3"
     assert any(t.value.startswith(snap.label) for t in app.text)  # the run table
-    legend = [t.get("name") for t in chart(app)["data"] if t.get("showlegend", True) and t.get("mode") == "lines"]
-    assert snap.label in legend
-    marks = [t for t in chart(app)["data"] if t.get("name") == "changes"]
-    assert len(marks) == 1 and len([x for x in decoded(marks[0]["x"]) if np.isfinite(x)]) == 6  # 3 lines
+    assert snap.label in [s["name"] for s in chart(app)["series"]]  # the chart's legend
+    marks = chart(app)["marks"]
+    assert len(marks) == 3 and all(m["text"].startswith(snap.label + ": ") for m in marks)  # β, ε and α
 
 
 def test_a_typed_value_equal_to_the_stale_fill_is_still_applied(app: AppTest):

@@ -33,7 +33,6 @@ from starlette.routing import Route
 
 from rlinf.live import ACTIVE, LiveRun, Snapshot
 from rlinf.viz import figures
-from ui import live_figures
 
 PATH = "/rlinf/feed"
 MAX_FEEDS = 1000
@@ -109,15 +108,16 @@ def run_line(s: Snapshot, name: str, color: str) -> dict:
 
 
 def curve_charts(snaps: list[Snapshot], names: dict[str, str], palette: dict[str, str], opts) -> list[str]:
-    """The return chart, and episode length and policy entropy beside each other."""
+    """The return chart, and episode length and policy entropy beside each other, as JSON text
+    for the frame's canvas charts."""
     sources = [  # keyed by run: each tick smooths only the episodes new since the last one
         figures.CurveSource(names[s.run_id], s.history, palette[s.run_id], s.events, key=s.run_id) for s in snaps
     ]
-    charts = [live_figures.figure_json(figures.curves_spec(sources, opts, title="Return per episode"))]
+    charts = [{**figures.streaming_spec(sources, opts, title="Return per episode"), "width": "100%"}]
     for metric in ("length", "entropy"):
         side = figures.CurveOptions(**{**opts.__dict__, "metric": metric, "y_scale": "linear"})
-        charts.append(live_figures.figure_json(figures.curves_spec(sources, side), width="50%"))
-    return charts
+        charts.append({**figures.streaming_spec(sources, side), "width": "50%"})
+    return [json.dumps(c, separators=(",", ":"), allow_nan=False) for c in charts]
 
 
 def as_json(view_: dict) -> str:

@@ -18,7 +18,7 @@ from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.policy import logsumexp, policy_without_exploration
 from rlinf.core.rollout import greedy_path
-from rlinf.viz import curve_cache, plots
+from rlinf.viz import curve_cache, plots, streaming
 
 METRICS = {
     "return": ("returns", "return per episode"),
@@ -113,7 +113,23 @@ def curves_figure(
 
 
 def curves_spec(sources: Sequence[CurveSource | tuple[str, History]], opts: CurveOptions, *, title: str = "") -> dict:
-    """:func:`curves_figure` as a plain ``{"data", "layout"}`` dict (what a live chart sends)."""
+    """:func:`curves_figure` as a plain ``{"data", "layout"}`` dict."""
+    series, kw = _curve_parts(sources, opts, html_text=True)
+    return plots.learning_curve_spec(series, title=title, **kw)
+
+
+def streaming_spec(
+    sources: Sequence[CurveSource | tuple[str, History]], opts: CurveOptions, *, title: str = ""
+) -> dict:
+    """The same chart as :func:`curves_spec`, for the live view's canvas (rlinf.viz.streaming)."""
+    series, kw = _curve_parts(sources, opts, html_text=False)
+    kw["symlog_y"] = kw.pop("symlog")
+    return streaming.streaming_curve_spec(series, title=title, **kw)
+
+
+def _curve_parts(sources, opts: CurveOptions, *, html_text: bool) -> tuple[list[plots.CurveSeries], dict]:
+    """The thinned series of ``sources`` and the chart's titles, band label, scale and marks
+    (their texts HTML-escaped for plotly's hover, plain for a canvas chart)."""
     sources = [s if isinstance(s, CurveSource) else CurveSource(*s) for s in sources]
     drawn = [s for s in sources if s.history.n > 0]
     curves = [summarise(s.history, opts, s.key) for s in drawn]
@@ -128,14 +144,14 @@ def curves_spec(sources: Sequence[CurveSource | tuple[str, History]], opts: Curv
     else:  # a window as long as the runs shows them whole: say so, not the N typed
         recent = f", all {longest} episodes (fewer than the last {opts.recent} asked)" if opts.recent else ""
     marks = [
-        (*m, line.color) for s, c, line in zip(drawn, curves, series) if (m := _event_marks(s, c.x, line)) is not None
+        (*m, line.color)
+        for s, c, line in zip(drawn, curves, series)
+        if (m := _event_marks(s, c.x, line, html_text)) is not None
     ]
-    return plots.learning_curve_spec(
-        series,
+    return series, dict(
         y_title=f"{METRICS[opts.metric][1]} ({smooth}{', symlog' if symlog else ''})",
         x_title=("environment steps per seed (mean over seeds)" if opts.x_axis == "steps" else "episode") + recent,
         band_label="nothing (one seed)" if n_seeds == [1] else f"{stats.BAND_LABELS[opts.band]} over {seeds} seeds",
-        title=title,
         symlog=symlog,
         marks=marks,
     )
@@ -151,7 +167,7 @@ def wide_span(series: Sequence[plots.CurveSeries], ratio: float = 30.0) -> bool:
     return bool(peaks) and max(peaks) > 100 and max(peaks) > ratio * max(min(levels), 1.0)
 
 
-def _event_marks(source: CurveSource, x_all: np.ndarray, line: plots.CurveSeries):
+def _event_marks(source: CurveSource, x_all: np.ndarray, line: plots.CurveSeries, html_text: bool = True):
     """(x, hover texts) of the run's changes that fall on the drawn part of the chart; ``x_all``
     is every episode's x."""
     events = [e for e in source.events if e["param"] in EVENT_SYMBOLS and e["episode"] < source.history.n]
@@ -164,7 +180,8 @@ def _event_marks(source: CurveSource, x_all: np.ndarray, line: plots.CurveSeries
             continue
         what = "world edited" if e["param"] == "edit" else f"{EVENT_SYMBOLS[e['param']]} → {float(e['value']):g}"
         xs.append(x)
-        texts.append(f"{html.escape(source.name)}: {what} at episode {int(e['episode'])}")
+        name = html.escape(source.name) if html_text else source.name
+        texts.append(f"{name}: {what} at episode {int(e['episode'])}")
     return (np.array(xs), texts) if xs else None
 
 

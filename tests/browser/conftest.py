@@ -33,6 +33,21 @@ PLOTS = """[...document.querySelectorAll('.js-plotly-plot'),
 """A JS expression: every plotly chart of the page, the live ones in same-origin component frames too."""
 
 
+CURVES = """(() => { const f = document.querySelector('.st-key-curves iframe');
+    const d = f && f.contentDocument; return d ? [...d.querySelectorAll('.uplot')].map(el => el._uplot) : []; })()"""
+"""A JS expression: the live view's canvas charts (uPlot instances: return, length, entropy)."""
+
+
+def curves_js(body: str) -> str:
+    """A page function whose ``body`` sees ``curves`` (:data:`CURVES`)."""
+    return "() => { const curves = " + CURVES + "; " + body + " }"
+
+
+def live(page):
+    """The live view's frame (ui.live_feed): its run lines ("running · episode n/N") and curves."""
+    return page.frame_locator(".st-key-curves iframe")
+
+
 def plots_js(body: str) -> str:
     """A page function whose ``body`` sees ``plots`` (:data:`PLOTS`)."""
     return "() => { const plots = " + PLOTS + "; " + body + " }"

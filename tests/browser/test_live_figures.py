@@ -1,40 +1,50 @@
 """Live charts are updated in place, in chromium: the same chart nodes take each refresh (no
-new chart per tick), their data moves on, and a zoom the user made survives the refresh."""
+new chart per tick), their data moves on, and a zoom the user made survives the refresh. The
+curves are canvas charts fed by the live feed (ui.live_feed), the pictures Plotly charts."""
 
 from __future__ import annotations
 
 import re
 
-from conftest import plots_js
+from conftest import curves_js, live, plots_js
 from playwright.sync_api import Page, expect
 
-TAG_ALL = plots_js("plots.forEach(el => { el.__rlinfTag = true; }); return plots.length;")
-UNTAGGED = plots_js("return plots.filter(el => !el.__rlinfTag).length;")
-LAST_X = plots_js(
-    """const el = plots[0], last = t => ((t.x || []).length ? t.x[t.x.length - 1] : 0);
-       return el && el._fullData ? Math.max(...el._fullData.map(last)) : -1;"""
+TAG_PLOTS = plots_js("plots.forEach(el => { el.__rlinfTag = true; }); return plots.length;")
+TAG_ALL = curves_js("curves.forEach(u => { u.root.__rlinfTag = true; }); return curves.length + (" + TAG_PLOTS + ")();")
+UNTAGGED = curves_js(
+    "return curves.filter(u => !u.root.__rlinfTag).length + ("
+    + plots_js("return plots.filter(el => !el.__rlinfTag).length;")
+    + ")();"
 )
-ZOOM = plots_js(
-    """const el = plots[0];
-       return el.ownerDocument.defaultView.Plotly.relayout(el, {'xaxis.range': [0, 5]}).then(() => true);"""
-)
-X_RANGE = plots_js("return plots[0]._fullLayout.xaxis.range;")
-PICTURES = plots_js("return JSON.stringify(plots.slice(3).map(el => el._fullData.find(t => t.z).z));")  # V per run
+COUNT = curves_js("return curves.length + (" + plots_js("return plots.length;") + ")();")
+LAST_X = curves_js("const x = curves.length ? curves[0].data[0] : []; return x.length ? x[x.length - 1] : -1;")
+X_RANGE = curves_js("return [curves[0].scales.x.min, curves[0].scales.x.max];")
+PICTURES = plots_js("return JSON.stringify(plots.map(el => el._fullData.find(t => t.z).z));")  # V per run
 
 
 def test_curves_and_pictures_update_in_place_and_keep_the_zoom(server, page: Page):
+    page.set_viewport_size({"width": 1400, "height": 1000})
     page.goto(server.url)
     page.get_by_role("button", name="Start").click()  # the default pair, 50 episodes/s: 20 s of training
-    expect(page.get_by_text(re.compile(r"running · episode [1-9]\d*/1000")).first).to_be_visible(timeout=30_000)
-    page.wait_for_function(plots_js("return plots.length >= 5;"), timeout=30_000)  # 3 curves, 2 pictures
+    expect(live(page).get_by_text(re.compile(r"running · episode [1-9]\d*/1000")).first).to_be_visible(timeout=30_000)
+    page.wait_for_function(f"() => ({COUNT})() >= 5", timeout=30_000)  # 3 curves, 2 pictures
     charts = page.evaluate(TAG_ALL)
     first_x, first_pictures = page.evaluate(LAST_X), page.evaluate(PICTURES)
-    assert page.evaluate(ZOOM)
-    # Several refreshes of the curves (about one a second) and at least one of the pictures (every 3 s).
+    # The user drags across the return chart: it zooms in on those episodes.
+    over = live(page).locator(".u-over").first
+    over.scroll_into_view_if_needed()
+    box = over.bounding_box()
+    y = box["y"] + box["height"] / 2
+    page.mouse.move(box["x"] + 0.2 * box["width"], y)
+    page.mouse.down()
+    page.mouse.move(box["x"] + 0.4 * box["width"], y, steps=5)
+    page.mouse.up()
+    zoom = page.evaluate(X_RANGE)
+    assert 0 < zoom[0] < zoom[1] < first_x, zoom
+    # Several refreshes of the curves (about one a second) and at least one of the pictures (every 5–10 s).
     page.wait_for_function(f"() => ({LAST_X})() >= {first_x} + 150", timeout=30_000)
-    page.wait_for_timeout(3500)
-    assert page.evaluate(plots_js("return plots.length;")) == charts
+    page.wait_for_function(f"() => ({PICTURES})() !== {first_pictures!r}", timeout=60_000)
+    assert page.evaluate(COUNT) == charts
     assert page.evaluate(UNTAGGED) == 0  # no chart node was replaced
-    assert page.evaluate(X_RANGE) == [0, 5]  # the user's zoom outlived the refreshes
-    assert page.evaluate(PICTURES) != first_pictures  # the pictures show what was learned since
+    assert page.evaluate(X_RANGE) == zoom  # the user's zoom outlived the refreshes
     assert page.locator("[data-testid='stException']").count() == 0

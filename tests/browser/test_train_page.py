@@ -12,7 +12,7 @@ import re
 import time
 
 import pyarrow.parquet as pq
-from conftest import plots_js
+from conftest import curves_js, live, plots_js
 from playwright.sync_api import Page, expect
 
 from rlinf.store.export import EPISODE_COLUMNS
@@ -21,14 +21,8 @@ expect.set_options(timeout=20_000)  # a loaded 2-core machine redraws slowly
 
 
 def curve_points(page: Page) -> int:
-    """Most points in any trace of the return chart (plotly's decoded data, not the payload)."""
-    return page.evaluate(
-        plots_js(
-            """const el = plots[0];
-               if (!el || !el._fullData) return 0;
-               return Math.max(0, ...el._fullData.map(t => (t.x || []).length));"""
-        )
-    )
+    """Points drawn on the return chart (the canvas chart's data, not the payload)."""
+    return page.evaluate(curves_js("return curves.length ? curves[0].data[0].length : 0;"))
 
 
 def button(page: Page, key_prefix: str):
@@ -92,7 +86,7 @@ def test_default_runs_stream_visibly_then_stop_and_download(server, page: Page, 
     box = start.bounding_box()
     assert box["y"] + box["height"] <= 1000, box  # Start is in view without scrolling
     start.click()
-    expect(page.get_by_text(re.compile(r"running · episode \d+/1000")).first).to_be_visible()
+    expect(live(page).get_by_text(re.compile(r"running · episode \d+/1000")).first).to_be_visible()
 
     seen = []
     deadline = time.monotonic() + 40
@@ -101,12 +95,12 @@ def test_default_runs_stream_visibly_then_stop_and_download(server, page: Page, 
         time.sleep(0.7)
     growth = sorted({p for p in seen if p > 0})
     assert len(growth) >= 3, f"the reward chart did not update twice after first drawing: {seen}"
-    assert page.get_by_text(re.compile(r"running · episode \d+/1000")).count() >= 1  # still streaming
+    assert live(page).get_by_text(re.compile(r"running · episode \d+/1000")).count() >= 1  # still streaming
 
     stop_all(page)
-    expect(page.get_by_text(re.compile(r"(stopped|done) · episode \d+/1000"))).to_have_count(2)
+    expect(live(page).get_by_text(re.compile(r"(stopped|done) · episode \d+/1000"))).to_have_count(2)
     time.sleep(1.5)
-    shown = re.findall(r"(?:stopped|done) · episode (\d+)/1000", page.content())
+    shown = re.findall(r"(?:stopped|done) · episode (\d+)/1000", live(page).locator("#runs").inner_text())
     rows = download(page, tmp_path)
     assert len(rows) == 5 * sum(int(n) for n in shown)  # 5 seeds per run (the page's default)
     with page.expect_download() as info:  # the same rows as Parquet
@@ -124,7 +118,7 @@ def test_a_beta_tweak_changes_beta_alone_in_the_exported_csv(server, page: Page,
     field(page, "Seeds", "1")
     field(page, "Episodes", "100000")
     page.get_by_role("button", name=re.compile("Start")).click()
-    expect(page.get_by_text(re.compile(r"running · episode \d+/100000"))).to_have_count(1)
+    expect(live(page).get_by_text(re.compile(r"running · episode \d+/100000"))).to_have_count(1)
     page.get_by_text("Tweak a running run").click()
     time.sleep(2.0)  # ε has decayed from 0.9 by now
     field(page, "β", "10")
@@ -133,7 +127,7 @@ def test_a_beta_tweak_changes_beta_alone_in_the_exported_csv(server, page: Page,
     expect(page.get_by_text(re.compile(r"Soft Q-learning β 1→10")).first).to_be_visible()
     time.sleep(1.0)
     stop_all(page)
-    expect(page.get_by_text(re.compile(r"stopped · episode \d+/100000"))).to_be_visible()
+    expect(live(page).get_by_text(re.compile(r"stopped · episode \d+/100000"))).to_be_visible()
     time.sleep(1.0)
 
     rows = download(page, tmp_path)
@@ -166,7 +160,7 @@ def test_pictures_have_readable_cells_in_every_mode(server, page: Page, tmp_path
     page.goto(server.url)
     page.get_by_role("slider").press("End")  # speed: max
     page.get_by_role("button", name=re.compile("Run Fig. 3.4")).click()
-    expect(page.get_by_text(re.compile(r"done · episode 1000/1000"))).to_have_count(2, timeout=60_000)
+    expect(live(page).get_by_text(re.compile(r"done · episode 1000/1000"))).to_have_count(2, timeout=60_000)
     for mode in ("V(s) and π(a|s) arrows", "Q(s, a) triangles", "state visits"):
         page.get_by_text(mode, exact=True).click()
         page.wait_for_timeout(2500)
@@ -188,14 +182,19 @@ def test_on_a_phone_run_controls_fit_one_row_and_charts_the_width(server, page: 
     page.set_viewport_size({"width": 390, "height": 844})
     page.goto(server.url)
     page.get_by_role("button", name=re.compile("Start")).click()
-    expect(page.get_by_text(re.compile(r"running · episode \d+/1000")).first).to_be_visible()
+    expect(live(page).get_by_text(re.compile(r"running · episode \d+/1000")).first).to_be_visible()
     controls = [button(page, f"{kind}-").first for kind in ("pause", "stop", "remove")]
     controls[0].scroll_into_view_if_needed()
     tops = [round(c.bounding_box()["y"]) for c in controls]
     assert len(set(tops)) == 1, tops  # pause, stop and remove side by side
-    page.wait_for_function(plots_js("return plots.length > 0 && !!plots[0]._fullLayout;"))
-    width = page.evaluate(plots_js("return plots[0]._fullLayout.width;"))
-    assert width >= 0.8 * 390 - 40, width
-    legend_share = page.evaluate(plots_js("return plots[0]._fullLayout.legend.orientation === 'h' ? 0 : 1;"))
-    assert legend_share == 0  # the legend sits under the chart, not beside it
+    page.wait_for_function(curves_js("return curves.length === 3;"))
+    widths = page.evaluate(curves_js("return curves.map(u => u.width);"))
+    assert min(widths) >= 0.8 * 390 - 40, widths  # side-by-side charts stack: each takes the width
+    below = page.evaluate(
+        curves_js(
+            "return curves.every(u => u.root.querySelector('.u-legend').getBoundingClientRect().top"
+            " >= u.over.getBoundingClientRect().bottom);"
+        )
+    )
+    assert below  # the legend sits under the chart, not beside it
     no_exception(page)

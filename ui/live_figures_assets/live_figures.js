@@ -8,7 +8,7 @@
 "use strict";
 const root = document.getElementById("figures");
 const runsRoot = document.getElementById("runs");
-const nodes = [];  // one div per figure slot, kept for the life of the component
+const nodes = [];  // per figure slot: {div, chart (a StreamChart, or null: Plotly)}, kept for the frame's life
 const CONFIG = { displaylogo: false, responsive: true };
 // Streamlit's look for what a figure leaves unset: titles on the left, margins that fit labels.
 const TEMPLATE = {
@@ -57,21 +57,29 @@ function drawRuns(runs) {
   });
 }
 
-async function drawFigures(figures) {
-  while (nodes.length < figures.length) {
-    const div = document.createElement("div");
-    div.className = "figure";
-    root.appendChild(div);
-    nodes.push(div);
-  }
+async function drawFigures(figures) {  // a stream spec on a canvas chart, anything else with Plotly
   while (nodes.length > figures.length) {
-    const div = nodes.pop();
-    Plotly.purge(div);
-    div.remove();
+    const slot = nodes.pop();
+    if (slot.chart) slot.chart.destroy(); else Plotly.purge(slot.div);
+    slot.div.remove();
   }
   await Promise.all(figures.map((fig, i) => {
-    nodes[i].style.width = fig.width;
-    return Plotly.react(nodes[i], fig.data, { template: TEMPLATE, ...fig.layout }, CONFIG);
+    const stream = fig.kind === "stream";
+    let slot = nodes[i];
+    if (slot && !!slot.chart !== stream) {  // a slot changed kind: start it again
+      if (slot.chart) slot.chart.destroy(); else Plotly.purge(slot.div);
+      slot.div.remove();
+      slot = null;
+    }
+    if (!slot) {
+      const div = document.createElement("div");
+      div.className = "figure";
+      root.insertBefore(div, nodes[i + 1] ? nodes[i + 1].div : null);
+      slot = nodes[i] = { div, chart: stream ? new StreamChart(div) : null };
+    }
+    slot.div.style.width = fig.width;
+    if (stream) return slot.chart.draw(fig);
+    return Plotly.react(slot.div, fig.data, { template: TEMPLATE, ...fig.layout }, CONFIG);
   }));
 }
 
