@@ -20,8 +20,19 @@ function alpha(color, a) {  // "#rrggbb" or "rgb(r, g, b)" at opacity a
   return rgb ? `rgba(${rgb[1]}, ${a})` : color;
 }
 
-function shape(fig) {  // what, changed, needs a new chart: its runs (axis titles and scale do not)
-  return JSON.stringify(fig.series.map((s) => [s.name, s.color]));
+const xName = (fig) => fig.x_title.split(",")[0];  // "episode", or the steps axis without its window
+
+function shape(fig) {  // what, changed, needs a new chart: its runs and x quantity (titles and scale do not)
+  return JSON.stringify([xName(fig), fig.series.map((s) => [s.name, s.color])]);
+}
+
+function spaced(u, ticks, px = 14) {  // the largest magnitudes first, none closer than px to another
+  const kept = [];
+  for (const t of [...ticks].sort((a, b) => Math.abs(b) - Math.abs(a))) {
+    const at = u.valToPos(t, "y");
+    if (kept.every((k) => Math.abs(u.valToPos(k, "y") - at) >= px)) kept.push(t);
+  }
+  return kept.sort((a, b) => a - b);
 }
 
 function linearSplits(lo, hi, incr) {  // ticks at multiples of the increment uPlot chose
@@ -82,7 +93,7 @@ class StreamChart {
     this.zoomed = false;
     const chart = this;  // every function below reads the latest spec (chart.fig): a tick may change the scale
     const value = (u, v) => fmt(chart.fig.symlog && v != null ? fromSymlog(v) : v);
-    const series = [{ label: "x", value: (u, v) => fmt(v) }];
+    const series = [{ label: xName(fig), value: (u, v) => fmt(v) }];
     const bands = [];
     fig.series.forEach((s, i) => {
       series.push({ label: s.name, stroke: s.color, width: 2, spanGaps: true, points: { show: false }, value });
@@ -95,7 +106,7 @@ class StreamChart {
       size: 60,
       // symlog: ticks in the data's units at 0, ±1, ±10, ... (rlinf.viz.plots); else uPlot's increments
       splits: (u, i, lo, hi, incr) => (chart.fig.symlog
-        ? (chart.fig.ticks ? chart.fig.ticks[0].filter((t) => t >= lo && t <= hi) : [])
+        ? (chart.fig.ticks ? spaced(u, chart.fig.ticks[0].filter((t) => t >= lo && t <= hi)) : [])
         : linearSplits(lo, hi, incr)),
       values: (u, splits) => splits.map((t) => {
         if (!chart.fig.symlog) return fmt(t);
