@@ -212,14 +212,16 @@ def first_chunks(run_ids: list[str], wait_s: float = FIRST_CHUNK_WAIT_S) -> None
 
 
 def refresh_every(active: bool, base: float = 1.0) -> float | None:
-    """The live view's polling interval: none when nothing trains, brisk just after a Start,
-    and longer when the server trains many runs for many viewers (slower, never silent)."""
-    return interval(active, state.manager(), st.session_state.get("started_at", 0.0), base)
+    """A polling interval of this page: none when nothing trains, and longer when the server
+    trains many runs for many viewers (slower, never silent). Never brisk: a fragment keeps the
+    interval of the full run that drew it, and the seconds after a Start are soon over."""
+    return interval(active, state.manager(), started_at=-BRISK_S, base=base)
 
 
 def interval(active: bool, mgr, started_at: float, base: float = 1.0) -> float | None:
-    """:func:`refresh_every` with what it reads from the session passed in (the live feed asks
-    it outside any script run)."""
+    """The live feed's interval (asked at each of its answers, outside any script run): none when
+    nothing trains, brisk in the seconds after a Start (``started_at``), and longer when the
+    server trains many runs for many viewers (slower, never silent)."""
     if not active:
         return None
     busy = len(mgr.active())
@@ -383,7 +385,7 @@ def live_panel(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str
     when a run's status changes (the run table's buttons follow the status)."""
     opts = st.session_state.get("curve-opts", figures.CurveOptions())
     mgr, started_at = state.manager(), st.session_state.get("started_at", 0.0)
-    feed = live_feed.Feed(lives, names, palette, opts, lambda active: interval(active, mgr, started_at))
+    feed = live_feed.Feed(lives, palette, opts, lambda active: interval(active, mgr, started_at))
     token = st.session_state.setdefault("feed-token", live_feed.new_token())
     live_feed.publish(token, feed)
     now = live_feed.view(snaps, feed)

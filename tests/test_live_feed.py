@@ -80,9 +80,8 @@ def get(token: str):
 
 
 def feed_of(manager: RunManager, *lives) -> live_feed.Feed:
-    names = {lv.run_id: lv.snapshot().label for lv in lives}
-    palette = dict.fromkeys(names, "#112233")
-    return live_feed.Feed(list(lives), names, palette, figures.CurveOptions(), lambda active: 1.0 if active else None)
+    palette = {lv.run_id: "#112233" for lv in lives}
+    return live_feed.Feed(list(lives), palette, figures.CurveOptions(), lambda active: 1.0 if active else None)
 
 
 def test_a_token_sees_its_own_runs_as_they_are_now_and_nobody_else_does():
@@ -94,18 +93,20 @@ def test_a_token_sees_its_own_runs_as_they_are_now_and_nobody_else_does():
     live_feed.publish(b, feed_of(manager, theirs))
     mine.join(60)
     theirs.join(60)
+    mine.rename(LABEL + " renamed")  # after the page published: the feed says the name it has now
     answer = get(a)
     assert answer.status_code == 200 and answer.headers["cache-control"] == "no-store"
     view = json.loads(answer.body)
     assert [r["id"] for r in view["runs"]] == [mine.run_id]  # not the other session's run
     (line,) = view["runs"]
-    assert line["name"] == LABEL  # data, not markup
+    assert line["name"] == LABEL + " renamed"  # data, not markup
     assert line["progress"] == "done · episode 30/30" and line["status"] == "done" and line["fraction"] == 1.0
     assert view["every"] is None  # nothing trains: the frame stops asking
     assert [f["kind"] for f in view["figures"]] == ["stream"] * 3
     assert view["figures"][0]["x"][-1] == 29  # the run as it is now, not as it was published
     for token in ("", "nope", a + "x", "x" * 5000):
         assert get(token).status_code == 404
+    assert get(a).body == answer.body  # asked again at once: the same answer, not a second build
 
 
 def test_feeds_have_a_ceiling_and_the_least_recently_used_goes_first(monkeypatch):

@@ -13,7 +13,8 @@ buttons follow it; the frame asks for that rerun) and on a slow timer.
 The token is a random capability of one session: the feed shows only the runs that session
 lists, read-only. Ceilings: at most ``MAX_FEEDS`` sessions are published (least recently used
 dropped first), each lists at most ``ui.state.MAX_SESSION_RUNS`` runs, a feed nobody reads or
-publishes for ``FEED_TTL_S`` is dropped, and one answer is built at a time per feed.
+publishes for ``FEED_TTL_S`` is dropped, and a feed builds one answer at a time and at most one
+per ``MIN_INTERVAL_S`` (a client asking faster gets the last one again).
 """
 
 from __future__ import annotations
@@ -31,12 +32,15 @@ from starlette.requests import Request
 from starlette.responses import JSONResponse, Response
 from starlette.routing import Route
 
+from rlinf.core.labels import distinct
 from rlinf.live import ACTIVE, LiveRun, Snapshot
 from rlinf.viz import figures
 
 PATH = "/rlinf/feed"
 MAX_FEEDS = 1000
 FEED_TTL_S = 600.0
+MIN_INTERVAL_S = 0.25
+"""A feed builds at most one answer per this many seconds, however fast a client asks."""
 
 
 @dataclass
@@ -44,13 +48,15 @@ class Feed:
     """What one session's live view shows, as its last script run published it."""
 
     lives: list[LiveRun]
-    names: dict[str, str]
     palette: dict[str, str]
     opts: figures.CurveOptions
     every: Callable[[bool], float | None]
     """The polling interval, given whether any of its runs trains (None: stop polling)."""
     seen: float = field(default_factory=time.monotonic)
     lock: threading.Lock = field(default_factory=threading.Lock)
+    last: tuple[float, str] | None = None
+    """When the last answer was built, and its text (served again to a client that asks sooner
+    than MIN_INTERVAL_S after it)."""
 
 
 _lock = threading.Lock()
@@ -78,11 +84,13 @@ def _expire() -> None:
 
 
 def view(snaps: list[Snapshot], feed: Feed) -> dict:
-    """The live view of ``snaps``: one line per run and the three curve charts (as JSON text)."""
+    """The live view of ``snaps``: one line per run and the three curve charts (as JSON text).
+    Names are the runs' labels now (a tweak or a rename changes them between page runs)."""
+    names = dict(zip([s.run_id for s in snaps], distinct([s.label for s in snaps], [s.run_id for s in snaps])))
     return {
         "every": feed.every(any(s.status in ACTIVE for s in snaps)),
-        "runs": [run_line(s, feed.names[s.run_id], feed.palette[s.run_id]) for s in snaps],
-        "figures": curve_charts(snaps, feed.names, feed.palette, feed.opts),
+        "runs": [run_line(s, names[s.run_id], feed.palette[s.run_id]) for s in snaps],
+        "figures": curve_charts(snaps, names, feed.palette, feed.opts),
     }
 
 
@@ -135,7 +143,12 @@ def answer(token: str) -> str | None:
         feed.seen = time.monotonic()
         _feeds.move_to_end(token)
     with feed.lock:  # one answer at a time per session: a frame that polls faster waits its turn
-        return as_json(view([live.snapshot() for live in feed.lives], feed))
+        now = time.monotonic()
+        if feed.last is not None and now - feed.last[0] < MIN_INTERVAL_S:
+            return feed.last[1]
+        body = as_json(view([live.snapshot() for live in feed.lives], feed))
+        feed.last = (now, body)
+        return body
 
 
 async def endpoint(request: Request) -> Response:
