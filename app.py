@@ -385,7 +385,8 @@ def live_panel(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str
     when a run's status changes (the run table's buttons follow the status)."""
     opts = st.session_state.get("curve-opts", figures.CurveOptions())
     mgr, started_at = state.manager(), st.session_state.get("started_at", 0.0)
-    feed = live_feed.Feed(lives, palette, opts, lambda active: interval(active, mgr, started_at))
+    ids = [r.run_id for r in lives]
+    feed = live_feed.Feed(ids, mgr, palette, opts, lambda active: interval(active, mgr, started_at))
     token = st.session_state.setdefault("feed-token", live_feed.new_token())
     live_feed.publish(token, feed)
     now = live_feed.view(snaps, feed)

@@ -106,7 +106,7 @@ def main() -> int:
             times["page change: back to Train"] = [link(pg, "Train and watch", "New runs")]
             pg.locator(f".st-key-pause-{ids[3]} button").first.wait_for(timeout=60_000)
             time.sleep(1.0)
-            no_runs = "() => !document.querySelector('[data-testid=stProgress]')"
+            no_runs = "() => !document.querySelector('[class*=st-key-pause-], [class*=st-key-resume-]')"
             times["Remove all"] = [click(pg, "remove-all", no_runs, "")]
             browser.close()
     finally:

@@ -26,16 +26,18 @@ curve is drawn and the episode counters move, and ``--warmup`` seconds more, it 
   less JS than the trace does (the trace's JS own time was about twice it on the st.plotly_chart page),
   so JS is part of "other" too. DevToolsCommandDuration (the metric reads) and the chart
   observer's JS time are this benchmark's own share and are printed.
-- refreshes: changes of the run lines' "episode n/N" progress text (the harness's recorder, a
-  MutationObserver; parts of one refresh closer than 150 ms count once). Main-thread ms per
+- refreshes: changes of the run lines' "episode n/N" progress text, drawn by the live view's
+  frame from the live feed (the harness's recorder, a MutationObserver on the page and on the
+  frame's document; parts of one refresh closer than 150 ms count once). Main-thread ms per
   refresh = ΔTaskDuration / refreshes: it charges everything the page did in the window (the
-  pictures' slower refresh too) to the live refreshes.
-- chart nodes: every plotly chart root (``.js-plotly-plot``) in the document and in every
-  same-origin iframe's document (walked at every DOM change in any of them) is tagged once, in a
-  WeakMap; a node not seen before is a new (re-created) chart. Each chart's drawn data (points,
-  each trace's last x and y and a checksum of its z, from the ``_fullData`` plotly.js keeps on
-  the node) is read at the start and end of the window: "updated, not re-created" is the same
-  node with moved data. The curves must move; grid pictures whose values have converged may not.
+  pictures' slower refresh and the run table's reruns too) to the live refreshes.
+- chart nodes: every chart root, plotly's (``.js-plotly-plot``: the pictures) and the canvas
+  curves' (``.uplot``), in the document and in every same-origin iframe's document (walked at
+  every DOM change in any of them) is tagged once, in a WeakMap; a node not seen before is a new
+  (re-created) chart. Each chart's drawn data (points, each trace's last x and y and a checksum
+  of its z, from the ``_fullData`` plotly.js keeps on the node, or the columns the uPlot instance
+  holds) is read at the start and end of the window: "updated, not re-created" is the same node
+  with moved data. The curves must move; grid pictures whose values have converged may not.
 - long tasks (PerformanceObserver 'longtask', > 50 ms) in the window: count and longest.
 
 Ends with PASS/FAIL against the targets. The load average is printed: on 2 cores the server's
@@ -407,7 +409,8 @@ def report(m: dict, duration: float, checked: list[str]) -> bool:
     print("  (the curves' data must move; a grid picture's moves only while its values still change)")
     for k, (count, total) in sorted(m["draws"].items()):
         mean = total / count if count else float("nan")
-        print(f"  {'draws of ' + k:<34} {count:>9} in the window, {mean:.1f} ms each (Plotly.react, in the frame)")
+        how = "canvas charts and run lines" if k == "curves" else "Plotly.react"
+        print(f"  {'draws of ' + k:<34} {count:>9} in the window, {mean:.1f} ms each ({how}, in the frame)")
     new = len(m["born"])
     lt = m["longtasks"]
     if lt is None:

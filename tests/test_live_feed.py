@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import time
 from urllib.parse import urlencode
 
 import numpy as np
@@ -81,7 +82,8 @@ def get(token: str):
 
 def feed_of(manager: RunManager, *lives) -> live_feed.Feed:
     palette = {lv.run_id: "#112233" for lv in lives}
-    return live_feed.Feed(list(lives), palette, figures.CurveOptions(), lambda active: 1.0 if active else None)
+    ids = [lv.run_id for lv in lives]
+    return live_feed.Feed(ids, manager, palette, figures.CurveOptions(), lambda active: 1.0 if active else None)
 
 
 def test_a_token_sees_its_own_runs_as_they_are_now_and_nobody_else_does():
@@ -128,3 +130,16 @@ def test_a_feed_nobody_reads_expires(monkeypatch):
     monkeypatch.setattr(live_feed, "FEED_TTL_S", -1.0)  # every feed is older than this
     live_feed.publish(live_feed.new_token(), feed_of(manager))
     assert live_feed.answer(token) is None
+
+
+def test_a_run_the_server_forgot_leaves_the_feed():
+    """A feed names runs by id and looks them up at each answer: it never keeps a run alive."""
+    manager = RunManager()
+    live = manager.start(CONFIG, label="gone")
+    token = live_feed.new_token()
+    live_feed.publish(token, feed_of(manager, live))
+    live.join(60)
+    assert [r["id"] for r in json.loads(live_feed.answer(token))["runs"]] == [live.run_id]
+    manager.remove(live.run_id, live.token)
+    time.sleep(live_feed.MIN_INTERVAL_S)  # past the one answer a feed keeps for fast askers
+    assert json.loads(live_feed.answer(token))["runs"] == []

@@ -33,7 +33,7 @@ from starlette.responses import JSONResponse, Response
 from starlette.routing import Route
 
 from rlinf.core.labels import distinct
-from rlinf.live import ACTIVE, LiveRun, Snapshot
+from rlinf.live import ACTIVE, RunManager, Snapshot
 from rlinf.viz import figures
 
 PATH = "/rlinf/feed"
@@ -47,7 +47,10 @@ MIN_INTERVAL_S = 0.25
 class Feed:
     """What one session's live view shows, as its last script run published it."""
 
-    lives: list[LiveRun]
+    run_ids: list[str]
+    manager: RunManager
+    """Where the runs are looked up at each answer: a run the server forgot is not kept alive
+    by a feed (a closed tab's feed lives on until FEED_TTL_S)."""
     palette: dict[str, str]
     opts: figures.CurveOptions
     every: Callable[[bool], float | None]
@@ -76,9 +79,11 @@ def publish(token: str, feed: Feed) -> None:
 
 
 def _expire() -> None:
+    """Drop feeds unread for FEED_TTL_S and the least recently used beyond MAX_FEEDS (lock held;
+    the least recently used are first, so the scan stops at the first fresh one)."""
     now = time.monotonic()
-    for token in [t for t, f in _feeds.items() if now - f.seen > FEED_TTL_S]:
-        del _feeds[token]
+    while _feeds and now - next(iter(_feeds.values())).seen > FEED_TTL_S:
+        _feeds.popitem(last=False)
     while len(_feeds) > MAX_FEEDS:
         _feeds.popitem(last=False)
 
@@ -137,6 +142,7 @@ def as_json(view_: dict) -> str:
 def answer(token: str) -> str | None:
     """The live view ``token`` serves now, as JSON text; None for a token no session holds."""
     with _lock:
+        _expire()
         feed = _feeds.get(token)
         if feed is None:
             return None
@@ -146,7 +152,8 @@ def answer(token: str) -> str | None:
         now = time.monotonic()
         if feed.last is not None and now - feed.last[0] < MIN_INTERVAL_S:
             return feed.last[1]
-        body = as_json(view([live.snapshot() for live in feed.lives], feed))
+        lives = [live for live in map(feed.manager.get, feed.run_ids) if live is not None]
+        body = as_json(view([live.snapshot() for live in lives], feed))
         feed.last = (now, body)
         return body
 

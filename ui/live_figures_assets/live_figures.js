@@ -84,7 +84,8 @@ async function drawFigures(figures) {  // a stream spec on a canvas chart, anyth
 }
 
 // What the page's last rerun drew (its run table's statuses) and the feed it named.
-let feed = null, shownStatuses = "", askedRerun = false, reruns = 0, timer = null;
+let feed = null, shownStatuses = "", askedAt = null, reruns = 0, timer = null;
+const ASK_AGAIN_MS = 10000;  // a rerun asked for and not come (lost, or the server was busy): ask again
 const statuses = (runs) => runs.map((r) => r.id + ":" + r.status).join(",");
 
 async function render(view) {  // view: {figures (a list), runs (or null: no feed)}
@@ -111,8 +112,9 @@ async function poll() {
   } catch (err) { console.error("live feed:", err); }
   if (asked !== feed) return;  // a rerun named a new feed meanwhile: its own timer runs
   if (view === null) { schedule(5); return; }  // the server restarted or went away: try again slowly
-  if (!askedRerun && statuses(view.runs) !== shownStatuses) {  // the run table's buttons must follow
-    askedRerun = true;
+  const now = performance.now();
+  if (statuses(view.runs) !== shownStatuses && (askedAt === null || now - askedAt > ASK_AGAIN_MS)) {
+    askedAt = now;  // the run table's buttons must follow the status
     send("streamlit:setComponentValue", { value: ++reruns, dataType: "json" });
   }
   pending = view;
@@ -122,18 +124,19 @@ async function poll() {
 
 let shownFeed = null;  // the feed text of the last Streamlit render
 function fromArgs(args) {  // a Streamlit render: the figures (JSON text) and, live, the feed
-  if (args.feed && args.feed === shownFeed) return null;  // the same render again: the feed drew newer since
+  // the same render again (the feed drew newer since): nothing to do; a new rerun with the same
+  // runs (e.g. a curve option changed after training ended) still redraws its figures
+  if ((args.feed || null) === shownFeed && args.figures === drawnArgs) return null;
   shownFeed = args.feed || null;
   if (args.feed) {
     feed = JSON.parse(args.feed);
     shownStatuses = statuses(feed.runs);
-    askedRerun = false;
+    askedAt = null;
     schedule(feed.every);
   } else {
     feed = null;
     schedule(null);
   }
-  if (args.figures === drawnArgs && !args.feed) return null;
   drawnArgs = args.figures;
   return { figures: JSON.parse(args.figures), runs: feed ? feed.runs : null };
 }
