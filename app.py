@@ -28,13 +28,14 @@ from rlinf.store.parquet import parquet_bytes
 from rlinf.store.runstore import StoreError
 from rlinf.study.presets import TailStat, preset_tail_stats
 from rlinf.viz import figures
-from ui import colors, guard, live_feed, live_figures, menu, shared_figures, state, widgets
+from ui import colors, guard, live_feed, live_figures, menu, server, shared_figures, state, widgets
 from ui.keep import keep
 from ui.text import plain
 
-app = st.App(__file__, routes=live_feed.ROUTES)
+app = st.App(__file__, **server.OPTIONS)
 """The server `streamlit run app.py` starts (Streamlit finds this ASGI app in the file): Streamlit's
-own routes and the live feed's (ui.live_feed). Streamlit then runs this file as the page."""
+own routes, the live feed's (ui.live_feed) and a clean stop (ui.server). Streamlit then runs this
+file as the page."""
 
 SPEEDS = (1, 2, 5, 10, 20, 50, 100, 200, 500, "max")
 # Episodes per second a run may train at ("max": as fast as the machine goes).

@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT))
 
 from playwright.sync_api import Page, sync_playwright  # noqa: E402
 
-from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, Server  # noqa: E402
+from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, Server, live  # noqa: E402
 
 MODES = {"v": "V(s) and π(a|s) arrows", "q": "Q(s, a) triangles", "visits": "state visits"}
 
@@ -45,10 +45,10 @@ def main() -> None:
             page.goto(server.url)
             page.get_by_role("button", name=re.compile("Run Fig. 3.4")).click()
             page.mouse.move(5, 995)  # off the button: its tooltip would cover the form
-            page.get_by_text(re.compile(r"running · episode [1-9]\d\d/1000")).first.wait_for(timeout=60_000)
+            live(page).get_by_text(re.compile(r"running · episode [1-9]\d\d/1000")).first.wait_for(timeout=60_000)
             time.sleep(1.5)
             page.screenshot(path=out / "screenshot-train.png")
-            page.get_by_text("done · episode 1000/1000").first.wait_for(timeout=120_000)
+            live(page).get_by_text("done · episode 1000/1000").first.wait_for(timeout=120_000)
             time.sleep(2)
             for mode, label in MODES.items():
                 page.get_by_text(label, exact=True).click()
@@ -59,8 +59,8 @@ def main() -> None:
                 print(f"wrote {out / f'picture-{mode}.png'}")
             phone = browser.new_page(viewport={"width": 390, "height": 844})
             phone.goto(page.url)
-            phone.get_by_text(re.compile("done · episode 1000/1000")).first.wait_for(timeout=60_000)
-            phone.get_by_text(re.compile("done · episode 1000/1000")).first.scroll_into_view_if_needed()
+            live(phone).get_by_text(re.compile("done · episode 1000/1000")).first.wait_for(timeout=60_000)
+            live(phone).get_by_text(re.compile("done · episode 1000/1000")).first.scroll_into_view_if_needed()
             time.sleep(1.5)
             phone.screenshot(path=out / "screenshot-phone.png")
             browser.close()

@@ -22,13 +22,9 @@ sys.path.insert(0, str(ROOT))
 
 from playwright.sync_api import sync_playwright  # noqa: E402
 
-from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, Server, plots_js  # noqa: E402
+from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, Server, curves_js  # noqa: E402
 
-POINTS_JS = plots_js(
-    """const el = plots[0];
-    if (!el || !el._fullData) return 0;
-    return Math.max(0, ...el._fullData.map(t => (t.x || []).length));"""
-)
+POINTS_JS = curves_js("return curves.length ? curves[0].data[0].length : 0;")  # the return chart's points
 
 
 def measure(browser, cache_dir: str) -> tuple[float, float, float, float]:

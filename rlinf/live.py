@@ -688,6 +688,12 @@ def _process_ending(exc: Exception) -> bool:
 @atexit.register
 def _shutdown_managers() -> None:
     """At exit (after Ctrl-C or SIGTERM of the server too), leave every live run interrupted."""
+    shutdown_all()
+
+
+def shutdown_all() -> None:
+    """Leave every live run of this process interrupted (saved, continuable): the server calls
+    it as it stops (uvicorn ends a SIGTERM by re-raising it, which skips atexit handlers)."""
     for manager in list(_MANAGERS):
         manager.shutdown()
 

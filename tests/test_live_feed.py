@@ -7,6 +7,7 @@ from __future__ import annotations
 import asyncio
 import json
 import time
+from concurrent.futures import ThreadPoolExecutor
 from urllib.parse import urlencode
 
 import numpy as np
@@ -77,7 +78,8 @@ def get(token: str):
     """The feed's route answering ``GET /rlinf/feed?token=...`` (its endpoint, on an event loop)."""
     scope = {"type": "http", "method": "GET", "path": live_feed.PATH, "headers": [], "query_string": b""}
     scope["query_string"] = urlencode({"token": token}).encode()
-    return asyncio.run(live_feed.endpoint(Request(scope)))
+    with ThreadPoolExecutor(1) as pool:  # its own event loop: the browser tests' may be running here
+        return pool.submit(asyncio.run, live_feed.endpoint(Request(scope))).result()
 
 
 def feed_of(manager: RunManager, *lives) -> live_feed.Feed:

@@ -67,11 +67,10 @@ def test_loopback_only_and_no_page_contacts_another_host(browser: Browser, tmp_p
             page.goto(f"http://127.0.0.1:{port}/{url_path(script)}?run=stored")
             expect(page.locator(".st-key-menu")).to_be_visible(timeout=30_000)
             page.wait_for_load_state("networkidle")
-            if script == "app.py":  # live figures: a component frame that loads its own plotly.js
+            if script == "app.py":  # live figures: a component frame with its own uPlot and plotly.js, and the feed
                 page.get_by_role("button", name="Start").click()
-                expect(page.frame_locator("iframe").first.locator(".js-plotly-plot").first).to_be_visible(
-                    timeout=30_000
-                )
+                curves = page.frame_locator(".st-key-curves iframe").locator(".uplot")
+                expect(curves.first).to_be_visible(timeout=30_000)
                 page.wait_for_load_state("networkidle")
             if script == "pages/library.py":
                 page.get_by_role("combobox", name="Selected runs").fill("stored")

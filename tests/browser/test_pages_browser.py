@@ -6,6 +6,7 @@ from __future__ import annotations
 import re
 
 import pytest
+from conftest import live
 from playwright.sync_api import Page, expect
 
 from rlinf.store.export import EPISODE_COLUMNS
@@ -63,7 +64,7 @@ def test_run_outlives_its_server_and_exports_from_the_library(server, page: Page
     page.get_by_label("Episodes", exact=True).press("Enter")
     page.get_by_role("slider").press("End")  # speed: max
     page.get_by_role("button", name=re.compile("Start")).click()
-    expect(page.get_by_text("done · episode 200/200")).to_have_count(2, timeout=60_000)
+    expect(live(page).get_by_text("done · episode 200/200")).to_have_count(2, timeout=60_000)
 
     server.stop()
     server.start()

@@ -1,0 +1,26 @@
+"""What the server `streamlit run app.py` starts adds to Streamlit's: the live feed's route and
+a clean stop.
+
+uvicorn (Streamlit 1.68's server) ends a SIGTERM by restoring the default handler and raising
+the signal again once it has shut down, so the process dies without running atexit handlers;
+the lifespan's exit is where the server still runs code as it stops: every training run is
+stopped at a chunk boundary, saved and left ``interrupted`` (continuable after a restart).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+
+from rlinf.live import shutdown_all
+from ui.live_feed import ROUTES
+
+
+@contextlib.asynccontextmanager
+async def lifespan(_app):
+    yield None
+    await asyncio.to_thread(shutdown_all)
+
+
+OPTIONS = {"routes": ROUTES, "lifespan": lifespan}
+"""Keyword arguments of app.py's ``st.App``."""
