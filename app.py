@@ -401,8 +401,13 @@ def live_view() -> None:
     lines and curves refresh on their own, ui.live_feed)."""
     lives = my_runs()
     snaps = [r.snapshot() for r in lives]
+    if [r.run_id for r in lives] != st.session_state.get("page-runs") or (
+        not st.session_state.get("polling") and any(s.status in ACTIVE for s in snaps)
+    ):  # a run removed, continued or started here: the pictures, tweaks and export follow it
+        st.rerun(scope="app")
     earlier = not_live({r.run_id for r in lives})
     if not snaps:
+        live_feed.withdraw(st.session_state.get("feed-token", ""))  # the token serves nothing now
         if not earlier:
             st.info("No runs yet: choose what to train above and press Start, or run one of the study's figures.")
         return
@@ -606,7 +611,10 @@ def tweak(lives: list[LiveRun], names: dict[str, str]) -> None:
                 st.session_state[tweak_key(live.run_id, name)] = filled[name] = now[name]
         filled["revision"] = revision
     beta_now = f"β {now['beta']:g} · " if snap.config.uses_beta else ""
-    st.caption(f"Now: {beta_now}ε {now['epsilon']:g} · α {now['alpha']:g} · speed {now['speed']} episodes/s")
+    st.caption(  # drawn by this page run, not refreshed each second (the run's live line is): say when
+        f"At episode {snap.episodes_done} (when this panel was drawn): {beta_now}ε {now['epsilon']:g} · "
+        f"α {now['alpha']:g} · speed {now['speed']} episodes/s"
+    )
     speeds = SPEEDS if now["speed"] in SPEEDS else tuple(sorted({*SPEEDS[:-1], now["speed"]})) + ("max",)
 
     def mark(name: str):
@@ -888,6 +896,7 @@ def main() -> None:
     lives = my_runs()
     active = any(r.status in ACTIVE for r in lives)
     st.session_state["polling"] = active
+    st.session_state["page-runs"] = [r.run_id for r in lives]  # what this full run drew
     with st.expander("Curve options", expanded=False), guard.section("Curve options"):
         st.session_state["curve-opts"] = curve_options()
     st.fragment(run_every=STATUS_EVERY_S if active else None)(live_view)()

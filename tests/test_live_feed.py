@@ -39,7 +39,7 @@ def test_runs_of_different_lengths_share_one_x_with_gaps_not_invented_points():
     assert spec["x"] == [0, 1, 2, 3]
     long, short = spec["series"]
     assert long["mean"] == [1, 2, 3, 4] and long["lo"] == [0, 1, 2, 3]
-    assert short["mean"] == [10, None, 30, None]  # drawn as gaps
+    assert short["mean"] == [10, None, 30, None]  # no point invented where the run has none
     json.dumps(spec, allow_nan=False)  # JSON as the frame reads it: no NaN
 
 

@@ -78,6 +78,12 @@ def publish(token: str, feed: Feed) -> None:
         _expire()
 
 
+def withdraw(token: str) -> None:
+    """Stop serving ``token`` (its session lists no runs now)."""
+    with _lock:
+        _feeds.pop(token, None)
+
+
 def _expire() -> None:
     """Drop feeds unread for FEED_TTL_S and the least recently used beyond MAX_FEEDS (lock held;
     the least recently used are first, so the scan stops at the first fresh one)."""

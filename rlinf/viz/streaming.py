@@ -4,8 +4,9 @@ A Plotly chart costs the browser 12–18 ms of main thread per refresh whatever 
 (docs/load.md); a canvas chart made for streaming redraws a few thousand points in about a
 millisecond. This is the same chart as :func:`rlinf.viz.plots.learning_curve_spec` (mean lines,
 bands, the symlog axis and its ticks, the dotted change marks) as plain data: one shared x (the
-union of the runs' x, a run's missing points as None, drawn as gaps), per run a mean, low and
-high array. Pure: numpy in, JSON-ready dict out.
+union of the runs' x, None where a run has no point of its own: the chart joins a run's own
+points across them, and draws nothing past a run's last point), per run a mean, low and high
+array. Pure: numpy in, JSON-ready dict out.
 """
 
 from __future__ import annotations

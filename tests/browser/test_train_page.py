@@ -198,9 +198,13 @@ def test_on_a_phone_run_controls_fit_one_row_and_charts_the_width(server, page: 
     )
     assert below  # the legend sits under the chart, not beside it
     # each run line's parts stack one under another, none drawn over the next
-    tops = live(page).locator(".run-line").first.evaluate(
-        """el => [...el.querySelectorAll('.name, .bar, .run-progress, .detail')].map(e => {
+    tops = (
+        live(page)
+        .locator(".run-line")
+        .first.evaluate(
+            """el => [...el.querySelectorAll('.name, .bar, .run-progress, .detail')].map(e => {
              const r = e.getBoundingClientRect(); return [r.top, r.bottom, r.right]; })"""
+        )
     )
     assert all(a[1] <= b[0] + 1 for a, b in zip(tops, tops[1:])), tops
     assert max(right for _, _, right in tops) <= 390, tops

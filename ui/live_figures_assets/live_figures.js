@@ -8,6 +8,7 @@
 "use strict";
 const root = document.getElementById("figures");
 const runsRoot = document.getElementById("runs");
+const notice = document.getElementById("stale");
 const nodes = [];  // per figure slot: {div, chart (a StreamChart, or null: Plotly)}, kept for the frame's life
 const CONFIG = { displaylogo: false, responsive: true };
 // Streamlit's look for what a figure leaves unset: titles on the left, margins that fit labels.
@@ -86,7 +87,8 @@ async function drawFigures(figures) {  // a stream spec on a canvas chart, anyth
 // What the page's last rerun drew (its run table's statuses) and the feed it named.
 let feed = null, shownStatuses = "", askedAt = null, reruns = 0, timer = null;
 const ASK_AGAIN_MS = 10000;  // a rerun asked for and not come (lost, or the server was busy): ask again
-const statuses = (runs) => runs.map((r) => r.id + ":" + r.status).join(",");
+// what the run table shows of each run: a change (a status, a rename) asks for its rerun
+const statuses = (runs) => JSON.stringify(runs.map((r) => [r.id, r.status, r.name]));
 
 async function render(view) {  // view: {figures (a list), runs (or null: no feed)}
   const t0 = performance.now();
@@ -95,6 +97,18 @@ async function render(view) {  // view: {figures (a list), runs (or null: no fee
   fitFrame();
   const ms = performance.now() - t0, d = window.rlinfDraws;  // read by bench/chromium.py
   window.rlinfDraws = { count: d.count + 1, totalMs: d.totalMs + ms, lastMs: ms };
+}
+
+let staleSince = null;
+function stale(on) {  // lines and charts from an earlier answer must not look current
+  if (on && staleSince === null) {
+    staleSince = new Date();
+    notice.textContent = "No answer from the server since " + staleSince.toLocaleTimeString() +
+      ": the lines and curves below are from then (the page reconnects by itself, or reload it).";
+  }
+  if (!on) staleSince = null;
+  document.body.classList.toggle("stale", on);
+  fitFrame();
 }
 
 function schedule(every) {
@@ -111,7 +125,12 @@ async function poll() {
     if (resp.ok) view = await resp.json();
   } catch (err) { console.error("live feed:", err); }
   if (asked !== feed) return;  // a rerun named a new feed meanwhile: its own timer runs
-  if (view === null) { schedule(5); return; }  // the server restarted or went away: try again slowly
+  if (view === null) {  // the server restarted or went away: say so, and try again slowly
+    stale(true);
+    schedule(5);
+    return;
+  }
+  stale(false);
   const now = performance.now();
   if (statuses(view.runs) !== shownStatuses && (askedAt === null || now - askedAt > ASK_AGAIN_MS)) {
     askedAt = now;  // the run table's buttons must follow the status

@@ -36,7 +36,8 @@ function spaced(u, ticks, px = 14) {  // the largest magnitudes first, none clos
 }
 
 function linearSplits(lo, hi, incr) {  // ticks at multiples of the increment uPlot chose
-  const out = [], digits = Math.max(0, -Math.floor(Math.log10(incr)) + 1);
+  if (!(incr > 0) || !isFinite(lo) || !isFinite(hi)) return [];  // a flat or empty series: no ticks
+  const out = [], digits = Math.min(20, Math.max(0, -Math.floor(Math.log10(incr)) + 1));
   for (let v = Math.ceil(lo / incr) * incr; v <= hi + incr * 1e-9; v += incr) out.push(+v.toFixed(digits));
   return out;
 }
@@ -97,8 +98,9 @@ class StreamChart {
     const bands = [];
     fig.series.forEach((s, i) => {
       series.push({ label: s.name, stroke: s.color, width: 2, spanGaps: true, points: { show: false }, value });
-      series.push({ label: "", stroke: "transparent", spanGaps: true, points: { show: false } });
-      series.push({ label: "", stroke: "transparent", spanGaps: true, points: { show: false } });
+      for (const edge of ["low", "high"]) {  // the band's edges: drawn as its fill only, not in the legend
+        series.push({ label: `${s.name} (band ${edge})`, stroke: "transparent", spanGaps: true, points: { show: false } });
+      }
       bands.push({ series: [3 * i + 3, 3 * i + 2], fill: alpha(s.color, 0.2) });
     });
     const yAxis = {
