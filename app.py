@@ -53,7 +53,7 @@ STATUS_EVERY_S = 30.0
 # The run table's rerun while runs train, besides the one a status change asks for: each
 # Streamlit rerun costs the browser 25-60 ms of main thread (docs/load.md), the live lines and
 # curves refresh without one (ui.live_feed).
-PICTURES_EVERY_S = 10.0
+PICTURES_EVERY_S = 15.0
 # The grid pictures' refresh while runs train (each says the episode it shows), stretched with load.
 PICTURE_LIMIT = 4
 # Runs that get grid pictures by default (the user can pick others).

@@ -41,7 +41,7 @@ def test_curves_and_pictures_update_in_place_and_keep_the_zoom(server, page: Pag
     page.mouse.up()
     zoom = page.evaluate(X_RANGE)
     assert 0 < zoom[0] < zoom[1] < first_x, zoom
-    # Several refreshes of the curves (about one a second) and at least one of the pictures (every 5–10 s).
+    # Several refreshes of the curves (about one a second) and at least one of the pictures (every 15 s).
     page.wait_for_function(f"() => ({LAST_X})() >= {first_x} + 150", timeout=30_000)
     page.wait_for_function(f"() => ({PICTURES})() !== {first_pictures!r}", timeout=60_000)
     assert page.evaluate(COUNT) == charts
