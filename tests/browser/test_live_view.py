@@ -5,6 +5,7 @@ server that stops answering turns the lines and curves grey under a notice sayin
 from __future__ import annotations
 
 import re
+from urllib.parse import parse_qs, urlsplit
 
 from conftest import curves_js, live, plots_js
 from playwright.sync_api import Page, expect
@@ -41,3 +42,31 @@ def test_a_removed_run_leaves_the_live_view_and_a_silent_server_is_said(server, 
     expect(notice).to_be_visible(timeout=15_000)
     expect(notice).to_contain_text(re.compile(r"No answer from the server since \d"))
     assert live(page).locator("#runs").evaluate("el => getComputedStyle(el).opacity") == "0.45"
+
+
+def test_a_rename_in_the_library_reaches_the_train_page_within_seconds(server, browser):
+    """Renaming a training run in the library (another tab of the same user, the run's key in its
+    link) renames it in the Train page's live line and, through the rerun the frame asks for, in
+    its run table; the run table had kept the old name until its 30-s rerun."""
+    context = browser.new_context(viewport={"width": 1400, "height": 1000})
+    train = context.new_page()
+    train.goto(server.url)
+    field(train, "Episodes", "100000")
+    train.get_by_role("button", name=re.compile("Start")).click()
+    expect(live(train).locator(".run-line")).to_have_count(2)
+    query = parse_qs(urlsplit(train.url).query)
+    run_id = next(i for i in query["run"] if i.startswith("q-"))
+
+    library = context.new_page()
+    library.goto(f"{server.url}/library?{urlsplit(train.url).query}")
+    library.get_by_role("combobox", name="Selected runs").fill(run_id)
+    library.get_by_role("option", name=re.compile(rf"· {re.escape(run_id)}$")).click()
+    library.keyboard.press("Escape")
+    library.get_by_text("Rename", exact=True).first.click()  # the expander
+    library.get_by_label("Label", exact=True).fill("renamed in the library")
+    library.get_by_role("button", name="Rename", exact=True).click()
+    expect(library.get_by_text(re.compile("Renamed .* to 'renamed in the library'"))).to_be_visible()
+
+    expect(live(train).locator(".run-line .name").first).to_have_text("renamed in the library", timeout=10_000)
+    expect(train.get_by_text(re.compile(r"^renamed in the library · CliffWalking-v1"))).to_be_visible(timeout=15_000)
+    context.close()
