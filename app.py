@@ -48,7 +48,7 @@ BRISK_S = 5.0
 RUNS_PER_SECOND_OF_REFRESH = 20
 MAX_STRETCH = 2.5
 # With more than 20 runs training on the server, every viewer's refresh interval stretches in
-# proportion, up to 2.5 s for curves (7.5 s for pictures): a class of 30 stays live on 2 cores.
+# proportion, up to 2.5× (2.5 s for the live view): a class of 30 stays live on 2 cores.
 STATUS_EVERY_S = 30.0
 # The run table's rerun while runs train, besides the one a status change asks for: each
 # Streamlit rerun costs the browser 25-60 ms of main thread (docs/load.md), the live lines and
@@ -216,17 +216,18 @@ def refresh_every(active: bool, base: float = 1.0) -> float | None:
     """A polling interval of this page: none when nothing trains, and longer when the server
     trains many runs for many viewers (slower, never silent). Never brisk: a fragment keeps the
     interval of the full run that drew it, and the seconds after a Start are soon over."""
-    return interval(active, state.manager(), started_at=-BRISK_S, base=base)
+    return interval(active, state.manager(), base=base)
 
 
-def interval(active: bool, mgr, started_at: float, base: float = 1.0) -> float | None:
+def interval(active: bool, mgr, started_at: float | None = None, base: float = 1.0) -> float | None:
     """The live feed's interval (asked at each of its answers, outside any script run): none when
-    nothing trains, brisk in the seconds after a Start (``started_at``), and longer when the
+    nothing trains, brisk in the seconds after a Start at ``started_at``, and longer when the
     server trains many runs for many viewers (slower, never silent)."""
     if not active:
         return None
     busy = len(mgr.active())
-    if busy <= RUNS_PER_SECOND_OF_REFRESH and time.monotonic() - started_at < BRISK_S:
+    brisk = started_at is not None and time.monotonic() - started_at < BRISK_S
+    if busy <= RUNS_PER_SECOND_OF_REFRESH and brisk:
         return base / 2  # brisk only while the server is not busy
     return base * min(MAX_STRETCH, max(1.0, busy / RUNS_PER_SECOND_OF_REFRESH))
 
@@ -380,12 +381,12 @@ def curve_options() -> figures.CurveOptions:
     return figures.CurveOptions(**{**opts.__dict__, "y_scale": y_scale or "auto", "recent": int(recent) or None})
 
 
-def live_panel(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str], palette: dict[str, str]) -> None:
+def live_panel(lives: list[LiveRun], snaps: list[Snapshot], palette: dict[str, str]) -> None:
     """The run lines and the curves, drawn now and then kept live by the frame itself: it asks the
     live feed for them at the interval the feed names, and asks for a rerun of this fragment
     when a run's status changes (the run table's buttons follow the status)."""
     opts = st.session_state.get("curve-opts", figures.CurveOptions())
-    mgr, started_at = state.manager(), st.session_state.get("started_at", 0.0)
+    mgr, started_at = state.manager(), st.session_state.get("started_at")
     ids = [r.run_id for r in lives]
     feed = live_feed.Feed(ids, mgr, palette, opts, lambda active: interval(active, mgr, started_at))
     token = st.session_state.setdefault("feed-token", live_feed.new_token())
@@ -415,7 +416,7 @@ def live_view() -> None:
     with guard.section("The run table"):
         run_table(lives, snaps, names)
     with guard.section("The curves"):
-        live_panel(lives, snaps, names, palette)
+        live_panel(lives, snaps, palette)
     with guard.section("The study's caption"):
         preset_captions(snaps, names)
     if st.session_state.get("polling") and not any(s.status in ACTIVE for s in snaps):
