@@ -15,7 +15,7 @@ import streamlit as st
 from rlinf.core.config import ALGOS, RANGES, ConfigError, TrainConfig, parse_betas
 from rlinf.core.envs import EDIT_KINDS, CellEdit
 from rlinf.core.exact import evaluate, evaluate_capped, solve
-from rlinf.core.labels import ALGO_NAMES, distinct
+from rlinf.core.labels import ALGO_NAMES
 from rlinf.core.mdp import EnvError
 from rlinf.core.numbers import fmt
 from rlinf.core.policy import policy_without_exploration, softmax_policy
@@ -30,6 +30,7 @@ from rlinf.study.presets import TailStat, preset_tail_stats
 from rlinf.viz import figures
 from ui import colors, guard, live_feed, live_figures, menu, server, shared_figures, state, widgets
 from ui.keep import keep
+from ui.live_feed import labelled
 from ui.text import plain
 
 app = st.App(__file__, **server.OPTIONS)
@@ -236,11 +237,6 @@ def interval(active: bool, mgr, started_at: float | None = None, base: float = 1
 def my_runs() -> list[LiveRun]:
     mgr = state.manager()
     return [r for r in (mgr.get(i) for i in state.session_run_ids()) if r is not None]
-
-
-def labelled(snaps: list[Snapshot]) -> dict[str, str]:
-    """Each run's label as it is now, made distinct where two runs would share one."""
-    return dict(zip([s.run_id for s in snaps], distinct([s.label for s in snaps], [s.run_id for s in snaps])))
 
 
 def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]) -> None:

@@ -94,10 +94,16 @@ def _expire() -> None:
         _feeds.popitem(last=False)
 
 
+def labelled(snaps: list[Snapshot]) -> dict[str, str]:
+    """Each run's label as it is now, made distinct where two runs would share one (the page and
+    the feed name runs alike)."""
+    return dict(zip([s.run_id for s in snaps], distinct([s.label for s in snaps], [s.run_id for s in snaps])))
+
+
 def view(snaps: list[Snapshot], feed: Feed) -> dict:
     """The live view of ``snaps``: one line per run and the three curve charts (as JSON text).
     Names are the runs' labels now (a tweak or a rename changes them between page runs)."""
-    names = dict(zip([s.run_id for s in snaps], distinct([s.label for s in snaps], [s.run_id for s in snaps])))
+    names = labelled(snaps)
     return {
         "every": feed.every(any(s.status in ACTIVE for s in snaps)),
         "runs": [run_line(s, names[s.run_id], feed.palette[s.run_id]) for s in snaps],

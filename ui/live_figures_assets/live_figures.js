@@ -35,7 +35,7 @@ function fitFrame() {  // only a new height: each message re-renders the frame's
 
 window.rlinfDraws = { count: 0, totalMs: 0, lastMs: 0 };
 
-function line(run) {  // one run line; every text goes in as textContent (labels are user text)
+function line() {  // one run line; every text goes in as textContent (labels are user text)
   const el = document.createElement("div");
   el.className = "run-line";
   el.innerHTML = '<span class="dot"></span><span class="name"></span><span class="bar"><span></span></span>' +
@@ -58,18 +58,18 @@ function drawRuns(runs) {
   });
 }
 
+function drop(slot) {
+  if (slot.chart) slot.chart.destroy(); else Plotly.purge(slot.div);
+  slot.div.remove();
+}
+
 async function drawFigures(figures) {  // a stream spec on a canvas chart, anything else with Plotly
-  while (nodes.length > figures.length) {
-    const slot = nodes.pop();
-    if (slot.chart) slot.chart.destroy(); else Plotly.purge(slot.div);
-    slot.div.remove();
-  }
+  while (nodes.length > figures.length) drop(nodes.pop());
   await Promise.all(figures.map((fig, i) => {
     const stream = fig.kind === "stream";
     let slot = nodes[i];
     if (slot && !!slot.chart !== stream) {  // a slot changed kind: start it again
-      if (slot.chart) slot.chart.destroy(); else Plotly.purge(slot.div);
-      slot.div.remove();
+      drop(slot);
       slot = null;
     }
     if (!slot) {
