@@ -248,6 +248,7 @@ def _train_seed(
     soft = algo == _SOFT
     sarsa = algo == _SARSA
     scale = beta if soft else 1.0
+    w = np.empty(n_a)  # soft: exp(Q(s, b) - top) of the row being stood in
     for e in range(epsilon.shape[0]):
         if cancel[0]:
             return e
@@ -262,6 +263,10 @@ def _train_seed(
         t = 0
         pending = False
         last = False
+        known = False  # soft: top, w and weight below hold for Q(s, ·) (computed as Q(s', ·) last step)
+        top = 0.0  # max_b Q(s, b)
+        weight = 0.0  # soft: sum of w
+        log_weight = 0.0  # soft: log(weight)
         p_s = 0
         p_a = 0
         p_r = 0.0
@@ -270,24 +275,28 @@ def _train_seed(
                 return e
             # -- behaviour action at s, and the entropy of the policy without exploration --
             explore = uniform(rng) < eps
-            top = q[s, 0]
-            for b in range(1, n_a):
-                top = max(top, q[s, b])
+            if not known:
+                top = q[s, 0]
+                for b in range(1, n_a):
+                    top = max(top, q[s, b])
+                if soft:
+                    weight = 0.0
+                    for b in range(n_a):
+                        w[b] = math.exp(q[s, b] - top)
+                        weight += w[b]
+                    log_weight = math.log(weight)
             a = 0
             if soft:
-                weight = 0.0
                 weighted = 0.0
                 for b in range(n_a):
-                    w = math.exp(q[s, b] - top)
-                    weight += w
-                    weighted += w * (q[s, b] - top)
-                ent = math.log(weight) - weighted / weight
+                    weighted += w[b] * (q[s, b] - top)
+                ent = log_weight - weighted / weight
                 if not explore:
                     u = uniform(rng) * weight
                     a = n_a - 1
                     acc = 0.0
                     for b in range(n_a - 1):
-                        acc += math.exp(q[s, b] - top)
+                        acc += w[b]
                         if u < acc:
                             a = b
                             break
@@ -329,7 +338,8 @@ def _train_seed(
             done = terminated[s, a, k]
             total += r
             t += 1
-            # -- the update --
+            # -- the update (soft: Q(s', ·)'s exponentials are kept for the next step unless it changes them) --
+            known = False
             target = scale * r
             if sarsa and not done:
                 pending, p_s, p_a, p_r = True, s, a, target
@@ -346,10 +356,14 @@ def _train_seed(
                             mean += q[s2, b]
                         target += gamma * (eps * mean / n_a + (1.0 - eps) * best)
                     else:
+                        top = best
                         weight = 0.0
                         for b in range(n_a):
-                            weight += math.exp(q[s2, b] - best)
-                        target += gamma * (best + math.log(weight))
+                            w[b] = math.exp(q[s2, b] - top)
+                            weight += w[b]
+                        log_weight = math.log(weight)
+                        target += gamma * (top + log_weight)
+                        known = s2 != s
                 q[s, a] += alpha * (target - q[s, a])
             if done or t >= max_steps:
                 out_truncated[e] = not done
