@@ -149,8 +149,6 @@ def _add_solve(sub) -> None:
 def _train(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from rlinf.core.training import train
-
     config = config_from_args(args, TRAIN_FLAGS).validate()
     if args.run_id is not None:
         check_run_id(args.run_id)
@@ -160,24 +158,31 @@ def _train(args: argparse.Namespace) -> int:
         raise ValueError("give --out FILE, --save, or both")
     if args.q_out:
         writable_target(args.q_out)
-    bar = tqdm(total=config.episodes, unit="ep", file=sys.stderr, disable=not sys.stderr.isatty())
-
-    def progress(run) -> bool:
-        bar.update(run.episodes_done - bar.n)
-        return True
-
     if args.save:
         from rlinf.core.training import TrainingRun
         from rlinf.store import library
 
+        bar = tqdm(total=config.episodes, unit="ep", file=sys.stderr, disable=not sys.stderr.isatty())
+
+        def progress(run) -> bool:
+            bar.update(run.episodes_done - bar.n)
+            return True
+
         start = TrainingRun.start(config, args.run_id)  # a bad env stops here, before the store is touched
         store = library.open_store()
         run = library.train_and_save(config, store, start.run_id, on_chunk=progress, start=start)
-    else:
-        run = train(config, run_id=args.run_id, on_chunk=progress)
-    bar.close()
-    if args.out:
-        _write_tables(args.out, EPISODE_COLUMNS, _seed_blocks(run))
+        bar.close()
+        if args.out:
+            _write_tables(args.out, EPISODE_COLUMNS, _seed_blocks(run))
+    else:  # the file is written block by block while the next blocks train
+        from rlinf.core.seed_blocks import BlockTraining
+
+        bar = tqdm(total=config.seeds, unit="seed", file=sys.stderr, disable=not sys.stderr.isatty())
+        training = BlockTraining(config, args.run_id)
+        per_table = _seeds_per_table(config.episodes) if args.out.lower().endswith(".parquet") else None
+        _write_tables(args.out, EPISODE_COLUMNS, training.episode_tables(per_table, lambda n: bar.update(n - bar.n)))
+        bar.close()
+        run = training.run
     if args.q_out:
         _write_table(args.q_out, Q_COLUMNS, run.q_table())
     returns = run.history.returns[:, : run.history.n]
@@ -234,11 +239,16 @@ def _seed_blocks(run, rows: int = 50_000) -> Iterator[dict]:
     from rlinf.core.training import episode_table
 
     history, config = run.history, run.config
-    step = max(1, rows // max(1, history.n))
+    step = _seeds_per_table(history.n, rows)
     for first in range(0, history.n_seeds, step):
         part = history.view(slice(first, first + step))  # some seeds' rows, no copy
         seeds = config.with_(seed=config.seed + first, seeds=part.returns.shape[0])
         yield episode_table(run.run_id, seeds, run.hyper.gamma, part)
+
+
+def _seeds_per_table(episodes: int, rows: int = 50_000) -> int:
+    """Seeds per written table (Parquet: per row group), about ``rows`` rows each."""
+    return max(1, rows // max(1, episodes))
 
 
 def _solve(args: argparse.Namespace) -> int:

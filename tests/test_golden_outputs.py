@@ -4,8 +4,9 @@ the code wrote before the kernels and writers were optimised (tests/golden/hashe
 
 Together the cases cover every algorithm, soft Q at β 0.1 (episodes cut at the step cap),
 1 and 10, the as-printed mode, the slippery cliff and FrozenLake, several seeds from a
-non-zero first seed, the Q-table output, chunk boundaries (300 episodes = 6 chunks), a sweep
-with its exact columns, goals with its per-seed file and finetune.
+non-zero first seed, many seeds (several training blocks; a Parquet file of two row groups),
+the Q-table output, chunk boundaries (300 episodes = 6 chunks), a sweep with its exact
+columns, goals with its per-seed file and finetune.
 
 A deliberate change of results regenerates the file with
 ``.venv/bin/python tests/test_golden_outputs.py --write`` (and says why in its commit).
@@ -42,6 +43,8 @@ CASES: dict[str, str] = {
     ),
     "train-frozenlake-expected-sarsa": f"{TRAIN} --env FrozenLake-v1 --algo expected_sarsa --out {{d}}/e.csv",
     "train-q-parquet": f"{TRAIN} --algo q --out {{d}}/e.parquet --q-out {{d}}/q.parquet",
+    "train-q-parquet-two-tables": "train --algo q --seeds 130 --episodes 400 --out {d}/e.parquet",
+    "train-soft-many-blocks": "train --algo soft --beta 10 --seeds 40 --episodes 200 --out {d}/e.csv --q-out {d}/q.csv",
     "sweep": "sweep --betas 0.1,1,10 --seeds 2 --episodes 200 --out {d}/s.csv",
     "sweep-as-printed": "sweep --betas 1,10 --seeds 2 --episodes 150 --as-printed --out {d}/s.csv",
     "goals": "goals --out {d}/g.csv --seeds-out {d}/gs.csv",

@@ -58,7 +58,8 @@ class Hyper:
     """The appendix code's semantics (see the module docstring)."""
 
     def epsilon(self, episode: int) -> float:
-        """The study's schedule: ε_e = max(ε_start − e·decay, ε_end)."""
+        """The study's schedule: ε_e = max(ε_start − e·decay, ε_end) (``train_chunk`` computes the
+        same numbers for a whole chunk at once)."""
         return max(self.eps_start - episode * self.eps_decay, self.eps_end)
 
 
@@ -89,6 +90,11 @@ class AgentState:
 
 class DivergenceError(ValueError):
     """Training overflowed float64 (rewards or β too large); the message says what to lower."""
+
+    def __init__(self, message: str, episode0: int = 0) -> None:
+        super().__init__(message)
+        self.episode0 = episode0
+        """The first episode of the chunk that overflowed."""
 
 
 @dataclass(frozen=True)
@@ -135,7 +141,7 @@ def train_chunk(
     """
     n_seeds = state.q.shape[0]
     e0 = state.episode
-    epsilon = np.array([hyper.epsilon(e0 + i) for i in range(n_episodes)])
+    epsilon = np.maximum(hyper.eps_start - np.arange(e0, e0 + n_episodes) * hyper.eps_decay, hyper.eps_end)
     returns = np.zeros((n_seeds, n_episodes))
     lengths = np.zeros((n_seeds, n_episodes), dtype=np.int64)
     truncated = np.zeros((n_seeds, n_episodes), dtype=np.bool_)
@@ -175,7 +181,7 @@ def train_chunk(
         return None
     if not (np.isfinite(state.q).all() and np.isfinite(returns).all()):
         _restore(state, before)
-        raise DivergenceError(_divergence_message(mdp, hyper, e0, n_episodes))
+        raise DivergenceError(_divergence_message(mdp, hyper, e0, n_episodes), e0)
     state.episode += n_episodes
     return ChunkResult(e0, returns, lengths, truncated, entropy, epsilon)
 

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import itertools
 import os
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 
@@ -83,6 +84,19 @@ def train_blocks(
     state.q[...], state.rng[...], state.visits[...] = staged.q, staged.rng, staged.visits
     state.episode += n_episodes
     return stack_chunks(chunks)
+
+
+def on_cores(fn: Callable, *args) -> Future:
+    """Run ``fn(*args)`` on the process-wide pool of one worker per core (never from inside it)."""
+    return _POOL.submit(fn, *args)
+
+
+def padded_fresh(mdp: TabularMDP, seeds: list[int]) -> AgentState:
+    """``AgentState.fresh`` on padded arrays: a thread training it shares no cache line with another."""
+    fresh = AgentState.fresh(mdp, seeds)
+    state = AgentState(*(_padded(a.shape, a.dtype) for a in (fresh.q, fresh.rng, fresh.visits)))
+    state.q[...], state.rng[...], state.visits[...] = fresh.q, fresh.rng, fresh.visits
+    return state
 
 
 def stack_chunks(chunks: list[ChunkResult]) -> ChunkResult:

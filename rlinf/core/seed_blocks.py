@@ -1,0 +1,124 @@
+"""A run trained as independent blocks of seeds, one block per core at a time, handed over in
+seed order as each finishes, so that a writer formats the finished blocks while the next ones
+train (``train --out``: training is parallel, formatting text holds the GIL).
+
+Every seed has its own RNG stream and chunked training is bit for bit one long call, so the
+assembled run (Q, RNG states, visits, history) is the run ``training.train`` gives, byte for
+byte in every file written from it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from concurrent.futures import Future
+
+from rlinf.core.algorithms import DivergenceError, train_chunk
+from rlinf.core.blocks import CORES, on_cores, padded_fresh
+from rlinf.core.config import TrainConfig
+from rlinf.core.history import EPISODE_FIELDS, SEED_FIELDS, History
+from rlinf.core.training import TrainingRun, episode_table
+
+CHUNK_EPISODES = 50
+"""Episodes per kernel call, as ``training.train`` chunks (a divergence names the same episodes)."""
+
+
+def block_size(n_seeds: int, workers: int = CORES) -> int:
+    """Seeds per block: about four blocks per worker, so the last ones to finish are small."""
+    return max(1, min(8, -(-n_seeds // (4 * workers))))
+
+
+class BlockTraining:
+    """Train ``config``'s seeds in blocks on the kernel pool, started at construction.
+
+    ``blocks()`` yields each finished block (a TrainingRun of some seeds, sharing the model) in
+    seed order and copies it into ``run``, the whole run, complete once ``blocks()`` is exhausted.
+    """
+
+    def __init__(self, config: TrainConfig, run_id: str | None = None) -> None:
+        self.run = TrainingRun.start(config, run_id)
+        size = block_size(config.seeds)
+        self.firsts = list(range(0, config.seeds, size))
+        self._futures: list[Future] = [
+            on_cores(self._train, first, min(size, config.seeds - first)) for first in self.firsts
+        ]
+
+    def _train(self, first: int, n_seeds: int) -> TrainingRun:
+        run, config = self.run, self.run.config.with_(seed=self.run.config.seed + first, seeds=n_seeds)
+        block = TrainingRun(
+            config=config,
+            run_id=run.run_id,
+            mdp=run.mdp,
+            hyper=run.hyper,
+            state=padded_fresh(run.mdp, config.seed_list),
+            history=History(n_seeds, config.episodes),
+        )
+        while block.episodes_done < config.episodes:
+            n = min(CHUNK_EPISODES, config.episodes - block.episodes_done)
+            block.history.append(train_chunk(block.mdp, block.state, block.hyper, n, threads=False), block.hyper, 0)
+        return block
+
+    def blocks(self, on_block: Callable[[int], None] | None = None) -> Iterator[TrainingRun]:
+        """The finished blocks in seed order; ``on_block(seeds_done)`` after each. A divergence
+        is raised as ``training.train`` raises it: the one in the earliest episodes. Blocks not
+        started when the caller stops early (or fails) are cancelled."""
+        run, block = self.run, None
+        try:
+            for first, future in zip(self.firsts, self._futures):
+                try:
+                    block = future.result()
+                except DivergenceError as exc:
+                    raise self._earliest(exc) from None
+                self._copy_in(first, block)
+                if on_block is not None:
+                    on_block(first + block.config.seeds)
+                yield block
+        finally:
+            for future in self._futures:
+                future.cancel()
+        for name in EPISODE_FIELDS:
+            getattr(run.history, name)[:] = getattr(block.history, name)
+        run.history.n = run.state.episode = run.config.episodes
+
+    def episode_tables(
+        self, seeds_per_table: int | None = None, on_block: Callable[[int], None] | None = None
+    ) -> Iterator[dict]:
+        """The run's episodes-CSV columns as the blocks finish: one table per block, or tables of
+        ``seeds_per_table`` seeds each (Parquet's row groups follow the tables)."""
+        run, first = self.run, 0
+        for block in self.blocks(on_block):
+            if seeds_per_table is None:
+                yield episode_table(run.run_id, block.config, run.hyper.gamma, block.history.view())
+                continue
+            done = block.config.seed - run.config.seed + block.config.seeds
+            while done - first >= seeds_per_table or (done == run.config.seeds and first < done):
+                n = min(seeds_per_table, done - first)
+                yield self._table(first, n, block.history)
+                first += n
+
+    def _table(self, first: int, n_seeds: int, per_episode: History) -> dict:
+        """Episodes-CSV columns of seeds ``first``.. of the whole run (filled that far)."""
+        whole, episodes = self.run, self.run.config.episodes
+        part = History.from_arrays(
+            **{name: getattr(whole.history, name)[first : first + n_seeds, :episodes] for name in SEED_FIELDS},
+            **{name: getattr(per_episode, name)[:episodes] for name in EPISODE_FIELDS},
+        )
+        seeds = whole.config.with_(seed=whole.config.seed + first, seeds=n_seeds)
+        return episode_table(whole.run_id, seeds, whole.hyper.gamma, part)
+
+    def _copy_in(self, first: int, block: TrainingRun) -> None:
+        rows, whole = slice(first, first + block.config.seeds), self.run
+        for name in SEED_FIELDS:
+            getattr(whole.history, name)[rows] = getattr(block.history, name)
+        whole.state.q[rows], whole.state.rng[rows], whole.state.visits[rows] = (
+            block.state.q,
+            block.state.rng,
+            block.state.visits,
+        )
+
+    def _earliest(self, first: DivergenceError) -> DivergenceError:
+        """Of every block's divergence, the one in the earliest chunk (the others are waited for)."""
+        errors = [first]
+        for future in self._futures:
+            if not future.cancel() and isinstance(future.exception(), DivergenceError):
+                errors.append(future.exception())
+        return min(errors, key=lambda exc: exc.episode0)
