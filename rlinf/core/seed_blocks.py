@@ -73,11 +73,15 @@ class BlockTraining:
                     on_block(first + block.config.seeds)
                 yield block
         finally:
-            for future in self._futures:
-                future.cancel()
+            self.cancel()
         for name in EPISODE_FIELDS:
             getattr(run.history, name)[:] = getattr(block.history, name)
         run.history.n = run.state.episode = run.config.episodes
+
+    def cancel(self) -> None:
+        """Drop the blocks not started yet (those training finish their block)."""
+        for future in self._futures:
+            future.cancel()
 
     def episode_tables(
         self, seeds_per_table: int | None = None, on_block: Callable[[int], None] | None = None

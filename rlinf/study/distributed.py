@@ -22,7 +22,8 @@ from rlinf.core.algorithms import AgentState, ChunkResult
 from rlinf.core.blocks import stack_chunks, train_blocks
 from rlinf.core.config import ConfigError, TrainConfig
 from rlinf.core.history import History
-from rlinf.core.training import TrainingRun, build_world, hyper_of, train
+from rlinf.core.seed_blocks import BlockTraining
+from rlinf.core.training import TrainingRun, build_world, hyper_of
 
 RAY_EXTRA = "rlinf[ray]"
 NO_RAY = f"--ray needs Ray, which is not installed: pip install '{RAY_EXTRA}'"
@@ -100,21 +101,27 @@ def train_histories(
     on_progress: Callable[[int, int], None] | None = None,
     on_trained: Callable[[TrainingRun], None] | None = None,
 ) -> list[History]:
-    """Each config trained to the end: locally (every core, one config after another) or, with
+    """Each config trained to the end: locally (every core, seed blocks of all configs queued at once) or, with
     ``ray_address``, as seed-block cells on Ray. Same histories either way.
 
     ``on_progress(done, total)`` counts configs locally and cells on Ray, as they finish;
     ``on_trained(run)`` gets each config's finished run once (on Ray when its last cell arrives).
     """
-    if ray_address is None:
+    if ray_address is None:  # every (config, seed block) queued for the cores at once: no core idles between configs
+        trainings = [BlockTraining(config) for config in configs]
         histories = []
-        for i, config in enumerate(configs):
-            run = train(config)
-            histories.append(run.history)
-            if on_trained is not None:
-                on_trained(run)
-            if on_progress is not None:
-                on_progress(i + 1, len(configs))
+        try:
+            for i, training in enumerate(trainings):
+                for _ in training.blocks():
+                    pass
+                histories.append(training.run.history)
+                if on_trained is not None:
+                    on_trained(training.run)
+                if on_progress is not None:
+                    on_progress(i + 1, len(configs))
+        finally:
+            for training in trainings:
+                training.cancel()
         return histories
     gather = CellGather(configs)
 
