@@ -1,5 +1,5 @@
-"""What the server `streamlit run app.py` starts adds to Streamlit's: the live feed's route and
-a clean stop.
+"""What the server `streamlit run app.py` starts adds to Streamlit's: the live feed's route, the
+training kernel compiled as the server starts (rlinf.core.warmup) and a clean stop.
 
 uvicorn (Streamlit 1.68's server) ends a SIGTERM by restoring the default handler and raising
 the signal again once it has shut down, so the process dies without running atexit handlers;
@@ -12,12 +12,14 @@ from __future__ import annotations
 import asyncio
 import contextlib
 
+from rlinf.core.warmup import warm_in_background
 from rlinf.live import shutdown_all
 from ui.live_feed import ROUTES
 
 
 @contextlib.asynccontextmanager
 async def lifespan(_app):
+    warm_in_background()  # the kernel compiles while the first page loads, not after the first Start
     yield None
     await asyncio.to_thread(shutdown_all)
 
