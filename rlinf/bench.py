@@ -177,6 +177,9 @@ def main(episodes: int = 1000, seeds: int = 128, budget_s: float = 3.0, ray_addr
         f"train --out end to end: {r['end_to_end_steps']:,.0f} steps/s = "
         f"{r['end_to_end_steps'] / r['kernel_steps']:.2f}x the kernel alone (target >= 0.5x); {_load()}"
     )
+    from rlinf.bench_targets import main as targets_main
+
+    targets_main(episodes=episodes, seeds=seeds)
     if ray_address is not None:
         w = sweep_rates(ray_address, episodes=episodes)
         print(

@@ -156,7 +156,7 @@ def train_c(mdp: TabularMDP, state: AgentState, hyper: Hyper, n_episodes: int) -
     rew = np.ascontiguousarray(mdp.reward, dtype=np.float64)
     term = np.ascontiguousarray(mdp.terminated, dtype=np.uint8)
     start = np.ascontiguousarray(mdp.start_cumulative, dtype=np.float64)
-    eps = np.array([hyper.epsilon(state.episode + i) for i in range(n_episodes)])
+    eps = np.array([hyper.epsilon(state.episode + i) for i in range(n_episodes)])  # as the kernel schedules ε
     n_seeds, n_s, n_a = state.q.shape
     out = {
         "returns": np.zeros((n_seeds, n_episodes)),

@@ -98,6 +98,12 @@ def _parser() -> argparse.ArgumentParser:
         metavar="ADDRESS",
         help="also time the default sweep locally and on Ray (a local Ray without ADDRESS)",
     )
+    bench.add_argument(
+        "--targets",
+        action="store_true",
+        help="only issue 26's figures (kernels vs a plain C loop, train --out on 1 and every core, "
+        "the study pages' defaults, a cold start), each beside the figure before",
+    )
     bench.set_defaults(handler=_bench)
     return parser
 
@@ -312,6 +318,11 @@ def _bench(args: argparse.Namespace) -> int:
         from rlinf.study.distributed import require_ray
 
         require_ray()
+    if args.targets:
+        from rlinf.bench_targets import main as targets_main
+
+        targets_main(episodes=args.episodes, seeds=args.seeds)
+        return 0
     bench_main(episodes=args.episodes, seeds=args.seeds, budget_s=args.budget, ray_address=args.ray)
     return 0
 
