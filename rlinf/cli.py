@@ -16,6 +16,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from rlinf.cli_flags import add_config_flags, config_from_args
 from rlinf.core.config import AS_PRINTED_MAX_STEPS, RANGES, ConfigError, TrainConfig, check_beta
 from rlinf.core.exact import METHODS, SolverError, evaluate, soft_policy_value, solve
+from rlinf.core.history import TAIL_EPISODES
 from rlinf.core.ids import RUN_ID_RULE, check_run_id
 from rlinf.core.mdp import EnvError, TabularMDP, compile_env
 from rlinf.core.numbers import fmt as format_number
@@ -180,9 +181,8 @@ def _train(args: argparse.Namespace) -> int:
         _write_tables(args.out, EPISODE_COLUMNS, _seed_blocks(run))
     if args.q_out:
         _write_table(args.q_out, Q_COLUMNS, run.q_table())
-    returns = run.history.returns[:, : run.history.n]
-    last = min(100, returns.shape[1])
-    tail = returns[:, -last:].mean()
+    last = min(TAIL_EPISODES, run.history.n)
+    tail = run.history.tail_mean().mean()
     done = ([f"wrote {args.out}"] if args.out else []) + (["saved to the run store"] if args.save else [])
     print(
         f"{run.run_id}: {config.seeds} seed(s) x {run.episodes_done} episodes; "

@@ -137,6 +137,16 @@ class Snapshot:
     def episodes_done(self) -> int:
         return self.history.n
 
+    @property
+    def q_mean(self) -> np.ndarray:
+        """The Q-table averaged over seeds (what the pictures and the exact check draw)."""
+        return self.q.mean(axis=0)
+
+    @property
+    def visits_total(self) -> np.ndarray:
+        """State visits summed over seeds."""
+        return self.visits.sum(axis=0)
+
     def episode_table(self) -> dict[str, np.ndarray]:
         """The run so far in the episodes-CSV contract."""
         return episode_table(self.run_id, self.config, self.hyper.gamma, self.history)
@@ -144,6 +154,27 @@ class Snapshot:
     def q_table(self) -> dict[str, np.ndarray]:
         """The latest Q-tables in the Q-table-CSV contract."""
         return q_table(self.run_id, self.config, self.q, self.mdp)
+
+
+@dataclass(frozen=True)
+class TweakResult:
+    """What :meth:`LiveRun.apply_tweak` sent, in words the page shows as they are."""
+
+    sent: dict[str, float | None]
+    """Each value that differed from the run's and was sent ("speed": episodes/s, None for max)."""
+    message: str
+    events_before: int
+    """The run's events when the tweak was sent: if a stop comes first, none are added."""
+    awaits_chunk: bool
+    """β, ε or α was sent: it takes effect (as an event) at the run's next chunk."""
+
+    @property
+    def said(self) -> str:
+        return _said(self.sent)
+
+
+def _said(values: dict[str, float | None]) -> str:
+    return ", ".join(f"{n} → {'max' if v is None else format(v, 'g')}" for n, v in values.items())
 
 
 class LiveRun:
@@ -276,6 +307,41 @@ class LiveRun:
         with self._lock:
             self.custom_label = "" if label == default_label(self.config0) else label
             self._publish()
+
+    def tweak_values(self) -> dict[str, float | None]:
+        """β, ε (now, rounded as a field shows it), α and the speed (episodes/s, None: max) as they
+        are now: what a tweak panel is filled with and what a tweak is compared to."""
+        snap = self.snapshot()
+        return {
+            "beta": snap.hyper.beta,
+            "epsilon": round(snap.hyper.epsilon(snap.episodes_done), 6),
+            "alpha": snap.hyper.alpha,
+            "speed": self.throttle,
+        }
+
+    def apply_tweak(self, values: dict[str, float | None]) -> TweakResult:
+        """Send the values (β, ε, α, speed) that differ from the run's now, nothing else, and say
+        what was sent; a given ε is always sent, since it also ends the schedule (the run's ε
+        has decayed away from whatever a field was filled with). ValueError (one line) for a
+        run that has ended or a value out of range, and then nothing is sent."""
+        before, now = self.snapshot(), self.tweak_values()
+        if before.status not in ACTIVE:
+            raise ValueError(f"that run is {before.status}: there is no next chunk to apply a change to")
+        sent = {n: v for n, v in values.items() if n == "epsilon" or v != now[n]}
+        changes = {n: float(v) for n, v in sent.items() if n != "speed"}
+        if changes:
+            self.set_params(**changes)
+        if "speed" in sent:
+            self.set_throttle(sent["speed"])
+        recorded = " the CSV records each β, ε or α change in its episode's row." if changes else ""
+        if "beta" in changes and before.config.uses_beta and now["beta"] != changes["beta"]:
+            factor = changes["beta"] / now["beta"]
+            recorded += f" The soft Q-table is rescaled by {factor:g}: its values in reward units (Q/β) stay."
+        paused = before.status == "paused"
+        when = "when the run resumes" if paused else "from the next chunk"
+        said = _said(sent) or "nothing (no value differs from the run now)"
+        message = f"{'Queued' if paused else 'Applied'} {said} {when};{recorded}"
+        return TweakResult(sent, message, events_before=len(before.events), awaits_chunk=bool(changes))
 
     def set_throttle(self, episodes_per_s: float | None) -> None:
         self.throttle = episodes_per_s if episodes_per_s and episodes_per_s > 0 else None

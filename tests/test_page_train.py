@@ -73,6 +73,11 @@ def curve_end(at: AppTest) -> float:
     return max(float(x[d].max()) for d in drawn if d.any())
 
 
+def curve_drawn(at: AppTest) -> bool:
+    """Whether the return chart has drawn a point of any run yet."""
+    return any(v is not None for s in chart(at)["series"] for v in s["mean"])
+
+
 def wait_until(at: AppTest, predicate, timeout: float = 40.0) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -121,7 +126,8 @@ def live(at: AppTest, prefix: str):
 def test_start_tick_stream_stop_download(app: AppTest):
     start(app, episodes=3000, speed=50)
     assert not app.error
-    wait_until(app, lambda: len(progress_texts(app)) == 2 and all("running" in t for t in progress_texts(app)))
+    running = lambda: len(progress_texts(app)) == 2 and all("running" in t for t in progress_texts(app))
+    wait_until(app, lambda: running() and curve_drawn(app))  # a loaded machine: the first chunk may come late
     first = curve_end(app)
     wait_until(app, lambda: curve_end(app) > first)
     for key in [b.key for b in app.button if (b.key or "").startswith("stop-") and not b.disabled]:

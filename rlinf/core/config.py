@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 
 from rlinf.core import settings
@@ -198,6 +199,31 @@ def parse_betas(text: str) -> tuple[float, ...]:
             raise ConfigError(f"beta {part!r} is not a number: give betas like 0.1,1,10") from None
         betas.append(check_beta(value))
     return tuple(betas)
+
+
+WHOLE_FIELDS = ("seeds", "episodes", "max_steps", "seed")
+"""TrainConfig fields a form may hand over as floats: each must hold a whole number."""
+
+
+def whole(name: str, value: float) -> int:
+    """``value`` as an int if it is a whole number, else ConfigError naming the field ``name``."""
+    if not math.isfinite(value) or value != int(value):
+        raise ConfigError(f"{name.replace('_', ' ')} must be a whole number in {RANGES[name]}, got {value:g}")
+    return int(value)
+
+
+def configs_for(algos: Sequence[str], betas: str, base: dict) -> list[TrainConfig]:
+    """One validated config per hard algorithm and one per β of ``betas`` (text, comma-separated)
+    for soft Q, each with the fields of ``base``; ConfigError (one line) on bad input."""
+    if not algos:
+        raise ConfigError("pick at least one algorithm")
+    beta_values = parse_betas(betas) if "soft" in algos else (1.0,)
+    base = {k: whole(k, v) if k in WHOLE_FIELDS and v is not None else v for k, v in base.items()}
+    return [
+        TrainConfig(algo=algo, beta=beta, **base).validate()
+        for algo in algos
+        for beta in (beta_values if algo == "soft" else (1.0,))
+    ]
 
 
 def _check(ok: bool, message: str) -> None:

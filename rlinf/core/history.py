@@ -10,6 +10,8 @@ SEED_FIELDS = ("returns", "lengths", "truncated", "entropy")
 """Arrays with one row per seed and one column per episode."""
 EPISODE_FIELDS = ("epsilon", "alpha", "beta", "world_rev")
 """Arrays with one value per episode (the same for every seed)."""
+TAIL_EPISODES = 100
+"""The study reports a run by the mean return of its last 100 episodes."""
 
 
 class History:
@@ -95,6 +97,13 @@ class History:
         """A snapshot holding only the filled part, copied."""
         view = self.view()
         return History.from_arrays(**{name: getattr(view, name).copy() for name in SEED_FIELDS + EPISODE_FIELDS})
+
+    def tail_mean(self, tail: int = TAIL_EPISODES) -> np.ndarray:
+        """float64[n_seeds]: each seed's mean return over its last ``tail`` episodes (all of them
+        while fewer are done), the study's "last 100" figure; ValueError before the first episode."""
+        if self.n == 0:
+            raise ValueError("no episode has finished yet")
+        return self.returns[:, max(0, self.n - tail) : self.n].mean(axis=1)
 
     def steps(self) -> np.ndarray:
         """int64[n_seeds, n]: cumulative environment steps at the end of each episode."""

@@ -24,7 +24,7 @@ from rlinf.core import labels
 from rlinf.core.algorithms import AgentState
 from rlinf.core.config import ALGOS, MAX_SEED, ConfigError, TrainConfig
 from rlinf.core.envs import CellEdit
-from rlinf.core.history import EPISODE_FIELDS, History
+from rlinf.core.history import EPISODE_FIELDS, TAIL_EPISODES, History
 from rlinf.core.ids import IdError, check_label, check_run_id
 from rlinf.core.labels import ALGO_NAMES
 from rlinf.core.mdp import EnvError
@@ -57,7 +57,6 @@ OVERLAY_ROWS = 200_000
 TWEAK_FIELDS = {"alpha": ("alpha",), "beta": ("beta",), "epsilon": ("eps_start", "eps_end")}
 """Stored parameter events and the Hyper fields they set (ε: constant from then on)."""
 SORT_KEYS = ("created", "label", "env", "algo", "beta", "episodes_done", "status")
-TAIL_EPISODES = 100
 _MAX_NAME = 200
 
 
@@ -219,9 +218,7 @@ def show_text(store: RunStore, run_id: str) -> str:
 
 def tail_return(history: History, n: int = TAIL_EPISODES) -> float | None:
     """Mean return over seeds of the last ``n`` episodes; None before the first episode."""
-    if history.n == 0:
-        return None
-    return float(history.returns[:, max(0, history.n - n) : history.n].mean())
+    return float(history.tail_mean(n).mean()) if history.n else None
 
 
 # ---------------------------------------------------------------- histories

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from rlinf.core.config import TrainConfig
+from rlinf.core.history import TAIL_EPISODES, History
 from rlinf.core.training import train
 
 STUDY_PRESETS: dict[str, tuple[tuple[str, float], ...]] = {
@@ -18,6 +19,13 @@ STUDY_PRESETS: dict[str, tuple[tuple[str, float], ...]] = {
     "Fig. 3.5": (("q", 1.0), ("soft", 10.0)),
 }
 """Preset name -> its (algo, β) agents; β is unused by q."""
+CLAIMS = {
+    "Fig. 3.4": "The study reports soft Q-learning doing worse than Q-learning at β = 1 on "
+    "the deterministic cliff (its Fig. 3.4).",
+    "Fig. 3.5": "The study reports that with rewards ×10 (β = 10) soft Q-learning behaves "
+    "much like Q-learning (its Fig. 3.5).",
+}
+"""What the study says each preset shows (the Train page puts its runs' measurement beside it)."""
 MODES = (False, True)
 """as_printed off (textbook-corrected, the default) and on (the appendix code)."""
 
@@ -46,12 +54,30 @@ class TailStat:
         return f"{name}, {'as printed' if self.as_printed else 'corrected'}"
 
 
+def preset_beta(name: str) -> float:
+    """The β of a preset's soft agent (what its button names)."""
+    return next(beta for algo, beta in STUDY_PRESETS[name] if algo == "soft")
+
+
 def preset_configs(name: str, *, as_printed: bool, seeds: int = 30, seed: int = 0) -> list[TrainConfig]:
-    """The configs a preset trains (KeyError for an unknown preset name)."""
+    """The configs a preset trains, validated (KeyError for an unknown preset name, ConfigError
+    for a seed count out of range)."""
     return [
-        TrainConfig(algo=algo, beta=beta, seeds=seeds, seed=seed, as_printed=as_printed)
+        TrainConfig(algo=algo, beta=beta, seeds=seeds, seed=seed, as_printed=as_printed).validate()
         for algo, beta in STUDY_PRESETS[name]
     ]
+
+
+def tail_summary(history: History, *, planned: int, training: bool) -> str:
+    """One run's last-100 figure as a preset's caption states it: mean ± std over seeds of each
+    seed's mean, and which episodes it averages where that is not simply the run's last 100 of
+    its planned ones (fewer so far, or still training). ValueError before the first episode."""
+    tail, n = history.tail_mean(), history.n
+    if n < TAIL_EPISODES:
+        so_far = f" (only the {n} episodes so far of {planned})"
+    else:
+        so_far = f" (episodes {n - TAIL_EPISODES + 1}–{n})" if training else ""
+    return f"{tail.mean():.1f} ± {tail.std(ddof=0):.1f}{so_far}"
 
 
 def preset_tail_stats(name: str, *, seeds: int = 30, seed: int = 0, tail: int = 100) -> list[TailStat]:
@@ -60,8 +86,7 @@ def preset_tail_stats(name: str, *, seeds: int = 30, seed: int = 0, tail: int = 
     for as_printed in MODES:
         for config in preset_configs(name, as_printed=as_printed, seeds=seeds, seed=seed):
             history = train(config, chunk_episodes=config.episodes).history
-            returns = history.returns[:, : history.n]
-            per_seed = returns[:, -min(tail, history.n) :].mean(axis=1)
+            per_seed = history.tail_mean(tail)
             stats.append(
                 TailStat(
                     preset=name,

@@ -1,0 +1,152 @@
+"""New runs: the form at the top of the Train page, Start, and the study's presets."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import streamlit as st
+
+from rlinf.core.config import ALGOS, RANGES, ConfigError, TrainConfig, configs_for, whole
+from rlinf.core.labels import ALGO_NAMES
+from rlinf.core.mdp import EnvError
+from rlinf.live import ACTIVE, CapacityError
+from rlinf.store.runstore import StoreError
+from rlinf.study import presets
+from ui import state, widgets
+from ui.keep import keep
+
+SPEEDS = (1, 2, 5, 10, 20, 50, 100, 200, 500, "max")
+# Episodes per second a run may train at ("max": as fast as the machine goes).
+DEFAULT_SPEED = 50
+# The study's 1000 episodes in 20 s: slow enough to watch them learn, fast enough not to wait.
+FIRST_CHUNK_WAIT_S = 0.6
+# After Start, how long the page waits for the runs' first episodes before drawing.
+NUMBER_FIELDS = {  # key: (label, default, range key, step, format)
+    "seeds": ("Seeds", 5.0, "seeds", 1.0, "%g"),
+    "episodes": ("Episodes", 1000.0, "episodes", 100.0, "%g"),
+    "alpha": ("α (step size)", 0.8, "alpha", 0.05, "%g"),
+    "gamma": ("γ (discount)", 0.95, "gamma", 0.01, "%g"),
+    "eps_start": ("ε start", 0.9, "eps_start", 0.05, "%g"),
+    "eps_end": ("ε end", 0.1, "eps_end", 0.05, "%g"),
+    "eps_decay": ("ε decay / episode", 0.001, "eps_decay", 0.001, "%g"),
+    "max_steps": ("Step cap (0 = env default)", 0.0, "max_steps", 100.0, "%g"),
+    "seed": ("First seed", 0.0, "seed", 1.0, "%g"),
+}
+# Number fields of the form: no widget bounds and no integer widgets (either would silently
+# replace what the user typed); configs_for and TrainConfig.validate check every value and the
+# page says what is allowed.
+
+
+def throttle(speed: int | str) -> float | None:
+    """A speed picker's value as a run's throttle (episodes/s; None trains at full speed)."""
+    return None if speed == "max" else float(speed)
+
+
+def number(where, key: str):
+    label, default, range_key, step, fmt = NUMBER_FIELDS[key]
+    allowed = RANGES[range_key] + (f"; {RANGES['seed_episodes']}" if key in ("seeds", "episodes") else "")
+    return where.number_input(label, step=step, format=fmt, key=keep(key, default), help=f"Allowed: {allowed}")
+
+
+def new_runs_form() -> None:
+    """The form at the top of the page: what to train, Start, and the study's presets."""
+    with st.container(border=True, key="new-runs"):
+        st.markdown("**New runs**")
+        c = st.columns([2, 2.4, 1.2, 0.9, 1.1, 1.6])
+        env = c[0].selectbox("Environment", widgets.ENV_CHOICES, key=keep("env", widgets.ENV_CHOICES[0]))
+        algos = c[1].multiselect("Algorithms", ALGOS, key=keep("algos", ["q", "soft"]), format_func=ALGO_NAMES.get)
+        betas = c[2].text_input(
+            "β for soft Q", key=keep("betas", "1"), help=f"Comma-separated, one run each; allowed: {RANGES['beta']}"
+        )
+        number(c[3], "seeds")
+        number(c[4], "episodes")
+        speed = c[5].select_slider(
+            "Speed (episodes/s)",
+            SPEEDS,
+            key=keep("speed", DEFAULT_SPEED),
+            help="Runs stream at this rate so you can watch them learn; 'max' trains as fast as the machine goes.",
+        )
+        with st.expander("More settings: α, γ, ε schedule, step cap, first seed"):
+            m = st.columns(5)
+            for i, key in enumerate(("alpha", "gamma", "eps_start", "eps_end", "eps_decay")):
+                number(m[i], key)
+            m = st.columns(5)
+            number(m[0], "max_steps")
+            number(m[1], "seed")
+        b = st.columns([1, 1.6, 1.6, 2.4], vertical_alignment="center")
+        as_printed = b[3].toggle(
+            "As printed (the study's code)",
+            key=keep("as_printed", False),
+            help="First-index argmax, no terminal masking, no step cap: the "
+            "appendix code exactly. Off: the textbook-correct learners.",
+        )
+        if b[0].button("Start", type="primary", key="start", icon=":material/play_arrow:"):
+            start(lambda: configs_for(algos, betas, form_base(env, as_printed)), throttle(speed))
+        for col, name in zip(b[1:3], presets.STUDY_PRESETS):
+            agents = " and ".join(ALGO_NAMES[algo] for algo, _ in presets.STUDY_PRESETS[name])
+            if col.button(
+                f"Run {name} (β = {presets.preset_beta(name):g})",
+                key=f"preset-{name}",
+                help=f"{agents} with the study's settings, on CliffWalking-v1, with the seeds and speed above",
+            ):
+                start(lambda n=name: preset_configs(n, as_printed), throttle(speed), preset=name)
+        st.caption(
+            f"Speed {speed} episodes/s: move the slider to the left to follow single episodes, "
+            "to 'max' to train at full speed; a running run's speed changes under 'Tweak'."
+        )
+
+
+def preset_configs(name: str, as_printed: bool) -> list[TrainConfig]:
+    """A study preset with the form's seed count (ConfigError if it is not one)."""
+    seeds = whole("seeds", st.session_state["seeds"])
+    return presets.preset_configs(name, as_printed=as_printed, seeds=seeds)
+
+
+def form_base(env: str, as_printed: bool) -> dict:
+    """The form's shared settings as TrainConfig fields (checked by TrainConfig.validate)."""
+    ss = st.session_state
+    return dict(
+        env=env,
+        seeds=ss["seeds"],
+        episodes=ss["episodes"],
+        alpha=ss["alpha"],
+        gamma=ss["gamma"],
+        eps_start=ss["eps_start"],
+        eps_end=ss["eps_end"],
+        eps_decay=ss["eps_decay"],
+        max_steps=ss["max_steps"] or None,
+        seed=ss["seed"],
+        as_printed=as_printed,
+    )
+
+
+def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None, preset: str | None = None) -> None:
+    """Start the runs ``make_configs`` describes; any bad input becomes one st.error line."""
+    try:
+        configs = make_configs()
+        free = state.free_slots()
+        if len(configs) > free:
+            raise CapacityError(
+                f"{len(configs)} runs asked for but this session may start only {free} now "
+                f"(this server trains at most {state.manager().max_active} at once): "
+                "stop a run or start fewer"
+            )
+        started = [state.start(config, throttle=throttle).run_id for config in configs]
+    except (ConfigError, EnvError, CapacityError, StoreError, ValueError) as exc:
+        st.session_state["error"] = str(exc)
+        return
+    if preset is not None:
+        st.session_state.setdefault("preset_runs", {}).update({run_id: preset for run_id in started})
+    st.session_state["started_at"] = time.monotonic()
+    first_chunks(started)
+
+
+def first_chunks(run_ids: list[str], wait_s: float = FIRST_CHUNK_WAIT_S) -> None:
+    """Wait a moment for the new runs' first episodes, so this very page run draws a curve."""
+    mgr, deadline = state.manager(), time.monotonic() + wait_s
+    while time.monotonic() < deadline:
+        snaps = [r.snapshot() for r in (mgr.get(i) for i in run_ids) if r is not None]
+        if all(s.episodes_done > 0 or s.status not in ACTIVE for s in snaps):
+            return
+        time.sleep(0.02)

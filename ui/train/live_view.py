@@ -1,0 +1,78 @@
+"""The live view: the run table, the run lines and curves (kept live by the feed, ui.live_feed)
+and the study's captions, in a fragment rerun on a status change and on a slow timer."""
+
+from __future__ import annotations
+
+import streamlit as st
+
+from rlinf.live import ACTIVE, LiveRun, Snapshot
+from rlinf.viz import figures
+from ui import colors, guard, live_feed, live_figures, state, widgets
+from ui.keep import keep
+from ui.live_feed import labelled
+from ui.train.refresh import interval
+from ui.train.runs import my_runs, run_table, stored_runs
+from ui.train.study import preset_captions
+
+
+def curve_options() -> figures.CurveOptions:
+    """How curves are smoothed, summarised, scaled and zoomed (kept across pages)."""
+    opts = widgets.curve_options("train")
+    c1, c2 = st.columns(2)
+    y_scale = c1.segmented_control(
+        "Return axis",
+        figures.Y_SCALES,
+        key=keep("train-yscale", "auto"),
+        help="auto: symlog when one run's returns reach 30× another's, "
+        "so a wandering soft agent and Q-learning stay readable",
+    )
+    recent = c2.number_input(
+        "Show the last N episodes (0 = all)", step=100.0, format="%g", key=keep("train-recent", 0.0)
+    )
+    if recent != int(recent) or recent < 0:
+        st.error(f"the number of recent episodes must be a whole number >= 0, got {recent:g}; showing all")
+        recent = 0
+    return figures.CurveOptions(**{**opts.__dict__, "y_scale": y_scale or "auto", "recent": int(recent) or None})
+
+
+def live_panel(lives: list[LiveRun], snaps: list[Snapshot], palette: dict[str, str]) -> None:
+    """The run lines and the curves, drawn now and then kept live by the frame itself: it asks the
+    live feed for them at the interval the feed names, and asks for a rerun of this fragment
+    when a run's status changes (the run table's buttons follow the status)."""
+    opts = st.session_state.get("curve-opts", figures.CurveOptions())
+    mgr, started_at = state.manager(), st.session_state.get("started_at")
+    ids = [r.run_id for r in lives]
+    feed = live_feed.Feed(ids, mgr, palette, opts, lambda active: interval(active, mgr, started_at))
+    token = st.session_state.setdefault("feed-token", live_feed.new_token())
+    live_feed.publish(token, feed)
+    now = live_feed.view(snaps, feed)
+    lines = {"url": live_feed.PATH, "token": token, "every": now["every"], "runs": now["runs"]}
+    live_figures.show(now["figures"], key="curves", feed=lines)
+    st.caption("Dotted lines mark where a run's β, ε or α changed or its world was edited (hover for what).")
+
+
+def live_view() -> None:
+    """Everything the run table shows; rerun on a status change and on a slow timer (the run
+    lines and curves refresh on their own, ui.live_feed)."""
+    lives = my_runs()
+    snaps = [r.snapshot() for r in lives]
+    if [r.run_id for r in lives] != st.session_state.get("page-runs") or (
+        not st.session_state.get("polling") and any(s.status in ACTIVE for s in snaps)
+    ):  # a run removed, continued or started here: the pictures, tweaks and export follow it
+        st.rerun(scope="app")
+    earlier = stored_runs({r.run_id for r in lives})
+    if not snaps:
+        live_feed.withdraw(st.session_state.get("feed-token", ""))  # the token serves nothing now
+        if not earlier:
+            st.info("No runs yet: choose what to train above and press Start, or run one of the study's figures.")
+        return
+    names, palette = labelled(snaps), colors.run_colors([s.run_id for s in snaps])
+    with guard.section("The run table"):
+        run_table(lives, snaps, names)
+    with guard.section("The curves"):
+        live_panel(lives, snaps, palette)
+    with guard.section("The study's caption"):
+        preset_captions(snaps, names)
+    if st.session_state.get("polling") and not any(s.status in ACTIVE for s in snaps):
+        st.session_state["polling"] = False
+        st.rerun(scope="app")  # stop polling: the next full run builds the fragment without a timer

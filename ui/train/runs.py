@@ -1,0 +1,136 @@
+"""The run table: one line per run of this session, its status and its controls, and the runs it
+lists that no longer train here (continue them in place)."""
+
+from __future__ import annotations
+
+import streamlit as st
+
+from rlinf.live import ACTIVE, CapacityError, LiveRun, NotOwnerError, Snapshot
+from rlinf.store import library
+from rlinf.store.library import CONTINUABLE
+from rlinf.store.runstore import StoreError
+from ui import state
+from ui.text import plain
+from ui.train.form import DEFAULT_SPEED, throttle
+
+
+def my_runs() -> list[LiveRun]:
+    """The live runs this session lists (its own and those it views)."""
+    mgr = state.manager()
+    return [r for r in (mgr.get(i) for i in state.session_run_ids()) if r is not None]
+
+
+def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]) -> None:
+    """One line per run: what it is, its status and its buttons (icons). How far it is and how
+    fast it goes are the live view's run lines (ui.live_feed), refreshed without a rerun."""
+    for live, snap in zip(lives, snaps):
+        c = st.columns([4.4, 1.6, 1.8], vertical_alignment="center")
+        c[0].text(f"{names[snap.run_id]} · {snap.config.env} · {snap.config.seeds} seeds\n{snap.run_id}")
+        c[1].text("stopping" if snap.stopping else snap.status)
+        mine = state.controls(live.run_id)
+        read_only = "" if mine else " (read-only here: another session started this run)"
+        with c[2].container(horizontal=True, gap="small"):
+            if snap.status == "paused":
+                st.button(
+                    ":material/play_arrow:",
+                    key=f"resume-{live.run_id}",
+                    on_click=control,
+                    args=(live.run_id, "resume"),
+                    help="Resume" + read_only,
+                    disabled=not mine or snap.stopping,
+                )
+            else:
+                st.button(
+                    ":material/pause:",
+                    key=f"pause-{live.run_id}",
+                    on_click=control,
+                    args=(live.run_id, "pause"),
+                    help="Pause" + read_only,
+                    disabled=not mine or snap.status != "running" or snap.stopping,
+                )
+            st.button(
+                ":material/stop:",
+                key=f"stop-{live.run_id}",
+                on_click=control,
+                args=(live.run_id, "stop"),
+                help="Stop" + read_only,
+                disabled=not mine or snap.status not in ACTIVE or snap.stopping,
+            )
+            st.button(
+                ":material/delete:",
+                key=f"remove-{live.run_id}",
+                on_click=remove,
+                args=([live.run_id],),
+                help="Remove from this page" + (" and stop it (it stays in the Run library)" if mine else ""),
+            )
+        if snap.error:
+            st.error(plain(f"{names[snap.run_id]} failed: {snap.error}"))
+        if snap.warning:
+            st.warning(plain(f"{names[snap.run_id]}: {snap.warning}"))
+
+
+def control(run_id: str, action: str) -> None:
+    """Pause, resume or stop a run this session controls (a read-only run ignores the click)."""
+    live = state.control(run_id)
+    if live is not None:
+        getattr(live, action)()
+
+
+def remove(run_ids: list[str]) -> None:
+    for run_id in run_ids:
+        state.remove(run_id)
+
+
+def stored_runs(live_ids: set[str]) -> int:
+    """Runs this session lists that no longer train here (e.g. the server restarted): say what
+    became of them and offer Continue right here. Returns how many were shown."""
+    store, shown = state.store(), 0
+    for run_id in [i for i in state.session_run_ids() if i not in live_ids]:
+        try:
+            record = store.get_run(run_id)
+        except (AttributeError, KeyError, StoreError):  # no store, or not in it
+            continue
+        shown += 1
+        c = st.columns([5.4, 2.2, 1.4, 0.4], vertical_alignment="center")
+        label = library.current_row(store, record)["label"] or run_id  # with its tweaks, as the library names it
+        c[0].text(f"{label} · {record.env} · {run_id}")
+        c[1].caption(f"{record.status} at episode {record.episodes_done} (not training on this server)")
+        if record.status in CONTINUABLE:  # error too: from its last saved chunk
+            c[2].button(
+                "Continue",
+                key=f"continue-{run_id}",
+                on_click=continue_run,
+                args=(run_id,),
+                icon=":material/play_arrow:",
+                help="From its last saved chunk, at the speed set in New runs above (a run's speed is not stored)",
+            )
+        else:
+            c[2].page_link("pages/library.py", label="Run library", icon=":material/folder_open:")
+        c[3].button(
+            ":material/delete:",
+            key=f"remove-{run_id}",
+            on_click=remove,
+            args=([run_id],),
+            help="Remove from this page (it stays in the Run library)",
+        )
+    return shown
+
+
+def continue_run(run_id: str) -> None:
+    try:
+        state.continue_run(run_id, throttle=throttle(st.session_state.get("speed", DEFAULT_SPEED)))
+    except (CapacityError, StoreError, ValueError, NotOwnerError) as exc:
+        st.session_state["error"] = str(exc)
+
+
+def remove_all() -> None:
+    """Every run this page lists, live or stored (stored_runs' rows), off the page at once."""
+    if listed := state.session_run_ids():
+        st.columns([5, 1])[1].button(
+            "Remove all",
+            key="remove-all",
+            on_click=remove,
+            args=(listed,),
+            icon=":material/delete_sweep:",
+            help="Remove every run from this page (and stop the ones it started); they stay in the Run library",
+        )

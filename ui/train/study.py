@@ -1,0 +1,47 @@
+"""The study's claim beside what the preset's runs measured here (Fig. 3.4 / Fig. 3.5)."""
+
+from __future__ import annotations
+
+import streamlit as st
+
+from rlinf.live import ACTIVE, Snapshot
+from rlinf.study.presets import CLAIMS, TailStat, preset_tail_stats, tail_summary
+from ui.text import plain
+
+
+def preset_captions(snaps: list[Snapshot], names: dict[str, str]) -> None:
+    """What the study reports beside what *its* runs measured (last 100 episodes, over seeds)."""
+    of = st.session_state.get("preset_runs", {})
+    for name, claim in CLAIMS.items():
+        mine = [s for s in snaps if of.get(s.run_id) == name and s.history.n > 0]
+        if not mine:
+            continue
+        parts = [
+            f"{plain(names[s.run_id])}: "
+            + tail_summary(s.history, planned=s.config.episodes, training=s.status in ACTIVE)
+            for s in mine
+        ]
+        still = " (still training)" if any(s.status in ACTIVE for s in mine) else ""
+        st.caption(
+            f"{name}: {claim} Its runs here measured{still}, as mean return of the last 100 "
+            f"episodes (mean ± std over seeds): " + "; ".join(parts) + "."
+        )
+        if st.button(f"Measure {name} in both modes (30 seeds, about 20 s)", key=f"both-{name}"):
+            st.session_state.setdefault("both-modes", {})[name] = both_modes(name)
+        if stats := st.session_state.get("both-modes", {}).get(name):
+            st.caption(
+                f"{name} over seeds 0–29, mean ± std over seeds of the last-100 mean return, textbook-"
+                "corrected (random tie-breaking, V(goal) = 0, 10,000-step cap) and as printed (the "
+                "appendix code: first-index argmax, no terminal masking, no cap): "
+                + "; ".join(
+                    f"{t.label}: {t.mean:.1f} ± {t.std:.1f}" + (f" ({t.capped} episodes capped)" if t.capped else "")
+                    for t in stats
+                )
+                + "."
+            )
+
+
+@st.cache_data(max_entries=len(CLAIMS), show_spinner="Training 30 seeds of each agent in both modes…")
+def both_modes(name: str) -> list[TailStat]:
+    """The preset in both modes over 30 seeds: the same for every session, computed once."""
+    return preset_tail_stats(name, seeds=30)

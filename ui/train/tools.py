@@ -1,0 +1,112 @@
+"""The Train page's tools on one run: edit its world while it learns, watch an episode of its
+policy, and check it against the exact solution of its world."""
+
+from __future__ import annotations
+
+import streamlit as st
+
+from rlinf.core.envs import EDIT_KINDS, CellEdit
+from rlinf.core.mdp import EnvError
+from rlinf.core.policy import policy_without_exploration, softmax_policy
+from rlinf.core.rollout import ending, play
+from rlinf.live import LiveRun, Snapshot
+from rlinf.viz import figures
+from rlinf.viz.exact_check import exact_check
+from ui import widgets
+from ui.keep import keep
+from ui.text import plain
+
+
+def pick(items: list, key: str, names: dict[str, str], where=st):
+    """A run (or snapshot) chosen by id and shown by its current label."""
+    by_id = {item.run_id: item for item in items}
+    return by_id[widgets.pick_run(where, "Run", list(by_id), names, key)]
+
+
+def edit_world(lives: list[LiveRun], names: dict[str, str]) -> None:
+    """Change a cell of a running run's world: the agent re-routes, the exact solvers see it too."""
+    if not lives:
+        st.info("Only runs this session started can be edited; the others here are read-only.")
+        return
+    live = pick(lives, "edit-run", names)
+    snap = live.snapshot()
+    if snap.mdp.grid is None:
+        st.info("This env is not a grid world.")
+        return
+    rows, cols = snap.mdp.grid.shape
+    c1, c2, c3, c4 = st.columns(4)
+    row = c1.number_input("Row", step=1.0, format="%g", key=keep("edit-row", 2.0), help=f"0..{rows - 1}")
+    col = c2.number_input("Column", step=1.0, format="%g", key=keep("edit-col", 6.0), help=f"0..{cols - 1}")
+    kind = c3.selectbox("Make it", EDIT_KINDS, key=keep("edit-kind", "cliff"))
+    reward = c4.number_input("Reward (kind = reward)", step=1.0, key=keep("edit-reward", -10.0))
+    if st.button("Apply edit", key="edit-apply"):
+        if not (0 <= row < rows and 0 <= col < cols and row == int(row) and col == int(col)):
+            st.error(f"row must be a whole number in 0..{rows - 1} and column in 0..{cols - 1}, got ({row:g}, {col:g})")
+            return
+        try:
+            revision = live.edit_cell(
+                CellEdit(int(row * cols + col), kind, float(reward) if kind == "reward" else None)
+            )
+            when = "when the run resumes" if live.snapshot().status == "paused" else "from the next chunk"
+            st.success(f"Cell ({row:g}, {col:g}) becomes {kind} {when} (world revision {revision}).")
+        except (ValueError, EnvError) as exc:
+            st.error(plain(exc))
+
+
+def watch(snaps: list[Snapshot], names: dict[str, str]) -> None:
+    """Play one episode of a learned policy over its V heatmap, step by step, in the browser."""
+    c1, c2, c3, c4 = st.columns(4)
+    snap = pick(snaps, "watch-run", names, c1)
+    if snap.mdp.grid is None:
+        st.info("Watching needs a grid world.")
+        return
+    seeds = snap.config.seed_list
+    train_seed = c2.selectbox("Q-table of training seed", seeds, key="watch-train-seed")
+    kind = c3.radio("Policy", ("greedy", "softmax"), horizontal=True, key=keep("watch-kind", "greedy"))
+    episode_seed = c4.number_input("Episode seed", step=1.0, format="%g", key=keep("watch-seed", 0.0), help="0..10,000")
+    if not (0 <= episode_seed <= 10_000 and episode_seed == int(episode_seed)):
+        st.error(f"the episode seed must be a whole number in 0..10,000, got {episode_seed:g}")
+        return
+    q = snap.q[seeds.index(train_seed)]
+    pic = figures.agent_picture(snap.mdp, q, snap.visits_total, soft=snap.config.uses_beta, beta=snap.hyper.beta)
+    # greedy as the run itself breaks ties
+    pi = softmax_policy(q) if kind == "softmax" else policy_without_exploration(q, soft=False, ties=snap.config.ties)
+    episode = play(snap.mdp, pi, seed=int(episode_seed), max_steps=300)
+    base = figures.value_figure(snap.mdp, pic, title="", numbers=False)
+    end = ending(snap.mdp, episode, cap=300)
+    title = (
+        f"{names[snap.run_id]}, Q of training seed {train_seed}, {kind} policy, episode seed "
+        f"{episode_seed:g}: return {episode.total_return:g} in {len(episode.actions)} steps, {end}"
+    )
+    st.plotly_chart(
+        figures.episode_animation(snap.mdp, base, episode.states, title=title), key="watch-fig", width="content"
+    )
+
+
+def exact(snaps: list[Snapshot], names: dict[str, str]) -> None:
+    """The learner beside the exact solution of its (possibly edited) world, solved with the
+    run's own conventions (as printed or corrected); the other convention's gap is said too."""
+    snap = pick(snaps, "exact-run", names)
+    printed = snap.config.as_printed
+    try:
+        check = exact_check(
+            snap.mdp,
+            snap.q_mean,
+            snap.visits_total,
+            soft=snap.config.uses_beta,
+            beta=snap.hyper.beta,
+            gamma=snap.hyper.gamma,
+            as_printed=printed,
+            ties=snap.config.ties,
+            cap=snap.hyper.max_steps,
+        )
+    except ValueError as exc:
+        st.error(plain(exc))
+        return
+    st.caption(check.caption)
+    zr = figures.shared_range([check.learned, check.exact], "v")
+    for pic, title, key in (
+        (check.learned, "learned (mean Q over seeds)", "exact-learned"),
+        (check.exact, f"exact ({check.method}{', as printed' if printed else ''})", "exact-exact"),
+    ):
+        st.plotly_chart(figures.value_figure(snap.mdp, pic, title=title, zrange=zr), key=key, width="content")
