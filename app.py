@@ -14,7 +14,7 @@ from rlinf.live import ACTIVE
 from ui import guard, menu, server, state
 from ui.live_feed import labelled
 from ui.text import plain
-from ui.train import export, form, live_view, pictures, runs, tools, tweak
+from ui.train import export, form, live_view, pictures, runs, study, tools, tweak
 from ui.train.refresh import PICTURES_EVERY_S, STATUS_EVERY_S, refresh_every
 
 app = st.App(__file__, **server.OPTIONS)
@@ -44,6 +44,7 @@ def main() -> None:
     with st.expander("Curve options", expanded=False), guard.section("Curve options"):
         st.session_state["curve-opts"] = live_view.curve_options()
     st.fragment(run_every=STATUS_EVERY_S if active else None)(live_view.live_view)()
+    st.fragment(run_every=refresh_every(study.training(lives), base=study.EVERY_S))(study.captions)()
     if not lives:
         runs.remove_all()  # only stored rows (e.g. after a restart): they can be cleared too
         return

@@ -9,6 +9,7 @@ import pandas as pd
 import streamlit as st
 
 from rlinf.core.history import History
+from rlinf.core.ids import file_stem
 from rlinf.live import CapacityError, NotOwnerError
 from rlinf.store import library
 from rlinf.store.runstore import STATUSES, RunRecord, RunStore, StoreError
@@ -178,7 +179,7 @@ def export_buttons(store: RunStore, chosen: list[RunRecord]) -> None:
     c1.download_button(
         f"Download episodes CSV ({len(ids)} run(s))",
         data=lambda: library.episodes_csv_file(store, ids),
-        file_name="runs.csv",
+        file_name=f"{file_stem(ids)}-episodes.csv",
         mime="text/csv",
         key="lib-dl-episodes",
         on_click="ignore",
@@ -193,7 +194,7 @@ def export_buttons(store: RunStore, chosen: list[RunRecord]) -> None:
     c2.download_button(
         "Download Q-table CSV",
         data=lambda: library.q_csv(store, ids),
-        file_name="qtables.csv",
+        file_name=f"{file_stem(ids)}-qtable.csv",
         mime="text/csv",
         key="lib-dl-q",
         on_click="ignore",
@@ -203,7 +204,7 @@ def export_buttons(store: RunStore, chosen: list[RunRecord]) -> None:
     c3.download_button(
         "Download episodes Parquet",
         data=lambda: library.episodes_parquet(store, ids),
-        file_name="runs.parquet",
+        file_name=f"{file_stem(ids)}-episodes.parquet",
         mime="application/vnd.apache.parquet",
         key="lib-dl-parquet",
         on_click="ignore",

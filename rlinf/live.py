@@ -41,14 +41,16 @@ import numpy as np
 
 from rlinf.core.algorithms import AgentState, Hyper, train_chunk
 from rlinf.core.blocks import train_blocks
-from rlinf.core.config import TrainConfig
+from rlinf.core.config import RANGES, ConfigError, TrainConfig, check_beta
 from rlinf.core.envs import CellEdit
 from rlinf.core.history import History
 from rlinf.core.ids import check_run_id
-from rlinf.core.labels import default_label, run_label
+from rlinf.core.labels import PARAM_SYMBOLS, default_label, run_label
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.training import TrainingRun, build_world, episode_table, q_table
+from rlinf.store import browsers
 from rlinf.store.library import restore_run
+from rlinf.store.runstore import owner_alive
 
 ACTIVE = ("running", "paused")
 """Statuses that hold a worker thread."""
@@ -174,14 +176,28 @@ class TweakResult:
 
 
 def _said(values: dict[str, float | None]) -> str:
-    return ", ".join(f"{n} → {'max' if v is None else format(v, 'g')}" for n, v in values.items())
+    """'β → 10, speed → max': each value named as the tweak panel's field is."""
+    return ", ".join(f"{PARAM_SYMBOLS.get(n, n)} → {'max' if v is None else format(v, 'g')}" for n, v in values.items())
+
+
+def _check_tweak(name: str, value: float) -> None:
+    """ConfigError (one line, the value named as its field is) for a tweak out of its range."""
+    if name == "beta":
+        check_beta(value, "β")
+    elif not (0 < value <= 1 if name == "alpha" else 0 <= value <= 1):
+        raise ConfigError(f"{PARAM_SYMBOLS[name]} must be in {RANGES[name]}, got {value:g}")
 
 
 class LiveRun:
     """One run and the thread that trains it."""
 
-    def __init__(self, run: TrainingRun, label: str, manager: RunManager, throttle: float | None = None):
+    def __init__(
+        self, run: TrainingRun, label: str, manager: RunManager, throttle: float | None = None, owner: str | None = None
+    ):
         self.run_id = run.run_id
+        self.owner = owner
+        """The browser whose run this is (its identity, ui.identity), None for a CLI run or a
+        session without one; it controls the run as the token's holder does."""
         self.custom_label = label
         """The name the user gave the run ('' for none): labels add what changed since."""
         self.config0 = run.config
@@ -329,6 +345,8 @@ class LiveRun:
             raise ValueError(f"that run is {before.status}: there is no next chunk to apply a change to")
         sent = {n: v for n, v in values.items() if n == "epsilon" or v != now[n]}
         changes = {n: float(v) for n, v in sent.items() if n != "speed"}
+        for name, value in changes.items():
+            _check_tweak(name, value)
         if changes:
             self.set_params(**changes)
         if "speed" in sent:
@@ -509,10 +527,12 @@ class RunManager:
         run_id: str | None = None,
         throttle: float | None = None,
         session: Collection[str] = (),
+        owner: str | None = None,
     ) -> LiveRun:
-        """Validate, build and start a run; CapacityError when the cap (or the share of the
-        session holding the tokens ``session``) is reached, ValueError for a bad run id or one
-        already in use (nothing is started then). The caller keeps the returned run's ``token``."""
+        """Validate, build and start a run of the browser ``owner``; CapacityError when the cap
+        (or the share of the session holding the tokens ``session``) is reached, ValueError for a
+        bad run id or one already in use (nothing is started then). The caller keeps the
+        returned run's ``token``."""
         config.validate()
         if run_id is not None:
             check_run_id(run_id)
@@ -520,7 +540,7 @@ class RunManager:
             self._forget_idle()
             self._check_capacity("start again", session)
         run = TrainingRun.start(config, run_id or f"{config.default_run_id()}-{secrets.token_hex(3)}")
-        live = LiveRun(run, label, self, throttle)
+        live = LiveRun(run, label, self, throttle, owner)
         with self._lock:  # checked again and taken at once: concurrent starts cannot pass the cap
             self._check_capacity("start again", session)
             if run.run_id in self._runs:
@@ -605,14 +625,19 @@ class RunManager:
             raise NotOwnerError(f"run {run_id!r} was started by another session: it is read-only here")
         return live
 
-    def continue_run(self, run_id: str, *, session: Collection[str] = (), throttle: float | None = None) -> LiveRun:
+    def continue_run(
+        self, run_id: str, *, session: Collection[str] = (), throttle: float | None = None, owner: str | None = None
+    ) -> LiveRun:
         """Train a stored interrupted or stopped run to its end, appending to the same stored run,
         at ``throttle`` episodes/s (None: as fast as it goes).
 
         It resumes from its last saved chunk (Q, RNG, visits, tweaks, world edits), so a run
         continued without tweaks makes exactly the rows it would have made uninterrupted. A run
         this server still holds (stopped, not yet removed or forgotten) is continued only with its
-        token in ``session``: NotOwnerError for any other session, which would take it over.
+        token in ``session``, and a run a browser lists on a live dashboard only by that browser
+        (``owner``): NotOwnerError for anyone else, who would take it over; the `rlinf runs
+        continue` of another process too. Once that browser removes it from its page, or the
+        dashboard that listed it has stopped, anyone may continue it, and it becomes ``owner``'s.
         """
         if self.store is None:
             raise ValueError("runs can only be continued from a run store, and none is open")
@@ -625,18 +650,31 @@ class RunManager:
             held = running is not None and not any(
                 hmac.compare_digest(running.token, t) for t in session if isinstance(t, str)
             )
-            if held:
+            record = self.store.get_run(run_id)
+            if held or (running is None and self._listed_elsewhere(run_id, record.owner, owner)):
                 raise NotOwnerError(
                     f"run {run_id!r} belongs to the session that started it: only it can continue the run "
                     "(it can be continued by anyone once that session removes it or the server restarts)"
                 )
-            stored = self.store.get_run(run_id).label
-            live = LiveRun(run, "" if stored == default_label(run.config) else stored, self, throttle)
+            stored = record.label
+            live = LiveRun(run, "" if stored == default_label(run.config) else stored, self, throttle, owner)
             live.in_store, live.saved_episodes = True, run.episodes_done
             self.store.set_status(run_id, "running")
+            if owner is not None:
+                browsers.claim(self.store, run_id, owner)
             self._runs[run_id] = live
         live.start()
         return live
+
+    def _listed_elsewhere(self, run_id: str, process: str | None, owner: str | None) -> bool:
+        """Whether another browser than ``owner`` claims the stored run while the dashboard
+        process that trained it last is alive (it lists the run: the run is that browser's)."""
+        claimed = browsers.browser_of(self.store, run_id)
+        return claimed is not None and claimed != owner and owner_alive(process)
+
+    def owned_by(self, owner: str) -> list[LiveRun]:
+        """The live runs of the browser ``owner``, oldest first."""
+        return [r for r in self.runs() if r.owner == owner]
 
     def get(self, run_id: str) -> LiveRun | None:
         with self._lock:
@@ -704,6 +742,8 @@ class RunManager:
             live.run_id, live.config0.to_dict(), label=live.custom_label or default_label(live.config0)
         )
         live.in_store = True
+        if live.owner is not None:
+            browsers.claim(self.store, live.run_id, live.owner)
 
     def _append(self, live: LiveRun) -> None:
         """One transaction: the rows and events since the last successful write, the latest state."""

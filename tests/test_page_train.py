@@ -102,10 +102,14 @@ def widget(at: AppTest, key: str):
     raise KeyError(key)
 
 
+TEXT_FIELDS = ("seeds", "episodes")
+"""Counts are typed as text (a letter typed there is quoted as typed in the error)."""
+
+
 def start(at: AppTest, **fields) -> None:
-    """Fill the form's fields (widget key -> value) and press Start."""
+    """Fill the form's fields (widget key -> value; counts as typed) and press Start."""
     for key, value in fields.items():
-        widget(at, key).set_value(value)
+        widget(at, key).set_value(str(value) if key in TEXT_FIELDS else value)
     at.button(key="start").click().run()
     assert not at.exception, at.exception
 
@@ -225,7 +229,7 @@ def test_a_typed_value_equal_to_the_stale_fill_is_still_applied(app: AppTest):
     wait_until(app, lambda: run.snapshot().events)
     run.stop()
     assert [(e["param"], e["value"]) for e in run.snapshot().events] == [("epsilon", filled)]
-    assert any(f"epsilon → {filled:g}" in s.value for s in app.success)
+    assert any(f"ε → {filled:g}" in s.value for s in app.success)
 
 
 def test_a_tweak_result_shows_under_its_own_run_and_a_finished_run_takes_none(app: AppTest):
@@ -234,7 +238,7 @@ def test_a_tweak_result_shows_under_its_own_run_and_a_finished_run_takes_none(ap
     wait_until(app, lambda: q.snapshot().episodes_done > 5)
     tweak(app, q.run_id, alpha=0.3)
     assert [s.value for s in app.success] == [
-        "Applied alpha → 0.3 from the next chunk; the CSV records each β, ε or α change in its episode's row."
+        "Applied α → 0.3 from the next chunk; the CSV records each β, ε or α change in its episode's row."
     ]
     next(w for w in app.selectbox if (w.key or "").startswith("tweak-run-")).set_value(soft.run_id).run()
     assert not app.success  # the message was about the Q-learning run
@@ -254,7 +258,7 @@ def test_a_tweak_queued_on_a_paused_run_then_stopped_is_said_not_applied(app: Ap
     app.button(key=f"pause-{run.run_id}").click().run()
     wait_until(app, lambda: run.snapshot().status == "paused")
     tweak(app, run.run_id, beta=10.0)
-    assert [s.value for s in app.success][0].startswith("Queued beta → 10 when the run resumes;")
+    assert [s.value for s in app.success][0].startswith("Queued β → 10 when the run resumes;")
     app.button(key=f"stop-{run.run_id}").click().run()
     run.join(10)
     app.run()
@@ -262,21 +266,25 @@ def test_a_tweak_queued_on_a_paused_run_then_stopped_is_said_not_applied(app: Ap
     assert snap.status == "stopped" and snap.events == () and snap.hyper.beta == 1.0
     assert not app.success
     assert [shown(w.value) for w in app.warning] == [
-        "Not applied: the run stopped before its next chunk, so beta → 10 never took effect."
+        "Not applied: the run stopped before its next chunk, so β → 10 never took effect."
     ]
 
 
 @pytest.mark.parametrize(
     ("fields", "words"),
     [
-        (dict(seeds=1001), "seeds must be in 1..1,000, got 1001"),
-        (dict(episodes=-5), "episodes must be in 1..1,000,000, got -5"),
-        (dict(episodes=999_999_999), "episodes must be in 1..1,000,000, got 999999999"),
+        (dict(seeds="1001"), "seeds must be in 1..1,000, got 1001"),
+        (dict(episodes="-5"), "episodes must be in 1..1,000,000, got -5"),
+        (dict(episodes="999999999"), "episodes must be in 1..1,000,000, got 999999999"),
         (dict(alpha=2.0), "alpha must be in (0, 1], got 2.0"),
-        (dict(seeds=2.5), "seeds must be a whole number in 1..1,000, got 2.5"),
-        (dict(betas="1e6"), "beta must be in [0.001, 10000], got 1e+06"),
-        (dict(betas="inf"), "beta must be a finite number in [0.001, 10000], got inf"),
-        (dict(betas="1, x"), "beta 'x' is not a number"),
+        (dict(seeds="2.5"), "seeds must be a whole number in 1..1,000, got '2.5'"),
+        (dict(seeds="five"), "seeds must be a whole number in 1..1,000, got 'five'"),  # as typed, not "got 0"
+        (dict(episodes="1e3x"), "episodes must be a whole number in 1..1,000,000, got '1e3x'"),
+        (dict(betas="1e6"), "β must be in [0.001, 10000], got 1e+06"),
+        (dict(betas="inf"), "β must be a finite number in [0.001, 10000], got inf"),
+        (dict(betas="1, x"), "β 'x' is not a number"),
+        (dict(betas="1,,2"), "β '1,,2' has an empty entry between commas"),
+        (dict(betas="1;2"), "β '1;2' is not a number: give values separated by commas"),
         (dict(algos=[]), "pick at least one algorithm"),
     ],
 )
@@ -306,12 +314,12 @@ def test_selections_and_captions_follow_the_runs_on_screen(app: AppTest):
     first, *preset = names
     assert all(f"{name}:" in caption for name in preset) and f"{first}:" not in caption
     assert len(set(names)) == 3  # two Q-learning runs never share one name
-    app.button(key="remove-all").click().run()
+    remove_all(app)
     assert run_ids(app) == [] and not app.get("download_button")
 
 
 def test_a_preset_caption_says_how_few_episodes_it_averages_while_they_are_few(app: AppTest):
-    widget(app, "seeds").set_value(2)
+    widget(app, "seeds").set_value("2")
     widget(app, "speed").set_value(5)
     app.run()
     app.button(key="preset-Fig. 3.4").click().run()
@@ -320,19 +328,26 @@ def test_a_preset_caption_says_how_few_episodes_it_averages_while_they_are_few(a
     counts = [int(n) for n in re.findall(r"\(only the (\d+) episodes so far of 1000\)", caption)]
     assert len(counts) == 2 and all(0 < n < 100 for n in counts), caption
     assert "Its runs here measured (still training)" in caption
-    app.button(key="remove-all").click().run()
+    remove_all(app)
+
+
+def remove_all(at: AppTest) -> None:
+    """Press Remove all, and confirm it where it asks (it asks while runs train)."""
+    at.button(key="remove-all").click().run()
+    if any(b.key == "remove-all-yes" for b in at.button):
+        at.button(key="remove-all-yes").click().run()
 
 
 def test_settings_survive_a_visit_to_another_page(app: AppTest):
     widget(app, "algos").set_value(["sarsa"])
-    widget(app, "seeds").set_value(7)
+    widget(app, "seeds").set_value("7")
     widget(app, "train-smooth").set_value("window")
     app.run()
     app.switch_page("pages/theory.py").run()
     assert not app.exception
     app.switch_page("app.py").run()
     assert widget(app, "algos").value == ["sarsa"]
-    assert widget(app, "seeds").value == 7
+    assert widget(app, "seeds").value == "7"
     assert widget(app, "train-smooth").value == "window"
 
 

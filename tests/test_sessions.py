@@ -68,18 +68,18 @@ def test_another_session_sees_a_run_read_only_and_cannot_stop_it(manager) -> Non
     a.button(key="start").click().run()
     (run_id,) = seen(a)["ids"]
     assert seen(a)["controls"] == [True]
-    key = url(a, "key")
-    assert run_id not in key[0] and len(key[0]) >= 24  # the URL carries an unguessable key, not the id
+    token = manager.get(run_id).token
+    assert url(a, "run") == [run_id] and url(a, "key") == []  # the URL carries the id, never a capability
 
     b = open_session(run=[run_id])  # B opens A's link: the run is listed, read-only
     assert seen(b) == {"ids": [run_id], "controls": [False], "free": state.MAX_PER_SESSION}
     b.text_input(key="remove").set_value(run_id).run()  # B's "Remove" only drops it from B's view
     assert seen(b)["ids"] == [] and manager.get(run_id).status == "running"
 
-    reloaded = open_session(run=[run_id], key=key)  # A presses F5: the URL gives control back
-    assert seen(reloaded)["controls"] == [True]
-    reloaded.text_input(key="remove").set_value(run_id).run()
-    assert seen(reloaded)["ids"] == [] and manager.get(run_id) is None
+    stolen = open_session(run=[run_id], key=[token])  # even the run's own token in a URL gives nothing
+    assert seen(stolen)["controls"] == [False] and url(stolen, "key") == []
+    a.text_input(key="remove").set_value(run_id).run()  # its own session removes (and stops) it
+    assert seen(a)["ids"] == [] and manager.get(run_id) is None
 
 
 def test_a_session_gets_its_share_and_slots_count(manager) -> None:

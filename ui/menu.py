@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import streamlit as st
 
-from ui import keep
+from ui import identity, keep
 
 MENU = {
     "Train": [("app.py", "Train and watch", ":material/directions_run:")],
@@ -32,6 +32,7 @@ def page(path: str) -> None:
     # An emoji favicon is drawn in the browser; a :material/...: one is fetched from fonts.gstatic.com.
     st.set_page_config(page_title=f"{TITLES[path]} · rlinf", page_icon="🧭", layout="wide")
     keep.restore()
+    identity.ensure()  # the browser's runs follow it to every page
     with st.sidebar.container(key="menu"):
         for section, entries in MENU.items():
             st.caption(section)

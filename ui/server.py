@@ -1,5 +1,5 @@
-"""What the server `streamlit run app.py` starts adds to Streamlit's: the live feed's route and
-a clean stop.
+"""What the server `streamlit run app.py` starts adds to Streamlit's: the live feed's route, the
+route that gives a browser its identity cookie (ui.identity) and a clean stop.
 
 uvicorn (Streamlit 1.68's server) ends a SIGTERM by restoring the default handler and raising
 the signal again once it has shut down, so the process dies without running atexit handlers;
@@ -13,7 +13,7 @@ import asyncio
 import contextlib
 
 from rlinf.live import shutdown_all
-from ui.live_feed import ROUTES
+from ui import identity, live_feed
 
 
 @contextlib.asynccontextmanager
@@ -22,5 +22,5 @@ async def lifespan(_app):
     await asyncio.to_thread(shutdown_all)
 
 
-OPTIONS = {"routes": ROUTES, "lifespan": lifespan}
+OPTIONS = {"routes": live_feed.ROUTES + identity.ROUTES, "lifespan": lifespan}
 """Keyword arguments of app.py's ``st.App``."""

@@ -1,9 +1,11 @@
 """Process-wide resources (run manager, run store) and the session's runs and capabilities.
 
-A session owns the runs it started or continued: it holds each one's capability (the run's
-``token``) in ``st.session_state`` and in the URL (``?run=<id>&key=<token>``), so a reload (F5)
-still controls them, and a link with only ``?run=<id>`` shows a run read-only. Anyone given the
-full URL, keys included, can control those runs: share ``?run=`` links, not the address bar.
+A browser owns the runs it started or continued: each live run records its browser's identity
+(ui.identity, an HttpOnly cookie) and the store keeps the claim (rlinf.store.browsers), so a
+reload (F5), another page or another tab of that browser still lists and controls them. A
+session also holds the capability (the run's ``token``) of each run it started, which is all a
+session without an identity (headless) owns. A link ``?run=<id>`` shows a run read-only to
+anyone; no URL carries a capability.
 """
 
 from __future__ import annotations
@@ -19,7 +21,9 @@ from rlinf.core import settings
 from rlinf.core.config import TrainConfig
 from rlinf.core.ids import is_run_id
 from rlinf.live import LiveRun, NotOwnerError, RunManager, Slot, warm_up
+from rlinf.store import browsers
 from rlinf.store.runstore import RunStore, StoreError
+from ui import identity
 
 MAX_ACTIVE = settings.whole("RLINF_MAX_RUNS", 8)
 """Server-wide cap on runs training at once (RLINF_MAX_RUNS)."""
@@ -79,33 +83,38 @@ def store_problem() -> str | None:
 
 
 def session_run_ids() -> list[str]:
-    """This browser's runs, its own and those it views, kept in two places: the URL (?run=...),
-    so a reload (F5) finds them, and the session, because Streamlit drops query parameters on
-    a page change. Only valid ids of runs this server knows (live or stored) are kept, at most
-    MAX_SESSION_RUNS; the URL is rewritten to match."""
-    kept = st.session_state.get("run_ids", [])
-    new = [i for i in dict.fromkeys(st.query_params.get_all("run")) if i not in kept and _known(i)]
-    ids = list(dict.fromkeys(kept + new))[-MAX_SESSION_RUNS:]
+    """The runs this page lists: the browser's own (started or continued by it: live here, or
+    stored with its claim, e.g. after a restart) and the runs it views (``?run=ID`` links, read
+    only), oldest first, at most MAX_SESSION_RUNS. The URL's ``?run=`` mirrors the list: ids
+    only, never a capability (ownership travels in the browser's cookie, ui.identity)."""
+    viewed = st.session_state.get("run_ids", [])
+    new = [i for i in dict.fromkeys(st.query_params.get_all("run")) if i not in viewed and _known(i)]
+    ids = list(dict.fromkeys(_own_ids() + viewed + new))[-MAX_SESSION_RUNS:]
     st.session_state["run_ids"] = ids
-    _sync_keys(ids)
+    _sync_url(ids)
     return ids
 
 
 def set_session_run_ids(run_ids: list[str]) -> None:
-    """Make ``run_ids`` this session's list (capabilities of runs no longer listed are dropped)."""
+    """Make ``run_ids`` the runs this session views besides its browser's own."""
     ids = [i for i in dict.fromkeys(run_ids) if is_run_id(i)][-MAX_SESSION_RUNS:]
     st.session_state["run_ids"] = ids
-    _sync_keys(ids)
+    _sync_url(list(dict.fromkeys(_own_ids() + ids))[-MAX_SESSION_RUNS:])
+
+
+def owns(run_id: str) -> bool:
+    """Whether ``run_id`` is this browser's run (live or stored): its to stop, continue, remove."""
+    return run_id in _own_ids()
 
 
 def controls(run_id: str) -> bool:
     """Whether this session may pause, resume, stop, tweak, edit or remove the live run ``run_id``
-    (it started or continued it); others' runs are read-only: view, overlay, export."""
+    (its browser started or continued it); others' runs are read-only: view, overlay, export."""
     return control(run_id) is not None
 
 
 def control(run_id: str) -> LiveRun | None:
-    """The live run ``run_id`` to control, if this session holds its capability; else None."""
+    """The live run ``run_id`` to control, if it is this browser's (or this session's); else None."""
     token = _keys().get(run_id)
     if token is None:
         return None
@@ -116,28 +125,34 @@ def control(run_id: str) -> LiveRun | None:
 
 
 def start(config: TrainConfig, *, label: str = "", throttle: float | None = None) -> LiveRun:
-    """Start a run owned by this session and list it; CapacityError when the server or this
-    session's share (MAX_PER_SESSION) is full, ConfigError/ValueError for bad input."""
-    live = manager().start(config, label=label, throttle=throttle, session=_session_tokens())
+    """Start a run owned by this browser and list it; CapacityError when the server or this
+    browser's share (MAX_PER_SESSION) is full, ConfigError/ValueError for bad input."""
+    live = manager().start(
+        config, label=label, throttle=throttle, session=_session_tokens(), owner=identity.browser_id()
+    )
     _own(live)
     return live
 
 
 def continue_run(run_id: str, throttle: float | None = None) -> LiveRun:
-    """Continue a stored run (interrupted, stopped or error) as this session's own, at
+    """Continue a stored run (interrupted, stopped or error) as this browser's own, at
     ``throttle`` episodes/s (None: full speed; a run's speed is not stored with it)."""
-    live = manager().continue_run(run_id, session=_session_tokens(), throttle=throttle)
+    live = manager().continue_run(run_id, session=_session_tokens(), throttle=throttle, owner=identity.browser_id())
     _own(live)
     return live
 
 
 def remove(run_id: str) -> None:
-    """Drop ``run_id`` from this session's list; a run it controls is also stopped and
-    forgotten by the server (its stored record stays)."""
+    """Take ``run_id`` off this browser's page; a run it owns is also stopped, forgotten by the
+    server and no longer claimed (its stored record stays, in the Run library)."""
     if (token := _keys().get(run_id)) is not None:
         with contextlib.suppress(NotOwnerError):
             manager().remove(run_id, token)
-    set_session_run_ids([i for i in session_run_ids() if i != run_id])
+    st.session_state.get("run_keys", {}).pop(run_id, None)
+    if (stored := store()) is not None and owns(run_id):
+        with contextlib.suppress(StoreError):
+            browsers.forget(stored, [run_id])
+    set_session_run_ids([i for i in st.session_state.get("run_ids", []) if i != run_id])
 
 
 def free_slots() -> int:
@@ -164,21 +179,27 @@ def slot(what: str) -> Iterator[Slot]:
 
 
 def _own(live: LiveRun) -> None:
-    ids = session_run_ids() + [live.run_id]
     st.session_state.setdefault("run_keys", {})[live.run_id] = live.token
-    set_session_run_ids(ids)
+    set_session_run_ids(st.session_state.get("run_ids", []) + [live.run_id])
+
+
+def _own_ids() -> list[str]:
+    """This browser's runs: live here, or stored with its claim; and the runs this session
+    started (a session without a browser identity, e.g. headless, owns those only)."""
+    ids = list(st.session_state.get("run_keys", {}))
+    if (browser := identity.browser_id()) is not None:
+        if (stored := store()) is not None:
+            with contextlib.suppress(StoreError):
+                ids += browsers.runs_of(stored, browser)
+        ids += [live.run_id for live in manager().owned_by(browser)]
+    return list(dict.fromkeys(ids))
 
 
 def _keys() -> dict[str, str]:
-    """run id -> capability of the live runs this session holds (from the session and URL)."""
+    """run id -> capability of the live runs this session may control: its browser's and its own."""
     keys = dict(st.session_state.get("run_keys", {}))
-    offered = [k for k in st.query_params.get_all("key") if k not in keys.values()]
-    if offered:
-        mgr = manager()
-        for live in mgr.runs():
-            if live.run_id not in keys and mgr.owns(live.run_id, offered):
-                keys[live.run_id] = live.token
-        st.session_state["run_keys"] = keys
+    if (browser := identity.browser_id()) is not None:
+        keys.update({live.run_id: live.token for live in manager().owned_by(browser)})
     return keys
 
 
@@ -187,14 +208,12 @@ def _session_tokens() -> list[str]:
     return list(_keys().values()) + list(st.session_state.get("slot_keys", []))
 
 
-def _sync_keys(ids: list[str]) -> None:
-    """Keep the capabilities of listed runs only, and put ids and keys in the URL."""
-    keys = {i: k for i, k in _keys().items() if i in ids}
-    st.session_state["run_keys"] = keys
+def _sync_url(ids: list[str]) -> None:
+    """Put the listed ids (never a capability) in the URL; drop any ``key`` an old link carries."""
     if st.query_params.get_all("run") != ids:
         st.query_params["run"] = ids
-    if st.query_params.get_all("key") != list(keys.values()):
-        st.query_params["key"] = list(keys.values())
+    if "key" in st.query_params:
+        del st.query_params["key"]
 
 
 def _known(run_id: str) -> bool:

@@ -186,18 +186,25 @@ def check_gamma(gamma: float) -> float:
     return float(gamma)
 
 
-def parse_betas(text: str) -> tuple[float, ...]:
-    """``"0.1,0.3,1"`` -> (0.1, 0.3, 1.0); ConfigError (one line) unless every β is allowed."""
-    parts = [p.strip() for p in text.replace(";", ",").split(",") if p.strip()]
-    if not parts:
-        raise ConfigError(f"give at least one beta, e.g. 0.1,1,10 (got {text!r})")
+def parse_betas(text: str, name: str = "beta") -> tuple[float, ...]:
+    """``"0.1,0.3,1"`` -> (0.1, 0.3, 1.0); ConfigError (one line, the field called ``name``)
+    unless every β is allowed. Only commas separate (one may end the list): ``1;2`` or ``1,,2``
+    is a typo, not a list, and is refused rather than read as some other list."""
+    body = text.strip()
+    parts = [p.strip() for p in (body[:-1] if body.endswith(",") else body).split(",")]
+    if parts == [""]:
+        raise ConfigError(f"give at least one {name}, e.g. 0.1,1,10 (got {text!r})")
+    if "" in parts:
+        raise ConfigError(f"{name} {text.strip()!r} has an empty entry between commas: give values like 0.1,1,10")
     betas = []
     for part in parts:
         try:
             value = float(part)
         except ValueError:
-            raise ConfigError(f"beta {part!r} is not a number: give betas like 0.1,1,10") from None
-        betas.append(check_beta(value))
+            raise ConfigError(
+                f"{name} {part!r} is not a number: give values separated by commas, like 0.1,1,10"
+            ) from None
+        betas.append(check_beta(value, name))
     return tuple(betas)
 
 
@@ -205,19 +212,30 @@ WHOLE_FIELDS = ("seeds", "episodes", "max_steps", "seed")
 """TrainConfig fields a form may hand over as floats: each must hold a whole number."""
 
 
-def whole(name: str, value: float) -> int:
-    """``value`` as an int if it is a whole number, else ConfigError naming the field ``name``."""
-    if not math.isfinite(value) or value != int(value):
-        raise ConfigError(f"{name.replace('_', ' ')} must be a whole number in {RANGES[name]}, got {value:g}")
-    return int(value)
+def whole(name: str, value: float | str) -> int:
+    """``value`` (a number, or text as typed) as an int if it is a whole number, else ConfigError
+    naming the field ``name`` and quoting what was typed."""
+    field_name = name.replace("_", " ")
+    if isinstance(value, str):
+        try:
+            number = float(value.strip())
+        except ValueError:
+            raise ConfigError(f"{field_name} must be a whole number in {RANGES[name]}, got {value.strip()!r}") from None
+    else:
+        number = value
+    if not math.isfinite(number) or number != int(number):
+        shown = repr(value.strip()) if isinstance(value, str) else f"{value:g}"
+        raise ConfigError(f"{field_name} must be a whole number in {RANGES[name]}, got {shown}")
+    return int(number)
 
 
 def configs_for(algos: Sequence[str], betas: str, base: dict) -> list[TrainConfig]:
     """One validated config per hard algorithm and one per β of ``betas`` (text, comma-separated)
-    for soft Q, each with the fields of ``base``; ConfigError (one line) on bad input."""
+    for soft Q, each with the fields of ``base``; ConfigError (one line, β named as the form's
+    field is) on bad input."""
     if not algos:
         raise ConfigError("pick at least one algorithm")
-    beta_values = parse_betas(betas) if "soft" in algos else (1.0,)
+    beta_values = parse_betas(betas, "β") if "soft" in algos else (1.0,)
     base = {k: whole(k, v) if k in WHOLE_FIELDS and v is not None else v for k, v in base.items()}
     return [
         TrainConfig(algo=algo, beta=beta, **base).validate()

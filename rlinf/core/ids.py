@@ -51,3 +51,11 @@ def check_label(text: str) -> str:
     if len(label) > MAX_LABEL or not label.isprintable():
         raise IdError(f"a label must be one line of at most {MAX_LABEL} printable characters, got {shown(label)}")
     return label
+
+
+def file_stem(run_ids: list[str]) -> str:
+    """A download's name after its runs: the run id for one, the first id and how many more for
+    several (ids are safe in a file name; ``+`` stays, a browser keeps it)."""
+    if not run_ids:
+        return "no-runs"
+    return run_ids[0] if len(run_ids) == 1 else f"{run_ids[0]}-and-{len(run_ids) - 1}-more"

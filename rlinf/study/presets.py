@@ -70,13 +70,17 @@ def preset_configs(name: str, *, as_printed: bool, seeds: int = 30, seed: int = 
 
 def tail_summary(history: History, *, planned: int, training: bool) -> str:
     """One run's last-100 figure as a preset's caption states it: mean ± std over seeds of each
-    seed's mean, and which episodes it averages where that is not simply the run's last 100 of
-    its planned ones (fewer so far, or still training). ValueError before the first episode."""
+    seed's mean, and which episodes it averages wherever that is not simply the last 100 of a
+    finished run (fewer so far, still training, or a run that stopped before its planned end).
+    ValueError before the first episode."""
     tail, n = history.tail_mean(), history.n
-    if n < TAIL_EPISODES:
-        so_far = f" (only the {n} episodes so far of {planned})"
+    last = "all of them" if n < TAIL_EPISODES else f"episodes {n - TAIL_EPISODES + 1}–{n}"
+    if training:
+        so_far = f" (only the {n} episodes so far of {planned})" if n < TAIL_EPISODES else f" ({last})"
+    elif n < planned:
+        so_far = f" (stopped early, after {n} of its {planned} episodes: {last})"
     else:
-        so_far = f" (episodes {n - TAIL_EPISODES + 1}–{n})" if training else ""
+        so_far = "" if n >= TAIL_EPISODES else f" (all its {n} episodes)"
     return f"{tail.mean():.1f} ± {tail.std(ddof=0):.1f}{so_far}"
 
 

@@ -22,9 +22,10 @@ DEFAULT_SPEED = 50
 # The study's 1000 episodes in 20 s: slow enough to watch them learn, fast enough not to wait.
 FIRST_CHUNK_WAIT_S = 0.6
 # After Start, how long the page waits for the runs' first episodes before drawing.
+WHOLE_FIELDS = {"seeds": ("Seeds", "5"), "episodes": ("Episodes", "1000")}
+# Counts typed as text: a letter typed there is quoted in the error as typed (a number field
+# would have turned it into 0 and said "got 0").
 NUMBER_FIELDS = {  # key: (label, default, range key, step, format)
-    "seeds": ("Seeds", 5.0, "seeds", 1.0, "%g"),
-    "episodes": ("Episodes", 1000.0, "episodes", 100.0, "%g"),
     "alpha": ("α (step size)", 0.8, "alpha", 0.05, "%g"),
     "gamma": ("γ (discount)", 0.95, "gamma", 0.01, "%g"),
     "eps_start": ("ε start", 0.9, "eps_start", 0.05, "%g"),
@@ -44,9 +45,14 @@ def throttle(speed: int | str) -> float | None:
 
 
 def number(where, key: str):
+    if key in WHOLE_FIELDS:
+        label, default = WHOLE_FIELDS[key]
+        allowed = f"a whole number in {RANGES[key]}; {RANGES['seed_episodes']}"
+        return where.text_input(label, key=keep(key, default), help=f"Allowed: {allowed}")
     label, default, range_key, step, fmt = NUMBER_FIELDS[key]
-    allowed = RANGES[range_key] + (f"; {RANGES['seed_episodes']}" if key in ("seeds", "episodes") else "")
-    return where.number_input(label, step=step, format=fmt, key=keep(key, default), help=f"Allowed: {allowed}")
+    return where.number_input(
+        label, step=step, format=fmt, key=keep(key, default), help=f"Allowed: {RANGES[range_key]}"
+    )
 
 
 def new_runs_form() -> None:
@@ -125,11 +131,15 @@ def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None,
     """Start the runs ``make_configs`` describes; any bad input becomes one st.error line."""
     try:
         configs = make_configs()
-        free = state.free_slots()
+        free, server_free = state.free_slots(), state.manager().free_slots()
         if len(configs) > free:
+            cap = (
+                f"a session trains at most {state.MAX_PER_SESSION} at once"
+                if free < server_free
+                else f"this server trains at most {state.manager().max_active} at once"
+            )
             raise CapacityError(
-                f"{len(configs)} runs asked for but this session may start only {free} now "
-                f"(this server trains at most {state.manager().max_active} at once): "
+                f"{len(configs)} runs asked for but this session may start only {free} now ({cap}): "
                 "stop a run or start fewer"
             )
         started = [state.start(config, throttle=throttle).run_id for config in configs]

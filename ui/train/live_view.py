@@ -1,5 +1,5 @@
-"""The live view: the run table, the run lines and curves (kept live by the feed, ui.live_feed)
-and the study's captions, in a fragment rerun on a status change and on a slow timer."""
+"""The live view: the run table and the run lines and curves (kept live by the feed,
+ui.live_feed), in a fragment rerun on a status change and on a slow timer."""
 
 from __future__ import annotations
 
@@ -12,7 +12,6 @@ from ui.keep import keep
 from ui.live_feed import labelled
 from ui.train.refresh import interval
 from ui.train.runs import my_runs, run_table, stored_runs
-from ui.train.study import preset_captions
 
 
 def curve_options() -> figures.CurveOptions:
@@ -71,8 +70,6 @@ def live_view() -> None:
         run_table(lives, snaps, names)
     with guard.section("The curves"):
         live_panel(lives, snaps, palette)
-    with guard.section("The study's caption"):
-        preset_captions(snaps, names)
     if st.session_state.get("polling") and not any(s.status in ACTIVE for s in snaps):
         st.session_state["polling"] = False
         st.rerun(scope="app")  # stop polling: the next full run builds the fragment without a timer

@@ -56,6 +56,14 @@ def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]
                 help="Stop" + read_only,
                 disabled=not mine or snap.status not in ACTIVE or snap.stopping,
             )
+            if mine and snap.status in CONTINUABLE and snap.episodes_done < snap.config.episodes:
+                st.button(
+                    ":material/resume:",
+                    key=f"continue-{live.run_id}",
+                    on_click=continue_run,
+                    args=(live.run_id,),
+                    help="Continue from where it stopped, at the speed set in New runs above",
+                )
             st.button(
                 ":material/delete:",
                 key=f"remove-{live.run_id}",
@@ -63,10 +71,19 @@ def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]
                 args=([live.run_id],),
                 help="Remove from this page" + (" and stop it (it stays in the Run library)" if mine else ""),
             )
+            share(live.run_id)
         if snap.error:
             st.error(plain(f"{names[snap.run_id]} failed: {snap.error}"))
         if snap.warning:
             st.warning(plain(f"{names[snap.run_id]}: {snap.warning}"))
+
+
+def share(run_id: str) -> None:
+    """A link that shows the run read-only to whoever opens it (it carries no capability)."""
+    page = (st.context.url or "").split("?")[0]
+    with st.popover("", icon=":material/share:", help="Share a read-only link to this run"):
+        st.caption("Anyone with this link sees the run, read-only; only this browser controls it.")
+        st.code(f"{page}?run={run_id}", language=None)
 
 
 def control(run_id: str, action: str) -> None:
@@ -124,13 +141,37 @@ def continue_run(run_id: str) -> None:
 
 
 def remove_all() -> None:
-    """Every run this page lists, live or stored (stored_runs' rows), off the page at once."""
-    if listed := state.session_run_ids():
-        st.columns([5, 1])[1].button(
-            "Remove all",
-            key="remove-all",
-            on_click=remove,
-            args=(listed,),
-            icon=":material/delete_sweep:",
-            help="Remove every run from this page (and stop the ones it started); they stay in the Run library",
+    """Every run this page lists, live or stored (stored_runs' rows), off the page at once; it
+    asks first when that would stop runs still training."""
+    listed = state.session_run_ids()
+    if not listed:
+        return
+    training = [i for i in listed if (live := state.control(i)) is not None and live.status in ACTIVE]
+    if st.session_state.get("remove-all-ask") and training:
+        st.warning(
+            f"Remove all {len(listed)} runs from this page? {len(training)} of them still "
+            "train and will be stopped (every run stays in the Run library)."
         )
+        row = st.container(horizontal=True)
+        row.button(
+            "Yes, stop and remove all", key="remove-all-yes", type="primary", on_click=_remove_all, args=(listed,)
+        )
+        row.button("Cancel", key="remove-all-no", on_click=st.session_state.pop, args=("remove-all-ask", None))
+        return
+    st.columns([5, 1])[1].button(
+        "Remove all",
+        key="remove-all",
+        on_click=_ask_remove_all if training else _remove_all,
+        args=() if training else (listed,),
+        icon=":material/delete_sweep:",
+        help="Remove every run from this page (and stop the ones it started); they stay in the Run library",
+    )
+
+
+def _ask_remove_all() -> None:
+    st.session_state["remove-all-ask"] = True
+
+
+def _remove_all(run_ids: list[str]) -> None:
+    st.session_state.pop("remove-all-ask", None)
+    remove(run_ids)

@@ -1,12 +1,33 @@
-"""The study's claim beside what the preset's runs measured here (Fig. 3.4 / Fig. 3.5)."""
+"""The study's claim beside what the preset's runs measured here (Fig. 3.4 / Fig. 3.5), in its
+own fragment, refreshed every few seconds while those runs train: the caption states the
+episodes it averages, so it must not lag the run lines by the run table's 30 s."""
 
 from __future__ import annotations
 
 import streamlit as st
 
-from rlinf.live import ACTIVE, Snapshot
+from rlinf.live import ACTIVE, LiveRun, Snapshot
 from rlinf.study.presets import CLAIMS, TailStat, preset_tail_stats, tail_summary
+from ui import guard
+from ui.live_feed import labelled
 from ui.text import plain
+from ui.train.runs import my_runs
+
+EVERY_S = 3.0
+"""The captions' refresh while a preset's runs train (stretched with the server's load)."""
+
+
+def training(lives: list[LiveRun]) -> bool:
+    """Whether a run of a preset trains (the captions then refresh)."""
+    of = st.session_state.get("preset_runs", {})
+    return any(r.run_id in of and r.status in ACTIVE for r in lives)
+
+
+def captions() -> None:
+    """The presets' captions for the runs this page lists now."""
+    snaps = [r.snapshot() for r in my_runs()]
+    with guard.section("The study's caption"):
+        preset_captions(snaps, labelled(snaps))
 
 
 def preset_captions(snaps: list[Snapshot], names: dict[str, str]) -> None:
