@@ -6,7 +6,7 @@ string (?run=...&key=...) the server sets, and, like the frontend's setInterval,
 rerun of every ``run_every`` fragment at its interval (the run table's slow status timer, the
 pictures). The run lines and curves are the live-figures frame's (ui/live_figures_assets): each
 script run hands it the live feed's address, token and interval (its ``feed`` arg), and the frame
-then polls ``GET /rlinf/feed?token=`` itself, at the interval each answer names, and sends a
+then polls ``GET /rlinf/feed`` (token in its header) itself, at the interval each answer names, and sends a
 component value (a rerun of its fragment) when an answer's run statuses differ from the last
 args'. This client does the same over HTTP. Each change of the displayed episode counters (the
 run lines' progress texts, from an answer or from new args) is timestamped on arrival, and so is
@@ -38,10 +38,12 @@ _TYPED = {"f8": "<f8", "f4": "<f4", "i4": "<i4"}  # plotly.js typed arrays as ui
 _http = ThreadPoolExecutor(max_workers=64, thread_name_prefix="bench-feed")  # the feed's GETs (urllib blocks)
 
 
-def _get(url: str, timeout: float = 30) -> tuple[int, dict | None, str]:
-    """GET ``url``: (HTTP status, its JSON body or None, the reason if it failed); 0 for no answer."""
+def _get(url: str, token: str, timeout: float = 30) -> tuple[int, dict | None, str]:
+    """GET ``url`` with the feed's ``token``: (HTTP status, its JSON body or None, the reason if it
+    failed); 0 for no answer."""
     try:
-        with urllib.request.urlopen(url, timeout=timeout) as resp:
+        request = urllib.request.Request(url, headers={"X-Rlinf-Feed": token})
+        with urllib.request.urlopen(request, timeout=timeout) as resp:
             return resp.status, json.loads(resp.read()), ""
     except urllib.error.HTTPError as exc:
         return exc.code, None, f"HTTP {exc.code}"
@@ -337,8 +339,8 @@ class ProtoSession:
         asked = self.feed
         if asked is None:
             return
-        url = f"{self.server}{asked['url']}?token={urllib.request.quote(asked['token'])}"
-        status, view, why = await asyncio.get_running_loop().run_in_executor(_http, _get, url)
+        url = f"{self.server}{asked['url']}"
+        status, view, why = await asyncio.get_running_loop().run_in_executor(_http, _get, url, asked["token"])
         if self._closed or asked is not self.feed:  # a rerun named a new feed meanwhile: its own timer runs
             return
         self.updated.set()

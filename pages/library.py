@@ -2,20 +2,15 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
-import numpy as np
-import pandas as pd
 import streamlit as st
 
-from rlinf.core.history import History
 from rlinf.core.ids import file_stem
-from rlinf.live import CapacityError, NotOwnerError
+from rlinf.live import ACTIVE, CapacityError, NotOwnerError
 from rlinf.store import library
 from rlinf.store.runstore import STATUSES, RunRecord, RunStore, StoreError
-from rlinf.viz import figures
-from ui import guard, menu, state, widgets
+from ui import guard, menu, state
 from ui.keep import keep
+from ui.library_view import name_of, overlay, run_table
 from ui.text import plain
 
 SORT_LABELS = {
@@ -28,11 +23,6 @@ SORT_LABELS = {
     "status": "status",
 }
 USER_ERRORS = (ValueError, KeyError, StoreError, CapacityError, NotOwnerError)  # shown as st.error, never a traceback
-
-
-def name_of(run_id: str, labels_now: dict[str, str]) -> str:
-    """A run in pickers and legends: its label as it is now (tweaks included) and its id."""
-    return f"{labels_now[run_id]} · {run_id}"
 
 
 def flash(message: str) -> None:
@@ -81,43 +71,6 @@ def filters(rows: list[dict]) -> list[dict]:
     return library.sort_rows(library.filter_rows(rows, text, statuses, envs), key, descending)
 
 
-def run_table(rows: list[dict]) -> None:
-    frame = pd.DataFrame(
-        {
-            "Label": [r["label"] for r in rows],
-            "Run id": [r["run_id"] for r in rows],
-            "Environment": [r["env"] for r in rows],
-            "Algorithm": [widgets.ALGO_NAMES.get(r["algo"], r["algo"]) for r in rows],
-            "β": [r["beta_shown"] or "—" for r in rows],
-            "ε schedule": [r["epsilon"] for r in rows],
-            "Seeds": [r["seeds"] for r in rows],
-            "Episodes": [r["episodes_done"] for r in rows],
-            "of": [r["episodes"] for r in rows],
-            "Status": [r["status"] for r in rows],
-            "Changes": [r["changes"] for r in rows],
-            "Created": [r["created"].astimezone().replace(tzinfo=None) for r in rows],
-        }
-    )
-    st.dataframe(
-        frame,
-        hide_index=True,
-        width="stretch",
-        key="lib-table",
-        column_config={
-            "β": st.column_config.TextColumn(
-                help="reward scale of soft Q, each value it had in turn (1→10: tweaked); — for the hard algorithms"
-            ),
-            "ε schedule": st.column_config.TextColumn(
-                help="exploration: start→end (−decay per episode), then any values ε was fixed at by a tweak"
-            ),
-            "Episodes": st.column_config.NumberColumn(help="episodes every seed has finished"),
-            "Changes": st.column_config.TextColumn(help="parameters tweaked while it trained, world edits"),
-            "of": st.column_config.NumberColumn(help="episodes per seed the run was set to train"),
-            "Created": st.column_config.DatetimeColumn(format="YYYY-MM-DD HH:mm"),
-        },
-    )
-
-
 def selection(shown: list[dict], records: dict[str, RunRecord], labels_now: dict[str, str]) -> list[str]:
     """Runs to act on; a run hidden by the filter stays selected, and so does a page change."""
     kept = [i for i in st.session_state[keep("lib-select", [])] if i in records]
@@ -130,43 +83,6 @@ def selection(shown: list[dict], records: dict[str, RunRecord], labels_now: dict
         format_func=lambda i: name_of(i, labels_now),
         placeholder="pick runs to compare, export, rename, delete or continue",
     )
-
-
-@st.cache_resource(max_entries=16, show_spinner=False)  # each at most OVERLAY_ROWS values
-def stored_history(_store: RunStore, db_path: str, run_id: str, version: float, stride: int) -> History:
-    """A run's curve (bin means of ``stride`` episodes), read again only when the run changed
-    (``version``); shared by every session."""
-    return library.overlay_history(_store, run_id, stride)
-
-
-def overlay(store: RunStore, chosen: list[RunRecord], labels_now: dict[str, str]) -> None:
-    """The selected runs' learning curves on one chart, each a mean over its seeds with a band."""
-    metric = st.radio(
-        "Curve", list(figures.METRICS), horizontal=True, key="lib-metric", format_func=lambda m: figures.METRICS[m][1]
-    )
-    with st.expander("Curve options"):
-        opts = replace(widgets.curve_options("lib"), metric=metric)
-    stride = library.overlay_stride([(r.episodes_done, int(r.config["seeds"])) for r in chosen])
-    sources = [
-        (name_of(r.run_id, labels_now), stored_history(store, str(store.path), r.run_id, r.updated.timestamp(), stride))
-        for r in chosen
-    ]
-    if all(h.n == 0 for _, h in sources):
-        st.info("The selected runs have no saved episodes yet.")
-        return
-    if missing := [(name, r) for (name, h), r in zip(sources, chosen) if h.n == 0]:  # said, not silently dropped
-        bin_size = f"fewer than one bin of {stride:,}"
-        why = [
-            f"{n} ({f'{r.episodes_done} episodes, {bin_size}' if r.episodes_done else 'nothing saved yet'})"
-            for n, r in missing
-        ]
-        st.info(plain("Not drawn: " + "; ".join(why) + "."))
-    fig = figures.curves_figure(sources, opts, title=f"{figures.METRICS[metric][1]}: selected runs")
-    if stride > 1:  # a point per bin of `stride` episodes: put it where its episodes are
-        for trace in fig.data:
-            trace.x = np.asarray(trace.x, dtype=np.float64) * stride
-        st.caption(f"Long runs are drawn from means over bins of {stride:,} episodes (smoothing counts bins).")
-    st.plotly_chart(fig, key="lib-curves")
 
 
 def export_buttons(store: RunStore, chosen: list[RunRecord]) -> None:
@@ -261,7 +177,7 @@ def delete(store: RunStore, chosen: list[RunRecord]) -> None:
 
 def continue_runs(chosen: list[RunRecord]) -> None:
     """Continue interrupted, stopped or failed runs from their last saved chunk (they become this
-    session's own), then watch them train."""
+    browser's own), then watch them train on the Train page, which lists them."""
     todo = [r.run_id for r in chosen if r.status in library.CONTINUABLE]
     if not st.button(
         f"Continue {len(todo)} interrupted/stopped/failed run(s)",
@@ -276,15 +192,27 @@ def continue_runs(chosen: list[RunRecord]) -> None:
             started.append(state.continue_run(run_id).run_id)
         except USER_ERRORS as exc:
             errors.append(str(exc))
-    ids = state.session_run_ids()
     if not errors:
         st.switch_page("app.py")
     for error in errors:
         st.error(plain(error))
     if started:
-        st.page_link(
-            "app.py", label=f"Watch {len(started)} continued run(s) train", icon="🏃", query_params={"run": ids}
-        )
+        st.page_link("app.py", label=f"Watch {len(started)} continued run(s) train", icon="🏃")
+
+
+def stop_runs(chosen: list[RunRecord]) -> None:
+    """Stop the selected runs this browser trains (from any tab or page); others' are read-only."""
+    mine = [live for r in chosen if (live := state.control(r.run_id)) is not None and live.status in ACTIVE]
+    if st.button(
+        f"Stop {len(mine)} of this browser's training run(s)",
+        key="lib-stop",
+        disabled=not mine,
+        help="runs another browser trains are read-only here" if not mine else "each keeps what it learned",
+    ):
+        for live in mine:
+            live.stop()
+        flash(f"Asked {len(mine)} run(s) to stop: {', '.join(live.run_id for live in mine)}.")
+        st.rerun()
 
 
 def page() -> None:
@@ -326,10 +254,12 @@ def page() -> None:
         export_buttons(store, chosen)
     with st.expander("Rename"), guard.section("Rename"):
         rename(store, chosen, labels_now)
-    c1, c2 = st.columns(2)
-    with c1, guard.section("Continue"):
+    c1, c2, c3 = st.columns(3)
+    with c1, guard.section("Stop"):
+        stop_runs(chosen)
+    with c2, guard.section("Continue"):
         continue_runs(chosen)
-    with c2, guard.section("Delete"):
+    with c3, guard.section("Delete"):
         delete(store, chosen)
 
 

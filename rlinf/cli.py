@@ -458,10 +458,13 @@ def _add_runs(sub) -> None:
 def _runs_continue(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from rlinf.live import RunManager
+    from rlinf.live import NotOwnerError, RunManager
     from rlinf.store import library
 
-    live = RunManager(store=library.open_store()).continue_run(args.run_id)
+    try:
+        live = RunManager(store=library.open_store()).continue_run(args.run_id)
+    except NotOwnerError as exc:  # a live dashboard lists it as a browser's own: not ours to take over
+        raise ValueError(f"{exc}; continue it from that browser's Train page or Run library") from None
     total = live.config0.episodes
     bar = tqdm(
         total=total, initial=live.snapshot().episodes_done, unit="ep", file=sys.stderr, disable=not sys.stderr.isatty()

@@ -8,7 +8,6 @@ import asyncio
 import json
 import time
 from concurrent.futures import ThreadPoolExecutor
-from urllib.parse import urlencode
 
 import numpy as np
 import pytest
@@ -75,9 +74,10 @@ def test_the_live_chart_says_what_the_plotly_chart_says():
 
 
 def get(token: str):
-    """The feed's route answering ``GET /rlinf/feed?token=...`` (its endpoint, on an event loop)."""
-    scope = {"type": "http", "method": "GET", "path": live_feed.PATH, "headers": [], "query_string": b""}
-    scope["query_string"] = urlencode({"token": token}).encode()
+    """The feed's route answering ``GET /rlinf/feed`` with the token in its header (its endpoint,
+    on an event loop)."""
+    headers = [(live_feed.TOKEN_HEADER.lower().encode(), token.encode())]
+    scope = {"type": "http", "method": "GET", "path": live_feed.PATH, "headers": headers, "query_string": b""}
     with ThreadPoolExecutor(1) as pool:  # its own event loop: the browser tests' may be running here
         return pool.submit(asyncio.run, live_feed.endpoint(Request(scope))).result()
 

@@ -6,6 +6,7 @@ main thread on this page (React re-renders the page's element tree; docs/load.md
 refreshed by reruns cannot stay under 50 ms a tick. Instead the page's script publishes, at each
 of its runs, what the session's live view shows (its runs, their names and colours, the curve
 options) under the session's feed token; the live-figures frame then asks ``GET /rlinf/feed``
+(the token in the ``X-Rlinf-Feed`` header)
 for the view as it is now, at the interval each answer names, and draws it in place. Streamlit
 reruns the live fragment only when something its elements show changes (a run's status: the
 buttons follow it; the frame asks for that rerun) and on a slow timer.
@@ -37,6 +38,8 @@ from rlinf.live import ACTIVE, RunManager, Snapshot
 from rlinf.viz import figures
 
 PATH = "/rlinf/feed"
+TOKEN_HEADER = "X-Rlinf-Feed"
+"""The token travels in this request header, never in the URL (which servers log and users copy)."""
 MAX_FEEDS = 1000
 FEED_TTL_S = 600.0
 MIN_INTERVAL_S = 0.25
@@ -171,7 +174,7 @@ def answer(token: str) -> str | None:
 
 
 async def endpoint(request: Request) -> Response:
-    token = request.query_params.get("token", "")
+    token = request.headers.get(TOKEN_HEADER, "")
     body = await run_in_threadpool(answer, token) if len(token) < 64 else None
     if body is None:
         return JSONResponse({"error": "no live view under this token (reload the page)"}, status_code=404)

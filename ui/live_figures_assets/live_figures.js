@@ -121,7 +121,8 @@ async function poll() {
   const asked = feed;
   let view = null;
   try {
-    const resp = await fetch(asked.url + "?token=" + encodeURIComponent(asked.token), { cache: "no-store" });
+    // the token in a header, not the URL: a URL is logged and copied, a capability must not be
+    const resp = await fetch(asked.url, { cache: "no-store", headers: { "X-Rlinf-Feed": asked.token } });
     if (resp.ok) view = await resp.json();
   } catch (err) { console.error("live feed:", err); }
   if (asked !== feed) return;  // a rerun named a new feed meanwhile: its own timer runs

@@ -149,8 +149,8 @@ def remove_all() -> None:
     training = [i for i in listed if (live := state.control(i)) is not None and live.status in ACTIVE]
     if st.session_state.get("remove-all-ask") and training:
         st.warning(
-            f"Remove all {len(listed)} runs from this page? {len(training)} of them still "
-            "train and will be stopped (every run stays in the Run library)."
+            f"Remove every run from this page, and stop the {len(training)} still training? "
+            "Each stays in the Run library."
         )
         row = st.container(horizontal=True)
         row.button(
