@@ -1,5 +1,6 @@
 """What the server `streamlit run app.py` starts adds to Streamlit's: the live feed's route, the
-training kernel compiled as the server starts (rlinf.core.warmup) and a clean stop.
+route that gives a browser its identity cookie (ui.identity), the training kernel compiled as
+the server starts (rlinf.core.warmup) and a clean stop.
 
 uvicorn (Streamlit 1.68's server) ends a SIGTERM by restoring the default handler and raising
 the signal again once it has shut down, so the process dies without running atexit handlers;
@@ -14,7 +15,7 @@ import contextlib
 
 from rlinf.core.warmup import warm_in_background
 from rlinf.live import shutdown_all
-from ui.live_feed import ROUTES
+from ui import identity, live_feed
 
 
 @contextlib.asynccontextmanager
@@ -24,5 +25,5 @@ async def lifespan(_app):
     await asyncio.to_thread(shutdown_all)
 
 
-OPTIONS = {"routes": ROUTES, "lifespan": lifespan}
+OPTIONS = {"routes": live_feed.ROUTES + identity.ROUTES, "lifespan": lifespan}
 """Keyword arguments of app.py's ``st.App``."""
