@@ -9,6 +9,7 @@ byte in every file written from it.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future
 
@@ -18,8 +19,14 @@ from rlinf.core.config import TrainConfig
 from rlinf.core.history import EPISODE_FIELDS, SEED_FIELDS, History
 from rlinf.core.training import TrainingRun, episode_table
 
-CHUNK_EPISODES = 50
-"""Episodes per kernel call, as ``training.train`` chunks (a divergence names the same episodes)."""
+CHUNK_EPISODES = 10_000
+"""Episodes per kernel call: long calls, so a worker rarely needs the GIL a writer holds."""
+TRAIN_CHUNK_EPISODES = 50
+"""``training.train``'s chunk: a diverging block is trained again in these, so that its error
+names the episodes ``train`` would name."""
+GIL_HANDOFF_S = 0.0002
+"""Python's switch interval while a writer formats text beside training workers (default 5 ms):
+a worker back from the kernel waits at most this long for the GIL."""
 
 
 def block_size(n_seeds: int, workers: int = CORES) -> int:
@@ -43,6 +50,12 @@ class BlockTraining:
         ]
 
     def _train(self, first: int, n_seeds: int) -> TrainingRun:
+        try:
+            return self._train_in(first, n_seeds, CHUNK_EPISODES)
+        except DivergenceError:
+            return self._train_in(first, n_seeds, TRAIN_CHUNK_EPISODES)
+
+    def _train_in(self, first: int, n_seeds: int, chunk_episodes: int) -> TrainingRun:
         run, config = self.run, self.run.config.with_(seed=self.run.config.seed + first, seeds=n_seeds)
         block = TrainingRun(
             config=config,
@@ -53,7 +66,7 @@ class BlockTraining:
             history=History(n_seeds, config.episodes),
         )
         while block.episodes_done < config.episodes:
-            n = min(CHUNK_EPISODES, config.episodes - block.episodes_done)
+            n = min(chunk_episodes, config.episodes - block.episodes_done)
             block.history.append(train_chunk(block.mdp, block.state, block.hyper, n, threads=False), block.hyper, 0)
         return block
 
@@ -88,6 +101,14 @@ class BlockTraining:
     ) -> Iterator[dict]:
         """The run's episodes-CSV columns as the blocks finish: one table per block, or tables of
         ``seeds_per_table`` seeds each (Parquet's row groups follow the tables)."""
+        interval = sys.getswitchinterval()
+        sys.setswitchinterval(min(interval, GIL_HANDOFF_S))
+        try:
+            yield from self._tables(seeds_per_table, on_block)
+        finally:
+            sys.setswitchinterval(interval)
+
+    def _tables(self, seeds_per_table: int | None, on_block: Callable[[int], None] | None) -> Iterator[dict]:
         run, first = self.run, 0
         for block in self.blocks(on_block):
             if seeds_per_table is None:
