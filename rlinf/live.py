@@ -39,7 +39,8 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from rlinf.core.algorithms import AgentState, Hyper, train_chunk
+from rlinf.core import warmup
+from rlinf.core.algorithms import Hyper
 from rlinf.core.blocks import train_blocks
 from rlinf.core.config import RANGES, ConfigError, TrainConfig, check_beta
 from rlinf.core.envs import CellEdit
@@ -435,6 +436,7 @@ class LiveRun:
         run = self._run
         target = run.config.episodes
         seconds_per_episode = 1e-3  # first chunk small: the first call may load the kernel
+        warmup.wait()  # the server's start-up compiles it: wait for that rather than compile again
         paused_saved = False  # the store (the Run library) says paused too; written off the lock
         try:
             while True:
@@ -802,10 +804,3 @@ def shutdown_all() -> None:
     it as it stops (uvicorn ends a SIGTERM by re-raising it, which skips atexit handlers)."""
     for manager in list(_MANAGERS):
         manager.shutdown()
-
-
-def warm_up() -> None:
-    """Load the compiled kernel once, so the first run a user starts streams at once."""
-    config = TrainConfig(episodes=1)
-    run = TrainingRun.start(config)
-    train_chunk(run.mdp, AgentState.fresh(run.mdp, [0]), run.hyper, 1)

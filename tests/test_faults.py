@@ -27,7 +27,8 @@ from rlinf.core.blocks import train_blocks
 from rlinf.core.config import ConfigError, TrainConfig
 from rlinf.core.envs import CellEdit
 from rlinf.core.mdp import EnvError
-from rlinf.live import CapacityError, LiveRun, RunManager, warm_up
+from rlinf.core.warmup import warm_kernels as warm_up
+from rlinf.live import CapacityError, LiveRun, RunManager
 from rlinf.store.runstore import RunStore
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,4 +1,5 @@
-"""The server compiles the training kernel as it starts, into a cache the next start reads."""
+"""The server compiles the training kernel as it starts, in a child process, into the cache it
+then loads (no compile holds the server's GIL)."""
 
 from __future__ import annotations
 
@@ -10,15 +11,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 START_THE_SERVER_LIFESPAN = """
-import asyncio, threading
-from rlinf.core import algorithms
+import asyncio
+from rlinf.core import algorithms, warmup
 from ui.server import lifespan
 
 async def start():
     async with lifespan(None):
-        for thread in threading.enumerate():
-            if thread.name == "rlinf-warm-up":
-                thread.join(300)
+        warmup.wait()  # what a run does before its first chunk
 asyncio.run(start())
 print(len(algorithms._train_seed.signatures), sum(algorithms._train_seed.stats.cache_hits.values()))
 """
@@ -39,8 +38,7 @@ def server_start(cache: Path) -> list[int]:
     return [int(x) for x in proc.stdout.split()]
 
 
-def test_the_server_start_compiles_the_kernel_and_the_next_start_loads_it(tmp_path):
-    signatures, hits = server_start(tmp_path)
-    assert (signatures, hits) == (1, 0)  # compiled: nothing else in that process called the kernel
+def test_the_server_start_compiles_the_kernel_in_a_child_and_loads_it(tmp_path):
+    # the cache starts empty: a hit here is the child's compile, loaded before a run's wait ends
+    assert server_start(tmp_path) == [1, 1]
     assert list(tmp_path.rglob("algorithms._train_seed-*.nbi"))  # the cache, where numba was told to write it
-    assert server_start(tmp_path) == [1, 1]  # the next server loads it

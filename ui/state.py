@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import threading
 from collections.abc import Iterator
 
 import streamlit as st
@@ -20,7 +19,7 @@ import streamlit as st
 from rlinf.core import settings
 from rlinf.core.config import TrainConfig
 from rlinf.core.ids import is_run_id
-from rlinf.live import LiveRun, NotOwnerError, RunManager, Slot, warm_up
+from rlinf.live import LiveRun, NotOwnerError, RunManager, Slot
 from rlinf.store import browsers
 from rlinf.store.runstore import RunStore, StoreError
 from ui import identity
@@ -36,8 +35,6 @@ a download is held in the server's memory (about 110 bytes a row); the CLI expor
 MAX_SESSION_RUNS = 50
 """Most runs a session lists (and its URL carries): Streamlit drops a query string with more
 than about a thousand parameters, and with it every run."""
-WARM_UP_DELAY_S = 2.0
-"""The kernel loads (holding the GIL for seconds on a fresh checkout) once the first page is drawn."""
 IDLE_TIMEOUT_S = settings.number("RLINF_IDLE_TIMEOUT", 600.0, above=True)
 """A run nobody has looked at for this long stops itself (RLINF_IDLE_TIMEOUT, seconds)."""
 
@@ -49,12 +46,7 @@ def manager() -> RunManager:
 
 @st.cache_resource
 def _manager(db_path: str) -> RunManager:
-    store, _ = _store(db_path)
-    # Compiling the kernel takes seconds on a fresh checkout: do it beside the first page, not
-    # before it, so the page is interactive at once (a Start meanwhile waits for the compile).
-    warm = threading.Timer(WARM_UP_DELAY_S, warm_up)
-    warm.daemon = True
-    warm.start()
+    store, _ = _store(db_path)  # the kernel is compiled as the server starts (ui/server.py)
     return RunManager(max_active=MAX_ACTIVE, idle_timeout=IDLE_TIMEOUT_S, store=store, max_per_session=MAX_PER_SESSION)
 
 

@@ -1,20 +1,28 @@
-"""The training kernel compiled (or loaded from numba's cache) before a run needs it.
+"""The training kernel compiled before a run needs it, without holding the server's GIL.
 
 On a fresh checkout numba's cache is empty and the first chunk of the first run waits seconds
-for the compiler; the dashboard's server calls ``warm_kernels`` on a thread as it starts, so
-the compile overlaps the first page load. Every algorithm, world and chunk shares one compiled
-signature, so one episode of the cliff covers them all. The cache is written next to the source
-(``rlinf/core/__pycache__``) when that is writable, else to numba's user-wide cache directory
-(``NUMBA_CACHE_DIR`` if set).
+for the compiler, which also holds the GIL (the server's pages stall meanwhile). The server
+calls ``warm_in_background`` as it starts: a child process compiles the kernel into numba's
+cache (on the other core), then this process loads it from there in a fraction of a second;
+a run that starts meanwhile waits for that (``wait``) instead of compiling a second time.
+Every algorithm, world and chunk shares one compiled signature, so one episode of the cliff
+covers them all. The cache is written next to the source (``rlinf/core/__pycache__``) when
+that is writable, else to numba's user-wide cache directory (``NUMBA_CACHE_DIR`` if set).
 """
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import threading
 
 from rlinf.core.algorithms import AgentState, train_chunk
 from rlinf.core.config import TrainConfig
 from rlinf.core.training import build_world, hyper_of
+
+CHILD_TIMEOUT_S = 300.0
+_started = threading.Event()
+_ready = threading.Event()
 
 
 def warm_kernels() -> None:
@@ -25,7 +33,28 @@ def warm_kernels() -> None:
 
 
 def warm_in_background() -> threading.Thread:
-    """``warm_kernels`` on a daemon thread (a run started meanwhile waits for the same compile)."""
-    thread = threading.Thread(target=warm_kernels, name="rlinf-warm-up", daemon=True)
+    """Compile in a child process, then load here, on a daemon thread."""
+    _started.set()
+    thread = threading.Thread(target=_warm, name="rlinf-warm-up", daemon=True)
     thread.start()
     return thread
+
+
+def wait(timeout: float = CHILD_TIMEOUT_S) -> None:
+    """Return once a warm-up this process started is done (at once if none was started)."""
+    if _started.is_set():
+        _ready.wait(timeout)
+
+
+def _warm() -> None:
+    try:
+        subprocess.run(
+            [sys.executable, "-m", "rlinf.core.warmup"], capture_output=True, timeout=CHILD_TIMEOUT_S, check=False
+        )  # a child that failed leaves the compile to the next line
+        warm_kernels()
+    finally:
+        _ready.set()
+
+
+if __name__ == "__main__":
+    warm_kernels()
