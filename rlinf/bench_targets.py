@@ -46,12 +46,12 @@ os.sched_setaffinity(0, sorted(os.sched_getaffinity(0))[:cores])
 from rlinf.cli import main
 from rlinf.core.warmup import warm_kernels
 warm_kernels()
-best = float("inf")
+best = (float("inf"), 0.0)
 for _ in range(3):
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     with contextlib.redirect_stdout(io.StringIO()):
         main(argv)
-    best = min(best, time.perf_counter() - t0)
+    best = min(best, (time.perf_counter() - t0, time.process_time() - c0))
 print(json.dumps(best))
 """
 
@@ -81,14 +81,15 @@ def kernel_vs_c(algo: str, beta: float, episodes: int, repeats: int = 8, n_seeds
     return {"kernel": steps / best["kernel"], "c": steps / best["c"], "same": same}
 
 
-def end_to_end(n_seeds: int, episodes: int, cores: int, workdir: str) -> float:
-    """Steps/s of ``train --out`` (q, CSV) in a child pinned to ``cores`` cores, start-up excluded."""
+def end_to_end(n_seeds: int, episodes: int, cores: int, workdir: str) -> tuple[float, float]:
+    """Steps/s of ``train --out`` (q, CSV) in a child pinned to ``cores`` cores, start-up
+    excluded: per second of wall time, and per second of the CPU time it used."""
     config = TrainConfig(env=ENV, algo="q", episodes=episodes, seeds=n_seeds)
     mdp = build_world(config)
     steps = train_blocks(mdp, AgentState.fresh(mdp, config.seed_list), hyper_of(config, mdp), episodes).steps
     argv = ["train", "--seeds", str(n_seeds), "--episodes", str(episodes), "--out", os.path.join(workdir, "e.csv")]
-    seconds = json.loads(_child([str(cores), *argv]))
-    return steps / seconds
+    wall, cpu = json.loads(_child([str(cores), *argv]))
+    return steps / wall, steps / cpu
 
 
 def _child(args: list[str], env: dict | None = None, code: str = _CHILD) -> str:
@@ -103,16 +104,17 @@ def _child(args: list[str], env: dict | None = None, code: str = _CHILD) -> str:
     return proc.stdout.strip().splitlines()[-1]
 
 
-def cli_seconds(argv: list[str], repeats: int = 2) -> float:
-    """Best wall time of ``python -m rlinf ARGV`` run in this process (kernels already loaded)."""
+def cli_seconds(argv: list[str], repeats: int = 2) -> tuple[float, float]:
+    """Best wall time of ``python -m rlinf ARGV`` run in this process (kernels already loaded),
+    and the CPU time (every thread) that run used."""
     from rlinf.cli import main
 
-    best = np.inf
+    best = (np.inf, 0.0)
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         with contextlib.redirect_stdout(io.StringIO()):
             main(argv)
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, (time.perf_counter() - t0, time.process_time() - c0))
     return best
 
 
@@ -155,12 +157,13 @@ def main(episodes: int = 1000, seeds: int = 128) -> None:
                 )
             )
     with tempfile.TemporaryDirectory(prefix="rlinf-bench-") as workdir:
-        one = end_to_end(seeds, episodes, 1, workdir)
-        many = end_to_end(seeds, episodes, CORES, workdir)
+        one, one_cpu = end_to_end(seeds, episodes, 1, workdir)
+        many, _ = end_to_end(seeds, episodes, CORES, workdir)
         versus = "" if c_q is None else f" = {one / c_q:.2f}x C"
         print(
             row.format(
-                f"train --out, q {seeds} seeds x {episodes}, 1 core", f"{one / 1e6:.1f} M steps/s{versus}",
+                f"train --out, q {seeds} seeds x {episodes}, 1 core",
+                f"{one / 1e6:.1f} M steps/s{versus} ({one_cpu / 1e6:.1f} M per CPU s)",
                 BEFORE["end_to_end_1"], f">= 0.6x C; {_load()}",
             )
         )  # fmt: skip
@@ -171,16 +174,22 @@ def main(episodes: int = 1000, seeds: int = 128) -> None:
             )
         )  # fmt: skip
         out = os.path.join(workdir, "out.csv")
-        page = cli_seconds(["sweep", "--env", ENV, "--seeds", "3", "--out", out])
-        five = cli_seconds(["sweep", "--env", ENV, "--seeds", "5", "--out", out])
+        page, page_cpu = cli_seconds(["sweep", "--env", ENV, "--seeds", "3", "--out", out])
+        five, _ = cli_seconds(["sweep", "--env", ENV, "--seeds", "5", "--out", out])
         print(
             row.format(
-                "sweep --env CliffWalking-v1, the page's default (3 seeds)", f"{page:.2f} s (5 seeds: {five:.2f} s)",
+                "sweep --env CliffWalking-v1, the page's default (3 seeds)",
+                f"{page:.2f} s, {page_cpu:.2f} CPU s (5 seeds: {five:.2f} s)",
                 BEFORE["sweep_page"], f"<= 2 s; {_load()}",
             )
         )  # fmt: skip
-        goals = cli_seconds(["goals", "--out", out])
-        print(row.format("goals (default), in this process", f"{goals:.2f} s", BEFORE["goals"], f"keep; {_load()}"))
+        goals, goals_cpu = cli_seconds(["goals", "--out", out])
+        print(
+            row.format(
+                "goals (default), in this process", f"{goals:.2f} s, {goals_cpu:.2f} CPU s", BEFORE["goals"],
+                f"keep; {_load()}",
+            )
+        )  # fmt: skip
         with tempfile.TemporaryDirectory(prefix="rlinf-numba-") as cache:
             cold_import, cold = first_chunk(cache)
             _, warm = first_chunk(cache)
