@@ -182,8 +182,12 @@ class GridWorldEnv(gym.Env):
 
     def _transitions(self, s: int, a: int) -> list[tuple[float, int, float, bool]]:
         """P[s][a]: the outcomes of action ``a`` taken in cell ``s``."""
+        return [row for row, _ in self._outcomes(s, a)]
+
+    def _outcomes(self, s: int, a: int) -> list[tuple[tuple[float, int, float, bool], int]]:
+        """Each outcome of ``a`` in ``s``: its row of P and the cell the move entered."""
         if self.terminal_self_loops and self._cells[s] in (GOAL, HOLE):
-            return [(1.0, s, 0.0, True)]
+            return [((1.0, s, 0.0, True), s)]
         if not self.is_slippery:
             return self._land(s, a, 1.0)
         sides = ((a - 1) % 4, a, (a + 1) % 4)
@@ -194,14 +198,26 @@ class GridWorldEnv(gym.Env):
             probs = (side, self.success_rate, side)
         return [out for b, p in zip(sides, probs) for out in self._land(s, b, p)]
 
-    def _land(self, s: int, move: int, p: float) -> list[tuple[float, int, float, bool]]:
-        """Outcomes of moving ``move`` from ``s`` with probability ``p``: a cliff splits it
-        over the start cells."""
+    def _land(self, s: int, move: int, p: float) -> list[tuple[tuple[float, int, float, bool], int]]:
+        """Outcomes of moving ``move`` from ``s`` with probability ``p``, each with the cell
+        entered: a cliff splits it over the start cells."""
         target = self._target(s, move)
         cell, reward = self._cells[target], float(self._entry_reward[target])
         if cell == CLIFF:
-            return [(p / len(self._starts), start, reward, False) for start in self._starts]
-        return [(p, target, reward, bool(cell in (GOAL, HOLE)))]
+            return [((p / len(self._starts), start, reward, False), target) for start in self._starts]
+        return [((p, target, reward, bool(cell in (GOAL, HOLE))), target)]
+
+    def entered_cells(self) -> np.ndarray:
+        """int64[S, A, K]: the cell each outcome of P[s][a] entered, in P's order and padded
+        with ``s`` as :func:`rlinf.core.mdp.compile_env` pads; it differs from the next state
+        only where a cliff sent the agent back to a start. The reward is that cell's."""
+        outcomes = [[[cell for _, cell in self._outcomes(s, a)] for a in range(self.nA)] for s in range(self.nS)]
+        width = max(len(cells) for row in outcomes for cells in row)
+        entered = np.repeat(np.arange(self.nS, dtype=np.int64)[:, None, None], self.nA, 1).repeat(width, 2)
+        for s, row in enumerate(outcomes):
+            for a, cells in enumerate(row):
+                entered[s, a, : len(cells)] = cells
+        return entered
 
     def _target(self, s: int, move: int) -> int:
         """The cell a move ends in: clipped at the edge, blocked by walls."""

@@ -1,0 +1,340 @@
+"""How rational was that? Two one-parameter models of a player's actions, fitted by maximum
+likelihood to demonstrations and compared by log-likelihood per step.
+
+Soft (Boltzmann) rationality: π_β(a|s) = exp(Q*_β(s,a) − V*_β(s)), the soft-optimal policy of
+the world's TRUE reward at reward scale β, from exact soft value iteration
+(:func:`rlinf.core.exact.solve`, method "soft": V(terminal) = 0, discount γ). The profile
+log-likelihood ℓ(β) = Σ_steps log π_β(a|s) is computed exactly on a grid of
+:data:`LOG_BETA_STEP` in log β over the project's β range and interpolated by cubic polynomials
+in between; β̂ maximises it, and the 95% interval is every β with 2·(ℓ(β̂) − ℓ(β)) ≤ 3.841
+(the likelihood-ratio interval; an end that reaches the range is reported as the range's end
+and flagged).
+
+ε-greedy: π_ε(a|s) = (1 − ε)·g(a|s) + ε/|A| around the hard-optimal policy g of value
+iteration at the same γ. Ties in g (actions whose Q* is within :data:`TIE_TOLERANCE` of the
+best, relatively): "split" spreads the greedy mass evenly over them, "first" gives it all to the
+first (``np.argmax``, the study's code). ε̂ maximises the (concave) likelihood exactly.
+
+Both models have one parameter, so their maximised log-likelihoods compare directly. The
+verdict is tested at the level of episodes (a sign test over the per-episode log-likelihood
+differences) and replicated on two disjoint halves of the episodes, each fitted on its own.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rlinf.core.config import BETA_MAX, BETA_MIN
+from rlinf.core.demos import Demos
+from rlinf.core.exact import solve
+from rlinf.core.mdp import TabularMDP, compile_env
+from rlinf.core.policy import logsumexp
+
+LOG_BETA_STEP = 0.05
+"""Grid step in log β of the exact profile (323 soft solves over [0.001, 10000])."""
+UPSAMPLE = 10
+"""Interpolated points per grid step (a resolution of 0.5% in β)."""
+CHI2_95 = 3.841458820694124
+"""The 95% quantile of χ² with one degree of freedom."""
+TIE_TOLERANCE = 1e-9
+"""Hard Q-values within this fraction of max(1, |max Q|) of the best count as tied."""
+TIE_RULES = ("split", "first")
+SIGNIFICANCE = 0.05
+"""A sign test at this level, and agreement of both halves, before a model is called better."""
+
+
+@dataclass(frozen=True)
+class BetaProfile:
+    """log π_β for every β of the grid: the same for every demonstration set of one world and γ."""
+
+    env_id: str
+    gamma: float
+    log_beta: np.ndarray
+    """float[G]."""
+    log_pi: np.ndarray
+    """float[G, S, A]."""
+
+    def grid_loglik(self, counts: np.ndarray) -> np.ndarray:
+        """float[..., G]: ℓ at each grid β of the counts int[..., S, A]."""
+        return np.tensordot(counts, self.log_pi, axes=([-2, -1], [1, 2]))
+
+    def loglik(self, counts: np.ndarray, beta: float) -> float:
+        """ℓ(β) of int[S, A] counts solved exactly at this β (no interpolation)."""
+        return float(np.sum(counts * log_soft_policy(self.env_id, beta, self.gamma)))
+
+
+def log_soft_policy(env_id: str, beta: float, gamma: float) -> np.ndarray:
+    """float[S, A]: log π_β of the world's true reward (0 where the state is terminal)."""
+    q = solve(compile_env(env_id), "soft", beta=beta, gamma=gamma).q
+    return q - logsumexp(q)[:, None]
+
+
+@functools.lru_cache(maxsize=8)
+def beta_profile(env_id: str, gamma: float) -> BetaProfile:
+    """The exact grid for one world and γ, computed once per process (about 3 s on the cliff)."""
+    log_beta = np.arange(math.log(BETA_MIN), math.log(BETA_MAX) + 1e-9, LOG_BETA_STEP)
+    log_pi = np.stack([log_soft_policy(env_id, float(math.exp(b)), gamma) for b in log_beta])
+    log_beta.flags.writeable = log_pi.flags.writeable = False
+    return BetaProfile(env_id, float(gamma), log_beta, log_pi)
+
+
+@dataclass(frozen=True)
+class BetaFit:
+    """β̂ and its 95% likelihood-ratio interval for one set of counts."""
+
+    beta: float
+    beta_low: float
+    beta_high: float
+    loglik: float
+    n_steps: int
+    low_open: bool
+    """The interval reaches the smallest β of the range (the data cannot bound it from below)."""
+    high_open: bool
+    """The interval reaches the largest β (e.g. play that never strays from the best path)."""
+    log_beta: np.ndarray
+    """float[F]: the interpolated profile's x, for the figure."""
+    profile: np.ndarray
+    """float[F]: ℓ(β) there."""
+
+    @property
+    def loglik_per_step(self) -> float:
+        return self.loglik / self.n_steps
+
+
+def fit_beta(profile: BetaProfile, counts: np.ndarray) -> BetaFit:
+    """Maximum likelihood β with its interval, for int[S, A] counts (see :func:`fit_betas`)."""
+    return fit_betas(profile, counts[None])[0]
+
+
+def fit_betas(profile: BetaProfile, counts: np.ndarray) -> list[BetaFit]:
+    """:func:`fit_beta` of each of int[M, S, A] counts at once (one tensor product, then
+    the interpolated profiles)."""
+    x, curves = _upsampled(profile.log_beta, profile.grid_loglik(counts))
+    best = np.argmax(curves, axis=1)
+    top = curves[np.arange(len(curves)), best]
+    inside = curves >= (top - CHI2_95 / 2)[:, None]
+    idx = np.arange(x.size)
+    left = np.where(~inside & (idx < best[:, None]), idx, -1).max(axis=1)
+    right = np.where(~inside & (idx > best[:, None]), idx, x.size).min(axis=1)
+    fits = []
+    for m in range(len(curves)):
+        level = top[m] - CHI2_95 / 2
+        low = x[0] if left[m] < 0 else _crossing(x, curves[m], left[m], left[m] + 1, level)
+        high = x[-1] if right[m] >= x.size else _crossing(x, curves[m], right[m] - 1, right[m], level)
+        fits.append(
+            BetaFit(
+                beta=float(math.exp(x[best[m]])),
+                beta_low=float(math.exp(low)),
+                beta_high=float(math.exp(high)),
+                loglik=float(top[m]),
+                n_steps=int(counts[m].sum()),
+                low_open=bool(left[m] < 0),
+                high_open=bool(right[m] >= x.size),
+                log_beta=x,
+                profile=curves[m],
+            )
+        )
+    return fits
+
+
+def _crossing(x: np.ndarray, y: np.ndarray, i: int, j: int, level: float) -> float:
+    """Where the segment from point i to point j of the fine profile crosses ``level``."""
+    if y[j] == y[i]:
+        return float(x[i])
+    return float(x[i] + (level - y[i]) * (x[j] - x[i]) / (y[j] - y[i]))
+
+
+def _upsampled(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cubic (four-point Lagrange) interpolation of y[M, G] at UPSAMPLE points per step; the
+    two end steps are linear."""
+    u = np.arange(UPSAMPLE) / UPSAMPLE
+    weights = np.stack(
+        [-u * (u - 1) * (u - 2) / 6, (u + 1) * (u - 1) * (u - 2) / 2, -(u + 1) * u * (u - 2) / 2, (u + 1) * u * (u - 1) / 6]
+    )  # [4, U]: nodes i-1, i, i+1, i+2 for points i + u
+    g = x.size
+    inner = np.stack([y[:, j : j + g - 3] for j in range(4)], axis=1)  # [M, 4, G-3]: intervals 1..G-3
+    mid = np.einsum("mkn,ku->mnu", inner, weights).reshape(len(y), -1)
+    first = y[:, :1] + np.outer(y[:, 1] - y[:, 0], u).reshape(len(y), -1)
+    last = y[:, -2:-1] + np.outer(y[:, -1] - y[:, -2], u).reshape(len(y), -1)
+    curves = np.concatenate([first, mid, last, y[:, -1:]], axis=1)
+    xs = np.concatenate([x[:-1, None] + u[None] * (x[1:] - x[:-1])[:, None]]).ravel()
+    return np.append(xs, x[-1]), curves
+
+
+# ---------------------------------------------------------------------------- ε-greedy
+
+
+@functools.lru_cache(maxsize=8)
+def greedy_policy(env_id: str, gamma: float, ties: str) -> np.ndarray:
+    """float[S, A]: the hard-optimal policy of value iteration, ties by ``ties`` (read-only)."""
+    if ties not in TIE_RULES:
+        raise ValueError(f"unknown tie rule {ties!r}: choose one of {', '.join(TIE_RULES)}")
+    q = solve(compile_env(env_id), "hard", gamma=gamma).q
+    top = q.max(axis=1, keepdims=True)
+    best = q >= top - TIE_TOLERANCE * np.maximum(1.0, np.abs(top))
+    g = best / best.sum(axis=1, keepdims=True) if ties == "split" else np.eye(q.shape[1])[np.argmax(q, axis=1)]
+    g.flags.writeable = False
+    return g
+
+
+@dataclass(frozen=True)
+class EpsFit:
+    eps: float
+    loglik: float
+    n_steps: int
+    ties: str
+
+    @property
+    def loglik_per_step(self) -> float:
+        return self.loglik / self.n_steps
+
+
+def eps_loglik(greedy: np.ndarray, counts: np.ndarray, eps: float | np.ndarray) -> np.ndarray:
+    """ℓ(ε) = Σ N(s,a)·log((1 − ε)·g(a|s) + ε/|A|) of counts int[..., S, A] (−inf if a
+    played action has probability 0)."""
+    eps = np.asarray(eps, dtype=np.float64)[..., None, None]
+    with np.errstate(divide="ignore"):
+        logp = np.log((1 - eps) * greedy + eps / greedy.shape[1])
+    return np.sum(np.where(counts > 0, counts * logp, 0.0), axis=(-2, -1))
+
+
+def fit_eps(greedy: np.ndarray, counts: np.ndarray, ties: str) -> EpsFit:
+    """ε̂ by bisection on the derivative of the concave ℓ(ε) over [0, 1]."""
+    n = counts[counts > 0].astype(np.float64)
+    g = greedy[counts > 0]
+    a = greedy.shape[1]
+
+    def slope(eps: float) -> float:
+        return float(np.sum(n * (1 / a - g) / ((1 - eps) * g + eps / a)))
+
+    if not n.size:
+        raise ValueError("no steps to fit")
+    if np.all(g > 0) and slope(0.0) <= 0:
+        eps = 0.0
+    elif slope(1.0) >= 0:
+        eps = 1.0
+    else:
+        lo, hi = 0.0, 1.0
+        for _ in range(100):
+            mid = (lo + hi) / 2
+            lo, hi = (mid, hi) if slope(mid) > 0 else (lo, mid)
+        eps = (lo + hi) / 2
+    return EpsFit(float(eps), float(eps_loglik(greedy, counts, eps)), int(counts.sum()), ties)
+
+
+# ---------------------------------------------------------------------------- the comparison
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Both models fitted to one demonstration set, and which explains it better."""
+
+    env_id: str
+    gamma: float
+    n_steps: int
+    n_episodes: int
+    soft: BetaFit
+    eps: dict[str, EpsFit]
+    """ε-greedy under each tie rule."""
+    episode_wins: int
+    """Episodes the fitted soft model gives a higher likelihood than ε-greedy (split)."""
+    episode_losses: int
+    sign_p: float
+    """Two-sided exact sign test over those episodes (ties dropped)."""
+    n_actions: int
+    """Uniform play has −log n_actions nats per step."""
+    halves: tuple[str, str] | None
+    """The better model ("soft", "eps-greedy", "tie") in each disjoint half of the episodes,
+    each fitted on its own; None with fewer than 2 episodes."""
+
+    def winner(self) -> str:
+        """"soft", "eps-greedy" or "inconclusive"."""
+        if self.halves is None or self.sign_p >= SIGNIFICANCE:
+            return "inconclusive"
+        whole = "soft" if self.episode_wins > self.episode_losses else "eps-greedy"
+        return whole if all(h == whole for h in self.halves) else "inconclusive"
+
+    def verdict(self) -> str:
+        """The numbers in a sentence, and what they say about the study's claim."""
+        s, e = self.soft, self.eps["split"]
+        gap = s.loglik_per_step - e.loglik_per_step
+        text = (
+            f"On {self.n_steps} steps in {self.n_episodes} episodes (γ = {self.gamma:g}): soft-optimal with "
+            f"β̂ = {s.beta:.3g} (95% interval {s.beta_low:.3g} to {s.beta_high:.3g}"
+            f"{', open at the range end' if s.low_open or s.high_open else ''}) gives {s.loglik_per_step:.4f} "
+            f"nats per step; ε-greedy with ε̂ = {e.eps:.3g} (ties split) gives {e.loglik_per_step:.4f} "
+            f"({self.eps['first'].loglik_per_step:.4f} with ε̂ = {self.eps['first'].eps:.3g} when ties go to the "
+            f"first action); uniform play would give {-math.log(self.n_actions):.4f}. Soft minus ε-greedy: {gap:+.4f} nats "
+            f"per step. Per episode the soft model is ahead in {self.episode_wins} and behind in "
+            f"{self.episode_losses} (sign test p = {self.sign_p:.3g})"
+        )
+        if self.halves is not None:
+            text += f"; fitted on each half of the episodes alone the better model is {self.halves[0]} and {self.halves[1]}"
+        winner = self.winner()
+        if winner == "soft":
+            return text + ". Here the soft model explains the play better, in both halves: this play supports the study's claim."
+        if winner == "eps-greedy":
+            return (
+                text + ". Here ε-greedy explains the play better, in both halves: this play does not support the "
+                "study's claim that soft optimality is the better model of human behaviour."
+            )
+        return (
+            text + ". Inconclusive: the difference is not significant at 5% or the halves disagree, so this play "
+            "neither supports nor refutes the study's claim."
+        )
+
+
+def compare(mdp: TabularMDP, demos: Demos, gamma: float = 0.95) -> Comparison:
+    """Fit both models to ``demos`` (checked against ``mdp`` already) and compare them."""
+    profile = beta_profile(mdp.env_id, float(gamma))
+    greedy = {rule: greedy_policy(mdp.env_id, float(gamma), rule) for rule in TIE_RULES}
+    counts = demos.counts(mdp.n_states, mdp.n_actions)
+    soft = fit_beta(profile, counts)
+    eps = {rule: fit_eps(greedy[rule], counts, rule) for rule in TIE_RULES}
+    per_episode = demos.episode_counts(mdp.n_states, mdp.n_actions)
+    diff = _soft_minus_eps(profile, greedy["split"], per_episode, soft.beta, eps["split"].eps)
+    wins, losses = int(np.sum(diff > 1e-12)), int(np.sum(diff < -1e-12))
+    halves = None
+    if len(per_episode) >= 2:
+        half = len(per_episode) // 2
+        halves = tuple(_better(profile, greedy["split"], part) for part in (per_episode[:half], per_episode[half:]))
+    return Comparison(
+        env_id=mdp.env_id,
+        gamma=float(gamma),
+        n_steps=int(counts.sum()),
+        n_episodes=len(per_episode),
+        soft=soft,
+        eps=eps,
+        episode_wins=wins,
+        episode_losses=losses,
+        sign_p=sign_test(wins, losses),
+        n_actions=mdp.n_actions,
+        halves=halves,  # type: ignore[arg-type]
+    )
+
+
+def _soft_minus_eps(profile: BetaProfile, greedy: np.ndarray, counts: np.ndarray, beta: float, eps: float) -> np.ndarray:
+    """float[E]: per-episode ℓ under the fitted soft model minus under the fitted ε-greedy."""
+    log_pi = log_soft_policy(profile.env_id, beta, profile.gamma)
+    soft = np.sum(counts * log_pi, axis=(1, 2))
+    return soft - eps_loglik(greedy, counts, np.full(len(counts), eps))
+
+
+def _better(profile: BetaProfile, greedy: np.ndarray, episode_counts: np.ndarray) -> str:
+    counts = episode_counts.sum(axis=0)
+    gap = fit_beta(profile, counts).loglik - fit_eps(greedy, counts, "split").loglik
+    return "soft" if gap > 1e-9 else "eps-greedy" if gap < -1e-9 else "tie"
+
+
+def sign_test(wins: int, losses: int) -> float:
+    """Two-sided exact binomial sign test p-value (1 with no untied pairs)."""
+    n = wins + losses
+    if n == 0:
+        return 1.0
+    k = min(wins, losses)
+    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2**n
+    return float(min(1.0, 2 * tail))
