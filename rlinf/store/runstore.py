@@ -525,6 +525,11 @@ class RunStore:
     def __repr__(self) -> str:
         return f"RunStore({str(self.path)!r})"
 
+    def transaction(self, fn: Callable[[sqlite3.Connection], T], *, write: bool = False) -> T:
+        """Run ``fn`` in one transaction on this store's file, with its retries and errors: for
+        tables kept beside the runs by other modules (rlinf.store.demos)."""
+        return self._run(fn, write=write)
+
     # ----------------------------------------------------------------- helpers
     def _run(self, fn: Callable[[sqlite3.Connection], T], *, write: bool = False, wal: bool = False) -> T:
         """Run ``fn`` in one transaction, retrying while another writer holds the lock."""

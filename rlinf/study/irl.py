@@ -154,7 +154,7 @@ def fit(
     """The maximum causal entropy reward of ``demos`` (checked against ``mdp`` already): ascent
     from θ = 0 until the gradient is below ``tol`` per step of the demonstrations."""
     if not 0 <= gamma < 1:
-        raise ValueError(f"gamma must be in [0, 1) for IRL (the soft values of a wandering reward are infinite at 1), got {gamma}")
+        raise ValueError(f"gamma must be in [0, 1) for IRL (soft values can be infinite at 1), got {gamma}")
     if not (l2 >= 0 and math.isfinite(l2)):
         raise ValueError(f"l2 must be a finite number >= 0, got {l2}")
     obj = _Objective(mdp, demos, features, gamma, l2)
@@ -163,7 +163,8 @@ def fit(
     steps: list[tuple[np.ndarray, np.ndarray]] = []
     scale = max(1, demos.n_steps)
     converged, it = False, 0
-    for it in range(1, max_iter + 1):
+    while it < max_iter:
+        it += 1
         if np.max(np.abs(grad)) <= tol * scale:
             converged = True
             break

@@ -152,9 +152,15 @@ def _upsampled(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Cubic (four-point Lagrange) interpolation of y[M, G] at UPSAMPLE points per step; the
     two end steps are linear."""
     u = np.arange(UPSAMPLE) / UPSAMPLE
+    # [4, U]: the weights of nodes i-1, i, i+1, i+2 for the points i + u
     weights = np.stack(
-        [-u * (u - 1) * (u - 2) / 6, (u + 1) * (u - 1) * (u - 2) / 2, -(u + 1) * u * (u - 2) / 2, (u + 1) * u * (u - 1) / 6]
-    )  # [4, U]: nodes i-1, i, i+1, i+2 for points i + u
+        [
+            -u * (u - 1) * (u - 2) / 6,
+            (u + 1) * (u - 1) * (u - 2) / 2,
+            -(u + 1) * u * (u - 2) / 2,
+            (u + 1) * u * (u - 1) / 6,
+        ]
+    )
     g = x.size
     inner = np.stack([y[:, j : j + g - 3] for j in range(4)], axis=1)  # [M, 4, G-3]: intervals 1..G-3
     mid = np.einsum("mkn,ku->mnu", inner, weights).reshape(len(y), -1)
@@ -252,7 +258,7 @@ class Comparison:
     each fitted on its own; None with fewer than 2 episodes."""
 
     def winner(self) -> str:
-        """"soft", "eps-greedy" or "inconclusive"."""
+        """ "soft", "eps-greedy" or "inconclusive"."""
         if self.halves is None or self.sign_p >= SIGNIFICANCE:
             return "inconclusive"
         whole = "soft" if self.episode_wins > self.episode_losses else "eps-greedy"
@@ -268,15 +274,19 @@ class Comparison:
             f"{', open at the range end' if s.low_open or s.high_open else ''}) gives {s.loglik_per_step:.4f} "
             f"nats per step; ε-greedy with ε̂ = {e.eps:.3g} (ties split) gives {e.loglik_per_step:.4f} "
             f"({self.eps['first'].loglik_per_step:.4f} with ε̂ = {self.eps['first'].eps:.3g} when ties go to the "
-            f"first action); uniform play would give {-math.log(self.n_actions):.4f}. Soft minus ε-greedy: {gap:+.4f} nats "
-            f"per step. Per episode the soft model is ahead in {self.episode_wins} and behind in "
+            f"first action); uniform play would give {-math.log(self.n_actions):.4f}. Soft minus ε-greedy: "
+            f"{gap:+.4f} nats per step. Per episode the soft model is ahead in {self.episode_wins} and behind in "
             f"{self.episode_losses} (sign test p = {self.sign_p:.3g})"
         )
         if self.halves is not None:
-            text += f"; fitted on each half of the episodes alone the better model is {self.halves[0]} and {self.halves[1]}"
+            first, second = self.halves
+            text += f"; fitted on each half of the episodes alone the better model is {first} and {second}"
         winner = self.winner()
         if winner == "soft":
-            return text + ". Here the soft model explains the play better, in both halves: this play supports the study's claim."
+            return (
+                text + ". Here the soft model explains the play better, in both halves: this play supports the "
+                "study's claim."
+            )
         if winner == "eps-greedy":
             return (
                 text + ". Here ε-greedy explains the play better, in both halves: this play does not support the "
@@ -317,7 +327,9 @@ def compare(mdp: TabularMDP, demos: Demos, gamma: float = 0.95) -> Comparison:
     )
 
 
-def _soft_minus_eps(profile: BetaProfile, greedy: np.ndarray, counts: np.ndarray, beta: float, eps: float) -> np.ndarray:
+def _soft_minus_eps(
+    profile: BetaProfile, greedy: np.ndarray, counts: np.ndarray, beta: float, eps: float
+) -> np.ndarray:
     """float[E]: per-episode ℓ under the fitted soft model minus under the fitted ε-greedy."""
     log_pi = log_soft_policy(profile.env_id, beta, profile.gamma)
     soft = np.sum(counts * log_pi, axis=(1, 2))
