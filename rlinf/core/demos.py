@@ -11,6 +11,7 @@ world's.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -97,6 +98,37 @@ class Demos:
 
 def empty() -> Demos:
     return Demos.from_table({c: np.zeros(0, dtype=object if c == "demo_id" else np.int64) for c in DEMO_COLUMNS})
+
+
+def from_steps(steps: object, demo_id: str = "played", *, max_steps: int = MAX_EPISODE_STEPS) -> Demos:
+    """One episode from ``[[state, action, reward, next_state], ...]`` as a browser sends it
+    (untrusted: DemoError unless every step is four numbers, three of them whole); its world
+    still has to :func:`check` it."""
+    if not isinstance(steps, list) or not 1 <= len(steps) <= max_steps:
+        raise DemoError(f"an episode is a list of 1 to {max_steps} steps")
+    rows = []
+    for i, step in enumerate(steps):
+        if not (
+            isinstance(step, list)
+            and len(step) == 4
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in step)
+            and all(float(step[j]).is_integer() and abs(step[j]) < 2**31 for j in (0, 1, 3))
+        ):
+            raise DemoError(f"step {i + 1} is not [state, action, reward, next_state]")
+        rows.append((int(step[0]), int(step[1]), float(step[2]), int(step[3])))
+    state, action, reward, next_state = (np.array(c) for c in zip(*rows))
+    n = len(rows)
+    return Demos.from_table(
+        {
+            "demo_id": np.full(n, demo_id, dtype=object),
+            "episode": np.zeros(n, dtype=np.int64),
+            "t": np.arange(n),
+            "state": state,
+            "action": action,
+            "reward": reward.astype(np.float64),
+            "next_state": next_state,
+        }
+    )
 
 
 def standing_states(mdp: TabularMDP) -> np.ndarray:

@@ -1,0 +1,25 @@
+"""The process-wide demonstration store (in the run store's file) for the Play page."""
+
+from __future__ import annotations
+
+import streamlit as st
+
+from rlinf.store.demos import DemoStore
+from rlinf.store.runstore import RunStore, StoreError
+from ui import state
+
+
+@st.cache_resource
+def _demo_store(path: str, _runs: RunStore) -> tuple[DemoStore | None, str | None]:
+    try:
+        return DemoStore(_runs), None
+    except StoreError as exc:
+        return None, str(exc)
+
+
+def store() -> tuple[DemoStore | None, str | None]:
+    """The demonstration store, or None and why it cannot be opened."""
+    runs = state.store()
+    if runs is None:
+        return None, state.store_problem()
+    return _demo_store(str(runs.path), runs)
