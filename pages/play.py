@@ -213,7 +213,7 @@ def wanted(store: DemoStore, mdp: TabularMDP, demo_id: str | None) -> None:
             f"reward, {fit.soft.loglik_per_step:.4f} under the true reward at its best β ({fit.soft.beta:.3g})."
         )
     )
-    cols = st.columns(3)
+    cols = st.columns(2)
     cols[0].plotly_chart(
         human.reward_figure(mdp, irl.true_cell_reward(mdp), title="True reward for entering a cell", unit="reward"),
         key="play-true-reward",
@@ -222,7 +222,8 @@ def wanted(store: DemoStore, mdp: TabularMDP, demo_id: str | None) -> None:
         human.reward_figure(mdp, result.reward, title="Recovered reward (nats: β·r)", unit="nats"),
         key="play-irl-reward",
     )
-    cols[2].plotly_chart(
+    cols = st.columns(2)
+    cols[0].plotly_chart(
         human.policy_figure(mdp, result.q, title="The policy it implies: V and π"), key="play-irl-policy"
     )
     st.caption(

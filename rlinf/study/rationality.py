@@ -35,7 +35,7 @@ from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.policy import logsumexp
 
 LOG_BETA_STEP = 0.05
-"""Grid step in log β of the exact profile (323 soft solves over [0.001, 10000])."""
+"""Largest grid step in log β of the exact profile (324 soft solves over [0.001, 10000])."""
 UPSAMPLE = 10
 """Interpolated points per grid step (a resolution of 0.5% in β)."""
 CHI2_95 = 3.841458820694124
@@ -76,7 +76,8 @@ def log_soft_policy(env_id: str, beta: float, gamma: float) -> np.ndarray:
 @functools.lru_cache(maxsize=8)
 def beta_profile(env_id: str, gamma: float) -> BetaProfile:
     """The exact grid for one world and γ, computed once per process (about 3 s on the cliff)."""
-    log_beta = np.arange(math.log(BETA_MIN), math.log(BETA_MAX) + 1e-9, LOG_BETA_STEP)
+    span = math.log(BETA_MAX) - math.log(BETA_MIN)
+    log_beta = np.linspace(math.log(BETA_MIN), math.log(BETA_MAX), math.ceil(span / LOG_BETA_STEP) + 1)
     log_pi = np.stack([log_soft_policy(env_id, float(math.exp(b)), gamma) for b in log_beta])
     log_beta.flags.writeable = log_pi.flags.writeable = False
     return BetaProfile(env_id, float(gamma), log_beta, log_pi)
@@ -114,8 +115,10 @@ def fit_betas(profile: BetaProfile, counts: np.ndarray) -> list[BetaFit]:
     """:func:`fit_beta` of each of int[M, S, A] counts at once (one tensor product, then
     the interpolated profiles)."""
     x, curves = _upsampled(profile.log_beta, profile.grid_loglik(counts))
-    best = np.argmax(curves, axis=1)
-    top = curves[np.arange(len(curves)), best]
+    # the largest β among the maxima: play that never strays is best explained by β → ∞
+    top = curves.max(axis=1)
+    flat = curves >= (top - 1e-9 * np.maximum(1.0, np.abs(top)))[:, None]
+    best = x.size - 1 - np.argmax(flat[:, ::-1], axis=1)
     inside = curves >= (top - CHI2_95 / 2)[:, None]
     idx = np.arange(x.size)
     left = np.where(~inside & (idx < best[:, None]), idx, -1).max(axis=1)
@@ -205,7 +208,7 @@ def eps_loglik(greedy: np.ndarray, counts: np.ndarray, eps: float | np.ndarray) 
     eps = np.asarray(eps, dtype=np.float64)[..., None, None]
     with np.errstate(divide="ignore"):
         logp = np.log((1 - eps) * greedy + eps / greedy.shape[1])
-    return np.sum(np.where(counts > 0, counts * logp, 0.0), axis=(-2, -1))
+    return np.sum(counts * np.where(counts > 0, logp, 0.0), axis=(-2, -1))
 
 
 def fit_eps(greedy: np.ndarray, counts: np.ndarray, ties: str) -> EpsFit:
