@@ -46,7 +46,7 @@ def test_an_episode_played_with_the_keyboard_is_stored_step_for_step(server, pag
     expect(board).to_have_attribute("data-state", "35")  # every step drawn at once, no rerun
     expect(board).to_have_attribute("data-steps", "12")
     board.press(KEYS[-1])  # into the goal: the episode ends and goes to the server
-    (record, steps), = wait_for_sets(server.db, 1)
+    ((record, steps),) = wait_for_sets(server.db, 1)
     assert record.env == "CliffWalking-v1" and record.owner and record.episodes == 1
     assert steps.t.tolist() == list(range(13)) and steps.episode.tolist() == [0] * 13
     assert steps.state.tolist() == STATES
@@ -67,7 +67,10 @@ def test_an_episode_played_with_the_keyboard_is_stored_step_for_step(server, pag
     assert record.episodes == 2
     fall = steps.select(steps.episode == 1)
     assert (fall.state.tolist(), fall.action.tolist(), fall.reward.tolist(), fall.next_state.tolist()) == (
-        [36], [1], [-100.0], [36]
+        [36],
+        [1],
+        [-100.0],
+        [36],
     )
 
     page.get_by_role("button", name="Fit β and ε").click()
