@@ -163,8 +163,9 @@ def rational(store: DemoStore, mdp: TabularMDP, demo_id: str) -> None:
         "uniform: it avoids the goal, which ends its entropy); the hard policy is value iteration's at the same γ; "
         "'ties split' spreads ε-greedy's greedy mass evenly over actions within 1e-9 of the best Q, 'ties first' "
         "gives it to the first such action (np.argmax, the study's code); the ε mass is uniform over all four "
-        "actions. The 95% interval is the likelihood-ratio one (χ²₁); the verdict needs a sign test over episodes "
-        "at 5% and the same winner in both halves of the set fitted alone, else it says inconclusive. The study's "
+        "actions. The 95% interval is the likelihood-ratio one (χ²₁). The verdict is held out and replicated: each "
+        "half of the episodes is scored by both models fitted on the other half, and a model is called better only "
+        "if a sign test over that half's episodes is significant at 5% in both halves the same way. The study's "
         "claim ('good model for human behavior') is about people in general: one player's set can support or fail "
         "it for that player only."
     )

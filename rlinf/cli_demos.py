@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 
 import numpy as np
@@ -144,14 +145,11 @@ def _fit(args: argparse.Namespace) -> int:
         "eps_greedy_loglik_per_step": e.loglik_per_step,
         "eps_first": first.eps,
         "eps_greedy_first_loglik_per_step": first.loglik_per_step,
-        "episode_wins": c.episode_wins,
-        "episode_losses": c.episode_losses,
-        "sign_p": c.sign_p,
-        "halves": list(c.halves) if c.halves else None,
+        "replication": c.replication.as_dict(),
         "winner": c.winner(),
         "verdict": c.verdict(),
     }
-    print(json.dumps(out))
+    print(json.dumps(_finite(out)))
     return 0
 
 
@@ -183,6 +181,17 @@ def _irl(args: argparse.Namespace) -> int:
     else:
         print(f"wrote the reward of {mdp.n_states} states to {args.out} ({result.loglik_per_step:.4f} nats per step)")
     return 0
+
+
+def _finite(value):
+    """``value`` with every non-finite float as None (JSON has no Infinity or NaN)."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def _check_gamma(gamma: float, *, below_one: bool = False) -> None:

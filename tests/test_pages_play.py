@@ -67,7 +67,7 @@ def test_fit_and_irl_show_the_librarys_numbers(db, captions):
     expected = compare(compile_env("CliffWalking-v1"), mine, 0.95)
     text = unescaped(captions(at))
     assert expected.verdict() in text and "γ = 0.99" in text
-    assert "ties first" in text and "inconclusive" in text  # the conventions are stated
+    assert "ties first" in text and "held out and replicated" in text  # the conventions are stated
     assert len(at.get("plotly_chart")) == 1  # the profile likelihood
     at.button(key="play-irl").click()
     at.run()

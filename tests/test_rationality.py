@@ -91,7 +91,9 @@ def test_the_verdict_names_the_model_the_play_came_from(cliff_mdp, source, winne
     pi = soft_pi(cliff_mdp, 3.0) if source == "soft" else eps_pi(cliff_mdp, 0.2)
     d = demos.check(cliff_mdp, demos.sample(cliff_mdp, pi, episodes=40, max_steps=200, seed=7))
     c = R.compare(cliff_mdp, d, GAMMA)
-    assert c.winner() == winner and c.halves == (winner, winner) and c.sign_p < 0.05
+    assert c.winner() == winner and c.replication.word == f"robust-{winner}"
+    assert [b.seeds for b in c.replication.blocks] == [list(range(20)), list(range(20, 40))]
+    assert all(b.p < 0.05 for b in c.replication.blocks)
     better = c.soft.loglik_per_step > c.eps["split"].loglik_per_step
     assert better == (winner == "soft")
     text = c.verdict()
@@ -99,13 +101,9 @@ def test_the_verdict_names_the_model_the_play_came_from(cliff_mdp, source, winne
     assert ("does not support" in text) == (winner == "eps-greedy")
 
 
-def test_too_little_play_is_inconclusive(cliff_mdp):
+def test_too_little_play_gives_no_verdict(cliff_mdp):
     d = demos.sample(cliff_mdp, soft_pi(cliff_mdp, 3.0), episodes=1, max_steps=200, seed=7)
     c = R.compare(cliff_mdp, d, GAMMA)
-    assert c.halves is None and c.winner() == "inconclusive" and "Inconclusive" in c.verdict()
-
-
-def test_sign_test_is_the_exact_binomial():
-    assert R.sign_test(0, 0) == 1.0
-    assert R.sign_test(5, 0) == pytest.approx(2 / 32)
-    assert R.sign_test(7, 3) == pytest.approx(2 * sum(math.comb(10, i) for i in range(4)) / 1024)
+    assert c.replication.blocks == [] and c.winner() == "too-few" and "no verdict" in c.verdict()
+    few = R.compare(cliff_mdp, demos.sample(cliff_mdp, soft_pi(cliff_mdp, 3.0), episodes=8, max_steps=200, seed=7))
+    assert few.winner() == "too-few"  # 4 episodes a half cannot reach p < 0.05

@@ -16,8 +16,9 @@ best, relatively): "split" spreads the greedy mass evenly over them, "first" giv
 first (``np.argmax``, the study's code). ε̂ maximises the (concave) likelihood exactly.
 
 Both models have one parameter, so their maximised log-likelihoods compare directly. The
-verdict is tested at the level of episodes (a sign test over the per-episode log-likelihood
-differences) and replicated on two disjoint halves of the episodes, each fitted on its own.
+verdict is tested at the level of episodes, held out: each half of the episodes (in play order)
+is scored by both models fitted on the other half, and the per-episode differences get the
+project's replicated sign test (:mod:`rlinf.study.replication`), one block per half.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from rlinf.core.demos import Demos
 from rlinf.core.exact import solve
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.policy import logsumexp
+from rlinf.study.replication import MIN_UNITS, Verdict, replicated
 
 LOG_BETA_STEP = 0.05
 """Largest grid step in log β of the exact profile (324 soft solves over [0.001, 10000])."""
@@ -43,8 +45,6 @@ CHI2_95 = 3.841458820694124
 TIE_TOLERANCE = 1e-9
 """Hard Q-values within this fraction of max(1, |max Q|) of the best count as tied."""
 TIE_RULES = ("split", "first")
-SIGNIFICANCE = 0.05
-"""A sign test at this level, and agreement of both halves, before a model is called better."""
 
 
 @dataclass(frozen=True)
@@ -246,59 +246,61 @@ class Comparison:
     gamma: float
     n_steps: int
     n_episodes: int
+    n_actions: int
+    """Uniform play has −log n_actions nats per step."""
     soft: BetaFit
     eps: dict[str, EpsFit]
     """ε-greedy under each tie rule."""
-    episode_wins: int
-    """Episodes the fitted soft model gives a higher likelihood than ε-greedy (split)."""
-    episode_losses: int
-    sign_p: float
-    """Two-sided exact sign test over those episodes (ties dropped)."""
-    n_actions: int
-    """Uniform play has −log n_actions nats per step."""
-    halves: tuple[str, str] | None
-    """The better model ("soft", "eps-greedy", "tie") in each disjoint half of the episodes,
-    each fitted on its own; None with fewer than 2 episodes."""
+    replication: Verdict
+    """Per-episode ℓ(soft) − ℓ(ε-greedy, ties split) of each half of the episodes, both models
+    fitted on the other half, sign-tested half by half (rlinf.study.replication)."""
 
     def winner(self) -> str:
-        """ "soft", "eps-greedy" or "inconclusive"."""
-        if self.halves is None or self.sign_p >= SIGNIFICANCE:
-            return "inconclusive"
-        whole = "soft" if self.episode_wins > self.episode_losses else "eps-greedy"
-        return whole if all(h == whole for h in self.halves) else "inconclusive"
+        """ "soft", "eps-greedy", or the replication's word when it names no model."""
+        word = self.replication.word
+        return word.removeprefix("robust-") if word.startswith("robust-") else word
 
     def verdict(self) -> str:
         """The numbers in a sentence, and what they say about the study's claim."""
-        s, e = self.soft, self.eps["split"]
-        gap = s.loglik_per_step - e.loglik_per_step
+        s, e, first = self.soft, self.eps["split"], self.eps["first"]
         text = (
             f"On {self.n_steps} steps in {self.n_episodes} episodes (γ = {self.gamma:g}): soft-optimal with "
             f"β̂ = {s.beta:.3g} (95% interval {s.beta_low:.3g} to {s.beta_high:.3g}"
             f"{', open at the range end' if s.low_open or s.high_open else ''}) gives {s.loglik_per_step:.4f} "
             f"nats per step; ε-greedy with ε̂ = {e.eps:.3g} (ties split) gives {e.loglik_per_step:.4f} "
-            f"({self.eps['first'].loglik_per_step:.4f} with ε̂ = {self.eps['first'].eps:.3g} when ties go to the "
-            f"first action); uniform play would give {-math.log(self.n_actions):.4f}. Soft minus ε-greedy: "
-            f"{gap:+.4f} nats per step. Per episode the soft model is ahead in {self.episode_wins} and behind in "
-            f"{self.episode_losses} (sign test p = {self.sign_p:.3g})"
+            f"({first.loglik_per_step:.4f} with ε̂ = {first.eps:.3g} when ties go to the first action); uniform "
+            f"play would give {-math.log(self.n_actions):.4f}. Soft minus ε-greedy: "
+            f"{s.loglik_per_step - e.loglik_per_step:+.4f} nats per step."
         )
-        if self.halves is not None:
-            first, second = self.halves
-            text += f"; fitted on each half of the episodes alone the better model is {first} and {second}"
-        winner = self.winner()
-        if winner == "soft":
-            return (
-                text + ". Here the soft model explains the play better, in both halves: this play supports the "
-                "study's claim."
+        blocks = [
+            f"soft ahead in {b.wins}, behind in {b.losses} of {len(b.seeds)} (sign test p = {b.p:.3g})"
+            for b in self.replication.blocks
+        ]
+        if blocks:
+            text += (
+                " Held out (each half of the episodes scored by both models fitted on the other half): "
+                + "; ".join(blocks)
+                + "."
             )
-        if winner == "eps-greedy":
-            return (
-                text + ". Here ε-greedy explains the play better, in both halves: this play does not support the "
-                "study's claim that soft optimality is the better model of human behaviour."
-            )
-        return (
-            text + ". Inconclusive: the difference is not significant at 5% or the halves disagree, so this play "
-            "neither supports nor refutes the study's claim."
-        )
+        return text + " " + _CLAIM[self.replication.word]
+
+
+_CLAIM = {
+    "robust-soft": "The soft model explains the play better in both halves: this play supports the study's claim.",
+    "robust-eps-greedy": (
+        "ε-greedy explains the play better in both halves: this play does not support the study's claim that "
+        "soft optimality is the better model of human behaviour."
+    ),
+    "no-difference": (
+        "Neither model is better in either half: this play does not support the claim that soft optimality "
+        "models it better than ε-greedy."
+    ),
+    "inconclusive": "Inconclusive: the halves disagree, so this play neither supports nor refutes the study's claim.",
+    "too-few": (
+        f"Too few episodes to tell (each half needs {MIN_UNITS} episodes the models score differently): "
+        "inconclusive, no verdict on the study's claim."
+    ),
+}
 
 
 def compare(mdp: TabularMDP, demos: Demos, gamma: float = 0.95) -> Comparison:
@@ -306,50 +308,28 @@ def compare(mdp: TabularMDP, demos: Demos, gamma: float = 0.95) -> Comparison:
     profile = beta_profile(mdp.env_id, float(gamma))
     greedy = {rule: greedy_policy(mdp.env_id, float(gamma), rule) for rule in TIE_RULES}
     counts = demos.counts(mdp.n_states, mdp.n_actions)
-    soft = fit_beta(profile, counts)
-    eps = {rule: fit_eps(greedy[rule], counts, rule) for rule in TIE_RULES}
     per_episode = demos.episode_counts(mdp.n_states, mdp.n_actions)
-    diff = _soft_minus_eps(profile, greedy["split"], per_episode, soft.beta, eps["split"].eps)
-    wins, losses = int(np.sum(diff > 1e-12)), int(np.sum(diff < -1e-12))
-    halves = None
-    if len(per_episode) >= 2:
-        half = len(per_episode) // 2
-        halves = tuple(_better(profile, greedy["split"], part) for part in (per_episode[:half], per_episode[half:]))
+    half = len(per_episode) // 2
+    parts = [np.arange(half), np.arange(half, len(per_episode))] if half else []
+    blocks = [
+        (part.tolist(), _held_out(profile, greedy["split"], per_episode[other], per_episode[part]))
+        for part, other in zip(parts, parts[::-1])
+    ]
     return Comparison(
         env_id=mdp.env_id,
         gamma=float(gamma),
         n_steps=int(counts.sum()),
         n_episodes=len(per_episode),
-        soft=soft,
-        eps=eps,
-        episode_wins=wins,
-        episode_losses=losses,
-        sign_p=sign_test(wins, losses),
         n_actions=mdp.n_actions,
-        halves=halves,  # type: ignore[arg-type]
+        soft=fit_beta(profile, counts),
+        eps={rule: fit_eps(greedy[rule], counts, rule) for rule in TIE_RULES},
+        replication=replicated(blocks, "soft", "eps-greedy"),
     )
 
 
-def _soft_minus_eps(
-    profile: BetaProfile, greedy: np.ndarray, counts: np.ndarray, beta: float, eps: float
-) -> np.ndarray:
-    """float[E]: per-episode ℓ under the fitted soft model minus under the fitted ε-greedy."""
-    log_pi = log_soft_policy(profile.env_id, beta, profile.gamma)
-    soft = np.sum(counts * log_pi, axis=(1, 2))
-    return soft - eps_loglik(greedy, counts, np.full(len(counts), eps))
-
-
-def _better(profile: BetaProfile, greedy: np.ndarray, episode_counts: np.ndarray) -> str:
-    counts = episode_counts.sum(axis=0)
-    gap = fit_beta(profile, counts).loglik - fit_eps(greedy, counts, "split").loglik
-    return "soft" if gap > 1e-9 else "eps-greedy" if gap < -1e-9 else "tie"
-
-
-def sign_test(wins: int, losses: int) -> float:
-    """Two-sided exact binomial sign test p-value (1 with no untied pairs)."""
-    n = wins + losses
-    if n == 0:
-        return 1.0
-    k = min(wins, losses)
-    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2**n
-    return float(min(1.0, 2 * tail))
+def _held_out(profile: BetaProfile, greedy: np.ndarray, fit_on: np.ndarray, score: np.ndarray) -> np.ndarray:
+    """float[E]: ℓ(soft) − ℓ(ε-greedy) of each episode of ``score``, both fitted on ``fit_on``."""
+    counts = fit_on.sum(axis=0)
+    log_pi = log_soft_policy(profile.env_id, fit_beta(profile, counts).beta, profile.gamma)
+    eps = fit_eps(greedy, counts, "split").eps
+    return np.sum(score * log_pi, axis=(1, 2)) - eps_loglik(greedy, score, np.full(len(score), eps))
