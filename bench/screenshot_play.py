@@ -2,9 +2,9 @@
 
     .venv/bin/python bench/screenshot_play.py [--out docs]
 
-Plays six episodes on the deterministic cliff with the arrow keys (the shortest path, wider
-detours, a wobble, a fall off the cliff), fits β and ε, recovers the reward by IRL, and saves
-the whole page as screenshot-play.png.
+Plays twelve episodes on the deterministic cliff with the arrow keys (six patterns twice: the
+shortest path, wider detours, a wobble, a fall off the cliff, a kink), fits β and ε, recovers
+the reward by IRL, and saves the whole page as screenshot-play.png.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ EPISODES = [
     [U, R, R, L] + [R] * 10 + [D],
     [R, U] + [R] * 11 + [D],
     [U] + [R] * 5 + [U] + [R] * 6 + [D, D],
-]
+] * 2
 
 
 def main() -> None:
