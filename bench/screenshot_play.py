@@ -50,10 +50,11 @@ def main() -> None:
                 for key in keys:
                     board.press(key)
                 page.get_by_text(f"Kept episode {n} in set").wait_for(timeout=30_000)
+            time.sleep(3)  # the last episode's rerun is done
             page.get_by_role("button", name="Fit β and ε").click()
-            page.get_by_text("nats per step; ε-greedy").first.wait_for(timeout=120_000)
+            page.get_by_text("nats per step; ε-greedy").first.wait_for(timeout=600_000)
             page.get_by_role("button", name="Recover the reward").click()
-            page.get_by_text("Recovered reward (nats").first.wait_for(timeout=120_000)
+            page.get_by_text("Recovered reward (nats").first.wait_for(timeout=600_000)
             time.sleep(2)
             page.screenshot(path=out / "screenshot-play.png")
             print(f"wrote {out / 'screenshot-play.png'}")
