@@ -14,6 +14,7 @@ import sys
 from collections.abc import Iterable, Iterator, Sequence
 
 from rlinf.cli_flags import add_config_flags, config_from_args
+from rlinf.cli_robust import add_robust
 from rlinf.core.config import AS_PRINTED_MAX_STEPS, RANGES, ConfigError, TrainConfig, check_beta
 from rlinf.core.exact import METHODS, SolverError, evaluate, soft_policy_value, solve
 from rlinf.core.ids import RUN_ID_RULE, check_run_id
@@ -86,6 +87,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_runs(sub)
     _add_multigoal(sub)
     _add_presets(sub)
+    add_robust(sub)
     bench = sub.add_parser("bench", help="agent-steps/s of every kernel beside the study's own loop")
     bench.add_argument("--episodes", type=int, default=1000, help="episodes per seed (default 1000)")
     bench.add_argument("--seeds", type=int, default=128, help="seeds trained per measurement (default 128)")

@@ -1,0 +1,254 @@
+"""Robustness: agents trained on the deterministic cliff, evaluated exactly on perturbed worlds.
+
+The study claims "better robustness (due to wider coverage of states)" for soft optimality. Here
+Q-learning, SARSA and soft Q-learning at several β train with the study's settings (TrainConfig's
+defaults) on the registered world, K seeds per block. Each learned Q becomes its policy without
+exploration (hard: greedy, ties split evenly or to the first index; soft: softmax of its β-scaled Q)
+and is evaluated *exactly* (rlinf.core.chain) on every perturbed world of rlinf.core.perturb, beside
+that world's own optimum (value iteration), so each agent's regret is measured, not sampled.
+
+Two return conventions, because a greedy policy can loop for ever in cells it never learned:
+``discounted`` is E[Σ γᵗ r] with the study's γ (finite for any policy, what the agents optimise);
+``capped`` is the undiscounted return of an episode cut at the training step cap. Coverage
+(rlinf.core.coverage) comes from the discounted occupancy.
+
+Robust CSV, columns ``ROBUST_COLUMNS`` (a public contract), one row per (agent, seed, kind, p):
+
+    env, agent, algo, beta, ties    world; agent name; q, sarsa or soft; β (soft only); tie rule
+                                    (hard only)
+    seed, kind, p                   trained seed; slip, wind or start; perturbation strength
+    gamma, cap                      discount of the evaluation (the study's); the training step cap
+    expected_return                 E[Σ γᵗ r] from the perturbed world's start distribution
+    optimum, regret                 the perturbed world's optimal discounted return; optimum − return
+    capped_return                   E[Σ_{t<cap} r], undiscounted, the episode cut at the cap
+    capped_optimum, capped_regret   the same for the world's undiscounted-optimal policy; the gap
+    p_cut                           probability that the agent's episode is cut at the cap
+    occupancy_entropy, visited_fraction, cliff_distance     coverage (rlinf.core.coverage)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rlinf.core.chain import capped, chains, discounted
+from rlinf.core.config import MAX_SEEDS, ConfigError, TrainConfig, check_beta
+from rlinf.core.coverage import COVERAGE_COLUMNS, coverage
+from rlinf.core.exact import solve
+from rlinf.core.mdp import TabularMDP
+from rlinf.core.perturb import KINDS, perturbed
+from rlinf.core.policy import TIE_RULES, greedy_policy, policy_without_exploration
+from rlinf.core.training import build_world, train
+
+DEFAULT_BETAS = (1.0, 3.0, 10.0)
+DEFAULT_PS = tuple(round(0.05 * i, 2) for i in range(11))
+"""p = 0, 0.05, …, 0.5."""
+ROBUST_ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "FrozenLake8x8-v1")
+"""Registered grid worlds with four compass moves and hazards: the worlds a perturbation is defined on."""
+MAX_BETAS = 6
+MAX_PS = 21
+CONVENTIONS = ("discounted", "capped")
+"""Which return a verdict compares: E[Σ γᵗ r], or the undiscounted return cut at the step cap."""
+MEASURES = (
+    "expected_return",
+    "optimum",
+    "regret",
+    "capped_return",
+    "capped_optimum",
+    "capped_regret",
+    "p_cut",
+    *COVERAGE_COLUMNS,
+)
+"""The numbers measured per (agent, seed, kind, p)."""
+ROBUST_COLUMNS = (
+    "env",
+    "agent",
+    "algo",
+    "beta",
+    "ties",
+    "seed",
+    "kind",
+    "p",
+    "gamma",
+    "cap",
+    *MEASURES,
+)
+
+
+@dataclass(frozen=True)
+class Agent:
+    """One trained learner read one way: its algorithm, β (soft) and tie rule (hard)."""
+
+    algo: str
+    beta: float | None = None
+    ties: str | None = None
+
+    @property
+    def name(self) -> str:
+        return f"soft-b{self.beta:g}" if self.algo == "soft" else f"{self.algo}-{self.ties}"
+
+
+@dataclass(frozen=True)
+class RobustConfig:
+    """The experiment: agents, seeds (``seeds`` per block × ``replicates`` blocks), perturbations."""
+
+    env: str = "CliffWalking-v1"
+    betas: tuple[float, ...] = DEFAULT_BETAS
+    seeds: int = 10
+    """Seeds per block; blocks are disjoint: seed…seed+K−1, seed+K…, …"""
+    replicates: int = 2
+    seed: int = 0
+    kinds: tuple[str, ...] = KINDS
+    ps: tuple[float, ...] = DEFAULT_PS
+    train: TrainConfig = field(default_factory=TrainConfig)
+    """Everything else of training (the study's defaults); its env, algo, β and seeds are set here."""
+
+    def validate(self) -> RobustConfig:
+        """Raise ConfigError (one line) naming the first bad setting; return self. The env must be
+        one of ROBUST_ENVS (checked before anything is made)."""
+        if self.env not in ROBUST_ENVS:
+            raise ConfigError(f"robustness runs on the grid worlds {', '.join(ROBUST_ENVS)}; not on {self.env!r}")
+        if not 1 <= len(self.betas) <= MAX_BETAS:
+            raise ConfigError(f"give 1..{MAX_BETAS} betas, got {len(self.betas)}")
+        for beta in self.betas:
+            check_beta(beta)
+        if len(set(self.betas)) != len(self.betas):
+            raise ConfigError("each beta once, please")
+        if not (1 <= self.replicates and 1 <= self.seeds and self.seeds * self.replicates <= MAX_SEEDS):
+            raise ConfigError(f"seeds x replicates must be in 1..{MAX_SEEDS:,}, got {self.seeds} x {self.replicates}")
+        bad = [k for k in self.kinds if k not in KINDS]
+        if bad or not self.kinds or len(set(self.kinds)) != len(self.kinds):
+            raise ConfigError(f"kinds must be distinct names among {', '.join(KINDS)}, got {', '.join(self.kinds)}")
+        if not 1 <= len(self.ps) <= MAX_PS or any(not 0.0 <= p <= 1.0 for p in self.ps):
+            raise ConfigError(f"give 1..{MAX_PS} perturbation levels p in [0, 1], got {self.ps}")
+        if list(self.ps) != sorted(set(self.ps)):
+            raise ConfigError("perturbation levels p must be increasing, each once")
+        self.train_config("q").validate()
+        if not 0.0 <= self.train.gamma < 1.0:
+            raise ConfigError(f"the discounted evaluation needs gamma < 1, got {self.train.gamma}")
+        return self
+
+    @property
+    def all_seeds(self) -> int:
+        return self.seeds * self.replicates
+
+    def train_config(self, algo: str, beta: float = 1.0) -> TrainConfig:
+        return self.train.with_(env=self.env, algo=algo, beta=beta, seeds=self.all_seeds, seed=self.seed)
+
+    @property
+    def agents(self) -> list[Agent]:
+        hard = [Agent(algo, ties=t) for algo in ("q", "sarsa") for t in TIE_RULES]
+        return hard + [Agent("soft", beta=b) for b in self.betas]
+
+
+@dataclass
+class RobustResult:
+    """Every (agent, seed, kind, p) measurement, as arrays indexed [agent, seed, kind, p]."""
+
+    config: RobustConfig
+    agents: list[Agent]
+    measures: dict[str, np.ndarray]
+    """ROBUST_COLUMNS' numeric measures, each float[n_agents, n_seeds, n_kinds, n_ps]."""
+    cap: int
+
+    @property
+    def seed_list(self) -> list[int]:
+        return list(range(self.config.seed, self.config.seed + self.config.all_seeds))
+
+    def table(self) -> dict[str, np.ndarray]:
+        """The robust CSV's columns, one row per (agent, seed, kind, p)."""
+        c = self.config
+        shape = self.measures["regret"].shape
+        idx = np.indices(shape).reshape(4, -1)
+        agents = [self.agents[i] for i in idx[0]]
+        rows = {
+            "env": np.full(idx.shape[1], c.env, dtype=object),
+            "agent": np.array([a.name for a in agents], dtype=object),
+            "algo": np.array([a.algo for a in agents], dtype=object),
+            "beta": np.array([np.nan if a.beta is None else a.beta for a in agents]),
+            "ties": np.array([a.ties or "" for a in agents], dtype=object),
+            "seed": np.asarray(self.seed_list)[idx[1]],
+            "kind": np.asarray(c.kinds, dtype=object)[idx[2]],
+            "p": np.asarray(c.ps)[idx[3]],
+            "gamma": np.full(idx.shape[1], c.train.gamma),
+            "cap": np.full(idx.shape[1], self.cap),
+        }
+        rows.update({k: v.ravel() for k, v in self.measures.items()})
+        return {col: rows[col] for col in ROBUST_COLUMNS}
+
+    def metric(self, agent: str, kind: str, name: str) -> np.ndarray:
+        """float[n_seeds, n_ps]: one measure of one agent on one perturbation."""
+        a = [x.name for x in self.agents].index(agent)
+        return self.measures[name][a, :, self.config.kinds.index(kind), :]
+
+
+def train_agents(config: RobustConfig, on_progress: Callable[[int, int], None] | None = None) -> dict:
+    """Each algorithm's learned Q over all seeds: {("q", None): q[seeds, S, A], ("soft", β): …}."""
+    jobs = [("q", None), ("sarsa", None)] + [("soft", b) for b in config.betas]
+    learned = {}
+    for done, (algo, beta) in enumerate(jobs):
+        run = train(config.train_config(algo, beta or 1.0), chunk_episodes=config.train.episodes)
+        learned[(algo, beta)] = run.state.q.copy()
+        if on_progress is not None:
+            on_progress(done + 1, len(jobs))
+    return learned
+
+
+def policies(agents: list[Agent], learned: dict) -> np.ndarray:
+    """float[n_agents, n_seeds, S, A]: each agent's policy without exploration, per seed."""
+    return np.stack(
+        [
+            policy_without_exploration(learned[(a.algo, a.beta)], soft=a.algo == "soft", ties=a.ties or "split")
+            for a in agents
+        ]
+    )
+
+
+def evaluate_all(config: RobustConfig, base: TabularMDP, pi: np.ndarray, cap: int) -> dict[str, np.ndarray]:
+    """Every measure of policies ``pi`` [agents, seeds, S, A] on every perturbed world."""
+    n_a, n_s = pi.shape[:2]
+    shape = (n_a, n_s, len(config.kinds), len(config.ps))
+    out = {name: np.zeros(shape) for name in MEASURES}
+    flat = pi.reshape(n_a * n_s, *pi.shape[2:])
+    gamma = config.train.gamma
+    for i, kind in enumerate(config.kinds):
+        for j, p in enumerate(config.ps):
+            world = perturbed(base, kind, p)
+            c = chains(world, flat)
+            value, occupancy = discounted(c, world.start, gamma)
+            ret, cut = capped(c, world.start, cap)
+            best, best_capped = optimum(world, gamma, cap)
+            cells = {
+                "expected_return": value,
+                "optimum": np.full(value.size, best),
+                "regret": best - value,
+                "capped_return": ret,
+                "capped_optimum": np.full(value.size, best_capped),
+                "capped_regret": best_capped - ret,
+                "p_cut": cut,
+                **coverage(world, occupancy),
+            }
+            for name, v in cells.items():
+                out[name][:, :, i, j] = np.asarray(v).reshape(n_a, n_s)
+    return out
+
+
+def optimum(world: TabularMDP, gamma: float, cap: int) -> tuple[float, float]:
+    """The world's optimal discounted return (value iteration at γ) and the capped return of its
+    undiscounted-optimal policy (value iteration at γ = 1, ties split), from its start distribution."""
+    best = solve(world, "hard", gamma=gamma).v_start(world)
+    shortest = solve(world, "hard", gamma=1.0)
+    ret, _ = capped(chains(world, greedy_policy(shortest.q)[None]), world.start, cap)
+    return best, float(ret[0])
+
+
+def robustness(config: RobustConfig, on_progress: Callable[[int, int], None] | None = None) -> RobustResult:
+    """Train every agent over every seed, then evaluate each exactly on every perturbed world."""
+    config.validate()
+    learned = train_agents(config, on_progress)
+    base = build_world(config.train_config("q"))
+    cap = config.train_config("q").resolved_max_steps(base.max_episode_steps)
+    agents = config.agents
+    return RobustResult(config, agents, evaluate_all(config, base, policies(agents, learned), cap), cap)
