@@ -134,3 +134,61 @@ def verdict_json(result: RobustResult) -> dict:
             for cmp in comparisons(result, ties, convention)
         ],
     }
+
+
+def shown_agents(result: RobustResult, ties: str) -> list[str]:
+    """The agents one tie rule reads: Q-learning and SARSA with ``ties``, and every soft agent."""
+    return [x.name for x in result.agents if x.ties in (None, ties)]
+
+
+def mechanism(result: RobustResult, kind: str, convention: str, ties: str) -> str:
+    """Does wider coverage go with losing less? Across agents (descriptive, not a test): each
+    agent's mean regret over p > 0 beside its coverage on the training world (p = 0)."""
+    names = shown_agents(result, ties)
+    ps = np.asarray(result.config.ps)
+    perturbed = ps > 0 if np.any(ps > 0) else np.ones(ps.size, dtype=bool)
+    regret_of = "regret" if convention == "discounted" else "capped_regret"
+    regret = np.array([result.metric(n, kind, regret_of)[:, perturbed].mean() for n in names])
+    regret[np.abs(regret) < 1e-9] = 0.0  # an exact tie with the optimum, not a rounding residue
+    base = int(np.argmin(ps))
+    entropy = np.array([result.metric(n, kind, "occupancy_entropy")[:, base].mean() for n in names])
+    distance = np.array([result.metric(n, kind, "cliff_distance")[:, base].mean() for n in names])
+    best, widest, farthest = names[int(regret.argmin())], names[int(entropy.argmax())], names[int(distance.argmax())]
+    rho_cov, rho_far = _spearman(entropy, -regret), _spearman(distance, -regret)
+    lines = [
+        f"On {kind} ({convention} return, hard agents' ties {ties}), the agent that loses least over p > 0 is "
+        f"{best} (mean regret {regret.min():.3g}); the widest coverage on the training world (occupancy "
+        f"entropy at p = {ps[base]:g}) is {widest}'s ({entropy.max():.3g} nats); the farthest from the cliff is "
+        f"{farthest}'s ({distance.max():.3g} cells).",
+        f"Across these {len(names)} agents, the rank correlation of losing less with coverage entropy is "
+        f"{rho_cov:+.2f} and with distance from the cliff {rho_far:+.2f} (descriptive, agents are not units).",
+    ]
+    if best == widest and rho_cov > 0.5:
+        lines.append("Here the measurement agrees with the study: the widest-covering agent is the most robust.")
+    else:
+        lines.append(
+            "Here the measurement does not support 'better robustness due to wider coverage of states': "
+            + (
+                "the most robust agent is not the widest-covering one."
+                if best != widest
+                else "the widest-covering agent is the most robust, but coverage does not order the others."
+            )
+        )
+    return " ".join(lines)
+
+
+def _spearman(x: np.ndarray, y: np.ndarray) -> float:
+    """Spearman's rank correlation (average ranks for ties); 0 when either side is constant."""
+
+    def ranks(v: np.ndarray) -> np.ndarray:
+        order = np.argsort(v, kind="stable")
+        r = np.empty(v.size)
+        r[order] = np.arange(v.size, dtype=np.float64)
+        for value in np.unique(v):
+            r[v == value] = r[v == value].mean()
+        return r
+
+    rx, ry = ranks(np.asarray(x, float)), ranks(np.asarray(y, float))
+    if rx.std() == 0 or ry.std() == 0:
+        return 0.0
+    return float(np.corrcoef(rx, ry)[0, 1])
