@@ -6,7 +6,7 @@ import argparse
 import json
 import math
 
-from rlinf.core.config import ConfigError, parse_betas
+from rlinf.core.config import ConfigError, TrainConfig, parse_betas
 from rlinf.core.perturb import KINDS
 from rlinf.store.export import writable_target, write_tables
 from rlinf.study.robustness import DEFAULT_BETAS, DEFAULT_PS, ROBUST_COLUMNS, RobustConfig, robustness
@@ -30,6 +30,7 @@ def add_robust(sub) -> None:
     p.add_argument(
         "--ps", default=",".join(f"{x:g}" for x in DEFAULT_PS), help="perturbation levels p (default 0,0.05,...,0.5)"
     )
+    p.add_argument("--episodes", type=int, default=1000, help="training episodes per seed (default 1000, the study's)")
     p.add_argument("--out", required=True, help="CSV to write, one row per (agent, seed, kind, p)")
     p.add_argument("--json", action="store_true", help="print the verdict as one JSON object")
     p.set_defaults(handler=run_robust)
@@ -56,6 +57,7 @@ def config_of(args: argparse.Namespace) -> RobustConfig:
         seed=args.seed,
         kinds=kinds,
         ps=parse_ps(args.ps),
+        train=TrainConfig(episodes=args.episodes),
     ).validate()
 
 

@@ -20,6 +20,7 @@ MENU = {
         ("pages/dp_steps.py", "Watch the solvers", ":material/footprint:"),
         ("pages/multigoal.py", "Multi-goal exploration", ":material/flag:"),
         ("pages/finetune.py", "Fine-tuning", ":material/tune:"),
+        ("pages/robustness.py", "Robustness", ":material/shield:"),
     ],
     "Runs": [("pages/library.py", "Run library", ":material/folder_open:")],
 }

@@ -9,6 +9,7 @@ headline word tests each seed's mean difference over the perturbed levels (p > 0
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -107,14 +108,15 @@ def _from(levels: list[tuple[float, Verdict]], word: str) -> float | None:
     return start
 
 
-def comparisons(result: RobustResult, ties: str, convention: str) -> list[Comparison]:
-    """Every soft agent and SARSA (read with ``ties``) against Q-learning (read with ``ties``), per kind."""
+def comparisons(result: RobustResult, ties: str, convention: str, kinds: Sequence[str] = ()) -> list[Comparison]:
+    """Every soft agent and SARSA (read with ``ties``) against Q-learning (read with ``ties``), per kind
+    (``kinds``, or all the result has)."""
     if ties not in TIE_RULES or convention not in CONVENTIONS:
         raise ValueError(f"ties must be one of {TIE_RULES} and convention one of {CONVENTIONS}")
     names = [x.name for x in result.agents]
     base = f"q-{ties}"
     challengers = [n for n in names if n.startswith("soft-")] + [f"sarsa-{ties}"]
-    return [compare(result, a, base, kind, convention) for kind in result.config.kinds for a in challengers]
+    return [compare(result, a, base, kind, convention) for kind in kinds or result.config.kinds for a in challengers]
 
 
 def verdict_json(result: RobustResult) -> dict:

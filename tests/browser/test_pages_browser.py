@@ -19,6 +19,7 @@ PAGES = [  # menu title, URL path, a heading the page shows
     ("Watch the solvers", "dp_steps", "Watch the solvers, sweep by sweep"),
     ("Multi-goal exploration", "multigoal", "Multi-goal exploration"),
     ("Fine-tuning", "finetune", "Fine-tuning"),
+    ("Robustness", "robustness", "Robustness: does soft optimality lose less when the world changes?"),
     ("Run library", "library", "Run library"),
 ]
 MENU_TITLES = [title for title, _, _ in PAGES]

@@ -1,0 +1,200 @@
+"""Robustness: agents trained on the deterministic cliff, evaluated exactly on perturbed worlds."""
+
+from __future__ import annotations
+
+from dataclasses import astuple, dataclass
+
+import streamlit as st
+
+from rlinf.core.config import ConfigError, parse_betas
+from rlinf.core.perturb import KINDS
+from rlinf.core.policy import TIE_RULES
+from rlinf.live import CapacityError
+from rlinf.store.export import to_csv_text
+from rlinf.study.robust_verdict import comparisons, mechanism, shown_agents
+from rlinf.study.robustness import CONVENTIONS, ROBUST_COLUMNS, ROBUST_ENVS, RobustConfig, RobustResult, robustness
+from rlinf.viz.robust_figures import TITLES, robust_figure
+from ui import guard, menu, numbers
+from ui import state as session
+from ui.keep import keep
+from ui.text import plain
+
+RESULT_KEY = "robust-result"
+RUNNING_KEY = "robust-running"
+"""Set while the study trains: still set on a later script run, it was cancelled."""
+PAGE_MAX_BETAS = 3
+PAGE_MAX_SEEDS = 10
+PAGE_MAX_REPLICATES = 3
+"""This shared server's ceilings: at most 3 βs and 3 blocks of 10 seeds (the CLI takes more)."""
+COVERAGE = ("occupancy_entropy", "cliff_distance", "visited_fraction")
+MEASURE = {
+    ("discounted", "return"): "expected_return",
+    ("discounted", "regret"): "regret",
+    ("capped", "return"): "capped_return",
+    ("capped", "regret"): "capped_regret",
+}
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The fields as typed (numbers unchecked: see :func:`checked`)."""
+
+    env: str
+    betas: str
+    seeds: float
+    replicates: float
+
+
+def controls() -> Settings:
+    c1, c2, c3, c4 = st.columns([2, 2, 1, 1])
+    env = c1.selectbox("Environment", ROBUST_ENVS, key=keep("robust-env", ROBUST_ENVS[0]))
+    betas = c2.text_input(
+        f"Soft Q's β (at most {PAGE_MAX_BETAS})",
+        key=keep("robust-betas", "3,10"),
+        help="β = 1 wanders to the 10,000-step cap while it trains: about 5 s more for 12 seeds.",
+    )
+    seeds = numbers.field(c3, "Seeds per block", "robust-seeds", 6, f"6..{PAGE_MAX_SEEDS}")
+    replicates = numbers.field(c4, "Blocks", "robust-replicates", 2, f"1..{PAGE_MAX_REPLICATES}")
+    return Settings(env, betas, seeds, replicates)
+
+
+def checked(s: Settings) -> RobustConfig:
+    """The study these fields describe, within this page's ceilings; ConfigError (one line) if not."""
+    betas = parse_betas(s.betas)
+    if len(betas) > PAGE_MAX_BETAS:
+        raise ConfigError(f"at most {PAGE_MAX_BETAS} betas on this page, got {len(betas)} (the CLI takes more)")
+    return RobustConfig(
+        env=s.env,
+        betas=betas,
+        seeds=numbers.whole("seeds per block", s.seeds, 6, PAGE_MAX_SEEDS),
+        replicates=numbers.whole("blocks", s.replicates, 1, PAGE_MAX_REPLICATES),
+    ).validate()
+
+
+@st.cache_resource(max_entries=4, show_spinner=False)
+def shared_result(config: RobustConfig, _progress=None) -> RobustResult:
+    """One study per setting for every session (four kept): the default answer is trained once."""
+    return robustness(config, on_progress=_progress)
+
+
+def run(s: Settings, config: RobustConfig) -> None:
+    """Train in this script run with a progress bar, holding one of the session's training slots;
+    it stops at the next progress update once the tab is gone, the user leaves or edits a field."""
+    try:
+        with session.slot("robustness") as held:
+            bar = st.progress(0.0, text="training Q-learning ...")
+
+            def progress(done: int, total: int) -> None:
+                if not held.keep_going():
+                    raise CapacityError("the server is shutting down: the study was stopped")
+                bar.progress(done / total, text=f"trained {done} of {total} learners; then exact evaluation")
+
+            st.session_state[RUNNING_KEY] = s
+            try:
+                result = shared_result(config, progress)
+            except Exception:
+                del st.session_state[RUNNING_KEY]  # it failed: not cancelled
+                raise
+            del st.session_state[RUNNING_KEY]
+        bar.empty()
+        st.session_state[RESULT_KEY] = (s, result)
+    except (ConfigError, ValueError, CapacityError) as exc:
+        st.error(plain(exc))
+
+
+def view() -> tuple[str, str, str]:
+    c1, c2, c3 = st.columns(3)
+    kind = c1.radio("Perturbation", KINDS, horizontal=True, key=keep("robust-kind", KINDS[0]))
+    convention = c2.radio(
+        "Return",
+        CONVENTIONS,
+        horizontal=True,
+        key=keep("robust-convention", CONVENTIONS[0]),
+        help="discounted: E[Σ γᵗ r] at the study's γ = 0.95, finite for a policy that never reaches the goal; "
+        "capped: the undiscounted return of an episode cut at the 10,000-step cap, as training cuts it.",
+    )
+    ties = c3.radio(
+        "Hard agents' ties",
+        TIE_RULES,
+        horizontal=True,
+        key=keep("robust-ties", TIE_RULES[0]),
+        help="split: equal Q-values share the probability; first: np.argmax's first action (the study's code).",
+    )
+    return kind, convention, ties
+
+
+def charts(r: RobustResult, kind: str, convention: str, ties: str) -> None:
+    agents = shown_agents(r, ties)
+    left, right = st.columns(2)
+    measure = left.radio("Left chart", ("return", "regret"), horizontal=True, key=keep("robust-measure", "regret"))
+    name = {"discounted": "", "capped": "capped_"}[convention] + (
+        "expected_return" if measure == "return" else "regret"
+    )
+    name = "capped_return" if name == "capped_expected_return" else name
+    cov = right.radio(
+        "Coverage", COVERAGE, horizontal=True, key=keep("robust-coverage", COVERAGE[0]), format_func=TITLES.get
+    )
+    left.plotly_chart(robust_figure(r, kind, name, agents), key="robust-return")
+    right.plotly_chart(robust_figure(r, kind, cov, agents), key="robust-cov")
+
+
+def verdict(r: RobustResult, kind: str, convention: str, ties: str) -> None:
+    st.subheader("Verdict (unit: one trained seed; sign test in each disjoint block)")
+    for cmp in comparisons(r, ties, convention, (kind,)):
+        st.text(cmp.sentence())
+    st.subheader("The study's mechanism: coverage")
+    st.text(mechanism(r, kind, convention, ties))
+
+
+def download(r: RobustResult) -> None:
+    st.download_button(
+        "Download the robustness CSV",
+        data=to_csv_text(ROBUST_COLUMNS, r.table()),
+        file_name="robust.csv",
+        mime="text/csv",
+        key="robust-download",
+        on_click="ignore",
+    )
+    st.caption(
+        "Columns: " + ", ".join(ROBUST_COLUMNS) + " — the file `python -m rlinf robust --out robust.csv` writes."
+    )
+
+
+menu.page("pages/robustness.py")
+st.title("Robustness: does soft optimality lose less when the world changes?")
+st.caption(
+    "The study: 'better robustness (due to wider coverage of states)'. Q-learning, SARSA and soft Q train with the "
+    "study's settings (α 0.8, γ 0.95, ε 0.9 → 0.1, 1000 episodes) on the deterministic world; each seed's policy "
+    "without exploration (hard: greedy; soft: softmax of its β-scaled Q) is then evaluated exactly, no sampling, on "
+    "perturbed worlds, beside each world's optimum by value iteration. Slip: the chosen move is made with "
+    "probability 1 − p, else one of the other three moves (p/3 each). Wind: with probability p the move is "
+    "replaced by one row down, towards the cliff. Moved start: with probability p the episode starts in a "
+    "uniformly drawn floor cell. p = 0, 0.05, …, 0.5. Coverage is read off the exact discounted state occupancy "
+    f"(γ = 0.95). This server runs at most {PAGE_MAX_BETAS} βs and {PAGE_MAX_REPLICATES} blocks of "
+    f"{PAGE_MAX_SEEDS} seeds per study; `rlinf robust` has no such ceiling."
+)
+with guard.section("The study"):
+    settings = controls()
+    try:
+        config, problem = checked(settings), None
+    except ConfigError as exc:
+        config, problem = None, str(exc)
+        st.error(plain(problem))
+    if st.button("Run the study", type="primary", key="robust-run", disabled=problem is not None) and config:
+        run(settings, config)
+    elif RUNNING_KEY in st.session_state:
+        st.session_state.pop(RUNNING_KEY)
+        st.warning("The last study was cancelled before it finished (leaving the page or editing a field stops it).")
+if RESULT_KEY in st.session_state:
+    shown, result = st.session_state[RESULT_KEY]
+    if astuple(shown) != astuple(settings):
+        st.info("Showing the last study run; the settings above have changed since — press Run to train them.")
+    with guard.section("The charts"):
+        picked = view()
+        charts(result, *picked)
+    with guard.section("The verdict"):
+        verdict(result, *picked)
+    with guard.section("The download"):
+        download(result)
+else:
+    st.info("Press **Run the study**: the defaults (β = 3, 10; 2 blocks of 6 seeds) answer in a few seconds.")

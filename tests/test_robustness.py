@@ -1,0 +1,268 @@
+"""The robustness study: perturbed worlds, exact chain evaluation, coverage, the CSV contract,
+the CLI's bad input and the verdict's words."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rlinf.core.chain import capped, chains, discounted
+from rlinf.core.config import TrainConfig
+from rlinf.core.coverage import coverage
+from rlinf.core.mdp import compile_env
+from rlinf.core.perturb import KINDS, perturbed
+from rlinf.study.replication import WORDS
+from rlinf.study.robust_verdict import compare, verdict_json
+from rlinf.study.robustness import RobustConfig, RobustResult, robustness
+
+GAMMA = 0.95
+UP, RIGHT, DOWN, LEFT = range(4)
+
+
+@pytest.fixture(scope="module")
+def cliff():
+    return compile_env("CliffWalking-v1")
+
+
+def outcomes(world, s: int, a: int) -> dict[tuple[int, float, bool], float]:
+    """(next state, reward, terminated) -> probability, outcome columns merged."""
+    out: dict = {}
+    for k in range(world.prob.shape[2]):
+        if world.prob[s, a, k] > 0:
+            key = (int(world.next_state[s, a, k]), float(world.reward[s, a, k]), bool(world.terminated[s, a, k]))
+            out[key] = out.get(key, 0.0) + float(world.prob[s, a, k])
+    return out
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("p", [0.0, 0.05, 0.3, 0.5, 1.0])
+def test_every_perturbed_row_and_start_sums_to_one(cliff, kind, p):
+    world = perturbed(cliff, kind, p)
+    np.testing.assert_allclose(world.prob.sum(axis=2), 1.0, atol=1e-12)
+    assert world.start.sum() == pytest.approx(1.0) and world.start.min() >= 0
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_p_zero_is_the_registered_world_itself(cliff, kind):
+    world = perturbed(cliff, kind, 0.0)
+    for name in ("prob", "next_state", "reward", "terminated", "start"):
+        np.testing.assert_array_equal(getattr(world, name), getattr(cliff, name), err_msg=name)
+
+
+def test_slip_moves_to_each_other_direction_with_a_third_of_p(cliff):
+    world = perturbed(cliff, "slip", 0.3)
+    # (2, 1) = state 25, right of the start column, above the cliff: down falls (-100, back to 36)
+    assert outcomes(world, 25, RIGHT) == pytest.approx(
+        {(26, -1.0, False): 0.7, (13, -1.0, False): 0.1, (36, -100.0, False): 0.1, (24, -1.0, False): 0.1}
+    )
+    # (2, 11) = state 35: down enters the goal and ends; right bumps the edge and stays
+    assert outcomes(world, 35, DOWN) == pytest.approx(
+        {(47, -1.0, True): 0.7, (23, -1.0, False): 0.1, (35, -1.0, False): 0.1, (34, -1.0, False): 0.1}
+    )
+
+
+def test_wind_replaces_the_move_by_one_row_down(cliff):
+    world = perturbed(cliff, "wind", 0.2)
+    assert outcomes(world, 25, RIGHT) == pytest.approx({(26, -1.0, False): 0.8, (36, -100.0, False): 0.2})
+    assert outcomes(world, 13, UP) == pytest.approx({(1, -1.0, False): 0.8, (25, -1.0, False): 0.2})
+    assert outcomes(world, 13, DOWN) == {(25, -1.0, False): 1.0}  # choosing down: no change
+
+
+def test_moved_start_draws_a_floor_cell_with_probability_p(cliff):
+    world = perturbed(cliff, "start", 0.37)
+    floor = 48 - 10 - 1  # not the ten cliff cells, not the goal
+    assert world.start[36] == pytest.approx(0.63 + 0.37 / floor)
+    assert world.start[0] == pytest.approx(0.37 / floor) and world.start[35] == pytest.approx(0.37 / floor)
+    assert world.start[37] == 0 and world.start[47] == 0
+    np.testing.assert_array_equal(world.prob, cliff.prob)
+
+
+def test_discounted_and_capped_returns_match_a_monte_carlo_written_here(cliff):
+    world = perturbed(cliff, "slip", 0.2)
+    rng = np.random.default_rng(7)
+    pi = rng.dirichlet(np.ones(4), size=48)
+    pi[:, RIGHT] += 2.0  # mostly right, so episodes end often enough to sample
+    pi[24:36, DOWN] += 1.0
+    pi /= pi.sum(axis=1, keepdims=True)
+    c = chains(world, pi[None])
+    value, _ = discounted(c, world.start, GAMMA)
+    cap = 40
+    cut_return, p_cut = capped(c, world.start, cap)
+    n = 6000
+    disc, undisc, cut = np.zeros(n), np.zeros(n), 0
+    for i in range(n):
+        s, g = 36, 1.0
+        for _ in range(cap):
+            a = rng.choice(4, p=pi[s])
+            k = rng.choice(world.prob.shape[2], p=world.prob[s, a])
+            r = world.reward[s, a, k]
+            disc[i] += g * r
+            undisc[i] += r
+            g *= GAMMA
+            if world.terminated[s, a, k]:
+                break
+            s = int(world.next_state[s, a, k])
+        else:
+            cut += 1
+    # the discounted sum past step 40 is at most 100·γ^40/(1−γ) in size: bound it instead of sampling it
+    tail = 100 * GAMMA**cap / (1 - GAMMA)
+    assert abs(value[0] - disc.mean()) < 4 * disc.std() / np.sqrt(n) + tail
+    assert abs(cut_return[0] - undisc.mean()) < 4 * undisc.std() / np.sqrt(n)
+    assert abs(p_cut[0] - cut / n) < 4 * np.sqrt(p_cut[0] * (1 - p_cut[0]) / n) + 1e-3
+
+
+def test_capped_return_of_a_loop_is_the_cap_times_its_step_cost(cliff):
+    pi = np.zeros((48, 4))
+    pi[:, UP] = 1.0  # from the start: up, up, up, then bump the top edge for ever
+    c = chains(cliff, pi[None])
+    for cap in (1, 2, 3, 1000, 10_000, 12_345):
+        ret, cut = capped(c, cliff.start, cap)
+        assert ret[0] == pytest.approx(-cap) and cut[0] == pytest.approx(1.0)
+    value, _ = discounted(c, cliff.start, GAMMA)
+    assert value[0] == pytest.approx(-1 / (1 - GAMMA))
+
+
+def edge_path() -> np.ndarray:
+    """Up from the start, right along the cliff's edge, down into the goal."""
+    pi = np.zeros((48, 4))
+    pi[:, RIGHT] = 1.0
+    pi[36] = np.eye(4)[UP]
+    pi[35] = np.eye(4)[DOWN]
+    return pi
+
+
+def test_the_edge_path_is_optimal_and_its_coverage_is_solved_by_hand(cliff):
+    c = chains(cliff, edge_path()[None])
+    value, occupancy = discounted(c, cliff.start, GAMMA)
+    steps = GAMMA ** np.arange(13)
+    assert value[0] == pytest.approx(-steps.sum())
+    ret, cut = capped(c, cliff.start, 10_000)
+    assert ret[0] == pytest.approx(-13) and cut[0] == 0
+    cells = coverage(cliff, occupancy)
+    share = steps / steps.sum()
+    assert cells["occupancy_entropy"][0] == pytest.approx(-(share * np.log(share)).sum())
+    assert cells["visited_fraction"][0] == pytest.approx(13 / 37)
+    # the path's cells touch the cliff (distance 1) but its corners (2, 0) and (2, 11), two cells off
+    distance = np.array([1, 2] + [1] * 10 + [2], dtype=float)
+    assert cells["cliff_distance"][0] == pytest.approx(share @ distance)
+
+
+@pytest.fixture(scope="module")
+def small():
+    config = RobustConfig(betas=(10.0,), seeds=2, replicates=1, ps=(0.0, 0.5), train=TrainConfig(episodes=60))
+    return robustness(config)
+
+
+ROBUST_CSV = (
+    "env,agent,algo,beta,ties,seed,kind,p,gamma,cap,expected_return,optimum,regret,capped_return,capped_optimum,"
+    "capped_regret,p_cut,occupancy_entropy,visited_fraction,cliff_distance"
+)
+
+
+def test_the_table_has_the_documented_columns_one_row_per_agent_seed_kind_p(small):
+    table = small.table()
+    assert ",".join(table) == ROBUST_CSV
+    agents = ["q-split", "q-first", "sarsa-split", "sarsa-first", "soft-b10"]
+    assert len(table["agent"]) == len(agents) * 2 * 3 * 2
+    assert sorted(set(table["agent"])) == sorted(agents)
+    np.testing.assert_allclose(table["regret"], table["optimum"] - table["expected_return"])
+    np.testing.assert_allclose(table["capped_regret"], table["capped_optimum"] - table["capped_return"])
+    assert table["regret"].min() > -1e-9  # nobody beats value iteration
+    base = table["p"] == 0
+    np.testing.assert_allclose(table["optimum"][base], -(GAMMA ** np.arange(13)).sum())
+    np.testing.assert_allclose(table["capped_optimum"][base], -13.0)
+    assert (
+        set(table["ties"][table["algo"] == "soft"]) == {""} and np.isnan(table["beta"][table["algo"] != "soft"]).all()
+    )
+
+
+def run_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "rlinf", "robust", *args], capture_output=True, text=True, cwd=cwd, timeout=300
+    )
+
+
+def test_cli_writes_the_csv_and_prints_the_json_verdict(tmp_path):
+    out = tmp_path / "robust.csv"
+    root = Path(__file__).resolve().parents[1]
+    done = run_cli(
+        "--seeds", "2", "--replicates", "2", "--betas", "10", "--episodes", "60", "--ps", "0,0.5",
+        "--kinds", "slip", "--out", str(out), "--json", cwd=root,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    with out.open() as f:
+        rows = list(csv.reader(f))
+    assert ",".join(rows[0]) == ROBUST_CSV and len(rows) == 1 + 5 * 4 * 1 * 2
+    verdict = json.loads(done.stdout)
+    words = {w.format(a=c["a"], b=c["b"]) for c in verdict["comparisons"] for w in WORDS}
+    assert {c["word"] for c in verdict["comparisons"]} <= words
+    first = verdict["comparisons"][0]
+    assert {"word", "from_p", "overall", "levels"} <= set(first)
+    assert {"seeds", "p", "word"} <= set(first["overall"]["blocks"][0])
+    assert [b["seeds"] for b in first["overall"]["blocks"]] == [[0, 1], [2, 3]]
+    assert {"estimate", "low", "high"} <= set(first["overall"])
+
+
+@pytest.mark.parametrize(
+    "args,says",
+    [
+        (["--env", "Taxi-v3"], "robustness runs on the grid worlds"),
+        (["--env", "os:system"], "robustness runs on the grid worlds"),
+        (["--ps", "0,abc"], "perturbation level 'abc' is not a number"),
+        (["--ps", "0.5,0.1"], "increasing"),
+        (["--ps", "0,1.5"], "in [0, 1]"),
+        (["--kinds", "slip,rain"], "kinds must be distinct names among slip, wind, start"),
+        (["--betas", "0"], "beta must be in"),
+        (["--seeds", "0"], "seeds x replicates"),
+    ],
+)
+def test_cli_bad_input_exits_2_with_one_line(tmp_path, args, says):
+    done = run_cli(*args, "--out", str(tmp_path / "x.csv"), cwd=Path(__file__).resolve().parents[1])
+    assert done.returncode == 2 and says in done.stderr and done.stderr.count("\n") == 1, done.stderr
+    assert not (tmp_path / "x.csv").exists()
+
+
+def synthetic(returns_a: np.ndarray, returns_b: np.ndarray, seeds: int = 6, replicates: int = 2) -> RobustResult:
+    """A result whose soft-b3 and q-split returns are given ([seeds, ps]); no training."""
+    config = RobustConfig(betas=(3.0,), seeds=seeds, replicates=replicates, kinds=("slip",), ps=(0.0, 0.1, 0.2))
+    agents = config.agents
+    shape = (len(agents), seeds * replicates, 1, 3)
+    measures = {"expected_return": np.zeros(shape), "capped_return": np.zeros(shape)}
+    names = [a.name for a in agents]
+    for name, values in (("soft-b3", returns_a), ("q-split", returns_b)):
+        measures["expected_return"][names.index(name), :, 0, :] = values
+    return RobustResult(config, agents, measures, cap=10_000)
+
+
+def test_the_verdict_says_from_which_p_on_and_in_how_many_seeds():
+    b = np.zeros((12, 3))
+    a = np.array([[0.0, 1.0, 2.0]] * 12)  # a loses less from p = 0.1 on, in every seed
+    cmp = compare(synthetic(a, b), "soft-b3", "q-split", "slip", "discounted")
+    assert cmp.overall.word == "robust-soft-b3" and cmp.from_p == 0.1 and cmp.against_p is None
+    assert cmp.sentence() == (
+        "slip, discounted return: soft-b3 loses less than q-split on average over p > 0 in 12/12 seeds, significant "
+        "in every one of 2 blocks of 6 seeds; at every level from p = 0.1 on it loses less, in every block."
+    )
+
+
+def test_blocks_that_disagree_are_inconclusive_and_ties_are_too_few():
+    a = np.zeros((12, 3))
+    a[:6, 1:] = 1.0  # better in the first block only
+    a[6:, 1:] = -1.0  # worse in the second
+    cmp = compare(synthetic(a, np.zeros((12, 3))), "soft-b3", "q-split", "slip", "discounted")
+    assert cmp.overall.word == "inconclusive" and cmp.from_p is None and cmp.against_p is None
+    assert "the 2 blocks of 6 seeds disagree" in cmp.sentence()
+    same = compare(synthetic(np.zeros((12, 3)), np.zeros((12, 3))), "soft-b3", "q-split", "slip", "discounted")
+    assert same.overall.word == "too-few" and "too few seeds" in same.sentence()
+
+
+def test_verdict_json_covers_both_tie_rules_and_conventions(small):
+    data = verdict_json(small)
+    keys = {(c["b"], c["convention"]) for c in data["comparisons"]}
+    assert keys == {(f"q-{t}", conv) for t in ("split", "first") for conv in ("discounted", "capped")}
