@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import astuple, dataclass
 
 import streamlit as st
@@ -26,6 +27,8 @@ PAGE_MAX_BETAS = 3
 PAGE_MAX_SEEDS = 10
 PAGE_MAX_REPLICATES = 3
 """This shared server's ceilings: at most 3 βs and 3 blocks of 10 seeds (the CLI takes more)."""
+SHARED_RESULTS = 4
+"""Ceiling of the studies kept for every session (a few kB each)."""
 COVERAGE = ("occupancy_entropy", "cliff_distance", "visited_fraction")
 MEASURE = {
     ("discounted", "return"): "expected_return",
@@ -62,7 +65,7 @@ def checked(s: Settings) -> RobustConfig:
     """The study these fields describe, within this page's ceilings; ConfigError (one line) if not."""
     betas = parse_betas(s.betas)
     if len(betas) > PAGE_MAX_BETAS:
-        raise ConfigError(f"at most {PAGE_MAX_BETAS} betas on this page, got {len(betas)} (the CLI takes more)")
+        raise ConfigError(f"at most {PAGE_MAX_BETAS} betas on this page, got {len(betas)}; the CLI takes more")
     return RobustConfig(
         env=s.env,
         betas=betas,
@@ -71,10 +74,21 @@ def checked(s: Settings) -> RobustConfig:
     ).validate()
 
 
-@st.cache_resource(max_entries=4, show_spinner=False)
-def shared_result(config: RobustConfig, _progress=None) -> RobustResult:
-    """One study per setting for every session (four kept): the default answer is trained once."""
-    return robustness(config, on_progress=_progress)
+@st.cache_resource
+def shared_results() -> OrderedDict:
+    """Studies already run, for every session, by their settings (SHARED_RESULTS newest kept):
+    the default answer trains once per server."""
+    return OrderedDict()
+
+
+def study(config: RobustConfig, progress) -> RobustResult:
+    """The study for ``config``: from the shared results, else trained now and kept."""
+    kept = shared_results()
+    if config not in kept:
+        kept[config] = robustness(config, on_progress=progress)
+        while len(kept) > SHARED_RESULTS:
+            kept.popitem(last=False)
+    return kept[config]
 
 
 def run(s: Settings, config: RobustConfig) -> None:
@@ -91,7 +105,7 @@ def run(s: Settings, config: RobustConfig) -> None:
 
             st.session_state[RUNNING_KEY] = s
             try:
-                result = shared_result(config, progress)
+                result = study(config, progress)
             except Exception:
                 del st.session_state[RUNNING_KEY]  # it failed: not cancelled
                 raise
@@ -134,8 +148,12 @@ def charts(r: RobustResult, kind: str, convention: str, ties: str) -> None:
     cov = right.radio(
         "Coverage", COVERAGE, horizontal=True, key=keep("robust-coverage", COVERAGE[0]), format_func=TITLES.get
     )
-    left.plotly_chart(robust_figure(r, kind, name, agents), key="robust-return")
-    right.plotly_chart(robust_figure(r, kind, cov, agents), key="robust-cov")
+    ps = r.config.ps
+    left.plotly_chart(
+        robust_figure(ps, r.series(kind, name, agents), kind=kind, measure=name, optimum=r.optimum_line(kind, name)),
+        key="robust-return",
+    )
+    right.plotly_chart(robust_figure(ps, r.series(kind, cov, agents), kind=kind, measure=cov), key="robust-cov")
 
 
 def verdict(r: RobustResult, kind: str, convention: str, ties: str) -> None:

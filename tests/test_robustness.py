@@ -266,3 +266,22 @@ def test_verdict_json_covers_both_tie_rules_and_conventions(small):
     data = verdict_json(small)
     keys = {(c["b"], c["convention"]) for c in data["comparisons"]}
     assert keys == {(f"q-{t}", conv) for t in ("split", "first") for conv in ("discounted", "capped")}
+
+
+def test_the_figure_draws_a_band_per_agent_and_the_optimum(small):
+    from rlinf.viz.robust_figures import robust_figure
+
+    agents = ["q-split", "soft-b10"]
+    fig = robust_figure(
+        small.config.ps,
+        small.series("slip", "expected_return", agents),
+        kind="slip",
+        measure="expected_return",
+        optimum=small.optimum_line("slip", "expected_return"),
+    )
+    lines = {t.name: t for t in fig.data if t.mode == "lines+markers"}
+    assert list(lines) == [*agents, "optimum (value iteration)"]
+    np.testing.assert_allclose(lines["q-split"].y, small.metric("q-split", "slip", "expected_return").mean(axis=0))
+    np.testing.assert_allclose(lines["optimum (value iteration)"].y, small.metric("q-split", "slip", "optimum")[0])
+    assert len(fig.data) == 2 * len(agents) + 1  # a band trace under each agent's line
+    assert fig.layout.xaxis.title.text == "slip probability p"

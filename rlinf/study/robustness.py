@@ -28,7 +28,7 @@ Robust CSV, columns ``ROBUST_COLUMNS`` (a public contract), one row per (agent, 
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -62,6 +62,8 @@ MEASURES = (
     *COVERAGE_COLUMNS,
 )
 """The numbers measured per (agent, seed, kind, p)."""
+OPTIMUM_OF = {"expected_return": "optimum", "capped_return": "capped_optimum"}
+"""The optimum that bounds each return."""
 ROBUST_COLUMNS = (
     "env",
     "agent",
@@ -177,6 +179,15 @@ class RobustResult:
         }
         rows.update({k: v.ravel() for k, v in self.measures.items()})
         return {col: rows[col] for col in ROBUST_COLUMNS}
+
+    def series(self, kind: str, name: str, agents: Sequence[str]) -> dict[str, np.ndarray]:
+        """{agent: float[n_seeds, n_ps]} of one measure on one perturbation, for a chart."""
+        return {a: self.metric(a, kind, name) for a in agents}
+
+    def optimum_line(self, kind: str, name: str) -> np.ndarray | None:
+        """float[n_ps]: the perturbed worlds' optimum a return ``name`` is bounded by (None for others)."""
+        best = OPTIMUM_OF.get(name)
+        return None if best is None else self.measures[best][0, 0, self.config.kinds.index(kind), :]
 
     def metric(self, agent: str, kind: str, name: str) -> np.ndarray:
         """float[n_seeds, n_ps]: one measure of one agent on one perturbation."""

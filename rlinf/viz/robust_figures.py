@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import plotly.graph_objects as go
 
 from rlinf.core import stats
-from rlinf.study.robustness import RobustResult
 from rlinf.viz import plots
 
 TITLES = {
@@ -21,30 +20,36 @@ TITLES = {
     "cliff_distance": "mean distance from the cliff (cells)",
 }
 """What each plotted measure is, as its axis says it."""
-OPTIMUM_OF = {"expected_return": "optimum", "capped_return": "capped_optimum"}
 KIND_WORDS = {"slip": "slip probability p", "wind": "wind probability p", "start": "moved-start probability p"}
 
 
 def robust_figure(
-    result: RobustResult, kind: str, measure: str, agents: Sequence[str], *, band: str = "ci95"
+    ps: Sequence[float],
+    series: Mapping[str, np.ndarray],
+    *,
+    kind: str,
+    measure: str,
+    optimum: np.ndarray | None = None,
+    band: str = "ci95",
 ) -> go.Figure:
-    """``measure`` against p on perturbation ``kind``: mean over seeds with a ``band`` per agent,
-    and for a return the perturbed world's optimum (value iteration) as its own line."""
-    ps = np.asarray(result.config.ps)
+    """``measure`` against p on perturbation ``kind``: per agent (``series``: float[seeds, ps]) the
+    mean over seeds with a ``band``, and the perturbed world's ``optimum`` as its own line."""
     ys = {}
-    for name in agents:
-        values = result.metric(name, kind, measure)
-        ys[name] = stats.band(values, band) if values.shape[0] > 1 else values.mean(axis=0)
-    if measure in OPTIMUM_OF:
-        ys["optimum (value iteration)"] = result.metric(agents[0], kind, OPTIMUM_OF[measure])[0]
-    seeds = result.config.all_seeds
+    seeds = 0
+    for name, values in series.items():
+        values = np.asarray(values, dtype=np.float64)
+        seeds = values.shape[0]
+        ys[name] = stats.band(values, band) if seeds > 1 else values.mean(axis=0)
+    if optimum is not None:
+        ys["optimum (value iteration)"] = np.asarray(optimum, dtype=np.float64)
     name = TITLES[measure].split(" (")[0].capitalize()
+    spread = stats.BAND_LABELS[band] if seeds > 1 else "one seed: no band"
     fig = plots.lines(
-        ps,
+        np.asarray(ps, dtype=np.float64),
         ys,
         x_title=KIND_WORDS[kind],
         y_title=TITLES[measure],
-        title=f"{name} on {kind}, mean, {stats.BAND_LABELS[band]} over {seeds} seeds",
+        title=f"{name} on {kind}, mean, {spread} over {seeds} seeds",
     )
     fig.update_layout(height=440, legend=dict(orientation="h", yanchor="top", y=-0.2, x=0))
     return fig

@@ -1,0 +1,65 @@
+"""The Robustness page headless (AppTest): the default study on a click, its charts and verdict,
+the views without retraining, and bad input as one st.error."""
+
+from __future__ import annotations
+
+import json
+
+from rlinf.study.robust_verdict import comparisons, mechanism
+
+
+def run_default(at) -> None:
+    at.button(key="robust-run").click()
+    at.run()
+    assert not at.exception and not at.error, [e.value for e in at.error]
+
+
+def trace_names(at) -> list[set[str]]:
+    return [{t.get("name") for t in json.loads(c.proto.spec)["data"]} for c in at.get("plotly_chart")]
+
+
+def test_the_default_study_draws_both_charts_and_states_its_verdict(open_page):
+    at = open_page("pages/robustness.py")
+    assert not at.get("plotly_chart")
+    run_default(at)
+    _, result = at.session_state["robust-result"]
+    assert result.config.betas == (3.0, 10.0) and result.config.all_seeds == 12
+    names = trace_names(at)
+    assert len(names) == 2
+    assert {"q-split", "sarsa-split", "soft-b3", "soft-b10"} <= names[0] and "q-first" not in names[0]
+    shown = [t.value for t in at.text]
+    expected = [c.sentence() for c in comparisons(result, "split", "discounted", ("slip",))]
+    assert shown[: len(expected)] == expected
+    assert shown[len(expected)] == mechanism(result, "slip", "discounted", "split")
+    assert at.get("download_button")
+
+
+def test_the_views_change_without_training_again(open_page):
+    at = open_page("pages/robustness.py")
+    run_default(at)
+    _, result = at.session_state["robust-result"]
+    at.radio(key="robust-ties").set_value("first")
+    at.radio(key="robust-kind").set_value("wind")
+    at.radio(key="robust-convention").set_value("capped")
+    at.radio(key="robust-measure").set_value("return")
+    at.run()
+    assert not at.exception and at.session_state["robust-result"][1] is result
+    names = trace_names(at)
+    assert "q-first" in names[0] and "optimum (value iteration)" in names[0]
+    expected = [c.sentence() for c in comparisons(result, "first", "capped", ("wind",))]
+    assert [t.value for t in at.text][: len(expected)] == expected
+
+
+def test_bad_betas_and_too_many_are_one_error_each(open_page):
+    at = open_page("pages/robustness.py")
+    at.text_input(key="robust-betas").set_value("3,zero")
+    at.run()
+    assert [e.value for e in at.error] == ["beta 'zero' is not a number: give betas like 0.1,1,10"]
+    at.text_input(key="robust-betas").set_value("1,3,10,30")
+    at.run()
+    assert [e.value for e in at.error] == ["at most 3 betas on this page, got 4; the CLI takes more"]
+    at.text_input(key="robust-betas").set_value("3")
+    at.number_input(key="robust-seeds").set_value(11)
+    at.run()
+    assert [e.value for e in at.error] == ["seeds per block must be a whole number in 6..10, got 11"]
+    assert not at.exception
