@@ -12,7 +12,7 @@ from rlinf.core.perturb import KINDS
 from rlinf.core.policy import TIE_RULES
 from rlinf.live import CapacityError
 from rlinf.store.export import to_csv_text
-from rlinf.study.robust_verdict import comparisons, mechanism, shown_agents
+from rlinf.study.robust_verdict import comparisons, hangs_on, mechanism, shown_agents
 from rlinf.study.robustness import CONVENTIONS, ROBUST_COLUMNS, ROBUST_ENVS, RobustConfig, RobustResult, robustness
 from rlinf.viz.robust_figures import TITLES, robust_figure
 from ui import guard, menu, numbers
@@ -160,6 +160,19 @@ def verdict(r: RobustResult, kind: str, convention: str, ties: str) -> None:
     st.subheader("Verdict (unit: one trained seed; sign test in each disjoint block)")
     for cmp in comparisons(r, ties, convention, (kind,)):
         st.text(cmp.sentence())
+    st.caption(
+        f"Where the verdict hangs on the conventions: each challenger's word against Q-learning on {kind}, "
+        "under both tie rules and both returns (robust-challenger: it loses less in every block; robust-q: "
+        "Q-learning does)."
+    )
+    st.dataframe(hangs_on(r, kind), hide_index=True)
+    loops = r.optimum_loops_from(kind)
+    if loops is not None:
+        st.caption(
+            f"From p = {loops:g} on, the optimum at γ = {r.config.train.gamma:g} itself never reaches the goal on "
+            f"{kind}: looping for ever costs less, discounted, than risking the cliff. The discounted regret "
+            "then measures against a policy that never arrives; the capped return counts every step to the cap."
+        )
     st.subheader("The study's mechanism: coverage")
     st.text(mechanism(r, kind, convention, ties))
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 
-from rlinf.study.robust_verdict import comparisons, mechanism
+from rlinf.study.robust_verdict import comparisons, hangs_on, mechanism
 
 
 def run_default(at) -> None:
@@ -32,6 +32,9 @@ def test_the_default_study_draws_both_charts_and_states_its_verdict(open_page):
     assert shown[: len(expected)] == expected
     assert shown[len(expected)] == mechanism(result, "slip", "discounted", "split")
     assert at.get("download_button")
+    grid = at.dataframe[0].value
+    assert list(grid["agent"]) == ["soft-b3", "soft-b10", "sarsa"]
+    assert grid.loc[0, "ties split, discounted"] == hangs_on(result, "slip")[0]["ties split, discounted"]
 
 
 def test_the_views_change_without_training_again(open_page):
@@ -48,6 +51,10 @@ def test_the_views_change_without_training_again(open_page):
     assert "q-first" in names[0] and "optimum (value iteration)" in names[0]
     expected = [c.sentence() for c in comparisons(result, "first", "capped", ("wind",))]
     assert [t.value for t in at.text][: len(expected)] == expected
+    loops = result.optimum_loops_from("wind")
+    assert loops is not None and any(
+        f"From p = {loops:g} on, the optimum at γ = 0.95 itself never reaches the goal" in c.value for c in at.caption
+    )
 
 
 def test_bad_betas_and_too_many_are_one_error_each(open_page):

@@ -161,7 +161,7 @@ def small():
 
 ROBUST_CSV = (
     "env,agent,algo,beta,ties,seed,kind,p,gamma,cap,expected_return,optimum,regret,capped_return,capped_optimum,"
-    "capped_regret,p_cut,occupancy_entropy,visited_fraction,cliff_distance"
+    "capped_regret,p_cut,optimum_p_cut,occupancy_entropy,visited_fraction,cliff_distance"
 )
 
 
@@ -216,7 +216,7 @@ def test_cli_writes_the_csv_and_prints_the_json_verdict(tmp_path):
         (["--env", "os:system"], "robustness runs on the grid worlds"),
         (["--ps", "0,abc"], "perturbation level 'abc' is not a number"),
         (["--ps", "0.5,0.1"], "increasing"),
-        (["--ps", "0,1.5"], "in [0, 1]"),
+        (["--ps", "0,0.7"], "in [0, 0.6]"),
         (["--kinds", "slip,rain"], "kinds must be distinct names among slip, wind, start"),
         (["--betas", "0"], "beta must be in"),
         (["--seeds", "0"], "seeds x replicates"),
@@ -285,3 +285,35 @@ def test_the_figure_draws_a_band_per_agent_and_the_optimum(small):
     np.testing.assert_allclose(lines["optimum (value iteration)"].y, small.metric("q-split", "slip", "optimum")[0])
     assert len(fig.data) == 2 * len(agents) + 1  # a band trace under each agent's line
     assert fig.layout.xaxis.title.text == "slip probability p"
+
+
+@pytest.mark.parametrize("kind,p", [("slip", 0.05), ("slip", 0.5), ("wind", 0.2), ("wind", 0.5)])
+@pytest.mark.parametrize("gamma", [GAMMA, 1.0])
+def test_policy_iteration_agrees_with_value_iteration(cliff, kind, p, gamma):
+    from rlinf.core.chain import policy_iteration
+    from rlinf.core.exact import solve
+
+    world = perturbed(cliff, kind, p)
+    reference = solve(world, "hard", gamma=gamma, tol=1e-13)
+    v, pi = policy_iteration(world, gamma, solve(world, "hard", gamma=gamma, tol=1e-4).pi)
+    np.testing.assert_allclose(v, reference.v, rtol=1e-7, atol=1e-7)
+    c = chains(world, pi[None])
+    if gamma < 1:  # the policy it returns achieves V*
+        np.testing.assert_allclose(discounted(c, world.start, gamma)[0][0], world.start @ reference.v, rtol=1e-9)
+
+
+def test_on_a_strong_wind_the_discounted_optimum_never_reaches_the_goal(cliff):
+    from rlinf.study.robustness import optimum
+
+    best, capped_best, cut = optimum(perturbed(cliff, "wind", 0.5), "wind", 0.5, GAMMA, 10_000)
+    assert best == pytest.approx(-1 / (1 - GAMMA)) and cut == pytest.approx(1.0)  # a step cost for ever
+    assert -10_000 < capped_best < -13  # the undiscounted optimum arrives, slowly
+    best, _, cut = optimum(perturbed(cliff, "wind", 0.1), "wind", 0.1, GAMMA, 10_000)
+    assert best > -1 / (1 - GAMMA) and cut == 0.0
+
+
+def test_optimum_loops_from_reads_the_optimum_cut_column(small):
+    assert small.optimum_loops_from("slip") is None
+    wind = RobustConfig(betas=(10.0,), seeds=1, replicates=1, kinds=("wind",), ps=(0.0, 0.2, 0.5))
+    result = RobustResult(wind, wind.agents, {"optimum_p_cut": np.array([0.0, 0.0, 1.0])[None, None, None]}, 10_000)
+    assert result.optimum_loops_from("wind") == 0.5

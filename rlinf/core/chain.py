@@ -81,3 +81,33 @@ def capped(c: Chains, start: np.ndarray, cap: int) -> tuple[np.ndarray, np.ndarr
         window = window + np.einsum("bst,bt->bs", power, window)
         power = power @ power
     return total, going.sum(axis=1)
+
+
+def policy_iteration(
+    mdp: TabularMDP, gamma: float, pi: np.ndarray, max_rounds: int = 200
+) -> tuple[np.ndarray, np.ndarray]:
+    """(V*, the greedy policy with ties split) by policy iteration from the proper policy ``pi``
+    (float[S, A]): each round one linear solve, so it is exact where value iteration stops at a
+    tolerance, and far faster when γ is near 1. An action replaces the current one only if it is
+    better by more than a rounding error. ValueError if a round's policy never ends at γ = 1."""
+    n_s = mdp.n_states
+    current = np.asarray(pi, dtype=np.float64).argmax(axis=1)
+    for _ in range(max_rounds):
+        c = chains(mdp, np.eye(mdp.n_actions)[current][None])
+        system = np.eye(n_s) - gamma * c.step[0]
+        try:
+            v = np.linalg.solve(system, c.reward[0])
+        except np.linalg.LinAlgError:
+            v = np.full(n_s, np.nan)
+        if not np.all(np.isfinite(v)) or np.abs(system @ v - c.reward[0]).max() > 1e-6 * max(1.0, np.abs(v).max()):
+            raise ValueError("policy iteration met a policy that never ends: start from a proper policy")
+        q = np.sum(mdp.prob * (mdp.reward + gamma * np.where(mdp.terminated, 0.0, v[mdp.next_state])), axis=2)
+        slack = 1e-9 * max(1.0, np.abs(q).max())
+        held = q[np.arange(n_s), current]
+        better = q.max(axis=1) > held + slack
+        if not better.any():
+            best = q >= q.max(axis=1, keepdims=True) - slack
+            best[mdp.terminal] = True
+            return v, best / best.sum(axis=1, keepdims=True)
+        current = np.where(better, q.argmax(axis=1), current)
+    raise ValueError(f"policy iteration did not settle in {max_rounds} rounds")

@@ -116,7 +116,26 @@ def comparisons(result: RobustResult, ties: str, convention: str, kinds: Sequenc
     names = [x.name for x in result.agents]
     base = f"q-{ties}"
     challengers = [n for n in names if n.startswith("soft-")] + [f"sarsa-{ties}"]
-    return [compare(result, a, base, kind, convention) for kind in kinds or result.config.kinds for a in challengers]
+    found = []
+    for kind in kinds or result.config.kinds:
+        key = (ties, convention, kind)
+        if key not in result.memo:
+            result.memo[key] = [compare(result, a, base, kind, convention) for a in challengers]
+        found += result.memo[key]
+    return found
+
+
+def hangs_on(result: RobustResult, kind: str) -> list[dict[str, str]]:
+    """Each challenger's headline word under both tie rules and both return conventions, one row
+    per challenger (``agent`` soft-… or sarsa), so a page can show where a verdict hangs on them."""
+    rows: dict[str, dict[str, str]] = {}
+    for ties in TIE_RULES:
+        for convention in CONVENTIONS:
+            for cmp in comparisons(result, ties, convention, (kind,)):
+                agent = "sarsa" if cmp.a.startswith("sarsa-") else cmp.a
+                word = cmp.overall.word.replace(cmp.a, "challenger").replace(cmp.b, "q")
+                rows.setdefault(agent, {"agent": agent})[f"ties {ties}, {convention}"] = word
+    return list(rows.values())
 
 
 def verdict_json(result: RobustResult) -> dict:

@@ -23,23 +23,26 @@ Robust CSV, columns ``ROBUST_COLUMNS`` (a public contract), one row per (agent, 
     capped_return                   E[Σ_{t<cap} r], undiscounted, the episode cut at the cap
     capped_optimum, capped_regret   the same for the world's undiscounted-optimal policy; the gap
     p_cut                           probability that the agent's episode is cut at the cap
+    optimum_p_cut                   the same for the discounted-optimal policy (1: at γ the optimum
+                                    itself never reaches the goal, as on a strong wind)
     occupancy_entropy, visited_fraction, cliff_distance     coverage (rlinf.core.coverage)
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from rlinf.core.chain import capped, chains, discounted
+from rlinf.core.chain import capped, chains, discounted, policy_iteration
 from rlinf.core.config import MAX_SEEDS, ConfigError, TrainConfig, check_beta
 from rlinf.core.coverage import COVERAGE_COLUMNS, coverage
 from rlinf.core.exact import solve
-from rlinf.core.mdp import TabularMDP
+from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.perturb import KINDS, perturbed
-from rlinf.core.policy import TIE_RULES, greedy_policy, policy_without_exploration
+from rlinf.core.policy import TIE_RULES, policy_without_exploration
 from rlinf.core.training import build_world, train
 
 DEFAULT_BETAS = (1.0, 3.0, 10.0)
@@ -49,6 +52,9 @@ ROBUST_ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "F
 """Registered grid worlds with four compass moves and hazards: the worlds a perturbation is defined on."""
 MAX_BETAS = 6
 MAX_PS = 21
+MAX_P = 0.6
+"""Strongest perturbation: past it a wind leaves so little way to the goal that the undiscounted
+optimum (tens of thousands of steps) is beyond value iteration's reach."""
 CONVENTIONS = ("discounted", "capped")
 """Which return a verdict compares: E[Σ γᵗ r], or the undiscounted return cut at the step cap."""
 MEASURES = (
@@ -59,6 +65,7 @@ MEASURES = (
     "capped_optimum",
     "capped_regret",
     "p_cut",
+    "optimum_p_cut",
     *COVERAGE_COLUMNS,
 )
 """The numbers measured per (agent, seed, kind, p)."""
@@ -123,11 +130,15 @@ class RobustConfig:
         bad = [k for k in self.kinds if k not in KINDS]
         if bad or not self.kinds or len(set(self.kinds)) != len(self.kinds):
             raise ConfigError(f"kinds must be distinct names among {', '.join(KINDS)}, got {', '.join(self.kinds)}")
-        if not 1 <= len(self.ps) <= MAX_PS or any(not 0.0 <= p <= 1.0 for p in self.ps):
-            raise ConfigError(f"give 1..{MAX_PS} perturbation levels p in [0, 1], got {self.ps}")
+        if not 1 <= len(self.ps) <= MAX_PS or any(not 0.0 <= p <= MAX_P for p in self.ps):
+            raise ConfigError(f"give 1..{MAX_PS} perturbation levels p in [0, {MAX_P:g}], got {self.ps}")
         if list(self.ps) != sorted(set(self.ps)):
             raise ConfigError("perturbation levels p must be increasing, each once")
         self.train_config("q").validate()
+        if self.train.edits or self.train.as_printed:
+            raise ConfigError(
+                "robustness trains on the registered world with the textbook updates: no edits, not as printed"
+            )
         if not 0.0 <= self.train.gamma < 1.0:
             raise ConfigError(f"the discounted evaluation needs gamma < 1, got {self.train.gamma}")
         return self
@@ -154,6 +165,9 @@ class RobustResult:
     measures: dict[str, np.ndarray]
     """ROBUST_COLUMNS' numeric measures, each float[n_agents, n_seeds, n_kinds, n_ps]."""
     cap: int
+    memo: dict = field(default_factory=dict, repr=False, compare=False)
+    """Verdicts already computed from this result (rlinf.study.robust_verdict): a result is read
+    by every session that asks for the same settings, so each verdict is tested once."""
 
     @property
     def seed_list(self) -> list[int]:
@@ -179,6 +193,13 @@ class RobustResult:
         }
         rows.update({k: v.ravel() for k, v in self.measures.items()})
         return {col: rows[col] for col in ROBUST_COLUMNS}
+
+    def optimum_loops_from(self, kind: str) -> float | None:
+        """The smallest p from which the discounted-optimal policy's episode is cut at the cap more
+        often than not: the discounted convention then rewards never reaching the goal."""
+        cut = self.measures["optimum_p_cut"][0, 0, self.config.kinds.index(kind), :]
+        looping = [p for p, c in zip(self.config.ps, cut, strict=True) if c > 0.5]
+        return looping[0] if looping else None
 
     def series(self, kind: str, name: str, agents: Sequence[str]) -> dict[str, np.ndarray]:
         """{agent: float[n_seeds, n_ps]} of one measure on one perturbation, for a chart."""
@@ -230,7 +251,7 @@ def evaluate_all(config: RobustConfig, base: TabularMDP, pi: np.ndarray, cap: in
             c = chains(world, flat)
             value, occupancy = discounted(c, world.start, gamma)
             ret, cut = capped(c, world.start, cap)
-            best, best_capped = optimum(world, gamma, cap)
+            best, best_capped, optimum_cut = optimum(world, kind, p, gamma, cap)
             cells = {
                 "expected_return": value,
                 "optimum": np.full(value.size, best),
@@ -239,6 +260,7 @@ def evaluate_all(config: RobustConfig, base: TabularMDP, pi: np.ndarray, cap: in
                 "capped_optimum": np.full(value.size, best_capped),
                 "capped_regret": best_capped - ret,
                 "p_cut": cut,
+                "optimum_p_cut": np.full(value.size, optimum_cut),
                 **coverage(world, occupancy),
             }
             for name, v in cells.items():
@@ -246,13 +268,28 @@ def evaluate_all(config: RobustConfig, base: TabularMDP, pi: np.ndarray, cap: in
     return out
 
 
-def optimum(world: TabularMDP, gamma: float, cap: int) -> tuple[float, float]:
-    """The world's optimal discounted return (value iteration at γ) and the capped return of its
-    undiscounted-optimal policy (value iteration at γ = 1, ties split), from its start distribution."""
-    best = solve(world, "hard", gamma=gamma).v_start(world)
-    shortest = solve(world, "hard", gamma=1.0)
-    ret, _ = capped(chains(world, greedy_policy(shortest.q)[None]), world.start, cap)
-    return best, float(ret[0])
+def optimum(world: TabularMDP, kind: str, p: float, gamma: float, cap: int) -> tuple[float, float, float]:
+    """The world's optimal discounted return at γ, the capped return of its undiscounted-optimal
+    policy, and the probability that the discounted-optimal policy's episode is cut at the cap
+    (ties split), from its start distribution: policy iteration, exact."""
+    values, looping, shortest = optimal_policies(
+        world.env_id, "slip" if kind == "start" else kind, 0.0 if kind == "start" else p, gamma
+    )
+    ret, cut = capped(chains(world, np.stack([shortest, looping])), world.start, cap)
+    return float(world.start @ values), float(ret[0]), float(cut[1])
+
+
+@functools.lru_cache(maxsize=4 * len(KINDS) * MAX_PS)
+def optimal_policies(env_id: str, kind: str, p: float, gamma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(V* at γ, its greedy policy, the undiscounted-optimal greedy policy) of a perturbed registered world, solved once
+    per process: the optima are the same for every seed, agent and session. A moved start has
+    the base world's dynamics (kind "slip" at p = 0)."""
+    world = perturbed(compile_env(env_id), kind, p)
+    # value iteration to a loose tolerance gives each exact iteration its (proper) start; at γ < 1
+    # the discounted optimum may loop for ever (it does on a strong wind), so γ = 1 starts afresh
+    values, best = policy_iteration(world, gamma, solve(world, "hard", gamma=gamma, tol=1e-6).pi)
+    _, shortest = policy_iteration(world, 1.0, solve(world, "hard", gamma=1.0, tol=1e-6).pi)
+    return values, best, shortest
 
 
 def robustness(config: RobustConfig, on_progress: Callable[[int, int], None] | None = None) -> RobustResult:
