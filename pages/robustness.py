@@ -197,7 +197,7 @@ st.caption(
     "The study: 'better robustness (due to wider coverage of states)'. Q-learning, SARSA and soft Q train with the "
     "study's settings (α 0.8, γ 0.95, ε 0.9 → 0.1, 1000 episodes) on the deterministic world; each seed's policy "
     "without exploration (hard: greedy; soft: softmax of its β-scaled Q) is then evaluated exactly, no sampling, on "
-    "perturbed worlds, beside each world's optimum by value iteration. Slip: the chosen move is made with "
+    "perturbed worlds, beside each world's exact optimum (policy iteration). Slip: the chosen move is made with "
     "probability 1 − p, else one of the other three moves (p/3 each). Wind: with probability p the move is "
     "replaced by one row down, towards the cliff. Moved start: with probability p the episode starts in a "
     "uniformly drawn floor cell. p = 0, 0.05, …, 0.5. Coverage is read off the exact discounted state occupancy "

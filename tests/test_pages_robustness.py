@@ -48,7 +48,7 @@ def test_the_views_change_without_training_again(open_page):
     at.run()
     assert not at.exception and at.session_state["robust-result"][1] is result
     names = trace_names(at)
-    assert "q-first" in names[0] and "optimum (value iteration)" in names[0]
+    assert "q-first" in names[0] and "optimum (exact)" in names[0]
     expected = [c.sentence() for c in comparisons(result, "first", "capped", ("wind",))]
     assert [t.value for t in at.text][: len(expected)] == expected
     loops = result.optimum_loops_from("wind")

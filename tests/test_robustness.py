@@ -280,9 +280,9 @@ def test_the_figure_draws_a_band_per_agent_and_the_optimum(small):
         optimum=small.optimum_line("slip", "expected_return"),
     )
     lines = {t.name: t for t in fig.data if t.mode == "lines+markers"}
-    assert list(lines) == [*agents, "optimum (value iteration)"]
+    assert list(lines) == [*agents, "optimum (exact)"]
     np.testing.assert_allclose(lines["q-split"].y, small.metric("q-split", "slip", "expected_return").mean(axis=0))
-    np.testing.assert_allclose(lines["optimum (value iteration)"].y, small.metric("q-split", "slip", "optimum")[0])
+    np.testing.assert_allclose(lines["optimum (exact)"].y, small.metric("q-split", "slip", "optimum")[0])
     assert len(fig.data) == 2 * len(agents) + 1  # a band trace under each agent's line
     assert fig.layout.xaxis.title.text == "slip probability p"
 
@@ -317,3 +317,39 @@ def test_optimum_loops_from_reads_the_optimum_cut_column(small):
     wind = RobustConfig(betas=(10.0,), seeds=1, replicates=1, kinds=("wind",), ps=(0.0, 0.2, 0.5))
     result = RobustResult(wind, wind.agents, {"optimum_p_cut": np.array([0.0, 0.0, 1.0])[None, None, None]}, 10_000)
     assert result.optimum_loops_from("wind") == 0.5
+
+
+def coverage_result(regret: dict, entropy: dict) -> RobustResult:
+    """q-split, sarsa-split, soft-b3 with given mean regrets (p > 0) and occupancy entropies (p = 0)."""
+    config = RobustConfig(betas=(3.0,), seeds=2, replicates=1, kinds=("slip",), ps=(0.0, 0.2))
+    names = [a.name for a in config.agents]
+    shape = (len(names), 2, 1, 2)
+    measures = {m: np.zeros(shape) for m in ("regret", "occupancy_entropy", "cliff_distance")}
+    for name in regret:
+        i = names.index(name)
+        measures["regret"][i, :, 0, 1] = regret[name]
+        measures["occupancy_entropy"][i, :, 0, 0] = entropy[name]
+        measures["cliff_distance"][i, :, 0, 0] = 1.0
+    return RobustResult(config, config.agents, measures, cap=10_000)
+
+
+def test_the_mechanism_says_when_coverage_does_and_does_not_order_robustness():
+    from rlinf.study.robust_verdict import mechanism
+
+    agrees = coverage_result(
+        {"q-split": 9.0, "sarsa-split": 5.0, "soft-b3": 1.0}, {"q-split": 1.0, "sarsa-split": 2.0, "soft-b3": 3.0}
+    )
+    text = mechanism(agrees, "slip", "discounted", "split")
+    assert "the agent that loses least over p > 0 is soft-b3 (mean regret 1)" in text
+    assert "coverage entropy is +1.00" in text and text.endswith("the widest-covering agent is the most robust.")
+    refutes = coverage_result(
+        {"q-split": 9.0, "sarsa-split": 1.0, "soft-b3": 5.0}, {"q-split": 2.0, "sarsa-split": 1.0, "soft-b3": 3.0}
+    )
+    text = mechanism(refutes, "slip", "discounted", "split")
+    assert (
+        "loses least over p > 0 is sarsa-split" in text and "widest coverage" in text and "soft-b3's (3 nats)" in text
+    )
+    assert text.endswith(
+        "does not support 'better robustness due to wider coverage of states': "
+        "the most robust agent is not the widest-covering one."
+    )

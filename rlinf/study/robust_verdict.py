@@ -186,14 +186,15 @@ def mechanism(result: RobustResult, kind: str, convention: str, ties: str) -> st
     ]
     if best == widest and rho_cov > 0.5:
         lines.append("Here the measurement agrees with the study: the widest-covering agent is the most robust.")
+    elif best == widest:
+        lines.append(
+            "Here the measurement supports the claim only in part: the widest-covering agent is the most robust, "
+            "but coverage does not order the others."
+        )
     else:
         lines.append(
-            "Here the measurement does not support 'better robustness due to wider coverage of states': "
-            + (
-                "the most robust agent is not the widest-covering one."
-                if best != widest
-                else "the widest-covering agent is the most robust, but coverage does not order the others."
-            )
+            "Here the measurement does not support 'better robustness due to wider coverage of states': the most "
+            "robust agent is not the widest-covering one."
         )
     return " ".join(lines)
 

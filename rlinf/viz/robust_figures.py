@@ -41,7 +41,7 @@ def robust_figure(
         seeds = values.shape[0]
         ys[name] = stats.band(values, band) if seeds > 1 else values.mean(axis=0)
     if optimum is not None:
-        ys["optimum (value iteration)"] = np.asarray(optimum, dtype=np.float64)
+        ys["optimum (exact)"] = np.asarray(optimum, dtype=np.float64)
     name = TITLES[measure].split(" (")[0].capitalize()
     spread = stats.BAND_LABELS[band] if seeds > 1 else "one seed: no band"
     fig = plots.lines(
