@@ -220,6 +220,8 @@ def test_cli_writes_the_csv_and_prints_the_json_verdict(tmp_path):
         (["--kinds", "slip,rain"], "kinds must be distinct names among slip, wind, start"),
         (["--betas", "0"], "beta must be in"),
         (["--seeds", "0"], "seeds x replicates"),
+        (["--seeds", "600"], "seeds x replicates must be in 1..1,000"),
+        (["--seeds", "many"], "invalid int value"),
     ],
 )
 def test_cli_bad_input_exits_2_with_one_line(tmp_path, args, says):
@@ -353,3 +355,14 @@ def test_the_mechanism_says_when_coverage_does_and_does_not_order_robustness():
         "does not support 'better robustness due to wider coverage of states': "
         "the most robust agent is not the widest-covering one."
     )
+
+
+def test_policies_evaluated_in_batches_get_the_same_numbers_as_all_at_once(cliff):
+    from rlinf.study.robustness import CHAIN_BATCH, _batched
+
+    world = perturbed(cliff, "wind", 0.3)
+    pi = np.random.default_rng(3).dirichlet(np.ones(4), size=(CHAIN_BATCH + 7, 48))
+    c = chains(world, pi)
+    whole = (*discounted(c, world.start, GAMMA), *capped(c, world.start, 500))
+    for got, want in zip(_batched(world, pi, GAMMA, 500), whole, strict=True):
+        np.testing.assert_allclose(got, want, rtol=1e-12)

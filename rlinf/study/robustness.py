@@ -52,6 +52,8 @@ ROBUST_ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "F
 """Registered grid worlds with four compass moves and hazards: the worlds a perturbation is defined on."""
 MAX_BETAS = 6
 MAX_PS = 21
+CHAIN_BATCH = 256
+"""Policies evaluated together: 256 × 64² floats is 8 MB per matrix stack on FrozenLake8x8."""
 MAX_P = 0.6
 """Strongest perturbation: past it a wind leaves so little way to the goal that the undiscounted
 optimum (tens of thousands of steps) is beyond value iteration's reach."""
@@ -248,9 +250,7 @@ def evaluate_all(config: RobustConfig, base: TabularMDP, pi: np.ndarray, cap: in
     for i, kind in enumerate(config.kinds):
         for j, p in enumerate(config.ps):
             world = perturbed(base, kind, p)
-            c = chains(world, flat)
-            value, occupancy = discounted(c, world.start, gamma)
-            ret, cut = capped(c, world.start, cap)
+            value, occupancy, ret, cut = _batched(world, flat, gamma, cap)
             best, best_capped, optimum_cut = optimum(world, kind, p, gamma, cap)
             cells = {
                 "expected_return": value,
@@ -266,6 +266,16 @@ def evaluate_all(config: RobustConfig, base: TabularMDP, pi: np.ndarray, cap: in
             for name, v in cells.items():
                 out[name][:, :, i, j] = np.asarray(v).reshape(n_a, n_s)
     return out
+
+
+def _batched(world: TabularMDP, pi: np.ndarray, gamma: float, cap: int) -> tuple[np.ndarray, ...]:
+    """Discounted value, occupancy, capped return and cut probability of policies ``pi`` [B, S, A],
+    CHAIN_BATCH at a time (a chain batch holds a few S×S matrices per policy)."""
+    parts = []
+    for first in range(0, len(pi), CHAIN_BATCH):
+        c = chains(world, pi[first : first + CHAIN_BATCH])
+        parts.append((*discounted(c, world.start, gamma), *capped(c, world.start, cap)))
+    return tuple(np.concatenate(column) for column in zip(*parts, strict=True))
 
 
 def optimum(world: TabularMDP, kind: str, p: float, gamma: float, cap: int) -> tuple[float, float, float]:
