@@ -70,3 +70,14 @@ def test_bad_betas_and_too_many_are_one_error_each(open_page):
     at.run()
     assert [e.value for e in at.error] == ["seeds per block must be a whole number in 6..10, got 11"]
     assert not at.exception
+
+
+def test_a_study_stopped_before_it_finished_is_reported_once(open_page):
+    at = open_page("pages/robustness.py")
+    at.session_state["robust-running"] = object()  # what a study leaves when Streamlit stops its script
+    at.run()
+    assert [w.value for w in at.warning] == [
+        "The last study was cancelled before it finished (leaving the page or editing a field stops it)."
+    ]
+    at.run()
+    assert not at.warning and "robust-result" not in at.session_state
