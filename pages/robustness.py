@@ -12,7 +12,7 @@ from rlinf.core.perturb import KINDS
 from rlinf.core.policy import TIE_RULES
 from rlinf.live import CapacityError
 from rlinf.store.export import to_csv_text
-from rlinf.study.robust_verdict import comparisons, hangs_on, mechanism, shown_agents
+from rlinf.study.robust_verdict import READINGS, comparisons, hangs_on, mechanism, shown_agents
 from rlinf.study.robustness import CONVENTIONS, ROBUST_COLUMNS, ROBUST_ENVS, RobustConfig, RobustResult, robustness
 from rlinf.viz.robust_figures import TITLES, robust_figure
 from ui import guard, menu, numbers
@@ -116,8 +116,8 @@ def run(s: Settings, config: RobustConfig) -> None:
         st.error(plain(exc))
 
 
-def view() -> tuple[str, str, str]:
-    c1, c2, c3 = st.columns(3)
+def view() -> tuple[str, str, str, str]:
+    c1, c2, c3, c4 = st.columns(4)
     kind = c1.radio("Perturbation", KINDS, horizontal=True, key=keep("robust-kind", KINDS[0]))
     convention = c2.radio(
         "Return",
@@ -134,10 +134,18 @@ def view() -> tuple[str, str, str]:
         key=keep("robust-ties", TIE_RULES[0]),
         help="split: equal Q-values share the probability; first: np.argmax's first action (the study's code).",
     )
-    return kind, convention, ties
+    reading = c4.radio(
+        "Verdict compares",
+        READINGS,
+        horizontal=True,
+        key=keep("robust-reading", READINGS[0]),
+        help="level: the returns in the perturbed world; change: each agent's return against its own at p = 0 "
+        "(an agent worse on the training world that degrades more slowly counts as more robust).",
+    )
+    return kind, convention, ties, reading
 
 
-def charts(r: RobustResult, kind: str, convention: str, ties: str) -> None:
+def charts(r: RobustResult, kind: str, convention: str, ties: str, _reading: str) -> None:
     agents = shown_agents(r, ties)
     left, right = st.columns(2)
     measure = left.radio("Left chart", ("return", "regret"), horizontal=True, key=keep("robust-measure", "regret"))
@@ -156,14 +164,14 @@ def charts(r: RobustResult, kind: str, convention: str, ties: str) -> None:
     right.plotly_chart(robust_figure(ps, r.series(kind, cov, agents), kind=kind, measure=cov), key="robust-cov")
 
 
-def verdict(r: RobustResult, kind: str, convention: str, ties: str) -> None:
+def verdict(r: RobustResult, kind: str, convention: str, ties: str, reading: str) -> None:
     st.subheader("Verdict (unit: one trained seed; sign test in each disjoint block)")
-    for cmp in comparisons(r, ties, convention, (kind,)):
+    for cmp in comparisons(r, ties, convention, (kind,), reading):
         st.text(cmp.sentence())
     st.caption(
         f"Where the verdict hangs on the conventions: each challenger's word against Q-learning on {kind}, "
-        "under both tie rules and both returns (robust-challenger: it loses less in every block; robust-q: "
-        "Q-learning does)."
+        "under both readings, both tie rules and both returns (robust-challenger: it loses less in every block; "
+        "robust-q: Q-learning does)."
     )
     st.dataframe(hangs_on(r, kind), hide_index=True)
     loops = r.optimum_loops_from(kind)

@@ -34,7 +34,13 @@ def test_the_default_study_draws_both_charts_and_states_its_verdict(open_page):
     assert at.get("download_button")
     grid = at.dataframe[0].value
     assert list(grid["agent"]) == ["soft-b3", "soft-b10", "sarsa"]
-    assert grid.loc[0, "ties split, discounted"] == hangs_on(result, "slip")[0]["ties split, discounted"]
+    assert list(grid.columns)[1:] == [
+        f"{reading}: {ties}, {conv}"
+        for reading in ("level", "change")
+        for ties in ("split", "first")
+        for conv in ("discounted", "capped")
+    ]
+    assert grid.loc[0, "change: first, capped"] == hangs_on(result, "slip")[0]["change: first, capped"]
 
 
 def test_the_views_change_without_training_again(open_page):
@@ -45,11 +51,13 @@ def test_the_views_change_without_training_again(open_page):
     at.radio(key="robust-kind").set_value("wind")
     at.radio(key="robust-convention").set_value("capped")
     at.radio(key="robust-measure").set_value("return")
+    at.radio(key="robust-reading").set_value("change")
     at.run()
     assert not at.exception and at.session_state["robust-result"][1] is result
     names = trace_names(at)
     assert "q-first" in names[0] and "optimum (exact)" in names[0]
-    expected = [c.sentence() for c in comparisons(result, "first", "capped", ("wind",))]
+    expected = [c.sentence() for c in comparisons(result, "first", "capped", ("wind",), "change")]
+    assert all("change from each agent's own p = 0" in line for line in expected)
     assert [t.value for t in at.text][: len(expected)] == expected
     loops = result.optimum_loops_from("wind")
     assert loops is not None and any(

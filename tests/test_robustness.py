@@ -264,10 +264,32 @@ def test_blocks_that_disagree_are_inconclusive_and_ties_are_too_few():
     assert same.overall.word == "too-few" and "too few seeds" in same.sentence()
 
 
-def test_verdict_json_covers_both_tie_rules_and_conventions(small):
+def test_verdict_json_covers_both_readings_tie_rules_and_conventions(small):
     data = verdict_json(small)
-    keys = {(c["b"], c["convention"]) for c in data["comparisons"]}
-    assert keys == {(f"q-{t}", conv) for t in ("split", "first") for conv in ("discounted", "capped")}
+    keys = {(c["reading"], c["b"], c["convention"]) for c in data["comparisons"]}
+    assert keys == {
+        (r, f"q-{t}", conv)
+        for r in ("level", "change")
+        for t in ("split", "first")
+        for conv in ("discounted", "capped")
+    }
+
+
+def test_the_change_reading_credits_an_agent_that_degrades_more_slowly():
+    q = np.array([[0.0, -10.0, -20.0]] * 12)  # best on the training world, falls fast
+    soft = np.array([[-15.0, -18.0, -21.0]] * 12)  # worse at every p, but falls slowly
+    level = compare(synthetic(soft, q), "soft-b3", "q-split", "slip", "discounted", "level")
+    change = compare(synthetic(soft, q), "soft-b3", "q-split", "slip", "discounted", "change")
+    assert level.overall.word == "robust-q-split" and level.against_p == 0.0 and level.from_p is None
+    assert change.overall.word == "robust-soft-b3" and change.from_p == 0.1
+    assert change.levels[0][1].word == "too-few"  # at p = 0 every change is 0: nothing to test
+    assert change.sentence().startswith("slip, discounted return, change from each agent's own p = 0: soft-b3 loses")
+    steady = np.array([[-5.0, -15.0, -25.0]] * 12)  # worse and falling as fast: level says q, change says neither
+    assert (
+        compare(synthetic(steady, q), "soft-b3", "q-split", "slip", "discounted", "level").overall.word
+        == "robust-q-split"
+    )
+    assert compare(synthetic(steady, q), "soft-b3", "q-split", "slip", "discounted", "change").overall.word == "too-few"
 
 
 def test_the_figure_draws_a_band_per_agent_and_the_optimum(small):

@@ -5,6 +5,11 @@ paired difference d = return(a) − return(Q) (equal optimum, so d > 0 is "a los
 perturbation level p the differences get rlinf.study.replication's test over the disjoint seed
 blocks; "from p = … on" is the smallest level from which every level is robust the same way. The
 headline word tests each seed's mean difference over the perturbed levels (p > 0) the same way.
+
+Two readings of "loses less", because they can disagree: ``level`` compares the returns in the
+perturbed world; ``change`` compares how far each agent's return moves from its own p = 0 value
+(d = [return_a(p) − return_a(0)] − [return_Q(p) − return_Q(0)]), so an agent that is worse on
+the training world but degrades more slowly counts as the more robust one.
 """
 
 from __future__ import annotations
@@ -20,6 +25,8 @@ from rlinf.study.robustness import CONVENTIONS, RobustResult
 
 RETURN_OF = {"discounted": "expected_return", "capped": "capped_return"}
 """The measure each return convention compares."""
+READINGS = ("level", "change")
+"""Compare the returns themselves, or each agent's change from its own p = 0 return."""
 
 
 @dataclass(frozen=True)
@@ -30,6 +37,7 @@ class Comparison:
     b: str
     kind: str
     convention: str
+    reading: str
     overall: Verdict
     """Each seed's mean difference over the levels p > 0 (all levels if there is none)."""
     levels: list[tuple[float, Verdict]]
@@ -56,7 +64,8 @@ class Comparison:
             "too-few": f"too few seeds with a difference to test {self.a} against {self.b} ({wins} better, "
             f"{losses} worse, {counted})",
         }
-        words = [f"{self.kind}, {self.convention} return: {readings[o.word]}"]
+        change = ", change from each agent's own p = 0" if self.reading == "change" else ""
+        words = [f"{self.kind}, {self.convention} return{change}: {readings[o.word]}"]
         if self.from_p is not None:
             words.append(f"at every level from p = {self.from_p:g} on it loses less, in every block")
         if self.against_p is not None:
@@ -69,6 +78,7 @@ class Comparison:
             "b": self.b,
             "kind": self.kind,
             "convention": self.convention,
+            "reading": self.reading,
             "word": self.overall.word,
             "sentence": self.sentence(),
             "from_p": self.from_p,
@@ -78,11 +88,13 @@ class Comparison:
         }
 
 
-def compare(result: RobustResult, a: str, b: str, kind: str, convention: str) -> Comparison:
+def compare(result: RobustResult, a: str, b: str, kind: str, convention: str, reading: str = "level") -> Comparison:
     """Agent ``a`` against ``b`` on ``kind``, tested over the result's disjoint seed blocks."""
     c = result.config
     measure = RETURN_OF[convention]
     d = result.metric(a, kind, measure) - result.metric(b, kind, measure)  # [seeds, ps]
+    if reading == "change":
+        d = d - d[:, [int(np.argmin(c.ps))]]
     blocks = [np.asarray(block) - c.seed for block in seed_blocks(c.seed, c.seeds, c.replicates)]
 
     def tested(values: np.ndarray) -> Verdict:
@@ -92,7 +104,7 @@ def compare(result: RobustResult, a: str, b: str, kind: str, convention: str) ->
     perturbed = ps > 0 if np.any(ps > 0) else np.ones(ps.size, dtype=bool)
     levels = [(float(p), tested(d[:, j])) for j, p in enumerate(ps)]
     return Comparison(
-        a, b, kind, convention, tested(d[:, perturbed].mean(axis=1)), levels,
+        a, b, kind, convention, reading, tested(d[:, perturbed].mean(axis=1)), levels,
         _from(levels, f"robust-{a}"), _from(levels, f"robust-{b}"),
     )  # fmt: skip
 
@@ -108,38 +120,41 @@ def _from(levels: list[tuple[float, Verdict]], word: str) -> float | None:
     return start
 
 
-def comparisons(result: RobustResult, ties: str, convention: str, kinds: Sequence[str] = ()) -> list[Comparison]:
+def comparisons(
+    result: RobustResult, ties: str, convention: str, kinds: Sequence[str] = (), reading: str = "level"
+) -> list[Comparison]:
     """Every soft agent and SARSA (read with ``ties``) against Q-learning (read with ``ties``), per kind
     (``kinds``, or all the result has)."""
-    if ties not in TIE_RULES or convention not in CONVENTIONS:
-        raise ValueError(f"ties must be one of {TIE_RULES} and convention one of {CONVENTIONS}")
+    if ties not in TIE_RULES or convention not in CONVENTIONS or reading not in READINGS:
+        raise ValueError(f"ties, convention and reading must be among {TIE_RULES}, {CONVENTIONS}, {READINGS}")
     names = [x.name for x in result.agents]
     base = f"q-{ties}"
     challengers = [n for n in names if n.startswith("soft-")] + [f"sarsa-{ties}"]
     found = []
     for kind in kinds or result.config.kinds:
-        key = (ties, convention, kind)
+        key = (ties, convention, kind, reading)
         if key not in result.memo:
-            result.memo[key] = [compare(result, a, base, kind, convention) for a in challengers]
+            result.memo[key] = [compare(result, a, base, kind, convention, reading) for a in challengers]
         found += result.memo[key]
     return found
 
 
 def hangs_on(result: RobustResult, kind: str) -> list[dict[str, str]]:
-    """Each challenger's headline word under both tie rules and both return conventions, one row
-    per challenger (``agent`` soft-… or sarsa), so a page can show where a verdict hangs on them."""
+    """Each challenger's headline word under both tie rules, both return conventions and both
+    readings, one row per challenger (``agent`` soft-… or sarsa): where a verdict hangs on them."""
     rows: dict[str, dict[str, str]] = {}
-    for ties in TIE_RULES:
-        for convention in CONVENTIONS:
-            for cmp in comparisons(result, ties, convention, (kind,)):
-                agent = "sarsa" if cmp.a.startswith("sarsa-") else cmp.a
-                word = cmp.overall.word.replace(cmp.a, "challenger").replace(cmp.b, "q")
-                rows.setdefault(agent, {"agent": agent})[f"ties {ties}, {convention}"] = word
+    for reading in READINGS:
+        for ties in TIE_RULES:
+            for convention in CONVENTIONS:
+                for cmp in comparisons(result, ties, convention, (kind,), reading):
+                    agent = "sarsa" if cmp.a.startswith("sarsa-") else cmp.a
+                    word = cmp.overall.word.replace(cmp.a, "challenger").replace(cmp.b, "q")
+                    rows.setdefault(agent, {"agent": agent})[f"{reading}: {ties}, {convention}"] = word
     return list(rows.values())
 
 
 def verdict_json(result: RobustResult) -> dict:
-    """The whole verdict, for ``rlinf robust --json``: every tie rule and convention."""
+    """The whole verdict, for ``rlinf robust --json``: every reading, tie rule and convention."""
     c = result.config
     return {
         "env": c.env,
@@ -147,12 +162,14 @@ def verdict_json(result: RobustResult) -> dict:
         "replicates": c.replicates,
         "first_seed": c.seed,
         "unit": "one trained seed (agent and baseline trained with the same seed)",
-        "difference": "return(a) - return(b) in the perturbed world; > 0: a loses less",
+        "difference": "return(a) - return(b) in the perturbed world (reading level), or each one's change from "
+        "its own p = 0 return (reading change); > 0: a loses less",
         "comparisons": [
             cmp.as_dict()
+            for reading in READINGS
             for ties in TIE_RULES
             for convention in CONVENTIONS
-            for cmp in comparisons(result, ties, convention)
+            for cmp in comparisons(result, ties, convention, reading=reading)
         ],
     }
 
