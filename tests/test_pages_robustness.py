@@ -5,7 +5,11 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
+from rlinf.core.config import ConfigError, parse_betas
 from rlinf.study.robust_verdict import comparisons, hangs_on, mechanism
+from ui.text import plain
 
 
 def run_default(at) -> None:
@@ -69,7 +73,9 @@ def test_bad_betas_and_too_many_are_one_error_each(open_page):
     at = open_page("pages/robustness.py")
     at.text_input(key="robust-betas").set_value("3,zero")
     at.run()
-    assert [e.value for e in at.error] == ["beta 'zero' is not a number: give betas like 0.1,1,10"]
+    with pytest.raises(ConfigError) as refused:
+        parse_betas("3,zero")
+    assert [e.value for e in at.error] == [plain(refused.value)] and "'zero'" in str(refused.value)
     at.text_input(key="robust-betas").set_value("1,3,10,30")
     at.run()
     assert [e.value for e in at.error] == ["at most 3 betas on this page, got 4; the CLI takes more"]
