@@ -15,8 +15,10 @@ from collections.abc import Iterable, Iterator, Sequence
 
 from rlinf import cli_demos
 from rlinf.cli_flags import add_config_flags, config_from_args
+from rlinf.cli_robust import add_robust
 from rlinf.core.config import AS_PRINTED_MAX_STEPS, RANGES, ConfigError, TrainConfig, check_beta
 from rlinf.core.exact import METHODS, SolverError, evaluate, soft_policy_value, solve
+from rlinf.core.history import TAIL_EPISODES
 from rlinf.core.ids import RUN_ID_RULE, check_run_id
 from rlinf.core.mdp import EnvError, TabularMDP, compile_env
 from rlinf.core.numbers import fmt as format_number
@@ -87,6 +89,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_runs(sub)
     _add_multigoal(sub)
     _add_presets(sub)
+    add_robust(sub)
     cli_demos.add_commands(sub)
     bench = sub.add_parser("bench", help="agent-steps/s of every kernel beside the study's own loop")
     bench.add_argument("--episodes", type=int, default=1000, help="episodes per seed (default 1000)")
@@ -182,9 +185,8 @@ def _train(args: argparse.Namespace) -> int:
         _write_tables(args.out, EPISODE_COLUMNS, _seed_blocks(run))
     if args.q_out:
         _write_table(args.q_out, Q_COLUMNS, run.q_table())
-    returns = run.history.returns[:, : run.history.n]
-    last = min(100, returns.shape[1])
-    tail = returns[:, -last:].mean()
+    last = min(TAIL_EPISODES, run.history.n)
+    tail = run.history.tail_mean().mean()
     done = ([f"wrote {args.out}"] if args.out else []) + (["saved to the run store"] if args.save else [])
     print(
         f"{run.run_id}: {config.seeds} seed(s) x {run.episodes_done} episodes; "
@@ -460,10 +462,13 @@ def _add_runs(sub) -> None:
 def _runs_continue(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from rlinf.live import RunManager
+    from rlinf.live import NotOwnerError, RunManager
     from rlinf.store import library
 
-    live = RunManager(store=library.open_store()).continue_run(args.run_id)
+    try:
+        live = RunManager(store=library.open_store()).continue_run(args.run_id)
+    except NotOwnerError as exc:  # a live dashboard lists it as a browser's own: not ours to take over
+        raise ValueError(f"{exc}; continue it from that browser's Train page or Run library") from None
     total = live.config0.episodes
     bar = tqdm(
         total=total, initial=live.snapshot().episodes_done, unit="ep", file=sys.stderr, disable=not sys.stderr.isatty()

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import re
 
+from streamlit.testing.v1 import AppTest
+
 from rlinf.core import demos
 from rlinf.core.exact import solve
 from rlinf.core.mdp import compile_env
@@ -12,8 +14,7 @@ from rlinf.core.policy import softmax_policy
 from rlinf.store.demos import MAX_DEMOS, MAX_DEMOS_PER_OWNER, DemoStore
 from rlinf.store.runstore import RunStore
 from rlinf.study.rationality import compare
-
-OWNER = "browser-under-test"
+from tests.conftest import APP
 
 
 def unescaped(text: str) -> str:
@@ -33,24 +34,24 @@ def stored(db, owner: str, demo_id: str, seed: int) -> demos.Demos:
     return d
 
 
-def open_play():
-    from streamlit.testing.v1 import AppTest
-
-    from tests.conftest import APP
-
+def open_play(db, sets: list[tuple[str, int]]) -> tuple[AppTest, dict[str, demos.Demos]]:
+    """The page in a fresh session whose browser owns ``sets`` (demo id, seed); one more set
+    belongs to another browser."""
     at = AppTest.from_file(APP, default_timeout=180)
-    at.session_state["rlinf-browser-id"] = OWNER
     at.run()
     at.switch_page("pages/play.py")
     at.run()
+    owner = at.session_state["_browser_given"]  # ui.identity: the id this session gave its browser
+    kept = {demo_id: stored(db, owner, demo_id, seed) for demo_id, seed in sets}
+    stored(db, "someone-else", "theirs", seed=9)
+    at.run()
     assert not at.exception, [e.message for e in at.exception]
-    return at
+    return at, kept
 
 
 def test_the_page_states_its_ceilings_and_lists_only_this_browsers_sets(db, captions):
-    mine = stored(db, OWNER, "mine", seed=1)
-    stored(db, "someone-else", "theirs", seed=2)
-    at = open_play()
+    at, kept = open_play(db, [("mine", 1)])
+    mine = kept["mine"]
     text = unescaped(captions(at))
     assert f"one browser keeps at most {MAX_DEMOS_PER_OWNER} sets" in text and f"at most {MAX_DEMOS} sets" in text
     table = at.dataframe[0].value
@@ -59,8 +60,8 @@ def test_the_page_states_its_ceilings_and_lists_only_this_browsers_sets(db, capt
 
 
 def test_fit_and_irl_show_the_librarys_numbers(db, captions):
-    mine = stored(db, OWNER, "mine", seed=1)
-    at = open_play()
+    at, kept = open_play(db, [("mine", 1)])
+    mine = kept["mine"]
     at.button(key="play-fit").click()
     at.run()
     assert not at.exception, [e.message for e in at.exception]

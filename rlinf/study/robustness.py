@@ -1,0 +1,312 @@
+"""Robustness: agents trained on the deterministic cliff, evaluated exactly on perturbed worlds.
+
+The study claims "better robustness (due to wider coverage of states)" for soft optimality. Here
+Q-learning, SARSA and soft Q-learning at several β train with the study's settings (TrainConfig's
+defaults) on the registered world, K seeds per block. Each learned Q becomes its policy without
+exploration (hard: greedy, ties split evenly or to the first index; soft: softmax of its β-scaled Q)
+and is evaluated *exactly* (rlinf.core.chain) on every perturbed world of rlinf.core.perturb, beside
+that world's own optimum (value iteration), so each agent's regret is measured, not sampled.
+
+Two return conventions, because a greedy policy can loop for ever in cells it never learned:
+``discounted`` is E[Σ γᵗ r] with the study's γ (finite for any policy, what the agents optimise);
+``capped`` is the undiscounted return of an episode cut at the training step cap. Coverage
+(rlinf.core.coverage) comes from the discounted occupancy.
+
+Robust CSV, columns ``ROBUST_COLUMNS`` (a public contract), one row per (agent, seed, kind, p):
+
+    env, agent, algo, beta, ties    world; agent name; q, sarsa or soft; β (soft only); tie rule
+                                    (hard only)
+    seed, kind, p                   trained seed; slip, wind or start; perturbation strength
+    gamma, cap                      discount of the evaluation (the study's); the training step cap
+    expected_return                 E[Σ γᵗ r] from the perturbed world's start distribution
+    optimum, regret                 the perturbed world's optimal discounted return; optimum − return
+    capped_return                   E[Σ_{t<cap} r], undiscounted, the episode cut at the cap
+    capped_optimum, capped_regret   the same for the world's undiscounted-optimal policy; the gap
+    p_cut                           probability that the agent's episode is cut at the cap
+    optimum_p_cut                   the same for the discounted-optimal policy (1: at γ the optimum
+                                    itself never reaches the goal, as on a strong wind)
+    occupancy_entropy, visited_fraction, cliff_distance     coverage (rlinf.core.coverage)
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rlinf.core.chain import capped, chains, discounted, policy_iteration
+from rlinf.core.config import MAX_SEEDS, ConfigError, TrainConfig, check_beta
+from rlinf.core.coverage import COVERAGE_COLUMNS, coverage
+from rlinf.core.exact import solve
+from rlinf.core.mdp import TabularMDP, compile_env
+from rlinf.core.perturb import KINDS, perturbed
+from rlinf.core.policy import TIE_RULES, policy_without_exploration
+from rlinf.core.training import build_world, train
+
+DEFAULT_BETAS = (1.0, 3.0, 10.0)
+DEFAULT_PS = tuple(round(0.05 * i, 2) for i in range(11))
+"""p = 0, 0.05, …, 0.5."""
+ROBUST_ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "FrozenLake8x8-v1")
+"""Registered grid worlds with four compass moves and hazards: the worlds a perturbation is defined on."""
+MAX_BETAS = 6
+MAX_PS = 21
+CHAIN_BATCH = 256
+"""Policies evaluated together: 256 × 64² floats is 8 MB per matrix stack on FrozenLake8x8."""
+MAX_P = 0.6
+"""Strongest perturbation: past it a wind leaves so little way to the goal that the undiscounted
+optimum (tens of thousands of steps) is beyond value iteration's reach."""
+CONVENTIONS = ("discounted", "capped")
+"""Which return a verdict compares: E[Σ γᵗ r], or the undiscounted return cut at the step cap."""
+MEASURES = (
+    "expected_return",
+    "optimum",
+    "regret",
+    "capped_return",
+    "capped_optimum",
+    "capped_regret",
+    "p_cut",
+    "optimum_p_cut",
+    *COVERAGE_COLUMNS,
+)
+"""The numbers measured per (agent, seed, kind, p)."""
+OPTIMUM_OF = {"expected_return": "optimum", "capped_return": "capped_optimum"}
+"""The optimum that bounds each return."""
+ROBUST_COLUMNS = (
+    "env",
+    "agent",
+    "algo",
+    "beta",
+    "ties",
+    "seed",
+    "kind",
+    "p",
+    "gamma",
+    "cap",
+    *MEASURES,
+)
+
+
+@dataclass(frozen=True)
+class Agent:
+    """One trained learner read one way: its algorithm, β (soft) and tie rule (hard)."""
+
+    algo: str
+    beta: float | None = None
+    ties: str | None = None
+
+    @property
+    def name(self) -> str:
+        return f"soft-b{self.beta:g}" if self.algo == "soft" else f"{self.algo}-{self.ties}"
+
+
+@dataclass(frozen=True)
+class RobustConfig:
+    """The experiment: agents, seeds (``seeds`` per block × ``replicates`` blocks), perturbations."""
+
+    env: str = "CliffWalking-v1"
+    betas: tuple[float, ...] = DEFAULT_BETAS
+    seeds: int = 10
+    """Seeds per block; blocks are disjoint: seed…seed+K−1, seed+K…, …"""
+    replicates: int = 2
+    seed: int = 0
+    kinds: tuple[str, ...] = KINDS
+    ps: tuple[float, ...] = DEFAULT_PS
+    train: TrainConfig = field(default_factory=TrainConfig)
+    """Everything else of training (the study's defaults); its env, algo, β and seeds are set here."""
+
+    def validate(self) -> RobustConfig:
+        """Raise ConfigError (one line) naming the first bad setting; return self. The env must be
+        one of ROBUST_ENVS (checked before anything is made)."""
+        if self.env not in ROBUST_ENVS:
+            raise ConfigError(f"robustness runs on the grid worlds {', '.join(ROBUST_ENVS)}; not on {self.env!r}")
+        if not 1 <= len(self.betas) <= MAX_BETAS:
+            raise ConfigError(f"give 1..{MAX_BETAS} betas, got {len(self.betas)}")
+        for beta in self.betas:
+            check_beta(beta)
+        if len(set(self.betas)) != len(self.betas):
+            raise ConfigError("each beta once, please")
+        if not (1 <= self.replicates and 1 <= self.seeds and self.seeds * self.replicates <= MAX_SEEDS):
+            raise ConfigError(f"seeds x replicates must be in 1..{MAX_SEEDS:,}, got {self.seeds} x {self.replicates}")
+        bad = [k for k in self.kinds if k not in KINDS]
+        if bad or not self.kinds or len(set(self.kinds)) != len(self.kinds):
+            raise ConfigError(f"kinds must be distinct names among {', '.join(KINDS)}, got {', '.join(self.kinds)}")
+        if not 1 <= len(self.ps) <= MAX_PS or any(not 0.0 <= p <= MAX_P for p in self.ps):
+            raise ConfigError(f"give 1..{MAX_PS} perturbation levels p in [0, {MAX_P:g}], got {self.ps}")
+        if list(self.ps) != sorted(set(self.ps)):
+            raise ConfigError("perturbation levels p must be increasing, each once")
+        self.train_config("q").validate()
+        if self.train.edits or self.train.as_printed:
+            raise ConfigError(
+                "robustness trains on the registered world with the textbook updates: no edits, not as printed"
+            )
+        if not 0.0 <= self.train.gamma < 1.0:
+            raise ConfigError(f"the discounted evaluation needs gamma < 1, got {self.train.gamma}")
+        return self
+
+    @property
+    def all_seeds(self) -> int:
+        return self.seeds * self.replicates
+
+    def train_config(self, algo: str, beta: float = 1.0) -> TrainConfig:
+        return self.train.with_(env=self.env, algo=algo, beta=beta, seeds=self.all_seeds, seed=self.seed)
+
+    @property
+    def agents(self) -> list[Agent]:
+        hard = [Agent(algo, ties=t) for algo in ("q", "sarsa") for t in TIE_RULES]
+        return hard + [Agent("soft", beta=b) for b in self.betas]
+
+
+@dataclass
+class RobustResult:
+    """Every (agent, seed, kind, p) measurement, as arrays indexed [agent, seed, kind, p]."""
+
+    config: RobustConfig
+    agents: list[Agent]
+    measures: dict[str, np.ndarray]
+    """ROBUST_COLUMNS' numeric measures, each float[n_agents, n_seeds, n_kinds, n_ps]."""
+    cap: int
+    memo: dict = field(default_factory=dict, repr=False, compare=False)
+    """Verdicts already computed from this result (rlinf.study.robust_verdict): a result is read
+    by every session that asks for the same settings, so each verdict is tested once."""
+
+    @property
+    def seed_list(self) -> list[int]:
+        return list(range(self.config.seed, self.config.seed + self.config.all_seeds))
+
+    def table(self) -> dict[str, np.ndarray]:
+        """The robust CSV's columns, one row per (agent, seed, kind, p)."""
+        c = self.config
+        shape = self.measures["regret"].shape
+        idx = np.indices(shape).reshape(4, -1)
+        agents = [self.agents[i] for i in idx[0]]
+        rows = {
+            "env": np.full(idx.shape[1], c.env, dtype=object),
+            "agent": np.array([a.name for a in agents], dtype=object),
+            "algo": np.array([a.algo for a in agents], dtype=object),
+            "beta": np.array([np.nan if a.beta is None else a.beta for a in agents]),
+            "ties": np.array([a.ties or "" for a in agents], dtype=object),
+            "seed": np.asarray(self.seed_list)[idx[1]],
+            "kind": np.asarray(c.kinds, dtype=object)[idx[2]],
+            "p": np.asarray(c.ps)[idx[3]],
+            "gamma": np.full(idx.shape[1], c.train.gamma),
+            "cap": np.full(idx.shape[1], self.cap),
+        }
+        rows.update({k: v.ravel() for k, v in self.measures.items()})
+        return {col: rows[col] for col in ROBUST_COLUMNS}
+
+    def optimum_loops_from(self, kind: str) -> float | None:
+        """The smallest p from which the discounted-optimal policy's episode is cut at the cap more
+        often than not: the discounted convention then rewards never reaching the goal."""
+        cut = self.measures["optimum_p_cut"][0, 0, self.config.kinds.index(kind), :]
+        looping = [p for p, c in zip(self.config.ps, cut, strict=True) if c > 0.5]
+        return looping[0] if looping else None
+
+    def series(self, kind: str, name: str, agents: Sequence[str]) -> dict[str, np.ndarray]:
+        """{agent: float[n_seeds, n_ps]} of one measure on one perturbation, for a chart."""
+        return {a: self.metric(a, kind, name) for a in agents}
+
+    def optimum_line(self, kind: str, name: str) -> np.ndarray | None:
+        """float[n_ps]: the perturbed worlds' optimum a return ``name`` is bounded by (None for others)."""
+        best = OPTIMUM_OF.get(name)
+        return None if best is None else self.measures[best][0, 0, self.config.kinds.index(kind), :]
+
+    def metric(self, agent: str, kind: str, name: str) -> np.ndarray:
+        """float[n_seeds, n_ps]: one measure of one agent on one perturbation."""
+        a = [x.name for x in self.agents].index(agent)
+        return self.measures[name][a, :, self.config.kinds.index(kind), :]
+
+
+def train_agents(config: RobustConfig, on_progress: Callable[[int, int], None] | None = None) -> dict:
+    """Each algorithm's learned Q over all seeds: {("q", None): q[seeds, S, A], ("soft", β): …}."""
+    jobs = [("q", None), ("sarsa", None)] + [("soft", b) for b in config.betas]
+    learned = {}
+    for done, (algo, beta) in enumerate(jobs):
+        run = train(config.train_config(algo, beta or 1.0), chunk_episodes=config.train.episodes)
+        learned[(algo, beta)] = run.state.q.copy()
+        if on_progress is not None:
+            on_progress(done + 1, len(jobs))
+    return learned
+
+
+def policies(agents: list[Agent], learned: dict) -> np.ndarray:
+    """float[n_agents, n_seeds, S, A]: each agent's policy without exploration, per seed."""
+    return np.stack(
+        [
+            policy_without_exploration(learned[(a.algo, a.beta)], soft=a.algo == "soft", ties=a.ties or "split")
+            for a in agents
+        ]
+    )
+
+
+def evaluate_all(config: RobustConfig, base: TabularMDP, pi: np.ndarray, cap: int) -> dict[str, np.ndarray]:
+    """Every measure of policies ``pi`` [agents, seeds, S, A] on every perturbed world."""
+    n_a, n_s = pi.shape[:2]
+    shape = (n_a, n_s, len(config.kinds), len(config.ps))
+    out = {name: np.zeros(shape) for name in MEASURES}
+    flat = pi.reshape(n_a * n_s, *pi.shape[2:])
+    gamma = config.train.gamma
+    for i, kind in enumerate(config.kinds):
+        for j, p in enumerate(config.ps):
+            world = perturbed(base, kind, p)
+            value, occupancy, ret, cut = _batched(world, flat, gamma, cap)
+            best, best_capped, optimum_cut = optimum(world, kind, p, gamma, cap)
+            cells = {
+                "expected_return": value,
+                "optimum": np.full(value.size, best),
+                "regret": best - value,
+                "capped_return": ret,
+                "capped_optimum": np.full(value.size, best_capped),
+                "capped_regret": best_capped - ret,
+                "p_cut": cut,
+                "optimum_p_cut": np.full(value.size, optimum_cut),
+                **coverage(world, occupancy),
+            }
+            for name, v in cells.items():
+                out[name][:, :, i, j] = np.asarray(v).reshape(n_a, n_s)
+    return out
+
+
+def _batched(world: TabularMDP, pi: np.ndarray, gamma: float, cap: int) -> tuple[np.ndarray, ...]:
+    """Discounted value, occupancy, capped return and cut probability of policies ``pi`` [B, S, A],
+    CHAIN_BATCH at a time (a chain batch holds a few S×S matrices per policy)."""
+    parts = []
+    for first in range(0, len(pi), CHAIN_BATCH):
+        c = chains(world, pi[first : first + CHAIN_BATCH])
+        parts.append((*discounted(c, world.start, gamma), *capped(c, world.start, cap)))
+    return tuple(np.concatenate(column) for column in zip(*parts, strict=True))
+
+
+def optimum(world: TabularMDP, kind: str, p: float, gamma: float, cap: int) -> tuple[float, float, float]:
+    """The world's optimal discounted return at γ, the capped return of its undiscounted-optimal
+    policy, and the probability that the discounted-optimal policy's episode is cut at the cap
+    (ties split), from its start distribution: policy iteration, exact."""
+    values, looping, shortest = optimal_policies(
+        world.env_id, "slip" if kind == "start" else kind, 0.0 if kind == "start" else p, gamma
+    )
+    ret, cut = capped(chains(world, np.stack([shortest, looping])), world.start, cap)
+    return float(world.start @ values), float(ret[0]), float(cut[1])
+
+
+@functools.lru_cache(maxsize=4 * len(KINDS) * MAX_PS)
+def optimal_policies(env_id: str, kind: str, p: float, gamma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(V* at γ, its greedy policy, the undiscounted-optimal greedy policy) of a perturbed registered world, solved once
+    per process: the optima are the same for every seed, agent and session. A moved start has
+    the base world's dynamics (kind "slip" at p = 0)."""
+    world = perturbed(compile_env(env_id), kind, p)
+    # value iteration to a loose tolerance gives each exact iteration its (proper) start; at γ < 1
+    # the discounted optimum may loop for ever (it does on a strong wind), so γ = 1 starts afresh
+    values, best = policy_iteration(world, gamma, solve(world, "hard", gamma=gamma, tol=1e-6).pi)
+    _, shortest = policy_iteration(world, 1.0, solve(world, "hard", gamma=1.0, tol=1e-6).pi)
+    return values, best, shortest
+
+
+def robustness(config: RobustConfig, on_progress: Callable[[int, int], None] | None = None) -> RobustResult:
+    """Train every agent over every seed, then evaluate each exactly on every perturbed world."""
+    config.validate()
+    learned = train_agents(config, on_progress)
+    base = build_world(config.train_config("q"))
+    cap = config.train_config("q").resolved_max_steps(base.max_episode_steps)
+    agents = config.agents
+    return RobustResult(config, agents, evaluate_all(config, base, policies(agents, learned), cap), cap)
