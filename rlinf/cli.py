@@ -621,6 +621,19 @@ def _add_multigoal(sub) -> None:
     p.add_argument(
         "--hold", type=int, default=d.hold, help=f"... for this many consecutive evaluations (default {d.hold})"
     )
+    p.add_argument(
+        "--replicates",
+        type=int,
+        default=2,
+        metavar="R",
+        help="disjoint seed blocks S..S+K-1, S+K..S+2K-1, ... the verdict is tested in; robust only if every "
+        "block agrees (default 2)",
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help='print only the verdict as JSON: {"learners": {"q": ..., "soft": ...}} (see README)',
+    )
     p.set_defaults(handler=_finetune)
 
 
@@ -670,8 +683,10 @@ def _goals(args: argparse.Namespace) -> int:
 
 
 def _finetune(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from rlinf.core.envs import GOAL_NAMES
-    from rlinf.study.finetune import FINETUNE_COLUMNS, pretrain_finetune
+    from rlinf.study.finetune import FINETUNE_COLUMNS, MAX_REPLICATES, pretrain_finetune
 
     goals = GOAL_NAMES if args.goal == "all" else (args.goal,)
     config = _multigoal_config(
@@ -683,12 +698,22 @@ def _finetune(args: argparse.Namespace) -> int:
         threshold=args.threshold,
         hold=args.hold,
     )
+    if not 1 <= args.replicates <= MAX_REPLICATES:
+        raise ConfigError(f"replicates must be in 1..{MAX_REPLICATES}, got {args.replicates}")
+    replace(config, seeds=config.seeds * args.replicates).validate()  # every block's seeds, bounded
     writable_target(args.out)
     bar = _bar("%")
     result = pretrain_finetune(
-        config, goals=goals, ray_address=args.ray, on_progress=lambda f: bar(round(100 * f), 100)
+        config,
+        goals=goals,
+        ray_address=args.ray,
+        on_progress=lambda f: bar(round(100 * f), 100),
+        replicates=args.replicates,
     )
     _write_table(args.out, FINETUNE_COLUMNS, result.table())
+    if args.json:
+        print(json.dumps(result.as_json()))
+        return 0
     run = next(iter(result.runs.values()))
     print(
         f"paying goal(s): {', '.join(goals)}; reached = within {1 - config.threshold:g} x |optimum| of the own "

@@ -166,8 +166,22 @@ def train_chunk(
         )
 
     if n_seeds == 1 or not threads:
-        for i in range(n_seeds):
-            run_seed(i)
+        args = (hyper.alpha, hyper.gamma, hyper.beta, hyper.max_steps, hyper.as_printed)
+        _train_seeds(
+            ALGO_CODES[hyper.algo],
+            *model,
+            state.q,
+            state.rng,
+            state.visits,
+            epsilon,
+            *args,
+            returns,
+            lengths,
+            truncated,
+            entropy,
+            flag,
+            completed,
+        )
     else:
         list(_POOL.map(run_seed, range(n_seeds)))
     if (completed < n_episodes).any():
@@ -208,6 +222,57 @@ def _kernel_model(mdp: TabularMDP) -> tuple[np.ndarray, ...]:
         )
         object.__setattr__(mdp, "_kernel_arrays", cached)
     return cached
+
+
+@nb.njit(cache=True, nogil=True)
+def _train_seeds(
+    algo,
+    cum_prob,
+    next_state,
+    reward,
+    terminated,
+    start_cum,
+    q,
+    rng,
+    visits,
+    epsilon,
+    alpha,
+    gamma,
+    beta,
+    max_steps,
+    printed,
+    returns,
+    lengths,
+    truncated,
+    entropy,
+    cancel,
+    completed,
+):
+    """:func:`_train_seed` for every seed in turn, in one call: a one-thread chunk of many seeds
+    and few episodes (fine-tuning trains one episode at a time) pays no Python call per seed."""
+    for i in range(q.shape[0]):
+        completed[i] = _train_seed(
+            algo,
+            cum_prob,
+            next_state,
+            reward,
+            terminated,
+            start_cum,
+            q[i],
+            rng[i],
+            visits[i],
+            epsilon,
+            alpha,
+            gamma,
+            beta,
+            max_steps,
+            printed,
+            returns[i],
+            lengths[i],
+            truncated[i],
+            entropy[i],
+            cancel,
+        )
 
 
 _LOG = np.log(np.arange(1, 65, dtype=np.float64))

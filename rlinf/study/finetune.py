@@ -15,8 +15,8 @@ shows both and calls a difference robust only when both rules find it. A run has
 and held* its task at the first episode from which its expected return stays within
 (1 − threshold)·|optimum| of its own learner's optimum (the exact hard-optimal policy for Q,
 the exact soft-optimal policy at β for soft Q) for ``hold`` consecutive evaluations. Runs that
-never do are counted as censored, never dropped. With ``goals`` = all four, every number is
-over (paying goal, seed) pairs, and hard- vs soft-pretrained is a paired sign test.
+never do are counted as censored, never dropped. The verdict (:mod:`rlinf.study.finetune_verdict`)
+tests pretrained agents, not (goal, seed) pairs, in ``replicates`` disjoint seed blocks.
 
 Fine-tuning CSV, ``FINETUNE_COLUMNS``, one row per (condition, seed, episode): ``return``/``length``
 of the training episode (with ε-exploration); ``eval_return`` the exact expected return of the
@@ -29,30 +29,23 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from contextlib import nullcontext
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from rlinf.core.algorithms import AgentState, ChunkResult, Hyper, train_chunk
+from rlinf.core.algorithms import ChunkResult, Hyper
 from rlinf.core.blocks import stack_chunks
 from rlinf.core.config import ConfigError
 from rlinf.core.envs import GOAL_NAMES
 from rlinf.core.exact import evaluate, solve
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP
-from rlinf.core.rng import seed_state
 from rlinf.study.distributed import cell_seeds, ray_map, ray_session
+from rlinf.study.finetune_lanes import FINETUNE_STREAM, Lanes, finetune_hyper, other_tie_rule, run_lanes
+from rlinf.study.finetune_verdict import ArmRuns, LearnerVerdict, censored_median, learner_verdict, sentence
 from rlinf.study.goals import start_ties
-from rlinf.study.multigoal import (
-    ALGO,
-    HARD_POLICIES,
-    MultiGoalConfig,
-    Pretrained,
-    policy_of,
-    policy_outcomes,
-    pretrain,
-    variant_mdp,
-)
+from rlinf.study.multigoal import ALGO, MultiGoalConfig, Pretrained, policy_outcomes, pretrain, variant_mdp
+from rlinf.study.replication import seed_blocks
 
 LEARNERS = ("q", "soft")
 """The fine-tuning learners: Q-learning and soft Q-learning."""
@@ -62,13 +55,9 @@ CONDITIONS = tuple(f"{start}/{learner}" for learner in LEARNERS for start in STA
 """The six conditions, in the order curves and tables show them."""
 FINETUNE_COLUMNS = ("condition", "seed", "episode", "return", "length", "eval_return", "p_goal")
 """Fine-tuning CSV (a public contract), described in the module docstring."""
-FINETUNE_STREAM = 1_000_003
-"""Fine-tuning seed ``s`` draws from stream ``seed_state(s + FINETUNE_STREAM)``: a stream fresh
-from pretraining's, shared by every condition of that seed."""
-SIGNIFICANCE = 0.05
-"""Two-sided sign-test level below which hard- vs soft-pretrained is called a robust difference."""
-MIN_PAIRS = 6
-"""Fewest untied pairs with which a two-sided sign test can reach :data:`SIGNIFICANCE` (2/2⁶ < 0.05)."""
+MAX_REPLICATES = 8
+"""Most seed blocks one call may ask for (each block pretrains and fine-tunes its own seeds)."""
+__all__ = ["FINETUNE_STREAM", "censored_median", "other_tie_rule"]  # re-exported: where callers have always found them
 
 
 def condition_parts(condition: str) -> tuple[str, str]:
@@ -136,9 +125,16 @@ class FinetuneResult:
     """Fine-tuning runs on one or several paying goals, from the same pretrained agents."""
 
     config: MultiGoalConfig
+    """Every seed of every block (``seeds`` = block size × ``replicates``)."""
     pretrained: Pretrained
     runs: dict[str, FinetuneRun]
     """paying goal -> its run, in :data:`GOAL_NAMES` order."""
+    replicates: int = 1
+    """Disjoint seed blocks the verdict is tested in (:func:`rlinf.study.replication.seed_blocks`)."""
+
+    @property
+    def blocks(self) -> list[range]:
+        return seed_blocks(self.config.seed, self.config.seeds // self.replicates, self.replicates)
 
     @property
     def episodes(self) -> int:
@@ -192,7 +188,8 @@ class FinetuneResult:
 
     def hyper(self, condition: str) -> Hyper:
         """The fine-tuning parameters of a condition."""
-        return finetune_hyper(self.config, condition_parts(condition)[1], next(iter(self.runs.values())).variant)
+        variant = next(iter(self.runs.values())).variant
+        return finetune_hyper(self.config, condition_parts(condition)[1], variant.max_episode_steps or 200)
 
     def summary(self) -> dict[str, dict[str, float]]:
         """Per condition, over (goal, seed) runs: how many reached and held / were censored, the
@@ -219,63 +216,55 @@ class FinetuneResult:
         """condition -> paying goal -> censored median of episodes to reach and hold (inf: most never did)."""
         return {c: {g: censored_median(run.episodes_to_hold(c)) for g, run in self.runs.items()} for c in CONDITIONS}
 
-    def paired(self, learner: str, other_rule: bool = False) -> tuple[int, int, int, float]:
-        """Hard- vs soft-pretrained under one learner, paired by (goal, seed): ``(soft faster,
-        hard faster, ties, two-sided sign-test p)``; a censored run counts as slower than any held one.
-        ``other_rule``: with the Q-learning policy read by the other tie rule (``learner == "q"``)."""
-        never = self.episodes + 1.0
-        hard = np.nan_to_num(self.episodes_to_hold(f"hard-pretrained/{learner}", other_rule), nan=never)
-        soft = np.nan_to_num(self.episodes_to_hold(f"soft-pretrained/{learner}", other_rule), nan=never)
-        wins, losses = int((soft < hard).sum()), int((soft > hard).sum())
-        return wins, losses, int((soft == hard).sum()), sign_test(wins, losses)
+    def arm_runs(self, learner: str, other_rule: bool = False) -> ArmRuns:
+        """The learner's episodes to reach and hold per start, float[goals, seeds], and for
+        Q-learning which seeds' starts tie exactly (scratch's Q = 0 always does)."""
+        episodes = {
+            start: np.stack([run.episodes_to_hold(f"{start}/{learner}", other_rule) for run in self.runs.values()])
+            for start in ("scratch", "hard-pretrained", "soft-pretrained")
+        }
+        tied = {}
+        if learner == "q":
+            tied = {f"{a}-pretrained": start_ties(self.pretrained.mdp, self.pretrained.states[a].q) > 1 for a in ALGO}
+            tied["scratch"] = np.ones(self.config.seeds, dtype=bool)
+        return ArmRuns(episodes, tied, self.episodes + 1.0)
+
+    def verdicts(self) -> dict[str, LearnerVerdict]:
+        """Per learner: hard- vs soft-pretrained tested by agent in every seed block, against scratch."""
+        return {
+            learner: learner_verdict(
+                learner,
+                self.arm_runs(learner),
+                self.blocks,
+                self.arm_runs(learner, other_rule=True) if learner == "q" else None,
+            )
+            for learner in LEARNERS
+        }
+
+    def as_json(self) -> dict:
+        """``finetune --json``: ``{"learners": {"q": ..., "soft": ...}}``."""
+        return {"learners": {learner: v.as_dict() for learner, v in self.verdicts().items()}}
 
     def verdict(self) -> str:
-        """What this run measured: per learner, whether soft pretraining fine-tunes faster (the sign
-        test on episodes to reach and hold), with the medians and the mean expected return beside it.
-        For Q-learning, the tie rule and the pretrained seeds tied at the start are stated and the
-        same runs are compared under the other tie rule too; "robust" needs both rules to agree."""
+        """What this run measured, per learner, in words (:func:`rlinf.study.finetune_verdict.sentence`),
+        with the pretrained seeds tied at the start stated for Q-learning."""
         rule, other = self.config.hard_policy, other_tie_rule(self.config.hard_policy)
         n = self.config.seeds
-        parts = []
-        for learner in LEARNERS:
-            wins, losses, ties, p = self.paired(learner)
-            name = "Q-learning" if learner == "q" else "soft Q"
-            word = _word(wins, losses, p)
-            median = {
-                s: _episodes(censored_median(self.episodes_to_hold(f"{s}-pretrained/{learner}")))
-                for s in ("hard", "soft")
-            }
-            mean = {s: self.evaluation(f"{s}-pretrained/{learner}")[:, 1:].mean() for s in ("hard", "soft")}
-            if learner == "q":
-                how = (
-                    f" (its policy acts by {RULE_NAMES[rule]}; {self.tied_at_start('hard')}/{n} hard-pretrained and "
-                    f"{self.tied_at_start('soft')}/{n} soft-pretrained seeds hold exactly equal Q for several first "
-                    "moves)"
-                )
-            else:
-                how = " (softmax: no tie rule)"
-            text = (
-                f"fine-tuned by {name}{how}, soft-pretrained was faster in {wins}, hard-pretrained in {losses}, "
-                f"tied in {ties} of {wins + losses + ties} (goal, seed) pairs (sign test p = {p:.2g}; median "
-                f"episodes soft {median['soft']}, hard {median['hard']}; mean expected return while "
-                f"fine-tuning soft {mean['soft']:.2f}, hard {mean['hard']:.2f})"
+        ties = (
+            f"{self.tied_at_start('hard')}/{n} hard-pretrained and {self.tied_at_start('soft')}/{n} soft-pretrained "
+            "seeds hold exactly equal Q for several first moves"
+        )
+        parts = [
+            sentence(
+                v,
+                "fine-tuned by Q-learning" if lr == "q" else "fine-tuned by soft Q",
+                RULE_NAMES[rule] if lr == "q" else None,
+                RULE_NAMES[other],
+                _episodes,
             )
-            if learner == "q":
-                w2, l2, t2, p2 = self.paired(learner, other_rule=True)
-                word2 = _word(w2, l2, p2)
-                text += (
-                    f"; the same runs with the policy read by {RULE_NAMES[other]}: soft faster in {w2}, hard in {l2}, "
-                    f"tied in {t2} (p = {p2:.2g})"
-                )
-                sides = f"{RULE_SHORT[rule]}: {_side(wins, losses, p)}; {RULE_SHORT[other]}: {_side(w2, l2, p2)}"
-                if word == word2:
-                    word = f"{word}, under both tie rules"
-                elif word.startswith("a robust") or word2.startswith("a robust"):
-                    word = f"no robust difference: it hangs on the tie rule ({sides})"
-                else:
-                    word = f"no robust difference ({sides})"
-            parts.append(f"{text}: {word}")
-        return "; ".join(parts) + "."
+            for lr, v in self.verdicts().items()
+        ]
+        return f"{parts[0][:-1]} ({ties}). {parts[1]}"
 
     def table(self) -> dict[str, np.ndarray]:
         """FINETUNE_COLUMNS rows, goal-major, then condition, seed, episode."""
@@ -302,60 +291,10 @@ class FinetuneResult:
 
 RULE_NAMES = {"argmax": "the arg max, first index on ties (Table 3.1)", "split": "greedy with ties split evenly"}
 """How the verdict names each of :data:`~rlinf.study.multigoal.HARD_POLICIES` ..."""
-RULE_SHORT = {"argmax": "arg max", "split": "ties split"}
-"""... and, once named, refers to it."""
-
-
-def other_tie_rule(hard_policy: str) -> str:
-    """The tie rule that is not ``hard_policy``."""
-    return next(r for r in HARD_POLICIES if r != hard_policy)
-
-
-def _word(wins: int, losses: int, p: float) -> str:
-    """The sign test's reading: too few pairs, a robust difference (which way), or none."""
-    if wins + losses < MIN_PAIRS:
-        return f"too few untied pairs to tell (a sign test needs at least {MIN_PAIRS})"
-    if p < SIGNIFICANCE:
-        faster = "soft" if wins > losses else "hard"
-        return f"a robust difference: {faster}-pretrained agents reach and hold the threshold sooner"
-    return "no robust difference"
-
-
-def _side(wins: int, losses: int, p: float) -> str:
-    """One tie rule's reading, short, for the verdict's "it hangs on the tie rule (...)"."""
-    if wins + losses < MIN_PAIRS:
-        return "too few untied pairs"
-    if p < SIGNIFICANCE:
-        return f"{'soft' if wins > losses else 'hard'}-pretrained sooner at p = {p:.2g}"
-    return f"no difference at p = {p:.2g}"
 
 
 def _episodes(x: float) -> str:
     return "never" if math.isinf(x) else f"{x:g}"
-
-
-def censored_median(e: np.ndarray) -> float:
-    """Median of episodes-to-threshold where NaN means "never" (right-censored): inf if more than
-    half never got there."""
-    values = np.sort(np.nan_to_num(np.asarray(e, dtype=np.float64), nan=math.inf))
-    if values.size == 0:
-        return math.nan
-    mid = values.size // 2
-    return float(values[mid]) if values.size % 2 else float(0.5 * (values[mid - 1] + values[mid]))
-
-
-def sign_test(wins: int, losses: int) -> float:
-    """Two-sided exact sign test of ``wins`` against ``losses`` (ties left out); 1 with no pairs."""
-    n = wins + losses
-    if n == 0:
-        return 1.0
-    tail = sum(math.comb(n, k) for k in range(min(wins, losses) + 1)) / 2.0**n
-    return min(1.0, 2.0 * tail)
-
-
-def finetune_hyper(config: MultiGoalConfig, learner: str, mdp: TabularMDP) -> Hyper:
-    eps = config.finetune_eps
-    return Hyper(learner, config.alpha, config.gamma, config.beta, eps, eps, 0.0, mdp.max_episode_steps or 200)
 
 
 def pretrain_finetune(
@@ -364,19 +303,28 @@ def pretrain_finetune(
     on_progress: Callable[[float], None] | None = None,
     goals: Sequence[str] | None = None,
     ray_address: str | None = None,
+    replicates: int = 1,
 ) -> FinetuneResult:
     """Pretrain hard and soft agents (unless given), then fine-tune every condition on the variant
     of each paying goal in ``goals`` (default: ``config.goal`` alone; :data:`GOAL_NAMES` for all).
 
-    ``ray_address``: pretraining and fine-tuning run as Ray tasks, one per (goal, condition, seed
-    block) (:mod:`rlinf.study.distributed`); the result is the local one bit for bit."""
-    config.validate()
+    ``replicates``: ``config.seeds`` is one block; R disjoint blocks S…S+K−1, S+K…S+2K−1, … are
+    pretrained and fine-tuned (a given ``pretrained`` must hold all K·R seeds), and the verdict is
+    tested block by block. ``ray_address``: pretraining and fine-tuning run as Ray tasks, one per
+    (goal, condition, seed block) (:mod:`rlinf.study.distributed`); the result is the local one bit
+    for bit."""
+    if not isinstance(replicates, int) or not 1 <= replicates <= MAX_REPLICATES:
+        raise ConfigError(f"replicates must be in 1..{MAX_REPLICATES}, got {replicates}")
+    config = replace(config, seeds=config.seeds * replicates).validate()
     goals = tuple(goals or (config.goal,))
     for goal in goals:
         if goal not in GOAL_NAMES:
             raise ConfigError(f"unknown goal {goal!r}: choose one of {', '.join(GOAL_NAMES)}")
+    if pretrained is not None and pretrained.config.seed_list != config.seed_list:
+        raise ConfigError(f"the pretrained agents hold seeds {pretrained.config.seed_list}, not {config.seed_list}")
+    order = [g for g in GOAL_NAMES if g in goals]
     with ray_session(ray_address) if ray_address is not None else nullcontext():  # Ray starts once
-        return _pretrain_finetune(config, pretrained, on_progress, [g for g in GOAL_NAMES if g in goals], ray_address)
+        return replace(_pretrain_finetune(config, pretrained, on_progress, order, ray_address), replicates=replicates)
 
 
 def _pretrain_finetune(
@@ -386,22 +334,20 @@ def _pretrain_finetune(
     order: list[str],
     ray_address: str | None,
 ) -> FinetuneResult:
-    """pretrain_finetune's work: (goal, condition, seed block) cells, here or on Ray, then each goal's run."""
+    """pretrain_finetune's work: (goal, condition, seed block) cells, all at once here
+    (:func:`rlinf.study.finetune_lanes.run_lanes`) or one Ray task each, then each goal's run."""
     pre = pretrained or pretrain(config, ray_address=ray_address)
     seeds = config.seed_list
     cells = [
         (config, goal, cond, block, initial_q(pre, cond)[block[0] - seeds[0] : block[-1] - seeds[0] + 1])
+        for learner in LEARNERS
         for goal in order
         for cond in CONDITIONS
+        if condition_parts(cond)[1] == learner
         for block in cell_seeds(seeds, ray_address)
     ]
     if ray_address is None:
-        results = []
-        for i, cell in enumerate(cells):
-            step = (lambda f, i=i: on_progress((i + f) / len(cells))) if on_progress else None
-            results.append(finetune_cell(cell, step))
-            if on_progress is not None:
-                on_progress((i + 1) / len(cells))
+        results = run_lanes(config, [_lanes(cell) for cell in cells], on_progress)
     else:
         done = (lambda k, total: on_progress(k / total)) if on_progress else None
         results = ray_map(finetune_cell, cells, address=ray_address, on_progress=done)
@@ -423,57 +369,19 @@ def _pretrain_finetune(
     return FinetuneResult(config, pre, runs)
 
 
+def _lanes(cell: tuple[MultiGoalConfig, str, str, list[int], np.ndarray]) -> Lanes:
+    _, goal, cond, seeds, q0 = cell
+    return Lanes(goal, condition_parts(cond)[1], list(seeds), q0)
+
+
 def finetune_cell(
     cell: tuple[MultiGoalConfig, str, str, list[int], np.ndarray],
-    on_progress: Callable[[float], None] | None = None,
 ) -> tuple[ChunkResult, np.ndarray, np.ndarray, np.ndarray | None]:
     """One condition fine-tuned on some seeds, ``(config, paying goal, condition, seeds, starting
-    Q of those seeds)``, evaluated exactly before and after each episode: the training episodes,
-    the expected returns and the probabilities of the paying goal (float[n_seeds, episodes + 1]),
-    and for Q-learning the expected returns with the policy read by the other tie rule (None for
-    soft Q, whose softmax has no tie rule). Training does not depend on the tie rule. Seeds train
-    and are evaluated independently, so any split of the seeds gives the same rows."""
-    config, goal, cond, seeds, q0 = cell
-    variant = variant_mdp(goal, config.size)
-    cap = variant.max_episode_steps or 200
-    state = AgentState.fresh(variant, seeds)
-    state.q = np.array(q0, dtype=np.float64)
-    state.rng = np.stack([seed_state(s + FINETUNE_STREAM) for s in seeds])
-    learner = condition_parts(cond)[1]
-    hyper = finetune_hyper(config, learner, variant)
-    g = GOAL_NAMES.index(goal)
-    n = config.finetune_episodes
-    evaluation, p_goal = np.zeros((len(seeds), n + 1)), np.zeros((len(seeds), n + 1))
-    other = np.zeros((len(seeds), n + 1)) if learner == "q" else None
-
-    def measure(e: int) -> None:
-        ret, _, ends = policy_outcomes(variant, policy_of(state.q, learner == "soft", config.hard_policy), cap)
-        evaluation[:, e], p_goal[:, e] = ret, ends[:, g]
-        if other is not None:
-            pi = policy_of(state.q, False, other_tie_rule(config.hard_policy))
-            other[:, e] = policy_outcomes(variant, pi, cap)[0]
-
-    measure(0)
-    chunks = []
-    for e in range(n):
-        chunks.append(train_chunk(variant, state, hyper, 1))
-        measure(e + 1)
-        if on_progress is not None and (e + 1) % 10 == 0:
-            on_progress((e + 1) / n)
-    return _joined(chunks), evaluation, p_goal, other
-
-
-def _joined(chunks: list[ChunkResult]) -> ChunkResult:
-    """Consecutive one-episode chunks as one chunk."""
-    cat = lambda name: np.concatenate([getattr(c, name) for c in chunks], axis=1)
-    return ChunkResult(
-        chunks[0].episode0,
-        cat("returns"),
-        cat("lengths"),
-        cat("truncated"),
-        cat("entropy"),
-        np.concatenate([c.epsilon for c in chunks]),
-    )
+    Q of those seeds)``, evaluated exactly before and after each episode (a Ray task): the
+    :data:`rlinf.study.finetune_lanes.Outcome` of those lanes. Seeds train and are evaluated
+    independently, so any split of the seeds gives the same rows."""
+    return run_lanes(cell[0], [_lanes(cell)])[0]
 
 
 def _expected_return(mdp: TabularMDP, pi: np.ndarray) -> float:

@@ -107,24 +107,30 @@ def rollouts(
     return Rollouts(goal.reshape(shape), returns.reshape(shape), lengths.reshape(shape))
 
 
-def policy_outcomes(mdp: TabularMDP, pi: np.ndarray, horizon: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def policy_outcomes(
+    mdp: TabularMDP, pi: np.ndarray, horizon: int, rewards: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Exactly, for each policy ``pi[n, S, A]`` run from the start for at most ``horizon`` steps:
     expected undiscounted return float[n], expected length float[n], and the probability of
     ending at each of :data:`OUTCOMES` float[n, 5] ("none": still going at the cap).
 
     A forward pass of the state distribution (stopped once less than 1e-12 of it is left), so
     policies that may never end (a greedy loop) are fine, unlike :func:`rlinf.core.exact.evaluate`.
+    ``rewards`` (float[S, A, K, n], policies last; default ``mdp.reward`` for all): a reward table
+    per policy, for worlds that differ only in what they pay (the fine-tuning variants), in one pass.
     """
-    pi = np.ascontiguousarray(pi, dtype=np.float64)
+    pi = np.asarray(pi, dtype=np.float64)
     goal_of = _goal_of_state(mdp)
     outcome = np.where(goal_of[mdp.next_state] >= 0, goal_of[mdp.next_state], NONE)
     n = pi.shape[0]
+    reward = mdp.reward.astype(np.float64)
+    lanes = np.broadcast_to(reward[..., None], (*reward.shape, n)) if rewards is None else rewards
     ret, length, ends = np.zeros(n), np.zeros(n), np.zeros((n, len(OUTCOMES)))
     _forward(
-        pi,
+        np.ascontiguousarray(pi.transpose(1, 2, 0)),
         mdp.prob,
         mdp.next_state,
-        mdp.reward.astype(np.float64),
+        np.ascontiguousarray(lanes),
         mdp.terminated.astype(np.bool_),
         outcome,
         mdp.start,
@@ -138,36 +144,73 @@ def policy_outcomes(mdp: TabularMDP, pi: np.ndarray, horizon: int) -> tuple[np.n
 
 @nb.njit(cache=True, nogil=True)
 def _forward(pi, prob, next_state, reward, terminated, outcome, start, horizon, out_ret, out_len, out_ends):
-    """policy_outcomes' loop: push each policy's state distribution through the sparse model."""
-    n, n_s, n_a = pi.shape
+    """policy_outcomes' loop: push every policy's state distribution through the sparse model side
+    by side (``pi[S, A, n]``, ``reward[S, A, K, n]``: the policies are the innermost, contiguous
+    axis, so each transition updates all of them in one vectorised pass). Each policy sums its
+    terms in the order a one-policy loop over (step, s, a, k) would, and stops at its own step;
+    once half the policies have stopped, the rest are packed into narrower arrays."""
+    n_s, n_a, n = pi.shape
     n_k = prob.shape[2]
-    for i in range(n):
-        d = start.copy()
-        nd = np.zeros(n_s)
-        for _ in range(horizon):
-            mass = d.sum()
-            if mass < 1e-12:
-                break
-            out_len[i] += mass
-            nd[:] = 0.0
-            for s in range(n_s):
-                if d[s] == 0.0:
-                    continue
-                for a in range(n_a):
-                    w = d[s] * pi[i, s, a]
-                    if w == 0.0:
+    ids = np.arange(n)  # lane -> policy
+    d, nd = np.zeros((n_s, n)), np.zeros((n_s, n))
+    occupied, reached = start != 0.0, np.zeros(n_s, dtype=np.bool_)
+    for s in range(n_s):
+        d[s, :] = start[s]
+    ret, ends = np.zeros(n), np.zeros((out_ends.shape[1], n))
+    alive = np.ones(n, dtype=np.bool_)
+    left = n
+    for step in range(horizon + 1):
+        for i in range(ids.size):
+            if alive[i]:
+                mass = 0.0
+                for s in range(n_s):
+                    mass += d[s, i]
+                if mass < 1e-12 or step == horizon:  # this policy is done: keep its sums
+                    alive[i] = False
+                    left -= 1
+                    out_ret[ids[i]] = ret[i]
+                    out_ends[ids[i], :] = ends[:, i]
+                    out_ends[ids[i], NONE] += mass
+                else:
+                    out_len[ids[i]] += mass
+        if left == 0:
+            return
+        if 2 * left <= ids.size and ids.size >= 16:  # pack the running lanes
+            keep = np.flatnonzero(alive)
+            ids, alive = ids[keep], alive[keep]
+            pi, reward = np.ascontiguousarray(pi[:, :, keep]), np.ascontiguousarray(reward[:, :, :, keep])
+            d, nd = np.ascontiguousarray(d[:, keep]), np.zeros((n_s, keep.size))
+            ret, ends = ret[keep], np.ascontiguousarray(ends[:, keep])
+        m = ids.size
+        nd[:] = 0.0
+        reached[:] = False
+        for s in range(n_s):
+            if not occupied[s]:
+                continue
+            for a in range(n_a):
+                for k in range(n_k):
+                    pk = prob[s, a, k]
+                    if pk == 0.0:
                         continue
-                    for k in range(n_k):
-                        p = w * prob[s, a, k]
-                        if p == 0.0:
-                            continue
-                        out_ret[i] += p * reward[s, a, k]
-                        if terminated[s, a, k]:
-                            out_ends[i, outcome[s, a, k]] += p
-                        else:
-                            nd[next_state[s, a, k]] += p
-            d, nd = nd, d
-        out_ends[i, NONE] += d.sum()
+                    r = reward[s, a, k]
+                    w = pi[s, a]
+                    here = d[s]
+                    if terminated[s, a, k]:
+                        e = ends[outcome[s, a, k]]
+                        for i in range(m):
+                            p = here[i] * w[i] * pk
+                            ret[i] += p * r[i]
+                            e[i] += p
+                    else:
+                        s2 = next_state[s, a, k]
+                        reached[s2] = True
+                        to = nd[s2]
+                        for i in range(m):
+                            p = here[i] * w[i] * pk
+                            ret[i] += p * r[i]
+                            to[i] += p
+        d, nd = nd, d
+        occupied, reached = reached, occupied
 
 
 def _goal_of_state(mdp: TabularMDP) -> np.ndarray:

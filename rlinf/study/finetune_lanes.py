@@ -1,0 +1,184 @@
+"""Fine-tuning's inner loop, every (goal, condition, seed) at once: one episode of training, then
+an exact evaluation of the policy without exploration, repeated.
+
+Every fine-tuning run is one *lane*. Per learner, all lanes of a paying goal train in one kernel
+call per episode, and all lanes of the learner, whatever their goal, are evaluated in one
+vectorised forward pass (:func:`rlinf.study.multigoal.policy_outcomes` with a reward table per
+lane: the variants differ only in which goal pays). The two learners run on two threads (the
+kernels release the GIL). A lane's numbers do not depend on which lanes run beside it, so a Ray
+cell of one (goal, condition, seed block) gives the same bits as the whole batch.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from rlinf.core.algorithms import AgentState, ChunkResult, Hyper, train_chunk
+from rlinf.core.envs import GOAL_NAMES
+from rlinf.core.rng import seed_state
+from rlinf.study.multigoal import HARD_POLICIES, MultiGoalConfig, policy_of, policy_outcomes, variant_mdp
+
+FINETUNE_STREAM = 1_000_003
+"""Fine-tuning seed ``s`` draws from stream ``seed_state(s + FINETUNE_STREAM)``: a stream fresh
+from pretraining's, shared by every condition of that seed."""
+
+
+_HALVES = ThreadPoolExecutor(max_workers=2, thread_name_prefix="rlinf-forward")
+"""Evaluates the second half of a wide batch of lanes while the caller does the first."""
+
+
+@dataclass(frozen=True)
+class Lanes:
+    """Some seeds of one condition on one paying goal, with their starting Q (learner's units)."""
+
+    goal: str
+    learner: str
+    seeds: list[int]
+    q0: np.ndarray
+
+
+Outcome = tuple[ChunkResult, np.ndarray, np.ndarray, "np.ndarray | None"]
+"""Per lane group: the training episodes, the exact expected return and P(paying goal) before and
+after each episode (float[n_seeds, episodes + 1]), and for Q-learning the expected return with the
+policy read by the other tie rule (None for soft Q)."""
+
+
+def other_tie_rule(hard_policy: str) -> str:
+    """The tie rule that is not ``hard_policy``."""
+    return next(r for r in HARD_POLICIES if r != hard_policy)
+
+
+def finetune_hyper(config: MultiGoalConfig, learner: str, max_steps: int) -> Hyper:
+    """Fine-tuning's parameters: the pretraining step size and discount, a constant ε."""
+    eps = config.finetune_eps
+    return Hyper(learner, config.alpha, config.gamma, config.beta, eps, eps, 0.0, max_steps)
+
+
+def run_lanes(
+    config: MultiGoalConfig, groups: Sequence[Lanes], on_progress: Callable[[float], None] | None = None
+) -> list[Outcome]:
+    """Fine-tune every group for ``config.finetune_episodes``; one outcome per group, in order.
+    ``on_progress(fraction)`` is called on the calling thread only."""
+    by_learner: dict[str, list[int]] = {}
+    for i, g in enumerate(groups):
+        by_learner.setdefault(g.learner, []).append(i)
+    jobs = list(by_learner.items())
+    out: list[Outcome | None] = [None] * len(groups)
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="rlinf-finetune") as pool:
+        others = [pool.submit(_learner_pass, config, [groups[i] for i in idx], None) for _, idx in jobs[1:]]
+        results = [_learner_pass(config, [groups[i] for i in jobs[0][1]], on_progress)] if jobs else []
+        results += [f.result() for f in others]
+    for (_, idx), res in zip(jobs, results):
+        for i, r in zip(idx, res):
+            out[i] = r
+    return out  # type: ignore[return-value]
+
+
+def _learner_pass(
+    config: MultiGoalConfig, groups: list[Lanes], on_progress: Callable[[float], None] | None
+) -> list[Outcome]:
+    """One learner's groups, side by side: train each goal's lanes, then evaluate all lanes."""
+    learner = groups[0].learner
+    variants = {g: variant_mdp(g, config.size) for g in dict.fromkeys(x.goal for x in groups)}
+    world = next(iter(variants.values()))
+    cap = world.max_episode_steps or 200
+    hyper = finetune_hyper(config, learner, cap)
+    sizes = [len(x.seeds) for x in groups]
+    edges = np.concatenate([[0], np.cumsum(sizes)])
+    q = np.concatenate([np.asarray(x.q0, dtype=np.float64) for x in groups])
+    rng = np.stack([seed_state(s + FINETUNE_STREAM) for x in groups for s in x.seeds])
+    visits = np.zeros(q.shape[:2], dtype=np.int64)
+    lanes = [slice(edges[i], edges[i + 1]) for i in range(len(groups))]
+    by_goal = {g: [i for i, x in enumerate(groups) if x.goal == g] for g in variants}
+    spans = {g: slice(edges[ix[0]], edges[ix[-1] + 1]) for g, ix in by_goal.items()}
+    if any(ix != list(range(ix[0], ix[-1] + 1)) for ix in by_goal.values()):
+        raise ValueError("lane groups must come goal by goal")
+    states = {g: AgentState(q[sp], rng[sp], visits[sp]) for g, sp in spans.items()}
+    rewards = np.ascontiguousarray(  # float[S, A, K, lanes]: what each lane's variant pays
+        np.concatenate([np.repeat(variants[x.goal].reward[..., None], len(x.seeds), axis=-1) for x in groups], axis=-1),
+        dtype=np.float64,
+    )
+    goal_ix = np.concatenate([np.full(len(x.seeds), GOAL_NAMES.index(x.goal)) for x in groups])
+    n = config.finetune_episodes
+    evaluation, p_goal = np.zeros((q.shape[0], n + 1)), np.zeros((q.shape[0], n + 1))
+    other = np.zeros((q.shape[0], n + 1)) if learner == "q" else None
+    rows = np.arange(q.shape[0])
+    rules = [None] if learner == "soft" else [config.hard_policy, other_tie_rule(config.hard_policy)]
+    memo = [_Remembered(world, cap, rewards) for _ in rules]
+
+    def measure(e: int) -> None:
+        for rule, seen in zip(rules, memo):
+            ret, ends = seen.outcomes(policy_of(q, rule is None, rule or "argmax"))
+            if rule == rules[-1] and other is not None:
+                other[:, e] = ret
+            else:
+                evaluation[:, e], p_goal[:, e] = ret, ends[rows, goal_ix]
+
+    measure(0)
+    chunks: dict[str, list[ChunkResult]] = {g: [] for g in variants}
+    for e in range(n):
+        for g, state in states.items():
+            chunks[g].append(train_chunk(variants[g], state, hyper, 1, threads=False))
+        measure(e + 1)
+        if on_progress is not None and (e + 1) % 10 == 0:
+            on_progress((e + 1) / n)
+    joined = {g: _joined(c) for g, c in chunks.items()}
+    outcomes = []
+    for i, x in enumerate(groups):
+        base = spans[x.goal].start
+        mine = slice(lanes[i].start - base, lanes[i].stop - base)
+        c = joined[x.goal]
+        chunk = ChunkResult(0, c.returns[mine], c.lengths[mine], c.truncated[mine], c.entropy[mine], c.epsilon)
+        ev, pg = evaluation[lanes[i]], p_goal[lanes[i]]
+        outcomes.append((chunk, ev, pg, None if other is None else other[lanes[i]]))
+    return outcomes
+
+
+class _Remembered:
+    """Exact outcomes of the lanes' policies, re-evaluating only lanes whose policy changed since
+    the last call: a greedy policy rarely changes between episodes (a softmax one always does)."""
+
+    def __init__(self, world, cap: int, rewards: np.ndarray) -> None:
+        self.world, self.cap, self.rewards = world, cap, rewards
+        self.pi: np.ndarray | None = None
+        self.ret = self.ends = np.zeros(0)
+
+    def outcomes(self, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """float[lanes] expected returns and float[lanes, outcomes] end probabilities of ``pi``."""
+        changed = np.ones(pi.shape[0], dtype=bool) if self.pi is None else (pi != self.pi).any(axis=(1, 2))
+        if self.pi is None:
+            self.ret, self.ends = self._evaluated(pi, self.rewards)
+        elif changed.any():
+            ret, ends = self._evaluated(pi[changed], self.rewards[..., changed])
+            self.ret, self.ends = self.ret.copy(), self.ends.copy()
+            self.ret[changed], self.ends[changed] = ret, ends
+        self.pi = pi
+        return self.ret, self.ends
+
+    def _evaluated(self, pi: np.ndarray, rewards: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """policy_outcomes of many lanes in two halves on two cores (lanes are independent)."""
+        if pi.shape[0] < 64:
+            ret, _, ends = policy_outcomes(self.world, pi, self.cap, rewards)
+            return ret, ends
+        half = pi.shape[0] // 2
+        later = _HALVES.submit(policy_outcomes, self.world, pi[half:], self.cap, rewards[..., half:])
+        ret, _, ends = policy_outcomes(self.world, pi[:half], self.cap, rewards[..., :half])
+        ret2, _, ends2 = later.result()
+        return np.concatenate([ret, ret2]), np.concatenate([ends, ends2])
+
+
+def _joined(chunks: list[ChunkResult]) -> ChunkResult:
+    """Consecutive one-episode chunks as one chunk."""
+    cat = lambda name: np.concatenate([getattr(c, name) for c in chunks], axis=1)
+    return ChunkResult(
+        chunks[0].episode0,
+        cat("returns"),
+        cat("lengths"),
+        cat("truncated"),
+        cat("entropy"),
+        np.concatenate([c.epsilon for c in chunks]),
+    )
