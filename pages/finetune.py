@@ -5,14 +5,20 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-import plotly.graph_objects as go
 import streamlit as st
 
 from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
 from rlinf.core.envs import GOAL_NAMES
 from rlinf.live import CapacityError
 from rlinf.store.export import to_csv_text
-from rlinf.study.finetune import CONDITIONS, FINETUNE_COLUMNS, LEARNERS, FinetuneResult, pretrain_finetune
+from rlinf.study.finetune import (
+    CONDITIONS,
+    FINETUNE_COLUMNS,
+    LEARNERS,
+    MAX_REPLICATES,
+    FinetuneResult,
+    pretrain_finetune,
+)
 from rlinf.study.goals import goals_experiment
 from rlinf.study.multigoal import HARD_POLICIES, MultiGoalConfig, Pretrained, pretrain
 from rlinf.viz import figures
@@ -28,12 +34,11 @@ LEARNER_NAMES = {"q": "Q-learning", "soft": "soft Q"}
 HARD_POLICY_NAMES = {"argmax": "arg max, first index on ties (Table 3.1)", "split": "greedy, ties split"}
 
 
-def controls() -> MultiGoalConfig:
-    """The experiment's settings (the paying goal is picked further down, once pretrained), kept
-    across page changes; ConfigError (one line) if a value is not allowed (:mod:`ui.numbers`)."""
+def controls() -> tuple[MultiGoalConfig, int]:
+    """The settings (all blocks' seeds) and the number of seed blocks, kept across pages; ConfigError if not allowed."""
     d = MultiGoalConfig()
     c1, c2, c3, c4, c5 = st.columns(5)
-    seeds = numbers.field(c1, "Seeds", "ft-seeds", d.seeds, RANGES["seeds"])
+    seeds = numbers.field(c1, "Seeds per block", "ft-seeds", d.seeds, RANGES["seeds"])
     pre_eps = numbers.field(
         c2, "Pretraining episodes", "ft-pretrain", d.pretrain_episodes, RANGES["episodes"], step=50.0
     )
@@ -44,7 +49,7 @@ def controls() -> MultiGoalConfig:
     size = c5.selectbox(
         "World (side)", SIZES, key=keep("ft-size", SIZES[0]), help="Larger worlds make exploring from scratch harder"
     )
-    c1, c2, c3, c4 = st.columns(4)
+    c1, c2, c3, c4, c5 = st.columns(5)
     eps = numbers.field(c1, "ε while fine-tuning", "ft-eps", d.finetune_eps, RANGES["epsilon"], step=0.05)
     threshold = numbers.field(
         c2, "Threshold (fraction of own optimum)", "ft-threshold", d.threshold, "(0, 1]", step=0.05
@@ -56,7 +61,9 @@ def controls() -> MultiGoalConfig:
         key=keep("ft-hard-policy", d.hard_policy),
         format_func=HARD_POLICY_NAMES.get,
     )
-    return MultiGoalConfig(
+    blocks = numbers.field(c5, "Seed blocks (replicates)", "ft-replicates", 2, f"1..{MAX_REPLICATES}")
+    blocks = numbers.whole("seed blocks", blocks, 1, MAX_REPLICATES)
+    config = MultiGoalConfig(
         seeds=numbers.whole("seeds", seeds, 1, MAX_SEEDS),
         pretrain_episodes=numbers.whole("pretraining episodes", pre_eps, 1, MAX_EPISODES),
         finetune_episodes=numbers.whole("fine-tuning episodes", episodes, 1, MAX_EPISODES),
@@ -66,20 +73,14 @@ def controls() -> MultiGoalConfig:
         threshold=float(threshold),
         hold=numbers.whole("held for", hold, 1, MAX_EPISODES),
         hard_policy=str(hard_policy),
-    ).validate()
+    )
+    return replace(config, seeds=config.seeds * blocks).validate(), blocks
 
 
 def pretrain_key(config: MultiGoalConfig) -> MultiGoalConfig:
     """What pretraining depends on: the config with the fine-tuning fields at their defaults."""
-    d = MultiGoalConfig()
-    return replace(
-        config,
-        goal=d.goal,
-        finetune_episodes=d.finetune_episodes,
-        finetune_eps=d.finetune_eps,
-        threshold=d.threshold,
-        hold=d.hold,
-    )
+    fields = ("goal", "finetune_episodes", "finetune_eps", "threshold", "hold")
+    return replace(config, **{f: getattr(MultiGoalConfig(), f) for f in fields})
 
 
 def pretrained_for(config: MultiGoalConfig, *, train: bool) -> Pretrained | None:
@@ -134,16 +135,17 @@ def goal_picker() -> tuple[str, ...]:
     return GOAL_NAMES if choice == ALL else (choice,)
 
 
-def finetune(config: MultiGoalConfig, pre: Pretrained, goals: tuple[str, ...]) -> None:
+def finetune(config: MultiGoalConfig, blocks: int, pre: Pretrained, goals: tuple[str, ...]) -> None:
     """Fine-tune now, in this script run, holding one of the session's training slots, with a
     progress bar; keep the result for reruns."""
     bar = st.progress(0.0, text="fine-tuning ...")
     with state.slot("fine-tuning"):
         result = pretrain_finetune(
-            config.validate(),
+            replace(config, seeds=config.seeds // blocks),
             pre,
             goals=goals,
             on_progress=lambda f: bar.progress(min(f, 1.0), text=f"fine-tuning ... {f:.0%}"),
+            replicates=blocks,
         )
     st.session_state[RESULT_KEY] = result
     bar.empty()
@@ -156,6 +158,7 @@ def curves(r: FinetuneResult, opts: figures.CurveOptions) -> None:
         [(c, r.evaluation_history(c)) for c in CONDITIONS],
         exact,
         title="Expected return of the policy without exploration (exact), before fine-tuning and after each episode",
+        band_over=r.band_over,
     )
     symlog = ", symlog" if "symlog" in (fig.layout.yaxis.title.text or "") else ""
     fig.update_layout(
@@ -163,22 +166,14 @@ def curves(r: FinetuneResult, opts: figures.CurveOptions) -> None:
         yaxis_title_text=f"expected return (exact{symlog})",
     )
     run = next(iter(r.runs.values()))
-    for learner in LEARNERS:
-        level = run.threshold_return(f"scratch/{learner}")
-        fig.add_trace(
-            go.Scatter(
-                x=[0, r.episodes],
-                y=[level] * 2,
-                mode="lines",
-                name=f"threshold for {LEARNER_NAMES[learner]} {level:.2f}",
-                line={"color": "grey", "dash": "dash" if learner == "q" else "dot"},
-            )
-        )
+    levels = [(run.threshold_return(f"scratch/{lr}"), LEARNER_NAMES[lr]) for lr in LEARNERS]
+    figures.add_levels(fig, [(f"threshold for {name} {level:.2f}", level) for level, name in levels], r.episodes)
     st.plotly_chart(fig, key="ft-eval-curve")
     fig = figures.curves_figure(
         [(c, r.history(c)) for c in CONDITIONS],
         opts,
         title=f"Return of the training episodes (ε = {r.config.finetune_eps:g})",
+        band_over=r.band_over,
     )
     st.plotly_chart(fig, key="ft-train-curve")
 
@@ -202,9 +197,8 @@ def summary_tables(r: FinetuneResult) -> None:
     }
     st.dataframe(rows, hide_index=True, key="ft-summary")
     st.caption(
-        "Over every (paying goal, seed) run. Median episodes count censored runs (never reached and held) as "
-        'never: it reads "never" when more than half are. E[return] is the policy without exploration\'s exact '
-        "expected return, P(goal) its probability of ending at the paying goal."
+        'Over every (paying goal, seed) run; censored runs (never reached and held) count as never ("never": more '
+        "than half are). E[return]: the exact expected return without exploration; P(goal): of the paying goal."
     )
     by_goal = r.median_by_goal()
     st.dataframe(
@@ -228,10 +222,17 @@ def result_caption(r: FinetuneResult) -> None:
             f"{r.config.size}×{r.config.size} world. Each run must reach within {1 - r.config.threshold:g} × "
             f"|optimum| of its own learner's optimum and hold it for {r.config.hold} evaluations: {levels}. The "
             f"Q-learning policy acts by {HARD_POLICY_NAMES[r.config.hard_policy]}; because tied Q can decide the "
-            "comparison, the same Q-learning runs are also evaluated with the other tie rule (one more exact "
-            "evaluation per Q-learning episode, no retraining) and a difference is called robust only when both "
-            f"rules find it. Measured: {r.verdict()}"
+            "comparison, the same Q-learning runs are also evaluated with the other tie rule (no retraining), and "
+            "the tie rules must agree. One unit is one pretrained seed: the median over its goals of hard − soft "
+            f"episodes, sign-tested in each of {r.replicates} disjoint seed block(s); robust only if every block "
+            f"agrees. Measured: {r.verdict()}"
         )
+    )
+    st.dataframe(r.verdict_rows(), hide_index=True, key="ft-verdict")
+    st.caption(
+        "Per (learner, seed block): agents where soft / hard pretraining was faster, the block's sign test, the "
+        "verdict over blocks, the median per-agent difference (positive: soft faster; bootstrap over agents), "
+        "and each arm's median episodes over every (goal, seed) pair."
     )
 
 
@@ -243,17 +244,15 @@ st.caption(
     "To compare pretrainings, not learners, each pretraining is fine-tuned by both Q-learning (on Q, or Q/β for "
     "soft) and soft Q (on β·Q, or Q), beside both learners from scratch; every condition uses the same constant "
     "ε and, per seed, the same fresh random stream. Progress is the exact expected return of the policy "
-    "without exploration before fine-tuning and after each episode. Correction: an earlier version of this "
-    "page measured first hits of 0.9 × the hard optimum, averaged only over seeds that got there and "
-    "fine-tuned each agent with its own learner; that threshold sat close to soft's own ceiling and soft "
-    "agents never got a hard learner, so "
-    "those numbers are withdrawn."
+    "without exploration before fine-tuning and after each episode. Corrections: earlier versions measured "
+    "first hits of 0.9 × the hard optimum with each agent's own learner, then sign-tested (goal, seed) pairs, "
+    "counting each agent four times; those verdicts are withdrawn."
 )
 config: MultiGoalConfig | None = None
-goals: tuple[str, ...] = ()
+blocks, goals = 1, ()
 with guard.section("The settings"):
     try:
-        config = controls()
+        config, blocks = controls()
     except ConfigError as exc:
         st.error(plain(exc))
 if config is not None:
@@ -273,14 +272,14 @@ if config is not None:
         config = replace(config, goal=goals[0])
         if st.button("2 · Fine-tune on the variant", type="primary", key="ft-run"):
             try:
-                finetune(config, pretrained_for(config, train=True), goals)
+                finetune(config, blocks, pretrained_for(config, train=True), goals)
                 if pre is None:
                     st.rerun()  # redraw with the pretrained seeds' goals above
             except (ConfigError, ValueError, CapacityError) as exc:
                 st.error(plain(exc))
 result: FinetuneResult | None = st.session_state.get(RESULT_KEY)
 if result is not None:
-    if config is None or result.config != config or tuple(result.runs) != goals:
+    if config is None or result.config != config or result.replicates != blocks or tuple(result.runs) != goals:
         st.caption("Showing the last run; the settings above have changed since — press 2 to rerun.")
     with guard.section("The result"):
         result_caption(result)

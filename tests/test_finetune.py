@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
+import os
 import subprocess
 import sys
 from dataclasses import replace
@@ -20,14 +22,15 @@ from rlinf.core.envs import GOAL_NAMES
 from rlinf.study.finetune import (
     CONDITIONS,
     FINETUNE_COLUMNS,
-    FinetuneResult,
     FinetuneRun,
     censored_median,
     initial_q,
     pretrain_finetune,
-    sign_test,
 )
+from rlinf.study.finetune_verdict import ArmRuns, learner_verdict, unit_differences
+from rlinf.study.goals import start_ties
 from rlinf.study.multigoal import MultiGoalConfig, policy_of, policy_outcomes, pretrain, variant_mdp
+from rlinf.study.replication import seed_blocks
 
 SMALL = MultiGoalConfig(seeds=2, pretrain_episodes=200, finetune_episodes=20, hold=3)
 
@@ -74,18 +77,10 @@ def test_first_hit_is_not_enough_and_the_threshold_is_relative_to_the_own_optimu
     assert negative.episodes_to_hold("scratch/q")[0] == 1.0
 
 
-def test_censored_median_and_sign_test_against_references():
+def test_censored_median_against_references():
     assert censored_median(np.array([3.0, np.nan, 1.0])) == 3.0
     assert censored_median(np.array([3.0, np.nan, np.nan, 1.0])) == math.inf  # half never: median is "never"
     assert censored_median(np.array([2.0, 4.0])) == 3.0
-
-    def two_sided(k: int, n: int) -> float:  # sum of the binomial(n, 1/2) pmf no likelier than k's
-        pmf = [math.comb(n, i) / 2**n for i in range(n + 1)]
-        return min(1.0, sum(p for p in pmf if p <= pmf[k] * (1 + 1e-12)))
-
-    for wins, losses in [(7, 24), (15, 17), (0, 6), (3, 3), (10, 0)]:
-        assert sign_test(wins, losses) == pytest.approx(two_sided(wins, wins + losses))
-    assert sign_test(0, 0) == 1.0
 
 
 def test_initial_q_converts_each_pretraining_to_the_learners_units(small_pretrained):
@@ -161,35 +156,71 @@ def test_table_keeps_the_columns_and_labels_goals(all_goals, small_pretrained):
     assert "sign test" in all_goals.verdict()
 
 
-def reaching(at: list[int], n: int = 21) -> np.ndarray:
-    """Curves at 0 until episode at[i], then at the optimum 7 for good."""
-    return np.array([[0.0] * e + [7.0] * (n - e) for e in at])
+def binomial_two_sided(wins: int, losses: int) -> float:
+    n, k = wins + losses, min(wins, losses)
+    return min(1.0, 2 * sum(math.comb(n, i) for i in range(k + 1)) / 2**n)
 
 
-def test_the_verdict_withholds_robust_when_the_tie_rules_disagree(small_pretrained):
-    """Hard-pretrained Q-learning holds from episode 0 under the arg max (every tied seed happens to
-    start at the paying goal) but not with ties split: 8/8 pairs one way, 4/4 the other."""
-    runs = {}
-    for goal in GOAL_NAMES:
-        ev = {c: reaching([5, 5]) for c in CONDITIONS}
-        ev["hard-pretrained/q"] = reaching([0, 0])
-        other = {c: ev[c] for c in CONDITIONS if c.endswith("/q")}
-        other["hard-pretrained/q"] = reaching([9, 1])  # one seed slower than soft's 5, one faster
-        optimum = {"q": 7.0, "soft": 7.0}
-        runs[goal] = FinetuneRun(goal, variant_mdp(goal), optimum, 0.9, 3, {}, ev, ev, other)
-    r = FinetuneResult(SMALL, small_pretrained, runs)
-    assert r.paired("q") == (0, 8, 0, pytest.approx(sign_test(0, 8)))
-    assert r.paired("q", other_rule=True) == (4, 4, 0, 1.0)
-    text = r.verdict()
-    assert "its policy acts by the arg max, first index on ties" in text
-    assert "2/2 hard-pretrained and 0/2 soft-pretrained seeds hold exactly equal Q" in text
-    assert "with the policy read by greedy with ties split evenly: soft faster in 4, hard in 4" in text
-    assert "no robust difference: it hangs on the tie rule (arg max: hard-pretrained sooner at p = 0.0078; " in text
-    assert "ties split: no difference at p = 1)" in text
-    assert ": a robust difference: hard-pretrained" not in text  # never the bare claim
-    for goal in GOAL_NAMES:  # both rules find it: robust, and said so
-        runs[goal].other_evaluation["hard-pretrained/q"] = reaching([0, 0])
-    assert "hold the threshold sooner, under both tie rules" in FinetuneResult(SMALL, small_pretrained, runs).verdict()
+def planted(hard: list[float], soft: list[float], goals: int = 4) -> ArmRuns:
+    """Each agent's episodes copied to all its goals; scratch at 50; no tie rule."""
+    rows = lambda x: np.tile(np.asarray(x, dtype=float), (goals, 1))
+    return ArmRuns(
+        {"scratch": rows([50.0] * len(hard)), "hard-pretrained": rows(hard), "soft-pretrained": rows(soft)}, {}, 301.0
+    )
+
+
+def test_an_agents_copied_goals_are_one_unit_not_four():
+    """Eight agents, soft faster for six, hard for two, each agent's pairs copied to four goals: the
+    pair-level sign test (24 vs 8 of 32) calls it, the agent-level test (6 vs 2 of 8) does not."""
+    hard = [20.0, 22, 25, 30, 21, 24, 10, 12]
+    soft = [10.0, 12, 15, 20, 11, 14, 20, 22]
+    runs = planted(hard, soft)
+    pairs = (runs.episodes["hard-pretrained"] - runs.episodes["soft-pretrained"]).ravel()
+    assert binomial_two_sided(int((pairs > 0).sum()), int((pairs < 0).sum())) < 0.05
+    v = learner_verdict("soft", runs, seed_blocks(0, 8, 1), None)
+    assert (v.verdict.blocks[0].wins, v.verdict.blocks[0].losses) == (6, 2)
+    assert v.verdict.blocks[0].p == pytest.approx(binomial_two_sided(6, 2)) and v.word == "no-difference"
+    assert v.verdict.estimate == pytest.approx(float(np.median(np.subtract(hard, soft))))
+    assert v.medians == {
+        "scratch": 50.0,
+        "hard_pretrained": float(np.median(hard)),
+        "soft_pretrained": float(np.median(soft)),
+    }
+
+
+def test_blocks_that_disagree_are_inconclusive_and_agreeing_blocks_robust():
+    soft_faster = ([30.0] * 8, [10.0] * 8)
+    hard_faster = ([10.0] * 8, [30.0] * 8)
+    runs = planted(soft_faster[0] + hard_faster[0], soft_faster[1] + hard_faster[1])
+    v = learner_verdict("soft", runs, seed_blocks(0, 8, 2), None).as_dict()
+    assert [b["word"] for b in v["blocks"]] == ["soft-faster", "hard-faster"] and v["word"] == "inconclusive"
+    assert [b["seeds"] for b in v["blocks"]] == [list(range(8)), list(range(8, 16))]
+    assert v["blocks"][0]["p"] == pytest.approx(binomial_two_sided(8, 0))
+    both = learner_verdict("soft", planted(soft_faster[0] * 2, soft_faster[1] * 2), seed_blocks(0, 8, 2), None)
+    assert both.word == "robust-soft-faster"
+    assert both.vs_scratch["hard_pretrained"].word == "robust-pretrained-faster"  # 30 < scratch's 50
+
+
+def test_pairs_a_tie_rule_decides_are_left_out_and_the_other_rule_must_agree():
+    """Hard-pretrained agents tied at the start reach the first goal at 0 episodes (the arg max's
+    first index): those pairs leave the test; the rest decide it, and the other rule is checked."""
+    hard = np.full((4, 8), 30.0)
+    hard[0] = 0.0  # north, the first-index move, at 0 episodes for every tied agent
+    soft = np.full((4, 8), 10.0)
+    soft[:, 6:] = 40.0  # two agents where soft pretraining is slower
+    tied = {"hard-pretrained": np.ones(8, bool), "soft-pretrained": np.zeros(8, bool), "scratch": np.ones(8, bool)}
+    scratch = np.full((4, 8), 20.0)
+    runs = ArmRuns({"scratch": scratch, "hard-pretrained": hard, "soft-pretrained": soft}, tied, 301.0)
+    want = np.median((hard - soft)[1:], axis=0)  # the three goals that are evidence, by agent
+    left_out = np.zeros((4, 8), dtype=bool)
+    left_out[0] = True
+    np.testing.assert_array_equal(unit_differences(hard, soft, left_out, 301.0), want)
+    v = learner_verdict("q", runs, seed_blocks(0, 8, 1), runs)
+    assert v.tie_decided == 8 and v.pairs == 32
+    assert (v.verdict.blocks[0].wins, v.verdict.blocks[0].losses) == (6, 2) and v.word == "no-difference"
+    all_soft = ArmRuns({**runs.episodes, "soft-pretrained": np.full((4, 8), 10.0)}, tied, 301.0)
+    assert learner_verdict("q", all_soft, seed_blocks(0, 8, 1), all_soft).word == "robust-soft-faster"
+    assert learner_verdict("q", all_soft, seed_blocks(0, 8, 1), runs).word == "inconclusive"  # the rules disagree
 
 
 def test_q_runs_are_evaluated_under_both_tie_rules_without_retraining(small_pretrained):
@@ -204,19 +235,35 @@ def test_q_runs_are_evaluated_under_both_tie_rules_without_retraining(small_pret
         np.testing.assert_array_equal(argmax.training[c].returns, split.training[c].returns)
 
 
-def test_default_run_does_not_call_the_tie_rules_advantage_robust():
-    """The reviewed defaults (8 seeds, all four goals): under the arg max every tied hard seed starts at
-    north, so hard-pretrained/q holds from episode 0 there; with ties split the difference goes away."""
-    config = MultiGoalConfig()
-    r = pretrain_finetune(config, goals=GOAL_NAMES)
-    assert r.tied_at_start("hard") == 8
-    np.testing.assert_array_equal(r.runs["north"].episodes_to_hold("hard-pretrained/q"), np.zeros(8))
-    wins, losses, _, p = r.paired("q")
-    w2, l2, _, p2 = r.paired("q", other_rule=True)
-    assert losses > wins and p < 0.05 and p2 >= 0.05  # the arg max alone finds hard faster
+def test_the_default_run_by_agent_in_two_seed_blocks():
+    """The reviewed defaults (8 seeds a block, 2 blocks, all four goals): every hard-pretrained seed is
+    tied at the start, so its north pair is decided by the arg max and left out; the JSON holds the
+    documented keys, each block's sign test is recomputed here from the per-agent medians."""
+    r = pretrain_finetune(MultiGoalConfig(), goals=GOAL_NAMES, replicates=2)
+    assert r.config.seed_list == list(range(16)) and r.tied_at_start("hard") == 16
+    out = r.as_json()
+    assert list(out) == ["learners"] and list(out["learners"]) == ["q", "soft"]
+    never = r.episodes + 1.0
+    for learner, v in out["learners"].items():
+        assert {"word", "blocks", "estimate", "low", "high", "scratch", "hard_pretrained", "soft_pretrained"} <= set(v)
+        assert v["word"] in {"robust-soft-faster", "robust-hard-faster", "no-difference", "inconclusive", "too-few"}
+        hard = np.stack([run.episodes_to_hold(f"hard-pretrained/{learner}") for run in r.runs.values()])
+        soft = np.stack([run.episodes_to_hold(f"soft-pretrained/{learner}") for run in r.runs.values()])
+        hard, soft = np.nan_to_num(hard, nan=never), np.nan_to_num(soft, nan=never)
+        tied = start_ties(r.pretrained.mdp, r.pretrained.states["hard"].q) > 1 if learner == "q" else np.zeros(16, bool)
+        keep = ~((hard == 0) & tied[None, :])
+        assert v["tie_decided_pairs"] == int((~keep).sum()) == (16 if learner == "q" else 0)
+        per_agent = [float(np.median((hard - soft)[keep[:, i], i])) for i in range(16)]
+        for b, block in zip(v["blocks"], (range(8), range(8, 16))):
+            d = [per_agent[i] for i in block]
+            wins, losses = sum(x > 0 for x in d), sum(x < 0 for x in d)
+            assert (b["seeds"], b["wins"], b["losses"]) == (list(block), wins, losses)
+            assert b["p"] == pytest.approx(binomial_two_sided(wins, losses))
+        assert v["scratch"] == censored_median(
+            np.stack([x.episodes_to_hold(f"scratch/{learner}") for x in r.runs.values()]).ravel()
+        )
     text = r.verdict()
-    assert "8/8 hard-pretrained" in text and "it hangs on the tie rule" in text
-    assert ": a robust difference: hard-pretrained" not in text
+    assert "16/16 hard-pretrained" in text and "seeds 0–7" in text and "seeds 8–15" in text
 
 
 def test_the_exact_curve_starts_before_fine_tuning(all_goals):
@@ -232,9 +279,20 @@ def test_the_exact_curve_starts_before_fine_tuning(all_goals):
 # -- CLI -----------------------------------------------------------------------------------
 
 
+ROOT = Path(__file__).resolve().parents[1]
+
+
 def rlinf(cwd: Path, *args: str) -> subprocess.CompletedProcess:
+    """The CLI of this checkout (not whichever rlinf is installed), run in ``cwd``."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
     return subprocess.run(
-        [sys.executable, "-m", "rlinf", *args], cwd=cwd, capture_output=True, text=True, timeout=300, check=False
+        [sys.executable, "-m", "rlinf", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+        env=env,
     )
 
 
@@ -259,9 +317,24 @@ def test_cli_finetune_all_goals_writes_the_documented_columns(tmp_path):
     text = (tmp_path / "finetune.csv").read_text()
     assert text.splitlines()[0] == "condition,seed,episode,return,length,eval_return,p_goal"
     rows = list(csv.DictReader(io.StringIO(text)))
-    assert len(rows) == 4 * 6 * 2 * 10
+    assert len(rows) == 4 * 6 * (2 * 2) * 10  # 2 seeds a block, 2 blocks by default
     assert {r["condition"] for r in rows} == {f"{c}@{g}" for c in CONDITIONS for g in GOAL_NAMES}
     assert "soft-pretrained/q: reached and held by" in proc.stdout and "sign test" in proc.stdout
+    assert "seeds 0–1" in proc.stdout and "seeds 2–3" in proc.stdout  # two blocks by default
+
+
+def test_cli_finetune_json_is_the_verdict_alone(tmp_path):
+    args = ["finetune", "--seeds", "3", "--pretrain", "40", "--episodes", "8", "--hold", "2", "--out", "f.csv"]
+    proc = rlinf(tmp_path, *args, "--replicates", "3", "--json")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert list(out) == ["learners"] and set(out["learners"]) == {"q", "soft"}
+    for v in out["learners"].values():
+        assert [b["seeds"] for b in v["blocks"]] == [[0, 1, 2], [3, 4, 5], [6, 7, 8]]
+        assert all(b["word"] == "too-few" for b in v["blocks"]) and v["word"] == "too-few"  # 3 agents a block
+        assert all(k in v for k in ("estimate", "low", "high", "scratch", "hard_pretrained", "soft_pretrained"))
+    rows = list(csv.DictReader(io.StringIO((tmp_path / "f.csv").read_text())))
+    assert {int(r["seed"]) for r in rows} == set(range(9))
 
 
 @pytest.mark.parametrize(
@@ -270,6 +343,8 @@ def test_cli_finetune_all_goals_writes_the_documented_columns(tmp_path):
         (["finetune", "--goal", "up", "--out", "x.csv"], "invalid choice: 'up'"),
         (["finetune", "--hold", "0", "--out", "x.csv"], "hold must be >= 1"),
         (["finetune", "--size", "10", "--out", "x.csv"], "size must be an odd"),
+        (["finetune", "--replicates", "0", "--out", "x.csv"], "replicates must be in 1..8"),
+        (["finetune", "--seeds", "300", "--replicates", "8", "--out", "x.csv"], "seeds must be in"),
     ],
 )
 def test_cli_finetune_bad_input_exits_2_with_one_line(tmp_path, args, message):

@@ -92,7 +92,8 @@ def test_finetune_page_pretrains_shows_goals_and_fine_tunes(open_page, captions)
         "soft: first moves tied",
     ]
     tied = int((commit["hard: first moves tied"] > 1).sum())
-    assert f"{tied}/2 hard seeds hold exactly equal Q" in unescaped(captions(at))
+    assert len(commit) == 4  # 2 seeds a block, 2 blocks by default
+    assert f"{tied}/4 hard seeds hold exactly equal Q" in unescaped(captions(at))
     at.radio(key="ft-goal").set_value("south")
     click(at, "ft-run")
     assert len(at.get("plotly_chart")) == 2
@@ -105,7 +106,12 @@ def test_finetune_page_pretrains_shows_goals_and_fine_tunes(open_page, captions)
     x, y = decoded(first["x"]), decoded(first["customdata"])  # customdata: the mean in reward units
     np.testing.assert_array_equal(x, np.arange(21))  # column 0, before fine-tuning, is drawn at x = 0
     np.testing.assert_allclose(y, result.evaluation("hard-pretrained/q").mean(axis=0))
-    summary = at.dataframe[1].value
+    assert exact["layout"]["legend"]["title"]["text"].endswith("over 4 seeds")  # one goal: the band is over seeds
+    verdict = at.dataframe[1].value
+    assert verdict["learner"].tolist() == ["q", "q", "soft", "soft"] and verdict["seeds"].tolist() == ["0–1", "2–3"] * 2
+    words = {v.word for v in result.verdicts().values()}
+    assert set(verdict["verdict"]) == words and result.replicates == 2
+    summary = at.dataframe[2].value
     assert summary["condition"].tolist() == list(CONDITIONS)
     text = unescaped(captions(at))
     assert "Paying goal(s): south" in text and result.verdict() in text
@@ -129,6 +135,8 @@ def test_finetune_page_goes_straight_to_all_four_goals(open_page, captions):
     result = at.session_state["finetune-result"]
     assert list(result.runs) == list(GOAL_NAMES)
     assert "Paying goal(s): north, east, south, west" in unescaped(captions(at))
+    spec = json.loads(at.get("plotly_chart")[0].proto.spec)
+    assert spec["layout"]["legend"]["title"]["text"].endswith("over 4 seeds × 4 goals")
     by_goal = at.dataframe[-1].value
     assert list(by_goal.columns) == ["condition", *GOAL_NAMES]
 

@@ -42,7 +42,7 @@ from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP
 from rlinf.study.distributed import cell_seeds, ray_map, ray_session
 from rlinf.study.finetune_lanes import FINETUNE_STREAM, Lanes, finetune_hyper, other_tie_rule, run_lanes
-from rlinf.study.finetune_verdict import ArmRuns, LearnerVerdict, censored_median, learner_verdict, sentence
+from rlinf.study.finetune_verdict import ARMS, ArmRuns, LearnerVerdict, censored_median, learner_verdict, sentence
 from rlinf.study.goals import start_ties
 from rlinf.study.multigoal import ALGO, MultiGoalConfig, Pretrained, policy_outcomes, pretrain, variant_mdp
 from rlinf.study.replication import seed_blocks
@@ -139,6 +139,32 @@ class FinetuneResult:
     @property
     def episodes(self) -> int:
         return self.config.finetune_episodes
+
+    @property
+    def band_over(self) -> str:
+        """What a curve's band is over: every (goal, seed) run, which are not independent."""
+        goals = f" × {len(self.runs)} goals" if len(self.runs) > 1 else ""
+        return f"{self.config.seeds} seeds{goals}"
+
+    def verdict_rows(self) -> dict[str, list]:
+        """The verdict as a table, one row per (learner, seed block), with the combined word and the
+        estimate beside each, and the arms' medians (for the page and the CLI)."""
+        rows: dict[str, list] = {k: [] for k in ("learner", "seeds", "soft faster", "hard faster", "tied", "p")}
+        rows.update({k: [] for k in ("block says", "verdict", "estimate [95% interval]", *ARMS)})
+        for learner, v in self.verdicts().items():
+            for b in v.verdict.blocks:
+                for key, value in zip(rows, (learner, f"{b.seeds[0]}–{b.seeds[-1]}", b.wins, b.losses, b.ties)):
+                    rows[key].append(value)
+                rows["p"].append(round(b.p, 4))
+                rows["block says"].append(b.word)
+                rows["verdict"].append(v.word)
+                e = v.verdict
+                rows["estimate [95% interval]"].append(
+                    f"{_episodes(e.estimate)} [{_episodes(e.low)}, {_episodes(e.high)}]"
+                )
+                for arm in ARMS:
+                    rows[arm].append(_episodes(v.medians[arm]))
+        return rows
 
     def episodes_to_hold(self, condition: str, other_rule: bool = False) -> np.ndarray:
         """float[n_goals · n_seeds]: goal-major; NaN where censored (``other_rule``: as
@@ -294,7 +320,7 @@ RULE_NAMES = {"argmax": "the arg max, first index on ties (Table 3.1)", "split":
 
 
 def _episodes(x: float) -> str:
-    return "never" if math.isinf(x) else f"{x:g}"
+    return "never" if math.isinf(x) else "n/a" if math.isnan(x) else f"{x:g}"
 
 
 def pretrain_finetune(

@@ -105,16 +105,36 @@ def episode_x(history: History, opts: CurveOptions) -> np.ndarray:
 
 
 def curves_figure(
-    sources: Sequence[CurveSource | tuple[str, History]], opts: CurveOptions, *, title: str = ""
+    sources: Sequence[CurveSource | tuple[str, History]],
+    opts: CurveOptions,
+    *,
+    title: str = "",
+    band_over: str | None = None,
 ) -> go.Figure:
     """One chart of ``opts.metric`` for several runs, each a mean over its seeds with a band,
-    with a thin vertical line where a run's β, ε or α changed or its world was edited."""
-    return go.Figure(curves_spec(sources, opts, title=title), _validate=False)
+    with a thin vertical line where a run's β, ε or α changed or its world was edited.
+    ``band_over``: what the band is over when a curve's rows are not all seeds (e.g. "8 seeds × 4 goals")."""
+    return go.Figure(curves_spec(sources, opts, title=title, band_over=band_over), _validate=False)
 
 
-def curves_spec(sources: Sequence[CurveSource | tuple[str, History]], opts: CurveOptions, *, title: str = "") -> dict:
+def add_levels(fig: go.Figure, levels: Sequence[tuple[str, float]], x_end: float) -> None:
+    """Grey horizontal lines from x = 0 to ``x_end`` at named levels (thresholds), dashed, then dotted."""
+    for i, (name, level) in enumerate(levels):
+        line = {"color": "grey", "dash": ("dash", "dot", "dashdot")[i % 3]}
+        fig.add_trace(go.Scatter(x=[0, x_end], y=[level] * 2, mode="lines", name=name, line=line))
+
+
+def curves_spec(
+    sources: Sequence[CurveSource | tuple[str, History]],
+    opts: CurveOptions,
+    *,
+    title: str = "",
+    band_over: str | None = None,
+) -> dict:
     """:func:`curves_figure` as a plain ``{"data", "layout"}`` dict."""
     series, kw = _curve_parts(sources, opts, html_text=True)
+    if band_over is not None:
+        kw["band_label"] = f"{stats.BAND_LABELS[opts.band]} over {band_over}"
     return plots.learning_curve_spec(series, title=title, **kw)
 
 
