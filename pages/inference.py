@@ -79,7 +79,7 @@ def numbers(r: MethodResult) -> str:
     """The promise (V(start)) and the outcome (exact expectation, sampled rollouts) of one policy."""
     ev, ro = r.evaluation, r.rollouts
     return (
-        f"V(start) **{r.v_start:.2f}** · soft value its policy achieves **{fmt(r.policy_soft_value)}** · "
+        f"V(start) **{r.v_start_reward:.2f}** · soft value its policy achieves **{fmt(r.policy_soft_value_reward)}** · "
         f"expected return **{fmt(ev.expected_return)}** "
         f"in **{fmt(ev.expected_length)}** steps  \n"
         f"{ro.n} rollouts: **{ro.success_rate:.0%}** reach the goal within {ro.max_steps} steps, "
@@ -103,17 +103,17 @@ def optimism_caption(plain: list[MethodResult], slippery: list[MethodResult], be
     by = {r.method: r for r in slippery}
     soft, post, hard = by["soft"], by["posterior"], by["hard"]
     plain_by = {r.method: r for r in plain}
-    same = abs(plain_by["soft"].v_start - plain_by["posterior"].v_start)
-    promise = "higher" if post.v_start > soft.v_start else "not higher"
+    same = abs(plain_by["soft"].v_start_reward - plain_by["posterior"].v_start_reward)
+    promise = "higher" if post.v_start_reward > soft.v_start_reward else "not higher"
     delivers = "worse" if achieved(post) < achieved(soft) else "not worse"
     st.caption(
         f"At β = {beta:g}, γ = {gamma:g}. On the deterministic cliff soft and posterior coincide "
-        f"(|ΔV(start)| = {same:.2g}). On the slippery cliff the posterior promises V(start) = {post.v_start:.2f}, "
-        f"{promise} than soft's {soft.v_start:.2f} (V is in reward units: discounted, entropy bonus included; the "
-        f"deterministic cliff's posterior value is {plain_by['posterior'].v_start:.2f}) — it plans as if it could "
+        f"(|ΔV(start)| = {same:.2g}). On the slippery cliff the posterior promises V(start) = {post.v_start_reward:.2f}, "
+        f"{promise} than soft's {soft.v_start_reward:.2f} (V is in reward units: discounted, entropy bonus included; the "
+        f"deterministic cliff's posterior value is {plain_by['posterior'].v_start_reward:.2f}) — it plans as if it could "
         f"choose where the ice sends it. Evaluated under the real dynamics with the same β, γ and units, its policy "
-        f"achieves a soft value of {fmt(post.policy_soft_value)}, against soft's {fmt(soft.policy_soft_value)} "
-        f"(soft promised {soft.v_start:.2f}: {kept(soft)}; the posterior {kept(post)}). "
+        f"achieves a soft value of {fmt(post.policy_soft_value_reward)}, against soft's {fmt(soft.policy_soft_value_reward)} "
+        f"(soft promised {soft.v_start_reward:.2f}: {kept(soft)}; the posterior {kept(post)}). "
         f"Its policy's undiscounted expected return is {fmt(post.evaluation.expected_return)} "
         f"in {fmt(post.evaluation.expected_length)} steps, {delivers} than soft's "
         f"{fmt(soft.evaluation.expected_return)} in {fmt(soft.evaluation.expected_length)} steps (hard: "

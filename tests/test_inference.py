@@ -31,8 +31,8 @@ def test_a_capped_rollout_counts_as_not_reaching_the_goal(cliff_mdp):
 def test_posterior_promises_more_and_delivers_less_under_stochastic_dynamics(slippery_mdp, cliff_mdp):
     res = {r.method: r for r in compare(slippery_mdp, beta=10.0, gamma=0.95, n_rollouts=50)}
     soft, post = res["soft"], res["posterior"]
-    assert post.v_start > soft.v_start
+    assert post.v_start_reward > soft.v_start_reward
     assert post.evaluation.expected_return < soft.evaluation.expected_return
     plain = {r.method: r for r in compare(cliff_mdp, beta=10.0, gamma=0.95, n_rollouts=10)}
-    assert plain["posterior"].v_start == pytest.approx(plain["soft"].v_start)
-    assert post.v_start == pytest.approx(plain["posterior"].v_start, abs=1e-6)  # it trusts the dice
+    assert plain["posterior"].v_start_reward == pytest.approx(plain["soft"].v_start_reward)
+    assert post.v_start_reward == pytest.approx(plain["posterior"].v_start_reward, abs=1e-6)  # it trusts the dice

@@ -46,15 +46,16 @@ def test_inference_page_shows_three_policies_per_world_and_the_posteriors_optimi
         for r in compare(compile_env("CliffWalkingSlippery-v1"), beta=10.0, gamma=0.95, n_rollouts=300, max_steps=500)
     }
     text = captions(at)
-    assert f"posterior promises V(start) = {slippery['posterior'].v_start:.2f}, higher than soft's" in text
+    assert f"posterior promises V(start) = {slippery['posterior'].v_start_reward:.2f}, higher than soft's" in text
     assert f"{slippery['posterior'].evaluation.expected_return:,.1f}" in text and "worse than soft's" in text
     assert f"{slippery['posterior'].rollouts.success_rate:.0%} of the posterior's" in text
     post, soft = slippery["posterior"], slippery["soft"]
     assert (
-        f"achieves a soft value of {post.policy_soft_value:,.1f}, against soft's {soft.policy_soft_value:,.1f}" in text
+        f"achieves a soft value of {post.policy_soft_value_reward:,.1f}, against soft's {soft.policy_soft_value_reward:,.1f}"
+        in text
     )
     assert "soft promised" in text and "it delivers what it promised" in text
-    assert f"the posterior it falls {post.v_start - post.policy_soft_value:,.2f} short" in text
+    assert f"the posterior it falls {post.v_start_reward - post.policy_soft_value_reward:,.2f} short" in text
     assert "γ sits inside the exponent" in text
 
 

@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -64,16 +66,18 @@ def test_the_variational_policy_keeps_its_promise_and_the_posterior_does_not(sli
     soft, post = res["soft"], res["posterior"]
     ref_soft = reference_soft_value("CliffWalkingSlippery-v1", soft.solution.pi, 10.0, 0.95) / 10.0
     ref_post = reference_soft_value("CliffWalkingSlippery-v1", post.solution.pi, 10.0, 0.95) / 10.0
-    assert soft.policy_soft_value == pytest.approx(ref_soft, rel=1e-7)
-    assert soft.policy_soft_value == pytest.approx(soft.v_start, rel=1e-6)  # delivers what it promises
-    assert post.policy_soft_value == pytest.approx(ref_post, rel=1e-7)
-    assert post.policy_soft_value < soft.policy_soft_value < post.v_start  # promises far more than it delivers
+    assert soft.policy_soft_value_reward == pytest.approx(ref_soft, rel=1e-7)
+    assert soft.policy_soft_value_reward == pytest.approx(soft.v_start_reward, rel=1e-6)  # delivers what it promises
+    assert post.policy_soft_value_reward == pytest.approx(ref_post, rel=1e-7)
+    assert (
+        post.policy_soft_value_reward < soft.policy_soft_value_reward < post.v_start_reward
+    )  # promises far more than it delivers
 
 
 def test_deterministic_dynamics_posterior_and_soft_achieve_the_same(cliff_mdp):
     res = {r.method: r for r in compare(cliff_mdp, beta=10.0, gamma=0.95, n_rollouts=10)}
-    assert res["posterior"].policy_soft_value == pytest.approx(res["soft"].policy_soft_value, rel=1e-9)
-    assert res["posterior"].policy_soft_value == pytest.approx(res["posterior"].v_start, rel=1e-6)
+    assert res["posterior"].policy_soft_value_reward == pytest.approx(res["soft"].policy_soft_value_reward, rel=1e-9)
+    assert res["posterior"].policy_soft_value_reward == pytest.approx(res["posterior"].v_start_reward, rel=1e-6)
 
 
 def test_a_policy_that_never_ends_has_no_undiscounted_soft_value(cliff_mdp):
@@ -87,6 +91,7 @@ def solve_json(tmp_path, *args: str) -> dict:
     proc = subprocess.run(
         [sys.executable, "-m", "rlinf", "solve", *args, "--json"],
         cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])},  # this checkout's CLI
         capture_output=True,
         text=True,
         timeout=120,
@@ -107,6 +112,23 @@ def test_solve_json_reports_policy_soft_value_in_the_units_of_v_start(tmp_path, 
     assert soft["policy_soft_value"] == pytest.approx(soft["v_start"], rel=1e-6)  # both β-scaled
     hard = solve_json(tmp_path, "--env", "CliffWalking-v1", "--method", "hard", "--beta", "3")
     assert hard["policy_soft_value"] == pytest.approx(hard["v_start"], rel=1e-9)  # reward units, no ties
+
+
+def test_solve_json_says_its_units_and_gives_every_method_in_reward_units(tmp_path, slippery_mdp):
+    """``units`` names the scale of ``v_start``/``policy_soft_value``; the ``*_reward`` fields are the
+    same numbers in reward units for every method, recomputed here by the reference evaluation."""
+    for method, units, beta in (
+        ("hard", "reward", 3.0),
+        ("soft", "beta*reward", 10.0),
+        ("posterior", "beta*reward", 10.0),
+    ):
+        out = solve_json(tmp_path, "--env", "CliffWalkingSlippery-v1", "--method", method, "--beta", str(beta))
+        assert out["units"] == units
+        scale = 1.0 if method == "hard" else beta
+        assert out["v_start_reward"] == pytest.approx(out["v_start"] / scale, rel=1e-12)
+        pi = solve(slippery_mdp, method, beta=beta, gamma=0.95).pi
+        delivered = reference_soft_value("CliffWalkingSlippery-v1", pi, beta, 0.95) / beta  # β-scaled -> reward
+        assert out["policy_soft_value_reward"] == pytest.approx(delivered, rel=1e-7)
 
 
 def test_solve_as_printed_reports_what_its_policy_achieves_with_the_studys_terminal_value(tmp_path, cliff_mdp):

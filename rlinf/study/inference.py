@@ -5,7 +5,7 @@ policy under the real dynamics); ``posterior`` is the exact posterior p(a|s, O=1
 backup also "chooses" the outcome of the dice. Under stochastic dynamics the posterior is
 optimistic: its V(start) promises more than its policy delivers. ``compare`` puts the promise
 (V(start), in reward units) beside what the policy achieves of that same objective under the
-true dynamics (``policy_soft_value``: soft policy evaluation, same β, γ and units), and beside
+true dynamics (``policy_soft_value_reward``: soft policy evaluation, same β, γ and units), and beside
 what happens (expected return, and sampled rollouts).
 
 The posterior backup keeps γ inside the exponent: Q(s,a) = log Σ_s' p·exp(β·r + γ·V(s')), so
@@ -42,11 +42,11 @@ class MethodResult:
 
     method: str
     solution: Solution
-    v_start: float
+    v_start_reward: float
     """V(start) in reward units (soft and posterior values divided by β)."""
-    policy_soft_value: float
+    policy_soft_value_reward: float
     """What the policy achieves of the soft objective at β under the true dynamics, from the
-    start, in reward units: E[Σ γ^t (r + H(π(·|s_t))/β)]. Soft: equal to ``v_start``."""
+    start, in reward units: E[Σ γ^t (r + H(π(·|s_t))/β)]. Soft: equal to ``v_start_reward``. The names are ``solve --json``'s reward-unit fields."""
     evaluation: Evaluation
     rollouts: RolloutSummary
 
@@ -70,8 +70,9 @@ def compare(
             MethodResult(
                 method=method,
                 solution=sol,
-                v_start=sol.v_start(mdp) / scale,
-                policy_soft_value=float(mdp.start @ soft_policy_value(mdp, sol.pi, beta=beta, gamma=gamma)) / beta,
+                v_start_reward=sol.v_start(mdp) / scale,
+                policy_soft_value_reward=float(mdp.start @ soft_policy_value(mdp, sol.pi, beta=beta, gamma=gamma))
+                / beta,
                 evaluation=evaluate(mdp, sol.pi),
                 rollouts=sample_rollouts(mdp, sol.pi, n_rollouts, seed=seed, max_steps=max_steps),
             )
@@ -82,12 +83,12 @@ def compare(
 def promise_gap(result: MethodResult) -> float:
     """V(start) minus the soft value the policy achieves (reward units): 0 when a method's policy
     delivers what its value promises (soft, and the posterior on deterministic dynamics)."""
-    return result.v_start - result.policy_soft_value
+    return result.v_start_reward - result.policy_soft_value_reward
 
 
 def promise_kept(result: MethodResult, rel: float = 1e-6) -> bool:
     """Whether the policy achieves its V(start) up to the solver's tolerance."""
-    return abs(promise_gap(result)) <= rel * max(1.0, abs(result.v_start))
+    return abs(promise_gap(result)) <= rel * max(1.0, abs(result.v_start_reward))
 
 
 def sample_rollouts(mdp: TabularMDP, pi: np.ndarray, n: int, *, seed: int = 0, max_steps: int = 500) -> RolloutSummary:
