@@ -289,9 +289,10 @@ def _solve(args: argparse.Namespace) -> int:
 
 def _write_trace(args: argparse.Namespace, mdp: TabularMDP) -> None:
     """The sweeps ``solve`` just made, one CSV row per (sweep, state)."""
-    from rlinf.core.dp_steps import TRACE_COLUMNS, sweeps, trace_table
+    from rlinf.core.dp_steps import TRACE_COLUMNS, start, sweeps, trace_table
 
-    items = sweeps(mdp, args.method, beta=args.beta, gamma=args.gamma, as_printed=args.as_printed)
+    first = start(mdp, args.method, beta=args.beta, as_printed=args.as_printed)  # sweep 0, the same convention
+    items = [first, *sweeps(mdp, args.method, beta=args.beta, gamma=args.gamma, as_printed=args.as_printed)]
     _write_table(args.trace, TRACE_COLUMNS, trace_table(mdp, items))  # Parquet for a .parquet name
 
 

@@ -7,6 +7,7 @@ import csv
 import io
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -158,8 +159,16 @@ TRACE_HEADER = "method,sweep,state,row,col,v,delta"
 
 
 def run_cli(cwd: Path, *args: str) -> subprocess.CompletedProcess:
+    """This checkout's CLI (not whichever rlinf is installed), run in ``cwd``."""
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
     return subprocess.run(
-        [sys.executable, "-m", "rlinf", *args], cwd=cwd, capture_output=True, text=True, timeout=120, check=False
+        [sys.executable, "-m", "rlinf", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+        env=env,
     )
 
 
@@ -185,20 +194,47 @@ def test_solve_trace_writes_every_sweep_of_an_independent_value_iteration(tmp_pa
     text = (tmp_path / "trace.csv").read_text(encoding="utf-8")
     assert text.splitlines()[0] == TRACE_HEADER
     table = list(csv.DictReader(io.StringIO(text)))
-    assert len(table) == iterations * 48
+    assert len(table) == (iterations + 1) * 48
     assert [(int(r["sweep"]), int(r["state"])) for r in table] == [
-        (k, s) for k in range(1, iterations + 1) for s in range(48)
+        (k, s) for k in range(iterations + 1) for s in range(48)
     ]
     assert {r["method"] for r in table} == {method}
     assert all(divmod(int(r["state"]), 12) == (int(r["row"]), int(r["col"])) for r in table)
     expected = reference_sweeps("CliffWalkingSlippery-v1", method, beta=3.0, gamma=0.9, n=iterations)
-    v = np.array([float(r["v"]) for r in table]).reshape(iterations, 48)
-    delta = np.array([float(r["delta"]) for r in table]).reshape(iterations, 48)
-    np.testing.assert_allclose(v, np.stack(expected), rtol=1e-9, atol=1e-9)
+    v = np.array([float(r["v"]) for r in table]).reshape(iterations + 1, 48)
+    delta = np.array([float(r["delta"]) for r in table]).reshape(iterations + 1, 48)
+    np.testing.assert_allclose(v, np.stack([np.zeros(48), *expected]), rtol=1e-9, atol=1e-9)  # sweep 0: V_0 = 0
     np.testing.assert_allclose(
-        delta, np.abs(np.diff(np.stack([np.zeros(48), *expected]), axis=0)), rtol=1e-9, atol=1e-9
+        delta, np.abs(np.diff(np.stack([np.zeros(48), np.zeros(48), *expected]), axis=0)), rtol=1e-9, atol=1e-9
     )
     np.testing.assert_allclose(v[-1], solve(slippery_mdp, method, beta=3.0, gamma=0.9).v, rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("method", ["soft", "posterior"])
+def test_the_as_printed_trace_holds_the_goal_at_log_4_from_sweep_0(tmp_path, method):
+    """As printed the goal's Q row is never updated, so V(goal) = log Σ exp 0 = ln 4 at every sweep,
+    sweep 0 included; sweep 1 is one backup of that V_0 with nothing masked, recomputed here over P."""
+    proc = run_cli(tmp_path, "solve", "--method", method, "--beta", "2", "--as-printed", "--trace", "t.csv")
+    assert proc.returncode == 0, proc.stderr
+    rows = list(csv.DictReader(io.StringIO((tmp_path / "t.csv").read_text(encoding="utf-8"))))
+    v = {(int(r["sweep"]), int(r["state"])): float(r["v"]) for r in rows}
+    delta = {(int(r["sweep"]), int(r["state"])): float(r["delta"]) for r in rows}
+    sweeps_done = max(k for k, _ in v)
+    assert all(v[(k, 47)] == pytest.approx(math.log(4), abs=1e-12) for k in range(sweeps_done + 1))
+    assert all(delta[(k, 47)] == 0.0 for k in range(sweeps_done + 1))
+    assert all(v[(0, s)] == 0.0 for s in range(47))
+    table = gym.make("CliffWalking-v1").unwrapped.P
+    v0 = [0.0] * 47 + [math.log(4)]
+    for s in range(47):
+        q = []
+        for a in range(4):
+            outcomes = [(p, 2.0 * r + 0.95 * v0[s2]) for p, s2, r, _ in table[s][a] if p > 0]  # no terminal mask
+            if method == "posterior":
+                q.append(math.log(sum(p * math.exp(x) for p, x in outcomes)))
+            else:
+                q.append(sum(p * x for p, x in outcomes))
+        top = max(q)
+        assert v[(1, s)] == pytest.approx(top + math.log(sum(math.exp(x - top) for x in q)), rel=1e-12, abs=1e-12)
 
 
 def test_solve_trace_to_a_bad_path_exits_2_and_writes_nothing(tmp_path):

@@ -23,8 +23,9 @@ from rlinf.core.policy import argmax_policy, greedy_policy, logsumexp, softmax_p
 
 METHODS = ("hard", "soft", "posterior")
 TRACE_COLUMNS = ("method", "sweep", "state", "row", "col", "v", "delta")
-"""``solve --trace``: one row per (sweep, state), sweeps from 1; ``v`` as solved (soft and
-posterior in β-scaled units, like ``solve``), ``delta`` = |V_k(s) − V_{k−1}(s)|."""
+"""``solve --trace``: one row per (sweep, state), sweeps from 0 (:func:`start`, the values the
+backups start from); ``v`` as solved (soft and posterior in β-scaled units, like ``solve``),
+``delta`` = |V_k(s) − V_{k−1}(s)| (0 at sweep 0)."""
 CHANGED_FRACTION = 0.5
 """A cell is among those that changed most in a sweep if its change is at least this share of
 the sweep's largest change."""
@@ -37,7 +38,8 @@ class Sweep:
     method: str
     beta: float
     index: int
-    """1 for the first backup from V_0 = 0; the converged sweep's index is solve's ``iterations``."""
+    """0 for the start (:func:`start`), 1 for the first backup; the converged sweep's index is
+    solve's ``iterations``."""
     q: np.ndarray
     """float[S, A]; terminal rows 0."""
     v: np.ndarray
@@ -104,6 +106,16 @@ def sweeps(
     return _sweeps(mdp, method, beta, gamma, tol, max_iter, as_printed)
 
 
+def start(mdp: TabularMDP, method: str, beta: float = 1.0, as_printed: bool = False) -> Sweep:
+    """Sweep 0, where the backups start: V_0 = 0, except that terminal states hold their terminal
+    value from the start, the one every later sweep gives them (as printed, soft and posterior:
+    log |A|, the never-updated Q row's log Σ exp 0; otherwise 0). One convention from sweep 0 on."""
+    v = np.zeros(mdp.n_states)
+    v[mdp.terminal] = np.log(mdp.n_actions) if as_printed and method != "hard" else 0.0
+    q = np.zeros((mdp.n_states, mdp.n_actions))
+    return Sweep(method, beta, 0, q, v, np.zeros(mdp.n_states), False, as_printed)
+
+
 def _sweeps(
     mdp: TabularMDP, method: str, beta: float, gamma: float, tol: float, max_iter: int, as_printed: bool
 ) -> Iterator[Sweep]:
@@ -113,7 +125,7 @@ def _sweeps(
     reward = scale * mdp.reward
     with np.errstate(divide="ignore"):
         log_p = np.log(mdp.prob)
-    v = np.zeros(mdp.n_states)
+    v = start(mdp, method, beta, as_printed).v
     for it in range(1, max_iter + 1):
         future = np.where(live, gamma * v[mdp.next_state], 0.0)
         if method == "posterior":
