@@ -131,6 +131,11 @@ def test_perturbed_world_breaks_the_ties_so_even_tie_splitting_hard_commits():
     assert set(r.seed_table()["top_goal"][:3]) == {best}
     assert np.all(goal_entropy(r.outcomes["soft"]) > 1.0)  # soft still spreads over the goals
     assert r.summary()["hard"]["seeds_tied_at_start"] == 0
+    # every seed shares the one world drawn for the run: the verdict says so, and which goal pays most
+    u = np.random.default_rng(0 + 2_000_029).uniform(-1.0, 1.0, 4)
+    assert GOAL_NAMES[int(np.argmax(10 + 1e-6 * u))] == best
+    assert "All 3 seeds pretrain in one perturbed world, drawn once for the run from seed 0" in r.verdict()
+    assert f"{best} pays most for every seed" in r.verdict()
 
 
 def test_goal_entropy_and_largest_share_against_numpy():
@@ -158,6 +163,13 @@ def test_seed_table_and_verdicts(small_pretrained):
     split = replace(SMALL, hard_policy="split")
     r_split = goals_experiment(split, pretrain(split))
     assert r_split.summary()["hard"]["seeds_committed"] == 0
+    hard = r_split.seed_table()
+    rows = hard["agent"] == "hard"
+    p = np.stack([hard[f"p_{g}"][rows] for g in GOAL_NAMES], axis=1)
+    tied_shares = (np.abs(p - p.max(axis=1, keepdims=True)) <= 1e-9 * p.max(axis=1, keepdims=True)).sum(axis=1) > 1
+    assert tied_shares.all()  # ties split: each tied seed goes a quarter of the time to every goal ...
+    assert list(hard["top_goal"][rows]) == ["tie"] * SMALL.seeds  # ... so no goal is its top goal
+    assert "tie" not in set(table["top_goal"])  # the arg max's seeds have one top goal each
     text = r_split.verdict()
     assert "measures the tie rule" in text and "refuted" not in text and "every hard seed commits" not in text
 

@@ -14,7 +14,7 @@ Per-seed CSV, ``SEED_COLUMNS``, one row per (agent, seed), exact (no sampling):
     p_north ... p_west, p_none   probability of ending at each goal, or of being cut at the cap
     goal_entropy                 entropy (nats) of the goal reached, given that one is (ln 4: even)
     largest_share                probability of the likeliest goal, given that one is reached
-    top_goal                     that goal
+    top_goal                     that goal; ``tie`` when several goals share the largest share
     tied_at_start                how many first moves share the maximal Q at the start (exact ties)
 """
 
@@ -158,9 +158,9 @@ class GoalsResult:
             row.update({f"p_{o}": p[:, i] for i, o in enumerate(OUTCOMES)})
             row["goal_entropy"] = goal_entropy(p)
             row["largest_share"] = largest_share(p)
-            row["top_goal"] = np.where(
-                p[:, :NONE].sum(axis=1) > 0, np.asarray(GOAL_NAMES, dtype=object)[share.argmax(axis=1)], "none"
-            )
+            tops = np.isclose(share, share.max(axis=1, keepdims=True), rtol=1e-9, atol=0.0).sum(axis=1)
+            named = np.where(tops > 1, "tie", np.asarray(GOAL_NAMES, dtype=object)[share.argmax(axis=1)])
+            row["top_goal"] = np.where(p[:, :NONE].sum(axis=1) > 0, named, "none").astype(object)
             row["tied_at_start"] = start_ties(self.pretrained.mdp, self.pretrained.states[agent].q)
             parts.append(row)
         return {c: np.concatenate([p[c] for p in parts]) for c in SEED_COLUMNS}
@@ -181,6 +181,8 @@ class GoalsResult:
             f"{soft['seeds_committed']}/{n} seeds, {soft['goal_entropy']:.2f} nats (ln 4 = {math.log(4):.2f} is an "
             f"even split)."
         )
+        if config.perturb:
+            text += " " + shared_perturbation(config)
         tied_mask = self.tied_seeds()
         tied = int(tied_mask.sum())
         if tied and config.hard_policy == "split":
@@ -220,6 +222,17 @@ class GoalsResult:
                 f"{soft['seeds_committed']}/{n} soft seeds commit."
             )
         return text
+
+
+def shared_perturbation(config: MultiGoalConfig) -> str:
+    """What a perturbed run's seeds share: one world, drawn once per run, and which goal pays most
+    there (seeds that go to it follow the largest reward, not a preference of their own)."""
+    pays = config.goal_rewards()
+    listed = ", ".join(f"{g} {r:.6g}" for g, r in zip(GOAL_NAMES, pays))
+    return (
+        f"All {config.seeds} seeds pretrain in one perturbed world, drawn once for the run from seed {config.seed} "
+        f"(goals pay {listed}): {GOAL_NAMES[int(np.argmax(pays))]} pays most for every seed."
+    )
 
 
 def goals_experiment(
