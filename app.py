@@ -26,7 +26,7 @@ from rlinf.store.export import EPISODE_COLUMNS, Q_COLUMNS, concat, to_csv_text
 from rlinf.store.library import CONTINUABLE
 from rlinf.store.parquet import parquet_bytes
 from rlinf.store.runstore import StoreError
-from rlinf.study.presets import TailStat, preset_tail_stats
+from rlinf.study.presets import TailStat, both_modes_caption, with_uncapped
 from rlinf.viz import figures
 from ui import colors, guard, live_feed, live_figures, menu, server, shared_figures, state, widgets
 from ui.keep import keep
@@ -444,22 +444,13 @@ def preset_captions(snaps: list[Snapshot], names: dict[str, str]) -> None:
         if st.button(f"Measure {name} in both modes (30 seeds, about 20 s)", key=f"both-{name}"):
             st.session_state.setdefault("both-modes", {})[name] = both_modes(name)
         if stats := st.session_state.get("both-modes", {}).get(name):
-            st.caption(
-                f"{name} over seeds 0–29, mean ± std over seeds of the last-100 mean return, textbook-"
-                "corrected (random tie-breaking, V(goal) = 0, 10,000-step cap) and as printed (the "
-                "appendix code: first-index argmax, no terminal masking, no cap): "
-                + "; ".join(
-                    f"{t.label}: {t.mean:.1f} ± {t.std:.1f}" + (f" ({t.capped} episodes capped)" if t.capped else "")
-                    for t in stats
-                )
-                + "."
-            )
+            st.caption(both_modes_caption(name, stats))
 
 
 @st.cache_data(max_entries=len(PRESETS), show_spinner="Training 30 seeds of each agent in both modes…")
 def both_modes(name: str) -> list[TailStat]:
     """The preset in both modes over 30 seeds: the same for every session, computed once."""
-    return preset_tail_stats(name, seeds=30)
+    return with_uncapped(name, seeds=30)
 
 
 # ----------------------------------------------------------------------------------- pictures

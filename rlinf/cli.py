@@ -323,21 +323,41 @@ def _add_presets(sub) -> None:
     )
     p.add_argument("--seeds", type=int, default=30, help="number of seeds K (default 30)")
     p.add_argument("--seed", type=int, default=0, help="first seed S (default 0)")
+    p.add_argument(
+        "--uncapped",
+        action="store_true",
+        help="measure the corrected mode without its 10,000-step cap (the as-printed safety cap instead)",
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print only JSON: per figure, mode and algorithm last100_mean, last100_std, capped_in_window",
+    )
     p.set_defaults(handler=_presets)
 
 
 def _presets(args: argparse.Namespace) -> int:
-    from rlinf.study.presets import preset_tail_stats
+    from rlinf.study.presets import cap_note, preset_tail_stats
 
     TrainConfig(seeds=args.seeds, seed=args.seed).validate()
+    out: dict = {"uncapped": args.uncapped, "figures": {}}
     for figure in args.figure or ("3.4", "3.5"):
-        stats = preset_tail_stats(f"Fig. {figure}", seeds=args.seeds, seed=args.seed)
+        stats = preset_tail_stats(f"Fig. {figure}", seeds=args.seeds, seed=args.seed, uncapped=args.uncapped)
+        modes = out["figures"].setdefault(figure, {"corrected": {}, "as_printed": {}})
+        for s in stats:
+            modes["as_printed" if s.as_printed else "corrected"][s.algo] = s.as_dict()
+        if args.json:
+            continue
         print(f"Fig. {figure}: mean return of the last 100 episodes, mean +- std over {args.seeds} seeds")
         for s in stats:
-            capped = f" ({s.capped} episode(s) cut at the step cap)" if s.capped else ""
-            print(f"  {s.label:<32}{s.mean:>10.2f} +- {s.std:.2f}{capped}")
-            if s.as_printed:
+            capped = f" ({s.capped} episode(s) cut at the step cap)" if s.capped and not cap_note(s, None) else ""
+            print(f"  {s.label:<32}{s.mean:>10.2f} +- {s.std:.2f}{capped}{cap_note(s, None)}")
+            if s.as_printed or s.uncapped:
                 _warn_capped(args.command, s.capped, AS_PRINTED_MAX_STEPS)
+        if any(cap_note(s, None) for s in stats):
+            print("  (presets --uncapped measures the corrected mode without the cap)")
+    if args.json:
+        print(json.dumps(out))
     return 0
 
 
