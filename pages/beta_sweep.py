@@ -12,6 +12,7 @@ from rlinf.core.mdp import EnvError
 from rlinf.core.numbers import fmt
 from rlinf.live import CapacityError
 from rlinf.store.export import to_csv_text
+from rlinf.study.closing import sweep_closing
 from rlinf.study.sweep import DEFAULT_BETAS, SWEEP_COLUMNS, SweepResult, beta_sweep
 from rlinf.viz import figures
 from ui import guard, menu, numbers, state, widgets
@@ -166,7 +167,7 @@ def caption(r: SweepResult) -> None:
         f"Soft Q at β = {r.betas[i_small]:g}: {fmt(mean[i_small])}{span(lo[i_small], hi[i_small])}, "
         f"{cut[i_small]:.0%} of its final episodes cut at the {r.max_steps:,}-step cap; at β = {r.betas[i_big]:g}: "
         f"{fmt(mean[i_big])}{span(lo[i_big], hi[i_big])}. {reach_txt[0].upper() + reach_txt[1:]}; "
-        f"{exact_txt}. Reducing to hard optimality by scaling the rewards, as a curve."
+        f"{exact_txt}. {sweep_closing(reach, exact_reach)}"
     )
 
 

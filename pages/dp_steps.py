@@ -169,7 +169,7 @@ def view(
     if n > 0:
         st.slider("Sweep shown (of those computed)", 0, n, key="dp-k", disabled=st.session_state.get("dp-play", False))
     k = st.session_state["dp-k"]
-    st.caption(f"Sweep {k} of {n} computed" + (" — V_0 = 0, no policy yet: press Step or Play." if k == 0 else ""))
+    st.caption(f"Sweep {k} of {n} computed" + (" — V_0, no policy yet: press Step or Play." if k == 0 else ""))
     geom = mdp.grid
     ranges = {m: dp_figures.value_range(geom, r.v) for m, r in recs.items()}
     if shared:
@@ -299,7 +299,7 @@ menu.page("pages/dp_steps.py")
 st.title("Watch the solvers, sweep by sweep")
 st.caption(
     "Value iteration, soft value iteration (variational inference) and the exact posterior, one Bellman "
-    "backup of every state at a time, from V_0 = 0."
+    "backup of every state at a time, from V_0 = 0 (as printed, terminal cells hold log|A| from sweep 0 on)."
 )
 backups_latex()
 store = state.store()

@@ -8,9 +8,11 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from rlinf.core.exact import evaluate, solve
 from rlinf.core.mdp import compile_env
+from rlinf.study.closing import sweep_closing
 from rlinf.study.inference import compare
 
 
@@ -51,8 +53,8 @@ def test_inference_page_shows_three_policies_per_world_and_the_posteriors_optimi
     assert f"{slippery['posterior'].rollouts.success_rate:.0%} of the posterior's" in text
     post, soft = slippery["posterior"], slippery["soft"]
     assert (
-        f"achieves a soft value of {post.policy_soft_value_reward:,.1f}, against soft's {soft.policy_soft_value_reward:,.1f}"
-        in text
+        f"achieves a soft value of {post.policy_soft_value_reward:,.1f}, against soft's "
+        f"{soft.policy_soft_value_reward:,.1f}" in text
     )
     assert "soft promised" in text and "it delivers what it promised" in text
     assert f"the posterior it falls {post.v_start_reward - post.policy_soft_value_reward:,.2f} short" in text
@@ -81,6 +83,41 @@ def test_sweep_page_trains_on_click_and_keeps_the_result(open_page, captions):
     assert at.get("download_button")
     at.run()  # a rerun shows the kept result without training again
     assert len(at.get("plotly_chart")) == 3 and at.session_state["beta-sweep-result"][1] is result
+
+
+def reach_from(betas: np.ndarray, soft: np.ndarray, hard: float, tol: float) -> float | None:
+    """The smallest β from which on (every larger grid β too) soft >= hard − tol·|hard|, by a loop."""
+    order = np.argsort(betas)
+    for k in range(len(order)):
+        if all(soft[i] >= hard - tol * abs(hard) for i in order[k:]):
+            return float(betas[order[k]])
+    return None
+
+
+@pytest.mark.parametrize("betas", ["0.05,0.1", "1,10,50"])
+def test_the_sweep_caption_claims_the_reduction_only_when_it_was_measured(open_page, captions, betas):
+    at = open_page("pages/beta_sweep.py")
+    run_sweep(at, betas, seeds=2)
+    _, r = at.session_state["beta-sweep-result"]
+    reach = reach_from(r.betas, r.summary("return")[0], r.hard_summary("return")[0], 0.1)
+    exact = reach_from(r.betas, r.exact["return"], r.exact_hard["return"], 0.01)
+    text = next(c.value for c in at.caption if c.value.startswith("Measured on"))
+    assert ("Reducing to hard optimality by scaling the rewards, as a curve" in text) == (reach is not None)
+    if reach is None:
+        assert "no β brought trained soft Q within 10% of Q-learning's final return" in text
+        assert ("the exact soft policy does reach" in text) == (exact is not None)
+    else:
+        assert f"from β = {reach:g} on, trained soft Q is within 10% of Q-learning" in text
+
+
+def test_the_closing_sentence_says_what_was_measured_when_no_beta_reaches():
+    assert sweep_closing(None, None) == (
+        "On this grid no β brought trained soft Q within 10% of Q-learning's final return; nor does the exact soft "
+        "policy come within 1% of the hard optimum, so this curve shows the gap, not the reduction to hard "
+        "optimality: widen β or train longer."
+    )
+    assert "the exact soft policy does reach the hard optimum within 1% from β = 20 on" in sweep_closing(None, 20.0)
+    assert sweep_closing(5.0, 20.0).startswith("Reducing to hard optimality by scaling the rewards, as a curve")
 
 
 def test_a_one_seed_sweep_shows_no_interval(open_page, captions):

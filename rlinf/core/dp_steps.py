@@ -153,7 +153,7 @@ class Record:
     beta: float
     gamma: float
     v: np.ndarray
-    """float[K+1, S]: V_k / unit; row 0 is V_0 = 0."""
+    """float[K+1, S]: V_k / unit; row 0 is V_0 (:func:`start`: 0, as printed log|A|/β at terminal cells)."""
     pi: np.ndarray
     """float32[K+1, S, A]: the policy of sweep k, for arrows; row 0 zeros (no policy before a sweep)."""
     delta: np.ndarray
@@ -194,7 +194,8 @@ def record(
 ) -> Record:
     """Run :func:`sweeps` to convergence (or ``max_sweeps``) and keep them all, read-only."""
     unit = 1.0 if method == "hard" else beta
-    v, pi, delta = [np.zeros(mdp.n_states)], [np.zeros((mdp.n_states, mdp.n_actions))], [np.zeros(mdp.n_states)]
+    v0 = start(mdp, method, beta, as_printed).v / unit  # the trace's sweep 0, the same convention
+    v, pi, delta = [v0], [np.zeros((mdp.n_states, mdp.n_actions))], [np.zeros(mdp.n_states)]
     converged = False
     for sweep in sweeps(mdp, method, beta=beta, gamma=gamma, max_iter=max_sweeps, as_printed=as_printed):
         v.append(sweep.v / unit)

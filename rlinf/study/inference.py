@@ -46,7 +46,8 @@ class MethodResult:
     """V(start) in reward units (soft and posterior values divided by β)."""
     policy_soft_value_reward: float
     """What the policy achieves of the soft objective at β under the true dynamics, from the
-    start, in reward units: E[Σ γ^t (r + H(π(·|s_t))/β)]. Soft: equal to ``v_start_reward``. The names are ``solve --json``'s reward-unit fields."""
+    start, in reward units: E[Σ γ^t (r + H(π(·|s_t))/β)]. Soft: equal to ``v_start_reward``. Both
+    names are ``solve --json``'s reward-unit fields."""
     evaluation: Evaluation
     rollouts: RolloutSummary
 
