@@ -27,7 +27,7 @@ from rlinf.study.finetune import (
     initial_q,
     pretrain_finetune,
 )
-from rlinf.study.finetune_verdict import ArmRuns, learner_verdict, unit_differences
+from rlinf.study.finetune_verdict import ArmRuns, learner_verdict, sentence, unit_differences
 from rlinf.study.goals import start_ties
 from rlinf.study.multigoal import MultiGoalConfig, policy_of, policy_outcomes, pretrain, variant_mdp
 from rlinf.study.replication import seed_blocks
@@ -199,6 +199,12 @@ def test_blocks_that_disagree_are_inconclusive_and_agreeing_blocks_robust():
     both = learner_verdict("soft", planted(soft_faster[0] * 2, soft_faster[1] * 2), seed_blocks(0, 8, 2), None)
     assert both.word == "robust-soft-faster"
     assert both.vs_scratch["hard_pretrained"].word == "robust-pretrained-faster"  # 30 < scratch's 50
+    quick = planted(soft_faster[0] * 2, soft_faster[1] * 2)
+    quick.episodes["scratch"][:] = 5.0  # scratch needs 5 episodes, both pretrainings 10 or 30
+    slow = learner_verdict("soft", quick, seed_blocks(0, 8, 2), None)
+    assert {v.word for v in slow.vs_scratch.values()} == {"robust-scratch-faster"}
+    text = sentence(slow, "soft Q", None, None, str)
+    assert "hard-pretrained and soft-pretrained fine-tuning is slower than learning from scratch" in text
 
 
 def test_pairs_a_tie_rule_decides_are_left_out_and_the_other_rule_must_agree():

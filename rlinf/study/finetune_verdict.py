@@ -168,12 +168,16 @@ def sentence(v: LearnerVerdict, name: str, rule: str | None, other_rule: str | N
     slower = [ARMS[a] for a, s in v.vs_scratch.items() if s.word == "robust-scratch-faster"]
     faster = [ARMS[a] for a, s in v.vs_scratch.items() if s.word == "robust-pretrained-faster"]
     if slower:
-        text += f"; {' and '.join(slower)} fine-tuning is SLOWER than learning from scratch (robust over every block)"
+        text += f"; {' and '.join(slower)} fine-tuning is slower than learning from scratch (robust over every block)"
     if faster:
         text += f"; {' and '.join(faster)} fine-tuning is faster than learning from scratch (robust over every block)"
-    rest = [f"{ARMS[a]} vs scratch {s.word}" for a, s in v.vs_scratch.items() if ARMS[a] not in slower + faster]
-    if rest:
-        text += "; " + ", ".join(rest)
+    rest = [a for a in v.vs_scratch if ARMS[a] not in slower + faster]
+    for a in rest:
+        by_median = "slower" if m[a] > m["scratch"] else "faster" if m[a] < m["scratch"] else "as fast"
+        text += (
+            f"; by the medians {ARMS[a]} fine-tuning is {by_median} than learning from scratch "
+            f"(tested by agent, block by block: {v.vs_scratch[a].word})"
+        )
     return text + "."
 
 
