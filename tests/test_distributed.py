@@ -65,7 +65,7 @@ def test_goals_and_finetune_on_ray_write_the_local_csv_byte_for_byte(ray_session
     assert main([*command, "--ray", "--out", str(on_ray)]) == 0  # 11 / 9 seeds: blocks of 8 and the rest
     assert on_ray.read_bytes() == local.read_bytes()
     rows = local.read_text().count("\n") - 1
-    assert rows == (2 * 11 * 4 if command is GOALS else 6 * 9 * 12)
+    assert rows == (2 * 11 * 4 if command is GOALS else 6 * (9 * 2) * 12)  # finetune: 2 seed blocks by default
 
 
 def die_once(item: tuple[str, int]) -> int:
