@@ -19,12 +19,13 @@ async def start():
     async with lifespan(None):
         warmup.wait()  # what a run does before its first chunk
 asyncio.run(start())
-print(len(algorithms._train_seed.signatures), sum(algorithms._train_seed.stats.cache_hits.values()))
+for kernel in (algorithms._train_seeds, algorithms._train_seed):
+    print(len(kernel.signatures), sum(kernel.stats.cache_hits.values()), sum(kernel.stats.cache_misses.values()))
 """
 
 
-def server_start(cache: Path) -> list[int]:
-    """Compiled signatures and cache hits of the kernel after the server's start-up alone."""
+def server_start(cache: Path) -> list[list[int]]:
+    """Per kernel entry: compiled signatures, cache hits and misses after the server's start alone."""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
     proc = subprocess.run(
         [sys.executable, "-c", START_THE_SERVER_LIFESPAN],
@@ -35,10 +36,10 @@ def server_start(cache: Path) -> list[int]:
         timeout=600,
     )
     assert proc.returncode == 0, proc.stderr
-    return [int(x) for x in proc.stdout.split()]
+    return [[int(x) for x in line.split()] for line in proc.stdout.splitlines()]
 
 
 def test_the_server_start_compiles_the_kernel_in_a_child_and_loads_it(tmp_path):
-    # the cache starts empty: a hit here is the child's compile, loaded before a run's wait ends
-    assert server_start(tmp_path) == [1, 1]
+    # the cache starts empty: hits and no misses here are the child's compile, loaded before a run's wait ends
+    assert server_start(tmp_path) == [[1, 1, 0], [1, 1, 0]]
     assert list(tmp_path.rglob("algorithms._train_seed-*.nbi"))  # the cache, where numba was told to write it

@@ -5,8 +5,8 @@ for the compiler, which also holds the GIL (the server's pages stall meanwhile).
 calls ``warm_in_background`` as it starts: a child process compiles the kernel into numba's
 cache (on the other core), then this process loads it from there in a fraction of a second;
 a run that starts meanwhile waits for that (``wait``) instead of compiling a second time.
-Every algorithm, world and chunk shares one compiled signature, so one episode of the cliff
-covers them all. The cache is written next to the source (``rlinf/core/__pycache__``) when
+Every algorithm, world and chunk shares one compiled signature per kernel entry, so one
+episode of the cliff covers them all. The cache is written next to the source (``rlinf/core/__pycache__``) when
 that is writable, else to numba's user-wide cache directory (``NUMBA_CACHE_DIR`` if set).
 """
 
@@ -26,10 +26,12 @@ _ready = threading.Event()
 
 
 def warm_kernels() -> None:
-    """Train one episode of one seed on CliffWalking: compiles or loads ``_train_seed``."""
+    """One episode on CliffWalking through both kernel entries (seeds in one call on this thread,
+    and a seed per pool thread): compiles or loads them."""
     config = TrainConfig(episodes=1)
     mdp = build_world(config)
-    train_chunk(mdp, AgentState.fresh(mdp, [0]), hyper_of(config, mdp), 1, threads=False)
+    for seeds, threads in (([0], False), ([0, 1], True)):
+        train_chunk(mdp, AgentState.fresh(mdp, seeds), hyper_of(config, mdp), 1, threads=threads)
 
 
 def warm_in_background() -> threading.Thread:
