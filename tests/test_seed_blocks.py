@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import threading
+import time
+
 import numpy as np
 import pytest
 
 from rlinf.core.algorithms import DivergenceError
+from rlinf.core.blocks import Lanes
 from rlinf.core.columns import EPISODE_COLUMNS
 from rlinf.core.config import TrainConfig
 from rlinf.core.envs import CellEdit
@@ -67,3 +71,22 @@ def test_stopping_early_cancels_the_blocks_not_started():
         if not f.cancelled():
             f.result(timeout=60)
     assert any(f.cancelled() for f in training._futures)
+
+
+def test_lanes_hold_at_most_their_width_on_the_pool_and_start_in_order():
+    lanes, lock, running, peak, order = Lanes(width=2), threading.Lock(), [0], [0], []
+
+    def task(i: int) -> int:
+        with lock:
+            running[0] += 1
+            peak[0] = max(peak[0], running[0])
+            order.append(i)
+        time.sleep(0.02)
+        with lock:
+            running[0] -= 1
+        return i
+
+    futures = [lanes.submit(task, i) for i in range(8)]
+    assert futures[7].cancel()  # still queued in the lanes: cancellable
+    assert [f.result(timeout=30) for f in futures[:7]] == list(range(7))
+    assert peak[0] <= 2 and order == list(range(7))

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import itertools
 import os
+import threading
+from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 
@@ -86,9 +88,42 @@ def train_blocks(
     return stack_chunks(chunks)
 
 
-def on_cores(fn: Callable, *args) -> Future:
-    """Run ``fn(*args)`` on the process-wide pool of one worker per core (never from inside it)."""
-    return _POOL.submit(fn, *args)
+class Lanes:
+    """At most ``width`` of the tasks given here on the pool at once, the rest queued here in
+    order: a study that hands over hundreds of blocks leaves room on the pool, between its
+    blocks, for other users of the cores (a live run's chunks)."""
+
+    def __init__(self, width: int = CORES) -> None:
+        self._width = width
+        self._lock = threading.Lock()
+        self._pending: deque[tuple[Future, Callable, tuple]] = deque()
+        self._running = 0
+
+    def submit(self, fn: Callable, *args) -> Future:
+        """``fn(*args)`` when a lane is free; its Future can be cancelled until then."""
+        future: Future = Future()
+        with self._lock:
+            self._pending.append((future, fn, args))
+        self._start()
+        return future
+
+    def _start(self) -> None:
+        with self._lock:
+            while self._running < self._width and self._pending:
+                future, fn, args = self._pending.popleft()
+                if future.set_running_or_notify_cancel():
+                    self._running += 1
+                    _POOL.submit(self._run, future, fn, args)
+
+    def _run(self, future: Future, fn: Callable, args: tuple) -> None:
+        try:
+            future.set_result(fn(*args))
+        except BaseException as exc:
+            future.set_exception(exc)
+        finally:
+            with self._lock:
+                self._running -= 1
+            self._start()
 
 
 def padded_fresh(mdp: TabularMDP, seeds: list[int]) -> AgentState:

@@ -14,7 +14,7 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import Future
 
 from rlinf.core.algorithms import DivergenceError, train_chunk
-from rlinf.core.blocks import CORES, on_cores, padded_fresh
+from rlinf.core.blocks import CORES, Lanes, padded_fresh
 from rlinf.core.config import TrainConfig
 from rlinf.core.history import EPISODE_FIELDS, SEED_FIELDS, History
 from rlinf.core.training import TrainingRun, episode_table
@@ -35,18 +35,21 @@ def block_size(n_seeds: int, workers: int = CORES) -> int:
 
 
 class BlockTraining:
-    """Train ``config``'s seeds in blocks on the kernel pool, started at construction.
+    """Train ``config``'s seeds in blocks on the kernel pool, started at construction, at most a
+    block per core at a time (``lanes``, which a study's configs share: other users of the pool
+    get their turn between blocks).
 
     ``blocks()`` yields each finished block (a TrainingRun of some seeds, sharing the model) in
     seed order and copies it into ``run``, the whole run, complete once ``blocks()`` is exhausted.
     """
 
-    def __init__(self, config: TrainConfig, run_id: str | None = None) -> None:
+    def __init__(self, config: TrainConfig, run_id: str | None = None, lanes: Lanes | None = None) -> None:
         self.run = TrainingRun.start(config, run_id)
+        lanes = lanes or Lanes()
         size = block_size(config.seeds)
         self.firsts = list(range(0, config.seeds, size))
         self._futures: list[Future] = [
-            on_cores(self._train, first, min(size, config.seeds - first)) for first in self.firsts
+            lanes.submit(self._train, first, min(size, config.seeds - first)) for first in self.firsts
         ]
 
     def _train(self, first: int, n_seeds: int) -> TrainingRun:

@@ -19,7 +19,7 @@ from contextlib import contextmanager
 import numpy as np
 
 from rlinf.core.algorithms import AgentState, ChunkResult
-from rlinf.core.blocks import stack_chunks, train_blocks
+from rlinf.core.blocks import Lanes, stack_chunks, train_blocks
 from rlinf.core.config import ConfigError, TrainConfig
 from rlinf.core.history import History
 from rlinf.core.seed_blocks import BlockTraining
@@ -108,7 +108,8 @@ def train_histories(
     ``on_trained(run)`` gets each config's finished run once (on Ray when its last cell arrives).
     """
     if ray_address is None:  # every (config, seed block) queued for the cores at once: no core idles between configs
-        trainings = [BlockTraining(config) for config in configs]
+        lanes = Lanes()  # the whole study holds at most a block per core on the pool at a time
+        trainings = [BlockTraining(config, lanes=lanes) for config in configs]
         histories = []
         try:
             for i, training in enumerate(trainings):
