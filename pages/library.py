@@ -22,6 +22,8 @@ SORT_LABELS = {
     "episodes_done": "episodes done",
     "status": "status",
 }
+STOP_WAIT_S = 2.0
+"""How long Stop waits for each run to end and be saved before the page redraws."""
 USER_ERRORS = (ValueError, KeyError, StoreError, CapacityError, NotOwnerError)  # shown as st.error, never a traceback
 
 
@@ -211,6 +213,8 @@ def stop_runs(chosen: list[RunRecord]) -> None:
     ):
         for live in mine:
             live.stop()
+        for live in mine:  # a stop ends within ~1,000 steps: then the table and Continue show it
+            live.join(STOP_WAIT_S)
         flash(f"Asked {len(mine)} run(s) to stop: {', '.join(live.run_id for live in mine)}.")
         st.rerun()
 

@@ -91,3 +91,36 @@ def test_runs_follow_the_browser_across_f5_on_every_page_and_no_url_carries_a_ca
     button(page, f"stop-{run_ids[1]}").click()
     second.close()
     context.close()
+
+
+def test_the_run_library_stops_and_continues_this_browsers_runs_after_f5(server, browser: Browser):
+    context = browser.new_context(viewport={"width": 1400, "height": 1000})
+    page = context.new_page()
+    page.set_default_timeout(30_000)
+    run_id = next(i for i in start_long_runs(page, server) if i.startswith("q-"))
+    page.goto(f"{server.url}/library")
+    page.reload()
+    page.get_by_role("combobox", name="Selected runs").fill(run_id)
+    page.get_by_role("option", name=re.compile(rf"· {re.escape(run_id)}$")).click()
+    page.keyboard.press("Escape")
+    page.get_by_role("button", name="Stop 1 of this browser's training run(s)").click()
+    expect(page.get_by_text(f"Asked 1 run(s) to stop: {run_id}.")).to_be_visible()
+    continue_ = page.get_by_role("button", name="Continue 1 interrupted/stopped/failed run(s)")
+    expect(continue_).to_be_enabled()  # the run has stopped (saved): this browser may continue it
+    continue_.click()
+    expect(page.get_by_role("heading", name="Standard vs soft Q-learning, trained live")).to_be_visible()
+    lines = live(page).locator(".run-line")
+    expect(lines).to_have_count(2)
+    # continued at full speed (the library's Continue): running, or already done
+    q_line = lines.filter(has_text="Q-learning").filter(has_not_text="Soft")
+    expect(q_line).to_contain_text(re.compile(r"(running|done) · episode"))
+    expect(button(page, "stop-soft-").first).to_be_enabled()  # the other run: still this browser's
+
+    stranger = browser.new_context(viewport={"width": 1400, "height": 1000}).new_page()
+    stranger.goto(f"{server.url}/library")
+    stranger.get_by_role("combobox", name="Selected runs").fill(run_id)
+    stranger.get_by_role("option", name=re.compile(rf"· {re.escape(run_id)}$")).click()
+    stranger.keyboard.press("Escape")
+    expect(stranger.get_by_role("button", name="Stop 0 of this browser's training run(s)")).to_be_disabled()
+    stranger.context.close()
+    context.close()

@@ -72,6 +72,9 @@ def download(page: Page, tmp_path, name: str = "Download episodes CSV") -> list[
             page.wait_for_timeout(1_000)
     path = tmp_path / "episodes.csv"
     info.value.save_as(path)
+    ids = [i for i in re.findall(r"[?&]run=([^&]+)", page.url)]
+    expected = ids[0] if len(ids) == 1 else f"{ids[0]}-and-{len(ids) - 1}-more"
+    assert info.value.suggested_filename == f"{expected}-episodes.csv"  # named after the runs
     with path.open() as f:
         rows = list(csv.DictReader(f))
     assert list(rows[0])[: len(EPISODE_COLUMNS)] == list(EPISODE_COLUMNS)
