@@ -126,7 +126,7 @@ def test_a_beta_tweak_changes_beta_alone_in_the_exported_csv(server, page: Page,
     time.sleep(2.0)  # ε has decayed from 0.9 by now
     field(page, "β", "10")
     page.get_by_role("button", name="Apply to the running run").click()
-    expect(page.get_by_text(re.compile(r"Applied beta → 10"))).to_be_visible()
+    expect(page.get_by_text(re.compile(r"Applied β → 10"))).to_be_visible()
     expect(page.get_by_text(re.compile(r"Soft Q-learning β 1→10")).first).to_be_visible()
     time.sleep(1.0)
     stop_all(page)
@@ -148,7 +148,7 @@ def test_values_out_of_range_are_refused_in_one_line(server, page: Page):
     page.goto(server.url)
     field(page, "β for soft Q", "1e6")
     page.get_by_role("button", name=re.compile("Start")).click()
-    expect(page.get_by_text("beta must be in [0.001, 10000], got 1e+06")).to_be_visible()
+    expect(page.get_by_text("β must be in [0.001, 10000], got 1e+06")).to_be_visible()
     field(page, "β for soft Q", "1")
     field(page, "Seeds", "1001")
     expect(page.get_by_label("Seeds", exact=True)).to_have_value("1001")  # what was typed stays
@@ -167,11 +167,12 @@ def test_pictures_have_readable_cells_in_every_mode(server, page: Page, tmp_path
     for mode in ("V(s) and π(a|s) arrows", "Q(s, a) triangles", "state visits"):
         page.get_by_text(mode, exact=True).click()
         page.wait_for_timeout(2500)
+        grids = """plots.filter(el => el._fullLayout && el._fullLayout.yaxis.autorange === false
+                                && el._fullLayout.yaxis.range[0] > el._fullLayout.yaxis.range[1])"""
+        page.wait_for_function(plots_js(f"return {grids}.length >= 2;"), timeout=30_000)  # redrawn, on a loaded machine
         cells = page.evaluate(
             plots_js(
-                """return plots
-                     .filter(el => el._fullLayout && el._fullLayout.yaxis.autorange === false
-                                   && el._fullLayout.yaxis.range[0] > el._fullLayout.yaxis.range[1])
+                f"""return {grids}
                      .map(el => el._fullLayout.xaxis._length
                                 / (el._fullLayout.xaxis.range[1] - el._fullLayout.xaxis.range[0]));"""
             )
