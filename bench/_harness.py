@@ -26,6 +26,7 @@ sys.path.insert(0, str(ROOT))
 from playwright.sync_api import Browser, BrowserContext, Page  # noqa: E402
 
 from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, Server  # noqa: E402, F401  (re-exported to the load test and soak)
+from ui.identity import COOKIE  # noqa: E402
 
 
 class AppServer(Server):
@@ -292,22 +293,31 @@ class Session:
     context: BrowserContext
     page: Page
     run_ids: list[str] = field(default_factory=list)
-    keys: list[str] = field(default_factory=list)
-    """Capabilities (?key=) of the runs this session started."""
+    browser_id: str | None = None
+    """The identity in this tab's cookie (ui.identity): a tab opened with it is the same browser."""
     shown: dict[str, int] = field(default_factory=dict)
     """Episodes each run's line showed once it was stopped."""
 
     @classmethod
     def open(
-        cls, browser: Browser, url: str, run_ids: list[str] = (), keys: list[str] = (), timeout_ms: int = 60_000
+        cls,
+        browser: Browser,
+        url: str,
+        run_ids: list[str] = (),
+        browser_id: str | None = None,
+        timeout_ms: int = 60_000,
     ) -> Session:
-        """A new tab on the Train page; with ``run_ids`` (and their capability ``keys``), the URL a
-        reload or a bookmark would use."""
+        """A new tab on the Train page; with ``run_ids``, the URL a reload or a bookmark would use,
+        and with ``browser_id``, in the browser that has that identity (its runs are its own)."""
         context = browser.new_context(viewport={"width": 1400, "height": 1800})
+        if browser_id is not None:
+            context.add_cookies(
+                [{"name": COOKIE, "value": browser_id, "url": url, "httpOnly": True, "sameSite": "Strict"}]
+            )
         context.add_init_script(RECORDER_JS)
         page = context.new_page()
         page.set_default_timeout(timeout_ms)
-        query = [("run", r) for r in run_ids] + [("key", k) for k in keys]
+        query = [("run", r) for r in run_ids]
         page.goto(url + ("/?" + urlencode(query) if query else ""))
         page.get_by_text("New runs").wait_for()
         return cls(context, page, list(run_ids))
@@ -334,7 +344,7 @@ class Session:
             self.page.wait_for_timeout(200)
         new = [i for i in self.url_run_ids() if i not in self._before]
         self.run_ids += [i for i in new if i not in self.run_ids]
-        self.keys = self.url_keys()
+        self.browser_id = next((c["value"] for c in self.context.cookies() if c["name"] == COOKIE), None)
         return new
 
     def start(self, *, seeds: int, episodes: int, throttled: bool = True) -> list[str]:
@@ -345,10 +355,6 @@ class Session:
 
     def url_run_ids(self) -> list[str]:
         return parse_qs(urlparse(self.page.url).query).get("run", [])
-
-    def url_keys(self) -> list[str]:
-        """The capabilities (?key=) of the runs this session started: a reload keeps control."""
-        return parse_qs(urlparse(self.page.url).query).get("key", [])
 
     def counters(self) -> list[tuple[str, int, int]]:
         """(status, episodes done, episodes planned) of every run line shown."""

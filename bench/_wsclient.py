@@ -2,7 +2,7 @@
 ForwardMsg on /_stcore/stream) the way the frontend does, and draws nothing.
 
 It runs the Train page, sets widgets by their key, presses buttons, keeps the URL's query
-string (?run=...&key=...) the server sets, and, like the frontend's setInterval, asks for a
+string (?run=...) the server sets, and, like the frontend's setInterval, asks for a
 rerun of every ``run_every`` fragment at its interval (the run table's slow status timer, the
 pictures). The run lines and curves are the live-figures frame's (ui/live_figures_assets): each
 script run hands it the live feed's address, token and interval (its ``feed`` arg), and the frame
@@ -20,6 +20,7 @@ import asyncio
 import base64
 import json
 import re
+import secrets
 import time
 import urllib.error
 import urllib.request
@@ -30,6 +31,8 @@ import websockets
 from streamlit.proto.BackMsg_pb2 import BackMsg
 from streamlit.proto.ForwardMsg_pb2 import ForwardMsg
 from streamlit.proto.WidgetStates_pb2 import WidgetState
+
+from ui.identity import COOKIE
 
 EPISODE_RE = re.compile(r"(running|paused|done|stopped|error) · episode (\d+)/(\d+)")
 RETRY_S = 5.0  # the frame's retry after a failed poll
@@ -83,6 +86,8 @@ class ProtoSession:
         self.server = url.rstrip("/")
         self.ws_url = self.server.replace("http://", "ws://") + "/_stcore/stream"
         self.query = query
+        self.browser_id = secrets.token_urlsafe(24)
+        """The identity this client's cookie carries: its runs are that browser's (ui.identity)."""
         self.page_hash = ""
         self.widgets: dict[str, str] = {}  # user key -> widget id (the id ends in "-<key>")
         self.values: dict[str, WidgetState] = {}  # widget id -> state sent with every rerun
@@ -116,7 +121,12 @@ class ProtoSession:
         self._reader: asyncio.Task | None = None
 
     async def open(self) -> None:
-        self._ws = await websockets.connect(self.ws_url, subprotocols=["streamlit"], max_size=None)
+        self._ws = await websockets.connect(
+            self.ws_url,
+            subprotocols=["streamlit"],
+            max_size=None,
+            additional_headers={"Cookie": f"{COOKIE}={self.browser_id}"},  # as a browser that has been here
+        )
         self._reader = asyncio.create_task(self._read())
         await self.rerun()
         await self.wait_finished()
@@ -173,10 +183,6 @@ class ProtoSession:
 
     def run_ids(self) -> list[str]:
         return re.findall(r"(?:^|&)run=([^&]+)", self.query)
-
-    def keys(self) -> list[str]:
-        """The capabilities (?key=) of the runs this session started."""
-        return re.findall(r"(?:^|&)key=([^&]+)", self.query)
 
     def counters(self) -> list[tuple[str, int, int]]:
         """(status, episodes done, episodes planned) of every run line shown."""

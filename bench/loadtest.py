@@ -138,7 +138,8 @@ class BrowserClients:
 @dataclass
 class Seat:
     run_ids: list[str]
-    keys: list[str]
+    browser_id: str
+    """The identity its client's cookie carried: reopened with it, the page is that browser's."""
     shown: dict[str, int] = field(default_factory=dict)
 
 
@@ -170,7 +171,7 @@ class ProtoClients:
             c.set_options("speed", ["20"])
         self._call(_all(c.press("start") for c in self.clients))
         started = self._call(_all(c.wait_runs(2) for c in self.clients), 180)
-        self.seats = [Seat(ids, c.keys()) for c, ids in zip(self.clients, started)]
+        self.seats = [Seat(ids, c.browser_id) for c, ids in zip(self.clients, started)]
         return [
             f"session {i}: Start made {len(s.run_ids)} runs, not 2"
             for i, s in enumerate(self.seats)
@@ -201,7 +202,7 @@ def verify(browser, url: str, s: Session) -> list[str]:
     """Open the session's URL again (what a reload or a bookmark does: a new session with the
     ?run= ids), check it finds both runs, press Stop on them, note the episodes shown."""
     try:
-        again = Session.open(browser, url, s.run_ids, s.keys)
+        again = Session.open(browser, url, s.run_ids, s.browser_id)
     except PlaywrightError as exc:
         return [f"reopening the page failed: {str(exc).splitlines()[0]}"]
     try:

@@ -306,8 +306,8 @@ def test_the_page_shows_a_failed_and_an_unsaved_run_and_keeps_working(tmp_path, 
     monkeypatch.setenv("RLINF_DB", str(db))
     at = AppTest.from_file(APP, default_timeout=60)
     at.run()
-    at.number_input(key="seeds").set_value(1)
-    at.number_input(key="episodes").set_value(5000)
+    at.text_input(key="seeds").set_value("1")
+    at.text_input(key="episodes").set_value("5000")
     at.select_slider(key="speed").set_value(100)
     at.button(key="start").click().run()
     assert not at.exception and not at.error

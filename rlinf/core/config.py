@@ -201,9 +201,8 @@ def parse_betas(text: str, name: str = "beta") -> tuple[float, ...]:
         try:
             value = float(part)
         except ValueError:
-            raise ConfigError(
-                f"{name} {part!r} is not a number: give values separated by commas, like 0.1,1,10"
-            ) from None
+            values = "betas" if name == "beta" else f"{name} values"
+            raise ConfigError(f"{name} {part!r} is not a number: give {values} like 0.1,1,10") from None
         betas.append(check_beta(value, name))
     return tuple(betas)
 
