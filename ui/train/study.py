@@ -7,7 +7,7 @@ from __future__ import annotations
 import streamlit as st
 
 from rlinf.live import ACTIVE, LiveRun, Snapshot
-from rlinf.study.presets import CLAIMS, TailStat, preset_tail_stats, tail_summary
+from rlinf.study.presets import CLAIMS, TailStat, both_modes_caption, tail_summary, with_uncapped
 from ui import guard
 from ui.live_feed import labelled
 from ui.text import plain
@@ -50,19 +50,10 @@ def preset_captions(snaps: list[Snapshot], names: dict[str, str]) -> None:
         if st.button(f"Measure {name} in both modes (30 seeds, about 20 s)", key=f"both-{name}"):
             st.session_state.setdefault("both-modes", {})[name] = both_modes(name)
         if stats := st.session_state.get("both-modes", {}).get(name):
-            st.caption(
-                f"{name} over seeds 0–29, mean ± std over seeds of the last-100 mean return, textbook-"
-                "corrected (random tie-breaking, V(goal) = 0, 10,000-step cap) and as printed (the "
-                "appendix code: first-index argmax, no terminal masking, no cap): "
-                + "; ".join(
-                    f"{t.label}: {t.mean:.1f} ± {t.std:.1f}" + (f" ({t.capped} episodes capped)" if t.capped else "")
-                    for t in stats
-                )
-                + "."
-            )
+            st.caption(both_modes_caption(name, stats))
 
 
 @st.cache_data(max_entries=len(CLAIMS), show_spinner="Training 30 seeds of each agent in both modes…")
 def both_modes(name: str) -> list[TailStat]:
     """The preset in both modes over 30 seeds: the same for every session, computed once."""
-    return preset_tail_stats(name, seeds=30)
+    return with_uncapped(name, seeds=30)  # both modes, and the corrected one uncapped where its cap cut
