@@ -505,8 +505,7 @@ def pictures() -> None:
     everyone = [r.snapshot() for r in my_runs()]
     names, palette = labelled(everyone), colors.run_colors([s.run_id for s in everyone])
     pics = [agent_picture(s, opts["seed"]) for s in snaps]
-    field = "q" if opts["kind"] == "q" else "v"
-    shared = figures.shared_range(pics, field) if opts["scale"] == "shared" else None
+    shared = figures.picture_range(pics, opts["kind"]) if opts["scale"] == "shared" else None
     if any(s.config.uses_beta for s in snaps):
         st.caption(
             "Soft agents are drawn in reward units (Q/β, V = log Σ exp Q / β), so hard and soft "
@@ -515,7 +514,7 @@ def pictures() -> None:
         )
     charts = []
     for s, pic in zip(snaps, pics):
-        zr = shared or figures.shared_range([pic], field)
+        zr = shared or figures.picture_range([pic], opts["kind"])
         name, color = names.get(s.run_id, s.label), palette.get(s.run_id)
         name = f"{name} · episode {s.episodes_done}"  # pictures refresh every few seconds: say when
         key = (
@@ -545,15 +544,8 @@ def agent_picture(s: Snapshot, seed: str) -> figures.AgentPicture:
 
 
 def picture_json(opts: dict, s: Snapshot, pic: figures.AgentPicture, zrange, name: str, color: str | None) -> str:
-    if opts["kind"] == "v":
-        fig = figures.value_figure(
-            s.mdp, pic, title=name, zrange=zrange, numbers=opts["numbers"], path=opts["path"], title_color=color
-        )
-    elif opts["kind"] == "q":
-        fig = figures.q_figure(s.mdp, pic, title=name, zrange=zrange, title_color=color)
-    else:
-        fig = figures.visits_figure(s.mdp, pic, title=name)
-    return live_figures.figure_json(fig)
+    how = dict(zrange=zrange, numbers=opts["numbers"], path=opts["path"], title=name, title_color=color)
+    return live_figures.figure_json(figures.picture(opts["kind"], s.mdp, pic, **how))
 
 
 # ----------------------------------------------------------------------------------- tweaks
@@ -729,11 +721,10 @@ def edit_world(lives: list[LiveRun], names: dict[str, str]) -> None:
             st.error(f"row must be a whole number in 0..{rows - 1} and column in 0..{cols - 1}, got ({row:g}, {col:g})")
             return
         try:
-            revision = live.edit_cell(
-                CellEdit(int(row * cols + col), kind, float(reward) if kind == "reward" else None)
-            )
+            edit = CellEdit(int(row * cols + col), kind, float(reward) if kind == "reward" else None)
+            revision = live.edit_cell(edit)
             when = "when the run resumes" if live.snapshot().status == "paused" else "from the next chunk"
-            st.success(f"Cell ({row:g}, {col:g}) becomes {kind} {when} (world revision {revision}).")
+            st.success(f"Cell ({row:g}, {col:g}) becomes {edit.said()} {when} (world revision {revision}).")
         except (ValueError, EnvError) as exc:
             st.error(plain(exc))
 

@@ -7,7 +7,9 @@ import pytest
 
 from rlinf.core.history import History
 from rlinf.core.mdp import GridGeometry, compile_env
-from rlinf.viz import figures
+from plotly.colors import sample_colorscale
+
+from rlinf.viz import figures, plots
 from rlinf.viz.plots import (
     ARROW_LENGTH,
     CELL_PX,
@@ -20,6 +22,8 @@ from rlinf.viz.plots import (
     grid_q_triangles,
     grid_values,
     learning_curve,
+    OVERFLOW_COLOR,
+    Q_LEVELS,
     lines,
     q_table_heatmap,
     shared_range,
@@ -226,25 +230,73 @@ def test_trace_count_does_not_grow_with_the_grid():
         fig = grid_values(geom, np.zeros(n), title="V")
         grid_policy_arrows(geom, np.full((n, 4), 0.25), base=fig)
         grid_path(geom, [0, 1, 2], base=fig)
-        triangles = grid_q_triangles(geom, np.zeros((n, 4)), title="Q")
+        q = np.tile(np.linspace(-5, 0, n)[:, None], (1, 4))  # every colour level used
+        triangles = grid_q_triangles(geom, q, title="Q", numbers=True)
         counts.append((len(fig.data), len(triangles.data)))
-    assert counts[0] == counts[1] == (6, 3)
+    assert counts[0] == counts[1] == (6, Q_LEVELS + 5)  # levels, hover, numbers, diagonals, borders, labels
 
 
-def test_triangle_pixels_carry_the_q_of_the_action_they_face(cliff):
+def _triangles(fig: go.Figure) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """(fill colour, x corners, y corners) of every filled triangle of a Q picture."""
+    out = []
+    for t in fig.data:
+        if t.fill == "toself":
+            xs, ys = np.asarray(t.x, dtype=float).reshape(-1, 5), np.asarray(t.y, dtype=float).reshape(-1, 5)
+            out += [(t.fillcolor, x[:4], y[:4]) for x, y in zip(xs, ys)]
+    return out
+
+
+def _inside(px: float, py: float, xs: np.ndarray, ys: np.ndarray) -> bool:
+    """Whether (px, py) lies in the triangle of the first three corners (the fourth closes it)."""
+    (x1, x2, x3), (y1, y2, y3) = xs[:3], ys[:3]
+    d = (y2 - y3) * (x1 - x3) + (x3 - x2) * (y1 - y3)
+    a = ((y2 - y3) * (px - x3) + (x3 - x2) * (py - y3)) / d
+    b = ((y3 - y1) * (px - x3) + (x1 - x3) * (py - y3)) / d
+    return a > 0 and b > 0 and a + b < 1
+
+
+def test_triangles_are_polygons_coloured_by_the_q_of_the_action_they_face(cliff):
     q = np.random.default_rng(0).normal(size=(48, 4))
     fig = grid_q_triangles(cliff, q, title="Q")
+    tris = _triangles(fig)
+    assert len(tris) == 4 * int((~cliff.unreachable).sum())  # four per cell the agent stands in
+    lo, hi = plots.robust_range(np.where(cliff.unreachable[:, None], np.nan, q))
+    levels = sample_colorscale("Viridis", np.linspace(0, 1, Q_LEVELS))
     s, row, col = 13, 1, 1
-    assert _pixel(fig, col + 0.35, row + 0.05) == q[s, RIGHT]
-    assert _pixel(fig, col - 0.35, row - 0.05) == q[s, LEFT]
-    assert _pixel(fig, col + 0.05, row - 0.35) == q[s, UP]
-    assert _pixel(fig, col - 0.05, row + 0.35) == q[s, DOWN]
-    assert np.isnan(_pixel(fig, 5, 3))  # a cliff cell
-    heat = fig.data[0]
-    assert heat.z.shape == (40, 120)
-    right_pixel = np.argmin(np.abs(heat.y - 1.05)), np.argmin(np.abs(heat.x - 1.35))
-    assert heat.text[right_pixel] == "state 13 · right (1)"
+    for (px, py), action in {(0.35, 0.05): RIGHT, (-0.35, -0.05): LEFT, (0.05, -0.35): UP, (-0.05, 0.35): DOWN}.items():
+        (color,) = [c for c, xs, ys in tris if _inside(col + px, row + py, xs, ys)]
+        k = min(int((q[s, action] - lo) / (hi - lo) * Q_LEVELS), Q_LEVELS - 1)
+        assert color == levels[k], action
+    assert not any(_inside(5, 3, xs, ys) for _, xs, ys in tris)  # a cliff cell has none
+    hover = fig.data[Q_LEVELS]
+    at = list(hover.customdata[:, 0]).index(s) + RIGHT
+    assert hover.text[at] == "right (1)" and hover.customdata[at, 1] == q[s, RIGHT]
     fig.to_json()
+
+
+def test_the_cliffs_minus_100_gets_the_overflow_colour_not_the_scale(cliff):
+    """A learned cliff Q: −13..−1 for safe moves, about −113 for a step off the edge."""
+    q = -np.linspace(1, 13, 48)[:, None] + np.zeros((48, 4))
+    q[24:36, DOWN] -= 100  # the row above the cliff, stepping down
+    lo, hi = plots.robust_range(np.where(cliff.unreachable[:, None], np.nan, q))
+    assert lo > -30 and hi == -1  # the scale spans the safe moves
+    fig = grid_q_triangles(cliff, q, title="Q", numbers=True)
+    red = [t for t in fig.data if t.fill == "toself" and t.fillcolor == OVERFLOW_COLOR]
+    assert len(red) == 1 and len(red[0].x) == 5 * 12  # exactly the twelve steps off the edge
+    (bar,) = [t for t in fig.data if t.marker.showscale]
+    assert bar.marker.colorbar.title.text == f"Q<br>red: below<br>{compact_number(lo)}"
+    numbers = [t for t in fig.data if t.mode == "text" and len(t.text) == len(_triangles(fig))]
+    assert numbers and compact_number(q[30, DOWN]) in numbers[0].text  # "Numbers in cells" writes each Q
+
+
+def test_q_triangles_have_cell_borders_thicker_than_the_diagonals(cliff):
+    fig = grid_q_triangles(cliff, np.zeros((48, 4)), title="Q")
+    lines = [t for t in fig.data if t.mode == "lines" and t.fill is None and t.line.width]
+    widths = sorted(t.line.width for t in lines)
+    assert widths == [1, 2]  # diagonals 1 px, borders 2 px
+    borders = max(lines, key=lambda t: t.line.width)
+    x = np.asarray(borders.x, dtype=float)
+    assert set(np.unique(x[np.isfinite(x)])) >= {c - 0.5 for c in range(13)}  # every column edge
 
 
 def test_q_table_heatmap_puts_states_along_x():

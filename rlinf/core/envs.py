@@ -395,6 +395,13 @@ class CellEdit:
             )
 
 
+    def said(self) -> str:
+        """What the cell becomes, in words: "cliff", or "reward −10 on entering" for a reward edit."""
+        if self.kind == "reward":
+            return f"reward {self.reward:g} on entering".replace("-", "−")
+        return self.kind
+
+
 def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
 

@@ -36,6 +36,8 @@ class GridGeometry:
     """bool[S]: cells the agent never stands in (cliff cells); masked in pictures."""
     action_vectors: np.ndarray
     """float[A, 2]: the (d_row, d_col) each action points to, for arrows."""
+    edited: tuple[tuple[int, str], ...] = ()
+    """(state, what it became) of each cell a user edited: pictures mark them."""
 
     def row_col(self, state: int) -> tuple[int, int]:
         return divmod(int(state), self.shape[1])

@@ -7,7 +7,7 @@ The dashboard's RunManager drives the same ``Run`` object from a background thre
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -22,8 +22,13 @@ from rlinf.core.policy import policy_without_exploration
 
 
 def build_world(config: TrainConfig) -> TabularMDP:
-    """The compiled model a config trains on (its edits applied)."""
-    return compile_env(make_world(config.env, config.edits))
+    """The compiled model a config trains on (its edits applied, and named on its grid so every
+    picture marks the edited cells)."""
+    mdp = compile_env(make_world(config.env, config.edits))
+    if mdp.grid is None or not config.edits:
+        return mdp
+    last = {e.state: e.said() for e in config.edits}  # a cell edited twice is what it became last
+    return replace(mdp, grid=replace(mdp.grid, edited=tuple(last.items())))
 
 
 def hyper_of(config: TrainConfig, mdp: TabularMDP) -> Hyper:

@@ -6,7 +6,6 @@ lay figures out and tests can read every number that is drawn.
 
 from __future__ import annotations
 
-import html
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
@@ -180,7 +179,7 @@ def _event_marks(source: CurveSource, x_all: np.ndarray, line: plots.CurveSeries
             continue
         what = "world edited" if e["param"] == "edit" else f"{EVENT_SYMBOLS[e['param']]} → {float(e['value']):g}"
         xs.append(x)
-        name = html.escape(source.name) if html_text else source.name
+        name = plots.escape(source.name) if html_text else source.name
         texts.append(f"{name}: {what} at episode {int(e['episode'])}")
     return (np.array(xs), texts) if xs else None
 
@@ -238,27 +237,70 @@ def value_figure(
 
 
 def q_figure(
-    mdp: TabularMDP, pic: AgentPicture, *, title: str, zrange=(None, None), title_color: str | None = None
+    mdp: TabularMDP,
+    pic: AgentPicture,
+    *,
+    title: str,
+    zrange=(None, None),
+    numbers: bool = False,
+    title_color: str | None = None,
 ) -> go.Figure:
     """The four Q-values of each cell as triangles (a states × actions table off-grid)."""
     if mdp.grid is None:
         return plots.q_table_heatmap(pic.q, title=title)
-    return plots.grid_q_triangles(mdp.grid, pic.q, title=title, zmin=zrange[0], zmax=zrange[1], title_color=title_color)
+    return plots.grid_q_triangles(
+        mdp.grid, pic.q, title=title, zmin=zrange[0], zmax=zrange[1], numbers=numbers, title_color=title_color
+    )
 
 
-def visits_figure(mdp: TabularMDP, pic: AgentPicture, *, title: str) -> go.Figure:
-    """Where the agent has been: log10(1 + visits), the count itself on hover and in the cell."""
+def visits_figure(
+    mdp: TabularMDP,
+    pic: AgentPicture,
+    *,
+    title: str,
+    zrange=(None, None),
+    numbers: bool = True,
+    title_color: str | None = None,
+) -> go.Figure:
+    """Where the agent has been: log10(1 + visits) as colour, the count itself in the cell."""
     counts = pic.visits.astype(np.float64)
     if mdp.grid is None:
         return plots.q_table_heatmap(counts[:, None], title=title, action_names=["visits"])
-    return plots.grid_values(
+    traces = plots.value_traces(
         mdp.grid,
         np.log10(1 + counts),
-        title=title,
+        zmin=zrange[0],
+        zmax=zrange[1],
         colorscale="Magma",
-        text_fmt=None,
+        numbers=numbers,
+        written=counts,
         colorbar_title="log10(1+n)",
     )
+    return plots.grid_figure(mdp.grid, traces, title=title, title_color=title_color)
+
+
+PICTURE_KINDS = ("v", "q", "visits")
+"""V with arrows, Q triangles, state visits: the Train page's grid pictures."""
+
+
+def picture(kind: str, mdp: TabularMDP, pic: AgentPicture, *, zrange, numbers: bool, path: bool, **how) -> go.Figure:
+    """One of :data:`PICTURE_KINDS` of an agent; ``how``: title and title colour."""
+    if kind == "v":
+        return value_figure(mdp, pic, zrange=zrange, numbers=numbers, path=path, **how)
+    if kind == "q":
+        return q_figure(mdp, pic, zrange=zrange, numbers=numbers, **how)
+    return visits_figure(mdp, pic, zrange=zrange, numbers=numbers, **how)
+
+
+def picture_range(pictures: Sequence[AgentPicture], kind: str) -> tuple[float, float]:
+    """The colour scale of a :data:`PICTURE_KINDS` picture over ``pictures`` (one for its own scale,
+    several for a shared one): V's whole range, Q's without its far outliers (they get the
+    overflow colour), visits' log10(1 + n)."""
+    if kind == "q":
+        return plots.robust_range(*[p.q for p in pictures])
+    if kind == "visits":
+        return plots.shared_range(*[np.log10(1 + p.visits.astype(np.float64)) for p in pictures])
+    return shared_range(pictures, "v")
 
 
 def shared_range(pictures: Sequence[AgentPicture], field: str) -> tuple[float, float]:
@@ -299,7 +341,7 @@ def episode_animation(mdp: TabularMDP, base: go.Figure, states: Sequence[int], *
         for t in range(len(states))
     ]
     fig.update_layout(
-        title=html.escape(title),
+        title=plots.escape(title),
         updatemenus=[
             dict(
                 type="buttons",

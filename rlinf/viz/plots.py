@@ -14,18 +14,22 @@ from dataclasses import dataclass
 
 import numpy as np
 import plotly.graph_objects as go
-from plotly.colors import qualitative
+from plotly.colors import qualitative, sample_colorscale
 
 from rlinf.core.mdp import GridGeometry
 
 PALETTE = qualitative.Plotly
 """Colours given, in order, to series that do not choose their own."""
+EDIT_COLOR = "#ff7f0e"
+"""Outline of a cell a user edited (world edits), in every grid picture."""
 MASK_COLOR = "#c8c8c8"
 """Grey behind masked (unreachable) cells: heatmaps leave NaN cells transparent."""
 BOARD_COLOR = "#34495e"
 """Flat colour of reachable cells when arrows or a path are drawn without a base figure."""
-TRIANGLE_RESOLUTION = 10
-"""Pixels per cell side in :func:`grid_q_triangles`."""
+Q_LEVELS = 24
+"""Colour levels of :func:`grid_q_triangles` (one polygon trace each)."""
+OVERFLOW_COLOR = "#d62728"
+"""A Q below its picture's colour scale (red: not a Viridis colour)."""
 MIN_ARROW_PROB = 0.01
 """Actions less likely than this get no arrow: a head on a zero-length shaft is noise."""
 ARROW_LENGTH = 0.36
@@ -67,6 +71,12 @@ class CurveSeries:
     """Any CSS colour; None takes the next palette colour."""
 
 
+def escape(text: object) -> str:
+    """The one way user text reaches plotly: plotly draws ``<a href>``, ``<span style>``, ``<b>``
+    and ``<br>`` in titles, names and hover texts as markup, so a label is HTML-escaped here."""
+    return html.escape(str(text))
+
+
 def learning_curve(series: list[CurveSeries], **how) -> go.Figure:
     """:func:`learning_curve_spec` as a figure (wrapped without plotly's validation)."""
     return go.Figure(learning_curve_spec(series, **how), _validate=False)
@@ -92,7 +102,7 @@ def learning_curve_spec(
     data: list[dict] = []
     for i, s in enumerate(series):
         color = s.color or PALETTE[i % len(PALETTE)]
-        name = html.escape(s.name)
+        name = escape(s.name)
         mean = np.asarray(s.mean, dtype=np.float64)
         data.append(_band(name, s.x, _y(s.lo, symlog), _y(s.hi, symlog), color))
         data.append(
@@ -112,12 +122,12 @@ def learning_curve_spec(
     layout = dict(
         _LAYOUT,
         height=360,
-        title=dict(text=title),
+        title=dict(text=escape(title)),
         hovermode="x unified",
         showlegend=True,
         margin=dict(_MARGIN, b=10),
         legend=dict(
-            title=dict(text=f"shaded: {band_label}", side="top"),
+            title=dict(text=escape(f"shaded: {band_label}"), side="top"),
             orientation="h",
             x=0,
             xanchor="left",
@@ -192,7 +202,7 @@ def lines(
     x = np.asarray(x, dtype=np.float64)
     fig = go.Figure()
     for i, (name, y) in enumerate(ys.items()):
-        color = PALETTE[i % len(PALETTE)]
+        color, name = PALETTE[i % len(PALETTE)], escape(name)
         if isinstance(y, tuple):
             mean, lo, hi = y
             fig.add_trace(_band(name, x, lo, hi, color))
@@ -217,7 +227,7 @@ def lines(
             go.Scatter(
                 x=span,
                 y=np.full(2, float(level)),
-                name=name,
+                name=escape(name),
                 mode="lines",
                 line=dict(color=PALETTE[(len(ys) + j) % len(PALETTE)], dash="dash", width=1.5),
             )
@@ -225,7 +235,7 @@ def lines(
     fig.update_layout(
         **_LAYOUT,
         height=360,
-        title=title,
+        title=escape(title),
         showlegend=True,
         xaxis=dict(title=x_title, type="log" if log_x else "linear"),
         yaxis_title=y_title,
@@ -241,13 +251,13 @@ def bar_histogram(
     for i, (group, counts) in enumerate(counts_by_group.items()):
         fig.add_trace(
             go.Bar(
-                x=list(labels),
+                x=[escape(label) for label in labels],
                 y=np.asarray(counts),
-                name=group,
+                name=escape(group),
                 marker_color=PALETTE[i % len(PALETTE)],
             )
         )
-    fig.update_layout(**_LAYOUT, height=340, title=title, barmode="group", showlegend=True, yaxis_title=y_title)
+    fig.update_layout(**_LAYOUT, height=340, title=escape(title), barmode="group", showlegend=True, yaxis_title=y_title)
     return fig
 
 
@@ -283,7 +293,7 @@ def q_table_heatmap(q: np.ndarray, *, title: str, action_names: Sequence[str] | 
     fig.update_layout(
         **_LAYOUT,
         height=140 + 30 * n_a,
-        title=title,
+        title=escape(title),
         xaxis=dict(title="state", showgrid=False),
         yaxis=dict(title="action", showgrid=False),
     )
@@ -327,9 +337,11 @@ def value_traces(
     zmax: float | None = None,
     colorscale: str = "Viridis",
     numbers: bool = True,
+    written: np.ndarray | None = None,
     colorbar_title: str = "",
 ) -> list[dict]:
-    """The heatmap of a per-state quantity, its corner numbers and the cell marks, as trace dicts."""
+    """The heatmap of a per-state quantity, its corner numbers (``written``, else the values
+    coloured) and the cell marks, as trace dicts."""
     rows, cols = geom.shape
     z = np.asarray(values, dtype=np.float64).copy()
     z[geom.unreachable] = np.nan
@@ -348,33 +360,43 @@ def value_traces(
         customdata=np.arange(rows * cols).reshape(rows, cols),
         hovertemplate="state %{customdata}<br>value %{z:.3f}<extra></extra>",
     )
-    return [heat, *([_corner_numbers(geom, z, lo, hi, colorscale)] if numbers else []), _cell_labels(geom)]
+    corner = [_corner_numbers(geom, z, lo, hi, colorscale, written)] if numbers else []
+    return [heat, *corner, _cell_labels(geom)]
 
 
 def grid_figure(geom: GridGeometry, traces: Sequence[dict], *, title: str, title_color: str | None = None) -> go.Figure:
     """Trace dicts on a grid's layout, wrapped without plotly's validation: pictures are redrawn
     for every viewer, and validation was most of their cost."""
-    return go.Figure(dict(data=list(traces), layout=_grid_layout(geom, title, title_color)), _validate=False)
+    data = [*traces, *edit_marks(geom)]
+    return go.Figure(dict(data=data, layout=_grid_layout(geom, title, title_color)), _validate=False)
 
 
 def compact_number(value: float) -> str:
-    """At most five characters, so a number fits a cell's corner: -13.2, -100, -1.2k, 4e-4."""
+    """At most five characters, so a number fits a cell's corner: -13.2, -100, -1.2k, 4e-4, and a
+    whole number (a count) without decimals. The hyphen-minus, not the axes' wider "−": a corner
+    has room for five narrow characters."""
     if not np.isfinite(value):
         return ""
     a = abs(value)
     if a >= 9999.5:
-        return f"{value / 1000:.0f}k" if a < 99_999.5 else f"{value:.0e}".replace("e+0", "e")
-    if a >= 99.95:
-        return f"{value:.0f}"
-    if a >= 0.095 or a == 0:
-        return f"{value:.1f}"
-    return f"{value:.0e}".replace("e-0", "e-")
+        text = f"{value / 1000:.0f}k" if a < 99_999.5 else f"{value:.0e}".replace("e+0", "e")
+    elif a >= 99.95 or value == round(value):
+        text = f"{value:.0f}"
+    elif a >= 0.095:
+        text = f"{value:.1f}"
+    else:
+        text = f"{value:.0e}".replace("e-0", "e-")
+    return text
 
 
-def _corner_numbers(geom: GridGeometry, z: np.ndarray, lo: float, hi: float, colorscale: str) -> dict:
-    """One text trace: each reachable cell's value in its top-left corner, clear of arrows."""
+def _corner_numbers(
+    geom: GridGeometry, z: np.ndarray, lo: float, hi: float, colorscale: str, written: np.ndarray | None = None
+) -> dict:
+    """One text trace: each reachable cell's value (or ``written``) in its top-left corner, clear
+    of arrows."""
     cols = geom.shape[1]
     states = np.flatnonzero(np.isfinite(z))
+    shown = z if written is None else np.asarray(written, dtype=np.float64)
     r, c = np.divmod(states, cols)
     return dict(
         type="scatter",
@@ -382,7 +404,7 @@ def _corner_numbers(geom: GridGeometry, z: np.ndarray, lo: float, hi: float, col
         y=r - 0.46,
         mode="text",
         textposition="bottom right",
-        text=[compact_number(v) for v in z[states]],
+        text=[compact_number(v) for v in shown[states]],
         textfont=dict(size=9, color=_contrast(z[states], lo, hi, colorscale)),
         showlegend=False,
         hoverinfo="skip",
@@ -402,41 +424,116 @@ def grid_q_triangles(
     title: str,
     zmin: float | None = None,
     zmax: float | None = None,
+    numbers: bool = False,
     title_color: str | None = None,
 ) -> go.Figure:
-    """Each cell cut by its diagonals, each triangle coloured by the Q of the action facing it.
+    """Each cell cut by its diagonals into four triangles, each coloured by the Q of the action
+    facing it (the ``geom.action_vectors`` entry pointing from the centre to its edge).
 
-    One heatmap at ``TRIANGLE_RESOLUTION`` pixels per cell side: a pixel belongs to the action
-    whose ``geom.action_vectors`` entry points most nearly from the cell centre to it.
-    """
+    Vector shapes: one filled polygon trace per colour level (``Q_LEVELS`` steps of Viridis over
+    ``[zmin, zmax]``), so the trace count does not grow with the grid. A Q below ``zmin`` (the
+    cliff's −100 under a scale fitted to the rest: :func:`robust_range`) is drawn in
+    ``OVERFLOW_COLOR``, named on the colour bar, never stretched into the scale. Cell borders are
+    drawn thicker than the diagonals, so two cells' triangles never read as one diamond."""
     rows, cols = geom.shape
-    n = TRIANGLE_RESOLUTION
     q = np.asarray(q, dtype=np.float64).copy()
     n_a = q.shape[1]
     q[geom.unreachable] = np.nan
-    offset = (np.arange(n) + 0.5) / n - 0.5
-    d_row, d_col = np.meshgrid(offset, offset, indexing="ij")
-    facing = np.argmax(np.einsum("ak,ijk->ija", geom.action_vectors, np.stack([d_row, d_col], axis=-1)), axis=-1)
-    # z[r*n + i, c*n + j] = q[r*cols + c, facing[i, j]]
-    z = q.reshape(rows, cols, n_a)[:, :, facing].transpose(0, 2, 1, 3).reshape(rows * n, cols * n)
-    state = np.arange(rows * cols).reshape(rows, cols)
-    state_px = np.repeat(np.repeat(state, n, axis=0), n, axis=1)
-    action_px = np.tile(facing, (rows, cols))
+    lo, hi = robust_range(q) if zmin is None or zmax is None else (float(zmin), float(zmax))
+    s, a = np.nonzero(np.isfinite(q))
+    values = q[s, a]
+    r, c = np.divmod(s, cols)
+    d = geom.action_vectors[a]  # (d_row, d_col): the edge the triangle faces
+    side = np.abs(d[:, ::-1])  # along that edge
+    mid_r, mid_c = r + 0.5 * d[:, 0], c + 0.5 * d[:, 1]
+    corners_r = np.column_stack([r, mid_r - 0.5 * side[:, 0], mid_r + 0.5 * side[:, 0], r])
+    corners_c = np.column_stack([c, mid_c - 0.5 * side[:, 1], mid_c + 0.5 * side[:, 1], c])
+    level = _q_level(values, lo, hi)
+    colors = [*sample_colorscale("Viridis", np.linspace(0, 1, Q_LEVELS)), OVERFLOW_COLOR]
+    traces = []
+    for k in np.unique(level):
+        pick = level == k
+        gap = np.full((pick.sum(), 1), np.nan)
+        traces.append(
+            dict(
+                type="scatter",
+                x=np.hstack([corners_c[pick], gap]).ravel(),
+                y=np.hstack([corners_r[pick], gap]).ravel(),
+                mode="lines",
+                fill="toself",
+                fillcolor=colors[k],
+                line=dict(width=0),
+                showlegend=False,
+                hoverinfo="skip",
+            )
+        )
     names = _action_names(geom)
-    hover = np.array([f"state {s} · {names[a]} ({a})" for s in range(rows * cols) for a in range(n_a)])
-    heat = dict(
-        type="heatmap",
-        z=z,
-        x=np.arange(cols * n) / n + offset[0],
-        y=np.arange(rows * n) / n + offset[0],
-        zmin=zmin,
-        zmax=zmax,
-        colorscale="Viridis",
-        colorbar=dict(title=dict(text="Q"), thickness=12, len=1, outlinewidth=0),
-        text=hover[state_px * n_a + action_px],
-        hovertemplate="%{text}<br>Q = %{z:.3f}<extra></extra>",
+    inward = 0.3  # the triangle's centroid is a third of the way to its edge; numbers sit a bit further
+    low = values < lo
+    traces.append(
+        dict(
+            type="scatter",
+            x=c + inward * d[:, 1],
+            y=r + inward * d[:, 0],
+            mode="markers",
+            marker=dict(
+                size=cell_pixels(geom) / 3,
+                opacity=0,
+                color=np.clip(values, lo, hi),
+                cmin=lo,
+                cmax=hi,
+                colorscale="Viridis",
+                showscale=True,
+                colorbar=dict(
+                    title=dict(text="Q" + (f"<br>red: below<br>{compact_number(lo)}" if low.any() else "")),
+                    thickness=12,
+                    len=1,
+                    outlinewidth=0,
+                ),
+            ),
+            customdata=np.column_stack([s, values]),
+            text=[f"{names[i]} ({i})" for i in a],
+            hovertemplate="state %{customdata[0]} · %{text}<br>Q = %{customdata[1]:.3f}<extra></extra>",
+            showlegend=False,
+        )
     )
-    return grid_figure(geom, [heat, _cell_diagonals(geom), _cell_labels(geom)], title=title, title_color=title_color)
+    if numbers:
+        t = (np.clip(values, lo, hi) - lo) / max(hi - lo, 1e-12)
+        traces.append(
+            dict(
+                type="scatter",
+                x=c + inward * d[:, 1],
+                y=r + inward * d[:, 0],
+                mode="text",
+                text=[compact_number(v) for v in values],
+                textfont=dict(size=8, color=np.where((t > 0.6) & ~low, "black", "white").tolist()),
+                showlegend=False,
+                hoverinfo="skip",
+            )
+        )
+    traces += [_cell_diagonals(geom), _cell_borders(geom), _cell_labels(geom)]
+    return grid_figure(geom, traces, title=title, title_color=title_color)
+
+
+def _q_level(values: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """The colour level of each value: 0..Q_LEVELS-1 over [lo, hi], Q_LEVELS below ``lo``."""
+    t = (np.asarray(values, dtype=np.float64) - lo) / max(hi - lo, 1e-12)
+    level = np.clip(np.floor(t * Q_LEVELS), 0, Q_LEVELS - 1).astype(np.int64)
+    return np.where(t < 0, Q_LEVELS, level)
+
+
+def robust_range(*arrays: np.ndarray) -> tuple[float, float]:
+    """:func:`shared_range` with its floor raised to Tukey's far-out fence (Q1 − 3·IQR): a few
+    actions worth far less than the rest (stepping off the cliff) then get the overflow colour
+    instead of flattening every other value into one end of the scale."""
+    lo, hi = shared_range(*arrays)
+    finite = np.concatenate([np.asarray(a, dtype=np.float64).ravel() for a in arrays])
+    finite = finite[np.isfinite(finite)]
+    if finite.size < 4:
+        return lo, hi
+    q1, q3 = np.percentile(finite, [25, 75])
+    fence = q1 - 3 * (q3 - q1)
+    return (float(fence), hi) if q3 > q1 and fence > lo else (lo, hi)
 
 
 def grid_policy_arrows(
@@ -543,7 +640,7 @@ def path_trace(geom: GridGeometry, states: Sequence[int], *, name: str = "greedy
         line=dict(color=color, width=3),
         marker=dict(color=color, size=7),
         customdata=np.arange(len(r)),
-        hovertemplate="step %{customdata}<extra>" + html.escape(name) + "</extra>",
+        hovertemplate="step %{customdata}<extra>" + escape(name) + "</extra>",
     )
 
 
@@ -614,6 +711,59 @@ def _cell_diagonals(geom: GridGeometry) -> dict:
     )
 
 
+def _cell_borders(geom: GridGeometry) -> dict:
+    """Every cell's outline (the grid's lines), thicker than the diagonals, as one line trace."""
+    rows, cols = geom.shape
+    xs, ys = [], []
+    for c in np.arange(cols + 1) - 0.5:
+        xs += [c, c, np.nan]
+        ys += [-0.5, rows - 0.5, np.nan]
+    for r in np.arange(rows + 1) - 0.5:
+        xs += [-0.5, cols - 0.5, np.nan]
+        ys += [r, r, np.nan]
+    return dict(
+        type="scatter",
+        x=np.array(xs),
+        y=np.array(ys),
+        mode="lines",
+        line=dict(color="white", width=2),
+        showlegend=False,
+        hoverinfo="skip",
+    )
+
+
+def edit_marks(geom: GridGeometry) -> list[dict]:
+    """A dashed orange outline just inside each cell a user edited (``geom.edited``), the edit
+    on hover: every picture of an edited world shows where it differs from the registered one."""
+    if not geom.edited:
+        return []
+    states = np.array([s for s, _ in geom.edited], dtype=np.int64)
+    r, c = np.divmod(states, geom.shape[1])
+    h, gap = 0.42, np.full(len(r), np.nan)
+    return [
+        dict(
+            type="scatter",
+            x=np.column_stack([c - h, c + h, c + h, c - h, c - h, gap]).ravel(),
+            y=np.column_stack([r - h, r - h, r + h, r + h, r - h, gap]).ravel(),
+            mode="lines",
+            line=dict(color=EDIT_COLOR, width=3, dash="dash"),
+            name="edited",
+            showlegend=False,
+            hoverinfo="skip",
+        ),
+        dict(
+            type="scatter",
+            x=c,
+            y=r + h,
+            mode="markers",
+            marker=dict(size=10, color=EDIT_COLOR, symbol="square"),
+            text=[escape(f"edited: {what}") for _, what in geom.edited],
+            hovertemplate="%{text}<extra></extra>",
+            showlegend=False,
+        ),
+    ]
+
+
 def _board(geom: GridGeometry, title: str) -> go.Figure:
     """A plain grid (reachable cells flat, masked cells grey) to draw arrows or a path on."""
     rows, cols = geom.shape
@@ -648,7 +798,7 @@ def _grid_layout(geom: GridGeometry, title: str, title_color: str | None = None)
     return dict(
         _LAYOUT,
         margin=_GRID_MARGIN,
-        title=dict(text=html.escape(title), font=dict(size=13, color=title_color), x=0, xref="paper"),
+        title=dict(text=escape(title), font=dict(size=13, color=title_color), x=0, xref="paper"),
         width=grid_figure_width(geom),
         height=rows * cell + _GRID_MARGIN["t"] + _GRID_MARGIN["b"],
         plot_bgcolor=MASK_COLOR,
