@@ -2,30 +2,23 @@
 
 from __future__ import annotations
 
-import numpy as np
 import plotly.graph_objects as go
 import streamlit as st
 
 from rlinf.core.config import RANGES, check_beta, check_gamma
 from rlinf.core.dp_steps import METHODS, Record, live_states, record
 from rlinf.core.mdp import TabularMDP, compile_env
+from rlinf.dp_captions import CONVENTIONS, THRESHOLD, approach_caption, gap_caption, learner_caption, sweep_caption
 from rlinf.dp_learner import StoredLearner, episode_gaps, gaps, load_learner
-from rlinf.store.runstore import MAX_Q_SNAPSHOTS, RunStore, StoreError
+from rlinf.store.runstore import RunStore, StoreError
 from rlinf.viz import dp_figures
-from ui import menu, numbers, state, widgets
+from ui import menu, numbers, pictures, state, widgets
 from ui.text import plain
 
 GRID_ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "FrozenLake8x8-v1", "rlinf/MultiGoal-v0")
 MAX_SWEEPS = 5000  # sweeps kept per method; a backup still moving after this many is "not converged"
-THRESHOLD = 1e-6  # the convergence curve counts sweeps until the largest change is this small (reward units)
 RATES = (1, 2, 4, 8)
 NO_RUN = ""
-CONVENTIONS = {
-    True: "as printed (the study's appendix code: no terminal masking, so V = log|A| at terminal cells such as "
-    "the goal in the soft backups; first-index argmax for the hard arrows; no step cap)",
-    False: "corrected (textbook: V = 0 at terminal cells, greedy ties split evenly)",
-}
-"""How the solvers (and a learner) treat the terminal value and greedy ties, by ``as_printed``."""
 
 
 @st.cache_resource(max_entries=16)
@@ -94,14 +87,13 @@ def controls(store: RunStore | None) -> tuple[str, float, float, bool, int, str]
     run_id = c[0].selectbox(
         "Learner from the run store", [NO_RUN, *names], key="dp-run", format_func=lambda i: names.get(i, "none")
     )
-    env = c[1].selectbox(
-        "World",
-        GRID_ENVS,
-        index=1,
-        key="dp-env",
-        disabled=bool(run_id),
-        help="With a learner chosen, its own world (edits included) is solved.",
-    )
+    help_ = "With a learner chosen, its own world (edits included) is solved."
+    if run_id:  # the learner's world, said as it is; the user's own choice is kept for later
+        learned = {r.run_id: r.env + (" (edited)" if r.config.get("edits") else "") for r in runs}[run_id]
+        c[1].selectbox("World", [learned], key="dp-env-learner", disabled=True, help=help_)
+    env = st.session_state.setdefault("dp-env", GRID_ENVS[1])
+    if not run_id:
+        env = c[1].selectbox("World", GRID_ENVS, key="dp-env", help=help_)
     # No widget bounds: a value outside them would be silently replaced; the page checks it instead.
     beta = numbers.field(c[2], "β (reward scale)", "dp-beta", 10.0, RANGES["beta"])
     gamma = numbers.field(c[3], "γ (discount)", "dp-gamma", 0.95, RANGES["gamma"], step=0.01, fmt="%.3f")
@@ -174,27 +166,17 @@ def view(
     ranges = {m: dp_figures.value_range(geom, r.v) for m, r in recs.items()}
     if shared:
         ranges = dict.fromkeys(recs, dp_figures.value_range(geom, *[r.v for r in recs.values()]))
-    for col, (m, rec) in zip(st.columns(len(recs)), recs.items()):
+    row = pictures.row()
+    for m, rec in recs.items():
         j = min(k, rec.n_sweeps)
         fig = grid_figure(world, rec.beta, rec.gamma, as_printed, m, j, ranges[m], mdp, rec)
-        col.plotly_chart(fig, key=f"dp-grid-{m}")
-        col.caption(sweep_caption(rec, j))
+        pictures.grid_chart(fig, f"dp-grid-{m}", row, caption=sweep_caption(rec, j))
     st.caption("Red outlines: the cells whose V changed most in this sweep (at least half the largest change).")
-    left, right = st.columns(2)
-    with left:
-        learner_panel(mdp, recs, other, found, (n, k), ranges)
-    right.plotly_chart(
+    st.plotly_chart(
         dp_figures.convergence_figure({m: r.residuals[:n] for m, r in recs.items()}, shown=k, threshold=THRESHOLD),
         key="dp-convergence",
     )
-
-
-def sweep_caption(rec: Record, j: int) -> str:
-    change = f"largest change {rec.residuals[j - 1]:.3g}" if j > 0 else "before the first sweep"
-    reached = rec.sweeps_to(THRESHOLD)
-    to = f"{reached} sweeps to {THRESHOLD:g}" if reached is not None else f"not at {THRESHOLD:g} in {rec.n_sweeps}"
-    end = f"converged at sweep {rec.n_sweeps}" if rec.converged else f"not converged in {rec.n_sweeps} sweeps"
-    return f"{change} · {to} · {end}"
+    learner_panel(mdp, recs, other, found, (n, k), ranges)
 
 
 def learner_panel(
@@ -230,69 +212,17 @@ def learner_panel(
     v, pi = found.picture(seed) if i == last else found.snapshot(i)
     algo = widgets.ALGO_NAMES.get(found.algo, found.algo)
     who = "mean Q over seeds" if seed is None or i != last else f"seed {seed}"
-    st.plotly_chart(
-        dp_figures.sweep_figure(
-            mdp.grid,
-            v,
-            pi,
-            [],
-            title=f"{algo} after episode {episodes[i]} · {who}",
-            zrange=ranges[found.matching_method],
-        ),
-        key="dp-learner",
-    )
-    st.caption(
-        f"The run store keeps each seed's latest Q-table (after episode {found.episodes_done}) and the mean "
-        f"Q over seeds after {len(episodes)} of the episodes (at most {MAX_Q_SNAPSHOTS}, early ones densest); "
-        f"the Q after episode {episodes[i]} is set against every sweep, on the colour scale of "
-        f"{dp_figures.METHOD_NAMES[found.matching_method]}. It learned at β = {found.beta:g} (as last saved), "
-        f"γ = {found.gamma:g}; the solvers here use the β and γ chosen above. It was trained "
-        f"{'as printed' if found.as_printed else 'corrected'}, and the solvers are solved the same way"
-        + (
-            ""
-            if found.soft
-            else (
-                ": its greedy arrows, like value iteration's, go to the first maximising action (np.argmax)"
-                if found.as_printed
-                else ": its greedy arrows, like value iteration's, split ties evenly"
-            )
-        )
-        + "."
-    )
+    title = f"{algo} after episode {episodes[i]} · {who}"
+    fig = dp_figures.sweep_figure(mdp.grid, v, pi, [], title=title, zrange=ranges[found.matching_method])
+    pictures.grid_chart(fig, "dp-learner")
+    st.caption(learner_caption(found, episodes[i], len(episodes)))
     n, k = at  # sweeps computed, sweep shown
     gap = {m: gaps(r, v, mdp)[: n + 1] for m, r in recs.items()}
     st.plotly_chart(dp_figures.gap_figure(gap, shown=k), key="dp-gap")
-    st.caption(
-        f"At sweep {k} (a method that converged sooner: its last), max_s |V_learner − V_k| over the cells "
-        f"it stands in, the solvers {'as printed' if found.as_printed else 'corrected'} like the learner: "
-        + ", ".join(f"{dp_figures.METHOD_NAMES[m]} {g[min(k, len(g) - 1)]:.3g}" for m, g in gap.items())
-        + "."
-    )
+    st.caption(gap_caption(found, gap, k))
     approach = {m: episode_gaps(found, r) for m, r in recs.items()}
     st.plotly_chart(dp_figures.episode_gap_figure(approach, found.episodes, shown=episodes[i]), key="dp-approach")
     st.caption(approach_caption(found, approach, other, episodes[i], i))
-
-
-def approach_caption(
-    found: StoredLearner, approach: dict[str, np.ndarray], other: dict[str, Record] | None, episode: int, i: int
-) -> str:
-    """The approach after one episode, measured in the learner's convention and, beside it, in the other."""
-
-    def listed(g: dict) -> str:
-        return ", ".join(f"{dp_figures.METHOD_NAMES[m]} {v[i]:.3g}" for m, v in g.items())
-
-    text = (
-        f"Mean Q over seeds after each kept episode against each solver's last sweep (its fixed point once "
-        f"converged), solved like the learner, {CONVENTIONS[found.as_printed]}: Q-learning should approach value "
-        f"iteration, soft Q soft VI. After episode {episode}: {listed(approach)}."
-    )
-    if other:
-        flipped = {m: episode_gaps(found, r) for m, r in other.items()}
-        text += (
-            f" Against the solvers {CONVENTIONS[not found.as_printed]} instead: {listed(flipped)}; "
-            "the difference is the convention's share of the gap."
-        )
-    return text
 
 
 menu.page("pages/dp_steps.py")

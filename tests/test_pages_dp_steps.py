@@ -107,10 +107,10 @@ def test_a_stored_learner_beside_the_sweeps(db, open_page, slippery_mdp):
     specs = charts(at)
     assert len(specs) == 7  # three grids, the learner, its gap per sweep and per episode, the convergence curve
     v_learner = np.where(slippery_mdp.terminal, 0.0, logsumexp(q[1]) / 10.0)  # seed 1 is the second
-    drawn = grid_values(specs[3])
+    drawn = grid_values(specs[4])  # after the three grids and the convergence curve
     live = ~slippery_mdp.grid.unreachable & ~slippery_mdp.terminal
     np.testing.assert_allclose(drawn[live], v_learner[live], rtol=1e-12)
-    gap = {t["name"]: array(t["y"]) for t in specs[4]["data"]}
+    gap = {t["name"]: array(t["y"]) for t in specs[5]["data"]}
     soft = solve(slippery_mdp, "soft", beta=10.0, gamma=0.95)
     final = gap["soft VI (variational)"][soft.iterations]
     assert final == pytest.approx(np.max(np.abs(v_learner[live] - soft.v[live] / 10.0)), rel=1e-9)
@@ -137,7 +137,8 @@ def test_a_learner_in_an_edited_world_is_solved_in_that_world(db, open_page):
     at = open_page(PAGE)
     at.selectbox(key="dp-run").set_value("edited").run()
     at.button(key="dp-jump").click().run()
-    assert not at.exception and at.selectbox(key="dp-env").disabled
+    box = at.selectbox(key="dp-env-learner")  # the World box names the learner's world, not the default
+    assert not at.exception and box.disabled and box.value == "CliffWalking-v1 (edited)"
     hard = grid_values(charts(at)[0])
     sol = solve(world, "hard", beta=10.0, gamma=0.95)
     np.testing.assert_allclose(hard, np.where(world.grid.unreachable, np.nan, sol.v), rtol=1e-12, atol=1e-12)
@@ -180,28 +181,28 @@ def test_the_learner_after_episode_k_of_its_history(db, open_page, slippery_mdp)
     assert len(specs) == 7
     live = ~slippery_mdp.grid.unreachable & ~slippery_mdp.terminal
     v_50 = reference_v(q_hist[0], 10.0, slippery_mdp.terminal)
-    learner = specs[3]
+    learner = specs[4]  # after the three grids and the convergence curve
     np.testing.assert_allclose(grid_values(learner)[live], v_50[live], rtol=1e-12)
     assert "after episode 50 · mean Q over seeds" in learner["layout"]["title"]["text"]
     assert learner["data"][0]["zmin"] == specs[1]["data"][0]["zmin"]  # soft VI's colour scale
     assert learner["data"][0]["zmax"] == specs[1]["data"][0]["zmax"]
-    sweep_gap = {t["name"]: array(t["y"]) for t in specs[4]["data"]}
+    sweep_gap = {t["name"]: array(t["y"]) for t in specs[5]["data"]}
     assert sweep_gap["soft VI (variational)"][0] == pytest.approx(np.max(np.abs(v_50[live])), rel=1e-9)
 
-    approach = {t["name"]: (array(t["x"]), array(t["y"])) for t in specs[5]["data"]}
+    approach = {t["name"]: (array(t["x"]), array(t["y"])) for t in specs[6]["data"]}
     soft = solve(slippery_mdp, "soft", beta=10.0, gamma=0.95)
     x, y = approach["soft VI (variational)"]
     assert x.tolist() == episodes.tolist()
     expected = [np.max(np.abs(reference_v(q, 10.0, slippery_mdp.terminal)[live] - soft.v[live] / 10.0)) for q in q_hist]
     np.testing.assert_allclose(y, expected, rtol=1e-9, atol=1e-9)
     assert y[-1] < y[0]  # the soft learner approaches soft VI's fixed point
-    assert specs[5]["layout"]["shapes"][0]["x0"] == 50
+    assert specs[6]["layout"]["shapes"][0]["x0"] == 50
 
     at.button(key="dp-jump").click().run()
     at.select_slider(key="dp-episode").set_value(200).run()
     assert not at.exception and at.select_slider(key="dp-episode").value == 200
     v_200 = reference_v(q_hist[3], 10.0, slippery_mdp.terminal)
-    np.testing.assert_allclose(grid_values(charts(at)[3])[live], v_200[live], rtol=1e-12)
+    np.testing.assert_allclose(grid_values(charts(at)[4])[live], v_200[live], rtol=1e-12)
 
 
 @pytest.mark.parametrize(("key", "value", "words"), [("dp-beta", 1e6, "beta must be in"), ("dp-gamma", 1.5, "gamma")])
@@ -256,11 +257,11 @@ def test_an_as_printed_learner_is_measured_against_the_solvers_as_printed_and_bo
 
     # the learner in its own convention: V(goal) is what it bootstraps from, log Σ exp 0 / β
     v_learner = (q_mean.max(axis=1) + np.log(np.exp(q_mean - q_mean.max(axis=1)[:, None]).sum(axis=1))) / 10.0
-    assert grid_values(specs[3])[goal] == pytest.approx(np.log(4) / 10.0)
+    assert grid_values(specs[4])[goal] == pytest.approx(np.log(4) / 10.0)
     own = np.max(np.abs(v_learner[live] - printed["soft"].v[live] / 10.0))
     other = np.max(np.abs(v_learner[live] - corrected.v[live] / 10.0))
     assert own < 1e-6 and other > 0.1  # the whole gap to the corrected soft VI is the convention's
-    approach = {t["name"]: array(t["y"]) for t in specs[5]["data"]}
+    approach = {t["name"]: array(t["y"]) for t in specs[6]["data"]}
     assert approach["soft VI (variational)"][-1] == pytest.approx(own, abs=1e-9)
     text = " ".join(c.value for c in at.caption)
     assert "It was trained as printed, and the solvers are solved the same way." in text
@@ -279,7 +280,7 @@ def test_an_as_printed_q_learner_draws_its_greedy_arrows_to_the_first_maximising
     at = open_page(PAGE)
     at.selectbox(key="dp-run").set_value("printed-q").run()
     assert not at.exception and not at.error
-    drawn = arrows(charts(at)[3], cliff_mdp.grid.shape[1])
+    drawn = arrows(charts(at)[4], cliff_mdp.grid.shape[1])
     geom = cliff_mdp.grid
     acting = [s for s in range(48) if s not in geom.goals + geom.hazards and not geom.unreachable[s]]
     tied = [s for s in acting if np.sum(q[s] == q[s].max()) > 1]

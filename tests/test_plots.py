@@ -268,7 +268,7 @@ def test_triangles_are_polygons_coloured_by_the_q_of_the_action_they_face(cliff)
         k = min(int((q[s, action] - lo) / (hi - lo) * Q_LEVELS), Q_LEVELS - 1)
         assert color == levels[k], action
     assert not any(_inside(5, 3, xs, ys) for _, xs, ys in tris)  # a cliff cell has none
-    hover = fig.data[Q_LEVELS]
+    (hover,) = [t for t in fig.data if t.marker.showscale]
     at = list(hover.customdata[:, 0]).index(s) + RIGHT
     assert hover.text[at] == "right (1)" and hover.customdata[at, 1] == q[s, RIGHT]
     fig.to_json()
@@ -284,7 +284,7 @@ def test_the_cliffs_minus_100_gets_the_overflow_colour_not_the_scale(cliff):
     red = [t for t in fig.data if t.fill == "toself" and t.fillcolor == OVERFLOW_COLOR]
     assert len(red) == 1 and len(red[0].x) == 5 * 12  # exactly the twelve steps off the edge
     (bar,) = [t for t in fig.data if t.marker.showscale]
-    assert bar.marker.colorbar.title.text == f"Q<br>red: below<br>{compact_number(lo)}"
+    assert bar.marker.colorbar.title.text == f"Q (red: below {compact_number(lo)})"
     numbers = [t for t in fig.data if t.mode == "text" and len(t.text) == len(_triangles(fig))]
     assert numbers and compact_number(q[30, DOWN]) in numbers[0].text  # "Numbers in cells" writes each Q
 

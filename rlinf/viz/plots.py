@@ -48,7 +48,7 @@ _LAYOUT = dict(
 )
 """A light look without plotly's named "plotly_white" template, whose validation cost ~15 ms a
 figure (most of a dashboard refresh)."""
-_GRID_MARGIN = dict(l=28, r=80, t=34, b=22)
+_GRID_MARGIN = dict(l=28, r=96, t=34, b=22)
 """Grid pictures: room for row ticks on the left, the colour bar on the right."""
 _DIRECTION_NAMES = {(-1, 0): "up", (0, 1): "right", (1, 0): "down", (0, -1): "left"}
 
@@ -356,7 +356,7 @@ def value_traces(
         colorscale=colorscale,
         xgap=1,
         ygap=1,
-        colorbar=dict(title=dict(text=colorbar_title), thickness=12, len=1, outlinewidth=0),
+        colorbar=_colorbar(colorbar_title),
         customdata=np.arange(rows * cols).reshape(rows, cols),
         hovertemplate="state %{customdata}<br>value %{z:.3f}<extra></extra>",
     )
@@ -484,12 +484,7 @@ def grid_q_triangles(
                 cmax=hi,
                 colorscale="Viridis",
                 showscale=True,
-                colorbar=dict(
-                    title=dict(text="Q" + (f"<br>red: below<br>{compact_number(lo)}" if low.any() else "")),
-                    thickness=12,
-                    len=1,
-                    outlinewidth=0,
-                ),
+                colorbar=_colorbar("Q" + (f" (red: below {compact_number(lo)})" if low.any() else "")),
             ),
             customdata=np.column_stack([s, values]),
             text=[f"{names[i]} ({i})" for i in a],
@@ -513,6 +508,12 @@ def grid_q_triangles(
         )
     traces += [_cell_diagonals(geom), _cell_borders(geom), _cell_labels(geom)]
     return grid_figure(geom, traces, title=title, title_color=title_color)
+
+
+def _colorbar(title: str) -> dict:
+    """A grid picture's colour bar, its title along the bar: a title across would widen the
+    right margin and squeeze the cells out of square."""
+    return dict(title=dict(text=title, side="right"), thickness=12, len=1, outlinewidth=0)
 
 
 def _q_level(values: np.ndarray, lo: float, hi: float) -> np.ndarray:
