@@ -4,7 +4,7 @@
     study  the study's experiments (sweep, inference, goals, fine-tuning, presets, Ray)
     store  the CSV/Parquet contract, the SQLite run store, the run library
     viz    stats and plotly figure builders
-    top    live (background runs for the dashboard), cli and cli_flags, bench, dp_learner
+    top    live (background runs for the dashboard), cli and cli_flags, bench, dp_learner, dp_captions
 
 A layer may import itself and the layers listed as allowed below, nothing else of rlinf.
 """
@@ -64,7 +64,7 @@ def test_imports_point_down(path: Path):
     if layer == "top":
         return
     inner = {m.split(".")[1] for m in mine if m.startswith("rlinf.") and m.count(".") >= 1}
-    layers = {name for name in inner if name in ALLOWED or name in ("live", "cli", "cli_flags", "bench", "dp_learner")}
+    layers = {name for name in inner if name in ALLOWED or name in ("live", "cli", "cli_flags", "bench", "dp_learner", "dp_captions")}
     assert layers <= ALLOWED[layer], f"{layer} imports {sorted(layers - ALLOWED[layer])}"
     third = {m.split(".")[0] for m in mine} & FORBIDDEN_THIRD_PARTY[layer]
     assert not third, f"{layer} imports {sorted(third)}"
@@ -72,4 +72,4 @@ def test_imports_point_down(path: Path):
 
 def test_every_module_sits_in_a_layer():
     top = sorted(p.stem for p in RLINF.glob("*.py"))
-    assert top == ["__init__", "__main__", "bench", "cli", "cli_flags", "dp_learner", "live"]
+    assert top == ["__init__", "__main__", "bench", "cli", "cli_flags", "dp_captions", "dp_learner", "live"]
