@@ -243,11 +243,7 @@ st.caption(
     "To compare pretrainings, not learners, each pretraining is fine-tuned by both Q-learning (on Q, or Q/β for "
     "soft) and soft Q (on β·Q, or Q), beside both learners from scratch; every condition uses the same constant "
     "ε and, per seed, the same fresh random stream. Progress is the exact expected return of the policy "
-    "without exploration before fine-tuning and after each episode. Correction: an earlier version of this "
-    "page measured first hits of 0.9 × the hard optimum, averaged only over seeds that got there and "
-    "fine-tuned each agent with its own learner; that threshold sat close to soft's own ceiling and soft "
-    "agents never got a hard learner, so "
-    "those numbers are withdrawn."
+    "without exploration before fine-tuning and after each episode."
 )
 config: MultiGoalConfig | None = None
 goals: tuple[str, ...] = ()

@@ -11,7 +11,7 @@ from rlinf.store.export import to_csv_text
 from rlinf.study.goals import GOALS_COLUMNS, SEED_COLUMNS, GoalsResult, distinct_goals, goals_experiment
 from rlinf.study.multigoal import AGENTS, HARD_POLICIES, NONE, OUTCOMES, MultiGoalConfig
 from rlinf.viz import figures, plots
-from ui import guard, menu, numbers, state
+from ui import guard, menu, numbers, pictures, state
 from ui.keep import keep
 from ui.text import plain
 
@@ -87,7 +87,10 @@ def summary_caption(r: GoalsResult) -> None:
 
 def seed_table(r: GoalsResult) -> None:
     """Each seed's exact goal distribution, goal entropy and largest goal share."""
-    st.dataframe(r.seed_table(), hide_index=True, column_order=SEED_COLUMNS, key="mg-seed-table")
+    shares = {c: st.column_config.NumberColumn(c, format="%.3g") for c in SEED_COLUMNS if c.startswith("p_")}
+    st.dataframe(  # "%.3g": a p_none of 1e-10 fits its column (written out it was cut to "0000000001")
+        r.seed_table(), hide_index=True, column_order=SEED_COLUMNS, column_config=shares, key="mg-seed-table"
+    )
     st.caption(
         "One row per agent and seed, exact: p_north to p_west the probability of ending at each goal "
         "(p_none: cut at the "
@@ -155,13 +158,13 @@ def pictures(r: GoalsResult) -> None:
     cols = st.columns(2)
     for col, agent in zip(cols, AGENTS):
         fig = figures.value_figure(pre.mdp, pics[agent], title=f"{AGENT_NAMES[agent]}: V(s), π(a|s)", zrange=v_range)
-        col.plotly_chart(fig, key=f"mg-v-{agent}")
+        pictures.grid_chart(fig, f"mg-v-{agent}", col)
     cols = st.columns(2)
     for col, agent in zip(cols, AGENTS):
         fig = figures.visits_figure(
             pre.mdp, pics[agent], title=f"{AGENT_NAMES[agent]}: visits while training (all seeds)"
         )
-        col.plotly_chart(fig, key=f"mg-visits-{agent}")
+        pictures.grid_chart(fig, f"mg-visits-{agent}", col)
 
 
 menu.page("pages/multigoal.py")
@@ -170,11 +173,9 @@ st.caption(
     "The study's §4: inference-version RL explores multi-goal, multi-mode worlds. On rlinf/MultiGoal-v0 "
     "(9×9, start in the centre, four goals at the edge midpoints, +10 each, −1 a step) Q-learning and soft "
     "Q-learning train with the study's α, γ and ε schedule; then each seed's policy without exploration "
-    "(hard: as chosen below; soft: softmax) is rolled out to see which goals it reaches. Correction: an "
-    'earlier version of this page split exact ties evenly when evaluating the hard agent and called "hard '
-    'commits to one goal" refuted; that reading measured the tie rule (in this symmetric world trained hard '
-    "Q can hold bit-for-bit equal values for the four first moves: the tied_at_start column shows when) "
-    "and is withdrawn."
+    "(hard: as chosen below; soft: softmax) is rolled out to see which goals it reaches. How the hard agent "
+    "breaks ties decides what it does here: in this symmetric world trained hard Q can hold bit-for-bit equal "
+    "values for the four first moves (the tied_at_start column shows when), so both rules are offered below."
 )
 config: MultiGoalConfig | None = None
 with guard.section("The settings"):

@@ -10,7 +10,7 @@ from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.numbers import fmt
 from rlinf.study.sweep import first_beta_within, hard_level, steepest_fall, step_balance, theory_curve
 from rlinf.viz import figures
-from ui import guard, menu
+from ui import guard, menu, pictures
 from ui.keep import keep
 from ui.text import plain
 
@@ -92,7 +92,8 @@ def step_trade(beta: float) -> None:
         "soft reward of one uniform step (heuristic)",
         f"{net:+.3f}",
         delta="a uniform step gains" if net > 0 else "a uniform step loses",
-        delta_color="inverse" if net > 0 else "normal",
+        delta_arrow="up" if net > 0 else "down",  # the arrow follows the sign, the colour stays neutral
+        delta_color="gray",
     )
     verdict = ("greater than" if net > 0 else "less than") if net != 0 else "equal to"
     st.caption(
@@ -168,14 +169,8 @@ def exact_curves(beta: float, gamma: float) -> None:
         f"(return {fmt(ret[-1])})."
     )
     length_caption(c, printed, bal.threshold_beta, gamma)
-    st.plotly_chart(
-        figures.value_figure(
-            model(),
-            pic,
-            title=f"Exact soft-optimal policy at β = {beta:g}: V/β (reward units), π as arrows, greedy path",
-        ),
-        key="theory-policy",
-    )
+    title = f"Exact soft-optimal policy at β = {beta:g}: V/β (reward units), π as arrows, greedy path in red"
+    pictures.grid_chart(figures.value_figure(model(), pic, title=title, path=True), "theory-policy")
 
 
 def length_caption(
