@@ -54,7 +54,7 @@ def test_symlog_values_and_ticks_are_in_the_axis_units_and_marks_keep_user_text(
     )
     assert spec["series"][0]["mean"] == [pytest.approx(-4.0), pytest.approx(1.0)]  # sign·log10(1+|y|)
     values, texts = spec["ticks"]
-    assert texts[values.index(0.0)] == "0" and "-1,000" in texts
+    assert texts[values.index(0.0)] == "0" and "−1,000" in texts and "−10,000" in texts  # never "-1e+04"
     assert spec["series"][0]["name"] == LABEL  # set as textContent by the frame: shown as typed
     assert spec["marks"] == [{"x": 1.0, "text": f"{LABEL}: β → 10 at episode 1", "color": "grey"}]
 

@@ -10,6 +10,7 @@ from rlinf.core.mdp import GridGeometry, compile_env
 from plotly.colors import sample_colorscale
 
 from rlinf.viz import figures, plots
+from rlinf.viz.streaming import streaming_curve_spec
 from rlinf.viz.plots import (
     ARROW_LENGTH,
     CELL_PX,
@@ -99,7 +100,8 @@ def test_symlog_keeps_sign_and_order_and_labels_ticks_in_data_units():
     np.testing.assert_allclose(fig.data[1].y, t)
     np.testing.assert_array_equal(fig.data[1].customdata, y)  # hover shows the real value
     ticks = dict(zip(fig.layout.yaxis.ticktext, fig.layout.yaxis.tickvals))
-    assert ticks["-10"] == pytest.approx(symlog(np.array([-10.0]))[0]) and "0" in ticks
+    assert ticks["−10"] == pytest.approx(symlog(np.array([-10.0]))[0]) and "0" in ticks
+    assert "−100,000" in ticks  # thousands separated, no exponent, plotly's own minus
 
 
 def test_vertical_marks_span_the_chart_with_one_hover_text_each():
@@ -407,3 +409,20 @@ def test_a_beta_chart_joins_its_points_in_beta_order():
     )
     lines = [t for t in fig.data if t.name == "soft" and t.fill != "toself"]
     assert lines and list(lines[0].x) == [0.3, 1.0, 10.0, 100.0] and list(lines[0].y) == [1.0, 3.0, 4.0, 5.0]
+
+
+def test_the_return_axis_fits_the_means_not_the_bands_first_wild_episodes():
+    """Fig. 3.4 on the cliff: 5 seeds' CI at episode 0 spans about ±10,000; the means sit at −13..−2,000."""
+    x = np.arange(300.0)
+    mean = -13 - 2000 * np.exp(-x / 20)
+    lo, hi = mean - 5, mean + 5
+    lo[:3], hi[:3] = -12_000.0, 10_000.0
+    fig = learning_curve([CurveSeries("q", x, mean, lo, hi)], y_title="return", x_title="episode", band_label="CI")
+    bottom, top = fig.layout.yaxis.range
+    assert mean.min() > bottom > -2300 and mean.max() < top < 100  # never +10,000
+    assert fig.layout.yaxis.separatethousands and fig.layout.yaxis.exponentformat == "none"
+    stream = streaming_curve_spec(
+        [CurveSeries("q", x, mean, lo, hi)], y_title="return", x_title="episode", band_label="CI"
+    )
+    assert stream["y_range"] == pytest.approx([bottom, top])  # the canvas chart uses the same fit
+

@@ -48,6 +48,8 @@ _LAYOUT = dict(
 )
 """A light look without plotly's named "plotly_white" template, whose validation cost ~15 ms a
 figure (most of a dashboard refresh)."""
+_PLAIN_TICKS = dict(separatethousands=True, exponentformat="none")
+"""Linear axes write 100000 as "100,000" (plotly's default would say "100k" or "1e+5")."""
 _GRID_MARGIN = dict(l=28, r=96, t=34, b=22)
 """Grid pictures: room for row ticks on the left, the colour bar on the right."""
 _DIRECTION_NAMES = {(-1, 0): "up", (0, 1): "right", (1, 0): "down", (0, -1): "left"}
@@ -134,8 +136,12 @@ def learning_curve_spec(
             y=-0.25,  # below the axis title, not across it
             yanchor="top",
         ),
-        xaxis=dict(title=dict(text=x_title)),
-        yaxis=dict(title=dict(text=y_title), **(_symlog_ticks(series) if symlog else {})),
+        xaxis=dict(title=dict(text=x_title), **_PLAIN_TICKS),
+        yaxis=dict(
+            title=dict(text=y_title),
+            **(_symlog_ticks(series) if symlog else _PLAIN_TICKS),
+            **({"range": fitted} if (fitted := fitted_range(series, symlog)) else {}),
+        ),
     )
     return dict(data=data, layout=layout)
 
@@ -182,7 +188,38 @@ def _symlog_ticks(series: Sequence[CurveSeries]) -> dict:
     ticks = sorted({m * sign + 0.0 for m in mags for sign in (-1, 1)})  # + 0.0: no "-0"
     lo, hi = (symlog(values.min()), symlog(values.max())) if values.size else (0.0, 1.0)
     ticks = [t for t in ticks if lo - 0.5 <= symlog(t) <= hi + 0.5]  # the data's span, half a decade more
-    return dict(tickvals=symlog(np.array(ticks)), ticktext=[f"{t:,.0f}" if abs(t) < 1e5 else f"{t:.0e}" for t in ticks])
+    return dict(tickvals=symlog(np.array(ticks)), ticktext=[tick_text(t) for t in ticks])
+
+
+def tick_text(value: float) -> str:
+    """An axis number as every chart writes it: thousands separated, never an exponent, the
+    minus plotly's own ticks use ("−100,000", not "-1e+05"); the live canvas charts write theirs
+    alike (stream_chart.js)."""
+    text = f"{value:,.0f}" if abs(value) >= 1000 or value == round(value) else f"{value:,.4g}"
+    return text.replace("-", "−")
+
+
+BAND_QUANTILE = 0.05
+"""The y axis takes in a band up to this quantile of its low and high edges over the chart: the
+mean lines always show whole, a band's first wild episodes (a 95% CI over 5 seeds at episode
+0 spans ±10,000 on the cliff) do not stretch the axis."""
+
+
+def fitted_range(series: Sequence[CurveSeries], use_symlog: bool = False) -> list[float] | None:
+    """The y range of a learning-curve chart in drawn units: every mean point, the bands within
+    their :data:`BAND_QUANTILE` tails, 4% of margin. None when nothing is finite (plotly's own)."""
+    means = [_y(s.mean, use_symlog) for s in series]
+    lows = [_y(s.lo, use_symlog) for s in series]
+    highs = [_y(s.hi, use_symlog) for s in series]
+    points = [v[np.isfinite(v)] for v in means]
+    points += [np.atleast_1d(np.nanquantile(v, BAND_QUANTILE)) for v in lows if np.isfinite(v).any()]
+    points += [np.atleast_1d(np.nanquantile(v, 1 - BAND_QUANTILE)) for v in highs if np.isfinite(v).any()]
+    finite = np.concatenate(points) if points else np.zeros(0)
+    if finite.size == 0:
+        return None
+    lo, hi = float(finite.min()), float(finite.max())
+    pad = 0.04 * (hi - lo) if hi > lo else max(abs(lo) * 0.1, 0.5)
+    return [lo - pad, hi + pad]
 
 
 def lines(

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from rlinf.viz.plots import PALETTE, CurveSeries, _symlog_ticks, symlog
+from rlinf.viz.plots import PALETTE, CurveSeries, _symlog_ticks, fitted_range, symlog
 
 
 def streaming_curve_spec(
@@ -52,6 +52,7 @@ def streaming_curve_spec(
         "band_label": band_label,
         "symlog": bool(symlog_y),
         "ticks": None if ticks is None else [_nullable(ticks["tickvals"]), list(ticks["ticktext"])],
+        "y_range": fitted_range(series, symlog_y),
         "x": _nullable(x),
         "series": runs,
         "marks": [

@@ -8,7 +8,10 @@
 
 const GRID = { stroke: "#e6eaf1", width: 1 };
 const fromSymlog = (v) => Math.sign(v) * (Math.pow(10, Math.abs(v)) - 1);
-const fmt = (v) => (v == null || !isFinite(v) ? "–" : Math.abs(v) >= 1e5 ? v.toExponential(2) : +v.toPrecision(4) + "");
+// numbers as rlinf.viz.plots.tick_text writes them: "−100,000", never "-1e+05"
+const fmt = (v) => (v == null || !isFinite(v) ? "–"
+  : (Math.abs(v) >= 1000 ? Math.round(v) : +v.toPrecision(4))
+    .toLocaleString("en-US", { maximumFractionDigits: 4 }).replace("-", "\u2212"));
 
 function alpha(color, a) {  // "#rrggbb" or "rgb(r, g, b)" at opacity a
   const hex = /^#([0-9a-f]{6})$/i.exec(color);
@@ -118,7 +121,8 @@ class StreamChart {
     };
     const opts = {
       ...this.size(),
-      scales: { x: { time: false } },
+      // y fitted by the spec (rlinf.viz.plots.fitted_range): the means whole, not the band's tails
+      scales: { x: { time: false }, y: { range: (u, lo, hi) => chart.fig.y_range || [lo, hi] } },
       series,
       bands,
       axes: [{ grid: GRID }, yAxis],
