@@ -28,7 +28,7 @@ from rlinf.store.parquet import parquet_bytes
 from rlinf.store.runstore import StoreError
 from rlinf.study.presets import TailStat, preset_tail_stats
 from rlinf.viz import figures
-from ui import colors, guard, live_feed, live_figures, menu, pictures, server, shared_figures, state, widgets
+from ui import colors, grid_charts, guard, live_feed, live_figures, menu, server, shared_figures, state, widgets
 from ui.keep import keep
 from ui.live_feed import labelled
 from ui.text import plain
@@ -754,7 +754,7 @@ def watch(snaps: list[Snapshot], names: dict[str, str]) -> None:
         f"{names[snap.run_id]}, Q of training seed {train_seed}, {kind} policy, episode seed "
         f"{episode_seed:g}: return {episode.total_return:g} in {len(episode.actions)} steps, {end}"
     )
-    pictures.grid_chart(figures.episode_animation(snap.mdp, base, episode.states, title=title), "watch-fig")
+    grid_charts.show(figures.episode_animation(snap.mdp, base, episode.states, title=title), "watch-fig")
 
 
 def exact_check(snaps: list[Snapshot], names: dict[str, str]) -> None:
@@ -792,7 +792,7 @@ def exact_check(snaps: list[Snapshot], names: dict[str, str]) -> None:
         (learned, "learned (mean Q over seeds)", "exact-learned"),
         (exact, f"exact ({method}{', as printed' if printed else ''})", "exact-exact"),
     ):
-        pictures.grid_chart(figures.value_figure(snap.mdp, pic, title=title, zrange=zr), key)
+        grid_charts.show(figures.value_figure(snap.mdp, pic, title=title, zrange=zr), key)
 
 
 CAP_EVALUATED = 20_000

@@ -12,7 +12,7 @@ from rlinf.dp_captions import CONVENTIONS, THRESHOLD, approach_caption, gap_capt
 from rlinf.dp_learner import StoredLearner, episode_gaps, gaps, load_learner
 from rlinf.store.runstore import RunStore, StoreError
 from rlinf.viz import dp_figures
-from ui import menu, numbers, pictures, state, widgets
+from ui import grid_charts, menu, numbers, state, widgets
 from ui.text import plain
 
 GRID_ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "FrozenLake8x8-v1", "rlinf/MultiGoal-v0")
@@ -166,11 +166,11 @@ def view(
     ranges = {m: dp_figures.value_range(geom, r.v) for m, r in recs.items()}
     if shared:
         ranges = dict.fromkeys(recs, dp_figures.value_range(geom, *[r.v for r in recs.values()]))
-    row = pictures.row()
+    row = grid_charts.row()
     for m, rec in recs.items():
         j = min(k, rec.n_sweeps)
         fig = grid_figure(world, rec.beta, rec.gamma, as_printed, m, j, ranges[m], mdp, rec)
-        pictures.grid_chart(fig, f"dp-grid-{m}", row, caption=sweep_caption(rec, j))
+        grid_charts.show(fig, f"dp-grid-{m}", row, caption=sweep_caption(rec, j))
     st.caption("Red outlines: the cells whose V changed most in this sweep (at least half the largest change).")
     st.plotly_chart(
         dp_figures.convergence_figure({m: r.residuals[:n] for m, r in recs.items()}, shown=k, threshold=THRESHOLD),
@@ -214,7 +214,7 @@ def learner_panel(
     who = "mean Q over seeds" if seed is None or i != last else f"seed {seed}"
     title = f"{algo} after episode {episodes[i]} · {who}"
     fig = dp_figures.sweep_figure(mdp.grid, v, pi, [], title=title, zrange=ranges[found.matching_method])
-    pictures.grid_chart(fig, "dp-learner")
+    grid_charts.show(fig, "dp-learner")
     st.caption(learner_caption(found, episodes[i], len(episodes)))
     n, k = at  # sweeps computed, sweep shown
     gap = {m: gaps(r, v, mdp)[: n + 1] for m, r in recs.items()}

@@ -12,7 +12,7 @@ from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.numbers import fmt
 from rlinf.study.inference import MethodResult, compare, promise_gap, promise_kept
 from rlinf.viz import figures
-from ui import guard, menu, pictures
+from ui import grid_charts, guard, menu
 from ui.keep import keep
 from ui.numbers import field, whole
 from ui.text import plain
@@ -70,7 +70,7 @@ def policies(beta: float, gamma: float, n: int, max_steps: int) -> dict[str, lis
         for col, env in zip(st.columns(len(WORLDS)), WORLDS):
             r, pic = res[env][i], pics[env][i]
             fig = figures.value_figure(model(env), pic, title=TITLES[r.method], zrange=ranges[env])
-            pictures.grid_chart(fig, f"inf-{env}-{r.method}", col)
+            grid_charts.show(fig, f"inf-{env}-{r.method}", col)
             col.markdown(numbers(r))
     return res
 

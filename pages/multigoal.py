@@ -11,7 +11,7 @@ from rlinf.store.export import to_csv_text
 from rlinf.study.goals import GOALS_COLUMNS, SEED_COLUMNS, GoalsResult, distinct_goals, goals_experiment
 from rlinf.study.multigoal import AGENTS, HARD_POLICIES, NONE, OUTCOMES, MultiGoalConfig
 from rlinf.viz import figures, plots
-from ui import guard, menu, numbers, pictures, state
+from ui import grid_charts, guard, menu, numbers, state
 from ui.keep import keep
 from ui.text import plain
 
@@ -158,13 +158,13 @@ def pictures(r: GoalsResult) -> None:
     cols = st.columns(2)
     for col, agent in zip(cols, AGENTS):
         fig = figures.value_figure(pre.mdp, pics[agent], title=f"{AGENT_NAMES[agent]}: V(s), π(a|s)", zrange=v_range)
-        pictures.grid_chart(fig, f"mg-v-{agent}", col)
+        grid_charts.show(fig, f"mg-v-{agent}", col)
     cols = st.columns(2)
     for col, agent in zip(cols, AGENTS):
         fig = figures.visits_figure(
             pre.mdp, pics[agent], title=f"{AGENT_NAMES[agent]}: visits while training (all seeds)"
         )
-        pictures.grid_chart(fig, f"mg-visits-{agent}", col)
+        grid_charts.show(fig, f"mg-visits-{agent}", col)
 
 
 menu.page("pages/multigoal.py")

@@ -10,7 +10,7 @@ from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.numbers import fmt
 from rlinf.study.sweep import first_beta_within, hard_level, steepest_fall, step_balance, theory_curve
 from rlinf.viz import figures
-from ui import guard, menu, pictures
+from ui import grid_charts, guard, menu
 from ui.keep import keep
 from ui.text import plain
 
@@ -170,7 +170,7 @@ def exact_curves(beta: float, gamma: float) -> None:
     )
     length_caption(c, printed, bal.threshold_beta, gamma)
     title = f"Exact soft-optimal policy at β = {beta:g}: V/β (reward units), π as arrows, greedy path in red"
-    pictures.grid_chart(figures.value_figure(model(), pic, title=title, path=True), "theory-policy")
+    grid_charts.show(figures.value_figure(model(), pic, title=title, path=True), "theory-policy")
 
 
 def length_caption(

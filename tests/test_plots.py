@@ -86,7 +86,7 @@ def test_learning_curve_draws_a_line_and_a_closed_band_per_series():
 def test_legend_names_are_plain_text():
     x = np.arange(3.0)
     fig = learning_curve([CurveSeries('<a href="http://x">run</a>', x, x, x, x)], y_title="", x_title="", band_label="")
-    assert {t.name for t in fig.data} == {"&lt;a href=&quot;http://x&quot;&gt;run&lt;/a&gt;"}
+    assert {t.name for t in fig.data} == {"&lt;a href=\"http://x\"&gt;run&lt;/a&gt;"}  # quotes stay: no tag to close
 
 
 def test_symlog_keeps_sign_and_order_and_labels_ticks_in_data_units():
@@ -361,7 +361,7 @@ def test_the_watched_agent_walks_over_its_value_picture():
 
 def test_grid_titles_are_plain_text(cliff):
     fig = grid_values(cliff, np.zeros(48), title="<a href='http://x'>run</a>")
-    assert fig.layout.title.text == "&lt;a href=&#x27;http://x&#x27;&gt;run&lt;/a&gt;"
+    assert fig.layout.title.text == "&lt;a href='http://x'&gt;run&lt;/a&gt;"
 
 
 def test_an_as_printed_agent_picture_breaks_ties_to_the_first_action(cliff_mdp):

@@ -76,7 +76,7 @@ class CurveSeries:
 def escape(text: object) -> str:
     """The one way user text reaches plotly: plotly draws ``<a href>``, ``<span style>``, ``<b>``
     and ``<br>`` in titles, names and hover texts as markup, so a label is HTML-escaped here."""
-    return html.escape(str(text))
+    return html.escape(str(text), quote=False)
 
 
 def learning_curve(series: list[CurveSeries], **how) -> go.Figure:

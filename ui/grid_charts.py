@@ -19,7 +19,7 @@ def row(gap: str = "medium"):
     return st.container(horizontal=True, gap=gap)
 
 
-def grid_chart(fig: go.Figure, key: str, where=None, caption: str | None = None) -> None:
+def show(fig: go.Figure, key: str, where=None, caption: str | None = None) -> None:
     """``fig`` (a grid picture with its own width) in a box of its own that scrolls sideways,
     with ``caption`` under it; ``where`` a container or column (the page's main area if None)."""
     st.html(_SCROLL_CSS)  # style only: Streamlit puts it in the page's head, it takes no space
