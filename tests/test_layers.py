@@ -64,7 +64,11 @@ def test_imports_point_down(path: Path):
     if layer == "top":
         return
     inner = {m.split(".")[1] for m in mine if m.startswith("rlinf.") and m.count(".") >= 1}
-    layers = {name for name in inner if name in ALLOWED or name in ("live", "cli", "cli_flags", "bench", "dp_learner", "dp_captions")}
+    layers = {
+        name
+        for name in inner
+        if name in ALLOWED or name in ("live", "cli", "cli_flags", "bench", "dp_learner", "dp_captions")
+    }
     assert layers <= ALLOWED[layer], f"{layer} imports {sorted(layers - ALLOWED[layer])}"
     third = {m.split(".")[0] for m in mine} & FORBIDDEN_THIRD_PARTY[layer]
     assert not third, f"{layer} imports {sorted(third)}"

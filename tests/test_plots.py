@@ -4,16 +4,16 @@ import gymnasium as gym
 import numpy as np
 import plotly.graph_objects as go
 import pytest
+from plotly.colors import sample_colorscale
 
 from rlinf.core.history import History
 from rlinf.core.mdp import GridGeometry, compile_env
-from plotly.colors import sample_colorscale
-
 from rlinf.viz import figures, plots
-from rlinf.viz.streaming import streaming_curve_spec
 from rlinf.viz.plots import (
     ARROW_LENGTH,
     CELL_PX,
+    OVERFLOW_COLOR,
+    Q_LEVELS,
     CurveSeries,
     bar_histogram,
     cell_pixels,
@@ -23,13 +23,12 @@ from rlinf.viz.plots import (
     grid_q_triangles,
     grid_values,
     learning_curve,
-    OVERFLOW_COLOR,
-    Q_LEVELS,
     lines,
     q_table_heatmap,
     shared_range,
     symlog,
 )
+from rlinf.viz.streaming import streaming_curve_spec
 
 UP, RIGHT, DOWN, LEFT = 0, 1, 2, 3  # CliffWalking's numbering
 
@@ -86,7 +85,7 @@ def test_learning_curve_draws_a_line_and_a_closed_band_per_series():
 def test_legend_names_are_plain_text():
     x = np.arange(3.0)
     fig = learning_curve([CurveSeries('<a href="http://x">run</a>', x, x, x, x)], y_title="", x_title="", band_label="")
-    assert {t.name for t in fig.data} == {"&lt;a href=\"http://x\"&gt;run&lt;/a&gt;"}  # quotes stay: no tag to close
+    assert {t.name for t in fig.data} == {'&lt;a href="http://x"&gt;run&lt;/a&gt;'}  # quotes stay: no tag to close
 
 
 def test_symlog_keeps_sign_and_order_and_labels_ticks_in_data_units():
@@ -425,4 +424,3 @@ def test_the_return_axis_fits_the_means_not_the_bands_first_wild_episodes():
         [CurveSeries("q", x, mean, lo, hi)], y_title="return", x_title="episode", band_label="CI"
     )
     assert stream["y_range"] == pytest.approx([bottom, top])  # the canvas chart uses the same fit
-

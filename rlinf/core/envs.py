@@ -394,7 +394,6 @@ class CellEdit:
                 f"only a 'reward' edit takes a reward; use kind='reward' to set cell {self.state}'s reward"
             )
 
-
     def said(self) -> str:
         """What the cell becomes, in words: "cliff", or "reward −10 on entering" for a reward edit."""
         if self.kind == "reward":

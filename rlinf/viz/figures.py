@@ -147,13 +147,29 @@ def _curve_parts(sources, opts: CurveOptions, *, html_text: bool) -> tuple[list[
         for s, c, line in zip(drawn, curves, series)
         if (m := _event_marks(s, c.x, line, html_text)) is not None
     ]
+    band = "nothing (one seed)" if n_seeds == [1] else f"{stats.BAND_LABELS[opts.band]} over {seeds} seeds"
     return series, dict(
         y_title=f"{METRICS[opts.metric][1]} ({smooth}{', symlog' if symlog else ''})",
         x_title=("environment steps per seed (mean over seeds)" if opts.x_axis == "steps" else "episode") + recent,
-        band_label="nothing (one seed)" if n_seeds == [1] else f"{stats.BAND_LABELS[opts.band]} over {seeds} seeds",
+        band_label=band + "".join(f" · {a} and {b} coincide (one curve)" for a, b in coinciding(series)),
         symlog=symlog,
         marks=marks,
     )
+
+
+def coinciding(series: Sequence[plots.CurveSeries]) -> list[tuple[str, str]]:
+    """Pairs of curves drawn exactly over each other (e.g. the same Q-learning run by two
+    presets): the chart says so, or one would look missing."""
+    pairs = []
+    for i, a in enumerate(series):
+        for b in series[i + 1 :]:
+            if (
+                a.x.shape == b.x.shape
+                and np.array_equal(a.x, b.x)
+                and np.allclose(a.mean, b.mean, rtol=0, atol=1e-9, equal_nan=True)
+            ):
+                pairs.append((a.name, b.name))
+    return pairs
 
 
 def wide_span(series: Sequence[plots.CurveSeries], ratio: float = 30.0) -> bool:

@@ -20,6 +20,19 @@ from rlinf.core.mdp import GridGeometry
 
 PALETTE = qualitative.Plotly
 """Colours given, in order, to series that do not choose their own."""
+RUN_COLORS = list(dict.fromkeys(c.upper() for c in qualitative.Plotly + qualitative.Dark24 + qualitative.Light24))
+"""Plotly's ten, then 48 more of plotly's qualitative colours: :func:`run_color`."""
+
+
+def run_color(i: int) -> str:
+    """The ``i``-th run's colour, different from every other index's: :data:`RUN_COLORS`, then
+    hues a golden angle apart at alternating lightness (runs beyond 58 on one screen)."""
+    if i < len(RUN_COLORS):
+        return RUN_COLORS[i]
+    k = i - len(RUN_COLORS)
+    return f"hsl({(k * 137.508) % 360:.1f}, 65%, {(40, 55, 30)[k % 3]}%)"
+
+
 EDIT_COLOR = "#ff7f0e"
 """Outline of a cell a user edited (world edits), in every grid picture."""
 MASK_COLOR = "#c8c8c8"
@@ -474,7 +487,6 @@ def grid_q_triangles(
     drawn thicker than the diagonals, so two cells' triangles never read as one diamond."""
     rows, cols = geom.shape
     q = np.asarray(q, dtype=np.float64).copy()
-    n_a = q.shape[1]
     q[geom.unreachable] = np.nan
     lo, hi = robust_range(q) if zmin is None or zmax is None else (float(zmin), float(zmax))
     s, a = np.nonzero(np.isfinite(q))

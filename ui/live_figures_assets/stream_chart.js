@@ -13,14 +13,14 @@ const fmt = (v) => (v == null || !isFinite(v) ? "–"
   : (Math.abs(v) >= 1000 ? Math.round(v) : +v.toPrecision(4))
     .toLocaleString("en-US", { maximumFractionDigits: 4 }).replace("-", "\u2212"));
 
-function alpha(color, a) {  // "#rrggbb" or "rgb(r, g, b)" at opacity a
+function alpha(color, a) {  // "#rrggbb", "rgb(r, g, b)" or "hsl(h, s%, l%)" (rlinf.viz.plots.run_color) at opacity a
   const hex = /^#([0-9a-f]{6})$/i.exec(color);
   if (hex) {
     const n = parseInt(hex[1], 16);
     return `rgba(${n >> 16}, ${(n >> 8) & 255}, ${n & 255}, ${a})`;
   }
-  const rgb = /^rgb\(([^)]+)\)$/.exec(color);
-  return rgb ? `rgba(${rgb[1]}, ${a})` : color;
+  const rgb = /^(rgb|hsl)\(([^)]+)\)$/.exec(color);
+  return rgb ? `${rgb[1]}a(${rgb[2]}, ${a})` : color;
 }
 
 const xName = (fig) => fig.x_title.split(",")[0];  // "episode", or the steps axis without its window
