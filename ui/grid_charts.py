@@ -4,14 +4,15 @@ instead of being squeezed (tall, unreadable cells) or cut (a phone showed 5 of 1
 
 from __future__ import annotations
 
+import re
+
 import plotly.graph_objects as go
 import streamlit as st
 
-_SCROLL_CSS = """<style>
-[class*="st-key-picture-"] { overflow-x: auto; overflow-y: hidden; max-width: 100%; }
-[class*="st-key-picture-"] > div { width: max-content; }
-</style>"""
-"""A picture's box scrolls sideways; its content keeps the figure's own width."""
+_BOX_CSS = '[class*="st-key-picture-"] { overflow-x: auto; overflow-y: hidden; max-width: 100%; }'
+"""A picture's box is never wider than its column, and scrolls sideways."""
+_WIDTH_CSS = ".st-key-picture-{key} [data-testid='stElementContainer'] {{ min-width: {px}px; max-width: none; }}"
+"""Its chart keeps the figure's width (Streamlit would narrow it to the column, and plotly with it)."""
 
 
 def row(gap: str = "medium"):
@@ -22,8 +23,14 @@ def row(gap: str = "medium"):
 def show(fig: go.Figure, key: str, where=None, caption: str | None = None) -> None:
     """``fig`` (a grid picture with its own width) in a box of its own that scrolls sideways,
     with ``caption`` under it; ``where`` a container or column (the page's main area if None)."""
-    st.html(_SCROLL_CSS)  # style only: Streamlit puts it in the page's head, it takes no space
-    box = (where or st).container(key=f"picture-{key}", width="content")
-    box.plotly_chart(fig, key=key, width="content", config={"displaylogo": False})
+    box_key = re.sub(r"[^A-Za-z0-9_-]", "-", key)
+    css = _BOX_CSS
+    if fig.layout.width:
+        css += _WIDTH_CSS.format(key=box_key, px=int(fig.layout.width))
+    st.html(f"<style>{css}</style>")  # style only: Streamlit puts it in the page's head, it takes no space
+    box = (where or st).container(key=f"picture-{box_key}", width="content")
+    # theme None: Streamlit's theme re-margins the figure and would squeeze its cells out of square;
+    # no toolbar: a grid picture's axes are fixed, and the bar covered the end of a long title
+    box.plotly_chart(fig, key=key, width="content", theme=None, config={"displayModeBar": False})
     if caption:
         box.caption(caption)

@@ -6,6 +6,7 @@ lay figures out and tests can read every number that is drawn.
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
@@ -324,6 +325,10 @@ def shared_range(pictures: Sequence[AgentPicture], field: str) -> tuple[float, f
     return plots.shared_range(*[getattr(p, field) for p in pictures])
 
 
+TITLE_CHAR_PX = 7.5
+"""A title character's width at 13 px (the grid pictures' title font), upper bound for wrapping."""
+
+
 def episode_animation(mdp: TabularMDP, base: go.Figure, states: Sequence[int], *, title: str) -> go.Figure:
     """The agent's position step by step over a picture, played in the browser (plotly frames)."""
     if mdp.grid is None:
@@ -356,8 +361,14 @@ def episode_animation(mdp: TabularMDP, base: go.Figure, states: Sequence[int], *
         )
         for t in range(len(states))
     ]
-    fig.update_layout(
-        title=plots.escape(title),
+    width = fig.layout.width or plots.grid_figure_width(mdp.grid)
+    lines = textwrap.wrap(title, max(20, int(width / TITLE_CHAR_PX))) or [""]
+    fig.update_layout(  # the title wrapped to the picture's width, the top margin grown to hold it
+        title=dict(
+            text="<br>".join(plots.escape(line) for line in lines), y=1, yref="container", yanchor="top", pad_t=8
+        ),
+        margin_t=fig.layout.margin.t + 17 * len(lines),
+        height=fig.layout.height + 17 * len(lines),
         updatemenus=[
             dict(
                 type="buttons",

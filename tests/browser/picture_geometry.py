@@ -11,17 +11,20 @@ GEOMETRY = """(doc) => {
   return [...doc.querySelectorAll('.js-plotly-plot')].filter(el => el._fullLayout && el._fullLayout.yaxis
       && el._fullLayout.yaxis.range && el._fullLayout.yaxis.range[0] > el._fullLayout.yaxis.range[1]).map(el => {
     const L = el._fullLayout;
-    let scroller = el.parentElement, clipped = false, scrolls = false;
     const r = el.querySelector('.main-svg').getBoundingClientRect();
-    // the nearest ancestor that clips, and whether it scrolls to the picture's right edge
+    // the ancestors that hide what overflows them, inside out: the first narrower than the
+    // picture must scroll to its whole width (then the ancestors beyond it see that box, not the
+    // picture); any other that is narrower than what it holds cuts the picture
+    let clipped = false, scrolls = true, seen = [r.left, r.right], width = r.width;
     for (let a = el.parentElement; a; a = a.parentElement) {
       const st = getComputedStyle(a), ar = a.getBoundingClientRect();
-      if (st.overflowX !== 'visible' || a === doc.documentElement) {
-        if (r.right > ar.right + 1 || r.left < ar.left - 1) {
-          clipped = true;
-          scrolls = (st.overflowX === 'auto' || st.overflowX === 'scroll') && a.scrollWidth >= r.width - 1;
-        }
-        break;
+      const hides = st.overflowX !== 'visible' || a === doc.documentElement;
+      if (hides && (seen[1] > ar.right + 1 || seen[0] < ar.left - 1)) {
+        clipped = true;
+        const scrollable = (st.overflowX === 'auto' || st.overflowX === 'scroll') && a !== doc.documentElement;
+        scrolls = scrolls && scrollable && a.scrollWidth >= width - 1;
+        seen = [ar.left, ar.right];
+        width = ar.width;
       }
     }
     const texts = [...el.querySelectorAll('.textpoint text, .gtitle, .cbtitle text')]
