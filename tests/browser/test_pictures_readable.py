@@ -58,3 +58,57 @@ def test_the_solvers_three_grids_are_readable_on_a_desktop_and_scroll_on_a_phone
     ends = scrolled_to_the_end(page)
     assert all(right <= window + 1 for _, right, window in ends), ends  # ... to its last column and colour bar
     no_exception(page)
+
+
+MODES = ("V(s) and π(a|s) arrows", "Q(s, a) triangles", "state visits")
+
+
+def colour_tops(page: Page) -> list[float]:
+    """The top of each grid picture's colour scale (its heatmap's zmax, or its marker scale's)."""
+    return page.evaluate(
+        f"""() => ({ALL_DOCS})().flatMap(d => [...d.querySelectorAll('.js-plotly-plot')]
+          .filter(el => el._fullLayout.yaxis.range && el._fullLayout.yaxis.range[0] > el._fullLayout.yaxis.range[1])
+          .map(el => {{ const t = el._fullData.find(t => t.type === 'heatmap' || (t.marker && t.marker.showscale));
+                        return t.type === 'heatmap' ? t.zmax : t.marker.cmax; }}))"""
+    )
+
+
+def show_mode(page: Page, mode: str) -> None:
+    page.get_by_text(mode, exact=True).click()
+    page.wait_for_timeout(3000)  # the pictures' fragment redraws
+
+
+def test_train_pictures_readable_on_a_desktop_and_a_phone_and_follow_their_options(server, page: Page):
+    page.set_viewport_size(DESKTOP)
+    page.goto(server.url)
+    page.get_by_role("slider").press("End")  # speed: max
+    page.get_by_role("button", name=re.compile("Run Fig. 3.4")).click()
+    expect(live(page).get_by_text(re.compile(r"done · episode 1000/1000"))).to_have_count(2, timeout=90_000)
+    for viewport in (DESKTOP, PHONE):
+        page.set_viewport_size(viewport)
+        for mode in MODES:
+            show_mode(page, mode)
+            grids = pictures(page)
+            assert len(grids) == 2 and problems(grids) == [], (viewport, mode, problems(grids))
+            if viewport is PHONE:  # 12 columns of 60 px: wider than a phone, so each scrolls
+                assert all(g["clipped"] and g["scrolls"] for g in grids), (mode, grids)
+                ends = scrolled_to_the_end(page)
+                assert all(right <= window + 1 for _, right, window in ends), ends
+    page.set_viewport_size(DESKTOP)
+    # "Numbers in cells" writes each Q and each visit count, and takes them away
+    for mode, at_least in (("Q(s, a) triangles", 4 * 37), ("state visits", 37)):
+        show_mode(page, mode)
+        written = [len(g["texts"]) for g in pictures(page)]
+        page.get_by_text("Numbers in cells").click()
+        page.wait_for_timeout(3000)
+        bare = [len(g["texts"]) for g in pictures(page)]
+        page.get_by_text("Numbers in cells").click()
+        assert min(written) >= at_least and max(bare) < 20, (mode, written, bare)  # S, G, ✕ and the titles stay
+    # visits follow "Colour scale": one top for both runs when shared, each its own otherwise
+    show_mode(page, "state visits")
+    shared = colour_tops(page)
+    page.get_by_text("one per picture", exact=True).click()
+    page.wait_for_timeout(3000)
+    own = colour_tops(page)
+    assert len(set(shared)) == 1 and len(set(own)) == 2 and max(own) == shared[0], (shared, own)
+    no_exception(page)

@@ -9,7 +9,7 @@
 const root = document.getElementById("figures");
 const runsRoot = document.getElementById("runs");
 const notice = document.getElementById("stale");
-const nodes = [];  // per figure slot: {div, chart (a StreamChart, or null: Plotly)}, kept for the frame's life
+const nodes = [];  // per figure slot: {div, plot (Plotly's node in div), chart (a StreamChart, or null: Plotly)}, kept for the frame's life
 const CONFIG = { displaylogo: false, responsive: true };
 // Streamlit's look for what a figure leaves unset: titles on the left, margins that fit labels.
 const TEMPLATE = {
@@ -59,7 +59,7 @@ function drawRuns(runs) {
 }
 
 function drop(slot) {
-  if (slot.chart) slot.chart.destroy(); else Plotly.purge(slot.div);
+  if (slot.chart) slot.chart.destroy(); else Plotly.purge(slot.plot);
   slot.div.remove();
 }
 
@@ -76,11 +76,14 @@ async function drawFigures(figures) {  // a stream spec on a canvas chart, anyth
       const div = document.createElement("div");
       div.className = "figure";
       root.insertBefore(div, nodes[i + 1] ? nodes[i + 1].div : null);
-      slot = nodes[i] = { div, chart: stream ? new StreamChart(div) : null };
+      // a Plotly figure in a box of its own: a grid picture wider than the frame scrolls in it
+      const plot = stream ? null : div.appendChild(document.createElement("div"));
+      slot = nodes[i] = { div, plot, chart: stream ? new StreamChart(div) : null };
     }
     slot.div.style.width = fig.width;
     if (stream) return slot.chart.draw(fig);
-    return Plotly.react(slot.div, fig.data, { template: TEMPLATE, ...fig.layout }, CONFIG);
+    slot.plot.style.width = fig.width;
+    return Plotly.react(slot.plot, fig.data, { template: TEMPLATE, ...fig.layout }, CONFIG);
   }));
 }
 
