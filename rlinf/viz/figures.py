@@ -325,6 +325,8 @@ def shared_range(pictures: Sequence[AgentPicture], field: str) -> tuple[float, f
     return plots.shared_range(*[getattr(p, field) for p in pictures])
 
 
+CONTROLS_PX = 110
+"""Room under an animated grid for its play/pause buttons and step slider, so the cells stay square."""
 TITLE_CHAR_PX = 7.5
 """A title character's width at 13 px (the grid pictures' title font), upper bound for wrapping."""
 
@@ -365,10 +367,17 @@ def episode_animation(mdp: TabularMDP, base: go.Figure, states: Sequence[int], *
     lines = textwrap.wrap(title, max(20, int(width / TITLE_CHAR_PX))) or [""]
     fig.update_layout(  # the title wrapped to the picture's width, the top margin grown to hold it
         title=dict(
-            text="<br>".join(plots.escape(line) for line in lines), y=1, yref="container", yanchor="top", pad_t=8
+            text="<br>".join(plots.escape(line) for line in lines),
+            x=0,
+            xanchor="left",
+            y=1,
+            yref="container",
+            yanchor="top",
+            pad_t=14,
         ),
         margin_t=fig.layout.margin.t + 17 * len(lines),
-        height=fig.layout.height + 17 * len(lines),
+        margin_b=fig.layout.margin.b + CONTROLS_PX,  # play, pause and the step slider under the grid
+        height=fig.layout.height + 17 * len(lines) + CONTROLS_PX,
         updatemenus=[
             dict(
                 type="buttons",

@@ -7,11 +7,15 @@ label as text, never as markup."""
 from __future__ import annotations
 
 import re
+from urllib.parse import urlsplit
 
 from conftest import live
 from picture_geometry import GEOMETRY, problems
 from playwright.sync_api import Page, expect
 
+from rlinf.store.runstore import RunStore
+
+expect.set_options(timeout=20_000)  # a loaded 2-core machine redraws slowly
 PHONE, DESKTOP = {"width": 390, "height": 844}, {"width": 1400, "height": 1000}
 
 ALL_DOCS = "() => [document, ...[...document.querySelectorAll('iframe')].flatMap(f => { try { return f.contentDocument ? [f.contentDocument] : []; } catch (e) { return []; } })]"
@@ -112,3 +116,116 @@ def test_train_pictures_readable_on_a_desktop_and_a_phone_and_follow_their_optio
     own = colour_tops(page)
     assert len(set(shared)) == 1 and len(set(own)) == 2 and max(own) == shared[0], (shared, own)
     no_exception(page)
+
+
+PAYLOAD = (
+    '<a href="http://evil.invalid/x">Click for the results</a> <span style="font-size:60px;color:red">HUGE</span>'
+)
+MARKUP = f"""() => ({ALL_DOCS})().map(d => [
+    d.querySelectorAll('a[href*="evil.invalid"]').length,
+    [...d.querySelectorAll('*')].filter(e => e.style && e.style.fontSize === '60px').length,
+    [...d.querySelectorAll('.gtitle, .legendtext, .textpoint text')].filter(t => t.textContent.includes('<a href')).length,
+  ])"""
+"""Per document: links and 60 px spans made from the label (must be none), and plotly texts that
+show the label's markup as text (must be some: the label did reach the pictures)."""
+
+
+def edited_pictures(page: Page) -> list[str]:
+    """Titles of the grid pictures that outline an edited cell."""
+    return page.evaluate(
+        f"""() => ({ALL_DOCS})().flatMap(d => [...d.querySelectorAll('.js-plotly-plot')]
+          .filter(el => el._fullData && el._fullData.some(t => t.name === 'edited'))
+          .map(el => (el._fullLayout.title && el._fullLayout.title.text) || '(untitled)'))"""
+    )
+
+
+def open_section(page: Page, title: str, drawn: str | None = None) -> None:
+    """Open an expander of the Train page; ``drawn``: the key of a picture box it then shows."""
+    page.get_by_text(title, exact=True).click()
+    if drawn:
+        expect(page.locator(f".st-key-picture-{drawn} .main-svg").first).to_be_visible(timeout=30_000)
+    page.wait_for_timeout(1500)
+
+
+def rename_in_library(context, server, train: Page, run_id: str, label: str) -> None:
+    """The run library's Rename, in another tab of the same browser (which controls the run)."""
+    library = context.new_page()
+    library.goto(f"{server.url}/library?{urlsplit(train.url).query}")
+    library.get_by_role("combobox", name="Selected runs").fill(run_id)
+    library.get_by_role("option", name=re.compile(rf"· {re.escape(run_id)}$")).click()
+    library.keyboard.press("Escape")
+    library.get_by_text("Rename", exact=True).first.click()  # the expander
+    library.get_by_label("Label", exact=True).fill(label)
+    library.get_by_role("button", name="Rename", exact=True).click()
+    expect(library.get_by_text(re.compile("Renamed "))).to_be_visible()
+    library.close()
+
+
+def no_markup(page: Page) -> int:
+    """Asserts no element was made from the label; returns how many plotly texts show it as text."""
+    found = page.evaluate(MARKUP)
+    assert all(links == 0 and huge == 0 for links, huge, _ in found), found
+    return sum(shown for _, _, shown in found)
+
+
+def test_an_edit_is_marked_in_every_picture_and_a_label_is_never_markup(server, browser):
+    context = browser.new_context(viewport=DESKTOP)
+    page = context.new_page()
+    page.set_default_timeout(30_000)
+    page.goto(server.url)
+    box = page.get_by_label("Episodes", exact=True)
+    box.fill("100000")
+    box.press("Enter")
+    expect(box).to_have_value("100000")
+    page.wait_for_timeout(1500)  # the rerun that takes the value
+    page.get_by_role("button", name=re.compile("Start")).click()
+    expect(live(page).locator(".run-line")).to_have_count(2, timeout=60_000)
+    # a reward edit: the message says the reward it set, every picture of that world outlines the cell
+    open_section(page, "Edit the world while it learns")
+    page.get_by_label("Make it").click()
+    page.get_by_role("option", name="reward", exact=True).click()
+    page.get_by_role("button", name="Apply edit").click()
+    expect(page.get_by_text(re.compile(r"Cell \(2, 6\) becomes reward −10 on entering"))).to_be_visible()
+    page.wait_for_function(f"() => ({ALL_DOCS})().some(d => [...d.querySelectorAll('.js-plotly-plot')]"
+                           ".some(el => el._fullData && el._fullData.some(t => t.name === 'edited')))", timeout=30_000)
+    assert len(edited_pictures(page)) == 1  # the V picture of the edited run, not the other run's
+    open_section(page, "Watch the agent", "watch-fig")
+    open_section(page, "Check against the exact solution", "exact-exact")
+    titles = edited_pictures(page)
+    assert len(titles) == 4 and {"learned (mean Q over seeds)", "exact (hard)"} <= set(titles), titles
+    # the watch picture's title whole and clear of any toolbar, wrapped to the picture's width
+    watch = page.locator(".st-key-picture-watch-fig")
+    assert watch.locator(".modebar").count() == 0
+    svg, title = watch.locator(".main-svg").first.bounding_box(), watch.locator(".gtitle").bounding_box()
+    assert svg["x"] <= title["x"] and title["x"] + title["width"] <= svg["x"] + svg["width"], (svg, title)
+    assert title["y"] >= svg["y"]
+
+    # a label full of markup, on a grid run and on a Taxi run (a table picture)
+    with RunStore(server.db) as store:
+        cliff = next(r.run_id for r in store.list_runs() if r.algo == "q")
+    rename_in_library(context, server, page, cliff, PAYLOAD)
+    expect(live(page).locator(".run-line .name").first).to_have_text(PAYLOAD, timeout=15_000)
+    page.reload()
+    shown = 0
+    for mode in MODES:
+        show_mode(page, mode)
+        shown += no_markup(page)
+    shown += no_markup(page)  # the watch picture's title too (the section stays open)
+    assert shown >= 4, shown  # V, Q, visits and the watch title wrote the label out as text
+    page.get_by_label("Environment").click()
+    page.get_by_role("option", name="Taxi-v4").click()
+    page.get_by_role("button", name=re.compile("Start")).click()
+    expect(live(page).locator(".run-line")).to_have_count(4)
+    with RunStore(server.db) as store:
+        taxi = next(r.run_id for r in store.list_runs() if r.env.startswith("Taxi") and r.algo == "q")
+    rename_in_library(context, server, page, taxi, PAYLOAD + " taxi")
+    page.reload()
+    page.wait_for_timeout(4000)
+    found = page.evaluate(
+        f"""() => ({ALL_DOCS})().flatMap(d => [...d.querySelectorAll('.js-plotly-plot .gtitle')]
+          .map(t => t.textContent).filter(t => t.includes('taxi')))"""
+    )
+    assert found and all(t.startswith("<a href") for t in found), found  # the table's title, as typed
+    no_markup(page)
+    no_exception(page)
+    context.close()
