@@ -204,14 +204,19 @@ def test_an_edit_is_marked_in_every_picture_and_a_label_is_never_markup(server, 
     with RunStore(server.db) as store:
         cliff = next(r.run_id for r in store.list_runs() if r.algo == "q")
     rename_in_library(context, server, page, cliff, PAYLOAD)
-    expect(live(page).locator(".run-line .name").first).to_have_text(PAYLOAD, timeout=15_000)
-    page.reload()
-    shown = 0
-    for mode in MODES:
+    expect(live(page).locator(".run-line .name").first).to_contain_text(PAYLOAD, timeout=15_000)
+    page.wait_for_timeout(3000)  # the rename reaches the page's rerun and the pictures' next refresh
+    shown = {}
+    for mode in (*MODES[1:], MODES[0]):
         show_mode(page, mode)
-        shown += no_markup(page)
-    shown += no_markup(page)  # the watch picture's title too (the section stays open)
-    assert shown >= 4, shown  # V, Q, visits and the watch title wrote the label out as text
+        page.wait_for_timeout(3000)
+        shown[mode] = no_markup(page)
+    assert min(shown.values()) >= 1, shown  # V, Q and visits wrote the label out as text
+    page.reload()  # a full page run: the watch picture's title takes the new label
+    if not page.locator(".st-key-picture-watch-fig").count():
+        open_section(page, "Watch the agent", "watch-fig")
+    expect(page.locator(".st-key-picture-watch-fig .gtitle")).to_contain_text(PAYLOAD, timeout=30_000)
+    no_markup(page)
     page.get_by_label("Environment").click()
     page.get_by_role("option", name="Taxi-v4").click()
     page.get_by_role("button", name=re.compile("Start")).click()
@@ -219,13 +224,11 @@ def test_an_edit_is_marked_in_every_picture_and_a_label_is_never_markup(server, 
     with RunStore(server.db) as store:
         taxi = next(r.run_id for r in store.list_runs() if r.env.startswith("Taxi") and r.algo == "q")
     rename_in_library(context, server, page, taxi, PAYLOAD + " taxi")
-    page.reload()
-    page.wait_for_timeout(4000)
-    found = page.evaluate(
-        f"""() => ({ALL_DOCS})().flatMap(d => [...d.querySelectorAll('.js-plotly-plot .gtitle')]
-          .map(t => t.textContent).filter(t => t.includes('taxi')))"""
-    )
-    assert found and all(t.startswith("<a href") for t in found), found  # the table's title, as typed
+    taxi_titles = f"""() => ({ALL_DOCS})().flatMap(d => [...d.querySelectorAll('.js-plotly-plot .gtitle')]
+          .map(t => t.textContent).filter(t => t.includes(' taxi')))"""
+    page.wait_for_function(f"() => ({taxi_titles})().length > 0", timeout=60_000)
+    found = page.evaluate(taxi_titles)
+    assert all(t.startswith("<a href") for t in found), found  # the table's title, as typed
     no_markup(page)
     no_exception(page)
     context.close()

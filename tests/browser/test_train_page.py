@@ -167,7 +167,7 @@ def test_pictures_have_readable_cells_in_every_mode(server, page: Page, tmp_path
         cells = page.evaluate(
             plots_js(
                 """return plots
-                     .filter(el => el._fullLayout && el._fullLayout.yaxis.autorange === false
+                     .filter(el => el._fullLayout && el._fullLayout.yaxis.range
                                    && el._fullLayout.yaxis.range[0] > el._fullLayout.yaxis.range[1])
                      .map(el => el._fullLayout.xaxis._length
                                 / (el._fullLayout.xaxis.range[1] - el._fullLayout.xaxis.range[0]));"""
