@@ -1,11 +1,13 @@
-"""The README's pictures, taken from a real server in Debian's chromium at 1400 px.
+"""The README's pictures, taken from a real server in Debian's chromium at 1400 px and 390 px.
 
     .venv/bin/python bench/screenshots.py [--out docs]
 
 Trains the study's Fig. 3.4 preset (Q-learning and soft Q at β = 1, 5 seeds, 1000 episodes)
 at full speed, then saves the Train page mid-way and each grid-picture mode once the runs are
 done: screenshot-train.png, picture-v.png, picture-q.png, picture-visits.png, and the page on a
-390 px phone, screenshot-phone.png.
+390 px phone, screenshot-phone.png. Then every page of the menu, its main button pressed (the
+solvers jumped to convergence, the multi-goal agents trained, ...), whole, at both widths:
+page-<name>-1400.png and page-<name>-390.png.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from urllib.parse import urlsplit
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -25,6 +28,33 @@ from playwright.sync_api import Page, sync_playwright  # noqa: E402
 from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, Server, live  # noqa: E402
 
 MODES = {"v": "V(s) and π(a|s) arrows", "q": "Q(s, a) triangles", "visits": "state visits"}
+WIDTHS = (1400, 390)
+PAGES = {  # name: (URL path, the button that fills the page, text that says it is done)
+    "train": ("", None, None),
+    "theory": ("theory", None, None),
+    "beta-sweep": ("beta_sweep", "Run the sweep", re.compile(r"Download")),
+    "inference": ("inference", None, None),
+    "dp-steps": ("dp_steps", "Jump to convergence", re.compile(r"converged at sweep")),
+    "multigoal": ("multigoal", "Train hard and soft agents", re.compile(r"Download rollouts CSV")),
+    "finetune": ("finetune", None, None),
+    "library": ("library", None, None),
+}
+
+
+def every_page(browser, url: str, query: str, out: Path) -> None:
+    """Each page whole at each width, after its main button (the Train page with its runs)."""
+    for name, (path, button, done) in PAGES.items():
+        for width in WIDTHS:
+            page = browser.new_page(viewport={"width": width, "height": 900})
+            page.goto(f"{url}/{path}?{query}" if query else f"{url}/{path}")
+            page.get_by_role("heading").first.wait_for(timeout=60_000)
+            if button:
+                page.get_by_role("button", name=button).click()
+                page.get_by_text(done).first.wait_for(timeout=180_000)
+            time.sleep(4)  # charts and frames settle
+            page.screenshot(path=out / f"page-{name}-{width}.png", full_page=True)
+            print(f"wrote {out / f'page-{name}-{width}.png'}")
+            page.close()
 
 
 def pictures_box(page: Page):
@@ -63,6 +93,7 @@ def main() -> None:
             live(phone).get_by_text(re.compile("done · episode 1000/1000")).first.scroll_into_view_if_needed()
             time.sleep(1.5)
             phone.screenshot(path=out / "screenshot-phone.png")
+            every_page(browser, server.url, urlsplit(page.url).query, out)
             browser.close()
         print(f"wrote {out / 'screenshot-train.png'} and {out / 'screenshot-phone.png'}")
     finally:
