@@ -37,6 +37,7 @@ PAGES = {  # name: (URL path, the button that fills the page, text that says it 
     "dp-steps": ("dp_steps", "Jump to convergence", re.compile(r"converged at sweep")),
     "multigoal": ("multigoal", "Train hard and soft agents", re.compile(r"Download rollouts CSV")),
     "finetune": ("finetune", None, None),
+    "robustness": ("robustness", None, None),
     "library": ("library", None, None),
 }
 

@@ -13,9 +13,12 @@ import os
 import sys
 from collections.abc import Iterable, Iterator, Sequence
 
+from rlinf import cli_demos
 from rlinf.cli_flags import add_config_flags, config_from_args
+from rlinf.cli_robust import add_robust
 from rlinf.core.config import AS_PRINTED_MAX_STEPS, RANGES, ConfigError, TrainConfig, check_beta
 from rlinf.core.exact import METHODS, SolverError, evaluate, soft_policy_value, solve
+from rlinf.core.history import TAIL_EPISODES
 from rlinf.core.ids import RUN_ID_RULE, check_run_id
 from rlinf.core.mdp import EnvError, TabularMDP, compile_env
 from rlinf.core.numbers import fmt as format_number
@@ -86,6 +89,8 @@ def _parser() -> argparse.ArgumentParser:
     _add_runs(sub)
     _add_multigoal(sub)
     _add_presets(sub)
+    add_robust(sub)
+    cli_demos.add_commands(sub)
     bench = sub.add_parser("bench", help="agent-steps/s of every kernel beside the study's own loop")
     bench.add_argument("--episodes", type=int, default=1000, help="episodes per seed (default 1000)")
     bench.add_argument("--seeds", type=int, default=128, help="seeds trained per measurement (default 128)")
@@ -180,9 +185,8 @@ def _train(args: argparse.Namespace) -> int:
         _write_tables(args.out, EPISODE_COLUMNS, _seed_blocks(run))
     if args.q_out:
         _write_table(args.q_out, Q_COLUMNS, run.q_table())
-    returns = run.history.returns[:, : run.history.n]
-    last = min(100, returns.shape[1])
-    tail = returns[:, -last:].mean()
+    last = min(TAIL_EPISODES, run.history.n)
+    tail = run.history.tail_mean().mean()
     done = ([f"wrote {args.out}"] if args.out else []) + (["saved to the run store"] if args.save else [])
     print(
         f"{run.run_id}: {config.seeds} seed(s) x {run.episodes_done} episodes; "
@@ -264,8 +268,11 @@ def _solve(args: argparse.Namespace) -> int:
         "beta": args.beta,
         "gamma": args.gamma,
         "as_printed": args.as_printed,
+        "units": "reward" if args.method == "hard" else "beta*reward",
         "v_start": sol.v_start(mdp),
         "policy_soft_value": float(achieved),
+        "v_start_reward": sol.v_start(mdp) / scale,
+        "policy_soft_value_reward": float(achieved) / scale,
         "expected_return": ev.expected_return,
         "expected_length": ev.expected_length,
         "mean_entropy": ev.mean_entropy,
@@ -286,9 +293,10 @@ def _solve(args: argparse.Namespace) -> int:
 
 def _write_trace(args: argparse.Namespace, mdp: TabularMDP) -> None:
     """The sweeps ``solve`` just made, one CSV row per (sweep, state)."""
-    from rlinf.core.dp_steps import TRACE_COLUMNS, sweeps, trace_table
+    from rlinf.core.dp_steps import TRACE_COLUMNS, start, sweeps, trace_table
 
-    items = sweeps(mdp, args.method, beta=args.beta, gamma=args.gamma, as_printed=args.as_printed)
+    first = start(mdp, args.method, beta=args.beta, as_printed=args.as_printed)  # sweep 0, the same convention
+    items = [first, *sweeps(mdp, args.method, beta=args.beta, gamma=args.gamma, as_printed=args.as_printed)]
     _write_table(args.trace, TRACE_COLUMNS, trace_table(mdp, items))  # Parquet for a .parquet name
 
 
@@ -319,21 +327,41 @@ def _add_presets(sub) -> None:
     )
     p.add_argument("--seeds", type=int, default=30, help="number of seeds K (default 30)")
     p.add_argument("--seed", type=int, default=0, help="first seed S (default 0)")
+    p.add_argument(
+        "--uncapped",
+        action="store_true",
+        help="measure the corrected mode without its 10,000-step cap (the as-printed safety cap instead)",
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print only JSON: per figure, mode and algorithm last100_mean, last100_std, capped_in_window",
+    )
     p.set_defaults(handler=_presets)
 
 
 def _presets(args: argparse.Namespace) -> int:
-    from rlinf.study.presets import preset_tail_stats
+    from rlinf.study.presets import cap_note, preset_tail_stats
 
     TrainConfig(seeds=args.seeds, seed=args.seed).validate()
+    out: dict = {"uncapped": args.uncapped, "figures": {}}
     for figure in args.figure or ("3.4", "3.5"):
-        stats = preset_tail_stats(f"Fig. {figure}", seeds=args.seeds, seed=args.seed)
+        stats = preset_tail_stats(f"Fig. {figure}", seeds=args.seeds, seed=args.seed, uncapped=args.uncapped)
+        modes = out["figures"].setdefault(figure, {"corrected": {}, "as_printed": {}})
+        for s in stats:
+            modes["as_printed" if s.as_printed else "corrected"][s.algo] = s.as_dict()
+        if args.json:
+            continue
         print(f"Fig. {figure}: mean return of the last 100 episodes, mean +- std over {args.seeds} seeds")
         for s in stats:
-            capped = f" ({s.capped} episode(s) cut at the step cap)" if s.capped else ""
-            print(f"  {s.label:<32}{s.mean:>10.2f} +- {s.std:.2f}{capped}")
-            if s.as_printed:
+            capped = f" ({s.capped} episode(s) cut at the step cap)" if s.capped and not cap_note(s, None) else ""
+            print(f"  {s.label:<32}{s.mean:>10.2f} +- {s.std:.2f}{capped}{cap_note(s, None)}")
+            if s.as_printed or s.uncapped:
                 _warn_capped(args.command, s.capped, AS_PRINTED_MAX_STEPS)
+        if any(cap_note(s, None) for s in stats):
+            print("  (presets --uncapped measures the corrected mode without the cap)")
+    if args.json:
+        print(json.dumps(out))
     return 0
 
 
@@ -458,10 +486,13 @@ def _add_runs(sub) -> None:
 def _runs_continue(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from rlinf.live import RunManager
+    from rlinf.live import NotOwnerError, RunManager
     from rlinf.store import library
 
-    live = RunManager(store=library.open_store()).continue_run(args.run_id)
+    try:
+        live = RunManager(store=library.open_store()).continue_run(args.run_id)
+    except NotOwnerError as exc:  # a live dashboard lists it as a browser's own: not ours to take over
+        raise ValueError(f"{exc}; continue it from that browser's Train page or Run library") from None
     total = live.config0.episodes
     bar = tqdm(
         total=total, initial=live.snapshot().episodes_done, unit="ep", file=sys.stderr, disable=not sys.stderr.isatty()
@@ -621,6 +652,19 @@ def _add_multigoal(sub) -> None:
     p.add_argument(
         "--hold", type=int, default=d.hold, help=f"... for this many consecutive evaluations (default {d.hold})"
     )
+    p.add_argument(
+        "--replicates",
+        type=int,
+        default=2,
+        metavar="R",
+        help="disjoint seed blocks S..S+K-1, S+K..S+2K-1, ... the verdict is tested in; robust only if every "
+        "block agrees (default 2)",
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help='print only the verdict as JSON: {"learners": {"q": ..., "soft": ...}} (see README)',
+    )
     p.set_defaults(handler=_finetune)
 
 
@@ -670,8 +714,10 @@ def _goals(args: argparse.Namespace) -> int:
 
 
 def _finetune(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from rlinf.core.envs import GOAL_NAMES
-    from rlinf.study.finetune import FINETUNE_COLUMNS, pretrain_finetune
+    from rlinf.study.finetune import FINETUNE_COLUMNS, MAX_REPLICATES, pretrain_finetune
 
     goals = GOAL_NAMES if args.goal == "all" else (args.goal,)
     config = _multigoal_config(
@@ -683,12 +729,22 @@ def _finetune(args: argparse.Namespace) -> int:
         threshold=args.threshold,
         hold=args.hold,
     )
+    if not 1 <= args.replicates <= MAX_REPLICATES:
+        raise ConfigError(f"replicates must be in 1..{MAX_REPLICATES}, got {args.replicates}")
+    replace(config, seeds=config.seeds * args.replicates).validate()  # every block's seeds, bounded
     writable_target(args.out)
     bar = _bar("%")
     result = pretrain_finetune(
-        config, goals=goals, ray_address=args.ray, on_progress=lambda f: bar(round(100 * f), 100)
+        config,
+        goals=goals,
+        ray_address=args.ray,
+        on_progress=lambda f: bar(round(100 * f), 100),
+        replicates=args.replicates,
     )
     _write_table(args.out, FINETUNE_COLUMNS, result.table())
+    if args.json:
+        print(json.dumps(result.as_json()))
+        return 0
     run = next(iter(result.runs.values()))
     print(
         f"paying goal(s): {', '.join(goals)}; reached = within {1 - config.threshold:g} x |optimum| of the own "

@@ -18,7 +18,10 @@ from rlinf.store.runstore import RunStore
 expect.set_options(timeout=20_000)  # a loaded 2-core machine redraws slowly
 PHONE, DESKTOP = {"width": 390, "height": 844}, {"width": 1400, "height": 1000}
 
-ALL_DOCS = "() => [document, ...[...document.querySelectorAll('iframe')].flatMap(f => { try { return f.contentDocument ? [f.contentDocument] : []; } catch (e) { return []; } })]"
+ALL_DOCS = (
+    "() => [document, ...[...document.querySelectorAll('iframe')].flatMap(f => {"
+    " try { return f.contentDocument ? [f.contentDocument] : []; } catch (e) { return []; } })]"
+)
 """A JS expression: the page's document and every same-origin frame's (the live pictures' frame)."""
 
 
@@ -118,13 +121,12 @@ def test_train_pictures_readable_on_a_desktop_and_a_phone_and_follow_their_optio
     no_exception(page)
 
 
-PAYLOAD = (
-    '<a href="http://evil.invalid/x">Click for the results</a> <span style="font-size:60px;color:red">HUGE</span>'
-)
+PAYLOAD = '<a href="http://evil.invalid/x">Click for the results</a> <span style="font-size:60px;color:red">HUGE</span>'
 MARKUP = f"""() => ({ALL_DOCS})().map(d => [
     d.querySelectorAll('a[href*="evil.invalid"]').length,
     [...d.querySelectorAll('*')].filter(e => e.style && e.style.fontSize === '60px').length,
-    [...d.querySelectorAll('.gtitle, .legendtext, .textpoint text')].filter(t => t.textContent.includes('<a href')).length,
+    [...d.querySelectorAll('.gtitle, .legendtext, .textpoint text')]
+      .filter(t => t.textContent.includes('<a href')).length,
   ])"""
 """Per document: links and 60 px spans made from the label (must be none), and plotly texts that
 show the label's markup as text (must be some: the label did reach the pictures)."""
@@ -186,8 +188,11 @@ def test_an_edit_is_marked_in_every_picture_and_a_label_is_never_markup(server, 
     page.get_by_role("option", name="reward", exact=True).click()
     page.get_by_role("button", name="Apply edit").click()
     expect(page.get_by_text(re.compile(r"Cell \(2, 6\) becomes reward −10 on entering"))).to_be_visible()
-    page.wait_for_function(f"() => ({ALL_DOCS})().some(d => [...d.querySelectorAll('.js-plotly-plot')]"
-                           ".some(el => el._fullData && el._fullData.some(t => t.name === 'edited')))", timeout=30_000)
+    page.wait_for_function(
+        f"() => ({ALL_DOCS})().some(d => [...d.querySelectorAll('.js-plotly-plot')]"
+        ".some(el => el._fullData && el._fullData.some(t => t.name === 'edited')))",
+        timeout=30_000,
+    )
     assert len(edited_pictures(page)) == 1  # the V picture of the edited run, not the other run's
     open_section(page, "Watch the agent", "watch-fig")
     open_section(page, "Check against the exact solution", "exact-exact")
