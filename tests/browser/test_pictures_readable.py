@@ -80,9 +80,22 @@ def colour_tops(page: Page) -> list[float]:
     )
 
 
+DRAWN = {  # a JS test on a trace of the picture kind each mode draws
+    MODES[0]: "t.name === 'π(a|s)' || (t.type === 'heatmap' && t.colorbar && t.colorbar.title.text === 'V')",
+    MODES[1]: "t.fill === 'toself'",
+    MODES[2]: "t.type === 'heatmap' && t.colorbar && t.colorbar.title.text === 'log10(1+n)'",
+}
+
+
 def show_mode(page: Page, mode: str) -> None:
+    """Pick a picture mode and wait until its pictures are drawn (a loaded machine redraws slowly)."""
     page.get_by_text(mode, exact=True).click()
-    page.wait_for_timeout(3000)  # the pictures' fragment redraws
+    page.wait_for_function(
+        f"""() => ({ALL_DOCS})().flatMap(d => [...d.querySelectorAll('.js-plotly-plot')])
+          .filter(el => el._fullData && el._fullData.some(t => {DRAWN[mode]})).length >= 1""",
+        timeout=60_000,
+    )
+    page.wait_for_timeout(1500)  # the other runs' pictures in the same frame
 
 
 def test_train_pictures_readable_on_a_desktop_and_a_phone_and_follow_their_options(server, page: Page):

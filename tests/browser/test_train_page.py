@@ -1,8 +1,8 @@
 """The Train page in a real browser: what it shows must be what happened.
 
 Default settings stream visibly; a tweak of β alone changes β alone in the exported CSV; a typed
-value out of range is refused in one line; pictures have readable cells; run controls fit one
-row on a phone.
+value out of range is refused in one line; run controls fit one row on a phone. (The pictures'
+readability is measured in test_pictures_readable.py.)
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import re
 import time
 
 import pyarrow.parquet as pq
-from conftest import curves_js, live, plots_js
+from conftest import curves_js, live
 from playwright.sync_api import Page, expect
 
 from rlinf.store.export import EPISODE_COLUMNS
@@ -152,29 +152,6 @@ def test_values_out_of_range_are_refused_in_one_line(server, page: Page):
     page.get_by_role("button", name=re.compile("Start")).click()
     expect(page.get_by_text("seeds must be in 1..1,000, got 1001")).to_be_visible()
     expect(page.get_by_text("No runs yet")).to_be_visible()
-    no_exception(page)
-
-
-def test_pictures_have_readable_cells_in_every_mode(server, page: Page, tmp_path):
-    page.set_viewport_size({"width": 1400, "height": 1000})
-    page.goto(server.url)
-    page.get_by_role("slider").press("End")  # speed: max
-    page.get_by_role("button", name=re.compile("Run Fig. 3.4")).click()
-    expect(live(page).get_by_text(re.compile(r"done · episode 1000/1000"))).to_have_count(2, timeout=60_000)
-    for mode in ("V(s) and π(a|s) arrows", "Q(s, a) triangles", "state visits"):
-        page.get_by_text(mode, exact=True).click()
-        page.wait_for_timeout(2500)
-        cells = page.evaluate(
-            plots_js(
-                """return plots
-                     .filter(el => el._fullLayout && el._fullLayout.yaxis.range
-                                   && el._fullLayout.yaxis.range[0] > el._fullLayout.yaxis.range[1])
-                     .map(el => el._fullLayout.xaxis._length
-                                / (el._fullLayout.xaxis.range[1] - el._fullLayout.xaxis.range[0]));"""
-            )
-        )
-        assert len(cells) >= 2 and min(cells) >= 45, (mode, cells)  # both runs, cells ≥ 45 px
-        page.screenshot(path=tmp_path / f"{mode[:5]}.png")
     no_exception(page)
 
 
