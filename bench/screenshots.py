@@ -52,8 +52,12 @@ def every_page(browser, url: str, query: str, out: Path) -> None:
             if button:
                 page.get_by_role("button", name=button).click()
                 page.get_by_text(done).first.wait_for(timeout=180_000)
-            time.sleep(4)  # charts and frames settle
-            page.screenshot(path=out / f"page-{name}-{width}.png", full_page=True)
+            time.sleep(3)  # charts and frames settle
+            # Streamlit scrolls inside its main area: a window as tall as the page shows it whole
+            tall = page.evaluate("() => document.querySelector('[data-testid=stMain]').scrollHeight")
+            page.set_viewport_size({"width": width, "height": min(int(tall) + 40, 12_000)})
+            time.sleep(3)
+            page.screenshot(path=out / f"page-{name}-{width}.png")
             print(f"wrote {out / f'page-{name}-{width}.png'}")
             page.close()
 
