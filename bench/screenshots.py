@@ -26,25 +26,23 @@ sys.path.insert(0, str(ROOT))
 from playwright.sync_api import Page, sync_playwright  # noqa: E402
 
 from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, Server, live  # noqa: E402
+from ui.menu import MENU  # noqa: E402
 
 MODES = {"v": "V(s) and π(a|s) arrows", "q": "Q(s, a) triangles", "visits": "state visits"}
 WIDTHS = (1400, 390)
-PAGES = {  # name: (URL path, the button that fills the page, text that says it is done)
-    "train": ("", None, None),
-    "theory": ("theory", None, None),
-    "beta-sweep": ("beta_sweep", "Run the sweep", re.compile(r"Download")),
-    "inference": ("inference", None, None),
-    "dp-steps": ("dp_steps", "Jump to convergence", re.compile(r"converged at sweep")),
-    "multigoal": ("multigoal", "Train hard and soft agents", re.compile(r"Download rollouts CSV")),
-    "finetune": ("finetune", None, None),
-    "robustness": ("robustness", None, None),
-    "library": ("library", None, None),
+BUTTONS = {  # the button that fills a page, and text that says it is done
+    "beta_sweep": ("Run the sweep", re.compile(r"Download")),
+    "dp_steps": ("Jump to convergence", re.compile(r"converged at sweep")),
+    "multigoal": ("Train hard and soft agents", re.compile(r"Download rollouts CSV")),
 }
 
 
 def every_page(browser, url: str, query: str, out: Path) -> None:
-    """Each page whole at each width, after its main button (the Train page with its runs)."""
-    for name, (path, button, done) in PAGES.items():
+    """Each page of the menu whole at each width, after its main button (the Train page with its runs)."""
+    for script in [p for entries in MENU.values() for p, *_ in entries]:
+        path = "" if script == "app.py" else Path(script).stem
+        name = (path or "train").replace("_", "-")
+        button, done = BUTTONS.get(path, (None, None))
         for width in WIDTHS:
             page = browser.new_page(viewport={"width": width, "height": 900})
             page.goto(f"{url}/{path}?{query}" if query else f"{url}/{path}")
@@ -52,11 +50,16 @@ def every_page(browser, url: str, query: str, out: Path) -> None:
             if button:
                 page.get_by_role("button", name=button).click()
                 page.get_by_text(done).first.wait_for(timeout=180_000)
-            time.sleep(3)  # charts and frames settle
             # Streamlit scrolls inside its main area: a window as tall as the page shows it whole
-            tall = page.evaluate("() => document.querySelector('[data-testid=stMain]').scrollHeight")
-            page.set_viewport_size({"width": width, "height": min(int(tall) + 40, 12_000)})
-            time.sleep(3)
+            # (a taller window lets frames grow, so until the height holds)
+            height = 900
+            for _ in range(4):
+                time.sleep(3)  # charts and frames settle
+                tall = int(page.evaluate("() => document.querySelector('[data-testid=stMain]').scrollHeight"))
+                if tall <= height:
+                    break
+                height = min(tall + 40, 14_000)
+                page.set_viewport_size({"width": width, "height": height})
             page.screenshot(path=out / f"page-{name}-{width}.png")
             print(f"wrote {out / f'page-{name}-{width}.png'}")
             page.close()

@@ -235,8 +235,13 @@ def test_an_edit_is_marked_in_every_picture_and_a_label_is_never_markup(server, 
         open_section(page, "Watch the agent", "watch-fig")
     expect(page.locator(".st-key-picture-watch-fig .gtitle")).to_contain_text(PAYLOAD, timeout=30_000)
     no_markup(page)
-    page.get_by_label("Environment").click()
-    page.get_by_role("option", name="Taxi-v4").click()
+    env = page.get_by_label("Environment")
+    env.scroll_into_view_if_needed()
+    env.click()
+    page.keyboard.type("Taxi")
+    page.keyboard.press("Enter")
+    expect(page.get_by_text("Taxi-v4", exact=True).first).to_be_visible()
+    page.wait_for_timeout(1500)  # the rerun that takes the choice
     page.get_by_role("button", name=re.compile("Start")).click()
     expect(live(page).locator(".run-line")).to_have_count(4)
     with RunStore(server.db) as store:
