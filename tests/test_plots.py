@@ -448,3 +448,22 @@ def test_an_edited_world_marks_its_cells_in_every_grid_picture():
     assert plain.grid.edited == () and not [
         t for t in figures.value_figure(plain, pic, title="").data if t.name == "edited"
     ]
+
+
+def test_every_plotly_text_of_every_picture_kind_is_escaped(cliff_mdp):
+    """A run label full of markup reaches titles of V, Q, visits, the Taxi table and the watch
+    animation only through plots.escape (the Taxi table's title was not escaped)."""
+    label = '<a href="http://evil.invalid/x">Click</a> <span style="font-size:60px">HUGE</span>'
+    taxi = compile_env("Taxi-v4")
+    for mdp in (cliff_mdp, taxi):
+        n = mdp.prob.shape[0]
+        pic = figures.agent_picture(mdp, np.zeros((n, mdp.prob.shape[1])), np.ones(n), soft=False, beta=1.0)
+        for kind in figures.PICTURE_KINDS:
+            zr = figures.picture_range([pic], kind)
+            fig = figures.picture(kind, mdp, pic, zrange=zr, numbers=True, path=True, title=label)
+            text = fig.layout.title.text
+            assert "<a" not in text and "<span" not in text and "&lt;a href" in text, (mdp.env_id, kind, text)
+    cliff_pic = figures.agent_picture(cliff_mdp, np.zeros((48, 4)), np.ones(48), soft=False, beta=1.0)
+    base = figures.value_figure(cliff_mdp, cliff_pic, title="")
+    watch = figures.episode_animation(cliff_mdp, base, [36, 24], title=label)
+    assert "<a" not in watch.layout.title.text and "&lt;span" in watch.layout.title.text

@@ -236,11 +236,15 @@ def test_an_edit_is_marked_in_every_picture_and_a_label_is_never_markup(server, 
     expect(page.locator(".st-key-picture-watch-fig .gtitle")).to_contain_text(PAYLOAD, timeout=30_000)
     no_markup(page)
     env = page.get_by_label("Environment")
-    env.scroll_into_view_if_needed()
-    env.click()
-    page.keyboard.type("Taxi")
-    page.keyboard.press("Enter")
-    expect(page.get_by_text("Taxi-v4", exact=True).first).to_be_visible()
+    for _ in range(3):  # a click that lands during a rerun opens nothing: open the list again
+        env.scroll_into_view_if_needed()
+        env.click()
+        try:
+            page.get_by_role("option", name="Taxi-v4").click(timeout=10_000)
+            break
+        except Exception:
+            page.keyboard.press("Escape")
+    expect(env).to_have_value("Taxi-v4")
     page.wait_for_timeout(1500)  # the rerun that takes the choice
     page.get_by_role("button", name=re.compile("Start")).click()
     expect(live(page).locator(".run-line")).to_have_count(4)
