@@ -37,11 +37,14 @@ BUTTONS = {  # the button that fills a page, and text that says it is done
 }
 
 
-def every_page(browser, url: str, query: str, out: Path) -> None:
-    """Each page of the menu whole at each width, after its main button (the Train page with its runs)."""
+def every_page(browser, url: str, query: str, out: Path, only: set[str] | None = None) -> None:
+    """Each page of the menu whole at each width, after its main button (the Train page with its
+    runs); ``only``: these page names."""
     for script in [p for entries in MENU.values() for p, *_ in entries]:
         path = "" if script == "app.py" else Path(script).stem
         name = (path or "train").replace("_", "-")
+        if only and name not in only:
+            continue
         button, done = BUTTONS.get(path, (None, None))
         for width in WIDTHS:
             page = browser.new_page(viewport={"width": width, "height": 900})
@@ -55,6 +58,9 @@ def every_page(browser, url: str, query: str, out: Path) -> None:
             height = 900
             for _ in range(4):
                 time.sleep(3)  # charts and frames settle
+                if not path:  # the Train page's live frames draw their curves and pictures
+                    live(page).locator(".uplot").first.wait_for(timeout=60_000)
+                    page.frame_locator(".st-key-pictures iframe").locator(".main-svg").first.wait_for(timeout=60_000)
                 tall = int(page.evaluate("() => document.querySelector('[data-testid=stMain]').scrollHeight"))
                 if tall <= height:
                     break
@@ -73,7 +79,9 @@ def pictures_box(page: Page):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "docs")
-    out = parser.parse_args().out
+    parser.add_argument("--only", help="comma-separated page names (train, theory, dp-steps, ...)")
+    args = parser.parse_args()
+    out, only = args.out, set(args.only.split(",")) if args.only else None
     out.mkdir(parents=True, exist_ok=True)
     server = Server(Path(tempfile.mkdtemp()) / "runs.sqlite").start()
     try:
@@ -101,7 +109,7 @@ def main() -> None:
             live(phone).get_by_text(re.compile("done · episode 1000/1000")).first.scroll_into_view_if_needed()
             time.sleep(1.5)
             phone.screenshot(path=out / "screenshot-phone.png")
-            every_page(browser, server.url, urlsplit(page.url).query, out)
+            every_page(browser, server.url, urlsplit(page.url).query, out, only)
             browser.close()
         print(f"wrote {out / 'screenshot-train.png'} and {out / 'screenshot-phone.png'}")
     finally:

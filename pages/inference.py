@@ -64,14 +64,16 @@ def policies(beta: float, gamma: float, n: int, max_steps: int) -> dict[str, lis
         for env, rs in res.items()
     }
     ranges = {env: figures.shared_range(p, "v") for env, p in pics.items()}
-    for col, env in zip(st.columns(len(WORLDS)), WORLDS):
-        col.subheader(WORLDS[env])
-    for i in range(len(next(iter(res.values())))):
-        for col, env in zip(st.columns(len(WORLDS)), WORLDS):
+    for i in range(len(next(iter(res.values())))):  # one row per method: the worlds side by side, or wrapped
+        row = grid_charts.row()
+        for env in WORLDS:
             r, pic = res[env][i], pics[env][i]
-            fig = figures.value_figure(model(env), pic, title=TITLES[r.method], zrange=ranges[env])
-            grid_charts.show(fig, f"inf-{env}-{r.method}", col)
-            col.markdown(numbers(r))
+            title = f"{WORLDS[env]}: {TITLES[r.method]}"
+            cell = row.container(width="content")
+            grid_charts.show(
+                figures.value_figure(model(env), pic, title=title, zrange=ranges[env]), f"inf-{env}-{r.method}", cell
+            )
+            cell.markdown(numbers(r))
     return res
 
 
