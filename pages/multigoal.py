@@ -155,16 +155,16 @@ def pictures(r: GoalsResult) -> None:
         "Soft agents are drawn in reward units (V = log Σ exp Q / β). Averaging Q over seeds hides a "
         "seed's commitment: pick one seed to see it."
     )
-    cols = st.columns(2)
-    for col, agent in zip(cols, AGENTS):
+    row = grid_charts.row()  # side by side, or wrapped where the page is too narrow for both
+    for agent in AGENTS:
         fig = figures.value_figure(pre.mdp, pics[agent], title=f"{AGENT_NAMES[agent]}: V(s), π(a|s)", zrange=v_range)
-        grid_charts.show(fig, f"mg-v-{agent}", col)
-    cols = st.columns(2)
-    for col, agent in zip(cols, AGENTS):
+        grid_charts.show(fig, f"mg-v-{agent}", row)
+    row = grid_charts.row()
+    for agent in AGENTS:
         fig = figures.visits_figure(
             pre.mdp, pics[agent], title=f"{AGENT_NAMES[agent]}: visits while training (all seeds)"
         )
-        grid_charts.show(fig, f"mg-visits-{agent}", col)
+        grid_charts.show(fig, f"mg-visits-{agent}", row)
 
 
 menu.page("pages/multigoal.py")
