@@ -43,6 +43,12 @@ def scrolled_to_the_end(page: Page) -> list[bool]:
     )
 
 
+def wait_for_pictures(page: Page, n: int) -> None:
+    """Until ``n`` grid pictures are drawn (a loaded machine redraws slowly after a resize)."""
+    page.wait_for_function(f"() => ({ALL_DOCS})().flatMap(d => ({GEOMETRY})(d)).length >= {n}", timeout=60_000)
+    page.wait_for_timeout(1000)
+
+
 def no_exception(page: Page) -> None:
     assert page.locator("[data-testid='stException']").count() == 0
 
@@ -52,13 +58,14 @@ def test_the_solvers_three_grids_are_readable_on_a_desktop_and_scroll_on_a_phone
     page.goto(f"{shared_server.url}/dp_steps")
     page.get_by_role("button", name="Jump to convergence").click()
     expect(page.get_by_text(re.compile(r"converged at sweep \d+"))).to_have_count(3)
-    page.wait_for_timeout(1500)
+    wait_for_pictures(page, 3)
     grids = pictures(page)
     assert len(grids) == 3 and problems(grids) == [], problems(grids)
     assert not any(g["clipped"] for g in grids)  # at 1400 px each grid shows whole
     assert min(g["cell"] for g in grids) >= 55 and len(grids[0]["texts"]) > 40  # every cell's value written
     page.set_viewport_size(PHONE)
     page.wait_for_timeout(1500)
+    wait_for_pictures(page, 3)
     grids = pictures(page)
     assert len(grids) == 3 and problems(grids) == [], problems(grids)
     assert all(g["clipped"] and g["scrolls"] for g in grids)  # wider than a phone: each scrolls
