@@ -20,7 +20,7 @@ def test_play_pause_and_jump_on_the_slippery_cliff(shared_server, page: Page):
     total = max(solve(mdp, m, beta=10.0, gamma=0.95).iterations for m in ("hard", "soft", "posterior"))
     page.goto(f"{shared_server.url}/dp_steps")
     expect(page.get_by_role("heading", name="Watch the solvers, sweep by sweep")).to_be_visible()
-    expect(sweep_text(page)).to_have_text("Sweep 0 of 0 computed — V_0 = 0, no policy yet: press Step or Play.")
+    expect(sweep_text(page)).to_have_text("Sweep 0 of 0 computed — V_0, no policy yet: press Step or Play.")
     page.get_by_role("button", name="Play").click()
     expect(sweep_text(page)).to_have_text(re.compile(r"^Sweep ([3-9]|\d\d+) of"), timeout=30_000)
     page.get_by_role("button", name="Pause").click()
