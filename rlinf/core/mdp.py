@@ -91,15 +91,31 @@ class TabularMDP:
         return cum
 
 
+def check_env_id(env_id: object) -> str:
+    """``env_id`` if it is an id registered in this process, else EnvError (one line).
+
+    The one gate for env ids from outside (an imported file, a URL, a form, a flag): gymnasium
+    imports ``module`` for an id written ``module:Env-v0``, so such ids, and any id not already
+    registered, are refused before anything is imported, made or built."""
+    if not isinstance(env_id, str) or ":" in env_id or env_id not in gym.registry:
+        shown = " ".join(str(env_id)[:80].split())
+        raise EnvError(
+            f"unknown env {shown!r}: give a registered id such as CliffWalking-v1 "
+            "(ids of the form module:Env are refused)"
+        )
+    return env_id
+
+
 def make_env(env_id: str, **kwargs) -> gym.Env:
-    """``gym.make`` with a one-line error for unknown ids. rlinf's own ids (rlinf/...) are
-    registered by importing the package (``rlinf/__init__.py`` imports ``rlinf.core.envs``), so this
-    module never imports the envs that import it."""
+    """``gym.make`` of a registered id (:func:`check_env_id`) with a one-line error. rlinf's own
+    ids (rlinf/...) are registered by importing the package (``rlinf/__init__.py`` imports
+    ``rlinf.core.envs``), so this module never imports the envs that import it."""
+    check_env_id(env_id)
     try:
         return gym.make(env_id, **kwargs)
-    except (gym.error.Error, ImportError) as exc:  # ImportError: "module:Env-v0" ids
+    except (gym.error.Error, ImportError) as exc:  # a registered env's missing extra, e.g. box2d
         reason = " ".join(str(exc).split())  # gymnasium echoes the id, newlines and all
-        raise EnvError(f"unknown env {env_id!r}: {reason}") from None
+        raise EnvError(f"env {env_id!r} cannot be made: {reason}") from None
 
 
 def compile_env(env: gym.Env | str) -> TabularMDP:

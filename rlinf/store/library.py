@@ -27,7 +27,7 @@ from rlinf.core.envs import CellEdit
 from rlinf.core.history import EPISODE_FIELDS, History
 from rlinf.core.ids import IdError, check_label, check_run_id
 from rlinf.core.labels import ALGO_NAMES
-from rlinf.core.mdp import EnvError
+from rlinf.core.mdp import EnvError, check_env_id
 from rlinf.core.training import TrainingRun, build_world, hyper_of, q_table
 from rlinf.store.export import (
     EPISODE_COLUMNS,
@@ -422,6 +422,10 @@ def _new_import(imp: Importer, run_id: str, rows: dict[str, np.ndarray]) -> tupl
         )
     env, algo = rows["env"][0], rows["algo"][0]
     _check_name("env", env)
+    try:
+        check_env_id(env)  # before anything is built: an id may name a module to import
+    except EnvError as exc:
+        raise CsvError(f"run {run_id}: {exc}") from None
     if algo not in ALGOS:
         raise CsvError(f"run {run_id}: unknown algo {_shown(algo)}; expected one of {', '.join(ALGOS)}")
     imp.create(run_id, {"env": env, "algo": algo, "seeds": 0, "seed": 0, "episodes": 0})
