@@ -22,13 +22,11 @@ from rlinf.core.policy import policy_without_exploration, softmax_policy
 from rlinf.core.rollout import ending, play
 from rlinf.live import ACTIVE, CapacityError, LiveRun, NotOwnerError, Snapshot
 from rlinf.store import library
-from rlinf.store.export import EPISODE_COLUMNS, Q_COLUMNS, concat, to_csv_text
 from rlinf.store.library import CONTINUABLE
-from rlinf.store.parquet import parquet_bytes
 from rlinf.store.runstore import StoreError
 from rlinf.study.presets import TailStat, preset_tail_stats
 from rlinf.viz import figures
-from ui import colors, guard, live_feed, live_figures, menu, server, shared_figures, state, widgets
+from ui import colors, downloads, guard, live_feed, live_figures, menu, server, shared_figures, state, widgets
 from ui.keep import keep
 from ui.live_feed import labelled
 from ui.text import plain
@@ -835,44 +833,7 @@ def export(lives: list[LiveRun], names: dict[str, str]) -> None:
     """Episodes and Q-table CSVs of the chosen runs (all on screen by default, new ones join)."""
     by_id = {r.run_id: r for r in lives}
     ids = widgets.pick_runs(st, "Runs", list(by_id), names, "export-runs")
-    chosen = [by_id[i] for i in ids]
-    c1, c2, c3 = st.columns(3)
-    c1.download_button(
-        "Download episodes CSV",
-        data=lambda: episodes_csv(chosen),
-        file_name="episodes.csv",
-        mime="text/csv",
-        key="dl-episodes",
-        disabled=not chosen,
-        on_click="ignore",
-    )
-    c2.download_button(
-        "Download Q-table CSV",
-        data=lambda: q_csv(chosen),
-        file_name="qtable.csv",
-        mime="text/csv",
-        key="dl-q",
-        disabled=not chosen,
-        on_click="ignore",
-    )
-    c3.download_button(
-        "Download episodes Parquet",
-        file_name="episodes.parquet",
-        mime="application/vnd.apache.parquet",
-        data=lambda: parquet_bytes(EPISODE_COLUMNS, (r.snapshot().episode_table() for r in chosen)),
-        key="dl-episodes-parquet",
-        disabled=not chosen,
-        on_click="ignore",
-    )
-
-
-def episodes_csv(lives: list[LiveRun]) -> str:
-    tables = [r.snapshot().episode_table() for r in lives]
-    return to_csv_text(EPISODE_COLUMNS, concat(tables, EPISODE_COLUMNS))
-
-
-def q_csv(lives: list[LiveRun]) -> str:
-    return to_csv_text(Q_COLUMNS, concat([r.snapshot().q_table() for r in lives], Q_COLUMNS))
+    downloads.live_exports(st, [by_id[i] for i in ids])
 
 
 # ----------------------------------------------------------------------------------- the page

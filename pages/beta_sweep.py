@@ -11,10 +11,9 @@ from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, MAX_STEP_CAP, RANGES, Con
 from rlinf.core.mdp import EnvError
 from rlinf.core.numbers import fmt
 from rlinf.live import CapacityError
-from rlinf.store.export import to_csv_text
 from rlinf.study.sweep import DEFAULT_BETAS, SWEEP_COLUMNS, SweepResult, beta_sweep
 from rlinf.viz import figures
-from ui import guard, menu, numbers, state, widgets
+from ui import downloads, guard, menu, numbers, state, widgets
 from ui.keep import keep
 from ui.text import plain
 
@@ -171,13 +170,13 @@ def caption(r: SweepResult) -> None:
 
 
 def download(r: SweepResult) -> None:
-    st.download_button(
+    downloads.button(
+        st,
         "Download the sweep CSV",
-        data=to_csv_text(SWEEP_COLUMNS, r.to_table()),
+        downloads.table_csv(SWEEP_COLUMNS, r.to_table),
+        rows=len(r.betas) + 1,
         file_name=f"sweep-{r.env.replace('/', '-')}.csv",
-        mime="text/csv",
         key="sweep-download",
-        on_click="ignore",
     )
     st.caption(
         "Columns: " + ", ".join(SWEEP_COLUMNS) + ". One row per β (algo = soft) and one for Q-learning "

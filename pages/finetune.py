@@ -11,12 +11,11 @@ import streamlit as st
 from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
 from rlinf.core.envs import GOAL_NAMES
 from rlinf.live import CapacityError
-from rlinf.store.export import to_csv_text
 from rlinf.study.finetune import CONDITIONS, FINETUNE_COLUMNS, LEARNERS, FinetuneResult, pretrain_finetune
 from rlinf.study.goals import goals_experiment
 from rlinf.study.multigoal import HARD_POLICIES, MultiGoalConfig, Pretrained, pretrain
 from rlinf.viz import figures
-from ui import guard, menu, numbers, state, widgets
+from ui import downloads, guard, menu, numbers, state, widgets
 from ui.keep import keep
 from ui.text import plain
 
@@ -291,11 +290,11 @@ if result is not None:
     with guard.section("The tables"):
         summary_tables(result)
     with guard.section("The download"):
-        st.download_button(
+        downloads.button(
+            st,
             "Download fine-tuning CSV",
-            data=to_csv_text(FINETUNE_COLUMNS, result.table()),
+            downloads.table_csv(FINETUNE_COLUMNS, result.table),
+            rows=len(result.runs) * len(CONDITIONS) * result.config.seeds * result.config.finetune_episodes,
             file_name="finetune.csv",
-            mime="text/csv",
             key="ft-dl",
-            on_click="ignore",
         )

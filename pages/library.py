@@ -11,9 +11,11 @@ import streamlit as st
 from rlinf.core.history import History
 from rlinf.live import CapacityError, NotOwnerError
 from rlinf.store import library
+from rlinf.store.downloads import parquet_file
+from rlinf.store.export import Q_COLUMNS
 from rlinf.store.runstore import STATUSES, RunRecord, RunStore, StoreError
 from rlinf.viz import figures
-from ui import guard, menu, state, widgets
+from ui import downloads, guard, menu, state, widgets
 from ui.keep import keep
 from ui.text import plain
 
@@ -169,46 +171,38 @@ def overlay(store: RunStore, chosen: list[RunRecord], labels_now: dict[str, str]
 
 
 def export_buttons(store: RunStore, chosen: list[RunRecord]) -> None:
-    """Downloads built on click, chunk by chunk; selections over DOWNLOAD_MAX_ROWS rows are
-    exported on the server with the CLI instead (a download is held in the server's memory)."""
+    """Downloads built on click, a batch of rows at a time, under the one download cap
+    (:mod:`ui.downloads`); larger selections are exported on the server with the CLI."""
     ids = [r.run_id for r in chosen]
     rows = sum(r.episodes_done * int(r.config["seeds"]) for r in chosen)
-    too_big = rows > state.DOWNLOAD_MAX_ROWS
     c1, c2, c3 = st.columns(3)
-    c1.download_button(
+    downloads.button(
+        c1,
         f"Download episodes CSV ({len(ids)} run(s))",
-        data=lambda: library.episodes_csv_file(store, ids),
+        downloads.stored_episodes(store, ids, rows),
+        rows=rows,
         file_name="runs.csv",
-        mime="text/csv",
         key="lib-dl-episodes",
-        on_click="ignore",
-        disabled=too_big,
-        help=f"{rows:,} rows: downloads are limited to {state.DOWNLOAD_MAX_ROWS:,} rows "
-        "(RLINF_MAX_DOWNLOAD_ROWS); on the server, `python -m rlinf runs export ID ... "
-        "--out FILE` writes any size"
-        if too_big
-        else None,
     )
     no_q = [r.run_id for r in chosen if r.status == "imported" or r.episodes_done == 0]
-    c2.download_button(
+    downloads.button(
+        c2,
         "Download Q-table CSV",
-        data=lambda: library.q_csv(store, ids),
+        downloads.table_csv(Q_COLUMNS, lambda: library.q_tables(store, ids)),
+        rows=None,  # seeds x states x actions: counted when built
         file_name="qtables.csv",
-        mime="text/csv",
         key="lib-dl-q",
-        on_click="ignore",
         disabled=bool(no_q),
-        help="imported runs and runs without a saved chunk have no Q-table" if no_q else None,
+        why="Imported runs and runs without a saved chunk have no Q-table",
     )
-    c3.download_button(
+    downloads.button(
+        c3,
         "Download episodes Parquet",
-        data=lambda: library.episodes_parquet(store, ids),
+        downloads.stored_episodes(store, ids, rows, parquet_file),
+        rows=rows,
         file_name="runs.parquet",
-        mime="application/vnd.apache.parquet",
+        mime=downloads.PARQUET,
         key="lib-dl-parquet",
-        on_click="ignore",
-        disabled=too_big,
-        help="the same rows and columns as the episodes CSV, for pandas, polars or DuckDB",
     )
 
 

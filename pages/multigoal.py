@@ -7,11 +7,10 @@ import streamlit as st
 from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
 from rlinf.core.envs import MULTIGOAL_GOAL_REWARD
 from rlinf.live import CapacityError
-from rlinf.store.export import to_csv_text
 from rlinf.study.goals import GOALS_COLUMNS, SEED_COLUMNS, GoalsResult, distinct_goals, goals_experiment
 from rlinf.study.multigoal import AGENTS, HARD_POLICIES, NONE, OUTCOMES, MultiGoalConfig
 from rlinf.viz import figures, plots
-from ui import guard, menu, numbers, state
+from ui import downloads, guard, menu, numbers, state
 from ui.keep import keep
 from ui.text import plain
 
@@ -116,22 +115,24 @@ def histograms(r: GoalsResult) -> None:
     st.dataframe(table, hide_index=True, key="mg-table")
 
 
-def downloads(r: GoalsResult) -> None:
-    st.download_button(
+def download_buttons(r: GoalsResult) -> None:
+    """The rollouts and per-seed CSVs, each built only when its button is pressed."""
+    cfg = r.pretrained.config
+    downloads.button(
+        st,
         "Download rollouts CSV",
-        data=to_csv_text(GOALS_COLUMNS, r.table()),
+        downloads.table_csv(GOALS_COLUMNS, r.table),
+        rows=len(AGENTS) * cfg.seeds * cfg.n_rollouts,
         file_name="goals.csv",
-        mime="text/csv",
         key="mg-dl",
-        on_click="ignore",
     )
-    st.download_button(
+    downloads.button(
+        st,
         "Download per-seed CSV",
-        data=to_csv_text(SEED_COLUMNS, r.seed_table()),
+        downloads.table_csv(SEED_COLUMNS, r.seed_table),
+        rows=len(AGENTS) * cfg.seeds,
         file_name="goals-seeds.csv",
-        mime="text/csv",
         key="mg-dl-seeds",
-        on_click="ignore",
     )
 
 
@@ -195,7 +196,7 @@ else:
         ("The seed table", seed_table),
         ("The histograms", histograms),
         ("The pictures", pictures),
-        ("The downloads", downloads),
+        ("The downloads", download_buttons),
     ):
         with guard.section(name):
             draw(result)

@@ -26,9 +26,6 @@ MAX_ACTIVE = settings.whole("RLINF_MAX_RUNS", 8)
 MAX_PER_SESSION = settings.whole("RLINF_MAX_RUNS_PER_SESSION", max(1, MAX_ACTIVE // 2))
 """One session's share of MAX_ACTIVE, runs and in-line jobs (β sweeps, fine-tuning) together
 (RLINF_MAX_RUNS_PER_SESSION; default half the server cap)."""
-DOWNLOAD_MAX_ROWS = settings.whole("RLINF_MAX_DOWNLOAD_ROWS", 2_000_000)
-"""Largest selection (episode rows) the run library offers as a download (RLINF_MAX_DOWNLOAD_ROWS):
-a download is held in the server's memory (about 110 bytes a row); the CLI exports any size."""
 MAX_SESSION_RUNS = 50
 """Most runs a session lists (and its URL carries): Streamlit drops a query string with more
 than about a thousand parameters, and with it every run."""
