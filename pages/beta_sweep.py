@@ -11,9 +11,9 @@ from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, MAX_STEP_CAP, RANGES, Con
 from rlinf.core.mdp import EnvError
 from rlinf.core.numbers import fmt
 from rlinf.live import CapacityError
-from rlinf.study.sweep import DEFAULT_BETAS, SWEEP_COLUMNS, SweepResult, beta_sweep
+from rlinf.study.sweep import DEFAULT_BETAS, MAX_BETAS, SWEEP_COLUMNS, SweepCancelled, SweepResult, beta_sweep
 from rlinf.viz import figures
-from ui import downloads, guard, menu, numbers, state, widgets
+from ui import downloads, guard, jobs, menu, numbers, state, widgets
 from ui.keep import keep
 from ui.text import plain
 
@@ -41,7 +41,7 @@ def controls() -> Settings:
     betas = c2.text_input(
         "β grid (comma-separated)",
         key=keep("sweep-betas", ",".join(f"{b:g}" for b in DEFAULT_BETAS)),
-        help=f"Allowed: each β in {RANGES['beta']}",
+        help=f"Allowed: at most {MAX_BETAS} βs, each in {RANGES['beta']}",
     )
     seeds = numbers.field(c3, "Seeds", "sweep-seeds", 3, RANGES["seeds"])
     episodes = numbers.field(c4, "Episodes", "sweep-episodes", 1000, RANGES["episodes"], step=100.0)
@@ -54,9 +54,12 @@ def controls() -> Settings:
 
 def checked(s: Settings) -> dict:
     """The sweep's arguments, checked with the config's bounds; ConfigError (one line) if not allowed."""
+    betas = parse_betas(s.betas)
+    if len(betas) > MAX_BETAS:
+        raise ConfigError(f"a sweep takes at most {MAX_BETAS} betas, got {len(betas)}")
     args = {
         "env": s.env,
-        "betas": parse_betas(s.betas),
+        "betas": betas,
         "seeds": numbers.whole("seeds", s.seeds, 1, MAX_SEEDS),
         "episodes": numbers.whole("episodes", s.episodes, 1, MAX_EPISODES),
         "gamma": s.gamma,
@@ -74,24 +77,29 @@ def checked(s: Settings) -> dict:
 
 
 def run_sweep(s: Settings, args: dict) -> None:
-    """Train now, in this script run, with a progress bar; keep the result for later reruns.
-    The sweep holds one of this session's training slots; it ends at the next progress update
-    once the tab is gone, the user leaves the page or edits a field (Streamlit stops the script:
-    RUNNING_KEY, left set, says so on the next visit) or the server shuts down."""
+    """Train now, with a progress bar, holding one of this session's training slots; keep the
+    result for later reruns. The training runs beside the script (ui.jobs): it stops within a
+    second once the tab is gone, the user leaves the page or edits a field (RUNNING_KEY, left
+    set, says so on the next visit) or the server shuts down."""
     betas = args["betas"]
+    done = {"n": 0, "total": len(betas) + 1}
     try:
         with state.slot("β sweep") as held:
             bar = st.progress(0.0, text="training hard Q-learning ...")
 
-            def progress(done: int, total: int) -> None:
-                if not held.keep_going():
-                    raise CapacityError("the server is shutting down: the sweep was stopped")
-                following = f" · next: soft Q at β = {betas[done - 1]:g}" if done <= len(betas) else ""
-                bar.progress(done / total, text=f"trained {done} of {total} configurations{following}")
+            def show() -> None:
+                n = done["n"]
+                following = f" · now: soft Q at β = {betas[n - 1]:g}" if 0 < n <= len(betas) else ""
+                bar.progress(n / done["total"], text=f"trained {n} of {done['total']} configurations{following}")
+
+            def work(cancel) -> SweepResult:
+                return beta_sweep(**args, cancel=cancel, on_progress=lambda n, total: done.update(n=n))
 
             st.session_state[RUNNING_KEY] = s
             try:
-                result = beta_sweep(**args, on_progress=progress)
+                result = jobs.run(work, held, show)
+            except SweepCancelled:
+                raise CapacityError("the server is shutting down: the sweep was stopped") from None
             except Exception:
                 del st.session_state[RUNNING_KEY]  # it failed: not cancelled
                 raise

@@ -38,8 +38,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from rlinf.core import stats
+from rlinf.core.algorithms import AgentState
+from rlinf.core.blocks import train_blocks
 from rlinf.core.config import ConfigError, TrainConfig
 from rlinf.core.exact import Evaluation, SolverError, evaluate, solve
+from rlinf.core.history import SEED_FIELDS, History
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.training import TrainingRun, build_world, hyper_of
 from rlinf.study.distributed import train_histories
@@ -75,7 +78,15 @@ THEORY_COLUMNS = ("beta", "expected_return", "expected_length", "mean_entropy", 
 """``theory_curve`` columns; ``v_start`` is V(start)/β (reward units). The expectations (entropy
 weighted by expected visits) are NaN where the policy is not certified to end."""
 DEFAULT_BETAS = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
+MAX_BETAS = 30
+"""Most βs one sweep takes: each is a training of every seed and an exact solve."""
+CHUNK_EPISODES = 50
+"""Episodes per training chunk of a sweep trained here (bit for bit one long call)."""
 _HISTORY_FIELD = {"return": "returns", "length": "lengths", "entropy": "entropy"}
+
+
+class SweepCancelled(RuntimeError):
+    """The sweep's cancel flag was set: it stopped in the middle of a training; nothing is kept."""
 
 
 @dataclass(frozen=True)
@@ -169,6 +180,7 @@ def beta_sweep(
     as_printed: bool = False,
     ray_address: str | None = None,
     on_trained: Callable[[TrainingRun], None] | None = None,
+    cancel: np.ndarray | None = None,
 ) -> SweepResult:
     """Train hard Q and soft Q at every β (all seeds of one config in one call), solve each exactly.
     ``as_printed`` trains and solves the study's appendix updates (rlinf.core.algorithms) instead.
@@ -177,10 +189,17 @@ def beta_sweep(
     ``on_progress(done, total)`` is called after each of the len(betas) + 1 trainings (on Ray:
     after each cell); ``on_trained(run)`` once with each (algo, β) config's finished run (a
     ``--save`` stores it). Raises ConfigError (before any training) for bad settings.
+
+    Trained here without ``on_trained``, each config keeps only its seeds' last ``tail``
+    episodes (what the result holds), so memory does not grow with the episodes or the βs;
+    setting ``cancel[0]`` (uint8[1], from any thread) stops it within about a thousand steps
+    with SweepCancelled.
     """
     betas_arr = np.asarray([float(b) for b in betas], dtype=np.float64)
     if betas_arr.size == 0:
         raise ConfigError("give at least one beta")
+    if betas_arr.size > MAX_BETAS:
+        raise ConfigError(f"a sweep takes at most {MAX_BETAS} betas, got {betas_arr.size}")
     if int(tail) != tail or tail < 1:
         raise ConfigError(f"tail must be a whole number >= 1, got {tail}")
     if band not in stats.BAND_LABELS:
@@ -201,19 +220,24 @@ def beta_sweep(
     ).validate()
     soft_configs = [base.with_(algo="soft", beta=float(b)).validate() for b in betas_arr]
 
-    hard_history, *soft_histories = train_histories(
-        [base, *soft_configs], ray_address=ray_address, on_progress=on_progress, on_trained=on_trained
-    )
+    configs = [base, *soft_configs]
+    if ray_address is None and on_trained is None:
+        summaries = []
+        for i, config in enumerate(configs):
+            summaries.append(train_final(config, tail, cancel))
+            if on_progress is not None:
+                on_progress(i + 1, len(configs))
+    else:
+        histories = train_histories(configs, ray_address=ray_address, on_progress=on_progress, on_trained=on_trained)
+        summaries = [_final(_columns(h), tail) for h in histories]
     mdp = build_world(base)
-    hard_final, hard_trunc = _final(hard_history, tail)
-    capped = int(hard_history.truncated.sum())
-    finals, truncs = [], []
-    for history in soft_histories:
-        final, trunc = _final(history, tail)
-        capped += int(history.truncated.sum())
-        finals.append(final)
-        truncs.append(trunc)
-    exact_soft = [_exact(mdp, "soft", b, gamma, as_printed) for b in betas_arr]
+    (hard_final, hard_trunc, capped), *soft = summaries
+    finals, truncs = [f for f, _, _ in soft], [t for _, t, _ in soft]
+    capped += sum(c for _, _, c in soft)
+    exact_soft = []
+    for b in betas_arr:
+        _check_cancel(cancel)
+        exact_soft.append(_exact(mdp, "soft", b, gamma, as_printed))
     exact_hard = _exact(mdp, "hard", 1.0, gamma, as_printed)
     return SweepResult(
         env=env,
@@ -315,11 +339,47 @@ def step_balance(mdp: TabularMDP) -> StepBalance:
     return StepBalance(mdp.n_actions, bonus, step_reward, threshold)
 
 
-def _final(history, tail: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """Each seed's mean of every metric over its last ``tail`` episodes, and its truncated share."""
-    cols = slice(max(0, history.n - int(tail)), history.n)
-    final = {m: getattr(history, _HISTORY_FIELD[m])[:, cols].astype(np.float64).mean(axis=1) for m in METRICS}
-    return final, history.truncated[:, cols].mean(axis=1)
+def train_final(
+    config: TrainConfig, tail: int, cancel: np.ndarray | None = None
+) -> tuple[dict[str, np.ndarray], np.ndarray, int]:
+    """Train ``config`` chunk by chunk keeping only each seed's last ``tail`` episodes:
+    ``(final, truncated, capped)`` as :func:`_final` gives for the whole history (the same
+    numbers), in memory that grows with seeds x tail only. SweepCancelled once ``cancel[0]`` is set."""
+    mdp = build_world(config)
+    hyper = hyper_of(config, mdp)
+    state = AgentState.fresh(mdp, config.seed_list)
+    window: dict[str, np.ndarray] = {}
+    capped = 0
+    while state.episode < config.episodes:
+        _check_cancel(cancel)
+        chunk = train_blocks(mdp, state, hyper, min(CHUNK_EPISODES, config.episodes - state.episode), cancel)
+        if chunk is None:
+            raise SweepCancelled("the sweep was cancelled")
+        capped += int(chunk.truncated.sum())
+        for name in SEED_FIELDS:
+            new = getattr(chunk, name)
+            window[name] = (np.concatenate([window[name], new], axis=1) if name in window else new)[:, -int(tail) :]
+    final, truncated, _ = _final(window, tail)
+    return final, truncated, capped
+
+
+def _columns(history: History) -> dict[str, np.ndarray]:
+    """A history's filled per-seed columns by name."""
+    return {f: getattr(history, f)[:, : history.n] for f in SEED_FIELDS}
+
+
+def _final(columns: dict[str, np.ndarray], tail: int) -> tuple[dict[str, np.ndarray], np.ndarray, int]:
+    """Each seed's mean of every metric over its last ``tail`` episodes, its truncated share,
+    and how many of the columns' episodes were cut (all seeds)."""
+    n = columns["truncated"].shape[1]
+    cols = slice(max(0, n - int(tail)), n)
+    final = {m: columns[_HISTORY_FIELD[m]][:, cols].astype(np.float64).mean(axis=1) for m in METRICS}
+    return final, columns["truncated"][:, cols].mean(axis=1), int(columns["truncated"].sum())
+
+
+def _check_cancel(cancel: np.ndarray | None) -> None:
+    if cancel is not None and cancel[0]:
+        raise SweepCancelled("the sweep was cancelled")
 
 
 def _exact(mdp: TabularMDP, method: str, beta: float, gamma: float, as_printed: bool = False) -> dict[str, float]:
