@@ -50,12 +50,27 @@ def import_section(store: RunStore) -> None:
         type="csv",
         key=f"lib-upload-{n}",
     )
+    done = st.session_state.setdefault("lib-imported", {"rows": 0, "runs": 0})  # this session's imports so far
+    st.caption(
+        f"An import, and this session's imports together, may create at most {library.MAX_IMPORT_ROWS:,} rows "
+        f"(RLINF_MAX_IMPORT_ROWS) and {library.MAX_IMPORT_RUNS:,} runs; all imported runs of the store at most "
+        f"{library.MAX_IMPORTED_ROWS:,} rows (RLINF_MAX_IMPORTED_ROWS). This session has imported "
+        f"{done['rows']:,} rows."
+    )
     if st.button("Import", key="lib-import", disabled=uploaded is None) and uploaded is not None:
         try:
-            run_ids = library.import_csv(store, uploaded)
+            run_ids = library.import_csv(
+                store,
+                uploaded,
+                max_rows=library.MAX_IMPORT_ROWS - done["rows"],
+                max_runs=library.MAX_IMPORT_RUNS - done["runs"],
+            )
         except USER_ERRORS as exc:
             st.error(plain(f"Nothing was imported from {uploaded.name}: {exc}"))
             return
+        records = [store.get_run(run_id) for run_id in run_ids]
+        done["rows"] += sum(r.episodes_done * int(r.config["seeds"]) for r in records)
+        done["runs"] += len(run_ids)
         flash(f"Imported {len(run_ids)} run(s) from {uploaded.name}: {', '.join(run_ids)}")
         st.session_state["lib-upload-n"] = n + 1  # a fresh, empty uploader
         st.rerun()

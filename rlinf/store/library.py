@@ -20,7 +20,7 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
-from rlinf.core import labels
+from rlinf.core import labels, settings
 from rlinf.core.algorithms import AgentState
 from rlinf.core.config import ALGOS, MAX_SEED, ConfigError, TrainConfig
 from rlinf.core.envs import CellEdit
@@ -49,7 +49,13 @@ disk, still has a consistent last chunk; :func:`restore_run` checks that it does
 CHUNK_EPISODES = 50
 """Episodes per stored chunk of :func:`train_and_save` (``training.train``'s default chunk)."""
 MAX_IMPORT_RUNS = 1000
-"""Most runs one import may hold (each costs a few queries and a little memory)."""
+"""Most runs one import may create, and one dashboard session's imports together (each costs a
+few queries and a little memory)."""
+MAX_IMPORT_ROWS = settings.whole("RLINF_MAX_IMPORT_ROWS", 2_000_000)
+"""Most episode rows one import may create, and one dashboard session's imports together
+(RLINF_MAX_IMPORT_ROWS): the file's size bounds nothing, a 295 kB Parquet file holds 5 M rows."""
+MAX_IMPORTED_ROWS = settings.whole("RLINF_MAX_IMPORTED_ROWS", 20_000_000)
+"""Most rows all imported runs of a store may hold together (RLINF_MAX_IMPORTED_ROWS)."""
 OVERLAY_POINTS = 2000
 """Most episodes per seed an overlay reads; longer runs are read as means over bins."""
 OVERLAY_ROWS = 200_000
@@ -365,18 +371,42 @@ def export_runs(
 
 # ---------------------------------------------------------------- import
 def import_csv(
-    store: RunStore, data: bytes | str | os.PathLike | BinaryIO, *, max_bytes: int = MAX_IMPORT_BYTES
+    store: RunStore,
+    data: bytes | str | os.PathLike | BinaryIO,
+    *,
+    max_bytes: int = MAX_IMPORT_BYTES,
+    max_rows: int = MAX_IMPORT_ROWS,
+    max_runs: int = MAX_IMPORT_RUNS,
 ) -> list[str]:
     """Import every run of an episodes CSV exported earlier, all or nothing; return their ids.
 
     The file is read in batches straight into one store transaction. Each run's config is
     rebuilt from its rows (env, algo, seeds, episodes, and α, γ, β, ε of its first episode) and
-    validated like a training config; its status is ``imported``.
+    validated like a training config; its status is ``imported``. Rows and runs are counted
+    before each batch is written: more than ``max_rows`` rows (or than the store's imported runs
+    may still hold, MAX_IMPORTED_ROWS) or ``max_runs`` runs refuse the whole file.
     """
+    room = MAX_IMPORTED_ROWS - imported_rows(store)
+    limit, why = (max_rows, "per import") if max_rows <= room else (room, "left of RLINF_MAX_IMPORTED_ROWS")
+    if limit <= 0:
+        raise LibraryError(
+            f"the run store's imported runs already hold {MAX_IMPORTED_ROWS - room:,} rows, the most "
+            f"imports may keep (RLINF_MAX_IMPORTED_ROWS = {MAX_IMPORTED_ROWS:,}): delete some first; "
+            "nothing was imported"
+            if room <= 0
+            else "this session has imported as many rows as it may; nothing was imported"
+        )
 
     def feed(imp: Importer) -> list[str]:
         runs: dict[str, tuple[str, str]] = {}
+        rows_seen = 0
         for first, batch in episode_batches(data, max_bytes=max_bytes):
+            rows_seen += len(batch["seed"])
+            if rows_seen > limit:  # before this batch is written
+                raise CsvError(
+                    f"the file holds more than {limit:,} rows, the most this import may create ({why}): "
+                    "import it in parts"
+                )
             _check_values(batch, first)
             names, first_at, inverse = np.unique(batch["run_id"], return_index=True, return_inverse=True)
             order = np.argsort(inverse, kind="stable")
@@ -385,8 +415,11 @@ def import_csv(
                 where, run_id = groups[k], names[k]
                 rows = {name: v[where] for name, v in batch.items()}
                 if run_id not in runs:
-                    if len(runs) == MAX_IMPORT_RUNS:
-                        raise CsvError(f"the file holds more than {MAX_IMPORT_RUNS:,} runs: import it in parts")
+                    if len(runs) >= max_runs:
+                        raise CsvError(
+                            f"the file holds more than {max_runs:,} runs, the most this import may create: "
+                            "import it in parts"
+                        )
                     runs[run_id] = _new_import(imp, run_id, rows)
                 for j, name in enumerate(("env", "algo")):
                     others = set(rows[name].tolist()) - {runs[run_id][j]}
@@ -407,6 +440,11 @@ def import_csv(
         return list(runs)
 
     return store.import_runs(feed)
+
+
+def imported_rows(store: RunStore) -> int:
+    """Episode rows the store's imported runs hold together (what MAX_IMPORTED_ROWS bounds)."""
+    return sum(r.episodes_done * int(r.config["seeds"]) for r in store.list_runs() if r.status == "imported")
 
 
 def _new_import(imp: Importer, run_id: str, rows: dict[str, np.ndarray]) -> tuple[str, str]:

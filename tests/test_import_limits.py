@@ -1,0 +1,96 @@
+"""An import's rows and runs are limited per import, per session and in total, before anything
+is written: a file's size bounds nothing (a few hundred kB of Parquet hold millions of rows)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from streamlit.testing.v1 import AppTest
+
+from rlinf.core.config import TrainConfig
+from rlinf.store import library
+from rlinf.store.export import EPISODE_COLUMNS, CsvError
+from rlinf.store.runstore import RunStore
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def store(db: Path):
+    with RunStore(db) as s:
+        library.train_and_save(TrainConfig(algo="q", episodes=80, seeds=2, max_steps=200), s, "hard")
+        yield s
+
+
+def copy_of(store: RunStore, run_id: str) -> bytes:
+    """The stored run "hard" as an episodes CSV under another run id (160 rows)."""
+    return library.episodes_csv(store, ["hard"]).replace("hard,", f"{run_id},").encode()
+
+
+def test_a_small_parquet_file_of_millions_of_rows_is_refused_before_writing(store: RunStore, tmp_path: Path) -> None:
+    seeds, episodes = 3, 1_000_000  # 3 M rows, each within training's bounds
+    n = seeds * episodes
+    columns = {
+        "run_id": pa.array(["big"] * n),
+        "env": pa.array(["CliffWalking-v1"] * n),
+        "algo": pa.array(["q"] * n),
+        "seed": np.repeat(np.arange(seeds, dtype=np.int64), episodes),
+        "episode": np.tile(np.arange(episodes, dtype=np.int64), seeds),
+        "return": np.full(n, -13.0),
+        "length": np.full(n, 13, dtype=np.int64),
+        "truncated": np.zeros(n, dtype=np.int64),
+        "epsilon": np.full(n, 0.1),
+        "beta": pa.nulls(n, pa.float64()),
+        "alpha": np.full(n, 0.8),
+        "gamma": np.full(n, 0.95),
+        "entropy": np.zeros(n),
+        "world_rev": np.zeros(n, dtype=np.int64),
+    }
+    path = tmp_path / "big.parquet"
+    table = pa.table({c: columns[c] for c in EPISODE_COLUMNS})
+    deltas = {"seed": "DELTA_BINARY_PACKED", "episode": "DELTA_BINARY_PACKED"}
+    pq.write_table(table, path, compression="zstd", use_dictionary=["run_id", "env", "algo"], column_encoding=deltas)
+    assert path.stat().st_size < 2_000_000
+    size = store.path.stat().st_size
+    with pytest.raises(CsvError, match=f"more than {library.MAX_IMPORT_ROWS:,} rows") as err:
+        library.import_csv(store, path)
+    assert "\n" not in str(err.value)
+    assert [r.run_id for r in store.list_runs()] == ["hard"] and store.path.stat().st_size == size
+
+
+def test_the_rows_all_imports_keep_together_are_capped(store: RunStore, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(library, "MAX_IMPORTED_ROWS", 200)
+    assert library.import_csv(store, copy_of(store, "one")) == ["one"]  # 160 of 200
+    with pytest.raises(CsvError, match="more than 40 rows.*RLINF_MAX_IMPORTED_ROWS"):
+        library.import_csv(store, copy_of(store, "two"))
+    assert [r.run_id for r in store.list_runs()] == ["hard", "one"]
+
+
+def test_an_import_of_more_runs_than_asked_is_refused(store: RunStore) -> None:
+    data = copy_of(store, "one") + copy_of(store, "two").split(b"\n", 1)[1]
+    with pytest.raises(CsvError, match="more than 1 runs"):
+        library.import_csv(store, data, max_runs=1)
+    assert [r.run_id for r in store.list_runs()] == ["hard"]
+
+
+def test_a_session_s_imports_together_are_capped_and_the_page_says_so(
+    store: RunStore, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(library, "MAX_IMPORT_ROWS", 250)
+    at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=60)
+    at.run()
+    at.switch_page("pages/library.py")
+    at.run()
+    assert any("at most 250 rows" in c.value for c in at.caption)
+    at.file_uploader[0].set_value(("one.csv", copy_of(store, "one"), "text/csv")).run()
+    at.button(key="lib-import").click().run()
+    assert not at.error, [e.value for e in at.error]
+    at.file_uploader[0].set_value(("two.csv", copy_of(store, "two"), "text/csv")).run()
+    at.button(key="lib-import").click().run()
+    errors = [e.value for e in at.error]
+    assert len(errors) == 1 and "more than 90 rows" in errors[0], errors  # 250 - 160 left for this session
+    assert [r.run_id for r in store.list_runs()] == ["hard", "one"]
