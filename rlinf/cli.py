@@ -478,6 +478,9 @@ def _runs_continue(args: argparse.Namespace) -> int:
     if snap.status == "error":
         print(f"rlinf runs continue: run {snap.run_id} failed: {snap.error}", file=sys.stderr)
         return 1
+    if live.unsaved:  # never report saved what was not
+        print(f"rlinf runs continue: run {snap.run_id}: {snap.warning}", file=sys.stderr)
+        return 1
     print(f"{snap.run_id}: {snap.status} at {snap.episodes_done}/{total} episodes per seed; saved to the run store")
     return 0 if snap.status == "done" else 130
 

@@ -48,7 +48,7 @@ from rlinf.core.ids import check_run_id
 from rlinf.core.labels import default_label, run_label
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.training import TrainingRun, build_world, episode_table, q_table
-from rlinf.store.library import restore_run
+from rlinf.store.library import CONTINUABLE, restore_run
 
 ACTIVE = ("running", "paused")
 """Statuses that hold a worker thread."""
@@ -565,9 +565,10 @@ class RunManager:
                     "(it can be continued by anyone once that session removes it or the server restarts)"
                 )
             stored = self.store.get_run(run_id).label
+            if not self.store.claim(run_id, CONTINUABLE):  # another process continued it since it was read
+                raise ValueError(f"run {run_id!r} is already being continued elsewhere; nothing was trained here")
             live = LiveRun(run, "" if stored == default_label(run.config) else stored, self, throttle)
             live.in_store, live.saved_episodes = True, run.episodes_done
-            self.store.set_status(run_id, "running")
             self._runs[run_id] = live
         live.start()
         return live
@@ -668,7 +669,9 @@ class RunManager:
                 raise
             live.unsaved, live.warning = True, f"{UNSAVED}{exc}"
             return False
-        if live.unsaved:
+        run = live._run
+        caught_up = live.in_store and live.saved_episodes >= run.episodes_done and live.saved_events >= len(run.events)
+        if live.unsaved and caught_up:  # any other call's success leaves rows unsaved
             live.unsaved = False
             if (live.warning or "").startswith(UNSAVED):
                 live.warning = None

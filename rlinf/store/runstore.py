@@ -342,6 +342,21 @@ class RunStore:
 
         self._run(txn, write=True)
 
+    def claim(self, run_id: str, statuses: Sequence[str]) -> bool:
+        """Make a run ``running`` and owned by this process if, and only if, its status is one of
+        ``statuses`` now: one conditional UPDATE, so of two processes continuing one run exactly
+        one gets True (the other must not train it)."""
+        marks = ", ".join("?" * len(statuses))
+        sql = (
+            "UPDATE runs SET status = 'running', error = NULL, updated = ?, owner = ? "
+            f"WHERE run_id = ? AND status IN ({marks})"
+        )
+
+        def txn(conn: sqlite3.Connection) -> bool:
+            return conn.execute(sql, (time.time(), process_owner(), run_id, *statuses)).rowcount == 1
+
+        return self._run(txn, write=True)
+
     def mark_interrupted(self) -> list[str]:
         """Mark ``running`` (or ``paused``) runs whose owner process is gone as ``interrupted``;
         return them (none in a read-only store, which cannot be changed)."""
