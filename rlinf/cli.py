@@ -527,15 +527,15 @@ def _add_multigoal(sub) -> None:
     from rlinf.core.envs import GOAL_NAMES
     from rlinf.study.finetune import FINETUNE_COLUMNS
     from rlinf.study.goals import GOALS_COLUMNS, SEED_COLUMNS
-    from rlinf.study.multigoal import HARD_POLICIES, MultiGoalConfig
+    from rlinf.study.multigoal import HARD_POLICIES, SIZE_RANGE, MultiGoalConfig
 
     d = MultiGoalConfig()
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--seeds", type=int, default=d.seeds, help=f"seeds per agent K (default {d.seeds})")
-    common.add_argument("--seed", type=int, default=d.seed, help="first seed S (default 0)")
+    common.add_argument("--seed", type=int, default=d.seed, help=f"first seed S, in {RANGES['seed']} (default 0)")
     common.add_argument("--beta", type=float, default=d.beta, help=f"beta of the soft agents (default {d.beta:g})")
     common.add_argument(
-        "--size", type=int, default=d.size, help=f"side of the square world, odd >= 5 (default {d.size})"
+        "--size", type=int, default=d.size, help=f"side of the square world, {SIZE_RANGE} (default {d.size})"
     )
     common.add_argument(
         "--hard-policy",

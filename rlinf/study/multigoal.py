@@ -22,13 +22,19 @@ import numpy as np
 
 from rlinf.core.algorithms import AgentState, ChunkResult, Hyper, train_chunk
 from rlinf.core.blocks import stack_chunks
-from rlinf.core.config import MAX_EPISODES, MAX_SEED_EPISODES, MAX_SEEDS, RANGES, ConfigError, check_beta
+from rlinf.core.config import MAX_EPISODES, MAX_SEED, MAX_SEED_EPISODES, MAX_SEEDS, RANGES, ConfigError, check_beta
 from rlinf.core.envs import GOAL_NAMES, MULTIGOAL_GOAL_REWARD, MULTIGOAL_SIZE, goal_index
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP, compile_env, make_env
 from rlinf.core.policy import policy_without_exploration
 from rlinf.core.rollout import sample_rows
 from rlinf.study.distributed import cell_seeds, ray_map
+
+MAX_SIZE = 51
+"""Largest side of the multi-goal world: 2,601 states, so 1,000 seeds' Q-tables and visit
+counts stay near 170 MB (``--size`` had no bound: 100,001 took 22 GB before it was killed)."""
+SIZE_RANGE = f"odd, 5..{MAX_SIZE}"
+"""The side's allowed values, as the CLI's help and the errors say them."""
 
 ENV_ID = "rlinf/MultiGoal-v0"
 OUTCOMES = (*GOAL_NAMES, "none")
@@ -238,10 +244,14 @@ class MultiGoalConfig:
     def validate(self) -> MultiGoalConfig:
         """Raise ConfigError naming the first bad field; return self."""
         _check(1 <= self.seeds <= MAX_SEEDS, f"seeds must be in {RANGES['seeds']}, got {self.seeds}")
-        _check(self.seed >= 0, f"seed must be >= 0, got {self.seed}")
+        _check(0 <= self.seed <= MAX_SEED, f"seed must be in {RANGES['seed']}, got {self.seed}")
         _check(
-            isinstance(self.size, int) and self.size >= 5 and self.size % 2 == 1,
-            f"size must be an odd whole number >= 5, got {self.size}",
+            self.seed + self.seeds - 1 <= MAX_SEED,
+            f"seed + seeds - 1 (the last seed) must be at most {MAX_SEED}, got {self.seed + self.seeds - 1}",
+        )
+        _check(
+            isinstance(self.size, int) and 5 <= self.size <= MAX_SIZE and self.size % 2 == 1,
+            f"size must be {SIZE_RANGE}, got {self.size}",
         )
         for name, value in (
             ("pretrain episodes", self.pretrain_episodes),
