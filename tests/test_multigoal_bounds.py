@@ -50,4 +50,4 @@ def test_out_of_range_size_and_seed_exit_2_in_one_line(tmp_path: Path, command: 
 @pytest.mark.parametrize("command", ["goals", "finetune"])
 def test_help_states_the_ranges(tmp_path: Path, command: str) -> None:
     text = " ".join(rlinf(tmp_path, command, "--help").stdout.split())
-    assert f"odd, 5..{MAX_SIZE}" in text and f"in 0..{MAX_SEED}" in text
+    assert SIZE_RANGE in text and f"in 0..{MAX_SEED}" in text

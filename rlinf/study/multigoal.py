@@ -33,7 +33,7 @@ from rlinf.study.distributed import cell_seeds, ray_map
 MAX_SIZE = 51
 """Largest side of the multi-goal world: 2,601 states, so 1,000 seeds' Q-tables and visit
 counts stay near 170 MB (``--size`` had no bound: 100,001 took 22 GB before it was killed)."""
-SIZE_RANGE = f"odd, 5..{MAX_SIZE}"
+SIZE_RANGE = f"an odd whole number in 5..{MAX_SIZE}"
 """The side's allowed values, as the CLI's help and the errors say them."""
 
 ENV_ID = "rlinf/MultiGoal-v0"
