@@ -188,7 +188,7 @@ def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None,
         if len(configs) > free:
             raise CapacityError(
                 f"{len(configs)} runs asked for but this session may start only {free} now "
-                f"(this server trains at most {state.manager().max_active} at once): "
+                f"(this server trains at most {state.manager().max_active} at once; {state.next_free()}): "
                 "stop a run or start fewer"
             )
         started = [state.start(config, throttle=throttle).run_id for config in configs]

@@ -70,6 +70,16 @@ STORE_RETRY_SECONDS = 5.0
 """After a failed store write, wait this long before trying again (catching up is not free)."""
 TWEAKABLE = ("alpha", "beta", "epsilon")
 IDLE_WARNING = "stopped: nobody looked at this run for a while (what it learned is kept)"
+RELEASED_WARNING = (
+    "stopped: nobody looked at this run (its tab was closed?) and another session needed its slot "
+    "(what it learned is kept)"
+)
+RELEASE_AFTER_S = 120.0
+"""A run nobody has looked at for this long (an open tab looks every second, a hidden one at
+least once a minute) gives its slot to another session that asks for one, long before the idle
+timeout stops it anyway."""
+WATCHED_S = 5.0
+"""A run looked at within this many seconds has an open tab: no timeout will free its slot."""
 UNSAVED = "not saved to the run store: "
 """How the warning of a run whose store writes fail begins (cleared once a write catches up)."""
 
@@ -205,6 +215,13 @@ class LiveRun:
     def stop(self) -> None:
         """Ask the run to stop; it ends within about a thousand steps (returns at once)."""
         with self._lock:
+            self._stop = True
+            self._interrupt()
+
+    def release(self) -> None:
+        """Stop because another session needs the slot and nobody watches this run."""
+        with self._lock:
+            self.warning = RELEASED_WARNING
             self._stop = True
             self._interrupt()
 
@@ -421,12 +438,20 @@ class RunManager:
     """Process-wide owner of live runs, with a cap and an idle timeout; optionally persisted."""
 
     def __init__(
-        self, *, max_active: int = 8, idle_timeout: float = 600.0, store=None, max_per_session: int | None = None
+        self,
+        *,
+        max_active: int = 8,
+        idle_timeout: float = 600.0,
+        store=None,
+        max_per_session: int | None = None,
+        release_after: float = RELEASE_AFTER_S,
     ):
         self.max_active = max_active
         self.max_per_session = max_per_session
         """A session's share of ``max_active`` (None: no share, only the server cap)."""
         self.idle_timeout = idle_timeout
+        self.release_after = min(release_after, idle_timeout)
+        """A run unseen this long gives its slot to another session asking for one (RELEASE_AFTER_S)."""
         self.store = store
         self._runs: dict[str, LiveRun] = {}
         self._slots: dict[str, Slot] = {}
@@ -480,12 +505,42 @@ class RunManager:
                 del self._runs[run_id]
 
     def free_slots(self, session: Collection[str] | None = None) -> int:
-        """How many more runs may start now (for the session holding these tokens, if given)."""
+        """How many more runs may start now (for the session holding these tokens, if given),
+        counting the slots of other sessions' runs nobody has looked at for ``release_after``."""
         with self._lock:
-            free = self.max_active - self._holding()
+            free = self.max_active - self._holding() + len(self._unwatched(set(session or ())))
             if session is not None and self.max_per_session is not None:
                 free = min(free, self.max_per_session - self._holding(set(session)))
             return max(0, free)
+
+    def _unwatched(self, session: Collection[str]) -> list[LiveRun]:
+        """Runs of other sessions holding a slot that nobody has looked at for ``release_after``,
+        longest unseen first (lock held): their slots go to a session that asks."""
+        now = time.monotonic()
+        held = [r for r in self._runs.values() if r.status in ACTIVE and not r.stopping and r.token not in session]
+        return sorted((r for r in held if now - r.last_seen > self.release_after), key=lambda r: r.last_seen)
+
+    def next_free(self, session: Collection[str] = ()) -> str:
+        """When a slot frees by itself, in words (for the session holding these tokens)."""
+        with self._lock:
+            return self._next_free(set(session))
+
+    def _next_free(self, session: Collection[str]) -> str:
+        """The run nobody has looked at longest gives its slot up ``release_after`` (another
+        session's run) or ``idle_timeout`` (one's own) seconds after it was last seen; runs being
+        watched free theirs only when they end (lock held)."""
+        now = time.monotonic()
+        waits = [
+            (self.idle_timeout if r.token in session else self.release_after) - (now - r.last_seen)
+            for r in self._runs.values()
+            if r.status in ACTIVE and not r.stopping and now - r.last_seen > WATCHED_S
+        ]
+        if not waits:
+            return "every run training now is being watched: a slot frees when one of them ends or is stopped"
+        return (
+            f"a slot frees in {max(0.0, min(waits)):.0f} s at the latest (a run nobody looks at gives its slot to "
+            f"another session after {self.release_after:.0f} s and stops after {self.idle_timeout:.0f} s)"
+        )
 
     def _holding(self, tokens: Collection[str] | None = None) -> int:
         """Training slots taken (lock held): runs running or paused and not asked to stop, and
@@ -499,10 +554,13 @@ class RunManager:
         if self.closing:
             raise CapacityError("the server is shutting down: nothing new can start")
         active = self._holding()
+        if active >= self.max_active and (gone := self._unwatched(set(session))):
+            gone[0].release()  # a closed tab's run: its slot is free at once
+            active = self._holding()
         if active >= self.max_active:
             raise CapacityError(
                 f"{active} runs are already training (this server's cap is "
-                f"{self.max_active}): stop or wait for one, then {then}"
+                f"{self.max_active}): {self._next_free(set(session))}; stop or wait for one, then {then}"
             )
         share = self.max_per_session
         if share is not None and self._holding(set(session)) >= share:

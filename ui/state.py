@@ -137,6 +137,11 @@ def remove(run_id: str) -> None:
     set_session_run_ids([i for i in session_run_ids() if i != run_id])
 
 
+def next_free() -> str:
+    """When a slot frees by itself, in words, for this session (rlinf.live.RunManager.next_free)."""
+    return manager().next_free(_session_tokens())
+
+
 def free_slots() -> int:
     """How many more runs or jobs this session may start now (its share and the server's cap)."""
     return manager().free_slots(_session_tokens())
