@@ -12,6 +12,9 @@ def run() -> int:
     reported in one line and exit status 2, like a bad flag."""
     try:
         from rlinf.cli import main
+        from rlinf.core import settings
+
+        settings.check()
     except SettingError as exc:
         print(f"rlinf: error: {exc}", file=sys.stderr)
         return 2

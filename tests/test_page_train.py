@@ -432,7 +432,9 @@ def test_a_failing_section_shows_one_line_and_the_page_goes_on():
 
     at = AppTest.from_function(script).run()
     assert not at.exception
-    assert [e.value for e in at.error] == ["The pictures could not be shown: ZeroDivisionError: float division by zero"]
+    assert [e.value for e in at.error] == [
+        "The pictures could not be shown: ZeroDivisionError (the server's log has the details)"
+    ]
     assert at.text[0].value == "after"
 
 

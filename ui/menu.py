@@ -7,9 +7,14 @@ that arrives first on a fresh server renders the same menu as every other page.
 
 from __future__ import annotations
 
+import logging
+
 import streamlit as st
 
+from rlinf.core import settings
 from ui import keep
+
+_log = logging.getLogger("rlinf.page")
 
 MENU = {
     "Train": [("app.py", "Train and watch", ":material/directions_run:")],
@@ -32,6 +37,12 @@ def page(path: str) -> None:
     # An emoji favicon is drawn in the browser; a :material/...: one is fetched from fonts.gstatic.com.
     st.set_page_config(page_title=f"{TITLES[path]} · rlinf", page_icon="🧭", layout="wide")
     keep.restore()
+    try:
+        settings.check()
+    except settings.SettingError as exc:  # the operator's line goes to the log, the page says what it is
+        _log.error("%s", exc)
+        st.error("This server is misconfigured (SettingError): its operator finds the line in the server's log.")
+        st.stop()
     with st.sidebar.container(key="menu"):
         for section, entries in MENU.items():
             st.caption(section)

@@ -21,9 +21,9 @@ from rlinf.core.ids import is_run_id
 from rlinf.live import LiveRun, NotOwnerError, RunManager, Slot, warm_up
 from rlinf.store.runstore import RunStore, StoreError
 
-MAX_ACTIVE = settings.whole("RLINF_MAX_RUNS", 8)
+MAX_ACTIVE = settings.later(settings.whole, "RLINF_MAX_RUNS", 8)
 """Server-wide cap on runs training at once (RLINF_MAX_RUNS)."""
-MAX_PER_SESSION = settings.whole("RLINF_MAX_RUNS_PER_SESSION", max(1, MAX_ACTIVE // 2))
+MAX_PER_SESSION = settings.later(settings.whole, "RLINF_MAX_RUNS_PER_SESSION", max(1, MAX_ACTIVE // 2))
 """One session's share of MAX_ACTIVE, runs and in-line jobs (β sweeps, fine-tuning) together
 (RLINF_MAX_RUNS_PER_SESSION; default half the server cap)."""
 MAX_SESSION_RUNS = 50
@@ -31,7 +31,7 @@ MAX_SESSION_RUNS = 50
 than about a thousand parameters, and with it every run."""
 WARM_UP_DELAY_S = 2.0
 """The kernel loads (holding the GIL for seconds on a fresh checkout) once the first page is drawn."""
-IDLE_TIMEOUT_S = settings.number("RLINF_IDLE_TIMEOUT", 600.0, above=True)
+IDLE_TIMEOUT_S = settings.later(settings.number, "RLINF_IDLE_TIMEOUT", 600.0, above=True)
 """A run nobody has looked at for this long stops itself (RLINF_IDLE_TIMEOUT, seconds)."""
 
 

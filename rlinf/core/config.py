@@ -22,7 +22,7 @@ AS_PRINTED_ALGOS = ("q", "soft")
 
 MAX_EPISODES = 1_000_000
 MAX_SEEDS = 1_000
-MAX_SEED_EPISODES = settings.whole("RLINF_MAX_SEED_EPISODES", 20_000_000)
+MAX_SEED_EPISODES = settings.later(settings.whole, "RLINF_MAX_SEED_EPISODES", 20_000_000)
 """Bounds that keep a run's in-memory record (about 30 bytes per seed-episode) reasonable; the
 run-size cap is set by RLINF_MAX_SEED_EPISODES (a server for many users may lower it)."""
 MAX_SEED = 2**62
@@ -87,7 +87,9 @@ class TrainConfig:
     """The appendix code's semantics: first-index argmax, no terminal masking, no step cap."""
 
     def validate(self) -> TrainConfig:
-        """Raise ConfigError naming the first bad field; return self so calls chain."""
+        """Raise ConfigError naming the first bad field (SettingError for an unusable RLINF_*
+        variable); return self so calls chain."""
+        settings.check()
         if self.algo not in ALGOS:
             raise ConfigError(f"unknown algo {self.algo!r}: choose one of {', '.join(ALGOS)}")
         _check(1 <= self.episodes <= MAX_EPISODES, f"episodes must be in 1..{MAX_EPISODES:,}, got {self.episodes}")

@@ -8,6 +8,11 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
+from typing import TypeVar
+
+T = TypeVar("T")
+_PROBLEMS: list[SettingError] = []
 
 
 class SettingError(ValueError):
@@ -40,3 +45,21 @@ def number(name: str, default: float, low: float = 0.0, *, above: bool = False) 
     if not math.isfinite(value) or value < low or (above and value == low):
         raise SettingError(f"{name} must be a number {'>' if above else '>='} {low:g}, got {raw!r}")
     return value
+
+
+def later(read: Callable[..., T], name: str, default: T, *args: object, **kwargs: object) -> T:
+    """``read(name, default, ...)`` for a value read once at import, with an unusable value kept
+    for :func:`check` (the default stands in meanwhile): importing never fails, so a server with
+    a bad variable keeps serving pages that say so instead of dying after it printed its URL."""
+    try:
+        return read(name, default, *args, **kwargs)
+    except SettingError as exc:
+        _PROBLEMS.append(exc)
+        return default
+
+
+def check() -> None:
+    """Raise the first SettingError :func:`later` kept, if any: the CLI, every page and every
+    training call it first, so nothing runs with a value nobody meant."""
+    if _PROBLEMS:
+        raise _PROBLEMS[0]

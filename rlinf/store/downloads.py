@@ -22,7 +22,7 @@ from rlinf.core.history import History
 from rlinf.core.training import episode_table
 from rlinf.store.export import csv_chunks
 
-MAX_ROWS = settings.whole("RLINF_MAX_DOWNLOAD_ROWS", 2_000_000)
+MAX_ROWS = settings.later(settings.whole, "RLINF_MAX_DOWNLOAD_ROWS", 2_000_000)
 """Most rows any download on any page may hold (RLINF_MAX_DOWNLOAD_ROWS): about 110 bytes a
 row stay in the server's memory while the download is offered; the CLI exports any size."""
 BLOCK_ROWS = 50_000

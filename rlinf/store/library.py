@@ -51,10 +51,10 @@ CHUNK_EPISODES = 50
 MAX_IMPORT_RUNS = 1000
 """Most runs one import may create, and one dashboard session's imports together (each costs a
 few queries and a little memory)."""
-MAX_IMPORT_ROWS = settings.whole("RLINF_MAX_IMPORT_ROWS", 2_000_000)
+MAX_IMPORT_ROWS = settings.later(settings.whole, "RLINF_MAX_IMPORT_ROWS", 2_000_000)
 """Most episode rows one import may create, and one dashboard session's imports together
 (RLINF_MAX_IMPORT_ROWS): the file's size bounds nothing, a 295 kB Parquet file holds 5 M rows."""
-MAX_IMPORTED_ROWS = settings.whole("RLINF_MAX_IMPORTED_ROWS", 20_000_000)
+MAX_IMPORTED_ROWS = settings.later(settings.whole, "RLINF_MAX_IMPORTED_ROWS", 20_000_000)
 """Most rows all imported runs of a store may hold together (RLINF_MAX_IMPORTED_ROWS)."""
 OVERLAY_POINTS = 2000
 """Most episodes per seed an overlay reads; longer runs are read as means over bins."""

@@ -172,5 +172,5 @@ class CurveCache:
             return len(self._entries)
 
 
-CACHE = CurveCache(int(settings.number("RLINF_CURVE_CACHE_MB", BUDGET_MB) * 2**20))
+CACHE = CurveCache(int(settings.later(settings.number, "RLINF_CURVE_CACHE_MB", BUDGET_MB) * 2**20))
 """The process-wide cache the dashboard's curves share (every session, every refresh)."""
