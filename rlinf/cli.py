@@ -26,7 +26,7 @@ from rlinf.store.export import (
     writable_target,
     write_tables,
 )
-from rlinf.store.runstore import StoreError
+from rlinf.store.runstore import RunStore, StoreError
 
 USAGE_ERRORS = (ConfigError, EnvError, CsvError, SolverError, StoreError, ValueError)
 """Errors a user's input can cause: reported in one line, exit status 2."""
@@ -392,6 +392,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
         base = TrainConfig(env=args.env, algo="q", **settings).validate()
         configs = [base, *(base.with_(algo="soft", beta=b).validate() for b in betas)]  # as beta_sweep trains
+        library.distinct_run_ids(configs)  # before the store is opened (or created)
         store = library.open_store()
         library.check_new_runs(store, configs)  # all or nothing: refuse before the first training
 
@@ -461,7 +462,7 @@ def _runs_continue(args: argparse.Namespace) -> int:
     from rlinf.live import RunManager
     from rlinf.store import library
 
-    live = RunManager(store=library.open_store()).continue_run(args.run_id)
+    live = RunManager(store=library.open_store(create=False)).continue_run(args.run_id)
     total = live.config0.episodes
     bar = tqdm(
         total=total, initial=live.snapshot().episodes_done, unit="ep", file=sys.stderr, disable=not sys.stderr.isatty()
@@ -488,21 +489,22 @@ def _runs_continue(args: argparse.Namespace) -> int:
 def _runs_list(args: argparse.Namespace) -> int:
     from rlinf.store import library
 
-    print(library.list_text(library.open_store()))
+    path = RunStore.default_path()
+    print(library.list_text(library.open_store(path)) if path.exists() else f"no runs in {path.absolute()}")
     return 0
 
 
 def _runs_show(args: argparse.Namespace) -> int:
     from rlinf.store import library
 
-    print(library.show_text(library.open_store(), args.run_id))
+    print(library.show_text(library.open_store(create=False), args.run_id))
     return 0
 
 
 def _runs_export(args: argparse.Namespace) -> int:
     from rlinf.store import library
 
-    library.export_runs(library.open_store(), args.run_ids, args.out, args.q_out)
+    library.export_runs(library.open_store(create=False), args.run_ids, args.out, args.q_out)
     also = f" and {args.q_out}" if args.q_out else ""
     print(f"wrote {len(set(args.run_ids))} run(s) to {args.out}{also}")
     return 0
@@ -511,7 +513,7 @@ def _runs_export(args: argparse.Namespace) -> int:
 def _runs_delete(args: argparse.Namespace) -> int:
     from rlinf.store import library
 
-    print(f"deleted {library.delete_runs(library.open_store(), args.run_ids)} run(s)")
+    print(f"deleted {library.delete_runs(library.open_store(create=False), args.run_ids)} run(s)")
     return 0
 
 

@@ -71,10 +71,14 @@ class LibraryError(ValueError):
     """A request the library cannot carry out (unknown run, bad file, ...); one line."""
 
 
-def open_store(path: str | os.PathLike | None = None) -> RunStore:
+def open_store(path: str | os.PathLike | None = None, *, create: bool = True) -> RunStore:
     """The run store at ``path`` ($RLINF_DB or the per-user default), cut-off runs marked (a
-    read-only store is opened for reading)."""
-    store = RunStore(path or RunStore.default_path())
+    read-only store is opened for reading). ``create=False`` (a command that only reads or
+    changes stored runs): LibraryError instead of leaving a new, empty store file behind."""
+    path = path or RunStore.default_path()
+    if not create and not os.path.exists(path):
+        raise LibraryError(f"no run store at {path}: nothing has been saved there yet")
+    store = RunStore(path)
     store.mark_interrupted()
     return store
 
@@ -652,13 +656,20 @@ def train_and_save(
     return run
 
 
-def check_new_runs(store: RunStore, configs: Sequence[TrainConfig]) -> list[str]:
-    """The default run ids of ``configs`` (what a sweep's ``--save`` stores), or ConfigError naming
-    those already in the store or given twice, so a save can be refused before anything trains."""
+def distinct_run_ids(configs: Sequence[TrainConfig]) -> list[str]:
+    """The default run ids of ``configs``, or ConfigError naming any given twice (a β repeated);
+    needs no store, so it is checked before one is opened."""
     run_ids = [config.default_run_id() for config in configs]
     twice = sorted({r for r in run_ids if run_ids.count(r) > 1})
     if twice:
         raise ConfigError(f"the sweep trains run(s) {', '.join(map(repr, twice))} twice: give each beta once")
+    return run_ids
+
+
+def check_new_runs(store: RunStore, configs: Sequence[TrainConfig]) -> list[str]:
+    """The default run ids of ``configs`` (what a sweep's ``--save`` stores), or ConfigError naming
+    those already in the store or given twice, so a save can be refused before anything trains."""
+    run_ids = distinct_run_ids(configs)
     stored = {record.run_id for record in store.list_runs()}
     taken = [r for r in run_ids if r in stored]
     if taken:

@@ -1,0 +1,61 @@
+"""Commands refused before anything is saved leave no run store file behind."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+REFUSED = {
+    "show of a missing id": ["runs", "show", "nosuch"],
+    "export of a missing id": ["runs", "export", "nosuch", "--out", "e.csv"],
+    "delete of a missing id": ["runs", "delete", "nosuch"],
+    "continue of a missing id": ["runs", "continue", "nosuch"],
+    "sweep --save with a beta twice": [
+        "sweep",
+        "--betas",
+        "1,1",
+        "--seeds",
+        "1",
+        "--episodes",
+        "5",
+        "--save",
+        "--out",
+        "s.csv",
+    ],  # fmt: skip
+}
+
+
+@pytest.mark.parametrize("case", list(REFUSED))
+def test_a_refused_command_creates_no_store(tmp_path: Path, case: str) -> None:
+    db = tmp_path / "runs.sqlite"
+    proc = subprocess.run(
+        [sys.executable, "-m", "rlinf", *REFUSED[case]],
+        cwd=tmp_path,
+        env={**os.environ, "RLINF_DB": str(db), "PYTHONPATH": str(ROOT)},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert list(tmp_path.iterdir()) == [], list(tmp_path.iterdir())
+
+
+def test_list_of_no_store_says_so_and_creates_none(tmp_path: Path) -> None:
+    db = tmp_path / "runs.sqlite"
+    proc = subprocess.run(
+        [sys.executable, "-m", "rlinf", "runs", "list"],
+        cwd=tmp_path,
+        env={**os.environ, "RLINF_DB": str(db), "PYTHONPATH": str(ROOT)},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert (proc.returncode, proc.stdout) == (0, f"no runs in {db}\n")
+    assert not db.exists()
