@@ -16,6 +16,16 @@ rlinf loaded:
     import    runs import of the capped run's CSV (about 220 MB)  (target <= 500 MB)
     crafted   an import of a one-line 189 MB file (refused)       (target <= 500 MB)
     train     train --seeds S --episodes E --out, the big run      (History + one seed block)
+    trainpage the Train page's episodes download of a live run of the cap's rows, as Streamlit
+              serves it (the file read back whole), and a click over the cap (refused)
+                                                                   (target <= 500 MB)
+    sweep     the β-sweep page's sweep: hard Q and soft Q at β 10 and 100, S seeds x E episodes
+              each (only each seed's tail is kept)                 (target <= 500 MB)
+    multigoal the multi-goal page: 300 seeds x 20,000 rollouts, then page runs with the result on
+              screen (no CSV built; the 12 M-row rollouts CSV is over the cap)
+                                                                   (target <= 500 MB)
+    parquet   an import of a 1.3 MB Parquet file of 3 M rows (refused at the import row cap,
+              before writing)                                      (target <= 500 MB)
 
 Linux only (/proc).
 """
@@ -80,6 +90,56 @@ def child(what: str, db: str, work: str, seeds: int, episodes: int) -> None:
             library.import_csv(RunStore(work_dir / "crafted.sqlite"), path)
         except CsvError as exc:
             note = f"{path.stat().st_size / 2**20:.0f} MiB file refused: {str(exc)[:60]}"
+    elif what == "trainpage":
+        from rlinf.core.config import TrainConfig
+        from rlinf.live import RunManager
+        from rlinf.store import downloads as files
+        from ui import downloads
+
+        manager = RunManager(max_active=2)
+        seeds = max(1, files.MAX_ROWS // episodes)
+        lives = [
+            manager.start(TrainConfig(seeds=seeds, episodes=episodes)),
+            manager.start(TrainConfig(episodes=episodes, seeds=1)),
+        ]
+        for live in lives:
+            live.join()
+        Path("/proc/self/clear_refs").write_text("5")
+        base = _status_mb("VmRSS")
+        t0 = time.perf_counter()
+        served = downloads.live_episodes(lives[:1])().read()  # what Streamlit holds while it serves the file
+        try:
+            downloads.live_episodes(lives)()
+            refused = "not refused"
+        except files.DownloadTooLarge:
+            refused = "refused"
+        over = seeds * episodes + episodes
+        note = f"{len(served) / 2**20:.0f} MiB served ({seeds * episodes:,} rows); a click on {over:,} rows {refused}"
+    elif what == "sweep":
+        from rlinf.study.sweep import beta_sweep
+
+        result = beta_sweep("CliffWalking-v1", [10.0, 100.0], seeds=seeds, episodes=episodes)
+        note = f"3 configurations x {seeds * episodes:,} seed-episodes; {result.final['return'].size} finals kept"
+    elif what == "multigoal":
+        from rlinf.study.goals import SEED_COLUMNS, goals_experiment
+        from rlinf.study.multigoal import AGENTS, MultiGoalConfig
+        from ui import downloads
+
+        config = MultiGoalConfig(seeds=300, n_rollouts=20_000)
+        result = goals_experiment(config)
+        rows = len(AGENTS) * config.seeds * config.n_rollouts  # what a page run counts; over the cap: never built
+        assert rows > downloads.files.MAX_ROWS
+        per_seed = downloads.table_csv(SEED_COLUMNS, result.seed_table)().read()  # one click on the small CSV
+        note = f"{rows:,}-row rollouts CSV over the cap, never built; per-seed CSV {len(per_seed):,} bytes on click"
+    elif what == "parquet":
+        path = work_dir / "rows.parquet"
+        target = RunStore(work_dir / "parquet.sqlite")
+        try:
+            library.import_csv(target, path)
+            note = "imported (not refused)"
+        except CsvError as exc:
+            store_mb = Path(target.path).stat().st_size / 2**20
+            note = f"{path.stat().st_size / 2**20:.1f} MiB file refused: {str(exc)[:50]}; store {store_mb:.1f} MiB"
     elif what == "train":
         out = work_dir / "train.csv"
         cli.main(["train", "--seeds", str(seeds), "--episodes", str(episodes), "--out", str(out)])
@@ -92,19 +152,50 @@ def prepare(db: Path, work: Path, seeds: int, episodes: int) -> None:
     """The big run, the capped run, its CSV and the crafted one-line file."""
     from rlinf.core.config import TrainConfig
     from rlinf.store import library
+    from rlinf.store.downloads import MAX_ROWS
     from rlinf.store.export import EPISODE_COLUMNS
     from rlinf.store.runstore import RunStore
-    from ui.state import DOWNLOAD_MAX_ROWS
 
     with RunStore(db) as store:
         library.train_and_save(TrainConfig(seeds=seeds, episodes=episodes), store, BIG_RUN)
-        capped_seeds = max(1, DOWNLOAD_MAX_ROWS // episodes)
+        capped_seeds = max(1, MAX_ROWS // episodes)
         library.train_and_save(TrainConfig(seeds=capped_seeds, episodes=episodes), store, DOWNLOAD_RUN)
         library.export_runs(store, [DOWNLOAD_RUN], work / "capped.csv")
     with (work / "crafted.csv").open("w") as f:  # a valid header, then one 189 MB line of fields
         f.write(",".join(EPISODE_COLUMNS) + "\n")
         for _ in range(189):
             f.write("x," * (2**19))
+    _row_heavy_parquet(work / "rows.parquet")
+
+
+def _row_heavy_parquet(path: Path, seeds: int = 3, episodes: int = 1_000_000) -> None:
+    """A valid episodes Parquet file of seeds x episodes rows in about a megabyte."""
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from rlinf.store.export import EPISODE_COLUMNS
+
+    n = seeds * episodes
+    columns = {
+        "run_id": pa.array(["rows"] * n),
+        "env": pa.array(["CliffWalking-v1"] * n),
+        "algo": pa.array(["q"] * n),
+        "seed": np.repeat(np.arange(seeds, dtype=np.int64), episodes),
+        "episode": np.tile(np.arange(episodes, dtype=np.int64), seeds),
+        "return": np.full(n, -13.0),
+        "length": np.full(n, 13, dtype=np.int64),
+        "truncated": np.zeros(n, dtype=np.int64),
+        "epsilon": np.full(n, 0.1),
+        "beta": pa.nulls(n, pa.float64()),
+        "alpha": np.full(n, 0.8),
+        "gamma": np.full(n, 0.95),
+        "entropy": np.zeros(n),
+        "world_rev": np.zeros(n, dtype=np.int64),
+    }
+    table = pa.table({c: columns[c] for c in EPISODE_COLUMNS})
+    deltas = {"seed": "DELTA_BINARY_PACKED", "episode": "DELTA_BINARY_PACKED"}
+    pq.write_table(table, path, compression="zstd", use_dictionary=["run_id", "env", "algo"], column_encoding=deltas)
 
 
 def main() -> None:
@@ -126,7 +217,18 @@ def main() -> None:
             f"({db.stat().st_size / 2**20:.0f} MiB)"
         )
         print(f"{'operation':<10} {'added peak RSS':>15} {'seconds':>8}  note")
-        for what in ("export", "overlay", "download", "import", "crafted", "train"):
+        for what in (
+            "export",
+            "overlay",
+            "download",
+            "import",
+            "crafted",
+            "train",
+            "trainpage",
+            "sweep",
+            "multigoal",
+            "parquet",
+        ):
             proc = subprocess.run(
                 [
                     sys.executable,
