@@ -92,28 +92,27 @@ def live_episodes(lives: Sequence[LiveRun], writer: Callable = csv_file) -> Call
     return build
 
 
-def live_exports(where: Any, lives: Sequence[LiveRun]) -> None:
-    """The Train page's three downloads of the chosen live runs: episodes CSV, Q-table CSV, Parquet."""
+def live_exports(where: Any, lives: Sequence[LiveRun], stem: str) -> None:
+    """The Train page's three downloads of the chosen live runs (files named ``stem-...``):
+    episodes CSV, Q-table CSV, episodes Parquet."""
     rows = live_rows(lives)
     q_rows = sum(r.snapshot().q.size for r in lives)
     common = {"disabled": not lives, "why": "Pick at least one run"}
     c1, c2, c3 = where.columns(3)
     button(
-        c1,
-        "Download episodes CSV",
-        live_episodes(lives),
-        rows=rows,
-        file_name="episodes.csv",
-        key="dl-episodes",
-        **common,
-    )
-    button(c2, "Download Q-table CSV", live_q_tables(lives), rows=q_rows, file_name="qtable.csv", key="dl-q", **common)
+        c1, "Download episodes CSV", live_episodes(lives), rows=rows, file_name=f"{stem}-episodes.csv",
+        key="dl-episodes", **common,
+    )  # fmt: skip
+    button(
+        c2, "Download Q-table CSV", live_q_tables(lives), rows=q_rows, file_name=f"{stem}-qtable.csv",
+        key="dl-q", **common,
+    )  # fmt: skip
     button(
         c3,
         "Download episodes Parquet",
         live_episodes(lives, parquet_file),
         rows=rows,
-        file_name="episodes.parquet",
+        file_name=f"{stem}-episodes.parquet",
         mime=PARQUET,
         key="dl-episodes-parquet",
         **common,

@@ -12,7 +12,7 @@ import logging
 import streamlit as st
 
 from rlinf.core import settings
-from ui import keep
+from ui import identity, keep
 
 _log = logging.getLogger("rlinf.page")
 
@@ -25,6 +25,7 @@ MENU = {
         ("pages/dp_steps.py", "Watch the solvers", ":material/footprint:"),
         ("pages/multigoal.py", "Multi-goal exploration", ":material/flag:"),
         ("pages/finetune.py", "Fine-tuning", ":material/tune:"),
+        ("pages/robustness.py", "Robustness", ":material/shield:"),
     ],
     "Runs": [("pages/library.py", "Run library", ":material/folder_open:")],
 }
@@ -43,6 +44,7 @@ def page(path: str) -> None:
         _log.error("%s", exc)
         st.error("This server is misconfigured (SettingError): its operator finds the line in the server's log.")
         st.stop()
+    identity.ensure()  # the browser's runs follow it to every page
     with st.sidebar.container(key="menu"):
         for section, entries in MENU.items():
             st.caption(section)
