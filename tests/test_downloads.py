@@ -33,8 +33,8 @@ def test_the_train_page_states_the_cap_and_disables_a_download_over_it(
     at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=60)
     at.run()
     at.multiselect(key="algos").set_value(["q"])
-    at.number_input(key="seeds").set_value(2)
-    at.number_input(key="episodes").set_value(100)
+    at.text_input(key="seeds").set_value("2")
+    at.text_input(key="episodes").set_value("100")
     at.select_slider(key="speed").set_value("max")
     at.button(key="start").click().run()
     deadline = time.monotonic() + 60
