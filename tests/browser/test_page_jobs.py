@@ -41,10 +41,13 @@ def test_a_sweep_stops_within_a_second_of_its_tab_closing(server, browser: Brows
     time.sleep(1.0)
     page.get_by_role("button", name="Run the sweep").click()
     expect(page.get_by_test_id("stProgress")).to_be_visible(timeout=30_000)
-    time.sleep(2.0)  # into the first configuration: 1000 seeds x 20,000 episodes take minutes
-    busy = cpu_over(server.proc.pid, 2.0)
-    assert busy > 0.5, f"the sweep should be training: {busy:.2f} CPU s in 2 s"
+    busy, deadline = 0.0, time.monotonic() + 30  # into the first configuration: it takes minutes
+    while busy <= 0.15 and time.monotonic() < deadline:  # on a loaded machine the server may wait for a core
+        busy = cpu_over(server.proc.pid, 2.0)
+    shown = " ".join(page.inner_text("body").split())[-300:]
+    assert busy > 0.15, f"the sweep should be training: {busy:.2f} CPU s in 2 s; the page says {shown}"
     context.close()  # the tab goes: its websocket closes
     time.sleep(1.5)
     after = cpu_over(server.proc.pid, 2.0)
-    assert after < 0.3, f"still training after its tab closed: {after:.2f} CPU s in 2 s (was {busy:.2f})"
+    # the share of a core the server gets depends on the machine's load: compare with its own busy rate
+    assert after < max(0.1, busy / 4), f"still training after its tab closed: {after:.2f} CPU s in 2 s (was {busy:.2f})"
