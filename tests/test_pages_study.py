@@ -8,7 +8,9 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
+from rlinf.core.config import ConfigError, parse_betas
 from rlinf.core.exact import evaluate, solve
 from rlinf.core.mdp import compile_env
 from rlinf.study.inference import compare
@@ -97,7 +99,9 @@ def test_sweep_page_reports_bad_betas_in_one_line(open_page):
     at.button(key="sweep-run").click()
     at.run()
     assert not at.exception
-    assert [e.value for e in at.error] == ["beta 'zero' is not a number: give betas like 0.1,1,10"]
+    with pytest.raises(ConfigError) as refused:
+        parse_betas("1,zero")
+    assert [e.value for e in at.error] == [str(refused.value)]
 
 
 def fast_sweep(at) -> None:
