@@ -27,7 +27,6 @@ from rlinf.core.envs import GOAL_NAMES, MULTIGOAL_GOAL_REWARD, MULTIGOAL_SIZE, g
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP, compile_env, make_env
 from rlinf.core.policy import policy_without_exploration
-from rlinf.core.rollout import sample_rows
 from rlinf.study.distributed import cell_seeds, ray_map
 
 MAX_SIZE = 51
@@ -100,8 +99,9 @@ def rollouts(
         idx = np.flatnonzero(alive)
         if idx.size == 0:
             break
-        a = sample_rows(pi_cum[seeds[idx], s[idx]], rng)
-        k = sample_rows(prob_cum[s[idx], a], rng)
+        at = s[idx]
+        a = _draw(pi_cum, seeds[idx], at, rng)
+        k = _draw(prob_cum, at, a, rng)
         s2 = mdp.next_state[s[idx], a, k]
         returns[idx] += mdp.reward[s[idx], a, k]
         lengths[idx] += 1
@@ -111,6 +111,24 @@ def rollouts(
         alive[idx[done]] = False
     shape = (n_seeds, n_rollouts)
     return Rollouts(goal.reshape(shape), returns.reshape(shape), lengths.reshape(shape))
+
+
+DRAW_BLOCK = 1 << 20
+"""Rows of cumulative probabilities gathered at a time while drawing (32 MiB of float64 x 4)."""
+
+
+def _draw(cumulative: np.ndarray, first: np.ndarray, second: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """``sample_rows(cumulative[first, second], rng)`` with the rows gathered a block at a time:
+    the same uniforms (one ``rng.random(n)``), so the same draws, without gathering millions of
+    rows at once (300 seeds x 20,000 rollouts gathered 190 MB a step)."""
+    n = first.size
+    u = rng.random(n)
+    out = np.empty(n, dtype=np.int64)
+    for lo in range(0, n, DRAW_BLOCK):
+        rows = slice(lo, min(n, lo + DRAW_BLOCK))
+        block = cumulative[first[rows], second[rows]]
+        out[rows] = np.minimum((u[rows, None] >= block).sum(axis=1), block.shape[1] - 1)
+    return out
 
 
 def policy_outcomes(mdp: TabularMDP, pi: np.ndarray, horizon: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
