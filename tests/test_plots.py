@@ -4,13 +4,16 @@ import gymnasium as gym
 import numpy as np
 import plotly.graph_objects as go
 import pytest
+from plotly.colors import sample_colorscale
 
 from rlinf.core.history import History
 from rlinf.core.mdp import GridGeometry, compile_env
-from rlinf.viz import figures
+from rlinf.viz import figures, plots
 from rlinf.viz.plots import (
     ARROW_LENGTH,
     CELL_PX,
+    OVERFLOW_COLOR,
+    Q_LEVELS,
     CurveSeries,
     bar_histogram,
     cell_pixels,
@@ -25,6 +28,7 @@ from rlinf.viz.plots import (
     shared_range,
     symlog,
 )
+from rlinf.viz.streaming import streaming_curve_spec
 
 UP, RIGHT, DOWN, LEFT = 0, 1, 2, 3  # CliffWalking's numbering
 
@@ -81,7 +85,7 @@ def test_learning_curve_draws_a_line_and_a_closed_band_per_series():
 def test_legend_names_are_plain_text():
     x = np.arange(3.0)
     fig = learning_curve([CurveSeries('<a href="http://x">run</a>', x, x, x, x)], y_title="", x_title="", band_label="")
-    assert {t.name for t in fig.data} == {"&lt;a href=&quot;http://x&quot;&gt;run&lt;/a&gt;"}
+    assert {t.name for t in fig.data} == {'&lt;a href="http://x"&gt;run&lt;/a&gt;'}  # quotes stay: no tag to close
 
 
 def test_symlog_keeps_sign_and_order_and_labels_ticks_in_data_units():
@@ -95,7 +99,8 @@ def test_symlog_keeps_sign_and_order_and_labels_ticks_in_data_units():
     np.testing.assert_allclose(fig.data[1].y, t)
     np.testing.assert_array_equal(fig.data[1].customdata, y)  # hover shows the real value
     ticks = dict(zip(fig.layout.yaxis.ticktext, fig.layout.yaxis.tickvals))
-    assert ticks["-10"] == pytest.approx(symlog(np.array([-10.0]))[0]) and "0" in ticks
+    assert ticks["−10"] == pytest.approx(symlog(np.array([-10.0]))[0]) and "0" in ticks
+    assert "−100,000" in ticks  # thousands separated, no exponent, plotly's own minus
 
 
 def test_vertical_marks_span_the_chart_with_one_hover_text_each():
@@ -226,25 +231,73 @@ def test_trace_count_does_not_grow_with_the_grid():
         fig = grid_values(geom, np.zeros(n), title="V")
         grid_policy_arrows(geom, np.full((n, 4), 0.25), base=fig)
         grid_path(geom, [0, 1, 2], base=fig)
-        triangles = grid_q_triangles(geom, np.zeros((n, 4)), title="Q")
+        q = np.tile(np.linspace(-5, 0, n)[:, None], (1, 4))  # every colour level used
+        triangles = grid_q_triangles(geom, q, title="Q", numbers=True)
         counts.append((len(fig.data), len(triangles.data)))
-    assert counts[0] == counts[1] == (6, 3)
+    assert counts[0] == counts[1] == (6, Q_LEVELS + 5)  # levels, hover, numbers, diagonals, borders, labels
 
 
-def test_triangle_pixels_carry_the_q_of_the_action_they_face(cliff):
+def _triangles(fig: go.Figure) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """(fill colour, x corners, y corners) of every filled triangle of a Q picture."""
+    out = []
+    for t in fig.data:
+        if t.fill == "toself":
+            xs, ys = np.asarray(t.x, dtype=float).reshape(-1, 5), np.asarray(t.y, dtype=float).reshape(-1, 5)
+            out += [(t.fillcolor, x[:4], y[:4]) for x, y in zip(xs, ys)]
+    return out
+
+
+def _inside(px: float, py: float, xs: np.ndarray, ys: np.ndarray) -> bool:
+    """Whether (px, py) lies in the triangle of the first three corners (the fourth closes it)."""
+    (x1, x2, x3), (y1, y2, y3) = xs[:3], ys[:3]
+    d = (y2 - y3) * (x1 - x3) + (x3 - x2) * (y1 - y3)
+    a = ((y2 - y3) * (px - x3) + (x3 - x2) * (py - y3)) / d
+    b = ((y3 - y1) * (px - x3) + (x1 - x3) * (py - y3)) / d
+    return a > 0 and b > 0 and a + b < 1
+
+
+def test_triangles_are_polygons_coloured_by_the_q_of_the_action_they_face(cliff):
     q = np.random.default_rng(0).normal(size=(48, 4))
     fig = grid_q_triangles(cliff, q, title="Q")
+    tris = _triangles(fig)
+    assert len(tris) == 4 * int((~cliff.unreachable).sum())  # four per cell the agent stands in
+    lo, hi = plots.robust_range(np.where(cliff.unreachable[:, None], np.nan, q))
+    levels = sample_colorscale("Viridis", np.linspace(0, 1, Q_LEVELS))
     s, row, col = 13, 1, 1
-    assert _pixel(fig, col + 0.35, row + 0.05) == q[s, RIGHT]
-    assert _pixel(fig, col - 0.35, row - 0.05) == q[s, LEFT]
-    assert _pixel(fig, col + 0.05, row - 0.35) == q[s, UP]
-    assert _pixel(fig, col - 0.05, row + 0.35) == q[s, DOWN]
-    assert np.isnan(_pixel(fig, 5, 3))  # a cliff cell
-    heat = fig.data[0]
-    assert heat.z.shape == (40, 120)
-    right_pixel = np.argmin(np.abs(heat.y - 1.05)), np.argmin(np.abs(heat.x - 1.35))
-    assert heat.text[right_pixel] == "state 13 · right (1)"
+    for (px, py), action in {(0.35, 0.05): RIGHT, (-0.35, -0.05): LEFT, (0.05, -0.35): UP, (-0.05, 0.35): DOWN}.items():
+        (color,) = [c for c, xs, ys in tris if _inside(col + px, row + py, xs, ys)]
+        k = min(int((q[s, action] - lo) / (hi - lo) * Q_LEVELS), Q_LEVELS - 1)
+        assert color == levels[k], action
+    assert not any(_inside(5, 3, xs, ys) for _, xs, ys in tris)  # a cliff cell has none
+    (hover,) = [t for t in fig.data if t.marker.showscale]
+    at = list(hover.customdata[:, 0]).index(s) + RIGHT
+    assert hover.text[at] == "right (1)" and hover.customdata[at, 1] == q[s, RIGHT]
     fig.to_json()
+
+
+def test_the_cliffs_minus_100_gets_the_overflow_colour_not_the_scale(cliff):
+    """A learned cliff Q: −13..−1 for safe moves, about −113 for a step off the edge."""
+    q = -np.linspace(1, 13, 48)[:, None] + np.zeros((48, 4))
+    q[24:36, DOWN] -= 100  # the row above the cliff, stepping down
+    lo, hi = plots.robust_range(np.where(cliff.unreachable[:, None], np.nan, q))
+    assert lo > -30 and hi == -1  # the scale spans the safe moves
+    fig = grid_q_triangles(cliff, q, title="Q", numbers=True)
+    red = [t for t in fig.data if t.fill == "toself" and t.fillcolor == OVERFLOW_COLOR]
+    assert len(red) == 1 and len(red[0].x) == 5 * 12  # exactly the twelve steps off the edge
+    (bar,) = [t for t in fig.data if t.marker.showscale]
+    assert bar.marker.colorbar.title.text == f"Q (red: below {compact_number(lo)})"
+    numbers = [t for t in fig.data if t.mode == "text" and len(t.text) == len(_triangles(fig))]
+    assert numbers and compact_number(q[30, DOWN]) in numbers[0].text  # "Numbers in cells" writes each Q
+
+
+def test_q_triangles_have_cell_borders_thicker_than_the_diagonals(cliff):
+    fig = grid_q_triangles(cliff, np.zeros((48, 4)), title="Q")
+    lines = [t for t in fig.data if t.mode == "lines" and t.fill is None and t.line.width]
+    widths = sorted(t.line.width for t in lines)
+    assert widths == [1, 2]  # diagonals 1 px, borders 2 px
+    borders = max(lines, key=lambda t: t.line.width)
+    x = np.asarray(borders.x, dtype=float)
+    assert set(np.unique(x[np.isfinite(x)])) >= {c - 0.5 for c in range(13)}  # every column edge
 
 
 def test_q_table_heatmap_puts_states_along_x():
@@ -307,7 +360,7 @@ def test_the_watched_agent_walks_over_its_value_picture():
 
 def test_grid_titles_are_plain_text(cliff):
     fig = grid_values(cliff, np.zeros(48), title="<a href='http://x'>run</a>")
-    assert fig.layout.title.text == "&lt;a href=&#x27;http://x&#x27;&gt;run&lt;/a&gt;"
+    assert fig.layout.title.text == "&lt;a href='http://x'&gt;run&lt;/a&gt;"
 
 
 def test_an_as_printed_agent_picture_breaks_ties_to_the_first_action(cliff_mdp):
@@ -355,3 +408,62 @@ def test_a_beta_chart_joins_its_points_in_beta_order():
     )
     lines = [t for t in fig.data if t.name == "soft" and t.fill != "toself"]
     assert lines and list(lines[0].x) == [0.3, 1.0, 10.0, 100.0] and list(lines[0].y) == [1.0, 3.0, 4.0, 5.0]
+
+
+def test_the_return_axis_fits_the_means_not_the_bands_first_wild_episodes():
+    """Fig. 3.4 on the cliff: 5 seeds' CI at episode 0 spans about ±10,000; the means sit at −13..−2,000."""
+    x = np.arange(300.0)
+    mean = -13 - 2000 * np.exp(-x / 20)
+    lo, hi = mean - 5, mean + 5
+    lo[:3], hi[:3] = -12_000.0, 10_000.0
+    fig = learning_curve([CurveSeries("q", x, mean, lo, hi)], y_title="return", x_title="episode", band_label="CI")
+    bottom, top = fig.layout.yaxis.range
+    assert mean.min() > bottom > -2300 and mean.max() < top < 100  # never +10,000
+    assert fig.layout.yaxis.separatethousands and fig.layout.yaxis.exponentformat == "none"
+    stream = streaming_curve_spec(
+        [CurveSeries("q", x, mean, lo, hi)], y_title="return", x_title="episode", band_label="CI"
+    )
+    assert stream["y_range"] == pytest.approx([bottom, top])  # the canvas chart uses the same fit
+
+
+def test_an_edited_world_marks_its_cells_in_every_grid_picture():
+    from rlinf.core.config import TrainConfig
+    from rlinf.core.envs import CellEdit
+    from rlinf.core.training import build_world
+
+    edits = (CellEdit(30, "reward", -10.0), CellEdit(5, "cliff"), CellEdit(30, "reward", -5.0))
+    mdp = build_world(TrainConfig(env="CliffWalking-v1", algo="q", edits=edits))
+    assert mdp.grid.edited == ((30, "reward −5 on entering"), (5, "cliff"))  # a cell edited twice: its last
+    pic = figures.agent_picture(mdp, np.zeros((48, 4)), np.ones(48), soft=False, beta=1.0)
+    for kind in figures.PICTURE_KINDS:
+        fig = figures.picture(
+            kind, mdp, pic, zrange=figures.picture_range([pic], kind), numbers=True, path=False, title=""
+        )
+        (outline,) = [t for t in fig.data if t.name == "edited"]
+        centres = np.nanmean(np.asarray(outline.x, dtype=float).reshape(-1, 6)[:, :4], axis=1)
+        assert list(centres) == [6, 5] and outline.line.dash == "dash", kind  # columns of cells 30 and 5
+        hover = [t for t in fig.data if t.hovertemplate == "%{text}<extra></extra>"]
+        assert list(hover[0].text) == ["edited: reward −5 on entering", "edited: cliff"]
+    plain = build_world(TrainConfig(env="CliffWalking-v1", algo="q"))
+    assert plain.grid.edited == () and not [
+        t for t in figures.value_figure(plain, pic, title="").data if t.name == "edited"
+    ]
+
+
+def test_every_plotly_text_of_every_picture_kind_is_escaped(cliff_mdp):
+    """A run label full of markup reaches titles of V, Q, visits, the Taxi table and the watch
+    animation only through plots.escape (the Taxi table's title was not escaped)."""
+    label = '<a href="http://evil.invalid/x">Click</a> <span style="font-size:60px">HUGE</span>'
+    taxi = compile_env("Taxi-v4")
+    for mdp in (cliff_mdp, taxi):
+        n = mdp.prob.shape[0]
+        pic = figures.agent_picture(mdp, np.zeros((n, mdp.prob.shape[1])), np.ones(n), soft=False, beta=1.0)
+        for kind in figures.PICTURE_KINDS:
+            zr = figures.picture_range([pic], kind)
+            fig = figures.picture(kind, mdp, pic, zrange=zr, numbers=True, path=True, title=label)
+            text = fig.layout.title.text
+            assert "<a" not in text and "<span" not in text and "&lt;a href" in text, (mdp.env_id, kind, text)
+    cliff_pic = figures.agent_picture(cliff_mdp, np.zeros((48, 4)), np.ones(48), soft=False, beta=1.0)
+    base = figures.value_figure(cliff_mdp, cliff_pic, title="")
+    watch = figures.episode_animation(cliff_mdp, base, [36, 24], title=label)
+    assert "<a" not in watch.layout.title.text and "&lt;span" in watch.layout.title.text

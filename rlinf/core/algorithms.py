@@ -58,7 +58,8 @@ class Hyper:
     """The appendix code's semantics (see the module docstring)."""
 
     def epsilon(self, episode: int) -> float:
-        """The study's schedule: ε_e = max(ε_start − e·decay, ε_end)."""
+        """The study's schedule: ε_e = max(ε_start − e·decay, ε_end) (``train_chunk`` computes the
+        same numbers for a whole chunk at once)."""
         return max(self.eps_start - episode * self.eps_decay, self.eps_end)
 
 
@@ -89,6 +90,11 @@ class AgentState:
 
 class DivergenceError(ValueError):
     """Training overflowed float64 (rewards or β too large); the message says what to lower."""
+
+    def __init__(self, message: str, episode0: int = 0) -> None:
+        super().__init__(message)
+        self.episode0 = episode0
+        """The first episode of the chunk that overflowed."""
 
 
 @dataclass(frozen=True)
@@ -135,7 +141,7 @@ def train_chunk(
     """
     n_seeds = state.q.shape[0]
     e0 = state.episode
-    epsilon = np.array([hyper.epsilon(e0 + i) for i in range(n_episodes)])
+    epsilon = np.maximum(hyper.eps_start - np.arange(e0, e0 + n_episodes) * hyper.eps_decay, hyper.eps_end)
     returns = np.zeros((n_seeds, n_episodes))
     lengths = np.zeros((n_seeds, n_episodes), dtype=np.int64)
     truncated = np.zeros((n_seeds, n_episodes), dtype=np.bool_)
@@ -166,8 +172,22 @@ def train_chunk(
         )
 
     if n_seeds == 1 or not threads:
-        for i in range(n_seeds):
-            run_seed(i)
+        args = (hyper.alpha, hyper.gamma, hyper.beta, hyper.max_steps, hyper.as_printed)
+        _train_seeds(
+            ALGO_CODES[hyper.algo],
+            *model,
+            state.q,
+            state.rng,
+            state.visits,
+            epsilon,
+            *args,
+            returns,
+            lengths,
+            truncated,
+            entropy,
+            flag,
+            completed,
+        )
     else:
         list(_POOL.map(run_seed, range(n_seeds)))
     if (completed < n_episodes).any():
@@ -175,7 +195,7 @@ def train_chunk(
         return None
     if not (np.isfinite(state.q).all() and np.isfinite(returns).all()):
         _restore(state, before)
-        raise DivergenceError(_divergence_message(mdp, hyper, e0, n_episodes))
+        raise DivergenceError(_divergence_message(mdp, hyper, e0, n_episodes), e0)
     state.episode += n_episodes
     return ChunkResult(e0, returns, lengths, truncated, entropy, epsilon)
 
@@ -208,6 +228,57 @@ def _kernel_model(mdp: TabularMDP) -> tuple[np.ndarray, ...]:
         )
         object.__setattr__(mdp, "_kernel_arrays", cached)
     return cached
+
+
+@nb.njit(cache=True, nogil=True)
+def _train_seeds(
+    algo,
+    cum_prob,
+    next_state,
+    reward,
+    terminated,
+    start_cum,
+    q,
+    rng,
+    visits,
+    epsilon,
+    alpha,
+    gamma,
+    beta,
+    max_steps,
+    printed,
+    returns,
+    lengths,
+    truncated,
+    entropy,
+    cancel,
+    completed,
+):
+    """:func:`_train_seed` for every seed in turn, in one call: a one-thread chunk of many seeds
+    and few episodes (fine-tuning trains one episode at a time) pays no Python call per seed."""
+    for i in range(q.shape[0]):
+        completed[i] = _train_seed(
+            algo,
+            cum_prob,
+            next_state,
+            reward,
+            terminated,
+            start_cum,
+            q[i],
+            rng[i],
+            visits[i],
+            epsilon,
+            alpha,
+            gamma,
+            beta,
+            max_steps,
+            printed,
+            returns[i],
+            lengths[i],
+            truncated[i],
+            entropy[i],
+            cancel,
+        )
 
 
 _LOG = np.log(np.arange(1, 65, dtype=np.float64))
@@ -248,6 +319,7 @@ def _train_seed(
     soft = algo == _SOFT
     sarsa = algo == _SARSA
     scale = beta if soft else 1.0
+    w = np.empty(n_a)  # soft: exp(Q(s, b) - top) of the row being stood in
     for e in range(epsilon.shape[0]):
         if cancel[0]:
             return e
@@ -262,6 +334,10 @@ def _train_seed(
         t = 0
         pending = False
         last = False
+        known = False  # soft: top, w and weight below hold for Q(s, ·) (computed as Q(s', ·) last step)
+        top = 0.0  # max_b Q(s, b)
+        weight = 0.0  # soft: sum of w
+        log_weight = 0.0  # soft: log(weight)
         p_s = 0
         p_a = 0
         p_r = 0.0
@@ -270,24 +346,28 @@ def _train_seed(
                 return e
             # -- behaviour action at s, and the entropy of the policy without exploration --
             explore = uniform(rng) < eps
-            top = q[s, 0]
-            for b in range(1, n_a):
-                top = max(top, q[s, b])
+            if not known:
+                top = q[s, 0]
+                for b in range(1, n_a):
+                    top = max(top, q[s, b])
+                if soft:
+                    weight = 0.0
+                    for b in range(n_a):
+                        w[b] = math.exp(q[s, b] - top)
+                        weight += w[b]
+                    log_weight = math.log(weight)
             a = 0
             if soft:
-                weight = 0.0
                 weighted = 0.0
                 for b in range(n_a):
-                    w = math.exp(q[s, b] - top)
-                    weight += w
-                    weighted += w * (q[s, b] - top)
-                ent = math.log(weight) - weighted / weight
+                    weighted += w[b] * (q[s, b] - top)
+                ent = log_weight - weighted / weight
                 if not explore:
                     u = uniform(rng) * weight
                     a = n_a - 1
                     acc = 0.0
                     for b in range(n_a - 1):
-                        acc += math.exp(q[s, b] - top)
+                        acc += w[b]
                         if u < acc:
                             a = b
                             break
@@ -329,7 +409,8 @@ def _train_seed(
             done = terminated[s, a, k]
             total += r
             t += 1
-            # -- the update --
+            # -- the update (soft: Q(s', ·)'s exponentials are kept for the next step unless it changes them) --
+            known = False
             target = scale * r
             if sarsa and not done:
                 pending, p_s, p_a, p_r = True, s, a, target
@@ -346,10 +427,14 @@ def _train_seed(
                             mean += q[s2, b]
                         target += gamma * (eps * mean / n_a + (1.0 - eps) * best)
                     else:
+                        top = best
                         weight = 0.0
                         for b in range(n_a):
-                            weight += math.exp(q[s2, b] - best)
-                        target += gamma * (best + math.log(weight))
+                            w[b] = math.exp(q[s2, b] - top)
+                            weight += w[b]
+                        log_weight = math.log(weight)
+                        target += gamma * (top + log_weight)
+                        known = s2 != s
                 q[s, a] += alpha * (target - q[s, a])
             if done or t >= max_steps:
                 out_truncated[e] = not done

@@ -13,7 +13,10 @@ from __future__ import annotations
 
 import itertools
 import os
-from concurrent.futures import ThreadPoolExecutor
+import threading
+from collections import deque
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 
@@ -83,6 +86,52 @@ def train_blocks(
     state.q[...], state.rng[...], state.visits[...] = staged.q, staged.rng, staged.visits
     state.episode += n_episodes
     return stack_chunks(chunks)
+
+
+class Lanes:
+    """At most ``width`` of the tasks given here on the pool at once, the rest queued here in
+    order: a study that hands over hundreds of blocks leaves room on the pool, between its
+    blocks, for other users of the cores (a live run's chunks)."""
+
+    def __init__(self, width: int = CORES) -> None:
+        self._width = width
+        self._lock = threading.Lock()
+        self._pending: deque[tuple[Future, Callable, tuple]] = deque()
+        self._running = 0
+
+    def submit(self, fn: Callable, *args) -> Future:
+        """``fn(*args)`` when a lane is free; its Future can be cancelled until then."""
+        future: Future = Future()
+        with self._lock:
+            self._pending.append((future, fn, args))
+        self._start()
+        return future
+
+    def _start(self) -> None:
+        with self._lock:
+            while self._running < self._width and self._pending:
+                future, fn, args = self._pending.popleft()
+                if future.set_running_or_notify_cancel():
+                    self._running += 1
+                    _POOL.submit(self._run, future, fn, args)
+
+    def _run(self, future: Future, fn: Callable, args: tuple) -> None:
+        try:
+            future.set_result(fn(*args))
+        except BaseException as exc:
+            future.set_exception(exc)
+        finally:
+            with self._lock:
+                self._running -= 1
+            self._start()
+
+
+def padded_fresh(mdp: TabularMDP, seeds: list[int]) -> AgentState:
+    """``AgentState.fresh`` on padded arrays: a thread training it shares no cache line with another."""
+    fresh = AgentState.fresh(mdp, seeds)
+    state = AgentState(*(_padded(a.shape, a.dtype) for a in (fresh.q, fresh.rng, fresh.visits)))
+    state.q[...], state.rng[...], state.visits[...] = fresh.q, fresh.rng, fresh.visits
+    return state
 
 
 def stack_chunks(chunks: list[ChunkResult]) -> ChunkResult:
