@@ -11,11 +11,10 @@ from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, MAX_STEP_CAP, RANGES, Con
 from rlinf.core.mdp import EnvError
 from rlinf.core.numbers import fmt
 from rlinf.live import CapacityError
-from rlinf.store.export import to_csv_text
 from rlinf.study.closing import sweep_closing
-from rlinf.study.sweep import DEFAULT_BETAS, SWEEP_COLUMNS, SweepResult, beta_sweep
+from rlinf.study.sweep import DEFAULT_BETAS, MAX_BETAS, SWEEP_COLUMNS, SweepCancelled, SweepResult, beta_sweep
 from rlinf.viz import figures
-from ui import guard, menu, numbers, state, widgets
+from ui import downloads, guard, jobs, menu, numbers, state, widgets
 from ui.keep import keep
 from ui.text import plain
 
@@ -43,7 +42,7 @@ def controls() -> Settings:
     betas = c2.text_input(
         "β grid (comma-separated)",
         key=keep("sweep-betas", ",".join(f"{b:g}" for b in DEFAULT_BETAS)),
-        help=f"Allowed: each β in {RANGES['beta']}",
+        help=f"Allowed: at most {MAX_BETAS} βs, each in {RANGES['beta']}",
     )
     seeds = numbers.field(c3, "Seeds", "sweep-seeds", 3, RANGES["seeds"])
     episodes = numbers.field(c4, "Episodes", "sweep-episodes", 1000, RANGES["episodes"], step=100.0)
@@ -56,9 +55,12 @@ def controls() -> Settings:
 
 def checked(s: Settings) -> dict:
     """The sweep's arguments, checked with the config's bounds; ConfigError (one line) if not allowed."""
+    betas = parse_betas(s.betas)
+    if len(betas) > MAX_BETAS:
+        raise ConfigError(f"a sweep takes at most {MAX_BETAS} betas, got {len(betas)}")
     args = {
         "env": s.env,
-        "betas": parse_betas(s.betas),
+        "betas": betas,
         "seeds": numbers.whole("seeds", s.seeds, 1, MAX_SEEDS),
         "episodes": numbers.whole("episodes", s.episodes, 1, MAX_EPISODES),
         "gamma": s.gamma,
@@ -76,24 +78,29 @@ def checked(s: Settings) -> dict:
 
 
 def run_sweep(s: Settings, args: dict) -> None:
-    """Train now, in this script run, with a progress bar; keep the result for later reruns.
-    The sweep holds one of this session's training slots; it ends at the next progress update
-    once the tab is gone, the user leaves the page or edits a field (Streamlit stops the script:
-    RUNNING_KEY, left set, says so on the next visit) or the server shuts down."""
+    """Train now, with a progress bar, holding one of this session's training slots; keep the
+    result for later reruns. The training runs beside the script (ui.jobs): it stops within a
+    second once the tab is gone, the user leaves the page or edits a field (RUNNING_KEY, left
+    set, says so on the next visit) or the server shuts down."""
     betas = args["betas"]
+    done = {"n": 0, "total": len(betas) + 1}
     try:
         with state.slot("β sweep") as held:
             bar = st.progress(0.0, text="training hard Q-learning ...")
 
-            def progress(done: int, total: int) -> None:
-                if not held.keep_going():
-                    raise CapacityError("the server is shutting down: the sweep was stopped")
-                following = f" · next: soft Q at β = {betas[done - 1]:g}" if done <= len(betas) else ""
-                bar.progress(done / total, text=f"trained {done} of {total} configurations{following}")
+            def show() -> None:
+                n = done["n"]
+                following = f" · now: soft Q at β = {betas[n - 1]:g}" if 0 < n <= len(betas) else ""
+                bar.progress(n / done["total"], text=f"trained {n} of {done['total']} configurations{following}")
+
+            def work(cancel) -> SweepResult:
+                return beta_sweep(**args, cancel=cancel, on_progress=lambda n, total: done.update(n=n))
 
             st.session_state[RUNNING_KEY] = s
             try:
-                result = beta_sweep(**args, on_progress=progress)
+                result = jobs.run(work, held, show)
+            except SweepCancelled:
+                raise CapacityError("the server is shutting down: the sweep was stopped") from None
             except Exception:
                 del st.session_state[RUNNING_KEY]  # it failed: not cancelled
                 raise
@@ -172,13 +179,13 @@ def caption(r: SweepResult) -> None:
 
 
 def download(r: SweepResult) -> None:
-    st.download_button(
+    downloads.button(
+        st,
         "Download the sweep CSV",
-        data=to_csv_text(SWEEP_COLUMNS, r.to_table()),
+        downloads.table_csv(SWEEP_COLUMNS, r.to_table),
+        rows=len(r.betas) + 1,
         file_name=f"sweep-{r.env.replace('/', '-')}.csv",
-        mime="text/csv",
         key="sweep-download",
-        on_click="ignore",
     )
     st.caption(
         "Columns: " + ", ".join(SWEEP_COLUMNS) + ". One row per β (algo = soft) and one for Q-learning "

@@ -11,11 +11,10 @@ from rlinf.core.config import ConfigError, parse_betas
 from rlinf.core.perturb import KINDS
 from rlinf.core.policy import TIE_RULES
 from rlinf.live import CapacityError
-from rlinf.store.export import to_csv_text
 from rlinf.study.robust_verdict import READINGS, comparisons, hangs_on, mechanism, shown_agents
 from rlinf.study.robustness import CONVENTIONS, ROBUST_COLUMNS, ROBUST_ENVS, RobustConfig, RobustResult, robustness
 from rlinf.viz.robust_figures import TITLES, robust_figure
-from ui import guard, menu, numbers
+from ui import downloads, guard, menu, numbers
 from ui import state as session
 from ui.keep import keep
 from ui.text import plain
@@ -186,13 +185,13 @@ def verdict(r: RobustResult, kind: str, convention: str, ties: str, reading: str
 
 
 def download(r: RobustResult) -> None:
-    st.download_button(
+    downloads.button(
+        st,
         "Download the robustness CSV",
-        data=to_csv_text(ROBUST_COLUMNS, r.table()),
+        downloads.table_csv(ROBUST_COLUMNS, r.table),
+        rows=r.measures["regret"].size,  # one row per (agent, seed, kind, p)
         file_name="robust.csv",
-        mime="text/csv",
         key="robust-download",
-        on_click="ignore",
     )
     st.caption(
         "Columns: " + ", ".join(ROBUST_COLUMNS) + " — the file `python -m rlinf robust --out robust.csv` writes."

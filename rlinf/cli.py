@@ -29,7 +29,7 @@ from rlinf.store.export import (
     writable_target,
     write_tables,
 )
-from rlinf.store.runstore import StoreError
+from rlinf.store.runstore import RunStore, StoreError
 
 USAGE_ERRORS = (ConfigError, EnvError, CsvError, SolverError, StoreError, ValueError)
 """Errors a user's input can cause: reported in one line, exit status 2."""
@@ -441,6 +441,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
         base = TrainConfig(env=args.env, algo="q", **settings).validate()
         configs = [base, *(base.with_(algo="soft", beta=b).validate() for b in betas)]  # as beta_sweep trains
+        library.distinct_run_ids(configs)  # before the store is opened (or created)
         store = library.open_store()
         library.check_new_runs(store, configs)  # all or nothing: refuse before the first training
 
@@ -511,7 +512,7 @@ def _runs_continue(args: argparse.Namespace) -> int:
     from rlinf.store import library
 
     try:
-        live = RunManager(store=library.open_store()).continue_run(args.run_id)
+        live = RunManager(store=library.open_store(create=False)).continue_run(args.run_id)
     except NotOwnerError as exc:  # a live dashboard lists it as a browser's own: not ours to take over
         raise ValueError(f"{exc}; continue it from that browser's Train page or Run library") from None
     total = live.config0.episodes
@@ -530,6 +531,9 @@ def _runs_continue(args: argparse.Namespace) -> int:
     if snap.status == "error":
         print(f"rlinf runs continue: run {snap.run_id} failed: {snap.error}", file=sys.stderr)
         return 1
+    if live.unsaved:  # never report saved what was not
+        print(f"rlinf runs continue: run {snap.run_id}: {snap.warning}", file=sys.stderr)
+        return 1
     print(f"{snap.run_id}: {snap.status} at {snap.episodes_done}/{total} episodes per seed; saved to the run store")
     return 0 if snap.status == "done" else 130
 
@@ -537,21 +541,22 @@ def _runs_continue(args: argparse.Namespace) -> int:
 def _runs_list(args: argparse.Namespace) -> int:
     from rlinf.store import library
 
-    print(library.list_text(library.open_store()))
+    path = RunStore.default_path()
+    print(library.list_text(library.open_store(path)) if path.exists() else f"no runs in {path.absolute()}")
     return 0
 
 
 def _runs_show(args: argparse.Namespace) -> int:
     from rlinf.store import library
 
-    print(library.show_text(library.open_store(), args.run_id))
+    print(library.show_text(library.open_store(create=False), args.run_id))
     return 0
 
 
 def _runs_export(args: argparse.Namespace) -> int:
     from rlinf.store import library
 
-    library.export_runs(library.open_store(), args.run_ids, args.out, args.q_out)
+    library.export_runs(library.open_store(create=False), args.run_ids, args.out, args.q_out)
     also = f" and {args.q_out}" if args.q_out else ""
     print(f"wrote {len(set(args.run_ids))} run(s) to {args.out}{also}")
     return 0
@@ -560,7 +565,7 @@ def _runs_export(args: argparse.Namespace) -> int:
 def _runs_delete(args: argparse.Namespace) -> int:
     from rlinf.store import library
 
-    print(f"deleted {library.delete_runs(library.open_store(), args.run_ids)} run(s)")
+    print(f"deleted {library.delete_runs(library.open_store(create=False), args.run_ids)} run(s)")
     return 0
 
 
@@ -576,15 +581,15 @@ def _add_multigoal(sub) -> None:
     from rlinf.core.envs import GOAL_NAMES
     from rlinf.study.finetune import FINETUNE_COLUMNS
     from rlinf.study.goals import GOALS_COLUMNS, SEED_COLUMNS
-    from rlinf.study.multigoal import HARD_POLICIES, MultiGoalConfig
+    from rlinf.study.multigoal import HARD_POLICIES, SIZE_RANGE, MultiGoalConfig
 
     d = MultiGoalConfig()
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--seeds", type=int, default=d.seeds, help=f"seeds per agent K (default {d.seeds})")
-    common.add_argument("--seed", type=int, default=d.seed, help="first seed S (default 0)")
+    common.add_argument("--seed", type=int, default=d.seed, help=f"first seed S, in {RANGES['seed']} (default 0)")
     common.add_argument("--beta", type=float, default=d.beta, help=f"beta of the soft agents (default {d.beta:g})")
     common.add_argument(
-        "--size", type=int, default=d.size, help=f"side of the square world, odd >= 5 (default {d.size})"
+        "--size", type=int, default=d.size, help=f"side of the square world, {SIZE_RANGE} (default {d.size})"
     )
     common.add_argument(
         "--hard-policy",

@@ -24,18 +24,15 @@ from rlinf.store import browsers
 from rlinf.store.runstore import RunStore, StoreError
 from ui import identity
 
-MAX_ACTIVE = settings.whole("RLINF_MAX_RUNS", 8)
+MAX_ACTIVE = settings.later(settings.whole, "RLINF_MAX_RUNS", 8)
 """Server-wide cap on runs training at once (RLINF_MAX_RUNS)."""
-MAX_PER_SESSION = settings.whole("RLINF_MAX_RUNS_PER_SESSION", max(1, MAX_ACTIVE // 2))
+MAX_PER_SESSION = settings.later(settings.whole, "RLINF_MAX_RUNS_PER_SESSION", max(1, MAX_ACTIVE // 2))
 """One session's share of MAX_ACTIVE, runs and in-line jobs (β sweeps, fine-tuning) together
 (RLINF_MAX_RUNS_PER_SESSION; default half the server cap)."""
-DOWNLOAD_MAX_ROWS = settings.whole("RLINF_MAX_DOWNLOAD_ROWS", 2_000_000)
-"""Largest selection (episode rows) the run library offers as a download (RLINF_MAX_DOWNLOAD_ROWS):
-a download is held in the server's memory (about 110 bytes a row); the CLI exports any size."""
 MAX_SESSION_RUNS = 50
 """Most runs a session lists (and its URL carries): Streamlit drops a query string with more
 than about a thousand parameters, and with it every run."""
-IDLE_TIMEOUT_S = settings.number("RLINF_IDLE_TIMEOUT", 600.0, above=True)
+IDLE_TIMEOUT_S = settings.later(settings.number, "RLINF_IDLE_TIMEOUT", 600.0, above=True)
 """A run nobody has looked at for this long stops itself (RLINF_IDLE_TIMEOUT, seconds)."""
 
 
@@ -145,6 +142,11 @@ def remove(run_id: str) -> None:
         with contextlib.suppress(StoreError):
             browsers.forget(stored, [run_id])
     set_session_run_ids([i for i in st.session_state.get("run_ids", []) if i != run_id])
+
+
+def next_free() -> str:
+    """When a slot frees by itself, in words, for this session (rlinf.live.RunManager.next_free)."""
+    return manager().next_free(_session_tokens())
 
 
 def free_slots() -> int:

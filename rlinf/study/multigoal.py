@@ -22,13 +22,18 @@ import numpy as np
 
 from rlinf.core.algorithms import AgentState, ChunkResult, Hyper, train_chunk
 from rlinf.core.blocks import stack_chunks
-from rlinf.core.config import MAX_EPISODES, MAX_SEED_EPISODES, MAX_SEEDS, RANGES, ConfigError, check_beta
+from rlinf.core.config import MAX_EPISODES, MAX_SEED, MAX_SEED_EPISODES, MAX_SEEDS, RANGES, ConfigError, check_beta
 from rlinf.core.envs import GOAL_NAMES, MULTIGOAL_GOAL_REWARD, MULTIGOAL_SIZE, goal_index
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP, compile_env, make_env
 from rlinf.core.policy import policy_without_exploration
-from rlinf.core.rollout import sample_rows
 from rlinf.study.distributed import cell_seeds, ray_map
+
+MAX_SIZE = 51
+"""Largest side of the multi-goal world: 2,601 states, so 1,000 seeds' Q-tables and visit
+counts stay near 170 MB (``--size`` had no bound: 100,001 took 22 GB before it was killed)."""
+SIZE_RANGE = f"an odd whole number in 5..{MAX_SIZE}"
+"""The side's allowed values, as the CLI's help and the errors say them."""
 
 ENV_ID = "rlinf/MultiGoal-v0"
 OUTCOMES = (*GOAL_NAMES, "none")
@@ -94,8 +99,9 @@ def rollouts(
         idx = np.flatnonzero(alive)
         if idx.size == 0:
             break
-        a = sample_rows(pi_cum[seeds[idx], s[idx]], rng)
-        k = sample_rows(prob_cum[s[idx], a], rng)
+        at = s[idx]
+        a = _draw(pi_cum, seeds[idx], at, rng)
+        k = _draw(prob_cum, at, a, rng)
         s2 = mdp.next_state[s[idx], a, k]
         returns[idx] += mdp.reward[s[idx], a, k]
         lengths[idx] += 1
@@ -105,6 +111,24 @@ def rollouts(
         alive[idx[done]] = False
     shape = (n_seeds, n_rollouts)
     return Rollouts(goal.reshape(shape), returns.reshape(shape), lengths.reshape(shape))
+
+
+DRAW_BLOCK = 1 << 20
+"""Rows of cumulative probabilities gathered at a time while drawing (32 MiB of float64 x 4)."""
+
+
+def _draw(cumulative: np.ndarray, first: np.ndarray, second: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """``sample_rows(cumulative[first, second], rng)`` with the rows gathered a block at a time:
+    the same uniforms (one ``rng.random(n)``), so the same draws, without gathering millions of
+    rows at once (300 seeds x 20,000 rollouts gathered 190 MB a step)."""
+    n = first.size
+    u = rng.random(n)
+    out = np.empty(n, dtype=np.int64)
+    for lo in range(0, n, DRAW_BLOCK):
+        rows = slice(lo, min(n, lo + DRAW_BLOCK))
+        block = cumulative[first[rows], second[rows]]
+        out[rows] = np.minimum((u[rows, None] >= block).sum(axis=1), block.shape[1] - 1)
+    return out
 
 
 def policy_outcomes(
@@ -281,10 +305,14 @@ class MultiGoalConfig:
     def validate(self) -> MultiGoalConfig:
         """Raise ConfigError naming the first bad field; return self."""
         _check(1 <= self.seeds <= MAX_SEEDS, f"seeds must be in {RANGES['seeds']}, got {self.seeds}")
-        _check(self.seed >= 0, f"seed must be >= 0, got {self.seed}")
+        _check(0 <= self.seed <= MAX_SEED, f"seed must be in {RANGES['seed']}, got {self.seed}")
         _check(
-            isinstance(self.size, int) and self.size >= 5 and self.size % 2 == 1,
-            f"size must be an odd whole number >= 5, got {self.size}",
+            self.seed + self.seeds - 1 <= MAX_SEED,
+            f"seed + seeds - 1 (the last seed) must be at most {MAX_SEED}, got {self.seed + self.seeds - 1}",
+        )
+        _check(
+            isinstance(self.size, int) and 5 <= self.size <= MAX_SIZE and self.size % 2 == 1,
+            f"size must be {SIZE_RANGE}, got {self.size}",
         )
         for name, value in (
             ("pretrain episodes", self.pretrain_episodes),

@@ -139,8 +139,8 @@ def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None,
                 else f"this server trains at most {state.manager().max_active} at once"
             )
             raise CapacityError(
-                f"{len(configs)} runs asked for but this session may start only {free} now ({cap}): "
-                "stop a run or start fewer"
+                f"{len(configs)} runs asked for but this session may start only {free} now ({cap}; "
+                f"{state.next_free()}): stop a run or start fewer"
             )
         started = [state.start(config, throttle=throttle).run_id for config in configs]
     except (ConfigError, EnvError, CapacityError, StoreError, ValueError) as exc:
