@@ -20,12 +20,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import parse_qs, urlencode, urlparse
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from playwright.sync_api import Browser, BrowserContext, Page
 
-from playwright.sync_api import Browser, BrowserContext, Page  # noqa: E402
-
-from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, Server  # noqa: E402, F401  (re-exported to the load test and soak)
+from harness.browser import CHROMIUM, CHROMIUM_ARGS  # noqa: F401  (re-exported to the load test and soak)
+from harness.server import ROOT, Server
 
 
 class AppServer(Server):

@@ -1,7 +1,7 @@
 """Clicks under heavy training: how long the Train page takes to answer Pause, Resume, Stop,
 Remove, Remove all and a page change while 4 runs x 100 seeds train at full speed.
 
-    .venv/bin/python bench/buttons.py
+    .venv/bin/python -m bench.buttons
 
 Starts its own `streamlit run app.py` on a free 127.0.0.1 port (run store in a temp dir) and one
 Debian chromium page (the real frontend). The form starts Q-learning and soft Q at β = 1, 10 and
@@ -22,10 +22,9 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from _harness import CHROMIUM, CHROMIUM_ARGS, AppServer, Session, pct
 from playwright.sync_api import sync_playwright
+
+from bench._harness import CHROMIUM, CHROMIUM_ARGS, AppServer, Session, pct
 
 TARGET_S = 1.0
 EXISTS = "k => !!document.querySelector(`.st-key-${k} button`)"

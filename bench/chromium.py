@@ -2,7 +2,7 @@
 updated in place or re-created (issue 11: <= 50 ms of main-thread time per refresh, 0 charts
 re-created per refresh).
 
-    .venv/bin/python bench/chromium.py [--duration 20] [--seeds N] [--warmup 5] [--trace 5] [--app PATH]
+    .venv/bin/python -m bench.chromium [--duration 20] [--seeds N] [--warmup 5] [--trace 5] [--app PATH]
 
 Starts its own `streamlit run app.py` on a free 127.0.0.1 port (run store in a temp dir; --app
 serves another copy, e.g. an older commit's, for comparison) and one Debian chromium page at
@@ -57,10 +57,9 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from _harness import CHROMIUM, CHROMIUM_ARGS, RECORDER_JS, ROOT, AppServer, Session, fill, pct
 from playwright.sync_api import sync_playwright
+
+from bench._harness import CHROMIUM, CHROMIUM_ARGS, RECORDER_JS, ROOT, AppServer, Session, fill, pct
 
 TARGET_MS = 50.0
 EPISODES = 100_000

@@ -1,7 +1,7 @@
 """The floor under bench/chromium.py's figure: what chromium's main thread spends on a live
 refresh that rlinf cannot make cheaper by drawing less (issue 11's 50 ms target).
 
-    .venv/bin/python bench/chromium_floor.py [--seconds 15] [--reps 40] [--rounds 3] [--widgets 60]
+    .venv/bin/python -m bench.chromium_floor [--seconds 15] [--reps 40] [--rounds 3] [--widgets 60]
 
 (a) Streamlit's own refresh: a minimal app (one progress bar in an ``st.fragment(run_every=1)``,
     its text changing each second; with ``--widgets N`` number inputs outside the fragment too)
@@ -34,13 +34,11 @@ import threading
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
 import plotly
-from _harness import CHROMIUM, CHROMIUM_ARGS
 from playwright.sync_api import sync_playwright
 
-from tests.browser.conftest import free_port
+from bench._harness import CHROMIUM, CHROMIUM_ARGS
+from harness.server import free_port
 
 MINIMAL_APP = """
 import os, time

@@ -1,6 +1,6 @@
 """Server time of the Train page's learning curves while runs grow, without and with the curve cache.
 
-    .venv/bin/python bench/curves.py [--runs 4] [--seeds 100] [--chunk 2000] [--episodes 50000]
+    .venv/bin/python -m bench.curves [--runs 4] [--seeds 100] [--chunk 2000] [--episodes 50000]
                                      [--x-axis episodes|steps]
 
 A tick is what one refresh of the live view draws: the return, length and entropy charts
@@ -14,18 +14,13 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from rlinf.core.algorithms import ChunkResult, Hyper  # noqa: E402
-from rlinf.core.history import History  # noqa: E402
-from rlinf.viz import figures  # noqa: E402
+from rlinf.core.algorithms import ChunkResult, Hyper
+from rlinf.core.history import History
+from rlinf.viz import figures
 
 HYPER = Hyper(algo="q", alpha=0.5, gamma=0.99, beta=1.0, eps_start=1.0, eps_end=0.05, eps_decay=0.001, max_steps=500)
 EVENTS = ({"episode": 1000, "param": "beta", "value": 2.0},)

@@ -1,6 +1,6 @@
 """Load test: N concurrent real browser sessions on one dashboard server, each training two runs.
 
-    .venv/bin/python bench/loadtest.py --sessions 10 --duration 60
+    .venv/bin/python -m bench.loadtest --sessions 10 --duration 60
 
 Starts its own `streamlit run app.py` on a free 127.0.0.1 port (run store in a temp dir,
 RLINF_MAX_RUNS = 2N+2, RLINF_MAX_RUNS_PER_SESSION = 2), opens N Playwright pages in ONE headless
@@ -46,9 +46,10 @@ from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+from playwright.sync_api import Error as PlaywrightError
+from playwright.sync_api import sync_playwright
 
-from _harness import (
+from bench._harness import (
     CHROMIUM,
     CHROMIUM_ARGS,
     ROOT,
@@ -64,9 +65,7 @@ from _harness import (
     server_log_errors,
     tree_cpu_seconds,
 )
-from _wsclient import ProtoSession
-from playwright.sync_api import Error as PlaywrightError
-from playwright.sync_api import sync_playwright
+from bench._wsclient import ProtoSession
 
 P95_TARGET_S = 1.5
 HEALTH_TARGET_S = 0.5

@@ -1,7 +1,7 @@
 """Memory ceilings: how much each large operation adds to a process's peak RSS.
 
-    .venv/bin/python bench/memory.py            # a 10 M-row run (100 seeds x 100,000 episodes)
-    .venv/bin/python bench/memory.py --seeds 10 # a quicker 1 M-row check
+    .venv/bin/python -m bench.memory            # a 10 M-row run (100 seeds x 100,000 episodes)
+    .venv/bin/python -m bench.memory --seeds 10 # a quicker 1 M-row check
 
 Builds a run store in a temporary directory: one run of ``--seeds`` x ``--episodes`` rows
 (Q-learning on CliffWalking-v1, saved chunk by chunk as the dashboard saves it) and one run of
@@ -30,8 +30,6 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 TARGET_MB = 500
 DOWNLOAD_RUN = "capped"
 BIG_RUN = "big"

@@ -1,6 +1,6 @@
 """Server time of one dashboard refresh with 4 runs x 10 seeds x 1000 episodes.
 
-    .venv/bin/python bench/refresh.py
+    .venv/bin/python -m bench.refresh
 
 (a) the fragment's own work, timed directly: snapshot every run, build the three learning
     curves and the grid pictures of three runs (V + arrows + greedy path, the default kind), and
@@ -13,18 +13,17 @@ from __future__ import annotations
 
 import os
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from harness.server import ROOT
+
 os.environ.setdefault("RLINF_DB", str(Path(tempfile.mkdtemp()) / "bench.sqlite"))
 
-from rlinf.core.config import TrainConfig  # noqa: E402
-from rlinf.live import RunManager  # noqa: E402
-from rlinf.viz import figures  # noqa: E402
+from rlinf.core.config import TrainConfig
+from rlinf.live import RunManager
+from rlinf.viz import figures
 
 CONFIGS = [
     TrainConfig(algo="q", seeds=10),

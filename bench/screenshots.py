@@ -1,6 +1,6 @@
 """The README's pictures, taken from a real server in Debian's chromium at 1400 px.
 
-    .venv/bin/python bench/screenshots.py [--out docs]
+    .venv/bin/python -m bench.screenshots [--out docs]
 
 Trains the study's Fig. 3.4 preset (Q-learning and soft Q at β = 1, 5 seeds, 1000 episodes)
 at full speed, then saves the Train page mid-way and each grid-picture mode once the runs are
@@ -12,17 +12,14 @@ from __future__ import annotations
 
 import argparse
 import re
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from playwright.sync_api import Page, sync_playwright
 
-from playwright.sync_api import Page, sync_playwright  # noqa: E402
-
-from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, Server, live  # noqa: E402
+from harness.browser import CHROMIUM, CHROMIUM_ARGS, live
+from harness.server import ROOT, Server
 
 MODES = {"v": "V(s) and π(a|s) arrows", "q": "Q(s, a) triangles", "visits": "state visits"}
 

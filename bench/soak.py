@@ -1,7 +1,7 @@
 """Soak: minutes of continuous training and polling, then every session closes and the worker
 threads must go away by themselves.
 
-    .venv/bin/python bench/soak.py --minutes 10
+    .venv/bin/python -m bench.soak --minutes 10
 
 Starts its own `streamlit run app.py` on a free 127.0.0.1 port (run store in a temp dir,
 RLINF_IDLE_TIMEOUT short, 20 s by default, so the end is bounded). One headless Debian chromium;
@@ -36,9 +36,10 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+from playwright.sync_api import Error as PlaywrightError
+from playwright.sync_api import sync_playwright
 
-from _harness import (
+from bench._harness import (
     CHROMIUM,
     CHROMIUM_ARGS,
     HealthPoller,
@@ -51,8 +52,6 @@ from _harness import (
     thread_names,
     threads,
 )
-from playwright.sync_api import Error as PlaywrightError
-from playwright.sync_api import sync_playwright
 
 GROWTH_TARGET_MB = 100.0
 GRACE_S = 15.0

@@ -2,7 +2,7 @@
 interactive (its Start button visible and enabled), and Start -> a moving reward curve (drawn,
 then redrawn with more episodes) with the page's default settings, in Debian's chromium.
 
-    .venv/bin/python bench/startup.py
+    .venv/bin/python -m bench.startup
 
 Runs with an empty numba cache (NUMBA_CACHE_DIR in a temp dir), as on a fresh checkout, and
 again with the cache warm. Targets: interactive within 3 s of the server being up; a moving
@@ -12,17 +12,14 @@ curve within 3 s of the first Start.
 from __future__ import annotations
 
 import re
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from playwright.sync_api import sync_playwright
 
-from playwright.sync_api import sync_playwright  # noqa: E402
-
-from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, Server, curves_js  # noqa: E402
+from harness.browser import CHROMIUM, CHROMIUM_ARGS, curves_js
+from harness.server import Server
 
 POINTS_JS = curves_js("return curves.length ? curves[0].data[0].length : 0;")  # the return chart's points
 

@@ -12,6 +12,7 @@ import io
 import os
 import tempfile
 import time
+from collections.abc import Callable, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -24,6 +25,9 @@ from rlinf.store.csvtext import csv_rows
 from rlinf.store.export import EPISODE_COLUMNS, csv_chunks, write_csv
 
 ENV = "CliffWalking-v1"
+
+Command = Callable[[Sequence[str]], int]
+"""``rlinf.cli.main``: the bench is one of its commands, so the CLI hands itself in (no cycle)."""
 
 
 def kernel_rates(
@@ -82,11 +86,10 @@ def study_rate(soft: bool, budget_s: float = 3.0, beta: float = 1.0) -> float:
     return steps / (time.perf_counter() - t0)
 
 
-def export_rates(n_seeds: int, episodes: int, workdir: str) -> dict[str, float]:
+def export_rates(cli_main: Command, n_seeds: int, episodes: int, workdir: str) -> dict[str, float]:
     """Q-learning on ``n_seeds`` x ``episodes``: the kernel alone (every core, one call) in
     steps/s and episodes/s, the episodes table written as CSV and as Parquet in rows/s, and
-    ``train --out`` end to end (training in chunks, the table, the file) in steps/s."""
-    from rlinf.cli import main as cli_main
+    ``train --out`` end to end (training in chunks, the table, the file; ``cli_main``) in steps/s."""
     from rlinf.store.parquet import write_parquet
 
     config = TrainConfig(env=ENV, algo="q", episodes=episodes, seeds=n_seeds)
@@ -144,11 +147,13 @@ def sweep_rates(ray_address: str, seeds: int = 16, episodes: int = 1000) -> dict
     return {"cells": cells, "local_s": walls["local"], "ray_s": walls["ray"], "same": tables["local"] == tables["ray"]}
 
 
-def main(episodes: int = 1000, seeds: int = 128, budget_s: float = 3.0, ray_address: str | None = None) -> None:
+def main(
+    cli_main: Command, episodes: int = 1000, seeds: int = 128, budget_s: float = 3.0, ray_address: str | None = None
+) -> None:
     """Print the tables: per algorithm, the 1-core and all-core rates over ``seeds`` seeds, their
     ratio, and the 1-core rate's ratio to the study's loop (q and the hard baselines against the
     study's q_learning, soft against its soft_q_learning); then the export rates; with
-    ``ray_address``, the default sweep locally and on Ray."""
+    ``ray_address``, the default sweep locally and on Ray. ``cli_main`` runs ``train --out``."""
     print(
         f"rlinf bench on {ENV}: {seeds} seeds x {episodes} episodes, study defaults "
         f"(alpha 0.8, gamma 0.95, eps 0.9->0.1 by 0.001, beta 1), {CORES} cores; {_load()}"
@@ -167,7 +172,7 @@ def main(episodes: int = 1000, seeds: int = 128, budget_s: float = 3.0, ray_addr
         f"{CORES} cores >= 1.7x one core"
     )
     with tempfile.TemporaryDirectory(prefix="rlinf-bench-") as workdir:
-        r = export_rates(seeds, episodes, workdir)
+        r = export_rates(cli_main, seeds, episodes, workdir)
     print(
         f"export, q {seeds} seeds x {episodes} episodes: kernel alone {r['kernel_steps']:,.0f} steps/s "
         f"= {r['kernel_episodes']:,.0f} episodes/s; episodes CSV {r['csv_rows']:,.0f} rows/s, "

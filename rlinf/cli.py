@@ -302,7 +302,7 @@ def _bench(args: argparse.Namespace) -> int:
         from rlinf.study.distributed import require_ray
 
         require_ray()
-    bench_main(episodes=args.episodes, seeds=args.seeds, budget_s=args.budget, ray_address=args.ray)
+    bench_main(main, episodes=args.episodes, seeds=args.seeds, budget_s=args.budget, ray_address=args.ray)
     return 0
 
 

@@ -15,13 +15,16 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 GENEROUS_P95_S = 6.0
 
 
+@pytest.mark.load
 def test_six_sessions_keep_getting_refreshes_and_lose_nothing(tmp_path: Path):
     out = tmp_path / "load.json"
-    cmd = [sys.executable, "bench/loadtest.py", "--sessions", "6", "--duration", "20", "--clients", "ws"]
+    cmd = [sys.executable, "-m", "bench.loadtest", "--sessions", "6", "--duration", "20", "--clients", "ws"]
     proc = subprocess.run([*cmd, "--json", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=400)
     assert out.exists(), proc.stdout[-3000:] + proc.stderr[-3000:]
     verdict = json.loads(out.read_text())

@@ -14,7 +14,6 @@ import csv
 import io
 import math
 import os
-import tempfile
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import BinaryIO
@@ -23,42 +22,16 @@ import numpy as np
 
 from rlinf.core.columns import EPISODE_COLUMNS, Q_COLUMNS  # noqa: F401  (the contract, re-exported)
 from rlinf.store.csvtext import csv_rows
+from rlinf.store.files import BATCH_ROWS, MAX_IMPORT_BYTES, CsvError, replacing, writable_target
 
 _INT_COLUMNS = ("seed", "episode", "length", "truncated", "world_rev")
 _STR_COLUMNS = ("run_id", "env", "algo")
-MAX_IMPORT_BYTES = 256 * 1024 * 1024
-"""Refuse imports larger than this (about 2.5 million rows)."""
 MAX_LINE_BYTES = 4096
 """Longest line an import accepts (an exported row is about 120 bytes): bounds every field and
 every row, so a crafted file cannot make one row take gigabytes."""
-BATCH_ROWS = 50_000
-"""Rows parsed (and written) at a time: memory stays bounded whatever the file's size."""
 _BLOCK_BYTES = 1 << 16
 _FORMULA_START = ("=", "+", "@", "\t", "\r", "-")
 """A spreadsheet runs a cell starting with one of these as a formula (``-`` unless a number)."""
-_UMASK = os.umask(0o022)
-os.umask(_UMASK)
-"""The process umask, read once at import: written files get the usual mode, not mkstemp's 0600."""
-
-
-class CsvError(ValueError):
-    """A CSV that cannot be read or written; the message is one line naming the problem."""
-
-
-def writable_target(path: str | os.PathLike) -> Path:
-    """Check up front that ``path`` can be written, so no training is wasted on a bad path."""
-    target = Path(path)
-    parent = target.parent if str(target.parent) else Path(".")
-    if target.is_dir():
-        raise CsvError(f"cannot write {target}: it is a directory")
-    if not parent.is_dir():
-        raise CsvError(f"cannot write {target}: directory {parent} does not exist")
-    try:
-        with tempfile.NamedTemporaryFile(dir=parent, prefix=".rlinf-probe-"):
-            pass
-    except OSError as exc:
-        raise CsvError(f"cannot write {target}: {exc.strerror or exc}") from None
-    return target
 
 
 def neutral_text(text: str) -> str:
@@ -95,23 +68,17 @@ def to_csv_text(columns: Sequence[str], table: Mapping[str, np.ndarray]) -> str:
 
 
 def write_csv(path: str | os.PathLike, text: str | Iterable[str]) -> None:
-    """Write ``text`` (or its chunks, as they come) atomically: to a temporary sibling, then
-    rename over ``path``."""
+    """Write ``text`` (or its chunks, as they come) atomically: to a new sibling, then renamed
+    over ``path``."""
     target = writable_target(path)
-    fd, tmp = tempfile.mkstemp(dir=target.parent if str(target.parent) else ".", prefix=".rlinf-")
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
+        with replacing(target) as handle:
             for chunk in [text] if isinstance(text, str) else text:
-                handle.write(chunk)
-        os.chmod(tmp, 0o666 & ~_UMASK)
-        os.replace(tmp, target)
-    except BaseException as exc:
-        Path(tmp).unlink(missing_ok=True)
-        if isinstance(exc, UnicodeEncodeError):
-            raise CsvError(f"cannot write {target}: the text is not valid Unicode ({exc.reason})") from None
-        if isinstance(exc, OSError):
-            raise CsvError(f"cannot write {target}: {exc.strerror or exc}") from None
-        raise
+                handle.write(chunk.encode("utf-8"))
+    except UnicodeEncodeError as exc:
+        raise CsvError(f"cannot write {target}: the text is not valid Unicode ({exc.reason})") from None
+    except OSError as exc:
+        raise CsvError(f"cannot write {target}: {exc.strerror or exc}") from None
 
 
 def write_tables(path: str | os.PathLike, columns: Sequence[str], tables: Iterable[Mapping[str, np.ndarray]]) -> None:
@@ -152,7 +119,7 @@ def episode_batches(
     Nothing is evaluated: every cell is parsed as int, float or plain text. Memory is bounded by
     ``batch_rows`` and MAX_LINE_BYTES whatever the file holds; a bad cell raises CsvError naming
     its line. Uniqueness and per-run shape are the caller's to check (they span batches).
-    A Parquet file (rlinf.store.parquet, imported here: it builds on this module) gives the same batches.
+    A Parquet file (rlinf.store.parquet, loaded only then) gives the same batches.
     """
     from rlinf.store.parquet import looks_like_parquet, parquet_batches
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import io
 import os
-import secrets
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import BinaryIO
@@ -20,13 +19,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from rlinf.store.export import (
-    BATCH_ROWS,
-    EPISODE_COLUMNS,
-    MAX_IMPORT_BYTES,
-    CsvError,
-    writable_target,
-)
+from rlinf.core.columns import EPISODE_COLUMNS
+from rlinf.store.files import BATCH_ROWS, MAX_IMPORT_BYTES, CsvError, replacing, writable_target
 
 MAGIC = b"PAR1"
 """The first four bytes of every Parquet file."""
@@ -38,17 +32,13 @@ _NULLABLE = ("beta",)
 def write_parquet(path: str | os.PathLike, columns: Sequence[str], tables: Iterable[Mapping[str, np.ndarray]]) -> None:
     """Write the tables' ``columns``, stacked, as one Parquet file, atomically (CsvError on failure)."""
     target = writable_target(path)
-    tmp = target.with_name(f".rlinf-{secrets.token_hex(8)}-{target.name}")  # pyarrow creates it
     try:
-        _write(str(tmp), columns, tables)
-        os.replace(tmp, target)
-    except BaseException as exc:
-        Path(tmp).unlink(missing_ok=True)
-        if isinstance(exc, OSError):
-            raise CsvError(f"cannot write {target}: {exc.strerror or exc}") from None
-        if isinstance(exc, pa.ArrowException):
-            raise CsvError(f"cannot write {target}: {exc}") from None
-        raise
+        with replacing(target) as handle:
+            _write(handle, columns, tables)
+    except OSError as exc:
+        raise CsvError(f"cannot write {target}: {exc.strerror or exc}") from None
+    except pa.ArrowException as exc:
+        raise CsvError(f"cannot write {target}: {exc}") from None
 
 
 def parquet_bytes(columns: Sequence[str], tables: Iterable[Mapping[str, np.ndarray]]) -> bytes:

@@ -6,8 +6,9 @@ from __future__ import annotations
 
 import re
 
-from conftest import curves_js, live, plots_js
 from playwright.sync_api import Page, expect
+
+from harness.browser import curves_js, live, plots_js
 
 TAG_PLOTS = plots_js("plots.forEach(el => { el.__rlinfTag = true; }); return plots.length;")
 TAG_ALL = curves_js("curves.forEach(u => { u.root.__rlinfTag = true; }); return curves.length + (" + TAG_PLOTS + ")();")

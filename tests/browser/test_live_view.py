@@ -7,9 +7,9 @@ from __future__ import annotations
 import re
 from urllib.parse import parse_qs, urlsplit
 
-from conftest import curves_js, live, plots_js
 from playwright.sync_api import Page, expect
 
+from harness.browser import curves_js, live, plots_js
 from tests.browser.test_train_page import button, field
 
 PICTURE_TITLES = plots_js("return plots.map(el => el._fullLayout && el._fullLayout.title.text);")

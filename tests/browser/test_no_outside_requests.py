@@ -10,9 +10,9 @@ import re
 from pathlib import Path
 from urllib.parse import urlsplit
 
-from conftest import Server
 from playwright.sync_api import Browser, Route, expect
 
+from harness.server import Server
 from rlinf.core.config import TrainConfig
 from rlinf.store import library
 from rlinf.store.runstore import RunStore

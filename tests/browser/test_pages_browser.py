@@ -6,9 +6,9 @@ from __future__ import annotations
 import re
 
 import pytest
-from conftest import live
 from playwright.sync_api import Page, expect
 
+from harness.browser import live
 from rlinf.store.export import EPISODE_COLUMNS
 
 PAGES = [  # menu title, URL path, a heading the page shows

@@ -10,9 +10,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-from conftest import Server
 from playwright.sync_api import Page, expect
 
+from harness.server import Server
 from rlinf.core.config import TrainConfig
 from rlinf.core.training import train
 from rlinf.live import RunManager

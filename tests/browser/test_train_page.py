@@ -12,9 +12,9 @@ import re
 import time
 
 import pyarrow.parquet as pq
-from conftest import curves_js, live, plots_js
 from playwright.sync_api import Page, expect
 
+from harness.browser import curves_js, live, plots_js
 from rlinf.store.export import EPISODE_COLUMNS
 
 expect.set_options(timeout=20_000)  # a loaded 2-core machine redraws slowly

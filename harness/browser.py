@@ -1,0 +1,39 @@
+"""Debian's chromium (never a downloaded browser) and JS probes into the dashboard's pages."""
+
+from __future__ import annotations
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-dev-shm-usage",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--no-first-run",
+    "--disable-sync",
+]
+
+PLOTS = """[...document.querySelectorAll('.js-plotly-plot'),
+    ...[...document.querySelectorAll('iframe')].flatMap(f => {
+        try { return [...f.contentDocument.querySelectorAll('.js-plotly-plot')]; } catch (e) { return []; } })]"""
+"""A JS expression: every plotly chart of the page, the live ones in same-origin component frames too."""
+
+
+CURVES = """(() => { const f = document.querySelector('.st-key-curves iframe');
+    const d = f && f.contentDocument; return d ? [...d.querySelectorAll('.uplot')].map(el => el._uplot) : []; })()"""
+"""A JS expression: the live view's canvas charts (uPlot instances: return, length, entropy)."""
+
+
+def curves_js(body: str) -> str:
+    """A page function whose ``body`` sees ``curves`` (:data:`CURVES`)."""
+    return "() => { const curves = " + CURVES + "; " + body + " }"
+
+
+def live(page):
+    """The live view's frame (ui.live_feed): its run lines ("running · episode n/N") and curves."""
+    return page.frame_locator(".st-key-curves iframe")
+
+
+def plots_js(body: str) -> str:
+    """A page function whose ``body`` sees ``plots`` (:data:`PLOTS`)."""
+    return "() => { const plots = " + PLOTS + "; " + body + " }"
