@@ -17,6 +17,8 @@ __all__ = [
     "TrainConfig",
     "compile_env",
     "make_env",
+    "solve",
+    "train",
 ]
 
 
@@ -28,4 +30,8 @@ def __getattr__(name: str):
         from rlinf.core import config
 
         return getattr(config, name)
+    if name in ("train", "solve"):  # the notebook API (rlinf.notebook): numba, plotly, pandas load on use
+        from rlinf import notebook
+
+        return getattr(notebook, name)
     raise AttributeError(f"module 'rlinf' has no attribute {name!r}")
