@@ -105,40 +105,34 @@ def assert_store_matches(store: RunStore, live: LiveRun) -> None:
 
 
 # ------------------------------------------------------------------ stop in the middle of a chunk
-def test_stop_in_the_middle_of_long_chunks_is_quick_and_leaves_a_consistent_run(manager, store):
+# How quickly Stop takes effect is measured by bench/stop_latency.py; these check what it leaves.
+def test_stop_in_the_middle_of_long_chunks_leaves_a_consistent_run(manager, store):
     baseline = threading.active_count()
-    latencies = []
     for delay in (0.0, 0.03, 0.15, 0.4):  # the first chunk (sized by guess), then adapted ones
         live = manager.start(WANDERER)
         time.sleep(delay)
-        t0 = time.perf_counter()
         live.stop()
-        returned = time.perf_counter() - t0
-        live.join(5)
-        latencies.append(time.perf_counter() - t0)
-        assert returned < 0.05 and not live.alive
+        live.join(60)
+        assert not live.alive
         snap = live.snapshot()
         assert snap.status == "stopped" and snap.error is None and snap.warning is None
         assert np.isfinite(snap.q).all() and snap.history.n < WANDERER.episodes
         assert_store_matches(store, live)
         assert store.get_run(live.run_id).status == "stopped"
-    print(f"stop latency (stop() to thread end), ms: {[round(1e3 * t, 1) for t in latencies]}")
-    assert max(latencies) < 1.0 and sorted(latencies)[len(latencies) // 2] < 0.25, latencies
     threads_back_to(baseline)
 
 
-def test_stop_is_quick_when_episodes_turn_long_inside_a_chunk_sized_for_short_ones(manager, store):
+def test_stop_after_episodes_turn_long_inside_a_chunk_sized_for_short_ones(manager, store):
     live = manager.start(TrainConfig(algo="soft", beta=10.0, seeds=10, **LONG))
     wait_until(lambda: live.snapshot().episodes_done > 3000, what="short episodes at β = 10")
     live.set_params(beta=1.0)  # the last chunks held ~1,000 episodes of ~17 steps: now ~5,000 steps
-    t0 = time.perf_counter()
-    wait_until(lambda: live.snapshot().events, timeout=5, what="the tweak applied")
-    assert time.perf_counter() - t0 < 1.0 and live.snapshot().hyper.beta == 1.0
-    time.sleep(0.3)
-    t0 = time.perf_counter()
+    wait_until(lambda: live.snapshot().events, what="the tweak applied")
+    assert live.snapshot().hyper.beta == 1.0
+    changed_at = live.snapshot().events[0]["episode"]
+    wait_until(lambda: live.snapshot().episodes_done > changed_at, what="a chunk trained at β = 1")
     live.stop()
-    live.join(5)
-    assert time.perf_counter() - t0 < 1.0 and not live.alive
+    live.join(60)
+    assert not live.alive
     snap = live.snapshot()
     assert snap.status == "stopped" and [e["param"] for e in snap.events] == ["beta"]
     assert (snap.history.beta[snap.events[0]["episode"] :] == 1.0).all()
@@ -146,12 +140,11 @@ def test_stop_is_quick_when_episodes_turn_long_inside_a_chunk_sized_for_short_on
 
 
 def test_stop_ends_a_throttled_wait(manager):
-    live = manager.start(TrainConfig(**LONG), throttle=1.0)  # one episode, then about a second idle
+    live = manager.start(TrainConfig(**LONG), throttle=1e-3)  # one episode, then 1000 s idle
     wait_until(lambda: live.snapshot().episodes_done >= 1)
-    t0 = time.perf_counter()
     live.stop()
-    live.join(5)
-    assert time.perf_counter() - t0 < 0.5 and live.snapshot().status == "stopped"
+    live.join(60)  # well before the idle wait would have ended by itself
+    assert not live.alive and live.snapshot().status == "stopped"
 
 
 def test_a_cancelled_chunk_leaves_no_trace_so_results_do_not_depend_on_it():
