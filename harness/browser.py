@@ -37,3 +37,12 @@ def live(page):
 def plots_js(body: str) -> str:
     """A page function whose ``body`` sees ``plots`` (:data:`PLOTS`)."""
     return "() => { const plots = " + PLOTS + "; " + body + " }"
+
+
+SETTLED = "[data-testid='stApp'][data-test-script-state='notRunning']"
+"""The app when no script run is going on (Streamlit's own attribute on its root element)."""
+
+
+def settled(page, timeout: float = 30_000) -> None:
+    """Wait until Streamlit has finished running the page's script (and any fragment tick)."""
+    page.locator(SETTLED).wait_for(state="attached", timeout=timeout)

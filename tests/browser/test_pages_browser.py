@@ -8,7 +8,7 @@ import re
 import pytest
 from playwright.sync_api import Page, expect
 
-from harness.browser import live
+from harness.browser import live, settled
 from rlinf.store.export import EPISODE_COLUMNS
 
 PAGES = [  # menu title, URL path, a heading the page shows
@@ -54,7 +54,7 @@ def test_every_page_renders(shared_server, page: Page, title: str, path: str, he
     expect(page.get_by_text("New runs")).to_be_visible()
     menu(page).get_by_text(title, exact=True).click()
     expect(page.get_by_role("heading", name=re.compile(re.escape(heading))).first).to_be_visible()
-    page.wait_for_timeout(1500)
+    settled(page)  # the page's script ran to its end
     no_exception(page)
 
 

@@ -14,7 +14,7 @@ import time
 import pyarrow.parquet as pq
 from playwright.sync_api import Page, expect
 
-from harness.browser import curves_js, live, plots_js
+from harness.browser import curves_js, live, plots_js, settled
 from rlinf.store.export import EPISODE_COLUMNS
 
 expect.set_options(timeout=20_000)  # a loaded 2-core machine redraws slowly
@@ -30,21 +30,42 @@ def button(page: Page, key_prefix: str):
     return page.locator(f"[class*='st-key-{key_prefix}'] button").filter(visible=True)
 
 
+def enabled_stops(page: Page) -> list:
+    return [b for b in button(page, "stop-").all() if b.is_visible() and b.is_enabled()]
+
+
 def stop_all(page: Page) -> None:
-    """Press every enabled Stop, re-reading the page after each click (it redraws)."""
+    """Press every enabled Stop, waiting after each click until the page shows one fewer."""
     for _ in range(10):
-        enabled = [b for b in button(page, "stop-").all() if b.is_visible() and b.is_enabled()]
+        enabled = enabled_stops(page)
         if not enabled:
             return
         enabled[0].click()
-        page.wait_for_timeout(700)
+        deadline = time.monotonic() + 20
+        while len(enabled_stops(page)) >= len(enabled):
+            assert time.monotonic() < deadline, "a pressed Stop stayed enabled"
+            page.wait_for_timeout(100)
 
 
 def field(page: Page, label: str, value: str) -> None:
     box = page.get_by_label(label, exact=True)
     box.fill(value)
     box.press("Enter")
-    page.wait_for_timeout(400)
+    expect(box).to_have_value(value)
+    settled(page)
+
+
+def episode_shown(page: Page) -> int:
+    """The episode the (first) live line shows."""
+    found = re.search(r"episode (\d+)/", live(page).locator("#runs").inner_text())
+    return int(found.group(1)) if found else 0
+
+
+def wait_for_episode(page: Page, episode: int, timeout: float = 60) -> None:
+    deadline = time.monotonic() + timeout
+    while episode_shown(page) < episode:
+        assert time.monotonic() < deadline, f"the run did not reach episode {episode}"
+        page.wait_for_timeout(100)
 
 
 def no_exception(page: Page) -> None:
@@ -69,7 +90,7 @@ def download(page: Page, tmp_path, name: str = "Download episodes CSV") -> list[
         except Exception:
             if attempt == 2:
                 raise
-            page.wait_for_timeout(1_000)
+            settled(page)
     path = tmp_path / "episodes.csv"
     info.value.save_as(path)
     with path.open() as f:
@@ -99,10 +120,12 @@ def test_default_runs_stream_visibly_then_stop_and_download(server, page: Page, 
 
     stop_all(page)
     expect(live(page).get_by_text(re.compile(r"(stopped|done) · episode \d+/1000"))).to_have_count(2)
-    time.sleep(1.5)
-    shown = re.findall(r"(?:stopped|done) · episode (\d+)/1000", live(page).locator("#runs").inner_text())
     rows = download(page, tmp_path)
-    assert len(rows) == 5 * sum(int(n) for n in shown)  # 5 seeds per run (the page's default)
+    shown = lambda: re.findall(r"(?:stopped|done) · episode (\d+)/1000", live(page).locator("#runs").inner_text())
+    deadline = time.monotonic() + 20  # the lines show the stored runs' last episodes within a refresh or two
+    while len(rows) != 5 * sum(int(n) for n in shown()) and time.monotonic() < deadline:
+        page.wait_for_timeout(100)
+    assert len(rows) == 5 * sum(int(n) for n in shown())  # 5 seeds per run (the page's default)
     with page.expect_download() as info:  # the same rows as Parquet
         page.get_by_role("button", name="Download episodes Parquet").click()
     info.value.save_as(tmp_path / "episodes.parquet")
@@ -120,15 +143,14 @@ def test_a_beta_tweak_changes_beta_alone_in_the_exported_csv(server, page: Page,
     page.get_by_role("button", name=re.compile("Start")).click()
     expect(live(page).get_by_text(re.compile(r"running · episode \d+/100000"))).to_have_count(1)
     page.get_by_text("Tweak a running run").click()
-    time.sleep(2.0)  # ε has decayed from 0.9 by now
+    wait_for_episode(page, 100)  # ε has decayed from 0.9 by now
     field(page, "β", "10")
     page.get_by_role("button", name="Apply to the running run").click()
     expect(page.get_by_text(re.compile(r"Applied beta → 10"))).to_be_visible()
     expect(page.get_by_text(re.compile(r"Soft Q-learning β 1→10")).first).to_be_visible()
-    time.sleep(1.0)
+    wait_for_episode(page, episode_shown(page) + 100)  # episodes trained at β = 10
     stop_all(page)
     expect(live(page).get_by_text(re.compile(r"stopped · episode \d+/100000"))).to_be_visible()
-    time.sleep(1.0)
 
     rows = download(page, tmp_path)
     episode = [int(r["episode"]) for r in rows]
@@ -155,6 +177,18 @@ def test_values_out_of_range_are_refused_in_one_line(server, page: Page):
     no_exception(page)
 
 
+READABLE_CELLS = plots_js(
+    """const cells = plots
+         .filter(el => el._fullLayout && el._fullLayout.yaxis.autorange === false
+                       && el._fullLayout.yaxis.range[0] > el._fullLayout.yaxis.range[1])
+         .map(el => el._fullLayout.xaxis._length
+                    / (el._fullLayout.xaxis.range[1] - el._fullLayout.xaxis.range[0]));
+       return cells;"""
+)
+"""Pixels per cell of every grid picture on the page."""
+AT_LEAST_45 = "Math.min(...cells) >= 45;"
+
+
 def test_pictures_have_readable_cells_in_every_mode(server, page: Page, tmp_path):
     page.set_viewport_size({"width": 1400, "height": 1000})
     page.goto(server.url)
@@ -163,16 +197,11 @@ def test_pictures_have_readable_cells_in_every_mode(server, page: Page, tmp_path
     expect(live(page).get_by_text(re.compile(r"done · episode 1000/1000"))).to_have_count(2, timeout=60_000)
     for mode in ("V(s) and π(a|s) arrows", "Q(s, a) triangles", "state visits"):
         page.get_by_text(mode, exact=True).click()
-        page.wait_for_timeout(2500)
-        cells = page.evaluate(
-            plots_js(
-                """return plots
-                     .filter(el => el._fullLayout && el._fullLayout.yaxis.autorange === false
-                                   && el._fullLayout.yaxis.range[0] > el._fullLayout.yaxis.range[1])
-                     .map(el => el._fullLayout.xaxis._length
-                                / (el._fullLayout.xaxis.range[1] - el._fullLayout.xaxis.range[0]));"""
-            )
+        settled(page)
+        page.wait_for_function(
+            READABLE_CELLS.replace("return cells;", "return cells.length >= 2 && Math.min(...cells) >= 45;")
         )
+        cells = page.evaluate(READABLE_CELLS)
         assert len(cells) >= 2 and min(cells) >= 45, (mode, cells)  # both runs, cells ≥ 45 px
         page.screenshot(path=tmp_path / f"{mode[:5]}.png")
     no_exception(page)
