@@ -1,6 +1,5 @@
-"""Shared parts of the load test and the soak: a real `streamlit run app.py` on a free loopback
-port (the browser tests' Server), Debian's chromium through Playwright, /proc samplers for the
-server's memory and threads, a /_stcore/health poller, and the Train page driven like a user.
+"""Shared parts of the load test and the soak (the server itself is harness.server's): Debian's
+chromium through Playwright, /proc samplers for the server's memory and threads, a /_stcore/health poller, and the Train page driven like a user.
 
 Each Playwright browser context is its own Streamlit session. An init script records, inside
 every page, when the displayed episode counters and the return chart change and any error
@@ -9,7 +8,6 @@ element that appears, so measuring costs the page nothing but a MutationObserver
 
 from __future__ import annotations
 
-import os
 import re
 import subprocess
 import sys
@@ -23,52 +21,6 @@ from urllib.parse import parse_qs, urlencode, urlparse
 from playwright.sync_api import Browser, BrowserContext, Page
 
 from harness.browser import CHROMIUM, CHROMIUM_ARGS  # noqa: F401  (re-exported to the load test and soak)
-from harness.server import ROOT, Server
-
-
-class AppServer(Server):
-    """The browser tests' Server, able to serve another copy of the app (for experiments)."""
-
-    def __init__(self, db: Path, env: dict | None = None, app: Path = ROOT / "app.py") -> None:
-        super().__init__(db, env)
-        self.app = Path(app).resolve()
-
-    def start(self, timeout: float = 60.0) -> AppServer:
-        if self.app == (ROOT / "app.py").resolve():
-            super().start(timeout)
-            return self
-        env = {**os.environ, "RLINF_DB": str(self.db), **self.extra_env}
-        self.proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "streamlit",
-                "run",
-                str(self.app),
-                "--server.headless",
-                "true",
-                "--server.address",
-                "127.0.0.1",
-                "--server.port",
-                str(self.port),
-                "--browser.gatherUsageStats",
-                "false",
-            ],
-            cwd=self.app.parent,
-            env=env,
-            stdout=self.log.open("ab"),
-            stderr=subprocess.STDOUT,
-        )
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            try:
-                with urllib.request.urlopen(f"{self.url}/_stcore/health", timeout=2) as r:
-                    if r.status == 200:
-                        return self
-            except OSError:
-                time.sleep(0.2)
-        raise TimeoutError(f"streamlit did not become healthy: {self.log.read_text()[-2000:]}")
-
 
 RECORDER_JS = r"""
 (() => {

@@ -24,7 +24,8 @@ from pathlib import Path
 
 from playwright.sync_api import sync_playwright
 
-from bench._harness import CHROMIUM, CHROMIUM_ARGS, AppServer, Session, pct
+from bench._harness import CHROMIUM, CHROMIUM_ARGS, Session, pct
+from harness.server import Server
 
 TARGET_S = 1.0
 EXISTS = "k => !!document.querySelector(`.st-key-${k} button`)"
@@ -74,7 +75,7 @@ def main() -> int:
         f"speed max, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start",
         flush=True,
     )
-    server = AppServer(tmp / "runs.sqlite", env=env).start()
+    server = Server(tmp / "runs.sqlite", env=env).start()
     times: dict[str, list[float]] = {}
     try:
         with sync_playwright() as pw:

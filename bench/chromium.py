@@ -59,7 +59,8 @@ from pathlib import Path
 
 from playwright.sync_api import sync_playwright
 
-from bench._harness import CHROMIUM, CHROMIUM_ARGS, RECORDER_JS, ROOT, AppServer, Session, fill, pct
+from bench._harness import CHROMIUM, CHROMIUM_ARGS, RECORDER_JS, Session, fill, pct
+from harness.server import ROOT, Server
 
 TARGET_MS = 50.0
 EPISODES = 100_000
@@ -458,7 +459,7 @@ def main() -> int:
         f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start",
         flush=True,
     )
-    server = AppServer(tmp / "runs.sqlite", app=args.app).start()
+    server = Server(tmp / "runs.sqlite", app=args.app).start()
     budget = args.warmup + args.duration + args.trace + 300
 
     def give_up() -> None:

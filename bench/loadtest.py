@@ -52,8 +52,6 @@ from playwright.sync_api import sync_playwright
 from bench._harness import (
     CHROMIUM,
     CHROMIUM_ARGS,
-    ROOT,
-    AppServer,
     HealthPoller,
     ProcSampler,
     Session,
@@ -66,6 +64,7 @@ from bench._harness import (
     tree_cpu_seconds,
 )
 from bench._wsclient import ProtoSession
+from harness.server import ROOT, Server
 
 P95_TARGET_S = 1.5
 HEALTH_TARGET_S = 0.5
@@ -93,7 +92,7 @@ def parse() -> argparse.Namespace:
     return args
 
 
-def watchdog(seconds: float, server: AppServer) -> None:
+def watchdog(seconds: float, server: Server) -> None:
     def fire() -> None:
         print(f"FAIL: load test did not finish within {seconds:.0f} s; stopping the server", flush=True)
         server.stop()
@@ -272,7 +271,7 @@ def main() -> int:
         f"load average {os.getloadavg()[0]:.2f} at start",
         flush=True,
     )
-    server = AppServer(db, env=env, app=args.app).start()
+    server = Server(db, env=env, app=args.app).start()
     watchdog(args.duration + 180 + 30 * n, server)
     pid = server.proc.pid
     procs = ProcSampler(pid, every=1.0)

@@ -44,7 +44,6 @@ from bench._harness import (
     CHROMIUM_ARGS,
     HealthPoller,
     ProcSampler,
-    Server,
     Session,
     check_store,
     pct,
@@ -52,6 +51,7 @@ from bench._harness import (
     thread_names,
     threads,
 )
+from harness.server import Server
 
 GROWTH_TARGET_MB = 100.0
 GRACE_S = 15.0

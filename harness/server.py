@@ -21,10 +21,14 @@ def free_port() -> int:
 
 
 class Server:
-    """One `streamlit run app.py` process; restartable on the same port and run store."""
+    """One `streamlit run app.py` process; restartable on the same port and run store. ``app``
+    serves another copy of app.py (the benches' experiments on the page's layout)."""
 
-    def __init__(self, db: Path, env: dict | None = None, *, as_user: bool = False) -> None:
+    def __init__(
+        self, db: Path, env: dict | None = None, *, as_user: bool = False, app: Path = ROOT / "app.py"
+    ) -> None:
         self.db = db
+        self.app = Path(app).resolve()
         self.as_user = as_user
         """Start it exactly as a user does: the project's .streamlit/config.toml in force,
         nothing overridden but the port (and headless)."""
@@ -42,14 +46,14 @@ class Server:
                 "-m",
                 "streamlit",
                 "run",
-                str(ROOT / "app.py"),
+                str(self.app),
                 "--server.headless",
                 "true",
                 "--server.port",
                 str(self.port),
                 *([] if self.as_user else ["--server.address", "127.0.0.1", "--browser.gatherUsageStats", "false"]),
             ],
-            cwd=ROOT,
+            cwd=self.app.parent,
             env=env,
             stdout=self.log.open("ab"),
             stderr=subprocess.STDOUT,
