@@ -1,5 +1,6 @@
 """Shared parts of the load test and the soak (the server itself is harness.server's): Debian's
-chromium through Playwright, /proc samplers for the server's memory and threads, a /_stcore/health poller, and the Train page driven like a user.
+chromium through Playwright, /proc samplers for the server's memory and threads, a /_stcore/health
+poller, and the Train page driven like a user.
 
 Each Playwright browser context is its own Streamlit session. An init script records, inside
 every page, when the displayed episode counters and the return chart change and any error
