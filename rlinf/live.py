@@ -41,7 +41,7 @@ import numpy as np
 
 from rlinf.core.algorithms import AgentState, Hyper, train_chunk
 from rlinf.core.blocks import train_blocks
-from rlinf.core.config import TrainConfig
+from rlinf.core.config import TWEAK_FIELDS, TrainConfig, tweak_fields
 from rlinf.core.envs import CellEdit
 from rlinf.core.history import History
 from rlinf.core.ids import check_run_id
@@ -68,7 +68,7 @@ seeds to the core pool costs more (thread hand-offs under the GIL, with a class'
 training) than the second core saves."""
 STORE_RETRY_SECONDS = 5.0
 """After a failed store write, wait this long before trying again (catching up is not free)."""
-TWEAKABLE = ("alpha", "beta", "epsilon")
+TWEAKABLE = tuple(TWEAK_FIELDS)
 IDLE_WARNING = "stopped: nobody looked at this run for a while (what it learned is kept)"
 UNSAVED = "not saved to the run store: "
 """How the warning of a run whose store writes fail begins (cleared once a write catches up)."""
@@ -239,14 +239,7 @@ class LiveRun:
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
                 raise ValueError(f"{name} must be a number, got {value!r}")
         self._require_active()
-        probe = self._run.config
-        if "alpha" in values:
-            probe = probe.with_(alpha=values["alpha"])
-        if "beta" in values:
-            probe = probe.with_(beta=values["beta"])
-        if "epsilon" in values:
-            probe = probe.with_(eps_start=values["epsilon"], eps_end=values["epsilon"])
-        probe.validate()
+        self._run.config.with_(**tweak_fields(values)).validate()
         with self._lock:
             self._pending.update({k: float(v) for k, v in values.items()})
             self._interrupt()
@@ -321,12 +314,8 @@ class LiveRun:
         if not (self._pending or self._edits):
             return False
         if self._pending:
-            changes = {}
+            changes = tweak_fields(self._pending)
             for name, value in self._pending.items():
-                if name == "epsilon":
-                    changes.update(eps_start=value, eps_end=value)
-                else:
-                    changes[name] = value
                 if name == "beta" and run.config.uses_beta and value != run.hyper.beta:
                     # A soft Q-table holds β·reward units: rescaled, its values in reward units
                     # (Q/β, what the pictures and the exact check read) are kept and the policy

@@ -22,3 +22,10 @@ EPISODE_COLUMNS = (
 ``world_rev`` counts the world edits in force (0 = the env as registered)."""
 Q_COLUMNS = ("run_id", "seed", "state", "row", "col", "action", "q", "pi")
 """``q`` as learned (soft: the study's β-scaled units); ``pi`` the policy without exploration."""
+
+TEXT_COLUMNS = ("run_id", "env", "algo")
+"""Episode columns written as text (strings in Parquet)."""
+INTEGER_COLUMNS = ("seed", "episode", "length", "truncated", "world_rev")
+"""Episode columns written as integers (int64 in Parquet and in the run store's reads)."""
+NULLABLE_COLUMNS = ("beta",)
+"""The one episode column that may be empty (a hard run has no β): an empty CSV cell, a Parquet null."""

@@ -171,6 +171,15 @@ class TrainConfig:
         return f"{self.algo}{beta}{printed}-{env}-s{self.seed}x{self.seeds}-{digest[:8]}"
 
 
+TWEAK_FIELDS = {"alpha": ("alpha",), "beta": ("beta",), "epsilon": ("eps_start", "eps_end")}
+"""What a tweak of a running run sets, by name: an ε tweak fixes ε (the schedule stops there)."""
+
+
+def tweak_fields(values: dict[str, float]) -> dict[str, float]:
+    """The config (and hyper-parameter) fields a tweak ``{name: value}`` sets."""
+    return {field: float(value) for name, value in values.items() for field in TWEAK_FIELDS[name]}
+
+
 def check_beta(beta: float, name: str = "beta") -> float:
     """``beta`` if it is a finite number in [BETA_MIN, BETA_MAX], else ConfigError (one line)."""
     if isinstance(beta, bool) or not isinstance(beta, (int, float)) or not math.isfinite(beta):

@@ -20,12 +20,10 @@ from typing import BinaryIO
 
 import numpy as np
 
-from rlinf.core.columns import EPISODE_COLUMNS, Q_COLUMNS  # noqa: F401  (the contract, re-exported)
+from rlinf.core.columns import EPISODE_COLUMNS, INTEGER_COLUMNS, Q_COLUMNS, TEXT_COLUMNS  # noqa: F401  (Q_COLUMNS re-exported)
 from rlinf.store.csvtext import csv_rows
 from rlinf.store.files import BATCH_ROWS, MAX_IMPORT_BYTES, CsvError, replacing, writable_target
 
-_INT_COLUMNS = ("seed", "episode", "length", "truncated", "world_rev")
-_STR_COLUMNS = ("run_id", "env", "algo")
 MAX_LINE_BYTES = 4096
 """Longest line an import accepts (an exported row is about 120 bytes): bounds every field and
 every row, so a crafted file cannot make one row take gigabytes."""
@@ -245,13 +243,13 @@ def _size(n_bytes: int) -> str:
 
 
 def _parse_column(name: str, cells: list[str], first: int) -> np.ndarray:
-    if name in _STR_COLUMNS:
+    if name in TEXT_COLUMNS:
         if not all(cells):
             raise CsvError(f"column {name} has an empty value (row {cells.index('') + first})")
         return np.array(cells, dtype=object)
     if name == "beta":
         return np.array([_to_float(name, c, i + first) if c else math.nan for i, c in enumerate(cells)])
-    if name in _INT_COLUMNS:
+    if name in INTEGER_COLUMNS:
         out = np.array([_to_int(name, c, i + first) for i, c in enumerate(cells)], dtype=np.int64)
         if name == "truncated" and not np.isin(out, (0, 1)).all():
             raise CsvError("column truncated must be 0 or 1")

@@ -22,7 +22,7 @@ import numpy as np
 
 from rlinf.core import labels
 from rlinf.core.algorithms import AgentState
-from rlinf.core.config import ALGOS, MAX_SEED, ConfigError, TrainConfig
+from rlinf.core.config import ALGOS, MAX_SEED, TWEAK_FIELDS, ConfigError, TrainConfig, tweak_fields
 from rlinf.core.envs import CellEdit
 from rlinf.core.history import EPISODE_FIELDS, History
 from rlinf.core.ids import IdError, check_label, check_run_id
@@ -54,7 +54,6 @@ OVERLAY_POINTS = 2000
 """Most episodes per seed an overlay reads; longer runs are read as means over bins."""
 OVERLAY_ROWS = 200_000
 """Most values (seeds x points) an overlay reads per run: many seeds mean fewer points."""
-TWEAK_FIELDS = {"alpha": ("alpha",), "beta": ("beta",), "epsilon": ("eps_start", "eps_end")}
 """Stored parameter events and the Hyper fields they set (ε: constant from then on)."""
 SORT_KEYS = ("created", "label", "env", "algo", "beta", "episodes_done", "status")
 TAIL_EPISODES = 100
@@ -665,8 +664,8 @@ def restore_run(store: RunStore, run_id: str) -> TrainingRun:
     hyper = hyper_of(config, mdp)
     events = store.events(run_id)
     for event in events:
-        fields = TWEAK_FIELDS.get(event["param"], ())
-        hyper = replace(hyper, **{f: float(event["value"]) for f in fields})
+        if event["param"] in TWEAK_FIELDS:
+            hyper = replace(hyper, **tweak_fields({event["param"]: event["value"]}))
     history = load_histories(store, [run_id])[run_id]
     n_seeds = len(config.seed_list)
     if history.n != state.episodes_done or history.n_seeds != n_seeds or state.q.shape[0] != n_seeds:

@@ -19,14 +19,11 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from rlinf.core.columns import EPISODE_COLUMNS
+from rlinf.core.columns import EPISODE_COLUMNS, INTEGER_COLUMNS, NULLABLE_COLUMNS, TEXT_COLUMNS
 from rlinf.store.files import BATCH_ROWS, MAX_IMPORT_BYTES, CsvError, replacing, writable_target
 
 MAGIC = b"PAR1"
 """The first four bytes of every Parquet file."""
-_TEXT = ("run_id", "env", "algo")
-_INTEGER = ("seed", "episode", "length", "truncated", "world_rev")
-_NULLABLE = ("beta",)
 
 
 def write_parquet(path: str | os.PathLike, columns: Sequence[str], tables: Iterable[Mapping[str, np.ndarray]]) -> None:
@@ -122,17 +119,17 @@ def _source(data, max_bytes: int) -> pa.NativeFile | str:
 
 def _column(name: str, column: pa.Array, first: int) -> np.ndarray:
     kind = column.type
-    if column.null_count and name not in _NULLABLE:
+    if column.null_count and name not in NULLABLE_COLUMNS:
         row = first + column.is_null().to_numpy(zero_copy_only=False).argmax()
         raise CsvError(f"column {name} has an empty value (row {row})")
-    if name in _TEXT:
+    if name in TEXT_COLUMNS:
         if not (pa.types.is_string(kind) or pa.types.is_large_string(kind)):
             raise CsvError(f"column {name} must be text, not {kind}")
         values = np.array(column.to_pylist(), dtype=object)
         if not all(values):
             raise CsvError(f"column {name} has an empty value (row {first + list(values).index('')})")
         return values
-    if name in _INTEGER:
+    if name in INTEGER_COLUMNS:
         if not pa.types.is_integer(kind):
             raise CsvError(f"column {name} must be integers, not {kind}")
         values = column.to_numpy().astype(np.int64)

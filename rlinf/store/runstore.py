@@ -63,7 +63,7 @@ from urllib.parse import quote
 import numpy as np
 import platformdirs
 
-from rlinf.core.columns import EPISODE_COLUMNS
+from rlinf.core.columns import EPISODE_COLUMNS, INTEGER_COLUMNS
 from rlinf.core.ids import check_run_id
 
 try:
@@ -80,7 +80,6 @@ ROW_COLUMNS = EPISODE_COLUMNS[3:]
 STATUSES = ("running", "paused", "done", "stopped", "interrupted", "error", "imported")
 REQUIRED_CONFIG = ("env", "algo", "seeds", "seed", "episodes")
 
-_INT_COLUMNS = frozenset({"seed", "episode", "length", "truncated", "world_rev"})
 _RUN_COLUMNS = frozenset({"run_id", "env", "algo"})
 _STATE_ARRAYS = ("q", "rng", "visits")
 _BUSY_TIMEOUT_S = 5.0
@@ -779,7 +778,7 @@ class Importer:
 
     def seed_columns(self, run_id: str, seed: int, names: Sequence[str]) -> dict[str, np.ndarray]:
         """Float columns (``names`` of ROW_COLUMNS) of one seed's rows in episode order (NULL is NaN)."""
-        unknown = [n for n in names if n not in ROW_COLUMNS or n in _INT_COLUMNS]
+        unknown = [n for n in names if n not in ROW_COLUMNS or n in INTEGER_COLUMNS]
         if unknown:
             raise ValueError(f"not float episode columns: {unknown}")
         sql = "SELECT {} FROM episodes WHERE run_id = ? AND seed = ? ORDER BY episode".format(
@@ -917,7 +916,7 @@ def _row_columns(rows: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
     for name in ROW_COLUMNS:
         column = given.get(name, np.full(n, np.nan))
-        if name in _INT_COLUMNS:
+        if name in INTEGER_COLUMNS:
             if column.size and column.dtype.kind not in "biu":
                 raise ValueError(f"episode rows: column {name!r} must hold integers, got {column.dtype}")
             out[name] = column.astype(np.int64)
@@ -989,7 +988,7 @@ def _columns(runs: list[tuple[str, dict, list[tuple]]]) -> dict[str, np.ndarray]
     flat = [row for _, _, rows in runs for row in rows]
     table = np.array(flat, dtype=np.float64).reshape(n, len(ROW_COLUMNS))  # NULL becomes NaN
     for i, name in enumerate(ROW_COLUMNS):
-        if name in _INT_COLUMNS:  # from the tuples: float64 is exact only to 2**53, a seed goes to 2**62
+        if name in INTEGER_COLUMNS:  # from the tuples: float64 is exact only to 2**53, a seed goes to 2**62
             out[name] = np.fromiter(map(operator.itemgetter(i), flat), dtype=np.int64, count=n)
         else:
             out[name] = table[:, i].copy()
