@@ -631,10 +631,7 @@ class RunManager:
     def _append(self, live: LiveRun) -> None:
         """One transaction: the rows and events since the last successful write, the latest state."""
         run = live._run
-        rows = run.history.rows(run.config.seed_list, live.saved_episodes)
-        rows["gamma"] = np.full(len(rows["seed"]), run.hyper.gamma)
-        if not run.config.uses_beta:
-            rows["beta"] = np.full(len(rows["seed"]), np.nan)
+        rows = run.episode_table(live.saved_episodes)  # the CSV's rows: γ filled, β NaN without one
         done, n_events = run.episodes_done, len(run.events)
         self.store.append_chunk(
             run.run_id,
