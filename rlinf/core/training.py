@@ -126,9 +126,11 @@ def train(
     run_id: str | None = None,
     chunk_episodes: int = 50,
     on_chunk: Callable[[TrainingRun], bool] | None = None,
+    start: TrainingRun | None = None,
 ) -> TrainingRun:
-    """Train ``config`` to the end (or until ``on_chunk`` returns False)."""
-    run = TrainingRun.start(config, run_id)
+    """Train ``config`` to the end (or until ``on_chunk`` returns False); ``start``: a run of
+    ``config`` built by the caller (e.g. before anything is stored), else a fresh one."""
+    run = start if start is not None else TrainingRun.start(config, run_id)
     while run.episodes_done < config.episodes:
         run.step(min(chunk_episodes, config.episodes - run.episodes_done))
         if on_chunk is not None and on_chunk(run) is False:

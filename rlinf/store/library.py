@@ -28,7 +28,7 @@ from rlinf.core.history import EPISODE_FIELDS, History
 from rlinf.core.ids import IdError, check_label, check_run_id
 from rlinf.core.labels import ALGO_NAMES
 from rlinf.core.mdp import EnvError
-from rlinf.core.training import TrainingRun, build_world, hyper_of, q_table
+from rlinf.core.training import TrainingRun, build_world, hyper_of, q_table, train
 from rlinf.store.export import (
     EPISODE_COLUMNS,
     MAX_IMPORT_BYTES,
@@ -595,10 +595,7 @@ def train_and_save(
         return on_chunk(run) if on_chunk is not None else True
 
     try:
-        while run.episodes_done < config.episodes:  # training.train's loop, on the world built above
-            run.step(min(CHUNK_EPISODES, config.episodes - run.episodes_done))
-            if save(run) is False:
-                break
+        train(config, chunk_episodes=CHUNK_EPISODES, on_chunk=save, start=run)
     except KeyboardInterrupt:
         store.set_status(run_id, "stopped")
         raise
