@@ -19,14 +19,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rlinf.store.owners import owner_alive, process_owner
 from rlinf.store.runstore import (
     ROW_COLUMNS,
     DuplicateRow,
     RunRecord,
     RunStore,
     StoreError,
-    owner_alive,
-    process_owner,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
