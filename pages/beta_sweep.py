@@ -14,7 +14,7 @@ from rlinf.live import CapacityError
 from rlinf.store.export import to_csv_text
 from rlinf.study.sweep import DEFAULT_BETAS, SWEEP_COLUMNS, SweepResult, beta_sweep
 from rlinf.viz import figures
-from ui import guard, menu, numbers, state, widgets
+from ui import guard, menu, number_fields, state, widgets
 from ui.keep import keep
 from ui.text import plain
 
@@ -44,10 +44,10 @@ def controls() -> Settings:
         key=keep("sweep-betas", ",".join(f"{b:g}" for b in DEFAULT_BETAS)),
         help=f"Allowed: each β in {RANGES['beta']}",
     )
-    seeds = numbers.field(c3, "Seeds", "sweep-seeds", 3, RANGES["seeds"])
-    episodes = numbers.field(c4, "Episodes", "sweep-episodes", 1000, RANGES["episodes"], step=100.0)
-    gamma = numbers.field(c5, "γ", "sweep-gamma", 0.95, RANGES["gamma"], step=0.01)
-    max_steps = numbers.field(
+    seeds = number_fields.field(c3, "Seeds", "sweep-seeds", 3, RANGES["seeds"])
+    episodes = number_fields.field(c4, "Episodes", "sweep-episodes", 1000, RANGES["episodes"], step=100.0)
+    gamma = number_fields.field(c5, "γ", "sweep-gamma", 0.95, RANGES["gamma"], step=0.01)
+    max_steps = number_fields.field(
         c6, "Step cap (0 = env's, else 10,000)", "sweep-max-steps", 0, f"0 or {RANGES['max_steps']}", step=1000.0
     )
     return Settings(env, betas, seeds, episodes, gamma, max_steps)
@@ -58,10 +58,10 @@ def checked(s: Settings) -> dict:
     args = {
         "env": s.env,
         "betas": parse_betas(s.betas),
-        "seeds": numbers.whole("seeds", s.seeds, 1, MAX_SEEDS),
-        "episodes": numbers.whole("episodes", s.episodes, 1, MAX_EPISODES),
+        "seeds": number_fields.whole("seeds", s.seeds, 1, MAX_SEEDS),
+        "episodes": number_fields.whole("episodes", s.episodes, 1, MAX_EPISODES),
         "gamma": s.gamma,
-        "max_steps": numbers.whole("step cap", s.max_steps, 0, MAX_STEP_CAP) or None,
+        "max_steps": number_fields.whole("step cap", s.max_steps, 0, MAX_STEP_CAP) or None,
     }
     TrainConfig(
         env=s.env,

@@ -12,7 +12,7 @@ from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.dp_learner import StoredLearner, episode_gaps, gaps, load_learner
 from rlinf.store.runstore import MAX_Q_SNAPSHOTS, RunStore, StoreError
 from rlinf.viz import dp_figures
-from ui import menu, numbers, state, widgets
+from ui import menu, number_fields, state, widgets
 from ui.text import plain
 
 GRID_ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "FrozenLake8x8-v1", "rlinf/MultiGoal-v0")
@@ -103,8 +103,8 @@ def controls(store: RunStore | None) -> tuple[str, float, float, bool, int, str]
         help="With a learner chosen, its own world (edits included) is solved.",
     )
     # No widget bounds: a value outside them would be silently replaced; the page checks it instead.
-    beta = numbers.field(c[2], "β (reward scale)", "dp-beta", 10.0, RANGES["beta"])
-    gamma = numbers.field(c[3], "γ (discount)", "dp-gamma", 0.95, RANGES["gamma"], step=0.01, fmt="%.3f")
+    beta = number_fields.field(c[2], "β (reward scale)", "dp-beta", 10.0, RANGES["beta"])
+    gamma = number_fields.field(c[3], "γ (discount)", "dp-gamma", 0.95, RANGES["gamma"], step=0.01, fmt="%.3f")
     rate = c[4].select_slider("Sweeps per second", RATES, value=4, key="dp-rate")
     shared = (
         st.radio("Colour scale", ["shared by the three methods", "one per method"], horizontal=True, key="dp-scale")

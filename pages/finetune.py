@@ -16,7 +16,7 @@ from rlinf.study.finetune import CONDITIONS, FINETUNE_COLUMNS, LEARNERS, Finetun
 from rlinf.study.goals import goals_experiment
 from rlinf.study.multigoal import HARD_POLICIES, MultiGoalConfig, Pretrained, pretrain
 from rlinf.viz import figures
-from ui import guard, menu, numbers, state, widgets
+from ui import guard, menu, number_fields, state, widgets
 from ui.keep import keep
 from ui.text import plain
 
@@ -30,26 +30,26 @@ HARD_POLICY_NAMES = {"argmax": "arg max, first index on ties (Table 3.1)", "spli
 
 def controls() -> MultiGoalConfig:
     """The experiment's settings (the paying goal is picked further down, once pretrained), kept
-    across page changes; ConfigError (one line) if a value is not allowed (:mod:`ui.numbers`)."""
+    across page changes; ConfigError (one line) if a value is not allowed (:mod:`ui.number_fields`)."""
     d = MultiGoalConfig()
     c1, c2, c3, c4, c5 = st.columns(5)
-    seeds = numbers.field(c1, "Seeds", "ft-seeds", d.seeds, RANGES["seeds"])
-    pre_eps = numbers.field(
+    seeds = number_fields.field(c1, "Seeds", "ft-seeds", d.seeds, RANGES["seeds"])
+    pre_eps = number_fields.field(
         c2, "Pretraining episodes", "ft-pretrain", d.pretrain_episodes, RANGES["episodes"], step=50.0
     )
-    episodes = numbers.field(
+    episodes = number_fields.field(
         c3, "Fine-tuning episodes", "ft-episodes", d.finetune_episodes, RANGES["episodes"], step=50.0
     )
-    beta = numbers.field(c4, "β of the soft agents", "ft-beta", d.beta, RANGES["beta"], step=0.5)
+    beta = number_fields.field(c4, "β of the soft agents", "ft-beta", d.beta, RANGES["beta"], step=0.5)
     size = c5.selectbox(
         "World (side)", SIZES, key=keep("ft-size", SIZES[0]), help="Larger worlds make exploring from scratch harder"
     )
     c1, c2, c3, c4 = st.columns(4)
-    eps = numbers.field(c1, "ε while fine-tuning", "ft-eps", d.finetune_eps, RANGES["epsilon"], step=0.05)
-    threshold = numbers.field(
+    eps = number_fields.field(c1, "ε while fine-tuning", "ft-eps", d.finetune_eps, RANGES["epsilon"], step=0.05)
+    threshold = number_fields.field(
         c2, "Threshold (fraction of own optimum)", "ft-threshold", d.threshold, "(0, 1]", step=0.05
     )
-    hold = numbers.field(c3, "Held for (evaluations)", "ft-hold", d.hold, "a whole number >= 1")
+    hold = number_fields.field(c3, "Held for (evaluations)", "ft-hold", d.hold, "a whole number >= 1")
     hard_policy = c4.selectbox(
         "Hard learner acts by",
         HARD_POLICIES,
@@ -57,14 +57,14 @@ def controls() -> MultiGoalConfig:
         format_func=HARD_POLICY_NAMES.get,
     )
     return MultiGoalConfig(
-        seeds=numbers.whole("seeds", seeds, 1, MAX_SEEDS),
-        pretrain_episodes=numbers.whole("pretraining episodes", pre_eps, 1, MAX_EPISODES),
-        finetune_episodes=numbers.whole("fine-tuning episodes", episodes, 1, MAX_EPISODES),
+        seeds=number_fields.whole("seeds", seeds, 1, MAX_SEEDS),
+        pretrain_episodes=number_fields.whole("pretraining episodes", pre_eps, 1, MAX_EPISODES),
+        finetune_episodes=number_fields.whole("fine-tuning episodes", episodes, 1, MAX_EPISODES),
         beta=float(beta),
         size=int(size),
         finetune_eps=float(eps),
         threshold=float(threshold),
-        hold=numbers.whole("held for", hold, 1, MAX_EPISODES),
+        hold=number_fields.whole("held for", hold, 1, MAX_EPISODES),
         hard_policy=str(hard_policy),
     ).validate()
 

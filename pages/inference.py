@@ -14,7 +14,7 @@ from rlinf.study.inference import MethodResult, compare, promise_gap, promise_ke
 from rlinf.viz import figures
 from ui import guard, menu
 from ui.keep import keep
-from ui.numbers import field, whole
+from ui.number_fields import field, whole
 from ui.text import plain
 
 WORLDS = {"CliffWalking-v1": "Deterministic cliff", "CliffWalkingSlippery-v1": "Slippery cliff"}

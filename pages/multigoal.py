@@ -11,7 +11,7 @@ from rlinf.store.export import to_csv_text
 from rlinf.study.goals import GOALS_COLUMNS, SEED_COLUMNS, GoalsResult, distinct_goals, goals_experiment
 from rlinf.study.multigoal import AGENTS, HARD_POLICIES, NONE, OUTCOMES, MultiGoalConfig
 from rlinf.viz import figures, plots
-from ui import guard, menu, numbers, state
+from ui import guard, menu, number_fields, state
 from ui.keep import keep
 from ui.text import plain
 
@@ -22,13 +22,17 @@ HARD_POLICY_NAMES = {"argmax": "arg max, first index on ties (Table 3.1)", "spli
 
 def controls() -> MultiGoalConfig:
     """The experiment's settings, kept across page changes; ConfigError (one line) if a value
-    is not allowed (the fields have no bounds: :mod:`ui.numbers`)."""
+    is not allowed (the fields have no bounds: :mod:`ui.number_fields`)."""
     d = MultiGoalConfig()
     c1, c2, c3, c4 = st.columns(4)
-    seeds = numbers.field(c1, "Seeds", "mg-seeds", d.seeds, RANGES["seeds"])
-    episodes = numbers.field(c2, "Training episodes", "mg-episodes", d.pretrain_episodes, RANGES["episodes"], step=50.0)
-    beta = numbers.field(c3, "β of the soft agent", "mg-beta", d.beta, RANGES["beta"], step=0.5)
-    n_rollouts = numbers.field(c4, "Rollouts per seed", "mg-rollouts", d.n_rollouts, RANGES["episodes"], step=10.0)
+    seeds = number_fields.field(c1, "Seeds", "mg-seeds", d.seeds, RANGES["seeds"])
+    episodes = number_fields.field(
+        c2, "Training episodes", "mg-episodes", d.pretrain_episodes, RANGES["episodes"], step=50.0
+    )
+    beta = number_fields.field(c3, "β of the soft agent", "mg-beta", d.beta, RANGES["beta"], step=0.5)
+    n_rollouts = number_fields.field(
+        c4, "Rollouts per seed", "mg-rollouts", d.n_rollouts, RANGES["episodes"], step=10.0
+    )
     c1, c2 = st.columns(2)
     hard_policy = c1.radio(
         "Hard agent acts by",
@@ -37,7 +41,7 @@ def controls() -> MultiGoalConfig:
         horizontal=True,
         key=keep("mg-hard-policy", d.hard_policy),
     )
-    perturb = numbers.field(
+    perturb = number_fields.field(
         c2,
         "Perturb each goal's reward by ± (0: exact ties)",
         "mg-perturb",
@@ -47,10 +51,10 @@ def controls() -> MultiGoalConfig:
         fmt="%.0e",
     )
     return MultiGoalConfig(
-        seeds=numbers.whole("seeds", seeds, 1, MAX_SEEDS),
-        pretrain_episodes=numbers.whole("training episodes", episodes, 1, MAX_EPISODES),
+        seeds=number_fields.whole("seeds", seeds, 1, MAX_SEEDS),
+        pretrain_episodes=number_fields.whole("training episodes", episodes, 1, MAX_EPISODES),
         beta=float(beta),
-        n_rollouts=numbers.whole("rollouts", n_rollouts, 1, MAX_EPISODES),
+        n_rollouts=number_fields.whole("rollouts", n_rollouts, 1, MAX_EPISODES),
         hard_policy=str(hard_policy),
         perturb=float(perturb),
     ).validate()
