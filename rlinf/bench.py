@@ -1,13 +1,14 @@
 """``python -m rlinf bench``: agent-steps per second of each kernel beside the study's own loop,
 on one core and on every core, and how fast a run's table is written (CSV, Parquet, end to end).
 
-The study's appendix code, as printed, steps gymnasium's env from Python once per step; it is
-reproduced here (on gymnasium's current API, uncapped like the study) and timed in the same process.
+The study's appendix code, as printed, steps gymnasium's env from Python once per step; its port
+(rlinf.study.appendix, uncapped like the study) is timed in the same process.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import os
 import tempfile
@@ -15,7 +16,6 @@ import time
 from collections.abc import Callable, Sequence
 
 import gymnasium as gym
-import numpy as np
 
 from rlinf.core.algorithms import AgentState, train_chunk
 from rlinf.core.blocks import CORES, train_blocks
@@ -23,6 +23,7 @@ from rlinf.core.config import ALGOS, TrainConfig
 from rlinf.core.training import build_world, hyper_of, train
 from rlinf.store.csvtext import csv_rows
 from rlinf.store.export import EPISODE_COLUMNS, csv_chunks, write_csv
+from rlinf.study.appendix import q_learning, soft_q_learning
 
 ENV = "CliffWalking-v1"
 
@@ -53,37 +54,34 @@ def kernel_rates(
     return best[1], best[CORES]
 
 
+class _Budget(gym.Wrapper):
+    """Counts the env's steps and ends the appendix loop (which has no budget of its own) once
+    ``seconds`` have passed."""
+
+    class Spent(Exception):
+        pass
+
+    def __init__(self, env: gym.Env, seconds: float) -> None:
+        super().__init__(env)
+        self.steps, self.deadline = 0, time.perf_counter() + seconds
+
+    def step(self, action):
+        if time.perf_counter() > self.deadline:
+            raise self.Spent
+        self.steps += 1
+        return self.env.step(action)
+
+
 def study_rate(soft: bool, budget_s: float = 3.0, beta: float = 1.0) -> float:
-    """Steps/s of the study's q_learning / soft_q_learning loop as printed (per-step env.step)."""
-    env = gym.make(ENV)
-    alpha, gamma, max_eps, min_eps, ratio = 0.8, 0.95, 0.9, 0.1, 0.001
-    q_table = np.zeros((env.observation_space.n, env.action_space.n))
-    steps, e = 0, 0
+    """Steps/s of the study's q_learning / soft_q_learning as printed (rlinf.study.appendix:
+    per-step env.step, uncapped), with the study's settings, for ``budget_s`` seconds."""
+    env = _Budget(gym.make(ENV), budget_s)
+    settings = dict(alpha=0.8, gamma=0.95, episodes=10**9, max_epsilon=0.9, min_epsilon=0.1, descent_ratio=0.001)
+    learn = functools.partial(soft_q_learning, beta=beta) if soft else q_learning
     t0 = time.perf_counter()
-    while time.perf_counter() - t0 < budget_s:
-        epsilon = max(max_eps - e * ratio, min_eps)
-        state, _ = env.reset()
-        while True:  # no cap, as printed: soft at β = 1 does end (longest of 30 seeds x 1000: 45,479 steps)
-            if np.random.uniform() < epsilon:
-                action = np.random.choice(env.action_space.n)
-            elif soft:
-                v = np.log(np.sum(np.exp(q_table[state])))
-                action = np.random.choice(env.action_space.n, p=np.exp(q_table[state] - v))
-            else:
-                action = np.argmax(q_table[state])
-            next_state, reward, done, _, _ = env.step(action)
-            if soft:
-                v = np.log(np.sum(np.exp(q_table[next_state])))
-                q_table[state][action] += alpha * (beta * reward + gamma * v - q_table[state][action])
-            else:
-                v = np.max(q_table[next_state])
-                q_table[state][action] += alpha * (reward + gamma * v - q_table[state][action])
-            state = next_state
-            steps += 1
-            if done:
-                break
-        e += 1
-    return steps / (time.perf_counter() - t0)
+    with contextlib.suppress(_Budget.Spent):
+        learn(env, **settings)
+    return env.steps / (time.perf_counter() - t0)
 
 
 def export_rates(cli_main: Command, n_seeds: int, episodes: int, workdir: str) -> dict[str, float]:

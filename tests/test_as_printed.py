@@ -1,8 +1,8 @@
 """Issue 10 §1: the as-printed mode is the study's appendix code, and the default is unchanged.
 
-The references here are written independently of rlinf: a line-by-line numpy port of the
-appendix's ``q_learning`` / ``soft_q_learning`` stepping gymnasium's real CliffWalking-v1, and a
-value iteration over gymnasium's own ``P`` table in which the Q rows of states the agent never
+The references here are independent of rlinf's kernels: the appendix's ``q_learning`` /
+``soft_q_learning`` ported line by line (rlinf.study.appendix, numpy stepping gymnasium's real
+CliffWalking-v1), and a value iteration over gymnasium's own ``P`` table in which the Q rows of states the agent never
 stands in stay 0 (the study's terminal convention).
 """
 
@@ -26,6 +26,7 @@ from rlinf.live import RunManager
 from rlinf.store import library
 from rlinf.store.export import EPISODE_COLUMNS, to_csv_text
 from rlinf.store.runstore import RunStore
+from rlinf.study.appendix import q_learning, soft_q_learning
 
 ENV = "CliffWalking-v1"
 EPISODES_HEADER = "run_id,env,algo,seed,episode,return,length,truncated,epsilon,beta,alpha,gamma,entropy,world_rev"
@@ -41,61 +42,6 @@ KERNEL_SEEDS = 300
 """Seeds of the kernel (fast), so the comparison's noise is the port's."""
 T_LIMIT = 3.0
 """|Welch t| below this counts as the same distribution; above it, as different."""
-
-
-# ------------------------------------------------------------------ the appendix code, ported
-# Line by line as printed, on gymnasium's API: reset() returns (state, info) and step() returns
-# (state, reward, terminated, truncated, info); CliffWalking-v1 registers no time limit, so
-# ``done`` is the study's ``done``. tqdm is left out.
-def q_learning(env, alpha=1.0, gamma=0.99, episodes=200, max_epsilon=1.0, min_epsilon=0.1, descent_ratio=0.01):
-    q_table = np.zeros((env.observation_space.n, env.action_space.n))
-    acc_rewards = []
-    for e in range(episodes):
-        epsilon = max(max_epsilon - e * descent_ratio, min_epsilon)
-        state, _ = env.reset()
-        acc_rewards.append(0.0)
-        t = 0
-        while True:
-            if np.random.uniform() < epsilon:
-                action = np.random.choice(env.action_space.n)
-            else:
-                action = np.argmax(q_table[state])
-            next_state, reward, done, _, _ = env.step(action)
-            acc_rewards[-1] += reward
-            v = np.max(q_table[next_state])
-            q_table[state][action] += alpha * (reward + gamma * v - q_table[state][action])
-            state = next_state
-            t += 1
-            if done:
-                break
-    return q_table, acc_rewards
-
-
-def soft_q_learning(
-    env, alpha=1.0, gamma=0.99, episodes=200, max_epsilon=1.0, min_epsilon=0.1, descent_ratio=0.01, beta=1
-):
-    q_table = np.zeros((env.observation_space.n, env.action_space.n))
-    acc_rewards = []
-    for e in range(episodes):
-        epsilon = max(max_epsilon - e * descent_ratio, min_epsilon)
-        state, _ = env.reset()
-        acc_rewards.append(0.0)
-        t = 0
-        while True:
-            if np.random.uniform() < epsilon:
-                action = np.random.choice(env.action_space.n)
-            else:
-                v = np.log(np.sum(np.exp(q_table[state])))
-                action = np.random.choice(env.action_space.n, p=np.exp(q_table[state] - v))
-            next_state, reward, done, _, _ = env.step(action)
-            acc_rewards[-1] += reward
-            v = np.log(np.sum(np.exp(q_table[next_state])))
-            q_table[state][action] += alpha * (beta * reward + gamma * v - q_table[state][action])
-            state = next_state
-            t += 1
-            if done:
-                break
-    return q_table, acc_rewards
 
 
 def port(fn, seeds: int, **kwargs) -> tuple[np.ndarray, np.ndarray]:
