@@ -1,9 +1,10 @@
 """The Train page's live view, served on its own channel: the run lines and curves each second
 without a Streamlit rerun.
 
-A Streamlit rerun, even of a fragment holding one progress bar, costs the browser 25–60 ms of
-main thread on this page (React re-renders the page's element tree; docs/load.md), so a page
-refreshed by reruns cannot stay under 50 ms a tick. Instead the page's script publishes, at each
+A Streamlit rerun, even of a fragment holding one progress bar, costs the browser most of the
+50 ms a tick may take on this page (React re-renders the page's element tree;
+``python -m bench.chromium_floor`` prints the figure), so a page refreshed by reruns cannot stay
+under 50 ms a tick. Instead the page's script publishes, at each
 of its runs, what the session's live view shows (its runs, their names and colours, the curve
 options) under the session's feed token; the live-figures frame then asks ``GET /rlinf/feed``
 (the token in the ``X-Rlinf-Feed`` header)

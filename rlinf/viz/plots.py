@@ -42,8 +42,8 @@ _LAYOUT = dict(
     paper_bgcolor="white",
     font=dict(family="sans-serif", size=12, color="#2a3f5f"),
 )
-"""A light look without plotly's named "plotly_white" template, whose validation cost ~15 ms a
-figure (most of a dashboard refresh)."""
+"""A light look without plotly's named "plotly_white" template, whose validation was most of a
+dashboard refresh's server time (``python -m bench.refresh`` prints a refresh's cost)."""
 _GRID_MARGIN = dict(l=28, r=80, t=34, b=22)
 """Grid pictures: room for row ticks on the left, the colour bar on the right."""
 _DIRECTION_NAMES = {(-1, 0): "up", (0, 1): "right", (1, 0): "down", (0, -1): "left"}
