@@ -1,12 +1,12 @@
 """Learning curves for the live view's canvas charts (uPlot, in ui/live_figures_assets).
 
-A Plotly chart's refresh costs the browser's main thread several times a canvas chart's, whatever
-is switched off (``python -m bench.chromium_floor`` prints both); a canvas chart made for
-streaming redraws a few thousand points cheaply. This is the same chart as :func:`rlinf.viz.plots.learning_curve_spec` (mean lines,
-bands, the symlog axis and its ticks, the dotted change marks) as plain data: one shared x (the
-union of the runs' x, None where a run has no point of its own: the chart joins a run's own
-points across them, and draws nothing past a run's last point), per run a mean, low and high
-array. Pure: numpy in, JSON-ready dict out.
+A Plotly chart's refresh costs the browser's main thread several times a canvas chart's,
+whatever is switched off (``python -m bench.chromium_floor`` prints both); a canvas chart made
+for streaming redraws a few thousand points cheaply. This is the same chart as
+:func:`rlinf.viz.plots.learning_curve_spec` (mean lines, bands, the symlog axis and its ticks,
+the dotted change marks) as plain data: one shared x (the union of the runs' x, None where a run
+has no point of its own: the chart joins a run's own points across them, and draws nothing past
+a run's last point), per run a mean, low and high array. Pure: numpy in, JSON-ready dict out.
 """
 
 from __future__ import annotations
