@@ -46,7 +46,7 @@ def child(what: str, db: str, work: str, seeds: int, episodes: int) -> None:
     """Run one operation with the peak RSS reset first; print JSON {added_mb, seconds, note}."""
     from rlinf import cli
     from rlinf.store import library
-    from rlinf.store.export import CsvError
+    from rlinf.store.export import TableFileError
     from rlinf.store.runstore import RunStore
 
     store = RunStore(db)
@@ -76,7 +76,7 @@ def child(what: str, db: str, work: str, seeds: int, episodes: int) -> None:
         path = work_dir / "crafted.csv"
         try:
             library.import_csv(RunStore(work_dir / "crafted.sqlite"), path)
-        except CsvError as exc:
+        except TableFileError as exc:
             note = f"{path.stat().st_size / 2**20:.0f} MiB file refused: {str(exc)[:60]}"
     elif what == "train":
         out = work_dir / "train.csv"

@@ -23,13 +23,13 @@ from rlinf.core.numbers import fmt as format_number
 from rlinf.store.export import (
     EPISODE_COLUMNS,
     Q_COLUMNS,
-    CsvError,
+    TableFileError,
     writable_target,
     write_tables,
 )
 from rlinf.store.runstore import StoreError
 
-USAGE_ERRORS = (ConfigError, EnvError, CsvError, SolverError, StoreError, ValueError)
+USAGE_ERRORS = (ConfigError, EnvError, TableFileError, SolverError, StoreError, ValueError)
 """Errors a user's input can cause: reported in one line, exit status 2."""
 TRAIN_FLAGS = (
     "env",

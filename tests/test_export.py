@@ -1,5 +1,5 @@
 """CSV out and in: the public columns, exact float round trips, a strict reader for untrusted
-files (one-line CsvError for each way a file can be wrong) and atomic writes."""
+files (one-line TableFileError for each way a file can be wrong) and atomic writes."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from rlinf.core.training import train
 from rlinf.store.export import (
     EPISODE_COLUMNS,
     Q_COLUMNS,
-    CsvError,
+    TableFileError,
     read_episodes_csv,
     to_csv_text,
     write_csv,
@@ -155,7 +155,7 @@ def bad_files(run) -> dict[str, tuple[bytes, str]]:
 )
 def test_strict_reader_rejects_with_one_line(soft_run, case):
     data, word = bad_files(soft_run)[case]
-    with pytest.raises(CsvError) as info:
+    with pytest.raises(TableFileError) as info:
         read_episodes_csv(data)
     message = str(info.value)
     assert word.lower() in message.lower(), message
@@ -164,20 +164,20 @@ def test_strict_reader_rejects_with_one_line(soft_run, case):
 
 def test_strict_reader_limits_size_with_a_readable_message(tmp_path, soft_run):
     data = good_text(soft_run).encode()
-    with pytest.raises(CsvError, match=r"limited to 1000 bytes") as info:
+    with pytest.raises(TableFileError, match=r"limited to 1000 bytes") as info:
         read_episodes_csv(data, max_bytes=1000)
     assert "\n" not in str(info.value)
     path = tmp_path / "big.csv"
     path.write_bytes(data)
-    with pytest.raises(CsvError, match=r"KiB: imports are limited to 2.0 KiB"):
+    with pytest.raises(TableFileError, match=r"KiB: imports are limited to 2.0 KiB"):
         read_episodes_csv(path, max_bytes=2048)
     assert read_episodes_csv(path, max_bytes=len(data))["seed"].size == 80
 
 
 def test_strict_reader_on_paths_that_are_not_files(tmp_path):
-    with pytest.raises(CsvError, match="cannot read"):
+    with pytest.raises(TableFileError, match="cannot read"):
         read_episodes_csv(tmp_path / "missing.csv")
-    with pytest.raises(CsvError, match="cannot read"):
+    with pytest.raises(TableFileError, match="cannot read"):
         read_episodes_csv(tmp_path)
 
 
@@ -187,7 +187,7 @@ def test_strict_reader_on_paths_that_are_not_files(tmp_path):
 def test_failed_write_leaves_no_temp_file_and_keeps_the_old_file(tmp_path, soft_run):
     path = tmp_path / "episodes.csv"
     write_csv(path, "old\n")
-    with pytest.raises(CsvError) as info:
+    with pytest.raises(TableFileError) as info:
         write_csv(path, good_text(soft_run) + "\ud800\n")  # a lone surrogate cannot be encoded
     assert "\n" not in str(info.value)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["episodes.csv"]
@@ -199,9 +199,9 @@ def test_failed_write_leaves_no_temp_file_and_keeps_the_old_file(tmp_path, soft_
 
 def test_unwritable_targets_fail_before_anything_is_created(tmp_path):
     (tmp_path / "adir").mkdir()
-    with pytest.raises(CsvError, match="directory"):
+    with pytest.raises(TableFileError, match="directory"):
         write_csv(tmp_path / "adir", "x\n")
-    with pytest.raises(CsvError, match="does not exist"):
+    with pytest.raises(TableFileError, match="does not exist"):
         write_csv(tmp_path / "nowhere" / "e.csv", "x\n")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["adir"]
     assert list((tmp_path / "adir").iterdir()) == []

@@ -23,7 +23,7 @@ from rlinf.core.mdp import EnvError
 from rlinf.core.training import TrainingRun, build_world, train
 from rlinf.live import RunManager
 from rlinf.store import library
-from rlinf.store.export import EPISODE_COLUMNS, CsvError, to_csv_text
+from rlinf.store.export import EPISODE_COLUMNS, TableFileError, to_csv_text
 from rlinf.store.runstore import RunStore
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -414,7 +414,7 @@ def test_malformed_import_names_the_problem_and_changes_nothing(store: RunStore,
     corrupt, message = BAD_IMPORTS[case]
     data = corrupt(_good_csv(store))
     before = _snapshot(db)
-    with pytest.raises(CsvError, match=message) as err:
+    with pytest.raises(TableFileError, match=message) as err:
         library.import_csv(store, data.encode() if isinstance(data, str) else data)
     assert "\n" not in str(err.value)
     assert _snapshot(db) == before
@@ -425,7 +425,7 @@ def test_huge_and_existing_imports_change_nothing(store: RunStore, db: Path, tmp
     before = _snapshot(db)
     path = tmp_path / "big.csv"
     path.write_text(text)
-    with pytest.raises(CsvError, match=r"KiB: imports are limited to 1\.0 KiB"):
+    with pytest.raises(TableFileError, match=r"KiB: imports are limited to 1\.0 KiB"):
         library.import_csv(store, path, max_bytes=1024)
     # Two runs, the second already stored: the first must not be half-imported either.
     both = text + "\n".join(r for r in _rows(library.episodes_csv(store, ["orig"]))[1:]) + "\n"

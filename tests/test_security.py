@@ -23,7 +23,7 @@ from rlinf.store import library
 from rlinf.store.export import (
     EPISODE_COLUMNS,
     MAX_LINE_BYTES,
-    CsvError,
+    TableFileError,
     csv_chunks,
     episode_batches,
     to_csv_text,
@@ -93,7 +93,7 @@ def test_every_id_rlinf_makes_itself_is_safe() -> None:
 
 def test_an_import_refuses_a_formula_run_id(store: RunStore, db: Path) -> None:
     text = _exported(store).replace("good,", '"=HYPERLINK(""http://evil/"",""x"")",')
-    with pytest.raises(CsvError, match="column run_id: run id .* is not a plain name"):
+    with pytest.raises(TableFileError, match="column run_id: run id .* is not a plain name"):
         library.import_csv(store, text.encode())
     assert [r.run_id for r in store.list_runs()] == ["good"]
 
@@ -140,7 +140,7 @@ def test_imported_values_are_held_to_training_bounds(store: RunStore, case: str)
     text = _exported(store).replace("good,", "other,")
     rows = text.count("\n") - 1
     bad = _set(text, column, value, row=1) if column != "env" else text.replace("CliffWalking-v1", value)
-    with pytest.raises(CsvError, match=message) as err:
+    with pytest.raises(TableFileError, match=message) as err:
         library.import_csv(store, bad.encode())
     assert "\n" not in str(err.value) and len(str(err.value)) < 400
     assert [r.run_id for r in store.list_runs()] == ["good"]
@@ -152,13 +152,13 @@ def test_an_over_long_line_is_refused_in_bounded_memory(store: RunStore) -> None
     text = _exported(store).replace("good,", "other,")
     header, first, rest = text.split("\n", 2)
     giant = header + "\n" + first + "," * (MAX_LINE_BYTES + 10) + "\n" + rest
-    with pytest.raises(CsvError, match=f"line 2 is longer than {MAX_LINE_BYTES} bytes"):
+    with pytest.raises(TableFileError, match=f"line 2 is longer than {MAX_LINE_BYTES} bytes"):
         library.import_csv(store, giant.encode())
     many_fields = header + "," * 5000 + "\n" + first + "\n"
-    with pytest.raises(CsvError, match="line 1 is longer"):
+    with pytest.raises(TableFileError, match="line 1 is longer"):
         library.import_csv(store, many_fields.encode())
     quoted = header + "\n" + first.replace("other", '"oth\ner"', 1) + "\n"
-    with pytest.raises(CsvError, match="spans lines"):
+    with pytest.raises(TableFileError, match="spans lines"):
         library.import_csv(store, quoted.encode())
     assert [r.run_id for r in store.list_runs()] == ["good"]
 
@@ -173,7 +173,7 @@ def test_import_parses_in_batches_and_writes_one_transaction(store: RunStore, db
     assert [len(b["seed"]) for _, b in batches][:2] == [7, 7] and batches[1][0] == 9  # line of row 8
     assert sum(len(b["seed"]) for _, b in batches) == 3 * SMALL.seeds * SMALL.episodes
     broken = many.replace("r2,CliffWalking-v1,q,1,29,", "r2,CliffWalking-v1,q,1,nope,")
-    with pytest.raises(CsvError, match="column episode, row .*'nope' is not an integer"):
+    with pytest.raises(TableFileError, match="column episode, row .*'nope' is not an integer"):
         library.import_csv(store, broken.encode())  # r0 and r1 were written before r2 broke
     assert [r.run_id for r in store.list_runs()] == ["good"]
     assert library.import_csv(store, io.BytesIO(many.encode())) == ["r0", "r1", "r2"]  # a file object
@@ -353,7 +353,7 @@ def test_an_import_of_too_many_runs_is_refused_quickly(store: RunStore) -> None:
     text = _exported(store)
     header, first = text.splitlines()[:2]
     rows = [first.replace("good,", f"r{i},", 1) for i in range(library.MAX_IMPORT_RUNS + 1)]
-    with pytest.raises(CsvError, match="more than 1,000 runs"):
+    with pytest.raises(TableFileError, match="more than 1,000 runs"):
         library.import_csv(store, ("\n".join([header, *rows]) + "\n").encode())
     assert [r.run_id for r in store.list_runs()] == ["good"]
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from rlinf.core.columns import EPISODE_COLUMNS, INTEGER_COLUMNS, Q_COLUMNS, TEXT_COLUMNS  # noqa: F401  (Q_COLUMNS re-exported)
 from rlinf.store.csvtext import csv_rows
-from rlinf.store.files import BATCH_ROWS, MAX_IMPORT_BYTES, CsvError, replacing, writable_target
+from rlinf.store.files import BATCH_ROWS, MAX_IMPORT_BYTES, TableFileError, replacing, writable_target
 
 MAX_LINE_BYTES = 4096
 """Longest line an import accepts (an exported row is about 120 bytes): bounds every field and
@@ -74,9 +74,9 @@ def write_csv(path: str | os.PathLike, text: str | Iterable[str]) -> None:
             for chunk in [text] if isinstance(text, str) else text:
                 handle.write(chunk.encode("utf-8"))
     except UnicodeEncodeError as exc:
-        raise CsvError(f"cannot write {target}: the text is not valid Unicode ({exc.reason})") from None
+        raise TableFileError(f"cannot write {target}: the text is not valid Unicode ({exc.reason})") from None
     except OSError as exc:
-        raise CsvError(f"cannot write {target}: {exc.strerror or exc}") from None
+        raise TableFileError(f"cannot write {target}: {exc.strerror or exc}") from None
 
 
 def write_tables(path: str | os.PathLike, columns: Sequence[str], tables: Iterable[Mapping[str, np.ndarray]]) -> None:
@@ -99,7 +99,7 @@ def concat(tables: Iterable[Mapping[str, np.ndarray]], columns: Sequence[str]) -
 
 
 def read_episodes_csv(data: bytes | str | os.PathLike | BinaryIO, *, max_bytes: int = MAX_IMPORT_BYTES) -> dict:
-    """Parse and validate a whole episodes CSV exported earlier; raise CsvError naming the problem.
+    """Parse and validate a whole episodes CSV exported earlier; raise TableFileError naming the problem.
 
     For files of any size use :func:`episode_batches`, which this stacks.
     """
@@ -115,7 +115,7 @@ def episode_batches(
     """Parse an episodes CSV in batches: (line number of the batch's first row, its columns).
 
     Nothing is evaluated: every cell is parsed as int, float or plain text. Memory is bounded by
-    ``batch_rows`` and MAX_LINE_BYTES whatever the file holds; a bad cell raises CsvError naming
+    ``batch_rows`` and MAX_LINE_BYTES whatever the file holds; a bad cell raises TableFileError naming
     its line. Uniqueness and per-run shape are the caller's to check (they span batches).
     A Parquet file (rlinf.store.parquet, loaded only then) gives the same batches.
     """
@@ -130,7 +130,7 @@ def episode_batches(
     def one_line_rows() -> Iterator[str]:
         for number, line in lines:
             if pending[0]:
-                raise CsvError(f"not an episodes CSV: row {number - 1} has a quoted field that spans lines")
+                raise TableFileError(f"not an episodes CSV: row {number - 1} has a quoted field that spans lines")
             pending[0] = True
             yield line
 
@@ -138,30 +138,30 @@ def episode_batches(
     try:
         header = next(reader, None)
         if header is None:
-            raise CsvError("the CSV is empty: expected a header row")
+            raise TableFileError("the CSV is empty: expected a header row")
         pending[0] = False
         expected = list(EPISODE_COLUMNS)
         missing = [c for c in expected if c not in header]
         if missing:
-            raise CsvError(f"missing column(s) {', '.join(missing)}: expected header {','.join(expected)}")
+            raise TableFileError(f"missing column(s) {', '.join(missing)}: expected header {','.join(expected)}")
         if header[: len(expected)] != expected:
-            raise CsvError(f"wrong header: expected it to start with {','.join(expected)}")
+            raise TableFileError(f"wrong header: expected it to start with {','.join(expected)}")
         cells: list[list[str]] = [[] for _ in expected]
         first, number = 2, 1
         for row in reader:
             pending[0] = False
             number += 1
             if len(row) != len(header):
-                raise CsvError(f"row {number} has {len(row)} fields, the header has {len(header)}")
+                raise TableFileError(f"row {number} has {len(row)} fields, the header has {len(header)}")
             for column, cell in zip(cells, row):
                 column.append(cell)
             if len(cells[0]) >= batch_rows:
                 yield first, _parse_batch(cells, first)
                 cells, first = [[] for _ in expected], number + 1
     except csv.Error as exc:
-        raise CsvError(f"not a readable CSV file: {exc}") from None
+        raise TableFileError(f"not a readable CSV file: {exc}") from None
     if number == 1:
-        raise CsvError("the CSV has a header but no rows")
+        raise TableFileError("the CSV has a header but no rows")
     if cells[0]:
         yield first, _parse_batch(cells, first)
 
@@ -175,22 +175,24 @@ def _lines(data, max_bytes: int) -> Iterator[tuple[int, str]]:
     input and anything beyond ``max_bytes`` (checked up front when the size is known)."""
     handle, size, name = _open(data)
     if size is not None and size > max_bytes:
-        raise CsvError(f"{name} is {_size(size)}: imports are limited to {_size(max_bytes)}")
+        raise TableFileError(f"{name} is {_size(size)}: imports are limited to {_size(max_bytes)}")
     total, number, buffer, too_long = 0, 0, b"", False
     with handle if isinstance(data, (str, os.PathLike)) else contextlib.nullcontext():
         while True:
             try:
                 block = handle.read(_BLOCK_BYTES)
             except OSError as exc:
-                raise CsvError(f"cannot read {name}: {exc.strerror or exc}") from None
+                raise TableFileError(f"cannot read {name}: {exc.strerror or exc}") from None
             total += len(block)
             if total > max_bytes:
-                raise CsvError(f"{name} is over {_size(max_bytes)}: imports are limited to {_size(max_bytes)}")
+                raise TableFileError(f"{name} is over {_size(max_bytes)}: imports are limited to {_size(max_bytes)}")
             if b"\x00" in block:
-                raise CsvError("not a CSV file: it contains binary data")
+                raise TableFileError("not a CSV file: it contains binary data")
             if too_long:  # drain the over-long line (still looking for binary data), then refuse
                 if b"\n" in block or not block:
-                    raise CsvError(f"not an episodes CSV: line {number + 1} is longer than {MAX_LINE_BYTES} bytes")
+                    raise TableFileError(
+                        f"not an episodes CSV: line {number + 1} is longer than {MAX_LINE_BYTES} bytes"
+                    )
                 continue
             buffer += block
             *complete, buffer = buffer.split(b"\n")
@@ -209,11 +211,11 @@ def _lines(data, max_bytes: int) -> Iterator[tuple[int, str]]:
 
 def _decode(raw: bytes, number: int) -> str:
     if len(raw) > MAX_LINE_BYTES:
-        raise CsvError(f"not an episodes CSV: line {number} is longer than {MAX_LINE_BYTES} bytes")
+        raise TableFileError(f"not an episodes CSV: line {number} is longer than {MAX_LINE_BYTES} bytes")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
-        raise CsvError("not a CSV file: it is not UTF-8 text") from None
+        raise TableFileError("not a CSV file: it is not UTF-8 text") from None
     return text.removeprefix("\ufeff") if number == 1 else text
 
 
@@ -229,7 +231,7 @@ def _open(data) -> tuple[BinaryIO, int | None, str]:
         size = path.stat().st_size
         handle = path.open("rb")
     except OSError as exc:
-        raise CsvError(f"cannot read {path}: {exc.strerror or exc}") from None
+        raise TableFileError(f"cannot read {path}: {exc.strerror or exc}") from None
     return handle, size, str(path)
 
 
@@ -245,14 +247,14 @@ def _size(n_bytes: int) -> str:
 def _parse_column(name: str, cells: list[str], first: int) -> np.ndarray:
     if name in TEXT_COLUMNS:
         if not all(cells):
-            raise CsvError(f"column {name} has an empty value (row {cells.index('') + first})")
+            raise TableFileError(f"column {name} has an empty value (row {cells.index('') + first})")
         return np.array(cells, dtype=object)
     if name == "beta":
         return np.array([_to_float(name, c, i + first) if c else math.nan for i, c in enumerate(cells)])
     if name in INTEGER_COLUMNS:
         out = np.array([_to_int(name, c, i + first) for i, c in enumerate(cells)], dtype=np.int64)
         if name == "truncated" and not np.isin(out, (0, 1)).all():
-            raise CsvError("column truncated must be 0 or 1")
+            raise TableFileError("column truncated must be 0 or 1")
         return out
     return np.array([_to_float(name, c, i + first) for i, c in enumerate(cells)])
 
@@ -261,9 +263,9 @@ def _to_int(name: str, cell: str, row: int) -> int:
     try:
         value = int(cell)
     except ValueError:
-        raise CsvError(f"column {name}, row {row}: {_shown(cell)} is not an integer") from None
+        raise TableFileError(f"column {name}, row {row}: {_shown(cell)} is not an integer") from None
     if not -(2**63) <= value < 2**63:
-        raise CsvError(f"column {name}, row {row}: {_shown(cell)} is beyond the 64-bit integer range")
+        raise TableFileError(f"column {name}, row {row}: {_shown(cell)} is beyond the 64-bit integer range")
     return value
 
 
@@ -271,9 +273,9 @@ def _to_float(name: str, cell: str, row: int) -> float:
     try:
         value = float(cell)
     except ValueError:
-        raise CsvError(f"column {name}, row {row}: {_shown(cell)} is not a number") from None
+        raise TableFileError(f"column {name}, row {row}: {_shown(cell)} is not a number") from None
     if not math.isfinite(value):
-        raise CsvError(f"column {name}, row {row}: {_shown(cell)} is not a finite number")
+        raise TableFileError(f"column {name}, row {row}: {_shown(cell)} is not a finite number")
     return value
 
 
@@ -287,5 +289,5 @@ def _check_unique(table: dict) -> None:
         seen = set()
         for i, key in enumerate(keys):
             if key in seen:
-                raise CsvError(f"duplicate row {i + 2}: run {key[0]}, seed {key[1]}, episode {key[2]}")
+                raise TableFileError(f"duplicate row {i + 2}: run {key[0]}, seed {key[1]}, episode {key[2]}")
             seen.add(key)

@@ -17,7 +17,7 @@ BATCH_ROWS = 50_000
 """Rows parsed (and written) at a time: memory stays bounded whatever the file's size."""
 
 
-class CsvError(ValueError):
+class TableFileError(ValueError):
     """A table file (CSV or Parquet) that cannot be read or written; the message is one line
     naming the problem."""
 
@@ -27,14 +27,14 @@ def writable_target(path: str | os.PathLike) -> Path:
     target = Path(path)
     parent = target.parent if str(target.parent) else Path(".")
     if target.is_dir():
-        raise CsvError(f"cannot write {target}: it is a directory")
+        raise TableFileError(f"cannot write {target}: it is a directory")
     if not parent.is_dir():
-        raise CsvError(f"cannot write {target}: directory {parent} does not exist")
+        raise TableFileError(f"cannot write {target}: directory {parent} does not exist")
     try:
         with tempfile.NamedTemporaryFile(dir=parent, prefix=".rlinf-probe-"):
             pass
     except OSError as exc:
-        raise CsvError(f"cannot write {target}: {exc.strerror or exc}") from None
+        raise TableFileError(f"cannot write {target}: {exc.strerror or exc}") from None
     return target
 
 

@@ -33,7 +33,7 @@ from rlinf.store.export import (
     EPISODE_COLUMNS,
     MAX_IMPORT_BYTES,
     Q_COLUMNS,
-    CsvError,
+    TableFileError,
     concat,
     csv_chunks,
     episode_batches,
@@ -382,17 +382,17 @@ def import_csv(
                 rows = {name: v[where] for name, v in batch.items()}
                 if run_id not in runs:
                     if len(runs) == MAX_IMPORT_RUNS:
-                        raise CsvError(f"the file holds more than {MAX_IMPORT_RUNS:,} runs: import it in parts")
+                        raise TableFileError(f"the file holds more than {MAX_IMPORT_RUNS:,} runs: import it in parts")
                     runs[run_id] = _new_import(imp, run_id, rows)
                 for j, name in enumerate(("env", "algo")):
                     others = set(rows[name].tolist()) - {runs[run_id][j]}
                     if others:
                         values = ", ".join(sorted(others | {runs[run_id][j]}))
-                        raise CsvError(f"run {run_id}: column {name} has several values ({values})")
+                        raise TableFileError(f"run {run_id}: column {name} has several values ({values})")
                 try:
                     imp.add_rows(run_id, rows)
                 except DuplicateRow as dup:
-                    raise CsvError(
+                    raise TableFileError(
                         f"duplicate row {first + int(where[dup.index])}: run {run_id}, "
                         f"seed {dup.seed}, episode {dup.episode}"
                     ) from None
@@ -410,7 +410,7 @@ def _new_import(imp: Importer, run_id: str, rows: dict[str, np.ndarray]) -> tupl
     try:
         check_run_id(run_id)
     except IdError as exc:
-        raise CsvError(f"column run_id: {exc}") from None
+        raise TableFileError(f"column run_id: {exc}") from None
     if imp.exists(run_id):
         raise LibraryError(
             f"run(s) {run_id!r} already in the run store: delete them first, or change their run_id "
@@ -419,13 +419,13 @@ def _new_import(imp: Importer, run_id: str, rows: dict[str, np.ndarray]) -> tupl
     env, algo = rows["env"][0], rows["algo"][0]
     _check_name("env", env)
     if algo not in ALGOS:
-        raise CsvError(f"run {run_id}: unknown algo {_shown(algo)}; expected one of {', '.join(ALGOS)}")
+        raise TableFileError(f"run {run_id}: unknown algo {_shown(algo)}; expected one of {', '.join(ALGOS)}")
     imp.create(run_id, {"env": env, "algo": algo, "seeds": 0, "seed": 0, "episodes": 0})
     return env, algo
 
 
 def _check_values(batch: dict[str, np.ndarray], first: int) -> None:
-    """Every row's values within the bounds training has; CsvError naming the first bad row."""
+    """Every row's values within the bounds training has; TableFileError naming the first bad row."""
     beta = batch["beta"]
     checks = (
         ("seed", (batch["seed"] >= 0) & (batch["seed"] <= MAX_SEED), f"in 0..{MAX_SEED}"),
@@ -440,13 +440,13 @@ def _check_values(batch: dict[str, np.ndarray], first: int) -> None:
     for name, ok, bound in checks:
         if not ok.all():
             i = int(np.flatnonzero(~ok)[0])
-            raise CsvError(f"column {name}, row {first + i}: {batch[name][i]} is not {bound}")
+            raise TableFileError(f"column {name}, row {first + i}: {batch[name][i]} is not {bound}")
     for value in np.unique(beta[~np.isnan(beta)]):  # the same β bounds as training
         try:
             TrainConfig(algo="soft", beta=float(value)).validate()
         except ConfigError as exc:
             i = int(np.flatnonzero(beta == value)[0])
-            raise CsvError(f"column beta, row {first + i}: {exc}") from None
+            raise TableFileError(f"column beta, row {first + i}: {exc}") from None
 
 
 def _imported_config(
@@ -454,21 +454,21 @@ def _imported_config(
 ) -> tuple[dict[str, Any], int, list[dict]]:
     """A run's starting config rebuilt from its stored rows, validated like training's, its
     episodes per seed and its α, β and ε changes as events (read from the first seed's rows, where
-    those values change); CsvError if the rows do not form one run."""
+    those values change); TableFileError if the rows do not form one run."""
     spans = imp.seed_spans(run_id)
     seed0, count0 = spans[0][0], spans[0][1]
     for seed, count, lo, hi in spans:  # rows are distinct (duplicates were refused): count them
         if lo != 0:
-            raise CsvError(
+            raise TableFileError(
                 f"run {run_id}, seed {seed}: its episodes start at {lo}; every seed needs episodes 0, 1, 2, ..."
             )
         if hi != count - 1:
-            raise CsvError(
+            raise TableFileError(
                 f"run {run_id}, seed {seed}: {hi + 1 - count} of its episodes 0..{hi} are missing "
                 f"(it has {count} rows); every seed needs each episode 0..n-1"
             )
         if count != count0:
-            raise CsvError(
+            raise TableFileError(
                 f"run {run_id}: seed {seed} has {count} episodes but seed {seed0} has {count0}; "
                 "every seed needs the same number of episodes"
             )
@@ -503,7 +503,7 @@ def _imported_config(
             build_world(TrainConfig(env=env))
             worlds[env] = None
     except (ConfigError, EnvError) as exc:
-        raise CsvError(f"run {run_id}: {exc}") from None
+        raise TableFileError(f"run {run_id}: {exc}") from None
     return config, count0, events
 
 
@@ -533,7 +533,7 @@ def _epsilon_schedule(eps: np.ndarray) -> tuple[float, float, float, list[dict]]
 
 def _check_name(column: str, value: str) -> None:
     if len(value) > _MAX_NAME or not value.isprintable():
-        raise CsvError(f"column {column}: {_shown(value)} is not a plain name of at most {_MAX_NAME} characters")
+        raise TableFileError(f"column {column}: {_shown(value)} is not a plain name of at most {_MAX_NAME} characters")
 
 
 def _shown(value: str) -> str:

@@ -20,22 +20,22 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from rlinf.core.columns import EPISODE_COLUMNS, INTEGER_COLUMNS, NULLABLE_COLUMNS, TEXT_COLUMNS
-from rlinf.store.files import BATCH_ROWS, MAX_IMPORT_BYTES, CsvError, replacing, writable_target
+from rlinf.store.files import BATCH_ROWS, MAX_IMPORT_BYTES, TableFileError, replacing, writable_target
 
 MAGIC = b"PAR1"
 """The first four bytes of every Parquet file."""
 
 
 def write_parquet(path: str | os.PathLike, columns: Sequence[str], tables: Iterable[Mapping[str, np.ndarray]]) -> None:
-    """Write the tables' ``columns``, stacked, as one Parquet file, atomically (CsvError on failure)."""
+    """Write the tables' ``columns``, stacked, as one Parquet file, atomically (TableFileError on failure)."""
     target = writable_target(path)
     try:
         with replacing(target) as handle:
             _write(handle, columns, tables)
     except OSError as exc:
-        raise CsvError(f"cannot write {target}: {exc.strerror or exc}") from None
+        raise TableFileError(f"cannot write {target}: {exc.strerror or exc}") from None
     except pa.ArrowException as exc:
-        raise CsvError(f"cannot write {target}: {exc}") from None
+        raise TableFileError(f"cannot write {target}: {exc}") from None
 
 
 def parquet_bytes(columns: Sequence[str], tables: Iterable[Mapping[str, np.ndarray]]) -> bytes:
@@ -56,7 +56,7 @@ def _write(sink: str | BinaryIO, columns: Sequence[str], tables: Iterable[Mappin
                 writer = pq.ParquetWriter(sink, batch.schema)
             writer.write_table(batch.cast(writer.schema))
     if writer is None:
-        raise CsvError("no table to write")
+        raise TableFileError("no table to write")
     writer.close()
 
 
@@ -77,19 +77,19 @@ def parquet_batches(
     data: bytes | str | os.PathLike | BinaryIO, *, max_bytes: int = MAX_IMPORT_BYTES, batch_rows: int = BATCH_ROWS
 ) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     """An episodes Parquet file in batches: (row number of the batch's first row, from 1; its
-    EPISODE_COLUMNS as the CSV reader gives them). CsvError names the first problem."""
+    EPISODE_COLUMNS as the CSV reader gives them). TableFileError names the first problem."""
     source = _source(data, max_bytes)
     try:
         handle = pq.ParquetFile(source)
     except (pa.ArrowException, OSError) as exc:
-        raise CsvError(f"not a readable Parquet file: {exc}") from None
+        raise TableFileError(f"not a readable Parquet file: {exc}") from None
     names = handle.schema_arrow.names
     missing = [c for c in EPISODE_COLUMNS if c not in names]
     if missing:
         expected = ",".join(EPISODE_COLUMNS)
-        raise CsvError(f"missing column(s) {', '.join(missing)}: expected columns {expected}")
+        raise TableFileError(f"missing column(s) {', '.join(missing)}: expected columns {expected}")
     if handle.metadata.num_rows == 0:
-        raise CsvError("the Parquet file has no rows")
+        raise TableFileError("the Parquet file has no rows")
     first = 1
     try:
         for batch in handle.iter_batches(batch_size=batch_rows, columns=list(EPISODE_COLUMNS)):
@@ -99,7 +99,7 @@ def parquet_batches(
             )
             first += batch.num_rows
     except pa.ArrowException as exc:
-        raise CsvError(f"not a readable Parquet file: {exc}") from None
+        raise TableFileError(f"not a readable Parquet file: {exc}") from None
 
 
 def _source(data, max_bytes: int) -> pa.NativeFile | str:
@@ -107,13 +107,13 @@ def _source(data, max_bytes: int) -> pa.NativeFile | str:
         try:
             size = Path(data).stat().st_size
         except OSError as exc:
-            raise CsvError(f"cannot read {data}: {exc.strerror or exc}") from None
+            raise TableFileError(f"cannot read {data}: {exc.strerror or exc}") from None
         if size > max_bytes:
-            raise CsvError(f"{data} is larger than the {max_bytes:,}-byte import limit")
+            raise TableFileError(f"{data} is larger than the {max_bytes:,}-byte import limit")
         return str(data)
     raw = bytes(data) if isinstance(data, (bytes, bytearray, memoryview)) else data.read(max_bytes + 1)
     if len(raw) > max_bytes:
-        raise CsvError(f"the file is larger than the {max_bytes:,}-byte import limit")
+        raise TableFileError(f"the file is larger than the {max_bytes:,}-byte import limit")
     return pa.BufferReader(raw)
 
 
@@ -121,28 +121,28 @@ def _column(name: str, column: pa.Array, first: int) -> np.ndarray:
     kind = column.type
     if column.null_count and name not in NULLABLE_COLUMNS:
         row = first + column.is_null().to_numpy(zero_copy_only=False).argmax()
-        raise CsvError(f"column {name} has an empty value (row {row})")
+        raise TableFileError(f"column {name} has an empty value (row {row})")
     if name in TEXT_COLUMNS:
         if not (pa.types.is_string(kind) or pa.types.is_large_string(kind)):
-            raise CsvError(f"column {name} must be text, not {kind}")
+            raise TableFileError(f"column {name} must be text, not {kind}")
         values = np.array(column.to_pylist(), dtype=object)
         if not all(values):
-            raise CsvError(f"column {name} has an empty value (row {first + list(values).index('')})")
+            raise TableFileError(f"column {name} has an empty value (row {first + list(values).index('')})")
         return values
     if name in INTEGER_COLUMNS:
         if not pa.types.is_integer(kind):
-            raise CsvError(f"column {name} must be integers, not {kind}")
+            raise TableFileError(f"column {name} must be integers, not {kind}")
         values = column.to_numpy().astype(np.int64)
         if name == "truncated" and not np.isin(values, (0, 1)).all():
-            raise CsvError("column truncated must be 0 or 1")
+            raise TableFileError("column truncated must be 0 or 1")
         return values
     if not (pa.types.is_floating(kind) or pa.types.is_integer(kind)):
-        raise CsvError(f"column {name} must be numbers, not {kind}")
+        raise TableFileError(f"column {name} must be numbers, not {kind}")
     values = column.to_numpy(zero_copy_only=False).astype(np.float64)
     present = ~column.is_null().to_numpy(zero_copy_only=False)
     if not np.isfinite(values[present]).all():
         row = first + int(np.flatnonzero(present & ~np.isfinite(values))[0])
-        raise CsvError(f"column {name}, row {row}: not a finite number")
+        raise TableFileError(f"column {name}, row {row}: not a finite number")
     values[~present] = np.nan
     return values
 
