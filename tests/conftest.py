@@ -9,6 +9,15 @@ from streamlit.testing.v1 import AppTest
 
 from rlinf.core.mdp import TabularMDP, compile_env
 
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Every test on a local Ray cluster (the ``ray_session`` fixture: seconds of start-up) is
+    marked ``slow``, so README's fast loop (``-m "not browser and not load and not slow"``) skips it."""
+    for item in items:
+        if "ray_session" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.slow)
+
+
 # -- shared fixtures: compiled models (read-only; compile_env is cheap but needn't repeat) --
 
 

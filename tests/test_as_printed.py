@@ -104,6 +104,7 @@ def test_greedy_q_learning_is_the_appendix_code_exactly() -> None:
     assert default_returns[0].tolist() != want_returns[0].tolist()
 
 
+@pytest.mark.slow  # the port steps gymnasium from Python: 30 seeds
 def test_q_learning_matches_the_port_in_distribution() -> None:
     port_returns, _ = port(q_learning, PORT_SEEDS, **SHORT)
     printed, _, history = kernel("q", True, **SHORT)
@@ -115,6 +116,7 @@ def test_q_learning_matches_the_port_in_distribution() -> None:
     assert not history.truncated.any() and np.all(history.entropy[:, : history.n] == 0.0)
 
 
+@pytest.mark.slow
 def test_soft_q_learning_matches_the_port_in_distribution() -> None:
     """Soft Q bootstraps the goal's never-updated row, log Σ exp 0 = log 4: with α = 1 the cell
     above the goal learns Q(35, down) = −β + γ·log 4 in every seed, port and kernel alike."""

@@ -132,6 +132,7 @@ PLANTS = {  # kind: (lines planted, the contract (its id in pyproject.toml) they
 }
 
 
+@pytest.mark.slow  # a copy of the tree and two import-linter runs each
 @pytest.mark.parametrize("kind", sorted(PLANTS), ids=str)
 def test_a_planted_violation_breaks_its_contract(copy: Path, kind: str):
     plants, contract = PLANTS[kind]

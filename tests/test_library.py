@@ -118,6 +118,7 @@ def test_cli_saves_while_a_reader_reads(db: Path, tmp_path: Path, long_reference
     store.close()
 
 
+@pytest.mark.slow
 def test_killed_cli_run_keeps_its_chunks_and_continues_bit_for_bit(db: Path) -> None:
     """Killed mid-run whatever the machine's load: the run is far longer than the test (about
     10^9 agent-steps), so it is still training when it is killed after its second chunk, and its
