@@ -1,7 +1,8 @@
 """The layering, kept by a tool: import-linter's contracts in pyproject.toml ([tool.importlinter])
 over rlinf, ui, pages, bench and harness, and the few rules it cannot see, checked here by AST:
 
-    bench  harness  pages  ui  rlinf.__main__  rlinf.cli  rlinf.{bench,live,dp_learner,cli_flags,notebook}
+    bench  harness  pages  ui  rlinf.__main__  rlinf.cli
+    rlinf.{bench,live,dp_learner,cli_flags,cli_robust,notebook}
     rlinf.{study | store | viz}  rlinf.core         (arrows point down; no cycles at any depth)
 
 import-linter reads every import statement (inside functions too), but not app.py (a module, not
