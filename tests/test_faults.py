@@ -562,15 +562,17 @@ def test_edits_queued_while_paused_each_say_the_revision_they_will_have(manager)
 
 
 def test_a_beta_tweak_rescales_the_soft_q_table_so_its_reward_units_are_kept(manager):
-    """Soft Q holds β·reward units: after β 10 → 1 every entry not updated since is exactly a tenth
-    (Q/β unchanged), so pictures and exact checks read one scale, not two."""
-    live = manager.start(TrainConfig(algo="soft", beta=10.0, seeds=2, **LONG))
+    """Soft Q holds β·reward units: after β 10 → 20 every entry not updated since is exactly twice
+    what it was (Q/β unchanged), so pictures and exact checks read one scale, not two. ε is low and
+    β only grows, so the episodes after the change keep to a short path and leave most learned
+    states alone however many of them train before the pause lands (a loaded machine: several)."""
+    live = manager.start(TrainConfig(algo="soft", beta=10.0, seeds=2, eps_start=0.05, eps_end=0.05, **LONG))
     wait_until(lambda: live.snapshot().episodes_done > 300)  # short episodes: some states left alone
     live.pause()
     wait_until(lambda: live.snapshot().status == "paused")
     live.set_throttle(1.0)  # one episode a chunk from now
     before = live.snapshot()
-    live.set_params(beta=1.0)
+    live.set_params(beta=20.0)
     live.resume()
     wait_until(lambda: live.snapshot().events and live.snapshot().episodes_done > before.episodes_done)
     live.pause()
@@ -580,8 +582,8 @@ def test_a_beta_tweak_rescales_the_soft_q_table_so_its_reward_units_are_kept(man
     assert before.visits.shape == before.q.shape[:2]  # visits per (seed, state): a row is updated from its state
     still = (after.visits == before.visits) & (before.visits > 0)  # learned before, not updated since
     assert still.sum() > 3 and np.any(before.q[still] != 0) and np.any(after.visits != before.visits)
-    np.testing.assert_array_equal(after.q[still], before.q[still] * (1.0 / 10.0))
-    assert after.hyper.beta == 1.0 and [e["param"] for e in after.events] == ["beta"]
+    np.testing.assert_array_equal(after.q[still], before.q[still] * (20.0 / 10.0))
+    assert after.hyper.beta == 20.0 and [e["param"] for e in after.events] == ["beta"]
 
 
 def test_a_paused_run_is_paused_in_the_store_and_interrupted_after_a_restart(tmp_path):
