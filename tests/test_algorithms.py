@@ -53,6 +53,7 @@ SMALL_CLIFF = ("......", "......", "SCCCCG")
 """A 3x6 cliff world: uniform behaviour visits every cell thousands of times in a few episodes."""
 
 
+@pytest.mark.slow
 def test_q_learning_reaches_value_iteration_on_a_small_world():
     mdp = compile_env(GridWorldEnv(layout=SMALL_CLIFF))
     ref = solve(mdp, "hard", gamma=0.9)

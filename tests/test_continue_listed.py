@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from rlinf.core.config import TrainConfig
 from rlinf.live import RunManager
 from rlinf.store import browsers
@@ -23,6 +25,7 @@ def cli(db: Path, *args: str) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.mark.slow
 def test_runs_continue_leaves_a_browsers_listed_run_alone_until_it_is_let_go(tmp_path: Path):
     db = tmp_path / "runs.sqlite"
     store = RunStore(db)

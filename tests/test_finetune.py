@@ -204,6 +204,7 @@ def test_q_runs_are_evaluated_under_both_tie_rules_without_retraining(small_pret
         np.testing.assert_array_equal(argmax.training[c].returns, split.training[c].returns)
 
 
+@pytest.mark.slow
 def test_default_run_does_not_call_the_tie_rules_advantage_robust():
     """The reviewed defaults (8 seeds, all four goals): under the arg max every tied hard seed starts at
     north, so hard-pretrained/q holds from episode 0 there; with ties split the difference goes away."""
