@@ -15,7 +15,7 @@ from rlinf.store.export import to_csv_text
 from rlinf.study.robust_verdict import READINGS, comparisons, hangs_on, mechanism, shown_agents
 from rlinf.study.robustness import CONVENTIONS, ROBUST_COLUMNS, ROBUST_ENVS, RobustConfig, RobustResult, robustness
 from rlinf.viz.robust_figures import TITLES, robust_figure
-from ui import guard, menu, numbers
+from ui import guard, menu, number_fields
 from ui import state as session
 from ui.keep import keep
 from ui.text import plain
@@ -56,8 +56,8 @@ def controls() -> Settings:
         key=keep("robust-betas", "3,10"),
         help="β = 1 wanders to the 10,000-step cap while it trains: about 5 s more for 12 seeds.",
     )
-    seeds = numbers.field(c3, "Seeds per block", "robust-seeds", 6, f"6..{PAGE_MAX_SEEDS}")
-    replicates = numbers.field(c4, "Blocks", "robust-replicates", 2, f"1..{PAGE_MAX_REPLICATES}")
+    seeds = number_fields.field(c3, "Seeds per block", "robust-seeds", 6, f"6..{PAGE_MAX_SEEDS}")
+    replicates = number_fields.field(c4, "Blocks", "robust-replicates", 2, f"1..{PAGE_MAX_REPLICATES}")
     return Settings(env, betas, seeds, replicates)
 
 
@@ -69,8 +69,8 @@ def checked(s: Settings) -> RobustConfig:
     return RobustConfig(
         env=s.env,
         betas=betas,
-        seeds=numbers.whole("seeds per block", s.seeds, 6, PAGE_MAX_SEEDS),
-        replicates=numbers.whole("blocks", s.replicates, 1, PAGE_MAX_REPLICATES),
+        seeds=number_fields.whole("seeds per block", s.seeds, 6, PAGE_MAX_SEEDS),
+        replicates=number_fields.whole("blocks", s.replicates, 1, PAGE_MAX_REPLICATES),
     ).validate()
 
 

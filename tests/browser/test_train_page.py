@@ -93,6 +93,9 @@ def download(page: Page, tmp_path, name: str = "Download episodes CSV") -> list[
             settled(page)
     path = tmp_path / "episodes.csv"
     info.value.save_as(path)
+    ids = [i for i in re.findall(r"[?&]run=([^&]+)", page.url)]
+    expected = ids[0] if len(ids) == 1 else f"{ids[0]}-and-{len(ids) - 1}-more"
+    assert info.value.suggested_filename == f"{expected}-episodes.csv"  # named after the runs
     with path.open() as f:
         rows = list(csv.DictReader(f))
     assert list(rows[0])[: len(EPISODE_COLUMNS)] == list(EPISODE_COLUMNS)
@@ -146,7 +149,7 @@ def test_a_beta_tweak_changes_beta_alone_in_the_exported_csv(server, page: Page,
     wait_for_episode(page, 100)  # ε has decayed from 0.9 by now
     field(page, "β", "10")
     page.get_by_role("button", name="Apply to the running run").click()
-    expect(page.get_by_text(re.compile(r"Applied beta → 10"))).to_be_visible()
+    expect(page.get_by_text(re.compile(r"Applied β → 10"))).to_be_visible()
     expect(page.get_by_text(re.compile(r"Soft Q-learning β 1→10")).first).to_be_visible()
     wait_for_episode(page, episode_shown(page) + 100)  # episodes trained at β = 10
     stop_all(page)
@@ -167,7 +170,7 @@ def test_values_out_of_range_are_refused_in_one_line(server, page: Page):
     page.goto(server.url)
     field(page, "β for soft Q", "1e6")
     page.get_by_role("button", name=re.compile("Start")).click()
-    expect(page.get_by_text("beta must be in [0.001, 10000], got 1e+06")).to_be_visible()
+    expect(page.get_by_text("β must be in [0.001, 10000], got 1e+06")).to_be_visible()
     field(page, "β for soft Q", "1")
     field(page, "Seeds", "1001")
     expect(page.get_by_label("Seeds", exact=True)).to_have_value("1001")  # what was typed stays
