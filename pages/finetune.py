@@ -244,9 +244,7 @@ st.caption(
     "To compare pretrainings, not learners, each pretraining is fine-tuned by both Q-learning (on Q, or Q/β for "
     "soft) and soft Q (on β·Q, or Q), beside both learners from scratch; every condition uses the same constant "
     "ε and, per seed, the same fresh random stream. Progress is the exact expected return of the policy "
-    "without exploration before fine-tuning and after each episode. Corrections: earlier versions measured "
-    "first hits of 0.9 × the hard optimum with each agent's own learner, then sign-tested (goal, seed) pairs, "
-    "counting each agent four times; those verdicts are withdrawn."
+    "without exploration before fine-tuning and after each episode."
 )
 config: MultiGoalConfig | None = None
 blocks, goals = 1, ()

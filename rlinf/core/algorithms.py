@@ -58,7 +58,8 @@ class Hyper:
     """The appendix code's semantics (see the module docstring)."""
 
     def epsilon(self, episode: int) -> float:
-        """The study's schedule: ε_e = max(ε_start − e·decay, ε_end)."""
+        """The study's schedule: ε_e = max(ε_start − e·decay, ε_end) (``train_chunk`` computes the
+        same numbers for a whole chunk at once)."""
         return max(self.eps_start - episode * self.eps_decay, self.eps_end)
 
 
@@ -89,6 +90,11 @@ class AgentState:
 
 class DivergenceError(ValueError):
     """Training overflowed float64 (rewards or β too large); the message says what to lower."""
+
+    def __init__(self, message: str, episode0: int = 0) -> None:
+        super().__init__(message)
+        self.episode0 = episode0
+        """The first episode of the chunk that overflowed."""
 
 
 @dataclass(frozen=True)
@@ -135,7 +141,7 @@ def train_chunk(
     """
     n_seeds = state.q.shape[0]
     e0 = state.episode
-    epsilon = np.array([hyper.epsilon(e0 + i) for i in range(n_episodes)])
+    epsilon = np.maximum(hyper.eps_start - np.arange(e0, e0 + n_episodes) * hyper.eps_decay, hyper.eps_end)
     returns = np.zeros((n_seeds, n_episodes))
     lengths = np.zeros((n_seeds, n_episodes), dtype=np.int64)
     truncated = np.zeros((n_seeds, n_episodes), dtype=np.bool_)
@@ -189,7 +195,7 @@ def train_chunk(
         return None
     if not (np.isfinite(state.q).all() and np.isfinite(returns).all()):
         _restore(state, before)
-        raise DivergenceError(_divergence_message(mdp, hyper, e0, n_episodes))
+        raise DivergenceError(_divergence_message(mdp, hyper, e0, n_episodes), e0)
     state.episode += n_episodes
     return ChunkResult(e0, returns, lengths, truncated, entropy, epsilon)
 
@@ -313,6 +319,7 @@ def _train_seed(
     soft = algo == _SOFT
     sarsa = algo == _SARSA
     scale = beta if soft else 1.0
+    w = np.empty(n_a)  # soft: exp(Q(s, b) - top) of the row being stood in
     for e in range(epsilon.shape[0]):
         if cancel[0]:
             return e
@@ -327,6 +334,10 @@ def _train_seed(
         t = 0
         pending = False
         last = False
+        known = False  # soft: top, w and weight below hold for Q(s, ·) (computed as Q(s', ·) last step)
+        top = 0.0  # max_b Q(s, b)
+        weight = 0.0  # soft: sum of w
+        log_weight = 0.0  # soft: log(weight)
         p_s = 0
         p_a = 0
         p_r = 0.0
@@ -335,24 +346,28 @@ def _train_seed(
                 return e
             # -- behaviour action at s, and the entropy of the policy without exploration --
             explore = uniform(rng) < eps
-            top = q[s, 0]
-            for b in range(1, n_a):
-                top = max(top, q[s, b])
+            if not known:
+                top = q[s, 0]
+                for b in range(1, n_a):
+                    top = max(top, q[s, b])
+                if soft:
+                    weight = 0.0
+                    for b in range(n_a):
+                        w[b] = math.exp(q[s, b] - top)
+                        weight += w[b]
+                    log_weight = math.log(weight)
             a = 0
             if soft:
-                weight = 0.0
                 weighted = 0.0
                 for b in range(n_a):
-                    w = math.exp(q[s, b] - top)
-                    weight += w
-                    weighted += w * (q[s, b] - top)
-                ent = math.log(weight) - weighted / weight
+                    weighted += w[b] * (q[s, b] - top)
+                ent = log_weight - weighted / weight
                 if not explore:
                     u = uniform(rng) * weight
                     a = n_a - 1
                     acc = 0.0
                     for b in range(n_a - 1):
-                        acc += math.exp(q[s, b] - top)
+                        acc += w[b]
                         if u < acc:
                             a = b
                             break
@@ -394,7 +409,8 @@ def _train_seed(
             done = terminated[s, a, k]
             total += r
             t += 1
-            # -- the update --
+            # -- the update (soft: Q(s', ·)'s exponentials are kept for the next step unless it changes them) --
+            known = False
             target = scale * r
             if sarsa and not done:
                 pending, p_s, p_a, p_r = True, s, a, target
@@ -411,10 +427,14 @@ def _train_seed(
                             mean += q[s2, b]
                         target += gamma * (eps * mean / n_a + (1.0 - eps) * best)
                     else:
+                        top = best
                         weight = 0.0
                         for b in range(n_a):
-                            weight += math.exp(q[s2, b] - best)
-                        target += gamma * (best + math.log(weight))
+                            w[b] = math.exp(q[s2, b] - top)
+                            weight += w[b]
+                        log_weight = math.log(weight)
+                        target += gamma * (top + log_weight)
+                        known = s2 != s
                 q[s, a] += alpha * (target - q[s, a])
             if done or t >= max_steps:
                 out_truncated[e] = not done

@@ -410,6 +410,12 @@ class CellEdit:
                 f"only a 'reward' edit takes a reward; use kind='reward' to set cell {self.state}'s reward"
             )
 
+    def said(self) -> str:
+        """What the cell becomes, in words: "cliff", or "reward −10 on entering" for a reward edit."""
+        if self.kind == "reward":
+            return f"reward {self.reward:g} on entering".replace("-", "−")
+        return self.kind
+
 
 def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))

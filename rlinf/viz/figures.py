@@ -6,7 +6,7 @@ lay figures out and tests can read every number that is drawn.
 
 from __future__ import annotations
 
-import html
+import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
@@ -168,13 +168,29 @@ def _curve_parts(sources, opts: CurveOptions, *, html_text: bool) -> tuple[list[
         for s, c, line in zip(drawn, curves, series)
         if (m := _event_marks(s, c.x, line, html_text)) is not None
     ]
+    band = "nothing (one seed)" if n_seeds == [1] else f"{stats.BAND_LABELS[opts.band]} over {seeds} seeds"
     return series, dict(
         y_title=f"{METRICS[opts.metric][1]} ({smooth}{', symlog' if symlog else ''})",
         x_title=("environment steps per seed (mean over seeds)" if opts.x_axis == "steps" else "episode") + recent,
-        band_label="nothing (one seed)" if n_seeds == [1] else f"{stats.BAND_LABELS[opts.band]} over {seeds} seeds",
+        band_label=band + "".join(f" · {a} and {b} coincide (one curve)" for a, b in coinciding(series)),
         symlog=symlog,
         marks=marks,
     )
+
+
+def coinciding(series: Sequence[plots.CurveSeries]) -> list[tuple[str, str]]:
+    """Pairs of curves drawn exactly over each other (e.g. the same Q-learning run by two
+    presets): the chart says so, or one would look missing."""
+    pairs = []
+    for i, a in enumerate(series):
+        for b in series[i + 1 :]:
+            if (
+                a.x.shape == b.x.shape
+                and np.array_equal(a.x, b.x)
+                and np.allclose(a.mean, b.mean, rtol=0, atol=1e-9, equal_nan=True)
+            ):
+                pairs.append((a.name, b.name))
+    return pairs
 
 
 def wide_span(series: Sequence[plots.CurveSeries], ratio: float = 30.0) -> bool:
@@ -200,7 +216,7 @@ def _event_marks(source: CurveSource, x_all: np.ndarray, line: plots.CurveSeries
             continue
         what = "world edited" if e["param"] == "edit" else f"{EVENT_SYMBOLS[e['param']]} → {float(e['value']):g}"
         xs.append(x)
-        name = html.escape(source.name) if html_text else source.name
+        name = plots.escape(source.name) if html_text else source.name
         texts.append(f"{name}: {what} at episode {int(e['episode'])}")
     return (np.array(xs), texts) if xs else None
 
@@ -258,32 +274,81 @@ def value_figure(
 
 
 def q_figure(
-    mdp: TabularMDP, pic: AgentPicture, *, title: str, zrange=(None, None), title_color: str | None = None
+    mdp: TabularMDP,
+    pic: AgentPicture,
+    *,
+    title: str,
+    zrange=(None, None),
+    numbers: bool = False,
+    title_color: str | None = None,
 ) -> go.Figure:
     """The four Q-values of each cell as triangles (a states × actions table off-grid)."""
     if mdp.grid is None:
         return plots.q_table_heatmap(pic.q, title=title)
-    return plots.grid_q_triangles(mdp.grid, pic.q, title=title, zmin=zrange[0], zmax=zrange[1], title_color=title_color)
+    return plots.grid_q_triangles(
+        mdp.grid, pic.q, title=title, zmin=zrange[0], zmax=zrange[1], numbers=numbers, title_color=title_color
+    )
 
 
-def visits_figure(mdp: TabularMDP, pic: AgentPicture, *, title: str) -> go.Figure:
-    """Where the agent has been: log10(1 + visits), the count itself on hover and in the cell."""
+def visits_figure(
+    mdp: TabularMDP,
+    pic: AgentPicture,
+    *,
+    title: str,
+    zrange=(None, None),
+    numbers: bool = True,
+    title_color: str | None = None,
+) -> go.Figure:
+    """Where the agent has been: log10(1 + visits) as colour, the count itself in the cell."""
     counts = pic.visits.astype(np.float64)
     if mdp.grid is None:
         return plots.q_table_heatmap(counts[:, None], title=title, action_names=["visits"])
-    return plots.grid_values(
+    traces = plots.value_traces(
         mdp.grid,
         np.log10(1 + counts),
-        title=title,
+        zmin=zrange[0],
+        zmax=zrange[1],
         colorscale="Magma",
-        text_fmt=None,
+        numbers=numbers,
+        written=counts,
         colorbar_title="log10(1+n)",
     )
+    return plots.grid_figure(mdp.grid, traces, title=title, title_color=title_color)
+
+
+PICTURE_KINDS = ("v", "q", "visits")
+"""V with arrows, Q triangles, state visits: the Train page's grid pictures."""
+
+
+def picture(kind: str, mdp: TabularMDP, pic: AgentPicture, *, zrange, numbers: bool, path: bool, **how) -> go.Figure:
+    """One of :data:`PICTURE_KINDS` of an agent; ``how``: title and title colour."""
+    if kind == "v":
+        return value_figure(mdp, pic, zrange=zrange, numbers=numbers, path=path, **how)
+    if kind == "q":
+        return q_figure(mdp, pic, zrange=zrange, numbers=numbers, **how)
+    return visits_figure(mdp, pic, zrange=zrange, numbers=numbers, **how)
+
+
+def picture_range(pictures: Sequence[AgentPicture], kind: str) -> tuple[float, float]:
+    """The colour scale of a :data:`PICTURE_KINDS` picture over ``pictures`` (one for its own scale,
+    several for a shared one): V's whole range, Q's without its far outliers (they get the
+    overflow colour), visits' log10(1 + n)."""
+    if kind == "q":
+        return plots.robust_range(*[p.q for p in pictures])
+    if kind == "visits":
+        return plots.shared_range(*[np.log10(1 + p.visits.astype(np.float64)) for p in pictures])
+    return shared_range(pictures, "v")
 
 
 def shared_range(pictures: Sequence[AgentPicture], field: str) -> tuple[float, float]:
     """One colour scale for several agents (hard and soft side by side)."""
     return plots.shared_range(*[getattr(p, field) for p in pictures])
+
+
+CONTROLS_PX = 110
+"""Room under an animated grid for its play/pause buttons and step slider, so the cells stay square."""
+TITLE_CHAR_PX = 7.5
+"""A title character's width at 13 px (the grid pictures' title font), upper bound for wrapping."""
 
 
 def episode_animation(mdp: TabularMDP, base: go.Figure, states: Sequence[int], *, title: str) -> go.Figure:
@@ -318,8 +383,21 @@ def episode_animation(mdp: TabularMDP, base: go.Figure, states: Sequence[int], *
         )
         for t in range(len(states))
     ]
-    fig.update_layout(
-        title=html.escape(title),
+    width = fig.layout.width or plots.grid_figure_width(mdp.grid)
+    lines = textwrap.wrap(title, max(20, int(width / TITLE_CHAR_PX))) or [""]
+    fig.update_layout(  # the title wrapped to the picture's width, the top margin grown to hold it
+        title=dict(
+            text="<br>".join(plots.escape(line) for line in lines),
+            x=0,
+            xanchor="left",
+            y=1,
+            yref="container",
+            yanchor="top",
+            pad_t=14,
+        ),
+        margin_t=fig.layout.margin.t + 17 * len(lines),
+        margin_b=fig.layout.margin.b + CONTROLS_PX,  # play, pause and the step slider under the grid
+        height=fig.layout.height + 17 * len(lines) + CONTROLS_PX,
         updatemenus=[
             dict(
                 type="buttons",

@@ -1,8 +1,8 @@
 """The Train page in a real browser: what it shows must be what happened.
 
 Default settings stream visibly; a tweak of β alone changes β alone in the exported CSV; a typed
-value out of range is refused in one line; pictures have readable cells; run controls fit one
-row on a phone.
+value out of range is refused in one line; run controls fit one row on a phone. (The pictures'
+readability is measured in test_pictures_readable.py.)
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ from rlinf.core.rollout import ending, play
 from rlinf.live import LiveRun, Snapshot
 from rlinf.viz import figures
 from rlinf.viz.exact_check import exact_check
-from ui import widgets
+from ui import grid_charts, widgets
 from ui.keep import keep
 from ui.text import plain
 
@@ -44,11 +44,10 @@ def edit_world(lives: list[LiveRun], names: dict[str, str]) -> None:
             st.error(f"row must be a whole number in 0..{rows - 1} and column in 0..{cols - 1}, got ({row:g}, {col:g})")
             return
         try:
-            revision = live.edit_cell(
-                CellEdit(int(row * cols + col), kind, float(reward) if kind == "reward" else None)
-            )
+            edit = CellEdit(int(row * cols + col), kind, float(reward) if kind == "reward" else None)
+            revision = live.edit_cell(edit)
             when = "when the run resumes" if live.snapshot().status == "paused" else "from the next chunk"
-            st.success(f"Cell ({row:g}, {col:g}) becomes {kind} {when} (world revision {revision}).")
+            st.success(f"Cell ({row:g}, {col:g}) becomes {edit.said()} {when} (world revision {revision}).")
         except (ValueError, EnvError) as exc:
             st.error(plain(exc))
 
@@ -78,9 +77,7 @@ def watch(snaps: list[Snapshot], names: dict[str, str]) -> None:
         f"{names[snap.run_id]}, Q of training seed {train_seed}, {kind} policy, episode seed "
         f"{episode_seed:g}: return {episode.total_return:g} in {len(episode.actions)} steps, {end}"
     )
-    st.plotly_chart(
-        figures.episode_animation(snap.mdp, base, episode.states, title=title), key="watch-fig", width="content"
-    )
+    grid_charts.show(figures.episode_animation(snap.mdp, base, episode.states, title=title), "watch-fig")
 
 
 def exact(snaps: list[Snapshot], names: dict[str, str]) -> None:
@@ -109,4 +106,4 @@ def exact(snaps: list[Snapshot], names: dict[str, str]) -> None:
         (check.learned, "learned (mean Q over seeds)", "exact-learned"),
         (check.exact, f"exact ({check.method}{', as printed' if printed else ''})", "exact-exact"),
     ):
-        st.plotly_chart(figures.value_figure(snap.mdp, pic, title=title, zrange=zr), key=key, width="content")
+        grid_charts.show(figures.value_figure(snap.mdp, pic, title=title, zrange=zr), key)
