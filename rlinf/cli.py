@@ -25,13 +25,13 @@ from rlinf.core.numbers import fmt as format_number
 from rlinf.store.export import (
     EPISODE_COLUMNS,
     Q_COLUMNS,
-    CsvError,
+    TableFileError,
     writable_target,
     write_tables,
 )
 from rlinf.store.runstore import RunStore, StoreError
 
-USAGE_ERRORS = (ConfigError, EnvError, CsvError, SolverError, StoreError, ValueError)
+USAGE_ERRORS = (ConfigError, EnvError, TableFileError, SolverError, StoreError, ValueError)
 """Errors a user's input can cause: reported in one line, exit status 2."""
 TRAIN_FLAGS = (
     "env",
@@ -329,9 +329,9 @@ def _bench(args: argparse.Namespace) -> int:
     if args.targets:
         from rlinf.bench_targets import main as targets_main
 
-        targets_main(episodes=args.episodes, seeds=args.seeds)
+        targets_main(main, episodes=args.episodes, seeds=args.seeds)
         return 0
-    bench_main(episodes=args.episodes, seeds=args.seeds, budget_s=args.budget, ray_address=args.ray)
+    bench_main(main, episodes=args.episodes, seeds=args.seeds, budget_s=args.budget, ray_address=args.ray)
     return 0
 
 

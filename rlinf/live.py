@@ -42,7 +42,7 @@ import numpy as np
 from rlinf.core import warmup
 from rlinf.core.algorithms import Hyper
 from rlinf.core.blocks import train_blocks
-from rlinf.core.config import RANGES, ConfigError, TrainConfig, check_beta
+from rlinf.core.config import RANGES, TWEAK_FIELDS, ConfigError, TrainConfig, check_beta, tweak_fields
 from rlinf.core.envs import CellEdit
 from rlinf.core.history import History
 from rlinf.core.ids import check_run_id
@@ -71,7 +71,7 @@ seeds to the core pool costs more (thread hand-offs under the GIL, with a class'
 training) than the second core saves."""
 STORE_RETRY_SECONDS = 5.0
 """After a failed store write, wait this long before trying again (catching up is not free)."""
-TWEAKABLE = ("alpha", "beta", "epsilon")
+TWEAKABLE = tuple(TWEAK_FIELDS)
 IDLE_WARNING = "stopped: nobody looked at this run for a while (what it learned is kept)"
 RELEASED_WARNING = (
     "stopped: nobody looked at this run (its tab was closed?) and another session needed its slot "
@@ -304,14 +304,7 @@ class LiveRun:
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
                 raise ValueError(f"{name} must be a number, got {value!r}")
         self._require_active()
-        probe = self._run.config
-        if "alpha" in values:
-            probe = probe.with_(alpha=values["alpha"])
-        if "beta" in values:
-            probe = probe.with_(beta=values["beta"])
-        if "epsilon" in values:
-            probe = probe.with_(eps_start=values["epsilon"], eps_end=values["epsilon"])
-        probe.validate()
+        self._run.config.with_(**tweak_fields(values)).validate()
         with self._lock:
             self._pending.update({k: float(v) for k, v in values.items()})
             self._interrupt()
@@ -423,12 +416,8 @@ class LiveRun:
         if not (self._pending or self._edits):
             return False
         if self._pending:
-            changes = {}
+            changes = tweak_fields(self._pending)
             for name, value in self._pending.items():
-                if name == "epsilon":
-                    changes.update(eps_start=value, eps_end=value)
-                else:
-                    changes[name] = value
                 if name == "beta" and run.config.uses_beta and value != run.hyper.beta:
                     # A soft Q-table holds β·reward units: rescaled, its values in reward units
                     # (Q/β, what the pictures and the exact check read) are kept and the policy
@@ -809,10 +798,7 @@ class RunManager:
     def _append(self, live: LiveRun) -> None:
         """One transaction: the rows and events since the last successful write, the latest state."""
         run = live._run
-        rows = run.history.rows(run.config.seed_list, live.saved_episodes)
-        rows["gamma"] = np.full(len(rows["seed"]), run.hyper.gamma)
-        if not run.config.uses_beta:
-            rows["beta"] = np.full(len(rows["seed"]), np.nan)
+        rows = run.episode_table(live.saved_episodes)  # the CSV's rows: γ filled, β NaN without one
         done, n_events = run.episodes_done, len(run.events)
         self.store.append_chunk(
             run.run_id,

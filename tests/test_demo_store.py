@@ -12,7 +12,7 @@ from rlinf.core.exact import solve
 from rlinf.core.policy import softmax_policy
 from rlinf.store import demos as store_demos
 from rlinf.store.demos import DemoLimit, DemoStore, NotOwner, agent_demos, demos_csv_text, read_demos_csv
-from rlinf.store.export import CsvError
+from rlinf.store.export import TableFileError
 from rlinf.store.runstore import ROW_COLUMNS, RunStore
 
 PATH = [[36, 0, -1, 24]] + [[24 + i, 1, -1, 25 + i] for i in range(11)] + [[35, 2, -1, 47]]
@@ -116,7 +116,7 @@ def test_csv_round_trip_is_byte_for_byte(store, cliff_mdp):
     ],
 )
 def test_a_file_that_is_not_demonstrations_is_refused_in_one_line(data, message):
-    with pytest.raises(CsvError, match=message) as info:
+    with pytest.raises(TableFileError, match=message) as info:
         read_demos_csv(data)
     assert "\n" not in str(info.value)
 

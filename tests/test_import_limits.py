@@ -13,7 +13,7 @@ from streamlit.testing.v1 import AppTest
 
 from rlinf.core.config import TrainConfig
 from rlinf.store import library
-from rlinf.store.export import EPISODE_COLUMNS, CsvError
+from rlinf.store.export import EPISODE_COLUMNS, TableFileError
 from rlinf.store.runstore import RunStore
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -56,7 +56,7 @@ def test_a_small_parquet_file_of_millions_of_rows_is_refused_before_writing(stor
     pq.write_table(table, path, compression="zstd", use_dictionary=["run_id", "env", "algo"], column_encoding=deltas)
     assert path.stat().st_size < 2_000_000
     size = store.path.stat().st_size
-    with pytest.raises(CsvError, match=f"more than {library.MAX_IMPORT_ROWS:,} rows") as err:
+    with pytest.raises(TableFileError, match=f"more than {library.MAX_IMPORT_ROWS:,} rows") as err:
         library.import_csv(store, path)
     assert "\n" not in str(err.value)
     assert [r.run_id for r in store.list_runs()] == ["hard"] and store.path.stat().st_size == size
@@ -65,14 +65,14 @@ def test_a_small_parquet_file_of_millions_of_rows_is_refused_before_writing(stor
 def test_the_rows_all_imports_keep_together_are_capped(store: RunStore, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(library, "MAX_IMPORTED_ROWS", 200)
     assert library.import_csv(store, copy_of(store, "one")) == ["one"]  # 160 of 200
-    with pytest.raises(CsvError, match="more than 40 rows.*RLINF_MAX_IMPORTED_ROWS"):
+    with pytest.raises(TableFileError, match="more than 40 rows.*RLINF_MAX_IMPORTED_ROWS"):
         library.import_csv(store, copy_of(store, "two"))
     assert [r.run_id for r in store.list_runs()] == ["hard", "one"]
 
 
 def test_an_import_of_more_runs_than_asked_is_refused(store: RunStore) -> None:
     data = copy_of(store, "one") + copy_of(store, "two").split(b"\n", 1)[1]
-    with pytest.raises(CsvError, match="more than 1 runs"):
+    with pytest.raises(TableFileError, match="more than 1 runs"):
         library.import_csv(store, data, max_runs=1)
     assert [r.run_id for r in store.list_runs()] == ["hard"]
 

@@ -26,7 +26,7 @@ from rlinf.core.demos import DEMO_COLUMNS, MAX_EPISODES, MAX_SET_STEPS, DemoErro
 from rlinf.core.ids import check_run_id, is_run_id, shown
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.policy import policy_without_exploration
-from rlinf.store.export import CsvError, to_csv_text, write_csv
+from rlinf.store.export import TableFileError, to_csv_text, write_csv
 from rlinf.store.runstore import RunStore, StoreError
 
 MAX_DEMOS_PER_OWNER = settings.whole("RLINF_MAX_DEMOS_PER_OWNER", 10)
@@ -230,32 +230,32 @@ def write_demos_csv(path: str | os.PathLike, demos: Demos) -> None:
 
 def read_demos_csv(data: bytes | str | os.PathLike | BinaryIO) -> Demos:
     """Parse a demonstrations CSV strictly (the header exactly :data:`DEMO_COLUMNS`, integers
-    where integers belong, finite rewards, plain demo ids, at most a set's steps); CsvError
+    where integers belong, finite rewards, plain demo ids, at most a set's steps); TableFileError
     naming the problem. The steps still need :func:`rlinf.core.demos.check` against their world."""
     raw = _read_bounded(data)
     if b"\x00" in raw:
-        raise CsvError("not a demonstrations CSV: the file contains binary data")
+        raise TableFileError("not a demonstrations CSV: the file contains binary data")
     try:
         text = raw.decode("utf-8").removeprefix("\ufeff")
     except UnicodeDecodeError:
-        raise CsvError("not a demonstrations CSV: it is not UTF-8 text") from None
+        raise TableFileError("not a demonstrations CSV: it is not UTF-8 text") from None
     lines = text.splitlines()
     if not lines:
-        raise CsvError("the file is empty: expected the header " + ",".join(DEMO_COLUMNS))
+        raise TableFileError("the file is empty: expected the header " + ",".join(DEMO_COLUMNS))
     try:
         rows = list(csv.reader(lines))
     except csv.Error as exc:
-        raise CsvError(f"not a readable CSV file: {exc}") from None
+        raise TableFileError(f"not a readable CSV file: {exc}") from None
     if rows[0] != list(DEMO_COLUMNS):
-        raise CsvError(f"not a demonstrations CSV: expected the header {','.join(DEMO_COLUMNS)}")
+        raise TableFileError(f"not a demonstrations CSV: expected the header {','.join(DEMO_COLUMNS)}")
     body = rows[1:]
     if not body:
-        raise CsvError("the CSV has a header but no steps")
+        raise TableFileError("the CSV has a header but no steps")
     if len(body) > MAX_SET_STEPS:
-        raise CsvError(f"{len(body):,} steps: a demonstrations file holds at most {MAX_SET_STEPS:,}")
+        raise TableFileError(f"{len(body):,} steps: a demonstrations file holds at most {MAX_SET_STEPS:,}")
     for i, row in enumerate(body):
         if len(row) != len(DEMO_COLUMNS):
-            raise CsvError(f"row {i + 2} has {len(row)} fields, the header has {len(DEMO_COLUMNS)}")
+            raise TableFileError(f"row {i + 2} has {len(row)} fields, the header has {len(DEMO_COLUMNS)}")
     cells = list(zip(*body))
     table = {"demo_id": _ids(cells[0])}
     for name, column in zip(DEMO_COLUMNS[1:], cells[1:]):
@@ -273,16 +273,16 @@ def _read_bounded(data) -> bytes:
             with Path(data).open("rb") as handle:
                 raw = handle.read(MAX_FILE_BYTES + 1)
         except OSError as exc:
-            raise CsvError(f"cannot read {data}: {exc.strerror or exc}") from None
+            raise TableFileError(f"cannot read {data}: {exc.strerror or exc}") from None
     if len(raw) > MAX_FILE_BYTES:
-        raise CsvError(f"the file is over {MAX_FILE_BYTES // 2**20} MiB, the most a demonstrations file may be")
+        raise TableFileError(f"the file is over {MAX_FILE_BYTES // 2**20} MiB, the most a demonstrations file may be")
     return raw
 
 
 def _ids(column: tuple[str, ...]) -> np.ndarray:
     for i, cell in enumerate(column):
         if not is_run_id(cell):
-            raise CsvError(f"row {i + 2}: demo_id {shown(cell)} is not a plain name (A-Z a-z 0-9 . _ + -)")
+            raise TableFileError(f"row {i + 2}: demo_id {shown(cell)} is not a plain name (A-Z a-z 0-9 . _ + -)")
     return np.array(column, dtype=object)
 
 
@@ -295,7 +295,7 @@ def _numbers(name: str, column: tuple[str, ...], integer: bool) -> np.ndarray:
             value = None
         if value is None or not (-(2**63) <= value < 2**63 if integer else math.isfinite(value)):
             kind = "a 64-bit integer" if integer else "a finite number"
-            raise CsvError(f"row {i + 2}: {name} {shown(cell)} is not {kind}")
+            raise TableFileError(f"row {i + 2}: {name} {shown(cell)} is not {kind}")
         values.append(value)
     return np.array(values, dtype=np.int64 if integer else np.float64)
 

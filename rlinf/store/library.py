@@ -22,18 +22,18 @@ import numpy as np
 
 from rlinf.core import labels, settings
 from rlinf.core.algorithms import AgentState
-from rlinf.core.config import ALGOS, MAX_SEED, ConfigError, TrainConfig
+from rlinf.core.config import ALGOS, MAX_SEED, TWEAK_FIELDS, ConfigError, TrainConfig, tweak_fields
 from rlinf.core.envs import CellEdit
 from rlinf.core.history import EPISODE_FIELDS, TAIL_EPISODES, History
 from rlinf.core.ids import IdError, check_label, check_run_id
 from rlinf.core.labels import ALGO_NAMES
 from rlinf.core.mdp import EnvError, check_env_id
-from rlinf.core.training import TrainingRun, build_world, hyper_of, q_table
+from rlinf.core.training import TrainingRun, build_world, hyper_of, q_table, train
 from rlinf.store.export import (
     EPISODE_COLUMNS,
     MAX_IMPORT_BYTES,
     Q_COLUMNS,
-    CsvError,
+    TableFileError,
     concat,
     csv_chunks,
     episode_batches,
@@ -60,7 +60,6 @@ OVERLAY_POINTS = 2000
 """Most episodes per seed an overlay reads; longer runs are read as means over bins."""
 OVERLAY_ROWS = 200_000
 """Most values (seeds x points) an overlay reads per run: many seeds mean fewer points."""
-TWEAK_FIELDS = {"alpha": ("alpha",), "beta": ("beta",), "epsilon": ("eps_start", "eps_end")}
 """Stored parameter events and the Hyper fields they set (ε: constant from then on)."""
 SORT_KEYS = ("created", "label", "env", "algo", "beta", "episodes_done", "status")
 _MAX_NAME = 200
@@ -404,7 +403,7 @@ def import_csv(
         for first, batch in episode_batches(data, max_bytes=max_bytes):
             rows_seen += len(batch["seed"])
             if rows_seen > limit:  # before this batch is written
-                raise CsvError(
+                raise TableFileError(
                     f"the file holds more than {limit:,} rows, the most this import may create ({why}): "
                     "import it in parts"
                 )
@@ -417,7 +416,7 @@ def import_csv(
                 rows = {name: v[where] for name, v in batch.items()}
                 if run_id not in runs:
                     if len(runs) >= max_runs:
-                        raise CsvError(
+                        raise TableFileError(
                             f"the file holds more than {max_runs:,} runs, the most this import may create: "
                             "import it in parts"
                         )
@@ -426,11 +425,11 @@ def import_csv(
                     others = set(rows[name].tolist()) - {runs[run_id][j]}
                     if others:
                         values = ", ".join(sorted(others | {runs[run_id][j]}))
-                        raise CsvError(f"run {run_id}: column {name} has several values ({values})")
+                        raise TableFileError(f"run {run_id}: column {name} has several values ({values})")
                 try:
                     imp.add_rows(run_id, rows)
                 except DuplicateRow as dup:
-                    raise CsvError(
+                    raise TableFileError(
                         f"duplicate row {first + int(where[dup.index])}: run {run_id}, "
                         f"seed {dup.seed}, episode {dup.episode}"
                     ) from None
@@ -453,7 +452,7 @@ def _new_import(imp: Importer, run_id: str, rows: dict[str, np.ndarray]) -> tupl
     try:
         check_run_id(run_id)
     except IdError as exc:
-        raise CsvError(f"column run_id: {exc}") from None
+        raise TableFileError(f"column run_id: {exc}") from None
     if imp.exists(run_id):
         raise LibraryError(
             f"run(s) {run_id!r} already in the run store: delete them first, or change their run_id "
@@ -464,15 +463,15 @@ def _new_import(imp: Importer, run_id: str, rows: dict[str, np.ndarray]) -> tupl
     try:
         check_env_id(env)  # before anything is built: an id may name a module to import
     except EnvError as exc:
-        raise CsvError(f"run {run_id}: {exc}") from None
+        raise TableFileError(f"run {run_id}: {exc}") from None
     if algo not in ALGOS:
-        raise CsvError(f"run {run_id}: unknown algo {_shown(algo)}; expected one of {', '.join(ALGOS)}")
+        raise TableFileError(f"run {run_id}: unknown algo {_shown(algo)}; expected one of {', '.join(ALGOS)}")
     imp.create(run_id, {"env": env, "algo": algo, "seeds": 0, "seed": 0, "episodes": 0})
     return env, algo
 
 
 def _check_values(batch: dict[str, np.ndarray], first: int) -> None:
-    """Every row's values within the bounds training has; CsvError naming the first bad row."""
+    """Every row's values within the bounds training has; TableFileError naming the first bad row."""
     beta = batch["beta"]
     checks = (
         ("seed", (batch["seed"] >= 0) & (batch["seed"] <= MAX_SEED), f"in 0..{MAX_SEED}"),
@@ -487,13 +486,13 @@ def _check_values(batch: dict[str, np.ndarray], first: int) -> None:
     for name, ok, bound in checks:
         if not ok.all():
             i = int(np.flatnonzero(~ok)[0])
-            raise CsvError(f"column {name}, row {first + i}: {batch[name][i]} is not {bound}")
+            raise TableFileError(f"column {name}, row {first + i}: {batch[name][i]} is not {bound}")
     for value in np.unique(beta[~np.isnan(beta)]):  # the same β bounds as training
         try:
             TrainConfig(algo="soft", beta=float(value)).validate()
         except ConfigError as exc:
             i = int(np.flatnonzero(beta == value)[0])
-            raise CsvError(f"column beta, row {first + i}: {exc}") from None
+            raise TableFileError(f"column beta, row {first + i}: {exc}") from None
 
 
 def _imported_config(
@@ -501,21 +500,21 @@ def _imported_config(
 ) -> tuple[dict[str, Any], int, list[dict]]:
     """A run's starting config rebuilt from its stored rows, validated like training's, its
     episodes per seed and its α, β and ε changes as events (read from the first seed's rows, where
-    those values change); CsvError if the rows do not form one run."""
+    those values change); TableFileError if the rows do not form one run."""
     spans = imp.seed_spans(run_id)
     seed0, count0 = spans[0][0], spans[0][1]
     for seed, count, lo, hi in spans:  # rows are distinct (duplicates were refused): count them
         if lo != 0:
-            raise CsvError(
+            raise TableFileError(
                 f"run {run_id}, seed {seed}: its episodes start at {lo}; every seed needs episodes 0, 1, 2, ..."
             )
         if hi != count - 1:
-            raise CsvError(
+            raise TableFileError(
                 f"run {run_id}, seed {seed}: {hi + 1 - count} of its episodes 0..{hi} are missing "
                 f"(it has {count} rows); every seed needs each episode 0..n-1"
             )
         if count != count0:
-            raise CsvError(
+            raise TableFileError(
                 f"run {run_id}: seed {seed} has {count} episodes but seed {seed0} has {count0}; "
                 "every seed needs the same number of episodes"
             )
@@ -550,7 +549,7 @@ def _imported_config(
             build_world(TrainConfig(env=env))
             worlds[env] = None
     except (ConfigError, EnvError) as exc:
-        raise CsvError(f"run {run_id}: {exc}") from None
+        raise TableFileError(f"run {run_id}: {exc}") from None
     return config, count0, events
 
 
@@ -580,7 +579,7 @@ def _epsilon_schedule(eps: np.ndarray) -> tuple[float, float, float, list[dict]]
 
 def _check_name(column: str, value: str) -> None:
     if len(value) > _MAX_NAME or not value.isprintable():
-        raise CsvError(f"column {column}: {_shown(value)} is not a plain name of at most {_MAX_NAME} characters")
+        raise TableFileError(f"column {column}: {_shown(value)} is not a plain name of at most {_MAX_NAME} characters")
 
 
 def _shown(value: str) -> str:
@@ -639,10 +638,7 @@ def train_and_save(
         return on_chunk(run) if on_chunk is not None else True
 
     try:
-        while run.episodes_done < config.episodes:  # training.train's loop, on the world built above
-            run.step(min(CHUNK_EPISODES, config.episodes - run.episodes_done))
-            if save(run) is False:
-                break
+        train(config, chunk_episodes=CHUNK_EPISODES, on_chunk=save, start=run)
     except KeyboardInterrupt:
         store.set_status(run_id, "stopped")
         raise
@@ -715,8 +711,8 @@ def restore_run(store: RunStore, run_id: str) -> TrainingRun:
     hyper = hyper_of(config, mdp)
     events = store.events(run_id)
     for event in events:
-        fields = TWEAK_FIELDS.get(event["param"], ())
-        hyper = replace(hyper, **{f: float(event["value"]) for f in fields})
+        if event["param"] in TWEAK_FIELDS:
+            hyper = replace(hyper, **tweak_fields({event["param"]: event["value"]}))
     history = load_histories(store, [run_id])[run_id]
     n_seeds = len(config.seed_list)
     if history.n != state.episodes_done or history.n_seeds != n_seeds or state.q.shape[0] != n_seeds:

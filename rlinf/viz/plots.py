@@ -59,8 +59,8 @@ _LAYOUT = dict(
     paper_bgcolor="white",
     font=dict(family="sans-serif", size=12, color="#2a3f5f"),
 )
-"""A light look without plotly's named "plotly_white" template, whose validation cost ~15 ms a
-figure (most of a dashboard refresh)."""
+"""A light look without plotly's named "plotly_white" template, whose validation was most of a
+dashboard refresh's server time (``python -m bench.refresh`` prints a refresh's cost)."""
 _PLAIN_TICKS = dict(separatethousands=True, exponentformat="none")
 """Linear axes write 100000 as "100,000" (plotly's default would say "100k" or "1e+5")."""
 _GRID_MARGIN = dict(l=28, r=96, t=34, b=22)
