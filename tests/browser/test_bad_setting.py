@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import time
 
-from conftest import Server
+from harness.server import Server
 from playwright.sync_api import Page, expect
 
 

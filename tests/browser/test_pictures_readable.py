@@ -9,7 +9,7 @@ from __future__ import annotations
 import re
 from urllib.parse import urlsplit
 
-from conftest import live
+from harness.browser import live
 from picture_geometry import GEOMETRY, problems
 from playwright.sync_api import Page, expect
 
