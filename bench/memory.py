@@ -55,7 +55,7 @@ def _status_mb(field: str) -> float:
 def child(what: str, db: str, work: str, seeds: int, episodes: int) -> None:
     """Run one operation with the peak RSS reset first; print JSON {added_mb, seconds, note}."""
     from rlinf import cli
-    from rlinf.store import library
+    from rlinf.store import catalog, transfer
     from rlinf.store.export import TableFileError
     from rlinf.store.runstore import RunStore
 
@@ -68,24 +68,24 @@ def child(what: str, db: str, work: str, seeds: int, episodes: int) -> None:
     t0 = time.perf_counter()
     note = ""
     if what == "export":
-        library.export_runs(store, [BIG_RUN], work_dir / "export.csv")
+        transfer.export_runs(store, [BIG_RUN], work_dir / "export.csv")
         note = f"{(work_dir / 'export.csv').stat().st_size / 2**20:.0f} MiB written"
     elif what == "overlay":
-        stride = library.overlay_stride([(big.episodes_done, int(big.config["seeds"]))])
-        history = library.overlay_history(store, BIG_RUN, stride)
+        stride = catalog.overlay_stride([(big.episodes_done, int(big.config["seeds"]))])
+        history = catalog.overlay_history(store, BIG_RUN, stride)
         note = f"{history.n_seeds} seeds x {history.n} points (bins of {stride} episodes)"
     elif what == "download":
-        data = library.episodes_csv_file(store, [DOWNLOAD_RUN])
+        data = transfer.episodes_csv_file(store, [DOWNLOAD_RUN])
         note = f"{len(data.getbuffer()) / 2**20:.0f} MiB held for the download"
     elif what == "import":
         target = RunStore(work_dir / "imported.sqlite")
         path = work_dir / "capped.csv"
-        library.import_csv(target, path)
+        transfer.import_csv(target, path)
         note = f"{path.stat().st_size / 2**20:.0f} MiB file, {target.get_run(DOWNLOAD_RUN).episodes_done} episodes/seed"
     elif what == "crafted":
         path = work_dir / "crafted.csv"
         try:
-            library.import_csv(RunStore(work_dir / "crafted.sqlite"), path)
+            transfer.import_csv(RunStore(work_dir / "crafted.sqlite"), path)
         except TableFileError as exc:
             note = f"{path.stat().st_size / 2**20:.0f} MiB file refused: {str(exc)[:60]}"
     elif what == "trainpage":
@@ -133,7 +133,7 @@ def child(what: str, db: str, work: str, seeds: int, episodes: int) -> None:
         path = work_dir / "rows.parquet"
         target = RunStore(work_dir / "parquet.sqlite")
         try:
-            library.import_csv(target, path)
+            transfer.import_csv(target, path)
             note = "imported (not refused)"
         except TableFileError as exc:
             store_mb = Path(target.path).stat().st_size / 2**20
@@ -149,16 +149,16 @@ def child(what: str, db: str, work: str, seeds: int, episodes: int) -> None:
 def prepare(db: Path, work: Path, seeds: int, episodes: int) -> None:
     """The big run, the capped run, its CSV and the crafted one-line file."""
     from rlinf.core.config import TrainConfig
-    from rlinf.store import library
+    from rlinf.store import saving, transfer
     from rlinf.store.downloads import MAX_ROWS
     from rlinf.store.export import EPISODE_COLUMNS
     from rlinf.store.runstore import RunStore
 
     with RunStore(db) as store:
-        library.train_and_save(TrainConfig(seeds=seeds, episodes=episodes), store, BIG_RUN)
+        saving.train_and_save(TrainConfig(seeds=seeds, episodes=episodes), store, BIG_RUN)
         capped_seeds = max(1, MAX_ROWS // episodes)
-        library.train_and_save(TrainConfig(seeds=capped_seeds, episodes=episodes), store, DOWNLOAD_RUN)
-        library.export_runs(store, [DOWNLOAD_RUN], work / "capped.csv")
+        saving.train_and_save(TrainConfig(seeds=capped_seeds, episodes=episodes), store, DOWNLOAD_RUN)
+        transfer.export_runs(store, [DOWNLOAD_RUN], work / "capped.csv")
     with (work / "crafted.csv").open("w") as f:  # a valid header, then one 189 MB line of fields
         f.write(",".join(EPISODE_COLUMNS) + "\n")
         for _ in range(189):

@@ -6,7 +6,7 @@ import streamlit as st
 
 from rlinf.core.ids import file_stem
 from rlinf.live import ACTIVE, CapacityError, NotOwnerError
-from rlinf.store import library
+from rlinf.store import catalog, resume, transfer
 from rlinf.store.downloads import parquet_file
 from rlinf.store.export import Q_COLUMNS
 from rlinf.store.runstore import STATUSES, RunRecord, RunStore, StoreError
@@ -45,18 +45,18 @@ def import_section(store: RunStore) -> None:
     )
     done = st.session_state.setdefault("lib-imported", {"rows": 0, "runs": 0})  # this session's imports so far
     st.caption(
-        f"An import, and this session's imports together, may create at most {library.MAX_IMPORT_ROWS:,} rows "
-        f"(RLINF_MAX_IMPORT_ROWS) and {library.MAX_IMPORT_RUNS:,} runs; all imported runs of the store at most "
-        f"{library.MAX_IMPORTED_ROWS:,} rows (RLINF_MAX_IMPORTED_ROWS). This session has imported "
+        f"An import, and this session's imports together, may create at most {transfer.MAX_IMPORT_ROWS:,} rows "
+        f"(RLINF_MAX_IMPORT_ROWS) and {transfer.MAX_IMPORT_RUNS:,} runs; all imported runs of the store at most "
+        f"{transfer.MAX_IMPORTED_ROWS:,} rows (RLINF_MAX_IMPORTED_ROWS). This session has imported "
         f"{done['rows']:,} rows."
     )
     if st.button("Import", key="lib-import", disabled=uploaded is None) and uploaded is not None:
         try:
-            run_ids = library.import_csv(
+            run_ids = transfer.import_csv(
                 store,
                 uploaded,
-                max_rows=library.MAX_IMPORT_ROWS - done["rows"],
-                max_runs=library.MAX_IMPORT_RUNS - done["runs"],
+                max_rows=transfer.MAX_IMPORT_ROWS - done["rows"],
+                max_runs=transfer.MAX_IMPORT_RUNS - done["runs"],
             )
         except USER_ERRORS as exc:
             st.error(plain(f"Nothing was imported from {uploaded.name}: {exc}"))
@@ -87,7 +87,7 @@ def filters(rows: list[dict]) -> list[dict]:
     )
     key = c[3].selectbox("Sort by", list(SORT_LABELS), format_func=SORT_LABELS.get, key=keep("lib-sort", "created"))
     descending = c[4].toggle("Descending", key=keep("lib-desc", True))
-    return library.sort_rows(library.filter_rows(rows, text, statuses, envs), key, descending)
+    return catalog.sort_rows(catalog.filter_rows(rows, text, statuses, envs), key, descending)
 
 
 def selection(shown: list[dict], records: dict[str, RunRecord], labels_now: dict[str, str]) -> list[str]:
@@ -122,7 +122,7 @@ def export_buttons(store: RunStore, chosen: list[RunRecord]) -> None:
     downloads.button(
         c2,
         "Download Q-table CSV",
-        downloads.table_csv(Q_COLUMNS, lambda: library.q_tables(store, ids)),
+        downloads.table_csv(Q_COLUMNS, lambda: transfer.q_tables(store, ids)),
         rows=None,  # seeds x states x actions: counted when built
         file_name=f"{file_stem(ids)}-qtable.csv",
         key="lib-dl-q",
@@ -150,7 +150,7 @@ def rename(store: RunStore, chosen: list[RunRecord], labels_now: dict[str, str])
             st.error(f"{run_id} belongs to the session that started it on this server: only it can rename the run")
             return
         try:
-            library.rename_run(store, run_id, label)
+            catalog.rename_run(store, run_id, label)
         except USER_ERRORS as exc:
             st.error(plain(exc))
             return
@@ -175,7 +175,7 @@ def delete(store: RunStore, chosen: list[RunRecord]) -> None:
     if row.button("Yes, delete", type="primary", key="lib-delete-yes"):
         del st.session_state["lib-delete"]
         try:
-            n = library.delete_runs(store, pending)
+            n = catalog.delete_runs(store, pending)
         except USER_ERRORS as exc:
             st.error(plain(f"Nothing was deleted: {exc}"))
             return
@@ -189,7 +189,7 @@ def delete(store: RunStore, chosen: list[RunRecord]) -> None:
 def continue_runs(chosen: list[RunRecord]) -> None:
     """Continue interrupted, stopped or failed runs from their last saved chunk (they become this
     browser's own), then watch them train on the Train page, which lists them."""
-    todo = [r.run_id for r in chosen if r.status in library.CONTINUABLE]
+    todo = [r.run_id for r in chosen if r.status in resume.CONTINUABLE]
     if not st.button(
         f"Continue {len(todo)} interrupted/stopped/failed run(s)",
         key="lib-continue",
@@ -250,7 +250,7 @@ def page() -> None:
             "or import a CSV above."
         )
         return
-    every = [library.current_row(store, r) for r in records.values()]
+    every = [catalog.current_row(store, r) for r in records.values()]
     labels_now = {r["run_id"]: r["label"] for r in every}
     rows = every
     with guard.section("The run table"):

@@ -171,7 +171,7 @@ def _train(args: argparse.Namespace) -> int:
         writable_target(args.q_out)
     if args.save:
         from rlinf.core.training import TrainingRun
-        from rlinf.store import library
+        from rlinf.store import catalog, saving
 
         bar = tqdm(total=config.episodes, unit="ep", file=sys.stderr, disable=not sys.stderr.isatty())
 
@@ -180,8 +180,8 @@ def _train(args: argparse.Namespace) -> int:
             return True
 
         start = TrainingRun.start(config, args.run_id)  # a bad env stops here, before the store is touched
-        store = library.open_store()
-        run = library.train_and_save(config, store, start.run_id, on_chunk=progress, start=start)
+        store = catalog.open_store()
+        run = saving.train_and_save(config, store, start.run_id, on_chunk=progress, start=start)
         bar.close()
         if args.out:
             _write_tables(args.out, EPISODE_COLUMNS, _seed_blocks(run))
@@ -437,16 +437,16 @@ def _sweep(args: argparse.Namespace) -> int:
     saved = []
     if args.save:
         from rlinf.core.config import TrainConfig
-        from rlinf.store import library
+        from rlinf.store import catalog, saving
 
         base = TrainConfig(env=args.env, algo="q", **settings).validate()
         configs = [base, *(base.with_(algo="soft", beta=b).validate() for b in betas)]  # as beta_sweep trains
-        library.distinct_run_ids(configs)  # before the store is opened (or created)
-        store = library.open_store()
-        library.check_new_runs(store, configs)  # all or nothing: refuse before the first training
+        saving.distinct_run_ids(configs)  # before the store is opened (or created)
+        store = catalog.open_store()
+        saving.check_new_runs(store, configs)  # all or nothing: refuse before the first training
 
         def keep(run) -> None:
-            library.save_trained(store, run)
+            saving.save_trained(store, run)
             saved.append(run.run_id)
 
     result = beta_sweep(
@@ -509,10 +509,10 @@ def _runs_continue(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from rlinf.live import NotOwnerError, RunManager
-    from rlinf.store import library
+    from rlinf.store import catalog
 
     try:
-        live = RunManager(store=library.open_store(create=False)).continue_run(args.run_id)
+        live = RunManager(store=catalog.open_store(create=False)).continue_run(args.run_id)
     except NotOwnerError as exc:  # a live dashboard lists it as a browser's own: not ours to take over
         raise ValueError(f"{exc}; continue it from that browser's Train page or Run library") from None
     total = live.config0.episodes
@@ -539,40 +539,40 @@ def _runs_continue(args: argparse.Namespace) -> int:
 
 
 def _runs_list(args: argparse.Namespace) -> int:
-    from rlinf.store import library
+    from rlinf.store import catalog
 
     path = RunStore.default_path()
-    print(library.list_text(library.open_store(path)) if path.exists() else f"no runs in {path.absolute()}")
+    print(catalog.list_text(catalog.open_store(path)) if path.exists() else f"no runs in {path.absolute()}")
     return 0
 
 
 def _runs_show(args: argparse.Namespace) -> int:
-    from rlinf.store import library
+    from rlinf.store import catalog
 
-    print(library.show_text(library.open_store(create=False), args.run_id))
+    print(catalog.show_text(catalog.open_store(create=False), args.run_id))
     return 0
 
 
 def _runs_export(args: argparse.Namespace) -> int:
-    from rlinf.store import library
+    from rlinf.store import catalog, transfer
 
-    library.export_runs(library.open_store(create=False), args.run_ids, args.out, args.q_out)
+    transfer.export_runs(catalog.open_store(create=False), args.run_ids, args.out, args.q_out)
     also = f" and {args.q_out}" if args.q_out else ""
     print(f"wrote {len(set(args.run_ids))} run(s) to {args.out}{also}")
     return 0
 
 
 def _runs_delete(args: argparse.Namespace) -> int:
-    from rlinf.store import library
+    from rlinf.store import catalog
 
-    print(f"deleted {library.delete_runs(library.open_store(create=False), args.run_ids)} run(s)")
+    print(f"deleted {catalog.delete_runs(catalog.open_store(create=False), args.run_ids)} run(s)")
     return 0
 
 
 def _runs_import(args: argparse.Namespace) -> int:
-    from rlinf.store import library
+    from rlinf.store import catalog, transfer
 
-    run_ids = library.import_csv(library.open_store(), args.file)
+    run_ids = transfer.import_csv(catalog.open_store(), args.file)
     print(f"imported {len(run_ids)} run(s): {', '.join(run_ids)}")
     return 0
 

@@ -67,10 +67,10 @@ def _file_flags(p: argparse.ArgumentParser) -> None:
 
 
 def _demo_store():
-    from rlinf.store import library
+    from rlinf.store import catalog
     from rlinf.store.demos import DemoStore
 
-    return DemoStore(library.open_store())
+    return DemoStore(catalog.open_store())
 
 
 def _checked_file(args: argparse.Namespace) -> tuple[TabularMDP, Demos]:

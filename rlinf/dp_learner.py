@@ -17,7 +17,7 @@ from rlinf.core.dp_steps import Record, live_states
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.policy import logsumexp, policy_without_exploration
 from rlinf.core.training import build_world
-from rlinf.store.library import world_config
+from rlinf.store.catalog import world_config
 from rlinf.store.runstore import RunStore
 
 

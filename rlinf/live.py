@@ -50,7 +50,7 @@ from rlinf.core.labels import PARAM_SYMBOLS, default_label, run_label
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.training import TrainingRun, build_world, episode_table, q_table
 from rlinf.store import browsers
-from rlinf.store.library import CONTINUABLE, restore_run
+from rlinf.store.resume import CONTINUABLE, restore_run
 from rlinf.store.runstore import owner_alive
 
 ACTIVE = ("running", "paused")

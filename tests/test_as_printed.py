@@ -23,7 +23,7 @@ from rlinf.cli import main
 from rlinf.core.config import ConfigError, TrainConfig
 from rlinf.core.training import hyper_of, train
 from rlinf.live import RunManager
-from rlinf.store import library
+from rlinf.store import resume, transfer
 from rlinf.store.export import EPISODE_COLUMNS, to_csv_text
 from rlinf.store.runstore import RunStore
 from rlinf.study.appendix import q_learning, soft_q_learning
@@ -352,11 +352,11 @@ def test_live_run_stops_and_continues_as_printed(tmp_path) -> None:
         live.join(30)
         assert store.get_run("printed").status == "stopped"
         assert store.get_run("printed").config["as_printed"] is True
-        restored = library.restore_run(store, "printed")
+        restored = resume.restore_run(store, "printed")
         assert restored.config.as_printed and restored.hyper.as_printed
         assert restored.hyper.max_steps == 10_000_000
         live = manager.continue_run("printed", session=[live.token])
         live.join(60)
         assert store.get_run("printed").status == "done"
         reference = train(config, run_id="printed")
-        assert library.episodes_csv(store, ["printed"]) == to_csv_text(EPISODE_COLUMNS, reference.episode_table())
+        assert transfer.episodes_csv(store, ["printed"]) == to_csv_text(EPISODE_COLUMNS, reference.episode_table())

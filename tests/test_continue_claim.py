@@ -12,7 +12,7 @@ from pathlib import Path
 
 from rlinf.core.config import TrainConfig
 from rlinf.live import RunManager
-from rlinf.store import library
+from rlinf.store import saving
 from rlinf.store.runstore import RunStore
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -21,7 +21,7 @@ CONFIG = TrainConfig(algo="q", seeds=2, episodes=100, max_steps=200)
 
 def stopped_half_way(store: RunStore, run_id: str) -> None:
     """A stored run stopped after 50 of its 100 episodes (continuable)."""
-    library.train_and_save(CONFIG, store, run_id, on_chunk=lambda run: run.episodes_done < 50)
+    saving.train_and_save(CONFIG, store, run_id, on_chunk=lambda run: run.episodes_done < 50)
     assert store.get_run(run_id).status == "stopped"
 
 

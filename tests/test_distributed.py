@@ -14,7 +14,7 @@ import pytest
 from rlinf.cli import main
 from rlinf.core.config import TrainConfig
 from rlinf.core.training import train
-from rlinf.store import library
+from rlinf.store import saving
 from rlinf.store.runstore import RunStore
 from rlinf.study.distributed import CellGather, ray_map, seed_blocks, train_cell
 
@@ -140,7 +140,7 @@ def test_a_killed_cell_is_retried_and_its_run_stored_exactly_once(ray_session, t
         def arrived(k, result):
             run = gather.add(k, result)
             if run is not None:
-                library.save_trained(store, run)  # a second save of a run would raise (its id exists)
+                saving.save_trained(store, run)  # a second save of a run would raise (its id exists)
 
         ray_map(die_once_training, items, on_result=arrived)
     assert all(Path(marker).exists() for marker, _ in items)  # every cell's first worker died

@@ -19,7 +19,7 @@ import pytest
 from rlinf.cli import main
 from rlinf.core.config import TrainConfig
 from rlinf.core.training import train
-from rlinf.store import library
+from rlinf.store import transfer
 from rlinf.store.csvtext import csv_rows
 from rlinf.store.export import BATCH_ROWS, EPISODE_COLUMNS, Q_COLUMNS, to_csv_text
 from rlinf.store.runstore import RunStore
@@ -147,7 +147,7 @@ def test_runs_import_reads_parquet_back_to_the_same_csv(tmp_path: Path, db: Path
     with RunStore(db) as store:
         assert store.get_run("soft3").status == "imported"
     with RunStore(tmp_path / "other.sqlite") as other:  # the bytes of an upload, as the dashboard has them
-        assert library.import_csv(other, pq_path.read_bytes()) == ["soft3"]
+        assert transfer.import_csv(other, pq_path.read_bytes()) == ["soft3"]
 
 
 def test_every_output_named_parquet_is_parquet(tmp_path: Path, db: Path, capsys):
@@ -165,8 +165,8 @@ def test_every_output_named_parquet_is_parquet(tmp_path: Path, db: Path, capsys)
         for column in frame.columns:
             assert frame[column].tolist() == from_csv[column].tolist(), (parquet.name, column)
     with RunStore(tmp_path / "other.sqlite") as other:  # and the export imports back
-        assert library.import_csv(other, pq_path) == ["soft3"]
-        assert library.episodes_csv(other, ["soft3"]) == csv_path.read_text()
+        assert transfer.import_csv(other, pq_path) == ["soft3"]
+        assert transfer.episodes_csv(other, ["soft3"]) == csv_path.read_text()
 
     trace_csv, trace_pq = tmp_path / "tr.csv", tmp_path / "tr.parquet"
     for path in (trace_csv, trace_pq):

@@ -12,7 +12,7 @@ import pytest
 from streamlit.testing.v1 import AppTest
 
 from rlinf.core.config import TrainConfig
-from rlinf.store import library
+from rlinf.store import saving, transfer
 from rlinf.store.export import EPISODE_COLUMNS, TableFileError
 from rlinf.store.runstore import RunStore
 
@@ -22,13 +22,13 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.fixture
 def store(db: Path):
     with RunStore(db) as s:
-        library.train_and_save(TrainConfig(algo="q", episodes=80, seeds=2, max_steps=200), s, "hard")
+        saving.train_and_save(TrainConfig(algo="q", episodes=80, seeds=2, max_steps=200), s, "hard")
         yield s
 
 
 def copy_of(store: RunStore, run_id: str) -> bytes:
     """The stored run "hard" as an episodes CSV under another run id (160 rows)."""
-    return library.episodes_csv(store, ["hard"]).replace("hard,", f"{run_id},").encode()
+    return transfer.episodes_csv(store, ["hard"]).replace("hard,", f"{run_id},").encode()
 
 
 def test_a_small_parquet_file_of_millions_of_rows_is_refused_before_writing(store: RunStore, tmp_path: Path) -> None:
@@ -56,31 +56,31 @@ def test_a_small_parquet_file_of_millions_of_rows_is_refused_before_writing(stor
     pq.write_table(table, path, compression="zstd", use_dictionary=["run_id", "env", "algo"], column_encoding=deltas)
     assert path.stat().st_size < 2_000_000
     size = store.path.stat().st_size
-    with pytest.raises(TableFileError, match=f"more than {library.MAX_IMPORT_ROWS:,} rows") as err:
-        library.import_csv(store, path)
+    with pytest.raises(TableFileError, match=f"more than {transfer.MAX_IMPORT_ROWS:,} rows") as err:
+        transfer.import_csv(store, path)
     assert "\n" not in str(err.value)
     assert [r.run_id for r in store.list_runs()] == ["hard"] and store.path.stat().st_size == size
 
 
 def test_the_rows_all_imports_keep_together_are_capped(store: RunStore, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(library, "MAX_IMPORTED_ROWS", 200)
-    assert library.import_csv(store, copy_of(store, "one")) == ["one"]  # 160 of 200
+    monkeypatch.setattr(transfer, "MAX_IMPORTED_ROWS", 200)
+    assert transfer.import_csv(store, copy_of(store, "one")) == ["one"]  # 160 of 200
     with pytest.raises(TableFileError, match="more than 40 rows.*RLINF_MAX_IMPORTED_ROWS"):
-        library.import_csv(store, copy_of(store, "two"))
+        transfer.import_csv(store, copy_of(store, "two"))
     assert [r.run_id for r in store.list_runs()] == ["hard", "one"]
 
 
 def test_an_import_of_more_runs_than_asked_is_refused(store: RunStore) -> None:
     data = copy_of(store, "one") + copy_of(store, "two").split(b"\n", 1)[1]
     with pytest.raises(TableFileError, match="more than 1 runs"):
-        library.import_csv(store, data, max_runs=1)
+        transfer.import_csv(store, data, max_runs=1)
     assert [r.run_id for r in store.list_runs()] == ["hard"]
 
 
 def test_a_session_s_imports_together_are_capped_and_the_page_says_so(
     store: RunStore, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(library, "MAX_IMPORT_ROWS", 250)
+    monkeypatch.setattr(transfer, "MAX_IMPORT_ROWS", 250)
     at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=60)
     at.run()
     at.switch_page("pages/library.py")

@@ -22,7 +22,7 @@ from rlinf.core.envs import CellEdit
 from rlinf.core.mdp import EnvError
 from rlinf.core.training import TrainingRun, build_world, train
 from rlinf.live import RunManager
-from rlinf.store import library
+from rlinf.store import catalog, resume, saving, transfer
 from rlinf.store.export import EPISODE_COLUMNS, TableFileError, to_csv_text
 from rlinf.store.runstore import RunStore
 
@@ -113,7 +113,7 @@ def test_cli_saves_while_a_reader_reads(db: Path, tmp_path: Path, long_reference
     record = store.get_run("saved")
     assert (record.status, record.episodes_done) == ("done", LONG.episodes)
     assert _assert_whole_chunks(store.episodes(["saved"]), "saved", LONG.seeds) == LONG.episodes
-    assert library.episodes_csv(store, ["saved"]) == (tmp_path / "cli.csv").read_text()
+    assert transfer.episodes_csv(store, ["saved"]) == (tmp_path / "cli.csv").read_text()
     assert _without_run_id(store.episodes(["saved"])) == long_reference
     store.close()
 
@@ -184,7 +184,7 @@ def test_continue_restores_tweaks_and_world_edits(store: RunStore) -> None:
     assert store.get_run("tweaked").status == "stopped"
     stopped_at = store.get_run("tweaked").episodes_done
 
-    restored = library.restore_run(store, "tweaked")
+    restored = resume.restore_run(store, "tweaked")
     assert (restored.hyper.beta, restored.world_rev, restored.config.edits) == (5.0, 1, (edit,))
     assert restored.episodes_done == restored.history.n == stopped_at
 
@@ -203,37 +203,37 @@ def test_continue_restores_tweaks_and_world_edits(store: RunStore) -> None:
             reference.mdp = build_world(reference.config)
             reference.world_rev += 1
     reference.step(config.episodes - reference.episodes_done)
-    assert library.episodes_csv(store, ["tweaked"]) == to_csv_text(EPISODE_COLUMNS, reference.episode_table())
+    assert transfer.episodes_csv(store, ["tweaked"]) == to_csv_text(EPISODE_COLUMNS, reference.episode_table())
     assert [e["param"] for e in store.events("tweaked")] == ["beta", "edit"]
 
 
 def test_only_interrupted_or_stopped_runs_continue(store: RunStore, tmp_path: Path) -> None:
-    library.train_and_save(TrainConfig(episodes=60), store, "done")
+    saving.train_and_save(TrainConfig(episodes=60), store, "done")
     path = tmp_path / "done.csv"
-    path.write_text(library.episodes_csv(store, ["done"]).replace("done,", "copy,"))
-    library.import_csv(store, path)
+    path.write_text(transfer.episodes_csv(store, ["done"]).replace("done,", "copy,"))
+    transfer.import_csv(store, path)
     for run_id, why in (("done", "is done"), ("copy", "is imported"), ("nope", "no run 'nope'")):
-        with pytest.raises(library.LibraryError, match=why):
+        with pytest.raises(catalog.LibraryError, match=why):
             RunManager(store=store).continue_run(run_id)
 
 
 # ------------------------------------------------------------- export and import
 def _two_runs(store: RunStore) -> list[str]:
-    library.train_and_save(TrainConfig(algo="q", episodes=120, seeds=2), store, "hard", label="Q")
-    library.train_and_save(TrainConfig(algo="soft", beta=3.0, episodes=100, seeds=3, seed=4), store, "soft")
+    saving.train_and_save(TrainConfig(algo="q", episodes=120, seeds=2), store, "hard", label="Q")
+    saving.train_and_save(TrainConfig(algo="soft", beta=3.0, episodes=100, seeds=3, seed=4), store, "soft")
     return ["soft", "hard"]
 
 
 def test_export_import_export_is_byte_identical(store: RunStore, tmp_path: Path) -> None:
     run_ids = _two_runs(store)
     first = tmp_path / "first.csv"
-    library.export_runs(store, run_ids, first, tmp_path / "q.csv")
+    transfer.export_runs(store, run_ids, first, tmp_path / "q.csv")
     assert (tmp_path / "q.csv").read_text().startswith("run_id,seed,state,row,col,action,q,pi\nsoft,4,0,")
 
     with RunStore(tmp_path / "other.sqlite") as other:
-        assert library.import_csv(other, first) == ["soft", "hard"]
+        assert transfer.import_csv(other, first) == ["soft", "hard"]
         second = tmp_path / "second.csv"
-        library.export_runs(other, run_ids, second)
+        transfer.export_runs(other, run_ids, second)
         assert second.read_bytes() == first.read_bytes()
         soft = other.get_run("soft")
         assert soft.status == "imported" and soft.episodes_done == 100
@@ -250,9 +250,9 @@ def test_export_import_export_is_byte_identical(store: RunStore, tmp_path: Path)
             "eps_end": 0.9 - 99 * 0.001,
         }
         assert "beta" not in other.get_run("hard").config
-        hist = library.load_histories(other, ["hard"])["hard"]
+        hist = catalog.load_histories(other, ["hard"])["hard"]
         assert (hist.n_seeds, hist.n) == (2, 120)
-        assert np.array_equal(hist.returns, library.load_histories(store, ["hard"])["hard"].returns)
+        assert np.array_equal(hist.returns, catalog.load_histories(store, ["hard"])["hard"].returns)
 
 
 def test_seeds_above_2_53_survive_export_show_and_import(store: RunStore, tmp_path: Path) -> None:
@@ -260,18 +260,18 @@ def test_seeds_above_2_53_survive_export_show_and_import(store: RunStore, tmp_pa
     `runs show` averages its own 3 episodes, and the export re-imports and re-exports unchanged."""
     top = 2**62
     config = TrainConfig(algo="q", episodes=3, seeds=2, seed=top - 1, max_steps=50)
-    library.train_and_save(config, store, "big")
+    saving.train_and_save(config, store, "big")
     direct = to_csv_text(EPISODE_COLUMNS, train(config, run_id="big").episode_table())
     first = tmp_path / "first.csv"
-    library.export_runs(store, ["big"], first)
+    transfer.export_runs(store, ["big"], first)
     assert first.read_text() == direct
     assert [line.split(",")[3] for line in direct.splitlines()[1:]] == [str(top - 1)] * 3 + [str(top)] * 3
-    assert "mean return of the last 3 episodes" in library.show_text(store, "big")
-    assert library.overlay_history(store, "big", stride=3).n_seeds == 2
+    assert "mean return of the last 3 episodes" in catalog.show_text(store, "big")
+    assert catalog.overlay_history(store, "big", stride=3).n_seeds == 2
     with RunStore(tmp_path / "other.sqlite") as other:
-        assert library.import_csv(other, first) == ["big"]
+        assert transfer.import_csv(other, first) == ["big"]
         second = tmp_path / "second.csv"
-        library.export_runs(other, ["big"], second)
+        transfer.export_runs(other, ["big"], second)
         assert second.read_bytes() == first.read_bytes()
 
 
@@ -296,13 +296,13 @@ def test_an_imported_run_keeps_its_tweaks(store: RunStore, tmp_path: Path) -> No
     nothing changed, and took the last row's ε as the schedule's end), so its label and Changes
     are the original's, and export -> import -> export is byte-identical."""
     run_id = _tweaked_run(store)
-    original = library.current_row(store, store.get_run(run_id))
+    original = catalog.current_row(store, store.get_run(run_id))
     assert "β 1→10" in original["label"] and "ε→0.05" in original["label"] and "α 0.8→0.5" in original["label"]
     first = tmp_path / "first.csv"
-    library.export_runs(store, [run_id], first)
+    transfer.export_runs(store, [run_id], first)
     with RunStore(tmp_path / "other.sqlite") as other:
-        assert library.import_csv(other, first) == [run_id]
-        imported = library.current_row(other, other.get_run(run_id))
+        assert transfer.import_csv(other, first) == [run_id]
+        imported = catalog.current_row(other, other.get_run(run_id))
         assert (imported["label"], imported["changes"]) == (original["label"], original["changes"])
         assert imported["changes"] == "β, ε, α tweaked"
 
@@ -316,10 +316,10 @@ def test_an_imported_run_keeps_its_tweaks(store: RunStore, tmp_path: Path) -> No
             k: start[k] for k in ("alpha", "beta", "eps_start")
         }
         second = tmp_path / "second.csv"
-        library.export_runs(other, [run_id], second)
+        transfer.export_runs(other, [run_id], second)
         assert second.read_bytes() == first.read_bytes()
         with RunStore(tmp_path / "third.sqlite") as third:  # and the rebuilt events rebuild again
-            library.import_csv(third, second)
+            transfer.import_csv(third, second)
             assert changes(third.events(run_id)) == changes(other.events(run_id))
 
 
@@ -327,13 +327,13 @@ def test_show_and_the_library_columns_give_a_tweaked_run_as_it_is_now(store: Run
     """`runs show` printed the label stored at the start, and the β / ε columns the starting
     values; now all three say what the run has had (β 1→10; the schedule, then ε 0.05)."""
     run_id = _tweaked_run(store)
-    library.rename_run(store, run_id, "mine")  # a custom label keeps its tweaks too
-    row = library.current_row(store, store.get_run(run_id))
+    catalog.rename_run(store, run_id, "mine")  # a custom label keeps its tweaks too
+    row = catalog.current_row(store, store.get_run(run_id))
     assert row["label"] == "mine · β 1→10 · ε→0.05 · α 0.8→0.5"
     assert row["beta"] == 1.0 and row["beta_shown"] == "1→10"
     assert row["epsilon"] == "0.9→0.1 (−0.001/ep), then 0.05"
-    assert library.show_text(store, run_id).splitlines()[0] == f"run      {run_id}  ({row['label']})"
-    header, line = library.list_text(store).splitlines()
+    assert catalog.show_text(store, run_id).splitlines()[0] == f"run      {run_id}  ({row['label']})"
+    header, line = catalog.list_text(store).splitlines()
     assert line.split("  ")[0] == run_id and f"  {row['label']}  " in line
     assert line[header.index("beta") :].split()[0] == "1→10"
 
@@ -350,19 +350,19 @@ def test_an_imported_hand_written_schedule_and_tweaks(store: RunStore, tmp_path:
     ]
     path = tmp_path / "hand.csv"
     path.write_text("\n".join(lines) + "\n")
-    assert library.import_csv(store, path) == ["hand"]
+    assert transfer.import_csv(store, path) == ["hand"]
     config = store.get_run("hand").config
     assert (config["eps_start"], config["eps_end"], config["eps_decay"], config["alpha"]) == (0.5, 0.2, 0.1, 0.8)
     assert store.events("hand") == [
         {"episode": 2, "param": "alpha", "value": 0.4},
         {"episode": 6, "param": "epsilon", "value": 0.3},
     ]
-    assert library.current_row(store, store.get_run("hand"))["label"] == "Q-learning · ε→0.3 · α 0.8→0.4"
+    assert catalog.current_row(store, store.get_run("hand"))["label"] == "Q-learning · ε→0.3 · α 0.8→0.4"
 
 
 def _good_csv(store: RunStore) -> str:
-    library.train_and_save(TrainConfig(episodes=20, seeds=2), store, "orig")
-    return library.episodes_csv(store, ["orig"]).replace("orig,", "new,")
+    saving.train_and_save(TrainConfig(episodes=20, seeds=2), store, "orig")
+    return transfer.episodes_csv(store, ["orig"]).replace("orig,", "new,")
 
 
 def _rows(text: str) -> list[str]:
@@ -416,7 +416,7 @@ def test_malformed_import_names_the_problem_and_changes_nothing(store: RunStore,
     data = corrupt(_good_csv(store))
     before = _snapshot(db)
     with pytest.raises(TableFileError, match=message) as err:
-        library.import_csv(store, data.encode() if isinstance(data, str) else data)
+        transfer.import_csv(store, data.encode() if isinstance(data, str) else data)
     assert "\n" not in str(err.value)
     assert _snapshot(db) == before
 
@@ -427,38 +427,38 @@ def test_huge_and_existing_imports_change_nothing(store: RunStore, db: Path, tmp
     path = tmp_path / "big.csv"
     path.write_text(text)
     with pytest.raises(TableFileError, match=r"KiB: imports are limited to 1\.0 KiB"):
-        library.import_csv(store, path, max_bytes=1024)
+        transfer.import_csv(store, path, max_bytes=1024)
     # Two runs, the second already stored: the first must not be half-imported either.
-    both = text + "\n".join(r for r in _rows(library.episodes_csv(store, ["orig"]))[1:]) + "\n"
-    with pytest.raises(library.LibraryError, match=r"run\(s\) 'orig' already in the run store.*nothing was imported"):
-        library.import_csv(store, both.encode())
+    both = text + "\n".join(r for r in _rows(transfer.episodes_csv(store, ["orig"]))[1:]) + "\n"
+    with pytest.raises(catalog.LibraryError, match=r"run\(s\) 'orig' already in the run store.*nothing was imported"):
+        transfer.import_csv(store, both.encode())
     assert _snapshot(db) == before
-    assert library.import_csv(store, text.encode()) == ["new"]
+    assert transfer.import_csv(store, text.encode()) == ["new"]
 
 
 def test_delete_and_rename(store: RunStore) -> None:
     run_ids = _two_runs(store)
-    library.rename_run(store, "soft", "  soft β=3  ")
+    catalog.rename_run(store, "soft", "  soft β=3  ")
     assert store.get_run("soft").label == "soft β=3"
-    with pytest.raises(library.LibraryError, match="one line"):
-        library.rename_run(store, "soft", "a\nb")
+    with pytest.raises(catalog.LibraryError, match="one line"):
+        catalog.rename_run(store, "soft", "a\nb")
     store.create_run("busy", TrainConfig().to_dict())
-    with pytest.raises(library.LibraryError, match="'busy' are still training"):
-        library.delete_runs(store, [*run_ids, "busy"])
-    with pytest.raises(library.LibraryError, match="no run 'nope'"):
-        library.delete_runs(store, ["hard", "nope"])
+    with pytest.raises(catalog.LibraryError, match="'busy' are still training"):
+        catalog.delete_runs(store, [*run_ids, "busy"])
+    with pytest.raises(catalog.LibraryError, match="no run 'nope'"):
+        catalog.delete_runs(store, ["hard", "nope"])
     assert [r.run_id for r in store.list_runs()] == ["hard", "soft", "busy"]
-    assert library.delete_runs(store, run_ids) == 2
+    assert catalog.delete_runs(store, run_ids) == 2
     assert [r.run_id for r in store.list_runs()] == ["busy"]
 
 
 def test_filter_and_sort_rows(store: RunStore) -> None:
     _two_runs(store)
-    rows = [library.run_row(r) for r in store.list_runs()]
-    assert [r["run_id"] for r in library.filter_rows(rows, "SOFT")] == ["soft"]
-    assert [r["run_id"] for r in library.filter_rows(rows, statuses=["done"], envs=["Taxi-v4"])] == []
-    assert [r["run_id"] for r in library.sort_rows(rows, "beta")] == ["soft", "hard"]  # no β last
-    assert [r["run_id"] for r in library.sort_rows(rows, "created", descending=True)] == ["soft", "hard"]
+    rows = [catalog.run_row(r) for r in store.list_runs()]
+    assert [r["run_id"] for r in catalog.filter_rows(rows, "SOFT")] == ["soft"]
+    assert [r["run_id"] for r in catalog.filter_rows(rows, statuses=["done"], envs=["Taxi-v4"])] == []
+    assert [r["run_id"] for r in catalog.sort_rows(rows, "beta")] == ["soft", "hard"]  # no β last
+    assert [r["run_id"] for r in catalog.sort_rows(rows, "created", descending=True)] == ["soft", "hard"]
     assert rows[0]["epsilon"] == "0.9→0.1 (−0.001/ep)" and rows[1]["beta"] == 3.0
 
 
@@ -528,7 +528,7 @@ def test_train_save_with_a_bad_env_stores_nothing(db: Path, capsys: pytest.Captu
     assert not db.exists()
     with RunStore(db) as store:
         with pytest.raises(EnvError):
-            library.train_and_save(TrainConfig(env=env, episodes=3), store, "bad")
+            saving.train_and_save(TrainConfig(env=env, episodes=3), store, "bad")
         assert store.list_runs() == []
     assert main(["train", "--episodes", "3", "--save", "--run-id", "bad"]) == 0
 
@@ -577,9 +577,9 @@ def test_runs_list_shows_a_tweaked_run_by_its_label_as_it_is_now(tmp_path: Path)
         live.join(60)
         shown = live.snapshot().label
         assert "1→10" in shown
-        line = next(x for x in library.list_text(store).splitlines() if x.startswith(live.run_id))
+        line = next(x for x in catalog.list_text(store).splitlines() if x.startswith(live.run_id))
         assert shown in line
-        (row,) = [library.current_row(store, r) for r in store.list_runs()]
+        (row,) = [catalog.current_row(store, r) for r in store.list_runs()]
         assert row["label"] == shown and row["changes"] == "β tweaked"
     finally:
         manager.stop_all()

@@ -18,7 +18,7 @@ from streamlit.testing.v1 import AppTest
 
 from rlinf.core.config import TrainConfig
 from rlinf.core.mdp import EnvError, check_env_id, make_env
-from rlinf.store import library
+from rlinf.store import saving, transfer
 from rlinf.store.export import TableFileError
 from rlinf.store.runstore import RunStore
 
@@ -39,8 +39,8 @@ def probe(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> tuple[str, Path]:
 
 def crafted_csv(store: RunStore, env: str) -> bytes:
     """A well-formed episodes CSV whose env column names ``env``."""
-    library.train_and_save(TrainConfig(episodes=5, seeds=1, max_steps=50), store, "crafted")
-    text = library.episodes_csv(store, ["crafted"])
+    saving.train_and_save(TrainConfig(episodes=5, seeds=1, max_steps=50), store, "crafted")
+    text = transfer.episodes_csv(store, ["crafted"])
     store.delete(["crafted"])
     return text.replace("CliffWalking-v1", env).encode()
 
@@ -60,7 +60,7 @@ def test_the_library_import_refuses_a_module_id_before_building(db: Path, probe)
     with RunStore(db) as store:
         data = crafted_csv(store, f"{name}:X-v0")
         with pytest.raises(TableFileError) as err:
-            library.import_csv(store, data)
+            transfer.import_csv(store, data)
         assert "\n" not in str(err.value) and "module:Env" in str(err.value)
         assert store.list_runs() == []
     assert not mark.exists() and name not in sys.modules

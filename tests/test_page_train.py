@@ -17,7 +17,7 @@ import pytest
 from streamlit.testing.v1 import AppTest
 
 from rlinf.core.config import TrainConfig
-from rlinf.store import library
+from rlinf.store import saving
 from rlinf.store.runstore import RunStore
 
 APP = str(Path(__file__).resolve().parents[1] / "app.py")
@@ -355,7 +355,7 @@ def opened_interrupted(db: Path, run_id: str, config: TrainConfig, cut_at: int) 
     """The page opened on a stored run left ``interrupted`` after ``cut_at`` episodes (a server
     restart), by its ``?run=`` link."""
     with RunStore(db) as s:
-        library.train_and_save(config, s, run_id, on_chunk=lambda run: run.episodes_done < cut_at)
+        saving.train_and_save(config, s, run_id, on_chunk=lambda run: run.episodes_done < cut_at)
         s.set_status(run_id, "interrupted")
     at = AppTest.from_file(APP, default_timeout=60)
     at.query_params["run"] = [run_id]

@@ -15,7 +15,8 @@ from rlinf.core.envs import CellEdit
 from rlinf.core.exact import solve
 from rlinf.core.policy import logsumexp
 from rlinf.core.training import build_world
-from rlinf.store.library import open_store, train_and_save
+from rlinf.store.catalog import open_store
+from rlinf.store.saving import train_and_save
 
 PAGE = "pages/dp_steps.py"
 METHODS = ("hard", "soft", "posterior")

@@ -16,7 +16,7 @@ from streamlit.testing.v1 import AppTest
 from rlinf.core.config import TrainConfig
 from rlinf.core.envs import CellEdit
 from rlinf.live import RunManager
-from rlinf.store import library
+from rlinf.store import saving, transfer
 from rlinf.store.runstore import RunStore
 from ui import state
 
@@ -27,8 +27,8 @@ ROOT = Path(__file__).resolve().parents[1]
 def store(db: Path):
     """A store holding two finished runs: Q-learning (labelled) and soft Q."""
     with RunStore(db) as s:
-        library.train_and_save(TrainConfig(algo="q", episodes=80, seeds=2), s, "hard", label="plain Q")
-        library.train_and_save(TrainConfig(algo="soft", beta=3.0, episodes=60, seeds=2), s, "soft")
+        saving.train_and_save(TrainConfig(algo="q", episodes=80, seeds=2), s, "hard", label="plain Q")
+        saving.train_and_save(TrainConfig(algo="soft", beta=3.0, episodes=60, seeds=2), s, "soft")
         yield s
 
 
@@ -99,8 +99,8 @@ def test_the_parquet_download_holds_the_csv_rows(store: RunStore) -> None:
     assert button.label == "Download episodes Parquet" and not button.proto.disabled
     # AppTest runs without a server runtime, so a deferred download's data is not reachable
     # through it: build both files as the buttons' callables do.
-    csv = pd.read_csv(io.BytesIO(library.episodes_csv_file(store, ["hard", "soft"]).read()))
-    table = pq.read_table(io.BytesIO(library.episodes_parquet(store, ["hard", "soft"])))
+    csv = pd.read_csv(io.BytesIO(transfer.episodes_csv_file(store, ["hard", "soft"]).read()))
+    table = pq.read_table(io.BytesIO(transfer.episodes_parquet(store, ["hard", "soft"])))
     assert table.column_names == list(csv.columns) and len(csv) == 80 * 2 + 60 * 2
     frame = table.to_pandas()
     assert frame["beta"].isna().tolist() == [True] * 160 + [False] * 120  # the q run's beta is empty
@@ -151,7 +151,7 @@ def test_delete_asks_first(store: RunStore) -> None:
 
 
 def test_import_and_a_bad_import(store: RunStore, db: Path) -> None:
-    good = re.sub("^soft,", "copy,", library.episodes_csv(store, ["soft"]), flags=re.M).encode()
+    good = re.sub("^soft,", "copy,", transfer.episodes_csv(store, ["soft"]), flags=re.M).encode()
     at = page()
     at.file_uploader[0].set_value(("copy.csv", good, "text/csv")).run()
     at.button(key="lib-import").click().run()
@@ -179,8 +179,8 @@ def test_the_restarted_app_shows_earlier_runs(db: Path, tmp_path: Path) -> None:
     assert first.info[0].value.startswith("No stored runs yet")
     csv = tmp_path / "runs.csv"
     with RunStore(db) as s:
-        library.train_and_save(TrainConfig(episodes=40), s, "tmp")
-        csv.write_text(library.episodes_csv(s, ["tmp"]))
+        saving.train_and_save(TrainConfig(episodes=40), s, "tmp")
+        csv.write_text(transfer.episodes_csv(s, ["tmp"]))
         s.delete(["tmp"])
         s.create_run("orphan", TrainConfig().to_dict(), owner=f"{socket.gethostname()}:0:gone")
     first.file_uploader[0].set_value(("runs.csv", csv.read_bytes(), "text/csv")).run()
@@ -203,7 +203,7 @@ def test_the_restarted_app_shows_earlier_runs(db: Path, tmp_path: Path) -> None:
 def test_continue_an_interrupted_run(db: Path, tmp_path: Path) -> None:
     """Continue trains the run on from its saved chunk and opens the Train page streaming it."""
     with RunStore(db) as s:
-        library.train_and_save(
+        saving.train_and_save(
             TrainConfig(episodes=300, seeds=2), s, "cut", on_chunk=lambda run: run.episodes_done < 100
         )
         assert s.get_run("cut").status == "stopped"
@@ -252,7 +252,7 @@ def test_a_tweaked_run_is_labelled_by_its_tweaks_and_its_world_edit(db: Path) ->
         live.edit_cell(CellEdit(24, "reward", -5.0))
         live.join(60)
         assert [e["param"] for e in s.events("tweaked")] == ["beta", "edit"]
-        library.train_and_save(TrainConfig(algo="q", episodes=30), s, "plain")
+        saving.train_and_save(TrainConfig(algo="q", episodes=30), s, "plain")
         at = page()
         table = at.dataframe[0].value.set_index("Run id")
         assert table.loc["tweaked", ["Label", "Changes"]].tolist() == [
@@ -269,7 +269,7 @@ def test_a_tweaked_run_is_labelled_by_its_tweaks_and_its_world_edit(db: Path) ->
 
 
 def test_an_import_with_a_missing_episode_says_which_run_and_what_is_expected(store: RunStore) -> None:
-    text = re.sub("^soft,", "copy,", library.episodes_csv(store, ["soft"]), flags=re.M)
+    text = re.sub("^soft,", "copy,", transfer.episodes_csv(store, ["soft"]), flags=re.M)
     gap = "\n".join(r for r in text.splitlines() if not r.startswith("copy,CliffWalking-v1,soft,0,49,")) + "\n"
     at = page()
     at.file_uploader[0].set_value(("gap.csv", gap.encode(), "text/csv")).run()
@@ -294,8 +294,8 @@ def test_filter_sort_and_selection_survive_a_page_change(store: RunStore) -> Non
 
 def test_a_run_too_short_for_the_overlays_bins_is_named_not_dropped(db: Path) -> None:
     with RunStore(db) as s:
-        library.train_and_save(TrainConfig(algo="q", episodes=4200, seeds=1), s, "long")
-        library.train_and_save(TrainConfig(algo="q", episodes=2, seeds=1, seed=7), s, "short")
+        saving.train_and_save(TrainConfig(algo="q", episodes=4200, seeds=1), s, "long")
+        saving.train_and_save(TrainConfig(algo="q", episodes=2, seeds=1, seed=7), s, "short")
     at = page()
     select(at, "long", "short")
     spec = json.loads(at.get("plotly_chart")[0].proto.spec)

@@ -15,8 +15,9 @@ from rlinf.core.dp_steps import record
 from rlinf.core.policy import logsumexp
 from rlinf.dp_learner import episode_gaps, load_learner
 from rlinf.live import RunManager
-from rlinf.store.library import open_store, train_and_save
+from rlinf.store.catalog import open_store
 from rlinf.store.runstore import MAX_Q_SNAPSHOTS, RunStore
+from rlinf.store.saving import train_and_save
 
 CHUNK = 50  # training.train's chunk of episodes: one snapshot per chunk before thinning
 

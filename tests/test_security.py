@@ -19,7 +19,7 @@ from rlinf.core.config import TrainConfig
 from rlinf.core.ids import MAX_RUN_ID, IdError, check_run_id, is_run_id
 from rlinf.core.training import train
 from rlinf.live import CapacityError, NotOwnerError, RunManager
-from rlinf.store import library
+from rlinf.store import catalog, saving, transfer
 from rlinf.store.export import (
     EPISODE_COLUMNS,
     MAX_LINE_BYTES,
@@ -54,8 +54,8 @@ def store(db: Path):
 
 
 def _exported(store: RunStore, run_id: str = "good") -> str:
-    library.train_and_save(SMALL, store, run_id)
-    return library.episodes_csv(store, [run_id])
+    saving.train_and_save(SMALL, store, run_id)
+    return transfer.episodes_csv(store, [run_id])
 
 
 def _set(text: str, column: str, value: str, row: int = 1) -> str:
@@ -94,7 +94,7 @@ def test_every_id_rlinf_makes_itself_is_safe() -> None:
 def test_an_import_refuses_a_formula_run_id(store: RunStore, db: Path) -> None:
     text = _exported(store).replace("good,", '"=HYPERLINK(""http://evil/"",""x"")",')
     with pytest.raises(TableFileError, match="column run_id: run id .* is not a plain name"):
-        library.import_csv(store, text.encode())
+        transfer.import_csv(store, text.encode())
     assert [r.run_id for r in store.list_runs()] == ["good"]
 
 
@@ -141,10 +141,10 @@ def test_imported_values_are_held_to_training_bounds(store: RunStore, case: str)
     rows = text.count("\n") - 1
     bad = _set(text, column, value, row=1) if column != "env" else text.replace("CliffWalking-v1", value)
     with pytest.raises(TableFileError, match=message) as err:
-        library.import_csv(store, bad.encode())
+        transfer.import_csv(store, bad.encode())
     assert "\n" not in str(err.value) and len(str(err.value)) < 400
     assert [r.run_id for r in store.list_runs()] == ["good"]
-    assert library.import_csv(store, text.encode()) == ["other"]  # the good file still imports
+    assert transfer.import_csv(store, text.encode()) == ["other"]  # the good file still imports
     assert store.get_run("other").episodes_done * SMALL.seeds == rows
 
 
@@ -153,13 +153,13 @@ def test_an_over_long_line_is_refused_in_bounded_memory(store: RunStore) -> None
     header, first, rest = text.split("\n", 2)
     giant = header + "\n" + first + "," * (MAX_LINE_BYTES + 10) + "\n" + rest
     with pytest.raises(TableFileError, match=f"line 2 is longer than {MAX_LINE_BYTES} bytes"):
-        library.import_csv(store, giant.encode())
+        transfer.import_csv(store, giant.encode())
     many_fields = header + "," * 5000 + "\n" + first + "\n"
     with pytest.raises(TableFileError, match="line 1 is longer"):
-        library.import_csv(store, many_fields.encode())
+        transfer.import_csv(store, many_fields.encode())
     quoted = header + "\n" + first.replace("other", '"oth\ner"', 1) + "\n"
     with pytest.raises(TableFileError, match="spans lines"):
-        library.import_csv(store, quoted.encode())
+        transfer.import_csv(store, quoted.encode())
     assert [r.run_id for r in store.list_runs()] == ["good"]
 
 
@@ -174,10 +174,10 @@ def test_import_parses_in_batches_and_writes_one_transaction(store: RunStore, db
     assert sum(len(b["seed"]) for _, b in batches) == 3 * SMALL.seeds * SMALL.episodes
     broken = many.replace("r2,CliffWalking-v1,q,1,29,", "r2,CliffWalking-v1,q,1,nope,")
     with pytest.raises(TableFileError, match="column episode, row .*'nope' is not an integer"):
-        library.import_csv(store, broken.encode())  # r0 and r1 were written before r2 broke
+        transfer.import_csv(store, broken.encode())  # r0 and r1 were written before r2 broke
     assert [r.run_id for r in store.list_runs()] == ["good"]
-    assert library.import_csv(store, io.BytesIO(many.encode())) == ["r0", "r1", "r2"]  # a file object
-    assert library.episodes_csv(store, ["r1"]) == text.replace("good,", "r1,")
+    assert transfer.import_csv(store, io.BytesIO(many.encode())) == ["r0", "r1", "r2"]  # a file object
+    assert transfer.episodes_csv(store, ["r1"]) == text.replace("good,", "r1,")
 
 
 # --------------------------------------------------------------------------------- bounded reads
@@ -185,32 +185,32 @@ def test_export_streams_batches_of_the_store(store: RunStore, tmp_path: Path) ->
     text = _exported(store)
     batches = list(store.iter_episodes(["good"], batch_rows=8))
     assert [len(b["seed"]) for b in batches] == [8] * 7 + [4]
-    chunks = list(library.episodes_csv_chunks(store, ["good"]))
+    chunks = list(transfer.episodes_csv_chunks(store, ["good"]))
     assert len(chunks) > 1 and "".join(chunks) == text
-    library.export_runs(store, ["good"], tmp_path / "out.csv")
+    transfer.export_runs(store, ["good"], tmp_path / "out.csv")
     assert (tmp_path / "out.csv").read_text() == text
 
 
 def test_overlay_reads_bin_means_not_rows(store: RunStore) -> None:
     config = TrainConfig(episodes=95, seeds=3)
-    library.train_and_save(config, store, "long")
-    full = library.load_histories(store, ["long"])["long"]
-    stride = library.overlay_stride([(95, 3), (40, 1)], max_points=10)
-    history = library.overlay_history(store, "long", stride)
+    saving.train_and_save(config, store, "long")
+    full = catalog.load_histories(store, ["long"])["long"]
+    stride = catalog.overlay_stride([(95, 3), (40, 1)], max_points=10)
+    history = catalog.overlay_history(store, "long", stride)
     assert stride == 10 and history.n == 9  # whole bins of 10 episodes only
     reference = full.returns[:, :90].reshape(3, 9, 10).mean(axis=2)  # numpy, bin by bin
     np.testing.assert_allclose(history.returns[:, : history.n], reference)
     np.testing.assert_allclose(history.epsilon[:9], full.epsilon[:90].reshape(9, 10).mean(axis=1))
-    assert library.overlay_stride([(95, 3)], max_points=1000) == 1
-    assert library.overlay_stride([(2000, 1000)]) == 10  # 1,000 seeds: 200 points each, 200,000 values
-    assert library.overlay_stride([]) == 1
-    same = library.overlay_history(store, "long", 1)
+    assert catalog.overlay_stride([(95, 3)], max_points=1000) == 1
+    assert catalog.overlay_stride([(2000, 1000)]) == 10  # 1,000 seeds: 200 points each, 200,000 values
+    assert catalog.overlay_stride([]) == 1
+    same = catalog.overlay_history(store, "long", 1)
     assert np.array_equal(same.returns[:, : same.n], full.returns[:, : full.n])
 
 
 def test_a_download_is_built_chunk_by_chunk(store: RunStore) -> None:
     text = _exported(store)
-    assert library.episodes_csv_file(store, ["good"]).read() == text.encode()
+    assert transfer.episodes_csv_file(store, ["good"]).read() == text.encode()
 
 
 # ------------------------------------------------------------------------ sessions own their runs
@@ -275,7 +275,7 @@ def test_shutdown_leaves_runs_interrupted_saved_and_continuable(store: RunStore)
     again.join(60)
     assert store.get_run("cut").status == "done"
     reference = train(config, run_id="cut")  # uninterrupted, in this test
-    assert library.episodes_csv(store, ["cut"]) == to_csv_text(EPISODE_COLUMNS, reference.episode_table())
+    assert transfer.episodes_csv(store, ["cut"]) == to_csv_text(EPISODE_COLUMNS, reference.episode_table())
 
 
 def test_a_run_that_ended_in_error_with_a_saved_state_continues(store: RunStore) -> None:
@@ -289,13 +289,13 @@ def test_a_run_that_ended_in_error_with_a_saved_state_continues(store: RunStore)
         return True
 
     with pytest.raises(StoreError):
-        library.train_and_save(config, store, "failed", on_chunk=disk_full)
+        saving.train_and_save(config, store, "failed", on_chunk=disk_full)
     assert store.get_run("failed").status == "error"
     live = RunManager(store=store).continue_run("failed")
     live.join(60)
     assert store.get_run("failed").status == "done"
     reference = train(config, run_id="failed")
-    assert library.episodes_csv(store, ["failed"]) == to_csv_text(EPISODE_COLUMNS, reference.episode_table())
+    assert transfer.episodes_csv(store, ["failed"]) == to_csv_text(EPISODE_COLUMNS, reference.episode_table())
 
 
 # ------------------------------------------------------------------------------------ the CLI
@@ -330,12 +330,12 @@ def test_an_import_with_an_int_beyond_int64_is_one_line(
 
 def test_runs_continue_trains_a_stopped_run_to_its_end(store: RunStore, capsys: pytest.CaptureFixture) -> None:
     config = TrainConfig(episodes=200, seeds=2)
-    library.train_and_save(config, store, "half", on_chunk=lambda run: run.episodes_done < 100)
+    saving.train_and_save(config, store, "half", on_chunk=lambda run: run.episodes_done < 100)
     assert store.get_run("half").status == "stopped"
     code, out, err = _cli("runs", "continue", "half", capsys=capsys)
     assert (code, out) == (0, "half: done at 200/200 episodes per seed; saved to the run store\n")
     reference = train(config, run_id="half")
-    assert library.episodes_csv(store, ["half"]) == to_csv_text(EPISODE_COLUMNS, reference.episode_table())
+    assert transfer.episodes_csv(store, ["half"]) == to_csv_text(EPISODE_COLUMNS, reference.episode_table())
     code, out, err = _cli("runs", "continue", "half", capsys=capsys)
     assert code == 2 and err == (
         "rlinf runs: error: run 'half' is done: only interrupted, stopped or error runs can be continued\n"
@@ -352,9 +352,9 @@ def test_train_out_is_written_a_block_of_seeds_at_a_time() -> None:
 def test_an_import_of_too_many_runs_is_refused_quickly(store: RunStore) -> None:
     text = _exported(store)
     header, first = text.splitlines()[:2]
-    rows = [first.replace("good,", f"r{i},", 1) for i in range(library.MAX_IMPORT_RUNS + 1)]
+    rows = [first.replace("good,", f"r{i},", 1) for i in range(transfer.MAX_IMPORT_RUNS + 1)]
     with pytest.raises(TableFileError, match="more than 1,000 runs"):
-        library.import_csv(store, ("\n".join([header, *rows]) + "\n").encode())
+        transfer.import_csv(store, ("\n".join([header, *rows]) + "\n").encode())
     assert [r.run_id for r in store.list_runs()] == ["good"]
 
 

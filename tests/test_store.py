@@ -634,8 +634,8 @@ CHILD_OPEN = """
         store = RunStore(sys.argv[1])
         runs = store.list_runs()
         rows = sum(len(b["seed"]) for b in store.iter_episodes([r.run_id for r in runs]))
-        from rlinf.store import library  # what `runs list` prints
-        assert library.list_text(library.open_store(sys.argv[1])).splitlines()[1].startswith("r ")
+        from rlinf.store import catalog  # what `runs list` prints
+        assert catalog.list_text(catalog.open_store(sys.argv[1])).splitlines()[1].startswith("r ")
         store.rename(runs[0].run_id, "renamed")
     except StoreError as exc:
         listed = "listed " + ",".join(r.run_id for r in runs) + f" with {rows} rows; " if "rows" in dir() else ""

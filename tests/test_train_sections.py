@@ -12,7 +12,7 @@ import pytest
 from rlinf.core.config import ConfigError, TrainConfig, configs_for
 from rlinf.core.history import History
 from rlinf.core.training import train
-from rlinf.store.library import tail_return
+from rlinf.store.catalog import tail_return
 from rlinf.study.presets import preset_configs, tail_summary
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -15,7 +15,7 @@ import numpy as np
 
 from rlinf.live import LiveRun
 from rlinf.store import downloads as files
-from rlinf.store import library
+from rlinf.store import transfer
 from rlinf.store.downloads import cap_text, check_rows, csv_file, episode_blocks, parquet_file, table_rows
 from rlinf.store.export import EPISODE_COLUMNS, Q_COLUMNS
 from rlinf.store.runstore import RunStore
@@ -70,7 +70,7 @@ def stored_episodes(
 
     def build() -> BinaryIO:
         check_rows(rows)
-        return writer(EPISODE_COLUMNS, library.episode_tables(store, run_ids))
+        return writer(EPISODE_COLUMNS, transfer.episode_tables(store, run_ids))
 
     return build
 

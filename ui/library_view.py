@@ -1,5 +1,5 @@
 """The Run library page's table of runs and its overlay of their curves (layout; the rows and
-curves come from rlinf.store.library)."""
+curves come from rlinf.store.catalog)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pandas as pd
 import streamlit as st
 
 from rlinf.core.history import History
-from rlinf.store import library
+from rlinf.store import catalog
 from rlinf.store.runstore import RunRecord, RunStore
 from rlinf.viz import figures
 from ui import widgets
@@ -63,7 +63,7 @@ def run_table(rows: list[dict]) -> None:
 def stored_history(_store: RunStore, db_path: str, run_id: str, version: float, stride: int) -> History:
     """A run's curve (bin means of ``stride`` episodes), read again only when the run changed
     (``version``); shared by every session."""
-    return library.overlay_history(_store, run_id, stride)
+    return catalog.overlay_history(_store, run_id, stride)
 
 
 def overlay(store: RunStore, chosen: list[RunRecord], labels_now: dict[str, str]) -> None:
@@ -73,7 +73,7 @@ def overlay(store: RunStore, chosen: list[RunRecord], labels_now: dict[str, str]
     )
     with st.expander("Curve options"):
         opts = replace(widgets.curve_options("lib"), metric=metric)
-    stride = library.overlay_stride([(r.episodes_done, int(r.config["seeds"])) for r in chosen])
+    stride = catalog.overlay_stride([(r.episodes_done, int(r.config["seeds"])) for r in chosen])
     sources = [
         (name_of(r.run_id, labels_now), stored_history(store, str(store.path), r.run_id, r.updated.timestamp(), stride))
         for r in chosen

@@ -14,7 +14,7 @@ from playwright.sync_api import Browser, Route, expect
 
 from harness.server import Server
 from rlinf.core.config import TrainConfig
-from rlinf.store import library
+from rlinf.store import saving
 from rlinf.store.runstore import RunStore
 from ui.menu import MENU
 
@@ -41,7 +41,7 @@ def listening_addresses(port: int) -> set[str]:
 def test_loopback_only_and_no_page_contacts_another_host(browser: Browser, tmp_path: Path) -> None:
     db = tmp_path / "runs.sqlite"
     with RunStore(db) as store:  # a stored run, so the library draws a chart
-        library.train_and_save(TrainConfig(episodes=60, seeds=2), store, "stored")
+        saving.train_and_save(TrainConfig(episodes=60, seeds=2), store, "stored")
     srv = Server(db, as_user=True).start()
     port, server = srv.port, srv.proc
     try:

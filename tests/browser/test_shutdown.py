@@ -16,7 +16,7 @@ from harness.server import Server
 from rlinf.core.config import TrainConfig
 from rlinf.core.training import train
 from rlinf.live import RunManager
-from rlinf.store import library
+from rlinf.store import saving, transfer
 from rlinf.store.export import EPISODE_COLUMNS, to_csv_text
 from rlinf.store.runstore import RunStore
 
@@ -36,7 +36,7 @@ def test_sigterm_leaves_training_runs_interrupted_and_continuable(page: Page, tm
     db = tmp_path / "runs.sqlite"
     with RunStore(db) as store:
         for run_id in RUNS:  # stored, stopped after one chunk: the library page can continue them
-            library.train_and_save(CONFIG, store, run_id, on_chunk=lambda run: False)
+            saving.train_and_save(CONFIG, store, run_id, on_chunk=lambda run: False)
     srv = Server(db, as_user=True).start()
     port, server = srv.port, srv.proc
     try:
@@ -74,7 +74,7 @@ def test_sigterm_leaves_training_runs_interrupted_and_continuable(page: Page, tm
         done = store.get_run(RUNS[0]).episodes_done
         assert store.get_run(RUNS[0]).status == "stopped" and done >= cut + 200
         reference = train(CONFIG, run_id=RUNS[0], on_chunk=lambda run: run.episodes_done < done)
-        ours = library.episodes_csv(store, [RUNS[0]])
+        ours = transfer.episodes_csv(store, [RUNS[0]])
         expected = to_csv_text(EPISODE_COLUMNS, reference.episode_table())
         # the reference may have trained past ``done`` (its chunks are 50 episodes): compare seed by seed
         ours_rows, expected_rows = ours.splitlines()[1:], expected.splitlines()[1:]

@@ -6,8 +6,8 @@ from __future__ import annotations
 import streamlit as st
 
 from rlinf.live import ACTIVE, CapacityError, LiveRun, NotOwnerError, Snapshot
-from rlinf.store import library
-from rlinf.store.library import CONTINUABLE
+from rlinf.store import catalog
+from rlinf.store.resume import CONTINUABLE
 from rlinf.store.runstore import StoreError
 from ui import state
 from ui.text import plain
@@ -109,7 +109,7 @@ def stored_runs(live_ids: set[str]) -> int:
             continue
         shown += 1
         c = st.columns([5.4, 2.2, 1.4, 0.4], vertical_alignment="center")
-        label = library.current_row(store, record)["label"] or run_id  # with its tweaks, as the library names it
+        label = catalog.current_row(store, record)["label"] or run_id  # with its tweaks, as the library names it
         c[0].text(f"{label} · {record.env} · {run_id}")
         c[1].caption(f"{record.status} at episode {record.episodes_done} (not training on this server)")
         if record.status in CONTINUABLE:  # error too: from its last saved chunk
