@@ -695,16 +695,9 @@ def _add_multigoal(sub) -> None:
 
 
 def _multigoal_config(args: argparse.Namespace, **fields):
-    from rlinf.core.config import MAX_SEED_EPISODES, MAX_SEEDS
+    """The validated MultiGoalConfig of the flags (MultiGoalConfig.validate bounds seeds, rollouts
+    and seeds x rollouts before anything is allocated)."""
     from rlinf.study.multigoal import MultiGoalConfig
-
-    if not 1 <= args.seeds <= MAX_SEEDS:  # the record is kept in memory: bound it before allocating
-        raise ConfigError(f"seeds must be in 1..{MAX_SEEDS:,}, got {args.seeds}")
-    rollouts = fields.get("n_rollouts", 1)
-    if rollouts < 1:
-        raise ConfigError(f"rollouts must be at least 1, got {rollouts}")
-    if not 1 <= args.seeds * rollouts <= MAX_SEED_EPISODES:
-        raise ConfigError(f"seeds x rollouts must be at most {MAX_SEED_EPISODES:,}, got {args.seeds * rollouts:,}")
 
     return MultiGoalConfig(
         seeds=args.seeds,
