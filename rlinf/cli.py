@@ -14,7 +14,7 @@ import sys
 from collections.abc import Iterable, Iterator, Sequence
 
 from rlinf import cli_demos
-from rlinf.cli_flags import add_config_flags, config_from_args
+from rlinf.cli_flags import add_config_flags, add_field_flags, config_from_args
 from rlinf.cli_robust import add_robust
 from rlinf.core.config import AS_PRINTED_MAX_STEPS, RANGES, ConfigError, TrainConfig, check_beta
 from rlinf.core.exact import METHODS, SolverError, evaluate, soft_policy_value, solve
@@ -583,28 +583,21 @@ def _add_multigoal(sub) -> None:
     from rlinf.study.goals import GOALS_COLUMNS, SEED_COLUMNS
     from rlinf.study.multigoal import HARD_POLICIES, SIZE_RANGE, MultiGoalConfig
 
-    d = MultiGoalConfig()
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--seeds", type=int, default=d.seeds, help=f"seeds per agent K (default {d.seeds})")
-    common.add_argument("--seed", type=int, default=d.seed, help=f"first seed S, in {RANGES['seed']} (default 0)")
-    common.add_argument("--beta", type=float, default=d.beta, help=f"beta of the soft agents (default {d.beta:g})")
-    common.add_argument(
-        "--size", type=int, default=d.size, help=f"side of the square world, {SIZE_RANGE} (default {d.size})"
-    )
-    common.add_argument(
-        "--hard-policy",
-        choices=HARD_POLICIES,
-        default=d.hard_policy,
-        help="how hard agents act without exploration: argmax = Table 3.1's deterministic greedy "
-        "policy, first index on ties (default); split = ties split evenly",
-    )
-    common.add_argument(
-        "--perturb",
-        type=float,
-        default=d.perturb,
-        metavar="EPS",
-        help="pretrain where each goal pays 10 + U(-EPS, EPS), drawn once from the first seed, "
-        "so no two goals tie exactly (default 0)",
+    add_field_flags(
+        common,
+        MultiGoalConfig,
+        {
+            "seeds": "seeds",
+            "seed": "seed",
+            "beta": "beta",
+            "size": "size",
+            "hard-policy": "hard_policy",
+            "perturb": "perturb",
+        },
+        ranges={"seed": f"in {RANGES['seed']}", "size": SIZE_RANGE},
+        choices={"hard_policy": HARD_POLICIES},
+        metavars={"perturb": "EPS"},
     )
     common.add_argument("--out", required=True, help="CSV to write (Parquet if it ends in .parquet)")
     common.add_argument(
@@ -625,10 +618,7 @@ def _add_multigoal(sub) -> None:
         "out each seed's policy without exploration. CSV columns: " + ",".join(GOALS_COLUMNS) + ". "
         "--seeds-out: one row per (agent, seed), exact: " + ",".join(SEED_COLUMNS) + ".",
     )
-    p.add_argument(
-        "--episodes", type=int, default=d.pretrain_episodes, help=f"training episodes (default {d.pretrain_episodes})"
-    )
-    p.add_argument("--rollouts", type=int, default=d.n_rollouts, help=f"rollouts per seed (default {d.n_rollouts})")
+    add_field_flags(p, MultiGoalConfig, {"episodes": "pretrain_episodes", "rollouts": "n_rollouts"})
     p.add_argument(
         "--seeds-out", help="also write each seed's exact goal distribution, goal entropy and largest share here"
     )
@@ -645,38 +635,19 @@ def _add_multigoal(sub) -> None:
         "without exploration after it; p_goal: its probability of ending at the paying goal; with --goal all "
         "the condition reads <start>/<learner>@<goal>).",
     )
-    p.add_argument(
-        "--goal",
-        choices=(*GOAL_NAMES, "all"),
-        default=d.goal,
-        help=f"the only goal that pays, or all: each of the four in turn (default {d.goal})",
-    )
-    p.add_argument(
-        "--pretrain",
-        type=int,
-        default=d.pretrain_episodes,
-        help=f"pretraining episodes (default {d.pretrain_episodes})",
-    )
-    p.add_argument(
-        "--episodes",
-        type=int,
-        default=d.finetune_episodes,
-        help=f"fine-tuning episodes (default {d.finetune_episodes})",
-    )
-    p.add_argument(
-        "--finetune-eps",
-        type=float,
-        default=d.finetune_eps,
-        help=f"constant epsilon while fine-tuning (default {d.finetune_eps:g})",
-    )
-    p.add_argument(
-        "--threshold",
-        type=float,
-        default=d.threshold,
-        help=f"reach within (1 - T) x |optimum| of the own learner's optimum (default {d.threshold:g})",
-    )
-    p.add_argument(
-        "--hold", type=int, default=d.hold, help=f"... for this many consecutive evaluations (default {d.hold})"
+    add_field_flags(
+        p,
+        MultiGoalConfig,
+        {
+            "goal": "goal",
+            "pretrain": "pretrain_episodes",
+            "episodes": "finetune_episodes",
+            "finetune-eps": "finetune_eps",
+            "threshold": "threshold",
+            "hold": "hold",
+        },
+        choices={"goal": (*GOAL_NAMES, "all")},
+        notes={"goal": "or all: each of the four in turn"},
     )
     p.add_argument(
         "--replicates",
@@ -694,26 +665,22 @@ def _add_multigoal(sub) -> None:
     p.set_defaults(handler=_finetune)
 
 
-def _multigoal_config(args: argparse.Namespace, **fields):
-    """The validated MultiGoalConfig of the flags (MultiGoalConfig.validate bounds seeds, rollouts
-    and seeds x rollouts before anything is allocated)."""
+def _multigoal_config(args: argparse.Namespace, **fixed):
+    """The validated MultiGoalConfig of the flags (every field a flag sets), with ``fixed`` fields
+    set; MultiGoalConfig.validate bounds seeds, rollouts and seeds x rollouts before anything is
+    allocated."""
+    from dataclasses import fields
+
     from rlinf.study.multigoal import MultiGoalConfig
 
-    return MultiGoalConfig(
-        seeds=args.seeds,
-        seed=args.seed,
-        beta=args.beta,
-        size=args.size,
-        hard_policy=args.hard_policy,
-        perturb=args.perturb,
-        **fields,
-    ).validate()
+    given = {f.name: getattr(args, f.name) for f in fields(MultiGoalConfig) if hasattr(args, f.name)}
+    return MultiGoalConfig(**{**given, **fixed}).validate()
 
 
 def _goals(args: argparse.Namespace) -> int:
     from rlinf.study.goals import GOALS_COLUMNS, SEED_COLUMNS, goals_experiment
 
-    config = _multigoal_config(args, pretrain_episodes=args.episodes, n_rollouts=args.rollouts)
+    config = _multigoal_config(args)
     writable_target(args.out)
     if args.seeds_out:
         writable_target(args.seeds_out)
@@ -739,15 +706,7 @@ def _finetune(args: argparse.Namespace) -> int:
     from rlinf.study.finetune import FINETUNE_COLUMNS, MAX_REPLICATES, pretrain_finetune
 
     goals = GOAL_NAMES if args.goal == "all" else (args.goal,)
-    config = _multigoal_config(
-        args,
-        goal=goals[0],
-        pretrain_episodes=args.pretrain,
-        finetune_episodes=args.episodes,
-        finetune_eps=args.finetune_eps,
-        threshold=args.threshold,
-        hold=args.hold,
-    )
+    config = _multigoal_config(args, goal=goals[0])
     if not 1 <= args.replicates <= MAX_REPLICATES:
         raise ConfigError(f"replicates must be in 1..{MAX_REPLICATES}, got {args.replicates}")
     replace(config, seeds=config.seeds * args.replicates).validate()  # every block's seeds, bounded

@@ -1,7 +1,8 @@
-"""CLI flags generated from TrainConfig's fields and their docstrings, declared once.
+"""CLI flags generated from a config dataclass's fields and their docstrings, declared once.
 
-As CleanRL does with tyro: each field's one-line docstring is its ``--help`` text, its type the
-flag's type, its default the flag's default; ``train`` and ``sweep`` share the same flags.
+As CleanRL does with tyro: each field's docstring is its ``--help`` text, its type the flag's
+type, its default the flag's default; ``train`` and ``sweep`` share TrainConfig's flags, ``goals``
+and ``finetune`` MultiGoalConfig's (under the flag names those commands have always had).
 """
 
 from __future__ import annotations
@@ -72,3 +73,39 @@ def add_config_flags(
 def config_from_args(args: argparse.Namespace, names: typing.Sequence[str], **fixed) -> TrainConfig:
     """The TrainConfig the flags ``names`` describe (not validated), with ``fixed`` fields set."""
     return TrainConfig(**{name: getattr(args, name) for name in names}, **fixed)
+
+
+def add_field_flags(
+    parser: argparse.ArgumentParser,
+    cls: type,
+    flags: typing.Mapping[str, str],
+    *,
+    ranges: typing.Mapping[str, str] | None = None,
+    choices: typing.Mapping[str, typing.Sequence[str]] | None = None,
+    notes: typing.Mapping[str, str] | None = None,
+    metavars: typing.Mapping[str, str] | None = None,
+) -> None:
+    """``--flag`` for each ``flag: field`` of the dataclass ``cls`` (MultiGoalConfig's commands name
+    some fields differently): its type and default are the field's, its help the field's docstring
+    with the field's range (``ranges``) and ``notes``; the value lands in ``args.<field>``."""
+    base, hints = cls(), typing.get_type_hints(cls)
+    ranges, choices, notes, metavars = ranges or {}, choices or {}, notes or {}, metavars or {}
+    for flag, name in flags.items():
+        default = getattr(base, name)
+        words = field_docs(cls)[name].rstrip(".")
+        if name in ranges:
+            words += f", {ranges[name]}"
+        if name in notes:
+            words += f"; {notes[name]}"
+        shown = f"{default:g}" if isinstance(default, float) else default
+        kind = next(t for t in (int, float, str) if t is hints[name])
+        metavar = metavars.get(name) or (None if name in choices else flag.replace("-", "_").upper())
+        parser.add_argument(
+            "--" + flag,
+            dest=name,
+            type=kind,
+            default=default,
+            choices=choices.get(name),
+            metavar=metavar,
+            help=f"{words} (default {shown})",
+        )

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from rlinf.core.config import RANGES
 from rlinf.core.exact import solve
 from rlinf.core.mdp import compile_env
 from rlinf.store.export import read_episodes_csv
@@ -251,6 +252,34 @@ def test_train_and_sweep_flags_come_from_the_config_fields_once():
     assert field_docs()["alpha"] == "Step size α in (0, 1]."
 
 
+def test_goals_and_finetune_flags_come_from_the_multigoal_config_fields():
+    """goals/finetune keep their flag names (a public contract) while each config flag's type,
+    default and help come from MultiGoalConfig's field and its docstring."""
+    from dataclasses import fields
+
+    from rlinf.cli import _parser
+    from rlinf.cli_flags import field_docs
+    from rlinf.study.multigoal import MultiGoalConfig
+
+    sub = next(a for a in _parser()._actions if a.dest == "command").choices
+    base, names = MultiGoalConfig(), {f.name for f in fields(MultiGoalConfig)}
+    common = {"--seeds", "--seed", "--beta", "--size", "--hard-policy", "--perturb", "--out", "--ray"}
+    expected = {
+        "goals": common | {"--episodes", "--rollouts", "--seeds-out"},
+        "finetune": common
+        | {"--goal", "--pretrain", "--episodes", "--finetune-eps", "--threshold", "--hold", "--replicates", "--json"},
+    }
+    for command, flags in expected.items():
+        actions = [a for a in sub[command]._actions if a.dest != "help"]
+        assert {a.option_strings[0] for a in actions} == flags, command
+        generated = [a for a in actions if a.dest in names]
+        assert len(generated) == {"goals": 8, "finetune": 12}[command], command
+        for action in generated:
+            assert action.default == getattr(base, action.dest), (command, action.dest)
+            doc = field_docs(MultiGoalConfig)[action.dest].rstrip(".")
+            assert action.help.startswith(doc[:30]), (command, action.dest)
+
+
 def test_the_summary_line_names_the_episodes_it_averages(tmp_path):
     """A 20-episode run's summary is the mean of its last 20 episodes, and says so (it said 100)."""
     out = ok(tmp_path, "train", "--episodes", "20", "--seeds", "2", "--out", "e.csv").stdout
@@ -262,5 +291,6 @@ def test_the_summary_line_names_the_episodes_it_averages(tmp_path):
 def test_goals_refuses_zero_rollouts_with_its_own_reason(tmp_path):
     proc = rlinf(tmp_path, "goals", "--rollouts", "0", "--seeds", "2", "--out", "g.csv")
     assert proc.returncode == 2 and proc.stdout == ""
-    assert proc.stderr.strip().splitlines() == ["rlinf goals: error: rollouts must be at least 1, got 0"]
+    # MultiGoalConfig.validate's words (the one check; cli.py said "at least 1" before it deferred to it)
+    assert proc.stderr.strip().splitlines() == [f"rlinf goals: error: rollouts must be in {RANGES['episodes']}, got 0"]
     assert list(tmp_path.iterdir()) == []

@@ -264,11 +264,11 @@ class MultiGoalConfig:
     hard-optimal policy (:func:`rlinf.core.exact.evaluate`; tests/test_multigoal.py measures it)."""
 
     seeds: int = 8
-    """Seeds per agent; seeds are seed, seed+1, ..., seed+seeds-1."""
+    """Seeds per agent K: seeds S, S+1, ..., S+K-1."""
     seed: int = 0
-    """First seed."""
+    """First seed S."""
     size: int = MULTIGOAL_SIZE
-    """Side of the square world (odd): 9 by default; 15 or 21 make exploring from scratch harder."""
+    """Side of the square world (15 or 21 make exploring from scratch harder)."""
     pretrain_episodes: int = 500
     """Episodes on MultiGoal with every goal paying."""
     beta: float = 2.0
@@ -284,18 +284,20 @@ class MultiGoalConfig:
     eps_decay: float = 0.001
     """Pretraining ε decrease per episode (the study's)."""
     hard_policy: str = "argmax"
-    """How hard agents act without exploration (:data:`HARD_POLICIES`)."""
+    """How hard agents act without exploration: argmax = Table 3.1's deterministic greedy policy,
+    first index on ties; split = ties split evenly."""
     perturb: float = 0.0
-    """Pretraining world: each goal pays 10 + U(−perturb, perturb), drawn once per run (0: exact ties)."""
+    """Pretraining world: each goal pays 10 + U(−perturb, perturb), drawn once from the first seed,
+    so no two goals tie exactly (0: exact ties)."""
     n_rollouts: int = 100
     """Rollouts per seed when counting goals."""
     goal: str = "north"
-    """Fine-tuning: the only goal that pays on the variant."""
+    """The only goal that pays on the fine-tuning variant."""
     finetune_episodes: int = 300
     """Fine-tuning (and from-scratch) episodes on the variant."""
     finetune_eps: float = 0.1
-    """Fine-tuning ε, constant and the same for every condition: the study's floor. A schedule
-    restarting at 0.9 would replace the pretrained behaviour by a random walk."""
+    """Fine-tuning ε, constant and the same for every condition (the study's floor: a schedule
+    restarting at 0.9 would replace the pretrained behaviour by a random walk)."""
     threshold: float = 0.9
     """A fine-tuned policy has reached its task when its exact expected return is within
     (1 − threshold)·|optimum| of the optimum of its own learner (hard or soft) on the variant."""
