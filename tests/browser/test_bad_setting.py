@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import time
 
-from harness.server import Server
 from playwright.sync_api import Page, expect
+
+from harness.server import Server
 
 
 def test_a_bad_cap_leaves_the_server_up_and_every_page_says_so(tmp_path, page: Page) -> None:

@@ -9,10 +9,10 @@ from __future__ import annotations
 import re
 from urllib.parse import urlsplit
 
-from harness.browser import live
 from picture_geometry import GEOMETRY, problems
 from playwright.sync_api import Page, expect
 
+from harness.browser import live
 from rlinf.store.runstore import RunStore
 
 expect.set_options(timeout=20_000)  # a loaded 2-core machine redraws slowly
