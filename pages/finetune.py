@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import replace
+from typing import TypeVar
 
 import streamlit as st
 
+from rlinf.core.cancel import Cancelled
 from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
 from rlinf.core.envs import GOAL_NAMES
 from rlinf.live import CapacityError
@@ -21,7 +24,7 @@ from rlinf.study.finetune import (
 from rlinf.study.goals import goals_experiment
 from rlinf.study.multigoal import HARD_POLICIES, MultiGoalConfig, Pretrained, pretrain
 from rlinf.viz import figures
-from ui import downloads, guard, menu, numbers, state, widgets
+from ui import downloads, guard, jobs, menu, numbers, state, widgets
 from ui.keep import keep
 from ui.text import plain
 
@@ -31,6 +34,7 @@ ALL = "all four"
 SIZES = (9, 15, 21)
 LEARNER_NAMES = {"q": "Q-learning", "soft": "soft Q"}
 HARD_POLICY_NAMES = {"argmax": "arg max, first index on ties (Table 3.1)", "split": "greedy, ties split"}
+T = TypeVar("T")
 
 
 def controls() -> tuple[MultiGoalConfig, int]:
@@ -90,14 +94,29 @@ def pretrained_for(config: MultiGoalConfig, *, train: bool) -> Pretrained | None
         return cached
     if not train:
         return None
-    with (
-        state.slot("pretraining"),
-        st.spinner(
-            f"Pretraining on MultiGoal (every goal pays), {key.seeds} seeds × {key.pretrain_episodes} episodes ..."
-        ),
-    ):
-        st.session_state[PRETRAINED_KEY] = pretrain(key.validate())
+    key = key.validate()
+    what = f"Pretraining on MultiGoal (every goal pays), {key.seeds} seeds × {key.pretrain_episodes} episodes"
+    with state.slot("pretraining") as held:
+        bar = st.progress(0.0, text=f"{what} ...")
+        done = {"n": 0, "total": 1}
+
+        def show() -> None:
+            bar.progress(done["n"] / done["total"], text=f"{what}: {done['n']} of {done['total']} parts")
+
+        def work(cancel) -> Pretrained:
+            return pretrain(key, on_progress=lambda n, total: done.update(n=n, total=total), cancel=cancel)
+
+        st.session_state[PRETRAINED_KEY] = stopped_by_shutdown(lambda: jobs.run(work, held, show))
+    bar.empty()
     return st.session_state[PRETRAINED_KEY]
+
+
+def stopped_by_shutdown(job: Callable[[], T]) -> T:
+    """``job()``; the server's shutdown (its slot revoked, so the job cancelled) as a CapacityError."""
+    try:
+        return job()
+    except Cancelled:
+        raise CapacityError("the server is shutting down: the training was stopped") from None
 
 
 def commitments(pre: Pretrained) -> None:
@@ -135,17 +154,27 @@ def goal_picker() -> tuple[str, ...]:
 
 
 def finetune(config: MultiGoalConfig, blocks: int, pre: Pretrained, goals: tuple[str, ...]) -> None:
-    """Fine-tune now, in this script run, holding one of the session's training slots, with a
-    progress bar; keep the result for reruns."""
+    """Fine-tune now, holding one of the session's training slots, with a progress bar; keep the
+    result for reruns. The training runs beside the script (ui.jobs): it stops within a second
+    once the tab is gone, the user leaves or edits a field."""
     bar = st.progress(0.0, text="fine-tuning ...")
-    with state.slot("fine-tuning"):
-        result = pretrain_finetune(
+    done = {"f": 0.0}
+
+    def work(cancel) -> FinetuneResult:
+        return pretrain_finetune(
             replace(config, seeds=config.seeds // blocks),
             pre,
             goals=goals,
-            on_progress=lambda f: bar.progress(min(f, 1.0), text=f"fine-tuning ... {f:.0%}"),
+            on_progress=lambda f: done.update(f=min(f, 1.0)),
             replicates=blocks,
+            cancel=cancel,
         )
+
+    def show() -> None:
+        bar.progress(done["f"], text=f"fine-tuning ... {done['f']:.0%}")
+
+    with state.slot("fine-tuning") as held:
+        result = stopped_by_shutdown(lambda: jobs.run(work, held, show))
     st.session_state[RESULT_KEY] = result
     bar.empty()
 

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import streamlit as st
 
+from rlinf.core.cancel import Cancelled
 from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
 from rlinf.core.envs import MULTIGOAL_GOAL_REWARD
 from rlinf.live import CapacityError
 from rlinf.study.goals import GOALS_COLUMNS, SEED_COLUMNS, GoalsResult, distinct_goals, goals_experiment
 from rlinf.study.multigoal import AGENTS, HARD_POLICIES, NONE, OUTCOMES, MultiGoalConfig
 from rlinf.viz import figures, plots
-from ui import downloads, grid_charts, guard, menu, numbers, state
+from ui import downloads, grid_charts, guard, jobs, menu, numbers, state
 from ui.keep import keep
 from ui.text import plain
 
@@ -56,17 +57,29 @@ def controls() -> MultiGoalConfig:
 
 
 def train(config: MultiGoalConfig) -> None:
-    """Train now, in this script run, holding one of the session's training slots; keep the
-    result so reruns (widget changes) don't retrain."""
+    """Train now, holding one of the session's training slots, with a progress bar; keep the
+    result so reruns (widget changes) don't retrain. The training runs beside the script
+    (ui.jobs): it stops within a second once the tab is gone, the user leaves or edits a field."""
     try:
-        with (
-            state.slot("multi-goal training"),
-            st.spinner(
-                f"Training Q-learning and soft Q on MultiGoal, {config.seeds} seeds × "
-                f"{config.pretrain_episodes} episodes ..."
-            ),
-        ):
-            st.session_state[RESULT_KEY] = goals_experiment(config)
+        with state.slot("multi-goal training") as held:
+            what = f"Q-learning and soft Q on MultiGoal, {config.seeds} seeds × {config.pretrain_episodes} episodes"
+            bar = st.progress(0.0, text=f"training {what} ...")
+            done = {"n": 0, "total": 1}
+
+            def show() -> None:
+                bar.progress(done["n"] / done["total"], text=f"training {what}: {done['n']} of {done['total']} parts")
+
+            def work(cancel) -> GoalsResult:
+                return goals_experiment(
+                    config, on_progress=lambda n, total: done.update(n=n, total=total), cancel=cancel
+                )
+
+            try:
+                result = jobs.run(work, held, show)
+            except Cancelled:
+                raise CapacityError("the server is shutting down: the training was stopped") from None
+        bar.empty()
+        st.session_state[RESULT_KEY] = result
     except (ConfigError, ValueError, CapacityError) as exc:
         st.error(plain(exc))
 

@@ -7,6 +7,7 @@ from dataclasses import astuple, dataclass
 
 import streamlit as st
 
+from rlinf.core.cancel import Cancelled
 from rlinf.core.config import ConfigError, parse_betas
 from rlinf.core.perturb import KINDS
 from rlinf.core.policy import TIE_RULES
@@ -14,7 +15,7 @@ from rlinf.live import CapacityError
 from rlinf.study.robust_verdict import READINGS, comparisons, hangs_on, mechanism, shown_agents
 from rlinf.study.robustness import CONVENTIONS, ROBUST_COLUMNS, ROBUST_ENVS, RobustConfig, RobustResult, robustness
 from rlinf.viz.robust_figures import TITLES, robust_figure
-from ui import downloads, guard, menu, numbers
+from ui import downloads, guard, jobs, menu, numbers
 from ui import state as session
 from ui.keep import keep
 from ui.text import plain
@@ -80,31 +81,39 @@ def shared_results() -> OrderedDict:
     return OrderedDict()
 
 
-def study(config: RobustConfig, progress) -> RobustResult:
+def study(config: RobustConfig, progress, cancel) -> RobustResult:
     """The study for ``config``: from the shared results, else trained now and kept."""
     kept = shared_results()
     if config not in kept:
-        kept[config] = robustness(config, on_progress=progress)
+        kept[config] = robustness(config, on_progress=progress, cancel=cancel)
         while len(kept) > SHARED_RESULTS:
             kept.popitem(last=False)
     return kept[config]
 
 
 def run(s: Settings, config: RobustConfig) -> None:
-    """Train in this script run with a progress bar, holding one of the session's training slots;
-    it stops at the next progress update once the tab is gone, the user leaves or edits a field."""
+    """Train with a progress bar, holding one of the session's training slots. The training runs
+    beside the script (ui.jobs): it stops within a second once the tab is gone, the user leaves or
+    edits a field (RUNNING_KEY, left set, says so on the next visit) or the server shuts down."""
     try:
         with session.slot("robustness") as held:
             bar = st.progress(0.0, text="training Q-learning ...")
+            done = {"n": 0, "total": 1}
 
-            def progress(done: int, total: int) -> None:
-                if not held.keep_going():
-                    raise CapacityError("the server is shutting down: the study was stopped")
-                bar.progress(done / total, text=f"trained {done} of {total} learners; then exact evaluation")
+            def show() -> None:
+                bar.progress(
+                    done["n"] / done["total"],
+                    text=f"trained {done['n']} of {done['total']} learners; then exact evaluation",
+                )
+
+            def work(cancel) -> RobustResult:
+                return study(config, lambda n, total: done.update(n=n, total=total), cancel)
 
             st.session_state[RUNNING_KEY] = s
             try:
-                result = study(config, progress)
+                result = jobs.run(work, held, show)
+            except Cancelled:
+                raise CapacityError("the server is shutting down: the study was stopped") from None
             except Exception:
                 del st.session_state[RUNNING_KEY]  # it failed: not cancelled
                 raise

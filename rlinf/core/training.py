@@ -13,6 +13,7 @@ import numpy as np
 
 from rlinf.core.algorithms import AgentState, ChunkResult, Hyper
 from rlinf.core.blocks import train_blocks
+from rlinf.core.cancel import finished
 from rlinf.core.columns import EPISODE_COLUMNS, Q_COLUMNS
 from rlinf.core.config import TrainConfig
 from rlinf.core.envs import make_world
@@ -76,9 +77,10 @@ class TrainingRun:
     def episodes_done(self) -> int:
         return self.state.episode
 
-    def step(self, n_episodes: int) -> ChunkResult:
-        """Train the next ``n_episodes`` episodes of every seed (on every core) and record them."""
-        chunk = train_blocks(self.mdp, self.state, self.hyper, n_episodes)
+    def step(self, n_episodes: int, cancel: np.ndarray | None = None) -> ChunkResult:
+        """Train the next ``n_episodes`` episodes of every seed (on every core) and record them;
+        Cancelled (nothing recorded) once ``cancel[0]`` is set."""
+        chunk = finished(train_blocks(self.mdp, self.state, self.hyper, n_episodes, cancel))
         self.history.append(chunk, self.hyper, self.world_rev)
         return chunk
 
@@ -131,11 +133,12 @@ def train(
     run_id: str | None = None,
     chunk_episodes: int = 50,
     on_chunk: Callable[[TrainingRun], bool] | None = None,
+    cancel: np.ndarray | None = None,
 ) -> TrainingRun:
-    """Train ``config`` to the end (or until ``on_chunk`` returns False)."""
+    """Train ``config`` to the end (or until ``on_chunk`` returns False; Cancelled once ``cancel[0]`` is set)."""
     run = TrainingRun.start(config, run_id)
     while run.episodes_done < config.episodes:
-        run.step(min(chunk_episodes, config.episodes - run.episodes_done))
+        run.step(min(chunk_episodes, config.episodes - run.episodes_done), cancel)
         if on_chunk is not None and on_chunk(run) is False:
             break
     return run

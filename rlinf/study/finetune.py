@@ -330,6 +330,7 @@ def pretrain_finetune(
     goals: Sequence[str] | None = None,
     ray_address: str | None = None,
     replicates: int = 1,
+    cancel: np.ndarray | None = None,
 ) -> FinetuneResult:
     """Pretrain hard and soft agents (unless given), then fine-tune every condition on the variant
     of each paying goal in ``goals`` (default: ``config.goal`` alone; :data:`GOAL_NAMES` for all).
@@ -338,7 +339,7 @@ def pretrain_finetune(
     pretrained and fine-tuned (a given ``pretrained`` must hold all K·R seeds), and the verdict is
     tested block by block. ``ray_address``: pretraining and fine-tuning run as Ray tasks, one per
     (goal, condition, seed block) (:mod:`rlinf.study.distributed`); the result is the local one bit
-    for bit."""
+    for bit. ``cancel`` (local training only): Cancelled once ``cancel[0]`` is set (:mod:`rlinf.core.cancel`)."""
     if not isinstance(replicates, int) or not 1 <= replicates <= MAX_REPLICATES:
         raise ConfigError(f"replicates must be in 1..{MAX_REPLICATES}, got {replicates}")
     config = replace(config, seeds=config.seeds * replicates).validate()
@@ -350,7 +351,9 @@ def pretrain_finetune(
         raise ConfigError(f"the pretrained agents hold seeds {pretrained.config.seed_list}, not {config.seed_list}")
     order = [g for g in GOAL_NAMES if g in goals]
     with ray_session(ray_address) if ray_address is not None else nullcontext():  # Ray starts once
-        return replace(_pretrain_finetune(config, pretrained, on_progress, order, ray_address), replicates=replicates)
+        return replace(
+            _pretrain_finetune(config, pretrained, on_progress, order, ray_address, cancel), replicates=replicates
+        )
 
 
 def _pretrain_finetune(
@@ -359,10 +362,11 @@ def _pretrain_finetune(
     on_progress: Callable[[float], None] | None,
     order: list[str],
     ray_address: str | None,
+    cancel: np.ndarray | None = None,
 ) -> FinetuneResult:
     """pretrain_finetune's work: (goal, condition, seed block) cells, all at once here
     (:func:`rlinf.study.finetune_lanes.run_lanes`) or one Ray task each, then each goal's run."""
-    pre = pretrained or pretrain(config, ray_address=ray_address)
+    pre = pretrained or pretrain(config, ray_address=ray_address, cancel=cancel)
     seeds = config.seed_list
     cells = [
         (config, goal, cond, block, initial_q(pre, cond)[block[0] - seeds[0] : block[-1] - seeds[0] + 1])
@@ -373,7 +377,7 @@ def _pretrain_finetune(
         for block in cell_seeds(seeds, ray_address)
     ]
     if ray_address is None:
-        results = run_lanes(config, [_lanes(cell) for cell in cells], on_progress)
+        results = run_lanes(config, [_lanes(cell) for cell in cells], on_progress, cancel)
     else:
         done = (lambda k, total: on_progress(k / total)) if on_progress else None
         results = ray_map(finetune_cell, cells, address=ray_address, on_progress=done)

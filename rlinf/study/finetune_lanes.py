@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rlinf.core.algorithms import AgentState, ChunkResult, Hyper, train_chunk
+from rlinf.core.cancel import finished
 from rlinf.core.envs import GOAL_NAMES
 from rlinf.core.rng import seed_state
 from rlinf.study.multigoal import HARD_POLICIES, MultiGoalConfig, policy_of, policy_outcomes, variant_mdp
@@ -59,18 +60,22 @@ def finetune_hyper(config: MultiGoalConfig, learner: str, max_steps: int) -> Hyp
 
 
 def run_lanes(
-    config: MultiGoalConfig, groups: Sequence[Lanes], on_progress: Callable[[float], None] | None = None
+    config: MultiGoalConfig,
+    groups: Sequence[Lanes],
+    on_progress: Callable[[float], None] | None = None,
+    cancel: np.ndarray | None = None,
 ) -> list[Outcome]:
     """Fine-tune every group for ``config.finetune_episodes``; one outcome per group, in order.
-    ``on_progress(fraction)`` is called on the calling thread only."""
+    ``on_progress(fraction)`` is called on the calling thread only; Cancelled once ``cancel[0]``
+    is set (:mod:`rlinf.core.cancel`)."""
     by_learner: dict[str, list[int]] = {}
     for i, g in enumerate(groups):
         by_learner.setdefault(g.learner, []).append(i)
     jobs = list(by_learner.items())
     out: list[Outcome | None] = [None] * len(groups)
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="rlinf-finetune") as pool:
-        others = [pool.submit(_learner_pass, config, [groups[i] for i in idx], None) for _, idx in jobs[1:]]
-        results = [_learner_pass(config, [groups[i] for i in jobs[0][1]], on_progress)] if jobs else []
+        others = [pool.submit(_learner_pass, config, [groups[i] for i in idx], None, cancel) for _, idx in jobs[1:]]
+        results = [_learner_pass(config, [groups[i] for i in jobs[0][1]], on_progress, cancel)] if jobs else []
         results += [f.result() for f in others]
     for (_, idx), res in zip(jobs, results):
         for i, r in zip(idx, res):
@@ -79,7 +84,10 @@ def run_lanes(
 
 
 def _learner_pass(
-    config: MultiGoalConfig, groups: list[Lanes], on_progress: Callable[[float], None] | None
+    config: MultiGoalConfig,
+    groups: list[Lanes],
+    on_progress: Callable[[float], None] | None,
+    cancel: np.ndarray | None = None,
 ) -> list[Outcome]:
     """One learner's groups, side by side: train each goal's lanes, then evaluate all lanes."""
     learner = groups[0].learner
@@ -122,7 +130,7 @@ def _learner_pass(
     chunks: dict[str, list[ChunkResult]] = {g: [] for g in variants}
     for e in range(n):
         for g, state in states.items():
-            chunks[g].append(train_chunk(variants[g], state, hyper, 1, threads=False))
+            chunks[g].append(finished(train_chunk(variants[g], state, hyper, 1, cancel, threads=False)))
         measure(e + 1)
         if on_progress is not None and (e + 1) % 10 == 0:
             on_progress((e + 1) / n)

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rlinf.core.cancel import check
 from rlinf.core.envs import GOAL_NAMES
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.policy import entropy
@@ -241,14 +242,16 @@ def goals_experiment(
     *,
     ray_address: str | None = None,
     on_progress: Callable[[int, int], None] | None = None,
+    cancel: np.ndarray | None = None,
 ) -> GoalsResult:
     """Pretrain (unless given; on Ray with ``ray_address``, same result; ``on_progress(done,
     total)`` per cell); roll out each agent's policy without exploration and compute, exactly,
-    where it ends."""
-    pre = pretrained or pretrain(config, ray_address=ray_address, on_progress=on_progress)
+    where it ends. Cancelled once ``cancel[0]`` is set (:mod:`rlinf.core.cancel`)."""
+    pre = pretrained or pretrain(config, ray_address=ray_address, on_progress=on_progress, cancel=cancel)
     sampled, exact = {}, {}
     horizon = pre.mdp.max_episode_steps or 200
     for i, agent in enumerate(AGENTS):
+        check(cancel)
         pi = pre.policy(agent)
         sampled[agent] = rollouts(pre.mdp, pi, config.n_rollouts, seed=config.seed * 7919 + i)
         exact[agent] = policy_outcomes(pre.mdp, pi, horizon)[2]

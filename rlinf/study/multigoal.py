@@ -22,6 +22,7 @@ import numpy as np
 
 from rlinf.core.algorithms import AgentState, ChunkResult, Hyper, train_chunk
 from rlinf.core.blocks import stack_chunks
+from rlinf.core.cancel import check, finished
 from rlinf.core.config import MAX_EPISODES, MAX_SEED, MAX_SEED_EPISODES, MAX_SEEDS, RANGES, ConfigError, check_beta
 from rlinf.core.envs import GOAL_NAMES, MULTIGOAL_GOAL_REWARD, MULTIGOAL_SIZE, goal_index
 from rlinf.core.history import History
@@ -407,18 +408,20 @@ def pretrain(
     *,
     ray_address: str | None = None,
     on_progress: Callable[[int, int], None] | None = None,
+    cancel: np.ndarray | None = None,
 ) -> Pretrained:
     """Train hard and soft agents for ``config.pretrain_episodes`` on ``config.world()``.
 
     ``ray_address``: each (agent, seed block) is a Ray task (:mod:`rlinf.study.distributed`);
-    the result is the local one bit for bit. ``on_progress(done, total)`` counts cells as they finish."""
+    the result is the local one bit for bit. ``on_progress(done, total)`` counts cells as they finish.
+    ``cancel`` (local training only): Cancelled once ``cancel[0]`` is set (:mod:`rlinf.core.cancel`)."""
     config.validate()
     mdp = config.world()
     cells = [(config, agent, seeds, chunk) for agent in AGENTS for seeds in cell_seeds(config.seed_list, ray_address)]
     if ray_address is None:
         trained = []
         for cell in cells:
-            trained.append(pretrain_cell(cell))
+            trained.append(pretrain_cell(cell, cancel))
             if on_progress is not None:
                 on_progress(len(trained), len(cells))
     else:
@@ -437,7 +440,9 @@ def pretrain(
     return Pretrained(config, mdp, states, histories)
 
 
-def pretrain_cell(cell: tuple[MultiGoalConfig, str, list[int], int]) -> tuple[AgentState, list[ChunkResult]]:
+def pretrain_cell(
+    cell: tuple[MultiGoalConfig, str, list[int], int], cancel: np.ndarray | None = None
+) -> tuple[AgentState, list[ChunkResult]]:
     """One agent's pretraining of some seeds (``(config, agent, seeds, chunk)``), in chunks of
     ``chunk`` episodes: its final state and the chunks. Seeds train independently, so any
     split of the seeds gives the same rows."""
@@ -447,5 +452,8 @@ def pretrain_cell(cell: tuple[MultiGoalConfig, str, list[int], int]) -> tuple[Ag
     state = AgentState.fresh(mdp, seeds)
     chunks = []
     while state.episode < config.pretrain_episodes:
-        chunks.append(train_chunk(mdp, state, hyper, min(chunk, config.pretrain_episodes - state.episode)))
+        check(cancel)
+        chunks.append(
+            finished(train_chunk(mdp, state, hyper, min(chunk, config.pretrain_episodes - state.episode), cancel))
+        )
     return state, chunks

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rlinf.core.cancel import check
 from rlinf.core.chain import capped, chains, discounted, policy_iteration
 from rlinf.core.config import MAX_SEEDS, ConfigError, TrainConfig, check_beta
 from rlinf.core.coverage import COVERAGE_COLUMNS, coverage
@@ -218,12 +219,15 @@ class RobustResult:
         return self.measures[name][a, :, self.config.kinds.index(kind), :]
 
 
-def train_agents(config: RobustConfig, on_progress: Callable[[int, int], None] | None = None) -> dict:
-    """Each algorithm's learned Q over all seeds: {("q", None): q[seeds, S, A], ("soft", β): …}."""
+def train_agents(
+    config: RobustConfig, on_progress: Callable[[int, int], None] | None = None, cancel: np.ndarray | None = None
+) -> dict:
+    """Each algorithm's learned Q over all seeds: {("q", None): q[seeds, S, A], ("soft", β): …};
+    Cancelled once ``cancel[0]`` is set (rlinf.core.cancel)."""
     jobs = [("q", None), ("sarsa", None)] + [("soft", b) for b in config.betas]
     learned = {}
     for done, (algo, beta) in enumerate(jobs):
-        run = train(config.train_config(algo, beta or 1.0), chunk_episodes=config.train.episodes)
+        run = train(config.train_config(algo, beta or 1.0), chunk_episodes=config.train.episodes, cancel=cancel)
         learned[(algo, beta)] = run.state.q.copy()
         if on_progress is not None:
             on_progress(done + 1, len(jobs))
@@ -302,10 +306,14 @@ def optimal_policies(env_id: str, kind: str, p: float, gamma: float) -> tuple[np
     return values, best, shortest
 
 
-def robustness(config: RobustConfig, on_progress: Callable[[int, int], None] | None = None) -> RobustResult:
-    """Train every agent over every seed, then evaluate each exactly on every perturbed world."""
+def robustness(
+    config: RobustConfig, on_progress: Callable[[int, int], None] | None = None, cancel: np.ndarray | None = None
+) -> RobustResult:
+    """Train every agent over every seed, then evaluate each exactly on every perturbed world
+    (Cancelled once ``cancel[0]`` is set, rlinf.core.cancel)."""
     config.validate()
-    learned = train_agents(config, on_progress)
+    learned = train_agents(config, on_progress, cancel)
+    check(cancel)
     base = build_world(config.train_config("q"))
     cap = config.train_config("q").resolved_max_steps(base.max_episode_steps)
     agents = config.agents

@@ -40,6 +40,7 @@ import numpy as np
 from rlinf.core import stats
 from rlinf.core.algorithms import AgentState
 from rlinf.core.blocks import train_blocks
+from rlinf.core.cancel import Cancelled
 from rlinf.core.config import ConfigError, TrainConfig
 from rlinf.core.exact import Evaluation, SolverError, evaluate, solve
 from rlinf.core.history import SEED_FIELDS, History
@@ -85,7 +86,7 @@ CHUNK_EPISODES = 50
 _HISTORY_FIELD = {"return": "returns", "length": "lengths", "entropy": "entropy"}
 
 
-class SweepCancelled(RuntimeError):
+class SweepCancelled(Cancelled):
     """The sweep's cancel flag was set: it stopped in the middle of a training; nothing is kept."""
 
 
