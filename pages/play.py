@@ -8,6 +8,7 @@ from rlinf.core.demos import MAX_EPISODE_STEPS, MAX_EPISODES, MAX_SET_STEPS, Dem
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.live import CapacityError
 from rlinf.store.demos import (
+    DEMO_COLUMNS,
     MAX_DEMO_STEPS,
     MAX_DEMOS,
     MAX_DEMOS_PER_OWNER,
@@ -15,14 +16,13 @@ from rlinf.store.demos import (
     DemoStore,
     NotOwner,
     agent_demos,
-    demos_csv_text,
     read_demos_csv,
 )
 from rlinf.store.export import CsvError
 from rlinf.store.runstore import StoreError
 from rlinf.study import irl, rationality
 from rlinf.viz import human
-from ui import demos, guard, identity, menu, play_grid, state
+from ui import demos, downloads, guard, identity, menu, play_grid, state
 from ui.keep import keep
 from ui.text import plain
 
@@ -90,13 +90,13 @@ def my_sets(store: DemoStore, owner: str, env_id: str) -> str | None:
     picked = st.selectbox("Set to study", [r.demo_id for r in mine], key=f"play-study-{env_id}") if mine else None
     c1, c2 = st.columns(2)
     if picked:
-        c1.download_button(
+        downloads.button(
+            c1,
             "Download the set as CSV",
-            data=demos_csv_text(store.get(picked)[1]),
+            downloads.table_csv(DEMO_COLUMNS, lambda: store.get(picked)[1].table()),
+            rows=next(r.steps for r in mine if r.demo_id == picked),
             file_name=f"{picked}.csv",
-            mime="text/csv",
             key="play-download",
-            on_click="ignore",
         )
         if c2.button("Delete the set", key="play-delete"):
             try:

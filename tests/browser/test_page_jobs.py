@@ -1,13 +1,15 @@
-"""An in-page job stops with its tab: a β sweep that would train for minutes stops within about a
-second of its tab closing, in the middle of a configuration (a real server and chromium; the
-server's CPU time, read from /proc, says whether anything still trains)."""
+"""An in-page job stops with its tab: a training that would run for minutes (a β sweep, the
+multi-goal agents, a pretraining or a fine-tuning, a robustness study) stops within about a
+second of its tab closing, in the middle of a training (a real server and chromium; the server's
+CPU time, read from /proc, says whether anything still trains)."""
 
 from __future__ import annotations
 
 import os
 import time
 
-from playwright.sync_api import Browser, expect
+import pytest
+from playwright.sync_api import Browser, Page, expect
 
 TICKS = os.sysconf("SC_CLK_TCK")
 
@@ -25,29 +27,78 @@ def cpu_over(pid: int, seconds: float) -> float:
     return cpu_seconds(pid) - before
 
 
-def test_a_sweep_stops_within_a_second_of_its_tab_closing(server, browser: Browser) -> None:
+def fill(page: Page, role: str, label: str, value: str) -> None:
+    field = page.get_by_role(role, name=label, exact=True)
+    field.fill(value)
+    field.press("Enter")
+
+
+# (page, heading, [(role, label, value)], button, a word of the progress bar once the long part trains)
+JOBS = {
+    "sweep": (
+        "beta_sweep",
+        "β sweep",
+        [
+            ("textbox", "β grid (comma-separated)", "0.001"),
+            ("spinbutton", "Seeds", "1000"),
+            ("spinbutton", "Episodes", "20000"),
+        ],
+        "Run the sweep",
+        "configurations",
+    ),
+    "multigoal": (
+        "multigoal",
+        "Multi-goal exploration",
+        [("spinbutton", "Seeds", "1000"), ("spinbutton", "Training episodes", "20000")],
+        "Train hard and soft agents",
+        "training Q-learning and soft Q",
+    ),
+    "pretraining": (
+        "finetune",
+        "Fine-tuning pretrained policies",
+        [("spinbutton", "Seeds per block", "400"), ("spinbutton", "Pretraining episodes", "20000")],
+        "1 · Pretrain",
+        "Pretraining on MultiGoal",
+    ),
+    "fine-tuning": (
+        "finetune",
+        "Fine-tuning pretrained policies",
+        [("spinbutton", "Fine-tuning episodes", "200000")],
+        "2 · Fine-tune on the variant",
+        "fine-tuning",
+    ),
+    "robustness": (
+        "robustness",
+        "Robustness: does soft optimality lose less when the world changes?",
+        [("textbox", "Soft Q's β (at most 3)", "0.001"), ("spinbutton", "Seeds per block", "10")],
+        "Run the study",
+        "learners",
+    ),
+}
+
+
+@pytest.mark.parametrize("job", JOBS)
+def test_a_page_job_stops_within_a_second_of_its_tab_closing(shared_server, browser: Browser, job: str) -> None:
+    path, heading, fields, button, training = JOBS[job]
     context = browser.new_context(viewport={"width": 1400, "height": 1800})
     page = context.new_page()
     page.set_default_timeout(30_000)
-    page.goto(f"{server.url}/beta_sweep")
-    expect(page.get_by_role("heading", name="β sweep")).to_be_visible()
-    grid = page.get_by_role("textbox", name="β grid (comma-separated)")
-    grid.fill("0.001")
-    grid.press("Enter")
-    for label, value in (("Seeds", "1000"), ("Episodes", "20000")):
-        field = page.get_by_role("spinbutton", name=label, exact=True)
-        field.fill(value)
-        field.press("Enter")
+    page.goto(f"{shared_server.url}/{path}")
+    expect(page.get_by_role("heading", name=heading)).to_be_visible()
+    for role, label, value in fields:
+        fill(page, role, label, value)
     time.sleep(1.0)
-    page.get_by_role("button", name="Run the sweep").click()
-    expect(page.get_by_test_id("stProgress")).to_be_visible(timeout=30_000)
-    busy, deadline = 0.0, time.monotonic() + 30  # into the first configuration: it takes minutes
+    page.get_by_role("button", name=button).click()
+    expect(page.get_by_test_id("stProgress").filter(has_text=training)).to_be_visible(timeout=30_000)
+    busy, deadline = 0.0, time.monotonic() + 30  # into the long training: it takes minutes
     while busy <= 0.15 and time.monotonic() < deadline:  # on a loaded machine the server may wait for a core
-        busy = cpu_over(server.proc.pid, 2.0)
+        busy = cpu_over(shared_server.proc.pid, 2.0)
     shown = " ".join(page.inner_text("body").split())[-300:]
-    assert busy > 0.15, f"the sweep should be training: {busy:.2f} CPU s in 2 s; the page says {shown}"
+    assert busy > 0.15, f"the {job} should be training: {busy:.2f} CPU s in 2 s; the page says {shown}"
     context.close()  # the tab goes: its websocket closes
     time.sleep(1.5)
-    after = cpu_over(server.proc.pid, 2.0)
+    after = cpu_over(shared_server.proc.pid, 2.0)
     # the share of a core the server gets depends on the machine's load: compare with its own busy rate
-    assert after < max(0.1, busy / 4), f"still training after its tab closed: {after:.2f} CPU s in 2 s (was {busy:.2f})"
+    assert after < max(0.1, busy / 4), (
+        f"{job} still training after its tab closed: {after:.2f} CPU s in 2 s (was {busy:.2f})"
+    )
