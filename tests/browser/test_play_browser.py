@@ -7,7 +7,7 @@ import time
 
 from playwright.sync_api import Page, expect
 
-from rlinf.store.demos import DemoStore
+from rlinf.store.demos import DemoStore, demos_csv_text
 from rlinf.store.runstore import RunStore
 
 # Up from the start, right along the row above the cliff, down into the goal: CliffWalking's
@@ -72,6 +72,12 @@ def test_an_episode_played_with_the_keyboard_is_stored_step_for_step(server, pag
         [-100.0],
         [36],
     )
+
+    # the set's CSV, built on click through the pages' one download path (ui.downloads, the row cap)
+    download = page.get_by_role("button", name="Download the set as CSV")
+    with page.expect_download() as info:
+        download.click()
+    assert open(info.value.path(), encoding="utf-8").read() == demos_csv_text(steps)
 
     page.get_by_role("button", name="Fit β and ε").click()
     expect(page.get_by_text("On 14 steps in 2 episodes (γ = 0.95)")).to_be_visible(timeout=90_000)
