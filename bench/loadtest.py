@@ -1,6 +1,6 @@
 """Load test: N concurrent real browser sessions on one dashboard server, each training two runs.
 
-    .venv/bin/python bench/loadtest.py --sessions 10 --duration 60
+    .venv/bin/python -m bench.loadtest --sessions 10 --duration 60
 
 Starts its own `streamlit run app.py` on a free 127.0.0.1 port (run store in a temp dir,
 RLINF_MAX_RUNS = 2N+2, RLINF_MAX_RUNS_PER_SESSION = 2), opens N Playwright pages in ONE headless
@@ -46,13 +46,12 @@ from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+from playwright.sync_api import Error as PlaywrightError
+from playwright.sync_api import sync_playwright
 
-from _harness import (
+from bench._harness import (
     CHROMIUM,
     CHROMIUM_ARGS,
-    ROOT,
-    AppServer,
     HealthPoller,
     ProcSampler,
     Session,
@@ -64,9 +63,8 @@ from _harness import (
     server_log_errors,
     tree_cpu_seconds,
 )
-from _wsclient import ProtoSession
-from playwright.sync_api import Error as PlaywrightError
-from playwright.sync_api import sync_playwright
+from bench._wsclient import ProtoSession
+from harness.server import ROOT, Server
 
 P95_TARGET_S = 1.5
 HEALTH_TARGET_S = 0.5
@@ -94,7 +92,7 @@ def parse() -> argparse.Namespace:
     return args
 
 
-def watchdog(seconds: float, server: AppServer) -> None:
+def watchdog(seconds: float, server: Server) -> None:
     def fire() -> None:
         print(f"FAIL: load test did not finish within {seconds:.0f} s; stopping the server", flush=True)
         server.stop()
@@ -274,7 +272,7 @@ def main() -> int:
         f"load average {os.getloadavg()[0]:.2f} at start",
         flush=True,
     )
-    server = AppServer(db, env=env, app=args.app).start()
+    server = Server(db, env=env, app=args.app).start()
     watchdog(args.duration + 180 + 30 * n, server)
     pid = server.proc.pid
     procs = ProcSampler(pid, every=1.0)

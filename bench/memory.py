@@ -1,7 +1,7 @@
 """Memory ceilings: how much each large operation adds to a process's peak RSS.
 
-    .venv/bin/python bench/memory.py            # a 10 M-row run (100 seeds x 100,000 episodes)
-    .venv/bin/python bench/memory.py --seeds 10 # a quicker 1 M-row check
+    .venv/bin/python -m bench.memory            # a 10 M-row run (100 seeds x 100,000 episodes)
+    .venv/bin/python -m bench.memory --seeds 10 # a quicker 1 M-row check
 
 Builds a run store in a temporary directory: one run of ``--seeds`` x ``--episodes`` rows
 (Q-learning on CliffWalking-v1, saved chunk by chunk as the dashboard saves it) and one run of
@@ -40,8 +40,6 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 TARGET_MB = 500
 DOWNLOAD_RUN = "capped"
 BIG_RUN = "big"
@@ -58,7 +56,7 @@ def child(what: str, db: str, work: str, seeds: int, episodes: int) -> None:
     """Run one operation with the peak RSS reset first; print JSON {added_mb, seconds, note}."""
     from rlinf import cli
     from rlinf.store import library
-    from rlinf.store.export import CsvError
+    from rlinf.store.export import TableFileError
     from rlinf.store.runstore import RunStore
 
     store = RunStore(db)
@@ -88,7 +86,7 @@ def child(what: str, db: str, work: str, seeds: int, episodes: int) -> None:
         path = work_dir / "crafted.csv"
         try:
             library.import_csv(RunStore(work_dir / "crafted.sqlite"), path)
-        except CsvError as exc:
+        except TableFileError as exc:
             note = f"{path.stat().st_size / 2**20:.0f} MiB file refused: {str(exc)[:60]}"
     elif what == "trainpage":
         from rlinf.core.config import TrainConfig
@@ -137,7 +135,7 @@ def child(what: str, db: str, work: str, seeds: int, episodes: int) -> None:
         try:
             library.import_csv(target, path)
             note = "imported (not refused)"
-        except CsvError as exc:
+        except TableFileError as exc:
             store_mb = Path(target.path).stat().st_size / 2**20
             note = f"{path.stat().st_size / 2**20:.1f} MiB file refused: {str(exc)[:50]}; store {store_mb:.1f} MiB"
     elif what == "train":

@@ -1,6 +1,6 @@
 """How long the Robustness page takes to answer with its defaults (β = 3, 10; 2 blocks of 6 seeds).
 
-    .venv/bin/python bench/robustness.py
+    .venv/bin/python -m bench.robustness
 
 A whole-page AppTest in a fresh process: (a) the first press of Run the study (training, the
 worlds' exact optima and the shown verdicts; the kernels' compilation included), (b) a rerun
@@ -12,16 +12,15 @@ average, since the machine's other work shows in every figure.
 from __future__ import annotations
 
 import os
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-os.environ.setdefault("RLINF_DB", str(Path(tempfile.mkdtemp()) / "bench.sqlite"))
+from streamlit.testing.v1 import AppTest
 
-from streamlit.testing.v1 import AppTest  # noqa: E402
+from harness.server import ROOT
+
+os.environ.setdefault("RLINF_DB", str(Path(tempfile.mkdtemp()) / "bench.sqlite"))
 
 
 def timed(at: AppTest, label: str) -> None:

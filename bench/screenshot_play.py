@@ -1,6 +1,6 @@
 """The README's picture of the Play page, from a real server in Debian's chromium at 1400 px.
 
-    .venv/bin/python bench/screenshot_play.py [--out docs]
+    .venv/bin/python -m bench.screenshot_play [--out docs]
 
 Plays twelve episodes on the deterministic cliff with the arrow keys (six patterns twice: the
 shortest path, wider detours, a wobble, a fall off the cliff, a kink), fits β and ε, recovers
@@ -10,17 +10,14 @@ the reward by IRL, and saves the whole page as screenshot-play.png.
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from playwright.sync_api import sync_playwright
 
-from playwright.sync_api import sync_playwright  # noqa: E402
-
-from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, Server  # noqa: E402
+from harness.browser import CHROMIUM, CHROMIUM_ARGS
+from harness.server import ROOT, Server
 
 U, R, D, L = "ArrowUp", "ArrowRight", "ArrowDown", "ArrowLeft"
 EPISODES = [

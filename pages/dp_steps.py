@@ -12,7 +12,7 @@ from rlinf.dp_captions import CONVENTIONS, THRESHOLD, approach_caption, gap_capt
 from rlinf.dp_learner import StoredLearner, episode_gaps, gaps, load_learner
 from rlinf.store.runstore import RunStore, StoreError
 from rlinf.viz import dp_figures
-from ui import grid_charts, menu, numbers, state, widgets
+from ui import grid_charts, menu, number_fields, state, widgets
 from ui.text import plain
 
 GRID_ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "FrozenLake8x8-v1", "rlinf/MultiGoal-v0")
@@ -95,8 +95,8 @@ def controls(store: RunStore | None) -> tuple[str, float, float, bool, int, str]
     if not run_id:
         env = c[1].selectbox("World", GRID_ENVS, key="dp-env", help=help_)
     # No widget bounds: a value outside them would be silently replaced; the page checks it instead.
-    beta = numbers.field(c[2], "β (reward scale)", "dp-beta", 10.0, RANGES["beta"])
-    gamma = numbers.field(c[3], "γ (discount)", "dp-gamma", 0.95, RANGES["gamma"], step=0.01, fmt="%.3f")
+    beta = number_fields.field(c[2], "β (reward scale)", "dp-beta", 10.0, RANGES["beta"])
+    gamma = number_fields.field(c[3], "γ (discount)", "dp-gamma", 0.95, RANGES["gamma"], step=0.01, fmt="%.3f")
     rate = c[4].select_slider("Sweeps per second", RATES, value=4, key="dp-rate")
     shared = (
         st.radio("Colour scale", ["shared by the three methods", "one per method"], horizontal=True, key="dp-scale")

@@ -24,7 +24,7 @@ from rlinf.study.finetune import (
 from rlinf.study.goals import goals_experiment
 from rlinf.study.multigoal import HARD_POLICIES, MultiGoalConfig, Pretrained, pretrain
 from rlinf.viz import figures
-from ui import downloads, guard, jobs, menu, numbers, state, widgets
+from ui import downloads, guard, jobs, menu, number_fields, state, widgets
 from ui.keep import keep
 from ui.text import plain
 
@@ -41,40 +41,40 @@ def controls() -> tuple[MultiGoalConfig, int]:
     """The settings (all blocks' seeds) and the number of seed blocks, kept across pages; ConfigError if not allowed."""
     d = MultiGoalConfig()
     c1, c2, c3, c4, c5 = st.columns(5)
-    seeds = numbers.field(c1, "Seeds per block", "ft-seeds", d.seeds, RANGES["seeds"])
-    pre_eps = numbers.field(
+    seeds = number_fields.field(c1, "Seeds per block", "ft-seeds", d.seeds, RANGES["seeds"])
+    pre_eps = number_fields.field(
         c2, "Pretraining episodes", "ft-pretrain", d.pretrain_episodes, RANGES["episodes"], step=50.0
     )
-    episodes = numbers.field(
+    episodes = number_fields.field(
         c3, "Fine-tuning episodes", "ft-episodes", d.finetune_episodes, RANGES["episodes"], step=50.0
     )
-    beta = numbers.field(c4, "β of the soft agents", "ft-beta", d.beta, RANGES["beta"], step=0.5)
+    beta = number_fields.field(c4, "β of the soft agents", "ft-beta", d.beta, RANGES["beta"], step=0.5)
     size = c5.selectbox(
         "World (side)", SIZES, key=keep("ft-size", SIZES[0]), help="Larger worlds make exploring from scratch harder"
     )
     c1, c2, c3, c4, c5 = st.columns(5)
-    eps = numbers.field(c1, "ε while fine-tuning", "ft-eps", d.finetune_eps, RANGES["epsilon"], step=0.05)
-    threshold = numbers.field(
+    eps = number_fields.field(c1, "ε while fine-tuning", "ft-eps", d.finetune_eps, RANGES["epsilon"], step=0.05)
+    threshold = number_fields.field(
         c2, "Threshold (fraction of own optimum)", "ft-threshold", d.threshold, "(0, 1]", step=0.05
     )
-    hold = numbers.field(c3, "Held for (evaluations)", "ft-hold", d.hold, "a whole number >= 1")
+    hold = number_fields.field(c3, "Held for (evaluations)", "ft-hold", d.hold, "a whole number >= 1")
     hard_policy = c4.selectbox(
         "Hard learner acts by",
         HARD_POLICIES,
         key=keep("ft-hard-policy", d.hard_policy),
         format_func=HARD_POLICY_NAMES.get,
     )
-    blocks = numbers.field(c5, "Seed blocks (replicates)", "ft-replicates", 2, f"1..{MAX_REPLICATES}")
-    blocks = numbers.whole("seed blocks", blocks, 1, MAX_REPLICATES)
+    blocks = number_fields.field(c5, "Seed blocks (replicates)", "ft-replicates", 2, f"1..{MAX_REPLICATES}")
+    blocks = number_fields.whole("seed blocks", blocks, 1, MAX_REPLICATES)
     config = MultiGoalConfig(
-        seeds=numbers.whole("seeds", seeds, 1, MAX_SEEDS),
-        pretrain_episodes=numbers.whole("pretraining episodes", pre_eps, 1, MAX_EPISODES),
-        finetune_episodes=numbers.whole("fine-tuning episodes", episodes, 1, MAX_EPISODES),
+        seeds=number_fields.whole("seeds", seeds, 1, MAX_SEEDS),
+        pretrain_episodes=number_fields.whole("pretraining episodes", pre_eps, 1, MAX_EPISODES),
+        finetune_episodes=number_fields.whole("fine-tuning episodes", episodes, 1, MAX_EPISODES),
         beta=float(beta),
         size=int(size),
         finetune_eps=float(eps),
         threshold=float(threshold),
-        hold=numbers.whole("held for", hold, 1, MAX_EPISODES),
+        hold=number_fields.whole("held for", hold, 1, MAX_EPISODES),
         hard_policy=str(hard_policy),
     )
     return replace(config, seeds=config.seeds * blocks).validate(), blocks

@@ -18,7 +18,7 @@ from rlinf.store.demos import (
     agent_demos,
     read_demos_csv,
 )
-from rlinf.store.export import CsvError
+from rlinf.store.export import TableFileError
 from rlinf.store.runstore import StoreError
 from rlinf.study import irl, rationality
 from rlinf.viz import human
@@ -32,7 +32,7 @@ GAMMAS = (0.95, 0.99)
 NEW_SET = "a new set"
 MAX_ACKED = 1000
 """Episode ids the session remembers as handled (the grid drops them from its outbox)."""
-DEMO_ERRORS = (DemoError, DemoLimit, NotOwner, StoreError, CsvError, ValueError, KeyError)
+DEMO_ERRORS = (DemoError, DemoLimit, NotOwner, StoreError, TableFileError, ValueError, KeyError)
 LIMITS = (
     f"Ceilings: an episode is cut at {MAX_EPISODE_STEPS} steps; a set keeps at most {MAX_EPISODES} episodes "
     f"and {MAX_SET_STEPS:,} steps; one browser keeps at most {MAX_DEMOS_PER_OWNER} sets; the server keeps at "

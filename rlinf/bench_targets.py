@@ -18,6 +18,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -38,6 +39,9 @@ BEFORE = {
     "cold_start": "5.2 s (bench/startup.py, cold cache)",
 }
 """Issue 26's figures, measured on this machine before the speed work."""
+
+Command = Callable[[Sequence[str]], int]
+"""``rlinf.cli.main``, handed in by the CLI (which runs this bench): no import cycle."""
 
 _CHILD = """
 import contextlib, io, json, os, sys, time
@@ -104,16 +108,14 @@ def _child(args: list[str], env: dict | None = None, code: str = _CHILD) -> str:
     return proc.stdout.strip().splitlines()[-1]
 
 
-def cli_seconds(argv: list[str], repeats: int = 2) -> tuple[float, float]:
+def cli_seconds(cli_main: Command, argv: list[str], repeats: int = 2) -> tuple[float, float]:
     """Best wall time of ``python -m rlinf ARGV`` run in this process (kernels already loaded),
-    and the CPU time (every thread) that run used."""
-    from rlinf.cli import main
-
+    and the CPU time (every thread) that run used; ``cli_main`` is rlinf.cli.main, handed in."""
     best = (np.inf, 0.0)
     for _ in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()
         with contextlib.redirect_stdout(io.StringIO()):
-            main(argv)
+            cli_main(argv)
         best = min(best, (time.perf_counter() - t0, time.process_time() - c0))
     return best
 
@@ -135,7 +137,7 @@ def first_chunk(cache_dir: str) -> tuple[float, float]:
     return float(imported), float(chunk)
 
 
-def main(episodes: int = 1000, seeds: int = 128) -> None:
+def main(cli_main: Command, episodes: int = 1000, seeds: int = 128) -> None:
     """Print each of issue 26's rows: now, before, target."""
     print(f"issue 26 targets on {ENV}, {CORES} cores; {_load()}")
     row = "{:<58}{:<44}{:<40}{}"
@@ -174,8 +176,8 @@ def main(episodes: int = 1000, seeds: int = 128) -> None:
             )
         )  # fmt: skip
         out = os.path.join(workdir, "out.csv")
-        page, page_cpu = cli_seconds(["sweep", "--env", ENV, "--seeds", "3", "--out", out])
-        five, _ = cli_seconds(["sweep", "--env", ENV, "--seeds", "5", "--out", out])
+        page, page_cpu = cli_seconds(cli_main, ["sweep", "--env", ENV, "--seeds", "3", "--out", out])
+        five, _ = cli_seconds(cli_main, ["sweep", "--env", ENV, "--seeds", "5", "--out", out])
         print(
             row.format(
                 "sweep --env CliffWalking-v1, the page's default (3 seeds)",
@@ -183,7 +185,7 @@ def main(episodes: int = 1000, seeds: int = 128) -> None:
                 BEFORE["sweep_page"], f"<= 2 s; {_load()}",
             )
         )  # fmt: skip
-        goals, goals_cpu = cli_seconds(["goals", "--out", out])
+        goals, goals_cpu = cli_seconds(cli_main, ["goals", "--out", out])
         print(
             row.format(
                 "goals (default), in this process", f"{goals:.2f} s, {goals_cpu:.2f} CPU s", BEFORE["goals"],

@@ -39,7 +39,8 @@ def test_the_multigoal_training_stops_inside_a_chunk() -> None:
 
 
 def test_pretraining_stops_inside_a_chunk() -> None:
-    cancelled_soon(lambda cancel: pretrain(replace(BIG, seeds=1, pretrain_episodes=1_000_000), chunk=1_000_000, cancel=cancel))
+    one = replace(BIG, seeds=1, pretrain_episodes=1_000_000)
+    cancelled_soon(lambda cancel: pretrain(one, chunk=1_000_000, cancel=cancel))
 
 
 def test_fine_tuning_stops_part_way() -> None:

@@ -241,6 +241,7 @@ def test_q_runs_are_evaluated_under_both_tie_rules_without_retraining(small_pret
         np.testing.assert_array_equal(argmax.training[c].returns, split.training[c].returns)
 
 
+@pytest.mark.slow  # two blocks of 8 seeds, all four goals
 def test_the_default_run_by_agent_in_two_seed_blocks():
     """The reviewed defaults (8 seeds a block, 2 blocks, all four goals): every hard-pretrained seed is
     tied at the start, so its north pair is decided by the arg max and left out; the JSON holds the

@@ -19,7 +19,7 @@ from streamlit.testing.v1 import AppTest
 from rlinf.core.config import TrainConfig
 from rlinf.core.mdp import EnvError, check_env_id, make_env
 from rlinf.store import library
-from rlinf.store.export import CsvError
+from rlinf.store.export import TableFileError
 from rlinf.store.runstore import RunStore
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -59,7 +59,7 @@ def test_the_library_import_refuses_a_module_id_before_building(db: Path, probe)
     name, mark = probe
     with RunStore(db) as store:
         data = crafted_csv(store, f"{name}:X-v0")
-        with pytest.raises(CsvError) as err:
+        with pytest.raises(TableFileError) as err:
             library.import_csv(store, data)
         assert "\n" not in str(err.value) and "module:Env" in str(err.value)
         assert store.list_runs() == []

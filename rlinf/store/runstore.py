@@ -48,7 +48,6 @@ import json
 import operator
 import os
 import pathlib
-import socket
 import sqlite3
 import threading
 import time
@@ -63,8 +62,9 @@ from urllib.parse import quote
 import numpy as np
 import platformdirs
 
-from rlinf.core.columns import EPISODE_COLUMNS
+from rlinf.core.columns import EPISODE_COLUMNS, INTEGER_COLUMNS
 from rlinf.core.ids import check_run_id
+from rlinf.store.owners import owner_alive, process_owner
 
 try:
     import fcntl
@@ -80,7 +80,6 @@ ROW_COLUMNS = EPISODE_COLUMNS[3:]
 STATUSES = ("running", "paused", "done", "stopped", "interrupted", "error", "imported")
 REQUIRED_CONFIG = ("env", "algo", "seeds", "seed", "episodes")
 
-_INT_COLUMNS = frozenset({"seed", "episode", "length", "truncated", "world_rev"})
 _RUN_COLUMNS = frozenset({"run_id", "env", "algo"})
 _STATE_ARRAYS = ("q", "rng", "visits")
 _BUSY_TIMEOUT_S = 5.0
@@ -799,7 +798,7 @@ class Importer:
 
     def seed_columns(self, run_id: str, seed: int, names: Sequence[str]) -> dict[str, np.ndarray]:
         """Float columns (``names`` of ROW_COLUMNS) of one seed's rows in episode order (NULL is NaN)."""
-        unknown = [n for n in names if n not in ROW_COLUMNS or n in _INT_COLUMNS]
+        unknown = [n for n in names if n not in ROW_COLUMNS or n in INTEGER_COLUMNS]
         if unknown:
             raise ValueError(f"not float episode columns: {unknown}")
         sql = "SELECT {} FROM episodes WHERE run_id = ? AND seed = ? ORDER BY episode".format(
@@ -816,63 +815,6 @@ class Importer:
             (_config_json(config), int(episodes_done), run_id),
         )
         self._conn.executemany("INSERT INTO events VALUES (?, ?, ?, ?)", [_event_row(run_id, e) for e in events])
-
-
-# --------------------------------------------------------------------- owners
-_OWNER: tuple[int, str] | None = None
-
-
-def process_owner() -> str:
-    """This process as ``host:pid:start-token``; the token tells a reused pid from the original."""
-    global _OWNER
-    pid = os.getpid()
-    if _OWNER is None or _OWNER[0] != pid:
-        info = _proc_info(pid)
-        _OWNER = pid, f"{socket.gethostname()}:{pid}:{info[1] if info else ''}"
-    return _OWNER[1]
-
-
-def owner_alive(owner: str | None) -> bool:
-    """Whether the process recorded as ``owner`` may still be training (True when unsure)."""
-    try:
-        host, pid_text, token = (owner or "").split(":", 2)
-        pid = int(pid_text)
-    except ValueError:
-        return False
-    if host != socket.gethostname():
-        return True  # another machine: nothing here can tell
-    if pid == os.getpid():
-        return owner == process_owner()
-    if pid <= 0:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        pass  # exists, owned by another user
-    info = _proc_info(pid)
-    if info is None:
-        return True  # no /proc: the pid is all we know
-    state, current = info
-    return state not in ("Z", "X") and (not token or current == token)
-
-
-def _proc_info(pid: int) -> tuple[str, str] | None:
-    """(state letter, start token) of a process from Linux ``/proc``; None elsewhere."""
-    try:
-        stat = pathlib.Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return None
-    fields = stat[stat.rindex(")") + 2 :].split()
-    return fields[0], f"{fields[19]}@{_boot_id()}"
-
-
-def _boot_id() -> str:
-    try:
-        return pathlib.Path("/proc/sys/kernel/random/boot_id").read_text().strip()[:8]
-    except OSError:
-        return ""
 
 
 def _shm_in_use(shm: pathlib.Path) -> bool:
@@ -937,7 +879,7 @@ def _row_columns(rows: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
     for name in ROW_COLUMNS:
         column = given.get(name, np.full(n, np.nan))
-        if name in _INT_COLUMNS:
+        if name in INTEGER_COLUMNS:
             if column.size and column.dtype.kind not in "biu":
                 raise ValueError(f"episode rows: column {name!r} must hold integers, got {column.dtype}")
             out[name] = column.astype(np.int64)
@@ -1009,7 +951,7 @@ def _columns(runs: list[tuple[str, dict, list[tuple]]]) -> dict[str, np.ndarray]
     flat = [row for _, _, rows in runs for row in rows]
     table = np.array(flat, dtype=np.float64).reshape(n, len(ROW_COLUMNS))  # NULL becomes NaN
     for i, name in enumerate(ROW_COLUMNS):
-        if name in _INT_COLUMNS:  # from the tuples: float64 is exact only to 2**53, a seed goes to 2**62
+        if name in INTEGER_COLUMNS:  # from the tuples: float64 is exact only to 2**53, a seed goes to 2**62
             out[name] = np.fromiter(map(operator.itemgetter(i), flat), dtype=np.int64, count=n)
         else:
             out[name] = table[:, i].copy()

@@ -8,9 +8,9 @@ import re
 from pathlib import Path
 from urllib.parse import parse_qs, urlsplit
 
-from conftest import live
 from playwright.sync_api import Browser, expect
 
+from harness.browser import live
 from tests.browser.test_train_page import button, field
 from ui.identity import COOKIE
 from ui.menu import MENU
