@@ -14,6 +14,7 @@ is planted on a temporary copy of the tree to show the check fails on it.
 from __future__ import annotations
 
 import ast
+import os
 import shutil
 import subprocess
 import sys
@@ -32,8 +33,9 @@ def lint_imports(root: Path, *contracts: str) -> subprocess.CompletedProcess:
     """import-linter over the tree at ``root`` (its cwd comes first on sys.path): every contract,
     or only those with the given ids."""
     only = [arg for contract in contracts for arg in ("--contract", contract)]
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # another tree's pages/ would join the namespace
     return subprocess.run(
-        [LINT_IMPORTS, "--no-cache", "--no-logo", *only], cwd=root, capture_output=True, text=True, timeout=300
+        [LINT_IMPORTS, "--no-cache", "--no-logo", *only], cwd=root, env=env, capture_output=True, text=True, timeout=300
     )
 
 
