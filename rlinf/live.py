@@ -497,8 +497,6 @@ class LiveRun:
             with self._lock:
                 ended = "interrupted" if self._interrupted else "stopped"
                 self.status = "done" if run.episodes_done >= target else ended
-                if self.status != "done":  # a tweak sent for the next chunk holds when it is continued
-                    self._apply_pending()
                 self._publish()
         except Exception as exc:  # a failing run shows its error and takes nothing else down
             with self._lock:
@@ -777,8 +775,7 @@ class RunManager:
         """Write the episodes and events not yet stored (several chunks after a failed write) with
         the latest state; after a failure, retry every STORE_RETRY_SECONDS, and at the end."""
         run = live._run
-        caught_up = live.saved_episodes >= run.episodes_done and live.saved_events >= len(run.events)
-        if self.store is None or (live.in_store and caught_up):
+        if self.store is None or (live.in_store and live.saved_episodes >= run.episodes_done):
             return
         if live.unsaved and not final and time.monotonic() < live.store_retry_at:
             return

@@ -587,31 +587,6 @@ def test_a_beta_tweak_rescales_the_soft_q_table_so_its_reward_units_are_kept(man
     assert after.hyper.beta == 20.0 and [e["param"] for e in after.events] == ["beta"]
 
 
-def test_a_beta_tweak_sent_just_before_stop_is_kept_for_the_continue(manager, store):
-    """'Applied β → 20 from the next chunk', then Stop before that chunk: the stored run records
-    the change at the episode it stopped and its Q rescaled (β·reward units), so Continue trains
-    at β 20 from the same reward-unit Q rather than dropping the tweak."""
-    live = manager.start(TrainConfig(algo="soft", beta=10.0, seeds=2, **LONG), run_id="late-tweak")
-    wait_until(lambda: store.get_run("late-tweak") and store.get_run("late-tweak").episodes_done > 0)
-    live.pause()
-    wait_until(lambda: live.snapshot().status == "paused")
-    before = live.snapshot()
-    live.set_params(beta=20.0)
-    live.stop()
-    live.join(30)
-    assert not live.alive
-    assert [(e["param"], e["value"]) for e in store.events("late-tweak")] == [("beta", 20.0)]
-    assert store.events("late-tweak")[0]["episode"] == before.episodes_done
-    stored = store.load_state("late-tweak")
-    np.testing.assert_array_equal(stored.q, before.q * 2.0)
-    manager.remove("late-tweak", live.token)
-    again = manager.continue_run("late-tweak", throttle=1.0)
-    wait_until(lambda: again.snapshot().episodes_done > before.episodes_done)
-    assert again.snapshot().hyper.beta == 20.0
-    again.stop()
-    again.join(30)
-
-
 def test_a_paused_run_is_paused_in_the_store_and_interrupted_after_a_restart(tmp_path):
     """The Run library reads the store: a paused run said 'running' there."""
     from rlinf.store.runstore import RunStore

@@ -111,8 +111,10 @@ class History:
 
     def rows(self, seeds: list[int], start: int = 0) -> dict[str, np.ndarray]:
         """Flat columns, seed-major then episode, for episodes ``start`` to the end."""
-        n_ep = max(0, self.n - start)  # none: every column, empty (a save with only new events)
-        cols = slice(self.n - n_ep, self.n)
+        n_ep = self.n - start
+        if n_ep <= 0:
+            return {k: np.zeros(0) for k in ("seed", "episode")}
+        cols = slice(start, self.n)
         tile = lambda a: np.tile(a[cols], self.n_seeds)
         return {
             "seed": np.repeat(np.asarray(seeds, dtype=np.int64), n_ep),
