@@ -142,10 +142,10 @@ class ProtoSession:
             self._reader.cancel()
 
     # -- what a user does --
-    def set_float(self, key: str, value: float) -> None:
-        """A float number_input (the form's Seeds and Episodes)."""
+    def set_text(self, key: str, value: str) -> None:
+        """A text_input (the form's Seeds and Episodes: typed text, checked by the page)."""
         wid = self.widgets[key]
-        self.values[wid] = WidgetState(id=wid, double_value=float(value))
+        self.values[wid] = WidgetState(id=wid, string_value=str(value))
 
     def set_options(self, key: str, values: list[str]) -> None:
         """A select_slider or multiselect, by its options' text (sent as strings in 1.68)."""

@@ -164,8 +164,8 @@ class ProtoClients:
         self.clients = [ProtoSession(self.url) for _ in range(n)]
         for c in self.clients:
             self._call(c.open())
-            c.set_float("seeds", seeds)
-            c.set_float("episodes", episodes)
+            c.set_text("seeds", str(seeds))
+            c.set_text("episodes", str(episodes))
             c.set_options("speed", ["20"])
         self._call(_all(c.press("start") for c in self.clients))
         started = self._call(_all(c.wait_runs(2) for c in self.clients), 180)

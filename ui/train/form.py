@@ -133,14 +133,14 @@ def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None,
         configs = make_configs()
         free, server_free = state.free_slots(), state.manager().free_slots()
         if len(configs) > free:
-            cap = (
+            cap = (  # the session's own cap frees only when its own runs end; the server's, also by release
                 f"a session trains at most {state.MAX_PER_SESSION} at once"
                 if free < server_free
-                else f"this server trains at most {state.manager().max_active} at once"
+                else f"this server trains at most {state.manager().max_active} at once; {state.next_free()}"
             )
             raise CapacityError(
-                f"{len(configs)} runs asked for but this session may start only {free} now ({cap}; "
-                f"{state.next_free()}): stop a run or start fewer"
+                f"{len(configs)} runs asked for but this session may start only {free} now ({cap}): "
+                "stop a run or start fewer"
             )
         started = [state.start(config, throttle=throttle).run_id for config in configs]
     except (ConfigError, EnvError, CapacityError, StoreError, ValueError) as exc:
