@@ -1,9 +1,10 @@
 """An in-page job stops with its tab: a training that would run for minutes (a β sweep, the
-multi-goal agents, a pretraining or a fine-tuning, a robustness study) stops within about a
+multi-goal agents, a pretraining, a robustness study) stops within about a
 second of its tab closing, in the middle of a training (a real server and chromium; the server's
-CPU time, read from /proc, says whether anything still trains). The fine-tuning's two
-Python-heavy learner threads delay Streamlit's notice of the closed tab (0.3-3.3 s measured; the
-cancel flag itself stops the worker within ~1 s, tests/test_cancel_studies.py): it gets 4 s."""
+CPU time, read from /proc, says whether anything still trains). Not the fine-tuning: its two
+Python-heavy learner threads delay Streamlit's own notice of the closed tab by a varying
+0.3-3.3 s, so a browser test of it could only be flaky; its cancel flag stopping the training
+inside a configuration is tests/test_cancel_studies.py's."""
 
 from __future__ import annotations
 
@@ -62,13 +63,6 @@ JOBS = {
         "1 · Pretrain",
         "Pretraining on MultiGoal",
     ),
-    "fine-tuning": (
-        "finetune",
-        "Fine-tuning pretrained policies",
-        [("spinbutton", "Fine-tuning episodes", "200000")],
-        "2 · Fine-tune on the variant",
-        "fine-tuning",
-    ),
     "robustness": (
         "robustness",
         "Robustness: does soft optimality lose less when the world changes?",
@@ -77,10 +71,6 @@ JOBS = {
         "learners",
     ),
 }
-
-
-GRACE_S = {"fine-tuning": 4.0}
-"""Seconds after the tab closes before the server must be idle (1.5 s unless named here)."""
 
 
 @pytest.mark.parametrize("job", JOBS)
@@ -102,7 +92,7 @@ def test_a_page_job_stops_within_a_second_of_its_tab_closing(shared_server, brow
     shown = " ".join(page.inner_text("body").split())[-300:]
     assert busy > 0.15, f"the {job} should be training: {busy:.2f} CPU s in 2 s; the page says {shown}"
     context.close()  # the tab goes: its websocket closes
-    time.sleep(GRACE_S.get(job, 1.5))
+    time.sleep(1.5)
     after = cpu_over(shared_server.proc.pid, 2.0)
     # the share of a core the server gets depends on the machine's load: compare with its own busy rate
     assert after < max(0.1, busy / 4), (
