@@ -41,7 +41,7 @@ def test_curves_and_pictures_update_in_place_and_keep_the_zoom(server, page: Pag
     page.mouse.move(box["x"] + 0.4 * box["width"], y, steps=5)
     page.mouse.up()
     zoom = page.evaluate(X_RANGE)
-    assert 0 < zoom[0] < zoom[1] < first_x, zoom
+    assert 0 < zoom[0] < zoom[1] < page.evaluate(LAST_X), zoom  # inside the data drawn (it grows meanwhile)
     # Several refreshes of the curves (about one a second) and at least one of the pictures (every 15 s).
     page.wait_for_function(f"() => ({LAST_X})() >= {first_x} + 150", timeout=30_000)
     page.wait_for_function(f"() => ({PICTURES})() !== {first_pictures!r}", timeout=60_000)

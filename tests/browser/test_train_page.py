@@ -201,10 +201,12 @@ def test_pictures_have_readable_cells_in_every_mode(server, page: Page, tmp_path
     for mode in ("V(s) and π(a|s) arrows", "Q(s, a) triangles", "state visits"):
         page.get_by_text(mode, exact=True).click()
         settled(page)
-        page.wait_for_function(
-            READABLE_CELLS.replace("return cells;", "return cells.length >= 2 && Math.min(...cells) >= 45;")
-        )
-        cells = page.evaluate(READABLE_CELLS)
+        # the cells as measured when the condition held (a 15 s picture refresh may redraw them after)
+        cells = page.wait_for_function(
+            READABLE_CELLS.replace(
+                "return cells;", "return cells.length >= 2 && Math.min(...cells) >= 45 ? cells : null;"
+            )
+        ).json_value()
         assert len(cells) >= 2 and min(cells) >= 45, (mode, cells)  # both runs, cells ≥ 45 px
         page.screenshot(path=tmp_path / f"{mode[:5]}.png")
     no_exception(page)
