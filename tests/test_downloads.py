@@ -38,7 +38,8 @@ def test_the_train_page_states_the_cap_and_disables_a_download_over_it(
     at.select_slider(key="speed").set_value("max")
     at.button(key="start").click().run()
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not any("done" in m.value for m in at.markdown):
+    while not any(t.value == "done" for t in at.text):  # the run table's status cell (st.text)
+        assert time.monotonic() < deadline, [t.value for t in at.text]
         time.sleep(0.3)
         at.run()
     buttons = {b.label: b.proto for b in at.get("download_button")}
