@@ -1,4 +1,6 @@
-"""``python -m rlinf`` as a user runs it: a real subprocess in a scratch directory."""
+"""``python -m rlinf`` as a user runs it, in a scratch directory: called in this process
+(tests/cli_in_process.py), and as a real subprocess where the process itself is the point (its
+entry point, argv bytes) or to show both give the same files, output and exit status."""
 
 from __future__ import annotations
 
@@ -16,13 +18,14 @@ from rlinf.core.config import RANGES
 from rlinf.core.exact import solve
 from rlinf.core.mdp import compile_env
 from rlinf.store.export import read_episodes_csv
+from tests.cli_in_process import rlinf
 
 CONTRACT = "run_id,env,algo,seed,episode,return,length,truncated,epsilon,beta,alpha,gamma"
 Q_HEADER = "run_id,seed,state,row,col,action,q,pi"
 SMALL = ["--episodes", "25", "--max-steps", "150"]
 
 
-def rlinf(cwd: Path, *args: str | bytes) -> subprocess.CompletedProcess:
+def process(cwd: Path, *args: str | bytes) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "rlinf", *args], cwd=cwd, capture_output=True, text=True, timeout=120)
 
 
@@ -142,6 +145,22 @@ def test_help(tmp_path, command):
     assert "usage:" in proc.stdout and proc.stderr == ""
 
 
+def test_help_as_a_process(tmp_path):
+    proc = process(tmp_path, "--help")
+    assert proc.returncode == 0 and proc.stdout == rlinf(tmp_path, "--help").stdout and proc.stderr == ""
+
+
+def test_train_as_a_process_writes_what_the_call_in_this_process_writes(tmp_path):
+    args = ["train", "--algo", "soft", "--seeds", "2", *SMALL, "--run-id", "r", "--out", "e.csv", "--q-out", "q.csv"]
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    real, here = process(tmp_path / "a", *args), rlinf(tmp_path / "b", *args)
+    assert (real.returncode, real.stderr) == (0, "")
+    assert (real.returncode, real.stdout, real.stderr) == (here.returncode, here.stdout, here.stderr)
+    for name in ("e.csv", "q.csv"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+
+
 BAD_TRAIN = {
     "unknown env": ["--env", "NoSuchEnv-v0"],
     "env without P": ["--env", "CartPole-v1"],
@@ -179,12 +198,21 @@ def test_bad_train_input_exits_2_with_one_line_and_no_file(tmp_path, case):
     assert list((tmp_path / "adir").iterdir()) == []
 
 
-def test_missing_out_is_one_line(tmp_path):
-    proc = rlinf(tmp_path, "train", "--episodes", "3")
+@pytest.mark.parametrize("case", ["alpha text", "unknown env", "missing dir"])
+def test_bad_train_input_as_a_process_exits_2_with_the_same_line(tmp_path, case):
+    args = ["train", "--episodes", "3", "--max-steps", "20", "--out", "e.csv", *BAD_TRAIN[case]]
+    real, here = process(tmp_path, *args), rlinf(tmp_path, *args)
+    assert (real.returncode, real.stdout, real.stderr) == (here.returncode, here.stdout, here.stderr)
+    assert real.returncode == 2 and len(real.stderr.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_missing_out_is_one_line_as_a_process(tmp_path):
+    proc = process(tmp_path, "train", "--episodes", "3")
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and "--out" in proc.stderr
 
 
-def test_unencodable_run_id_is_a_clean_failure(tmp_path):
+def test_unencodable_run_id_is_a_clean_failure_as_a_process(tmp_path):
     """A run id holding bytes that are not UTF-8 (surrogate-escaped by Python) cannot be written:
     one line, exit 2, and no half-written or temporary file."""
     proc = subprocess.run(
