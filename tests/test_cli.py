@@ -100,7 +100,6 @@ def test_same_command_gives_byte_identical_files(tmp_path):
     assert (tmp_path / "qa.csv").read_bytes() == (tmp_path / "qb.csv").read_bytes()
 
 
-@pytest.mark.slow
 def test_seed_block_equals_the_single_seed_run(tmp_path):
     common = ["train", "--env", "CliffWalkingSlippery-v1", "--algo", "expected_sarsa", *SMALL]
     ok(tmp_path, *common, "--seeds", "3", "--seed", "5", "--out", "many.csv")

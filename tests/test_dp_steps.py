@@ -7,10 +7,6 @@ import csv
 import io
 import json
 import math
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -19,6 +15,7 @@ import pytest
 from rlinf.core.dp_steps import METHODS, record, sweeps, trace_table
 from rlinf.core.exact import solve
 from rlinf.core.mdp import compile_env
+from tests.cli_in_process import rlinf
 
 
 def reference_sweeps(env_id: str, method: str, beta: float, gamma: float, n: int) -> list[np.ndarray]:
@@ -153,28 +150,14 @@ def test_trace_table_has_one_row_per_sweep_and_state(cliff_mdp):
     assert table["row"][at][0] == 3 and table["col"][at][0] == 0 and table["v"][at][0] == items[2].v[36]
 
 
-# -- solve --trace, as a user runs it (a real subprocess in a scratch directory) --
+# -- solve --trace, as a user runs it in a scratch directory (called in this process: tests/cli_in_process.py) --
 
 TRACE_HEADER = "method,sweep,state,row,col,v,delta"
 
 
-def run_cli(cwd: Path, *args: str) -> subprocess.CompletedProcess:
-    """This checkout's CLI (not whichever rlinf is installed), run in ``cwd``."""
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
-    return subprocess.run(
-        [sys.executable, "-m", "rlinf", *args],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-        env=env,
-    )
-
-
 @pytest.mark.parametrize("method", METHODS)
 def test_solve_trace_writes_every_sweep_of_an_independent_value_iteration(tmp_path, slippery_mdp, method):
-    proc = run_cli(
+    proc = rlinf(
         tmp_path,
         "solve",
         "--env",
@@ -214,7 +197,7 @@ def test_solve_trace_writes_every_sweep_of_an_independent_value_iteration(tmp_pa
 def test_the_as_printed_trace_holds_the_goal_at_log_4_from_sweep_0(tmp_path, method):
     """As printed the goal's Q row is never updated, so V(goal) = log Σ exp 0 = ln 4 at every sweep,
     sweep 0 included; sweep 1 is one backup of that V_0 with nothing masked, recomputed here over P."""
-    proc = run_cli(tmp_path, "solve", "--method", method, "--beta", "2", "--as-printed", "--trace", "t.csv")
+    proc = rlinf(tmp_path, "solve", "--method", method, "--beta", "2", "--as-printed", "--trace", "t.csv")
     assert proc.returncode == 0, proc.stderr
     rows = list(csv.DictReader(io.StringIO((tmp_path / "t.csv").read_text(encoding="utf-8"))))
     v = {(int(r["sweep"]), int(r["state"])): float(r["v"]) for r in rows}
@@ -238,7 +221,7 @@ def test_the_as_printed_trace_holds_the_goal_at_log_4_from_sweep_0(tmp_path, met
 
 
 def test_solve_trace_to_a_bad_path_exits_2_and_writes_nothing(tmp_path):
-    proc = run_cli(tmp_path, "solve", "--trace", str(tmp_path / "missing" / "trace.csv"))
+    proc = rlinf(tmp_path, "solve", "--trace", str(tmp_path / "missing" / "trace.csv"))
     assert proc.returncode == 2 and proc.stdout == ""
     assert proc.stderr.startswith("rlinf solve: error: ") and len(proc.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "missing").exists()

@@ -8,11 +8,7 @@ import csv
 import io
 import json
 import math
-import os
-import subprocess
-import sys
 from dataclasses import replace
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -31,6 +27,7 @@ from rlinf.study.finetune_verdict import ArmRuns, learner_verdict, sentence, uni
 from rlinf.study.goals import start_ties
 from rlinf.study.multigoal import MultiGoalConfig, policy_of, policy_outcomes, pretrain, variant_mdp
 from rlinf.study.replication import seed_blocks
+from tests.cli_in_process import rlinf
 
 SMALL = MultiGoalConfig(seeds=2, pretrain_episodes=200, finetune_episodes=20, hold=3)
 
@@ -284,23 +281,6 @@ def test_the_exact_curve_starts_before_fine_tuning(all_goals):
 
 
 # -- CLI -----------------------------------------------------------------------------------
-
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def rlinf(cwd: Path, *args: str) -> subprocess.CompletedProcess:
-    """The CLI of this checkout (not whichever rlinf is installed), run in ``cwd``."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run(
-        [sys.executable, "-m", "rlinf", *args],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-        env=env,
-    )
 
 
 def test_cli_finetune_all_goals_writes_the_documented_columns(tmp_path):

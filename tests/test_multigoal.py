@@ -7,10 +7,7 @@ from __future__ import annotations
 import csv
 import io
 import math
-import subprocess
-import sys
 from dataclasses import replace
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -37,6 +34,7 @@ from rlinf.study.multigoal import (
     rollouts,
     variant_mdp,
 )
+from tests.cli_in_process import rlinf
 
 SMALL = MultiGoalConfig(seeds=3, pretrain_episodes=500, n_rollouts=20)
 
@@ -248,12 +246,6 @@ def test_config_rejects_bad_input(field, value, message):
 
 
 # -- CLI -----------------------------------------------------------------------------------
-
-
-def rlinf(cwd: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "rlinf", *args], cwd=cwd, capture_output=True, text=True, timeout=120, check=False
-    )
 
 
 def test_cli_goals_keeps_its_columns_and_writes_per_seed_summaries(tmp_path):

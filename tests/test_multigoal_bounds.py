@@ -3,29 +3,15 @@ refused in one line before anything is built, and --help says them."""
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from rlinf.core.config import MAX_SEED, RANGES
 from rlinf.study.multigoal import MAX_SIZE, SIZE_RANGE
+from tests.cli_in_process import rlinf
 
-ROOT = Path(__file__).resolve().parents[1]
 TINY = ("--seeds", "1", "--episodes", "1")
-
-
-def rlinf(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "rlinf", *args],
-        cwd=tmp_path,
-        env={**os.environ, "PYTHONPATH": str(ROOT)},  # this tree's rlinf, not an installed one
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
 
 
 BAD = {

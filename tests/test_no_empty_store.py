@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.cli_in_process import rlinf
 
 REFUSED = {
     "show of a missing id": ["runs", "show", "nosuch"],
@@ -32,30 +29,18 @@ REFUSED = {
 
 
 @pytest.mark.parametrize("case", list(REFUSED))
-def test_a_refused_command_creates_no_store(tmp_path: Path, case: str) -> None:
+def test_a_refused_command_creates_no_store(tmp_path: Path, case: str, monkeypatch: pytest.MonkeyPatch) -> None:
     db = tmp_path / "runs.sqlite"
-    proc = subprocess.run(
-        [sys.executable, "-m", "rlinf", *REFUSED[case]],
-        cwd=tmp_path,
-        env={**os.environ, "RLINF_DB": str(db), "PYTHONPATH": str(ROOT)},
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    monkeypatch.setenv("RLINF_DB", str(db))
+    proc = rlinf(tmp_path, *REFUSED[case])
     assert proc.returncode == 2, (proc.stdout, proc.stderr)
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert list(tmp_path.iterdir()) == [], list(tmp_path.iterdir())
 
 
-def test_list_of_no_store_says_so_and_creates_none(tmp_path: Path) -> None:
+def test_list_of_no_store_says_so_and_creates_none(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     db = tmp_path / "runs.sqlite"
-    proc = subprocess.run(
-        [sys.executable, "-m", "rlinf", "runs", "list"],
-        cwd=tmp_path,
-        env={**os.environ, "RLINF_DB": str(db), "PYTHONPATH": str(ROOT)},
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    monkeypatch.setenv("RLINF_DB", str(db))
+    proc = rlinf(tmp_path, "runs", "list")
     assert (proc.returncode, proc.stdout) == (0, f"no runs in {db}\n")
     assert not db.exists()

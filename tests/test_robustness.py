@@ -6,7 +6,6 @@ from __future__ import annotations
 import csv
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +19,7 @@ from rlinf.core.perturb import KINDS, perturbed
 from rlinf.study.replication import WORDS
 from rlinf.study.robust_verdict import compare, verdict_json
 from rlinf.study.robustness import RobustConfig, RobustResult, robustness
+from tests.cli_in_process import rlinf
 
 GAMMA = 0.95
 UP, RIGHT, DOWN, LEFT = range(4)
@@ -183,9 +183,8 @@ def test_the_table_has_the_documented_columns_one_row_per_agent_seed_kind_p(smal
 
 
 def run_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "rlinf", "robust", *args], capture_output=True, text=True, cwd=cwd, timeout=300
-    )
+    """``python -m rlinf robust ARGS`` in ``cwd`` (called in this process: tests/cli_in_process.py)."""
+    return rlinf(cwd, "robust", *args)
 
 
 def test_cli_writes_the_csv_and_prints_the_json_verdict(tmp_path):

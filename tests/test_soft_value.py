@@ -6,10 +6,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -17,6 +13,7 @@ import pytest
 
 from rlinf.core.exact import SolverError, soft_policy_value, solve
 from rlinf.study.inference import compare
+from tests.cli_in_process import rlinf
 
 
 def reference_soft_value(
@@ -88,15 +85,7 @@ def test_a_policy_that_never_ends_has_no_undiscounted_soft_value(cliff_mdp):
 
 
 def solve_json(tmp_path, *args: str) -> dict:
-    proc = subprocess.run(
-        [sys.executable, "-m", "rlinf", "solve", *args, "--json"],
-        cwd=tmp_path,
-        env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])},  # this checkout's CLI
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
+    proc = rlinf(tmp_path, "solve", *args, "--json")
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout)
 
