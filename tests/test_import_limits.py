@@ -14,6 +14,7 @@ from streamlit.testing.v1 import AppTest
 from rlinf.core.config import TrainConfig
 from rlinf.store import saving, transfer
 from rlinf.store.export import EPISODE_COLUMNS, TableFileError
+from rlinf.store.files import BATCH_ROWS
 from rlinf.store.runstore import RunStore
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,8 +32,20 @@ def copy_of(store: RunStore, run_id: str) -> bytes:
     return transfer.episodes_csv(store, ["hard"]).replace("hard,", f"{run_id},").encode()
 
 
-def test_a_small_parquet_file_of_millions_of_rows_is_refused_before_writing(store: RunStore, tmp_path: Path) -> None:
-    seeds, episodes = 3, 1_000_000  # 3 M rows, each within training's bounds
+@pytest.mark.parametrize(
+    "cap, episodes",
+    [
+        pytest.param(None, 1_000_000, marks=pytest.mark.slow, id="the default cap, 3 M rows"),
+        pytest.param(2 * BATCH_ROWS, BATCH_ROWS, id="a cap of two batches, three batches of rows"),
+    ],
+)
+def test_a_small_parquet_file_of_more_rows_than_the_cap_is_refused_before_writing(
+    store: RunStore, tmp_path: Path, cap: int | None, episodes: int
+) -> None:
+    """The row cap, not the file's size, refuses it, and nothing is kept of the batches written
+    before the one that crossed it; at the default cap the file holds millions of rows (the store
+    takes 2 M of them before it refuses: seconds)."""
+    seeds = 3  # rows each within training's bounds
     n = seeds * episodes
     columns = {
         "run_id": pa.array(["big"] * n),
@@ -56,8 +69,9 @@ def test_a_small_parquet_file_of_millions_of_rows_is_refused_before_writing(stor
     pq.write_table(table, path, compression="zstd", use_dictionary=["run_id", "env", "algo"], column_encoding=deltas)
     assert path.stat().st_size < 2_000_000
     size = store.path.stat().st_size
-    with pytest.raises(TableFileError, match=f"more than {transfer.MAX_IMPORT_ROWS:,} rows") as err:
-        transfer.import_csv(store, path)
+    limit = {} if cap is None else {"max_rows": cap}
+    with pytest.raises(TableFileError, match=f"more than {cap or transfer.MAX_IMPORT_ROWS:,} rows") as err:
+        transfer.import_csv(store, path, **limit)
     assert "\n" not in str(err.value)
     assert [r.run_id for r in store.list_runs()] == ["hard"] and store.path.stat().st_size == size
 

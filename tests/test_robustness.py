@@ -83,6 +83,11 @@ def test_moved_start_draws_a_floor_cell_with_probability_p(cliff):
     np.testing.assert_array_equal(world.prob, cliff.prob)
 
 
+def draw(rng: np.random.Generator, p: np.ndarray) -> np.ndarray:
+    """One index per row of the probabilities float[N, K], by inverting each row's CDF."""
+    return np.minimum((np.cumsum(p, axis=1) < rng.random((len(p), 1))).sum(axis=1), p.shape[1] - 1)
+
+
 def test_discounted_and_capped_returns_match_a_monte_carlo_written_here(cliff):
     world = perturbed(cliff, "slip", 0.2)
     rng = np.random.default_rng(7)
@@ -94,22 +99,19 @@ def test_discounted_and_capped_returns_match_a_monte_carlo_written_here(cliff):
     value, _ = discounted(c, world.start, GAMMA)
     cap = 40
     cut_return, p_cut = capped(c, world.start, cap)
-    n = 6000
-    disc, undisc, cut = np.zeros(n), np.zeros(n), 0
-    for i in range(n):
-        s, g = 36, 1.0
-        for _ in range(cap):
-            a = rng.choice(4, p=pi[s])
-            k = rng.choice(world.prob.shape[2], p=world.prob[s, a])
-            r = world.reward[s, a, k]
-            disc[i] += g * r
-            undisc[i] += r
-            g *= GAMMA
-            if world.terminated[s, a, k]:
-                break
-            s = int(world.next_state[s, a, k])
-        else:
-            cut += 1
+    n = 6000  # episodes, sampled side by side: step t of every episode still going at once
+    disc, undisc = np.zeros(n), np.zeros(n)
+    s, going = np.full(n, 36), np.ones(n, dtype=bool)
+    for t in range(cap):
+        i = np.flatnonzero(going)
+        a = draw(rng, pi[s[i]])
+        k = draw(rng, world.prob[s[i], a])
+        r = world.reward[s[i], a, k]
+        disc[i] += GAMMA**t * r
+        undisc[i] += r
+        going[i[world.terminated[s[i], a, k]]] = False
+        s[i] = world.next_state[s[i], a, k]
+    cut = int(going.sum())
     # the discounted sum past step 40 is at most 100·γ^40/(1−γ) in size: bound it instead of sampling it
     tail = 100 * GAMMA**cap / (1 - GAMMA)
     assert abs(value[0] - disc.mean()) < 4 * disc.std() / np.sqrt(n) + tail
