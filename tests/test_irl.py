@@ -4,6 +4,8 @@ IRL needs torch and stable-baselines3, which this project does not install)."""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -78,8 +80,13 @@ def test_the_kind_reward_matches_an_independent_newton_fit(cliff_mdp):
     kinds[37:47], kinds[47] = 1, 2
     l2 = 0.01
 
-    def objective(w):
+    @functools.cache  # a point the differences reach twice (w itself, H's mirrored entries) is solved once
+    def at(point: tuple[float, ...]) -> float:
+        w = np.array(point)
         return independent_loglik(w[kinds], counts) - l2 / 2 * w @ w
+
+    def objective(w):
+        return at(tuple(w.tolist()))
 
     w, h = np.zeros(3), 1e-4
     for _ in range(60):  # damped Newton steps on finite differences (no cliff entries: not concave far out)

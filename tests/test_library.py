@@ -174,9 +174,9 @@ def test_continue_restores_tweaks_and_world_edits(store: RunStore) -> None:
         time.sleep(0.01)
     live.set_params(beta=5.0)
     live.edit_cell(edit)
-    while not live.snapshot().events:
+    while len(live.snapshot().events) < 2:  # each lands at a chunk's end: the edit can come a chunk later
         time.sleep(0.01)
-    changed_at = live.snapshot().events[0]["episode"]
+    changed_at = live.snapshot().events[-1]["episode"]
     while live.snapshot().episodes_done < changed_at + 40:
         time.sleep(0.01)
     live.stop()
@@ -570,7 +570,7 @@ def test_runs_list_shows_a_tweaked_run_by_its_label_as_it_is_now(tmp_path: Path)
     store = RunStore(tmp_path / "runs.sqlite")
     manager = RunManager(store=store)
     try:
-        live = manager.start(TrainConfig(algo="soft", beta=1.0, episodes=2000, seeds=2), throttle=400.0)
+        live = manager.start(TrainConfig(algo="soft", beta=1.0, episodes=600, seeds=2), throttle=400.0)  # 1.5 s
         while live.snapshot().episodes_done < 100:
             time.sleep(0.02)
         live.set_params(beta=10.0)

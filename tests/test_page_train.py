@@ -365,7 +365,7 @@ def opened_interrupted(db: Path, run_id: str, config: TrainConfig, cut_at: int) 
 
 
 def test_an_interrupted_run_in_the_url_is_offered_to_continue(db: Path):
-    at = opened_interrupted(db, "cut", TrainConfig(episodes=200, seeds=2), cut_at=50)
+    at = opened_interrupted(db, "cut", TrainConfig(episodes=100, seeds=2), cut_at=50)  # 50 left at 50/s: 1 s
     assert any("interrupted at episode" in c.value for c in at.caption)
     assert not any("No runs yet" in i.value for i in at.info)
     at.button(key="continue-cut").click().run()
@@ -375,7 +375,7 @@ def test_an_interrupted_run_in_the_url_is_offered_to_continue(db: Path):
     assert run.throttle == 50.0  # the form's speed, as the button's help says (a run's speed is not stored)
     run.join(60)
     at.run()
-    assert progress_texts(at) == ["done · episode 200/200"]
+    assert progress_texts(at) == ["done · episode 100/100"]
 
 
 def test_remove_all_clears_stored_rows_too(db: Path):
