@@ -141,18 +141,18 @@ def rational(store: DemoStore, mdp: TabularMDP, demo_id: str) -> None:
                     "γ": c.gamma,
                     "model": "soft-optimal π_β",
                     "fitted": f"β = {c.soft.beta:.4g} [{c.soft.beta_low:.4g}, {c.soft.beta_high:.4g}]",
-                    "nats per step": round(c.soft.loglik_per_step, 4),
+                    "nats per step": f"{c.soft.loglik_per_step:.4f}",
                 },
                 *(
                     {
                         "γ": c.gamma,
                         "model": f"ε-greedy, ties {rule}",
                         "fitted": f"ε = {e.eps:.4g}",
-                        "nats per step": round(e.loglik_per_step, 4),
+                        "nats per step": f"{e.loglik_per_step:.4f}",
                     }
                     for rule, e in c.eps.items()
                 ),
-                {"γ": c.gamma, "model": "better model", "fitted": c.winner(), "nats per step": None},
+                {"γ": c.gamma, "model": "better model", "fitted": c.winner(), "nats per step": ""},
             )
         ],
         hide_index=True,

@@ -70,6 +70,9 @@ def test_fit_and_irl_show_the_librarys_numbers(db, captions):
     assert expected.verdict() in text and "γ = 0.99" in text
     assert "ties first" in text and "held out and replicated" in text  # the conventions are stated
     assert len(at.get("plotly_chart")) == 1  # the profile likelihood
+    table = next(d.value for d in at.dataframe if "nats per step" in d.value.columns)
+    assert not table.isna().any().any()  # a null cell is drawn as "None"
+    assert f"{expected.soft.loglik_per_step:.4f}" in table["nats per step"].tolist()
     at.button(key="play-irl").click()
     at.run()
     assert not at.exception, [e.message for e in at.exception]
