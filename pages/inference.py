@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import streamlit as st
 
 from rlinf.core.config import ConfigError
@@ -56,9 +55,7 @@ def policies(beta: float, gamma: float, n: int, max_steps: int) -> dict[str, lis
     res = {env: results(env, beta, gamma, n, max_steps, 0) for env in WORLDS}
     pics = {
         env: [
-            figures.agent_picture(
-                model(env), r.solution.q, np.zeros(model(env).n_states), soft=r.method != "hard", beta=beta
-            )
+            figures.agent_picture(model(env), r.solution.q, soft=r.method != "hard", beta=beta)
             for r in rs
         ]
         for env, rs in res.items()

@@ -2,20 +2,18 @@
 
 from __future__ import annotations
 
-import numpy as np
 import streamlit as st
 
 from rlinf.core.exact import evaluate, solve
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.numbers import fmt
-from rlinf.study.sweep import first_beta_within, hard_level, steepest_fall, step_balance, theory_curve
+from rlinf.study.sweep import THEORY_BETAS, first_beta_within, hard_level, length_fall, step_balance, theory_curve
 from rlinf.viz import figures
 from ui import grid_charts, guard, menu
 from ui.keep import keep
 from ui.text import plain
 
 ENV = "CliffWalking-v1"
-CURVE_BETAS = tuple(np.geomspace(0.1, 100, 31))  # the log grid of exact solutions (about 1 s in all)
 
 
 @st.cache_resource
@@ -24,8 +22,8 @@ def model() -> TabularMDP:
 
 
 @st.cache_data(max_entries=8)
-def curve(gamma: float, as_printed: bool = False) -> dict[str, np.ndarray]:
-    return theory_curve(model(), CURVE_BETAS, gamma, as_printed=as_printed)
+def curve(gamma: float, as_printed: bool = False) -> dict:
+    return theory_curve(model(), THEORY_BETAS, gamma, as_printed=as_printed)
 
 
 def table_3_1() -> None:
@@ -154,7 +152,7 @@ def exact_curves(beta: float, gamma: float) -> None:
         key="theory-entropy",
     )
     sol = solve(model(), "soft", beta=beta, gamma=gamma)
-    pic = figures.agent_picture(model(), sol.q, np.zeros(model().n_states), soft=True, beta=beta)
+    pic = figures.agent_picture(model(), sol.q, soft=True, beta=beta)
     ev = evaluate(model(), sol.pi)
     length, ret = c["expected_length"], c["expected_return"]
     within = first_beta_within(c["beta"], length, hard.expected_length)
@@ -173,22 +171,18 @@ def exact_curves(beta: float, gamma: float) -> None:
     grid_charts.show(figures.value_figure(model(), pic, title=title, path=True), "theory-policy")
 
 
-def length_caption(
-    c: dict[str, np.ndarray], printed: dict[str, np.ndarray], heuristic_beta: float, gamma: float
-) -> None:
+def length_caption(c: dict, printed: dict, heuristic_beta: float, gamma: float) -> None:
     """Where the exact expected length really falls, for both terminal conventions, against the heuristic's β."""
     parts = []
     for name, rows in (("V(goal) = 0", c), (f"V(goal) = log {model().n_actions}", printed)):
-        length = rows["expected_length"]
-        lo, hi, factor = steepest_fall(rows["beta"], length)
-        finite = int(np.isfinite(length).sum())
-        below = rows["beta"] < heuristic_beta
-        ends = "ends with probability 1" if finite == len(length) else f"ends at {finite} of {len(length)} β"
+        f = length_fall(rows, heuristic_beta)
+        ends = "ends with probability 1" if f.ends_at == f.n_betas else f"ends at {f.ends_at} of {f.n_betas} β"
+        below = fmt(f.below_heuristic) if f.below_heuristic is not None else "not on the grid"
         parts.append(
-            f"with {name} the soft-optimal policy {ends}; its expected length falls from {fmt(length[0])} "
-            f"steps at β = {rows['beta'][0]:g} to {fmt(length[-1])} at β = {rows['beta'][-1]:g}, steepest between "
-            f"β = {lo:.2f} and {hi:.2f} (÷{factor:,.1f}); at the largest grid β below {heuristic_beta:.3f} "
-            f"it is {fmt(length[below][-1]) if below.any() else 'not on the grid'} steps"
+            f"with {name} the soft-optimal policy {ends}; its expected length falls from {fmt(f.first)} "
+            f"steps at β = {rows['beta'][0]:g} to {fmt(f.last)} at β = {rows['beta'][-1]:g}, steepest between "
+            f"β = {f.lo:.2f} and {f.hi:.2f} (÷{f.factor:,.1f}); at the largest grid β below {heuristic_beta:.3f} "
+            f"it is {below} steps"
         )
     st.caption(f"Exact, at γ = {gamma:g}, on {len(c['beta'])} values of β: " + "; ".join(parts) + ".")
 

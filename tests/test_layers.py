@@ -132,6 +132,7 @@ PLANTS = {  # kind: (lines planted, the contract (its id in pyproject.toml) they
     ),
     "the library imports streamlit": ([("rlinf/viz/plots.py", "import streamlit  # noqa")], "no-streamlit"),
     "core imports a plotting library": ([("rlinf/core/rng.py", "import plotly  # noqa")], "core-deps"),
+    "a page computes with numpy": ([("pages/theory.py", "import numpy as np  # noqa")], "pages-lay-out"),
 }
 
 

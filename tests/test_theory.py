@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from rlinf.study.sweep import first_beta_within, steepest_fall, step_balance, theory_curve
+from rlinf.study.sweep import first_beta_within, length_fall, steepest_fall, step_balance, theory_curve
 
 
 def reference_length(beta: float, gamma: float, v_goal: float) -> float:
@@ -81,3 +81,11 @@ def test_steepest_fall_finds_the_largest_ratio_between_neighbours():
 def test_first_beta_within_twice_the_shortest_path():
     assert first_beta_within([3.0, 1.0, 10.0], [20.0, 5000.0, 13.5], 13.0) == 3.0
     assert first_beta_within([1.0, 2.0], [np.nan, 100.0], 13.0) is None
+
+
+def test_length_fall_reads_a_curve_against_the_heuristic_beta():
+    rows = {"beta": np.array([0.5, 1.0, 2.0, 4.0]), "expected_length": np.array([np.inf, 900.0, 30.0, 13.0])}
+    f = length_fall(rows, heuristic_beta=1.386)
+    assert (f.n_betas, f.ends_at, f.last, f.below_heuristic) == (4, 3, 13.0, 900.0)
+    assert (f.lo, f.hi, f.factor) == (1.0, 2.0, 30.0)
+    assert length_fall(rows, heuristic_beta=0.1).below_heuristic is None  # no grid β below it

@@ -79,6 +79,8 @@ THEORY_COLUMNS = ("beta", "expected_return", "expected_length", "mean_entropy", 
 """``theory_curve`` columns; ``v_start`` is V(start)/β (reward units). The expectations (entropy
 weighted by expected visits) are NaN where the policy is not certified to end."""
 DEFAULT_BETAS = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
+THEORY_BETAS = tuple(float(b) for b in np.geomspace(0.1, 100, 31))
+"""The theory page's log grid of exact solutions (31 soft value iterations)."""
 MAX_BETAS = 30
 """Most βs one sweep takes: each is a training of every seed and an exact solve."""
 CHUNK_EPISODES = 50
@@ -293,6 +295,41 @@ def steepest_fall(betas: Sequence[float], lengths: Sequence[float]) -> tuple[flo
     ratio = np.where(ok, n[:-1] / np.where(ok, n[1:], 1.0), -np.inf)
     i = int(np.argmax(ratio))
     return float(b[i]), float(b[i + 1]), float(ratio[i])
+
+
+@dataclass(frozen=True)
+class LengthFall:
+    """How one exact theory curve's expected length falls with β, read against the heuristic's β."""
+
+    n_betas: int
+    ends_at: int
+    """Grid βs at which the soft-optimal policy ends with probability 1 (a finite expected length)."""
+    first: float
+    last: float
+    lo: float
+    hi: float
+    factor: float
+    """The steepest fall: from β = lo to hi the expected length divides by ``factor``."""
+    below_heuristic: float | None
+    """The expected length at the largest grid β below the heuristic's threshold (None: no such β)."""
+
+
+def length_fall(rows: dict[str, np.ndarray], heuristic_beta: float) -> LengthFall:
+    """The numbers the theory page states about one curve of ``theory_curve``."""
+    length = np.asarray(rows["expected_length"], dtype=np.float64)
+    betas = np.asarray(rows["beta"], dtype=np.float64)
+    lo, hi, factor = steepest_fall(betas, length)
+    below = betas < heuristic_beta
+    return LengthFall(
+        n_betas=len(length),
+        ends_at=int(np.isfinite(length).sum()),
+        first=float(length[0]),
+        last=float(length[-1]),
+        lo=lo,
+        hi=hi,
+        factor=factor,
+        below_heuristic=float(length[below][-1]) if below.any() else None,
+    )
 
 
 def first_beta_within(

@@ -233,10 +233,19 @@ class AgentPicture:
 
 
 def agent_picture(
-    mdp: TabularMDP, q: np.ndarray, visits: np.ndarray, *, soft: bool, beta: float, ties: str = "split"
+    mdp: TabularMDP,
+    q: np.ndarray,
+    visits: np.ndarray | None = None,
+    *,
+    soft: bool,
+    beta: float,
+    ties: str = "split",
 ) -> AgentPicture:
     """V, π and the greedy path of a Q-table (one seed, or the mean over seeds); a hard agent's
-    π breaks ties by ``ties`` (the run's own rule: "first" for the study's code as printed)."""
+    π breaks ties by ``ties`` (the run's own rule: "first" for the study's code as printed).
+    ``visits`` None: an exact solution, which visits nothing."""
+    if visits is None:
+        visits = np.zeros(mdp.n_states)
     pi = policy_without_exploration(q, soft=soft, ties=ties)
     if soft:
         v = logsumexp(q) / beta
