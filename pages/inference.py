@@ -54,10 +54,7 @@ def policies(beta: float, gamma: float, n: int, max_steps: int) -> dict[str, lis
     """
     res = {env: results(env, beta, gamma, n, max_steps, 0) for env in WORLDS}
     pics = {
-        env: [
-            figures.agent_picture(model(env), r.solution.q, soft=r.method != "hard", beta=beta)
-            for r in rs
-        ]
+        env: [figures.agent_picture(model(env), r.solution.q, soft=r.method != "hard", beta=beta) for r in rs]
         for env, rs in res.items()
     }
     ranges = {env: figures.shared_range(p, "v") for env, p in pics.items()}
