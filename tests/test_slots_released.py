@@ -7,6 +7,7 @@ import time
 
 import pytest
 
+from rlinf import live
 from rlinf.core.config import TrainConfig
 from rlinf.live import RELEASED_WARNING, CapacityError, RunManager
 
@@ -42,11 +43,12 @@ def test_a_full_server_of_watched_runs_says_no_slot_frees_by_itself() -> None:
         manager.stop_all()
 
 
-def test_a_full_server_says_when_a_run_nobody_watches_frees_its_slot() -> None:
+def test_a_full_server_says_when_a_run_nobody_watches_frees_its_slot(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(live, "WATCHED_S", 0.5)  # unseen this long, a run counts as unwatched (5 s by default)
     manager = RunManager(max_active=1, idle_timeout=600.0, release_after=30.0)
     manager.start(SLOW, throttle=20)
     try:
-        time.sleep(6.0)  # nobody looks at it (its tab is gone) for longer than a watched run goes unseen
+        time.sleep(1.0)  # nobody looks at it (its tab is gone) for longer than a watched run goes unseen
         with pytest.raises(CapacityError, match=r"a slot frees in 2[0-9] s at the latest"):
             manager.start(SLOW, throttle=20, session=["c"])
     finally:
