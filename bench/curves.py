@@ -19,11 +19,12 @@ import time
 import numpy as np
 
 from rlinf.core.algorithms import ChunkResult, Hyper
+from rlinf.core.events import Event
 from rlinf.core.history import History
 from rlinf.viz import figures
 
 HYPER = Hyper(algo="q", alpha=0.5, gamma=0.99, beta=1.0, eps_start=1.0, eps_end=0.05, eps_decay=0.001, max_steps=500)
-EVENTS = ({"episode": 1000, "param": "beta", "value": 2.0},)
+EVENTS = (Event(1000, "beta", 2.0),)
 
 
 def random_chunk(rng: np.random.Generator, episode0: int, n_seeds: int, n: int) -> ChunkResult:

@@ -83,18 +83,18 @@ def run_sweep(s: Settings, args: dict) -> None:
     second once the tab is gone, the user leaves the page or edits a field (RUNNING_KEY, left
     set, says so on the next visit) or the server shuts down."""
     betas = args["betas"]
-    done = {"n": 0, "total": len(betas) + 1}
+    tally = jobs.Tally(total=len(betas) + 1)
     try:
         with state.slot("β sweep") as held:
             bar = st.progress(0.0, text="training hard Q-learning ...")
 
             def show() -> None:
-                n = done["n"]
+                n, total = tally.count
                 following = f" · now: soft Q at β = {betas[n - 1]:g}" if 0 < n <= len(betas) else ""
-                bar.progress(n / done["total"], text=f"trained {n} of {done['total']} configurations{following}")
+                bar.progress(tally.fraction, text=f"trained {n} of {total} configurations{following}")
 
             def work(cancel) -> SweepResult:
-                return beta_sweep(**args, cancel=cancel, on_progress=lambda n, total: done.update(n=n))
+                return beta_sweep(**args, cancel=cancel, on_progress=tally)
 
             st.session_state[RUNNING_KEY] = s
             try:

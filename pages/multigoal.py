@@ -68,15 +68,14 @@ def train(config: MultiGoalConfig) -> None:
         with state.slot("multi-goal training") as held:
             what = f"Q-learning and soft Q on MultiGoal, {config.seeds} seeds × {config.pretrain_episodes} episodes"
             bar = st.progress(0.0, text=f"training {what} ...")
-            done = {"n": 0, "total": 1}
+            tally = jobs.Tally()
 
             def show() -> None:
-                bar.progress(done["n"] / done["total"], text=f"training {what}: {done['n']} of {done['total']} parts")
+                done, total = tally.count
+                bar.progress(tally.fraction, text=f"training {what}: {done} of {total} parts")
 
             def work(cancel) -> GoalsResult:
-                return goals_experiment(
-                    config, on_progress=lambda n, total: done.update(n=n, total=total), cancel=cancel
-                )
+                return goals_experiment(config, on_progress=tally, cancel=cancel)
 
             try:
                 result = jobs.run(work, held, show)

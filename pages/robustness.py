@@ -11,6 +11,7 @@ from rlinf.core.cancel import Cancelled
 from rlinf.core.config import ConfigError, parse_betas
 from rlinf.core.perturb import KINDS
 from rlinf.core.policy import TIE_RULES
+from rlinf.core.progress import Progress
 from rlinf.live import CapacityError
 from rlinf.study.robust_verdict import READINGS, comparisons, hangs_on, mechanism, shown_agents
 from rlinf.study.robustness import CONVENTIONS, ROBUST_COLUMNS, ROBUST_ENVS, RobustConfig, RobustResult, robustness
@@ -81,11 +82,11 @@ def shared_results() -> OrderedDict:
     return OrderedDict()
 
 
-def study(config: RobustConfig, progress, cancel) -> RobustResult:
+def study(config: RobustConfig, on_progress: Progress, cancel) -> RobustResult:
     """The study for ``config``: from the shared results, else trained now and kept."""
     kept = shared_results()
     if config not in kept:
-        kept[config] = robustness(config, on_progress=progress, cancel=cancel)
+        kept[config] = robustness(config, on_progress=on_progress, cancel=cancel)
         while len(kept) > SHARED_RESULTS:
             kept.popitem(last=False)
     return kept[config]
@@ -98,16 +99,14 @@ def run(s: Settings, config: RobustConfig) -> None:
     try:
         with session.slot("robustness") as held:
             bar = st.progress(0.0, text="training Q-learning ...")
-            done = {"n": 0, "total": 1}
+            tally = jobs.Tally()
 
             def show() -> None:
-                bar.progress(
-                    done["n"] / done["total"],
-                    text=f"trained {done['n']} of {done['total']} learners; then exact evaluation",
-                )
+                done, total = tally.count
+                bar.progress(tally.fraction, text=f"trained {done} of {total} learners; then exact evaluation")
 
             def work(cancel) -> RobustResult:
-                return study(config, lambda n, total: done.update(n=n, total=total), cancel)
+                return study(config, tally, cancel)
 
             st.session_state[RUNNING_KEY] = s
             try:

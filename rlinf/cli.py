@@ -158,7 +158,6 @@ def _add_solve(sub) -> None:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
 
     config = config_from_args(args, TRAIN_FLAGS).validate()
     if args.run_id is not None:
@@ -173,26 +172,17 @@ def _train(args: argparse.Namespace) -> int:
         from rlinf.core.training import TrainingRun
         from rlinf.store import catalog, saving
 
-        bar = tqdm(total=config.episodes, unit="ep", file=sys.stderr, disable=not sys.stderr.isatty())
-
-        def progress(run) -> bool:
-            bar.update(run.episodes_done - bar.n)
-            return True
-
         start = TrainingRun.start(config, args.run_id)  # a bad env stops here, before the store is touched
         store = catalog.open_store()
-        run = saving.train_and_save(config, store, start.run_id, on_chunk=progress, start=start)
-        bar.close()
+        run = saving.train_and_save(config, store, start.run_id, on_progress=_bar("ep"), start=start)
         if args.out:
             _write_tables(args.out, EPISODE_COLUMNS, _seed_blocks(run))
     else:  # the file is written block by block while the next blocks train
         from rlinf.core.seed_blocks import BlockTraining
 
-        bar = tqdm(total=config.seeds, unit="seed", file=sys.stderr, disable=not sys.stderr.isatty())
         training = BlockTraining(config, args.run_id)
         per_table = _seeds_per_table(config.episodes) if args.out.lower().endswith(".parquet") else None
-        _write_tables(args.out, EPISODE_COLUMNS, training.episode_tables(per_table, lambda n: bar.update(n - bar.n)))
-        bar.close()
+        _write_tables(args.out, EPISODE_COLUMNS, training.episode_tables(per_table, _bar("seed")))
         run = training.run
     if args.q_out:
         _write_table(args.q_out, Q_COLUMNS, run.q_table())
@@ -219,7 +209,8 @@ def _warn_capped(command: str, capped: int, cap: int) -> None:
 
 
 def _bar(unit: str):
-    """A progress bar on stderr (shown on a terminal only) as ``on_progress(done, total)``."""
+    """A progress bar on stderr (shown on a terminal only) as an ``on_progress(done, total)``
+    (rlinf.core.progress); it closes when done reaches total."""
     from tqdm import tqdm
 
     bar = tqdm(unit=unit, file=sys.stderr, disable=not sys.stderr.isatty())

@@ -102,7 +102,7 @@ def load_learner(store: RunStore, run_id: str) -> StoredLearner | None:
     episodes = np.append(episodes[keep], state.episodes_done)
     q_history = np.concatenate([q_history[keep].reshape(-1, *latest.shape), latest[None]])
     config = world_config(store, run_id)
-    changes = tuple((int(e["episode"]), float(e["value"])) for e in store.events(run_id) if e["param"] == "beta")
+    changes = tuple((e.episode, float(e.value)) for e in store.events(run_id) if e.param == "beta")
     return StoredLearner(
         run_id=run_id,
         algo=config.algo,

@@ -29,13 +29,12 @@ from __future__ import annotations
 
 import atexit
 import hmac
-import json
 import secrets
 import threading
 import time
 import weakref
 from collections.abc import Collection
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -44,6 +43,7 @@ from rlinf.core.algorithms import Hyper
 from rlinf.core.blocks import train_blocks
 from rlinf.core.config import RANGES, TWEAK_FIELDS, ConfigError, TrainConfig, check_beta, tweak_fields
 from rlinf.core.envs import CellEdit
+from rlinf.core.events import Event
 from rlinf.core.history import History
 from rlinf.core.ids import check_run_id
 from rlinf.core.labels import PARAM_SYMBOLS, default_label, run_label
@@ -113,11 +113,8 @@ class Slot:
         self.what = what
         self._manager = manager
         self.revoked = False
-        """The server is shutting down: the work should stop at its next check."""
-
-    def keep_going(self) -> bool:
-        """False once the slot was revoked: an ``on_chunk``-style callback (False stops)."""
-        return not self.revoked
+        """The server is shutting down: the work should stop at its next check (ui.jobs sets
+        the job's cancel flag then)."""
 
     def release(self) -> None:
         self._manager._release(self)
@@ -138,7 +135,7 @@ class Snapshot:
     q: np.ndarray
     visits: np.ndarray
     mdp: TabularMDP
-    events: tuple[dict, ...]
+    events: tuple[Event, ...]
     world_rev: int
     steps_per_s: float | None
     """Agent-steps per second of kernel time, None until a chunk after the first (which may
@@ -424,7 +421,7 @@ class LiveRun:
                     # softmax(Q) takes the new temperature at once. Unscaled, old and new cells
                     # would mix two scales that no reading of the table could undo.
                     run.state.q *= value / run.hyper.beta
-                run.events.append({"episode": episode, "param": name, "value": value})
+                run.events.append(Event.tweak(episode, name, value))
             run.hyper = replace(run.hyper, **changes)
             self._pending.clear()
         if self._edits:
@@ -433,7 +430,7 @@ class LiveRun:
             run.config = run.config.with_(edits=edits)
             for edit in self._edits:
                 run.world_rev += 1
-                run.events.append({"episode": episode, "param": "edit", "value": json.dumps(asdict(edit))})
+                run.events.append(Event.edit(episode, edit))
             self._edits.clear()
         self._publish()
         return True

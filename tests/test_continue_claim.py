@@ -21,7 +21,7 @@ CONFIG = TrainConfig(algo="q", seeds=2, episodes=100, max_steps=200)
 
 def stopped_half_way(store: RunStore, run_id: str) -> None:
     """A stored run stopped after 50 of its 100 episodes (continuable)."""
-    saving.train_and_save(CONFIG, store, run_id, on_chunk=lambda run: run.episodes_done < 50)
+    saving.train_and_save(CONFIG, store, run_id, on_progress=lambda done, _: done < 50)
     assert store.get_run(run_id).status == "stopped"
 
 

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from rlinf.core.algorithms import ChunkResult, Hyper
+from rlinf.core.events import Event
 from rlinf.core.history import History
 from rlinf.viz import figures
 from rlinf.viz.curve_cache import CurveCache, Spec
@@ -111,9 +112,9 @@ def test_the_whole_resolution_curve_matches_too():
 
 
 EVENTS = (
-    {"episode": 3, "param": "beta", "value": 2.0},
-    {"episode": 500, "param": "edit", "value": 1},
-    {"episode": 900, "param": "epsilon", "value": 0.2},
+    Event(3, "beta", 2.0),
+    Event(500, "edit", 1),
+    Event(900, "epsilon", 0.2),
 )
 
 

@@ -129,14 +129,14 @@ def test_stop_after_episodes_turn_long_inside_a_chunk_sized_for_short_ones(manag
     live.set_params(beta=1.0)  # the last chunks held ~1,000 episodes of ~17 steps: now ~5,000 steps
     wait_until(lambda: live.snapshot().events, what="the tweak applied")
     assert live.snapshot().hyper.beta == 1.0
-    changed_at = live.snapshot().events[0]["episode"]
+    changed_at = live.snapshot().events[0].episode
     wait_until(lambda: live.snapshot().episodes_done > changed_at, what="a chunk trained at β = 1")
     live.stop()
     live.join(60)
     assert not live.alive
     snap = live.snapshot()
-    assert snap.status == "stopped" and [e["param"] for e in snap.events] == ["beta"]
-    assert (snap.history.beta[snap.events[0]["episode"] :] == 1.0).all()
+    assert snap.status == "stopped" and [e.param for e in snap.events] == ["beta"]
+    assert (snap.history.beta[snap.events[0].episode :] == 1.0).all()
     assert_store_matches(store, live)
 
 
@@ -559,7 +559,7 @@ def test_edits_queued_while_paused_each_say_the_revision_they_will_have(manager)
     wait_until(lambda: live.snapshot().world_rev == 3)
     live.stop()
     live.join(5)
-    assert [e["param"] for e in live.snapshot().events] == ["edit", "edit", "edit"]
+    assert [e.param for e in live.snapshot().events] == ["edit", "edit", "edit"]
 
 
 def test_a_beta_tweak_rescales_the_soft_q_table_so_its_reward_units_are_kept(manager):
@@ -584,7 +584,7 @@ def test_a_beta_tweak_rescales_the_soft_q_table_so_its_reward_units_are_kept(man
     still = (after.visits == before.visits) & (before.visits > 0)  # learned before, not updated since
     assert still.sum() > 3 and np.any(before.q[still] != 0) and np.any(after.visits != before.visits)
     np.testing.assert_array_equal(after.q[still], before.q[still] * (20.0 / 10.0))
-    assert after.hyper.beta == 20.0 and [e["param"] for e in after.events] == ["beta"]
+    assert after.hyper.beta == 20.0 and [e.param for e in after.events] == ["beta"]
 
 
 def test_a_paused_run_is_paused_in_the_store_and_interrupted_after_a_restart(tmp_path):

@@ -1,13 +1,14 @@
 """Run labels follow the live values and never collide."""
 
 from rlinf.core.config import TrainConfig
+from rlinf.core.events import Event
 from rlinf.core.labels import changes_summary, default_label, distinct, run_label
 
 SOFT = TrainConfig(algo="soft", beta=1.0)
 
 
-def ev(param: str, value, episode: int = 0) -> dict:
-    return {"episode": episode, "param": param, "value": value}
+def ev(param: str, value, episode: int = 0) -> Event:
+    return Event(episode, param, value)
 
 
 def test_an_untouched_run_keeps_its_name():

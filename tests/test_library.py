@@ -19,6 +19,7 @@ import pytest
 from rlinf.cli import main
 from rlinf.core.config import TrainConfig
 from rlinf.core.envs import CellEdit
+from rlinf.core.events import Event
 from rlinf.core.mdp import EnvError
 from rlinf.core.training import TrainingRun, build_world, train
 from rlinf.live import RunManager
@@ -176,7 +177,7 @@ def test_continue_restores_tweaks_and_world_edits(store: RunStore) -> None:
     live.edit_cell(edit)
     while not live.snapshot().events:
         time.sleep(0.01)
-    changed_at = live.snapshot().events[0]["episode"]
+    changed_at = live.snapshot().events[0].episode
     while live.snapshot().episodes_done < changed_at + 40:
         time.sleep(0.01)
     live.stop()
@@ -194,17 +195,17 @@ def test_continue_restores_tweaks_and_world_edits(store: RunStore) -> None:
 
     reference = TrainingRun.start(config, "tweaked")  # the same changes at the same episodes, no stop
     for event in store.events("tweaked"):
-        reference.step(event["episode"] - reference.episodes_done)
-        if event["param"] == "beta":  # as LiveRun applies it: the soft Q-table rescaled by β_new/β_old
-            reference.state.q *= event["value"] / reference.hyper.beta
-            reference.hyper = replace(reference.hyper, beta=event["value"])
+        reference.step(event.episode - reference.episodes_done)
+        if event.param == "beta":  # as LiveRun applies it: the soft Q-table rescaled by β_new/β_old
+            reference.state.q *= event.value / reference.hyper.beta
+            reference.hyper = replace(reference.hyper, beta=event.value)
         else:
             reference.config = reference.config.with_(edits=(edit,))
             reference.mdp = build_world(reference.config)
             reference.world_rev += 1
     reference.step(config.episodes - reference.episodes_done)
     assert transfer.episodes_csv(store, ["tweaked"]) == to_csv_text(EPISODE_COLUMNS, reference.episode_table())
-    assert [e["param"] for e in store.events("tweaked")] == ["beta", "edit"]
+    assert [e.param for e in store.events("tweaked")] == ["beta", "edit"]
 
 
 def test_only_interrupted_or_stopped_runs_continue(store: RunStore, tmp_path: Path) -> None:
@@ -306,8 +307,8 @@ def test_an_imported_run_keeps_its_tweaks(store: RunStore, tmp_path: Path) -> No
         assert (imported["label"], imported["changes"]) == (original["label"], original["changes"])
         assert imported["changes"] == "β, ε, α tweaked"
 
-        def changes(events: list[dict]) -> list[tuple]:
-            return sorted((e["episode"], e["param"], float(e["value"])) for e in events)
+        def changes(events: list[Event]) -> list[tuple]:
+            return sorted((e.episode, e.param, float(e.value)) for e in events)
 
         assert changes(other.events(run_id)) == changes(store.events(run_id))
         config = other.get_run(run_id).config
@@ -354,8 +355,8 @@ def test_an_imported_hand_written_schedule_and_tweaks(store: RunStore, tmp_path:
     config = store.get_run("hand").config
     assert (config["eps_start"], config["eps_end"], config["eps_decay"], config["alpha"]) == (0.5, 0.2, 0.1, 0.8)
     assert store.events("hand") == [
-        {"episode": 2, "param": "alpha", "value": 0.4},
-        {"episode": 6, "param": "epsilon", "value": 0.3},
+        Event(2, "alpha", 0.4),
+        Event(6, "epsilon", 0.3),
     ]
     assert catalog.current_row(store, store.get_run("hand"))["label"] == "Q-learning · ε→0.3 · α 0.8→0.4"
 

@@ -179,19 +179,19 @@ def test_a_tweak_changes_only_what_was_touched_and_labels_follow(app: AppTest):
     wait_until(app, lambda: run.snapshot().episodes_done > first + 20)  # ε decays, the page reruns
     assert widget(app, f"tweak-epsilon-{run.run_id}").value == eps_field  # filled once, not every run
     tweak(app, run.run_id, beta=10.0)
-    wait_until(app, lambda: any(e["param"] == "beta" for e in run.snapshot().events))
+    wait_until(app, lambda: any(e.param == "beta" for e in run.snapshot().events))
     assert widget(app, f"tweak-beta-{run.run_id}").value == 10.0  # the panel shows the run's β now
     tweak(app, run.run_id, epsilon=0.05)
-    wait_until(app, lambda: any(e["param"] == "epsilon" for e in run.snapshot().events))
+    wait_until(app, lambda: any(e.param == "epsilon" for e in run.snapshot().events))
     tweak(app, run.run_id, alpha=0.3)
-    wait_until(app, lambda: any(e["param"] == "alpha" for e in run.snapshot().events))
+    wait_until(app, lambda: any(e.param == "alpha" for e in run.snapshot().events))
     snap = run.snapshot()
-    wait_until(app, lambda: run.snapshot().episodes_done > snap.events[-1]["episode"] + 5)
+    wait_until(app, lambda: run.snapshot().episodes_done > snap.events[-1].episode + 5)
     run.stop()
 
     snap = run.snapshot()
-    assert [e["param"] for e in snap.events] == ["beta", "epsilon", "alpha"]  # nothing else was sent
-    at = {e["param"]: e["episode"] for e in snap.events}
+    assert [e.param for e in snap.events] == ["beta", "epsilon", "alpha"]  # nothing else was sent
+    at = {e.param: e.episode for e in snap.events}
     h, n = snap.history, snap.history.n
     episodes = np.arange(n)
     schedule = np.maximum(0.9 - 0.001 * episodes, 0.1)
@@ -228,7 +228,7 @@ def test_a_typed_value_equal_to_the_stale_fill_is_still_applied(app: AppTest):
     app.button(key="tweak-apply").click().run()
     wait_until(app, lambda: run.snapshot().events)
     run.stop()
-    assert [(e["param"], e["value"]) for e in run.snapshot().events] == [("epsilon", filled)]
+    assert [(e.param, e.value) for e in run.snapshot().events] == [("epsilon", filled)]
     assert any(f"ε → {filled:g}" in s.value for s in app.success)
 
 
@@ -355,7 +355,7 @@ def opened_interrupted(db: Path, run_id: str, config: TrainConfig, cut_at: int) 
     """The page opened on a stored run left ``interrupted`` after ``cut_at`` episodes (a server
     restart), by its ``?run=`` link."""
     with RunStore(db) as s:
-        saving.train_and_save(config, s, run_id, on_chunk=lambda run: run.episodes_done < cut_at)
+        saving.train_and_save(config, s, run_id, on_progress=lambda done, _: done < cut_at)
         s.set_status(run_id, "interrupted")
     at = AppTest.from_file(APP, default_timeout=60)
     at.query_params["run"] = [run_id]

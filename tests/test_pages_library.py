@@ -203,9 +203,7 @@ def test_the_restarted_app_shows_earlier_runs(db: Path, tmp_path: Path) -> None:
 def test_continue_an_interrupted_run(db: Path, tmp_path: Path) -> None:
     """Continue trains the run on from its saved chunk and opens the Train page streaming it."""
     with RunStore(db) as s:
-        saving.train_and_save(
-            TrainConfig(episodes=300, seeds=2), s, "cut", on_chunk=lambda run: run.episodes_done < 100
-        )
+        saving.train_and_save(TrainConfig(episodes=300, seeds=2), s, "cut", on_progress=lambda done, _: done < 100)
         assert s.get_run("cut").status == "stopped"
     at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=60)
     at.run()
@@ -251,7 +249,7 @@ def test_a_tweaked_run_is_labelled_by_its_tweaks_and_its_world_edit(db: Path) ->
         live.set_params(beta=10.0)
         live.edit_cell(CellEdit(24, "reward", -5.0))
         live.join(60)
-        assert [e["param"] for e in s.events("tweaked")] == ["beta", "edit"]
+        assert [e.param for e in s.events("tweaked")] == ["beta", "edit"]
         saving.train_and_save(TrainConfig(algo="q", episodes=30), s, "plain")
         at = page()
         table = at.dataframe[0].value.set_index("Run id")

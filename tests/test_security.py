@@ -264,7 +264,7 @@ def test_shutdown_leaves_runs_interrupted_saved_and_continuable(store: RunStore)
     while store.get_run("cut").episodes_done < 40:
         live.join(0.02)
     manager.shutdown()
-    assert not live.alive and slot.revoked and not slot.keep_going()
+    assert not live.alive and slot.revoked
     record = store.get_run("cut")
     assert record.status == "interrupted" and record.error is None
     assert 40 <= record.episodes_done < config.episodes
@@ -282,14 +282,14 @@ def test_a_run_that_ended_in_error_with_a_saved_state_continues(store: RunStore)
     config = TrainConfig(episodes=300, seeds=2)
     chunks = []
 
-    def disk_full(run) -> bool:
-        chunks.append(run.episodes_done)
+    def disk_full(done: int, total: int) -> bool:
+        chunks.append(done)
         if len(chunks) == 3:
             raise StoreError("run store x: the disk is full; earlier chunks are safe")
         return True
 
     with pytest.raises(StoreError):
-        saving.train_and_save(config, store, "failed", on_chunk=disk_full)
+        saving.train_and_save(config, store, "failed", on_progress=disk_full)
     assert store.get_run("failed").status == "error"
     live = RunManager(store=store).continue_run("failed")
     live.join(60)
@@ -330,7 +330,7 @@ def test_an_import_with_an_int_beyond_int64_is_one_line(
 
 def test_runs_continue_trains_a_stopped_run_to_its_end(store: RunStore, capsys: pytest.CaptureFixture) -> None:
     config = TrainConfig(episodes=200, seeds=2)
-    saving.train_and_save(config, store, "half", on_chunk=lambda run: run.episodes_done < 100)
+    saving.train_and_save(config, store, "half", on_progress=lambda done, _: done < 100)
     assert store.get_run("half").status == "stopped"
     code, out, err = _cli("runs", "continue", "half", capsys=capsys)
     assert (code, out) == (0, "half: done at 200/200 episodes per seed; saved to the run store\n")

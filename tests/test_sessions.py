@@ -31,7 +31,7 @@ def session_script() -> None:
         state.remove(remove)
     if st.button("sweep", key="sweep"):
         with state.slot("β sweep") as held:
-            st.text(json.dumps({"free_inside": state.free_slots(), "going": held.keep_going()}))
+            st.text(json.dumps({"free_inside": state.free_slots(), "going": not held.revoked}))
             st.stop()  # what Streamlit raises when the tab goes away
     ids = state.session_run_ids()
     st.text(json.dumps({"ids": ids, "controls": [state.controls(i) for i in ids], "free": state.free_slots()}))

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rlinf.core.events import Event
 from rlinf.store.owners import owner_alive, process_owner
 from rlinf.store.runstore import (
     ROW_COLUMNS,
@@ -137,8 +138,8 @@ def test_chunks_round_trip(store: RunStore) -> None:
     for k in range(3):
         c = chunk(k)
         events = [
-            {"episode": k * EPS, "param": "beta", "value": 0.5 + k},
-            {"episode": k * EPS + 3, "param": "world", "value": f"edit-{k}"},
+            Event(k * EPS, "beta", 0.5 + k),
+            Event(k * EPS + 3, "edit", f"edit-{k}"),
         ]
         store.append_chunk(
             "r1", c["rows"], q=c["q"], rng=c["rng"], visits=c["visits"], episodes_done=c["episodes_done"], events=events
@@ -156,8 +157,8 @@ def test_chunks_round_trip(store: RunStore) -> None:
     assert set(got["algo"]) == {"soft_q"} and len(got["run_id"]) == 3 * K * EPS
 
     assert store.events("r1")[:2] == [
-        {"episode": 0, "param": "beta", "value": 0.5},
-        {"episode": 3, "param": "world", "value": "edit-0"},
+        Event(0, "beta", 0.5),
+        Event(3, "edit", "edit-0"),
     ]
     assert len(store.events("r1")) == 6
 
@@ -262,7 +263,7 @@ def test_list_get_rename_status_delete(store: RunStore, path: Path) -> None:
             rng=c["rng"],
             visits=c["visits"],
             episodes_done=2 * EPS,
-            events=[{"episode": 12, "param": "alpha", "value": 0.1}],
+            events=[Event(12, "alpha", 0.1)],
         )
     assert [r.run_id for r in store.list_runs()] == ["a", "b", "c"]
 
@@ -298,7 +299,7 @@ def test_failed_chunk_writes_nothing(store: RunStore, path: Path) -> None:
             rng=bad["rng"],
             visits=bad["visits"],
             episodes_done=2 * EPS,
-            events=[{"episode": 10, "param": "beta", "value": 9}],
+            events=[Event(10, "beta", 9)],
         )
     assert count_rows(path, "r") == K * EPS
     assert store.get_run("r").episodes_done == EPS
@@ -342,11 +343,11 @@ def test_a_chunk_without_episodes_saves_only_state(store: RunStore, path: Path) 
         rng=c["rng"],
         visits=c["visits"],
         episodes_done=EPS,
-        events=[{"episode": EPS, "param": "beta", "value": np.float64(3.0)}],
+        events=[Event(EPS, "beta", np.float64(3.0))],
     )
     assert count_rows(path, "r") == K * EPS
     assert store.load_state("r").q.tobytes() == c["q"].tobytes()
-    assert store.events("r") == [{"episode": EPS, "param": "beta", "value": 3.0}]
+    assert store.events("r") == [Event(EPS, "beta", 3.0)]
 
 
 def _import(store: RunStore, runs: list[tuple[str, dict]], fail_after: int | None = None) -> list[str]:

@@ -52,3 +52,21 @@ def run(work: Callable[[np.ndarray], T], held: Slot, show: Callable[[], None]) -
     if "error" in outcome:
         raise outcome["error"]  # type: ignore[misc]
     return outcome["result"]  # type: ignore[return-value]
+
+
+class Tally:
+    """A job's ``on_progress(done, total)`` (rlinf.core.progress): the worker thread counts, the
+    script thread's ``show()`` reads ``count``, one attribute, so always a pair that was sent.
+    It never stops the job: the cancel flag does, within a chunk."""
+
+    def __init__(self, total: int = 1) -> None:
+        self.count = (0, total)
+
+    def __call__(self, done: int, total: int) -> bool:
+        self.count = (done, total)
+        return True
+
+    @property
+    def fraction(self) -> float:
+        done, total = self.count
+        return min(done / total, 1.0) if total > 0 else 0.0

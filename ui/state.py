@@ -159,8 +159,8 @@ def slot(what: str) -> Iterator[Slot]:
     """Hold one of this session's training slots while a page trains in its own script run (a β
     sweep, a fine-tuning): CapacityError (show it with st.error) if none is free. The slot is
     released when the block ends, however it ends, including when Streamlit stops the script
-    because its tab went away (at the next st.* call, e.g. a progress update). Training
-    callbacks should also stop when ``slot.keep_going()`` is False (the server shuts down)."""
+    because its tab went away (at the next st.* call, e.g. a progress update). A job run with
+    ``ui.jobs.run`` is cancelled once the slot is revoked (the server shuts down)."""
     held = manager().take_slot(what, session=_session_tokens())
     slots = st.session_state.setdefault("slot_keys", [])
     slots.append(held.token)

@@ -10,6 +10,7 @@ from collections import Counter
 from collections.abc import Iterable, Sequence
 
 from rlinf.core.config import TrainConfig
+from rlinf.core.events import Event, trail
 
 ALGO_NAMES = {
     "q": "Q-learning",
@@ -30,22 +31,15 @@ def default_label(config: TrainConfig) -> str:
     return f"{ALGO_NAMES[config.algo]}{beta}{_mode(config)}"
 
 
-def run_label(config: TrainConfig, events: Iterable[dict], custom: str = "") -> str:
+def run_label(config: TrainConfig, events: Iterable[Event], custom: str = "") -> str:
     """The label of a run as it is now: ``custom`` (or the default name) plus what changed.
 
-    ``config`` is the config the run started from; ``events`` its change records
-    (``{"episode", "param", "value"}``; param ``edit`` for a world edit).
+    ``config`` is the config the run started from; ``events`` its changes since.
     """
     events = list(events)
     # ε follows a schedule until its first tweak, so its trail starts at the first fixed value.
-    trails = {p: [] if p == "epsilon" else [_initial(config, p)] for p in PARAM_SYMBOLS}
-    edits = 0
-    for event in events:
-        param = event["param"]
-        if param == "edit":
-            edits += 1
-        elif param in trails and float(event["value"]) not in trails[param][-1:]:
-            trails[param].append(float(event["value"]))
+    trails = {p: trail(events, p, [] if p == "epsilon" else [_initial(config, p)]) for p in PARAM_SYMBOLS}
+    edits = sum(e.is_edit for e in events)
     if custom:
         head = custom
     elif config.uses_beta and len(trails["beta"]) > 1:
@@ -63,11 +57,11 @@ def run_label(config: TrainConfig, events: Iterable[dict], custom: str = "") -> 
     return " · ".join(parts)
 
 
-def changes_summary(events: Iterable[dict]) -> str:
+def changes_summary(events: Iterable[Event]) -> str:
     """'β, ε tweaked · world edited ×2' — what a run had done to it, for tables ('' if nothing)."""
     events = list(events)
-    params = [PARAM_SYMBOLS[p] for p in PARAM_SYMBOLS if any(e["param"] == p for e in events)]
-    edits = sum(e["param"] == "edit" for e in events)
+    params = [PARAM_SYMBOLS[p] for p in PARAM_SYMBOLS if any(e.param == p for e in events)]
+    edits = sum(e.is_edit for e in events)
     parts = [f"{', '.join(params)} tweaked"] if params else []
     if edits:
         parts.append(f"world edited ×{edits}")

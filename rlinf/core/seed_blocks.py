@@ -10,13 +10,14 @@ byte in every file written from it.
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from concurrent.futures import Future
 
 from rlinf.core.algorithms import DivergenceError, train_chunk
 from rlinf.core.blocks import CORES, Lanes, padded_fresh
 from rlinf.core.config import TrainConfig
 from rlinf.core.history import EPISODE_FIELDS, SEED_FIELDS, History
+from rlinf.core.progress import Progress, go_on
 from rlinf.core.training import TrainingRun, episode_table
 
 CHUNK_EPISODES = 10_000
@@ -73,10 +74,10 @@ class BlockTraining:
             block.history.append(train_chunk(block.mdp, block.state, block.hyper, n, threads=False), block.hyper, 0)
         return block
 
-    def blocks(self, on_block: Callable[[int], None] | None = None) -> Iterator[TrainingRun]:
-        """The finished blocks in seed order; ``on_block(seeds_done)`` after each. A divergence
-        is raised as ``training.train`` raises it: the one in the earliest episodes. Blocks not
-        started when the caller stops early (or fails) are cancelled."""
+    def blocks(self, on_progress: Progress | None = None) -> Iterator[TrainingRun]:
+        """The finished blocks in seed order; ``on_progress(seeds_done, seeds)`` after each (False:
+        no more blocks). A divergence is raised as ``training.train`` raises it: the one in the
+        earliest episodes. Blocks not started when the caller stops early (or fails) are cancelled."""
         run, block = self.run, None
         try:
             for first, future in zip(self.firsts, self._futures):
@@ -85,9 +86,10 @@ class BlockTraining:
                 except DivergenceError as exc:
                     raise self._earliest(exc) from None
                 self._copy_in(first, block)
-                if on_block is not None:
-                    on_block(first + block.config.seeds)
+                more = go_on(on_progress, first + block.config.seeds, run.config.seeds)
                 yield block
+                if not more:
+                    return
         finally:
             self.cancel()
         for name in EPISODE_FIELDS:
@@ -99,21 +101,19 @@ class BlockTraining:
         for future in self._futures:
             future.cancel()
 
-    def episode_tables(
-        self, seeds_per_table: int | None = None, on_block: Callable[[int], None] | None = None
-    ) -> Iterator[dict]:
+    def episode_tables(self, seeds_per_table: int | None = None, on_progress: Progress | None = None) -> Iterator[dict]:
         """The run's episodes-CSV columns as the blocks finish: one table per block, or tables of
         ``seeds_per_table`` seeds each (Parquet's row groups follow the tables)."""
         interval = sys.getswitchinterval()
         sys.setswitchinterval(min(interval, GIL_HANDOFF_S))
         try:
-            yield from self._tables(seeds_per_table, on_block)
+            yield from self._tables(seeds_per_table, on_progress)
         finally:
             sys.setswitchinterval(interval)
 
-    def _tables(self, seeds_per_table: int | None, on_block: Callable[[int], None] | None) -> Iterator[dict]:
+    def _tables(self, seeds_per_table: int | None, on_progress: Progress | None) -> Iterator[dict]:
         run, first = self.run, 0
-        for block in self.blocks(on_block):
+        for block in self.blocks(on_progress):
             if seeds_per_table is None:
                 yield episode_table(run.run_id, block.config, run.hyper.gamma, block.history.view())
                 continue

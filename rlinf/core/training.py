@@ -1,12 +1,11 @@
 """Headless training: a config in, a finished run out, chunk by chunk with a callback.
 
-The callback is Stable-Baselines3-style: ``on_chunk(run) -> bool``; returning False stops.
+The callback is rlinf.core.progress's ``on_progress(episodes_done, episodes)``; False stops.
 The dashboard's RunManager drives the same ``Run`` object from a background thread.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -17,9 +16,11 @@ from rlinf.core.cancel import finished
 from rlinf.core.columns import EPISODE_COLUMNS, Q_COLUMNS
 from rlinf.core.config import TrainConfig
 from rlinf.core.envs import make_world
+from rlinf.core.events import Event
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.policy import policy_without_exploration
+from rlinf.core.progress import Progress, go_on
 
 
 def build_world(config: TrainConfig) -> TabularMDP:
@@ -57,8 +58,8 @@ class TrainingRun:
     state: AgentState
     history: History
     world_rev: int = 0
-    events: list[dict] = field(default_factory=list)
-    """Parameter changes and world edits: {"episode", "param", "value"}."""
+    events: list[Event] = field(default_factory=list)
+    """Parameter changes and grid edits, in episode order."""
 
     @classmethod
     def start(cls, config: TrainConfig, run_id: str | None = None) -> TrainingRun:
@@ -132,16 +133,16 @@ def train(
     *,
     run_id: str | None = None,
     chunk_episodes: int = 50,
-    on_chunk: Callable[[TrainingRun], bool] | None = None,
+    on_progress: Progress | None = None,
     start: TrainingRun | None = None,
     cancel: np.ndarray | None = None,
 ) -> TrainingRun:
-    """Train ``config`` to the end (or until ``on_chunk`` returns False; Cancelled once ``cancel[0]``
-    is set); ``start``: a run of ``config`` built by the caller (e.g. before anything is stored),
-    else a fresh one."""
+    """Train ``config`` to the end, or until ``on_progress(episodes_done, episodes)`` (after each
+    chunk) returns False; Cancelled once ``cancel[0]`` is set. ``start``: a run of ``config``
+    built by the caller (e.g. before anything is stored), else a fresh one."""
     run = start if start is not None else TrainingRun.start(config, run_id)
     while run.episodes_done < config.episodes:
         run.step(min(chunk_episodes, config.episodes - run.episodes_done), cancel)
-        if on_chunk is not None and on_chunk(run) is False:
+        if not go_on(on_progress, run.episodes_done, config.episodes):
             break
     return run

@@ -17,6 +17,7 @@ import numpy as np
 from rlinf.core import labels
 from rlinf.core.config import TrainConfig
 from rlinf.core.envs import CellEdit
+from rlinf.core.events import Event, trail
 from rlinf.core.history import EPISODE_FIELDS, TAIL_EPISODES, History
 from rlinf.core.ids import IdError, check_label
 from rlinf.core.labels import ALGO_NAMES
@@ -81,18 +82,11 @@ def current_row(store: RunStore, record: RunRecord) -> dict[str, Any]:
     return row
 
 
-def _as_changed(row: dict[str, Any], events: Sequence[dict]) -> tuple[str, str]:
+def _as_changed(row: dict[str, Any], events: Sequence[Event]) -> tuple[str, str]:
     """β and ε as the run has had them: β's values in turn (``1→10``; '' without β), the ε
     schedule followed by the values ε was fixed at (``0.9→0.1 (−0.001/ep), then 0.05``)."""
-
-    def trail(param: str, first: list[float]) -> list[float]:
-        for e in events:
-            if e["param"] == param and float(e["value"]) not in first[-1:]:
-                first.append(float(e["value"]))
-        return first
-
-    beta = "" if row["beta"] is None else labels._trail(trail("beta", [row["beta"]]))
-    fixed = trail("epsilon", [])
+    beta = "" if row["beta"] is None else labels._trail(trail(events, "beta", [row["beta"]]))
+    fixed = trail(events, "epsilon", [])
     return beta, row["epsilon"] + (f", then {labels._trail(fixed)}" if fixed else "")
 
 
@@ -184,7 +178,7 @@ def show_text(store: RunStore, run_id: str) -> str:
         lines.append(f"mean return of the last {n} episodes (over seeds) {tail:.2f}")
     events = store.events(run_id)
     lines.append(f"events   {len(events) or 'none'}")
-    lines += [f"  episode {e['episode']}: {e['param']} = {e['value']}" for e in events]
+    lines += [f"  episode {e.episode}: {e.param} = {e.value}" for e in events]
     return "\n".join(lines)
 
 
@@ -288,7 +282,7 @@ def edited_config(store: RunStore, record: RunRecord) -> tuple[TrainConfig, list
     """The run's config with the world edits of its events applied, and those edits."""
     try:
         config = TrainConfig.from_dict(record.config)
-        edits = [CellEdit(**json.loads(e["value"])) for e in store.events(record.run_id) if e["param"] == "edit"]
+        edits = [e.cell_edit() for e in store.events(record.run_id) if e.is_edit]
     except (TypeError, ValueError) as exc:
         raise LibraryError(f"run {record.run_id!r}: its stored config or world edits are damaged ({exc})") from None
     return config.with_(edits=config.edits + tuple(edits)), edits

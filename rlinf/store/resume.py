@@ -41,8 +41,8 @@ def restore_run(store: RunStore, run_id: str) -> TrainingRun:
     hyper = hyper_of(config, mdp)
     events = store.events(run_id)
     for event in events:
-        if event["param"] in TWEAK_FIELDS:
-            hyper = replace(hyper, **tweak_fields({event["param"]: event["value"]}))
+        if event.param in TWEAK_FIELDS:
+            hyper = replace(hyper, **tweak_fields({event.param: event.value}))
     history = load_histories(store, [run_id])[run_id]
     n_seeds = len(config.seed_list)
     if history.n != state.episodes_done or history.n_seeds != n_seeds or state.q.shape[0] != n_seeds:

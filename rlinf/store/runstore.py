@@ -63,6 +63,7 @@ import numpy as np
 import platformdirs
 
 from rlinf.core.columns import EPISODE_COLUMNS, INTEGER_COLUMNS
+from rlinf.core.events import Event
 from rlinf.core.ids import check_run_id
 from rlinf.store.owners import owner_alive, process_owner
 
@@ -281,11 +282,11 @@ class RunStore:
         rng: np.ndarray,
         visits: np.ndarray,
         episodes_done: int,
-        events: Sequence[dict] = (),
+        events: Sequence[Event] = (),
     ) -> None:
         """Write a chunk's rows, events, latest state and Q snapshot in one transaction: all or nothing."""
         columns = _row_columns(rows)
-        event_rows = [_event_row(run_id, e) for e in events]
+        event_rows = [(run_id, *e.row()) for e in events]
         arrays = {"q": np.asarray(q), "rng": np.asarray(rng), "visits": np.asarray(visits)}
         leading = {a.shape[0] if a.ndim else None for a in arrays.values()}
         if len(leading) != 1 or None in leading:
@@ -476,16 +477,16 @@ class RunStore:
             for name, values in zip(_BIN_COLUMNS, fields, strict=True)
         }
 
-    def events(self, run_id: str) -> list[dict]:
-        """The run's parameter changes in episode order, as ``{"episode", "param", "value"}``."""
+    def events(self, run_id: str) -> list[Event]:
+        """The run's parameter changes and grid edits in episode order."""
 
-        def txn(conn: sqlite3.Connection) -> list[dict]:
+        def txn(conn: sqlite3.Connection) -> list[Event]:
             self._require(_exists(conn, run_id), run_id)
             rows = conn.execute(
                 "SELECT episode, param, value FROM events WHERE run_id = ? ORDER BY episode, rowid",
                 (run_id,),
             ).fetchall()
-            return [{"episode": e, "param": p, "value": v} for e, p, v in rows]
+            return [Event.from_row(row) for row in rows]
 
         return self._run(txn)
 
@@ -808,13 +809,13 @@ class Importer:
         table = np.array(rows, dtype=np.float64).reshape(len(rows), len(names))
         return {name: table[:, i].copy() for i, name in enumerate(names)}
 
-    def finish(self, run_id: str, config: dict, episodes_done: int, events: Sequence[dict] = ()) -> None:
+    def finish(self, run_id: str, config: dict, episodes_done: int, events: Sequence[Event] = ()) -> None:
         """Set an imported run's final config, size and parameter-change events."""
         self._conn.execute(
             "UPDATE runs SET config_json = ?, episodes_done = ? WHERE run_id = ?",
             (_config_json(config), int(episodes_done), run_id),
         )
-        self._conn.executemany("INSERT INTO events VALUES (?, ?, ?, ?)", [_event_row(run_id, e) for e in events])
+        self._conn.executemany("INSERT INTO events VALUES (?, ?, ?, ?)", [(run_id, *e.row()) for e in events])
 
 
 def _shm_in_use(shm: pathlib.Path) -> bool:
@@ -886,15 +887,6 @@ def _row_columns(rows: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         else:
             out[name] = column.astype(np.float64)
     return out
-
-
-def _event_row(run_id: str, event: dict) -> tuple:
-    value = event.get("value")
-    if isinstance(value, np.generic):
-        value = value.item()
-    if not isinstance(value, (int, float, str)) or "episode" not in event or "param" not in event:
-        raise ValueError(f"event must be {{'episode': int, 'param': str, 'value': float | str}}, got {event!r}")
-    return run_id, int(event["episode"]), str(event["param"]), value
 
 
 def _pack(name: str, array: np.ndarray) -> tuple[bytes, str, str]:

@@ -5,9 +5,10 @@ that a sweep's runs are new before anything trains.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 from rlinf.core.config import ConfigError, TrainConfig
+from rlinf.core.progress import Progress, go_on
 from rlinf.core.training import TrainingRun, train
 from rlinf.store.runstore import RunStore
 
@@ -21,10 +22,11 @@ def train_and_save(
     run_id: str,
     *,
     label: str = "",
-    on_chunk: Callable[[TrainingRun], bool] | None = None,
+    on_progress: Progress | None = None,
     start: TrainingRun | None = None,
 ) -> TrainingRun:
-    """``training.train`` with each chunk written to the store (one transaction per chunk).
+    """``training.train`` with each chunk written to the store (one transaction per chunk), then
+    ``on_progress(episodes_done, episodes)``: False stops the run there, as ``stopped``.
 
     The world is built (``start``, or ``TrainingRun.start``) before the run is created, so a bad
     env or config raises with nothing stored. ``start`` is a fresh run of ``config`` built by the caller."""
@@ -32,7 +34,7 @@ def train_and_save(
     store.create_run(run_id, config.to_dict(), label=label)
     saved = 0
 
-    def save(run: TrainingRun) -> bool:
+    def save(done: int, total: int) -> bool:
         nonlocal saved
         store.append_chunk(
             run.run_id,
@@ -43,10 +45,10 @@ def train_and_save(
             episodes_done=run.episodes_done,
         )
         saved = run.episodes_done
-        return on_chunk(run) if on_chunk is not None else True
+        return go_on(on_progress, done, total)
 
     try:
-        train(config, chunk_episodes=CHUNK_EPISODES, on_chunk=save, start=run)
+        train(config, chunk_episodes=CHUNK_EPISODES, on_progress=save, start=run)
     except KeyboardInterrupt:
         store.set_status(run_id, "stopped")
         raise

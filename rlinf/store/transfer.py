@@ -17,6 +17,7 @@ import numpy as np
 
 from rlinf.core import settings
 from rlinf.core.config import ALGOS, MAX_SEED, ConfigError, TrainConfig
+from rlinf.core.events import Event
 from rlinf.core.ids import IdError, check_run_id
 from rlinf.core.mdp import EnvError, check_env_id
 from rlinf.core.training import build_world, q_table
@@ -243,7 +244,7 @@ def _check_values(batch: dict[str, np.ndarray], first: int) -> None:
 
 def _imported_config(
     imp: Importer, run_id: str, env: str, algo: str, worlds: dict[str, None]
-) -> tuple[dict[str, Any], int, list[dict]]:
+) -> tuple[dict[str, Any], int, list[Event]]:
     """A run's starting config rebuilt from its stored rows, validated like training's, its
     episodes per seed and its α, β and ε changes as events (read from the first seed's rows, where
     those values change); TableFileError if the rows do not form one run."""
@@ -285,10 +286,8 @@ def _imported_config(
     for param in ("alpha", "beta"):
         values = columns[param]
         changed = (values[1:] != values[:-1]) & ~(np.isnan(values[1:]) & np.isnan(values[:-1]))
-        events += [
-            {"episode": int(i) + 1, "param": param, "value": float(values[i + 1])} for i in np.flatnonzero(changed)
-        ]
-    events.sort(key=lambda e: e["episode"])  # stable: at one episode, ε, α, β in that order
+        events += [Event.tweak(int(i) + 1, param, values[i + 1]) for i in np.flatnonzero(changed)]
+    events.sort(key=lambda e: e.episode)  # stable: at one episode, ε, α, β in that order
     try:
         TrainConfig.from_dict(config).validate()
         if env not in worlds:
@@ -303,7 +302,7 @@ _EPS_TOL = 1e-9
 """How far a row's ε may be from the schedule rebuilt from the rows and still follow it."""
 
 
-def _epsilon_schedule(eps: np.ndarray) -> tuple[float, float, float, list[dict]]:
+def _epsilon_schedule(eps: np.ndarray) -> tuple[float, float, float, list[Event]]:
     """``(eps_start, eps_end, eps_decay, events)`` that give these per-episode ε values: the
     schedule ``max(eps_start - episode x eps_decay, eps_end)`` read off the rows (start from the
     first, decay from the first step, the floor where the decline stops), then an ``epsilon``
@@ -320,7 +319,7 @@ def _epsilon_schedule(eps: np.ndarray) -> tuple[float, float, float, list[dict]]
         k = k + int(flat[0]) if flat.size else n
     decay = decay or TrainConfig.eps_decay  # no decline seen: start = end, the decay does nothing
     tweaks = [k, *(np.flatnonzero(eps[k + 1 :] != eps[k:-1]) + k + 1)] if k < n else []
-    return start, end, decay, [{"episode": int(i), "param": "epsilon", "value": float(eps[i])} for i in tweaks]
+    return start, end, decay, [Event.tweak(int(i), "epsilon", eps[i]) for i in tweaks]
 
 
 def _check_name(column: str, value: str) -> None:

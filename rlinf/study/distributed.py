@@ -22,6 +22,7 @@ from rlinf.core.algorithms import AgentState, ChunkResult
 from rlinf.core.blocks import Lanes, stack_chunks, train_blocks
 from rlinf.core.config import ConfigError, TrainConfig
 from rlinf.core.history import History
+from rlinf.core.progress import Progress, advance
 from rlinf.core.seed_blocks import BlockTraining
 from rlinf.core.training import TrainingRun, build_world, hyper_of
 
@@ -98,14 +99,15 @@ def train_histories(
     configs: Sequence[TrainConfig],
     *,
     ray_address: str | None = None,
-    on_progress: Callable[[int, int], None] | None = None,
+    on_progress: Progress | None = None,
     on_trained: Callable[[TrainingRun], None] | None = None,
 ) -> list[History]:
     """Each config trained to the end: locally (every core, seed blocks of all configs queued at once) or, with
     ``ray_address``, as seed-block cells on Ray. Same histories either way.
 
-    ``on_progress(done, total)`` counts configs locally and cells on Ray, as they finish;
-    ``on_trained(run)`` gets each config's finished run once (on Ray when its last cell arrives).
+    ``on_progress(done, total)`` counts configs locally and cells on Ray, as they finish (False:
+    Cancelled); ``on_trained(run)``, not a progress callback but where the results go, gets each
+    config's finished run once (on Ray when its last cell arrives).
     """
     if ray_address is None:  # every (config, seed block) queued for the cores at once: no core idles between configs
         lanes = Lanes()  # the whole study holds at most a block per core on the pool at a time
@@ -118,8 +120,7 @@ def train_histories(
                 histories.append(training.run.history)
                 if on_trained is not None:
                     on_trained(training.run)
-                if on_progress is not None:
-                    on_progress(i + 1, len(configs))
+                advance(on_progress, i + 1, len(configs))
         finally:
             for training in trainings:
                 training.cancel()
@@ -140,12 +141,12 @@ def ray_map(
     items: Sequence,
     *,
     address: str = LOCAL,
-    on_progress: Callable[[int, int], None] | None = None,
+    on_progress: Progress | None = None,
     on_result: Callable[[int, object], None] | None = None,
 ) -> list:
     """``[fn(item) for item in items]`` as Ray tasks, results in order, ``on_result(index,
     result)`` and then ``on_progress(done, total)`` once as each one arrives (a retried task
-    arrives once). Uses the Ray session already open in this process if any, else connects to
+    arrives once; False: Cancelled). Uses the Ray session already open in this process if any, else connects to
     ``address`` (``auto``, ``host:port``, or LOCAL) for the call."""
     with ray_session(address) as ray:
         task = ray.remote(max_retries=MAX_RETRIES)(fn)
@@ -158,8 +159,7 @@ def ray_map(
                 results[i] = ray.get(ref)
                 if on_result is not None:
                     on_result(i, results[i])
-            if on_progress is not None:
-                on_progress(len(items) - len(pending), len(items))
+            advance(on_progress, len(items) - len(pending), len(items))
         return results
 
 

@@ -21,7 +21,6 @@ Per-seed CSV, ``SEED_COLUMNS``, one row per (agent, seed), exact (no sampling):
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,6 +29,7 @@ from rlinf.core.cancel import check
 from rlinf.core.envs import GOAL_NAMES
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.policy import entropy
+from rlinf.core.progress import Progress
 from rlinf.study.multigoal import (
     AGENTS,
     NONE,
@@ -241,7 +241,7 @@ def goals_experiment(
     pretrained: Pretrained | None = None,
     *,
     ray_address: str | None = None,
-    on_progress: Callable[[int, int], None] | None = None,
+    on_progress: Progress | None = None,
     cancel: np.ndarray | None = None,
 ) -> GoalsResult:
     """Pretrain (unless given; on Ray with ``ray_address``, same result; ``on_progress(done,

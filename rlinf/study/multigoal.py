@@ -14,7 +14,6 @@ per run from the first seed. Soft agents act by softmax(Q), Q in the study's β-
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numba as nb
@@ -28,6 +27,7 @@ from rlinf.core.envs import GOAL_NAMES, MULTIGOAL_GOAL_REWARD, MULTIGOAL_SIZE, g
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP, compile_env, make_env
 from rlinf.core.policy import policy_without_exploration
+from rlinf.core.progress import Progress, advance
 from rlinf.study.distributed import cell_seeds, ray_map
 
 MAX_SIZE = 51
@@ -409,13 +409,14 @@ def pretrain(
     chunk: int = 100,
     *,
     ray_address: str | None = None,
-    on_progress: Callable[[int, int], None] | None = None,
+    on_progress: Progress | None = None,
     cancel: np.ndarray | None = None,
 ) -> Pretrained:
     """Train hard and soft agents for ``config.pretrain_episodes`` on ``config.world()``.
 
     ``ray_address``: each (agent, seed block) is a Ray task (:mod:`rlinf.study.distributed`);
-    the result is the local one bit for bit. ``on_progress(done, total)`` counts cells as they finish.
+    the result is the local one bit for bit. ``on_progress(done, total)`` counts cells as they finish
+    (False: Cancelled).
     ``cancel`` (local training only): Cancelled once ``cancel[0]`` is set (:mod:`rlinf.core.cancel`)."""
     config.validate()
     mdp = config.world()
@@ -424,8 +425,7 @@ def pretrain(
         trained = []
         for cell in cells:
             trained.append(pretrain_cell(cell, cancel))
-            if on_progress is not None:
-                on_progress(len(trained), len(cells))
+            advance(on_progress, len(trained), len(cells))
     else:
         trained = ray_map(pretrain_cell, cells, address=ray_address, on_progress=on_progress)
     states, histories = {}, {}

@@ -31,7 +31,7 @@ Robust CSV, columns ``ROBUST_COLUMNS`` (a public contract), one row per (agent, 
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -44,6 +44,7 @@ from rlinf.core.exact import solve
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.perturb import KINDS, perturbed
 from rlinf.core.policy import TIE_RULES, policy_without_exploration
+from rlinf.core.progress import Progress, advance
 from rlinf.core.training import build_world, train
 
 DEFAULT_BETAS = (1.0, 3.0, 10.0)
@@ -219,18 +220,16 @@ class RobustResult:
         return self.measures[name][a, :, self.config.kinds.index(kind), :]
 
 
-def train_agents(
-    config: RobustConfig, on_progress: Callable[[int, int], None] | None = None, cancel: np.ndarray | None = None
-) -> dict:
+def train_agents(config: RobustConfig, on_progress: Progress | None = None, cancel: np.ndarray | None = None) -> dict:
     """Each algorithm's learned Q over all seeds: {("q", None): q[seeds, S, A], ("soft", β): …};
-    Cancelled once ``cancel[0]`` is set (rlinf.core.cancel)."""
+    ``on_progress(done, total)`` after each algorithm (False: Cancelled), Cancelled once
+    ``cancel[0]`` is set (rlinf.core.cancel)."""
     jobs = [("q", None), ("sarsa", None)] + [("soft", b) for b in config.betas]
     learned = {}
     for done, (algo, beta) in enumerate(jobs):
         run = train(config.train_config(algo, beta or 1.0), chunk_episodes=config.train.episodes, cancel=cancel)
         learned[(algo, beta)] = run.state.q.copy()
-        if on_progress is not None:
-            on_progress(done + 1, len(jobs))
+        advance(on_progress, done + 1, len(jobs))
     return learned
 
 
@@ -307,7 +306,7 @@ def optimal_policies(env_id: str, kind: str, p: float, gamma: float) -> tuple[np
 
 
 def robustness(
-    config: RobustConfig, on_progress: Callable[[int, int], None] | None = None, cancel: np.ndarray | None = None
+    config: RobustConfig, on_progress: Progress | None = None, cancel: np.ndarray | None = None
 ) -> RobustResult:
     """Train every agent over every seed, then evaluate each exactly on every perturbed world
     (Cancelled once ``cancel[0]`` is set, rlinf.core.cancel)."""

@@ -45,6 +45,7 @@ from rlinf.core.config import ConfigError, TrainConfig
 from rlinf.core.exact import Evaluation, SolverError, evaluate, solve
 from rlinf.core.history import SEED_FIELDS, History
 from rlinf.core.mdp import TabularMDP, compile_env
+from rlinf.core.progress import Progress, advance
 from rlinf.core.training import TrainingRun, build_world, hyper_of
 from rlinf.study.distributed import train_histories
 
@@ -177,7 +178,7 @@ def beta_sweep(
     max_steps: int | None = None,
     tail: int = 100,
     band: str = "ci95",
-    on_progress: Callable[[int, int], None] | None = None,
+    on_progress: Progress | None = None,
     as_printed: bool = False,
     ray_address: str | None = None,
     on_trained: Callable[[TrainingRun], None] | None = None,
@@ -188,7 +189,7 @@ def beta_sweep(
     ``ray_address`` trains seed blocks as Ray tasks instead (rlinf.study.distributed): same result.
 
     ``on_progress(done, total)`` is called after each of the len(betas) + 1 trainings (on Ray:
-    after each cell); ``on_trained(run)`` once with each (algo, β) config's finished run (a
+    after each cell; False: Cancelled); ``on_trained(run)`` once with each (algo, β) config's finished run (a
     ``--save`` stores it). Raises ConfigError (before any training) for bad settings.
 
     Trained here without ``on_trained``, each config keeps only its seeds' last ``tail``
@@ -226,8 +227,7 @@ def beta_sweep(
         summaries = []
         for i, config in enumerate(configs):
             summaries.append(train_final(config, tail, cancel))
-            if on_progress is not None:
-                on_progress(i + 1, len(configs))
+            advance(on_progress, i + 1, len(configs))
     else:
         histories = train_histories(configs, ray_address=ray_address, on_progress=on_progress, on_trained=on_trained)
         summaries = [_final(_columns(h), tail) for h in histories]

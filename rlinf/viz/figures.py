@@ -14,6 +14,7 @@ import numpy as np
 import plotly.graph_objects as go
 
 from rlinf.core import stats
+from rlinf.core.events import Event
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.policy import logsumexp, policy_without_exploration
@@ -61,7 +62,7 @@ class CurveSource:
     name: str
     history: History
     color: str | None = None
-    events: tuple[dict, ...] = ()
+    events: tuple[Event, ...] = ()
     key: str | None = None
     """A stable name of the run (its run id): its curves are then extended from
     ``curve_cache.CACHE`` refresh after refresh instead of recomputed. None recomputes them."""
@@ -206,18 +207,18 @@ def wide_span(series: Sequence[plots.CurveSeries], ratio: float = 30.0) -> bool:
 def _event_marks(source: CurveSource, x_all: np.ndarray, line: plots.CurveSeries, html_text: bool = True):
     """(x, hover texts) of the run's changes that fall on the drawn part of the chart; ``x_all``
     is every episode's x."""
-    events = [e for e in source.events if e["param"] in EVENT_SYMBOLS and e["episode"] < source.history.n]
+    events = [e for e in source.events if e.param in EVENT_SYMBOLS and e.episode < source.history.n]
     if not events or line.x.size == 0:
         return None
     xs, texts = [], []
     for e in events:
-        x = float(x_all[int(e["episode"])])
+        x = float(x_all[e.episode])
         if x < line.x[0]:
             continue
-        what = "world edited" if e["param"] == "edit" else f"{EVENT_SYMBOLS[e['param']]} → {float(e['value']):g}"
+        what = "world edited" if e.is_edit else f"{EVENT_SYMBOLS[e.param]} → {float(e.value):g}"
         xs.append(x)
         name = plots.escape(source.name) if html_text else source.name
-        texts.append(f"{name}: {what} at episode {int(e['episode'])}")
+        texts.append(f"{name}: {what} at episode {e.episode}")
     return (np.array(xs), texts) if xs else None
 
 

@@ -36,7 +36,7 @@ def test_sigterm_leaves_training_runs_interrupted_and_continuable(page: Page, tm
     db = tmp_path / "runs.sqlite"
     with RunStore(db) as store:
         for run_id in RUNS:  # stored, stopped after one chunk: the library page can continue them
-            saving.train_and_save(CONFIG, store, run_id, on_chunk=lambda run: False)
+            saving.train_and_save(CONFIG, store, run_id, on_progress=lambda done, total: False)
     srv = Server(db, as_user=True).start()
     port, server = srv.port, srv.proc
     try:
@@ -73,7 +73,7 @@ def test_sigterm_leaves_training_runs_interrupted_and_continuable(page: Page, tm
         live.join(30)
         done = store.get_run(RUNS[0]).episodes_done
         assert store.get_run(RUNS[0]).status == "stopped" and done >= cut + 200
-        reference = train(CONFIG, run_id=RUNS[0], on_chunk=lambda run: run.episodes_done < done)
+        reference = train(CONFIG, run_id=RUNS[0], on_progress=lambda episodes, _: episodes < done)
         ours = transfer.episodes_csv(store, [RUNS[0]])
         expected = to_csv_text(EPISODE_COLUMNS, reference.episode_table())
         # the reference may have trained past ``done`` (its chunks are 50 episodes): compare seed by seed
