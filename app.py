@@ -57,7 +57,7 @@ def main() -> None:
     mine = [r for r in lives if state.controls(r.run_id)]
     sections = [
         ("tweak", "Tweak a running run (β, ε, α, speed)", lambda: tweak.tweak(mine, names)),
-        ("edit", "Edit the world while it learns", lambda: tools.edit_world(mine, names)),
+        ("edit", "Edit the world while it learns", lambda: tools.edit_grid(mine, names)),
         ("watch", "Watch the agent", lambda: tools.watch(snaps, names)),
         ("exact", "Check against the exact solution", lambda: tools.exact(snaps, names)),
     ]

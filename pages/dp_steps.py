@@ -27,14 +27,14 @@ def model(env: str) -> TabularMDP:
 
 
 @st.cache_resource(max_entries=12)  # a world at the sweep cap holds ~30 MB of sweeps
-def records(world: str, beta: float, gamma: float, as_printed: bool, _mdp: TabularMDP) -> dict[str, Record]:
-    """Every sweep of the three backups, shared by all sessions; ``world`` names ``_mdp`` (id and edits)."""
+def records(mdp_key: str, beta: float, gamma: float, as_printed: bool, _mdp: TabularMDP) -> dict[str, Record]:
+    """Every sweep of the three backups, shared by all sessions; ``mdp_key`` names ``_mdp`` (id and edits)."""
     return {m: record(_mdp, m, beta=beta, gamma=gamma, max_sweeps=MAX_SWEEPS, as_printed=as_printed) for m in METHODS}
 
 
 @st.cache_resource(max_entries=512)
 def grid_figure(
-    world: str,
+    mdp_key: str,
     beta: float,
     gamma: float,
     as_printed: bool,
@@ -139,7 +139,7 @@ def buttons(total: int) -> None:
 
 
 def view(
-    world: str,
+    mdp_key: str,
     mdp: TabularMDP,
     recs: dict[str, Record],
     other: dict[str, Record] | None,
@@ -169,7 +169,7 @@ def view(
     row = grid_charts.row()
     for m, rec in recs.items():
         j = min(k, rec.n_sweeps)
-        fig = grid_figure(world, rec.beta, rec.gamma, as_printed, m, j, ranges[m], mdp, rec)
+        fig = grid_figure(mdp_key, rec.beta, rec.gamma, as_printed, m, j, ranges[m], mdp, rec)
         grid_charts.show(fig, f"dp-grid-{m}", row, caption=sweep_caption(rec, j))
     st.caption("Red outlines: the cells whose V changed most in this sweep (at least half the largest change).")
     st.plotly_chart(
@@ -239,10 +239,10 @@ try:
     check_gamma(gamma)
     found = learner(run_id) if run_id else None
     mdp = found.mdp if found is not None else model(env)
-    world = found.world if found is not None else env
+    mdp_key = found.mdp_key if found is not None else env
     as_printed = found is not None and found.as_printed
-    recs = records(world, beta, gamma, as_printed, mdp)
-    other = records(world, beta, gamma, not as_printed, mdp) if found is not None else None
+    recs = records(mdp_key, beta, gamma, as_printed, mdp)
+    other = records(mdp_key, beta, gamma, not as_printed, mdp) if found is not None else None
 except (KeyError, ValueError, StoreError) as exc:
     st.error(f"Cannot solve this world: {plain(str(exc))}")
     st.stop()
@@ -266,4 +266,6 @@ st.session_state["dp-n"] = min(st.session_state["dp-n"], total)
 st.session_state["dp-k"] = min(st.session_state.get("dp-k", 0), st.session_state["dp-n"])
 buttons(total)
 playing = st.session_state.get("dp-play", False)
-st.fragment(run_every=1.0 / rate if playing else None)(view)(world, mdp, recs, other, as_printed, shared, found, total)
+st.fragment(run_every=1.0 / rate if playing else None)(view)(
+    mdp_key, mdp, recs, other, as_printed, shared, found, total
+)

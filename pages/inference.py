@@ -17,7 +17,7 @@ from ui.keep import keep
 from ui.number_fields import field, whole
 from ui.text import plain
 
-WORLDS = {"CliffWalking-v1": "Deterministic cliff", "CliffWalkingSlippery-v1": "Slippery cliff"}
+ENV_NAMES = {"CliffWalking-v1": "Deterministic cliff", "CliffWalkingSlippery-v1": "Slippery cliff"}
 TITLES = {"hard": "hard (value iteration)", "soft": "soft (variational)", "posterior": "posterior (exact inference)"}
 ROLLOUTS, STEP_CAP = (10, 5000), (10, 10_000)
 """What the page computes in a few seconds (the exact solutions are cached per setting)."""
@@ -53,7 +53,7 @@ def policies(beta: float, gamma: float, n: int, max_steps: int) -> dict[str, lis
 
     Each world keeps one colour scale for its three pictures.
     """
-    res = {env: results(env, beta, gamma, n, max_steps, 0) for env in WORLDS}
+    res = {env: results(env, beta, gamma, n, max_steps, 0) for env in ENV_NAMES}
     pics = {
         env: [
             figures.agent_picture(
@@ -66,9 +66,9 @@ def policies(beta: float, gamma: float, n: int, max_steps: int) -> dict[str, lis
     ranges = {env: figures.shared_range(p, "v") for env, p in pics.items()}
     for i in range(len(next(iter(res.values())))):  # one row per method: the worlds side by side, or wrapped
         row = grid_charts.row()
-        for env in WORLDS:
+        for env in ENV_NAMES:
             r, pic = res[env][i], pics[env][i]
-            title = f"{WORLDS[env]}: {TITLES[r.method]}"
+            title = f"{ENV_NAMES[env]}: {TITLES[r.method]}"
             cell = row.container(width="content")
             grid_charts.show(
                 figures.value_figure(model(env), pic, title=title, zrange=ranges[env]), f"inf-{env}-{r.method}", cell

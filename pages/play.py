@@ -26,7 +26,7 @@ from ui import demos, downloads, guard, identity, menu, play_grid, state
 from ui.keep import keep
 from ui.text import plain
 
-WORLDS = {"CliffWalking-v1": "deterministic", "CliffWalkingSlippery-v1": "slippery (1/3 as meant, 1/3 each side)"}
+ENV_NAMES = {"CliffWalking-v1": "deterministic", "CliffWalkingSlippery-v1": "slippery (1/3 as meant, 1/3 each side)"}
 GAMMAS = (0.95, 0.99)
 """The fit is shown at the study's γ and at a longer horizon: β̂ depends on γ."""
 NEW_SET = "a new set"
@@ -248,21 +248,21 @@ owner = identity.browser_id()
 if store is None or owner is None:
     st.error(plain(problem or "this browser has no id yet: reload the page"))
 else:
-    world = st.radio(
+    env_id = st.radio(
         "World",
-        list(WORLDS),
-        format_func=lambda w: f"{w}: {WORLDS[w]}",
+        list(ENV_NAMES),
+        format_func=lambda w: f"{w}: {ENV_NAMES[w]}",
         horizontal=True,
         key=keep("play-world", "CliffWalking-v1"),
     )
-    mdp = compile_env(world)
+    mdp = compile_env(env_id)
     picked = None
     with guard.section("The grid"):
-        pending_choice(world)
+        pending_choice(env_id)
         record(store, owner, mdp)
     with guard.section("Your demonstrations"):
         st.subheader("Your demonstrations")
-        picked = my_sets(store, owner, world)
+        picked = my_sets(store, owner, env_id)
     st.subheader("How rational was that?")
     with guard.section("How rational was that?"):
         if picked:

@@ -20,7 +20,7 @@ import gymnasium as gym
 from rlinf.core.algorithms import AgentState, train_chunk
 from rlinf.core.blocks import CORES, train_blocks
 from rlinf.core.config import ALGOS, TrainConfig
-from rlinf.core.training import build_world, hyper_of, train
+from rlinf.core.training import build_mdp, hyper_of, train
 from rlinf.store.csvtext import csv_rows
 from rlinf.store.export import EPISODE_COLUMNS, csv_chunks, write_csv
 from rlinf.study.appendix import q_learning, soft_q_learning
@@ -38,7 +38,7 @@ def kernel_rates(
     ``n_seeds`` seeds each (fewer once ``budget_s`` is spent; at least one), alternating the two
     so that a burst of load elsewhere on the machine hits both columns alike."""
     config = TrainConfig(env=ENV, algo=algo, episodes=episodes)
-    mdp = build_world(config)
+    mdp = build_mdp(config)
     hyper = hyper_of(config, mdp)
     train_chunk(mdp, AgentState.fresh(mdp, [0]), hyper, 2)  # compile / load the cache
     best = {1: 0.0, CORES: 0.0}
@@ -91,7 +91,7 @@ def export_rates(cli_main: Command, n_seeds: int, episodes: int, workdir: str) -
     from rlinf.store.parquet import write_parquet
 
     config = TrainConfig(env=ENV, algo="q", episodes=episodes, seeds=n_seeds)
-    mdp = build_world(config)
+    mdp = build_mdp(config)
     hyper = hyper_of(config, mdp)
     t0 = time.perf_counter()
     kernel_steps = train_blocks(mdp, AgentState.fresh(mdp, config.seed_list), hyper, episodes).steps

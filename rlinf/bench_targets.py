@@ -26,7 +26,7 @@ from rlinf.bench_c import compiler, train_c
 from rlinf.core.algorithms import AgentState, train_chunk
 from rlinf.core.blocks import CORES, train_blocks
 from rlinf.core.config import TrainConfig
-from rlinf.core.training import build_world, hyper_of
+from rlinf.core.training import build_mdp, hyper_of
 
 ENV = "CliffWalking-v1"
 BEFORE = {
@@ -64,7 +64,7 @@ def kernel_vs_c(algo: str, beta: float, episodes: int, repeats: int = 8, n_seeds
     """Best 1-core steps/s of the kernel and of the C loop on the same seeds, interleaved, and
     whether their episodes (returns, lengths, entropies) are identical."""
     config = TrainConfig(env=ENV, algo=algo, beta=beta, episodes=episodes)
-    mdp = build_world(config)
+    mdp = build_mdp(config)
     hyper = hyper_of(config, mdp)
     seeds = list(range(n_seeds))
     train_chunk(mdp, AgentState.fresh(mdp, [0]), hyper, 2)
@@ -89,7 +89,7 @@ def end_to_end(n_seeds: int, episodes: int, cores: int, workdir: str) -> tuple[f
     """Steps/s of ``train --out`` (q, CSV) in a child pinned to ``cores`` cores, start-up
     excluded: per second of wall time, and per second of the CPU time it used."""
     config = TrainConfig(env=ENV, algo="q", episodes=episodes, seeds=n_seeds)
-    mdp = build_world(config)
+    mdp = build_mdp(config)
     steps = train_blocks(mdp, AgentState.fresh(mdp, config.seed_list), hyper_of(config, mdp), episodes).steps
     argv = ["train", "--seeds", str(n_seeds), "--episodes", str(episodes), "--out", os.path.join(workdir, "e.csv")]
     wall, cpu = json.loads(_child([str(cores), *argv]))

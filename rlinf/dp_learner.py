@@ -16,8 +16,8 @@ from rlinf.core.config import SOFT_ALGOS
 from rlinf.core.dp_steps import Record, live_states
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.policy import logsumexp, policy_without_exploration
-from rlinf.core.training import build_world
-from rlinf.store.catalog import world_config
+from rlinf.core.training import build_mdp
+from rlinf.store.catalog import current_config
 from rlinf.store.runstore import RunStore
 
 
@@ -33,7 +33,7 @@ class StoredLearner:
     episodes_done: int
     """Episodes every seed had finished when the Q-tables were saved."""
     mdp: TabularMDP
-    world: str
+    mdp_key: str
     """The env id and the world edits in force, a cache key for ``mdp``."""
     q: np.ndarray
     """float[n_seeds, S, A], as learned (soft Q in β-scaled units)."""
@@ -101,7 +101,7 @@ def load_learner(store: RunStore, run_id: str) -> StoredLearner | None:
     # the last snapshot is taken from the state itself, so a run saved without the history has one
     episodes = np.append(episodes[keep], state.episodes_done)
     q_history = np.concatenate([q_history[keep].reshape(-1, *latest.shape), latest[None]])
-    config = world_config(store, run_id)
+    config = current_config(store, run_id)
     changes = tuple((e.episode, float(e.value)) for e in store.events(run_id) if e.param == "beta")
     return StoredLearner(
         run_id=run_id,
@@ -109,8 +109,8 @@ def load_learner(store: RunStore, run_id: str) -> StoredLearner | None:
         beta=changes[-1][1] if changes else config.beta,
         gamma=config.gamma,
         episodes_done=state.episodes_done,
-        mdp=build_world(config),
-        world=f"{config.env} {config.edits!r}",
+        mdp=build_mdp(config),
+        mdp_key=f"{config.env} {config.edits!r}",
         q=state.q,
         seeds=tuple(config.seed_list),
         episodes=episodes,

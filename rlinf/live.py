@@ -48,7 +48,7 @@ from rlinf.core.history import History
 from rlinf.core.ids import check_run_id
 from rlinf.core.labels import PARAM_SYMBOLS, default_label, run_label
 from rlinf.core.mdp import TabularMDP
-from rlinf.core.training import TrainingRun, build_world, episode_table, q_table
+from rlinf.core.training import TrainingRun, build_mdp, episode_table, q_table
 from rlinf.store import browsers
 from rlinf.store.resume import CONTINUABLE, restore_run
 from rlinf.store.runstore import owner_alive
@@ -314,7 +314,7 @@ class LiveRun:
         with self._edit_lock:
             with self._lock:  # the worker moves queued edits into the config: read both at once
                 edits = self._run.config.edits + tuple(self._edits) + (edit,)
-            build_world(self._run.config.with_(edits=edits))
+            build_mdp(self._run.config.with_(edits=edits))
             with self._lock:
                 self._edits.append(edit)
                 self._interrupt()
@@ -426,7 +426,7 @@ class LiveRun:
             self._pending.clear()
         if self._edits:
             edits = run.config.edits + tuple(self._edits)
-            run.mdp = build_world(run.config.with_(edits=edits))
+            run.mdp = build_mdp(run.config.with_(edits=edits))
             run.config = run.config.with_(edits=edits)
             for edit in self._edits:
                 run.world_rev += 1

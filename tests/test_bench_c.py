@@ -8,7 +8,7 @@ import pytest
 from rlinf.bench_c import train_c
 from rlinf.core.algorithms import AgentState, train_chunk
 from rlinf.core.config import TrainConfig
-from rlinf.core.training import build_world, hyper_of
+from rlinf.core.training import build_mdp, hyper_of
 
 
 @pytest.mark.parametrize(
@@ -22,7 +22,7 @@ from rlinf.core.training import build_world, hyper_of
     ids=lambda c: f"{c.algo}-{c.beta:g}-{c.env}",
 )
 def test_the_c_loop_trains_the_kernels_episodes(config):
-    mdp = build_world(config)
+    mdp = build_mdp(config)
     hyper = hyper_of(config, mdp)
     kernel, c = AgentState.fresh(mdp, [3, 4, 5]), AgentState.fresh(mdp, [3, 4, 5])
     chunk = train_chunk(mdp, kernel, hyper, config.episodes, threads=False)
@@ -36,6 +36,6 @@ def test_the_c_loop_trains_the_kernels_episodes(config):
 
 def test_the_c_loop_refuses_what_it_does_not_implement():
     config = TrainConfig(algo="sarsa", episodes=5)
-    mdp = build_world(config)
+    mdp = build_mdp(config)
     with pytest.raises(ValueError, match="Q-learning and soft Q-learning"):
         train_c(mdp, AgentState.fresh(mdp, [0]), hyper_of(config, mdp), 5)

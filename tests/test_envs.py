@@ -18,7 +18,7 @@ from rlinf.core.envs import (
     MultiGoalEnv,
     goal_index,
     layout_spec,
-    make_world,
+    make_edited_env,
     multigoal_goals,
 )
 from rlinf.core.mdp import compile_env, make_env
@@ -210,13 +210,13 @@ def test_cliff_sends_back_to_every_start():
 
 
 def test_no_edits_gives_the_real_env():
-    env = make_world("CliffWalking-v1")
+    env = make_edited_env("CliffWalking-v1")
     assert type(env.unwrapped).__name__ == "CliffWalkingEnv"
 
 
 def test_edit_floor_to_cliff():
     up = 0
-    env = make_world("CliffWalking-v1", [CellEdit(state=12, kind="cliff")])
+    env = make_edited_env("CliffWalking-v1", [CellEdit(state=12, kind="cliff")])
     assert env.spec.id == "rlinf/GridWorld-v0"
     assert env.unwrapped.P[24][up] == [(1.0, CLIFF_START, -100.0, False)]
     assert 12 in env.unwrapped.geometry().hazards
@@ -229,26 +229,26 @@ def test_edit_floor_to_cliff():
 
 def test_edit_cliff_to_floor():
     right = 1
-    env = make_world("CliffWalking-v1", [CellEdit(37, "floor")]).unwrapped
+    env = make_edited_env("CliffWalking-v1", [CellEdit(37, "floor")]).unwrapped
     assert env.P[CLIFF_START][right] == [(1.0, 37, -1.0, False)]
     assert not env.geometry().unreachable[37] and 37 not in env.geometry().hazards
 
 
 def test_edit_reward_changes_entering_reward():
     up = 0
-    env = make_world("CliffWalking-v1", [CellEdit(24, "reward", reward=3.5)]).unwrapped
+    env = make_edited_env("CliffWalking-v1", [CellEdit(24, "reward", reward=3.5)]).unwrapped
     assert env.P[CLIFF_START][up] == [(1.0, 24, 3.5, False)]
-    env = make_world("CliffWalking-v1", [CellEdit(47, "reward", reward=50)]).unwrapped
+    env = make_edited_env("CliffWalking-v1", [CellEdit(47, "reward", reward=50)]).unwrapped
     assert env.P[35][2] == [(1.0, 47, 50.0, True)]
 
 
 def test_later_edits_win():
     edits = [CellEdit(24, "reward", reward=3.5), CellEdit(24, "wall"), CellEdit(24, "floor")]
-    assert_same_model(make_world("CliffWalking-v1", edits), "CliffWalking-v1")
+    assert_same_model(make_edited_env("CliffWalking-v1", edits), "CliffWalking-v1")
 
 
 def test_edited_world_keeps_step_limit_and_rebuilds_from_spec():
-    env = make_world("FrozenLake-v1", [CellEdit(5, "floor")])
+    env = make_edited_env("FrozenLake-v1", [CellEdit(5, "floor")])
     assert env.spec.max_episode_steps == 100
     assert_same_model(gym.make(env.spec), env)
     assert env.unwrapped.P[1][1][1] == (1 / 3, 5, 0.0, False)
@@ -256,7 +256,7 @@ def test_edited_world_keeps_step_limit_and_rebuilds_from_spec():
 
 def test_edited_multigoal_goal_becomes_floor():
     north = multigoal_goals()[0]
-    env = make_world("rlinf/MultiGoal-v0", [CellEdit(north, "floor")])
+    env = make_edited_env("rlinf/MultiGoal-v0", [CellEdit(north, "floor")])
     assert env.spec.max_episode_steps == 200
     assert env.unwrapped.geometry().goals == tuple(sorted(multigoal_goals()[1:]))
 
@@ -269,15 +269,15 @@ def test_edited_multigoal_goal_becomes_floor():
         (lambda: CellEdit(3, "reward"), "needs a finite reward"),
         (lambda: CellEdit(3, "reward", reward=float("nan")), "needs a finite reward"),
         (lambda: CellEdit(3, "floor", reward=1.0), "only a 'reward' edit takes a reward"),
-        (lambda: make_world("CliffWalking-v1", [CellEdit(48, "wall")]), "not a cell"),
-        (lambda: make_world("CliffWalking-v1", [CellEdit(36, "cliff")]), "is the start"),
-        (lambda: make_world("CliffWalking-v1", [CellEdit(36, "goal")]), "is the start"),
-        (lambda: make_world("CliffWalking-v1", [CellEdit(36, "wall")]), "is the start"),
+        (lambda: make_edited_env("CliffWalking-v1", [CellEdit(48, "wall")]), "not a cell"),
+        (lambda: make_edited_env("CliffWalking-v1", [CellEdit(36, "cliff")]), "is the start"),
+        (lambda: make_edited_env("CliffWalking-v1", [CellEdit(36, "goal")]), "is the start"),
+        (lambda: make_edited_env("CliffWalking-v1", [CellEdit(36, "wall")]), "is the start"),
         (
-            lambda: make_world("CliffWalking-v1", [CellEdit(5, "wall"), CellEdit(5, "reward", reward=1)]),
+            lambda: make_edited_env("CliffWalking-v1", [CellEdit(5, "wall"), CellEdit(5, "reward", reward=1)]),
             "is a wall",
         ),
-        (lambda: make_world("Taxi-v3", [CellEdit(0, "wall")]), "editing is supported on"),
+        (lambda: make_edited_env("Taxi-v3", [CellEdit(0, "wall")]), "editing is supported on"),
         (lambda: layout_spec("Taxi-v3"), "editing is supported on"),
         (lambda: GridWorldEnv(layout=("S..", "..")), "rows must all be"),
         (lambda: GridWorldEnv(layout=("S.X",)), "unknown characters"),

@@ -21,7 +21,7 @@ from rlinf.core.config import TrainConfig
 from rlinf.core.envs import CellEdit
 from rlinf.core.events import Event
 from rlinf.core.mdp import EnvError
-from rlinf.core.training import TrainingRun, build_world, train
+from rlinf.core.training import TrainingRun, build_mdp, train
 from rlinf.live import RunManager
 from rlinf.store import catalog, resume, saving, transfer
 from rlinf.store.export import EPISODE_COLUMNS, TableFileError, to_csv_text
@@ -201,7 +201,7 @@ def test_continue_restores_tweaks_and_world_edits(store: RunStore) -> None:
             reference.hyper = replace(reference.hyper, beta=event.value)
         else:
             reference.config = reference.config.with_(edits=(edit,))
-            reference.mdp = build_world(reference.config)
+            reference.mdp = build_mdp(reference.config)
             reference.world_rev += 1
     reference.step(config.episodes - reference.episodes_done)
     assert transfer.episodes_csv(store, ["tweaked"]) == to_csv_text(EPISODE_COLUMNS, reference.episode_table())

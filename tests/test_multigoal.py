@@ -117,12 +117,12 @@ def test_perturbed_world_breaks_the_ties_so_even_tie_splitting_hard_commits():
     assert np.all(np.abs(rewards - 10) <= 1e-6) and len(set(rewards)) == 4
     assert config.goal_rewards() == MultiGoalConfig(perturb=1e-6).goal_rewards()  # seeded: reproducible
     assert config.goal_rewards() != MultiGoalConfig(perturb=1e-6, seed=1).goal_rewards()
-    world = config.world()
+    mdp = config.pretrain_mdp()
     env = gym.make("rlinf/MultiGoal-v0", goal_rewards=tuple(rewards)).unwrapped
     paid = {
         int(s2): r for s in range(env.observation_space.n) for a in range(4) for _, s2, r, done in env.P[s][a] if done
     }
-    entering = {int(s): float(r) for s, r in zip(world.next_state[world.terminated], world.reward[world.terminated])}
+    entering = {int(s): float(r) for s, r in zip(mdp.next_state[mdp.terminated], mdp.reward[mdp.terminated])}
     assert entering == paid
     r = goals_experiment(config)
     share = largest_share(r.outcomes["hard"])

@@ -14,7 +14,7 @@ from rlinf.core.config import TrainConfig
 from rlinf.core.envs import CellEdit
 from rlinf.core.exact import solve
 from rlinf.core.policy import logsumexp
-from rlinf.core.training import build_world
+from rlinf.core.training import build_mdp
 from rlinf.store.catalog import open_store
 from rlinf.store.saving import train_and_save
 
@@ -134,15 +134,15 @@ def test_a_learner_in_an_edited_world_is_solved_in_that_world(db, open_page):
     edits = (CellEdit(state=5, kind="goal"),)
     config = TrainConfig(env="CliffWalking-v1", algo="q", episodes=20, max_steps=200, edits=edits)
     train_and_save(config, open_store(db), "edited")
-    world = build_world(config)
+    mdp = build_mdp(config)
     at = open_page(PAGE)
     at.selectbox(key="dp-run").set_value("edited").run()
     at.button(key="dp-jump").click().run()
     box = at.selectbox(key="dp-env-learner")  # the World box names the learner's world, not the default
     assert not at.exception and box.disabled and box.value == "CliffWalking-v1 (edited)"
     hard = grid_values(charts(at)[0])
-    sol = solve(world, "hard", beta=10.0, gamma=0.95)
-    np.testing.assert_allclose(hard, np.where(world.grid.unreachable, np.nan, sol.v), rtol=1e-12, atol=1e-12)
+    sol = solve(mdp, "hard", beta=10.0, gamma=0.95)
+    np.testing.assert_allclose(hard, np.where(mdp.grid.unreachable, np.nan, sol.v), rtol=1e-12, atol=1e-12)
     assert hard[4] == pytest.approx(-1.0)  # one step from the new goal
 
 

@@ -429,10 +429,10 @@ def test_the_return_axis_fits_the_means_not_the_bands_first_wild_episodes():
 def test_an_edited_world_marks_its_cells_in_every_grid_picture():
     from rlinf.core.config import TrainConfig
     from rlinf.core.envs import CellEdit
-    from rlinf.core.training import build_world
+    from rlinf.core.training import build_mdp
 
     edits = (CellEdit(30, "reward", -10.0), CellEdit(5, "cliff"), CellEdit(30, "reward", -5.0))
-    mdp = build_world(TrainConfig(env="CliffWalking-v1", algo="q", edits=edits))
+    mdp = build_mdp(TrainConfig(env="CliffWalking-v1", algo="q", edits=edits))
     assert mdp.grid.edited == ((30, "reward −5 on entering"), (5, "cliff"))  # a cell edited twice: its last
     pic = figures.agent_picture(mdp, np.zeros((48, 4)), np.ones(48), soft=False, beta=1.0)
     for kind in figures.PICTURE_KINDS:
@@ -444,7 +444,7 @@ def test_an_edited_world_marks_its_cells_in_every_grid_picture():
         assert list(centres) == [6, 5] and outline.line.dash == "dash", kind  # columns of cells 30 and 5
         hover = [t for t in fig.data if t.hovertemplate == "%{text}<extra></extra>"]
         assert list(hover[0].text) == ["edited: reward −5 on entering", "edited: cliff"]
-    plain = build_world(TrainConfig(env="CliffWalking-v1", algo="q"))
+    plain = build_mdp(TrainConfig(env="CliffWalking-v1", algo="q"))
     assert plain.grid.edited == () and not [
         t for t in figures.value_figure(plain, pic, title="").data if t.name == "edited"
     ]

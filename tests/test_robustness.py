@@ -30,84 +30,84 @@ def cliff():
     return compile_env("CliffWalking-v1")
 
 
-def outcomes(world, s: int, a: int) -> dict[tuple[int, float, bool], float]:
+def outcomes(mdp, s: int, a: int) -> dict[tuple[int, float, bool], float]:
     """(next state, reward, terminated) -> probability, outcome columns merged."""
     out: dict = {}
-    for k in range(world.prob.shape[2]):
-        if world.prob[s, a, k] > 0:
-            key = (int(world.next_state[s, a, k]), float(world.reward[s, a, k]), bool(world.terminated[s, a, k]))
-            out[key] = out.get(key, 0.0) + float(world.prob[s, a, k])
+    for k in range(mdp.prob.shape[2]):
+        if mdp.prob[s, a, k] > 0:
+            key = (int(mdp.next_state[s, a, k]), float(mdp.reward[s, a, k]), bool(mdp.terminated[s, a, k]))
+            out[key] = out.get(key, 0.0) + float(mdp.prob[s, a, k])
     return out
 
 
 @pytest.mark.parametrize("kind", KINDS)
 @pytest.mark.parametrize("p", [0.0, 0.05, 0.3, 0.5, 1.0])
 def test_every_perturbed_row_and_start_sums_to_one(cliff, kind, p):
-    world = perturbed(cliff, kind, p)
-    np.testing.assert_allclose(world.prob.sum(axis=2), 1.0, atol=1e-12)
-    assert world.start.sum() == pytest.approx(1.0) and world.start.min() >= 0
+    mdp = perturbed(cliff, kind, p)
+    np.testing.assert_allclose(mdp.prob.sum(axis=2), 1.0, atol=1e-12)
+    assert mdp.start.sum() == pytest.approx(1.0) and mdp.start.min() >= 0
 
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_p_zero_is_the_registered_world_itself(cliff, kind):
-    world = perturbed(cliff, kind, 0.0)
+    mdp = perturbed(cliff, kind, 0.0)
     for name in ("prob", "next_state", "reward", "terminated", "start"):
-        np.testing.assert_array_equal(getattr(world, name), getattr(cliff, name), err_msg=name)
+        np.testing.assert_array_equal(getattr(mdp, name), getattr(cliff, name), err_msg=name)
 
 
 def test_slip_moves_to_each_other_direction_with_a_third_of_p(cliff):
-    world = perturbed(cliff, "slip", 0.3)
+    mdp = perturbed(cliff, "slip", 0.3)
     # (2, 1) = state 25, right of the start column, above the cliff: down falls (-100, back to 36)
-    assert outcomes(world, 25, RIGHT) == pytest.approx(
+    assert outcomes(mdp, 25, RIGHT) == pytest.approx(
         {(26, -1.0, False): 0.7, (13, -1.0, False): 0.1, (36, -100.0, False): 0.1, (24, -1.0, False): 0.1}
     )
     # (2, 11) = state 35: down enters the goal and ends; right bumps the edge and stays
-    assert outcomes(world, 35, DOWN) == pytest.approx(
+    assert outcomes(mdp, 35, DOWN) == pytest.approx(
         {(47, -1.0, True): 0.7, (23, -1.0, False): 0.1, (35, -1.0, False): 0.1, (34, -1.0, False): 0.1}
     )
 
 
 def test_wind_replaces_the_move_by_one_row_down(cliff):
-    world = perturbed(cliff, "wind", 0.2)
-    assert outcomes(world, 25, RIGHT) == pytest.approx({(26, -1.0, False): 0.8, (36, -100.0, False): 0.2})
-    assert outcomes(world, 13, UP) == pytest.approx({(1, -1.0, False): 0.8, (25, -1.0, False): 0.2})
-    assert outcomes(world, 13, DOWN) == {(25, -1.0, False): 1.0}  # choosing down: no change
+    mdp = perturbed(cliff, "wind", 0.2)
+    assert outcomes(mdp, 25, RIGHT) == pytest.approx({(26, -1.0, False): 0.8, (36, -100.0, False): 0.2})
+    assert outcomes(mdp, 13, UP) == pytest.approx({(1, -1.0, False): 0.8, (25, -1.0, False): 0.2})
+    assert outcomes(mdp, 13, DOWN) == {(25, -1.0, False): 1.0}  # choosing down: no change
 
 
 def test_moved_start_draws_a_floor_cell_with_probability_p(cliff):
-    world = perturbed(cliff, "start", 0.37)
+    mdp = perturbed(cliff, "start", 0.37)
     floor = 48 - 10 - 1  # not the ten cliff cells, not the goal
-    assert world.start[36] == pytest.approx(0.63 + 0.37 / floor)
-    assert world.start[0] == pytest.approx(0.37 / floor) and world.start[35] == pytest.approx(0.37 / floor)
-    assert world.start[37] == 0 and world.start[47] == 0
-    np.testing.assert_array_equal(world.prob, cliff.prob)
+    assert mdp.start[36] == pytest.approx(0.63 + 0.37 / floor)
+    assert mdp.start[0] == pytest.approx(0.37 / floor) and mdp.start[35] == pytest.approx(0.37 / floor)
+    assert mdp.start[37] == 0 and mdp.start[47] == 0
+    np.testing.assert_array_equal(mdp.prob, cliff.prob)
 
 
 def test_discounted_and_capped_returns_match_a_monte_carlo_written_here(cliff):
-    world = perturbed(cliff, "slip", 0.2)
+    mdp = perturbed(cliff, "slip", 0.2)
     rng = np.random.default_rng(7)
     pi = rng.dirichlet(np.ones(4), size=48)
     pi[:, RIGHT] += 2.0  # mostly right, so episodes end often enough to sample
     pi[24:36, DOWN] += 1.0
     pi /= pi.sum(axis=1, keepdims=True)
-    c = chains(world, pi[None])
-    value, _ = discounted(c, world.start, GAMMA)
+    c = chains(mdp, pi[None])
+    value, _ = discounted(c, mdp.start, GAMMA)
     cap = 40
-    cut_return, p_cut = capped(c, world.start, cap)
+    cut_return, p_cut = capped(c, mdp.start, cap)
     n = 6000
     disc, undisc, cut = np.zeros(n), np.zeros(n), 0
     for i in range(n):
         s, g = 36, 1.0
         for _ in range(cap):
             a = rng.choice(4, p=pi[s])
-            k = rng.choice(world.prob.shape[2], p=world.prob[s, a])
-            r = world.reward[s, a, k]
+            k = rng.choice(mdp.prob.shape[2], p=mdp.prob[s, a])
+            r = mdp.reward[s, a, k]
             disc[i] += g * r
             undisc[i] += r
             g *= GAMMA
-            if world.terminated[s, a, k]:
+            if mdp.terminated[s, a, k]:
                 break
-            s = int(world.next_state[s, a, k])
+            s = int(mdp.next_state[s, a, k])
         else:
             cut += 1
     # the discounted sum past step 40 is at most 100·γ^40/(1−γ) in size: bound it instead of sampling it
@@ -317,13 +317,13 @@ def test_policy_iteration_agrees_with_value_iteration(cliff, kind, p, gamma):
     from rlinf.core.chain import policy_iteration
     from rlinf.core.exact import solve
 
-    world = perturbed(cliff, kind, p)
-    reference = solve(world, "hard", gamma=gamma, tol=1e-13)
-    v, pi = policy_iteration(world, gamma, solve(world, "hard", gamma=gamma, tol=1e-4).pi)
+    mdp = perturbed(cliff, kind, p)
+    reference = solve(mdp, "hard", gamma=gamma, tol=1e-13)
+    v, pi = policy_iteration(mdp, gamma, solve(mdp, "hard", gamma=gamma, tol=1e-4).pi)
     np.testing.assert_allclose(v, reference.v, rtol=1e-7, atol=1e-7)
-    c = chains(world, pi[None])
+    c = chains(mdp, pi[None])
     if gamma < 1:  # the policy it returns achieves V*
-        np.testing.assert_allclose(discounted(c, world.start, gamma)[0][0], world.start @ reference.v, rtol=1e-9)
+        np.testing.assert_allclose(discounted(c, mdp.start, gamma)[0][0], mdp.start @ reference.v, rtol=1e-9)
 
 
 def test_on_a_strong_wind_the_discounted_optimum_never_reaches_the_goal(cliff):
@@ -382,9 +382,9 @@ def test_the_mechanism_says_when_coverage_does_and_does_not_order_robustness():
 def test_policies_evaluated_in_batches_get_the_same_numbers_as_all_at_once(cliff):
     from rlinf.study.robustness import CHAIN_BATCH, _batched
 
-    world = perturbed(cliff, "wind", 0.3)
+    mdp = perturbed(cliff, "wind", 0.3)
     pi = np.random.default_rng(3).dirichlet(np.ones(4), size=(CHAIN_BATCH + 7, 48))
-    c = chains(world, pi)
-    whole = (*discounted(c, world.start, GAMMA), *capped(c, world.start, 500))
-    for got, want in zip(_batched(world, pi, GAMMA, 500), whole, strict=True):
+    c = chains(mdp, pi)
+    whole = (*discounted(c, mdp.start, GAMMA), *capped(c, mdp.start, 500))
+    for got, want in zip(_batched(mdp, pi, GAMMA, 500), whole, strict=True):
         np.testing.assert_allclose(got, want, rtol=1e-12)

@@ -71,7 +71,7 @@ class GridWorldEnv(gym.Env):
     A grid world drawn as text: CliffWalking, FrozenLake and their edited variants in one env.
 
     ## Description
-    The world is a tuple of equal-length strings, one character a cell:
+    The `layout` is a tuple of equal-length strings, one character a cell:
     `S` start, `.` floor, `G` goal, `C` cliff, `H` hole, `#` wall. The agent starts on an `S`
     cell (uniformly if there are several) and moves one cell a step. A move off the grid or into
     a wall leaves the agent where it is, and that counts as entering its own cell again (so it
@@ -481,7 +481,7 @@ def apply_edits(spec: Mapping[str, Any], edits: Sequence[CellEdit]) -> dict[str,
     return {**spec, "layout": tuple("".join(row) for row in cells), "rewards": rewards or None}
 
 
-def make_world(env_id: str, edits: Sequence[CellEdit] = ()) -> gym.Env:
+def make_edited_env(env_id: str, edits: Sequence[CellEdit] = ()) -> gym.Env:
     """The env ``env_id`` with ``edits`` applied to its cells.
 
     No edits: the registered env itself (``make_env(env_id)``). With edits:

@@ -15,7 +15,7 @@ from rlinf.core.blocks import train_blocks
 from rlinf.core.cancel import finished
 from rlinf.core.columns import EPISODE_COLUMNS, Q_COLUMNS
 from rlinf.core.config import TrainConfig
-from rlinf.core.envs import make_world
+from rlinf.core.envs import make_edited_env
 from rlinf.core.events import Event
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP, compile_env
@@ -23,10 +23,10 @@ from rlinf.core.policy import policy_without_exploration
 from rlinf.core.progress import Progress, go_on
 
 
-def build_world(config: TrainConfig) -> TabularMDP:
+def build_mdp(config: TrainConfig) -> TabularMDP:
     """The compiled model a config trains on (its edits applied, and named on its grid so every
     picture marks the edited cells)."""
-    mdp = compile_env(make_world(config.env, config.edits))
+    mdp = compile_env(make_edited_env(config.env, config.edits))
     if mdp.grid is None or not config.edits:
         return mdp
     last = {e.state: e.said() for e in config.edits}  # a cell edited twice is what it became last
@@ -64,7 +64,7 @@ class TrainingRun:
     @classmethod
     def start(cls, config: TrainConfig, run_id: str | None = None) -> TrainingRun:
         config.validate()
-        mdp = build_world(config)
+        mdp = build_mdp(config)
         return cls(
             config=config,
             run_id=run_id or config.default_run_id(),

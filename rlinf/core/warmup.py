@@ -18,7 +18,7 @@ import threading
 
 from rlinf.core.algorithms import AgentState, train_chunk
 from rlinf.core.config import TrainConfig
-from rlinf.core.training import build_world, hyper_of
+from rlinf.core.training import build_mdp, hyper_of
 
 CHILD_TIMEOUT_S = 300.0
 _started = threading.Event()
@@ -29,7 +29,7 @@ def warm_kernels() -> None:
     """One episode on CliffWalking through both kernel entries (seeds in one call on this thread,
     and a seed per pool thread): compiles or loads them."""
     config = TrainConfig(episodes=1)
-    mdp = build_world(config)
+    mdp = build_mdp(config)
     for seeds, threads in (([0], False), ([0, 1], True)):
         train_chunk(mdp, AgentState.fresh(mdp, seeds), hyper_of(config, mdp), 1, threads=threads)
 

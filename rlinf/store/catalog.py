@@ -273,8 +273,8 @@ def delete_runs(store: RunStore, run_ids: Sequence[str]) -> int:
     return store.delete([r.run_id for r in records])
 
 
-def world_config(store: RunStore, run_id: str) -> TrainConfig:
-    """The config of a stored run with every world edit it has seen, i.e. the world it trains on now."""
+def current_config(store: RunStore, run_id: str) -> TrainConfig:
+    """The config of a stored run with every grid edit it has seen: the config of the model it trains on now."""
     return edited_config(store, get_record(store, run_id))[0]
 
 

@@ -9,7 +9,7 @@ from dataclasses import replace
 
 from rlinf.core.algorithms import AgentState
 from rlinf.core.config import TWEAK_FIELDS, tweak_fields
-from rlinf.core.training import TrainingRun, build_world, hyper_of
+from rlinf.core.training import TrainingRun, build_mdp, hyper_of
 from rlinf.store.catalog import LibraryError, edited_config, get_record, load_histories
 from rlinf.store.runstore import RunStore
 
@@ -37,7 +37,7 @@ def restore_run(store: RunStore, run_id: str) -> TrainingRun:
     state = store.load_state(run_id)
     if state is None:
         return TrainingRun.start(config, run_id)
-    mdp = build_world(config)
+    mdp = build_mdp(config)
     hyper = hyper_of(config, mdp)
     events = store.events(run_id)
     for event in events:

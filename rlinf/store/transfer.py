@@ -20,7 +20,7 @@ from rlinf.core.config import ALGOS, MAX_SEED, ConfigError, TrainConfig
 from rlinf.core.events import Event
 from rlinf.core.ids import IdError, check_run_id
 from rlinf.core.mdp import EnvError, check_env_id
-from rlinf.core.training import build_world, q_table
+from rlinf.core.training import build_mdp, q_table
 from rlinf.store.catalog import LibraryError, edited_config, existing_ids
 from rlinf.store.export import (
     EPISODE_COLUMNS,
@@ -98,7 +98,7 @@ def q_tables(store: RunStore, run_ids: Sequence[str]) -> dict[str, np.ndarray]:
             why = "imported runs carry only episodes" if record.status == "imported" else "no chunk was saved yet"
             raise LibraryError(f"run {run_id!r} has no stored Q-table ({why})")
         config, _ = edited_config(store, record)
-        tables.append(q_table(run_id, config, state.q, build_world(config)))
+        tables.append(q_table(run_id, config, state.q, build_mdp(config)))
     return concat(tables, Q_COLUMNS)
 
 
@@ -180,9 +180,9 @@ def import_csv(
                         f"duplicate row {first + int(where[dup.index])}: run {run_id}, "
                         f"seed {dup.seed}, episode {dup.episode}"
                     ) from None
-        worlds: dict[str, None] = {}
+        built_envs: dict[str, None] = {}
         for run_id, (env, algo) in runs.items():
-            config, done, events = _imported_config(imp, run_id, env, algo, worlds)
+            config, done, events = _imported_config(imp, run_id, env, algo, built_envs)
             imp.finish(run_id, config, done, events)
         return list(runs)
 
@@ -243,7 +243,7 @@ def _check_values(batch: dict[str, np.ndarray], first: int) -> None:
 
 
 def _imported_config(
-    imp: Importer, run_id: str, env: str, algo: str, worlds: dict[str, None]
+    imp: Importer, run_id: str, env: str, algo: str, built_envs: dict[str, None]
 ) -> tuple[dict[str, Any], int, list[Event]]:
     """A run's starting config rebuilt from its stored rows, validated like training's, its
     episodes per seed and its α, β and ε changes as events (read from the first seed's rows, where
@@ -290,9 +290,9 @@ def _imported_config(
     events.sort(key=lambda e: e.episode)  # stable: at one episode, ε, α, β in that order
     try:
         TrainConfig.from_dict(config).validate()
-        if env not in worlds:
-            build_world(TrainConfig(env=env))
-            worlds[env] = None
+        if env not in built_envs:
+            build_mdp(TrainConfig(env=env))
+            built_envs[env] = None
     except (ConfigError, EnvError) as exc:
         raise TableFileError(f"run {run_id}: {exc}") from None
     return config, count0, events

@@ -24,7 +24,7 @@ from rlinf.core.config import ConfigError, TrainConfig
 from rlinf.core.history import History
 from rlinf.core.progress import Progress, advance
 from rlinf.core.seed_blocks import BlockTraining
-from rlinf.core.training import TrainingRun, build_world, hyper_of
+from rlinf.core.training import TrainingRun, build_mdp, hyper_of
 
 RAY_EXTRA = "rlinf[ray]"
 NO_RAY = f"--ray needs Ray, which is not installed: pip install '{RAY_EXTRA}'"
@@ -55,7 +55,7 @@ def cell_seeds(seeds: list[int], ray_address: str | None, block_seeds: int = BLO
 def train_cell(config: TrainConfig) -> tuple[ChunkResult, AgentState]:
     """One cell: every episode of ``config``'s seeds on one core (Ray gives each task a core),
     and the learner state it ends in."""
-    mdp = build_world(config)
+    mdp = build_mdp(config)
     state = AgentState.fresh(mdp, config.seed_list)
     chunk = train_blocks(mdp, state, hyper_of(config, mdp), config.episodes, workers=1)
     return chunk, state

@@ -356,8 +356,8 @@ class MultiGoalConfig:
         u = np.random.default_rng(self.seed + PERTURB_STREAM).uniform(-1.0, 1.0, len(GOAL_NAMES))
         return tuple(float(MULTIGOAL_GOAL_REWARD + self.perturb * x) for x in u)
 
-    def world(self) -> TabularMDP:
-        """The pretraining world: every goal pays (perturbed by ``perturb``)."""
+    def pretrain_mdp(self) -> TabularMDP:
+        """The pretraining world's model: every goal pays (perturbed by ``perturb``)."""
         return compile_env(make_env(ENV_ID, size=self.size, goal_rewards=self.goal_rewards()))
 
     def pretrain_hyper(self, agent: str, mdp: TabularMDP) -> Hyper:
@@ -412,14 +412,14 @@ def pretrain(
     on_progress: Progress | None = None,
     cancel: np.ndarray | None = None,
 ) -> Pretrained:
-    """Train hard and soft agents for ``config.pretrain_episodes`` on ``config.world()``.
+    """Train hard and soft agents for ``config.pretrain_episodes`` on ``config.pretrain_mdp()``.
 
     ``ray_address``: each (agent, seed block) is a Ray task (:mod:`rlinf.study.distributed`);
     the result is the local one bit for bit. ``on_progress(done, total)`` counts cells as they finish
     (False: Cancelled).
     ``cancel`` (local training only): Cancelled once ``cancel[0]`` is set (:mod:`rlinf.core.cancel`)."""
     config.validate()
-    mdp = config.world()
+    mdp = config.pretrain_mdp()
     cells = [(config, agent, seeds, chunk) for agent in AGENTS for seeds in cell_seeds(config.seed_list, ray_address)]
     if ray_address is None:
         trained = []
@@ -449,7 +449,7 @@ def pretrain_cell(
     ``chunk`` episodes: its final state and the chunks. Seeds train independently, so any
     split of the seeds gives the same rows."""
     config, agent, seeds, chunk = cell
-    mdp = config.world()
+    mdp = config.pretrain_mdp()
     hyper = config.pretrain_hyper(agent, mdp)
     state = AgentState.fresh(mdp, seeds)
     chunks = []

@@ -45,7 +45,7 @@ from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.perturb import KINDS, perturbed
 from rlinf.core.policy import TIE_RULES, policy_without_exploration
 from rlinf.core.progress import Progress, advance
-from rlinf.core.training import build_world, train
+from rlinf.core.training import build_mdp, train
 
 DEFAULT_BETAS = (1.0, 3.0, 10.0)
 DEFAULT_PS = tuple(round(0.05 * i, 2) for i in range(11))
@@ -252,9 +252,9 @@ def evaluate_all(config: RobustConfig, base: TabularMDP, pi: np.ndarray, cap: in
     gamma = config.train.gamma
     for i, kind in enumerate(config.kinds):
         for j, p in enumerate(config.ps):
-            world = perturbed(base, kind, p)
-            value, occupancy, ret, cut = _batched(world, flat, gamma, cap)
-            best, best_capped, optimum_cut = optimum(world, kind, p, gamma, cap)
+            mdp = perturbed(base, kind, p)
+            value, occupancy, ret, cut = _batched(mdp, flat, gamma, cap)
+            best, best_capped, optimum_cut = optimum(mdp, kind, p, gamma, cap)
             cells = {
                 "expected_return": value,
                 "optimum": np.full(value.size, best),
@@ -264,32 +264,32 @@ def evaluate_all(config: RobustConfig, base: TabularMDP, pi: np.ndarray, cap: in
                 "capped_regret": best_capped - ret,
                 "p_cut": cut,
                 "optimum_p_cut": np.full(value.size, optimum_cut),
-                **coverage(world, occupancy),
+                **coverage(mdp, occupancy),
             }
             for name, v in cells.items():
                 out[name][:, :, i, j] = np.asarray(v).reshape(n_a, n_s)
     return out
 
 
-def _batched(world: TabularMDP, pi: np.ndarray, gamma: float, cap: int) -> tuple[np.ndarray, ...]:
+def _batched(mdp: TabularMDP, pi: np.ndarray, gamma: float, cap: int) -> tuple[np.ndarray, ...]:
     """Discounted value, occupancy, capped return and cut probability of policies ``pi`` [B, S, A],
     CHAIN_BATCH at a time (a chain batch holds a few S×S matrices per policy)."""
     parts = []
     for first in range(0, len(pi), CHAIN_BATCH):
-        c = chains(world, pi[first : first + CHAIN_BATCH])
-        parts.append((*discounted(c, world.start, gamma), *capped(c, world.start, cap)))
+        c = chains(mdp, pi[first : first + CHAIN_BATCH])
+        parts.append((*discounted(c, mdp.start, gamma), *capped(c, mdp.start, cap)))
     return tuple(np.concatenate(column) for column in zip(*parts, strict=True))
 
 
-def optimum(world: TabularMDP, kind: str, p: float, gamma: float, cap: int) -> tuple[float, float, float]:
-    """The world's optimal discounted return at γ, the capped return of its undiscounted-optimal
+def optimum(mdp: TabularMDP, kind: str, p: float, gamma: float, cap: int) -> tuple[float, float, float]:
+    """The perturbed world's optimal discounted return at γ, the capped return of its undiscounted-optimal
     policy, and the probability that the discounted-optimal policy's episode is cut at the cap
     (ties split), from its start distribution: policy iteration, exact."""
     values, looping, shortest = optimal_policies(
-        world.env_id, "slip" if kind == "start" else kind, 0.0 if kind == "start" else p, gamma
+        mdp.env_id, "slip" if kind == "start" else kind, 0.0 if kind == "start" else p, gamma
     )
-    ret, cut = capped(chains(world, np.stack([shortest, looping])), world.start, cap)
-    return float(world.start @ values), float(ret[0]), float(cut[1])
+    ret, cut = capped(chains(mdp, np.stack([shortest, looping])), mdp.start, cap)
+    return float(mdp.start @ values), float(ret[0]), float(cut[1])
 
 
 @functools.lru_cache(maxsize=4 * len(KINDS) * MAX_PS)
@@ -297,11 +297,11 @@ def optimal_policies(env_id: str, kind: str, p: float, gamma: float) -> tuple[np
     """(V* at γ, its greedy policy, the undiscounted-optimal greedy policy) of a perturbed registered world, solved once
     per process: the optima are the same for every seed, agent and session. A moved start has
     the base world's dynamics (kind "slip" at p = 0)."""
-    world = perturbed(compile_env(env_id), kind, p)
+    mdp = perturbed(compile_env(env_id), kind, p)
     # value iteration to a loose tolerance gives each exact iteration its (proper) start; at γ < 1
     # the discounted optimum may loop for ever (it does on a strong wind), so γ = 1 starts afresh
-    values, best = policy_iteration(world, gamma, solve(world, "hard", gamma=gamma, tol=1e-6).pi)
-    _, shortest = policy_iteration(world, 1.0, solve(world, "hard", gamma=1.0, tol=1e-6).pi)
+    values, best = policy_iteration(mdp, gamma, solve(mdp, "hard", gamma=gamma, tol=1e-6).pi)
+    _, shortest = policy_iteration(mdp, 1.0, solve(mdp, "hard", gamma=1.0, tol=1e-6).pi)
     return values, best, shortest
 
 
@@ -313,7 +313,7 @@ def robustness(
     config.validate()
     learned = train_agents(config, on_progress, cancel)
     check(cancel)
-    base = build_world(config.train_config("q"))
+    base = build_mdp(config.train_config("q"))
     cap = config.train_config("q").resolved_max_steps(base.max_episode_steps)
     agents = config.agents
     return RobustResult(config, agents, evaluate_all(config, base, policies(agents, learned), cap), cap)

@@ -46,7 +46,7 @@ from rlinf.core.exact import Evaluation, SolverError, evaluate, solve
 from rlinf.core.history import SEED_FIELDS, History
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.progress import Progress, advance
-from rlinf.core.training import TrainingRun, build_world, hyper_of
+from rlinf.core.training import TrainingRun, build_mdp, hyper_of
 from rlinf.study.distributed import train_histories
 
 METRICS = ("return", "length", "entropy")
@@ -231,7 +231,7 @@ def beta_sweep(
     else:
         histories = train_histories(configs, ray_address=ray_address, on_progress=on_progress, on_trained=on_trained)
         summaries = [_final(_columns(h), tail) for h in histories]
-    mdp = build_world(base)
+    mdp = build_mdp(base)
     (hard_final, hard_trunc, capped), *soft = summaries
     finals, truncs = [f for f, _, _ in soft], [t for _, t, _ in soft]
     capped += sum(c for _, _, c in soft)
@@ -346,7 +346,7 @@ def train_final(
     """Train ``config`` chunk by chunk keeping only each seed's last ``tail`` episodes:
     ``(final, truncated, capped)`` as :func:`_final` gives for the whole history (the same
     numbers), in memory that grows with seeds x tail only. SweepCancelled once ``cancel[0]`` is set."""
-    mdp = build_world(config)
+    mdp = build_mdp(config)
     hyper = hyper_of(config, mdp)
     state = AgentState.fresh(mdp, config.seed_list)
     window: dict[str, np.ndarray] = {}

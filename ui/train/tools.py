@@ -23,7 +23,7 @@ def pick(items: list, key: str, names: dict[str, str], where=st):
     return by_id[widgets.pick_run(where, "Run", list(by_id), names, key)]
 
 
-def edit_world(lives: list[LiveRun], names: dict[str, str]) -> None:
+def edit_grid(lives: list[LiveRun], names: dict[str, str]) -> None:
     """Change a cell of a running run's world: the agent re-routes, the exact solvers see it too."""
     if not lives:
         st.info("Only runs this session started can be edited; the others here are read-only.")
