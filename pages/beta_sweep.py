@@ -12,11 +12,12 @@ from rlinf.core.mdp import EnvError
 from rlinf.core.numbers import fmt
 from rlinf.live import CapacityError
 from rlinf.study.closing import sweep_closing
-from rlinf.study.sweep import DEFAULT_BETAS, MAX_BETAS, SWEEP_COLUMNS, SweepCancelled, SweepResult, beta_sweep
+from rlinf.study.sweep import DEFAULT_BETAS, MAX_BETAS, SWEEP_COLUMNS, SweepResult, beta_sweep
 from rlinf.viz import figures
-from ui import downloads, guard, jobs, menu, number_fields, state, widgets
+from ui import downloads, guard, menu, number_fields, widgets
 from ui.keep import keep
 from ui.text import plain
+from ui.train_now import train_now
 
 RESULT_KEY = "beta-sweep-result"
 RUNNING_KEY = "beta-sweep-running"
@@ -83,30 +84,18 @@ def run_sweep(s: Settings, args: dict) -> None:
     second once the tab is gone, the user leaves the page or edits a field (RUNNING_KEY, left
     set, says so on the next visit) or the server shuts down."""
     betas = args["betas"]
-    tally = jobs.Tally(total=len(betas) + 1)
+
+    def says(n: int, total: int) -> str:
+        if n == 0:
+            return "training hard Q-learning ..."
+        following = f" · now: soft Q at β = {betas[n - 1]:g}" if n <= len(betas) else ""
+        return f"trained {n} of {total} configurations{following}"
+
+    def work(cancel, on_progress) -> SweepResult:
+        return beta_sweep(**args, cancel=cancel, on_progress=on_progress)
+
     try:
-        with state.slot("β sweep") as held:
-            bar = st.progress(0.0, text="training hard Q-learning ...")
-
-            def show() -> None:
-                n, total = tally.count
-                following = f" · now: soft Q at β = {betas[n - 1]:g}" if 0 < n <= len(betas) else ""
-                bar.progress(tally.fraction, text=f"trained {n} of {total} configurations{following}")
-
-            def work(cancel) -> SweepResult:
-                return beta_sweep(**args, cancel=cancel, on_progress=tally)
-
-            st.session_state[RUNNING_KEY] = s
-            try:
-                result = jobs.run(work, held, show)
-            except SweepCancelled:
-                raise CapacityError("the server is shutting down: the sweep was stopped") from None
-            except Exception:
-                del st.session_state[RUNNING_KEY]  # it failed: not cancelled
-                raise
-            del st.session_state[RUNNING_KEY]
-        bar.empty()
-        st.session_state[RESULT_KEY] = (s, result)
+        st.session_state[RESULT_KEY] = (s, train_now("β sweep", work, says, running=(RUNNING_KEY, s)))
     except (ConfigError, EnvError, ValueError, CapacityError) as exc:
         st.error(plain(exc))
 

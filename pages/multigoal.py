@@ -4,16 +4,16 @@ from __future__ import annotations
 
 import streamlit as st
 
-from rlinf.core.cancel import Cancelled
 from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
 from rlinf.core.envs import MULTIGOAL_GOAL_REWARD
 from rlinf.live import CapacityError
 from rlinf.study.goals import GOALS_COLUMNS, SEED_COLUMNS, GoalsResult, distinct_goals, goals_experiment
 from rlinf.study.multigoal import AGENTS, HARD_POLICIES, NONE, OUTCOMES, MultiGoalConfig
 from rlinf.viz import figures, plots
-from ui import downloads, grid_charts, guard, jobs, menu, number_fields, state
+from ui import downloads, grid_charts, guard, menu, number_fields
 from ui.keep import keep
 from ui.text import plain
+from ui.train_now import train_now
 
 RESULT_KEY = "multigoal-result"
 AGENT_NAMES = {"hard": "Q-learning (hard)", "soft": "soft Q-learning"}
@@ -64,25 +64,16 @@ def train(config: MultiGoalConfig) -> None:
     """Train now, holding one of the session's training slots, with a progress bar; keep the
     result so reruns (widget changes) don't retrain. The training runs beside the script
     (ui.jobs): it stops within a second once the tab is gone, the user leaves or edits a field."""
+    what = f"Q-learning and soft Q on MultiGoal, {config.seeds} seeds × {config.pretrain_episodes} episodes"
+
+    def says(done: int, total: int) -> str:
+        return f"training {what}: {done} of {total} parts" if done else f"training {what} ..."
+
+    def work(cancel, on_progress) -> GoalsResult:
+        return goals_experiment(config, on_progress=on_progress, cancel=cancel)
+
     try:
-        with state.slot("multi-goal training") as held:
-            what = f"Q-learning and soft Q on MultiGoal, {config.seeds} seeds × {config.pretrain_episodes} episodes"
-            bar = st.progress(0.0, text=f"training {what} ...")
-            tally = jobs.Tally()
-
-            def show() -> None:
-                done, total = tally.count
-                bar.progress(tally.fraction, text=f"training {what}: {done} of {total} parts")
-
-            def work(cancel) -> GoalsResult:
-                return goals_experiment(config, on_progress=tally, cancel=cancel)
-
-            try:
-                result = jobs.run(work, held, show)
-            except Cancelled:
-                raise CapacityError("the server is shutting down: the training was stopped") from None
-        bar.empty()
-        st.session_state[RESULT_KEY] = result
+        st.session_state[RESULT_KEY] = train_now("multi-goal training", work, says)
     except (ConfigError, ValueError, CapacityError) as exc:
         st.error(plain(exc))
 

@@ -7,7 +7,6 @@ from dataclasses import astuple, dataclass
 
 import streamlit as st
 
-from rlinf.core.cancel import Cancelled
 from rlinf.core.config import ConfigError, parse_betas
 from rlinf.core.perturb import KINDS
 from rlinf.core.policy import TIE_RULES
@@ -16,10 +15,10 @@ from rlinf.live import CapacityError
 from rlinf.study.robust_verdict import READINGS, comparisons, hangs_on, mechanism, shown_agents
 from rlinf.study.robustness import CONVENTIONS, ROBUST_COLUMNS, ROBUST_ENVS, RobustConfig, RobustResult, robustness
 from rlinf.viz.robust_figures import TITLES, robust_figure
-from ui import downloads, guard, jobs, menu, number_fields
-from ui import state as session
+from ui import downloads, guard, menu, number_fields
 from ui.keep import keep
 from ui.text import plain
+from ui.train_now import train_now
 
 RESULT_KEY = "robust-result"
 RUNNING_KEY = "robust-running"
@@ -93,32 +92,16 @@ def study(config: RobustConfig, on_progress: Progress, cancel) -> RobustResult:
 
 
 def run(s: Settings, config: RobustConfig) -> None:
-    """Train with a progress bar, holding one of the session's training slots. The training runs
-    beside the script (ui.jobs): it stops within a second once the tab is gone, the user leaves or
-    edits a field (RUNNING_KEY, left set, says so on the next visit) or the server shuts down."""
+    """Train now (ui.train_now); RUNNING_KEY, left set if the script is stopped, says so on the next visit."""
+
+    def says(done: int, total: int) -> str:
+        return f"trained {done} of {total} learners; then exact evaluation" if done else "training Q-learning ..."
+
+    def work(cancel, on_progress: Progress) -> RobustResult:
+        return study(config, on_progress, cancel)
+
     try:
-        with session.slot("robustness") as held:
-            bar = st.progress(0.0, text="training Q-learning ...")
-            tally = jobs.Tally()
-
-            def show() -> None:
-                done, total = tally.count
-                bar.progress(tally.fraction, text=f"trained {done} of {total} learners; then exact evaluation")
-
-            def work(cancel) -> RobustResult:
-                return study(config, tally, cancel)
-
-            st.session_state[RUNNING_KEY] = s
-            try:
-                result = jobs.run(work, held, show)
-            except Cancelled:
-                raise CapacityError("the server is shutting down: the study was stopped") from None
-            except Exception:
-                del st.session_state[RUNNING_KEY]  # it failed: not cancelled
-                raise
-            del st.session_state[RUNNING_KEY]
-        bar.empty()
-        st.session_state[RESULT_KEY] = (s, result)
+        st.session_state[RESULT_KEY] = (s, train_now("robustness study", work, says, running=(RUNNING_KEY, s)))
     except (ConfigError, ValueError, CapacityError) as exc:
         st.error(plain(exc))
 
