@@ -86,16 +86,14 @@ def run_sweep(s: Settings, args: dict) -> None:
     betas = args["betas"]
 
     def says(n: int, total: int) -> str:
-        if n == 0:
-            return "training hard Q-learning ..."
-        following = f" · now: soft Q at β = {betas[n - 1]:g}" if n <= len(betas) else ""
-        return f"trained {n} of {total} configurations{following}"
+        following = f"soft Q at β = {betas[n - 1]:g}" if n else "hard Q-learning"
+        return f"trained {n} of {total} configurations" + (f" · now: {following}" if n <= len(betas) else "")
 
     def work(cancel, on_progress) -> SweepResult:
         return beta_sweep(**args, cancel=cancel, on_progress=on_progress)
 
     try:
-        st.session_state[RESULT_KEY] = (s, train_now("β sweep", work, says, running=(RUNNING_KEY, s)))
+        st.session_state[RESULT_KEY] = (s, train_now("β sweep", work, says, len(betas) + 1, (RUNNING_KEY, s)))
     except (ConfigError, EnvError, ValueError, CapacityError) as exc:
         st.error(plain(exc))
 

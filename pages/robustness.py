@@ -95,13 +95,14 @@ def run(s: Settings, config: RobustConfig) -> None:
     """Train now (ui.train_now); RUNNING_KEY, left set if the script is stopped, says so on the next visit."""
 
     def says(done: int, total: int) -> str:
-        return f"trained {done} of {total} learners; then exact evaluation" if done else "training Q-learning ..."
+        return f"trained {done} of {total} learners; then exact evaluation"
 
     def work(cancel, on_progress: Progress) -> RobustResult:
         return study(config, on_progress, cancel)
 
     try:
-        st.session_state[RESULT_KEY] = (s, train_now("robustness study", work, says, running=(RUNNING_KEY, s)))
+        result = train_now("robustness study", work, says, len(config.trainings), (RUNNING_KEY, s))
+        st.session_state[RESULT_KEY] = (s, result)
     except (ConfigError, ValueError, CapacityError) as exc:
         st.error(plain(exc))
 

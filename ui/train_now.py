@@ -22,14 +22,16 @@ def train_now(
     what: str,
     work: Callable[[np.ndarray, Progress], T],
     says: Callable[[int, int], str],
+    total: int = 1,
     running: tuple[str, object] | None = None,
 ) -> T:
     """``work(cancel, on_progress)`` holding a slot named ``what`` (CapacityError if none is free),
-    under a bar that says ``says(done, total)``. ``running`` (key, value) is kept in the session
+    under a bar that says ``says(done, total)`` (``total``: the units expected, until the work
+    counts them). ``running`` (key, value) is kept in the session
     state while it trains and left there if the script is stopped (the next visit can say the work
     was cancelled); an error or the end removes it. The server revoking the slot (it shuts down)
     is CapacityError."""
-    tally = jobs.Tally()
+    tally = jobs.Tally(total)
     with state.slot(what) as held:
         bar = st.progress(0.0, text=says(*tally.count))
 

@@ -155,6 +155,11 @@ class RobustConfig:
         return self.train.with_(env=self.env, algo=algo, beta=beta, seeds=self.all_seeds, seed=self.seed)
 
     @property
+    def trainings(self) -> list[tuple[str, float | None]]:
+        """(algo, β or None) of each training, in order: the units ``on_progress`` counts."""
+        return [("q", None), ("sarsa", None)] + [("soft", b) for b in self.betas]
+
+    @property
     def agents(self) -> list[Agent]:
         hard = [Agent(algo, ties=t) for algo in ("q", "sarsa") for t in TIE_RULES]
         return hard + [Agent("soft", beta=b) for b in self.betas]
@@ -224,7 +229,7 @@ def train_agents(config: RobustConfig, on_progress: Progress | None = None, canc
     """Each algorithm's learned Q over all seeds: {("q", None): q[seeds, S, A], ("soft", β): …};
     ``on_progress(done, total)`` after each algorithm (False: Cancelled), Cancelled once
     ``cancel[0]`` is set (rlinf.core.cancel)."""
-    jobs = [("q", None), ("sarsa", None)] + [("soft", b) for b in config.betas]
+    jobs = config.trainings
     learned = {}
     for done, (algo, beta) in enumerate(jobs):
         run = train(config.train_config(algo, beta or 1.0), chunk_episodes=config.train.episodes, cancel=cancel)
