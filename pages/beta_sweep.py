@@ -86,8 +86,8 @@ def run_sweep(s: Settings, args: dict) -> None:
     betas = args["betas"]
 
     def says(n: int, total: int) -> str:
-        following = f"soft Q at β = {betas[n - 1]:g}" if n else "hard Q-learning"
-        return f"trained {n} of {total} configurations" + (f" · now: {following}" if n <= len(betas) else "")
+        now = ["hard Q-learning", *(f"soft Q at β = {b:g}" for b in betas)][n] if n <= len(betas) else ""
+        return f"trained {n} of {total} configurations" + (f" · now: {now}" if now else "")
 
     def work(cancel, on_progress) -> SweepResult:
         return beta_sweep(**args, cancel=cancel, on_progress=on_progress)
