@@ -5,13 +5,8 @@ real kernels; each ends in a clear message, other runs unaffected, nothing alrea
 
 from __future__ import annotations
 
-import ctypes
-import ctypes.util
 import json
 import os
-import subprocess
-import sys
-import textwrap
 import threading
 import time
 from pathlib import Path
@@ -30,6 +25,7 @@ from rlinf.core.mdp import EnvError
 from rlinf.core.warmup import warm_kernels as warm_up
 from rlinf.live import CapacityError, LiveRun, RunManager
 from rlinf.store.runstore import RunStore
+from tests.unprivileged import run_unprivileged
 
 ROOT = Path(__file__).resolve().parents[1]
 APP = str(ROOT / "app.py")
@@ -386,26 +382,9 @@ CHILD_READ_ONLY = """
 """
 
 
-def _drop_root_override() -> None:
-    """In a root child before exec: drop the capabilities that let root ignore permission bits."""
-    libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
-    for cap in (1, 2):  # CAP_DAC_OVERRIDE, CAP_DAC_READ_SEARCH
-        if libc.prctl(24, cap, 0, 0, 0) != 0:  # PR_CAPBSET_DROP
-            raise OSError(ctypes.get_errno(), "PR_CAPBSET_DROP")
-
-
 def test_store_made_read_only_while_running(tmp_path):
     db = tmp_path / "runs.sqlite"
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    preexec = _drop_root_override if os.geteuid() == 0 else None
-    try:
-        argv = [sys.executable, "-c", textwrap.dedent(CHILD_READ_ONLY), str(db)]
-        proc = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=120, preexec_fn=preexec)
-    except subprocess.SubprocessError as exc:
-        pytest.skip(f"cannot drop root's permission override here: {exc}")
-    if proc.returncode == 77:
-        pytest.skip("file permissions are not enforced for this user")
-    assert proc.returncode == 0, proc.stderr
+    proc = run_unprivileged(CHILD_READ_ONLY, str(db), env={**os.environ, "PYTHONPATH": str(ROOT)})
     out = json.loads(proc.stdout)
     before, after = out["runs"][out["before"]], out["runs"][out["after"]]
     assert after["status"] == "stopped" and after["n"] >= 20  # trained on, in memory

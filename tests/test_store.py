@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import ctypes.util
 import os
 import signal
 import socket
@@ -28,6 +26,7 @@ from rlinf.store.runstore import (
     RunStore,
     StoreError,
 )
+from tests.unprivileged import run_unprivileged
 
 ROOT = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).resolve().parent
@@ -568,20 +567,21 @@ def test_sigkill_mid_run_keeps_committed_chunks_and_is_marked_interrupted(path: 
     store.close()
 
 
-CHILD_TRAINER = """
+CHILD_WRITER = """
     import sys, time
     from rlinf.store.runstore import RunStore
     from test_store import append, config
     store = RunStore(sys.argv[1])
-    store.create_run("live", config())
-    append(store, "live", 0)
+    store.create_run(sys.argv[2], config())
+    append(store, sys.argv[2], 0)
     print("ready", flush=True)
     time.sleep(120)
 """
+"""A process that writes run argv[2] into the store argv[1] and keeps it open."""
 
 
 def test_a_run_owned_by_a_live_process_is_not_marked(path: Path) -> None:
-    proc = child(CHILD_TRAINER, str(path))
+    proc = child(CHILD_WRITER, str(path), "live")
     try:
         assert read_line(proc) == "ready"
         store = RunStore(path)  # e.g. the dashboard starting while the CLI trains
@@ -614,14 +614,6 @@ def test_owner_liveness_rule() -> None:
 
 
 # ----------------------------------------------------------- broken disks
-def _drop_root_override() -> None:
-    """In a root child: drop the capabilities that let root ignore file permission bits."""
-    libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
-    for cap in (1, 2):  # CAP_DAC_OVERRIDE, CAP_DAC_READ_SEARCH
-        if libc.prctl(24, cap, 0, 0, 0) != 0:  # PR_CAPBSET_DROP
-            raise OSError(ctypes.get_errno(), "PR_CAPBSET_DROP")
-
-
 CHILD_OPEN = """
     import os, sys
     from rlinf.store.runstore import RunStore, StoreError
@@ -648,16 +640,7 @@ CHILD_OPEN = """
 
 def _open_without_write_permission(db: Path, probe: Path) -> str:
     """Open ``db`` in a process whose file permissions hold even if we are root."""
-    preexec = _drop_root_override if os.geteuid() == 0 else None
-    try:
-        argv = [sys.executable, "-c", textwrap.dedent(CHILD_OPEN), str(db), str(probe)]
-        proc = subprocess.run(argv, env=CHILD_ENV, capture_output=True, text=True, timeout=120, preexec_fn=preexec)
-    except subprocess.SubprocessError as exc:
-        pytest.skip(f"cannot drop root's permission override here: {exc}")
-    if proc.returncode == 77:
-        pytest.skip("file permissions are not enforced for this user")
-    assert proc.returncode == 0, proc.stderr
-    return proc.stdout.strip()
+    return run_unprivileged(CHILD_OPEN, str(db), str(probe), env=CHILD_ENV).stdout.strip()
 
 
 def test_read_only_file_reads_and_refuses_writes_clearly(path: Path) -> None:
@@ -771,20 +754,8 @@ def test_file_removed_while_open(path: Path, sidecars: bool) -> None:
     fresh.close()
 
 
-CHILD_HOLDER = """
-    import sys, time
-    from rlinf.store.runstore import RunStore
-    from test_store import append, config
-    store = RunStore(sys.argv[1])
-    store.create_run("held", config())
-    append(store, "held", 0)
-    print("ready", flush=True)
-    time.sleep(120)
-"""
-
-
 def test_file_removed_while_another_process_has_it_open(path: Path) -> None:
-    proc = child(CHILD_HOLDER, str(path))
+    proc = child(CHILD_WRITER, str(path), "held")
     try:
         assert read_line(proc) == "ready"
         path.unlink()
