@@ -567,7 +567,7 @@ def test_sigkill_mid_run_keeps_committed_chunks_and_is_marked_interrupted(path: 
     store.close()
 
 
-CHILD_WRITER = """
+CHILD_HOLDING = """
     import sys, time
     from rlinf.store.runstore import RunStore
     from test_store import append, config
@@ -581,7 +581,7 @@ CHILD_WRITER = """
 
 
 def test_a_run_owned_by_a_live_process_is_not_marked(path: Path) -> None:
-    proc = child(CHILD_WRITER, str(path), "live")
+    proc = child(CHILD_HOLDING, str(path), "live")
     try:
         assert read_line(proc) == "ready"
         store = RunStore(path)  # e.g. the dashboard starting while the CLI trains
@@ -755,7 +755,7 @@ def test_file_removed_while_open(path: Path, sidecars: bool) -> None:
 
 
 def test_file_removed_while_another_process_has_it_open(path: Path) -> None:
-    proc = child(CHILD_WRITER, str(path), "held")
+    proc = child(CHILD_HOLDING, str(path), "held")
     try:
         assert read_line(proc) == "ready"
         path.unlink()
