@@ -97,7 +97,7 @@ def test_hard_q_ties_exactly_and_argmax_reaches_one_goal_per_seed(small_pretrain
         goal = reference_argmax_goal(env, q[i])
         assert goal == "north"  # action 0 (up) is the first of the tied moves
         np.testing.assert_allclose(r.outcomes["hard"][i], np.eye(5)[GOAL_NAMES.index(goal)], atol=1e-12)
-        assert (r.rollouts["hard"].goal[i] == GOAL_NAMES.index(goal)).all()
+        assert r.counts("hard")[i, GOAL_NAMES.index(goal)] == SMALL.n_rollouts  # every rollout
     split = policy_of(q, soft=False, hard_policy="split")
     for i in range(SMALL.seeds):
         np.testing.assert_allclose(reference_goal_distribution(env, split[i]), [0.25, 0.25, 0.25, 0.25, 0], atol=1e-12)

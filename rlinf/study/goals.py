@@ -6,6 +6,10 @@ then each seed's policy without exploration is measured two ways: sampled rollou
 CSV and the histograms) and, exactly, its probability of ending at each goal, from which come
 the per-seed goal entropy and largest goal share (the per-seed CSV) and the verdict.
 
+The result keeps only where the rollouts ended, per seed (the histograms and the summary): the
+goals CSV is rebuilt when asked for by sampling the same rollouts again from their seed, so a
+result of 300 seeds x 20,000 rollouts holds kilobytes, not the 12 M episodes.
+
 Goals CSV, ``GOALS_COLUMNS``, one row per (agent, seed, rollout): ``goal`` is one of
 :data:`~rlinf.study.multigoal.OUTCOMES` ("none": cut at the step cap), ``return`` undiscounted.
 
@@ -34,9 +38,10 @@ from rlinf.study.multigoal import (
     AGENTS,
     NONE,
     OUTCOMES,
+    GoalCounts,
     MultiGoalConfig,
     Pretrained,
-    Rollouts,
+    count_rollouts,
     policy_outcomes,
     pretrain,
     rollouts,
@@ -84,6 +89,11 @@ def largest_share(p: np.ndarray) -> np.ndarray:
     return np.where(np.isnan(share).any(axis=1), np.nan, np.nan_to_num(share).max(axis=1))
 
 
+def rollout_seed(config: MultiGoalConfig, agent: str) -> int:
+    """The seed of an agent's rollouts: one random stream per (run, agent), across its seeds."""
+    return config.seed * 7919 + AGENTS.index(agent)
+
+
 def start_ties(mdp: TabularMDP, q_per_seed: np.ndarray) -> np.ndarray:
     """int[n_seeds]: how many actions share the maximal Q at the most likely start state. A
     greedy policy that splits ties spreads its episodes over the tied moves."""
@@ -96,12 +106,13 @@ class GoalsResult:
     """Which goal each pretrained agent's policy without exploration reaches, sampled and exact."""
 
     pretrained: Pretrained
-    rollouts: dict[str, Rollouts]
+    sampled: dict[str, GoalCounts]
+    """agent -> where its rollouts ended, per seed."""
     outcomes: dict[str, np.ndarray]
     """agent -> float[n_seeds, 5]: exact probability of ending at each of :data:`OUTCOMES`."""
 
     def counts(self, agent: str) -> np.ndarray:
-        return self.rollouts[agent].counts()
+        return self.sampled[agent].counts
 
     def committed(self, agent: str) -> np.ndarray:
         """bool[n_seeds]: seeds whose largest goal share is at least :data:`COMMIT_SHARE`."""
@@ -125,16 +136,17 @@ class GoalsResult:
                 "distinct_goals": float(distinct_goals(c).mean()),
                 "seeds_multi_goal": int((distinct_goals(c) >= 2).sum()),
                 "share_none": float(c[:, NONE].sum() / c.sum()),
-                "mean_length": float(self.rollouts[agent].lengths.mean()),
+                "mean_length": self.sampled[agent].mean_length(),
             }
         return out
 
     def table(self) -> dict[str, np.ndarray]:
-        """GOALS_COLUMNS rows."""
+        """GOALS_COLUMNS rows, sampled again from the rollouts' seeds (the same draws as the counts)."""
+        pre = self.pretrained
         parts = []
-        seeds = np.asarray(self.pretrained.config.seed_list)
+        seeds = np.asarray(pre.config.seed_list)
         for agent in AGENTS:
-            r = self.rollouts[agent]
+            r = rollouts(pre.mdp, pre.policy(agent), pre.config.n_rollouts, seed=rollout_seed(pre.config, agent))
             n_seeds, n = r.goal.shape
             parts.append(
                 {
@@ -244,15 +256,15 @@ def goals_experiment(
     on_progress: Callable[[int, int], None] | None = None,
     cancel: np.ndarray | None = None,
 ) -> GoalsResult:
-    """Pretrain (unless given; on Ray with ``ray_address``, same result; ``on_progress(done,
+    """Pretrain (unless given: ``pretrain(config)``; on Ray with ``ray_address``, same result; ``on_progress(done,
     total)`` per cell); roll out each agent's policy without exploration and compute, exactly,
     where it ends. Cancelled once ``cancel[0]`` is set (:mod:`rlinf.core.cancel`)."""
     pre = pretrained or pretrain(config, ray_address=ray_address, on_progress=on_progress, cancel=cancel)
     sampled, exact = {}, {}
     horizon = pre.mdp.max_episode_steps or 200
-    for i, agent in enumerate(AGENTS):
+    for agent in AGENTS:
         check(cancel)
         pi = pre.policy(agent)
-        sampled[agent] = rollouts(pre.mdp, pi, config.n_rollouts, seed=config.seed * 7919 + i)
+        sampled[agent] = count_rollouts(pre.mdp, pi, config.n_rollouts, seed=rollout_seed(config, agent), cancel=cancel)
         exact[agent] = policy_outcomes(pre.mdp, pi, horizon)[2]
     return GoalsResult(pre, sampled, exact)

@@ -14,7 +14,7 @@ per run from the first seed. Soft agents act by softmax(Q), Q in the study's β-
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numba as nb
@@ -70,6 +70,22 @@ class Rollouts:
         return np.stack([np.bincount(g, minlength=len(OUTCOMES)) for g in self.goal])
 
 
+@dataclass(frozen=True)
+class GoalCounts:
+    """Where sampled episodes of one policy per seed ended, without the episodes: what the page
+    draws, 40 bytes a seed however many rollouts were sampled."""
+
+    counts: np.ndarray
+    """int[n_seeds, 5]: rollouts ending at each of :data:`OUTCOMES`."""
+    steps: int
+    """Steps of all the rollouts together (their lengths summed)."""
+
+    def mean_length(self) -> float:
+        """The rollouts' mean length, as ``Rollouts.lengths.mean()`` gives it (that float64 sum
+        of whole numbers is exact, so one division of the exact sum is the same number)."""
+        return self.steps / int(self.counts.sum())
+
+
 def policy_of(q: np.ndarray, soft: bool, hard_policy: str = "argmax") -> np.ndarray:
     """The policy without exploration: softmax(Q) for soft agents; for hard agents the first-index
     arg max (``hard_policy="argmax"``) or greedy with ties split evenly (``"split"``)."""
@@ -82,54 +98,109 @@ def rollouts(
     mdp: TabularMDP, pi: np.ndarray, n_rollouts: int, *, seed: int = 0, max_steps: int | None = None
 ) -> Rollouts:
     """``n_rollouts`` episodes of each seed's policy ``pi[n_seeds, S, A]``, simulated side by side."""
-    goal_of = _goal_of_state(mdp)
-    cap = max_steps or mdp.max_episode_steps or 200
-    pi = np.asarray(pi, dtype=np.float64)
-    n_seeds = pi.shape[0]
-    rng = np.random.default_rng(seed)
-    pi_cum = np.cumsum(pi / pi.sum(axis=2, keepdims=True), axis=2)
-    pi_cum[..., -1] = 1.0
-    prob_cum = mdp.prob_cumulative
-    seeds = np.repeat(np.arange(n_seeds), n_rollouts)
-    s = np.searchsorted(mdp.start_cumulative, rng.random(seeds.size), side="right")
-    alive = np.ones(seeds.size, dtype=bool)
-    returns = np.zeros(seeds.size)
-    lengths = np.zeros(seeds.size, dtype=np.int64)
-    goal = np.full(seeds.size, NONE, dtype=np.int64)
-    for _ in range(cap):
-        idx = np.flatnonzero(alive)
-        if idx.size == 0:
-            break
-        at = s[idx]
-        a = _draw(pi_cum, seeds[idx], at, rng)
-        k = _draw(prob_cum, at, a, rng)
-        s2 = mdp.next_state[s[idx], a, k]
-        returns[idx] += mdp.reward[s[idx], a, k]
-        lengths[idx] += 1
-        done = mdp.terminated[s[idx], a, k]
-        goal[idx[done]] = np.where(goal_of[s2[done]] >= 0, goal_of[s2[done]], NONE)
-        s[idx] = s2
-        alive[idx[done]] = False
+    n_seeds = np.shape(pi)[0]
+    goal = np.empty(n_seeds * n_rollouts, dtype=np.int64)
+    returns = np.empty(n_seeds * n_rollouts)
+    lengths = np.empty(n_seeds * n_rollouts, dtype=np.int64)
+    for rows, outcome, length, ret in _simulate(mdp, pi, n_rollouts, seed, max_steps, with_returns=True):
+        goal[rows], returns[rows], lengths[rows] = outcome, ret, length
     shape = (n_seeds, n_rollouts)
     return Rollouts(goal.reshape(shape), returns.reshape(shape), lengths.reshape(shape))
 
 
-DRAW_BLOCK = 1 << 20
-"""Rows of cumulative probabilities gathered at a time while drawing (32 MiB of float64 x 4)."""
+def count_rollouts(
+    mdp: TabularMDP,
+    pi: np.ndarray,
+    n_rollouts: int,
+    *,
+    seed: int = 0,
+    max_steps: int | None = None,
+    cancel: np.ndarray | None = None,
+) -> GoalCounts:
+    """:func:`rollouts` counted as its episodes end (the same draws, so the same counts), never
+    holding the episodes. ``cancel``: Cancelled once ``cancel[0]`` is set, checked every step."""
+    n_seeds = np.shape(pi)[0]
+    counts = np.zeros(n_seeds * len(OUTCOMES), dtype=np.int64)
+    steps = 0
+    for rows, outcome, length, _ in _simulate(mdp, pi, n_rollouts, seed, max_steps, cancel=cancel):
+        key = rows // n_rollouts  # the seed index, then (seed, outcome) as one index, in place
+        key *= len(OUTCOMES)
+        key += outcome
+        for block in _blocks(key.size):
+            counts += np.bincount(key[block], minlength=counts.size)
+        steps += length * rows.size
+    return GoalCounts(counts.reshape(n_seeds, len(OUTCOMES)), steps)
 
 
-def _draw(cumulative: np.ndarray, first: np.ndarray, second: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """``sample_rows(cumulative[first, second], rng)`` with the rows gathered a block at a time:
-    the same uniforms (one ``rng.random(n)``), so the same draws, without gathering millions of
-    rows at once (300 seeds x 20,000 rollouts gathered 190 MB a step)."""
-    n = first.size
-    u = rng.random(n)
-    out = np.empty(n, dtype=np.int64)
-    for lo in range(0, n, DRAW_BLOCK):
-        rows = slice(lo, min(n, lo + DRAW_BLOCK))
-        block = cumulative[first[rows], second[rows]]
-        out[rows] = np.minimum((u[rows, None] >= block).sum(axis=1), block.shape[1] - 1)
-    return out
+SIM_BLOCK = 1 << 16
+"""Running episodes drawn for at a time within a step (a few MiB of temporaries)."""
+
+
+def _simulate(
+    mdp: TabularMDP,
+    pi: np.ndarray,
+    n_rollouts: int,
+    seed: int,
+    max_steps: int | None,
+    *,
+    with_returns: bool = False,
+    cancel: np.ndarray | None = None,
+) -> Iterator[tuple[np.ndarray, np.ndarray | int, int, np.ndarray | None]]:
+    """Each seed's rollouts of ``pi[n_seeds, S, A]``, simulated side by side from one random
+    stream: yields, step by step, the episodes that just ended as (rows, outcome, length, their
+    returns if ``with_returns``), a row being ``seed index * n_rollouts + rollout``; after the
+    cap, the episodes still running, with outcome NONE.
+
+    Only the running episodes are held (row, state, return), in compact dtypes: 300 seeds x
+    20,000 rollouts held 1 GB as whole int64/float64 arrays with a copy per step. Each step
+    draws one uniform per running episode, in row order, for its action, then one each for its
+    transition, a block at a time: consecutive ``rng.random`` calls give the numbers one call
+    gives, so the draws (and every result) do not depend on the block size."""
+    goal_of = _goal_of_state(mdp)
+    outcome_of = np.where(goal_of >= 0, goal_of, NONE).astype(np.uint8)
+    cap = max_steps or mdp.max_episode_steps or 200
+    pi = np.asarray(pi, dtype=np.float64)
+    n = pi.shape[0] * n_rollouts
+    rng = np.random.default_rng(seed)
+    pi_cum = np.cumsum(pi / pi.sum(axis=2, keepdims=True), axis=2)
+    pi_cum[..., -1] = 1.0
+    rows = np.arange(n, dtype=np.int32 if n * len(OUTCOMES) < 2**31 else np.int64)
+    s = np.empty(n, dtype=np.min_scalar_type(mdp.n_states))
+    for b in _blocks(n):
+        s[b] = np.searchsorted(mdp.start_cumulative, rng.random(b.stop - b.start), side="right")
+    ret = np.zeros(n) if with_returns else None
+    for step in range(cap):
+        if rows.size == 0:
+            return
+        check(cancel)
+        a = np.empty(rows.size, dtype=np.min_scalar_type(mdp.n_actions))
+        for b in _blocks(rows.size):
+            a[b] = _sample(pi_cum[rows[b] // n_rollouts, s[b]], rng)
+        done = np.empty(rows.size, dtype=bool)
+        for b in _blocks(rows.size):
+            sb, ab = s[b], a[b]
+            k = _sample(mdp.prob_cumulative[sb, ab], rng)
+            if ret is not None:
+                ret[b] += mdp.reward[sb, ab, k]
+            done[b] = mdp.terminated[sb, ab, k]
+            s[b] = mdp.next_state[sb, ab, k]
+        yield rows[done], outcome_of[s[done]], step + 1, None if ret is None else ret[done]
+        running = ~done
+        rows, s = rows[running], s[running]
+        ret = None if ret is None else ret[running]
+    if rows.size:
+        yield rows, NONE, cap, ret
+
+
+def _blocks(n: int) -> Iterator[slice]:
+    """Slices of at most SIM_BLOCK covering range(n)."""
+    return (slice(lo, min(n, lo + SIM_BLOCK)) for lo in range(0, n, SIM_BLOCK))
+
+
+def _sample(cumulative: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """One index per row of ``cumulative`` (rows of cumulative probabilities), from one uniform each."""
+    u = rng.random(cumulative.shape[0])
+    return np.minimum((u[:, None] >= cumulative).sum(axis=1), cumulative.shape[1] - 1)
 
 
 def policy_outcomes(
