@@ -21,8 +21,10 @@ rlinf loaded:
                                                                    (target <= 500 MB)
     sweep     the β-sweep page's sweep: hard Q and soft Q at β 10 and 100, S seeds x E episodes
               each (only each seed's tail is kept)                 (target <= 500 MB)
-    multigoal the multi-goal page: 300 seeds x 20,000 rollouts, then page runs with the result on
-              screen (no CSV built; the 12 M-row rollouts CSV is over the cap)
+    multigoal the multi-goal page: 300 seeds x 20,000 rollouts and what its page runs draw (the
+              12 M-row rollouts CSV is over the cap: never built), its per-seed CSV, then a click
+              on the rollouts CSV of a run at the cap (50 seeds: 2 M rows, sampled again from
+              the rollouts' seed) as Streamlit serves it (read back whole)
                                                                    (target <= 500 MB)
     parquet   an import of a 1.3 MB Parquet file of 3 M rows (refused at the import row cap,
               before writing)                                      (target <= 500 MB)
@@ -43,6 +45,7 @@ from pathlib import Path
 TARGET_MB = 500
 DOWNLOAD_RUN = "capped"
 BIG_RUN = "big"
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _status_mb(field: str) -> float:
@@ -119,16 +122,22 @@ def child(what: str, db: str, work: str, seeds: int, episodes: int) -> None:
         result = beta_sweep("CliffWalking-v1", [10.0, 100.0], seeds=seeds, episodes=episodes)
         note = f"3 configurations x {seeds * episodes:,} seed-episodes; {result.final['return'].size} finals kept"
     elif what == "multigoal":
-        from rlinf.study.goals import SEED_COLUMNS, goals_experiment
+        from rlinf.study.goals import GOALS_COLUMNS, SEED_COLUMNS, goals_experiment
         from rlinf.study.multigoal import AGENTS, MultiGoalConfig
         from ui import downloads
 
         config = MultiGoalConfig(seeds=300, n_rollouts=20_000)
         result = goals_experiment(config)
+        result.summary(), result.verdict(), [result.counts(a) for a in AGENTS]  # what a page run draws
         rows = len(AGENTS) * config.seeds * config.n_rollouts  # what a page run counts; over the cap: never built
         assert rows > downloads.files.MAX_ROWS
         per_seed = downloads.table_csv(SEED_COLUMNS, result.seed_table)().read()  # one click on the small CSV
-        note = f"{rows:,}-row rollouts CSV over the cap, never built; per-seed CSV {len(per_seed):,} bytes on click"
+        at_cap = MultiGoalConfig(seeds=downloads.files.MAX_ROWS // (len(AGENTS) * config.n_rollouts), n_rollouts=20_000)
+        served = downloads.table_csv(GOALS_COLUMNS, goals_experiment(at_cap).table)().read()  # as Streamlit holds it
+        note = (
+            f"{rows:,}-row rollouts CSV over the cap, never built; per-seed CSV {len(per_seed):,} bytes; "
+            f"a {at_cap.seeds}-seed run's rollouts CSV at the cap {len(served) / 2**20:.0f} MiB on click"
+        )
     elif what == "parquet":
         path = work_dir / "rows.parquet"
         target = RunStore(work_dir / "parquet.sqlite")
@@ -228,9 +237,10 @@ def main() -> None:
             "parquet",
         ):
             proc = subprocess.run(
-                [
+                [  # -m from the checkout's root: the child imports this checkout's rlinf and ui, not the installed one
                     sys.executable,
-                    __file__,
+                    "-m",
+                    "bench.memory",
                     "--seeds",
                     str(args.seeds),
                     "--episodes",
@@ -243,6 +253,7 @@ def main() -> None:
                 capture_output=True,
                 text=True,
                 check=False,
+                cwd=ROOT,
             )
             if proc.returncode != 0:
                 print(f"{what:<10} failed: {proc.stderr.strip().splitlines()[-1:]}")

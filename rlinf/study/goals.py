@@ -141,24 +141,27 @@ class GoalsResult:
         return out
 
     def table(self) -> dict[str, np.ndarray]:
-        """GOALS_COLUMNS rows, sampled again from the rollouts' seeds (the same draws as the counts)."""
-        pre = self.pretrained
-        parts = []
-        seeds = np.asarray(pre.config.seed_list)
-        for agent in AGENTS:
-            r = rollouts(pre.mdp, pre.policy(agent), pre.config.n_rollouts, seed=rollout_seed(pre.config, agent))
-            n_seeds, n = r.goal.shape
-            parts.append(
-                {
-                    "agent": np.full(n_seeds * n, agent, dtype=object),
-                    "seed": np.repeat(seeds, n),
-                    "rollout": np.tile(np.arange(n), n_seeds),
-                    "goal": np.asarray(OUTCOMES, dtype=object)[r.goal.ravel()],
-                    "return": r.returns.ravel(),
-                    "length": r.lengths.ravel(),
-                }
-            )
-        return {c: np.concatenate([p[c] for p in parts]) for c in GOALS_COLUMNS}
+        """GOALS_COLUMNS rows, agent-major, then seed and rollout: each agent's rollouts sampled again
+        from their seed (the draws the counts came from), written into the columns in place."""
+        cfg, pre = self.pretrained.config, self.pretrained
+        per_agent = cfg.seeds * cfg.n_rollouts
+        n = len(AGENTS) * per_agent
+        out = {
+            "agent": np.repeat(np.asarray(AGENTS, dtype=object), per_agent),
+            "seed": np.tile(np.repeat(np.asarray(cfg.seed_list), cfg.n_rollouts), len(AGENTS)),
+            "rollout": np.tile(np.arange(cfg.n_rollouts), cfg.seeds * len(AGENTS)),
+            "goal": np.empty(n, dtype=object),
+            "return": np.empty(n),
+            "length": np.empty(n, dtype=np.int64),
+        }
+        names = np.asarray(OUTCOMES, dtype=object)
+        for i, agent in enumerate(AGENTS):
+            r = rollouts(pre.mdp, pre.policy(agent), cfg.n_rollouts, seed=rollout_seed(cfg, agent))
+            rows = slice(i * per_agent, (i + 1) * per_agent)
+            out["goal"][rows] = names[r.goal.ravel()]
+            out["return"][rows] = r.returns.ravel()
+            out["length"][rows] = r.lengths.ravel()
+        return out
 
     def seed_table(self) -> dict[str, np.ndarray]:
         """SEED_COLUMNS rows, agent-major then seed."""
