@@ -95,7 +95,7 @@ def test_hard_q_ties_exactly_and_argmax_reaches_one_goal_per_seed(small_pretrain
         goal = reference_argmax_goal(env, q[i])
         assert goal == "north"  # action 0 (up) is the first of the tied moves
         np.testing.assert_allclose(r.outcomes["hard"][i], np.eye(5)[GOAL_NAMES.index(goal)], atol=1e-12)
-        assert (r.rollouts["hard"].goal[i] == GOAL_NAMES.index(goal)).all()
+        assert r.counts("hard")[i, GOAL_NAMES.index(goal)] == SMALL.n_rollouts  # every rollout
     split = policy_of(q, soft=False, hard_policy="split")
     for i in range(SMALL.seeds):
         np.testing.assert_allclose(reference_goal_distribution(env, split[i]), [0.25, 0.25, 0.25, 0.25, 0], atol=1e-12)
@@ -115,12 +115,12 @@ def test_perturbed_world_breaks_the_ties_so_even_tie_splitting_hard_commits():
     assert np.all(np.abs(rewards - 10) <= 1e-6) and len(set(rewards)) == 4
     assert config.goal_rewards() == MultiGoalConfig(perturb=1e-6).goal_rewards()  # seeded: reproducible
     assert config.goal_rewards() != MultiGoalConfig(perturb=1e-6, seed=1).goal_rewards()
-    world = config.world()
+    mdp = config.pretrain_mdp()
     env = gym.make("rlinf/MultiGoal-v0", goal_rewards=tuple(rewards)).unwrapped
     paid = {
         int(s2): r for s in range(env.observation_space.n) for a in range(4) for _, s2, r, done in env.P[s][a] if done
     }
-    entering = {int(s): float(r) for s, r in zip(world.next_state[world.terminated], world.reward[world.terminated])}
+    entering = {int(s): float(r) for s, r in zip(mdp.next_state[mdp.terminated], mdp.reward[mdp.terminated])}
     assert entering == paid
     r = goals_experiment(config)
     share = largest_share(r.outcomes["hard"])

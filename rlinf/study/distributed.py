@@ -22,8 +22,9 @@ from rlinf.core.algorithms import AgentState, ChunkResult
 from rlinf.core.blocks import Lanes, stack_chunks, train_blocks
 from rlinf.core.config import ConfigError, TrainConfig
 from rlinf.core.history import History
+from rlinf.core.progress import Progress, advance
 from rlinf.core.seed_blocks import BlockTraining
-from rlinf.core.training import TrainingRun, build_world, hyper_of
+from rlinf.core.training import TrainingRun, build_mdp, hyper_of
 
 RAY_EXTRA = "rlinf[ray]"
 NO_RAY = f"--ray needs Ray, which is not installed: pip install '{RAY_EXTRA}'"
@@ -54,7 +55,7 @@ def cell_seeds(seeds: list[int], ray_address: str | None, block_seeds: int = BLO
 def train_cell(config: TrainConfig) -> tuple[ChunkResult, AgentState]:
     """One cell: every episode of ``config``'s seeds on one core (Ray gives each task a core),
     and the learner state it ends in."""
-    mdp = build_world(config)
+    mdp = build_mdp(config)
     state = AgentState.fresh(mdp, config.seed_list)
     chunk = train_blocks(mdp, state, hyper_of(config, mdp), config.episodes, workers=1)
     return chunk, state
@@ -98,14 +99,15 @@ def train_histories(
     configs: Sequence[TrainConfig],
     *,
     ray_address: str | None = None,
-    on_progress: Callable[[int, int], None] | None = None,
+    on_progress: Progress | None = None,
     on_trained: Callable[[TrainingRun], None] | None = None,
 ) -> list[History]:
     """Each config trained to the end: locally (every core, seed blocks of all configs queued at once) or, with
     ``ray_address``, as seed-block cells on Ray. Same histories either way.
 
-    ``on_progress(done, total)`` counts configs locally and cells on Ray, as they finish;
-    ``on_trained(run)`` gets each config's finished run once (on Ray when its last cell arrives).
+    ``on_progress(done, total)`` counts configs locally and cells on Ray, as they finish (False:
+    Cancelled); ``on_trained(run)``, not a progress callback but where the results go, gets each
+    config's finished run once (on Ray when its last cell arrives).
     """
     if ray_address is None:  # every (config, seed block) queued for the cores at once: no core idles between configs
         lanes = Lanes()  # the whole study holds at most a block per core on the pool at a time
@@ -118,8 +120,7 @@ def train_histories(
                 histories.append(training.run.history)
                 if on_trained is not None:
                     on_trained(training.run)
-                if on_progress is not None:
-                    on_progress(i + 1, len(configs))
+                advance(on_progress, i + 1, len(configs))
         finally:
             for training in trainings:
                 training.cancel()
@@ -140,12 +141,12 @@ def ray_map(
     items: Sequence,
     *,
     address: str = LOCAL,
-    on_progress: Callable[[int, int], None] | None = None,
+    on_progress: Progress | None = None,
     on_result: Callable[[int, object], None] | None = None,
 ) -> list:
     """``[fn(item) for item in items]`` as Ray tasks, results in order, ``on_result(index,
     result)`` and then ``on_progress(done, total)`` once as each one arrives (a retried task
-    arrives once). Uses the Ray session already open in this process if any, else connects to
+    arrives once; False: Cancelled). Uses the Ray session already open in this process if any, else connects to
     ``address`` (``auto``, ``host:port``, or LOCAL) for the call."""
     with ray_session(address) as ray:
         task = ray.remote(max_retries=MAX_RETRIES)(fn)
@@ -158,8 +159,7 @@ def ray_map(
                 results[i] = ray.get(ref)
                 if on_result is not None:
                     on_result(i, results[i])
-            if on_progress is not None:
-                on_progress(len(items) - len(pending), len(items))
+            advance(on_progress, len(items) - len(pending), len(items))
         return results
 
 
