@@ -173,9 +173,12 @@ def _forward(pi, prob, next_state, reward, terminated, outcome, start, horizon, 
     by side (``pi[S, A, n]``, ``reward[S, A, K, n]``: the policies are the innermost, contiguous
     axis, so each transition updates all of them in one vectorised pass). Each policy sums its
     terms in the order a one-policy loop over (step, s, a, k) would, and stops at its own step;
-    once half the policies have stopped, the rest are packed into narrower arrays."""
+    once half the policies have stopped, the rest are packed into narrower arrays. A state whose
+    four moves each have one sure successor, not terminal and paying every policy the same
+    (:func:`_plain_states`), does its four moves in one pass over the policies, in that order."""
     n_s, n_a, n = pi.shape
     n_k = prob.shape[2]
+    plain, to, pays = _plain_states(prob, next_state, reward, terminated, n_a)
     ids = np.arange(n)  # lane -> policy
     d, nd = np.zeros((n_s, n)), np.zeros((n_s, n))
     occupied, reached = start != 0.0, np.zeros(n_s, dtype=np.bool_)
@@ -183,21 +186,24 @@ def _forward(pi, prob, next_state, reward, terminated, outcome, start, horizon, 
         d[s, :] = start[s]
     ret, ends = np.zeros(n), np.zeros((out_ends.shape[1], n))
     alive = np.ones(n, dtype=np.bool_)
+    mass = np.zeros(n)
     left = n
     for step in range(horizon + 1):
-        for i in range(ids.size):
+        m = ids.size
+        mass[:m] = 0.0
+        for s in range(n_s):  # every lane's mass, summed over s in order
+            for i in range(m):
+                mass[i] += d[s, i]
+        for i in range(m):
             if alive[i]:
-                mass = 0.0
-                for s in range(n_s):
-                    mass += d[s, i]
-                if mass < 1e-12 or step == horizon:  # this policy is done: keep its sums
+                if mass[i] < 1e-12 or step == horizon:  # this policy is done: keep its sums
                     alive[i] = False
                     left -= 1
                     out_ret[ids[i]] = ret[i]
                     out_ends[ids[i], :] = ends[:, i]
-                    out_ends[ids[i], NONE] += mass
+                    out_ends[ids[i], NONE] += mass[i]
                 else:
-                    out_len[ids[i]] += mass
+                    out_len[ids[i]] += mass[i]
         if left == 0:
             return
         if 2 * left <= ids.size and ids.size >= 16:  # pack the running lanes
@@ -212,30 +218,67 @@ def _forward(pi, prob, next_state, reward, terminated, outcome, start, horizon, 
         for s in range(n_s):
             if not occupied[s]:
                 continue
+            if plain[s]:  # p·1.0 == p: the same sums as the loop below, four moves at a time
+                t0, t1, t2, t3 = to[s, 0], to[s, 1], to[s, 2], to[s, 3]
+                r0, r1, r2, r3 = pays[s, 0], pays[s, 1], pays[s, 2], pays[s, 3]
+                reached[t0] = reached[t1] = reached[t2] = reached[t3] = True
+                for i in range(m):
+                    here = d[s, i]
+                    p0, p1, p2, p3 = here * pi[s, 0, i], here * pi[s, 1, i], here * pi[s, 2, i], here * pi[s, 3, i]
+                    acc = ret[i] + p0 * r0
+                    nd[t0, i] += p0
+                    acc += p1 * r1
+                    nd[t1, i] += p1
+                    acc += p2 * r2
+                    nd[t2, i] += p2
+                    ret[i] = acc + p3 * r3
+                    nd[t3, i] += p3
+                continue
             for a in range(n_a):
                 for k in range(n_k):
                     pk = prob[s, a, k]
                     if pk == 0.0:
                         continue
-                    r = reward[s, a, k]
-                    w = pi[s, a]
-                    here = d[s]
                     if terminated[s, a, k]:
-                        e = ends[outcome[s, a, k]]
+                        e = outcome[s, a, k]
                         for i in range(m):
-                            p = here[i] * w[i] * pk
-                            ret[i] += p * r[i]
-                            e[i] += p
+                            p = d[s, i] * pi[s, a, i] * pk
+                            ret[i] += p * reward[s, a, k, i]
+                            ends[e, i] += p
                     else:
                         s2 = next_state[s, a, k]
                         reached[s2] = True
-                        to = nd[s2]
                         for i in range(m):
-                            p = here[i] * w[i] * pk
-                            ret[i] += p * r[i]
-                            to[i] += p
+                            p = d[s, i] * pi[s, a, i] * pk
+                            ret[i] += p * reward[s, a, k, i]
+                            nd[s2, i] += p
         d, nd = nd, d
         occupied, reached = reached, occupied
+
+
+@nb.njit(cache=True, nogil=True)
+def _plain_states(prob, next_state, reward, terminated, n_a):
+    """bool[S]: states whose 4 moves each go to one state for sure, not ending the episode and
+    paying every policy alike; with each move's successor int[S, 4] and reward float[S, 4]."""
+    n_s, _, n_k = prob.shape
+    plain = np.zeros(n_s, dtype=np.bool_)
+    to, pays = np.zeros((n_s, 4), dtype=np.int64), np.zeros((n_s, 4))
+    if n_a != 4 or reward.shape[3] == 0:
+        return plain, to, pays
+    for s in range(n_s):
+        ok = True
+        for a in range(4):
+            hits = 0
+            for k in range(n_k):
+                if prob[s, a, k] == 0.0:
+                    continue
+                hits += 1
+                lanes = reward[s, a, k]
+                ok = ok and prob[s, a, k] == 1.0 and not terminated[s, a, k] and (lanes == lanes[0]).all()
+                to[s, a], pays[s, a] = next_state[s, a, k], lanes[0]
+            ok = ok and hits == 1
+        plain[s] = ok
+    return plain, to, pays
 
 
 def _goal_of_state(mdp: TabularMDP) -> np.ndarray:
