@@ -21,6 +21,7 @@ from rlinf.core.algorithms import AgentState, ChunkResult, Hyper, train_chunk
 from rlinf.core.cancel import finished
 from rlinf.core.envs import GOAL_NAMES
 from rlinf.core.rng import seed_state
+from rlinf.study.greedy_policies import greedy_policies
 from rlinf.study.multigoal import HARD_POLICIES, MultiGoalConfig, policy_of, policy_outcomes, variant_mdp
 
 FINETUNE_STREAM = 1_000_003
@@ -119,8 +120,8 @@ def _learner_pass(
     memo = [_Remembered(world, cap, rewards) for _ in rules]
 
     def measure(e: int) -> None:
-        for rule, seen in zip(rules, memo):
-            ret, ends = seen.outcomes(policy_of(q, rule is None, rule or "argmax"))
+        for rule, pi, seen in zip(rules, _readings(q, rules), memo):
+            ret, ends = seen.outcomes(pi)
             if rule == rules[-1] and other is not None:
                 other[:, e] = ret
             else:
@@ -144,6 +145,14 @@ def _learner_pass(
         ev, pg = evaluation[lanes[i]], p_goal[lanes[i]]
         outcomes.append((chunk, ev, pg, None if other is None else other[lanes[i]]))
     return outcomes
+
+
+def _readings(q: np.ndarray, rules: list[str | None]) -> list[np.ndarray]:
+    """The lanes' policies without exploration, one per rule (None: softmax)."""
+    if rules == [None]:
+        return [policy_of(q, True)]
+    first, split = greedy_policies(q)
+    return [{"argmax": first, "split": split}[rule] for rule in rules]
 
 
 class _Remembered:
