@@ -14,7 +14,7 @@ from rlinf.core.cancel import Cancelled
 from rlinf.core.config import TrainConfig
 from rlinf.study.finetune import pretrain_finetune
 from rlinf.study.goals import goals_experiment
-from rlinf.study.multigoal import MultiGoalConfig, pretrain
+from rlinf.study.multigoal import MultiGoalConfig, policy_outcomes, pretrain, variant_mdp
 from rlinf.study.robustness import RobustConfig, robustness
 
 BIG = MultiGoalConfig(seeds=1000, pretrain_episodes=20_000)
@@ -61,3 +61,15 @@ def test_a_flag_left_clear_changes_nothing() -> None:
     assert np.array_equal(plain.seed_table()["goal_entropy"], flagged.seed_table()["goal_entropy"])
     for agent in ("hard", "soft"):
         assert np.array_equal(plain.pretrained.states[agent].q, flagged.pretrained.states[agent].q)
+
+
+def test_an_exact_evaluation_stops_inside_its_pass() -> None:
+    """A pass that would push a never-ending policy's distribution for 10⁹ steps (about an hour):
+    the flag set 0.3 s in stops it, where before only the next training could notice."""
+    world = variant_mdp("north", 21)
+    start = int(np.flatnonzero(world.start)[0])
+    pi = np.zeros((1, world.n_states, 4))
+    pi[0, :, 1] = 1.0
+    pi[0, start + 1] = (0.0, 0.0, 0.0, 1.0)  # right from the start, then left back: never at a goal
+    assert policy_outcomes(world, pi, 1000)[2][0, -1] == 1.0  # still going at any cap
+    cancelled_soon(lambda cancel: policy_outcomes(world, pi, 10**9, cancel=cancel))

@@ -117,7 +117,7 @@ def _learner_pass(
     other = np.zeros((q.shape[0], n + 1)) if learner == "q" else None
     rows = np.arange(q.shape[0])
     rules = [None] if learner == "soft" else [config.hard_policy, other_tie_rule(config.hard_policy)]
-    memo = [_Remembered(world, cap, rewards) for _ in rules]
+    memo = [_Remembered(world, cap, rewards, cancel) for _ in rules]
 
     def measure(e: int) -> None:
         for rule, pi, seen in zip(rules, _readings(q, rules), memo):
@@ -159,8 +159,8 @@ class _Remembered:
     """Exact outcomes of the lanes' policies, re-evaluating only lanes whose policy changed since
     the last call: a greedy policy rarely changes between episodes (a softmax one always does)."""
 
-    def __init__(self, world, cap: int, rewards: np.ndarray) -> None:
-        self.world, self.cap, self.rewards = world, cap, rewards
+    def __init__(self, world, cap: int, rewards: np.ndarray, cancel: np.ndarray | None) -> None:
+        self.world, self.cap, self.rewards, self.cancel = world, cap, rewards, cancel
         self.pi: np.ndarray | None = None
         self.ret = self.ends = np.zeros(0)
 
@@ -179,12 +179,14 @@ class _Remembered:
     def _evaluated(self, pi: np.ndarray, rewards: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """policy_outcomes of many lanes in two halves on two cores (lanes are independent)."""
         if pi.shape[0] < 64:
-            ret, _, ends = policy_outcomes(self.world, pi, self.cap, rewards)
+            ret, _, ends = policy_outcomes(self.world, pi, self.cap, rewards, self.cancel)
             return ret, ends
         half = pi.shape[0] // 2
-        later = _HALVES.submit(policy_outcomes, self.world, pi[half:], self.cap, rewards[..., half:])
-        ret, _, ends = policy_outcomes(self.world, pi[:half], self.cap, rewards[..., :half])
-        ret2, _, ends2 = later.result()
+        later = _HALVES.submit(policy_outcomes, self.world, pi[half:], self.cap, rewards[..., half:], self.cancel)
+        try:
+            ret, _, ends = policy_outcomes(self.world, pi[:half], self.cap, rewards[..., :half], self.cancel)
+        finally:
+            ret2, _, ends2 = later.result()
         return np.concatenate([ret, ret2]), np.concatenate([ends, ends2])
 
 

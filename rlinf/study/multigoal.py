@@ -22,7 +22,7 @@ import numpy as np
 
 from rlinf.core.algorithms import AgentState, ChunkResult, Hyper, train_chunk
 from rlinf.core.blocks import stack_chunks
-from rlinf.core.cancel import check, finished
+from rlinf.core.cancel import Cancelled, check, finished
 from rlinf.core.config import MAX_EPISODES, MAX_SEED, MAX_SEED_EPISODES, MAX_SEEDS, RANGES, ConfigError, check_beta
 from rlinf.core.envs import GOAL_NAMES, MULTIGOAL_GOAL_REWARD, MULTIGOAL_SIZE, goal_index
 from rlinf.core.history import History
@@ -133,7 +133,11 @@ def _draw(cumulative: np.ndarray, first: np.ndarray, second: np.ndarray, rng: np
 
 
 def policy_outcomes(
-    mdp: TabularMDP, pi: np.ndarray, horizon: int, rewards: np.ndarray | None = None
+    mdp: TabularMDP,
+    pi: np.ndarray,
+    horizon: int,
+    rewards: np.ndarray | None = None,
+    cancel: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Exactly, for each policy ``pi[n, S, A]`` run from the start for at most ``horizon`` steps:
     expected undiscounted return float[n], expected length float[n], and the probability of
@@ -143,6 +147,8 @@ def policy_outcomes(
     policies that may never end (a greedy loop) are fine, unlike :func:`rlinf.core.exact.evaluate`.
     ``rewards`` (float[S, A, K, n], policies last; default ``mdp.reward`` for all): a reward table
     per policy, for worlds that differ only in what they pay (the fine-tuning variants), in one pass.
+    ``cancel``: Cancelled once ``cancel[0]`` is set, checked every step (a pass over 12,000 lanes of
+    the 21×21 world takes seconds) (:mod:`rlinf.core.cancel`).
     """
     pi = np.asarray(pi, dtype=np.float64)
     goal_of = _goal_of_state(mdp)
@@ -151,7 +157,7 @@ def policy_outcomes(
     reward = mdp.reward.astype(np.float64)
     lanes = np.broadcast_to(reward[..., None], (*reward.shape, n)) if rewards is None else rewards
     ret, length, ends = np.zeros(n), np.zeros(n), np.zeros((n, len(OUTCOMES)))
-    _forward(
+    done = _forward(
         np.ascontiguousarray(pi.transpose(1, 2, 0)),
         mdp.prob,
         mdp.next_state,
@@ -163,19 +169,23 @@ def policy_outcomes(
         ret,
         length,
         ends,
+        np.zeros(1, dtype=np.uint8) if cancel is None else cancel,
     )
+    if not done:
+        raise Cancelled("the job was cancelled")
     return ret, length, ends
 
 
 @nb.njit(cache=True, nogil=True)
-def _forward(pi, prob, next_state, reward, terminated, outcome, start, horizon, out_ret, out_len, out_ends):
+def _forward(pi, prob, next_state, reward, terminated, outcome, start, horizon, out_ret, out_len, out_ends, cancel):
     """policy_outcomes' loop: push every policy's state distribution through the sparse model side
     by side (``pi[S, A, n]``, ``reward[S, A, K, n]``: the policies are the innermost, contiguous
     axis, so each transition updates all of them in one vectorised pass). Each policy sums its
     terms in the order a one-policy loop over (step, s, a, k) would, and stops at its own step;
     once half the policies have stopped, the rest are packed into narrower arrays. A state whose
     four moves each have one sure successor, not terminal and paying every policy the same
-    (:func:`_plain_states`), does its four moves in one pass over the policies, in that order."""
+    (:func:`_plain_states`), does its four moves in one pass over the policies, in that order.
+    False (the outputs incomplete) if ``cancel[0]`` was set before the last step."""
     n_s, n_a, n = pi.shape
     n_k = prob.shape[2]
     plain, to, pays = _plain_states(prob, next_state, reward, terminated, n_a)
@@ -189,6 +199,8 @@ def _forward(pi, prob, next_state, reward, terminated, outcome, start, horizon, 
     mass = np.zeros(n)
     left = n
     for step in range(horizon + 1):
+        if cancel[0]:
+            return False
         m = ids.size
         mass[:m] = 0.0
         for s in range(n_s):  # every lane's mass, summed over s in order
@@ -205,7 +217,7 @@ def _forward(pi, prob, next_state, reward, terminated, outcome, start, horizon, 
                 else:
                     out_len[ids[i]] += mass[i]
         if left == 0:
-            return
+            return True
         if 2 * left <= ids.size and ids.size >= 16:  # pack the running lanes
             keep = np.flatnonzero(alive)
             ids, alive = ids[keep], alive[keep]
@@ -254,6 +266,7 @@ def _forward(pi, prob, next_state, reward, terminated, outcome, start, horizon, 
                             nd[s2, i] += p
         d, nd = nd, d
         occupied, reached = reached, occupied
+    return True
 
 
 @nb.njit(cache=True, nogil=True)
