@@ -12,7 +12,7 @@ from rlinf.core.mdp import EnvError
 from rlinf.core.numbers import fmt
 from rlinf.live import CapacityError
 from rlinf.study.closing import sweep_closing
-from rlinf.study.sweep import DEFAULT_BETAS, MAX_BETAS, SWEEP_COLUMNS, SweepCancelled, SweepResult, beta_sweep
+from rlinf.study.sweep import DEFAULT_BETAS, MAX_BETAS, SWEEP_COLUMNS, SweepResult, beta_sweep
 from rlinf.viz import figures
 from ui import downloads, guard, jobs, menu, number_fields, state, widgets
 from ui.keep import keep
@@ -96,15 +96,7 @@ def run_sweep(s: Settings, args: dict) -> None:
             def work(cancel) -> SweepResult:
                 return beta_sweep(**args, cancel=cancel, on_progress=lambda n, total: done.update(n=n))
 
-            st.session_state[RUNNING_KEY] = s
-            try:
-                result = jobs.run(work, held, show)
-            except SweepCancelled:
-                raise CapacityError("the server is shutting down: the sweep was stopped") from None
-            except Exception:
-                del st.session_state[RUNNING_KEY]  # it failed: not cancelled
-                raise
-            del st.session_state[RUNNING_KEY]
+            result = jobs.page_job(work, held, show, "sweep", mark=(RUNNING_KEY, s))
         bar.empty()
         st.session_state[RESULT_KEY] = (s, result)
     except (ConfigError, EnvError, ValueError, CapacityError) as exc:

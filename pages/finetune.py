@@ -3,13 +3,10 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import replace
-from typing import TypeVar
 
 import streamlit as st
 
-from rlinf.core.cancel import Cancelled
 from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
 from rlinf.core.envs import GOAL_NAMES
 from rlinf.live import CapacityError
@@ -34,7 +31,6 @@ ALL = "all four"
 SIZES = (9, 15, 21)
 LEARNER_NAMES = {"q": "Q-learning", "soft": "soft Q"}
 HARD_POLICY_NAMES = {"argmax": "arg max, first index on ties (Table 3.1)", "split": "greedy, ties split"}
-T = TypeVar("T")
 
 
 def controls() -> tuple[MultiGoalConfig, int]:
@@ -106,17 +102,9 @@ def pretrained_for(config: MultiGoalConfig, *, train: bool) -> Pretrained | None
         def work(cancel) -> Pretrained:
             return pretrain(key, on_progress=lambda n, total: done.update(n=n, total=total), cancel=cancel)
 
-        st.session_state[PRETRAINED_KEY] = stopped_by_shutdown(lambda: jobs.run(work, held, show))
+        st.session_state[PRETRAINED_KEY] = jobs.page_job(work, held, show, "training")
     bar.empty()
     return st.session_state[PRETRAINED_KEY]
-
-
-def stopped_by_shutdown(job: Callable[[], T]) -> T:
-    """``job()``; the server's shutdown (its slot revoked, so the job cancelled) as a CapacityError."""
-    try:
-        return job()
-    except Cancelled:
-        raise CapacityError("the server is shutting down: the training was stopped") from None
 
 
 def commitments(pre: Pretrained) -> None:
@@ -174,7 +162,7 @@ def finetune(config: MultiGoalConfig, blocks: int, pre: Pretrained, goals: tuple
         bar.progress(done["f"], text=f"fine-tuning ... {done['f']:.0%}")
 
     with state.slot("fine-tuning") as held:
-        result = stopped_by_shutdown(lambda: jobs.run(work, held, show))
+        result = jobs.page_job(work, held, show, "training")
     st.session_state[RESULT_KEY] = result
     bar.empty()
 

@@ -7,7 +7,6 @@ from dataclasses import astuple, dataclass
 
 import streamlit as st
 
-from rlinf.core.cancel import Cancelled
 from rlinf.core.config import ConfigError, parse_betas
 from rlinf.core.perturb import KINDS
 from rlinf.core.policy import TIE_RULES
@@ -109,15 +108,7 @@ def run(s: Settings, config: RobustConfig) -> None:
             def work(cancel) -> RobustResult:
                 return study(config, lambda n, total: done.update(n=n, total=total), cancel)
 
-            st.session_state[RUNNING_KEY] = s
-            try:
-                result = jobs.run(work, held, show)
-            except Cancelled:
-                raise CapacityError("the server is shutting down: the study was stopped") from None
-            except Exception:
-                del st.session_state[RUNNING_KEY]  # it failed: not cancelled
-                raise
-            del st.session_state[RUNNING_KEY]
+            result = jobs.page_job(work, held, show, "study", mark=(RUNNING_KEY, s))
         bar.empty()
         st.session_state[RESULT_KEY] = (s, result)
     except (ConfigError, ValueError, CapacityError) as exc:

@@ -15,8 +15,10 @@ from collections.abc import Callable
 from typing import TypeVar
 
 import numpy as np
+import streamlit as st
 
-from rlinf.live import Slot
+from rlinf.core.cancel import Cancelled
+from rlinf.live import CapacityError, Slot
 
 POLL_S = 0.2
 """How often the script thread looks at Streamlit (and the slot) while the work trains."""
@@ -52,3 +54,28 @@ def run(work: Callable[[np.ndarray], T], held: Slot, show: Callable[[], None]) -
     if "error" in outcome:
         raise outcome["error"]  # type: ignore[misc]
     return outcome["result"]  # type: ignore[return-value]
+
+
+def page_job(
+    work: Callable[[np.ndarray], T],
+    held: Slot,
+    show: Callable[[], None],
+    what: str,
+    mark: tuple[str, object] | None = None,
+) -> T:
+    """:func:`run` as every page runs its job. ``mark`` (key, value): ``st.session_state[key] =
+    value`` while it trains, left set if the script is stopped (the next visit can say what was
+    cancelled), removed once the job ends or fails. A job cancelled because the server shuts
+    down (its slot revoked) is a CapacityError naming ``what``."""
+    key = mark[0] if mark else None
+    if mark:
+        st.session_state[mark[0]] = mark[1]
+    try:
+        result = run(work, held, show)
+    except Cancelled:
+        raise CapacityError(f"the server is shutting down: the {what} was stopped") from None
+    except Exception:
+        st.session_state.pop(key, None)  # it failed: not cancelled
+        raise
+    st.session_state.pop(key, None)
+    return result
