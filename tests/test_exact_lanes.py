@@ -41,3 +41,18 @@ def test_both_greedy_readings_in_one_pass_are_policy_of_bit_for_bit() -> None:
         first, split = greedy_policies(q)
         assert first.tobytes() == policy_of(q, False, "argmax").tobytes()
         assert split.tobytes() == policy_of(q, False, "split").tobytes()
+
+
+def test_logsumexp_over_the_actions_keeps_the_bits_of_numpys_max() -> None:
+    from rlinf.core.policy import logsumexp
+
+    rng = np.random.default_rng(5)
+    for trial in range(40):
+        q = rng.normal(size=(int(rng.integers(1, 30)), int(rng.integers(1, 20)), 4)) * [0.01, 1.0, 80.0][trial % 3]
+        q[..., trial % 4] = [-0.0, 0.0, -np.inf, 3.0][trial % 4]
+        top = np.max(q, axis=-1, keepdims=True)
+        top = np.where(np.isfinite(top), top, 0.0)
+        plain = np.squeeze(top, -1) + np.log(np.sum(np.exp(q - top), axis=-1))
+        assert logsumexp(q).tobytes() == plain.tobytes()
+        with np.errstate(divide="ignore"):  # a column of -inf: log 0 on the other axis
+            assert logsumexp(q[0], axis=0).tobytes() == logsumexp(q[0].T, axis=1).tobytes()
