@@ -37,6 +37,7 @@ BEFORE = {
     "sweep_page": "~7 s under load (5 seeds: 5.1 s)",
     "goals": "0.8 s",
     "cold_start": "5.2 s (bench/startup.py, cold cache)",
+    "finetune": "15.2 s (the page ~18 s); 4.38 s at load 0.2 (README, process start included)",
 }
 """Issue 26's figures, measured on this machine before the speed work."""
 
@@ -185,6 +186,7 @@ def main(cli_main: Command, episodes: int = 1000, seeds: int = 128) -> None:
                 BEFORE["sweep_page"], f"<= 2 s; {_load()}",
             )
         )  # fmt: skip
+        finetune_row(cli_main, row)
         goals, goals_cpu = cli_seconds(cli_main, ["goals", "--out", out])
         print(
             row.format(
@@ -207,6 +209,26 @@ def main(cli_main: Command, episodes: int = 1000, seeds: int = 128) -> None:
         "the server compiles the kernel as it starts (rlinf/core/warmup.py), so a first Start no longer waits "
         f"the cold first chunk; bench/startup.py times Start -> moving curve in a browser; {_load()}"
     )
+
+
+def finetune_row(cli_main: Command, row: str = "{:<58}{:<44}{:<40}{}") -> None:
+    """Issue 26's fine-tuning row: ``finetune --goal all`` (the page's default: 2 blocks of 8 seeds,
+    the scratch arm) as a fresh process, start-up included, and in this process."""
+    with tempfile.TemporaryDirectory(prefix="rlinf-bench-") as workdir:
+        out = os.path.join(workdir, "f.csv")
+        argv = ["finetune", "--goal", "all", "--out", out]
+        fresh = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "rlinf", *argv], capture_output=True, check=True, timeout=600)
+            fresh.append(time.perf_counter() - t0)
+        here, cpu = cli_seconds(cli_main, argv)
+    print(
+        row.format(
+            "finetune --goal all, the page's default", f"{min(fresh):.2f} s fresh process (best of 3; "
+            f"{here:.2f} s, {cpu:.2f} CPU s in this process)", BEFORE["finetune"], f"<= 3 s; {_load()}",
+        )
+    )  # fmt: skip
 
 
 def _load() -> str:

@@ -109,6 +109,7 @@ def _parser() -> argparse.ArgumentParser:
         help="only issue 26's figures (kernels vs a plain C loop, train --out on 1 and every core, "
         "the study pages' defaults, a cold start), each beside the figure before",
     )
+    bench.add_argument("--finetune", action="store_true", help="with --targets: only the fine-tuning page's row")
     bench.set_defaults(handler=_bench)
     return parser
 
@@ -327,9 +328,13 @@ def _bench(args: argparse.Namespace) -> int:
 
         require_ray()
     if args.targets:
+        from rlinf.bench_targets import finetune_row
         from rlinf.bench_targets import main as targets_main
 
-        targets_main(main, episodes=args.episodes, seeds=args.seeds)
+        if args.finetune:
+            finetune_row(main)
+        else:
+            targets_main(main, episodes=args.episodes, seeds=args.seeds)
         return 0
     bench_main(main, episodes=args.episodes, seeds=args.seeds, budget_s=args.budget, ray_address=args.ray)
     return 0
