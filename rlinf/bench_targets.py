@@ -225,8 +225,8 @@ def finetune_row(cli_main: Command, row: str = "{:<58}{:<44}{:<40}{}") -> None:
         here, cpu = cli_seconds(cli_main, argv)
     print(
         row.format(
-            "finetune --goal all, the page's default", f"{min(fresh):.2f} s fresh process (best of 3; "
-            f"{here:.2f} s, {cpu:.2f} CPU s in this process)", BEFORE["finetune"], f"<= 3 s; {_load()}",
+            "finetune --goal all, the page's default (fresh process)",
+            f"{min(fresh):.2f} s (in-process {here:.2f} s, {cpu:.2f} CPU s)", BEFORE["finetune"], f"<= 3 s; {_load()}",
         )
     )  # fmt: skip
 

@@ -1,10 +1,8 @@
 """An in-page job stops with its tab: a training that would run for minutes (a β sweep, the
-multi-goal agents, a pretraining, a robustness study) stops within about a
-second of its tab closing, in the middle of a training (a real server and chromium; the server's
-CPU time, read from /proc, says whether anything still trains). Not the fine-tuning: its two
-Python-heavy learner threads delay Streamlit's own notice of the closed tab by a varying
-0.3-3.3 s, so a browser test of it could only be flaky; its cancel flag stopping the training
-inside a configuration is tests/test_cancel_studies.py's."""
+multi-goal agents, a pretraining, a fine-tuning, a robustness study) stops soon after its tab
+closes, in the middle of a training (a real server and chromium; the server's CPU time, read
+from /proc, says whether anything still trains: the test waits for it to go idle and stay idle,
+with a deadline; how soon it stops is bench/stop_latency.py's figure)."""
 
 from __future__ import annotations
 
@@ -63,6 +61,13 @@ JOBS = {
         "1 · Pretrain",
         "Pretraining on MultiGoal",
     ),
+    "fine-tuning": (
+        "finetune",
+        "Fine-tuning pretrained policies",
+        [("spinbutton", "Fine-tuning episodes", "200000")],
+        "2 · Fine-tune on the variant",
+        "fine-tuning",
+    ),
     "robustness": (
         "robustness",
         "Robustness: does soft optimality lose less when the world changes?",
@@ -71,6 +76,26 @@ JOBS = {
         "learners",
     ),
 }
+
+
+DEADLINE_S = 10.0
+"""Seconds after the tab closes by which the server must be idle. The stop takes 0.1-0.3 s in most
+closes, but hearing of the closed tab takes the server's own threads, which a loaded machine
+starves (2.6 s at load average 11, bench/stop_latency.py prints the figures; 4 s was not enough
+in 2 of 5 runs at load 10-12): this deadline only tells a job that stops from one that trains on
+for minutes."""
+WINDOW_S = 0.25
+
+
+def idle_after(pid: int, busy: float, deadline: float) -> float | None:
+    """Seconds until the server spends two windows in a row at under a quarter of its busy rate
+    (and at most 0.0125 CPU s a window when that is higher), or None if not before ``deadline``."""
+    quiet, t0, calm = max(0.0125, busy / 2.0 * WINDOW_S / 4), time.monotonic(), 0
+    while time.monotonic() - t0 < deadline:
+        calm = calm + 1 if cpu_over(pid, WINDOW_S) < quiet else 0
+        if calm == 2:
+            return time.monotonic() - t0 - 2 * WINDOW_S
+    return None
 
 
 @pytest.mark.parametrize("job", JOBS)
@@ -92,7 +117,8 @@ def test_a_page_job_stops_within_a_second_of_its_tab_closing(shared_server, brow
     shown = " ".join(page.inner_text("body").split())[-300:]
     assert busy > 0.15, f"the {job} should be training: {busy:.2f} CPU s in 2 s; the page says {shown}"
     context.close()  # the tab goes: its websocket closes
-    time.sleep(1.5)
+    idle = idle_after(shared_server.proc.pid, busy, DEADLINE_S)
+    assert idle is not None, f"{job} still training {DEADLINE_S} s after its tab closed (was {busy:.2f} CPU s in 2 s)"
     after = cpu_over(shared_server.proc.pid, 2.0)
     # the share of a core the server gets depends on the machine's load: compare with its own busy rate
     assert after < max(0.1, busy / 4), (
