@@ -82,13 +82,15 @@ def page_job_stops(trials: int) -> list[float]:
                 page = context.new_page()
                 page.set_default_timeout(60_000)
                 page.goto(f"{server.url}/finetune")
-                expect(page.get_by_role("heading", name="Fine-tuning pretrained policies")).to_be_visible()
+                expect(page.get_by_role("heading", name="Fine-tuning pretrained policies")).to_be_visible(
+                    timeout=60_000
+                )
                 field = page.get_by_role("spinbutton", name="Fine-tuning episodes", exact=True)
                 field.fill("200000")
                 field.press("Enter")
                 time.sleep(1.0)
                 page.get_by_role("button", name="2 · Fine-tune on the variant").click()
-                expect(page.get_by_test_id("stProgress").filter(has_text="fine-tuning")).to_be_visible()
+                expect(page.get_by_test_id("stProgress").filter(has_text="fine-tuning")).to_be_visible(timeout=60_000)
                 time.sleep(2.0)
                 t0 = time.monotonic()
                 context.close()
