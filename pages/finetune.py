@@ -9,6 +9,7 @@ import streamlit as st
 
 from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
 from rlinf.core.envs import GOAL_NAMES
+from rlinf.core.progress import Progress
 from rlinf.live import CapacityError
 from rlinf.study.finetune import (
     CONDITIONS,
@@ -21,15 +22,18 @@ from rlinf.study.finetune import (
 from rlinf.study.goals import goals_experiment
 from rlinf.study.multigoal import HARD_POLICIES, MultiGoalConfig, Pretrained, pretrain
 from rlinf.viz import figures
-from ui import downloads, guard, jobs, menu, number_fields, state, widgets
+from ui import downloads, guard, menu, number_fields, widgets
 from ui.keep import keep
 from ui.text import plain
+from ui.train_now import train_now
 
 PRETRAINED_KEY = "finetune-pretrained"
 RESULT_KEY = "finetune-result"
 ALL = "all four"
 SIZES = (9, 15, 21)
 LEARNER_NAMES = {"q": "Q-learning", "soft": "soft Q"}
+PERMILLE = 1000
+"""The fine-tuning's progress (a fraction) is counted in thousandths for the bar."""
 HARD_POLICY_NAMES = {"argmax": "arg max, first index on ties (Table 3.1)", "split": "greedy, ties split"}
 
 
@@ -92,18 +96,11 @@ def pretrained_for(config: MultiGoalConfig, *, train: bool) -> Pretrained | None
         return None
     key = key.validate()
     what = f"Pretraining on MultiGoal (every goal pays), {key.seeds} seeds × {key.pretrain_episodes} episodes"
-    with state.slot("pretraining") as held:
-        bar = st.progress(0.0, text=f"{what} ...")
-        done = {"n": 0, "total": 1}
 
-        def show() -> None:
-            bar.progress(done["n"] / done["total"], text=f"{what}: {done['n']} of {done['total']} parts")
+    def work(cancel, on_progress: Progress) -> Pretrained:
+        return pretrain(key, on_progress=on_progress, cancel=cancel)
 
-        def work(cancel) -> Pretrained:
-            return pretrain(key, on_progress=lambda n, total: done.update(n=n, total=total), cancel=cancel)
-
-        st.session_state[PRETRAINED_KEY] = jobs.page_job(work, held, show, "training")
-    bar.empty()
+    st.session_state[PRETRAINED_KEY] = train_now("pretraining", work, lambda n, total: f"{what}: {n} of {total} parts")
     return st.session_state[PRETRAINED_KEY]
 
 
@@ -142,29 +139,19 @@ def goal_picker() -> tuple[str, ...]:
 
 
 def finetune(config: MultiGoalConfig, blocks: int, pre: Pretrained, goals: tuple[str, ...]) -> None:
-    """Fine-tune now, holding one of the session's training slots, with a progress bar; keep the
-    result for reruns. The training runs beside the script (ui.jobs): it stops within a second
-    once the tab is gone, the user leaves or edits a field."""
-    bar = st.progress(0.0, text="fine-tuning ...")
-    done = {"f": 0.0}
+    """Fine-tune now (ui.train_now) and keep the result for reruns."""
 
-    def work(cancel) -> FinetuneResult:
+    def work(cancel, on_progress: Progress) -> FinetuneResult:
         return pretrain_finetune(
             replace(config, seeds=config.seeds // blocks),
             pre,
             goals=goals,
-            on_progress=lambda f: done.update(f=min(f, 1.0)),
+            on_progress=lambda f: on_progress(min(round(PERMILLE * f), PERMILLE), PERMILLE),
             replicates=blocks,
             cancel=cancel,
         )
 
-    def show() -> None:
-        bar.progress(done["f"], text=f"fine-tuning ... {done['f']:.0%}")
-
-    with state.slot("fine-tuning") as held:
-        result = jobs.page_job(work, held, show, "training")
-    st.session_state[RESULT_KEY] = result
-    bar.empty()
+    st.session_state[RESULT_KEY] = train_now("fine-tuning", work, lambda n, total: f"fine-tuning ... {n / total:.0%}")
 
 
 def curves(r: FinetuneResult, opts: figures.CurveOptions) -> None:

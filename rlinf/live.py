@@ -29,13 +29,12 @@ from __future__ import annotations
 
 import atexit
 import hmac
-import json
 import secrets
 import threading
 import time
 import weakref
 from collections.abc import Collection
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -44,11 +43,12 @@ from rlinf.core.algorithms import Hyper
 from rlinf.core.blocks import train_blocks
 from rlinf.core.config import RANGES, TWEAK_FIELDS, ConfigError, TrainConfig, check_beta, tweak_fields
 from rlinf.core.envs import CellEdit
+from rlinf.core.events import Event
 from rlinf.core.history import History
 from rlinf.core.ids import check_run_id
 from rlinf.core.labels import PARAM_SYMBOLS, default_label, run_label
 from rlinf.core.mdp import TabularMDP
-from rlinf.core.training import TrainingRun, build_world, episode_table, q_table
+from rlinf.core.training import TrainingRun, build_mdp, episode_table, q_table
 from rlinf.store import browsers
 from rlinf.store.resume import CONTINUABLE, restore_run
 from rlinf.store.runstore import owner_alive
@@ -113,11 +113,8 @@ class Slot:
         self.what = what
         self._manager = manager
         self.revoked = False
-        """The server is shutting down: the work should stop at its next check."""
-
-    def keep_going(self) -> bool:
-        """False once the slot was revoked: an ``on_chunk``-style callback (False stops)."""
-        return not self.revoked
+        """The server is shutting down: the work should stop at its next check (ui.jobs sets
+        the job's cancel flag then)."""
 
     def release(self) -> None:
         self._manager._release(self)
@@ -138,7 +135,7 @@ class Snapshot:
     q: np.ndarray
     visits: np.ndarray
     mdp: TabularMDP
-    events: tuple[dict, ...]
+    events: tuple[Event, ...]
     world_rev: int
     steps_per_s: float | None
     """Agent-steps per second of kernel time, None until a chunk after the first (which may
@@ -317,7 +314,7 @@ class LiveRun:
         with self._edit_lock:
             with self._lock:  # the worker moves queued edits into the config: read both at once
                 edits = self._run.config.edits + tuple(self._edits) + (edit,)
-            build_world(self._run.config.with_(edits=edits))
+            build_mdp(self._run.config.with_(edits=edits))
             with self._lock:
                 self._edits.append(edit)
                 self._interrupt()
@@ -424,16 +421,16 @@ class LiveRun:
                     # softmax(Q) takes the new temperature at once. Unscaled, old and new cells
                     # would mix two scales that no reading of the table could undo.
                     run.state.q *= value / run.hyper.beta
-                run.events.append({"episode": episode, "param": name, "value": value})
+                run.events.append(Event.tweak(episode, name, value))
             run.hyper = replace(run.hyper, **changes)
             self._pending.clear()
         if self._edits:
             edits = run.config.edits + tuple(self._edits)
-            run.mdp = build_world(run.config.with_(edits=edits))
+            run.mdp = build_mdp(run.config.with_(edits=edits))
             run.config = run.config.with_(edits=edits)
             for edit in self._edits:
                 run.world_rev += 1
-                run.events.append({"episode": episode, "param": "edit", "value": json.dumps(asdict(edit))})
+                run.events.append(Event.edit(episode, edit))
             self._edits.clear()
         self._publish()
         return True

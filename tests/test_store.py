@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import ctypes.util
 import os
 import signal
 import socket
@@ -19,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rlinf.core.events import Event
 from rlinf.store.owners import owner_alive, process_owner
 from rlinf.store.runstore import (
     ROW_COLUMNS,
@@ -27,6 +26,7 @@ from rlinf.store.runstore import (
     RunStore,
     StoreError,
 )
+from tests.unprivileged import run_unprivileged
 
 ROOT = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).resolve().parent
@@ -137,8 +137,8 @@ def test_chunks_round_trip(store: RunStore) -> None:
     for k in range(3):
         c = chunk(k)
         events = [
-            {"episode": k * EPS, "param": "beta", "value": 0.5 + k},
-            {"episode": k * EPS + 3, "param": "world", "value": f"edit-{k}"},
+            Event(k * EPS, "beta", 0.5 + k),
+            Event(k * EPS + 3, "edit", f"edit-{k}"),
         ]
         store.append_chunk(
             "r1", c["rows"], q=c["q"], rng=c["rng"], visits=c["visits"], episodes_done=c["episodes_done"], events=events
@@ -156,8 +156,8 @@ def test_chunks_round_trip(store: RunStore) -> None:
     assert set(got["algo"]) == {"soft_q"} and len(got["run_id"]) == 3 * K * EPS
 
     assert store.events("r1")[:2] == [
-        {"episode": 0, "param": "beta", "value": 0.5},
-        {"episode": 3, "param": "world", "value": "edit-0"},
+        Event(0, "beta", 0.5),
+        Event(3, "edit", "edit-0"),
     ]
     assert len(store.events("r1")) == 6
 
@@ -262,7 +262,7 @@ def test_list_get_rename_status_delete(store: RunStore, path: Path) -> None:
             rng=c["rng"],
             visits=c["visits"],
             episodes_done=2 * EPS,
-            events=[{"episode": 12, "param": "alpha", "value": 0.1}],
+            events=[Event(12, "alpha", 0.1)],
         )
     assert [r.run_id for r in store.list_runs()] == ["a", "b", "c"]
 
@@ -298,7 +298,7 @@ def test_failed_chunk_writes_nothing(store: RunStore, path: Path) -> None:
             rng=bad["rng"],
             visits=bad["visits"],
             episodes_done=2 * EPS,
-            events=[{"episode": 10, "param": "beta", "value": 9}],
+            events=[Event(10, "beta", 9)],
         )
     assert count_rows(path, "r") == K * EPS
     assert store.get_run("r").episodes_done == EPS
@@ -342,11 +342,11 @@ def test_a_chunk_without_episodes_saves_only_state(store: RunStore, path: Path) 
         rng=c["rng"],
         visits=c["visits"],
         episodes_done=EPS,
-        events=[{"episode": EPS, "param": "beta", "value": np.float64(3.0)}],
+        events=[Event(EPS, "beta", np.float64(3.0))],
     )
     assert count_rows(path, "r") == K * EPS
     assert store.load_state("r").q.tobytes() == c["q"].tobytes()
-    assert store.events("r") == [{"episode": EPS, "param": "beta", "value": 3.0}]
+    assert store.events("r") == [Event(EPS, "beta", 3.0)]
 
 
 def _import(store: RunStore, runs: list[tuple[str, dict]], fail_after: int | None = None) -> list[str]:
@@ -567,20 +567,21 @@ def test_sigkill_mid_run_keeps_committed_chunks_and_is_marked_interrupted(path: 
     store.close()
 
 
-CHILD_TRAINER = """
+CHILD_HOLDING = """
     import sys, time
     from rlinf.store.runstore import RunStore
     from test_store import append, config
     store = RunStore(sys.argv[1])
-    store.create_run("live", config())
-    append(store, "live", 0)
+    store.create_run(sys.argv[2], config())
+    append(store, sys.argv[2], 0)
     print("ready", flush=True)
     time.sleep(120)
 """
+"""A process that writes run argv[2] into the store argv[1] and keeps it open."""
 
 
 def test_a_run_owned_by_a_live_process_is_not_marked(path: Path) -> None:
-    proc = child(CHILD_TRAINER, str(path))
+    proc = child(CHILD_HOLDING, str(path), "live")
     try:
         assert read_line(proc) == "ready"
         store = RunStore(path)  # e.g. the dashboard starting while the CLI trains
@@ -613,14 +614,6 @@ def test_owner_liveness_rule() -> None:
 
 
 # ----------------------------------------------------------- broken disks
-def _drop_root_override() -> None:
-    """In a root child: drop the capabilities that let root ignore file permission bits."""
-    libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
-    for cap in (1, 2):  # CAP_DAC_OVERRIDE, CAP_DAC_READ_SEARCH
-        if libc.prctl(24, cap, 0, 0, 0) != 0:  # PR_CAPBSET_DROP
-            raise OSError(ctypes.get_errno(), "PR_CAPBSET_DROP")
-
-
 CHILD_OPEN = """
     import os, sys
     from rlinf.store.runstore import RunStore, StoreError
@@ -647,16 +640,7 @@ CHILD_OPEN = """
 
 def _open_without_write_permission(db: Path, probe: Path) -> str:
     """Open ``db`` in a process whose file permissions hold even if we are root."""
-    preexec = _drop_root_override if os.geteuid() == 0 else None
-    try:
-        argv = [sys.executable, "-c", textwrap.dedent(CHILD_OPEN), str(db), str(probe)]
-        proc = subprocess.run(argv, env=CHILD_ENV, capture_output=True, text=True, timeout=120, preexec_fn=preexec)
-    except subprocess.SubprocessError as exc:
-        pytest.skip(f"cannot drop root's permission override here: {exc}")
-    if proc.returncode == 77:
-        pytest.skip("file permissions are not enforced for this user")
-    assert proc.returncode == 0, proc.stderr
-    return proc.stdout.strip()
+    return run_unprivileged(CHILD_OPEN, str(db), str(probe), env=CHILD_ENV).stdout.strip()
 
 
 def test_read_only_file_reads_and_refuses_writes_clearly(path: Path) -> None:
@@ -770,20 +754,8 @@ def test_file_removed_while_open(path: Path, sidecars: bool) -> None:
     fresh.close()
 
 
-CHILD_HOLDER = """
-    import sys, time
-    from rlinf.store.runstore import RunStore
-    from test_store import append, config
-    store = RunStore(sys.argv[1])
-    store.create_run("held", config())
-    append(store, "held", 0)
-    print("ready", flush=True)
-    time.sleep(120)
-"""
-
-
 def test_file_removed_while_another_process_has_it_open(path: Path) -> None:
-    proc = child(CHILD_HOLDER, str(path))
+    proc = child(CHILD_HOLDING, str(path), "held")
     try:
         assert read_line(proc) == "ready"
         path.unlink()

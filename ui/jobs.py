@@ -15,10 +15,8 @@ from collections.abc import Callable
 from typing import TypeVar
 
 import numpy as np
-import streamlit as st
 
-from rlinf.core.cancel import Cancelled
-from rlinf.live import CapacityError, Slot
+from rlinf.live import Slot
 
 POLL_S = 0.2
 """How often the script thread looks at Streamlit (and the slot) while the work trains."""
@@ -56,26 +54,19 @@ def run(work: Callable[[np.ndarray], T], held: Slot, show: Callable[[], None]) -
     return outcome["result"]  # type: ignore[return-value]
 
 
-def page_job(
-    work: Callable[[np.ndarray], T],
-    held: Slot,
-    show: Callable[[], None],
-    what: str,
-    mark: tuple[str, object] | None = None,
-) -> T:
-    """:func:`run` as every page runs its job. ``mark`` (key, value): ``st.session_state[key] =
-    value`` while it trains, left set if the script is stopped (the next visit can say what was
-    cancelled), removed once the job ends or fails. A job cancelled because the server shuts
-    down (its slot revoked) is a CapacityError naming ``what``."""
-    key = mark[0] if mark else None
-    if mark:
-        st.session_state[mark[0]] = mark[1]
-    try:
-        result = run(work, held, show)
-    except Cancelled:
-        raise CapacityError(f"the server is shutting down: the {what} was stopped") from None
-    except Exception:
-        st.session_state.pop(key, None)  # it failed: not cancelled
-        raise
-    st.session_state.pop(key, None)
-    return result
+class Tally:
+    """A job's ``on_progress(done, total)`` (rlinf.core.progress): the worker thread counts, the
+    script thread's ``show()`` reads ``count``, one attribute, so always a pair that was sent.
+    It never stops the job: the cancel flag does, within a chunk."""
+
+    def __init__(self, total: int = 1) -> None:
+        self.count = (0, total)
+
+    def __call__(self, done: int, total: int) -> bool:
+        self.count = (done, total)
+        return True
+
+    @property
+    def fraction(self) -> float:
+        done, total = self.count
+        return min(done / total, 1.0) if total > 0 else 0.0
