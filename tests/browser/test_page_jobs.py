@@ -99,7 +99,7 @@ def idle_after(pid: int, busy: float, deadline: float) -> float | None:
 
 
 @pytest.mark.parametrize("job", JOBS)
-def test_a_page_job_stops_within_a_second_of_its_tab_closing(shared_server, browser: Browser, job: str) -> None:
+def test_a_page_job_stops_soon_after_its_tab_closes(shared_server, browser: Browser, job: str) -> None:
     path, heading, fields, button, training = JOBS[job]
     context = browser.new_context(viewport={"width": 1400, "height": 1800})
     page = context.new_page()
