@@ -78,12 +78,12 @@ JOBS = {
 }
 
 
-DEADLINE_S = 10.0
+DEADLINE_S = 30.0
 """Seconds after the tab closes by which the server must be idle. The stop takes 0.1-0.3 s in most
 closes, but hearing of the closed tab takes the server's own threads, which a loaded machine
-starves (2.6 s at load average 11, bench/stop_latency.py prints the figures; 4 s was not enough
-in 2 of 5 runs at load 10-12): this deadline only tells a job that stops from one that trains on
-for minutes."""
+starves, and the first job of a fresh server is heard seconds late (0.2-3.5 s measured by
+bench/stop_latency.py and in instrumented runs at load 4-12; one run of five at load 8 went past
+10 s): this deadline only tells a job that stops from one that trains on for minutes."""
 WINDOW_S = 0.25
 
 
