@@ -58,14 +58,28 @@ function drawRuns(runs) {
   });
 }
 
+let plotlyLoaded = null;
+function plotly() {  // Plotly, loaded at the first Plotly figure: the live curves' frame never waits for it
+  if (!plotlyLoaded) {
+    plotlyLoaded = new Promise((resolve, reject) => {
+      const script = document.createElement("script");
+      script.src = "plotly.min.js";
+      script.onload = resolve;
+      script.onerror = () => { plotlyLoaded = null; reject(new Error("plotly.min.js did not load")); };
+      document.head.appendChild(script);
+    });
+  }
+  return plotlyLoaded;
+}
+
 function drop(slot) {
-  if (slot.chart) slot.chart.destroy(); else Plotly.purge(slot.plot);
+  if (slot.chart) slot.chart.destroy(); else if (window.Plotly) Plotly.purge(slot.plot);
   slot.div.remove();
 }
 
 async function drawFigures(figures) {  // a stream spec on a canvas chart, anything else with Plotly
   while (nodes.length > figures.length) drop(nodes.pop());
-  await Promise.all(figures.map((fig, i) => {
+  await Promise.all(figures.map(async (fig, i) => {
     const stream = fig.kind === "stream";
     let slot = nodes[i];
     if (slot && !!slot.chart !== stream) {  // a slot changed kind: start it again
@@ -83,6 +97,7 @@ async function drawFigures(figures) {  // a stream spec on a canvas chart, anyth
     slot.div.style.width = fig.width;
     if (stream) return slot.chart.draw(fig);
     slot.plot.style.width = fig.width;
+    await plotly();
     return Plotly.react(slot.plot, fig.data, { template: TEMPLATE, ...fig.layout }, CONFIG);
   }));
 }
@@ -114,9 +129,9 @@ function stale(on) {  // lines and charts from an earlier answer must not look c
   fitFrame();
 }
 
-function schedule(every) {
+function schedule(every) {  // every: seconds to the next poll (0: at once), null: no polling
   clearTimeout(timer);
-  timer = every ? setTimeout(poll, every * 1000) : null;
+  timer = every === null || every === undefined ? null : setTimeout(poll, every * 1000);
 }
 
 async function poll() {
@@ -155,7 +170,9 @@ function fromArgs(args) {  // a Streamlit render: the figures (JSON text) and, l
     feed = JSON.parse(args.feed);
     shownStatuses = statuses(feed.runs);
     askedAt = null;
-    schedule(feed.every);
+    // live: ask at once, the render's figures are as old as its script run (a Start's first curve
+    // moves as soon as the runs' next chunk is in, not an interval later)
+    schedule(feed.every ? 0 : null);
   } else {
     feed = null;
     schedule(null);
