@@ -1,17 +1,30 @@
-"""How soon the dashboard is usable: server start -> /_stcore/health, health -> the Train page
-interactive (its Start button visible and enabled), and Start -> a moving reward curve (drawn,
-then redrawn with more episodes) with the page's default settings, in Debian's chromium.
+"""How soon a fresh checkout's dashboard is usable, in Debian's chromium: server start ->
+/_stcore/health, health -> the Train page interactive (its Start button visible and enabled),
+and the first Start (the page's default settings) -> a reward curve drawn, then moving (redrawn
+with more episodes). The clock for the last two starts at the click, which comes as soon as the
+page is interactive (a user is slower, so this is the worst case for the kernel's compile).
 
-    .venv/bin/python -m bench.startup
+    .venv/bin/python -m bench.startup [--rev REV ...]
 
-Runs with an empty numba cache (NUMBA_CACHE_DIR in a temp dir), as on a fresh checkout, and
-again with the cache warm. Targets: interactive within 3 s of the server being up; a moving
-curve within 3 s of the first Start.
+Each revision (default HEAD, i.e. what is committed) is cloned into a temporary directory, as a
+user's fresh checkout (no numba cache, no bytecode), and started three ways:
+
+- installed: after the install step README gives (``python -m rlinf.core.warmup`` builds numba's
+  cache next to the source; its time is printed too);
+- no install step: numba's cache is empty, the server compiles the kernel as it starts;
+- restart: that same clone started again (with the cache its first start wrote).
+
+Revisions are timed interleaved, one start of each in turn, so load elsewhere hits them alike.
+Targets (issue 26): Start -> moving curve <= 1.5 s on a fresh checkout; interactive < 3 s.
 """
 
 from __future__ import annotations
 
+import argparse
+import os
 import re
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -19,16 +32,18 @@ from pathlib import Path
 from playwright.sync_api import sync_playwright
 
 from harness.browser import CHROMIUM, CHROMIUM_ARGS, curves_js
-from harness.server import Server
+from harness.server import ROOT, Server
 
 POINTS_JS = curves_js("return curves.length ? curves[0].data[0].length : 0;")  # the return chart's points
+INSTALL_STEP = [sys.executable, "-m", "rlinf.core.warmup"]
+NO_CACHE_DIR = {"NUMBA_CACHE_DIR": ""}
+"""numba's cache next to the source, as for a user (an empty value is numba's default)."""
 
 
-def measure(browser, cache_dir: str) -> tuple[float, float, float, float]:
+def measure(browser, checkout: Path) -> tuple[float, float, float, float]:
     """Seconds to healthy, from healthy to interactive, from Start to the first curve, and from
-    Start to that curve having moved (redrawn with more points)."""
-    tmp = Path(tempfile.mkdtemp())
-    server = Server(tmp / "runs.sqlite", env={"NUMBA_CACHE_DIR": cache_dir})
+    Start to that curve having moved (redrawn with more points), for the server of ``checkout``."""
+    server = Server(Path(tempfile.mkdtemp()) / "runs.sqlite", env=NO_CACHE_DIR, app=checkout / "app.py")
     t0 = time.perf_counter()
     server.start()
     healthy = time.perf_counter()
@@ -52,19 +67,46 @@ def measure(browser, cache_dir: str) -> tuple[float, float, float, float]:
     return healthy - t0, interactive - healthy, drawn - interactive, moving - interactive
 
 
-def main() -> None:
-    cache = tempfile.mkdtemp(prefix="numba-cache-")
-    with sync_playwright() as p:
+def clone(rev: str, into: Path) -> Path:
+    """A fresh checkout of ``rev`` of this repository (its committed files only)."""
+    sha = subprocess.run(["git", "rev-parse", rev], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    subprocess.run(["git", "clone", "--quiet", "--shared", "--no-checkout", str(ROOT), str(into)], check=True)
+    subprocess.run(["git", "checkout", "--quiet", "--detach", sha.strip()], cwd=into, check=True)
+    return into
+
+
+def install_step(checkout: Path) -> float:
+    """Seconds README's install step takes in ``checkout`` (the kernel compiled into its cache)."""
+    t0 = time.perf_counter()
+    subprocess.run(INSTALL_STEP, cwd=checkout, env={**os.environ, **NO_CACHE_DIR}, check=True, capture_output=True)
+    return time.perf_counter() - t0
+
+
+def line(rev: str, how: str, figures: tuple[float, float, float, float]) -> str:
+    up, ready, drawn, moving = figures
+    met = "met" if moving <= 1.5 else "NOT met"
+    return (
+        f"{rev} {how}: Start -> moving curve {moving:.2f} s (target <= 1.5 s: {met}; drawn {drawn:.2f} s); "
+        f"server healthy after {up:.2f} s, page interactive {ready:.2f} s later (target < 3 s); "
+        f"load {os.getloadavg()[0]:.2f}"
+    )
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m bench.startup", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--rev", action="append", help="a revision to clone and time (repeatable; default HEAD)")
+    revs = parser.parse_args(argv).rev or ["HEAD"]
+    with tempfile.TemporaryDirectory(prefix="rlinf-startup-") as tmp, sync_playwright() as p:
+        fresh = {rev: clone(rev, Path(tmp) / f"{i}-cold") for i, rev in enumerate(revs)}
+        installed = {rev: clone(rev, Path(tmp) / f"{i}-installed") for i, rev in enumerate(revs)}
         browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        for label in ("cold numba cache", "warm numba cache"):
-            up, ready, drawn, moving = measure(browser, cache)
-            print(
-                f"{label}: server healthy after {up:.2f} s; page interactive {ready:.2f} s later "
-                f"(target < 3 s); after Start the curve is drawn in {drawn:.2f} s and moving in "
-                f"{moving:.2f} s (target < 3 s)"
-            )
+        for rev in revs:
+            print(f"{rev} install step ({' '.join(INSTALL_STEP[1:])}): {install_step(installed[rev]):.2f} s")
+        for how, checkouts in (("installed", installed), ("no install step", fresh), ("restart", fresh)):
+            for rev in revs:
+                print(line(rev, how, measure(browser, checkouts[rev])), flush=True)
         browser.close()
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])
