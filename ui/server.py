@@ -1,6 +1,7 @@
 """What the server `streamlit run app.py` starts adds to Streamlit's: the live feed's route, the
-route that gives a browser its identity cookie (ui.identity), the training kernel compiled as
-the server starts (rlinf.core.warmup) and a clean stop.
+route that gives a browser its identity cookie (ui.identity), the training kernel compiled and
+the page runs' first-use imports loaded as the server starts (rlinf.core.warmup, ui.preload) and
+a clean stop.
 
 uvicorn (Streamlit 1.68's server) ends a SIGTERM by restoring the default handler and raising
 the signal again once it has shut down, so the process dies without running atexit handlers;
@@ -16,11 +17,13 @@ import contextlib
 from rlinf.core.warmup import warm_in_background
 from rlinf.live import shutdown_all
 from ui import identity, live_feed
+from ui.preload import preload_in_background
 
 
 @contextlib.asynccontextmanager
 async def lifespan(_app):
     warm_in_background()  # the kernel compiles while the first page loads, not after the first Start
+    preload_in_background()
     yield None
     await asyncio.to_thread(shutdown_all)
 

@@ -8,6 +8,9 @@ a run that starts meanwhile waits for that (``wait``) instead of compiling a sec
 Every algorithm, world and chunk shares one compiled signature per kernel entry, so one
 episode of the cliff covers them all. The cache is written next to the source (``rlinf/core/__pycache__``) when
 that is writable, else to numba's user-wide cache directory (``NUMBA_CACHE_DIR`` if set).
+
+``python -m rlinf.core.warmup`` is also README's install step: a fresh checkout then starts
+with the cache built, and its first Start never waits for the compiler.
 """
 
 from __future__ import annotations
@@ -15,7 +18,9 @@ from __future__ import annotations
 import subprocess
 import sys
 import threading
+import time
 
+from rlinf.core import algorithms
 from rlinf.core.algorithms import AgentState, train_chunk
 from rlinf.core.config import TrainConfig
 from rlinf.core.training import build_world, hyper_of
@@ -58,5 +63,15 @@ def _warm() -> None:
         _ready.set()
 
 
-if __name__ == "__main__":
+def main() -> None:
+    """Compile (or load) the kernels and say which, how long it took and where the cache is."""
+    t0 = time.perf_counter()
     warm_kernels()
+    elapsed = time.perf_counter() - t0
+    stats = algorithms._train_seeds.stats
+    how = "compiled into" if sum(stats.cache_misses.values()) else "loaded from"
+    print(f"rlinf: the training kernel {how} numba's cache in {elapsed:.1f} s ({stats.cache_path})")
+
+
+if __name__ == "__main__":
+    main()

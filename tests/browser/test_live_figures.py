@@ -49,3 +49,29 @@ def test_curves_and_pictures_update_in_place_and_keep_the_zoom(server, page: Pag
     assert page.evaluate(UNTAGGED) == 0  # no chart node was replaced
     assert page.evaluate(X_RANGE) == zoom  # the user's zoom outlived the refreshes
     assert page.locator("[data-testid='stException']").count() == 0
+
+
+FRAME = ".st-key-curves iframe"
+LIVE_FRAME = f"document.querySelector('{FRAME}')"
+FRAMES = """() => [...document.querySelectorAll('iframe')].map(f => ({
+    key: (f.closest('[class*="st-key-"]').className.match(/st-key-(\\S+)/) || [])[1],
+    plotly: !!f.contentWindow.Plotly,
+    fetched: f.contentWindow.performance.getEntriesByType('resource')
+        .filter(e => e.name.endsWith('/plotly.min.js')).length,
+}))"""
+"""Each frame of the page: its element's key, whether Plotly is loaded in it and how often it fetched plotly.min.js."""
+
+
+def test_the_live_frame_is_loaded_with_the_page_and_never_fetches_plotly(server, page: Page):
+    page.goto(server.url)
+    expect(page.get_by_text("No runs yet")).to_be_visible()
+    page.wait_for_function(f"() => {{ const f = {LIVE_FRAME}; return f && f.contentWindow.StreamChart; }}")
+    page.evaluate(f"() => {{ {LIVE_FRAME}.__rlinfTag = true; }}")
+    assert page.locator(FRAME).bounding_box()["height"] == 0  # loaded, not seen
+    page.get_by_role("button", name="Start").click()
+    page.wait_for_function(f"() => ({COUNT})() >= 5", timeout=30_000)  # 3 curves, 2 pictures (Plotly)
+    # the first Start handed its runs to the frame the page loaded: the same node, no new frame
+    assert page.evaluate(f"() => {LIVE_FRAME}.__rlinfTag") is True
+    frames = page.evaluate(FRAMES)
+    assert {"key": "curves", "plotly": False, "fetched": 0} in frames  # canvas charts only
+    assert [(f["key"], f["plotly"], f["fetched"]) for f in frames if f["key"] != "curves"] == [("pictures-v", True, 1)]

@@ -59,14 +59,18 @@ def live_view() -> None:
         not st.session_state.get("polling") and any(s.status in ACTIVE for s in snaps)
     ):  # a run removed, continued or started here: the pictures, tweaks and export follow it
         st.rerun(scope="app")
-    earlier = stored_runs({r.run_id for r in lives})
+    table = st.container()  # one element above the live frame: the frame keeps its place as runs come and go
+    with table:
+        earlier = stored_runs({r.run_id for r in lives})
     if not snaps:
         live_feed.withdraw(st.session_state.get("feed-token", ""))  # the token serves nothing now
         if not earlier:
-            st.info("No runs yet: choose what to train above and press Start, or run one of the study's figures.")
+            table.info("No runs yet: choose what to train above and press Start, or run one of the study's figures.")
+        # the frame, empty (0 px high), loaded with the page: a first Start only hands it its runs
+        live_figures.show([], key="curves")
         return
     names, palette = labelled(snaps), colors.run_colors([s.run_id for s in snaps])
-    with guard.section("The run table"):
+    with table, guard.section("The run table"):
         run_table(lives, snaps, names)
     with guard.section("The curves"):
         live_panel(lives, snaps, palette)
