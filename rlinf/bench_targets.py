@@ -5,7 +5,9 @@ Kernel figures are read against the plain C loop of ``rlinf.bench_c`` (same rule
 outcomes, checked), timed interleaved with the kernel, best of several short runs, so a burst
 of load elsewhere hits both alike. ``train --out`` end to end runs in a child process pinned
 to 1 core or to every core (start-up excluded: the child times the command after its imports
-and a warm-up call). The study pages' defaults are timed through the CLI in this process.
+and a warm-up call). The study pages' defaults are timed through the CLI in this process. In a
+checkout, the last lines are ``python -m bench.startup``'s: the first Start of fresh clones in
+Debian's chromium.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -137,6 +140,24 @@ def first_chunk(cache_dir: str) -> tuple[float, float]:
     return float(imported), float(chunk)
 
 
+STARTUP = Path(__file__).resolve().parents[1] / "bench" / "startup.py"
+"""The browser bench of a fresh checkout's first Start: in a checkout only (not in the package)."""
+
+
+def startup_lines(timeout: float = 900.0) -> list[str]:
+    """What ``python -m bench.startup`` prints (fresh clones of HEAD started in Debian's chromium:
+    installed, without the install step, restarted), or why it did not run."""
+    if not STARTUP.exists():
+        return [f"Start -> moving curve: skipped, {STARTUP} is in a checkout only"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "bench.startup"], cwd=STARTUP.parents[1], capture_output=True, text=True, timeout=timeout
+    )
+    if proc.returncode != 0:
+        why = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+        return [f"Start -> moving curve: bench/startup.py failed ({why})"]
+    return proc.stdout.splitlines()
+
+
 def main(cli_main: Command, episodes: int = 1000, seeds: int = 128) -> None:
     """Print each of issue 26's rows: now, before, target."""
     print(f"issue 26 targets on {ENV}, {CORES} cores; {_load()}")
@@ -204,9 +225,11 @@ def main(cli_main: Command, episodes: int = 1000, seeds: int = 128) -> None:
             )
         )
     print(
-        "the server compiles the kernel as it starts (rlinf/core/warmup.py), so a first Start no longer waits "
-        f"the cold first chunk; bench/startup.py times Start -> moving curve in a browser; {_load()}"
+        "README's install step (python -m rlinf.core.warmup) builds the cache, and without it the server compiles the "
+        f"kernel as it starts; Start -> moving curve in chromium (before, issue 26: {BEFORE['cold_start']}):"
     )
+    for line in startup_lines():
+        print(f"  {line}")
 
 
 def _load() -> str:
