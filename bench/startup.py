@@ -4,7 +4,7 @@ and the first Start (the page's default settings) -> a reward curve drawn, then 
 with more episodes). The clock for the last two starts at the click, which comes as soon as the
 page is interactive (a user is slower, so this is the worst case for the kernel's compile).
 
-    .venv/bin/python -m bench.startup [--rev REV ...]
+    .venv/bin/python -m bench.startup [--rev REV ...] [--repeats N]
 
 Each revision (default HEAD, i.e. what is committed) is cloned into a temporary directory, as a
 user's fresh checkout (no numba cache, no bytecode), and started three ways:
@@ -14,7 +14,8 @@ user's fresh checkout (no numba cache, no bytecode), and started three ways:
 - no install step: numba's cache is empty, the server compiles the kernel as it starts;
 - restart: that same clone started again (with the cache its first start wrote).
 
-Revisions are timed interleaved, one start of each in turn, so load elsewhere hits them alike.
+Revisions are timed interleaved, one start of each in turn, so load elsewhere hits them alike;
+with ``--repeats`` each round has clones of its own, and the medians (and ranges) end the output.
 Targets (issue 26): Start -> moving curve <= 1.5 s on a fresh checkout; interactive < 3 s.
 """
 
@@ -23,6 +24,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -67,11 +69,19 @@ def measure(browser, checkout: Path) -> tuple[float, float, float, float]:
     return healthy - t0, interactive - healthy, drawn - interactive, moving - interactive
 
 
-def clone(rev: str, into: Path) -> Path:
-    """A fresh checkout of ``rev`` of this repository (its committed files only)."""
-    sha = subprocess.run(["git", "rev-parse", rev], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+def commit(rev: str) -> str | None:
+    """The commit ``rev`` names in this repository, None if it names none (or looks like an option)."""
+    if rev.startswith("-"):
+        return None
+    verify = ["git", "rev-parse", "--verify", "--quiet", f"{rev}^{{commit}}"]
+    proc = subprocess.run(verify, cwd=ROOT, capture_output=True, text=True)
+    return proc.stdout.strip() if proc.returncode == 0 else None
+
+
+def clone(sha: str, into: Path) -> Path:
+    """A fresh checkout of commit ``sha`` of this repository (its committed files only)."""
     subprocess.run(["git", "clone", "--quiet", "--shared", "--no-checkout", str(ROOT), str(into)], check=True)
-    subprocess.run(["git", "checkout", "--quiet", "--detach", sha.strip()], cwd=into, check=True)
+    subprocess.run(["git", "checkout", "--quiet", "--detach", sha], cwd=into, check=True)
     return into
 
 
@@ -95,17 +105,33 @@ def line(rev: str, how: str, figures: tuple[float, float, float, float]) -> str:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m bench.startup", description=__doc__.split("\n\n")[0])
     parser.add_argument("--rev", action="append", help="a revision to clone and time (repeatable; default HEAD)")
-    revs = parser.parse_args(argv).rev or ["HEAD"]
+    parser.add_argument("--repeats", type=int, default=1, help="rounds of fresh clones (1-10, default 1)")
+    args = parser.parse_args(argv)
+    if not 1 <= args.repeats <= 10:
+        parser.error("--repeats must be 1-10")
+    revs, moving = args.rev or ["HEAD"], {}
+    shas = {rev: commit(rev) for rev in revs}
+    if unknown := [rev for rev, sha in shas.items() if sha is None]:
+        parser.error(f"not a commit of {ROOT}: {', '.join(unknown)}")
     with tempfile.TemporaryDirectory(prefix="rlinf-startup-") as tmp, sync_playwright() as p:
-        fresh = {rev: clone(rev, Path(tmp) / f"{i}-cold") for i, rev in enumerate(revs)}
-        installed = {rev: clone(rev, Path(tmp) / f"{i}-installed") for i, rev in enumerate(revs)}
         browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        for rev in revs:
-            print(f"{rev} install step ({' '.join(INSTALL_STEP[1:])}): {install_step(installed[rev]):.2f} s")
-        for how, checkouts in (("installed", installed), ("no install step", fresh), ("restart", fresh)):
+        for r in range(args.repeats):
+            fresh = {rev: clone(shas[rev], Path(tmp) / f"{r}-{i}-cold") for i, rev in enumerate(revs)}
+            installed = {rev: clone(shas[rev], Path(tmp) / f"{r}-{i}-installed") for i, rev in enumerate(revs)}
             for rev in revs:
-                print(line(rev, how, measure(browser, checkouts[rev])), flush=True)
+                print(f"{rev} install step ({' '.join(INSTALL_STEP[1:])}): {install_step(installed[rev]):.2f} s")
+            for how, checkouts in (("installed", installed), ("no install step", fresh), ("restart", fresh)):
+                for rev in revs:
+                    figures = measure(browser, checkouts[rev])
+                    moving.setdefault((rev, how), []).append(figures[3])
+                    print(line(rev, how, figures), flush=True)
         browser.close()
+    if args.repeats > 1:
+        for (rev, how), times in moving.items():
+            print(
+                f"{rev} {how}: Start -> moving curve median {statistics.median(times):.2f} s "
+                f"({min(times):.2f}-{max(times):.2f} s over {len(times)} rounds)"
+            )
 
 
 if __name__ == "__main__":
