@@ -59,6 +59,9 @@ THROTTLE_CHUNK_SECONDS = 0.5
 """A throttled run trains this many seconds' worth of episodes per chunk: fine enough for a
 curve redrawn every second, coarse enough that 60 throttled runs do not spend the GIL on
 hundreds of tiny chunks a second."""
+FIRST_SECOND_CHUNK_SECONDS = 0.1
+"""For its first second a throttled run trains a tenth of a second's worth per chunk: the curve a
+Start draws then moves at the page's first refresh, not up to half a second later."""
 BUSY_RUNS = 30
 """With more runs than this training on the server, throttled chunks grow in proportion (up to
 twice as long): the page then refreshes every 1.5-2.5 s anyway, and each chunk is a store
@@ -443,6 +446,7 @@ class LiveRun:
         target = run.config.episodes
         seconds_per_episode = 1e-3  # first chunk small: the first call may load the kernel
         warmup.wait()  # the server's start-up compiles it: wait for that rather than compile again
+        started = time.monotonic()
         paused_saved = False  # the store (the Run library) says paused too; written off the lock
         try:
             while True:
@@ -471,7 +475,10 @@ class LiveRun:
                     hyper, mdp, state = run.hyper, run.mdp, run.state
                 if self.throttle:
                     stretch = min(2.0, max(1.0, len(self._manager.active()) / BUSY_RUNS))
-                    n = max(1, round(self.throttle * THROTTLE_CHUNK_SECONDS * stretch))
+                    seconds = THROTTLE_CHUNK_SECONDS * stretch
+                    if time.monotonic() - started < 1.0:
+                        seconds = FIRST_SECOND_CHUNK_SECONDS
+                    n = max(1, round(self.throttle * seconds))
                 else:
                     n = int(np.clip(CHUNK_SECONDS / seconds_per_episode, 1, 1000))
                 n = min(n, target - run.episodes_done)
