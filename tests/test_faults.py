@@ -5,13 +5,8 @@ real kernels; each ends in a clear message, other runs unaffected, nothing alrea
 
 from __future__ import annotations
 
-import ctypes
-import ctypes.util
 import json
 import os
-import subprocess
-import sys
-import textwrap
 import threading
 import time
 from pathlib import Path
@@ -30,6 +25,7 @@ from rlinf.core.mdp import EnvError
 from rlinf.core.warmup import warm_kernels as warm_up
 from rlinf.live import CapacityError, LiveRun, RunManager
 from rlinf.store.runstore import RunStore
+from tests.unprivileged import run_unprivileged
 
 ROOT = Path(__file__).resolve().parents[1]
 APP = str(ROOT / "app.py")
@@ -129,14 +125,14 @@ def test_stop_after_episodes_turn_long_inside_a_chunk_sized_for_short_ones(manag
     live.set_params(beta=1.0)  # the last chunks held ~1,000 episodes of ~17 steps: now ~5,000 steps
     wait_until(lambda: live.snapshot().events, what="the tweak applied")
     assert live.snapshot().hyper.beta == 1.0
-    changed_at = live.snapshot().events[0]["episode"]
+    changed_at = live.snapshot().events[0].episode
     wait_until(lambda: live.snapshot().episodes_done > changed_at, what="a chunk trained at β = 1")
     live.stop()
     live.join(60)
     assert not live.alive
     snap = live.snapshot()
-    assert snap.status == "stopped" and [e["param"] for e in snap.events] == ["beta"]
-    assert (snap.history.beta[snap.events[0]["episode"] :] == 1.0).all()
+    assert snap.status == "stopped" and [e.param for e in snap.events] == ["beta"]
+    assert (snap.history.beta[snap.events[0].episode :] == 1.0).all()
     assert_store_matches(store, live)
 
 
@@ -386,26 +382,9 @@ CHILD_READ_ONLY = """
 """
 
 
-def _drop_root_override() -> None:
-    """In a root child before exec: drop the capabilities that let root ignore permission bits."""
-    libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
-    for cap in (1, 2):  # CAP_DAC_OVERRIDE, CAP_DAC_READ_SEARCH
-        if libc.prctl(24, cap, 0, 0, 0) != 0:  # PR_CAPBSET_DROP
-            raise OSError(ctypes.get_errno(), "PR_CAPBSET_DROP")
-
-
 def test_store_made_read_only_while_running(tmp_path):
     db = tmp_path / "runs.sqlite"
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    preexec = _drop_root_override if os.geteuid() == 0 else None
-    try:
-        argv = [sys.executable, "-c", textwrap.dedent(CHILD_READ_ONLY), str(db)]
-        proc = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=120, preexec_fn=preexec)
-    except subprocess.SubprocessError as exc:
-        pytest.skip(f"cannot drop root's permission override here: {exc}")
-    if proc.returncode == 77:
-        pytest.skip("file permissions are not enforced for this user")
-    assert proc.returncode == 0, proc.stderr
+    proc = run_unprivileged(CHILD_READ_ONLY, str(db), env={**os.environ, "PYTHONPATH": str(ROOT)})
     out = json.loads(proc.stdout)
     before, after = out["runs"][out["before"]], out["runs"][out["after"]]
     assert after["status"] == "stopped" and after["n"] >= 20  # trained on, in memory
@@ -559,7 +538,7 @@ def test_edits_queued_while_paused_each_say_the_revision_they_will_have(manager)
     wait_until(lambda: live.snapshot().world_rev == 3)
     live.stop()
     live.join(5)
-    assert [e["param"] for e in live.snapshot().events] == ["edit", "edit", "edit"]
+    assert [e.param for e in live.snapshot().events] == ["edit", "edit", "edit"]
 
 
 def test_a_beta_tweak_rescales_the_soft_q_table_so_its_reward_units_are_kept(manager):
@@ -584,7 +563,7 @@ def test_a_beta_tweak_rescales_the_soft_q_table_so_its_reward_units_are_kept(man
     still = (after.visits == before.visits) & (before.visits > 0)  # learned before, not updated since
     assert still.sum() > 3 and np.any(before.q[still] != 0) and np.any(after.visits != before.visits)
     np.testing.assert_array_equal(after.q[still], before.q[still] * (20.0 / 10.0))
-    assert after.hyper.beta == 20.0 and [e["param"] for e in after.events] == ["beta"]
+    assert after.hyper.beta == 20.0 and [e.param for e in after.events] == ["beta"]
 
 
 def test_a_paused_run_is_paused_in_the_store_and_interrupted_after_a_restart(tmp_path):

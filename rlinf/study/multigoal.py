@@ -14,7 +14,7 @@ per run from the first seed. Soft agents act by softmax(Q), Q in the study's β-
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numba as nb
@@ -28,6 +28,7 @@ from rlinf.core.envs import GOAL_NAMES, MULTIGOAL_GOAL_REWARD, MULTIGOAL_SIZE, g
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP, compile_env, make_env
 from rlinf.core.policy import policy_without_exploration
+from rlinf.core.progress import Progress, advance
 from rlinf.study.distributed import cell_seeds, ray_map
 
 MAX_SIZE = 51
@@ -427,8 +428,8 @@ class MultiGoalConfig:
         u = np.random.default_rng(self.seed + PERTURB_STREAM).uniform(-1.0, 1.0, len(GOAL_NAMES))
         return tuple(float(MULTIGOAL_GOAL_REWARD + self.perturb * x) for x in u)
 
-    def world(self) -> TabularMDP:
-        """The pretraining world: every goal pays (perturbed by ``perturb``)."""
+    def pretrain_mdp(self) -> TabularMDP:
+        """The pretraining world's model: every goal pays (perturbed by ``perturb``)."""
         return compile_env(make_env(ENV_ID, size=self.size, goal_rewards=self.goal_rewards()))
 
     def pretrain_hyper(self, agent: str, mdp: TabularMDP) -> Hyper:
@@ -480,23 +481,23 @@ def pretrain(
     chunk: int = 100,
     *,
     ray_address: str | None = None,
-    on_progress: Callable[[int, int], None] | None = None,
+    on_progress: Progress | None = None,
     cancel: np.ndarray | None = None,
 ) -> Pretrained:
-    """Train hard and soft agents for ``config.pretrain_episodes`` on ``config.world()``.
+    """Train hard and soft agents for ``config.pretrain_episodes`` on ``config.pretrain_mdp()``.
 
     ``ray_address``: each (agent, seed block) is a Ray task (:mod:`rlinf.study.distributed`);
-    the result is the local one bit for bit. ``on_progress(done, total)`` counts cells as they finish.
+    the result is the local one bit for bit. ``on_progress(done, total)`` counts cells as they finish
+    (False: Cancelled).
     ``cancel`` (local training only): Cancelled once ``cancel[0]`` is set (:mod:`rlinf.core.cancel`)."""
     config.validate()
-    mdp = config.world()
+    mdp = config.pretrain_mdp()
     cells = [(config, agent, seeds, chunk) for agent in AGENTS for seeds in cell_seeds(config.seed_list, ray_address)]
     if ray_address is None:
         trained = []
         for cell in cells:
             trained.append(pretrain_cell(cell, cancel))
-            if on_progress is not None:
-                on_progress(len(trained), len(cells))
+            advance(on_progress, len(trained), len(cells))
     else:
         trained = ray_map(pretrain_cell, cells, address=ray_address, on_progress=on_progress)
     states, histories = {}, {}
@@ -520,7 +521,7 @@ def pretrain_cell(
     ``chunk`` episodes: its final state and the chunks. Seeds train independently, so any
     split of the seeds gives the same rows."""
     config, agent, seeds, chunk = cell
-    mdp = config.world()
+    mdp = config.pretrain_mdp()
     hyper = config.pretrain_hyper(agent, mdp)
     state = AgentState.fresh(mdp, seeds)
     chunks = []

@@ -45,7 +45,8 @@ from rlinf.core.config import ConfigError, TrainConfig
 from rlinf.core.exact import Evaluation, SolverError, evaluate, solve
 from rlinf.core.history import SEED_FIELDS, History
 from rlinf.core.mdp import TabularMDP, compile_env
-from rlinf.core.training import TrainingRun, build_world, hyper_of
+from rlinf.core.progress import Progress, advance
+from rlinf.core.training import TrainingRun, build_mdp, hyper_of
 from rlinf.study.distributed import train_histories
 
 METRICS = ("return", "length", "entropy")
@@ -179,7 +180,7 @@ def beta_sweep(
     max_steps: int | None = None,
     tail: int = 100,
     band: str = "ci95",
-    on_progress: Callable[[int, int], None] | None = None,
+    on_progress: Progress | None = None,
     as_printed: bool = False,
     ray_address: str | None = None,
     on_trained: Callable[[TrainingRun], None] | None = None,
@@ -190,7 +191,7 @@ def beta_sweep(
     ``ray_address`` trains seed blocks as Ray tasks instead (rlinf.study.distributed): same result.
 
     ``on_progress(done, total)`` is called after each of the len(betas) + 1 trainings (on Ray:
-    after each cell); ``on_trained(run)`` once with each (algo, β) config's finished run (a
+    after each cell; False: Cancelled); ``on_trained(run)`` once with each (algo, β) config's finished run (a
     ``--save`` stores it). Raises ConfigError (before any training) for bad settings.
 
     Trained here without ``on_trained``, each config keeps only its seeds' last ``tail``
@@ -228,12 +229,11 @@ def beta_sweep(
         summaries = []
         for i, config in enumerate(configs):
             summaries.append(train_final(config, tail, cancel))
-            if on_progress is not None:
-                on_progress(i + 1, len(configs))
+            advance(on_progress, i + 1, len(configs))
     else:
         histories = train_histories(configs, ray_address=ray_address, on_progress=on_progress, on_trained=on_trained)
         summaries = [_final(_columns(h), tail) for h in histories]
-    mdp = build_world(base)
+    mdp = build_mdp(base)
     (hard_final, hard_trunc, capped), *soft = summaries
     finals, truncs = [f for f, _, _ in soft], [t for _, t, _ in soft]
     capped += sum(c for _, _, c in soft)
@@ -383,7 +383,7 @@ def train_final(
     """Train ``config`` chunk by chunk keeping only each seed's last ``tail`` episodes:
     ``(final, truncated, capped)`` as :func:`_final` gives for the whole history (the same
     numbers), in memory that grows with seeds x tail only. SweepCancelled once ``cancel[0]`` is set."""
-    mdp = build_world(config)
+    mdp = build_mdp(config)
     hyper = hyper_of(config, mdp)
     state = AgentState.fresh(mdp, config.seed_list)
     window: dict[str, np.ndarray] = {}
