@@ -10,7 +10,7 @@ import numpy as np
 from rlinf.core.algorithms import AgentState
 from rlinf.core.blocks import train_blocks
 from rlinf.core.config import TrainConfig
-from rlinf.core.training import build_world, hyper_of
+from rlinf.core.training import build_mdp, hyper_of
 from rlinf.core.warmup import warm_kernels
 from rlinf.live import FIRST_SECOND_CHUNK_SECONDS, THROTTLE_CHUNK_SECONDS, RunManager
 
@@ -32,6 +32,6 @@ def test_the_first_second_comes_in_small_chunks_then_the_usual_ones():
     assert steps[0] == small == 5, seen  # the first chunk: a tenth of a second's worth
     assert usual in steps[1:], seen  # after the first second: half a second's worth
     assert live.snapshot().status == "done"
-    mdp = build_world(config)  # one chunk of all 150 episodes: the same episodes, bit for bit
+    mdp = build_mdp(config)  # one chunk of all 150 episodes: the same episodes, bit for bit
     whole = train_blocks(mdp, AgentState.fresh(mdp, config.seed_list), hyper_of(config, mdp), config.episodes)
     np.testing.assert_array_equal(live.snapshot().history.returns[:, : config.episodes], whole.returns)
