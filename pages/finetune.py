@@ -32,8 +32,6 @@ RESULT_KEY = "finetune-result"
 ALL = "all four"
 SIZES = (9, 15, 21)
 LEARNER_NAMES = {"q": "Q-learning", "soft": "soft Q"}
-PERMILLE = 1000
-"""The fine-tuning's progress (a fraction) is counted in thousandths for the bar."""
 HARD_POLICY_NAMES = {"argmax": "arg max, first index on ties (Table 3.1)", "split": "greedy, ties split"}
 
 
@@ -146,7 +144,7 @@ def finetune(config: MultiGoalConfig, blocks: int, pre: Pretrained, goals: tuple
             replace(config, seeds=config.seeds // blocks),
             pre,
             goals=goals,
-            on_progress=lambda f: on_progress(min(round(PERMILLE * f), PERMILLE), PERMILLE),
+            on_progress=on_progress,
             replicates=blocks,
             cancel=cancel,
         )

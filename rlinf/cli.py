@@ -707,12 +707,11 @@ def _finetune(args: argparse.Namespace) -> int:
         raise ConfigError(f"replicates must be in 1..{MAX_REPLICATES}, got {args.replicates}")
     replace(config, seeds=config.seeds * args.replicates).validate()  # every block's seeds, bounded
     writable_target(args.out)
-    bar = _bar("%")
     result = pretrain_finetune(
         config,
         goals=goals,
         ray_address=args.ray,
-        on_progress=lambda f: bar(round(100 * f), 100),
+        on_progress=_bar("episode"),
         replicates=args.replicates,
     )
     _write_table(args.out, FINETUNE_COLUMNS, result.table())

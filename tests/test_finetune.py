@@ -359,3 +359,59 @@ def test_cli_finetune_bad_input_exits_2_with_one_line(tmp_path, args, message):
     assert proc.returncode == 2
     assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "x.csv").exists()
+
+
+def _groups(config: MultiGoalConfig, pre) -> list:
+    """run_lanes' groups as pretrain_finetune builds them locally: learner, goal, condition."""
+    from rlinf.study.finetune import LEARNERS, condition_parts
+    from rlinf.study.finetune_lanes import Lanes
+
+    return [
+        Lanes(goal, learner, config.seed_list, initial_q(pre, cond))
+        for learner in LEARNERS
+        for goal in GOAL_NAMES
+        for cond in CONDITIONS
+        if condition_parts(cond)[1] == learner
+    ]
+
+
+def test_work_units_halve_each_learner_soft_first(small_pretrained):
+    from rlinf.study.finetune_lanes import work_units
+
+    groups = _groups(SMALL, small_pretrained)
+    units = work_units(groups)
+    assert sorted(i for u in units for i in u) == list(range(len(groups)))  # every group once
+    assert [groups[u[0]].learner for u in units] == ["soft", "soft", "q", "q"]
+    for u in units:
+        assert len({groups[i].learner for i in u}) == 1 and u == list(range(u[0], u[-1] + 1))  # goal by goal
+    lanes = [sum(len(groups[i].seeds) for i in u) for u in units]
+    assert lanes[0] == lanes[1] and lanes[2] == lanes[3]
+    assert work_units(groups[:1]) == [[0]]  # one group (a Ray cell) is one unit
+
+
+def test_lanes_give_the_same_outcome_in_any_unit(small_pretrained):
+    """A lane's numbers do not depend on the lanes beside it: every group alone (one unit, its
+    evaluations split in halves) equals the whole batch run in four units on two threads."""
+    from rlinf.study.finetune_lanes import run_lanes
+
+    groups = _groups(SMALL, small_pretrained)
+    together = run_lanes(SMALL, groups)
+    for g, whole in zip(groups, together):
+        (alone,) = run_lanes(SMALL, [g])
+        assert alone[0].returns.tobytes() == whole[0].returns.tobytes()
+        for a, b in zip(alone[1:], whole[1:]):
+            assert (a is None and b is None) or a.tobytes() == b.tobytes()
+
+
+def test_run_lanes_counts_episodes_and_stops_when_told(small_pretrained):
+    from rlinf.core.cancel import Cancelled
+    from rlinf.study.finetune_lanes import run_lanes
+
+    groups = _groups(SMALL, small_pretrained)
+    seen: list[tuple[int, int]] = []
+    run_lanes(SMALL, groups, on_progress=lambda done, total: seen.append((done, total)))
+    total = 4 * SMALL.finetune_episodes
+    assert seen[-1] == (total, total) and all(t == total for _, t in seen)
+    assert [d for d, _ in seen] == sorted(d for d, _ in seen)  # counts only grow
+    with pytest.raises(Cancelled):
+        run_lanes(replace(SMALL, finetune_episodes=100_000), groups, on_progress=lambda done, total: done < 50)

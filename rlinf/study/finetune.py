@@ -27,7 +27,7 @@ goal. ``condition`` is ``<start>/<learner>``, followed by ``@<goal>`` when sever
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
 
@@ -40,6 +40,7 @@ from rlinf.core.envs import GOAL_NAMES
 from rlinf.core.exact import evaluate, solve
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP
+from rlinf.core.progress import Progress
 from rlinf.study.distributed import cell_seeds, ray_map, ray_session
 from rlinf.study.finetune_lanes import FINETUNE_STREAM, Lanes, finetune_hyper, other_tie_rule, run_lanes
 from rlinf.study.finetune_verdict import ARMS, ArmRuns, LearnerVerdict, censored_median, learner_verdict, sentence
@@ -326,7 +327,7 @@ def _episodes(x: float) -> str:
 def pretrain_finetune(
     config: MultiGoalConfig,
     pretrained: Pretrained | None = None,
-    on_progress: Callable[[float], None] | None = None,
+    on_progress: Progress | None = None,
     goals: Sequence[str] | None = None,
     ray_address: str | None = None,
     replicates: int = 1,
@@ -359,7 +360,7 @@ def pretrain_finetune(
 def _pretrain_finetune(
     config: MultiGoalConfig,
     pretrained: Pretrained | None,
-    on_progress: Callable[[float], None] | None,
+    on_progress: Progress | None,
     order: list[str],
     ray_address: str | None,
     cancel: np.ndarray | None = None,
@@ -379,8 +380,7 @@ def _pretrain_finetune(
     if ray_address is None:
         results = run_lanes(config, [_lanes(cell) for cell in cells], on_progress, cancel)
     else:
-        done = (lambda k, total: on_progress(k / total)) if on_progress else None
-        results = ray_map(finetune_cell, cells, address=ray_address, on_progress=done)
+        results = ray_map(finetune_cell, cells, address=ray_address, on_progress=on_progress)
     runs = {}
     for goal in order:
         variant = variant_mdp(goal, config.size)

@@ -11,8 +11,8 @@ cell of one (goal, condition, seed block) gives the same bits as the whole batch
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Sequence
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +20,8 @@ import numpy as np
 from rlinf.core.algorithms import AgentState, ChunkResult, Hyper, train_chunk
 from rlinf.core.cancel import finished
 from rlinf.core.envs import GOAL_NAMES
+from rlinf.core.mdp import TabularMDP
+from rlinf.core.progress import Progress, advance
 from rlinf.core.rng import seed_state
 from rlinf.study.greedy_policies import greedy_policies
 from rlinf.study.multigoal import HARD_POLICIES, MultiGoalConfig, policy_of, policy_outcomes, variant_mdp
@@ -63,38 +65,72 @@ def finetune_hyper(config: MultiGoalConfig, learner: str, max_steps: int) -> Hyp
 def run_lanes(
     config: MultiGoalConfig,
     groups: Sequence[Lanes],
-    on_progress: Callable[[float], None] | None = None,
+    on_progress: Progress | None = None,
     cancel: np.ndarray | None = None,
 ) -> list[Outcome]:
     """Fine-tune every group for ``config.finetune_episodes``; one outcome per group, in order.
-    ``on_progress(fraction)`` is called on the calling thread only; Cancelled once ``cancel[0]``
-    is set (:mod:`rlinf.core.cancel`)."""
+
+    The groups are split into units (each learner's groups in two halves of about equal lanes:
+    :func:`work_units`) that run on two threads, the costliest first; a lane's numbers do not
+    depend on the lanes beside it, so any split gives the same bits. ``on_progress(done, total)``
+    counts episodes over all units, on the calling thread only, and stops the units if it says
+    False (Cancelled); Cancelled too once ``cancel[0]`` is set (:mod:`rlinf.core.cancel`)."""
+    units = work_units(groups)
+    flag = np.zeros(1, dtype=np.uint8) if cancel is None else cancel
+    episodes = [0] * len(units)  # each unit writes its own count
+    total = config.finetune_episodes * len(units)
+    out: list[Outcome | None] = [None] * len(groups)
+    with ThreadPoolExecutor(max_workers=2, thread_name_prefix="rlinf-finetune") as pool:
+        futures = [
+            pool.submit(_learner_pass, config, [groups[i] for i in idx], episodes, k, flag, len(units) == 1)
+            for k, idx in enumerate(units)
+        ]
+        try:
+            pending = set(futures)
+            while pending:
+                _, pending = wait(pending, timeout=0.1, return_when=FIRST_EXCEPTION)
+                if any(f.exception() is not None for f in futures if f.done()):
+                    break
+                advance(on_progress, sum(episodes), total)
+        finally:
+            flag[0] = flag[0] or any(not f.done() for f in futures)  # a unit failed or the callback stopped
+        for idx, f in zip(units, futures):
+            for i, r in zip(idx, f.result()):
+                out[i] = r
+    return out  # type: ignore[return-value]
+
+
+def work_units(groups: Sequence[Lanes]) -> list[list[int]]:
+    """Group indices in units that can run side by side: per learner, its groups (which come goal
+    by goal) cut in two runs of about equal lanes; soft Q's units first, since every episode's
+    softmax policy is new and evaluated again (a greedy one rarely changes)."""
     by_learner: dict[str, list[int]] = {}
     for i, g in enumerate(groups):
         by_learner.setdefault(g.learner, []).append(i)
-    jobs = list(by_learner.items())
-    out: list[Outcome | None] = [None] * len(groups)
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="rlinf-finetune") as pool:
-        others = [pool.submit(_learner_pass, config, [groups[i] for i in idx], None, cancel) for _, idx in jobs[1:]]
-        results = [_learner_pass(config, [groups[i] for i in jobs[0][1]], on_progress, cancel)] if jobs else []
-        results += [f.result() for f in others]
-    for (_, idx), res in zip(jobs, results):
-        for i, r in zip(idx, res):
-            out[i] = r
-    return out  # type: ignore[return-value]
+    units = []
+    for learner in sorted(by_learner, key=lambda name: name != "soft"):
+        idx = by_learner[learner]
+        sizes = np.cumsum([len(groups[i].seeds) for i in idx])
+        cut = int(np.searchsorted(sizes, sizes[-1] / 2)) + 1 if len(idx) > 1 else len(idx)
+        units += [part for part in (idx[:cut], idx[cut:]) if part]
+    return units
 
 
 def _learner_pass(
     config: MultiGoalConfig,
     groups: list[Lanes],
-    on_progress: Callable[[float], None] | None,
-    cancel: np.ndarray | None = None,
+    episodes: list[int],
+    unit: int,
+    cancel: np.ndarray,
+    split: bool,
 ) -> list[Outcome]:
-    """One learner's groups, side by side: train each goal's lanes, then evaluate all lanes."""
+    """One learner's groups, side by side: train each goal's lanes, then evaluate all lanes;
+    ``episodes[unit]`` counts the episodes done. ``split``: a wide evaluation runs in two halves
+    on two cores (when this is the only unit)."""
     learner = groups[0].learner
     variants = {g: variant_mdp(g, config.size) for g in dict.fromkeys(x.goal for x in groups)}
-    world = next(iter(variants.values()))
-    cap = world.max_episode_steps or 200
+    mdp = next(iter(variants.values()))
+    cap = mdp.max_episode_steps or 200
     hyper = finetune_hyper(config, learner, cap)
     sizes = [len(x.seeds) for x in groups]
     edges = np.concatenate([[0], np.cumsum(sizes)])
@@ -117,7 +153,7 @@ def _learner_pass(
     other = np.zeros((q.shape[0], n + 1)) if learner == "q" else None
     rows = np.arange(q.shape[0])
     rules = [None] if learner == "soft" else [config.hard_policy, other_tie_rule(config.hard_policy)]
-    memo = [_Remembered(world, cap, rewards, cancel) for _ in rules]
+    memo = [_Remembered(mdp, cap, rewards, cancel, split) for _ in rules]
 
     def measure(e: int) -> None:
         for rule, pi, seen in zip(rules, _readings(q, rules), memo):
@@ -133,8 +169,7 @@ def _learner_pass(
         for g, state in states.items():
             chunks[g].append(finished(train_chunk(variants[g], state, hyper, 1, cancel, threads=False)))
         measure(e + 1)
-        if on_progress is not None and (e + 1) % 10 == 0:
-            on_progress((e + 1) / n)
+        episodes[unit] = e + 1
     joined = {g: _joined(c) for g, c in chunks.items()}
     outcomes = []
     for i, x in enumerate(groups):
@@ -159,8 +194,8 @@ class _Remembered:
     """Exact outcomes of the lanes' policies, re-evaluating only lanes whose policy changed since
     the last call: a greedy policy rarely changes between episodes (a softmax one always does)."""
 
-    def __init__(self, world, cap: int, rewards: np.ndarray, cancel: np.ndarray | None) -> None:
-        self.world, self.cap, self.rewards, self.cancel = world, cap, rewards, cancel
+    def __init__(self, mdp: TabularMDP, cap: int, rewards: np.ndarray, cancel: np.ndarray, split: bool) -> None:
+        self.mdp, self.cap, self.rewards, self.cancel, self.split = mdp, cap, rewards, cancel, split
         self.pi: np.ndarray | None = None
         self.ret = self.ends = np.zeros(0)
 
@@ -177,14 +212,15 @@ class _Remembered:
         return self.ret, self.ends
 
     def _evaluated(self, pi: np.ndarray, rewards: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """policy_outcomes of many lanes in two halves on two cores (lanes are independent)."""
-        if pi.shape[0] < 64:
-            ret, _, ends = policy_outcomes(self.world, pi, self.cap, rewards, self.cancel)
+        """policy_outcomes of the lanes; many lanes in two halves on two cores if ``split`` (lanes
+        are independent)."""
+        if pi.shape[0] < 64 or not self.split:
+            ret, _, ends = policy_outcomes(self.mdp, pi, self.cap, rewards, self.cancel)
             return ret, ends
         half = pi.shape[0] // 2
-        later = _HALVES.submit(policy_outcomes, self.world, pi[half:], self.cap, rewards[..., half:], self.cancel)
+        later = _HALVES.submit(policy_outcomes, self.mdp, pi[half:], self.cap, rewards[..., half:], self.cancel)
         try:
-            ret, _, ends = policy_outcomes(self.world, pi[:half], self.cap, rewards[..., :half], self.cancel)
+            ret, _, ends = policy_outcomes(self.mdp, pi[:half], self.cap, rewards[..., :half], self.cancel)
         finally:
             ret2, _, ends2 = later.result()
         return np.concatenate([ret, ret2]), np.concatenate([ends, ends2])
