@@ -5,7 +5,9 @@ Kernel figures are read against the plain C loop of ``rlinf.bench_c`` (same rule
 outcomes, checked), timed interleaved with the kernel, best of several short runs, so a burst
 of load elsewhere hits both alike. ``train --out`` end to end runs in a child process pinned
 to 1 core or to every core (start-up excluded: the child times the command after its imports
-and a warm-up call). The study pages' defaults are timed through the CLI in this process.
+and a warm-up call). The study pages' defaults are timed through the CLI in this process. In a
+checkout, the last lines are ``python -m bench.startup``'s: the first Start of fresh clones in
+Debian's chromium.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -37,6 +40,7 @@ BEFORE = {
     "sweep_page": "~7 s under load (5 seeds: 5.1 s)",
     "goals": "0.8 s",
     "cold_start": "5.2 s (bench/startup.py, cold cache)",
+    "finetune": "15.2 s (the page ~18 s); 4.38 s at load 0.2 (README, process start included)",
 }
 """Issue 26's figures, measured on this machine before the speed work."""
 
@@ -137,6 +141,24 @@ def first_chunk(cache_dir: str) -> tuple[float, float]:
     return float(imported), float(chunk)
 
 
+STARTUP = Path(__file__).resolve().parents[1] / "bench" / "startup.py"
+"""The browser bench of a fresh checkout's first Start: in a checkout only (not in the package)."""
+
+
+def startup_lines(timeout: float = 900.0) -> list[str]:
+    """What ``python -m bench.startup`` prints (fresh clones of HEAD started in Debian's chromium:
+    installed, without the install step, restarted), or why it did not run."""
+    if not STARTUP.exists():
+        return [f"Start -> moving curve: skipped, {STARTUP} is in a checkout only"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "bench.startup"], cwd=STARTUP.parents[1], capture_output=True, text=True, timeout=timeout
+    )
+    if proc.returncode != 0:
+        why = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+        return [f"Start -> moving curve: bench/startup.py failed ({why})"]
+    return proc.stdout.splitlines()
+
+
 def main(cli_main: Command, episodes: int = 1000, seeds: int = 128) -> None:
     """Print each of issue 26's rows: now, before, target."""
     print(f"issue 26 targets on {ENV}, {CORES} cores; {_load()}")
@@ -185,6 +207,7 @@ def main(cli_main: Command, episodes: int = 1000, seeds: int = 128) -> None:
                 BEFORE["sweep_page"], f"<= 2 s; {_load()}",
             )
         )  # fmt: skip
+        finetune_row(cli_main, row)
         goals, goals_cpu = cli_seconds(cli_main, ["goals", "--out", out])
         print(
             row.format(
@@ -204,9 +227,31 @@ def main(cli_main: Command, episodes: int = 1000, seeds: int = 128) -> None:
             )
         )
     print(
-        "the server compiles the kernel as it starts (rlinf/core/warmup.py), so a first Start no longer waits "
-        f"the cold first chunk; bench/startup.py times Start -> moving curve in a browser; {_load()}"
+        "README's install step (python -m rlinf.core.warmup) builds the cache, and without it the server compiles the "
+        f"kernel as it starts; Start -> moving curve in chromium (before, issue 26: {BEFORE['cold_start']}):"
     )
+    for line in startup_lines():
+        print(f"  {line}")
+
+
+def finetune_row(cli_main: Command, row: str = "{:<58}{:<44}{:<40}{}") -> None:
+    """Issue 26's fine-tuning row: ``finetune --goal all`` (the page's default: 2 blocks of 8 seeds,
+    the scratch arm) as a fresh process, start-up included, and in this process."""
+    with tempfile.TemporaryDirectory(prefix="rlinf-bench-") as workdir:
+        out = os.path.join(workdir, "f.csv")
+        argv = ["finetune", "--goal", "all", "--out", out]
+        fresh = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "rlinf", *argv], capture_output=True, check=True, timeout=600)
+            fresh.append(time.perf_counter() - t0)
+        here, cpu = cli_seconds(cli_main, argv)
+    print(
+        row.format(
+            "finetune --goal all, the page's default (fresh process)",
+            f"{min(fresh):.2f} s (in-process {here:.2f} s, {cpu:.2f} CPU s)", BEFORE["finetune"], f"<= 3 s; {_load()}",
+        )
+    )  # fmt: skip
 
 
 def _load() -> str:
