@@ -489,7 +489,6 @@ def test_threads_and_a_process_write_while_a_thread_reads(path: Path) -> None:
     store.close()
 
 
-@pytest.mark.skipif(not Path("/proc/self/fd").is_dir(), reason="counts open files via /proc")
 def test_finished_threads_do_not_leak_connections(store: RunStore) -> None:
     def open_files() -> int:
         return len(os.listdir("/proc/self/fd"))

@@ -17,16 +17,17 @@ NOT_ENFORCED = 77
 
 
 def run_unprivileged(code: str, *args: str, env: dict[str, str]) -> subprocess.CompletedProcess:
-    """``python -c code args``, finished; skips the test where root's override cannot be dropped or
-    the child exits NOT_ENFORCED, and fails it on any other non-zero exit."""
+    """``python -c code args``, finished. Fails the test where root's override cannot be dropped or
+    the child finds permissions not enforced (NOT_ENFORCED): a read-only store that cannot be made
+    here is a test that did not run, never a skip; and fails it on any other non-zero exit."""
     preexec = _drop_root_override if os.geteuid() == 0 else None
     try:
         argv = [sys.executable, "-c", textwrap.dedent(code), *args]
         proc = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=120, preexec_fn=preexec)
     except subprocess.SubprocessError as exc:
-        pytest.skip(f"cannot drop root's permission override here: {exc}")
+        pytest.fail(f"cannot drop root's permission override here: {exc}")
     if proc.returncode == NOT_ENFORCED:
-        pytest.skip("file permissions are not enforced for this user")
+        pytest.fail("file permissions are not enforced for this user: the read-only store cannot be tested")
     assert proc.returncode == 0, proc.stderr
     return proc
 
