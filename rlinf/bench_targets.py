@@ -40,7 +40,7 @@ BEFORE = {
     "sweep_page": "~7 s under load (5 seeds: 5.1 s)",
     "goals": "0.8 s",
     "cold_start": "5.2 s (bench/startup.py, cold cache)",
-    "finetune": "15.2 s (the page ~18 s); 4.38 s at load 0.2 (README, process start included)",
+    "finetune": "15.2 s (the page ~18 s); e708e66: 4.33-4.77 s (process start included)",
 }
 """Issue 26's figures, measured on this machine before the speed work."""
 
