@@ -157,6 +157,7 @@ def child(what: str, db: str, work: str, seeds: int, episodes: int) -> None:
 
 def prepare(db: Path, work: Path, seeds: int, episodes: int) -> None:
     """The big run, the capped run, its CSV and the crafted one-line file."""
+    from harness.crafted import row_heavy_parquet
     from rlinf.core.config import TrainConfig
     from rlinf.store import saving, transfer
     from rlinf.store.downloads import MAX_ROWS
@@ -172,37 +173,7 @@ def prepare(db: Path, work: Path, seeds: int, episodes: int) -> None:
         f.write(",".join(EPISODE_COLUMNS) + "\n")
         for _ in range(189):
             f.write("x," * (2**19))
-    _row_heavy_parquet(work / "rows.parquet")
-
-
-def _row_heavy_parquet(path: Path, seeds: int = 3, episodes: int = 1_000_000) -> None:
-    """A valid episodes Parquet file of seeds x episodes rows in about a megabyte."""
-    import numpy as np
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    from rlinf.store.export import EPISODE_COLUMNS
-
-    n = seeds * episodes
-    columns = {
-        "run_id": pa.array(["rows"] * n),
-        "env": pa.array(["CliffWalking-v1"] * n),
-        "algo": pa.array(["q"] * n),
-        "seed": np.repeat(np.arange(seeds, dtype=np.int64), episodes),
-        "episode": np.tile(np.arange(episodes, dtype=np.int64), seeds),
-        "return": np.full(n, -13.0),
-        "length": np.full(n, 13, dtype=np.int64),
-        "truncated": np.zeros(n, dtype=np.int64),
-        "epsilon": np.full(n, 0.1),
-        "beta": pa.nulls(n, pa.float64()),
-        "alpha": np.full(n, 0.8),
-        "gamma": np.full(n, 0.95),
-        "entropy": np.zeros(n),
-        "world_rev": np.zeros(n, dtype=np.int64),
-    }
-    table = pa.table({c: columns[c] for c in EPISODE_COLUMNS})
-    deltas = {"seed": "DELTA_BINARY_PACKED", "episode": "DELTA_BINARY_PACKED"}
-    pq.write_table(table, path, compression="zstd", use_dictionary=["run_id", "env", "algo"], column_encoding=deltas)
+    row_heavy_parquet(work / "rows.parquet")
 
 
 def main() -> None:

@@ -5,15 +5,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 import pytest
 from streamlit.testing.v1 import AppTest
 
+from harness.crafted import row_heavy_parquet
 from rlinf.core.config import TrainConfig
 from rlinf.store import saving, transfer
-from rlinf.store.export import EPISODE_COLUMNS, TableFileError
+from rlinf.store.export import TableFileError
 from rlinf.store.files import BATCH_ROWS
 from rlinf.store.runstore import RunStore
 
@@ -45,28 +43,8 @@ def test_a_small_parquet_file_of_more_rows_than_the_cap_is_refused_before_writin
     """The row cap, not the file's size, refuses it, and nothing is kept of the batches written
     before the one that crossed it; at the default cap the file holds millions of rows (the store
     takes 2 M of them before it refuses: seconds)."""
-    seeds = 3  # rows each within training's bounds
-    n = seeds * episodes
-    columns = {
-        "run_id": pa.array(["big"] * n),
-        "env": pa.array(["CliffWalking-v1"] * n),
-        "algo": pa.array(["q"] * n),
-        "seed": np.repeat(np.arange(seeds, dtype=np.int64), episodes),
-        "episode": np.tile(np.arange(episodes, dtype=np.int64), seeds),
-        "return": np.full(n, -13.0),
-        "length": np.full(n, 13, dtype=np.int64),
-        "truncated": np.zeros(n, dtype=np.int64),
-        "epsilon": np.full(n, 0.1),
-        "beta": pa.nulls(n, pa.float64()),
-        "alpha": np.full(n, 0.8),
-        "gamma": np.full(n, 0.95),
-        "entropy": np.zeros(n),
-        "world_rev": np.zeros(n, dtype=np.int64),
-    }
     path = tmp_path / "big.parquet"
-    table = pa.table({c: columns[c] for c in EPISODE_COLUMNS})
-    deltas = {"seed": "DELTA_BINARY_PACKED", "episode": "DELTA_BINARY_PACKED"}
-    pq.write_table(table, path, compression="zstd", use_dictionary=["run_id", "env", "algo"], column_encoding=deltas)
+    row_heavy_parquet(path, seeds=3, episodes=episodes, run_id="big")
     assert path.stat().st_size < 2_000_000
     size = store.path.stat().st_size
     limit = {} if cap is None else {"max_rows": cap}
