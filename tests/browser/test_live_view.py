@@ -10,6 +10,7 @@ from urllib.parse import parse_qs, urlsplit
 from playwright.sync_api import Page, expect
 
 from harness.browser import curves_js, live, plots_js
+from tests.browser.test_pictures_readable import rename_in_library
 from tests.browser.test_train_page import button, field
 
 PICTURE_TITLES = plots_js("return plots.map(el => el._fullLayout && el._fullLayout.title.text);")
@@ -57,15 +58,7 @@ def test_a_rename_in_the_library_reaches_the_train_page_within_seconds(server, b
     query = parse_qs(urlsplit(train.url).query)
     run_id = next(i for i in query["run"] if i.startswith("q-"))
 
-    library = context.new_page()
-    library.goto(f"{server.url}/library?{urlsplit(train.url).query}")
-    library.get_by_role("combobox", name="Selected runs").fill(run_id)
-    library.get_by_role("option", name=re.compile(rf"· {re.escape(run_id)}$")).click()
-    library.keyboard.press("Escape")
-    library.get_by_text("Rename", exact=True).first.click()  # the expander
-    library.get_by_label("Label", exact=True).fill("renamed in the library")
-    library.get_by_role("button", name="Rename", exact=True).click()
-    expect(library.get_by_text(re.compile("Renamed .* to 'renamed in the library'"))).to_be_visible()
+    rename_in_library(context, server, train, run_id, "renamed in the library")
 
     expect(live(train).locator(".run-line .name").first).to_have_text("renamed in the library", timeout=10_000)
     expect(train.get_by_text(re.compile(r"^renamed in the library · CliffWalking-v1"))).to_be_visible(timeout=15_000)

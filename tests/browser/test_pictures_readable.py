@@ -179,7 +179,7 @@ def rename_in_library(context, server, train: Page, run_id: str, label: str) -> 
     library.get_by_text("Rename", exact=True).first.click()  # the expander
     library.get_by_label("Label", exact=True).fill(label)
     library.get_by_role("button", name="Rename", exact=True).click()
-    expect(library.get_by_text(re.compile("Renamed "))).to_be_visible()
+    expect(library.get_by_text(re.compile(f"Renamed .* to '{re.escape(label)}'"))).to_be_visible()
     library.close()
 
 
