@@ -46,3 +46,20 @@ SETTLED = "[data-testid='stApp'][data-test-script-state='notRunning']"
 def settled(page, timeout: float = 30_000) -> None:
     """Wait until Streamlit has finished running the page's script (and any fragment tick)."""
     page.locator(SETTLED).wait_for(state="attached", timeout=timeout)
+
+
+def choose(page, field, option, tries: int = 3) -> None:
+    """Pick ``option`` (its text, or a pattern) in the selectbox ``field`` (a Locator). A click
+    that lands during a rerun opens nothing, or a list the rerun redraws shut: open it again."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    for attempt in range(tries):
+        field.scroll_into_view_if_needed()
+        field.click()
+        try:
+            page.get_by_role("option", name=option, exact=True).click(timeout=10_000)
+            return
+        except PlaywrightTimeout:
+            if attempt == tries - 1:
+                raise
+            page.keyboard.press("Escape")

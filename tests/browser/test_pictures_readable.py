@@ -12,7 +12,7 @@ from urllib.parse import urlsplit
 from picture_geometry import GEOMETRY, problems
 from playwright.sync_api import Page, expect
 
-from harness.browser import live
+from harness.browser import choose, live
 from rlinf.store.runstore import RunStore
 
 expect.set_options(timeout=20_000)  # a loaded 2-core machine redraws slowly
@@ -204,8 +204,7 @@ def test_an_edit_is_marked_in_every_picture_and_a_label_is_never_markup(server, 
     expect(live(page).locator(".run-line")).to_have_count(2, timeout=60_000)
     # a reward edit: the message says the reward it set, every picture of that world outlines the cell
     open_section(page, "Edit the world while it learns")
-    page.get_by_label("Make it").click()
-    page.get_by_role("option", name="reward", exact=True).click()
+    choose(page, page.get_by_label("Make it"), "reward")
     page.get_by_role("button", name="Apply edit").click()
     expect(page.get_by_text(re.compile(r"Cell \(2, 6\) becomes reward −10 on entering"))).to_be_visible()
     page.wait_for_function(
@@ -243,14 +242,7 @@ def test_an_edit_is_marked_in_every_picture_and_a_label_is_never_markup(server, 
     expect(page.locator(".st-key-picture-watch-fig .gtitle")).to_contain_text(PAYLOAD, timeout=30_000)
     no_markup(page)
     env = page.get_by_label("Environment")
-    for _ in range(3):  # a click that lands during a rerun opens nothing: open the list again
-        env.scroll_into_view_if_needed()
-        env.click()
-        try:
-            page.get_by_role("option", name="Taxi-v4").click(timeout=10_000)
-            break
-        except Exception:
-            page.keyboard.press("Escape")
+    choose(page, env, "Taxi-v4")
     expect(env).to_have_value("Taxi-v4")
     page.wait_for_timeout(1500)  # the rerun that takes the choice
     page.get_by_role("button", name=re.compile("Start")).click()
