@@ -127,8 +127,7 @@ def count_rollouts(
         key = rows // n_rollouts  # the seed index, then (seed, outcome) as one index, in place
         key *= len(OUTCOMES)
         key += outcome
-        for block in _blocks(key.size):
-            counts += np.bincount(key[block], minlength=counts.size)
+        counts += np.bincount(key, minlength=counts.size)  # no temporary beyond the counts
         steps += length * rows.size
     return GoalCounts(counts.reshape(n_seeds, len(OUTCOMES)), steps)
 
