@@ -8,11 +8,11 @@ import streamlit as st
 from rlinf.core.config import RANGES, check_beta, check_gamma
 from rlinf.core.dp_steps import METHODS, Record, live_states, record
 from rlinf.core.mdp import TabularMDP, compile_env
-from rlinf.dp_captions import CONVENTIONS, THRESHOLD, approach_caption, gap_caption, learner_caption, sweep_caption
-from rlinf.dp_learner import StoredLearner, episode_gaps, gaps, load_learner
+from rlinf.store.learner import StoredLearner, episode_gaps, gaps, load_learner
 from rlinf.store.runstore import RunStore, StoreError
 from rlinf.viz import dp_figures
 from ui import grid_charts, menu, number_fields, state, widgets
+from ui.dp_captions import CONVENTIONS, THRESHOLD, approach_caption, gap_caption, learner_caption, sweep_caption
 from ui.text import plain
 
 GRID_ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "FrozenLake8x8-v1", "rlinf/MultiGoal-v0")

@@ -1,11 +1,11 @@
-"""rlinf bench's C reference does the kernel's work: the same episodes, seed for seed."""
+"""The benchmark's C reference does the kernel's work: the same episodes, seed for seed."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from rlinf.bench_c import train_c
+from bench._c_reference import train_c
 from rlinf.core.algorithms import AgentState, train_chunk
 from rlinf.core.config import TrainConfig
 from rlinf.core.training import build_mdp, hyper_of

@@ -138,7 +138,7 @@ def test_solve_json(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("command", [[], ["train"], ["solve"], ["bench"]])
+@pytest.mark.parametrize("command", [[], ["train"], ["solve"]])
 def test_help(tmp_path, command):
     proc = ok(tmp_path, *command, "--help")
     assert "usage:" in proc.stdout and proc.stderr == ""
@@ -254,17 +254,31 @@ def test_bad_solve_input_exits_2_with_one_line(tmp_path, args):
         (["--seeds", "0"], "seeds must be in 1.."),
     ],
 )
-def test_bad_bench_input_exits_2_before_any_timing(tmp_path, args, reason):
+def test_bad_bench_input_exits_2_before_any_timing(capsys, args, reason):
     """These crashed with ZeroDivisionError (exit 1), or printed half the tables first."""
-    proc = rlinf(tmp_path, "bench", *args)
-    assert proc.returncode == 2 and proc.stdout == ""
-    assert proc.stderr.strip().splitlines() == [proc.stderr.strip()] and reason in proc.stderr
+    from bench.__main__ import main as bench_main
+
+    assert bench_main(args) == 2
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert err.strip().splitlines() == [err.strip()]
+    assert reason in err
+
+
+def test_bench_help(capsys):
+    from bench.__main__ import main as bench_main
+
+    with pytest.raises(SystemExit) as done:
+        bench_main(["--help"])
+    assert done.value.code == 0
+    assert "usage: python -m bench" in capsys.readouterr().out
 
 
 def test_train_and_sweep_flags_come_from_the_config_fields_once():
     """Each flag's type, default and help come from TrainConfig (declared once, not per command)."""
-    from rlinf.cli import SWEEP_FLAGS, TRAIN_FLAGS, _parser
-    from rlinf.cli_flags import field_docs
+    from rlinf.cli.common import SWEEP_FLAGS, TRAIN_FLAGS
+    from rlinf.cli.flags import field_docs
+    from rlinf.cli.main import _parser
     from rlinf.core.config import TrainConfig
 
     parser = _parser()
@@ -284,8 +298,8 @@ def test_goals_and_finetune_flags_come_from_the_multigoal_config_fields():
     default and help come from MultiGoalConfig's field and its docstring."""
     from dataclasses import fields
 
-    from rlinf.cli import _parser
-    from rlinf.cli_flags import field_docs
+    from rlinf.cli.flags import field_docs
+    from rlinf.cli.main import _parser
     from rlinf.study.multigoal import MultiGoalConfig
 
     sub = next(a for a in _parser()._actions if a.dest == "command").choices

@@ -182,12 +182,12 @@ def test_without_ray_the_flag_exits_2_naming_the_extra(tmp_path: Path, command):
 def test_bench_without_ray_exits_2_before_timing_anything():
     code = (
         "import sys; sys.modules['ray'] = None  # import ray raises ImportError, as when not installed\n"
-        "from rlinf.cli import main\n"
-        "sys.exit(main(['bench', '--ray', 'auto']))"
+        "from bench.__main__ import main\n"
+        "sys.exit(main(['--ray', 'auto']))"
     )
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert (done.returncode, done.stdout) == (2, "")  # no table of the local part was printed
-    assert done.stderr == "rlinf bench: error: --ray needs Ray, which is not installed: pip install 'rlinf[ray]'\n"
+    assert done.stderr == "python -m bench: error: --ray needs Ray, which is not installed: pip install 'rlinf[ray]'\n"
 
 
 def test_seed_blocks_cover_the_seeds_in_order():

@@ -15,15 +15,16 @@ import numpy as np
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from rlinf import live as runs
 from rlinf.core import algorithms, blocks
 from rlinf.core.algorithms import train_chunk
 from rlinf.core.blocks import train_blocks
 from rlinf.core.config import ConfigError, TrainConfig
 from rlinf.core.envs import CellEdit
 from rlinf.core.mdp import EnvError
+from rlinf.core.training import TrainingRun
 from rlinf.core.warmup import warm_kernels as warm_up
 from rlinf.live import CapacityError, LiveRun, RunManager
+from rlinf.live import manager as live_manager
 from rlinf.store.runstore import RunStore
 from tests.unprivileged import run_unprivileged
 
@@ -39,7 +40,7 @@ ABOVE_START = 24  # the CliffWalking cell right above the start, entered in the 
 def warm() -> None:
     """Load the kernel and start the shared kernel pools' threads, so they are in every baseline."""
     warm_up()
-    run = runs.TrainingRun.start(TrainConfig(seeds=4, episodes=1, max_steps=5))
+    run = TrainingRun.start(TrainConfig(seeds=4, episodes=1, max_steps=5))
     train_chunk(run.mdp, run.state, run.hyper, 1)
     train_blocks(run.mdp, run.state, run.hyper, 1)  # the per-core pool live runs train on
     for pool in (algorithms._POOL, blocks._POOL):  # every worker thread of both pools, now
@@ -146,9 +147,9 @@ def test_stop_ends_a_throttled_wait(manager):
 
 def test_a_cancelled_chunk_leaves_no_trace_so_results_do_not_depend_on_it():
     config = TrainConfig(algo="soft", env="CliffWalkingSlippery-v1", seeds=3, episodes=40)
-    whole = runs.TrainingRun.start(config)
+    whole = TrainingRun.start(config)
     whole.step(config.episodes)
-    run = runs.TrainingRun.start(config)
+    run = TrainingRun.start(config)
     cancel = np.zeros(1, np.uint8)
     timer = threading.Timer(0.01, cancel.fill, (1,))
     timer.start()
@@ -261,7 +262,7 @@ class FlakyStore(RunStore):
 
 
 def test_a_failing_store_warns_keeps_training_and_catches_up_without_holes(tmp_path, monkeypatch):
-    monkeypatch.setattr(runs, "STORE_RETRY_SECONDS", 0.05)
+    monkeypatch.setattr(live_manager, "STORE_RETRY_SECONDS", 0.05)
     flaky = FlakyStore(tmp_path / "runs.sqlite")
     manager = RunManager(store=flaky)
     try:
@@ -571,7 +572,7 @@ def test_a_paused_run_is_paused_in_the_store_and_interrupted_after_a_restart(tmp
     from rlinf.store.runstore import RunStore
 
     store = RunStore(tmp_path / "runs.sqlite")
-    mgr = runs.RunManager(store=store)
+    mgr = RunManager(store=store)
     live = mgr.start(TrainConfig(**LONG), run_id="nap", throttle=100)
     wait_until(lambda: store.get_run("nap").episodes_done > 0)
     live.pause()

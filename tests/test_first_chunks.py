@@ -12,7 +12,8 @@ from rlinf.core.blocks import train_blocks
 from rlinf.core.config import TrainConfig
 from rlinf.core.training import build_mdp, hyper_of
 from rlinf.core.warmup import warm_kernels
-from rlinf.live import FIRST_SECOND_CHUNK_SECONDS, THROTTLE_CHUNK_SECONDS, RunManager
+from rlinf.live import RunManager
+from rlinf.live.timing import FIRST_SECOND_CHUNK_SECONDS, THROTTLE_CHUNK_SECONDS
 
 SPEED = 50.0  # the page's default, episodes/s
 

@@ -1,8 +1,7 @@
 """The layering, kept by a tool: import-linter's contracts in pyproject.toml ([tool.importlinter])
 over rlinf, ui, pages, bench and harness, and the few rules it cannot see, checked here by AST:
 
-    bench  harness  pages  ui  rlinf.__main__  rlinf.cli
-    rlinf.bench  rlinf.{bench_targets,live,dp_captions,cli_*,notebook}  rlinf.{bench_c,dp_learner}
+    bench  harness  pages  ui  rlinf.__main__  rlinf.cli  rlinf.{live | notebook}
     rlinf.{study | store | viz}  rlinf.core         (arrows point down; no cycles at any depth)
 
 import-linter reads every import statement (inside functions too), but not app.py (a module, not
@@ -117,7 +116,7 @@ PLANTS = {  # kind: (lines planted, the contract (its id in pyproject.toml) they
     "a lower layer imports a higher one": ([("rlinf/core/rng.py", "from ui import colors  # noqa")], "layers"),
     "the library imports a page": ([("rlinf/store/csvtext.py", "import pages.library  # noqa")], "layers"),
     "live runs import the CLI": (
-        [("rlinf/live.py", "import rlinf.cli  # noqa")],
+        [("rlinf/live/run.py", "import rlinf.cli  # noqa")],
         "layers",
     ),
     "the library imports the app": ([("rlinf/core/rng.py", "import app  # noqa")], "no-app"),
@@ -126,8 +125,11 @@ PLANTS = {  # kind: (lines planted, the contract (its id in pyproject.toml) they
         [("ui/text.py", "from ui import keep  # noqa"), ("ui/keep.py", "from ui import text  # noqa")],
         "acyclic",
     ),
-    "a cycle between top-level library modules": (
-        [("rlinf/live.py", "import rlinf.dp_learner  # noqa"), ("rlinf/dp_learner.py", "import rlinf.live  # noqa")],
+    "a cycle between library packages": (
+        [
+            ("rlinf/live/run.py", "import rlinf.notebook  # noqa"),
+            ("rlinf/notebook/api.py", "import rlinf.live  # noqa"),
+        ],
         "acyclic",
     ),
     "the library imports streamlit": ([("rlinf/viz/plots.py", "import streamlit  # noqa")], "no-streamlit"),

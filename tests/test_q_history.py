@@ -13,9 +13,9 @@ import numpy as np
 from rlinf.core.config import TrainConfig
 from rlinf.core.dp_steps import record
 from rlinf.core.policy import logsumexp
-from rlinf.dp_learner import episode_gaps, load_learner
 from rlinf.live import RunManager
 from rlinf.store.catalog import open_store
+from rlinf.store.learner import episode_gaps, load_learner
 from rlinf.store.runstore import MAX_Q_SNAPSHOTS, RunStore
 from rlinf.store.saving import train_and_save
 

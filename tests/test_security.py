@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rlinf import cli
 from rlinf.cli import main
+from rlinf.cli.common import seed_blocks
 from rlinf.core.config import TrainConfig
 from rlinf.core.ids import MAX_RUN_ID, IdError, check_run_id, is_run_id
 from rlinf.core.training import train
@@ -344,7 +344,7 @@ def test_runs_continue_trains_a_stopped_run_to_its_end(store: RunStore, capsys: 
 
 def test_train_out_is_written_a_block_of_seeds_at_a_time() -> None:
     run = train(TrainConfig(seeds=5, episodes=40))
-    blocks = list(cli._seed_blocks(run, rows=80))  # two seeds a block
+    blocks = list(seed_blocks(run, rows=80))  # two seeds a block
     assert [len(b["seed"]) for b in blocks] == [80, 80, 40]
     assert "".join(csv_chunks(EPISODE_COLUMNS, blocks)) == to_csv_text(EPISODE_COLUMNS, run.episode_table())
 

@@ -7,9 +7,10 @@ import time
 
 import pytest
 
-from rlinf import live
 from rlinf.core.config import TrainConfig
-from rlinf.live import RELEASED_WARNING, CapacityError, RunManager
+from rlinf.live import CapacityError, RunManager
+from rlinf.live import manager as live_manager
+from rlinf.live.timing import RELEASED_WARNING
 
 SLOW = TrainConfig(algo="q", seeds=1, episodes=100_000, max_steps=200)
 
@@ -44,7 +45,7 @@ def test_a_full_server_of_watched_runs_says_no_slot_frees_by_itself() -> None:
 
 
 def test_a_full_server_says_when_a_run_nobody_watches_frees_its_slot(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(live, "WATCHED_S", 0.5)  # unseen this long, a run counts as unwatched (5 s by default)
+    monkeypatch.setattr(live_manager, "WATCHED_S", 0.5)  # unseen this long, a run counts as unwatched (5 s by default)
     manager = RunManager(max_active=1, idle_timeout=600.0, release_after=30.0)
     manager.start(SLOW, throttle=20)
     try:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from rlinf.core.dp_steps import Record
-from rlinf.dp_learner import StoredLearner, episode_gaps
+from rlinf.store.learner import StoredLearner, episode_gaps
 from rlinf.store.runstore import MAX_Q_SNAPSHOTS
 from rlinf.viz.dp_figures import METHOD_NAMES
 

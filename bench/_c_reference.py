@@ -1,8 +1,8 @@
-"""The C reference of ``rlinf bench``: Q-learning and soft Q-learning written as a plain C loop
+"""The C reference of ``python -m bench``: Q-learning and soft Q-learning written as a plain C loop
 (the same rules, RNG and per-episode outputs as the compiled kernel in rlinf/core/algorithms.py),
 built with the machine's C compiler at ``-O2`` and called through ctypes on the same model and
 seeds. Its steps/s is the ceiling the kernel's figure is read against; its episodes equal the
-kernel's, which ``rlinf bench`` checks so that both are known to do the same work.
+kernel's, which ``python -m bench`` checks so that both are known to do the same work.
 """
 
 from __future__ import annotations
@@ -119,7 +119,7 @@ _LIBRARY: ctypes.CDLL | None = None
 
 
 def compiler() -> str | None:
-    """The C compiler ``rlinf bench`` builds the reference with ($CC, else cc), or None."""
+    """The C compiler ``python -m bench`` builds the reference with ($CC, else cc), or None."""
     return shutil.which(os.environ.get("CC", "cc"))
 
 

@@ -1,4 +1,4 @@
-"""``python -m rlinf bench``: agent-steps per second of each kernel beside the study's own loop,
+"""``python -m bench``: agent-steps per second of each kernel beside the study's own loop,
 on one core and on every core, and how fast a run's table is written (CSV, Parquet, end to end).
 
 The study's appendix code, as printed, steps gymnasium's env from Python once per step; its port
@@ -180,7 +180,7 @@ def main(
         f"train --out end to end: {r['end_to_end_steps']:,.0f} steps/s = "
         f"{r['end_to_end_steps'] / r['kernel_steps']:.2f}x the kernel alone (target >= 0.5x); {_load()}"
     )
-    from rlinf.bench_targets import main as targets_main
+    from bench.targets import main as targets_main
 
     targets_main(cli_main, episodes=episodes, seeds=seeds)
     if ray_address is not None:

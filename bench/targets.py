@@ -1,7 +1,7 @@
-"""``rlinf bench --targets``: issue 26's figures, each measured now and printed beside the figure
+"""``python -m bench --targets``: the speed targets, each measured now and printed beside the figure
 the issue reported before the speed work, with the machine's load average.
 
-Kernel figures are read against the plain C loop of ``rlinf.bench_c`` (same rules, same
+Kernel figures are read against the plain C loop of ``bench._c_reference`` (same rules, same
 outcomes, checked), timed interleaved with the kernel, best of several short runs, so a burst
 of load elsewhere hits both alike. ``train --out`` end to end runs in a child process pinned
 to 1 core or to every core (start-up excluded: the child times the command after its imports
@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rlinf.bench_c import compiler, train_c
+from bench._c_reference import compiler, train_c
 from rlinf.core.algorithms import AgentState, train_chunk
 from rlinf.core.blocks import CORES, train_blocks
 from rlinf.core.config import TrainConfig
