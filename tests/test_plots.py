@@ -145,13 +145,13 @@ def test_cells_are_square_big_enough_and_the_colour_bar_is_as_tall_as_the_grid(c
 def test_corner_numbers_never_touch_the_arrows_or_the_marks(cliff):
     """Numbers sit in the top-left corner, arrows on the centre cross, S in the bottom-right:
     in pixels, a number's box (9 px font, at most five characters) misses every arrow."""
-    values = -np.linspace(1, 99.9, 48)
+    values = -np.concatenate([np.linspace(0.01, 9.9, 24), np.linspace(10, 9900, 24)])
     fig = grid_values(cliff, values, title="V")
     grid_policy_arrows(cliff, np.full((48, 4), 1.0), base=fig)  # the longest possible arrows
     cell = cell_pixels(cliff)
     numbers = fig.data[1]
     assert numbers.textposition == "bottom right" and numbers.textfont.size == 9
-    em = {".": 0.32, "-": 0.36, "k": 0.56, "e": 0.62}  # DejaVu Sans advance widths; digits 0.64
+    em = {".": 0.32, "−": 0.84, "k": 0.56, "M": 0.86}  # DejaVu Sans advance widths; digits 0.64
     width = max(sum(em.get(ch, 0.64) for ch in t) for t in numbers.text) * 9 / cell
     height = 1.3 * 9 / cell
     for x, y in zip(numbers.x, numbers.y):
@@ -162,10 +162,12 @@ def test_corner_numbers_never_touch_the_arrows_or_the_marks(cliff):
 
 
 def test_compact_numbers_fit_five_characters():
-    for v in (-13.24, -100.0, -0.05, 0.0, -1234.5, -80000.0, 3e-4, 1e6, -2e7):
+    for v in (-13.24, -100.0, -0.05, 0.0, -1234.5, -9949.0, -80000.0, 3e-4, 1e6, -2e7, -9.96):
         assert len(compact_number(v)) <= 5, (v, compact_number(v))
-    assert compact_number(-13.24) == "-13.2" and compact_number(-1234.5) == "-1234"
-    assert compact_number(-80000.0) == "-80k" and compact_number(float("nan")) == ""
+    assert compact_number(-13.24) == "−13" and compact_number(-4.44) == "−4.4" and compact_number(-1534.5) == "−2k"
+    assert compact_number(-80000.0) == "−80k" and compact_number(float("nan")) == ""
+    # one format beside another: no exponent, no hyphen-minus (the reward picture's "-7e-2")
+    assert compact_number(-0.07) == "−0.1" and compact_number(3e-4) == "0" and compact_number(-2e7) == "−20M"
 
 
 @pytest.mark.parametrize(

@@ -113,11 +113,14 @@ def control(run_id: str) -> LiveRun | None:
         return None
 
 
-def start(config: TrainConfig, *, label: str = "", throttle: float | None = None) -> LiveRun:
-    """Start a run owned by this browser and list it; CapacityError when the server or this
-    browser's share (MAX_PER_SESSION) is full, ConfigError/ValueError for bad input."""
+def start(
+    config: TrainConfig, *, label: str = "", throttle: float | None = None, preset: str | None = None
+) -> LiveRun:
+    """Start a run owned by this browser and list it (``preset``: the study preset it is part
+    of); CapacityError when the server or this browser's share (MAX_PER_SESSION) is full,
+    ConfigError/ValueError for bad input."""
     live = manager().start(
-        config, label=label, throttle=throttle, session=_session_tokens(), owner=identity.browser_id()
+        config, label=label, throttle=throttle, session=_session_tokens(), owner=identity.browser_id(), preset=preset
     )
     _own(live)
     return live

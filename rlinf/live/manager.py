@@ -57,8 +57,10 @@ class RunManager:
         throttle: float | None = None,
         session: Collection[str] = (),
         owner: str | None = None,
+        preset: str | None = None,
     ) -> LiveRun:
-        """Validate, build and start a run of the browser ``owner``; CapacityError when the cap
+        """Validate, build and start a run of the browser ``owner`` (``preset``: the study preset
+        it belongs to, LiveRun.preset); CapacityError when the cap
         (or the share of the session holding the tokens ``session``) is reached, ValueError for a
         bad run id or one already in use (nothing is started then). The caller keeps the
         returned run's ``token``."""
@@ -70,6 +72,7 @@ class RunManager:
             self._check_capacity("start again", session)
         run = TrainingRun.start(config, run_id or f"{config.default_run_id()}-{secrets.token_hex(3)}")
         live = LiveRun(run, label, self, throttle, owner)
+        live.preset = preset
         with self._lock:  # checked again and taken at once: concurrent starts cannot pass the cap
             self._check_capacity("start again", session)
             if run.run_id in self._runs:

@@ -41,6 +41,9 @@ class LiveRun:
         session without one; it controls the run as the token's holder does."""
         self.custom_label = label
         """The name the user gave the run ('' for none): labels add what changed since."""
+        self.preset: str | None = None
+        """The study preset that started it (rlinf.study.presets), kept with the run, not with the
+        session that clicked: a reload (a new session) still puts the study's caption beside it."""
         self.config0 = run.config
         """The config the run started from (later world edits are events, not config)."""
         self._run = run

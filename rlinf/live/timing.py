@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from rlinf.core.config import TWEAK_FIELDS
+from rlinf.core.numbers import duration
 
 ACTIVE = ("running", "paused")
 """Statuses that hold a worker thread."""
@@ -43,3 +44,19 @@ UNSAVED = "not saved to the run store: "
 
 SHUTDOWN_TIMEOUT_S = 10.0
 """How long the process waits at exit for runs to save their last chunk."""
+
+
+LONG_START_S = 600.0
+"""A start expected to train longer than this is said before it trains, as a warning."""
+
+
+def start_duration(episodes: int, speed: float | None) -> tuple[str, bool]:
+    """How long a start of ``episodes`` per run takes at ``speed`` episodes/s (None: full speed),
+    in words for the form ("1,000 episodes ≈ 20 s at 50 episodes/s"), and whether it is long
+    enough (LONG_START_S) to warn before Start trains. A start's runs train side by side, so the
+    count of runs does not change it; at full speed the machine decides, so no figure is given."""
+    if speed is None:
+        return f"{episodes:,} episodes at full speed: as fast as the machine goes", False
+    seconds = episodes / speed
+    text = f"{episodes:,} episodes {duration(seconds)} at {speed:g} episodes/s"
+    return text, seconds > LONG_START_S

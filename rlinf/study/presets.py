@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 from rlinf.core.config import AS_PRINTED_MAX_STEPS, DEFAULT_MAX_STEPS, TrainConfig
 from rlinf.core.history import TAIL_EPISODES, History
+from rlinf.core.numbers import fmt
 from rlinf.core.training import train
 
 STUDY_PRESETS: dict[str, tuple[tuple[str, float], ...]] = {
@@ -108,7 +109,7 @@ def tail_summary(history: History, *, planned: int, training: bool) -> str:
         so_far = f" (stopped early, after {n} of its {planned} episodes: {last})"
     else:
         so_far = "" if n >= TAIL_EPISODES else f" (all its {n} episodes)"
-    return f"{tail.mean():.1f} ± {tail.std(ddof=0):.1f}{so_far}"
+    return f"{fmt(tail.mean())} ± {fmt(tail.std(ddof=0))}{so_far}"
 
 
 def preset_tail_stats(

@@ -14,6 +14,7 @@ import plotly.graph_objects as go
 
 from rlinf.core.dp_steps import METHODS
 from rlinf.core.mdp import GridGeometry
+from rlinf.core.numbers import drawn
 from rlinf.viz import plots
 
 METHOD_COLORS = dict(zip(METHODS, plots.PALETTE))
@@ -83,7 +84,7 @@ def convergence_figure(residuals: Mapping[str, np.ndarray], *, shown: int, thres
                 line=dict(color=METHOD_COLORS.get(method), width=2),
             )
         )
-    fig.add_hline(y=threshold, line=dict(color="grey", dash="dot"), annotation_text=f"{threshold:g}")
+    fig.add_hline(y=threshold, line=dict(color="grey", dash="dot"), annotation_text=drawn(threshold))
     _mark_sweep(fig, shown)
     fig.update_layout(
         **_LINES_LAYOUT,

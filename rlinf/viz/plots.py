@@ -17,6 +17,7 @@ import plotly.graph_objects as go
 from plotly.colors import qualitative, sample_colorscale
 
 from rlinf.core.mdp import GridGeometry
+from rlinf.core.numbers import minus
 
 PALETTE = qualitative.Plotly
 """Colours given, in order, to series that do not choose their own."""
@@ -209,7 +210,7 @@ def tick_text(value: float) -> str:
     minus plotly's own ticks use ("−100,000", not "-1e+05"); the live canvas charts write theirs
     alike (stream_chart.js)."""
     text = f"{value:,.0f}" if abs(value) >= 1000 or value == round(value) else f"{value:,.4g}"
-    return text.replace("-", "−")
+    return minus(text)
 
 
 BAND_QUANTILE = 0.05
@@ -422,21 +423,24 @@ def grid_figure(geom: GridGeometry, traces: Sequence[dict], *, title: str, title
 
 
 def compact_number(value: float) -> str:
-    """At most five characters, so a number fits a cell's corner: -13.2, -100, -1.2k, 4e-4, and a
-    whole number (a count) without decimals. The hyphen-minus, not the axes' wider "−": a corner
-    has room for five narrow characters."""
+    """At most five characters, so a number fits a cell's corner beside the arrows: −4.4, −13,
+    −100, −2k, −80k, −20M; the minus sign as on every axis (rlinf.core.numbers), never an
+    exponent. One rule for every picture: one decimal below 10, whole from 10 on, thousands as k
+    (its minus is twice a hyphen's width: "−13.2" would reach the arrows), 0 below 0.05."""
     if not np.isfinite(value):
         return ""
     a = abs(value)
-    if a >= 9999.5:
-        text = f"{value / 1000:.0f}k" if a < 99_999.5 else f"{value:.0e}".replace("e+0", "e")
-    elif a >= 99.95 or value == round(value):
+    if a >= 999_500:
+        text = f"{value / 1e6:.0f}M"
+    elif a >= 999.5:
+        text = f"{value / 1000:.0f}k"
+    elif a >= 9.95 or value == round(value):
         text = f"{value:.0f}"
-    elif a >= 0.095:
+    elif a >= 0.05:
         text = f"{value:.1f}"
     else:
-        text = f"{value:.0e}".replace("e-0", "e-")
-    return text
+        text = "0"
+    return minus(text)
 
 
 def _corner_numbers(

@@ -45,6 +45,22 @@ function linearSplits(lo, hi, incr) {  // ticks at multiples of the increment uP
   return out;
 }
 
+function axisSize(u, values, i, cycle) {  // as wide as its widest tick: "−10,000" is never cut at the left
+  const axis = u.axes[i];
+  if (cycle > 1) return axis._size;
+  let size = (axis.ticks.show === false ? 0 : axis.ticks.size) + axis.gap;
+  if (values && values.length) {
+    u.ctx.font = axis.font[0];
+    size += Math.max(...values.map((v) => u.ctx.measureText(String(v)).width)) / (devicePixelRatio || 1);
+  }
+  return Math.ceil(Math.max(size, 40)) + 2;
+}
+
+function lastValue(data) {  // the newest drawn value of a column: the legend's before any hover
+  for (let i = data.length - 1; i >= 0; i--) if (data[i] != null && isFinite(data[i])) return data[i];
+  return null;
+}
+
 function columns(fig) {
   const data = [fig.x];
   for (const s of fig.series) data.push(s.mean, s.lo, s.hi);
@@ -83,6 +99,7 @@ class StreamChart {
     } else {
       const { min, max } = this.u.scales.x;
       this.u.setData(columns(fig));  // y fits the data again (the scale may have changed)
+      if (this.u.cursor.idx == null) this.u.setLegend({ idx: null });  // the latest values
       if (this.zoomed) this.u.setScale("x", { min, max });  // the episodes the user zoomed in on
     }
   }
@@ -96,8 +113,13 @@ class StreamChart {
     this.destroy();
     this.zoomed = false;
     const chart = this;  // every function below reads the latest spec (chart.fig): a tick may change the scale
-    const value = (u, v) => fmt(chart.fig.symlog && v != null ? fromSymlog(v) : v);
-    const series = [{ label: xName(fig), value: (u, v) => fmt(v) }];
+    // no cursor on the chart (idx null): the legend shows each run's latest value, not "–"
+    const shown = (u, v, i, idx) => (idx == null ? lastValue(u.data[i]) : v);
+    const value = (u, v, i, idx) => {
+      const y = shown(u, v, i, idx);
+      return fmt(chart.fig.symlog && y != null ? fromSymlog(y) : y);
+    };
+    const series = [{ label: xName(fig), value: (u, v, i, idx) => fmt(shown(u, v, i, idx)) }];
     const bands = [];
     fig.series.forEach((s, i) => {
       series.push({ label: s.name, stroke: s.color, width: 2, spanGaps: true, points: { show: false }, value });
@@ -108,7 +130,7 @@ class StreamChart {
     });
     const yAxis = {
       grid: GRID,
-      size: 60,
+      size: axisSize,
       // symlog: ticks in the data's units at 0, ±1, ±10, ... (rlinf.viz.plots); else uPlot's increments
       splits: (u, i, lo, hi, incr) => (chart.fig.symlog
         ? (chart.fig.ticks ? spaced(u, chart.fig.ticks[0].filter((t) => t >= lo && t <= hi)) : [])

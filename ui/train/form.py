@@ -11,6 +11,7 @@ from rlinf.core.config import ALGOS, RANGES, ConfigError, TrainConfig, configs_f
 from rlinf.core.labels import ALGO_NAMES
 from rlinf.core.mdp import EnvError
 from rlinf.live import ACTIVE, CapacityError
+from rlinf.live.timing import start_duration
 from rlinf.store.runstore import StoreError
 from rlinf.study import presets
 from ui import state, widgets
@@ -59,15 +60,17 @@ def new_runs_form() -> None:
     """The form at the top of the page: what to train, Start, and the study's presets."""
     with st.container(border=True, key="new-runs"):
         st.markdown("**New runs**")
-        c = st.columns([2, 2.4, 1.2, 0.9, 1.1, 1.6])
+        # two rows: at 1400 px a single row cut the Algorithms box to "Soft Q-le…"
+        c = st.columns([1.4, 2.6, 1])
         env = c[0].selectbox("Environment", widgets.ENV_CHOICES, key=keep("env", widgets.ENV_CHOICES[0]))
         algos = c[1].multiselect("Algorithms", ALGOS, key=keep("algos", ["q", "soft"]), format_func=ALGO_NAMES.get)
         betas = c[2].text_input(
             "β for soft Q", key=keep("betas", "1"), help=f"Comma-separated, one run each; allowed: {RANGES['beta']}"
         )
-        number(c[3], "seeds")
-        number(c[4], "episodes")
-        speed = c[5].select_slider(
+        c = st.columns([1, 1, 2])
+        number(c[0], "seeds")
+        number(c[1], "episodes")
+        speed = c[2].select_slider(
             "Speed (episodes/s)",
             SPEEDS,
             key=keep("speed", DEFAULT_SPEED),
@@ -97,10 +100,23 @@ def new_runs_form() -> None:
                 help=f"{agents} with the study's settings, on CliffWalking-v1, with the seeds and speed above",
             ):
                 start(lambda n=name: preset_configs(n, as_printed), throttle(speed), preset=name)
-        st.caption(
-            f"Speed {speed} episodes/s: move the slider to the left to follow single episodes, "
-            "to 'max' to train at full speed; a running run's speed changes under 'Tweak'."
-        )
+        expected(speed)
+
+
+def expected(speed: int | str) -> None:
+    """How long Start trains at this speed, said before it trains (a warning when it is hours)."""
+    try:
+        episodes = whole("episodes", st.session_state["episodes"])
+    except ConfigError:
+        episodes = None  # the field's own error says what is wrong when Start is pressed
+    text, long = start_duration(episodes, throttle(speed)) if episodes else ("", False)
+    how = (
+        "move the slider to the left to follow single episodes, to 'max' to train at full speed; "
+        "a running run's speed changes under 'Tweak'."
+    )
+    if long:
+        st.warning(f"Start trains for a long time: {text}. Raise the speed or train fewer episodes to wait less.")
+    st.caption(f"Speed {speed} episodes/s: " + (f"{text}; " if text and not long else "") + how)
 
 
 def preset_configs(name: str, as_printed: bool) -> list[TrainConfig]:
@@ -142,12 +158,10 @@ def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None,
                 f"{len(configs)} runs asked for but this session may start only {free} now ({cap}): "
                 "stop a run or start fewer"
             )
-        started = [state.start(config, throttle=throttle).run_id for config in configs]
+        started = [state.start(config, throttle=throttle, preset=preset).run_id for config in configs]
     except (ConfigError, EnvError, CapacityError, StoreError, ValueError) as exc:
         st.session_state["error"] = str(exc)
         return
-    if preset is not None:
-        st.session_state.setdefault("preset_runs", {}).update({run_id: preset for run_id in started})
     st.session_state["started_at"] = time.monotonic()
     first_chunks(started)
 

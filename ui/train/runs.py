@@ -24,12 +24,13 @@ def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]
     """One line per run: what it is, its status and its buttons (icons). How far it is and how
     fast it goes are the live view's run lines (ui.live_feed), refreshed without a rerun."""
     for live, snap in zip(lives, snaps):
-        c = st.columns([4.4, 1.6, 1.8], vertical_alignment="center")
+        # the icons' column holds all five on one line at 1400 px (at 1.8 the share icon wrapped)
+        c = st.columns([3.6, 1.1, 2.6], vertical_alignment="center")
         c[0].text(f"{names[snap.run_id]} · {snap.config.env} · {snap.config.seeds} seeds\n{snap.run_id}")
         c[1].text("stopping" if snap.stopping else snap.status)
         mine = state.controls(live.run_id)
         read_only = "" if mine else " (read-only here: another session started this run)"
-        with c[2].container(horizontal=True, gap="small"):
+        with c[2].container(horizontal=True, gap="small", key=f"oneline-{live.run_id}"):
             if snap.status == "paused":
                 st.button(
                     ":material/play_arrow:",

@@ -19,20 +19,20 @@ EVERY_S = 3.0
 
 def training(lives: list[LiveRun]) -> bool:
     """Whether a run of a preset trains (the captions then refresh)."""
-    of = st.session_state.get("preset_runs", {})
-    return any(r.run_id in of and r.status in ACTIVE for r in lives)
+    return any(r.preset and r.status in ACTIVE for r in lives)
 
 
 def captions() -> None:
     """The presets' captions for the runs this page lists now."""
-    snaps = [r.snapshot() for r in my_runs()]
+    lives = my_runs()
+    snaps = [r.snapshot() for r in lives]
     with guard.section("The study's caption"):
-        preset_captions(snaps, labelled(snaps))
+        preset_captions(snaps, labelled(snaps), {r.run_id: r.preset for r in lives if r.preset})
 
 
-def preset_captions(snaps: list[Snapshot], names: dict[str, str]) -> None:
-    """What the study reports beside what *its* runs measured (last 100 episodes, over seeds)."""
-    of = st.session_state.get("preset_runs", {})
+def preset_captions(snaps: list[Snapshot], names: dict[str, str], of: dict[str, str]) -> None:
+    """What the study reports beside what *its* runs measured (last 100 episodes, over seeds);
+    ``of``: run id -> the preset that started it (kept with the run: it survives a reload)."""
     for name, claim in CLAIMS.items():
         mine = [s for s in snaps if of.get(s.run_id) == name and s.history.n > 0]
         if not mine:
