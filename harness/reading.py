@@ -14,7 +14,7 @@ CLIPPED = r"""() => {
     "[data-testid=stPageLink] span", "summary p", "[data-baseweb=tab] p",
     "[data-testid=stMetricValue] div", "[data-testid=stMetricLabel] p",
     "table th", "table td", ".run-line .name", ".run-line .detail", ".run-line .run-progress",
-    "[data-testid=stText]", "[data-testid=stCaptionContainer]", "[data-testid=stMarkdownContainer] p",
+    "[data-testid=stText]", "span[title]", "[data-testid=stCaptionContainer]", "[data-testid=stMarkdownContainer] p",
   ];
   const out = [];
   const seen = new Set();

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import math
-
 import streamlit as st
 
 from rlinf.core.config import ConfigError
 from rlinf.core.mdp import TabularMDP, compile_env
-from rlinf.core.numbers import fmt
-from rlinf.study.inference import MethodResult, compare, promise_gap, promise_kept
+from rlinf.study.inference import MethodResult, compare
+from rlinf.study.inference_words import method_numbers, optimism_caption
 from rlinf.viz import figures
 from ui import grid_charts, guard, menu
 from ui.keep import keep
@@ -67,59 +65,8 @@ def policies(beta: float, gamma: float, n: int, max_steps: int) -> dict[str, lis
             grid_charts.show(
                 figures.value_figure(model(env), pic, title=title, zrange=ranges[env]), f"inf-{env}-{r.method}", cell
             )
-            cell.markdown(numbers(r))
+            cell.text(method_numbers(r))
     return res
-
-
-def numbers(r: MethodResult) -> str:
-    """The promise (V(start)) and the outcome (exact expectation, sampled rollouts) of one policy."""
-    ev, ro = r.evaluation, r.rollouts
-    return (
-        f"V(start) **{r.v_start_reward:.2f}** · soft value its policy achieves **{fmt(r.policy_soft_value_reward)}** · "
-        f"expected return **{fmt(ev.expected_return)}** "
-        f"in **{fmt(ev.expected_length)}** steps  \n"
-        f"{ro.n} rollouts: **{ro.success_rate:.0%}** reach the goal within {ro.max_steps} steps, "
-        f"mean return **{ro.mean_return:,.1f}** in {ro.mean_length:,.1f} steps"
-    )
-
-
-def achieved(r: MethodResult) -> float:
-    """Expected return, a policy that never ends counting as -inf."""
-    ret = r.evaluation.expected_return
-    return -math.inf if ret is None else ret
-
-
-def kept(r: MethodResult) -> str:
-    """Whether a policy achieves the soft value its V(start) promised, in words with the gap."""
-    return "it delivers what it promised" if promise_kept(r) else f"it falls {promise_gap(r):,.2f} short"
-
-
-def optimism_caption(plain: list[MethodResult], slippery: list[MethodResult], beta: float, gamma: float) -> None:
-    """The posterior's promise against what its policy delivers, in numbers measured above."""
-    by = {r.method: r for r in slippery}
-    soft, post, hard = by["soft"], by["posterior"], by["hard"]
-    plain_by = {r.method: r for r in plain}
-    same = abs(plain_by["soft"].v_start_reward - plain_by["posterior"].v_start_reward)
-    promise = "higher" if post.v_start_reward > soft.v_start_reward else "not higher"
-    delivers = "worse" if achieved(post) < achieved(soft) else "not worse"
-    st.caption(
-        f"At β = {beta:g}, γ = {gamma:g}. On the deterministic cliff soft and posterior coincide "
-        f"(|ΔV(start)| = {same:.2g}). On the slippery cliff the posterior promises V(start) = "
-        f"{post.v_start_reward:.2f}, {promise} than soft's {soft.v_start_reward:.2f} (V is in reward units: "
-        "discounted, entropy bonus included; the "
-        f"deterministic cliff's posterior value is {plain_by['posterior'].v_start_reward:.2f})"
-        + (" — it plans as if it could choose where the ice sends it" if promise == "higher" else "")
-        + f". Evaluated under the real dynamics with the same β, γ and units, its policy "
-        f"achieves a soft value of {fmt(post.policy_soft_value_reward)}, against soft's "
-        f"{fmt(soft.policy_soft_value_reward)} "
-        f"(soft promised {soft.v_start_reward:.2f}: {kept(soft)}; the posterior {kept(post)}). "
-        f"Its policy's undiscounted expected return is {fmt(post.evaluation.expected_return)} "
-        f"in {fmt(post.evaluation.expected_length)} steps, {delivers} than soft's "
-        f"{fmt(soft.evaluation.expected_return)} in {fmt(soft.evaluation.expected_length)} steps (hard: "
-        f"{fmt(hard.evaluation.expected_return)}). Sampled: {post.rollouts.success_rate:.0%} of the posterior's "
-        f"{post.rollouts.n} rollouts reach the goal within {post.rollouts.max_steps} steps, against "
-        f"{soft.rollouts.success_rate:.0%} of soft's and {hard.rollouts.success_rate:.0%} of hard's."
-    )
 
 
 menu.page("pages/inference.py")
@@ -142,4 +89,4 @@ with guard.section("The comparison"):
         st.error(plain(exc))
     else:
         res = policies(*settings)
-        optimism_caption(res["CliffWalking-v1"], res["CliffWalkingSlippery-v1"], settings[0], settings[1])
+        st.caption(optimism_caption(res["CliffWalking-v1"], res["CliffWalkingSlippery-v1"], *settings[:2]))

@@ -13,6 +13,7 @@ import pytest
 from rlinf.core.config import ConfigError, parse_betas
 from rlinf.core.exact import evaluate, solve
 from rlinf.core.mdp import compile_env
+from rlinf.core.numbers import fmt
 from rlinf.study.closing import sweep_closing
 from rlinf.study.inference import compare
 
@@ -49,16 +50,19 @@ def test_inference_page_shows_three_policies_per_world_and_the_posteriors_optimi
         for r in compare(compile_env("CliffWalkingSlippery-v1"), beta=10.0, gamma=0.95, n_rollouts=300, max_steps=500)
     }
     text = captions(at)
-    assert f"posterior promises V(start) = {slippery['posterior'].v_start_reward:.2f}, higher than soft's" in text
-    assert f"{slippery['posterior'].evaluation.expected_return:,.1f}" in text and "worse than soft's" in text
-    assert f"{slippery['posterior'].rollouts.success_rate:.0%} of the posterior's" in text
     post, soft = slippery["posterior"], slippery["soft"]
+    assert f"posterior promises V(start) = {fmt(post.v_start_reward, '.2f')}, higher than soft's" in text
+    assert fmt(post.evaluation.expected_return) in text and "worse than soft's" in text
+    assert f"{post.rollouts.success_rate:.0%} of the posterior's" in text
     assert (
-        f"achieves a soft value of {post.policy_soft_value_reward:,.1f}, against soft's "
-        f"{soft.policy_soft_value_reward:,.1f}" in text
+        f"achieves a soft value of {fmt(post.policy_soft_value_reward)}, against soft's "
+        f"{fmt(soft.policy_soft_value_reward)}" in text
     )
-    assert "soft promised" in text and "it delivers what it promised" in text
-    assert f"the posterior it falls {post.v_start_reward - post.policy_soft_value_reward:,.2f} short" in text
+    # whole clauses (it once read "the posterior it falls 212.14 short")
+    assert f"soft promised {fmt(soft.v_start_reward, '.2f')} and delivers it" in text
+    gap = fmt(post.v_start_reward - post.policy_soft_value_reward, ".2f")
+    assert f"the posterior promised {fmt(post.v_start_reward, '.2f')} and falls {gap} short" in text
+    assert "it falls" not in text
     assert "γ sits inside the exponent" in text
 
 

@@ -11,8 +11,12 @@ import streamlit as st
 
 _BOX_CSS = '[class*="st-key-picture-"] { overflow-x: auto; overflow-y: hidden; max-width: 100%; }'
 """A picture's box is never wider than its column, and scrolls sideways."""
-_WIDTH_CSS = ".st-key-picture-{key} [data-testid='stElementContainer'] {{ min-width: {px}px; max-width: none; }}"
-"""Its chart keeps the figure's width (Streamlit would narrow it to the column, and plotly with it)."""
+_WIDTH_CSS = (
+    ".st-key-picture-{key} [data-testid='stElementContainer']:has([data-testid='stPlotlyChart'])"
+    " {{ min-width: {px}px; max-width: none; }}"
+)
+"""Its chart keeps the figure's width (Streamlit would narrow it to the column, and plotly with it);
+its caption does not (it wraps to the screen: on a phone a caption as wide as the picture was cut)."""
 
 
 def row(gap: str = "medium"):
