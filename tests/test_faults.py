@@ -242,8 +242,10 @@ def test_a_run_whose_training_fails_shows_the_error_and_others_finish(manager, s
     assert snap.error.startswith("DivergenceError: q training overflowed to inf/NaN")
     assert "use smaller rewards" in snap.error and "\n" not in snap.error
     assert np.isfinite(snap.q).all()  # the failed chunk left no trace: the last good Q stays
-    record = store.get_run(doomed.run_id)
-    assert record.status == "error" and record.error == snap.error
+    # the snapshot says "error" as the worker publishes it; the store's row follows in its own
+    # transaction, so wait on the stored status rather than read it at once
+    wait_until(lambda: store.get_run(doomed.run_id).status == "error", what="the store to record the error")
+    assert store.get_run(doomed.run_id).error == snap.error
     assert_store_matches(store, doomed)
     other.join(30)
     assert other.snapshot().status == "done" and other.snapshot().warning is None

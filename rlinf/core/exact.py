@@ -16,6 +16,7 @@ undiscounted return and episode length as an absorbing Markov chain.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -105,21 +106,42 @@ def evaluate(mdp: TabularMDP, pi: np.ndarray) -> Evaluation:
         weights = reach / reach.sum()
         return Evaluation(None, None, float(weights @ ent))
     idx = np.flatnonzero(reach)
-    system = np.eye(len(idx)) - transition[np.ix_(idx, idx)]
-    visits = np.linalg.solve(system.T, mdp.start[idx])  # expected visits per transient state
-    residual = np.abs(system.T @ visits - mdp.start[idx]).max()
-    if not (
-        np.all(np.isfinite(visits))
-        and visits.min() >= -1e-9 * max(1.0, visits.max())
-        and residual < _MAX_RESIDUAL * max(1.0, visits.max())
-    ):
-        weights = reach / reach.sum()
-        return Evaluation(None, None, float(weights @ ent))
+    exits = np.sum(np.where(mdp.terminated, flow, 0.0), axis=(1, 2))
+    visits = expected_visits(transition[np.ix_(idx, idx)], exits[idx], mdp.start[idx])
     return Evaluation(
-        expected_return=float(visits @ step_reward[idx]),
-        expected_length=float(visits.sum()),
-        mean_entropy=float(visits @ ent[idx] / visits.sum()),
+        expected_return=math.fsum(visits * step_reward[idx]),
+        expected_length=math.fsum(visits),
+        mean_entropy=math.fsum(visits * ent[idx]) / math.fsum(visits),
     )
+
+
+def expected_visits(inner: np.ndarray, exits: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """Expected visits v = start·(I − inner)⁻¹ of each transient state of an absorbing chain, by
+    state elimination without subtraction (Grassmann, Taksar and Heyman's GTH form).
+
+    ``inner[i, j]`` moves from i to j, ``exits[i]`` ends the episode from i (each row sums to 1
+    with its exit). Every step adds non-negative numbers and each pivot is the exit plus the
+    remaining outflow, never ``1 − inner[k, k]``: the visits keep full relative precision however
+    rarely the chain ends (a soft agent at β = 0.1 finishes once in 10¹² steps, where a
+    pivoted LU loses 6 digits and the digits it keeps vary with the CPU's BLAS kernels). Sums
+    are ``math.fsum`` (correctly rounded), so the result is the same on every CPU.
+    """
+    q, e, s = inner.astype(np.float64), exits.astype(np.float64), start.astype(np.float64)
+    n = len(e)
+    pivots, columns, starts = np.empty(n), [], np.empty(n)
+    for k in range(n):
+        pivots[k] = e[k] + math.fsum(q[k, k + 1 :])
+        starts[k] = s[k]
+        share = q[k, k + 1 :] / pivots[k]  # where a visit of k goes next, among the states left
+        column = q[k + 1 :, k]
+        columns.append(column.copy())
+        q[k + 1 :, k + 1 :] += np.outer(column, share)
+        s[k + 1 :] += s[k] * share
+        e[k + 1 :] += column * (e[k] / pivots[k])
+    visits = np.empty(n)
+    for k in range(n - 1, -1, -1):
+        visits[k] = (starts[k] + math.fsum(visits[k + 1 :] * columns[k])) / pivots[k]
+    return visits
 
 
 @dataclass(frozen=True)
