@@ -8,9 +8,8 @@ import streamlit as st
 
 from rlinf.core import stats
 from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, MAX_STEP_CAP, RANGES, ConfigError, TrainConfig, parse_betas
-from rlinf.core.mdp import EnvError
+from rlinf.core.errors import UserError
 from rlinf.core.numbers import fmt
-from rlinf.live import CapacityError
 from rlinf.study.closing import sweep_closing
 from rlinf.study.sweep import DEFAULT_BETAS, MAX_BETAS, SWEEP_COLUMNS, SweepResult, beta_sweep
 from rlinf.viz import figures
@@ -94,7 +93,7 @@ def run_sweep(s: Settings, args: dict) -> None:
 
     try:
         st.session_state[RESULT_KEY] = (s, train_now("β sweep", work, says, len(betas) + 1, (RUNNING_KEY, s)))
-    except (ConfigError, EnvError, ValueError, CapacityError) as exc:
+    except UserError as exc:
         st.error(plain(exc))
 
 

@@ -7,9 +7,10 @@ import streamlit as st
 
 from rlinf.core.config import RANGES, check_beta, check_gamma
 from rlinf.core.dp_steps import METHODS, Record, live_states, record
+from rlinf.core.errors import UserError
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.store.learner import StoredLearner, episode_gaps, gaps, load_learner
-from rlinf.store.runstore import RunStore, StoreError
+from rlinf.store.runstore import RunStore
 from rlinf.viz import dp_figures
 from ui import grid_charts, menu, number_fields, state, widgets
 from ui.dp_captions import CONVENTIONS, THRESHOLD, approach_caption, gap_caption, learner_caption, sweep_caption
@@ -243,7 +244,7 @@ try:
     as_printed = found is not None and found.as_printed
     recs = records(mdp_key, beta, gamma, as_printed, mdp)
     other = records(mdp_key, beta, gamma, not as_printed, mdp) if found is not None else None
-except (KeyError, ValueError, StoreError) as exc:
+except UserError as exc:
     st.error(f"Cannot solve this world: {plain(str(exc))}")
     st.stop()
 if run_id and found is None:

@@ -9,8 +9,8 @@ import streamlit as st
 
 from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
 from rlinf.core.envs import GOAL_NAMES
+from rlinf.core.errors import UserError
 from rlinf.core.progress import Progress
-from rlinf.live import CapacityError
 from rlinf.study.finetune import (
     CONDITIONS,
     FINETUNE_COLUMNS,
@@ -259,7 +259,7 @@ if config is not None:
         try:
             if st.button("1 · Pretrain", key="ft-pretrain-run"):
                 pretrained_for(config, train=True)
-        except (ConfigError, ValueError, CapacityError) as exc:
+        except UserError as exc:
             st.error(plain(exc))
         pre = pretrained_for(config, train=False)
         if pre is None:
@@ -274,7 +274,7 @@ if config is not None:
                 finetune(config, blocks, pretrained_for(config, train=True), goals)
                 if pre is None:
                     st.rerun()  # redraw with the pretrained seeds' goals above
-            except (ConfigError, ValueError, CapacityError) as exc:
+            except UserError as exc:
                 st.error(plain(exc))
 result: FinetuneResult | None = st.session_state.get(RESULT_KEY)
 if result is not None:

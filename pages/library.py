@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import streamlit as st
 
+from rlinf.core.errors import UserError
 from rlinf.core.ids import file_stem
-from rlinf.live import ACTIVE, CapacityError, NotOwnerError
+from rlinf.live import ACTIVE
 from rlinf.store import catalog, resume, transfer
 from rlinf.store.downloads import parquet_file
 from rlinf.store.export import Q_COLUMNS
@@ -26,7 +27,7 @@ SORT_LABELS = {
 }
 STOP_WAIT_S = 2.0
 """How long Stop waits for each run to end and be saved before the page redraws."""
-USER_ERRORS = (ValueError, KeyError, StoreError, CapacityError, NotOwnerError)  # shown as st.error, never a traceback
+USER_ERRORS = (UserError,)  # shown as st.error, never a traceback
 
 
 def flash(message: str) -> None:

@@ -6,7 +6,7 @@ import streamlit as st
 
 from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
 from rlinf.core.envs import MULTIGOAL_GOAL_REWARD
-from rlinf.live import CapacityError
+from rlinf.core.errors import UserError
 from rlinf.study.goals import GOALS_COLUMNS, SEED_COLUMNS, GoalsResult, distinct_goals, goals_experiment
 from rlinf.study.multigoal import AGENTS, HARD_POLICIES, NONE, OUTCOMES, MultiGoalConfig
 from rlinf.viz import figures, plots
@@ -74,7 +74,7 @@ def train(config: MultiGoalConfig) -> None:
 
     try:
         st.session_state[RESULT_KEY] = train_now("multi-goal training", work, says)
-    except (ConfigError, ValueError, CapacityError) as exc:
+    except UserError as exc:
         st.error(plain(exc))
 
 

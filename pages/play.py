@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import streamlit as st
 
-from rlinf.core.demos import MAX_EPISODE_STEPS, MAX_EPISODES, MAX_SET_STEPS, DemoError, check, from_steps
+from rlinf.core.demos import MAX_EPISODE_STEPS, MAX_EPISODES, MAX_SET_STEPS, check, from_steps
+from rlinf.core.errors import UserError
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.live import CapacityError
 from rlinf.store.demos import (
@@ -12,14 +13,10 @@ from rlinf.store.demos import (
     MAX_DEMO_STEPS,
     MAX_DEMOS,
     MAX_DEMOS_PER_OWNER,
-    DemoLimit,
     DemoStore,
-    NotOwner,
     agent_demos,
     read_demos_csv,
 )
-from rlinf.store.export import TableFileError
-from rlinf.store.runstore import StoreError
 from rlinf.study import irl, rationality
 from rlinf.viz import human
 from ui import demos, downloads, guard, identity, menu, play_grid, state
@@ -32,7 +29,7 @@ GAMMAS = (0.95, 0.99)
 NEW_SET = "a new set"
 MAX_ACKED = 1000
 """Episode ids the session remembers as handled (the grid drops them from its outbox)."""
-DEMO_ERRORS = (DemoError, DemoLimit, NotOwner, StoreError, TableFileError, ValueError, KeyError)
+DEMO_ERRORS = (UserError,)
 LIMITS = (
     f"Ceilings: an episode is cut at {MAX_EPISODE_STEPS} steps; a set keeps at most {MAX_EPISODES} episodes "
     f"and {MAX_SET_STEPS:,} steps; one browser keeps at most {MAX_DEMOS_PER_OWNER} sets; the server keeps at "

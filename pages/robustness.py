@@ -8,10 +8,10 @@ from dataclasses import astuple, dataclass
 import streamlit as st
 
 from rlinf.core.config import ConfigError, parse_betas
+from rlinf.core.errors import UserError
 from rlinf.core.perturb import KINDS
 from rlinf.core.policy import TIE_RULES
 from rlinf.core.progress import Progress
-from rlinf.live import CapacityError
 from rlinf.study.robust_verdict import READINGS, comparisons, hangs_on, mechanism, shown_agents
 from rlinf.study.robustness import CONVENTIONS, ROBUST_COLUMNS, ROBUST_ENVS, RobustConfig, RobustResult, robustness
 from rlinf.viz.robust_figures import TITLES, robust_figure
@@ -103,7 +103,7 @@ def run(s: Settings, config: RobustConfig) -> None:
     try:
         result = train_now("robustness study", work, says, len(config.trainings), (RUNNING_KEY, s))
         st.session_state[RESULT_KEY] = (s, result)
-    except (ConfigError, ValueError, CapacityError) as exc:
+    except UserError as exc:
         st.error(plain(exc))
 
 

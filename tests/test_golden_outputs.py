@@ -176,7 +176,12 @@ def test_the_promise_holds_on_another_cpu_target(tmp_path):
     )
     root = Path(__file__).resolve().parents[1]
     done = subprocess.run(
-        [sys.executable, "-c", code, str(tmp_path / "out")], cwd=root, env=env, capture_output=True, text=True, timeout=900
+        [sys.executable, "-c", code, str(tmp_path / "out")],
+        cwd=root,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
     )
     assert done.returncode == 0, done.stdout + done.stderr[-2000:]
     assert done.stdout == "\n"  # no difference listed

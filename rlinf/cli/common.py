@@ -5,17 +5,15 @@ from __future__ import annotations
 import sys
 from collections.abc import Iterable, Iterator, Sequence
 
-from rlinf.core.config import AS_PRINTED_MAX_STEPS, ConfigError
-from rlinf.core.exact import SolverError
-from rlinf.core.mdp import EnvError
+from rlinf.core.config import AS_PRINTED_MAX_STEPS
+from rlinf.core.errors import UserError
 from rlinf.store.export import (
-    TableFileError,
     write_tables,
 )
-from rlinf.store.runstore import StoreError
 
-USAGE_ERRORS = (ConfigError, EnvError, TableFileError, SolverError, StoreError, ValueError)
-"""Errors a user's input can cause: reported in one line, exit status 2."""
+USAGE_ERRORS = (UserError,)
+"""Errors a user's input can cause: reported in one line, exit status 2 (anything else is a bug and
+keeps its traceback)."""
 TRAIN_FLAGS = (
     "env",
     "algo",

@@ -10,7 +10,9 @@ import time
 
 import numpy as np
 
+from rlinf.core.config import ConfigError
 from rlinf.core.demos import DEMO_COLUMNS, Demos, check
+from rlinf.core.errors import NotFound
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.store.export import to_csv_text, write_csv
 
@@ -104,7 +106,7 @@ def _export(args: argparse.Namespace) -> int:
         try:
             tables.append(store.get(demo_id)[1].table())
         except KeyError as exc:
-            raise ValueError(exc.args[0]) from None
+            raise NotFound(exc.args[0]) from None
     table = {c: np.concatenate([t[c] for t in tables]) for c in DEMO_COLUMNS}
     write_csv(args.out, to_csv_text(DEMO_COLUMNS, table))
     print(f"wrote {len(tables)} demonstration set(s), {len(table['t'])} steps, to {args.out}")
@@ -196,4 +198,4 @@ def _finite(value):
 
 def _check_gamma(gamma: float, *, below_one: bool = False) -> None:
     if not (0 <= gamma < 1 if below_one else 0 <= gamma <= 1):
-        raise ValueError(f"--gamma must be in [0, {'1)' if below_one else '1]'}, got {gamma}")
+        raise ConfigError(f"--gamma must be in [0, {'1)' if below_one else '1]'}, got {gamma}")

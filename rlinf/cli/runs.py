@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from rlinf.core.errors import UserError
 from rlinf.store.runstore import RunStore
 
 
@@ -50,7 +51,7 @@ def _runs_continue(args: argparse.Namespace) -> int:
     try:
         live = RunManager(store=catalog.open_store(create=False)).continue_run(args.run_id)
     except NotOwnerError as exc:  # a live dashboard lists it as a browser's own: not ours to take over
-        raise ValueError(f"{exc}; continue it from that browser's Train page or Run library") from None
+        raise UserError(f"{exc}; continue it from that browser's Train page or Run library") from None
     total = live.config0.episodes
     bar = tqdm(
         total=total, initial=live.snapshot().episodes_done, unit="ep", file=sys.stderr, disable=not sys.stderr.isatty()

@@ -15,7 +15,7 @@ from rlinf.cli.common import (
     write_table_stream,
 )
 from rlinf.cli.flags import add_config_flags, config_from_args
-from rlinf.core.config import TrainConfig
+from rlinf.core.config import ConfigError, TrainConfig
 from rlinf.core.history import TAIL_EPISODES
 from rlinf.core.ids import RUN_ID_RULE, check_run_id
 from rlinf.store.export import (
@@ -48,7 +48,7 @@ def _train(args: argparse.Namespace) -> int:
     if args.out:
         writable_target(args.out)
     elif not args.save:
-        raise ValueError("give --out FILE, --save, or both")
+        raise ConfigError("give --out FILE, --save, or both")
     if args.q_out:
         writable_target(args.q_out)
     if args.save:

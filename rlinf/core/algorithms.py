@@ -35,6 +35,7 @@ import numba as nb
 import numpy as np
 
 from rlinf.core.config import ALGOS
+from rlinf.core.errors import UserError
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.rng import seed_state, uniform
 
@@ -88,7 +89,7 @@ class AgentState:
         return AgentState(self.q.copy(), self.rng.copy(), self.visits.copy(), self.episode)
 
 
-class DivergenceError(ValueError):
+class DivergenceError(UserError, ValueError):
     """Training overflowed float64 (rewards or β too large); the message says what to lower."""
 
     def __init__(self, message: str, episode0: int = 0) -> None:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rlinf.core.errors import BadValue
 from rlinf.core.mdp import TabularMDP
 
 
@@ -51,7 +52,7 @@ def chains(mdp: TabularMDP, pi: np.ndarray) -> Chains:
 def discounted(c: Chains, start: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
     """(float[B] discounted expected return from ``start``, float[B, S] normalised discounted occupancy)."""
     if not 0.0 <= gamma < 1.0:
-        raise ValueError(f"a discounted evaluation needs gamma in [0, 1), got {gamma}")
+        raise BadValue(f"a discounted evaluation needs gamma in [0, 1), got {gamma}")
     n_b, n_s, _ = c.step.shape
     system = np.eye(n_s)[None] - gamma * c.step
     mu = np.broadcast_to(np.asarray(start, dtype=np.float64), (n_b, n_s))
@@ -64,7 +65,7 @@ def capped(c: Chains, start: np.ndarray, cap: int) -> tuple[np.ndarray, np.ndarr
     """(float[B] undiscounted expected return of episodes cut after ``cap`` steps, float[B]
     probability that an episode is cut): S_{m+n}·r = S_m·r + Pᵐ·S_n·r over the bits of ``cap``."""
     if cap < 1:
-        raise ValueError(f"cap must be at least 1, got {cap}")
+        raise BadValue(f"cap must be at least 1, got {cap}")
     n_b, n_s, _ = c.step.shape
     power = c.step.copy()  # P^(2^k)
     window = c.reward.copy()  # S_(2^k)·r, S_n = Σ_{t<n} P^t
@@ -100,7 +101,7 @@ def policy_iteration(
         except np.linalg.LinAlgError:
             v = np.full(n_s, np.nan)
         if not np.all(np.isfinite(v)) or np.abs(system @ v - c.reward[0]).max() > 1e-6 * max(1.0, np.abs(v).max()):
-            raise ValueError("policy iteration met a policy that never ends: start from a proper policy")
+            raise BadValue("policy iteration met a policy that never ends: start from a proper policy")
         q = np.sum(mdp.prob * (mdp.reward + gamma * np.where(mdp.terminated, 0.0, v[mdp.next_state])), axis=2)
         slack = 1e-9 * max(1.0, np.abs(q).max())
         held = q[np.arange(n_s), current]

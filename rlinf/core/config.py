@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 
 from rlinf.core import settings
+from rlinf.core.errors import UserError
 
 ALGOS = ("q", "sarsa", "expected_sarsa", "soft")
 """Algorithm names as the CLI and CSV spell them."""
@@ -50,7 +51,7 @@ RANGES = {
 these words and :meth:`TrainConfig.validate` enforces them."""
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError, ValueError):
     """A configuration a user typed that cannot be trained; the message is one line."""
 
 

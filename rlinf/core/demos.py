@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rlinf.core.errors import UserError
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.rollout import sample_rows
 
@@ -30,7 +31,7 @@ MAX_SET_STEPS = 100_000
 """Most steps in one demonstration set (a file or a stored set)."""
 
 
-class DemoError(ValueError):
+class DemoError(UserError, ValueError):
     """Steps that are not a demonstration of the world named; the message is one line."""
 
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rlinf.core.errors import BadValue
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.policy import argmax_policy, greedy_policy, logsumexp, softmax_policy
 
@@ -79,11 +80,11 @@ def live_states(mdp: TabularMDP) -> np.ndarray:
 def check(method: str, beta: float, gamma: float) -> None:
     """ValueError naming the first argument a backup cannot take."""
     if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}: choose one of {', '.join(METHODS)}")
+        raise BadValue(f"unknown method {method!r}: choose one of {', '.join(METHODS)}")
     if not (beta > 0 and np.isfinite(beta)):
-        raise ValueError(f"beta must be > 0, got {beta}")
+        raise BadValue(f"beta must be > 0, got {beta}")
     if not 0 <= gamma <= 1:
-        raise ValueError(f"gamma must be in [0, 1], got {gamma}")
+        raise BadValue(f"gamma must be in [0, 1], got {gamma}")
 
 
 def sweeps(

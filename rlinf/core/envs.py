@@ -19,6 +19,7 @@ from gymnasium import spaces
 from gymnasium.envs.toy_text.frozen_lake import MAPS
 from gymnasium.envs.toy_text.utils import categorical_sample
 
+from rlinf.core.errors import BadValue
 from rlinf.core.mdp import GridGeometry, make_env
 
 # Layout characters.
@@ -131,11 +132,11 @@ class GridWorldEnv(gym.Env):
     ):
         self.layout = _check_layout(layout)
         if action_order not in ACTION_ORDERS:
-            raise ValueError(f"action_order must be one of {ACTION_ORDERS}, got {action_order!r}")
+            raise BadValue(f"action_order must be one of {ACTION_ORDERS}, got {action_order!r}")
         if success_rate is not None and not 0.0 <= success_rate <= 1.0:
-            raise ValueError(f"success_rate must be in [0, 1] or None, got {success_rate}")
+            raise BadValue(f"success_rate must be in [0, 1] or None, got {success_rate}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or 'ansi', got {render_mode!r}")
+            raise BadValue(f"render_mode must be None or 'ansi', got {render_mode!r}")
         self.shape = (len(self.layout), len(self.layout[0]))
         self.nS = self.shape[0] * self.shape[1]
         self.nA = 4
@@ -167,17 +168,17 @@ class GridWorldEnv(gym.Env):
         for state, value in overrides.items():
             state = self._check_state(state, "rewards")
             if self._cells[state] == WALL:
-                raise ValueError(
+                raise BadValue(
                     f"rewards[{state}]: cell {state} is a wall, which is never entered; make it floor first"
                 )
             if not math.isfinite(value):
-                raise ValueError(f"rewards[{state}] must be a finite number, got {value}")
+                raise BadValue(f"rewards[{state}] must be a finite number, got {value}")
             reward[state] = float(value)
         return reward
 
     def _check_state(self, state: Any, what: str) -> int:
         if not _is_int(state) or not 0 <= state < self.nS:
-            raise ValueError(f"{what}: state {state!r} is not a cell (0..{self.nS - 1})")
+            raise BadValue(f"{what}: state {state!r} is not a cell (0..{self.nS - 1})")
         return int(state)
 
     def _transitions(self, s: int, a: int) -> list[tuple[float, int, float, bool]]:
@@ -282,24 +283,24 @@ def _is_int(value: Any) -> bool:
 def _check_layout(layout: Sequence[str]) -> tuple[str, ...]:
     """The layout as a tuple, or a one-line ValueError saying what is wrong with it."""
     if isinstance(layout, str) or not all(isinstance(row, str) for row in layout):
-        raise ValueError("layout must be a sequence of strings, one per grid row")
+        raise BadValue("layout must be a sequence of strings, one per grid row")
     rows = tuple(layout)
     if not rows or not rows[0]:
-        raise ValueError("layout must have at least one row and one column")
+        raise BadValue("layout must have at least one row and one column")
     if any(len(row) != len(rows[0]) for row in rows):
-        raise ValueError(f"layout rows must all be {len(rows[0])} characters long")
+        raise BadValue(f"layout rows must all be {len(rows[0])} characters long")
     bad = sorted(set("".join(rows)) - set(CELL_CHARS))
     if bad:
-        raise ValueError(f"layout has unknown characters {bad}: use only {CELL_CHARS!r}")
+        raise BadValue(f"layout has unknown characters {bad}: use only {CELL_CHARS!r}")
     if START not in "".join(rows):
-        raise ValueError(f"layout needs at least one start cell {START!r}")
+        raise BadValue(f"layout needs at least one start cell {START!r}")
     return rows
 
 
 def multigoal_layout(size: int = MULTIGOAL_SIZE) -> tuple[str, ...]:
     """The multi-goal world: start in the centre, a goal in the middle of each edge."""
     if not _is_int(size) or size < 3 or size % 2 == 0:
-        raise ValueError(f"size must be an odd integer >= 3, got {size!r}")
+        raise BadValue(f"size must be an odd integer >= 3, got {size!r}")
     grid = [[FLOOR] * size for _ in range(size)]
     mid = size // 2
     grid[mid][mid] = START
@@ -369,7 +370,7 @@ class MultiGoalEnv(GridWorldEnv):
     ):
         layout = multigoal_layout(size)
         if len(goal_rewards) != len(GOAL_NAMES):
-            raise ValueError(f"goal_rewards needs one reward per goal {GOAL_NAMES}, got {len(goal_rewards)}")
+            raise BadValue(f"goal_rewards needs one reward per goal {GOAL_NAMES}, got {len(goal_rewards)}")
         self.size = size
         self.goals = multigoal_goals(size)
         """Goal states in :data:`GOAL_NAMES` order."""
@@ -399,14 +400,14 @@ class CellEdit:
 
     def __post_init__(self) -> None:
         if not _is_int(self.state) or self.state < 0:
-            raise ValueError(f"edit state must be a cell index >= 0, got {self.state!r}")
+            raise BadValue(f"edit state must be a cell index >= 0, got {self.state!r}")
         if self.kind not in EDIT_KINDS:
-            raise ValueError(f"edit kind must be one of {EDIT_KINDS}, got {self.kind!r}")
+            raise BadValue(f"edit kind must be one of {EDIT_KINDS}, got {self.kind!r}")
         if self.kind == "reward":
             if self.reward is None or not _is_number(self.reward) or not math.isfinite(self.reward):
-                raise ValueError(f"a 'reward' edit needs a finite reward for cell {self.state}, got {self.reward!r}")
+                raise BadValue(f"a 'reward' edit needs a finite reward for cell {self.state}, got {self.reward!r}")
         elif self.reward is not None:
-            raise ValueError(
+            raise BadValue(
                 f"only a 'reward' edit takes a reward; use kind='reward' to set cell {self.state}'s reward"
             )
 
@@ -449,7 +450,7 @@ for _lake_id in ("FrozenLake-v1", "FrozenLake8x8-v1"):
 def layout_spec(env_id: str) -> dict[str, Any]:
     """The :class:`GridWorldEnv` arguments whose model equals the registered env ``env_id``."""
     if env_id not in _LAYOUT_SPECS:
-        raise ValueError(f"editing is supported on {', '.join(_LAYOUT_SPECS)}; not on {env_id!r}")
+        raise BadValue(f"editing is supported on {', '.join(_LAYOUT_SPECS)}; not on {env_id!r}")
     return dict(_LAYOUT_SPECS[env_id])
 
 
@@ -464,18 +465,18 @@ def apply_edits(spec: Mapping[str, Any], edits: Sequence[CellEdit]) -> dict[str,
     rewards = dict(spec.get("rewards") or {})
     for edit in edits:
         if not isinstance(edit, CellEdit):
-            raise ValueError(f"edits must be CellEdit objects, got {edit!r}")
+            raise BadValue(f"edits must be CellEdit objects, got {edit!r}")
         if edit.state >= rows * cols:
-            raise ValueError(f"edit state {edit.state} is not a cell (0..{rows * cols - 1})")
+            raise BadValue(f"edit state {edit.state} is not a cell (0..{rows * cols - 1})")
         row, col = divmod(edit.state, cols)
         cell = cells[row][col]
         if edit.kind == "reward":
             if cell == WALL:
-                raise ValueError(f"cell {edit.state} is a wall, which is never entered; make it floor first")
+                raise BadValue(f"cell {edit.state} is a wall, which is never entered; make it floor first")
             rewards[edit.state] = float(edit.reward)
             continue
         if cell == START and edit.kind != "floor":
-            raise ValueError(f"cell {edit.state} is the start: it cannot become a {edit.kind}; edit another cell")
+            raise BadValue(f"cell {edit.state} is the start: it cannot become a {edit.kind}; edit another cell")
         cells[row][col] = START if cell == START else _EDIT_CHAR[edit.kind]
         rewards.pop(edit.state, None)
     return {**spec, "layout": tuple("".join(row) for row in cells), "rewards": rewards or None}

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rlinf.core import dp_steps
+from rlinf.core.errors import UserError
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.policy import entropy
 
@@ -31,7 +32,7 @@ _MAX_RESIDUAL = 1e-6
 """A chain that ends so rarely that float64 cannot solve it is reported as never ending (None)."""
 
 
-class SolverError(ValueError):
+class SolverError(UserError, ValueError):
     """The backup did not converge (e.g. γ = 1 with a policy that never ends)."""
 
 
@@ -165,7 +166,7 @@ def evaluate_capped(mdp: TabularMDP, pi: np.ndarray, cap: int) -> CappedEvaluati
     episodes still going is pushed forward one step at a time (exact, no sampling); it stops
     early once no probability is left. ``cap`` is at most :data:`MAX_CAPPED_STEPS`."""
     if not 1 <= cap <= MAX_CAPPED_STEPS:
-        raise ValueError(f"cap must be in 1..{MAX_CAPPED_STEPS:,}, got {cap}")
+        raise SolverError(f"cap must be in 1..{MAX_CAPPED_STEPS:,}, got {cap}")
     pi = np.asarray(pi, dtype=np.float64)
     flow = (pi[:, :, None] * mdp.prob).reshape(mdp.n_states, -1)  # P(a, k | s), flat over (a, k)
     moving = np.where(mdp.terminated.reshape(mdp.n_states, -1), 0.0, flow)

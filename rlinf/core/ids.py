@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import re
 
+from rlinf.core.errors import UserError
+
 MAX_RUN_ID = 100
 """Longest run id accepted."""
 MAX_LABEL = 200
@@ -22,7 +24,7 @@ RUN_ID_RULE = f"1-{MAX_RUN_ID} characters from A-Z a-z 0-9 . _ + -, starting wit
 _RUN_ID = re.compile(rf"[A-Za-z0-9][A-Za-z0-9._+-]{{0,{MAX_RUN_ID - 1}}}")
 
 
-class IdError(ValueError):
+class IdError(UserError, ValueError):
     """A run id or label that breaks the rules; the message is one line."""
 
 

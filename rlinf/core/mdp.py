@@ -11,12 +11,14 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
+from rlinf.core.errors import UserError
+
 # Arrow direction of each action as (d_row, d_col), per env family.
 _URDL = np.array([[-1, 0], [0, 1], [1, 0], [0, -1]], dtype=np.float64)  # CliffWalking
 _LDRU = np.array([[0, -1], [1, 0], [0, 1], [-1, 0]], dtype=np.float64)  # FrozenLake
 
 
-class EnvError(ValueError):
+class EnvError(UserError, ValueError):
     """An env that cannot be compiled (unknown id, no ``P`` table, ...)."""
 
 

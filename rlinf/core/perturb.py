@@ -22,6 +22,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from rlinf.core.errors import UserError
 from rlinf.core.mdp import TabularMDP
 
 KINDS = ("slip", "wind", "start")
@@ -30,7 +31,7 @@ DOWN = (1.0, 0.0)
 """(d_row, d_col) of the move the wind forces."""
 
 
-class PerturbError(ValueError):
+class PerturbError(UserError, ValueError):
     """A world or strength the perturbations cannot be built for (one line)."""
 
 

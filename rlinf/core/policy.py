@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from rlinf.core.errors import BadValue
+
 
 def logsumexp(q: np.ndarray, axis: int = -1) -> np.ndarray:
     """log Σ exp q along ``axis``, shifted by the max so large |q| never overflows."""
@@ -58,5 +60,5 @@ def policy_without_exploration(q: np.ndarray, *, soft: bool, ties: str = "split"
     if soft:
         return softmax_policy(q)
     if ties not in TIE_RULES:
-        raise ValueError(f"unknown tie rule {ties!r}: choose one of {', '.join(TIE_RULES)}")
+        raise BadValue(f"unknown tie rule {ties!r}: choose one of {', '.join(TIE_RULES)}")
     return greedy_policy(q) if ties == "split" else argmax_policy(q)

@@ -11,11 +11,13 @@ import os
 from collections.abc import Callable
 from typing import TypeVar
 
+from rlinf.core.errors import UserError
+
 T = TypeVar("T")
 _PROBLEMS: list[SettingError] = []
 
 
-class SettingError(ValueError):
+class SettingError(UserError, ValueError):
     """An RLINF_* environment variable that cannot be used; its message is the one line to show."""
 
 

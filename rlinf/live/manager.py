@@ -11,7 +11,8 @@ import weakref
 from collections.abc import Collection
 
 from rlinf.core.config import TrainConfig
-from rlinf.core.ids import check_run_id
+from rlinf.core.errors import BadValue, NotFound
+from rlinf.core.ids import IdError, check_run_id
 from rlinf.core.labels import default_label
 from rlinf.core.training import TrainingRun
 from rlinf.live.run import LiveRun
@@ -73,7 +74,7 @@ class RunManager:
         with self._lock:  # checked again and taken at once: concurrent starts cannot pass the cap
             self._check_capacity("start again", session)
             if run.run_id in self._runs:
-                raise ValueError(f"run id {run.run_id!r} is already in use here; choose another")
+                raise IdError(f"run id {run.run_id!r} is already in use here; choose another")
             self._runs[live.run_id] = live
         if self.store is not None:
             try:
@@ -182,7 +183,7 @@ class RunManager:
         NotOwnerError for a wrong token (the run is read-only then), KeyError if it is not live."""
         live = self.get(run_id)
         if live is None:
-            raise KeyError(f"run {run_id!r} is not training in this server")
+            raise NotFound(f"run {run_id!r} is not training in this server")
         if not self.owns(run_id, [token]):
             raise NotOwnerError(f"run {run_id!r} was started by another session: it is read-only here")
         return live
@@ -202,11 +203,11 @@ class RunManager:
         dashboard that listed it has stopped, anyone may continue it, and it becomes ``owner``'s.
         """
         if self.store is None:
-            raise ValueError("runs can only be continued from a run store, and none is open")
+            raise BadValue("runs can only be continued from a run store, and none is open")
         with self._lock:
             running = self._runs.get(run_id)
             if running is not None and running.alive:
-                raise ValueError(f"run {run_id!r} is already training here")
+                raise BadValue(f"run {run_id!r} is already training here")
             self._check_capacity("continue", session)
             run = restore_run(self.store, run_id)
             held = running is not None and not any(
@@ -220,7 +221,7 @@ class RunManager:
                 )
             stored = record.label
             if not self.store.claim(run_id, CONTINUABLE):  # another process continued it since it was read
-                raise ValueError(f"run {run_id!r} is already being continued elsewhere; nothing was trained here")
+                raise BadValue(f"run {run_id!r} is already being continued elsewhere; nothing was trained here")
             live = LiveRun(run, "" if stored == default_label(run.config) else stored, self, throttle, owner)
             live.in_store, live.saved_episodes = True, run.episodes_done
             if owner is not None:

@@ -12,6 +12,7 @@ from rlinf.core import warmup
 from rlinf.core.blocks import train_blocks
 from rlinf.core.config import tweak_fields
 from rlinf.core.envs import CellEdit
+from rlinf.core.errors import BadValue
 from rlinf.core.events import Event
 from rlinf.core.labels import default_label, run_label
 from rlinf.core.training import TrainingRun, build_mdp
@@ -130,9 +131,9 @@ class LiveRun:
         """Change α, β or ε (constant from then on) from the episode in progress; validated now."""
         for name, value in values.items():
             if name not in TWEAKABLE:
-                raise ValueError(f"cannot change {name!r} on a running run: only {', '.join(TWEAKABLE)}")
+                raise BadValue(f"cannot change {name!r} on a running run: only {', '.join(TWEAKABLE)}")
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-                raise ValueError(f"{name} must be a number, got {value!r}")
+                raise BadValue(f"{name} must be a number, got {value!r}")
         self._require_active()
         self._run.config.with_(**tweak_fields(values)).validate()
         with self._lock:
@@ -156,7 +157,7 @@ class LiveRun:
     def _require_active(self) -> None:
         if self.status not in ACTIVE or self._stop:
             state = "stopping" if self.status in ACTIVE else self.status
-            raise ValueError(f"run {self.run_id!r} is {state}: only a running or paused run takes changes")
+            raise BadValue(f"run {self.run_id!r} is {state}: only a running or paused run takes changes")
 
     def rename(self, label: str) -> None:
         """Give the run a new custom label ('' for the default), shown from the next snapshot on
@@ -183,7 +184,7 @@ class LiveRun:
         run that has ended or a value out of range, and then nothing is sent."""
         before, now = self.snapshot(), self.tweak_values()
         if before.status not in ACTIVE:
-            raise ValueError(f"that run is {before.status}: there is no next chunk to apply a change to")
+            raise BadValue(f"that run is {before.status}: there is no next chunk to apply a change to")
         sent = {n: v for n, v in values.items() if n == "epsilon" or v != now[n]}
         changes = {n: float(v) for n, v in sent.items() if n != "speed"}
         for name, value in changes.items():

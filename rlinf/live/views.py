@@ -10,6 +10,7 @@ import numpy as np
 
 from rlinf.core.algorithms import Hyper
 from rlinf.core.config import RANGES, ConfigError, TrainConfig, check_beta
+from rlinf.core.errors import UserError
 from rlinf.core.events import Event
 from rlinf.core.history import History
 from rlinf.core.labels import PARAM_SYMBOLS
@@ -28,11 +29,11 @@ class RunHost(Protocol):
     def _release(self, slot: Slot) -> None: ...
 
 
-class CapacityError(RuntimeError):
+class CapacityError(UserError, RuntimeError):
     """The server-wide cap on concurrent runs, or this session's share of it, is reached."""
 
 
-class NotOwnerError(PermissionError):
+class NotOwnerError(UserError, PermissionError):
     """A control request for a run without its capability: the run is read-only to the caller."""
 
 

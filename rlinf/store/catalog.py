@@ -17,6 +17,7 @@ import numpy as np
 from rlinf.core import labels
 from rlinf.core.config import TrainConfig
 from rlinf.core.envs import CellEdit
+from rlinf.core.errors import UserError
 from rlinf.core.events import Event, trail
 from rlinf.core.history import EPISODE_FIELDS, TAIL_EPISODES, History
 from rlinf.core.ids import IdError, check_label
@@ -30,7 +31,7 @@ OVERLAY_ROWS = 200_000
 SORT_KEYS = ("created", "label", "env", "algo", "beta", "episodes_done", "status")
 
 
-class LibraryError(ValueError):
+class LibraryError(UserError, ValueError):
     """A request the library cannot carry out (unknown run, bad file, ...); one line."""
 
 

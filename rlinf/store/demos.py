@@ -23,6 +23,7 @@ import numpy as np
 
 from rlinf.core import settings
 from rlinf.core.demos import DEMO_COLUMNS, MAX_EPISODES, MAX_SET_STEPS, DemoError, Demos, check, sample
+from rlinf.core.errors import NotFound, UserError
 from rlinf.core.ids import check_run_id, is_run_id, shown
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.policy import policy_without_exploration
@@ -62,11 +63,11 @@ _SUMMARY = (
 )
 
 
-class DemoLimit(ValueError):
+class DemoLimit(UserError, ValueError):
     """A ceiling of the store or of a set would be passed; nothing was written."""
 
 
-class NotOwner(PermissionError):
+class NotOwner(UserError, PermissionError):
     """The set belongs to another browser."""
 
 
@@ -131,7 +132,7 @@ class DemoStore:
             self._check_total(conn, demos.n_steps)
             for demo_id in ids:
                 if conn.execute("SELECT 1 FROM demos WHERE demo_id = ?", (demo_id,)).fetchone():
-                    raise ValueError(f"a demonstration set {demo_id} is already stored: rename it in the file")
+                    raise DemoError(f"a demonstration set {demo_id} is already stored: rename it in the file")
                 self._insert(conn, demo_id, env_id, owner)
             self._insert_steps(conn, demos)
             return ids
@@ -179,7 +180,7 @@ class DemoStore:
     # ------------------------------------------------------------------ helpers
     def _insert(self, conn: sqlite3.Connection, demo_id: str, env_id: str, owner: str | None) -> None:
         if conn.execute("SELECT 1 FROM demos WHERE demo_id = ?", (demo_id,)).fetchone():
-            raise ValueError(f"a demonstration set {demo_id} already exists")
+            raise DemoError(f"a demonstration set {demo_id} already exists")
         total = conn.execute("SELECT COUNT(*) FROM demos").fetchone()[0]
         if total >= MAX_DEMOS:
             raise DemoLimit(f"the store keeps at most {MAX_DEMOS} demonstration sets and has {total}: delete some")
@@ -202,7 +203,7 @@ class DemoStore:
     def _record(self, conn: sqlite3.Connection, demo_id: str) -> DemoRecord:
         row = conn.execute(f"{_SUMMARY} WHERE d.demo_id = ? GROUP BY d.demo_id", (demo_id,)).fetchone()
         if row is None:
-            raise KeyError(f"no demonstration set {shown(str(demo_id))} in {self.store.path}")
+            raise NotFound(f"no demonstration set {shown(str(demo_id))} in {self.store.path}")
         return DemoRecord(*row)
 
     def _owned(self, conn: sqlite3.Connection, demo_id: str, owner: str | None) -> DemoRecord:
@@ -311,7 +312,7 @@ def agent_demos(
     after the run."""
     record = store.get_run(run_id)
     if record.config.get("edits"):
-        raise ValueError(f"run {run_id} trained on an edited world: its rollouts do not show {record.env}")
+        raise DemoError(f"run {run_id} trained on an edited world: its rollouts do not show {record.env}")
     state = store.load_state(run_id)
     if state is None:
         raise StoreError(f"run {run_id} has no stored Q-table yet")

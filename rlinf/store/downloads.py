@@ -18,6 +18,7 @@ import numpy as np
 
 from rlinf.core import settings
 from rlinf.core.config import TrainConfig
+from rlinf.core.errors import UserError
 from rlinf.core.history import History
 from rlinf.core.training import episode_table
 from rlinf.store.export import csv_chunks
@@ -29,7 +30,7 @@ BLOCK_ROWS = 50_000
 """Rows built and written at a time."""
 
 
-class DownloadTooLarge(ValueError):
+class DownloadTooLarge(UserError, ValueError):
     """A download over :data:`MAX_ROWS` rows; the message is one line saying what to do instead."""
 
 

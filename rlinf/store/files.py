@@ -11,13 +11,15 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import BinaryIO
 
+from rlinf.core.errors import UserError
+
 MAX_IMPORT_BYTES = 256 * 1024 * 1024
 """Refuse imports larger than this (about 2.5 million rows)."""
 BATCH_ROWS = 50_000
 """Rows parsed (and written) at a time: memory stays bounded whatever the file's size."""
 
 
-class TableFileError(ValueError):
+class TableFileError(UserError, ValueError):
     """A table file (CSV or Parquet) that cannot be read or written; the message is one line
     naming the problem."""
 

@@ -63,8 +63,9 @@ import numpy as np
 import platformdirs
 
 from rlinf.core.columns import EPISODE_COLUMNS, INTEGER_COLUMNS
+from rlinf.core.errors import NotFound, UserError
 from rlinf.core.events import Event
-from rlinf.core.ids import check_run_id
+from rlinf.core.ids import IdError, check_run_id
 from rlinf.store.owners import owner_alive, process_owner
 
 try:
@@ -150,11 +151,11 @@ _SELECT_BINS = (
 T = TypeVar("T")
 
 
-class StoreError(RuntimeError):
+class StoreError(UserError, RuntimeError):
     """The store file cannot be used (read-only, removed, full, not a database, ...); one line."""
 
 
-class DuplicateRow(ValueError):
+class DuplicateRow(UserError, ValueError):
     """A write would store a (seed, episode) of a run twice; nothing of that write was saved."""
 
     def __init__(self, run_id: str, index: int, seed: int, episode: int) -> None:
@@ -303,7 +304,7 @@ class RunStore:
                 (int(episodes_done), time.time(), run_id),
             )
             if cur.rowcount == 0:
-                raise KeyError(f"no run {run_id!r} in {self.path}; create_run it first")
+                raise NotFound(f"no run {run_id!r} in {self.path}; create_run it first")
             self._insert_rows(conn, run_id, columns)
             conn.executemany("INSERT INTO events VALUES (?, ?, ?, ?)", event_rows)
             conn.execute("INSERT OR REPLACE INTO state VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", state)
@@ -651,7 +652,7 @@ class RunStore:
     ) -> None:
         check_run_id(run_id)
         if _exists(conn, run_id):
-            raise ValueError(f"run {run_id!r} already exists in {self.path}; choose another id")
+            raise IdError(f"run {run_id!r} already exists in {self.path}; choose another id")
         now = time.time()
         conn.execute(
             "INSERT INTO runs VALUES (?, ?, ?, ?, NULL, ?, ?, ?, ?)",
@@ -687,7 +688,7 @@ class RunStore:
 
     def _require(self, found: object, run_id: str) -> None:
         if not found:
-            raise KeyError(f"no run {run_id!r} in {self.path}")
+            raise NotFound(f"no run {run_id!r} in {self.path}")
 
     def _make_parent(self) -> None:
         try:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rlinf.core.errors import BadValue
 from rlinf.core.exact import METHODS, Evaluation, Solution, evaluate, soft_policy_value, solve
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.rollout import sample_rows
@@ -95,7 +96,7 @@ def promise_kept(result: MethodResult, rel: float = 1e-6) -> bool:
 def sample_rollouts(mdp: TabularMDP, pi: np.ndarray, n: int, *, seed: int = 0, max_steps: int = 500) -> RolloutSummary:
     """``n`` episodes of ``pi`` played side by side: one vectorised step for all of them at a time."""
     if n < 1 or max_steps < 1:
-        raise ValueError(f"need n >= 1 rollouts and max_steps >= 1, got n={n}, max_steps={max_steps}")
+        raise BadValue(f"need n >= 1 rollouts and max_steps >= 1, got n={n}, max_steps={max_steps}")
     rng = np.random.default_rng(seed)
     pi_cum = np.cumsum(np.asarray(pi, dtype=np.float64), axis=1)
     pi_cum /= pi_cum[:, -1:]

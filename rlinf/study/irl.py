@@ -25,6 +25,7 @@ import numpy as np
 
 from rlinf.core.demos import Demos
 from rlinf.core.envs import GridWorldEnv, layout_spec
+from rlinf.core.errors import BadValue
 from rlinf.core.exact import solve
 from rlinf.core.mdp import TabularMDP
 from rlinf.core.policy import logsumexp
@@ -82,9 +83,9 @@ def feature_matrix(mdp: TabularMDP, features: str) -> tuple[np.ndarray, tuple[st
     if features == "cells":
         return np.eye(mdp.n_states), tuple(f"cell {s}" for s in range(mdp.n_states))
     if features != "kinds":
-        raise ValueError(f"unknown features {features!r}: choose one of {', '.join(FEATURES)}")
+        raise BadValue(f"unknown features {features!r}: choose one of {', '.join(FEATURES)}")
     if mdp.grid is None:
-        raise ValueError(f"{mdp.env_id} is not a grid world: use features 'cells'")
+        raise BadValue(f"{mdp.env_id} is not a grid world: use features 'cells'")
     kind = np.zeros(mdp.n_states, dtype=np.int64)
     kind[list(mdp.grid.hazards)] = 1
     kind[list(mdp.grid.goals)] = 2
@@ -154,9 +155,9 @@ def fit(
     """The maximum causal entropy reward of ``demos`` (checked against ``mdp`` already): ascent
     from θ = 0 until the gradient is below ``tol`` per step of the demonstrations."""
     if not 0 <= gamma < 1:
-        raise ValueError(f"gamma must be in [0, 1) for IRL (soft values can be infinite at 1), got {gamma}")
+        raise BadValue(f"gamma must be in [0, 1) for IRL (soft values can be infinite at 1), got {gamma}")
     if not (l2 >= 0 and math.isfinite(l2)):
-        raise ValueError(f"l2 must be a finite number >= 0, got {l2}")
+        raise BadValue(f"l2 must be a finite number >= 0, got {l2}")
     obj = _Objective(mdp, demos, features, gamma, l2)
     theta = np.zeros(obj.phi.shape[1])
     value, grad, _ = obj.value(theta)

@@ -25,6 +25,7 @@ from rlinf.core.blocks import stack_chunks
 from rlinf.core.cancel import Cancelled, check, finished
 from rlinf.core.config import MAX_EPISODES, MAX_SEED, MAX_SEED_EPISODES, MAX_SEEDS, RANGES, ConfigError, check_beta
 from rlinf.core.envs import GOAL_NAMES, MULTIGOAL_GOAL_REWARD, MULTIGOAL_SIZE, goal_index
+from rlinf.core.errors import BadValue
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP, compile_env, make_env
 from rlinf.core.policy import policy_without_exploration
@@ -369,13 +370,13 @@ def _goal_of_state(mdp: TabularMDP) -> np.ndarray:
     """int[S]: the goal index of each state (-1 for non-goals); ValueError if not a MultiGoal world."""
     grid = mdp.grid
     if grid is None or grid.shape[0] != grid.shape[1] or len(grid.goals) != len(GOAL_NAMES):
-        raise ValueError(f"{mdp.env_id} is not a multi-goal world: it needs a square grid with four goals")
+        raise BadValue(f"{mdp.env_id} is not a multi-goal world: it needs a square grid with four goals")
     size = grid.shape[0]
     out = np.full(mdp.n_states, -1, dtype=np.int64)
     for s in grid.goals:
         g = goal_index(s, size)
         if g is None:
-            raise ValueError(f"{mdp.env_id} is not a multi-goal world: goal {s} is not an edge midpoint")
+            raise BadValue(f"{mdp.env_id} is not a multi-goal world: goal {s} is not an edge midpoint")
         out[s] = g
     return out
 

@@ -31,6 +31,7 @@ import numpy as np
 
 from rlinf.core.config import BETA_MAX, BETA_MIN
 from rlinf.core.demos import Demos
+from rlinf.core.errors import BadValue
 from rlinf.core.exact import solve
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.policy import logsumexp
@@ -181,7 +182,7 @@ def _upsampled(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def greedy_policy(env_id: str, gamma: float, ties: str) -> np.ndarray:
     """float[S, A]: the hard-optimal policy of value iteration, ties by ``ties`` (read-only)."""
     if ties not in TIE_RULES:
-        raise ValueError(f"unknown tie rule {ties!r}: choose one of {', '.join(TIE_RULES)}")
+        raise BadValue(f"unknown tie rule {ties!r}: choose one of {', '.join(TIE_RULES)}")
     q = solve(compile_env(env_id), "hard", gamma=gamma).q
     top = q.max(axis=1, keepdims=True)
     best = q >= top - TIE_TOLERANCE * np.maximum(1.0, np.abs(top))
@@ -221,7 +222,7 @@ def fit_eps(greedy: np.ndarray, counts: np.ndarray, ties: str) -> EpsFit:
         return float(np.sum(n * (1 / a - g) / ((1 - eps) * g + eps / a)))
 
     if not n.size:
-        raise ValueError("no steps to fit")
+        raise BadValue("no steps to fit")
     if np.all(g > 0) and slope(0.0) <= 0:
         eps = 0.0
     elif slope(1.0) >= 0:

@@ -16,7 +16,7 @@ import plotly.graph_objects as go
 from rlinf.core import stats
 from rlinf.core.events import Event
 from rlinf.core.history import History
-from rlinf.core.mdp import TabularMDP
+from rlinf.core.mdp import EnvError, TabularMDP
 from rlinf.core.policy import logsumexp, policy_without_exploration
 from rlinf.core.rollout import greedy_path
 from rlinf.viz import curve_cache, plots, streaming
@@ -364,7 +364,7 @@ TITLE_CHAR_PX = 7.5
 def episode_animation(mdp: TabularMDP, base: go.Figure, states: Sequence[int], *, title: str) -> go.Figure:
     """The agent's position step by step over a picture, played in the browser (plotly frames)."""
     if mdp.grid is None:
-        raise ValueError("watching an agent needs a grid world")
+        raise EnvError("watching an agent needs a grid world")
     cols = mdp.grid.shape[1]
     rows, cols_ = np.divmod(np.asarray(states), cols)
     fig = go.Figure(base)

@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 import plotly.graph_objects as go
 
-from rlinf.core.mdp import TabularMDP
+from rlinf.core.mdp import EnvError, TabularMDP
 from rlinf.viz import figures, plots
 
 CHI2_HALF = 3.841458820694124 / 2
@@ -19,7 +19,7 @@ def play_model(mdp: TabularMDP) -> dict:
     """What the play grid steps and draws: shape, cell kinds, starts and P as plain lists."""
     grid = mdp.grid
     if grid is None:
-        raise ValueError(f"{mdp.env_id} is not a grid world: it cannot be played here")
+        raise EnvError(f"{mdp.env_id} is not a grid world: it cannot be played here")
     kinds = ["."] * mdp.n_states
     for s in grid.start:
         kinds[s] = "S"

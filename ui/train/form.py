@@ -7,11 +7,10 @@ from collections.abc import Callable
 
 import streamlit as st
 
-from rlinf.core.config import ALGOS, RANGES, ConfigError, TrainConfig, configs_for, whole
+from rlinf.core.config import ALGOS, RANGES, TrainConfig, configs_for, whole
+from rlinf.core.errors import UserError
 from rlinf.core.labels import ALGO_NAMES
-from rlinf.core.mdp import EnvError
 from rlinf.live import ACTIVE, CapacityError
-from rlinf.store.runstore import StoreError
 from rlinf.study import presets
 from ui import state, widgets
 from ui.keep import keep
@@ -143,7 +142,7 @@ def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None,
                 "stop a run or start fewer"
             )
         started = [state.start(config, throttle=throttle).run_id for config in configs]
-    except (ConfigError, EnvError, CapacityError, StoreError, ValueError) as exc:
+    except UserError as exc:
         st.session_state["error"] = str(exc)
         return
     if preset is not None:

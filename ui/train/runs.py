@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import streamlit as st
 
-from rlinf.live import ACTIVE, CapacityError, LiveRun, NotOwnerError, Snapshot
+from rlinf.core.errors import UserError
+from rlinf.live import ACTIVE, LiveRun, Snapshot
 from rlinf.store import catalog
 from rlinf.store.resume import CONTINUABLE
 from rlinf.store.runstore import StoreError
@@ -136,7 +137,7 @@ def stored_runs(live_ids: set[str]) -> int:
 def continue_run(run_id: str) -> None:
     try:
         state.continue_run(run_id, throttle=throttle(st.session_state.get("speed", DEFAULT_SPEED)))
-    except (CapacityError, StoreError, ValueError, NotOwnerError) as exc:
+    except UserError as exc:
         st.session_state["error"] = str(exc)
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import streamlit as st
 
 from rlinf.core.envs import EDIT_KINDS, CellEdit
-from rlinf.core.mdp import EnvError
+from rlinf.core.errors import UserError
 from rlinf.core.policy import policy_without_exploration, softmax_policy
 from rlinf.core.rollout import ending, play
 from rlinf.live import LiveRun, Snapshot
@@ -48,7 +48,7 @@ def edit_grid(lives: list[LiveRun], names: dict[str, str]) -> None:
             revision = live.edit_cell(edit)
             when = "when the run resumes" if live.snapshot().status == "paused" else "from the next chunk"
             st.success(f"Cell ({row:g}, {col:g}) becomes {edit.said()} {when} (world revision {revision}).")
-        except (ValueError, EnvError) as exc:
+        except UserError as exc:
             st.error(plain(exc))
 
 
@@ -97,7 +97,7 @@ def exact(snaps: list[Snapshot], names: dict[str, str]) -> None:
             ties=snap.config.ties,
             cap=snap.hyper.max_steps,
         )
-    except ValueError as exc:
+    except UserError as exc:
         st.error(plain(exc))
         return
     st.caption(check.caption)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import streamlit as st
 
 from rlinf.core.config import RANGES
+from rlinf.core.errors import UserError
 from rlinf.live import ACTIVE, LiveRun
 from ui import state
 from ui.text import plain
@@ -124,7 +125,7 @@ def apply(run_id: str) -> None:
         values["speed"] = throttle(values["speed"])
     try:
         sent = live.apply_tweak(values)
-    except ValueError as exc:  # ConfigError too: a value out of its range
+    except UserError as exc:  # ConfigError: a value out of its range
         results[run_id] = (False, str(exc), None)
         return
     changed.clear()
