@@ -7,12 +7,11 @@ from collections.abc import Callable
 
 import streamlit as st
 
-from rlinf.core.config import ALGOS, RANGES, ConfigError, TrainConfig, configs_for, whole
+from rlinf.core.config import ALGOS, RANGES, TrainConfig, configs_for, whole
+from rlinf.core.errors import UserError
 from rlinf.core.labels import ALGO_NAMES
-from rlinf.core.mdp import EnvError
 from rlinf.live import ACTIVE, CapacityError
 from rlinf.live.timing import start_duration
-from rlinf.store.runstore import StoreError
 from rlinf.study import presets
 from ui import state, widgets
 from ui.keep import keep
@@ -107,7 +106,7 @@ def expected(speed: int | str) -> None:
     """How long Start trains at this speed, said before it trains (a warning when it is hours)."""
     try:
         episodes = whole("episodes", st.session_state["episodes"])
-    except ConfigError:
+    except UserError:
         episodes = None  # the field's own error says what is wrong when Start is pressed
     text, long = start_duration(episodes, throttle(speed)) if episodes else ("", False)
     how = (
@@ -159,7 +158,7 @@ def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None,
                 "stop a run or start fewer"
             )
         started = [state.start(config, throttle=throttle, preset=preset).run_id for config in configs]
-    except (ConfigError, EnvError, CapacityError, StoreError, ValueError) as exc:
+    except UserError as exc:
         st.session_state["error"] = str(exc)
         return
     st.session_state["started_at"] = time.monotonic()
