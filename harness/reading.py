@@ -42,7 +42,9 @@ CLIPPED = r"""() => {
           if (getComputedStyle(a).overflowX === "visible") continue;
           const box = a.getBoundingClientRect();
           if (r.right > box.right + 1 || r.left < box.left - 1) {
-            out.push(`${sel}: "${text.slice(0, 60)}" ${Math.round(r.left)}..${Math.round(r.right)} px cut by its box at ${Math.round(box.left)}..${Math.round(box.right)} px`);
+            const px = (a, b) => `${Math.round(a)}..${Math.round(b)} px`;
+            const where = `${px(r.left, r.right)} cut by its box at ${px(box.left, box.right)}`;
+            out.push(`${sel}: "${text.slice(0, 60)}" ${where}`);
             break;
           }
         }
@@ -68,7 +70,8 @@ AXES_CUT = r"""() => {
         const r = t.getBoundingClientRect();
         if (!r.width) continue;
         if (r.left < box.left - 1 || r.right > box.right + 1)
-          out.push(`plotly tick "${t.textContent}" at ${Math.round(r.left)}..${Math.round(r.right)} outside ${Math.round(box.left)}..${Math.round(box.right)}`);
+          out.push(`plotly tick "${t.textContent}" at ${Math.round(r.left)}..${Math.round(r.right)} px`
+            + ` outside ${Math.round(box.left)}..${Math.round(box.right)} px`);
       }
     }
     for (const root of doc.querySelectorAll(".uplot")) {
@@ -106,7 +109,9 @@ HYPHENS = r"""() => {
       for (const axis of (u ? u.axes : [])) {
         for (const v of axis._values || []) if (bad.test(String(v))) out.push(`canvas tick "${v}"`);
       }
-      for (const v of root.querySelectorAll(".u-value")) if (bad.test(v.textContent)) out.push(`legend "${v.textContent}"`);
+      for (const v of root.querySelectorAll(".u-value")) {
+        if (bad.test(v.textContent)) out.push(`legend "${v.textContent}"`);
+      }
     }
   }
   return out;

@@ -467,19 +467,19 @@ def beta_figure(
     if negate:
         ys = {k: (-y[0], -y[2], -y[1]) if isinstance(y, tuple) else -np.asarray(y) for k, y in ys.items()}
         hlines = {k: -v for k, v in (hlines or {}).items()}
-        y_title = f"−({y_title})"
+        y_title = f"{y_title}, as a cost (its size; more is worse)"
     fig = plots.lines(
         betas,
         ys,
         x_title="β (reward scale, log)",
-        y_title=y_title + (" (log)" if log_y else ""),
+        y_title=y_title + (", log scale" if log_y else ""),
         title=title,
         log_x=True,
         hlines=hlines,
     )
     fig.update_layout(height=420, legend=dict(orientation="h", yanchor="top", y=-0.25, x=0))
-    if log_y:
-        fig.update_yaxes(type="log")
+    if log_y:  # ticks written out ("1,000,000,000,000", not plotly's "1T"), one decade apart
+        fig.update_yaxes(type="log", exponentformat="none", separatethousands=True, dtick=1)
     if vline is not None and finite.size:
         lo, hi = (np.abs(finite).min(), np.abs(finite).max()) if negate else (finite.min(), finite.max())
         fig.add_trace(

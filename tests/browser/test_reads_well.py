@@ -35,7 +35,8 @@ WATCH_PROGRESS = """() => { window.rlinfSawProgress = false; window.rlinfJobStar
 
 def findings(page: Page) -> list[str]:
     """What the probes found cut or hyphenated on the page as it is drawn now."""
-    return [f"{name}: {f}" for name in ("CLIPPED", "AXES_CUT", "HYPHENS") for f in page.evaluate(getattr(reading, name))]
+    probes = ("CLIPPED", "AXES_CUT", "HYPHENS")
+    return [f"{name}: {f}" for name in probes for f in page.evaluate(getattr(reading, name))]
 
 
 def at_both_widths(page: Page, wait_drawn) -> list[str]:
