@@ -8,6 +8,7 @@ from rlinf.core.demos import MAX_EPISODE_STEPS, MAX_EPISODES, MAX_SET_STEPS, che
 from rlinf.core.errors import UserError
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.live import CapacityError
+from rlinf.store.agent_choices import agent_choices
 from rlinf.store.demos import (
     DEMO_COLUMNS,
     MAX_DEMO_STEPS,
@@ -171,7 +172,8 @@ def rational(store: DemoStore, mdp: TabularMDP, demo_id: str) -> None:
 def wanted(store: DemoStore, mdp: TabularMDP, demo_id: str | None) -> None:
     """Maximum causal entropy IRL on the set or on rollouts of a stored agent."""
     runs = state.store()
-    agents = [r.run_id for r in runs.list_runs() if r.env == mdp.env_id] if runs is not None else []
+    names = agent_choices(runs.list_runs(), mdp.env_id, set(state.session_run_ids())) if runs is not None else {}
+    agents = list(names)
     c1, c2, c3 = st.columns(3)
     sources = (["the set above"] if demo_id else []) + (["rollouts of a stored agent"] if agents else [])
     if not sources:
@@ -184,7 +186,11 @@ def wanted(store: DemoStore, mdp: TabularMDP, demo_id: str | None) -> None:
         key=keep("play-irl-features", "cells"),
         format_func={"cells": "one per cell", "kinds": "cell kind (floor, cliff, goal)"}.get,
     )
-    agent = c3.selectbox("Stored agent", agents, key="play-irl-agent") if source != "the set above" else None
+    agent = (
+        c3.selectbox("Stored agent", agents, key="play-irl-agent", format_func=names.get)
+        if source != "the set above"
+        else None
+    )
     if st.button("Recover the reward", key="play-irl", type="primary"):
         try:
             with state.slot("IRL"), st.spinner("Gradient ascent with soft value iteration in the loop ..."):
@@ -201,7 +207,7 @@ def wanted(store: DemoStore, mdp: TabularMDP, demo_id: str | None) -> None:
     if not kept:
         return
     source, agent, kept_id, result, fit = kept
-    who = f"100 rollouts of {agent}" if agent else f"set {kept_id}"
+    who = f"100 rollouts of {names.get(agent, 'a stored agent')}" if agent else f"set {kept_id}"
     ended = "converged" if result.converged else "not converged"
     st.caption(
         plain(

@@ -122,8 +122,10 @@ document.getElementById("discard").addEventListener("click", () => {
   flash.textContent = "Discarded; a new episode starts.";
   newEpisode();
 });
-document.getElementById("show-pad").addEventListener("click", () => {
-  document.getElementById("pad").classList.toggle("shown");
+document.getElementById("show-pad").addEventListener("click", (event) => {  // it toggles: its label says which way
+  const shown = document.getElementById("pad").classList.toggle("shown");
+  event.currentTarget.textContent = shown ? "Hide arrow buttons" : "Show arrow buttons";
+  event.currentTarget.setAttribute("aria-expanded", String(shown));
   fitFrame();
 });
 board.addEventListener("click", () => board.focus());
