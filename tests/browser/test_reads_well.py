@@ -69,7 +69,7 @@ def tab(browser: Browser):
 
 def test_the_train_page_reads_well_and_keeps_its_preset_caption_on_f5(shared_server, tab: Page):
     tab.goto(shared_server.url)
-    expect(tab.get_by_text("New runs")).to_be_visible()
+    expect(tab.get_by_text("New runs")).to_be_visible(timeout=60_000)  # a fresh server's first page, on a busy box
     tab.get_by_role("slider").press("End")  # speed: max, the preset trains in seconds
     tab.get_by_role("button", name=re.compile(r"Run Fig\. 3\.4")).click()
     expect(live(tab).get_by_text("done · episode 1000/1000")).to_have_count(2, timeout=120_000)
