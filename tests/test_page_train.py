@@ -421,9 +421,9 @@ def test_the_exact_check_gives_both_sides_of_the_step_cap(app: AppTest):
     start(app, algos=["soft"], seeds=2, episodes=100, speed="max")  # β = 1: the soft agent wanders
     wait_until(app, lambda: progress_texts(app) and progress_texts(app)[0].startswith("done"))
     caption = exact_caption(app)
-    free = re.search(r"Exact soft solution .*?expected return (-[\d,.]+) in ([\d,.]+) steps with no step cap", caption)
+    free = re.search(r"Exact soft solution .*?expected return (−[\d,.]+) in ([\d,.]+) steps with no step cap", caption)
     capped = re.search(
-        r"with no step cap; within the run's 10,000-step cap, (-[\d,.]+) in ([\d,.]+) steps \((\d+\.\d)% of", caption
+        r"with no step cap; within the run's 10,000-step cap, (−[\d,.]+) in ([\d,.]+) steps \((\d+\.\d)% of", caption
     )
     assert free and capped, caption
     number = lambda text: float(text.replace(",", ""))

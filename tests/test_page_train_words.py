@@ -93,3 +93,15 @@ def test_a_tweak_out_of_range_is_refused_naming_the_field_as_it_is_labelled(app:
     assert [shown(e.value) for e in app.error] == ["β must be in [0.001, 10000], got 1e+06"]
     assert run.snapshot().events == () and run.snapshot().hyper.beta == 1.0
     remove_all(app)
+
+
+def test_a_large_start_says_its_expected_duration_before_it_trains(app: AppTest):
+    app.text_input(key="episodes").set_value("1000000")
+    app.select_slider(key="speed").set_value(50)
+    app.run()
+    said = " ".join(c.value for c in app.caption)
+    assert "Start trains for a long time: 1,000,000 episodes ≈ 5 h 33 min at 50 episodes/s" in said
+    assert run_ids(app) == []  # said before anything trains
+    app.text_input(key="episodes").set_value("1000").run()
+    said = " ".join(c.value for c in app.caption)
+    assert "long time" not in said and "1,000 episodes ≈ 20 s at 50 episodes/s" in said

@@ -84,7 +84,7 @@ def test_sweep_page_trains_on_click_and_keeps_the_result(open_page, captions):
     assert len(at.get("plotly_chart")) == 3
     _, result = at.session_state["beta-sweep-result"]
     hard = result.hard_summary("return")[0]
-    assert f"Q-learning's final return: {hard:,.1f}" in captions(at)
+    assert f"Q-learning's final return: {fmt(hard)}" in captions(at)
     assert at.get("download_button")
     at.run()  # a rerun shows the kept result without training again
     assert len(at.get("plotly_chart")) == 3 and at.session_state["beta-sweep-result"][1] is result

@@ -64,13 +64,13 @@ def test_the_tail_mean_is_each_seeds_mean_of_its_last_episodes():
 
 def test_a_preset_summary_says_which_episodes_it_averages():
     h = history_of([[-10.0] * 120, [-20.0] * 120])
-    assert tail_summary(h, planned=1000, training=True) == "-15.0 ± 5.0 (episodes 21–120)"
-    assert tail_summary(h, planned=120, training=False) == "-15.0 ± 5.0"
+    assert tail_summary(h, planned=1000, training=True) == "−15.0 ± 5.0 (episodes 21–120)"
+    assert tail_summary(h, planned=120, training=False) == "−15.0 ± 5.0"
     assert tail_summary(h, planned=1000, training=False) == (
-        "-15.0 ± 5.0 (stopped early, after 120 of its 1000 episodes: episodes 21–120)"
+        "−15.0 ± 5.0 (stopped early, after 120 of its 1000 episodes: episodes 21–120)"
     )
     assert tail_summary(history_of([[-1.0] * 7]), planned=1000, training=True) == (
-        "-1.0 ± 0.0 (only the 7 episodes so far of 1000)"
+        "−1.0 ± 0.0 (only the 7 episodes so far of 1000)"
     )
 
 

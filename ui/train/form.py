@@ -113,8 +113,8 @@ def expected(speed: int | str) -> None:
         "move the slider to the left to follow single episodes, to 'max' to train at full speed; "
         "a running run's speed changes under 'Tweak'."
     )
-    if long:
-        st.warning(f"Start trains for a long time: {text}. Raise the speed or train fewer episodes to wait less.")
+    if long:  # a caption, not a warning box: it is advice about the form, shown while it is filled in
+        st.caption(f"⚠️ Start trains for a long time: {text}. Raise the speed or train fewer episodes to wait less.")
     st.caption(f"Speed {speed} episodes/s: " + (f"{text}; " if text and not long else "") + how)
 
 
