@@ -287,7 +287,7 @@ def test_the_cliffs_minus_100_gets_the_overflow_colour_not_the_scale(cliff):
     red = [t for t in fig.data if t.fill == "toself" and t.fillcolor == OVERFLOW_COLOR]
     assert len(red) == 1 and len(red[0].x) == 5 * 12  # exactly the twelve steps off the edge
     (bar,) = [t for t in fig.data if t.marker.showscale]
-    assert bar.marker.colorbar.title.text == f"Q (red: below {compact_number(lo)})"
+    assert bar.marker.colorbar.title.text == f"Q (↑ better; red: below {compact_number(lo)})"
     numbers = [t for t in fig.data if t.mode == "text" and len(t.text) == len(_triangles(fig))]
     assert numbers and compact_number(q[30, DOWN]) in numbers[0].text  # "Numbers in cells" writes each Q
 

@@ -42,7 +42,7 @@ def sweep_figure(
     zrange: tuple[float, float],
 ) -> go.Figure:
     """V of one sweep (reward units) with its policy's arrows and the changed cells outlined."""
-    fig = plots.grid_values(geom, v, title=title, zmin=zrange[0], zmax=zrange[1], colorbar_title="V")
+    fig = plots.grid_values(geom, v, title=title, zmin=zrange[0], zmax=zrange[1], colorbar_title=plots.better("V"))
     plots.grid_policy_arrows(geom, pi, base=fig)
     fig.add_trace(cell_outlines(geom, changed))
     return fig

@@ -275,7 +275,7 @@ def value_figure(
     if mdp.grid is None:
         return plots.q_table_heatmap(pic.q, title=title)
     lo, hi = plots.shared_range(pic.v) if None in zrange else zrange
-    traces = plots.value_traces(mdp.grid, pic.v, zmin=lo, zmax=hi, colorbar_title="V", numbers=numbers)
+    traces = plots.value_traces(mdp.grid, pic.v, zmin=lo, zmax=hi, colorbar_title=plots.better("V"), numbers=numbers)
     dark = (np.nan_to_num(pic.v, nan=lo) - lo) / max(hi - lo, 1e-12) <= 0.6
     traces += plots.arrow_traces(mdp.grid, pic.pi, dark=dark)
     if path:

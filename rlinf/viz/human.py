@@ -85,7 +85,8 @@ def reward_figure(mdp: TabularMDP, reward: np.ndarray, *, title: str, unit: str)
     if mdp.grid is None:
         return plots.q_table_heatmap(np.asarray(reward)[:, None], title=title, action_names=[unit])
     geom = dataclasses.replace(mdp.grid, unreachable=np.zeros(mdp.n_states, dtype=bool))
-    return plots.grid_values(geom, reward, title=title, colorscale="RdBu", text_fmt=".1f", colorbar_title=unit)
+    # the one colour rule of every picture: Viridis, the better (higher) reward at the top, light end
+    return plots.grid_values(geom, reward, title=title, colorbar_title=plots.better(unit))
 
 
 def policy_figure(mdp: TabularMDP, q: np.ndarray, *, title: str) -> go.Figure:

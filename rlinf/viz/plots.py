@@ -465,10 +465,30 @@ def _corner_numbers(
     )
 
 
+BETTER = "↑ better"
+"""Said on every value picture's colour bar: the one colour rule is that the top of the bar (the
+scale's light, yellow end in Viridis) is the better value (docs/reading.md)."""
+
+
+def better(title: str, note: str = "") -> str:
+    """A colour bar's title that says which way is better: "V (↑ better)", "Q (↑ better; red: ...)"."""
+    return f"{title} ({BETTER}{'; ' + note if note else ''})"
+
+
 def _contrast(values: np.ndarray, lo: float, hi: float, colorscale: str) -> list[str]:
-    """Black on the light end of the scale, white on the dark end (Viridis and Magma rise)."""
-    t = (np.asarray(values, dtype=np.float64) - lo) / max(hi - lo, 1e-12)
-    return np.where(t > 0.6, "black", "white").tolist()
+    """Black or white, whichever contrasts more with the cell's own colour on ``colorscale``
+    (its relative luminance, WCAG's: black on a light cell, white on a dark one, on any scale)."""
+    t = np.clip((np.asarray(values, dtype=np.float64) - lo) / max(hi - lo, 1e-12), 0.0, 1.0)
+    if t.size == 0:
+        return []
+    rgb = np.array(
+        [[int(c) for c in col[col.index("(") + 1 : -1].split(",")[:3]] for col in sample_colorscale(colorscale, t)],
+        dtype=np.float64,
+    ) / 255.0
+    linear = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    luminance = linear @ np.array([0.2126, 0.7152, 0.0722])
+    # contrast with black (L + 0.05) / 0.05 against white 1.05 / (L + 0.05): black wins above L ≈ 0.18
+    return np.where(luminance > 0.179, "black", "white").tolist()
 
 
 def grid_q_triangles(
@@ -537,7 +557,7 @@ def grid_q_triangles(
                 cmax=hi,
                 colorscale="Viridis",
                 showscale=True,
-                colorbar=_colorbar("Q" + (f" (red: below {compact_number(lo)})" if low.any() else "")),
+                colorbar=_colorbar(better("Q", f"red: below {compact_number(lo)}" if low.any() else "")),
             ),
             customdata=np.column_stack([s, values]),
             text=[f"{names[i]} ({i})" for i in a],

@@ -88,7 +88,7 @@ def colour_tops(page: Page) -> list[float]:
 
 
 DRAWN = {  # a JS test on a trace of the picture kind each mode draws
-    MODES[0]: "t.name === 'π(a|s)' || (t.type === 'heatmap' && t.colorbar && t.colorbar.title.text === 'V')",
+    MODES[0]: "t.name === 'π(a|s)' || (t.type === 'heatmap' && t.colorbar && t.colorbar.title.text === 'V (↑ better)')",
     MODES[1]: "t.fill === 'toself'",
     MODES[2]: "t.type === 'heatmap' && t.colorbar && t.colorbar.title.text === 'log10(1+n)'",
 }
