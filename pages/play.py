@@ -23,6 +23,7 @@ from rlinf.viz import human
 from ui import demos, downloads, guard, identity, menu, play_grid, state
 from ui.keep import keep
 from ui.text import plain
+from ui.train_now import train_now
 
 ENV_NAMES = {"CliffWalking-v1": "deterministic", "CliffWalkingSlippery-v1": "slippery (1/3 as meant, 1/3 each side)"}
 GAMMAS = (0.95, 0.99)
@@ -118,8 +119,21 @@ def rational(store: DemoStore, mdp: TabularMDP, demo_id: str) -> None:
     record_, steps = store.get(demo_id)
     key = (demo_id, record_.steps)
     if st.button("Fit β and ε", key="play-fit", type="primary"):
-        with st.spinner("Soft value iteration on a grid of β (a few seconds the first time) ..."):
-            st.session_state["play-fit-result"] = (key, [rationality.compare(mdp, steps, g) for g in GAMMAS])
+
+        def work(cancel, on_progress) -> list:
+            fits = []
+            for g in GAMMAS:  # seconds each the first time (soft value iteration on a grid of β)
+                fits.append(rationality.compare(mdp, steps, g))
+                on_progress(len(fits), len(GAMMAS))
+            return fits
+
+        def says(done: int, total: int) -> str:
+            return f"Soft value iteration on a grid of β: {done} of {total} discounts fitted"
+
+        try:
+            st.session_state["play-fit-result"] = (key, train_now("fit", work, says, len(GAMMAS)))
+        except CapacityError as exc:
+            st.error(plain(exc))
     kept = st.session_state.get("play-fit-result")
     if not kept or kept[0] != key:
         st.info("Press **Fit β and ε** to fit both models to the set.")
@@ -192,14 +206,23 @@ def wanted(store: DemoStore, mdp: TabularMDP, demo_id: str | None) -> None:
         else None
     )
     if st.button("Recover the reward", key="play-irl", type="primary"):
+
+        def work(cancel, on_progress) -> tuple:
+            if agent is not None:
+                _, steps = agent_demos(runs, agent, episodes=100, max_steps=MAX_EPISODE_STEPS, seed=0)
+            else:
+                steps = store.get(demo_id)[1]
+            on_progress(1, 3)
+            result = irl.fit(mdp, steps, features=features)
+            on_progress(2, 3)
+            return result, rationality.compare(mdp, steps, GAMMAS[0])
+
+        def says(done: int, total: int) -> str:
+            now = ("reading the demonstrations", "gradient ascent with soft value iteration in the loop", "fitting β")
+            return f"Recovering the reward: step {min(done + 1, total)} of {total}, {now[min(done, total - 1)]}"
+
         try:
-            with state.slot("IRL"), st.spinner("Gradient ascent with soft value iteration in the loop ..."):
-                if agent is not None:
-                    _, steps = agent_demos(runs, agent, episodes=100, max_steps=MAX_EPISODE_STEPS, seed=0)
-                else:
-                    steps = store.get(demo_id)[1]
-                result = irl.fit(mdp, steps, features=features)
-                fit = rationality.compare(mdp, steps, GAMMAS[0])
+            result, fit = train_now("IRL", work, says, 3)
             st.session_state["play-irl-result"] = (source, agent, demo_id, result, fit)
         except (*DEMO_ERRORS, CapacityError) as exc:
             st.error(plain(exc))

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from rlinf.core.config import AS_PRINTED_MAX_STEPS, DEFAULT_MAX_STEPS, TrainConfig
 from rlinf.core.history import TAIL_EPISODES, History
 from rlinf.core.numbers import fmt
+from rlinf.core.progress import Progress
 from rlinf.core.training import train
 
 STUDY_PRESETS: dict[str, tuple[tuple[str, float], ...]] = {
@@ -143,16 +144,24 @@ def tail_stat(name: str, config: TrainConfig, tail: int = 100, *, uncapped: bool
     )
 
 
-def with_uncapped(name: str, *, seeds: int = 30, seed: int = 0) -> list[TailStat]:
+def with_uncapped(name: str, *, seeds: int = 30, seed: int = 0, on_progress: Progress | None = None) -> list[TailStat]:
     """Both modes, plus the corrected mode measured without its cap for every agent whose window the
-    cap cut (the Train page's "both modes": the capped figure with the uncapped one beside it)."""
-    stats = preset_tail_stats(name, seeds=seeds, seed=seed)
+    cap cut (the Train page's "both modes": the capped figure with the uncapped one beside it).
+    ``on_progress(done, total)`` after each training (the total grows by the uncapped ones)."""
+    configs = [c for as_printed in MODES for c in preset_configs(name, as_printed=as_printed, seeds=seeds, seed=seed)]
+    stats = []
+    for config in configs:
+        stats.append(tail_stat(name, config, 100))
+        if on_progress is not None:
+            on_progress(len(stats), len(configs))
     cut = [s for s in stats if s.capped_in_window and not s.as_printed]
-    for s in cut:
+    for i, s in enumerate(cut):
         config = next(
             c for c in preset_configs(name, as_printed=False, seeds=seeds, seed=seed, uncapped=True) if c.algo == s.algo
         )
         stats.append(tail_stat(name, config, s.tail, uncapped=True))
+        if on_progress is not None:
+            on_progress(len(configs) + i + 1, len(configs) + len(cut))
     return stats
 
 
@@ -180,7 +189,7 @@ def both_modes_caption(name: str, stats: list[TailStat], first_seed: int = 0) ->
     last = first_seed + stats[0].seeds - 1
     uncapped = {s.algo: s for s in stats if s.uncapped}
     parts = [
-        f"{t.label}: {t.mean:.1f} ± {t.std:.1f}" + cap_note(t, uncapped.get(t.algo)) for t in stats if not t.uncapped
+        f"{t.label}: {fmt(t.mean)} ± {fmt(t.std)}" + cap_note(t, uncapped.get(t.algo)) for t in stats if not t.uncapped
     ]
     return (
         f"{name} over seeds {first_seed}–{last}, mean ± std over seeds of the last-100 mean return, "

@@ -6,12 +6,13 @@ from __future__ import annotations
 
 import streamlit as st
 
-from rlinf.live import ACTIVE, LiveRun, Snapshot
+from rlinf.live import ACTIVE, CapacityError, LiveRun, Snapshot
 from rlinf.study.presets import CLAIMS, TailStat, both_modes_caption, tail_summary, with_uncapped
 from ui import guard
 from ui.live_feed import labelled
 from ui.text import plain
 from ui.train.runs import my_runs
+from ui.train_now import train_now
 
 EVERY_S = 3.0
 """The captions' refresh while a preset's runs train (stretched with the server's load)."""
@@ -48,12 +49,30 @@ def preset_captions(snaps: list[Snapshot], names: dict[str, str], of: dict[str, 
             f"episodes (mean ± std over seeds): " + "; ".join(parts) + "."
         )
         if st.button(f"Measure {name} in both modes (30 seeds, about 20 s)", key=f"both-{name}"):
-            st.session_state.setdefault("both-modes", {})[name] = both_modes(name)
+            try:
+                st.session_state.setdefault("both-modes", {})[name] = both_modes(name)
+            except CapacityError as exc:
+                st.error(plain(str(exc)))
         if stats := st.session_state.get("both-modes", {}).get(name):
             st.caption(both_modes_caption(name, stats))
 
 
-@st.cache_data(max_entries=len(CLAIMS), show_spinner="Training 30 seeds of each agent in both modes…")
+@st.cache_resource
+def _measured() -> dict[str, list[TailStat]]:
+    """Each preset measured in both modes: the same for every session, computed once per server."""
+    return {}
+
+
 def both_modes(name: str) -> list[TailStat]:
-    """The preset in both modes over 30 seeds: the same for every session, computed once."""
-    return with_uncapped(name, seeds=30)  # both modes, and the corrected one uncapped where its cap cut
+    """The preset in both modes over 30 seeds (and the corrected one uncapped where its cap cut),
+    trained under a progress bar the first time (ui.train_now), then from the server's cache."""
+    measured = _measured()
+    if name not in measured:
+
+        def says(done: int, total: int) -> str:
+            return f"Training 30 seeds of each agent of {name} in both modes: {done} of {total} trainings"
+
+        measured[name] = train_now(
+            "both modes", lambda cancel, on_progress: with_uncapped(name, seeds=30, on_progress=on_progress), says, 4
+        )
+    return measured[name]
