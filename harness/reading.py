@@ -66,11 +66,12 @@ AXES_CUT = r"""() => {
     for (const plot of doc.querySelectorAll(".js-plotly-plot")) {
       const box = plot.getBoundingClientRect();
       if (!box.width) continue;
-      for (const t of plot.querySelectorAll(".xtick text, .ytick text, .cbaxis text, .colorbar text")) {
+      const TICKS = ".xtick text, .ytick text, .cbaxis text, .colorbar text, .g-xtitle text, .g-ytitle text";
+      for (const t of plot.querySelectorAll(TICKS)) {
         const r = t.getBoundingClientRect();
         if (!r.width) continue;
-        if (r.left < box.left - 1 || r.right > box.right + 1)
-          out.push(`plotly tick "${t.textContent}" at ${Math.round(r.left)}..${Math.round(r.right)} px`
+        if (r.left < box.left - 1 || r.right > box.right + 1 || r.top < box.top - 1 || r.bottom > box.bottom + 1)
+          out.push(`plotly tick or title "${t.textContent}" at ${Math.round(r.left)}..${Math.round(r.right)} px`
             + ` outside ${Math.round(box.left)}..${Math.round(box.right)} px`);
       }
     }

@@ -90,8 +90,8 @@ def test_beta_figure_draws_negative_returns_as_magnitudes_on_log_axes():
     )
     assert fig.layout.xaxis.type == "log" and fig.layout.yaxis.type == "log"
     assert fig.data[0].y.tolist() == [1000.0, 20.0, 13.0] and fig.data[1].y.tolist() == [13.0, 13.0]
-    # said in words, ticks written out: "return, as a cost ..., log scale" and 1,000 (never "1k", "1T")
-    assert fig.layout.yaxis.title.text == "return, as a cost (its size; more is worse), log scale"
+    # said in words, ticks written out: a cost, 1,000 (never "−(return)", "1k", "1T")
+    assert fig.layout.yaxis.title.text == "cost (−return), log"
     assert fig.layout.yaxis.exponentformat == "none" and fig.layout.yaxis.separatethousands
     mixed = beta_figure(betas, {"x": np.array([-1.0, 0.0, 1.0])}, y_title="y", title="t", log_y=True)
     assert mixed.layout.yaxis.type != "log"

@@ -467,19 +467,22 @@ def beta_figure(
     if negate:
         ys = {k: (-y[0], -y[2], -y[1]) if isinstance(y, tuple) else -np.asarray(y) for k, y in ys.items()}
         hlines = {k: -v for k, v in (hlines or {}).items()}
-        y_title = f"{y_title}, as a cost (its size; more is worse)"
+        y_title = y_title.replace("return", "cost") + " (−return)"
     fig = plots.lines(
         betas,
         ys,
         x_title="β (reward scale, log)",
-        y_title=y_title + (", log scale" if log_y else ""),
+        y_title=y_title + (", log" if log_y else ""),
         title=title,
         log_x=True,
         hlines=hlines,
     )
     fig.update_layout(height=420, legend=dict(orientation="h", yanchor="top", y=-0.25, x=0))
-    if log_y:  # ticks written out ("1,000,000,000,000", not plotly's "1T"), one decade apart
-        fig.update_yaxes(type="log", exponentformat="none", separatethousands=True, dtick=1)
+    if log_y:  # ticks written out ("1,000,000,000,000", not plotly's "1T"), at most 7 of them
+        top = np.abs(finite[finite != 0]) if finite.size else np.ones(1)
+        decades = float(np.log10(top.max()) - np.log10(top.min())) if top.size else 1.0
+        dtick = max(1, int(np.ceil(decades / 6)))
+        fig.update_yaxes(type="log", exponentformat="none", separatethousands=True, dtick=dtick)
     if vline is not None and finite.size:
         lo, hi = (np.abs(finite).min(), np.abs(finite).max()) if negate else (finite.min(), finite.max())
         fig.add_trace(
