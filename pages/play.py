@@ -19,6 +19,7 @@ from rlinf.store.demos import (
     read_demos_csv,
 )
 from rlinf.study import irl, rationality
+from rlinf.study.rationality import episodes_needed
 from rlinf.viz import human
 from ui import demos, downloads, guard, identity, menu, play_grid, state
 from ui.keep import keep
@@ -136,9 +137,11 @@ def rational(store: DemoStore, mdp: TabularMDP, demo_id: str) -> None:
             st.error(plain(exc))
     kept = st.session_state.get("play-fit-result")
     if not kept or kept[0] != key:
-        st.info("Press **Fit β and ε** to fit both models to the set.")
+        needed = episodes_needed()
+        st.info(f"Press **Fit β and ε** to fit the two models to the set ({record_.episodes} episodes): " + needed)
         return
     comparisons = kept[1]
+    st.markdown(plain(comparisons[0].headline()))  # the answer in words first, then the numbers
     for c in comparisons:
         st.caption(plain(c.verdict()))
     c = comparisons[0]

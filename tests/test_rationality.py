@@ -97,7 +97,9 @@ def test_the_verdict_names_the_model_the_play_came_from(cliff_mdp, source, winne
     better = c.soft.loglik_per_step > c.eps["split"].loglik_per_step
     assert better == (winner == "soft")
     text = c.verdict()
-    assert f"β̂ = {c.soft.beta:.3g}" in text and f"{c.soft.loglik_per_step:.4f}" in text
+    assert f"β̂ = {c.soft.beta:.3g}" in text and f"{c.soft.loglik_per_step:.3g}".replace("-", "−") in text
+    words = c.headline()  # the answer in words, before the numbers
+    assert words.startswith("You act like " + ("a soft-optimal agent with β ≈" if winner == "soft" else "an ε-greedy"))
     assert ("does not support" in text) == (winner == "eps-greedy")
 
 
@@ -105,5 +107,6 @@ def test_too_little_play_gives_no_verdict(cliff_mdp):
     d = demos.sample(cliff_mdp, soft_pi(cliff_mdp, 3.0), episodes=1, max_steps=200, seed=7)
     c = R.compare(cliff_mdp, d, GAMMA)
     assert c.replication.blocks == [] and c.winner() == "too-few" and "no verdict" in c.verdict()
+    assert c.headline() == "Too few episodes to tell yet: " + R.episodes_needed() and "12 episodes" in c.headline()
     few = R.compare(cliff_mdp, demos.sample(cliff_mdp, soft_pi(cliff_mdp, 3.0), episodes=8, max_steps=200, seed=7))
     assert few.winner() == "too-few"  # 4 episodes a half cannot reach p < 0.05

@@ -113,9 +113,7 @@ def control(run_id: str) -> LiveRun | None:
         return None
 
 
-def start(
-    config: TrainConfig, *, label: str = "", throttle: float | None = None, preset: str | None = None
-) -> LiveRun:
+def start(config: TrainConfig, *, label: str = "", throttle: float | None = None, preset: str | None = None) -> LiveRun:
     """Start a run owned by this browser and list it (``preset``: the study preset it is part
     of); CapacityError when the server or this browser's share (MAX_PER_SESSION) is full,
     ConfigError/ValueError for bad input."""

@@ -34,6 +34,7 @@ from rlinf.core.demos import Demos
 from rlinf.core.errors import BadValue
 from rlinf.core.exact import solve
 from rlinf.core.mdp import TabularMDP, compile_env
+from rlinf.core.numbers import minus
 from rlinf.core.policy import logsumexp
 from rlinf.study.replication import MIN_UNITS, Verdict, replicated
 
@@ -261,17 +262,32 @@ class Comparison:
         word = self.replication.word
         return word.removeprefix("robust-") if word.startswith("robust-") else word
 
+    def headline(self) -> str:
+        """The answer in plain words, before any number: which kind of agent the play looks like."""
+        s, e = self.soft, self.eps["split"]
+        soft, eps = f"a soft-optimal agent with β ≈ {_g3(s.beta)}", f"an ε-greedy agent with ε ≈ {_g3(e.eps)}"
+        return {
+            "robust-soft": f"You act like {soft}: it explains your play better than ε-greedy in both halves of it.",
+            "robust-eps-greedy": f"You act like {eps}: it explains your play better than soft optimality in both "
+            "halves.",
+            "no-difference": f"Neither model explains your play better: {soft} and {eps} fit it about as well.",
+            "inconclusive": "Not clear yet: the two halves of your episodes disagree on which model fits better. "
+            "Play more episodes.",
+            "too-few": f"Too few episodes to tell yet: {episodes_needed()}",
+        }[self.replication.word]
+
     def verdict(self) -> str:
-        """The numbers in a sentence, and what they say about the study's claim."""
+        """The numbers in a sentence (three significant digits), and what they say about the study's claim."""
         s, e, first = self.soft, self.eps["split"], self.eps["first"]
         text = (
             f"On {self.n_steps} steps in {self.n_episodes} episodes (γ = {self.gamma:g}): soft-optimal with "
-            f"β̂ = {s.beta:.3g} (95% interval {s.beta_low:.3g} to {s.beta_high:.3g}"
-            f"{', open at the range end' if s.low_open or s.high_open else ''}) gives {s.loglik_per_step:.4f} "
-            f"nats per step; ε-greedy with ε̂ = {e.eps:.3g} (ties split) gives {e.loglik_per_step:.4f} "
-            f"({first.loglik_per_step:.4f} with ε̂ = {first.eps:.3g} when ties go to the first action); uniform "
-            f"play would give {-math.log(self.n_actions):.4f}. Soft minus ε-greedy: "
-            f"{s.loglik_per_step - e.loglik_per_step:+.4f} nats per step."
+            f"β̂ = {_g3(s.beta)} (95% interval {_g3(s.beta_low)} to {_g3(s.beta_high)}"
+            f"{', open at the range end' if s.low_open or s.high_open else ''}) gives {_g3(s.loglik_per_step)} "
+            f"nats per step; ε-greedy with ε̂ = {_g3(e.eps)} (ties split) gives {_g3(e.loglik_per_step)} "
+            f"({_g3(first.loglik_per_step)} with ε̂ = {_g3(first.eps)} when ties go to the first action); uniform "
+            f"play would give {_g3(-math.log(self.n_actions))}. Soft minus ε-greedy: "
+            f"{'+' if s.loglik_per_step >= e.loglik_per_step else ''}{_g3(s.loglik_per_step - e.loglik_per_step)} "
+            "nats per step."
         )
         blocks = [
             f"soft ahead in {b.wins}, behind in {b.losses} of {len(b.seeds)} (sign test p = {b.p:.3g})"
@@ -284,6 +300,19 @@ class Comparison:
                 + "."
             )
         return text + " " + _CLAIM[self.replication.word]
+
+
+def _g3(x: float) -> str:
+    """Three significant digits, the minus sign (rlinf.core.numbers)."""
+    return minus(f"{x:.3g}")
+
+
+def episodes_needed() -> str:
+    """How much play the fit needs before it can tell the two models apart, said before it runs."""
+    return (
+        f"the fit can tell the two models apart from {2 * MIN_UNITS} episodes on ({MIN_UNITS} in each half "
+        "that the two models score differently); fewer gives no verdict."
+    )
 
 
 _CLAIM = {

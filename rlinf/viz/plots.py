@@ -481,10 +481,13 @@ def _contrast(values: np.ndarray, lo: float, hi: float, colorscale: str) -> list
     t = np.clip((np.asarray(values, dtype=np.float64) - lo) / max(hi - lo, 1e-12), 0.0, 1.0)
     if t.size == 0:
         return []
-    rgb = np.array(
-        [[int(c) for c in col[col.index("(") + 1 : -1].split(",")[:3]] for col in sample_colorscale(colorscale, t)],
-        dtype=np.float64,
-    ) / 255.0
+    rgb = (
+        np.array(
+            [[int(c) for c in col[col.index("(") + 1 : -1].split(",")[:3]] for col in sample_colorscale(colorscale, t)],
+            dtype=np.float64,
+        )
+        / 255.0
+    )
     linear = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
     luminance = linear @ np.array([0.2126, 0.7152, 0.0722])
     # contrast with black (L + 0.05) / 0.05 against white 1.05 / (L + 0.05): black wins above L ≈ 0.18
