@@ -7,14 +7,16 @@ from __future__ import annotations
 
 CLIPPED = r"""() => {
   // Text a user needs, each in the box that would cut it: labels, buttons, selected options
-  // (multiselect tags), run lines, table cells, expander and tab titles, metric values.
+  // (multiselect tags, a selectbox's input), run lines, table cells, expander and tab titles.
   const SELECTORS = [
     "[data-testid=stWidgetLabel] p", "[data-testid=stWidgetLabel] label", "label p",
     "button", "button p", "[data-baseweb=tag] span", "[data-baseweb=select] [title]",
     "[data-testid=stPageLink] span", "summary p", "[data-baseweb=tab] p",
     "[data-testid=stMetricValue] div", "[data-testid=stMetricLabel] p",
     "table th", "table td", ".run-line .name", ".run-line .detail", ".run-line .run-progress",
-    "[data-testid=stText]", "span[title]", "[data-testid=stCaptionContainer]", "[data-testid=stMarkdownContainer] p",
+    "[data-testid=stText]", "span[title]",
+    "input[role=combobox]", "input[type=text]", "input[type=number]",
+    "[data-testid=stCaptionContainer]", "[data-testid=stMarkdownContainer] p",
   ];
   const out = [];
   const seen = new Set();
@@ -27,7 +29,8 @@ CLIPPED = r"""() => {
         seen.add(el);
         const style = getComputedStyle(el);
         if (style.visibility === "hidden") continue;
-        const text = (el.innerText || el.textContent || "").trim();
+        // an input's text is its value (a selectbox's choice, a typed number)
+        const text = (el.tagName === "INPUT" ? el.value : el.innerText || el.textContent || "").trim();
         if (!text) continue;
         // 1 px of slack: sub-pixel text widths round up in scrollWidth
         const r = el.getBoundingClientRect();
@@ -49,6 +52,14 @@ CLIPPED = r"""() => {
           }
         }
       }
+    }
+    // and anything else drawn with an ellipsis that shows it (a selectbox's chosen value)
+    for (const el of doc.querySelectorAll("body *")) {
+      if (seen.has(el) || !el.clientWidth || el.scrollWidth <= el.clientWidth + 1) continue;
+      if (getComputedStyle(el).textOverflow !== "ellipsis" || el.getBoundingClientRect().right <= 0) continue;
+      seen.add(el);
+      const text = (el.innerText || el.textContent || "").trim().slice(0, 60);
+      out.push(`ellipsis: "${text}" ${el.scrollWidth} px in ${el.clientWidth} px`);
     }
   }
   return out;

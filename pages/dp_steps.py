@@ -84,7 +84,7 @@ def controls(store: RunStore | None) -> tuple[str, float, float, bool, int, str]
         f" on {r.env} · {r.run_id}"
         for r in runs
     }
-    c = st.columns([3, 2, 2, 2, 2])
+    c = st.columns([2.6, 2.6, 1.6, 1.6, 2])  # the World box holds "CliffWalkingSlippery-v1" at 1400 px
     run_id = c[0].selectbox(
         "Learner from the run store", [NO_RUN, *names], key="dp-run", format_func=lambda i: names.get(i, "none")
     )
