@@ -50,7 +50,7 @@ def every_page(browser, url: str, query: str, out: Path, only: set[str] | None =
             if button:
                 page.get_by_role("button", name=button).click()
                 # a button with help text is drawn twice, once hidden: wait for the one on screen
-                page.get_by_text(done).locator("visible=true").first.wait_for(timeout=180_000)
+                page.get_by_text(done).filter(visible=True).first.wait_for(timeout=180_000)
             # Streamlit scrolls inside its main area: a window as tall as the page shows it whole
             # (a taller window lets frames grow, so until the height holds)
             height = 900
