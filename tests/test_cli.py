@@ -290,7 +290,7 @@ def test_train_and_sweep_flags_come_from_the_config_fields_once():
             action = actions[name]
             assert action.default == overrides.get(name, getattr(base, name)), (command, name)
             assert field_docs()[name].split(";")[0].rstrip(".")[:30] in action.help, (command, name)
-    assert field_docs()["alpha"] == "Step size α in (0, 1]."
+    assert field_docs()["alpha"] == "step size α"  # its spec on TrainConfig (rlinf.core.params)
 
 
 def test_goals_and_finetune_flags_come_from_the_multigoal_config_fields():

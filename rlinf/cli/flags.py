@@ -1,6 +1,6 @@
-"""CLI flags generated from a config dataclass's fields and their docstrings, declared once.
+"""CLI flags generated from a config dataclass's fields, declared once.
 
-As CleanRL does with tyro: each field's docstring is its ``--help`` text, its type the flag's
+As CleanRL does with tyro: each field's spec (or docstring) is its ``--help`` text, its type the flag's
 type, its default the flag's default; ``train`` and ``sweep`` share TrainConfig's flags, ``goals``
 and ``finetune`` MultiGoalConfig's (under the flag names those commands have always had).
 """
@@ -16,11 +16,16 @@ import textwrap
 import typing
 
 from rlinf.core.config import ALGOS, RANGES, TrainConfig
+from rlinf.core.params import params_of
 
 
 @functools.cache
 def field_docs(cls: type = TrainConfig) -> dict[str, str]:
-    """The docstring under each field of a dataclass, read from its source (one line each)."""
+    """Each field's one line of help: its spec's (rlinf.core.params) where it has one, else the
+    docstring under the field, read from the class's source."""
+    specs = params_of(cls)
+    if specs:
+        return {name: spec.doc for name, spec in specs.items()}
     body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0].body
     docs = {}
     for node, after in itertools.pairwise(body):

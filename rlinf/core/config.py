@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 from rlinf.core import settings
 from rlinf.core.errors import UserError
+from rlinf.core.params import Range, param, params_of
 
 ALGOS = ("q", "sarsa", "expected_sarsa", "soft")
 """Algorithm names as the CLI and CSV spell them."""
@@ -33,23 +34,6 @@ MAX_STEP_CAP = 10**9
 BETA_MIN, BETA_MAX = 1e-3, 1e4
 """The reward scales every part of rlinf handles (training, tweaks, exact solvers, pictures)."""
 
-RANGES = {
-    "episodes": f"1..{MAX_EPISODES:,}",
-    "seed_episodes": f"seeds × episodes at most {MAX_SEED_EPISODES:,} (RLINF_MAX_SEED_EPISODES)",
-    "seeds": f"1..{MAX_SEEDS:,}",
-    "seed": f"0..{MAX_SEED}",
-    "alpha": "(0, 1]",
-    "gamma": "[0, 1]",
-    "eps_start": "[0, 1]",
-    "eps_end": "[0, 1]",
-    "epsilon": "[0, 1]",
-    "eps_decay": "a finite number >= 0",
-    "beta": f"[{BETA_MIN:g}, {BETA_MAX:g}]",
-    "max_steps": f"1..{MAX_STEP_CAP:,}",
-}
-"""Each parameter's allowed values, defined once: the CLI, every page and the tweak panel show
-these words and :meth:`TrainConfig.validate` enforces them."""
-
 
 class ConfigError(UserError, ValueError):
     """A configuration a user typed that cannot be trained; the message is one line."""
@@ -59,34 +43,57 @@ class ConfigError(UserError, ValueError):
 class TrainConfig:
     """Everything that determines a run; the study's Fig. 3.4 experiment by default."""
 
-    env: str = "CliffWalking-v1"
-    """gymnasium id of a tabular env with a ``P`` table."""
-    algo: str = "q"
-    """One of ALGOS: q, sarsa, expected_sarsa, soft."""
-    episodes: int = 1000
-    """Episodes per seed."""
-    seeds: int = 1
-    """Number of seeds; seeds are seed, seed+1, ..., seed+seeds-1."""
-    seed: int = 0
-    """First seed."""
-    alpha: float = 0.8
-    """Step size α in (0, 1]."""
-    gamma: float = 0.95
-    """Discount γ in [0, 1]."""
-    eps_start: float = 0.9
-    """ε at episode 0."""
-    eps_end: float = 0.1
-    """Floor of ε."""
-    eps_decay: float = 0.001
-    """ε falls by this much per episode: ε_e = max(ε_start − e·decay, ε_end)."""
-    beta: float = 1.0
-    """Reward scale β of soft Q-learning (inverse temperature); unused by the hard algorithms."""
-    max_steps: int | None = None
-    """Step cap per episode; None means the env's registered limit, else 10,000."""
+    env: str = param("CliffWalking-v1", label="Environment", doc="gymnasium id of a tabular env with a P table")
+    algo: str = param("q", label="Algorithm", doc="one of q, sarsa, expected_sarsa, soft")
+    episodes: int = param(1000, label="Episodes", doc="episodes per seed", range=Range(1, MAX_EPISODES, whole=True))
+    seeds: int = param(
+        1, label="Seeds", doc="number of seeds: seed, seed+1, ..., seed+seeds-1", range=Range(1, MAX_SEEDS, whole=True)
+    )
+    seed: int = param(
+        0, label="First seed", doc="first seed", range=Range(0, MAX_SEED, whole=True, shown=f"0..{MAX_SEED}")
+    )
+    alpha: float = param(
+        0.8, label="α (step size)", symbol="α", doc="step size α", range=Range(0, 1, open_low=True), step=0.05
+    )
+    gamma: float = param(0.95, label="γ (discount)", symbol="γ", doc="discount γ", range=Range(0, 1), step=0.01)
+    eps_start: float = param(
+        0.9, label="ε start", symbol="ε start", doc="ε at episode 0", range=Range(0, 1), step=0.05, flag="eps-start"
+    )
+    eps_end: float = param(
+        0.1, label="ε end", symbol="ε end", doc="floor of ε", range=Range(0, 1), step=0.05, flag="eps-end"
+    )
+    eps_decay: float = param(
+        0.001,
+        label="ε decay / episode",
+        symbol="ε decay",
+        doc="ε falls by this much per episode: ε_e = max(ε_start − e·decay, ε_end)",
+        range=Range(0),
+        step=0.001,
+        flag="eps-decay",
+    )
+    beta: float = param(
+        1.0,
+        label="β (reward scale)",
+        symbol="β",
+        doc="reward scale β of soft Q-learning (inverse temperature); unused by the hard algorithms",
+        range=Range(BETA_MIN, BETA_MAX),
+    )
+    max_steps: int | None = param(
+        None,
+        label="Step cap (0 = env default)",
+        symbol="step cap",
+        doc="step cap per episode; none means the env's registered limit, else 10,000",
+        range=Range(1, MAX_STEP_CAP, whole=True),
+        step=100.0,
+        flag="max-steps",
+    )
     edits: tuple = field(default=())
     """World edits (rlinf.core.envs.CellEdit) applied before training; empty for the env as registered."""
-    as_printed: bool = False
-    """The appendix code's semantics: first-index argmax, no terminal masking, no step cap."""
+    as_printed: bool = param(
+        False,
+        label="As printed (the study's code)",
+        doc="the appendix code's semantics: first-index argmax, no terminal masking, no step cap",
+    )
 
     def validate(self) -> TrainConfig:
         """Raise ConfigError naming the first bad field (SettingError for an unusable RLINF_*
@@ -94,32 +101,23 @@ class TrainConfig:
         settings.check()
         if self.algo not in ALGOS:
             raise ConfigError(f"unknown algo {self.algo!r}: choose one of {', '.join(ALGOS)}")
-        _check(1 <= self.episodes <= MAX_EPISODES, f"episodes must be in 1..{MAX_EPISODES:,}, got {self.episodes}")
-        _check(1 <= self.seeds <= MAX_SEEDS, f"seeds must be in 1..{MAX_SEEDS:,}, got {self.seeds}")
+        for name, spec in PARAMS.items():
+            value = getattr(self, name)
+            if spec.range is None or (name == "max_steps" and value is None):
+                continue
+            if name == "beta":
+                check_beta(value)
+            else:
+                spec.range.check(value, spec.flag or name, ConfigError)
         _check(
             self.seeds * self.episodes <= MAX_SEED_EPISODES,
             f"seeds x episodes must be at most {MAX_SEED_EPISODES:,} (the record is kept in memory), "
             f"got {self.seeds * self.episodes:,}",
         )
-        _check(0 <= self.seed <= MAX_SEED, f"seed must be in 0..{MAX_SEED}, got {self.seed}")
         _check(
             self.seed + self.seeds - 1 <= MAX_SEED,
             f"seed + seeds - 1 (the last seed) must be at most {MAX_SEED}, got {self.seed + self.seeds - 1}",
         )
-        _check(0 < self.alpha <= 1, f"alpha must be in (0, 1], got {self.alpha}")
-        check_gamma(self.gamma)
-        for name in ("eps_start", "eps_end"):
-            value = getattr(self, name)
-            _check(0 <= value <= 1, f"{name.replace('_', '-')} must be in [0, 1], got {value}")
-        _check(
-            self.eps_decay >= 0 and math.isfinite(self.eps_decay),
-            f"eps-decay must be a finite number >= 0, got {self.eps_decay}",
-        )
-        check_beta(self.beta)
-        if self.max_steps is not None:
-            _check(
-                1 <= self.max_steps <= MAX_STEP_CAP, f"max-steps must be in 1..{MAX_STEP_CAP:,}, got {self.max_steps}"
-            )
         _check(
             not self.as_printed or self.algo in AS_PRINTED_ALGOS,
             f"as-printed exists for the study's algorithms {' and '.join(AS_PRINTED_ALGOS)} only, got {self.algo}",
@@ -173,6 +171,16 @@ class TrainConfig:
         beta = f"-b{self.beta:g}" if self.uses_beta else ""
         printed = "-printed" if self.as_printed else ""
         return f"{self.algo}{beta}{printed}-{env}-s{self.seed}x{self.seeds}-{digest[:8]}"
+
+
+PARAMS = params_of(TrainConfig)
+"""Each parameter's spec (label, symbol, help, range), declared once on TrainConfig's fields."""
+RANGES = {name: spec.range.text for name, spec in PARAMS.items() if spec.range is not None} | {
+    "seed_episodes": f"seeds × episodes at most {MAX_SEED_EPISODES:,} (RLINF_MAX_SEED_EPISODES)",
+    "epsilon": PARAMS["eps_start"].range.text,
+}
+"""Each parameter's allowed values in words: the CLI, every page and the tweak panel show these
+and :meth:`TrainConfig.validate` enforces the ranges they are written from."""
 
 
 TWEAK_FIELDS = {"alpha": ("alpha",), "beta": ("beta",), "epsilon": ("eps_start", "eps_end")}

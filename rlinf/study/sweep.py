@@ -165,19 +165,23 @@ class SweepResult:
         return {c: table[c] for c in SWEEP_COLUMNS}
 
 
+_BASE = TrainConfig()
+"""The training defaults (rlinf.core.config, declared once); a sweep trains five seeds."""
+
+
 def beta_sweep(
     env: str,
     betas: Sequence[float],
     *,
     seeds: int = 5,
-    episodes: int = 1000,
-    seed: int = 0,
-    gamma: float = 0.95,
-    alpha: float = 0.8,
-    eps_start: float = 0.9,
-    eps_end: float = 0.1,
-    eps_decay: float = 0.001,
-    max_steps: int | None = None,
+    episodes: int = _BASE.episodes,
+    seed: int = _BASE.seed,
+    gamma: float = _BASE.gamma,
+    alpha: float = _BASE.alpha,
+    eps_start: float = _BASE.eps_start,
+    eps_end: float = _BASE.eps_end,
+    eps_decay: float = _BASE.eps_decay,
+    max_steps: int | None = _BASE.max_steps,
     tail: int = 100,
     band: str = "ci95",
     on_progress: Progress | None = None,

@@ -7,7 +7,7 @@ from collections.abc import Callable
 
 import streamlit as st
 
-from rlinf.core.config import ALGOS, RANGES, TrainConfig, configs_for, whole
+from rlinf.core.config import ALGOS, PARAMS, RANGES, TrainConfig, configs_for, whole
 from rlinf.core.errors import UserError
 from rlinf.core.labels import ALGO_NAMES
 from rlinf.live import ACTIVE, CapacityError
@@ -21,21 +21,22 @@ DEFAULT_SPEED = 50
 # The study's 1000 episodes in 20 s: slow enough to watch them learn, fast enough not to wait.
 FIRST_CHUNK_WAIT_S = 0.6
 # After Start, how long the page waits for the runs' first episodes before drawing.
-WHOLE_FIELDS = {"seeds": ("Seeds", "5"), "episodes": ("Episodes", "1000")}
-# Counts typed as text: a letter typed there is quoted in the error as typed (a number field
-# would have turned it into 0 and said "got 0").
-NUMBER_FIELDS = {  # key: (label, default, range key, step, format)
-    "alpha": ("α (step size)", 0.8, "alpha", 0.05, "%g"),
-    "gamma": ("γ (discount)", 0.95, "gamma", 0.01, "%g"),
-    "eps_start": ("ε start", 0.9, "eps_start", 0.05, "%g"),
-    "eps_end": ("ε end", 0.1, "eps_end", 0.05, "%g"),
-    "eps_decay": ("ε decay / episode", 0.001, "eps_decay", 0.001, "%g"),
-    "max_steps": ("Step cap (0 = env default)", 0.0, "max_steps", 100.0, "%g"),
-    "seed": ("First seed", 0.0, "seed", 1.0, "%g"),
-}
-# Number fields of the form: no widget bounds and no integer widgets (either would silently
-# replace what the user typed); configs_for and TrainConfig.validate check every value and the
-# page says what is allowed.
+FORM_DEFAULTS = {"seeds": 5}
+"""Where the form starts other than TrainConfig's defaults: five seeds, so the curves have a band."""
+TEXT_FIELDS = ("seeds", "episodes")
+"""Counts typed as text: a letter typed there is quoted in the error as typed (a number field
+would have turned it into 0 and said "got 0")."""
+NUMBER_FIELDS = ("alpha", "gamma", "eps_start", "eps_end", "eps_decay", "max_steps", "seed")
+"""Number fields of the form, each drawn from its spec (rlinf.core.config.PARAMS): no widget
+bounds and no integer widgets (either would silently replace what the user typed);
+configs_for and TrainConfig.validate check every value and the page says what is allowed."""
+
+
+def form_default(key: str) -> float | int:
+    """The value a field starts at: TrainConfig's default unless FORM_DEFAULTS says otherwise
+    (no step cap is 0 in the form)."""
+    value = FORM_DEFAULTS.get(key, getattr(TrainConfig(), key))
+    return 0 if value is None else value
 
 
 def throttle(speed: int | str) -> float | None:
@@ -44,13 +45,12 @@ def throttle(speed: int | str) -> float | None:
 
 
 def number(where, key: str):
-    if key in WHOLE_FIELDS:
-        label, default = WHOLE_FIELDS[key]
+    spec = PARAMS[key]
+    if key in TEXT_FIELDS:
         allowed = f"a whole number in {RANGES[key]}; {RANGES['seed_episodes']}"
-        return where.text_input(label, key=keep(key, default), help=f"Allowed: {allowed}")
-    label, default, range_key, step, fmt = NUMBER_FIELDS[key]
+        return where.text_input(spec.label, key=keep(key, str(form_default(key))), help=f"Allowed: {allowed}")
     return where.number_input(
-        label, step=step, format=fmt, key=keep(key, default), help=f"Allowed: {RANGES[range_key]}"
+        spec.label, step=spec.step, format="%g", key=keep(key, float(form_default(key))), help=f"Allowed: {RANGES[key]}"
     )
 
 
