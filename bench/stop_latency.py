@@ -1,4 +1,4 @@
-"""How quickly Stop takes effect on a live run (the figures tests/test_faults.py no longer times),
+"""How quickly Stop takes effect on a live run (the figures tests/live/test_faults.py no longer times),
 and how soon a page's job stops once its tab closes:
 
     .venv/bin/python -m bench.stop_latency [--page-trials 5]

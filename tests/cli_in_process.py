@@ -4,7 +4,7 @@ as the subprocess gives, without a second of imports per call.
 What a real process would also print is kept: argparse's exit status, and warnings shown the way
 Python shows them by default (pytest would otherwise record them and keep them off stderr).
 The tests of the command line as a process (the entry point, argv bytes, RLINF_* variables read
-at start-up) still start one: tests/test_cli.py::test_*_as_a_process, tests/test_settings.py.
+at start-up) still start one: tests/cli/test_cli.py::test_*_as_a_process, tests/core/test_settings.py.
 """
 
 from __future__ import annotations

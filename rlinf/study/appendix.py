@@ -2,7 +2,7 @@
 printed, on gymnasium's API (reset() returns (state, info), step() returns (state, reward,
 terminated, truncated, info); CliffWalking-v1 registers no time limit, so ``done`` is the study's
 ``done``; tqdm is left out). It steps a real env from Python once per step and draws from
-``np.random``'s global stream, as printed. tests/test_as_printed.py checks the kernels' as-printed
+``np.random``'s global stream, as printed. tests/core/test_as_printed.py checks the kernels' as-printed
 mode against it; ``rlinf bench`` times it (the "vs the study" column).
 """
 

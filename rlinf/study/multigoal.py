@@ -403,7 +403,7 @@ class MultiGoalConfig:
     by 0.001 an episode to 0.1) pretrained for 500 episodes, by when Q-learning has converged on
     the 9×9 world; soft agents at β = 2: on the one-goal variant (9×9, γ 0.95) the exact soft-optimal
     policy's expected episode is 22.1 steps long at β = 1 and 4.3 at β = 2, against 4 for the
-    hard-optimal policy (:func:`rlinf.core.exact.evaluate`; tests/test_multigoal.py measures it)."""
+    hard-optimal policy (:func:`rlinf.core.exact.evaluate`; tests/study/test_multigoal.py measures it)."""
 
     seeds: int = 8
     """Seeds per agent K: seeds S, S+1, ..., S+K-1."""

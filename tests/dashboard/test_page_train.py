@@ -20,7 +20,7 @@ from rlinf.core.config import TrainConfig
 from rlinf.store import saving
 from rlinf.store.runstore import RunStore
 
-APP = str(Path(__file__).resolve().parents[1] / "app.py")
+APP = str(Path(__file__).resolve().parents[2] / "app.py")
 
 
 @pytest.fixture()

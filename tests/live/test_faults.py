@@ -28,7 +28,7 @@ from rlinf.live import manager as live_manager
 from rlinf.store.runstore import RunStore
 from tests.unprivileged import run_unprivileged
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 APP = str(ROOT / "app.py")
 LONG = dict(episodes=1_000_000)  # never finishes within a test: only Stop (or a fault) ends it
 WANDERER = TrainConfig(algo="soft", beta=1.0, seeds=10, **LONG)

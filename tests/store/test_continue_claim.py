@@ -15,7 +15,7 @@ from rlinf.live import RunManager
 from rlinf.store import saving
 from rlinf.store.runstore import RunStore
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CONFIG = TrainConfig(algo="q", seeds=2, episodes=100, max_steps=200)
 
 

@@ -18,7 +18,7 @@ the Q-table output, chunk boundaries (300 episodes = 6 chunks), a sweep with its
 columns, goals with its per-seed file and finetune.
 
 A deliberate change of results rewrites the reference with
-``.venv/bin/python tests/test_golden_outputs.py --write`` (and says why in its commit).
+``.venv/bin/python tests/core/test_golden_outputs.py --write`` (and says why in its commit).
 """
 
 from __future__ import annotations
@@ -170,11 +170,11 @@ def test_the_promise_holds_on_another_cpu_target(tmp_path):
     code = (
         "import sys; from pathlib import Path; import numba\n"
         "assert numba.config.CPU_NAME == 'generic', numba.config.CPU_NAME\n"
-        "from tests.test_golden_outputs import CASES, check_case\n"
+        "from tests.core.test_golden_outputs import CASES, check_case\n"
         "wrong = [w for n in CASES for w in check_case(n, Path(sys.argv[1]) / n)]\n"
         "print('\\n'.join(wrong)); sys.exit(1 if wrong else 0)\n"
     )
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     done = subprocess.run(
         [sys.executable, "-c", code, str(tmp_path / "out")],
         cwd=root,

@@ -15,7 +15,7 @@ from rlinf.core.training import train
 from rlinf.store.catalog import tail_return
 from rlinf.study.presets import preset_configs, tail_summary
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SECTIONS = sorted((ROOT / "ui" / "train").glob("*.py"))
 
 

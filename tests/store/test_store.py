@@ -28,7 +28,7 @@ from rlinf.store.runstore import (
 )
 from tests.unprivileged import run_unprivileged
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TESTS = Path(__file__).resolve().parent
 CHILD_ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(TESTS)])}
 K, S, A = 3, 48, 4  # seeds, states, actions

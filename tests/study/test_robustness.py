@@ -191,7 +191,7 @@ def run_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 
 def test_cli_writes_the_csv_and_prints_the_json_verdict(tmp_path):
     out = tmp_path / "robust.csv"
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     done = run_cli(
         "--seeds", "2", "--replicates", "2", "--betas", "10", "--episodes", "60", "--ps", "0,0.5",
         "--kinds", "slip", "--out", str(out), "--json", cwd=root,
@@ -226,7 +226,7 @@ def test_cli_writes_the_csv_and_prints_the_json_verdict(tmp_path):
     ],
 )
 def test_cli_bad_input_exits_2_with_one_line(tmp_path, args, says):
-    done = run_cli(*args, "--out", str(tmp_path / "x.csv"), cwd=Path(__file__).resolve().parents[1])
+    done = run_cli(*args, "--out", str(tmp_path / "x.csv"), cwd=Path(__file__).resolve().parents[2])
     assert done.returncode == 2 and says in done.stderr and done.stderr.count("\n") == 1, done.stderr
     assert not (tmp_path / "x.csv").exists()
 

@@ -17,7 +17,7 @@ from rlinf.store import downloads as files
 from rlinf.store.export import EPISODE_COLUMNS, Q_COLUMNS, concat, to_csv_text
 from ui import downloads
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def finished(manager: RunManager, config: TrainConfig):

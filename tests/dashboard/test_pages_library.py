@@ -20,7 +20,7 @@ from rlinf.store import saving, transfer
 from rlinf.store.runstore import RunStore
 from ui import state
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture

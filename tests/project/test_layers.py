@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TREE = ("rlinf", "ui", "pages", "bench", "harness", "app.py", "pyproject.toml")
 PRODUCT = ("rlinf", "ui", "pages", "app.py")
 LINT_IMPORTS = str(Path(sys.executable).with_name("lint-imports"))
@@ -108,7 +108,7 @@ def copy(tmp_path: Path) -> Path:
 
 def plant(root: Path, relative: str, line: str) -> None:
     path = root / relative
-    text = path.read_text() if path.exists() else '"""Planted by tests/test_layers.py."""\n'
+    text = path.read_text() if path.exists() else '"""Planted by tests/project/test_layers.py."""\n'
     path.write_text(text + "\n" + line + "\n")
 
 

@@ -15,7 +15,7 @@ from rlinf.store.export import TableFileError
 from rlinf.store.files import BATCH_ROWS
 from rlinf.store.runstore import RunStore
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture

@@ -22,7 +22,7 @@ from rlinf.store import saving, transfer
 from rlinf.store.export import TableFileError
 from rlinf.store.runstore import RunStore
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture

@@ -18,7 +18,7 @@ from rlinf.store import saving
 from rlinf.store.runstore import RunStore
 from rlinf.study.distributed import CellGather, ray_map, seed_blocks, train_cell
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SWEEP = [
     "sweep",
     "--betas",

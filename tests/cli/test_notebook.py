@@ -15,7 +15,7 @@ import rlinf
 from rlinf.core.columns import EPISODE_COLUMNS, Q_COLUMNS
 from rlinf.core.config import ConfigError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def readme_example() -> str:

@@ -27,7 +27,7 @@ from rlinf.store import catalog, resume, saving, transfer
 from rlinf.store.export import EPISODE_COLUMNS, TableFileError, to_csv_text
 from rlinf.store.runstore import RunStore
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CHUNK = 50  # episodes per stored chunk of `train --save` (training.train's default)
 # Soft Q at β = 1 wanders until the step cap: slow enough per chunk to be killed mid-run.
 LONG = TrainConfig(algo="soft", beta=1.0, episodes=2000, seeds=2, max_steps=500)

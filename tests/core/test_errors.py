@@ -21,7 +21,7 @@ from rlinf.store.demos import DemoLimit, NotOwner
 from rlinf.store.files import TableFileError
 from rlinf.store.runstore import RunStore, StoreError
 
-APP = str(Path(__file__).resolve().parents[1] / "app.py")
+APP = str(Path(__file__).resolve().parents[2] / "app.py")
 
 
 @pytest.mark.parametrize(

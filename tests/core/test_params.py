@@ -13,7 +13,7 @@ import pytest
 from rlinf.core.config import PARAMS, RANGES, ConfigError, TrainConfig
 from rlinf.core.params import Range
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_ranges_are_written_from_the_specs_and_enforced_by_them():

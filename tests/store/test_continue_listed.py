@@ -15,7 +15,7 @@ from rlinf.live import RunManager
 from rlinf.store import browsers
 from rlinf.store.runstore import RunStore
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def cli(db: Path, *args: str) -> subprocess.CompletedProcess:
