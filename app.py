@@ -25,7 +25,7 @@ file as the page."""
 
 def main() -> None:
     """The page, run by Streamlit as the script ``__main__`` (importing this file defines ``app`` only)."""
-    menu.page("app.py")
+    menu.page(__file__)
     st.title("Standard vs soft Q-learning, trained live")
     st.caption(
         "Soft (maximum-entropy) Q-learning is inference in a graphical model where "

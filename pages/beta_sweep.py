@@ -179,7 +179,7 @@ def download(r: SweepResult) -> None:
     )
 
 
-menu.page("pages/beta_sweep.py")
+menu.page(__file__)
 st.title("β sweep: reducing to hard optimality")
 st.caption(
     "The study: soft optimality reduces to hard optimality as the magnitude of the rewards grows. "

@@ -226,7 +226,7 @@ def learner_panel(
     st.caption(approach_caption(found, approach, other, episodes[i], i))
 
 
-menu.page("pages/dp_steps.py")
+menu.page(__file__)
 st.title("Watch the solvers, sweep by sweep")
 st.caption(
     "Value iteration, soft value iteration (variational inference) and the exact posterior, one Bellman "

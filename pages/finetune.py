@@ -237,7 +237,7 @@ def result_caption(r: FinetuneResult) -> None:
     )
 
 
-menu.page("pages/finetune.py")
+menu.page(__file__)
 st.title("Fine-tuning pretrained policies")
 st.caption(
     'The study\'s §4: soft policies are "easier to fine-tune for more specific tasks". Hard and soft agents '

@@ -122,7 +122,7 @@ def optimism_caption(plain: list[MethodResult], slippery: list[MethodResult], be
     )
 
 
-menu.page("pages/inference.py")
+menu.page(__file__)
 st.title("Exact vs variational inference on the cliff")
 st.caption(
     "Three exact solutions of each world; on the slippery cliff a move goes where it was meant with "

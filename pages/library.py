@@ -277,7 +277,7 @@ def page() -> None:
         delete(store, chosen)
 
 
-menu.page("pages/library.py")
+menu.page(__file__)
 try:
     page()
 except StoreError as exc:  # e.g. the file was removed or stays locked: say so, lose nothing

@@ -175,7 +175,7 @@ def pictures(r: GoalsResult) -> None:
         grid_charts.show(fig, f"mg-visits-{agent}", row)
 
 
-menu.page("pages/multigoal.py")
+menu.page(__file__)
 st.title("Multi-goal exploration")
 st.caption(
     "The study's §4: inference-version RL explores multi-goal, multi-mode worlds. On rlinf/MultiGoal-v0 "

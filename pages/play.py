@@ -231,7 +231,7 @@ def wanted(store: DemoStore, mdp: TabularMDP, demo_id: str | None) -> None:
     )
 
 
-menu.page("pages/play.py")
+menu.page(__file__)
 st.title("Play the cliff")
 st.caption(
     "The study's §3: 'human behavior is non-optimal and stochastic … good behavior is still the most likely'. "

@@ -190,7 +190,7 @@ def download(r: RobustResult) -> None:
     )
 
 
-menu.page("pages/robustness.py")
+menu.page(__file__)
 st.title("Robustness: does soft optimality lose less when the world changes?")
 st.caption(
     "The study: 'better robustness (due to wider coverage of states)'. Q-learning, SARSA and soft Q train with the "

@@ -187,7 +187,7 @@ def length_caption(c: dict, printed: dict, heuristic_beta: float, gamma: float) 
     st.caption(f"Exact, at γ = {gamma:g}, on {len(c['beta'])} values of β: " + "; ".join(parts) + ".")
 
 
-menu.page("pages/theory.py")
+menu.page(__file__)
 st.title("Why soft Q-learning wanders: the theory, computed")
 st.caption(
     "Soft Q-learning is inference in a graphical model where p(O = 1 | s, a) ∝ exp(β·r); "

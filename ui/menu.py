@@ -1,13 +1,17 @@
 """The page set-up every page shares: its config and the one sidebar menu (st.page_link).
 
 A classic multipage app (app.py + pages/) with Streamlit's automatic menu turned off
-(`client.showSidebarNavigation = false`): each page calls :func:`page` first, so a deep link
-that arrives first on a fresh server renders the same menu as every other page.
+(`client.showSidebarNavigation = false`): each page calls :func:`page` with its ``__file__``
+first, so a deep link that arrives first on a fresh server renders the same menu as every other
+page. Not ``st.navigation``: with a ``pages/`` folder beside app.py, Streamlit 1.68 serves every
+session through its legacy router until some session has called ``st.navigation``, so a deep
+link that arrives first would run its page without the router (docs/architecture.md).
 """
 
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 
 import streamlit as st
 
@@ -32,10 +36,14 @@ MENU = {
 }
 """Sections of the menu: (script path relative to app.py, title, icon)."""
 TITLES = {path: title for entries in MENU.values() for path, title, _ in entries}
+_APP_DIR = Path(__file__).resolve().parents[1]
+"""The folder of app.py, which MENU's paths start from."""
 
 
-def page(path: str) -> None:
-    """Configure the page at ``path`` (as listed in MENU) and draw the menu in the sidebar."""
+def page(script: str) -> None:
+    """Configure the page whose script is ``script`` (its ``__file__``, listed in MENU by its path
+    from app.py's folder) and draw the menu in the sidebar."""
+    path = Path(script).resolve().relative_to(_APP_DIR).as_posix()
     # An emoji favicon is drawn in the browser; a :material/...: one is fetched from fonts.gstatic.com.
     st.set_page_config(page_title=f"{TITLES[path]} · rlinf", page_icon="🧭", layout="wide")
     keep.restore()
