@@ -69,7 +69,7 @@ def policies(beta: float, gamma: float, n: int, max_steps: int) -> dict[str, lis
     return res
 
 
-menu.page("pages/inference.py")
+menu.page(__file__)
 st.title("Exact vs variational inference on the cliff")
 st.caption(
     "Three exact solutions of each world; on the slippery cliff a move goes where it was meant with "
