@@ -50,7 +50,7 @@ def controls() -> tuple[MultiGoalConfig, int]:
     size = c5.selectbox(
         "World (side)", SIZES, key=keep("ft-size", SIZES[0]), help="Larger worlds make exploring from scratch harder"
     )
-    c1, c2, c3, c4, c5 = st.columns(5)
+    c1, c2, c3, c4, c5 = st.columns([1, 1.2, 1, 1.8, 1])  # the tie rule's name whole at 1400 px
     eps = number_fields.field(c1, "ε while fine-tuning", "ft-eps", d.finetune_eps, RANGES["epsilon"], step=0.05)
     threshold = number_fields.field(
         c2, "Threshold (fraction of own optimum)", "ft-threshold", d.threshold, "(0, 1]", step=0.05
