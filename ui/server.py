@@ -1,5 +1,6 @@
 """What the server `streamlit run app.py` starts adds to Streamlit's: the live feed's route, the
-route that gives a browser its identity cookie (ui.identity), the training kernel compiled and
+route that gives a browser its identity cookie (ui.identity), an exact-origin check on the
+socket and every state-changing request (ui.origin), the training kernel compiled and
 the page runs' first-use imports loaded as the server starts (rlinf.core.warmup, ui.preload) and
 a clean stop.
 
@@ -14,9 +15,11 @@ from __future__ import annotations
 import asyncio
 import contextlib
 
+from starlette.middleware import Middleware
+
 from rlinf.core.warmup import warm_in_background
 from rlinf.live import shutdown_all
-from ui import identity, live_feed
+from ui import identity, live_feed, origin
 from ui.preload import preload_in_background
 
 
@@ -28,5 +31,9 @@ async def lifespan(_app):
     await asyncio.to_thread(shutdown_all)
 
 
-OPTIONS = {"routes": live_feed.ROUTES + identity.ROUTES, "lifespan": lifespan}
+OPTIONS = {
+    "routes": live_feed.ROUTES + identity.ROUTES,
+    "lifespan": lifespan,
+    "middleware": [Middleware(origin.ExactOrigin)],  # wraps Streamlit's: its socket too (ui.origin)
+}
 """Keyword arguments of app.py's ``st.App``."""
