@@ -11,7 +11,6 @@ anyone; no URL carries a capability.
 from __future__ import annotations
 
 import contextlib
-import os
 from collections.abc import Iterator
 
 import streamlit as st
@@ -20,9 +19,10 @@ from rlinf.core import settings
 from rlinf.core.config import TrainConfig
 from rlinf.core.ids import is_run_id
 from rlinf.live import LiveRun, NotOwnerError, RunManager, Slot
-from rlinf.store import browsers
+from rlinf.store import browsers, identities
 from rlinf.store.runstore import RunStore, StoreError
 from ui import identity
+from ui.paths import db_path
 
 MAX_ACTIVE = settings.later(settings.whole, "RLINF_MAX_RUNS", 8)
 """Server-wide cap on runs training at once (RLINF_MAX_RUNS)."""
@@ -38,7 +38,7 @@ IDLE_TIMEOUT_S = settings.later(settings.number, "RLINF_IDLE_TIMEOUT", 600.0, ab
 
 def manager() -> RunManager:
     """The one RunManager of this server process, with the run store if it can be opened."""
-    return _manager(_db_path())
+    return _manager(db_path())
 
 
 @st.cache_resource
@@ -47,28 +47,25 @@ def _manager(db_path: str) -> RunManager:
     return RunManager(max_active=MAX_ACTIVE, idle_timeout=IDLE_TIMEOUT_S, store=store, max_per_session=MAX_PER_SESSION)
 
 
-def _db_path() -> str:
-    """The cache key of the resources: one store (and manager) per database path."""
-    return str(os.environ.get("RLINF_DB") or RunStore.default_path())
-
-
 @st.cache_resource
 def _store(db_path: str) -> tuple[RunStore | None, str | None]:
     try:
         store = RunStore(db_path)
         store.mark_interrupted()
+        if not store.read_only:
+            identities.migrate(store, identity.secret())  # raw cookies of older versions, once
         return store, None
     except (StoreError, OSError) as exc:
         return None, str(exc)
 
 
 def store() -> RunStore | None:
-    return _store(_db_path())[0]
+    return _store(db_path())[0]
 
 
 def store_problem() -> str | None:
     """Why the run store could not be opened (runs then live only in memory)."""
-    return _store(_db_path())[1]
+    return _store(db_path())[1]
 
 
 def session_run_ids() -> list[str]:
