@@ -32,6 +32,9 @@ GAMMAS = (0.95, 0.99)
 NEW_SET = "a new set"
 MAX_ACKED = 1000
 """Episode ids the session remembers as handled (the grid drops them from its outbox)."""
+MAX_EPISODES_PER_MESSAGE = 5
+"""Episodes one grid message may hand in (a player finishes one at a time; a crafted client
+sending hundreds has the rest dropped, with a line saying so)."""
 DEMO_ERRORS = (DemoError, DemoLimit, NotOwner, StoreError, TableFileError, ValueError, KeyError)
 LIMITS = (
     f"Ceilings: an episode is cut at {MAX_EPISODE_STEPS} steps; a set keeps at most {MAX_EPISODES} episodes "
@@ -40,8 +43,9 @@ LIMITS = (
 )
 
 
-def record(store: DemoStore, owner: str, mdp: TabularMDP) -> None:
-    """The grid, and every episode it finished stored in the chosen set (a new one if none)."""
+def record(store: DemoStore, owner: str, mdp: TabularMDP, address: str | None) -> None:
+    """The grid, and every episode it finished stored in the chosen set (a new one, made only
+    once its first episode passes the checks, if none); at most MAX_EPISODES_PER_MESSAGE a message."""
     mine = [r for r in store.list_sets(owner) if r.env == mdp.env_id]
     chosen = st.selectbox(
         "Record into", [NEW_SET] + [r.demo_id for r in mine], key=f"play-into-{mdp.env_id}", format_func=str
@@ -51,16 +55,25 @@ def record(store: DemoStore, owner: str, mdp: TabularMDP) -> None:
         human.play_model(mdp), max_steps=MAX_EPISODE_STEPS, acked=acked, key=f"play-grid-{mdp.env_id}"
     )
     fresh = [e for e in episodes if isinstance(e, dict) and str(e.get("id"))[:40] not in acked]
-    for episode in fresh:
+    for episode in fresh[:MAX_EPISODES_PER_MESSAGE]:
         acked.append(str(episode.get("id"))[:40])
         try:
+            steps = from_steps(episode.get("steps"))
             if chosen == NEW_SET:
-                chosen = store.create(mdp.env_id, owner)
+                chosen, number = store.start_set(owner, mdp, steps, address=address), 0
                 st.session_state[f"play-pending-{mdp.env_id}"] = chosen
-            number = store.append_episode(chosen, owner, mdp, from_steps(episode.get("steps")))
+            else:
+                number = store.append_episode(chosen, owner, mdp, steps, address=address)
             st.session_state["play-message"] = (False, f"Kept episode {number} in set {chosen}.")
         except DEMO_ERRORS as exc:
             st.session_state["play-message"] = (True, str(exc))
+    if len(fresh) > MAX_EPISODES_PER_MESSAGE:
+        acked.extend(str(e.get("id"))[:40] for e in fresh[MAX_EPISODES_PER_MESSAGE:])
+        st.session_state["play-message"] = (
+            True,
+            f"{len(fresh)} episodes arrived at once; the first {MAX_EPISODES_PER_MESSAGE} were handled, "
+            "the rest dropped",
+        )
     del acked[:-MAX_ACKED]
     if fresh:
         st.rerun()  # the grid learns which episodes are handled; the set list shows the new one
@@ -78,7 +91,7 @@ def pending_choice(env_id: str) -> None:
         st.session_state[f"play-into-{env_id}"] = pending
 
 
-def my_sets(store: DemoStore, owner: str, env_id: str) -> str | None:
+def my_sets(store: DemoStore, owner: str, env_id: str, address: str | None) -> str | None:
     """The browser's sets of this world: a table, download, upload, delete; the one picked."""
     mine = [r for r in store.list_sets(owner) if r.env == env_id]
     if mine:
@@ -108,7 +121,7 @@ def my_sets(store: DemoStore, owner: str, env_id: str) -> str | None:
     if upload is not None and st.button("Import it", key="play-import"):
         try:
             mdp = compile_env(env_id)
-            ids = store.import_sets(check(mdp, read_demos_csv(upload.getvalue())), env_id, owner)
+            ids = store.import_sets(check(mdp, read_demos_csv(upload.getvalue())), env_id, owner, address=address)
             st.success(plain(f"Imported {', '.join(ids)}."))
         except DEMO_ERRORS as exc:
             st.error(plain(exc))
@@ -120,8 +133,15 @@ def rational(store: DemoStore, mdp: TabularMDP, demo_id: str) -> None:
     record_, steps = store.get(demo_id)
     key = (demo_id, record_.steps)
     if st.button("Fit β and ε", key="play-fit", type="primary"):
-        with st.spinner("Soft value iteration on a grid of β (a few seconds the first time) ..."):
-            st.session_state["play-fit-result"] = (key, [rationality.compare(mdp, steps, g) for g in GAMMAS])
+        try:  # a fit trains (soft value iteration per β): it holds one of the session's slots
+            with (
+                state.slot("β and ε fit"),
+                st.spinner("Soft value iteration on a grid of β (a few seconds the first time) ..."),
+            ):
+                st.session_state["play-fit-result"] = (key, [rationality.compare(mdp, steps, g) for g in GAMMAS])
+        except CapacityError as exc:
+            st.error(plain(exc))
+            return
     kept = st.session_state.get("play-fit-result")
     if not kept or kept[0] != key:
         st.info("Press **Fit β and ε** to fit both models to the set.")
@@ -245,6 +265,7 @@ st.caption(
 )
 store, problem = demos.store()
 owner = identity.browser_id()
+address = demos.keyed_address()
 if store is None or owner is None:
     st.error(plain(problem or "this browser has no id yet: reload the page"))
 else:
@@ -259,10 +280,10 @@ else:
     picked = None
     with guard.section("The grid"):
         pending_choice(env_id)
-        record(store, owner, mdp)
+        record(store, owner, mdp, address)
     with guard.section("Your demonstrations"):
         st.subheader("Your demonstrations")
-        picked = my_sets(store, owner, env_id)
+        picked = my_sets(store, owner, env_id, address)
     st.subheader("How rational was that?")
     with guard.section("How rational was that?"):
         if picked:

@@ -12,6 +12,7 @@ from rlinf.core.exact import solve
 from rlinf.core.mdp import compile_env
 from rlinf.core.policy import softmax_policy
 from rlinf.store.demos import MAX_DEMOS, MAX_DEMOS_PER_OWNER, DemoStore
+from rlinf.store.identities import keyed, load_secret
 from rlinf.store.runstore import RunStore
 from rlinf.study.rationality import compare
 from tests.conftest import APP
@@ -41,7 +42,7 @@ def open_play(db, sets: list[tuple[str, int]]) -> tuple[AppTest, dict[str, demos
     at.run()
     at.switch_page("pages/play.py")
     at.run()
-    owner = at.session_state["_browser_given"]  # ui.identity: the id this session gave its browser
+    owner = keyed(load_secret(db), at.session_state["_browser_given"])  # ui.identity: as the store keeps it
     kept = {demo_id: stored(db, owner, demo_id, seed) for demo_id, seed in sets}
     stored(db, "someone-else", "theirs", seed=9)
     at.run()
@@ -78,3 +79,29 @@ def test_fit_and_irl_show_the_librarys_numbers(db, captions):
     assert not at.exception, [e.message for e in at.exception]
     assert len(at.get("plotly_chart")) == 4  # profile, true reward, recovered reward, policy
     assert "under the recovered reward" in unescaped(captions(at))
+
+
+def test_the_fit_holds_a_slot_and_is_refused_when_none_is_free(db, captions):
+    """A fit trains (soft value iteration per β): like every job it takes one of the server's
+    slots, so four tabs fitting at once count against RLINF_MAX_RUNS."""
+    from ui import state
+
+    at, _ = open_play(db, [("mine", 1)])
+    mgr = state.manager()
+    held = [mgr.take_slot("test") for _ in range(mgr.free_slots())]
+    try:
+        at.button(key="play-fit").click()
+        at.run()
+        assert not at.exception, [e.message for e in at.exception]
+        assert [unescaped(e.value) for e in at.error] == [
+            f"{mgr.max_active} runs are already training (this server's cap is {mgr.max_active}): "
+            f"{mgr.next_free()}; stop or wait for one, then run the β and ε fit"
+        ]
+        assert "play-fit-result" not in at.session_state
+    finally:
+        for slot in held:
+            slot.release()
+    free = mgr.free_slots()
+    at.button(key="play-fit").click()
+    at.run()
+    assert "play-fit-result" in at.session_state and mgr.free_slots() == free  # taken, then given back

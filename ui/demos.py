@@ -5,8 +5,9 @@ from __future__ import annotations
 import streamlit as st
 
 from rlinf.store.demos import DemoStore
+from rlinf.store.identities import keyed
 from rlinf.store.runstore import RunStore, StoreError
-from ui import state
+from ui import identity, state
 
 
 @st.cache_resource
@@ -23,3 +24,10 @@ def store() -> tuple[DemoStore | None, str | None]:
     if runs is None:
         return None, state.store_problem()
     return _demo_store(str(runs.path), runs)
+
+
+def keyed_address() -> str | None:
+    """This client's address as the demonstration ceilings count it: the keyed form
+    (rlinf.store.identities), so the store file does not list classmates' addresses."""
+    address = state.client_address()
+    return None if address is None else keyed(identity.secret(), address)

@@ -128,9 +128,7 @@ async def endpoint(request: Request) -> Response:
     https = request.headers.get(SCHEME) == "https"
     name = cookie_name("https" if https else "http")
     if not _valid(request.cookies.get(name)):  # never replace a cookie the browser has
-        response.set_cookie(
-            name, given, max_age=MAX_AGE_S, path="/", secure=https, httponly=True, samesite="strict"
-        )
+        response.set_cookie(name, given, max_age=MAX_AGE_S, path="/", secure=https, httponly=True, samesite="strict")
     return response
 
 

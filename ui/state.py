@@ -21,7 +21,7 @@ from rlinf.core.ids import is_run_id
 from rlinf.live import LiveRun, NotOwnerError, RunManager, Slot
 from rlinf.store import browsers, identities
 from rlinf.store.runstore import RunStore, StoreError
-from ui import identity
+from ui import identity, origin
 from ui.paths import db_path
 
 MAX_ACTIVE = settings.later(settings.whole, "RLINF_MAX_RUNS", 8)
@@ -29,6 +29,10 @@ MAX_ACTIVE = settings.later(settings.whole, "RLINF_MAX_RUNS", 8)
 MAX_PER_SESSION = settings.later(settings.whole, "RLINF_MAX_RUNS_PER_SESSION", max(1, MAX_ACTIVE // 2))
 """One session's share of MAX_ACTIVE, runs and in-line jobs (β sweeps, fine-tuning) together
 (RLINF_MAX_RUNS_PER_SESSION; default half the server cap)."""
+MAX_PER_ADDRESS = settings.later(settings.whole, "RLINF_MAX_RUNS_PER_ADDRESS", MAX_PER_SESSION)
+"""One client address's share of MAX_ACTIVE, whatever browser identities it shows
+(RLINF_MAX_RUNS_PER_ADDRESS; default one browser's share): a cookie costs nothing to mint, an
+address does. Behind a proxy, set RLINF_TRUSTED_PROXY so that its X-Forwarded-For counts."""
 MAX_SESSION_RUNS = 50
 """Most runs a session lists (and its URL carries): Streamlit drops a query string with more
 than about a thousand parameters, and with it every run."""
@@ -44,7 +48,13 @@ def manager() -> RunManager:
 @st.cache_resource
 def _manager(db_path: str) -> RunManager:
     store, _ = _store(db_path)  # the kernel is compiled as the server starts (ui/server.py)
-    return RunManager(max_active=MAX_ACTIVE, idle_timeout=IDLE_TIMEOUT_S, store=store, max_per_session=MAX_PER_SESSION)
+    return RunManager(
+        max_active=MAX_ACTIVE,
+        idle_timeout=IDLE_TIMEOUT_S,
+        store=store,
+        max_per_session=MAX_PER_SESSION,
+        max_per_address=MAX_PER_ADDRESS,
+    )
 
 
 @st.cache_resource
@@ -114,7 +124,12 @@ def start(config: TrainConfig, *, label: str = "", throttle: float | None = None
     """Start a run owned by this browser and list it; CapacityError when the server or this
     browser's share (MAX_PER_SESSION) is full, ConfigError/ValueError for bad input."""
     live = manager().start(
-        config, label=label, throttle=throttle, session=_session_tokens(), owner=identity.browser_id()
+        config,
+        label=label,
+        throttle=throttle,
+        session=_session_tokens(),
+        owner=identity.browser_id(),
+        address=client_address(),
     )
     _own(live)
     return live
@@ -123,7 +138,9 @@ def start(config: TrainConfig, *, label: str = "", throttle: float | None = None
 def continue_run(run_id: str, throttle: float | None = None) -> LiveRun:
     """Continue a stored run (interrupted, stopped or error) as this browser's own, at
     ``throttle`` episodes/s (None: full speed; a run's speed is not stored with it)."""
-    live = manager().continue_run(run_id, session=_session_tokens(), throttle=throttle, owner=identity.browser_id())
+    live = manager().continue_run(
+        run_id, session=_session_tokens(), throttle=throttle, owner=identity.browser_id(), address=client_address()
+    )
     _own(live)
     return live
 
@@ -147,8 +164,20 @@ def next_free() -> str:
 
 
 def free_slots() -> int:
-    """How many more runs or jobs this session may start now (its share and the server's cap)."""
-    return manager().free_slots(_session_tokens())
+    """How many more runs or jobs this session may start now (its share, its address's and the
+    server's cap)."""
+    return manager().free_slots(_session_tokens(), client_address())
+
+
+def free_and_why() -> tuple[int, str]:
+    """free_slots() and the cap that bounds it, in words (rlinf.live.RunManager.free_and_why)."""
+    return manager().free_and_why(_session_tokens(), client_address())
+
+
+def client_address() -> str | None:
+    """The client's address as ui.origin decided it (a trusted proxy's X-Forwarded-For, else the
+    peer; loopback as 127.0.0.1); None outside a server (headless AppTest)."""
+    return st.context.headers.get(origin.CLIENT)
 
 
 @contextlib.contextmanager
@@ -158,7 +187,7 @@ def slot(what: str) -> Iterator[Slot]:
     released when the block ends, however it ends, including when Streamlit stops the script
     because its tab went away (at the next st.* call, e.g. a progress update). A job run with
     ``ui.jobs.run`` is cancelled once the slot is revoked (the server shuts down)."""
-    held = manager().take_slot(what, session=_session_tokens())
+    held = manager().take_slot(what, session=_session_tokens(), address=client_address())
     slots = st.session_state.setdefault("slot_keys", [])
     slots.append(held.token)
     try:

@@ -33,10 +33,14 @@ class RunManager:
         store=None,
         max_per_session: int | None = None,
         release_after: float = RELEASE_AFTER_S,
+        max_per_address: int | None = None,
     ):
         self.max_active = max_active
         self.max_per_session = max_per_session
         """A session's share of ``max_active`` (None: no share, only the server cap)."""
+        self.max_per_address = max_per_address
+        """One client address's share of ``max_active``, whatever identities it shows (None: no
+        such share). Identities cost nothing to mint; an address does."""
         self.idle_timeout = idle_timeout
         self.release_after = min(release_after, idle_timeout)
         """A run unseen this long gives its slot to another session asking for one (RELEASE_AFTER_S)."""
@@ -57,21 +61,23 @@ class RunManager:
         throttle: float | None = None,
         session: Collection[str] = (),
         owner: str | None = None,
+        address: str | None = None,
     ) -> LiveRun:
-        """Validate, build and start a run of the browser ``owner``; CapacityError when the cap
-        (or the share of the session holding the tokens ``session``) is reached, ValueError for a
-        bad run id or one already in use (nothing is started then). The caller keeps the
-        returned run's ``token``."""
+        """Validate, build and start a run of the browser ``owner`` at the client ``address``;
+        CapacityError when the cap (or the share of the session holding the tokens ``session``,
+        or of the address) is reached, ValueError for a bad run id or one already in use
+        (nothing is started then). The caller keeps the returned run's ``token``."""
         config.validate()
         if run_id is not None:
             check_run_id(run_id)
         with self._lock:  # fail fast, before building the world
             self._forget_idle()
-            self._check_capacity("start again", session)
+            self._check_capacity("start again", session, address)
         run = TrainingRun.start(config, run_id or f"{config.default_run_id()}-{secrets.token_hex(3)}")
         live = LiveRun(run, label, self, throttle, owner)
+        live.address = address
         with self._lock:  # checked again and taken at once: concurrent starts cannot pass the cap
-            self._check_capacity("start again", session)
+            self._check_capacity("start again", session, address)
             if run.run_id in self._runs:
                 raise ValueError(f"run id {run.run_id!r} is already in use here; choose another")
             self._runs[live.run_id] = live
@@ -94,14 +100,31 @@ class RunManager:
             if not live.alive and self.is_idle(live):
                 del self._runs[run_id]
 
-    def free_slots(self, session: Collection[str] | None = None) -> int:
-        """How many more runs may start now (for the session holding these tokens, if given),
-        counting the slots of other sessions' runs nobody has looked at for ``release_after``."""
+    def free_slots(self, session: Collection[str] | None = None, address: str | None = None) -> int:
+        """How many more runs may start now (for the session holding these tokens, if given, at
+        ``address``), counting the slots of other sessions' runs nobody has looked at for
+        ``release_after``."""
+        return self.free_and_why(session, address)[0]
+
+    def free_and_why(self, session: Collection[str] | None = None, address: str | None = None) -> tuple[int, str]:
+        """How many more runs may start now, and the cap that bounds that number, in words."""
         with self._lock:
             free = self.max_active - self._holding() + len(self._unwatched(set(session or ())))
+            why = f"this server trains at most {self.max_active} at once; {self._next_free(set(session or ()))}"
             if session is not None and self.max_per_session is not None:
-                free = min(free, self.max_per_session - self._holding(set(session)))
-            return max(0, free)
+                mine = self.max_per_session - self._holding(set(session))
+                if mine < free:
+                    free, why = mine, f"a session trains at most {self.max_per_session} at once"
+            if address is not None and self.max_per_address is not None:
+                here = self.max_per_address - self._held_at(address)
+                if here < free:
+                    free, why = here, f"one address ({address}) trains at most {self.max_per_address} at once"
+            return max(0, free), why
+
+    def _held_at(self, address: str) -> int:
+        """Training slots taken from the client ``address`` (lock held)."""
+        runs = [r for r in self._runs.values() if r.status in ACTIVE and not r.stopping]
+        return sum(r.address == address for r in runs) + sum(s.address == address for s in self._slots.values())
 
     def _unwatched(self, session: Collection[str]) -> list[LiveRun]:
         """Runs of other sessions holding a slot that nobody has looked at for ``release_after``,
@@ -139,8 +162,9 @@ class RunManager:
         taken = [r.token for r in runs] + list(self._slots)
         return len(taken) if tokens is None else sum(t in tokens for t in taken)
 
-    def _check_capacity(self, then: str, session: Collection[str] = ()) -> None:
-        """CapacityError if no slot is free, or the session's share is used up (lock held)."""
+    def _check_capacity(self, then: str, session: Collection[str] = (), address: str | None = None) -> None:
+        """CapacityError if no slot is free, or the session's or the address's share is used up
+        (lock held); the message names the cap that binds."""
         if self.closing:
             raise CapacityError("the server is shutting down: nothing new can start")
         active = self._holding()
@@ -158,13 +182,19 @@ class RunManager:
                 f"this session already trains {share} runs or jobs, its share of this "
                 f"server's {self.max_active} slots: stop or wait for one, then {then}"
             )
+        per = self.max_per_address
+        if address is not None and per is not None and self._held_at(address) >= per:
+            raise CapacityError(
+                f"your address ({address}) already trains {per} runs or jobs, one address's share of this "
+                f"server's {self.max_active} slots, whichever browsers started them: stop or wait for one, then {then}"
+            )
 
-    def take_slot(self, what: str, session: Collection[str] = ()) -> Slot:
+    def take_slot(self, what: str, session: Collection[str] = (), address: str | None = None) -> Slot:
         """A slot for in-line training work (``what`` says which, e.g. "β sweep"); CapacityError
         when none is free. Release it (``slot.release()``) when the work ends, however it ends."""
         with self._lock:
-            self._check_capacity(f"run the {what}", session)
-            slot = Slot(self, what)
+            self._check_capacity(f"run the {what}", session, address)
+            slot = Slot(self, what, address)
             self._slots[slot.token] = slot
             return slot
 
@@ -188,7 +218,13 @@ class RunManager:
         return live
 
     def continue_run(
-        self, run_id: str, *, session: Collection[str] = (), throttle: float | None = None, owner: str | None = None
+        self,
+        run_id: str,
+        *,
+        session: Collection[str] = (),
+        throttle: float | None = None,
+        owner: str | None = None,
+        address: str | None = None,
     ) -> LiveRun:
         """Train a stored interrupted or stopped run to its end, appending to the same stored run,
         at ``throttle`` episodes/s (None: as fast as it goes).
@@ -207,7 +243,7 @@ class RunManager:
             running = self._runs.get(run_id)
             if running is not None and running.alive:
                 raise ValueError(f"run {run_id!r} is already training here")
-            self._check_capacity("continue", session)
+            self._check_capacity("continue", session, address)
             run = restore_run(self.store, run_id)
             held = running is not None and not any(
                 hmac.compare_digest(running.token, t) for t in session if isinstance(t, str)
@@ -222,7 +258,7 @@ class RunManager:
             if not self.store.claim(run_id, CONTINUABLE):  # another process continued it since it was read
                 raise ValueError(f"run {run_id!r} is already being continued elsewhere; nothing was trained here")
             live = LiveRun(run, "" if stored == default_label(run.config) else stored, self, throttle, owner)
-            live.in_store, live.saved_episodes = True, run.episodes_done
+            live.in_store, live.saved_episodes, live.address = True, run.episodes_done, address
             if owner is not None:
                 browsers.claim(self.store, run_id, owner)
             self._runs[run_id] = live

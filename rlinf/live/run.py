@@ -39,6 +39,8 @@ class LiveRun:
         self.owner = owner
         """The browser whose run this is (its identity, ui.identity), None for a CLI run or a
         session without one; it controls the run as the token's holder does."""
+        self.address: str | None = None
+        """The client address that started or continued it (its share, RunManager.max_per_address)."""
         self.custom_label = label
         """The name the user gave the run ('' for none): labels add what changed since."""
         self.config0 = run.config

@@ -44,10 +44,12 @@ class Slot:
     """A training slot held by work that is not a LiveRun (a β sweep, a fine-tuning): counted
     against the server cap and its session's share until released."""
 
-    def __init__(self, manager: RunHost, what: str) -> None:
+    def __init__(self, manager: RunHost, what: str, address: str | None = None) -> None:
         self.token = _new_token()
         """The slot's capability: counts towards the share of the session that holds it."""
         self.what = what
+        self.address = address
+        """The client address that holds it (counts towards that address's share)."""
         self._manager = manager
         self.revoked = False
         """The server is shutting down: the work should stop at its next check (ui.jobs sets

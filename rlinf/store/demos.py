@@ -35,6 +35,11 @@ MAX_DEMOS = settings.whole("RLINF_MAX_DEMOS", 200)
 """Demonstration sets the store keeps in all (RLINF_MAX_DEMOS)."""
 MAX_DEMO_STEPS = settings.whole("RLINF_MAX_DEMO_STEPS", 2_000_000)
 """Steps the store keeps over all sets (RLINF_MAX_DEMO_STEPS; about 40 bytes each)."""
+MAX_DEMOS_PER_ADDRESS = settings.whole("RLINF_MAX_DEMOS_PER_ADDRESS", 2 * MAX_DEMOS_PER_OWNER)
+"""Sets one client address may keep, whatever browser identities it shows (RLINF_MAX_DEMOS_PER_ADDRESS):
+minted cookies cannot fill the store's ceilings for everyone."""
+MAX_DEMO_STEPS_PER_ADDRESS = settings.whole("RLINF_MAX_DEMO_STEPS_PER_ADDRESS", MAX_DEMO_STEPS // 10)
+"""Steps the sets of one client address may hold in all (RLINF_MAX_DEMO_STEPS_PER_ADDRESS)."""
 MAX_FILE_BYTES = 16 * 2**20
 """Largest demonstrations CSV read (a full set of 100,000 steps is about 4 MiB)."""
 
@@ -44,7 +49,8 @@ _SCHEMA = (
         env TEXT NOT NULL,
         owner TEXT,
         created REAL NOT NULL,
-        updated REAL NOT NULL)""",
+        updated REAL NOT NULL,
+        address TEXT)""",
     "CREATE INDEX IF NOT EXISTS demos_by_owner ON demos(owner)",
     """CREATE TABLE IF NOT EXISTS demo_steps (
         demo_id TEXT NOT NULL REFERENCES demos(demo_id) ON DELETE CASCADE,
@@ -86,19 +92,42 @@ class DemoStore:
     def __init__(self, store: RunStore) -> None:
         self.store = store
         if not store.read_only:
-            store.transaction(lambda conn: [conn.execute(sql) for sql in _SCHEMA], write=True)
+            store.transaction(_create_schema, write=True)
 
-    def create(self, env_id: str, owner: str | None, demo_id: str | None = None) -> str:
-        """A new empty set of ``env_id`` owned by ``owner``; DemoLimit past a ceiling."""
+    def create(self, env_id: str, owner: str | None, demo_id: str | None = None, *, address: str | None = None) -> str:
+        """A new empty set of ``env_id`` owned by ``owner`` (from the client ``address``, the
+        keyed form the store keeps); DemoLimit past a ceiling."""
         demo_id = check_run_id(demo_id) if demo_id is not None else f"demo-{secrets.token_hex(4)}"
 
         def txn(conn: sqlite3.Connection) -> str:
-            self._insert(conn, demo_id, env_id, owner)
+            self._insert(conn, demo_id, env_id, owner, address)
             return demo_id
 
         return self.store.transaction(txn, write=True)
 
-    def append_episode(self, demo_id: str, owner: str | None, mdp: TabularMDP, steps: Demos) -> int:
+    def start_set(self, owner: str | None, mdp: TabularMDP, steps: Demos, *, address: str | None = None) -> str:
+        """A new set of ``mdp``'s world holding the one episode ``steps``, created only if the
+        episode passes every check and ceiling (a refused episode leaves no empty set behind);
+        its id. DemoLimit or DemoError (one line) and nothing written."""
+        if steps.n_episodes != 1:
+            raise DemoError(f"expected the steps of one episode, got {steps.n_episodes}")
+        demo_id = f"demo-{secrets.token_hex(4)}"
+        table = steps.table()
+        table["demo_id"] = np.full(steps.n_steps, demo_id, dtype=object)
+        table["episode"] = np.zeros(steps.n_steps, dtype=np.int64)
+        episode = check(mdp, Demos.from_table(table))
+
+        def txn(conn: sqlite3.Connection) -> str:
+            self._insert(conn, demo_id, mdp.env_id, owner, address)
+            self._check_total(conn, episode.n_steps, address)
+            self._insert_steps(conn, episode)
+            return demo_id
+
+        return self.store.transaction(txn, write=True)
+
+    def append_episode(
+        self, demo_id: str, owner: str | None, mdp: TabularMDP, steps: Demos, *, address: str | None = None
+    ) -> int:
         """Check one episode's steps against ``mdp`` and add them to the set as its next
         episode; its number. NotOwner, DemoLimit or DemoError (one line) and nothing written."""
         if steps.n_episodes != 1:
@@ -112,7 +141,7 @@ class DemoStore:
                 raise DemoLimit(f"set {demo_id} has {MAX_EPISODES} episodes, the most a set keeps: start a new set")
             if record.steps + steps.n_steps > MAX_SET_STEPS:
                 raise DemoLimit(f"set {demo_id} would pass {MAX_SET_STEPS:,} steps: start a new set")
-            self._check_total(conn, steps.n_steps)
+            self._check_total(conn, steps.n_steps, address)
             table = steps.table()
             episode = record.episodes
             table["demo_id"] = np.full(steps.n_steps, demo_id, dtype=object)
@@ -123,16 +152,16 @@ class DemoStore:
 
         return self.store.transaction(txn, write=True)
 
-    def import_sets(self, demos: Demos, env_id: str, owner: str | None) -> list[str]:
+    def import_sets(self, demos: Demos, env_id: str, owner: str | None, *, address: str | None = None) -> list[str]:
         """Each demo_id of ``demos`` (checked already) as a new set, all or none."""
         ids = list(dict.fromkeys(demos.demo_id.tolist()))
 
         def txn(conn: sqlite3.Connection) -> list[str]:
-            self._check_total(conn, demos.n_steps)
+            self._check_total(conn, demos.n_steps, address)
             for demo_id in ids:
                 if conn.execute("SELECT 1 FROM demos WHERE demo_id = ?", (demo_id,)).fetchone():
                     raise ValueError(f"a demonstration set {demo_id} is already stored: rename it in the file")
-                self._insert(conn, demo_id, env_id, owner)
+                self._insert(conn, demo_id, env_id, owner, address)
             self._insert_steps(conn, demos)
             return ids
 
@@ -177,7 +206,9 @@ class DemoStore:
         self.store.transaction(txn, write=True)
 
     # ------------------------------------------------------------------ helpers
-    def _insert(self, conn: sqlite3.Connection, demo_id: str, env_id: str, owner: str | None) -> None:
+    def _insert(
+        self, conn: sqlite3.Connection, demo_id: str, env_id: str, owner: str | None, address: str | None
+    ) -> None:
         if conn.execute("SELECT 1 FROM demos WHERE demo_id = ?", (demo_id,)).fetchone():
             raise ValueError(f"a demonstration set {demo_id} already exists")
         total = conn.execute("SELECT COUNT(*) FROM demos").fetchone()[0]
@@ -187,17 +218,36 @@ class DemoStore:
             mine = conn.execute("SELECT COUNT(*) FROM demos WHERE owner = ?", (owner,)).fetchone()[0]
             if mine >= MAX_DEMOS_PER_OWNER:
                 raise DemoLimit(f"you keep {mine} demonstration sets, the most one browser may: delete one first")
+        if address is not None:
+            here = conn.execute("SELECT COUNT(*) FROM demos WHERE address = ?", (address,)).fetchone()[0]
+            if here >= MAX_DEMOS_PER_ADDRESS:
+                raise DemoLimit(
+                    f"your address keeps {here} demonstration sets, the most one address may, whichever "
+                    "browsers made them: delete one first"
+                )
         now = time.time()
-        conn.execute("INSERT INTO demos VALUES (?, ?, ?, ?, ?)", (demo_id, env_id, owner, now, now))
+        conn.execute(
+            "INSERT INTO demos (demo_id, env, owner, created, updated, address) VALUES (?, ?, ?, ?, ?, ?)",
+            (demo_id, env_id, owner, now, now, address),
+        )
 
     def _insert_steps(self, conn: sqlite3.Connection, demos: Demos) -> None:
         cols = [demos.demo_id.tolist()] + [getattr(demos, c).tolist() for c in DEMO_COLUMNS[1:]]
         conn.executemany("INSERT INTO demo_steps VALUES (?, ?, ?, ?, ?, ?, ?)", zip(*cols))
 
-    def _check_total(self, conn: sqlite3.Connection, adding: int) -> None:
+    def _check_total(self, conn: sqlite3.Connection, adding: int, address: str | None = None) -> None:
         total = conn.execute("SELECT COUNT(*) FROM demo_steps").fetchone()[0]
         if total + adding > MAX_DEMO_STEPS:
             raise DemoLimit(f"the store keeps at most {MAX_DEMO_STEPS:,} demonstration steps and has {total:,}")
+        if address is None:
+            return
+        here = conn.execute(
+            "SELECT COUNT(*) FROM demo_steps s JOIN demos d ON d.demo_id = s.demo_id WHERE d.address = ?", (address,)
+        ).fetchone()[0]
+        if here + adding > MAX_DEMO_STEPS_PER_ADDRESS:
+            raise DemoLimit(
+                f"your address's sets hold {here:,} steps; one address keeps at most {MAX_DEMO_STEPS_PER_ADDRESS:,}"
+            )
 
     def _record(self, conn: sqlite3.Connection, demo_id: str) -> DemoRecord:
         row = conn.execute(f"{_SUMMARY} WHERE d.demo_id = ? GROUP BY d.demo_id", (demo_id,)).fetchone()
@@ -210,6 +260,15 @@ class DemoStore:
         if record.owner is None or record.owner != owner:
             raise NotOwner(f"demonstration set {demo_id} belongs to another browser: it is not yours to change")
         return record
+
+
+def _create_schema(conn: sqlite3.Connection) -> None:
+    """The tables, and the ``address`` column a store made before per-address ceilings lacks."""
+    for sql in _SCHEMA:
+        conn.execute(sql)
+    if "address" not in {row[1] for row in conn.execute("PRAGMA table_info(demos)")}:
+        conn.execute("ALTER TABLE demos ADD COLUMN address TEXT")
+    conn.execute("CREATE INDEX IF NOT EXISTS demos_by_address ON demos(address)")
 
 
 def _has_tables(conn: sqlite3.Connection) -> bool:

@@ -131,13 +131,8 @@ def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None,
     """Start the runs ``make_configs`` describes; any bad input becomes one st.error line."""
     try:
         configs = make_configs()
-        free, server_free = state.free_slots(), state.manager().free_slots()
+        free, cap = state.free_and_why()  # which cap binds: the server's, the browser's or the address's
         if len(configs) > free:
-            cap = (  # the session's own cap frees only when its own runs end; the server's, also by release
-                f"a session trains at most {state.MAX_PER_SESSION} at once"
-                if free < server_free
-                else f"this server trains at most {state.manager().max_active} at once; {state.next_free()}"
-            )
             raise CapacityError(
                 f"{len(configs)} runs asked for but this session may start only {free} now ({cap}): "
                 "stop a run or start fewer"
