@@ -1,4 +1,4 @@
-"""``rlinf runs ...``: list, show, export, import, delete and continue stored runs."""
+"""``rlinf runs ...``: list, show, export, import, delete, continue and stop stored runs."""
 
 from __future__ import annotations
 
@@ -39,6 +39,16 @@ def add_runs(sub) -> None:
     )
     cont.add_argument("run_id", metavar="ID")
     cont.set_defaults(handler=_runs_continue)
+    stop = actions.add_parser(
+        "stop",
+        help="stop runs training in a running dashboard (the operator's control)",
+        description="Ask the dashboard that trains these runs (through the run store) to stop them; it "
+        "does within a second, saving what they learned (continuable later).",
+    )
+    stop.add_argument("run_ids", nargs="*", default=[], metavar="ID")
+    stop.add_argument("--all", action="store_true", help="every run training in a live dashboard (no IDs then)")
+    stop.add_argument("--wait", type=float, default=5.0, help="seconds to wait for them to stop (default 5)")
+    stop.set_defaults(handler=_runs_stop)
 
 
 def _runs_continue(args: argparse.Namespace) -> int:
@@ -110,4 +120,24 @@ def _runs_import(args: argparse.Namespace) -> int:
 
     run_ids = transfer.import_csv(catalog.open_store(), args.file)
     print(f"imported {len(run_ids)} run(s): {', '.join(run_ids)}")
+    return 0
+
+
+def _runs_stop(args: argparse.Namespace) -> int:
+    from rlinf.store import catalog
+    from rlinf.store.stop_runs import stop_runs
+
+    if not (0 <= args.wait <= 600):
+        raise ValueError(f"--wait must be in 0..600 seconds, got {args.wait:g}")
+    if args.all == bool(args.run_ids):
+        raise ValueError("name the runs to stop, or --all")
+    stopped, left = stop_runs(catalog.open_store(create=False), None if args.all else args.run_ids, args.wait)
+    if not stopped and not left:
+        print("no run is training in a live dashboard")
+        return 0
+    if stopped:
+        print(f"stopped {len(stopped)} run(s): {', '.join(stopped)}")
+    if left:
+        print(f"rlinf runs stop: not stopped within {args.wait:g} s: {', '.join(left)}", file=sys.stderr)
+        return 1
     return 0

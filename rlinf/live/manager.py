@@ -14,6 +14,7 @@ from rlinf.core.config import TrainConfig
 from rlinf.core.ids import check_run_id
 from rlinf.core.labels import default_label
 from rlinf.core.training import TrainingRun
+from rlinf.live import stop_watch
 from rlinf.live.run import LiveRun
 from rlinf.live.timing import ACTIVE, RELEASE_AFTER_S, SHUTDOWN_TIMEOUT_S, STORE_RETRY_SECONDS, UNSAVED, WATCHED_S
 from rlinf.live.views import CapacityError, NotOwnerError, Slot
@@ -50,6 +51,8 @@ class RunManager:
         self._lock = threading.Lock()
         self.closing = False
         """The process is ending: nothing new starts."""
+        self._watch: threading.Thread | None = None
+        """Honours ``rlinf runs stop`` while runs train (rlinf.live.stop_watch)."""
         _MANAGERS.add(self)
 
     def start(
@@ -89,7 +92,25 @@ class RunManager:
                     del self._runs[live.run_id]
                 raise
         live.start()
+        self._watch_stops()
         return live
+
+    def _watch_stops(self) -> None:
+        """Make sure the watcher of the store's stop requests runs while runs train."""
+        if self.store is None:
+            return
+        with self._lock:
+            if self._watch is None:
+                self._watch = stop_watch.watch(self)
+
+    def keep_watching(self) -> bool:
+        """Whether the stop watcher should go on (runs train); if not, it is forgotten at once,
+        under the lock, so a start that comes next starts a new one."""
+        with self._lock:
+            if self.closing or not any(r.status in ACTIVE for r in self._runs.values()):
+                self._watch = None
+                return False
+            return True
 
     def _forget_idle(self) -> None:
         """Drop finished runs nobody has looked at for idle_timeout (lock held), so a server up
@@ -263,6 +284,7 @@ class RunManager:
                 browsers.claim(self.store, run_id, owner)
             self._runs[run_id] = live
         live.start()
+        self._watch_stops()
         return live
 
     def _listed_elsewhere(self, run_id: str, process: str | None, owner: str | None) -> bool:

@@ -92,9 +92,12 @@ class LiveRun:
                 self._paused, self.status = False, "running"
                 self._wake.notify_all()
 
-    def stop(self) -> None:
-        """Ask the run to stop; it ends within about a thousand steps (returns at once)."""
+    def stop(self, warning: str | None = None) -> None:
+        """Ask the run to stop (saying ``warning`` as why, if given); it ends within about a
+        thousand steps (returns at once)."""
         with self._lock:
+            if warning is not None:
+                self.warning = warning
             self._stop = True
             self._interrupt()
 
