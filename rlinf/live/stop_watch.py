@@ -7,13 +7,20 @@ from __future__ import annotations
 
 import threading
 import weakref
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 from rlinf.live.timing import ACTIVE
 from rlinf.store import stops
 
-if TYPE_CHECKING:
-    from rlinf.live.manager import RunManager
+
+class RunManager(Protocol):
+    """What the watcher needs of rlinf.live.RunManager (declared here: the manager imports this)."""
+
+    store: Any
+
+    def keep_watching(self) -> bool: ...
+    def get(self, run_id: str) -> Any: ...
+
 
 POLL_S = 0.25
 """How often the store is asked: a request is honoured within a second, with room to spare."""

@@ -28,7 +28,9 @@ def stop_runs(store: RunStore, run_ids: Sequence[str] | None, wait_s: float) -> 
             except KeyError:
                 raise ValueError(f"no run {run_id!r} in {store.path}") from None
             if record.status not in LIVE or not owner_alive(record.owner):
-                raise ValueError(f"run {run_id!r} is {record.status}, not training in a live dashboard: nothing to stop")
+                raise ValueError(
+                    f"run {run_id!r} is {record.status}, not training in a live dashboard: nothing to stop"
+                )
     if not targets:
         return [], []
     stops.request(store, targets)

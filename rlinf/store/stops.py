@@ -32,7 +32,8 @@ def request(store: RunStore, run_ids: Sequence[str]) -> None:
     def txn(conn: sqlite3.Connection) -> None:
         conn.execute(_TABLE)
         now = time.time()
-        conn.executemany("INSERT OR REPLACE INTO stop_requests VALUES (?, ?)", [(i, now) for i in run_ids[:MAX_REQUESTS]])
+        rows = [(i, now) for i in run_ids[:MAX_REQUESTS]]
+        conn.executemany("INSERT OR REPLACE INTO stop_requests VALUES (?, ?)", rows)
 
     store.transaction(txn, write=True)
 
