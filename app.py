@@ -33,6 +33,8 @@ def main() -> None:
     )
     with guard.section("The form"):
         form.new_runs_form()
+    if problem := form.start_error():
+        st.error(plain(problem))
     if "error" in st.session_state:
         st.error(plain(st.session_state.pop("error")))
     if problem := state.store_problem():

@@ -273,10 +273,10 @@ def test_a_tweak_queued_on_a_paused_run_then_stopped_is_said_not_applied(app: Ap
 @pytest.mark.parametrize(
     ("fields", "words"),
     [
-        (dict(seeds="1001"), "seeds must be in 1..1,000, got 1001"),
-        (dict(episodes="-5"), "episodes must be in 1..1,000,000, got -5"),
-        (dict(episodes="999999999"), "episodes must be in 1..1,000,000, got 999999999"),
-        (dict(alpha=2.0), "alpha must be in (0, 1], got 2.0"),
+        (dict(seeds="1001"), "seeds must be a whole number in 1..1,000, got '1001'"),
+        (dict(episodes="-5"), "episodes must be a whole number in 1..1,000,000, got '-5'"),
+        (dict(episodes="999999999"), "episodes must be a whole number in 1..1,000,000, got '999999999'"),
+        (dict(alpha=2.0), "α must be a number in (0, 1], got 2"),  # named as the field is
         (dict(seeds="2.5"), "seeds must be a whole number in 1..1,000, got '2.5'"),
         (dict(seeds="five"), "seeds must be a whole number in 1..1,000, got 'five'"),  # as typed, not "got 0"
         (dict(episodes="1e3x"), "episodes must be a whole number in 1..1,000,000, got '1e3x'"),

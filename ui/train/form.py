@@ -7,7 +7,8 @@ from collections.abc import Callable
 
 import streamlit as st
 
-from rlinf.core.config import ALGOS, RANGES, ConfigError, TrainConfig, configs_for, whole
+from rlinf.core.config import ALGOS, RANGES, ConfigError, TrainConfig, configs_for, parse_betas, whole
+from rlinf.core.fields import ALLOWED, check_field
 from rlinf.core.labels import ALGO_NAMES
 from rlinf.core.mdp import EnvError
 from rlinf.live import ACTIVE, CapacityError
@@ -15,6 +16,7 @@ from rlinf.store.runstore import StoreError
 from rlinf.study import presets
 from ui import state, widgets
 from ui.keep import keep
+from ui.text import plain
 
 SPEEDS = (1, 2, 5, 10, 20, 50, 100, 200, 500, "max")
 # Episodes per second a run may train at ("max": as fast as the machine goes).
@@ -22,21 +24,23 @@ DEFAULT_SPEED = 50
 # The study's 1000 episodes in 20 s: slow enough to watch them learn, fast enough not to wait.
 FIRST_CHUNK_WAIT_S = 0.6
 # After Start, how long the page waits for the runs' first episodes before drawing.
-WHOLE_FIELDS = {"seeds": ("Seeds", "5"), "episodes": ("Episodes", "1000")}
+WHOLE_FIELDS = {"seeds": ("Seeds", "5", "seeds"), "episodes": ("Episodes", "1000", "episodes")}
 # Counts typed as text: a letter typed there is quoted in the error as typed (a number field
 # would have turned it into 0 and said "got 0").
-NUMBER_FIELDS = {  # key: (label, default, range key, step, format)
-    "alpha": ("α (step size)", 0.8, "alpha", 0.05, "%g"),
-    "gamma": ("γ (discount)", 0.95, "gamma", 0.01, "%g"),
-    "eps_start": ("ε start", 0.9, "eps_start", 0.05, "%g"),
-    "eps_end": ("ε end", 0.1, "eps_end", 0.05, "%g"),
-    "eps_decay": ("ε decay / episode", 0.001, "eps_decay", 0.001, "%g"),
-    "max_steps": ("Step cap (0 = env default)", 0.0, "max_steps", 100.0, "%g"),
-    "seed": ("First seed", 0.0, "seed", 1.0, "%g"),
+NUMBER_FIELDS = {  # key: (label, default, name in messages, step, format)
+    "alpha": ("α (step size)", 0.8, "α", 0.05, "%g"),
+    "gamma": ("γ (discount)", 0.95, "γ", 0.01, "%g"),
+    "eps_start": ("ε start", 0.9, "ε start", 0.05, "%g"),
+    "eps_end": ("ε end", 0.1, "ε end", 0.05, "%g"),
+    "eps_decay": ("ε decay / episode", 0.001, "ε decay", 0.001, "%g"),
+    "max_steps": ("Step cap (0 = env default)", 0.0, "step cap", 100.0, "%g"),
+    "seed": ("First seed", 0.0, "first seed", 1.0, "%g"),
 }
 # Number fields of the form: no widget bounds and no integer widgets (either would silently
-# replace what the user typed); configs_for and TrainConfig.validate check every value and the
-# page says what is allowed.
+# replace what the user typed), and no default value in the widget (cleared, a field is empty,
+# not silently 0). Every page run checks every field (field_errors) and shows one line per bad
+# one under the form, so an error never depends on whether Start's click or the field's commit
+# reached the server first; configs_for and TrainConfig.validate check the whole config at Start.
 
 
 def throttle(speed: int | str) -> float | None:
@@ -46,13 +50,32 @@ def throttle(speed: int | str) -> float | None:
 
 def number(where, key: str):
     if key in WHOLE_FIELDS:
-        label, default = WHOLE_FIELDS[key]
+        label, default, _ = WHOLE_FIELDS[key]
         allowed = f"a whole number in {RANGES[key]}; {RANGES['seed_episodes']}"
         return where.text_input(label, key=keep(key, default), help=f"Allowed: {allowed}")
-    label, default, range_key, step, fmt = NUMBER_FIELDS[key]
+    label, default, _, step, fmt = NUMBER_FIELDS[key]
     return where.number_input(
-        label, step=step, format=fmt, key=keep(key, default), help=f"Allowed: {RANGES[range_key]}"
+        label, value=None, step=step, format=fmt, key=keep(key, default), help=f"Allowed: {ALLOWED[key]}"
     )
+
+
+def field_errors(algos: list[str]) -> list[str]:
+    """One line per field of the form whose value is not allowed, naming it as its label does
+    (β only when soft Q is picked: it is ignored otherwise)."""
+    ss, errors = st.session_state, []
+    fields = [(k, name) for k, (_, _, name) in WHOLE_FIELDS.items()]
+    fields += [(k, name) for k, (_, _, name, _, _) in NUMBER_FIELDS.items()]
+    for key, name in fields:
+        try:
+            check_field(key, ss.get(key), name)
+        except ConfigError as exc:
+            errors.append(str(exc))
+    if "soft" in algos:
+        try:
+            parse_betas(ss.get("betas") or "", "β")
+        except ConfigError as exc:
+            errors.append(str(exc))
+    return errors
 
 
 def new_runs_form() -> None:
@@ -87,7 +110,10 @@ def new_runs_form() -> None:
             help="First-index argmax, no terminal masking, no step cap: the "
             "appendix code exactly. Off: the textbook-correct learners.",
         )
-        if b[0].button("Start", type="primary", key="start", icon=":material/play_arrow:"):
+        errors = field_errors(algos)
+        for line in errors:  # every run shows them: no click and commit order can hide one
+            st.error(plain(line))
+        if b[0].button("Start", type="primary", key="start", icon=":material/play_arrow:") and not errors:
             start(lambda: configs_for(algos, betas, form_base(env, as_printed)), throttle(speed))
         for col, name in zip(b[1:3], presets.STUDY_PRESETS):
             agents = " and ".join(ALGO_NAMES[algo] for algo, _ in presets.STUDY_PRESETS[name])
@@ -101,6 +127,29 @@ def new_runs_form() -> None:
             f"Speed {speed} episodes/s: move the slider to the left to follow single episodes, "
             "to 'max' to train at full speed; a running run's speed changes under 'Tweak'."
         )
+
+
+ERROR = "form-error"
+"""Why the last Start started nothing, with the form's values then: shown on every run until a
+value changes or a Start succeeds (never popped by the run that drew it, which a rerun arriving
+under load can throw away before the browser sees it)."""
+FORM_KEYS = ("env", "algos", "betas", "speed", "as_printed", *WHOLE_FIELDS, *NUMBER_FIELDS)
+
+
+def form_state() -> tuple:
+    """The form's values as a Start reads them."""
+    return tuple(repr(st.session_state.get(k)) for k in FORM_KEYS)
+
+
+def start_error() -> str | None:
+    """Why the last Start started nothing, while the form still holds the values it refused."""
+    kept = st.session_state.get(ERROR)
+    if kept is None:
+        return None
+    if kept[1] != form_state():
+        del st.session_state[ERROR]
+        return None
+    return kept[0]
 
 
 def preset_configs(name: str, as_printed: bool) -> list[TrainConfig]:
@@ -139,8 +188,9 @@ def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None,
             )
         started = [state.start(config, throttle=throttle).run_id for config in configs]
     except (ConfigError, EnvError, CapacityError, StoreError, ValueError) as exc:
-        st.session_state["error"] = str(exc)
+        st.session_state[ERROR] = (str(exc), form_state())
         return
+    st.session_state.pop(ERROR, None)
     if preset is not None:
         st.session_state.setdefault("preset_runs", {}).update({run_id: preset for run_id in started})
     st.session_state["started_at"] = time.monotonic()
