@@ -284,7 +284,7 @@ def test_a_tweak_queued_on_a_paused_run_then_stopped_is_said_not_applied(app: Ap
         (dict(betas="inf"), "β must be a finite number in [0.001, 10000], got inf"),
         (dict(betas="1, x"), "β 'x' is not a number"),
         (dict(betas="1,,2"), "β '1,,2' has an empty entry between commas"),
-        (dict(betas="1;2"), "β '1;2' is not a number: give β values like 0.1,1,10"),
+        (dict(betas="1;2"), "β '1;2' is not a number: give β values in [0.001, 10000] like 0.1,1,10"),
         (dict(algos=[]), "pick at least one algorithm"),
     ],
 )

@@ -204,7 +204,7 @@ def parse_betas(text: str, name: str = "beta") -> tuple[float, ...]:
     body = text.strip()
     parts = [p.strip() for p in (body[:-1] if body.endswith(",") else body).split(",")]
     if parts == [""]:
-        raise ConfigError(f"give at least one {name}, e.g. 0.1,1,10 (got {text!r})")
+        raise ConfigError(f"give at least one {name} in {RANGES['beta']}, e.g. 0.1,1,10 (got {text!r})")
     if "" in parts:
         raise ConfigError(f"{name} {text.strip()!r} has an empty entry between commas: give values like 0.1,1,10")
     betas = []
@@ -213,7 +213,8 @@ def parse_betas(text: str, name: str = "beta") -> tuple[float, ...]:
             value = float(part)
         except ValueError:
             values = "betas" if name == "beta" else f"{name} values"
-            raise ConfigError(f"{name} {part!r} is not a number: give {values} like 0.1,1,10") from None
+            allowed = RANGES["beta"]
+            raise ConfigError(f"{name} {part!r} is not a number: give {values} in {allowed} like 0.1,1,10") from None
         betas.append(check_beta(value, name))
     return tuple(betas)
 

@@ -25,24 +25,30 @@ ALLOWED = {**RANGES, "max_steps": f"0 (the env's default) or 1..{MAX_STEP_CAP:,}
 """What each field allows, in words (the step cap's 0 means the env's default)."""
 
 
+def _must(kind: str, key: str) -> str:
+    """'a number in (0, 1]', or the range itself when it is a phrase ('a finite number >= 0')."""
+    allowed = ALLOWED[key]
+    return allowed if allowed.startswith("a ") else f"{kind} in {allowed}"
+
+
 def check_field(key: str, value: object, shown: str) -> float:
     """``value`` of the field ``key`` (a number, text as typed, or None for an empty field) as a
     float if allowed, else ConfigError naming the field ``shown`` (its label's words) and its range."""
     allowed, whole = _RULES[key]
     kind = "a whole number" if whole else "a number"
     if value is None or (isinstance(value, str) and not value.strip()):
-        raise ConfigError(f"{shown} is empty: give {kind} in {ALLOWED[key]}")
+        raise ConfigError(f"{shown} is empty: give {_must(kind, key)}")
     if isinstance(value, str):
         try:
             number = float(value.strip())
         except ValueError:
-            raise ConfigError(f"{shown} must be {kind} in {ALLOWED[key]}, got {value.strip()!r}") from None
+            raise ConfigError(f"{shown} must be {_must(kind, key)}, got {value.strip()!r}") from None
     elif isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{shown} must be {kind} in {ALLOWED[key]}, got {value!r}")
+        raise ConfigError(f"{shown} must be {_must(kind, key)}, got {value!r}")
     else:
         number = float(value)
     if not math.isfinite(number) or not allowed(number) or (whole and number != int(number)):
         got = str(int(number)) if number.is_integer() and abs(number) < 1e16 else f"{number:g}"
         got = repr(value.strip()) if isinstance(value, str) else got  # text is quoted as typed
-        raise ConfigError(f"{shown} must be {kind} in {ALLOWED[key]}, got {got}")
+        raise ConfigError(f"{shown} must be {_must(kind, key)}, got {got}")
     return number
