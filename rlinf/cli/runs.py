@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from rlinf.core.errors import UserError
 from rlinf.store.runstore import RunStore
 
 
@@ -60,7 +61,7 @@ def _runs_continue(args: argparse.Namespace) -> int:
     try:
         live = RunManager(store=catalog.open_store(create=False)).continue_run(args.run_id)
     except NotOwnerError as exc:  # a live dashboard lists it as a browser's own: not ours to take over
-        raise ValueError(f"{exc}; continue it from that browser's Train page or Run library") from None
+        raise UserError(f"{exc}; continue it from that browser's Train page or Run library") from None
     total = live.config0.episodes
     bar = tqdm(
         total=total, initial=live.snapshot().episodes_done, unit="ep", file=sys.stderr, disable=not sys.stderr.isatty()
@@ -124,13 +125,14 @@ def _runs_import(args: argparse.Namespace) -> int:
 
 
 def _runs_stop(args: argparse.Namespace) -> int:
+    from rlinf.core.errors import BadValue
     from rlinf.store import catalog
     from rlinf.store.stop_runs import stop_runs
 
     if not (0 <= args.wait <= 600):
-        raise ValueError(f"--wait must be in 0..600 seconds, got {args.wait:g}")
+        raise BadValue(f"--wait must be in 0..600 seconds, got {args.wait:g}")
     if args.all == bool(args.run_ids):
-        raise ValueError("name the runs to stop, or --all")
+        raise BadValue("name the runs to stop, or --all")
     stopped, left = stop_runs(catalog.open_store(create=False), None if args.all else args.run_ids, args.wait)
     if not stopped and not left:
         print("no run is training in a live dashboard")

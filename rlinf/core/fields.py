@@ -2,53 +2,46 @@
 shows under the field on every run, whatever order its commit and a button's click arrive in.
 
 TrainConfig.validate checks a whole config and names fields as the CLI spells them
-("alpha"); a page names them as its labels do ("α"), and must say so before any Start."""
+("alpha"); a page names them as its labels do ("α", the spec's symbol, rlinf.core.config.PARAMS),
+and must say so before any Start. A field may be empty (None, or blank text): that is an error
+too, never a silent 0."""
 
 from __future__ import annotations
 
 import math
 
-from rlinf.core.config import MAX_EPISODES, MAX_SEED, MAX_SEEDS, MAX_STEP_CAP, RANGES, ConfigError
+from rlinf.core.config import MAX_STEP_CAP, PARAMS, ConfigError
 
-_RULES = {  # range key -> (allowed?, must be whole)
-    "alpha": (lambda v: 0 < v <= 1, False),
-    "gamma": (lambda v: 0 <= v <= 1, False),
-    "eps_start": (lambda v: 0 <= v <= 1, False),
-    "eps_end": (lambda v: 0 <= v <= 1, False),
-    "eps_decay": (lambda v: v >= 0, False),
-    "max_steps": (lambda v: 0 <= v <= MAX_STEP_CAP, True),
-    "seed": (lambda v: 0 <= v <= MAX_SEED, True),
-    "seeds": (lambda v: 1 <= v <= MAX_SEEDS, True),
-    "episodes": (lambda v: 1 <= v <= MAX_EPISODES, True),
-}
-ALLOWED = {**RANGES, "max_steps": f"0 (the env's default) or 1..{MAX_STEP_CAP:,}"}
-"""What each field allows, in words (the step cap's 0 means the env's default)."""
+ALLOWED = {key: spec.range.text for key, spec in PARAMS.items() if spec.range is not None}
+ALLOWED["max_steps"] = f"0 (the env's default) or 1..{MAX_STEP_CAP:,}"
+"""What each field allows, in words (the form's step cap 0 means the env's default)."""
 
 
-def _must(kind: str, key: str) -> str:
+def _must(key: str) -> str:
     """'a number in (0, 1]', or the range itself when it is a phrase ('a finite number >= 0')."""
-    allowed = ALLOWED[key]
-    return allowed if allowed.startswith("a ") else f"{kind} in {allowed}"
+    allowed, whole = ALLOWED[key], PARAMS[key].range.whole
+    return allowed if allowed.startswith("a ") else f"{'a whole number' if whole else 'a number'} in {allowed}"
 
 
-def check_field(key: str, value: object, shown: str) -> float:
-    """``value`` of the field ``key`` (a number, text as typed, or None for an empty field) as a
-    float if allowed, else ConfigError naming the field ``shown`` (its label's words) and its range."""
-    allowed, whole = _RULES[key]
-    kind = "a whole number" if whole else "a number"
+def check_field(key: str, value: object) -> float:
+    """``value`` of the form field ``key`` (a number, text as typed, or None for an empty field)
+    as a float if allowed, else ConfigError naming the field as its label does, with its range."""
+    spec = PARAMS[key]
+    shown = spec.symbol.lower() if spec.symbol == spec.label else spec.symbol  # "Seeds" -> "seeds"
     if value is None or (isinstance(value, str) and not value.strip()):
-        raise ConfigError(f"{shown} is empty: give {_must(kind, key)}")
+        raise ConfigError(f"{shown} is empty: give {_must(key)}")
     if isinstance(value, str):
         try:
             number = float(value.strip())
         except ValueError:
-            raise ConfigError(f"{shown} must be {_must(kind, key)}, got {value.strip()!r}") from None
+            raise ConfigError(f"{shown} must be {_must(key)}, got {value.strip()!r}") from None
     elif isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{shown} must be {_must(kind, key)}, got {value!r}")
+        raise ConfigError(f"{shown} must be {_must(key)}, got {value!r}")
     else:
         number = float(value)
-    if not math.isfinite(number) or not allowed(number) or (whole and number != int(number)):
+    allowed = spec.range.holds(number) or (key == "max_steps" and number == 0)
+    if not math.isfinite(number) or not allowed:
         got = str(int(number)) if number.is_integer() and abs(number) < 1e16 else f"{number:g}"
         got = repr(value.strip()) if isinstance(value, str) else got  # text is quoted as typed
-        raise ConfigError(f"{shown} must be {_must(kind, key)}, got {got}")
+        raise ConfigError(f"{shown} must be {_must(key)}, got {got}")
     return number

@@ -6,6 +6,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 
+from rlinf.core.errors import BadValue, NotFound
 from rlinf.core.ids import check_run_id
 from rlinf.store import stops
 from rlinf.store.runstore import RunStore, owner_alive
@@ -16,7 +17,7 @@ POLL_S = 0.1
 
 def stop_runs(store: RunStore, run_ids: Sequence[str] | None, wait_s: float) -> tuple[list[str], list[str]]:
     """Ask for ``run_ids`` (None: every run a live dashboard trains) to stop and wait up to
-    ``wait_s`` seconds; (stopped, not stopped yet). ValueError (one line) for an id that is not
+    ``wait_s`` seconds; (stopped, not stopped yet). BadValue or NotFound (one line) for an id that is not
     a run training in a live process, and then nothing is asked."""
     if run_ids is None:
         targets = [r.run_id for r in store.list_runs() if r.status in LIVE and owner_alive(r.owner)]
@@ -26,9 +27,9 @@ def stop_runs(store: RunStore, run_ids: Sequence[str] | None, wait_s: float) -> 
             try:
                 record = store.get_run(run_id)
             except KeyError:
-                raise ValueError(f"no run {run_id!r} in {store.path}") from None
+                raise NotFound(f"no run {run_id!r} in {store.path}") from None
             if record.status not in LIVE or not owner_alive(record.owner):
-                raise ValueError(
+                raise BadValue(
                     f"run {run_id!r} is {record.status}, not training in a live dashboard: nothing to stop"
                 )
     if not targets:

@@ -23,8 +23,18 @@ import numpy as np
 from rlinf.core.algorithms import AgentState, ChunkResult, Hyper, train_chunk
 from rlinf.core.blocks import stack_chunks
 from rlinf.core.cancel import Cancelled, check, finished
-from rlinf.core.config import MAX_EPISODES, MAX_SEED, MAX_SEED_EPISODES, MAX_SEEDS, RANGES, ConfigError, check_beta
+from rlinf.core.config import (
+    MAX_EPISODES,
+    MAX_SEED,
+    MAX_SEED_EPISODES,
+    MAX_SEEDS,
+    RANGES,
+    ConfigError,
+    TrainConfig,
+    check_beta,
+)
 from rlinf.core.envs import GOAL_NAMES, MULTIGOAL_GOAL_REWARD, MULTIGOAL_SIZE, goal_index
+from rlinf.core.errors import BadValue
 from rlinf.core.history import History
 from rlinf.core.mdp import TabularMDP, compile_env, make_env
 from rlinf.core.policy import policy_without_exploration
@@ -369,18 +379,22 @@ def _goal_of_state(mdp: TabularMDP) -> np.ndarray:
     """int[S]: the goal index of each state (-1 for non-goals); ValueError if not a MultiGoal world."""
     grid = mdp.grid
     if grid is None or grid.shape[0] != grid.shape[1] or len(grid.goals) != len(GOAL_NAMES):
-        raise ValueError(f"{mdp.env_id} is not a multi-goal world: it needs a square grid with four goals")
+        raise BadValue(f"{mdp.env_id} is not a multi-goal world: it needs a square grid with four goals")
     size = grid.shape[0]
     out = np.full(mdp.n_states, -1, dtype=np.int64)
     for s in grid.goals:
         g = goal_index(s, size)
         if g is None:
-            raise ValueError(f"{mdp.env_id} is not a multi-goal world: goal {s} is not an edge midpoint")
+            raise BadValue(f"{mdp.env_id} is not a multi-goal world: goal {s} is not an edge midpoint")
         out[s] = g
     return out
 
 
 # -- the experiments' configuration -----------------------------------------------------------
+
+
+_TRAIN = TrainConfig()
+"""The training defaults the study's settings share (rlinf.core.config, declared once)."""
 
 
 @dataclass(frozen=True)
@@ -401,15 +415,15 @@ class MultiGoalConfig:
     """Episodes on MultiGoal with every goal paying."""
     beta: float = 2.0
     """β of the soft agents (reward scale / inverse temperature)."""
-    alpha: float = 0.8
+    alpha: float = _TRAIN.alpha
     """Step size."""
-    gamma: float = 0.95
+    gamma: float = _TRAIN.gamma
     """Discount."""
-    eps_start: float = 0.9
+    eps_start: float = _TRAIN.eps_start
     """Pretraining ε at episode 0 (the study's)."""
-    eps_end: float = 0.1
+    eps_end: float = _TRAIN.eps_end
     """Pretraining ε floor (the study's)."""
-    eps_decay: float = 0.001
+    eps_decay: float = _TRAIN.eps_decay
     """Pretraining ε decrease per episode (the study's)."""
     hard_policy: str = "argmax"
     """How hard agents act without exploration: argmax = Table 3.1's deterministic greedy policy,

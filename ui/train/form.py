@@ -7,12 +7,11 @@ from collections.abc import Callable
 
 import streamlit as st
 
-from rlinf.core.config import ALGOS, RANGES, ConfigError, TrainConfig, configs_for, parse_betas, whole
+from rlinf.core.config import ALGOS, PARAMS, RANGES, TrainConfig, configs_for, parse_betas, whole
+from rlinf.core.errors import UserError
 from rlinf.core.fields import ALLOWED, check_field
 from rlinf.core.labels import ALGO_NAMES
-from rlinf.core.mdp import EnvError
 from rlinf.live import ACTIVE, CapacityError
-from rlinf.store.runstore import StoreError
 from rlinf.study import presets
 from ui import state, widgets
 from ui.keep import keep
@@ -24,23 +23,25 @@ DEFAULT_SPEED = 50
 # The study's 1000 episodes in 20 s: slow enough to watch them learn, fast enough not to wait.
 FIRST_CHUNK_WAIT_S = 0.6
 # After Start, how long the page waits for the runs' first episodes before drawing.
-WHOLE_FIELDS = {"seeds": ("Seeds", "5", "seeds"), "episodes": ("Episodes", "1000", "episodes")}
-# Counts typed as text: a letter typed there is quoted in the error as typed (a number field
-# would have turned it into 0 and said "got 0").
-NUMBER_FIELDS = {  # key: (label, default, name in messages, step, format)
-    "alpha": ("α (step size)", 0.8, "α", 0.05, "%g"),
-    "gamma": ("γ (discount)", 0.95, "γ", 0.01, "%g"),
-    "eps_start": ("ε start", 0.9, "ε start", 0.05, "%g"),
-    "eps_end": ("ε end", 0.1, "ε end", 0.05, "%g"),
-    "eps_decay": ("ε decay / episode", 0.001, "ε decay", 0.001, "%g"),
-    "max_steps": ("Step cap (0 = env default)", 0.0, "step cap", 100.0, "%g"),
-    "seed": ("First seed", 0.0, "first seed", 1.0, "%g"),
-}
-# Number fields of the form: no widget bounds and no integer widgets (either would silently
-# replace what the user typed), and no default value in the widget (cleared, a field is empty,
-# not silently 0). Every page run checks every field (field_errors) and shows one line per bad
-# one under the form, so an error never depends on whether Start's click or the field's commit
-# reached the server first; configs_for and TrainConfig.validate check the whole config at Start.
+FORM_DEFAULTS = {"seeds": 5}
+"""Where the form starts other than TrainConfig's defaults: five seeds, so the curves have a band."""
+TEXT_FIELDS = ("seeds", "episodes")
+"""Counts typed as text: a letter typed there is quoted in the error as typed (a number field
+would have turned it into 0 and said "got 0")."""
+NUMBER_FIELDS = ("alpha", "gamma", "eps_start", "eps_end", "eps_decay", "max_steps", "seed")
+"""Number fields of the form, each drawn from its spec (rlinf.core.config.PARAMS): no widget
+bounds and no integer widgets (either would silently replace what the user typed), and no
+default value in the widget (cleared, a field is empty, not silently 0). Every page run checks
+every field (field_errors) and shows one line per bad one under the form, so an error never
+depends on whether Start's click or the field's commit reached the server first; configs_for
+and TrainConfig.validate check the whole config at Start."""
+
+
+def form_default(key: str) -> float | int:
+    """The value a field starts at: TrainConfig's default unless FORM_DEFAULTS says otherwise
+    (no step cap is 0 in the form)."""
+    value = FORM_DEFAULTS.get(key, getattr(TrainConfig(), key))
+    return 0 if value is None else value
 
 
 def throttle(speed: int | str) -> float | None:
@@ -49,13 +50,17 @@ def throttle(speed: int | str) -> float | None:
 
 
 def number(where, key: str):
-    if key in WHOLE_FIELDS:
-        label, default, _ = WHOLE_FIELDS[key]
+    spec = PARAMS[key]
+    if key in TEXT_FIELDS:
         allowed = f"a whole number in {RANGES[key]}; {RANGES['seed_episodes']}"
-        return where.text_input(label, key=keep(key, default), help=f"Allowed: {allowed}")
-    label, default, _, step, fmt = NUMBER_FIELDS[key]
+        return where.text_input(spec.label, key=keep(key, str(form_default(key))), help=f"Allowed: {allowed}")
     return where.number_input(
-        label, value=None, step=step, format=fmt, key=keep(key, default), help=f"Allowed: {ALLOWED[key]}"
+        spec.label,
+        value=None,
+        step=spec.step,
+        format="%g",
+        key=keep(key, float(form_default(key))),
+        help=f"Allowed: {ALLOWED[key]}",
     )
 
 
@@ -63,17 +68,15 @@ def field_errors(algos: list[str]) -> list[str]:
     """One line per field of the form whose value is not allowed, naming it as its label does
     (β only when soft Q is picked: it is ignored otherwise)."""
     ss, errors = st.session_state, []
-    fields = [(k, name) for k, (_, _, name) in WHOLE_FIELDS.items()]
-    fields += [(k, name) for k, (_, _, name, _, _) in NUMBER_FIELDS.items()]
-    for key, name in fields:
+    for key in (*TEXT_FIELDS, *NUMBER_FIELDS):
         try:
-            check_field(key, ss.get(key), name)
-        except ConfigError as exc:
+            check_field(key, ss.get(key))
+        except UserError as exc:
             errors.append(str(exc))
     if "soft" in algos:
         try:
             parse_betas(ss.get("betas") or "", "β")
-        except ConfigError as exc:
+        except UserError as exc:
             errors.append(str(exc))
     return errors
 
@@ -133,7 +136,7 @@ ERROR = "form-error"
 """Why the last Start started nothing, with the form's values then: shown on every run until a
 value changes or a Start succeeds (never popped by the run that drew it, which a rerun arriving
 under load can throw away before the browser sees it)."""
-FORM_KEYS = ("env", "algos", "betas", "speed", "as_printed", *WHOLE_FIELDS, *NUMBER_FIELDS)
+FORM_KEYS = ("env", "algos", "betas", "speed", "as_printed", *TEXT_FIELDS, *NUMBER_FIELDS)
 
 
 def form_state() -> tuple:
@@ -187,7 +190,7 @@ def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None,
                 "stop a run or start fewer"
             )
         started = [state.start(config, throttle=throttle).run_id for config in configs]
-    except (ConfigError, EnvError, CapacityError, StoreError, ValueError) as exc:
+    except UserError as exc:
         st.session_state[ERROR] = (str(exc), form_state())
         return
     st.session_state.pop(ERROR, None)
