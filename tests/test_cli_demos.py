@@ -110,3 +110,17 @@ def test_a_file_that_is_not_demonstrations_exits_2(capsys, tmp_path, db):
     episodes.write_text("run_id,env,algo,seed,episode,return\nr,CliffWalking-v1,q,0,0,-13\n")
     code, _, err = run(capsys, "demos", "fit", str(episodes), "--env", "CliffWalking-v1")
     assert code == 2 and "not a demonstrations CSV" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("command", ["fit", "import"])
+def test_negative_episode_numbers_exit_2(capsys, demo_file, command):
+    rows = list(csv.reader(io.StringIO(demo_file.read_text())))
+    column = rows[0].index("episode")
+    for row in rows[1:]:
+        row[column] = str(-1 - int(row[column]))  # every episode renumbered -1, -2, …: still one per number
+    out = io.StringIO()
+    csv.writer(out, lineterminator="\n").writerows(rows)
+    demo_file.write_text(out.getvalue())
+    code, stdout, err = run(capsys, "demos", command, str(demo_file), "--env", "CliffWalking-v1")
+    assert code == 2 and stdout == ""
+    assert len(err.strip().splitlines()) == 1 and "is negative (episodes count from 0)" in err

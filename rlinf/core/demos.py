@@ -155,6 +155,9 @@ def check(mdp: TabularMDP, demos: Demos, *, max_episode_steps: int = MAX_EPISODE
         raise DemoError("no steps: a demonstration needs at least one step")
     if n > MAX_SET_STEPS:
         raise DemoError(f"{n:,} steps: a demonstration set holds at most {MAX_SET_STEPS:,}")
+    bad = np.flatnonzero(demos.episode < 0)
+    if bad.size:  # episodes are numbered 0, 1, …: a negative one is no episode a set holds
+        raise DemoError(f"step {bad[0] + 1}: episode {demos.episode[bad[0]]} is negative (episodes count from 0)")
     for name in ("state", "next_state"):
         bad = np.flatnonzero((getattr(demos, name) < 0) | (getattr(demos, name) >= mdp.n_states))
         if bad.size:

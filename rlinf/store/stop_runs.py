@@ -29,9 +29,7 @@ def stop_runs(store: RunStore, run_ids: Sequence[str] | None, wait_s: float) -> 
             except KeyError:
                 raise NotFound(f"no run {run_id!r} in {store.path}") from None
             if record.status not in LIVE or not owner_alive(record.owner):
-                raise BadValue(
-                    f"run {run_id!r} is {record.status}, not training in a live dashboard: nothing to stop"
-                )
+                raise BadValue(f"run {run_id!r} is {record.status}, not training in a live dashboard: nothing to stop")
     if not targets:
         return [], []
     stops.request(store, targets)
