@@ -41,8 +41,8 @@ def test_a_small_parquet_file_of_more_rows_than_the_cap_is_refused_before_writin
     store: RunStore, tmp_path: Path, cap: int | None, episodes: int
 ) -> None:
     """The row cap, not the file's size, refuses it, and nothing is kept of the batches written
-    before the one that crossed it; at the default cap the file holds millions of rows (the store
-    takes 2 M of them before it refuses: seconds)."""
+    before the one that crossed it; at the default cap the file holds millions of rows (refused
+    from its footer before a row is read: 15 ms where it took 22 s and 313 MB)."""
     path = tmp_path / "big.parquet"
     row_heavy_parquet(path, seeds=3, episodes=episodes, run_id="big")
     assert path.stat().st_size < 2_000_000
@@ -86,3 +86,21 @@ def test_a_session_s_imports_together_are_capped_and_the_page_says_so(
     errors = [e.value for e in at.error]
     assert len(errors) == 1 and "more than 90 rows" in errors[0], errors  # 250 - 160 left for this session
     assert [r.run_id for r in store.list_runs()] == ["hard", "one"]
+
+
+def test_a_parquet_file_over_the_cap_is_refused_from_its_footer_before_a_row_is_read(
+    store: RunStore, tmp_path: Path
+) -> None:
+    """Its data pages are wiped (only the footer is intact): the refusal is the row cap's, so no
+    page was read; a 30 M-row file is refused as fast, in the footer's few kilobytes of memory."""
+    path = tmp_path / "big.parquet"
+    row_heavy_parquet(path, seeds=3, episodes=BATCH_ROWS, run_id="big")
+    data = bytearray(path.read_bytes())
+    footer = int.from_bytes(data[-8:-4], "little") + 8
+    data[4 : len(data) - footer] = bytes(len(data) - footer - 4)  # every data page zeroed
+    path.write_bytes(bytes(data))
+    with pytest.raises(TableFileError, match=f"more than {2 * BATCH_ROWS:,} rows"):
+        transfer.import_csv(store, path, max_rows=2 * BATCH_ROWS)
+    with pytest.raises(TableFileError, match="not a readable Parquet file"):  # under the cap, the pages are read
+        transfer.import_csv(store, path, max_rows=3 * BATCH_ROWS)
+    assert [r.run_id for r in store.list_runs()] == ["hard"]

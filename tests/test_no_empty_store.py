@@ -44,3 +44,18 @@ def test_list_of_no_store_says_so_and_creates_none(tmp_path: Path, monkeypatch: 
     proc = rlinf(tmp_path, "runs", "list")
     assert (proc.returncode, proc.stdout) == (0, f"no runs in {db}\n")
     assert not db.exists()
+
+
+@pytest.mark.parametrize(
+    "content", [b"not,an,episodes,csv\n1,2,3,4\n", b"PAR1 not really parquet PAR1"], ids=["csv", "parquet"]
+)
+def test_a_refused_import_leaves_no_store(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, content: bytes) -> None:
+    db = tmp_path / "store" / "runs.sqlite"
+    db.parent.mkdir()
+    monkeypatch.setenv("RLINF_DB", str(db))
+    bad = tmp_path / "bad.file"
+    bad.write_bytes(content)
+    proc = rlinf(tmp_path, "runs", "import", str(bad))
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert list(db.parent.iterdir()) == [], list(db.parent.iterdir())

@@ -119,7 +119,17 @@ def _runs_delete(args: argparse.Namespace) -> int:
 def _runs_import(args: argparse.Namespace) -> int:
     from rlinf.store import catalog, transfer
 
-    run_ids = transfer.import_csv(catalog.open_store(), args.file)
+    path = RunStore.default_path()
+    existed = path.exists()
+    store = catalog.open_store(path)
+    try:
+        run_ids = transfer.import_csv(store, args.file)
+    except BaseException:
+        if not existed:  # a refused import leaves no empty store behind
+            store.close()
+            for leftover in (path, *(path.with_name(path.name + end) for end in ("-wal", "-shm", "-journal"))):
+                leftover.unlink(missing_ok=True)
+        raise
     print(f"imported {len(run_ids)} run(s): {', '.join(run_ids)}")
     return 0
 

@@ -110,19 +110,25 @@ def read_episodes_csv(data: bytes | str | os.PathLike | BinaryIO, *, max_bytes: 
 
 
 def episode_batches(
-    data: bytes | str | os.PathLike | BinaryIO, *, max_bytes: int = MAX_IMPORT_BYTES, batch_rows: int = BATCH_ROWS
+    data: bytes | str | os.PathLike | BinaryIO,
+    *,
+    max_bytes: int = MAX_IMPORT_BYTES,
+    batch_rows: int = BATCH_ROWS,
+    max_rows: tuple[int, str] | None = None,
 ) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     """Parse an episodes CSV in batches: (line number of the batch's first row, its columns).
 
     Nothing is evaluated: every cell is parsed as int, float or plain text. Memory is bounded by
     ``batch_rows`` and MAX_LINE_BYTES whatever the file holds; a bad cell raises TableFileError naming
     its line. Uniqueness and per-run shape are the caller's to check (they span batches).
-    A Parquet file (rlinf.store.parquet, loaded only then) gives the same batches.
+    A Parquet file (rlinf.store.parquet, loaded only then) gives the same batches; with
+    ``max_rows`` (limit, message) one whose footer counts more rows is refused before any is read
+    (a CSV's rows are counted by the caller as they come).
     """
     from rlinf.store.parquet import looks_like_parquet, parquet_batches
 
     if looks_like_parquet(data):
-        yield from parquet_batches(data, max_bytes=max_bytes, batch_rows=batch_rows)
+        yield from parquet_batches(data, max_bytes=max_bytes, batch_rows=batch_rows, max_rows=max_rows)
         return
     lines = _lines(data, max_bytes)
     pending = [False]

@@ -74,13 +74,20 @@ def _arrow(columns: Sequence[str], table: Mapping[str, np.ndarray], rows: slice)
 
 
 def parquet_batches(
-    data: bytes | str | os.PathLike | BinaryIO, *, max_bytes: int = MAX_IMPORT_BYTES, batch_rows: int = BATCH_ROWS
+    data: bytes | str | os.PathLike | BinaryIO,
+    *,
+    max_bytes: int = MAX_IMPORT_BYTES,
+    batch_rows: int = BATCH_ROWS,
+    max_rows: tuple[int, str] | None = None,
 ) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     """An episodes Parquet file in batches: (row number of the batch's first row, from 1; its
-    EPISODE_COLUMNS as the CSV reader gives them). TableFileError names the first problem."""
+    EPISODE_COLUMNS as the CSV reader gives them). TableFileError names the first problem; with
+    ``max_rows`` (limit, message), a footer counting more rows is refused before any is read."""
     source = _source(data, max_bytes)
     try:
         handle = pq.ParquetFile(source)
+    except (MemoryError, pa.ArrowMemoryError):
+        raise TableFileError(OUT_OF_MEMORY) from None
     except (pa.ArrowException, OSError) as exc:
         raise TableFileError(f"not a readable Parquet file: {exc}") from None
     names = handle.schema_arrow.names
@@ -90,16 +97,25 @@ def parquet_batches(
         raise TableFileError(f"missing column(s) {', '.join(missing)}: expected columns {expected}")
     if handle.metadata.num_rows == 0:
         raise TableFileError("the Parquet file has no rows")
+    if max_rows is not None and handle.metadata.num_rows > max_rows[0]:
+        raise TableFileError(max_rows[1])
     first = 1
-    try:
-        for batch in handle.iter_batches(batch_size=batch_rows, columns=list(EPISODE_COLUMNS)):
+    try:  # one thread: a server short of threads fails here as a refusal, not as a bad file
+        for batch in handle.iter_batches(batch_size=batch_rows, columns=list(EPISODE_COLUMNS), use_threads=False):
             yield (
                 first,
                 {name: _column(name, batch.column(name), first) for name in EPISODE_COLUMNS},
             )
             first += batch.num_rows
-    except pa.ArrowException as exc:
+    except (MemoryError, pa.ArrowMemoryError):
+        raise TableFileError(OUT_OF_MEMORY) from None
+    except (pa.ArrowException, OSError) as exc:  # a corrupt page is an OSError (thrift)
+        if "thread" in str(exc).lower():
+            raise TableFileError(OUT_OF_MEMORY) from None
         raise TableFileError(f"not a readable Parquet file: {exc}") from None
+
+
+OUT_OF_MEMORY = "the server has not the memory (or threads) to read this file now: import it in parts"
 
 
 def _source(data, max_bytes: int) -> pa.NativeFile | str:

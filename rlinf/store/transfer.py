@@ -144,16 +144,16 @@ def import_csv(
             else "this session has imported as many rows as it may; nothing was imported"
         )
 
+    too_many = f"the file holds more than {limit:,} rows, the most this import may create ({why}): import it in parts"
+
     def feed(imp: Importer) -> list[str]:
         runs: dict[str, tuple[str, str]] = {}
         rows_seen = 0
-        for first, batch in episode_batches(data, max_bytes=max_bytes):
+        # a Parquet file says its row count in its footer: over the limit, it is refused before a row is read
+        for first, batch in episode_batches(data, max_bytes=max_bytes, max_rows=(limit, too_many)):
             rows_seen += len(batch["seed"])
             if rows_seen > limit:  # before this batch is written
-                raise TableFileError(
-                    f"the file holds more than {limit:,} rows, the most this import may create ({why}): "
-                    "import it in parts"
-                )
+                raise TableFileError(too_many)
             _check_values(batch, first)
             names, first_at, inverse = np.unique(batch["run_id"], return_index=True, return_inverse=True)
             order = np.argsort(inverse, kind="stable")
