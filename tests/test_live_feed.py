@@ -145,3 +145,16 @@ def test_a_run_the_server_forgot_leaves_the_feed():
     manager.remove(live.run_id, live.token)
     time.sleep(live_feed.MIN_INTERVAL_S)  # past the one answer a feed keeps for fast askers
     assert json.loads(live_feed.answer(token))["runs"] == []
+
+
+def test_a_run_that_ended_unmeasured_does_not_say_measuring_for_ever():
+    from ui.live_feed import run_line
+
+    mgr = RunManager()
+    live = mgr.start(TrainConfig(episodes=1_000_000, seeds=1), throttle=1)
+    assert "measuring speed…" in run_line(live.snapshot(), "q", "#000")["detail"]
+    live.stop()
+    live.join(30)
+    snap = live.snapshot()
+    assert snap.status == "stopped" and snap.steps_per_s is None
+    assert run_line(snap, "q", "#000")["detail"].startswith("speed not measured ·")

@@ -471,9 +471,10 @@ def test_another_session_sees_a_run_read_only_and_cannot_stop_it(app: AppTest):
     other.session_state["open-tweak"] = True
     other.run()
     assert any("read-only" in i.value for i in other.info)  # nothing to tweak for this session
-    other.button(key=f"remove-{run.run_id}").click().run()
-    assert run_ids(other) == [] and run.snapshot().status == "running"  # gone from B's view only
-    assert run_ids(app) == [run.run_id]
+    assert any(t.value.endswith("read-only") for t in other.text)  # said, not only greyed
+    assert other.button(key=f"remove-{run.run_id}").disabled and other.button(key="remove-all").disabled
+    assert run.snapshot().status == "running"
+    assert run_ids(app) == [run.run_id] and not app.button(key=f"remove-{run.run_id}").disabled
     app.button(key=f"stop-{run.run_id}").click().run()
     wait_until(app, lambda: run.snapshot().status == "stopped")
 

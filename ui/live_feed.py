@@ -121,7 +121,10 @@ def run_line(s: Snapshot, name: str, color: str) -> dict:
     status = "stopping" if s.stopping else s.status  # answered at once, ended within ~1,000 steps
     # the kernel's own speed (agent steps over all seeds per second of computing), not the
     # run's pace: a throttled run waits between chunks
-    rate = "measuring speed…" if s.steps_per_s is None else f"kernel {s.steps_per_s / 1e6:.2f} M steps/s"
+    if s.steps_per_s is not None:
+        rate = f"kernel {s.steps_per_s / 1e6:.2f} M steps/s"
+    else:  # a run that ended before a second chunk was timed will never be measured
+        rate = "measuring speed…" if s.status in ACTIVE else "speed not measured"
     values = f"ε {s.hyper.epsilon(s.episodes_done):.3f} · α {s.hyper.alpha:g}"
     if s.config.uses_beta:
         values += f" · β {s.hyper.beta:g}"

@@ -27,8 +27,8 @@ def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]
     for live, snap in zip(lives, snaps):
         c = st.columns([4.4, 1.6, 1.8], vertical_alignment="center")
         c[0].text(f"{names[snap.run_id]} · {snap.config.env} · {snap.config.seeds} seeds\n{snap.run_id}")
-        c[1].text("stopping" if snap.stopping else snap.status)
         mine = state.controls(live.run_id)
+        c[1].text(("stopping" if snap.stopping else snap.status) + ("" if mine else "\nread-only"))
         read_only = "" if mine else " (read-only here: another session started this run)"
         with c[2].container(horizontal=True, gap="small"):
             if snap.status == "paused":
@@ -70,7 +70,8 @@ def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]
                 key=f"remove-{live.run_id}",
                 on_click=remove,
                 args=([live.run_id],),
-                help="Remove from this page" + (" and stop it (it stays in the Run library)" if mine else ""),
+                help="Remove from this page and stop it (it stays in the Run library)" if mine else read_only.strip(),
+                disabled=not mine,  # a viewed run leaves this page when the link's ?run= does
             )
             share(live.run_id)
         if snap.error:
@@ -147,6 +148,7 @@ def remove_all() -> None:
     listed = state.session_run_ids()
     if not listed:
         return
+    own = any(state.owns(i) or state.manager().get(i) is None for i in listed)  # stored rows may go
     training = [i for i in listed if (live := state.control(i)) is not None and live.status in ACTIVE]
     if st.session_state.get("remove-all-ask") and training:
         st.warning(
@@ -165,7 +167,10 @@ def remove_all() -> None:
         on_click=_ask_remove_all if training else _remove_all,
         args=() if training else (listed,),
         icon=":material/delete_sweep:",
-        help="Remove every run from this page (and stop the ones it started); they stay in the Run library",
+        help="Remove every run from this page (and stop the ones it started); they stay in the Run library"
+        if own
+        else "Every run here is read-only: another browser started it",
+        disabled=not own,
     )
 
 
