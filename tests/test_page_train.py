@@ -460,8 +460,8 @@ def test_a_failing_section_shows_one_line_and_the_page_goes_on():
 
 
 def test_another_session_sees_a_run_read_only_and_cannot_stop_it(app: AppTest):
-    start(app, algos=["q"], seeds=1, episodes=100_000, speed=20)
-    run = live(app, "q")
+    start(app, algos=["q", "soft"], seeds=1, episodes=100_000, speed=20)
+    run = live(app, "soft")  # the owner's second colour: the viewer, listing it alone, draws it so too
     wait_until(app, lambda: run.snapshot().episodes_done > 0)
     other = AppTest.from_file(APP, default_timeout=60)
     other.query_params["run"] = [run.run_id]  # the bare id, as seen in the Run library
@@ -472,9 +472,10 @@ def test_another_session_sees_a_run_read_only_and_cannot_stop_it(app: AppTest):
     other.run()
     assert any("read-only" in i.value for i in other.info)  # nothing to tweak for this session
     assert any(t.value.endswith("read-only") for t in other.text)  # said, not only greyed
+    assert other.session_state["_run_colors"][run.run_id] == app.session_state["_run_colors"][run.run_id] == 1
     assert other.button(key=f"remove-{run.run_id}").disabled and other.button(key="remove-all").disabled
     assert run.snapshot().status == "running"
-    assert run_ids(app) == [run.run_id] and not app.button(key=f"remove-{run.run_id}").disabled
+    assert run.run_id in run_ids(app) and not app.button(key=f"remove-{run.run_id}").disabled
     app.button(key=f"stop-{run.run_id}").click().run()
     wait_until(app, lambda: run.snapshot().status == "stopped")
 

@@ -40,6 +40,9 @@ class LiveRun:
         self.owner = owner
         """The browser whose run this is (its identity, ui.identity), None for a CLI run or a
         session without one; it controls the run as the token's holder does."""
+        self.palette_index: int | None = None
+        """The colour its owner's page draws it in (an index into the run palette): a page that
+        views the run uses it too where it is free there."""
         self.address: str | None = None
         """The client address that started or continued it (its share, RunManager.max_per_address)."""
         self.custom_label = label
