@@ -93,3 +93,16 @@ def test_a_tweak_out_of_range_is_refused_naming_the_field_as_it_is_labelled(app:
     assert [shown(e.value) for e in app.error] == ["β must be in [0.001, 10000], got 1e+06"]
     assert run.snapshot().events == () and run.snapshot().hyper.beta == 1.0
     remove_all(app)
+
+
+def test_a_long_start_says_how_long_it_takes_before_it_trains(db):
+    from streamlit.testing.v1 import AppTest
+
+    from tests.conftest import APP
+
+    at = AppTest.from_file(APP, default_timeout=60)
+    at.run()
+    at.text_input(key="episodes").set_value("1000000").run()
+    assert any("A start of 1,000,000 episodes takes ≈ 5 h 33 min at 50 episodes/s." in c.value for c in at.caption)
+    at.text_input(key="episodes").set_value("1000").run()  # 20 s: nothing to warn about
+    assert not any("takes ≈" in c.value for c in at.caption)

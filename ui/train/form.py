@@ -44,6 +44,25 @@ def form_default(key: str) -> float | int:
     return 0 if value is None else value
 
 
+LONG_S = 600.0
+"""A start expected to take longer than this says how long, before it trains."""
+
+
+def expected_duration(speed: int | str) -> str:
+    """' A start of 1,000,000 episodes takes ≈ 5 h 33 min at 50 episodes/s.' when it takes long
+    (runs train side by side, so that is the time of each); '' otherwise or with a bad field."""
+    try:
+        episodes = int(check_field("episodes", st.session_state.get("episodes")))
+    except UserError:
+        return ""
+    if speed == "max" or episodes / float(speed) < LONG_S:
+        return ""
+    minutes = round(episodes / float(speed) / 60)
+    hours, minutes = divmod(minutes, 60)
+    took = f"{hours} h {minutes} min" if hours else f"{minutes} min"
+    return f" A start of {episodes:,} episodes takes ≈ {took} at {speed} episodes/s."
+
+
 def throttle(speed: int | str) -> float | None:
     """A speed picker's value as a run's throttle (episodes/s; None trains at full speed)."""
     return None if speed == "max" else float(speed)
@@ -128,7 +147,7 @@ def new_runs_form() -> None:
                 start(lambda n=name: preset_configs(n, as_printed), throttle(speed), preset=name)
         st.caption(
             f"Speed {speed} episodes/s: move the slider to the left to follow single episodes, "
-            "to 'max' to train at full speed; a running run's speed changes under 'Tweak'."
+            "to 'max' to train at full speed; a running run's speed changes under 'Tweak'." + expected_duration(speed)
         )
 
 
