@@ -18,6 +18,8 @@ from harness.server import Server
 from rlinf.store.runstore import RunStore
 
 pytestmark = pytest.mark.slow
+WAIT_MS = 20_000
+"""A bounded wait for each page run under the load (not a timing assertion)."""
 
 NUMBER_CASES = [  # label, name in messages, range words, out-of-range value, a valid value
     ("α (step size)", "α", "(0, 1]", "5", "0.8"),
@@ -53,9 +55,9 @@ def errors(page: Page):
 
 def _check(page: Page, name: str, words: str) -> None:
     """Exactly one error line, naming the field and its range (bounded waits only)."""
-    expect(errors(page)).to_have_count(1)
-    expect(errors(page).first).to_contain_text(name)
-    expect(errors(page).first).to_contain_text(words)
+    expect(errors(page)).to_have_count(1, timeout=WAIT_MS)
+    expect(errors(page).first).to_contain_text(name, timeout=WAIT_MS)
+    expect(errors(page).first).to_contain_text(words, timeout=WAIT_MS)
 
 
 def test_every_field_of_the_train_form_shows_its_error_under_load(server: Server, page: Page, busy) -> None:
@@ -71,7 +73,7 @@ def test_every_field_of_the_train_form_shows_its_error_under_load(server: Server
             _check(page, expected, words)
         box.fill(good)
         box.press("Tab")
-        expect(errors(page)).to_have_count(0)
+        expect(errors(page)).to_have_count(0, timeout=WAIT_MS)
     for label, name, words, bad, good in TEXT_CASES:
         box = page.get_by_role("textbox", name=label, exact=True)
         for typed, expected in ((bad, f"{name} must be"), ("abc", "abc"), ("", name)):
@@ -80,6 +82,6 @@ def test_every_field_of_the_train_form_shows_its_error_under_load(server: Server
             _check(page, expected, words)
         box.fill(good)
         box.press("Tab")
-        expect(errors(page)).to_have_count(0)
+        expect(errors(page)).to_have_count(0, timeout=WAIT_MS)
     with RunStore(server.db) as store:
         assert store.list_runs() == []  # nothing started
