@@ -18,6 +18,7 @@ and ``SCHEME``, which the page reads from ``st.context.headers``.
 
 from __future__ import annotations
 
+import logging
 import os
 from urllib.parse import urlsplit
 
@@ -31,6 +32,11 @@ SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
 _FORWARDED = (b"x-forwarded-for", b"x-forwarded-proto")
 _DEFAULT_PORTS = {"http": 80, "https": 443}
 _LOOPBACK = {"127.0.0.1", "::1", "localhost"}
+UNTRUSTED_PROXY = (
+    "refused: X-Forwarded-For/-Proto from a peer not named in RLINF_TRUSTED_PROXY "
+    "(behind a proxy, set RLINF_TRUSTED_PROXY to its address)"
+)
+_log = logging.getLogger("rlinf.origin")
 
 
 def _split(value: str) -> tuple[str, ...]:
@@ -61,6 +67,7 @@ class ExactOrigin:
         proxies = os.environ.get("RLINF_TRUSTED_PROXY", "") if proxies is None else proxies
         self.proxies = set(_split(proxies))
         """Addresses whose forwarding headers are believed (RLINF_TRUSTED_PROXY, comma-separated)."""
+        self.warned = False
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] not in ("http", "websocket"):
@@ -69,8 +76,14 @@ class ExactOrigin:
         headers = [(k, v) for k, v in scope["headers"] if k not in (CLIENT.encode(), SCHEME.encode())]
         found = dict(headers)
         decided = self._decide(scope, found)
-        if decided is None or not self._origin_ok(scope, found, decided[1]):
-            await _refuse(scope, receive, send)
+        if decided is None:
+            if not self.warned:  # once: the operator reads why every page is refused, a flood fills no log
+                self.warned = True
+                _log.warning(UNTRUSTED_PROXY)
+            await _refuse(scope, receive, send, UNTRUSTED_PROXY)
+            return
+        if not self._origin_ok(scope, found, decided[1]):
+            await _refuse(scope, receive, send, "cross-origin request refused")
             return
         client, scheme = decided
         headers += [(CLIENT.encode(), client.encode()), (SCHEME.encode(), scheme.encode())]
@@ -105,13 +118,13 @@ class ExactOrigin:
         return got is not None and (got == own or got in self.public)
 
 
-async def _refuse(scope: Scope, receive: Receive, send: Send) -> None:
-    """403 before anything else runs: a websocket is refused during its handshake."""
+async def _refuse(scope: Scope, receive: Receive, send: Send, why: str) -> None:
+    """403 (saying ``why``) before anything else runs: a websocket is refused during its handshake."""
     if scope["type"] == "websocket":
         await receive()  # websocket.connect
         await send({"type": "websocket.close", "code": 1008})  # before accept: the server answers 403
         return
-    body = b"cross-origin request refused\n"
+    body = f"{why}\n".encode()
     start = {"type": "http.response.start", "status": 403, "headers": [(b"content-length", str(len(body)).encode())]}
     await send(start)
     await send({"type": "http.response.body", "body": body})

@@ -56,6 +56,7 @@ def test_raw_cookies_of_an_older_store_are_rewritten_keyed(tmp_path: Path) -> No
 class Answer:
     status_code: int
     headers: dict[str, str]
+    body: bytes
 
 
 class _Client:
@@ -92,7 +93,8 @@ class _Client:
         }
         asyncio.run(self.app(scope, receive, send))
         start = next(m for m in sent if m["type"] == "http.response.start")
-        return Answer(start["status"], {k.decode(): v.decode() for k, v in start.get("headers", [])})
+        body = b"".join(m.get("body", b"") for m in sent if m["type"] == "http.response.body")
+        return Answer(start["status"], {k.decode(): v.decode() for k, v in start.get("headers", [])}, body)
 
 
 def _client(proxies: str = "", public: str = "", host: str = "dash.lab:8501") -> _Client:
@@ -130,6 +132,7 @@ def test_over_https_through_the_trusted_proxy_the_cookie_is_host_prefixed_and_se
 def test_forwarding_headers_from_anyone_else_are_refused(proxies: str, headers: dict) -> None:
     answer = _client(proxies).post(identity.PATH, content=_claim(), headers=headers)
     assert answer.status_code == 403 and "set-cookie" not in answer.headers
+    assert answer.body.startswith(b"refused: X-Forwarded-For/-Proto from a peer not named in RLINF_TRUSTED_PROXY")
 
 
 def test_a_public_origin_behind_the_proxy_is_accepted_and_another_port_is_not() -> None:
