@@ -10,7 +10,7 @@ import sys
 from collections.abc import Sequence
 
 from rlinf.cli import main as rlinf_main
-from rlinf.cli.common import USAGE_ERRORS
+from rlinf.cli.common import USAGE_ERRORS, add_ray_flag
 from rlinf.cli.main import _Parser
 from rlinf.core.config import ConfigError, TrainConfig
 
@@ -20,13 +20,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=1000, help="episodes per seed (default 1000)")
     p.add_argument("--seeds", type=int, default=128, help="seeds trained per measurement (default 128)")
     p.add_argument("--budget", type=float, default=3.0, help="seconds for each study loop (default 3)")
-    p.add_argument(
-        "--ray",
-        nargs="?",
-        const="local",
-        default=None,
-        metavar="ADDRESS",
-        help="also time the default sweep locally and on Ray (a local Ray without ADDRESS)",
+    add_ray_flag(
+        p,
+        "also time the default sweep locally and on Ray (a local Ray without ADDRESS)",
     )
     p.add_argument(
         "--targets",

@@ -93,3 +93,9 @@ def seed_blocks(run, rows: int = 50_000) -> Iterator[dict]:
 def seeds_per_table(episodes: int, rows: int = 50_000) -> int:
     """Seeds per written table (Parquet: per row group), about ``rows`` rows each."""
     return max(1, rows // max(1, episodes))
+
+
+def add_ray_flag(parser, what: str) -> None:
+    """``--ray [ADDRESS]``: ``what`` trained as Ray tasks (no ADDRESS: a Ray started for the call
+    on this machine; ``auto``: the running cluster); the value lands in ``args.ray``."""
+    parser.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS", help=what)

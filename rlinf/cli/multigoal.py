@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from rlinf.cli.common import progress_bar, write_table
+from rlinf.cli.common import add_ray_flag, progress_bar, write_table
 from rlinf.cli.flags import add_field_flags
 from rlinf.core.config import RANGES, ConfigError
 from rlinf.store.export import (
@@ -36,13 +36,9 @@ def add_multigoal(sub) -> None:
         metavars={"perturb": "EPS"},
     )
     common.add_argument("--out", required=True, help="CSV to write (Parquet if it ends in .parquet)")
-    common.add_argument(
-        "--ray",
-        nargs="?",
-        const="local",
-        default=None,
-        metavar="ADDRESS",
-        help="train (agent or condition, seed block) cells as Ray tasks: on the cluster at ADDRESS "
+    add_ray_flag(
+        common,
+        "train (agent or condition, seed block) cells as Ray tasks: on the cluster at ADDRESS "
         "(auto: the running one), or on a Ray started for the call when no ADDRESS is "
         "given; same CSV. Needs rlinf[ray]",
     )

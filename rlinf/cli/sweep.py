@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from rlinf.cli.common import FLAG_NOTES, SWEEP_FLAGS, progress_bar, warn_capped, write_table
+from rlinf.cli.common import FLAG_NOTES, SWEEP_FLAGS, add_ray_flag, progress_bar, warn_capped, write_table
 from rlinf.cli.flags import add_config_flags
 from rlinf.core.config import RANGES, TrainConfig
 from rlinf.store.export import (
@@ -34,13 +34,9 @@ def add_sweep(sub) -> None:
     p.add_argument("--tail", type=int, default=100, help="final value = mean of the last N episodes (default 100)")
     p.add_argument("--band", choices=("ci95", "sem", "std"), default="ci95", help="band over seeds (default ci95)")
     p.add_argument("--out", required=True, help="sweep CSV to write (Parquet if it ends in .parquet)")
-    p.add_argument(
-        "--ray",
-        nargs="?",
-        const="local",
-        default=None,
-        metavar="ADDRESS",
-        help="train seed blocks as Ray tasks: on the cluster at ADDRESS (auto: the running one), "
+    add_ray_flag(
+        p,
+        "train seed blocks as Ray tasks: on the cluster at ADDRESS (auto: the running one), "
         "or on a Ray started for the call when no ADDRESS is given; same CSV. Needs rlinf[ray]",
     )
     p.add_argument(
