@@ -12,8 +12,19 @@ from rlinf.core.perturb import KINDS
 from rlinf.core.policy import TIE_RULES
 from rlinf.core.progress import Progress
 from rlinf.live import CapacityError
-from rlinf.study.robust_verdict import READINGS, comparisons, hangs_on, mechanism, shown_agents
-from rlinf.study.robustness import CONVENTIONS, ROBUST_COLUMNS, ROBUST_ENVS, RobustConfig, RobustResult, robustness
+from rlinf.study.robustness import (
+    CONVENTIONS,
+    READINGS,
+    ROBUST_COLUMNS,
+    ROBUST_ENVS,
+    RobustConfig,
+    RobustResult,
+    comparisons,
+    hangs_on,
+    mechanism,
+    robustness,
+    shown_agents,
+)
 from rlinf.viz.robust_figures import TITLES, robust_figure
 from ui import downloads, guard, menu, number_fields
 from ui.keep import keep

@@ -8,7 +8,7 @@ import json
 import pytest
 
 from rlinf.core.config import ConfigError, parse_betas
-from rlinf.study.robust_verdict import comparisons, hangs_on, mechanism
+from rlinf.study.robustness import comparisons, hangs_on, mechanism
 from ui.text import plain
 
 

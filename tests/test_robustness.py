@@ -17,8 +17,7 @@ from rlinf.core.coverage import coverage
 from rlinf.core.mdp import compile_env
 from rlinf.core.perturb import KINDS, perturbed
 from rlinf.study.replication import WORDS
-from rlinf.study.robust_verdict import compare, verdict_json
-from rlinf.study.robustness import RobustConfig, RobustResult, robustness
+from rlinf.study.robustness import RobustConfig, RobustResult, compare, robustness, verdict_json
 from tests.cli_in_process import rlinf
 
 GAMMA = 0.95
@@ -328,7 +327,7 @@ def test_policy_iteration_agrees_with_value_iteration(cliff, kind, p, gamma):
 
 
 def test_on_a_strong_wind_the_discounted_optimum_never_reaches_the_goal(cliff):
-    from rlinf.study.robustness import optimum
+    from rlinf.study.robustness.evaluate import optimum
 
     best, capped_best, cut = optimum(perturbed(cliff, "wind", 0.5), "wind", 0.5, GAMMA, 10_000)
     assert best == pytest.approx(-1 / (1 - GAMMA)) and cut == pytest.approx(1.0)  # a step cost for ever
@@ -359,7 +358,7 @@ def coverage_result(regret: dict, entropy: dict) -> RobustResult:
 
 
 def test_the_mechanism_says_when_coverage_does_and_does_not_order_robustness():
-    from rlinf.study.robust_verdict import mechanism
+    from rlinf.study.robustness import mechanism
 
     agrees = coverage_result(
         {"q-split": 9.0, "sarsa-split": 5.0, "soft-b3": 1.0}, {"q-split": 1.0, "sarsa-split": 2.0, "soft-b3": 3.0}
@@ -381,7 +380,7 @@ def test_the_mechanism_says_when_coverage_does_and_does_not_order_robustness():
 
 
 def test_policies_evaluated_in_batches_get_the_same_numbers_as_all_at_once(cliff):
-    from rlinf.study.robustness import CHAIN_BATCH, _batched
+    from rlinf.study.robustness.evaluate import CHAIN_BATCH, _batched
 
     mdp = perturbed(cliff, "wind", 0.3)
     pi = np.random.default_rng(3).dirichlet(np.ones(4), size=(CHAIN_BATCH + 7, 48))

@@ -62,7 +62,7 @@ def config_of(args: argparse.Namespace) -> RobustConfig:
 
 
 def run_robust(args: argparse.Namespace) -> int:
-    from rlinf.study.robust_verdict import comparisons, verdict_json
+    from rlinf.study.robustness import comparisons, verdict_json
 
     config = config_of(args)
     writable_target(args.out)

@@ -21,7 +21,8 @@ import numpy as np
 
 from rlinf.core.policy import TIE_RULES
 from rlinf.study.replication import Verdict, replicated, seed_blocks
-from rlinf.study.robustness import CONVENTIONS, RobustResult
+from rlinf.study.robustness.config import CONVENTIONS
+from rlinf.study.robustness.evaluate import RobustResult
 
 RETURN_OF = {"discounted": "expected_return", "capped": "capped_return"}
 """The measure each return convention compares."""

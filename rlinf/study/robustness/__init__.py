@@ -1,0 +1,45 @@
+"""The robustness study in one package: settings (config), exact evaluation (evaluate), verdicts (verdict).
+
+Callers import from here; the split keeps each file to one idea.
+"""
+
+from rlinf.study.robustness.config import (
+    CONVENTIONS,
+    DEFAULT_BETAS,
+    DEFAULT_PS,
+    ROBUST_COLUMNS,
+    ROBUST_ENVS,
+    Agent,
+    RobustConfig,
+)
+from rlinf.study.robustness.evaluate import RobustResult, robustness
+from rlinf.study.robustness.verdict import (
+    READINGS,
+    Comparison,
+    compare,
+    comparisons,
+    hangs_on,
+    mechanism,
+    shown_agents,
+    verdict_json,
+)
+
+__all__ = [
+    "CONVENTIONS",
+    "DEFAULT_BETAS",
+    "DEFAULT_PS",
+    "READINGS",
+    "ROBUST_COLUMNS",
+    "ROBUST_ENVS",
+    "Agent",
+    "Comparison",
+    "RobustConfig",
+    "RobustResult",
+    "compare",
+    "comparisons",
+    "hangs_on",
+    "mechanism",
+    "robustness",
+    "shown_agents",
+    "verdict_json",
+]
