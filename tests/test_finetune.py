@@ -176,7 +176,7 @@ def test_an_agents_copied_goals_are_one_unit_not_four():
     assert binomial_two_sided(int((pairs > 0).sum()), int((pairs < 0).sum())) < 0.05
     v = learner_verdict("soft", runs, seed_blocks(0, 8, 1), None)
     assert (v.verdict.blocks[0].wins, v.verdict.blocks[0].losses) == (6, 2)
-    assert v.verdict.blocks[0].p == pytest.approx(binomial_two_sided(6, 2)) and v.word == "no-difference"
+    assert v.verdict.blocks[0].p == pytest.approx(binomial_two_sided(6, 2)) and v.word == "not-detected"
     assert v.verdict.estimate == pytest.approx(float(np.median(np.subtract(hard, soft))))
     assert v.medians == {
         "scratch": 50.0,
@@ -201,7 +201,7 @@ def test_blocks_that_disagree_are_inconclusive_and_agreeing_blocks_robust():
     slow = learner_verdict("soft", quick, seed_blocks(0, 8, 2), None)
     assert {v.word for v in slow.vs_scratch.values()} == {"robust-scratch-faster"}
     text = sentence(slow, "soft Q", None, None, str)
-    assert "hard-pretrained and soft-pretrained fine-tuning is slower than learning from scratch" in text
+    assert "soft-pretrained against scratch: robust-scratch-faster" in text and "Holm over 3 tests" in text
 
 
 def test_pairs_a_tie_rule_decides_are_left_out_and_the_other_rule_must_agree():
@@ -220,7 +220,7 @@ def test_pairs_a_tie_rule_decides_are_left_out_and_the_other_rule_must_agree():
     np.testing.assert_array_equal(unit_differences(hard, soft, left_out, 301.0), want)
     v = learner_verdict("q", runs, seed_blocks(0, 8, 1), runs)
     assert v.tie_decided == 8 and v.pairs == 32
-    assert (v.verdict.blocks[0].wins, v.verdict.blocks[0].losses) == (6, 2) and v.word == "no-difference"
+    assert (v.verdict.blocks[0].wins, v.verdict.blocks[0].losses) == (6, 2) and v.word == "not-detected"
     all_soft = ArmRuns({**runs.episodes, "soft-pretrained": np.full((4, 8), 10.0)}, tied, 301.0)
     assert learner_verdict("q", all_soft, seed_blocks(0, 8, 1), all_soft).word == "robust-soft-faster"
     assert learner_verdict("q", all_soft, seed_blocks(0, 8, 1), runs).word == "inconclusive"  # the rules disagree

@@ -39,7 +39,7 @@ def test_copies_of_each_agent_do_not_make_evidence():
     assert sign_test(int((pairs > 0).sum()), int((pairs < 0).sum())) < 0.05
     verdict = replicated([(list(range(8)), agents)], "soft-faster", "hard-faster")
     assert verdict.blocks[0].p == pytest.approx(binomial_two_sided(6, 2))
-    assert verdict.word == "no-difference"
+    assert verdict.word == "not-detected"  # 8 units: power 17% to see an 80/20 split
 
 
 def test_blocks_that_disagree_are_inconclusive():

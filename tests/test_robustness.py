@@ -18,6 +18,7 @@ from rlinf.core.mdp import compile_env
 from rlinf.core.perturb import KINDS, perturbed
 from rlinf.study.replication import WORDS
 from rlinf.study.robustness import RobustConfig, RobustResult, compare, robustness, verdict_json
+from rlinf.study.robustness.verdict import EXACT_WORDS
 from tests.cli_in_process import rlinf
 
 GAMMA = 0.95
@@ -162,7 +163,7 @@ def small():
 
 ROBUST_CSV = (
     "env,agent,algo,beta,ties,seed,kind,p,gamma,cap,expected_return,optimum,regret,capped_return,capped_optimum,"
-    "capped_regret,p_cut,optimum_p_cut,occupancy_entropy,visited_fraction,cliff_distance"
+    "capped_regret,p_cut,optimum_p_cut,occupancy_entropy,visited_fraction,cliff_distance,p_goal,policy_id"
 )
 
 
@@ -200,9 +201,13 @@ def test_cli_writes_the_csv_and_prints_the_json_verdict(tmp_path):
         rows = list(csv.reader(f))
     assert ",".join(rows[0]) == ROBUST_CSV and len(rows) == 1 + 5 * 4 * 1 * 2
     verdict = json.loads(done.stdout)
-    words = {w.format(a=c["a"], b=c["b"]) for c in verdict["comparisons"] for w in WORDS}
+    words = {w.format(a=c["a"], b=c["b"]) for c in verdict["comparisons"] for w in WORDS} | set(EXACT_WORDS)
     assert {c["word"] for c in verdict["comparisons"]} <= words
-    first = verdict["comparisons"][0]
+    assert all({"unit", "distinct_policies", "reaches_goal", "excluded"} <= set(c) for c in verdict["comparisons"])
+    exact = [c for c in verdict["comparisons"] if c["unit"] == "exact"]
+    assert all(c["word"] in EXACT_WORDS and "p" not in c["overall"] for c in exact)
+    assert all(c["distinct_policies"] == {c["a"]: 1, c["b"]: 1} for c in exact)
+    first = next(c for c in verdict["comparisons"] if c["unit"] == "seed" and c["policies"] == "all")
     assert {"word", "from_p", "overall", "levels"} <= set(first)
     assert {"seeds", "p", "word"} <= set(first["overall"]["blocks"][0])
     assert [b["seeds"] for b in first["overall"]["blocks"]] == [[0, 1], [2, 3]]
@@ -249,7 +254,8 @@ def test_the_verdict_says_from_which_p_on_and_in_how_many_seeds():
     assert cmp.overall.word == "robust-soft-b3" and cmp.from_p == 0.1 and cmp.against_p is None
     assert cmp.sentence() == (
         "slip, discounted return: soft-b3 loses less than q-split on average over p > 0 in 12/12 seeds, significant "
-        "in every one of 2 blocks of 6 seeds; at every level from p = 0.1 on it loses less, in every block."
+        "in every one of 2 blocks of 6 seeds (distinct policies: soft-b3 12, q-split 12); at every level from "
+        "p = 0.1 on it loses less, in every block."
     )
 
 
@@ -357,34 +363,36 @@ def coverage_result(regret: dict, entropy: dict) -> RobustResult:
     return RobustResult(config, config.agents, measures, cap=10_000)
 
 
-def test_the_mechanism_says_when_coverage_does_and_does_not_order_robustness():
-    from rlinf.study.robustness import mechanism
+def test_the_mechanism_states_n_and_its_interval_and_never_a_word_from_three_agents():
+    from scipy import stats
+
+    from rlinf.study.robustness import mechanism, mechanism_measures
 
     agrees = coverage_result(
         {"q-split": 9.0, "sarsa-split": 5.0, "soft-b3": 1.0}, {"q-split": 1.0, "sarsa-split": 2.0, "soft-b3": 3.0}
     )
     text = mechanism(agrees, "slip", "discounted", "split")
     assert "the agent that loses least over p > 0 is soft-b3 (mean regret 1)" in text
-    assert "coverage entropy is +1.00" in text and text.endswith("the widest-covering agent is the most robust.")
-    refutes = coverage_result(
-        {"q-split": 9.0, "sarsa-split": 1.0, "soft-b3": 5.0}, {"q-split": 2.0, "sarsa-split": 1.0, "soft-b3": 3.0}
+    assert "+1.00 over n = 3 agents (no interval" in text
+    assert text.endswith("the data cannot say whether wider coverage is why an agent loses less.")
+    m = mechanism_measures(agrees, "slip", "discounted", "split")["all"]["coverage"]
+    want = stats.spearmanr([1.0, 2.0, 3.0], [-9.0, -5.0, -1.0])
+    assert m.rho == pytest.approx(want.statistic) and m.n == 3
+    exact = stats.permutation_test(
+        ([1.0, 2.0, 3.0], [-9.0, -5.0, -1.0]),
+        lambda x, y: stats.spearmanr(x, y).statistic,
+        permutation_type="pairings",
+        n_resamples=np.inf,
     )
-    text = mechanism(refutes, "slip", "discounted", "split")
-    assert (
-        "loses least over p > 0 is sarsa-split" in text and "widest coverage" in text and "soft-b3's (3 nats)" in text
-    )
-    assert text.endswith(
-        "does not support 'better robustness due to wider coverage of states': "
-        "the most robust agent is not the widest-covering one."
-    )
+    assert m.p == pytest.approx(exact.pvalue)
 
 
 def test_policies_evaluated_in_batches_get_the_same_numbers_as_all_at_once(cliff):
-    from rlinf.study.robustness.evaluate import CHAIN_BATCH, _batched
+    from rlinf.study.robustness.evaluate import CHAIN_BATCH, _batched, goal_probability
 
     mdp = perturbed(cliff, "wind", 0.3)
     pi = np.random.default_rng(3).dirichlet(np.ones(4), size=(CHAIN_BATCH + 7, 48))
     c = chains(mdp, pi)
-    whole = (*discounted(c, mdp.start, GAMMA), *capped(c, mdp.start, 500))
+    whole = (*discounted(c, mdp.start, GAMMA), *capped(c, mdp.start, 500), goal_probability(mdp, pi, c, 500))
     for got, want in zip(_batched(mdp, pi, GAMMA, 500), whole, strict=True):
         np.testing.assert_allclose(got, want, rtol=1e-12)

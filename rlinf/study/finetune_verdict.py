@@ -14,6 +14,12 @@ when the two rules' words differ the learner's word is "inconclusive".
 
 "Easier to fine-tune" is also measured against learning from scratch: the same per-unit test of
 (scratch − pretrained) episodes for each pretraining.
+
+A learner's tests (hard vs soft pretrained under each tie rule read, each pretraining vs scratch)
+are one family: their p-values are Holm-adjusted together within every seed block before any block
+calls a difference (:func:`rlinf.study.replication.holm_family`). Each verdict states its power to
+detect an 80/20 split in every block, and says ``not-detected`` rather than ``no-difference``
+while that power is below 0.8.
 """
 
 from __future__ import annotations
@@ -23,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rlinf.study.replication import Verdict, replicated
+from rlinf.study.replication import Block, Verdict, holm_family, replicated
 
 FASTER = ("soft-faster", "hard-faster")
 """The directions of hard- vs soft-pretrained: positive differences favour soft."""
@@ -65,25 +71,50 @@ class LearnerVerdict:
             "estimate": _num(self.verdict.estimate),
             "low": _num(self.verdict.low),
             "high": _num(self.verdict.high),
+            "interval": "sign test's exact interval for the median (order statistics of the units)",
+            "coverage": _num(self.verdict.coverage),
+            "power": self.verdict.power,
+            "power_to_detect": "an 80/20 split of the units in every block, each block at p < 0.05 after Holm",
+            "adjusted": self.verdict.adjusted,
             **{arm: _num(self.medians[arm]) for arm in ARMS},
             "units": self.verdict.units,
             "tie_decided_pairs": self.tie_decided,
             "pairs": self.pairs,
-            "vs_scratch": {
-                arm: {"word": v.word, "blocks": [_block(b) for b in v.blocks]} for arm, v in self.vs_scratch.items()
-            },
+            "vs_scratch": {arm: _test(v) for arm, v in self.vs_scratch.items()},
         }
         if self.other_rule is not None:
-            out["other_rule"] = {"word": self.other_rule.word, "blocks": [_block(b) for b in self.other_rule.blocks]}
+            out["other_rule"] = _test(self.other_rule)
         return out
+
+
+def _test(v: Verdict) -> dict:
+    """One test of a learner's family as JSON: its word, blocks, estimate with interval, power."""
+    return {
+        "word": v.word,
+        "blocks": [_block(b) for b in v.blocks],
+        "estimate": _num(v.estimate),
+        "low": _num(v.low),
+        "high": _num(v.high),
+        "power": v.power,
+        "adjusted": v.adjusted,
+    }
 
 
 def _num(x: float) -> float | None:
     return None if not math.isfinite(x) else float(x)
 
 
-def _block(b) -> dict:
-    return {"seeds": b.seeds, "p": b.p, "word": b.word, "wins": b.wins, "losses": b.losses, "ties": b.ties}
+def _block(b: Block) -> dict:
+    return {
+        "seeds": b.seeds,
+        "p": b.p,
+        "p_holm": b.p_adjusted,
+        "word": b.word,
+        "wins": b.wins,
+        "losses": b.losses,
+        "ties": b.ties,
+        "power": b.power,
+    }
 
 
 def decided(runs: ArmRuns, starts: tuple[str, ...]) -> np.ndarray:
@@ -124,32 +155,39 @@ def censored_median(e: np.ndarray) -> float:
 
 
 def learner_verdict(learner: str, runs: ArmRuns, blocks: list[range], other: ArmRuns | None) -> LearnerVerdict:
-    """Hard- vs soft-pretrained by agent, replicated; each pretraining against scratch; the medians."""
+    """Hard- vs soft-pretrained by agent, replicated; each pretraining against scratch; the medians;
+    every test of the learner Holm-adjusted as one family."""
     main = paired_by_agent(runs, "hard-pretrained", "soft-pretrained", blocks, FASTER)
     again = None if other is None else paired_by_agent(other, "hard-pretrained", "soft-pretrained", blocks, FASTER)
-    word = main.word if again is None or again.word == main.word else "inconclusive"
     left_out = decided(runs, ("hard-pretrained", "soft-pretrained"))
     scratch = {
         arm: paired_by_agent(runs, "scratch", start, blocks, VS_SCRATCH)
         for arm, start in ARMS.items()
         if arm != "scratch"
     }
+    family = [main, *([again] if again else []), *scratch.values()]
+    adjusted = holm_family(family, [FASTER] * (1 + (again is not None)) + [VS_SCRATCH] * len(scratch))
+    main, again = adjusted[0], (adjusted[1] if again is not None else None)
+    scratch = dict(zip(scratch, adjusted[-len(scratch) :], strict=True))
+    word = main.word if again is None or again.word == main.word else "inconclusive"
     medians = {arm: censored_median(runs.episodes[start].ravel()) for arm, start in ARMS.items()}
     return LearnerVerdict(learner, main, word, int(left_out.sum()), int(left_out.size), medians, scratch, again)
 
 
 def sentence(v: LearnerVerdict, name: str, rule: str | None, other_rule: str | None, episodes) -> str:
-    """The verdict in words: the word, each block's numbers, the estimate, what was left out, scratch."""
+    """The verdict in words: the word with its power, each block's numbers (Holm-adjusted p), the
+    estimate with the sign test's interval, what was left out, scratch."""
     blocks = "; ".join(
         f"seeds {b.seeds[0]}–{b.seeds[-1]}: soft faster for {b.wins}, hard for {b.losses}, tied {b.ties} "
-        f"(sign test p = {b.p:.2g}: {b.word})"
+        f"(sign test p = {b.p:.2g}, Holm {_p(b.p_adjusted)}: {b.word})"
         for b in v.verdict.blocks
     )
     how = f" (policy read by {rule})" if rule else " (softmax: no tie rule)"
     text = (
-        f"{name}{how}: {v.word}. Per pretrained agent, the median over its goals of hard − soft episodes to "
-        f"reach and hold; {blocks}; estimate {_fmt(v.verdict.estimate)} episodes, 95% bootstrap interval over "
-        f"{v.verdict.units} agents [{_fmt(v.verdict.low)}, {_fmt(v.verdict.high)}]"
+        f"{name}{how}: {v.word} (power {v.verdict.power:.0%} to detect an 80/20 split in every block; "
+        f"{v.verdict.adjusted or 'no adjustment'}). Per pretrained agent, the median over its goals of hard − soft "
+        f"episodes to reach and hold; {blocks}; estimate {_fmt(v.verdict.estimate)} episodes, sign-test interval "
+        f"over {v.verdict.units} agents [{_fmt(v.verdict.low)}, {_fmt(v.verdict.high)}]"
     )
     if v.tie_decided:
         text += (
@@ -165,20 +203,13 @@ def sentence(v: LearnerVerdict, name: str, rule: str | None, other_rule: str | N
         f". Median episodes over every (goal, seed) pair: scratch {episodes(m['scratch'])}, hard-pretrained "
         f"{episodes(m['hard_pretrained'])}, soft-pretrained {episodes(m['soft_pretrained'])}"
     )
-    slower = [ARMS[a] for a, s in v.vs_scratch.items() if s.word == "robust-scratch-faster"]
-    faster = [ARMS[a] for a, s in v.vs_scratch.items() if s.word == "robust-pretrained-faster"]
-    if slower:
-        text += f"; {' and '.join(slower)} fine-tuning is slower than learning from scratch (robust over every block)"
-    if faster:
-        text += f"; {' and '.join(faster)} fine-tuning is faster than learning from scratch (robust over every block)"
-    rest = [a for a in v.vs_scratch if ARMS[a] not in slower + faster]
-    for a in rest:
-        by_median = "slower" if m[a] > m["scratch"] else "faster" if m[a] < m["scratch"] else "as fast"
-        text += (
-            f"; by the medians {ARMS[a]} fine-tuning is {by_median} than learning from scratch "
-            f"(tested by agent, block by block: {v.vs_scratch[a].word})"
-        )
+    for arm, s in v.vs_scratch.items():
+        text += f"; {ARMS[arm]} against scratch: {s.word} (tested by agent, power {s.power:.0%})"
     return text + "."
+
+
+def _p(p: float | None) -> str:
+    return "n/a" if p is None else f"{p:.2g}"
 
 
 def _fmt(x: float) -> str:

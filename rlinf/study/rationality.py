@@ -296,6 +296,18 @@ _CLAIM = {
         "models it better than ε-greedy."
     ),
     "inconclusive": "Inconclusive: the halves disagree, so this play neither supports nor refutes the study's claim.",
+    "leans-soft": (
+        "Both halves lean towards the soft model but not both significantly: a hint for the study's claim, not "
+        "a replicated result."
+    ),
+    "leans-eps-greedy": (
+        "Both halves lean towards ε-greedy but not both significantly: a hint against the study's claim, not a "
+        "replicated result."
+    ),
+    "not-detected": (
+        "Neither model is better in either half, but with so few episodes a real difference could go unseen "
+        "(power below 80%): no evidence either way on the study's claim."
+    ),
     "too-few": (
         f"Too few episodes to tell (each half needs {MIN_UNITS} episodes the models score differently): "
         "inconclusive, no verdict on the study's claim."

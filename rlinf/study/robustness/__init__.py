@@ -1,4 +1,5 @@
-"""The robustness study in one package: settings (config), exact evaluation (evaluate), verdicts (verdict).
+"""The robustness study in one package: settings (config), exact evaluation (evaluate), verdicts
+(verdict), the coverage mechanism (mechanism) and the plain headline (headline).
 
 Callers import from here; the split keeps each file to one idea.
 """
@@ -13,13 +14,13 @@ from rlinf.study.robustness.config import (
     RobustConfig,
 )
 from rlinf.study.robustness.evaluate import RobustResult, robustness
+from rlinf.study.robustness.mechanism import mechanism, mechanism_measures
 from rlinf.study.robustness.verdict import (
     READINGS,
     Comparison,
     compare,
     comparisons,
     hangs_on,
-    mechanism,
     shown_agents,
     verdict_json,
 )
@@ -39,6 +40,7 @@ __all__ = [
     "comparisons",
     "hangs_on",
     "mechanism",
+    "mechanism_measures",
     "robustness",
     "shown_agents",
     "verdict_json",

@@ -38,8 +38,12 @@ MEASURES = (
     "p_cut",
     "optimum_p_cut",
     *COVERAGE_COLUMNS,
+    "p_goal",
 )
 """The numbers measured per (agent, seed, kind, p)."""
+REACHES_GOAL = 0.99
+"""A policy "reaches the goal" when its episode, from the unperturbed world's start, ends in the goal
+within the step cap with at least this probability: a policy that loops for ever is not robust."""
 OPTIMUM_OF = {"expected_return": "optimum", "capped_return": "capped_optimum"}
 """The optimum that bounds each return."""
 ROBUST_COLUMNS = (
@@ -54,6 +58,7 @@ ROBUST_COLUMNS = (
     "gamma",
     "cap",
     *MEASURES,
+    "policy_id",
 )
 
 

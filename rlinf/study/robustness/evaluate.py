@@ -26,6 +26,9 @@ Robust CSV, columns ``ROBUST_COLUMNS`` (a public contract), one row per (agent, 
     optimum_p_cut                   the same for the discounted-optimal policy (1: at γ the optimum
                                     itself never reaches the goal, as on a strong wind)
     occupancy_entropy, visited_fraction, cliff_distance     coverage (rlinf.core.coverage)
+    p_goal                          probability that the episode ends in a goal within the cap
+    policy_id                       which of the agent's distinct learned policies this seed's is
+                                    (0, 1, …; seeds with the same id learned the same policy)
 """
 
 from __future__ import annotations
@@ -37,7 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rlinf.core.cancel import check
-from rlinf.core.chain import capped, chains, discounted, policy_iteration
+from rlinf.core.chain import Chains, capped, chains, discounted, policy_iteration
 from rlinf.core.coverage import coverage
 from rlinf.core.exact import solve
 from rlinf.core.mdp import TabularMDP, compile_env
@@ -50,6 +53,7 @@ from rlinf.study.robustness.config import (
     MAX_PS,
     MEASURES,
     OPTIMUM_OF,
+    REACHES_GOAL,
     ROBUST_COLUMNS,
     Agent,
     RobustConfig,
@@ -65,6 +69,9 @@ class RobustResult:
     measures: dict[str, np.ndarray]
     """ROBUST_COLUMNS' numeric measures, each float[n_agents, n_seeds, n_kinds, n_ps]."""
     cap: int
+    policy_ids: np.ndarray | None = None
+    """int[n_agents, n_seeds]: each seed's policy among its agent's distinct ones (equal ids, equal
+    policies); None for a result built by hand (then every seed counts as its own policy)."""
     memo: dict = field(default_factory=dict, repr=False, compare=False)
     """Verdicts already computed from this result (rlinf.study.robustness.verdict): a result is read
     by every session that asks for the same settings, so each verdict is tested once."""
@@ -92,7 +99,33 @@ class RobustResult:
             "cap": np.full(idx.shape[1], self.cap),
         }
         rows.update({k: v.ravel() for k, v in self.measures.items()})
+        rows["policy_id"] = self.policy_of()[idx[0], idx[1]]
         return {col: rows[col] for col in ROBUST_COLUMNS}
+
+    def policy_of(self) -> np.ndarray:
+        """int[n_agents, n_seeds]: :attr:`policy_ids`, or each seed its own policy when unknown."""
+        if self.policy_ids is not None:
+            return self.policy_ids
+        n_agents, n_seeds = self.measures[next(iter(self.measures))].shape[:2]
+        return np.broadcast_to(np.arange(n_seeds), (n_agents, n_seeds))
+
+    def distinct_policies(self, agent: str) -> int:
+        """How many different policies the agent learned over all seeds: the number of independent
+        units its seeds really are (20 seeds of one policy are one measurement)."""
+        return int(np.unique(self.policy_of()[self.names.index(agent)]).size)
+
+    def reaches_goal(self, agent: str) -> np.ndarray:
+        """bool[n_seeds]: seeds whose policy ends in the goal with probability ≥ REACHES_GOAL on the
+        unperturbed world (p = 0 of the first kind; every kind's p = 0 is that world). A result
+        without ``p_goal`` (built by hand) counts every seed as reaching it."""
+        if "p_goal" not in self.measures:
+            return np.ones(self.policy_of().shape[1], dtype=bool)
+        base = int(np.argmin(self.config.ps))
+        return self.measures["p_goal"][self.names.index(agent), :, 0, base] >= REACHES_GOAL
+
+    @property
+    def names(self) -> list[str]:
+        return [x.name for x in self.agents]
 
     def optimum_loops_from(self, kind: str) -> float | None:
         """The smallest p from which the discounted-optimal policy's episode is cut at the cap more
@@ -149,7 +182,7 @@ def evaluate_all(config: RobustConfig, base: TabularMDP, pi: np.ndarray, cap: in
     for i, kind in enumerate(config.kinds):
         for j, p in enumerate(config.ps):
             mdp = perturbed(base, kind, p)
-            value, occupancy, ret, cut = _batched(mdp, flat, gamma, cap)
+            value, occupancy, ret, cut, goal = _batched(mdp, flat, gamma, cap)
             best, best_capped, optimum_cut = optimum(mdp, kind, p, gamma, cap)
             cells = {
                 "expected_return": value,
@@ -161,6 +194,7 @@ def evaluate_all(config: RobustConfig, base: TabularMDP, pi: np.ndarray, cap: in
                 "p_cut": cut,
                 "optimum_p_cut": np.full(value.size, optimum_cut),
                 **coverage(mdp, occupancy),
+                "p_goal": goal,
             }
             for name, v in cells.items():
                 out[name][:, :, i, j] = np.asarray(v).reshape(n_a, n_s)
@@ -168,13 +202,39 @@ def evaluate_all(config: RobustConfig, base: TabularMDP, pi: np.ndarray, cap: in
 
 
 def _batched(mdp: TabularMDP, pi: np.ndarray, gamma: float, cap: int) -> tuple[np.ndarray, ...]:
-    """Discounted value, occupancy, capped return and cut probability of policies ``pi`` [B, S, A],
-    CHAIN_BATCH at a time (a chain batch holds a few S×S matrices per policy)."""
+    """Discounted value, occupancy, capped return, cut probability and goal probability of policies
+    ``pi`` [B, S, A], CHAIN_BATCH at a time (a chain batch holds a few S×S matrices per policy)."""
     parts = []
     for first in range(0, len(pi), CHAIN_BATCH):
-        c = chains(mdp, pi[first : first + CHAIN_BATCH])
-        parts.append((*discounted(c, mdp.start, gamma), *capped(c, mdp.start, cap)))
+        batch = pi[first : first + CHAIN_BATCH]
+        c = chains(mdp, batch)
+        parts.append(
+            (*discounted(c, mdp.start, gamma), *capped(c, mdp.start, cap), goal_probability(mdp, batch, c, cap))
+        )
     return tuple(np.concatenate(column) for column in zip(*parts, strict=True))
+
+
+def goal_probability(mdp: TabularMDP, pi: np.ndarray, c: Chains, cap: int) -> np.ndarray:
+    """float[B]: probability that an episode of each policy ends in a goal within ``cap`` steps —
+    the capped return of a chain whose only reward is 1 on a step that terminates in a goal."""
+    goals = np.zeros(mdp.n_states, dtype=bool)
+    goals[list(mdp.grid.goals if mdp.grid else ())] = True
+    into_goal = mdp.terminated & goals[mdp.next_state]  # [S, A, K]
+    reward = np.einsum("bsa,sak->bs", pi, mdp.prob * into_goal)
+    reward[:, mdp.terminal] = 0.0
+    return capped(Chains(c.step, reward), mdp.start, cap)[0]
+
+
+def distinct_ids(pi: np.ndarray) -> np.ndarray:
+    """int[n_agents, n_seeds]: per agent, which of its distinct policies each seed's is (policies equal
+    to 1e-9 in every probability are the same policy; ids in order of first appearance)."""
+    ids = np.zeros(pi.shape[:2], dtype=np.int64)
+    for a in range(pi.shape[0]):
+        rows = np.round(pi[a].reshape(pi.shape[1], -1), 9)
+        _, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+        order = np.argsort(np.argsort(first))
+        ids[a] = order[inverse.ravel()]
+    return ids
 
 
 def optimum(mdp: TabularMDP, kind: str, p: float, gamma: float, cap: int) -> tuple[float, float, float]:
@@ -212,4 +272,5 @@ def robustness(
     base = build_mdp(config.train_config("q"))
     cap = config.train_config("q").resolved_max_steps(base.max_episode_steps)
     agents = config.agents
-    return RobustResult(config, agents, evaluate_all(config, base, policies(agents, learned), cap), cap)
+    pi = policies(agents, learned)
+    return RobustResult(config, agents, evaluate_all(config, base, pi, cap), cap, distinct_ids(pi))
