@@ -246,11 +246,14 @@ def test_the_default_run_by_agent_in_two_seed_blocks():
     r = pretrain_finetune(MultiGoalConfig(), goals=GOAL_NAMES, replicates=2)
     assert r.config.seed_list == list(range(16)) and r.tied_at_start("hard") == 16
     out = r.as_json()
-    assert list(out) == ["learners"] and list(out["learners"]) == ["q", "soft"]
+    assert list(out) == ["learners", "headline", "thresholds"] and list(out["learners"]) == ["q", "soft"]
     never = r.episodes + 1.0
     for learner, v in out["learners"].items():
         assert {"word", "blocks", "estimate", "low", "high", "scratch", "hard_pretrained", "soft_pretrained"} <= set(v)
-        assert v["word"] in {"robust-soft-faster", "robust-hard-faster", "no-difference", "inconclusive", "too-few"}
+        assert v["word"] in {
+            *("robust-soft-faster", "robust-hard-faster", "leans-soft-faster", "leans-hard-faster"),
+            *("no-difference", "not-detected", "inconclusive", "too-few"),
+        }
         hard = np.stack([run.episodes_to_hold(f"hard-pretrained/{learner}") for run in r.runs.values()])
         soft = np.stack([run.episodes_to_hold(f"soft-pretrained/{learner}") for run in r.runs.values()])
         hard, soft = np.nan_to_num(hard, nan=never), np.nan_to_num(soft, nan=never)
@@ -315,8 +318,11 @@ def test_cli_finetune_json_is_the_verdict_alone(tmp_path):
     proc = rlinf(tmp_path, *args, "--replicates", "3", "--json")
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
-    assert list(out) == ["learners"] and set(out["learners"]) == {"q", "soft"}
+    assert list(out) == ["learners", "headline", "thresholds"] and set(out["learners"]) == {"q", "soft"}
+    assert list(out["thresholds"]) == ["0.7", "0.8", "0.9"]
     for v in out["learners"].values():
+        assert v["power"] == 0.0 and all(b["power"] == 0.0 for b in v["blocks"])  # 3 agents: no test can call it
+        assert v["adjusted"] == ("Holm over 4 tests" if v is out["learners"]["q"] else "Holm over 3 tests")
         assert [b["seeds"] for b in v["blocks"]] == [[0, 1, 2], [3, 4, 5], [6, 7, 8]]
         assert all(b["word"] == "too-few" for b in v["blocks"]) and v["word"] == "too-few"  # 3 agents a block
         assert all(k in v for k in ("estimate", "low", "high", "scratch", "hard_pretrained", "soft_pretrained"))

@@ -91,7 +91,9 @@ def add_multigoal(sub) -> None:
         default=2,
         metavar="R",
         help="disjoint seed blocks S..S+K-1, S+K..S+2K-1, ... the verdict is tested in; robust only if every "
-        "block agrees (default 2)",
+        "block agrees (default 2). Power: the default K = 8 has 3%% power to see an 80/20 split in both blocks "
+        "(words say not-detected); --seeds 36 --replicates 2 reaches 83%% after Holm over 4 tests "
+        "(62 s with --goal all at --size 9 on a shared 2-core machine)",
     )
     p.add_argument(
         "--json",

@@ -269,8 +269,15 @@ class FinetuneResult:
         }
 
     def as_json(self) -> dict:
-        """``finetune --json``: ``{"learners": {"q": ..., "soft": ...}}``."""
-        return {"learners": {learner: v.as_dict() for learner, v in self.verdicts().items()}}
+        """``finetune --json``: ``{"learners": {"q": ..., "soft": ...}, "headline": ..., "thresholds":
+        {"0.7": ..., "0.8": ..., "0.9": ...}}`` (rlinf.study.finetune_words)."""
+        from rlinf.study.finetune_words import headline, thresholds_json
+
+        return {
+            "learners": {learner: v.as_dict() for learner, v in self.verdicts().items()},
+            "headline": headline(self),
+            "thresholds": thresholds_json(self),
+        }
 
     def verdict(self) -> str:
         """What this run measured, per learner, in words (:func:`rlinf.study.finetune_verdict.sentence`),
