@@ -14,16 +14,21 @@ from rlinf.core.progress import Progress
 from rlinf.live import CapacityError
 from rlinf.study.robustness import (
     CONVENTIONS,
+    LEGEND,
+    METHOD,
     READINGS,
     ROBUST_COLUMNS,
     ROBUST_ENVS,
     RobustConfig,
     RobustResult,
+    answer_note,
     comparisons,
     hangs_on,
-    mechanism,
+    headline,
+    mechanism_lines,
     robustness,
     shown_agents,
+    student_table,
 )
 from rlinf.viz.robust_figures import TITLES, robust_figure
 from ui import downloads, guard, menu, number_fields
@@ -166,16 +171,23 @@ def charts(r: RobustResult, kind: str, convention: str, ties: str, _reading: str
     right.plotly_chart(robust_figure(ps, r.series(kind, cov, agents), kind=kind, measure=cov), key="robust-cov")
 
 
+def answer(r: RobustResult, kind: str, convention: str) -> None:
+    """The page's answer first: one sentence, then a small table in plain words (rlinf builds both)."""
+    st.subheader(plain(headline(r, kind, convention)))
+    st.dataframe(student_table(r, kind, convention), hide_index=True, key="robust-answer")
+    st.caption(plain(answer_note(r)))
+
+
 def verdict(r: RobustResult, kind: str, convention: str, ties: str, reading: str) -> None:
-    st.subheader("Verdict (unit: one trained seed; sign test in each disjoint block)")
+    """The method: each comparison's numbers, where the words hang on the conventions, the mechanism."""
+    st.caption(plain(METHOD))
     for cmp in comparisons(r, ties, convention, (kind,), reading):
         st.text(cmp.sentence())
     st.caption(
         f"Where the verdict hangs on the conventions: each challenger's word against Q-learning on {kind}, "
-        "under both readings, both tie rules and both returns (robust-challenger: it loses less in every block; "
-        "robust-q: Q-learning does)."
+        "under both readings, both tie rules and both returns (codes in the legend below)."
     )
-    st.dataframe(hangs_on(r, kind), hide_index=True)
+    st.dataframe(hangs_on(r, kind), hide_index=True, key="robust-grid")
     loops = r.optimum_loops_from(kind)
     if loops is not None:
         st.caption(
@@ -183,8 +195,10 @@ def verdict(r: RobustResult, kind: str, convention: str, ties: str, reading: str
             f"{kind}: looping for ever costs less, discounted, than risking the cliff. The discounted regret "
             "then measures against a policy that never arrives; the capped return counts every step to the cap."
         )
-    st.subheader("The study's mechanism: coverage")
-    st.text(mechanism(r, kind, convention, ties))
+    st.markdown("**The study's mechanism: coverage**")
+    for line in mechanism_lines(r, kind, convention, ties):
+        st.text(line)
+    st.dataframe({"code": list(LEGEND), "means": list(LEGEND.values())}, hide_index=True, key="robust-legend")
 
 
 def download(r: RobustResult) -> None:
@@ -204,15 +218,11 @@ def download(r: RobustResult) -> None:
 menu.page("pages/robustness.py")
 st.title("Robustness: does soft optimality lose less when the world changes?")
 st.caption(
-    "The study: 'better robustness (due to wider coverage of states)'. Q-learning, SARSA and soft Q train with the "
-    "study's settings (α 0.8, γ 0.95, ε 0.9 → 0.1, 1000 episodes) on the deterministic world; each seed's policy "
-    "without exploration (hard: greedy; soft: softmax of its β-scaled Q) is then evaluated exactly, no sampling, on "
-    "perturbed worlds, beside each world's exact optimum (policy iteration). Slip: the chosen move is made with "
-    "probability 1 − p, else one of the other three moves (p/3 each). Wind: with probability p the move is "
-    "replaced by one row down, towards the cliff. Moved start: with probability p the episode starts in a "
-    "uniformly drawn floor cell. p = 0, 0.05, …, 0.5. Coverage is read off the exact discounted state occupancy "
-    f"(γ = 0.95). This server runs at most {PAGE_MAX_BETAS} βs and {PAGE_MAX_REPLICATES} blocks of "
-    f"{PAGE_MAX_SEEDS} seeds per study; `rlinf robust` has no such ceiling."
+    "The study says soft optimality gives 'better robustness (due to wider coverage of states)'. Q-learning, "
+    "SARSA and soft Q train with the study's settings (α 0.8, γ 0.95, ε 0.9 → 0.1, 1000 episodes) on the "
+    "deterministic cliff; then each learned policy is scored exactly on worlds that slip, blow or move the "
+    f"start. This server runs at most {PAGE_MAX_BETAS} βs and {PAGE_MAX_REPLICATES} blocks of {PAGE_MAX_SEEDS} "
+    "seeds per study; `rlinf robust` has no such ceiling."
 )
 with guard.section("The study"):
     settings = controls()
@@ -230,10 +240,12 @@ if RESULT_KEY in st.session_state:
     shown, result = st.session_state[RESULT_KEY]
     if astuple(shown) != astuple(settings):
         st.info("Showing the last study run; the settings above have changed since — press Run to train them.")
-    with guard.section("The charts"):
+    with guard.section("The answer"):
         picked = view()
+        answer(result, picked[0], picked[1])
+    with guard.section("The charts"):
         charts(result, *picked)
-    with guard.section("The verdict"):
+    with guard.section("The verdict"), st.expander("How this is measured: every comparison, the method, the legend"):
         verdict(result, *picked)
     with guard.section("The download"):
         download(result)

@@ -8,7 +8,7 @@ import json
 import pytest
 
 from rlinf.core.config import ConfigError, parse_betas
-from rlinf.study.robustness import comparisons, hangs_on, mechanism
+from rlinf.study.robustness import comparisons, hangs_on, headline, mechanism_lines, student_table
 from ui.text import plain
 
 
@@ -31,12 +31,18 @@ def test_the_default_study_draws_both_charts_and_states_its_verdict(open_page):
     names = trace_names(at)
     assert len(names) == 2
     assert {"q-split", "sarsa-split", "soft-b3", "soft-b10"} <= names[0] and "q-first" not in names[0]
+    assert at.subheader[0].value == plain(headline(result, "slip", "discounted"))
+    answer = at.dataframe[0].value
+    assert list(answer["agent"]) == student_table(result, "slip", "discounted")["agent"]
+    assert list(answer["agent"]) == [
+        "soft Q-learning, β = 3", "soft Q-learning, β = 10", "SARSA", "Q-learning (either tie rule)",
+    ]  # fmt: skip
     shown = [t.value for t in at.text]
     expected = [c.sentence() for c in comparisons(result, "split", "discounted", ("slip",))]
     assert shown[: len(expected)] == expected
-    assert shown[len(expected)] == mechanism(result, "slip", "discounted", "split")
+    assert shown[len(expected) :] == mechanism_lines(result, "slip", "discounted", "split")
     assert at.get("download_button")
-    grid = at.dataframe[0].value
+    grid = at.dataframe[1].value
     assert list(grid["agent"]) == ["soft-b3", "soft-b10", "sarsa"]
     assert list(grid.columns)[1:] == [
         f"{reading}: {ties}, {conv}"
@@ -45,6 +51,12 @@ def test_the_default_study_draws_both_charts_and_states_its_verdict(open_page):
         for conv in ("discounted", "capped")
     ]
     assert grid.loc[0, "change: first, capped"] == hangs_on(result, "slip")[0]["change: first, capped"]
+    legend = at.dataframe[2].value
+    codes = set(grid.iloc[:, 1:].to_numpy().ravel())
+    spelled = " ".join(legend["code"])
+    assert all(code in spelled for code in codes), codes
+    for element in (*at.text, *at.caption, *at.subheader):
+        assert len(str(element.value).split()) <= 80, element.value  # no paragraph over 80 words
 
 
 def test_the_views_change_without_training_again(open_page):

@@ -185,3 +185,21 @@ def test_a_trained_result_counts_its_distinct_policies_and_goal_reaching_seeds(t
             for p in (0.0, 0.2):
                 values = table["expected_return"][same & (table["p"] == p)]
                 assert np.ptp(values) < 1e-9
+
+
+def test_the_headline_names_the_tie_rule_where_it_decides():
+    from rlinf.study.robustness import headline, student_table
+
+    ids = {n: [0] * 12 for n in ("soft-b3", "q-split", "q-first", "sarsa-split", "sarsa-first")}
+    goal = {n: [1.0] * 12 for n in ids}
+    level = lambda x: np.tile([0.0, x, x], (12, 1))
+    returns = {"soft-b3": level(-2.0), "q-split": level(-3.0), "q-first": level(-1.0)}
+    returns |= {"sarsa-split": level(-3.0), "sarsa-first": level(-1.0)}
+    r = by_hand(returns, ids, goal)
+    text = headline(r, "slip", "discounted")
+    assert text == (
+        "With slip (discounted return): soft Q-learning, β = 3 loses less than Q-learning when Q-learning's ties "
+        "are split evenly but loses more than Q-learning with first-index ties (the tie rule decides)."
+    )
+    table = student_table(r, "slip", "discounted")
+    assert table["different policies learned"][0] == "1 over 12 seeds" and table["seeds reaching the goal"][0] == "100%"

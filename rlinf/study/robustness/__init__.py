@@ -14,7 +14,8 @@ from rlinf.study.robustness.config import (
     RobustConfig,
 )
 from rlinf.study.robustness.evaluate import RobustResult, robustness
-from rlinf.study.robustness.mechanism import mechanism, mechanism_measures
+from rlinf.study.robustness.headline import LEGEND, METHOD, agent_words, answer_note, headline, student_table
+from rlinf.study.robustness.mechanism import mechanism, mechanism_lines, mechanism_measures
 from rlinf.study.robustness.verdict import (
     READINGS,
     Comparison,
@@ -39,8 +40,15 @@ __all__ = [
     "compare",
     "comparisons",
     "hangs_on",
+    "LEGEND",
+    "METHOD",
+    "answer_note",
+    "agent_words",
+    "headline",
     "mechanism",
+    "mechanism_lines",
     "mechanism_measures",
+    "student_table",
     "robustness",
     "shown_agents",
     "verdict_json",

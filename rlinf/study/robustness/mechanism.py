@@ -123,8 +123,14 @@ def mechanism_measures(result: RobustResult, kind: str, convention: str, ties: s
 
 
 def mechanism(result: RobustResult, kind: str, convention: str, ties: str) -> str:
+    """Does wider coverage go with losing less? :func:`mechanism_lines` as one paragraph (the CLI's)."""
+    return " ".join(mechanism_lines(result, kind, convention, ties))
+
+
+def mechanism_lines(result: RobustResult, kind: str, convention: str, ties: str) -> list[str]:
     """Does wider coverage go with losing less? The correlation with its n and interval, with and
-    without policies that never reach the goal, and what such an n can and cannot say."""
+    without policies that never reach the goal, and what such an n can and cannot say: one short
+    paragraph per line (a page shows each apart)."""
     m = mechanism_measures(result, kind, convention, ties)
     rows = m["all"]["table"]
     names = list(rows)
@@ -136,8 +142,8 @@ def mechanism(result: RobustResult, kind: str, convention: str, ties: str) -> st
         f"{best} (mean regret {rows[best]['regret']:.3g}); the widest coverage on the training world is "
         f"{widest}'s ({rows[widest]['entropy']:.3g} nats of occupancy entropy).",
         f"Rank correlation of losing less with coverage: {every.words()} over every seed; "
-        f"{finishing.words()} over goal-reaching policies only. With distance from the cliff: "
-        f"{m['all']['distance'].words()}.",
+        f"{finishing.words()} over goal-reaching policies only.",
+        f"With distance from the cliff: {m['all']['distance'].words()}.",
     ]
     both = [every, finishing]
     if all(c.n > 3 and c.low > 0 for c in both):
@@ -149,4 +155,4 @@ def mechanism(result: RobustResult, kind: str, convention: str, ties: str) -> st
             f"With n = {every.n} agents these intervals include 0 (or cannot be drawn): the data cannot say "
             "whether wider coverage is why an agent loses less."
         )
-    return " ".join(lines)
+    return lines
