@@ -19,6 +19,7 @@ from rlinf.study.finetune import (
     FinetuneResult,
     pretrain_finetune,
 )
+from rlinf.study.finetune_words import LEGEND, by_threshold, headline, power_note, student_table
 from rlinf.study.goals import goals_experiment
 from rlinf.study.multigoal import HARD_POLICIES, MultiGoalConfig, Pretrained, pretrain
 from rlinf.viz import figures
@@ -121,10 +122,12 @@ def commitments(pre: Pretrained) -> None:
             f"Exact goal distribution of each pretrained seed's policy without exploration; hard agents act by "
             f"{HARD_POLICY_NAMES[pre.config.hard_policy]}. {tied}/{pre.config.seeds} hard seeds hold exactly equal "
             "Q for several first moves (first moves tied > 1): which goal they go to is then the tie rule's "
-            "(arg max: the first tied move; split: spread over the tied moves), not a preference they learned. A "
-            "hard agent that already goes to the paying goal needs no fine-tuning, so one paying goal alone can "
-            "favour whichever agent went there; that is why the default runs all four in turn."
+            "(arg max: the first tied move; split: spread over the tied moves), not a preference they learned."
         )
+    )
+    st.caption(
+        "A hard agent that already goes to the paying goal needs no fine-tuning, so one paying goal alone can "
+        "favour whichever agent went there; that is why the default runs all four in turn."
     )
 
 
@@ -210,8 +213,17 @@ def summary_tables(r: FinetuneResult) -> None:
     st.caption("Median episodes to reach and hold the threshold, per paying goal.")
 
 
+def answer(r: FinetuneResult) -> None:
+    """The page's answer first: one sentence, a table in plain words, the threshold's say (rlinf builds all)."""
+    st.subheader(plain(headline(r)))
+    st.dataframe(student_table(r), hide_index=True, key="ft-answer")
+    st.caption(plain(power_note(r)))
+    st.caption("The same runs judged at three thresholds (nothing retrained): a word that moves hangs on it.")
+    st.dataframe(by_threshold(r), hide_index=True, key="ft-thresholds")
+
+
 def result_caption(r: FinetuneResult) -> None:
-    """The thresholds and the verdict, both computed in rlinf.study.finetune."""
+    """The thresholds and the verdict's numbers, both computed in rlinf.study.finetune."""
     run = next(iter(r.runs.values()))
     levels = "; ".join(
         f"{LEARNER_NAMES[lr]} {run.threshold_return(f'scratch/{lr}'):.2f} (optimum {run.optimum[lr]:.2f})"
@@ -221,27 +233,41 @@ def result_caption(r: FinetuneResult) -> None:
         plain(
             f"Paying goal(s): {', '.join(r.runs)} (+10; the other goals end the episode with 0), on the "
             f"{r.config.size}×{r.config.size} world. Each run must reach within {1 - r.config.threshold:g} × "
-            f"|optimum| of its own learner's optimum and hold it for {r.config.hold} evaluations: {levels}. The "
-            f"Q-learning policy acts by {HARD_POLICY_NAMES[r.config.hard_policy]}; because tied Q can decide the "
-            "comparison, the same Q-learning runs are also evaluated with the other tie rule (no retraining), and "
-            "the tie rules must agree. One unit is one pretrained seed: the median over its goals of hard − soft "
-            f"episodes, sign-tested in each of {r.replicates} disjoint seed block(s); robust only if every block "
-            f"agrees. Measured: {r.verdict()}"
+            f"|optimum| of its own learner's optimum and hold it for {r.config.hold} evaluations: {levels}."
         )
     )
+    st.caption(
+        plain(
+            f"The Q-learning policy acts by {HARD_POLICY_NAMES[r.config.hard_policy]}; because tied Q can decide "
+            "the comparison, the same Q-learning runs are also evaluated with the other tie rule (no retraining), "
+            "and the tie rules must agree."
+        )
+    )
+    st.caption(
+        plain(
+            "One unit is one pretrained seed: the median over its goals of hard − soft episodes, sign-tested in "
+            f"each of {r.replicates} disjoint seed block(s), Holm-corrected over each learner's tests; robust only "
+            "if every block agrees."
+        )
+    )
+    for line in r.verdict_lines():
+        st.text(line)
     st.dataframe(r.verdict_rows(), hide_index=True, key="ft-verdict")
     st.caption(
         "Per (learner, seed block): agents where soft / hard pretraining was faster, the block's sign test, the "
-        "verdict over blocks, the median per-agent difference (positive: soft faster; bootstrap over agents), "
-        "and each arm's median episodes over every (goal, seed) pair."
+        "verdict over blocks, the median per-agent difference (positive: soft faster) with the sign test's "
+        "interval, and each arm's median episodes over every (goal, seed) pair."
     )
+    st.dataframe({"code": list(LEGEND), "means": list(LEGEND.values())}, hide_index=True, key="ft-legend")
 
 
 menu.page("pages/finetune.py")
 st.title("Fine-tuning pretrained policies")
 st.caption(
     'The study\'s §4: soft policies are "easier to fine-tune for more specific tasks". Hard and soft agents '
-    "are pretrained on MultiGoal with every goal paying, then trained on a variant where only one goal pays. "
+    "are pretrained on MultiGoal with every goal paying, then trained on a variant where only one goal pays."
+)
+st.caption(
     "To compare pretrainings, not learners, each pretraining is fine-tuned by both Q-learning (on Q, or Q/β for "
     "soft) and soft Q (on β·Q, or Q), beside both learners from scratch; every condition uses the same constant "
     "ε and, per seed, the same fresh random stream. Progress is the exact expected return of the policy "
@@ -280,7 +306,9 @@ result: FinetuneResult | None = st.session_state.get(RESULT_KEY)
 if result is not None:
     if config is None or result.config != config or result.replicates != blocks or tuple(result.runs) != goals:
         st.caption("Showing the last run; the settings above have changed since — press 2 to rerun.")
-    with guard.section("The result"):
+    with guard.section("The answer"):
+        answer(result)
+    with guard.section("The result"), st.expander("How this is measured: the numbers, the method, the legend"):
         result_caption(result)
     with st.expander("Curve options", expanded=False), guard.section("Curve options"):
         opts = widgets.curve_options("ft")

@@ -107,14 +107,23 @@ def test_finetune_page_pretrains_shows_goals_and_fine_tunes(open_page, captions)
     np.testing.assert_array_equal(x, np.arange(21))  # column 0, before fine-tuning, is drawn at x = 0
     np.testing.assert_allclose(y, result.evaluation("hard-pretrained/q").mean(axis=0))
     assert exact["layout"]["legend"]["title"]["text"].endswith("over 4 seeds")  # one goal: the band is over seeds
-    verdict = at.dataframe[1].value
+    from rlinf.study.finetune_words import LEGEND, by_threshold, headline, student_table
+
+    assert unescaped(at.subheader[0].value) == headline(result)
+    assert at.dataframe[1].value["answer"].tolist() == student_table(result)["answer"]
+    moves = at.dataframe[2].value
+    assert moves["depends on the threshold"].tolist() == by_threshold(result)["depends on the threshold"]
+    verdict = at.dataframe[3].value
     assert verdict["learner"].tolist() == ["q", "q", "soft", "soft"] and verdict["seeds"].tolist() == ["0–1", "2–3"] * 2
     words = {v.word for v in result.verdicts().values()}
     assert set(verdict["verdict"]) == words and result.replicates == 2
-    summary = at.dataframe[2].value
+    assert at.dataframe[4].value["code"].tolist() == list(LEGEND)
+    summary = at.dataframe[5].value
     assert summary["condition"].tolist() == list(CONDITIONS)
     text = unescaped(captions(at))
-    assert "Paying goal(s): south" in text and result.verdict() in text
+    assert "Paying goal(s): south" in text and [t.value for t in at.text] == result.verdict_lines()
+    for element in (*at.text, *at.caption, *at.subheader):
+        assert len(unescaped(element.value).split()) <= 80, element.value  # no paragraph over 80 words
     assert "also evaluated with the other tie rule" in text
     run = result.runs["south"]
     assert f"Q-learning {run.threshold_return('scratch/q'):.2f} (optimum {run.optimum['q']:.2f})" in text

@@ -43,7 +43,15 @@ from rlinf.core.mdp import TabularMDP
 from rlinf.core.progress import Progress
 from rlinf.study.distributed import cell_seeds, ray_map, ray_session
 from rlinf.study.finetune_lanes import FINETUNE_STREAM, Lanes, finetune_hyper, other_tie_rule, run_lanes
-from rlinf.study.finetune_verdict import ARMS, ArmRuns, LearnerVerdict, censored_median, learner_verdict, sentence
+from rlinf.study.finetune_verdict import (
+    ARMS,
+    ArmRuns,
+    LearnerVerdict,
+    censored_median,
+    learner_verdict,
+    sentence,
+    sentence_lines,
+)
 from rlinf.study.goals import start_ties
 from rlinf.study.multigoal import ALGO, MultiGoalConfig, Pretrained, policy_outcomes, pretrain, variant_mdp
 from rlinf.study.replication import seed_blocks
@@ -299,6 +307,15 @@ class FinetuneResult:
             for lr, v in self.verdicts().items()
         ]
         return f"{parts[0][:-1]} ({ties}). {parts[1]}"
+
+    def verdict_lines(self) -> list[str]:
+        """:meth:`verdict`'s numbers as short lines, learner by learner (the page's method section)."""
+        rule = self.config.hard_policy
+        lines = []
+        for lr, v in self.verdicts().items():
+            name = "Fine-tuned by Q-learning" if lr == "q" else "Fine-tuned by soft Q"
+            lines += sentence_lines(v, name, RULE_NAMES[rule] if lr == "q" else None, _episodes)
+        return lines
 
     def table(self) -> dict[str, np.ndarray]:
         """FINETUNE_COLUMNS rows, goal-major, then condition, seed, episode."""

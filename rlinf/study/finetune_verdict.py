@@ -208,6 +208,32 @@ def sentence(v: LearnerVerdict, name: str, rule: str | None, other_rule: str | N
     return text + "."
 
 
+def sentence_lines(v: LearnerVerdict, name: str, rule: str | None, episodes) -> list[str]:
+    """The same numbers as :func:`sentence`, one short paragraph per line (a page shows each apart)."""
+    how = f" (policy read by {rule})" if rule else " (softmax: no tie rule)"
+    lines = [
+        f"{name}{how}: {v.word}, power {v.verdict.power:.0%} to detect an 80/20 split in every block "
+        f"({v.verdict.adjusted or 'no adjustment'}).",
+        *(
+            f"Seeds {b.seeds[0]}–{b.seeds[-1]}: soft faster for {b.wins} agents, hard for {b.losses}, tied {b.ties}; "
+            f"sign test p = {b.p:.2g}, Holm {_p(b.p_adjusted)}: {b.word}."
+            for b in v.verdict.blocks
+        ),
+        f"Median over {v.verdict.units} agents of hard − soft episodes {_fmt(v.verdict.estimate)}, sign-test "
+        f"interval [{_fmt(v.verdict.low)}, {_fmt(v.verdict.high)}].",
+    ]
+    if v.other_rule is not None:
+        lines.append(f"The same runs read by the other tie rule: {v.other_rule.word}.")
+    m = v.medians
+    lines.append(
+        f"Median episodes: scratch {episodes(m['scratch'])}, hard-pretrained {episodes(m['hard_pretrained'])}, "
+        f"soft-pretrained {episodes(m['soft_pretrained'])}; against scratch: "
+        + ", ".join(f"{ARMS[a]} {t.word}" for a, t in v.vs_scratch.items())
+        + "."
+    )
+    return lines
+
+
 def _p(p: float | None) -> str:
     return "n/a" if p is None else f"{p:.2g}"
 

@@ -19,6 +19,10 @@ FinetuneResult = Any
 
 THRESHOLDS = (0.7, 0.8, 0.9)
 """The thresholds the verdict is shown at, side by side (a word that changes between them hangs on it)."""
+POWERED_SEEDS = 36
+"""Seeds per block at which two blocks reach 80% power after Holm over 4 tests (83%; K = 8 gives 3%)."""
+POWERED_SECONDS = 62
+"""Measured: ``rlinf finetune --seeds 36 --replicates 2 --goal all`` at --size 9 on the shared 2-core machine."""
 LEARNER_WORDS = {"q": "Q-learning", "soft": "soft Q-learning"}
 """How a student names each fine-tuning learner."""
 QUESTIONS = {
@@ -37,6 +41,17 @@ LEGEND = {
     "power": "chance that every block calls a true 80/20 split (80% of agents faster one way)",
 }
 """Every code the table uses, spelled out."""
+
+
+def power_note(result: FinetuneResult) -> str:
+    """The power this run had, and the setting that would have 80%."""
+    power = min(v.verdict.power for v in result.verdicts().values())
+    block = result.config.seeds // result.replicates
+    return (
+        f"This run: {block} seeds a block × {result.replicates} blocks, power {power:.0%} to see an 80/20 split. "
+        f"Powered setting: {POWERED_SEEDS} seeds a block × 2 blocks (83% after Holm's correction; "
+        f"{POWERED_SECONDS} s for all four goals on the 9×9 world on this 2-core machine)."
+    )
 
 
 def plain_word(word: str, power: float, faster: str, slower: str) -> str:
