@@ -194,13 +194,14 @@ def wanted(store: DemoStore, mdp: TabularMDP, demo_id: str | None) -> None:
                     steps = store.get(demo_id)[1]
                 result = irl.fit(mdp, steps, features=features)
                 fit = rationality.compare(mdp, steps, GAMMAS[0])
-            st.session_state["play-irl-result"] = (source, agent, demo_id, result, fit)
+            identified = irl.entries(mdp, steps) > 0
+            st.session_state["play-irl-result"] = (source, agent, demo_id, result, fit, identified)
         except (*DEMO_ERRORS, CapacityError) as exc:
             st.error(plain(exc))
     kept = st.session_state.get("play-irl-result")
     if not kept:
         return
-    source, agent, kept_id, result, fit = kept
+    source, agent, kept_id, result, fit, identified = kept
     who = f"100 rollouts of {agent}" if agent else f"set {kept_id}"
     ended = "converged" if result.converged else "not converged"
     st.caption(
@@ -217,7 +218,13 @@ def wanted(store: DemoStore, mdp: TabularMDP, demo_id: str | None) -> None:
         key="play-true-reward",
     )
     cols[1].plotly_chart(
-        human.reward_figure(mdp, result.reward, title="Recovered reward (nats: β·r)", unit="nats"),
+        human.reward_figure(
+            mdp,
+            result.reward,
+            title="Recovered reward (nats: β·r); blank: not identified",
+            unit="nats",
+            identified=identified,
+        ),
         key="play-irl-reward",
     )
     cols = st.columns(2)

@@ -8,6 +8,7 @@ import io
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from rlinf.cli import main
@@ -44,6 +45,8 @@ def test_fit_prints_one_json_object_with_the_contract_keys(capsys, demo_file):
     assert result["beta_low"] < 3.0 < result["beta_high"]  # sampled at β = 3
     assert result["loglik_per_step"] > result["eps_greedy_loglik_per_step"] and result["winner"] == "soft"
     assert 0 < result["eps"] < 1 and result["n_steps"] == len(demo_file.read_text().splitlines()) - 1
+    assert result["beta_is"] == "argmax of the exact profile"
+    assert result["beta_flat_low"] <= result["beta"] <= result["beta_flat_high"] and result["beta_flat"] is False
 
 
 def test_irl_writes_state_row_col_reward_and_its_likelihood(capsys, demo_file, tmp_path):
@@ -51,13 +54,24 @@ def test_irl_writes_state_row_col_reward_and_its_likelihood(capsys, demo_file, t
     code, out, _ = run(capsys, "irl", str(demo_file), "--env", "CliffWalking-v1", "--out", str(out_csv), "--json")
     assert code == 0
     rows = list(csv.DictReader(io.StringIO(out_csv.read_text())))
-    assert out_csv.read_text().splitlines()[0] == "state,row,col,reward" and len(rows) == 48
+    assert out_csv.read_text().splitlines()[0] == "state,row,col,reward,entries,identified" and len(rows) == 48
     assert (rows[37]["row"], rows[37]["col"]) == ("3", "1")
+    # the cell each demonstrated move enters, by the grid's geometry (a cliff cell is entered, then left)
+    moves = {0: (-1, 0), 1: (0, 1), 2: (1, 0), 3: (0, -1)}
+    entered = np.zeros(48)
+    for step in csv.DictReader(io.StringIO(demo_file.read_text())):
+        r, c = divmod(int(step["state"]), 12)
+        dr, dc = moves[int(step["action"])]
+        entered[min(max(r + dr, 0), 3) * 12 + min(max(c + dc, 0), 11)] += 1
+    np.testing.assert_allclose([float(x["entries"]) for x in rows], entered)
+    assert [x["identified"] for x in rows] == ["true" if e > 0 else "false" for e in entered]
+    assert "false" in {x["identified"] for x in rows}  # soft β = 3 play leaves cells unentered
     result = json.loads(out)
     assert (
         result["converged"]
         and result["loglik"] < 0
         and result["loglik_per_step"] == pytest.approx(result["loglik"] / result["n_steps"])
+        and result["not_identified"] == int((entered == 0).sum())
     )
     code, out, _ = run(capsys, "irl", str(demo_file), "--env", "CliffWalking-v1", "--out", str(out_csv))
     assert code == 0 and "nats per step" in out and not out.startswith("{")

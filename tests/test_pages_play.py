@@ -3,8 +3,10 @@ library's, the IRL draws the true and the recovered reward and the policy, the c
 
 from __future__ import annotations
 
+import json
 import re
 
+import numpy as np
 from streamlit.testing.v1 import AppTest
 
 from rlinf.core import demos
@@ -15,6 +17,7 @@ from rlinf.store.demos import MAX_DEMOS, MAX_DEMOS_PER_OWNER, DemoStore
 from rlinf.store.runstore import RunStore
 from rlinf.study.rationality import compare
 from tests.conftest import APP
+from tests.test_pages_multigoal import decoded
 
 
 def unescaped(text: str) -> str:
@@ -78,3 +81,12 @@ def test_fit_and_irl_show_the_librarys_numbers(db, captions):
     assert not at.exception, [e.message for e in at.exception]
     assert len(at.get("plotly_chart")) == 4  # profile, true reward, recovered reward, policy
     assert "under the recovered reward" in unescaped(captions(at))
+    recovered = json.loads(at.get("plotly_chart")[2].proto.spec)
+    assert recovered["layout"]["title"]["text"].endswith("blank: not identified")
+    moves = {0: (-1, 0), 1: (0, 1), 2: (1, 0), 3: (0, -1)}  # the cell each move enters, by the grid's geometry
+    entered = set()
+    for state, action in zip(mine.state, mine.action):
+        (r, c), (dr, dc) = divmod(int(state), 12), moves[int(action)]
+        entered.add(min(max(r + dr, 0), 3) * 12 + min(max(c + dc, 0), 11))
+    z = np.asarray(decoded(recovered["data"][0]["z"]), dtype=float).ravel()
+    assert np.isnan(z).sum() == 48 - len(entered)

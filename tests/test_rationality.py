@@ -107,3 +107,28 @@ def test_too_little_play_gives_no_verdict(cliff_mdp):
     assert c.replication.blocks == [] and c.winner() == "too-few" and "no verdict" in c.verdict()
     few = R.compare(cliff_mdp, demos.sample(cliff_mdp, soft_pi(cliff_mdp, 3.0), episodes=8, max_steps=200, seed=7))
     assert few.winner() == "too-few"  # 4 episodes a half cannot reach p < 0.05
+
+
+def test_beta_hat_is_the_argmax_and_a_flat_top_is_an_interval(cliff_mdp):
+    """β̂ is where the exact likelihood peaks (scipy's bounded search over log β, written here), not
+    the largest β near the peak; play that never strays has a flat top, stated as an interval."""
+    from scipy.optimize import minimize_scalar
+
+    profile = R.beta_profile(cliff_mdp.env_id, GAMMA)
+    d = demos.sample(cliff_mdp, soft_pi(cliff_mdp, 0.5), episodes=12, max_steps=CAP, seed=7)
+    counts = d.counts(48, 4)
+    fit = R.fit_beta(profile, counts)
+    best = minimize_scalar(
+        lambda lb: -profile.loglik(counts, math.exp(lb)), bounds=(math.log(0.05), math.log(20)), method="bounded",
+        options={"xatol": 1e-6},
+    )  # fmt: skip
+    assert fit.loglik == pytest.approx(-best.fun, abs=2e-3)
+    assert abs(math.log(fit.beta) - best.x) < 0.02 and not fit.flat and fit.flat_words() == ""
+    path = demos.sample(cliff_mdp, R.greedy_policy(cliff_mdp.env_id, GAMMA, "first"), episodes=3, max_steps=50, seed=0)
+    top = R.fit_beta(profile, path.counts(48, 4))
+    assert top.flat and top.flat_high == pytest.approx(10000) and top.flat_low <= top.beta <= top.flat_high
+    peak = profile.loglik(path.counts(48, 4), 10000.0)
+    for beta in (top.flat_low * 1.02, math.sqrt(top.flat_low * 10000)):
+        assert profile.loglik(path.counts(48, 4), beta) >= peak - R.FLAT_TOLERANCE - 1e-7
+    assert profile.loglik(path.counts(48, 4), top.flat_low * 0.8) < peak - R.FLAT_TOLERANCE
+    assert top.flat_words().startswith(f"any β in [{top.flat_low:.3g}, 1e+04] fits equally")

@@ -16,7 +16,9 @@ from rlinf.core.errors import NotFound
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.store.export import to_csv_text, write_csv
 
-IRL_COLUMNS = ("state", "row", "col", "reward")
+IRL_COLUMNS = ("state", "row", "col", "reward", "entries", "identified")
+"""irl --out: reward (nats) for entering each cell; entries: demonstrated steps that entered it;
+identified: whether any did (elsewhere the reward is the prior's, not the data's)."""
 """``irl --out``: one row per state; ``row``/``col`` −1 off-grid; ``reward`` in nats for entering it."""
 
 
@@ -50,7 +52,8 @@ def add_commands(sub) -> None:
     irl = sub.add_parser(
         "irl",
         help="maximum causal entropy IRL: the reward a demonstrations CSV pursued",
-        description=f"Writes --out with columns {','.join(IRL_COLUMNS)} (reward in nats for entering the cell).",
+        description=f"Writes --out with columns {','.join(IRL_COLUMNS)} (reward in nats for entering the cell; "
+        "identified false where the demonstrations never enter it: there the reward is the prior's).",
     )
     _file_flags(irl)
     irl.add_argument("--out", required=True, help="reward CSV to write")
@@ -140,6 +143,11 @@ def _fit(args: argparse.Namespace) -> int:
         "beta_high": s.beta_high,
         "beta_low_open": s.low_open,
         "beta_high_open": s.high_open,
+        "beta_is": "argmax of the exact profile",
+        "beta_flat": s.flat,
+        "beta_flat_low": s.flat_low,
+        "beta_flat_high": s.flat_high,
+        "beta_flat_words": s.flat_words(),
         "loglik": s.loglik,
         "loglik_per_step": s.loglik_per_step,
         "eps": e.eps,
@@ -165,7 +173,10 @@ def _irl(args: argparse.Namespace) -> int:
     result = irl.fit(mdp, demos, features=args.features, gamma=args.gamma, l2=args.l2)
     states = np.arange(mdp.n_states)
     row, col = np.divmod(states, mdp.grid.shape[1]) if mdp.grid is not None else (np.full(mdp.n_states, -1),) * 2
-    write_csv(args.out, to_csv_text(IRL_COLUMNS, {"state": states, "row": row, "col": col, "reward": result.reward}))
+    entered = irl.entries(mdp, demos)
+    columns = {"state": states, "row": row, "col": col, "reward": result.reward}
+    columns |= {"entries": entered, "identified": np.where(entered > 0, "true", "false")}
+    write_csv(args.out, to_csv_text(IRL_COLUMNS, columns))
     if args.json:
         out = {
             "env": mdp.env_id,
@@ -178,6 +189,7 @@ def _irl(args: argparse.Namespace) -> int:
             "iterations": result.iterations,
             "converged": result.converged,
             "theta": dict(zip(result.feature_names, result.theta.tolist())) if args.features == "kinds" else None,
+            "not_identified": int((entered == 0).sum()),
         }
         print(json.dumps(out))
     else:

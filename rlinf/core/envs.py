@@ -168,9 +168,7 @@ class GridWorldEnv(gym.Env):
         for state, value in overrides.items():
             state = self._check_state(state, "rewards")
             if self._cells[state] == WALL:
-                raise BadValue(
-                    f"rewards[{state}]: cell {state} is a wall, which is never entered; make it floor first"
-                )
+                raise BadValue(f"rewards[{state}]: cell {state} is a wall, which is never entered; make it floor first")
             if not math.isfinite(value):
                 raise BadValue(f"rewards[{state}] must be a finite number, got {value}")
             reward[state] = float(value)
@@ -407,9 +405,7 @@ class CellEdit:
             if self.reward is None or not _is_number(self.reward) or not math.isfinite(self.reward):
                 raise BadValue(f"a 'reward' edit needs a finite reward for cell {self.state}, got {self.reward!r}")
         elif self.reward is not None:
-            raise BadValue(
-                f"only a 'reward' edit takes a reward; use kind='reward' to set cell {self.state}'s reward"
-            )
+            raise BadValue(f"only a 'reward' edit takes a reward; use kind='reward' to set cell {self.state}'s reward")
 
     def said(self) -> str:
         """What the cell becomes, in words: "cliff", or "reward −10 on entering" for a reward edit."""

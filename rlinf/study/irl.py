@@ -8,7 +8,8 @@ a cliff cell pays −100 though the agent lands back on the start), a linear fun
 cell's features: one-hot (one reward per cell) or the cell's kind (floor, hazard, goal). It is
 in the policy's units, nats: a player with reward scale β shows β·r, so compare shapes and
 signs with the true reward, not magnitudes. Cells the demonstrations never enter are only held
-by the Gaussian prior (``l2``) and drift low: the demonstrations say little about them.
+by the Gaussian prior (``l2``) and drift low: their reward is not identified (:func:`entries`;
+``irl --out`` and the picture mark them).
 
 Ascent: the exact gradient of the penalised log-likelihood, ∂ℓ/∂r(c) = Σ_steps [E(s,a)φ_c +
 γ·E(s,a)∂V(s')/∂r(c) − ∂V(s)/∂r(c)] with ∂V/∂r the discounted expected entries under π_θ (one
@@ -76,6 +77,19 @@ def entered_cells(mdp: TabularMDP) -> np.ndarray:
     if entered.shape != mdp.next_state.shape:
         raise ValueError(f"the rebuilt {mdp.env_id} does not match its model: cannot tell the cells entered")
     return entered
+
+
+def entries(mdp: TabularMDP, demos: Demos) -> np.ndarray:
+    """float[S]: how many demonstrated steps entered each cell (a step whose next state several
+    outcomes explain is shared among them by their probabilities). The recovered reward of a cell is
+    identified only where this is > 0: elsewhere the prior alone holds it."""
+    entered = entered_cells(mdp)
+    s, a, s2 = (np.asarray(x, dtype=np.int64) for x in (demos.state, demos.action, demos.next_state))
+    match = (mdp.next_state[s, a] == s2[:, None]) * mdp.prob[s, a]  # [N, K]
+    share = match / np.maximum(match.sum(axis=1, keepdims=True), 1e-300)
+    out = np.zeros(mdp.n_states)
+    np.add.at(out, entered[s, a].ravel(), share.ravel())
+    return out
 
 
 def feature_matrix(mdp: TabularMDP, features: str) -> tuple[np.ndarray, tuple[str, ...]]:

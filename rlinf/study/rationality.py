@@ -41,6 +41,9 @@ LOG_BETA_STEP = 0.05
 """Largest grid step in log β of the exact profile (324 soft solves over [0.001, 10000])."""
 UPSAMPLE = 10
 """Interpolated points per grid step (a resolution of 0.5% in β)."""
+FLAT_TOLERANCE = 1e-6
+"""Log-likelihoods within this many nats of the maximum fit equally: the profile's numerical noise
+(soft solves to 1e-12, interpolation) is far below it, any real preference of the data far above."""
 CHI2_95 = 3.841458820694124
 """The 95% quantile of χ² with one degree of freedom."""
 TIE_TOLERANCE = 1e-9
@@ -101,6 +104,21 @@ class BetaFit:
     """float[F]: the interpolated profile's x, for the figure."""
     profile: np.ndarray
     """float[F]: ℓ(β) there."""
+    flat_low: float = math.nan
+    """Smallest β around β̂ whose ℓ is within FLAT_TOLERANCE of the maximum (the flat top's start)."""
+    flat_high: float = math.nan
+    """Largest such β: every β in [flat_low, flat_high] fits equally; the data cannot choose among them."""
+
+    @property
+    def flat(self) -> bool:
+        """The maximum is a plateau wider than the profile's resolution, not a point."""
+        return self.flat_high > self.flat_low * math.exp(2 * LOG_BETA_STEP / UPSAMPLE)
+
+    def flat_words(self) -> str:
+        """ "any β in [a, b] fits equally" when the top is flat; "" when β̂ is a point."""
+        if not self.flat:
+            return ""
+        return f"any β in [{self.flat_low:.3g}, {self.flat_high:.3g}] fits equally (ℓ within {FLAT_TOLERANCE:g} nats)"
 
     @property
     def loglik_per_step(self) -> float:
@@ -116,16 +134,17 @@ def fit_betas(profile: BetaProfile, counts: np.ndarray) -> list[BetaFit]:
     """:func:`fit_beta` of each of int[M, S, A] counts at once (one tensor product, then
     the interpolated profiles)."""
     x, curves = _upsampled(profile.log_beta, profile.grid_loglik(counts))
-    # the largest β among the maxima: play that never strays is best explained by β → ∞
+    # the argmax itself; a flat top around it is reported as the interval of β that fit equally
     top = curves.max(axis=1)
-    flat = curves >= (top - 1e-9 * np.maximum(1.0, np.abs(top)))[:, None]
-    best = x.size - 1 - np.argmax(flat[:, ::-1], axis=1)
+    best = np.argmax(curves, axis=1)
+    flat = curves >= (top - FLAT_TOLERANCE)[:, None]
     inside = curves >= (top - CHI2_95 / 2)[:, None]
     idx = np.arange(x.size)
     left = np.where(~inside & (idx < best[:, None]), idx, -1).max(axis=1)
     right = np.where(~inside & (idx > best[:, None]), idx, x.size).min(axis=1)
     fits = []
     for m in range(len(curves)):
+        a, b = _run_around(flat[m], int(best[m]))
         level = top[m] - CHI2_95 / 2
         low = x[0] if left[m] < 0 else _crossing(x, curves[m], left[m], left[m] + 1, level)
         high = x[-1] if right[m] >= x.size else _crossing(x, curves[m], right[m] - 1, right[m], level)
@@ -140,9 +159,18 @@ def fit_betas(profile: BetaProfile, counts: np.ndarray) -> list[BetaFit]:
                 high_open=bool(right[m] >= x.size),
                 log_beta=x,
                 profile=curves[m],
+                flat_low=float(math.exp(x[a])),
+                flat_high=float(math.exp(x[b])),
             )
         )
     return fits
+
+
+def _run_around(mask: np.ndarray, i: int) -> tuple[int, int]:
+    """(first, last) index of the run of True in ``mask`` that contains ``i``."""
+    off = np.flatnonzero(~mask)
+    before, after = off[off < i], off[off > i]
+    return (int(before[-1]) + 1 if before.size else 0), (int(after[0]) - 1 if after.size else mask.size - 1)
 
 
 def _crossing(x: np.ndarray, y: np.ndarray, i: int, j: int, level: float) -> float:
@@ -267,7 +295,8 @@ class Comparison:
         text = (
             f"On {self.n_steps} steps in {self.n_episodes} episodes (γ = {self.gamma:g}): soft-optimal with "
             f"β̂ = {s.beta:.3g} (95% interval {s.beta_low:.3g} to {s.beta_high:.3g}"
-            f"{', open at the range end' if s.low_open or s.high_open else ''}) gives {s.loglik_per_step:.4f} "
+            f"{', open at the range end' if s.low_open or s.high_open else ''}"
+            f"{'; ' + s.flat_words() if s.flat else ''}) gives {s.loglik_per_step:.4f} "
             f"nats per step; ε-greedy with ε̂ = {e.eps:.3g} (ties split) gives {e.loglik_per_step:.4f} "
             f"({first.loglik_per_step:.4f} with ε̂ = {first.eps:.3g} when ties go to the first action); uniform "
             f"play would give {-math.log(self.n_actions):.4f}. Soft minus ε-greedy: "

@@ -80,11 +80,16 @@ def profile_figure(log_beta: np.ndarray, profile: np.ndarray, beta: float, low: 
     return fig
 
 
-def reward_figure(mdp: TabularMDP, reward: np.ndarray, *, title: str, unit: str) -> go.Figure:
-    """A reward for entering each cell as colour, cliff cells included (they are entered)."""
+def reward_figure(
+    mdp: TabularMDP, reward: np.ndarray, *, title: str, unit: str, identified: np.ndarray | None = None
+) -> go.Figure:
+    """A reward for entering each cell as colour, cliff cells included (they are entered); cells
+    not ``identified`` (bool[S]: no demonstration entered them) are left blank."""
     if mdp.grid is None:
-        return plots.q_table_heatmap(np.asarray(reward)[:, None], title=title, action_names=[unit])
-    geom = dataclasses.replace(mdp.grid, unreachable=np.zeros(mdp.n_states, dtype=bool))
+        shown = np.where(identified, reward, np.nan) if identified is not None else np.asarray(reward)
+        return plots.q_table_heatmap(shown[:, None], title=title, action_names=[unit])
+    hidden = np.zeros(mdp.n_states, dtype=bool) if identified is None else ~np.asarray(identified, dtype=bool)
+    geom = dataclasses.replace(mdp.grid, unreachable=hidden)
     return plots.grid_values(geom, reward, title=title, colorscale="RdBu", text_fmt=".1f", colorbar_title=unit)
 
 
