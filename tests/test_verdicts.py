@@ -203,3 +203,24 @@ def test_the_headline_names_the_tie_rule_where_it_decides():
     )
     table = student_table(r, "slip", "discounted")
     assert table["different policies learned"][0] == "1 over 12 seeds" and table["seeds reaching the goal"][0] == "100%"
+
+
+@pytest.mark.parametrize(
+    "soft, word",
+    [
+        ([1.0] * 12, "robust-soft-b3"),
+        ([-1.0] * 12, "robust-q-split"),
+        ([1.0] * 6 + [1.0, 1.0, 1.0, 1.0, -1.0, -1.0], "leans-soft-b3"),  # 6-0 significant, 4-2 not
+        ([1.0, -1.0] * 6, "not-detected"),  # 3-3 in blocks of 6: power 0.8⁶ squared
+        ([1.0] * 6 + [-1.0] * 6, "inconclusive"),
+        ([0.0] * 12, "too-few"),
+    ],
+)
+def test_every_replicated_word_has_a_sentence(soft, word):
+    ids = {"soft-b3": list(range(12)), "q-split": list(range(12))}
+    goal = {"soft-b3": [1.0] * 12, "q-split": [1.0] * 12}
+    returns = np.zeros((12, 3))
+    returns[:, 1:] = np.asarray(soft)[:, None]
+    r = by_hand({"soft-b3": returns, "q-split": np.zeros((12, 3))}, ids, goal)
+    cmp = compare(r, "soft-b3", "q-split", "slip", "discounted")
+    assert cmp.overall.word == word and cmp.sentence().startswith("slip, discounted return: ")

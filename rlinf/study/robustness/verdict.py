@@ -123,8 +123,15 @@ class Comparison:
             f"significant in every one of {counted}",
             f"robust-{self.b}": f"{self.a} loses more than {self.b} on average over p > 0 in {losses}/{o.units} "
             f"seeds, significant in every one of {counted}",
+            f"leans-{self.a}": f"{self.a} loses less than {self.b} on average over p > 0 in {wins}/{o.units} seeds, "
+            f"in every one of {counted} more often than not, but not significantly in all: it leans that way",
+            f"leans-{self.b}": f"{self.a} loses more than {self.b} on average over p > 0 in {losses}/{o.units} seeds, "
+            f"in every one of {counted} more often than not, but not significantly in all: it leans that way",
             "no-difference": f"no block of {counted} finds a difference between {self.a} and {self.b} "
-            f"({wins} seeds better, {losses} worse)",
+            f"({wins} seeds better, {losses} worse; power {o.power:.0%} to see an 80/20 split)",
+            "not-detected": f"no block of {counted} finds a difference between {self.a} and {self.b} "
+            f"({wins} seeds better, {losses} worse), but with power {o.power:.0%} to see an 80/20 split one could "
+            "be missed: not detected",
             "inconclusive": f"the {counted} disagree about {self.a} against {self.b} ({wins} seeds better, "
             f"{losses} worse): inconclusive",
             "too-few": f"too few seeds with a difference to test {self.a} against {self.b} ({wins} better, "
