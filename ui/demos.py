@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import streamlit as st
 
+from rlinf.store.class_shares import ClassShares
 from rlinf.store.demos import DemoStore
 from rlinf.store.runstore import RunStore, StoreError
 from ui import state
@@ -23,3 +24,14 @@ def store() -> tuple[DemoStore | None, str | None]:
     if runs is None:
         return None, state.store_problem()
     return _demo_store(str(runs.path), runs)
+
+
+@st.cache_resource
+def _class_shares(path: str, _runs: RunStore) -> ClassShares:
+    return ClassShares(_runs)
+
+
+def class_shares() -> ClassShares | None:
+    """Which browsers share their demonstrations with the class (None: no store)."""
+    runs = state.store()
+    return None if runs is None else _class_shares(str(runs.path), runs)

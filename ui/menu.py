@@ -27,6 +27,7 @@ MENU = {
         ("pages/finetune.py", "Fine-tuning", ":material/tune:"),
         ("pages/robustness.py", "Robustness", ":material/shield:"),
         ("pages/play.py", "Play the cliff", ":material/sports_esports:"),
+        ("pages/class_view.py", "The class", ":material/groups:"),
     ],
     "Runs": [("pages/library.py", "Run library", ":material/folder_open:")],
 }

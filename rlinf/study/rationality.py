@@ -283,6 +283,9 @@ class Comparison:
     replication: Verdict
     """Per-episode ℓ(soft) − ℓ(ε-greedy, ties split) of each half of the episodes, both models
     fitted on the other half, sign-tested half by half (rlinf.study.replication)."""
+    held_out_per_step: float = math.nan
+    """Σ of those held-out differences over every episode, per step: this player's one number when
+    players are the units (rlinf.study.class_view); NaN with fewer than two episodes."""
 
     def winner(self) -> str:
         """ "soft", "eps-greedy", or the replication's word when it names no model."""
@@ -366,6 +369,7 @@ def compare(mdp: TabularMDP, demos: Demos, gamma: float = 0.95) -> Comparison:
         soft=fit_beta(profile, counts),
         eps={rule: fit_eps(greedy[rule], counts, rule) for rule in TIE_RULES},
         replication=replicated(blocks, "soft", "eps-greedy"),
+        held_out_per_step=float(sum(d.sum() for _, d in blocks) / counts.sum()) if blocks else math.nan,
     )
 
 
