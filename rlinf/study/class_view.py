@@ -64,7 +64,7 @@ def headline(group: Sequence[Player], verdict: Verdict) -> str:
     """One sentence answering: does the soft-optimal model explain this class's play better?"""
     ahead = sum(p.difference > 0 for p in group)
     n = len(group)
-    counted = f"{ahead} of {n} players" if n else "no player"
+    counted = f"{ahead} of {n} player{'s' if n != 1 else ''}" if n else "no player"
     says = {
         "robust-soft": "the soft-optimal model explains the class's play better, in both halves of the class",
         "robust-eps-greedy": "ε-greedy explains the class's play better, in both halves of the class",
