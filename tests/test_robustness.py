@@ -204,6 +204,11 @@ def test_cli_writes_the_csv_and_prints_the_json_verdict(tmp_path):
     words = {w.format(a=c["a"], b=c["b"]) for c in verdict["comparisons"] for w in WORDS} | set(EXACT_WORDS)
     assert {c["word"] for c in verdict["comparisons"]} <= words
     assert all({"unit", "distinct_policies", "reaches_goal", "excluded"} <= set(c) for c in verdict["comparisons"])
+    mech = verdict["mechanism"]
+    assert {(m["kind"], m["convention"], m["ties"]) for m in mech} == {
+        ("slip", conv, t) for conv in ("discounted", "capped") for t in ("split", "first")
+    }
+    assert all({"rho", "n", "low", "high", "p", "agents"} <= set(m["coverage_goal_reaching"]) for m in mech)
     exact = [c for c in verdict["comparisons"] if c["unit"] == "exact"]
     assert all(c["word"] in EXACT_WORDS and "p" not in c["overall"] for c in exact)
     assert all(c["distinct_policies"] == {c["a"]: 1, c["b"]: 1} for c in exact)

@@ -62,14 +62,14 @@ def config_of(args: argparse.Namespace) -> RobustConfig:
 
 
 def run_robust(args: argparse.Namespace) -> int:
-    from rlinf.study.robustness import comparisons, verdict_json
+    from rlinf.study.robustness import comparisons, mechanism_json, verdict_json
 
     config = config_of(args)
     writable_target(args.out)
     result = robustness(config)
     write_tables(args.out, ROBUST_COLUMNS, [result.table()])
     if args.json:
-        print(json.dumps(_finite(verdict_json(result))))
+        print(json.dumps(_finite({**verdict_json(result), "mechanism": mechanism_json(result)})))
     else:
         for cmp in comparisons(result, "split", "discounted"):
             print(cmp.sentence())

@@ -159,12 +159,15 @@ class FinetuneResult:
         """The verdict as a table, one row per (learner, seed block), with the combined word and the
         estimate beside each, and the arms' medians (for the page and the CLI)."""
         rows: dict[str, list] = {k: [] for k in ("learner", "seeds", "soft faster", "hard faster", "tied", "p")}
+        rows.update({"p (Holm)": [], "power": []})
         rows.update({k: [] for k in ("block says", "verdict", "estimate [95% interval]", *ARMS)})
         for learner, v in self.verdicts().items():
             for b in v.verdict.blocks:
                 for key, value in zip(rows, (learner, f"{b.seeds[0]}–{b.seeds[-1]}", b.wins, b.losses, b.ties)):
                     rows[key].append(value)
                 rows["p"].append(round(b.p, 4))
+                rows["p (Holm)"].append(None if b.p_adjusted is None else round(b.p_adjusted, 4))
+                rows["power"].append(f"{b.power:.0%}")
                 rows["block says"].append(b.word)
                 rows["verdict"].append(v.word)
                 e = v.verdict

@@ -15,7 +15,7 @@ from rlinf.study.robustness.config import (
 )
 from rlinf.study.robustness.evaluate import RobustResult, robustness
 from rlinf.study.robustness.headline import LEGEND, METHOD, agent_words, answer_note, headline, student_table
-from rlinf.study.robustness.mechanism import mechanism, mechanism_lines, mechanism_measures
+from rlinf.study.robustness.mechanism import mechanism, mechanism_json, mechanism_lines, mechanism_measures
 from rlinf.study.robustness.verdict import (
     READINGS,
     Comparison,
@@ -46,6 +46,7 @@ __all__ = [
     "agent_words",
     "headline",
     "mechanism",
+    "mechanism_json",
     "mechanism_lines",
     "mechanism_measures",
     "student_table",

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rlinf.core.policy import TIE_RULES
+from rlinf.study.robustness.config import CONVENTIONS
 from rlinf.study.robustness.evaluate import RobustResult
 from rlinf.study.robustness.verdict import shown_agents
 
@@ -156,3 +158,26 @@ def mechanism_lines(result: RobustResult, kind: str, convention: str, ties: str)
             "whether wider coverage is why an agent loses less."
         )
     return lines
+
+
+def mechanism_json(result: RobustResult) -> list[dict]:
+    """Every (kind, convention, tie rule)'s correlations as JSON, over every seed and over
+    goal-reaching policies only: ρ, n, the interval, the permutation p and the agents."""
+    out = []
+    for kind in result.config.kinds:
+        for convention in CONVENTIONS:
+            for ties in TIE_RULES:
+                m = mechanism_measures(result, kind, convention, ties)
+                out.append(
+                    {
+                        "kind": kind,
+                        "convention": convention,
+                        "ties": ties,
+                        **{
+                            f"{what}_{seeds}": m[seeds][what].as_dict()
+                            for seeds in ("all", "goal_reaching")
+                            for what in ("coverage", "distance")
+                        },
+                    }
+                )
+    return out
