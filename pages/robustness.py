@@ -164,11 +164,21 @@ def charts(r: RobustResult, kind: str, convention: str, ties: str, _reading: str
         "Coverage", COVERAGE, horizontal=True, key=keep("robust-coverage", COVERAGE[0]), format_func=TITLES.get
     )
     ps = r.config.ps
+    exact = [a for a in agents if r.distinct_policies(a) == 1]  # one policy in every seed: no band
     left.plotly_chart(
-        robust_figure(ps, r.series(kind, name, agents), kind=kind, measure=name, optimum=r.optimum_line(kind, name)),
+        robust_figure(
+            ps,
+            r.series(kind, name, agents),
+            kind=kind,
+            measure=name,
+            optimum=r.optimum_line(kind, name),
+            exact=exact,
+        ),
         key="robust-return",
     )
-    right.plotly_chart(robust_figure(ps, r.series(kind, cov, agents), kind=kind, measure=cov), key="robust-cov")
+    right.plotly_chart(
+        robust_figure(ps, r.series(kind, cov, agents), kind=kind, measure=cov, exact=exact), key="robust-cov"
+    )
 
 
 def answer(r: RobustResult, kind: str, convention: str) -> None:

@@ -320,6 +320,12 @@ def test_the_figure_draws_a_band_per_agent_and_the_optimum(small):
     np.testing.assert_allclose(lines["optimum (exact)"].y, small.metric("q-split", "slip", "optimum")[0])
     assert len(fig.data) == 2 * len(agents) + 1  # a band trace under each agent's line
     assert fig.layout.xaxis.title.text == "slip probability p"
+    drawn = robust_figure(
+        small.config.ps, small.series("slip", "expected_return", agents), kind="slip", measure="expected_return",
+        exact=["soft-b10"],
+    )  # fmt: skip
+    assert len(drawn.data) == 2 * len(agents) - 1  # no band for the agent with one policy in every seed
+    assert drawn.layout.title.text.endswith("exact, one policy in every seed: soft-b10")
 
 
 @pytest.mark.parametrize("kind,p", [("slip", 0.05), ("slip", 0.5), ("wind", 0.2), ("wind", 0.5)])

@@ -31,15 +31,18 @@ def robust_figure(
     measure: str,
     optimum: np.ndarray | None = None,
     band: str = "ci95",
+    exact: Sequence[str] = (),
 ) -> go.Figure:
     """``measure`` against p on perturbation ``kind``: per agent (``series``: float[seeds, ps]) the
-    mean over seeds with a ``band``, and the perturbed world's ``optimum`` as its own line."""
+    mean over seeds with a ``band``, and the perturbed world's ``optimum`` as its own line. Agents in
+    ``exact`` learned one policy in every seed: their line is that policy's exact value, no band
+    (a band over identical seeds would pretend to be a spread)."""
     ys = {}
     seeds = 0
     for name, values in series.items():
         values = np.asarray(values, dtype=np.float64)
         seeds = values.shape[0]
-        ys[name] = stats.band(values, band) if seeds > 1 else values.mean(axis=0)
+        ys[name] = stats.band(values, band) if seeds > 1 and name not in exact else values.mean(axis=0)
     if optimum is not None:
         ys["optimum (exact)"] = np.asarray(optimum, dtype=np.float64)
     name = TITLES[measure].split(" (")[0].capitalize()
@@ -49,7 +52,8 @@ def robust_figure(
         ys,
         x_title=KIND_WORDS[kind],
         y_title=TITLES[measure],
-        title=f"{name} on {kind}, mean, {spread} over {seeds} seeds",
+        title=f"{name} on {kind}, mean, {spread} over {seeds} seeds"
+        + (f"; exact, one policy in every seed: {', '.join(e for e in exact if e in series)}" if exact else ""),
     )
     fig.update_layout(height=440, legend=dict(orientation="h", yanchor="top", y=-0.2, x=0))
     return fig
