@@ -124,8 +124,10 @@ def rational(store: DemoStore, mdp: TabularMDP, demo_id: str) -> None:
         st.info("Press **Fit β and ε** to fit both models to the set.")
         return
     comparisons = kept[1]
+    st.subheader(plain(comparisons[0].headline()))
     for c in comparisons:
-        st.caption(plain(c.verdict()))
+        for line in c.verdict_lines():
+            st.caption(plain(line))
     c = comparisons[0]
     s = c.soft
     st.plotly_chart(human.profile_figure(s.log_beta, s.profile, s.beta, s.beta_low, s.beta_high), key="play-profile")
@@ -155,17 +157,9 @@ def rational(store: DemoStore, mdp: TabularMDP, demo_id: str) -> None:
         hide_index=True,
         key="play-fit-table",
     )
-    st.caption(
-        "Conventions: V(goal) = 0 and discount γ in both models (so at small β the soft-optimal policy is not "
-        "uniform: it avoids the goal, which ends its entropy); the hard policy is value iteration's at the same γ; "
-        "'ties split' spreads ε-greedy's greedy mass evenly over actions within 1e-9 of the best Q, 'ties first' "
-        "gives it to the first such action (np.argmax, the study's code); the ε mass is uniform over all four "
-        "actions. The 95% interval is the likelihood-ratio one (χ²₁). The verdict is held out and replicated: each "
-        "half of the episodes is scored by both models fitted on the other half, and a model is called better only "
-        "if a sign test over that half's episodes is significant at 5% in both halves the same way. The study's "
-        "claim ('good model for human behavior') is about people in general: one player's set can support or fail "
-        "it for that player only."
-    )
+    with st.expander("How this is measured"):
+        for line in rationality.CONVENTIONS_TEXT:
+            st.caption(line)
 
 
 def wanted(store: DemoStore, mdp: TabularMDP, demo_id: str | None) -> None:
@@ -245,8 +239,9 @@ st.caption(
     "Play episodes on the cliff with the arrow keys (click the grid first; on a phone, the arrow buttons): "
     "each finished episode (goal reached, cut, or ended by you) is kept as a demonstration, owned by this "
     "browser. Then measure how rational the play was under the soft-optimal model against ε-greedy, and "
-    "which reward explains it. " + LIMITS
+    "which reward explains it."
 )
+st.caption(LIMITS)
 store, problem = demos.store()
 owner = identity.browser_id()
 if store is None or owner is None:

@@ -70,7 +70,11 @@ def test_fit_and_irl_show_the_librarys_numbers(db, captions):
     assert not at.exception, [e.message for e in at.exception]
     expected = compare(compile_env("CliffWalking-v1"), mine, 0.95)
     text = unescaped(captions(at))
-    assert expected.verdict() in text and "γ = 0.99" in text
+    assert all(line in text for line in expected.verdict_lines()) and "γ = 0.99" in text
+    assert expected.headline() in [unescaped(h.value) for h in at.subheader]  # the section opens with it
+    assert expected.headline().startswith("The soft-optimal model explains this play better")  # sampled at β = 3
+    for element in (*at.caption, *at.subheader):
+        assert len(unescaped(element.value).split()) <= 80, element.value  # no paragraph over 80 words
     assert "ties first" in text and "held out and replicated" in text  # the conventions are stated
     assert len(at.get("plotly_chart")) == 1  # the profile likelihood
     table = next(d.value for d in at.dataframe if "nats per step" in d.value.columns)

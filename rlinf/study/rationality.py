@@ -294,29 +294,64 @@ class Comparison:
 
     def verdict(self) -> str:
         """The numbers in a sentence, and what they say about the study's claim."""
+        return " ".join(self.verdict_lines())
+
+    def verdict_lines(self) -> list[str]:
+        """:meth:`verdict` as short paragraphs: the fits, the held-out test, the claim."""
         s, e, first = self.soft, self.eps["split"], self.eps["first"]
-        text = (
+        lines = [
             f"On {self.n_steps} steps in {self.n_episodes} episodes (γ = {self.gamma:g}): soft-optimal with "
             f"β̂ = {s.beta:.3g} (95% interval {s.beta_low:.3g} to {s.beta_high:.3g}"
             f"{', open at the range end' if s.low_open or s.high_open else ''}"
             f"{'; ' + s.flat_words() if s.flat else ''}) gives {s.loglik_per_step:.4f} "
             f"nats per step; ε-greedy with ε̂ = {e.eps:.3g} (ties split) gives {e.loglik_per_step:.4f} "
-            f"({first.loglik_per_step:.4f} with ε̂ = {first.eps:.3g} when ties go to the first action); uniform "
-            f"play would give {-math.log(self.n_actions):.4f}. Soft minus ε-greedy: "
-            f"{s.loglik_per_step - e.loglik_per_step:+.4f} nats per step."
-        )
+            f"({first.loglik_per_step:.4f} with ε̂ = {first.eps:.3g} when ties go to the first action).",
+            f"Uniform play would give {-math.log(self.n_actions):.4f}. Soft minus ε-greedy: "
+            f"{s.loglik_per_step - e.loglik_per_step:+.4f} nats per step.",
+        ]
         blocks = [
             f"soft ahead in {b.wins}, behind in {b.losses} of {len(b.seeds)} (sign test p = {b.p:.3g})"
             for b in self.replication.blocks
         ]
         if blocks:
-            text += (
-                " Held out (each half of the episodes scored by both models fitted on the other half): "
+            lines.append(
+                "Held out (each half of the episodes scored by both models fitted on the other half): "
                 + "; ".join(blocks)
                 + "."
             )
-        return text + " " + _CLAIM[self.replication.word]
+        return [*lines, _CLAIM[self.replication.word]]
 
+    def headline(self) -> str:
+        """One plain sentence: which model explains this play, and how rational it looks."""
+        s = self.soft
+        fit = f"β̂ = {s.beta:.3g}, 95% interval {s.beta_low:.3g} to {s.beta_high:.3g}"
+        fit += f"; {s.flat_words()}" if s.flat else ""
+        said = {
+            "robust-soft": "The soft-optimal model explains this play better than ε-greedy, in both halves",
+            "robust-eps-greedy": "ε-greedy explains this play better than the soft-optimal model, in both halves",
+            "leans-soft": "This play leans towards the soft-optimal model, not significantly in both halves",
+            "leans-eps-greedy": "This play leans towards ε-greedy, not significantly in both halves",
+            "no-difference": "Neither model explains this play better",
+            "not-detected": "No difference found between the models (too few episodes to be sure)",
+            "inconclusive": "The two halves of the play disagree about which model explains it",
+            "too-few": "Too few episodes to tell which model explains this play",
+        }[self.replication.word]
+        return f"{said} ({fit})."
+
+
+CONVENTIONS_TEXT = (
+    "Conventions: V(goal) = 0 and discount γ in both models (so at small β the soft-optimal policy is not "
+    "uniform: it avoids the goal, which ends its entropy); the hard policy is value iteration's at the same γ.",
+    "'Ties split' spreads ε-greedy's greedy mass evenly over actions within 1e-9 of the best Q, 'ties first' gives "
+    "it to the first such action (np.argmax, the study's code); the ε mass is uniform over all four actions. The "
+    "95% interval is the likelihood-ratio one (χ²₁); β̂ is the profile's argmax.",
+    "The verdict is held out and replicated: each half of the episodes is scored by both models fitted on the "
+    "other half, and a model is called better only if a sign test over that half's episodes is significant at 5% "
+    "in both halves the same way.",
+    "The study's claim ('good model for human behavior') is about people in general: one player's set can support "
+    "or fail it for that player only; the class page pools players.",
+)
+"""How the fit is measured, one short paragraph each (the Play page's method)."""
 
 _CLAIM = {
     "robust-soft": "The soft model explains the play better in both halves: this play supports the study's claim.",
