@@ -82,13 +82,15 @@ def summary_caption(r: GoalsResult) -> None:
     """The verdict, computed in rlinf from the per-seed goal entropy and largest share."""
     cfg = r.pretrained.config
     rewards = ", ".join(f"{name} {x:.7g}" for name, x in zip(OUTCOMES, cfg.goal_rewards()))
+    st.subheader(plain(r.headline()))
     st.caption(
         plain(
             f"Measured over {cfg.seeds} seeds; hard agents act by {HARD_POLICY_NAMES[cfg.hard_policy]}; goals pay "
             f"{rewards}. Goal entropy and largest share are exact (the policy's probability of ending at each "
-            f"goal), not sampled. {r.verdict()}"
+            "goal), not sampled."
         )
     )
+    st.caption(plain(r.verdict()))
 
 
 def seed_table(r: GoalsResult) -> None:

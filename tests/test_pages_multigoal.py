@@ -50,6 +50,11 @@ def test_multigoal_page_trains_and_shows_goals_visits_and_values(open_page, capt
     # 2/2 hard seeds are tied at the start: arg max sends both north by the tie rule, so no verdict on commitment
     assert "2/2 hard seeds hold exactly equal Q" in text and "no verdict on whether hard agents commit" in text
     assert "every hard seed commits to one goal" not in text and "as the study's §4 says" not in text
+    summary = result.summary()
+    headline = unescaped(at.subheader[0].value)
+    assert headline == result.headline() and headline.endswith("(the tie rule decides).")  # 2/2 tied
+    assert f"goal entropy {summary['soft']['goal_entropy']:.2f} of at most 1.39 nats" in headline
+    assert f"in {summary['hard']['seeds_committed']}/2 seeds, 2 of them only because tied Q-values" in headline
     seeds = at.dataframe[0].value
     assert list(seeds.columns[:3]) == ["agent", "seed", "p_north"] and len(seeds) == 4
     assert seeds[seeds["agent"] == "hard"]["largest_share"].tolist() == [1.0, 1.0]

@@ -185,6 +185,20 @@ class GoalsResult:
         """bool[n_seeds]: hard seeds whose first moves share the maximal Q exactly (:func:`start_ties` > 1)."""
         return start_ties(self.pretrained.mdp, self.pretrained.states["hard"].q) > 1
 
+    def headline(self) -> str:
+        """One plain sentence: do soft agents spread over the goals and hard ones commit to one?"""
+        s, n = self.summary(), self.pretrained.config.seeds
+        hard, soft = s["hard"], s["soft"]
+        text = (
+            f"Soft agents spread over the goals (goal entropy {soft['goal_entropy']:.2f} of at most "
+            f"{math.log(4):.2f} nats, {soft['seeds_committed']}/{n} seeds commit); hard agents commit to one goal "
+            f"in {hard['seeds_committed']}/{n} seeds"
+        )
+        tied = int(self.tied_seeds().sum())
+        if tied:
+            text += f", {tied} of them only because tied Q-values go to the first move (the tie rule decides)"
+        return text + "."
+
     def verdict(self) -> str:
         """What this run measured about "hard commits to one goal, soft covers every mode". When hard
         seeds are tied at the start, their commitment (arg max) or spread (split) is the tie rule's,
