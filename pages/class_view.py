@@ -12,7 +12,7 @@ from ui.text import plain
 WORLD = "CliffWalking-v1"
 """The world the class plays (the Play page's deterministic cliff)."""
 
-menu.page("pages/class_view.py")
+menu.page(__file__)
 st.title("The class: is soft optimality a good model of how people play?")
 st.caption(
     "Play some episodes on the Play page, then share them here. Each player who shares is one unit: the "

@@ -261,7 +261,7 @@ def result_caption(r: FinetuneResult) -> None:
     st.dataframe({"code": list(LEGEND), "means": list(LEGEND.values())}, hide_index=True, key="ft-legend")
 
 
-menu.page("pages/finetune.py")
+menu.page(__file__)
 st.title("Fine-tuning pretrained policies")
 st.caption(
     'The study\'s §4: soft policies are "easier to fine-tune for more specific tasks". Hard and soft agents '

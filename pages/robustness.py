@@ -225,7 +225,7 @@ def download(r: RobustResult) -> None:
     )
 
 
-menu.page("pages/robustness.py")
+menu.page(__file__)
 st.title("Robustness: does soft optimality lose less when the world changes?")
 st.caption(
     "The study says soft optimality gives 'better robustness (due to wider coverage of states)'. Q-learning, "

@@ -15,7 +15,7 @@ from rlinf.study.finetune_verdict import ArmRuns, LearnerVerdict, learner_verdic
 from rlinf.study.finetune_words import LEGEND, at_threshold, by_threshold, headline, student_table
 from rlinf.study.multigoal import MultiGoalConfig
 from rlinf.study.replication import seed_blocks
-from tests.test_finetune import SMALL, reference_hold, synthetic_run
+from tests.study.test_finetune import SMALL, reference_hold, synthetic_run
 
 
 def planted(hard: list[float], soft: list[float], scratch: float = 50.0) -> ArmRuns:

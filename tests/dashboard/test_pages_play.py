@@ -17,7 +17,7 @@ from rlinf.store.demos import MAX_DEMOS, MAX_DEMOS_PER_OWNER, DemoStore
 from rlinf.store.runstore import RunStore
 from rlinf.study.rationality import compare
 from tests.conftest import APP
-from tests.test_pages_multigoal import decoded
+from tests.dashboard.test_pages_multigoal import decoded
 
 
 def unescaped(text: str) -> str:

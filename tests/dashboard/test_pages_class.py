@@ -10,7 +10,7 @@ from rlinf.store.demos import DemoStore
 from rlinf.store.runstore import RunStore
 from rlinf.study.class_view import class_verdict, headline, players
 from tests.conftest import APP
-from tests.test_pages_play import stored, unescaped
+from tests.dashboard.test_pages_play import stored, unescaped
 
 
 def browser(db, seed: int) -> tuple[AppTest, str]:
