@@ -27,10 +27,6 @@ SIGNIFICANCE = 0.05
 MIN_UNITS = 6
 """Fewest untied units with which a two-sided sign test can reach :data:`SIGNIFICANCE` (2/2⁶ < 0.05)."""
 
-BOOTSTRAP_DRAWS = 4000
-"""Resamples of the units behind :func:`bootstrap_median` (kept for callers; verdicts use the
-sign test's interval)."""
-
 POWER_SPLIT = 0.8
 """The alternative a verdict's power is stated for: the first arm wins 80% of untied units."""
 POWER_NEEDED = 0.8
@@ -195,17 +191,6 @@ def holm_family(verdicts: list[Verdict], names: list[tuple[str, str]]) -> list[V
         word = combine([x.word for x in bl], a, b_name, [int(np.sign(x.wins - x.losses)) for x in bl], power)
         out.append(replace(v, word=word, blocks=bl, adjusted=label, power=power))
     return out
-
-
-def bootstrap_median(d: np.ndarray, draws: int = BOOTSTRAP_DRAWS, seed: int = 0) -> tuple[float, float]:
-    """95% percentile interval of the median of ``d``, resampling its units with replacement."""
-    d = np.asarray(d, dtype=np.float64)
-    if d.size == 0:
-        return math.nan, math.nan
-    rng = np.random.default_rng(seed)
-    medians = np.median(d[rng.integers(0, d.size, size=(draws, d.size))], axis=1)
-    low, high = np.quantile(medians, [0.025, 0.975])
-    return float(low), float(high)
 
 
 def replicated(blocks: list[tuple[list[int], np.ndarray]], a: str, b: str) -> Verdict:

@@ -7,7 +7,6 @@ import pytest
 
 from rlinf.study.replication import (
     MIN_UNITS,
-    bootstrap_median,
     combine,
     replicated,
     seed_blocks,
@@ -64,13 +63,3 @@ def test_too_few_untied_units_and_nan_units():
     assert (v.blocks[0].wins, v.blocks[0].ties) == (5, 2)
     assert 5 < MIN_UNITS and v.word == "too-few"
     assert combine(["too-few", "a"], "a", "b") == "inconclusive"
-
-
-def test_bootstrap_resamples_units():
-    rng = np.random.default_rng(1)
-    d = rng.normal(2.0, 1.0, size=40)
-    low, high = bootstrap_median(d)
-    # A percentile interval of the median of 40 normals: about ±0.4 around the sample median.
-    assert low < np.median(d) < high
-    assert 0.2 < high - low < 1.5
-    assert bootstrap_median(np.full(10, 3.0)) == (3.0, 3.0)
