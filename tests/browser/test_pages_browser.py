@@ -21,6 +21,7 @@ PAGES = [  # menu title, URL path, a heading the page shows
     ("Fine-tuning", "finetune", "Fine-tuning"),
     ("Robustness", "robustness", "Robustness: does soft optimality lose less when the world changes?"),
     ("Play the cliff", "play", "Play the cliff"),
+    ("The class", "class_view", "The class: is soft optimality a good model of how people play?"),
     ("Run library", "library", "Run library"),
 ]
 MENU_TITLES = [title for title, _, _ in PAGES]
