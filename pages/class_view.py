@@ -36,7 +36,7 @@ else:
         kept = [(o, combined(s)) for o, s in zip(owners, sets, strict=True) if s]
         group = players(compile_env(WORLD), [d for _, d in kept])
         verdict = class_verdict(group)
-        st.subheader(plain(headline(group, verdict)))
+        st.subheader(plain(headline(group, verdict, left_out=len(kept) - len(group))))
         rows = table(group)
         labels = {f"player {i + 1}": o for i, (o, _) in enumerate(kept)}
         rows["you"] = ["← you" if labels[p] == owner else "" for p in rows["player"]]

@@ -60,8 +60,9 @@ def class_verdict(group: Sequence[Player]) -> Verdict:
     return replicated([(h, [group[i].difference for i in h]) for h in halves], *DIRECTIONS)
 
 
-def headline(group: Sequence[Player], verdict: Verdict) -> str:
-    """One sentence answering: does the soft-optimal model explain this class's play better?"""
+def headline(group: Sequence[Player], verdict: Verdict, left_out: int = 0) -> str:
+    """One sentence answering: does the soft-optimal model explain this class's play better?
+    ``left_out``: sharing players with fewer than two episodes (nothing to hold out), said apart."""
     ahead = sum(p.difference > 0 for p in group)
     n = len(group)
     counted = f"{ahead} of {n} player{'s' if n != 1 else ''}" if n else "no player"
@@ -75,7 +76,8 @@ def headline(group: Sequence[Player], verdict: Verdict) -> str:
         "inconclusive": "the two halves of the class disagree: no verdict",
         "too-few": f"too few players to tell (each half needs {MIN_UNITS} players with a difference)",
     }[verdict.word]
-    return f"Over {counted} favouring the soft model on held-out play: {says}."
+    apart = f" ({left_out} more shared fewer than two episodes: left out)" if left_out else ""
+    return f"Over {counted} favouring the soft model on held-out play: {says}{apart}."
 
 
 def table(group: Sequence[Player]) -> dict[str, list]:

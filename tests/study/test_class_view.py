@@ -74,6 +74,9 @@ def test_a_player_with_one_episode_is_left_out_and_few_players_say_too_few(class
         {n: getattr(one, n)[first] for n in ("demo_id", "episode", "t", "state", "action", "reward", "next_state")}
     )
     assert cv.players(cliff_mdp, [single], GAMMA) == []
+    assert cv.headline(few, cv.class_verdict(few), left_out=1).endswith(
+        "(1 more shared fewer than two episodes: left out)."
+    )
 
 
 def test_sharing_is_opt_in_per_browser_in_the_order_they_chose(tmp_path):
