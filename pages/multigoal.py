@@ -90,7 +90,8 @@ def summary_caption(r: GoalsResult) -> None:
             "goal), not sampled."
         )
     )
-    st.caption(plain(r.verdict()))
+    for line in r.verdict_lines():
+        st.caption(plain(line))
 
 
 def seed_table(r: GoalsResult) -> None:
@@ -183,9 +184,12 @@ st.caption(
     "The study's §4: inference-version RL explores multi-goal, multi-mode worlds. On rlinf/MultiGoal-v0 "
     "(9×9, start in the centre, four goals at the edge midpoints, +10 each, −1 a step) Q-learning and soft "
     "Q-learning train with the study's α, γ and ε schedule; then each seed's policy without exploration "
-    "(hard: as chosen below; soft: softmax) is rolled out to see which goals it reaches. How the hard agent "
-    "breaks ties decides what it does here: in this symmetric world trained hard Q can hold bit-for-bit equal "
-    "values for the four first moves (the tied_at_start column shows when), so both rules are offered below."
+    "(hard: as chosen below; soft: softmax) is rolled out to see which goals it reaches."
+)
+st.caption(
+    "How the hard agent breaks ties decides what it does here: in this symmetric world trained hard Q can "
+    "hold bit-for-bit equal values for the four first moves (the tied_at_start column shows when), so both "
+    "rules are offered below."
 )
 config: MultiGoalConfig | None = None
 with guard.section("The settings"):

@@ -200,7 +200,12 @@ class GoalsResult:
         return text + "."
 
     def verdict(self) -> str:
-        """What this run measured about "hard commits to one goal, soft covers every mode". When hard
+        """What this run measured about "hard commits to one goal, soft covers every mode" (the
+        paragraphs of :meth:`verdict_lines` as one)."""
+        return " ".join(self.verdict_lines())
+
+    def verdict_lines(self) -> list[str]:
+        """:meth:`verdict` as short paragraphs: the measurements, then what they say. When hard
         seeds are tied at the start, their commitment (arg max) or spread (split) is the tie rule's,
         so no verdict on commitment is given."""
         config, s = self.pretrained.config, self.summary()
@@ -216,12 +221,15 @@ class GoalsResult:
         tied_mask = self.tied_seeds()
         tied = int(tied_mask.sum())
         if tied and config.hard_policy == "split":
-            return text + (
-                f" {tied}/{n} hard seeds hold exactly equal Q for several first moves, and the "
-                "tie-splitting policy spreads them evenly: their spread measures the tie rule, not a "
-                "preference the agent learned. Evaluate with arg max (Table 3.1) or perturb the goal "
-                "rewards to measure commitment."
-            )
+            return [
+                text,
+                (
+                    f"{tied}/{n} hard seeds hold exactly equal Q for several first moves, and the "
+                    "tie-splitting policy spreads them evenly: their spread measures the tie rule, not a "
+                    "preference the agent learned. Evaluate with arg max (Table 3.1) or perturb the goal "
+                    "rewards to measure commitment."
+                ),
+            ]
         if tied:
             top = np.nan_to_num(goal_shares(self.outcomes["hard"][tied_mask])).argmax(axis=1)
             where = ", ".join(
@@ -233,25 +241,34 @@ class GoalsResult:
                 if untied
                 else ""
             )
-            return text + (
-                f" {tied}/{n} hard seeds hold exactly equal Q for several first moves; the arg max takes the first "
-                f"of them in the action order ({where}), so their commitment is the tie rule's, not a preference "
-                "the agent learned: with ties split the same Q-tables spread over the tied moves. This run gives "
-                "no verdict on whether hard agents commit to one goal; perturb the goal rewards (a world without "
-                f"exact ties) to measure it, or split ties to see the spread.{rest}"
-            )
+            return [
+                text,
+                (
+                    f"{tied}/{n} hard seeds hold exactly equal Q for several first moves; the arg max takes the first "
+                    f"of them in the action order ({where}), so their commitment is the tie rule's, not a preference "
+                    "the agent learned: with ties split the same Q-tables spread over the tied moves."
+                ),
+                (
+                    "This run gives no verdict on whether hard agents commit to one goal; perturb the goal rewards "
+                    f"(a world without exact ties) to measure it, or split ties to see the spread.{rest}"
+                ),
+            ]
         if hard["seeds_committed"] == n and soft["seeds_committed"] == 0:
-            text += (
-                " On this run every hard seed commits to one goal and no soft seed does. The study's §4 says "
-                'inference-version RL can "explore multi-goal/multi-mode environments" (fig. 4.1); it says '
-                "nothing of hard agents committing to one goal."
-            )
-        else:
-            text += (
-                f" On this run the pattern is mixed: {n - hard['seeds_committed']}/{n} hard seeds spread and "
+            return [
+                text,
+                (
+                    "On this run every hard seed commits to one goal and no soft seed does. The study's §4 says "
+                    'inference-version RL can "explore multi-goal/multi-mode environments" (fig. 4.1); it says '
+                    "nothing of hard agents committing to one goal."
+                ),
+            ]
+        return [
+            text,
+            (
+                f"On this run the pattern is mixed: {n - hard['seeds_committed']}/{n} hard seeds spread and "
                 f"{soft['seeds_committed']}/{n} soft seeds commit."
-            )
-        return text
+            ),
+        ]
 
 
 def shared_perturbation(config: MultiGoalConfig) -> str:

@@ -46,7 +46,10 @@ def test_multigoal_page_trains_and_shows_goals_visits_and_values(open_page, capt
     result = at.session_state["multigoal-result"]
     assert result.pretrained.config.hard_policy == "argmax"
     text = unescaped(captions(at))
-    assert result.verdict() in text and "tied_at_start" in text
+    assert all(line in text for line in result.verdict_lines()) and "tied_at_start" in text
+    assert " ".join(result.verdict_lines()) == result.verdict()  # the CLI's paragraph, unchanged
+    for element in (*at.caption, *at.subheader):
+        assert len(unescaped(element.value).split()) <= 80, element.value  # no paragraph over 80 words
     # 2/2 hard seeds are tied at the start: arg max sends both north by the tie rule, so no verdict on commitment
     assert "2/2 hard seeds hold exactly equal Q" in text and "no verdict on whether hard agents commit" in text
     assert "every hard seed commits to one goal" not in text and "as the study's §4 says" not in text
