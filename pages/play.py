@@ -144,8 +144,10 @@ def rational(store: DemoStore, mdp: TabularMDP, demo_id: str) -> None:
         st.info("Press **Fit β and ε** to fit both models to the set.")
         return
     comparisons = kept[1]
+    st.subheader(plain(comparisons[0].headline()))
     for c in comparisons:
-        st.caption(plain(c.verdict()))
+        for line in c.verdict_lines():
+            st.caption(plain(line))
     c = comparisons[0]
     s = c.soft
     st.plotly_chart(human.profile_figure(s.log_beta, s.profile, s.beta, s.beta_low, s.beta_high), key="play-profile")
@@ -175,17 +177,9 @@ def rational(store: DemoStore, mdp: TabularMDP, demo_id: str) -> None:
         hide_index=True,
         key="play-fit-table",
     )
-    st.caption(
-        "Conventions: V(goal) = 0 and discount γ in both models (so at small β the soft-optimal policy is not "
-        "uniform: it avoids the goal, which ends its entropy); the hard policy is value iteration's at the same γ; "
-        "'ties split' spreads ε-greedy's greedy mass evenly over actions within 1e-9 of the best Q, 'ties first' "
-        "gives it to the first such action (np.argmax, the study's code); the ε mass is uniform over all four "
-        "actions. The 95% interval is the likelihood-ratio one (χ²₁). The verdict is held out and replicated: each "
-        "half of the episodes is scored by both models fitted on the other half, and a model is called better only "
-        "if a sign test over that half's episodes is significant at 5% in both halves the same way. The study's "
-        "claim ('good model for human behavior') is about people in general: one player's set can support or fail "
-        "it for that player only."
-    )
+    with st.expander("How this is measured"):
+        for line in rationality.CONVENTIONS_TEXT:
+            st.caption(line)
 
 
 def wanted(store: DemoStore, mdp: TabularMDP, demo_id: str | None) -> None:
@@ -214,13 +208,14 @@ def wanted(store: DemoStore, mdp: TabularMDP, demo_id: str | None) -> None:
                     steps = store.get(demo_id)[1]
                 result = irl.fit(mdp, steps, features=features)
                 fit = rationality.compare(mdp, steps, GAMMAS[0])
-            st.session_state["play-irl-result"] = (source, agent, demo_id, result, fit)
+            identified = irl.entries(mdp, steps) > 0
+            st.session_state["play-irl-result"] = (source, agent, demo_id, result, fit, identified)
         except (*DEMO_ERRORS, CapacityError) as exc:
             st.error(plain(exc))
     kept = st.session_state.get("play-irl-result")
     if not kept:
         return
-    source, agent, kept_id, result, fit = kept
+    source, agent, kept_id, result, fit, identified = kept
     who = f"100 rollouts of {agent}" if agent else f"set {kept_id}"
     ended = "converged" if result.converged else "not converged"
     st.caption(
@@ -237,7 +232,13 @@ def wanted(store: DemoStore, mdp: TabularMDP, demo_id: str | None) -> None:
         key="play-true-reward",
     )
     cols[1].plotly_chart(
-        human.reward_figure(mdp, result.reward, title="Recovered reward (nats: β·r)", unit="nats"),
+        human.reward_figure(
+            mdp,
+            result.reward,
+            title="Recovered reward (nats: β·r); blank: not identified",
+            unit="nats",
+            identified=identified,
+        ),
         key="play-irl-reward",
     )
     cols = st.columns(2)
@@ -258,8 +259,9 @@ st.caption(
     "Play episodes on the cliff with the arrow keys (click the grid first; on a phone, the arrow buttons): "
     "each finished episode (goal reached, cut, or ended by you) is kept as a demonstration, owned by this "
     "browser. Then measure how rational the play was under the soft-optimal model against ε-greedy, and "
-    "which reward explains it. " + LIMITS
+    "which reward explains it."
 )
+st.caption(LIMITS)
 store, problem = demos.store()
 owner = identity.browser_id()
 address = demos.keyed_address()

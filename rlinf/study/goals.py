@@ -185,8 +185,27 @@ class GoalsResult:
         """bool[n_seeds]: hard seeds whose first moves share the maximal Q exactly (:func:`start_ties` > 1)."""
         return start_ties(self.pretrained.mdp, self.pretrained.states["hard"].q) > 1
 
+    def headline(self) -> str:
+        """One plain sentence: do soft agents spread over the goals and hard ones commit to one?"""
+        s, n = self.summary(), self.pretrained.config.seeds
+        hard, soft = s["hard"], s["soft"]
+        text = (
+            f"Soft agents spread over the goals (goal entropy {soft['goal_entropy']:.2f} of at most "
+            f"{math.log(4):.2f} nats, {soft['seeds_committed']}/{n} seeds commit); hard agents commit to one goal "
+            f"in {hard['seeds_committed']}/{n} seeds"
+        )
+        tied = int(self.tied_seeds().sum())
+        if tied:
+            text += f", {tied} of them only because tied Q-values go to the first move (the tie rule decides)"
+        return text + "."
+
     def verdict(self) -> str:
-        """What this run measured about "hard commits to one goal, soft covers every mode". When hard
+        """What this run measured about "hard commits to one goal, soft covers every mode" (the
+        paragraphs of :meth:`verdict_lines` as one)."""
+        return " ".join(self.verdict_lines())
+
+    def verdict_lines(self) -> list[str]:
+        """:meth:`verdict` as short paragraphs: the measurements, then what they say. When hard
         seeds are tied at the start, their commitment (arg max) or spread (split) is the tie rule's,
         so no verdict on commitment is given."""
         config, s = self.pretrained.config, self.summary()
@@ -202,12 +221,15 @@ class GoalsResult:
         tied_mask = self.tied_seeds()
         tied = int(tied_mask.sum())
         if tied and config.hard_policy == "split":
-            return text + (
-                f" {tied}/{n} hard seeds hold exactly equal Q for several first moves, and the "
-                "tie-splitting policy spreads them evenly: their spread measures the tie rule, not a "
-                "preference the agent learned. Evaluate with arg max (Table 3.1) or perturb the goal "
-                "rewards to measure commitment."
-            )
+            return [
+                text,
+                (
+                    f"{tied}/{n} hard seeds hold exactly equal Q for several first moves, and the "
+                    "tie-splitting policy spreads them evenly: their spread measures the tie rule, not a "
+                    "preference the agent learned. Evaluate with arg max (Table 3.1) or perturb the goal "
+                    "rewards to measure commitment."
+                ),
+            ]
         if tied:
             top = np.nan_to_num(goal_shares(self.outcomes["hard"][tied_mask])).argmax(axis=1)
             where = ", ".join(
@@ -219,25 +241,34 @@ class GoalsResult:
                 if untied
                 else ""
             )
-            return text + (
-                f" {tied}/{n} hard seeds hold exactly equal Q for several first moves; the arg max takes the first "
-                f"of them in the action order ({where}), so their commitment is the tie rule's, not a preference "
-                "the agent learned: with ties split the same Q-tables spread over the tied moves. This run gives "
-                "no verdict on whether hard agents commit to one goal; perturb the goal rewards (a world without "
-                f"exact ties) to measure it, or split ties to see the spread.{rest}"
-            )
+            return [
+                text,
+                (
+                    f"{tied}/{n} hard seeds hold exactly equal Q for several first moves; the arg max takes the first "
+                    f"of them in the action order ({where}), so their commitment is the tie rule's, not a preference "
+                    "the agent learned: with ties split the same Q-tables spread over the tied moves."
+                ),
+                (
+                    "This run gives no verdict on whether hard agents commit to one goal; perturb the goal rewards "
+                    f"(a world without exact ties) to measure it, or split ties to see the spread.{rest}"
+                ),
+            ]
         if hard["seeds_committed"] == n and soft["seeds_committed"] == 0:
-            text += (
-                " On this run every hard seed commits to one goal and no soft seed does. The study's §4 says "
-                'inference-version RL can "explore multi-goal/multi-mode environments" (fig. 4.1); it says '
-                "nothing of hard agents committing to one goal."
-            )
-        else:
-            text += (
-                f" On this run the pattern is mixed: {n - hard['seeds_committed']}/{n} hard seeds spread and "
+            return [
+                text,
+                (
+                    "On this run every hard seed commits to one goal and no soft seed does. The study's §4 says "
+                    'inference-version RL can "explore multi-goal/multi-mode environments" (fig. 4.1); it says '
+                    "nothing of hard agents committing to one goal."
+                ),
+            ]
+        return [
+            text,
+            (
+                f"On this run the pattern is mixed: {n - hard['seeds_committed']}/{n} hard seeds spread and "
                 f"{soft['seeds_committed']}/{n} soft seeds commit."
-            )
-        return text
+            ),
+        ]
 
 
 def shared_perturbation(config: MultiGoalConfig) -> str:

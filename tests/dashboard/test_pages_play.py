@@ -3,8 +3,10 @@ library's, the IRL draws the true and the recovered reward and the policy, the c
 
 from __future__ import annotations
 
+import json
 import re
 
+import numpy as np
 from streamlit.testing.v1 import AppTest
 
 from rlinf.core import demos
@@ -16,6 +18,7 @@ from rlinf.store.identities import keyed, load_secret
 from rlinf.store.runstore import RunStore
 from rlinf.study.rationality import compare
 from tests.conftest import APP
+from tests.dashboard.test_pages_multigoal import decoded
 
 
 def unescaped(text: str) -> str:
@@ -68,7 +71,11 @@ def test_fit_and_irl_show_the_librarys_numbers(db, captions):
     assert not at.exception, [e.message for e in at.exception]
     expected = compare(compile_env("CliffWalking-v1"), mine, 0.95)
     text = unescaped(captions(at))
-    assert expected.verdict() in text and "γ = 0.99" in text
+    assert all(line in text for line in expected.verdict_lines()) and "γ = 0.99" in text
+    assert expected.headline() in [unescaped(h.value) for h in at.subheader]  # the section opens with it
+    assert expected.headline().startswith("The soft-optimal model explains this play better")  # sampled at β = 3
+    for element in (*at.caption, *at.subheader):
+        assert len(unescaped(element.value).split()) <= 80, element.value  # no paragraph over 80 words
     assert "ties first" in text and "held out and replicated" in text  # the conventions are stated
     assert len(at.get("plotly_chart")) == 1  # the profile likelihood
     table = next(d.value for d in at.dataframe if "nats per step" in d.value.columns)
@@ -79,6 +86,15 @@ def test_fit_and_irl_show_the_librarys_numbers(db, captions):
     assert not at.exception, [e.message for e in at.exception]
     assert len(at.get("plotly_chart")) == 4  # profile, true reward, recovered reward, policy
     assert "under the recovered reward" in unescaped(captions(at))
+    recovered = json.loads(at.get("plotly_chart")[2].proto.spec)
+    assert recovered["layout"]["title"]["text"].endswith("blank: not identified")
+    moves = {0: (-1, 0), 1: (0, 1), 2: (1, 0), 3: (0, -1)}  # the cell each move enters, by the grid's geometry
+    entered = set()
+    for state, action in zip(mine.state, mine.action):
+        (r, c), (dr, dc) = divmod(int(state), 12), moves[int(action)]
+        entered.add(min(max(r + dr, 0), 3) * 12 + min(max(c + dc, 0), 11))
+    z = np.asarray(decoded(recovered["data"][0]["z"]), dtype=float).ravel()
+    assert np.isnan(z).sum() == 48 - len(entered)
 
 
 def test_the_fit_holds_a_slot_and_is_refused_when_none_is_free(db, captions):

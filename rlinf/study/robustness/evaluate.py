@@ -26,6 +26,9 @@ Robust CSV, columns ``ROBUST_COLUMNS`` (a public contract), one row per (agent, 
     optimum_p_cut                   the same for the discounted-optimal policy (1: at γ the optimum
                                     itself never reaches the goal, as on a strong wind)
     occupancy_entropy, visited_fraction, cliff_distance     coverage (rlinf.core.coverage)
+    p_goal                          probability that the episode ends in a goal within the cap
+    policy_id                       which of the agent's distinct learned policies this seed's is
+                                    (0, 1, …; seeds with the same id learned the same policy)
 """
 
 from __future__ import annotations
@@ -37,132 +40,24 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rlinf.core.cancel import check
-from rlinf.core.chain import capped, chains, discounted, policy_iteration
-from rlinf.core.config import MAX_SEEDS, ConfigError, TrainConfig, check_beta
-from rlinf.core.coverage import COVERAGE_COLUMNS, coverage
+from rlinf.core.chain import Chains, capped, chains, discounted, policy_iteration
+from rlinf.core.coverage import coverage
 from rlinf.core.exact import solve
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.perturb import KINDS, perturbed
-from rlinf.core.policy import TIE_RULES, policy_without_exploration
+from rlinf.core.policy import policy_without_exploration
 from rlinf.core.progress import Progress, advance
 from rlinf.core.training import build_mdp, train
-
-DEFAULT_BETAS = (1.0, 3.0, 10.0)
-DEFAULT_PS = tuple(round(0.05 * i, 2) for i in range(11))
-"""p = 0, 0.05, …, 0.5."""
-ROBUST_ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "FrozenLake8x8-v1")
-"""Registered grid worlds with four compass moves and hazards: the worlds a perturbation is defined on."""
-MAX_BETAS = 6
-MAX_PS = 21
-CHAIN_BATCH = 256
-"""Policies evaluated together: 256 × 64² floats is 8 MB per matrix stack on FrozenLake8x8."""
-MAX_P = 0.6
-"""Strongest perturbation: past it a wind leaves so little way to the goal that the undiscounted
-optimum (tens of thousands of steps) is beyond value iteration's reach."""
-CONVENTIONS = ("discounted", "capped")
-"""Which return a verdict compares: E[Σ γᵗ r], or the undiscounted return cut at the step cap."""
-MEASURES = (
-    "expected_return",
-    "optimum",
-    "regret",
-    "capped_return",
-    "capped_optimum",
-    "capped_regret",
-    "p_cut",
-    "optimum_p_cut",
-    *COVERAGE_COLUMNS,
+from rlinf.study.robustness.config import (
+    CHAIN_BATCH,
+    MAX_PS,
+    MEASURES,
+    OPTIMUM_OF,
+    REACHES_GOAL,
+    ROBUST_COLUMNS,
+    Agent,
+    RobustConfig,
 )
-"""The numbers measured per (agent, seed, kind, p)."""
-OPTIMUM_OF = {"expected_return": "optimum", "capped_return": "capped_optimum"}
-"""The optimum that bounds each return."""
-ROBUST_COLUMNS = (
-    "env",
-    "agent",
-    "algo",
-    "beta",
-    "ties",
-    "seed",
-    "kind",
-    "p",
-    "gamma",
-    "cap",
-    *MEASURES,
-)
-
-
-@dataclass(frozen=True)
-class Agent:
-    """One trained learner read one way: its algorithm, β (soft) and tie rule (hard)."""
-
-    algo: str
-    beta: float | None = None
-    ties: str | None = None
-
-    @property
-    def name(self) -> str:
-        return f"soft-b{self.beta:g}" if self.algo == "soft" else f"{self.algo}-{self.ties}"
-
-
-@dataclass(frozen=True)
-class RobustConfig:
-    """The experiment: agents, seeds (``seeds`` per block × ``replicates`` blocks), perturbations."""
-
-    env: str = "CliffWalking-v1"
-    betas: tuple[float, ...] = DEFAULT_BETAS
-    seeds: int = 10
-    """Seeds per block; blocks are disjoint: seed…seed+K−1, seed+K…, …"""
-    replicates: int = 2
-    seed: int = 0
-    kinds: tuple[str, ...] = KINDS
-    ps: tuple[float, ...] = DEFAULT_PS
-    train: TrainConfig = field(default_factory=TrainConfig)
-    """Everything else of training (the study's defaults); its env, algo, β and seeds are set here."""
-
-    def validate(self) -> RobustConfig:
-        """Raise ConfigError (one line) naming the first bad setting; return self. The env must be
-        one of ROBUST_ENVS (checked before anything is made)."""
-        if self.env not in ROBUST_ENVS:
-            raise ConfigError(f"robustness runs on the grid worlds {', '.join(ROBUST_ENVS)}; not on {self.env!r}")
-        if not 1 <= len(self.betas) <= MAX_BETAS:
-            raise ConfigError(f"give 1..{MAX_BETAS} betas, got {len(self.betas)}")
-        for beta in self.betas:
-            check_beta(beta)
-        if len(set(self.betas)) != len(self.betas):
-            raise ConfigError("each beta once, please")
-        if not (1 <= self.replicates and 1 <= self.seeds and self.seeds * self.replicates <= MAX_SEEDS):
-            raise ConfigError(f"seeds x replicates must be in 1..{MAX_SEEDS:,}, got {self.seeds} x {self.replicates}")
-        bad = [k for k in self.kinds if k not in KINDS]
-        if bad or not self.kinds or len(set(self.kinds)) != len(self.kinds):
-            raise ConfigError(f"kinds must be distinct names among {', '.join(KINDS)}, got {', '.join(self.kinds)}")
-        if not 1 <= len(self.ps) <= MAX_PS or any(not 0.0 <= p <= MAX_P for p in self.ps):
-            raise ConfigError(f"give 1..{MAX_PS} perturbation levels p in [0, {MAX_P:g}], got {self.ps}")
-        if list(self.ps) != sorted(set(self.ps)):
-            raise ConfigError("perturbation levels p must be increasing, each once")
-        self.train_config("q").validate()
-        if self.train.edits or self.train.as_printed:
-            raise ConfigError(
-                "robustness trains on the registered world with the textbook updates: no edits, not as printed"
-            )
-        if not 0.0 <= self.train.gamma < 1.0:
-            raise ConfigError(f"the discounted evaluation needs gamma < 1, got {self.train.gamma}")
-        return self
-
-    @property
-    def all_seeds(self) -> int:
-        return self.seeds * self.replicates
-
-    def train_config(self, algo: str, beta: float = 1.0) -> TrainConfig:
-        return self.train.with_(env=self.env, algo=algo, beta=beta, seeds=self.all_seeds, seed=self.seed)
-
-    @property
-    def trainings(self) -> list[tuple[str, float | None]]:
-        """(algo, β or None) of each training, in order: the units ``on_progress`` counts."""
-        return [("q", None), ("sarsa", None)] + [("soft", b) for b in self.betas]
-
-    @property
-    def agents(self) -> list[Agent]:
-        hard = [Agent(algo, ties=t) for algo in ("q", "sarsa") for t in TIE_RULES]
-        return hard + [Agent("soft", beta=b) for b in self.betas]
 
 
 @dataclass
@@ -174,8 +69,11 @@ class RobustResult:
     measures: dict[str, np.ndarray]
     """ROBUST_COLUMNS' numeric measures, each float[n_agents, n_seeds, n_kinds, n_ps]."""
     cap: int
+    policy_ids: np.ndarray | None = None
+    """int[n_agents, n_seeds]: each seed's policy among its agent's distinct ones (equal ids, equal
+    policies); None for a result built by hand (then every seed counts as its own policy)."""
     memo: dict = field(default_factory=dict, repr=False, compare=False)
-    """Verdicts already computed from this result (rlinf.study.robust_verdict): a result is read
+    """Verdicts already computed from this result (rlinf.study.robustness.verdict): a result is read
     by every session that asks for the same settings, so each verdict is tested once."""
 
     @property
@@ -201,7 +99,33 @@ class RobustResult:
             "cap": np.full(idx.shape[1], self.cap),
         }
         rows.update({k: v.ravel() for k, v in self.measures.items()})
+        rows["policy_id"] = self.policy_of()[idx[0], idx[1]]
         return {col: rows[col] for col in ROBUST_COLUMNS}
+
+    def policy_of(self) -> np.ndarray:
+        """int[n_agents, n_seeds]: :attr:`policy_ids`, or each seed its own policy when unknown."""
+        if self.policy_ids is not None:
+            return self.policy_ids
+        n_agents, n_seeds = self.measures[next(iter(self.measures))].shape[:2]
+        return np.broadcast_to(np.arange(n_seeds), (n_agents, n_seeds))
+
+    def distinct_policies(self, agent: str) -> int:
+        """How many different policies the agent learned over all seeds: the number of independent
+        units its seeds really are (20 seeds of one policy are one measurement)."""
+        return int(np.unique(self.policy_of()[self.names.index(agent)]).size)
+
+    def reaches_goal(self, agent: str) -> np.ndarray:
+        """bool[n_seeds]: seeds whose policy ends in the goal with probability ≥ REACHES_GOAL on the
+        unperturbed world (p = 0 of the first kind; every kind's p = 0 is that world). A result
+        without ``p_goal`` (built by hand) counts every seed as reaching it."""
+        if "p_goal" not in self.measures:
+            return np.ones(self.policy_of().shape[1], dtype=bool)
+        base = int(np.argmin(self.config.ps))
+        return self.measures["p_goal"][self.names.index(agent), :, 0, base] >= REACHES_GOAL
+
+    @property
+    def names(self) -> list[str]:
+        return [x.name for x in self.agents]
 
     def optimum_loops_from(self, kind: str) -> float | None:
         """The smallest p from which the discounted-optimal policy's episode is cut at the cap more
@@ -258,7 +182,7 @@ def evaluate_all(config: RobustConfig, base: TabularMDP, pi: np.ndarray, cap: in
     for i, kind in enumerate(config.kinds):
         for j, p in enumerate(config.ps):
             mdp = perturbed(base, kind, p)
-            value, occupancy, ret, cut = _batched(mdp, flat, gamma, cap)
+            value, occupancy, ret, cut, goal = _batched(mdp, flat, gamma, cap)
             best, best_capped, optimum_cut = optimum(mdp, kind, p, gamma, cap)
             cells = {
                 "expected_return": value,
@@ -270,6 +194,7 @@ def evaluate_all(config: RobustConfig, base: TabularMDP, pi: np.ndarray, cap: in
                 "p_cut": cut,
                 "optimum_p_cut": np.full(value.size, optimum_cut),
                 **coverage(mdp, occupancy),
+                "p_goal": goal,
             }
             for name, v in cells.items():
                 out[name][:, :, i, j] = np.asarray(v).reshape(n_a, n_s)
@@ -277,13 +202,39 @@ def evaluate_all(config: RobustConfig, base: TabularMDP, pi: np.ndarray, cap: in
 
 
 def _batched(mdp: TabularMDP, pi: np.ndarray, gamma: float, cap: int) -> tuple[np.ndarray, ...]:
-    """Discounted value, occupancy, capped return and cut probability of policies ``pi`` [B, S, A],
-    CHAIN_BATCH at a time (a chain batch holds a few S×S matrices per policy)."""
+    """Discounted value, occupancy, capped return, cut probability and goal probability of policies
+    ``pi`` [B, S, A], CHAIN_BATCH at a time (a chain batch holds a few S×S matrices per policy)."""
     parts = []
     for first in range(0, len(pi), CHAIN_BATCH):
-        c = chains(mdp, pi[first : first + CHAIN_BATCH])
-        parts.append((*discounted(c, mdp.start, gamma), *capped(c, mdp.start, cap)))
+        batch = pi[first : first + CHAIN_BATCH]
+        c = chains(mdp, batch)
+        parts.append(
+            (*discounted(c, mdp.start, gamma), *capped(c, mdp.start, cap), goal_probability(mdp, batch, c, cap))
+        )
     return tuple(np.concatenate(column) for column in zip(*parts, strict=True))
+
+
+def goal_probability(mdp: TabularMDP, pi: np.ndarray, c: Chains, cap: int) -> np.ndarray:
+    """float[B]: probability that an episode of each policy ends in a goal within ``cap`` steps —
+    the capped return of a chain whose only reward is 1 on a step that terminates in a goal."""
+    goals = np.zeros(mdp.n_states, dtype=bool)
+    goals[list(mdp.grid.goals if mdp.grid else ())] = True
+    into_goal = mdp.terminated & goals[mdp.next_state]  # [S, A, K]
+    reward = np.einsum("bsa,sak->bs", pi, mdp.prob * into_goal)
+    reward[:, mdp.terminal] = 0.0
+    return capped(Chains(c.step, reward), mdp.start, cap)[0]
+
+
+def distinct_ids(pi: np.ndarray) -> np.ndarray:
+    """int[n_agents, n_seeds]: per agent, which of its distinct policies each seed's is (policies equal
+    to 1e-9 in every probability are the same policy; ids in order of first appearance)."""
+    ids = np.zeros(pi.shape[:2], dtype=np.int64)
+    for a in range(pi.shape[0]):
+        rows = np.round(pi[a].reshape(pi.shape[1], -1), 9)
+        _, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+        order = np.argsort(np.argsort(first))
+        ids[a] = order[inverse.ravel()]
+    return ids
 
 
 def optimum(mdp: TabularMDP, kind: str, p: float, gamma: float, cap: int) -> tuple[float, float, float]:
@@ -321,4 +272,5 @@ def robustness(
     base = build_mdp(config.train_config("q"))
     cap = config.train_config("q").resolved_max_steps(base.max_episode_steps)
     agents = config.agents
-    return RobustResult(config, agents, evaluate_all(config, base, policies(agents, learned), cap), cap)
+    pi = policies(agents, learned)
+    return RobustResult(config, agents, evaluate_all(config, base, pi, cap), cap, distinct_ids(pi))
