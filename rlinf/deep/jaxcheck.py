@@ -1,0 +1,24 @@
+"""Whether the ``deep`` extra is installed, asked without importing JAX's heavy modules twice."""
+
+from __future__ import annotations
+
+import importlib.util
+
+INSTALL_HINT = "the deep learners need JAX: pip install '.[deep]' (or pip install 'rlinf[deep]')"
+"""The one line the deep commands and page show when JAX, optax or flax is missing."""
+_NEEDED = ("jax", "optax", "flax")
+
+
+def missing() -> list[str]:
+    """The deep extra's packages that cannot be imported here (empty: all present)."""
+    return [name for name in _NEEDED if importlib.util.find_spec(name) is None]
+
+
+class JaxMissing(RuntimeError):
+    """Raised by :func:`require_jax`; its message is :data:`INSTALL_HINT`."""
+
+
+def require_jax() -> None:
+    """Raise :class:`JaxMissing` (one line: how to install the extra) unless JAX, optax and flax import."""
+    if missing():
+        raise JaxMissing(INSTALL_HINT)
