@@ -59,7 +59,7 @@ class Cliff:
     def mdp(self) -> TabularMDP:
         mdp = compile_env(self.env_id)
         if not mdp.deterministic:
-            raise ValueError(f"{self.env_id} is not deterministic: the functional cliff steps only deterministic models")
+            raise ValueError(f"{self.env_id} is not deterministic: the functional cliff steps deterministic models")
         return mdp
 
     @cached_property

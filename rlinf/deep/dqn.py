@@ -24,7 +24,7 @@ import optax
 
 from rlinf.deep import replay
 from rlinf.deep.functional import Transition, World, step_autoreset
-from rlinf.deep.nets import MLP
+from rlinf.deep.nets import MLP, Functional
 
 
 @dataclass(frozen=True)
@@ -103,7 +103,7 @@ def policy_logits(cfg: Config, q: jax.Array) -> jax.Array:
 
 def make(world: World, cfg: Config):
     """Pure ``init(key) -> Carry``, ``run(carry, n) -> (Carry, Log[n, envs])`` and ``q(params, obs)``."""
-    net = MLP(cfg.hidden, world.n_actions)
+    net = Functional(lambda key: MLP(world.obs_dim, cfg.hidden, world.n_actions, key))
     optimiser = optax.adam(cfg.lr)
 
     def epsilon(iteration: jax.Array) -> jax.Array:
@@ -151,8 +151,9 @@ def make(world: World, cfg: Config):
     def init(key: jax.Array) -> Carry:
         k_net, k_env, key = jax.random.split(key, 3)
         env_state, obs = jax.vmap(world.reset)(jax.random.split(k_env, cfg.num_envs))
-        params = net.init(k_net, obs[0])
-        example = Transition(obs[0], jnp.int32(0), jnp.float32(0), obs[0], jnp.bool_(False), jnp.bool_(False), jnp.int32(0))
+        params = net.init(k_net)
+        no = jnp.bool_(False)
+        example = Transition(obs[0], jnp.int32(0), jnp.float32(0), obs[0], no, no, jnp.int32(0))
         buffer = replay.empty(example, cfg.buffer_size)
         return Carry(params, params, optimiser.init(params), buffer, env_state, obs, key, jnp.int32(0), jnp.int32(0))
 

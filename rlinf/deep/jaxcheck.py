@@ -5,8 +5,8 @@ from __future__ import annotations
 import importlib.util
 
 INSTALL_HINT = "the deep learners need JAX: pip install '.[deep]' (or pip install 'rlinf[deep]')"
-"""The one line the deep commands and page show when JAX, optax or flax is missing."""
-_NEEDED = ("jax", "optax", "flax")
+"""The one line the deep commands and page show when JAX, optax or equinox is missing."""
+_NEEDED = ("jax", "optax", "equinox")
 
 
 def missing() -> list[str]:
@@ -19,6 +19,6 @@ class JaxMissing(RuntimeError):
 
 
 def require_jax() -> None:
-    """Raise :class:`JaxMissing` (one line: how to install the extra) unless JAX, optax and flax import."""
+    """Raise :class:`JaxMissing` (one line: how to install the extra) unless JAX, optax and equinox import."""
     if missing():
         raise JaxMissing(INSTALL_HINT)
