@@ -26,8 +26,15 @@ STANDABLE = np.arange(37)
 def learned_q(beta: float | None) -> np.ndarray:
     world = Cliff(features="onehot", max_steps=50, start="uniform")
     cfg = dqn.Config(
-        steps=12_000, num_envs=4, beta=beta, gamma=GAMMA, lr=1e-3, learning_starts=500,
-        target_period=100, eps_start=1.0, eps_end=1.0,
+        steps=12_000,
+        num_envs=4,
+        beta=beta,
+        gamma=GAMMA,
+        lr=1e-3,
+        learning_starts=500,
+        target_period=100,
+        eps_start=1.0,
+        eps_end=1.0,
     )
     init, run, q = dqn.make(world, cfg)
     carry, _ = driver.train(init, run, [0, 1], cfg.iterations, chunk=cfg.iterations)
