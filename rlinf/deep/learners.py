@@ -84,15 +84,10 @@ def build(algo: str, world: World, cfg: Any) -> Learner:
     return Learner(algo, world, cfg, init, run, act)
 
 
-def seed_slice(carry: Any, index: int) -> Any:
-    """One seed's carry out of a vmapped block."""
-    return jax.tree.map(lambda x: x[index], carry)
-
-
-def rollouts(learner: Learner, carry: Any, n: int, key: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """``n`` episodes of every seed in ``carry`` from the world's start, acting by the policy without
-    exploration: (goal[seeds, n] with −1 for none, positions[seeds, n, max_steps + 1, obs_dim],
-    frozen after the episode ends)."""
+def rollout_fn(learner: Learner, n: int) -> Callable[[Any, jax.Array], tuple[jax.Array, jax.Array]]:
+    """A jitted ``roll(carry, key)``: ``n`` episodes of every seed in ``carry`` from the world's start,
+    acting by the policy without exploration. Returns goal[seeds, n] (−1: none) and
+    positions[seeds, n, max_steps + 1, obs_dim], frozen after the episode ends."""
     world = learner.world
 
     def one_seed(c, k):
@@ -112,5 +107,9 @@ def rollouts(learner: Learner, carry: Any, n: int, key: jax.Array) -> tuple[jax.
         (_, _, goal, _), path = jax.lax.scan(step, start, jax.random.split(k_act, world.max_steps))
         return goal, jnp.concatenate([obs[None], path], axis=0).swapaxes(0, 1)
 
-    seeds = jax.tree.leaves(carry)[0].shape[0]
-    return jax.jit(jax.vmap(one_seed))(carry, jax.random.split(key, seeds))
+    @jax.jit
+    def roll(carry: Any, key: jax.Array) -> tuple[jax.Array, jax.Array]:
+        seeds = jax.tree.leaves(carry)[0].shape[0]
+        return jax.vmap(one_seed)(carry, jax.random.split(key, seeds))
+
+    return roll

@@ -32,8 +32,9 @@ class MultiGoal:
     goal_reward: float = mg.GOAL_REWARD
     init_sigma: float = mg.INIT_SIGMA
     max_steps: int = mg.MAX_STEPS
-    goal_rewards: tuple[float, float, float, float] | None = None
-    """Per-goal rewards instead of ``goal_reward`` for all four (fine-tuning pays one goal only)."""
+    only_goal: int | None = None
+    """The fine-tuning variant: only this goal (an index of ``GOALS``) exists — it alone ends the
+    episode, pays and is measured to; the other three are plain floor."""
 
     obs_dim: int = 2
 
@@ -63,11 +64,12 @@ class MultiGoal:
         velocity = self.velocity(action)
         position = jnp.clip(state.position + velocity, -mg.BOUND, mg.BOUND)
         distances = jnp.sqrt(jnp.sum((position - jnp.asarray(mg.GOALS)) ** 2, axis=1))
+        if self.only_goal is not None:
+            distances = jnp.where(jnp.arange(4) == self.only_goal, distances, jnp.inf)
         nearest = jnp.min(distances)
         reached = nearest < mg.GOAL_RADIUS
         goal = jnp.where(reached, jnp.argmin(distances), -1).astype(jnp.int32)
-        pays = jnp.asarray(self.goal_rewards if self.goal_rewards is not None else (self.goal_reward,) * 4, jnp.float32)
         reward = -self.actuation_cost * jnp.sum(velocity**2) - self.distance_cost * nearest**self.distance_power
-        reward = reward + jnp.where(reached, pays[jnp.maximum(goal, 0)], 0.0)
+        reward = reward + jnp.where(reached, self.goal_reward, 0.0)
         t = state.t + 1
         return State(position, t), Step(position, reward, reached, (t >= self.max_steps) & ~reached, goal)

@@ -1,0 +1,162 @@
+"""Fig. 4.2, deep and small: are soft-pretrained Q-networks easier to fine-tune?
+
+Soft DQN and DQN pretrain on the discrete multi-goal world with all four goals paying (every seed
+of every block in one vmapped program). Each pretrained network, and a fresh one (scratch), is
+then fine-tuned by the *same* learner (``fine_tuner``: DQN or soft DQN, constant ε) on a variant where only the east goal
+exists (``MultiGoal(only_goal=0)``: the other three neither end the episode nor pay, and the
+distance cost is to east), so the arms differ in their start only. Fixing the goal loses
+nothing: the world is symmetric and which goal a hard agent committed to is the seed's chance.
+Every ``eval_every`` vector steps the policy without exploration (greedy, or softmax(β·Q)) is rolled out from the
+start; a run has *reached and held* when at least ``threshold`` of those rollouts end at east at
+``hold`` evaluations in a row. Its score is the env steps taken by the first of them (the
+training episodes finished by then are reported too): a deep budget is in steps, and episodes
+differ in length between arms, so an episode count censored at each run's own total would
+depend on the arm. Runs that never hold are censored at the budget + 1 step, never dropped.
+
+The unit is the pretrained seed: d = steps(hard-pretrained) − steps(soft-pretrained) (positive:
+soft fine-tunes faster), and each pretraining against scratch, each through
+:func:`rlinf.study.replication.replicated`, as the tabular fine-tuning verdict does.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import jax
+import numpy as np
+
+from rlinf.deep import driver, learners
+from rlinf.deep.multigoal_jax import MultiGoal
+from rlinf.study.finetune_verdict import FASTER, VS_SCRATCH
+from rlinf.study.replication import replicated, seed_blocks
+
+ARMS = ("hard-pretrained", "soft-pretrained", "scratch")
+TARGET_GOAL = 0
+"""East: the one goal that pays while fine-tuning."""
+EVAL_STREAM = 9_000_011
+
+
+@dataclass(frozen=True)
+class Settings:
+    seeds: int = 8
+    """K, seeds per block."""
+    blocks: int = 2
+    first_seed: int = 0
+    pretrain_steps: int = 16_000
+    """Env steps per seed of pretraining (all four goals paying)."""
+    finetune_steps: int = 8_000
+    """Env steps per seed of fine-tuning (only east pays)."""
+    beta: float = learners.DEFAULT_BETA
+    """β of the soft pretraining."""
+    fine_tuners: tuple[str, ...] = ("dqn", "soft-dqn")
+    """Each learner here fine-tunes every arm (soft DQN at ``beta``); each gets its own verdict."""
+    epsilon: float = 0.1
+    """The fine-tuning learner's constant ε (the same for every arm)."""
+    eval_every: int = 25
+    """Vector steps between evaluations."""
+    rollouts: int = 32
+    threshold: float = 0.8
+    """Share of evaluation rollouts that must end at the paying goal."""
+    hold: int = 2
+    """Consecutive evaluations at or above the threshold."""
+
+
+def first_held(shares: np.ndarray, threshold: float, hold: int) -> np.ndarray:
+    """int[seeds]: index of the first evaluation that starts ``hold`` in a row at or above
+    ``threshold`` (shares[seeds, evaluations]); −1 where none does."""
+    good = shares >= threshold
+    out = np.full(shares.shape[0], -1)
+    for s in range(shares.shape[0]):
+        for e in range(shares.shape[1] - hold + 1):
+            if good[s, e : e + hold].all():
+                out[s] = e
+                break
+    return out
+
+
+def _pretrain(algo: str, seeds: list[int], settings: Settings, progress) -> object:
+    cfg = learners.config(algo, steps=settings.pretrain_steps, beta=settings.beta, num_envs=8, batch_size=64)
+    learner = learners.build(algo, MultiGoal(discrete=True), cfg)
+    tick = (lambda done, *_: progress(f"pretrain {algo}", done, learner.iterations) or True) if progress else None
+    carry, _ = driver.train(learner.init, learner.run, seeds, learner.iterations, chunk=500, on_chunk=tick)
+    return carry.params
+
+
+def _finetune(
+    fine_tuner: str, start_params, seeds: list[int], settings: Settings, name: str, progress
+) -> dict[str, np.ndarray]:
+    """Per seed: env steps and training episodes to reach and hold (censored: budget + 1 step), and
+    whether it never held."""
+    cfg = learners.config(
+        fine_tuner, steps=settings.finetune_steps, num_envs=8, batch_size=64, learning_starts=500,
+        eps_start=settings.epsilon, eps_end=settings.epsilon, beta=settings.beta,
+    )  # fmt: skip
+    learner = learners.build(fine_tuner, MultiGoal(discrete=True, only_goal=TARGET_GOAL), cfg)
+    carry = jax.jit(jax.vmap(learner.init))(driver.seed_keys([s + EVAL_STREAM for s in seeds]))
+    if start_params is not None:
+        carry = carry._replace(params=start_params, target=start_params)
+    roll = learners.rollout_fn(learner, settings.rollouts)
+    shares, episodes, steps = [], [], []
+    finished = np.zeros(len(seeds))
+
+    def on_chunk(done, c, log):
+        finished[:] += log.done.sum(axis=(1, 2))
+        goal, _ = roll(c, jax.random.key(EVAL_STREAM + done))
+        shares.append((np.asarray(goal) == TARGET_GOAL).mean(axis=1))
+        episodes.append(finished.copy())
+        steps.append(done * cfg.num_envs)
+        if progress:
+            progress(f"finetune {name} by {fine_tuner}", done, learner.iterations)
+        return True
+
+    driver.train(learner.init, learner.run, seeds, learner.iterations, chunk=settings.eval_every,
+                 on_chunk=on_chunk, carry=carry)  # fmt: skip
+    shares_a, episodes_a = np.stack(shares, axis=1), np.stack(episodes, axis=1)
+    first = first_held(shares_a, settings.threshold, settings.hold)
+    held = first >= 0
+    at = np.maximum(first, 0)
+    return {
+        "steps": np.where(held, np.asarray(steps, dtype=np.float64)[at], cfg.iterations * cfg.num_envs + 1),
+        "episodes": np.where(held, episodes_a[np.arange(len(seeds)), at], np.nan),
+        "never": ~held,
+    }
+
+
+def run(settings: Settings, progress: Callable[[str, int, int], None] | None = None) -> dict:
+    """The study as JSON-ready data (``rlinf deep finetune --json``)."""
+    started = time.perf_counter()
+    blocks = seed_blocks(settings.first_seed, settings.seeds, settings.blocks)
+    seeds = [s for block in blocks for s in block]
+    starts = {
+        "hard-pretrained": _pretrain("dqn", seeds, settings, progress),
+        "soft-pretrained": _pretrain("soft-dqn", seeds, settings, progress),
+        "scratch": None,
+    }
+    report: dict = {"settings": settings.__dict__, "target_goal": "east", "fine_tuners": {}}
+    for fine_tuner in settings.fine_tuners:
+        runs = {arm: _finetune(fine_tuner, starts[arm], seeds, settings, arm, progress) for arm in ARMS}
+
+        def tested(a: str, b: str, words: tuple[str, str], runs=runs) -> dict:
+            d = runs[b]["steps"] - runs[a]["steps"]  # positive: arm a needed fewer steps
+            index = {s: i for i, s in enumerate(seeds)}
+            v = replicated([(list(block), d[[index[s] for s in block]]) for block in blocks], *words)
+            return {k: (None if isinstance(x, float) and math.isnan(x) else x) for k, x in v.as_dict().items()}
+
+        report["fine_tuners"][fine_tuner] = {
+            "arms": {
+                arm: {
+                    "median_steps": float(np.median(runs[arm]["steps"])),
+                    "never_held": int(runs[arm]["never"].sum()),
+                    "steps": [float(x) for x in runs[arm]["steps"]],
+                    "episodes": [None if math.isnan(x) else float(x) for x in runs[arm]["episodes"]],
+                }
+                for arm in ARMS
+            },
+            "verdict": tested("soft-pretrained", "hard-pretrained", FASTER),
+            "vs_scratch": {arm: tested(arm, "scratch", VS_SCRATCH) for arm in ("hard-pretrained", "soft-pretrained")},
+        }
+    report["seconds"] = round(time.perf_counter() - started, 1)
+    return report
