@@ -2,16 +2,17 @@
 
 Soft DQN and DQN pretrain on the discrete multi-goal world with all four goals paying (every seed
 of every block in one vmapped program). Each pretrained network, and a fresh one (scratch), is
-then fine-tuned by the *same* learner (``fine_tuner``: DQN or soft DQN, constant ε) on a variant where only the east goal
-exists (``MultiGoal(only_goal=0)``: the other three neither end the episode nor pay, and the
-distance cost is to east), so the arms differ in their start only. Fixing the goal loses
-nothing: the world is symmetric and which goal a hard agent committed to is the seed's chance.
-Every ``eval_every`` vector steps the policy without exploration (greedy, or softmax(β·Q)) is rolled out from the
-start; a run has *reached and held* when at least ``threshold`` of those rollouts end at east at
-``hold`` evaluations in a row. Its score is the env steps taken by the first of them (the
-training episodes finished by then are reported too): a deep budget is in steps, and episodes
-differ in length between arms, so an episode count censored at each run's own total would
-depend on the arm. Runs that never hold are censored at the budget + 1 step, never dropped.
+then fine-tuned by the *same* learner (each of ``fine_tuners`` in turn, constant ε) on a variant
+where only the east goal exists (``MultiGoal(only_goal=0)``: the other three neither end the
+episode nor pay, and the distance cost is to east), so the arms differ in their start only.
+Fixing the goal loses nothing: the world is symmetric and which goal a hard agent committed to
+is the seed's chance. Every ``eval_every`` vector steps the policy without exploration (greedy,
+or softmax(β·Q)) is rolled out from the start; a run has *reached and held* when at least
+``threshold`` of those rollouts end at east at ``hold`` evaluations in a row. Its score is the
+env steps taken by the first of them (the training episodes finished by then are reported too):
+a deep budget is in steps, and episodes differ in length between arms, so an episode count
+censored at each run's own total would depend on the arm. Runs that never hold are censored at
+the budget + 1 step, never dropped.
 
 The unit is the pretrained seed: d = steps(hard-pretrained) − steps(soft-pretrained) (positive:
 soft fine-tunes faster), and each pretraining against scratch, each through
