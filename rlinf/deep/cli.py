@@ -17,6 +17,7 @@ import math
 import sys
 from collections.abc import Callable
 
+from rlinf.core.errors import UserError
 from rlinf.deep.jaxcheck import JaxMissing, require_jax
 
 ALGOS = ("dqn", "soft-dqn", "sac", "td3")
@@ -78,12 +79,12 @@ def _world_flags(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Check the extra, then the action; ValueError and a missing extra are one line, exit 2."""
+    """Check the extra, then the action; bad input and a missing extra are one line on stderr, exit 2."""
     try:
         require_jax()
         _check(args)
         return args.deep_handler(args)
-    except (JaxMissing, ValueError) as exc:
+    except (JaxMissing, UserError, ValueError) as exc:
         print(f"rlinf deep {args.action}: error: {exc}", file=sys.stderr)
         return 2
 
