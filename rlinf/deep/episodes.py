@@ -55,9 +55,14 @@ def _one_seed(log, index: int, seed: int) -> dict[str, np.ndarray]:
     for e in range(envs):
         ends = np.flatnonzero(done[:, e])
         starts = np.concatenate([[0], ends[:-1] + 1])
-        sums = np.add.reduceat(reward[:, e], starts) if ends.size else np.zeros(0)
-        ent_sums = np.add.reduceat(np.nan_to_num(entropy[:, e], nan=0.0), starts) if ends.size else np.zeros(0)
-        ent_nan = np.add.reduceat(np.isnan(entropy[:, e]).astype(int), starts) if ends.size else np.zeros(0)
+        stop = ends[-1] + 1 if ends.size else 0  # reduceat's last sum would run on into the unfinished episode
+
+        def per_episode(x: np.ndarray, starts=starts, stop=stop) -> np.ndarray:
+            return np.add.reduceat(x[:stop], starts) if stop else np.zeros(0)
+
+        sums = per_episode(reward[:, e])
+        ent_sums = per_episode(np.nan_to_num(entropy[:, e], nan=0.0))
+        ent_nan = per_episode(np.isnan(entropy[:, e]).astype(np.int64))
         length = ends - starts + 1
         returns.append(sums)
         lengths.append(length)

@@ -107,9 +107,8 @@ def train_and_roll(
         return True
 
     carry, _ = driver.train(learner.init, learner.run, seeds, learner.iterations, chunk=500, on_chunk=on_chunk)
-    goals, paths = learners.rollouts(
-        learner, carry, settings.rollouts, jax.random.key(settings.first_seed + ROLLOUT_STREAM)
-    )
+    roll = learners.rollout_fn(learner, settings.rollouts)
+    goals, paths = roll(carry, jax.random.key(settings.first_seed + ROLLOUT_STREAM))
     goals = np.asarray(goals)
     return [goal_stats(s, goals[i]) for i, s in enumerate(seeds)], np.asarray(paths)
 

@@ -1,4 +1,4 @@
-"""Whether the ``deep`` extra is installed, asked without importing JAX's heavy modules twice."""
+"""Whether the ``deep`` extra is installed, asked without importing JAX (which takes seconds)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,16 @@ _NEEDED = ("jax", "optax", "equinox")
 
 
 def missing() -> list[str]:
-    """The deep extra's packages that cannot be imported here (empty: all present)."""
-    return [name for name in _NEEDED if importlib.util.find_spec(name) is None]
+    """The deep extra's packages that cannot be found here (empty: all present)."""
+    out = []
+    for name in _NEEDED:
+        try:
+            found = importlib.util.find_spec(name) is not None
+        except (ImportError, ValueError):  # a broken or blocked install
+            found = False
+        if not found:
+            out.append(name)
+    return out
 
 
 class JaxMissing(RuntimeError):
