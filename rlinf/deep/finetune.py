@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import jax
@@ -38,6 +39,8 @@ ARMS = ("hard-pretrained", "soft-pretrained", "scratch")
 TARGET_GOAL = 0
 """East: the one goal that pays while fine-tuning."""
 EVAL_STREAM = 9_000_011
+WORKERS = 2
+"""Programs trained at once (one per core of the machine this was sized on)."""
 
 
 @dataclass(frozen=True)
@@ -131,14 +134,14 @@ def run(settings: Settings, progress: Callable[[str, int, int], None] | None = N
     started = time.perf_counter()
     blocks = seed_blocks(settings.first_seed, settings.seeds, settings.blocks)
     seeds = [s for block in blocks for s in block]
-    starts = {
-        "hard-pretrained": _pretrain("dqn", seeds, settings, progress),
-        "soft-pretrained": _pretrain("soft-dqn", seeds, settings, progress),
-        "scratch": None,
-    }
+    with ThreadPoolExecutor(max_workers=WORKERS) as pool:  # a compiled program releases the GIL
+        hard, soft = pool.map(lambda algo: _pretrain(algo, seeds, settings, progress), ("dqn", "soft-dqn"))
+        starts = {"hard-pretrained": hard, "soft-pretrained": soft, "scratch": None}
+        jobs = [(tuner, arm) for tuner in settings.fine_tuners for arm in ARMS]
+        ran = dict(zip(jobs, pool.map(lambda j: _finetune(j[0], starts[j[1]], seeds, settings, j[1], progress), jobs)))
     report: dict = {"settings": settings.__dict__, "target_goal": "east", "fine_tuners": {}}
     for fine_tuner in settings.fine_tuners:
-        runs = {arm: _finetune(fine_tuner, starts[arm], seeds, settings, arm, progress) for arm in ARMS}
+        runs = {arm: ran[(fine_tuner, arm)] for arm in ARMS}
 
         def tested(a: str, b: str, words: tuple[str, str], runs=runs) -> dict:
             d = runs[b]["steps"] - runs[a]["steps"]  # positive: arm a needed fewer steps

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import jax
@@ -37,6 +38,8 @@ PAIRS = {"continuous": ("sac", "td3"), "discrete": ("soft-dqn", "dqn")}
 DIRECTIONS = ("soft-more-goals", "hard-more-goals")
 MIN_SHARE = 0.05
 """A goal counts as reached by a seed when at least this share of its rollouts end there."""
+WORKERS = 2
+"""Learners trained at once (one per core of the machine this was sized on)."""
 ROLLOUT_STREAM = 7_000_003
 """Rollouts of a learner with first seed s use ``jax.random.key(s + ROLLOUT_STREAM)``."""
 
@@ -137,10 +140,14 @@ def run(
     """The whole study as JSON-ready data (``rlinf deep goals --json``)."""
     started = time.perf_counter()
     report: dict = {"settings": settings.__dict__, "goals": list(GOAL_NAMES), "min_share": MIN_SHARE, "pairs": {}}
+    algos = [algo for pair in pairs for algo in PAIRS[pair]]
+    # Two learners at a time: a compiled JAX program releases the GIL, and one program of small
+    # networks keeps about one core busy.
+    with ThreadPoolExecutor(max_workers=WORKERS) as pool:
+        done = dict(zip(algos, pool.map(lambda a: train_and_roll(a, settings, progress)[0], algos)))
     for pair in pairs:
         soft_algo, hard_algo = PAIRS[pair]
-        soft, _ = train_and_roll(soft_algo, settings, progress)
-        hard, _ = train_and_roll(hard_algo, settings, progress)
+        soft, hard = done[soft_algo], done[hard_algo]
         v = verdict(soft, hard, settings)
         report["pairs"][pair] = {
             "soft": soft_algo,
