@@ -10,7 +10,7 @@ still bootstraps).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from typing import NamedTuple
 
@@ -42,7 +42,6 @@ class Cliff:
     max_steps: int = 100
     start: str = "start"
     env_id: str = "CliffWalking-v1"
-    _arrays: tuple = field(default=(), compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.features not in FEATURES:
@@ -51,9 +50,6 @@ class Cliff:
             raise ValueError(f"start must be one of {STARTS}, got {self.start!r}")
         if not self.max_steps >= 1:
             raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
-
-    def __hash__(self) -> int:
-        return hash((self.features, self.max_steps, self.start, self.env_id))
 
     @cached_property
     def mdp(self) -> TabularMDP:
@@ -78,7 +74,9 @@ class Cliff:
     def n_actions(self) -> int:
         return self.mdp.n_actions
 
-    act_dim: int = 0
+    @property
+    def act_dim(self) -> int:
+        return 0
 
     @property
     def obs_dim(self) -> int:

@@ -34,6 +34,8 @@ def train(
     env = env or DEFAULT_ENV[algo]
     w = world(env, features=features, max_steps=max_steps, actuation_cost=actuation_cost, distance_power=distance_power)
     overrides: dict[str, Any] = {"steps": steps}
+    if beta is not None and algo not in learners.SOFT:
+        raise ValueError(f"--beta is soft DQN's and SAC's: {algo} has no temperature")
     if beta is not None:
         overrides["beta"] = beta
     if gamma is not None:

@@ -60,6 +60,7 @@ def test_a_parquet_path_gets_the_same_columns(tmp_path, capsys):
         ),
         (["--algo", "dqn", "--env", "module:Evil-v0"], "unknown --env"),
         (["--algo", "dqn", "--autotune", "--steps", "16"], "--autotune is SAC's"),
+        (["--algo", "td3", "--beta", "2", "--steps", "16"], "--beta is soft DQN's and SAC's"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(argv, says, capsys):
