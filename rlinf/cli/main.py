@@ -19,6 +19,7 @@ from rlinf.cli.runs import add_runs
 from rlinf.cli.solve import add_solve
 from rlinf.cli.sweep import add_sweep
 from rlinf.cli.train import add_train
+from rlinf.deep.cli import add_parser as add_deep
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -52,4 +53,5 @@ def _parser() -> argparse.ArgumentParser:
     add_presets(sub)
     add_robust(sub)
     cli_demos.add_commands(sub)
+    add_deep(sub)
     return parser
