@@ -11,7 +11,6 @@ anyone; no URL carries a capability.
 from __future__ import annotations
 
 import contextlib
-import os
 from collections.abc import Iterator
 
 import streamlit as st
@@ -20,15 +19,20 @@ from rlinf.core import settings
 from rlinf.core.config import TrainConfig
 from rlinf.core.ids import is_run_id
 from rlinf.live import LiveRun, NotOwnerError, RunManager, Slot
-from rlinf.store import browsers
+from rlinf.store import browsers, identities
 from rlinf.store.runstore import RunStore, StoreError
-from ui import identity
+from ui import identity, origin
+from ui.paths import db_path
 
 MAX_ACTIVE = settings.later(settings.whole, "RLINF_MAX_RUNS", 8)
 """Server-wide cap on runs training at once (RLINF_MAX_RUNS)."""
 MAX_PER_SESSION = settings.later(settings.whole, "RLINF_MAX_RUNS_PER_SESSION", max(1, MAX_ACTIVE // 2))
 """One session's share of MAX_ACTIVE, runs and in-line jobs (β sweeps, fine-tuning) together
 (RLINF_MAX_RUNS_PER_SESSION; default half the server cap)."""
+MAX_PER_ADDRESS = settings.later(settings.whole, "RLINF_MAX_RUNS_PER_ADDRESS", MAX_PER_SESSION)
+"""One client address's share of MAX_ACTIVE, whatever browser identities it shows
+(RLINF_MAX_RUNS_PER_ADDRESS; default one browser's share): a cookie costs nothing to mint, an
+address does. Behind a proxy, set RLINF_TRUSTED_PROXY so that its X-Forwarded-For counts."""
 MAX_SESSION_RUNS = 50
 """Most runs a session lists (and its URL carries): Streamlit drops a query string with more
 than about a thousand parameters, and with it every run."""
@@ -38,18 +42,19 @@ IDLE_TIMEOUT_S = settings.later(settings.number, "RLINF_IDLE_TIMEOUT", 600.0, ab
 
 def manager() -> RunManager:
     """The one RunManager of this server process, with the run store if it can be opened."""
-    return _manager(_db_path())
+    return _manager(db_path())
 
 
 @st.cache_resource
 def _manager(db_path: str) -> RunManager:
     store, _ = _store(db_path)  # the kernel is compiled as the server starts (ui/server.py)
-    return RunManager(max_active=MAX_ACTIVE, idle_timeout=IDLE_TIMEOUT_S, store=store, max_per_session=MAX_PER_SESSION)
-
-
-def _db_path() -> str:
-    """The cache key of the resources: one store (and manager) per database path."""
-    return str(os.environ.get("RLINF_DB") or RunStore.default_path())
+    return RunManager(
+        max_active=MAX_ACTIVE,
+        idle_timeout=IDLE_TIMEOUT_S,
+        store=store,
+        max_per_session=MAX_PER_SESSION,
+        max_per_address=MAX_PER_ADDRESS,
+    )
 
 
 @st.cache_resource
@@ -57,18 +62,20 @@ def _store(db_path: str) -> tuple[RunStore | None, str | None]:
     try:
         store = RunStore(db_path)
         store.mark_interrupted()
+        if not store.read_only:
+            identities.migrate(store, identity.secret())  # raw cookies of older versions, once
         return store, None
     except (StoreError, OSError) as exc:
         return None, str(exc)
 
 
 def store() -> RunStore | None:
-    return _store(_db_path())[0]
+    return _store(db_path())[0]
 
 
 def store_problem() -> str | None:
     """Why the run store could not be opened (runs then live only in memory)."""
-    return _store(_db_path())[1]
+    return _store(db_path())[1]
 
 
 def session_run_ids() -> list[str]:
@@ -118,7 +125,13 @@ def start(config: TrainConfig, *, label: str = "", throttle: float | None = None
     of); CapacityError when the server or this browser's share (MAX_PER_SESSION) is full,
     ConfigError/ValueError for bad input."""
     live = manager().start(
-        config, label=label, throttle=throttle, session=_session_tokens(), owner=identity.browser_id(), preset=preset
+        config,
+        label=label,
+        throttle=throttle,
+        session=_session_tokens(),
+        owner=identity.browser_id(),
+        address=client_address(),
+        preset=preset,
     )
     _own(live)
     return live
@@ -127,7 +140,9 @@ def start(config: TrainConfig, *, label: str = "", throttle: float | None = None
 def continue_run(run_id: str, throttle: float | None = None) -> LiveRun:
     """Continue a stored run (interrupted, stopped or error) as this browser's own, at
     ``throttle`` episodes/s (None: full speed; a run's speed is not stored with it)."""
-    live = manager().continue_run(run_id, session=_session_tokens(), throttle=throttle, owner=identity.browser_id())
+    live = manager().continue_run(
+        run_id, session=_session_tokens(), throttle=throttle, owner=identity.browser_id(), address=client_address()
+    )
     _own(live)
     return live
 
@@ -151,8 +166,20 @@ def next_free() -> str:
 
 
 def free_slots() -> int:
-    """How many more runs or jobs this session may start now (its share and the server's cap)."""
-    return manager().free_slots(_session_tokens())
+    """How many more runs or jobs this session may start now (its share, its address's and the
+    server's cap)."""
+    return manager().free_slots(_session_tokens(), client_address())
+
+
+def free_and_why() -> tuple[int, str]:
+    """free_slots() and the cap that bounds it, in words (rlinf.live.RunManager.free_and_why)."""
+    return manager().free_and_why(_session_tokens(), client_address())
+
+
+def client_address() -> str | None:
+    """The client's address as ui.origin decided it (a trusted proxy's X-Forwarded-For, else the
+    peer; loopback as 127.0.0.1); None outside a server (headless AppTest)."""
+    return st.context.headers.get(origin.CLIENT)
 
 
 @contextlib.contextmanager
@@ -162,7 +189,7 @@ def slot(what: str) -> Iterator[Slot]:
     released when the block ends, however it ends, including when Streamlit stops the script
     because its tab went away (at the next st.* call, e.g. a progress update). A job run with
     ``ui.jobs.run`` is cancelled once the slot is revoked (the server shuts down)."""
-    held = manager().take_slot(what, session=_session_tokens())
+    held = manager().take_slot(what, session=_session_tokens(), address=client_address())
     slots = st.session_state.setdefault("slot_keys", [])
     slots.append(held.token)
     try:

@@ -43,7 +43,15 @@ from rlinf.core.mdp import TabularMDP
 from rlinf.core.progress import Progress
 from rlinf.study.distributed import cell_seeds, ray_map, ray_session
 from rlinf.study.finetune_lanes import FINETUNE_STREAM, Lanes, finetune_hyper, other_tie_rule, run_lanes
-from rlinf.study.finetune_verdict import ARMS, ArmRuns, LearnerVerdict, censored_median, learner_verdict, sentence
+from rlinf.study.finetune_verdict import (
+    ARMS,
+    ArmRuns,
+    LearnerVerdict,
+    censored_median,
+    learner_verdict,
+    sentence,
+    sentence_lines,
+)
 from rlinf.study.goals import start_ties
 from rlinf.study.multigoal import ALGO, MultiGoalConfig, Pretrained, policy_outcomes, pretrain, variant_mdp
 from rlinf.study.replication import seed_blocks
@@ -151,12 +159,15 @@ class FinetuneResult:
         """The verdict as a table, one row per (learner, seed block), with the combined word and the
         estimate beside each, and the arms' medians (for the page and the CLI)."""
         rows: dict[str, list] = {k: [] for k in ("learner", "seeds", "soft faster", "hard faster", "tied", "p")}
+        rows.update({"p (Holm)": [], "power": []})
         rows.update({k: [] for k in ("block says", "verdict", "estimate [95% interval]", *ARMS)})
         for learner, v in self.verdicts().items():
             for b in v.verdict.blocks:
                 for key, value in zip(rows, (learner, f"{b.seeds[0]}–{b.seeds[-1]}", b.wins, b.losses, b.ties)):
                     rows[key].append(value)
                 rows["p"].append(round(b.p, 4))
+                rows["p (Holm)"].append(None if b.p_adjusted is None else round(b.p_adjusted, 4))
+                rows["power"].append(f"{b.power:.0%}")
                 rows["block says"].append(b.word)
                 rows["verdict"].append(v.word)
                 e = v.verdict
@@ -269,8 +280,15 @@ class FinetuneResult:
         }
 
     def as_json(self) -> dict:
-        """``finetune --json``: ``{"learners": {"q": ..., "soft": ...}}``."""
-        return {"learners": {learner: v.as_dict() for learner, v in self.verdicts().items()}}
+        """``finetune --json``: ``{"learners": {"q": ..., "soft": ...}, "headline": ..., "thresholds":
+        {"0.7": ..., "0.8": ..., "0.9": ...}}`` (rlinf.study.finetune_words)."""
+        from rlinf.study.finetune_words import headline, thresholds_json
+
+        return {
+            "learners": {learner: v.as_dict() for learner, v in self.verdicts().items()},
+            "headline": headline(self),
+            "thresholds": thresholds_json(self),
+        }
 
     def verdict(self) -> str:
         """What this run measured, per learner, in words (:func:`rlinf.study.finetune_verdict.sentence`),
@@ -292,6 +310,15 @@ class FinetuneResult:
             for lr, v in self.verdicts().items()
         ]
         return f"{parts[0][:-1]} ({ties}). {parts[1]}"
+
+    def verdict_lines(self) -> list[str]:
+        """:meth:`verdict`'s numbers as short lines, learner by learner (the page's method section)."""
+        rule = self.config.hard_policy
+        lines = []
+        for lr, v in self.verdicts().items():
+            name = "Fine-tuned by Q-learning" if lr == "q" else "Fine-tuned by soft Q"
+            lines += sentence_lines(v, name, RULE_NAMES[rule] if lr == "q" else None, _episodes)
+        return lines
 
     def table(self) -> dict[str, np.ndarray]:
         """FINETUNE_COLUMNS rows, goal-major, then condition, seed, episode."""

@@ -7,14 +7,16 @@ from collections.abc import Callable
 
 import streamlit as st
 
-from rlinf.core.config import ALGOS, PARAMS, RANGES, TrainConfig, configs_for, whole
+from rlinf.core.config import ALGOS, PARAMS, RANGES, TrainConfig, configs_for, parse_betas, whole
 from rlinf.core.errors import UserError
+from rlinf.core.fields import ALLOWED, check_field
 from rlinf.core.labels import ALGO_NAMES
 from rlinf.live import ACTIVE, CapacityError
 from rlinf.live.timing import start_duration
 from rlinf.study import presets
 from ui import state, widgets
 from ui.keep import keep
+from ui.text import plain
 
 SPEEDS = (1, 2, 5, 10, 20, 50, 100, 200, 500, "max")
 # Episodes per second a run may train at ("max": as fast as the machine goes).
@@ -29,8 +31,11 @@ TEXT_FIELDS = ("seeds", "episodes")
 would have turned it into 0 and said "got 0")."""
 NUMBER_FIELDS = ("alpha", "gamma", "eps_start", "eps_end", "eps_decay", "max_steps", "seed")
 """Number fields of the form, each drawn from its spec (rlinf.core.config.PARAMS): no widget
-bounds and no integer widgets (either would silently replace what the user typed);
-configs_for and TrainConfig.validate check every value and the page says what is allowed."""
+bounds and no integer widgets (either would silently replace what the user typed), and no
+default value in the widget (cleared, a field is empty, not silently 0). Every page run checks
+every field (field_errors) and shows one line per bad one under the form, so an error never
+depends on whether Start's click or the field's commit reached the server first; configs_for
+and TrainConfig.validate check the whole config at Start."""
 
 
 def form_default(key: str) -> float | int:
@@ -51,8 +56,30 @@ def number(where, key: str):
         allowed = f"a whole number in {RANGES[key]}; {RANGES['seed_episodes']}"
         return where.text_input(spec.label, key=keep(key, str(form_default(key))), help=f"Allowed: {allowed}")
     return where.number_input(
-        spec.label, step=spec.step, format="%g", key=keep(key, float(form_default(key))), help=f"Allowed: {RANGES[key]}"
+        spec.label,
+        value=None,
+        step=spec.step,
+        format="%g",
+        key=keep(key, float(form_default(key))),
+        help=f"Allowed: {ALLOWED[key]}",
     )
+
+
+def field_errors(algos: list[str]) -> list[str]:
+    """One line per field of the form whose value is not allowed, naming it as its label does
+    (β only when soft Q is picked: it is ignored otherwise)."""
+    ss, errors = st.session_state, []
+    for key in (*TEXT_FIELDS, *NUMBER_FIELDS):
+        try:
+            check_field(key, ss.get(key))
+        except UserError as exc:
+            errors.append(str(exc))
+    if "soft" in algos:
+        try:
+            parse_betas(ss.get("betas") or "", "β")
+        except UserError as exc:
+            errors.append(str(exc))
+    return errors
 
 
 def new_runs_form() -> None:
@@ -89,7 +116,10 @@ def new_runs_form() -> None:
             help="First-index argmax, no terminal masking, no step cap: the "
             "appendix code exactly. Off: the textbook-correct learners.",
         )
-        if b[0].button("Start", type="primary", key="start", icon=":material/play_arrow:"):
+        errors = field_errors(algos)
+        for line in errors:  # every run shows them: no click and commit order can hide one
+            st.error(plain(line))
+        if b[0].button("Start", type="primary", key="start", icon=":material/play_arrow:") and not errors:
             start(lambda: configs_for(algos, betas, form_base(env, as_printed)), throttle(speed))
         for col, name in zip(b[1:3], presets.STUDY_PRESETS):
             agents = " and ".join(ALGO_NAMES[algo] for algo, _ in presets.STUDY_PRESETS[name])
@@ -116,6 +146,29 @@ def expected(speed: int | str) -> None:
     if long:  # a caption, not a warning box: it is advice about the form, shown while it is filled in
         st.caption(f"⚠️ Start trains for a long time: {text}. Raise the speed or train fewer episodes to wait less.")
     st.caption(f"Speed {speed} episodes/s: " + (f"{text}; " if text and not long else "") + how)
+
+
+ERROR = "form-error"
+"""Why the last Start started nothing, with the form's values then: shown on every run until a
+value changes or a Start succeeds (never popped by the run that drew it, which a rerun arriving
+under load can throw away before the browser sees it)."""
+FORM_KEYS = ("env", "algos", "betas", "speed", "as_printed", *TEXT_FIELDS, *NUMBER_FIELDS)
+
+
+def form_state() -> tuple:
+    """The form's values as a Start reads them."""
+    return tuple(repr(st.session_state.get(k)) for k in FORM_KEYS)
+
+
+def start_error() -> str | None:
+    """Why the last Start started nothing, while the form still holds the values it refused."""
+    kept = st.session_state.get(ERROR)
+    if kept is None:
+        return None
+    if kept[1] != form_state():
+        del st.session_state[ERROR]
+        return None
+    return kept[0]
 
 
 def preset_configs(name: str, as_printed: bool) -> list[TrainConfig]:
@@ -146,21 +199,17 @@ def start(make_configs: Callable[[], list[TrainConfig]], throttle: float | None,
     """Start the runs ``make_configs`` describes; any bad input becomes one st.error line."""
     try:
         configs = make_configs()
-        free, server_free = state.free_slots(), state.manager().free_slots()
+        free, cap = state.free_and_why()  # which cap binds: the server's, the browser's or the address's
         if len(configs) > free:
-            cap = (  # the session's own cap frees only when its own runs end; the server's, also by release
-                f"a session trains at most {state.MAX_PER_SESSION} at once"
-                if free < server_free
-                else f"this server trains at most {state.manager().max_active} at once; {state.next_free()}"
-            )
             raise CapacityError(
                 f"{len(configs)} runs asked for but this session may start only {free} now ({cap}): "
                 "stop a run or start fewer"
             )
         started = [state.start(config, throttle=throttle, preset=preset).run_id for config in configs]
     except UserError as exc:
-        st.session_state["error"] = str(exc)
+        st.session_state[ERROR] = (str(exc), form_state())
         return
+    st.session_state.pop(ERROR, None)
     st.session_state["started_at"] = time.monotonic()
     first_chunks(started)
 
