@@ -197,7 +197,8 @@ with guard.section("The settings"):
         config = controls()
     except ConfigError as exc:
         st.error(plain(exc))
-    if st.button("Train hard and soft agents", type="primary", key="mg-run", disabled=config is None) and config:
+    fresh = st.button("Train hard and soft agents", type="primary", key="mg-run", disabled=config is None)
+    if fresh and config:
         train(config)
 result: GoalsResult | None = st.session_state.get(RESULT_KEY)
 if result is None:
@@ -205,12 +206,20 @@ if result is None:
 else:
     if result.pretrained.config != config:
         st.caption("Showing the last run; the settings above have changed since — press Train to rerun.")
-    for name, draw in (
+    sections = (
         ("The verdict", summary_caption),
         ("The seed table", seed_table),
         ("The histograms", histograms),
         ("The pictures", pictures),
         ("The downloads", download_buttons),
-    ):
+    )
+    # the training is over in a moment; drawing its eight seeds' charts and pictures is the wait
+    # a user sees (5 s measured): a bar says so, section by section, on the run that trained
+    bar = st.progress(0.0, text="Trained: drawing the results …") if fresh else None
+    for i, (name, draw) in enumerate(sections):
+        if bar is not None:
+            bar.progress(i / len(sections), text=f"Trained: drawing {name.lower()} ({i + 1} of {len(sections)})")
         with guard.section(name):
             draw(result)
+    if bar is not None:
+        bar.empty()

@@ -27,6 +27,11 @@ BUTTONS = {  # the button that fills a page with its results, text that says the
     "dp_steps": ("Jump to convergence", re.compile(r"converged at sweep"), False),
     "multigoal": ("Train hard and soft agents", re.compile(r"Download rollouts CSV"), True),
 }
+FIELDS = {  # a job sure to train for more than a second: its bar is asserted, not its clock
+    # (click-to-results also counts drawing the results, which can outlast a warm, quick job)
+    "beta_sweep": [("Seeds", "6")],
+    "multigoal": [("Training episodes", "3000")],
+}
 WATCH_PROGRESS = """() => { window.rlinfSawProgress = false; window.rlinfJobStart = performance.now();
     const seen = () => { if (document.querySelector('[data-testid=stProgress]')) window.rlinfSawProgress = true; };
     new MutationObserver(seen).observe(document.body, { childList: true, subtree: true }); seen(); }"""
@@ -106,12 +111,17 @@ def test_a_study_page_reads_well_at_1400_and_390(shared_server, tab: Page, path:
     settled(tab)
     if path in BUTTONS:
         button, done, job = BUTTONS[path]
+        for label, value in FIELDS.get(path, []):
+            field = tab.get_by_role("spinbutton", name=label, exact=True)
+            field.fill(value)
+            field.press("Enter")
+            settled(tab)
         tab.evaluate(WATCH_PROGRESS)
         t0 = time.monotonic()
         tab.get_by_role("button", name=button).click()
-        tab.get_by_text(done).first.wait_for(timeout=120_000)
+        tab.get_by_text(done).filter(visible=True).first.wait_for(timeout=120_000)
         took, saw = time.monotonic() - t0, tab.evaluate("() => window.rlinfSawProgress")
-        assert saw or took <= 1.0 or not job, f"{button!r} trained for {took:.1f} s with no progress bar"
+        assert saw or not job, f"{button!r} trained for {took:.1f} s with no progress bar"
     assert tab.locator("[data-testid='stException']").count() == 0
     found = at_both_widths(tab, lambda: plots_drawn(tab))
     assert not found, "\n".join(found)
