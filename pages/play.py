@@ -29,6 +29,9 @@ GAMMAS = (0.95, 0.99)
 NEW_SET = "a new set"
 MAX_ACKED = 1000
 """Episode ids the session remembers as handled (the grid drops them from its outbox)."""
+MAX_EPISODES_PER_MESSAGE = 5
+"""Episodes one grid message may hand in (a player finishes one at a time; a crafted client
+sending hundreds has the rest dropped, with a line saying so)."""
 DEMO_ERRORS = (UserError,)
 LIMITS = (
     f"Ceilings: an episode is cut at {MAX_EPISODE_STEPS} steps; a set keeps at most {MAX_EPISODES} episodes "
@@ -37,8 +40,9 @@ LIMITS = (
 )
 
 
-def record(store: DemoStore, owner: str, mdp: TabularMDP) -> None:
-    """The grid, and every episode it finished stored in the chosen set (a new one if none)."""
+def record(store: DemoStore, owner: str, mdp: TabularMDP, address: str | None) -> None:
+    """The grid, and every episode it finished stored in the chosen set (a new one, made only
+    once its first episode passes the checks, if none); at most MAX_EPISODES_PER_MESSAGE a message."""
     mine = [r for r in store.list_sets(owner) if r.env == mdp.env_id]
     chosen = st.selectbox(
         "Record into", [NEW_SET] + [r.demo_id for r in mine], key=f"play-into-{mdp.env_id}", format_func=str
@@ -48,16 +52,25 @@ def record(store: DemoStore, owner: str, mdp: TabularMDP) -> None:
         human.play_model(mdp), max_steps=MAX_EPISODE_STEPS, acked=acked, key=f"play-grid-{mdp.env_id}"
     )
     fresh = [e for e in episodes if isinstance(e, dict) and str(e.get("id"))[:40] not in acked]
-    for episode in fresh:
+    for episode in fresh[:MAX_EPISODES_PER_MESSAGE]:
         acked.append(str(episode.get("id"))[:40])
         try:
+            steps = from_steps(episode.get("steps"))
             if chosen == NEW_SET:
-                chosen = store.create(mdp.env_id, owner)
+                chosen, number = store.start_set(owner, mdp, steps, address=address), 0
                 st.session_state[f"play-pending-{mdp.env_id}"] = chosen
-            number = store.append_episode(chosen, owner, mdp, from_steps(episode.get("steps")))
+            else:
+                number = store.append_episode(chosen, owner, mdp, steps, address=address)
             st.session_state["play-message"] = (False, f"Kept episode {number} in set {chosen}.")
         except DEMO_ERRORS as exc:
             st.session_state["play-message"] = (True, str(exc))
+    if len(fresh) > MAX_EPISODES_PER_MESSAGE:
+        acked.extend(str(e.get("id"))[:40] for e in fresh[MAX_EPISODES_PER_MESSAGE:])
+        st.session_state["play-message"] = (
+            True,
+            f"{len(fresh)} episodes arrived at once; the first {MAX_EPISODES_PER_MESSAGE} were handled, "
+            "the rest dropped",
+        )
     del acked[:-MAX_ACKED]
     if fresh:
         st.rerun()  # the grid learns which episodes are handled; the set list shows the new one
@@ -75,7 +88,7 @@ def pending_choice(env_id: str) -> None:
         st.session_state[f"play-into-{env_id}"] = pending
 
 
-def my_sets(store: DemoStore, owner: str, env_id: str) -> str | None:
+def my_sets(store: DemoStore, owner: str, env_id: str, address: str | None) -> str | None:
     """The browser's sets of this world: a table, download, upload, delete; the one picked."""
     mine = [r for r in store.list_sets(owner) if r.env == env_id]
     if mine:
@@ -105,7 +118,7 @@ def my_sets(store: DemoStore, owner: str, env_id: str) -> str | None:
     if upload is not None and st.button("Import it", key="play-import"):
         try:
             mdp = compile_env(env_id)
-            ids = store.import_sets(check(mdp, read_demos_csv(upload.getvalue())), env_id, owner)
+            ids = store.import_sets(check(mdp, read_demos_csv(upload.getvalue())), env_id, owner, address=address)
             st.success(plain(f"Imported {', '.join(ids)}."))
         except DEMO_ERRORS as exc:
             st.error(plain(exc))
@@ -117,15 +130,24 @@ def rational(store: DemoStore, mdp: TabularMDP, demo_id: str) -> None:
     record_, steps = store.get(demo_id)
     key = (demo_id, record_.steps)
     if st.button("Fit β and ε", key="play-fit", type="primary"):
-        with st.spinner("Soft value iteration on a grid of β (a few seconds the first time) ..."):
-            st.session_state["play-fit-result"] = (key, [rationality.compare(mdp, steps, g) for g in GAMMAS])
+        try:  # a fit trains (soft value iteration per β): it holds one of the session's slots
+            with (
+                state.slot("β and ε fit"),
+                st.spinner("Soft value iteration on a grid of β (a few seconds the first time) ..."),
+            ):
+                st.session_state["play-fit-result"] = (key, [rationality.compare(mdp, steps, g) for g in GAMMAS])
+        except CapacityError as exc:
+            st.error(plain(exc))
+            return
     kept = st.session_state.get("play-fit-result")
     if not kept or kept[0] != key:
         st.info("Press **Fit β and ε** to fit both models to the set.")
         return
     comparisons = kept[1]
+    st.subheader(plain(comparisons[0].headline()))
     for c in comparisons:
-        st.caption(plain(c.verdict()))
+        for line in c.verdict_lines():
+            st.caption(plain(line))
     c = comparisons[0]
     s = c.soft
     st.plotly_chart(human.profile_figure(s.log_beta, s.profile, s.beta, s.beta_low, s.beta_high), key="play-profile")
@@ -155,17 +177,9 @@ def rational(store: DemoStore, mdp: TabularMDP, demo_id: str) -> None:
         hide_index=True,
         key="play-fit-table",
     )
-    st.caption(
-        "Conventions: V(goal) = 0 and discount γ in both models (so at small β the soft-optimal policy is not "
-        "uniform: it avoids the goal, which ends its entropy); the hard policy is value iteration's at the same γ; "
-        "'ties split' spreads ε-greedy's greedy mass evenly over actions within 1e-9 of the best Q, 'ties first' "
-        "gives it to the first such action (np.argmax, the study's code); the ε mass is uniform over all four "
-        "actions. The 95% interval is the likelihood-ratio one (χ²₁). The verdict is held out and replicated: each "
-        "half of the episodes is scored by both models fitted on the other half, and a model is called better only "
-        "if a sign test over that half's episodes is significant at 5% in both halves the same way. The study's "
-        "claim ('good model for human behavior') is about people in general: one player's set can support or fail "
-        "it for that player only."
-    )
+    with st.expander("How this is measured"):
+        for line in rationality.CONVENTIONS_TEXT:
+            st.caption(line)
 
 
 def wanted(store: DemoStore, mdp: TabularMDP, demo_id: str | None) -> None:
@@ -194,13 +208,14 @@ def wanted(store: DemoStore, mdp: TabularMDP, demo_id: str | None) -> None:
                     steps = store.get(demo_id)[1]
                 result = irl.fit(mdp, steps, features=features)
                 fit = rationality.compare(mdp, steps, GAMMAS[0])
-            st.session_state["play-irl-result"] = (source, agent, demo_id, result, fit)
+            identified = irl.entries(mdp, steps) > 0
+            st.session_state["play-irl-result"] = (source, agent, demo_id, result, fit, identified)
         except (*DEMO_ERRORS, CapacityError) as exc:
             st.error(plain(exc))
     kept = st.session_state.get("play-irl-result")
     if not kept:
         return
-    source, agent, kept_id, result, fit = kept
+    source, agent, kept_id, result, fit, identified = kept
     who = f"100 rollouts of {agent}" if agent else f"set {kept_id}"
     ended = "converged" if result.converged else "not converged"
     st.caption(
@@ -217,7 +232,13 @@ def wanted(store: DemoStore, mdp: TabularMDP, demo_id: str | None) -> None:
         key="play-true-reward",
     )
     cols[1].plotly_chart(
-        human.reward_figure(mdp, result.reward, title="Recovered reward (nats: β·r)", unit="nats"),
+        human.reward_figure(
+            mdp,
+            result.reward,
+            title="Recovered reward (nats: β·r); blank: not identified",
+            unit="nats",
+            identified=identified,
+        ),
         key="play-irl-reward",
     )
     cols = st.columns(2)
@@ -238,10 +259,12 @@ st.caption(
     "Play episodes on the cliff with the arrow keys (click the grid first; on a phone, the arrow buttons): "
     "each finished episode (goal reached, cut, or ended by you) is kept as a demonstration, owned by this "
     "browser. Then measure how rational the play was under the soft-optimal model against ε-greedy, and "
-    "which reward explains it. " + LIMITS
+    "which reward explains it."
 )
+st.caption(LIMITS)
 store, problem = demos.store()
 owner = identity.browser_id()
+address = demos.keyed_address()
 if store is None or owner is None:
     st.error(plain(problem or "this browser has no id yet: reload the page"))
 else:
@@ -256,10 +279,10 @@ else:
     picked = None
     with guard.section("The grid"):
         pending_choice(env_id)
-        record(store, owner, mdp)
+        record(store, owner, mdp, address)
     with guard.section("Your demonstrations"):
         st.subheader("Your demonstrations")
-        picked = my_sets(store, owner, env_id)
+        picked = my_sets(store, owner, env_id, address)
     st.subheader("How rational was that?")
     with guard.section("How rational was that?"):
         if picked:

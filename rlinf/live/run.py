@@ -40,6 +40,11 @@ class LiveRun:
         self.owner = owner
         """The browser whose run this is (its identity, ui.identity), None for a CLI run or a
         session without one; it controls the run as the token's holder does."""
+        self.palette_index: int | None = None
+        """The colour its owner's page draws it in (an index into the run palette): a page that
+        views the run uses it too where it is free there."""
+        self.address: str | None = None
+        """The client address that started or continued it (its share, RunManager.max_per_address)."""
         self.custom_label = label
         """The name the user gave the run ('' for none): labels add what changed since."""
         self.config0 = run.config
@@ -91,9 +96,12 @@ class LiveRun:
                 self._paused, self.status = False, "running"
                 self._wake.notify_all()
 
-    def stop(self) -> None:
-        """Ask the run to stop; it ends within about a thousand steps (returns at once)."""
+    def stop(self, warning: str | None = None) -> None:
+        """Ask the run to stop (saying ``warning`` as why, if given); it ends within about a
+        thousand steps (returns at once)."""
         with self._lock:
+            if warning is not None:
+                self.warning = warning
             self._stop = True
             self._interrupt()
 

@@ -41,6 +41,9 @@ LOG_BETA_STEP = 0.05
 """Largest grid step in log β of the exact profile (324 soft solves over [0.001, 10000])."""
 UPSAMPLE = 10
 """Interpolated points per grid step (a resolution of 0.5% in β)."""
+FLAT_TOLERANCE = 1e-6
+"""Log-likelihoods within this many nats of the maximum fit equally: the profile's numerical noise
+(soft solves to 1e-12, interpolation) is far below it, any real preference of the data far above."""
 CHI2_95 = 3.841458820694124
 """The 95% quantile of χ² with one degree of freedom."""
 TIE_TOLERANCE = 1e-9
@@ -101,6 +104,21 @@ class BetaFit:
     """float[F]: the interpolated profile's x, for the figure."""
     profile: np.ndarray
     """float[F]: ℓ(β) there."""
+    flat_low: float = math.nan
+    """Smallest β around β̂ whose ℓ is within FLAT_TOLERANCE of the maximum (the flat top's start)."""
+    flat_high: float = math.nan
+    """Largest such β: every β in [flat_low, flat_high] fits equally; the data cannot choose among them."""
+
+    @property
+    def flat(self) -> bool:
+        """The maximum is a plateau wider than the profile's resolution, not a point."""
+        return self.flat_high > self.flat_low * math.exp(2 * LOG_BETA_STEP / UPSAMPLE)
+
+    def flat_words(self) -> str:
+        """ "any β in [a, b] fits equally" when the top is flat; "" when β̂ is a point."""
+        if not self.flat:
+            return ""
+        return f"any β in [{self.flat_low:.3g}, {self.flat_high:.3g}] fits equally (ℓ within {FLAT_TOLERANCE:g} nats)"
 
     @property
     def loglik_per_step(self) -> float:
@@ -116,16 +134,17 @@ def fit_betas(profile: BetaProfile, counts: np.ndarray) -> list[BetaFit]:
     """:func:`fit_beta` of each of int[M, S, A] counts at once (one tensor product, then
     the interpolated profiles)."""
     x, curves = _upsampled(profile.log_beta, profile.grid_loglik(counts))
-    # the largest β among the maxima: play that never strays is best explained by β → ∞
+    # the argmax itself; a flat top around it is reported as the interval of β that fit equally
     top = curves.max(axis=1)
-    flat = curves >= (top - 1e-9 * np.maximum(1.0, np.abs(top)))[:, None]
-    best = x.size - 1 - np.argmax(flat[:, ::-1], axis=1)
+    best = np.argmax(curves, axis=1)
+    flat = curves >= (top - FLAT_TOLERANCE)[:, None]
     inside = curves >= (top - CHI2_95 / 2)[:, None]
     idx = np.arange(x.size)
     left = np.where(~inside & (idx < best[:, None]), idx, -1).max(axis=1)
     right = np.where(~inside & (idx > best[:, None]), idx, x.size).min(axis=1)
     fits = []
     for m in range(len(curves)):
+        a, b = _run_around(flat[m], int(best[m]))
         level = top[m] - CHI2_95 / 2
         low = x[0] if left[m] < 0 else _crossing(x, curves[m], left[m], left[m] + 1, level)
         high = x[-1] if right[m] >= x.size else _crossing(x, curves[m], right[m] - 1, right[m], level)
@@ -140,9 +159,18 @@ def fit_betas(profile: BetaProfile, counts: np.ndarray) -> list[BetaFit]:
                 high_open=bool(right[m] >= x.size),
                 log_beta=x,
                 profile=curves[m],
+                flat_low=float(math.exp(x[a])),
+                flat_high=float(math.exp(x[b])),
             )
         )
     return fits
+
+
+def _run_around(mask: np.ndarray, i: int) -> tuple[int, int]:
+    """(first, last) index of the run of True in ``mask`` that contains ``i``."""
+    off = np.flatnonzero(~mask)
+    before, after = off[off < i], off[off > i]
+    return (int(before[-1]) + 1 if before.size else 0), (int(after[0]) - 1 if after.size else mask.size - 1)
 
 
 def _crossing(x: np.ndarray, y: np.ndarray, i: int, j: int, level: float) -> float:
@@ -255,6 +283,9 @@ class Comparison:
     replication: Verdict
     """Per-episode ℓ(soft) − ℓ(ε-greedy, ties split) of each half of the episodes, both models
     fitted on the other half, sign-tested half by half (rlinf.study.replication)."""
+    held_out_per_step: float = math.nan
+    """Σ of those held-out differences over every episode, per step: this player's one number when
+    players are the units (rlinf.study.class_view); NaN with fewer than two episodes."""
 
     def winner(self) -> str:
         """ "soft", "eps-greedy", or the replication's word when it names no model."""
@@ -263,28 +294,64 @@ class Comparison:
 
     def verdict(self) -> str:
         """The numbers in a sentence, and what they say about the study's claim."""
+        return " ".join(self.verdict_lines())
+
+    def verdict_lines(self) -> list[str]:
+        """:meth:`verdict` as short paragraphs: the fits, the held-out test, the claim."""
         s, e, first = self.soft, self.eps["split"], self.eps["first"]
-        text = (
+        lines = [
             f"On {self.n_steps} steps in {self.n_episodes} episodes (γ = {self.gamma:g}): soft-optimal with "
             f"β̂ = {s.beta:.3g} (95% interval {s.beta_low:.3g} to {s.beta_high:.3g}"
-            f"{', open at the range end' if s.low_open or s.high_open else ''}) gives {s.loglik_per_step:.4f} "
+            f"{', open at the range end' if s.low_open or s.high_open else ''}"
+            f"{'; ' + s.flat_words() if s.flat else ''}) gives {s.loglik_per_step:.4f} "
             f"nats per step; ε-greedy with ε̂ = {e.eps:.3g} (ties split) gives {e.loglik_per_step:.4f} "
-            f"({first.loglik_per_step:.4f} with ε̂ = {first.eps:.3g} when ties go to the first action); uniform "
-            f"play would give {-math.log(self.n_actions):.4f}. Soft minus ε-greedy: "
-            f"{s.loglik_per_step - e.loglik_per_step:+.4f} nats per step."
-        )
+            f"({first.loglik_per_step:.4f} with ε̂ = {first.eps:.3g} when ties go to the first action).",
+            f"Uniform play would give {-math.log(self.n_actions):.4f}. Soft minus ε-greedy: "
+            f"{s.loglik_per_step - e.loglik_per_step:+.4f} nats per step.",
+        ]
         blocks = [
             f"soft ahead in {b.wins}, behind in {b.losses} of {len(b.seeds)} (sign test p = {b.p:.3g})"
             for b in self.replication.blocks
         ]
         if blocks:
-            text += (
-                " Held out (each half of the episodes scored by both models fitted on the other half): "
+            lines.append(
+                "Held out (each half of the episodes scored by both models fitted on the other half): "
                 + "; ".join(blocks)
                 + "."
             )
-        return text + " " + _CLAIM[self.replication.word]
+        return [*lines, _CLAIM[self.replication.word]]
 
+    def headline(self) -> str:
+        """One plain sentence: which model explains this play, and how rational it looks."""
+        s = self.soft
+        fit = f"β̂ = {s.beta:.3g}, 95% interval {s.beta_low:.3g} to {s.beta_high:.3g}"
+        fit += f"; {s.flat_words()}" if s.flat else ""
+        said = {
+            "robust-soft": "The soft-optimal model explains this play better than ε-greedy, in both halves",
+            "robust-eps-greedy": "ε-greedy explains this play better than the soft-optimal model, in both halves",
+            "leans-soft": "This play leans towards the soft-optimal model, not significantly in both halves",
+            "leans-eps-greedy": "This play leans towards ε-greedy, not significantly in both halves",
+            "no-difference": "Neither model explains this play better",
+            "not-detected": "No difference found between the models (too few episodes to be sure)",
+            "inconclusive": "The two halves of the play disagree about which model explains it",
+            "too-few": "Too few episodes to tell which model explains this play",
+        }[self.replication.word]
+        return f"{said} ({fit})."
+
+
+CONVENTIONS_TEXT = (
+    "Conventions: V(goal) = 0 and discount γ in both models (so at small β the soft-optimal policy is not "
+    "uniform: it avoids the goal, which ends its entropy); the hard policy is value iteration's at the same γ.",
+    "'Ties split' spreads ε-greedy's greedy mass evenly over actions within 1e-9 of the best Q, 'ties first' gives "
+    "it to the first such action (np.argmax, the study's code); the ε mass is uniform over all four actions. The "
+    "95% interval is the likelihood-ratio one (χ²₁); β̂ is the profile's argmax.",
+    "The verdict is held out and replicated: each half of the episodes is scored by both models fitted on the "
+    "other half, and a model is called better only if a sign test over that half's episodes is significant at 5% "
+    "in both halves the same way.",
+    "The study's claim ('good model for human behavior') is about people in general: one player's set can support "
+    "or fail it for that player only; the class page pools players.",
+)
+"""How the fit is measured, one short paragraph each (the Play page's method)."""
 
 _CLAIM = {
     "robust-soft": "The soft model explains the play better in both halves: this play supports the study's claim.",
@@ -297,6 +364,18 @@ _CLAIM = {
         "models it better than ε-greedy."
     ),
     "inconclusive": "Inconclusive: the halves disagree, so this play neither supports nor refutes the study's claim.",
+    "leans-soft": (
+        "Both halves lean towards the soft model but not both significantly: a hint for the study's claim, not "
+        "a replicated result."
+    ),
+    "leans-eps-greedy": (
+        "Both halves lean towards ε-greedy but not both significantly: a hint against the study's claim, not a "
+        "replicated result."
+    ),
+    "not-detected": (
+        "Neither model is better in either half, but with so few episodes a real difference could go unseen "
+        "(power below 80%): no evidence either way on the study's claim."
+    ),
     "too-few": (
         f"Too few episodes to tell (each half needs {MIN_UNITS} episodes the models score differently): "
         "inconclusive, no verdict on the study's claim."
@@ -325,6 +404,7 @@ def compare(mdp: TabularMDP, demos: Demos, gamma: float = 0.95) -> Comparison:
         soft=fit_beta(profile, counts),
         eps={rule: fit_eps(greedy[rule], counts, rule) for rule in TIE_RULES},
         replication=replicated(blocks, "soft", "eps-greedy"),
+        held_out_per_step=float(sum(d.sum() for _, d in blocks) / counts.sum()) if blocks else math.nan,
     )
 
 

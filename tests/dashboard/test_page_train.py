@@ -273,10 +273,10 @@ def test_a_tweak_queued_on_a_paused_run_then_stopped_is_said_not_applied(app: Ap
 @pytest.mark.parametrize(
     ("fields", "words"),
     [
-        (dict(seeds="1001"), "seeds must be in 1..1,000, got 1001"),
-        (dict(episodes="-5"), "episodes must be in 1..1,000,000, got -5"),
-        (dict(episodes="999999999"), "episodes must be in 1..1,000,000, got 999999999"),
-        (dict(alpha=2.0), "alpha must be in (0, 1], got 2.0"),
+        (dict(seeds="1001"), "seeds must be a whole number in 1..1,000, got '1001'"),
+        (dict(episodes="-5"), "episodes must be a whole number in 1..1,000,000, got '-5'"),
+        (dict(episodes="999999999"), "episodes must be a whole number in 1..1,000,000, got '999999999'"),
+        (dict(alpha=2.0), "α must be a number in (0, 1], got 2"),  # named as the field is
         (dict(seeds="2.5"), "seeds must be a whole number in 1..1,000, got '2.5'"),
         (dict(seeds="five"), "seeds must be a whole number in 1..1,000, got 'five'"),  # as typed, not "got 0"
         (dict(episodes="1e3x"), "episodes must be a whole number in 1..1,000,000, got '1e3x'"),
@@ -284,7 +284,7 @@ def test_a_tweak_queued_on_a_paused_run_then_stopped_is_said_not_applied(app: Ap
         (dict(betas="inf"), "β must be a finite number in [0.001, 10000], got inf"),
         (dict(betas="1, x"), "β 'x' is not a number"),
         (dict(betas="1,,2"), "β '1,,2' has an empty entry between commas"),
-        (dict(betas="1;2"), "β '1;2' is not a number: give β values like 0.1,1,10"),
+        (dict(betas="1;2"), "β '1;2' is not a number: give β values in [0.001, 10000] like 0.1,1,10"),
         (dict(algos=[]), "pick at least one algorithm"),
     ],
 )
@@ -460,8 +460,8 @@ def test_a_failing_section_shows_one_line_and_the_page_goes_on():
 
 
 def test_another_session_sees_a_run_read_only_and_cannot_stop_it(app: AppTest):
-    start(app, algos=["q"], seeds=1, episodes=100_000, speed=20)
-    run = live(app, "q")
+    start(app, algos=["q", "soft"], seeds=1, episodes=100_000, speed=20)
+    run = live(app, "soft")  # the owner's second colour: the viewer, listing it alone, draws it so too
     wait_until(app, lambda: run.snapshot().episodes_done > 0)
     other = AppTest.from_file(APP, default_timeout=60)
     other.query_params["run"] = [run.run_id]  # the bare id, as seen in the Run library
@@ -471,9 +471,11 @@ def test_another_session_sees_a_run_read_only_and_cannot_stop_it(app: AppTest):
     other.session_state["open-tweak"] = True
     other.run()
     assert any("read-only" in i.value for i in other.info)  # nothing to tweak for this session
-    other.button(key=f"remove-{run.run_id}").click().run()
-    assert run_ids(other) == [] and run.snapshot().status == "running"  # gone from B's view only
-    assert run_ids(app) == [run.run_id]
+    assert any(t.value.endswith("read-only") for t in other.text)  # said, not only greyed
+    assert other.session_state["_run_colors"][run.run_id] == app.session_state["_run_colors"][run.run_id] == 1
+    assert other.button(key=f"remove-{run.run_id}").disabled and other.button(key="remove-all").disabled
+    assert run.snapshot().status == "running"
+    assert run.run_id in run_ids(app) and not app.button(key=f"remove-{run.run_id}").disabled
     app.button(key=f"stop-{run.run_id}").click().run()
     wait_until(app, lambda: run.snapshot().status == "stopped")
 

@@ -176,7 +176,7 @@ def test_an_agents_copied_goals_are_one_unit_not_four():
     assert binomial_two_sided(int((pairs > 0).sum()), int((pairs < 0).sum())) < 0.05
     v = learner_verdict("soft", runs, seed_blocks(0, 8, 1), None)
     assert (v.verdict.blocks[0].wins, v.verdict.blocks[0].losses) == (6, 2)
-    assert v.verdict.blocks[0].p == pytest.approx(binomial_two_sided(6, 2)) and v.word == "no-difference"
+    assert v.verdict.blocks[0].p == pytest.approx(binomial_two_sided(6, 2)) and v.word == "not-detected"
     assert v.verdict.estimate == pytest.approx(float(np.median(np.subtract(hard, soft))))
     assert v.medians == {
         "scratch": 50.0,
@@ -201,7 +201,7 @@ def test_blocks_that_disagree_are_inconclusive_and_agreeing_blocks_robust():
     slow = learner_verdict("soft", quick, seed_blocks(0, 8, 2), None)
     assert {v.word for v in slow.vs_scratch.values()} == {"robust-scratch-faster"}
     text = sentence(slow, "soft Q", None, None, str)
-    assert "hard-pretrained and soft-pretrained fine-tuning is slower than learning from scratch" in text
+    assert "soft-pretrained against scratch: robust-scratch-faster" in text and "Holm over 3 tests" in text
 
 
 def test_pairs_a_tie_rule_decides_are_left_out_and_the_other_rule_must_agree():
@@ -220,7 +220,7 @@ def test_pairs_a_tie_rule_decides_are_left_out_and_the_other_rule_must_agree():
     np.testing.assert_array_equal(unit_differences(hard, soft, left_out, 301.0), want)
     v = learner_verdict("q", runs, seed_blocks(0, 8, 1), runs)
     assert v.tie_decided == 8 and v.pairs == 32
-    assert (v.verdict.blocks[0].wins, v.verdict.blocks[0].losses) == (6, 2) and v.word == "no-difference"
+    assert (v.verdict.blocks[0].wins, v.verdict.blocks[0].losses) == (6, 2) and v.word == "not-detected"
     all_soft = ArmRuns({**runs.episodes, "soft-pretrained": np.full((4, 8), 10.0)}, tied, 301.0)
     assert learner_verdict("q", all_soft, seed_blocks(0, 8, 1), all_soft).word == "robust-soft-faster"
     assert learner_verdict("q", all_soft, seed_blocks(0, 8, 1), runs).word == "inconclusive"  # the rules disagree
@@ -246,11 +246,14 @@ def test_the_default_run_by_agent_in_two_seed_blocks():
     r = pretrain_finetune(MultiGoalConfig(), goals=GOAL_NAMES, replicates=2)
     assert r.config.seed_list == list(range(16)) and r.tied_at_start("hard") == 16
     out = r.as_json()
-    assert list(out) == ["learners"] and list(out["learners"]) == ["q", "soft"]
+    assert list(out) == ["learners", "headline", "thresholds"] and list(out["learners"]) == ["q", "soft"]
     never = r.episodes + 1.0
     for learner, v in out["learners"].items():
         assert {"word", "blocks", "estimate", "low", "high", "scratch", "hard_pretrained", "soft_pretrained"} <= set(v)
-        assert v["word"] in {"robust-soft-faster", "robust-hard-faster", "no-difference", "inconclusive", "too-few"}
+        assert v["word"] in {
+            *("robust-soft-faster", "robust-hard-faster", "leans-soft-faster", "leans-hard-faster"),
+            *("no-difference", "not-detected", "inconclusive", "too-few"),
+        }
         hard = np.stack([run.episodes_to_hold(f"hard-pretrained/{learner}") for run in r.runs.values()])
         soft = np.stack([run.episodes_to_hold(f"soft-pretrained/{learner}") for run in r.runs.values()])
         hard, soft = np.nan_to_num(hard, nan=never), np.nan_to_num(soft, nan=never)
@@ -315,8 +318,11 @@ def test_cli_finetune_json_is_the_verdict_alone(tmp_path):
     proc = rlinf(tmp_path, *args, "--replicates", "3", "--json")
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
-    assert list(out) == ["learners"] and set(out["learners"]) == {"q", "soft"}
+    assert list(out) == ["learners", "headline", "thresholds"] and set(out["learners"]) == {"q", "soft"}
+    assert list(out["thresholds"]) == ["0.7", "0.8", "0.9"]
     for v in out["learners"].values():
+        assert v["power"] == 0.0 and all(b["power"] == 0.0 for b in v["blocks"])  # 3 agents: no test can call it
+        assert v["adjusted"] == ("Holm over 4 tests" if v is out["learners"]["q"] else "Holm over 3 tests")
         assert [b["seeds"] for b in v["blocks"]] == [[0, 1, 2], [3, 4, 5], [6, 7, 8]]
         assert all(b["word"] == "too-few" for b in v["blocks"]) and v["word"] == "too-few"  # 3 agents a block
         assert all(k in v for k in ("estimate", "low", "high", "scratch", "hard_pretrained", "soft_pretrained"))
