@@ -40,7 +40,9 @@ def test_the_verdict_pairs_seeds_by_number_and_needs_every_block():
     hard[0] = _seed(15, 1.3)  # seed 15 (second block) now favours hard: 7 of 8 is not significant
     v = goals.verdict(soft, hard, settings)
     assert [b.word for b in v.blocks] == ["soft-more-goals", "no-difference"]
-    assert v.word == "inconclusive"
+    assert v.word == "leans-soft-more-goals"  # both blocks point the same way, one is significant
+    hard[1:6] = [_seed(s, 1.3) for s in (14, 13, 12, 11, 10)]  # the second block now favours hard 6 to 2
+    assert goals.verdict(soft, hard, settings).word == "inconclusive"
 
 
 def test_soft_dqn_keeps_more_goals_than_dqn_on_the_discrete_world():
