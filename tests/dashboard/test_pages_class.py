@@ -7,6 +7,7 @@ from streamlit.testing.v1 import AppTest
 
 from rlinf.core.mdp import compile_env
 from rlinf.store.demos import DemoStore
+from rlinf.store.identities import keyed, load_secret
 from rlinf.store.runstore import RunStore
 from rlinf.study.class_view import class_verdict, headline, players
 from tests.conftest import APP
@@ -19,7 +20,7 @@ def browser(db, seed: int) -> tuple[AppTest, str]:
     at.run()
     at.switch_page("pages/class_view.py")
     at.run()
-    owner = at.session_state["_browser_given"]
+    owner = keyed(load_secret(db), at.session_state["_browser_given"])  # ui.identity: as the store keeps it
     stored(db, owner, f"set-{seed}", seed)
     at.run()
     assert not at.exception, [e.message for e in at.exception]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import json
 import math
+import re
 from types import SimpleNamespace
 
 import numpy as np
@@ -138,7 +139,7 @@ def test_sweep_page_reports_bad_betas_in_one_line(open_page):
     assert not at.exception
     with pytest.raises(ConfigError) as refused:
         parse_betas("1,zero")
-    assert [e.value for e in at.error] == [str(refused.value)]
+    assert [re.sub(r"\\(.)", r"\1", e.value) for e in at.error] == [str(refused.value)]  # shown escaped (ui.text.plain)
 
 
 def fast_sweep(at) -> None:
