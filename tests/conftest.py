@@ -18,6 +18,18 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
             item.add_marker(pytest.mark.slow)
 
 
+@pytest.fixture(autouse=True)
+def no_run_outlives_its_test():
+    """Stop every live run a test left training (a page test's Start of 100,000 episodes on the
+    dashboard's manager would train on for minutes): the next test in this worker counts threads
+    and cores without another test's runs in them."""
+    yield
+    from rlinf.live.manager import _MANAGERS
+
+    for manager in list(_MANAGERS):
+        manager.stop_all(timeout=10.0)
+
+
 # -- shared fixtures: compiled models (read-only; compile_env is cheap but needn't repeat) --
 
 
