@@ -9,6 +9,7 @@ import asyncio
 import secrets
 import stat
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -91,7 +92,9 @@ class _Client:
             "client": ("testclient", 50000),
             "server": ("127.0.0.1", 8501),
         }
-        asyncio.run(self.app(scope, receive, send))
+        # a thread of its own: a browser test's Playwright may hold this thread's event loop
+        with ThreadPoolExecutor(1) as pool:
+            pool.submit(asyncio.run, self.app(scope, receive, send)).result()
         start = next(m for m in sent if m["type"] == "http.response.start")
         body = b"".join(m.get("body", b"") for m in sent if m["type"] == "http.response.body")
         return Answer(start["status"], {k.decode(): v.decode() for k, v in start.get("headers", [])}, body)
