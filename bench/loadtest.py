@@ -265,7 +265,13 @@ def main() -> int:
     n = args.sessions
     tmp = Path(tempfile.mkdtemp(prefix="rlinf-load-"))
     db = tmp / "runs.sqlite"
-    env = {"RLINF_MAX_RUNS": str(2 * n + 2), "RLINF_MAX_RUNS_PER_SESSION": "2", "RLINF_IDLE_TIMEOUT": "600"}
+    # every simulated user comes from 127.0.0.1: the per-address share must not stand for one user here
+    env = {
+        "RLINF_MAX_RUNS": str(2 * n + 2),
+        "RLINF_MAX_RUNS_PER_SESSION": "2",
+        "RLINF_MAX_RUNS_PER_ADDRESS": str(2 * n + 2),
+        "RLINF_IDLE_TIMEOUT": "600",
+    }
     print(
         f"load test {datetime.now():%Y-%m-%d %H:%M}: {n} sessions x 2 runs x {args.seeds} seeds, "
         f"throttled 20 episodes/s, {args.duration:g} s window, {os.cpu_count()} cores, "

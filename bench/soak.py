@@ -158,7 +158,8 @@ def main() -> int:
     tmp = Path(tempfile.mkdtemp(prefix="rlinf-soak-"))
     db = tmp / "runs.sqlite"
     # closed tabs leave runs training until the idle timeout: room for them beside the open tabs' runs
-    env = {"RLINF_MAX_RUNS": str(4 * args.sessions + 2), "RLINF_IDLE_TIMEOUT": f"{args.idle_timeout:g}"}
+    cap = str(4 * args.sessions + 2)  # every simulated user comes from 127.0.0.1: no per-address share
+    env = {"RLINF_MAX_RUNS": cap, "RLINF_MAX_RUNS_PER_ADDRESS": cap, "RLINF_IDLE_TIMEOUT": f"{args.idle_timeout:g}"}
     print(
         f"soak {datetime.now():%Y-%m-%d %H:%M}: {args.minutes:g} min, {args.sessions} sessions x 2 runs x "
         f"{args.seeds} seeds x {args.episodes} episodes (throttled 20/s), idle timeout {args.idle_timeout:g} s, "

@@ -80,6 +80,8 @@ def test_the_train_page_reads_well_and_keeps_its_preset_caption_on_f5(shared_ser
     expect(live(tab).get_by_text("done · episode 1000/1000")).to_have_count(2, timeout=120_000)
     caption = tab.get_by_text(re.compile(r"Fig\. 3\.4: The study reports soft Q-learning doing worse"))
     expect(caption).to_be_visible(timeout=30_000)
+    # the caption refreshes every 3 s: the runs may be done before it stops saying "so far"
+    expect(caption).not_to_have_text(re.compile("so far"), timeout=30_000)
     before = caption.inner_text()
 
     def drawn() -> None:

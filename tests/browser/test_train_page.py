@@ -175,7 +175,7 @@ def test_values_out_of_range_are_refused_in_one_line(server, page: Page):
     field(page, "Seeds", "1001")
     expect(page.get_by_label("Seeds", exact=True)).to_have_value("1001")  # what was typed stays
     page.get_by_role("button", name=re.compile("Start")).click()
-    expect(page.get_by_text("seeds must be in 1..1,000, got 1001")).to_be_visible()
+    expect(page.get_by_text("seeds must be a whole number in 1..1,000, got '1001'")).to_be_visible()
     expect(page.get_by_text("No runs yet")).to_be_visible()
     no_exception(page)
 
