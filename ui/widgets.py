@@ -57,12 +57,13 @@ def _signature(ids: list[str], names: dict[str, str]) -> str:
 
 def pick_run(where, label: str, ids: list[str], names: dict[str, str], key: str) -> str:
     """One run by id, shown by its current label; the choice survives label changes."""
+    widget_key, before = f"{key}-{_signature(ids, names)}", st.session_state.get(f"{key}-widget")
     chosen = st.session_state.get(f"{key}-chosen")
+    if before not in (None, widget_key) and st.session_state.get(before) in ids:
+        chosen = st.session_state[before]  # picked as the labels changed: the pick, not the old choice
     index = ids.index(chosen) if chosen in ids else 0
-    value = where.selectbox(
-        label, ids, index=index, format_func=lambda i: names.get(i, i), key=f"{key}-{_signature(ids, names)}"
-    )
-    st.session_state[f"{key}-chosen"] = value
+    value = where.selectbox(label, ids, index=index, format_func=lambda i: names.get(i, i), key=widget_key)
+    st.session_state[f"{key}-chosen"], st.session_state[f"{key}-widget"] = value, widget_key
     return value
 
 
@@ -72,18 +73,17 @@ def pick_runs(
     """Several runs by id: what the user chose stays chosen, runs new on screen join (up to
     ``limit`` chosen by default), runs gone from screen leave."""
     before = st.session_state.get(f"{key}-chosen")
+    shown = st.session_state.get(f"{key}-widget")
+    if shown and isinstance(picked := st.session_state.get(shown), list):
+        before = picked  # the last pick, also when it was made as the labels (so the key) changed
     seen = st.session_state.get(f"{key}-seen", [])
     if before is None:
         default = ids[:limit]
     else:
         default = [i for i in ids if i in before or i not in seen]
         default = default[: max(limit or len(default), len([i for i in default if i in before]))]
-    value = where.multiselect(
-        label,
-        ids,
-        default=default,
-        format_func=lambda i: names.get(i, i),
-        key=f"{key}-{_signature(ids, names)}-{_signature(default, names)}",
-    )
+    widget_key = f"{key}-{_signature(ids, names)}-{_signature(default, names)}"
+    value = where.multiselect(label, ids, default=default, format_func=lambda i: names.get(i, i), key=widget_key)
     st.session_state[f"{key}-chosen"], st.session_state[f"{key}-seen"] = value, list(ids)
+    st.session_state[f"{key}-widget"] = widget_key
     return value
