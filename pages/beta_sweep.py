@@ -9,8 +9,7 @@ import streamlit as st
 from rlinf.core import stats
 from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, MAX_STEP_CAP, RANGES, ConfigError, TrainConfig, parse_betas
 from rlinf.core.errors import UserError
-from rlinf.core.numbers import fmt
-from rlinf.study.closing import sweep_closing
+from rlinf.study import sweep_words
 from rlinf.study.sweep import DEFAULT_BETAS, MAX_BETAS, SWEEP_COLUMNS, SweepResult, beta_sweep
 from rlinf.viz import figures
 from ui import downloads, guard, menu, number_fields, widgets
@@ -129,39 +128,9 @@ def charts(r: SweepResult) -> None:
 
 
 def caption(r: SweepResult) -> None:
-    """What was measured: the levels, where soft reaches hard, how much was cut at the cap."""
-    mean, lo, hi = r.summary("return")
-    hard, hard_lo, hard_hi = r.hard_summary("return")
-    reach = r.first_beta_reaching_hard()
-    exact_reach = r.first_beta_exact_reaching_hard()
-    i_small, i_big = int(r.betas.argmin()), int(r.betas.argmax())
-    cut = r.truncated.mean(axis=0)
-    reach_txt = (
-        f"from β = {reach:g} on, soft Q's final return is at least Q-learning's less 10%"
-        if reach is not None
-        else "at no β of this grid does soft Q's final return come within 10% of Q-learning's"
-    )
-    exact_txt = (
-        f"the exact soft policy's expected return is within 1% of the hard optimum "
-        f"({fmt(r.exact_hard['return'])}) from β = {exact_reach:g} on"
-        if exact_reach is not None
-        else "the exact soft policy's expected return is never within 1% of the hard optimum"
-    )
-    one = r.base.seeds == 1  # a band over one seed is no interval: say so instead of [x, x]
-
-    def span(lo, hi) -> str:
-        return "" if one else f" [{fmt(lo)}, {fmt(hi)}]"
-
-    st.caption(
-        f"Measured on {r.env}, {r.base.seeds} seeds × {r.base.episodes} episodes per configuration, "
-        f"final value = mean of the last {r.tail} episodes, "
-        + ("one seed: no interval. " if one else f"bands = {stats.BAND_LABELS[r.band]}. ")
-        + f"Q-learning's final return: {fmt(hard)}{span(hard_lo, hard_hi)}. "
-        f"Soft Q at β = {r.betas[i_small]:g}: {fmt(mean[i_small])}{span(lo[i_small], hi[i_small])}, "
-        f"{cut[i_small]:.0%} of its final episodes cut at the {r.max_steps:,}-step cap; at β = {r.betas[i_big]:g}: "
-        f"{fmt(mean[i_big])}{span(lo[i_big], hi[i_big])}. {reach_txt[0].upper() + reach_txt[1:]}; "
-        f"{exact_txt}. {sweep_closing(reach, exact_reach)}"
-    )
+    """How the answer was measured (rlinf.study.sweep_words), in short paragraphs."""
+    for paragraph in sweep_words.measured(r):
+        st.caption(plain(paragraph))
 
 
 def download(r: SweepResult) -> None:
@@ -200,6 +169,8 @@ if RESULT_KEY in st.session_state:
     shown, result = st.session_state[RESULT_KEY]
     if astuple(shown) != astuple(settings):  # by value: each script run defines Settings anew
         st.info("Showing the last sweep run; the settings above have changed since — press Run to train them.")
+    with guard.section("The answer"):
+        st.subheader(plain(sweep_words.headline(result)))
     with guard.section("The charts"):
         charts(result)
     with guard.section("The caption"):

@@ -7,7 +7,7 @@ import streamlit as st
 from rlinf.core.config import ConfigError
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.study.inference import MethodResult, compare
-from rlinf.study.inference_words import method_numbers, optimism_caption
+from rlinf.study.inference_words import headline, method_numbers, optimism_caption
 from rlinf.viz import figures
 from ui import grid_charts, guard, menu
 from ui.keep import keep
@@ -45,12 +45,11 @@ def controls() -> tuple[float, float, int, int]:
     )
 
 
-def policies(beta: float, gamma: float, n: int, max_steps: int) -> dict[str, list[MethodResult]]:
+def policies(res: dict[str, list[MethodResult]], beta: float) -> None:
     """One row per method, one column per world: V (reward units) with π arrows, and the numbers.
 
     Each world keeps one colour scale for its three pictures.
     """
-    res = {env: results(env, beta, gamma, n, max_steps, 0) for env in ENV_NAMES}
     pics = {
         env: [figures.agent_picture(model(env), r.solution.q, soft=r.method != "hard", beta=beta) for r in rs]
         for env, rs in res.items()
@@ -66,7 +65,6 @@ def policies(beta: float, gamma: float, n: int, max_steps: int) -> dict[str, lis
                 figures.value_figure(model(env), pic, title=title, zrange=ranges[env]), f"inf-{env}-{r.method}", cell
             )
             cell.text(method_numbers(r))
-    return res
 
 
 menu.page(__file__)
@@ -74,19 +72,27 @@ st.title("Exact vs variational inference on the cliff")
 st.caption(
     "Three exact solutions of each world; on the slippery cliff a move goes where it was meant with "
     "probability 1/3 and to either side with 1/3 each. The posterior p(a | s, O = 1) conditions the dice on "
-    "success too; soft (variational) inference fits the best policy under the real dynamics. "
-    "Soft and posterior values are drawn in reward units (V/β), on one colour scale per world. "
-    "Convention: γ sits inside the exponent of the posterior backup, Q(s,a) = log Σ p(s'|s,a)·"
-    "exp(β·r + γ·V(s')) summed over s', with V(s) = log Σ exp Q(s,a) over a; the soft backup is "
-    "Q(s,a) = Σ p(s'|s,a)·(β·r + γ·V(s')). The soft value a policy achieves is its soft objective "
-    "E[Σ γᵗ·(r + H(π(·|sₜ))/β)] from the start under the real dynamics: the quantity V(start) promises, "
-    "in the same units."
+    "success too; soft (variational) inference fits the best policy under the real dynamics."
 )
+with st.expander("Conventions: the backups and the units"):
+    st.caption(
+        "γ sits inside the exponent of the posterior backup, Q(s,a) = log Σ p(s'|s,a)·exp(β·r + γ·V(s')) "
+        "summed over s', with V(s) = log Σ exp Q(s,a) over a; the soft backup is Q(s,a) = Σ p(s'|s,a)·(β·r + "
+        "γ·V(s')). Soft and posterior values are drawn in reward units (V/β), on one colour scale per world."
+    )
+    st.caption(
+        "The soft value a policy achieves is its soft objective E[Σ γᵗ·(r + H(π(·|sₜ))/β)] from the start "
+        "under the real dynamics: the quantity V(start) promises, in the same units."
+    )
 with guard.section("The comparison"):
     try:
         settings = controls()
     except ConfigError as exc:
         st.error(plain(exc))
     else:
-        res = policies(*settings)
-        st.caption(optimism_caption(res["CliffWalking-v1"], res["CliffWalkingSlippery-v1"], *settings[:2]))
+        res = {env: results(env, *settings, 0) for env in ENV_NAMES}
+        worlds = res["CliffWalking-v1"], res["CliffWalkingSlippery-v1"]
+        st.subheader(plain(headline(*worlds, settings[0])))  # the answer first, then the pictures
+        policies(res, settings[0])
+        for paragraph in optimism_caption(*worlds, *settings[:2]):
+            st.caption(plain(paragraph))

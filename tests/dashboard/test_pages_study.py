@@ -17,6 +17,7 @@ from rlinf.core.mdp import compile_env
 from rlinf.core.numbers import fmt
 from rlinf.study.closing import sweep_closing
 from rlinf.study.inference import compare
+from tests.dashboard.test_pages_multigoal import unescaped
 
 
 def test_theory_page_plots_the_exact_curves_and_explains_beta_1(open_page, captions):
@@ -50,7 +51,7 @@ def test_inference_page_shows_three_policies_per_world_and_the_posteriors_optimi
         r.method: r
         for r in compare(compile_env("CliffWalkingSlippery-v1"), beta=10.0, gamma=0.95, n_rollouts=300, max_steps=500)
     }
-    text = captions(at)
+    text = unescaped(captions(at))
     post, soft = slippery["posterior"], slippery["soft"]
     assert f"posterior promises V(start) = {fmt(post.v_start_reward, '.2f')}, higher than soft's" in text
     assert fmt(post.evaluation.expected_return) in text and "worse than soft's" in text
@@ -65,6 +66,15 @@ def test_inference_page_shows_three_policies_per_world_and_the_posteriors_optimi
     assert f"the posterior promised {fmt(post.v_start_reward, '.2f')} and falls {gap} short" in text
     assert "it falls" not in text
     assert "γ sits inside the exponent" in text
+    # the answer first, in one sentence, said from the same numbers
+    answer = unescaped(at.subheader[0].value)
+    assert answer == (
+        f"On the slippery cliff exact inference is optimistic (β = 10): the posterior promises V(start) = "
+        f"{fmt(post.v_start_reward, '.2f')} and its policy achieves {fmt(post.policy_soft_value_reward)}; "
+        f"the variational (soft) policy promised {fmt(soft.v_start_reward, '.2f')} and delivers it."
+    )
+    for element in [*at.caption, *at.subheader]:
+        assert len(unescaped(element.value).split()) <= 80, element.value  # no paragraph over 80 words
 
 
 def run_sweep(at, betas: str, seeds: int) -> None:
@@ -107,13 +117,20 @@ def test_the_sweep_caption_claims_the_reduction_only_when_it_was_measured(open_p
     _, r = at.session_state["beta-sweep-result"]
     reach = reach_from(r.betas, r.summary("return")[0], r.hard_summary("return")[0], 0.1)
     exact = reach_from(r.betas, r.exact["return"], r.exact_hard["return"], 0.01)
-    text = next(c.value for c in at.caption if c.value.startswith("Measured on"))
+    text = " ".join(unescaped(c.value) for c in at.caption)
     assert ("Reducing to hard optimality by scaling the rewards, as a curve" in text) == (reach is not None)
     if reach is None:
         assert "no β brought trained soft Q within 10% of Q-learning's final return" in text
         assert ("the exact soft policy does reach" in text) == (exact is not None)
     else:
         assert f"from β = {reach:g} on, trained soft Q is within 10% of Q-learning" in text
+    # the result opens with its answer in one sentence, said from the same two measurements
+    answer = unescaped(at.subheader[0].value)
+    trained = f"from β = {reach:g} on" if reach is not None else "never comes within 10% of Q-learning's"
+    exact_says = f"hard optimum (within 1%) from β = {exact:g} on" if exact is not None else "never comes within 1%"
+    assert answer.startswith("Trained soft Q") and trained in answer and exact_says in answer, answer
+    for element in [*at.caption, *at.subheader]:
+        assert len(unescaped(element.value).split()) <= 80, element.value  # no paragraph over 80 words
 
 
 def test_the_closing_sentence_says_what_was_measured_when_no_beta_reaches():
@@ -129,7 +146,7 @@ def test_the_closing_sentence_says_what_was_measured_when_no_beta_reaches():
 def test_a_one_seed_sweep_shows_no_interval(open_page, captions):
     at = open_page("pages/beta_sweep.py")
     run_sweep(at, "10,1", seeds=1)
-    measured = next(c.value for c in at.caption if c.value.startswith("Measured on"))
+    measured = next(unescaped(c.value) for c in at.caption if c.value.startswith("Measured on"))
     assert "one seed: no interval." in measured and "[" not in measured  # no [x, x] posing as a CI
     names = {t.get("name") for c in at.get("plotly_chart") for t in json.loads(c.proto.spec)["data"]}
     assert "soft Q (trained, one seed: no band)" in names
