@@ -13,7 +13,15 @@ from rlinf.store.learner import StoredLearner, episode_gaps, gaps, load_learner
 from rlinf.store.runstore import RunStore
 from rlinf.viz import dp_figures
 from ui import grid_charts, menu, number_fields, state, widgets
-from ui.dp_captions import CONVENTIONS, THRESHOLD, approach_caption, gap_caption, learner_caption, sweep_caption
+from ui.dp_captions import (
+    CONVENTIONS,
+    THRESHOLD,
+    approach_caption,
+    gap_caption,
+    headline,
+    learner_caption,
+    sweep_caption,
+)
 from ui.text import plain
 
 GRID_ENVS = ("CliffWalking-v1", "CliffWalkingSlippery-v1", "FrozenLake-v1", "FrozenLake8x8-v1", "rlinf/MultiGoal-v0")
@@ -69,10 +77,13 @@ def backups_latex() -> None:
     )
     st.caption(
         "In log space the backward message β_t(s) = p(O_t:T = 1 | s_t) of the graphical model is "
-        "V = log Σ_a exp Q: each sweep passes it one step further back. Where the dice matter — the slippery "
-        "cliff's edge — log E[exp(·)] is carried by the lucky outcome, so the posterior walks next to the "
-        "edge; E[·] weighs the fall too, so the variational policy keeps away. On deterministic dynamics "
-        "the two coincide. Values are drawn in reward units (V/β for the soft ones)."
+        "V = log Σ_a exp Q: each sweep passes it one step further back. Values are drawn in reward units "
+        "(V/β for the soft ones)."
+    )
+    st.caption(
+        "Where the dice matter — the slippery cliff's edge — log E[exp(·)] is carried by the lucky outcome, so "
+        "the posterior walks next to the edge; E[·] weighs the fall too, so the variational policy keeps away. "
+        "On deterministic dynamics the two coincide."
     )
 
 
@@ -254,6 +265,7 @@ if as_printed:
 else:
     who = "like this learner" if found is not None else "no learner picked"
     st.caption(f"The three solvers below are solved {CONVENTIONS[False]} ({who}).")
+st.subheader(plain(headline(recs, env if found is None else f"the world of run {found.run_id}")))
 total = max(r.n_sweeps for r in recs.values())
 moving = [dp_figures.METHOD_NAMES[m] for m, r in recs.items() if not r.converged]
 if moving:

@@ -7,6 +7,7 @@ import streamlit as st
 from rlinf.core.exact import evaluate, solve
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.numbers import fmt
+from rlinf.study import theory_words
 from rlinf.study.sweep import THEORY_BETAS, first_beta_within, hard_level, length_fall, step_balance, theory_curve
 from rlinf.viz import figures
 from ui import grid_charts, guard, menu
@@ -43,8 +44,13 @@ def table_3_1() -> None:
         plain(
             "Written in here: the study's Table 3.1 has Q(s,a) = r(s,a) + E[V(s')] in both columns, with no "
             "discount γ and no β (it is the β = 1, γ = 1 case); this page writes γ into both and β·r into the soft "
-            "column. The study's table also writes V(s) = arg max Q; the value is the max (the arg max is the "
-            "action). As β grows, log Σ exp approaches max and the softmax approaches the arg max."
+            "column."
+        )
+    )
+    st.caption(
+        plain(
+            "The study's table also writes V(s) = arg max Q; the value is the max (the arg max is the action). As β "
+            "grows, log Σ exp approaches max and the softmax approaches the arg max."
         )
     )
 
@@ -79,6 +85,13 @@ def wander_controls() -> tuple[float, float]:
     return float(beta), float(gamma)
 
 
+def answer(beta: float, gamma: float) -> None:
+    """The section's answer first: does the exact soft-optimal policy wander at this β?"""
+    length = evaluate(model(), solve(model(), "soft", beta=beta, gamma=gamma).pi).expected_length
+    hard = hard_level(model(), gamma).expected_length
+    st.subheader(plain(theory_words.headline(beta, length, hard, step_balance(model()))))
+
+
 def step_trade(beta: float) -> None:
     """The per-step bargain: at most log|A| nats of entropy against β·|step reward| of cost."""
     bal = step_balance(model())
@@ -98,10 +111,13 @@ def step_trade(beta: float) -> None:
         f"A heuristic. On {ENV} a step costs {bal.step_reward:g} and there are {bal.n_actions} actions. At "
         f"β = {beta:g} a uniformly random step earns log {bal.n_actions} = {bal.entropy_bonus:.3f} nats of "
         f"entropy, {verdict} its cost β·{-bal.step_reward:g} = {-beta * bal.step_reward:.3f}: such a step adds "
-        f"{net:+.3f} to the soft objective. This suggests that below β = log {bal.n_actions} / "
-        f"{-bal.step_reward:g} = {bal.threshold_beta:.3f} walking around pays and the goal (which ends the "
-        f"stream of bonuses) is worth avoiding. It is only a heuristic: the soft-optimal policy is not uniform, "
-        f"and the exact curves below show what it really does at every β."
+        f"{net:+.3f} to the soft objective."
+    )
+    st.caption(
+        f"This suggests that below β = log {bal.n_actions} / {-bal.step_reward:g} = {bal.threshold_beta:.3f} "
+        "walking around pays and the goal (which ends the stream of bonuses) is worth avoiding. It is only a "
+        "heuristic: the soft-optimal policy is not uniform, and the exact curves below show what it really "
+        "does at every β."
     )
 
 
@@ -184,7 +200,8 @@ def length_caption(c: dict, printed: dict, heuristic_beta: float, gamma: float) 
             f"β = {f.lo:.2f} and {f.hi:.2f} (÷{f.factor:,.1f}); at the largest grid β below {heuristic_beta:.3f} "
             f"it is {below} steps"
         )
-    st.caption(f"Exact, at γ = {gamma:g}, on {len(c['beta'])} values of β: " + "; ".join(parts) + ".")
+    for part in parts:
+        st.caption(f"Exact, at γ = {gamma:g}, on {len(c['beta'])} values of β: {part}.")
 
 
 menu.page(__file__)
@@ -202,5 +219,6 @@ st.divider()
 st.subheader("Why β = 1 wanders on the cliff")
 with guard.section("The exact curves"):
     beta, gamma = wander_controls()
+    answer(beta, gamma)
     step_trade(beta)
     exact_curves(beta, gamma)

@@ -20,6 +20,20 @@ CONVENTIONS = {
 """How the solvers (and a learner) treat the terminal value and greedy ties, by ``as_printed``."""
 
 
+def headline(recs: dict[str, Record], world: str) -> str:
+    """The page's answer in one sentence: how many sweeps each backup needs to settle here."""
+    said = []
+    for method, rec in recs.items():
+        reached = rec.sweeps_to(THRESHOLD)
+        name = {"hard": "value iteration", "soft": "soft value iteration", "posterior": "the exact posterior"}[method]
+        said.append(f"{name} after {reached:,}" if reached is not None else f"{name} not in {rec.n_sweeps:,}")
+    rec = next(iter(recs.values()))
+    return (
+        f"On {world} at β = {rec.beta:g}, γ = {rec.gamma:g}, the backups settle (largest change at most "
+        f"{THRESHOLD:g}): " + ", ".join(said[:-1]) + f" and {said[-1]} sweeps."
+    )
+
+
 def sweep_caption(rec: Record, j: int) -> str:
     """Sweep ``j`` of one method: its largest change and how far it is from converging."""
     change = f"largest change {rec.residuals[j - 1]:.3g}" if j > 0 else "before the first sweep"

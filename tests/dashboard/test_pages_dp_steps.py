@@ -11,12 +11,14 @@ import pytest
 from streamlit.testing.v1 import AppTest
 
 from rlinf.core.config import TrainConfig
+from rlinf.core.dp_steps import record
 from rlinf.core.envs import CellEdit
 from rlinf.core.exact import solve
 from rlinf.core.policy import logsumexp
 from rlinf.core.training import build_mdp
 from rlinf.store.catalog import open_store
 from rlinf.store.saving import train_and_save
+from tests.dashboard.test_pages_multigoal import unescaped
 
 PAGE = "pages/dp_steps.py"
 METHODS = ("hard", "soft", "posterior")
@@ -50,6 +52,18 @@ def test_step_jump_reset_on_the_slippery_cliff(open_page, slippery_mdp):
     assert len(charts(at)) == 4  # three grids and the convergence curve; no learner chosen
     assert all(np.nansum(np.abs(grid_values(c))) == 0 for c in charts(at)[:3])  # V_0 = 0
     assert any(c.value.startswith("The three solvers below are solved corrected") for c in at.caption)
+    # the page's answer first: sweeps to settle, counted here from the solvers' own residuals
+    settle = {}
+    for m in METHODS:
+        rec = record(slippery_mdp, m, beta=10.0, gamma=0.95, max_sweeps=5000)  # the page's MAX_SWEEPS
+        settle[m] = next(k + 1 for k, r in enumerate(rec.delta[1:].max(axis=1)) if r <= 1e-6)
+    assert unescaped(at.subheader[0].value) == (
+        "On CliffWalkingSlippery-v1 at β = 10, γ = 0.95, the backups settle (largest change at most 1e-06): "
+        f"value iteration after {settle['hard']:,}, soft value iteration after {settle['soft']:,} and the exact "
+        f"posterior after {settle['posterior']:,} sweeps."
+    )
+    for element in [*at.caption, *at.subheader, *at.markdown]:
+        assert len(unescaped(element.value).split()) <= 80, element.value  # no paragraph over 80 words
 
     at.button(key="dp-step").click().run()
     at.button(key="dp-step").click().run()

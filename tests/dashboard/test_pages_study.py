@@ -37,11 +37,22 @@ def test_theory_page_plots_the_exact_curves_and_explains_beta_1(open_page, capti
     assert '"type":"log"' in length_fig.replace(" ", "")
     assert "with V(goal) = 0 the soft-optimal policy ends with probability 1" in text
     assert "with V(goal) = log 4 the soft-optimal policy ends with probability 1" in text
+    # the section opens with its answer, from the exact lengths computed here
+    hard = evaluate(mdp, solve(mdp, "hard", beta=1.0, gamma=0.95).pi).expected_length
+    answers = [unescaped(h.value) for h in at.subheader if h.value.startswith("At β")]
+    assert answers == [
+        f"At β = 1 the soft-optimal policy wanders: its episode lasts {fmt(length)} steps on average, against the "
+        f"shortest path's {fmt(hard)}; a uniformly random step earns log 4 = {math.log(4):.3f} nats of entropy "
+        "for a cost of 1.000."
+    ]
+    for element in [*at.caption, *at.subheader, *at.markdown]:
+        assert len(unescaped(element.value).split()) <= 80, element.value  # no paragraph over 80 words
     at.select_slider(key="theory-beta").set_value(10.0)
     at.run()
     assert not at.exception
     length = evaluate(mdp, solve(mdp, "soft", beta=10.0, gamma=0.95).pi).expected_length
     assert f"At β = 10 the soft-optimal policy's episode lasts {length:,.1f} steps" in captions(at)
+    assert [h.value for h in at.subheader if "walks almost straight to the goal" in h.value]
 
 
 def test_inference_page_shows_three_policies_per_world_and_the_posteriors_optimism(open_page, captions):
