@@ -31,6 +31,8 @@ BUTTONS = {  # the button that fills a page, and text that says it is done
     "beta_sweep": ("Run the sweep", re.compile(r"Download")),
     "dp_steps": ("Jump to convergence", re.compile(r"converged at sweep")),
     "multigoal": ("Train hard and soft agents", re.compile(r"Download rollouts CSV")),
+    "finetune": ("2 · Fine-tune on the variant", re.compile(r"Download fine-tuning CSV")),
+    "robustness": ("Run the study", re.compile(r"Download the robustness CSV")),
 }
 
 

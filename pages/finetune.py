@@ -166,7 +166,7 @@ def curves(r: FinetuneResult, opts: figures.CurveOptions) -> None:
     )
     symlog = ", symlog" if "symlog" in (fig.layout.yaxis.title.text or "") else ""
     fig.update_layout(
-        xaxis_title_text="episodes of fine-tuning done (0: before fine-tuning)",
+        xaxis_title_text="fine-tuning episodes (0: before)",
         yaxis_title_text=f"expected return (exact{symlog})",
     )
     run = next(iter(r.runs.values()))

@@ -26,6 +26,8 @@ BUTTONS = {  # the button that fills a page with its results, text that says the
     "beta_sweep": ("Run the sweep", re.compile(r"Download the sweep CSV"), True),
     "dp_steps": ("Jump to convergence", re.compile(r"converged at sweep"), False),
     "multigoal": ("Train hard and soft agents", re.compile(r"Download rollouts CSV"), True),
+    "finetune": ("2 · Fine-tune on the variant", re.compile(r"Download fine-tuning CSV"), True),
+    "robustness": ("Run the study", re.compile(r"Download the robustness CSV"), True),
 }
 FIELDS = {  # a job sure to train for more than a second: its bar is asserted, not its clock
     # (click-to-results also counts drawing the results, which can outlast a warm, quick job)
