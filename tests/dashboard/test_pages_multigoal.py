@@ -109,7 +109,7 @@ def test_finetune_page_pretrains_shows_goals_and_fine_tunes(open_page, captions)
     assert list(result.runs) == ["south"] and result.config.hold == 3
     exact = json.loads(at.get("plotly_chart")[0].proto.spec)
     assert exact["layout"]["yaxis"]["title"]["text"] in ("expected return (exact)", "expected return (exact, symlog)")
-    assert exact["layout"]["xaxis"]["title"]["text"].== "fine-tuning episodes (0: before)"
+    assert exact["layout"]["xaxis"]["title"]["text"] == "fine-tuning episodes (0: before)"
     first = next(t for t in exact["data"] if t.get("name") == "hard-pretrained/q" and "customdata" in t)
     x, y = decoded(first["x"]), decoded(first["customdata"])  # customdata: the mean in reward units
     np.testing.assert_array_equal(x, np.arange(21))  # column 0, before fine-tuning, is drawn at x = 0
