@@ -43,8 +43,10 @@ def test_a_deep_link_first_on_a_fresh_server(server, page: Page, title: str, pat
     """The first request a new server sees is a deep link: the right page, the full menu, and no
     automatic pages/ list beside it."""
     page.goto(f"{server.url}/{path}")
-    expect(page.get_by_role("heading", name=re.compile(re.escape(heading))).first).to_be_visible()
-    expect(menu(page).locator("[data-testid='stPageLink']")).to_have_count(len(PAGES))
+    expect(page.get_by_role("heading", name=re.compile(re.escape(heading))).first).to_be_visible(timeout=60_000)
+    # a page link is a skeleton until the browser has fetched its lazily loaded JS chunk, which a
+    # fresh server busy with its first script run can take tens of seconds to serve under load
+    expect(menu(page).locator("[data-testid='stPageLink']")).to_have_count(len(PAGES), timeout=90_000)
     links = menu(page).locator("[data-testid='stPageLink']").all_inner_texts()
     assert [text.split("\n")[-1] for text in links] == MENU_TITLES  # after the icon's ligature
     assert page.get_by_test_id("stSidebarNav").count() == 0
