@@ -1,6 +1,7 @@
 """What the server `streamlit run app.py` starts adds to Streamlit's: the live feed's route, the
 route that gives a browser its identity cookie (ui.identity), an exact-origin check on the
-socket and every state-changing request (ui.origin), the training kernel compiled and
+socket and every state-changing request (ui.origin), widget values Streamlit could not
+decode dropped from the socket's messages (ui.widget_json), the training kernel compiled and
 the page runs' first-use imports loaded as the server starts (rlinf.core.warmup, ui.preload) and
 a clean stop.
 
@@ -19,7 +20,7 @@ from starlette.middleware import Middleware
 
 from rlinf.core.warmup import warm_in_background
 from rlinf.live import shutdown_all
-from ui import identity, live_feed, origin
+from ui import identity, live_feed, origin, widget_json
 from ui.preload import preload_in_background
 
 
@@ -34,6 +35,9 @@ async def lifespan(_app):
 OPTIONS = {
     "routes": live_feed.ROUTES + identity.ROUTES,
     "lifespan": lifespan,
-    "middleware": [Middleware(origin.ExactOrigin)],  # wraps Streamlit's: its socket too (ui.origin)
+    "middleware": [  # wrap Streamlit's: its socket too
+        Middleware(origin.ExactOrigin),  # ui.origin
+        Middleware(widget_json.SafeWidgetJson),  # undecodable widget JSON dropped (ui.widget_json)
+    ],
 }
 """Keyword arguments of app.py's ``st.App``."""
