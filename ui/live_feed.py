@@ -146,9 +146,10 @@ def curve_charts(snaps: list[Snapshot], names: dict[str, str], palette: dict[str
         figures.CurveSource(names[s.run_id], s.history, palette[s.run_id], s.events, key=s.run_id) for s in snaps
     ]
     charts = [{**figures.streaming_spec(sources, opts, title="Return per episode"), "width": "100%"}]
-    for metric in ("length", "entropy"):
+    charts[0]["name"] = "Return curve"  # each chart's accessible name
+    for metric, name in (("length", "Episode length curve"), ("entropy", "Policy entropy curve")):
         side = figures.CurveOptions(**{**opts.__dict__, "metric": metric, "y_scale": "linear"})
-        charts.append({**figures.streaming_spec(sources, side), "width": "50%"})
+        charts.append({**figures.streaming_spec(sources, side), "width": "50%", "name": name})
     return [json.dumps(c, separators=(",", ":"), allow_nan=False) for c in charts]
 
 

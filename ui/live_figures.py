@@ -46,11 +46,12 @@ def _component():
     return components.declare_component("live_figures", path=_served_dir())
 
 
-def figure_json(fig: go.Figure | dict, width: str | None = None) -> str:
-    """What the browser needs to draw ``fig``, as JSON: its traces and layout, and its CSS width
-    (the figure's own pixel width if it has one, else the whole row). Numeric arrays travel as
-    plotly.js typed arrays (base64), as plotly's own ``to_json`` writes them, but without its
-    deep copy of the figure (a third of a live tick's server time under a class's load)."""
+def figure_json(fig: go.Figure | dict, width: str | None = None, name: str = "") -> str:
+    """What the browser needs to draw ``fig``, as JSON: its traces and layout, its CSS width
+    (the figure's own pixel width if it has one, else the whole row) and its accessible
+    ``name``. Numeric arrays travel as plotly.js typed arrays (base64), as plotly's own
+    ``to_json`` writes them, but without its deep copy of the figure (a third of a live tick's
+    server time under a class's load)."""
     # A figure's own dicts (rlinf.viz builds figures from plain dicts), or the dicts themselves.
     data, layout = (fig["data"], dict(fig["layout"])) if isinstance(fig, dict) else (fig._data, dict(fig._layout))
     if isinstance(layout.get("template"), str):  # a template name means nothing to plotly.js
@@ -63,7 +64,8 @@ def figure_json(fig: go.Figure | dict, width: str | None = None) -> str:
             layout[axis] = {"uirevision": repr(layout[axis].get("title")), **layout[axis]}
     if width is None:
         width = f"{layout['width']}px" if layout.get("width") else "100%"
-    return json.dumps({"data": _typed(data), "layout": _typed(layout), "width": width}, separators=(",", ":"))
+    spec = {"data": _typed(data), "layout": _typed(layout), "width": width, "name": name}
+    return json.dumps(spec, separators=(",", ":"))
 
 
 _KEPT_AS_LISTS = {"range"}  # plotly.js reads these as plain arrays (plotly's to_json skips them too)
@@ -92,10 +94,11 @@ def _typed(obj, key: str = ""):
     return obj
 
 
-def show(figures: list[str], key: str, feed: dict | None = None) -> None:
-    """Draw ``figures`` (from :func:`figure_json`) side by side, wrapping, in one frame; the same
-    ``key`` on the next run updates these charts instead of making new ones. With ``feed`` (url,
-    token, every, runs: ui.live_feed), the frame also draws the run lines above the charts and
-    keeps both live from the feed; it returns a new number when it saw a run's status change."""
+def show(figures: list[str], key: str, title: str, feed: dict | None = None) -> None:
+    """Draw ``figures`` (from :func:`figure_json`) side by side, wrapping, in one frame titled
+    ``title`` (its accessible name); the same ``key`` on the next run updates these charts
+    instead of making new ones. With ``feed`` (url, token, every, runs: ui.live_feed), the frame
+    also draws the run lines above the charts and keeps both live from the feed; it returns a new
+    number when it saw a run's status change."""
     args = {"feed": json.dumps(feed, separators=(",", ":"))} if feed is not None else {}
-    _component()(figures="[" + ",".join(figures) + "]", slot=key, key=key, default=None, **args)
+    _component()(figures="[" + ",".join(figures) + "]", slot=key, key=key, title=title, default=None, **args)

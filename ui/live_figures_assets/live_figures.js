@@ -95,6 +95,10 @@ async function drawFigures(figures) {  // a stream spec on a canvas chart, anyth
       slot = nodes[i] = { div, plot, chart: stream ? new StreamChart(div) : null };
     }
     slot.div.style.width = fig.width;
+    if (fig.name && slot.div.getAttribute("aria-label") !== fig.name) {  // "Return curve", not "figure"
+      slot.div.setAttribute("role", "figure");
+      slot.div.setAttribute("aria-label", fig.name);
+    }
     if (stream) return slot.chart.draw(fig);
     slot.plot.style.width = fig.width;
     await plotly();
@@ -194,8 +198,15 @@ async function drain() {  // render the newest args only: a slow draw never queu
   busy = false;
 }
 
+function nameFrame(title) {  // Streamlit titles every frame with its component's name: say what this one shows
+  if (!title || document.title === title) return;
+  document.title = title;
+  try { window.frameElement.title = title; } catch (err) { console.error("frame title:", err); }
+}
+
 window.addEventListener("message", (event) => {
   if (event.source === window.parent && event.data && event.data.type === "streamlit:render") {
+    nameFrame(event.data.args.title);
     const view = fromArgs(event.data.args);
     if (view !== null) { pending = view; drain(); }
   }

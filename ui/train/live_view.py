@@ -13,6 +13,9 @@ from ui.live_feed import labelled
 from ui.train.refresh import interval
 from ui.train.runs import my_runs, run_table, stored_runs
 
+CURVES_TITLE = "Live runs and learning curves"
+"""The frame's accessible name (Streamlit would name it by its component)."""
+
 
 def curve_options() -> figures.CurveOptions:
     """How curves are smoothed, summarised, scaled and zoomed (kept across pages)."""
@@ -46,7 +49,7 @@ def live_panel(lives: list[LiveRun], snaps: list[Snapshot], palette: dict[str, s
     live_feed.publish(token, feed)
     now = live_feed.view(snaps, feed)
     lines = {"url": live_feed.PATH, "token": token, "every": now["every"], "runs": now["runs"]}
-    live_figures.show(now["figures"], key="curves", feed=lines)
+    live_figures.show(now["figures"], key="curves", title=CURVES_TITLE, feed=lines)
     st.caption("Dotted lines mark where a run's β, ε or α changed or its world was edited (hover for what).")
 
 
@@ -67,7 +70,7 @@ def live_view() -> None:
         if not earlier:
             table.info("No runs yet: choose what to train above and press Start, or run one of the study's figures.")
         # the frame, empty (0 px high), loaded with the page: a first Start only hands it its runs
-        live_figures.show([], key="curves")
+        live_figures.show([], key="curves", title=CURVES_TITLE)
         return
     names, palette = labelled(snaps), colors.run_colors([s.run_id for s in snaps])
     with table, guard.section("The run table"):

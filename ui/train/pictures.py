@@ -41,7 +41,7 @@ def picture_options(snaps: list[Snapshot], names: dict[str, str]) -> dict:
     )
     numbers = c[3].toggle("Numbers in cells", key=keep("pic-numbers", True))
     path = c[3].toggle("Greedy path", key=keep("pic-path", False))
-    return dict(ids=chosen, kind=kind, seed=seed, scale=scale, numbers=numbers, path=path)
+    return dict(ids=chosen, kind=kind, label=kinds[kind], seed=seed, scale=scale, numbers=numbers, path=path)
 
 
 def pictures() -> None:
@@ -74,6 +74,7 @@ def pictures() -> None:
             s.world_rev,
             s.hyper.beta,
             opts["kind"],
+            opts["label"],
             opts["seed"],
             opts["numbers"],
             opts["path"],
@@ -84,7 +85,7 @@ def pictures() -> None:
         charts.append(
             shared_figures.figure(key, lambda s=s, p=pic, z=zr, n=name, c=color: picture_json(opts, s, p, z, n, c))
         )
-    live_figures.show(charts, key=f"pictures-{opts['kind']}")
+    live_figures.show(charts, key=f"pictures-{opts['kind']}", title=f"Pictures: {opts['label']}")
 
 
 def agent_picture(s: Snapshot, seed: str) -> figures.AgentPicture:
@@ -96,4 +97,4 @@ def agent_picture(s: Snapshot, seed: str) -> figures.AgentPicture:
 
 def picture_json(opts: dict, s: Snapshot, pic: figures.AgentPicture, zrange, name: str, color: str | None) -> str:
     how = dict(zrange=zrange, numbers=opts["numbers"], path=opts["path"], title=name, title_color=color)
-    return live_figures.figure_json(figures.picture(opts["kind"], s.mdp, pic, **how))
+    return live_figures.figure_json(figures.picture(opts["kind"], s.mdp, pic, **how), name=f"{opts['label']} of {name}")

@@ -10,7 +10,7 @@ from rlinf.live import ACTIVE, LiveRun, Snapshot
 from rlinf.store import catalog
 from rlinf.store.resume import CONTINUABLE
 from rlinf.store.runstore import StoreError
-from ui import state
+from ui import icon_buttons, state
 from ui.text import plain
 from ui.train.form import DEFAULT_SPEED, throttle
 
@@ -23,7 +23,9 @@ def my_runs() -> list[LiveRun]:
 
 def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]) -> None:
     """One line per run: what it is, its status and its buttons (icons). How far it is and how
-    fast it goes are the live view's run lines (ui.live_feed), refreshed without a rerun."""
+    fast it goes are the live view's run lines (ui.live_feed), refreshed without a rerun. Each
+    button is named for what it does to which run ("Pause run Q-learning", ui.icon_buttons)."""
+    icon_buttons.style()
     for live, snap in zip(lives, snaps):
         # the icons' column holds all five on one line at 1400 px (at 1.8 the share icon wrapped)
         c = st.columns([3.6, 1.1, 2.6], vertical_alignment="center")
@@ -31,10 +33,13 @@ def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]
         mine = state.controls(live.run_id)
         c[1].text(("stopping" if snap.stopping else snap.status) + ("" if mine else "\nread-only"))
         read_only = "" if mine else " (read-only here: another session started this run)"
-        with c[2].container(horizontal=True, gap="small", key=f"oneline-{live.run_id}"):
+        name = names[snap.run_id]
+        with c[2].container(horizontal=True, gap="small", key=f"{icon_buttons.ROW}{live.run_id}"):
             if snap.status == "paused":
-                st.button(
+                icon_buttons.button(
+                    st,
                     ":material/play_arrow:",
+                    f"Resume run {name}",
                     key=f"resume-{live.run_id}",
                     on_click=control,
                     args=(live.run_id, "resume"),
@@ -42,16 +47,20 @@ def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]
                     disabled=not mine or snap.stopping,
                 )
             else:
-                st.button(
+                icon_buttons.button(
+                    st,
                     ":material/pause:",
+                    f"Pause run {name}",
                     key=f"pause-{live.run_id}",
                     on_click=control,
                     args=(live.run_id, "pause"),
                     help="Pause" + read_only,
                     disabled=not mine or snap.status != "running" or snap.stopping,
                 )
-            st.button(
+            icon_buttons.button(
+                st,
                 ":material/stop:",
+                f"Stop run {name}",
                 key=f"stop-{live.run_id}",
                 on_click=control,
                 args=(live.run_id, "stop"),
@@ -59,32 +68,36 @@ def run_table(lives: list[LiveRun], snaps: list[Snapshot], names: dict[str, str]
                 disabled=not mine or snap.status not in ACTIVE or snap.stopping,
             )
             if mine and snap.status in CONTINUABLE and snap.episodes_done < snap.config.episodes:
-                st.button(
+                icon_buttons.button(
+                    st,
                     ":material/resume:",
+                    f"Continue run {name}",
                     key=f"continue-{live.run_id}",
                     on_click=continue_run,
                     args=(live.run_id,),
                     help="Continue from where it stopped, at the speed set in New runs above",
                 )
-            st.button(
+            icon_buttons.button(
+                st,
                 ":material/delete:",
+                f"Remove run {name}",
                 key=f"remove-{live.run_id}",
                 on_click=remove,
                 args=([live.run_id],),
                 help="Remove from this page and stop it (it stays in the Run library)" if mine else read_only.strip(),
                 disabled=not mine,  # a viewed run leaves this page when the link's ?run= does
             )
-            share(live.run_id)
+            share(live.run_id, name)
         if snap.error:
             st.error(plain(f"{names[snap.run_id]} failed: {snap.error}"))
         if snap.warning:
             st.warning(plain(f"{names[snap.run_id]}: {snap.warning}"))
 
 
-def share(run_id: str) -> None:
+def share(run_id: str, name: str) -> None:
     """A link that shows the run read-only to whoever opens it (it carries no capability)."""
     page = (st.context.url or "").split("?")[0]
-    with st.popover("", icon=":material/share:", help="Share a read-only link to this run"):
+    with icon_buttons.popover(st, ":material/share:", f"Share run {name}", help="Share a read-only link to this run"):
         st.caption("Anyone with this link sees the run, read-only; only this browser controls it.")
         st.code(f"{page}?run={run_id}", language=None)
 
@@ -105,6 +118,7 @@ def stored_runs(live_ids: set[str]) -> int:
     """Runs this session lists that no longer train here (e.g. the server restarted): say what
     became of them and offer Continue right here. Returns how many were shown."""
     store, shown = state.store(), 0
+    icon_buttons.style()
     for run_id in [i for i in state.session_run_ids() if i not in live_ids]:
         try:
             record = store.get_run(run_id)
@@ -116,8 +130,10 @@ def stored_runs(live_ids: set[str]) -> int:
         c[0].text(f"{label} · {record.env} · {run_id}")
         c[1].caption(f"{record.status} at episode {record.episodes_done} (not training on this server)")
         if record.status in CONTINUABLE:  # error too: from its last saved chunk
-            c[2].button(
+            icon_buttons.tail_button(
+                c[2],
                 "Continue",
+                f"run {label}",
                 key=f"continue-{run_id}",
                 on_click=continue_run,
                 args=(run_id,),
@@ -126,8 +142,10 @@ def stored_runs(live_ids: set[str]) -> int:
             )
         else:
             c[2].page_link("pages/library.py", label="Run library", icon=":material/folder_open:")
-        c[3].button(
+        icon_buttons.button(
+            c[3].container(key=f"{icon_buttons.ROW}stored-{run_id}"),
             ":material/delete:",
+            f"Remove run {label}",
             key=f"remove-{run_id}",
             on_click=remove,
             args=([run_id],),
