@@ -20,12 +20,17 @@ CLIPPED = r"""() => {
   ];
   const out = [];
   const seen = new Set();
+  // text shown to screen readers only (ui.icon_buttons' names): clipped to nothing on purpose
+  const forReaders = (el) => {
+    for (let a = el; a; a = a.parentElement) if (getComputedStyle(a).clipPath === "inset(50%)") return true;
+    return false;
+  };
   const docs = [document, ...[...document.querySelectorAll("iframe")].flatMap((f) => {
     try { return f.contentDocument ? [f.contentDocument] : []; } catch (e) { return []; } })];
   for (const doc of docs) {
     for (const sel of SELECTORS) {
       for (const el of doc.querySelectorAll(sel)) {
-        if (seen.has(el) || !el.getClientRects().length) continue;  // hidden: not read
+        if (seen.has(el) || !el.getClientRects().length || forReaders(el)) continue;  // hidden: not read
         seen.add(el);
         const style = getComputedStyle(el);
         if (style.visibility === "hidden") continue;
@@ -57,6 +62,7 @@ CLIPPED = r"""() => {
     for (const el of doc.querySelectorAll("body *")) {
       if (seen.has(el) || !el.clientWidth || el.scrollWidth <= el.clientWidth + 1) continue;
       if (getComputedStyle(el).textOverflow !== "ellipsis" || el.getBoundingClientRect().right <= 0) continue;
+      if (forReaders(el)) continue;
       seen.add(el);
       const text = (el.innerText || el.textContent || "").trim().slice(0, 60);
       out.push(`ellipsis: "${text}" ${el.scrollWidth} px in ${el.clientWidth} px`);

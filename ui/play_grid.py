@@ -31,7 +31,6 @@ def play(model: dict, *, max_steps: int, acked: list[str], key: str) -> list[dic
         model=json.dumps(model, separators=(",", ":")),
         max_steps=int(max_steps),
         acked=json.dumps(acked),
-        title="The cliff to play: arrow keys move the agent",  # the frame's accessible name
         key=key,
         default=None,
     )

@@ -133,10 +133,6 @@ board.addEventListener("click", () => board.focus());
 window.addEventListener("message", (event) => {
   if (event.source !== window.parent || !event.data || event.data.type !== "streamlit:render") return;
   const args = event.data.args;
-  if (args.title && document.title !== args.title) {  // Streamlit titles the frame with the component's name
-    document.title = args.title;
-    try { window.frameElement.title = args.title; } catch (err) { console.error("frame title:", err); }
-  }
   const acked = new Set(JSON.parse(args.acked || "[]"));
   outbox = outbox.filter((e) => !acked.has(e.id));
   if (args.model !== modelText) {
