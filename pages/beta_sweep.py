@@ -7,7 +7,16 @@ from dataclasses import astuple, dataclass
 import streamlit as st
 
 from rlinf.core import stats
-from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, MAX_STEP_CAP, RANGES, ConfigError, TrainConfig, parse_betas
+from rlinf.core.config import (
+    MAX_EPISODES,
+    MAX_SEEDS,
+    MAX_STEP_CAP,
+    PARAMS,
+    RANGES,
+    ConfigError,
+    TrainConfig,
+    parse_betas,
+)
 from rlinf.core.errors import UserError
 from rlinf.core.numbers import fmt
 from rlinf.study.closing import sweep_closing
@@ -55,15 +64,15 @@ def controls() -> Settings:
 
 def checked(s: Settings) -> dict:
     """The sweep's arguments, checked with the config's bounds; ConfigError (one line) if not allowed."""
-    betas = parse_betas(s.betas)
+    betas = parse_betas(s.betas, "β")
     if len(betas) > MAX_BETAS:
-        raise ConfigError(f"a sweep takes at most {MAX_BETAS} betas, got {len(betas)}")
+        raise ConfigError(f"a sweep takes at most {MAX_BETAS} βs, got {len(betas)}")
     args = {
         "env": s.env,
         "betas": betas,
         "seeds": number_fields.whole("seeds", s.seeds, 1, MAX_SEEDS),
         "episodes": number_fields.whole("episodes", s.episodes, 1, MAX_EPISODES),
-        "gamma": s.gamma,
+        "gamma": number_fields.number("γ", s.gamma, PARAMS["gamma"].range),
         "max_steps": number_fields.whole("step cap", s.max_steps, 0, MAX_STEP_CAP) or None,
     }
     TrainConfig(
@@ -71,7 +80,7 @@ def checked(s: Settings) -> dict:
         algo="soft",
         seeds=args["seeds"],
         episodes=args["episodes"],
-        gamma=s.gamma,
+        gamma=args["gamma"],
         max_steps=args["max_steps"],
     ).validate()
     return args

@@ -5,7 +5,7 @@ from __future__ import annotations
 import plotly.graph_objects as go
 import streamlit as st
 
-from rlinf.core.config import RANGES, check_beta, check_gamma
+from rlinf.core.config import PARAMS, RANGES
 from rlinf.core.dp_steps import METHODS, Record, live_states, record
 from rlinf.core.errors import UserError
 from rlinf.core.mdp import TabularMDP, compile_env
@@ -84,7 +84,7 @@ def controls(store: RunStore | None) -> tuple[str, float, float, bool, int, str]
         f" on {r.env} · {r.run_id}"
         for r in runs
     }
-    c = st.columns([2.6, 2.6, 1.6, 1.6, 2])  # the World box holds "CliffWalkingSlippery-v1" at 1400 px
+    c = st.columns([2.6, 2.6, 1.75, 1.75, 1.7])  # the World box holds "CliffWalkingSlippery-v1" at 1400 px
     run_id = c[0].selectbox(
         "Learner from the run store", [NO_RUN, *names], key="dp-run", format_func=lambda i: names.get(i, "none")
     )
@@ -97,13 +97,13 @@ def controls(store: RunStore | None) -> tuple[str, float, float, bool, int, str]
         env = c[1].selectbox("World", GRID_ENVS, key="dp-env", help=help_)
     # No widget bounds: a value outside them would be silently replaced; the page checks it instead.
     beta = number_fields.field(c[2], "β (reward scale)", "dp-beta", 10.0, RANGES["beta"])
-    gamma = number_fields.field(c[3], "γ (discount)", "dp-gamma", 0.95, RANGES["gamma"], step=0.01, fmt="%.3f")
+    gamma = number_fields.field(c[3], "γ (discount)", "dp-gamma", 0.95, RANGES["gamma"], step=0.01)
     rate = c[4].select_slider("Sweeps per second", RATES, value=4, key="dp-rate")
     shared = (
         st.radio("Colour scale", ["shared by the three methods", "one per method"], horizontal=True, key="dp-scale")
         == "shared by the three methods"
     )
-    return env, float(beta), float(gamma), shared, int(rate), run_id
+    return env, beta, gamma, shared, int(rate), run_id
 
 
 def step() -> None:
@@ -236,8 +236,8 @@ backups_latex()
 store = state.store()
 env, beta, gamma, shared, rate, run_id = controls(store)
 try:
-    check_beta(beta)
-    check_gamma(gamma)
+    beta = number_fields.number("β", beta, PARAMS["beta"].range)
+    gamma = number_fields.number("γ", gamma, PARAMS["gamma"].range)
     found = learner(run_id) if run_id else None
     mdp = found.mdp if found is not None else model(env)
     mdp_key = found.mdp_key if found is not None else env

@@ -7,9 +7,10 @@ from dataclasses import replace
 
 import streamlit as st
 
-from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
+from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, PARAMS, RANGES, ConfigError
 from rlinf.core.envs import GOAL_NAMES
 from rlinf.core.errors import UserError
+from rlinf.core.params import Range
 from rlinf.core.progress import Progress
 from rlinf.study.finetune import (
     CONDITIONS,
@@ -34,6 +35,8 @@ ALL = "all four"
 SIZES = (9, 15, 21)
 LEARNER_NAMES = {"q": "Q-learning", "soft": "soft Q"}
 HARD_POLICY_NAMES = {"argmax": "arg max, first index on ties (Table 3.1)", "split": "greedy, ties split"}
+THRESHOLD = Range(0, 1, open_low=True)
+"""The threshold field's values: a fraction of the agent's own optimum."""
 
 
 def controls() -> tuple[MultiGoalConfig, int]:
@@ -54,7 +57,7 @@ def controls() -> tuple[MultiGoalConfig, int]:
     c1, c2, c3, c4, c5 = st.columns([1, 1.2, 1, 1.8, 1])  # the tie rule's name whole at 1400 px
     eps = number_fields.field(c1, "ε while fine-tuning", "ft-eps", d.finetune_eps, RANGES["epsilon"], step=0.05)
     threshold = number_fields.field(
-        c2, "Threshold (fraction of own optimum)", "ft-threshold", d.threshold, "(0, 1]", step=0.05
+        c2, "Threshold (fraction of own optimum)", "ft-threshold", d.threshold, THRESHOLD.text, step=0.05
     )
     hold = number_fields.field(c3, "Held for (evaluations)", "ft-hold", d.hold, "a whole number >= 1")
     hard_policy = c4.selectbox(
@@ -69,10 +72,10 @@ def controls() -> tuple[MultiGoalConfig, int]:
         seeds=number_fields.whole("seeds", seeds, 1, MAX_SEEDS),
         pretrain_episodes=number_fields.whole("pretraining episodes", pre_eps, 1, MAX_EPISODES),
         finetune_episodes=number_fields.whole("fine-tuning episodes", episodes, 1, MAX_EPISODES),
-        beta=float(beta),
+        beta=number_fields.number("β", beta, PARAMS["beta"].range),
         size=int(size),
-        finetune_eps=float(eps),
-        threshold=float(threshold),
+        finetune_eps=number_fields.number("ε", eps, PARAMS["eps_start"].range),
+        threshold=number_fields.number("threshold", threshold, THRESHOLD),
         hold=number_fields.whole("held for", hold, 1, MAX_EPISODES),
         hard_policy=str(hard_policy),
     )

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import streamlit as st
 
-from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, RANGES, ConfigError
+from rlinf.core.config import MAX_EPISODES, MAX_SEEDS, PARAMS, RANGES, ConfigError
 from rlinf.core.envs import MULTIGOAL_GOAL_REWARD
 from rlinf.core.errors import UserError
+from rlinf.core.params import Range
 from rlinf.study.goals import GOALS_COLUMNS, SEED_COLUMNS, GoalsResult, distinct_goals, goals_experiment
 from rlinf.study.multigoal import AGENTS, HARD_POLICIES, NONE, OUTCOMES, MultiGoalConfig
 from rlinf.viz import figures, plots
@@ -18,6 +19,8 @@ from ui.train_now import train_now
 RESULT_KEY = "multigoal-result"
 AGENT_NAMES = {"hard": "Q-learning (hard)", "soft": "soft Q-learning"}
 HARD_POLICY_NAMES = {"argmax": "arg max, first index on ties (Table 3.1)", "split": "greedy, ties split evenly"}
+PERTURB = Range(0, MULTIGOAL_GOAL_REWARD, shown=f"[0, {MULTIGOAL_GOAL_REWARD:g})")
+"""The perturbation field's values (a goal's reward stays positive; the config refuses the bound itself)."""
 
 
 def controls() -> MultiGoalConfig:
@@ -46,17 +49,17 @@ def controls() -> MultiGoalConfig:
         "Perturb each goal's reward by ± (0: exact ties)",
         "mg-perturb",
         d.perturb,
-        f"[0, {MULTIGOAL_GOAL_REWARD:g})",
+        PERTURB.text,
         step=1e-6,
         fmt="%.0e",
     )
     return MultiGoalConfig(
         seeds=number_fields.whole("seeds", seeds, 1, MAX_SEEDS),
         pretrain_episodes=number_fields.whole("training episodes", episodes, 1, MAX_EPISODES),
-        beta=float(beta),
+        beta=number_fields.number("β", beta, PARAMS["beta"].range),
         n_rollouts=number_fields.whole("rollouts", n_rollouts, 1, MAX_EPISODES),
         hard_policy=str(hard_policy),
-        perturb=float(perturb),
+        perturb=number_fields.number("perturbation", perturb, PERTURB),
     ).validate()
 
 

@@ -79,9 +79,9 @@ def controls() -> Settings:
 
 def checked(s: Settings) -> RobustConfig:
     """The study these fields describe, within this page's ceilings; ConfigError (one line) if not."""
-    betas = parse_betas(s.betas)
+    betas = parse_betas(s.betas, "β")
     if len(betas) > PAGE_MAX_BETAS:
-        raise ConfigError(f"at most {PAGE_MAX_BETAS} betas on this page, got {len(betas)}; the CLI takes more")
+        raise ConfigError(f"at most {PAGE_MAX_BETAS} βs on this page, got {len(betas)}; the CLI takes more")
     return RobustConfig(
         env=s.env,
         betas=betas,

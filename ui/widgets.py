@@ -7,9 +7,12 @@ import hashlib
 import streamlit as st
 
 from rlinf.core import labels
+from rlinf.core.config import ConfigError
 from rlinf.core.stats import BAND_LABELS
 from rlinf.viz.figures import SMOOTHINGS, CurveOptions
 from ui.keep import keep
+from ui.number_fields import whole
+from ui.text import plain
 
 ENV_CHOICES = (
     "CliffWalking-v1",
@@ -37,10 +40,18 @@ def curve_options(key: str) -> CurveOptions:
     else:
         weight = 0.9
         window = c2.number_input(
-            "Window", step=1.0, format="%g", key=keep(f"{key}-window", 20.0), disabled=smoothing == "none"
+            "Window",
+            value=None,
+            step=1.0,
+            format="%g",
+            key=keep(f"{key}-window", 20.0),
+            disabled=smoothing == "none",
+            help="Allowed: 1..10,000 episodes",
         )
-        if window != int(window) or not 1 <= window <= 10_000:
-            st.error(f"the window must be a whole number of episodes in 1..10,000, got {window:g}; using 20")
+        try:
+            window = whole("window", window, 1, 10_000)
+        except ConfigError as exc:
+            st.error(plain(f"{exc}; using 20"))
             window = 20
     band = c3.selectbox(
         "Band over seeds", tuple(BAND_LABELS), key=keep(f"{key}-band", "ci95"), format_func=BAND_LABELS.get

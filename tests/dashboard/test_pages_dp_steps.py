@@ -206,7 +206,9 @@ def test_the_learner_after_episode_k_of_its_history(db, open_page, slippery_mdp)
     np.testing.assert_allclose(grid_values(charts(at)[4])[live], v_200[live], rtol=1e-12)
 
 
-@pytest.mark.parametrize(("key", "value", "words"), [("dp-beta", 1e6, "beta must be in"), ("dp-gamma", 1.5, "gamma")])
+@pytest.mark.parametrize(
+    ("key", "value", "words"), [("dp-beta", 1e6, "β must be a number in"), ("dp-gamma", 1.5, "γ must be")]
+)
 def test_a_value_outside_its_range_is_refused_in_one_line_not_replaced(open_page, key: str, value: float, words: str):
     """The fields have no widget bounds (which would silently hand the page the previous value)."""
     at = open_page(PAGE)

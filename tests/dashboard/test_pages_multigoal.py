@@ -168,9 +168,9 @@ def test_multigoal_page_refuses_out_of_range_numbers_in_one_line(open_page):
     for key, value, message in (
         ("mg-seeds", 5000, "seeds must be a whole number in 1..1,000, got 5000"),
         ("mg-episodes", 2.5, "training episodes must be a whole number in 1..1,000,000, got 2.5"),
-        ("mg-beta", 1e6, "beta must be in [0.001, 10000], got 1e+06"),
+        ("mg-beta", 1e6, "β must be a number in [0.001, 10000], got 1e+06"),
         ("mg-rollouts", -5, "rollouts must be a whole number in 1..1,000,000, got -5"),
-        ("mg-perturb", 20, "perturb must be in [0, 10), got 20.0"),
+        ("mg-perturb", 20, "perturbation must be a number in [0, 10), got 20"),
     ):
         default = at.number_input(key=key).value
         at.number_input(key=key).set_value(value).run()
@@ -203,8 +203,8 @@ def test_finetune_page_refuses_out_of_range_numbers_in_one_line(open_page):
         ("ft-seeds", 0, "seeds must be a whole number in 1..1,000, got 0"),
         ("ft-episodes", 999999999, "fine-tuning episodes must be a whole number in 1..1,000,000, got 1e+09"),
         ("ft-hold", 2.5, "held for must be a whole number in 1..1,000,000, got 2.5"),
-        ("ft-eps", 7, "finetune-eps must be in [0, 1], got 7.0"),
-        ("ft-threshold", 0, "threshold must be in (0, 1], got 0.0"),
+        ("ft-eps", 7, "ε must be a number in [0, 1], got 7"),
+        ("ft-threshold", 0, "threshold must be a number in (0, 1], got 0"),
     ):
         default = at.number_input(key=key).value
         at.number_input(key=key).set_value(value).run()

@@ -86,11 +86,11 @@ def test_bad_betas_and_too_many_are_one_error_each(open_page):
     at.text_input(key="robust-betas").set_value("3,zero")
     at.run()
     with pytest.raises(ConfigError) as refused:
-        parse_betas("3,zero")
+        parse_betas("3,zero", "β")
     assert [e.value for e in at.error] == [plain(refused.value)] and "'zero'" in str(refused.value)
     at.text_input(key="robust-betas").set_value("1,3,10,30")
     at.run()
-    assert [e.value for e in at.error] == ["at most 3 betas on this page, got 4; the CLI takes more"]
+    assert [e.value for e in at.error] == ["at most 3 βs on this page, got 4; the CLI takes more"]
     at.text_input(key="robust-betas").set_value("3")
     at.number_input(key="robust-seeds").set_value(11)
     at.run()

@@ -142,7 +142,7 @@ def test_sweep_page_reports_bad_betas_in_one_line(open_page):
     at.run()
     assert not at.exception
     with pytest.raises(ConfigError) as refused:
-        parse_betas("1,zero")
+        parse_betas("1,zero", "β")
     assert [re.sub(r"\\(.)", r"\1", e.value) for e in at.error] == [str(refused.value)]  # shown escaped (ui.text.plain)
 
 
@@ -160,7 +160,7 @@ def test_sweep_page_refuses_out_of_range_numbers_in_one_line(open_page):
         ("sweep-seeds", 5000, "seeds must be a whole number in 1..1,000, got 5000"),
         ("sweep-seeds", 2.5, "seeds must be a whole number in 1..1,000, got 2.5"),
         ("sweep-episodes", -5, "episodes must be a whole number in 1..1,000,000, got -5"),
-        ("sweep-gamma", 2, "gamma must be in [0, 1], got 2.0"),
+        ("sweep-gamma", 2, "γ must be a number in [0, 1], got 2"),
     ):
         at.number_input(key=key).set_value(value)
         at.run()

@@ -5,11 +5,14 @@ from __future__ import annotations
 
 import streamlit as st
 
+from rlinf.core.config import MAX_EPISODES
+from rlinf.core.errors import UserError
 from rlinf.live import ACTIVE, LiveRun, Snapshot
 from rlinf.viz import figures
-from ui import colors, guard, live_feed, live_figures, state, widgets
+from ui import colors, guard, live_feed, live_figures, number_fields, state, widgets
 from ui.keep import keep
 from ui.live_feed import labelled
+from ui.text import plain
 from ui.train.refresh import interval
 from ui.train.runs import my_runs, run_table, stored_runs
 
@@ -28,11 +31,13 @@ def curve_options() -> figures.CurveOptions:
         help="auto: symlog when one run's returns reach 30× another's, "
         "so a wandering soft agent and Q-learning stay readable",
     )
-    recent = c2.number_input(
-        "Show the last N episodes (0 = all)", step=100.0, format="%g", key=keep("train-recent", 0.0)
+    recent = number_fields.field(
+        c2, "Show the last N episodes (0 = all)", "train-recent", 0, f"0..{MAX_EPISODES:,}", step=100.0
     )
-    if recent != int(recent) or recent < 0:
-        st.error(f"the number of recent episodes must be a whole number >= 0, got {recent:g}; showing all")
+    try:
+        recent = number_fields.whole("last N episodes", recent, 0, MAX_EPISODES)
+    except UserError as exc:
+        st.error(plain(f"{exc}; showing all"))
         recent = 0
     return figures.CurveOptions(**{**opts.__dict__, "y_scale": y_scale or "auto", "recent": int(recent) or None})
 

@@ -7,14 +7,18 @@ import streamlit as st
 
 from rlinf.core.envs import EDIT_KINDS, CellEdit
 from rlinf.core.errors import UserError
+from rlinf.core.params import Range
 from rlinf.core.policy import policy_without_exploration, softmax_policy
 from rlinf.core.rollout import ending, play
 from rlinf.live import LiveRun, Snapshot
 from rlinf.viz import figures
 from rlinf.viz.exact_check import exact_check
-from ui import grid_charts, widgets
+from ui import grid_charts, number_fields, widgets
 from ui.keep import keep
 from ui.text import plain
+
+REWARD = Range(-1e6, 1e6, shown="[-1e6, 1e6]")
+"""A reward edit's values: any reward a cell could sensibly pay (the world's own are -100..0)."""
 
 
 def pick(items: list, key: str, names: dict[str, str], where=st):
@@ -35,16 +39,15 @@ def edit_grid(lives: list[LiveRun], names: dict[str, str]) -> None:
         return
     rows, cols = snap.mdp.grid.shape
     c1, c2, c3, c4 = st.columns(4)
-    row = c1.number_input("Row", step=1.0, format="%g", key=keep("edit-row", 2.0), help=f"0..{rows - 1}")
-    col = c2.number_input("Column", step=1.0, format="%g", key=keep("edit-col", 6.0), help=f"0..{cols - 1}")
+    row = number_fields.field(c1, "Row", "edit-row", 2, f"0..{rows - 1}")
+    col = number_fields.field(c2, "Column", "edit-col", 6, f"0..{cols - 1}")
     kind = c3.selectbox("Make it", EDIT_KINDS, key=keep("edit-kind", "cliff"))
-    reward = c4.number_input("Reward (kind = reward)", step=1.0, key=keep("edit-reward", -10.0))
+    reward = number_fields.field(c4, "Reward (kind = reward)", "edit-reward", -10, REWARD.text)
     if st.button("Apply edit", key="edit-apply"):
-        if not (0 <= row < rows and 0 <= col < cols and row == int(row) and col == int(col)):
-            st.error(f"row must be a whole number in 0..{rows - 1} and column in 0..{cols - 1}, got ({row:g}, {col:g})")
-            return
         try:
-            edit = CellEdit(int(row * cols + col), kind, float(reward) if kind == "reward" else None)
+            row, col = number_fields.whole("row", row, 0, rows - 1), number_fields.whole("column", col, 0, cols - 1)
+            got = number_fields.number("reward", reward, REWARD) if kind == "reward" else None
+            edit = CellEdit(row * cols + col, kind, got)
             revision = live.edit_cell(edit)
             when = "when the run resumes" if live.snapshot().status == "paused" else "from the next chunk"
             st.success(f"Cell ({row:g}, {col:g}) becomes {edit.said()} {when} (world revision {revision}).")
@@ -62,9 +65,11 @@ def watch(snaps: list[Snapshot], names: dict[str, str]) -> None:
     seeds = snap.config.seed_list
     train_seed = c2.selectbox("Q-table of training seed", seeds, key="watch-train-seed")
     kind = c3.radio("Policy", ("greedy", "softmax"), horizontal=True, key=keep("watch-kind", "greedy"))
-    episode_seed = c4.number_input("Episode seed", step=1.0, format="%g", key=keep("watch-seed", 0.0), help="0..10,000")
-    if not (0 <= episode_seed <= 10_000 and episode_seed == int(episode_seed)):
-        st.error(f"the episode seed must be a whole number in 0..10,000, got {episode_seed:g}")
+    episode_seed = number_fields.field(c4, "Episode seed", "watch-seed", 0, "0..10,000")
+    try:
+        episode_seed = number_fields.whole("episode seed", episode_seed, 0, 10_000)
+    except UserError as exc:
+        st.error(plain(exc))
         return
     q = snap.q[seeds.index(train_seed)]
     pic = figures.agent_picture(snap.mdp, q, snap.visits_total, soft=snap.config.uses_beta, beta=snap.hyper.beta)

@@ -5,15 +5,18 @@ from __future__ import annotations
 
 import streamlit as st
 
-from rlinf.core.config import RANGES
+from rlinf.core.config import PARAMS, RANGES
 from rlinf.core.errors import UserError
+from rlinf.core.labels import PARAM_SYMBOLS
 from rlinf.live import ACTIVE, LiveRun
-from ui import state
+from ui import number_fields, state
 from ui.text import plain
 from ui.train.form import SPEEDS, throttle
 from ui.train.tools import pick
 
 TWEAK_FIELDS = ("beta", "epsilon", "alpha", "speed")
+RANGES_OF = {"beta": PARAMS["beta"].range, "epsilon": PARAMS["eps_start"].range, "alpha": PARAMS["alpha"].range}
+"""What each number field allows (ε, constant from now, as the schedule's ends)."""
 
 
 def field_key(run_id: str, name: str) -> str:
@@ -76,6 +79,7 @@ def tweak(lives: list[LiveRun], names: dict[str, str]) -> None:
     c1, c2, c3, c4 = st.columns(4)
     c1.number_input(
         "β",
+        value=None,
         key=field_key(live.run_id, "beta"),
         format="%g",
         step=1.0,
@@ -85,6 +89,7 @@ def tweak(lives: list[LiveRun], names: dict[str, str]) -> None:
     )
     c2.number_input(
         "ε (constant from now)",
+        value=None,
         key=field_key(live.run_id, "epsilon"),
         format="%g",
         step=0.01,
@@ -93,6 +98,7 @@ def tweak(lives: list[LiveRun], names: dict[str, str]) -> None:
     )
     c3.number_input(
         "α",
+        value=None,
         key=field_key(live.run_id, "alpha"),
         format="%g",
         step=0.05,
@@ -100,8 +106,18 @@ def tweak(lives: list[LiveRun], names: dict[str, str]) -> None:
         help=f"Allowed: {RANGES['alpha']}",
     )
     c4.select_slider("Speed (episodes/s)", speeds, key=field_key(live.run_id, "speed"), on_change=mark("speed"))
-    st.button("Apply to the running run", key="tweak-apply", on_click=apply, args=(live.run_id,), disabled=not changed)
-    if result := st.session_state.get("tweak-result", {}).get(live.run_id):  # this run's, not another's
+    problems = field_errors(live.run_id)
+    for line in problems:  # every run shows them: no commit and click order can hide one
+        st.error(plain(line))
+    st.button(
+        "Apply to the running run",
+        key="tweak-apply",
+        on_click=apply,
+        args=(live.run_id,),
+        disabled=not changed or bool(problems),
+    )
+    result = st.session_state.get("tweak-result", {}).get(live.run_id)  # this run's, not another's
+    if result and not problems:  # a refused Apply's reason is the field's error line above
         ok, text, pending = result
         if ok and pending and snap.status not in ACTIVE and len(snap.events) <= pending[0]:
             # a stop before the next chunk drops what was queued: say so, not "applied"
@@ -110,6 +126,17 @@ def tweak(lives: list[LiveRun], names: dict[str, str]) -> None:
             )
         else:
             (st.success if ok else st.error)(plain(text))
+
+
+def field_errors(run_id: str) -> list[str]:
+    """One line per edited field whose value is not allowed, named as its label is (β, ε, α)."""
+    errors = []
+    for name in sorted(edited(run_id) - {"speed"}):
+        try:
+            number_fields.number(PARAM_SYMBOLS[name], st.session_state.get(field_key(run_id, name)), RANGES_OF[name])
+        except UserError as exc:
+            errors.append(str(exc))
+    return errors
 
 
 def apply(run_id: str) -> None:
@@ -121,6 +148,9 @@ def apply(run_id: str) -> None:
         return
     changed = edited(run_id)
     values = {n: st.session_state[field_key(run_id, n)] for n in changed}
+    if problems := field_errors(run_id):  # a crafted click on the disabled button
+        results[run_id] = (False, problems[0], None)
+        return
     if "speed" in values:
         values["speed"] = throttle(values["speed"])
     try:
