@@ -23,6 +23,8 @@ from rlinf.store.runstore import RunStore
 pytestmark = pytest.mark.slow
 WAIT_MS = 20_000
 """A bounded wait for each page run under the load (not a timing assertion)."""
+DRAW_MS = 90_000
+"""A bounded wait for a page's first draw under the load (its first visit imports and builds)."""
 
 NUMBER_CASES = [  # label, name in messages, range words, out-of-range value, a valid value
     ("α (step size)", "α", "(0, 1]", "5", "0.8"),
@@ -127,7 +129,7 @@ def _field(page: Page, label: str):
     box = page.get_by_role("spinbutton", name=label, exact=True).or_(
         page.get_by_role("textbox", name=label, exact=True)
     )
-    box.wait_for(timeout=WAIT_MS)
+    box.wait_for(timeout=DRAW_MS)
     return box
 
 
