@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 from streamlit.testing.v1 import AppTest
-from test_page_train import APP, live, progress_texts, remove_all, run_ids, shown, start, tweak, wait_until
+from test_page_train import APP, live, progress_texts, remove_all, run_ids, shown, start, wait_until, widget
 
 from ui import state
 
@@ -88,9 +88,12 @@ def test_the_cap_that_binds_is_the_one_named(app: AppTest):
 def test_a_tweak_out_of_range_is_refused_naming_the_field_as_it_is_labelled(app: AppTest):
     start(app, algos=["soft"], seeds=1, episodes=100_000, speed=20)
     run = live(app, "soft")
-    with pytest.raises(AssertionError):  # tweak() asserts no error: here there is exactly one
-        tweak(app, run.run_id, beta=1e6)
-    assert [shown(e.value) for e in app.error] == ["β must be in [0.001, 10000], got 1e+06"]
+    app.session_state["open-tweak"] = True  # the section is lazy: open it
+    app.run()
+    widget(app, f"tweak-beta-{run.run_id}").set_value(1e6).run()
+    # said at once, on the field's own run: no order of its commit and Apply's click can hide it
+    assert [shown(e.value) for e in app.error] == ["β must be a number in [0.001, 10000], got 1e+06"]
+    assert app.button(key="tweak-apply").disabled
     assert run.snapshot().events == () and run.snapshot().hyper.beta == 1.0
     remove_all(app)
 
