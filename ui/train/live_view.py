@@ -5,13 +5,19 @@ from __future__ import annotations
 
 import streamlit as st
 
+from rlinf.core.config import MAX_EPISODES
+from rlinf.core.errors import UserError
 from rlinf.live import ACTIVE, LiveRun, Snapshot
 from rlinf.viz import figures
-from ui import colors, guard, live_feed, live_figures, state, widgets
+from ui import colors, guard, live_feed, live_figures, number_fields, state, widgets
 from ui.keep import keep
 from ui.live_feed import labelled
+from ui.text import plain
 from ui.train.refresh import interval
 from ui.train.runs import my_runs, run_table, stored_runs
+
+CURVES_TITLE = "Live runs and learning curves"
+"""The frame's accessible name (Streamlit would name it by its component)."""
 
 
 def curve_options() -> figures.CurveOptions:
@@ -25,11 +31,13 @@ def curve_options() -> figures.CurveOptions:
         help="auto: symlog when one run's returns reach 30× another's, "
         "so a wandering soft agent and Q-learning stay readable",
     )
-    recent = c2.number_input(
-        "Show the last N episodes (0 = all)", step=100.0, format="%g", key=keep("train-recent", 0.0)
+    recent = number_fields.field(
+        c2, "Show the last N episodes (0 = all)", "train-recent", 0, f"0..{MAX_EPISODES:,}", step=100.0
     )
-    if recent != int(recent) or recent < 0:
-        st.error(f"the number of recent episodes must be a whole number >= 0, got {recent:g}; showing all")
+    try:
+        recent = number_fields.whole("last N episodes", recent, 0, MAX_EPISODES)
+    except UserError as exc:
+        st.error(plain(f"{exc}; showing all"))
         recent = 0
     return figures.CurveOptions(**{**opts.__dict__, "y_scale": y_scale or "auto", "recent": int(recent) or None})
 
@@ -46,7 +54,7 @@ def live_panel(lives: list[LiveRun], snaps: list[Snapshot], palette: dict[str, s
     live_feed.publish(token, feed)
     now = live_feed.view(snaps, feed)
     lines = {"url": live_feed.PATH, "token": token, "every": now["every"], "runs": now["runs"]}
-    live_figures.show(now["figures"], key="curves", feed=lines)
+    live_figures.show(now["figures"], key="curves", title=CURVES_TITLE, feed=lines)
     st.caption("Dotted lines mark where a run's β, ε or α changed or its world was edited (hover for what).")
 
 
@@ -67,7 +75,7 @@ def live_view() -> None:
         if not earlier:
             table.info("No runs yet: choose what to train above and press Start, or run one of the study's figures.")
         # the frame, empty (0 px high), loaded with the page: a first Start only hands it its runs
-        live_figures.show([], key="curves")
+        live_figures.show([], key="curves", title=CURVES_TITLE)
         return
     names, palette = labelled(snaps), colors.run_colors([s.run_id for s in snaps])
     with table, guard.section("The run table"):
