@@ -28,6 +28,7 @@ MENU = {
         ("pages/inference.py", "Exact vs variational", ":material/casino:"),
         ("pages/dp_steps.py", "Watch the solvers", ":material/footprint:"),
         ("pages/multigoal.py", "Multi-goal exploration", ":material/flag:"),
+        ("pages/deep_multigoal.py", "Deep: multi-goal", ":material/hub:"),
         ("pages/finetune.py", "Fine-tuning", ":material/tune:"),
         ("pages/robustness.py", "Robustness", ":material/shield:"),
         ("pages/play.py", "Play the cliff", ":material/sports_esports:"),

@@ -225,6 +225,19 @@ def _keys() -> dict[str, str]:
     return keys
 
 
+def session_tokens() -> list[str]:
+    """Every capability this session holds (what the manager counts towards its share)."""
+    return _session_tokens()
+
+
+def hold_slot_token(token: str) -> None:
+    """Count a slot this browser holds beyond one script run (the deep page's background
+    training) in this session's share, e.g. after a reload found it."""
+    slots = st.session_state.setdefault("slot_keys", [])
+    if token not in slots:
+        slots.append(token)
+
+
 def _session_tokens() -> list[str]:
     """Every capability this session holds: its runs' and its in-line jobs' slots."""
     return list(_keys().values()) + list(st.session_state.get("slot_keys", []))
