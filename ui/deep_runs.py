@@ -8,6 +8,7 @@ Only this browser's entry is ever looked up, so only its owner can stop it or ch
 
 from __future__ import annotations
 
+import atexit
 import threading
 import uuid
 
@@ -80,6 +81,11 @@ def start(settings: PairSettings) -> PairRun:
     return run.start()
 
 
+WARM_EXIT_WAIT_S = 300.0
+"""At exit, how long to wait for a compile in progress (it cannot be interrupted, and a thread
+left inside XLA while Python finalises aborts the process)."""
+
+
 @st.cache_resource
 def _warming() -> threading.Thread:
     default = PairSettings()
@@ -87,6 +93,7 @@ def _warming() -> threading.Thread:
         target=all_programs, args=([default.shape(a) for a in ALGOS],), name="rlinf-deep-warm", daemon=True
     )
     thread.start()
+    atexit.register(thread.join, WARM_EXIT_WAIT_S)
     return thread
 
 

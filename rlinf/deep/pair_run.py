@@ -13,9 +13,11 @@ mid-way, nor can the first compile (seconds, once per shape and process).
 
 from __future__ import annotations
 
+import atexit
 import math
 import threading
 import time
+import weakref
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -31,6 +33,10 @@ ALGOS = ("sac", "td3")
 ROLLOUT_KEY = 7_000_003
 BETA_RANGE = (1e-3, 1e3)
 IDLE_TIMEOUT_S = 15.0
+EXIT_WAIT_S = 10.0
+"""At interpreter exit each run still training is stopped and waited for this long: a thread
+left inside a compiled XLA program while Python finalises aborts the process."""
+_LIVE: weakref.WeakSet[PairRun] = weakref.WeakSet()
 
 
 class Held(Protocol):
@@ -184,6 +190,7 @@ class PairRun:
         self._thread = threading.Thread(target=self._main, name="rlinf-deep-pair", daemon=True)
 
     def start(self) -> PairRun:
+        _LIVE.add(self)
         self._thread.start()
         return self
 
@@ -282,3 +289,12 @@ def _view(algo: str, p: Programs, carry, curve: _Curve, n: int) -> LearnerView:
 
 def _replace(snap: PairSnapshot, **changes) -> PairSnapshot:
     return PairSnapshot(**{**snap.__dict__, **changes})
+
+
+@atexit.register
+def _stop_all() -> None:
+    runs = list(_LIVE)
+    for run in runs:
+        run.stop("the process is ending")
+    for run in runs:
+        run.join(EXIT_WAIT_S)

@@ -8,11 +8,13 @@ from __future__ import annotations
 import math
 import time
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from rlinf.core.config import ConfigError
+from rlinf.deep.pair_programs import programs, with_alpha
 from rlinf.deep.pair_run import PairRun, PairSettings
 from rlinf.live import CapacityError, RunManager
 
@@ -82,9 +84,6 @@ def test_chunks_publish_growing_curves_and_rollouts_and_beta_applies_at_the_next
 
 
 def test_beta_reaches_the_soft_learners_carry():
-    from rlinf.deep.pair_programs import programs, with_alpha
-    import jax
-
     p = programs(SMALL.shape("sac"))
     carry = with_alpha(p.init(jax.vmap(jax.random.key)(np.arange(SMALL.seeds, dtype=np.uint32))), 4.0)
     np.testing.assert_allclose(np.exp(np.asarray(carry.log_alpha)), [0.25, 0.25], rtol=1e-6)

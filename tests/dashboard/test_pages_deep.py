@@ -1,0 +1,100 @@
+"""The Deep: multi-goal page headless (AppTest): Start trains SAC and TD3 in the background and
+each refresh (an explicit run here) shows more chunks, episodes and fresh rollouts in words and
+in the live figures; β applied while it trains is marked on the curves; Stop ends it; bad input
+and full caps are one st.error line and lose nothing."""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+
+import pytest
+from streamlit.testing.v1 import AppTest
+
+from ui import deep_runs, state
+
+pytestmark = pytest.mark.deep
+PAGE = "pages/deep_multigoal.py"
+
+
+def texts(at: AppTest) -> str:
+    return "\n".join(t.value for t in at.text)
+
+
+def chunk(at: AppTest) -> int:
+    found = re.search(r"chunk (\d+) of", texts(at))
+    return int(found.group(1)) if found else -1
+
+
+def figures(at: AppTest) -> list[dict]:
+    """The live figures handed to the component (ui.live_figures), as the browser receives them."""
+    (frame,) = [e for e in at.get("component_instance")]
+    return json.loads(json.loads(frame.proto.json_args)["figures"])
+
+
+def refresh_until(at: AppTest, ok, timeout: float = 300.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not ok(at):
+        assert time.monotonic() < deadline, texts(at)
+        time.sleep(0.5)
+        at.run()
+        assert not at.exception, [e.message for e in at.exception]
+
+
+def click(at: AppTest, key: str) -> None:
+    at.button(key=key).click()
+    at.run()
+    assert not at.exception, [e.message for e in at.exception]
+
+
+def test_start_trains_in_the_background_beta_is_marked_and_stop_ends_it(open_page):
+    at = open_page(PAGE)
+    assert at.title[0].value == "Deep: multi-goal" and not at.error
+    at.number_input(key="dmg-steps").set_value(200_000)  # long enough never to end by itself here
+    click(at, "dmg-start")
+    refresh_until(at, lambda a: chunk(a) >= 1)
+    first, first_figs = chunk(at), figures(at)
+    refresh_until(at, lambda a: chunk(a) >= first + 2)
+    figs = figures(at)
+    assert len(figs) == 5  # the curves, two rollout planes, two Q contours
+    curve_x = [t for t in figs[0]["data"] if t.get("mode") == "lines"]
+    assert [t["name"] for t in curve_x] == ["SAC (soft, α = 1/β)", "TD3 (hard)"]
+    lines = [t for t in texts(at).splitlines() if "trajectories drawn: 32" in t]  # 2 seeds × 16 rollouts
+    assert len(lines) == 2 and lines[0].startswith("SAC:") and lines[1].startswith("TD3:")
+    plane = figs[1]
+    assert plane["layout"]["xaxis"]["range"] == [-7, 7] and len(plane["layout"]["shapes"]) == 4  # the goals
+    assert figs[3]["data"][0]["type"] == "contour" and figs[1] != first_figs[1] or chunk(at) > first
+
+    at.number_input(key="dmg-beta").set_value(2.0)
+    click(at, "dmg-beta-apply")
+    refresh_until(at, lambda a: re.search(r"· β = 2\b", texts(a)) is not None)
+    marks = [a["text"] for a in figures(at)[0]["layout"]["annotations"]]
+    assert marks == ["β → 2"]
+
+    run = deep_runs.registry().get(next(iter(deep_runs.registry()._runs)))
+    assert run.alive
+    click(at, "dmg-stop")
+    assert not run.alive and "stopped by you" in texts(at)
+    assert at.button(key="dmg-start").disabled is False
+
+
+def test_bad_input_and_full_caps_are_one_line_each(open_page):
+    at = open_page(PAGE)
+    at.number_input(key="dmg-seeds").set_value(0)
+    at.run()
+    assert len(at.error) == 1 and "seeds per learner must be a whole number in 1..8, got 0" in at.error[0].value
+    assert at.button(key="dmg-start").disabled
+    assert at.number_input(key="dmg-seeds").value == 0  # what was typed stays
+    at.number_input(key="dmg-seeds").set_value(1)
+    at.run()
+    assert not at.error and not at.button(key="dmg-start").disabled
+    held = [state.manager().take_slot("other work") for _ in range(state.MAX_ACTIVE)]  # the server is full
+    try:
+        click(at, "dmg-start")
+        (error,) = at.error
+        assert "this server's cap is" in error.value and "then run the deep multi-goal training" in error.value
+        assert not any("chunk" in t for t in texts(at).splitlines())
+    finally:
+        for slot in held:
+            slot.release()
