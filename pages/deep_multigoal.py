@@ -22,11 +22,10 @@ COMPILE_NOTE = (
 menu.page(__file__)
 st.title("Deep: multi-goal")
 st.caption(
-    "The study's Fig. 4.1 with function approximation: a 2-D point starts at the origin of [−7, 7]², moves by "
-    "a velocity in [−1, 1]² and is paid −30·|a|² − d² per step (d: distance to the nearest goal) and +10 at any "
-    "of four goals (±5, 0), (0, ±5), for 30 steps. Soft actor-critic (entropy weight α = 1/β) and TD3, its hard "
-    "twin (the same networks, replay and budget), train side by side on the same seeds; after every chunk each "
-    "learner's policy is rolled out from the start."
+    "The study's Fig. 4.1 with function approximation (Haarnoja et al. 2017's world): a point starts at the origin "
+    "of [−7, 7]², moves by a velocity in [−1, 1]², pays 30·|a|² + d² a step (d: distance to the nearest goal) and "
+    "gets +10 at any of four goals, 30 steps. Soft actor-critic (α = 1/β) and TD3, its hard twin (the same "
+    "networks, replay and budget), train side by side; after every chunk both are rolled out from the start."
 )
 if jaxcheck.missing():
     st.error(jaxcheck.INSTALL_HINT)
@@ -87,6 +86,7 @@ def live() -> None:
     run = deep_runs.current()
     if run is None:
         st.info("Press **Start** to train SAC and TD3 (the default run takes well under a minute once compiled).")
+        deep_view.draw(None, 0)
         return
     training = run.alive
 
@@ -96,8 +96,6 @@ def live() -> None:
         st.text(deep_view.status_line(snap))
         for line in deep_view.learner_lines(snap):
             st.text(line)
-        if snap.compile_s is not None:
-            st.caption(f"This run's first chunk came {snap.compile_s:.1f} s after Start (compiling included).")
         probe = st.session_state.get("dmg-probe", deep_view.PROBE_NAMES[0])
         deep_view.draw(snap, deep_view.PROBE_NAMES.index(probe))
         if training and not snap.running:
@@ -109,11 +107,12 @@ def live() -> None:
 
 with guard.section("The settings"):
     buttons(settings())
-    st.caption(COMPILE_NOTE)
 deep_runs.warm()
+keep("dmg-probe", deep_view.PROBE_NAMES[0])
 with guard.section("The live run"):
-    st.radio("Q contours at", deep_view.PROBE_NAMES, horizontal=True, key=keep("dmg-probe", deep_view.PROBE_NAMES[0]))
     live()
+st.radio("Q contours at", deep_view.PROBE_NAMES, horizontal=True, key="dmg-probe")
+st.caption(COMPILE_NOTE)
 st.caption(
     "Curves: each point is the mean return of the episodes a seed finished in one chunk; the line is the mean over "
     "seeds, the band runs from the lowest seed to the highest; a dotted line marks each β change, from the chunk "

@@ -28,6 +28,8 @@ def status_line(snap: PairSnapshot) -> str:
     steps = min(snap.chunks_done * per_chunk, s.steps)
     parts = [head, f"chunk {snap.chunks_done} of {s.chunks}", f"{steps:,} of {s.steps:,} env steps per seed"]
     parts.append(f"β = {snap.beta:g}")
+    if snap.compile_s is not None:
+        parts.append(f"first chunk {snap.compile_s:.1f} s after Start (compile included)")
     if snap.pending is not None:
         parts.append(f"β → {snap.pending:g} at the next chunk")
     if snap.why_stopped:
@@ -43,27 +45,37 @@ def learner_lines(snap: PairSnapshot) -> list[str]:
     for v in snap.learners:
         ended = ", ".join(f"{name} {int(np.sum(v.goals == g))}" for g, name in enumerate(GOAL_NAMES))
         out.append(
-            f"{SHORT[v.algo]}: {v.episodes:,} training episodes · trajectories drawn: {v.goals.size} "
-            f"(rollouts from the start after chunk {snap.chunks_done}) · ended at {ended}, "
-            f"none {int(np.sum(v.goals < 0))} · goals reached: {len(set(v.goals[v.goals >= 0].tolist()))} of 4"
+            f"{SHORT[v.algo]}: {v.episodes:,} training episodes · trajectories drawn: {v.goals.size} · ended at "
+            f"{ended}, none {int(np.sum(v.goals < 0))} · goals reached: {len(set(v.goals[v.goals >= 0].tolist()))} of 4"
         )
     return out
 
 
 def figures(snap: PairSnapshot, probe: int) -> list:
-    """The curves, then each learner's rollouts, then each learner's Q at probe state ``probe``."""
-    curves = [deep_figures.Curve(NAMES[v.algo], v.steps, v.returns, COLORS[v.algo]) for v in snap.learners]
-    marks = [(e.step, f"β → {e.beta:g}") for e in snap.events]
-    out = [deep_figures.return_curves(curves, marks)]
+    """Each learner's rollouts and the return curves (a row), then each learner's Q at probe
+    state ``probe`` (the next row): the rollouts, the study's Fig. 4.1, come first."""
+    out = []
     for v in snap.learners:
         title = f"{SHORT[v.algo]}: rollouts from the start"
-        out.append(deep_figures.rollouts_figure(title, v.paths, v.goals, np.asarray(GOALS), SEED_COLORS, size=330))
+        out.append(deep_figures.rollouts_figure(title, v.paths, v.goals, np.asarray(GOALS), SEED_COLORS, size=270))
+    curves = [deep_figures.Curve(NAMES[v.algo], v.steps, v.returns, COLORS[v.algo]) for v in snap.learners]
+    marks = [(e.step, f"β → {e.beta:g}") for e in snap.events]
+    out.append(deep_figures.return_curves(curves, marks, width=380, height=300))
     for v in snap.learners:
         title = f"{SHORT[v.algo]}: Q({PROBE_NAMES[probe]}, a), seed 0"
-        out.append(deep_figures.q_contour(title, v.q[probe], ACTION_GRID, v.samples[probe], size=300))
+        out.append(deep_figures.q_contour(title, v.q[probe], ACTION_GRID, v.samples[probe], size=230))
     return out
 
 
-def draw(snap: PairSnapshot, probe: int) -> None:
-    if snap.learners:
-        live_figures.show([live_figures.figure_json(f) for f in figures(snap, probe)], key="deep-live")
+def empty_planes() -> list:
+    """The world before any run: the plane with its four goals, one per learner."""
+    none, goals = np.zeros((0, 1, 31, 2)), np.asarray(GOALS)
+    titles = [f"{SHORT[a]}: rollouts from the start" for a in SHORT]
+    return [deep_figures.rollouts_figure(t, none, np.zeros(0), goals, [], size=270) for t in titles]
+
+
+def draw(snap: PairSnapshot | None, probe: int) -> None:
+    """The live figures; before any run (``snap`` None) or its first chunk, the empty planes, so
+    the frame and its plotly.js are loaded when the first trajectories arrive."""
+    figs = figures(snap, probe) if snap is not None and snap.learners else empty_planes()
+    live_figures.show([live_figures.figure_json(f) for f in figs], key="deep-live")

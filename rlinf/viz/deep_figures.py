@@ -34,7 +34,9 @@ def band(returns: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return np.nanmean(returns, axis=1), np.nanmin(returns, axis=1), np.nanmax(returns, axis=1)
 
 
-def return_curves(curves: Sequence[Curve], marks: Sequence[tuple[float, str]], *, height: int = 360) -> go.Figure:
+def return_curves(
+    curves: Sequence[Curve], marks: Sequence[tuple[float, str]], *, width: int | None = None, height: int = 360
+) -> go.Figure:
     """Each learner's mean episode return over its seeds, the band from the lowest seed to the
     highest, and a dotted vertical line with its label at each ``marks`` (step, label)."""
     data: list[dict] = []
@@ -46,10 +48,13 @@ def return_curves(curves: Sequence[Curve], marks: Sequence[tuple[float, str]], *
                          showlegend=False, name=f"{c.name} band"))  # fmt: skip
         data.append(dict(type="scatter", mode="lines", x=x, y=mean, name=c.name, line=dict(color=c.color, width=2)))
     layout = dict(
-        title=dict(text="Return per episode (mean over seeds; band: lowest to highest seed)", font=_FONT),
-        xaxis=dict(title="env steps per seed"), yaxis=dict(title="return"), height=height,
-        margin=dict(l=60, r=20, t=40, b=50), legend=dict(orientation="h", y=-0.2), shapes=[], annotations=[],
+        title=dict(text="Return per episode (band: lowest to highest seed)", font=_FONT),
+        xaxis=dict(title="env steps per seed"), yaxis=dict(title="mean return over seeds"), height=height,
+        margin=dict(l=60, r=15, t=40, b=75), legend=dict(orientation="h", y=-0.32, font=dict(size=11)),
+        shapes=[], annotations=[],
     )  # fmt: skip
+    if width is not None:
+        layout["width"] = width
     for step, label in marks:
         layout["shapes"].append(dict(type="line", x0=step, x1=step, y0=0, y1=1, yref="paper",
                                      line=dict(color="#555", width=1, dash="dot")))  # fmt: skip
@@ -68,9 +73,9 @@ def rollouts_figure(
         xy = np.concatenate([paths[s], np.full((paths.shape[1], 1, 2), np.nan)], axis=1).reshape(-1, 2)
         data.append(dict(type="scatter", mode="lines", x=xy[:, 0], y=xy[:, 1], name=f"seed {s}", hoverinfo="skip",
                          line=dict(color=colors[s % len(colors)], width=1.2), opacity=0.75))  # fmt: skip
-    counts = [int(np.sum(goals == g)) for g in range(len(goal_xy))]
+    counts = [str(int(np.sum(goals == g))) if goals.size else "" for g in range(len(goal_xy))]
     data.append(dict(type="scatter", mode="markers+text", x=goal_xy[:, 0], y=goal_xy[:, 1], showlegend=False,
-                     text=[str(c) for c in counts], textposition="middle center", hoverinfo="skip",
+                     text=counts, textposition="middle center", hoverinfo="skip",
                      marker=dict(size=1, color="rgba(0,0,0,0)"), textfont=dict(size=12, color="#222")))  # fmt: skip
     data.append(dict(type="scatter", mode="markers", x=[0.0], y=[0.0], name="start", showlegend=False,
                      marker=dict(symbol="x", size=8, color="black")))  # fmt: skip

@@ -51,25 +51,30 @@ def click(at: AppTest, key: str) -> None:
 def test_start_trains_in_the_background_beta_is_marked_and_stop_ends_it(open_page):
     at = open_page(PAGE)
     assert at.title[0].value == "Deep: multi-goal" and not at.error
+    assert [f["layout"]["title"]["text"] for f in figures(at)] == [  # the empty world, before any run
+        "SAC: rollouts from the start",
+        "TD3: rollouts from the start",
+    ]
     at.number_input(key="dmg-steps").set_value(200_000)  # long enough never to end by itself here
     click(at, "dmg-start")
     refresh_until(at, lambda a: chunk(a) >= 1)
     first, first_figs = chunk(at), figures(at)
     refresh_until(at, lambda a: chunk(a) >= first + 2)
     figs = figures(at)
-    assert len(figs) == 5  # the curves, two rollout planes, two Q contours
-    curve_x = [t for t in figs[0]["data"] if t.get("mode") == "lines"]
+    assert len(figs) == 5  # two rollout planes, the curves, two Q contours
+    curve_x = [t for t in figs[2]["data"] if t.get("mode") == "lines"]
     assert [t["name"] for t in curve_x] == ["SAC (soft, α = 1/β)", "TD3 (hard)"]
     lines = [t for t in texts(at).splitlines() if "trajectories drawn: 32" in t]  # 2 seeds × 16 rollouts
     assert len(lines) == 2 and lines[0].startswith("SAC:") and lines[1].startswith("TD3:")
-    plane = figs[1]
+    plane = figs[0]
     assert plane["layout"]["xaxis"]["range"] == [-7, 7] and len(plane["layout"]["shapes"]) == 4  # the goals
-    assert figs[3]["data"][0]["type"] == "contour" and figs[1] != first_figs[1] or chunk(at) > first
+    assert plane["data"][0] != first_figs[0]["data"][0]  # fresh rollouts after each chunk
+    assert figs[3]["data"][0]["type"] == "contour" and figs[4]["data"][0]["type"] == "contour"
 
     at.number_input(key="dmg-beta").set_value(2.0)
     click(at, "dmg-beta-apply")
     refresh_until(at, lambda a: re.search(r"· β = 2\b", texts(a)) is not None)
-    marks = [a["text"] for a in figures(at)[0]["layout"]["annotations"]]
+    marks = [a["text"] for a in figures(at)[2]["layout"]["annotations"]]
     assert marks == ["β → 2"]
 
     run = deep_runs.registry().get(next(iter(deep_runs.registry()._runs)))
