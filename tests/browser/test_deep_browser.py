@@ -47,9 +47,12 @@ def test_start_draws_live_curves_and_growing_trajectories_then_stop(server, page
     later = counts(page)
     assert all(later[a][0] > first[a][0] for a in first), (first, later)
     page.get_by_role("button", name="Stop", exact=True).click()
-    expect(page.get_by_text(re.compile(r"stopped · chunk \d+ of 1000 .* stopped by you"))).to_be_visible(timeout=30_000)
-    stopped = page.evaluate(CURVE_POINTS)
-    page.wait_for_timeout(2_500)  # no more points once stopped
-    assert page.evaluate(CURVE_POINTS) == stopped
+    said = page.get_by_text(re.compile(r"stopped · chunk \d+ of 1000 .* stopped by you"))
+    expect(said).to_be_visible(timeout=30_000)
+    chunks = int(re.search(r"chunk (\d+) of", said.inner_text())[1])
+    # the frame draws the last figures it was sent (a loaded browser can lag the words by a few refreshes)
+    page.wait_for_function(f"() => ({CURVE_POINTS})().every(n => n === {chunks})", timeout=30_000)
+    page.wait_for_timeout(2_500)  # and no more points come once stopped
+    assert page.evaluate(CURVE_POINTS) == [chunks, chunks]
     expect(page.get_by_role("button", name="Start", exact=True)).to_be_enabled()
     assert page.locator("[data-testid='stException']").count() == 0
