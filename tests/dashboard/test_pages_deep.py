@@ -7,7 +7,10 @@ from __future__ import annotations
 
 import json
 import re
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import pytest
 from streamlit.testing.v1 import AppTest
@@ -103,3 +106,48 @@ def test_bad_input_and_full_caps_are_one_line_each(open_page):
     finally:
         for slot in held:
             slot.release()
+
+
+BLOCK_JAX = """import importlib.abc, sys
+class Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.split('.')[0] in ('jax', 'jaxlib', 'optax', 'equinox'):
+            raise ImportError(name)
+sys.meta_path.insert(0, Block())
+"""
+WITHOUT_JAX = """import json, sys
+from streamlit.testing.v1 import AppTest
+at = AppTest.from_file(sys.argv[1], default_timeout=120)
+at.run()
+seen = {}
+for page in ("pages/deep_multigoal.py", "pages/multigoal.py", "app.py"):
+    at.switch_page(page)
+    at.run()
+    seen[page] = {"errors": [e.value for e in at.error], "exceptions": [e.message for e in at.exception],
+                  "buttons": [b.key for b in at.button]}
+try:
+    import jax  # noqa: F401
+    seen["jax"] = "imported"
+except ImportError:
+    seen["jax"] = "blocked"
+print(json.dumps(seen))
+"""
+
+
+def test_without_jax_the_page_says_how_to_install_the_extra_and_the_others_work(tmp_path):
+    """A real interpreter where importing jax fails: the deep page is one st.error line, the
+    install hint, and no widget; the tabular pages run as ever."""
+    (tmp_path / "sitecustomize.py").write_text(BLOCK_JAX)
+    root = Path(__file__).resolve().parents[2]
+    env = {"PYTHONPATH": f"{tmp_path}:{root}", "PATH": "/usr/bin:/bin", "RLINF_DB": str(tmp_path / "runs.sqlite")}
+    proc = subprocess.run(
+        [sys.executable, "-c", WITHOUT_JAX, str(root / "app.py")], capture_output=True, text=True, env=env, cwd=root
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    seen = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert seen["jax"] == "blocked"
+    deep = seen["pages/deep_multigoal.py"]
+    assert deep["errors"] == ["the deep learners need JAX: pip install '.[deep]' (or pip install 'rlinf[deep]')"]
+    assert deep["exceptions"] == [] and not [k for k in deep["buttons"] if k and k.startswith("dmg-")]
+    for page in ("pages/multigoal.py", "app.py"):
+        assert seen[page]["exceptions"] == [] and seen[page]["errors"] == [], seen[page]
