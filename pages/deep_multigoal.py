@@ -13,10 +13,10 @@ from ui.keep import keep
 from ui.text import plain
 
 COMPILE_NOTE = (
-    "The first run on a server compiles the two learners' programs (JAX/XLA, once per shape): "
-    "about 20 s on an idle core of this 2-core machine, up to a minute while it is shared. The page "
-    "starts compiling the default shape when it is first opened; after that, trajectories appear "
-    "within about a second of Start."
+    "The first Start on a server compiles the two learners' programs (JAX/XLA, once per shape; the status says "
+    "'compiling'): 20 s measured at load 3 on this 2-core machine, 30–60 s while it is shared. After that a Start "
+    "of the same seeds and rollouts compiles nothing (β and the steps do not change the shape): its first "
+    "trajectories came 0.5 s after Start and were drawn within 2–8 s in chromium."
 )
 
 menu.page(__file__)
@@ -107,7 +107,6 @@ def live() -> None:
 
 with guard.section("The settings"):
     buttons(settings())
-deep_runs.warm()
 keep("dmg-probe", deep_view.PROBE_NAMES[0])
 with guard.section("The live run"):
     live()

@@ -8,15 +8,13 @@ Only this browser's entry is ever looked up, so only its owner can stop it or ch
 
 from __future__ import annotations
 
-import atexit
 import threading
 import uuid
 
 import streamlit as st
 
 from rlinf.core.errors import UserError
-from rlinf.deep.pair_programs import all_programs
-from rlinf.deep.pair_run import ALGOS, PairRun, PairSettings
+from rlinf.deep.pair_run import PairRun, PairSettings
 from ui import identity, state
 
 WHAT = "deep multi-goal training (SAC vs TD3)"
@@ -79,26 +77,3 @@ def start(settings: PairSettings) -> PairRun:
     state.hold_slot_token(held.token)
     registry().put(owner(), run)
     return run.start()
-
-
-WARM_EXIT_WAIT_S = 300.0
-"""At exit, how long to wait for a compile in progress (it cannot be interrupted, and a thread
-left inside XLA while Python finalises aborts the process)."""
-
-
-@st.cache_resource
-def _warming() -> threading.Thread:
-    default = PairSettings()
-    thread = threading.Thread(
-        target=all_programs, args=([default.shape(a) for a in ALGOS],), name="rlinf-deep-warm", daemon=True
-    )
-    thread.start()
-    atexit.register(thread.join, WARM_EXIT_WAIT_S)
-    return thread
-
-
-def warm() -> None:
-    """Compile the default run's programs in the background, once per server process, when the page
-    is first opened: the compile (tens of seconds here) is then over by the time Start is pressed
-    (a Start meanwhile waits for it). It trains nothing and holds no slot."""
-    _warming()

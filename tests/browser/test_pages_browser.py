@@ -18,6 +18,7 @@ PAGES = [  # menu title, URL path, a heading the page shows
     ("Exact vs variational", "inference", "Exact vs variational inference"),
     ("Watch the solvers", "dp_steps", "Watch the solvers, sweep by sweep"),
     ("Multi-goal exploration", "multigoal", "Multi-goal exploration"),
+    ("Deep: multi-goal", "deep_multigoal", "Deep: multi-goal"),
     ("Fine-tuning", "finetune", "Fine-tuning"),
     ("Robustness", "robustness", "Robustness: does soft optimality lose less when the world changes?"),
     ("Play the cliff", "play", "Play the cliff"),
