@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from rlinf.core.numbers import minus
 from rlinf.deep.multigoal_env import GOAL_NAMES, GOALS
 from rlinf.deep.pair_programs import ACTION_GRID, PROBES
 from rlinf.deep.pair_run import PairSnapshot
@@ -17,7 +18,7 @@ NAMES = {"sac": "SAC (soft, α = 1/β)", "td3": "TD3 (hard)"}
 SHORT = {"sac": "SAC", "td3": "TD3"}
 COLORS = {"sac": run_color(0), "td3": run_color(1)}
 SEED_COLORS = [run_color(i) for i in range(2, 10)]
-PROBE_NAMES = [f"s = ({x:g}, {y:g})" for x, y in PROBES]
+PROBE_NAMES = [minus(f"s = ({x:g}, {y:g})") for x, y in PROBES]
 
 
 def status_line(snap: PairSnapshot) -> str:
