@@ -1,10 +1,13 @@
 """The Deep: multi-goal page in chromium against a real server: Start trains SAC and TD3 in the
 background; the live curves (plotly charts in the live-figures frame) gain points every refresh,
-the episode and trajectory counts grow, and Stop ends the run. Loopback only."""
+the episode and trajectory counts grow, and Stop ends the run; a run whose tab closes stops
+itself (the server's CPU time, from /proc, goes quiet). Loopback only."""
 
 from __future__ import annotations
 
+import os
 import re
+import time
 
 import pytest
 from playwright.sync_api import Page, expect
@@ -22,6 +25,18 @@ SAC_EPISODES = (
     "() => { const m = document.body.innerText.match(/SAC: ([\\d,]+) training episodes/);"
     " return m ? Number(m[1].replace(/,/g, '')) : -1; }"
 )
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of the process (all its threads) so far, from /proc."""
+    fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def cpu_over(pid: int, seconds: float) -> float:
+    before = cpu_seconds(pid)
+    time.sleep(seconds)
+    return cpu_seconds(pid) - before
 
 
 def counts(page: Page) -> dict[str, tuple[int, int]]:
@@ -56,3 +71,15 @@ def test_start_draws_live_curves_and_growing_trajectories_then_stop(server, page
     assert page.evaluate(CURVE_POINTS) == [chunks, chunks]
     expect(page.get_by_role("button", name="Start", exact=True)).to_be_enabled()
     assert page.locator("[data-testid='stException']").count() == 0
+
+    # Started again (compiled now), then its tab closes: nobody asks for its snapshots, it stops.
+    page.get_by_role("button", name="Start", exact=True).click()
+    expect(page.get_by_text(re.compile(r"running · chunk [1-9]\d* of 1000"))).to_be_visible(timeout=60_000)
+    pid = server.proc.pid
+    busy = cpu_over(pid, 2.0)
+    assert busy > 0.3, f"the run should be training: {busy:.2f} CPU s in 2 s"
+    page.close()
+    deadline, calm = time.monotonic() + 60.0, 0  # the run's idle timeout is 15 s
+    while calm < 3 and time.monotonic() < deadline:
+        calm = calm + 1 if cpu_over(pid, 1.0) < max(0.05, busy / 20) else 0
+    assert calm == 3, f"still training a minute after its tab closed ({busy:.2f} CPU s in 2 s before)"
