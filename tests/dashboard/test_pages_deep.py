@@ -1,7 +1,8 @@
 """The Deep: multi-goal page headless (AppTest): Start trains SAC and TD3 in the background and
 each refresh (an explicit run here) shows more chunks, episodes and fresh rollouts in words and
-in the live figures; β applied while it trains is marked on the curves; Stop ends it; bad input
-and full caps are one st.error line and lose nothing."""
+in the live figures; β applied while it trains is marked on the curves; another session sees and
+controls none of it; Stop ends it; bad input and full caps are one st.error line and lose nothing;
+without JAX the page is the one-line install hint."""
 
 from __future__ import annotations
 
@@ -80,8 +81,10 @@ def test_start_trains_in_the_background_beta_is_marked_and_stop_ends_it(open_pag
     marks = [a["text"] for a in figures(at)[2]["layout"]["annotations"]]
     assert marks == ["β → 2"]
 
-    run = deep_runs.registry().get(next(iter(deep_runs.registry()._runs)))
-    assert run.alive
+    other = open_page(PAGE)  # another browser (session) sees none of it and controls nothing
+    assert chunk(other) == -1 and other.button(key="dmg-stop").disabled
+    assert other.button(key="dmg-beta-apply").disabled and "Press" in other.info[0].value
+    (run,) = [r for r in deep_runs.registry()._runs.values() if r.alive]
     click(at, "dmg-stop")
     assert not run.alive and "stopped by you" in texts(at)
     assert at.button(key="dmg-start").disabled is False
