@@ -79,4 +79,6 @@ def draw(snap: PairSnapshot | None, probe: int) -> None:
     """The live figures; before any run (``snap`` None) or its first chunk, the empty planes, so
     the frame and its plotly.js are loaded when the first trajectories arrive."""
     figs = figures(snap, probe) if snap is not None and snap.learners else empty_planes()
-    live_figures.show([live_figures.figure_json(f) for f in figs], key="deep-live")
+    live_figures.show(
+        [live_figures.figure_json(f) for f in figs], key="deep-live", title="Deep multi-goal: rollouts, returns and Q"
+    )

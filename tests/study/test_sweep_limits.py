@@ -30,7 +30,7 @@ def test_the_grid_is_capped_before_anything_trains() -> None:
 def test_the_page_refuses_more_betas_than_the_ceiling_in_one_line(open_page) -> None:
     at = open_page("pages/beta_sweep.py")
     at.text_input(key="sweep-betas").set_value(",".join(str(1 + i) for i in range(MAX_BETAS + 1))).run()
-    assert [e.value for e in at.error] == [f"a sweep takes at most {MAX_BETAS} betas, got {MAX_BETAS + 1}"]
+    assert [e.value for e in at.error] == [f"a sweep takes at most {MAX_BETAS} βs, got {MAX_BETAS + 1}"]
     assert at.button(key="sweep-run").disabled
     assert f"at most {MAX_BETAS} βs" in at.text_input(key="sweep-betas").help
 
