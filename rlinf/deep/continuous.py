@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import optax
 
 from rlinf.deep import replay
-from rlinf.deep.functional import Transition, World, step_autoreset
+from rlinf.deep.functional import Log, Transition, World, learn_when, step_autoreset
 from rlinf.deep.nets import Actor, Critic, Functional
 
 
@@ -76,19 +76,6 @@ class Carry(NamedTuple):
     updates: jax.Array
 
 
-class Log(NamedTuple):
-    """One vector step, per env."""
-
-    reward: jax.Array
-    done: jax.Array
-    terminated: jax.Array
-    goal: jax.Array
-    epsilon: jax.Array
-    """NaN: no ε-exploration."""
-    entropy: jax.Array
-    """SAC: −log π(a|s) of the action taken (a one-sample entropy estimate); TD3: NaN."""
-
-
 @dataclass(frozen=True)
 class Nets:
     actor: Functional
@@ -146,7 +133,7 @@ def make(world: World, cfg: Config, n: Nets, update: Update, act: Act):
                 c = c._replace(updates=c.updates + 1)
             return c
 
-        carry = jax.lax.cond(carry.buffer.count >= cfg.learning_starts, learn, lambda c, _: c, carry, k_update)
+        carry = learn_when(carry.buffer.count >= cfg.learning_starts, learn, carry, k_update)
         log = Log(tr.reward, tr.done, tr.terminated, tr.goal, jnp.full(cfg.num_envs, jnp.nan), entropy)
         return carry._replace(iteration=carry.iteration + 1), log
 

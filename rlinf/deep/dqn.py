@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import optax
 
 from rlinf.deep import replay
-from rlinf.deep.functional import Transition, World, step_autoreset
+from rlinf.deep.functional import Log, Transition, World, learn_when, step_autoreset
 from rlinf.deep.nets import MLP, Functional
 
 
@@ -73,18 +73,6 @@ class Carry(NamedTuple):
     key: jax.Array
     iteration: jax.Array
     updates: jax.Array
-
-
-class Log(NamedTuple):
-    """One vector step, per env."""
-
-    reward: jax.Array
-    done: jax.Array
-    terminated: jax.Array
-    goal: jax.Array
-    epsilon: jax.Array
-    entropy: jax.Array
-    """Entropy (nats) of the policy without exploration at the state acted in."""
 
 
 def state_value(cfg: Config, q: jax.Array) -> jax.Array:
@@ -144,7 +132,7 @@ def make(world: World, cfg: Config):
         )
         carry = carry._replace(buffer=replay.add(carry.buffer, tr), env_state=env_state, obs=obs, key=key)
         ready = (carry.buffer.count >= cfg.learning_starts) & (carry.iteration % cfg.train_every == 0)
-        carry = jax.lax.cond(ready, update, lambda c, _: c, carry, k_update)
+        carry = learn_when(ready, update, carry, k_update)
         log = Log(tr.reward, tr.done, tr.terminated, tr.goal, jnp.full(cfg.num_envs, eps), entropy)
         return carry._replace(iteration=carry.iteration + 1), log
 

@@ -12,6 +12,7 @@ world and CliffWalking are); randomness enters through reset only.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, NamedTuple, Protocol
 
 import jax
@@ -56,6 +57,34 @@ class Transition(NamedTuple):
     done: jax.Array
     """terminated or truncated: the episode ended here (for logging)."""
     goal: jax.Array
+
+
+class Log(NamedTuple):
+    """What every learner logs of one vector step, per env (the episodes table is built from it)."""
+
+    reward: jax.Array
+    done: jax.Array
+    terminated: jax.Array
+    goal: jax.Array
+    epsilon: jax.Array
+    """The ε of ε-uniform exploration; NaN for a learner that does not explore by ε (SAC, TD3)."""
+    entropy: jax.Array
+    """Entropy (nats) of the policy without exploration at the state acted in: exact for (soft)
+    DQN; SAC's −log π(a|s) of the action taken (a one-sample estimate); NaN for TD3."""
+
+
+def learn_when(ready: jax.Array, learn: Callable[[Any, jax.Array], Any], carry: Any, key: jax.Array) -> Any:
+    """``learn(carry, key)`` if ``ready`` else ``carry``, for a carry with a replay ``buffer`` the
+    update reads but never writes. The buffer enters the branch as a closed-over input, not as a
+    branch output: under ``jax.vmap`` over seeds a ``lax.cond`` becomes a select of its outputs,
+    and selecting the whole replay (megabytes) every step cost a fifth of SAC's update rate."""
+    buffer = carry.buffer
+
+    def branch(c: Any, k: jax.Array) -> Any:
+        return learn(c._replace(buffer=buffer), k)._replace(buffer=None)
+
+    out = jax.lax.cond(ready, branch, lambda c, _: c, carry._replace(buffer=None), key)
+    return out._replace(buffer=buffer)
 
 
 def step_autoreset(world: World, state: Any, obs: jax.Array, action: jax.Array, key: jax.Array):
