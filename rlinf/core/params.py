@@ -20,6 +20,7 @@ class Range:
     high: float = math.inf
     open_low: bool = False
     whole: bool = False
+    open_high: bool = False
     shown: str = ""
     """The text to show instead of the derived one (a bound better written without commas)."""
 
@@ -33,7 +34,7 @@ class Range:
             return f"{int(self.low):,}..{int(self.high):,}"
         if math.isinf(self.high):
             return f"a finite number {'>' if self.open_low else '>='} {self.low:g}"
-        return f"{'(' if self.open_low else '['}{self.low:g}, {self.high:g}]"
+        return f"{'(' if self.open_low else '['}{self.low:g}, {self.high:g}{')' if self.open_high else ']'}"
 
     def holds(self, value: Any) -> bool:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
@@ -41,7 +42,7 @@ class Range:
         if self.whole and value != int(value):
             return False
         above = value > self.low if self.open_low else value >= self.low
-        return above and value <= self.high
+        return above and (value < self.high if self.open_high else value <= self.high)
 
     def check(self, value: Any, name: str, error: type[Exception] = BadValue) -> None:
         """``error`` (one line, the value named ``name``) unless ``value`` is allowed."""
@@ -65,6 +66,8 @@ class Param:
     """The form's step (its +/- buttons)."""
     flag: str = ""
     """How a CLI message names it (default: the field name with dashes)."""
+    choices: tuple = ()
+    """The allowed values of a parameter that is one of a few names (empty: ``range`` or any)."""
 
 
 def param(default: Any, *, label: str, symbol: str = "", doc: str, range: Range | None = None, **more: Any) -> Any:

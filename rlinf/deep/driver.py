@@ -4,12 +4,21 @@ bar, a page or a Stop button sees the run between chunks (SB3's callback: return
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from functools import partial
 from typing import Any
 
 import jax
 import numpy as np
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled(fn: Callable, n: int | None) -> Callable:
+    """``fn`` (``run`` with ``n`` iterations, or ``init`` for None) vmapped and jitted, kept, so
+    the seed blocks of one learner (cells, chunks) trace and compile it once per shape."""
+    return jax.jit(jax.vmap(fn if n is None else partial(fn, n=n)))
+
 
 Callback = Callable[[int, Any, Any], bool]
 """``on_chunk(iterations_done, carry, chunk_log) -> keep_going``."""
@@ -33,15 +42,12 @@ def train(
     """Run ``iterations`` vector steps for every seed; returns the final carry and the logs
     (numpy, leading axes [seed, iteration, ...]). A ``carry`` given continues that run."""
     if carry is None:
-        carry = jax.jit(jax.vmap(init))(seed_keys(seeds))
+        carry = _compiled(init, None)(seed_keys(seeds))
     logs = []
     done = 0
-    compiled: dict[int, Callable] = {}
     while done < iterations:
         n = min(chunk, iterations - done)
-        if n not in compiled:
-            compiled[n] = jax.jit(jax.vmap(partial(run, n=n)))
-        carry, log = compiled[n](carry)
+        carry, log = _compiled(run, n)(carry)
         log = jax.tree.map(np.asarray, log)
         logs.append(log)
         done += n

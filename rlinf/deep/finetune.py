@@ -21,17 +21,18 @@ soft fine-tunes faster), and each pretraining against scratch, each through
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
 
 import jax
 import numpy as np
 
 from rlinf.deep import driver, learners
+from rlinf.deep.cells import run_cells
 from rlinf.deep.multigoal_jax import MultiGoal
+from rlinf.deep.settings import FinetuneSettings as Settings
 from rlinf.study.finetune_verdict import FASTER, VS_SCRATCH
 from rlinf.study.replication import replicated, seed_blocks
 
@@ -39,33 +40,6 @@ ARMS = ("hard-pretrained", "soft-pretrained", "scratch")
 TARGET_GOAL = 0
 """East: the one goal that pays while fine-tuning."""
 EVAL_STREAM = 9_000_011
-WORKERS = 2
-"""Programs trained at once (one per core of the machine this was sized on)."""
-
-
-@dataclass(frozen=True)
-class Settings:
-    seeds: int = 8
-    """K, seeds per block."""
-    blocks: int = 2
-    first_seed: int = 0
-    pretrain_steps: int = 16_000
-    """Env steps per seed of pretraining (all four goals paying)."""
-    finetune_steps: int = 8_000
-    """Env steps per seed of fine-tuning (only east pays)."""
-    beta: float = learners.DEFAULT_BETA
-    """β of the soft pretraining."""
-    fine_tuners: tuple[str, ...] = ("dqn", "soft-dqn")
-    """Each learner here fine-tunes every arm (soft DQN at ``beta``); each gets its own verdict."""
-    epsilon: float = 0.1
-    """The fine-tuning learner's constant ε (the same for every arm)."""
-    eval_every: int = 25
-    """Vector steps between evaluations."""
-    rollouts: int = 32
-    threshold: float = 0.8
-    """Share of evaluation rollouts that must end at the paying goal."""
-    hold: int = 2
-    """Consecutive evaluations at or above the threshold."""
 
 
 def first_held(shares: np.ndarray, threshold: float, hold: int) -> np.ndarray:
@@ -81,10 +55,28 @@ def first_held(shares: np.ndarray, threshold: float, hold: int) -> np.ndarray:
     return out
 
 
-def _pretrain(algo: str, seeds: list[int], settings: Settings, progress) -> object:
+@functools.cache
+def _pretrainer(algo: str, settings: Settings) -> learners.Learner:
+    """Kept per (algo, settings), so every seed block shares one compile."""
     cfg = learners.config(algo, steps=settings.pretrain_steps, beta=settings.beta, num_envs=8, batch_size=64)
-    learner = learners.build(algo, MultiGoal(discrete=True), cfg)
-    tick = (lambda done, *_: progress(f"pretrain {algo}", done, learner.iterations) or True) if progress else None
+    return learners.build(algo, MultiGoal(discrete=True), cfg)
+
+
+@functools.cache
+def _fine_tuner(fine_tuner: str, settings: Settings) -> tuple[learners.Learner, Callable]:
+    """The fine-tuning learner and its jitted evaluation rollouts, kept like :func:`_pretrainer`."""
+    cfg = learners.config(
+        fine_tuner, steps=settings.finetune_steps, num_envs=8, batch_size=64, learning_starts=500,
+        eps_start=settings.epsilon, eps_end=settings.epsilon, beta=settings.beta,
+    )  # fmt: skip
+    learner = learners.build(fine_tuner, MultiGoal(discrete=True, only_goal=TARGET_GOAL), cfg)
+    return learner, learners.rollout_fn(learner, settings.rollouts)
+
+
+def _pretrain(algo: str, seeds: list[int], settings: Settings, progress) -> object:
+    learner = _pretrainer(algo, settings)
+    label = f"pretrain {algo} seeds {seeds[0]}-{seeds[-1]}"
+    tick = (lambda done, *_: progress(label, done, learner.iterations) or True) if progress else None
     carry, _ = driver.train(learner.init, learner.run, seeds, learner.iterations, chunk=500, on_chunk=tick)
     return carry.params
 
@@ -94,15 +86,11 @@ def _finetune(
 ) -> dict[str, np.ndarray]:
     """Per seed: env steps and training episodes to reach and hold (censored: budget + 1 step), and
     whether it never held."""
-    cfg = learners.config(
-        fine_tuner, steps=settings.finetune_steps, num_envs=8, batch_size=64, learning_starts=500,
-        eps_start=settings.epsilon, eps_end=settings.epsilon, beta=settings.beta,
-    )  # fmt: skip
-    learner = learners.build(fine_tuner, MultiGoal(discrete=True, only_goal=TARGET_GOAL), cfg)
+    learner, roll = _fine_tuner(fine_tuner, settings)
+    cfg = learner.cfg
     carry = jax.jit(jax.vmap(learner.init))(driver.seed_keys([s + EVAL_STREAM for s in seeds]))
     if start_params is not None:
         carry = carry._replace(params=start_params, target=start_params)
-    roll = learners.rollout_fn(learner, settings.rollouts)
     shares, episodes, steps = [], [], []
     finished = np.zeros(len(seeds))
 
@@ -113,7 +101,7 @@ def _finetune(
         episodes.append(finished.copy())
         steps.append(done * cfg.num_envs)
         if progress:
-            progress(f"finetune {name} by {fine_tuner}", done, learner.iterations)
+            progress(f"finetune {name} by {fine_tuner} seeds {seeds[0]}-{seeds[-1]}", done, learner.iterations)
         return True
 
     driver.train(learner.init, learner.run, seeds, learner.iterations, chunk=settings.eval_every,
@@ -129,16 +117,32 @@ def _finetune(
     }
 
 
-def run(settings: Settings, progress: Callable[[str, int, int], None] | None = None) -> dict:
-    """The study as JSON-ready data (``rlinf deep finetune --json``)."""
+def block_runs(settings: Settings, seeds: list[int], progress=None) -> dict[tuple[str, str], dict[str, np.ndarray]]:
+    """One seed block's cell: both pretrainings, then every (fine-tuner, arm) run of its seeds."""
+    hard, soft = (_pretrain(algo, seeds, settings, progress) for algo in ("dqn", "soft-dqn"))
+    starts = {"hard-pretrained": hard, "soft-pretrained": soft, "scratch": None}
+    jobs = [(tuner, arm) for tuner in settings.fine_tuners for arm in ARMS]
+    return {j: _finetune(j[0], starts[j[1]], seeds, settings, j[1], progress) for j in jobs}
+
+
+def _cell(cell: tuple[Settings, list[int]]) -> dict:
+    return block_runs(*cell)
+
+
+def run(
+    settings: Settings, progress: Callable[[str, int, int], None] | None = None, ray_address: str | None = None
+) -> dict:
+    """The study as JSON-ready data (``rlinf deep finetune --json``): one cell per seed block, two
+    at a time here or as Ray tasks at ``ray_address``, the same numbers either way."""
     started = time.perf_counter()
-    blocks = seed_blocks(settings.first_seed, settings.seeds, settings.blocks)
+    blocks = [list(b) for b in seed_blocks(settings.first_seed, settings.seeds, settings.blocks)]
     seeds = [s for block in blocks for s in block]
-    with ThreadPoolExecutor(max_workers=WORKERS) as pool:  # a compiled program releases the GIL
-        hard, soft = pool.map(lambda algo: _pretrain(algo, seeds, settings, progress), ("dqn", "soft-dqn"))
-        starts = {"hard-pretrained": hard, "soft-pretrained": soft, "scratch": None}
-        jobs = [(tuner, arm) for tuner in settings.fine_tuners for arm in ARMS]
-        ran = dict(zip(jobs, pool.map(lambda j: _finetune(j[0], starts[j[1]], seeds, settings, j[1], progress), jobs)))
+    cells = [(settings, block) for block in blocks]
+    if ray_address is None:
+        parts = run_cells(lambda c: block_runs(*c, progress), cells)
+    else:
+        parts = run_cells(_cell, cells, ray_address)
+    ran = {j: {k: np.concatenate([p[j][k] for p in parts]) for k in parts[0][j]} for j in parts[0]}
     report: dict = {"settings": settings.__dict__, "target_goal": "east", "fine_tuners": {}}
     for fine_tuner in settings.fine_tuners:
         runs = {arm: ran[(fine_tuner, arm)] for arm in ARMS}

@@ -19,18 +19,20 @@ the symmetric saddle a small offset can pick a different goal; DQN's greedy poli
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import jax
 import numpy as np
 
 from rlinf.deep import driver, learners
+from rlinf.deep.cells import run_cells
 from rlinf.deep.multigoal_env import GOAL_NAMES
 from rlinf.deep.multigoal_jax import MultiGoal
+from rlinf.deep.settings import GoalsSettings as Settings
 from rlinf.study.replication import Verdict, replicated, seed_blocks
 
 PAIRS = {"continuous": ("sac", "td3"), "discrete": ("soft-dqn", "dqn")}
@@ -38,27 +40,8 @@ PAIRS = {"continuous": ("sac", "td3"), "discrete": ("soft-dqn", "dqn")}
 DIRECTIONS = ("soft-more-goals", "hard-more-goals")
 MIN_SHARE = 0.05
 """A goal counts as reached by a seed when at least this share of its rollouts end there."""
-WORKERS = 2
-"""Learners trained at once (one per core of the machine this was sized on)."""
 ROLLOUT_STREAM = 7_000_003
-"""Rollouts of a learner with first seed s use ``jax.random.key(s + ROLLOUT_STREAM)``."""
-
-
-@dataclass(frozen=True)
-class Settings:
-    seeds: int = 8
-    """K, seeds per block (a sign test over 8 units needs all 8 to call a difference)."""
-    blocks: int = 2
-    """Disjoint seed blocks; the verdict is robust only when every block agrees."""
-    first_seed: int = 0
-    steps: int = 16_000
-    """Env steps per seed."""
-    rollouts: int = 64
-    """Evaluation episodes per seed."""
-    beta: float = learners.DEFAULT_BETA
-    """β of soft DQN and SAC."""
-    actuation_cost: float = 30.0
-    distance_power: int = 2
+"""Rollouts of a seed block with first seed s use ``jax.random.key(s + ROLLOUT_STREAM)``."""
 
 
 @dataclass(frozen=True)
@@ -92,28 +75,37 @@ def world_for(algo: str, settings: Settings) -> MultiGoal:
     )
 
 
-def learner_for(algo: str, settings: Settings, **overrides) -> learners.Learner:
-    cfg = learners.config(algo, steps=settings.steps, beta=settings.beta, **overrides)
+@functools.cache
+def learner_for(algo: str, settings: Settings) -> learners.Learner:
+    """One learner per (algo, settings), kept, so every seed block of it shares one compile."""
+    cfg = learners.config(algo, steps=settings.steps, beta=settings.beta)
     return learners.build(algo, world_for(algo, settings), cfg)
 
 
 def train_and_roll(
-    algo: str, settings: Settings, progress: Callable[[str, int, int], None] | None = None
+    algo: str, settings: Settings, seeds: list[int], progress: Callable[[str, int, int], None] | None = None
 ) -> tuple[list[SeedGoals], np.ndarray]:
-    """Train every seed of every block of ``algo`` at once; its per-seed goals and the rollout paths."""
+    """Train one seed block of ``algo`` as one program; its per-seed goals and the rollout paths.
+    The rollouts of a block whose first seed is s use ``jax.random.key(s + ROLLOUT_STREAM)``."""
     learner = learner_for(algo, settings)
-    seeds = [s for block in seed_blocks(settings.first_seed, settings.seeds, settings.blocks) for s in block]
+    name = f"{algo} seeds {seeds[0]}-{seeds[-1]}"
 
     def on_chunk(done, _carry, _log):
         if progress is not None:
-            progress(algo, done, learner.iterations)
+            progress(name, done, learner.iterations)
         return True
 
     carry, _ = driver.train(learner.init, learner.run, seeds, learner.iterations, chunk=500, on_chunk=on_chunk)
     roll = learners.rollout_fn(learner, settings.rollouts)
-    goals, paths = roll(carry, jax.random.key(settings.first_seed + ROLLOUT_STREAM))
+    goals, paths = roll(carry, jax.random.key(seeds[0] + ROLLOUT_STREAM))
     goals = np.asarray(goals)
     return [goal_stats(s, goals[i]) for i, s in enumerate(seeds)], np.asarray(paths)
+
+
+def _cell(cell: tuple[str, Settings, list[int]]) -> list[SeedGoals]:
+    """One (algo, seed block) cell: its per-seed goals (a Ray task's result: no paths)."""
+    algo, settings, seeds = cell
+    return train_and_roll(algo, settings, seeds)[0]
 
 
 def summary(per_seed: list[SeedGoals]) -> dict:
@@ -135,16 +127,25 @@ def verdict(soft: list[SeedGoals], hard: list[SeedGoals], settings: Settings) ->
 
 
 def run(
-    settings: Settings, pairs: tuple[str, ...] = tuple(PAIRS), progress: Callable[[str, int, int], None] | None = None
+    settings: Settings,
+    pairs: tuple[str, ...] = tuple(PAIRS),
+    progress: Callable[[str, int, int], None] | None = None,
+    ray_address: str | None = None,
 ) -> dict:
-    """The whole study as JSON-ready data (``rlinf deep goals --json``)."""
+    """The whole study as JSON-ready data (``rlinf deep goals --json``): one cell per (learner,
+    seed block), two at a time here or as Ray tasks at ``ray_address``, the same numbers either way."""
     started = time.perf_counter()
     report: dict = {"settings": settings.__dict__, "goals": list(GOAL_NAMES), "min_share": MIN_SHARE, "pairs": {}}
     algos = [algo for pair in pairs for algo in PAIRS[pair]]
-    # Two learners at a time: a compiled JAX program releases the GIL, and one program of small
-    # networks keeps about one core busy.
-    with ThreadPoolExecutor(max_workers=WORKERS) as pool:
-        done = dict(zip(algos, pool.map(lambda a: train_and_roll(a, settings, progress)[0], algos)))
+    blocks = [list(b) for b in seed_blocks(settings.first_seed, settings.seeds, settings.blocks)]
+    cells = [(algo, settings, block) for algo in algos for block in blocks]
+    if ray_address is None:
+        results = run_cells(lambda c: train_and_roll(*c, progress)[0], cells)
+    else:
+        results = run_cells(_cell, cells, ray_address)
+    done: dict[str, list[SeedGoals]] = {algo: [] for algo in algos}
+    for (algo, _, _), per_seed in zip(cells, results):
+        done[algo].extend(per_seed)
     for pair in pairs:
         soft_algo, hard_algo = PAIRS[pair]
         soft, hard = done[soft_algo], done[hard_algo]

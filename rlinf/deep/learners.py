@@ -14,14 +14,11 @@ import jax.numpy as jnp
 
 from rlinf.deep import continuous, dqn, sac, td3
 from rlinf.deep.functional import World
+from rlinf.deep.settings import ALGOS, DEFAULT_BETA
 
-ALGOS = ("dqn", "soft-dqn", "sac", "td3")
 DISCRETE = ("dqn", "soft-dqn")
 SOFT = ("soft-dqn", "sac")
 """Learners whose policy is a Boltzmann / maximum-entropy one."""
-DEFAULT_BETA = 0.1
-"""β of soft DQN and SAC on the multi-goal world: a step there costs tens (30·|a|² + d²), so at
-β = 0.1 a difference of 10 in reward is worth a factor e in probability."""
 
 
 @dataclass(frozen=True)

@@ -58,13 +58,17 @@ def test_a_parquet_path_gets_the_same_columns(tmp_path, capsys):
             ["--algo", "sac", "--env", "rlinf/MultiGoalDiscrete-v0", "--steps", "16"],
             "sac needs a world with continuous",
         ),
-        (["--algo", "dqn", "--env", "module:Evil-v0"], "unknown --env"),
+        (["--algo", "dqn", "--env", "module:Evil-v0"], "argument --env: invalid choice"),
         (["--algo", "dqn", "--autotune", "--steps", "16"], "--autotune is SAC's"),
         (["--algo", "td3", "--beta", "2", "--steps", "16"], "--beta is soft DQN's and SAC's"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(argv, says, capsys):
-    assert main(["deep", "train", *argv]) == 2
+    try:
+        code = main(["deep", "train", *argv])
+    except SystemExit as exc:  # argparse's own choices (--env): checked before anything is made
+        code = exc.code
+    assert code == 2
     err = capsys.readouterr().err
     assert says in err and err.count("\n") == 1
 

@@ -47,8 +47,8 @@ def test_the_verdict_pairs_seeds_by_number_and_needs_every_block():
 
 def test_soft_dqn_keeps_more_goals_than_dqn_on_the_discrete_world():
     settings = goals.Settings(seeds=3, blocks=1, steps=12_000, rollouts=32)
-    soft, _ = goals.train_and_roll("soft-dqn", settings)
-    hard, paths = goals.train_and_roll("dqn", settings)
+    soft, _ = goals.train_and_roll("soft-dqn", settings, [0, 1, 2])
+    hard, paths = goals.train_and_roll("dqn", settings, [0, 1, 2])
     assert paths.shape == (3, 32, 31, 2)
     assert all(s.entropy > 1.0 for s in soft), soft  # log 4 = 1.39: near all four goals
     assert all(h.entropy < 0.5 for h in hard), hard  # one goal, perhaps a stray second

@@ -1,0 +1,49 @@
+"""``--ray`` for the deep commands: the same seed-block cells as Ray tasks give the local output
+byte for byte (a seed's numbers depend on its block, never on where the block ran; XLA is held
+to one thread in the driver and, inherited, in Ray's workers)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from rlinf.cli.main import main
+
+
+@pytest.fixture(scope="module")
+def ray_session():
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")  # this node's address: 127.0.0.1
+        import ray
+
+        ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+        yield ray
+        ray.shutdown()
+
+
+def test_train_on_ray_writes_the_local_csv_byte_for_byte(ray_session, tmp_path, capsys):
+    local, on_ray = tmp_path / "local.csv", tmp_path / "ray.csv"
+    argv = ["deep", "train", "--algo", "soft-dqn", "--seeds", "10", "--steps", "600"]  # blocks of 8 and 2
+    assert main([*argv, "--out", str(local)]) == 0
+    assert main([*argv, "--ray", "--out", str(on_ray)]) == 0
+    assert on_ray.read_bytes() == local.read_bytes()
+    assert {row.split(",")[1] for row in local.read_text().splitlines()[1:]} >= {"0", "9"}  # seeds 0..9 all there
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == out[1]  # the summaries too
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["goals", "--pair", "both", "--seeds", "2", "--blocks", "2", "--steps", "480", "--rollouts", "4"],
+        ["finetune", "--fine-tuner", "soft-dqn", "--seeds", "2", "--blocks", "2", "--steps", "480",
+         "--finetune-steps", "400"],
+    ],
+)  # fmt: skip
+def test_goals_and_finetune_on_ray_report_the_local_numbers(ray_session, argv, capsys):
+    assert main(["deep", *argv, "--json"]) == 0
+    assert main(["deep", *argv, "--json", "--ray"]) == 0
+    local, on_ray = (json.loads(line) for line in capsys.readouterr().out.splitlines())
+    local.pop("seconds"), on_ray.pop("seconds")
+    assert on_ray == local
