@@ -4,6 +4,7 @@ to one thread in the driver and, inherited, in Ray's workers)."""
 
 from __future__ import annotations
 
+import csv
 import json
 
 import pytest
@@ -28,7 +29,7 @@ def test_train_on_ray_writes_the_local_csv_byte_for_byte(ray_session, tmp_path, 
     assert main([*argv, "--out", str(local)]) == 0
     assert main([*argv, "--ray", "--out", str(on_ray)]) == 0
     assert on_ray.read_bytes() == local.read_bytes()
-    assert {row.split(",")[1] for row in local.read_text().splitlines()[1:]} >= {"0", "9"}  # seeds 0..9 all there
+    assert {row["seed"] for row in csv.DictReader(local.open())} == {str(s) for s in range(10)}
     out = capsys.readouterr().out.splitlines()
     assert out[0] == out[1]  # the summaries too
 
