@@ -122,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
                 best[name] = got
     mine, theirs = best["rlinf"], best["sbx"]
     for what, key in (("wall", "updates_per_s"), ("CPU time", "updates_per_cpu_s")):
-        print(f"SAC updates/s per core ({what}, best round): rlinf {mine[key]:.0f}, sbx {theirs[key]:.0f} "
+        print(f"SAC updates/s per core ({what}, best round by CPU time): rlinf {mine[key]:.0f}, sbx {theirs[key]:.0f} "
               f"(sbx {theirs['sbx']}): ratio {mine[key] / theirs[key]:.2f}x")  # fmt: skip
     ratio = mine["loop_steps_per_s"] / theirs["loop_steps_per_s"]
     print(

@@ -22,13 +22,6 @@ LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 """The actor's log standard deviation is squashed into this range (CleanRL's SAC bounds)."""
 
 
-def _over_leading(f: Callable[[jax.Array], Any], x: jax.Array, features: int) -> Any:
-    """``f`` (on one unbatched input of ``features``) applied over any leading axes of ``x``."""
-    lead = x.shape[:-1]
-    out = jax.vmap(f)(x.reshape(-1, features))
-    return jax.tree.map(lambda y: y.reshape(*lead, *y.shape[1:]), out)
-
-
 class MLP(eqx.Module):
     """ReLU layers of the given widths, then a linear layer of ``out`` units."""
 
@@ -41,13 +34,14 @@ class MLP(eqx.Module):
         self.layers = [eqx.nn.Linear(a, b, key=k) for a, b, k in zip(sizes[:-1], sizes[1:], keys)]
         self.in_size = in_size
 
-    def one(self, x: jax.Array) -> jax.Array:
-        for layer in self.layers[:-1]:
-            x = jax.nn.relu(layer(x))
-        return self.layers[-1](x)
-
     def __call__(self, x: jax.Array) -> jax.Array:
-        return _over_leading(self.one, x, self.in_size)
+        """Over any leading axes of ``x``, as plain matrix products: ``x @ Wᵀ + b`` is one GEMM
+        per layer, where vmapping equinox's per-vector ``Linear`` over the batch cost a third
+        of SAC's update rate on CPU (python -m bench.deep_sbx)."""
+        for layer in self.layers[:-1]:
+            x = jax.nn.relu(x @ layer.weight.T + layer.bias)
+        last = self.layers[-1]
+        return x @ last.weight.T + last.bias
 
 
 class Critic(eqx.Module):

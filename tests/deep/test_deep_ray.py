@@ -37,7 +37,7 @@ def test_train_on_ray_writes_the_local_csv_byte_for_byte(ray_session, tmp_path, 
 @pytest.mark.parametrize(
     "argv",
     [
-        ["goals", "--pair", "both", "--seeds", "2", "--blocks", "2", "--steps", "480", "--rollouts", "4"],
+        ["goals", "--pair", "discrete", "--seeds", "2", "--blocks", "2", "--steps", "480", "--rollouts", "4"],
         ["finetune", "--fine-tuner", "soft-dqn", "--seeds", "2", "--blocks", "2", "--steps", "480",
          "--finetune-steps", "400"],
     ],
