@@ -31,10 +31,20 @@ def parser() -> argparse.ArgumentParser:
         "the study pages' defaults, a cold start), each beside its reference figure",
     )
     p.add_argument("--finetune", action="store_true", help="with --targets: only the fine-tuning page's row")
+    p.add_argument(
+        "--deep",
+        action="store_true",
+        help="only rlinf's SAC beside sbx's on one core, and the JAX env's steps/s (bench/deep_sbx.py; builds its "
+        "own venv with sbx-rl once)",
+    )
     return p
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.deep:
+        from bench.deep_sbx import main as deep_main
+
+        return deep_main([])
     from bench.kernels import main as bench_main
 
     TrainConfig(episodes=args.episodes, seeds=args.seeds).validate()  # the ranges training has, before any timing

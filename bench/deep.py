@@ -7,8 +7,8 @@ shared: a figure without its load means little).
                 vmapped (seed-updates/s); the compile is timed apart.
     env steps/s the JAX twin of rlinf/MultiGoalContinuous-v0, ``jax.vmap`` over N envs, scanned.
 
-Not measured here: sbx (Stable-Baselines-Jax) side by side. It would need its own venv with
-sbx-rl, Stable-Baselines3 and torch, which this script does not build.
+sbx (Stable-Baselines-Jax) side by side, one core each: :mod:`bench.deep_sbx`
+(``python -m bench --deep``), which builds its own venv for sbx.
 """
 
 from __future__ import annotations
