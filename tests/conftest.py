@@ -30,6 +30,18 @@ def no_run_outlives_its_test():
         manager.stop_all(timeout=10.0)
 
 
+@pytest.fixture(scope="module")
+def ray_session():
+    """A local Ray with 2 worker CPUs on loopback, for one test module (tests/study, tests/deep)."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")  # this node's address: 127.0.0.1
+        import ray
+
+        ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+        yield ray
+        ray.shutdown()
+
+
 # -- shared fixtures: compiled models (read-only; compile_env is cheap but needn't repeat) --
 
 

@@ -35,6 +35,15 @@ def _first_seed() -> Any:
     return param(0, label="First seed", doc="first seed S", range=Range(0, MAX_SEED, whole=True))
 
 
+def _blocks() -> Any:
+    return param(
+        2,
+        label="Blocks",
+        doc="disjoint seed blocks; robust only when every block agrees",
+        range=Range(1, 8, whole=True),
+    )
+
+
 def _steps(default: int, doc: str, flag: str = "") -> Any:
     return param(default, label="Steps", doc=doc, range=Range(1, MAX_STEPS, whole=True), flag=flag)
 
@@ -78,12 +87,7 @@ class GoalsSettings:
     """``rlinf deep goals``: Fig. 4.1 deep."""
 
     seeds: int = _seeds(8, "K, seeds per block (a sign test over 8 units needs all 8 to call a difference)")
-    blocks: int = param(
-        2,
-        label="Blocks",
-        doc="disjoint seed blocks; robust only when every block agrees",
-        range=Range(1, 8, whole=True),
-    )
+    blocks: int = _blocks()
     first_seed: int = _first_seed()
     steps: int = _steps(16_000, "env steps per seed")
     rollouts: int = param(64, label="Rollouts", doc="evaluation episodes per seed", range=Range(1, 4096, whole=True))
@@ -97,12 +101,7 @@ class FinetuneSettings:
     """``rlinf deep finetune``: Fig. 4.2 deep, small."""
 
     seeds: int = _seeds(8, "K, seeds per block")
-    blocks: int = param(
-        2,
-        label="Blocks",
-        doc="disjoint seed blocks; robust only when every block agrees",
-        range=Range(1, 8, whole=True),
-    )
+    blocks: int = _blocks()
     first_seed: int = _first_seed()
     pretrain_steps: int = _steps(16_000, "env steps per seed of pretraining (all four goals paying)", flag="steps")
     finetune_steps: int = _steps(8_000, "env steps per seed of fine-tuning (only east pays)")

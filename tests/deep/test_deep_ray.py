@@ -12,17 +12,6 @@ import pytest
 from rlinf.cli.main import main
 
 
-@pytest.fixture(scope="module")
-def ray_session():
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setenv("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")  # this node's address: 127.0.0.1
-        import ray
-
-        ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
-        yield ray
-        ray.shutdown()
-
-
 def test_train_on_ray_writes_the_local_csv_byte_for_byte(ray_session, tmp_path, capsys):
     local, on_ray = tmp_path / "local.csv", tmp_path / "ray.csv"
     argv = ["deep", "train", "--algo", "soft-dqn", "--seeds", "10", "--steps", "600"]  # blocks of 8 and 2
