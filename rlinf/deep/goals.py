@@ -82,6 +82,12 @@ def learner_for(algo: str, settings: Settings) -> learners.Learner:
     return learners.build(algo, world_for(algo, settings), cfg)
 
 
+@functools.cache
+def _roll(algo: str, settings: Settings) -> Callable:
+    """The learner's jitted rollouts, kept like :func:`learner_for` (one compile for its blocks)."""
+    return learners.rollout_fn(learner_for(algo, settings), settings.rollouts)
+
+
 def train_and_roll(
     algo: str, settings: Settings, seeds: list[int], progress: Callable[[str, int, int], None] | None = None
 ) -> tuple[list[SeedGoals], np.ndarray]:
@@ -96,8 +102,7 @@ def train_and_roll(
         return True
 
     carry, _ = driver.train(learner.init, learner.run, seeds, learner.iterations, chunk=500, on_chunk=on_chunk)
-    roll = learners.rollout_fn(learner, settings.rollouts)
-    goals, paths = roll(carry, jax.random.key(seeds[0] + ROLLOUT_STREAM))
+    goals, paths = _roll(algo, settings)(carry, jax.random.key(seeds[0] + ROLLOUT_STREAM))
     goals = np.asarray(goals)
     return [goal_stats(s, goals[i]) for i, s in enumerate(seeds)], np.asarray(paths)
 
