@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--batch", type=int, default=256, help="replay rows per update (default 256)")
     p.add_argument("--hidden", type=int, default=64, help="units in each of the 2 layers (default 64)")
     p.add_argument("--envs", type=int, default=1_024, help="vmapped envs of the env figure (default 1024)")
-    p.add_argument("--rounds", type=int, default=2, help="alternating rlinf/sbx rounds; the best of each (default 2)")
+    p.add_argument("--rounds", type=int, default=3, help="alternating rlinf/sbx rounds; the best of each (default 3)")
     p.add_argument("--worker", choices=("rlinf",), help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.worker:
