@@ -61,15 +61,17 @@ def test_chunks_publish_growing_curves_and_rollouts_and_beta_applies_at_the_next
         assert b.q.shape == (3, 31, 31) and np.isfinite(b.q).all()
     assert later.compile_s is not None and later.compile_s > 0
 
-    run.set_beta(1.0)
-    assert run.snapshot().pending == 1.0
     before = run.snapshot().chunks_done
+    run.set_beta(1.0)
+    assert run.snapshot().pending in (1.0, None)  # None only if a chunk already took it
     tweaked = wait_for(run, lambda s: s.events)
     (event,) = tweaked.events
     assert event.beta == 1.0 and tweaked.beta == 1.0 and tweaked.pending is None
-    # recorded at the start of the first chunk that used it: after the chunk in flight, no earlier
-    assert event.step >= before * SMALL.chunk * SMALL.num_envs
-    assert event.step == (tweaked.chunks_done - 1) * SMALL.chunk * SMALL.num_envs
+    # recorded at the start of the first chunk that used it: a chunk boundary after the change was
+    # asked for, and a chunk already published (an idle machine may publish several before we look)
+    per_chunk = SMALL.chunk * SMALL.num_envs
+    assert event.step % per_chunk == 0
+    assert before * per_chunk <= event.step <= (tweaked.chunks_done - 1) * per_chunk
 
     with pytest.raises(ConfigError, match="β must be"):
         run.set_beta(0.0)

@@ -14,7 +14,7 @@ from rlinf.core.cancel import Cancelled
 from rlinf.core.config import TrainConfig
 from rlinf.study.finetune import pretrain_finetune
 from rlinf.study.goals import goals_experiment
-from rlinf.study.multigoal import MultiGoalConfig, policy_outcomes, pretrain, variant_mdp
+from rlinf.study.multigoal import MAX_SIZE, MultiGoalConfig, policy_outcomes, pretrain, variant_mdp
 from rlinf.study.robustness import RobustConfig, robustness
 
 BIG = MultiGoalConfig(seeds=1000, pretrain_episodes=20_000)
@@ -39,7 +39,9 @@ def test_the_multigoal_training_stops_inside_a_chunk() -> None:
 
 
 def test_pretraining_stops_inside_a_chunk() -> None:
-    one = replace(BIG, seeds=1, pretrain_episodes=1_000_000)
+    # the largest world: its long episodes make a 1,000,000-episode chunk take seconds (4.5 s on an
+    # idle core here); on the default 9 × 9 grid it was over in 0.6 s, before a fast CPU saw the flag
+    one = replace(BIG, seeds=1, pretrain_episodes=1_000_000, size=MAX_SIZE)
     cancelled_soon(lambda cancel: pretrain(one, chunk=1_000_000, cancel=cancel))
 
 
