@@ -4,9 +4,10 @@
     updates/s     gradient updates per second (wall clock, and per CPU-second of the process:
                   the machine is shared, and CPU time is what another job's load disturbs least);
                   2×H networks (actor and twin critics), batch B,
-                  the temperature tuned (sbx's default), a filled replay: rlinf's jitted scan
-                  (each update with one env step of its JAX world) and sbx's own jitted
-                  ``train(gradient_steps=N)``; the ratio rlinf / sbx is the issue's goal (≥ 1.0).
+                  the temperature tuned (sbx's default), a filled replay, each update sampling
+                  its batch and nothing between updates: rlinf's jitted scan of ``sac.rule``'s
+                  update and sbx's own jitted ``train(gradient_steps=N)``; the ratio rlinf / sbx
+                  is the issue's goal (≥ 1.0).
     loop steps/s  the whole training loop, one env step and one update per step: rlinf's scan
                   against sbx's ``learn()`` on rlinf/MultiGoalContinuous-v0 (a gymnasium env).
     env steps/s   rlinf's JAX multi-goal world, ``jax.vmap`` over N envs, scanned.
@@ -61,6 +62,25 @@ def pinned(argv: list[str]) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def pure_updates(update, carry, updates: int, batch: int) -> tuple[float, float]:
+    """Gradient updates per second (wall, CPU) of SAC's jitted update alone on the filled replay,
+    each sampling its batch, as sbx's ``train(gradient_steps=N)`` does: no env step between them."""
+    import jax
+
+    from rlinf.deep import replay
+
+    def one(c, key):
+        k_sample, k_rule = jax.random.split(key)
+        return update(c, replay.sample(c.buffer, k_sample, batch), k_rule), None
+
+    keys = jax.random.split(jax.random.key(1), updates)
+    many = jax.jit(jax.vmap(lambda c, k: jax.lax.scan(one, c, k)[0], in_axes=(0, None)))
+    jax.block_until_ready(many(carry, keys))  # compiles
+    started, cpu = time.perf_counter(), time.process_time()
+    jax.block_until_ready(many(carry, keys))
+    return updates / (time.perf_counter() - started), updates / (time.process_time() - cpu)
+
+
 def rlinf_worker(updates: int, batch: int, hidden: int, envs: int) -> dict:
     """rlinf's side, in this process (called pinned, through ``--worker``)."""
     import jax
@@ -81,11 +101,13 @@ def rlinf_worker(updates: int, batch: int, hidden: int, envs: int) -> dict:
     carry, _ = jax.block_until_ready(step(carry))  # compiles; fills the replay; first updates
     compile_s = time.perf_counter() - started
     started, cpu = time.perf_counter(), time.process_time()
-    jax.block_until_ready(step(carry))
+    carry, _ = jax.block_until_ready(step(carry))
     rate = updates / (time.perf_counter() - started)
+    loop_cpu = updates / (time.process_time() - cpu)
+    pure_wall, pure_cpu = pure_updates(sac.rule(MultiGoal(), cfg)[1], carry, updates, batch)
     return {
-        "updates_per_s": rate, "updates_per_cpu_s": updates / (time.process_time() - cpu), "loop_steps_per_s": rate,
-        "compile_s": compile_s,
+        "updates_per_s": pure_wall, "updates_per_cpu_s": pure_cpu, "loop_steps_per_s": rate,
+        "loop_steps_per_cpu_s": loop_cpu, "compile_s": compile_s,
         "env_steps_per_s": env_steps(envs, 1_000), "jax": jax.__version__,
     }  # fmt: skip
 

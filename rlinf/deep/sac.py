@@ -25,6 +25,14 @@ from rlinf.deep.nets import tanh_gaussian
 
 def make(world: World, cfg: Config):
     """Pure ``init``, ``run`` (see :func:`rlinf.deep.continuous.make`) and ``policy(actor, obs, key)``."""
+    n, update, act, policy = rule(world, cfg)
+    init, run = continuous.make(world, cfg, n, update, act)
+    return init, run, policy
+
+
+def rule(world: World, cfg: Config):
+    """SAC's networks, ``update(carry, batch, key)`` (one gradient step), ``act`` and ``policy``:
+    what :func:`make` wraps in the env loop, and what a benchmark times on its own."""
     n = continuous.nets(world, cfg)
     target_entropy = -float(world.act_dim) if cfg.target_entropy is None else cfg.target_entropy
 
@@ -70,5 +78,4 @@ def make(world: World, cfg: Config):
         action, log_prob = policy(c.actor, obs, key)
         return action, -log_prob
 
-    init, run = continuous.make(world, cfg, n, update, act)
-    return init, run, policy
+    return n, update, act, policy
