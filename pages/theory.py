@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import streamlit as st
 
-from rlinf.core.exact import evaluate, solve
+from rlinf.core.exact import Evaluation, Solution, evaluate, solve
 from rlinf.core.mdp import TabularMDP, compile_env
 from rlinf.core.numbers import fmt
 from rlinf.study import theory_words
@@ -20,6 +20,14 @@ ENV = "CliffWalking-v1"
 @st.cache_resource
 def model() -> TabularMDP:
     return compile_env(ENV)
+
+
+@st.cache_resource(max_entries=64)
+def exact_at(beta: float, gamma: float) -> tuple[Solution, Evaluation, Evaluation]:
+    """The soft-optimal solution at (β, γ), its exact evaluation and the hard policy's: computed
+    once for the answer, the caption and the picture that all read them."""
+    sol = solve(model(), "soft", beta=beta, gamma=gamma)
+    return sol, evaluate(model(), sol.pi), hard_level(model(), gamma)
 
 
 @st.cache_data(max_entries=8)
@@ -87,9 +95,8 @@ def wander_controls() -> tuple[float, float]:
 
 def answer(beta: float, gamma: float) -> None:
     """The section's answer first: does the exact soft-optimal policy wander at this β?"""
-    length = evaluate(model(), solve(model(), "soft", beta=beta, gamma=gamma).pi).expected_length
-    hard = hard_level(model(), gamma).expected_length
-    st.subheader(plain(theory_words.headline(beta, length, hard, step_balance(model()))))
+    _, ev, hard = exact_at(beta, gamma)
+    st.subheader(plain(theory_words.headline(beta, ev.expected_length, hard.expected_length, step_balance(model()))))
 
 
 def step_trade(beta: float) -> None:
@@ -124,7 +131,7 @@ def step_trade(beta: float) -> None:
 def exact_curves(beta: float, gamma: float) -> None:
     """The exact soft-optimal policy's expected length, return and entropy against β."""
     c, printed = curve(gamma), curve(gamma, as_printed=True)
-    hard = hard_level(model(), gamma)
+    sol, ev, hard = exact_at(beta, gamma)
     bal = step_balance(model())
     mark = (bal.threshold_beta, f"heuristic β = log |A| = {bal.threshold_beta:.3f}")
     cols = st.columns(3)
@@ -167,9 +174,7 @@ def exact_curves(beta: float, gamma: float) -> None:
         ),
         key="theory-entropy",
     )
-    sol = solve(model(), "soft", beta=beta, gamma=gamma)
     pic = figures.agent_picture(model(), sol.q, soft=True, beta=beta)
-    ev = evaluate(model(), sol.pi)
     length, ret = c["expected_length"], c["expected_return"]
     within = first_beta_within(c["beta"], length, hard.expected_length)
     settles = f"β ≈ {within:.2f}" if within is not None else "no β of the grid"
